@@ -1,0 +1,44 @@
+"""Writing outputs safely: atomically, and never over an input file."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+from .exceptions import ModcalError
+
+
+def write_atomic(path: str | os.PathLike, content: str | bytes) -> None:
+    """Write ``content`` to ``path`` via a temporary file in the same folder and a rename.
+
+    A reader sees the old file or the new one, never half of it; a failure leaves the old file.
+    """
+    path = Path(path)
+    folder = path.parent if str(path.parent) else Path(".")
+    if not folder.is_dir():
+        raise ModcalError(f"cannot write {str(path)!r}: folder {str(folder)!r} does not exist")
+    data = content.encode("utf-8") if isinstance(content, str) else content
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
+    try:
+        with os.fdopen(fd, "wb") as handle:
+            handle.write(data)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def refuse_overwriting_inputs(outputs, inputs) -> None:
+    """Raise a ModcalError if any output path is one of the input files."""
+    existing = [Path(p).resolve() for p in inputs if p is not None and Path(p).is_file()]
+    for out in outputs:
+        if out is None:
+            continue
+        target = Path(out).resolve()
+        if target in existing:
+            raise ModcalError(f"output {str(out)!r} is also an input file; choose another output path "
+                              "(inputs are never overwritten)")

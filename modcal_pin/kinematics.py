@@ -1,0 +1,170 @@
+"""Predicted measurements, residuals and their Jacobians with respect to the error blocks.
+
+Residuals (SI):
+* pose, ``frame="local"``: ``log6(T_pred^-1 T_meas)`` in the measured frame (DESIGN section 3);
+* pose, ``frame="world"``: ``log6(T_meas T_pred^-1)`` in the base frame (the paper's eq. 30);
+* position: ``p_meas - p_pred`` in the base frame.
+
+The Jacobian ``J`` (N, k, n_params) is that of the prediction: a parameter step ``dx`` moves the
+prediction by ``T_pred Exp(J dx)`` (local) or ``Exp(J dx) T_pred`` (world), so the linearised
+least-squares problem is ``J dx ~ r``. Each block's columns are ``Ad(T_pred^-1 W_b)`` (local) or
+``Ad(W_b)`` (world), where ``W_b`` is the world pose of the frame the block error multiplies; for a
+joint block that is ``T_{0,i-1} T_{i-1,i}(0)``, the paper's adjoint form. ``jacobian="regressor"``
+takes the joint blocks from Pinocchio's ``computeFrameKinematicRegressor`` instead; both agree.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from .errors import ErrorGeometry
+from .exceptions import InvalidValueError
+from .measurements import MEASURES, MeasurementSet
+from .model import KinematicModel
+from .spatial import adjoint, joint_motion, project_to_se3, relative
+
+FRAMES = ("local", "world")
+JACOBIANS = ("regressor", "adjoint")
+
+
+@dataclass(frozen=True)
+class Linearization:
+    """Residuals (N, k) and, when asked for, the Jacobian (N, k, n_params) at one model."""
+
+    residuals: np.ndarray
+    jacobian: np.ndarray | None
+    predicted: np.ndarray
+
+
+class Linearizer:
+    """Evaluates residuals and Jacobians of one data set for models sharing one error geometry.
+
+    ``measure``: "pose" or "position"; ``frame``: "local" or "world" (pose residual frame);
+    ``jacobian``: "regressor" (Pinocchio) or "adjoint" (the paper's eq. 30).
+    """
+
+    def __init__(self, geometry: ErrorGeometry, data: MeasurementSet, measure: str = "pose",
+                 frame: str = "local", jacobian: str = "regressor"):
+        for value, allowed, what in ((measure, MEASURES, "measure"), (frame, FRAMES, "residual frame"),
+                                     (jacobian, JACOBIANS, "jacobian")):
+            if value not in allowed:
+                raise InvalidValueError(f"{what} {value!r}; allowed: {allowed}")
+        model = geometry.model
+        self.geometry, self.measure, self.frame, self.jacobian_form = geometry, measure, frame, jacobian
+        data = data.as_measure(measure)
+        self.values = data.values_for(model.joints, model.joint_kinds)
+        self.Q = model.configurations(self.values)
+        self.frame_index = data.frame_index_for(model.frames)
+        self.measured = data.transforms if measure == "pose" else data.positions
+        self.rows = len(data)
+        self.k = 6 if measure == "pose" else 3
+        pm = model._model
+        layout = geometry.layout
+        # affects[b, f]: does block b move measured frame f?
+        ancestors = [geometry.ancestors(fid) for fid in model.frame_ids]
+        self.affects = np.array([[bf in anc or b.kind == "base" for anc in ancestors]
+                                 for b, bf in zip(layout.blocks, geometry.block_frames)]).reshape(len(layout.blocks), -1)
+        self.value_column = {j: model.joint_ids.index(j) for j in geometry.block_joint_ids if j}
+        self.fixed_frames = [bf for b, bf in zip(layout.blocks, geometry.block_frames) if b.kind == "fixed"]
+        self.block_joints = [j for j, b in zip(geometry.block_joint_ids, layout.blocks) if b.kind == "joint"]
+        if pm.nq == 0 or not self.rows:
+            raise InvalidValueError("nothing to evaluate: the model has no joints or the data no rows")
+
+    def evaluate(self, model: KinematicModel, offsets: np.ndarray, base: np.ndarray | None = None,
+                 with_jacobian: bool = True) -> Linearization:
+        """Residuals (and Jacobian) at ``model`` built by the geometry with joint ``offsets`` (per block)
+        and base transform ``base`` (the base block's current value, identity if none)."""
+        fids = [model.frame_ids[i] for i in self.frame_index]
+        if model.rigid:
+            oMg, reg, oMi, oMc = self._poses_pinocchio(model, fids, with_jacobian)
+        else:
+            oMg, reg, oMi, oMc = self._poses_products(model, fids)
+        residuals = self._residuals(oMg)
+        jac = self._jacobian(oMg, reg, oMi, oMc, offsets, base) if with_jacobian else None
+        return Linearization(residuals, jac, oMg)
+
+    def _poses_pinocchio(self, model: KinematicModel, fids, with_jacobian: bool):
+        """Per-row Pinocchio FK: measured-frame poses, and what the Jacobian needs."""
+        pm = model._model
+        data = pm.createData()
+        N = self.rows
+        oMg = np.empty((N, 4, 4))
+        use_regressor = with_jacobian and self.jacobian_form == "regressor"
+        reg = np.empty((N, 6, 6 * (pm.njoints - 1))) if use_regressor else None
+        oMi = np.empty((N, len(self.block_joints), 4, 4)) if with_jacobian and not use_regressor else None
+        oMc = np.empty((N, len(self.fixed_frames), 4, 4)) if with_jacobian else None
+        for n in range(N):
+            pin.forwardKinematics(pm, data, self.Q[n])
+            oMg[n] = pin.updateFramePlacement(pm, data, fids[n]).homogeneous
+            if not with_jacobian:
+                continue
+            if use_regressor:
+                reg[n] = pin.computeFrameKinematicRegressor(pm, data, fids[n], pin.LOCAL)
+            else:
+                for a, j in enumerate(self.block_joints):
+                    oMi[n, a] = data.oMi[j].homogeneous
+            for a, c in enumerate(self.fixed_frames):
+                oMc[n, a] = pin.updateFramePlacement(pm, data, c).homogeneous
+        return oMg, reg, oMi, oMc
+
+    def _poses_products(self, model: KinematicModel, fids):
+        """Vectorised plain matrix products (eq. 5) for non-rigid models; the adjoint form only."""
+        if self.jacobian_form != "adjoint":
+            raise InvalidValueError("a first-order (non-rigid) model needs the adjoint Jacobian (jacobian='adjoint'); "
+                                    "Pinocchio's regressor assumes rigid placements")
+        pm = model._model
+        oMi_all, oMg = model.product_poses(self.values, fids)
+        oMi = oMi_all[:, self.block_joints] if self.block_joints else np.empty((self.rows, 0, 4, 4))
+        placement = [pm.frames[c].placement.homogeneous for c in self.fixed_frames]
+        oMc = np.stack([oMi_all[:, pm.frames[c].parentJoint] @ P for c, P in zip(self.fixed_frames, placement)],
+                       axis=1) if self.fixed_frames else np.empty((self.rows, 0, 4, 4))
+        return oMg, None, oMi, oMc
+
+    def _residuals(self, oMg: np.ndarray) -> np.ndarray:
+        if self.measure == "position":
+            return self.measured - oMg[:, :3, 3]
+        E = relative(oMg, self.measured) if self.frame == "local" else \
+            np.linalg.solve(np.swapaxes(oMg, 1, 2), np.swapaxes(self.measured, 1, 2)).swapaxes(1, 2)
+        E = project_to_se3(E)
+        return np.array([pin.log6(pin.SE3(e)).vector for e in E])
+
+    def _jacobian(self, oMg, reg, oMi, oMc, offsets, base) -> np.ndarray:
+        geometry, layout = self.geometry, self.geometry.layout
+        N = self.rows
+        world = self.frame == "world" and self.measure == "pose"
+        inv_pred = None if world else np.linalg.inv(oMg)
+        joint_slot = {j: a for a, j in enumerate(self.block_joints)}
+        fixed_slot = {c: a for a, c in enumerate(self.fixed_frames)}
+
+        def columns(W):  # block frame at world pose W -> Ad(W) (world) or Ad(T_pred^-1 W) (local)
+            return adjoint(W) if world else adjoint(inv_pred @ W)
+
+        J6 = np.zeros((N, 6, layout.size))
+        for k, (b, sl) in enumerate(zip(layout.blocks, layout.slices)):
+            rows = self.affects[k][self.frame_index]
+            if not np.any(rows):
+                continue
+            S = geometry.block_twists[k]
+            if b.kind == "joint":
+                j = geometry.block_joint_ids[k]
+                if reg is not None:
+                    J = reg[:, :, 6 * (j - 1):6 * j] @ adjoint(joint_motion(S, np.array(-offsets[k])))
+                    if world:
+                        J = adjoint(oMg) @ J
+                else:
+                    t = self.values[:, self.value_column[j]] + offsets[k]
+                    J = columns(oMi[:, joint_slot[j]] @ joint_motion(S, -t))
+            elif b.kind == "fixed":
+                J = columns(oMc[:, fixed_slot[geometry.block_frames[k]]])
+            else:
+                J = columns(np.broadcast_to(np.eye(4) if base is None else base, (N, 4, 4)))
+            J = J * rows[:, None, None]
+            J6[:, :, sl.start:sl.start + 6] = J
+            if b.offset:
+                J6[:, :, sl.start + 6] = J @ S
+        if self.measure == "position":
+            return oMg[:, :3, :3] @ J6[:, :3, :]
+        return J6

@@ -1,0 +1,270 @@
+"""KinematicModel: a Pinocchio model, the frames that are measured, and the joints that move them.
+
+Only the movable joints on the chains from the root to the measured frames are calibrated and
+must appear in measurement data ("chain joints"); every other joint stays at its neutral value.
+Joint values are one scalar per chain joint: radians for revolute and continuous joints, metres
+for prismatic joints (continuous joints, nq = 2 in Pinocchio, are converted here).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from .exceptions import InvalidValueError, ModcalError, UnknownNameError
+from .packages import default_package_dirs
+from .spatial import joint_motion
+
+JOINT_KINDS = {
+    "JointModelRX": "revolute", "JointModelRY": "revolute", "JointModelRZ": "revolute",
+    "JointModelRevoluteUnaligned": "revolute",
+    "JointModelRUBX": "continuous", "JointModelRUBY": "continuous", "JointModelRUBZ": "continuous",
+    "JointModelRevoluteUnboundedUnaligned": "continuous",
+    "JointModelPX": "prismatic", "JointModelPY": "prismatic", "JointModelPZ": "prismatic",
+    "JointModelPrismaticUnaligned": "prismatic",
+}
+
+
+def _names_hint(names, limit: int = 40) -> str:
+    names = list(names)
+    shown = ", ".join(names[:limit])
+    return shown + (f", ... ({len(names) - limit} more)" if len(names) > limit else "")
+
+
+@dataclass(frozen=True, eq=False)
+class KinematicModel:
+    """A Pinocchio model with its measured frames; immutable (never hands out its ``pin.Model``).
+
+    ``frames``: names of the measured frames; ``joints``: the chain joints in Pinocchio order;
+    ``joint_kinds``: "revolute", "continuous" or "prismatic" for each; ``joint_twists``: (n, 6)
+    unit twists of the chain joints in their own joint frame (linear first); ``source_urdf``: the
+    URDF text this model (or its nominal) was built from, None for a bare ``pin.Model``.
+    ``rigid`` is False for the paper's first-order (non-orthonormal) error models: their forward
+    kinematics is the plain product of placement matrices (eq. 5), since Pinocchio's joint
+    products assume rotations.
+    """
+
+    name: str
+    frames: tuple[str, ...]
+    source_urdf: str | None
+    source: str | None
+    package_dirs: tuple[str, ...]
+    _model: pin.Model = field(repr=False)
+    rigid: bool = True
+    joints: tuple[str, ...] = field(init=False)
+    joint_kinds: tuple[str, ...] = field(init=False)
+    joint_ids: tuple[int, ...] = field(init=False, repr=False)
+    frame_ids: tuple[int, ...] = field(init=False, repr=False)
+    joint_twists: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self):
+        model = self._model
+        if not self.frames:
+            raise InvalidValueError("no measured frame given; name at least one frame of the model "
+                                    f"(frames: {_names_hint(f.name for f in model.frames)})")
+        if len(set(self.frames)) != len(self.frames):
+            raise InvalidValueError(f"measured frames repeat a name: {list(self.frames)}")
+        frame_ids = tuple(self._lookup_frame(model, name) for name in self.frames)
+        chain = sorted({j for fid in frame_ids for j in model.supports[model.frames[fid].parentJoint] if j > 0})
+        kinds = []
+        for j in chain:
+            kind = JOINT_KINDS.get(model.joints[j].shortname())
+            if kind is None:
+                raise ModcalError(
+                    f"joint '{model.names[j]}' ({model.joints[j].shortname()}) is on the chain of a measured "
+                    "frame; only revolute, continuous and prismatic joints can be calibrated")
+            kinds.append(kind)
+        data = model.createData()
+        pin.forwardKinematics(model, data, pin.neutral(model))
+        twists = np.array([np.array(data.joints[j].S).reshape(6) for j in chain]).reshape(len(chain), 6)
+        twists.setflags(write=False)
+        set_ = object.__setattr__
+        set_(self, "frame_ids", frame_ids)
+        set_(self, "joint_ids", tuple(chain))
+        set_(self, "joints", tuple(model.names[j] for j in chain))
+        set_(self, "joint_kinds", tuple(kinds))
+        set_(self, "joint_twists", twists)
+
+    @staticmethod
+    def _lookup_frame(model: pin.Model, name: str) -> int:
+        if not isinstance(name, str) or not model.existFrame(name) or name == "universe":
+            raise UnknownNameError(f"unknown frame {name!r}; frames of this model: "
+                                   f"{_names_hint(f.name for f in model.frames if f.name != 'universe')}")
+        return model.getFrameId(name)
+
+    # -- derived models --------------------------------------------------------------------------
+    def with_frames(self, frames) -> "KinematicModel":
+        """The same robot with other measured frames."""
+        return KinematicModel(self.name, _as_names(frames), self.source_urdf, self.source,
+                              self.package_dirs, self._model, self.rigid)
+
+    def with_pinocchio_model(self, model: pin.Model, rigid: bool = True) -> "KinematicModel":
+        """The same robot description, frames and source, with other kinematic values (e.g. calibrated)."""
+        return KinematicModel(self.name, self.frames, self.source_urdf, self.source, self.package_dirs, model, rigid)
+
+    def pinocchio_model(self) -> pin.Model:
+        """A copy of the Pinocchio model (the model itself is never handed out)."""
+        return self._model.copy()
+
+    # -- joints and configurations ---------------------------------------------------------------
+    @property
+    def n_joints(self) -> int:
+        return len(self.joints)
+
+    def joint_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper joint-value limits (rad or m); continuous joints get [-pi, pi]."""
+        lo, hi = np.empty(self.n_joints), np.empty(self.n_joints)
+        for k, (j, kind) in enumerate(zip(self.joint_ids, self.joint_kinds)):
+            if kind == "continuous":
+                lo[k], hi[k] = -np.pi, np.pi
+            else:
+                iq = self._model.joints[j].idx_q
+                lo[k], hi[k] = self._model.lowerPositionLimit[iq], self._model.upperPositionLimit[iq]
+        return lo, hi
+
+    def configurations(self, values) -> np.ndarray:
+        """Pinocchio configurations (N, nq) from chain-joint values (N, n_joints); other joints neutral."""
+        values = self.check_values(values)
+        Q = np.tile(pin.neutral(self._model), (values.shape[0], 1))
+        for k, (j, kind) in enumerate(zip(self.joint_ids, self.joint_kinds)):
+            iq = self._model.joints[j].idx_q
+            if kind == "continuous":
+                Q[:, iq], Q[:, iq + 1] = np.cos(values[:, k]), np.sin(values[:, k])
+            else:
+                Q[:, iq] = values[:, k]
+        return Q
+
+    def check_values(self, values) -> np.ndarray:
+        values = np.asarray(values, dtype=float)
+        if values.ndim == 1:
+            values = values[None, :]
+        if values.ndim != 2 or values.shape[1] != self.n_joints:
+            raise InvalidValueError(f"joint values have shape {values.shape}; expected (N, {self.n_joints}) "
+                                    f"for the chain joints {list(self.joints)}")
+        if not np.all(np.isfinite(values)):
+            raise InvalidValueError("joint values contain NaN or infinity")
+        return values
+
+    # -- forward kinematics ----------------------------------------------------------------------
+    def frame_placements(self, values, frame: str | int | np.ndarray = 0) -> np.ndarray:
+        """World poses T_world_frame (N, 4, 4) of a measured frame (name, index into ``frames``, or one
+        index per row) at chain-joint values (N, n_joints)."""
+        Q = self.configurations(values)
+        index = self._frame_index(frame, Q.shape[0])
+        if not self.rigid:
+            return self.product_poses(values, [self.frame_ids[i] for i in index])[1]
+        model, data = self._model, self._model.createData()
+        out = np.empty((Q.shape[0], 4, 4))
+        for n, q in enumerate(Q):
+            pin.forwardKinematics(model, data, q)
+            fid = self.frame_ids[index[n]]
+            out[n] = pin.updateFramePlacement(model, data, fid).homogeneous
+        return out
+
+    def product_poses(self, values, frame_ids) -> tuple[np.ndarray, np.ndarray]:
+        """World poses by plain matrix products (eq. 5), valid for non-rigid placements too.
+
+        Returns the chain joints' poses (N, njoints, 4, 4) (identity for joints off the chain) and
+        the poses (N, 4, 4) of ``frame_ids`` (one frame id per row).
+        """
+        values = self.check_values(values)
+        model = self._model
+        N = values.shape[0]
+        oMi = np.tile(np.eye(4), (N, model.njoints, 1, 1))
+        for k, j in enumerate(self.joint_ids):
+            motion = joint_motion(self.joint_twists[k], values[:, k])
+            oMi[:, j] = oMi[:, model.parents[j]] @ model.jointPlacements[j].homogeneous @ motion
+        frame_ids = np.asarray(frame_ids, dtype=int)
+        parent = np.array([model.frames[f].parentJoint for f in range(len(model.frames))])
+        placement = np.array([model.frames[f].placement.homogeneous for f in range(len(model.frames))])
+        poses = oMi[np.arange(N), parent[frame_ids]] @ placement[frame_ids]
+        return oMi, poses
+
+    def _frame_index(self, frame, n: int) -> np.ndarray:
+        if isinstance(frame, str):
+            if frame not in self.frames:
+                raise UnknownNameError(f"frame {frame!r} is not measured; measured frames: {list(self.frames)}")
+            frame = self.frames.index(frame)
+        index = np.broadcast_to(np.asarray(frame, dtype=int), (n,))
+        if index.size and (index.min() < 0 or index.max() >= len(self.frames)):
+            raise InvalidValueError(f"frame index out of range 0..{len(self.frames) - 1}")
+        return index
+
+
+def _as_names(frames) -> tuple[str, ...]:
+    if isinstance(frames, str):
+        return tuple(f for f in (s.strip() for s in frames.split(",")) if f)
+    return tuple(frames)
+
+
+# -- loading ---------------------------------------------------------------------------------------
+def load_model(source, frames, package_dirs=None) -> KinematicModel:
+    """Load a robot from a URDF file path, URDF text, an example-robot-data name, or a ``pin.Model``.
+
+    ``frames``: the measured frame name(s) (a list, or one string with commas). A string that is an
+    existing file is read as URDF; one starting with ``<`` is URDF text; any other string must be an
+    example-robot-data robot name (e.g. ``ur10``, ``panda``, ``tiago_no_hand``).
+    """
+    if isinstance(source, pin.Model):
+        return from_pinocchio(source, frames)
+    if isinstance(source, os.PathLike) or (isinstance(source, str) and not source.lstrip().startswith("<")):
+        path = Path(source)
+        if path.is_file():
+            return from_urdf_file(path, frames, package_dirs)
+        if isinstance(source, str) and os.sep not in source and not path.suffix:
+            return from_example_robot_data(source, frames)
+        raise ModcalError(f"robot file {str(source)!r} does not exist (give a URDF file, URDF text, "
+                          "or an example-robot-data name such as 'ur10')")
+    if isinstance(source, str):
+        return from_urdf_text(source, frames, package_dirs=package_dirs)
+    raise InvalidValueError(f"cannot load a robot from a {type(source).__name__}; give a path, URDF text, "
+                            "an example-robot-data name or a pin.Model")
+
+
+def from_urdf_text(text: str, frames, package_dirs=None, source: str | None = None) -> KinematicModel:
+    """Build from URDF text (fixed base; fixed joints are merged by Pinocchio)."""
+    try:
+        model = pin.buildModelFromXML(text)
+    except (RuntimeError, ValueError) as err:
+        raise InvalidValueError(f"not a valid URDF{f' ({source})' if source else ''}: {err}") from None
+    dirs = tuple(package_dirs) if package_dirs else default_package_dirs(None)
+    return KinematicModel(model.name or "robot", _as_names(frames), text, source, dirs, model)
+
+
+def from_urdf_file(path, frames, package_dirs=None) -> KinematicModel:
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as err:
+        raise ModcalError(f"cannot read URDF file {str(path)!r}: {err}") from None
+    return from_urdf_text(text, frames, package_dirs or default_package_dirs(path), source=str(path))
+
+
+def example_robot_data_urdf(name: str) -> tuple[Path, tuple[str, ...]]:
+    """Path of the URDF of an example-robot-data robot and its package folders."""
+    from example_robot_data.robots_loader import ROBOTS
+    from example_robot_data.utils import getModelPath
+
+    loader = ROBOTS.get(name)
+    if loader is None or not loader.urdf_filename:
+        known = sorted(k for k, v in ROBOTS.items() if v.urdf_filename)
+        raise UnknownNameError(f"unknown example-robot-data robot {name!r}; known: {_names_hint(known, 80)}")
+    subpath = os.path.join(loader.path, loader.urdf_subpath, loader.urdf_filename)
+    model_dir = Path(getModelPath(subpath)).resolve()
+    return model_dir / subpath, (str(model_dir.parent.parent), str(model_dir))
+
+
+def from_example_robot_data(name: str, frames) -> KinematicModel:
+    """Load an example-robot-data robot by name, fixed base, from its URDF (e.g. ``ur10``, ``panda``)."""
+    path, package_dirs = example_robot_data_urdf(name)
+    model = from_urdf_file(path, frames, package_dirs)
+    return KinematicModel(name, model.frames, model.source_urdf, str(path), package_dirs, model._model)
+
+
+def from_pinocchio(model: pin.Model, frames) -> KinematicModel:
+    """Wrap a copy of a ``pin.Model`` (no URDF: it can be calibrated, not exported)."""
+    return KinematicModel(model.name or "robot", _as_names(frames), None, None, (), model.copy())

@@ -1,0 +1,59 @@
+"""The calibration report (DESIGN section 5): a JSON-ready dict of what was identified and how well."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .identify import CalibrationResult, ErrorStats
+
+
+def report_dict(result: CalibrationResult, validation: tuple[ErrorStats, ErrorStats] | None = None,
+                extra: dict | None = None) -> dict:
+    """Report keys: model, measure, n_parameters, n_identifiable, iterations, converged, time_s,
+    calibration.before/after, validation.before/after (when given), parameters (value, std, whether
+    identifiable on its own), unidentifiable combinations, singular values and solver options.
+    Units: metres and radians throughout."""
+    options = result.options
+    parameters = []
+    for k, name in enumerate(result.layout.names):
+        parameters.append({
+            "name": name,
+            "value": float(result.parameters.values[k]),
+            "std": float(result.std[k]),
+            "unit": "m" if result.layout.is_length[k] else "rad",
+            "free": bool(result.free[k]),
+            "identifiable": bool(result.identifiable[k]),
+        })
+    out = {
+        "model": result.nominal.name,
+        "source": result.nominal.source,
+        "frames": list(result.nominal.frames),
+        "measure": result.measure,
+        "error_model": "7-parameter" if any(b.offset for b in result.layout.blocks) else "6-parameter",
+        "blocks": [{"kind": b.kind, "name": b.name} for b in result.layout.blocks],
+        "n_parameters": result.n_parameters,
+        "n_identifiable": result.n_identifiable,
+        "iterations": result.iterations,
+        "converged": result.converged,
+        "stop_reason": result.stop_reason,
+        "time_s": result.time_s,
+        "step_norms": list(result.step_norms),
+        "sigma_scale": result.sigma_scale,
+        "calibration": {"before": result.before.as_dict(), "after": result.after.as_dict()},
+        "parameters": parameters,
+        "unidentifiable": [c.text for c in result.unidentifiable],
+        "singular_values": [float(s) for s in np.asarray(result.singular_values)],
+        "options": {
+            "noise_m": options.noise_m, "noise_rad": options.noise_rad, "update": options.update,
+            "frame": options.frame, "jacobian": options.jacobian, "damping": options.damping,
+            "loss": options.loss, "length_unit_m": options.length_unit_m, "rank_rtol": options.rank_rtol,
+            "step_tol": options.step_tol, "max_iterations": options.max_iterations,
+        },
+        "units": "SI: lengths in m, angles in rad; parameters are twists (dx, dy, dz, rx, ry, rz) right-multiplied "
+                 "on each joint origin, dq a joint offset",
+    }
+    if validation is not None:
+        out["validation"] = {"before": validation[0].as_dict(), "after": validation[1].as_dict()}
+    if extra:
+        out.update(extra)
+    return out

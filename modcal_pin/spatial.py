@@ -1,0 +1,153 @@
+"""Rigid-body helpers on numpy arrays (vectorised over leading axes).
+
+Conventions: homogeneous transforms are (..., 4, 4) arrays, ``T_a_b`` is frame b in frame a;
+twists and errors are 6-vectors ordered linear first, ``(vx, vy, vz, wx, wy, wz)``, as in
+Pinocchio's ``Motion`` and ``log6``. Units are metres and radians.
+
+Pinocchio supplies the exponential and logarithm of single transforms (``pin.exp6``,
+``pin.log6``); this module adds what Pinocchio does not vectorise: hats, adjoints, products
+and the first-order (non-rigid) error form of the paper.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+
+def hat3(w: np.ndarray) -> np.ndarray:
+    """Skew matrices (..., 3, 3) of vectors (..., 3): ``hat3(w) @ v == cross(w, v)``."""
+    w = np.asarray(w, dtype=float)
+    out = np.zeros(w.shape[:-1] + (3, 3))
+    out[..., 0, 1], out[..., 0, 2] = -w[..., 2], w[..., 1]
+    out[..., 1, 0], out[..., 1, 2] = w[..., 2], -w[..., 0]
+    out[..., 2, 0], out[..., 2, 1] = -w[..., 1], w[..., 0]
+    return out
+
+
+def hat6(xi: np.ndarray) -> np.ndarray:
+    """se(3) matrices (..., 4, 4) of twists (..., 6) ordered (v, w)."""
+    xi = np.asarray(xi, dtype=float)
+    out = np.zeros(xi.shape[:-1] + (4, 4))
+    out[..., :3, :3] = hat3(xi[..., 3:])
+    out[..., :3, 3] = xi[..., :3]
+    return out
+
+
+def adjoint(T: np.ndarray) -> np.ndarray:
+    """Adjoint matrices (..., 6, 6) ``[[R, hat(p) R], [0, R]]`` of transforms (..., 4, 4).
+
+    ``adjoint(T) @ xi`` expresses in frame a a twist given in frame b, for ``T = T_a_b``.
+    The formula is applied as written, so it also serves the paper's non-rigid matrices.
+    """
+    T = np.asarray(T, dtype=float)
+    R = T[..., :3, :3]
+    out = np.zeros(T.shape[:-2] + (6, 6))
+    out[..., :3, :3] = R
+    out[..., 3:, 3:] = R
+    out[..., :3, 3:] = hat3(T[..., :3, 3]) @ R
+    return out
+
+
+def inverse(T: np.ndarray) -> np.ndarray:
+    """Inverse of rigid transforms (..., 4, 4) (uses ``R^T``; see :func:`relative` otherwise)."""
+    T = np.asarray(T, dtype=float)
+    Rt = np.swapaxes(T[..., :3, :3], -1, -2)
+    out = np.zeros_like(T)
+    out[..., :3, :3] = Rt
+    out[..., :3, 3] = -(Rt @ T[..., :3, 3:])[..., 0]
+    out[..., 3, 3] = 1.0
+    return out
+
+
+def relative(T_a: np.ndarray, T_b: np.ndarray) -> np.ndarray:
+    """``T_a^-1 @ T_b`` by a linear solve, exact for non-rigid (first-order) matrices too."""
+    return np.linalg.solve(T_a, T_b)
+
+
+def project_to_se3(T: np.ndarray) -> np.ndarray:
+    """Nearest rigid transform: the rotation block replaced by its polar factor in SO(3)."""
+    T = np.array(T, dtype=float)
+    U, _, Vt = np.linalg.svd(T[..., :3, :3])
+    D = np.ones(T.shape[:-2] + (3,))
+    D[..., 2] = np.sign(np.linalg.det(U @ Vt))
+    T[..., :3, :3] = (U * D[..., None, :]) @ Vt
+    T[..., 3, :] = (0.0, 0.0, 0.0, 1.0)
+    return T
+
+
+def exp6(xi: np.ndarray) -> np.ndarray:
+    """Rigid transform ``Exp(xi)`` (4, 4) of one twist (6,), by Pinocchio."""
+    return pin.exp6(np.asarray(xi, dtype=float)).homogeneous
+
+
+def log6(T: np.ndarray) -> np.ndarray:
+    """Twist (6,) with ``Exp(log6(T)) == T`` for one transform; non-rigid input is projected first."""
+    T = project_to_se3(T)
+    return np.array(pin.log6(T).vector)
+
+
+def first_order(xi: np.ndarray) -> np.ndarray:
+    """The paper's differential error transform ``I + hat(xi)`` (eq. 9): Trans(d) Rot(delta), not rigid."""
+    return np.eye(4) + hat6(xi)
+
+
+def error_transform(xi: np.ndarray, first_order_mode: bool) -> np.ndarray:
+    """``Exp(xi)`` (rigid) or ``I + hat(xi)`` (the paper's first-order form)."""
+    return first_order(xi) if first_order_mode else exp6(xi)
+
+
+def joint_motion(twist: np.ndarray, amount: np.ndarray) -> np.ndarray:
+    """``Exp(twist * amount)`` (N, 4, 4) for a pure rotation ``(0, w)`` or pure translation ``(v, 0)`` twist."""
+    amount = np.asarray(amount, dtype=float)
+    v, w = twist[:3], twist[3:]
+    T = np.tile(np.eye(4), amount.shape + (1, 1))
+    if np.any(w):
+        K = hat3(w)
+        s, c = np.sin(amount)[..., None, None], np.cos(amount)[..., None, None]
+        T[..., :3, :3] = np.eye(3) + s * K + (1 - c) * (K @ K)
+    else:
+        T[..., :3, 3] = amount[..., None] * v
+    return T
+
+
+def rotation_angle(R: np.ndarray) -> np.ndarray:
+    """Rotation angles (...,) in [0, pi] of rotation matrices (..., 3, 3), robust near 0 and pi."""
+    R = np.asarray(R, dtype=float)
+    skew = np.stack([R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0],
+                     R[..., 1, 0] - R[..., 0, 1]], axis=-1)
+    trace = R[..., 0, 0] + R[..., 1, 1] + R[..., 2, 2]
+    return np.arctan2(0.5 * np.linalg.norm(skew, axis=-1), 0.5 * (trace - 1.0))
+
+
+def quaternion_to_matrix(quat_xyzw: np.ndarray) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) of unit quaternions (..., 4) ordered (x, y, z, w)."""
+    q = np.asarray(quat_xyzw, dtype=float)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    out = np.empty(q.shape[:-1] + (3, 3))
+    out[..., 0, 0] = 1 - 2 * (y * y + z * z)
+    out[..., 0, 1] = 2 * (x * y - z * w)
+    out[..., 0, 2] = 2 * (x * z + y * w)
+    out[..., 1, 0] = 2 * (x * y + z * w)
+    out[..., 1, 1] = 1 - 2 * (x * x + z * z)
+    out[..., 1, 2] = 2 * (y * z - x * w)
+    out[..., 2, 0] = 2 * (x * z - y * w)
+    out[..., 2, 1] = 2 * (y * z + x * w)
+    out[..., 2, 2] = 1 - 2 * (x * x + y * y)
+    return out
+
+
+def matrix_to_quaternion(R: np.ndarray) -> np.ndarray:
+    """Unit quaternions (..., 4) ordered (x, y, z, w), with w >= 0, of rotation matrices (..., 3, 3)."""
+    R = np.asarray(R, dtype=float)
+    flat = R.reshape(-1, 3, 3)
+    out = np.array([pin.Quaternion(project_to_se3(_pad(r))[:3, :3]).coeffs() for r in flat])
+    out[out[:, 3] < 0] *= -1.0
+    return out.reshape(R.shape[:-2] + (4,))
+
+
+def _pad(R: np.ndarray) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3] = R
+    return T
