@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -139,7 +139,6 @@ class CalibrationResult:
     before: ErrorStats
     after: ErrorStats
     sigma_scale: float
-    free: np.ndarray = field(repr=False)
 
 
 def error_stats(predicted: np.ndarray, data: MeasurementSet, measure: str) -> ErrorStats:
@@ -191,11 +190,11 @@ def null_space_combinations(null_si: np.ndarray, names, tol: float = 1e-9) -> tu
 class _Objective:
     """Weighted, optionally robust, residual vector and Jacobian in the scaled parameter metric."""
 
-    def __init__(self, linearizer: Linearizer, options: IdentifyOptions, scale: np.ndarray, free: np.ndarray):
+    def __init__(self, linearizer: Linearizer, options: IdentifyOptions, scale: np.ndarray):
         k = linearizer.k
         sigma = np.array([options.noise_m] * 3 + [options.noise_rad] * 3)[:k] if k == 6 else np.full(3, options.noise_m)
         self.w = 1.0 / sigma
-        self.options, self.scale, self.free = options, scale, free
+        self.options, self.scale = options, scale
 
     def robust_weights(self, r: np.ndarray) -> np.ndarray:
         e = np.linalg.norm(r * self.w, axis=1)
@@ -220,16 +219,16 @@ class _Objective:
         root = np.sqrt(self.robust_weights(lin.residuals))[:, None]
         y = (lin.residuals * self.w * root).reshape(-1)
         A = (lin.jacobian * (self.w[None, :, None] * root[:, :, None])).reshape(y.size, -1)
-        return y, A[:, self.free] * self.scale[self.free]
+        return y, A * self.scale
 
 
 def identify(model: KinematicModel, data: MeasurementSet, layout: ErrorLayout,
-             options: IdentifyOptions | None = None, measure: str | None = None, fixed=()) -> CalibrationResult:
+             options: IdentifyOptions | None = None, measure: str | None = None) -> CalibrationResult:
     """Identify the error parameters of ``layout`` on ``model`` from ``data``.
 
-    ``measure``: "pose" or "position" (default: what the data hold); ``fixed``: parameter names
-    held at zero. Returns a :class:`CalibrationResult`; ``converged`` says whether a stopping
-    criterion was met within ``options.max_iterations``.
+    ``measure``: "pose" or "position" (default: what the data hold). Returns a
+    :class:`CalibrationResult`; ``converged`` says whether a stopping criterion was met within
+    ``options.max_iterations``.
     """
     options = options or IdentifyOptions()
     measure = measure or data.measure
@@ -238,11 +237,8 @@ def identify(model: KinematicModel, data: MeasurementSet, layout: ErrorLayout,
     started = time.perf_counter()
     geometry = ErrorGeometry(model, layout)
     linearizer = Linearizer(geometry, data, measure, options.frame, options.jacobian)
-    free = np.ones(layout.size, dtype=bool)
-    for name in fixed:
-        free[layout.index(name)] = False
     scale = np.where(layout.is_length, options.length_unit_m, 1.0)
-    objective = _Objective(linearizer, options, scale, free)
+    objective = _Objective(linearizer, options, scale)
     first_order = options.update == "first_order"
     base_index = next((k for k, b in enumerate(layout.blocks) if b.kind == "base"), None)
 
@@ -271,17 +267,17 @@ def identify(model: KinematicModel, data: MeasurementSet, layout: ErrorLayout,
     for iterations in range(1, options.max_iterations + 1):
         y, A = objective.system(lin)
         B = A @ Vr
+        H, g = B.T @ B, B.T @ y
+        gauss_newton = np.linalg.lstsq(B, y, rcond=None)[0]
         accepted = False
         shrink = 1.0
         for _attempt in range(30):
             if options.damping == "lm":
-                H = B.T @ B
-                z = np.linalg.solve(H + damping * np.diag(np.maximum(np.diag(H), 1e-300)), B.T @ y)
+                z = np.linalg.solve(H + damping * np.diag(np.maximum(np.diag(H), 1e-300)), g)
             else:
-                z = np.linalg.lstsq(B, y, rcond=None)[0] * shrink
+                z = gauss_newton * shrink
             dz = Vr @ z
-            dx = np.zeros(layout.size)
-            dx[free] = dz * scale[free]
+            dx = dz * scale
             T_try, off_try = _compose(T, off, dx, layout, first_order)
             model_try = state_model(T_try, off_try)
             lin_try = linearize(model_try, T_try, off_try)
@@ -317,21 +313,18 @@ def identify(model: KinematicModel, data: MeasurementSet, layout: ErrorLayout,
         B = A @ Vr
         cov_z = np.linalg.pinv(B.T @ B) * sigma2
         cov = Vr @ cov_z @ Vr.T
-        std[free] = np.sqrt(np.maximum(np.diag(cov), 0.0)) * scale[free]
+        std = np.sqrt(np.maximum(np.diag(cov), 0.0)) * scale
     null_scaled = Vt[rank:]
-    null_si = np.zeros((null_scaled.shape[0], layout.size))
-    null_si[:, free] = null_scaled * scale[free]
-    identifiable = np.zeros(layout.size, dtype=bool)
-    identifiable[free] = np.linalg.norm(null_scaled, axis=0) < 1e-6 if null_scaled.size else True
+    identifiable = np.linalg.norm(null_scaled, axis=0) < 1e-6 if null_scaled.size else np.ones(layout.size, bool)
     names = layout.names
     return CalibrationResult(
         nominal=model, calibrated=current, layout=layout, parameters=params, std=_frozen(std),
-        identifiable=_frozen(identifiable), measure=measure, options=options, n_parameters=int(free.sum()),
-        n_identifiable=rank, singular_values=_frozen(sv), unidentifiable=null_space_combinations(null_si, names),
+        identifiable=_frozen(identifiable), measure=measure, options=options, n_parameters=layout.size,
+        n_identifiable=rank, singular_values=_frozen(sv), unidentifiable=null_space_combinations(null_scaled * scale, names),
         iterations=iterations, converged=converged, stop_reason=reason, step_norms=tuple(steps),
         costs=tuple(costs), time_s=elapsed, before=before,
         after=error_stats(lin.predicted, data.as_measure(measure), measure),
-        sigma_scale=float(np.sqrt(sigma2)), free=_frozen(free))
+        sigma_scale=float(np.sqrt(sigma2)))
 
 
 def _compose(T: np.ndarray, off: np.ndarray, dx: np.ndarray, layout: ErrorLayout, first_order: bool):

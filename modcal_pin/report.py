@@ -21,7 +21,6 @@ def report_dict(result: CalibrationResult, validation: tuple[ErrorStats, ErrorSt
             "value": float(result.parameters.values[k]),
             "std": float(result.std[k]),
             "unit": "m" if result.layout.is_length[k] else "rad",
-            "free": bool(result.free[k]),
             "identifiable": bool(result.identifiable[k]),
         })
     out = {

@@ -1,0 +1,123 @@
+"""The modcal command line: contracts of DESIGN section 5 (files, report keys, exit codes)."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from modcal_pin.cli import main
+from modcal_pin.measurements import read_csv
+from modcal_pin.model import from_urdf_file
+
+from conftest import arm, ur10_with_marker
+
+REPORT_KEYS = {"model", "measure", "n_parameters", "n_identifiable", "iterations", "converged", "time_s",
+               "calibration", "parameters", "unidentifiable"}
+
+
+def run(capsys, *argv):
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+@pytest.fixture(scope="module")
+def simulated(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("sim")
+    code = main(["simulate", "ur10", "--tool", "tool0", "--poses", "80", "--seed", "3",
+                 "--truth-out", str(folder / "truth.urdf"), "-o", str(folder / "data.csv"),
+                 "--validation-poses", "60", "--validation-out", str(folder / "valid.csv")])
+    assert code == 0
+    return folder
+
+
+def test_simulate_writes_data_and_truth(simulated):
+    data = read_csv(simulated / "data.csv")
+    assert len(data) == 80 and data.measure == "pose"
+    assert len(read_csv(simulated / "valid.csv")) == 60
+    truth = from_urdf_file(simulated / "truth.urdf", ["tool0"])
+    T = truth.frame_placements(data.values_for(truth.joints))
+    assert np.sqrt(np.mean(np.sum((T[:, :3, 3] - data.positions) ** 2, axis=1))) < 3e-4   # noise only
+
+
+@pytest.mark.parametrize("model_kind", ["6", "7"])
+def test_calibrate_writes_urdf_and_report(simulated, tmp_path, capsys, model_kind):
+    code, out, err = run(capsys, "calibrate", "ur10", simulated / "data.csv", "--tool", "tool0", "--model", model_kind,
+                         "--validate", simulated / "valid.csv", "-o", tmp_path / "cal.urdf", "--report", tmp_path / "r.json")
+    assert code == 0 and err == ""
+    assert "30 of" in out and "validation RMS" in out
+    report = json.loads((tmp_path / "r.json").read_text())
+    assert REPORT_KEYS <= set(report) and report["converged"] is True
+    assert report["n_identifiable"] == 30 and report["n_parameters"] == (42 if model_kind == "6" else 48)
+    for part in ("calibration", "validation"):
+        for when in ("before", "after"):
+            assert {"rms_position_m", "max_position_m", "rms_orientation_rad"} <= set(report[part][when])
+    assert report["validation"]["after"]["rms_position_m"] < 1.2e-4 < report["validation"]["before"]["rms_position_m"]
+    assert {"name", "value", "std"} <= set(report["parameters"][0])
+    calibrated = from_urdf_file(tmp_path / "cal.urdf", ["tool0"])
+    truth = from_urdf_file(simulated / "truth.urdf", ["tool0"])
+    q = np.random.default_rng(0).uniform(-3, 3, (50, 6))
+    err = np.linalg.norm(calibrated.frame_placements(q)[:, :3, 3] - truth.frame_placements(q)[:, :3, 3], axis=1)
+    assert err.max() < 1e-4
+
+
+def test_position_only_and_several_frames(tmp_path, capsys):
+    urdf = tmp_path / "marker.urdf"
+    urdf.write_text(ur10_with_marker())
+    code, out, _ = run(capsys, "simulate", urdf, "--tool", "tool0,marker", "--poses", "40", "--measure", "position",
+                       "--noise-mm", "0", "-o", tmp_path / "d.csv")
+    assert code == 0
+    assert read_csv(tmp_path / "d.csv").frames[:2] == ("tool0", "marker")
+    code, out, _ = run(capsys, "calibrate", urdf, tmp_path / "d.csv", "--tool", "tool0", "--tool", "marker",
+                       "--report", tmp_path / "r.json")
+    report = json.loads((tmp_path / "r.json").read_text())
+    assert code == 0 and report["measure"] == "position" and report["calibration"]["after"]["rms_position_m"] < 1e-9
+
+
+def test_bad_inputs_exit_1_with_one_line(simulated, tmp_path, capsys):
+    cases = [
+        ("calibrate", "ur10", tmp_path / "missing.csv", "--tool", "tool0"),
+        ("calibrate", "ur10", simulated / "data.csv", "--tool", "tool7"),
+        ("calibrate", "nonexistent.urdf", simulated / "data.csv", "--tool", "tool0"),
+        ("calibrate", "panda", simulated / "data.csv", "--tool", "panda_hand_tcp"),
+        ("simulate", "ur10", "--tool", "tool0", "--poses", "0", "-o", tmp_path / "x.csv"),
+        ("simulate", "ur10", "--tool", "wrist_3_link", "--poses", "5", "-o", tmp_path / "x.csv"),
+    ]
+    for argv in cases:
+        code, out, err = run(capsys, *argv)
+        assert code == 1, argv
+        assert err.count("\n") == 1 and err.startswith("modcal: error: ") and "Traceback" not in err, err
+
+
+def test_inputs_are_never_overwritten(simulated, capsys):
+    before = (simulated / "data.csv").read_bytes()
+    code, _, err = run(capsys, "calibrate", "ur10", simulated / "data.csv", "--tool", "tool0",
+                       "-o", simulated / "data.csv")
+    assert code == 1 and "also an input" in err
+    assert (simulated / "data.csv").read_bytes() == before
+
+
+def test_failed_run_leaves_existing_outputs_alone(simulated, tmp_path, capsys):
+    out = tmp_path / "cal.urdf"
+    out.write_text("previous")
+    bad = tmp_path / "bad.csv"
+    bad.write_text("x,y,z\n1,2\n")
+    code, _, _ = run(capsys, "calibrate", "ur10", simulated / "data.csv", "--tool", "tool0",
+                     "--validate", bad, "-o", out, "--report", tmp_path / "r.json")
+    assert code == 1 and out.read_text() == "previous" and not (tmp_path / "r.json").exists()
+
+
+def test_usage_errors_exit_2_and_help_exits_0(capsys):
+    assert main(["calibrate"]) == 2
+    assert "usage" in capsys.readouterr().err
+    assert main(["--help"]) == 0
+    assert "simulate" in capsys.readouterr().out
+    assert main(["calibrate", "--help"]) == 0
+    assert "examples:" in capsys.readouterr().out
+
+
+def test_console_script_runs():
+    done = subprocess.run([sys.executable, "-m", "modcal_pin.cli", "--help"], capture_output=True, text=True)
+    assert done.returncode == 0 and "calibrate" in done.stdout

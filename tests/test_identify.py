@@ -1,0 +1,166 @@
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from modcal_pin.errors import error_layout
+from modcal_pin.exceptions import InvalidValueError, UnknownNameError
+from modcal_pin.identify import IdentifyOptions, evaluate, identify
+from modcal_pin.measurements import MeasurementSet
+from modcal_pin.model import from_urdf_text
+from modcal_pin.testing import assert_se3_close
+
+from conftest import arm, dataset, paper_model, perturbed, ur10_with_marker
+from test_model import TWO_BRANCHES
+
+
+def held_out_poses(result, truth, seed=99, n=100):
+    check = dataset(truth, n, seed)
+    values = check.values_for(truth.joints)
+    index = check.frame_index_for(truth.frames)
+    return result.calibrated.frame_placements(values, index), truth.frame_placements(values, index)
+
+
+@pytest.mark.parametrize("name", ["ur10", "panda", "tiago_no_hand"])
+@pytest.mark.parametrize("offsets", [False, True])
+def test_noise_free_rigid_errors_are_fitted_exactly(name, offsets):
+    model = arm(name)
+    truth, _ = perturbed(model, seed=1)
+    result = identify(model, dataset(truth, 60, seed=2), error_layout(model, offsets=offsets))
+    assert result.converged
+    predicted, expected = held_out_poses(result, truth)
+    assert_se3_close(predicted, expected, atol_m=1e-9, atol_rad=1e-9)
+    assert result.after.rms_position_m < 1e-12 < result.before.rms_position_m
+
+
+def test_chain_with_a_prismatic_joint_is_fitted_exactly(paper_cases):
+    model, _ = paper_model(paper_cases["example2"])   # the paper's SCARA: R, R, R, P, parallel axes
+    truth, _ = perturbed(model, seed=4, tool=False)
+    result = identify(model, dataset(truth, 40, seed=5), error_layout(model, tool=False))
+    predicted, expected = held_out_poses(result, truth)
+    assert_se3_close(predicted, expected, atol_m=1e-9, atol_rad=1e-9)
+    assert (result.n_parameters, result.n_identifiable) == (24, 18)
+
+
+@pytest.mark.parametrize("name,r,p", [("ur10", 6, 0), ("panda", 7, 0), ("tiago_no_hand", 7, 1)])
+def test_identifiable_count_for_full_poses_is_4r_2p_6(name, r, p):
+    model = arm(name)
+    truth, _ = perturbed(model, seed=0)
+    for offsets in (False, True):
+        result = identify(model, dataset(truth, 50, seed=1), error_layout(model, offsets=offsets))
+        assert result.n_identifiable == 4 * r + 2 * p + 6
+        assert result.n_parameters == (7 if offsets else 6) * (r + p) + 6
+        assert len(result.unidentifiable) == result.n_parameters - result.n_identifiable
+        assert result.singular_values.shape == (result.n_parameters,)
+
+
+def test_position_only_identifiable_counts_and_named_losses():
+    off_axis = from_urdf_text(ur10_with_marker(), ["marker"])
+    truth, _ = perturbed(off_axis, seed=3)
+    data = dataset(truth, 60, seed=4, measure="position")
+    result = identify(off_axis, data, error_layout(off_axis))
+    assert result.n_identifiable == 4 * 6 + 3 == 27
+    tool_rotations = {f"marker_joint.r{a}" for a in "xyz"}
+    assert tool_rotations <= {name for c in result.unidentifiable for name, _ in c.coefficients}
+    predicted, expected = held_out_poses(result, truth)
+    assert np.max(np.linalg.norm(predicted[:, :3, 3] - expected[:, :3, 3], axis=1)) < 1e-9
+
+    on_axis = arm("ur10")   # tool0 lies on the wrist_3 axis: two more directions are invisible
+    truth, _ = perturbed(on_axis, seed=3)
+    result_on = identify(on_axis, dataset(truth, 60, seed=4, measure="position"), error_layout(on_axis))
+    assert result_on.n_identifiable == 25
+    texts = [c.text for c in result_on.unidentifiable]
+    assert len(texts) == 42 - 25
+    wrist3 = [t for t in texts if "wrist_3_joint.r" in t and "tool0" not in t]
+    assert len(wrist3) >= 2, texts
+
+
+def test_several_frames_of_a_tree_at_once():
+    model = from_urdf_text(TWO_BRANCHES, ["tip_b", "tip_c"])
+    truth, _ = perturbed(model, seed=6)
+    data = dataset(truth, 40, seed=7)
+    assert set(data.frames) == {"tip_b", "tip_c"}
+    result = identify(model, data, error_layout(model))
+    predicted, expected = held_out_poses(result, truth)
+    assert_se3_close(predicted, expected, atol_m=1e-9, atol_rad=1e-9)
+
+
+def test_iteration_limit_is_reported_not_hidden():
+    model = arm("ur10")
+    truth, _ = perturbed(model, seed=1, error_m=2e-2, error_rad=2e-2)
+    result = identify(model, dataset(truth, 30, seed=2), error_layout(model), IdentifyOptions(max_iterations=1))
+    assert result.iterations == 1 and not result.converged and result.stop_reason == "reached the iteration limit"
+    assert np.all(np.isfinite(result.parameters.values)) and np.all(np.isfinite(result.std))
+
+
+def test_robust_loss_resists_outliers():
+    model = arm("ur10")
+    truth, _ = perturbed(model, seed=8)
+    clean = dataset(truth, 100, seed=9, noise_m=5e-5, noise_rad=1e-4)
+    positions = np.array(clean.positions)
+    positions[::10] += 0.01                      # every tenth measurement is 10 mm off
+    dirty = MeasurementSet(clean.joint_names, clean.joint_values, positions, clean.rotations)
+    held_out = dataset(truth, 100, seed=10)
+    options = dict(noise_m=5e-5, noise_rad=1e-4)
+    plain = evaluate(identify(model, dirty, error_layout(model), IdentifyOptions(**options)).calibrated, held_out)
+    robust_result = identify(model, dirty, error_layout(model), IdentifyOptions(loss="soft_l1", **options))
+    robust = evaluate(robust_result.calibrated, held_out)
+    assert robust.rms_position_m < 0.2 * plain.rms_position_m
+    assert robust.rms_position_m < 1e-4
+
+
+def test_levenberg_marquardt_reaches_the_same_fit():
+    model = arm("panda")
+    truth, _ = perturbed(model, seed=2, error_m=5e-3, error_rad=5e-3)
+    data = dataset(truth, 40, seed=3)
+    result = identify(model, data, error_layout(model), IdentifyOptions(damping="lm"))
+    assert result.converged
+    predicted, expected = held_out_poses(result, truth)
+    assert_se3_close(predicted, expected, atol_m=1e-9, atol_rad=1e-9)
+
+
+def test_reported_standard_deviations_match_the_scatter():
+    model = arm("ur10")
+    truth, _ = perturbed(model, seed=12)
+    base = dataset(truth, 100, seed=13)
+    layout = error_layout(model)
+    exact = truth.frame_placements(base.values_for(model.joints))
+    estimates, reported, scales = [], None, []
+    rng = np.random.default_rng(14)
+    for _ in range(25):
+        positions = exact[:, :3, 3] + rng.normal(0, 1e-4, (len(base), 3))
+        spins = rng.normal(0, 1e-5, (len(base), 3))
+        rotations = np.array([R @ pin.exp3(w) for R, w in zip(exact[:, :3, :3], spins)])
+        data = MeasurementSet(base.joint_names, base.joint_values, positions, rotations)
+        result = identify(model, data, layout, IdentifyOptions(noise_m=1e-4, noise_rad=1e-5))
+        estimates.append(result.parameters.values)
+        reported = result.std
+        scales.append(result.sigma_scale)
+    spread = np.std(estimates, axis=0)
+    identifiable = result.identifiable & (reported > 0)
+    assert identifiable.sum() >= 10
+    ratio = spread[identifiable] / reported[identifiable]
+    assert 0.5 < np.median(ratio) < 1.5
+    assert 0.9 < np.mean(scales) < 1.1   # weights equal the true noise -> a-posteriori scale near 1
+
+
+@pytest.mark.parametrize("options,message", [
+    (dict(noise_m=0.0), "noise_m = 0.0"),
+    (dict(step_tol=2.0), r"step_tol = 2.0; it must be in \[0, 1\)"),
+    (dict(max_iterations=0), "max_iterations = 0"),
+    (dict(update="exp"), "update = 'exp'"),
+    (dict(loss="cauchy"), "loss = 'cauchy'"),
+    (dict(update="first_order", jacobian="regressor"), "need jacobian='adjoint'"),
+])
+def test_bad_options(options, message):
+    with pytest.raises(InvalidValueError, match=message):
+        IdentifyOptions(**options)
+
+
+def test_bad_measure_and_missing_joints():
+    model = arm("ur10")
+    data = dataset(model, 5, seed=0)
+    with pytest.raises(InvalidValueError, match="measure 'orientation'"):
+        identify(model, data, error_layout(model), measure="orientation")
+    partial = MeasurementSet(data.joint_names[:5], data.joint_values[:, :5], data.positions, data.rotations)
+    with pytest.raises(UnknownNameError, match="wrist_3_joint"):
+        identify(model, partial, error_layout(model))
