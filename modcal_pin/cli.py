@@ -29,6 +29,10 @@ EPILOG_SIMULATE = """examples:
   modcal simulate robot.urdf --tool tcp --poses 50 --measure position --noise-mm 0.1 \\
       --validation-poses 100 --validation-out valid.csv --truth-out truth.urdf -o data.csv
 """
+EPILOG_EVALUATE = """examples:
+  modcal evaluate calibrated.urdf valid.csv --tool tool0
+  modcal evaluate ur10 valid.csv --tool tool0 --json
+"""
 EPILOG_CALIBRATE = """examples:
   modcal calibrate ur10 data.csv --tool tool0 -o calibrated.urdf --report report.json
   modcal calibrate robot.urdf data.csv --tool tcp --model 7 --validate valid.csv \\
@@ -107,6 +111,17 @@ def build_parser() -> argparse.ArgumentParser:
                      help="Levenberg-Marquardt damping of the steps (default none)")
     cal.add_argument("-o", "--output", metavar="URDF", help="calibrated URDF to write")
     cal.add_argument("--report", metavar="JSON", help="report to write (JSON)")
+
+    ev = commands.add_parser("evaluate", help="score a robot model on measurements (e.g. a calibrated URDF on "
+                             "held-out data)", epilog=EPILOG_EVALUATE, formatter_class=argparse.RawDescriptionHelpFormatter)
+    _add_robot_arguments(ev)
+    ev.add_argument("data", metavar="DATA.csv", help="measurements (CSV, see README)")
+    ev.add_argument("--measure", choices=("pose", "position"), default=None,
+                    help="compare full poses or positions only (default: what the data hold)")
+    ev.add_argument("--units", choices=("m", "mm"), default="m", help="length unit of the data file (default m)")
+    ev.add_argument("--angle-units", choices=("rad", "deg"), default="rad",
+                    help="unit of revolute joint columns in the data file (default rad)")
+    ev.add_argument("--json", action="store_true", help="print the figures as JSON")
     return parser
 
 
@@ -179,7 +194,23 @@ def run_calibrate(args) -> int:
     return 0
 
 
-COMMANDS = {"simulate": run_simulate, "calibrate": run_calibrate}
+def run_evaluate(args) -> int:
+    model = load_model(args.robot, ",".join(args.tool), args.package_dir)
+    prismatic = [j for j, kind in zip(model.joints, model.joint_kinds) if kind == "prismatic"]
+    data = read_csv(args.data, length_unit=args.units, angle_unit=args.angle_units, prismatic_joints=prismatic)
+    stats = evaluate(model, data, args.measure)
+    if args.json:
+        print(json.dumps(stats.as_dict()))
+        return 0
+    line = (f"{model.name} on {len(data)} measurements: RMS position error {_millimetres(stats.rms_position_m)}, "
+            f"max {_millimetres(stats.max_position_m)}")
+    if stats.rms_orientation_rad is not None:
+        line += f"; RMS orientation error {stats.rms_orientation_rad * 1e3:.4f} mrad"
+    print(line)
+    return 0
+
+
+COMMANDS = {"simulate": run_simulate, "calibrate": run_calibrate, "evaluate": run_evaluate}
 
 
 def main(argv=None) -> int:

@@ -121,3 +121,12 @@ def test_usage_errors_exit_2_and_help_exits_0(capsys):
 def test_console_script_runs():
     done = subprocess.run([sys.executable, "-m", "modcal_pin.cli", "--help"], capture_output=True, text=True)
     assert done.returncode == 0 and "calibrate" in done.stdout
+
+
+def test_evaluate_scores_the_truth_at_the_noise_floor(simulated, capsys):
+    code, out, _ = run(capsys, "evaluate", simulated / "truth.urdf", simulated / "valid.csv", "--tool", "tool0", "--json")
+    stats = json.loads(out)
+    assert code == 0 and stats["n"] == 60
+    assert 0.5 * np.sqrt(3) * 0.05e-3 < stats["rms_position_m"] < 1.5 * np.sqrt(3) * 0.05e-3
+    code, out, _ = run(capsys, "evaluate", "ur10", simulated / "valid.csv", "--tool", "tool0")
+    assert code == 0 and "RMS position error" in out
