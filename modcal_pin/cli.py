@@ -10,13 +10,14 @@ import argparse
 import json
 import logging
 import sys
+import time
 import traceback
 
 import numpy as np
 
 from .errors import apply_errors, error_layout
 from .exceptions import ModcalError
-from .export import export_urdf
+from .export import calibrated_origins, calibration_hash, export_urdf, overlay_yaml
 from .files import refuse_overwriting_inputs, write_atomic
 from .identify import IdentifyOptions, evaluate, identify
 from .measurements import read_csv, write_csv
@@ -111,6 +112,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="Levenberg-Marquardt damping of the steps (default none)")
     cal.add_argument("-o", "--output", metavar="URDF", help="calibrated URDF to write")
     cal.add_argument("--report", metavar="JSON", help="report to write (JSON)")
+    cal.add_argument("--overlay", metavar="YAML", help="per-joint origin changes to write (YAML, UR style)")
 
     ev = commands.add_parser("evaluate", help="score a robot model on measurements (e.g. a calibrated URDF on "
                              "held-out data)", epilog=EPILOG_EVALUATE, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -123,6 +125,17 @@ def build_parser() -> argparse.ArgumentParser:
                     help="unit of revolute joint columns in the data file (default rad)")
     ev.add_argument("--json", action="store_true", help="print the figures as JSON")
     return parser
+
+
+class _Progress:
+    """Prints iteration progress on stderr once a run has taken longer than a couple of seconds."""
+
+    def __init__(self, what: str, after_s: float = 2.0):
+        self.what, self.after_s, self.started = what, after_s, time.perf_counter()
+
+    def __call__(self, iteration: int, cost: float, step: float) -> None:
+        if time.perf_counter() - self.started > self.after_s:
+            print(f"{self.what}: iteration {iteration}, cost {cost:.6g}, step {step:.3g}", file=sys.stderr, flush=True)
 
 
 def _millimetres(value: float) -> str:
@@ -159,7 +172,7 @@ def run_simulate(args) -> int:
 
 
 def run_calibrate(args) -> int:
-    refuse_overwriting_inputs([args.output, args.report], [args.robot, args.data, args.validate])
+    refuse_overwriting_inputs([args.output, args.report, args.overlay], [args.robot, args.data, args.validate])
     model = load_model(args.robot, ",".join(args.tool), args.package_dir)
     prismatic = [j for j, kind in zip(model.joints, model.joint_kinds) if kind == "prismatic"]
     data = read_csv(args.data, length_unit=args.units, angle_unit=args.angle_units, prismatic_joints=prismatic)
@@ -168,18 +181,20 @@ def run_calibrate(args) -> int:
     options = IdentifyOptions(noise_m=args.noise_mm * 1e-3, noise_rad=args.noise_mrad * 1e-3,
                               max_iterations=args.max_iterations, loss=args.loss, damping=args.damping)
     logging.getLogger(__name__).info("identifying %d parameters from %d measurements", layout.size, len(data))
-    result = identify(model, data, layout, options, measure=measure)
+    result = identify(model, data, layout, options, measure=measure, progress=_Progress("identification"))
     validation = None
     if args.validate:
         held_out = read_csv(args.validate, length_unit=args.units, angle_unit=args.angle_units,
                             prismatic_joints=prismatic)
         validation = (evaluate(model, held_out, measure), evaluate(result.calibrated, held_out, measure))
     urdf_text = export_urdf(model, result.calibrated, layout) if args.output else None
-    report = report_dict(result, validation)
-    if urdf_text is not None:
-        write_atomic(args.output, urdf_text)
-    if args.report:
-        write_atomic(args.report, json.dumps(report, indent=2) + "\n")
+    overlay = overlay_yaml(model, result.calibrated, layout) if args.overlay else None
+    digest = calibration_hash(calibrated_origins(model, result.calibrated, layout)) if model.source_urdf else None
+    report = report_dict(result, validation, {"calibration_hash": digest})
+    for path, text in ((args.output, urdf_text), (args.overlay, overlay),
+                       (args.report, json.dumps(report, indent=2) + "\n")):
+        if path:
+            write_atomic(path, text)
     print(f"{model.name}: {result.n_identifiable} of {result.n_parameters} parameters identifiable, "
           f"{result.iterations} iterations, {'converged' if result.converged else 'NOT converged'} "
           f"({result.stop_reason}), {result.time_s:.3f} s")
@@ -188,7 +203,7 @@ def run_calibrate(args) -> int:
     if validation is not None:
         print(f"validation RMS position error {_millimetres(validation[0].rms_position_m)} -> "
               f"{_millimetres(validation[1].rms_position_m)}")
-    written = [p for p in (args.output, args.report) if p]
+    written = [p for p in (args.output, args.overlay, args.report) if p]
     if written:
         print("wrote " + ", ".join(written))
     return 0

@@ -8,7 +8,11 @@ calibrated local origin (joint offsets baked in, since Pinocchio and most consum
 
 from __future__ import annotations
 
+import hashlib
+
 import numpy as np
+import pinocchio as pin
+import yaml
 from lxml import etree
 
 from .errors import ErrorGeometry, ErrorLayout
@@ -55,3 +59,33 @@ def export_urdf(nominal: KinematicModel, calibrated: KinematicModel, layout: Err
     head = text.lstrip()
     declaration = head[:head.index("?>") + 2] + "\n" if head.startswith("<?xml") else ""
     return declaration + body + ("\n" if text.endswith("\n") else "")
+
+
+def calibration_hash(origins: dict[str, np.ndarray]) -> str:
+    """A content hash of calibrated origins: the same calibration always gets the same ``calib_...`` name."""
+    digest = hashlib.sha256()
+    for name in sorted(origins):
+        digest.update(name.encode("utf-8"))
+        digest.update(np.ascontiguousarray(np.round(origins[name], 12), dtype="<f8").tobytes())
+    return "calib_" + digest.hexdigest()[:16]
+
+
+def _pose_entry(T: np.ndarray) -> dict[str, float]:
+    roll, pitch, yaw = (float(v) for v in pin.rpy.matrixToRpy(T[:3, :3]))
+    x, y, z = (float(v) for v in T[:3, 3])
+    return {"x": x, "y": y, "z": z, "roll": roll, "pitch": pitch, "yaw": yaw}
+
+
+def overlay_yaml(nominal: KinematicModel, calibrated: KinematicModel, layout: ErrorLayout) -> str:
+    """A small YAML of the per-joint changes, UR-calibration style: for each edited joint its
+    calibrated and nominal ``<origin>`` as x, y, z [m] and roll, pitch, yaw [rad] (URDF rpy)."""
+    new = calibrated_origins(nominal, calibrated, layout)
+    old = calibrated_origins(nominal, nominal, layout)
+    document = {
+        "robot": nominal.name,
+        "hash": calibration_hash(new),
+        "units": "m, rad; origin of each joint in its parent link (URDF <origin> xyz, rpy)",
+        "kinematics": {name: _pose_entry(T) for name, T in new.items()},
+        "nominal": {name: _pose_entry(T) for name, T in old.items()},
+    }
+    return "# modcal_pin calibration overlay\n" + yaml.safe_dump(document, sort_keys=False, default_flow_style=False)

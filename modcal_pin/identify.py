@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -223,12 +224,13 @@ class _Objective:
 
 
 def identify(model: KinematicModel, data: MeasurementSet, layout: ErrorLayout,
-             options: IdentifyOptions | None = None, measure: str | None = None) -> CalibrationResult:
+             options: IdentifyOptions | None = None, measure: str | None = None,
+             progress: Callable[[int, float, float], None] | None = None) -> CalibrationResult:
     """Identify the error parameters of ``layout`` on ``model`` from ``data``.
 
-    ``measure``: "pose" or "position" (default: what the data hold). Returns a
-    :class:`CalibrationResult`; ``converged`` says whether a stopping criterion was met within
-    ``options.max_iterations``.
+    ``measure``: "pose" or "position" (default: what the data hold); ``progress`` is called after
+    each iteration with (iteration, weighted cost, step norm). Returns a :class:`CalibrationResult`;
+    ``converged`` says whether a stopping criterion was met within ``options.max_iterations``.
     """
     options = options or IdentifyOptions()
     measure = measure or data.measure
@@ -296,6 +298,8 @@ def identify(model: KinematicModel, data: MeasurementSet, layout: ErrorLayout,
         T, off, current, lin, cost = T_try, off_try, model_try, lin_try, cost_try
         costs.append(cost)
         log.debug("iteration %d: step %.3e, cost %.6e", iterations, steps[-1], cost)
+        if progress is not None:
+            progress(iterations, cost, steps[-1])
         if steps[-1] <= options.step_tol:
             converged, reason = True, "step below tolerance"
             break

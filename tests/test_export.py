@@ -142,3 +142,25 @@ def test_cannot_export_without_urdf():
     fo = apply_errors(model, ErrorParameters.zeros(error_layout(model)), mode="first_order")
     with pytest.raises(ModcalError, match="non-rigid"):
         export_urdf(model, fo, error_layout(model))
+
+
+def test_overlay_and_hash():
+    import yaml
+
+    from modcal_pin.export import calibrated_origins, calibration_hash, overlay_yaml
+
+    model = arm("ur10")
+    layout = error_layout(model)
+    x = ErrorParameters(layout, np.random.default_rng(8).normal(0, 1e-3, layout.size))
+    calibrated = apply_errors(model, x)
+    document = yaml.safe_load(overlay_yaml(model, calibrated, layout))
+    assert set(document["kinematics"]) == set(model.joints) | {"wrist_3_link-tool0_fixed_joint"}
+    entry = document["kinematics"]["elbow_joint"]
+    assert set(entry) == {"x", "y", "z", "roll", "pitch", "yaw"}
+    origin = calibrated_origins(model, calibrated, layout)["elbow_joint"]
+    nominal = calibrated_origins(model, model, layout)["elbow_joint"]
+    assert entry["z"] == origin[2, 3] and document["nominal"]["elbow_joint"]["z"] == nominal[2, 3] != origin[2, 3]
+    digest = calibration_hash(calibrated_origins(model, calibrated, layout))
+    assert document["hash"] == digest and digest.startswith("calib_")
+    assert digest == calibration_hash(calibrated_origins(model, apply_errors(model, x), layout))
+    assert digest != calibration_hash(calibrated_origins(model, model, layout))
