@@ -1,0 +1,17 @@
+"""The example scripts run and say what they promise."""
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+EXAMPLES = Path(__file__).parent.parent / "examples"
+
+
+def test_calibrate_ur10_example(tmp_path):
+    done = subprocess.run([sys.executable, str(EXAMPLES / "calibrate_ur10.py"), str(tmp_path)],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    errors = dict(re.findall(r"held-out RMS position error, (\w+).*: ([\d.]+) mm", done.stdout))
+    assert float(errors["calibrated"]) < 1.1 * float(errors["true"]) < 0.05 * float(errors["nominal"])
+    assert (tmp_path / "calibrated.urdf").read_text().startswith("<?xml")
