@@ -1,0 +1,206 @@
+"""AIM files (Assembly Incidence Matrix, Chen & Yang 1997) and the immutable :class:`Assembly`.
+
+Rows of an AIM are link modules (row 0 is the base), columns are joints (connectors), and entry
+(i, j) is the port vector ``(a,b)`` of the socket of module i that joint j is fastened to, or 0:
+``a`` is the socket's outward face normal and ``b`` the connector orientation, both one of
+``x, -x, y, -y, z, -z`` (a ``+`` may be written) and ``a`` perpendicular to ``b``.
+
+Two file forms (YAML or JSON) load to the same :class:`Assembly`:
+
+* **matrix form** (DESIGN section 4, a paper AIM typed in verbatim)::
+
+      name: scara                      # optional (default: the file name)
+      links:  [Lr1, Lc1, Lr1, Lc1, Lr1, Lp2, Lc2]   # the AIM's last column; row 0 is the base
+      joints: [Jr1, Jv1, Jr1, Jv1, Jr2, Jp3]        # the AIM's last row
+      aim:                                          # one row per link, one entry per joint
+        - ["(z,-y)", 0, 0, 0, 0, 0]
+        - ...
+
+  Quote port vectors inside ``[...]`` (YAML splits flow lists at commas). The paper's augmented
+  matrix (link types as the last column, joint types as the last row, corner 0) is accepted as
+  ``aim`` alone, and a row-0 link type may carry the paper's ``(base)`` note. Modules are named
+  ``v0, v1, ...`` by row and joints ``e1, e2, ...`` by column.
+
+* **keyed form**, named modules and a list of connections::
+
+      name: scara
+      modules: {base: Lr1, column: Lc1, ...}         # in row order; the first is the base
+      connections:                                  # in column order
+        - {name: shoulder, type: Jr1, ports: {base: "(z,-y)", column: "(-x,y)"}}
+
+  A connection's ``name`` defaults to ``e<k>`` (its column number).
+
+**Names in the generated URDF** (:mod:`modcal_pin.assembly_urdf`), functions of the AIM only, so
+measurement files and calibrations survive a rebuild: one link per module, named as the module
+(``v0`` .. or the keyed name); one joint per column, named as the column (``e1`` .. or the keyed
+name), revolute for ``Jr``, prismatic for ``Jp`` and fixed for the virtual ``Jv`` connectors; and
+for every leaf module ``m`` (a module other than the base with no child) an end-effector link
+``m_ee`` at the module centre on a fixed joint ``m_ee_joint`` (it can carry a tool calibration
+block). Names are letters, digits, ``_`` and ``-``, start with a letter or ``_``, and are unique
+across modules, joints and the generated end-effector names.
+
+Structure (shape, port syntax, two entries per column, one connector per socket, a tree reaching
+every module from the base) is checked on loading (:class:`~modcal_pin.assembly.Assembly`); what
+depends on the module catalog (types, sockets, sizes, actuated sockets) is checked when compiling
+(:func:`modcal_pin.assembly_urdf.compile_assembly`).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+from pathlib import Path
+from typing import Mapping
+
+import yaml
+
+from .assembly import EE_JOINT, EE_LINK, Assembly, Port, parse_port
+from .exceptions import InvalidValueError, ModcalError, UnknownNameError
+
+__all__ = ["Assembly", "EE_JOINT", "EE_LINK", "Port", "load_assembly", "parse_port"]
+
+_BASE_NOTE = re.compile(r"\s*\(\s*base\s*\)\s*$", re.IGNORECASE)
+_MATRIX_KEYS = {"name", "description", "links", "joints", "aim"}
+_KEYED_KEYS = {"name", "description", "modules", "connections"}
+
+
+# -- loading ---------------------------------------------------------------------------------------
+def load_assembly(source) -> Assembly:
+    """An :class:`Assembly` from an AIM file (YAML, or JSON for ``*.json``) or a mapping.
+
+    The mapping (or file) is in the matrix form (key ``aim``) or the keyed form (key ``modules``);
+    see the module docstring. Raises :class:`InvalidValueError` / :class:`UnknownNameError` naming the
+    row or column at fault and what is allowed.
+    """
+    if isinstance(source, Mapping):
+        return _from_mapping(source, "assembly", "AIM")
+    if isinstance(source, (str, os.PathLike)):
+        path = Path(source)
+        if not path.is_file():
+            raise ModcalError(f"AIM file {str(source)!r} does not exist")
+        try:
+            text = path.read_text(encoding="utf-8")
+            data = json.loads(text) if path.suffix.lower() == ".json" else yaml.safe_load(text)
+        except (OSError, UnicodeDecodeError) as err:
+            raise ModcalError(f"cannot read AIM file {str(path)!r}: {err}") from None
+        except (yaml.YAMLError, json.JSONDecodeError) as err:
+            raise InvalidValueError(f"AIM file {str(path)!r} is not valid YAML/JSON: {err}") from None
+        if not isinstance(data, Mapping):
+            raise InvalidValueError(f"AIM file {str(path)!r} must hold a mapping with 'aim' (matrix form) or "
+                                    "'modules' and 'connections' (keyed form)")
+        try:
+            return _from_mapping(data, path.stem, f"AIM file {str(path)!r}")
+        except (InvalidValueError, UnknownNameError) as err:
+            raise type(err)(f"{path}: {err}") from None
+    raise InvalidValueError(f"cannot load an AIM from a {type(source).__name__}; give a file path or a mapping")
+
+
+def _from_mapping(data: Mapping, default_name: str, where: str) -> Assembly:
+    name = data.get("name", default_name)
+    if "aim" in data:
+        _check_keys(data, _MATRIX_KEYS, where, "matrix")
+        return _from_matrix(data, str(name) if name is not None else default_name)
+    if "modules" in data:
+        _check_keys(data, _KEYED_KEYS, where, "keyed")
+        return _from_keyed(data, str(name) if name is not None else default_name)
+    raise InvalidValueError(f"{where} has neither 'aim' (matrix form: links, joints, aim) nor 'modules' (keyed "
+                            f"form: modules, connections); keys found: {sorted(map(str, data))}")
+
+
+def _check_keys(data: Mapping, allowed: set, where: str, form: str) -> None:
+    unknown = sorted(map(str, set(data) - allowed))
+    if unknown:
+        raise InvalidValueError(f"{where}: unknown keys {unknown} for the {form} form; allowed: {sorted(allowed)}")
+
+
+def _type_name(value, what: str) -> str:
+    if not isinstance(value, str) or not value.strip():
+        raise InvalidValueError(f"{what} has the type {value!r}; a type is a catalog name such as Lr1 or Jr1")
+    return value.strip()
+
+
+def _from_matrix(data: Mapping, name: str) -> Assembly:
+    aim, links, joints = data.get("aim"), data.get("links"), data.get("joints")
+    if not isinstance(aim, list) or not aim or not all(isinstance(r, list) for r in aim):
+        raise InvalidValueError("'aim' must be a list of rows, each a list of port vectors or 0")
+    if links is None and joints is None:  # the paper's augmented matrix: types in the last row and column
+        width = len(aim[0])
+        for i, row in enumerate(aim):
+            if len(row) != width:
+                raise InvalidValueError(f"row {i} of the augmented AIM has {len(row)} entries; every row needs "
+                                        f"{width} (the matrix is ragged)")
+        if len(aim) < 2 or width < 1:
+            raise InvalidValueError("an augmented AIM needs the joint-type row and the link-type column")
+        links, joints = [row[-1] for row in aim[:-1]], aim[-1][:-1]
+        if parse_port(aim[-1][-1], "augmented AIM corner") is not None:
+            raise InvalidValueError(f"the corner of the augmented AIM is {aim[-1][-1]!r}; it must be 0")
+        aim = [row[:-1] for row in aim[:-1]]
+    elif links is None or joints is None:
+        raise InvalidValueError("the matrix form needs both 'links' (the link-type column) and 'joints' (the "
+                                "joint-type row), or neither (the paper's augmented matrix in 'aim')")
+    if not isinstance(links, list) or not isinstance(joints, list):
+        raise InvalidValueError("'links' and 'joints' must be lists of type names")
+    module_types = []
+    for i, t in enumerate(links):
+        t = _type_name(t, f"row {i}")
+        if _BASE_NOTE.search(t):
+            if i:
+                raise InvalidValueError(f"row {i} has the type {t!r}; only row 0 is the base")
+            t = _BASE_NOTE.sub("", t)
+        module_types.append(t)
+    joint_types = [_type_name(t, f"column {j + 1}") for j, t in enumerate(joints)]
+    if len(aim) != len(module_types):
+        raise InvalidValueError(f"'aim' has {len(aim)} rows but 'links' lists {len(module_types)} module types; "
+                                "one row per module")
+    ports = []
+    for i, row in enumerate(aim):
+        if len(row) != len(joint_types):
+            raise InvalidValueError(f"row {i} (v{i}, {module_types[i]}) has {len(row)} entries; every row needs "
+                                    f"{len(joint_types)}, one per joint in 'joints' (the matrix is ragged)")
+        ports.append(tuple(parse_port(v, f"row {i} (v{i}), column {j + 1} (e{j + 1})") for j, v in enumerate(row)))
+    return Assembly(name, tuple(f"v{i}" for i in range(len(module_types))), tuple(module_types),
+                    tuple(f"e{j + 1}" for j in range(len(joint_types))), tuple(joint_types), tuple(ports))
+
+
+def _from_keyed(data: Mapping, name: str) -> Assembly:
+    raw, connections = data.get("modules"), data.get("connections", [])
+    if isinstance(raw, Mapping):
+        items = [(str(k), v) for k, v in raw.items()]
+    elif isinstance(raw, list) and all(isinstance(e, Mapping) and set(e) == {"name", "type"} for e in raw):
+        items = [(str(e["name"]), e["type"]) for e in raw]
+    else:
+        raise InvalidValueError("'modules' must map module names to types ({base: Lr1, arm: Lc1}) or list "
+                                "{name, type} entries; the first module is the base")
+    if not items:
+        raise InvalidValueError("'modules' is empty; the base module at least is needed")
+    modules = tuple(k for k, _ in items)
+    module_types = tuple(_type_name(t, f"module {k!r}") for k, t in items)
+    index = {m: i for i, m in enumerate(modules)}
+    if connections is None:
+        connections = []
+    if not isinstance(connections, list):
+        raise InvalidValueError("'connections' must be a list of {name, type, ports: {module: '(a,b)', ...}}")
+    joints, joint_types, columns = [], [], []
+    for k, entry in enumerate(connections, start=1):
+        if not isinstance(entry, Mapping) or set(entry) - {"name", "type", "ports"} or "ports" not in entry:
+            raise InvalidValueError(f"connection {k}: {entry!r}; expected {{name, type, ports: {{module: '(a,b)', "
+                                    "module: '(a,b)'}}}")
+        joint = str(entry.get("name", f"e{k}"))
+        label = f"connection {k} ({joint})"
+        joint_types.append(_type_name(entry.get("type"), label))
+        ports = entry["ports"]
+        if not isinstance(ports, Mapping):
+            raise InvalidValueError(f"{label}: 'ports' must map the two module names to their port vectors")
+        if len(ports) != 2:
+            raise InvalidValueError(f"{label} has {len(ports)} entries in 'ports' ({', '.join(map(str, ports)) or 'none'}); "
+                                    "a joint connects exactly two modules")
+        column = [None] * len(modules)
+        for module, value in ports.items():
+            if str(module) not in index:
+                raise UnknownNameError(f"{label}: module {module!r} is not in 'modules'; modules: {', '.join(modules)}")
+            column[index[str(module)]] = parse_port(value, f"{label}, module {module}")
+        joints.append(joint)
+        columns.append(column)
+    rows = tuple(tuple(col[i] for col in columns) for i in range(len(modules)))
+    return Assembly(name, modules, module_types, tuple(joints), tuple(joint_types), rows)

@@ -1,0 +1,12 @@
+# Jp2: adapter (large to small module), fastened to the translating socket of a prismatic module (Lp)
+kind: connector
+description: "adapter (large to small module); fastened to the translating socket of a prismatic module (Lp)"
+joint: prismatic
+joins: [large, small]
+length: 0.0                 # connectors add no length between the mating faces
+inertial:                   # in the connector frame (origin on the mating face, +z out of the socket)
+  mass: 0.25
+  com: [0.0, 0.0, 0.0]
+  inertia: {ixx: 0.000633333, iyy: 0.000633333, izz: 0.00125}
+geometry:                   # a thin ring straddling the mating faces
+  - {shape: cylinder, radius: 0.1, length: 0.02, xyz: [0.0, 0.0, 0.0], rgba: [0.15, 0.15, 0.18, 1.0]}

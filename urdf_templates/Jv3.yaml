@@ -1,0 +1,12 @@
+# Jv3: small connector (small to small module), virtual joint: fastened to two fixed sockets, the modules are rigidly connected
+kind: connector
+description: "small connector (small to small module); virtual joint: fastened to two fixed sockets, the modules are rigidly connected"
+joint: fixed
+joins: [small, small]
+length: 0.0                 # connectors add no length between the mating faces
+inertial:                   # in the connector frame (origin on the mating face, +z out of the socket)
+  mass: 0.2
+  com: [0.0, 0.0, 0.0]
+  inertia: {ixx: 0.000506667, iyy: 0.000506667, izz: 0.001}
+geometry:                   # a thin ring straddling the mating faces
+  - {shape: cylinder, radius: 0.1, length: 0.02, xyz: [0.0, 0.0, 0.0], rgba: [0.45, 0.45, 0.48, 1.0]}
