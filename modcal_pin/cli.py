@@ -15,13 +15,14 @@ import traceback
 
 import numpy as np
 
+from .assembly_urdf import aim_to_urdf
 from .errors import apply_errors, error_layout
 from .exceptions import ModcalError
 from .export import calibrated_origins, calibration_hash, export_urdf, overlay_yaml
 from .files import refuse_overwriting_inputs, write_atomic
 from .identify import IdentifyOptions, evaluate, identify
 from .measurements import read_csv, write_csv
-from .model import load_model
+from .model import from_urdf_text, load_model
 from .report import report_dict
 from .simulate import random_configurations, random_errors, simulate_measurements
 
@@ -29,6 +30,10 @@ EPILOG_SIMULATE = """examples:
   modcal simulate ur10 --tool tool0 --poses 100 --seed 1 --truth-out truth.urdf -o data.csv
   modcal simulate robot.urdf --tool tcp --poses 50 --measure position --noise-mm 0.1 \\
       --validation-poses 100 --validation-out valid.csv --truth-out truth.urdf -o data.csv
+"""
+EPILOG_AIM2URDF = """examples:
+  modcal aim2urdf examples/paper_scara.yaml -o scara.urdf
+  modcal aim2urdf my_robot.yaml -o my_robot.urdf --catalog my_modules/
 """
 EPILOG_EVALUATE = """examples:
   modcal evaluate calibrated.urdf valid.csv --tool tool0
@@ -43,7 +48,9 @@ EPILOG_CALIBRATE = """examples:
 
 def _add_robot_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("robot", metavar="ROBOT",
-                        help="URDF file, or an example-robot-data name such as ur10, panda, tiago_no_hand")
+                        help="URDF file, AIM assembly file (.yaml/.json), or an example-robot-data name "
+                             "such as ur10, panda, tiago_no_hand")
+    parser.add_argument("--catalog", metavar="DIR", help="module catalog folder for AIM files (default: the packaged one)")
     parser.add_argument("--tool", action="append", required=True, metavar="FRAME",
                         help="measured frame (repeat, or separate with commas, for several)")
     parser.add_argument("--package-dir", action="append", default=None, metavar="DIR",
@@ -73,6 +80,12 @@ def build_parser() -> argparse.ArgumentParser:
         epilog="Run 'modcal COMMAND --help' for the options and examples of each command.")
     parser.add_argument("--verbose", action="store_true", help="log progress and show tracebacks of errors")
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    aim = commands.add_parser("aim2urdf", help="compile an AIM assembly file into a URDF",
+                              epilog=EPILOG_AIM2URDF, formatter_class=argparse.RawDescriptionHelpFormatter)
+    aim.add_argument("aim", metavar="AIM.yaml", help="assembly incidence matrix (YAML or JSON, see README)")
+    aim.add_argument("-o", "--output", required=True, metavar="URDF", help="URDF file to write")
+    aim.add_argument("--catalog", metavar="DIR", help="module catalog folder (default: the packaged one)")
 
     sim = commands.add_parser("simulate", help="simulate measurements of a robot with random kinematic errors",
                               epilog=EPILOG_SIMULATE, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -142,11 +155,33 @@ def _millimetres(value: float) -> str:
     return f"{value * 1e3:.4f} mm"
 
 
+AIM_SUFFIXES = (".yaml", ".yml", ".json")
+
+
+def _load_robot(args):
+    """The robot named on the command line: URDF file, AIM assembly file or example-robot-data name."""
+    frames = ",".join(args.tool)
+    if str(args.robot).lower().endswith(AIM_SUFFIXES):
+        compiled = aim_to_urdf(args.robot, args.catalog)
+        return from_urdf_text(compiled.urdf, frames, args.package_dir, source=str(args.robot))
+    return load_model(args.robot, frames, args.package_dir)
+
+
+def run_aim2urdf(args) -> int:
+    refuse_overwriting_inputs([args.output], [args.aim])
+    compiled = aim_to_urdf(args.aim, args.catalog)
+    write_atomic(args.output, compiled.urdf)
+    print(f"{compiled.assembly.name}: {len(compiled.links)} modules, {len(compiled.movable_joints)} movable joints "
+          f"({', '.join(compiled.movable_joints)}); end-effector frames: {', '.join(compiled.leaf_frames)}")
+    print(f"wrote {args.output}")
+    return 0
+
+
 def run_simulate(args) -> int:
     refuse_overwriting_inputs([args.output, args.truth_out, args.validation_out], [args.robot])
     if args.validation_poses and not args.validation_out:
         raise ModcalError("--validation-poses needs --validation-out FILE")
-    model = load_model(args.robot, ",".join(args.tool), args.package_dir)
+    model = _load_robot(args)
     measure = args.measure or "pose"
     rng = np.random.default_rng(args.seed)
     layout = error_layout(model, offsets=args.offset_mrad > 0, tool=not args.no_tool_block, base=args.base)
@@ -173,7 +208,7 @@ def run_simulate(args) -> int:
 
 def run_calibrate(args) -> int:
     refuse_overwriting_inputs([args.output, args.report, args.overlay], [args.robot, args.data, args.validate])
-    model = load_model(args.robot, ",".join(args.tool), args.package_dir)
+    model = _load_robot(args)
     prismatic = [j for j, kind in zip(model.joints, model.joint_kinds) if kind == "prismatic"]
     data = read_csv(args.data, length_unit=args.units, angle_unit=args.angle_units, prismatic_joints=prismatic)
     measure = args.measure or data.measure
@@ -210,7 +245,7 @@ def run_calibrate(args) -> int:
 
 
 def run_evaluate(args) -> int:
-    model = load_model(args.robot, ",".join(args.tool), args.package_dir)
+    model = _load_robot(args)
     prismatic = [j for j, kind in zip(model.joints, model.joint_kinds) if kind == "prismatic"]
     data = read_csv(args.data, length_unit=args.units, angle_unit=args.angle_units, prismatic_joints=prismatic)
     stats = evaluate(model, data, args.measure)
@@ -225,7 +260,7 @@ def run_evaluate(args) -> int:
     return 0
 
 
-COMMANDS = {"simulate": run_simulate, "calibrate": run_calibrate, "evaluate": run_evaluate}
+COMMANDS = {"aim2urdf": run_aim2urdf, "simulate": run_simulate, "calibrate": run_calibrate, "evaluate": run_evaluate}
 
 
 def main(argv=None) -> int:

@@ -130,3 +130,21 @@ def test_evaluate_scores_the_truth_at_the_noise_floor(simulated, capsys):
     assert 0.5 * np.sqrt(3) * 0.05e-3 < stats["rms_position_m"] < 1.5 * np.sqrt(3) * 0.05e-3
     code, out, _ = run(capsys, "evaluate", "ur10", simulated / "valid.csv", "--tool", "tool0")
     assert code == 0 and "RMS position error" in out
+
+
+EXAMPLES = __import__("pathlib").Path(__file__).parent.parent / "examples"
+
+
+def test_aim2urdf_and_an_aim_file_as_robot(tmp_path, capsys):
+    code, out, _ = run(capsys, "aim2urdf", EXAMPLES / "paper_figure5.yaml", "-o", tmp_path / "f5.urdf")
+    assert code == 0 and "v1_ee, v6_ee, v7_ee" in out
+    leaves = "v1_ee,v6_ee,v7_ee"
+    code, _, _ = run(capsys, "simulate", EXAMPLES / "paper_figure5.yaml", "--tool", leaves, "--poses", "30",
+                     "--noise-mm", "0", "--noise-mrad", "0", "--truth-out", tmp_path / "t.urdf", "-o", tmp_path / "d.csv")
+    assert code == 0 and set(read_csv(tmp_path / "d.csv").frames) == set(leaves.split(","))
+    code, out, _ = run(capsys, "calibrate", tmp_path / "f5.urdf", tmp_path / "d.csv", "--tool", leaves,
+                       "--report", tmp_path / "r.json", "-o", tmp_path / "c.urdf")
+    report = json.loads((tmp_path / "r.json").read_text())
+    assert code == 0 and report["calibration"]["after"]["rms_position_m"] < 1e-9
+    code, _, err = run(capsys, "aim2urdf", tmp_path / "missing.yaml", "-o", tmp_path / "x.urdf")
+    assert code == 1 and "missing.yaml" in err
