@@ -1,0 +1,549 @@
+"""The scene of the visual check of a calibration, drawn into any meshcat ``Visualizer``.
+
+The scene holds
+
+* the nominal robot, solid, drawn from its own URDF visuals (meshes found through ``package://``,
+  boxes, cylinders, spheres) or, without any, as a stick figure of its joints;
+* the calibrated robot as a translucent ghost in a distinct colour: the same geometry placed by the
+  calibrated kinematics (Collada colours cannot be overridden in meshcat, so every mesh is sent as
+  the triangles Pinocchio/coal read from it, already scaled);
+* the measured points (spheres) and the residual segments from the calibrated (else nominal)
+  prediction through the measurement, magnified by a reported factor;
+
+both robots at one configuration (given, else the data row closest to the median, else the zero
+configuration clipped to the limits), and a camera that frames everything. meshcat's orbit camera
+always looks at the world origin, so the drawing is shifted to put the scene centre there; a floor
+grid of our own replaces meshcat's (headless Chromium drops its lines that cross the near plane). A
+sentinel node is set last. :mod:`modcal_pin.browser` shows the scene: HTML file, live server, PNG.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import coal
+import numpy as np
+import pinocchio as pin
+from lxml import etree
+
+with warnings.catch_warnings():
+    warnings.simplefilter("ignore", DeprecationWarning)   # meshcat imports zmq's deprecated ioloop
+    import meshcat.geometry as mg
+
+from .exceptions import InvalidValueError, ModcalError
+from .measurements import MeasurementSet
+from .model import KinematicModel
+from .packages import resolve_uri
+
+log = logging.getLogger(__name__)
+
+ROOT = "modcal"                      # everything drawn lives under /meshcat/modcal
+SENTINEL = f"/meshcat/{ROOT}/sentinel"  # set last: the scene is complete once it exists
+POINT_RGB = (0.10, 0.35, 0.95)
+RESIDUAL_RGB = (0.90, 0.10, 0.10)
+SKELETON_RGB = (0.55, 0.57, 0.60)
+DEFAULT_RGBA = (0.62, 0.64, 0.68, 1.0)   # visuals without a URDF material
+GRID_RGB = (0.78, 0.78, 0.80)
+FOV_DEG = 40.0
+VIEW_DIRECTION = np.array([1.0, -1.3, 0.8]) / np.linalg.norm([1.0, -1.3, 0.8])  # camera side
+_Y_TO_Z = np.array([[1.0, 0, 0, 0], [0, 0, -1.0, 0], [0, 1.0, 0, 0], [0, 0, 0, 1.0]])  # three.js cylinders
+
+
+def _rgb(name: str, value) -> tuple[float, float, float]:
+    try:
+        rgb = tuple(float(v) for v in value)
+    except (TypeError, ValueError):
+        rgb = ()
+    if len(rgb) != 3 or not all(0.0 <= v <= 1.0 for v in rgb):
+        raise InvalidValueError(f"{name} {value!r}; give three numbers (r, g, b) from 0 to 1")
+    return rgb
+
+
+@dataclass(frozen=True)
+class ViewOptions:
+    """How the view is drawn. ``configuration``: chain-joint values (rad or m, in the order of
+    ``model.joints``), None for a representative one; ``magnification``: residual scale factor,
+    None to pick one so the longest residual is about a tenth of the robot's size."""
+
+    configuration: tuple[float, ...] | None = None
+    ghost_color: tuple[float, float, float] = (1.0, 0.55, 0.0)
+    ghost_opacity: float = 0.45
+    magnification: float | None = None
+    width: int = 1280
+    height: int = 960
+    background: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    grid: bool = True
+
+    def __post_init__(self):
+        set_ = object.__setattr__
+        if self.configuration is not None:
+            values = np.asarray(self.configuration, dtype=float).reshape(-1) \
+                if _is_numeric(self.configuration) else None
+            if values is None or not np.all(np.isfinite(values)):
+                raise InvalidValueError(f"configuration {self.configuration!r}; give finite joint values "
+                                        "(rad or m), one per chain joint")
+            set_(self, "configuration", tuple(float(v) for v in values))
+        set_(self, "ghost_color", _rgb("ghost colour", self.ghost_color))
+        set_(self, "background", _rgb("background colour", self.background))
+        if not (_is_number(self.ghost_opacity) and 0.0 < self.ghost_opacity <= 1.0):
+            raise InvalidValueError(f"ghost opacity {self.ghost_opacity!r}; it must be a number in (0, 1]")
+        if self.magnification is not None and not (_is_number(self.magnification) and self.magnification > 0):
+            raise InvalidValueError(f"residual magnification {self.magnification!r}; it must be a number > 0 "
+                                    "or None (automatic)")
+        if not isinstance(self.grid, (bool, np.bool_)):
+            raise InvalidValueError(f"grid {self.grid!r}; it must be True or False")
+        for name in ("width", "height"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, np.integer)) and not isinstance(value, bool) and 16 <= value <= 8192):
+                raise InvalidValueError(f"image {name} {value!r}; it must be an integer from 16 to 8192 pixels")
+            set_(self, name, int(value))
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, (int, float, np.number)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _is_numeric(value) -> bool:
+    try:
+        np.asarray(value, dtype=float)
+        return not isinstance(value, (str, bytes))
+    except (TypeError, ValueError):
+        return False
+
+
+@dataclass(frozen=True)
+class ViewInfo:
+    """What was drawn. ``configuration_source``: "given", "data" (the row closest to the median) or
+    "zero"; ``geometry``: "urdf" (the URDF visuals) or "skeleton" (no visuals); ``missing_meshes``:
+    mesh URIs that could not be found (those visuals are left out); camera in world coordinates [m]."""
+
+    joints: tuple[str, ...]
+    configuration: tuple[float, ...]
+    configuration_source: str
+    ghost: bool
+    geometry: str
+    n_points: int
+    magnification: float
+    max_residual_m: float | None
+    camera_position: tuple[float, float, float]
+    camera_target: tuple[float, float, float]
+    missing_meshes: tuple[str, ...] = ()
+    html_path: str | None = None
+    png_path: str | None = None
+
+
+# -- robot geometry ------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class _Part:
+    """One visual: a primitive or a triangle mesh at ``local`` (4, 4) in the body frame ``frame``."""
+
+    name: str
+    frame: tuple[str, object]            # (frame name, pin.FrameType)
+    local: np.ndarray
+    kind: str                            # box | sphere | cylinder | mesh
+    size: tuple[float, ...] = ()
+    vertices: np.ndarray | None = None
+    faces: np.ndarray | None = None
+    rgba: tuple[float, float, float, float] = (0.7, 0.7, 0.7, 1.0)
+    corners: np.ndarray = field(default=None, repr=False)   # (8, 3) local bounding box
+
+
+def _box_corners(lo, hi) -> np.ndarray:
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    return np.array([[(hi if i & 1 else lo)[0], (hi if i & 2 else lo)[1], (hi if i & 4 else lo)[2]] for i in range(8)])
+
+
+def _resolved_urdf(model: KinematicModel) -> tuple[str, tuple[str, ...]]:
+    """The URDF text with every mesh URI made an absolute path; visuals whose mesh is missing removed."""
+    try:
+        root = etree.fromstring(model.source_urdf.encode("utf-8"))
+    except etree.XMLSyntaxError as err:
+        raise InvalidValueError(f"the robot's URDF is not valid XML: {err}") from None
+    base_dir = str(Path(model.source).parent) if model.source and Path(model.source).is_file() else None
+    missing = []
+    for element in list(root.iter("collision")):
+        element.getparent().remove(element)          # only visuals are drawn
+    for visual in root.iter("visual"):               # no material: a neutral grey that shows on white
+        if visual.find("material") is None:
+            material = etree.SubElement(visual, "material", name="modcal_default_grey")
+            etree.SubElement(material, "color", rgba=" ".join(map(repr, DEFAULT_RGBA)))
+    for mesh in list(root.iter("mesh")):
+        uri = mesh.get("filename", "")
+        path = resolve_uri(uri, model.package_dirs, base_dir)
+        if path is None:
+            missing.append(uri)
+            visual = next((a for a in mesh.iterancestors() if a.tag == "visual"), None)
+            if visual is not None and visual.getparent() is not None:
+                visual.getparent().remove(visual)
+        else:
+            mesh.set("filename", path)
+    if missing:
+        log.warning("meshes not found (searched %s): %s", ", ".join(model.package_dirs) or "no folders",
+                    ", ".join(missing))
+    return etree.tostring(root, encoding="unicode"), tuple(dict.fromkeys(missing))
+
+
+def _robot_parts(model: KinematicModel) -> tuple[list[_Part], tuple[str, ...]]:
+    """The URDF visuals of the robot as parts (empty: draw a skeleton) and the missing mesh URIs."""
+    if not model.source_urdf:
+        return [], ()
+    text, missing = _resolved_urdf(model)
+    pm = model.pinocchio_model()
+    try:
+        gm = pin.buildGeomFromUrdfString(pm, text, pin.GeometryType.VISUAL)
+    except (RuntimeError, ValueError) as err:
+        raise ModcalError(f"cannot load the robot's visual geometry: {err}") from None
+    parts = []
+    for g in gm.geometryObjects:
+        frame = pm.frames[g.parentFrame]
+        local = frame.placement.actInv(g.placement).homogeneous
+        geo, rgba = g.geometry, tuple(float(c) for c in g.meshColor)
+        common = dict(name=g.name.replace("/", "_"), frame=(frame.name, frame.type), local=local, rgba=rgba)
+        if isinstance(geo, coal.Box):
+            h = np.asarray(geo.halfSide, float)
+            parts.append(_Part(kind="box", size=tuple(2 * h), corners=_box_corners(-h, h), **common))
+        elif isinstance(geo, coal.Sphere):
+            r = float(geo.radius)
+            parts.append(_Part(kind="sphere", size=(r,), corners=_box_corners([-r] * 3, [r] * 3), **common))
+        elif isinstance(geo, coal.Cylinder):
+            r, h = float(geo.radius), float(geo.halfLength)
+            parts.append(_Part(kind="cylinder", size=(r, 2 * h), corners=_box_corners([-r, -r, -h], [r, r, h]),
+                               **common))
+        elif isinstance(geo, coal.BVHModelBase) and geo.num_tris > 0:
+            vertices = np.asarray(geo.vertices(), dtype=float)      # already scaled by <mesh scale>
+            faces = np.array([[t[0], t[1], t[2]] for t in map(geo.tri_indices, range(geo.num_tris))], dtype=np.uint32)
+            parts.append(_Part(kind="mesh", vertices=vertices, faces=faces,
+                               corners=_box_corners(vertices.min(0), vertices.max(0)), **common))
+        else:
+            log.warning("visual %r (%s) is not drawn: unsupported geometry", g.name, type(geo).__name__)
+    return parts, missing
+
+
+def _kinematics(model: KinematicModel, values: np.ndarray) -> tuple[pin.Model, pin.Data]:
+    pm = model.pinocchio_model()
+    data = pm.createData()
+    pin.forwardKinematics(pm, data, model.configurations(values)[0])
+    pin.updateFramePlacements(pm, data)
+    return pm, data
+
+
+def _part_poses(parts, model: KinematicModel, values: np.ndarray, role: str) -> list[np.ndarray]:
+    """World poses (4, 4) of the parts placed by ``model``'s kinematics (frames matched by name)."""
+    pm, data = _kinematics(model, values)
+    poses = []
+    for part in parts:
+        name, kind = part.frame
+        if not pm.existFrame(name, kind):
+            raise ModcalError(f"the {role} model has no frame {name!r}; nominal and calibrated models must "
+                              "describe the same robot")
+        poses.append(data.oMf[pm.getFrameId(name, kind)].homogeneous @ part.local)
+    return poses
+
+
+def _skeleton(model: KinematicModel, values: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Segments (start, end) [m] from each joint to its children and to the measured frames."""
+    pm, data = _kinematics(model, values)
+    segments = [(data.oMi[pm.parents[j]].translation.copy(), data.oMi[j].translation.copy())
+                for j in range(1, pm.njoints)]
+    for fid in model.frame_ids:
+        segments.append((data.oMi[pm.frames[fid].parentJoint].translation.copy(), data.oMf[fid].translation.copy()))
+    return segments or [(np.zeros(3), np.zeros(3))]
+
+
+# -- merged meshes for many small things ----------------------------------------------------------
+def _icosphere() -> tuple[np.ndarray, np.ndarray]:
+    t = (1 + 5 ** 0.5) / 2
+    v = np.array([[-1, t, 0], [1, t, 0], [-1, -t, 0], [1, -t, 0], [0, -1, t], [0, 1, t], [0, -1, -t], [0, 1, -t],
+                  [t, 0, -1], [t, 0, 1], [-t, 0, -1], [-t, 0, 1]], dtype=float)
+    f = np.array([[0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4], [11, 10, 2],
+                  [10, 7, 6], [7, 1, 8], [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8], [3, 8, 9], [4, 9, 5],
+                  [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1]])
+    return v / np.linalg.norm(v, axis=1, keepdims=True), f
+
+
+def _spheres(centres: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
+    v, f = _icosphere()
+    n = len(centres)
+    vertices = (centres[:, None, :] + radius * v[None]).reshape(-1, 3)
+    faces = (f[None] + (np.arange(n) * len(v))[:, None, None]).reshape(-1, 3)
+    return vertices, faces
+
+
+def _tubes(starts: np.ndarray, ends: np.ndarray, radius: float, sides: int = 8) -> tuple[np.ndarray, np.ndarray]:
+    """Closed prisms around the segments (one merged triangle mesh); zero-length segments are skipped."""
+    vertices, faces, base = [], [], 0
+    angle = 2 * np.pi * np.arange(sides) / sides
+    k = np.arange(sides)
+    ring = np.c_[k, (k + 1) % sides]
+    for a, b in zip(starts, ends):
+        axis = b - a
+        length = np.linalg.norm(axis)
+        if length < 1e-12:
+            continue
+        axis = axis / length
+        u = np.cross(axis, [1.0, 0, 0] if abs(axis[0]) < 0.9 else [0, 1.0, 0])
+        u /= np.linalg.norm(u)
+        w = np.cross(axis, u)
+        circle = radius * (np.cos(angle)[:, None] * u + np.sin(angle)[:, None] * w)
+        vertices.append(np.vstack([a + circle, b + circle, a, b]))
+        lo, hi, ca, cb = base + ring, base + sides + ring, base + 2 * sides, base + 2 * sides + 1
+        faces.append(np.vstack([np.c_[lo[:, 0], lo[:, 1], hi[:, 1]], np.c_[lo[:, 0], hi[:, 1], hi[:, 0]],
+                                np.c_[np.full(sides, ca), lo[:, 1], lo[:, 0]], np.c_[np.full(sides, cb), hi[:, 0], hi[:, 1]]]))
+        base += 2 * sides + 2
+    if not vertices:
+        return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.uint32)
+    return np.vstack(vertices), np.vstack(faces)
+
+
+# -- the scene: everything computed before anything is drawn --------------------------------------
+@dataclass(frozen=True, eq=False)
+class Scene:
+    """A computed view (from :func:`prepare_scene`): ``info`` says what it shows, :meth:`draw` draws it."""
+
+    info: ViewInfo
+    parts: list
+    nominal_poses: list
+    ghost_poses: list | None
+    nominal_skeleton: list | None
+    ghost_skeleton: list | None
+    skeleton_radius: float
+    points: np.ndarray
+    residual_starts: np.ndarray
+    residual_ends: np.ndarray
+    point_radius: float
+    grid: np.ndarray
+    centre: np.ndarray
+    camera_offset: np.ndarray
+    near_far: tuple[float, float]
+    options: ViewOptions
+
+    def draw(self, vis) -> ViewInfo:
+        """Draw into a ``meshcat.Visualizer`` (replacing anything under /meshcat/modcal)."""
+        return _draw(vis, self)
+
+
+def _check_models(nominal, calibrated) -> None:
+    if not isinstance(nominal, KinematicModel):
+        raise InvalidValueError(f"the nominal robot is a {type(nominal).__name__}; give a KinematicModel "
+                                "(modcal_pin.model.load_model)")
+    if calibrated is not None:
+        if not isinstance(calibrated, KinematicModel):
+            raise InvalidValueError(f"the calibrated robot is a {type(calibrated).__name__}; give a KinematicModel")
+        if calibrated.joints != nominal.joints:
+            raise InvalidValueError(f"the calibrated robot's chain joints {list(calibrated.joints)} differ from the "
+                                    f"nominal's {list(nominal.joints)}; they must be the same robot")
+
+
+def _choose_configuration(model: KinematicModel, data_values: np.ndarray | None, options: ViewOptions):
+    if options.configuration is not None:
+        values = np.asarray(options.configuration)
+        if values.shape != (model.n_joints,):
+            raise InvalidValueError(f"configuration has {values.size} values; the robot has {model.n_joints} chain "
+                                    f"joints {list(model.joints)} (rad or m, in that order)")
+        lo, hi = model.joint_limits()
+        outside = [name for name, v, a, b in zip(model.joints, values, lo, hi) if not a <= v <= b]
+        if outside:
+            log.warning("the view's configuration is outside the joint limits of %s", ", ".join(outside))
+        return values, "given"
+    lo, hi = model.joint_limits()
+    if data_values is not None:
+        span = np.where(np.isfinite(hi - lo) & (hi - lo > 0), hi - lo, 1.0)
+        distance = np.abs((data_values - np.median(data_values, axis=0)) / span).sum(axis=1)
+        return data_values[int(np.argmin(distance))].copy(), "data"
+    values = np.clip(np.zeros(model.n_joints), np.where(np.isfinite(lo), lo, -np.inf), np.where(np.isfinite(hi), hi, np.inf))
+    return values, "zero"
+
+
+def _nice_floor(x: float) -> float:
+    """The largest of 1, 2, 5 times a power of ten that is <= x (x > 0)."""
+    power = 10.0 ** math.floor(math.log10(x))
+    return max(m * power for m in (1.0, 2.0, 5.0) if m * power <= x * (1 + 1e-12))
+
+
+def _half_diagonal(points: np.ndarray) -> float:
+    return float(np.linalg.norm(points.max(0) - points.min(0))) / 2 or 0.5
+
+
+def _floor_grid(points: np.ndarray) -> np.ndarray:
+    """Line segments (2 n, 3) of a floor grid at z = 0 under the scene, a nice spacing, ~10 cells across.
+
+    meshcat's own 20 m grid is hidden: headless Chromium (SwiftShader) drops every line that crosses
+    the camera's near plane, which leaves only its far half.
+    """
+    lo, hi = points.min(0)[:2], points.max(0)[:2]
+    spacing = _nice_floor(max(float(np.max(hi - lo)), 1e-3) / 10)
+    lo, hi = np.floor(lo / spacing - 1) * spacing, np.ceil(hi / spacing + 1) * spacing
+    xs, ys = np.arange(lo[0], hi[0] + spacing / 2, spacing), np.arange(lo[1], hi[1] + spacing / 2, spacing)
+    lines = [((x, lo[1], 0.0), (x, hi[1], 0.0)) for x in xs] + [((lo[0], y, 0.0), (hi[0], y, 0.0)) for y in ys]
+    return np.array(lines, dtype=float).reshape(-1, 3)
+
+
+def _frame_camera(points: np.ndarray, aspect: float) -> tuple[np.ndarray, np.ndarray, float]:
+    """Target, camera offset from it (world) and distance: all ``points`` in view, their picture centred."""
+    d = VIEW_DIRECTION
+    right = np.cross([0.0, 0.0, 1.0], d)
+    right /= np.linalg.norm(right)
+    up = np.cross(d, right)
+    tan_v = math.tan(math.radians(FOV_DEG) / 2)
+    tans = np.array([tan_v * aspect, tan_v])
+    centre = (points.min(0) + points.max(0)) / 2
+    for _ in range(3):   # distance to fit, then move the target to the middle of the picture, again
+        q = points - centre
+        xy, z = np.c_[q @ right, q @ up], q @ d
+        distance = max(float(np.max(z + np.max(np.abs(xy) / tans, axis=1))) * 1.08, float(np.max(np.abs(z))) * 1.5, 0.05)
+        picture = xy / (distance - z)[:, None]
+        middle = (picture.min(0) + picture.max(0)) / 2 * distance
+        centre = centre + middle[0] * right + middle[1] * up
+    return centre, d * distance, distance
+
+
+def prepare_scene(nominal: KinematicModel, calibrated: KinematicModel | None = None,
+                  data: MeasurementSet | None = None, options: ViewOptions = ViewOptions()) -> Scene:
+    """Check the input and compute the view (geometry, poses, points, camera) without drawing it."""
+    _check_models(nominal, calibrated)
+    if not isinstance(options, ViewOptions):
+        raise InvalidValueError(f"options is a {type(options).__name__}; give a ViewOptions")
+    data_values = None
+    if data is not None:
+        if not isinstance(data, MeasurementSet):
+            raise InvalidValueError(f"data is a {type(data).__name__}; give a MeasurementSet "
+                                    "(modcal_pin.measurements.read_csv)")
+        positions = getattr(data, "positions", None)
+        if positions is None or np.ndim(positions) != 2 or np.shape(positions)[1] != 3 or len(data) == 0:
+            raise InvalidValueError("the measurements hold no measured positions (x, y, z); nothing to draw")
+        data_values = data.values_for(nominal.joints, nominal.joint_kinds)
+    values, source = _choose_configuration(nominal, data_values, options)
+
+    parts, missing = _robot_parts(nominal)
+    nominal_poses = _part_poses(parts, nominal, values, "nominal") if parts else []
+    ghost_poses = _part_poses(parts, calibrated, values, "calibrated") if parts and calibrated is not None else None
+    nominal_skeleton = None if parts else _skeleton(nominal, values)
+    ghost_skeleton = None if parts or calibrated is None else _skeleton(calibrated, values)
+
+    robot_points = [(T[:3, :3] @ p.corners.T).T + T[:3, 3]
+                    for poses in (nominal_poses, ghost_poses or []) for p, T in zip(parts, poses)]
+    for segments in (nominal_skeleton, ghost_skeleton):
+        robot_points += [np.array(s) for s in segments or []]
+    robot_points = np.vstack(robot_points)
+    skeleton_radius = 0.02 * _half_diagonal(robot_points)
+
+    points = np.zeros((0, 3))
+    starts = ends = np.zeros((0, 3))
+    magnification, max_residual = 1.0, None
+    if data is not None:
+        predictor = calibrated if calibrated is not None else nominal
+        points = np.array(data.positions, dtype=float)
+        predicted = predictor.frame_placements(data.values_for(predictor.joints),
+                                               data.frame_index_for(predictor.frames))[:, :3, 3]
+        residuals = points - predicted
+        max_residual = float(np.max(np.linalg.norm(residuals, axis=1)))
+    size = _half_diagonal(np.vstack([robot_points, points]))
+    if data is not None:
+        if options.magnification is not None:
+            magnification = float(options.magnification)
+        elif max_residual > 0:
+            magnification = _nice_floor(max(1.0, 0.1 * size / max_residual))
+        starts, ends = predicted, predicted + magnification * residuals
+    everything = np.vstack([robot_points, points, ends])
+    grid = _floor_grid(everything)                 # not framed: it may run out of the picture
+    centre, offset, distance = _frame_camera(everything, options.width / options.height)
+    info = ViewInfo(
+        joints=nominal.joints, configuration=tuple(float(v) for v in values), configuration_source=source,
+        ghost=calibrated is not None, geometry="urdf" if parts else "skeleton", n_points=len(points),
+        magnification=magnification, max_residual_m=max_residual,
+        camera_position=tuple(float(v) for v in centre + offset), camera_target=tuple(float(v) for v in centre),
+        missing_meshes=missing)
+    return Scene(info, parts, nominal_poses, ghost_poses, nominal_skeleton, ghost_skeleton, skeleton_radius,
+                 points, starts, ends, 0.006 * size, grid, centre, offset,
+                 (max(1e-3, distance / 500), max(100.0, 20 * distance)), options)
+
+
+# -- drawing -----------------------------------------------------------------------------------------
+def _color(rgb) -> int:
+    r, g, b = (int(round(255 * float(c))) for c in rgb[:3])
+    return (r << 16) + (g << 8) + b
+
+
+def _material(rgb, opacity: float = 1.0):
+    return mg.MeshPhongMaterial(color=_color(rgb), opacity=float(opacity), transparent=opacity < 1.0)
+
+
+def _part_geometry(part: _Part):
+    if part.kind == "box":
+        return mg.Box(list(part.size))
+    if part.kind == "sphere":
+        return mg.Sphere(part.size[0])
+    if part.kind == "cylinder":
+        return mg.Cylinder(part.size[1], part.size[0])
+    return mg.TriangularMeshGeometry(part.vertices, part.faces)
+
+
+def _draw_robot(node, parts, poses, ghost_rgb=None, opacity=1.0) -> None:
+    for part, T in zip(parts, poses):
+        rgb = part.rgba[:3] if ghost_rgb is None else ghost_rgb
+        alpha = part.rgba[3] if ghost_rgb is None else opacity
+        child = node[part.name]
+        child.set_object(_part_geometry(part), _material(rgb, alpha))
+        child.set_transform(T @ _Y_TO_Z if part.kind == "cylinder" else T)
+
+
+def _draw_mesh(node, mesh, rgb, opacity=1.0) -> None:
+    vertices, faces = mesh
+    if len(faces):
+        node.set_object(mg.TriangularMeshGeometry(vertices, faces), _material(rgb, opacity))
+
+
+def _skeleton_mesh(segments, radius):
+    starts, ends = np.array([s[0] for s in segments]), np.array([s[1] for s in segments])
+    tv, tf = _tubes(starts, ends, radius)
+    sv, sf = _spheres(np.unique(np.vstack([starts, ends]), axis=0), 1.6 * radius)
+    return np.vstack([tv, sv]), np.vstack([tf, sf + len(tv)])
+
+
+def _draw(vis, plan: Scene) -> ViewInfo:
+    options = plan.options
+    shift = np.eye(4)
+    shift[:3, 3] = -plan.centre
+    for key in ("top_color", "bottom_color"):   # scene-wide nodes first, so the sentinel is last in the page too
+        vis["/Background"].set_property(key, list(options.background))
+    x, y, z = plan.camera_offset
+    camera = vis["/Cameras/default/rotated/<object>"]
+    camera.set_property("fov", FOV_DEG)
+    camera.set_property("near", plan.near_far[0])
+    camera.set_property("far", plan.near_far[1])
+    camera.set_property("position", [float(x), float(z), float(-y)])   # the camera node is y-up
+    vis["/Grid"].set_property("visible", False)
+    vis["/Axes"].set_property("visible", False)
+    vis[f"/meshcat/{ROOT}"].delete()
+    root = vis[f"/meshcat/{ROOT}"]
+    root.set_transform(shift)
+    if options.grid:
+        root["grid"].set_object(mg.LineSegments(mg.PointsGeometry(plan.grid.T.astype(np.float32)),
+                                                mg.LineBasicMaterial(color=_color(GRID_RGB))))
+    if plan.parts:
+        _draw_robot(root["nominal"], plan.parts, plan.nominal_poses)
+        if plan.ghost_poses is not None:
+            _draw_robot(root["ghost"], plan.parts, plan.ghost_poses, options.ghost_color, options.ghost_opacity)
+    else:
+        _draw_mesh(root["nominal"], _skeleton_mesh(plan.nominal_skeleton, plan.skeleton_radius), SKELETON_RGB)
+        if plan.ghost_skeleton is not None:
+            _draw_mesh(root["ghost"], _skeleton_mesh(plan.ghost_skeleton, plan.skeleton_radius),
+                       options.ghost_color, options.ghost_opacity)
+    if len(plan.points):
+        _draw_mesh(root["points"], _spheres(plan.points, plan.point_radius), POINT_RGB)
+        _draw_mesh(root["residuals"], _tubes(plan.residual_starts, plan.residual_ends, 0.35 * plan.point_radius),
+                   RESIDUAL_RGB)
+    sentinel = vis[SENTINEL]
+    sentinel.set_object(mg.Sphere(1e-6), _material((1.0, 1.0, 1.0)))
+    sentinel.set_property("visible", False)
+    return plan.info
+
+
+def build_scene(vis, nominal: KinematicModel, calibrated: KinematicModel | None = None,
+                data: MeasurementSet | None = None, options: ViewOptions = ViewOptions()) -> ViewInfo:
+    """Draw the view into a ``meshcat.Visualizer`` (replacing anything under /meshcat/modcal)."""
+    return prepare_scene(nominal, calibrated, data, options).draw(vis)
