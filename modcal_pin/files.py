@@ -19,8 +19,10 @@ def write_atomic(path: str | os.PathLike, content: str | bytes) -> None:
     if not folder.is_dir():
         raise ModcalError(f"cannot write {str(path)!r}: folder {str(folder)!r} does not exist")
     data = content.encode("utf-8") if isinstance(content, str) else content
+    mode = path.stat().st_mode & 0o777 if path.is_file() else 0o666 & ~_umask()
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
     try:
+        os.fchmod(fd, mode)   # mkstemp makes 0600; give the file the mode an ordinary write would
         with os.fdopen(fd, "wb") as handle:
             handle.write(data)
             handle.flush()
@@ -30,6 +32,12 @@ def write_atomic(path: str | os.PathLike, content: str | bytes) -> None:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+def _umask() -> int:
+    current = os.umask(0)
+    os.umask(current)
+    return current
 
 
 def refuse_overwriting_inputs(outputs, inputs) -> None:

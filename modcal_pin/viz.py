@@ -22,22 +22,19 @@ from __future__ import annotations
 import logging
 import math
 import warnings
-from dataclasses import dataclass, field
-from pathlib import Path
+from dataclasses import dataclass
 
-import coal
 import numpy as np
 import pinocchio as pin
-from lxml import etree
 
 with warnings.catch_warnings():
     warnings.simplefilter("ignore", DeprecationWarning)   # meshcat imports zmq's deprecated ioloop
     import meshcat.geometry as mg
 
-from .exceptions import InvalidValueError, ModcalError
+from .exceptions import InvalidValueError
 from .measurements import MeasurementSet
 from .model import KinematicModel
-from .packages import resolve_uri
+from .viz_geometry import Part, part_poses, robot_parts, skeleton, sphere_mesh, tube_mesh
 
 log = logging.getLogger(__name__)
 
@@ -46,7 +43,6 @@ SENTINEL = f"/meshcat/{ROOT}/sentinel"  # set last: the scene is complete once i
 POINT_RGB = (0.10, 0.35, 0.95)
 RESIDUAL_RGB = (0.90, 0.10, 0.10)
 SKELETON_RGB = (0.55, 0.57, 0.60)
-DEFAULT_RGBA = (0.62, 0.64, 0.68, 1.0)   # visuals without a URDF material
 GRID_RGB = (0.78, 0.78, 0.80)
 FOV_DEG = 40.0
 VIEW_DIRECTION = np.array([1.0, -1.3, 0.8]) / np.linalg.norm([1.0, -1.3, 0.8])  # camera side
@@ -67,12 +63,16 @@ def _rgb(name: str, value) -> tuple[float, float, float]:
 class ViewOptions:
     """How the view is drawn. ``configuration``: chain-joint values (rad or m, in the order of
     ``model.joints``), None for a representative one; ``magnification``: residual scale factor,
-    None to pick one so the longest residual is about a tenth of the robot's size."""
+    None to pick one so the longest residual is about a tenth of the robot's size;
+    ``exaggeration``: factor on the calibration's change of every joint and frame placement when
+    drawing the ghost (1 = true scale), None to pick one so the ghost moves visibly (about 4 % of
+    the robot's size) when the calibration changed it less."""
 
     configuration: tuple[float, ...] | None = None
     ghost_color: tuple[float, float, float] = (1.0, 0.55, 0.0)
     ghost_opacity: float = 0.45
     magnification: float | None = None
+    exaggeration: float | None = None
     width: int = 1280
     height: int = 960
     background: tuple[float, float, float] = (1.0, 1.0, 1.0)
@@ -93,6 +93,9 @@ class ViewOptions:
             raise InvalidValueError(f"ghost opacity {self.ghost_opacity!r}; it must be a number in (0, 1]")
         if self.magnification is not None and not (_is_number(self.magnification) and self.magnification > 0):
             raise InvalidValueError(f"residual magnification {self.magnification!r}; it must be a number > 0 "
+                                    "or None (automatic)")
+        if self.exaggeration is not None and not (_is_number(self.exaggeration) and self.exaggeration >= 1):
+            raise InvalidValueError(f"ghost exaggeration {self.exaggeration!r}; it must be a number >= 1 "
                                     "or None (automatic)")
         if not isinstance(self.grid, (bool, np.bool_)):
             raise InvalidValueError(f"grid {self.grid!r}; it must be True or False")
@@ -128,175 +131,13 @@ class ViewInfo:
     geometry: str
     n_points: int
     magnification: float
+    exaggeration: float
     max_residual_m: float | None
     camera_position: tuple[float, float, float]
     camera_target: tuple[float, float, float]
     missing_meshes: tuple[str, ...] = ()
     html_path: str | None = None
     png_path: str | None = None
-
-
-# -- robot geometry ------------------------------------------------------------------------------
-@dataclass(frozen=True, eq=False)
-class _Part:
-    """One visual: a primitive or a triangle mesh at ``local`` (4, 4) in the body frame ``frame``."""
-
-    name: str
-    frame: tuple[str, object]            # (frame name, pin.FrameType)
-    local: np.ndarray
-    kind: str                            # box | sphere | cylinder | mesh
-    size: tuple[float, ...] = ()
-    vertices: np.ndarray | None = None
-    faces: np.ndarray | None = None
-    rgba: tuple[float, float, float, float] = (0.7, 0.7, 0.7, 1.0)
-    corners: np.ndarray = field(default=None, repr=False)   # (8, 3) local bounding box
-
-
-def _box_corners(lo, hi) -> np.ndarray:
-    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
-    return np.array([[(hi if i & 1 else lo)[0], (hi if i & 2 else lo)[1], (hi if i & 4 else lo)[2]] for i in range(8)])
-
-
-def _resolved_urdf(model: KinematicModel) -> tuple[str, tuple[str, ...]]:
-    """The URDF text with every mesh URI made an absolute path; visuals whose mesh is missing removed."""
-    try:
-        root = etree.fromstring(model.source_urdf.encode("utf-8"))
-    except etree.XMLSyntaxError as err:
-        raise InvalidValueError(f"the robot's URDF is not valid XML: {err}") from None
-    base_dir = str(Path(model.source).parent) if model.source and Path(model.source).is_file() else None
-    missing = []
-    for element in list(root.iter("collision")):
-        element.getparent().remove(element)          # only visuals are drawn
-    for visual in root.iter("visual"):               # no material: a neutral grey that shows on white
-        if visual.find("material") is None:
-            material = etree.SubElement(visual, "material", name="modcal_default_grey")
-            etree.SubElement(material, "color", rgba=" ".join(map(repr, DEFAULT_RGBA)))
-    for mesh in list(root.iter("mesh")):
-        uri = mesh.get("filename", "")
-        path = resolve_uri(uri, model.package_dirs, base_dir)
-        if path is None:
-            missing.append(uri)
-            visual = next((a for a in mesh.iterancestors() if a.tag == "visual"), None)
-            if visual is not None and visual.getparent() is not None:
-                visual.getparent().remove(visual)
-        else:
-            mesh.set("filename", path)
-    if missing:
-        log.warning("meshes not found (searched %s): %s", ", ".join(model.package_dirs) or "no folders",
-                    ", ".join(missing))
-    return etree.tostring(root, encoding="unicode"), tuple(dict.fromkeys(missing))
-
-
-def _robot_parts(model: KinematicModel) -> tuple[list[_Part], tuple[str, ...]]:
-    """The URDF visuals of the robot as parts (empty: draw a skeleton) and the missing mesh URIs."""
-    if not model.source_urdf:
-        return [], ()
-    text, missing = _resolved_urdf(model)
-    pm = model.pinocchio_model()
-    try:
-        gm = pin.buildGeomFromUrdfString(pm, text, pin.GeometryType.VISUAL)
-    except (RuntimeError, ValueError) as err:
-        raise ModcalError(f"cannot load the robot's visual geometry: {err}") from None
-    parts = []
-    for g in gm.geometryObjects:
-        frame = pm.frames[g.parentFrame]
-        local = frame.placement.actInv(g.placement).homogeneous
-        geo, rgba = g.geometry, tuple(float(c) for c in g.meshColor)
-        common = dict(name=g.name.replace("/", "_"), frame=(frame.name, frame.type), local=local, rgba=rgba)
-        if isinstance(geo, coal.Box):
-            h = np.asarray(geo.halfSide, float)
-            parts.append(_Part(kind="box", size=tuple(2 * h), corners=_box_corners(-h, h), **common))
-        elif isinstance(geo, coal.Sphere):
-            r = float(geo.radius)
-            parts.append(_Part(kind="sphere", size=(r,), corners=_box_corners([-r] * 3, [r] * 3), **common))
-        elif isinstance(geo, coal.Cylinder):
-            r, h = float(geo.radius), float(geo.halfLength)
-            parts.append(_Part(kind="cylinder", size=(r, 2 * h), corners=_box_corners([-r, -r, -h], [r, r, h]),
-                               **common))
-        elif isinstance(geo, coal.BVHModelBase) and geo.num_tris > 0:
-            vertices = np.asarray(geo.vertices(), dtype=float)      # already scaled by <mesh scale>
-            faces = np.array([[t[0], t[1], t[2]] for t in map(geo.tri_indices, range(geo.num_tris))], dtype=np.uint32)
-            parts.append(_Part(kind="mesh", vertices=vertices, faces=faces,
-                               corners=_box_corners(vertices.min(0), vertices.max(0)), **common))
-        else:
-            log.warning("visual %r (%s) is not drawn: unsupported geometry", g.name, type(geo).__name__)
-    return parts, missing
-
-
-def _kinematics(model: KinematicModel, values: np.ndarray) -> tuple[pin.Model, pin.Data]:
-    pm = model.pinocchio_model()
-    data = pm.createData()
-    pin.forwardKinematics(pm, data, model.configurations(values)[0])
-    pin.updateFramePlacements(pm, data)
-    return pm, data
-
-
-def _part_poses(parts, model: KinematicModel, values: np.ndarray, role: str) -> list[np.ndarray]:
-    """World poses (4, 4) of the parts placed by ``model``'s kinematics (frames matched by name)."""
-    pm, data = _kinematics(model, values)
-    poses = []
-    for part in parts:
-        name, kind = part.frame
-        if not pm.existFrame(name, kind):
-            raise ModcalError(f"the {role} model has no frame {name!r}; nominal and calibrated models must "
-                              "describe the same robot")
-        poses.append(data.oMf[pm.getFrameId(name, kind)].homogeneous @ part.local)
-    return poses
-
-
-def _skeleton(model: KinematicModel, values: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Segments (start, end) [m] from each joint to its children and to the measured frames."""
-    pm, data = _kinematics(model, values)
-    segments = [(data.oMi[pm.parents[j]].translation.copy(), data.oMi[j].translation.copy())
-                for j in range(1, pm.njoints)]
-    for fid in model.frame_ids:
-        segments.append((data.oMi[pm.frames[fid].parentJoint].translation.copy(), data.oMf[fid].translation.copy()))
-    return segments or [(np.zeros(3), np.zeros(3))]
-
-
-# -- merged meshes for many small things ----------------------------------------------------------
-def _icosphere() -> tuple[np.ndarray, np.ndarray]:
-    t = (1 + 5 ** 0.5) / 2
-    v = np.array([[-1, t, 0], [1, t, 0], [-1, -t, 0], [1, -t, 0], [0, -1, t], [0, 1, t], [0, -1, -t], [0, 1, -t],
-                  [t, 0, -1], [t, 0, 1], [-t, 0, -1], [-t, 0, 1]], dtype=float)
-    f = np.array([[0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4], [11, 10, 2],
-                  [10, 7, 6], [7, 1, 8], [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8], [3, 8, 9], [4, 9, 5],
-                  [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1]])
-    return v / np.linalg.norm(v, axis=1, keepdims=True), f
-
-
-def _spheres(centres: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
-    v, f = _icosphere()
-    n = len(centres)
-    vertices = (centres[:, None, :] + radius * v[None]).reshape(-1, 3)
-    faces = (f[None] + (np.arange(n) * len(v))[:, None, None]).reshape(-1, 3)
-    return vertices, faces
-
-
-def _tubes(starts: np.ndarray, ends: np.ndarray, radius: float, sides: int = 8) -> tuple[np.ndarray, np.ndarray]:
-    """Closed prisms around the segments (one merged triangle mesh); zero-length segments are skipped."""
-    vertices, faces, base = [], [], 0
-    angle = 2 * np.pi * np.arange(sides) / sides
-    k = np.arange(sides)
-    ring = np.c_[k, (k + 1) % sides]
-    for a, b in zip(starts, ends):
-        axis = b - a
-        length = np.linalg.norm(axis)
-        if length < 1e-12:
-            continue
-        axis = axis / length
-        u = np.cross(axis, [1.0, 0, 0] if abs(axis[0]) < 0.9 else [0, 1.0, 0])
-        u /= np.linalg.norm(u)
-        w = np.cross(axis, u)
-        circle = radius * (np.cos(angle)[:, None] * u + np.sin(angle)[:, None] * w)
-        vertices.append(np.vstack([a + circle, b + circle, a, b]))
-        lo, hi, ca, cb = base + ring, base + sides + ring, base + 2 * sides, base + 2 * sides + 1
-        faces.append(np.vstack([np.c_[lo[:, 0], lo[:, 1], hi[:, 1]], np.c_[lo[:, 0], hi[:, 1], hi[:, 0]],
-                                np.c_[np.full(sides, ca), lo[:, 1], lo[:, 0]], np.c_[np.full(sides, cb), hi[:, 0], hi[:, 1]]]))
-        base += 2 * sides + 2
-    if not vertices:
-        return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.uint32)
-    return np.vstack(vertices), np.vstack(faces)
 
 
 # -- the scene: everything computed before anything is drawn --------------------------------------
@@ -356,6 +197,40 @@ def _choose_configuration(model: KinematicModel, data_values: np.ndarray | None,
         return data_values[int(np.argmin(distance))].copy(), "data"
     values = np.clip(np.zeros(model.n_joints), np.where(np.isfinite(lo), lo, -np.inf), np.where(np.isfinite(hi), hi, np.inf))
     return values, "zero"
+
+
+def _exaggerated(nominal: KinematicModel, calibrated: KinematicModel, factor: float) -> KinematicModel:
+    """The nominal robot with the calibration's change of each joint and frame placement scaled by
+    ``factor``: ``M_nom Exp(factor log(M_nom^-1 M_cal))``."""
+    if factor == 1.0:
+        return calibrated
+    a, b = nominal.pinocchio_model(), calibrated.pinocchio_model()
+    out = a.copy()
+    for j in range(1, a.njoints):
+        out.jointPlacements[j] = a.jointPlacements[j] * pin.exp6(factor * pin.log6(a.jointPlacements[j].actInv(b.jointPlacements[j])))
+    for f in range(len(a.frames)):
+        out.frames[f].placement = a.frames[f].placement * pin.exp6(factor * pin.log6(a.frames[f].placement.actInv(b.frames[f].placement)))
+    return nominal.with_pinocchio_model(out)
+
+
+def _exaggeration(parts, nominal, calibrated, values, nominal_poses, nominal_skeleton, options) -> float:
+    """The ghost's exaggeration: as given, else 1, 2, 5 x 10^k so its largest displacement is ~4 % of the robot."""
+    if options.exaggeration is not None:
+        return float(options.exaggeration)
+    if not calibrated.rigid:
+        return 1.0
+    if parts:
+        ghost_poses = part_poses(parts, calibrated, values, "calibrated")
+        corners = [[(T[:3, :3] @ p.corners.T).T + T[:3, 3] for p, T in zip(parts, poses)]
+                   for poses in (nominal_poses, ghost_poses)]
+        before, after = np.vstack(corners[0]), np.vstack(corners[1])
+    else:
+        before = np.vstack([np.array(s) for s in nominal_skeleton])
+        after = np.vstack([np.array(s) for s in skeleton(calibrated, values)])
+    moved = float(np.max(np.linalg.norm(after - before, axis=1)))
+    if moved <= 0.0:
+        return 1.0
+    return _nice_floor(max(1.0, 0.04 * _half_diagonal(before) / moved))
 
 
 def _nice_floor(x: float) -> float:
@@ -418,11 +293,16 @@ def prepare_scene(nominal: KinematicModel, calibrated: KinematicModel | None = N
         data_values = data.values_for(nominal.joints, nominal.joint_kinds)
     values, source = _choose_configuration(nominal, data_values, options)
 
-    parts, missing = _robot_parts(nominal)
-    nominal_poses = _part_poses(parts, nominal, values, "nominal") if parts else []
-    ghost_poses = _part_poses(parts, calibrated, values, "calibrated") if parts and calibrated is not None else None
-    nominal_skeleton = None if parts else _skeleton(nominal, values)
-    ghost_skeleton = None if parts or calibrated is None else _skeleton(calibrated, values)
+    parts, missing = robot_parts(nominal)
+    nominal_poses = part_poses(parts, nominal, values, "nominal") if parts else []
+    nominal_skeleton = None if parts else skeleton(nominal, values)
+    exaggeration = 1.0
+    ghost_poses = ghost_skeleton = None
+    if calibrated is not None:
+        exaggeration = _exaggeration(parts, nominal, calibrated, values, nominal_poses, nominal_skeleton, options)
+        ghost = _exaggerated(nominal, calibrated, exaggeration)
+        ghost_poses = part_poses(parts, ghost, values, "calibrated") if parts else None
+        ghost_skeleton = None if parts else skeleton(ghost, values)
 
     robot_points = [(T[:3, :3] @ p.corners.T).T + T[:3, 3]
                     for poses in (nominal_poses, ghost_poses or []) for p, T in zip(parts, poses)]
@@ -454,7 +334,7 @@ def prepare_scene(nominal: KinematicModel, calibrated: KinematicModel | None = N
     info = ViewInfo(
         joints=nominal.joints, configuration=tuple(float(v) for v in values), configuration_source=source,
         ghost=calibrated is not None, geometry="urdf" if parts else "skeleton", n_points=len(points),
-        magnification=magnification, max_residual_m=max_residual,
+        magnification=magnification, exaggeration=exaggeration, max_residual_m=max_residual,
         camera_position=tuple(float(v) for v in centre + offset), camera_target=tuple(float(v) for v in centre),
         missing_meshes=missing)
     return Scene(info, parts, nominal_poses, ghost_poses, nominal_skeleton, ghost_skeleton, skeleton_radius,
@@ -472,7 +352,7 @@ def _material(rgb, opacity: float = 1.0):
     return mg.MeshPhongMaterial(color=_color(rgb), opacity=float(opacity), transparent=opacity < 1.0)
 
 
-def _part_geometry(part: _Part):
+def _part_geometry(part: Part):
     if part.kind == "box":
         return mg.Box(list(part.size))
     if part.kind == "sphere":
@@ -499,8 +379,8 @@ def _draw_mesh(node, mesh, rgb, opacity=1.0) -> None:
 
 def _skeleton_mesh(segments, radius):
     starts, ends = np.array([s[0] for s in segments]), np.array([s[1] for s in segments])
-    tv, tf = _tubes(starts, ends, radius)
-    sv, sf = _spheres(np.unique(np.vstack([starts, ends]), axis=0), 1.6 * radius)
+    tv, tf = tube_mesh(starts, ends, radius)
+    sv, sf = sphere_mesh(np.unique(np.vstack([starts, ends]), axis=0), 1.6 * radius)
     return np.vstack([tv, sv]), np.vstack([tf, sf + len(tv)])
 
 
@@ -534,8 +414,8 @@ def _draw(vis, plan: Scene) -> ViewInfo:
             _draw_mesh(root["ghost"], _skeleton_mesh(plan.ghost_skeleton, plan.skeleton_radius),
                        options.ghost_color, options.ghost_opacity)
     if len(plan.points):
-        _draw_mesh(root["points"], _spheres(plan.points, plan.point_radius), POINT_RGB)
-        _draw_mesh(root["residuals"], _tubes(plan.residual_starts, plan.residual_ends, 0.35 * plan.point_radius),
+        _draw_mesh(root["points"], sphere_mesh(plan.points, plan.point_radius), POINT_RGB)
+        _draw_mesh(root["residuals"], tube_mesh(plan.residual_starts, plan.residual_ends, 0.35 * plan.point_radius),
                    RESIDUAL_RGB)
     sentinel = vis[SENTINEL]
     sentinel.set_object(mg.Sphere(1e-6), _material((1.0, 1.0, 1.0)))

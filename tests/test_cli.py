@@ -11,7 +11,7 @@ from modcal_pin.cli import main
 from modcal_pin.measurements import read_csv
 from modcal_pin.model import from_urdf_file
 
-from conftest import arm, ur10_with_marker
+from conftest import ur10_with_marker
 
 REPORT_KEYS = {"model", "measure", "n_parameters", "n_identifiable", "iterations", "converged", "time_s",
                "calibration", "parameters", "unidentifiable"}

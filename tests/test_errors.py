@@ -1,5 +1,4 @@
 import numpy as np
-import pinocchio as pin
 import pytest
 
 from modcal_pin.errors import ErrorGeometry, ErrorParameters, apply_errors, error_layout

@@ -459,7 +459,7 @@ def test_server_dies_with_a_killed_parent(tmp_path, how):
     """Killed from outside: SIGTERM runs the clean-up; even SIGKILL takes the server along (Linux)."""
     if how == signal.SIGKILL and not sys.platform.startswith("linux"):
         pytest.skip("parent-death signal is Linux only")
-    script = textwrap.dedent(f"""
+    script = textwrap.dedent("""
         import sys, time
         from modcal_pin import browser
         from tests_viz_helper import model
@@ -524,3 +524,20 @@ def test_bad_scene_input(arm3, ur10, tmp_path, servers):
         with browser.serve(model, options=viz.ViewOptions(configuration=(1.0,))):
             pass
     assert servers == [] and not list(tmp_path.iterdir())                  # nothing started, nothing written
+
+
+def test_small_calibrations_are_exaggerated_in_the_ghost_and_the_factor_reported():
+    model = from_urdf_text(shapes_urdf(), ["tool"])
+    layout = error_layout(model, tool=True)
+    calibrated = apply_errors(model, random_errors(layout, np.random.default_rng(5), 1e-4, 1e-4))
+    true_scale = viz.prepare_scene(model, calibrated, options=viz.ViewOptions(exaggeration=1)).info
+    auto = viz.prepare_scene(model, calibrated).info
+    assert true_scale.exaggeration == 1.0 and auto.exaggeration >= 20
+    rec_true, _ = recorded(model, calibrated, options=viz.ViewOptions(exaggeration=1))
+    rec_auto, _ = recorded(model, calibrated)
+    nominal_tool = transform(node(rec_true, "meshcat/modcal/nominal/tool_0"))[:3, 3]
+    moved_true = transform(node(rec_true, "meshcat/modcal/ghost/tool_0"))[:3, 3] - nominal_tool
+    moved_auto = transform(node(rec_auto, "meshcat/modcal/ghost/tool_0"))[:3, 3] - nominal_tool
+    assert np.linalg.norm(moved_auto) == pytest.approx(auto.exaggeration * np.linalg.norm(moved_true), rel=0.05)
+    with pytest.raises(InvalidValueError, match="exaggeration 0.5"):
+        viz.ViewOptions(exaggeration=0.5)
