@@ -12,10 +12,13 @@ import logging
 import sys
 import time
 import traceback
+from pathlib import Path
 
 import numpy as np
 
 from .assembly_urdf import aim_to_urdf
+from .browser import render_png, serve, write_html
+from .demo import run_demo
 from .errors import apply_errors, error_layout
 from .exceptions import ModcalError
 from .export import calibrated_origins, calibration_hash, export_urdf, overlay_yaml
@@ -25,6 +28,7 @@ from .measurements import read_csv, write_csv
 from .model import from_urdf_text, load_model
 from .report import report_dict
 from .simulate import random_configurations, random_errors, simulate_measurements
+from .viz import ViewOptions
 
 EPILOG_SIMULATE = """examples:
   modcal simulate ur10 --tool tool0 --poses 100 --seed 1 --truth-out truth.urdf -o data.csv
@@ -34,6 +38,14 @@ EPILOG_SIMULATE = """examples:
 EPILOG_AIM2URDF = """examples:
   modcal aim2urdf examples/paper_scara.yaml -o scara.urdf
   modcal aim2urdf my_robot.yaml -o my_robot.urdf --catalog my_modules/
+"""
+EPILOG_VIEW = """examples:
+  modcal view ur10 --calibrated calibrated.urdf --data data.csv --png view.png --html view.html
+  modcal view robot.urdf --tool tcp --configuration 0,-1.2,1.5,0,0.5,0     # live view: open the printed URL
+"""
+EPILOG_DEMO = """examples:
+  modcal demo                 # writes into ./modcal_demo
+  modcal demo --out /tmp/demo --no-png
 """
 EPILOG_EVALUATE = """examples:
   modcal evaluate calibrated.urdf valid.csv --tool tool0
@@ -127,6 +139,39 @@ def build_parser() -> argparse.ArgumentParser:
     cal.add_argument("--report", metavar="JSON", help="report to write (JSON)")
     cal.add_argument("--overlay", metavar="YAML", help="per-joint origin changes to write (YAML, UR style)")
 
+    view = commands.add_parser("view", help="show nominal and calibrated robots, measurements and residuals "
+                               "(meshcat: live, HTML or PNG)", epilog=EPILOG_VIEW,
+                               formatter_class=argparse.RawDescriptionHelpFormatter)
+    view.add_argument("robot", metavar="ROBOT", help="the nominal robot: URDF file, AIM file or example-robot-data name")
+    view.add_argument("--catalog", metavar="DIR", help="module catalog folder for AIM files")
+    view.add_argument("--tool", action="append", metavar="FRAME",
+                      help="measured frame(s) (default: the data's frames, else the robot's last frame)")
+    view.add_argument("--package-dir", action="append", default=None, metavar="DIR",
+                      help="folder to resolve package:// URIs in (repeatable)")
+    view.add_argument("--calibrated", metavar="URDF", help="calibrated URDF of the same robot, drawn as a ghost")
+    view.add_argument("--data", metavar="DATA.csv", help="measurements: drawn as points with residuals")
+    view.add_argument("--units", choices=("m", "mm"), default="m", help="length unit of the data file (default m)")
+    view.add_argument("--angle-units", choices=("rad", "deg"), default="rad",
+                      help="unit of revolute joint columns in the data file (default rad)")
+    view.add_argument("--configuration", metavar="Q1,Q2,...",
+                      help="chain-joint values to draw the robots at (rad or m; default: a representative data row)")
+    view.add_argument("--magnification", type=float, default=None, metavar="K",
+                      help="residual magnification (default: automatic, reported)")
+    view.add_argument("--exaggeration", type=float, default=None, metavar="K",
+                      help="exaggerate the calibration's change in the ghost K times (default: automatic; 1 = true scale)")
+    view.add_argument("--width", type=int, default=1280, help="PNG width in pixels (default 1280)")
+    view.add_argument("--height", type=int, default=960, help="PNG height in pixels (default 960)")
+    view.add_argument("--html", metavar="FILE", help="write a self-contained HTML file (opens offline)")
+    view.add_argument("--png", metavar="FILE", help="render a PNG with headless Chromium")
+    view.add_argument("--serve-for", type=float, default=None, metavar="S",
+                      help="without --html/--png: keep the live server S seconds (default: until Ctrl-C)")
+
+    demo = commands.add_parser("demo", help="the paper's SCARA from its AIM through calibration to a PNG, offline",
+                               epilog=EPILOG_DEMO, formatter_class=argparse.RawDescriptionHelpFormatter)
+    demo.add_argument("--out", default="modcal_demo", metavar="DIR", help="output folder (default ./modcal_demo)")
+    demo.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
+    demo.add_argument("--no-png", action="store_true", help="skip the PNG (no Chromium needed)")
+
     ev = commands.add_parser("evaluate", help="score a robot model on measurements (e.g. a calibrated URDF on "
                              "held-out data)", epilog=EPILOG_EVALUATE, formatter_class=argparse.RawDescriptionHelpFormatter)
     _add_robot_arguments(ev)
@@ -160,7 +205,7 @@ AIM_SUFFIXES = (".yaml", ".yml", ".json")
 
 def _load_robot(args):
     """The robot named on the command line: URDF file, AIM assembly file or example-robot-data name."""
-    frames = ",".join(args.tool)
+    frames = ",".join(args.tool) if args.tool else None
     if str(args.robot).lower().endswith(AIM_SUFFIXES):
         compiled = aim_to_urdf(args.robot, args.catalog)
         return from_urdf_text(compiled.urdf, frames, args.package_dir, source=str(args.robot))
@@ -260,7 +305,78 @@ def run_evaluate(args) -> int:
     return 0
 
 
-COMMANDS = {"aim2urdf": run_aim2urdf, "simulate": run_simulate, "calibrate": run_calibrate, "evaluate": run_evaluate}
+def run_view(args) -> int:
+    refuse_overwriting_inputs([args.html, args.png], [args.robot, args.calibrated, args.data])
+    data = read_csv(args.data, length_unit=args.units, angle_unit=args.angle_units) if args.data else None
+    if not args.tool and data is not None and data.frames:
+        args.tool = list(dict.fromkeys(data.frames))
+    model = _load_robot(args)   # without --tool: the robot's last frame
+    prismatic = [j for j, kind in zip(model.joints, model.joint_kinds) if kind == "prismatic"]
+    if data is not None and prismatic and args.units != "m":
+        data = read_csv(args.data, length_unit=args.units, angle_unit=args.angle_units, prismatic_joints=prismatic)
+    calibrated = load_model(args.calibrated, model.frames, args.package_dir) if args.calibrated else None
+    configuration = None
+    if args.configuration:
+        try:
+            configuration = tuple(float(v) for v in args.configuration.split(","))
+        except ValueError:
+            raise ModcalError(f"--configuration {args.configuration!r}: give comma-separated numbers, one per chain "
+                              f"joint ({', '.join(model.joints)})") from None
+    options = ViewOptions(configuration=configuration, magnification=args.magnification,
+                          exaggeration=args.exaggeration, width=args.width, height=args.height)
+    if args.html or args.png:
+        if args.html:
+            info = write_html(args.html, model, calibrated, data, options)
+        if args.png:
+            print("rendering the PNG with headless Chromium ...", file=sys.stderr, flush=True)
+            info = render_png(args.png, model, calibrated, data, options)
+        _print_view(info)
+        print("wrote " + ", ".join(p for p in (args.html, args.png) if p))
+        return 0
+    with serve(model, calibrated, data, options) as url:
+        print(f"meshcat view at {url} (Ctrl-C to stop)", flush=True)
+        try:
+            time.sleep(args.serve_for if args.serve_for is not None else 10 ** 9)
+        except KeyboardInterrupt:
+            pass
+    print("view server stopped")
+    return 0
+
+
+def _print_view(info) -> None:
+    parts = [f"configuration ({info.configuration_source}) {', '.join(f'{v:.3f}' for v in info.configuration)}"]
+    if info.ghost:
+        parts.append(f"ghost exaggerated x{info.exaggeration:g}")
+    if info.n_points:
+        parts.append(f"{info.n_points} points, residuals x{info.magnification:g} (max {info.max_residual_m * 1e3:.3f} mm)")
+    print("; ".join(parts))
+
+
+def run_demo_command(args) -> int:
+    started = time.perf_counter()
+
+    def say(message: str) -> None:
+        print(f"[{time.perf_counter() - started:5.1f} s] {message}", file=sys.stderr, flush=True)
+
+    result = run_demo(args.out, seed=args.seed, png=not args.no_png, progress=say)
+    cal_before, cal_after = result.calibration
+    val_before, val_after = result.validation
+    print(f"paper SCARA (Chen & Yang 1997, Example 2): {result.n_identifiable} of {result.n_parameters} parameters "
+          f"identifiable, {result.iterations} iterations, {'converged' if result.converged else 'NOT converged'}, "
+          f"identification {result.time_s:.3f} s")
+    print(f"RMS position error on {cal_before.n} calibration poses: {_millimetres(cal_before.rms_position_m)} -> "
+          f"{_millimetres(cal_after.rms_position_m)}")
+    print(f"RMS position error on {val_before.n} held-out poses:    {_millimetres(val_before.rms_position_m)} -> "
+          f"{_millimetres(val_after.rms_position_m)} (noise floor {_millimetres(result.noise_floor.rms_position_m)})")
+    if result.view is not None:
+        print(f"view: ghost exaggerated x{result.view.exaggeration:g}, residuals x{result.view.magnification:g}")
+    print(f"wrote {len(result.files)} files to {args.out} in {time.perf_counter() - started:.1f} s: "
+          + ", ".join(Path(p).name for p in result.files.values()))
+    return 0
+
+
+COMMANDS = {"aim2urdf": run_aim2urdf, "simulate": run_simulate, "calibrate": run_calibrate, "evaluate": run_evaluate, "view": run_view,
+            "demo": run_demo_command}
 
 
 def main(argv=None) -> int:

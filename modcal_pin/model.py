@@ -195,17 +195,21 @@ class KinematicModel:
         return index
 
 
-def _as_names(frames) -> tuple[str, ...]:
+def _as_names(frames, model: pin.Model | None = None) -> tuple[str, ...]:
+    """Frame names from a list or a comma-separated string; None means the model's last frame."""
+    if frames is None and model is not None and len(model.frames) > 1:
+        return (model.frames[len(model.frames) - 1].name,)
     if isinstance(frames, str):
         return tuple(f for f in (s.strip() for s in frames.split(",")) if f)
-    return tuple(frames)
+    return tuple(frames or ())
 
 
 # -- loading ---------------------------------------------------------------------------------------
 def load_model(source, frames, package_dirs=None) -> KinematicModel:
     """Load a robot from a URDF file path, URDF text, an example-robot-data name, or a ``pin.Model``.
 
-    ``frames``: the measured frame name(s) (a list, or one string with commas). A string that is an
+    ``frames``: the measured frame name(s) (a list, or one string with commas; None: the model's last
+    frame, usually its tool, for when nothing is measured, e.g. to view a robot). A string that is an
     existing file is read as URDF; one starting with ``<`` is URDF text; any other string must be an
     example-robot-data robot name (e.g. ``ur10``, ``panda``, ``tiago_no_hand``).
     """
@@ -232,7 +236,7 @@ def from_urdf_text(text: str, frames, package_dirs=None, source: str | None = No
     except (RuntimeError, ValueError) as err:
         raise InvalidValueError(f"not a valid URDF{f' ({source})' if source else ''}: {err}") from None
     dirs = tuple(package_dirs) if package_dirs else default_package_dirs(None)
-    return KinematicModel(model.name or "robot", _as_names(frames), text, source, dirs, model)
+    return KinematicModel(model.name or "robot", _as_names(frames, model), text, source, dirs, model)
 
 
 def from_urdf_file(path, frames, package_dirs=None) -> KinematicModel:
@@ -267,4 +271,4 @@ def from_example_robot_data(name: str, frames) -> KinematicModel:
 
 def from_pinocchio(model: pin.Model, frames) -> KinematicModel:
     """Wrap a copy of a ``pin.Model`` (no URDF: it can be calibrated, not exported)."""
-    return KinematicModel(model.name or "robot", _as_names(frames), None, None, (), model.copy())
+    return KinematicModel(model.name or "robot", _as_names(frames, model), None, None, (), model.copy())

@@ -65,12 +65,12 @@ class ViewOptions:
     ``model.joints``), None for a representative one; ``magnification``: residual scale factor,
     None to pick one so the longest residual is about a tenth of the robot's size;
     ``exaggeration``: factor on the calibration's change of every joint and frame placement when
-    drawing the ghost (1 = true scale), None to pick one so the ghost moves visibly (about 4 % of
+    drawing the ghost (1 = true scale), None to pick one so the ghost moves visibly (about 8 % of
     the robot's size) when the calibration changed it less."""
 
     configuration: tuple[float, ...] | None = None
     ghost_color: tuple[float, float, float] = (1.0, 0.55, 0.0)
-    ghost_opacity: float = 0.45
+    ghost_opacity: float = 0.35
     magnification: float | None = None
     exaggeration: float | None = None
     width: int = 1280
@@ -214,7 +214,7 @@ def _exaggerated(nominal: KinematicModel, calibrated: KinematicModel, factor: fl
 
 
 def _exaggeration(parts, nominal, calibrated, values, nominal_poses, nominal_skeleton, options) -> float:
-    """The ghost's exaggeration: as given, else 1, 2, 5 x 10^k so its largest displacement is ~4 % of the robot."""
+    """The ghost's exaggeration: as given, else 1, 2, 5 x 10^k so its largest displacement is ~8 % of the robot."""
     if options.exaggeration is not None:
         return float(options.exaggeration)
     if not calibrated.rigid:
@@ -230,7 +230,7 @@ def _exaggeration(parts, nominal, calibrated, values, nominal_poses, nominal_ske
     moved = float(np.max(np.linalg.norm(after - before, axis=1)))
     if moved <= 0.0:
         return 1.0
-    return _nice_floor(max(1.0, 0.04 * _half_diagonal(before) / moved))
+    return _nice_floor(max(1.0, 0.08 * _half_diagonal(before) / moved))
 
 
 def _nice_floor(x: float) -> float:
@@ -244,7 +244,8 @@ def _half_diagonal(points: np.ndarray) -> float:
 
 
 def _floor_grid(points: np.ndarray) -> np.ndarray:
-    """Line segments (2 n, 3) of a floor grid at z = 0 under the scene, a nice spacing, ~10 cells across.
+    """Line segments (2 n, 3) of a floor grid under the scene (at z = 0, or lower if the scene reaches
+    below), a nice spacing, ~10 cells across.
 
     meshcat's own 20 m grid is hidden: headless Chromium (SwiftShader) drops every line that crosses
     the camera's near plane, which leaves only its far half.
@@ -253,7 +254,8 @@ def _floor_grid(points: np.ndarray) -> np.ndarray:
     spacing = _nice_floor(max(float(np.max(hi - lo)), 1e-3) / 10)
     lo, hi = np.floor(lo / spacing - 1) * spacing, np.ceil(hi / spacing + 1) * spacing
     xs, ys = np.arange(lo[0], hi[0] + spacing / 2, spacing), np.arange(lo[1], hi[1] + spacing / 2, spacing)
-    lines = [((x, lo[1], 0.0), (x, hi[1], 0.0)) for x in xs] + [((lo[0], y, 0.0), (hi[0], y, 0.0)) for y in ys]
+    z = min(0.0, float(points[:, 2].min()))
+    lines = [((x, lo[1], z), (x, hi[1], z)) for x in xs] + [((lo[0], y, z), (hi[0], y, z)) for y in ys]
     return np.array(lines, dtype=float).reshape(-1, 3)
 
 

@@ -135,7 +135,7 @@ def test_scene_holds_robot_ghost_points_residuals_and_a_sentinel_last(arm3):
     ghost_material = obj(root["ghost"]["link2_0"])["materials"][0]
     assert viz.ViewOptions().ghost_color == GHOST
     assert ghost_material["color"] == viz._color(GHOST) == 0xFF8C00 and ghost_material["transparent"]
-    assert ghost_material["opacity"] == pytest.approx(0.45)
+    assert ghost_material["opacity"] == pytest.approx(0.35)
     solid = obj(root["nominal"]["link2_0"])["materials"][0]
     assert solid["color"] == viz._color((0.45, 0.47, 0.52)) and not solid["transparent"]
     assert info.ghost and info.geometry == "urdf" and info.n_points == len(data) == 12

@@ -19,6 +19,6 @@ inertial:                   # kg, m (module frame), kg m^2 about the centre of m
   com: [0.0, 0.0, -0.039727053]
   inertia: {ixx: 0.108650884, iyy: 0.108650884, izz: 0.127730087, ixy: 0.0, ixz: 0.0, iyz: 0.0}
 geometry:                   # visual and collision shapes in the module frame (origin = module centre)
-  - {shape: box, size: [0.35, 0.35, 0.25], xyz: [0.0, 0.0, -0.05], rgba: [0.9, 0.55, 0.15, 1.0]}
+  - {shape: box, size: [0.35, 0.35, 0.25], xyz: [0.0, 0.0, -0.05], rgba: [0.25, 0.62, 0.35, 1.0]}
   - {shape: cylinder, radius: 0.05, length: 0.08, xyz: [0.0, 0.0, 0.115], rgba: [0.8, 0.8, 0.82, 1.0]}
   - {shape: cylinder, radius: 0.13, length: 0.02, xyz: [0.0, 0.0, 0.165], rgba: [0.85, 0.85, 0.85, 1.0]}

@@ -19,6 +19,6 @@ inertial:                   # kg, m (module frame), kg m^2 about the centre of m
   com: [0.0, 0.0, 0.018433138]
   inertia: {ixx: 0.058488409, iyy: 0.058488409, izz: 0.041691697, ixy: 0.0, ixz: 0.0, iyz: 0.0}
 geometry:                   # visual and collision shapes in the module frame (origin = module centre)
-  - {shape: box, size: [0.275, 0.275, 0.275], xyz: [0.0, 0.0, 0.0], rgba: [0.9, 0.55, 0.15, 1.0]}
+  - {shape: box, size: [0.275, 0.275, 0.275], xyz: [0.0, 0.0, 0.0], rgba: [0.25, 0.62, 0.35, 1.0]}
   - {shape: cylinder, radius: 0.04, length: 0.18, xyz: [0.0, 0.0, 0.2275], rgba: [0.8, 0.8, 0.82, 1.0]}
   - {shape: cylinder, radius: 0.1, length: 0.02, xyz: [0.0, 0.0, 0.3275], rgba: [0.85, 0.85, 0.85, 1.0]}

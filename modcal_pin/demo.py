@@ -1,0 +1,125 @@
+"""``modcal demo``: the paper's SCARA from its AIM through calibration to a picture, offline.
+
+Chen & Yang's Example 2 (a 7-module, 4-DOF SCARA) is compiled from its assembly incidence matrix,
+given the paper's preset errors (1 mm and 2.5 mrad on every axis of every dyad, the virtual ones
+too) as a rigid "real" robot, measured at random configurations with laser-tracker-like noise,
+calibrated with the 6-parameter model plus a tool block, and written out: URDFs, data, report,
+overlay, and the view as HTML and PNG.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from .aim import load_assembly
+from .assembly_urdf import compile_assembly
+from .browser import find_chromium, render_png, write_html
+from .errors import ErrorParameters, apply_errors, error_layout
+from .exceptions import ModcalError
+from .export import calibrated_origins, calibration_hash, export_urdf, overlay_yaml
+from .files import write_atomic
+from .identify import ErrorStats, IdentifyOptions, evaluate, identify
+from .measurements import write_csv
+from .model import from_urdf_text
+from .report import report_dict
+from .simulate import random_configurations, simulate_measurements
+from .viz import ViewInfo, ViewOptions
+
+# The paper's Example 2 AIM, as in examples/paper_scara.yaml (rows v0..v6, columns e1..e6).
+PAPER_SCARA = {
+    "name": "paper_scara",
+    "links": ["Lr1", "Lc1", "Lr1", "Lc1", "Lr1", "Lp2", "Lc2"],
+    "joints": ["Jr1", "Jv1", "Jr1", "Jv1", "Jr2", "Jp3"],
+    "aim": [
+        ["(z,-y)", 0, 0, 0, 0, 0],
+        ["(-x,y)", "(z,y)", 0, 0, 0, 0],
+        [0, "(-y,x)", "(z,x)", 0, 0, 0],
+        [0, 0, "(-z,x)", "(y,z)", 0, 0],
+        [0, 0, 0, "(-x,-z)", "(z,x)", 0],
+        [0, 0, 0, 0, "(-z,x)", "(z,x)"],
+        [0, 0, 0, 0, 0, "(-z,x)"],
+    ],
+}
+PRESET = (1e-3, 1e-3, 1e-3, 2.5e-3, 2.5e-3, 2.5e-3)   # the paper's Example 2 errors [m, rad], every dyad
+NOISE_M, NOISE_RAD = 0.01e-3, 0.05e-3                 # tracker noise per axis
+CALIBRATION_POSES, VALIDATION_POSES = 30, 100
+VIEW = ViewOptions(configuration=(0.5, -0.5, 0.0, 0.1))   # the arm spread out, the prismatic stroke at 0.1 m
+
+
+@dataclass(frozen=True)
+class DemoResult:
+    """What the demo did: files written (name -> path), the identification and its accuracy [m, rad]."""
+
+    files: dict
+    n_parameters: int
+    n_identifiable: int
+    iterations: int
+    converged: bool
+    time_s: float
+    calibration: tuple[ErrorStats, ErrorStats]
+    validation: tuple[ErrorStats, ErrorStats]
+    noise_floor: ErrorStats
+    view: ViewInfo | None
+
+
+def run_demo(out_dir, seed: int = 0, png: bool = True, progress: Callable[[str], None] | None = None) -> DemoResult:
+    """Run the demo into folder ``out_dir`` (created if missing). ``png=False`` skips the Chromium render."""
+    say = progress or (lambda message: None)
+    out = Path(out_dir)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise ModcalError(f"cannot create the demo folder {str(out)!r}: {err}") from None
+    if png:
+        find_chromium()   # fail before doing anything if the PNG cannot be rendered
+    files = {name: out / name for name in ("scara_aim.yaml", "scara.urdf", "truth.urdf", "data.csv", "valid.csv",
+                                          "calibrated.urdf", "overlay.yaml", "report.json", "view.html", "view.png")}
+    rng = np.random.default_rng(seed)
+
+    say("compiling the paper's SCARA from its assembly incidence matrix")
+    compiled = compile_assembly(load_assembly(PAPER_SCARA))
+    model = from_urdf_text(compiled.urdf, compiled.leaf_frames, source=str(files["scara.urdf"]))
+    virtual = [d.name for d in compiled.dyads if d.type == "fixed"]   # the virtual joints Jv (e2, e4)
+    truth_layout = error_layout(model, tool=False, fixed_joints=virtual)
+    truth = apply_errors(model, ErrorParameters(truth_layout, np.tile(PRESET, len(truth_layout.blocks))))
+
+    say(f"simulating {CALIBRATION_POSES} calibration and {VALIDATION_POSES} validation poses")
+    data = simulate_measurements(truth, random_configurations(model, CALIBRATION_POSES, rng), rng, "pose",
+                                 NOISE_M, NOISE_RAD)
+    held_out = simulate_measurements(truth, random_configurations(model, VALIDATION_POSES, rng), rng, "pose",
+                                     NOISE_M, NOISE_RAD)
+
+    say("identifying the 6-parameter error model")
+    layout = error_layout(model, tool=True)
+    result = identify(model, data, layout, IdentifyOptions(noise_m=NOISE_M, noise_rad=NOISE_RAD))
+    validation = (evaluate(model, held_out), evaluate(result.calibrated, held_out))
+    report = report_dict(result, validation, {
+        "calibration_hash": calibration_hash(calibrated_origins(model, result.calibrated, layout)),
+        "noise_floor": evaluate(truth, held_out).as_dict()})
+
+    say("writing URDFs, data and report")
+    write_atomic(files["scara_aim.yaml"], "# Chen & Yang 1997, Example 2: the SCARA's AIM\n"
+                 + yaml.safe_dump(PAPER_SCARA, sort_keys=False, default_flow_style=None))
+    write_atomic(files["scara.urdf"], compiled.urdf)
+    write_atomic(files["truth.urdf"], export_urdf(model, truth, truth_layout))
+    write_csv(files["data.csv"], data)
+    write_csv(files["valid.csv"], held_out)
+    write_atomic(files["calibrated.urdf"], export_urdf(model, result.calibrated, layout))
+    write_atomic(files["overlay.yaml"], overlay_yaml(model, result.calibrated, layout))
+    write_atomic(files["report.json"], json.dumps(report, indent=2) + "\n")
+
+    say("drawing the view (HTML" + (", PNG with headless Chromium)" if png else ")"))
+    view = write_html(files["view.html"], model, result.calibrated, data, VIEW)
+    if png:
+        view = render_png(files["view.png"], model, result.calibrated, data, VIEW)
+    else:
+        del files["view.png"]
+    return DemoResult({k: str(v) for k, v in files.items()}, result.n_parameters, result.n_identifiable,
+                      result.iterations, result.converged, result.time_s, (result.before, result.after),
+                      validation, evaluate(truth, held_out), view)
