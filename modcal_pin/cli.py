@@ -136,6 +136,8 @@ def build_parser() -> argparse.ArgumentParser:
     cal.add_argument("--damping", choices=("none", "lm"), default="none",
                      help="Levenberg-Marquardt damping of the steps (default none)")
     cal.add_argument("-o", "--output", metavar="URDF", help="calibrated URDF to write")
+    cal.add_argument("--in-place", action="store_true",
+                     help="write the calibrated URDF over ROBOT itself (atomically); inputs are kept otherwise")
     cal.add_argument("--report", metavar="JSON", help="report to write (JSON)")
     cal.add_argument("--overlay", metavar="YAML", help="per-joint origin changes to write (YAML, UR style)")
 
@@ -252,7 +254,15 @@ def run_simulate(args) -> int:
 
 
 def run_calibrate(args) -> int:
-    refuse_overwriting_inputs([args.output, args.report, args.overlay], [args.robot, args.data, args.validate])
+    if args.in_place:
+        if args.output:
+            raise ModcalError("--in-place writes over ROBOT; it cannot be combined with -o")
+        if not Path(args.robot).is_file() or str(args.robot).lower().endswith(AIM_SUFFIXES):
+            raise ModcalError(f"--in-place needs ROBOT to be a URDF file; {args.robot!r} is not one")
+        refuse_overwriting_inputs([args.report, args.overlay], [args.robot, args.data, args.validate])
+        args.output = args.robot
+    else:
+        refuse_overwriting_inputs([args.output, args.report, args.overlay], [args.robot, args.data, args.validate])
     model = _load_robot(args)
     prismatic = [j for j, kind in zip(model.joints, model.joint_kinds) if kind == "prismatic"]
     data = read_csv(args.data, length_unit=args.units, angle_unit=args.angle_units, prismatic_joints=prismatic)

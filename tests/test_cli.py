@@ -11,7 +11,7 @@ from modcal_pin.cli import main
 from modcal_pin.measurements import read_csv
 from modcal_pin.model import from_urdf_file
 
-from conftest import ur10_with_marker
+from conftest import arm, ur10_with_marker
 
 REPORT_KEYS = {"model", "measure", "n_parameters", "n_identifiable", "iterations", "converged", "time_s",
                "calibration", "parameters", "unidentifiable"}
@@ -148,3 +148,19 @@ def test_aim2urdf_and_an_aim_file_as_robot(tmp_path, capsys):
     assert code == 0 and report["calibration"]["after"]["rms_position_m"] < 1e-9
     code, _, err = run(capsys, "aim2urdf", tmp_path / "missing.yaml", "-o", tmp_path / "x.urdf")
     assert code == 1 and "missing.yaml" in err
+
+
+def test_in_place_calibration_only_when_asked(simulated, tmp_path, capsys):
+    robot = tmp_path / "robot.urdf"
+    robot.write_text(arm("ur10").source_urdf)
+    truth = from_urdf_file(simulated / "truth.urdf", ["tool0"])
+    original = robot.read_text()
+    code, _, err = run(capsys, "calibrate", robot, simulated / "data.csv", "--tool", "tool0", "--in-place", "-o", "x.urdf")
+    assert code == 1 and "cannot be combined" in err and robot.read_text() == original
+    code, _, err = run(capsys, "calibrate", "ur10", simulated / "data.csv", "--tool", "tool0", "--in-place")
+    assert code == 1 and "needs ROBOT to be a URDF file" in err
+    code, _, _ = run(capsys, "calibrate", robot, simulated / "data.csv", "--tool", "tool0", "--in-place")
+    assert code == 0 and robot.read_text() != original
+    q = np.random.default_rng(1).uniform(-3, 3, (20, 6))
+    updated = from_urdf_file(robot, ["tool0"]).frame_placements(q)[:, :3, 3]
+    assert np.max(np.linalg.norm(updated - truth.frame_placements(q)[:, :3, 3], axis=1)) < 2e-4

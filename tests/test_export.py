@@ -93,9 +93,33 @@ def test_zero_errors_export_gives_the_same_robot(name):
     assert_se3_close(reloaded.frame_placements(q), model.frame_placements(q), 1e-12, 1e-12)
 
 
-@pytest.mark.parametrize("name", ["ur10", "panda"])
+def scara():
+    from modcal_pin.aim import load_assembly
+    from modcal_pin.assembly_urdf import compile_assembly
+    from modcal_pin.demo import PAPER_SCARA
+
+    compiled = compile_assembly(load_assembly(PAPER_SCARA))
+    return from_urdf_text(compiled.urdf, compiled.leaf_frames)
+
+
+ROBOTS = {"ur10": lambda: arm("ur10"), "panda": lambda: arm("panda"), "scara (AIM)": scara}
+
+
+@pytest.mark.parametrize("name", list(ROBOTS))
+def test_calibrating_the_nominal_robot_exports_the_same_robot(name):
+    model = ROBOTS[name]()
+    layout = error_layout(model, offsets=True, base=True)
+    result = identify(model, dataset(model, 40, seed=1), layout)
+    assert np.max(np.abs(result.parameters.values)) < 1e-12
+    reloaded = from_urdf_text(export_urdf(model, result.calibrated, layout), model.frames)
+    lo, hi = model.joint_limits()
+    q = np.random.default_rng(2).uniform(np.maximum(lo, -3), np.minimum(hi, 3), (50, model.n_joints))
+    assert_se3_close(reloaded.frame_placements(q), model.frame_placements(q), 1e-12, 1e-12)
+
+
+@pytest.mark.parametrize("name", list(ROBOTS))
 def test_identified_model_round_trips_through_urdf(name):
-    model = arm(name)
+    model = ROBOTS[name]()
     truth, _ = perturbed(model, seed=3)
     layout = error_layout(model, offsets=True, base=True)
     result = identify(model, dataset(truth, 50, seed=4), layout)
