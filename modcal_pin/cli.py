@@ -58,15 +58,21 @@ EPILOG_CALIBRATE = """examples:
 """
 
 
-def _add_robot_arguments(parser: argparse.ArgumentParser) -> None:
+def _add_robot_arguments(parser: argparse.ArgumentParser, tool_help: str | None = None) -> None:
     parser.add_argument("robot", metavar="ROBOT",
                         help="URDF file, AIM assembly file (.yaml/.json), or an example-robot-data name "
                              "such as ur10, panda, tiago_no_hand")
     parser.add_argument("--catalog", metavar="DIR", help="module catalog folder for AIM files (default: the packaged one)")
-    parser.add_argument("--tool", action="append", required=True, metavar="FRAME",
-                        help="measured frame (repeat, or separate with commas, for several)")
+    parser.add_argument("--tool", action="append", required=tool_help is None, metavar="FRAME",
+                        help=tool_help or "measured frame (repeat, or separate with commas, for several)")
     parser.add_argument("--package-dir", action="append", default=None, metavar="DIR",
                         help="folder to resolve package:// URIs in (repeatable)")
+
+
+def _add_data_unit_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--units", choices=("m", "mm"), default="m", help="length unit of the data files (default m)")
+    parser.add_argument("--angle-units", choices=("rad", "deg"), default="rad",
+                        help="unit of revolute joint columns in the data files (default rad)")
 
 
 def _add_error_model_arguments(parser: argparse.ArgumentParser) -> None:
@@ -126,9 +132,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="6: a twist per joint placement; 7: plus a joint offset (default 6)")
     _add_error_model_arguments(cal)
     _add_noise_arguments(cal, "weights the residuals")
-    cal.add_argument("--units", choices=("m", "mm"), default="m", help="length unit of the data files (default m)")
-    cal.add_argument("--angle-units", choices=("rad", "deg"), default="rad",
-                     help="unit of revolute joint columns in the data files (default rad)")
+    _add_data_unit_arguments(cal)
     cal.add_argument("--validate", metavar="VALID.csv", help="held-out measurements to score the result on")
     cal.add_argument("--max-iterations", type=int, default=50, metavar="N", help="iteration limit (default 50)")
     cal.add_argument("--loss", choices=("linear", "huber", "soft_l1"), default="linear",
@@ -144,17 +148,10 @@ def build_parser() -> argparse.ArgumentParser:
     view = commands.add_parser("view", help="show nominal and calibrated robots, measurements and residuals "
                                "(meshcat: live, HTML or PNG)", epilog=EPILOG_VIEW,
                                formatter_class=argparse.RawDescriptionHelpFormatter)
-    view.add_argument("robot", metavar="ROBOT", help="the nominal robot: URDF file, AIM file or example-robot-data name")
-    view.add_argument("--catalog", metavar="DIR", help="module catalog folder for AIM files")
-    view.add_argument("--tool", action="append", metavar="FRAME",
-                      help="measured frame(s) (default: the data's frames, else the robot's last frame)")
-    view.add_argument("--package-dir", action="append", default=None, metavar="DIR",
-                      help="folder to resolve package:// URIs in (repeatable)")
+    _add_robot_arguments(view, "measured frame(s) (default: the data's frames, else the robot's last frame)")
     view.add_argument("--calibrated", metavar="URDF", help="calibrated URDF of the same robot, drawn as a ghost")
     view.add_argument("--data", metavar="DATA.csv", help="measurements: drawn as points with residuals")
-    view.add_argument("--units", choices=("m", "mm"), default="m", help="length unit of the data file (default m)")
-    view.add_argument("--angle-units", choices=("rad", "deg"), default="rad",
-                      help="unit of revolute joint columns in the data file (default rad)")
+    _add_data_unit_arguments(view)
     view.add_argument("--configuration", metavar="Q1,Q2,...",
                       help="chain-joint values to draw the robots at (rad or m; default: a representative data row)")
     view.add_argument("--magnification", type=float, default=None, metavar="K",
@@ -180,9 +177,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("data", metavar="DATA.csv", help="measurements (CSV, see README)")
     ev.add_argument("--measure", choices=("pose", "position"), default=None,
                     help="compare full poses or positions only (default: what the data hold)")
-    ev.add_argument("--units", choices=("m", "mm"), default="m", help="length unit of the data file (default m)")
-    ev.add_argument("--angle-units", choices=("rad", "deg"), default="rad",
-                    help="unit of revolute joint columns in the data file (default rad)")
+    _add_data_unit_arguments(ev)
     ev.add_argument("--json", action="store_true", help="print the figures as JSON")
     return parser
 
@@ -212,6 +207,12 @@ def _load_robot(args):
         compiled = aim_to_urdf(args.robot, args.catalog)
         return from_urdf_text(compiled.urdf, frames, args.package_dir, source=str(args.robot))
     return load_model(args.robot, frames, args.package_dir)
+
+
+def _read_data(args, path, model):
+    """A measurement file in the units of the command line (lengths: positions and prismatic joints)."""
+    prismatic = [j for j, kind in zip(model.joints, model.joint_kinds) if kind == "prismatic"]
+    return read_csv(path, length_unit=args.units, angle_unit=args.angle_units, prismatic_joints=prismatic)
 
 
 def run_aim2urdf(args) -> int:
@@ -264,8 +265,7 @@ def run_calibrate(args) -> int:
     else:
         refuse_overwriting_inputs([args.output, args.report, args.overlay], [args.robot, args.data, args.validate])
     model = _load_robot(args)
-    prismatic = [j for j, kind in zip(model.joints, model.joint_kinds) if kind == "prismatic"]
-    data = read_csv(args.data, length_unit=args.units, angle_unit=args.angle_units, prismatic_joints=prismatic)
+    data = _read_data(args, args.data, model)
     measure = args.measure or data.measure
     layout = error_layout(model, offsets=args.model == "7", tool=not args.no_tool_block, base=args.base)
     options = IdentifyOptions(noise_m=args.noise_mm * 1e-3, noise_rad=args.noise_mrad * 1e-3,
@@ -274,8 +274,7 @@ def run_calibrate(args) -> int:
     result = identify(model, data, layout, options, measure=measure, progress=_Progress("identification"))
     validation = None
     if args.validate:
-        held_out = read_csv(args.validate, length_unit=args.units, angle_unit=args.angle_units,
-                            prismatic_joints=prismatic)
+        held_out = _read_data(args, args.validate, model)
         validation = (evaluate(model, held_out, measure), evaluate(result.calibrated, held_out, measure))
     urdf_text = export_urdf(model, result.calibrated, layout) if args.output else None
     overlay = overlay_yaml(model, result.calibrated, layout) if args.overlay else None
@@ -301,8 +300,7 @@ def run_calibrate(args) -> int:
 
 def run_evaluate(args) -> int:
     model = _load_robot(args)
-    prismatic = [j for j, kind in zip(model.joints, model.joint_kinds) if kind == "prismatic"]
-    data = read_csv(args.data, length_unit=args.units, angle_unit=args.angle_units, prismatic_joints=prismatic)
+    data = _read_data(args, args.data, model)
     stats = evaluate(model, data, args.measure)
     if args.json:
         print(json.dumps(stats.as_dict()))
@@ -321,9 +319,8 @@ def run_view(args) -> int:
     if not args.tool and data is not None and data.frames:
         args.tool = list(dict.fromkeys(data.frames))
     model = _load_robot(args)   # without --tool: the robot's last frame
-    prismatic = [j for j, kind in zip(model.joints, model.joint_kinds) if kind == "prismatic"]
-    if data is not None and prismatic and args.units != "m":
-        data = read_csv(args.data, length_unit=args.units, angle_unit=args.angle_units, prismatic_joints=prismatic)
+    if data is not None:        # again, now that the prismatic joints (lengths) are known
+        data = _read_data(args, args.data, model)
     calibrated = load_model(args.calibrated, model.frames, args.package_dir) if args.calibrated else None
     configuration = None
     if args.configuration:

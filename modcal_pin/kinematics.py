@@ -93,7 +93,9 @@ class Linearizer:
         N = self.rows
         oMg = np.empty((N, 4, 4))
         use_regressor = with_jacobian and self.jacobian_form == "regressor"
-        reg = np.empty((N, 6, 6 * (pm.njoints - 1))) if use_regressor else None
+        # the regressor's columns of the block joints only (6 per joint), in block_joints order
+        columns = np.array([6 * (j - 1) + c for j in self.block_joints for c in range(6)], dtype=int)
+        reg = np.empty((N, 6, columns.size)) if use_regressor else None
         oMi = np.empty((N, len(self.block_joints), 4, 4)) if with_jacobian and not use_regressor else None
         oMc = np.empty((N, len(self.fixed_frames), 4, 4)) if with_jacobian else None
         for n in range(N):
@@ -102,7 +104,7 @@ class Linearizer:
             if not with_jacobian:
                 continue
             if use_regressor:
-                reg[n] = pin.computeFrameKinematicRegressor(pm, data, fids[n], pin.LOCAL)
+                reg[n] = pin.computeFrameKinematicRegressor(pm, data, fids[n], pin.LOCAL)[:, columns]
             else:
                 for a, j in enumerate(self.block_joints):
                     oMi[n, a] = data.oMi[j].homogeneous
@@ -151,7 +153,8 @@ class Linearizer:
             if b.kind == "joint":
                 j = geometry.block_joint_ids[k]
                 if reg is not None:
-                    J = reg[:, :, 6 * (j - 1):6 * j] @ adjoint(joint_motion(S, np.array(-offsets[k])))
+                    a = joint_slot[j]
+                    J = reg[:, :, 6 * a:6 * a + 6] @ adjoint(joint_motion(S, np.array(-offsets[k])))
                     if world:
                         J = adjoint(oMg) @ J
                 else:
