@@ -19,7 +19,7 @@ import numpy as np
 from .assembly_urdf import aim_to_urdf
 from .browser import render_png, serve, write_html
 from .demo import run_demo
-from .errors import apply_errors, error_layout
+from .errors import apply_errors, error_layout, tool_carrier
 from .exceptions import ModcalError
 from .export import calibrated_origins, calibration_hash, export_urdf, overlay_yaml
 from .files import refuse_overwriting_inputs, write_atomic
@@ -209,6 +209,17 @@ def _load_robot(args):
     return load_model(args.robot, frames, args.package_dir)
 
 
+def _layout(args, model, offsets: bool):
+    """The error layout of the command line; says which measured frames have no mount for a tool block."""
+    if not args.no_tool_block:
+        for frame in model.frames:
+            if tool_carrier(model, frame) is None:
+                print(f"modcal: note: frame {frame!r} is the link of a movable joint (no fixed joint of its own), so it "
+                      "gets no tool block: it is taken as exactly that link's frame (no offset or tilt calibrated)",
+                      file=sys.stderr)
+    return error_layout(model, offsets=offsets, tool=False if args.no_tool_block else "auto", base=args.base)
+
+
 def _read_data(args, path, model):
     """A measurement file in the units of the command line (lengths: positions and prismatic joints)."""
     prismatic = [j for j, kind in zip(model.joints, model.joint_kinds) if kind == "prismatic"]
@@ -232,7 +243,7 @@ def run_simulate(args) -> int:
     model = _load_robot(args)
     measure = args.measure or "pose"
     rng = np.random.default_rng(args.seed)
-    layout = error_layout(model, offsets=args.offset_mrad > 0, tool=not args.no_tool_block, base=args.base)
+    layout = _layout(args, model, offsets=args.offset_mrad > 0)
     errors = random_errors(layout, rng, args.error_mm * 1e-3, args.error_mrad * 1e-3, args.offset_mrad * 1e-3)
     truth = apply_errors(model, errors)
     values = random_configurations(model, args.poses, rng)
@@ -267,7 +278,7 @@ def run_calibrate(args) -> int:
     model = _load_robot(args)
     data = _read_data(args, args.data, model)
     measure = args.measure or data.measure
-    layout = error_layout(model, offsets=args.model == "7", tool=not args.no_tool_block, base=args.base)
+    layout = _layout(args, model, offsets=args.model == "7")
     options = IdentifyOptions(noise_m=args.noise_mm * 1e-3, noise_rad=args.noise_mrad * 1e-3,
                               max_iterations=args.max_iterations, loss=args.loss, damping=args.damping)
     logging.getLogger(__name__).info("identifying %d parameters from %d measurements", layout.size, len(data))

@@ -90,26 +90,48 @@ class ErrorLayout:
                                    f"'<joint>.<{'|'.join(COMPONENTS)}|dq>', e.g. {self.names[:3]}") from None
 
 
-def error_layout(model: KinematicModel, *, offsets: bool = False, tool: bool = True, base: bool = False,
+TOOL_MODES = (True, False, "auto")
+
+
+def error_layout(model: KinematicModel, *, offsets: bool = False, tool: bool | str = "auto", base: bool = False,
                  fixed_joints=()) -> ErrorLayout:
     """The error blocks for calibrating ``model``.
 
     One joint block per chain joint (7 parameters with ``offsets``, the paper's 7-parameter model;
-    6 otherwise), a fixed block on the fixed joint carrying each measured frame when ``tool``, one
-    on each named fixed joint in ``fixed_joints`` (e.g. the paper's virtual dyads), and a base
-    block when ``base``.
+    6 otherwise); a fixed block on the fixed joint carrying each measured frame (the tool or marker
+    mount, see :func:`tool_carrier`): ``tool="auto"`` for the frames that have one, ``True`` for
+    all (an error if one has none), ``False`` for none; one on each named fixed joint in
+    ``fixed_joints`` (e.g. the paper's virtual dyads); and a base block when ``base``.
     """
+    if tool not in TOOL_MODES:
+        raise InvalidValueError(f"tool = {tool!r}; allowed: True, False, 'auto'")
     pm = model._model
     blocks = [ErrorBlock("joint", name, offsets, kind == "prismatic")
               for name, kind in zip(model.joints, model.joint_kinds)]
     fixed = [_fixed_joint_frame(pm, name) for name in fixed_joints]
     if tool:
-        fixed += [_tool_carrier(pm, fid) for fid in model.frame_ids]
+        for name, fid in zip(model.frames, model.frame_ids):
+            carrier = _carrier_frame(pm, fid)
+            if carrier is None and tool is True:
+                raise ModcalError(
+                    f"measured frame {name!r} is the link of movable joint {pm.names[pm.frames[fid].parentJoint]!r} "
+                    "and has no fixed joint of its own, so it cannot carry a tool block; measure a frame behind a "
+                    "fixed joint (add a tool link to the URDF) or calibrate without a tool block")
+            if carrier is not None:
+                fixed.append(carrier)
     for fid in dict.fromkeys(fixed):
         blocks.append(ErrorBlock("fixed", pm.frames[fid].name))
     if base:
         blocks.append(ErrorBlock("base", "base"))
     return ErrorLayout(tuple(blocks))
+
+
+def tool_carrier(model: KinematicModel, frame: str) -> str | None:
+    """Name of the fixed joint whose ``<origin>`` places measured ``frame`` (the frame itself if it is
+    a fixed joint), or None when the frame is the link of a movable joint and so has no mount of its own."""
+    fid = model.frame_ids[model.frames.index(frame)]
+    carrier = _carrier_frame(model._model, fid)
+    return None if carrier is None else model._model.frames[carrier].name
 
 
 def _fixed_joint_frame(pm: pin.Model, name: str) -> int:
@@ -120,18 +142,13 @@ def _fixed_joint_frame(pm: pin.Model, name: str) -> int:
     return fid
 
 
-def _tool_carrier(pm: pin.Model, fid: int) -> int:
-    """The fixed joint whose origin places a measured frame (the frame itself if it is one)."""
+def _carrier_frame(pm: pin.Model, fid: int) -> int | None:
     frame = pm.frames[fid]
     if frame.type in (pin.FIXED_JOINT, pin.OP_FRAME):
         return fid
-    parent = pm.frames[frame.parentFrame]
-    if frame.type == pin.BODY and parent.type == pin.FIXED_JOINT:
+    if frame.type == pin.BODY and pm.frames[frame.parentFrame].type == pin.FIXED_JOINT:
         return frame.parentFrame
-    raise ModcalError(
-        f"measured frame {frame.name!r} is the link of movable joint {pm.names[frame.parentJoint]!r} and has no "
-        "fixed joint of its own, so it cannot carry a tool block; measure a frame behind a fixed joint "
-        "(add a tool link to the URDF) or calibrate without a tool block (--no-tool-block)")
+    return None
 
 
 @dataclass(frozen=True, eq=False)
@@ -204,8 +221,9 @@ class ErrorGeometry:
                 self.block_frames.append(joint_frame[j])
                 nominal.append(self._local_joint[j])
             elif b.kind == "fixed":
-                f = pm.getFrameId(b.name)
-                if f >= len(pm.frames) or pm.frames[f].type not in (pin.FIXED_JOINT, pin.OP_FRAME):
+                f = next((i for i, fr in enumerate(pm.frames)
+                          if fr.name == b.name and fr.type in (pin.FIXED_JOINT, pin.OP_FRAME)), None)
+                if f is None:
                     raise UnknownNameError(f"{b.name!r} is not a fixed joint of the model")
                 self.block_frames.append(f)
                 nominal.append(self._local_frame[f])
@@ -215,13 +233,9 @@ class ErrorGeometry:
         self.nominal_transforms = np.array(nominal).reshape(len(nominal), 4, 4)
         self.block_joint_ids = [pm.frames[f].parentJoint if b.kind == "joint" else 0
                                 for b, f in zip(layout.blocks, self.block_frames)]
-        self.block_twists = [np.array(self._twist(pm, j)) if j else np.zeros(6) for j in self.block_joint_ids]
-
-    @staticmethod
-    def _twist(pm: pin.Model, j: int) -> np.ndarray:
         data = pm.createData()
-        pin.forwardKinematics(pm, data, pin.neutral(pm))
-        return np.array(data.joints[j].S).reshape(6)
+        pin.forwardKinematics(pm, data, pin.neutral(pm))   # joint motion subspaces: the unit twists
+        self.block_twists = [np.array(data.joints[j].S).reshape(6) if j else np.zeros(6) for j in self.block_joint_ids]
 
     def transforms(self, params: ErrorParameters, mode: str = "rigid") -> np.ndarray:
         """Block transforms (nb, 4, 4): nominal local origins with the errors applied."""

@@ -192,9 +192,8 @@ class _Objective:
     """Weighted, optionally robust, residual vector and Jacobian in the scaled parameter metric."""
 
     def __init__(self, linearizer: Linearizer, options: IdentifyOptions, scale: np.ndarray):
-        k = linearizer.k
-        sigma = np.array([options.noise_m] * 3 + [options.noise_rad] * 3)[:k] if k == 6 else np.full(3, options.noise_m)
-        self.w = 1.0 / sigma
+        sigma = [options.noise_m] * 3 + ([options.noise_rad] * 3 if linearizer.k == 6 else [])
+        self.w = 1.0 / np.array(sigma)
         self.options, self.scale = options, scale
 
     def robust_weights(self, r: np.ndarray) -> np.ndarray:

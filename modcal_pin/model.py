@@ -91,10 +91,13 @@ class KinematicModel:
 
     @staticmethod
     def _lookup_frame(model: pin.Model, name: str) -> int:
-        if not isinstance(name, str) or not model.existFrame(name) or name == "universe":
+        """The frame called ``name``; when a link and a joint share the name, the link (BODY) frame."""
+        ids = [i for i, f in enumerate(model.frames) if f.name == name] if isinstance(name, str) else []
+        if not ids or name == "universe":
             raise UnknownNameError(f"unknown frame {name!r}; frames of this model: "
                                    f"{_names_hint(f.name for f in model.frames if f.name != 'universe')}")
-        return model.getFrameId(name)
+        preference = (pin.BODY, pin.FIXED_JOINT, pin.OP_FRAME, pin.SENSOR, pin.JOINT)
+        return min(ids, key=lambda i: preference.index(model.frames[i].type))
 
     # -- derived models --------------------------------------------------------------------------
     def with_frames(self, frames) -> "KinematicModel":

@@ -83,12 +83,20 @@ def test_bad_inputs_exit_1_with_one_line(simulated, tmp_path, capsys):
         ("calibrate", "nonexistent.urdf", simulated / "data.csv", "--tool", "tool0"),
         ("calibrate", "panda", simulated / "data.csv", "--tool", "panda_hand_tcp"),
         ("simulate", "ur10", "--tool", "tool0", "--poses", "0", "-o", tmp_path / "x.csv"),
-        ("simulate", "ur10", "--tool", "wrist_3_link", "--poses", "5", "-o", tmp_path / "x.csv"),
+        ("simulate", "ur10", "--tool", "tool0", "--poses", "5", "--noise-mm", "-1", "-o", tmp_path / "x.csv"),
+        ("calibrate", "ur10", simulated / "data.csv", "--tool", "tool0", "--noise-mm", "0"),
     ]
     for argv in cases:
         code, out, err = run(capsys, *argv)
         assert code == 1, argv
         assert err.count("\n") == 1 and err.startswith("modcal: error: ") and "Traceback" not in err, err
+
+
+def test_a_frame_without_a_mount_gets_no_tool_block_and_a_note(tmp_path, capsys):
+    code, out, err = run(capsys, "simulate", "z1", "--tool", "link06", "--poses", "30", "-o", tmp_path / "z1.csv")
+    assert code == 0 and "no tool block" in err and "(42 error parameters)" in out   # 6 x 7, no tool block
+    code, out, err = run(capsys, "calibrate", "z1", tmp_path / "z1.csv", "--tool", "link06")
+    assert code == 0 and "no tool block" in err and "of 36 parameters" in out
 
 
 def test_inputs_are_never_overwritten(simulated, capsys):

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from modcal_pin.errors import ErrorGeometry, ErrorParameters, apply_errors, error_layout
+from modcal_pin.errors import ErrorGeometry, ErrorParameters, apply_errors, error_layout, tool_carrier
 from modcal_pin.exceptions import InvalidValueError, ModcalError, UnknownNameError
 from modcal_pin.spatial import exp6, first_order
 from modcal_pin.testing import assert_se3_close
@@ -29,10 +29,28 @@ def test_layout_blocks_and_names():
 
 
 def test_tool_block_needs_a_fixed_joint():
-    model = arm("ur10", ["wrist_3_link"])
-    with pytest.raises(ModcalError, match="wrist_3_link.*no fixed joint.*--no-tool-block"):
-        error_layout(model)
+    model = arm("ur10", ["wrist_3_link", "tool0"])
+    with pytest.raises(ModcalError, match="wrist_3_link.*no fixed joint.*without a tool block"):
+        error_layout(model, tool=True)
     assert error_layout(model, tool=False).size == 36
+    auto = error_layout(model)   # "auto": a tool block where there is a mount
+    assert [b.name for b in auto.blocks if b.kind == "fixed"] == ["wrist_3_link-tool0_fixed_joint"]
+    assert tool_carrier(model, "wrist_3_link") is None
+    assert tool_carrier(model, "tool0") == "wrist_3_link-tool0_fixed_joint"
+    with pytest.raises(InvalidValueError, match="tool = 'yes'"):
+        error_layout(model, tool="yes")
+
+
+def test_a_name_shared_by_a_link_and_a_joint_means_the_link():
+    text = """<robot name="r"><link name="base"/><link name="gripper"/>
+      <joint name="gripper" type="revolute"><parent link="base"/><child link="gripper"/><origin xyz="0 0 0.1"/>
+        <axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>"""
+    from modcal_pin.model import from_urdf_text
+    import pinocchio as pin
+
+    model = from_urdf_text(text, ["gripper"])
+    assert model._model.frames[model.frame_ids[0]].type == pin.BODY
+    assert error_layout(model).size == 6
     with pytest.raises(UnknownNameError, match="not a fixed joint"):
         error_layout(arm("ur10"), fixed_joints=["elbow_joint"])
 
