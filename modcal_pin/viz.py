@@ -233,6 +233,14 @@ def _exaggeration(parts, nominal, calibrated, values, nominal_poses, nominal_ske
     return _nice_floor(max(1.0, 0.08 * _half_diagonal(before) / moved))
 
 
+def _floor_height(parts, poses, model: KinematicModel) -> float:
+    """Where the robot stands: the bottom of its root link's visuals (z = 0 without any)."""
+    pm = model._model
+    bottoms = [float(np.min((T[:3, :3] @ p.corners.T)[2] + T[2, 3])) for p, T in zip(parts, poses)
+               if pm.frames[pm.getFrameId(*p.frame)].parentJoint == 0]
+    return min(bottoms) if bottoms else 0.0
+
+
 def _nice_floor(x: float) -> float:
     """The largest of 1, 2, 5 times a power of ten that is <= x (x > 0)."""
     power = 10.0 ** math.floor(math.log10(x))
@@ -243,9 +251,8 @@ def _half_diagonal(points: np.ndarray) -> float:
     return float(np.linalg.norm(points.max(0) - points.min(0))) / 2 or 0.5
 
 
-def _floor_grid(points: np.ndarray) -> np.ndarray:
-    """Line segments (2 n, 3) of a floor grid under the scene (at z = 0, or lower if the scene reaches
-    below), a nice spacing, ~10 cells across.
+def _floor_grid(points: np.ndarray, z: float) -> np.ndarray:
+    """Line segments (2 n, 3) of a floor grid at height ``z`` under the scene, a nice spacing, ~10 cells across.
 
     meshcat's own 20 m grid is hidden: headless Chromium (SwiftShader) drops every line that crosses
     the camera's near plane, which leaves only its far half.
@@ -254,7 +261,6 @@ def _floor_grid(points: np.ndarray) -> np.ndarray:
     spacing = _nice_floor(max(float(np.max(hi - lo)), 1e-3) / 10)
     lo, hi = np.floor(lo / spacing - 1) * spacing, np.ceil(hi / spacing + 1) * spacing
     xs, ys = np.arange(lo[0], hi[0] + spacing / 2, spacing), np.arange(lo[1], hi[1] + spacing / 2, spacing)
-    z = min(0.0, float(points[:, 2].min()))
     lines = [((x, lo[1], z), (x, hi[1], z)) for x in xs] + [((lo[0], y, z), (hi[0], y, z)) for y in ys]
     return np.array(lines, dtype=float).reshape(-1, 3)
 
@@ -331,7 +337,7 @@ def prepare_scene(nominal: KinematicModel, calibrated: KinematicModel | None = N
             magnification = _nice_floor(max(1.0, 0.1 * size / max_residual))
         starts, ends = predicted, predicted + magnification * residuals
     everything = np.vstack([robot_points, points, ends])
-    grid = _floor_grid(everything)                 # not framed: it may run out of the picture
+    grid = _floor_grid(everything, _floor_height(parts, nominal_poses, nominal))   # not framed: may run out of the picture
     centre, offset, distance = _frame_camera(everything, options.width / options.height)
     info = ViewInfo(
         joints=nominal.joints, configuration=tuple(float(v) for v in values), configuration_source=source,
