@@ -15,3 +15,13 @@ def test_calibrate_ur10_example(tmp_path):
     errors = dict(re.findall(r"held-out RMS position error, (\w+).*: ([\d.]+) mm", done.stdout))
     assert float(errors["calibrated"]) < 1.1 * float(errors["true"]) < 0.05 * float(errors["nominal"])
     assert (tmp_path / "calibrated.urdf").read_text().startswith("<?xml")
+
+
+def test_paper_reproduction_example():
+    done = subprocess.run([sys.executable, str(EXAMPLES / "paper_reproduction.py")], capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.count("rank 10 of") == 2 and "rank 18 of 24, 4 iterations" in done.stdout
+    gains = [int(g) for g in re.findall(r"\(x(\d+)\)", done.stdout)]
+    assert len(gains) == 4 and min(gains) > 100
+    assert "joint1.dx + joint2.dy; joint1.rx + 0.3125*joint2.dx + joint2.ry" in done.stdout
