@@ -58,6 +58,17 @@ EPILOG_CALIBRATE = """examples:
 """
 
 
+def _seed(text: str) -> int:
+    """argparse type of a random seed: an integer >= 0."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer >= 0")
+    return value
+
+
 def _add_robot_arguments(parser: argparse.ArgumentParser, tool_help: str | None = None) -> None:
     parser.add_argument("robot", metavar="ROBOT",
                         help="URDF file, AIM assembly file (.yaml/.json), or an example-robot-data name "
@@ -109,7 +120,7 @@ def build_parser() -> argparse.ArgumentParser:
                               epilog=EPILOG_SIMULATE, formatter_class=argparse.RawDescriptionHelpFormatter)
     _add_robot_arguments(sim)
     sim.add_argument("--poses", type=int, required=True, metavar="N", help="number of configurations")
-    sim.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
+    sim.add_argument("--seed", type=_seed, default=0, metavar="S", help="random seed, an integer >= 0 (default 0)")
     sim.add_argument("--error-mm", type=float, default=1.0, metavar="E",
                      help="std of the placement translation errors in mm (default 1)")
     sim.add_argument("--error-mrad", type=float, default=1.0, metavar="E",
@@ -168,7 +179,7 @@ def build_parser() -> argparse.ArgumentParser:
     demo = commands.add_parser("demo", help="the paper's SCARA from its AIM through calibration to a PNG, offline",
                                epilog=EPILOG_DEMO, formatter_class=argparse.RawDescriptionHelpFormatter)
     demo.add_argument("--out", default="modcal_demo", metavar="DIR", help="output folder (default ./modcal_demo)")
-    demo.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
+    demo.add_argument("--seed", type=_seed, default=0, metavar="S", help="random seed, an integer >= 0 (default 0)")
     demo.add_argument("--no-png", action="store_true", help="skip the PNG (no Chromium needed)")
 
     ev = commands.add_parser("evaluate", help="score a robot model on measurements (e.g. a calibrated URDF on "

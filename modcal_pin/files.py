@@ -19,8 +19,13 @@ def write_atomic(path: str | os.PathLike, content: str | bytes) -> None:
     if not folder.is_dir():
         raise ModcalError(f"cannot write {str(path)!r}: folder {str(folder)!r} does not exist")
     data = content.encode("utf-8") if isinstance(content, str) else content
+    if path.is_dir():
+        raise ModcalError(f"cannot write {str(path)!r}: it is a folder")
     mode = path.stat().st_mode & 0o777 if path.is_file() else 0o666 & ~_umask()
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
+    except OSError as err:
+        raise ModcalError(f"cannot write {str(path)!r}: {err.strerror or err}") from None
     try:
         os.fchmod(fd, mode)   # mkstemp makes 0600; give the file the mode an ordinary write would
         with os.fdopen(fd, "wb") as handle:
@@ -28,9 +33,11 @@ def write_atomic(path: str | os.PathLike, content: str | bytes) -> None:
             handle.flush()
             os.fsync(handle.fileno())
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as err:
         if os.path.exists(tmp):
             os.unlink(tmp)
+        if isinstance(err, OSError):
+            raise ModcalError(f"cannot write {str(path)!r}: {err.strerror or err}") from None
         raise
 
 

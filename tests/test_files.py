@@ -28,6 +28,15 @@ def test_failures_leave_nothing_behind(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+def test_unwritable_places_get_a_clear_error(tmp_path):
+    with pytest.raises(ModcalError, match="it is a folder"):
+        write_atomic(tmp_path, "x")
+    if not os.path.isdir("/proc/self"):
+        pytest.skip("needs Linux /proc, where nobody can create files")
+    with pytest.raises(ModcalError, match="cannot write '/proc/modcal_out.txt'"):
+        write_atomic("/proc/modcal_out.txt", "x")
+
+
 def test_inputs_are_refused_as_outputs(tmp_path):
     source = tmp_path / "in.csv"
     source.write_text("x")
