@@ -321,6 +321,15 @@ def serve(nominal, calibrated=None, data=None, options: ViewOptions = ViewOption
 
 
 # -- headless Chromium ------------------------------------------------------------------------------
+def chromium_available() -> bool:
+    """Whether a Chromium executable can be found (see :func:`find_chromium`)."""
+    try:
+        find_chromium()
+    except ModcalError:
+        return False
+    return True
+
+
 def find_chromium(chromium: str | os.PathLike | None = None) -> str:
     """Path of the Chromium executable: ``chromium`` if given, else on PATH, else /usr/bin/chromium."""
     if chromium is not None:

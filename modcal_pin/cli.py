@@ -45,7 +45,7 @@ EPILOG_VIEW = """examples:
 """
 EPILOG_DEMO = """examples:
   modcal demo                 # writes into ./modcal_demo
-  modcal demo --out /tmp/demo --no-png
+  modcal demo --out /tmp/demo --no-png   # no PNG (it needs Chromium: apt-get install chromium)
 """
 EPILOG_EVALUATE = """examples:
   modcal evaluate calibrated.urdf valid.csv --tool tool0
@@ -180,7 +180,10 @@ def build_parser() -> argparse.ArgumentParser:
                                epilog=EPILOG_DEMO, formatter_class=argparse.RawDescriptionHelpFormatter)
     demo.add_argument("--out", default="modcal_demo", metavar="DIR", help="output folder (default ./modcal_demo)")
     demo.add_argument("--seed", type=_seed, default=0, metavar="S", help="random seed, an integer >= 0 (default 0)")
-    demo.add_argument("--no-png", action="store_true", help="skip the PNG (no Chromium needed)")
+    png = demo.add_mutually_exclusive_group()
+    png.add_argument("--png", dest="png", action="store_true", default=None,
+                     help="require the PNG (default: rendered when Chromium is installed)")
+    png.add_argument("--no-png", dest="png", action="store_false", help="skip the PNG")
 
     ev = commands.add_parser("evaluate", help="score a robot model on measurements (e.g. a calibrated URDF on "
                              "held-out data)", epilog=EPILOG_EVALUATE, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -387,7 +390,7 @@ def run_demo_command(args) -> int:
     def say(message: str) -> None:
         print(f"[{time.perf_counter() - started:5.1f} s] {message}", file=sys.stderr, flush=True)
 
-    result = run_demo(args.out, seed=args.seed, png=not args.no_png, progress=say)
+    result = run_demo(args.out, seed=args.seed, png=args.png, progress=say)
     cal_before, cal_after = result.calibration
     val_before, val_after = result.validation
     print(f"paper SCARA (Chen & Yang 1997, Example 2): {result.n_identifiable} of {result.n_parameters} parameters "

@@ -19,7 +19,7 @@ import yaml
 
 from .aim import load_assembly
 from .assembly_urdf import compile_assembly
-from .browser import find_chromium, render_png, write_html
+from .browser import chromium_available, find_chromium, render_png, write_html
 from .errors import ErrorParameters, apply_errors, error_layout
 from .exceptions import ModcalError
 from .export import calibrated_origins, calibration_hash, export_urdf, overlay_yaml
@@ -68,15 +68,21 @@ class DemoResult:
     view: ViewInfo | None
 
 
-def run_demo(out_dir, seed: int = 0, png: bool = True, progress: Callable[[str], None] | None = None) -> DemoResult:
-    """Run the demo into folder ``out_dir`` (created if missing). ``png=False`` skips the Chromium render."""
+def run_demo(out_dir, seed: int = 0, png: bool | None = None,
+             progress: Callable[[str], None] | None = None) -> DemoResult:
+    """Run the demo into folder ``out_dir`` (created if missing). ``png``: True renders the PNG with
+    Chromium (an error if it is missing), False skips it, None renders it when Chromium is installed."""
     say = progress or (lambda message: None)
     out = Path(out_dir)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as err:
         raise ModcalError(f"cannot create the demo folder {str(out)!r}: {err}") from None
-    if png:
+    if png is None:
+        png = chromium_available()
+        if not png:
+            say("Chromium is not installed (apt-get install chromium): no PNG, the HTML view is written")
+    elif png:
         find_chromium()   # fail before doing anything if the PNG cannot be rendered
     files = {name: out / name for name in ("scara_aim.yaml", "scara.urdf", "truth.urdf", "data.csv", "valid.csv",
                                           "calibrated.urdf", "overlay.yaml", "report.json", "view.html", "view.png")}

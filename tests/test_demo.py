@@ -50,9 +50,15 @@ def test_demo_writes_everything_and_the_png_shows_robot_and_ghost(tmp_path, caps
     assert not re.search(r"""(src|href)\\s*=\\s*["']https?://""", html)
 
 
-def test_demo_without_png(tmp_path, capsys):
-    assert main(["demo", "--out", str(tmp_path), "--no-png", "--seed", "3"]) == 0
-    assert not (tmp_path / "view.png").exists() and (tmp_path / "view.html").exists()
+def test_demo_without_png(tmp_path, capsys, monkeypatch):
+    assert main(["demo", "--out", str(tmp_path / "a"), "--no-png", "--seed", "3"]) == 0
+    assert not (tmp_path / "a" / "view.png").exists() and (tmp_path / "a" / "view.html").exists()
+    monkeypatch.setenv("PATH", str(tmp_path))                    # no Chromium to be found
+    monkeypatch.setattr("modcal_pin.browser.CHROMIUM_FALLBACK", str(tmp_path / "none"))
+    assert main(["demo", "--out", str(tmp_path / "b")]) == 0       # the default skips the PNG, says why
+    assert "Chromium is not installed" in capsys.readouterr().err and not (tmp_path / "b" / "view.png").exists()
+    assert main(["demo", "--out", str(tmp_path / "c"), "--png"]) == 1
+    assert "apt-get install chromium" in capsys.readouterr().err
 
 
 @pytest.fixture(scope="module")
@@ -112,8 +118,6 @@ def test_readme_demo_command_works_on_a_fresh_copy(tmp_path):
             (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(source, tmp_path / name)
     command = readme_commands()[0]
-    if not HAS_CHROMIUM:
-        command += " --no-png"
     done = subprocess.run(["bash", "-c", command], cwd=tmp_path, capture_output=True, text=True, timeout=900)
     assert done.returncode == 0, done.stderr[-2000:]
     assert "parameters identifiable" in done.stdout
