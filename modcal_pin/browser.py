@@ -20,12 +20,10 @@ from __future__ import annotations
 
 import base64
 import contextlib
-import ctypes
 import logging
 import os
 import re
 import selectors
-import shutil
 import signal
 import subprocess
 import sys
@@ -43,22 +41,16 @@ with warnings.catch_warnings():
     import zmq
     from meshcat.servers.tree import SceneTree, find_node, walk
 
-from .exceptions import InvalidValueError, ModcalError
+from .chromium import find_chromium, screenshot
+from .exceptions import ModcalError
 from .files import write_atomic
+from .processes import die_with_parent, kill_process_group
 from .viz import ViewInfo, ViewOptions, build_scene, prepare_scene
 
 log = logging.getLogger(__name__)
 
 VIEWER_JS = Path(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js"
 COMMANDS = ("set_transform", "set_object", "delete", "set_property", "set_animation")
-CHROMIUM_NAMES = ("chromium", "chromium-browser")
-CHROMIUM_FALLBACK = "/usr/bin/chromium"
-INSTALL_HINT = "install it with `apt-get install chromium` (Debian/Ubuntu) or pass its path"
-BASE_FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader", "--disable-quic",
-              "--no-first-run", "--disable-background-networking", "--disable-component-update", "--disable-sync")
-OFFLINE_FLAGS = ("--proxy-server=127.0.0.1:9", "--proxy-bypass-list=<-loopback>",
-                 "--host-resolver-rules=MAP * ~NOTFOUND")
-PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 HIDE_CONTROLS = "<style>.dg { display: none !important; }</style>"
 _FETCH_COMMAND = re.compile(r'fetch\("data:application/octet-binary;base64,([A-Za-z0-9+/=]*)"\)\s*'
                             r'\.then\(res => res\.arrayBuffer\(\)\)\s*'
@@ -211,11 +203,6 @@ class ServerWindow:
         self.socket.close(linger=0)
 
 
-def _die_with_parent() -> None:  # in the child between fork and exec (Linux)
-    with contextlib.suppress(OSError, AttributeError):
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
-
-
 class LiveServer:
     """A meshcat server child process and a ``meshcat.Visualizer`` (``vis``) connected to it.
 
@@ -232,7 +219,7 @@ class LiveServer:
         self.process = subprocess.Popen(
             [sys.executable, "-u", "-m", "meshcat.servers.zmqserver"], stdin=subprocess.DEVNULL,
             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, env=env, start_new_session=True,
-            preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None)
+            preexec_fn=die_with_parent if sys.platform.startswith("linux") else None)
         try:
             self.zmq_url, self.web_url = self._read_urls()
             self.window = ServerWindow(self.zmq_url, self.web_url, self.timeout_s)
@@ -277,7 +264,7 @@ class LiveServer:
         proc, self.process = self.process, None
         if proc is None:
             return
-        _kill_group(proc)
+        kill_process_group(proc)
         log.info("meshcat server (pid %d) stopped", proc.pid)
 
     def __enter__(self) -> "LiveServer":
@@ -318,88 +305,6 @@ def serve(nominal, calibrated=None, data=None, options: ViewOptions = ViewOption
         scene.draw(server.vis)
         log.info("view served at %s", server.web_url)
         yield server.web_url
-
-
-# -- headless Chromium ------------------------------------------------------------------------------
-def chromium_available() -> bool:
-    """Whether a Chromium executable can be found (see :func:`find_chromium`)."""
-    try:
-        find_chromium()
-    except ModcalError:
-        return False
-    return True
-
-
-def find_chromium(chromium: str | os.PathLike | None = None) -> str:
-    """Path of the Chromium executable: ``chromium`` if given, else on PATH, else /usr/bin/chromium."""
-    if chromium is not None:
-        found = shutil.which(str(chromium))
-        if found is None:
-            raise ModcalError(f"Chromium executable {str(chromium)!r} not found or not executable; {INSTALL_HINT}")
-        return found
-    for name in CHROMIUM_NAMES:
-        if shutil.which(name):
-            return shutil.which(name)
-    if os.access(CHROMIUM_FALLBACK, os.X_OK):
-        return CHROMIUM_FALLBACK
-    raise ModcalError(f"headless Chromium is needed to render a PNG but none was found (looked for "
-                      f"{', '.join(CHROMIUM_NAMES)} on PATH and {CHROMIUM_FALLBACK}); {INSTALL_HINT}")
-
-
-def screenshot_command(chromium: str, url: str, png: str, profile: str, width: int, height: int) -> list[str]:
-    """The Chromium command line that writes a ``width`` x ``height`` screenshot of ``url`` to ``png``."""
-    return [chromium, *BASE_FLAGS, *OFFLINE_FLAGS, f"--user-data-dir={profile}", "--hide-scrollbars",
-            "--force-device-scale-factor=1", f"--window-size={width},{height}", f"--screenshot={png}", url]
-
-
-def _kill_group(proc: subprocess.Popen) -> None:
-    with contextlib.suppress(ProcessLookupError, PermissionError):
-        os.killpg(proc.pid, signal.SIGKILL)
-    with contextlib.suppress(Exception):
-        proc.communicate(timeout=10)
-
-
-def screenshot(html_path, width: int, height: int, chromium: str | None = None, timeout_s: float = 60.0) -> bytes:
-    """PNG bytes of a screenshot of a local HTML file by headless Chromium, offline.
-
-    A ModcalError when Chromium is missing, fails, times out (its process group is killed) or
-    writes no PNG.
-    """
-    for name, value in (("width", width), ("height", height)):
-        if not (isinstance(value, int) and 16 <= value <= 8192):
-            raise InvalidValueError(f"image {name} {value!r}; it must be an integer from 16 to 8192 pixels")
-    if not (isinstance(timeout_s, (int, float)) and timeout_s > 0):
-        raise InvalidValueError(f"timeout {timeout_s!r}; it must be a number of seconds > 0")
-    executable = find_chromium(chromium)
-    html_path = Path(html_path).resolve()
-    if not html_path.is_file():
-        raise ModcalError(f"HTML file {str(html_path)!r} does not exist")
-    with tempfile.TemporaryDirectory(prefix="modcal-chromium-", ignore_cleanup_errors=True) as tmp:
-        png = Path(tmp) / "screenshot.png"
-        command = screenshot_command(executable, html_path.as_uri(), str(png), str(Path(tmp) / "profile"),
-                                     width, height)
-        log.debug("running %s", " ".join(command))
-        start = time.monotonic()
-        proc = subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                start_new_session=True)
-        timed_out, err = False, b""
-        try:
-            _, err = proc.communicate(timeout=timeout_s)
-        except subprocess.TimeoutExpired:
-            timed_out = True
-        finally:
-            _kill_group(proc)   # on a time-out, an interrupt, and any renderer/GPU helper left behind
-        data = png.read_bytes() if png.is_file() else b""
-    written = data.startswith(PNG_SIGNATURE)
-    if timed_out and not written:
-        raise ModcalError(f"Chromium did not finish the screenshot within {timeout_s:g} s")
-    if timed_out:
-        log.warning("Chromium wrote the screenshot but did not exit within %g s; killed it", timeout_s)
-    elif proc.returncode != 0 or not written:
-        tail = "\n".join((err or b"").decode("utf-8", "replace").strip().splitlines()[-5:])
-        raise ModcalError(f"Chromium ({executable}) exited with code {proc.returncode} and no PNG screenshot: {tail}")
-    log.info("Chromium screenshot %dx%d in %.2f s", width, height, time.monotonic() - start)
-    return data
 
 
 def screenshot_page(html: str) -> str:

@@ -6,7 +6,6 @@ Exit codes: 0 success, 1 a bad input or impossible request (one line on stderr),
 
 from __future__ import annotations
 
-import argparse
 import json
 import logging
 import sys
@@ -18,6 +17,7 @@ import numpy as np
 
 from .assembly_urdf import aim_to_urdf
 from .browser import render_png, serve, write_html
+from .cli_parser import build_parser
 from .demo import run_demo
 from .errors import apply_errors, error_layout, tool_carrier
 from .exceptions import ModcalError
@@ -29,172 +29,6 @@ from .model import from_urdf_text, load_model
 from .report import report_dict
 from .simulate import random_configurations, random_errors, simulate_measurements
 from .viz import ViewOptions
-
-EPILOG_SIMULATE = """examples:
-  modcal simulate ur10 --tool tool0 --poses 100 --seed 1 --truth-out truth.urdf -o data.csv
-  modcal simulate robot.urdf --tool tcp --poses 50 --measure position --noise-mm 0.1 \\
-      --validation-poses 100 --validation-out valid.csv --truth-out truth.urdf -o data.csv
-"""
-EPILOG_AIM2URDF = """examples:
-  modcal aim2urdf examples/paper_scara.yaml -o scara.urdf
-  modcal aim2urdf my_robot.yaml -o my_robot.urdf --catalog my_modules/
-"""
-EPILOG_VIEW = """examples:
-  modcal view ur10 --calibrated calibrated.urdf --data data.csv --png view.png --html view.html
-  modcal view robot.urdf --tool tcp --configuration 0,-1.2,1.5,0,0.5,0     # live view: open the printed URL
-"""
-EPILOG_DEMO = """examples:
-  modcal demo                 # writes into ./modcal_demo
-  modcal demo --out /tmp/demo --no-png   # no PNG (it needs Chromium: apt-get install chromium)
-"""
-EPILOG_EVALUATE = """examples:
-  modcal evaluate calibrated.urdf valid.csv --tool tool0
-  modcal evaluate ur10 valid.csv --tool tool0 --json
-"""
-EPILOG_CALIBRATE = """examples:
-  modcal calibrate ur10 data.csv --tool tool0 -o calibrated.urdf --report report.json
-  modcal calibrate robot.urdf data.csv --tool tcp --model 7 --validate valid.csv \\
-      --noise-mm 0.05 --noise-mrad 0.1 -o calibrated.urdf --report report.json
-"""
-
-
-def _seed(text: str) -> int:
-    """argparse type of a random seed: an integer >= 0."""
-    try:
-        value = int(text)
-    except ValueError:
-        value = -1
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer >= 0")
-    return value
-
-
-def _add_robot_arguments(parser: argparse.ArgumentParser, tool_help: str | None = None) -> None:
-    parser.add_argument("robot", metavar="ROBOT",
-                        help="URDF file, AIM assembly file (.yaml/.json), or an example-robot-data name "
-                             "such as ur10, panda, tiago_no_hand")
-    parser.add_argument("--catalog", metavar="DIR", help="module catalog folder for AIM files (default: the packaged one)")
-    parser.add_argument("--tool", action="append", required=tool_help is None, metavar="FRAME",
-                        help=tool_help or "measured frame (repeat, or separate with commas, for several)")
-    parser.add_argument("--package-dir", action="append", default=None, metavar="DIR",
-                        help="folder to resolve package:// URIs in (repeatable)")
-
-
-def _add_data_unit_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--units", choices=("m", "mm"), default="m", help="length unit of the data files (default m)")
-    parser.add_argument("--angle-units", choices=("rad", "deg"), default="rad",
-                        help="unit of revolute joint columns in the data files (default rad)")
-
-
-def _add_error_model_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--measure", choices=("pose", "position"), default=None,
-                        help="full poses or positions only (default: pose; calibrate: what the data hold)")
-    parser.add_argument("--base", action="store_true",
-                        help="also model the registration of the robot base in the measurement frame")
-    parser.add_argument("--no-tool-block", action="store_true",
-                        help="do not model an error on the fixed joint carrying each measured frame")
-
-
-def _add_noise_arguments(parser: argparse.ArgumentParser, role: str) -> None:
-    parser.add_argument("--noise-mm", type=float, default=0.05, metavar="S",
-                        help=f"position noise std per axis in mm ({role}; default 0.05)")
-    parser.add_argument("--noise-mrad", type=float, default=0.1, metavar="S",
-                        help=f"orientation noise std per axis in mrad ({role}; default 0.1)")
-
-
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="modcal",
-        description="Kinematic calibration of modular and URDF robots (local POE, Chen & Yang 1997) on Pinocchio.",
-        epilog="Run 'modcal COMMAND --help' for the options and examples of each command.")
-    parser.add_argument("--verbose", action="store_true", help="log progress and show tracebacks of errors")
-    commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-
-    aim = commands.add_parser("aim2urdf", help="compile an AIM assembly file into a URDF",
-                              epilog=EPILOG_AIM2URDF, formatter_class=argparse.RawDescriptionHelpFormatter)
-    aim.add_argument("aim", metavar="AIM.yaml", help="assembly incidence matrix (YAML or JSON, see README)")
-    aim.add_argument("-o", "--output", required=True, metavar="URDF", help="URDF file to write")
-    aim.add_argument("--catalog", metavar="DIR", help="module catalog folder (default: the packaged one)")
-
-    sim = commands.add_parser("simulate", help="simulate measurements of a robot with random kinematic errors",
-                              epilog=EPILOG_SIMULATE, formatter_class=argparse.RawDescriptionHelpFormatter)
-    _add_robot_arguments(sim)
-    sim.add_argument("--poses", type=int, required=True, metavar="N", help="number of configurations")
-    sim.add_argument("--seed", type=_seed, default=0, metavar="S", help="random seed, an integer >= 0 (default 0)")
-    sim.add_argument("--error-mm", type=float, default=1.0, metavar="E",
-                     help="std of the placement translation errors in mm (default 1)")
-    sim.add_argument("--error-mrad", type=float, default=1.0, metavar="E",
-                     help="std of the placement rotation errors in mrad (default 1)")
-    sim.add_argument("--offset-mrad", type=float, default=1.0, metavar="E",
-                     help="std of the joint offsets in mrad, prismatic offsets use --error-mm (default 1)")
-    _add_noise_arguments(sim, "added to the measurements")
-    _add_error_model_arguments(sim)
-    sim.add_argument("--truth-out", metavar="URDF", help="write the true (perturbed) robot as URDF here")
-    sim.add_argument("--validation-poses", type=int, default=0, metavar="M",
-                     help="also simulate M held-out configurations (needs --validation-out)")
-    sim.add_argument("--validation-out", metavar="CSV", help="file for the held-out measurements")
-    sim.add_argument("-o", "--output", required=True, metavar="CSV", help="measurement file to write")
-
-    cal = commands.add_parser("calibrate", help="identify the kinematic errors from measurements",
-                              epilog=EPILOG_CALIBRATE, formatter_class=argparse.RawDescriptionHelpFormatter)
-    _add_robot_arguments(cal)
-    cal.add_argument("data", metavar="DATA.csv", help="measurements (CSV, see README)")
-    cal.add_argument("--model", choices=("6", "7"), default="6",
-                     help="6: a twist per joint placement; 7: plus a joint offset (default 6)")
-    _add_error_model_arguments(cal)
-    _add_noise_arguments(cal, "weights the residuals")
-    _add_data_unit_arguments(cal)
-    cal.add_argument("--validate", metavar="VALID.csv", help="held-out measurements to score the result on")
-    cal.add_argument("--max-iterations", type=int, default=50, metavar="N", help="iteration limit (default 50)")
-    cal.add_argument("--loss", choices=("linear", "huber", "soft_l1"), default="linear",
-                     help="robust loss against outliers (default linear least squares)")
-    cal.add_argument("--damping", choices=("none", "lm"), default="none",
-                     help="Levenberg-Marquardt damping of the steps (default none)")
-    cal.add_argument("-o", "--output", metavar="URDF", help="calibrated URDF to write")
-    cal.add_argument("--in-place", action="store_true",
-                     help="write the calibrated URDF over ROBOT itself (atomically); inputs are kept otherwise")
-    cal.add_argument("--report", metavar="JSON", help="report to write (JSON)")
-    cal.add_argument("--overlay", metavar="YAML", help="per-joint origin changes to write (YAML, UR style)")
-
-    view = commands.add_parser("view", help="show nominal and calibrated robots, measurements and residuals "
-                               "(meshcat: live, HTML or PNG)", epilog=EPILOG_VIEW,
-                               formatter_class=argparse.RawDescriptionHelpFormatter)
-    _add_robot_arguments(view, "measured frame(s) (default: the data's frames, else the robot's last frame)")
-    view.add_argument("--calibrated", metavar="URDF", help="calibrated URDF of the same robot, drawn as a ghost")
-    view.add_argument("--data", metavar="DATA.csv", help="measurements: drawn as points with residuals")
-    _add_data_unit_arguments(view)
-    view.add_argument("--configuration", metavar="Q1,Q2,...",
-                      help="chain-joint values to draw the robots at (rad or m; default: a representative data row)")
-    view.add_argument("--magnification", type=float, default=None, metavar="K",
-                      help="residual magnification (default: automatic, reported)")
-    view.add_argument("--exaggeration", type=float, default=None, metavar="K",
-                      help="exaggerate the calibration's change in the ghost K times (default: automatic; 1 = true scale)")
-    view.add_argument("--width", type=int, default=1280, help="PNG width in pixels (default 1280)")
-    view.add_argument("--height", type=int, default=960, help="PNG height in pixels (default 960)")
-    view.add_argument("--html", metavar="FILE", help="write a self-contained HTML file (opens offline)")
-    view.add_argument("--png", metavar="FILE", help="render a PNG with headless Chromium")
-    view.add_argument("--serve-for", type=float, default=None, metavar="S",
-                      help="without --html/--png: keep the live server S seconds (default: until Ctrl-C)")
-
-    demo = commands.add_parser("demo", help="the paper's SCARA from its AIM through calibration to a PNG, offline",
-                               epilog=EPILOG_DEMO, formatter_class=argparse.RawDescriptionHelpFormatter)
-    demo.add_argument("--out", default="modcal_demo", metavar="DIR", help="output folder (default ./modcal_demo)")
-    demo.add_argument("--seed", type=_seed, default=0, metavar="S", help="random seed, an integer >= 0 (default 0)")
-    png = demo.add_mutually_exclusive_group()
-    png.add_argument("--png", dest="png", action="store_true", default=None,
-                     help="require the PNG (default: rendered when Chromium is installed)")
-    png.add_argument("--no-png", dest="png", action="store_false", help="skip the PNG")
-
-    ev = commands.add_parser("evaluate", help="score a robot model on measurements (e.g. a calibrated URDF on "
-                             "held-out data)", epilog=EPILOG_EVALUATE, formatter_class=argparse.RawDescriptionHelpFormatter)
-    _add_robot_arguments(ev)
-    ev.add_argument("data", metavar="DATA.csv", help="measurements (CSV, see README)")
-    ev.add_argument("--measure", choices=("pose", "position"), default=None,
-                    help="compare full poses or positions only (default: what the data hold)")
-    _add_data_unit_arguments(ev)
-    ev.add_argument("--json", action="store_true", help="print the figures as JSON")
-    return parser
-
 
 class _Progress:
     """Prints iteration progress on stderr once a run has taken longer than a couple of seconds."""

@@ -19,7 +19,8 @@ import yaml
 
 from .aim import load_assembly
 from .assembly_urdf import compile_assembly
-from .browser import chromium_available, find_chromium, render_png, write_html
+from .browser import render_png, write_html
+from .chromium import chromium_available, find_chromium
 from .errors import ErrorParameters, apply_errors, error_layout
 from .exceptions import ModcalError
 from .export import calibrated_origins, calibration_hash, export_urdf, overlay_yaml

@@ -34,6 +34,7 @@ with warnings.catch_warnings():
 from .exceptions import InvalidValueError
 from .measurements import MeasurementSet
 from .model import KinematicModel
+from .viz_framing import FOV_DEG, floor_grid, floor_height, frame_camera, half_diagonal, nice_floor
 from .viz_geometry import Part, part_poses, robot_parts, skeleton, sphere_mesh, tube_mesh
 
 log = logging.getLogger(__name__)
@@ -44,8 +45,6 @@ POINT_RGB = (0.10, 0.35, 0.95)
 RESIDUAL_RGB = (0.90, 0.10, 0.10)
 SKELETON_RGB = (0.55, 0.57, 0.60)
 GRID_RGB = (0.78, 0.78, 0.80)
-FOV_DEG = 40.0
-VIEW_DIRECTION = np.array([1.0, -1.3, 0.8]) / np.linalg.norm([1.0, -1.3, 0.8])  # camera side
 _Y_TO_Z = np.array([[1.0, 0, 0, 0], [0, 0, -1.0, 0], [0, 1.0, 0, 0], [0, 0, 0, 1.0]])  # three.js cylinders
 
 
@@ -230,58 +229,7 @@ def _exaggeration(parts, nominal, calibrated, values, nominal_poses, nominal_ske
     moved = float(np.max(np.linalg.norm(after - before, axis=1)))
     if moved <= 0.0:
         return 1.0
-    return _nice_floor(max(1.0, 0.08 * _half_diagonal(before) / moved))
-
-
-def _floor_height(parts, poses, model: KinematicModel) -> float:
-    """Where the robot stands: the bottom of its root link's visuals (z = 0 without any)."""
-    pm = model._model
-    bottoms = [float(np.min((T[:3, :3] @ p.corners.T)[2] + T[2, 3])) for p, T in zip(parts, poses)
-               if pm.frames[pm.getFrameId(*p.frame)].parentJoint == 0]
-    return min(bottoms) if bottoms else 0.0
-
-
-def _nice_floor(x: float) -> float:
-    """The largest of 1, 2, 5 times a power of ten that is <= x (x > 0)."""
-    power = 10.0 ** math.floor(math.log10(x))
-    return max(m * power for m in (1.0, 2.0, 5.0) if m * power <= x * (1 + 1e-12))
-
-
-def _half_diagonal(points: np.ndarray) -> float:
-    return float(np.linalg.norm(points.max(0) - points.min(0))) / 2 or 0.5
-
-
-def _floor_grid(points: np.ndarray, z: float) -> np.ndarray:
-    """Line segments (2 n, 3) of a floor grid at height ``z`` under the scene, a nice spacing, ~10 cells across.
-
-    meshcat's own 20 m grid is hidden: headless Chromium (SwiftShader) drops every line that crosses
-    the camera's near plane, which leaves only its far half.
-    """
-    lo, hi = points.min(0)[:2], points.max(0)[:2]
-    spacing = _nice_floor(max(float(np.max(hi - lo)), 1e-3) / 10)
-    lo, hi = np.floor(lo / spacing - 1) * spacing, np.ceil(hi / spacing + 1) * spacing
-    xs, ys = np.arange(lo[0], hi[0] + spacing / 2, spacing), np.arange(lo[1], hi[1] + spacing / 2, spacing)
-    lines = [((x, lo[1], z), (x, hi[1], z)) for x in xs] + [((lo[0], y, z), (hi[0], y, z)) for y in ys]
-    return np.array(lines, dtype=float).reshape(-1, 3)
-
-
-def _frame_camera(points: np.ndarray, aspect: float) -> tuple[np.ndarray, np.ndarray, float]:
-    """Target, camera offset from it (world) and distance: all ``points`` in view, their picture centred."""
-    d = VIEW_DIRECTION
-    right = np.cross([0.0, 0.0, 1.0], d)
-    right /= np.linalg.norm(right)
-    up = np.cross(d, right)
-    tan_v = math.tan(math.radians(FOV_DEG) / 2)
-    tans = np.array([tan_v * aspect, tan_v])
-    centre = (points.min(0) + points.max(0)) / 2
-    for _ in range(3):   # distance to fit, then move the target to the middle of the picture, again
-        q = points - centre
-        xy, z = np.c_[q @ right, q @ up], q @ d
-        distance = max(float(np.max(z + np.max(np.abs(xy) / tans, axis=1))) * 1.08, float(np.max(np.abs(z))) * 1.5, 0.05)
-        picture = xy / (distance - z)[:, None]
-        middle = (picture.min(0) + picture.max(0)) / 2 * distance
-        centre = centre + middle[0] * right + middle[1] * up
-    return centre, d * distance, distance
+    return nice_floor(max(1.0, 0.08 * half_diagonal(before) / moved))
 
 
 def prepare_scene(nominal: KinematicModel, calibrated: KinematicModel | None = None,
@@ -317,7 +265,7 @@ def prepare_scene(nominal: KinematicModel, calibrated: KinematicModel | None = N
     for segments in (nominal_skeleton, ghost_skeleton):
         robot_points += [np.array(s) for s in segments or []]
     robot_points = np.vstack(robot_points)
-    skeleton_radius = 0.02 * _half_diagonal(robot_points)
+    skeleton_radius = 0.02 * half_diagonal(robot_points)
 
     points = np.zeros((0, 3))
     starts = ends = np.zeros((0, 3))
@@ -329,16 +277,16 @@ def prepare_scene(nominal: KinematicModel, calibrated: KinematicModel | None = N
                                                data.frame_index_for(predictor.frames))[:, :3, 3]
         residuals = points - predicted
         max_residual = float(np.max(np.linalg.norm(residuals, axis=1)))
-    size = _half_diagonal(np.vstack([robot_points, points]))
+    size = half_diagonal(np.vstack([robot_points, points]))
     if data is not None:
         if options.magnification is not None:
             magnification = float(options.magnification)
         elif max_residual > 0:
-            magnification = _nice_floor(max(1.0, 0.1 * size / max_residual))
+            magnification = nice_floor(max(1.0, 0.1 * size / max_residual))
         starts, ends = predicted, predicted + magnification * residuals
     everything = np.vstack([robot_points, points, ends])
-    grid = _floor_grid(everything, _floor_height(parts, nominal_poses, nominal))   # not framed: may run out of the picture
-    centre, offset, distance = _frame_camera(everything, options.width / options.height)
+    grid = floor_grid(everything, floor_height(parts, nominal_poses, nominal))   # not framed: may run out of the picture
+    centre, offset, distance = frame_camera(everything, options.width / options.height)
     info = ViewInfo(
         joints=nominal.joints, configuration=tuple(float(v) for v in values), configuration_source=source,
         ghost=calibrated is not None, geometry="urdf" if parts else "skeleton", n_points=len(points),

@@ -9,7 +9,8 @@ PACKAGE = Path(modcal_pin.__file__).parent
 # each module may import only modules to its left
 ORDER = ["exceptions", "spatial", "testing", "files", "packages", "urdf", "catalog", "assembly", "aim",
          "assembly_urdf", "model", "errors", "measurements", "kinematics", "simulate", "identify", "report", "export",
-         "viz_geometry", "viz", "browser", "demo", "cli"]
+         "viz_geometry", "viz_framing", "viz", "processes", "chromium", "browser", "demo",
+         "cli_parser", "cli"]
 
 
 def imports_of(path: Path) -> set[str]:

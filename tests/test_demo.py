@@ -54,7 +54,7 @@ def test_demo_without_png(tmp_path, capsys, monkeypatch):
     assert main(["demo", "--out", str(tmp_path / "a"), "--no-png", "--seed", "3"]) == 0
     assert not (tmp_path / "a" / "view.png").exists() and (tmp_path / "a" / "view.html").exists()
     monkeypatch.setenv("PATH", str(tmp_path))                    # no Chromium to be found
-    monkeypatch.setattr("modcal_pin.browser.CHROMIUM_FALLBACK", str(tmp_path / "none"))
+    monkeypatch.setattr("modcal_pin.chromium.CHROMIUM_FALLBACK", str(tmp_path / "none"))
     assert main(["demo", "--out", str(tmp_path / "b")]) == 0       # the default skips the PNG, says why
     assert "Chromium is not installed" in capsys.readouterr().err and not (tmp_path / "b" / "view.png").exists()
     assert main(["demo", "--out", str(tmp_path / "c"), "--png"]) == 1

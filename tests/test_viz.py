@@ -23,7 +23,7 @@ import pinocchio as pin
 import pytest
 import umsgpack
 
-from modcal_pin import browser, viz
+from modcal_pin import browser, chromium, viz
 from modcal_pin.errors import apply_errors, error_layout
 from modcal_pin.exceptions import InvalidValueError, ModcalError, UnknownNameError
 from modcal_pin.measurements import MeasurementSet
@@ -34,7 +34,7 @@ from modcal_pin.urdf import JointSpec, LinkSpec, Shape, chain_urdf, urdf_documen
 
 def have_chromium() -> bool:
     try:
-        return bool(browser.find_chromium())
+        return bool(chromium.find_chromium())
     except ModcalError:
         return False
 
@@ -289,13 +289,13 @@ def test_html_file_renders_with_the_network_disabled(tmp_path, ur10):
     no network at all: in an empty network namespace when possible, always with requests blocked."""
     model, calibrated, data = ur10
     browser.write_html(tmp_path / "ur10.html", model, calibrated, data)
-    chromium = browser.find_chromium()
+    executable = chromium.find_chromium()
     if subprocess.run(["unshare", "-n", "true"], capture_output=True).returncode == 0:
         wrapper = tmp_path / "chromium-offline"
-        wrapper.write_text(f'#!/bin/sh\nexec unshare -n "{chromium}" "$@"\n')
+        wrapper.write_text(f'#!/bin/sh\nexec unshare -n "{executable}" "$@"\n')
         wrapper.chmod(0o755)
-        chromium = str(wrapper)
-    image = pixels(browser.screenshot(tmp_path / "ur10.html", 640, 480, chromium))
+        executable = str(wrapper)
+    image = pixels(chromium.screenshot(tmp_path / "ur10.html", 640, 480, executable))
     assert differs_from(image, (255, 255, 255)).mean() > 0.05
     assert ghost_like(image).sum() > 500
 
@@ -360,7 +360,7 @@ def test_missing_chromium_says_how_to_install(tmp_path, arm3, monkeypatch):
     with pytest.raises(ModcalError, match="apt-get install chromium"):
         browser.render_png(tmp_path / "x.png", model, chromium=str(tmp_path / "no-chromium"))
     monkeypatch.setenv("PATH", str(tmp_path))
-    monkeypatch.setattr(browser, "CHROMIUM_FALLBACK", str(tmp_path / "none"))
+    monkeypatch.setattr(chromium, "CHROMIUM_FALLBACK", str(tmp_path / "none"))
     with pytest.raises(ModcalError, match="apt-get install chromium"):
         browser.render_png(tmp_path / "x.png", model)
     assert not (tmp_path / "x.png").exists()
@@ -378,7 +378,7 @@ def test_chromium_that_hangs_or_fails_is_cleaned_up(tmp_path, arm3):
     page.write_text("<html></html>")
     start = time.monotonic()
     with pytest.raises(ModcalError, match="within 1 s"):
-        browser.screenshot(page, 320, 240, fake_chromium(tmp_path, "exec sleep 30"), timeout_s=1)
+        chromium.screenshot(page, 320, 240, fake_chromium(tmp_path, "exec sleep 30"), timeout_s=1)
     assert time.monotonic() - start < 10
     assert_gone(int((tmp_path / "pid").read_text()), ())
     args = (tmp_path / "args").read_text().split("\n")
@@ -388,7 +388,7 @@ def test_chromium_that_hangs_or_fails_is_cleaned_up(tmp_path, arm3):
     profile = next(a for a in args if a.startswith("--user-data-dir=")).split("=", 1)[1]
     assert not os.path.exists(os.path.dirname(profile))                     # the fresh profile is removed
     with pytest.raises(ModcalError, match="exited with code 3"):
-        browser.screenshot(page, 320, 240, fake_chromium(tmp_path, "echo broken >&2; exit 3"))
+        chromium.screenshot(page, 320, 240, fake_chromium(tmp_path, "echo broken >&2; exit 3"))
     with pytest.raises(ModcalError, match="within 1 s|exited"):
         browser.render_png(tmp_path / "x.png", arm3[0], chromium=fake_chromium(tmp_path, "exec sleep 30"),
                            timeout_s=1)
