@@ -48,15 +48,6 @@ _MODULE_KEYS = {"kind", "name", "description", "size", "sockets", "joint", "iner
 _CONNECTOR_KEYS = {"kind", "name", "description", "joint", "joins", "length", "inertial", "geometry"}
 
 
-def face_vector(face: str) -> np.ndarray:
-    """Unit vector (3,) of a face name ``+x`` .. ``-z``."""
-    if face not in FACES:
-        raise InvalidValueError(f"face {face!r}; allowed: {', '.join(FACES)}")
-    v = np.zeros(3)
-    v["xyz".index(face[1])] = 1.0 if face[0] == "+" else -1.0
-    return v
-
-
 # -- templates -------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class Socket:

@@ -100,11 +100,6 @@ class KinematicModel:
         return min(ids, key=lambda i: preference.index(model.frames[i].type))
 
     # -- derived models --------------------------------------------------------------------------
-    def with_frames(self, frames) -> "KinematicModel":
-        """The same robot with other measured frames."""
-        return KinematicModel(self.name, _as_names(frames), self.source_urdf, self.source,
-                              self.package_dirs, self._model, self.rigid)
-
     def with_pinocchio_model(self, model: pin.Model, rigid: bool = True) -> "KinematicModel":
         """The same robot description, frames and source, with other kinematic values (e.g. calibrated)."""
         return KinematicModel(self.name, self.frames, self.source_urdf, self.source, self.package_dirs, model, rigid)

@@ -49,17 +49,6 @@ def adjoint(T: np.ndarray) -> np.ndarray:
     return out
 
 
-def inverse(T: np.ndarray) -> np.ndarray:
-    """Inverse of rigid transforms (..., 4, 4) (uses ``R^T``; see :func:`relative` otherwise)."""
-    T = np.asarray(T, dtype=float)
-    Rt = np.swapaxes(T[..., :3, :3], -1, -2)
-    out = np.zeros_like(T)
-    out[..., :3, :3] = Rt
-    out[..., :3, 3] = -(Rt @ T[..., :3, 3:])[..., 0]
-    out[..., 3, 3] = 1.0
-    return out
-
-
 def relative(T_a: np.ndarray, T_b: np.ndarray) -> np.ndarray:
     """``T_a^-1 @ T_b`` by a linear solve, exact for non-rigid (first-order) matrices too."""
     return np.linalg.solve(T_a, T_b)
@@ -141,13 +130,6 @@ def quaternion_to_matrix(quat_xyzw: np.ndarray) -> np.ndarray:
 def matrix_to_quaternion(R: np.ndarray) -> np.ndarray:
     """Unit quaternions (..., 4) ordered (x, y, z, w), with w >= 0, of rotation matrices (..., 3, 3)."""
     R = np.asarray(R, dtype=float)
-    flat = R.reshape(-1, 3, 3)
-    out = np.array([pin.Quaternion(project_to_se3(_pad(r))[:3, :3]).coeffs() for r in flat])
+    out = np.array([pin.Quaternion(r).coeffs() for r in R.reshape(-1, 3, 3)]).reshape(-1, 4)
     out[out[:, 3] < 0] *= -1.0
     return out.reshape(R.shape[:-2] + (4,))
-
-
-def _pad(R: np.ndarray) -> np.ndarray:
-    T = np.eye(4)
-    T[:3, :3] = R
-    return T

@@ -2,7 +2,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from modcal_pin.spatial import (adjoint, exp6, first_order, hat3, hat6, inverse, joint_motion, log6,
+from modcal_pin.spatial import (adjoint, exp6, first_order, hat3, hat6, joint_motion, log6,
                                 matrix_to_quaternion, project_to_se3, quaternion_to_matrix, relative,
                                 rotation_angle)
 from modcal_pin.testing import assert_se3_close, se3_distance
@@ -32,9 +32,8 @@ def test_exp_log_round_trip_and_near_pi():
     assert np.allclose(log6(exp6(np.r_[1, 2, 3, 0.1, -0.2, 0.3])), [1, 2, 3, 0.1, -0.2, 0.3])
 
 
-def test_inverse_and_relative():
+def test_relative():
     A, B = random_transforms(2)
-    assert np.allclose(inverse(A) @ A, np.eye(4), atol=1e-14)
     assert np.allclose(relative(A, B), np.linalg.inv(A) @ B)
 
 
