@@ -133,3 +133,33 @@ def matrix_to_quaternion(R: np.ndarray) -> np.ndarray:
     out = np.array([pin.Quaternion(r).coeffs() for r in R.reshape(-1, 3, 3)]).reshape(-1, 4)
     out[out[:, 3] < 0] *= -1.0
     return out.reshape(R.shape[:-2] + (4,))
+
+
+def rpy_to_matrix(rpy: np.ndarray) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) of roll, pitch, yaw angles (..., 3) [rad].
+
+    URDF convention (fixed axes X, then Y, then Z): ``R = Rz(yaw) @ Ry(pitch) @ Rx(roll)``,
+    as ``pinocchio.rpy.rpyToMatrix``.
+    """
+    rpy = np.asarray(rpy, dtype=float)
+    cr, cp, cy = np.cos(rpy[..., 0]), np.cos(rpy[..., 1]), np.cos(rpy[..., 2])
+    sr, sp, sy = np.sin(rpy[..., 0]), np.sin(rpy[..., 1]), np.sin(rpy[..., 2])
+    out = np.empty(rpy.shape[:-1] + (3, 3))
+    out[..., 0, 0], out[..., 0, 1], out[..., 0, 2] = cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr
+    out[..., 1, 0], out[..., 1, 1], out[..., 1, 2] = sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr
+    out[..., 2, 0], out[..., 2, 1], out[..., 2, 2] = -sp, cp * sr, cp * cr
+    return out
+
+
+def matrix_to_rpy(R: np.ndarray) -> np.ndarray:
+    """Roll, pitch, yaw (..., 3) [rad] with ``rpy_to_matrix(matrix_to_rpy(R)) == R``.
+
+    Roll and yaw in [-pi, pi], pitch in [-pi/2, pi/2]; at pitch = +-pi/2 (gimbal lock) roll is 0.
+    """
+    R = np.asarray(R, dtype=float)
+    cos_pitch = np.hypot(R[..., 2, 1], R[..., 2, 2])
+    pitch = np.arctan2(-R[..., 2, 0], cos_pitch)
+    locked = cos_pitch < 1e-10
+    roll = np.where(locked, 0.0, np.arctan2(R[..., 2, 1], R[..., 2, 2]))
+    yaw = np.where(locked, np.arctan2(-R[..., 0, 1], R[..., 1, 1]), np.arctan2(R[..., 1, 0], R[..., 0, 0]))
+    return np.stack([roll, pitch, yaw], axis=-1)
