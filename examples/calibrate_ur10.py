@@ -27,7 +27,7 @@ calibration = simulate_measurements(truth, random_configurations(model, 100, rng
 held_out = simulate_measurements(truth, random_configurations(model, 100, rng), rng, **noise)
 
 layout = error_layout(model)                       # 6-parameter dyads + the tool block
-result = identify(model, calibration, layout, IdentifyOptions(**noise))
+result = identify(model, calibration, layout, IdentifyOptions(**noise), known_base=True, known_marker=True)
 print(f"{result.n_identifiable} of {result.n_parameters} parameters identifiable, "
       f"{result.iterations} iterations in {result.time_s:.3f} s")
 for label, m in (("nominal", model), ("calibrated", result.calibrated), ("true (noise floor)", truth)):

@@ -19,15 +19,17 @@ from .assembly_urdf import aim_to_urdf
 from .browser import render_png, serve, write_html
 from .cli_parser import build_parser
 from .demo import run_demo
-from .errors import apply_errors, error_layout, tool_carrier
+from .errors import ErrorLayout, apply_errors, error_layout, tool_carrier
 from .exceptions import ModcalError
 from .export import calibrated_origins, calibration_hash, export_urdf, overlay_yaml
 from .files import refuse_overwriting_inputs, write_atomic
 from .identify import IdentifyOptions, evaluate, identify
-from .measurements import read_csv, write_csv
+from .measurements import read_column_map, read_csv, write_csv
 from .model import from_urdf_text, load_model
+from .registration import Registration
 from .report import report_dict
 from .simulate import random_configurations, random_errors, simulate_measurements
+from .spatial import rpy_to_matrix
 from .viz import ViewOptions
 
 class _Progress:
@@ -57,21 +59,74 @@ def _load_robot(args):
     return load_model(args.robot, frames, args.package_dir)
 
 
-def _layout(args, model, offsets: bool):
-    """The error layout of the command line; says which measured frames have no mount for a tool block."""
-    if not args.no_tool_block:
-        for frame in model.frames:
-            if tool_carrier(model, frame) is None:
-                print(f"modcal: note: frame {frame!r} is the link of a movable joint (no fixed joint of its own), so it "
-                      "gets no tool block: it is taken as exactly that link's frame (no offset or tilt calibrated)",
-                      file=sys.stderr)
-    return error_layout(model, offsets=offsets, tool=False if args.no_tool_block else "auto", base=args.base)
+def _layout(args, model, offsets: bool, tool_block: bool = True):
+    """The robot's error layout of the command line; says which measured frames have no mount for a
+    tool block. ``tool_block`` False: no tool blocks (an estimated marker takes their place)."""
+    if not tool_block or args.no_tool_block:
+        return error_layout(model, offsets=offsets, tool=False)
+    for frame in model.frames:
+        if tool_carrier(model, frame) is None:
+            print(f"modcal: note: frame {frame!r} is the link of a movable joint (no fixed joint of its own), so it "
+                  "gets no tool block: it is taken as exactly that link's frame (no offset or tilt calibrated)",
+                  file=sys.stderr)
+    return error_layout(model, offsets=offsets, tool="auto")
 
 
 def _read_data(args, path, model):
-    """A measurement file in the units of the command line (lengths: positions and prismatic joints)."""
+    """A measurement file read as the command line says: units, column map, markers."""
     prismatic = [j for j, kind in zip(model.joints, model.joint_kinds) if kind == "prismatic"]
-    return read_csv(path, length_unit=args.units, angle_unit=args.angle_units, prismatic_joints=prismatic)
+    options = read_column_map(args.columns) if getattr(args, "columns", None) else {}
+    if args.units:
+        options["length_unit"] = args.units
+    if args.angle_units:
+        options["angle_unit"] = args.angle_units
+    if getattr(args, "markers", None):
+        options["markers"] = [m.strip() for m in args.markers.split(",") if m.strip()]
+    return read_csv(path, prismatic_joints=prismatic, **options)
+
+
+def _device_frame(text: str | None) -> np.ndarray | None:
+    """T_device_base from ``X,Y,Z,ROLL,PITCH,YAW`` (m, rad): where the device frame is in the root frame, inverted."""
+    if text is None:
+        return None
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        values = []
+    if len(values) != 6 or not np.all(np.isfinite(values)):
+        raise ModcalError(f"--device-frame {text!r}: give six numbers X,Y,Z,ROLL,PITCH,YAW (m, rad)")
+    T_base_device = np.eye(4)
+    T_base_device[:3, :3] = rpy_to_matrix(np.array(values[3:]))
+    T_base_device[:3, 3] = values[:3]
+    return np.linalg.inv(T_base_device)
+
+
+def _millimetre_triple(xyz) -> str:
+    return "(" + ", ".join(f"{v * 1e3:.3f}" for v in xyz) + ") mm"
+
+
+def _print_registration(result) -> None:
+    parts = []
+    if not result.known_base:
+        base = result.registration.base
+        angle = float(np.arccos(np.clip((np.trace(base[:3, :3]) - 1) / 2, -1, 1)))
+        parts.append(f"device frame {np.linalg.norm(base[:3, 3]):.4f} m / {angle:.4f} rad from the robot's root")
+    if not result.known_marker:
+        parts += [f"marker {key} at {_millimetre_triple(M[:3, 3])}"
+                  for key, M in zip(result.registration.keys, result.registration.markers)]
+    if parts:
+        print("registration (kept out of the URDF): " + "; ".join(parts))
+
+
+def _warn_about(result) -> None:
+    for warning in result.warnings:
+        print(f"modcal: warning: {warning}", file=sys.stderr)
+    if result.outliers:
+        rows = ", ".join(str(o.row) for o in result.outliers[:10]) + (", ..." if len(result.outliers) > 10 else "")
+        advice = ("try --loss huber or --loss cauchy, or drop them" if result.options.loss == "linear"
+                  else f"the {result.options.loss} loss down-weights them")
+        print(f"modcal: warning: {len(result.outliers)} data row(s) look like outliers (0-based: {rows}; residuals in "
+              f"the report's 'outliers'); {advice}", file=sys.stderr)
 
 
 def run_aim2urdf(args) -> int:
@@ -90,25 +145,29 @@ def run_simulate(args) -> int:
         raise ModcalError("--validation-poses needs --validation-out FILE")
     model = _load_robot(args)
     measure = args.measure or "pose"
+    device = _device_frame(args.device_frame)
     rng = np.random.default_rng(args.seed)
     layout = _layout(args, model, offsets=args.offset_mrad > 0)
     errors = random_errors(layout, rng, args.error_mm * 1e-3, args.error_mrad * 1e-3, args.offset_mrad * 1e-3)
     truth = apply_errors(model, errors)
-    values = random_configurations(model, args.poses, rng)
-    data = simulate_measurements(truth, values, rng, measure, args.noise_mm * 1e-3, args.noise_mrad * 1e-3)
+
+    def measure_at(values):
+        data = simulate_measurements(truth, values, rng, measure, args.noise_mm * 1e-3, args.noise_mrad * 1e-3)
+        return data if device is None else data.transformed(device)
+
+    data = measure_at(random_configurations(model, args.poses, rng))
     outputs = {args.output: data}
     if args.validation_poses:
-        held_out = random_configurations(model, args.validation_poses, rng)
-        outputs[args.validation_out] = simulate_measurements(truth, held_out, rng, measure, args.noise_mm * 1e-3,
-                                                             args.noise_mrad * 1e-3)
+        outputs[args.validation_out] = measure_at(random_configurations(model, args.validation_poses, rng))
     truth_text = export_urdf(model, truth, layout) if args.truth_out else None
     for path, measurements in outputs.items():
         write_csv(path, measurements)
     if truth_text is not None:
         write_atomic(args.truth_out, truth_text)
-    stats = evaluate(model, data, measure)
+    stats = evaluate(model, data if device is None else data.transformed(np.linalg.inv(device)), measure)
+    where = "the robot's root frame" if device is None else "the device frame given"
     print(f"simulated {len(data)} {measure} measurements of {', '.join(model.frames)} on {model.name} "
-          f"({layout.size} error parameters); nominal model RMS error {_millimetres(stats.rms_position_m)}")
+          f"({layout.size} error parameters) in {where}; nominal model RMS error {_millimetres(stats.rms_position_m)}")
     print("wrote " + ", ".join(str(p) for p in [*outputs, args.truth_out] if p))
     return 0
 
@@ -126,41 +185,65 @@ def run_calibrate(args) -> int:
     model = _load_robot(args)
     data = _read_data(args, args.data, model)
     measure = args.measure or data.measure
-    layout = _layout(args, model, offsets=args.model == "7")
+    layout = _layout(args, model, offsets=args.model == "7", tool_block=args.known_marker)
     options = IdentifyOptions(noise_m=args.noise_mm * 1e-3, noise_rad=args.noise_mrad * 1e-3,
                               max_iterations=args.max_iterations, loss=args.loss, damping=args.damping)
     logging.getLogger(__name__).info("identifying %d parameters from %d measurements", layout.size, len(data))
-    result = identify(model, data, layout, options, measure=measure, progress=_Progress("identification"))
+    result = identify(model, data, layout, options, measure=measure, progress=_Progress("identification"),
+                      known_base=args.known_base, known_marker=args.known_marker)
     validation = None
     if args.validate:
         held_out = _read_data(args, args.validate, model)
-        validation = (evaluate(model, held_out, measure), evaluate(result.calibrated, held_out, measure))
-    urdf_text = export_urdf(model, result.calibrated, layout) if args.output else None
-    overlay = overlay_yaml(model, result.calibrated, layout) if args.overlay else None
+        validation = (evaluate(model, held_out, measure, result.registration_before),
+                      evaluate(result.calibrated, held_out, measure, result.registration))
+    device = None if args.in_device_frame is None else result.registration.base
+    urdf_text = export_urdf(model, result.calibrated, layout, device, args.in_device_frame or "device") \
+        if args.output else None
+    registration = {"base": result.registration.base,
+                    "markers": dict(zip(result.registration.keys, result.registration.markers))}
+    overlay = overlay_yaml(model, result.calibrated, layout, registration) if args.overlay else None
     digest = calibration_hash(calibrated_origins(model, result.calibrated, layout)) if model.source_urdf else None
     report = report_dict(result, validation, {"calibration_hash": digest})
     for path, text in ((args.output, urdf_text), (args.overlay, overlay),
                        (args.report, json.dumps(report, indent=2) + "\n")):
         if path:
             write_atomic(path, text)
-    print(f"{model.name}: {result.n_identifiable} of {result.n_parameters} parameters identifiable, "
-          f"{result.iterations} iterations, {'converged' if result.converged else 'NOT converged'} "
-          f"({result.stop_reason}), {result.time_s:.3f} s")
+    print(f"{model.name}: {result.n_identifiable} of {result.full_layout.size} parameters identifiable "
+          f"({result.full_layout.is_registration.sum()} of them registration), {result.iterations} iterations, "
+          f"{'converged' if result.converged else 'NOT converged'} ({result.stop_reason}), {result.time_s:.3f} s")
+    _print_registration(result)
     print(f"calibration RMS position error {_millimetres(result.before.rms_position_m)} -> "
-          f"{_millimetres(result.after.rms_position_m)}")
+          f"{_millimetres(result.after.rms_position_m)} (nominal robot, registered -> calibrated)")
     if validation is not None:
         print(f"validation RMS position error {_millimetres(validation[0].rms_position_m)} -> "
               f"{_millimetres(validation[1].rms_position_m)}")
+    _warn_about(result)
     written = [p for p in (args.output, args.overlay, args.report) if p]
     if written:
         print("wrote " + ", ".join(written))
     return 0
 
 
+def _report_registration(path: str) -> Registration:
+    """The registration written by ``modcal calibrate --report``."""
+    try:
+        with open(path, encoding="utf-8") as handle:
+            section = json.load(handle)["registration"]
+        return Registration(np.array(section["base"]["matrix"]), tuple(section["markers"]),
+                            [np.array(m["matrix"]) for m in section["markers"].values()])
+    except (OSError, ValueError, KeyError, TypeError) as err:
+        raise ModcalError(f"--registration {path!r}: not a modcal calibrate report with a 'registration' section "
+                          f"({type(err).__name__}: {err})") from None
+
+
 def run_evaluate(args) -> int:
     model = _load_robot(args)
     data = _read_data(args, args.data, model)
-    stats = evaluate(model, data, args.measure)
+    measure = args.measure or data.measure
+    if args.fit_registration:
+        stats = identify(model, data, ErrorLayout(()), IdentifyOptions(), measure=measure).after
+    else:
+        stats = evaluate(model, data, measure, _report_registration(args.registration) if args.registration else None)
     if args.json:
         print(json.dumps(stats.as_dict()))
         return 0
@@ -174,7 +257,7 @@ def run_evaluate(args) -> int:
 
 def run_view(args) -> int:
     refuse_overwriting_inputs([args.html, args.png], [args.robot, args.calibrated, args.data])
-    data = read_csv(args.data, length_unit=args.units, angle_unit=args.angle_units) if args.data else None
+    data = read_csv(args.data, length_unit=args.units or "m", angle_unit=args.angle_units or "rad") if args.data else None
     if not args.tool and data is not None and data.frames:
         args.tool = list(dict.fromkeys(data.frames))
     model = _load_robot(args)   # without --tool: the robot's last frame

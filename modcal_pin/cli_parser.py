@@ -22,13 +22,19 @@ EPILOG_DEMO = """examples:
   modcal demo --out /tmp/demo --no-png   # no PNG (it needs Chromium: apt-get install chromium)
 """
 EPILOG_EVALUATE = """examples:
-  modcal evaluate calibrated.urdf valid.csv --tool tool0
-  modcal evaluate ur10 valid.csv --tool tool0 --json
+  modcal evaluate truth.urdf valid.csv --tool tool0                        # data in the robot's root frame
+  modcal evaluate calibrated.urdf valid.csv --tool tool0 --registration report.json --json
+  modcal evaluate robot.urdf tracker.csv --tool tool0 --fit-registration   # unknown device frame
 """
 EPILOG_CALIBRATE = """examples:
-  modcal calibrate ur10 data.csv --tool tool0 -o calibrated.urdf --report report.json
-  modcal calibrate robot.urdf data.csv --tool tcp --model 7 --validate valid.csv \\
-      --noise-mm 0.05 --noise-mrad 0.1 -o calibrated.urdf --report report.json
+  modcal calibrate robot.urdf tracker.csv --tool tool0 --measure position -o calibrated.urdf --report report.json
+  modcal calibrate ur10 data.csv --tool tool0 --known-base --known-marker -o calibrated.urdf   # simulated data
+  modcal calibrate robot.urdf mocap.csv --tool hand --columns mocap_map.yaml --loss cauchy \\
+      --validate valid.csv --noise-mm 0.5 -o calibrated.urdf --report report.json
+
+By default the device frame (T_device_base) and each marker's offset are estimated and kept out of
+the robot: the calibrated URDF is the robot in its own base frame, the registration goes into the
+report (and the overlay).
 """
 
 
@@ -55,18 +61,30 @@ def _add_robot_arguments(parser: argparse.ArgumentParser, tool_help: str | None 
 
 
 def _add_data_unit_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--units", choices=("m", "mm"), default="m", help="length unit of the data files (default m)")
-    parser.add_argument("--angle-units", choices=("rad", "deg"), default="rad",
-                        help="unit of revolute joint columns in the data files (default rad)")
+    parser.add_argument("--units", choices=("m", "mm"), default=None,
+                        help="length unit of the data files (default: the column map's, else m)")
+    parser.add_argument("--angle-units", choices=("rad", "deg"), default=None,
+                        help="unit of revolute joint and roll/pitch/yaw columns (default: the column map's, else rad)")
+    parser.add_argument("--columns", metavar="MAP.yaml",
+                        help="column map for a tracker export: file column names, units, markers (docs/measurements.md)")
+    parser.add_argument("--markers", metavar="I,J,...",
+                        help="which indexed markers (x1,y1,z1 ...) of the data files to use (default: all)")
 
 
 def _add_error_model_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--measure", choices=("pose", "position"), default=None,
                         help="full poses or positions only (default: pose; calibrate: what the data hold)")
-    parser.add_argument("--base", action="store_true",
-                        help="also model the registration of the robot base in the measurement frame")
     parser.add_argument("--no-tool-block", action="store_true",
                         help="do not model an error on the fixed joint carrying each measured frame")
+
+
+def _add_registration_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--known-base", action="store_true",
+                        help="the data are in the robot's root frame (e.g. from modcal simulate), so the first joints' "
+                             "placements are calibrated; default: the device frame is unknown and estimated")
+    parser.add_argument("--known-marker", action="store_true",
+                        help="the measured point is the measured frame's origin, so its mount gets a tool block; "
+                             "default: each marker's offset is unknown and estimated")
 
 
 def _add_noise_arguments(parser: argparse.ArgumentParser, role: str) -> None:
@@ -103,6 +121,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="std of the joint offsets in mrad, prismatic offsets use --error-mm (default 1)")
     _add_noise_arguments(sim, "added to the measurements")
     _add_error_model_arguments(sim)
+    sim.add_argument("--device-frame", metavar="X,Y,Z,ROLL,PITCH,YAW",
+                     help="record the data in a device frame placed so in the robot's root frame (m, rad; URDF rpy); "
+                          "default: the root frame itself")
     sim.add_argument("--truth-out", metavar="URDF", help="write the true (perturbed) robot as URDF here")
     sim.add_argument("--validation-poses", type=int, default=0, metavar="M",
                      help="also simulate M held-out configurations (needs --validation-out)")
@@ -116,15 +137,19 @@ def build_parser() -> argparse.ArgumentParser:
     cal.add_argument("--model", choices=("6", "7"), default="6",
                      help="6: a twist per joint placement; 7: plus a joint offset (default 6)")
     _add_error_model_arguments(cal)
+    _add_registration_arguments(cal)
     _add_noise_arguments(cal, "weights the residuals")
     _add_data_unit_arguments(cal)
     cal.add_argument("--validate", metavar="VALID.csv", help="held-out measurements to score the result on")
     cal.add_argument("--max-iterations", type=int, default=50, metavar="N", help="iteration limit (default 50)")
-    cal.add_argument("--loss", choices=("linear", "huber", "soft_l1"), default="linear",
+    cal.add_argument("--loss", choices=("linear", "huber", "soft_l1", "cauchy"), default="linear",
                      help="robust loss against outliers (default linear least squares)")
     cal.add_argument("--damping", choices=("none", "lm"), default="none",
                      help="Levenberg-Marquardt damping of the steps (default none)")
     cal.add_argument("-o", "--output", metavar="URDF", help="calibrated URDF to write")
+    cal.add_argument("--in-device-frame", metavar="LINK", nargs="?", const="device", default=None,
+                     help="write the URDF with a new root link (default name 'device') that places the robot "
+                          "where the measurement device saw it (a world-rooted cell)")
     cal.add_argument("--in-place", action="store_true",
                      help="write the calibrated URDF over ROBOT itself (atomically); inputs are kept otherwise")
     cal.add_argument("--report", metavar="JSON", help="report to write (JSON)")
@@ -165,6 +190,11 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("data", metavar="DATA.csv", help="measurements (CSV, see README)")
     ev.add_argument("--measure", choices=("pose", "position"), default=None,
                     help="compare full poses or positions only (default: what the data hold)")
+    registration = ev.add_mutually_exclusive_group()
+    registration.add_argument("--registration", metavar="REPORT.json",
+                              help="see the data through the registration of a calibrate report (device frame, markers)")
+    registration.add_argument("--fit-registration", action="store_true",
+                              help="fit the device frame and markers to the data first (the robot is kept)")
     _add_data_unit_arguments(ev)
     ev.add_argument("--json", action="store_true", help="print the figures as JSON")
     return parser

@@ -7,8 +7,10 @@ local origin, i.e. on a URDF ``<origin>``, in the frame that origin defines:
   model also a joint offset ``dq_k`` [rad or m], baked as ``origin_k Exp(xi_k) Exp(s_k dq_k)``;
 * ``fixed`` block of a fixed joint c (a tool or marker mount, or a virtual dyad):
   ``origin_c <- origin_c Exp(xi_c)``;
-* ``base`` block (registration of the robot in the measurement frame): every joint leaving the
-  root link gets ``origin <- Exp(xi_b) origin``.
+* registration blocks, which never touch the robot: ``base``, the measurement-device frame,
+  ``T_device_base <- T_device_base Exp(xi)``, and ``marker``, a measured point's offset in its
+  frame, ``T_frame_marker <- T_frame_marker Exp(xi)`` (translation only for position data).
+  They are added by :func:`registration_blocks`; :mod:`modcal_pin.registration` holds their values.
 
 Pinocchio merges fixed joints into joint placements and frames; :class:`ErrorGeometry` splits
 them back into local origins so that a block moves exactly what the URDF edit would move.
@@ -29,29 +31,46 @@ from .spatial import error_transform, exp6, log6, relative
 
 COMPONENTS = ("dx", "dy", "dz", "rx", "ry", "rz")
 MODES = ("rigid", "first_order")
+REGISTRATION_KINDS = ("base", "marker")
 
 
 @dataclass(frozen=True)
 class ErrorBlock:
-    """One error block: ``kind`` is "joint", "fixed" or "base"; ``name`` the URDF joint (or "base")."""
+    """One error block: ``kind`` is "joint" or "fixed" (the robot: ``name`` is the URDF joint), or
+    "base" / "marker" (the registration: ``name`` is "base" or the measured point's key).
+    ``translation_only`` blocks have only dx, dy, dz (a marker seen by position data)."""
 
     kind: str
     name: str
     offset: bool = False
     prismatic: bool = False
+    translation_only: bool = False
+
+    @property
+    def components(self) -> tuple[str, ...]:
+        return (COMPONENTS[:3] if self.translation_only else COMPONENTS) + (("dq",) if self.offset else ())
 
     @property
     def size(self) -> int:
-        return 7 if self.offset else 6
+        return len(self.components)
+
+    @property
+    def is_registration(self) -> bool:
+        return self.kind in REGISTRATION_KINDS
 
     @property
     def names(self) -> tuple[str, ...]:
-        return tuple(f"{self.name}.{c}" for c in COMPONENTS + (("dq",) if self.offset else ()))
+        prefix = f"marker:{self.name}" if self.kind == "marker" else self.name
+        return tuple(f"{prefix}.{c}" for c in self.components)
 
     @property
     def is_length(self) -> np.ndarray:
         """Which parameters are lengths [m] (translations, prismatic offsets) rather than angles."""
-        return np.array([True] * 3 + [False] * 3 + ([self.prismatic] if self.offset else []))
+        return np.array([c.startswith("d") and (c != "dq" or self.prismatic) for c in self.components])
+
+    def twist(self, values: np.ndarray) -> np.ndarray:
+        """The block's 6-D twist from its parameter values (zeros for the absent rotation)."""
+        return np.r_[values[:3], 0.0, 0.0, 0.0] if self.translation_only else np.asarray(values[:6])
 
 
 @dataclass(frozen=True)
@@ -77,6 +96,17 @@ class ErrorLayout:
         return tuple(out)
 
     @cached_property
+    def is_registration(self) -> np.ndarray:
+        """Which parameters belong to the registration (device frame, markers) rather than the robot."""
+        mask = np.array([b.is_registration for b in self.blocks for _ in range(b.size)], dtype=bool)
+        mask.setflags(write=False)
+        return mask
+
+    def robot(self) -> "ErrorLayout":
+        """The layout without its registration blocks."""
+        return ErrorLayout(tuple(b for b in self.blocks if not b.is_registration))
+
+    @cached_property
     def is_length(self) -> np.ndarray:
         mask = np.concatenate([b.is_length for b in self.blocks]) if self.blocks else np.zeros(0, bool)
         mask.setflags(write=False)
@@ -93,7 +123,7 @@ class ErrorLayout:
 TOOL_MODES = (True, False, "auto")
 
 
-def error_layout(model: KinematicModel, *, offsets: bool = False, tool: bool | str = "auto", base: bool = False,
+def error_layout(model: KinematicModel, *, offsets: bool = False, tool: bool | str = "auto",
                  fixed_joints=()) -> ErrorLayout:
     """The error blocks for calibrating ``model``.
 
@@ -101,7 +131,8 @@ def error_layout(model: KinematicModel, *, offsets: bool = False, tool: bool | s
     6 otherwise); a fixed block on the fixed joint carrying each measured frame (the tool or marker
     mount, see :func:`tool_carrier`): ``tool="auto"`` for the frames that have one, ``True`` for
     all (an error if one has none), ``False`` for none; one on each named fixed joint in
-    ``fixed_joints`` (e.g. the paper's virtual dyads); and a base block when ``base``.
+    ``fixed_joints`` (e.g. the paper's virtual dyads). Only the robot: the registration (device
+    frame, marker offsets) is added by :func:`registration_blocks`.
     """
     if tool not in TOOL_MODES:
         raise InvalidValueError(f"tool = {tool!r}; allowed: True, False, 'auto'")
@@ -121,8 +152,20 @@ def error_layout(model: KinematicModel, *, offsets: bool = False, tool: bool | s
                 fixed.append(carrier)
     for fid in dict.fromkeys(fixed):
         blocks.append(ErrorBlock("fixed", pm.frames[fid].name))
+    return ErrorLayout(tuple(blocks))
+
+
+def registration_blocks(layout: ErrorLayout, point_keys=(), *, base: bool = True,
+                        translation_only: bool = False) -> ErrorLayout:
+    """``layout`` (the robot) followed by the registration blocks: the device frame when ``base``,
+    and one marker block per measured-point key in ``point_keys`` (3 parameters with
+    ``translation_only``, for position data whose marker orientation nothing can see)."""
+    if any(b.is_registration for b in layout.blocks):
+        raise InvalidValueError("the layout already has registration blocks")
+    blocks = list(layout.blocks)
     if base:
         blocks.append(ErrorBlock("base", "base"))
+    blocks += [ErrorBlock("marker", key, translation_only=translation_only) for key in point_keys]
     return ErrorLayout(tuple(blocks))
 
 
@@ -190,8 +233,9 @@ class ErrorGeometry:
     """A model split into local origins (URDF ``<origin>`` transforms) so error blocks can be applied.
 
     ``nominal_transforms`` holds, per block, the nominal local origin the block multiplies
-    (identity for the base). :meth:`build` recomposes a Pinocchio model from current block
-    transforms and joint offsets, leaving every placement that no block touches bit-identical.
+    (identity for registration blocks). :meth:`build` recomposes a Pinocchio model from current
+    block transforms and joint offsets, leaving every placement that no block touches bit-identical;
+    registration blocks never change the model.
     """
 
     def __init__(self, model: KinematicModel, layout: ErrorLayout):
@@ -227,7 +271,7 @@ class ErrorGeometry:
                     raise UnknownNameError(f"{b.name!r} is not a fixed joint of the model")
                 self.block_frames.append(f)
                 nominal.append(self._local_frame[f])
-            else:
+            else:   # registration: outside the robot
                 self.block_frames.append(self.root_frame)
                 nominal.append(np.eye(4))
         self.nominal_transforms = np.array(nominal).reshape(len(nominal), 4, 4)
@@ -241,8 +285,8 @@ class ErrorGeometry:
         """Block transforms (nb, 4, 4): nominal local origins with the errors applied."""
         if mode not in MODES:
             raise InvalidValueError(f"error mode {mode!r}; allowed: {MODES}")
-        return np.array([T0 @ error_transform(params.block(k)[:6], mode == "first_order")
-                         for k, T0 in enumerate(self.nominal_transforms)]).reshape(-1, 4, 4)
+        return np.array([T0 @ error_transform(b.twist(params.block(k)), mode == "first_order")
+                         for k, (b, T0) in enumerate(zip(self.layout.blocks, self.nominal_transforms))]).reshape(-1, 4, 4)
 
     def offsets(self, params: ErrorParameters) -> np.ndarray:
         """Joint offsets per block (0 for blocks without one)."""
@@ -252,7 +296,8 @@ class ErrorGeometry:
         """Error parameters of block transforms, ``xi = log(T0^-1 T)`` (the paper's eq. 35)."""
         values = []
         for k, b in enumerate(self.layout.blocks):
-            values.extend(log6(relative(self.nominal_transforms[k], transforms[k])))
+            xi = log6(relative(self.nominal_transforms[k], transforms[k]))
+            values.extend(xi[:3] if b.translation_only else xi)
             if b.offset:
                 values.append(offsets[k])
         return ErrorParameters(self.layout, np.array(values))
@@ -262,7 +307,6 @@ class ErrorGeometry:
         (``rigid=False`` when the transforms are the paper's first-order, non-orthonormal ones)."""
         src = self.model._model
         pm = src.copy()
-        base = next((transforms[k] for k, b in enumerate(self.layout.blocks) if b.kind == "base"), None)
         joint_block = {self.block_joint_ids[k]: k for k, b in enumerate(self.layout.blocks) if b.kind == "joint"}
         frame_block = {self.block_frames[k]: k for k, b in enumerate(self.layout.blocks) if b.kind == "fixed"}
         place = {0: np.eye(4)}
@@ -270,14 +314,11 @@ class ErrorGeometry:
         for f in self._frame_order[1:]:
             fr = src.frames[f]
             p = fr.parentFrame
-            from_root = base is not None and p == self.root_frame
             if fr.type == pin.JOINT:
                 j = fr.parentJoint
                 k = joint_block.get(j)
-                if k is not None or changed[p] or from_root:
+                if k is not None or changed[p]:
                     origin = transforms[k] if k is not None else self._local_joint[j]
-                    if from_root:
-                        origin = base @ origin
                     M = place[p] @ origin
                     if k is not None and offsets[k] != 0.0:
                         M = M @ exp6(self.block_twists[k] * offsets[k])
@@ -287,12 +328,10 @@ class ErrorGeometry:
             in_segment = src.frames[p].parentJoint == fr.parentJoint
             parent, parent_changed = (place[p], changed[p]) if in_segment else (np.eye(4), False)
             k = frame_block.get(f)
-            if k is None and not parent_changed and not (from_root and f != self.root_frame):
+            if k is None and not parent_changed:
                 place[f], changed[f] = src.frames[f].placement.homogeneous, False
                 continue
             local = transforms[k] if k is not None else self._local_frame[f]
-            if from_root and f != self.root_frame:
-                local = base @ local
             place[f], changed[f] = parent @ local, True
             pm.frames[f].placement = pin.SE3(place[f])
         return self.model.with_pinocchio_model(pm, rigid and self.model.rigid)
@@ -312,17 +351,8 @@ class ErrorGeometry:
         raise UnknownNameError(f"joint {urdf_joint!r} is not in the model")
 
     def edited_joints(self) -> tuple[str, ...]:
-        """URDF joints whose ``<origin>`` the blocks change (for the base: every joint leaving the root)."""
-        pm = self.model._model
-        names = []
-        for b, f in zip(self.layout.blocks, self.block_frames):
-            if b.kind != "base":
-                names.append(b.name)
-            else:
-                names.extend(pm.frames[g].name for g in self._frame_order[1:]
-                             if pm.frames[g].parentFrame == self.root_frame and g != self.root_frame
-                             and pm.frames[g].type in (pin.JOINT, pin.FIXED_JOINT))
-        return tuple(dict.fromkeys(names))
+        """URDF joints whose ``<origin>`` the robot blocks change (registration blocks change none)."""
+        return tuple(dict.fromkeys(b.name for b in self.layout.blocks if not b.is_registration))
 
     def ancestors(self, fid: int) -> set[int]:
         """Frames on the path from the root to frame ``fid`` (through joints), itself included."""

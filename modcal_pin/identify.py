@@ -1,11 +1,18 @@
 """Identification of the error parameters by iterated linear least squares (the paper's section 4.4).
 
-Each iteration linearises the noise-weighted residuals at the current model, solves for a step
-kept in the identifiable subspace of the nominal regressor (``dz = V_r lstsq(A V_r, y)``, DESIGN
-section 3) and composes it onto the current block transforms. Parameters are compared in a
-metric where one ``length_unit_m`` of translation weighs as much as one radian; the unidentifiable
-directions are left at zero in that metric (the paper's minimum-norm solution in mm and rad
-with ``length_unit_m=1e-3``).
+The unknowns are the robot's error blocks and the registration (device frame, marker offsets;
+:mod:`modcal_pin.registration`). An identification runs in three steps:
+
+1. a closed-form registration of the measurements against the nominal robot;
+2. the registration fitted alone (the nominal robot's ``before`` figures);
+3. everything together. Each iteration linearises the noise-weighted residuals at the current
+   point, re-evaluates the identifiable subspace there with the registration served first
+   (:mod:`modcal_pin.subspace`), solves for a step in it (``dz = V lstsq(A V, y)``) and composes
+   it onto the current block transforms.
+
+Parameters are compared in a metric where one ``length_unit_m`` of translation weighs as much as
+one radian; the robot's unidentifiable directions are left at zero in that metric (the paper's
+minimum-norm solution in mm and rad with ``length_unit_m=1e-3``).
 """
 
 from __future__ import annotations
@@ -17,17 +24,26 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .errors import ErrorGeometry, ErrorLayout, ErrorParameters
-from .exceptions import InvalidValueError
+from .diagnostics import (NEGLIGIBLE, Combination, ErrorStats, Outlier, error_stats, evaluate, find_outliers,
+                          null_space_combinations)
+from .errors import ErrorGeometry, ErrorLayout, ErrorParameters, registration_blocks
+from .exceptions import InvalidValueError, ModcalError
 from .kinematics import FRAMES, JACOBIANS, Linearization, Linearizer
 from .measurements import MEASURES, MeasurementSet
 from .model import KinematicModel
-from .spatial import error_transform, rotation_angle
+from .objective import LOSSES, Objective, residual_weights
+from .registration import Registration, initial_registration
+from .spatial import error_transform
+from .subspace import Subspace, registration_first
+
+__all__ = ["CalibrationResult", "Combination", "ErrorStats", "IdentifyOptions", "Outlier", "evaluate", "identify",
+           "predicted_position_std"]
 
 log = logging.getLogger(__name__)
 
-LOSSES = ("linear", "huber", "soft_l1")
 DAMPINGS = ("none", "lm")
+SUBSPACES = ("current", "start")
+LOW_REDUNDANCY = 2.0   # fewer equations than this many per identifiable parameter: a warning
 
 
 @dataclass(frozen=True)
@@ -36,8 +52,12 @@ class IdentifyOptions:
     position axis [m], ``noise_rad`` per rotation axis [rad]); ``step_tol`` bounds the step norm in
     the ``length_unit_m`` metric; ``rank_rtol`` is the singular-value threshold relative to the largest.
     ``update`` "rigid" composes steps with Exp, "first_order" with the paper's I + hat(x).
-    ``loss`` "huber" or "soft_l1" down-weights measurements beyond ``loss_scale`` standard deviations;
-    ``damping`` "lm" adds Levenberg-Marquardt damping to the subspace step."""
+    ``loss`` "huber", "soft_l1" or "cauchy" down-weights rows beyond ``loss_scale`` robust standard
+    deviations of the residuals (:mod:`modcal_pin.objective`); ``damping`` "lm" adds
+    Levenberg-Marquardt damping to the subspace step. ``subspace`` "current" re-evaluates the
+    identifiable subspace at every iteration's point; "start" keeps the one of the starting point
+    (the paper's first-order iterations need it: their non-rigid models are not a point to
+    re-evaluate at)."""
 
     noise_m: float = 1e-4
     noise_rad: float = 1e-3
@@ -52,6 +72,7 @@ class IdentifyOptions:
     damping: str = "none"
     loss: str = "linear"
     loss_scale: float = 3.0
+    subspace: str = "current"
 
     def __post_init__(self):
         for name in ("noise_m", "noise_rad", "length_unit_m", "loss_scale"):
@@ -65,7 +86,8 @@ class IdentifyOptions:
         if not (isinstance(self.max_iterations, int) and self.max_iterations >= 1):
             raise InvalidValueError(f"max_iterations = {self.max_iterations!r}; it must be an integer >= 1")
         for name, allowed in (("update", ("rigid", "first_order")), ("frame", FRAMES),
-                              ("jacobian", JACOBIANS), ("damping", DAMPINGS), ("loss", LOSSES)):
+                              ("jacobian", JACOBIANS), ("damping", DAMPINGS), ("loss", LOSSES),
+                              ("subspace", SUBSPACES)):
             if getattr(self, name) not in allowed:
                 raise InvalidValueError(f"{name} = {getattr(self, name)!r}; allowed: {allowed}")
         if self.update == "first_order" and self.jacobian != "adjoint":
@@ -76,48 +98,23 @@ class IdentifyOptions:
         """The paper's setting: mm and rad weighed alike, first-order updates, base-frame eq. 30,
         stop at ||x|| < 1e-5 (mm, rad)."""
         base = cls(noise_m=1e-3, noise_rad=1.0, length_unit_m=1e-3, update="first_order", frame="world",
-                   jacobian="adjoint", step_tol=1e-5, cost_rtol=0.0)
+                   jacobian="adjoint", step_tol=1e-5, cost_rtol=0.0, subspace="start")
         return replace(base, **changes)
-
-
-@dataclass(frozen=True)
-class ErrorStats:
-    """Prediction errors over a data set: position [m] (norm per row) and orientation [rad] (angle)."""
-
-    n: int
-    rms_position_m: float
-    max_position_m: float
-    rms_orientation_rad: float | None = None
-    max_orientation_rad: float | None = None
-
-    def as_dict(self) -> dict:
-        out = {"n": self.n, "rms_position_m": self.rms_position_m, "max_position_m": self.max_position_m}
-        if self.rms_orientation_rad is not None:
-            out["rms_orientation_rad"] = self.rms_orientation_rad
-            out["max_orientation_rad"] = self.max_orientation_rad
-        return out
-
-
-@dataclass(frozen=True)
-class Combination:
-    """A direction of parameter space the data cannot see: ``sum(coef * parameter) `` is free."""
-
-    coefficients: tuple[tuple[str, float], ...]
-
-    @property
-    def text(self) -> str:
-        parts = []
-        for k, (name, c) in enumerate(self.coefficients):
-            sign = "-" if c < 0 else "+"
-            mag = abs(c)
-            term = name if abs(mag - 1.0) < 1e-9 else f"{mag:.6g}*{name}"
-            parts.append(("-" if sign == "-" else "") + term if k == 0 else f" {sign} {term}")
-        return "".join(parts)
 
 
 @dataclass(frozen=True, eq=False)
 class CalibrationResult:
-    """Everything an identification found; ``calibrated`` is the identified model."""
+    """Everything an identification found; ``calibrated`` is the identified robot.
+
+    ``layout`` / ``parameters`` / ``std`` / ``identifiable``: the robot's error blocks; ``registration``
+    the fitted device frame and markers (``registration_before``: fitted alone to the nominal
+    robot); ``full_layout`` the robot and registration parameters, in the order of ``covariance``
+    (SI units). ``before`` is the nominal robot after registration, ``before_raw`` with none;
+    ``n_identifiable`` counts the registration's parameters too. ``outliers`` are rows beyond the
+    robust threshold; ``warnings`` say what looked doubtful (limits grazed, low redundancy).
+    ``position_std_m`` (N,): the predicted position standard deviation at each calibration row
+    (norm over the axes; :func:`predicted_position_std` gives it at any configuration).
+    """
 
     nominal: KinematicModel
     calibrated: KinematicModel
@@ -129,6 +126,7 @@ class CalibrationResult:
     options: IdentifyOptions
     n_parameters: int
     n_identifiable: int
+    n_equations: int
     singular_values: np.ndarray
     unidentifiable: tuple[Combination, ...]
     iterations: int
@@ -138,196 +136,261 @@ class CalibrationResult:
     costs: tuple[float, ...]
     time_s: float
     before: ErrorStats
+    before_raw: ErrorStats
     after: ErrorStats
     sigma_scale: float
+    registration: Registration
+    registration_before: Registration
+    registration_std: dict
+    full_layout: ErrorLayout
+    covariance: np.ndarray
+    block_offsets: np.ndarray
+    outliers: tuple[Outlier, ...]
+    warnings: tuple[str, ...]
+    known_base: bool
+    known_marker: bool
+    position_std_m: np.ndarray
+    point_keys: tuple[str, ...]
+    point_index: np.ndarray
+
+    def position_std_summary(self) -> dict:
+        """Per measured point: RMS and max over the calibration rows of the predicted position
+        standard deviation [m] (the norm over the three axes)."""
+        out = {}
+        for k, key in enumerate(self.point_keys):
+            std = self.position_std_m[self.point_index == k]
+            out[key] = {"rms_m": float(np.sqrt(np.mean(std ** 2))), "max_m": float(std.max())}
+        return out
 
 
-def error_stats(predicted: np.ndarray, data: MeasurementSet, measure: str) -> ErrorStats:
-    """Position and orientation errors of predicted transforms (N, 4, 4) against measurements."""
-    dpos = np.linalg.norm(data.positions - predicted[:, :3, 3], axis=1)
-    stats = dict(n=len(data), rms_position_m=float(np.sqrt(np.mean(dpos ** 2))), max_position_m=float(dpos.max()))
-    if measure == "pose":
-        angle = rotation_angle(np.swapaxes(predicted[:, :3, :3], 1, 2) @ data.rotations)
-        stats.update(rms_orientation_rad=float(np.sqrt(np.mean(angle ** 2))), max_orientation_rad=float(angle.max()))
-    return ErrorStats(**stats)
+@dataclass
+class _State:
+    """The current point: block transforms (nb, 4, 4), joint offsets (nb,), and what they give."""
+
+    T: np.ndarray
+    off: np.ndarray
+    model: KinematicModel
+    lin: Linearization
+    cost: float = np.inf
 
 
-def evaluate(model: KinematicModel, data: MeasurementSet, measure: str | None = None) -> ErrorStats:
-    """How well ``model`` predicts ``data`` (e.g. held-out validation measurements)."""
-    measure = measure or data.measure
-    data = data.as_measure(measure)
-    values = data.values_for(model.joints, model.joint_kinds)
-    predicted = model.frame_placements(values, data.frame_index_for(model.frames))
-    return error_stats(predicted, data, measure)
+class _Solver:
+    """Iterations on one data set and error geometry; :meth:`run` frees a subset of the parameters."""
 
+    def __init__(self, model, data, layout, options, measure, progress):
+        self.options, self.progress, self.layout = options, progress, layout
+        self.geometry = ErrorGeometry(model, layout)
+        self.linearizer = Linearizer(self.geometry, data, measure, options.frame, options.jacobian)
+        self.first_order = options.update == "first_order"
+        self.scale = np.where(layout.is_length, options.length_unit_m, 1.0)
+        weights = residual_weights(data.position_sigma, len(data), self.linearizer.k, options.noise_m,
+                                   options.noise_rad)
+        self.objective = Objective(weights, options.loss, options.loss_scale, self.scale)
+        self.base_block = next((k for k, b in enumerate(layout.blocks) if b.kind == "base"), None)
+        self.marker_blocks = {b.name: k for k, b in enumerate(layout.blocks) if b.kind == "marker"}
 
-def null_space_combinations(null_si: np.ndarray, names, tol: float = 1e-9) -> tuple[Combination, ...]:
-    """The rows of a null-space basis (d, n) brought to reduced row-echelon form and named."""
-    M = np.array(null_si, dtype=float)
-    d, n = M.shape
-    if d == 0:
-        return ()
-    cutoff = tol * max(np.abs(M).max(), 1.0)
-    row = 0
-    for col in range(n):
-        if row == d:
-            break
-        p = row + int(np.argmax(np.abs(M[row:, col])))
-        if abs(M[p, col]) <= cutoff:
-            continue
-        M[[row, p]] = M[[p, row]]
-        M[row] /= M[row, col]
-        for other in range(d):
-            if other != row:
-                M[other] -= M[other, col] * M[row]
-        row += 1
-    combos = []
-    for r in M[:row]:
-        terms = tuple((names[i], float(c)) for i, c in enumerate(r) if abs(c) > 1e-7)
-        combos.append(Combination(terms))
-    return tuple(combos)
+    def registration(self, T: np.ndarray) -> Registration:
+        keys = self.linearizer.keys
+        markers = [T[self.marker_blocks[key]] if key in self.marker_blocks else np.eye(4) for key in keys]
+        return Registration(np.eye(4) if self.base_block is None else T[self.base_block], keys, markers)
 
+    def state(self, T: np.ndarray, off: np.ndarray) -> _State:
+        model = self.geometry.build(T, off, rigid=not self.first_order)
+        lin = self.linearizer.evaluate(model, off, self.registration(T))
+        return _State(T, off, model, lin)
 
-class _Objective:
-    """Weighted, optionally robust, residual vector and Jacobian in the scaled parameter metric."""
+    def system(self, lin: Linearization):
+        return self.objective.system(lin.residuals, lin.jacobian)
 
-    def __init__(self, linearizer: Linearizer, options: IdentifyOptions, scale: np.ndarray):
-        sigma = [options.noise_m] * 3 + ([options.noise_rad] * 3 if linearizer.k == 6 else [])
-        self.w = 1.0 / np.array(sigma)
-        self.options, self.scale = options, scale
+    def subspace(self, A: np.ndarray, free: np.ndarray) -> Subspace:
+        return registration_first(A, self.layout.is_registration, free, self.options.rank_rtol)
 
-    def robust_weights(self, r: np.ndarray) -> np.ndarray:
-        e = np.linalg.norm(r * self.w, axis=1)
-        c = self.options.loss_scale
-        if self.options.loss == "huber":
-            return np.where(e <= c, 1.0, c / np.maximum(e, 1e-300))
-        if self.options.loss == "soft_l1":
-            return 1.0 / np.sqrt(1.0 + (e / c) ** 2)
-        return np.ones_like(e)
-
-    def cost(self, r: np.ndarray) -> float:
-        e2 = np.sum((r * self.w) ** 2, axis=1)
-        c = self.options.loss_scale
-        if self.options.loss == "huber":
-            e = np.sqrt(e2)
-            return float(np.sum(np.where(e <= c, e2, 2 * c * e - c * c)))
-        if self.options.loss == "soft_l1":
-            return float(np.sum(2 * c * c * (np.sqrt(1 + e2 / (c * c)) - 1)))
-        return float(np.sum(e2))
-
-    def system(self, lin: Linearization) -> tuple[np.ndarray, np.ndarray]:
-        root = np.sqrt(self.robust_weights(lin.residuals))[:, None]
-        y = (lin.residuals * self.w * root).reshape(-1)
-        A = (lin.jacobian * (self.w[None, :, None] * root[:, :, None])).reshape(y.size, -1)
-        return y, A * self.scale
+    def run(self, state: _State, free: np.ndarray):
+        """Iterate from ``state`` with the ``free`` parameters; returns the final state and a summary."""
+        options = self.options
+        self.objective.set_scale_from(state.lin.residuals)
+        state.cost = self.objective.cost(state.lin.residuals)
+        costs, steps = [state.cost], []
+        damping, iterations, sub = 1e-3, 0, None
+        converged, reason = False, "reached the iteration limit"
+        for iterations in range(1, options.max_iterations + 1):
+            self.objective.set_scale_from(state.lin.residuals)
+            state.cost = self.objective.cost(state.lin.residuals)
+            y, A = self.system(state.lin)
+            if not (np.all(np.isfinite(y)) and np.all(np.isfinite(A))):
+                raise InvalidValueError("residuals or Jacobian are not finite; check the data")
+            if sub is None or options.subspace == "current":
+                sub = self.subspace(A, free)
+            V = sub.basis
+            B = A @ V
+            H, g = B.T @ B, B.T @ y
+            gauss_newton = np.linalg.lstsq(B, y, rcond=None)[0]
+            trial, shrink = None, 1.0
+            for _attempt in range(30):
+                if options.damping == "lm":
+                    z = np.linalg.solve(H + damping * np.diag(np.maximum(np.diag(H), 1e-300)), g)
+                else:
+                    z = gauss_newton * shrink
+                dz = V @ z
+                candidate = self.state(*_compose(state.T, state.off, dz * self.scale, self.layout, self.first_order))
+                candidate.cost = self.objective.cost(candidate.lin.residuals)
+                if np.isfinite(candidate.cost) and (candidate.cost <= state.cost * (1 + 1e-9) + 1e-300 or self.first_order):
+                    trial = candidate
+                    damping = max(damping / 10, 1e-12)
+                    break
+                damping *= 10
+                shrink *= 0.5
+            steps.append(float(np.linalg.norm(dz)))
+            if trial is None:
+                reason = "no step reduced the cost"
+                break
+            previous, state = state.cost, trial
+            costs.append(state.cost)
+            log.debug("iteration %d: step %.3e, cost %.6e", iterations, steps[-1], state.cost)
+            if self.progress is not None:
+                self.progress(iterations, state.cost, steps[-1])
+            if steps[-1] <= options.step_tol:
+                converged, reason = True, "step below tolerance"
+                break
+            if abs(previous - state.cost) <= options.cost_rtol * max(previous, 1e-300):
+                converged, reason = True, "cost change below tolerance"
+                break
+        self.start_subspace = sub if options.subspace == "start" else None
+        return state, dict(iterations=iterations, converged=converged, stop_reason=reason, step_norms=tuple(steps),
+                           costs=tuple(costs))
 
 
 def identify(model: KinematicModel, data: MeasurementSet, layout: ErrorLayout,
              options: IdentifyOptions | None = None, measure: str | None = None,
-             progress: Callable[[int, float, float], None] | None = None) -> CalibrationResult:
-    """Identify the error parameters of ``layout`` on ``model`` from ``data``.
+             progress: Callable[[int, float, float], None] | None = None, *,
+             known_base: bool = False, known_marker: bool = False) -> CalibrationResult:
+    """Identify the robot's error parameters of ``layout`` and the registration from ``data``.
 
-    ``measure``: "pose" or "position" (default: what the data hold); ``progress`` is called after
-    each iteration with (iteration, weighted cost, step norm). Returns a :class:`CalibrationResult`;
-    ``converged`` says whether a stopping criterion was met within ``options.max_iterations``.
+    By default the device frame and the marker offsets (one per measured point) are unknown and
+    estimated with the robot, and never written into it. ``known_base``: the data are in the
+    robot's root frame (e.g. simulated), so the first joints' placements are calibrated in full;
+    ``known_marker``: the measured point is the measured frame's origin (its mount is then the
+    layout's tool block). ``measure``: "pose" or "position" (default: what the data hold);
+    ``progress`` is called after each iteration with (iteration, weighted cost, step norm).
+    Raises :class:`ModcalError` for joint readings beyond their limits and for data with no more
+    equations than identifiable parameters.
     """
     options = options or IdentifyOptions()
     measure = measure or data.measure
     if measure not in MEASURES:
         raise InvalidValueError(f"measure {measure!r}; allowed: {MEASURES}")
+    if any(b.is_registration for b in layout.blocks):
+        raise InvalidValueError("give identify() the robot's layout; the registration is set by known_base and "
+                                "known_marker")
+    data = data.as_measure(measure)
     started = time.perf_counter()
-    geometry = ErrorGeometry(model, layout)
-    linearizer = Linearizer(geometry, data, measure, options.frame, options.jacobian)
-    scale = np.where(layout.is_length, options.length_unit_m, 1.0)
-    objective = _Objective(linearizer, options, scale)
-    first_order = options.update == "first_order"
-    base_index = next((k for k, b in enumerate(layout.blocks) if b.kind == "base"), None)
-
-    def state_model(T, off):
-        return geometry.build(T, off, rigid=not first_order)
-
-    def linearize(current, T, off):
-        return linearizer.evaluate(current, off, None if base_index is None else T[base_index])
-
-    T = geometry.nominal_transforms.copy()
-    off = np.zeros(len(layout.blocks))
-    current = model
-    lin = linearize(current, T, off)
-    before = error_stats(lin.predicted, data.as_measure(measure), measure)
-    y, A = objective.system(lin)
-    if not (np.all(np.isfinite(y)) and np.all(np.isfinite(A))):
-        raise InvalidValueError("residuals or Jacobian are not finite at the nominal model; check the data")
-    _, sv, Vt = np.linalg.svd(A, full_matrices=False)
-    rank = int(np.sum(sv > options.rank_rtol * sv[0])) if sv.size and sv[0] > 0 else 0
-    Vr = Vt[:rank].T
-    cost = objective.cost(lin.residuals)
-    costs, steps = [cost], []
-    damping = 1e-3
-    converged, reason = False, "reached the iteration limit"
-    iterations = 0
-    for iterations in range(1, options.max_iterations + 1):
-        y, A = objective.system(lin)
-        B = A @ Vr
-        H, g = B.T @ B, B.T @ y
-        gauss_newton = np.linalg.lstsq(B, y, rcond=None)[0]
-        accepted = False
-        shrink = 1.0
-        for _attempt in range(30):
-            if options.damping == "lm":
-                z = np.linalg.solve(H + damping * np.diag(np.maximum(np.diag(H), 1e-300)), g)
-            else:
-                z = gauss_newton * shrink
-            dz = Vr @ z
-            dx = dz * scale
-            T_try, off_try = _compose(T, off, dx, layout, first_order)
-            model_try = state_model(T_try, off_try)
-            lin_try = linearize(model_try, T_try, off_try)
-            cost_try = objective.cost(lin_try.residuals)
-            if np.isfinite(cost_try) and (cost_try <= cost * (1 + 1e-9) + 1e-300 or first_order):
-                accepted = True
-                damping = max(damping / 10, 1e-12)
-                break
-            damping *= 10
-            shrink *= 0.5
-        steps.append(float(np.linalg.norm(dz)))
-        if not accepted:
-            converged, reason = False, "no step reduced the cost"
-            break
-        previous = cost
-        T, off, current, lin, cost = T_try, off_try, model_try, lin_try, cost_try
-        costs.append(cost)
-        log.debug("iteration %d: step %.3e, cost %.6e", iterations, steps[-1], cost)
-        if progress is not None:
-            progress(iterations, cost, steps[-1])
-        if steps[-1] <= options.step_tol:
-            converged, reason = True, "step below tolerance"
-            break
-        if abs(previous - cost) <= options.cost_rtol * max(previous, 1e-300):
-            converged, reason = True, "cost change below tolerance"
-            break
+    warnings = list(model.check_limits(data.values_for(model.joints, model.joint_kinds)))
+    keys, _ = data.point_keys(model.frames)
+    full = registration_blocks(layout, () if known_marker else keys, base=not known_base,
+                               translation_only=measure == "position")
+    solver = _Solver(model, data, full, options, measure, progress)
+    reg_mask = full.is_registration
+    state = solver.state(solver.geometry.nominal_transforms.copy(), np.zeros(len(full.blocks)))
+    before_raw = error_stats(state.lin.predicted, data, measure)
+    if reg_mask.any():
+        state = solver.state(_registered_start(solver, state, data, measure, known_base, known_marker), state.off)
+        state, _ = solver.run(state, reg_mask)
+    before, registration_before = error_stats(state.lin.predicted, data, measure), solver.registration(state.T)
+    warnings += _check_redundancy(solver, state, len(data))
+    state, summary = solver.run(state, np.ones(full.size, bool))
     elapsed = time.perf_counter() - started
+    return _result(solver, state, summary, model, data, layout, measure, elapsed, before, before_raw,
+                   registration_before, warnings, known_base, known_marker)
 
-    params = geometry.parameters(T, off)
-    y, A = objective.system(lin)
-    dof = max(y.size - rank, 1)
+
+def _registered_start(solver: _Solver, state: _State, data: MeasurementSet, measure: str, known_base: bool,
+                      known_marker: bool) -> np.ndarray:
+    """Block transforms with the registration blocks set to the closed-form registration."""
+    lin = solver.linearizer
+    start = initial_registration(state.lin.predicted, data.positions, data.rotations if measure == "pose" else None,
+                                 lin.point_index, lin.keys, base=not known_base, markers=not known_marker)
+    T = state.T.copy()
+    if solver.base_block is not None:
+        T[solver.base_block] = start.base
+    for key, k in solver.marker_blocks.items():
+        T[k] = start.marker(key)
+    return T
+
+
+def _check_redundancy(solver: _Solver, state: _State, rows: int) -> list[str]:
+    """An error when the equations cannot exceed the identifiable parameters; a warning when barely."""
+    y, A = solver.system(state.lin)
+    rank = solver.subspace(A, np.ones(A.shape[1], bool)).rank
+    if y.size <= rank:
+        per_row = solver.linearizer.k
+        raise ModcalError(f"{rows} measurements give {y.size} equations ({per_row} per row) for {rank} identifiable "
+                          f"parameters: nothing is left to check the fit. Measure more than {rank // per_row + 1} "
+                          f"rows; {int(np.ceil(LOW_REDUNDANCY * 2 * rank / per_row))} or more are advisable")
+    if y.size < LOW_REDUNDANCY * rank:
+        return [f"low redundancy: {y.size} equations for {rank} identifiable parameters (fewer than "
+                f"{LOW_REDUNDANCY:g} per parameter); the fit may follow the noise, so measure more poses"]
+    return []
+
+
+def _result(solver: _Solver, state: _State, summary: dict, model, data, layout, measure, elapsed, before, before_raw,
+            registration_before, warnings, known_base, known_marker) -> CalibrationResult:
+    """Statistics, covariance and diagnostics at the final point."""
+    full, scale = solver.layout, solver.scale
+    y, A = solver.system(state.lin)
+    sub = solver.start_subspace or solver.subspace(A, np.ones(full.size, bool))
+    dof = max(y.size - sub.rank, 1)
     sigma2 = float(y @ y) / dof
-    std = np.zeros(layout.size)
-    if rank:
-        B = A @ Vr
-        cov_z = np.linalg.pinv(B.T @ B) * sigma2
-        cov = Vr @ cov_z @ Vr.T
-        std = np.sqrt(np.maximum(np.diag(cov), 0.0)) * scale
-    null_scaled = Vt[rank:]
-    identifiable = np.linalg.norm(null_scaled, axis=0) < 1e-6 if null_scaled.size else np.ones(layout.size, bool)
-    names = layout.names
+    B = A @ sub.basis
+    cov = sub.basis @ np.linalg.pinv(B.T @ B) @ sub.basis.T * sigma2 * np.outer(scale, scale)
+    std_full = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    identifiable = np.linalg.norm(sub.null, axis=0) < NEGLIGIBLE if sub.null.size else np.ones(full.size, bool)
+    robot = ~full.is_registration
+    params = solver.geometry.parameters(state.T, state.off)
+    registration = solver.registration(state.T)
+    names = full.names
+    reg_std = {names[i]: float(std_full[i]) for i in np.flatnonzero(full.is_registration)}
+    outliers = find_outliers(state.lin.residuals, solver.objective.w, state.lin.predicted, data, measure)
+    J = state.lin.jacobian[:, :3, :]   # position rows (pose data: in the marker frame; the norm is the same)
+    position_std = np.sqrt(np.maximum(np.einsum("nij,jk,nik->n", J, cov, J), 0.0))
     return CalibrationResult(
-        nominal=model, calibrated=current, layout=layout, parameters=params, std=_frozen(std),
-        identifiable=_frozen(identifiable), measure=measure, options=options, n_parameters=layout.size,
-        n_identifiable=rank, singular_values=_frozen(sv), unidentifiable=null_space_combinations(null_scaled * scale, names),
-        iterations=iterations, converged=converged, stop_reason=reason, step_norms=tuple(steps),
-        costs=tuple(costs), time_s=elapsed, before=before,
-        after=error_stats(lin.predicted, data.as_measure(measure), measure),
-        sigma_scale=float(np.sqrt(sigma2)))
+        nominal=model, calibrated=state.model, layout=layout,
+        parameters=ErrorParameters(layout, params.values[robot]), std=_frozen(std_full[robot]),
+        identifiable=_frozen(identifiable[robot]), measure=measure, options=solver.options,
+        n_parameters=layout.size, n_identifiable=sub.rank, n_equations=int(y.size),
+        singular_values=_frozen(sub.singular_values),
+        unidentifiable=null_space_combinations(sub.null * scale, names),
+        time_s=elapsed, before=before, before_raw=before_raw,
+        after=error_stats(state.lin.predicted, data, measure), sigma_scale=float(np.sqrt(sigma2)),
+        registration=registration, registration_before=registration_before, registration_std=reg_std,
+        full_layout=full, covariance=_frozen(cov), block_offsets=_frozen(state.off), outliers=outliers,
+        warnings=tuple(warnings), known_base=known_base, known_marker=known_marker,
+        position_std_m=_frozen(position_std), point_keys=solver.linearizer.keys,
+        point_index=_frozen(solver.linearizer.point_index), **summary)
+
+
+def predicted_position_std(result: CalibrationResult, values, frame: str | None = None, marker: str | None = None
+                           ) -> np.ndarray:
+    """Standard deviation (N, 3) [m] per device-frame axis of the calibrated prediction of a measured
+    point at chain-joint ``values`` (N, J), from the parameter covariance. ``frame`` defaults to the
+    only measured frame; ``marker`` names one of several markers on it."""
+    model = result.calibrated
+    values = model.check_values(values)
+    frame = frame or model.frames[0]
+    n = values.shape[0]
+    probe = MeasurementSet(model.joints, values, np.zeros((n, 3)), None, (frame,) * n if len(model.frames) > 1 else (),
+                           (marker,) * n if marker else ())
+    keys, _ = probe.point_keys(model.frames)
+    layout = ErrorLayout(tuple(b for b in result.full_layout.blocks if b.kind != "marker" or b.name in keys))
+    columns = np.concatenate([np.arange(sl.start, sl.stop) for b, sl in zip(result.full_layout.blocks,
+                              result.full_layout.slices) if b.kind != "marker" or b.name in keys]).astype(int)
+    offsets = np.array([o for b, o in zip(result.full_layout.blocks, result.block_offsets)
+                        if b.kind != "marker" or b.name in keys])
+    geometry = ErrorGeometry(result.nominal, layout)
+    registration = Registration(result.registration.base, keys, [result.registration.marker(k) for k in keys])
+    lin = Linearizer(geometry, probe, "position").evaluate(model, offsets, registration)
+    cov = result.covariance[np.ix_(columns, columns)]
+    variance = np.einsum("nij,jk,nik->ni", lin.jacobian, cov, lin.jacobian)
+    return np.sqrt(np.maximum(variance, 0.0))
 
 
 def _compose(T: np.ndarray, off: np.ndarray, dx: np.ndarray, layout: ErrorLayout, first_order: bool):
@@ -335,11 +398,11 @@ def _compose(T: np.ndarray, off: np.ndarray, dx: np.ndarray, layout: ErrorLayout
     T_new = T.copy()
     off_new = off.copy()
     for k, (b, sl) in enumerate(zip(layout.blocks, layout.slices)):
-        step = dx[sl]
-        if np.any(step[:6]):
-            T_new[k] = T[k] @ error_transform(step[:6], first_order)
+        step = b.twist(dx[sl])
+        if np.any(step):
+            T_new[k] = T[k] @ error_transform(step, first_order)
         if b.offset:
-            off_new[k] = off[k] + step[6]
+            off_new[k] = off[k] + dx[sl][-1]
     return T_new, off_new
 
 

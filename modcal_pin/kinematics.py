@@ -1,16 +1,18 @@
 """Predicted measurements, residuals and their Jacobians with respect to the error blocks.
 
-Residuals (SI):
-* pose, ``frame="local"``: ``log6(T_pred^-1 T_meas)`` in the measured frame (DESIGN section 3);
-* pose, ``frame="world"``: ``log6(T_meas T_pred^-1)`` in the base frame (the paper's eq. 30);
-* position: ``p_meas - p_pred`` in the base frame.
+The prediction of a row is what the device measures, ``T_pred = T_device_base T_base_frame(q)
+T_frame_marker`` (:class:`~modcal_pin.registration.Registration`). Residuals (SI):
+* pose, ``frame="local"``: ``log6(T_pred^-1 T_meas)`` in the marker frame;
+* pose, ``frame="world"``: ``log6(T_meas T_pred^-1)`` in the device frame (the paper's eq. 30);
+* position: ``p_meas - p_pred`` in the device frame.
 
 The Jacobian ``J`` (N, k, n_params) is that of the prediction: a parameter step ``dx`` moves the
 prediction by ``T_pred Exp(J dx)`` (local) or ``Exp(J dx) T_pred`` (world), so the linearised
 least-squares problem is ``J dx ~ r``. Each block's columns are ``Ad(T_pred^-1 W_b)`` (local) or
-``Ad(W_b)`` (world), where ``W_b`` is the world pose of the frame the block error multiplies; for a
-joint block that is ``T_{0,i-1} T_{i-1,i}(0)``, the paper's adjoint form. ``jacobian="regressor"``
-takes the joint blocks from Pinocchio's ``computeFrameKinematicRegressor`` instead; both agree.
+``Ad(W_b)`` (world), where ``W_b`` is the device-frame pose of the frame the block error
+multiplies; for a joint block that is ``T_device_base T_{0,i-1} T_{i-1,i}(0)``, the paper's
+adjoint form. ``jacobian="regressor"`` takes the joint blocks from Pinocchio's
+``computeFrameKinematicRegressor`` instead; both agree.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from .errors import ErrorGeometry
 from .exceptions import InvalidValueError
 from .measurements import MEASURES, MeasurementSet
 from .model import KinematicModel
+from .registration import Registration
 from .spatial import adjoint, joint_motion, project_to_se3, relative
 
 FRAMES = ("local", "world")
@@ -58,33 +61,47 @@ class Linearizer:
         self.values = data.values_for(model.joints, model.joint_kinds)
         self.Q = model.configurations(self.values)
         self.frame_index = data.frame_index_for(model.frames)
+        self.keys, self.point_index = data.point_keys(model.frames)
         self.measured = data.transforms if measure == "pose" else data.positions
         self.rows = len(data)
         self.k = 6 if measure == "pose" else 3
         pm = model._model
         layout = geometry.layout
-        # affects[b, f]: does block b move measured frame f?
+        # rows[b]: the rows block b moves
         ancestors = [geometry.ancestors(fid) for fid in model.frame_ids]
-        self.affects = np.array([[bf in anc or b.kind == "base" for anc in ancestors]
-                                 for b, bf in zip(layout.blocks, geometry.block_frames)]).reshape(len(layout.blocks), -1)
+        row_ancestors = [ancestors[i] for i in self.frame_index]
+        marker_rows = {key: self.point_index == k for k, key in enumerate(self.keys)}
+        unknown = [b.name for b in layout.blocks if b.kind == "marker" and b.name not in marker_rows]
+        if unknown:
+            raise InvalidValueError(f"marker block(s) {unknown} name no measured point of the data; "
+                                    f"the data measure {list(self.keys)}")
+        self.block_rows = [marker_rows[b.name] if b.kind == "marker" else
+                           np.ones(self.rows, bool) if b.kind == "base" else
+                           np.array([bf in anc for anc in row_ancestors], dtype=bool)
+                           for b, bf in zip(layout.blocks, geometry.block_frames)]
         self.value_column = {j: model.joint_ids.index(j) for j in geometry.block_joint_ids if j}
         self.fixed_frames = [bf for b, bf in zip(layout.blocks, geometry.block_frames) if b.kind == "fixed"]
         self.block_joints = [j for j, b in zip(geometry.block_joint_ids, layout.blocks) if b.kind == "joint"]
         if pm.nq == 0 or not self.rows:
             raise InvalidValueError("nothing to evaluate: the model has no joints or the data no rows")
 
-    def evaluate(self, model: KinematicModel, offsets: np.ndarray, base: np.ndarray | None = None,
+    def evaluate(self, model: KinematicModel, offsets: np.ndarray, registration: Registration | None = None,
                  with_jacobian: bool = True) -> Linearization:
-        """Residuals (and Jacobian) at ``model`` built by the geometry with joint ``offsets`` (per block)
-        and base transform ``base`` (the base block's current value, identity if none)."""
+        """Residuals (and Jacobian) at ``model`` built by the geometry with joint ``offsets`` (per
+        block), seen through ``registration`` (keys in this data's point order; None: identity)."""
+        registration = registration or Registration.identity(self.keys)
+        if registration.keys != self.keys:
+            raise InvalidValueError(f"registration markers {list(registration.keys)} are not the data's "
+                                    f"measured points {list(self.keys)}")
         fids = [model.frame_ids[i] for i in self.frame_index]
         if model.rigid:
             oMg, reg, oMi, oMc = self._poses_pinocchio(model, fids, with_jacobian)
         else:
             oMg, reg, oMi, oMc = self._poses_products(model, fids)
-        residuals = self._residuals(oMg)
-        jac = self._jacobian(oMg, reg, oMi, oMc, offsets, base) if with_jacobian else None
-        return Linearization(residuals, jac, oMg)
+        predicted = registration.predict(oMg, self.point_index)
+        residuals = self._residuals(predicted)
+        jac = self._jacobian(predicted, registration, reg, oMi, oMc, offsets) if with_jacobian else None
+        return Linearization(residuals, jac, predicted)
 
     def _poses_pinocchio(self, model: KinematicModel, fids, with_jacobian: bool):
         """Per-row Pinocchio FK: measured-frame poses, and what the Jacobian needs."""
@@ -133,20 +150,23 @@ class Linearizer:
         E = project_to_se3(E)
         return np.array([pin.log6(pin.SE3(e)).vector for e in E])
 
-    def _jacobian(self, oMg, reg, oMi, oMc, offsets, base) -> np.ndarray:
+    def _jacobian(self, predicted, registration, reg, oMi, oMc, offsets) -> np.ndarray:
         geometry, layout = self.geometry, self.geometry.layout
         N = self.rows
         world = self.frame == "world" and self.measure == "pose"
-        inv_pred = None if world else np.linalg.inv(oMg)
+        G = registration.base
+        marker_inv = np.linalg.inv(registration.markers)[self.point_index]
+        # T_pred^-1 T_device_base = T_frame_marker^-1 T_base_frame^-1, per row
+        to_local = None if world else np.linalg.inv(predicted) @ G
         joint_slot = {j: a for a, j in enumerate(self.block_joints)}
         fixed_slot = {c: a for a, c in enumerate(self.fixed_frames)}
 
-        def columns(W):  # block frame at world pose W -> Ad(W) (world) or Ad(T_pred^-1 W) (local)
-            return adjoint(W) if world else adjoint(inv_pred @ W)
+        def columns(W):  # block frame at base-frame pose W -> Ad(G W) (world) or Ad(T_pred^-1 G W) (local)
+            return adjoint(G @ W) if world else adjoint(to_local @ W)
 
         J6 = np.zeros((N, 6, layout.size))
         for k, (b, sl) in enumerate(zip(layout.blocks, layout.slices)):
-            rows = self.affects[k][self.frame_index]
+            rows = self.block_rows[k]
             if not np.any(rows):
                 continue
             S = geometry.block_twists[k]
@@ -154,20 +174,23 @@ class Linearizer:
                 j = geometry.block_joint_ids[k]
                 if reg is not None:
                     a = joint_slot[j]
-                    J = reg[:, :, 6 * a:6 * a + 6] @ adjoint(joint_motion(S, np.array(-offsets[k])))
+                    J = adjoint(marker_inv) @ reg[:, :, 6 * a:6 * a + 6] @ adjoint(joint_motion(S, np.array(-offsets[k])))
                     if world:
-                        J = adjoint(oMg) @ J
+                        J = adjoint(predicted) @ J
                 else:
                     t = self.values[:, self.value_column[j]] + offsets[k]
                     J = columns(oMi[:, joint_slot[j]] @ joint_motion(S, -t))
             elif b.kind == "fixed":
                 J = columns(oMc[:, fixed_slot[geometry.block_frames[k]]])
-            else:
-                J = columns(np.broadcast_to(np.eye(4) if base is None else base, (N, 4, 4)))
+            elif b.kind == "base":
+                J = adjoint(np.broadcast_to(G, (N, 4, 4))) if world else adjoint(to_local)
+            else:   # marker: right-multiplied on the prediction itself
+                J = adjoint(predicted) if world else np.broadcast_to(np.eye(6), (N, 6, 6))
             J = J * rows[:, None, None]
-            J6[:, :, sl.start:sl.start + 6] = J
+            width = 3 if b.translation_only else 6
+            J6[:, :, sl.start:sl.start + width] = J[:, :, :width]
             if b.offset:
                 J6[:, :, sl.start + 6] = J @ S
         if self.measure == "position":
-            return oMg[:, :3, :3] @ J6[:, :3, :]
+            return predicted[:, :3, :3] @ J6[:, :3, :]
         return J6

@@ -29,6 +29,10 @@ JOINT_KINDS = {
 }
 
 
+LIMIT_TOLERANCE_RAD = 0.02   # a reading this far past a joint limit is a sensor's or a file's mistake
+LIMIT_TOLERANCE_M = 0.002
+
+
 def _names_hint(names, limit: int = 40) -> str:
     names = list(names)
     shown = ", ".join(names[:limit])
@@ -123,6 +127,33 @@ class KinematicModel:
                 iq = self._model.joints[j].idx_q
                 lo[k], hi[k] = self._model.lowerPositionLimit[iq], self._model.upperPositionLimit[iq]
         return lo, hi
+
+    def check_limits(self, values, tolerance_rad: float = LIMIT_TOLERANCE_RAD,
+                     tolerance_m: float = LIMIT_TOLERANCE_M) -> list[str]:
+        """Joint readings (N, n_joints) against the URDF limits: a reading beyond a limit by more than
+        the tolerance (rad, or m for prismatic joints) is an :class:`InvalidValueError` naming the row
+        (0-based) and joint; readings past it by less are returned as warnings."""
+        values = self.check_values(values)
+        lo, hi = self.joint_limits()
+        warnings = []
+        for k, kind in enumerate(self.joint_kinds):
+            if kind == "continuous" or not (np.isfinite(lo[k]) and np.isfinite(hi[k])):
+                continue
+            tolerance = tolerance_m if kind == "prismatic" else tolerance_rad
+            excess = np.maximum(lo[k] - values[:, k], values[:, k] - hi[k])
+            unit = "m" if kind == "prismatic" else "rad"
+            bad = np.flatnonzero(excess > tolerance)
+            if bad.size:
+                row = int(bad[0])
+                more = f" (and {bad.size - 1} more rows)" if bad.size > 1 else ""
+                raise InvalidValueError(
+                    f"data row {row} (0-based): joint {self.joints[k]!r} reads {values[row, k]:.6g} {unit}, beyond its "
+                    f"limits [{lo[k]:.6g}, {hi[k]:.6g}] by more than {tolerance:g} {unit}{more}; fix or drop the row")
+            grazing = np.flatnonzero(excess > 0)
+            if grazing.size:
+                warnings.append(f"joint {self.joints[k]!r} is past its limits [{lo[k]:.6g}, {hi[k]:.6g}] by at most "
+                                f"{excess.max():.3g} {unit} in {grazing.size} row(s) (first: data row {int(grazing[0])})")
+        return warnings
 
     def configurations(self, values) -> np.ndarray:
         """Pinocchio configurations (N, nq) from chain-joint values (N, n_joints); other joints neutral."""

@@ -7,10 +7,21 @@ import numpy as np
 from .identify import CalibrationResult, ErrorStats
 
 
+def registration_dict(result: CalibrationResult) -> dict:
+    """The fitted registration: ``base.matrix`` (T_device_base), ``markers.<key>.xyz`` [m] (and
+    ``matrix``), what was estimated, and the standard deviations of its parameters."""
+    out = result.registration.as_dict()
+    out["estimated"] = {"base": not result.known_base, "markers": not result.known_marker}
+    out["std"] = dict(result.registration_std)
+    return out
+
+
 def report_dict(result: CalibrationResult, validation: tuple[ErrorStats, ErrorStats] | None = None,
                 extra: dict | None = None) -> dict:
-    """Report keys: model, measure, n_parameters, n_identifiable, iterations, converged, time_s,
-    calibration.before/after, validation.before/after (when given), parameters (value, std, whether
+    """Report keys: model, measure, n_parameters, n_identifiable (registration included),
+    n_equations, iterations, converged, time_s, calibration.raw/before/after (raw: no registration;
+    before: the nominal robot with the registration fitted alone), validation.before/after (when
+    given), registration, outliers (0-based data rows), warnings, parameters (value, std, whether
     identifiable on its own), unidentifiable combinations, singular values and solver options.
     Units: metres and radians throughout."""
     options = result.options
@@ -32,13 +43,19 @@ def report_dict(result: CalibrationResult, validation: tuple[ErrorStats, ErrorSt
         "blocks": [{"kind": b.kind, "name": b.name} for b in result.layout.blocks],
         "n_parameters": result.n_parameters,
         "n_identifiable": result.n_identifiable,
+        "n_equations": result.n_equations,
         "iterations": result.iterations,
         "converged": result.converged,
         "stop_reason": result.stop_reason,
         "time_s": result.time_s,
         "step_norms": list(result.step_norms),
         "sigma_scale": result.sigma_scale,
-        "calibration": {"before": result.before.as_dict(), "after": result.after.as_dict()},
+        "calibration": {"raw": result.before_raw.as_dict(), "before": result.before.as_dict(),
+                        "after": result.after.as_dict()},
+        "registration": registration_dict(result),
+        "outliers": [o.as_dict() for o in result.outliers],
+        "uncertainty": {"position_std_m": result.position_std_summary()},
+        "warnings": list(result.warnings),
         "parameters": parameters,
         "unidentifiable": [c.text for c in result.unidentifiable],
         "singular_values": [float(s) for s in np.asarray(result.singular_values)],
@@ -46,10 +63,11 @@ def report_dict(result: CalibrationResult, validation: tuple[ErrorStats, ErrorSt
             "noise_m": options.noise_m, "noise_rad": options.noise_rad, "update": options.update,
             "frame": options.frame, "jacobian": options.jacobian, "damping": options.damping,
             "loss": options.loss, "length_unit_m": options.length_unit_m, "rank_rtol": options.rank_rtol,
-            "step_tol": options.step_tol, "max_iterations": options.max_iterations,
+            "step_tol": options.step_tol, "max_iterations": options.max_iterations, "loss_scale": options.loss_scale,
+            "subspace": options.subspace,
         },
         "units": "SI: lengths in m, angles in rad; parameters are twists (dx, dy, dz, rx, ry, rz) right-multiplied "
-                 "on each joint origin, dq a joint offset",
+                 "on each joint origin, dq a joint offset; registration.base.matrix is T_device_base",
     }
     if validation is not None:
         out["validation"] = {"before": validation[0].as_dict(), "after": validation[1].as_dict()}

@@ -38,10 +38,10 @@ def ur10_with_marker(offset=(0.03, -0.02, 0.05)) -> str:
     return re.sub(r"</robot>\s*$", marker + "\n</robot>\n", text)
 
 
-def perturbed(model, seed=0, error_m=1e-3, error_rad=1e-3, offset_rad=1e-3, base=False, tool=True):
+def perturbed(model, seed=0, error_m=1e-3, error_rad=1e-3, offset_rad=1e-3, tool=True):
     """A rigidly perturbed truth model (7-parameter errors) and the layout used."""
     rng = np.random.default_rng(seed)
-    layout = error_layout(model, offsets=True, tool=tool, base=base)
+    layout = error_layout(model, offsets=True, tool=tool)
     return apply_errors(model, random_errors(layout, rng, error_m, error_rad, offset_rad)), layout
 
 

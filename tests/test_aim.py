@@ -361,7 +361,7 @@ def test_figure5_calibrated_from_all_leaves_at_once():
     truth = apply_errors(model, random_errors(layout, rng, error_m=1e-3, error_rad=1e-3))
     data = simulate_measurements(truth, random_configurations(truth, 40, rng), rng)
     assert set(data.frames) == set(compiled.leaf_frames)
-    result = identify(model, data, layout)
+    result = identify(model, data, layout, known_base=True, known_marker=True)
     assert result.converged
     held_out_values = random_configurations(truth, 60, rng)
     held_out = simulate_measurements(truth, held_out_values, rng)

@@ -45,7 +45,7 @@ def test_simulate_writes_data_and_truth(simulated):
 @pytest.mark.parametrize("model_kind", ["6", "7"])
 def test_calibrate_writes_urdf_and_report(simulated, tmp_path, capsys, model_kind):
     code, out, err = run(capsys, "calibrate", "ur10", simulated / "data.csv", "--tool", "tool0", "--model", model_kind,
-                         "--validate", simulated / "valid.csv", "-o", tmp_path / "cal.urdf", "--report", tmp_path / "r.json")
+                         "--known-base", "--known-marker", "--validate", simulated / "valid.csv", "-o", tmp_path / "cal.urdf", "--report", tmp_path / "r.json")
     assert code == 0 and err == ""
     assert "30 of" in out and "validation RMS" in out
     report = json.loads((tmp_path / "r.json").read_text())
@@ -71,7 +71,7 @@ def test_position_only_and_several_frames(tmp_path, capsys):
     assert code == 0
     assert read_csv(tmp_path / "d.csv").frames[:2] == ("tool0", "marker")
     code, out, _ = run(capsys, "calibrate", urdf, tmp_path / "d.csv", "--tool", "tool0", "--tool", "marker",
-                       "--report", tmp_path / "r.json")
+                       "--known-base", "--known-marker", "--report", tmp_path / "r.json")
     report = json.loads((tmp_path / "r.json").read_text())
     assert code == 0 and report["measure"] == "position" and report["calibration"]["after"]["rms_position_m"] < 1e-9
 
@@ -95,7 +95,8 @@ def test_bad_inputs_exit_1_with_one_line(simulated, tmp_path, capsys):
 def test_a_frame_without_a_mount_gets_no_tool_block_and_a_note(tmp_path, capsys):
     code, out, err = run(capsys, "simulate", "z1", "--tool", "link06", "--poses", "30", "-o", tmp_path / "z1.csv")
     assert code == 0 and "no tool block" in err and "(42 error parameters)" in out   # 6 x 7, no tool block
-    code, out, err = run(capsys, "calibrate", "z1", tmp_path / "z1.csv", "--tool", "link06")
+    code, out, err = run(capsys, "calibrate", "z1", tmp_path / "z1.csv", "--tool", "link06", "--known-base",
+                         "--known-marker")
     assert code == 0 and "no tool block" in err and "of 36 parameters" in out
 
 
@@ -167,7 +168,8 @@ def test_in_place_calibration_only_when_asked(simulated, tmp_path, capsys):
     assert code == 1 and "cannot be combined" in err and robot.read_text() == original
     code, _, err = run(capsys, "calibrate", "ur10", simulated / "data.csv", "--tool", "tool0", "--in-place")
     assert code == 1 and "needs ROBOT to be a URDF file" in err
-    code, _, _ = run(capsys, "calibrate", robot, simulated / "data.csv", "--tool", "tool0", "--in-place")
+    code, _, _ = run(capsys, "calibrate", robot, simulated / "data.csv", "--tool", "tool0", "--in-place",
+                     "--known-base", "--known-marker")
     assert code == 0 and robot.read_text() != original
     q = np.random.default_rng(1).uniform(-3, 3, (20, 6))
     updated = from_urdf_file(robot, ["tool0"]).frame_placements(q)[:, :3, 3]

@@ -1,7 +1,8 @@
 import numpy as np
 import pytest
 
-from modcal_pin.errors import ErrorGeometry, ErrorParameters, apply_errors, error_layout, tool_carrier
+from modcal_pin.errors import (ErrorGeometry, ErrorParameters, apply_errors, error_layout, registration_blocks,
+                              tool_carrier)
 from modcal_pin.exceptions import InvalidValueError, ModcalError, UnknownNameError
 from modcal_pin.spatial import exp6, first_order
 from modcal_pin.testing import assert_se3_close
@@ -20,9 +21,15 @@ def test_layout_blocks_and_names():
                                                  "shoulder_pan_joint.dz", "shoulder_pan_joint.rx",
                                                  "shoulder_pan_joint.ry", "shoulder_pan_joint.rz",
                                                  "shoulder_lift_joint.dx")
-    seven = error_layout(ur10, offsets=True, base=True)
-    assert seven.size == 6 * 7 + 6 + 6 and seven.names[6] == "shoulder_pan_joint.dq"
-    assert seven.blocks[-1].kind == "base"
+    seven = error_layout(ur10, offsets=True)
+    assert seven.size == 6 * 7 + 6 and seven.names[6] == "shoulder_pan_joint.dq"
+    assert seven.blocks[-1].kind == "fixed" and not seven.is_registration.any()
+    full = registration_blocks(seven, ["tool0"], translation_only=True)
+    assert [b.kind for b in full.blocks[-2:]] == ["base", "marker"]
+    assert full.size == seven.size + 6 + 3 and full.names[-3:] == ("marker:tool0.dx", "marker:tool0.dy", "marker:tool0.dz")
+    assert full.is_registration.sum() == 9 and full.is_length[-3:].all() and full.robot().names == seven.names
+    with pytest.raises(InvalidValueError, match="already has registration"):
+        registration_blocks(full)
     assert error_layout(ur10, tool=False).size == 36
     tiago = error_layout(arm("tiago_no_hand"), offsets=True)
     assert tiago.blocks[0].prismatic and tiago.is_length[6] and not tiago.is_length[13]
@@ -57,7 +64,7 @@ def test_a_name_shared_by_a_link_and_a_joint_means_the_link():
 
 def test_zero_errors_give_the_same_model_bit_for_bit():
     model = arm("panda")
-    layout = error_layout(model, offsets=True, base=True)
+    layout = error_layout(model, offsets=True)
     same = apply_errors(model, ErrorParameters.zeros(layout))
     a, b = model.pinocchio_model(), same.pinocchio_model()
     assert all(np.array_equal(a.jointPlacements[j].homogeneous, b.jointPlacements[j].homogeneous)
@@ -97,15 +104,15 @@ def test_fixed_block_moves_everything_behind_the_fixed_joint():
     assert np.array_equal(b.frames[f8].placement.homogeneous, a.frames[f8].placement.homogeneous)
 
 
-def test_base_block_moves_the_whole_robot():
+def test_registration_blocks_never_change_the_robot():
     model = arm("ur10")
-    layout = error_layout(model, tool=False, base=True)
-    xi = rng.normal(0, 1e-2, 6)
+    layout = registration_blocks(error_layout(model, tool=False), model.frames)
     values = np.zeros(layout.size)
-    values[-6:] = xi
-    perturbed = apply_errors(model, ErrorParameters(layout, values))
+    values[layout.is_registration] = rng.normal(0, 1e-1, layout.is_registration.sum())
+    moved = apply_errors(model, ErrorParameters(layout, values))
     q = rng.uniform(-3, 3, (4, 6))
-    assert np.allclose(perturbed.frame_placements(q), exp6(xi) @ model.frame_placements(q), atol=1e-14)
+    assert np.array_equal(moved.frame_placements(q), model.frame_placements(q))
+    assert ErrorGeometry(model, layout).edited_joints() == model.joints
 
 
 def test_first_order_mode_is_the_papers_product():
@@ -128,7 +135,7 @@ def test_first_order_mode_is_the_papers_product():
 
 def test_parameters_round_trip_through_transforms():
     model = arm("kinova")
-    layout = error_layout(model, offsets=True, base=True)
+    layout = registration_blocks(error_layout(model, offsets=True), model.frames, translation_only=True)
     x = ErrorParameters(layout, rng.normal(0, 1e-2, layout.size))
     geometry = ErrorGeometry(model, layout)
     back = geometry.parameters(geometry.transforms(x), geometry.offsets(x))

@@ -62,7 +62,7 @@ def differences(a: str, b: str):
 
 def test_rich_urdf_survives_and_only_calibrated_origins_change():
     model = from_urdf_text(RICH, ["tool"])
-    layout = error_layout(model, offsets=True, base=True)
+    layout = error_layout(model, offsets=True)
     x = ErrorParameters(layout, np.random.default_rng(0).normal(0, 1e-3, layout.size))
     calibrated = apply_errors(model, x)
     text = export_urdf(model, calibrated, layout)
@@ -108,8 +108,8 @@ ROBOTS = {"ur10": lambda: arm("ur10"), "panda": lambda: arm("panda"), "scara (AI
 @pytest.mark.parametrize("name", list(ROBOTS))
 def test_calibrating_the_nominal_robot_exports_the_same_robot(name):
     model = ROBOTS[name]()
-    layout = error_layout(model, offsets=True, base=True)
-    result = identify(model, dataset(model, 40, seed=1), layout)
+    layout = error_layout(model, offsets=True)
+    result = identify(model, dataset(model, 40, seed=1), layout, known_base=True, known_marker=True)
     assert np.max(np.abs(result.parameters.values)) < 1e-12
     reloaded = from_urdf_text(export_urdf(model, result.calibrated, layout), model.frames)
     lo, hi = model.joint_limits()
@@ -121,8 +121,8 @@ def test_calibrating_the_nominal_robot_exports_the_same_robot(name):
 def test_identified_model_round_trips_through_urdf(name):
     model = ROBOTS[name]()
     truth, _ = perturbed(model, seed=3)
-    layout = error_layout(model, offsets=True, base=True)
-    result = identify(model, dataset(truth, 50, seed=4), layout)
+    layout = error_layout(model, offsets=True)
+    result = identify(model, dataset(truth, 50, seed=4), layout, known_base=True, known_marker=True)
     reloaded = from_urdf_text(export_urdf(model, result.calibrated, layout), model.frames)
     lo, hi = model.joint_limits()
     q = np.random.default_rng(5).uniform(np.maximum(lo, -3), np.minimum(hi, 3), (100, model.n_joints))
@@ -142,7 +142,7 @@ def root_child_joints(urdf: str) -> set[str]:
 def test_real_urdfs_change_only_in_calibrated_origins(name):
     frame = {"ur10": "tool0", "tiago": "arm_tool_link"}[name]
     model = arm(name, [frame])
-    layout = error_layout(model, offsets=True, base=True)
+    layout = error_layout(model, offsets=True)
     calibrated = apply_errors(model, ErrorParameters(layout, np.random.default_rng(6).normal(0, 1e-3, layout.size)))
     text = export_urdf(model, calibrated, layout)
     allowed = set(model.joints) | {b.name for b in layout.blocks if b.kind == "fixed"} | root_child_joints(text)

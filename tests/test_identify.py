@@ -25,7 +25,7 @@ def held_out_poses(result, truth, seed=99, n=100):
 def test_noise_free_rigid_errors_are_fitted_exactly(name, offsets):
     model = arm(name)
     truth, _ = perturbed(model, seed=1)
-    result = identify(model, dataset(truth, 60, seed=2), error_layout(model, offsets=offsets))
+    result = identify(model, dataset(truth, 60, seed=2), error_layout(model, offsets=offsets), known_base=True, known_marker=True)
     assert result.converged
     predicted, expected = held_out_poses(result, truth)
     assert_se3_close(predicted, expected, atol_m=1e-9, atol_rad=1e-9)
@@ -35,7 +35,7 @@ def test_noise_free_rigid_errors_are_fitted_exactly(name, offsets):
 def test_chain_with_a_prismatic_joint_is_fitted_exactly(paper_cases):
     model, _ = paper_model(paper_cases["example2"])   # the paper's SCARA: R, R, R, P, parallel axes
     truth, _ = perturbed(model, seed=4, tool=False)
-    result = identify(model, dataset(truth, 40, seed=5), error_layout(model, tool=False))
+    result = identify(model, dataset(truth, 40, seed=5), error_layout(model, tool=False), known_base=True, known_marker=True)
     predicted, expected = held_out_poses(result, truth)
     assert_se3_close(predicted, expected, atol_m=1e-9, atol_rad=1e-9)
     assert (result.n_parameters, result.n_identifiable) == (24, 18)
@@ -46,7 +46,7 @@ def test_identifiable_count_for_full_poses_is_4r_2p_6(name, r, p):
     model = arm(name)
     truth, _ = perturbed(model, seed=0)
     for offsets in (False, True):
-        result = identify(model, dataset(truth, 50, seed=1), error_layout(model, offsets=offsets))
+        result = identify(model, dataset(truth, 50, seed=1), error_layout(model, offsets=offsets), known_base=True, known_marker=True)
         assert result.n_identifiable == 4 * r + 2 * p + 6
         assert result.n_parameters == (7 if offsets else 6) * (r + p) + 6
         assert len(result.unidentifiable) == result.n_parameters - result.n_identifiable
@@ -57,21 +57,27 @@ def test_position_only_identifiable_counts_and_named_losses():
     off_axis = from_urdf_text(ur10_with_marker(), ["marker"])
     truth, _ = perturbed(off_axis, seed=3)
     data = dataset(truth, 60, seed=4, measure="position")
-    result = identify(off_axis, data, error_layout(off_axis))
+    result = identify(off_axis, data, error_layout(off_axis), known_base=True, known_marker=True)
     assert result.n_identifiable == 4 * 6 + 3 == 27
     tool_rotations = {f"marker_joint.r{a}" for a in "xyz"}
     assert tool_rotations <= {name for c in result.unidentifiable for name, _ in c.coefficients}
     predicted, expected = held_out_poses(result, truth)
     assert np.max(np.linalg.norm(predicted[:, :3, 3] - expected[:, :3, 3], axis=1)) < 1e-9
 
-    on_axis = arm("ur10")   # tool0 lies on the wrist_3 axis: two more directions are invisible
+    # tool0 lies on the wrist_3 axis: directions that turn the point about that axis are invisible
+    # there. The rank is taken where the fit lands, so a real tool mount off the axis (the truth's
+    # tool-block errors) counts like the off-axis marker, and only a truly on-axis point loses them.
+    on_axis = arm("ur10")
     truth, _ = perturbed(on_axis, seed=3)
-    result_on = identify(on_axis, dataset(truth, 60, seed=4, measure="position"), error_layout(on_axis))
-    assert result_on.n_identifiable == 25
-    texts = [c.text for c in result_on.unidentifiable]
-    assert len(texts) == 42 - 25
-    wrist3 = [t for t in texts if "wrist_3_joint.r" in t and "tool0" not in t]
-    assert len(wrist3) >= 2, texts
+    result_on = identify(on_axis, dataset(truth, 60, seed=4, measure="position"), error_layout(on_axis),
+                         known_base=True, known_marker=True)
+    assert result_on.n_identifiable == 27
+    truth_on_axis, _ = perturbed(on_axis, seed=3, tool=False)
+    exactly_on = identify(on_axis, dataset(truth_on_axis, 60, seed=4, measure="position"),
+                          error_layout(on_axis, tool=False), known_base=True, known_marker=True)
+    texts = [c.text for c in exactly_on.unidentifiable]
+    assert exactly_on.n_identifiable < 4 * 6 + 3 and len(texts) == 36 - exactly_on.n_identifiable
+    assert any("wrist_3_joint.r" in t for t in texts), texts
 
 
 def test_several_frames_of_a_tree_at_once():
@@ -79,7 +85,7 @@ def test_several_frames_of_a_tree_at_once():
     truth, _ = perturbed(model, seed=6)
     data = dataset(truth, 40, seed=7)
     assert set(data.frames) == {"tip_b", "tip_c"}
-    result = identify(model, data, error_layout(model))
+    result = identify(model, data, error_layout(model), known_base=True, known_marker=True)
     predicted, expected = held_out_poses(result, truth)
     assert_se3_close(predicted, expected, atol_m=1e-9, atol_rad=1e-9)
 
@@ -87,7 +93,7 @@ def test_several_frames_of_a_tree_at_once():
 def test_iteration_limit_is_reported_not_hidden():
     model = arm("ur10")
     truth, _ = perturbed(model, seed=1, error_m=2e-2, error_rad=2e-2)
-    result = identify(model, dataset(truth, 30, seed=2), error_layout(model), IdentifyOptions(max_iterations=1))
+    result = identify(model, dataset(truth, 30, seed=2), error_layout(model), IdentifyOptions(max_iterations=1), known_base=True, known_marker=True)
     assert result.iterations == 1 and not result.converged and result.stop_reason == "reached the iteration limit"
     assert np.all(np.isfinite(result.parameters.values)) and np.all(np.isfinite(result.std))
 
@@ -101,8 +107,8 @@ def test_robust_loss_resists_outliers():
     dirty = MeasurementSet(clean.joint_names, clean.joint_values, positions, clean.rotations)
     held_out = dataset(truth, 100, seed=10)
     options = dict(noise_m=5e-5, noise_rad=1e-4)
-    plain = evaluate(identify(model, dirty, error_layout(model), IdentifyOptions(**options)).calibrated, held_out)
-    robust_result = identify(model, dirty, error_layout(model), IdentifyOptions(loss="soft_l1", **options))
+    plain = evaluate(identify(model, dirty, error_layout(model), IdentifyOptions(**options), known_base=True, known_marker=True).calibrated, held_out)
+    robust_result = identify(model, dirty, error_layout(model), IdentifyOptions(loss="soft_l1", **options), known_base=True, known_marker=True)
     robust = evaluate(robust_result.calibrated, held_out)
     assert robust.rms_position_m < 0.2 * plain.rms_position_m
     assert robust.rms_position_m < 1e-4
@@ -112,7 +118,7 @@ def test_levenberg_marquardt_reaches_the_same_fit():
     model = arm("panda")
     truth, _ = perturbed(model, seed=2, error_m=5e-3, error_rad=5e-3)
     data = dataset(truth, 40, seed=3)
-    result = identify(model, data, error_layout(model), IdentifyOptions(damping="lm"))
+    result = identify(model, data, error_layout(model), IdentifyOptions(damping="lm"), known_base=True, known_marker=True)
     assert result.converged
     predicted, expected = held_out_poses(result, truth)
     assert_se3_close(predicted, expected, atol_m=1e-9, atol_rad=1e-9)
@@ -131,7 +137,7 @@ def test_reported_standard_deviations_match_the_scatter():
         spins = rng.normal(0, 1e-5, (len(base), 3))
         rotations = np.array([R @ pin.exp3(w) for R, w in zip(exact[:, :3, :3], spins)])
         data = MeasurementSet(base.joint_names, base.joint_values, positions, rotations)
-        result = identify(model, data, layout, IdentifyOptions(noise_m=1e-4, noise_rad=1e-5))
+        result = identify(model, data, layout, IdentifyOptions(noise_m=1e-4, noise_rad=1e-5), known_base=True, known_marker=True)
         estimates.append(result.parameters.values)
         reported = result.std
         scales.append(result.sigma_scale)
@@ -148,7 +154,8 @@ def test_reported_standard_deviations_match_the_scatter():
     (dict(step_tol=2.0), r"step_tol = 2.0; it must be in \[0, 1\)"),
     (dict(max_iterations=0), "max_iterations = 0"),
     (dict(update="exp"), "update = 'exp'"),
-    (dict(loss="cauchy"), "loss = 'cauchy'"),
+    (dict(loss="tukey"), "loss = 'tukey'"),
+    (dict(subspace="nominal"), "subspace = 'nominal'"),
     (dict(update="first_order", jacobian="regressor"), "need jacobian='adjoint'"),
 ])
 def test_bad_options(options, message):
@@ -160,7 +167,7 @@ def test_bad_measure_and_missing_joints():
     model = arm("ur10")
     data = dataset(model, 5, seed=0)
     with pytest.raises(InvalidValueError, match="measure 'orientation'"):
-        identify(model, data, error_layout(model), measure="orientation")
+        identify(model, data, error_layout(model), measure="orientation", known_base=True, known_marker=True)
     partial = MeasurementSet(data.joint_names[:5], data.joint_values[:, :5], data.positions, data.rotations)
     with pytest.raises(UnknownNameError, match="wrist_3_joint"):
-        identify(model, partial, error_layout(model))
+        identify(model, partial, error_layout(model), known_base=True, known_marker=True)

@@ -3,10 +3,11 @@
 import numpy as np
 import pytest
 
-from modcal_pin.errors import ErrorGeometry, ErrorParameters, error_layout
+from modcal_pin.errors import ErrorGeometry, ErrorParameters, error_layout, registration_blocks
 from modcal_pin.kinematics import Linearizer
 from modcal_pin.measurements import MeasurementSet
 from modcal_pin.model import from_urdf_text
+from modcal_pin.registration import Registration
 from modcal_pin.spatial import error_transform, log6, relative
 
 from conftest import arm, paper_model
@@ -15,46 +16,63 @@ from test_model import TWO_BRANCHES
 EPS = 1e-6
 
 
-def setup(model, seed, first_order=False, scale=1e-2, **layout_options):
+def setup(model, seed, first_order=False, scale=1e-2, registration=False, translation_only=False, **layout_options):
+    """A perturbed state (block transforms T, offsets), exact measurements of it, and the layout's
+    registration (device frame and one marker per measured frame when ``registration``)."""
     rng = np.random.default_rng(seed)
     layout = error_layout(model, **layout_options)
+    if registration:
+        layout = registration_blocks(layout, model.frames, base=True, translation_only=translation_only)
     geometry = ErrorGeometry(model, layout)
     x = ErrorParameters(layout, rng.normal(0, scale, layout.size))
     T, off = geometry.transforms(x, "first_order" if first_order else "rigid"), geometry.offsets(x)
-    current = geometry.build(T, off, rigid=not first_order)
     lo, hi = model.joint_limits()
     values = rng.uniform(np.maximum(lo, -3), np.minimum(hi, 3), (6, model.n_joints))
     frame_index = np.arange(6) % len(model.frames)
-    poses = current.frame_placements(values, frame_index)
     frames = tuple(model.frames[i] for i in frame_index) if len(model.frames) > 1 else ()
+    probe = MeasurementSet(model.joints, values, np.zeros((6, 3)), None, frames)
+    poses = prediction(geometry, probe, T, off, first_order)
     data = MeasurementSet(model.joints, values, poses[:, :3, 3], poses[:, :3, :3], frames)
-    base_index = next((k for k, b in enumerate(layout.blocks) if b.kind == "base"), None)
-    return geometry, data, T, off, base_index
+    return geometry, data, T, off
+
+
+def registration_of(geometry, T) -> Registration:
+    blocks = geometry.layout.blocks
+    base = next((T[k] for k, b in enumerate(blocks) if b.kind == "base"), np.eye(4))
+    markers = {b.name: T[k] for k, b in enumerate(blocks) if b.kind == "marker"}
+    keys = geometry.model.frames
+    return Registration(base, keys, [markers.get(key, np.eye(4)) for key in keys])
+
+
+def prediction(geometry, data, T, off, first_order=False):
+    """What the device measures: T_device_base FK T_frame_marker, by plain model building."""
+    keys, point_index = data.point_keys(geometry.model.frames)
+    poses = geometry.build(T, off, rigid=not first_order).frame_placements(
+        data.values_for(geometry.model.joints), data.frame_index_for(geometry.model.frames))
+    return registration_of(geometry, T).predict(poses, point_index)
 
 
 def numeric_jacobian(geometry, data, T, off, measure, frame, first_order):
     layout = geometry.layout
-    frame_index = data.frame_index_for(geometry.model.frames)
-    values = data.values_for(geometry.model.joints)
 
     def predict(i, step):
         T2, off2 = T.copy(), off.copy()
         k = next(k for k, sl in enumerate(layout.slices) if sl.start <= i < sl.stop)
         c = i - layout.slices[k].start
-        if c < 6:
+        if layout.blocks[k].components[c] != "dq":
             e = np.zeros(6)
             e[c] = step
             T2[k] = T2[k] @ error_transform(e, first_order)
         else:
             off2[k] += step
-        return geometry.build(T2, off2, rigid=not first_order).frame_placements(values, frame_index)
+        return prediction(geometry, data, T2, off2, first_order)
 
-    P0 = geometry.build(T, off, rigid=not first_order).frame_placements(values, frame_index)
+    P0 = prediction(geometry, data, T, off, first_order)
     k = 6 if measure == "pose" else 3
-    J = np.zeros((len(values), k, layout.size))
+    J = np.zeros((len(data), k, layout.size))
     for i in range(layout.size):
         plus, minus = predict(i, EPS), predict(i, -EPS)
-        for n in range(len(values)):
+        for n in range(len(data)):
             if measure == "position":
                 J[n, :, i] = (plus[n, :3, 3] - minus[n, :3, 3]) / (2 * EPS)
             elif frame == "local":
@@ -65,10 +83,11 @@ def numeric_jacobian(geometry, data, T, off, measure, frame, first_order):
 
 
 CASES = {
-    "ur10 + tool + base": (lambda: arm("ur10"), dict(offsets=True, tool=True, base=True)),
+    "ur10 + tool + registration": (lambda: arm("ur10"), dict(offsets=True, tool=True, registration=True)),
     "kinova (continuous)": (lambda: arm("kinova"), dict(offsets=True, tool=True)),
-    "tiago (prismatic, fixed joints)": (lambda: arm("tiago_no_hand"), dict(offsets=True, tool=True, base=True)),
-    "tree, two frames": (lambda: from_urdf_text(TWO_BRANCHES, ["tip_b", "tip_c"]), dict(offsets=True, tool=True, base=True)),
+    "tiago (prismatic, fixed joints)": (lambda: arm("tiago_no_hand"), dict(offsets=True, tool=True, registration=True)),
+    "tree, two frames": (lambda: from_urdf_text(TWO_BRANCHES, ["tip_b", "tip_c"]),
+                         dict(offsets=True, tool=True, registration=True)),
 }
 
 
@@ -77,10 +96,11 @@ CASES = {
 @pytest.mark.parametrize("jacobian", ["regressor", "adjoint"])
 def test_jacobian_matches_finite_differences(case, measure, frame, jacobian):
     make, options = CASES[case]
-    geometry, data, T, off, base_index = setup(make(), seed=len(case), **options)
+    translation_only = measure == "position" and options.get("registration", False)
+    geometry, data, T, off = setup(make(), seed=len(case), translation_only=translation_only, **options)
     lin = Linearizer(geometry, data, measure, frame, jacobian)
     current = geometry.build(T, off)
-    analytic = lin.evaluate(current, off, None if base_index is None else T[base_index]).jacobian
+    analytic = lin.evaluate(current, off, registration_of(geometry, T)).jacobian
     numeric = numeric_jacobian(geometry, data, T, off, measure, frame, False)
     assert np.max(np.abs(analytic - numeric)) < 1e-8
 
@@ -90,7 +110,7 @@ def test_first_order_model_jacobian_matches_finite_differences(paper_cases, scal
     """On the paper's non-rigid (first-order) models eq. 30 is exact only to first order in the
     accumulated non-orthonormality, so the mismatch must shrink in proportion to the errors."""
     model, _ = paper_model(paper_cases["example2"])
-    geometry, data, T, off, _ = setup(model, 5, first_order=True, scale=scale, offsets=True, tool=False)
+    geometry, data, T, off = setup(model, 5, first_order=True, scale=scale, offsets=True, tool=False)
     lin = Linearizer(geometry, data, "pose", "world", "adjoint")
     analytic = lin.evaluate(geometry.build(T, off, rigid=False), off).jacobian
     numeric = numeric_jacobian(geometry, data, T, off, "pose", "world", True)
@@ -100,19 +120,19 @@ def test_first_order_model_jacobian_matches_finite_differences(paper_cases, scal
 @pytest.mark.parametrize("name", ["ur10", "panda", "tiago_no_hand", "kinova"])
 @pytest.mark.parametrize("frame", ["local", "world"])
 def test_regressor_equals_the_papers_adjoint_form(name, frame):
-    geometry, data, T, off, base_index = setup(arm(name), seed=11, offsets=True, tool=True, base=True)
+    geometry, data, T, off = setup(arm(name), seed=11, offsets=True, tool=True, registration=True)
     current = geometry.build(T, off)
-    base = T[base_index]
+    base = registration_of(geometry, T)
     by_regressor = Linearizer(geometry, data, "pose", frame, "regressor").evaluate(current, off, base).jacobian
     by_adjoint = Linearizer(geometry, data, "pose", frame, "adjoint").evaluate(current, off, base).jacobian
     assert np.max(np.abs(by_regressor - by_adjoint)) < 1e-12
 
 
 def test_residuals_are_zero_on_exact_data_and_match_the_definition():
-    geometry, data, T, off, base_index = setup(arm("ur10"), seed=2, offsets=True, tool=True, base=True)
+    geometry, data, T, off = setup(arm("ur10"), seed=2, offsets=True, tool=True, registration=True)
     current = geometry.build(T, off)
     lin = Linearizer(geometry, data, "pose", "local", "regressor")
-    assert np.max(np.abs(lin.evaluate(current, off, T[base_index]).residuals)) < 1e-14
+    assert np.max(np.abs(lin.evaluate(current, off, registration_of(geometry, T)).residuals)) < 1e-14
     nominal = geometry.model
     r = lin.evaluate(nominal, np.zeros_like(off), None, with_jacobian=False).residuals
     P = nominal.frame_placements(data.values_for(nominal.joints))

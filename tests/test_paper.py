@@ -25,7 +25,7 @@ def calibrate(case, offsets):
     q = joint_values(np.array(case["reproduced"]["calibration_poses"]))
     T = truth.frame_placements(q)
     data = MeasurementSet(model.joints, q, T[:, :3, 3], T[:, :3, :3])
-    result = identify(model, data, error_layout(model, offsets=offsets, tool=False), IdentifyOptions.paper())
+    result = identify(model, data, error_layout(model, offsets=offsets, tool=False), IdentifyOptions.paper(), known_base=True, known_marker=True)
     return model, joint_values, truth, result
 
 

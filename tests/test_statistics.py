@@ -19,7 +19,7 @@ def test_ur10_held_out_error_reaches_the_noise_floor(seed, offsets):
     calibration = dataset(truth, 100, seed=100 + seed, noise_m=NOISE_M, noise_rad=NOISE_RAD)
     held_out = dataset(truth, 100, seed=200 + seed, noise_m=NOISE_M, noise_rad=NOISE_RAD)
     result = identify(model, calibration, error_layout(model, offsets=offsets),
-                      IdentifyOptions(noise_m=NOISE_M, noise_rad=NOISE_RAD))
+                      IdentifyOptions(noise_m=NOISE_M, noise_rad=NOISE_RAD), known_base=True, known_marker=True)
     floor = evaluate(truth, held_out).rms_position_m
     before = evaluate(model, held_out).rms_position_m
     after = evaluate(result.calibrated, held_out).rms_position_m

@@ -1,0 +1,68 @@
+"""The identifiable subspace of a linearised problem, with the registration served first (the gauge).
+
+Which frame the data are in cannot be told from the data: a device frame near the base is the
+same transform as an error of the first joints' placements, and a marker offset is the same as a
+tool-mount error. So the registration columns ``A_R`` take every direction they can explain,
+and the robot columns keep only what they cannot: the robot's directions are the right singular
+vectors of ``(I - U_R U_R^T) A_B``, its columns with the registration's range ``U_R`` projected
+out. A step is then the least-squares solution on ``[A_R V_R, A_B V_B]``; within the robot its
+unidentifiable directions stay at zero (minimum norm in the solver's metric).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True, eq=False)
+class Subspace:
+    """``basis`` (n, r): orthonormal identifiable directions in scaled parameters, registration
+    first; ``null`` (d, n): the free parameters' unidentifiable directions (rows);
+    ``singular_values``: those of ``A_R`` and of the projected ``A_B``, largest first."""
+
+    basis: np.ndarray
+    null: np.ndarray
+    singular_values: np.ndarray
+    rank_registration: int
+
+    @property
+    def rank(self) -> int:
+        return self.basis.shape[1]
+
+
+def _svd(M: np.ndarray):
+    if M.shape[1] == 0:
+        return np.zeros(0), np.zeros((0, 0)), np.zeros((M.shape[0], 0))
+    U, s, Vt = np.linalg.svd(M, full_matrices=False)
+    return s, Vt, U
+
+
+def registration_first(A: np.ndarray, registration: np.ndarray, free: np.ndarray, rtol: float) -> Subspace:
+    """The identifiable subspace of the free columns of ``A`` (m, n), registration columns first.
+
+    ``registration`` and ``free`` are boolean masks over the n parameters; ``rtol`` the singular
+    value threshold relative to the largest."""
+    n = A.shape[1]
+    reg_cols = np.flatnonzero(registration & free)
+    rob_cols = np.flatnonzero(~registration & free)
+    A_b = A[:, rob_cols]
+    s_r, Vt_r, U_r = _svd(A[:, reg_cols])
+    # the threshold's reference: the largest singular value of A is at least every column's norm
+    top = max(s_r[0] if s_r.size else 0.0, float(np.linalg.norm(A_b, axis=0).max()) if A_b.size else 0.0)
+    cutoff = rtol * top if top > 0 else np.inf
+    keep_r = int(np.sum(s_r > cutoff))
+    U_r = U_r[:, :keep_r]
+    s_b, Vt_b, _ = _svd(A_b - U_r @ (U_r.T @ A_b))
+    keep_b = int(np.sum(s_b > cutoff))
+
+    def embed(rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        out = np.zeros((rows.shape[0], n))
+        out[:, cols] = rows
+        return out
+
+    basis = np.vstack([embed(Vt_r[:keep_r], reg_cols), embed(Vt_b[:keep_b], rob_cols)]).T
+    null = np.vstack([embed(Vt_r[keep_r:], reg_cols), embed(Vt_b[keep_b:], rob_cols)])
+    values = np.sort(np.concatenate([s_r, s_b]))[::-1]
+    return Subspace(basis, null, values, keep_r)
