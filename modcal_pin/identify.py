@@ -57,7 +57,9 @@ class IdentifyOptions:
     Levenberg-Marquardt damping to the subspace step. ``subspace`` "current" re-evaluates the
     identifiable subspace at every iteration's point; "start" keeps the one of the starting point
     (the paper's first-order iterations need it: their non-rigid models are not a point to
-    re-evaluate at)."""
+    re-evaluate at). ``max_std``: a direction the data determine no better than this standard
+    deviation (in the solver metric: m or rad, at the residuals' own noise level) is left
+    unidentified, at its nominal value; 0 keeps every numerically identifiable direction."""
 
     noise_m: float = 1e-4
     noise_rad: float = 1e-3
@@ -73,8 +75,11 @@ class IdentifyOptions:
     loss: str = "linear"
     loss_scale: float = 3.0
     subspace: str = "current"
+    max_std: float = 0.05
 
     def __post_init__(self):
+        if not (isinstance(self.max_std, (int, float)) and np.isfinite(self.max_std) and self.max_std >= 0):
+            raise InvalidValueError(f"max_std = {self.max_std!r}; it must be a number >= 0 (0: no limit)")
         for name in ("noise_m", "noise_rad", "length_unit_m", "loss_scale"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
@@ -96,9 +101,9 @@ class IdentifyOptions:
     @classmethod
     def paper(cls, **changes) -> "IdentifyOptions":
         """The paper's setting: mm and rad weighed alike, first-order updates, base-frame eq. 30,
-        stop at ||x|| < 1e-5 (mm, rad)."""
+        stop at ||x|| < 1e-5 (mm, rad), the subspace of the starting point, structural rank only."""
         base = cls(noise_m=1e-3, noise_rad=1.0, length_unit_m=1e-3, update="first_order", frame="world",
-                   jacobian="adjoint", step_tol=1e-5, cost_rtol=0.0, subspace="start")
+                   jacobian="adjoint", step_tol=1e-5, cost_rtol=0.0, subspace="start", max_std=0.0)
         return replace(base, **changes)
 
 
@@ -202,8 +207,16 @@ class _Solver:
     def system(self, lin: Linearization):
         return self.objective.system(lin.residuals, lin.jacobian)
 
-    def subspace(self, A: np.ndarray, free: np.ndarray) -> Subspace:
-        return registration_first(A, self.layout.is_registration, free, self.options.rank_rtol)
+    def subspace(self, A: np.ndarray, free: np.ndarray, y: np.ndarray) -> Subspace:
+        """The identifiable subspace at a point: numerically identifiable directions, less those
+        whose standard deviation at the residuals' noise level (an a-posteriori estimate from ``y``)
+        would exceed ``max_std``."""
+        registration, rtol = self.layout.is_registration, self.options.rank_rtol
+        numeric = registration_first(A, registration, free, rtol)
+        if not self.options.max_std:
+            return numeric
+        noise = np.sqrt(float(y @ y) / max(y.size - numeric.rank, 1))
+        return registration_first(A, registration, free, rtol, noise / self.options.max_std)
 
     def run(self, state: _State, free: np.ndarray):
         """Iterate from ``state`` with the ``free`` parameters; returns the final state and a summary."""
@@ -220,7 +233,7 @@ class _Solver:
             if not (np.all(np.isfinite(y)) and np.all(np.isfinite(A))):
                 raise InvalidValueError("residuals or Jacobian are not finite; check the data")
             if sub is None or options.subspace == "current":
-                sub = self.subspace(A, free)
+                sub = self.subspace(A, free, y)
             V = sub.basis
             B = A @ V
             H, g = B.T @ B, B.T @ y
@@ -320,7 +333,7 @@ def _registered_start(solver: _Solver, state: _State, data: MeasurementSet, meas
 def _check_redundancy(solver: _Solver, state: _State, rows: int) -> list[str]:
     """An error when the equations cannot exceed the identifiable parameters; a warning when barely."""
     y, A = solver.system(state.lin)
-    rank = solver.subspace(A, np.ones(A.shape[1], bool)).rank
+    rank = solver.subspace(A, np.ones(A.shape[1], bool), y).rank
     if y.size <= rank:
         per_row = solver.linearizer.k
         raise ModcalError(f"{rows} measurements give {y.size} equations ({per_row} per row) for {rank} identifiable "
@@ -337,7 +350,7 @@ def _result(solver: _Solver, state: _State, summary: dict, model, data, layout, 
     """Statistics, covariance and diagnostics at the final point."""
     full, scale = solver.layout, solver.scale
     y, A = solver.system(state.lin)
-    sub = solver.start_subspace or solver.subspace(A, np.ones(full.size, bool))
+    sub = solver.start_subspace or solver.subspace(A, np.ones(full.size, bool), y)
     dof = max(y.size - sub.rank, 1)
     sigma2 = float(y @ y) / dof
     B = A @ sub.basis

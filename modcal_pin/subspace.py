@@ -39,11 +39,12 @@ def _svd(M: np.ndarray):
     return s, Vt, U
 
 
-def registration_first(A: np.ndarray, registration: np.ndarray, free: np.ndarray, rtol: float) -> Subspace:
+def registration_first(A: np.ndarray, registration: np.ndarray, free: np.ndarray, rtol: float,
+                       floor: float = 0.0) -> Subspace:
     """The identifiable subspace of the free columns of ``A`` (m, n), registration columns first.
 
-    ``registration`` and ``free`` are boolean masks over the n parameters; ``rtol`` the singular
-    value threshold relative to the largest."""
+    ``registration`` and ``free`` are boolean masks over the n parameters; a direction counts when
+    its singular value exceeds ``rtol`` times the largest and ``floor`` (an absolute threshold)."""
     n = A.shape[1]
     reg_cols = np.flatnonzero(registration & free)
     rob_cols = np.flatnonzero(~registration & free)
@@ -51,7 +52,7 @@ def registration_first(A: np.ndarray, registration: np.ndarray, free: np.ndarray
     s_r, Vt_r, U_r = _svd(A[:, reg_cols])
     # the threshold's reference: the largest singular value of A is at least every column's norm
     top = max(s_r[0] if s_r.size else 0.0, float(np.linalg.norm(A_b, axis=0).max()) if A_b.size else 0.0)
-    cutoff = rtol * top if top > 0 else np.inf
+    cutoff = max(rtol * top, floor) if top > 0 else np.inf
     keep_r = int(np.sum(s_r > cutoff))
     U_r = U_r[:, :keep_r]
     s_b, Vt_b, _ = _svd(A_b - U_r @ (U_r.T @ A_b))
