@@ -85,22 +85,29 @@ class Outlier:
         return out
 
 
+def chi2_cdf(x: float, k: int) -> float:
+    """The chi-square law's distribution function with ``k`` degrees of freedom: the regularised
+    lower incomplete gamma function P(k/2, x/2), by its power series."""
+    if x <= 0:
+        return 0.0
+    a, h = 0.5 * k, 0.5 * x
+    term = total = 1.0 / a
+    n = 0
+    while term > 1e-17 * total:
+        n += 1
+        term *= h / (a + n)
+        total += term
+    return min(1.0, math.exp(a * math.log(h) - h - math.lgamma(a)) * total)
+
+
 def chi2_quantile(p: float, k: int) -> float:
-    """Wilson-Hilferty approximation of the ``p`` quantile of the chi-square law with ``k`` degrees."""
-    z = _normal_quantile(p)
-    a = 2.0 / (9.0 * k)
-    return k * (1.0 - a + z * math.sqrt(a)) ** 3
-
-
-def _normal_quantile(p: float) -> float:
-    """Inverse of the standard normal CDF by bisection on erf (accurate to 1e-12)."""
-    lo, hi = -40.0, 40.0
-    for _ in range(200):
+    """The ``p`` quantile of the chi-square law with ``k`` degrees of freedom (bisection)."""
+    lo, hi = 0.0, 1.0
+    while chi2_cdf(hi, k) < p:
+        hi *= 2.0
+    for _ in range(100):
         mid = 0.5 * (lo + hi)
-        if 0.5 * (1.0 + math.erf(mid / math.sqrt(2.0))) < p:
-            lo = mid
-        else:
-            hi = mid
+        lo, hi = (mid, hi) if chi2_cdf(mid, k) < p else (lo, mid)
     return 0.5 * (lo + hi)
 
 

@@ -234,35 +234,20 @@ class _Solver:
                 raise InvalidValueError("residuals or Jacobian are not finite; check the data")
             if sub is None or options.subspace == "current":
                 sub = self.subspace(A, free, y)
-            V = sub.basis
-            B = A @ V
-            H, g = B.T @ B, B.T @ y
-            gauss_newton = np.linalg.lstsq(B, y, rcond=None)[0]
-            trial, shrink = None, 1.0
-            for _attempt in range(30):
-                if options.damping == "lm":
-                    z = np.linalg.solve(H + damping * np.diag(np.maximum(np.diag(H), 1e-300)), g)
-                else:
-                    z = gauss_newton * shrink
-                dz = V @ z
-                candidate = self.state(*_compose(state.T, state.off, dz * self.scale, self.layout, self.first_order))
-                candidate.cost = self.objective.cost(candidate.lin.residuals)
-                if np.isfinite(candidate.cost) and (candidate.cost <= state.cost * (1 + 1e-9) + 1e-300 or self.first_order):
-                    trial = candidate
-                    damping = max(damping / 10, 1e-12)
-                    break
-                damping *= 10
-                shrink *= 0.5
-            steps.append(float(np.linalg.norm(dz)))
+            trial, step, damping = self._step(state, y, A, sub.basis, damping)
+            steps.append(step)
             if trial is None:
                 reason = "no step reduced the cost"
                 break
+            if trial.cost >= state.cost and not self.first_order:
+                converged, reason = True, "the cost no longer decreases"
+                break
             previous, state = state.cost, trial
             costs.append(state.cost)
-            log.debug("iteration %d: step %.3e, cost %.6e", iterations, steps[-1], state.cost)
+            log.debug("iteration %d: step %.3e, cost %.6e", iterations, step, state.cost)
             if self.progress is not None:
-                self.progress(iterations, state.cost, steps[-1])
-            if steps[-1] <= options.step_tol:
+                self.progress(iterations, state.cost, step)
+            if step <= options.step_tol:
                 converged, reason = True, "step below tolerance"
                 break
             if abs(previous - state.cost) <= options.cost_rtol * max(previous, 1e-300):
@@ -271,6 +256,29 @@ class _Solver:
         self.start_subspace = sub if options.subspace == "start" else None
         return state, dict(iterations=iterations, converged=converged, stop_reason=reason, step_norms=tuple(steps),
                            costs=tuple(costs))
+
+    def _step(self, state: _State, y: np.ndarray, A: np.ndarray, V: np.ndarray, damping: float):
+        """A step in the subspace ``V``: Gauss-Newton halved, or Levenberg-Marquardt damped more, until
+        the cost does not grow (the paper's first-order iterations take every step). Returns the new
+        state (None when no step kept the cost), the step norm and the damping to use next."""
+        B = A @ V
+        H, g = B.T @ B, B.T @ y
+        gauss_newton = np.linalg.lstsq(B, y, rcond=None)[0]
+        shrink, norm = 1.0, 0.0
+        for _attempt in range(30):
+            if self.options.damping == "lm":
+                z = np.linalg.solve(H + damping * np.diag(np.maximum(np.diag(H), 1e-300)), g)
+            else:
+                z = gauss_newton * shrink
+            dz = V @ z
+            norm = float(np.linalg.norm(dz))
+            candidate = self.state(*_compose(state.T, state.off, dz * self.scale, self.layout, self.first_order))
+            candidate.cost = self.objective.cost(candidate.lin.residuals)
+            if np.isfinite(candidate.cost) and (candidate.cost <= state.cost * (1 + 1e-9) + 1e-300 or self.first_order):
+                return candidate, norm, max(damping / 10, 1e-12)
+            damping *= 10
+            shrink *= 0.5
+        return None, norm, damping
 
 
 def identify(model: KinematicModel, data: MeasurementSet, layout: ErrorLayout,
@@ -333,7 +341,7 @@ def _registered_start(solver: _Solver, state: _State, data: MeasurementSet, meas
 def _check_redundancy(solver: _Solver, state: _State, rows: int) -> list[str]:
     """An error when the equations cannot exceed the identifiable parameters; a warning when barely."""
     y, A = solver.system(state.lin)
-    rank = solver.subspace(A, np.ones(A.shape[1], bool), y).rank
+    rank = registration_first(A, solver.layout.is_registration, np.ones(A.shape[1], bool), solver.options.rank_rtol).rank
     if y.size <= rank:
         per_row = solver.linearizer.k
         raise ModcalError(f"{rows} measurements give {y.size} equations ({per_row} per row) for {rank} identifiable "

@@ -1,0 +1,106 @@
+"""Bad rows are flagged or refused: outliers, joint readings beyond the limits, too little redundancy."""
+
+import numpy as np
+import pytest
+
+from modcal_pin.cli import main
+from modcal_pin.diagnostics import chi2_quantile
+from modcal_pin.errors import error_layout
+from modcal_pin.exceptions import ModcalError
+from modcal_pin.identify import IdentifyOptions, evaluate, identify
+from modcal_pin.measurements import MeasurementSet, write_csv
+
+from conftest import arm, dataset, perturbed
+
+NOISE_M = 0.05e-3
+
+
+def corrupted(data, rows, size_m, seed=0):
+    rng = np.random.default_rng(seed)
+    positions = np.array(data.positions)
+    directions = rng.normal(size=(len(rows), 3))
+    positions[rows] += size_m * directions / np.linalg.norm(directions, axis=1, keepdims=True)
+    return MeasurementSet(data.joint_names, data.joint_values, positions, data.rotations, data.frames)
+
+
+@pytest.fixture(scope="module")
+def ur10_case():
+    model = arm("ur10")
+    truth, _ = perturbed(model, seed=21)
+    clean = dataset(truth, 100, 22, measure="position", noise_m=NOISE_M)
+    held_out = dataset(truth, 100, 23, measure="position", noise_m=NOISE_M)
+    return model, clean, held_out
+
+
+@pytest.mark.parametrize("loss", ["huber", "soft_l1", "cauchy"])
+def test_robust_fit_with_five_percent_bad_rows(ur10_case, loss):
+    model, clean, held_out = ur10_case
+    bad = [3, 17, 42, 64, 88]
+    dirty = corrupted(clean, bad, 0.01)
+    layout = error_layout(model, tool=False)
+    reference = identify(model, clean, layout, IdentifyOptions(noise_m=NOISE_M))
+    robust = identify(model, dirty, layout, IdentifyOptions(noise_m=NOISE_M, loss=loss))
+    score = lambda r: evaluate(r.calibrated, held_out, registration=r.registration).rms_position_m   # noqa: E731
+    assert score(robust) < 1.2 * score(reference), (score(robust), score(reference))
+    assert len(set(o.row for o in robust.outliers) & set(bad)) >= 4
+    assert not reference.outliers or len(reference.outliers) <= 1   # clean data: nothing (or a stray row)
+
+
+def test_plain_least_squares_flags_the_bad_rows(ur10_case):
+    model, clean, _ = ur10_case
+    bad = [5, 50, 95]
+    result = identify(model, corrupted(clean, bad, 0.01), error_layout(model, tool=False), IdentifyOptions(noise_m=NOISE_M))
+    assert {o.row for o in result.outliers} >= set(bad)
+    worst = result.outliers[0]
+    assert worst.position_m > 5e-3 and worst.score > 10
+
+
+def test_chi_square_quantiles_match_scipy():
+    from scipy.stats import chi2
+
+    for k in (1, 3, 6):
+        for p in (0.5, 0.99, 0.999):
+            assert chi2_quantile(p, k) == pytest.approx(chi2.ppf(p, k), rel=1e-9)
+
+
+def test_a_joint_reading_beyond_its_limit_is_refused_by_row_and_joint():
+    model = arm("panda")
+    data = dataset(model, 30, 1, noise_m=NOISE_M)
+    values = np.array(data.joint_values)
+    j4 = data.joint_names.index("panda_joint4")
+    values[7, j4] = 1.0                        # limits -3.07 .. -0.07
+    bad = MeasurementSet(data.joint_names, values, data.positions, data.rotations)
+    with pytest.raises(ModcalError, match=r"data row 7 \(0-based\): joint 'panda_joint4' reads 1 rad, beyond its "
+                                          r"limits \[-3.07.*-0.0698"):
+        identify(model, bad, error_layout(model))
+    lo, _ = model.joint_limits()
+    values[7, j4] = lo[3] - 1e-3              # a hair past: a warning only
+    grazing = identify(model, MeasurementSet(data.joint_names, values, data.positions, data.rotations),
+                       error_layout(model), known_base=True, known_marker=True)
+    assert any("panda_joint4" in w and "past its limits" in w for w in grazing.warnings)
+
+
+def test_no_redundancy_is_an_error_and_little_is_a_warning(tmp_path, capsys):
+    model = arm("ur10")
+    truth, _ = perturbed(model, seed=2)
+    with pytest.raises(ModcalError, match=r"5 measurements give 30 equations .* for 30 identifiable parameters"):
+        identify(model, dataset(truth, 5, 3, noise_m=NOISE_M), error_layout(model), known_base=True, known_marker=True)
+    few = identify(model, dataset(truth, 8, 3, noise_m=NOISE_M, noise_rad=1e-4), error_layout(model),
+                   IdentifyOptions(noise_m=NOISE_M, noise_rad=1e-4), known_base=True, known_marker=True)
+    assert any("low redundancy" in w for w in few.warnings)
+    write_csv(tmp_path / "five.csv", dataset(truth, 5, 3, noise_m=NOISE_M))
+    code = main(["calibrate", "ur10", str(tmp_path / "five.csv"), "--tool", "tool0", "--known-base", "--known-marker"])
+    err = capsys.readouterr().err
+    assert code == 1 and err.count("\n") == 1 and "30 equations" in err
+
+
+def test_outliers_reach_the_report_and_stderr(ur10_case, tmp_path, capsys):
+    import json
+
+    model, clean, _ = ur10_case
+    write_csv(tmp_path / "dirty.csv", corrupted(clean, [10, 60], 0.02))
+    code = main(["calibrate", "ur10", str(tmp_path / "dirty.csv"), "--tool", "tool0", "--report", str(tmp_path / "r.json")])
+    err = capsys.readouterr().err
+    report = json.loads((tmp_path / "r.json").read_text())
+    assert code == 0 and {o["row"] for o in report["outliers"]} >= {10, 60}
+    assert "outliers" in err and "--loss huber" in err

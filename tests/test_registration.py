@@ -1,0 +1,155 @@
+"""The registration (device frame, markers) is estimated beside the robot and never written into it."""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from modcal_pin.errors import error_layout
+from modcal_pin.export import calibrated_origins, export_urdf
+from modcal_pin.identify import IdentifyOptions, evaluate, identify
+from modcal_pin.model import from_urdf_text
+from modcal_pin.registration import Registration, initial_registration
+from modcal_pin.simulate import random_configurations
+from modcal_pin.spatial import rotation_angle
+
+from conftest import arm, dataset, perturbed
+
+NOISE_M = 0.05e-3
+
+
+def far_frame() -> np.ndarray:
+    """T_device_base of a device 0.5 m and 170 degrees away from the robot's root."""
+    T = np.eye(4)
+    T[:3, :3] = pin.exp3(np.radians(170.0) * np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8]))
+    T[:3, 3] = 0.5 * np.array([0.6, 0.0, -0.8])
+    return T
+
+
+def largest_move(model, result):
+    new = calibrated_origins(model, result.calibrated, result.layout)
+    old = calibrated_origins(model, model, result.layout)
+    return (max(np.linalg.norm(new[j][:3, 3] - old[j][:3, 3]) for j in new),
+            max(float(rotation_angle(old[j][:3, :3].T @ new[j][:3, :3])) for j in new))
+
+
+def simulated(name, n=60, seed=0, measure="position"):
+    model = arm(name)
+    truth, _ = perturbed(model, seed=seed)
+    return model, truth, dataset(truth, n, seed + 100, measure=measure, noise_m=NOISE_M, noise_rad=1e-4)
+
+
+@pytest.mark.parametrize("name", ["ur10", "panda"])
+def test_the_same_urdf_from_any_device_frame(name):
+    model, truth, data = simulated(name)
+    G = far_frame()
+    layout = error_layout(model, tool=False)
+    options = IdentifyOptions(noise_m=NOISE_M)
+    near = identify(model, data, layout, options)
+    far = identify(model, data.transformed(G), layout, options)
+    q = random_configurations(model, 100, np.random.default_rng(7))
+    gap = np.linalg.norm(near.calibrated.frame_placements(q)[:, :3, 3] - far.calibrated.frame_placements(q)[:, :3, 3],
+                         axis=1)
+    assert gap.max() < 1e-6
+    assert np.allclose(far.registration.base, G @ near.registration.base, atol=1e-6)
+    assert np.allclose(far.registration.markers, near.registration.markers, atol=1e-6)
+    assert far.after.rms_position_m == pytest.approx(near.after.rms_position_m, rel=1e-6)
+    assert far.n_identifiable == near.n_identifiable
+    for result in (near, far):
+        move_m, move_rad = largest_move(model, result)
+        assert move_m < 5e-3 and move_rad < 10e-3, (move_m, move_rad)
+        assert result.before_raw.rms_position_m >= result.before.rms_position_m > 10 * result.after.rms_position_m
+    assert far.before_raw.rms_position_m > 0.1   # the raw device frame says nothing about the robot
+
+
+def test_closed_form_registration_recovers_frame_and_markers():
+    model = arm("ur10", ["tool0"])
+    values = random_configurations(model, 30, np.random.default_rng(1))
+    poses = model.frame_placements(values)
+    marker = np.eye(4)
+    marker[:3, :3] = pin.exp3(np.array([0.2, -0.1, 0.4]))
+    marker[:3, 3] = [0.03, -0.05, 0.08]
+    G = far_frame()
+    measured = G @ poses @ marker
+    index = np.zeros(len(values), int)
+    start = initial_registration(poses, measured[:, :3, 3], measured[:, :3, :3], index, ["tool0"], base=True,
+                                 markers=True)
+    assert np.allclose(start.base, G, atol=1e-9) and np.allclose(start.markers[0], marker, atol=1e-9)
+    points_only = initial_registration(poses, measured[:, :3, 3], None, index, ["tool0"], base=True, markers=True)
+    assert np.allclose(points_only.base, G, atol=1e-9)
+    assert np.allclose(points_only.markers[0][:3, 3], marker[:3, 3], atol=1e-9)
+    assert np.array_equal(points_only.markers[0][:3, :3], np.eye(3))
+
+
+def test_known_base_calibrates_the_first_joints_and_known_marker_the_tool_mount():
+    model, truth, data = simulated("ur10", measure="pose")
+    result = identify(model, data, error_layout(model), IdentifyOptions(noise_m=NOISE_M, noise_rad=1e-4),
+                      known_base=True, known_marker=True)
+    assert not result.full_layout.is_registration.any()
+    assert np.array_equal(result.registration.base, np.eye(4))
+    q = random_configurations(model, 50, np.random.default_rng(2))
+    gap = np.linalg.norm(result.calibrated.frame_placements(q)[:, :3, 3] - truth.frame_placements(q)[:, :3, 3], axis=1)
+    assert gap.max() < 2e-4
+
+
+def test_calibrating_the_calibrated_urdf_again_changes_nothing():
+    model, truth, data = simulated("ur10")
+    held_out = dataset(truth, 100, 5, measure="position", noise_m=NOISE_M)
+    options = IdentifyOptions(noise_m=NOISE_M)
+    first = identify(model, data, error_layout(model, tool=False), options)
+    again_model = from_urdf_text(export_urdf(model, first.calibrated, first.layout), model.frames)
+    again = identify(again_model, data, error_layout(again_model, tool=False), options)
+    q = random_configurations(model, 100, np.random.default_rng(3))
+    gap = np.linalg.norm(first.calibrated.frame_placements(q)[:, :3, 3] - again.calibrated.frame_placements(q)[:, :3, 3],
+                         axis=1)
+    assert gap.max() < 1e-6 and again.n_identifiable == first.n_identifiable
+    one = evaluate(first.calibrated, held_out, registration=first.registration).rms_position_m
+    two = evaluate(again.calibrated, held_out, registration=again.registration).rms_position_m
+    assert abs(two - one) < 0.01 * one
+
+
+def test_several_markers_on_one_frame_each_get_an_offset():
+    model = arm("ur10", ["tool0"])
+    truth, _ = perturbed(model, seed=4)
+    values = random_configurations(model, 40, np.random.default_rng(5))
+    offsets = [np.array([0.05, 0.0, 0.02]), np.array([-0.03, 0.04, 0.0]), np.array([0.0, -0.06, 0.05])]
+    G = far_frame()
+    poses = truth.frame_placements(values)
+    rows = [(G @ T)[:3, :3] @ m + (G @ T)[:3, 3] for T in poses for m in offsets]
+    from modcal_pin.measurements import MeasurementSet
+    data = MeasurementSet(model.joints, np.repeat(values, 3, axis=0), np.array(rows), None, (),
+                          tuple(str(k + 1) for _ in values for k in range(3)))
+    result = identify(model, data, error_layout(model, tool=False), IdentifyOptions(noise_m=NOISE_M))
+    assert result.registration.keys == ("tool0:1", "tool0:2", "tool0:3")
+    assert result.after.rms_position_m < 1e-9
+    # the markers are found in the calibrated tool frame (which may turn against the true one):
+    # the distances between them are exact
+    found = result.registration.markers[:, :3, 3]
+    distances = lambda p: np.linalg.norm(p[:, None] - p[None], axis=2)   # noqa: E731
+    assert np.allclose(distances(found), distances(np.array(offsets)), atol=1e-6)
+    assert isinstance(result.registration, Registration) and set(result.registration.as_dict()["markers"]) == set(
+        result.registration.keys)
+
+
+def test_predicted_sigmas_are_honest():
+    """Over 200 simulated repetitions the calibrated prediction's error, divided by its predicted
+    standard deviation, has unit variance (within 15 %)."""
+    from modcal_pin.identify import predicted_position_std
+
+    model = arm("ur10")
+    truth, _ = perturbed(model, seed=9)
+    rng = np.random.default_rng(10)
+    values = random_configurations(model, 40, rng)
+    exact = truth.frame_placements(values)[:, :3, 3]
+    probe = random_configurations(model, 8, rng)
+    expected = truth.frame_placements(probe)[:, :3, 3]
+    layout = error_layout(model, tool=False)
+    from modcal_pin.measurements import MeasurementSet
+    ratios = []
+    for _ in range(200):
+        data = MeasurementSet(model.joints, values, exact + rng.normal(0, NOISE_M, exact.shape))
+        result = identify(model, data, layout, IdentifyOptions(noise_m=NOISE_M))
+        predicted = result.registration.predict(result.calibrated.frame_placements(probe), np.zeros(len(probe), int))
+        std = predicted_position_std(result, probe)
+        ratios.append((predicted[:, :3, 3] - expected) / std)
+    variance = np.var(np.array(ratios))
+    assert 0.85 < variance < 1.15, variance
