@@ -271,7 +271,8 @@ def run_view(args) -> int:
         except ValueError:
             raise ModcalError(f"--configuration {args.configuration!r}: give comma-separated numbers, one per chain "
                               f"joint ({', '.join(model.joints)})") from None
-    options = ViewOptions(configuration=configuration, magnification=args.magnification,
+    registration = _report_registration(args.registration) if args.registration else None
+    options = ViewOptions(configuration=configuration, magnification=args.magnification, registration=registration,
                           exaggeration=args.exaggeration, width=args.width, height=args.height)
     if args.html or args.png:
         if args.html:

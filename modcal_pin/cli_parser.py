@@ -161,6 +161,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_robot_arguments(view, "measured frame(s) (default: the data's frames, else the robot's last frame)")
     view.add_argument("--calibrated", metavar="URDF", help="calibrated URDF of the same robot, drawn as a ghost")
     view.add_argument("--data", metavar="DATA.csv", help="measurements: drawn as points with residuals")
+    view.add_argument("--registration", metavar="REPORT.json",
+                      help="the device frame and markers of a calibrate report, for data in a device frame")
     _add_data_unit_arguments(view)
     view.add_argument("--configuration", metavar="Q1,Q2,...",
                       help="chain-joint values to draw the robots at (rad or m; default: a representative data row)")

@@ -34,6 +34,7 @@ with warnings.catch_warnings():
 from .exceptions import InvalidValueError
 from .measurements import MeasurementSet
 from .model import KinematicModel
+from .registration import Registration
 from .viz_framing import FOV_DEG, floor_grid, floor_height, frame_camera, half_diagonal, nice_floor
 from .viz_geometry import Part, part_poses, robot_parts, skeleton, sphere_mesh, tube_mesh
 
@@ -65,7 +66,9 @@ class ViewOptions:
     None to pick one so the longest residual is about a tenth of the robot's size;
     ``exaggeration``: factor on the calibration's change of every joint and frame placement when
     drawing the ghost (1 = true scale), None to pick one so the ghost moves visibly (about 8 % of
-    the robot's size) when the calibration changed it less."""
+    the robot's size) when the calibration changed it less. ``registration``: the device frame and
+    markers the data were measured through (a calibration's ``registration``); the points are then
+    drawn in the robot's root frame and compared with the predicted markers."""
 
     configuration: tuple[float, ...] | None = None
     ghost_color: tuple[float, float, float] = (1.0, 0.55, 0.0)
@@ -76,6 +79,7 @@ class ViewOptions:
     height: int = 960
     background: tuple[float, float, float] = (1.0, 1.0, 1.0)
     grid: bool = True
+    registration: Registration | None = None
 
     def __post_init__(self):
         set_ = object.__setattr__
@@ -86,6 +90,9 @@ class ViewOptions:
                 raise InvalidValueError(f"configuration {self.configuration!r}; give finite joint values "
                                         "(rad or m), one per chain joint")
             set_(self, "configuration", tuple(float(v) for v in values))
+        if self.registration is not None and not isinstance(self.registration, Registration):
+            raise InvalidValueError(f"registration is a {type(self.registration).__name__}; give a Registration "
+                                    "(a calibration's result.registration)")
         set_(self, "ghost_color", _rgb("ghost colour", self.ghost_color))
         set_(self, "background", _rgb("background colour", self.background))
         if not (_is_number(self.ghost_opacity) and 0.0 < self.ghost_opacity <= 1.0):
@@ -232,6 +239,18 @@ def _exaggeration(parts, nominal, calibrated, values, nominal_poses, nominal_ske
     return nice_floor(max(1.0, 0.08 * half_diagonal(before) / moved))
 
 
+def _measured_and_predicted(predictor: KinematicModel, data: MeasurementSet, registration: Registration | None):
+    """Measured points and their predictions (N, 3), both in the robot's root frame."""
+    poses = predictor.frame_placements(data.values_for(predictor.joints), data.frame_index_for(predictor.frames))
+    points = np.array(data.positions, dtype=float)
+    if registration is None:
+        return points, poses[:, :3, 3]
+    to_root = np.linalg.inv(registration.base)
+    keys, point_index = data.point_keys(predictor.frames)
+    markers = registration.markers[registration.index_of(keys)[point_index]]
+    return points @ to_root[:3, :3].T + to_root[:3, 3], (poses @ markers)[:, :3, 3]
+
+
 def prepare_scene(nominal: KinematicModel, calibrated: KinematicModel | None = None,
                   data: MeasurementSet | None = None, options: ViewOptions = ViewOptions()) -> Scene:
     """Check the input and compute the view (geometry, poses, points, camera) without drawing it."""
@@ -271,10 +290,8 @@ def prepare_scene(nominal: KinematicModel, calibrated: KinematicModel | None = N
     starts = ends = np.zeros((0, 3))
     magnification, max_residual = 1.0, None
     if data is not None:
-        predictor = calibrated if calibrated is not None else nominal
-        points = np.array(data.positions, dtype=float)
-        predicted = predictor.frame_placements(data.values_for(predictor.joints),
-                                               data.frame_index_for(predictor.frames))[:, :3, 3]
+        points, predicted = _measured_and_predicted(calibrated if calibrated is not None else nominal, data,
+                                                    options.registration)
         residuals = points - predicted
         max_residual = float(np.max(np.linalg.norm(residuals, axis=1)))
     size = half_diagonal(np.vstack([robot_points, points]))
