@@ -27,6 +27,8 @@ calibration = simulate_measurements(truth, random_configurations(model, 100, rng
 held_out = simulate_measurements(truth, random_configurations(model, 100, rng), rng, **noise)
 
 layout = error_layout(model)                       # 6-parameter dyads + the tool block
+# Simulated data are in the robot's root frame and measure tool0's origin: nothing to register.
+# (Real tracker data: leave both False, and the device frame and marker are estimated beside the robot.)
 result = identify(model, calibration, layout, IdentifyOptions(**noise), known_base=True, known_marker=True)
 print(f"{result.n_identifiable} of {result.n_parameters} parameters identifiable, "
       f"{result.iterations} iterations in {result.time_s:.3f} s")

@@ -64,7 +64,8 @@ for key in ("example1", "example2"):
     data = MeasurementSet(model.joints, q, T[:, :3, 3], T[:, :3, :3])
     for offsets in (False, True):
         name = "7-parameter" if offsets else "6-parameter"
-        result = identify(model, data, error_layout(model, offsets=offsets, tool=False), IdentifyOptions.paper(), known_base=True, known_marker=True)
+        result = identify(model, data, error_layout(model, offsets=offsets, tool=False), IdentifyOptions.paper(),
+                          known_base=True, known_marker=True)
         steps = " -> ".join(f"{s:.2g}" for s in result.step_norms)
         print(f"  {name}: rank {result.n_identifiable} of {result.n_parameters}, {result.iterations} iterations, "
               f"||x|| {steps}")

@@ -104,7 +104,9 @@ def run_demo(out_dir, seed: int = 0, png: bool | None = None,
 
     say("identifying the 6-parameter error model")
     layout = error_layout(model, tool=True)
-    result = identify(model, data, layout, IdentifyOptions(noise_m=NOISE_M, noise_rad=NOISE_RAD), known_base=True, known_marker=True)
+    # simulated in the robot's root frame, at the end-effector frame's origin: nothing to register
+    result = identify(model, data, layout, IdentifyOptions(noise_m=NOISE_M, noise_rad=NOISE_RAD),
+                      known_base=True, known_marker=True)
     validation = (evaluate(model, held_out), evaluate(result.calibrated, held_out))
     report = report_dict(result, validation, {
         "calibration_hash": calibration_hash(calibrated_origins(model, result.calibrated, layout)),
