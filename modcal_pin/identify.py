@@ -33,6 +33,7 @@ from .measurements import MEASURES, MeasurementSet
 from .model import KinematicModel
 from .objective import LOSSES, Objective, residual_weights
 from .registration import Registration, initial_registration
+from .simulate import random_configurations
 from .spatial import error_transform
 from .subspace import Subspace, registration_first
 
@@ -317,7 +318,7 @@ def identify(model: KinematicModel, data: MeasurementSet, layout: ErrorLayout,
         state = solver.state(_registered_start(solver, state, data, measure, known_base, known_marker), state.off)
         state, _ = solver.run(state, reg_mask)
     before, registration_before = error_stats(state.lin.predicted, data, measure), solver.registration(state.T)
-    warnings += _check_redundancy(solver, state, len(data))
+    warnings += _check_redundancy(solver, state, data)
     state, summary = solver.run(state, np.ones(full.size, bool))
     elapsed = time.perf_counter() - started
     return _result(solver, state, summary, model, data, layout, measure, elapsed, before, before_raw,
@@ -338,19 +339,38 @@ def _registered_start(solver: _Solver, state: _State, data: MeasurementSet, meas
     return T
 
 
-def _check_redundancy(solver: _Solver, state: _State, rows: int) -> list[str]:
+def _check_redundancy(solver: _Solver, state: _State, data: MeasurementSet) -> list[str]:
     """An error when the equations cannot exceed the identifiable parameters; a warning when barely."""
     y, A = solver.system(state.lin)
     rank = registration_first(A, solver.layout.is_registration, np.ones(A.shape[1], bool), solver.options.rank_rtol).rank
+    per_row = solver.linearizer.k
     if y.size <= rank:
-        per_row = solver.linearizer.k
-        raise ModcalError(f"{rows} measurements give {y.size} equations ({per_row} per row) for {rank} identifiable "
-                          f"parameters: nothing is left to check the fit. Measure more than {rank // per_row + 1} "
-                          f"rows; {int(np.ceil(LOW_REDUNDANCY * 2 * rank / per_row))} or more are advisable")
+        needed = _structural_rank(solver, state, data)
+        raise ModcalError(f"{len(data)} measurements give {y.size} equations ({per_row} per row), no more than the "
+                          f"{rank} parameters they can see: nothing is left to check the fit. Well-spread poses "
+                          f"identify {needed} parameters here, so measure at least {needed // per_row + 1} rows; "
+                          f"{int(np.ceil(LOW_REDUNDANCY * needed / per_row))} or more are advisable")
     if y.size < LOW_REDUNDANCY * rank:
         return [f"low redundancy: {y.size} equations for {rank} identifiable parameters (fewer than "
                 f"{LOW_REDUNDANCY:g} per parameter); the fit may follow the noise, so measure more poses"]
     return []
+
+
+def _structural_rank(solver: _Solver, state: _State, data: MeasurementSet) -> int:
+    """The numerical rank at many configurations drawn within the joint limits (a fixed seed), with
+    the data's measured points: what enough well-spread poses would identify."""
+    model, k = solver.geometry.model, solver.linearizer.k
+    n = max(len(data), 4 * solver.layout.size // k + 1)
+    rows = np.arange(n) % len(data)
+    pick = lambda labels: tuple(np.asarray(labels, dtype=object)[rows]) if labels else ()   # noqa: E731
+    probe = MeasurementSet(model.joints, random_configurations(model, n, np.random.default_rng(0)), np.zeros((n, 3)),
+                           np.tile(np.eye(3), (n, 1, 1)) if k == 6 else None, pick(data.frames), pick(data.markers))
+    options = solver.options
+    linearizer = Linearizer(solver.geometry, probe, solver.linearizer.measure, options.frame, options.jacobian)
+    jacobian = linearizer.evaluate(state.model, state.off, solver.registration(state.T)).jacobian
+    weights = residual_weights(None, n, k, options.noise_m, options.noise_rad)
+    A = (jacobian * weights[:, :, None]).reshape(n * k, -1) * solver.scale
+    return registration_first(A, solver.layout.is_registration, np.ones(A.shape[1], bool), options.rank_rtol).rank
 
 
 def _result(solver: _Solver, state: _State, summary: dict, model, data, layout, measure, elapsed, before, before_raw,

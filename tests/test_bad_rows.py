@@ -83,7 +83,8 @@ def test_a_joint_reading_beyond_its_limit_is_refused_by_row_and_joint():
 def test_no_redundancy_is_an_error_and_little_is_a_warning(tmp_path, capsys):
     model = arm("ur10")
     truth, _ = perturbed(model, seed=2)
-    with pytest.raises(ModcalError, match=r"5 measurements give 30 equations .* for 30 identifiable parameters"):
+    with pytest.raises(ModcalError, match=r"5 measurements give 30 equations \(6 per row\), no more than the 30 "
+                                          r"parameters .* identify 30 parameters here, so measure at least 6 rows"):
         identify(model, dataset(truth, 5, 3, noise_m=NOISE_M), error_layout(model), known_base=True, known_marker=True)
     few = identify(model, dataset(truth, 8, 3, noise_m=NOISE_M, noise_rad=1e-4), error_layout(model),
                    IdentifyOptions(noise_m=NOISE_M, noise_rad=1e-4), known_base=True, known_marker=True)

@@ -25,3 +25,23 @@ def test_paper_reproduction_example():
     gains = [int(g) for g in re.findall(r"\(x(\d+)\)", done.stdout)]
     assert len(gains) == 4 and min(gains) > 100
     assert "joint1.dx + joint2.dy; joint1.rx + 0.3125*joint2.dx + joint2.ry" in done.stdout
+
+
+def test_registration_figures_example():
+    done = subprocess.run([sys.executable, str(EXAMPLES / "registration_figures.py")], capture_output=True, text=True,
+                          timeout=300)
+    assert done.returncode == 0, done.stderr
+    gaps = [float(g) for g in re.findall(r"calibrated FK differs by ([\d.e+-]+) um", done.stdout)]
+    assert len(gaps) == 2 and max(gaps) < 1.0
+    assert "calibrating the calibrated URDF again" in done.stdout and "5 poses: 5 measurements give" in done.stdout
+
+
+def test_real_data_example_prints_one_json_line_per_protocol():
+    import json
+
+    done = subprocess.run([sys.executable, str(EXAMPLES / "real_data.py"), "tiago", "talos"], capture_output=True,
+                          text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    lines = [json.loads(line) for line in done.stdout.splitlines()]
+    assert [line["protocol"] for line in lines] == ["tiago", "talos"]
+    assert all({"n_parameters", "n_identifiable", "calibration", "held_out", "time_s"} <= set(line) for line in lines)
