@@ -122,7 +122,9 @@ def _warn_about(result) -> None:
     for warning in result.warnings:
         print(f"modcal: warning: {warning}", file=sys.stderr)
     if result.outliers:
-        rows = ", ".join(str(o.row) for o in result.outliers[:10]) + (", ..." if len(result.outliers) > 10 else "")
+        several = len(result.point_keys) > 1
+        rows = ", ".join(f"{o.row} ({o.point})" if several else str(o.row) for o in result.outliers[:10]) \
+            + (", ..." if len(result.outliers) > 10 else "")
         advice = ("try --loss huber or --loss cauchy, or drop them" if result.options.loss == "linear"
                   else f"the {result.options.loss} loss down-weights them")
         print(f"modcal: warning: {len(result.outliers)} data row(s) look like outliers (0-based: {rows}; residuals in "

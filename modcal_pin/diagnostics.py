@@ -70,16 +70,19 @@ def evaluate(model: KinematicModel, data: MeasurementSet, measure: str | None = 
 
 @dataclass(frozen=True)
 class Outlier:
-    """A data row (0-based) whose residual is beyond the robust threshold: its position error [m],
-    orientation error [rad] (pose data) and ``score``, its RMS residual in robust standard deviations."""
+    """A data row (0-based; several markers in one file row count as several rows) whose residual
+    is beyond the robust threshold: its measured ``point`` (frame, or ``frame:marker``), position
+    error [m], orientation error [rad] (pose data) and ``score``, its RMS residual in robust
+    standard deviations."""
 
     row: int
+    point: str
     position_m: float
     orientation_rad: float | None
     score: float
 
     def as_dict(self) -> dict:
-        out = {"row": self.row, "position_m": self.position_m, "score": self.score}
+        out = {"row": self.row, "point": self.point, "position_m": self.position_m, "score": self.score}
         if self.orientation_rad is not None:
             out["orientation_rad"] = self.orientation_rad
         return out
@@ -112,10 +115,11 @@ def chi2_quantile(p: float, k: int) -> float:
 
 
 def find_outliers(residuals: np.ndarray, weights: np.ndarray, predicted: np.ndarray, data: MeasurementSet,
-                  measure: str) -> tuple[Outlier, ...]:
+                  measure: str, points: tuple[str, ...], point_index: np.ndarray) -> tuple[Outlier, ...]:
     """Rows whose standardised residual is beyond what Gaussian noise gives with probability
     :data:`OUTLIER_PROBABILITY`. Residuals (N, k) are divided by their sigmas (``weights`` = 1/sigma)
-    and by a robust (MAD) estimate of their spread, so a few bad rows cannot hide themselves; a row
+    and by a robust (MAD) estimate of their spread, so a few bad rows cannot hide themselves
+    (``points`` and ``point_index``: the measured points and each row's); a row
     must also be beyond the threshold in the given sigmas (residuals far below the stated noise are
     never flagged)."""
     z = residuals * weights
@@ -126,7 +130,7 @@ def find_outliers(residuals: np.ndarray, weights: np.ndarray, predicted: np.ndar
     rows = np.flatnonzero((score2 > threshold) & (raw2 > threshold))
     dpos = np.linalg.norm(data.positions - predicted[:, :3, 3], axis=1)
     angle = rotation_angle(np.swapaxes(predicted[:, :3, :3], 1, 2) @ data.rotations) if measure == "pose" else None
-    return tuple(Outlier(int(i), float(dpos[i]), None if angle is None else float(angle[i]),
+    return tuple(Outlier(int(i), points[point_index[i]], float(dpos[i]), None if angle is None else float(angle[i]),
                          float(np.sqrt(score2[i] / k))) for i in rows[np.argsort(-score2[rows])])
 
 

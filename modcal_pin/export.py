@@ -21,6 +21,9 @@ from .model import KinematicModel
 from .urdf import origin_attributes
 
 
+UNCHANGED = 1e-12   # an origin whose calibrated value is this close (m, rad) to the nominal keeps its text
+
+
 def calibrated_origins(nominal: KinematicModel, calibrated: KinematicModel, layout: ErrorLayout) -> dict[str, np.ndarray]:
     """The new ``<origin>`` (4, 4) of every URDF joint the layout's blocks edit."""
     if not calibrated.rigid:
@@ -31,7 +34,8 @@ def calibrated_origins(nominal: KinematicModel, calibrated: KinematicModel, layo
 
 def export_urdf(nominal: KinematicModel, calibrated: KinematicModel, layout: ErrorLayout,
                 device_frame: np.ndarray | None = None, device_link: str = "device") -> str:
-    """The nominal URDF text with the calibrated joint origins written in.
+    """The nominal URDF text with the calibrated joint origins written in (origins the calibration
+    left where they were, to :data:`UNCHANGED`, keep their text).
 
     With ``device_frame`` (T_device_base, 4x4, e.g. a calibration's ``registration.base``) the robot
     is placed in the measurement device's frame: a new root link ``device_link`` and a fixed joint
@@ -39,6 +43,8 @@ def export_urdf(nominal: KinematicModel, calibrated: KinematicModel, layout: Err
     if nominal.source_urdf is None:
         raise ModcalError("this model was not loaded from a URDF, so there is no URDF to write back into")
     origins = calibrated_origins(nominal, calibrated, layout)
+    unchanged = calibrated_origins(nominal, nominal, layout)
+    origins = {name: T for name, T in origins.items() if not np.allclose(T, unchanged[name], rtol=0.0, atol=UNCHANGED)}
     text = nominal.source_urdf
     parser = etree.XMLParser(remove_blank_text=False, remove_comments=False, strip_cdata=False)
     try:

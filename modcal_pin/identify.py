@@ -390,7 +390,8 @@ def _result(solver: _Solver, state: _State, summary: dict, model, data, layout, 
     registration = solver.registration(state.T)
     names = full.names
     reg_std = {names[i]: float(std_full[i]) for i in np.flatnonzero(full.is_registration)}
-    outliers = find_outliers(state.lin.residuals, solver.objective.w, state.lin.predicted, data, measure)
+    outliers = find_outliers(state.lin.residuals, solver.objective.w, state.lin.predicted, data, measure,
+                             solver.linearizer.keys, solver.linearizer.point_index)
     J = state.lin.jacobian[:, :3, :]   # position rows (pose data: in the marker frame; the norm is the same)
     position_std = np.sqrt(np.maximum(np.einsum("nij,jk,nik->n", J, cov, J), 0.0))
     return CalibrationResult(
