@@ -19,7 +19,8 @@ from .errors import ErrorLayout, ErrorParameters, apply_errors, error_layout
 from .exceptions import InvalidValueError, ModcalError, UnknownNameError
 from .export import export_urdf
 from .identify import CalibrationResult, IdentifyOptions, evaluate, identify
-from .measurements import MeasurementSet, read_csv, write_csv
+from .measurement_files import read_csv, write_csv
+from .measurements import MeasurementSet
 from .model import KinematicModel, load_model
 
 __version__ = "0.1.0"

@@ -24,7 +24,7 @@ from .exceptions import ModcalError
 from .export import calibrated_origins, calibration_hash, export_urdf, overlay_yaml
 from .files import refuse_overwriting_inputs, write_atomic
 from .identify import IdentifyOptions, evaluate, identify
-from .measurements import read_column_map, read_csv, write_csv
+from .measurement_files import read_column_map, read_csv, write_csv
 from .model import from_urdf_text, load_model
 from .registration import Registration
 from .report import report_dict

@@ -26,7 +26,7 @@ from .exceptions import ModcalError
 from .export import calibrated_origins, calibration_hash, export_urdf, overlay_yaml
 from .files import write_atomic
 from .identify import ErrorStats, IdentifyOptions, evaluate, identify
-from .measurements import write_csv
+from .measurement_files import write_csv
 from .model import from_urdf_text
 from .report import report_dict
 from .simulate import random_configurations, simulate_measurements

@@ -8,7 +8,7 @@ The unknowns are the robot's error blocks and the registration (device frame, ma
 3. everything together. Each iteration linearises the noise-weighted residuals at the current
    point, re-evaluates the identifiable subspace there with the registration served first
    (:mod:`modcal_pin.subspace`), solves for a step in it (``dz = V lstsq(A V, y)``) and composes
-   it onto the current block transforms.
+   it onto the current block transforms (:mod:`modcal_pin.solver`).
 
 Parameters are compared in a metric where one ``length_unit_m`` of translation weighs as much as
 one radian; the robot's unidentifiable directions are left at zero in that metric (the paper's
@@ -17,7 +17,6 @@ minimum-norm solution in mm and rad with ``length_unit_m=1e-3``).
 
 from __future__ import annotations
 
-import logging
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
@@ -28,19 +27,17 @@ from .diagnostics import (NEGLIGIBLE, Combination, ErrorStats, Outlier, error_st
                           null_space_combinations)
 from .errors import ErrorGeometry, ErrorLayout, ErrorParameters, registration_blocks
 from .exceptions import InvalidValueError, ModcalError
-from .kinematics import FRAMES, JACOBIANS, Linearization, Linearizer
+from .kinematics import FRAMES, JACOBIANS, Linearizer
 from .measurements import MEASURES, MeasurementSet
 from .model import KinematicModel
-from .objective import LOSSES, Objective, residual_weights
+from .objective import LOSSES, residual_weights
 from .registration import Registration, initial_registration
 from .simulate import random_configurations
-from .spatial import error_transform
-from .subspace import Subspace, registration_first
+from .solver import Solver, State
+from .subspace import registration_first
 
 __all__ = ["CalibrationResult", "Combination", "ErrorStats", "IdentifyOptions", "Outlier", "evaluate", "identify",
            "predicted_position_std"]
-
-log = logging.getLogger(__name__)
 
 DAMPINGS = ("none", "lm")
 SUBSPACES = ("current", "start")
@@ -169,119 +166,6 @@ class CalibrationResult:
         return out
 
 
-@dataclass
-class _State:
-    """The current point: block transforms (nb, 4, 4), joint offsets (nb,), and what they give."""
-
-    T: np.ndarray
-    off: np.ndarray
-    model: KinematicModel
-    lin: Linearization
-    cost: float = np.inf
-
-
-class _Solver:
-    """Iterations on one data set and error geometry; :meth:`run` frees a subset of the parameters."""
-
-    def __init__(self, model, data, layout, options, measure, progress):
-        self.options, self.progress, self.layout = options, progress, layout
-        self.geometry = ErrorGeometry(model, layout)
-        self.linearizer = Linearizer(self.geometry, data, measure, options.frame, options.jacobian)
-        self.first_order = options.update == "first_order"
-        self.scale = np.where(layout.is_length, options.length_unit_m, 1.0)
-        weights = residual_weights(data.position_sigma, len(data), self.linearizer.k, options.noise_m,
-                                   options.noise_rad)
-        self.objective = Objective(weights, options.loss, options.loss_scale, self.scale)
-        self.base_block = next((k for k, b in enumerate(layout.blocks) if b.kind == "base"), None)
-        self.marker_blocks = {b.name: k for k, b in enumerate(layout.blocks) if b.kind == "marker"}
-
-    def registration(self, T: np.ndarray) -> Registration:
-        keys = self.linearizer.keys
-        markers = [T[self.marker_blocks[key]] if key in self.marker_blocks else np.eye(4) for key in keys]
-        return Registration(np.eye(4) if self.base_block is None else T[self.base_block], keys, markers)
-
-    def state(self, T: np.ndarray, off: np.ndarray) -> _State:
-        model = self.geometry.build(T, off, rigid=not self.first_order)
-        lin = self.linearizer.evaluate(model, off, self.registration(T))
-        return _State(T, off, model, lin)
-
-    def system(self, lin: Linearization):
-        return self.objective.system(lin.residuals, lin.jacobian)
-
-    def subspace(self, A: np.ndarray, free: np.ndarray, y: np.ndarray) -> Subspace:
-        """The identifiable subspace at a point: numerically identifiable directions, less those
-        whose standard deviation at the residuals' noise level (an a-posteriori estimate from ``y``)
-        would exceed ``max_std``."""
-        registration, rtol = self.layout.is_registration, self.options.rank_rtol
-        numeric = registration_first(A, registration, free, rtol)
-        if not self.options.max_std:
-            return numeric
-        noise = np.sqrt(float(y @ y) / max(y.size - numeric.rank, 1))
-        return registration_first(A, registration, free, rtol, noise / self.options.max_std)
-
-    def run(self, state: _State, free: np.ndarray):
-        """Iterate from ``state`` with the ``free`` parameters; returns the final state and a summary."""
-        options = self.options
-        self.objective.set_scale_from(state.lin.residuals)
-        state.cost = self.objective.cost(state.lin.residuals)
-        costs, steps = [state.cost], []
-        damping, iterations, sub = 1e-3, 0, None
-        converged, reason = False, "reached the iteration limit"
-        for iterations in range(1, options.max_iterations + 1):
-            self.objective.set_scale_from(state.lin.residuals)
-            state.cost = self.objective.cost(state.lin.residuals)
-            y, A = self.system(state.lin)
-            if not (np.all(np.isfinite(y)) and np.all(np.isfinite(A))):
-                raise InvalidValueError("residuals or Jacobian are not finite; check the data")
-            if sub is None or options.subspace == "current":
-                sub = self.subspace(A, free, y)
-            trial, step, damping = self._step(state, y, A, sub.basis, damping)
-            steps.append(step)
-            if trial is None:
-                reason = "no step reduced the cost"
-                break
-            if trial.cost >= state.cost and not self.first_order:
-                converged, reason = True, "the cost no longer decreases"
-                break
-            previous, state = state.cost, trial
-            costs.append(state.cost)
-            log.debug("iteration %d: step %.3e, cost %.6e", iterations, step, state.cost)
-            if self.progress is not None:
-                self.progress(iterations, state.cost, step)
-            if step <= options.step_tol:
-                converged, reason = True, "step below tolerance"
-                break
-            if abs(previous - state.cost) <= options.cost_rtol * max(previous, 1e-300):
-                converged, reason = True, "cost change below tolerance"
-                break
-        self.start_subspace = sub if options.subspace == "start" else None
-        return state, dict(iterations=iterations, converged=converged, stop_reason=reason, step_norms=tuple(steps),
-                           costs=tuple(costs))
-
-    def _step(self, state: _State, y: np.ndarray, A: np.ndarray, V: np.ndarray, damping: float):
-        """A step in the subspace ``V``: Gauss-Newton halved, or Levenberg-Marquardt damped more, until
-        the cost does not grow (the paper's first-order iterations take every step). Returns the new
-        state (None when no step kept the cost), the step norm and the damping to use next."""
-        B = A @ V
-        H, g = B.T @ B, B.T @ y
-        gauss_newton = np.linalg.lstsq(B, y, rcond=None)[0]
-        shrink, norm = 1.0, 0.0
-        for _attempt in range(30):
-            if self.options.damping == "lm":
-                z = np.linalg.solve(H + damping * np.diag(np.maximum(np.diag(H), 1e-300)), g)
-            else:
-                z = gauss_newton * shrink
-            dz = V @ z
-            norm = float(np.linalg.norm(dz))
-            candidate = self.state(*_compose(state.T, state.off, dz * self.scale, self.layout, self.first_order))
-            candidate.cost = self.objective.cost(candidate.lin.residuals)
-            if np.isfinite(candidate.cost) and (candidate.cost <= state.cost * (1 + 1e-9) + 1e-300 or self.first_order):
-                return candidate, norm, max(damping / 10, 1e-12)
-            damping *= 10
-            shrink *= 0.5
-        return None, norm, damping
-
-
 def identify(model: KinematicModel, data: MeasurementSet, layout: ErrorLayout,
              options: IdentifyOptions | None = None, measure: str | None = None,
              progress: Callable[[int, float, float], None] | None = None, *,
@@ -310,7 +194,7 @@ def identify(model: KinematicModel, data: MeasurementSet, layout: ErrorLayout,
     keys, _ = data.point_keys(model.frames)
     full = registration_blocks(layout, () if known_marker else keys, base=not known_base,
                                translation_only=measure == "position")
-    solver = _Solver(model, data, full, options, measure, progress)
+    solver = Solver(model, data, full, options, measure, progress)
     reg_mask = full.is_registration
     state = solver.state(solver.geometry.nominal_transforms.copy(), np.zeros(len(full.blocks)))
     before_raw = error_stats(state.lin.predicted, data, measure)
@@ -325,7 +209,7 @@ def identify(model: KinematicModel, data: MeasurementSet, layout: ErrorLayout,
                    registration_before, warnings, known_base, known_marker)
 
 
-def _registered_start(solver: _Solver, state: _State, data: MeasurementSet, measure: str, known_base: bool,
+def _registered_start(solver: Solver, state: State, data: MeasurementSet, measure: str, known_base: bool,
                       known_marker: bool) -> np.ndarray:
     """Block transforms with the registration blocks set to the closed-form registration."""
     lin = solver.linearizer
@@ -339,7 +223,7 @@ def _registered_start(solver: _Solver, state: _State, data: MeasurementSet, meas
     return T
 
 
-def _check_redundancy(solver: _Solver, state: _State, data: MeasurementSet) -> list[str]:
+def _check_redundancy(solver: Solver, state: State, data: MeasurementSet) -> list[str]:
     """An error when the equations cannot exceed the identifiable parameters; a warning when barely."""
     y, A = solver.system(state.lin)
     rank = registration_first(A, solver.layout.is_registration, np.ones(A.shape[1], bool), solver.options.rank_rtol).rank
@@ -356,7 +240,7 @@ def _check_redundancy(solver: _Solver, state: _State, data: MeasurementSet) -> l
     return []
 
 
-def _structural_rank(solver: _Solver, state: _State, data: MeasurementSet) -> int:
+def _structural_rank(solver: Solver, state: State, data: MeasurementSet) -> int:
     """The numerical rank at many configurations drawn within the joint limits (a fixed seed), with
     the data's measured points: what enough well-spread poses would identify."""
     model, k = solver.geometry.model, solver.linearizer.k
@@ -373,7 +257,7 @@ def _structural_rank(solver: _Solver, state: _State, data: MeasurementSet) -> in
     return registration_first(A, solver.layout.is_registration, np.ones(A.shape[1], bool), options.rank_rtol).rank
 
 
-def _result(solver: _Solver, state: _State, summary: dict, model, data, layout, measure, elapsed, before, before_raw,
+def _result(solver: Solver, state: State, summary: dict, model, data, layout, measure, elapsed, before, before_raw,
             registration_before, warnings, known_base, known_marker) -> CalibrationResult:
     """Statistics, covariance and diagnostics at the final point."""
     full, scale = solver.layout, solver.scale
@@ -433,19 +317,6 @@ def predicted_position_std(result: CalibrationResult, values, frame: str | None 
     cov = result.covariance[np.ix_(columns, columns)]
     variance = np.einsum("nij,jk,nik->ni", lin.jacobian, cov, lin.jacobian)
     return np.sqrt(np.maximum(variance, 0.0))
-
-
-def _compose(T: np.ndarray, off: np.ndarray, dx: np.ndarray, layout: ErrorLayout, first_order: bool):
-    """Block transforms and offsets after a step ``dx``: ``T_b <- T_b Exp(dx_b)``, ``dq_b += ddq_b``."""
-    T_new = T.copy()
-    off_new = off.copy()
-    for k, (b, sl) in enumerate(zip(layout.blocks, layout.slices)):
-        step = b.twist(dx[sl])
-        if np.any(step):
-            T_new[k] = T[k] @ error_transform(step, first_order)
-        if b.offset:
-            off_new[k] = off[k] + dx[sl][-1]
-    return T_new, off_new
 
 
 def _frozen(array: np.ndarray) -> np.ndarray:

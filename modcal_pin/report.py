@@ -1,4 +1,4 @@
-"""The calibration report (DESIGN section 5): a JSON-ready dict of what was identified and how well."""
+"""The calibration report: a JSON-ready dict of what was identified and how well."""
 
 from __future__ import annotations
 

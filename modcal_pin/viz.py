@@ -261,7 +261,7 @@ def prepare_scene(nominal: KinematicModel, calibrated: KinematicModel | None = N
     if data is not None:
         if not isinstance(data, MeasurementSet):
             raise InvalidValueError(f"data is a {type(data).__name__}; give a MeasurementSet "
-                                    "(modcal_pin.measurements.read_csv)")
+                                    "(modcal_pin.read_csv)")
         positions = getattr(data, "positions", None)
         if positions is None or np.ndim(positions) != 2 or np.shape(positions)[1] != 3 or len(data) == 0:
             raise InvalidValueError("the measurements hold no measured positions (x, y, z); nothing to draw")

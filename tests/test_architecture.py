@@ -8,8 +8,8 @@ import modcal_pin
 PACKAGE = Path(modcal_pin.__file__).parent
 # each module may import only modules to its left
 ORDER = ["exceptions", "spatial", "testing", "files", "packages", "urdf", "catalog", "assembly", "aim",
-         "assembly_urdf", "model", "errors", "measurements", "registration", "kinematics", "simulate", "objective",
-         "subspace", "diagnostics", "identify", "report", "export",
+         "assembly_urdf", "model", "errors", "measurements", "measurement_files", "registration", "kinematics", "simulate", "objective",
+         "subspace", "diagnostics", "solver", "identify", "report", "export",
          "viz_geometry", "viz_framing", "viz", "processes", "chromium", "browser", "demo",
          "cli_parser", "cli"]
 

@@ -8,7 +8,8 @@ from modcal_pin.diagnostics import chi2_quantile
 from modcal_pin.errors import error_layout
 from modcal_pin.exceptions import ModcalError
 from modcal_pin.identify import IdentifyOptions, evaluate, identify
-from modcal_pin.measurements import MeasurementSet, write_csv
+from modcal_pin.measurement_files import write_csv
+from modcal_pin.measurements import MeasurementSet
 
 from conftest import arm, dataset, perturbed
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from modcal_pin.cli import main
-from modcal_pin.measurements import read_csv
+from modcal_pin.measurement_files import read_csv
 from modcal_pin.model import from_urdf_file
 
 from conftest import arm, ur10_with_marker

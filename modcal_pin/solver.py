@@ -1,0 +1,152 @@
+"""The iterations of an identification on one data set and error geometry (used by :mod:`identify`).
+
+A :class:`Solver` holds what does not change between iterations (the error geometry, the
+linearizer of the data, the weighted objective); :meth:`Solver.run` iterates from a state with a
+chosen subset of the parameters free: each iteration linearises at the current point, takes the
+identifiable subspace there (registration first, :mod:`modcal_pin.subspace`), and composes the
+least-squares step in it onto the block transforms.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import ErrorGeometry, ErrorLayout
+from .exceptions import InvalidValueError
+from .kinematics import Linearization, Linearizer
+from .model import KinematicModel
+from .objective import Objective, residual_weights
+from .registration import Registration
+from .spatial import error_transform
+from .subspace import Subspace, registration_first
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class State:
+    """The current point: block transforms (nb, 4, 4), joint offsets (nb,), and what they give."""
+
+    T: np.ndarray
+    off: np.ndarray
+    model: KinematicModel
+    lin: Linearization
+    cost: float = np.inf
+
+
+class Solver:
+    """Iterations on one data set and error geometry; :meth:`run` frees a subset of the parameters."""
+
+    def __init__(self, model, data, layout, options, measure, progress):
+        self.options, self.progress, self.layout = options, progress, layout
+        self.geometry = ErrorGeometry(model, layout)
+        self.linearizer = Linearizer(self.geometry, data, measure, options.frame, options.jacobian)
+        self.first_order = options.update == "first_order"
+        self.scale = np.where(layout.is_length, options.length_unit_m, 1.0)
+        weights = residual_weights(data.position_sigma, len(data), self.linearizer.k, options.noise_m,
+                                   options.noise_rad)
+        self.objective = Objective(weights, options.loss, options.loss_scale, self.scale)
+        self.base_block = next((k for k, b in enumerate(layout.blocks) if b.kind == "base"), None)
+        self.marker_blocks = {b.name: k for k, b in enumerate(layout.blocks) if b.kind == "marker"}
+
+    def registration(self, T: np.ndarray) -> Registration:
+        keys = self.linearizer.keys
+        markers = [T[self.marker_blocks[key]] if key in self.marker_blocks else np.eye(4) for key in keys]
+        return Registration(np.eye(4) if self.base_block is None else T[self.base_block], keys, markers)
+
+    def state(self, T: np.ndarray, off: np.ndarray) -> State:
+        model = self.geometry.build(T, off, rigid=not self.first_order)
+        lin = self.linearizer.evaluate(model, off, self.registration(T))
+        return State(T, off, model, lin)
+
+    def system(self, lin: Linearization):
+        return self.objective.system(lin.residuals, lin.jacobian)
+
+    def subspace(self, A: np.ndarray, free: np.ndarray, y: np.ndarray) -> Subspace:
+        """The identifiable subspace at a point: numerically identifiable directions, less those
+        whose standard deviation at the residuals' noise level (an a-posteriori estimate from ``y``)
+        would exceed ``max_std``."""
+        registration, rtol = self.layout.is_registration, self.options.rank_rtol
+        numeric = registration_first(A, registration, free, rtol)
+        if not self.options.max_std:
+            return numeric
+        noise = np.sqrt(float(y @ y) / max(y.size - numeric.rank, 1))
+        return registration_first(A, registration, free, rtol, noise / self.options.max_std)
+
+    def run(self, state: State, free: np.ndarray):
+        """Iterate from ``state`` with the ``free`` parameters; returns the final state and a summary."""
+        options = self.options
+        self.objective.set_scale_from(state.lin.residuals)
+        state.cost = self.objective.cost(state.lin.residuals)
+        costs, steps = [state.cost], []
+        damping, iterations, sub = 1e-3, 0, None
+        converged, reason = False, "reached the iteration limit"
+        for iterations in range(1, options.max_iterations + 1):
+            self.objective.set_scale_from(state.lin.residuals)
+            state.cost = self.objective.cost(state.lin.residuals)
+            y, A = self.system(state.lin)
+            if not (np.all(np.isfinite(y)) and np.all(np.isfinite(A))):
+                raise InvalidValueError("residuals or Jacobian are not finite; check the data")
+            if sub is None or options.subspace == "current":
+                sub = self.subspace(A, free, y)
+            trial, step, damping = self._step(state, y, A, sub.basis, damping)
+            steps.append(step)
+            if trial is None:
+                reason = "no step reduced the cost"
+                break
+            if trial.cost >= state.cost and not self.first_order:
+                converged, reason = True, "the cost no longer decreases"
+                break
+            previous, state = state.cost, trial
+            costs.append(state.cost)
+            log.debug("iteration %d: step %.3e, cost %.6e", iterations, step, state.cost)
+            if self.progress is not None:
+                self.progress(iterations, state.cost, step)
+            if step <= options.step_tol:
+                converged, reason = True, "step below tolerance"
+                break
+            if abs(previous - state.cost) <= options.cost_rtol * max(previous, 1e-300):
+                converged, reason = True, "cost change below tolerance"
+                break
+        self.start_subspace = sub if options.subspace == "start" else None
+        return state, dict(iterations=iterations, converged=converged, stop_reason=reason, step_norms=tuple(steps),
+                           costs=tuple(costs))
+
+    def _step(self, state: State, y: np.ndarray, A: np.ndarray, V: np.ndarray, damping: float):
+        """A step in the subspace ``V``: Gauss-Newton halved, or Levenberg-Marquardt damped more, until
+        the cost does not grow (the paper's first-order iterations take every step). Returns the new
+        state (None when no step kept the cost), the step norm and the damping to use next."""
+        B = A @ V
+        H, g = B.T @ B, B.T @ y
+        gauss_newton = np.linalg.lstsq(B, y, rcond=None)[0]
+        shrink, norm = 1.0, 0.0
+        for _attempt in range(30):
+            if self.options.damping == "lm":
+                z = np.linalg.solve(H + damping * np.diag(np.maximum(np.diag(H), 1e-300)), g)
+            else:
+                z = gauss_newton * shrink
+            dz = V @ z
+            norm = float(np.linalg.norm(dz))
+            candidate = self.state(*_compose(state.T, state.off, dz * self.scale, self.layout, self.first_order))
+            candidate.cost = self.objective.cost(candidate.lin.residuals)
+            if np.isfinite(candidate.cost) and (candidate.cost <= state.cost * (1 + 1e-9) + 1e-300 or self.first_order):
+                return candidate, norm, max(damping / 10, 1e-12)
+            damping *= 10
+            shrink *= 0.5
+        return None, norm, damping
+
+
+def _compose(T: np.ndarray, off: np.ndarray, dx: np.ndarray, layout: ErrorLayout, first_order: bool):
+    """Block transforms and offsets after a step ``dx``: ``T_b <- T_b Exp(dx_b)``, ``dq_b += ddq_b``."""
+    T_new = T.copy()
+    off_new = off.copy()
+    for k, (b, sl) in enumerate(zip(layout.blocks, layout.slices)):
+        step = b.twist(dx[sl])
+        if np.any(step):
+            T_new[k] = T[k] @ error_transform(step, first_order)
+        if b.offset:
+            off_new[k] = off[k] + dx[sl][-1]
+    return T_new, off_new
