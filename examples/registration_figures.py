@@ -10,7 +10,7 @@ import numpy as np
 import pinocchio as pin
 
 from modcal_pin import IdentifyOptions, MeasurementSet, error_layout, evaluate, export_urdf, identify, load_model
-from modcal_pin.errors import apply_errors
+from modcal_pin.error_model import apply_errors
 from modcal_pin.exceptions import ModcalError
 from modcal_pin.export import calibrated_origins
 from modcal_pin.identify import predicted_position_std

@@ -13,9 +13,9 @@ on Pinocchio. The main entry points:
 Units are SI (m, rad) throughout.
 """
 
-from .aim import Assembly, load_assembly
-from .assembly_urdf import CompiledAssembly, aim_to_urdf, compile_assembly
-from .errors import ErrorLayout, ErrorParameters, apply_errors, error_layout
+from .assembly.aim_files import Assembly, load_assembly
+from .assembly.compiler import CompiledAssembly, aim_to_urdf, compile_assembly
+from .error_model import ErrorLayout, ErrorParameters, apply_errors, error_layout
 from .exceptions import InvalidValueError, ModcalError, UnknownNameError
 from .export import export_urdf
 from .identify import CalibrationResult, IdentifyOptions, evaluate, identify

@@ -15,10 +15,10 @@ import pinocchio as pin
 import yaml
 from lxml import etree
 
-from .errors import ErrorGeometry, ErrorLayout
+from .error_model import ErrorGeometry, ErrorLayout
 from .exceptions import ModcalError
 from .model import KinematicModel
-from .urdf import origin_attributes
+from .assembly.urdf_writer import origin_attributes
 
 
 UNCHANGED = 1e-12   # an origin whose calibrated value is this close (m, rad) to the nominal keeps its text

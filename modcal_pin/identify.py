@@ -25,9 +25,9 @@ import numpy as np
 
 from .diagnostics import (NEGLIGIBLE, Combination, ErrorStats, Outlier, error_stats, evaluate, find_outliers,
                           null_space_combinations)
-from .errors import ErrorGeometry, ErrorLayout, ErrorParameters, registration_blocks
+from .error_model import ErrorGeometry, ErrorLayout, ErrorParameters, registration_blocks
 from .exceptions import InvalidValueError, ModcalError
-from .kinematics import FRAMES, JACOBIANS, Linearizer
+from .residuals import FRAMES, JACOBIANS, Linearizer
 from .measurements import MEASURES, MeasurementSet
 from .model import KinematicModel
 from .objective import LOSSES, residual_weights

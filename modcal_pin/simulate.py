@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import ErrorLayout, ErrorParameters
+from .error_model import ErrorLayout, ErrorParameters
 from .exceptions import InvalidValueError
 from .measurements import MEASURES, MeasurementSet
 from .model import KinematicModel

@@ -14,9 +14,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import ErrorGeometry, ErrorLayout
+from .error_model import ErrorGeometry, ErrorLayout
 from .exceptions import InvalidValueError
-from .kinematics import Linearization, Linearizer
+from .residuals import Linearization, Linearizer
 from .model import KinematicModel
 from .objective import Objective, residual_weights
 from .registration import Registration

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from modcal_pin.errors import apply_errors, error_layout
+from modcal_pin.error_model import apply_errors, error_layout
 from modcal_pin.model import example_robot_data_urdf, from_urdf_text, load_model
 from modcal_pin.simulate import random_configurations, random_errors, simulate_measurements
 
@@ -52,7 +52,7 @@ def dataset(truth, n, seed, measure="pose", noise_m=0.0, noise_rad=0.0):
 
 def paper_model(case: dict, frames=None):
     """The paper's chain as a URDF robot in metres; returns (model, movable joint indices, to_si)."""
-    from modcal_pin.urdf import chain_urdf
+    from modcal_pin.assembly.urdf_writer import chain_urdf
 
     P = np.array(case["T0_nominal"], dtype=float)
     P[:, :3, 3] *= 1e-3

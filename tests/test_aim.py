@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 import yaml
 
-from modcal_pin.aim import Port, load_assembly, parse_port
-from modcal_pin.assembly_urdf import aim_to_urdf, compile_assembly
-from modcal_pin.errors import apply_errors, error_layout
+from modcal_pin.assembly.aim_files import Port, load_assembly, parse_port
+from modcal_pin.assembly.compiler import aim_to_urdf, compile_assembly
+from modcal_pin.error_model import apply_errors, error_layout
 from modcal_pin.exceptions import InvalidValueError, ModcalError, UnknownNameError
 from modcal_pin.identify import evaluate, identify
 from modcal_pin.model import from_urdf_text

@@ -1,4 +1,4 @@
-"""The code keeps its shape (DESIGN section 2): data flows one way, only the CLI prints."""
+"""The code keeps its shape (docs/architecture.md): data flows one way, only the CLI prints."""
 
 import ast
 from pathlib import Path
@@ -6,43 +6,67 @@ from pathlib import Path
 import modcal_pin
 
 PACKAGE = Path(modcal_pin.__file__).parent
+ARCHITECTURE = PACKAGE.parent / "docs" / "architecture.md"
 # each module may import only modules to its left
-ORDER = ["exceptions", "spatial", "testing", "files", "packages", "urdf", "catalog", "assembly", "aim",
-         "assembly_urdf", "model", "errors", "measurements", "measurement_files", "registration", "kinematics", "simulate", "objective",
-         "subspace", "diagnostics", "solver", "identify", "report", "export",
-         "viz_geometry", "viz_framing", "viz", "processes", "chromium", "browser", "demo",
-         "cli_parser", "cli"]
+ORDER = ["exceptions", "spatial", "testing", "files", "packages",
+         "assembly.urdf_writer", "assembly.catalog", "assembly.aim", "assembly.aim_files", "assembly.compiler",
+         "model", "error_model", "measurements", "measurement_files", "registration", "residuals", "simulate",
+         "objective", "subspace", "diagnostics", "solver", "identify", "report", "export",
+         "view.geometry", "view.framing", "view.scene", "view.processes", "view.chromium", "view.browser",
+         "cli.demo", "cli.parser", "cli.commands"]
 
 
-def imports_of(path: Path) -> set[str]:
-    tree = ast.parse(path.read_text())
+def modules() -> dict[str, Path]:
+    """Dotted name (relative to the package) -> file, package __init__ and __main__ files left out."""
+    return {".".join(p.relative_to(PACKAGE).with_suffix("").parts): p for p in PACKAGE.rglob("*.py")
+            if p.stem not in ("__init__", "__main__")}
+
+
+def imports_of(name: str, path: Path) -> set[str]:
+    """The package modules a module imports, as dotted names relative to the package."""
+    package = name.split(".")[:-1]
     found = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.ImportFrom) and node.level == 1:
-            found.add((node.module or "").split(".")[0])
-        elif isinstance(node, ast.ImportFrom) and (node.module or "").startswith("modcal_pin."):
-            found.add(node.module.split(".")[1])
+    for node in ast.walk(ast.parse(path.read_text())):
+        if not isinstance(node, ast.ImportFrom):
+            continue
+        if node.level:
+            base = package[:len(package) - (node.level - 1)]
+            target = ".".join(base + ([node.module] if node.module else []))
+        elif (node.module or "").startswith("modcal_pin."):
+            target = node.module.split(".", 1)[1]
+        else:
+            continue
+        if target in ORDER:
+            found.add(target)
+        else:   # "from . import x" or "from .view import scene": the named modules
+            found |= {f"{target}.{alias.name}".lstrip(".") for alias in node.names} & set(ORDER)
     return found
 
 
 def test_every_module_is_placed_in_the_flow():
-    modules = {p.stem for p in PACKAGE.glob("*.py")} - {"__init__", "__main__"}
-    assert modules <= set(ORDER), sorted(modules - set(ORDER))
+    assert set(modules()) == set(ORDER), sorted(set(modules()) ^ set(ORDER))
 
 
 def test_imports_only_point_left():
-    for path in PACKAGE.glob("*.py"):
-        if path.stem in ("__init__", "__main__"):
-            continue
-        position = ORDER.index(path.stem)
-        for name in imports_of(path):
-            assert ORDER.index(name) < position, f"{path.stem} imports {name}"
+    for name, path in modules().items():
+        for imported in imports_of(name, path):
+            assert ORDER.index(imported) < ORDER.index(name), f"{name} imports {imported}"
 
 
 def test_only_the_cli_prints():
-    for path in PACKAGE.glob("*.py"):
-        if path.stem == "cli":
+    for name, path in modules().items():
+        if name.startswith("cli."):
             continue
         tree = ast.parse(path.read_text())
         calls = [n for n in ast.walk(tree) if isinstance(n, ast.Call) and getattr(n.func, "id", None) == "print"]
-        assert not calls, f"{path.name} prints"
+        assert not calls, f"{name} prints"
+
+
+def test_the_architecture_document_names_every_module_in_the_flow_order():
+    text = ARCHITECTURE.read_text()
+    positions = []
+    for name in ORDER:
+        mark = f"`{name}`"
+        assert mark in text, f"docs/architecture.md does not mention {mark}"
+        positions.append(text.index(mark))
+    assert positions == sorted(positions), "docs/architecture.md lists the modules out of the flow's order"

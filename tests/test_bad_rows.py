@@ -5,7 +5,7 @@ import pytest
 
 from modcal_pin.cli import main
 from modcal_pin.diagnostics import chi2_quantile
-from modcal_pin.errors import error_layout
+from modcal_pin.error_model import error_layout
 from modcal_pin.exceptions import ModcalError
 from modcal_pin.identify import IdentifyOptions, evaluate, identify
 from modcal_pin.measurement_files import write_csv

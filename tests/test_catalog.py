@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 import modcal_pin
-from modcal_pin.aim import load_assembly
-from modcal_pin.assembly_urdf import aim_to_urdf, compile_assembly
-from modcal_pin.catalog import FACES, default_catalog_dir, load_catalog
+from modcal_pin.assembly.aim_files import load_assembly
+from modcal_pin.assembly.compiler import aim_to_urdf, compile_assembly
+from modcal_pin.assembly.catalog import FACES, default_catalog_dir, load_catalog
 from modcal_pin.exceptions import InvalidValueError, ModcalError
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -85,8 +85,8 @@ def test_templates_ship_inside_the_wheel_and_are_found_there(tmp_path):
     # import the unpacked wheel (not the editable checkout) and compile an example with its catalog
     script = textwrap.dedent(f"""
         import modcal_pin, pathlib
-        from modcal_pin.catalog import default_catalog_dir, load_catalog
-        from modcal_pin.assembly_urdf import aim_to_urdf
+        from modcal_pin.assembly.catalog import default_catalog_dir, load_catalog
+        from modcal_pin.assembly.compiler import aim_to_urdf
         site = pathlib.Path({str(tmp_path / 'site')!r}).resolve()
         assert pathlib.Path(modcal_pin.__file__).resolve().is_relative_to(site), modcal_pin.__file__
         folder = pathlib.Path(str(default_catalog_dir())).resolve()

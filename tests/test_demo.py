@@ -10,10 +10,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from modcal_pin.aim import load_assembly
-from modcal_pin.assembly_urdf import compile_assembly
+from modcal_pin.assembly.aim_files import load_assembly
+from modcal_pin.assembly.compiler import compile_assembly
 from modcal_pin.cli import main
-from modcal_pin.demo import PAPER_SCARA
+from modcal_pin.cli.demo import PAPER_SCARA
 
 from test_viz import ghost_like, pixels
 
@@ -54,7 +54,7 @@ def test_demo_without_png(tmp_path, capsys, monkeypatch):
     assert main(["demo", "--out", str(tmp_path / "a"), "--no-png", "--seed", "3"]) == 0
     assert not (tmp_path / "a" / "view.png").exists() and (tmp_path / "a" / "view.html").exists()
     monkeypatch.setenv("PATH", str(tmp_path))                    # no Chromium to be found
-    monkeypatch.setattr("modcal_pin.chromium.CHROMIUM_FALLBACK", str(tmp_path / "none"))
+    monkeypatch.setattr("modcal_pin.view.chromium.CHROMIUM_FALLBACK", str(tmp_path / "none"))
     assert main(["demo", "--out", str(tmp_path / "b")]) == 0       # the default skips the PNG, says why
     assert "Chromium is not installed" in capsys.readouterr().err and not (tmp_path / "b" / "view.png").exists()
     assert main(["demo", "--out", str(tmp_path / "c"), "--png"]) == 1

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from modcal_pin.errors import (ErrorGeometry, ErrorParameters, apply_errors, error_layout, registration_blocks,
+from modcal_pin.error_model import (ErrorGeometry, ErrorParameters, apply_errors, error_layout, registration_blocks,
                               tool_carrier)
 from modcal_pin.exceptions import InvalidValueError, ModcalError, UnknownNameError
 from modcal_pin.spatial import exp6, first_order

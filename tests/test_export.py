@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from lxml import etree
 
-from modcal_pin.errors import ErrorParameters, apply_errors, error_layout
+from modcal_pin.error_model import ErrorParameters, apply_errors, error_layout
 from modcal_pin.exceptions import ModcalError
 from modcal_pin.export import export_urdf
 from modcal_pin.identify import identify
@@ -94,9 +94,9 @@ def test_zero_errors_export_gives_the_same_robot(name):
 
 
 def scara():
-    from modcal_pin.aim import load_assembly
-    from modcal_pin.assembly_urdf import compile_assembly
-    from modcal_pin.demo import PAPER_SCARA
+    from modcal_pin.assembly.aim_files import load_assembly
+    from modcal_pin.assembly.compiler import compile_assembly
+    from modcal_pin.cli.demo import PAPER_SCARA
 
     compiled = compile_assembly(load_assembly(PAPER_SCARA))
     return from_urdf_text(compiled.urdf, compiled.leaf_frames)

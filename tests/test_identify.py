@@ -2,7 +2,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from modcal_pin.errors import error_layout
+from modcal_pin.error_model import error_layout
 from modcal_pin.exceptions import InvalidValueError, UnknownNameError
 from modcal_pin.identify import IdentifyOptions, evaluate, identify
 from modcal_pin.measurements import MeasurementSet

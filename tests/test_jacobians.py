@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from modcal_pin.errors import ErrorGeometry, ErrorParameters, error_layout, registration_blocks
-from modcal_pin.kinematics import Linearizer
+from modcal_pin.error_model import ErrorGeometry, ErrorParameters, error_layout, registration_blocks
+from modcal_pin.residuals import Linearizer
 from modcal_pin.measurements import MeasurementSet
 from modcal_pin.model import from_urdf_text
 from modcal_pin.registration import Registration

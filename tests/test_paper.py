@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from modcal_pin.errors import ErrorParameters, apply_errors, error_layout
+from modcal_pin.error_model import ErrorParameters, apply_errors, error_layout
 from modcal_pin.identify import IdentifyOptions, identify
 from modcal_pin.measurements import MeasurementSet
 

@@ -4,7 +4,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from modcal_pin.errors import error_layout
+from modcal_pin.error_model import error_layout
 from modcal_pin.export import calibrated_origins, export_urdf
 from modcal_pin.identify import IdentifyOptions, evaluate, identify
 from modcal_pin.model import from_urdf_text

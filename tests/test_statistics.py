@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from modcal_pin.errors import error_layout
+from modcal_pin.error_model import error_layout
 from modcal_pin.identify import IdentifyOptions, evaluate, identify
 
 from conftest import arm, dataset, perturbed

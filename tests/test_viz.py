@@ -23,13 +23,14 @@ import pinocchio as pin
 import pytest
 import umsgpack
 
-from modcal_pin import browser, chromium, viz
-from modcal_pin.errors import apply_errors, error_layout
+from modcal_pin.view import browser, chromium
+from modcal_pin.view import scene as viz
+from modcal_pin.error_model import apply_errors, error_layout
 from modcal_pin.exceptions import InvalidValueError, ModcalError, UnknownNameError
 from modcal_pin.measurements import MeasurementSet
 from modcal_pin.model import from_urdf_text, load_model
 from modcal_pin.simulate import random_configurations, random_errors, simulate_measurements
-from modcal_pin.urdf import JointSpec, LinkSpec, Shape, chain_urdf, urdf_document
+from modcal_pin.assembly.urdf_writer import JointSpec, LinkSpec, Shape, chain_urdf, urdf_document
 
 
 def have_chromium() -> bool:
@@ -461,7 +462,7 @@ def test_server_dies_with_a_killed_parent(tmp_path, how):
         pytest.skip("parent-death signal is Linux only")
     script = textwrap.dedent("""
         import sys, time
-        from modcal_pin import browser
+        from modcal_pin.view import browser
         from tests_viz_helper import model
         class Recording(browser.LiveServer):
             def __init__(self, *a):

@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from .model import KinematicModel
+from ..model import KinematicModel
 
 FOV_DEG = 40.0
 VIEW_DIRECTION = np.array([1.0, -1.3, 0.8]) / np.linalg.norm([1.0, -1.3, 0.8])  # camera side

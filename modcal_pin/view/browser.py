@@ -42,10 +42,10 @@ with warnings.catch_warnings():
     from meshcat.servers.tree import SceneTree, find_node, walk
 
 from .chromium import find_chromium, screenshot
-from .exceptions import ModcalError
-from .files import write_atomic
+from ..exceptions import ModcalError
+from ..files import write_atomic
 from .processes import die_with_parent, kill_process_group
-from .viz import ViewInfo, ViewOptions, build_scene, prepare_scene
+from .scene import ViewInfo, ViewOptions, build_scene, prepare_scene
 
 log = logging.getLogger(__name__)
 

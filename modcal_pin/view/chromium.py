@@ -17,7 +17,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from .exceptions import InvalidValueError, ModcalError
+from ..exceptions import InvalidValueError, ModcalError
 from .processes import kill_process_group
 
 log = logging.getLogger(__name__)

@@ -27,11 +27,11 @@ from typing import Mapping
 
 import numpy as np
 
-from .aim import load_assembly
-from .assembly import EE_JOINT, EE_LINK, Assembly, Port
+from .aim_files import load_assembly
+from .aim import EE_JOINT, EE_LINK, Assembly, Port
 from .catalog import Catalog, ConnectorTemplate, ModuleTemplate, load_catalog
-from .exceptions import InvalidValueError, UnknownNameError
-from .urdf import Inertial, JointSpec, LinkSpec, Shape, urdf_document
+from ..exceptions import InvalidValueError, UnknownNameError
+from .urdf_writer import Inertial, JointSpec, LinkSpec, Shape, urdf_document
 
 URDF_JOINT = {"revolute": "revolute", "prismatic": "prismatic", "fixed": "fixed"}
 

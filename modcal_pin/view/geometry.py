@@ -17,9 +17,9 @@ import numpy as np
 import pinocchio as pin
 from lxml import etree
 
-from .exceptions import InvalidValueError, ModcalError
-from .model import KinematicModel
-from .packages import resolve_uri
+from ..exceptions import InvalidValueError, ModcalError
+from ..model import KinematicModel
+from ..packages import resolve_uri
 
 log = logging.getLogger(__name__)
 

@@ -13,7 +13,7 @@ import numpy as np
 import pinocchio as pin
 from lxml import etree
 
-from .exceptions import InvalidValueError
+from ..exceptions import InvalidValueError
 
 JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed")
 

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from .errors import ErrorGeometry
+from .error_model import ErrorGeometry
 from .exceptions import InvalidValueError
 from .measurements import MEASURES, MeasurementSet
 from .model import KinematicModel

@@ -31,12 +31,12 @@ with warnings.catch_warnings():
     warnings.simplefilter("ignore", DeprecationWarning)   # meshcat imports zmq's deprecated ioloop
     import meshcat.geometry as mg
 
-from .exceptions import InvalidValueError
-from .measurements import MeasurementSet
-from .model import KinematicModel
-from .registration import Registration
-from .viz_framing import FOV_DEG, floor_grid, floor_height, frame_camera, half_diagonal, nice_floor
-from .viz_geometry import Part, part_poses, robot_parts, skeleton, sphere_mesh, tube_mesh
+from ..exceptions import InvalidValueError
+from ..measurements import MeasurementSet
+from ..model import KinematicModel
+from ..registration import Registration
+from .framing import FOV_DEG, floor_grid, floor_height, frame_camera, half_diagonal, nice_floor
+from .geometry import Part, part_poses, robot_parts, skeleton, sphere_mesh, tube_mesh
 
 log = logging.getLogger(__name__)
 

@@ -15,22 +15,22 @@ from pathlib import Path
 
 import numpy as np
 
-from .assembly_urdf import aim_to_urdf
-from .browser import render_png, serve, write_html
-from .cli_parser import build_parser
+from ..assembly.compiler import aim_to_urdf
+from ..view.browser import render_png, serve, write_html
+from .parser import build_parser
 from .demo import run_demo
-from .errors import ErrorLayout, apply_errors, error_layout, tool_carrier
-from .exceptions import ModcalError
-from .export import calibrated_origins, calibration_hash, export_urdf, overlay_yaml
-from .files import refuse_overwriting_inputs, write_atomic
-from .identify import IdentifyOptions, evaluate, identify
-from .measurement_files import read_column_map, read_csv, write_csv
-from .model import from_urdf_text, load_model
-from .registration import Registration
-from .report import report_dict
-from .simulate import random_configurations, random_errors, simulate_measurements
-from .spatial import rpy_to_matrix
-from .viz import ViewOptions
+from ..error_model import ErrorLayout, apply_errors, error_layout, tool_carrier
+from ..exceptions import ModcalError
+from ..export import calibrated_origins, calibration_hash, export_urdf, overlay_yaml
+from ..files import refuse_overwriting_inputs, write_atomic
+from ..identify import IdentifyOptions, evaluate, identify
+from ..measurement_files import read_column_map, read_csv, write_csv
+from ..model import from_urdf_text, load_model
+from ..registration import Registration
+from ..report import report_dict
+from ..simulate import random_configurations, random_errors, simulate_measurements
+from ..spatial import rpy_to_matrix
+from ..view.scene import ViewOptions
 
 class _Progress:
     """Prints iteration progress on stderr once a run has taken longer than a couple of seconds."""
@@ -355,6 +355,3 @@ def main(argv=None) -> int:
               file=sys.stderr)
         return 3
 
-
-if __name__ == "__main__":
-    sys.exit(main())

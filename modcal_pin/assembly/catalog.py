@@ -33,8 +33,8 @@ from typing import Mapping
 import numpy as np
 import yaml
 
-from .exceptions import InvalidValueError, ModcalError, UnknownNameError
-from .urdf import Inertial, Shape
+from ..exceptions import InvalidValueError, ModcalError, UnknownNameError
+from .urdf_writer import Inertial, Shape
 
 log = logging.getLogger(__name__)
 
@@ -158,7 +158,7 @@ def default_catalog_dir():
     packaged = importlib.resources.files("modcal_pin") / "urdf_templates"
     if packaged.is_dir():
         return packaged
-    checkout = Path(__file__).resolve().parent.parent / "urdf_templates"
+    checkout = Path(__file__).resolve().parents[2] / "urdf_templates"
     if checkout.is_dir():
         return checkout
     raise ModcalError(f"the packaged module catalog is missing: neither {packaged} nor {checkout} exists; "

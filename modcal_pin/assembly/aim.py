@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .exceptions import InvalidValueError
+from ..exceptions import InvalidValueError
 
 AXES = ("x", "y", "z")
 PORT_HELP = "'(a,b)' with a, b in x, -x, y, -y, z, -z and a perpendicular to b, e.g. '(z,-y)'; 0 for no connection"

@@ -55,8 +55,8 @@ from typing import Mapping
 
 import yaml
 
-from .assembly import EE_JOINT, EE_LINK, Assembly, Port, parse_port
-from .exceptions import InvalidValueError, ModcalError, UnknownNameError
+from .aim import EE_JOINT, EE_LINK, Assembly, Port, parse_port
+from ..exceptions import InvalidValueError, ModcalError, UnknownNameError
 
 __all__ = ["Assembly", "EE_JOINT", "EE_LINK", "Port", "load_assembly", "parse_port"]
 
