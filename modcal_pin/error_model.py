@@ -23,10 +23,9 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
-import pinocchio as pin
 
 from .exceptions import InvalidValueError, ModcalError, UnknownNameError
-from .model import KinematicModel
+from .model import KinematicModel, Structure
 from .spatial import error_transform, exp6, log6, relative
 
 COMPONENTS = ("dx", "dy", "dz", "rx", "ry", "rz")
@@ -136,22 +135,23 @@ def error_layout(model: KinematicModel, *, offsets: bool = False, tool: bool | s
     """
     if tool not in TOOL_MODES:
         raise InvalidValueError(f"tool = {tool!r}; allowed: True, False, 'auto'")
-    pm = model._model
+    s = model.structure
     blocks = [ErrorBlock("joint", name, offsets, kind == "prismatic")
               for name, kind in zip(model.joints, model.joint_kinds)]
-    fixed = [_fixed_joint_frame(pm, name) for name in fixed_joints]
+    fixed = [_fixed_joint_frame(s, name) for name in fixed_joints]
     if tool:
         for name, fid in zip(model.frames, model.frame_ids):
-            carrier = _carrier_frame(pm, fid)
+            carrier = _carrier_frame(s, fid)
             if carrier is None and tool is True:
                 raise ModcalError(
-                    f"measured frame {name!r} is the link of movable joint {pm.names[pm.frames[fid].parentJoint]!r} "
-                    "and has no fixed joint of its own, so it cannot carry a tool block; measure a frame behind a "
-                    "fixed joint (add a tool link to the URDF) or calibrate without a tool block")
+                    f"measured frame {name!r} is the link of movable joint "
+                    f"{s.joint_names[s.frame_parent_joint[fid]]!r} and has no fixed joint of its own, so it cannot "
+                    "carry a tool block; measure a frame behind a fixed joint (add a tool link to the URDF) or "
+                    "calibrate without a tool block")
             if carrier is not None:
                 fixed.append(carrier)
     for fid in dict.fromkeys(fixed):
-        blocks.append(ErrorBlock("fixed", pm.frames[fid].name))
+        blocks.append(ErrorBlock("fixed", s.frame_names[fid]))
     return ErrorLayout(tuple(blocks))
 
 
@@ -173,25 +173,43 @@ def tool_carrier(model: KinematicModel, frame: str) -> str | None:
     """Name of the fixed joint whose ``<origin>`` places measured ``frame`` (the frame itself if it is
     a fixed joint), or None when the frame is the link of a movable joint and so has no mount of its own."""
     fid = model.frame_ids[model.frames.index(frame)]
-    carrier = _carrier_frame(model._model, fid)
-    return None if carrier is None else model._model.frames[carrier].name
+    carrier = _carrier_frame(model.structure, fid)
+    return None if carrier is None else model.structure.frame_names[carrier]
 
 
-def _fixed_joint_frame(pm: pin.Model, name: str) -> int:
-    fid = pm.getFrameId(name, pin.FIXED_JOINT) if pm.existFrame(name, pin.FIXED_JOINT) else None
+def _fixed_joint_frame(s: Structure, name: str) -> int:
+    fid = s.frame(name, "fixed_joint")
     if fid is None:
-        fixed = [f.name for f in pm.frames if f.type == pin.FIXED_JOINT]
+        fixed = [n for n, k in zip(s.frame_names, s.frame_kinds) if k == "fixed_joint"]
         raise UnknownNameError(f"{name!r} is not a fixed joint of the model; fixed joints: {fixed}")
     return fid
 
 
-def _carrier_frame(pm: pin.Model, fid: int) -> int | None:
-    frame = pm.frames[fid]
-    if frame.type in (pin.FIXED_JOINT, pin.OP_FRAME):
+def _carrier_frame(s: Structure, fid: int) -> int | None:
+    kind = s.frame_kinds[fid]
+    if kind in ("fixed_joint", "op_frame"):
         return fid
-    if frame.type == pin.BODY and pm.frames[frame.parentFrame].type == pin.FIXED_JOINT:
-        return frame.parentFrame
+    parent = int(s.frame_parent_frame[fid])
+    if kind == "body" and s.frame_kinds[parent] == "fixed_joint":
+        return parent
     return None
+
+
+def local_origins(s: Structure) -> tuple[dict[int, np.ndarray], dict[int, np.ndarray]]:
+    """The URDF ``<origin>`` of every joint, split back out of Pinocchio's merged placements:
+    {joint index: origin} for movable joints and {frame index: origin} for the other frames, each
+    in the frame of its URDF parent link."""
+    joints, frames = {}, {}
+    place = s.frame_placements
+    for f in s.parents_first[1:]:
+        p = int(s.frame_parent_frame[f])
+        if s.frame_kinds[f] == "joint":
+            j = int(s.frame_parent_joint[f])
+            joints[j] = relative(place[p], s.joint_placements[j])
+        else:
+            same_segment = s.frame_parent_joint[p] == s.frame_parent_joint[f]
+            frames[f] = relative(place[p] if same_segment else np.eye(4), place[f])
+    return joints, frames
 
 
 @dataclass(frozen=True, eq=False)
@@ -240,33 +258,22 @@ class ErrorGeometry:
 
     def __init__(self, model: KinematicModel, layout: ErrorLayout):
         self.model, self.layout = model, layout
-        pm = model._model
-        self._frame_order = _parents_first(pm)
-        self.root_frame = next(f for f in self._frame_order
-                               if pm.frames[f].type == pin.BODY and pm.frames[f].parentJoint == 0)
-        place = [pm.frames[f].placement.homogeneous for f in range(len(pm.frames))]
-        self._local_frame = {}
-        self._local_joint = {}
-        for f in self._frame_order[1:]:
-            fr = pm.frames[f]
-            parent = place[fr.parentFrame] if pm.frames[fr.parentFrame].parentJoint == fr.parentJoint else np.eye(4)
-            if fr.type == pin.JOINT:
-                self._local_joint[fr.parentJoint] = relative(place[fr.parentFrame], pm.jointPlacements[fr.parentJoint].homogeneous)
-            else:
-                self._local_frame[f] = relative(parent, place[f])
-        joint_frame = {pm.frames[f].parentJoint: f for f in range(len(pm.frames)) if pm.frames[f].type == pin.JOINT}
+        s = self.structure = model.structure
+        self.root_frame = next(f for f in s.parents_first if s.frame_kinds[f] == "body" and s.frame_parent_joint[f] == 0)
+        self._local_joint, self._local_frame = local_origins(s)
+        joint_frame = {int(s.frame_parent_joint[f]): f for f, k in enumerate(s.frame_kinds) if k == "joint"}
         self.block_frames: list[int] = []   # frame index of each block: JOINT frame, FIXED_JOINT frame, root
         nominal = []
         for b in layout.blocks:
             if b.kind == "joint":
-                j = pm.getJointId(b.name)
-                if j >= pm.njoints or j not in joint_frame:
+                j = s.joint_names.index(b.name) if b.name in s.joint_names else -1
+                if j not in joint_frame:
                     raise UnknownNameError(f"joint {b.name!r} is not a movable joint of the model")
                 self.block_frames.append(joint_frame[j])
                 nominal.append(self._local_joint[j])
             elif b.kind == "fixed":
-                f = next((i for i, fr in enumerate(pm.frames)
-                          if fr.name == b.name and fr.type in (pin.FIXED_JOINT, pin.OP_FRAME)), None)
+                f = s.frame(b.name, "fixed_joint")
+                f = s.frame(b.name, "op_frame") if f is None else f
                 if f is None:
                     raise UnknownNameError(f"{b.name!r} is not a fixed joint of the model")
                 self.block_frames.append(f)
@@ -275,11 +282,9 @@ class ErrorGeometry:
                 self.block_frames.append(self.root_frame)
                 nominal.append(np.eye(4))
         self.nominal_transforms = np.array(nominal).reshape(len(nominal), 4, 4)
-        self.block_joint_ids = [pm.frames[f].parentJoint if b.kind == "joint" else 0
+        self.block_joint_ids = [int(s.frame_parent_joint[f]) if b.kind == "joint" else 0
                                 for b, f in zip(layout.blocks, self.block_frames)]
-        data = pm.createData()
-        pin.forwardKinematics(pm, data, pin.neutral(pm))   # joint motion subspaces: the unit twists
-        self.block_twists = [np.array(data.joints[j].S).reshape(6) if j else np.zeros(6) for j in self.block_joint_ids]
+        self.block_twists = [s.joint_twists[j] for j in self.block_joint_ids]
 
     def transforms(self, params: ErrorParameters, mode: str = "rigid") -> np.ndarray:
         """Block transforms (nb, 4, 4): nominal local origins with the errors applied."""
@@ -305,80 +310,50 @@ class ErrorGeometry:
     def build(self, transforms: np.ndarray, offsets: np.ndarray, rigid: bool = True) -> KinematicModel:
         """A new model whose block local origins are ``transforms`` and joint offsets ``offsets``
         (``rigid=False`` when the transforms are the paper's first-order, non-orthonormal ones)."""
-        src = self.model._model
-        pm = src.copy()
+        s = self.structure
         joint_block = {self.block_joint_ids[k]: k for k, b in enumerate(self.layout.blocks) if b.kind == "joint"}
         frame_block = {self.block_frames[k]: k for k, b in enumerate(self.layout.blocks) if b.kind == "fixed"}
+        joint_placements, frame_placements = {}, {}
         place = {0: np.eye(4)}
         changed = {0: False}
-        for f in self._frame_order[1:]:
-            fr = src.frames[f]
-            p = fr.parentFrame
-            if fr.type == pin.JOINT:
-                j = fr.parentJoint
+        for f in s.parents_first[1:]:
+            p = int(s.frame_parent_frame[f])
+            if s.frame_kinds[f] == "joint":
+                j = int(s.frame_parent_joint[f])
                 k = joint_block.get(j)
                 if k is not None or changed[p]:
-                    origin = transforms[k] if k is not None else self._local_joint[j]
-                    M = place[p] @ origin
+                    M = place[p] @ (transforms[k] if k is not None else self._local_joint[j])
                     if k is not None and offsets[k] != 0.0:
                         M = M @ exp6(self.block_twists[k] * offsets[k])
-                    pm.jointPlacements[j] = pin.SE3(M)
+                    joint_placements[j] = M
                 place[f], changed[f] = np.eye(4), False
                 continue
-            in_segment = src.frames[p].parentJoint == fr.parentJoint
+            in_segment = s.frame_parent_joint[p] == s.frame_parent_joint[f]
             parent, parent_changed = (place[p], changed[p]) if in_segment else (np.eye(4), False)
             k = frame_block.get(f)
             if k is None and not parent_changed:
-                place[f], changed[f] = src.frames[f].placement.homogeneous, False
+                place[f], changed[f] = s.frame_placements[f], False
                 continue
-            local = transforms[k] if k is not None else self._local_frame[f]
-            place[f], changed[f] = parent @ local, True
-            pm.frames[f].placement = pin.SE3(place[f])
-        return self.model.with_pinocchio_model(pm, rigid and self.model.rigid)
+            place[f], changed[f] = parent @ (transforms[k] if k is not None else self._local_frame[f]), True
+            frame_placements[f] = place[f]
+        return self.model.with_placements(joint_placements, frame_placements, rigid)
 
-    def local_origin(self, model: KinematicModel, urdf_joint: str) -> np.ndarray:
-        """The URDF ``<origin>`` (4, 4) of a joint of ``model`` (same structure as this geometry's model)."""
-        pm = model._model
-        if pm.existFrame(urdf_joint, pin.JOINT):
-            f = pm.getFrameId(urdf_joint, pin.JOINT)
-            return relative(pm.frames[pm.frames[f].parentFrame].placement.homogeneous,
-                            pm.jointPlacements[pm.frames[f].parentJoint].homogeneous)
-        if pm.existFrame(urdf_joint, pin.FIXED_JOINT):
-            f = pm.getFrameId(urdf_joint, pin.FIXED_JOINT)
-            p = pm.frames[f].parentFrame
-            parent = pm.frames[p].placement.homogeneous if pm.frames[p].parentJoint == pm.frames[f].parentJoint else np.eye(4)
-            return relative(parent, pm.frames[f].placement.homogeneous)
+    @staticmethod
+    def local_origin(model: KinematicModel, urdf_joint: str) -> np.ndarray:
+        """The URDF ``<origin>`` (4, 4) of a joint of ``model``."""
+        s = model.structure
+        joints, frames = local_origins(s)
+        f = s.frame(urdf_joint, "joint")
+        if f is not None:
+            return joints[int(s.frame_parent_joint[f])]
+        f = s.frame(urdf_joint, "fixed_joint")
+        if f is not None:
+            return frames[f]
         raise UnknownNameError(f"joint {urdf_joint!r} is not in the model")
 
     def edited_joints(self) -> tuple[str, ...]:
         """URDF joints whose ``<origin>`` the robot blocks change (registration blocks change none)."""
         return tuple(dict.fromkeys(b.name for b in self.layout.blocks if not b.is_registration))
-
-    def ancestors(self, fid: int) -> set[int]:
-        """Frames on the path from the root to frame ``fid`` (through joints), itself included."""
-        pm = self.model._model
-        out = set()
-        while fid not in out:
-            out.add(fid)
-            fid = pm.frames[fid].parentFrame
-        return out
-
-
-def _parents_first(pm: pin.Model) -> list[int]:
-    order, seen = [], set()
-
-    def visit(f: int):
-        if f in seen:
-            return
-        parent = pm.frames[f].parentFrame
-        if parent != f:
-            visit(parent)
-        seen.add(f)
-        order.append(f)
-
-    for f in range(len(pm.frames)):
-        visit(f)
-    return order
 
 
 def apply_errors(model: KinematicModel, params: ErrorParameters, mode: str = "rigid") -> KinematicModel:

@@ -9,7 +9,9 @@ for prismatic joints (continuous joints, nq = 2 in Pinocchio, are converted here
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -29,6 +31,9 @@ JOINT_KINDS = {
 }
 
 
+FRAME_KINDS = {pin.BODY: "body", pin.JOINT: "joint", pin.FIXED_JOINT: "fixed_joint", pin.OP_FRAME: "op_frame",
+               pin.SENSOR: "sensor"}
+
 LIMIT_TOLERANCE_RAD = 0.02   # a reading this far past a joint limit is a sensor's or a file's mistake
 LIMIT_TOLERANCE_M = 0.002
 
@@ -37,6 +42,76 @@ def _names_hint(names, limit: int = 40) -> str:
     names = list(names)
     shown = ", ".join(names[:limit])
     return shown + (f", ... ({len(names) - limit} more)" if len(names) > limit else "")
+
+
+def _frozen(array) -> np.ndarray:
+    array = np.array(array)
+    array.setflags(write=False)
+    return array
+
+
+@dataclass(frozen=True, eq=False)
+class Structure:
+    """A model's kinematic tree as read-only arrays, in Pinocchio's numbering (frame 0 and joint 0
+    are the universe). Frames: ``frame_names``, ``frame_kinds`` ("body", "joint", "fixed_joint",
+    "op_frame", "sensor"), ``frame_parent_frame`` and ``frame_parent_joint`` (F,), and
+    ``frame_placements`` (F, 4, 4), each frame in its parent joint's frame (fixed joints are merged
+    into these, as Pinocchio does). Joints: ``joint_names``, ``joint_parents`` (J,),
+    ``joint_placements`` (J, 4, 4), each joint at q = 0 in its parent joint's frame, and
+    ``joint_twists`` (J, 6), the unit motion of each one-degree-of-freedom joint in its own frame
+    (linear first; zeros for the universe)."""
+
+    frame_names: tuple[str, ...]
+    frame_kinds: tuple[str, ...]
+    frame_parent_frame: np.ndarray
+    frame_parent_joint: np.ndarray
+    frame_placements: np.ndarray
+    joint_names: tuple[str, ...]
+    joint_parents: np.ndarray
+    joint_placements: np.ndarray
+    joint_twists: np.ndarray
+
+    @classmethod
+    def of(cls, model: pin.Model) -> "Structure":
+        data = model.createData()
+        pin.forwardKinematics(model, data, pin.neutral(model))   # joint motion subspaces: the unit twists
+        twists = [np.zeros(6)] + [np.array(data.joints[j].S).reshape(-1, 6)[0] if model.joints[j].nv == 1
+                                  else np.zeros(6) for j in range(1, model.njoints)]
+        frames = list(model.frames)
+        return cls(tuple(f.name for f in frames), tuple(FRAME_KINDS.get(f.type, "other") for f in frames),
+                   _frozen([f.parentFrame for f in frames]), _frozen([f.parentJoint for f in frames]),
+                   _frozen([f.placement.homogeneous for f in frames]), tuple(model.names), _frozen(model.parents),
+                   _frozen([M.homogeneous for M in model.jointPlacements]), _frozen(twists))
+
+    def frame(self, name: str, kind: str) -> int | None:
+        """Index of the frame called ``name`` of ``kind``, or None."""
+        return next((f for f, (n, k) in enumerate(zip(self.frame_names, self.frame_kinds)) if n == name and k == kind),
+                    None)
+
+    @cached_property
+    def parents_first(self) -> tuple[int, ...]:
+        """Frame indices ordered so that every frame comes after its parent frame."""
+        order: list[int] = []
+        seen: set[int] = set()
+        for f in range(len(self.frame_names)):
+            path = []
+            while f not in seen:
+                seen.add(f)
+                path.append(f)
+                parent = int(self.frame_parent_frame[f])
+                if parent == f:
+                    break
+                f = parent
+            order.extend(reversed(path))
+        return tuple(order)
+
+    def ancestors(self, frame: int) -> set[int]:
+        """Frames on the path from the root to ``frame`` (through joints), itself included."""
+        out: set[int] = set()
+        while frame not in out:
+            out.add(frame)
+            frame = int(self.frame_parent_frame[frame])
+        return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -82,10 +157,7 @@ class KinematicModel:
                     f"joint '{model.names[j]}' ({model.joints[j].shortname()}) is on the chain of a measured "
                     "frame; only revolute, continuous and prismatic joints can be calibrated")
             kinds.append(kind)
-        data = model.createData()
-        pin.forwardKinematics(model, data, pin.neutral(model))
-        twists = np.array([np.array(data.joints[j].S).reshape(6) for j in chain]).reshape(len(chain), 6)
-        twists.setflags(write=False)
+        twists = _frozen(self.structure.joint_twists[list(chain)].reshape(len(chain), 6))
         set_ = object.__setattr__
         set_(self, "frame_ids", frame_ids)
         set_(self, "joint_ids", tuple(chain))
@@ -103,7 +175,29 @@ class KinematicModel:
         preference = (pin.BODY, pin.FIXED_JOINT, pin.OP_FRAME, pin.SENSOR, pin.JOINT)
         return min(ids, key=lambda i: preference.index(model.frames[i].type))
 
+    @cached_property
+    def structure(self) -> Structure:
+        """The kinematic tree (frames, joints, placements, twists) as read-only arrays."""
+        return Structure.of(self._model)
+
+    @property
+    def nq(self) -> int:
+        """Size of a Pinocchio configuration of this model."""
+        return self._model.nq
+
     # -- derived models --------------------------------------------------------------------------
+    def with_placements(self, joint_placements: Mapping[int, np.ndarray], frame_placements: Mapping[int, np.ndarray],
+                        rigid: bool = True) -> "KinematicModel":
+        """The same robot with other placements: ``joint_placements`` {joint index: (4, 4) in its
+        parent joint's frame} and ``frame_placements`` {frame index: (4, 4) in its parent joint's
+        frame}; ``rigid`` False for the paper's first-order (non-orthonormal) placements."""
+        model = self._model.copy()
+        for j, M in joint_placements.items():
+            model.jointPlacements[j] = pin.SE3(np.asarray(M, dtype=float))
+        for f, M in frame_placements.items():
+            model.frames[f].placement = pin.SE3(np.asarray(M, dtype=float))
+        return self.with_pinocchio_model(model, rigid and self.rigid)
+
     def with_pinocchio_model(self, model: pin.Model, rigid: bool = True) -> "KinematicModel":
         """The same robot description, frames and source, with other kinematic values (e.g. calibrated)."""
         return KinematicModel(self.name, self.frames, self.source_urdf, self.source, self.package_dirs, model, rigid)
@@ -193,6 +287,33 @@ class KinematicModel:
             fid = self.frame_ids[index[n]]
             out[n] = pin.updateFramePlacement(model, data, fid).homogeneous
         return out
+
+    def frame_kinematics(self, values, frame_ids, *, regressor_joints=None, joint_ids=(), other_frames=()):
+        """Pinocchio forward kinematics at chain-joint ``values`` (N, n_joints), one pass per row.
+
+        Returns the poses (N, 4, 4) of ``frame_ids`` (one frame index per row); with
+        ``regressor_joints`` the frame kinematic regressor of each row's frame in its LOCAL frame,
+        restricted to those joints' 6 columns each (N, 6, 6 * len); the world poses (N, len, 4, 4)
+        of ``joint_ids``; and those of ``other_frames`` (frame indices). Absent parts are None."""
+        Q = self.configurations(values)
+        model, data = self._model, self._model.createData()
+        N = Q.shape[0]
+        poses = np.empty((N, 4, 4))
+        columns = None if regressor_joints is None else \
+            np.array([6 * (j - 1) + c for j in regressor_joints for c in range(6)], dtype=int)
+        regressor = None if columns is None else np.empty((N, 6, columns.size))
+        joints = np.empty((N, len(joint_ids), 4, 4)) if len(joint_ids) else None
+        others = np.empty((N, len(other_frames), 4, 4)) if len(other_frames) else None
+        for n in range(N):
+            pin.forwardKinematics(model, data, Q[n])
+            poses[n] = pin.updateFramePlacement(model, data, int(frame_ids[n])).homogeneous
+            if regressor is not None:
+                regressor[n] = pin.computeFrameKinematicRegressor(model, data, int(frame_ids[n]), pin.LOCAL)[:, columns]
+            for a, j in enumerate(joint_ids):
+                joints[n, a] = data.oMi[j].homogeneous
+            for a, f in enumerate(other_frames):
+                others[n, a] = pin.updateFramePlacement(model, data, f).homogeneous
+        return poses, regressor, joints, others
 
     def product_poses(self, values, frame_ids) -> tuple[np.ndarray, np.ndarray]:
         """World poses by plain matrix products (eq. 5), valid for non-rigid placements too.

@@ -65,10 +65,9 @@ class Linearizer:
         self.measured = data.transforms if measure == "pose" else data.positions
         self.rows = len(data)
         self.k = 6 if measure == "pose" else 3
-        pm = model._model
         layout = geometry.layout
         # rows[b]: the rows block b moves
-        ancestors = [geometry.ancestors(fid) for fid in model.frame_ids]
+        ancestors = [geometry.structure.ancestors(fid) for fid in model.frame_ids]
         row_ancestors = [ancestors[i] for i in self.frame_index]
         marker_rows = {key: self.point_index == k for k, key in enumerate(self.keys)}
         unknown = [b.name for b in layout.blocks if b.kind == "marker" and b.name not in marker_rows]
@@ -82,7 +81,7 @@ class Linearizer:
         self.value_column = {j: model.joint_ids.index(j) for j in geometry.block_joint_ids if j}
         self.fixed_frames = [bf for b, bf in zip(layout.blocks, geometry.block_frames) if b.kind == "fixed"]
         self.block_joints = [j for j, b in zip(geometry.block_joint_ids, layout.blocks) if b.kind == "joint"]
-        if pm.nq == 0 or not self.rows:
+        if model.nq == 0 or not self.rows:
             raise InvalidValueError("nothing to evaluate: the model has no joints or the data no rows")
 
     def evaluate(self, model: KinematicModel, offsets: np.ndarray, registration: Registration | None = None,
@@ -105,28 +104,11 @@ class Linearizer:
 
     def _poses_pinocchio(self, model: KinematicModel, fids, with_jacobian: bool):
         """Per-row Pinocchio FK: measured-frame poses, and what the Jacobian needs."""
-        pm = model._model
-        data = pm.createData()
-        N = self.rows
-        oMg = np.empty((N, 4, 4))
         use_regressor = with_jacobian and self.jacobian_form == "regressor"
-        # the regressor's columns of the block joints only (6 per joint), in block_joints order
-        columns = np.array([6 * (j - 1) + c for j in self.block_joints for c in range(6)], dtype=int)
-        reg = np.empty((N, 6, columns.size)) if use_regressor else None
-        oMi = np.empty((N, len(self.block_joints), 4, 4)) if with_jacobian and not use_regressor else None
-        oMc = np.empty((N, len(self.fixed_frames), 4, 4)) if with_jacobian else None
-        for n in range(N):
-            pin.forwardKinematics(pm, data, self.Q[n])
-            oMg[n] = pin.updateFramePlacement(pm, data, fids[n]).homogeneous
-            if not with_jacobian:
-                continue
-            if use_regressor:
-                reg[n] = pin.computeFrameKinematicRegressor(pm, data, fids[n], pin.LOCAL)[:, columns]
-            else:
-                for a, j in enumerate(self.block_joints):
-                    oMi[n, a] = data.oMi[j].homogeneous
-            for a, c in enumerate(self.fixed_frames):
-                oMc[n, a] = pin.updateFramePlacement(pm, data, c).homogeneous
+        oMg, reg, oMi, oMc = model.frame_kinematics(
+            self.values, fids, regressor_joints=self.block_joints if use_regressor else None,
+            joint_ids=self.block_joints if with_jacobian and not use_regressor else (),
+            other_frames=self.fixed_frames if with_jacobian else ())
         return oMg, reg, oMi, oMc
 
     def _poses_products(self, model: KinematicModel, fids):
@@ -134,11 +116,10 @@ class Linearizer:
         if self.jacobian_form != "adjoint":
             raise InvalidValueError("a first-order (non-rigid) model needs the adjoint Jacobian (jacobian='adjoint'); "
                                     "Pinocchio's regressor assumes rigid placements")
-        pm = model._model
+        s = model.structure
         oMi_all, oMg = model.product_poses(self.values, fids)
         oMi = oMi_all[:, self.block_joints] if self.block_joints else np.empty((self.rows, 0, 4, 4))
-        placement = [pm.frames[c].placement.homogeneous for c in self.fixed_frames]
-        oMc = np.stack([oMi_all[:, pm.frames[c].parentJoint] @ P for c, P in zip(self.fixed_frames, placement)],
+        oMc = np.stack([oMi_all[:, s.frame_parent_joint[c]] @ s.frame_placements[c] for c in self.fixed_frames],
                        axis=1) if self.fixed_frames else np.empty((self.rows, 0, 4, 4))
         return oMg, None, oMi, oMc
 

@@ -53,10 +53,9 @@ def test_a_name_shared_by_a_link_and_a_joint_means_the_link():
       <joint name="gripper" type="revolute"><parent link="base"/><child link="gripper"/><origin xyz="0 0 0.1"/>
         <axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>"""
     from modcal_pin.model import from_urdf_text
-    import pinocchio as pin
 
     model = from_urdf_text(text, ["gripper"])
-    assert model._model.frames[model.frame_ids[0]].type == pin.BODY
+    assert model.structure.frame_kinds[model.frame_ids[0]] == "body"
     assert error_layout(model).size == 6
     with pytest.raises(UnknownNameError, match="not a fixed joint"):
         error_layout(arm("ur10"), fixed_joints=["elbow_joint"])

@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from ..model import KinematicModel
+from ..model import FRAME_KINDS, KinematicModel
 
 FOV_DEG = 40.0
 VIEW_DIRECTION = np.array([1.0, -1.3, 0.8]) / np.linalg.norm([1.0, -1.3, 0.8])  # camera side
@@ -18,9 +18,9 @@ VIEW_DIRECTION = np.array([1.0, -1.3, 0.8]) / np.linalg.norm([1.0, -1.3, 0.8])  
 
 def floor_height(parts, poses, model: KinematicModel) -> float:
     """Where the robot stands: the bottom of its root link's visuals (z = 0 without any)."""
-    pm = model._model
+    s = model.structure
     bottoms = [float(np.min((T[:3, :3] @ p.corners.T)[2] + T[2, 3])) for p, T in zip(parts, poses)
-               if pm.frames[pm.getFrameId(*p.frame)].parentJoint == 0]
+               if s.frame_parent_joint[s.frame(p.frame[0], FRAME_KINDS[p.frame[1]])] == 0]
     return min(bottoms) if bottoms else 0.0
 
 
