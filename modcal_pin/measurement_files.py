@@ -252,7 +252,7 @@ def _parse(text, length_unit, angle_unit, prismatic_joints, columns, markers, si
     positions = np.array(positions).reshape(n * k, 3) * LENGTH_UNITS[length_unit]
     if length_unit == "m" and np.max(np.abs(positions)) > 50.0:
         raise InvalidValueError(f"measured positions reach {np.max(np.abs(positions)):g} m; they look like "
-                                "millimetres (files are in metres; use --units mm)")
+                                "millimetres (files are in metres; read them with length_unit=\"mm\")")
     rotations = _rotations(orients, points, angle_unit, label) if orients else None
     sigma = None
     if sigmas:
@@ -286,7 +286,7 @@ def _rotations(values: list, points, angle_unit: str, label: dict) -> np.ndarray
             worst = np.unravel_index(np.argmax(np.abs(v)), v.shape)
             if angle_unit == "rad" and abs(v[worst]) > 2 * math.pi + 1e-6:
                 raise InvalidValueError(f"row {worst[0] + 1}, column {label[columns[worst[1]]]}: {v[worst]:g} rad; "
-                                        f"angles ({names}) look like degrees (use --angle-units deg)")
+                                        f"angles ({names}) look like degrees (read them with angle_unit=\"deg\")")
             rotations.append(rpy_to_matrix(v * ANGLE_UNITS[angle_unit]))
     return np.stack(rotations, axis=1).reshape(-1, 3, 3)
 

@@ -106,8 +106,8 @@ class MeasurementSet:
         if measure == self.measure:
             return self
         if measure == "pose":
-            raise InvalidValueError("cannot calibrate with full poses: the data hold positions only (no "
-                                    "qx, qy, qz, qw or roll, pitch, yaw columns); use --measure position")
+            raise InvalidValueError("full poses were asked for, but the data hold positions only (no "
+                                    "qx, qy, qz, qw or roll, pitch, yaw columns); use measure=\"position\"")
         return self._with(self.positions, None, self.position_sigma)
 
     def subset(self, rows) -> "MeasurementSet":
@@ -151,10 +151,10 @@ class MeasurementSet:
             worst = float(np.max(np.abs(values[:, k]))) if len(values) else 0.0
             if kind in ("revolute", "continuous") and worst > 4 * math.pi:
                 raise InvalidValueError(f"joint {joints[k]!r} reaches {worst:g} rad; values look like degrees "
-                                        "(joint columns are radians; use --angle-units deg)")
+                                        "(joint columns are radians; read them with angle_unit=\"deg\")")
             if kind == "prismatic" and worst > 50.0:
                 raise InvalidValueError(f"prismatic joint {joints[k]!r} reaches {worst:g} m; values look like "
-                                        "millimetres (use --units mm)")
+                                        "millimetres (read them with length_unit=\"mm\")")
         return values
 
     def frame_index_for(self, measured_frames) -> np.ndarray:

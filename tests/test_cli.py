@@ -92,6 +92,18 @@ def test_bad_inputs_exit_1_with_one_line(simulated, tmp_path, capsys):
         assert err.count("\n") == 1 and err.startswith("modcal: error: ") and "Traceback" not in err, err
 
 
+def test_library_parameters_are_named_as_flags_on_the_command_line(simulated, tmp_path, capsys):
+    data = read_csv(simulated / "data.csv")
+    lines = ["x,y,z," + ",".join(data.joint_names)]
+    lines += [",".join(repr(float(v)) for v in list(p * 1e3) + list(q)) for p, q in zip(data.positions, data.joint_values)]
+    (tmp_path / "mm.csv").write_text("\n".join(lines) + "\n")
+    code, _, err = run(capsys, "calibrate", "ur10", tmp_path / "mm.csv", "--tool", "tool0")
+    assert code == 1 and "--units mm" in err and "length_unit" not in err
+    code, _, err = run(capsys, "calibrate", "ur10", tmp_path / "mm.csv", "--tool", "tool0", "--units", "mm",
+                       "--measure", "pose")
+    assert code == 1 and "--measure position" in err
+
+
 def test_a_frame_without_a_mount_gets_no_tool_block_and_a_note(tmp_path, capsys):
     code, out, err = run(capsys, "simulate", "z1", "--tool", "link06", "--poses", "30", "-o", tmp_path / "z1.csv")
     assert code == 0 and "no tool block" in err and "(42 error parameters)" in out   # 6 x 7, no tool block

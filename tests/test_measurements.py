@@ -42,7 +42,7 @@ def test_frame_column_and_positions_only(tmp_path):
     assert list(back.frame_index_for(["f2", "f1"])) == [1, 0]
     with pytest.raises(UnknownNameError, match=r"\['f2'\].*not measured"):
         back.frame_index_for(["f1"])
-    with pytest.raises(InvalidValueError, match="positions only.*--measure position"):
+    with pytest.raises(InvalidValueError, match='positions only.*measure="position"'):
         back.as_measure("pose")
     one = MeasurementSet(("a",), [[0.1]], [[1, 2, 3]])
     with pytest.raises(InvalidValueError, match="several frames.*'frame' column"):
@@ -66,7 +66,7 @@ def test_units_are_converted_at_the_edge():
     ("j1,x,y,z\n0,0,0,0\nabc,0,0,0\n", r"row 2, column 'j1': 'abc' is not a number"),
     ("j1,x,y,z\nnan,0,0,0\n", r"row 1, column 'j1': 'nan' is not a finite number"),
     (HEADER + "0,0,0,0,0,0,0,0,2\n", "norm 2.*unit quaternion"),
-    ("j1,x,y,z\n0,1200,0,0\n", "look like millimetres.*--units mm"),
+    ("j1,x,y,z\n0,1200,0,0\n", 'look like millimetres.*length_unit="mm"'),
     ("j1,x,y,z,frame\n0,0,0,0,\n", "empty 'frame'"),
 ])
 def test_bad_files_get_clear_errors(text, message):

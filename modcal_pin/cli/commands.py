@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import logging
+import re
 import sys
 import time
 import traceback
@@ -331,6 +332,16 @@ COMMANDS = {"aim2urdf": run_aim2urdf, "simulate": run_simulate, "calibrate": run
             "demo": run_demo_command}
 
 
+# library messages name parameters; on the command line they are these flags
+FLAGS = {"length_unit": "--units", "angle_unit": "--angle-units", "measure": "--measure"}
+_PARAMETER = re.compile(r'\b(' + "|".join(FLAGS) + r')="([^"]*)"')
+
+
+def in_flags(message: str) -> str:
+    """A library message with its parameter settings (``length_unit="mm"``) as command-line flags."""
+    return _PARAMETER.sub(lambda m: f"{FLAGS[m.group(1)]} {m.group(2)}", message)
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     try:
@@ -343,7 +354,7 @@ def main(argv=None) -> int:
     except ModcalError as err:
         if args.verbose:
             traceback.print_exc()
-        print(f"modcal: error: {err}", file=sys.stderr)
+        print(f"modcal: error: {in_flags(str(err))}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print("modcal: interrupted", file=sys.stderr)
