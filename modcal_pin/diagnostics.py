@@ -31,7 +31,8 @@ class ErrorStats:
     max_orientation_rad: float | None = None
 
     def as_dict(self) -> dict:
-        out = {"n": self.n, "rms_position_m": self.rms_position_m, "max_position_m": self.max_position_m}
+        out: dict[str, float | None] = {"n": self.n, "rms_position_m": self.rms_position_m,
+                                        "max_position_m": self.max_position_m}
         if self.rms_orientation_rad is not None:
             out["rms_orientation_rad"] = self.rms_orientation_rad
             out["max_orientation_rad"] = self.max_orientation_rad
@@ -41,11 +42,11 @@ class ErrorStats:
 def error_stats(predicted: np.ndarray, data: MeasurementSet, measure: str) -> ErrorStats:
     """Position and orientation errors of predicted transforms (N, 4, 4) against measurements."""
     dpos = np.linalg.norm(data.positions - predicted[:, :3, 3], axis=1)
-    stats = dict(n=len(data), rms_position_m=float(np.sqrt(np.mean(dpos ** 2))), max_position_m=float(dpos.max()))
-    if measure == "pose":
-        angle = rotation_angle(np.swapaxes(predicted[:, :3, :3], 1, 2) @ data.rotations)
-        stats.update(rms_orientation_rad=float(np.sqrt(np.mean(angle ** 2))), max_orientation_rad=float(angle.max()))
-    return ErrorStats(**stats)
+    rms, worst = float(np.sqrt(np.mean(dpos ** 2))), float(dpos.max())
+    if measure != "pose" or data.rotations is None:
+        return ErrorStats(len(data), rms, worst)
+    angle = rotation_angle(np.swapaxes(predicted[:, :3, :3], 1, 2) @ data.rotations)
+    return ErrorStats(len(data), rms, worst, float(np.sqrt(np.mean(angle ** 2))), float(angle.max()))
 
 
 def predict(model: KinematicModel, data: MeasurementSet, registration: Registration | None = None) -> np.ndarray:

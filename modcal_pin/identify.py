@@ -27,7 +27,7 @@ from .diagnostics import (NEGLIGIBLE, Combination, ErrorStats, Outlier, error_st
                           null_space_combinations)
 from .error_model import ErrorGeometry, ErrorLayout, ErrorParameters, registration_blocks
 from .exceptions import InvalidValueError, ModcalError
-from .residuals import FRAMES, JACOBIANS, Linearizer
+from .residuals import FRAMES, JACOBIANS, Linearization, Linearizer
 from .measurements import MEASURES, MeasurementSet
 from .model import KinematicModel
 from .objective import LOSSES, residual_weights
@@ -276,7 +276,7 @@ def _result(solver: Solver, state: State, summary: dict, model, data, layout, me
     reg_std = {names[i]: float(std_full[i]) for i in np.flatnonzero(full.is_registration)}
     outliers = find_outliers(state.lin.residuals, solver.objective.w, state.lin.predicted, data, measure,
                              solver.linearizer.keys, solver.linearizer.point_index)
-    J = state.lin.jacobian[:, :3, :]   # position rows (pose data: in the marker frame; the norm is the same)
+    J = _jacobian(state.lin)[:, :3, :]   # position rows (pose data: in the marker frame; the norm is the same)
     position_std = np.sqrt(np.maximum(np.einsum("nij,jk,nik->n", J, cov, J), 0.0))
     return CalibrationResult(
         nominal=model, calibrated=state.model, layout=layout,
@@ -312,11 +312,17 @@ def predicted_position_std(result: CalibrationResult, values, frame: str | None 
     offsets = np.array([o for b, o in zip(result.full_layout.blocks, result.block_offsets)
                         if b.kind != "marker" or b.name in keys])
     geometry = ErrorGeometry(result.nominal, layout)
-    registration = Registration(result.registration.base, keys, [result.registration.marker(k) for k in keys])
-    lin = Linearizer(geometry, probe, "position").evaluate(model, offsets, registration)
+    registration = Registration(result.registration.base, keys, np.array([result.registration.marker(k) for k in keys]))
+    J = _jacobian(Linearizer(geometry, probe, "position").evaluate(model, offsets, registration))
     cov = result.covariance[np.ix_(columns, columns)]
-    variance = np.einsum("nij,jk,nik->ni", lin.jacobian, cov, lin.jacobian)
+    variance = np.einsum("nij,jk,nik->ni", J, cov, J)
     return np.sqrt(np.maximum(variance, 0.0))
+
+
+def _jacobian(lin: Linearization) -> np.ndarray:
+    if lin.jacobian is None:
+        raise ModcalError("internal: a linearisation without its Jacobian")
+    return lin.jacobian
 
 
 def _frozen(array: np.ndarray) -> np.ndarray:

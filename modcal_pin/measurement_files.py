@@ -85,7 +85,7 @@ def _orientation(names: set, suffix: str, label) -> tuple[str, ...] | None:
 def _layout(header: list[str], markers) -> tuple[list, set]:
     """The measured points of a header: [(label or None, position columns, orientation columns)], claimed names."""
     names = set(header)
-    indexed = {}
+    indexed: dict[int, list[str]] = {}
     for h in header:
         match = INDEXED_COLUMN.match(h)
         if match:
@@ -110,7 +110,7 @@ def _layout(header: list[str], markers) -> tuple[list, set]:
     if numbers != list(range(1, len(numbers) + 1)):
         raise InvalidValueError(f"indexed markers are numbered {numbers}; they must be numbered contiguously from 1 "
                                 "(x1, y1, z1, then x2, y2, z2, ...)")
-    points = []
+    points: list[tuple[str | None, tuple[str, ...], tuple[str, ...] | None]] = []
     for i in numbers:
         missing = [f"{c}{i}" for c in POSITION_COLUMNS if f"{c}{i}" not in names]
         if missing:
@@ -121,7 +121,7 @@ def _layout(header: list[str], markers) -> tuple[list, set]:
         absent = [m for m in markers if m not in numbers]
         if absent:
             raise InvalidValueError(f"selected marker(s) {absent} are not in the file; available markers: {numbers}")
-        points = [p for p in points if int(p[0]) in markers]
+        points = [p for p in points if int(str(p[0])) in markers]
     with_orientation = [p[0] for p in points if p[2] is not None]
     if with_orientation and len(with_orientation) < len(points):
         raise InvalidValueError(f"markers {with_orientation} have orientation columns but markers "
@@ -141,7 +141,7 @@ def _rename(header: list[str], columns) -> tuple[list[str], dict]:
     for canonical, name in columns.items():
         if not isinstance(canonical, str) or not canonical.strip() or not isinstance(name, str) or not name.strip():
             raise InvalidValueError(f"column mapping {canonical!r}: {name!r}; names must be non-empty strings")
-    renames = {}
+    renames: dict[str, str] = {}
     for canonical, name in columns.items():
         name = name.strip()
         if name not in header:
@@ -249,9 +249,9 @@ def _parse(text, length_unit, angle_unit, prismatic_joints, columns, markers, si
         if MARKER_COLUMN in col:
             marker_labels.append(labels(row, number, MARKER_COLUMN))
     n, k = len(joints), len(points)
-    positions = np.array(positions).reshape(n * k, 3) * LENGTH_UNITS[length_unit]
-    if length_unit == "m" and np.max(np.abs(positions)) > 50.0:
-        raise InvalidValueError(f"measured positions reach {np.max(np.abs(positions)):g} m; they look like "
+    measured = np.array(positions).reshape(n * k, 3) * LENGTH_UNITS[length_unit]
+    if length_unit == "m" and np.max(np.abs(measured)) > 50.0:
+        raise InvalidValueError(f"measured positions reach {np.max(np.abs(measured)):g} m; they look like "
                                 "millimetres (files are in metres; read them with length_unit=\"mm\")")
     rotations = _rotations(orients, points, angle_unit, label) if orients else None
     sigma = None
@@ -266,7 +266,7 @@ def _parse(text, length_unit, angle_unit, prismatic_joints, columns, markers, si
                       for j in joint_names])
     if k > 1:
         marker_labels = [p[0] for p in points] * n
-    return MeasurementSet(tuple(joint_names), np.repeat(values * scale, k, axis=0), positions, rotations,
+    return MeasurementSet(tuple(joint_names), np.repeat(values * scale, k, axis=0), measured, rotations,
                           tuple(f for f in frames for _ in range(k)), tuple(marker_labels), sigma)
 
 
@@ -314,7 +314,7 @@ def read_column_map(path) -> dict:
     if unknown:
         raise InvalidValueError(f"column-mapping file {str(path)!r}: unknown key {unknown[0]!r}; allowed: "
                                 f"{list(COLUMN_MAP_KEYS)}")
-    out = {}
+    out: dict[str, object] = {}
     try:
         if "columns" in content:
             columns = content["columns"]

@@ -138,12 +138,15 @@ class Linearizer:
         G = registration.base
         marker_inv = np.linalg.inv(registration.markers)[self.point_index]
         # T_pred^-1 T_device_base = T_frame_marker^-1 T_base_frame^-1, per row
-        to_local = None if world else np.linalg.inv(predicted) @ G
+        to_local = np.linalg.inv(predicted) @ G
         joint_slot = {j: a for a, j in enumerate(self.block_joints)}
         fixed_slot = {c: a for a, c in enumerate(self.fixed_frames)}
 
         def columns(W):  # block frame at base-frame pose W -> Ad(G W) (world) or Ad(T_pred^-1 G W) (local)
             return adjoint(G @ W) if world else adjoint(to_local @ W)
+
+        oMi = np.empty((N, 0, 4, 4)) if oMi is None else oMi
+        oMc = np.empty((N, 0, 4, 4)) if oMc is None else oMc
 
         J6 = np.zeros((N, 6, layout.size))
         for k, (b, sl) in enumerate(zip(layout.blocks, layout.slices)):

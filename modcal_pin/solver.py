@@ -55,7 +55,7 @@ class Solver:
     def registration(self, T: np.ndarray) -> Registration:
         keys = self.linearizer.keys
         markers = [T[self.marker_blocks[key]] if key in self.marker_blocks else np.eye(4) for key in keys]
-        return Registration(np.eye(4) if self.base_block is None else T[self.base_block], keys, markers)
+        return Registration(np.eye(4) if self.base_block is None else T[self.base_block], keys, np.array(markers))
 
     def state(self, T: np.ndarray, off: np.ndarray) -> State:
         model = self.geometry.build(T, off, rigid=not self.first_order)

@@ -65,8 +65,9 @@ def parse_port(value, where: str = "") -> Port | None:
             parts = [(match.group(1) or "+") + match.group(2).lower(), (match.group(3) or "+") + match.group(4).lower()]
     elif isinstance(value, (list, tuple)) and len(value) == 2 and all(isinstance(v, str) for v in value):
         axes = [_AXIS.match(v) for v in value]
-        if all(axes):
-            parts = [(m.group(1) or "+") + m.group(2).lower() for m in axes]
+        matched = [m for m in axes if m is not None]
+        if len(matched) == 2:
+            parts = [(m.group(1) or "+") + m.group(2).lower() for m in matched]
     if parts is None:
         raise InvalidValueError(f"{prefix}port vector {value!r} is malformed; expected {PORT_HELP}")
     if parts[0][1] == parts[1][1]:
@@ -245,14 +246,16 @@ class Assembly:
 
     @staticmethod
     def _path(adjacency, start: int, goal: int) -> list[int]:
-        previous, queue = {start: None}, deque([start])
+        previous: dict[int, int | None] = {start: None}
+        queue = deque([start])
         while queue:
             u = queue.popleft()
             for v, _ in adjacency[u]:
                 if v not in previous:
                     previous[v] = u
                     queue.append(v)
-        path, node = [], goal
+        path: list[int] = []
+        node: int | None = goal
         while node is not None:
             path.append(node)
             node = previous[node]

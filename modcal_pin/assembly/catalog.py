@@ -329,7 +329,7 @@ def _shapes(spec, where: str) -> tuple[Shape, ...]:
         here = f"{where}: geometry[{k}]"
         if not isinstance(item, dict):
             raise InvalidValueError(f"{here} must be a mapping with 'shape: box|cylinder|sphere'")
-        kind = item.get("shape")
+        kind = str(item.get("shape"))
         extra = {"box": {"size"}, "cylinder": {"radius", "length"}, "sphere": {"radius"}}.get(kind)
         if extra is None:
             raise InvalidValueError(f"{here}: shape {kind!r}; allowed: box, cylinder, sphere")

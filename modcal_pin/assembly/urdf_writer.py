@@ -37,7 +37,7 @@ class Shape:
     kind: str
     size: tuple[float, ...]
     origin: np.ndarray = field(default_factory=lambda: np.eye(4))
-    rgba: tuple[float, float, float, float] = (0.7, 0.7, 0.7, 1.0)
+    rgba: tuple[float, ...] = (0.7, 0.7, 0.7, 1.0)
 
 
 @dataclass(frozen=True)
@@ -45,7 +45,7 @@ class Inertial:
     """Mass [kg], centre of mass [m] in the link frame, inertia [kg m^2] about the COM (3, 3)."""
 
     mass: float
-    com: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    com: tuple[float, ...] = (0.0, 0.0, 0.0)
     inertia: np.ndarray = field(default_factory=lambda: np.eye(3) * 1e-3)
 
 

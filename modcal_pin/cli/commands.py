@@ -209,7 +209,7 @@ def run_calibrate(args) -> int:
     report = report_dict(result, validation, {"calibration_hash": digest})
     for path, text in ((args.output, urdf_text), (args.overlay, overlay),
                        (args.report, json.dumps(report, indent=2) + "\n")):
-        if path:
+        if path and text is not None:
             write_atomic(path, text)
     print(f"{model.name}: {result.n_identifiable} of {result.full_layout.size} parameters identifiable "
           f"({result.full_layout.is_registration.sum()} of them registration), {result.iterations} iterations, "
@@ -233,7 +233,7 @@ def _report_registration(path: str) -> Registration:
         with open(path, encoding="utf-8") as handle:
             section = json.load(handle)["registration"]
         return Registration(np.array(section["base"]["matrix"]), tuple(section["markers"]),
-                            [np.array(m["matrix"]) for m in section["markers"].values()])
+                            np.array([m["matrix"] for m in section["markers"].values()]))
     except (OSError, ValueError, KeyError, TypeError) as err:
         raise ModcalError(f"--registration {path!r}: not a modcal calibrate report with a 'registration' section "
                           f"({type(err).__name__}: {err})") from None

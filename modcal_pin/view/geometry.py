@@ -38,7 +38,7 @@ class Part:
     vertices: np.ndarray | None = None
     faces: np.ndarray | None = None
     rgba: tuple[float, float, float, float] = (0.7, 0.7, 0.7, 1.0)
-    corners: np.ndarray = field(default=None, repr=False)   # (8, 3) local bounding box
+    corners: np.ndarray = field(default_factory=lambda: np.zeros((8, 3)), repr=False)   # (8, 3) local bounding box
 
 
 def box_corners(lo, hi) -> np.ndarray:
@@ -48,6 +48,8 @@ def box_corners(lo, hi) -> np.ndarray:
 
 def _resolved_urdf(model: KinematicModel) -> tuple[str, tuple[str, ...]]:
     """The URDF text with every mesh URI made an absolute path; visuals whose mesh is missing removed."""
+    if model.source_urdf is None:
+        raise InvalidValueError("the robot was not loaded from a URDF, so there are no visuals to draw")
     try:
         root = etree.fromstring(model.source_urdf.encode("utf-8"))
     except etree.XMLSyntaxError as err:
@@ -99,8 +101,8 @@ def robot_parts(model: KinematicModel) -> tuple[list[Part], tuple[str, ...]]:
             r = float(geo.radius)
             parts.append(Part(kind="sphere", size=(r,), corners=box_corners([-r] * 3, [r] * 3), **common))
         elif isinstance(geo, coal.Cylinder):
-            r, h = float(geo.radius), float(geo.halfLength)
-            parts.append(Part(kind="cylinder", size=(r, 2 * h), corners=box_corners([-r, -r, -h], [r, r, h]),
+            r, half = float(geo.radius), float(geo.halfLength)
+            parts.append(Part(kind="cylinder", size=(r, 2 * half), corners=box_corners([-r, -r, -half], [r, r, half]),
                                **common))
         elif isinstance(geo, coal.BVHModelBase) and geo.num_tris > 0:
             vertices = np.asarray(geo.vertices(), dtype=float)      # already scaled by <mesh scale>

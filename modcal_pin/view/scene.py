@@ -139,8 +139,8 @@ class ViewInfo:
     magnification: float
     exaggeration: float
     max_residual_m: float | None
-    camera_position: tuple[float, float, float]
-    camera_target: tuple[float, float, float]
+    camera_position: tuple[float, ...]
+    camera_target: tuple[float, ...]
     missing_meshes: tuple[str, ...] = ()
     html_path: str | None = None
     png_path: str | None = None
@@ -251,6 +251,25 @@ def _measured_and_predicted(predictor: KinematicModel, data: MeasurementSet, reg
     return points @ to_root[:3, :3].T + to_root[:3, 3], (poses @ markers)[:, :3, 3]
 
 
+def _residual_arrows(predictor: KinematicModel, data: MeasurementSet | None, options: ViewOptions,
+                     robot_points: np.ndarray):
+    """Measured points (N, 3), residual arrows from the predictions (starts, ends), the residual
+    magnification and the largest residual [m] (None without data)."""
+    if data is None:
+        empty = np.zeros((0, 3))
+        return empty, empty, empty, 1.0, None
+    points, predicted = _measured_and_predicted(predictor, data, options.registration)
+    residuals = points - predicted
+    max_residual = float(np.max(np.linalg.norm(residuals, axis=1)))
+    size = half_diagonal(np.vstack([robot_points, points]))
+    magnification = 1.0
+    if options.magnification is not None:
+        magnification = float(options.magnification)
+    elif max_residual > 0:
+        magnification = nice_floor(max(1.0, 0.1 * size / max_residual))
+    return points, predicted, predicted + magnification * residuals, magnification, max_residual
+
+
 def prepare_scene(nominal: KinematicModel, calibrated: KinematicModel | None = None,
                   data: MeasurementSet | None = None, options: ViewOptions = ViewOptions()) -> Scene:
     """Check the input and compute the view (geometry, poses, points, camera) without drawing it."""
@@ -279,28 +298,14 @@ def prepare_scene(nominal: KinematicModel, calibrated: KinematicModel | None = N
         ghost_poses = part_poses(parts, ghost, values, "calibrated") if parts else None
         ghost_skeleton = None if parts else skeleton(ghost, values)
 
-    robot_points = [(T[:3, :3] @ p.corners.T).T + T[:3, 3]
-                    for poses in (nominal_poses, ghost_poses or []) for p, T in zip(parts, poses)]
+    pieces = [(T[:3, :3] @ p.corners.T).T + T[:3, 3]
+              for poses in (nominal_poses, ghost_poses or []) for p, T in zip(parts, poses)]
     for segments in (nominal_skeleton, ghost_skeleton):
-        robot_points += [np.array(s) for s in segments or []]
-    robot_points = np.vstack(robot_points)
+        pieces += [np.array(s) for s in segments or []]
+    robot_points = np.vstack(pieces)
     skeleton_radius = 0.02 * half_diagonal(robot_points)
-
-    points = np.zeros((0, 3))
-    starts = ends = np.zeros((0, 3))
-    magnification, max_residual = 1.0, None
-    if data is not None:
-        points, predicted = _measured_and_predicted(calibrated if calibrated is not None else nominal, data,
-                                                    options.registration)
-        residuals = points - predicted
-        max_residual = float(np.max(np.linalg.norm(residuals, axis=1)))
-    size = half_diagonal(np.vstack([robot_points, points]))
-    if data is not None:
-        if options.magnification is not None:
-            magnification = float(options.magnification)
-        elif max_residual > 0:
-            magnification = nice_floor(max(1.0, 0.1 * size / max_residual))
-        starts, ends = predicted, predicted + magnification * residuals
+    points, starts, ends, magnification, max_residual = _residual_arrows(
+        calibrated if calibrated is not None else nominal, data, options, robot_points)
     everything = np.vstack([robot_points, points, ends])
     grid = floor_grid(everything, floor_height(parts, nominal_poses, nominal))   # not framed: may run out of the picture
     centre, offset, distance = frame_camera(everything, options.width / options.height)
@@ -311,7 +316,7 @@ def prepare_scene(nominal: KinematicModel, calibrated: KinematicModel | None = N
         camera_position=tuple(float(v) for v in centre + offset), camera_target=tuple(float(v) for v in centre),
         missing_meshes=missing)
     return Scene(info, parts, nominal_poses, ghost_poses, nominal_skeleton, ghost_skeleton, skeleton_radius,
-                 points, starts, ends, 0.006 * size, grid, centre, offset,
+                 points, starts, ends, 0.006 * half_diagonal(np.vstack([robot_points, points])), grid, centre, offset,
                  (max(1e-3, distance / 500), max(100.0, 20 * distance)), options)
 
 
