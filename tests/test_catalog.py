@@ -82,6 +82,13 @@ def test_templates_ship_inside_the_wheel_and_are_found_there(tmp_path):
     shipped = {n.rsplit("/", 1)[1] for n in names if n.startswith("modcal_pin/urdf_templates/")}
     assert {f"{t}.yaml" for t in MODULES + CONNECTORS} | {"README.md"} <= shipped
     assert not any(n.startswith("urdf_templates/") for n in names)
+    assert "modcal_pin/py.typed" in names and "modcal_pin/view/scene.py" in names   # typed; subpackages shipped
+    metadata = next(n for n in names if n.endswith(".dist-info/METADATA"))
+    version = next(line.split(":", 1)[1].strip() for line in (tmp_path / "site" / metadata).read_text().splitlines()
+                   if line.startswith("Version:"))
+    import modcal_pin
+
+    assert version == modcal_pin.__version__   # one source for the version
     # import the unpacked wheel (not the editable checkout) and compile an example with its catalog
     script = textwrap.dedent(f"""
         import modcal_pin, pathlib

@@ -69,6 +69,18 @@ class DemoResult:
     view: ViewInfo | None
 
 
+def _png_wanted(png: bool | None, say: Callable[[str], None]) -> bool:
+    """Whether to render the PNG: as asked (failing now when Chromium is missing), else when it is installed."""
+    if png is None:
+        if chromium_available():
+            return True
+        say("Chromium is not installed (apt-get install chromium): no PNG, the HTML view is written")
+        return False
+    if png:
+        find_chromium()   # fail before doing anything if the PNG cannot be rendered
+    return png
+
+
 def run_demo(out_dir, seed: int = 0, png: bool | None = None,
              progress: Callable[[str], None] | None = None) -> DemoResult:
     """Run the demo into folder ``out_dir`` (created if missing). ``png``: True renders the PNG with
@@ -79,12 +91,7 @@ def run_demo(out_dir, seed: int = 0, png: bool | None = None,
         out.mkdir(parents=True, exist_ok=True)
     except OSError as err:
         raise ModcalError(f"cannot create the demo folder {str(out)!r}: {err}") from None
-    if png is None:
-        png = chromium_available()
-        if not png:
-            say("Chromium is not installed (apt-get install chromium): no PNG, the HTML view is written")
-    elif png:
-        find_chromium()   # fail before doing anything if the PNG cannot be rendered
+    png = _png_wanted(png, say)
     files = {name: out / name for name in ("scara_aim.yaml", "scara.urdf", "truth.urdf", "data.csv", "valid.csv",
                                           "calibrated.urdf", "overlay.yaml", "report.json", "view.html", "view.png")}
     rng = np.random.default_rng(seed)

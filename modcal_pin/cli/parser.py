@@ -101,13 +101,24 @@ def build_parser() -> argparse.ArgumentParser:
         epilog="Run 'modcal COMMAND --help' for the options and examples of each command.")
     parser.add_argument("--verbose", action="store_true", help="log progress and show tracebacks of errors")
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    _add_aim2urdf_command(commands)
+    _add_simulate_command(commands)
+    _add_calibrate_command(commands)
+    _add_view_command(commands)
+    _add_demo_command(commands)
+    _add_evaluate_command(commands)
+    return parser
 
+
+def _add_aim2urdf_command(commands) -> None:
     aim = commands.add_parser("aim2urdf", help="compile an AIM assembly file into a URDF",
                               epilog=EPILOG_AIM2URDF, formatter_class=argparse.RawDescriptionHelpFormatter)
     aim.add_argument("aim", metavar="AIM.yaml", help="assembly incidence matrix (YAML or JSON, see README)")
     aim.add_argument("-o", "--output", required=True, metavar="URDF", help="URDF file to write")
     aim.add_argument("--catalog", metavar="DIR", help="module catalog folder (default: the packaged one)")
 
+
+def _add_simulate_command(commands) -> None:
     sim = commands.add_parser("simulate", help="simulate measurements of a robot with random kinematic errors",
                               epilog=EPILOG_SIMULATE, formatter_class=argparse.RawDescriptionHelpFormatter)
     _add_robot_arguments(sim)
@@ -130,6 +141,8 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--validation-out", metavar="CSV", help="file for the held-out measurements")
     sim.add_argument("-o", "--output", required=True, metavar="CSV", help="measurement file to write")
 
+
+def _add_calibrate_command(commands) -> None:
     cal = commands.add_parser("calibrate", help="identify the kinematic errors from measurements",
                               epilog=EPILOG_CALIBRATE, formatter_class=argparse.RawDescriptionHelpFormatter)
     _add_robot_arguments(cal)
@@ -155,6 +168,8 @@ def build_parser() -> argparse.ArgumentParser:
     cal.add_argument("--report", metavar="JSON", help="report to write (JSON)")
     cal.add_argument("--overlay", metavar="YAML", help="per-joint origin changes to write (YAML, UR style)")
 
+
+def _add_view_command(commands) -> None:
     view = commands.add_parser("view", help="show nominal and calibrated robots, measurements and residuals "
                                "(meshcat: live, HTML or PNG)", epilog=EPILOG_VIEW,
                                formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -177,6 +192,8 @@ def build_parser() -> argparse.ArgumentParser:
     view.add_argument("--serve-for", type=float, default=None, metavar="S",
                       help="without --html/--png: keep the live server S seconds (default: until Ctrl-C)")
 
+
+def _add_demo_command(commands) -> None:
     demo = commands.add_parser("demo", help="the paper's SCARA from its AIM through calibration to a PNG, offline",
                                epilog=EPILOG_DEMO, formatter_class=argparse.RawDescriptionHelpFormatter)
     demo.add_argument("--out", default="modcal_demo", metavar="DIR", help="output folder (default ./modcal_demo)")
@@ -186,6 +203,8 @@ def build_parser() -> argparse.ArgumentParser:
                      help="require the PNG (default: rendered when Chromium is installed)")
     png.add_argument("--no-png", dest="png", action="store_false", help="skip the PNG")
 
+
+def _add_evaluate_command(commands) -> None:
     ev = commands.add_parser("evaluate", help="score a robot model on measurements (e.g. a calibrated URDF on "
                              "held-out data)", epilog=EPILOG_EVALUATE, formatter_class=argparse.RawDescriptionHelpFormatter)
     _add_robot_arguments(ev)
@@ -199,4 +218,3 @@ def build_parser() -> argparse.ArgumentParser:
                               help="fit the device frame and markers to the data first (the robot is kept)")
     _add_data_unit_arguments(ev)
     ev.add_argument("--json", action="store_true", help="print the figures as JSON")
-    return parser
