@@ -123,7 +123,7 @@ def test_pinocchio_fk_at_the_table_angles_equals_the_paper(case, file):
     assert len(compiled.leaf_frames) == 1
     T = model.frame_placements(table_values(PAPER[case]))[0]
     paper = si(PAPER[case]["paper_nominal"])
-    # the paper prints 6 decimals of rotation and 3 of millimetres (NOTES section 8)
+    # the paper prints 6 decimals of rotation and 3 of millimetres: that is the precision to match
     assert np.abs(T[:3, :3] - paper[:3, :3]).max() < 1e-6
     assert np.abs(T[:3, 3] - paper[:3, 3]).max() < 1e-3 * 1e-3
 

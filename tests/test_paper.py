@@ -1,4 +1,11 @@
-"""Chen & Yang 1997, Examples 1 and 2, reproduced (tolerances: paper/NOTES.md section 8)."""
+"""Chen & Yang 1997, Examples 1 and 2, reproduced.
+
+Tolerances: the paper prints rotations with 6 decimals and positions with 3 decimals of a
+millimetre, so Example 1 and the nominal and measured poses are checked to 1e-6 and 1e-3 mm.
+Example 2's calibration pose set is not printed, and its calibrated pose and identified
+parameters can only be matched to the spread that the choice of poses causes. See the tests
+below and README, "The paper, reproduced"; the equations are in docs/math.md.
+"""
 
 import numpy as np
 import pytest
@@ -45,7 +52,7 @@ def test_nominal_and_measured_poses_match_the_tables(paper_cases, key):
     assert rot <= 1e-6
     if key == "example1":
         assert pos.max() <= 1e-3
-    else:   # Table III's measured y is 0.009 mm off whatever is tried (NOTES section 6)
+    else:   # Table III's measured y (183.145) is 0.0092 mm from ours (183.1358); x and z match to 7e-5 mm
         assert pos[[0, 2]].max() <= 5e-4 and pos[1] <= 0.01
 
 
@@ -64,7 +71,10 @@ def test_example1_identification(paper_cases, offsets, table, pose):
     printed = case["paper"][table]
     dq = list(printed["dq"])
     if offsets:
-        dq[1] = -dq[1]   # Table I prints dq2 = -0.001000; +0.001000 is right (NOTES section 4, item 7)
+        # Table I prints dq2 = -0.001000; +0.001000 is right. The minimum-norm solution splits the coupled pair
+        # (rz2, dq2) equally, 0.001 each, summing to the preset rz2 = 0.002. With +0.001 the paper's own Table I values
+        # reproduce its 7-parameter calibrated pose to 7.5e-7 in rotation; with -0.001 they miss by 1.7e-3.
+        dq[1] = -dq[1]
     for i, delta in enumerate(printed["delta"], start=1):
         for comp, value in zip(COMPONENTS, delta):
             ours = values[f"joint{i}.{comp}"]
@@ -85,7 +95,8 @@ def span(vectors):
 
 
 def paper_null_space(rows, names):
-    """NOTES section 7 null vectors ('+1*thx1 +312.5*dx2 ...', mm and rad) as SI vectors in our names."""
+    """The paper case's null vectors ('+1*thx1 +312.5*dx2 ...', mm and rad; see docs/math.md, 'Identifiability')
+    as SI vectors in our parameter names."""
     out = []
     for row in rows:
         v = np.zeros(len(names))
@@ -118,11 +129,47 @@ def test_example2_identification(paper_cases):
     assert (result.n_parameters, result.n_identifiable) == (24, 18)   # virtual dyads 2 and 4 fixed
     rot, pos = max_block_differences(result.calibrated.frame_placements(joint_values(case["q_table"]))[0],
                                      case["paper"]["calibrated_6param"])
-    # the paper's pose set is unknown: its calibrated pose is matched to ~5e-5 rad and 0.05 mm (NOTES section 8)
+    # the paper's pose set is unknown: its calibrated pose is matched to 5.1e-5 rad and 0.032 mm (measured), asserted
+    # with margin at 6e-5 rad and 0.05 mm
     assert rot <= 6e-5 and pos.max() <= 0.05
     values = result.parameters.as_dict()
     assert values["joint5.rz"] == pytest.approx(values["joint6.rz"], abs=1e-6)   # equal split, paper: 0.002034 both
     assert values["joint5.rz"] == pytest.approx(0.002034, abs=2e-6)
+
+
+# Table III's 24 identified parameters against ours. The paper did not print its 20 calibration
+# poses, so tests/data/paper_cases.json stores one set of 20 random poses (q1, q3, q5 ~ U(-pi, pi),
+# q6 ~ U(0, 200) mm). The comparison is limited by that set, not by print precision. In the paper's
+# metric (mm and rad alike), Example 2 has three identifiable singular values at only 1.5e-6 to
+# 3.1e-6 of the largest. Along those directions, the minimum-norm solution depends on the poses by
+# a few hundredths of a millimetre.
+# Measured with the stored set: largest difference 0.0163 mm (X5 dx: 2.7876 against 2.7713;
+# X3 dy 1.1498 against 1.1342) and 8.35e-5 rad (X3 rz: 0.009645 against 0.009729).
+# Over 12 other random sets of 20 poses the largest differences were 0.016-0.022 mm and
+# 7.2e-5-8.4e-5 rad.
+# Tolerances, 0.02 mm and 1e-4 rad, hold for the stored set with about 20 % margin. They catch a
+# wrong convention: with rigid error injection the same comparison gives 0.029 mm / 1.2e-4 rad,
+# with rigid updates 9.6e-4 rad, and with metres instead of mm in the minimum-norm metric
+# (length_unit_m=1) 1.9 mm.
+TABLE3_TOL_MM, TABLE3_TOL_RAD = 0.02, 1e-4
+
+
+def test_example2_all_identified_parameters_match_table3(paper_cases):
+    case = paper_cases["example2"]
+    *_, result = calibrate(case, offsets=False)
+    values = result.parameters.as_dict()
+    printed = case["paper"]["identified_6param"]
+    identified = {k: v for k, v in printed.items() if any(v)}   # X2 and X4 (virtual dyads) are fixed at 0
+    assert sorted(identified) == ["X1", "X3", "X5", "X6"]
+    assert sorted(f"joint{k[1:]}.{c}" for k in identified for c in COMPONENTS) == sorted(result.layout.names)
+    misses = []
+    for key, delta in identified.items():
+        for comp, paper in zip(COMPONENTS, delta):
+            name = f"joint{key[1:]}.{comp}"
+            ours, tol = (values[name] * 1e3, TABLE3_TOL_MM) if comp.startswith("d") else (values[name], TABLE3_TOL_RAD)
+            if not abs(ours - paper) <= tol:
+                misses.append(f"{key} {comp}: ours {ours:.6f}, paper {paper:.6f}")
+    assert not misses, misses
 
 
 @pytest.mark.parametrize("key", ["example1", "example2"])

@@ -7,7 +7,7 @@ Rows of an AIM are link modules (row 0 is the base), columns are joints (connect
 
 Two file forms (YAML or JSON) load to the same :class:`Assembly`:
 
-* **matrix form** (DESIGN section 4, a paper AIM typed in verbatim)::
+* **matrix form** (a paper AIM typed in verbatim; docs/math.md, 'The AIM and the port-vector rule')::
 
       name: scara                      # optional (default: the file name)
       links:  [Lr1, Lc1, Lr1, Lc1, Lr1, Lp2, Lc2]   # the AIM's last column; row 0 is the base
@@ -30,7 +30,7 @@ Two file forms (YAML or JSON) load to the same :class:`Assembly`:
 
   A connection's ``name`` defaults to ``e<k>`` (its column number).
 
-**Names in the generated URDF** (:mod:`modcal_pin.assembly_urdf`), functions of the AIM only, so
+**Names in the generated URDF** (:mod:`modcal_pin.assembly.compiler`), functions of the AIM only, so
 measurement files and calibrations survive a rebuild: one link per module, named as the module
 (``v0`` .. or the keyed name); one joint per column, named as the column (``e1`` .. or the keyed
 name), revolute for ``Jr``, prismatic for ``Jp`` and fixed for the virtual ``Jv`` connectors; and
@@ -40,9 +40,9 @@ block). Names are letters, digits, ``_`` and ``-``, start with a letter or ``_``
 across modules, joints and the generated end-effector names.
 
 Structure (shape, port syntax, two entries per column, one connector per socket, a tree reaching
-every module from the base) is checked on loading (:class:`~modcal_pin.assembly.Assembly`); what
+every module from the base) is checked on loading (:class:`~modcal_pin.assembly.aim.Assembly`); what
 depends on the module catalog (types, sockets, sizes, actuated sockets) is checked when compiling
-(:func:`modcal_pin.assembly_urdf.compile_assembly`).
+(:func:`modcal_pin.assembly.compiler.compile_assembly`).
 """
 
 from __future__ import annotations

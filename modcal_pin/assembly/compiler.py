@@ -1,7 +1,8 @@
-"""Compile an :class:`~modcal_pin.aim.Assembly` with a module catalog into dyads and a URDF.
+"""Compile an :class:`~modcal_pin.assembly.aim.Assembly` with a module catalog into dyads and a URDF.
 
 The tree is traversed from the base (row 0). For each joint with parent port ``(a_p, b_p)`` and
-child port ``(a_c, b_c)`` the port-vector rule (DESIGN section 4, NOTES section 2) gives the dyad
+child port ``(a_c, b_c)`` the port-vector rule (docs/math.md, 'The AIM and the port-vector rule')
+gives the dyad
 
 * rotation ``R`` of the child frame in the parent frame: ``R a_c = -a_p`` (the faces mate) and
   ``R b_c = b_p`` (the connector orientations coincide);
@@ -16,7 +17,7 @@ child (a module mounted the other way round): the same rule holds, joint motion 
 the child relative to the parent. A ``Jv`` joins two fixed sockets; an actuated socket under a
 ``Jv`` is an error (use a cubic module ``Lc`` for a rigid link). Joint limits, effort and velocity
 come from the actuated module's template. A connector's geometry and mass ride with the module on
-its fixed-socket end (for ``Jv``, the child). Names: see :mod:`modcal_pin.aim`.
+its fixed-socket end (for ``Jv``, the child). Names: see :mod:`modcal_pin.assembly.aim_files`.
 """
 
 from __future__ import annotations

@@ -9,7 +9,7 @@
   and blocks forever on a dead server, so :class:`ServerWindow` (zmq with timeouts) replaces it;
   ``vis.wait()`` and ``get_image()`` are never used (they hang or wedge the server).
 * :func:`render_png`: the static page screenshot by real headless Chromium with the flags checked on
-  these machines (DESIGN section 7): ``--headless --no-sandbox --disable-gpu
+  Debian's Chromium: ``--headless --no-sandbox --disable-gpu
   --enable-unsafe-swiftshader`` keep WebGL on SwiftShader (``--use-gl=swiftshader`` would disable
   it), the rest stop background traffic; a fresh ``--user-data-dir`` each time, removed afterwards;
   every request goes to an unreachable proxy and no host name resolves, so the page must be

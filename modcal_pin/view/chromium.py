@@ -1,6 +1,6 @@
 """Headless Chromium: finding it, and screenshots of local pages with the network shut off.
 
-The flags were checked on these machines (DESIGN section 7): ``--headless --no-sandbox
+The flags were checked on Debian's Chromium: ``--headless --no-sandbox
 --disable-gpu --enable-unsafe-swiftshader`` keep WebGL on SwiftShader (``--use-gl=swiftshader``
 would disable it), the rest stop background traffic; a fresh ``--user-data-dir`` each time, removed
 afterwards; every request goes to an unreachable proxy and no host name resolves, so a page must
