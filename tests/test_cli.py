@@ -1,4 +1,4 @@
-"""The modcal command line: contracts of DESIGN section 5 (files, report keys, exit codes)."""
+"""The modcal command line: its contracts (files, report keys, exit codes)."""
 
 import json
 import subprocess

@@ -110,7 +110,7 @@ def paper_null_space(rows, names):
 
 
 @pytest.mark.parametrize("offsets,key", [(False, "6param"), (True, "7param")])
-def test_example1_unidentifiable_combinations_match_the_notes(paper_cases, offsets, key):
+def test_example1_unidentifiable_combinations_are_the_expected_null_vectors(paper_cases, offsets, key):
     case = paper_cases["example1"]
     *_, result = calibrate(case, offsets)
     names = list(result.layout.names)

@@ -23,7 +23,10 @@ import pinocchio as pin
 import pytest
 import umsgpack
 
-from modcal_pin.view import browser, chromium
+from modcal_pin.view import chromium
+from modcal_pin.view import html as view_html
+from modcal_pin.view import png as view_png
+from modcal_pin.view import server as view_server
 from modcal_pin.view import scene as viz
 from modcal_pin.error_model import apply_errors, error_layout
 from modcal_pin.exceptions import InvalidValueError, ModcalError, UnknownNameError
@@ -92,8 +95,8 @@ def ur10():
 
 
 def recorded(*args, **kwargs):
-    recorder = browser.SceneRecorder()
-    info = viz.build_scene(browser.meshcat.Visualizer(window=recorder), *args, **kwargs)
+    recorder = view_html.SceneRecorder()
+    info = viz.build_scene(view_html.meshcat.Visualizer(window=recorder), *args, **kwargs)
     return recorder, info
 
 
@@ -261,8 +264,8 @@ def test_package_meshes_are_found_scaled_and_missing_ones_reported(tmp_path, cap
 def test_live_server_scene_is_the_recorded_scene(arm3, servers):
     """The in-process recorder writes the same page as meshcat's server does for the same commands."""
     model, calibrated, data = arm3
-    offline, _ = browser.scene_html(model, calibrated, data)
-    with browser.serve(model, calibrated, data):
+    offline, _ = view_html.scene_html(model, calibrated, data)
+    with view_server.serve(model, calibrated, data):
         live = servers[0][3].window.get_scene()
     assert len(commands(live)) == len(commands(offline)) > 10
     assert without_uuids(commands(live)) == without_uuids(commands(offline))
@@ -273,7 +276,7 @@ def test_live_server_scene_is_the_recorded_scene(arm3, servers):
 # -- the HTML file ---------------------------------------------------------------------------------------
 def test_html_file_is_self_contained(tmp_path, arm3, capfd):
     model, calibrated, data = arm3
-    info = browser.write_html(tmp_path / "view.html", model, calibrated, data)
+    info = view_html.write_html(tmp_path / "view.html", model, calibrated, data)
     assert capfd.readouterr() == ("", "")                                    # the library prints nothing
     html = (tmp_path / "view.html").read_text()
     assert info.html_path == str(tmp_path / "view.html") and "MeshCat.Viewer" in html
@@ -289,7 +292,7 @@ def test_html_file_renders_with_the_network_disabled(tmp_path, ur10):
     """The written page itself (meshcat's async loading, package:// meshes inlined), in Chromium with
     no network at all: in an empty network namespace when possible, always with requests blocked."""
     model, calibrated, data = ur10
-    browser.write_html(tmp_path / "ur10.html", model, calibrated, data)
+    view_html.write_html(tmp_path / "ur10.html", model, calibrated, data)
     executable = chromium.find_chromium()
     if subprocess.run(["unshare", "-n", "true"], capture_output=True).returncode == 0:
         wrapper = tmp_path / "chromium-offline"
@@ -327,7 +330,7 @@ def test_png_shows_robot_and_ghost(tmp_path, arm3):
     model, calibrated, data = arm3
     options = viz.ViewOptions(width=800, height=600, grid=False, background=(1.0, 1.0, 1.0))
     start = time.monotonic()
-    info = browser.render_png(tmp_path / "view.png", model, calibrated, data, options)
+    info = view_png.render_png(tmp_path / "view.png", model, calibrated, data, options)
     elapsed = time.monotonic() - start
     image = pixels((tmp_path / "view.png").read_bytes())
     assert image.shape == (600, 800, 3) and info.png_path == str(tmp_path / "view.png")
@@ -337,7 +340,7 @@ def test_png_shows_robot_and_ghost(tmp_path, arm3):
     assert rows.min() > 0 and cols.min() > 0 and rows.max() < 599 and cols.max() < 799   # all in the frame
     assert max(np.ptp(rows) / 600, np.ptp(cols) / 800) > 0.5                            # and filling it
     ghost = ghost_like(image).sum()
-    browser.render_png(tmp_path / "solid.png", model, None, data, options)
+    view_png.render_png(tmp_path / "solid.png", model, None, data, options)
     without = ghost_like(pixels((tmp_path / "solid.png").read_bytes())).sum()
     assert ghost > 2000 and without < 0.05 * ghost, (ghost, without)
     assert elapsed < 30
@@ -348,7 +351,7 @@ def test_png_of_a_meshed_robot(tmp_path, ur10):
     """UR10 from example-robot-data: Collada meshes through package://, solid grey and orange ghost."""
     model, calibrated, data = ur10
     options = viz.ViewOptions(grid=False)
-    browser.render_png(tmp_path / "ur10.png", model, calibrated, data, options)
+    view_png.render_png(tmp_path / "ur10.png", model, calibrated, data, options)
     image = pixels((tmp_path / "ur10.png").read_bytes())
     assert image.shape == (960, 1280, 3)
     grey = (np.abs(image - np.array([158, 163, 173])).sum(axis=2) < 60) & ~ghost_like(image)
@@ -359,11 +362,11 @@ def test_png_of_a_meshed_robot(tmp_path, ur10):
 def test_missing_chromium_says_how_to_install(tmp_path, arm3, monkeypatch):
     model = arm3[0]
     with pytest.raises(ModcalError, match="apt-get install chromium"):
-        browser.render_png(tmp_path / "x.png", model, chromium=str(tmp_path / "no-chromium"))
+        view_png.render_png(tmp_path / "x.png", model, chromium=str(tmp_path / "no-chromium"))
     monkeypatch.setenv("PATH", str(tmp_path))
     monkeypatch.setattr(chromium, "CHROMIUM_FALLBACK", str(tmp_path / "none"))
     with pytest.raises(ModcalError, match="apt-get install chromium"):
-        browser.render_png(tmp_path / "x.png", model)
+        view_png.render_png(tmp_path / "x.png", model)
     assert not (tmp_path / "x.png").exists()
 
 
@@ -391,7 +394,7 @@ def test_chromium_that_hangs_or_fails_is_cleaned_up(tmp_path, arm3):
     with pytest.raises(ModcalError, match="exited with code 3"):
         chromium.screenshot(page, 320, 240, fake_chromium(tmp_path, "echo broken >&2; exit 3"))
     with pytest.raises(ModcalError, match="within 1 s|exited"):
-        browser.render_png(tmp_path / "x.png", arm3[0], chromium=fake_chromium(tmp_path, "exec sleep 30"),
+        view_png.render_png(tmp_path / "x.png", arm3[0], chromium=fake_chromium(tmp_path, "exec sleep 30"),
                            timeout_s=1)
     assert not (tmp_path / "x.png").exists()
 
@@ -401,12 +404,12 @@ def test_chromium_that_hangs_or_fails_is_cleaned_up(tmp_path, arm3):
 def servers(monkeypatch):
     started = []
 
-    class Recording(browser.LiveServer):
+    class Recording(view_server.LiveServer):
         def __init__(self, *args):
             super().__init__(*args)
             started.append((self.pid, urlparse(self.web_url).port, int(self.zmq_url.rsplit(":", 1)[1]), self))
 
-    monkeypatch.setattr(browser, "LiveServer", Recording)
+    monkeypatch.setattr(view_server, "LiveServer", Recording)
     return started
 
 
@@ -436,7 +439,7 @@ def test_serve_always_stops_the_server(arm3, servers, capfd, ending):
     model, calibrated, data = arm3
     raised = {"normal": None, "error": RuntimeError, "interrupt": KeyboardInterrupt}[ending]
     with pytest.raises(raised) if raised else _nothing():
-        with browser.serve(model, calibrated, data) as url:
+        with view_server.serve(model, calibrated, data) as url:
             page = urllib.request.urlopen(url, timeout=10).read().decode()
             assert "meshcat" in page.lower() and url.startswith("http://127.0.0.1:")
             if raised:
@@ -462,14 +465,14 @@ def test_server_dies_with_a_killed_parent(tmp_path, how):
         pytest.skip("parent-death signal is Linux only")
     script = textwrap.dedent("""
         import sys, time
-        from modcal_pin.view import browser
+        from modcal_pin.view import server as view_server
         from tests_viz_helper import model
-        class Recording(browser.LiveServer):
+        class Recording(view_server.LiveServer):
             def __init__(self, *a):
                 super().__init__(*a)
                 print(self.pid, self.web_url, flush=True)
-        browser.LiveServer = Recording
-        with browser.serve(model()) as url:
+        view_server.LiveServer = Recording
+        with view_server.serve(model()) as url:
             time.sleep(60)
     """)
     (tmp_path / "tests_viz_helper.py").write_text(
@@ -506,23 +509,23 @@ def test_bad_options(kwargs, message):
 def test_bad_scene_input(arm3, ur10, tmp_path, servers):
     model, calibrated, data = arm3
     with pytest.raises(InvalidValueError, match=r"2 values; the robot has 3 chain joints \['j1', 'j2', 'j3'\]"):
-        browser.write_html(tmp_path / "a.html", model, options=viz.ViewOptions(configuration=(0.0, 1.0)))
+        view_html.write_html(tmp_path / "a.html", model, options=viz.ViewOptions(configuration=(0.0, 1.0)))
     missing_joint = MeasurementSet(("j1", "j2"), np.zeros((2, 2)), np.zeros((2, 3)))
     with pytest.raises(UnknownNameError, match="j3"):
-        browser.write_html(tmp_path / "a.html", model, data=missing_joint)
+        view_html.write_html(tmp_path / "a.html", model, data=missing_joint)
     empty = MeasurementSet(("j1", "j2", "j3"), np.zeros((0, 3)), np.zeros((0, 3)))
     with pytest.raises(InvalidValueError, match="no measured positions"):
-        browser.write_html(tmp_path / "a.html", model, data=empty)
+        view_html.write_html(tmp_path / "a.html", model, data=empty)
     with pytest.raises(InvalidValueError, match="MeasurementSet"):
-        browser.write_html(tmp_path / "a.html", model, data=np.zeros((3, 3)))
+        view_html.write_html(tmp_path / "a.html", model, data=np.zeros((3, 3)))
     with pytest.raises(InvalidValueError, match="same robot"):
-        browser.write_html(tmp_path / "a.html", model, ur10[0])
+        view_html.write_html(tmp_path / "a.html", model, ur10[0])
     with pytest.raises(InvalidValueError, match="KinematicModel"):
-        browser.write_html(tmp_path / "a.html", "ur10")
+        view_html.write_html(tmp_path / "a.html", "ur10")
     with pytest.raises(ModcalError, match="does not exist"):
-        browser.write_html(tmp_path / "no" / "a.html", model)
+        view_html.write_html(tmp_path / "no" / "a.html", model)
     with pytest.raises(InvalidValueError, match="configuration"):
-        with browser.serve(model, options=viz.ViewOptions(configuration=(1.0,))):
+        with view_server.serve(model, options=viz.ViewOptions(configuration=(1.0,))):
             pass
     assert servers == [] and not list(tmp_path.iterdir())                  # nothing started, nothing written
 

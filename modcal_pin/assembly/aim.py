@@ -4,8 +4,8 @@ Rows are link modules (row 0 is the base), columns are joints; ``ports[row][colu
 vector ``(a,b)`` of the socket the joint is fastened to, or None. Constructing an
 :class:`Assembly` checks the structure (shape, two entries per column, one connector per socket,
 a tree reaching every module from the base, the generated names free) and derives the tree.
-Files are read by :mod:`modcal_pin.aim`; the catalog-dependent checks and the URDF are in
-:mod:`modcal_pin.assembly_urdf`.
+Files are read by :mod:`modcal_pin.assembly.aim_files`; the catalog-dependent checks and the URDF are in
+:mod:`modcal_pin.assembly.compiler`.
 """
 
 from __future__ import annotations

@@ -6,9 +6,11 @@ Exit codes: 0 success, 1 a bad input or impossible request (one line on stderr),
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import re
+import signal
 import sys
 import time
 import traceback
@@ -17,7 +19,9 @@ from pathlib import Path
 import numpy as np
 
 from ..assembly.compiler import aim_to_urdf
-from ..view.browser import render_png, serve, write_html
+from ..view.html import write_html
+from ..view.png import render_png
+from ..view.server import serve
 from .parser import build_parser
 from .demo import run_demo
 from ..error_model import ErrorLayout, apply_errors, error_layout, tool_carrier
@@ -286,7 +290,7 @@ def run_view(args) -> int:
         _print_view(info)
         print("wrote " + ", ".join(p for p in (args.html, args.png) if p))
         return 0
-    with serve(model, calibrated, data, options) as url:
+    with _sigterm_as_exit(), serve(model, calibrated, data, options) as url:
         print(f"meshcat view at {url} (Ctrl-C to stop)", flush=True)
         try:
             time.sleep(args.serve_for if args.serve_for is not None else 10 ** 9)
@@ -294,6 +298,19 @@ def run_view(args) -> int:
             pass
     print("view server stopped")
     return 0
+
+
+@contextlib.contextmanager
+def _sigterm_as_exit():
+    """Inside: SIGTERM raises SystemExit, so the view server is shut down cleanly when modcal is stopped."""
+    def handler(signum, frame):
+        raise SystemExit(128 + signum)
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def _print_view(info) -> None:

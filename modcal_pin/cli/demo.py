@@ -19,7 +19,8 @@ import yaml
 
 from ..assembly.aim_files import load_assembly
 from ..assembly.compiler import compile_assembly
-from ..view.browser import render_png, write_html
+from ..view.html import write_html
+from ..view.png import render_png
 from ..view.chromium import chromium_available, find_chromium
 from ..error_model import ErrorParameters, apply_errors, error_layout
 from ..exceptions import ModcalError

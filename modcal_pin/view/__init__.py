@@ -1,3 +1,3 @@
 """The meshcat view of a calibration: the scene (:mod:`.scene`, with :mod:`.geometry` and
 :mod:`.framing`), drawn as a self-contained HTML file, a live server or a PNG by headless Chromium
-(:mod:`.browser`, :mod:`.chromium`, :mod:`.processes`)."""
+(:mod:`.html`, :mod:`.server`, :mod:`.png` with :mod:`.chromium`, :mod:`.processes`)."""

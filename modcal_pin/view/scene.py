@@ -14,7 +14,7 @@ both robots at one configuration (given, else the data row closest to the median
 configuration clipped to the limits), and a camera that frames everything. meshcat's orbit camera
 always looks at the world origin, so the drawing is shifted to put the scene centre there; a floor
 grid of our own replaces meshcat's (headless Chromium drops its lines that cross the near plane). A
-sentinel node is set last. :mod:`modcal_pin.browser` shows the scene: HTML file, live server, PNG.
+sentinel node is set last. :mod:`.html`, :mod:`.server` and :mod:`.png` show the scene: HTML file, live server, PNG.
 """
 
 from __future__ import annotations
