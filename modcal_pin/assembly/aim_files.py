@@ -56,6 +56,7 @@ from typing import Mapping
 import yaml
 
 from .aim import EE_JOINT, EE_LINK, Assembly, Port, parse_port
+from .catalog import check_keys
 from ..exceptions import InvalidValueError, ModcalError, UnknownNameError
 
 __all__ = ["Assembly", "EE_JOINT", "EE_LINK", "Port", "load_assembly", "parse_port"]
@@ -99,19 +100,13 @@ def load_assembly(source) -> Assembly:
 def _from_mapping(data: Mapping, default_name: str, where: str) -> Assembly:
     name = data.get("name", default_name)
     if "aim" in data:
-        _check_keys(data, _MATRIX_KEYS, where, "matrix")
+        check_keys(data, _MATRIX_KEYS, where, "matrix")
         return _from_matrix(data, str(name) if name is not None else default_name)
     if "modules" in data:
-        _check_keys(data, _KEYED_KEYS, where, "keyed")
+        check_keys(data, _KEYED_KEYS, where, "keyed")
         return _from_keyed(data, str(name) if name is not None else default_name)
     raise InvalidValueError(f"{where} has neither 'aim' (matrix form: links, joints, aim) nor 'modules' (keyed "
                             f"form: modules, connections); keys found: {sorted(map(str, data))}")
-
-
-def _check_keys(data: Mapping, allowed: set, where: str, form: str) -> None:
-    unknown = sorted(map(str, set(data) - allowed))
-    if unknown:
-        raise InvalidValueError(f"{where}: unknown keys {unknown} for the {form} form; allowed: {sorted(allowed)}")
 
 
 def _type_name(value, what: str) -> str:

@@ -218,7 +218,7 @@ def _load_folder(folder) -> Catalog:
 
 
 def _module(data: dict, name: str, where: str, source: str) -> ModuleTemplate:
-    _check_keys(data, _MODULE_KEYS, where)
+    check_keys(data, _MODULE_KEYS, where)
     size = data.get("size")
     if size not in SIZES:
         raise InvalidValueError(f"{where}: size {size!r}; allowed: {', '.join(SIZES)}")
@@ -262,7 +262,7 @@ def _module(data: dict, name: str, where: str, source: str) -> ModuleTemplate:
 
 
 def _connector(data: dict, name: str, where: str, source: str) -> ConnectorTemplate:
-    _check_keys(data, _CONNECTOR_KEYS, where)
+    check_keys(data, _CONNECTOR_KEYS, where)
     joint = data.get("joint")
     if joint not in CONNECTOR_JOINTS:
         raise InvalidValueError(f"{where}: joint {joint!r}; allowed: {', '.join(CONNECTOR_JOINTS)}")
@@ -275,10 +275,12 @@ def _connector(data: dict, name: str, where: str, source: str) -> ConnectorTempl
                              str(data.get("description", "")), source)
 
 
-def _check_keys(data: dict, allowed: set, where: str) -> None:
-    unknown = sorted(set(data) - allowed)
+def check_keys(data: Mapping, allowed: set, where: str, form: str | None = None) -> None:
+    """An InvalidValueError naming the keys of ``data`` that are not ``allowed`` (in the ``form`` given)."""
+    unknown = sorted(map(str, set(data) - allowed))
     if unknown:
-        raise InvalidValueError(f"{where}: unknown keys {unknown}; allowed: {sorted(allowed)}")
+        what = f" for the {form} form" if form else ""
+        raise InvalidValueError(f"{where}: unknown keys {unknown}{what}; allowed: {sorted(allowed)}")
 
 
 def _number(value, where: str, minimum: float | None = None) -> float:
@@ -333,7 +335,7 @@ def _shapes(spec, where: str) -> tuple[Shape, ...]:
         extra = {"box": {"size"}, "cylinder": {"radius", "length"}, "sphere": {"radius"}}.get(kind)
         if extra is None:
             raise InvalidValueError(f"{here}: shape {kind!r}; allowed: box, cylinder, sphere")
-        _check_keys(item, {"shape", "xyz", "rpy", "rgba"} | extra, here)
+        check_keys(item, {"shape", "xyz", "rpy", "rgba"} | extra, here)
         if kind == "box":
             size = _vector(item.get("size"), 3, f"{here}: size")
         elif kind == "cylinder":
