@@ -4,30 +4,40 @@ Implements Chen & Yang 1997 (local product-of-exponentials error model, 6- and 7
 on Pinocchio. The main entry points:
 
 * :func:`load_assembly`, :func:`compile_assembly`, :func:`aim_to_urdf` (AIM assemblies -> URDF)
-* :func:`load_model` -> :class:`KinematicModel` (URDF file/text, example-robot-data name, pin.Model)
+* :func:`load_model` -> :class:`KinematicModel` (URDF file/text, example-robot-data name, pin.Model);
+  ``configurations`` / ``chain_values`` convert chain-joint values to Pinocchio's q (size nq) and back
 * :func:`error_layout`, :class:`ErrorParameters`, :func:`apply_errors` (the error layer)
-* :func:`read_csv` / :func:`write_csv` -> :class:`MeasurementSet`; :mod:`modcal_pin.simulate`
-* :func:`identify` -> :class:`CalibrationResult`; :func:`evaluate` on held-out data
+* :func:`read_csv` / :func:`write_csv` -> :class:`MeasurementSet`
+* :func:`random_configurations`, :func:`random_errors`, :func:`simulate_measurements` (simulated experiments)
+* :func:`identify` -> :class:`CalibrationResult` (with its :class:`Registration`); :func:`evaluate` on
+  held-out data; :func:`predicted_position_std` at any configuration
 * :func:`export_urdf` (the calibrated URDF)
+* :func:`calibration_of` / :func:`load_calibration` (report or overlay) -> :class:`Calibration`;
+  :func:`apply_calibration` puts it into your own ``pin.Model`` (e.g. ``pin.buildModelFromUrdf``)
 
 Units are SI (m, rad) throughout.
 """
 
 from .assembly.aim_files import Assembly, load_assembly
 from .assembly.compiler import CompiledAssembly, aim_to_urdf, compile_assembly
+from .calibration import Calibration, apply_calibration, calibration_of, load_calibration
 from .error_model import ErrorLayout, ErrorParameters, apply_errors, error_layout
 from .exceptions import InvalidValueError, ModcalError, UnknownNameError
 from .export import export_urdf
-from .identify import CalibrationResult, IdentifyOptions, evaluate, identify
+from .identify import CalibrationResult, IdentifyOptions, evaluate, identify, predicted_position_std
 from .measurement_files import read_csv, write_csv
 from .measurements import MeasurementSet
 from .model import KinematicModel, load_model
+from .registration import Registration
+from .simulate import random_configurations, random_errors, simulate_measurements
 
 __version__ = "0.1.0"
 
 __all__ = [
     "Assembly", "CompiledAssembly", "aim_to_urdf", "compile_assembly", "load_assembly",
+    "Calibration", "apply_calibration", "calibration_of", "load_calibration",
     "CalibrationResult", "ErrorLayout", "ErrorParameters", "IdentifyOptions", "InvalidValueError",
-    "KinematicModel", "MeasurementSet", "ModcalError", "UnknownNameError", "apply_errors", "error_layout",
-    "evaluate", "export_urdf", "identify", "load_model", "read_csv", "write_csv",
+    "KinematicModel", "MeasurementSet", "ModcalError", "Registration", "UnknownNameError", "apply_errors",
+    "error_layout", "evaluate", "export_urdf", "identify", "load_model", "predicted_position_std", "read_csv",
+    "random_configurations", "random_errors", "simulate_measurements", "write_csv",
 ]

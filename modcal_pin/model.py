@@ -272,6 +272,70 @@ class KinematicModel:
             raise InvalidValueError("joint values contain NaN or infinity")
         return values
 
+    # -- Pinocchio configurations (q of size nq) ---------------------------------------------------
+    def check_configurations(self, q) -> np.ndarray:
+        """Pinocchio configurations as an (N, nq) float array; (nq,) is one row. Shape and finiteness
+        are checked (an :class:`InvalidValueError` otherwise)."""
+        try:
+            Q = np.array(q, dtype=float)
+        except (TypeError, ValueError):
+            raise InvalidValueError(f"configurations must be numbers, an (N, {self.nq}) or ({self.nq},) array "
+                                    f"of Pinocchio configurations; got a {type(q).__name__}") from None
+        if Q.ndim == 1:
+            Q = Q[None, :]
+        if Q.ndim != 2 or Q.shape[1] != self.nq:
+            raise InvalidValueError(f"Pinocchio configurations have shape {np.shape(q)}; expected (N, {self.nq}) or "
+                                    f"({self.nq},) for this model (nq = {self.nq}; continuous joints take 2 entries, "
+                                    f"cos and sin)")
+        bad = np.argwhere(~np.isfinite(Q))
+        if bad.size:
+            row, index = (int(v) for v in bad[0])
+            raise InvalidValueError(f"Pinocchio configuration row {row} (0-based) has {Q[row, index]} at q[{index}]; "
+                                    "configurations must be finite")
+        return Q
+
+    def chain_values(self, q, tolerance: float = 1e-6) -> np.ndarray:
+        """Chain-joint values (N, n_joints) from Pinocchio configurations (N, nq) or (nq,), the inverse
+        of :meth:`configurations`: one scalar per chain joint (rad, or m for prismatic joints);
+        continuous joints (cos, sin pairs) become ``atan2(sin, cos)`` in (-pi, pi]. Joints off the
+        chains of the measured frames are ignored. A (cos, sin) pair whose norm is off 1 by more than
+        ``tolerance`` is an :class:`InvalidValueError`."""
+        Q = self.check_configurations(q)
+        values = np.empty((Q.shape[0], self.n_joints))
+        for k, (j, kind) in enumerate(zip(self.joint_ids, self.joint_kinds)):
+            iq = self._model.joints[j].idx_q
+            if kind == "continuous":
+                c, s = Q[:, iq], Q[:, iq + 1]
+                norm = np.hypot(c, s)
+                bad = np.flatnonzero(np.abs(norm - 1.0) > tolerance)
+                if bad.size:
+                    row = int(bad[0])
+                    raise InvalidValueError(
+                        f"Pinocchio configuration row {row} (0-based): continuous joint {self.joints[k]!r} has "
+                        f"(cos, sin) = ({c[row]:.6g}, {s[row]:.6g}) at q[{iq}:{iq + 2}], of norm {norm[row]:.6g}; "
+                        "it must be a unit vector (normalise q, e.g. pinocchio.normalize)")
+                values[:, k] = np.arctan2(s, c)
+            else:
+                values[:, k] = Q[:, iq]
+        return values
+
+    def frame_placements_q(self, q, frame: str | int | np.ndarray = 0) -> np.ndarray:
+        """World poses T_world_frame (N, 4, 4) of a measured frame (name, index into ``frames``, or one
+        index per row) at full Pinocchio configurations (N, nq) or (nq,), e.g. from
+        ``pinocchio.randomConfiguration``; the Pinocchio counterpart of :meth:`frame_placements`. Only the
+        chain joints move a measured frame, so the other entries of ``q`` do not change the result."""
+        Q = self.check_configurations(q)
+        index = self._frame_index(frame, Q.shape[0])
+        values = self.chain_values(Q)   # checks the (cos, sin) pairs of continuous joints too
+        if not self.rigid:
+            return self.product_poses(values, [self.frame_ids[i] for i in index])[1]
+        model, data = self._model, self._model.createData()
+        out = np.empty((Q.shape[0], 4, 4))
+        for n, row in enumerate(Q):
+            pin.forwardKinematics(model, data, row)
+            out[n] = pin.updateFramePlacement(model, data, self.frame_ids[index[n]]).homogeneous
+        return out
+
     # -- forward kinematics ----------------------------------------------------------------------
     def frame_placements(self, values, frame: str | int | np.ndarray = 0) -> np.ndarray:
         """World poses T_world_frame (N, 4, 4) of a measured frame (name, index into ``frames``, or one

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .calibration import calibration_of
 from .identify import CalibrationResult, ErrorStats
 
 
@@ -22,7 +23,10 @@ def report_dict(result: CalibrationResult, validation: tuple[ErrorStats, ErrorSt
     n_equations, iterations, converged, time_s, calibration.raw/before/after (raw: no registration;
     before: the nominal robot with the registration fitted alone), validation.before/after (when
     given), registration, outliers (0-based data rows), warnings, parameters (value, std, whether
-    identifiable on its own), unidentifiable combinations, singular values and solver options.
+    identifiable on its own), unidentifiable combinations, singular values and solver options;
+    calibrated_origins ({URDF joint: xyz, quaternion (qx, qy, qz, qw), 4x4 matrix}: the calibrated
+    ``<origin>`` of every joint the calibration edits, what :func:`modcal_pin.load_calibration`
+    reads; absent for a first-order calibration, which has no rigid origins).
     Units: metres and radians throughout."""
     options = result.options
     parameters = []
@@ -69,6 +73,8 @@ def report_dict(result: CalibrationResult, validation: tuple[ErrorStats, ErrorSt
         "units": "SI: lengths in m, angles in rad; parameters are twists (dx, dy, dz, rx, ry, rz) right-multiplied "
                  "on each joint origin, dq a joint offset; registration.base.matrix is T_device_base",
     }
+    if result.calibrated.rigid:
+        out["calibrated_origins"] = calibration_of(result).as_dict()
     if validation is not None:
         out["validation"] = {"before": validation[0].as_dict(), "after": validation[1].as_dict()}
     if extra:
