@@ -27,7 +27,8 @@ from .export import export_urdf
 from .identify import CalibrationResult, IdentifyOptions, evaluate, identify, predicted_position_std
 from .measurement_files import read_csv, write_csv
 from .measurements import MeasurementSet
-from .model import KinematicModel, load_model
+from .loading import load_model
+from .model import KinematicModel
 from .registration import Registration
 from .simulate import random_configurations, random_errors, simulate_measurements
 

@@ -28,7 +28,8 @@ from .error_model import ErrorBlock, ErrorGeometry, ErrorLayout
 from .exceptions import InvalidValueError, ModcalError, UnknownNameError
 from .export import calibrated_origins, calibration_hash
 from .identify import CalibrationResult
-from .model import KinematicModel, from_pinocchio
+from .loading import from_pinocchio
+from .model import KinematicModel
 from .spatial import matrix_to_quaternion, quaternion_to_matrix, rpy_to_matrix
 
 __all__ = ["Calibration", "apply_calibration", "calibration_between", "calibration_of", "load_calibration",

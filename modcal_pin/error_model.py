@@ -25,7 +25,8 @@ from functools import cached_property
 import numpy as np
 
 from .exceptions import InvalidValueError, ModcalError, UnknownNameError
-from .model import KinematicModel, Structure
+from .model import KinematicModel
+from .structure import Structure
 from .spatial import error_transform, exp6, log6, relative
 
 COMPONENTS = ("dx", "dy", "dz", "rx", "ry", "rz")

@@ -8,18 +8,16 @@ for prismatic joints (continuous joints, nq = 2 in Pinocchio, are converted here
 
 from __future__ import annotations
 
-import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
-from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
 from .exceptions import InvalidValueError, ModcalError, UnknownNameError
-from .packages import default_package_dirs
 from .spatial import joint_motion
+from .structure import Structure, frozen
 
 JOINT_KINDS = {
     "JointModelRX": "revolute", "JointModelRY": "revolute", "JointModelRZ": "revolute",
@@ -31,87 +29,15 @@ JOINT_KINDS = {
 }
 
 
-FRAME_KINDS = {pin.BODY: "body", pin.JOINT: "joint", pin.FIXED_JOINT: "fixed_joint", pin.OP_FRAME: "op_frame",
-               pin.SENSOR: "sensor"}
 
 LIMIT_TOLERANCE_RAD = 0.02   # a reading this far past a joint limit is a sensor's or a file's mistake
 LIMIT_TOLERANCE_M = 0.002
 
 
-def _names_hint(names, limit: int = 40) -> str:
+def names_hint(names, limit: int = 40) -> str:
     names = list(names)
     shown = ", ".join(names[:limit])
     return shown + (f", ... ({len(names) - limit} more)" if len(names) > limit else "")
-
-
-def _frozen(array) -> np.ndarray:
-    array = np.array(array)
-    array.setflags(write=False)
-    return array
-
-
-@dataclass(frozen=True, eq=False)
-class Structure:
-    """A model's kinematic tree as read-only arrays, in Pinocchio's numbering (frame 0 and joint 0
-    are the universe). Frames: ``frame_names``, ``frame_kinds`` ("body", "joint", "fixed_joint",
-    "op_frame", "sensor"), ``frame_parent_frame`` and ``frame_parent_joint`` (F,), and
-    ``frame_placements`` (F, 4, 4), each frame in its parent joint's frame (fixed joints are merged
-    into these, as Pinocchio does). Joints: ``joint_names``, ``joint_parents`` (J,),
-    ``joint_placements`` (J, 4, 4), each joint at q = 0 in its parent joint's frame, and
-    ``joint_twists`` (J, 6), the unit motion of each one-degree-of-freedom joint in its own frame
-    (linear first; zeros for the universe)."""
-
-    frame_names: tuple[str, ...]
-    frame_kinds: tuple[str, ...]
-    frame_parent_frame: np.ndarray
-    frame_parent_joint: np.ndarray
-    frame_placements: np.ndarray
-    joint_names: tuple[str, ...]
-    joint_parents: np.ndarray
-    joint_placements: np.ndarray
-    joint_twists: np.ndarray
-
-    @classmethod
-    def of(cls, model: pin.Model) -> "Structure":
-        data = model.createData()
-        pin.forwardKinematics(model, data, pin.neutral(model))   # joint motion subspaces: the unit twists
-        twists = [np.zeros(6)] + [np.array(data.joints[j].S).reshape(-1, 6)[0] if model.joints[j].nv == 1
-                                  else np.zeros(6) for j in range(1, model.njoints)]
-        frames = list(model.frames)
-        return cls(tuple(f.name for f in frames), tuple(FRAME_KINDS.get(f.type, "other") for f in frames),
-                   _frozen([f.parentFrame for f in frames]), _frozen([f.parentJoint for f in frames]),
-                   _frozen([f.placement.homogeneous for f in frames]), tuple(model.names), _frozen(model.parents),
-                   _frozen([M.homogeneous for M in model.jointPlacements]), _frozen(twists))
-
-    def frame(self, name: str, kind: str) -> int | None:
-        """Index of the frame called ``name`` of ``kind``, or None."""
-        return next((f for f, (n, k) in enumerate(zip(self.frame_names, self.frame_kinds)) if n == name and k == kind),
-                    None)
-
-    @cached_property
-    def parents_first(self) -> tuple[int, ...]:
-        """Frame indices ordered so that every frame comes after its parent frame."""
-        order: list[int] = []
-        seen: set[int] = set()
-        for f in range(len(self.frame_names)):
-            path = []
-            while f not in seen:
-                seen.add(f)
-                path.append(f)
-                parent = int(self.frame_parent_frame[f])
-                if parent == f:
-                    break
-                f = parent
-            order.extend(reversed(path))
-        return tuple(order)
-
-    def ancestors(self, frame: int) -> set[int]:
-        """Frames on the path from the root to ``frame`` (through joints), itself included."""
-        out: set[int] = set()
-        while frame not in out:
-            out.add(frame)
-            frame = int(self.frame_parent_frame[frame])
-        return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -144,7 +70,7 @@ class KinematicModel:
         model = self._model
         if not self.frames:
             raise InvalidValueError("no measured frame given; name at least one frame of the model "
-                                    f"(frames: {_names_hint(f.name for f in model.frames)})")
+                                    f"(frames: {names_hint(f.name for f in model.frames)})")
         if len(set(self.frames)) != len(self.frames):
             raise InvalidValueError(f"measured frames repeat a name: {list(self.frames)}")
         frame_ids = tuple(self._lookup_frame(model, name) for name in self.frames)
@@ -157,7 +83,7 @@ class KinematicModel:
                     f"joint '{model.names[j]}' ({model.joints[j].shortname()}) is on the chain of a measured "
                     "frame; only revolute, continuous and prismatic joints can be calibrated")
             kinds.append(kind)
-        twists = _frozen(self.structure.joint_twists[list(chain)].reshape(len(chain), 6))
+        twists = frozen(self.structure.joint_twists[list(chain)].reshape(len(chain), 6))
         set_ = object.__setattr__
         set_(self, "frame_ids", frame_ids)
         set_(self, "joint_ids", tuple(chain))
@@ -171,7 +97,7 @@ class KinematicModel:
         ids = [i for i, f in enumerate(model.frames) if f.name == name] if isinstance(name, str) else []
         if not ids or name == "universe":
             raise UnknownNameError(f"unknown frame {name!r}; frames of this model: "
-                                   f"{_names_hint(f.name for f in model.frames if f.name != 'universe')}")
+                                   f"{names_hint(f.name for f in model.frames if f.name != 'universe')}")
         preference = (pin.BODY, pin.FIXED_JOINT, pin.OP_FRAME, pin.SENSOR, pin.JOINT)
         return min(ids, key=lambda i: preference.index(model.frames[i].type))
 
@@ -407,82 +333,3 @@ class KinematicModel:
         if index.size and (index.min() < 0 or index.max() >= len(self.frames)):
             raise InvalidValueError(f"frame index out of range 0..{len(self.frames) - 1}")
         return index
-
-
-def _as_names(frames, model: pin.Model | None = None) -> tuple[str, ...]:
-    """Frame names from a list or a comma-separated string; None means the model's last frame."""
-    if frames is None and model is not None and len(model.frames) > 1:
-        return (model.frames[len(model.frames) - 1].name,)
-    if isinstance(frames, str):
-        return tuple(f for f in (s.strip() for s in frames.split(",")) if f)
-    return tuple(frames or ())
-
-
-# -- loading ---------------------------------------------------------------------------------------
-def load_model(source, frames, package_dirs=None) -> KinematicModel:
-    """Load a robot from a URDF file path, URDF text, an example-robot-data name, or a ``pin.Model``.
-
-    ``frames``: the measured frame name(s) (a list, or one string with commas; None: the model's last
-    frame, usually its tool, for when nothing is measured, e.g. to view a robot). A string that is an
-    existing file is read as URDF; one starting with ``<`` is URDF text; any other string must be an
-    example-robot-data robot name (e.g. ``ur10``, ``panda``, ``tiago_no_hand``).
-    """
-    if isinstance(source, pin.Model):
-        return from_pinocchio(source, frames)
-    if isinstance(source, os.PathLike) or (isinstance(source, str) and not source.lstrip().startswith("<")):
-        path = Path(source)
-        if path.is_file():
-            return from_urdf_file(path, frames, package_dirs)
-        if isinstance(source, str) and os.sep not in source and not path.suffix:
-            return from_example_robot_data(source, frames)
-        raise ModcalError(f"robot file {str(source)!r} does not exist (give a URDF file, URDF text, "
-                          "or an example-robot-data name such as 'ur10')")
-    if isinstance(source, str):
-        return from_urdf_text(source, frames, package_dirs=package_dirs)
-    raise InvalidValueError(f"cannot load a robot from a {type(source).__name__}; give a path, URDF text, "
-                            "an example-robot-data name or a pin.Model")
-
-
-def from_urdf_text(text: str, frames, package_dirs=None, source: str | None = None) -> KinematicModel:
-    """Build from URDF text (fixed base; fixed joints are merged by Pinocchio)."""
-    try:
-        model = pin.buildModelFromXML(text)
-    except (RuntimeError, ValueError) as err:
-        raise InvalidValueError(f"not a valid URDF{f' ({source})' if source else ''}: {err}") from None
-    dirs = tuple(package_dirs) if package_dirs else default_package_dirs(None)
-    return KinematicModel(model.name or "robot", _as_names(frames, model), text, source, dirs, model)
-
-
-def from_urdf_file(path, frames, package_dirs=None) -> KinematicModel:
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as err:
-        raise ModcalError(f"cannot read URDF file {str(path)!r}: {err}") from None
-    return from_urdf_text(text, frames, package_dirs or default_package_dirs(path), source=str(path))
-
-
-def example_robot_data_urdf(name: str) -> tuple[Path, tuple[str, ...]]:
-    """Path of the URDF of an example-robot-data robot and its package folders."""
-    from example_robot_data.robots_loader import ROBOTS
-    from example_robot_data.utils import getModelPath
-
-    loader = ROBOTS.get(name)
-    if loader is None or not loader.urdf_filename:
-        known = sorted(k for k, v in ROBOTS.items() if v.urdf_filename)
-        raise UnknownNameError(f"unknown example-robot-data robot {name!r}; known: {_names_hint(known, 80)}")
-    subpath = os.path.join(loader.path, loader.urdf_subpath, loader.urdf_filename)
-    model_dir = Path(getModelPath(subpath)).resolve()
-    return model_dir / subpath, (str(model_dir.parent.parent), str(model_dir))
-
-
-def from_example_robot_data(name: str, frames) -> KinematicModel:
-    """Load an example-robot-data robot by name, fixed base, from its URDF (e.g. ``ur10``, ``panda``)."""
-    path, package_dirs = example_robot_data_urdf(name)
-    model = from_urdf_file(path, frames, package_dirs)
-    return KinematicModel(name, model.frames, model.source_urdf, str(path), package_dirs, model._model)
-
-
-def from_pinocchio(model: pin.Model, frames) -> KinematicModel:
-    """Wrap a copy of a ``pin.Model`` (no URDF: it can be calibrated, not exported)."""
-    return KinematicModel(model.name or "robot", _as_names(frames, model), None, None, (), model.copy())

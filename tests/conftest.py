@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from modcal_pin.error_model import apply_errors, error_layout
-from modcal_pin.model import example_robot_data_urdf, from_urdf_text, load_model
+from modcal_pin.loading import example_robot_data_urdf, from_urdf_text, load_model
 from modcal_pin.simulate import random_configurations, random_errors, simulate_measurements
 
 DATA = Path(__file__).parent / "data"

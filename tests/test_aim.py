@@ -19,7 +19,7 @@ from modcal_pin.assembly.compiler import aim_to_urdf, compile_assembly
 from modcal_pin.error_model import apply_errors, error_layout
 from modcal_pin.exceptions import InvalidValueError, ModcalError, UnknownNameError
 from modcal_pin.identify import evaluate, identify
-from modcal_pin.model import from_urdf_text
+from modcal_pin.loading import from_urdf_text
 from modcal_pin.simulate import random_configurations, random_errors, simulate_measurements
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -14,7 +14,7 @@ from modcal_pin import (Calibration, InvalidValueError, ModcalError, UnknownName
 from modcal_pin.calibration import calibration_between, origin_entry
 from modcal_pin.cli import main
 from modcal_pin.export import export_urdf
-from modcal_pin.model import example_robot_data_urdf, from_urdf_file
+from modcal_pin.loading import example_robot_data_urdf, from_urdf_file
 from modcal_pin.spatial import matrix_to_quaternion
 
 from conftest import arm, perturbed

@@ -9,7 +9,7 @@ import pytest
 
 from modcal_pin.cli import main
 from modcal_pin.measurement_files import read_csv
-from modcal_pin.model import from_urdf_file
+from modcal_pin.loading import from_urdf_file
 
 from conftest import arm, ur10_with_marker
 

@@ -52,7 +52,7 @@ def test_a_name_shared_by_a_link_and_a_joint_means_the_link():
     text = """<robot name="r"><link name="base"/><link name="gripper"/>
       <joint name="gripper" type="revolute"><parent link="base"/><child link="gripper"/><origin xyz="0 0 0.1"/>
         <axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>"""
-    from modcal_pin.model import from_urdf_text
+    from modcal_pin.loading import from_urdf_text
 
     model = from_urdf_text(text, ["gripper"])
     assert model.structure.frame_kinds[model.frame_ids[0]] == "body"

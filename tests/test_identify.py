@@ -6,7 +6,7 @@ from modcal_pin.error_model import error_layout
 from modcal_pin.exceptions import InvalidValueError, UnknownNameError
 from modcal_pin.identify import IdentifyOptions, evaluate, identify
 from modcal_pin.measurements import MeasurementSet
-from modcal_pin.model import from_urdf_text
+from modcal_pin.loading import from_urdf_text
 from modcal_pin.testing import assert_se3_close
 
 from conftest import arm, dataset, paper_model, perturbed, ur10_with_marker

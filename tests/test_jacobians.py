@@ -6,7 +6,7 @@ import pytest
 from modcal_pin.error_model import ErrorGeometry, ErrorParameters, error_layout, registration_blocks
 from modcal_pin.residuals import Linearizer
 from modcal_pin.measurements import MeasurementSet
-from modcal_pin.model import from_urdf_text
+from modcal_pin.loading import from_urdf_text
 from modcal_pin.registration import Registration
 from modcal_pin.spatial import error_transform, log6, relative
 

@@ -3,7 +3,7 @@ import pinocchio as pin
 import pytest
 
 from modcal_pin.exceptions import InvalidValueError, ModcalError, UnknownNameError
-from modcal_pin.model import example_robot_data_urdf, from_pinocchio, from_urdf_file, from_urdf_text, load_model
+from modcal_pin.loading import example_robot_data_urdf, from_pinocchio, from_urdf_file, from_urdf_text, load_model
 from modcal_pin.packages import resolve_uri
 
 from conftest import arm

@@ -7,7 +7,7 @@ import pytest
 from modcal_pin.error_model import error_layout
 from modcal_pin.export import calibrated_origins, export_urdf
 from modcal_pin.identify import IdentifyOptions, evaluate, identify
-from modcal_pin.model import from_urdf_text
+from modcal_pin.loading import from_urdf_text
 from modcal_pin.registration import Registration, initial_registration
 from modcal_pin.simulate import random_configurations
 from modcal_pin.spatial import rotation_angle

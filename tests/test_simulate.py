@@ -3,7 +3,7 @@ import pytest
 
 from modcal_pin.error_model import error_layout
 from modcal_pin.exceptions import InvalidValueError
-from modcal_pin.model import from_urdf_text
+from modcal_pin.loading import from_urdf_text
 from modcal_pin.simulate import random_configurations, random_errors, simulate_measurements
 from modcal_pin.spatial import rotation_angle
 

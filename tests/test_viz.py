@@ -31,7 +31,7 @@ from modcal_pin.view import scene as viz
 from modcal_pin.error_model import apply_errors, error_layout
 from modcal_pin.exceptions import InvalidValueError, ModcalError, UnknownNameError
 from modcal_pin.measurements import MeasurementSet
-from modcal_pin.model import from_urdf_text, load_model
+from modcal_pin.loading import from_urdf_text, load_model
 from modcal_pin.simulate import random_configurations, random_errors, simulate_measurements
 from modcal_pin.assembly.urdf_writer import JointSpec, LinkSpec, Shape, chain_urdf, urdf_document
 
@@ -476,7 +476,7 @@ def test_server_dies_with_a_killed_parent(tmp_path, how):
             time.sleep(60)
     """)
     (tmp_path / "tests_viz_helper.py").write_text(
-        "from modcal_pin.model import from_urdf_text\n"
+        "from modcal_pin.loading import from_urdf_text\n"
         f"def model():\n    return from_urdf_text({shapes_urdf()!r}, ['tool'])\n")
     child = subprocess.Popen([sys.executable, "-c", script], cwd=tmp_path, stdout=subprocess.PIPE, text=True,
                              env=dict(os.environ, PYTHONPATH=str(tmp_path)))

@@ -30,7 +30,7 @@ from ..export import calibrated_origins, calibration_hash, export_urdf, overlay_
 from ..files import refuse_overwriting_inputs, write_atomic
 from ..identify import IdentifyOptions, evaluate, identify
 from ..measurement_files import read_column_map, read_csv, write_csv
-from ..model import from_urdf_text, load_model
+from ..loading import from_urdf_text, load_model
 from ..registration import Registration
 from ..report import report_dict
 from ..simulate import random_configurations, random_errors, simulate_measurements

@@ -28,7 +28,7 @@ from ..export import calibrated_origins, calibration_hash, export_urdf, overlay_
 from ..files import write_atomic
 from ..identify import ErrorStats, IdentifyOptions, evaluate, identify
 from ..measurement_files import write_csv
-from ..model import from_urdf_text
+from ..loading import from_urdf_text
 from ..report import report_dict
 from ..simulate import random_configurations, simulate_measurements
 from ..view.scene import ViewInfo, ViewOptions

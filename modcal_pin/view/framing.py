@@ -10,7 +10,9 @@ import math
 
 import numpy as np
 
-from ..model import FRAME_KINDS, KinematicModel
+from ..model import KinematicModel
+
+from ..structure import FRAME_KINDS
 
 FOV_DEG = 40.0
 VIEW_DIRECTION = np.array([1.0, -1.3, 0.8]) / np.linalg.norm([1.0, -1.3, 0.8])  # camera side
