@@ -163,3 +163,38 @@ def matrix_to_rpy(R: np.ndarray) -> np.ndarray:
     roll = np.where(locked, 0.0, np.arctan2(R[..., 2, 1], R[..., 2, 2]))
     yaw = np.where(locked, np.arctan2(-R[..., 0, 1], R[..., 1, 1]), np.arctan2(R[..., 1, 0], R[..., 0, 0]))
     return np.stack([roll, pitch, yaw], axis=-1)
+
+
+def _wrap_near(angles: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """``angles`` shifted by whole turns to lie within pi of ``reference`` (elementwise)."""
+    return angles + 2.0 * np.pi * np.round((reference - angles) / (2.0 * np.pi))
+
+
+def rpy_near(R: np.ndarray, reference, tolerance: float = 1e-12) -> np.ndarray:
+    """Roll, pitch, yaw (3,) [rad] of one rotation matrix (3, 3): of the triples with
+    ``rpy_to_matrix(rpy) == R`` (to ``tolerance``, max entry), the one nearest ``reference``.
+
+    Every triple of R is ``(r, p, y)`` or ``(r + pi, pi - p, y + pi)``, each angle up to whole
+    turns; at gimbal lock (cos p = 0) only ``y - r`` (p = pi/2) or ``y + r`` (p = -pi/2) is fixed
+    and the split nearest the reference is taken. Near (not at) gimbal lock a rotation off the
+    two remaining directions has no triple near the reference: the nearest exact one is returned.
+    """
+    R = np.asarray(R, dtype=float)
+    reference = np.asarray(reference, dtype=float).reshape(3)
+    r, p, y = (float(v) for v in pin.rpy.matrixToRpy(R))
+    bases = [np.array([r, p, y]), np.array([r + np.pi, np.pi - p, y + np.pi])]
+    candidates = []
+    for base in bases:
+        candidates.append(base)
+        if np.sin(base[1]) > 0:     # pitch near +pi/2: R depends on yaw - roll
+            delta = float(_wrap_near(np.array([(base[2] - base[0]) - (reference[2] - reference[0])]), np.zeros(1))[0])
+            candidates.append(np.array([reference[0] - delta / 2, base[1], reference[2] + delta / 2]))
+        else:                       # pitch near -pi/2: R depends on yaw + roll
+            delta = float(_wrap_near(np.array([(base[2] + base[0]) - (reference[2] + reference[0])]), np.zeros(1))[0])
+            candidates.append(np.array([reference[0] + delta / 2, base[1], reference[2] + delta / 2]))
+    candidates = [_wrap_near(c, reference) for c in candidates]
+    errors = [float(np.max(np.abs(rpy_to_matrix(c) - R))) for c in candidates]
+    exact = [k for k, e in enumerate(errors) if e <= tolerance]
+    if not exact:                   # not a rotation to this precision: the best reproduction
+        return candidates[int(np.argmin(errors))]
+    return candidates[min(exact, key=lambda k: float(np.linalg.norm(candidates[k] - reference)))]
