@@ -75,8 +75,8 @@ def idempotence() -> None:
     again_model = from_urdf_text(export_urdf(model, first.calibrated, first.layout), model.frames)
     again = identify(again_model, data, error_layout(again_model, tool=False), options)
     q = random_configurations(model, 1000, np.random.default_rng(2))
-    gap = np.linalg.norm(first.calibrated.frame_placements(q)[:, :3, 3] - again.calibrated.frame_placements(q)[:, :3, 3],
-                         axis=1).max()
+    gap = np.linalg.norm(first.calibrated.frame_placements(q)[:, :3, 3]
+                         - again.calibrated.frame_placements(q)[:, :3, 3], axis=1).max()
     one, two = held_out_rms(first, held_out), held_out_rms(again, held_out)
     print(f"ur10: calibrating the calibrated URDF again: FK changes by {gap * 1e6:.2e} um, held-out "
           f"{one * 1e3:.5f} -> {two * 1e3:.5f} mm ({(two - one) / one:+.2e}), identifiable {first.n_identifiable} -> "

@@ -25,9 +25,9 @@ from .error_model import ErrorLayout, ErrorParameters, apply_errors, error_layou
 from .exceptions import InvalidValueError, ModcalError, UnknownNameError
 from .export import export_urdf
 from .identify import CalibrationResult, IdentifyOptions, evaluate, identify, predicted_position_std
+from .loading import load_model
 from .measurement_files import read_csv, write_csv
 from .measurements import MeasurementSet
-from .loading import load_model
 from .model import KinematicModel
 from .registration import Registration
 from .simulate import random_configurations, random_errors, simulate_measurements

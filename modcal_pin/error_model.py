@@ -26,8 +26,8 @@ import numpy as np
 
 from .exceptions import InvalidValueError, ModcalError, UnknownNameError
 from .model import KinematicModel
-from .structure import Structure
 from .spatial import error_transform, exp6, log6, relative
+from .structure import Structure
 
 COMPONENTS = ("dx", "dy", "dz", "rx", "ry", "rz")
 MODES = ("rigid", "first_order")
@@ -102,7 +102,7 @@ class ErrorLayout:
         mask.setflags(write=False)
         return mask
 
-    def robot(self) -> "ErrorLayout":
+    def robot(self) -> ErrorLayout:
         """The layout without its registration blocks."""
         return ErrorLayout(tuple(b for b in self.blocks if not b.is_registration))
 
@@ -230,11 +230,11 @@ class ErrorParameters:
         object.__setattr__(self, "values", values)
 
     @classmethod
-    def zeros(cls, layout: ErrorLayout) -> "ErrorParameters":
+    def zeros(cls, layout: ErrorLayout) -> ErrorParameters:
         return cls(layout, np.zeros(layout.size))
 
     @classmethod
-    def from_dict(cls, layout: ErrorLayout, values: dict) -> "ErrorParameters":
+    def from_dict(cls, layout: ErrorLayout, values: dict) -> ErrorParameters:
         """Parameters from ``{name: value}``; names not given are zero."""
         x = np.zeros(layout.size)
         for name, value in values.items():
@@ -260,7 +260,8 @@ class ErrorGeometry:
     def __init__(self, model: KinematicModel, layout: ErrorLayout):
         self.model, self.layout = model, layout
         s = self.structure = model.structure
-        self.root_frame = next(f for f in s.parents_first if s.frame_kinds[f] == "body" and s.frame_parent_joint[f] == 0)
+        self.root_frame = next(f for f in s.parents_first
+                               if s.frame_kinds[f] == "body" and s.frame_parent_joint[f] == 0)
         self._local_joint, self._local_frame = local_origins(s)
         joint_frame = {int(s.frame_parent_joint[f]): f for f, k in enumerate(s.frame_kinds) if k == "joint"}
         self.block_frames: list[int] = []   # frame index of each block: JOINT frame, FIXED_JOINT frame, root
@@ -292,7 +293,8 @@ class ErrorGeometry:
         if mode not in MODES:
             raise InvalidValueError(f"error mode {mode!r}; allowed: {MODES}")
         return np.array([T0 @ error_transform(b.twist(params.block(k)), mode == "first_order")
-                         for k, (b, T0) in enumerate(zip(self.layout.blocks, self.nominal_transforms))]).reshape(-1, 4, 4)
+                         for k, (b, T0) in enumerate(zip(self.layout.blocks, self.nominal_transforms))]
+                        ).reshape(-1, 4, 4)
 
     def offsets(self, params: ErrorParameters) -> np.ndarray:
         """Joint offsets per block (0 for blocks without one)."""

@@ -23,15 +23,23 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .diagnostics import (NEGLIGIBLE, Combination, ErrorStats, Outlier, error_stats, evaluate, find_outliers,
-                          null_space_combinations)
+from .diagnostics import (
+    NEGLIGIBLE,
+    Combination,
+    ErrorStats,
+    Outlier,
+    error_stats,
+    evaluate,
+    find_outliers,
+    null_space_combinations,
+)
 from .error_model import ErrorGeometry, ErrorLayout, ErrorParameters, registration_blocks
 from .exceptions import InvalidValueError, ModcalError
-from .residuals import FRAMES, JACOBIANS, Linearization, Linearizer
 from .measurements import MEASURES, MeasurementSet
 from .model import KinematicModel
 from .objective import LOSSES, residual_weights
 from .registration import Registration, initial_registration
+from .residuals import FRAMES, JACOBIANS, Linearization, Linearizer
 from .simulate import random_configurations
 from .solver import Solver, State
 from .subspace import registration_first
@@ -97,7 +105,7 @@ class IdentifyOptions:
             raise InvalidValueError("first-order updates make non-rigid models; they need jacobian='adjoint'")
 
     @classmethod
-    def paper(cls, **changes) -> "IdentifyOptions":
+    def paper(cls, **changes) -> IdentifyOptions:
         """The paper's setting: mm and rad weighed alike, first-order updates, base-frame eq. 30,
         stop at ||x|| < 1e-5 (mm, rad), the subspace of the starting point, structural rank only."""
         base = cls(noise_m=1e-3, noise_rad=1.0, length_unit_m=1e-3, update="first_order", frame="world",
@@ -226,7 +234,8 @@ def _registered_start(solver: Solver, state: State, data: MeasurementSet, measur
 def _check_redundancy(solver: Solver, state: State, data: MeasurementSet) -> list[str]:
     """An error when the equations cannot exceed the identifiable parameters; a warning when barely."""
     y, A = solver.system(state.lin)
-    rank = registration_first(A, solver.layout.is_registration, np.ones(A.shape[1], bool), solver.options.rank_rtol).rank
+    rank = registration_first(A, solver.layout.is_registration, np.ones(A.shape[1], bool),
+                              solver.options.rank_rtol).rank
     per_row = solver.linearizer.k
     if y.size <= rank:
         needed = _structural_rank(solver, state, data)

@@ -94,12 +94,14 @@ class MeasurementSet:
         T[:, :3, :3], T[:, :3, 3] = self.rotations, self.positions
         return T
 
-    def _with(self, positions, rotations, position_sigma, rows=slice(None)) -> "MeasurementSet":
-        pick = (lambda labels: tuple(np.asarray(labels, dtype=object)[rows]) if labels else ())
+    def _with(self, positions, rotations, position_sigma, rows=slice(None)) -> MeasurementSet:
+        def pick(labels):
+            return tuple(np.asarray(labels, dtype=object)[rows]) if labels else ()
+
         return MeasurementSet(self.joint_names, self.joint_values[rows], positions, rotations,
                               pick(self.frames), pick(self.markers), position_sigma)
 
-    def as_measure(self, measure: str) -> "MeasurementSet":
+    def as_measure(self, measure: str) -> MeasurementSet:
         """These measurements as full poses or positions only (dropping orientations)."""
         if measure not in MEASURES:
             raise InvalidValueError(f"measure {measure!r}; allowed: {MEASURES}")
@@ -110,13 +112,13 @@ class MeasurementSet:
                                     "qx, qy, qz, qw or roll, pitch, yaw columns); use measure=\"position\"")
         return self._with(self.positions, None, self.position_sigma)
 
-    def subset(self, rows) -> "MeasurementSet":
+    def subset(self, rows) -> MeasurementSet:
         rows = np.asarray(rows)
         rotations = None if self.rotations is None else self.rotations[rows]
         sigma = None if self.position_sigma is None else self.position_sigma[rows]
         return self._with(self.positions[rows], rotations, sigma, rows)
 
-    def transformed(self, T) -> "MeasurementSet":
+    def transformed(self, T) -> MeasurementSet:
         """These measurements expressed in another frame; ``T`` (4, 4) rigid: the current frame in the new one.
 
         Positions become ``R p + t``, rotations ``R R_m``. Per-axis sigmas become the standard deviations

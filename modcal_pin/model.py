@@ -113,7 +113,7 @@ class KinematicModel:
 
     # -- derived models --------------------------------------------------------------------------
     def with_placements(self, joint_placements: Mapping[int, np.ndarray], frame_placements: Mapping[int, np.ndarray],
-                        rigid: bool = True) -> "KinematicModel":
+                        rigid: bool = True) -> KinematicModel:
         """The same robot with other placements: ``joint_placements`` {joint index: (4, 4) in its
         parent joint's frame} and ``frame_placements`` {frame index: (4, 4) in its parent joint's
         frame}; ``rigid`` False for the paper's first-order (non-orthonormal) placements."""
@@ -124,7 +124,7 @@ class KinematicModel:
             model.frames[f].placement = pin.SE3(np.asarray(M, dtype=float))
         return self.with_pinocchio_model(model, rigid and self.rigid)
 
-    def with_pinocchio_model(self, model: pin.Model, rigid: bool = True) -> "KinematicModel":
+    def with_pinocchio_model(self, model: pin.Model, rigid: bool = True) -> KinematicModel:
         """The same robot description, frames and source, with other kinematic values (e.g. calibrated)."""
         return KinematicModel(self.name, self.frames, self.source_urdf, self.source, self.package_dirs, model, rigid)
 
@@ -172,7 +172,8 @@ class KinematicModel:
             grazing = np.flatnonzero(excess > 0)
             if grazing.size:
                 warnings.append(f"joint {self.joints[k]!r} is past its limits [{lo[k]:.6g}, {hi[k]:.6g}] by at most "
-                                f"{excess.max():.3g} {unit} in {grazing.size} row(s) (first: data row {int(grazing[0])})")
+                                f"{excess.max():.3g} {unit} in {grazing.size} row(s) "
+                                f"(first: data row {int(grazing[0])})")
         return warnings
 
     def configurations(self, values) -> np.ndarray:

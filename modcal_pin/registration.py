@@ -49,7 +49,7 @@ class Registration:
         object.__setattr__(self, "keys", tuple(self.keys))
 
     @classmethod
-    def identity(cls, keys) -> "Registration":
+    def identity(cls, keys) -> Registration:
         keys = tuple(keys)
         return cls(np.eye(4), keys, np.tile(np.eye(4), (len(keys), 1, 1)))
 

@@ -158,7 +158,8 @@ class Linearizer:
                 j = geometry.block_joint_ids[k]
                 if reg is not None:
                     a = joint_slot[j]
-                    J = adjoint(marker_inv) @ reg[:, :, 6 * a:6 * a + 6] @ adjoint(joint_motion(S, np.array(-offsets[k])))
+                    J = (adjoint(marker_inv) @ reg[:, :, 6 * a:6 * a + 6]
+                         @ adjoint(joint_motion(S, np.array(-offsets[k]))))
                     if world:
                         J = adjoint(predicted) @ J
                 else:

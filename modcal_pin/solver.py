@@ -16,10 +16,10 @@ import numpy as np
 
 from .error_model import ErrorGeometry, ErrorLayout
 from .exceptions import InvalidValueError
-from .residuals import Linearization, Linearizer
 from .model import KinematicModel
 from .objective import Objective, residual_weights
 from .registration import Registration
+from .residuals import Linearization, Linearizer
 from .spatial import error_transform
 from .subspace import Subspace, registration_first
 

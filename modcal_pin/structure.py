@@ -40,7 +40,7 @@ class Structure:
     joint_twists: np.ndarray
 
     @classmethod
-    def of(cls, model: pin.Model) -> "Structure":
+    def of(cls, model: pin.Model) -> Structure:
         data = model.createData()
         pin.forwardKinematics(model, data, pin.neutral(model))   # joint motion subspaces: the unit twists
         twists = [np.zeros(6)] + [np.array(data.joints[j].S).reshape(-1, 6)[0] if model.joints[j].nv == 1

@@ -10,9 +10,11 @@ ARCHITECTURE = PACKAGE.parent / "docs" / "architecture.md"
 # each module may import only modules to its left
 ORDER = ["exceptions", "spatial", "testing", "files", "packages",
          "assembly.urdf_writer", "assembly.catalog", "assembly.aim", "assembly.aim_files", "assembly.compiler",
-         "structure", "model", "loading", "error_model", "measurements", "measurement_files", "registration", "residuals", "simulate",
-         "objective", "subspace", "diagnostics", "solver", "identify", "export", "calibration", "report",
-         "view.geometry", "view.framing", "view.scene", "view.processes", "view.chromium", "view.html", "view.server", "view.png",
+         "structure", "model", "loading", "error_model", "measurements", "measurement_files", "registration",
+         "residuals", "simulate", "objective", "subspace", "diagnostics", "solver", "identify", "export",
+         "calibration", "report",
+         "view.geometry", "view.framing", "view.scene", "view.processes", "view.chromium", "view.html",
+         "view.server", "view.png",
          "cli.demo", "cli.parser", "cli.commands"]
 
 

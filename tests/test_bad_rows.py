@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from conftest import arm, dataset, perturbed
 
 from modcal_pin.cli import main
 from modcal_pin.diagnostics import chi2_quantile
@@ -10,8 +11,6 @@ from modcal_pin.exceptions import ModcalError
 from modcal_pin.identify import IdentifyOptions, evaluate, identify
 from modcal_pin.measurement_files import write_csv
 from modcal_pin.measurements import MeasurementSet
-
-from conftest import arm, dataset, perturbed
 
 NOISE_M = 0.05e-3
 
@@ -50,7 +49,8 @@ def test_robust_fit_with_five_percent_bad_rows(ur10_case, loss):
 def test_plain_least_squares_flags_the_bad_rows(ur10_case):
     model, clean, _ = ur10_case
     bad = [5, 50, 95]
-    result = identify(model, corrupted(clean, bad, 0.01), error_layout(model, tool=False), IdentifyOptions(noise_m=NOISE_M))
+    result = identify(model, corrupted(clean, bad, 0.01), error_layout(model, tool=False),
+                      IdentifyOptions(noise_m=NOISE_M))
     assert {o.row for o in result.outliers} >= set(bad)
     worst = result.outliers[0]
     assert worst.position_m > 5e-3 and worst.score > 10
@@ -101,7 +101,8 @@ def test_outliers_reach_the_report_and_stderr(ur10_case, tmp_path, capsys):
 
     model, clean, _ = ur10_case
     write_csv(tmp_path / "dirty.csv", corrupted(clean, [10, 60], 0.02))
-    code = main(["calibrate", "ur10", str(tmp_path / "dirty.csv"), "--tool", "tool0", "--report", str(tmp_path / "r.json")])
+    code = main(["calibrate", "ur10", str(tmp_path / "dirty.csv"), "--tool", "tool0",
+                 "--report", str(tmp_path / "r.json")])
     err = capsys.readouterr().err
     report = json.loads((tmp_path / "r.json").read_text())
     assert code == 0 and {o["row"] for o in report["outliers"]} >= {10, 60}

@@ -7,17 +7,22 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import yaml
+from conftest import arm, perturbed
 
 import modcal_pin
-from modcal_pin import (Calibration, InvalidValueError, ModcalError, UnknownNameError, apply_calibration,
-                        load_calibration)
+from modcal_pin import (
+    Calibration,
+    InvalidValueError,
+    ModcalError,
+    UnknownNameError,
+    apply_calibration,
+    load_calibration,
+)
 from modcal_pin.calibration import calibration_between, origin_entry
 from modcal_pin.cli import main
 from modcal_pin.export import export_urdf
 from modcal_pin.loading import example_robot_data_urdf, from_urdf_file
 from modcal_pin.spatial import matrix_to_quaternion
-
-from conftest import arm, perturbed
 
 TOLERANCE = 1e-12
 

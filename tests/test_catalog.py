@@ -14,8 +14,8 @@ import pytest
 
 import modcal_pin
 from modcal_pin.assembly.aim_files import load_assembly
-from modcal_pin.assembly.compiler import aim_to_urdf, compile_assembly
 from modcal_pin.assembly.catalog import FACES, default_catalog_dir, load_catalog
+from modcal_pin.assembly.compiler import aim_to_urdf, compile_assembly
 from modcal_pin.exceptions import InvalidValueError, ModcalError
 
 ROOT = Path(__file__).resolve().parent.parent

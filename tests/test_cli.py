@@ -6,12 +6,11 @@ import sys
 
 import numpy as np
 import pytest
+from conftest import arm, ur10_with_marker
 
 from modcal_pin.cli import main
-from modcal_pin.measurement_files import read_csv
 from modcal_pin.loading import from_urdf_file
-
-from conftest import arm, ur10_with_marker
+from modcal_pin.measurement_files import read_csv
 
 REPORT_KEYS = {"model", "measure", "n_parameters", "n_identifiable", "iterations", "converged", "time_s",
                "calibration", "parameters", "unidentifiable"}
@@ -45,7 +44,8 @@ def test_simulate_writes_data_and_truth(simulated):
 @pytest.mark.parametrize("model_kind", ["6", "7"])
 def test_calibrate_writes_urdf_and_report(simulated, tmp_path, capsys, model_kind):
     code, out, err = run(capsys, "calibrate", "ur10", simulated / "data.csv", "--tool", "tool0", "--model", model_kind,
-                         "--known-base", "--known-marker", "--validate", simulated / "valid.csv", "-o", tmp_path / "cal.urdf", "--report", tmp_path / "r.json")
+                         "--known-base", "--known-marker", "--validate", simulated / "valid.csv",
+                         "-o", tmp_path / "cal.urdf", "--report", tmp_path / "r.json")
     assert code == 0 and err == ""
     assert "30 of" in out and "validation RMS" in out
     report = json.loads((tmp_path / "r.json").read_text())
@@ -95,7 +95,8 @@ def test_bad_inputs_exit_1_with_one_line(simulated, tmp_path, capsys):
 def test_library_parameters_are_named_as_flags_on_the_command_line(simulated, tmp_path, capsys):
     data = read_csv(simulated / "data.csv")
     lines = ["x,y,z," + ",".join(data.joint_names)]
-    lines += [",".join(repr(float(v)) for v in list(p * 1e3) + list(q)) for p, q in zip(data.positions, data.joint_values)]
+    lines += [",".join(repr(float(v)) for v in list(p * 1e3) + list(q))
+              for p, q in zip(data.positions, data.joint_values)]
     (tmp_path / "mm.csv").write_text("\n".join(lines) + "\n")
     code, _, err = run(capsys, "calibrate", "ur10", tmp_path / "mm.csv", "--tool", "tool0")
     assert code == 1 and "--units mm" in err and "length_unit" not in err
@@ -145,7 +146,8 @@ def test_console_script_runs():
 
 
 def test_evaluate_scores_the_truth_at_the_noise_floor(simulated, capsys):
-    code, out, _ = run(capsys, "evaluate", simulated / "truth.urdf", simulated / "valid.csv", "--tool", "tool0", "--json")
+    code, out, _ = run(capsys, "evaluate", simulated / "truth.urdf", simulated / "valid.csv", "--tool", "tool0",
+                       "--json")
     stats = json.loads(out)
     assert code == 0 and stats["n"] == 60
     assert 0.5 * np.sqrt(3) * 0.05e-3 < stats["rms_position_m"] < 1.5 * np.sqrt(3) * 0.05e-3
@@ -161,7 +163,8 @@ def test_aim2urdf_and_an_aim_file_as_robot(tmp_path, capsys):
     assert code == 0 and "v1_ee, v6_ee, v7_ee" in out
     leaves = "v1_ee,v6_ee,v7_ee"
     code, _, _ = run(capsys, "simulate", EXAMPLES / "paper_figure5.yaml", "--tool", leaves, "--poses", "30",
-                     "--noise-mm", "0", "--noise-mrad", "0", "--truth-out", tmp_path / "t.urdf", "-o", tmp_path / "d.csv")
+                     "--noise-mm", "0", "--noise-mrad", "0", "--truth-out", tmp_path / "t.urdf",
+                     "-o", tmp_path / "d.csv")
     assert code == 0 and set(read_csv(tmp_path / "d.csv").frames) == set(leaves.split(","))
     code, out, _ = run(capsys, "calibrate", tmp_path / "f5.urdf", tmp_path / "d.csv", "--tool", leaves,
                        "--report", tmp_path / "r.json", "-o", tmp_path / "c.urdf")
@@ -176,7 +179,8 @@ def test_in_place_calibration_only_when_asked(simulated, tmp_path, capsys):
     robot.write_text(arm("ur10").source_urdf)
     truth = from_urdf_file(simulated / "truth.urdf", ["tool0"])
     original = robot.read_text()
-    code, _, err = run(capsys, "calibrate", robot, simulated / "data.csv", "--tool", "tool0", "--in-place", "-o", "x.urdf")
+    code, _, err = run(capsys, "calibrate", robot, simulated / "data.csv", "--tool", "tool0", "--in-place",
+                       "-o", "x.urdf")
     assert code == 1 and "cannot be combined" in err and robot.read_text() == original
     code, _, err = run(capsys, "calibrate", "ur10", simulated / "data.csv", "--tool", "tool0", "--in-place")
     assert code == 1 and "needs ROBOT to be a URDF file" in err

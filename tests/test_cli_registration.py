@@ -7,8 +7,8 @@ import pytest
 import yaml
 
 from modcal_pin.cli import main
-from modcal_pin.measurement_files import read_csv
 from modcal_pin.loading import from_urdf_file
+from modcal_pin.measurement_files import read_csv
 
 DEVICE = "0.3,-0.2,0.35,0.4,-0.2,2.9"   # where the tracker stands in the robot's root frame (m, rad)
 
@@ -41,8 +41,8 @@ def test_a_tracker_anywhere_gives_the_same_urdf(tracker, tmp_path, capsys):
         assert code == 0 and "registration (kept out of the URDF)" in out, err
         outputs[name] = from_urdf_file(tmp_path / f"{name}.urdf", ["tool0"])
     q = np.random.default_rng(0).uniform(-3, 3, (50, 6))
-    gap = np.linalg.norm(outputs["root"].frame_placements(q)[:, :3, 3] - outputs["device"].frame_placements(q)[:, :3, 3],
-                         axis=1)
+    gap = np.linalg.norm(outputs["root"].frame_placements(q)[:, :3, 3]
+                         - outputs["device"].frame_placements(q)[:, :3, 3], axis=1)
     assert gap.max() < 1e-6
     report = json.loads((tmp_path / "device.json").read_text())
     assert report["registration"]["estimated"] == {"base": True, "markers": True}
@@ -63,7 +63,8 @@ def test_evaluate_through_a_registration_and_with_a_fitted_one(tracker, tmp_path
                        "--registration", tmp_path / "r.json", "--json")
     assert code == 0
     assert json.loads(out)["rms_position_m"] == pytest.approx(report["validation"]["after"]["rms_position_m"], rel=1e-9)
-    code, out, _ = run(capsys, "evaluate", tmp_path / "c.urdf", tracker / "device_valid.csv", "--tool", "tool0", "--json")
+    code, out, _ = run(capsys, "evaluate", tmp_path / "c.urdf", tracker / "device_valid.csv", "--tool", "tool0",
+                       "--json")
     assert code == 0 and json.loads(out)["rms_position_m"] > 0.1   # the raw device frame
     code, out, _ = run(capsys, "evaluate", tmp_path / "c.urdf", tracker / "device_valid.csv", "--tool", "tool0",
                        "--fit-registration", "--json")
@@ -86,7 +87,8 @@ def test_the_urdf_in_the_device_frame_on_request(tracker, tmp_path, capsys):
     data = read_csv(tracker / "device.csv")
     predicted = cell.frame_placements(data.values_for(cell.joints)) @ marker
     assert np.sqrt(np.mean(np.sum((predicted[:, :3, 3] - data.positions) ** 2, axis=1))) < 1e-4
-    code, _, _ = run(capsys, "calibrate", "ur10", tracker / "device.csv", "--tool", "tool0", "-o", tmp_path / "plain.urdf")
+    code, _, _ = run(capsys, "calibrate", "ur10", tracker / "device.csv", "--tool", "tool0",
+                     "-o", tmp_path / "plain.urdf")
     plain = from_urdf_file(tmp_path / "plain.urdf", ["tool0"])
     q = data.values_for(cell.joints)
     assert np.allclose(cell.frame_placements(q), G @ plain.frame_placements(q), atol=1e-12)
@@ -105,7 +107,8 @@ def test_a_tracker_export_read_through_a_column_map(tracker, tmp_path, capsys):
     (tmp_path / "export.csv").write_text("\n".join(lines) + "\n")
     (tmp_path / "map.yaml").write_text(yaml.safe_dump({
         "columns": {**names, "x": "X [mm]", "y": "Y [mm]", "z": "Z [mm]"}, "length_unit": "mm", "angle_unit": "deg"}))
-    for source, extra in ((tracker / "device.csv", []), (tmp_path / "export.csv", ["--columns", tmp_path / "map.yaml"])):
+    for source, extra in ((tracker / "device.csv", []),
+                          (tmp_path / "export.csv", ["--columns", tmp_path / "map.yaml"])):
         code, out, err = run(capsys, "calibrate", "ur10", source, "--tool", "tool0", "--report", tmp_path / "r.json",
                              *extra)
         assert code == 0, err

@@ -9,13 +9,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_viz import ghost_like, pixels
 
 from modcal_pin.assembly.aim_files import load_assembly
 from modcal_pin.assembly.compiler import compile_assembly
 from modcal_pin.cli import main
 from modcal_pin.cli.demo import PAPER_SCARA
-
-from test_viz import ghost_like, pixels
 
 ROOT = Path(__file__).parent.parent
 HAS_CHROMIUM = shutil.which("chromium") is not None or Path("/usr/bin/chromium").exists()
@@ -69,8 +68,9 @@ def demo_files(tmp_path_factory):
 
 
 def test_view_writes_html_and_png(demo_files, tmp_path, capsys):
-    argv = ["view", str(demo_files / "scara.urdf"), "--tool", "v6_ee", "--calibrated", str(demo_files / "calibrated.urdf"),
-            "--data", str(demo_files / "data.csv"), "--html", str(tmp_path / "v.html")]
+    argv = ["view", str(demo_files / "scara.urdf"), "--tool", "v6_ee",
+            "--calibrated", str(demo_files / "calibrated.urdf"), "--data", str(demo_files / "data.csv"),
+            "--html", str(tmp_path / "v.html")]
     if HAS_CHROMIUM:
         argv += ["--png", str(tmp_path / "v.png"), "--width", "640", "--height", "480"]
     assert main(argv) == 0

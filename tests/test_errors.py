@@ -1,13 +1,18 @@
 import numpy as np
 import pytest
+from conftest import arm
 
-from modcal_pin.error_model import (ErrorGeometry, ErrorParameters, apply_errors, error_layout, registration_blocks,
-                              tool_carrier)
+from modcal_pin.error_model import (
+    ErrorGeometry,
+    ErrorParameters,
+    apply_errors,
+    error_layout,
+    registration_blocks,
+    tool_carrier,
+)
 from modcal_pin.exceptions import InvalidValueError, ModcalError, UnknownNameError
 from modcal_pin.spatial import exp6, first_order
 from modcal_pin.testing import assert_se3_close
-
-from conftest import arm
 
 rng = np.random.default_rng(3)
 
@@ -26,7 +31,8 @@ def test_layout_blocks_and_names():
     assert seven.blocks[-1].kind == "fixed" and not seven.is_registration.any()
     full = registration_blocks(seven, ["tool0"], translation_only=True)
     assert [b.kind for b in full.blocks[-2:]] == ["base", "marker"]
-    assert full.size == seven.size + 6 + 3 and full.names[-3:] == ("marker:tool0.dx", "marker:tool0.dy", "marker:tool0.dz")
+    assert (full.size == seven.size + 6 + 3
+            and full.names[-3:] == ("marker:tool0.dx", "marker:tool0.dy", "marker:tool0.dz"))
     assert full.is_registration.sum() == 9 and full.is_length[-3:].all() and full.robot().names == seven.names
     with pytest.raises(InvalidValueError, match="already has registration"):
         registration_blocks(full)

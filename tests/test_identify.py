@@ -1,16 +1,15 @@
 import numpy as np
 import pinocchio as pin
 import pytest
+from conftest import arm, dataset, paper_model, perturbed, ur10_with_marker
+from test_model import TWO_BRANCHES
 
 from modcal_pin.error_model import error_layout
 from modcal_pin.exceptions import InvalidValueError, UnknownNameError
 from modcal_pin.identify import IdentifyOptions, evaluate, identify
-from modcal_pin.measurements import MeasurementSet
 from modcal_pin.loading import from_urdf_text
+from modcal_pin.measurements import MeasurementSet
 from modcal_pin.testing import assert_se3_close
-
-from conftest import arm, dataset, paper_model, perturbed, ur10_with_marker
-from test_model import TWO_BRANCHES
 
 
 def held_out_poses(result, truth, seed=99, n=100):
@@ -25,7 +24,8 @@ def held_out_poses(result, truth, seed=99, n=100):
 def test_noise_free_rigid_errors_are_fitted_exactly(name, offsets):
     model = arm(name)
     truth, _ = perturbed(model, seed=1)
-    result = identify(model, dataset(truth, 60, seed=2), error_layout(model, offsets=offsets), known_base=True, known_marker=True)
+    result = identify(model, dataset(truth, 60, seed=2), error_layout(model, offsets=offsets),
+                      known_base=True, known_marker=True)
     assert result.converged
     predicted, expected = held_out_poses(result, truth)
     assert_se3_close(predicted, expected, atol_m=1e-9, atol_rad=1e-9)
@@ -35,7 +35,8 @@ def test_noise_free_rigid_errors_are_fitted_exactly(name, offsets):
 def test_chain_with_a_prismatic_joint_is_fitted_exactly(paper_cases):
     model, _ = paper_model(paper_cases["example2"])   # the paper's SCARA: R, R, R, P, parallel axes
     truth, _ = perturbed(model, seed=4, tool=False)
-    result = identify(model, dataset(truth, 40, seed=5), error_layout(model, tool=False), known_base=True, known_marker=True)
+    result = identify(model, dataset(truth, 40, seed=5), error_layout(model, tool=False),
+                      known_base=True, known_marker=True)
     predicted, expected = held_out_poses(result, truth)
     assert_se3_close(predicted, expected, atol_m=1e-9, atol_rad=1e-9)
     assert (result.n_parameters, result.n_identifiable) == (24, 18)
@@ -46,7 +47,8 @@ def test_identifiable_count_for_full_poses_is_4r_2p_6(name, r, p):
     model = arm(name)
     truth, _ = perturbed(model, seed=0)
     for offsets in (False, True):
-        result = identify(model, dataset(truth, 50, seed=1), error_layout(model, offsets=offsets), known_base=True, known_marker=True)
+        result = identify(model, dataset(truth, 50, seed=1), error_layout(model, offsets=offsets),
+                          known_base=True, known_marker=True)
         assert result.n_identifiable == 4 * r + 2 * p + 6
         assert result.n_parameters == (7 if offsets else 6) * (r + p) + 6
         assert len(result.unidentifiable) == result.n_parameters - result.n_identifiable
@@ -93,7 +95,8 @@ def test_several_frames_of_a_tree_at_once():
 def test_iteration_limit_is_reported_not_hidden():
     model = arm("ur10")
     truth, _ = perturbed(model, seed=1, error_m=2e-2, error_rad=2e-2)
-    result = identify(model, dataset(truth, 30, seed=2), error_layout(model), IdentifyOptions(max_iterations=1), known_base=True, known_marker=True)
+    result = identify(model, dataset(truth, 30, seed=2), error_layout(model), IdentifyOptions(max_iterations=1),
+                      known_base=True, known_marker=True)
     assert result.iterations == 1 and not result.converged and result.stop_reason == "reached the iteration limit"
     assert np.all(np.isfinite(result.parameters.values)) and np.all(np.isfinite(result.std))
 
@@ -107,8 +110,10 @@ def test_robust_loss_resists_outliers():
     dirty = MeasurementSet(clean.joint_names, clean.joint_values, positions, clean.rotations)
     held_out = dataset(truth, 100, seed=10)
     options = dict(noise_m=5e-5, noise_rad=1e-4)
-    plain = evaluate(identify(model, dirty, error_layout(model), IdentifyOptions(**options), known_base=True, known_marker=True).calibrated, held_out)
-    robust_result = identify(model, dirty, error_layout(model), IdentifyOptions(loss="soft_l1", **options), known_base=True, known_marker=True)
+    plain = evaluate(identify(model, dirty, error_layout(model), IdentifyOptions(**options),
+                              known_base=True, known_marker=True).calibrated, held_out)
+    robust_result = identify(model, dirty, error_layout(model), IdentifyOptions(loss="soft_l1", **options),
+                             known_base=True, known_marker=True)
     robust = evaluate(robust_result.calibrated, held_out)
     assert robust.rms_position_m < 0.2 * plain.rms_position_m
     assert robust.rms_position_m < 1e-4
@@ -118,7 +123,8 @@ def test_levenberg_marquardt_reaches_the_same_fit():
     model = arm("panda")
     truth, _ = perturbed(model, seed=2, error_m=5e-3, error_rad=5e-3)
     data = dataset(truth, 40, seed=3)
-    result = identify(model, data, error_layout(model), IdentifyOptions(damping="lm"), known_base=True, known_marker=True)
+    result = identify(model, data, error_layout(model), IdentifyOptions(damping="lm"),
+                      known_base=True, known_marker=True)
     assert result.converged
     predicted, expected = held_out_poses(result, truth)
     assert_se3_close(predicted, expected, atol_m=1e-9, atol_rad=1e-9)
@@ -137,7 +143,8 @@ def test_reported_standard_deviations_match_the_scatter():
         spins = rng.normal(0, 1e-5, (len(base), 3))
         rotations = np.array([R @ pin.exp3(w) for R, w in zip(exact[:, :3, :3], spins)])
         data = MeasurementSet(base.joint_names, base.joint_values, positions, rotations)
-        result = identify(model, data, layout, IdentifyOptions(noise_m=1e-4, noise_rad=1e-5), known_base=True, known_marker=True)
+        result = identify(model, data, layout, IdentifyOptions(noise_m=1e-4, noise_rad=1e-5),
+                          known_base=True, known_marker=True)
         estimates.append(result.parameters.values)
         reported = result.std
         scales.append(result.sigma_scale)

@@ -2,16 +2,15 @@
 
 import numpy as np
 import pytest
-
-from modcal_pin.error_model import ErrorGeometry, ErrorParameters, error_layout, registration_blocks
-from modcal_pin.residuals import Linearizer
-from modcal_pin.measurements import MeasurementSet
-from modcal_pin.loading import from_urdf_text
-from modcal_pin.registration import Registration
-from modcal_pin.spatial import error_transform, log6, relative
-
 from conftest import arm, paper_model
 from test_model import TWO_BRANCHES
+
+from modcal_pin.error_model import ErrorGeometry, ErrorParameters, error_layout, registration_blocks
+from modcal_pin.loading import from_urdf_text
+from modcal_pin.measurements import MeasurementSet
+from modcal_pin.registration import Registration
+from modcal_pin.residuals import Linearizer
+from modcal_pin.spatial import error_transform, log6, relative
 
 EPS = 1e-6
 

@@ -4,13 +4,12 @@ import json
 import numpy as np
 import pinocchio as pin
 import pytest
+from conftest import arm, dataset, perturbed
 
 from modcal_pin.exceptions import InvalidValueError, ModcalError, UnknownNameError
 from modcal_pin.measurement_files import read_column_map, read_csv, write_csv
 from modcal_pin.measurements import MeasurementSet
 from modcal_pin.spatial import matrix_to_quaternion, matrix_to_rpy, rpy_to_matrix
-
-from conftest import arm, dataset, perturbed
 
 HEADER = "j1,j2,x,y,z,qx,qy,qz,qw\n"
 

@@ -1,18 +1,18 @@
 import numpy as np
 import pinocchio as pin
 import pytest
+from conftest import arm
 
 from modcal_pin.exceptions import InvalidValueError, ModcalError, UnknownNameError
 from modcal_pin.loading import example_robot_data_urdf, from_pinocchio, from_urdf_file, from_urdf_text, load_model
 from modcal_pin.packages import resolve_uri
 
-from conftest import arm
-
 TWO_BRANCHES = """<robot name="tree">
   <link name="base"/><link name="a"/><link name="b"/><link name="c"/><link name="tip_b"/><link name="tip_c"/>
   <joint name="ja" type="revolute"><parent link="base"/><child link="a"/><origin xyz="0 0 0.1"/>
     <axis xyz="0 0 1"/><limit lower="-2" upper="2" effort="1" velocity="1"/></joint>
-  <joint name="jb" type="prismatic"><parent link="a"/><child link="b"/><origin xyz="0.2 0 0" rpy="0 1.5707963267948966 0"/>
+  <joint name="jb" type="prismatic"><parent link="a"/><child link="b"/>\
+<origin xyz="0.2 0 0" rpy="0 1.5707963267948966 0"/>
     <axis xyz="0 0 1"/><limit lower="0" upper="0.3" effort="1" velocity="1"/></joint>
   <joint name="jc" type="continuous"><parent link="a"/><child link="c"/><origin xyz="-0.2 0 0"/>
     <axis xyz="0 0.6 0.8"/></joint>

@@ -9,12 +9,11 @@ below and README, "The paper, reproduced"; the equations are in docs/math.md.
 
 import numpy as np
 import pytest
+from conftest import paper_model, paper_preset, to_mm
 
 from modcal_pin.error_model import ErrorParameters, apply_errors, error_layout
 from modcal_pin.identify import IdentifyOptions, identify
 from modcal_pin.measurements import MeasurementSet
-
-from conftest import paper_model, paper_preset, to_mm
 
 COMPONENTS = ("dx", "dy", "dz", "rx", "ry", "rz")
 
@@ -32,7 +31,8 @@ def calibrate(case, offsets):
     q = joint_values(np.array(case["reproduced"]["calibration_poses"]))
     T = truth.frame_placements(q)
     data = MeasurementSet(model.joints, q, T[:, :3, 3], T[:, :3, :3])
-    result = identify(model, data, error_layout(model, offsets=offsets, tool=False), IdentifyOptions.paper(), known_base=True, known_marker=True)
+    result = identify(model, data, error_layout(model, offsets=offsets, tool=False), IdentifyOptions.paper(),
+                      known_base=True, known_marker=True)
     return model, joint_values, truth, result
 
 

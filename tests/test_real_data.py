@@ -54,8 +54,8 @@ def test_recalibrating_tiago_changes_nothing():
     again = identify(calibrated, fit, error_layout(calibrated, tool=False), options)
     lo, hi = model.joint_limits()
     q = np.random.default_rng(0).uniform(lo, hi, (200, model.n_joints))
-    gap = np.linalg.norm(first.calibrated.frame_placements(q)[:, :3, 3] - again.calibrated.frame_placements(q)[:, :3, 3],
-                         axis=1)
+    gap = np.linalg.norm(first.calibrated.frame_placements(q)[:, :3, 3]
+                         - again.calibrated.frame_placements(q)[:, :3, 3], axis=1)
     assert gap.max() < 1e-6 and again.n_identifiable == first.n_identifiable
     one = evaluate(first.calibrated, held_out, registration=first.registration).rms_position_m
     two = evaluate(again.calibrated, held_out, registration=again.registration).rms_position_m

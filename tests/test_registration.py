@@ -3,6 +3,7 @@
 import numpy as np
 import pinocchio as pin
 import pytest
+from conftest import arm, dataset, perturbed
 
 from modcal_pin.error_model import error_layout
 from modcal_pin.export import calibrated_origins, export_urdf
@@ -11,8 +12,6 @@ from modcal_pin.loading import from_urdf_text
 from modcal_pin.registration import Registration, initial_registration
 from modcal_pin.simulate import random_configurations
 from modcal_pin.spatial import rotation_angle
-
-from conftest import arm, dataset, perturbed
 
 NOISE_M = 0.05e-3
 
@@ -99,8 +98,8 @@ def test_calibrating_the_calibrated_urdf_again_changes_nothing():
     again_model = from_urdf_text(export_urdf(model, first.calibrated, first.layout), model.frames)
     again = identify(again_model, data, error_layout(again_model, tool=False), options)
     q = random_configurations(model, 100, np.random.default_rng(3))
-    gap = np.linalg.norm(first.calibrated.frame_placements(q)[:, :3, 3] - again.calibrated.frame_placements(q)[:, :3, 3],
-                         axis=1)
+    gap = np.linalg.norm(first.calibrated.frame_placements(q)[:, :3, 3]
+                         - again.calibrated.frame_placements(q)[:, :3, 3], axis=1)
     assert gap.max() < 1e-6 and again.n_identifiable == first.n_identifiable
     one = evaluate(first.calibrated, held_out, registration=first.registration).rms_position_m
     two = evaluate(again.calibrated, held_out, registration=again.registration).rms_position_m

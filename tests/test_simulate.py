@@ -1,14 +1,13 @@
 import numpy as np
 import pytest
+from conftest import arm
+from test_model import TWO_BRANCHES
 
 from modcal_pin.error_model import error_layout
 from modcal_pin.exceptions import InvalidValueError
 from modcal_pin.loading import from_urdf_text
 from modcal_pin.simulate import random_configurations, random_errors, simulate_measurements
 from modcal_pin.spatial import rotation_angle
-
-from conftest import arm
-from test_model import TWO_BRANCHES
 
 
 def test_seeded_and_within_limits():

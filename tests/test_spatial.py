@@ -2,9 +2,20 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from modcal_pin.spatial import (adjoint, exp6, first_order, hat3, hat6, joint_motion, log6,
-                                matrix_to_quaternion, project_to_se3, quaternion_to_matrix, relative,
-                                rotation_angle)
+from modcal_pin.spatial import (
+    adjoint,
+    exp6,
+    first_order,
+    hat3,
+    hat6,
+    joint_motion,
+    log6,
+    matrix_to_quaternion,
+    project_to_se3,
+    quaternion_to_matrix,
+    relative,
+    rotation_angle,
+)
 from modcal_pin.testing import assert_se3_close, se3_distance
 
 rng = np.random.default_rng(7)

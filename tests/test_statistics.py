@@ -4,13 +4,12 @@ and 100 held-out poses), and how the fit degrades when the data hold more than t
 
 import numpy as np
 import pytest
+from conftest import arm, dataset, perturbed
 
 from modcal_pin.error_model import error_layout
 from modcal_pin.identify import IdentifyOptions, evaluate, identify
 from modcal_pin.measurements import MeasurementSet
 from modcal_pin.simulate import random_configurations, simulate_measurements
-
-from conftest import arm, dataset, perturbed
 
 NOISE_M, NOISE_RAD = 0.05e-3, 0.1e-3
 

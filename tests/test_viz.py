@@ -23,17 +23,17 @@ import pinocchio as pin
 import pytest
 import umsgpack
 
+from modcal_pin.assembly.urdf_writer import JointSpec, LinkSpec, Shape, chain_urdf, urdf_document
+from modcal_pin.error_model import apply_errors, error_layout
+from modcal_pin.exceptions import InvalidValueError, ModcalError, UnknownNameError
+from modcal_pin.loading import from_urdf_text, load_model
+from modcal_pin.measurements import MeasurementSet
+from modcal_pin.simulate import random_configurations, random_errors, simulate_measurements
 from modcal_pin.view import chromium
 from modcal_pin.view import html as view_html
 from modcal_pin.view import png as view_png
-from modcal_pin.view import server as view_server
 from modcal_pin.view import scene as viz
-from modcal_pin.error_model import apply_errors, error_layout
-from modcal_pin.exceptions import InvalidValueError, ModcalError, UnknownNameError
-from modcal_pin.measurements import MeasurementSet
-from modcal_pin.loading import from_urdf_text, load_model
-from modcal_pin.simulate import random_configurations, random_errors, simulate_measurements
-from modcal_pin.assembly.urdf_writer import JointSpec, LinkSpec, Shape, chain_urdf, urdf_document
+from modcal_pin.view import server as view_server
 
 
 def have_chromium() -> bool:
@@ -224,7 +224,8 @@ def test_robot_without_visuals_is_a_stick_figure():
     T = np.array([at(z=0.3), at(x=0.4), at(x=0.3)])
     twists = np.array([[0, 0, 0, 0, 0, 1.0], [0, 0, 0, 0, 1.0, 0], [0, 0, 0, 0, 0, 0]])
     model = from_urdf_text(chain_urdf(T, twists), ["link3"])
-    calibrated = apply_errors(model, random_errors(error_layout(model, tool=False), np.random.default_rng(1), 0.02, 0.02))
+    calibrated = apply_errors(model, random_errors(error_layout(model, tool=False), np.random.default_rng(1),
+                                                   0.02, 0.02))
     recorder, info = recorded(model, calibrated)
     assert info.geometry == "skeleton"
     for role in ("nominal", "ghost"):

@@ -131,7 +131,7 @@ class Assembly:
     def leaf_names(self) -> tuple[str, ...]:
         return tuple(self.modules[i] for i in self.leaves)
 
-    def with_default_names(self) -> "Assembly":
+    def with_default_names(self) -> Assembly:
         """The same assembly with modules named ``v0..`` and joints ``e1..`` (the matrix form's names)."""
         return Assembly(self.name, tuple(f"v{i}" for i in range(len(self.modules))), self.module_types,
                         tuple(f"e{j + 1}" for j in range(len(self.joints))), self.joint_types, self.ports)

@@ -50,14 +50,14 @@ from __future__ import annotations
 import json
 import os
 import re
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Mapping
 
 import yaml
 
+from ..exceptions import InvalidValueError, ModcalError, UnknownNameError
 from .aim import EE_JOINT, EE_LINK, Assembly, Port, parse_port
 from .catalog import check_keys
-from ..exceptions import InvalidValueError, ModcalError, UnknownNameError
 
 __all__ = ["Assembly", "EE_JOINT", "EE_LINK", "Port", "load_assembly", "parse_port"]
 
@@ -188,7 +188,8 @@ def _from_keyed(data: Mapping, name: str) -> Assembly:
         if not isinstance(ports, Mapping):
             raise InvalidValueError(f"{label}: 'ports' must map the two module names to their port vectors")
         if len(ports) != 2:
-            raise InvalidValueError(f"{label} has {len(ports)} entries in 'ports' ({', '.join(map(str, ports)) or 'none'}); "
+            raise InvalidValueError(f"{label} has {len(ports)} entries in 'ports' "
+                                    f"({', '.join(map(str, ports)) or 'none'}); "
                                     "a joint connects exactly two modules")
         column = [None] * len(modules)
         for module, value in ports.items():

@@ -25,10 +25,10 @@ import functools
 import importlib.resources
 import logging
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
-from typing import Mapping
 
 import numpy as np
 import yaml
@@ -339,7 +339,8 @@ def _shapes(spec, where: str) -> tuple[Shape, ...]:
         if kind == "box":
             size = _vector(item.get("size"), 3, f"{here}: size")
         elif kind == "cylinder":
-            size = (_number(item.get("radius"), f"{here}: radius", 0.0), _number(item.get("length"), f"{here}: length", 0.0))
+            size = (_number(item.get("radius"), f"{here}: radius", 0.0),
+                    _number(item.get("length"), f"{here}: length", 0.0))
         else:
             size = (_number(item.get("radius"), f"{here}: radius", 0.0),)
         xyz = _vector(item.get("xyz"), 3, f"{here}: xyz", (0.0, 0.0, 0.0))

@@ -22,16 +22,16 @@ its fixed-socket end (for ``Jv``, the child). Names: see :mod:`modcal_pin.assemb
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Mapping
 
 import numpy as np
 
-from .aim_files import load_assembly
-from .aim import EE_JOINT, EE_LINK, Assembly, Port
-from .catalog import Catalog, ConnectorTemplate, ModuleTemplate, load_catalog
 from ..exceptions import InvalidValueError, UnknownNameError
+from .aim import EE_JOINT, EE_LINK, Assembly, Port
+from .aim_files import load_assembly
+from .catalog import Catalog, ConnectorTemplate, ModuleTemplate, load_catalog
 from .urdf_writer import Inertial, JointSpec, LinkSpec, Shape, urdf_document
 
 URDF_JOINT = {"revolute": "revolute", "prismatic": "prismatic", "fixed": "fixed"}

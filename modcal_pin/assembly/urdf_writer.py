@@ -100,8 +100,8 @@ def urdf_document(robot_name: str, links, joints, comment: str | None = None) ->
             inertial = etree.SubElement(element, "inertial")
             etree.SubElement(inertial, "origin", xyz=fmt(link.inertial.com), rpy="0.0 0.0 0.0")
             etree.SubElement(inertial, "mass", value=repr(float(link.inertial.mass)))
-            I = np.asarray(link.inertial.inertia, dtype=float)
-            etree.SubElement(inertial, "inertia", **{name: repr(float(I[r, c]) + 0.0) for name, r, c in (
+            inertia = np.asarray(link.inertial.inertia, dtype=float)
+            etree.SubElement(inertial, "inertia", **{name: repr(float(inertia[r, c]) + 0.0) for name, r, c in (
                 ("ixx", 0, 0), ("ixy", 0, 1), ("ixz", 0, 2), ("iyy", 1, 1), ("iyz", 1, 2), ("izz", 2, 2))})
         for k, shape in enumerate(link.shapes):
             _shape_element(element, "visual", shape, f"{link.name}_material_{k}")

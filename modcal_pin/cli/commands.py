@@ -19,23 +19,24 @@ from pathlib import Path
 import numpy as np
 
 from ..assembly.compiler import aim_to_urdf
-from ..view.html import write_html
-from ..view.png import render_png
-from ..view.server import serve
-from .parser import build_parser
-from .demo import run_demo
 from ..error_model import ErrorLayout, apply_errors, error_layout, tool_carrier
 from ..exceptions import ModcalError
 from ..export import calibrated_origins, calibration_hash, export_urdf, overlay_yaml
 from ..files import refuse_overwriting_inputs, write_atomic
 from ..identify import IdentifyOptions, evaluate, identify
-from ..measurement_files import read_column_map, read_csv, write_csv
 from ..loading import from_urdf_text, load_model
+from ..measurement_files import read_column_map, read_csv, write_csv
 from ..registration import Registration
 from ..report import report_dict
 from ..simulate import random_configurations, random_errors, simulate_measurements
 from ..spatial import rpy_to_matrix
+from ..view.html import write_html
+from ..view.png import render_png
 from ..view.scene import ViewOptions
+from ..view.server import serve
+from .demo import run_demo
+from .parser import build_parser
+
 
 class _Progress:
     """Prints iteration progress on stderr once a run has taken longer than a couple of seconds."""
@@ -264,7 +265,8 @@ def run_evaluate(args) -> int:
 
 def run_view(args) -> int:
     refuse_overwriting_inputs([args.html, args.png], [args.robot, args.calibrated, args.data])
-    data = read_csv(args.data, length_unit=args.units or "m", angle_unit=args.angle_units or "rad") if args.data else None
+    data = (read_csv(args.data, length_unit=args.units or "m", angle_unit=args.angle_units or "rad")
+            if args.data else None)
     if not args.tool and data is not None and data.frames:
         args.tool = list(dict.fromkeys(data.frames))
     model = _load_robot(args)   # without --tool: the robot's last frame
@@ -318,7 +320,8 @@ def _print_view(info) -> None:
     if info.ghost:
         parts.append(f"ghost exaggerated x{info.exaggeration:g}")
     if info.n_points:
-        parts.append(f"{info.n_points} points, residuals x{info.magnification:g} (max {info.max_residual_m * 1e3:.3f} mm)")
+        parts.append(f"{info.n_points} points, residuals x{info.magnification:g} "
+                     f"(max {info.max_residual_m * 1e3:.3f} mm)")
     print("; ".join(parts))
 
 
@@ -345,8 +348,8 @@ def run_demo_command(args) -> int:
     return 0
 
 
-COMMANDS = {"aim2urdf": run_aim2urdf, "simulate": run_simulate, "calibrate": run_calibrate, "evaluate": run_evaluate, "view": run_view,
-            "demo": run_demo_command}
+COMMANDS = {"aim2urdf": run_aim2urdf, "simulate": run_simulate, "calibrate": run_calibrate, "evaluate": run_evaluate,
+            "view": run_view, "demo": run_demo_command}
 
 
 # library messages name parameters; on the command line they are these flags
@@ -365,7 +368,8 @@ def main(argv=None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as done:   # --help (0) or a usage error (2), already printed by argparse
         return int(done.code or 0)
-    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format="%(levelname)s %(name)s: %(message)s")
     try:
         return COMMANDS[args.command](args)
     except ModcalError as err:

@@ -19,18 +19,18 @@ import yaml
 
 from ..assembly.aim_files import load_assembly
 from ..assembly.compiler import compile_assembly
-from ..view.html import write_html
-from ..view.png import render_png
-from ..view.chromium import chromium_available, find_chromium
 from ..error_model import ErrorParameters, apply_errors, error_layout
 from ..exceptions import ModcalError
 from ..export import calibrated_origins, calibration_hash, export_urdf, overlay_yaml
 from ..files import write_atomic
 from ..identify import ErrorStats, IdentifyOptions, evaluate, identify
-from ..measurement_files import write_csv
 from ..loading import from_urdf_text
+from ..measurement_files import write_csv
 from ..report import report_dict
 from ..simulate import random_configurations, simulate_measurements
+from ..view.chromium import chromium_available, find_chromium
+from ..view.html import write_html
+from ..view.png import render_png
 from ..view.scene import ViewInfo, ViewOptions
 
 # The paper's Example 2 AIM, as in examples/paper_scara.yaml (rows v0..v6, columns e1..e6).

@@ -53,7 +53,8 @@ def _add_robot_arguments(parser: argparse.ArgumentParser, tool_help: str | None 
     parser.add_argument("robot", metavar="ROBOT",
                         help="URDF file, AIM assembly file (.yaml/.json), or an example-robot-data name "
                              "such as ur10, panda, tiago_no_hand")
-    parser.add_argument("--catalog", metavar="DIR", help="module catalog folder for AIM files (default: the packaged one)")
+    parser.add_argument("--catalog", metavar="DIR",
+                        help="module catalog folder for AIM files (default: the packaged one)")
     parser.add_argument("--tool", action="append", required=tool_help is None, metavar="FRAME",
                         help=tool_help or "measured frame (repeat, or separate with commas, for several)")
     parser.add_argument("--package-dir", action="append", default=None, metavar="DIR",
@@ -66,7 +67,8 @@ def _add_data_unit_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--angle-units", choices=("rad", "deg"), default=None,
                         help="unit of revolute joint and roll/pitch/yaw columns (default: the column map's, else rad)")
     parser.add_argument("--columns", metavar="MAP.yaml",
-                        help="column map for a tracker export: file column names, units, markers (docs/measurements.md)")
+                        help="column map for a tracker export: file column names, units, markers "
+                             "(docs/measurements.md)")
     parser.add_argument("--markers", metavar="I,J,...",
                         help="which indexed markers (x1,y1,z1 ...) of the data files to use (default: all)")
 
@@ -184,7 +186,8 @@ def _add_view_command(commands) -> None:
     view.add_argument("--magnification", type=float, default=None, metavar="K",
                       help="residual magnification (default: automatic, reported)")
     view.add_argument("--exaggeration", type=float, default=None, metavar="K",
-                      help="exaggerate the calibration's change in the ghost K times (default: automatic; 1 = true scale)")
+                      help="exaggerate the calibration's change in the ghost K times "
+                           "(default: automatic; 1 = true scale)")
     view.add_argument("--width", type=int, default=1280, help="PNG width in pixels (default 1280)")
     view.add_argument("--height", type=int, default=960, help="PNG height in pixels (default 960)")
     view.add_argument("--html", metavar="FILE", help="write a self-contained HTML file (opens offline)")
@@ -206,14 +209,16 @@ def _add_demo_command(commands) -> None:
 
 def _add_evaluate_command(commands) -> None:
     ev = commands.add_parser("evaluate", help="score a robot model on measurements (e.g. a calibrated URDF on "
-                             "held-out data)", epilog=EPILOG_EVALUATE, formatter_class=argparse.RawDescriptionHelpFormatter)
+                             "held-out data)", epilog=EPILOG_EVALUATE,
+                             formatter_class=argparse.RawDescriptionHelpFormatter)
     _add_robot_arguments(ev)
     ev.add_argument("data", metavar="DATA.csv", help="measurements (CSV, see README)")
     ev.add_argument("--measure", choices=("pose", "position"), default=None,
                     help="compare full poses or positions only (default: what the data hold)")
     registration = ev.add_mutually_exclusive_group()
     registration.add_argument("--registration", metavar="REPORT.json",
-                              help="see the data through the registration of a calibrate report (device frame, markers)")
+                              help="see the data through the registration of a calibrate report "
+                                   "(device frame, markers)")
     registration.add_argument("--fit-registration", action="store_true",
                               help="fit the device frame and markers to the data first (the robot is kept)")
     _add_data_unit_arguments(ev)

@@ -11,7 +11,6 @@ import math
 import numpy as np
 
 from ..model import KinematicModel
-
 from ..structure import FRAME_KINDS
 
 FOV_DEG = 40.0
@@ -62,7 +61,8 @@ def frame_camera(points: np.ndarray, aspect: float) -> tuple[np.ndarray, np.ndar
     for _ in range(3):   # distance to fit, then move the target to the middle of the picture, again
         q = points - centre
         xy, z = np.c_[q @ right, q @ up], q @ d
-        distance = max(float(np.max(z + np.max(np.abs(xy) / tans, axis=1))) * 1.08, float(np.max(np.abs(z))) * 1.5, 0.05)
+        distance = max(float(np.max(z + np.max(np.abs(xy) / tans, axis=1))) * 1.08,
+                       float(np.max(np.abs(z))) * 1.5, 0.05)
         picture = xy / (distance - z)[:, None]
         middle = (picture.min(0) + picture.max(0)) / 2 * distance
         centre = centre + middle[0] * right + middle[1] * up

@@ -183,7 +183,8 @@ def tube_mesh(starts: np.ndarray, ends: np.ndarray, radius: float, sides: int = 
         vertices.append(np.vstack([a + circle, b + circle, a, b]))
         lo, hi, ca, cb = base + ring, base + sides + ring, base + 2 * sides, base + 2 * sides + 1
         faces.append(np.vstack([np.c_[lo[:, 0], lo[:, 1], hi[:, 1]], np.c_[lo[:, 0], hi[:, 1], hi[:, 0]],
-                                np.c_[np.full(sides, ca), lo[:, 1], lo[:, 0]], np.c_[np.full(sides, cb), hi[:, 0], hi[:, 1]]]))
+                                np.c_[np.full(sides, ca), lo[:, 1], lo[:, 0]],
+                                np.c_[np.full(sides, cb), hi[:, 0], hi[:, 1]]]))
         base += 2 * sides + 2
     if not vertices:
         return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.uint32)

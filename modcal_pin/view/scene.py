@@ -201,7 +201,8 @@ def _choose_configuration(model: KinematicModel, data_values: np.ndarray | None,
         span = np.where(np.isfinite(hi - lo) & (hi - lo > 0), hi - lo, 1.0)
         distance = np.abs((data_values - np.median(data_values, axis=0)) / span).sum(axis=1)
         return data_values[int(np.argmin(distance))].copy(), "data"
-    values = np.clip(np.zeros(model.n_joints), np.where(np.isfinite(lo), lo, -np.inf), np.where(np.isfinite(hi), hi, np.inf))
+    values = np.clip(np.zeros(model.n_joints), np.where(np.isfinite(lo), lo, -np.inf),
+                     np.where(np.isfinite(hi), hi, np.inf))
     return values, "zero"
 
 
@@ -213,9 +214,11 @@ def _exaggerated(nominal: KinematicModel, calibrated: KinematicModel, factor: fl
     a, b = nominal.pinocchio_model(), calibrated.pinocchio_model()
     out = a.copy()
     for j in range(1, a.njoints):
-        out.jointPlacements[j] = a.jointPlacements[j] * pin.exp6(factor * pin.log6(a.jointPlacements[j].actInv(b.jointPlacements[j])))
+        out.jointPlacements[j] = a.jointPlacements[j] * pin.exp6(
+            factor * pin.log6(a.jointPlacements[j].actInv(b.jointPlacements[j])))
     for f in range(len(a.frames)):
-        out.frames[f].placement = a.frames[f].placement * pin.exp6(factor * pin.log6(a.frames[f].placement.actInv(b.frames[f].placement)))
+        out.frames[f].placement = a.frames[f].placement * pin.exp6(
+            factor * pin.log6(a.frames[f].placement.actInv(b.frames[f].placement)))
     return nominal.with_pinocchio_model(out)
 
 
@@ -307,7 +310,8 @@ def prepare_scene(nominal: KinematicModel, calibrated: KinematicModel | None = N
     points, starts, ends, magnification, max_residual = _residual_arrows(
         calibrated if calibrated is not None else nominal, data, options, robot_points)
     everything = np.vstack([robot_points, points, ends])
-    grid = floor_grid(everything, floor_height(parts, nominal_poses, nominal))   # not framed: may run out of the picture
+    # not framed: may run out of the picture
+    grid = floor_grid(everything, floor_height(parts, nominal_poses, nominal))
     centre, offset, distance = frame_camera(everything, options.width / options.height)
     info = ViewInfo(
         joints=nominal.joints, configuration=tuple(float(v) for v in values), configuration_source=source,

@@ -132,7 +132,7 @@ class LiveServer:
         kill_process_group(proc)
         log.info("meshcat server (pid %d) stopped", proc.pid)
 
-    def __enter__(self) -> "LiveServer":
+    def __enter__(self) -> LiveServer:
         return self
 
     def __exit__(self, *exc) -> None:
