@@ -302,7 +302,7 @@ class ErrorGeometry:
 
     def parameters(self, transforms: np.ndarray, offsets: np.ndarray) -> ErrorParameters:
         """Error parameters of block transforms, ``xi = log(T0^-1 T)`` (the paper's eq. 35)."""
-        values = []
+        values: list[float] = []
         for k, b in enumerate(self.layout.blocks):
             xi = log6(relative(self.nominal_transforms[k], transforms[k]))
             values.extend(xi[:3] if b.translation_only else xi)

@@ -249,18 +249,9 @@ def _parse(text, length_unit, angle_unit, prismatic_joints, columns, markers, si
         if MARKER_COLUMN in col:
             marker_labels.append(labels(row, number, MARKER_COLUMN))
     n, k = len(joints), len(points)
-    measured = np.array(positions).reshape(n * k, 3) * LENGTH_UNITS[length_unit]
-    if length_unit == "m" and np.max(np.abs(measured)) > 50.0:
-        raise InvalidValueError(f"measured positions reach {np.max(np.abs(measured)):g} m; they look like "
-                                "millimetres (files are in metres; read them with length_unit=\"mm\")")
+    measured = _positions_m(positions, n * k, length_unit)
     rotations = _rotations(orients, points, angle_unit, label) if orients else None
-    sigma = None
-    if sigmas:
-        sigma_scale = LENGTH_UNITS[length_unit if sigma_unit is None else sigma_unit]
-        sigma = np.repeat(np.broadcast_to(np.array(sigmas) * sigma_scale, (n, 3)), k, axis=0)
-        if sigma_scale == 1.0 and np.max(sigma) > 1.0:
-            raise InvalidValueError(f"position sigmas reach {np.max(sigma):g} m; they look like millimetres "
-                                    "(give the sigma unit mm)")
+    sigma = _sigmas_m(sigmas, n, k, length_unit if sigma_unit is None else sigma_unit) if sigmas else None
     values = np.array(joints, dtype=float).reshape(n, len(joint_names))
     scale = np.array([LENGTH_UNITS[length_unit] if j in set(prismatic_joints) else ANGLE_UNITS[angle_unit]
                       for j in joint_names])
@@ -268,6 +259,25 @@ def _parse(text, length_unit, angle_unit, prismatic_joints, columns, markers, si
         marker_labels = [p[0] for p in points] * n
     return MeasurementSet(tuple(joint_names), np.repeat(values * scale, k, axis=0), measured, rotations,
                           tuple(f for f in frames for _ in range(k)), tuple(marker_labels), sigma)
+
+
+def _positions_m(positions: list, rows: int, length_unit: str) -> np.ndarray:
+    """The measured positions (rows, 3) in metres; metres that look like millimetres are an error."""
+    measured = np.array(positions).reshape(rows, 3) * LENGTH_UNITS[length_unit]
+    if length_unit == "m" and np.max(np.abs(measured)) > 50.0:
+        raise InvalidValueError(f"measured positions reach {np.max(np.abs(measured)):g} m; they look like "
+                                "millimetres (files are in metres; read them with length_unit=\"mm\")")
+    return measured
+
+
+def _sigmas_m(sigmas: list, n: int, k: int, unit: str) -> np.ndarray:
+    """Per-row, per-axis position sigmas (n k, 3) in metres from one or three values per file row."""
+    scale = LENGTH_UNITS[unit]
+    sigma = np.repeat(np.broadcast_to(np.array(sigmas) * scale, (n, 3)), k, axis=0)
+    if scale == 1.0 and np.max(sigma) > 1.0:
+        raise InvalidValueError(f"position sigmas reach {np.max(sigma):g} m; they look like millimetres "
+                                "(give the sigma unit mm)")
+    return sigma
 
 
 def _rotations(values: list, points, angle_unit: str, label: dict) -> np.ndarray:

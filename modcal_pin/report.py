@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from .calibration import calibration_of
@@ -17,6 +19,14 @@ def registration_dict(result: CalibrationResult) -> dict:
     return out
 
 
+def _parameters(result: CalibrationResult) -> list[dict]:
+    """The robot's error parameters: name, value, std, unit, and whether identifiable on its own."""
+    layout = result.layout
+    return [{"name": name, "value": float(result.parameters.values[k]), "std": float(result.std[k]),
+             "unit": "m" if layout.is_length[k] else "rad", "identifiable": bool(result.identifiable[k])}
+            for k, name in enumerate(layout.names)]
+
+
 def report_dict(result: CalibrationResult, validation: tuple[ErrorStats, ErrorStats] | None = None,
                 extra: dict | None = None) -> dict:
     """Report keys: model, measure, n_parameters, n_identifiable (registration included),
@@ -28,16 +38,6 @@ def report_dict(result: CalibrationResult, validation: tuple[ErrorStats, ErrorSt
     ``<origin>`` of every joint the calibration edits, what :func:`modcal_pin.load_calibration`
     reads; absent for a first-order calibration, which has no rigid origins).
     Units: metres and radians throughout."""
-    options = result.options
-    parameters = []
-    for k, name in enumerate(result.layout.names):
-        parameters.append({
-            "name": name,
-            "value": float(result.parameters.values[k]),
-            "std": float(result.std[k]),
-            "unit": "m" if result.layout.is_length[k] else "rad",
-            "identifiable": bool(result.identifiable[k]),
-        })
     out = {
         "model": result.nominal.name,
         "source": result.nominal.source,
@@ -60,16 +60,10 @@ def report_dict(result: CalibrationResult, validation: tuple[ErrorStats, ErrorSt
         "outliers": [o.as_dict() for o in result.outliers],
         "uncertainty": {"position_std_m": result.position_std_summary()},
         "warnings": list(result.warnings),
-        "parameters": parameters,
+        "parameters": _parameters(result),
         "unidentifiable": [c.text for c in result.unidentifiable],
         "singular_values": [float(s) for s in np.asarray(result.singular_values)],
-        "options": {
-            "noise_m": options.noise_m, "noise_rad": options.noise_rad, "update": options.update,
-            "frame": options.frame, "jacobian": options.jacobian, "damping": options.damping,
-            "loss": options.loss, "length_unit_m": options.length_unit_m, "rank_rtol": options.rank_rtol,
-            "step_tol": options.step_tol, "max_iterations": options.max_iterations, "loss_scale": options.loss_scale,
-            "subspace": options.subspace,
-        },
+        "options": dataclasses.asdict(result.options),
         "units": "SI: lengths in m, angles in rad; parameters are twists (dx, dy, dz, rx, ry, rz) right-multiplied "
                  "on each joint origin, dq a joint offset; registration.base.matrix is T_device_base",
     }

@@ -13,7 +13,7 @@ ORDER = ["exceptions", "spatial", "testing", "files", "packages",
          "structure", "model", "loading", "error_model", "measurements", "measurement_files", "registration",
          "residuals", "simulate", "objective", "subspace", "diagnostics", "solver", "identify", "export",
          "calibration", "report",
-         "view.geometry", "view.framing", "view.scene", "view.processes", "view.chromium", "view.html",
+         "view.geometry", "view.framing", "view.options", "view.scene", "view.processes", "view.chromium", "view.html",
          "view.server", "view.png",
          "cli.demo", "cli.parser", "cli.commands"]
 

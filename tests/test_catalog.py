@@ -57,7 +57,7 @@ def test_every_socket_the_examples_use_exists(file):
     assembly = load_assembly(EXAMPLES / file)
     for i, row in enumerate(assembly.ports):
         module = catalog.module(assembly.module_types[i])
-        assert all(p is None or module.socket(p.socket) is not None for p in row)
+        assert all(p is None or module.find_socket(p.socket) is not None for p in row)
     for kind in assembly.joint_types:
         catalog.connector(kind)
 

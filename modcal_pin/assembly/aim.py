@@ -115,6 +115,13 @@ class Assembly:
         set_(self, "leaves", leaves)
         self._check_generated_names()
 
+    def port(self, row: int, column: int) -> Port:
+        """The port vector of module ``row`` at connector ``column`` (an AIM entry that is not 0)."""
+        port = self.ports[row][column]
+        if port is None:
+            raise InvalidValueError(f"{self.row_label(row)} has no port at {self.column_label(column)}")
+        return port
+
     # -- labels for messages ---------------------------------------------------------------------
     def row_label(self, i: int) -> str:
         return f"row {i} ({self.modules[i]}, {self.module_types[i]})"

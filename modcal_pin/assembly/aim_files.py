@@ -191,7 +191,7 @@ def _from_keyed(data: Mapping, name: str) -> Assembly:
             raise InvalidValueError(f"{label} has {len(ports)} entries in 'ports' "
                                     f"({', '.join(map(str, ports)) or 'none'}); "
                                     "a joint connects exactly two modules")
-        column = [None] * len(modules)
+        column: list[Port | None] = [None] * len(modules)
         for module, value in ports.items():
             if str(module) not in index:
                 raise UnknownNameError(f"{label}: module {module!r} is not in 'modules'; modules: {', '.join(modules)}")

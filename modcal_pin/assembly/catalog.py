@@ -82,8 +82,16 @@ class ModuleTemplate:
     description: str = ""
     source: str = ""
 
-    def socket(self, face: str) -> Socket | None:
+    def find_socket(self, face: str) -> Socket | None:
+        """The socket on ``face``, or None."""
         return next((s for s in self.sockets if s.face == face), None)
+
+    def socket(self, face: str) -> Socket:
+        """The socket on ``face``; an UnknownNameError naming the module's faces when it has none there."""
+        found = self.find_socket(face)
+        if found is None:
+            raise UnknownNameError(f"module {self.name!r} has no socket {face}; its sockets: {', '.join(self.faces)}")
+        return found
 
     @property
     def faces(self) -> tuple[str, ...]:

@@ -117,7 +117,7 @@ def compile_assembly(assembly: Assembly, catalog: Catalog | None = None) -> Comp
         driver = _check_joint(assembly, catalog, modules, connector, j, parent, child)
         dyads.append(_dyad(assembly, modules, connector, j, parent, child, driver))
         rider = child if driver in (None, parent) else parent
-        riders[rider].append((connector, assembly.ports[rider][j], modules[rider]))
+        riders[rider].append((connector, assembly.port(rider, j), modules[rider]))
     links = [LinkSpec(assembly.modules[i], *_link_body(modules[i], riders[i])) for i in range(len(modules))]
     joints = [JointSpec(d.name, URDF_JOINT[d.type], d.parent, d.child, d.T0, _axis(d), d.lower, d.upper,
                         d.effort, d.velocity) for d in dyads]
@@ -144,8 +144,8 @@ def _check_joint(assembly: Assembly, catalog: Catalog, modules, connector: Conne
     ends = (parent, child)
     sockets = []
     for i in ends:
-        port, module = assembly.ports[i][j], modules[i]
-        socket = module.socket(port.socket)
+        port, module = assembly.port(i, j), modules[i]
+        socket = module.find_socket(port.socket)
         if socket is None:
             raise InvalidValueError(f"{assembly.row_label(i)}, {column}: module type {module.name} has no socket "
                                     f"{port.socket}; its sockets: {', '.join(module.faces)}")
@@ -158,7 +158,7 @@ def _check_joint(assembly: Assembly, catalog: Catalog, modules, connector: Conne
             f"but {assembly.row_label(parent)} is {sizes[0]} and {assembly.row_label(child)} is {sizes[1]}; "
             f"allowed here: {', '.join(fitting) or 'no connector of the catalog'} "
             "(suffix 1 large-large, 2 adapter large-small, 3 small-small)")
-    described = "; ".join(f"{assembly.row_label(i)} socket {assembly.ports[i][j].socket} is "
+    described = "; ".join(f"{assembly.row_label(i)} socket {assembly.port(i, j).socket} is "
                           f"{s.actuated + ' (actuated)' if s.actuated else 'fixed'}" for i, s in zip(ends, sockets))
     actuated = [i for i, s in zip(ends, sockets) if s.actuated]
     if connector.actuation is None:
@@ -184,7 +184,7 @@ def _frame(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def _dyad(assembly: Assembly, modules, connector: ConnectorTemplate, j: int, parent: int, child: int,
           driver: int | None) -> Dyad:
-    port_p, port_c = assembly.ports[parent][j], assembly.ports[child][j]
+    port_p, port_c = assembly.port(parent, j), assembly.port(child, j)
     a_p, b_p, a_c, b_c = port_p.a, port_p.b, port_c.a, port_c.b
     T0 = np.eye(4)
     T0[:3, :3] = _frame(-a_p, b_p) @ _frame(a_c, b_c).T
@@ -205,7 +205,7 @@ def _dyad(assembly: Assembly, modules, connector: ConnectorTemplate, j: int, par
                 assembly.modules[child], port_p, port_c, T0, twist + 0.0, lower, upper, effort, velocity)
 
 
-def _axis(d: Dyad) -> tuple[float, float, float]:
+def _axis(d: Dyad) -> tuple[float, ...]:
     axis = d.twist[3:] if d.type == "revolute" else d.twist[:3]
     return tuple(float(v) for v in axis) if np.any(axis) else (0.0, 0.0, 1.0)
 

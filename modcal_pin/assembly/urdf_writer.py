@@ -65,7 +65,7 @@ class JointSpec:
     parent: str
     child: str
     origin: np.ndarray
-    axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    axis: tuple[float, ...] = (0.0, 0.0, 1.0)
     lower: float = -np.pi
     upper: float = np.pi
     effort: float = 100.0

@@ -31,8 +31,8 @@ from ..report import report_dict
 from ..simulate import random_configurations, random_errors, simulate_measurements
 from ..spatial import rpy_to_matrix
 from ..view.html import write_html
+from ..view.options import ViewOptions
 from ..view.png import render_png
-from ..view.scene import ViewOptions
 from ..view.server import serve
 from .demo import run_demo
 from .parser import build_parser

@@ -30,8 +30,8 @@ from ..report import report_dict
 from ..simulate import random_configurations, simulate_measurements
 from ..view.chromium import chromium_available, find_chromium
 from ..view.html import write_html
+from ..view.options import ViewInfo, ViewOptions
 from ..view.png import render_png
-from ..view.scene import ViewInfo, ViewOptions
 
 # The paper's Example 2 AIM, as in examples/paper_scara.yaml (rows v0..v6, columns e1..e6).
 PAPER_SCARA = {

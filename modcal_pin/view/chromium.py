@@ -49,8 +49,9 @@ def find_chromium(chromium: str | os.PathLike | None = None) -> str:
             raise ModcalError(f"Chromium executable {str(chromium)!r} not found or not executable; {INSTALL_HINT}")
         return found
     for name in CHROMIUM_NAMES:
-        if shutil.which(name):
-            return shutil.which(name)
+        on_path = shutil.which(name)
+        if on_path:
+            return on_path
     if os.access(CHROMIUM_FALLBACK, os.X_OK):
         return CHROMIUM_FALLBACK
     raise ModcalError(f"headless Chromium is needed to render a PNG but none was found (looked for "

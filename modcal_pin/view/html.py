@@ -20,7 +20,8 @@ with warnings.catch_warnings():
 
 from ..exceptions import ModcalError
 from ..files import write_atomic
-from .scene import ViewInfo, ViewOptions, build_scene
+from .options import ViewInfo, ViewOptions
+from .scene import build_scene
 
 log = logging.getLogger(__name__)
 

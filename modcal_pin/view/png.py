@@ -16,7 +16,7 @@ from ..exceptions import ModcalError
 from ..files import write_atomic
 from .chromium import find_chromium, screenshot
 from .html import check_output, scene_html
-from .scene import ViewInfo, ViewOptions
+from .options import ViewInfo, ViewOptions
 
 log = logging.getLogger(__name__)
 

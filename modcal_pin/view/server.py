@@ -27,8 +27,9 @@ with warnings.catch_warnings():
     import zmq
 
 from ..exceptions import ModcalError
+from .options import ViewOptions
 from .processes import die_with_parent, kill_process_group
-from .scene import ViewOptions, prepare_scene
+from .scene import prepare_scene
 
 log = logging.getLogger(__name__)
 
@@ -38,7 +39,7 @@ class ServerWindow:
 
     def __init__(self, zmq_url: str, web_url: str, timeout_s: float):
         self.zmq_url, self.web_url, self.timeout_s = zmq_url, web_url, timeout_s
-        self.socket = zmq.Context.instance().socket(zmq.REQ)
+        self.socket: zmq.Socket = zmq.Context.instance().socket(zmq.REQ)
         for option in (zmq.RCVTIMEO, zmq.SNDTIMEO):
             self.socket.setsockopt(option, int(timeout_s * 1000))
         self.socket.setsockopt(zmq.LINGER, 0)
@@ -81,7 +82,7 @@ class LiveServer:
         env = dict(os.environ, PYTHONWARNINGS="ignore::DeprecationWarning",
                    PYTHONPATH=os.pathsep.join(p for p in (str(Path(meshcat.__file__).parent.parent),
                                                           os.environ.get("PYTHONPATH")) if p))
-        self.process = subprocess.Popen(
+        self.process: subprocess.Popen[bytes] | None = subprocess.Popen(
             [sys.executable, "-u", "-m", "meshcat.servers.zmqserver"], stdin=subprocess.DEVNULL,
             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, env=env, start_new_session=True,
             preexec_fn=die_with_parent if sys.platform.startswith("linux") else None)
@@ -98,17 +99,20 @@ class LiveServer:
         urls: dict[str, str] = {}
         deadline = time.monotonic() + self.timeout_s
         buffer = b""
+        process = self.process
+        if process is None or process.stdout is None:
+            raise ModcalError("the meshcat server is not running")
         with selectors.DefaultSelector() as selector:
-            selector.register(self.process.stdout, selectors.EVENT_READ)
+            selector.register(process.stdout, selectors.EVENT_READ)
             while not {"zmq_url", "web_url"} <= urls.keys():
                 left = deadline - time.monotonic()
                 if left <= 0:
                     raise ModcalError(f"the meshcat server did not start within {self.timeout_s:g} s")
                 if not selector.select(left):
                     continue
-                chunk = os.read(self.process.stdout.fileno(), 4096)
+                chunk = os.read(process.stdout.fileno(), 4096)
                 if not chunk:
-                    raise ModcalError(f"the meshcat server exited at start-up (exit code {self.process.wait()})")
+                    raise ModcalError(f"the meshcat server exited at start-up (exit code {process.wait()})")
                 *lines, buffer = (buffer + chunk).split(b"\n")
                 for line in lines:
                     key, _, value = line.decode("utf-8", "replace").strip().partition("=")
