@@ -35,7 +35,7 @@ from .diagnostics import (
 )
 from .error_model import ErrorGeometry, ErrorLayout, ErrorParameters, registration_blocks
 from .exceptions import InvalidValueError, ModcalError
-from .measurements import MEASURES, MeasurementSet
+from .measurements import MeasurementSet
 from .model import KinematicModel
 from .objective import LOSSES, residual_weights
 from .registration import Registration, initial_registration
@@ -191,12 +191,10 @@ def identify(model: KinematicModel, data: MeasurementSet, layout: ErrorLayout,
     """
     options = options or IdentifyOptions()
     measure = measure or data.measure
-    if measure not in MEASURES:
-        raise InvalidValueError(f"measure {measure!r}; allowed: {MEASURES}")
     if any(b.is_registration for b in layout.blocks):
         raise InvalidValueError("give identify() the robot's layout; the registration is set by known_base and "
                                 "known_marker")
-    data = data.as_measure(measure)
+    data = data.as_measure(measure)   # checks the measure too
     started = time.perf_counter()
     warnings = list(model.check_limits(data.values_for(model.joints, model.joint_kinds)))
     keys, _ = data.point_keys(model.frames)

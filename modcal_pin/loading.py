@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from pathlib import Path
 
@@ -82,7 +83,7 @@ def from_example_robot_data(name: str, frames) -> KinematicModel:
     """Load an example-robot-data robot by name, fixed base, from its URDF (e.g. ``ur10``, ``panda``)."""
     path, package_dirs = example_robot_data_urdf(name)
     model = from_urdf_file(path, frames, package_dirs)
-    return KinematicModel(name, model.frames, model.source_urdf, str(path), package_dirs, model._model)
+    return dataclasses.replace(model, name=name)
 
 
 def from_pinocchio(model: pin.Model, frames) -> KinematicModel:
