@@ -231,18 +231,18 @@ def _registered_start(solver: Solver, state: State, data: MeasurementSet, measur
 
 def _check_redundancy(solver: Solver, state: State, data: MeasurementSet) -> list[str]:
     """An error when the equations cannot exceed the identifiable parameters; a warning when barely."""
-    y, A = solver.system(state.lin)
-    rank = registration_first(A, solver.layout.is_registration, np.ones(A.shape[1], bool),
-                              solver.options.rank_rtol).rank
-    per_row = solver.linearizer.k
-    if y.size <= rank:
+    problem = solver.reduced(state.lin)
+    free = np.ones(solver.layout.size, bool)
+    rank = registration_first(problem.R, solver.layout.is_registration, free, solver.options.rank_rtol).rank
+    per_row, equations = solver.linearizer.k, problem.m
+    if equations <= rank:
         needed = _structural_rank(solver, state, data)
-        raise ModcalError(f"{len(data)} measurements give {y.size} equations ({per_row} per row), no more than the "
+        raise ModcalError(f"{len(data)} measurements give {equations} equations ({per_row} per row), no more than the "
                           f"{rank} parameters they can see: nothing is left to check the fit. Well-spread poses "
                           f"identify {needed} parameters here, so measure at least {needed // per_row + 1} rows; "
                           f"{int(np.ceil(LOW_REDUNDANCY * needed / per_row))} or more are advisable")
-    if y.size < LOW_REDUNDANCY * rank:
-        return [f"low redundancy: {y.size} equations for {rank} identifiable parameters (fewer than "
+    if equations < LOW_REDUNDANCY * rank:
+        return [f"low redundancy: {equations} equations for {rank} identifiable parameters (fewer than "
                 f"{LOW_REDUNDANCY:g} per parameter); the fit may follow the noise, so measure more poses"]
     return []
 
@@ -268,11 +268,11 @@ def _result(solver: Solver, state: State, summary: dict, model, data, layout, me
             registration_before, warnings, known_base, known_marker) -> CalibrationResult:
     """Statistics, covariance and diagnostics at the final point."""
     full, scale = solver.layout, solver.scale
-    y, A = solver.system(state.lin)
-    sub = solver.start_subspace or solver.subspace(A, np.ones(full.size, bool), y)
-    dof = max(y.size - sub.rank, 1)
-    sigma2 = float(y @ y) / dof
-    B = A @ sub.basis
+    problem = solver.reduced(state.lin)
+    sub = solver.start_subspace or solver.subspace(problem, np.ones(full.size, bool))
+    dof = max(problem.m - sub.rank, 1)
+    sigma2 = problem.residual_norm2 / dof
+    B = problem.R @ sub.basis
     cov = sub.basis @ np.linalg.pinv(B.T @ B) @ sub.basis.T * sigma2 * np.outer(scale, scale)
     std_full = np.sqrt(np.maximum(np.diag(cov), 0.0))
     identifiable = np.linalg.norm(sub.null, axis=0) < NEGLIGIBLE if sub.null.size else np.ones(full.size, bool)
@@ -289,7 +289,7 @@ def _result(solver: Solver, state: State, summary: dict, model, data, layout, me
         nominal=model, calibrated=state.model, layout=layout,
         parameters=ErrorParameters(layout, params.values[robot]), std=_frozen(std_full[robot]),
         identifiable=_frozen(identifiable[robot]), measure=measure, options=solver.options,
-        n_parameters=layout.size, n_identifiable=sub.rank, n_equations=int(y.size),
+        n_parameters=layout.size, n_identifiable=sub.rank, n_equations=problem.m,
         singular_values=_frozen(sub.singular_values),
         unidentifiable=null_space_combinations(sub.null * scale, names),
         time_s=elapsed, before=before, before_raw=before_raw,

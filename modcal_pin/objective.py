@@ -16,6 +16,8 @@ point.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 LOSSES = ("linear", "huber", "soft_l1", "cauchy")
@@ -36,6 +38,25 @@ def robust_spread(weighted: np.ndarray) -> float:
     """Robust standard deviation of weighted residual components (N, k), never zero."""
     spread = MAD_TO_SIGMA * float(np.median(np.abs(weighted)))
     return spread if spread > 0 else max(float(np.sqrt(np.mean(weighted ** 2))), 1e-300)
+
+
+@dataclass(frozen=True, eq=False)
+class Reduced:
+    """A weighted least-squares problem ``min |y - A x|`` (m equations) as ``R`` (n, n) upper
+    triangular and ``z = Q^T y`` (n,) with ``rest = |y|^2 - |z|^2``: ``|y - A x|^2 = |z - R x|^2 + rest``."""
+
+    R: np.ndarray
+    z: np.ndarray
+    rest: float
+    m: int
+
+    @property
+    def residual_norm2(self) -> float:
+        """|y|^2, the weighted squared residual at the linearisation point."""
+        return float(self.z @ self.z) + self.rest
+
+    def finite(self) -> bool:
+        return bool(np.all(np.isfinite(self.R)) and np.all(np.isfinite(self.z)) and np.isfinite(self.rest))
 
 
 class Objective:
@@ -79,9 +100,19 @@ class Objective:
             return float(np.sum(c * c * np.log1p(e2 / (c * c))))
         return float(np.sum(e2))
 
-    def system(self, residuals: np.ndarray, jacobian: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(y, A)``: the reweighted residual vector (N k,) and Jacobian (N k, n) in scaled parameters."""
+    def reduced(self, residuals: np.ndarray, jacobian: np.ndarray, chunk_rows: int = 4096) -> Reduced:
+        """The weighted least-squares problem ``min |y - A x|`` reduced by a QR factorisation of
+        ``[A | y]``, a chunk of rows at a time (memory stays linear in the rows, no m x m matrix)."""
+        N, k, n = jacobian.shape
         root = np.sqrt(self.robust_weights(residuals))[:, None]
-        y = (residuals * self.w * root).reshape(-1)
-        A = (jacobian * (self.w[:, :, None] * root[:, :, None])).reshape(y.size, -1)
-        return y, A * self.scale
+        factor = np.zeros((0, n + 1))
+        for start in range(0, N, chunk_rows):
+            rows = slice(start, min(start + chunk_rows, N))
+            w = self.w[rows] * root[rows]
+            block = np.empty((w.shape[0], k, n + 1))
+            np.multiply(jacobian[rows], (w[:, :, None] * self.scale[None, None, :]), out=block[:, :, :n])
+            block[:, :, n] = residuals[rows] * w
+            factor = np.asarray(np.linalg.qr(np.vstack([factor, block.reshape(-1, n + 1)]), mode="r"))
+        if factor.shape[0] < n + 1:
+            factor = np.vstack([factor, np.zeros((n + 1 - factor.shape[0], n + 1))])
+        return Reduced(factor[:n, :n], factor[:n, n], float(factor[n, n] ** 2), N * k)

@@ -17,7 +17,7 @@ import numpy as np
 from .error_model import ErrorGeometry, ErrorLayout
 from .exceptions import InvalidValueError
 from .model import KinematicModel
-from .objective import Objective, residual_weights
+from .objective import Objective, Reduced, residual_weights
 from .registration import Registration
 from .residuals import Linearization, Linearizer
 from .spatial import error_transform
@@ -62,19 +62,22 @@ class Solver:
         lin = self.linearizer.evaluate(model, off, self.registration(T))
         return State(T, off, model, lin)
 
-    def system(self, lin: Linearization):
-        return self.objective.system(lin.residuals, lin.jacobian)
+    def reduced(self, lin: Linearization) -> Reduced:
+        """The linearised weighted problem at ``lin``, reduced to its triangular factor."""
+        if lin.jacobian is None:
+            raise InvalidValueError("internal: a linearisation without its Jacobian")
+        return self.objective.reduced(lin.residuals, lin.jacobian)
 
-    def subspace(self, A: np.ndarray, free: np.ndarray, y: np.ndarray) -> Subspace:
+    def subspace(self, problem: Reduced, free: np.ndarray) -> Subspace:
         """The identifiable subspace at a point: numerically identifiable directions, less those
-        whose standard deviation at the residuals' noise level (an a-posteriori estimate from ``y``)
-        would exceed ``max_std``."""
+        whose standard deviation at the residuals' noise level (an a-posteriori estimate) would
+        exceed ``max_std``. Computed on the n x n factor: the same singular values and directions."""
         registration, rtol = self.layout.is_registration, self.options.rank_rtol
-        numeric = registration_first(A, registration, free, rtol)
+        numeric = registration_first(problem.R, registration, free, rtol)
         if not self.options.max_std:
             return numeric
-        noise = np.sqrt(float(y @ y) / max(y.size - numeric.rank, 1))
-        return registration_first(A, registration, free, rtol, noise / self.options.max_std)
+        noise = np.sqrt(problem.residual_norm2 / max(problem.m - numeric.rank, 1))
+        return registration_first(problem.R, registration, free, rtol, noise / self.options.max_std)
 
     def run(self, state: State, free: np.ndarray):
         """Iterate from ``state`` with the ``free`` parameters; returns the final state and a summary."""
@@ -87,12 +90,12 @@ class Solver:
         for iterations in range(1, options.max_iterations + 1):
             self.objective.set_scale_from(state.lin.residuals)
             state.cost = self.objective.cost(state.lin.residuals)
-            y, A = self.system(state.lin)
-            if not (np.all(np.isfinite(y)) and np.all(np.isfinite(A))):
+            problem = self.reduced(state.lin)
+            if not problem.finite():
                 raise InvalidValueError("residuals or Jacobian are not finite; check the data")
             if sub is None or options.subspace == "current":
-                sub = self.subspace(A, free, y)
-            trial, step, damping = self._step(state, y, A, sub.basis, damping)
+                sub = self.subspace(problem, free)
+            trial, step, damping = self._step(state, problem, sub.basis, damping)
             steps.append(step)
             if trial is None:
                 reason = "no step reduced the cost"
@@ -115,13 +118,13 @@ class Solver:
         return state, dict(iterations=iterations, converged=converged, stop_reason=reason, step_norms=tuple(steps),
                            costs=tuple(costs))
 
-    def _step(self, state: State, y: np.ndarray, A: np.ndarray, V: np.ndarray, damping: float):
+    def _step(self, state: State, problem: Reduced, V: np.ndarray, damping: float):
         """A step in the subspace ``V``: Gauss-Newton halved, or Levenberg-Marquardt damped more, until
         the cost does not grow (the paper's first-order iterations take every step). Returns the new
         state (None when no step kept the cost), the step norm and the damping to use next."""
-        B = A @ V
-        H, g = B.T @ B, B.T @ y
-        gauss_newton = np.linalg.lstsq(B, y, rcond=None)[0]
+        B = problem.R @ V
+        H, g = B.T @ B, B.T @ problem.z
+        gauss_newton = np.linalg.lstsq(B, problem.z, rcond=None)[0]
         shrink, norm = 1.0, 0.0
         for _attempt in range(30):
             if self.options.damping == "lm":
