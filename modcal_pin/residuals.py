@@ -20,14 +20,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import pinocchio as pin
 
 from .error_model import ErrorGeometry
 from .exceptions import InvalidValueError
 from .measurements import MEASURES, MeasurementSet
 from .model import KinematicModel
 from .registration import Registration
-from .spatial import adjoint, joint_motion, project_to_se3, relative
+from .spatial import adjoint, joint_motion, log6_many, project_to_se3, relative
 
 FRAMES = ("local", "world")
 JACOBIANS = ("regressor", "adjoint")
@@ -98,7 +97,7 @@ class Linearizer:
         else:
             oMg, reg, oMi, oMc = self._poses_products(model, fids)
         predicted = registration.predict(oMg, self.point_index)
-        residuals = self._residuals(predicted)
+        residuals = self._residuals(predicted, model.rigid)
         jac = self._jacobian(predicted, registration, reg, oMi, oMc, offsets) if with_jacobian else None
         return Linearization(residuals, jac, predicted)
 
@@ -123,13 +122,12 @@ class Linearizer:
                        axis=1) if self.fixed_frames else np.empty((self.rows, 0, 4, 4))
         return oMg, None, oMi, oMc
 
-    def _residuals(self, oMg: np.ndarray) -> np.ndarray:
+    def _residuals(self, oMg: np.ndarray, rigid: bool) -> np.ndarray:
         if self.measure == "position":
             return self.measured - oMg[:, :3, 3]
         E = relative(oMg, self.measured) if self.frame == "local" else \
             np.linalg.solve(np.swapaxes(oMg, 1, 2), np.swapaxes(self.measured, 1, 2)).swapaxes(1, 2)
-        E = project_to_se3(E)
-        return np.array([pin.log6(pin.SE3(e)).vector for e in E])
+        return log6_many(E if rigid else project_to_se3(E))   # first-order models are not rigid
 
     def _jacobian(self, predicted, registration, reg, oMi, oMc, offsets) -> np.ndarray:
         geometry, layout = self.geometry, self.geometry.layout
@@ -148,6 +146,9 @@ class Linearizer:
         oMi = np.empty((N, 0, 4, 4)) if oMi is None else oMi
         oMc = np.empty((N, 0, 4, 4)) if oMc is None else oMc
 
+        if reg is not None and not np.allclose(registration.markers, np.eye(4), rtol=0.0, atol=0.0):
+            reg = adjoint(marker_inv) @ reg   # the regressor in the marker frame
+        ad_predicted = adjoint(predicted) if world else None
         J6 = np.zeros((N, 6, layout.size))
         for k, (b, sl) in enumerate(zip(layout.blocks, layout.slices)):
             rows = self.block_rows[k]
@@ -158,10 +159,11 @@ class Linearizer:
                 j = geometry.block_joint_ids[k]
                 if reg is not None:
                     a = joint_slot[j]
-                    J = (adjoint(marker_inv) @ reg[:, :, 6 * a:6 * a + 6]
-                         @ adjoint(joint_motion(S, np.array(-offsets[k]))))
-                    if world:
-                        J = adjoint(predicted) @ J
+                    J = reg[:, :, 6 * a:6 * a + 6]
+                    if offsets[k] != 0.0:
+                        J = J @ adjoint(joint_motion(S, np.array(-offsets[k])))
+                    if ad_predicted is not None:
+                        J = ad_predicted @ J
                 else:
                     t = self.values[:, self.value_column[j]] + offsets[k]
                     J = columns(oMi[:, joint_slot[j]] @ joint_motion(S, -t))
@@ -170,8 +172,9 @@ class Linearizer:
             elif b.kind == "base":
                 J = adjoint(np.broadcast_to(G, (N, 4, 4))) if world else adjoint(to_local)
             else:   # marker: right-multiplied on the prediction itself
-                J = adjoint(predicted) if world else np.broadcast_to(np.eye(6), (N, 6, 6))
-            J = J * rows[:, None, None]
+                J = ad_predicted if ad_predicted is not None else np.broadcast_to(np.eye(6), (N, 6, 6))
+            if not rows.all():
+                J = J * rows[:, None, None]
             width = 3 if b.translation_only else 6
             J6[:, :, sl.start:sl.start + width] = J[:, :, :width]
             if b.offset:

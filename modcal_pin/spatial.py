@@ -76,6 +76,28 @@ def log6(T: np.ndarray) -> np.ndarray:
     return np.array(pin.log6(T).vector)
 
 
+def log6_many(T: np.ndarray) -> np.ndarray:
+    """Twists (N, 6) of rigid transforms (N, 4, 4), vectorised; equal to Pinocchio's ``log6`` row by row
+    (rotations within 1e-3 rad of a half turn, where the closed form loses digits, are left to it)."""
+    T = np.asarray(T, dtype=float)
+    R, p = T[:, :3, :3], T[:, :3, 3]
+    theta = rotation_angle(R)
+    half_skew = 0.5 * np.stack([R[:, 2, 1] - R[:, 1, 2], R[:, 0, 2] - R[:, 2, 0], R[:, 1, 0] - R[:, 0, 1]], axis=-1)
+    small = theta < 1e-4
+    safe = np.where(small, 1.0, theta)
+    w = half_skew * np.where(small, 1.0 + theta ** 2 / 6.0, safe / np.sin(safe))[:, None]
+    W = hat3(w)
+    series = theta < 2e-2   # the closed form cancels digits below: its Taylor series instead
+    wide = np.where(series, 1.0, theta)
+    coefficient = np.where(series, 1.0 / 12.0 + theta ** 2 / 720.0 + theta ** 4 / 30240.0,
+                           1.0 / wide ** 2 - (1.0 + np.cos(wide)) / (2.0 * wide * np.sin(wide)))
+    v = p - 0.5 * np.einsum("nij,nj->ni", W, p) + coefficient[:, None] * np.einsum("nij,nj->ni", W @ W, p)
+    out = np.concatenate([v, w], axis=1)
+    for n in np.flatnonzero(theta > np.pi - 1e-3):
+        out[n] = pin.log6(pin.SE3(T[n])).vector
+    return out
+
+
 def first_order(xi: np.ndarray) -> np.ndarray:
     """The paper's differential error transform ``I + hat(xi)`` (eq. 9): Trans(d) Rot(delta), not rigid."""
     return np.eye(4) + hat6(xi)
