@@ -22,6 +22,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from .diagnostics import (
     NEGLIGIBLE,
@@ -50,6 +51,9 @@ __all__ = ["CalibrationResult", "Combination", "ErrorStats", "IdentifyOptions", 
 DAMPINGS = ("none", "lm")
 SUBSPACES = ("current", "start")
 LOW_REDUNDANCY = 2.0   # fewer equations than this many per identifiable parameter: a warning
+# up to this many Jacobian entries BLAS runs single-threaded: threads only slow small problems, and a
+# busy machine makes multithreaded BLAS on small matrices up to 30 times slower
+SINGLE_THREAD_SIZE = 2_000_000
 
 
 @dataclass(frozen=True)
@@ -200,6 +204,14 @@ def identify(model: KinematicModel, data: MeasurementSet, layout: ErrorLayout,
     keys, _ = data.point_keys(model.frames)
     full = registration_blocks(layout, () if known_marker else keys, base=not known_base,
                                translation_only=measure == "position")
+    equations = len(data) * (6 if measure == "pose" else 3)
+    with threadpool_limits(limits=1 if equations * full.size <= SINGLE_THREAD_SIZE else None):
+        return _identify(model, data, layout, full, options, measure, progress, started, warnings, known_base,
+                         known_marker)
+
+
+def _identify(model, data, layout, full, options, measure, progress, started, warnings, known_base, known_marker):
+    """The three steps of :func:`identify` once its input is checked."""
     solver = Solver(model, data, full, options, measure, progress)
     reg_mask = full.is_registration
     state = solver.state(solver.geometry.nominal_transforms.copy(), np.zeros(len(full.blocks)))
