@@ -51,9 +51,7 @@ __all__ = ["CalibrationResult", "Combination", "ErrorStats", "IdentifyOptions", 
 DAMPINGS = ("none", "lm")
 SUBSPACES = ("current", "start")
 LOW_REDUNDANCY = 2.0   # fewer equations than this many per identifiable parameter: a warning
-# up to this many Jacobian entries BLAS runs single-threaded: threads only slow small problems, and a
-# busy machine makes multithreaded BLAS on small matrices up to 30 times slower
-SINGLE_THREAD_SIZE = 2_000_000
+
 
 
 @dataclass(frozen=True)
@@ -204,8 +202,10 @@ def identify(model: KinematicModel, data: MeasurementSet, layout: ErrorLayout,
     keys, _ = data.point_keys(model.frames)
     full = registration_blocks(layout, () if known_marker else keys, base=not known_base,
                                translation_only=measure == "position")
-    equations = len(data) * (6 if measure == "pose" else 3)
-    with threadpool_limits(limits=1 if equations * full.size <= SINGLE_THREAD_SIZE else None):
+    # BLAS single-threaded: the solver's matrices are tall and thin (n <= a few hundred columns), where
+    # threads gain little on an idle machine and lose badly on a busy one (a 24,000 x 61 QR: 0.044 s on
+    # one thread, 0.80 s on two threads while another process kept a core busy)
+    with threadpool_limits(limits=1):
         return _identify(model, data, layout, full, options, measure, progress, started, warnings, known_base,
                          known_marker)
 
@@ -243,7 +243,7 @@ def _registered_start(solver: Solver, state: State, data: MeasurementSet, measur
 
 def _check_redundancy(solver: Solver, state: State, data: MeasurementSet) -> list[str]:
     """An error when the equations cannot exceed the identifiable parameters; a warning when barely."""
-    problem = solver.reduced(state.lin)
+    problem = solver.reduced(state)
     free = np.ones(solver.layout.size, bool)
     rank = registration_first(problem.R, solver.layout.is_registration, free, solver.options.rank_rtol).rank
     per_row, equations = solver.linearizer.k, problem.m
@@ -280,7 +280,7 @@ def _result(solver: Solver, state: State, summary: dict, model, data, layout, me
             registration_before, warnings, known_base, known_marker) -> CalibrationResult:
     """Statistics, covariance and diagnostics at the final point."""
     full, scale = solver.layout, solver.scale
-    problem = solver.reduced(state.lin)
+    problem = solver.reduced(state)
     sub = solver.start_subspace or solver.subspace(problem, np.ones(full.size, bool))
     dof = max(problem.m - sub.rank, 1)
     sigma2 = problem.residual_norm2 / dof

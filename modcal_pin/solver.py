@@ -35,6 +35,8 @@ class State:
     model: KinematicModel
     lin: Linearization
     cost: float = np.inf
+    problem: Reduced | None = None        # the reduced problem here, for the robust scale ``problem_scale``
+    problem_scale: float | None = None
 
 
 class Solver:
@@ -62,11 +64,16 @@ class Solver:
         lin = self.linearizer.evaluate(model, off, self.registration(T))
         return State(T, off, model, lin)
 
-    def reduced(self, lin: Linearization) -> Reduced:
-        """The linearised weighted problem at ``lin``, reduced to its triangular factor."""
+    def reduced(self, state: State) -> Reduced:
+        """The linearised weighted problem at ``state``, reduced to its triangular factor (kept on the
+        state: the factorisation is the solver's largest cost)."""
+        lin = state.lin
         if lin.jacobian is None:
             raise InvalidValueError("internal: a linearisation without its Jacobian")
-        return self.objective.reduced(lin.residuals, lin.jacobian)
+        if state.problem is None or state.problem_scale != self.objective.c:
+            state.problem = self.objective.reduced(lin.residuals, lin.jacobian)
+            state.problem_scale = self.objective.c
+        return state.problem
 
     def subspace(self, problem: Reduced, free: np.ndarray) -> Subspace:
         """The identifiable subspace at a point: numerically identifiable directions, less those
@@ -90,7 +97,7 @@ class Solver:
         for iterations in range(1, options.max_iterations + 1):
             self.objective.set_scale_from(state.lin.residuals)
             state.cost = self.objective.cost(state.lin.residuals)
-            problem = self.reduced(state.lin)
+            problem = self.reduced(state)
             if not problem.finite():
                 raise InvalidValueError("residuals or Jacobian are not finite; check the data")
             if sub is None or options.subspace == "current":

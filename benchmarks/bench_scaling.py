@@ -1,0 +1,151 @@
+"""How an identification scales: time and peak memory against the number of poses (Panda, full
+poses and positions) and against the number of modules (an AIM chain), beside the floor, and the
+start-up times. Prints tables; asserts nothing.
+
+The floor is what Pinocchio itself costs for the same work: one pass of forward kinematics plus
+the frame Jacobian (``pin.forwardKinematics``, ``pin.updateFramePlacement``,
+``pin.computeFrameJacobian``) over the same configurations, times the iterations the
+identification used. Time is the identification's own ``time_s`` (median of several runs); peak
+memory is the largest numpy/Python allocation during one identification (``tracemalloc``).
+
+    python benchmarks/bench_scaling.py            # about 2 minutes
+    python benchmarks/bench_scaling.py --quick    # up to 10,000 poses and 16 modules
+"""
+
+from __future__ import annotations
+
+import statistics
+import subprocess
+import sys
+import time
+import tracemalloc
+
+import numpy as np
+import pinocchio as pin
+
+from modcal_pin import (
+    IdentifyOptions,
+    apply_errors,
+    compile_assembly,
+    error_layout,
+    identify,
+    load_assembly,
+    random_configurations,
+    random_errors,
+    simulate_measurements,
+)
+from modcal_pin.loading import from_urdf_text, load_model
+
+NOISE_M, NOISE_RAD = 5e-5, 1e-4
+OPTIONS = IdentifyOptions(noise_m=NOISE_M, noise_rad=NOISE_RAD)
+
+
+def floor_s(model, values: np.ndarray) -> float:
+    """One pass of Pinocchio FK and frame Jacobian over the configurations [s]."""
+    pm, fid = model.pinocchio_model(), model.frame_ids[0]
+    data = pm.createData()
+    Q = model.configurations(values)
+    started = time.perf_counter()
+    for q in Q:
+        pin.forwardKinematics(pm, data, q)
+        pin.updateFramePlacement(pm, data, fid)
+        pin.computeFrameJacobian(pm, data, q, fid, pin.LOCAL)
+    return time.perf_counter() - started
+
+
+def simulated(model, n: int, measure: str, seed: int = 0):
+    rng = np.random.default_rng(seed)
+    truth = apply_errors(model, random_errors(error_layout(model, offsets=True), rng, 1e-3, 1e-3, 1e-3))
+    values = random_configurations(model, n, rng)
+    return values, simulate_measurements(truth, values, rng, measure, NOISE_M, NOISE_RAD)
+
+
+def measure_case(model, values, data, repeats: int) -> dict:
+    """Median identification time, iterations, peak memory and the floor for one data set."""
+    layout = error_layout(model)
+    times, result = [], None
+    for _ in range(repeats):
+        result = identify(model, data, layout, OPTIONS, known_base=True, known_marker=True)
+        times.append(result.time_s)
+    tracemalloc.start()
+    identify(model, data, layout, OPTIONS, known_base=True, known_marker=True)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    floor = floor_s(model, values) * result.iterations
+    median = statistics.median(times)
+    return {"time_s": median, "iterations": result.iterations, "peak_mb": peak / 2 ** 20, "floor_s": floor,
+            "x_floor": median / floor, "parameters": result.full_layout.size}
+
+
+def exponent(sizes, times) -> float:
+    """The growth exponent: the slope of log(time) against log(size)."""
+    return float(np.polyfit(np.log(sizes), np.log(times), 1)[0])
+
+
+def print_table(title: str, key: str, rows: list[dict]) -> None:
+    print(f"\n{title}")
+    print(f"{key:>10} {'params':>7} {'iter':>5} {'time [s]':>10} {'floor [s]':>10} {'x floor':>8} {'peak [MB]':>10}")
+    for row in rows:
+        print(f"{row[key]:>10} {row['parameters']:>7} {row['iterations']:>5} {row['time_s']:>10.4f} "
+              f"{row['floor_s']:>10.4f} {row['x_floor']:>8.2f} {row['peak_mb']:>10.1f}")
+
+
+def poses_scaling(sizes) -> None:
+    model = load_model("panda", ["panda_hand_tcp"])
+    for measure in ("pose", "position"):
+        rows = []
+        for n in sizes:
+            values, data = simulated(model, n, measure)
+            rows.append({"poses": n, **measure_case(model, values, data, repeats=5 if n <= 10_000 else 1)})
+        print_table(f"Panda, {measure} data: time and memory against the number of poses", "poses", rows)
+        large = [r for r in rows if r["poses"] >= 1000]
+        sizes = [r["poses"] for r in large]
+        print(f"growth exponent (>= 1,000 poses): time {exponent(sizes, [r['time_s'] for r in large]):.2f}, "
+              f"memory {exponent(sizes, [r['peak_mb'] for r in large]):.2f}")
+
+
+def chain(k: int) -> dict:
+    """An AIM chain of ``k`` modules, Lr1 and Lc1 in turn, revolute connectors then fixed mounts."""
+    modules = {f"m{i}": ("Lr1" if i % 2 == 0 else "Lc1") for i in range(k)}
+    connections = []
+    for i in range(k - 1):
+        a, b = f"m{i}", f"m{i + 1}"
+        ports = {a: "(z,x)", b: "(-z,x)"} if i % 2 == 0 else {a: "(y,z)", b: "(-x,-z)"}
+        connections.append({"name": f"j{i}", "type": "Jr1" if i % 2 == 0 else "Jv1", "ports": ports})
+    return {"name": f"chain{k}", "modules": modules, "connections": connections}
+
+
+def modules_scaling(counts, poses: int = 1000) -> None:
+    rows = []
+    for k in counts:
+        compiled = compile_assembly(load_assembly(chain(k)))
+        model = from_urdf_text(compiled.urdf, compiled.leaf_frames)
+        values, data = simulated(model, poses, "pose")
+        rows.append({"modules": k, **measure_case(model, values, data, repeats=3)})
+    print_table(f"AIM chains, {poses} full poses: time and memory against the number of modules", "modules", rows)
+    growth = exponent([r["parameters"] for r in rows], [r["time_s"] for r in rows])
+    print(f"growth exponent in parameters: time {growth:.2f}")
+
+
+def startup() -> None:
+    def wall(argv) -> float:
+        times = []
+        for _ in range(5):
+            started = time.perf_counter()
+            subprocess.run(argv, check=True, capture_output=True)
+            times.append(time.perf_counter() - started)
+        return statistics.median(times)
+
+    python = sys.executable
+    modcal = str(__import__("pathlib").Path(python).parent / "modcal")
+    print("\nstart-up (median of 5, wall clock)")
+    print(f"  python -c 'import modcal_pin': {wall([python, '-c', 'import modcal_pin']):.3f} s")
+    print(f"  python -c 'pass' (the interpreter alone): {wall([python, '-c', 'pass']):.3f} s")
+    print(f"  modcal --help: {wall([modcal, '--help']):.3f} s")
+
+
+if __name__ == "__main__":
+    quick = "--quick" in sys.argv
+    poses_scaling([100, 1000, 10_000] if quick else [100, 1000, 3000, 10_000, 30_000, 100_000])
+    modules_scaling([2, 4, 8, 16] if quick else [2, 4, 8, 16, 30])
+    startup()
