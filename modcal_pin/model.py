@@ -290,16 +290,21 @@ class KinematicModel:
         model, data = self._model, self._model.createData()
         N = Q.shape[0]
         poses = np.empty((N, 4, 4))
-        columns = None if regressor_joints is None else \
-            np.array([6 * (j - 1) + c for j in regressor_joints for c in range(6)], dtype=int)
-        regressor = None if columns is None else np.empty((N, 6, columns.size))
+        columns: slice | np.ndarray | None = None
+        if regressor_joints is not None:
+            columns = np.array([6 * (j - 1) + c for j in regressor_joints for c in range(6)], dtype=int)
+            if columns.size and np.array_equal(columns, np.arange(columns[0], columns[0] + columns.size)):
+                columns = slice(int(columns[0]), int(columns[0]) + columns.size)   # a view, not a copy per row
+        width = 0 if columns is None else (columns.stop - columns.start if isinstance(columns, slice) else columns.size)
+        regressor = None if columns is None else np.empty((N, 6, width))
         joints = np.empty((N, len(joint_ids), 4, 4)) if len(joint_ids) else None
         others = np.empty((N, len(other_frames), 4, 4)) if len(other_frames) else None
+        frames = [int(f) for f in frame_ids]
         for n in range(N):
             pin.forwardKinematics(model, data, Q[n])
-            poses[n] = pin.updateFramePlacement(model, data, int(frame_ids[n])).homogeneous
+            poses[n] = pin.updateFramePlacement(model, data, frames[n]).homogeneous
             if regressor is not None:
-                regressor[n] = pin.computeFrameKinematicRegressor(model, data, int(frame_ids[n]), pin.LOCAL)[:, columns]
+                regressor[n] = pin.computeFrameKinematicRegressor(model, data, frames[n], pin.LOCAL)[:, columns]
             for a, j in enumerate(joint_ids):
                 joints[n, a] = data.oMi[j].homogeneous
             for a, f in enumerate(other_frames):

@@ -100,9 +100,11 @@ class Objective:
             return float(np.sum(c * c * np.log1p(e2 / (c * c))))
         return float(np.sum(e2))
 
-    def reduced(self, residuals: np.ndarray, jacobian: np.ndarray, chunk_rows: int = 4096) -> Reduced:
+    def reduced(self, residuals: np.ndarray, jacobian: np.ndarray, chunk_rows: int = 384) -> Reduced:
         """The weighted least-squares problem ``min |y - A x|`` reduced by a QR factorisation of
-        ``[A | y]``, a chunk of rows at a time (memory stays linear in the rows, no m x m matrix)."""
+        ``[A | y]``, ``chunk_rows`` measurement rows at a time: memory stays linear in the rows (no
+        m x m matrix), and blocks of a few thousand equations keep LAPACK in cache (twice as fast as
+        blocks of 25,000)."""
         N, k, n = jacobian.shape
         root = np.sqrt(self.robust_weights(residuals))[:, None]
         factor = np.zeros((0, n + 1))
