@@ -11,7 +11,7 @@ ARCHITECTURE = PACKAGE.parent / "docs" / "architecture.md"
 ORDER = ["exceptions", "spatial", "testing", "files", "packages",
          "assembly.urdf_writer", "assembly.catalog", "assembly.aim", "assembly.aim_files", "assembly.compiler",
          "structure", "model", "loading", "error_model", "measurements", "measurement_files", "registration",
-         "residuals", "simulate", "objective", "subspace", "diagnostics", "solver", "identify", "export",
+         "residuals", "simulate", "objective", "subspace", "diagnostics", "solver", "identify", "export", "overlay",
          "calibration", "report",
          "view.geometry", "view.framing", "view.options", "view.scene", "view.processes", "view.chromium", "view.html",
          "view.server", "view.png",

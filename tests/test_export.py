@@ -15,17 +15,16 @@ from modcal_pin.assembly.urdf_writer import origin_attributes
 from modcal_pin.error_model import ErrorParameters, apply_errors, error_layout
 from modcal_pin.exceptions import ModcalError
 from modcal_pin.export import (
-    TINY,
     _apply,
     _origin_edits,
     _scan,
     _top_level_joints,
     calibrated_origins,
     export_urdf,
-    overlay_yaml,
 )
 from modcal_pin.identify import identify
 from modcal_pin.loading import from_pinocchio, from_urdf_text
+from modcal_pin.overlay import TINY, overlay_yaml
 from modcal_pin.spatial import exp6, quaternion_to_matrix, rpy_near, rpy_to_matrix
 from modcal_pin.testing import assert_se3_close
 

@@ -21,11 +21,12 @@ import numpy as np
 from ..assembly.compiler import aim_to_urdf
 from ..error_model import ErrorLayout, apply_errors, error_layout, tool_carrier
 from ..exceptions import ModcalError
-from ..export import calibrated_origins, calibration_hash, export_urdf, overlay_yaml
+from ..export import calibrated_origins, calibration_hash, export_urdf
 from ..files import refuse_overwriting_inputs, write_atomic
 from ..identify import IdentifyOptions, evaluate, identify
 from ..loading import from_urdf_text, load_model
 from ..measurement_files import read_column_map, read_csv, write_csv
+from ..overlay import overlay_yaml
 from ..registration import Registration
 from ..report import report_dict
 from ..simulate import random_configurations, random_errors, simulate_measurements

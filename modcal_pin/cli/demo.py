@@ -21,11 +21,12 @@ from ..assembly.aim_files import load_assembly
 from ..assembly.compiler import compile_assembly
 from ..error_model import ErrorParameters, apply_errors, error_layout
 from ..exceptions import ModcalError
-from ..export import calibrated_origins, calibration_hash, export_urdf, overlay_yaml
+from ..export import calibrated_origins, calibration_hash, export_urdf
 from ..files import write_atomic
 from ..identify import ErrorStats, IdentifyOptions, evaluate, identify
 from ..loading import from_urdf_text
 from ..measurement_files import write_csv
+from ..overlay import overlay_yaml
 from ..report import report_dict
 from ..simulate import random_configurations, simulate_measurements
 from ..view.chromium import chromium_available, find_chromium
