@@ -10,7 +10,7 @@ least-squares step in it onto the block transforms.
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -67,13 +67,19 @@ class Solver:
     def reduced(self, state: State) -> Reduced:
         """The linearised weighted problem at ``state``, reduced to its triangular factor (kept on the
         state: the factorisation is the solver's largest cost)."""
-        lin = state.lin
-        if lin.jacobian is None:
-            raise InvalidValueError("internal: a linearisation without its Jacobian")
         if state.problem is None or state.problem_scale != self.objective.c:
-            state.problem = self.objective.reduced(lin.residuals, lin.jacobian)
+            jacobian = self.jacobian(state)
+            state.problem = self.objective.reduced(state.lin.residuals, jacobian)
             state.problem_scale = self.objective.c
         return state.problem
+
+    def jacobian(self, state: State) -> np.ndarray:
+        """The Jacobian at ``state``, evaluated again if it was released to save memory."""
+        if state.lin.jacobian is None:
+            state.lin = self.state(state.T, state.off).lin
+        if state.lin.jacobian is None:
+            raise InvalidValueError("internal: a linearisation without its Jacobian")
+        return state.lin.jacobian
 
     def subspace(self, problem: Reduced, free: np.ndarray) -> Subspace:
         """The identifiable subspace at a point: numerically identifiable directions, less those
@@ -102,6 +108,7 @@ class Solver:
                 raise InvalidValueError("residuals or Jacobian are not finite; check the data")
             if sub is None or options.subspace == "current":
                 sub = self.subspace(problem, free)
+            state.lin = replace(state.lin, jacobian=None)   # reduced: release it before the trials (memory)
             trial, step, damping = self._step(state, problem, sub.basis, damping)
             steps.append(step)
             if trial is None:
