@@ -196,7 +196,8 @@ def run_calibrate(args) -> int:
     measure = args.measure or data.measure
     layout = _layout(args, model, offsets=args.model == "7", tool_block=args.known_marker)
     options = IdentifyOptions(noise_m=args.noise_mm * 1e-3, noise_rad=args.noise_mrad * 1e-3,
-                              max_iterations=args.max_iterations, loss=args.loss, damping=args.damping)
+                              max_iterations=args.max_iterations, loss=args.loss, damping=args.damping,
+                              max_std=args.max_std)
     logging.getLogger(__name__).info("identifying %d parameters from %d measurements", layout.size, len(data))
     result = identify(model, data, layout, options, measure=measure, progress=_Progress("identification"),
                       known_base=args.known_base, known_marker=args.known_marker)

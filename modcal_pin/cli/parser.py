@@ -157,6 +157,9 @@ def _add_calibrate_command(commands) -> None:
     _add_data_unit_arguments(cal)
     cal.add_argument("--validate", metavar="VALID.csv", help="held-out measurements to score the result on")
     cal.add_argument("--max-iterations", type=int, default=50, metavar="N", help="iteration limit (default 50)")
+    cal.add_argument("--max-std", type=float, default=0.05, metavar="S",
+                     help="leave at nominal the directions the data determine no better than S (m or rad, at the "
+                          "residuals' own noise; default 0.05; 0 keeps every numerically identifiable one)")
     cal.add_argument("--loss", choices=("linear", "huber", "soft_l1", "cauchy"), default="linear",
                      help="robust loss against outliers (default linear least squares)")
     cal.add_argument("--damping", choices=("none", "lm"), default="none",
