@@ -137,6 +137,11 @@ def error_layout(model: KinematicModel, *, offsets: bool = False, tool: bool | s
     if tool not in TOOL_MODES:
         raise InvalidValueError(f"tool = {tool!r}; allowed: True, False, 'auto'")
     s = model.structure
+    fixed_to_root = [name for name, fid in zip(model.frames, model.frame_ids) if s.frame_parent_joint[fid] == 0]
+    if fixed_to_root:
+        raise ModcalError(f"measured frame(s) {fixed_to_root} sit on the robot's root link: no joint moves them, so "
+                          "their measurements say nothing about the kinematics; measure a frame behind at least one "
+                          f"movable joint (e.g. {s.frame_names[-1]!r})")
     blocks = [ErrorBlock("joint", name, offsets, kind == "prismatic")
               for name, kind in zip(model.joints, model.joint_kinds)]
     fixed = [_fixed_joint_frame(s, name) for name in fixed_joints]

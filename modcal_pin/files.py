@@ -47,8 +47,31 @@ def _umask() -> int:
     return current
 
 
+def check_outputs(outputs) -> None:
+    """Before any work: every output (paths, None for absent ones) can be written, and no two are
+    the same file, so that a run never fails halfway with some outputs written and others not."""
+    seen: dict[Path, str] = {}
+    for out in outputs:
+        if out is None:
+            continue
+        path = Path(out)
+        folder = path.parent if str(path.parent) else Path(".")
+        if not folder.is_dir():
+            raise ModcalError(f"cannot write {str(out)!r}: folder {str(folder)!r} does not exist")
+        if path.is_dir():
+            raise ModcalError(f"cannot write {str(out)!r}: it is a folder")
+        if not os.access(folder, os.W_OK):
+            raise ModcalError(f"cannot write {str(out)!r}: folder {str(folder)!r} is not writable")
+        target = path.resolve()
+        if target in seen:
+            raise ModcalError(f"outputs {seen[target]!r} and {str(out)!r} are the same file; give each its own path")
+        seen[target] = str(out)
+
+
 def refuse_overwriting_inputs(outputs, inputs) -> None:
-    """Raise a ModcalError if any output path is one of the input files."""
+    """Raise a ModcalError if any output path is one of the input files, or cannot be written (see
+    :func:`check_outputs`)."""
+    check_outputs(outputs)
     existing = [Path(p).resolve() for p in inputs if p is not None and Path(p).is_file()]
     for out in outputs:
         if out is None:

@@ -198,3 +198,29 @@ def test_in_place_calibration_only_when_asked(simulated, tmp_path, capsys):
     q = np.random.default_rng(1).uniform(-3, 3, (20, 6))
     updated = from_urdf_file(robot, ["tool0"]).frame_placements(q)[:, :3, 3]
     assert np.max(np.linalg.norm(updated - truth.frame_placements(q)[:, :3, 3], axis=1)) < 2e-4
+
+
+def test_a_failing_output_leaves_no_output_behind(simulated, tmp_path, capsys):
+    """Outputs are checked before any work: one unwritable output means none is written."""
+    data, missing = simulated / "data.csv", tmp_path / "no"
+    cases = [
+        (("calibrate", "ur10", data, "--tool", "tool0", "-o", tmp_path / "c.urdf", "--report", missing / "r.json"),
+         "folder", [tmp_path / "c.urdf"]),
+        (("calibrate", "ur10", data, "--tool", "tool0", "-o", tmp_path / "c.urdf", "--overlay", missing / "o.yaml"),
+         "folder", [tmp_path / "c.urdf"]),
+        (("calibrate", "ur10", data, "--tool", "tool0", "-o", tmp_path / "same.out", "--report", tmp_path / "same.out"),
+         "are the same file", [tmp_path / "same.out"]),
+        (("simulate", "ur10", "--tool", "tool0", "--poses", "10", "-o", tmp_path / "s.csv", "--truth-out",
+          tmp_path / "no" / "t.urdf"), "folder", [tmp_path / "s.csv"]),
+        (("view", "ur10", "--tool", "tool0", "--html", tmp_path / "v.html", "--png", tmp_path / "no" / "v.png"),
+         "folder", [tmp_path / "v.html"]),
+    ]
+    for argv, message, absent in cases:
+        code, _, err = run(capsys, *argv)
+        assert code == 1 and message in err and err.count("\n") == 1, (argv, err)
+        assert not any(p.exists() for p in absent), argv
+
+
+def test_a_frame_on_the_root_link_is_refused_by_name(tmp_path, capsys):
+    code, _, err = run(capsys, "simulate", "panda", "--tool", "panda_link0", "--poses", "10", "-o", tmp_path / "b.csv")
+    assert code == 1 and "'panda_link0'" in err and "root link" in err and err.count("\n") == 1
