@@ -253,6 +253,15 @@ def _check_redundancy(solver: Solver, state: State, data: MeasurementSet) -> lis
                           f"{rank} parameters they can see: nothing is left to check the fit. Well-spread poses "
                           f"identify {needed} parameters here, so measure at least {needed // per_row + 1} rows; "
                           f"{int(np.ceil(LOW_REDUNDANCY * needed / per_row))} or more are advisable")
+    lin = solver.linearizer   # distinct rows: configuration and measured point
+    distinct = len(np.unique(np.column_stack([np.round(lin.values, 9), lin.point_index]), axis=0))
+    if distinct * per_row <= solver.layout.size:
+        needed = _structural_rank(solver, state, data)
+        if distinct * per_row <= needed:
+            raise ModcalError(f"the {len(data)} measurements are only {distinct} distinct ones (configuration and "
+                              f"measured point), {distinct * per_row} independent equations for the {needed} "
+                              f"parameters that well-spread poses identify here; measure at least "
+                              f"{needed // per_row + 1} different configurations")
     if equations < LOW_REDUNDANCY * rank:
         return [f"low redundancy: {equations} equations for {rank} identifiable parameters (fewer than "
                 f"{LOW_REDUNDANCY:g} per parameter); the fit may follow the noise, so measure more poses"]

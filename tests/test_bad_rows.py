@@ -107,3 +107,31 @@ def test_outliers_reach_the_report_and_stderr(ur10_case, tmp_path, capsys):
     report = json.loads((tmp_path / "r.json").read_text())
     assert code == 0 and {o["row"] for o in report["outliers"]} >= {10, 60}
     assert "outliers" in err and "--loss huber" in err
+
+
+def test_copies_of_one_pose_are_refused():
+    model = arm("ur10")
+    one = dataset(model, 1, 3, noise_m=NOISE_M)
+    copies = MeasurementSet(one.joint_names, np.repeat(one.joint_values, 40, axis=0),
+                            np.repeat(one.positions, 40, axis=0), np.repeat(one.rotations, 40, axis=0))
+    with pytest.raises(ModcalError, match=r"only 1 distinct ones .* measure at least \d+ different configurations"):
+        identify(model, copies, error_layout(model))
+
+
+@pytest.mark.parametrize("urdf,message", [
+    ("""<robot name="r"><link name="a"/><link name="b"/><joint name="j" type="revolute"><parent link="a"/>
+        <child link="b"/><axis xyz="0 0 0"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>""",
+     r"revolute joint 'j' has the axis '0 0 0'"),
+    ("""<robot name="r"><link name="a"/><link name="b"/><link name="c"/>
+        <joint name="j1" type="fixed"><parent link="a"/><child link="b"/></joint>
+        <joint name="j2" type="fixed"><parent link="c"/><child link="b"/></joint></robot>""",
+     r"link 'b' is the child of two joints, 'j1' and 'j2'"),
+    ("not a robot", r"is not valid XML"),
+    ("<robots/>", r"root element <robots>; expected <robot>"),
+])
+def test_malformed_robots_are_refused(urdf, message, capfd):
+    from modcal_pin.loading import from_urdf_text
+
+    with pytest.raises(ModcalError, match=message):
+        from_urdf_text(urdf, ["b"])
+    assert capfd.readouterr().err == ""   # no urdfdom lines before our error
