@@ -31,6 +31,7 @@ from .identify import CalibrationResult
 from .loading import from_pinocchio
 from .model import KinematicModel
 from .spatial import matrix_to_quaternion, quaternion_to_matrix, rpy_to_matrix
+from .yaml_files import load_yaml
 
 __all__ = ["Calibration", "apply_calibration", "calibration_between", "calibration_of", "load_calibration",
            "origin_entry"]
@@ -175,7 +176,7 @@ def _parse(text: str, where: str, suffix: str):
         if suffix == ".json":
             raise ModcalError(f"{where}: not valid JSON (line {err.lineno}, column {err.colno}: {err.msg})") from None
     try:
-        return yaml.safe_load(text)
+        return load_yaml(text)
     except yaml.YAMLError as err:
         mark = getattr(err, "problem_mark", None)
         at = f" (line {mark.line + 1}, column {mark.column + 1})" if mark is not None else ""

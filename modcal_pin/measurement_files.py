@@ -30,6 +30,7 @@ from .exceptions import InvalidValueError, ModcalError, UnknownNameError
 from .files import write_atomic
 from .measurements import FRAME_COLUMN, MeasurementSet
 from .spatial import matrix_to_quaternion, quaternion_to_matrix, rpy_to_matrix
+from .yaml_files import load_yaml, yaml_problem
 
 POSITION_COLUMNS = ("x", "y", "z")
 QUATERNION_COLUMNS = ("qx", "qy", "qz", "qw")
@@ -313,10 +314,12 @@ def read_column_map(path) -> dict:
     except (OSError, UnicodeDecodeError) as err:
         raise ModcalError(f"cannot read column-mapping file {str(path)!r}: {err}") from None
     try:
-        content = json.loads(text) if path.suffix.lower() == ".json" else yaml.safe_load(text)
-    except (yaml.YAMLError, json.JSONDecodeError) as err:
+        content = json.loads(text) if path.suffix.lower() == ".json" else load_yaml(text)
+    except json.JSONDecodeError as err:
+        raise InvalidValueError(f"column-mapping file {str(path)!r} is not valid YAML/JSON: {err}") from None
+    except yaml.YAMLError as err:
         raise InvalidValueError(f"column-mapping file {str(path)!r} is not valid YAML/JSON: "
-                                f"{' '.join(str(err).split())}") from None
+                                f"{yaml_problem(err)}") from None
     if not isinstance(content, Mapping):
         raise InvalidValueError(f"column-mapping file {str(path)!r} must hold a mapping with keys from "
                                 f"{list(COLUMN_MAP_KEYS)}")

@@ -385,3 +385,16 @@ def test_errors_from_a_file_name_the_file(tmp_path):
     path.write_text(yaml.safe_dump(data))
     with pytest.raises(InvalidValueError, match=r"robot\.yaml: row 0 \(v0\), column 1 \(e1\)"):
         load_assembly(path)
+
+
+def test_a_key_given_twice_is_an_error_not_the_last_one(tmp_path):
+    from modcal_pin.measurement_files import read_column_map
+
+    aim = tmp_path / "dup.yaml"
+    aim.write_text("name: dup\nmodules: {a: Lc2, a: Lc1}\nconnections: []\n")
+    with pytest.raises(InvalidValueError, match=r"dup.yaml.* line 2, column 19: the key 'a' is given twice$"):
+        load_assembly(aim)
+    columns = tmp_path / "map.yaml"
+    columns.write_text("columns:\n  x: X\n  x: Y\n")
+    with pytest.raises(InvalidValueError, match=r"the key 'x' is given twice"):
+        read_column_map(columns)

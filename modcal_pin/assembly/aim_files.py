@@ -56,6 +56,7 @@ from pathlib import Path
 import yaml
 
 from ..exceptions import InvalidValueError, ModcalError, UnknownNameError
+from ..yaml_files import load_yaml, yaml_problem
 from .aim import EE_JOINT, EE_LINK, Assembly, Port, parse_port
 from .catalog import check_keys
 
@@ -82,11 +83,13 @@ def load_assembly(source) -> Assembly:
             raise ModcalError(f"AIM file {str(source)!r} does not exist")
         try:
             text = path.read_text(encoding="utf-8")
-            data = json.loads(text) if path.suffix.lower() == ".json" else yaml.safe_load(text)
+            data = json.loads(text) if path.suffix.lower() == ".json" else load_yaml(text)
         except (OSError, UnicodeDecodeError) as err:
             raise ModcalError(f"cannot read AIM file {str(path)!r}: {err}") from None
-        except (yaml.YAMLError, json.JSONDecodeError) as err:
-            raise InvalidValueError(f"AIM file {str(path)!r} is not valid YAML/JSON: {err}") from None
+        except json.JSONDecodeError as err:
+            raise InvalidValueError(f"AIM file {str(path)!r} is not valid JSON: {err}") from None
+        except yaml.YAMLError as err:
+            raise InvalidValueError(f"AIM file {str(path)!r} is not valid YAML: {yaml_problem(err)}") from None
         if not isinstance(data, Mapping):
             raise InvalidValueError(f"AIM file {str(path)!r} must hold a mapping with 'aim' (matrix form) or "
                                     "'modules' and 'connections' (keyed form)")

@@ -34,6 +34,7 @@ import numpy as np
 import yaml
 
 from ..exceptions import InvalidValueError, ModcalError, UnknownNameError
+from ..yaml_files import load_yaml, yaml_problem
 from .urdf_writer import Inertial, Shape
 
 log = logging.getLogger(__name__)
@@ -200,9 +201,11 @@ def _load_folder(folder) -> Catalog:
         stem = entry.name.rsplit(".", 1)[0]
         where = f"template {entry}"
         try:
-            data = yaml.safe_load(entry.read_text(encoding="utf-8"))
-        except (yaml.YAMLError, UnicodeDecodeError) as err:
-            raise InvalidValueError(f"{where} is not valid YAML: {err}") from None
+            data = load_yaml(entry.read_text(encoding="utf-8"))
+        except UnicodeDecodeError as err:
+            raise InvalidValueError(f"{where} is not UTF-8 text: {err}") from None
+        except yaml.YAMLError as err:
+            raise InvalidValueError(f"{where} is not valid YAML: {yaml_problem(err)}") from None
         if not isinstance(data, dict):
             raise InvalidValueError(f"{where}: expected a mapping with 'kind: module' or 'kind: connector'")
         name = data.get("name", stem)
