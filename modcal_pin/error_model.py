@@ -102,10 +102,6 @@ class ErrorLayout:
         mask.setflags(write=False)
         return mask
 
-    def robot(self) -> ErrorLayout:
-        """The layout without its registration blocks."""
-        return ErrorLayout(tuple(b for b in self.blocks if not b.is_registration))
-
     @cached_property
     def is_length(self) -> np.ndarray:
         mask = np.concatenate([b.is_length for b in self.blocks]) if self.blocks else np.zeros(0, bool)

@@ -25,7 +25,6 @@ class Subspace:
     basis: np.ndarray
     null: np.ndarray
     singular_values: np.ndarray
-    rank_registration: int
 
     @property
     def rank(self) -> int:
@@ -66,4 +65,4 @@ def registration_first(A: np.ndarray, registration: np.ndarray, free: np.ndarray
     basis = np.vstack([embed(Vt_r[:keep_r], reg_cols), embed(Vt_b[:keep_b], rob_cols)]).T
     null = np.vstack([embed(Vt_r[keep_r:], reg_cols), embed(Vt_b[keep_b:], rob_cols)])
     values = np.sort(np.concatenate([s_r, s_b]))[::-1]
-    return Subspace(basis, null, values, keep_r)
+    return Subspace(basis, null, values)

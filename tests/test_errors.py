@@ -33,7 +33,7 @@ def test_layout_blocks_and_names():
     assert [b.kind for b in full.blocks[-2:]] == ["base", "marker"]
     assert (full.size == seven.size + 6 + 3
             and full.names[-3:] == ("marker:tool0.dx", "marker:tool0.dy", "marker:tool0.dz"))
-    assert full.is_registration.sum() == 9 and full.is_length[-3:].all() and full.robot().names == seven.names
+    assert full.is_registration.sum() == 9 and full.is_length[-3:].all() and full.names[:seven.size] == seven.names
     with pytest.raises(InvalidValueError, match="already has registration"):
         registration_blocks(full)
     assert error_layout(ur10, tool=False).size == 36
