@@ -39,6 +39,7 @@ from .exceptions import InvalidValueError, ModcalError
 from .measurements import MeasurementSet
 from .model import KinematicModel
 from .objective import LOSSES, residual_weights
+from .observability import Observability, indices
 from .registration import Registration, initial_registration
 from .residuals import FRAMES, JACOBIANS, Linearization, Linearizer
 from .simulate import random_configurations
@@ -127,6 +128,8 @@ class CalibrationResult:
     robust threshold; ``warnings`` say what looked doubtful (limits grazed, low redundancy).
     ``position_std_m`` (N,): the predicted position standard deviation at each calibration row
     (norm over the axes; :func:`predicted_position_std` gives it at any configuration).
+    ``observability``: the robot's O1-O5 and D at the final point, over its identified directions
+    (:mod:`modcal_pin.observability`; the poses counted are the distinct configurations).
     """
 
     nominal: KinematicModel
@@ -165,6 +168,7 @@ class CalibrationResult:
     position_std_m: np.ndarray
     point_keys: tuple[str, ...]
     point_index: np.ndarray
+    observability: Observability
 
     def position_std_summary(self) -> dict:
         """Per measured point: RMS and max over the calibration rows of the predicted position
@@ -319,7 +323,9 @@ def _result(solver: Solver, state: State, summary: dict, model, data, layout, me
         full_layout=full, covariance=_frozen(cov), block_offsets=_frozen(state.off), outliers=outliers,
         warnings=tuple(warnings), known_base=known_base, known_marker=known_marker,
         position_std_m=_frozen(position_std), point_keys=solver.linearizer.keys,
-        point_index=_frozen(solver.linearizer.point_index), **summary)
+        point_index=_frozen(solver.linearizer.point_index),
+        observability=indices(sub.robot_singular_values, len(np.unique(solver.linearizer.values, axis=0))),
+        **summary)
 
 
 def predicted_position_std(result: CalibrationResult, values, frame: str | None = None, marker: str | None = None

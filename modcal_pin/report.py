@@ -33,7 +33,8 @@ def report_dict(result: CalibrationResult, validation: tuple[ErrorStats, ErrorSt
     n_equations, iterations, converged, time_s, calibration.raw/before/after (raw: no registration;
     before: the nominal robot with the registration fitted alone), validation.before/after (when
     given), registration, outliers (0-based data rows), warnings, parameters (value, std, whether
-    identifiable on its own), unidentifiable combinations, singular values and solver options;
+    identifiable on its own), unidentifiable combinations, singular values, observability (O1-O5,
+    D of the robot's identified directions) and solver options;
     calibrated_origins ({URDF joint: xyz, quaternion (qx, qy, qz, qw), 4x4 matrix}: the calibrated
     ``<origin>`` of every joint the calibration edits, what :func:`modcal_pin.load_calibration`
     reads; absent for a first-order calibration, which has no rigid origins).
@@ -63,6 +64,7 @@ def report_dict(result: CalibrationResult, validation: tuple[ErrorStats, ErrorSt
         "parameters": _parameters(result),
         "unidentifiable": [c.text for c in result.unidentifiable],
         "singular_values": [float(s) for s in np.asarray(result.singular_values)],
+        "observability": result.observability.as_dict(),
         "options": dataclasses.asdict(result.options),
         "units": "SI: lengths in m, angles in rad; parameters are twists (dx, dy, dz, rx, ry, rz) right-multiplied "
                  "on each joint origin, dq a joint offset; registration.base.matrix is T_device_base",

@@ -20,11 +20,14 @@ import numpy as np
 class Subspace:
     """``basis`` (n, r): orthonormal identifiable directions in scaled parameters, registration
     first; ``null`` (d, n): the free parameters' unidentifiable directions (rows);
-    ``singular_values``: those of ``A_R`` and of the projected ``A_B``, largest first."""
+    ``singular_values``: those of ``A_R`` and of the projected ``A_B``, largest first;
+    ``robot_singular_values``: those of the projected ``A_B`` kept in ``basis``, largest first
+    (what the robot's observability indices are made of)."""
 
     basis: np.ndarray
     null: np.ndarray
     singular_values: np.ndarray
+    robot_singular_values: np.ndarray
 
     @property
     def rank(self) -> int:
@@ -65,4 +68,4 @@ def registration_first(A: np.ndarray, registration: np.ndarray, free: np.ndarray
     basis = np.vstack([embed(Vt_r[:keep_r], reg_cols), embed(Vt_b[:keep_b], rob_cols)]).T
     null = np.vstack([embed(Vt_r[keep_r:], reg_cols), embed(Vt_b[keep_b:], rob_cols)])
     values = np.sort(np.concatenate([s_r, s_b]))[::-1]
-    return Subspace(basis, null, values)
+    return Subspace(basis, null, values, s_b[:keep_b])

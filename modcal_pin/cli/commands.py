@@ -19,12 +19,13 @@ from pathlib import Path
 import numpy as np
 
 from ..assembly.compiler import aim_to_urdf
-from ..error_model import ErrorLayout, apply_errors, error_layout, tool_carrier
+from ..configuration_files import read_configurations
+from ..error_model import ErrorLayout, apply_errors
 from ..exceptions import ModcalError
 from ..export import calibrated_origins, calibration_hash, export_urdf
 from ..files import refuse_overwriting_inputs, write_atomic
 from ..identify import IdentifyOptions, evaluate, identify
-from ..loading import from_urdf_text, load_model
+from ..loading import load_model
 from ..measurement_files import read_column_map, read_csv, write_csv
 from ..overlay import overlay_yaml
 from ..registration import Registration
@@ -37,6 +38,7 @@ from ..view.png import render_png
 from ..view.server import serve
 from .demo import run_demo
 from .parser import build_parser
+from .robots import AIM_SUFFIXES, load_robot, robot_layout
 
 
 class _Progress:
@@ -54,29 +56,6 @@ def _millimetres(value: float) -> str:
     return f"{value * 1e3:.4f} mm"
 
 
-AIM_SUFFIXES = (".yaml", ".yml", ".json")
-
-
-def _load_robot(args):
-    """The robot named on the command line: URDF file, AIM assembly file or example-robot-data name."""
-    frames = ",".join(args.tool) if args.tool else None
-    if str(args.robot).lower().endswith(AIM_SUFFIXES):
-        compiled = aim_to_urdf(args.robot, args.catalog)
-        return from_urdf_text(compiled.urdf, frames, args.package_dir, source=str(args.robot))
-    return load_model(args.robot, frames, args.package_dir)
-
-
-def _layout(args, model, offsets: bool, tool_block: bool = True):
-    """The robot's error layout of the command line; says which measured frames have no mount for a
-    tool block. ``tool_block`` False: no tool blocks (an estimated marker takes their place)."""
-    if not tool_block or args.no_tool_block:
-        return error_layout(model, offsets=offsets, tool=False)
-    for frame in model.frames:
-        if tool_carrier(model, frame) is None:
-            print(f"modcal: note: frame {frame!r} is the link of a movable joint (no fixed joint of its own), so it "
-                  "gets no tool block: it is taken as exactly that link's frame (no offset or tilt calibrated)",
-                  file=sys.stderr)
-    return error_layout(model, offsets=offsets, tool="auto")
 
 
 def _read_data(args, path, model):
@@ -149,14 +128,14 @@ def run_aim2urdf(args) -> int:
 
 
 def run_simulate(args) -> int:
-    refuse_overwriting_inputs([args.output, args.truth_out, args.validation_out], [args.robot])
+    refuse_overwriting_inputs([args.output, args.truth_out, args.validation_out], [args.robot, args.configurations])
     if args.validation_poses and not args.validation_out:
         raise ModcalError("--validation-poses needs --validation-out FILE")
-    model = _load_robot(args)
+    model = load_robot(args)
     measure = args.measure or "pose"
     device = _device_frame(args.device_frame)
     rng = np.random.default_rng(args.seed)
-    layout = _layout(args, model, offsets=args.offset_mrad > 0)
+    layout = robot_layout(args, model, offsets=args.offset_mrad > 0)
     errors = random_errors(layout, rng, args.error_mm * 1e-3, args.error_mrad * 1e-3, args.offset_mrad * 1e-3)
     truth = apply_errors(model, errors)
 
@@ -164,7 +143,9 @@ def run_simulate(args) -> int:
         data = simulate_measurements(truth, values, rng, measure, args.noise_mm * 1e-3, args.noise_mrad * 1e-3)
         return data if device is None else data.transformed(device)
 
-    data = measure_at(random_configurations(model, args.poses, rng))
+    values = read_configurations(args.configurations, model) if args.configurations else \
+        random_configurations(model, args.poses, rng)
+    data = measure_at(values)
     outputs = {args.output: data}
     if args.validation_poses:
         outputs[args.validation_out] = measure_at(random_configurations(model, args.validation_poses, rng))
@@ -191,10 +172,10 @@ def run_calibrate(args) -> int:
         args.output = args.robot
     else:
         refuse_overwriting_inputs([args.output, args.report, args.overlay], [args.robot, args.data, args.validate])
-    model = _load_robot(args)
+    model = load_robot(args)
     data = _read_data(args, args.data, model)
     measure = args.measure or data.measure
-    layout = _layout(args, model, offsets=args.model == "7", tool_block=args.known_marker)
+    layout = robot_layout(args, model, offsets=args.model == "7", tool_block=args.known_marker)
     options = IdentifyOptions(noise_m=args.noise_mm * 1e-3, noise_rad=args.noise_mrad * 1e-3,
                               max_iterations=args.max_iterations, loss=args.loss, damping=args.damping,
                               max_std=args.max_std)
@@ -247,7 +228,7 @@ def _report_registration(path: str) -> Registration:
 
 
 def run_evaluate(args) -> int:
-    model = _load_robot(args)
+    model = load_robot(args)
     data = _read_data(args, args.data, model)
     measure = args.measure or data.measure
     if args.fit_registration:
@@ -271,7 +252,7 @@ def run_view(args) -> int:
             if args.data else None)
     if not args.tool and data is not None and data.frames:
         args.tool = list(dict.fromkeys(data.frames))
-    model = _load_robot(args)   # without --tool: the robot's last frame
+    model = load_robot(args)   # without --tool: the robot's last frame
     if data is not None:        # again, now that the prismatic joints (lengths) are known
         data = _read_data(args, args.data, model)
     calibrated = load_model(args.calibrated, model.frames, args.package_dir) if args.calibrated else None
@@ -350,8 +331,17 @@ def run_demo_command(args) -> int:
     return 0
 
 
+def _planning(name: str):
+    """A planning command, imported when it runs (it needs modules the others do not)."""
+    def run(args) -> int:
+        from . import planning
+        return getattr(planning, name)(args)
+    return run
+
+
 COMMANDS = {"aim2urdf": run_aim2urdf, "simulate": run_simulate, "calibrate": run_calibrate, "evaluate": run_evaluate,
-            "view": run_view, "demo": run_demo_command}
+            "view": run_view, "demo": run_demo_command, "select-poses": _planning("run_select_poses"),
+            "score-poses": _planning("run_score_poses")}
 
 
 # library messages name parameters; on the command line they are these flags

@@ -21,6 +21,20 @@ EPILOG_DEMO = """examples:
   modcal demo                 # writes into ./modcal_demo
   modcal demo --out /tmp/demo --no-png   # no PNG (it needs Chromium: apt-get install chromium)
 """
+EPILOG_SELECT_POSES = """examples:
+  modcal select-poses ur10 --tool tool0 --choose 15 --measure position -o poses.csv --report plan.json
+  modcal select-poses panda --tool panda_hand --choose 20 --candidates 5000 --criterion I \\
+      --joint-range panda_joint4=-2.5:-0.5 --workspace 0.2,0.8,-0.5,0.5,0.1,0.9 -o poses.csv
+  modcal select-poses robot.urdf --tool tcp --choose 10 --keep measured.csv -o more_poses.csv
+
+The chosen configurations are written as the joint columns of a measurement file; measure them, or
+rehearse with 'modcal simulate ... --configurations poses.csv'. The predicted accuracy assumes the
+noise levels given and a calibration with the same error model (--model, --known-base, ...).
+"""
+EPILOG_SCORE_POSES = """examples:
+  modcal score-poses ur10 poses.csv --tool tool0 --measure position
+  modcal score-poses robot.urdf data.csv --tool tcp --known-base --known-marker --report score.json
+"""
 EPILOG_EVALUATE = """examples:
   modcal evaluate truth.urdf valid.csv --tool tool0                        # data in the robot's root frame
   modcal evaluate calibrated.urdf valid.csv --tool tool0 --registration report.json --json
@@ -109,6 +123,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_view_command(commands)
     _add_demo_command(commands)
     _add_evaluate_command(commands)
+    _add_select_poses_command(commands)
+    _add_score_poses_command(commands)
     return parser
 
 
@@ -124,7 +140,11 @@ def _add_simulate_command(commands) -> None:
     sim = commands.add_parser("simulate", help="simulate measurements of a robot with random kinematic errors",
                               epilog=EPILOG_SIMULATE, formatter_class=argparse.RawDescriptionHelpFormatter)
     _add_robot_arguments(sim)
-    sim.add_argument("--poses", type=int, required=True, metavar="N", help="number of configurations")
+    poses = sim.add_mutually_exclusive_group(required=True)
+    poses.add_argument("--poses", type=int, metavar="N", help="number of random configurations")
+    poses.add_argument("--configurations", metavar="POSES.csv",
+                       help="measure exactly these configurations (the joint columns of a CSV, e.g. from "
+                            "modcal select-poses)")
     sim.add_argument("--seed", type=_seed, default=0, metavar="S", help="random seed, an integer >= 0 (default 0)")
     sim.add_argument("--error-mm", type=float, default=1.0, metavar="E",
                      help="std of the placement translation errors in mm (default 1)")
@@ -226,3 +246,49 @@ def _add_evaluate_command(commands) -> None:
                               help="fit the device frame and markers to the data first (the robot is kept)")
     _add_data_unit_arguments(ev)
     ev.add_argument("--json", action="store_true", help="print the figures as JSON")
+
+
+def _add_planning_arguments(parser: argparse.ArgumentParser) -> None:
+    """The error model and noise of the calibration being planned (as calibrate will use them)."""
+    parser.add_argument("--model", choices=("6", "7"), default="6",
+                        help="the error model calibrate will use: 6 or 7 parameters per joint (default 6)")
+    _add_error_model_arguments(parser)
+    _add_registration_arguments(parser)
+    _add_noise_arguments(parser, "the measurement noise, which calibrate weights the residuals by")
+    parser.add_argument("--max-std", type=float, default=0.05, metavar="S",
+                        help="as for calibrate: directions determined no better than S are left at nominal "
+                             "(default 0.05)")
+    parser.add_argument("--joint-range", action="append", default=[], metavar="JOINT=LOW:HIGH",
+                        help="draw JOINT only within [LOW, HIGH] (rad or m; repeatable)")
+    parser.add_argument("--workspace", metavar="XMIN,XMAX,YMIN,YMAX,ZMIN,ZMAX",
+                        help="keep the measured frames inside this box of the robot's root frame (m)")
+    parser.add_argument("--seed", type=_seed, default=0, metavar="S", help="random seed, an integer >= 0 (default 0)")
+    parser.add_argument("--report", metavar="JSON", help="write the figures as JSON")
+
+
+def _add_select_poses_command(commands) -> None:
+    sel = commands.add_parser("select-poses", help="choose the configurations to measure and predict the accuracy "
+                              "they give", epilog=EPILOG_SELECT_POSES,
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
+    _add_robot_arguments(sel)
+    sel.add_argument("--choose", type=int, required=True, metavar="K", help="number of configurations to choose")
+    sel.add_argument("--candidates", type=int, default=2000, metavar="N",
+                     help="random candidates to choose from (default 2000)")
+    sel.add_argument("--criterion", choices=("O1", "O2", "O3", "O4", "O5", "D", "I"), default="I",
+                     help="I: minimise the predicted model error after calibration (default); O1-O5 or D (log det): "
+                          "maximise that observability index")
+    sel.add_argument("--keep", metavar="MEASURED.csv",
+                     help="configurations already measured (joint columns of a CSV): the K new ones add to them")
+    sel.add_argument("--table", default="10,15,20,30,50", metavar="K1,K2,...",
+                     help="also predict for these numbers of poses (default 10,15,20,30,50; empty: none)")
+    _add_planning_arguments(sel)
+    sel.add_argument("-o", "--output", required=True, metavar="POSES.csv", help="configurations to write (CSV)")
+
+
+def _add_score_poses_command(commands) -> None:
+    score = commands.add_parser("score-poses", help="observability indices and predicted accuracy of a set of "
+                                "configurations, before measuring", epilog=EPILOG_SCORE_POSES,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    _add_robot_arguments(score)
+    score.add_argument("poses", metavar="POSES.csv", help="configurations (the joint columns of a CSV)")
+    _add_planning_arguments(score)

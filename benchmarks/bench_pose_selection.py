@@ -1,0 +1,118 @@
+"""Pose selection judged by the model error: selected sets against random ones (and FIGAROH's
+SOCP D-optimal choice), with the predicted accuracy beside the achieved one. Prints tables; asserts nothing.
+
+For each case (robot, measured frame, measure, K) and seed: 2,000 candidate configurations are
+drawn within the joint limits and a true robot with 1 mm / 1 mrad placement errors and 1 mrad
+joint offsets. Each method picks K candidates; the true robot is measured there (0.05 mm /
+0.1 mrad noise) and calibrated (6-parameter model, the default; base and marker known, as for simulated data).
+The **model error** is the RMS position error of the calibrated robot's measured frame against
+the truth over 1,000 random configurations (no noise); the held-out RMS is that of 100 noisy
+measurements there. "random" is K candidates drawn at random.
+
+    python benchmarks/bench_pose_selection.py                     # all cases, 10 seeds: about 5 minutes
+    python benchmarks/bench_pose_selection.py --seeds 3 --cases ur10-position
+    python benchmarks/bench_pose_selection.py --figaroh           # adds FIGAROH's SOCP choice (the bench extra)
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from modcal_pin import (
+    IdentifyOptions,
+    apply_errors,
+    error_layout,
+    evaluate,
+    identify,
+    load_model,
+    random_configurations,
+    random_errors,
+    simulate_measurements,
+)
+from modcal_pin.design import ExperimentDesign
+from modcal_pin.pose_selection import SELECTION_CRITERIA, Selector
+
+NOISE_M, NOISE_RAD = 5e-5, 1e-4
+CASES = {"ur10-position": ("ur10", "tool0", "position", 15), "ur10-pose": ("ur10", "tool0", "pose", 15),
+         "panda-position": ("panda", "panda_hand", "position", 20), "panda-pose": ("panda", "panda_hand", "pose", 20)}
+
+
+def figaroh_socp(G: np.ndarray, k: int) -> np.ndarray:
+    """FIGAROH's D-optimal design: its SOCP relaxation (max det(sum w_i X_i)^(1/n), sum w <= 1) on the
+    candidates' information matrices X_i = G_i^T G_i, then the k largest weights, as its
+    calculate_optimal_configurations ranks them."""
+    from figaroh.optimal.base_optimal_calibration import SOCPOptimizer
+
+    pool = {i: g.T @ g for i, g in enumerate(G)}
+    _, ranked = SOCPOptimizer(pool, {"NbSample": len(G)}).solve()
+    return np.array(list(ranked)[:k])
+
+
+def run_case(name: str, seeds: int, methods: list[str], with_figaroh: bool) -> None:
+    robot, tool, measure, k = CASES[name]
+    model = load_model(robot, [tool])
+    layout = error_layout(model, offsets=False, tool=True)   # the calibrate default: --model 6
+    options = IdentifyOptions(noise_m=NOISE_M, noise_rad=NOISE_RAD)
+    names = ["random", *methods] + (["figaroh"] if with_figaroh else [])
+    rows: dict[str, list] = {m: [] for m in names}
+    for seed in range(seeds):
+        rng = np.random.default_rng(seed)
+        candidates = random_configurations(model, 2000, rng)
+        truth = apply_errors(model, random_errors(layout, rng, 1e-3, 1e-3, 1e-3))
+        test = random_configurations(model, 1000, rng)
+        planning = random_configurations(model, 1000, rng)   # where the selection expects the robot to work
+        design = ExperimentDesign(model, layout, candidates, measure, noise_m=NOISE_M, noise_rad=NOISE_RAD,
+                                  known_base=True, known_marker=True)
+        G, W = design.rows(candidates), design.prediction_weights(planning)
+        for method in names:
+            started = time.perf_counter()
+            if method == "random":
+                chosen = rng.choice(len(candidates), k, replace=False)
+            elif method == "figaroh":
+                chosen = figaroh_socp(G, k)
+            else:
+                chosen = Selector(G, design.n_registration, method, W[0]).select(k).chosen
+            elapsed = time.perf_counter() - started
+            data = simulate_measurements(truth, candidates[chosen], rng, measure, NOISE_M, NOISE_RAD)
+            result = identify(model, data, layout, options, known_base=True, known_marker=True)
+            error = result.calibrated.frame_placements(test)[:, :3, 3] - truth.frame_placements(test)[:, :3, 3]
+            held_out = simulate_measurements(truth, test[:100], rng, measure, NOISE_M, NOISE_RAD)
+            predicted = design.predicted_accuracy(G[chosen], W)
+            rows[method].append((float(np.sqrt(np.mean(np.sum(error ** 2, axis=1)))),
+                                 evaluate(result.calibrated, held_out, measure).rms_position_m,
+                                 predicted.model_rms_position_m or np.nan, predicted.heldout_rms_position_m or np.nan,
+                                 design.observability(G[chosen]), elapsed))
+    _print_case(name, k, rows)
+
+
+def _print_case(name: str, k: int, rows: dict) -> None:
+    base = np.mean([r[0] for r in rows["random"]])
+    print(f"\n{name}, K = {k}, {len(rows['random'])} seeds (means; model error = calibrated FK vs truth)")
+    print(f"{'method':>8} {'model mm':>9} {'vs random':>9} {'pred mm':>8} {'ach/pred':>8} {'held mm':>8} "
+          f"{'held/pred':>9} {'time s':>7}  O1        O2        O3        O4        O5        D")
+    for method, values in rows.items():
+        model, held, pmodel, pheld = (np.array([v[i] for v in values]) for i in range(4))
+        obs = [v[4] for v in values]
+        o = [np.mean([getattr(x, c) for x in obs]) for c in ("O1", "O2", "O3", "O4", "O5", "D")]
+        print(f"{method:>8} {model.mean() * 1e3:9.4f} {model.mean() / base:9.3f} {np.nanmean(pmodel) * 1e3:8.4f} "
+              f"{model.mean() / np.nanmean(pmodel):8.3f} {held.mean() * 1e3:8.4f} "
+              f"{held.mean() / np.nanmean(pheld):9.3f} "
+              f"{np.mean([v[5] for v in values]):7.3f}  " + "  ".join(f"{x:8.3g}" for x in o))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, default=10)
+    parser.add_argument("--cases", default=",".join(CASES), help=f"comma-separated, of {list(CASES)}")
+    parser.add_argument("--criteria", default="D,I", help=f"comma-separated, of {SELECTION_CRITERIA}")
+    parser.add_argument("--figaroh", action="store_true", help="also FIGAROH 1.0.2's SOCP D-optimal choice")
+    args = parser.parse_args()
+    for name in args.cases.split(","):
+        run_case(name, args.seeds, args.criteria.split(","), args.figaroh)
+
+
+if __name__ == "__main__":
+    main()
