@@ -7,7 +7,8 @@ joint offsets. Each method picks K candidates; the true robot is measured there 
 0.1 mrad noise) and calibrated (6-parameter model, the default; base and marker known, as for simulated data).
 The **model error** is the RMS position error of the calibrated robot's measured frame against
 the truth over 1,000 random configurations (no noise); the held-out RMS is that of 100 noisy
-measurements there. "random" is K candidates drawn at random.
+measurements there. "random" is K candidates drawn at random. Every method of a seed gets the same
+truth and the same noise draws, so that the comparison is not buried in the noise.
 
     python benchmarks/bench_pose_selection.py                     # all cases, 10 seeds: about 5 minutes
     python benchmarks/bench_pose_selection.py --seeds 3 --cases ur10-position
@@ -17,6 +18,7 @@ measurements there. "random" is K candidates drawn at random.
 from __future__ import annotations
 
 import argparse
+import statistics
 import time
 
 import numpy as np
@@ -33,6 +35,7 @@ from modcal_pin import (
     simulate_measurements,
 )
 from modcal_pin.design import ExperimentDesign
+from modcal_pin.planning import plan_poses
 from modcal_pin.pose_selection import SELECTION_CRITERIA, Selector
 
 NOISE_M, NOISE_RAD = 5e-5, 1e-4
@@ -51,7 +54,7 @@ def figaroh_socp(G: np.ndarray, k: int) -> np.ndarray:
     return np.array(list(ranked)[:k])
 
 
-def run_case(name: str, seeds: int, methods: list[str], with_figaroh: bool) -> None:
+def run_case(name: str, seeds: int, methods: list[str], with_figaroh: bool, n_candidates: int) -> None:
     robot, tool, measure, k = CASES[name]
     model = load_model(robot, [tool])
     layout = error_layout(model, offsets=False, tool=True)   # the calibrate default: --model 6
@@ -60,7 +63,7 @@ def run_case(name: str, seeds: int, methods: list[str], with_figaroh: bool) -> N
     rows: dict[str, list] = {m: [] for m in names}
     for seed in range(seeds):
         rng = np.random.default_rng(seed)
-        candidates = random_configurations(model, 2000, rng)
+        candidates = random_configurations(model, n_candidates, rng)
         truth = apply_errors(model, random_errors(layout, rng, 1e-3, 1e-3, 1e-3))
         test = random_configurations(model, 1000, rng)
         planning = random_configurations(model, 1000, rng)   # where the selection expects the robot to work
@@ -76,21 +79,23 @@ def run_case(name: str, seeds: int, methods: list[str], with_figaroh: bool) -> N
             else:
                 chosen = Selector(G, design.n_registration, method, W[0]).select(k).chosen
             elapsed = time.perf_counter() - started
-            data = simulate_measurements(truth, candidates[chosen], rng, measure, NOISE_M, NOISE_RAD)
+            noise = np.random.default_rng([seed, 1])   # the same noise draws for every method (common numbers)
+            data = simulate_measurements(truth, candidates[chosen], noise, measure, NOISE_M, NOISE_RAD)
             result = identify(model, data, layout, options, known_base=True, known_marker=True)
             error = result.calibrated.frame_placements(test)[:, :3, 3] - truth.frame_placements(test)[:, :3, 3]
-            held_out = simulate_measurements(truth, test[:100], rng, measure, NOISE_M, NOISE_RAD)
+            held_out = simulate_measurements(truth, test[:100], noise, measure, NOISE_M, NOISE_RAD)
             predicted = design.predicted_accuracy(G[chosen], W)
             rows[method].append((float(np.sqrt(np.mean(np.sum(error ** 2, axis=1)))),
                                  evaluate(result.calibrated, held_out, measure).rms_position_m,
                                  predicted.model_rms_position_m or np.nan, predicted.heldout_rms_position_m or np.nan,
                                  design.observability(G[chosen]), elapsed))
-    _print_case(name, k, rows)
+    _print_case(name, k, n_candidates, rows)
 
 
-def _print_case(name: str, k: int, rows: dict) -> None:
+def _print_case(name: str, k: int, n_candidates: int, rows: dict) -> None:
     base = np.mean([r[0] for r in rows["random"]])
-    print(f"\n{name}, K = {k}, {len(rows['random'])} seeds (means; model error = calibrated FK vs truth)")
+    print(f"\n{name}, K = {k}, {n_candidates} candidates, {len(rows['random'])} seeds "
+          "(means; model error = calibrated FK vs truth)")
     print(f"{'method':>8} {'model mm':>9} {'vs random':>9} {'pred mm':>8} {'ach/pred':>8} {'held mm':>8} "
           f"{'held/pred':>9} {'time s':>7}  O1        O2        O3        O4        O5        D")
     for method, values in rows.items():
@@ -103,15 +108,31 @@ def _print_case(name: str, k: int, rows: dict) -> None:
               f"{np.mean([v[5] for v in values]):7.3f}  " + "  ".join(f"{x:8.3g}" for x in o))
 
 
+def speed(repeats: int = 3) -> None:
+    """Choosing K = 30 of 5,000 candidates on the 7-DoF Panda (full poses, registration estimated):
+    candidates, design, selection and the comparison with random sets, as select-poses runs them."""
+    model = load_model("panda", ["panda_hand"])
+    layout = error_layout(model, tool=False)
+    times = []
+    for seed in range(repeats):
+        started = time.perf_counter()
+        plan = plan_poses(model, layout, 30, np.random.default_rng(seed), n_candidates=5000, table=())
+        times.append(time.perf_counter() - started)
+    print(f"\nspeed: Panda, K = 30 of 5,000 candidates, criterion I: {statistics.median(times):.2f} s "
+          f"(median of {repeats}; selection alone {plan.time_s:.2f} s, {plan.selection.passes} passes)")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=10)
     parser.add_argument("--cases", default=",".join(CASES), help=f"comma-separated, of {list(CASES)}")
     parser.add_argument("--criteria", default="D,I", help=f"comma-separated, of {SELECTION_CRITERIA}")
+    parser.add_argument("--candidates", type=int, default=2000)
     parser.add_argument("--figaroh", action="store_true", help="also FIGAROH 1.0.2's SOCP D-optimal choice")
     args = parser.parse_args()
     for name in args.cases.split(","):
-        run_case(name, args.seeds, args.criteria.split(","), args.figaroh)
+        run_case(name, args.seeds, args.criteria.split(","), args.figaroh, args.candidates)
+    speed()
 
 
 if __name__ == "__main__":

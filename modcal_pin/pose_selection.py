@@ -11,7 +11,8 @@ prediction over the configurations ``W`` was averaged on: smaller is better).
    determinant lemma on the current inverse information: one small ``rows x rows`` determinant each.
 2. Exchange: for each chosen pose in turn, try replacing it by each of the most promising
    candidates (the ``shortlist`` largest gains at the current set) and keep the best swap that
-   improves the chosen criterion; repeat until a pass changes nothing.
+   improves the chosen criterion; repeat until a pass changes nothing. For D and I the lemma gives
+   each swap's exact score; the other indices are recomputed from eigenvalues.
 
 Information matrices are regularised by a tiny multiple of the identity (1e-9 of a pose's mean
 information per direction), so that sets too small to identify everything still compare.
@@ -83,23 +84,32 @@ class Selector:
         values = [indices(row, 1).value(self.criterion) for row in batch]
         return np.array(values).reshape(s.shape[:-1])
 
-    def gains(self, M: np.ndarray, criterion: str = "D") -> np.ndarray:
-        """Each candidate's first-order improvement (N,) when added to the set of information ``M``:
-        the log-determinant gain (D, the registration's own share taken out) or the reduction of
-        ``trace(W M^-1)`` (I), by the matrix determinant lemma and Woodbury's identity."""
+    def gains(self, M: np.ndarray, criterion: str = "D", among=None) -> np.ndarray:
+        """What adding each candidate (of ``among``, default all) to the set of information ``M``
+        changes, exactly: the gain of log det of the robot's information (D; the registration's
+        own share taken out) or the reduction of ``trace(W M^-1)`` (I), by the matrix determinant
+        lemma and Woodbury's identity (one rows x rows system per candidate)."""
+        rows = self.flat if among is None else self.flat[among]
         P = np.linalg.inv(M)
-        q = self.flat.shape[1]
-        C = self.flat @ P
-        S = np.eye(q) + C @ np.swapaxes(self.flat, 1, 2)
+        q = rows.shape[1]
+        C = rows @ P
+        S = np.eye(q) + C @ np.swapaxes(rows, 1, 2)
         if criterion == "I":
-            E = self.flat @ (P @ self.W @ P)
-            return np.trace(np.linalg.solve(S, E @ np.swapaxes(self.flat, 1, 2)), axis1=1, axis2=2)
+            E = rows @ (P @ self.W @ P)
+            return np.trace(np.linalg.solve(S, E @ np.swapaxes(rows, 1, 2)), axis1=1, axis2=2)
         gain = np.linalg.slogdet(S)[1]
         if self.a:
-            G_r = self.flat[:, :, :self.a]
+            G_r = rows[:, :, :self.a]
             S_r = np.eye(q) + G_r @ np.linalg.inv(M[:self.a, :self.a]) @ np.swapaxes(G_r, 1, 2)
             gain = gain - np.linalg.slogdet(S_r)[1]
         return gain
+
+    def _swap_scores(self, without: np.ndarray, among: np.ndarray) -> np.ndarray:
+        """The criterion of the set of information ``without`` plus each candidate of ``among``."""
+        if self.criterion in ("D", "I"):
+            return float(self.scores(without)) + self.gains(without, self.criterion, among)
+        trial = without[None] + np.einsum("nki,nkj->nij", self.flat[among], self.flat[among])
+        return self.scores(trial)
 
     def greedy(self, k: int) -> list[int]:
         """``k`` candidates picked one by one by their D gain."""
@@ -133,14 +143,13 @@ class Selector:
             for slot in range(k):
                 rows = self.flat[chosen[slot]]
                 without = M - rows.T @ rows
-                trial = without[None] + np.einsum("nki,nkj->nij", self.flat[promising], self.flat[promising])
-                values = self.scores(trial)
+                values = self._swap_scores(without, promising)
                 best = int(np.argmax(values))
                 if values[best] > score + 1e-12 * abs(score) and promising[best] not in chosen:
-                    replaced = chosen[slot]
+                    replaced, added = chosen[slot], self.flat[promising[best]]
                     chosen[slot] = int(promising[best])
                     promising[best] = replaced
-                    M, score, changed = trial[best], float(values[best]), True
+                    M, score, changed = without + added.T @ added, float(values[best]), True
                     swaps += 1
         final = -score if self.criterion == "I" else score
         return Selection(np.array(chosen), self.criterion, final, passes, swaps)
