@@ -8,6 +8,7 @@ for prismatic joints (continuous joints, nq = 2 in Pinocchio, are converted here
 
 from __future__ import annotations
 
+import difflib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -40,6 +41,19 @@ def names_hint(names, limit: int = 40) -> str:
     return shown + (f", ... ({len(names) - limit} more)" if len(names) > limit else "")
 
 
+def frame_hint(name, names, limit: int = 12) -> str:
+    """For an unknown frame: all names when there are few, else the close ones (by spelling, or
+    containing the name) and where to see them all."""
+    names = list(dict.fromkeys(names))
+    if len(names) <= limit:
+        return f"frames of this model: {', '.join(names)}"
+    text = str(name)
+    close = difflib.get_close_matches(text, names, n=5, cutoff=0.6)
+    close += [n for n in names if text and text.lower() in n.lower() and n not in close][:5 - len(close)]
+    guess = f"did you mean {', '.join(map(repr, close))}? " if close else "no frame name is close to it; "
+    return f"{guess}`modcal frames ROBOT` lists the frames with the joints that move them"
+
+
 @dataclass(frozen=True, eq=False)
 class KinematicModel:
     """A Pinocchio model with its measured frames; immutable (never hands out its ``pin.Model``).
@@ -70,7 +84,7 @@ class KinematicModel:
         model = self._model
         if not self.frames:
             raise InvalidValueError("no measured frame given; name at least one frame of the model "
-                                    f"(frames: {names_hint(f.name for f in model.frames)})")
+                                    f"({frame_hint('', (f.name for f in model.frames if f.name != 'universe'))})")
         if len(set(self.frames)) != len(self.frames):
             raise InvalidValueError(f"measured frames repeat a name: {list(self.frames)}")
         frame_ids = tuple(self._lookup_frame(model, name) for name in self.frames)
@@ -96,8 +110,8 @@ class KinematicModel:
         """The frame called ``name``; when a link and a joint share the name, the link (BODY) frame."""
         ids = [i for i, f in enumerate(model.frames) if f.name == name] if isinstance(name, str) else []
         if not ids or name == "universe":
-            raise UnknownNameError(f"unknown frame {name!r}; frames of this model: "
-                                   f"{names_hint(f.name for f in model.frames if f.name != 'universe')}")
+            raise UnknownNameError(f"unknown frame {name!r}; "
+                                   f"{frame_hint(name, (f.name for f in model.frames if f.name != 'universe'))}")
         preference = (pin.BODY, pin.FIXED_JOINT, pin.OP_FRAME, pin.SENSOR, pin.JOINT)
         return min(ids, key=lambda i: preference.index(model.frames[i].type))
 

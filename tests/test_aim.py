@@ -251,7 +251,8 @@ def test_unknown_connector_type():
 def test_joint_column_without_two_entries(row, column, value, count):
     data = scara()
     data["aim"][row][column] = value
-    raises(data, InvalidValueError, "column 1 (e1, Jr1)", f"has {count} entries", "exactly two")
+    raises(data, InvalidValueError, "column 1 (e1, Jr1)", f"has {count} {'entry' if count == 1 else 'entries'} ",
+           "exactly two")
 
 
 def test_socket_used_twice():

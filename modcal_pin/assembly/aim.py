@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..exceptions import InvalidValueError
+from ..exceptions import InvalidValueError, counted
 
 AXES = ("x", "y", "z")
 PORT_HELP = "'(a,b)' with a, b in x, -x, y, -y, z, -z and a perpendicular to b, e.g. '(z,-y)'; 0 for no connection"
@@ -190,8 +190,8 @@ class Assembly:
             raise InvalidValueError(f"the AIM has {len(self.ports)} rows for {n} modules; one row per module")
         for i, row in enumerate(self.ports):
             if len(row) != m:
-                raise InvalidValueError(f"{self.row_label(i)} has {len(row)} entries; every row needs {m}, "
-                                        "one per joint (the matrix is ragged)")
+                raise InvalidValueError(f"{self.row_label(i)} has {counted(len(row), 'entry')}; every row "
+                                        f"needs {m}, one per joint (the matrix is ragged)")
             for j, port in enumerate(row):
                 if port is not None and not isinstance(port, Port):
                     raise InvalidValueError(f"{self.row_label(i)}, {self.column_label(j)}: entry {port!r} is not a "
@@ -200,8 +200,9 @@ class Assembly:
             rows = [i for i in range(n) if self.ports[i][j] is not None]
             if len(rows) != 2:
                 found = ", ".join(self.modules[i] for i in rows) or "none"
-                raise InvalidValueError(f"{self.column_label(j)} has {len(rows)} entries (modules: {found}); a joint "
-                                        "connects exactly two modules, so each column has exactly two port vectors")
+                raise InvalidValueError(f"{self.column_label(j)} has {counted(len(rows), 'entry')} (modules: "
+                                        f"{found}); a joint connects exactly two modules, so each column has exactly "
+                                        "two port vectors")
         for i, row in enumerate(self.ports):
             used: dict[str, int] = {}
             for j, port in enumerate(row):

@@ -55,7 +55,7 @@ from pathlib import Path
 
 import yaml
 
-from ..exceptions import InvalidValueError, ModcalError, UnknownNameError
+from ..exceptions import InvalidValueError, ModcalError, UnknownNameError, counted
 from ..yaml_files import load_yaml, yaml_problem
 from .aim import EE_JOINT, EE_LINK, Assembly, Port, parse_port
 from .catalog import check_keys
@@ -65,6 +65,7 @@ __all__ = ["Assembly", "EE_JOINT", "EE_LINK", "Port", "load_assembly", "parse_po
 _BASE_NOTE = re.compile(r"\s*\(\s*base\s*\)\s*$", re.IGNORECASE)
 _MATRIX_KEYS = {"name", "description", "links", "joints", "aim"}
 _KEYED_KEYS = {"name", "description", "modules", "connections"}
+_CONNECTION_KEYS = {"name", "type", "ports"}
 
 
 # -- loading ---------------------------------------------------------------------------------------
@@ -126,8 +127,8 @@ def _from_matrix(data: Mapping, name: str) -> Assembly:
         width = len(aim[0])
         for i, row in enumerate(aim):
             if len(row) != width:
-                raise InvalidValueError(f"row {i} of the augmented AIM has {len(row)} entries; every row needs "
-                                        f"{width} (the matrix is ragged)")
+                raise InvalidValueError(f"row {i} of the augmented AIM has {counted(len(row), 'entry')}; every row "
+                                        f"needs {width} (the matrix is ragged)")
         if len(aim) < 2 or width < 1:
             raise InvalidValueError("an augmented AIM needs the joint-type row and the link-type column")
         links, joints = [row[-1] for row in aim[:-1]], aim[-1][:-1]
@@ -154,8 +155,8 @@ def _from_matrix(data: Mapping, name: str) -> Assembly:
     ports = []
     for i, row in enumerate(aim):
         if len(row) != len(joint_types):
-            raise InvalidValueError(f"row {i} (v{i}, {module_types[i]}) has {len(row)} entries; every row needs "
-                                    f"{len(joint_types)}, one per joint in 'joints' (the matrix is ragged)")
+            raise InvalidValueError(f"row {i} (v{i}, {module_types[i]}) has {counted(len(row), 'entry')}; every row "
+                                    f"needs {len(joint_types)}, one per joint in 'joints' (the matrix is ragged)")
         ports.append(tuple(parse_port(v, f"row {i} (v{i}), column {j + 1} (e{j + 1})") for j, v in enumerate(row)))
     return Assembly(name, tuple(f"v{i}" for i in range(len(module_types))), tuple(module_types),
                     tuple(f"e{j + 1}" for j in range(len(joint_types))), tuple(joint_types), tuple(ports))
@@ -181,9 +182,13 @@ def _from_keyed(data: Mapping, name: str) -> Assembly:
         raise InvalidValueError("'connections' must be a list of {name, type, ports: {module: '(a,b)', ...}}")
     joints, joint_types, columns = [], [], []
     for k, entry in enumerate(connections, start=1):
-        if not isinstance(entry, Mapping) or set(entry) - {"name", "type", "ports"} or "ports" not in entry:
-            raise InvalidValueError(f"connection {k}: {entry!r}; expected {{name, type, ports: {{module: '(a,b)', "
-                                    "module: '(a,b)'}}}")
+        if not isinstance(entry, Mapping):
+            raise InvalidValueError(f"connection {k} is a {type(entry).__name__}; expected a mapping {{name, type, "
+                                    "ports: {module: '(a,b)', module: '(a,b)'}}")
+        check_keys(entry, _CONNECTION_KEYS, f"connection {k}")
+        if "ports" not in entry:
+            raise InvalidValueError(f"connection {k} has no 'ports' (its keys: {sorted(map(str, entry))}); expected "
+                                    "{name, type, ports: {module: '(a,b)', module: '(a,b)'}}")
         joint = str(entry.get("name", f"e{k}"))
         label = f"connection {k} ({joint})"
         joint_types.append(_type_name(entry.get("type"), label))
@@ -191,7 +196,7 @@ def _from_keyed(data: Mapping, name: str) -> Assembly:
         if not isinstance(ports, Mapping):
             raise InvalidValueError(f"{label}: 'ports' must map the two module names to their port vectors")
         if len(ports) != 2:
-            raise InvalidValueError(f"{label} has {len(ports)} entries in 'ports' "
+            raise InvalidValueError(f"{label} has {counted(len(ports), 'entry')} in 'ports' "
                                     f"({', '.join(map(str, ports)) or 'none'}); "
                                     "a joint connects exactly two modules")
         column: list[Port | None] = [None] * len(modules)
