@@ -35,7 +35,7 @@ from .diagnostics import (
     null_space_combinations,
 )
 from .error_model import ErrorGeometry, ErrorLayout, ErrorParameters, registration_blocks
-from .exceptions import InvalidValueError, ModcalError
+from .exceptions import InvalidValueError, ModcalError, counted
 from .measurements import MeasurementSet
 from .model import KinematicModel
 from .objective import LOSSES, residual_weights
@@ -222,6 +222,10 @@ def _identify(model, data, layout, full, options, measure, progress, started, wa
     before, registration_before = error_stats(state.lin.predicted, data, measure), solver.registration(state.T)
     warnings += _check_redundancy(solver, state, data)
     state, summary = solver.run(state, np.ones(full.size, bool))
+    if not summary["converged"]:
+        warnings.append(f"the identification did not converge ({summary['stop_reason']}, {summary['iterations']} "
+                        "iterations): the result is the last point reached, not a minimum; allow more iterations, "
+                        "try damping=\"lm\", or check the data (the report's costs and step norms)")
     elapsed = time.perf_counter() - started
     return _result(solver, state, summary, model, data, layout, measure, elapsed, before, before_raw,
                    registration_before, warnings, known_base, known_marker)
@@ -249,7 +253,8 @@ def _check_redundancy(solver: Solver, state: State, data: MeasurementSet) -> lis
     per_row, equations = solver.linearizer.k, problem.m
     if equations <= rank:
         needed = _structural_rank(solver, state, data)
-        raise ModcalError(f"{len(data)} measurements give {equations} equations ({per_row} per row), no more than the "
+        raise ModcalError(f"{counted(len(data), 'measurement')} give{'s' if len(data) == 1 else ''} {equations} "
+                          f"equations ({per_row} per row), no more than the "
                           f"{rank} parameters they can see: nothing is left to check the fit. Well-spread poses "
                           f"identify {needed} parameters here, so measure at least {needed // per_row + 1} rows; "
                           f"{int(np.ceil(LOW_REDUNDANCY * needed / per_row))} or more are advisable")

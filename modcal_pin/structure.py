@@ -18,6 +18,19 @@ def frozen(array) -> np.ndarray:
     return array
 
 
+@dataclass(frozen=True)
+class Chain:
+    """A branch of the kinematic tree: ``joints`` one after the other (joint indices, the first one's
+    parent is ``after``, 0 for the root) with no branching inside; ``frames[k]`` are the frames
+    carried by ``joints[k]`` (frame indices: links, fixed joints and frames placed on its link), moved
+    by that joint and every joint before it. The root chain starts with joint 0 (the universe), whose
+    frames move with nothing."""
+
+    after: int
+    joints: tuple[int, ...]
+    frames: tuple[tuple[int, ...], ...]
+
+
 @dataclass(frozen=True, eq=False)
 class Structure:
     """A model's kinematic tree as read-only arrays, in Pinocchio's numbering (frame 0 and joint 0
@@ -27,7 +40,8 @@ class Structure:
     into these, as Pinocchio does). Joints: ``joint_names``, ``joint_parents`` (J,),
     ``joint_placements`` (J, 4, 4), each joint at q = 0 in its parent joint's frame, and
     ``joint_twists`` (J, 6), the unit motion of each one-degree-of-freedom joint in its own frame
-    (linear first; zeros for the universe)."""
+    (linear first; zeros for the universe), ``joint_types`` Pinocchio's joint model names
+    ("JointModelRZ", ...)."""
 
     frame_names: tuple[str, ...]
     frame_kinds: tuple[str, ...]
@@ -38,6 +52,7 @@ class Structure:
     joint_parents: np.ndarray
     joint_placements: np.ndarray
     joint_twists: np.ndarray
+    joint_types: tuple[str, ...]
 
     @classmethod
     def of(cls, model: pin.Model) -> Structure:
@@ -49,7 +64,8 @@ class Structure:
         return cls(tuple(f.name for f in frames), tuple(FRAME_KINDS.get(f.type, "other") for f in frames),
                    frozen([f.parentFrame for f in frames]), frozen([f.parentJoint for f in frames]),
                    frozen([f.placement.homogeneous for f in frames]), tuple(model.names), frozen(model.parents),
-                   frozen([M.homogeneous for M in model.jointPlacements]), frozen(twists))
+                   frozen([M.homogeneous for M in model.jointPlacements]), frozen(twists),
+                   tuple(j.shortname() for j in model.joints))
 
     def frame(self, name: str, kind: str) -> int | None:
         """Index of the frame called ``name`` of ``kind``, or None."""
@@ -80,3 +96,23 @@ class Structure:
             out.add(frame)
             frame = int(self.frame_parent_frame[frame])
         return out
+
+    def chains(self) -> tuple[Chain, ...]:
+        """The tree cut into unbranched chains, depth first from the root: a chain ends at a joint with
+        no child joint (a leaf) or with several (each child starts a chain of its own)."""
+        children: dict[int, list[int]] = {j: [] for j in range(len(self.joint_names))}
+        for j in range(1, len(self.joint_names)):
+            children[int(self.joint_parents[j])].append(j)
+        carried: dict[int, list[int]] = {j: [] for j in children}
+        for f in range(1, len(self.frame_names)):
+            if self.frame_kinds[f] != "joint":   # a joint's own frame carries its name, listed as the joint
+                carried[int(self.frame_parent_joint[f])].append(f)
+        out, starts = [], [(0, 0)]
+        while starts:
+            after, joint = starts.pop()
+            joints = [joint]
+            while len(children[joints[-1]]) == 1:
+                joints.append(children[joints[-1]][0])
+            out.append(Chain(after, tuple(joints), tuple(tuple(carried[j]) for j in joints)))
+            starts.extend((joints[-1], child) for child in reversed(children[joints[-1]]))
+        return tuple(out)

@@ -97,7 +97,7 @@ def test_max_std_reaches_the_solver(simulated, tmp_path, capsys):
                      "--known-marker", "--max-std", "0", "--report", tmp_path / "r.json")
     assert code == 0 and json.loads((tmp_path / "r.json").read_text())["options"]["max_std"] == 0.0
     code, _, err = run(capsys, "calibrate", "ur10", simulated / "data.csv", "--tool", "tool0", "--max-std", "-1")
-    assert code == 1 and "max_std = -1.0" in err and err.count("\n") == 1
+    assert code == 1 and "--max-std -1" in err and "max_std" not in err and err.count("\n") == 1
 
 
 def test_library_parameters_are_named_as_flags_on_the_command_line(simulated, tmp_path, capsys):

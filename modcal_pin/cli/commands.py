@@ -24,8 +24,8 @@ from ..exceptions import ModcalError
 from ..export import calibrated_origins, calibration_hash, export_urdf
 from ..files import refuse_overwriting_inputs, write_atomic
 from ..identify import IdentifyOptions, evaluate, identify
-from ..loading import from_urdf_text, load_model
-from ..measurement_files import read_column_map, read_csv, write_csv
+from ..loading import load_model
+from ..measurement_files import read_csv, write_csv
 from ..overlay import overlay_yaml
 from ..registration import Registration
 from ..report import report_dict
@@ -36,7 +36,28 @@ from ..view.options import ViewOptions
 from ..view.png import render_png
 from ..view.server import serve
 from .demo import run_demo
+from .frames import run_frames
+from .inputs import AIM_SUFFIXES, check_flags
+from .inputs import load_robot as _load_robot
+from .inputs import read_data as _read_data
 from .parser import build_parser
+
+log = logging.getLogger("modcal_pin.cli")
+
+
+class _Stderr(logging.Handler):
+    """The package's log records as ``modcal: warning: ...`` lines on the stderr of the moment."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        print(f"modcal: {record.levelname.lower()}: {record.getMessage()}", file=sys.stderr)
+
+
+def _configure_logging(verbose: bool) -> None:
+    """Warnings (with --verbose also progress) of the package's loggers on stderr, one line each."""
+    package = logging.getLogger("modcal_pin")
+    package.handlers = [h for h in package.handlers if not isinstance(h, _Stderr)] + [_Stderr()]
+    package.setLevel(logging.INFO if verbose else logging.WARNING)
+    package.propagate = False
 
 
 class _Progress:
@@ -54,18 +75,6 @@ def _millimetres(value: float) -> str:
     return f"{value * 1e3:.4f} mm"
 
 
-AIM_SUFFIXES = (".yaml", ".yml", ".json")
-
-
-def _load_robot(args):
-    """The robot named on the command line: URDF file, AIM assembly file or example-robot-data name."""
-    frames = ",".join(args.tool) if args.tool else None
-    if str(args.robot).lower().endswith(AIM_SUFFIXES):
-        compiled = aim_to_urdf(args.robot, args.catalog)
-        return from_urdf_text(compiled.urdf, frames, args.package_dir, source=str(args.robot))
-    return load_model(args.robot, frames, args.package_dir)
-
-
 def _layout(args, model, offsets: bool, tool_block: bool = True):
     """The robot's error layout of the command line; says which measured frames have no mount for a
     tool block. ``tool_block`` False: no tool blocks (an estimated marker takes their place)."""
@@ -77,19 +86,6 @@ def _layout(args, model, offsets: bool, tool_block: bool = True):
                   "gets no tool block: it is taken as exactly that link's frame (no offset or tilt calibrated)",
                   file=sys.stderr)
     return error_layout(model, offsets=offsets, tool="auto")
-
-
-def _read_data(args, path, model):
-    """A measurement file read as the command line says: units, column map, markers."""
-    prismatic = [j for j, kind in zip(model.joints, model.joint_kinds) if kind == "prismatic"]
-    options = read_column_map(args.columns) if getattr(args, "columns", None) else {}
-    if args.units:
-        options["length_unit"] = args.units
-    if args.angle_units:
-        options["angle_unit"] = args.angle_units
-    if getattr(args, "markers", None):
-        options["markers"] = [m.strip() for m in args.markers.split(",") if m.strip()]
-    return read_csv(path, prismatic_joints=prismatic, **options)
 
 
 def _device_frame(text: str | None) -> np.ndarray | None:
@@ -127,15 +123,15 @@ def _print_registration(result) -> None:
 
 def _warn_about(result) -> None:
     for warning in result.warnings:
-        print(f"modcal: warning: {warning}", file=sys.stderr)
+        log.warning("%s", warning)
     if result.outliers:
         several = len(result.point_keys) > 1
         rows = ", ".join(f"{o.row} ({o.point})" if several else str(o.row) for o in result.outliers[:10]) \
             + (", ..." if len(result.outliers) > 10 else "")
         advice = ("try --loss huber or --loss cauchy, or drop them" if result.options.loss == "linear"
                   else f"the {result.options.loss} loss down-weights them")
-        print(f"modcal: warning: {len(result.outliers)} data row(s) look like outliers (0-based: {rows}; residuals in "
-              f"the report's 'outliers'); {advice}", file=sys.stderr)
+        log.warning("%d data row(s) look like outliers (0-based: %s; residuals in the report's 'outliers'); %s",
+                    len(result.outliers), rows, advice)
 
 
 def run_aim2urdf(args) -> int:
@@ -198,7 +194,7 @@ def run_calibrate(args) -> int:
     options = IdentifyOptions(noise_m=args.noise_mm * 1e-3, noise_rad=args.noise_mrad * 1e-3,
                               max_iterations=args.max_iterations, loss=args.loss, damping=args.damping,
                               max_std=args.max_std)
-    logging.getLogger(__name__).info("identifying %d parameters from %d measurements", layout.size, len(data))
+    log.info("identifying %d parameters from %d measurements", layout.size, len(data))
     result = identify(model, data, layout, options, measure=measure, progress=_Progress("identification"),
                       known_base=args.known_base, known_marker=args.known_marker)
     validation = None
@@ -351,11 +347,12 @@ def run_demo_command(args) -> int:
 
 
 COMMANDS = {"aim2urdf": run_aim2urdf, "simulate": run_simulate, "calibrate": run_calibrate, "evaluate": run_evaluate,
-            "view": run_view, "demo": run_demo_command}
+            "view": run_view, "demo": run_demo_command, "frames": run_frames}
 
 
 # library messages name parameters; on the command line they are these flags
-FLAGS = {"length_unit": "--units", "angle_unit": "--angle-units", "measure": "--measure"}
+FLAGS = {"length_unit": "--units", "angle_unit": "--angle-units", "measure": "--measure", "damping": "--damping",
+         "loss": "--loss"}
 _PARAMETER = re.compile(r'\b(' + "|".join(FLAGS) + r')="([^"]*)"')
 
 
@@ -372,7 +369,9 @@ def main(argv=None) -> int:
         return int(done.code or 0)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
+    _configure_logging(args.verbose)
     try:
+        check_flags(args)
         return COMMANDS[args.command](args)
     except ModcalError as err:
         if args.verbose:

@@ -21,6 +21,10 @@ EPILOG_DEMO = """examples:
   modcal demo                 # writes into ./modcal_demo
   modcal demo --out /tmp/demo --no-png   # no PNG (it needs Chromium: apt-get install chromium)
 """
+EPILOG_FRAMES = """examples:
+  modcal frames ur10                      # which name to give --tool
+  modcal frames examples/paper_figure5.yaml
+"""
 EPILOG_EVALUATE = """examples:
   modcal evaluate truth.urdf valid.csv --tool tool0                        # data in the robot's root frame
   modcal evaluate calibrated.urdf valid.csv --tool tool0 --registration report.json --json
@@ -109,6 +113,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_view_command(commands)
     _add_demo_command(commands)
     _add_evaluate_command(commands)
+    _add_frames_command(commands)
     return parser
 
 
@@ -226,3 +231,14 @@ def _add_evaluate_command(commands) -> None:
                               help="fit the device frame and markers to the data first (the robot is kept)")
     _add_data_unit_arguments(ev)
     ev.add_argument("--json", action="store_true", help="print the figures as JSON")
+
+
+def _add_frames_command(commands) -> None:
+    frames = commands.add_parser("frames", help="list a robot's frames and the joints that move them, by chain",
+                                 epilog=EPILOG_FRAMES, formatter_class=argparse.RawDescriptionHelpFormatter)
+    frames.add_argument("robot", metavar="ROBOT",
+                        help="URDF file, AIM assembly file (.yaml/.json), or an example-robot-data name")
+    frames.add_argument("--catalog", metavar="DIR",
+                        help="module catalog folder for AIM files (default: the packaged one)")
+    frames.add_argument("--package-dir", action="append", default=None, metavar="DIR",
+                        help="folder to resolve package:// URIs in (repeatable)")

@@ -1,0 +1,73 @@
+"""What the command line names: the robot, the measurement files read against it, and the numeric
+flags checked before any work (a bad value is refused by its flag's own name and unit)."""
+
+from __future__ import annotations
+
+import math
+
+from ..assembly.compiler import aim_to_urdf
+from ..consistency import check_measurements
+from ..exceptions import InvalidValueError, ModcalError, UnknownNameError
+from ..loading import from_urdf_text, load_model
+from ..measurement_files import read_column_map, read_csv
+
+AIM_SUFFIXES = (".yaml", ".yml", ".json")
+
+# flag destination -> (lowest allowed value, whether that value itself is allowed, what the flag is)
+LIMITS = {
+    "poses": (1, True, "configurations"), "validation_poses": (0, True, "configurations"),
+    "error_mm": (0.0, True, "mm"), "error_mrad": (0.0, True, "mrad"), "offset_mrad": (0.0, True, "mrad"),
+    "noise_mm": (0.0, True, "mm"), "noise_mrad": (0.0, True, "mrad"),
+    "max_iterations": (1, True, "iterations"), "max_std": (0.0, True, "m or rad; 0: no limit"),
+    "magnification": (0.0, False, "times"), "exaggeration": (0.0, False, "times"),
+    "width": (1, True, "pixels"), "height": (1, True, "pixels"), "serve_for": (0.0, True, "s"),
+}
+# where a command needs more: calibrate divides the residuals by the noise
+STRICT = {"calibrate": {"noise_mm": "calibrate divides the residuals by it", "noise_mrad":
+                        "calibrate divides the residuals by it"}}
+
+
+def check_flags(args) -> None:
+    """A ModcalError naming the flag (``--noise-mm -1``) when a numeric flag of ``args`` is out of range."""
+    for dest, (lowest, inclusive, unit) in LIMITS.items():
+        value = getattr(args, dest, None)
+        if value is None:
+            continue
+        flag = "--" + dest.replace("_", "-")
+        reason = STRICT.get(args.command, {}).get(dest)
+        if reason:
+            inclusive = False
+        ok = math.isfinite(value) and (value >= lowest if inclusive else value > lowest)
+        if not ok:
+            bound = f"{'>=' if inclusive else '>'} {lowest:g}"
+            why = f"; {reason}" if reason else ""
+            raise ModcalError(f"{flag} {value:g}: it must be a finite number {bound} ({unit}){why}")
+
+
+def load_robot(args):
+    """The robot named on the command line: URDF file, AIM assembly file or example-robot-data name."""
+    tool = getattr(args, "tool", None)
+    frames = ",".join(tool) if tool else None
+    if str(args.robot).lower().endswith(AIM_SUFFIXES):
+        compiled = aim_to_urdf(args.robot, args.catalog)
+        return from_urdf_text(compiled.urdf, frames, args.package_dir, source=str(args.robot))
+    return load_model(args.robot, frames, args.package_dir)
+
+
+def read_data(args, path, model):
+    """A measurement file read as the command line says (units, column map, markers) and checked
+    against the robot (:func:`modcal_pin.consistency.check_measurements`); errors name the file."""
+    prismatic = [j for j, kind in zip(model.joints, model.joint_kinds) if kind == "prismatic"]
+    options = read_column_map(args.columns) if getattr(args, "columns", None) else {}
+    if args.units:
+        options["length_unit"] = args.units
+    if args.angle_units:
+        options["angle_unit"] = args.angle_units
+    if getattr(args, "markers", None):
+        options["markers"] = [m.strip() for m in args.markers.split(",") if m.strip()]
+    data = read_csv(path, prismatic_joints=prismatic, **options)
+    try:
+        check_measurements(model, data)
+    except (InvalidValueError, UnknownNameError) as err:
+        raise type(err)(f"{path}: {err}") from None
+    return data

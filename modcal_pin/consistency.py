@@ -1,0 +1,55 @@
+"""Measurements checked against the robot they are of, before any fit: the chain joints' columns,
+the frames named, the joint limits, and the length unit judged by how far the measured points move.
+
+The spread of a point set (RMS distance from its centroid) does not depend on the frame it is
+expressed in, so the measured positions (in an unknown device frame, of a marker near the measured
+frame) and the nominal robot's positions of the measured frames at the same joint values must
+spread alike, up to the kinematic errors and the marker offsets; millimetres read as metres spread
+a thousand times more.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .exceptions import InvalidValueError
+from .measurements import MeasurementSet
+from .model import KinematicModel
+
+UNIT_RATIO = 30.0       # measured / nominal spread beyond this (or below its inverse): a length-unit mistake
+MIN_SPREAD_M = 0.05     # nominal spreads below this are not compared (the measured frame hardly moves)
+
+
+def spread(points: np.ndarray) -> float:
+    """RMS distance [m] of points (N, 3) from their centroid."""
+    points = np.asarray(points, dtype=float)
+    return float(np.sqrt(np.mean(np.sum((points - points.mean(axis=0)) ** 2, axis=1))))
+
+
+def check_measurements(model: KinematicModel, data: MeasurementSet) -> list[str]:
+    """Check ``data`` against ``model``: every chain joint has a column (in plausible units), every
+    row's frame is measured, no reading is beyond a joint limit (:meth:`KinematicModel.check_limits`),
+    and the measured positions spread like the nominal robot's at the same joint values (a length
+    unit mistake otherwise). Raises :class:`InvalidValueError` / :class:`UnknownNameError`; returns
+    the limit warnings."""
+    values = data.values_for(model.joints, model.joint_kinds)
+    index = data.frame_index_for(model.frames)
+    warnings = model.check_limits(values)
+    if len(data) < 3:
+        return warnings
+    nominal = spread(model.frame_placements(values, index)[:, :3, 3])
+    measured = spread(data.positions)
+    if nominal < MIN_SPREAD_M:
+        return warnings
+    ratio = measured / nominal
+    where = (f"the measured positions spread {measured:.4g} m (RMS about their centroid) where the nominal robot's "
+             f"measured frames spread {nominal:.4g} m at the same joint values")
+    if ratio > UNIT_RATIO:
+        raise InvalidValueError(f"{where}, {ratio:.0f} times more: the positions look like millimetres (or "
+                                "another unit) read as metres; read them with length_unit=\"mm\" or convert "
+                                "the file to metres")
+    if ratio < 1 / UNIT_RATIO:
+        raise InvalidValueError(f"{where}, {1 / ratio:.0f} times less: the positions look like metres read as "
+                                "millimetres; read them with length_unit=\"m\" (files in one unit) or convert "
+                                "the file")
+    return warnings
