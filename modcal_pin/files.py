@@ -14,11 +14,38 @@ def write_atomic(path: str | os.PathLike, content: str | bytes) -> None:
 
     A reader sees the old file or the new one, never half of it; a failure leaves the old file.
     """
-    path = Path(path)
+    write_all_atomic([(path, content)])
+
+
+def write_all_atomic(outputs) -> None:
+    """Write several files, ``outputs`` [(path, content)], all or none: each is written to a
+    temporary file beside it first; only when all are written are they renamed into place."""
+    staged: list[tuple[str, Path]] = []
+    try:
+        for path, content in outputs:
+            staged.append((_stage(Path(path), content), Path(path)))
+        while staged:
+            tmp, path = staged[0]
+            try:
+                os.replace(tmp, path)
+            except OSError as err:
+                raise ModcalError(f"cannot write {str(path)!r}: {err.strerror or err}") from None
+            staged.pop(0)
+    finally:
+        for tmp, _ in staged:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+
+
+def _stage(path: Path, content: str | bytes) -> str:
+    """``content`` in a new temporary file beside ``path``, flushed to disk, with the mode an ordinary
+    write of ``path`` would give; returns the temporary file's path."""
     folder = path.parent if str(path.parent) else Path(".")
     if not folder.is_dir():
         raise ModcalError(f"cannot write {str(path)!r}: folder {str(folder)!r} does not exist")
     data = content.encode("utf-8") if isinstance(content, str) else content
+    if not isinstance(data, bytes):
+        raise TypeError(f"content to write is a {type(content).__name__}; expected str or bytes")
     if path.is_dir():
         raise ModcalError(f"cannot write {str(path)!r}: it is a folder")
     mode = path.stat().st_mode & 0o777 if path.is_file() else 0o666 & ~_umask()
@@ -32,13 +59,12 @@ def write_atomic(path: str | os.PathLike, content: str | bytes) -> None:
             handle.write(data)
             handle.flush()
             os.fsync(handle.fileno())
-        os.replace(tmp, path)
     except BaseException as err:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+        os.unlink(tmp)
         if isinstance(err, OSError):
             raise ModcalError(f"cannot write {str(path)!r}: {err.strerror or err}") from None
         raise
+    return tmp
 
 
 def _umask() -> int:
@@ -47,10 +73,21 @@ def _umask() -> int:
     return current
 
 
+def _identity(path: Path):
+    """What makes two spellings the same file: device and inode for an existing file (hard and
+    symbolic links included), else the absolute path with every link resolved."""
+    try:
+        stat = path.stat()
+    except OSError:
+        return path.resolve()
+    return (stat.st_dev, stat.st_ino)
+
+
 def check_outputs(outputs) -> None:
     """Before any work: every output (paths, None for absent ones) can be written, and no two are
-    the same file, so that a run never fails halfway with some outputs written and others not."""
-    seen: dict[Path, str] = {}
+    the same file, however spelled (relative, absolute, through a link), so that a run never fails
+    halfway with some outputs written and others not."""
+    seen: dict[object, str] = {}
     for out in outputs:
         if out is None:
             continue
@@ -62,21 +99,20 @@ def check_outputs(outputs) -> None:
             raise ModcalError(f"cannot write {str(out)!r}: it is a folder")
         if not os.access(folder, os.W_OK):
             raise ModcalError(f"cannot write {str(out)!r}: folder {str(folder)!r} is not writable")
-        target = path.resolve()
+        target = _identity(path)
         if target in seen:
             raise ModcalError(f"outputs {seen[target]!r} and {str(out)!r} are the same file; give each its own path")
         seen[target] = str(out)
 
 
 def refuse_overwriting_inputs(outputs, inputs) -> None:
-    """Raise a ModcalError if any output path is one of the input files, or cannot be written (see
-    :func:`check_outputs`)."""
+    """Raise a ModcalError if any output is one of the input files however spelled (relative,
+    absolute, through a symbolic or hard link), or cannot be written (see :func:`check_outputs`)."""
     check_outputs(outputs)
-    existing = [Path(p).resolve() for p in inputs if p is not None and Path(p).is_file()]
+    existing = {_identity(Path(p)): str(p) for p in inputs if p is not None and Path(p).is_file()}
     for out in outputs:
         if out is None:
             continue
-        target = Path(out).resolve()
-        if target in existing:
-            raise ModcalError(f"output {str(out)!r} is also an input file; choose another output path "
-                              "(inputs are never overwritten)")
+        if _identity(Path(out)) in existing:
+            raise ModcalError(f"output {str(out)!r} is also an input file ({existing[_identity(Path(out))]!r}); "
+                              "choose another output path (inputs are never overwritten)")

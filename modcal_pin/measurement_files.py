@@ -354,7 +354,12 @@ def _map_name(value) -> str:
 
 
 def write_csv(path, data: MeasurementSet) -> None:
-    """Write measurements as CSV in SI units (floats exactly, via repr), atomically.
+    """Write measurements as CSV (:func:`csv_text`), atomically."""
+    write_atomic(path, csv_text(data))
+
+
+def csv_text(data: MeasurementSet) -> str:
+    """Measurements as CSV text in SI units (floats exactly, via repr).
 
     Columns: joints, ``frame`` and ``marker`` (when present), ``x, y, z``, ``qx, qy, qz, qw`` (poses),
     ``sigma_x, sigma_y, sigma_z`` [m] (when present).
@@ -382,4 +387,4 @@ def write_csv(path, data: MeasurementSet) -> None:
         if data.position_sigma is not None:
             row += [repr(float(v)) for v in data.position_sigma[n]]
         writer.writerow(row)
-    write_atomic(path, out.getvalue())
+    return out.getvalue()

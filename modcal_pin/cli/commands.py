@@ -22,10 +22,10 @@ from ..assembly.compiler import aim_to_urdf
 from ..error_model import ErrorLayout, apply_errors, error_layout, tool_carrier
 from ..exceptions import ModcalError
 from ..export import calibrated_origins, calibration_hash, export_urdf
-from ..files import refuse_overwriting_inputs, write_atomic
+from ..files import refuse_overwriting_inputs, write_all_atomic, write_atomic
 from ..identify import IdentifyOptions, evaluate, identify
 from ..loading import load_model
-from ..measurement_files import read_csv, write_csv
+from ..measurement_files import csv_text, read_csv
 from ..overlay import overlay_yaml
 from ..registration import Registration
 from ..report import report_dict
@@ -37,7 +37,7 @@ from ..view.png import render_png
 from ..view.server import serve
 from .demo import run_demo
 from .frames import run_frames
-from .inputs import AIM_SUFFIXES, check_flags
+from .inputs import AIM_SUFFIXES, check_flags, input_files
 from .inputs import load_robot as _load_robot
 from .inputs import read_data as _read_data
 from .parser import build_parser
@@ -135,7 +135,7 @@ def _warn_about(result) -> None:
 
 
 def run_aim2urdf(args) -> int:
-    refuse_overwriting_inputs([args.output], [args.aim])
+    refuse_overwriting_inputs([args.output], input_files(args, "aim"))
     compiled = aim_to_urdf(args.aim, args.catalog)
     write_atomic(args.output, compiled.urdf)
     print(f"{compiled.assembly.name}: {len(compiled.links)} modules, {len(compiled.movable_joints)} movable joints "
@@ -145,7 +145,7 @@ def run_aim2urdf(args) -> int:
 
 
 def run_simulate(args) -> int:
-    refuse_overwriting_inputs([args.output, args.truth_out, args.validation_out], [args.robot])
+    refuse_overwriting_inputs([args.output, args.truth_out, args.validation_out], input_files(args, "robot"))
     if args.validation_poses and not args.validation_out:
         raise ModcalError("--validation-poses needs --validation-out FILE")
     model = _load_robot(args)
@@ -164,11 +164,10 @@ def run_simulate(args) -> int:
     outputs = {args.output: data}
     if args.validation_poses:
         outputs[args.validation_out] = measure_at(random_configurations(model, args.validation_poses, rng))
-    truth_text = export_urdf(model, truth, layout) if args.truth_out else None
-    for path, measurements in outputs.items():
-        write_csv(path, measurements)
-    if truth_text is not None:
-        write_atomic(args.truth_out, truth_text)
+    texts = [(path, csv_text(measurements)) for path, measurements in outputs.items()]
+    if args.truth_out:
+        texts.append((args.truth_out, export_urdf(model, truth, layout)))
+    write_all_atomic(texts)
     stats = evaluate(model, data if device is None else data.transformed(np.linalg.inv(device)), measure)
     where = "the robot's root frame" if device is None else "the device frame given"
     print(f"simulated {len(data)} {measure} measurements of {', '.join(model.frames)} on {model.name} "
@@ -177,16 +176,19 @@ def run_simulate(args) -> int:
     return 0
 
 
+CALIBRATE_INPUTS = ("robot", "data", "validate", "columns")
+
+
 def run_calibrate(args) -> int:
     if args.in_place:
         if args.output:
             raise ModcalError("--in-place writes over ROBOT; it cannot be combined with -o")
         if not Path(args.robot).is_file() or str(args.robot).lower().endswith(AIM_SUFFIXES):
             raise ModcalError(f"--in-place needs ROBOT to be a URDF file; {args.robot!r} is not one")
-        refuse_overwriting_inputs([args.report, args.overlay], [args.robot, args.data, args.validate])
+        refuse_overwriting_inputs([args.report, args.overlay], input_files(args, *CALIBRATE_INPUTS))
         args.output = args.robot
     else:
-        refuse_overwriting_inputs([args.output, args.report, args.overlay], [args.robot, args.data, args.validate])
+        refuse_overwriting_inputs([args.output, args.report, args.overlay], input_files(args, *CALIBRATE_INPUTS))
     model = _load_robot(args)
     data = _read_data(args, args.data, model)
     measure = args.measure or data.measure
@@ -210,10 +212,9 @@ def run_calibrate(args) -> int:
     overlay = overlay_yaml(model, result.calibrated, layout, registration) if args.overlay else None
     digest = calibration_hash(calibrated_origins(model, result.calibrated, layout)) if model.source_urdf else None
     report = report_dict(result, validation, {"calibration_hash": digest})
-    for path, text in ((args.output, urdf_text), (args.overlay, overlay),
-                       (args.report, json.dumps(report, indent=2) + "\n")):
-        if path and text is not None:
-            write_atomic(path, text)
+    write_all_atomic([(path, text) for path, text in ((args.output, urdf_text), (args.overlay, overlay),
+                                                      (args.report, json.dumps(report, indent=2) + "\n"))
+                      if path and text is not None])
     print(f"{model.name}: {result.n_identifiable} of {result.full_layout.size} parameters identifiable "
           f"({result.full_layout.is_registration.sum()} of them registration), {result.iterations} iterations, "
           f"{'converged' if result.converged else 'NOT converged'} ({result.stop_reason}), {result.time_s:.3f} s")
@@ -262,7 +263,8 @@ def run_evaluate(args) -> int:
 
 
 def run_view(args) -> int:
-    refuse_overwriting_inputs([args.html, args.png], [args.robot, args.calibrated, args.data])
+    refuse_overwriting_inputs([args.html, args.png],
+                              input_files(args, "robot", "calibrated", "data", "columns", "registration"))
     data = (read_csv(args.data, length_unit=args.units or "m", angle_unit=args.angle_units or "rad")
             if args.data else None)
     if not args.tool and data is not None and data.frames:
@@ -282,11 +284,11 @@ def run_view(args) -> int:
     options = ViewOptions(configuration=configuration, magnification=args.magnification, registration=registration,
                           exaggeration=args.exaggeration, width=args.width, height=args.height)
     if args.html or args.png:
-        if args.html:
-            info = write_html(args.html, model, calibrated, data, options)
-        if args.png:
+        if args.png:   # first: it is what can fail (Chromium), and then no HTML is left either
             print("rendering the PNG with headless Chromium ...", file=sys.stderr, flush=True)
             info = render_png(args.png, model, calibrated, data, options)
+        if args.html:
+            info = write_html(args.html, model, calibrated, data, options)
         _print_view(info)
         print("wrote " + ", ".join(p for p in (args.html, args.png) if p))
         return 0

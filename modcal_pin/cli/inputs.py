@@ -4,6 +4,7 @@ flags checked before any work (a bad value is refused by its flag's own name and
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 from ..assembly.compiler import aim_to_urdf
 from ..consistency import check_measurements
@@ -42,6 +43,16 @@ def check_flags(args) -> None:
             bound = f"{'>=' if inclusive else '>'} {lowest:g}"
             why = f"; {reason}" if reason else ""
             raise ModcalError(f"{flag} {value:g}: it must be a finite number {bound} ({unit}){why}")
+
+
+def input_files(args, *names: str) -> list:
+    """The input files the command line names (attributes ``names`` of ``args``, None where absent),
+    with the templates of a ``--catalog`` folder: what no output may overwrite."""
+    files = [getattr(args, name, None) for name in names]
+    catalog = getattr(args, "catalog", None)
+    if catalog and Path(catalog).is_dir():
+        files += sorted(p for p in Path(catalog).iterdir() if p.is_file())
+    return files
 
 
 def load_robot(args):
