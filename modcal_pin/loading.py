@@ -3,16 +3,18 @@
 from __future__ import annotations
 
 import dataclasses
-import math
+import logging
 import os
 from pathlib import Path
 
 import pinocchio as pin
-from lxml import etree
 
 from .exceptions import InvalidValueError, ModcalError, UnknownNameError
 from .model import KinematicModel, names_hint
 from .packages import default_package_dirs
+from .urdf_checks import check_urdf, urdfdom_messages
+
+log = logging.getLogger(__name__)
 
 
 def _as_names(frames, model: pin.Model | None = None) -> tuple[str, ...]:
@@ -50,49 +52,17 @@ def load_model(source, frames, package_dirs=None) -> KinematicModel:
 
 def from_urdf_text(text: str, frames, package_dirs=None, source: str | None = None) -> KinematicModel:
     """Build from URDF text (fixed base; fixed joints are merged by Pinocchio)."""
-    _check_urdf_structure(text, source)
+    check_urdf(text, source)
     try:
-        model = pin.buildModelFromXML(text)
+        with urdfdom_messages() as printed:
+            model = pin.buildModelFromXML(text)
     except (RuntimeError, ValueError) as err:
-        raise InvalidValueError(f"not a valid URDF{f' ({source})' if source else ''}: {err}") from None
+        why = "; ".join(line.removeprefix("Error:").strip() for line in printed if not line.startswith("at line"))
+        raise InvalidValueError(f"not a valid URDF{f' ({source})' if source else ''}: {why or err}") from None
+    for line in printed:
+        log.debug("urdfdom: %s", line)
     dirs = tuple(package_dirs) if package_dirs else default_package_dirs(None)
     return KinematicModel(model.name or "robot", _as_names(frames, model), text, source, dirs, model)
-
-
-MOVING_JOINTS = ("revolute", "continuous", "prismatic")
-
-
-def _check_urdf_structure(text: str, source: str | None) -> None:
-    """What Pinocchio accepts but a robot cannot be: not XML, a moving joint without a usable axis,
-    a link that is the child of two joints. InvalidValueError naming the file and the element."""
-    where = f" {source}" if source else ""
-    try:
-        robot = etree.fromstring(text.encode("utf-8"))
-    except etree.XMLSyntaxError as err:
-        raise InvalidValueError(f"the URDF{where} is not valid XML: {err}") from None
-    if robot.tag != "robot":
-        raise InvalidValueError(f"the URDF{where} has the root element <{robot.tag}>; expected <robot>")
-    parents: dict[str, str] = {}
-    for joint in robot.iter("joint"):
-        if joint.getparent() is not robot:
-            continue
-        name, kind = joint.get("name"), joint.get("type")
-        axis = joint.find("axis")
-        if kind in MOVING_JOINTS and axis is not None:
-            try:
-                vector = [float(v) for v in (axis.get("xyz") or "1 0 0").split()]
-            except ValueError:
-                vector = []
-            if len(vector) != 3 or not all(map(math.isfinite, vector)) or math.hypot(*vector) < 1e-12:
-                raise InvalidValueError(f"the URDF{where}: {kind} joint {name!r} has the axis {axis.get('xyz')!r}; "
-                                        "a moving joint needs three finite numbers of nonzero length")
-        child = joint.find("child")
-        link = child.get("link") if child is not None else None
-        if link in parents:
-            raise InvalidValueError(f"the URDF{where}: link {link!r} is the child of two joints, {parents[link]!r} "
-                                    f"and {name!r}; a URDF is a tree, every link has one parent joint")
-        if link is not None:
-            parents[link] = str(name)
 
 
 def from_urdf_file(path, frames, package_dirs=None) -> KinematicModel:

@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from .exceptions import InvalidValueError, ModcalError, UnknownNameError
+from .exceptions import InvalidValueError, ModcalError, UnknownNameError, counted
 from .files import write_atomic
 from .measurements import FRAME_COLUMN, MeasurementSet
 from .spatial import matrix_to_quaternion, quaternion_to_matrix, rpy_to_matrix
@@ -45,6 +45,8 @@ RESERVED_COLUMNS = (POSITION_COLUMNS + QUATERNION_COLUMNS + RPY_COLUMNS + PHI_CO
 INDEXED_COLUMN = re.compile(r"^(x|y|z|qx|qy|qz|qw|roll|pitch|yaw|phix|phiy|phiz)(\d+)$")
 LENGTH_UNITS = {"m": 1.0, "mm": 1e-3}
 ANGLE_UNITS = {"rad": 1.0, "deg": math.pi / 180.0}
+QUATERNION_TOLERANCE = 1e-3   # |norm - 1| allowed in a measured quaternion (normalised when read)
+MAX_DISTANCE_M = 50.0   # a measured point farther from the device than this: not metres
 COLUMN_MAP_KEYS = ("columns", "length_unit", "angle_unit", "sigma_unit", "markers")
 
 
@@ -206,8 +208,10 @@ def _parse(text, length_unit, angle_unit, prismatic_joints, columns, markers, si
     if not rows:
         raise InvalidValueError("measurement file is empty; expected a header row and data rows")
     header = [h.strip() for h in rows[0]]
-    if len(set(header)) != len(header):
-        raise InvalidValueError(f"measurement header repeats a column: {header}")
+    repeated = sorted({h for h in header if header.count(h) > 1})
+    if repeated:
+        raise InvalidValueError(f"measurement header has the column(s) {repeated} more than once; each column once "
+                                f"(header: {header})")
     header, source_name = _rename(header, columns)
     points, claimed = _layout(header, _marker_selection(markers))
     names = set(header)
@@ -250,7 +254,7 @@ def _parse(text, length_unit, angle_unit, prismatic_joints, columns, markers, si
         if MARKER_COLUMN in col:
             marker_labels.append(labels(row, number, MARKER_COLUMN))
     n, k = len(joints), len(points)
-    measured = _positions_m(positions, n * k, length_unit)
+    measured = _positions_m(positions, points, label, length_unit)
     rotations = _rotations(orients, points, angle_unit, label) if orients else None
     sigma = _sigmas_m(sigmas, n, k, length_unit if sigma_unit is None else sigma_unit) if sigmas else None
     values = np.array(joints, dtype=float).reshape(n, len(joint_names))
@@ -262,13 +266,16 @@ def _parse(text, length_unit, angle_unit, prismatic_joints, columns, markers, si
                           tuple(f for f in frames for _ in range(k)), tuple(marker_labels), sigma)
 
 
-def _positions_m(positions: list, rows: int, length_unit: str) -> np.ndarray:
-    """The measured positions (rows, 3) in metres; metres that look like millimetres are an error."""
-    measured = np.array(positions).reshape(rows, 3) * LENGTH_UNITS[length_unit]
-    if length_unit == "m" and np.max(np.abs(measured)) > 50.0:
-        raise InvalidValueError(f"measured positions reach {np.max(np.abs(measured)):g} m; they look like "
-                                "millimetres (files are in metres; read them with length_unit=\"mm\")")
-    return measured
+def _positions_m(positions: list, points, label: dict, length_unit: str) -> np.ndarray:
+    """The measured positions (rows x points, 3) in metres; metres that look like millimetres (a
+    point farther than ``MAX_DISTANCE_M`` from the device) are an error naming the row and column."""
+    values = np.array(positions, dtype=float).reshape(-1, len(points), 3) * LENGTH_UNITS[length_unit]
+    if length_unit == "m" and values.size and np.max(np.abs(values)) > MAX_DISTANCE_M:
+        row, point, axis = np.unravel_index(np.argmax(np.abs(values)), values.shape)
+        raise InvalidValueError(f"row {row + 1}, column {label[points[point][1][axis]]}: {values[row, point, axis]:g} "
+                                f"m, farther than {MAX_DISTANCE_M:g} m from the measuring device; the positions look "
+                                "like millimetres (files are in metres; read them with length_unit=\"mm\")")
+    return values.reshape(-1, 3)
 
 
 def _sigmas_m(sigmas: list, n: int, k: int, unit: str) -> np.ndarray:
@@ -288,10 +295,11 @@ def _rotations(values: list, points, angle_unit: str, label: dict) -> np.ndarray
         v, names = np.array([row[p] for row in values]), ", ".join(label[c] for c in columns)
         if len(columns) == 4:
             norm = np.linalg.norm(v, axis=1)
-            bad = np.flatnonzero(np.abs(norm - 1.0) > 1e-3)
+            bad = np.flatnonzero(np.abs(norm - 1.0) > QUATERNION_TOLERANCE)
             if bad.size:
-                raise InvalidValueError(f"row {bad[0] + 1}: quaternion ({names}) has norm "
-                                        f"{norm[bad[0]]:.6g}; expected a unit quaternion")
+                raise InvalidValueError(f"row {bad[0] + 1}: quaternion ({names}) has norm {norm[bad[0]]:.6g}; "
+                                        f"expected a unit quaternion (norm within {QUATERNION_TOLERANCE:g} of 1)"
+                                        + (f" ({counted(bad.size - 1, 'more row')} like it)" if bad.size > 1 else ""))
             rotations.append(quaternion_to_matrix(v))
         else:
             worst = np.unravel_index(np.argmax(np.abs(v)), v.shape)

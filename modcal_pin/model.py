@@ -87,7 +87,7 @@ class KinematicModel:
                                     f"({frame_hint('', (f.name for f in model.frames if f.name != 'universe'))})")
         if len(set(self.frames)) != len(self.frames):
             raise InvalidValueError(f"measured frames repeat a name: {list(self.frames)}")
-        frame_ids = tuple(self._lookup_frame(model, name) for name in self.frames)
+        frame_ids = tuple(self._lookup_frame(model, name, self.source) for name in self.frames)
         chain = sorted({j for fid in frame_ids for j in model.supports[model.frames[fid].parentJoint] if j > 0})
         kinds = []
         for j in chain:
@@ -106,11 +106,11 @@ class KinematicModel:
         set_(self, "joint_twists", twists)
 
     @staticmethod
-    def _lookup_frame(model: pin.Model, name: str) -> int:
+    def _lookup_frame(model: pin.Model, name: str, source: str | None) -> int:
         """The frame called ``name``; when a link and a joint share the name, the link (BODY) frame."""
         ids = [i for i, f in enumerate(model.frames) if f.name == name] if isinstance(name, str) else []
         if not ids or name == "universe":
-            raise UnknownNameError(f"unknown frame {name!r}; "
+            raise UnknownNameError(f"unknown frame {name!r}{f' in {source}' if source else ''}; "
                                    f"{frame_hint(name, (f.name for f in model.frames if f.name != 'universe'))}")
         preference = (pin.BODY, pin.FIXED_JOINT, pin.OP_FRAME, pin.SENSOR, pin.JOINT)
         return min(ids, key=lambda i: preference.index(model.frames[i].type))

@@ -60,7 +60,7 @@ def test_units_are_converted_at_the_edge():
     ("j1,x,y,z\n", "no data rows"),
     ("j1,x,y\n0,1,2\n", r"lacks column\(s\) \['z'\]"),
     ("j1,x,y,z,qx,qy\n0,0,0,0,0,0\n", "only part of the quaternion"),
-    ("j1,j1,x,y,z\n0,0,0,0,0\n", "repeats a column"),
+    ("j1,j1,x,y,z\n0,0,0,0,0\n", "more than once"),
     ("j1,x,y,z\n0,0,0\n", "row 1 has 3 fields"),
     ("j1,x,y,z\n0,0,0,0\nabc,0,0,0\n", r"row 2, column 'j1': 'abc' is not a number"),
     ("j1,x,y,z\nnan,0,0,0\n", r"row 1, column 'j1': 'nan' is not a finite number"),

@@ -89,7 +89,7 @@ def test_bad_frames_and_sources(tmp_path):
         load_model("ur99", ["tool0"])
     with pytest.raises(ModcalError, match="does not exist"):
         load_model(str(tmp_path / "missing.urdf"), ["tool0"])
-    with pytest.raises(InvalidValueError, match="not a valid URDF"):
+    with pytest.raises(InvalidValueError, match="joint .j. has no <parent link"):
         load_model("<robot name='x'><link name='a'/><joint name='j' type='revolute'></joint></robot>", ["a"])
     with pytest.raises(InvalidValueError, match=r"shape \(1, 2\).*\(N, 6\)"):
         arm("ur10").configurations([[0.0, 1.0]])
