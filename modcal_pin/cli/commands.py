@@ -191,6 +191,7 @@ def run_calibrate(args) -> int:
         refuse_overwriting_inputs([args.output, args.report, args.overlay], input_files(args, *CALIBRATE_INPUTS))
     model = _load_robot(args)
     data = _read_data(args, args.data, model)
+    held_out = _read_data(args, args.validate, model) if args.validate else None
     measure = args.measure or data.measure
     layout = _layout(args, model, offsets=args.model == "7", tool_block=args.known_marker)
     options = IdentifyOptions(noise_m=args.noise_mm * 1e-3, noise_rad=args.noise_mrad * 1e-3,
@@ -200,8 +201,7 @@ def run_calibrate(args) -> int:
     result = identify(model, data, layout, options, measure=measure, progress=_Progress("identification"),
                       known_base=args.known_base, known_marker=args.known_marker)
     validation = None
-    if args.validate:
-        held_out = _read_data(args, args.validate, model)
+    if held_out is not None:
         validation = (evaluate(model, held_out, measure, result.registration_before),
                       evaluate(result.calibrated, held_out, measure, result.registration))
     device = None if args.in_device_frame is None else result.registration.base

@@ -76,6 +76,9 @@ def read_data(args, path, model):
         options["angle_unit"] = args.angle_units
     if getattr(args, "markers", None):
         options["markers"] = [m.strip() for m in args.markers.split(",") if m.strip()]
+        if not options["markers"] or not all(m.isdigit() and int(m) >= 1 for m in options["markers"]):
+            raise ModcalError(f"--markers {args.markers!r}: give marker numbers 1, 2, ... separated by commas "
+                              "(the i of the columns xi, yi, zi)")
     data = read_csv(path, prismatic_joints=prismatic, **options)
     try:
         check_measurements(model, data)
