@@ -204,7 +204,12 @@ def read_csv(source, *, length_unit: str = "m", angle_unit: str = "rad", prismat
 
 
 def _parse(text, length_unit, angle_unit, prismatic_joints, columns, markers, sigma_unit) -> MeasurementSet:
-    rows = [r for r in csv.reader(io.StringIO(text)) if any(cell.strip() for cell in r)]
+    reader = csv.reader(io.StringIO(text))
+    try:
+        rows = [r for r in reader if any(cell.strip() for cell in r)]
+    except csv.Error as err:
+        raise InvalidValueError(f"line {reader.line_num + 1} is not CSV ({err}); expected comma-separated text") \
+            from None
     if not rows:
         raise InvalidValueError("measurement file is empty; expected a header row and data rows")
     header = [h.strip() for h in rows[0]]
