@@ -220,15 +220,24 @@ def _identify(model, data, layout, full, options, measure, progress, started, wa
         state = solver.state(_registered_start(solver, state, data, measure, known_base, known_marker), state.off)
         state, _ = solver.run(state, reg_mask)
     before, registration_before = error_stats(state.lin.predicted, data, measure), solver.registration(state.T)
-    warnings += _check_redundancy(solver, state, data)
+    needed = _structural_rank(solver, state, data)
+    warnings += _check_redundancy(solver, state, data, needed)
     state, summary = solver.run(state, np.ones(full.size, bool))
     if not summary["converged"]:
-        warnings.append(f"the identification did not converge ({summary['stop_reason']}, {summary['iterations']} "
-                        "iterations): the result is the last point reached, not a minimum; allow more iterations, "
-                        "try damping=\"lm\", or check the data (the report's costs and step norms)")
+        warnings.append(f"the identification did not converge ({summary['stop_reason']}, "
+                        f"{counted(summary['iterations'], 'iteration')}): the result is the last point reached, not "
+                        "a minimum; allow more iterations, try damping=\"lm\", or check the data (the report's "
+                        "costs and step norms)")
     elapsed = time.perf_counter() - started
-    return _result(solver, state, summary, model, data, layout, measure, elapsed, before, before_raw,
-                   registration_before, warnings, known_base, known_marker)
+    result = _result(solver, state, summary, model, data, layout, measure, elapsed, before, before_raw,
+                     registration_before, warnings, known_base, known_marker)
+    if result.converged and result.n_identifiable < needed:
+        result = replace(result, warnings=result.warnings + (
+            f"the data identify {result.n_identifiable} parameters where well-spread poses identify {needed} here: "
+            f"{needed - result.n_identifiable} more directions stay at their nominal values (the report's "
+            "'unidentifiable'), so the calibration holds near the measured configurations only; measure poses that "
+            "move every joint across its range",))
+    return result
 
 
 def _registered_start(solver: Solver, state: State, data: MeasurementSet, measure: str, known_base: bool,
@@ -245,14 +254,14 @@ def _registered_start(solver: Solver, state: State, data: MeasurementSet, measur
     return T
 
 
-def _check_redundancy(solver: Solver, state: State, data: MeasurementSet) -> list[str]:
-    """An error when the equations cannot exceed the identifiable parameters; a warning when barely."""
+def _check_redundancy(solver: Solver, state: State, data: MeasurementSet, needed: int) -> list[str]:
+    """An error when the equations cannot exceed the identifiable parameters; a warning when barely.
+    ``needed``: what well-spread poses would identify (:func:`_structural_rank`)."""
     problem = solver.reduced(state)
     free = np.ones(solver.layout.size, bool)
     rank = registration_first(problem.R, solver.layout.is_registration, free, solver.options.rank_rtol).rank
     per_row, equations = solver.linearizer.k, problem.m
     if equations <= rank:
-        needed = _structural_rank(solver, state, data)
         raise ModcalError(f"{counted(len(data), 'measurement')} give{'s' if len(data) == 1 else ''} {equations} "
                           f"equations ({per_row} per row), no more than the "
                           f"{rank} parameters they can see: nothing is left to check the fit. Well-spread poses "
@@ -261,7 +270,6 @@ def _check_redundancy(solver: Solver, state: State, data: MeasurementSet) -> lis
     lin = solver.linearizer   # distinct rows: configuration and measured point
     distinct = len(np.unique(np.column_stack([np.round(lin.values, 9), lin.point_index]), axis=0))
     if distinct * per_row <= solver.layout.size:
-        needed = _structural_rank(solver, state, data)
         if distinct * per_row <= needed:
             raise ModcalError(f"the {len(data)} measurements are only {distinct} distinct ones (configuration and "
                               f"measured point), {distinct * per_row} independent equations for the {needed} "
@@ -275,10 +283,11 @@ def _check_redundancy(solver: Solver, state: State, data: MeasurementSet) -> lis
 
 def _structural_rank(solver: Solver, state: State, data: MeasurementSet) -> int:
     """The numerical rank at many configurations drawn within the joint limits (a fixed seed), with
-    the data's measured points: what enough well-spread poses would identify."""
+    the data's measured points (each as often): what enough well-spread poses would identify."""
     model, k = solver.geometry.model, solver.linearizer.k
-    n = max(len(data), 4 * solver.layout.size // k + 1)
-    rows = np.arange(n) % len(data)
+    first = np.unique(solver.linearizer.point_index, return_index=True)[1]   # a row of each measured point
+    n = max(len(first), 4 * solver.layout.size // k + 1)
+    rows = np.resize(first, n)
     pick = lambda labels: tuple(np.asarray(labels, dtype=object)[rows]) if labels else ()   # noqa: E731
     probe = MeasurementSet(model.joints, random_configurations(model, n, np.random.default_rng(0)), np.zeros((n, 3)),
                            np.tile(np.eye(3), (n, 1, 1)) if k == 6 else None, pick(data.frames), pick(data.markers))

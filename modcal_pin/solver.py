@@ -24,6 +24,7 @@ from .spatial import error_transform
 from .subspace import Subspace, registration_first
 
 log = logging.getLogger(__name__)
+STATIONARY_RTOL = 1e-2   # a stop where a linearised step would still remove more of the cost is no convergence
 
 
 @dataclass
@@ -115,7 +116,10 @@ class Solver:
                 reason = "no step reduced the cost"
                 break
             if trial.cost >= state.cost and not self.first_order:
-                converged, reason = True, "the cost no longer decreases"
+                converged = self._stationary(problem, free)
+                reason = ("the cost no longer decreases" if converged else "no step reduced the cost though the "
+                          "linearised problem says one could (a start too far off, or no direction identifiable "
+                          "at this point)")
                 break
             previous, state = state.cost, trial
             costs.append(state.cost)
@@ -131,6 +135,18 @@ class Solver:
         self.start_subspace = sub if options.subspace == "start" else None
         return state, dict(iterations=iterations, converged=converged, stop_reason=reason, step_norms=tuple(steps),
                            costs=tuple(costs))
+
+    def _stationary(self, problem: Reduced, free: np.ndarray) -> bool:
+        """Whether the point is a minimum of the linearised problem: a least-squares step over the
+        directions that are identifiable at the noise levels given (not the a-posteriori noise, which
+        far from a fit would make every direction look uncertain) removes at most ``STATIONARY_RTOL``
+        of the cost."""
+        floor = 1.0 / self.options.max_std if self.options.max_std else 0.0
+        sub = registration_first(problem.R, self.layout.is_registration, free, self.options.rank_rtol, floor)
+        B = problem.R @ sub.basis
+        gain = float(np.sum((B @ np.linalg.lstsq(B, problem.z, rcond=None)[0]) ** 2))
+        log.debug("stopped where a step would remove %.3g of the cost", gain / max(problem.residual_norm2, 1e-300))
+        return gain <= STATIONARY_RTOL * max(problem.residual_norm2, 1e-300)
 
     def _step(self, state: State, problem: Reduced, V: np.ndarray, damping: float):
         """A step in the subspace ``V``: Gauss-Newton halved, or Levenberg-Marquardt damped more, until

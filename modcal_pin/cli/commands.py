@@ -123,7 +123,7 @@ def _print_registration(result) -> None:
 
 def _warn_about(result) -> None:
     for warning in result.warnings:
-        log.warning("%s", warning)
+        log.warning("%s", in_flags(warning))
     if result.outliers:
         several = len(result.point_keys) > 1
         rows = ", ".join(f"{o.row} ({o.point})" if several else str(o.row) for o in result.outliers[:10]) \
