@@ -1,4 +1,5 @@
-"""The measurement CSV and the column maps that read a tracker's own export into a MeasurementSet.
+"""The measurement CSV read into a MeasurementSet (columns renamed first when a column map says so,
+:mod:`modcal_pin.column_maps`) and written back.
 
 CSV (full reference in docs/measurements.md): a header row; one column per joint
 named as in the URDF (rad, or m for prismatic joints); the measured position ``x, y, z`` [m]; for full
@@ -16,21 +17,17 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import math
 import os
 import re
 from collections.abc import Mapping
-from pathlib import Path
 
 import numpy as np
-import yaml
 
 from .exceptions import InvalidValueError, ModcalError, UnknownNameError, counted
 from .files import write_atomic
 from .measurements import FRAME_COLUMN, MeasurementSet
 from .spatial import matrix_to_quaternion, quaternion_to_matrix, rpy_to_matrix
-from .yaml_files import load_yaml, yaml_problem
 
 POSITION_COLUMNS = ("x", "y", "z")
 QUATERNION_COLUMNS = ("qx", "qy", "qz", "qw")
@@ -47,10 +44,9 @@ LENGTH_UNITS = {"m": 1.0, "mm": 1e-3}
 ANGLE_UNITS = {"rad": 1.0, "deg": math.pi / 180.0}
 QUATERNION_TOLERANCE = 1e-3   # |norm - 1| allowed in a measured quaternion (normalised when read)
 MAX_DISTANCE_M = 50.0   # a measured point farther from the device than this: not metres
-COLUMN_MAP_KEYS = ("columns", "length_unit", "angle_unit", "sigma_unit", "markers")
 
 
-def _marker_selection(markers) -> list[int] | None:
+def marker_selection(markers) -> list[int] | None:
     """Indexed-marker numbers from ints or digit strings, ascending; None for all markers."""
     if markers is None:
         return None
@@ -172,7 +168,7 @@ def _parse_float(text: str, row: int, column: str) -> float:
     return value
 
 
-def _check_unit(kind: str, unit, allowed: dict) -> None:
+def check_unit(kind: str, unit, allowed: dict) -> None:
     if unit not in allowed:
         raise InvalidValueError(f"{kind} unit {unit!r}; allowed: {list(allowed)}")
 
@@ -187,9 +183,9 @@ def read_csv(source, *, length_unit: str = "m", angle_unit: str = "rad", prismat
     file columns first; ``markers`` (numbers) selects indexed markers. Rows are numbered from 1 after
     the header; errors from a path name it.
     """
-    _check_unit("length", length_unit, LENGTH_UNITS)
-    _check_unit("angle", angle_unit, ANGLE_UNITS)
-    _check_unit("sigma", length_unit if sigma_unit is None else sigma_unit, LENGTH_UNITS)
+    check_unit("length", length_unit, LENGTH_UNITS)
+    check_unit("angle", angle_unit, ANGLE_UNITS)
+    check_unit("sigma", length_unit if sigma_unit is None else sigma_unit, LENGTH_UNITS)
     if isinstance(source, (str, os.PathLike)):
         try:
             with open(source, newline="", encoding="utf-8-sig") as handle:
@@ -203,7 +199,8 @@ def read_csv(source, *, length_unit: str = "m", angle_unit: str = "rad", prismat
     return _parse(source.read(), length_unit, angle_unit, prismatic_joints, columns, markers, sigma_unit)
 
 
-def _parse(text, length_unit, angle_unit, prismatic_joints, columns, markers, sigma_unit) -> MeasurementSet:
+def _table(text: str) -> tuple[list[str], list[list[str]]]:
+    """The header (names stripped, each once) and the non-blank rows of a CSV text."""
     reader = csv.reader(io.StringIO(text))
     try:
         rows = [r for r in reader if any(cell.strip() for cell in r)]
@@ -217,8 +214,13 @@ def _parse(text, length_unit, angle_unit, prismatic_joints, columns, markers, si
     if repeated:
         raise InvalidValueError(f"measurement header has the column(s) {repeated} more than once; each column once "
                                 f"(header: {header})")
+    return header, rows
+
+
+def _parse(text, length_unit, angle_unit, prismatic_joints, columns, markers, sigma_unit) -> MeasurementSet:
+    header, rows = _table(text)
     header, source_name = _rename(header, columns)
-    points, claimed = _layout(header, _marker_selection(markers))
+    points, claimed = _layout(header, marker_selection(markers))
     names = set(header)
     sigma_cols = [c for c in (SIGMA_COLUMN,) + SIGMA_COLUMNS if c in names]
     if sigma_cols and sigma_cols not in ([SIGMA_COLUMN], list(SIGMA_COLUMNS)):
@@ -313,57 +315,6 @@ def _rotations(values: list, points, angle_unit: str, label: dict) -> np.ndarray
                                         f"angles ({names}) look like degrees (read them with angle_unit=\"deg\")")
             rotations.append(rpy_to_matrix(v * ANGLE_UNITS[angle_unit]))
     return np.stack(rotations, axis=1).reshape(-1, 3, 3)
-
-
-def read_column_map(path) -> dict:
-    """``read_csv`` keyword arguments from a YAML (or ``*.json``) column-mapping file.
-
-    Keys: ``columns`` {canonical name: file column}, ``length_unit``, ``angle_unit``, ``sigma_unit``,
-    ``markers``; only the keys given are returned.
-    """
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except (OSError, UnicodeDecodeError) as err:
-        raise ModcalError(f"cannot read column-mapping file {str(path)!r}: {err}") from None
-    try:
-        content = json.loads(text) if path.suffix.lower() == ".json" else load_yaml(text)
-    except json.JSONDecodeError as err:
-        raise InvalidValueError(f"column-mapping file {str(path)!r} is not valid YAML/JSON: {err}") from None
-    except yaml.YAMLError as err:
-        raise InvalidValueError(f"column-mapping file {str(path)!r} is not valid YAML/JSON: "
-                                f"{yaml_problem(err)}") from None
-    if not isinstance(content, Mapping):
-        raise InvalidValueError(f"column-mapping file {str(path)!r} must hold a mapping with keys from "
-                                f"{list(COLUMN_MAP_KEYS)}")
-    unknown = [key for key in content if key not in COLUMN_MAP_KEYS]
-    if unknown:
-        raise InvalidValueError(f"column-mapping file {str(path)!r}: unknown key {unknown[0]!r}; allowed: "
-                                f"{list(COLUMN_MAP_KEYS)}")
-    out: dict[str, object] = {}
-    try:
-        if "columns" in content:
-            columns = content["columns"]
-            if not isinstance(columns, Mapping):
-                raise InvalidValueError(f"'columns' is a {type(columns).__name__}; expected "
-                                        "{canonical name: file column}")
-            out["columns"] = {_map_name(key): _map_name(value) for key, value in columns.items()}
-        for key, allowed in (("length_unit", LENGTH_UNITS), ("angle_unit", ANGLE_UNITS), ("sigma_unit", LENGTH_UNITS)):
-            if key in content:
-                _check_unit(key.split("_")[0], content[key], allowed)
-                out[key] = content[key]
-        if "markers" in content:
-            out["markers"] = _marker_selection(content["markers"])
-    except InvalidValueError as err:
-        raise InvalidValueError(f"column-mapping file {str(path)!r}: {err}") from None
-    return out
-
-
-def _map_name(value) -> str:
-    """A column name from YAML: strings as they are, integers (a column named ``1``) as text."""
-    if isinstance(value, bool) or not isinstance(value, (str, int)):
-        raise InvalidValueError(f"column name {value!r} is not a string (quote it)")
-    return str(value)
 
 
 def write_csv(path, data: MeasurementSet) -> None:

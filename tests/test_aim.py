@@ -389,7 +389,7 @@ def test_errors_from_a_file_name_the_file(tmp_path):
 
 
 def test_a_key_given_twice_is_an_error_not_the_last_one(tmp_path):
-    from modcal_pin.measurement_files import read_column_map
+    from modcal_pin.column_maps import read_column_map
 
     aim = tmp_path / "dup.yaml"
     aim.write_text("name: dup\nmodules: {a: Lc2, a: Lc1}\nconnections: []\n")

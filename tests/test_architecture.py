@@ -11,8 +11,8 @@ ARCHITECTURE = PACKAGE.parent / "docs" / "architecture.md"
 ORDER = ["exceptions", "spatial", "testing", "files", "yaml_files", "packages",
          "assembly.urdf_writer", "assembly.catalog", "assembly.aim", "assembly.aim_files", "assembly.compiler",
          "structure", "model", "urdf_checks", "loading", "error_model", "measurements", "measurement_files",
-         "consistency", "registration", "residuals", "simulate", "objective", "subspace", "diagnostics", "solver",
-         "identify", "export", "overlay", "calibration", "report",
+         "column_maps", "consistency", "registration", "residuals", "simulate", "objective", "subspace",
+         "diagnostics", "solver", "identify", "export", "overlay", "calibration", "report",
          "view.geometry", "view.framing", "view.options", "view.scene", "view.processes", "view.chromium", "view.html",
          "view.server", "view.png",
          "cli.demo", "cli.parser", "cli.inputs", "cli.frames", "cli.commands"]

@@ -7,10 +7,11 @@ import math
 from pathlib import Path
 
 from ..assembly.compiler import aim_to_urdf
+from ..column_maps import read_column_map
 from ..consistency import check_measurements
 from ..exceptions import InvalidValueError, ModcalError, UnknownNameError
 from ..loading import from_urdf_text, load_model
-from ..measurement_files import read_column_map, read_csv
+from ..measurement_files import read_csv
 
 AIM_SUFFIXES = (".yaml", ".yml", ".json")
 
