@@ -7,7 +7,7 @@ on Pinocchio. The main entry points:
 * :func:`load_model` -> :class:`KinematicModel` (URDF file/text, example-robot-data name, pin.Model);
   ``configurations`` / ``chain_values`` convert chain-joint values to Pinocchio's q (size nq) and back
 * :func:`error_layout`, :class:`ErrorParameters`, :func:`apply_errors` (the error layer)
-* :func:`read_csv` / :func:`write_csv` -> :class:`MeasurementSet`
+* :func:`read_csv` / :func:`write_csv` -> :class:`MeasurementSet`; :func:`check_measurements` against a robot
 * :func:`random_configurations`, :func:`random_errors`, :func:`simulate_measurements` (simulated experiments)
 * :func:`identify` -> :class:`CalibrationResult` (with its :class:`Registration`); :func:`evaluate` on
   held-out data; :func:`predicted_position_std` at any configuration
@@ -21,6 +21,7 @@ Units are SI (m, rad) throughout.
 from .assembly.aim_files import Assembly, load_assembly
 from .assembly.compiler import CompiledAssembly, aim_to_urdf, compile_assembly
 from .calibration import Calibration, apply_calibration, calibration_of, load_calibration
+from .consistency import check_measurements
 from .error_model import ErrorLayout, ErrorParameters, apply_errors, error_layout
 from .exceptions import InvalidValueError, ModcalError, UnknownNameError
 from .export import export_urdf
@@ -37,7 +38,7 @@ __version__ = "0.1.0"
 __all__ = [
     "Assembly", "CompiledAssembly", "aim_to_urdf", "compile_assembly", "load_assembly",
     "Calibration", "apply_calibration", "calibration_of", "load_calibration",
-    "CalibrationResult", "ErrorLayout", "ErrorParameters", "IdentifyOptions", "InvalidValueError",
+    "CalibrationResult", "check_measurements", "ErrorLayout", "ErrorParameters", "IdentifyOptions", "InvalidValueError",
     "KinematicModel", "MeasurementSet", "ModcalError", "Registration", "UnknownNameError", "apply_errors",
     "error_layout", "evaluate", "export_urdf", "identify", "load_model", "predicted_position_std", "read_csv",
     "random_configurations", "random_errors", "simulate_measurements", "write_csv",
