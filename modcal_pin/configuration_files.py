@@ -70,7 +70,12 @@ def _number(text: str, row: int, column: str) -> float:
 
 
 def write_configurations(path, joints, values) -> None:
-    """Write chain-joint ``values`` (N, J) [rad, m] under the ``joints`` names, exactly (repr), atomically."""
+    """Write chain-joint ``values`` (N, J) [rad, m] under the ``joints`` names, atomically."""
+    write_atomic(path, configurations_text(joints, values))
+
+
+def configurations_text(joints, values) -> str:
+    """The CSV text of chain-joint ``values`` (N, J) [rad, m] under the ``joints`` names, exactly (repr)."""
     values = np.asarray(values, dtype=float)
     if values.ndim != 2 or values.shape[1] != len(joints):
         raise InvalidValueError(f"configurations have shape {values.shape}; expected (N, {len(joints)})")
@@ -78,4 +83,4 @@ def write_configurations(path, joints, values) -> None:
     writer = csv.writer(out, lineterminator="\n")
     writer.writerow(list(joints))
     writer.writerows([repr(float(v)) for v in row] for row in values)
-    write_atomic(path, out.getvalue())
+    return out.getvalue()

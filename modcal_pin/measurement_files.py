@@ -1,4 +1,5 @@
-"""The measurement CSV and the column maps that read a tracker's own export into a MeasurementSet.
+"""The measurement CSV read into a MeasurementSet (columns renamed first when a column map says so,
+:mod:`modcal_pin.column_maps`) and written back.
 
 CSV (full reference in docs/measurements.md): a header row; one column per joint
 named as in the URDF (rad, or m for prismatic joints); the measured position ``x, y, z`` [m]; for full
@@ -16,21 +17,17 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import math
 import os
 import re
 from collections.abc import Mapping
-from pathlib import Path
 
 import numpy as np
-import yaml
 
-from .exceptions import InvalidValueError, ModcalError, UnknownNameError
+from .exceptions import InvalidValueError, ModcalError, UnknownNameError, counted
 from .files import write_atomic
 from .measurements import FRAME_COLUMN, MeasurementSet
 from .spatial import matrix_to_quaternion, quaternion_to_matrix, rpy_to_matrix
-from .yaml_files import load_yaml, yaml_problem
 
 POSITION_COLUMNS = ("x", "y", "z")
 QUATERNION_COLUMNS = ("qx", "qy", "qz", "qw")
@@ -45,10 +42,11 @@ RESERVED_COLUMNS = (POSITION_COLUMNS + QUATERNION_COLUMNS + RPY_COLUMNS + PHI_CO
 INDEXED_COLUMN = re.compile(r"^(x|y|z|qx|qy|qz|qw|roll|pitch|yaw|phix|phiy|phiz)(\d+)$")
 LENGTH_UNITS = {"m": 1.0, "mm": 1e-3}
 ANGLE_UNITS = {"rad": 1.0, "deg": math.pi / 180.0}
-COLUMN_MAP_KEYS = ("columns", "length_unit", "angle_unit", "sigma_unit", "markers")
+QUATERNION_TOLERANCE = 1e-3   # |norm - 1| allowed in a measured quaternion (normalised when read)
+MAX_DISTANCE_M = 50.0   # a measured point farther from the device than this: not metres
 
 
-def _marker_selection(markers) -> list[int] | None:
+def marker_selection(markers) -> list[int] | None:
     """Indexed-marker numbers from ints or digit strings, ascending; None for all markers."""
     if markers is None:
         return None
@@ -170,7 +168,7 @@ def _parse_float(text: str, row: int, column: str) -> float:
     return value
 
 
-def _check_unit(kind: str, unit, allowed: dict) -> None:
+def check_unit(kind: str, unit, allowed: dict) -> None:
     if unit not in allowed:
         raise InvalidValueError(f"{kind} unit {unit!r}; allowed: {list(allowed)}")
 
@@ -185,9 +183,9 @@ def read_csv(source, *, length_unit: str = "m", angle_unit: str = "rad", prismat
     file columns first; ``markers`` (numbers) selects indexed markers. Rows are numbered from 1 after
     the header; errors from a path name it.
     """
-    _check_unit("length", length_unit, LENGTH_UNITS)
-    _check_unit("angle", angle_unit, ANGLE_UNITS)
-    _check_unit("sigma", length_unit if sigma_unit is None else sigma_unit, LENGTH_UNITS)
+    check_unit("length", length_unit, LENGTH_UNITS)
+    check_unit("angle", angle_unit, ANGLE_UNITS)
+    check_unit("sigma", length_unit if sigma_unit is None else sigma_unit, LENGTH_UNITS)
     if isinstance(source, (str, os.PathLike)):
         try:
             with open(source, newline="", encoding="utf-8-sig") as handle:
@@ -201,15 +199,28 @@ def read_csv(source, *, length_unit: str = "m", angle_unit: str = "rad", prismat
     return _parse(source.read(), length_unit, angle_unit, prismatic_joints, columns, markers, sigma_unit)
 
 
-def _parse(text, length_unit, angle_unit, prismatic_joints, columns, markers, sigma_unit) -> MeasurementSet:
-    rows = [r for r in csv.reader(io.StringIO(text)) if any(cell.strip() for cell in r)]
+def _table(text: str) -> tuple[list[str], list[list[str]]]:
+    """The header (names stripped, each once) and the non-blank rows of a CSV text."""
+    reader = csv.reader(io.StringIO(text))
+    try:
+        rows = [r for r in reader if any(cell.strip() for cell in r)]
+    except csv.Error as err:
+        raise InvalidValueError(f"line {reader.line_num + 1} is not CSV ({err}); expected comma-separated text") \
+            from None
     if not rows:
         raise InvalidValueError("measurement file is empty; expected a header row and data rows")
     header = [h.strip() for h in rows[0]]
-    if len(set(header)) != len(header):
-        raise InvalidValueError(f"measurement header repeats a column: {header}")
+    repeated = sorted({h for h in header if header.count(h) > 1})
+    if repeated:
+        raise InvalidValueError(f"measurement header has the column(s) {repeated} more than once; each column once "
+                                f"(header: {header})")
+    return header, rows
+
+
+def _parse(text, length_unit, angle_unit, prismatic_joints, columns, markers, sigma_unit) -> MeasurementSet:
+    header, rows = _table(text)
     header, source_name = _rename(header, columns)
-    points, claimed = _layout(header, _marker_selection(markers))
+    points, claimed = _layout(header, marker_selection(markers))
     names = set(header)
     sigma_cols = [c for c in (SIGMA_COLUMN,) + SIGMA_COLUMNS if c in names]
     if sigma_cols and sigma_cols not in ([SIGMA_COLUMN], list(SIGMA_COLUMNS)):
@@ -250,7 +261,7 @@ def _parse(text, length_unit, angle_unit, prismatic_joints, columns, markers, si
         if MARKER_COLUMN in col:
             marker_labels.append(labels(row, number, MARKER_COLUMN))
     n, k = len(joints), len(points)
-    measured = _positions_m(positions, n * k, length_unit)
+    measured = _positions_m(positions, points, label, length_unit)
     rotations = _rotations(orients, points, angle_unit, label) if orients else None
     sigma = _sigmas_m(sigmas, n, k, length_unit if sigma_unit is None else sigma_unit) if sigmas else None
     values = np.array(joints, dtype=float).reshape(n, len(joint_names))
@@ -262,13 +273,16 @@ def _parse(text, length_unit, angle_unit, prismatic_joints, columns, markers, si
                           tuple(f for f in frames for _ in range(k)), tuple(marker_labels), sigma)
 
 
-def _positions_m(positions: list, rows: int, length_unit: str) -> np.ndarray:
-    """The measured positions (rows, 3) in metres; metres that look like millimetres are an error."""
-    measured = np.array(positions).reshape(rows, 3) * LENGTH_UNITS[length_unit]
-    if length_unit == "m" and np.max(np.abs(measured)) > 50.0:
-        raise InvalidValueError(f"measured positions reach {np.max(np.abs(measured)):g} m; they look like "
-                                "millimetres (files are in metres; read them with length_unit=\"mm\")")
-    return measured
+def _positions_m(positions: list, points, label: dict, length_unit: str) -> np.ndarray:
+    """The measured positions (rows x points, 3) in metres; metres that look like millimetres (a
+    point farther than ``MAX_DISTANCE_M`` from the device) are an error naming the row and column."""
+    values = np.array(positions, dtype=float).reshape(-1, len(points), 3) * LENGTH_UNITS[length_unit]
+    if length_unit == "m" and values.size and np.max(np.abs(values)) > MAX_DISTANCE_M:
+        row, point, axis = np.unravel_index(np.argmax(np.abs(values)), values.shape)
+        raise InvalidValueError(f"row {row + 1}, column {label[points[point][1][axis]]}: {values[row, point, axis]:g} "
+                                f"m, farther than {MAX_DISTANCE_M:g} m from the measuring device; the positions look "
+                                "like millimetres (files are in metres; read them with length_unit=\"mm\")")
+    return values.reshape(-1, 3)
 
 
 def _sigmas_m(sigmas: list, n: int, k: int, unit: str) -> np.ndarray:
@@ -288,10 +302,11 @@ def _rotations(values: list, points, angle_unit: str, label: dict) -> np.ndarray
         v, names = np.array([row[p] for row in values]), ", ".join(label[c] for c in columns)
         if len(columns) == 4:
             norm = np.linalg.norm(v, axis=1)
-            bad = np.flatnonzero(np.abs(norm - 1.0) > 1e-3)
+            bad = np.flatnonzero(np.abs(norm - 1.0) > QUATERNION_TOLERANCE)
             if bad.size:
-                raise InvalidValueError(f"row {bad[0] + 1}: quaternion ({names}) has norm "
-                                        f"{norm[bad[0]]:.6g}; expected a unit quaternion")
+                raise InvalidValueError(f"row {bad[0] + 1}: quaternion ({names}) has norm {norm[bad[0]]:.6g}; "
+                                        f"expected a unit quaternion (norm within {QUATERNION_TOLERANCE:g} of 1)"
+                                        + (f" ({counted(bad.size - 1, 'more row')} like it)" if bad.size > 1 else ""))
             rotations.append(quaternion_to_matrix(v))
         else:
             worst = np.unravel_index(np.argmax(np.abs(v)), v.shape)
@@ -302,59 +317,13 @@ def _rotations(values: list, points, angle_unit: str, label: dict) -> np.ndarray
     return np.stack(rotations, axis=1).reshape(-1, 3, 3)
 
 
-def read_column_map(path) -> dict:
-    """``read_csv`` keyword arguments from a YAML (or ``*.json``) column-mapping file.
-
-    Keys: ``columns`` {canonical name: file column}, ``length_unit``, ``angle_unit``, ``sigma_unit``,
-    ``markers``; only the keys given are returned.
-    """
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except (OSError, UnicodeDecodeError) as err:
-        raise ModcalError(f"cannot read column-mapping file {str(path)!r}: {err}") from None
-    try:
-        content = json.loads(text) if path.suffix.lower() == ".json" else load_yaml(text)
-    except json.JSONDecodeError as err:
-        raise InvalidValueError(f"column-mapping file {str(path)!r} is not valid YAML/JSON: {err}") from None
-    except yaml.YAMLError as err:
-        raise InvalidValueError(f"column-mapping file {str(path)!r} is not valid YAML/JSON: "
-                                f"{yaml_problem(err)}") from None
-    if not isinstance(content, Mapping):
-        raise InvalidValueError(f"column-mapping file {str(path)!r} must hold a mapping with keys from "
-                                f"{list(COLUMN_MAP_KEYS)}")
-    unknown = [key for key in content if key not in COLUMN_MAP_KEYS]
-    if unknown:
-        raise InvalidValueError(f"column-mapping file {str(path)!r}: unknown key {unknown[0]!r}; allowed: "
-                                f"{list(COLUMN_MAP_KEYS)}")
-    out: dict[str, object] = {}
-    try:
-        if "columns" in content:
-            columns = content["columns"]
-            if not isinstance(columns, Mapping):
-                raise InvalidValueError(f"'columns' is a {type(columns).__name__}; expected "
-                                        "{canonical name: file column}")
-            out["columns"] = {_map_name(key): _map_name(value) for key, value in columns.items()}
-        for key, allowed in (("length_unit", LENGTH_UNITS), ("angle_unit", ANGLE_UNITS), ("sigma_unit", LENGTH_UNITS)):
-            if key in content:
-                _check_unit(key.split("_")[0], content[key], allowed)
-                out[key] = content[key]
-        if "markers" in content:
-            out["markers"] = _marker_selection(content["markers"])
-    except InvalidValueError as err:
-        raise InvalidValueError(f"column-mapping file {str(path)!r}: {err}") from None
-    return out
-
-
-def _map_name(value) -> str:
-    """A column name from YAML: strings as they are, integers (a column named ``1``) as text."""
-    if isinstance(value, bool) or not isinstance(value, (str, int)):
-        raise InvalidValueError(f"column name {value!r} is not a string (quote it)")
-    return str(value)
-
-
 def write_csv(path, data: MeasurementSet) -> None:
-    """Write measurements as CSV in SI units (floats exactly, via repr), atomically.
+    """Write measurements as CSV (:func:`csv_text`), atomically."""
+    write_atomic(path, csv_text(data))
+
+
+def csv_text(data: MeasurementSet) -> str:
+    """Measurements as CSV text in SI units (floats exactly, via repr).
 
     Columns: joints, ``frame`` and ``marker`` (when present), ``x, y, z``, ``qx, qy, qz, qw`` (poses),
     ``sigma_x, sigma_y, sigma_z`` [m] (when present).
@@ -382,4 +351,4 @@ def write_csv(path, data: MeasurementSet) -> None:
         if data.position_sigma is not None:
             row += [repr(float(v)) for v in data.position_sigma[n]]
         writer.writerow(row)
-    write_atomic(path, out.getvalue())
+    return out.getvalue()

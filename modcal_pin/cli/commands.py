@@ -23,10 +23,10 @@ from ..configuration_files import read_configurations
 from ..error_model import ErrorLayout, apply_errors
 from ..exceptions import ModcalError
 from ..export import calibrated_origins, calibration_hash, export_urdf
-from ..files import refuse_overwriting_inputs, write_atomic
+from ..files import refuse_overwriting_inputs, write_all_atomic, write_atomic
 from ..identify import IdentifyOptions, evaluate, identify
 from ..loading import load_model
-from ..measurement_files import read_column_map, read_csv, write_csv
+from ..measurement_files import csv_text, read_csv
 from ..overlay import overlay_yaml
 from ..registration import Registration
 from ..report import report_dict
@@ -37,8 +37,28 @@ from ..view.options import ViewOptions
 from ..view.png import render_png
 from ..view.server import serve
 from .demo import run_demo
+from .frames import run_frames
+from .inputs import AIM_SUFFIXES, check_flags, input_files, robot_layout
+from .inputs import load_robot as _load_robot
+from .inputs import read_data as _read_data
 from .parser import build_parser
-from .robots import AIM_SUFFIXES, load_robot, robot_layout
+
+log = logging.getLogger("modcal_pin.cli")
+
+
+class _Stderr(logging.Handler):
+    """The package's log records as ``modcal: warning: ...`` lines on the stderr of the moment."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        print(f"modcal: {record.levelname.lower()}: {record.getMessage()}", file=sys.stderr)
+
+
+def _configure_logging(verbose: bool) -> None:
+    """Warnings (with --verbose also progress) of the package's loggers on stderr, one line each."""
+    package = logging.getLogger("modcal_pin")
+    package.handlers = [h for h in package.handlers if not isinstance(h, _Stderr)] + [_Stderr()]
+    package.setLevel(logging.INFO if verbose else logging.WARNING)
+    package.propagate = False
 
 
 class _Progress:
@@ -54,21 +74,6 @@ class _Progress:
 
 def _millimetres(value: float) -> str:
     return f"{value * 1e3:.4f} mm"
-
-
-
-
-def _read_data(args, path, model):
-    """A measurement file read as the command line says: units, column map, markers."""
-    prismatic = [j for j, kind in zip(model.joints, model.joint_kinds) if kind == "prismatic"]
-    options = read_column_map(args.columns) if getattr(args, "columns", None) else {}
-    if args.units:
-        options["length_unit"] = args.units
-    if args.angle_units:
-        options["angle_unit"] = args.angle_units
-    if getattr(args, "markers", None):
-        options["markers"] = [m.strip() for m in args.markers.split(",") if m.strip()]
-    return read_csv(path, prismatic_joints=prismatic, **options)
 
 
 def _device_frame(text: str | None) -> np.ndarray | None:
@@ -106,19 +111,19 @@ def _print_registration(result) -> None:
 
 def _warn_about(result) -> None:
     for warning in result.warnings:
-        print(f"modcal: warning: {warning}", file=sys.stderr)
+        log.warning("%s", in_flags(warning))
     if result.outliers:
         several = len(result.point_keys) > 1
         rows = ", ".join(f"{o.row} ({o.point})" if several else str(o.row) for o in result.outliers[:10]) \
             + (", ..." if len(result.outliers) > 10 else "")
         advice = ("try --loss huber or --loss cauchy, or drop them" if result.options.loss == "linear"
                   else f"the {result.options.loss} loss down-weights them")
-        print(f"modcal: warning: {len(result.outliers)} data row(s) look like outliers (0-based: {rows}; residuals in "
-              f"the report's 'outliers'); {advice}", file=sys.stderr)
+        log.warning("%d data row(s) look like outliers (0-based: %s; residuals in the report's 'outliers'); %s",
+                    len(result.outliers), rows, advice)
 
 
 def run_aim2urdf(args) -> int:
-    refuse_overwriting_inputs([args.output], [args.aim])
+    refuse_overwriting_inputs([args.output], input_files(args, "aim"))
     compiled = aim_to_urdf(args.aim, args.catalog)
     write_atomic(args.output, compiled.urdf)
     print(f"{compiled.assembly.name}: {len(compiled.links)} modules, {len(compiled.movable_joints)} movable joints "
@@ -128,10 +133,11 @@ def run_aim2urdf(args) -> int:
 
 
 def run_simulate(args) -> int:
-    refuse_overwriting_inputs([args.output, args.truth_out, args.validation_out], [args.robot, args.configurations])
+    refuse_overwriting_inputs([args.output, args.truth_out, args.validation_out],
+                              input_files(args, "robot", "configurations"))
     if args.validation_poses and not args.validation_out:
         raise ModcalError("--validation-poses needs --validation-out FILE")
-    model = load_robot(args)
+    model = _load_robot(args)
     measure = args.measure or "pose"
     device = _device_frame(args.device_frame)
     rng = np.random.default_rng(args.seed)
@@ -149,11 +155,10 @@ def run_simulate(args) -> int:
     outputs = {args.output: data}
     if args.validation_poses:
         outputs[args.validation_out] = measure_at(random_configurations(model, args.validation_poses, rng))
-    truth_text = export_urdf(model, truth, layout) if args.truth_out else None
-    for path, measurements in outputs.items():
-        write_csv(path, measurements)
-    if truth_text is not None:
-        write_atomic(args.truth_out, truth_text)
+    texts = [(path, csv_text(measurements)) for path, measurements in outputs.items()]
+    if args.truth_out:
+        texts.append((args.truth_out, export_urdf(model, truth, layout)))
+    write_all_atomic(texts)
     stats = evaluate(model, data if device is None else data.transformed(np.linalg.inv(device)), measure)
     where = "the robot's root frame" if device is None else "the device frame given"
     print(f"simulated {len(data)} {measure} measurements of {', '.join(model.frames)} on {model.name} "
@@ -162,29 +167,32 @@ def run_simulate(args) -> int:
     return 0
 
 
+CALIBRATE_INPUTS = ("robot", "data", "validate", "columns")
+
+
 def run_calibrate(args) -> int:
     if args.in_place:
         if args.output:
             raise ModcalError("--in-place writes over ROBOT; it cannot be combined with -o")
         if not Path(args.robot).is_file() or str(args.robot).lower().endswith(AIM_SUFFIXES):
             raise ModcalError(f"--in-place needs ROBOT to be a URDF file; {args.robot!r} is not one")
-        refuse_overwriting_inputs([args.report, args.overlay], [args.robot, args.data, args.validate])
+        refuse_overwriting_inputs([args.report, args.overlay], input_files(args, *CALIBRATE_INPUTS))
         args.output = args.robot
     else:
-        refuse_overwriting_inputs([args.output, args.report, args.overlay], [args.robot, args.data, args.validate])
-    model = load_robot(args)
+        refuse_overwriting_inputs([args.output, args.report, args.overlay], input_files(args, *CALIBRATE_INPUTS))
+    model = _load_robot(args)
     data = _read_data(args, args.data, model)
+    held_out = _read_data(args, args.validate, model) if args.validate else None
     measure = args.measure or data.measure
     layout = robot_layout(args, model, offsets=args.model == "7", tool_block=args.known_marker)
     options = IdentifyOptions(noise_m=args.noise_mm * 1e-3, noise_rad=args.noise_mrad * 1e-3,
                               max_iterations=args.max_iterations, loss=args.loss, damping=args.damping,
                               max_std=args.max_std)
-    logging.getLogger(__name__).info("identifying %d parameters from %d measurements", layout.size, len(data))
+    log.info("identifying %d parameters from %d measurements", layout.size, len(data))
     result = identify(model, data, layout, options, measure=measure, progress=_Progress("identification"),
                       known_base=args.known_base, known_marker=args.known_marker)
     validation = None
-    if args.validate:
-        held_out = _read_data(args, args.validate, model)
+    if held_out is not None:
         validation = (evaluate(model, held_out, measure, result.registration_before),
                       evaluate(result.calibrated, held_out, measure, result.registration))
     device = None if args.in_device_frame is None else result.registration.base
@@ -195,10 +203,9 @@ def run_calibrate(args) -> int:
     overlay = overlay_yaml(model, result.calibrated, layout, registration) if args.overlay else None
     digest = calibration_hash(calibrated_origins(model, result.calibrated, layout)) if model.source_urdf else None
     report = report_dict(result, validation, {"calibration_hash": digest})
-    for path, text in ((args.output, urdf_text), (args.overlay, overlay),
-                       (args.report, json.dumps(report, indent=2) + "\n")):
-        if path and text is not None:
-            write_atomic(path, text)
+    write_all_atomic([(path, text) for path, text in ((args.output, urdf_text), (args.overlay, overlay),
+                                                      (args.report, json.dumps(report, indent=2) + "\n"))
+                      if path and text is not None])
     print(f"{model.name}: {result.n_identifiable} of {result.full_layout.size} parameters identifiable "
           f"({result.full_layout.is_registration.sum()} of them registration), {result.iterations} iterations, "
           f"{'converged' if result.converged else 'NOT converged'} ({result.stop_reason}), {result.time_s:.3f} s")
@@ -228,7 +235,7 @@ def _report_registration(path: str) -> Registration:
 
 
 def run_evaluate(args) -> int:
-    model = load_robot(args)
+    model = _load_robot(args)
     data = _read_data(args, args.data, model)
     measure = args.measure or data.measure
     if args.fit_registration:
@@ -247,12 +254,13 @@ def run_evaluate(args) -> int:
 
 
 def run_view(args) -> int:
-    refuse_overwriting_inputs([args.html, args.png], [args.robot, args.calibrated, args.data])
+    refuse_overwriting_inputs([args.html, args.png],
+                              input_files(args, "robot", "calibrated", "data", "columns", "registration"))
     data = (read_csv(args.data, length_unit=args.units or "m", angle_unit=args.angle_units or "rad")
             if args.data else None)
     if not args.tool and data is not None and data.frames:
         args.tool = list(dict.fromkeys(data.frames))
-    model = load_robot(args)   # without --tool: the robot's last frame
+    model = _load_robot(args)   # without --tool: the robot's last frame
     if data is not None:        # again, now that the prismatic joints (lengths) are known
         data = _read_data(args, args.data, model)
     calibrated = load_model(args.calibrated, model.frames, args.package_dir) if args.calibrated else None
@@ -267,11 +275,11 @@ def run_view(args) -> int:
     options = ViewOptions(configuration=configuration, magnification=args.magnification, registration=registration,
                           exaggeration=args.exaggeration, width=args.width, height=args.height)
     if args.html or args.png:
-        if args.html:
-            info = write_html(args.html, model, calibrated, data, options)
-        if args.png:
+        if args.png:   # first: it is what can fail (Chromium), and then no HTML is left either
             print("rendering the PNG with headless Chromium ...", file=sys.stderr, flush=True)
             info = render_png(args.png, model, calibrated, data, options)
+        if args.html:
+            info = write_html(args.html, model, calibrated, data, options)
         _print_view(info)
         print("wrote " + ", ".join(p for p in (args.html, args.png) if p))
         return 0
@@ -340,12 +348,13 @@ def _planning(name: str):
 
 
 COMMANDS = {"aim2urdf": run_aim2urdf, "simulate": run_simulate, "calibrate": run_calibrate, "evaluate": run_evaluate,
-            "view": run_view, "demo": run_demo_command, "select-poses": _planning("run_select_poses"),
-            "score-poses": _planning("run_score_poses")}
+            "view": run_view, "demo": run_demo_command, "frames": run_frames,
+            "select-poses": _planning("run_select_poses"), "score-poses": _planning("run_score_poses")}
 
 
 # library messages name parameters; on the command line they are these flags
-FLAGS = {"length_unit": "--units", "angle_unit": "--angle-units", "measure": "--measure"}
+FLAGS = {"length_unit": "--units", "angle_unit": "--angle-units", "measure": "--measure", "damping": "--damping",
+         "loss": "--loss"}
 _PARAMETER = re.compile(r'\b(' + "|".join(FLAGS) + r')="([^"]*)"')
 
 
@@ -362,7 +371,9 @@ def main(argv=None) -> int:
         return int(done.code or 0)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
+    _configure_logging(args.verbose)
     try:
+        check_flags(args)
         return COMMANDS[args.command](args)
     except ModcalError as err:
         if args.verbose:

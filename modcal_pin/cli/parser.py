@@ -35,6 +35,10 @@ EPILOG_SCORE_POSES = """examples:
   modcal score-poses ur10 poses.csv --tool tool0 --measure position
   modcal score-poses robot.urdf data.csv --tool tcp --known-base --known-marker --report score.json
 """
+EPILOG_FRAMES = """examples:
+  modcal frames ur10                      # which name to give --tool
+  modcal frames examples/paper_figure5.yaml
+"""
 EPILOG_EVALUATE = """examples:
   modcal evaluate truth.urdf valid.csv --tool tool0                        # data in the robot's root frame
   modcal evaluate calibrated.urdf valid.csv --tool tool0 --registration report.json --json
@@ -125,6 +129,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_evaluate_command(commands)
     _add_select_poses_command(commands)
     _add_score_poses_command(commands)
+    _add_frames_command(commands)
     return parser
 
 
@@ -290,5 +295,14 @@ def _add_score_poses_command(commands) -> None:
                                 "configurations, before measuring", epilog=EPILOG_SCORE_POSES,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     _add_robot_arguments(score)
-    score.add_argument("poses", metavar="POSES.csv", help="configurations (the joint columns of a CSV)")
+    score.add_argument("poses_file", metavar="POSES.csv", help="configurations (the joint columns of a CSV)")
     _add_planning_arguments(score)
+def _add_frames_command(commands) -> None:
+    frames = commands.add_parser("frames", help="list a robot's frames and the joints that move them, by chain",
+                                 epilog=EPILOG_FRAMES, formatter_class=argparse.RawDescriptionHelpFormatter)
+    frames.add_argument("robot", metavar="ROBOT",
+                        help="URDF file, AIM assembly file (.yaml/.json), or an example-robot-data name")
+    frames.add_argument("--catalog", metavar="DIR",
+                        help="module catalog folder for AIM files (default: the packaged one)")
+    frames.add_argument("--package-dir", action="append", default=None, metavar="DIR",
+                        help="folder to resolve package:// URIs in (repeatable)")

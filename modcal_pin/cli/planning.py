@@ -7,11 +7,11 @@ import json
 import numpy as np
 
 from ..candidates import Workspace
-from ..configuration_files import read_configurations, write_configurations
+from ..configuration_files import configurations_text, read_configurations
 from ..exceptions import ModcalError
-from ..files import refuse_overwriting_inputs, write_atomic
+from ..files import refuse_overwriting_inputs, write_all_atomic
 from ..planning import PosePlan, SetFigures, plan_poses, score_poses
-from .robots import load_robot, robot_layout
+from .inputs import input_files, load_robot, robot_layout
 
 
 def _workspace(args) -> Workspace:
@@ -38,16 +38,7 @@ def _workspace(args) -> Workspace:
         raise ModcalError(f"{'--workspace' if 'box' in str(err) else '--joint-range'}: {err}") from None
 
 
-def _check_numbers(args) -> None:
-    for flag, value in (("--noise-mm", args.noise_mm), ("--noise-mrad", args.noise_mrad)):
-        if not (np.isfinite(value) and value > 0):
-            raise ModcalError(f"{flag} {value:g}: the noise level must be a positive number")
-    if not (np.isfinite(args.max_std) and args.max_std >= 0):
-        raise ModcalError(f"--max-std {args.max_std:g}: it must be a number >= 0 (0: no limit)")
-
-
 def _setup(args):
-    _check_numbers(args)
     model = load_robot(args)
     measure = args.measure or "pose"
     layout = robot_layout(args, model, offsets=args.model == "7", tool_block=args.known_marker)
@@ -88,10 +79,8 @@ def _table_sizes(text: str) -> tuple[int, ...]:
 
 
 def run_select_poses(args) -> int:
-    refuse_overwriting_inputs([args.output, args.report], [args.robot, args.keep])
-    if args.candidates < 1:
-        raise ModcalError(f"--candidates {args.candidates}: it must be at least 1")
-    if not 1 <= args.choose <= args.candidates:
+    refuse_overwriting_inputs([args.output, args.report], input_files(args, "robot", "keep"))
+    if args.choose > args.candidates:
         raise ModcalError(f"--choose {args.choose}: it must be from 1 to --candidates ({args.candidates})")
     table = _table_sizes(args.table)
     model, layout, options = _setup(args)
@@ -99,9 +88,8 @@ def run_select_poses(args) -> int:
     plan = plan_poses(model, layout, args.choose, np.random.default_rng(args.seed), n_candidates=args.candidates,
                       criterion=args.criterion, keep=keep, table=table, **options)
     report = _plan_report(args, model, plan, options)
-    write_configurations(args.output, model.joints, plan.values)
-    if args.report:
-        write_atomic(args.report, json.dumps(report, indent=2) + "\n")
+    write_all_atomic([(args.output, configurations_text(model.joints, plan.values))]
+                     + ([(args.report, json.dumps(report, indent=2) + "\n")] if args.report else []))
     kept = f" after the {plan.n_kept} kept" if plan.n_kept else ""
     print(f"{model.name}: chose {args.choose} of {plan.n_candidates} candidates{kept} by {args.criterion} "
           f"({plan.selection.passes} exchange passes, {plan.selection.swaps} swaps, {plan.time_s:.2f} s); "
@@ -133,16 +121,16 @@ def _plan_report(args, model, plan: PosePlan, options: dict) -> dict:
 
 
 def run_score_poses(args) -> int:
-    refuse_overwriting_inputs([args.report], [args.robot, args.poses])
+    refuse_overwriting_inputs([args.report], input_files(args, "robot", "poses_file"))
     model, layout, options = _setup(args)
-    values = read_configurations(args.poses, model)
+    values = read_configurations(args.poses_file, model)
     figures, design = score_poses(model, layout, values, np.random.default_rng(args.seed), **options)
     print(f"{model.name}: {len(values)} configurations, {options['measure']} data of {', '.join(model.frames)}; "
           f"{design.dimension} identifiable directions ({design.n_registration} of them registration)")
     print(f"observability: {_indices(figures)}")
     print(f"predicted after calibration: {_accuracy(figures)}")
     if args.report:
-        write_atomic(args.report, json.dumps({"robot": model.name, "n_poses": len(values), **figures.as_dict()},
-                                             indent=2) + "\n")
+        write_all_atomic([(args.report, json.dumps({"robot": model.name, "n_poses": len(values),
+                                                    **figures.as_dict()}, indent=2) + "\n")])
         print(f"wrote {args.report}")
     return 0

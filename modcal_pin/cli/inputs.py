@@ -1,0 +1,105 @@
+"""What the command line names: the robot, the measurement files read against it, and the numeric
+flags checked before any work (a bad value is refused by its flag's own name and unit)."""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+from ..assembly.compiler import aim_to_urdf
+from ..column_maps import read_column_map
+from ..consistency import check_measurements
+from ..error_model import ErrorLayout, error_layout, tool_carrier
+from ..exceptions import InvalidValueError, ModcalError, UnknownNameError
+from ..loading import from_urdf_text, load_model
+from ..measurement_files import read_csv
+
+AIM_SUFFIXES = (".yaml", ".yml", ".json")
+
+# flag destination -> (lowest allowed value, whether that value itself is allowed, what the flag is)
+LIMITS = {
+    "poses": (1, True, "configurations"), "validation_poses": (0, True, "configurations"),
+    "error_mm": (0.0, True, "mm"), "error_mrad": (0.0, True, "mrad"), "offset_mrad": (0.0, True, "mrad"),
+    "noise_mm": (0.0, True, "mm"), "noise_mrad": (0.0, True, "mrad"),
+    "max_iterations": (1, True, "iterations"), "max_std": (0.0, True, "m or rad; 0: no limit"),
+    "magnification": (0.0, False, "times"), "exaggeration": (0.0, False, "times"),
+    "width": (1, True, "pixels"), "height": (1, True, "pixels"), "serve_for": (0.0, True, "s"),
+    "choose": (1, True, "configurations"), "candidates": (1, True, "configurations"),
+}
+# where a command needs more: calibrate (and the planning of one) divides the residuals by the noise
+STRICT = {command: {"noise_mm": "calibrate divides the residuals by it",
+                    "noise_mrad": "calibrate divides the residuals by it"}
+          for command in ("calibrate", "select-poses", "score-poses")}
+
+
+def check_flags(args) -> None:
+    """A ModcalError naming the flag (``--noise-mm -1``) when a numeric flag of ``args`` is out of range."""
+    for dest, (lowest, inclusive, unit) in LIMITS.items():
+        value = getattr(args, dest, None)
+        if value is None:
+            continue
+        flag = "--" + dest.replace("_", "-")
+        reason = STRICT.get(args.command, {}).get(dest)
+        if reason:
+            inclusive = False
+        ok = math.isfinite(value) and (value >= lowest if inclusive else value > lowest)
+        if not ok:
+            bound = f"{'>=' if inclusive else '>'} {lowest:g}"
+            why = f"; {reason}" if reason else ""
+            raise ModcalError(f"{flag} {value:g}: it must be a finite number {bound} ({unit}){why}")
+
+
+def input_files(args, *names: str) -> list:
+    """The input files the command line names (attributes ``names`` of ``args``, None where absent),
+    with the templates of a ``--catalog`` folder: what no output may overwrite."""
+    files = [getattr(args, name, None) for name in names]
+    catalog = getattr(args, "catalog", None)
+    if catalog and Path(catalog).is_dir():
+        files += sorted(p for p in Path(catalog).iterdir() if p.is_file())
+    return files
+
+
+def load_robot(args):
+    """The robot named on the command line: URDF file, AIM assembly file or example-robot-data name."""
+    tool = getattr(args, "tool", None)
+    frames = ",".join(tool) if tool else None
+    if str(args.robot).lower().endswith(AIM_SUFFIXES):
+        compiled = aim_to_urdf(args.robot, args.catalog)
+        return from_urdf_text(compiled.urdf, frames, args.package_dir, source=str(args.robot))
+    return load_model(args.robot, frames, args.package_dir)
+
+
+def read_data(args, path, model):
+    """A measurement file read as the command line says (units, column map, markers) and checked
+    against the robot (:func:`modcal_pin.consistency.check_measurements`); errors name the file."""
+    prismatic = [j for j, kind in zip(model.joints, model.joint_kinds) if kind == "prismatic"]
+    options = read_column_map(args.columns) if getattr(args, "columns", None) else {}
+    if args.units:
+        options["length_unit"] = args.units
+    if args.angle_units:
+        options["angle_unit"] = args.angle_units
+    if getattr(args, "markers", None):
+        options["markers"] = [m.strip() for m in args.markers.split(",") if m.strip()]
+        if not options["markers"] or not all(m.isdigit() and int(m) >= 1 for m in options["markers"]):
+            raise ModcalError(f"--markers {args.markers!r}: give marker numbers 1, 2, ... separated by commas "
+                              "(the i of the columns xi, yi, zi)")
+    data = read_csv(path, prismatic_joints=prismatic, **options)
+    try:
+        check_measurements(model, data)
+    except (InvalidValueError, UnknownNameError) as err:
+        raise type(err)(f"{path}: {err}") from None
+    return data
+
+
+def robot_layout(args, model, offsets: bool, tool_block: bool = True) -> ErrorLayout:
+    """The robot's error layout of the command line; says which measured frames have no mount for a
+    tool block. ``tool_block`` False: no tool blocks (an estimated marker takes their place)."""
+    if not tool_block or args.no_tool_block:
+        return error_layout(model, offsets=offsets, tool=False)
+    for frame in model.frames:
+        if tool_carrier(model, frame) is None:
+            print(f"modcal: note: frame {frame!r} is the link of a movable joint (no fixed joint of its own), so it "
+                  "gets no tool block: it is taken as exactly that link's frame (no offset or tilt calibrated)",
+                  file=sys.stderr)
+    return error_layout(model, offsets=offsets, tool="auto")
