@@ -1,5 +1,5 @@
 """Pose selection judged by the model error: selected sets against random ones (and FIGAROH's
-SOCP D-optimal choice), with the predicted accuracy beside the achieved one. Prints tables; asserts nothing.
+DETMAX D-optimal choice), with the predicted accuracy beside the achieved one. Prints tables; asserts nothing.
 
 For each case (robot, measured frame, measure, K) and seed: 2,000 candidate configurations are
 drawn within the joint limits and a true robot with 1 mm / 1 mrad placement errors and 1 mrad
@@ -12,7 +12,7 @@ truth and the same noise draws, so that the comparison is not buried in the nois
 
     python benchmarks/bench_pose_selection.py                     # all cases, 10 seeds: about 5 minutes
     python benchmarks/bench_pose_selection.py --seeds 3 --cases ur10-position
-    python benchmarks/bench_pose_selection.py --figaroh           # adds FIGAROH's SOCP choice (the bench extra)
+    python benchmarks/bench_pose_selection.py --figaroh           # adds FIGAROH's DETMAX choice (the bench extra)
 """
 
 from __future__ import annotations
@@ -43,15 +43,27 @@ CASES = {"ur10-position": ("ur10", "tool0", "position", 15), "ur10-pose": ("ur10
          "panda-position": ("panda", "panda_hand", "position", 20), "panda-pose": ("panda", "panda_hand", "pose", 20)}
 
 
-def figaroh_socp(G: np.ndarray, k: int) -> np.ndarray:
-    """FIGAROH's D-optimal design: its SOCP relaxation (max det(sum w_i X_i)^(1/n), sum w <= 1) on the
-    candidates' information matrices X_i = G_i^T G_i, then the k largest weights, as its
-    calculate_optimal_configurations ranks them."""
-    from figaroh.optimal.base_optimal_calibration import SOCPOptimizer
+def figaroh_detmax(G: np.ndarray, k: int, seed: int) -> np.ndarray:
+    """FIGAROH 1.0.2's DETMAX exchange (``figaroh.optimal.base_optimal_calibration.Detmax``: a random
+    start, then add-the-best / remove-the-least until they agree) on the candidates' information
+    matrices ``G_i^T G_i``. Two things are changed, not its algorithm: the criterion det(M)^(1/n) is
+    evaluated with numpy instead of picos (the same value, 100x faster), and the final set is
+    recorded (1.0.2 keeps it in a local variable only)."""
+    import random
 
-    pool = {i: g.T @ g for i, g in enumerate(G)}
-    _, ranked = SOCPOptimizer(pool, {"NbSample": len(G)}).solve()
-    return np.array(list(ranked)[:k])
+    from figaroh.optimal.base_optimal_calibration import Detmax
+
+    class NumpyDetmax(Detmax):
+        def get_critD(self, chosen):
+            M = sum(self.pool[i] for i in chosen)
+            sign, logdet = np.linalg.slogdet(M)
+            self.last = list(chosen)
+            return float(np.exp(logdet / M.shape[0])) if sign > 0 else 0.0
+
+    random.seed(seed)
+    detmax = NumpyDetmax({i: g.T @ g for i, g in enumerate(G)}, k)
+    detmax.main_algo()
+    return np.array(detmax.last)
 
 
 def run_case(name: str, seeds: int, methods: list[str], with_figaroh: bool, n_candidates: int) -> None:
@@ -75,7 +87,7 @@ def run_case(name: str, seeds: int, methods: list[str], with_figaroh: bool, n_ca
             if method == "random":
                 chosen = rng.choice(len(candidates), k, replace=False)
             elif method == "figaroh":
-                chosen = figaroh_socp(G, k)
+                chosen = figaroh_detmax(G, k, seed)
             else:
                 chosen = Selector(G, design.n_registration, method, W[0]).select(k).chosen
             elapsed = time.perf_counter() - started
@@ -128,7 +140,7 @@ def main() -> None:
     parser.add_argument("--cases", default=",".join(CASES), help=f"comma-separated, of {list(CASES)}")
     parser.add_argument("--criteria", default="D,I", help=f"comma-separated, of {SELECTION_CRITERIA}")
     parser.add_argument("--candidates", type=int, default=2000)
-    parser.add_argument("--figaroh", action="store_true", help="also FIGAROH 1.0.2's SOCP D-optimal choice")
+    parser.add_argument("--figaroh", action="store_true", help="also FIGAROH 1.0.2's DETMAX D-optimal choice")
     args = parser.parse_args()
     for name in args.cases.split(","):
         run_case(name, args.seeds, args.criteria.split(","), args.figaroh, args.candidates)

@@ -13,10 +13,11 @@ ORDER = ["exceptions", "spatial", "testing", "files", "yaml_files", "packages",
          "structure", "model", "urdf_checks", "loading", "error_model", "measurements", "measurement_files",
          "column_maps", "consistency", "configuration_files", "registration", "residuals", "simulate", "objective",
          "subspace", "observability", "diagnostics", "solver", "identify", "design", "candidates", "pose_selection",
-         "planning", "export", "overlay", "calibration", "report",
+         "planning", "kit.kit_file", "kit.chain", "kit.fit", "kit.compile", "kit.simulate",
+         "export", "overlay", "calibration", "report",
          "view.geometry", "view.framing", "view.options", "view.scene", "view.processes", "view.chromium", "view.html",
          "view.server", "view.png",
-         "cli.demo", "cli.parser", "cli.inputs", "cli.frames", "cli.planning", "cli.commands"]
+         "cli.demo", "cli.parser", "cli.inputs", "cli.frames", "cli.planning", "cli.kits", "cli.commands"]
 
 
 def modules() -> dict[str, Path]:

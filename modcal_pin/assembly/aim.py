@@ -21,6 +21,7 @@ from ..exceptions import InvalidValueError, counted
 AXES = ("x", "y", "z")
 PORT_HELP = "'(a,b)' with a, b in x, -x, y, -y, z, -z and a perpendicular to b, e.g. '(z,-y)'; 0 for no connection"
 NAME_PATTERN = re.compile(r"^[A-Za-z_][A-Za-z0-9_-]*$")
+SERIAL_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 EE_LINK, EE_JOINT = "{}_ee", "{}_ee_joint"
 _PORT = re.compile(r"^\(\s*([+-]?)\s*([xyz])\s*,\s*([+-]?)\s*([xyz])\s*\)$", re.IGNORECASE)
 _AXIS = re.compile(r"^\s*([+-]?)\s*([xyz])\s*$", re.IGNORECASE)
@@ -85,7 +86,9 @@ class Assembly:
     Construction validates the structure and derives the tree rooted at the base: ``parents[i]`` is
     the parent row of module i and ``parent_joints[i]`` the column joining them (-1 for the base);
     ``order`` lists the rows breadth first from the base; ``leaves`` the rows without children
-    (the base only if it is the only module).
+    (the base only if it is the only module). ``module_serials`` / ``joint_serials``: the serial
+    number of the physical module or connector instance at each row / column (None where not
+    given; empty: none given); a serial appears at most once in an assembly.
     """
 
     name: str
@@ -94,6 +97,8 @@ class Assembly:
     joints: tuple[str, ...]
     joint_types: tuple[str, ...]
     ports: tuple[tuple[Port | None, ...], ...]
+    module_serials: tuple[str | None, ...] = ()
+    joint_serials: tuple[str | None, ...] = ()
     parents: tuple[int, ...] = field(init=False, compare=False, repr=False)
     parent_joints: tuple[int, ...] = field(init=False, compare=False, repr=False)
     order: tuple[int, ...] = field(init=False, compare=False, repr=False)
@@ -105,6 +110,7 @@ class Assembly:
             set_(self, attr, tuple(getattr(self, attr)))
         set_(self, "ports", tuple(tuple(row) for row in self.ports))
         self._check_names()
+        self._check_serials()
         self._check_matrix()
         parents, parent_joints, order = self._tree()
         set_(self, "parents", parents)
@@ -141,21 +147,30 @@ class Assembly:
     def with_default_names(self) -> Assembly:
         """The same assembly with modules named ``v0..`` and joints ``e1..`` (the matrix form's names)."""
         return Assembly(self.name, tuple(f"v{i}" for i in range(len(self.modules))), self.module_types,
-                        tuple(f"e{j + 1}" for j in range(len(self.joints))), self.joint_types, self.ports)
+                        tuple(f"e{j + 1}" for j in range(len(self.joints))), self.joint_types, self.ports,
+                        self.module_serials, self.joint_serials)
 
     def to_mapping(self, form: str = "matrix") -> dict:
         """A plain mapping in the matrix or keyed file form (``load_assembly`` reads it back; the
         matrix form drops names other than the defaults)."""
+        serials = any(self.module_serials) or any(self.joint_serials)
         if form == "matrix":
-            return {"name": self.name, "links": list(self.module_types), "joints": list(self.joint_types),
-                    "aim": [[str(p) if p else 0 for p in row] for row in self.ports]}
+            out: dict = {"name": self.name, "links": list(self.module_types), "joints": list(self.joint_types),
+                         "aim": [[str(p) if p else 0 for p in row] for row in self.ports]}
+            if serials:
+                out.update(link_serials=list(self.module_serials), joint_serials=list(self.joint_serials))
+            return out
         if form == "keyed":
             connections = []
             for j, (joint, kind) in enumerate(zip(self.joints, self.joint_types)):
                 ports = {self.modules[i]: str(self.ports[i][j]) for i in range(len(self.modules)) if self.ports[i][j]}
-                connections.append({"name": joint, "type": kind, "ports": ports})
-            return {"name": self.name, "modules": dict(zip(self.modules, self.module_types)),
-                    "connections": connections}
+                entry: dict = {"name": joint, "type": kind, "ports": ports}
+                if self.joint_serials[j]:
+                    entry["serial"] = self.joint_serials[j]
+                connections.append(entry)
+            modules = {m: ({"type": t, "serial": s} if s else t)
+                       for m, t, s in zip(self.modules, self.module_types, self.module_serials)}
+            return {"name": self.name, "modules": modules, "connections": connections}
         raise InvalidValueError(f"form {form!r}; allowed: matrix, keyed")
 
     # -- validation ------------------------------------------------------------------------------
@@ -183,6 +198,26 @@ class Assembly:
                     raise InvalidValueError(f"the name {n!r} is used by a {seen[n]} and a {what}; module and "
                                             "joint names must all differ")
                 seen[n] = what
+
+    def _check_serials(self) -> None:
+        set_ = object.__setattr__
+        seen: dict[str, str] = {}
+        for attr, names, what in (("module_serials", self.modules, "module"), ("joint_serials", self.joints, "joint")):
+            serials = tuple(getattr(self, attr)) or (None,) * len(names)
+            if len(serials) != len(names):
+                raise InvalidValueError(f"{len(serials)} {what} serials for {len(names)} {what}s; give one per "
+                                        f"{what} (null where unknown)")
+            for name, serial in zip(names, serials):
+                if serial is None:
+                    continue
+                if not isinstance(serial, str) or not SERIAL_PATTERN.match(serial):
+                    raise InvalidValueError(f"{what} {name!r} has the serial {serial!r}; a serial is letters, digits, "
+                                            "'-', '_' and '.', starting with a letter or digit")
+                if serial in seen:
+                    raise InvalidValueError(f"serial {serial!r} is used twice in one assembly ({seen[serial]} and "
+                                            f"{what} {name!r}); one physical instance sits in one place")
+                seen[serial] = f"{what} {name!r}"
+            set_(self, attr, serials)
 
     def _check_matrix(self) -> None:
         n, m = len(self.modules), len(self.joints)

@@ -30,6 +30,12 @@ Two file forms (YAML or JSON) load to the same :class:`Assembly`:
 
   A connection's ``name`` defaults to ``e<k>`` (its column number).
 
+**Instances.** A physical module or connector may carry its ``serial`` (for a kit calibration,
+docs/kit.md): in the keyed form ``modules: {base: {type: Lr1, serial: R-001}, ...}`` (the short
+``base: Lr1`` stays valid) and ``{name: j1, type: Jr1, serial: J-001, ports: {...}}``; in the
+matrix form the lists ``link_serials`` and ``joint_serials`` beside ``links`` and ``joints``
+(null where unknown). A serial appears at most once in an assembly.
+
 **Names in the generated URDF** (:mod:`modcal_pin.assembly.compiler`), functions of the AIM only, so
 measurement files and calibrations survive a rebuild: one link per module, named as the module
 (``v0`` .. or the keyed name); one joint per column, named as the column (``e1`` .. or the keyed
@@ -63,9 +69,10 @@ from .catalog import check_keys
 __all__ = ["Assembly", "EE_JOINT", "EE_LINK", "Port", "load_assembly", "parse_port"]
 
 _BASE_NOTE = re.compile(r"\s*\(\s*base\s*\)\s*$", re.IGNORECASE)
-_MATRIX_KEYS = {"name", "description", "links", "joints", "aim"}
+_MATRIX_KEYS = {"name", "description", "links", "joints", "aim", "link_serials", "joint_serials"}
 _KEYED_KEYS = {"name", "description", "modules", "connections"}
-_CONNECTION_KEYS = {"name", "type", "ports"}
+_CONNECTION_KEYS = {"name", "type", "ports", "serial"}
+_MODULE_KEYS = {"name", "type", "serial"}
 
 
 # -- loading ---------------------------------------------------------------------------------------
@@ -159,28 +166,60 @@ def _from_matrix(data: Mapping, name: str) -> Assembly:
                                     f"needs {len(joint_types)}, one per joint in 'joints' (the matrix is ragged)")
         ports.append(tuple(parse_port(v, f"row {i} (v{i}), column {j + 1} (e{j + 1})") for j, v in enumerate(row)))
     return Assembly(name, tuple(f"v{i}" for i in range(len(module_types))), tuple(module_types),
-                    tuple(f"e{j + 1}" for j in range(len(joint_types))), tuple(joint_types), tuple(ports))
+                    tuple(f"e{j + 1}" for j in range(len(joint_types))), tuple(joint_types), tuple(ports),
+                    _serials(data.get("link_serials"), "link_serials", len(module_types)),
+                    _serials(data.get("joint_serials"), "joint_serials", len(joint_types)))
+
+
+def _serials(values, key: str, count: int) -> tuple:
+    """The matrix form's serial list (one per row or column, null where unknown); () when absent."""
+    if values is None:
+        return ()
+    if not isinstance(values, list) or len(values) != count:
+        raise InvalidValueError(f"'{key}' must list {count} serials (null where unknown), one per "
+                                f"{'link' if key == 'link_serials' else 'joint'}; it is {values!r}")
+    return tuple(None if v is None else _serial(v, f"{key}[{k}]") for k, v in enumerate(values))
+
+
+def _serial(value, where: str) -> str:
+    if isinstance(value, bool) or not isinstance(value, (str, int)):
+        raise InvalidValueError(f"{where}: serial {value!r} is not a string")
+    return str(value)
+
+
+def _module_entry(name: str, value) -> tuple[str, str | None]:
+    """A keyed-form module: ``Lr1`` or ``{type: Lr1, serial: R-001}``."""
+    if isinstance(value, Mapping):
+        check_keys(value, _MODULE_KEYS - {"name"}, f"module {name!r}")
+        serial = value.get("serial")
+        return _type_name(value.get("type"), f"module {name!r}"), \
+            None if serial is None else _serial(serial, f"module {name!r}")
+    return _type_name(value, f"module {name!r}"), None
 
 
 def _from_keyed(data: Mapping, name: str) -> Assembly:
     raw, connections = data.get("modules"), data.get("connections", [])
     if isinstance(raw, Mapping):
         items = [(str(k), v) for k, v in raw.items()]
-    elif isinstance(raw, list) and all(isinstance(e, Mapping) and set(e) == {"name", "type"} for e in raw):
-        items = [(str(e["name"]), e["type"]) for e in raw]
+    elif isinstance(raw, list) and all(isinstance(e, Mapping) and {"name", "type"} <= set(e) <= _MODULE_KEYS
+                                       for e in raw):
+        items = [(str(e["name"]), {k: v for k, v in e.items() if k != "name"}) for e in raw]
     else:
-        raise InvalidValueError("'modules' must map module names to types ({base: Lr1, arm: Lc1}) or list "
-                                "{name, type} entries; the first module is the base")
+        raise InvalidValueError("'modules' must map module names to types ({base: Lr1, arm: Lc1} or "
+                                "{base: {type: Lr1, serial: R-001}}) or list {name, type[, serial]} entries; the "
+                                "first module is the base")
     if not items:
         raise InvalidValueError("'modules' is empty; the base module at least is needed")
     modules = tuple(k for k, _ in items)
-    module_types = tuple(_type_name(t, f"module {k!r}") for k, t in items)
+    entries = [_module_entry(k, v) for k, v in items]
+    module_types = tuple(t for t, _ in entries)
+    module_serials = tuple(s for _, s in entries)
     index = {m: i for i, m in enumerate(modules)}
     if connections is None:
         connections = []
     if not isinstance(connections, list):
         raise InvalidValueError("'connections' must be a list of {name, type, ports: {module: '(a,b)', ...}}")
-    joints, joint_types, columns = [], [], []
+    joints, joint_types, columns, joint_serials = [], [], [], []
     for k, entry in enumerate(connections, start=1):
         if not isinstance(entry, Mapping):
             raise InvalidValueError(f"connection {k} is a {type(entry).__name__}; expected a mapping {{name, type, "
@@ -191,6 +230,7 @@ def _from_keyed(data: Mapping, name: str) -> Assembly:
                                     "{name, type, ports: {module: '(a,b)', module: '(a,b)'}}")
         joint = str(entry.get("name", f"e{k}"))
         label = f"connection {k} ({joint})"
+        joint_serials.append(None if entry.get("serial") is None else _serial(entry["serial"], label))
         joint_types.append(_type_name(entry.get("type"), label))
         ports = entry["ports"]
         if not isinstance(ports, Mapping):
@@ -207,4 +247,5 @@ def _from_keyed(data: Mapping, name: str) -> Assembly:
         joints.append(joint)
         columns.append(column)
     rows = tuple(tuple(col[i] for col in columns) for i in range(len(modules)))
-    return Assembly(name, modules, module_types, tuple(joints), tuple(joint_types), rows)
+    return Assembly(name, modules, module_types, tuple(joints), tuple(joint_types), rows, module_serials,
+                    tuple(joint_serials))

@@ -7,6 +7,7 @@ Exit codes: 0 success, 1 a bad input or impossible request (one line on stderr),
 from __future__ import annotations
 
 import contextlib
+import importlib
 import json
 import logging
 import re
@@ -18,12 +19,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..assembly.compiler import aim_to_urdf
 from ..configuration_files import read_configurations
 from ..error_model import ErrorLayout, apply_errors
 from ..exceptions import ModcalError
 from ..export import calibrated_origins, calibration_hash, export_urdf
-from ..files import refuse_overwriting_inputs, write_all_atomic, write_atomic
+from ..files import refuse_overwriting_inputs, write_all_atomic
 from ..identify import IdentifyOptions, evaluate, identify
 from ..loading import load_model
 from ..measurement_files import csv_text, read_csv
@@ -122,16 +122,6 @@ def _warn_about(result) -> None:
                     len(result.outliers), rows, advice)
 
 
-def run_aim2urdf(args) -> int:
-    refuse_overwriting_inputs([args.output], input_files(args, "aim"))
-    compiled = aim_to_urdf(args.aim, args.catalog)
-    write_atomic(args.output, compiled.urdf)
-    print(f"{compiled.assembly.name}: {len(compiled.links)} modules, {len(compiled.movable_joints)} movable joints "
-          f"({', '.join(compiled.movable_joints)}); end-effector frames: {', '.join(compiled.leaf_frames)}")
-    print(f"wrote {args.output}")
-    return 0
-
-
 def run_simulate(args) -> int:
     refuse_overwriting_inputs([args.output, args.truth_out, args.validation_out],
                               input_files(args, "robot", "configurations"))
@@ -141,9 +131,14 @@ def run_simulate(args) -> int:
     measure = args.measure or "pose"
     device = _device_frame(args.device_frame)
     rng = np.random.default_rng(args.seed)
-    layout = robot_layout(args, model, offsets=args.offset_mrad > 0)
-    errors = random_errors(layout, rng, args.error_mm * 1e-3, args.error_mrad * 1e-3, args.offset_mrad * 1e-3)
-    truth = apply_errors(model, errors)
+    if args.kit:   # the truth is the assembly built from the kit's instances
+        from .kits import kit_truth
+        truth, truth_urdf, size = kit_truth(args)
+    else:
+        layout = robot_layout(args, model, offsets=args.offset_mrad > 0)
+        truth = apply_errors(model, random_errors(layout, rng, args.error_mm * 1e-3, args.error_mrad * 1e-3,
+                                                  args.offset_mrad * 1e-3))
+        size = layout.size
 
     def measure_at(values):
         data = simulate_measurements(truth, values, rng, measure, args.noise_mm * 1e-3, args.noise_mrad * 1e-3)
@@ -157,12 +152,12 @@ def run_simulate(args) -> int:
         outputs[args.validation_out] = measure_at(random_configurations(model, args.validation_poses, rng))
     texts = [(path, csv_text(measurements)) for path, measurements in outputs.items()]
     if args.truth_out:
-        texts.append((args.truth_out, export_urdf(model, truth, layout)))
+        texts.append((args.truth_out, truth_urdf if args.kit else export_urdf(model, truth, layout)))
     write_all_atomic(texts)
     stats = evaluate(model, data if device is None else data.transformed(np.linalg.inv(device)), measure)
     where = "the robot's root frame" if device is None else "the device frame given"
     print(f"simulated {len(data)} {measure} measurements of {', '.join(model.frames)} on {model.name} "
-          f"({layout.size} error parameters) in {where}; nominal model RMS error {_millimetres(stats.rms_position_m)}")
+          f"({size} error parameters) in {where}; nominal model RMS error {_millimetres(stats.rms_position_m)}")
     print("wrote " + ", ".join(str(p) for p in [*outputs, args.truth_out] if p))
     return 0
 
@@ -339,17 +334,18 @@ def run_demo_command(args) -> int:
     return 0
 
 
-def _planning(name: str):
-    """A planning command, imported when it runs (it needs modules the others do not)."""
+def _later(module: str, name: str):
+    """A command of a ``cli`` module imported when it runs (it needs modules the others do not)."""
     def run(args) -> int:
-        from . import planning
-        return getattr(planning, name)(args)
+        return getattr(importlib.import_module(f"{__package__}.{module}"), name)(args)
     return run
 
 
-COMMANDS = {"aim2urdf": run_aim2urdf, "simulate": run_simulate, "calibrate": run_calibrate, "evaluate": run_evaluate,
-            "view": run_view, "demo": run_demo_command, "frames": run_frames,
-            "select-poses": _planning("run_select_poses"), "score-poses": _planning("run_score_poses")}
+COMMANDS = {"aim2urdf": _later("kits", "run_aim2urdf"), "simulate": run_simulate, "calibrate": run_calibrate,
+            "evaluate": run_evaluate, "view": run_view, "demo": run_demo_command, "frames": run_frames,
+            "select-poses": _later("planning", "run_select_poses"),
+            "score-poses": _later("planning", "run_score_poses"),
+            "calibrate-kit": _later("kits", "run_calibrate_kit"), "simulate-kit": _later("kits", "run_simulate_kit")}
 
 
 # library messages name parameters; on the command line they are these flags

@@ -39,6 +39,13 @@ EPILOG_FRAMES = """examples:
   modcal frames ur10                      # which name to give --tool
   modcal frames examples/paper_figure5.yaml
 """
+EPILOG_CALIBRATE_KIT = """examples:
+  modcal simulate-kit examples/kit/order1.yaml examples/kit/order2.yaml -o truth_kit.yaml
+  modcal simulate examples/kit/order1.yaml --kit truth_kit.yaml --tool c2_ee --poses 25 \\
+      --device-frame 1,0.5,0,0,0,2 -o order1.csv
+  modcal calibrate-kit --assembly examples/kit/order1.yaml order1.csv --assembly ... -o kit.yaml --report kit.json
+  modcal aim2urdf examples/kit/order9.yaml --kit kit.yaml -o order9.urdf   # warns when not predictable
+"""
 EPILOG_EVALUATE = """examples:
   modcal evaluate truth.urdf valid.csv --tool tool0                        # data in the robot's root frame
   modcal evaluate calibrated.urdf valid.csv --tool tool0 --registration report.json --json
@@ -130,6 +137,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_select_poses_command(commands)
     _add_score_poses_command(commands)
     _add_frames_command(commands)
+    _add_kit_commands(commands)
     return parser
 
 
@@ -139,6 +147,9 @@ def _add_aim2urdf_command(commands) -> None:
     aim.add_argument("aim", metavar="AIM.yaml", help="assembly incidence matrix (YAML or JSON, see README)")
     aim.add_argument("-o", "--output", required=True, metavar="URDF", help="URDF file to write")
     aim.add_argument("--catalog", metavar="DIR", help="module catalog folder (default: the packaged one)")
+    aim.add_argument("--kit", metavar="KIT.yaml",
+                     help="apply the instance errors of a kit calibration (modules and connectors by serial); "
+                          "warns when the kit cannot predict this assembly")
 
 
 def _add_simulate_command(commands) -> None:
@@ -162,6 +173,9 @@ def _add_simulate_command(commands) -> None:
     sim.add_argument("--device-frame", metavar="X,Y,Z,ROLL,PITCH,YAW",
                      help="record the data in a device frame placed so in the robot's root frame (m, rad; URDF rpy); "
                           "default: the root frame itself")
+    sim.add_argument("--kit", metavar="KIT.yaml",
+                     help="ROBOT is an AIM with serials: the truth is it built from this kit's instances (no other "
+                          "errors are drawn)")
     sim.add_argument("--truth-out", metavar="URDF", help="write the true (perturbed) robot as URDF here")
     sim.add_argument("--validation-poses", type=int, default=0, metavar="M",
                      help="also simulate M held-out configurations (needs --validation-out)")
@@ -306,3 +320,35 @@ def _add_frames_command(commands) -> None:
                         help="module catalog folder for AIM files (default: the packaged one)")
     frames.add_argument("--package-dir", action="append", default=None, metavar="DIR",
                         help="folder to resolve package:// URIs in (repeatable)")
+
+
+def _add_kit_commands(commands) -> None:
+    fit = commands.add_parser("calibrate-kit", help="fit the errors of module and connector instances to the "
+                              "measurements of several assemblies of them", epilog=EPILOG_CALIBRATE_KIT,
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
+    fit.add_argument("--assembly", action="append", nargs="+", required=True, metavar="FILE",
+                     help="AIM.yaml DATA.csv [VALID.csv]: an assembly with serials and its measurements of the leaf "
+                          "end-effector frames (in its own device frame); repeat per assembly")
+    fit.add_argument("--kit", metavar="KIT.yaml", help="start from this kit (its covariance adds what it knew)")
+    fit.add_argument("--catalog", metavar="DIR", help="module catalog folder (default: the packaged one)")
+    fit.add_argument("--measure", choices=("pose", "position"), default=None,
+                     help="full poses or positions only (default: what the data hold)")
+    _add_noise_arguments(fit, "weights the residuals")
+    _add_data_unit_arguments(fit)
+    fit.add_argument("--max-iterations", type=int, default=50, metavar="N", help="iteration limit (default 50)")
+    fit.add_argument("--max-std", type=float, default=0.005, metavar="S",
+                     help="leave free the combinations the data determine no better than S (m or rad; default 0.005)")
+    fit.add_argument("-o", "--output", required=True, metavar="KIT.yaml", help="calibrated kit to write")
+    fit.add_argument("--report", metavar="JSON", help="report to write (JSON)")
+    sim = commands.add_parser("simulate-kit", help="draw a random true kit for the serials of some assemblies",
+                              epilog=EPILOG_CALIBRATE_KIT, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sim.add_argument("aim", nargs="+", metavar="AIM.yaml", help="assemblies whose serials get errors")
+    sim.add_argument("--catalog", metavar="DIR", help="module catalog folder (default: the packaged one)")
+    sim.add_argument("--seed", type=_seed, default=0, metavar="S", help="random seed, an integer >= 0 (default 0)")
+    sim.add_argument("--error-mm", type=float, default=1.0, metavar="E",
+                     help="std of the socket and connector translation errors in mm (default 1)")
+    sim.add_argument("--error-mrad", type=float, default=1.0, metavar="E",
+                     help="std of the socket and connector rotation errors in mrad (default 1)")
+    sim.add_argument("--offset-mrad", type=float, default=1.0, metavar="E",
+                     help="std of the joint offsets in mrad (default 1)")
+    sim.add_argument("-o", "--output", required=True, metavar="KIT.yaml", help="kit file to write")

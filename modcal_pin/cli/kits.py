@@ -1,0 +1,165 @@
+"""The assembly and kit commands: ``aim2urdf`` (with ``--kit``), ``calibrate-kit``, ``simulate-kit``,
+and the truth of ``simulate --kit`` (imported when one of them runs)."""
+
+from __future__ import annotations
+
+import json
+import logging
+
+import numpy as np
+
+from ..assembly.aim_files import load_assembly
+from ..assembly.catalog import load_catalog
+from ..assembly.compiler import aim_to_urdf
+from ..exceptions import ModcalError
+from ..files import refuse_overwriting_inputs, write_all_atomic
+from ..kit.compile import TYPICAL_ERROR, compile_with_kit, predictability
+from ..kit.fit import KitCalibration, KitLayout, calibrate_kit
+from ..kit.kit_file import Kit, kit_yaml, read_kit
+from ..kit.simulate import random_kit
+from ..loading import from_urdf_text
+from .inputs import input_files, read_data
+
+log = logging.getLogger("modcal_pin.cli")
+
+
+def _with_file(path: str, action):
+    """``action()``, with errors of the assembly file named by it."""
+    try:
+        return action()
+    except ModcalError as err:
+        message = str(err)
+        raise type(err)(message if message.startswith(str(path)) else f"{path}: {message}") from None
+
+
+def _compiled(aim: str, catalog_dir, kit: Kit):
+    catalog = load_catalog(catalog_dir)
+    return _with_file(aim, lambda: compile_with_kit(load_assembly(aim), catalog, kit))
+
+
+def run_aim2urdf(args) -> int:
+    refuse_overwriting_inputs([args.output], input_files(args, "aim", "kit"))
+    if not args.kit:
+        compiled = aim_to_urdf(args.aim, args.catalog)
+    else:
+        kit = read_kit(args.kit)
+        compiled, kit_assembly = _compiled(args.aim, args.catalog, kit)
+        _warn_if_unpredictable(kit, kit_assembly)
+    write_all_atomic([(args.output, compiled.urdf)])
+    print(f"{compiled.assembly.name}: {len(compiled.links)} modules, {len(compiled.movable_joints)} movable joints "
+          f"({', '.join(compiled.movable_joints)}); end-effector frames: {', '.join(compiled.leaf_frames)}"
+          + (f"; instance errors of {args.kit}" if args.kit else ""))
+    print(f"wrote {args.output}")
+    return 0
+
+
+def _warn_if_unpredictable(kit: Kit, kit_assembly) -> None:
+    found = predictability(kit, kit_assembly)
+    name = kit_assembly.assembly.name
+    if found.predictable:
+        if found.std_m is not None:
+            log.info("%s is predictable from the kit: predicted position std %.4f mm", name, found.std_m * 1e3)
+        return
+    unseen = f" ({len(found.unseen)} parameters of instances or sockets the kit never measured)" if found.unseen \
+        else ""
+    log.warning(f"{name} is not predictable from the kit: {found.free} free direction(s) of the instance errors"
+                f"{unseen} move its measured frames by up to {found.largest_m * 1e3:.3g} mm for "
+                f"{TYPICAL_ERROR * 1e3:g} mm / {TYPICAL_ERROR * 1e3:g} mrad of error; measure it, or assemblies that "
+                "pair these instances differently, and calibrate the kit again")
+
+
+def kit_truth(args):
+    """``simulate --kit``: the assembly ROBOT built from the kit's instances, its URDF, and the
+    number of instance parameters it uses."""
+    if not str(args.robot).lower().endswith((".yaml", ".yml", ".json")):
+        raise ModcalError(f"--kit needs ROBOT to be an AIM assembly file with serials; {args.robot!r} is not one")
+    kit = read_kit(args.kit)
+    compiled, kit_assembly = _compiled(args.robot, args.catalog, kit)
+    frames = ",".join(args.tool) if args.tool else None
+    truth = from_urdf_text(compiled.urdf, frames, args.package_dir, source=str(args.robot))
+    return truth, compiled.urdf, KitLayout.of([kit_assembly]).size
+
+
+def run_simulate_kit(args) -> int:
+    refuse_overwriting_inputs([args.output], input_files(args) + list(args.aim))
+    catalog = load_catalog(args.catalog)
+    types: dict[str, str] = {}
+    for path in args.aim:
+        assembly = _with_file(path, lambda path=path: load_assembly(path))
+        pairs = list(zip(assembly.module_serials, assembly.module_types)) + \
+            list(zip(assembly.joint_serials, assembly.joint_types))
+        for serial, kind in pairs:
+            if serial is None:
+                continue
+            if types.get(serial, kind) != kind:
+                raise ModcalError(f"{path}: serial {serial!r} is a {kind} here but a {types[serial]} in another "
+                                  "assembly; one serial is one physical instance")
+            types[serial] = kind
+    if not types:
+        raise ModcalError("the assemblies name no serials; give modules and connectors a 'serial' (docs/kit.md)")
+    kit = random_kit(types, catalog, np.random.default_rng(args.seed), args.error_mm * 1e-3, args.error_mrad * 1e-3,
+                     args.offset_mrad * 1e-3)
+    write_all_atomic([(args.output, kit_yaml(kit, f"a random kit (seed {args.seed}): {args.error_mm:g} mm / "
+                                                  f"{args.error_mrad:g} mrad sockets and connectors, "
+                                                  f"{args.offset_mrad:g} mrad joint offsets"))])
+    print(f"drew the errors of {len(kit.modules)} modules and {len(kit.connectors)} connectors; wrote {args.output}")
+    return 0
+
+
+def run_calibrate_kit(args) -> int:
+    inputs = [path for entry in args.assembly for path in entry] + [args.kit]
+    refuse_overwriting_inputs([args.output, args.report], input_files(args) + inputs)
+    start = read_kit(args.kit) if args.kit else Kit()
+    entries = []
+    for entry in args.assembly:
+        if len(entry) not in (2, 3):
+            raise ModcalError(f"--assembly {' '.join(entry)}: give AIM.yaml DATA.csv [VALID.csv]")
+        compiled, kit_assembly = _compiled(entry[0], args.catalog, Kit())
+        model = from_urdf_text(compiled.urdf, list(compiled.leaf_frames), source=entry[0])
+        data = read_data(args, entry[1], model)
+        held_out = read_data(args, entry[2], model) if len(entry) == 3 else None
+        entries.append((kit_assembly, data, held_out))
+    measure = args.measure or entries[0][1].measure
+    result = calibrate_kit([(k, d.as_measure(measure), h.as_measure(measure) if h else None) for k, d, h in entries],
+                           measure, noise_m=args.noise_mm * 1e-3, noise_rad=args.noise_mrad * 1e-3, start=start,
+                           max_iterations=args.max_iterations, max_std=args.max_std)
+    texts = [(args.output, kit_yaml(result.kit, f"calibrated from {len(entries)} assemblies"))]
+    if args.report:
+        texts.append((args.report, json.dumps(kit_report(result), indent=2) + "\n"))
+    write_all_atomic(texts)
+    _print_kit(result)
+    print("wrote " + ", ".join(p for p in (args.output, args.report) if p))
+    return 0
+
+
+def _print_kit(result: KitCalibration) -> None:
+    print(f"kit: {result.n_identifiable} of {result.layout.size} instance parameters identifiable, "
+          f"{len(result.unidentifiable)} free combinations; {result.iterations} iterations, "
+          f"{'converged' if result.converged else 'NOT converged'} ({result.stop_reason})")
+    for fit in result.assemblies:
+        line = (f"  {fit.name}: RMS position {fit.before.rms_position_m * 1e3:.4f} -> "
+                f"{fit.after.rms_position_m * 1e3:.4f} mm")
+        if fit.validation is not None:
+            line += (f"; validation {fit.validation[0].rms_position_m * 1e3:.4f} -> "
+                     f"{fit.validation[1].rms_position_m * 1e3:.4f} mm")
+        print(line)
+    states = list(result.sockets.values())
+    print(f"  instance sockets: {states.count('calibrated')} calibrated in full, {states.count('partly')} in "
+          f"combinations with their neighbours only, {states.count('not')} not at all (the report's 'sockets')")
+
+
+def kit_report(result: KitCalibration) -> dict:
+    """The calibrate-kit report: per-assembly fit and validation, identifiable count, free
+    combinations in instance terms, and per instance socket whether the data calibrated it."""
+    assemblies = []
+    for fit in result.assemblies:
+        entry = {"name": fit.name, "registration": fit.registration.tolist(),
+                 "calibration": {"before": fit.before.as_dict(), "after": fit.after.as_dict()}}
+        if fit.validation is not None:
+            entry["validation"] = {"before": fit.validation[0].as_dict(), "after": fit.validation[1].as_dict()}
+        assemblies.append(entry)
+    return {"n_parameters": result.layout.size, "n_identifiable": result.n_identifiable,
+            "iterations": result.iterations, "converged": result.converged, "stop_reason": result.stop_reason,
+            "sigma_scale": result.sigma_scale, "assemblies": assemblies,
+            "unidentifiable": [c.text for c in result.unidentifiable], "sockets": result.sockets,
+            "units": "SI: m and rad; registration is T_device_base of each assembly's base module"}

@@ -1,0 +1,1 @@
+"""Module-level calibration: the errors of physical module and connector instances (a kit)."""

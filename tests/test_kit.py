@@ -1,0 +1,172 @@
+"""Module-level calibration: serials in the AIM, the kit file, the kit kinematics (against the
+compiler's URDF, finite differences and Pinocchio), locality, and the kit fit."""
+
+import numpy as np
+import pytest
+
+from modcal_pin.assembly.aim_files import load_assembly
+from modcal_pin.assembly.catalog import load_catalog
+from modcal_pin.assembly.compiler import compile_assembly
+from modcal_pin.exceptions import InvalidValueError, ModcalError
+from modcal_pin.kit.chain import KitAssembly, urdf_origins
+from modcal_pin.kit.compile import compile_with_kit, predictability
+from modcal_pin.kit.fit import KitLayout, calibrate_kit, parameter_key
+from modcal_pin.kit.kit_file import Kit, kit_from_mapping, kit_yaml
+from modcal_pin.kit.simulate import random_kit
+from modcal_pin.loading import from_urdf_text
+from modcal_pin.spatial import exp6, log6, log6_many
+from modcal_pin.yaml_files import load_yaml
+
+CATALOG = load_catalog()
+# a parent-driven revolute joint, a child-driven one (the module mounted the other way round), a
+# fixed joint and a prismatic one
+MIXED = {"name": "mixed", "modules": {"r0": {"type": "Lr1", "serial": "R-1"}, "c0": {"type": "Lc1", "serial": "C-1"},
+                                      "r1": {"type": "Lr1", "serial": "R-2"}, "p0": {"type": "Lp2", "serial": "P-1"},
+                                      "c1": {"type": "Lc2", "serial": "C-2"}},
+         "connections": [{"name": "j1", "type": "Jr1", "serial": "J-1", "ports": {"r0": "(z,x)", "c0": "(-z,x)"}},
+                         {"name": "j2", "type": "Jr1", "serial": "J-2", "ports": {"c0": "(y,z)", "r1": "(z,x)"}},
+                         {"name": "v1", "type": "Jv2", "serial": "V-1", "ports": {"r1": "(-z,y)", "p0": "(-x,z)"}},
+                         {"name": "s1", "type": "Jp3", "serial": "S-1", "ports": {"p0": "(z,x)", "c1": "(-z,x)"}}]}
+
+
+def kit_assembly(aim=MIXED):
+    compiled = compile_assembly(load_assembly(aim), CATALOG)
+    return compiled, KitAssembly(compiled, CATALOG)
+
+
+def random_values(ka, n, seed=0):
+    rng = np.random.default_rng(seed)
+    return np.column_stack([rng.uniform(0.0, 0.2, n) if d.kind == "prismatic" else rng.uniform(-3, 3, n)
+                            for d in ka.dyads if d.kind != "fixed"])
+
+
+def test_serials_in_both_aim_forms_and_their_errors():
+    a = load_assembly(MIXED)
+    assert a.module_serials == ("R-1", "C-1", "R-2", "P-1", "C-2") and a.joint_serials[1] == "J-2"
+    matrix = load_assembly(a.to_mapping("matrix"))
+    assert matrix.module_serials == a.module_serials and matrix.joint_serials == a.joint_serials
+    assert load_assembly(a.to_mapping("keyed")).module_serials == a.module_serials
+    twice = {**MIXED, "modules": {**MIXED["modules"], "c1": {"type": "Lc2", "serial": "R-1"}}}
+    with pytest.raises(InvalidValueError, match="serial 'R-1' is used twice"):
+        load_assembly(twice)
+    with pytest.raises(InvalidValueError, match="unknown keys \\['serail'\\]"):
+        load_assembly({**MIXED, "modules": {**MIXED["modules"], "c1": {"type": "Lc2", "serail": "X"}}})
+    wrong = Kit(modules={"R-1": ("Lc1", {}, 0.0)})
+    with pytest.raises(InvalidValueError, match="serial 'R-1' is a Lr1 .* but a Lc1 in the kit"):
+        compile_with_kit(a, CATALOG, wrong)
+
+
+def test_nominal_kit_kinematics_are_the_compiled_urdf():
+    compiled, ka = kit_assembly()
+    model = from_urdf_text(compiled.urdf, list(compiled.leaf_frames))
+    values = random_values(ka, 20)
+    assert np.abs(ka.module_poses(Kit(), values)[ka.leaves[0]] - model.frame_placements(values)).max() < 1e-12
+    assert [d.driver for d in ka.dyads] == ["parent", "child", None, "parent"]
+
+
+def perturbed(kit: Kit, key, k: int, h: float) -> Kit:
+    modules = {s: (t, {f: v.copy() for f, v in so.items()}, o) for s, (t, so, o) in kit.modules.items()}
+    connectors = {s: (t, e.copy()) for s, (t, e) in kit.connectors.items()}
+    step = np.zeros(6)
+    step[k] = h
+    if key[0] == "socket":
+        modules[key[1]][1][key[2]] = log6(exp6(modules[key[1]][1][key[2]]) @ exp6(step))
+    elif key[0] == "offset":
+        t, so, o = modules[key[1]]
+        modules[key[1]] = (t, so, o + h)
+    else:
+        connectors[key[1]] = (connectors[key[1]][0], log6(exp6(connectors[key[1]][1]) @ exp6(step)))
+    return Kit(modules, connectors)
+
+
+def test_kit_jacobian_against_finite_differences():
+    compiled, ka = kit_assembly()
+    kit = random_kit(ka.types(), CATALOG, np.random.default_rng(1), 2e-3, 2e-3, 2e-3)
+    layout = KitLayout.of([ka])
+    values = random_values(ka, 6)
+    leaf = ka.leaves[0]
+    J = ka.jacobian(kit, values, leaf, layout.columns)
+    T = ka.module_poses(kit, values)[leaf]
+    h = 1e-6
+    for key, c in layout.columns.items():
+        for k in range(1 if key[0] == "offset" else 6):
+            moved = ka.module_poses(perturbed(kit, key, k, h), values)[leaf]
+            fd = log6_many(np.linalg.inv(T) @ moved) / h
+            assert np.abs(fd - J[:, :, c + k]).max() < 1e-6 * max(1.0, np.abs(J[:, :, c + k]).max()), key
+
+
+def test_kit_urdf_reproduces_the_kit_kinematics_and_a_zero_kit_the_nominal_urdf():
+    compiled, ka = kit_assembly()
+    assert compile_with_kit(compiled.assembly, CATALOG, Kit())[0].urdf == compiled.urdf
+    zero = Kit(modules={"R-1": ("Lr1", {"+z": np.zeros(6)}, 0.0)})
+    assert compile_with_kit(compiled.assembly, CATALOG, zero)[0].urdf == compiled.urdf
+    kit = random_kit(ka.types(), CATALOG, np.random.default_rng(2))
+    urdf = compile_with_kit(compiled.assembly, CATALOG, kit)[0].urdf
+    model = from_urdf_text(urdf, list(compiled.leaf_frames))
+    values = random_values(ka, 30, seed=3)
+    assert np.abs(model.frame_placements(values) - ka.module_poses(kit, values)[ka.leaves[0]]).max() < 1e-12
+
+
+@pytest.mark.parametrize("serial, face, moved", [
+    ("R-1", "+z", {"j1"}),                       # the parent's side of a joint: that joint only
+    ("R-2", "-z", {"v1"}),                       # either side of a fixed joint: that joint only
+    ("P-1", "-x", {"v1"}),
+    ("C-1", "-z", {"j2"}),                       # the child's side of a moving joint: between the axis and the
+    ("C-2", "-z", {"c1_ee_joint"}),              # child's frame, so the child's outgoing origins carry it
+])
+def test_one_socket_error_moves_only_what_it_touches(serial, face, moved):
+    compiled, ka = kit_assembly()
+    kind = dict(zip(compiled.assembly.module_serials, compiled.assembly.module_types))[serial]
+    kit = Kit(modules={serial: (kind, {face: np.array([1e-3, -2e-3, 5e-4, 1e-3, 2e-3, -1e-3])}, 0.0)})
+    assert set(urdf_origins(ka, kit)) == moved
+
+
+def test_kit_file_round_trip_and_bad_files():
+    compiled, ka = kit_assembly()
+    kit = random_kit(ka.types(), CATALOG, np.random.default_rng(4))
+    back = kit_from_mapping(load_yaml(kit_yaml(kit)))
+    for serial, (kind, sockets, offset) in kit.modules.items():
+        assert back.modules[serial][0] == kind and back.joint_offset(serial) == offset
+        for face, twist in sockets.items():
+            assert np.array_equal(back.socket_error(serial, face), twist)
+    assert all(np.array_equal(back.connector_error(s), e) for s, (_, e) in kit.connectors.items())
+    for bad, message in (({"modules": {}}, "kit_calibration: 1"),
+                         ({"kit_calibration": 1, "modules": {"R-1": {"type": "Lr1", "sockets": {"+w": [0] * 6}}}},
+                          "socket face '\\+w'"),
+                         ({"kit_calibration": 1, "connectors": {"J-1": {"type": "Jr1", "error": [0, 0]}}},
+                          "six numbers"),
+                         ({"kit_calibration": 1, "modules": {"X": {"type": "Lr1"}},
+                           "connectors": {"X": {"type": "Jr1"}}}, "both a module and a connector")):
+        with pytest.raises(ModcalError, match=message):
+            kit_from_mapping(bad)
+    assert parameter_key("R-1.2.+z.rx") == ("socket", "R-1.2", "+z") and parameter_key("J.dx") == ("connector", "J")
+
+
+def test_one_assembly_is_the_per_assembly_calibration(tmp_path):
+    """The paper's case: one assembly's kit fit identifies as many parameters as calibrate does."""
+    from modcal_pin import IdentifyOptions, error_layout, identify, simulate_measurements
+
+    compiled, ka = kit_assembly()
+    truth_kit = random_kit(ka.types(), CATALOG, np.random.default_rng(5))
+    truth = from_urdf_text(compile_with_kit(compiled.assembly, CATALOG, truth_kit)[0].urdf,
+                           list(compiled.leaf_frames))
+    rng = np.random.default_rng(6)
+    data = simulate_measurements(truth, random_values(ka, 40, seed=7), rng, "pose", 5e-5, 1e-4)
+    data = data.transformed(exp6(np.array([0.3, -0.2, 0.1, 0.5, -1.0, 2.0])))
+    kit_fit = calibrate_kit([(ka, data, None)], "pose", max_std=0.0)
+    nominal = from_urdf_text(compiled.urdf, list(compiled.leaf_frames))
+    per_assembly = identify(nominal, data, error_layout(nominal, offsets=True, tool=True),
+                            IdentifyOptions(noise_m=5e-5, noise_rad=1e-4, max_std=0.0), known_marker=True)
+    assert kit_fit.n_identifiable == per_assembly.n_identifiable - 6
+    assert kit_fit.assemblies[0].after.rms_position_m == pytest.approx(per_assembly.after.rms_position_m, rel=0.02)
+
+
+def test_a_kit_knows_when_it_cannot_predict_an_assembly():
+    compiled, ka = kit_assembly()
+    fitted = KitLayout.of([ka])
+    other = {**MIXED, "modules": {**MIXED["modules"], "c1": {"type": "Lc2", "serial": "C-9"}}}
+    _, unseen = kit_assembly(other)
+    known = Kit(std={name: 1e-4 for name in fitted.names})
+    assert predictability(known, ka).predictable
+    found = predictability(known, unseen)
+    assert not found.predictable and found.unseen and found.largest_m > 1e-4
