@@ -138,7 +138,7 @@ API = {
         ["bad.yaml", "'base' is given twice", "line"]),
     "aim: 'prots' typo": (
         lambda t, g: load_assembly(file(t, "bad.yaml", KEYED.replace("type: Jr1, ports:", "type: Jr1, prots:"))),
-        ["bad.yaml", "connection 1", "unknown keys ['prots']", "allowed: ['name', 'ports', 'type']"]),
+        ["bad.yaml", "connection 1", "unknown keys ['prots']", "allowed: ['name', 'ports', 'serial', 'type']"]),
     "aim: unknown top-level key": (lambda t, g: load_assembly(file(t, "bad.yaml", SCARA.replace("links:", "linkz:"))),
                                    ["bad.yaml", "linkz", "allowed"]),
     "aim: port not perpendicular": (

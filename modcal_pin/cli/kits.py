@@ -107,7 +107,7 @@ def run_simulate_kit(args) -> int:
 
 
 def run_calibrate_kit(args) -> int:
-    inputs = [path for entry in args.assembly for path in entry] + [args.kit]
+    inputs = [path for entry in args.assembly for path in entry] + [args.kit] + list(args.suggest)
     refuse_overwriting_inputs([args.output, args.report], input_files(args) + inputs)
     start = read_kit(args.kit) if args.kit else Kit()
     entries = []
@@ -123,13 +123,31 @@ def run_calibrate_kit(args) -> int:
     result = calibrate_kit([(k, d.as_measure(measure), h.as_measure(measure) if h else None) for k, d, h in entries],
                            measure, noise_m=args.noise_mm * 1e-3, noise_rad=args.noise_mrad * 1e-3, start=start,
                            max_iterations=args.max_iterations, max_std=args.max_std)
+    suggestions = _suggestions(result.kit, args.suggest, args.catalog)
     texts = [(args.output, kit_yaml(result.kit, f"calibrated from {len(entries)} assemblies"))]
     if args.report:
-        texts.append((args.report, json.dumps(kit_report(result), indent=2) + "\n"))
+        report = {**kit_report(result), "suggestions": suggestions}
+        texts.append((args.report, json.dumps(report, indent=2) + "\n"))
     write_all_atomic(texts)
     _print_kit(result)
+    if suggestions:
+        best = suggestions[0]
+        print(f"  measure next: {best['assembly']} ({best['free_directions']} of the free combinations move its "
+              f"measured frames by up to {best['largest_mm']:.3g} mm for 1 mm / 1 mrad)")
     print("wrote " + ", ".join(p for p in (args.output, args.report) if p))
     return 0
+
+
+def _suggestions(kit: Kit, paths, catalog_dir) -> list[dict]:
+    """Candidate assemblies ranked by how many of the kit's free combinations their measured frames
+    would show (what measuring them would determine), most first."""
+    out = []
+    for path in paths:
+        _, kit_assembly = _compiled(path, catalog_dir, kit)
+        found = predictability(kit, kit_assembly)
+        out.append({"assembly": str(path), "free_directions": found.free, "largest_mm": found.largest_m * 1e3,
+                    "unseen_parameters": len(found.unseen)})
+    return sorted(out, key=lambda s: (-s["free_directions"], -s["largest_mm"]))
 
 
 def _print_kit(result: KitCalibration) -> None:
@@ -144,8 +162,9 @@ def _print_kit(result: KitCalibration) -> None:
                      f"{fit.validation[1].rms_position_m * 1e3:.4f} mm")
         print(line)
     states = list(result.sockets.values())
-    print(f"  instance sockets: {states.count('calibrated')} calibrated in full, {states.count('partly')} in "
-          f"combinations with their neighbours only, {states.count('not')} not at all (the report's 'sockets')")
+    print(f"  instance sockets: {states.count('calibrated')} calibrated component by component, "
+          f"{states.count('partly')} in combinations with other parameters, {states.count('not')} not at all "
+          "(the report's 'sockets')")
 
 
 def kit_report(result: KitCalibration) -> dict:

@@ -338,6 +338,9 @@ def _add_kit_commands(commands) -> None:
     fit.add_argument("--max-iterations", type=int, default=50, metavar="N", help="iteration limit (default 50)")
     fit.add_argument("--max-std", type=float, default=0.005, metavar="S",
                      help="leave free the combinations the data determine no better than S (m or rad; default 0.005)")
+    fit.add_argument("--suggest", nargs="+", default=[], metavar="AIM.yaml",
+                     help="candidate assemblies of the same instances: say which, measured next, would determine "
+                          "the most combinations the kit leaves free")
     fit.add_argument("-o", "--output", required=True, metavar="KIT.yaml", help="calibrated kit to write")
     fit.add_argument("--report", metavar="JSON", help="report to write (JSON)")
     sim = commands.add_parser("simulate-kit", help="draw a random true kit for the serials of some assemblies",

@@ -122,7 +122,8 @@ class AssemblyFit:
 class KitCalibration:
     """The calibrated ``kit`` (values, std, identified flags, free directions, covariance) and how
     the fit went; ``sockets`` says per instance socket (``serial face``) whether the data calibrated
-    all, some or none of its components."""
+    each of its components on its own (``calibrated``), some only in combinations with other
+    parameters (``partly``), or none at all (``not``)."""
 
     kit: Kit
     layout: KitLayout
@@ -305,10 +306,12 @@ def _result(problem, entries, kit, G, G0, summary, sub, y, A, start) -> KitCalib
             validation = (_stats(problem, ka, start, held_out, g0), _stats(problem, ka, kit, held_out, g))
         fits.append(AssemblyFit(ka.assembly.name, g, _stats(problem, ka, start, data, g0),
                                 _stats(problem, ka, kit, data, g), validation))
+    seen = np.linalg.norm(sub.basis[:n_kit], axis=1) > 1e-6   # in some identified combination
     sockets = {}
     for key, c in layout.columns.items():
         if key[0] == "socket":
             flags = identified[c:c + 6]
-            sockets[f"{key[1]} {key[2]}"] = "calibrated" if flags.all() else "partly" if flags.any() else "not"
+            sockets[f"{key[1]} {key[2]}"] = "calibrated" if flags.all() else \
+                "partly" if seen[c:c + 6].any() else "not"
     return KitCalibration(calibrated, layout, tuple(fits), len(sub.robot_singular_values),
                           null_space_combinations(null, names), sockets, sigma_scale=float(np.sqrt(sigma2)), **summary)
