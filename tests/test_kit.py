@@ -170,3 +170,40 @@ def test_a_kit_knows_when_it_cannot_predict_an_assembly():
     assert predictability(known, ka).predictable
     found = predictability(known, unseen)
     assert not found.predictable and found.unseen and found.largest_m > 1e-4
+
+
+def test_kit_fit_refuses_what_cannot_be_one_kit(tmp_path, capsys):
+    from modcal_pin.cli import main
+
+    compiled, ka = kit_assembly()
+    data = None
+    clash = {**MIXED, "modules": {**MIXED["modules"], "c1": {"type": "Lc2", "serial": "J-1"}}}
+    other = KitAssembly(compile_assembly(load_assembly({**clash, "connections": [
+        {**c, "serial": f"{c['serial']}x"} for c in MIXED["connections"]]}), CATALOG), CATALOG)
+    with pytest.raises(InvalidValueError, match="serial 'J-1' is a Lc2 .* but a Jr1"):
+        calibrate_kit([(ka, data, None), (other, data, None)])
+    unnamed = {**MIXED, "modules": {**MIXED["modules"], "c1": "Lc2"}}
+    with pytest.raises(InvalidValueError, match="c1 have no serial"):
+        KitAssembly(compile_assembly(load_assembly(unnamed), CATALOG), CATALOG)
+    aim = tmp_path / "a.yaml"
+    aim.write_text("name: a\nmodules: {base: Lr1}\n")
+    code = main(["calibrate-kit", "--assembly", str(aim), "-o", str(tmp_path / "k.yaml")])
+    err = capsys.readouterr().err
+    assert code == 1 and "--assembly" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "k.yaml").exists()
+
+
+def test_kit_fit_reports_validation(tmp_path):
+    from modcal_pin import simulate_measurements
+
+    compiled, ka = kit_assembly()
+    truth_kit = random_kit(ka.types(), CATALOG, np.random.default_rng(8))
+    truth = from_urdf_text(compile_with_kit(compiled.assembly, CATALOG, truth_kit)[0].urdf,
+                           list(compiled.leaf_frames))
+    rng = np.random.default_rng(9)
+    fit, valid = (simulate_measurements(truth, random_values(ka, n, seed=s), rng, "position", 5e-5)
+                  for n, s in ((40, 10), (30, 11)))
+    result = calibrate_kit([(ka, fit, valid)], "position")
+    before, after = result.assemblies[0].validation
+    assert after.rms_position_m < 0.2 * before.rms_position_m and after.rms_position_m < 3e-4
+    assert set(result.sockets.values()) <= {"calibrated", "partly", "not"}

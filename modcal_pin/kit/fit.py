@@ -170,8 +170,7 @@ class _Problem:
             J = np.zeros((len(data), 6, self.n))
             for i, leaf in enumerate(ka.leaves):
                 rows = leaf_of == i
-                J[rows, :, :self.layout.size] = ka.jacobian(kit, values[rows], leaf, self.layout.columns)[
-                    :, :, :self.layout.size] if self.layout.size else 0.0
+                J[rows, :, :self.layout.size] = ka.jacobian(kit, values[rows], leaf, self.layout.columns)
             start = self.layout.size + 6 * a
             J[:, :, start:start + 6] = adjoint(np.linalg.inv(M))
             if self.measure == "position":
@@ -206,6 +205,8 @@ def calibrate_kit(entries, measure: str = "pose", *, noise_m: float = 5e-5, nois
                                         "in the kit or another assembly; one serial is one physical instance")
             types[serial] = kind
     layout = KitLayout.of([ka for ka, _, _ in entries], start.covariance[0] if start.covariance else ())
+    if not layout.size:
+        raise InvalidValueError("the assemblies have no joints, so nothing of their instances can be calibrated")
     for key in layout.keys:
         types.setdefault(key[1], start.type_of(key[1]) or "")
     problem = _Problem(entries, layout, measure, noise_m, noise_rad, _prior(start, layout))
@@ -244,19 +245,27 @@ def _stats(problem: _Problem, ka, kit, data, G) -> ErrorStats:
     return error_stats(pred, data, problem.measure)
 
 
-def _iterate(problem: _Problem, kit: Kit, G, types, max_iterations, max_std, rank_rtol):
+def _subspace(problem: _Problem, A: np.ndarray, cost: float, max_std: float, rank_rtol: float):
+    """The identifiable subspace at a point, registrations first, without the directions determined no
+    better than ``max_std`` at the residuals' own noise level."""
     registration = np.zeros(problem.n, bool)
     registration[problem.layout.size:] = True
     free = np.ones(problem.n, bool)
+    numeric = registration_first(A, registration, free, rank_rtol)
+    if not max_std:
+        return numeric
+    noise = np.sqrt(cost / max(A.shape[0] - numeric.rank, 1))
+    return registration_first(A, registration, free, rank_rtol, noise / max_std)
+
+
+def _iterate(problem: _Problem, kit: Kit, G, types, max_iterations, max_std, rank_rtol):
+    """Gauss-Newton with step halving from ``kit`` and the registrations ``G``."""
     reason, converged, iterations = "reached the iteration limit", False, 0
     y, A = problem.linearize(kit, G)
     cost = float(y @ y)
-    sub = registration_first(A, registration, free, rank_rtol)
     for iteration in range(1, max_iterations + 1):
         iterations = iteration
-        numeric = registration_first(A, registration, free, rank_rtol)
-        noise = np.sqrt(cost / max(len(y) - numeric.rank, 1))
-        sub = registration_first(A, registration, free, rank_rtol, noise / max_std) if max_std else numeric
+        sub = _subspace(problem, A, cost, max_std, rank_rtol)
         step = sub.basis @ np.linalg.lstsq(A @ sub.basis, y, rcond=None)[0]
         for _ in range(MAX_HALVINGS):
             trial_kit = problem.layout.updated(kit, step[:problem.layout.size], types)
@@ -279,6 +288,7 @@ def _iterate(problem: _Problem, kit: Kit, G, types, max_iterations, max_std, ran
         if previous - cost <= 1e-10 * previous:
             converged, reason = True, "cost change below tolerance"
             break
+    sub = _subspace(problem, A, cost, max_std, rank_rtol)
     return kit, G, dict(iterations=iterations, converged=converged, stop_reason=reason), sub, y, A
 
 
