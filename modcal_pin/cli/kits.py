@@ -54,8 +54,13 @@ def run_aim2urdf(args) -> int:
 
 
 def _warn_if_unpredictable(kit: Kit, kit_assembly) -> None:
-    found = predictability(kit, kit_assembly)
+    """A warning when a calibrated kit cannot determine the assembly (a kit without a calibration
+    record, written by hand or by simulate-kit, is taken as it is)."""
     name = kit_assembly.assembly.name
+    if not (kit.std or kit.identified):
+        log.info("%s: the kit has no calibration record (std, identified); its values are taken as they are", name)
+        return
+    found = predictability(kit, kit_assembly)
     if found.predictable:
         if found.std_m is not None:
             log.info("%s is predictable from the kit: predicted position std %.4f mm", name, found.std_m * 1e3)
