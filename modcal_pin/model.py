@@ -17,7 +17,7 @@ import numpy as np
 import pinocchio as pin
 
 from .exceptions import InvalidValueError, ModcalError, UnknownNameError
-from .spatial import joint_motion
+from .kinematics import Poses
 from .structure import Structure, frozen
 
 JOINT_KINDS = {
@@ -269,7 +269,7 @@ class KinematicModel:
         index = self._frame_index(frame, Q.shape[0])
         values = self.chain_values(Q)   # checks the (cos, sin) pairs of continuous joints too
         if not self.rigid:
-            return self.product_poses(values, [self.frame_ids[i] for i in index])[1]
+            return self.kinematics(values, [self.frame_ids[i] for i in index])[0].homogeneous()
         model, data = self._model, self._model.createData()
         out = np.empty((Q.shape[0], 4, 4))
         for n, row in enumerate(Q):
@@ -284,7 +284,7 @@ class KinematicModel:
         Q = self.configurations(values)
         index = self._frame_index(frame, Q.shape[0])
         if not self.rigid:
-            return self.product_poses(values, [self.frame_ids[i] for i in index])[1]
+            return self.kinematics(values, [self.frame_ids[i] for i in index])[0].homogeneous()
         model, data = self._model, self._model.createData()
         out = np.empty((Q.shape[0], 4, 4))
         for n, q in enumerate(Q):
@@ -293,56 +293,52 @@ class KinematicModel:
             out[n] = pin.updateFramePlacement(model, data, fid).homogeneous
         return out
 
-    def frame_kinematics(self, values, frame_ids, *, regressor_joints=None, joint_ids=(), other_frames=()):
-        """Pinocchio forward kinematics at chain-joint ``values`` (N, n_joints), one pass per row.
-
-        Returns the poses (N, 4, 4) of ``frame_ids`` (one frame index per row); with
-        ``regressor_joints`` the frame kinematic regressor of each row's frame in its LOCAL frame,
-        restricted to those joints' 6 columns each (N, 6, 6 * len); the world poses (N, len, 4, 4)
-        of ``joint_ids``; and those of ``other_frames`` (frame indices). Absent parts are None."""
+    def frame_regressors(self, values, frame_ids, joints) -> np.ndarray:
+        """Pinocchio's frame kinematic regressor, one pass per row at chain-joint ``values`` (N, n_joints):
+        of each row's frame (``frame_ids``, one frame index per row) in its LOCAL frame, restricted to
+        the 6 columns of each of ``joints`` (joint indices): (N, 6, 6 * len(joints))."""
         Q = self.configurations(values)
         model, data = self._model, self._model.createData()
-        N = Q.shape[0]
-        poses = np.empty((N, 4, 4))
-        columns: slice | np.ndarray | None = None
-        if regressor_joints is not None:
-            columns = np.array([6 * (j - 1) + c for j in regressor_joints for c in range(6)], dtype=int)
-            if columns.size and np.array_equal(columns, np.arange(columns[0], columns[0] + columns.size)):
-                columns = slice(int(columns[0]), int(columns[0]) + columns.size)   # a view, not a copy per row
-        width = 0 if columns is None else (columns.stop - columns.start if isinstance(columns, slice) else columns.size)
-        regressor = None if columns is None else np.empty((N, 6, width))
-        joints = np.empty((N, len(joint_ids), 4, 4)) if len(joint_ids) else None
-        others = np.empty((N, len(other_frames), 4, 4)) if len(other_frames) else None
-        frames = [int(f) for f in frame_ids]
-        for n in range(N):
+        index = np.array([6 * (j - 1) + c for j in joints for c in range(6)], dtype=int)
+        columns: slice | np.ndarray = index
+        if index.size and np.array_equal(index, np.arange(index[0], index[0] + index.size)):
+            columns = slice(int(index[0]), int(index[0]) + index.size)   # a view, not a copy per row
+        out = np.empty((Q.shape[0], 6, 6 * len(joints)))
+        for n, frame in enumerate(int(f) for f in frame_ids):
             pin.forwardKinematics(model, data, Q[n])
-            poses[n] = pin.updateFramePlacement(model, data, frames[n]).homogeneous
-            if regressor is not None:
-                regressor[n] = pin.computeFrameKinematicRegressor(model, data, frames[n], pin.LOCAL)[:, columns]
-            for a, j in enumerate(joint_ids):
-                joints[n, a] = data.oMi[j].homogeneous
-            for a, f in enumerate(other_frames):
-                others[n, a] = pin.updateFramePlacement(model, data, f).homogeneous
-        return poses, regressor, joints, others
+            pin.updateFramePlacement(model, data, frame)
+            out[n] = pin.computeFrameKinematicRegressor(model, data, frame, pin.LOCAL)[:, columns]
+        return out
 
-    def product_poses(self, values, frame_ids) -> tuple[np.ndarray, np.ndarray]:
-        """World poses by plain matrix products (eq. 5), valid for non-rigid placements too.
+    def kinematics(self, values, frame_ids, joint_ids=(), other_frames=()) -> tuple[Poses, list[Poses], list[Poses]]:
+        """World poses by plain products of placement matrices (eq. 5) over all rows at once; valid
+        for the paper's non-rigid placements too.
 
-        Returns the chain joints' poses (N, njoints, 4, 4) (identity for joints off the chain) and
-        the poses (N, 4, 4) of ``frame_ids`` (one frame id per row).
-        """
+        At chain-joint ``values`` (N, n_joints), returns the poses of ``frame_ids`` (one frame index
+        per row); those of the chain joints ``joint_ids`` (joint indices) before their own motion,
+        ``T_{0,i-1}(q) T_{i-1,i}(0)``; and those of ``other_frames`` (indices of frames on the chains,
+        the same for every row)."""
         values = self.check_values(values)
-        model = self._model
-        N = values.shape[0]
-        oMi = np.tile(np.eye(4), (N, model.njoints, 1, 1))
+        model, N = self._model, values.shape[0]
+        world = {0: Poses.constant(np.eye(4), N)}   # joint index -> its world poses
+        before = {}
         for k, j in enumerate(self.joint_ids):
-            motion = joint_motion(self.joint_twists[k], values[:, k])
-            oMi[:, j] = oMi[:, model.parents[j]] @ model.jointPlacements[j].homogeneous @ motion
+            before[j] = world[model.parents[j]].times(model.jointPlacements[j].homogeneous)
+            world[j] = before[j].moved(self.joint_twists[k], values[:, k])
+
+        def frame(f: int) -> Poses:
+            return world[model.frames[f].parentJoint].times(model.frames[f].placement.homogeneous)
+
         frame_ids = np.asarray(frame_ids, dtype=int)
-        parent = np.array([model.frames[f].parentJoint for f in range(len(model.frames))])
-        placement = np.array([model.frames[f].placement.homogeneous for f in range(len(model.frames))])
-        poses = oMi[np.arange(N), parent[frame_ids]] @ placement[frame_ids]
-        return oMi, poses
+        if frame_ids.size and np.all(frame_ids == frame_ids[0]):
+            poses = frame(int(frame_ids[0]))
+        else:
+            poses = Poses(np.empty((3, 3, N)), np.empty((3, N)))
+            for f in np.unique(frame_ids):
+                rows = frame_ids == f
+                some = frame(int(f)).rows(rows)
+                poses.R[:, :, rows], poses.p[:, rows] = some.R, some.p
+        return poses, [before[j] for j in joint_ids], [frame(int(f)) for f in other_frames]
 
     def _frame_index(self, frame, n: int) -> np.ndarray:
         if isinstance(frame, str):
@@ -353,3 +349,4 @@ class KinematicModel:
         if index.size and (index.min() < 0 or index.max() >= len(self.frames)):
             raise InvalidValueError(f"frame index out of range 0..{len(self.frames) - 1}")
         return index
+

@@ -23,10 +23,11 @@ import numpy as np
 
 from .error_model import ErrorGeometry
 from .exceptions import InvalidValueError
+from .kinematics import Poses
 from .measurements import MEASURES, MeasurementSet
 from .model import KinematicModel
 from .registration import Registration
-from .spatial import adjoint, joint_motion, log6_many, project_to_se3, relative
+from .spatial import adjoint, joint_motion, log6_many, project_to_se3, relative, rigid_inverse
 
 FRAMES = ("local", "world")
 JACOBIANS = ("regressor", "adjoint")
@@ -58,10 +59,10 @@ class Linearizer:
         self.geometry, self.measure, self.frame, self.jacobian_form = geometry, measure, frame, jacobian
         data = data.as_measure(measure)
         self.values = data.values_for(model.joints, model.joint_kinds)
-        self.Q = model.configurations(self.values)
         self.frame_index = data.frame_index_for(model.frames)
         self.keys, self.point_index = data.point_keys(model.frames)
         self.measured = data.transforms if measure == "pose" else data.positions
+        self._measured = Poses.of(self.measured) if measure == "pose" else None
         self.rows = len(data)
         self.k = 6 if measure == "pose" else 3
         layout = geometry.layout
@@ -77,8 +78,9 @@ class Linearizer:
                            np.ones(self.rows, bool) if b.kind == "base" else
                            np.array([bf in anc for anc in row_ancestors], dtype=bool)
                            for b, bf in zip(layout.blocks, geometry.block_frames)]
-        self.value_column = {j: model.joint_ids.index(j) for j in geometry.block_joint_ids if j}
-        self.fixed_frames = [bf for b, bf in zip(layout.blocks, geometry.block_frames) if b.kind == "fixed"]
+        # the fixed blocks' frames that move a row (only those are on the chains of the measured frames)
+        self.moved_fixed_frames = [bf for k, (b, bf) in enumerate(zip(layout.blocks, geometry.block_frames))
+                                   if b.kind == "fixed" and self.block_rows[k].any()]
         self.block_joints = [j for j, b in zip(geometry.block_joint_ids, layout.blocks) if b.kind == "joint"]
         if model.nq == 0 or not self.rows:
             raise InvalidValueError("nothing to evaluate: the model has no joints or the data no rows")
@@ -87,98 +89,118 @@ class Linearizer:
                  with_jacobian: bool = True) -> Linearization:
         """Residuals (and Jacobian) at ``model`` built by the geometry with joint ``offsets`` (per
         block), seen through ``registration`` (keys in this data's point order; None: identity)."""
+        registration = self._registration(registration)
+        predicted = self._predicted(model, registration, slice(None))[0]
+        residuals = self._residuals(predicted, model.rigid)
+        jac = self.jacobian(model, offsets, registration) if with_jacobian else None
+        return Linearization(residuals, jac, predicted.homogeneous())
+
+    def jacobian(self, model: KinematicModel, offsets: np.ndarray, registration: Registration | None = None,
+                 rows: slice = slice(None)) -> np.ndarray:
+        """The Jacobian (len(rows), k, n_params) of the data rows ``rows`` at the point of :meth:`evaluate`
+        (a block of rows at a time keeps the memory low and the arrays in cache); a transposed view of
+        a parameters-first array."""
+        registration = self._registration(registration)
+        if not model.rigid and self.jacobian_form != "adjoint":
+            raise InvalidValueError("a first-order (non-rigid) model needs the adjoint Jacobian (jacobian='adjoint'); "
+                                    "Pinocchio's regressor assumes rigid placements")
+        predicted, joints, others = self._predicted(model, registration, rows, with_blocks=True)
+        geometry, layout, G, n = self.geometry, self.geometry.layout, registration.base, len(predicted)
+        local = self.frame == "local" and self.measure == "pose"
+        to_local = predicted.inverse(model.rigid) if local else None
+        regressor = self._regressor_columns(model, registration, predicted, rows)
+
+        def expressed(F: Poses, out: np.ndarray) -> None:   # Ad columns of a device-frame pose, residual frame
+            if to_local is not None:
+                F = to_local.compose(F)
+            elif self.measure == "position":   # R_pred times the local columns: axes of the device frame
+                F = Poses(F.R, F.p - predicted.p)
+            F.adjoint_columns(out)
+
+        joint_slot = {j: a for a, j in enumerate(self.block_joints)}
+        fixed_slot = {c: a for a, c in enumerate(self.moved_fixed_frames)}
+        J = np.zeros((layout.size, self.k, n))
+        for k, (b, sl) in enumerate(zip(layout.blocks, layout.slices)):
+            moved = self.block_rows[k][rows]
+            if not np.any(moved):
+                continue
+            S = geometry.block_twists[k]
+            out = J[sl.start:sl.start + (3 if b.translation_only else 6)]
+            if b.kind == "joint":
+                a = joint_slot[geometry.block_joint_ids[k]]
+                if regressor is not None:
+                    out[:] = regressor(a, offsets[k], S, out.shape[0])
+                else:
+                    W = joints[a] if offsets[k] == 0.0 else joints[a].times(joint_motion(S, np.array(-offsets[k])))
+                    expressed(W.before(G), out)
+            elif b.kind == "fixed":
+                expressed(others[fixed_slot[geometry.block_frames[k]]].before(G), out)
+            elif b.kind == "base":
+                expressed(Poses.constant(G, n), out)
+            elif local:   # marker: right-multiplied on the prediction itself
+                for c in range(out.shape[0]):
+                    out[c, c] = 1.0
+            else:
+                expressed(predicted, out)
+            if not moved.all():
+                out *= moved
+            if b.offset:
+                J[sl.start + 6] = np.tensordot(S, out, axes=1)
+        return J.transpose(2, 1, 0)
+
+    def _regressor_columns(self, model: KinematicModel, registration: Registration, predicted: Poses, rows: slice):
+        """With ``jacobian="regressor"``: a function giving a joint block's columns (6, k, len) from
+        Pinocchio's regressor (joint slot, the block's offset, its twist); None otherwise."""
+        if self.jacobian_form != "regressor":
+            return None
+        fids = np.asarray(model.frame_ids)[self.frame_index[rows]]
+        reg = model.frame_regressors(self.values[rows], fids, self.block_joints)   # in each row's frame
+        if not np.allclose(registration.markers, np.eye(4), rtol=0.0, atol=0.0):
+            reg = adjoint(rigid_inverse(registration.markers)[self.point_index[rows]]) @ reg   # in the marker frame
+        T_pred = predicted.homogeneous()
+
+        def columns(a: int, offset: float, S: np.ndarray, width: int) -> np.ndarray:
+            J = reg[:, :, 6 * a:6 * a + 6]
+            if offset != 0.0:   # Pinocchio's placement holds the offset factor Exp(s dq)
+                J = J @ adjoint(joint_motion(S, np.array(-offset)))
+            if self.measure == "position":
+                J = T_pred[:, :3, :3] @ J[:, :3]
+            elif self.frame == "world":
+                J = adjoint(T_pred) @ J
+            return J.transpose(2, 1, 0)[:width]
+
+        return columns
+
+    def _registration(self, registration: Registration | None) -> Registration:
         registration = registration or Registration.identity(self.keys)
         if registration.keys != self.keys:
             raise InvalidValueError(f"registration markers {list(registration.keys)} are not the data's "
                                     f"measured points {list(self.keys)}")
-        fids = [model.frame_ids[i] for i in self.frame_index]
-        if model.rigid:
-            oMg, reg, oMi, oMc = self._poses_pinocchio(model, fids, with_jacobian)
-        else:
-            oMg, reg, oMi, oMc = self._poses_products(model, fids)
-        predicted = registration.predict(oMg, self.point_index)
-        residuals = self._residuals(predicted, model.rigid)
-        jac = self._jacobian(predicted, registration, reg, oMi, oMc, offsets) if with_jacobian else None
-        return Linearization(residuals, jac, predicted)
+        return registration
 
-    def _poses_pinocchio(self, model: KinematicModel, fids, with_jacobian: bool):
-        """Per-row Pinocchio FK: measured-frame poses, and what the Jacobian needs."""
-        use_regressor = with_jacobian and self.jacobian_form == "regressor"
-        oMg, reg, oMi, oMc = model.frame_kinematics(
-            self.values, fids, regressor_joints=self.block_joints if use_regressor else None,
-            joint_ids=self.block_joints if with_jacobian and not use_regressor else (),
-            other_frames=self.fixed_frames if with_jacobian else ())
-        return oMg, reg, oMi, oMc
+    def _predicted(self, model: KinematicModel, registration: Registration, rows: slice, with_blocks: bool = False):
+        """What the device measures at ``rows``, ``T_device_base T_base_frame(q) T_frame_marker``, by
+        :meth:`KinematicModel.kinematics`; ``with_blocks`` also the base-frame poses of the frames the
+        joint and fixed blocks multiply."""
+        fids = np.asarray(model.frame_ids)[self.frame_index[rows]]
+        frames, joints, others = model.kinematics(self.values[rows], fids, self.block_joints if with_blocks else (),
+                                                  self.moved_fixed_frames if with_blocks else ())
+        predicted = frames.before(registration.base)
+        markers = registration.markers
+        if len(markers) == 1:
+            predicted = predicted.times(markers[0])
+        elif not np.allclose(markers, np.eye(4), rtol=0.0, atol=0.0):
+            predicted = predicted.compose(Poses.of(markers[self.point_index[rows]]))
+        return predicted, joints, others
 
-    def _poses_products(self, model: KinematicModel, fids):
-        """Vectorised plain matrix products (eq. 5) for non-rigid models; the adjoint form only."""
-        if self.jacobian_form != "adjoint":
-            raise InvalidValueError("a first-order (non-rigid) model needs the adjoint Jacobian (jacobian='adjoint'); "
-                                    "Pinocchio's regressor assumes rigid placements")
-        s = model.structure
-        oMi_all, oMg = model.product_poses(self.values, fids)
-        oMi = oMi_all[:, self.block_joints] if self.block_joints else np.empty((self.rows, 0, 4, 4))
-        oMc = np.stack([oMi_all[:, s.frame_parent_joint[c]] @ s.frame_placements[c] for c in self.fixed_frames],
-                       axis=1) if self.fixed_frames else np.empty((self.rows, 0, 4, 4))
-        return oMg, None, oMi, oMc
-
-    def _residuals(self, oMg: np.ndarray, rigid: bool) -> np.ndarray:
-        if self.measure == "position":
-            return self.measured - oMg[:, :3, 3]
-        E = relative(oMg, self.measured) if self.frame == "local" else \
-            np.linalg.solve(np.swapaxes(oMg, 1, 2), np.swapaxes(self.measured, 1, 2)).swapaxes(1, 2)
-        return log6_many(E if rigid else project_to_se3(E))   # first-order models are not rigid
-
-    def _jacobian(self, predicted, registration, reg, oMi, oMc, offsets) -> np.ndarray:
-        geometry, layout = self.geometry, self.geometry.layout
-        N = self.rows
-        world = self.frame == "world" and self.measure == "pose"
-        G = registration.base
-        marker_inv = np.linalg.inv(registration.markers)[self.point_index]
-        # T_pred^-1 T_device_base = T_frame_marker^-1 T_base_frame^-1, per row
-        to_local = np.linalg.inv(predicted) @ G
-        joint_slot = {j: a for a, j in enumerate(self.block_joints)}
-        fixed_slot = {c: a for a, c in enumerate(self.fixed_frames)}
-
-        def columns(W):  # block frame at base-frame pose W -> Ad(G W) (world) or Ad(T_pred^-1 G W) (local)
-            return adjoint(G @ W) if world else adjoint(to_local @ W)
-
-        oMi = np.empty((N, 0, 4, 4)) if oMi is None else oMi
-        oMc = np.empty((N, 0, 4, 4)) if oMc is None else oMc
-
-        if reg is not None and not np.allclose(registration.markers, np.eye(4), rtol=0.0, atol=0.0):
-            reg = adjoint(marker_inv) @ reg   # the regressor in the marker frame
-        ad_predicted = adjoint(predicted) if world else None
-        J6 = np.zeros((N, 6, layout.size))
-        for k, (b, sl) in enumerate(zip(layout.blocks, layout.slices)):
-            rows = self.block_rows[k]
-            if not np.any(rows):
-                continue
-            S = geometry.block_twists[k]
-            if b.kind == "joint":
-                j = geometry.block_joint_ids[k]
-                if reg is not None:
-                    a = joint_slot[j]
-                    J = reg[:, :, 6 * a:6 * a + 6]
-                    if offsets[k] != 0.0:
-                        J = J @ adjoint(joint_motion(S, np.array(-offsets[k])))
-                    if ad_predicted is not None:
-                        J = ad_predicted @ J
-                else:
-                    t = self.values[:, self.value_column[j]] + offsets[k]
-                    J = columns(oMi[:, joint_slot[j]] @ joint_motion(S, -t))
-            elif b.kind == "fixed":
-                J = columns(oMc[:, fixed_slot[geometry.block_frames[k]]])
-            elif b.kind == "base":
-                J = adjoint(np.broadcast_to(G, (N, 4, 4))) if world else adjoint(to_local)
-            else:   # marker: right-multiplied on the prediction itself
-                J = ad_predicted if ad_predicted is not None else np.broadcast_to(np.eye(6), (N, 6, 6))
-            if not rows.all():
-                J = J * rows[:, None, None]
-            width = 3 if b.translation_only else 6
-            J6[:, :, sl.start:sl.start + width] = J[:, :, :width]
-            if b.offset:
-                J6[:, :, sl.start + 6] = J @ S
-        if self.measure == "position":
-            return predicted[:, :3, :3] @ J6[:, :3, :]
-        return J6
+    def _residuals(self, predicted: Poses, rigid: bool) -> np.ndarray:
+        if self._measured is None:   # positions
+            return self.measured - predicted.p.T
+        if not rigid:   # first-order models are not rigid
+            oMg = predicted.homogeneous()
+            E = relative(oMg, self.measured) if self.frame == "local" else \
+                np.linalg.solve(np.swapaxes(oMg, 1, 2), np.swapaxes(self.measured, 1, 2)).swapaxes(1, 2)
+            return log6_many(project_to_se3(E))
+        inverse = predicted.inverse()
+        E = inverse.compose(self._measured) if self.frame == "local" else self._measured.compose(inverse)
+        return log6_many(E.homogeneous())

@@ -54,6 +54,17 @@ def relative(T_a: np.ndarray, T_b: np.ndarray) -> np.ndarray:
     return np.linalg.solve(T_a, T_b)
 
 
+def rigid_inverse(T: np.ndarray) -> np.ndarray:
+    """Inverses (..., 4, 4) of rigid transforms: ``[[R^T, -R^T p], [0, 1]]``."""
+    T = np.asarray(T, dtype=float)
+    out = np.zeros_like(T)
+    Rt = np.swapaxes(T[..., :3, :3], -1, -2)
+    out[..., :3, :3] = Rt
+    out[..., :3, 3] = -(Rt @ T[..., :3, 3, None])[..., 0]
+    out[..., 3, 3] = 1.0
+    return out
+
+
 def project_to_se3(T: np.ndarray) -> np.ndarray:
     """Nearest rigid transform: the rotation block replaced by its polar factor in SO(3)."""
     T = np.array(T, dtype=float)

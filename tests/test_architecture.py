@@ -8,7 +8,7 @@ import modcal_pin
 PACKAGE = Path(modcal_pin.__file__).parent
 ARCHITECTURE = PACKAGE.parent / "docs" / "architecture.md"
 # each module may import only modules to its left
-ORDER = ["exceptions", "spatial", "testing", "files", "yaml_files", "packages",
+ORDER = ["exceptions", "spatial", "kinematics", "testing", "files", "yaml_files", "packages",
          "assembly.urdf_writer", "assembly.catalog", "assembly.aim", "assembly.aim_files", "assembly.compiler",
          "structure", "model", "urdf_checks", "loading", "error_model", "measurements", "measurement_files",
          "column_maps", "consistency", "configuration_files", "registration", "residuals", "simulate", "objective",
