@@ -322,8 +322,10 @@ def _result(solver: Solver, state: State, summary: dict, model, data, layout, me
     reg_std = {names[i]: float(std_full[i]) for i in np.flatnonzero(full.is_registration)}
     outliers = find_outliers(state.lin.residuals, solver.objective.w, state.lin.predicted, data, measure,
                              solver.linearizer.keys, solver.linearizer.point_index)
-    J = solver.jacobian(state)[:, :3, :]   # position rows (pose data: in the marker frame; the norm is the same)
-    position_std = np.sqrt(np.maximum(np.sum((J @ cov) * J, axis=(1, 2)), 0.0))
+    position_std = np.empty(solver.linearizer.rows)
+    for rows, J in solver.jacobian_blocks(state):
+        J = J[:, :3, :]   # position rows (pose data: in the marker frame; the norm is the same)
+        position_std[rows] = np.sqrt(np.maximum(np.sum((J @ cov) * J, axis=(1, 2)), 0.0))
     return CalibrationResult(
         nominal=model, calibrated=state.model, layout=layout,
         parameters=ErrorParameters(layout, params.values[robot]), std=_frozen(std_full[robot]),

@@ -16,11 +16,14 @@ point.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Callable
 
 import numpy as np
 
+from .reduction import Reduced, reduce_blocks
+
 LOSSES = ("linear", "huber", "soft_l1", "cauchy")
+KEEP_BYTES = 2 ** 29   # weighted Jacobian blocks kept for a second pass over them, at most (else evaluated again)
 MAD_TO_SIGMA = 1.4826   # median absolute deviation of a unit normal -> its standard deviation
 
 
@@ -38,25 +41,6 @@ def robust_spread(weighted: np.ndarray) -> float:
     """Robust standard deviation of weighted residual components (N, k), never zero."""
     spread = MAD_TO_SIGMA * float(np.median(np.abs(weighted)))
     return spread if spread > 0 else max(float(np.sqrt(np.mean(weighted ** 2))), 1e-300)
-
-
-@dataclass(frozen=True, eq=False)
-class Reduced:
-    """A weighted least-squares problem ``min |y - A x|`` (m equations) as ``R`` (n, n) upper
-    triangular and ``z = Q^T y`` (n,) with ``rest = |y|^2 - |z|^2``: ``|y - A x|^2 = |z - R x|^2 + rest``."""
-
-    R: np.ndarray
-    z: np.ndarray
-    rest: float
-    m: int
-
-    @property
-    def residual_norm2(self) -> float:
-        """|y|^2, the weighted squared residual at the linearisation point."""
-        return float(self.z @ self.z) + self.rest
-
-    def finite(self) -> bool:
-        return bool(np.all(np.isfinite(self.R)) and np.all(np.isfinite(self.z)) and np.isfinite(self.rest))
 
 
 class Objective:
@@ -100,21 +84,40 @@ class Objective:
             return float(np.sum(c * c * np.log1p(e2 / (c * c))))
         return float(np.sum(e2))
 
-    def reduced(self, residuals: np.ndarray, jacobian: np.ndarray, chunk_rows: int = 384) -> Reduced:
-        """The weighted least-squares problem ``min |y - A x|`` reduced by a QR factorisation of
-        ``[A | y]``, ``chunk_rows`` measurement rows at a time: memory stays linear in the rows (no
-        m x m matrix), and blocks of a few thousand equations keep LAPACK in cache (twice as fast as
-        blocks of 25,000)."""
-        N, k, n = jacobian.shape
+    def reduced(self, residuals: np.ndarray, jacobian: np.ndarray) -> Reduced:
+        """The weighted least-squares problem ``min |y - A x|`` of residuals (N, k) and their Jacobian
+        (N, k, n), reduced by QR (:meth:`reduced_from`)."""
+        return self.reduced_from(residuals, lambda rows: jacobian[rows], jacobian.shape[2])
+
+    def reduced_from(self, residuals: np.ndarray, jacobian_rows: Callable[[slice], np.ndarray], n: int,
+                     negligible: float = 0.0, block_rows: int = 3072) -> Reduced:
+        """The weighted least-squares problem ``min |y - A x|`` reduced to its n x n factor
+        (:func:`~modcal_pin.reduction.reduce_blocks`; ``negligible``: the rank threshold the factor
+        must resolve, relative to the largest singular value, 0 for QR). ``jacobian_rows(rows)`` gives
+        the Jacobian (len, k, n) of a slice of the measurement rows; it is asked for ``block_rows``
+        rows at a time, and asked again for a second pass only beyond :data:`KEEP_BYTES` of them."""
+        N, k = residuals.shape
         root = np.sqrt(self.robust_weights(residuals))[:, None]
-        factor = np.zeros((0, n + 1))
-        for start in range(0, N, chunk_rows):
-            rows = slice(start, min(start + chunk_rows, N))
-            w = self.w[rows] * root[rows]
-            block = np.empty((w.shape[0], k, n + 1))
-            np.multiply(jacobian[rows], (w[:, :, None] * self.scale[None, None, :]), out=block[:, :, :n])
-            block[:, :, n] = residuals[rows] * w
-            factor = np.asarray(np.linalg.qr(np.vstack([factor, block.reshape(-1, n + 1)]), mode="r"))
-        if factor.shape[0] < n + 1:
-            factor = np.vstack([factor, np.zeros((n + 1 - factor.shape[0], n + 1))])
-        return Reduced(factor[:n, :n], factor[:n, n], float(factor[n, n] ** 2), N * k)
+        unit = bool(np.all(self.scale == 1.0))
+        kept: list[np.ndarray] = []   # blocks kept for a second pass, up to KEEP_BYTES
+
+        def block(rows: slice) -> np.ndarray:   # [A | y]^T (n + 1, equations): the rows component by component
+            w = (self.w[rows] * root[rows]).T
+            out = np.empty((n + 1, k, w.shape[1]))
+            np.multiply(np.transpose(jacobian_rows(rows), (2, 1, 0)), w, out=out[:n])
+            if not unit:
+                out[:n] *= self.scale[:, None, None]
+            out[n] = residuals[rows].T * w
+            return out.reshape(n + 1, -1)
+
+        def blocks():
+            for i, start in enumerate(range(0, N, block_rows)):
+                if i < len(kept):
+                    yield kept[i]
+                    continue
+                out = block(slice(start, min(start + block_rows, N)))
+                if i == len(kept) and (i + 1) * out.nbytes <= KEEP_BYTES:
+                    kept.append(out)
+                yield out
+
+        return reduce_blocks(blocks, n, N * k, negligible if N > block_rows else 0.0)

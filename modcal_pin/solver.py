@@ -10,7 +10,7 @@ least-squares step in it onto the block transforms.
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -61,26 +61,35 @@ class Solver:
         return Registration(np.eye(4) if self.base_block is None else T[self.base_block], keys, np.array(markers))
 
     def state(self, T: np.ndarray, off: np.ndarray) -> State:
+        """The point ``T``, ``off`` with its residuals; the Jacobian is evaluated when a step needs it,
+        a block of rows at a time (:meth:`jacobian_blocks`)."""
         model = self.geometry.build(T, off, rigid=not self.first_order)
-        lin = self.linearizer.evaluate(model, off, self.registration(T))
+        lin = self.linearizer.evaluate(model, off, self.registration(T), with_jacobian=False)
         return State(T, off, model, lin)
 
     def reduced(self, state: State) -> Reduced:
         """The linearised weighted problem at ``state``, reduced to its triangular factor (kept on the
         state: the factorisation is the solver's largest cost)."""
         if state.problem is None or state.problem_scale != self.objective.c:
-            jacobian = self.jacobian(state)
-            state.problem = self.objective.reduced(state.lin.residuals, jacobian)
+            state.problem = self.objective.reduced_from(state.lin.residuals, self._jacobian_rows(state),
+                                                        self.layout.size, self.options.rank_rtol)
             state.problem_scale = self.objective.c
         return state.problem
 
     def jacobian(self, state: State) -> np.ndarray:
-        """The Jacobian at ``state``, evaluated again if it was released to save memory."""
-        if state.lin.jacobian is None:
-            state.lin = self.state(state.T, state.off).lin
-        if state.lin.jacobian is None:
-            raise InvalidValueError("internal: a linearisation without its Jacobian")
-        return state.lin.jacobian
+        """The whole Jacobian (N, k, n) at ``state`` (the solver itself takes it in blocks of rows)."""
+        return self._jacobian_rows(state)(slice(None))
+
+    def jacobian_blocks(self, state: State, block_rows: int = 3072):
+        """The Jacobian at ``state`` in blocks of rows: (rows, J (len, k, n)) pairs."""
+        rows_of = self._jacobian_rows(state)
+        for start in range(0, self.linearizer.rows, block_rows):
+            rows = slice(start, min(start + block_rows, self.linearizer.rows))
+            yield rows, rows_of(rows)
+
+    def _jacobian_rows(self, state: State):
+        registration = self.registration(state.T)
+        return lambda rows: self.linearizer.jacobian(state.model, state.off, registration, rows)
 
     def subspace(self, problem: Reduced, free: np.ndarray) -> Subspace:
         """The identifiable subspace at a point: numerically identifiable directions, less those
@@ -109,7 +118,6 @@ class Solver:
                 raise InvalidValueError("residuals or Jacobian are not finite; check the data")
             if sub is None or options.subspace == "current":
                 sub = self.subspace(problem, free)
-            state.lin = replace(state.lin, jacobian=None)   # reduced: release it before the trials (memory)
             trial, step, damping = self._step(state, problem, sub.basis, damping)
             steps.append(step)
             if trial is None:

@@ -1,0 +1,91 @@
+"""A weighted linear least-squares problem reduced to its n x n triangular factor, a block of equations at a time.
+
+``min |y - A x|`` (m equations, n parameters) becomes ``R`` (n, n), ``z`` (n,) and ``rest`` with
+``|y - A x|^2 = |z - R x|^2 + rest``; neither an m x m matrix nor the whole of ``A`` is ever held.
+The equations come as blocks ``[A | y]^T`` (n + 1, equations of the block), two ways:
+
+* QR of ``[A | y]``, :data:`QR_EQUATIONS` equations at a time (LAPACK stays in cache);
+* the normal equations, ``G = [A | y]^T [A | y]`` (one matrix product per block, a third of the
+  time) and the eigen-decomposition of its n x n part. They square the condition number, so they
+  are taken only where they decide what QR would: every direction whose singular value is below
+  :data:`RESOLVED` of the largest is checked, in a second pass over the blocks, to be negligible
+  (``|A V_small|`` under a tenth of ``negligible`` times the smallest column norm: below any rank
+  threshold of ``negligible`` relative to the largest singular value); the other directions are
+  resolved to about ``eps / RESOLVED^2 ~ 2e-10`` relative. Otherwise the blocks are factored by QR.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+
+import numpy as np
+
+QR_EQUATIONS = 2304   # 384 full poses
+RESOLVED = 1e-3
+
+
+@dataclass(frozen=True, eq=False)
+class Reduced:
+    """A weighted least-squares problem ``min |y - A x|`` (m equations) as ``R`` (n, n) upper
+    triangular and ``z = Q^T y`` (n,) with ``rest = |y|^2 - |z|^2``: ``|y - A x|^2 = |z - R x|^2 + rest``."""
+
+    R: np.ndarray
+    z: np.ndarray
+    rest: float
+    m: int
+
+    @property
+    def residual_norm2(self) -> float:
+        """|y|^2, the weighted squared residual at the linearisation point."""
+        return float(self.z @ self.z) + self.rest
+
+    def finite(self) -> bool:
+        return bool(np.all(np.isfinite(self.R)) and np.all(np.isfinite(self.z)) and np.isfinite(self.rest))
+
+
+Blocks = Callable[[], Iterable[np.ndarray]]   # a fresh pass over the blocks [A | y]^T (n + 1, equations)
+
+
+def reduce_blocks(blocks: Blocks, n: int, m: int, negligible: float = 0.0) -> Reduced:
+    """The problem of ``m`` equations given by ``blocks``, by the normal equations where they are as
+    good as QR for a rank threshold ``negligible`` (relative to the largest singular value; 0: QR)."""
+    reduced = _by_normal_equations(blocks, n, m, negligible) if negligible > 0 else None
+    return reduced if reduced is not None else _by_qr(blocks, n, m)
+
+
+def _by_qr(blocks: Blocks, n: int, m: int) -> Reduced:
+    factor = np.zeros((0, n + 1))
+    for block in blocks():
+        for start in range(0, block.shape[1], QR_EQUATIONS):
+            rows = block[:, start:start + QR_EQUATIONS].T
+            factor = np.asarray(np.linalg.qr(np.vstack([factor, rows]), mode="r"))
+    if factor.shape[0] < n + 1:
+        factor = np.vstack([factor, np.zeros((n + 1 - factor.shape[0], n + 1))])
+    return Reduced(factor[:n, :n], factor[:n, n], float(factor[n, n] ** 2), m)
+
+
+def _by_normal_equations(blocks: Blocks, n: int, m: int, negligible: float) -> Reduced | None:
+    """The reduction from the Gram matrix, or None where it could decide otherwise than QR."""
+    G = np.zeros((n + 1, n + 1))
+    for block in blocks():
+        G += block @ block.T
+    lam, V = np.linalg.eigh(G[:n, :n])
+    if not lam[-1] > 0:
+        return None
+    small = lam < RESOLVED ** 2 * lam[-1]
+    if small.any():
+        norms = np.sqrt(np.diag(G)[:n])
+        limit2 = (0.1 * negligible * norms[norms > 0].min()) ** 2
+        mass = 0.0
+        for block in blocks():
+            C = block[:n].T @ V[:, small]
+            mass += float(np.sum(C * C))
+            if mass > limit2:
+                return None
+    r = int(np.count_nonzero(~small))
+    root = np.sqrt(lam[~small])
+    Q, R = np.linalg.qr(np.vstack([root[:, None] * V[:, ~small].T, np.zeros((n - r, n))]))
+    z0 = (V[:, ~small].T @ G[:n, n]) / root
+    z = Q.T @ np.concatenate([z0, np.zeros(n - r)])
+    return Reduced(R, z, max(float(G[n, n] - z0 @ z0), 0.0), m)
