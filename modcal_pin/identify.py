@@ -61,6 +61,8 @@ class IdentifyOptions:
     position axis [m], ``noise_rad`` per rotation axis [rad]); ``step_tol`` bounds the step norm in
     the ``length_unit_m`` metric; ``rank_rtol`` is the singular-value threshold relative to the largest.
     ``update`` "rigid" composes steps with Exp, "first_order" with the paper's I + hat(x).
+    ``jacobian`` "adjoint" (the paper's eq. 30 on forward kinematics of all rows at once) or
+    "regressor" (Pinocchio's frame kinematic regressor, row by row: the same Jacobian, slower).
     ``loss`` "huber", "soft_l1" or "cauchy" down-weights rows beyond ``loss_scale`` robust standard
     deviations of the residuals (:mod:`modcal_pin.objective`); ``damping`` "lm" adds
     Levenberg-Marquardt damping to the subspace step. ``subspace`` "current" re-evaluates the
@@ -79,7 +81,7 @@ class IdentifyOptions:
     length_unit_m: float = 1.0
     update: str = "rigid"
     frame: str = "local"
-    jacobian: str = "regressor"
+    jacobian: str = "adjoint"
     damping: str = "none"
     loss: str = "linear"
     loss_scale: float = 3.0
@@ -363,7 +365,8 @@ def predicted_position_std(result: CalibrationResult, values, frame: str | None 
                         if b.kind != "marker" or b.name in keys])
     geometry = ErrorGeometry(result.nominal, layout)
     registration = Registration(result.registration.base, keys, np.array([result.registration.marker(k) for k in keys]))
-    J = _jacobian(Linearizer(geometry, probe, "position").evaluate(model, offsets, registration))
+    linearizer = Linearizer(geometry, probe, "position", jacobian=result.options.jacobian)
+    J = _jacobian(linearizer.evaluate(model, offsets, registration))
     cov = result.covariance[np.ix_(columns, columns)]
     variance = np.einsum("nij,jk,nik->ni", J, cov, J)
     return np.sqrt(np.maximum(variance, 0.0))

@@ -15,6 +15,13 @@ import numpy as np
 
 from .spatial import hat3
 
+BLOCK_ROWS = 2048   # rows worked on at a time: the arrays of a block stay in cache
+
+
+def row_blocks(n: int, size: int = BLOCK_ROWS) -> list[slice]:
+    """Consecutive slices of at most ``size`` of ``n`` rows."""
+    return [slice(start, min(start + size, n)) for start in range(0, n, size)]
+
 
 @dataclass(frozen=True, eq=False)
 class Poses:

@@ -20,6 +20,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from .kinematics import BLOCK_ROWS
 from .reduction import Reduced, reduce_blocks
 
 LOSSES = ("linear", "huber", "soft_l1", "cauchy")
@@ -87,14 +88,18 @@ class Objective:
     def reduced(self, residuals: np.ndarray, jacobian: np.ndarray) -> Reduced:
         """The weighted least-squares problem ``min |y - A x|`` of residuals (N, k) and their Jacobian
         (N, k, n), reduced by QR (:meth:`reduced_from`)."""
-        return self.reduced_from(residuals, lambda rows: jacobian[rows], jacobian.shape[2])
+        def rows_of(rows: slice, out: np.ndarray) -> None:
+            out[:] = np.transpose(jacobian[rows], (2, 1, 0))
 
-    def reduced_from(self, residuals: np.ndarray, jacobian_rows: Callable[[slice], np.ndarray], n: int,
-                     negligible: float = 0.0, block_rows: int = 3072) -> Reduced:
+        return self.reduced_from(residuals, rows_of, jacobian.shape[2])
+
+    def reduced_from(self, residuals: np.ndarray, jacobian_rows: Callable[[slice, np.ndarray], object], n: int,
+                     negligible: float = 0.0, block_rows: int = BLOCK_ROWS) -> Reduced:
         """The weighted least-squares problem ``min |y - A x|`` reduced to its n x n factor
         (:func:`~modcal_pin.reduction.reduce_blocks`; ``negligible``: the rank threshold the factor
-        must resolve, relative to the largest singular value, 0 for QR). ``jacobian_rows(rows)`` gives
-        the Jacobian (len, k, n) of a slice of the measurement rows; it is asked for ``block_rows``
+        must resolve, relative to the largest singular value, 0 for QR). ``jacobian_rows(rows, out)`` writes
+        the Jacobian of a slice of the measurement rows into the zeros ``out`` (n, k, len): parameters
+        first, then the residual components, then the rows. It is asked for ``block_rows``
         rows at a time, and asked again for a second pass only beyond :data:`KEEP_BYTES` of them."""
         N, k = residuals.shape
         root = np.sqrt(self.robust_weights(residuals))[:, None]
@@ -103,10 +108,9 @@ class Objective:
 
         def block(rows: slice) -> np.ndarray:   # [A | y]^T (n + 1, equations): the rows component by component
             w = (self.w[rows] * root[rows]).T
-            out = np.empty((n + 1, k, w.shape[1]))
-            np.multiply(np.transpose(jacobian_rows(rows), (2, 1, 0)), w, out=out[:n])
-            if not unit:
-                out[:n] *= self.scale[:, None, None]
+            out = np.zeros((n + 1, k, w.shape[1]))
+            jacobian_rows(rows, out[:n])
+            out[:n] *= w if unit else w * self.scale[:, None, None]
             out[n] = residuals[rows].T * w
             return out.reshape(n + 1, -1)
 

@@ -79,7 +79,7 @@ def _by_normal_equations(blocks: Blocks, n: int, m: int, negligible: float) -> R
         limit2 = (0.1 * negligible * norms[norms > 0].min()) ** 2
         mass = 0.0
         for block in blocks():
-            C = block[:n].T @ V[:, small]
+            C = V[:, small].T @ block[:n]
             mass += float(np.sum(C * C))
             if mass > limit2:
                 return None

@@ -23,7 +23,7 @@ import numpy as np
 
 from .error_model import ErrorGeometry
 from .exceptions import InvalidValueError
-from .kinematics import Poses
+from .kinematics import Poses, row_blocks
 from .measurements import MEASURES, MeasurementSet
 from .model import KinematicModel
 from .registration import Registration
@@ -90,16 +90,18 @@ class Linearizer:
         """Residuals (and Jacobian) at ``model`` built by the geometry with joint ``offsets`` (per
         block), seen through ``registration`` (keys in this data's point order; None: identity)."""
         registration = self._registration(registration)
-        predicted = self._predicted(model, registration, slice(None))[0]
-        residuals = self._residuals(predicted, model.rigid)
+        residuals, predicted = np.empty((self.rows, self.k)), np.empty((self.rows, 4, 4))
+        for rows in row_blocks(self.rows):
+            poses = self._predicted(model, registration, rows)[0]
+            residuals[rows], predicted[rows] = self._residuals(poses, model.rigid, rows), poses.homogeneous()
         jac = self.jacobian(model, offsets, registration) if with_jacobian else None
-        return Linearization(residuals, jac, predicted.homogeneous())
+        return Linearization(residuals, jac, predicted)
 
     def jacobian(self, model: KinematicModel, offsets: np.ndarray, registration: Registration | None = None,
-                 rows: slice = slice(None)) -> np.ndarray:
+                 rows: slice = slice(None), out: np.ndarray | None = None) -> np.ndarray:
         """The Jacobian (len(rows), k, n_params) of the data rows ``rows`` at the point of :meth:`evaluate`
-        (a block of rows at a time keeps the memory low and the arrays in cache); a transposed view of
-        a parameters-first array."""
+        (a block of rows at a time keeps the memory low and the arrays in cache): the transposed view of
+        a parameters-first array (n_params, k, len(rows)), ``out`` when given (zeros on entry)."""
         registration = self._registration(registration)
         if not model.rigid and self.jacobian_form != "adjoint":
             raise InvalidValueError("a first-order (non-rigid) model needs the adjoint Jacobian (jacobian='adjoint'); "
@@ -119,7 +121,7 @@ class Linearizer:
 
         joint_slot = {j: a for a, j in enumerate(self.block_joints)}
         fixed_slot = {c: a for a, c in enumerate(self.moved_fixed_frames)}
-        J = np.zeros((layout.size, self.k, n))
+        J = np.zeros((layout.size, self.k, n)) if out is None else out
         for k, (b, sl) in enumerate(zip(layout.blocks, layout.slices)):
             moved = self.block_rows[k][rows]
             if not np.any(moved):
@@ -193,14 +195,15 @@ class Linearizer:
             predicted = predicted.compose(Poses.of(markers[self.point_index[rows]]))
         return predicted, joints, others
 
-    def _residuals(self, predicted: Poses, rigid: bool) -> np.ndarray:
+    def _residuals(self, predicted: Poses, rigid: bool, rows: slice) -> np.ndarray:
+        measured = self.measured[rows]
         if self._measured is None:   # positions
-            return self.measured - predicted.p.T
+            return measured - predicted.p.T
         if not rigid:   # first-order models are not rigid
             oMg = predicted.homogeneous()
-            E = relative(oMg, self.measured) if self.frame == "local" else \
-                np.linalg.solve(np.swapaxes(oMg, 1, 2), np.swapaxes(self.measured, 1, 2)).swapaxes(1, 2)
+            E = relative(oMg, measured) if self.frame == "local" else \
+                np.linalg.solve(np.swapaxes(oMg, 1, 2), np.swapaxes(measured, 1, 2)).swapaxes(1, 2)
             return log6_many(project_to_se3(E))
-        inverse = predicted.inverse()
-        E = inverse.compose(self._measured) if self.frame == "local" else self._measured.compose(inverse)
+        inverse, measured_poses = predicted.inverse(), self._measured.rows(rows)
+        E = inverse.compose(measured_poses) if self.frame == "local" else measured_poses.compose(inverse)
         return log6_many(E.homogeneous())

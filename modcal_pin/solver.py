@@ -16,6 +16,7 @@ import numpy as np
 
 from .error_model import ErrorGeometry, ErrorLayout
 from .exceptions import InvalidValueError
+from .kinematics import row_blocks
 from .model import KinematicModel
 from .objective import Objective, Reduced, residual_weights
 from .registration import Registration
@@ -80,16 +81,15 @@ class Solver:
         """The whole Jacobian (N, k, n) at ``state`` (the solver itself takes it in blocks of rows)."""
         return self._jacobian_rows(state)(slice(None))
 
-    def jacobian_blocks(self, state: State, block_rows: int = 3072):
+    def jacobian_blocks(self, state: State):
         """The Jacobian at ``state`` in blocks of rows: (rows, J (len, k, n)) pairs."""
         rows_of = self._jacobian_rows(state)
-        for start in range(0, self.linearizer.rows, block_rows):
-            rows = slice(start, min(start + block_rows, self.linearizer.rows))
+        for rows in row_blocks(self.linearizer.rows):
             yield rows, rows_of(rows)
 
     def _jacobian_rows(self, state: State):
         registration = self.registration(state.T)
-        return lambda rows: self.linearizer.jacobian(state.model, state.off, registration, rows)
+        return lambda rows, out=None: self.linearizer.jacobian(state.model, state.off, registration, rows, out)
 
     def subspace(self, problem: Reduced, free: np.ndarray) -> Subspace:
         """The identifiable subspace at a point: numerically identifiable directions, less those
