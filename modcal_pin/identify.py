@@ -325,9 +325,10 @@ def _result(solver: Solver, state: State, summary: dict, model, data, layout, me
     outliers = find_outliers(state.lin.residuals, solver.objective.w, state.lin.predicted, data, measure,
                              solver.linearizer.keys, solver.linearizer.point_index)
     position_std = np.empty(solver.linearizer.rows)
-    for rows, J in solver.jacobian_blocks(state):
-        J = J[:, :3, :]   # position rows (pose data: in the marker frame; the norm is the same)
-        position_std[rows] = np.sqrt(np.maximum(np.sum((J @ cov) * J, axis=(1, 2)), 0.0))
+    for rows, J in solver.jacobian_blocks(state, 3):   # position rows (pose data: marker frame; the same norm)
+        Jt = np.transpose(J, (2, 1, 0)).reshape(full.size, -1)   # (n, 3 len): one matrix product
+        variance = np.sum((cov @ Jt) * Jt, axis=0).reshape(3, -1).sum(axis=0)
+        position_std[rows] = np.sqrt(np.maximum(variance, 0.0))
     return CalibrationResult(
         nominal=model, calibrated=state.model, layout=layout,
         parameters=ErrorParameters(layout, params.values[robot]), std=_frozen(std_full[robot]),

@@ -15,6 +15,7 @@ import numpy as np
 
 from .spatial import hat3
 
+IDENTITY = np.eye(4)
 BLOCK_ROWS = 2048   # rows worked on at a time: the arrays of a block stay in cache
 
 
@@ -56,11 +57,15 @@ class Poses:
     def times(self, M: np.ndarray) -> Poses:
         """``T @ M`` for every row, M (4, 4) one transform."""
         M = np.asarray(M, dtype=float)
+        if np.array_equal(M, IDENTITY):
+            return self
         return Poses(np.matmul(M[:3, :3].T, self.R), np.matmul(M[:3, 3], self.R) + self.p)
 
     def before(self, M: np.ndarray) -> Poses:
         """``M @ T`` for every row, M (4, 4) one transform."""
         M = np.asarray(M, dtype=float)
+        if np.array_equal(M, IDENTITY):
+            return self
         R = np.tensordot(M[:3, :3], self.R, axes=1)
         return Poses(R, M[:3, :3] @ self.p + M[:3, 3, None])
 

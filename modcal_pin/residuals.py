@@ -35,11 +35,13 @@ JACOBIANS = ("regressor", "adjoint")
 
 @dataclass(frozen=True)
 class Linearization:
-    """Residuals (N, k) and, when asked for, the Jacobian (N, k, n_params) at one model."""
+    """Residuals (N, k) and, when asked for, the Jacobian (N, k, n_params) at one model; ``poses``:
+    the forward kinematics of each block of rows, ``(rows, poses)``, kept for :meth:`Linearizer.jacobian`."""
 
     residuals: np.ndarray
     jacobian: np.ndarray | None
     predicted: np.ndarray
+    poses: tuple = ()
 
 
 class Linearizer:
@@ -91,22 +93,28 @@ class Linearizer:
         block), seen through ``registration`` (keys in this data's point order; None: identity)."""
         registration = self._registration(registration)
         residuals, predicted = np.empty((self.rows, self.k)), np.empty((self.rows, 4, 4))
+        kept = []
         for rows in row_blocks(self.rows):
-            poses = self._predicted(model, registration, rows)[0]
-            residuals[rows], predicted[rows] = self._residuals(poses, model.rigid, rows), poses.homogeneous()
+            poses = self._predicted(model, registration, rows)
+            residuals[rows], predicted[rows] = self._residuals(poses[0], model.rigid, rows), poses[0].homogeneous()
+            kept.append((rows, poses))
         jac = self.jacobian(model, offsets, registration) if with_jacobian else None
-        return Linearization(residuals, jac, predicted)
+        return Linearization(residuals, jac, predicted, tuple(kept))
 
     def jacobian(self, model: KinematicModel, offsets: np.ndarray, registration: Registration | None = None,
-                 rows: slice = slice(None), out: np.ndarray | None = None) -> np.ndarray:
+                 rows: slice = slice(None), out: np.ndarray | None = None, poses: tuple = ()) -> np.ndarray:
         """The Jacobian (len(rows), k, n_params) of the data rows ``rows`` at the point of :meth:`evaluate`
         (a block of rows at a time keeps the memory low and the arrays in cache): the transposed view of
-        a parameters-first array (n_params, k, len(rows)), ``out`` when given (zeros on entry)."""
+        a parameters-first array (n_params, k, len(rows)), ``out`` when given (zeros on entry; with 3
+        rows on its second axis for pose data, only the translation rows are made).
+        ``poses``: :attr:`Linearization.poses` of :meth:`evaluate` at the same point, used when they
+        hold these rows."""
         registration = self._registration(registration)
         if not model.rigid and self.jacobian_form != "adjoint":
             raise InvalidValueError("a first-order (non-rigid) model needs the adjoint Jacobian (jacobian='adjoint'); "
                                     "Pinocchio's regressor assumes rigid placements")
-        predicted, joints, others = self._predicted(model, registration, rows, with_blocks=True)
+        predicted, joints, others = next((kept for block, kept in poses if block == rows), None) or \
+            self._predicted(model, registration, rows)
         geometry, layout, G, n = self.geometry, self.geometry.layout, registration.base, len(predicted)
         local = self.frame == "local" and self.measure == "pose"
         to_local = predicted.inverse(model.rigid) if local else None
@@ -131,7 +139,7 @@ class Linearizer:
             if b.kind == "joint":
                 a = joint_slot[geometry.block_joint_ids[k]]
                 if regressor is not None:
-                    out[:] = regressor(a, offsets[k], S, out.shape[0])
+                    out[:] = regressor(a, offsets[k], S, out.shape[0])[:, :out.shape[1]]
                 else:
                     W = joints[a] if offsets[k] == 0.0 else joints[a].times(joint_motion(S, np.array(-offsets[k])))
                     expressed(W.before(G), out)
@@ -140,7 +148,7 @@ class Linearizer:
             elif b.kind == "base":
                 expressed(Poses.constant(G, n), out)
             elif local:   # marker: right-multiplied on the prediction itself
-                for c in range(out.shape[0]):
+                for c in range(min(out.shape[:2])):
                     out[c, c] = 1.0
             else:
                 expressed(predicted, out)
@@ -180,13 +188,12 @@ class Linearizer:
                                     f"measured points {list(self.keys)}")
         return registration
 
-    def _predicted(self, model: KinematicModel, registration: Registration, rows: slice, with_blocks: bool = False):
+    def _predicted(self, model: KinematicModel, registration: Registration, rows: slice):
         """What the device measures at ``rows``, ``T_device_base T_base_frame(q) T_frame_marker``, by
-        :meth:`KinematicModel.kinematics`; ``with_blocks`` also the base-frame poses of the frames the
-        joint and fixed blocks multiply."""
+        :meth:`KinematicModel.kinematics`, and the base-frame poses of the frames the joint and fixed
+        blocks multiply."""
         fids = np.asarray(model.frame_ids)[self.frame_index[rows]]
-        frames, joints, others = model.kinematics(self.values[rows], fids, self.block_joints if with_blocks else (),
-                                                  self.moved_fixed_frames if with_blocks else ())
+        frames, joints, others = model.kinematics(self.values[rows], fids, self.block_joints, self.moved_fixed_frames)
         predicted = frames.before(registration.base)
         markers = registration.markers
         if len(markers) == 1:

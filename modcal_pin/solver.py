@@ -81,15 +81,18 @@ class Solver:
         """The whole Jacobian (N, k, n) at ``state`` (the solver itself takes it in blocks of rows)."""
         return self._jacobian_rows(state)(slice(None))
 
-    def jacobian_blocks(self, state: State):
-        """The Jacobian at ``state`` in blocks of rows: (rows, J (len, k, n)) pairs."""
+    def jacobian_blocks(self, state: State, components: int | None = None):
+        """The Jacobian at ``state`` in blocks of rows: (rows, J (len, components, n)) pairs, the first
+        ``components`` of the k residual components (default all; 3: the translations)."""
         rows_of = self._jacobian_rows(state)
         for rows in row_blocks(self.linearizer.rows):
-            yield rows, rows_of(rows)
+            out = np.zeros((self.layout.size, components or self.linearizer.k, rows.stop - rows.start))
+            yield rows, rows_of(rows, out)
 
     def _jacobian_rows(self, state: State):
         registration = self.registration(state.T)
-        return lambda rows, out=None: self.linearizer.jacobian(state.model, state.off, registration, rows, out)
+        return lambda rows, out=None: self.linearizer.jacobian(state.model, state.off, registration, rows, out,
+                                                               state.lin.poses)
 
     def subspace(self, problem: Reduced, free: np.ndarray) -> Subspace:
         """The identifiable subspace at a point: numerically identifiable directions, less those
