@@ -99,9 +99,9 @@ def poses_scaling(sizes) -> None:
             rows.append({"poses": n, **measure_case(model, values, data, repeats=5 if n <= 10_000 else 1)})
         print_table(f"Panda, {measure} data: time and memory against the number of poses", "poses", rows)
         large = [r for r in rows if r["poses"] >= 1000]
-        sizes = [r["poses"] for r in large]
-        print(f"growth exponent (>= 1,000 poses): time {exponent(sizes, [r['time_s'] for r in large]):.2f}, "
-              f"memory {exponent(sizes, [r['peak_mb'] for r in large]):.2f}")
+        counts = [r["poses"] for r in large]
+        print(f"growth exponent (>= 1,000 poses): time {exponent(counts, [r['time_s'] for r in large]):.2f}, "
+              f"memory {exponent(counts, [r['peak_mb'] for r in large]):.2f}")
 
 
 def chain(k: int) -> dict:

@@ -124,4 +124,4 @@ class Objective:
                     kept.append(out)
                 yield out
 
-        return reduce_blocks(blocks, n, N * k, negligible if N > block_rows else 0.0)
+        return reduce_blocks(blocks, n, N * k, negligible)

@@ -49,8 +49,9 @@ Blocks = Callable[[], Iterable[np.ndarray]]   # a fresh pass over the blocks [A 
 
 def reduce_blocks(blocks: Blocks, n: int, m: int, negligible: float = 0.0) -> Reduced:
     """The problem of ``m`` equations given by ``blocks``, by the normal equations where they are as
-    good as QR for a rank threshold ``negligible`` (relative to the largest singular value; 0: QR)."""
-    reduced = _by_normal_equations(blocks, n, m, negligible) if negligible > 0 else None
+    good as QR for a rank threshold ``negligible`` (relative to the largest singular value; 0: QR),
+    and where there are more equations than one QR step takes."""
+    reduced = _by_normal_equations(blocks, n, m, negligible) if negligible > 0 and m > QR_EQUATIONS else None
     return reduced if reduced is not None else _by_qr(blocks, n, m)
 
 
