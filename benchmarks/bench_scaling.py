@@ -5,8 +5,9 @@ start-up times. Prints tables; asserts nothing.
 The floor is what Pinocchio itself costs for the same work: one pass of forward kinematics plus
 the frame Jacobian (``pin.forwardKinematics``, ``pin.updateFramePlacement``,
 ``pin.computeFrameJacobian``) over the same configurations, times the iterations the
-identification used. Time is the identification's own ``time_s`` (median of several runs); peak
-memory is the largest numpy/Python allocation during one identification (``tracemalloc``).
+identification used (a pass: the median of three). Time is the identification's own ``time_s``
+(median of several runs); peak memory is the largest numpy/Python allocation during one
+identification (``tracemalloc``).
 
     python benchmarks/bench_scaling.py            # about 2 minutes
     python benchmarks/bench_scaling.py --quick    # up to 10,000 poses and 16 modules
@@ -40,17 +41,20 @@ NOISE_M, NOISE_RAD = 5e-5, 1e-4
 OPTIONS = IdentifyOptions(noise_m=NOISE_M, noise_rad=NOISE_RAD)
 
 
-def floor_s(model, values: np.ndarray) -> float:
-    """One pass of Pinocchio FK and frame Jacobian over the configurations [s]."""
+def floor_s(model, values: np.ndarray, repeats: int = 3) -> float:
+    """One pass of Pinocchio FK and frame Jacobian over the configurations [s], median of ``repeats``."""
     pm, fid = model.pinocchio_model(), model.frame_ids[0]
     data = pm.createData()
     Q = model.configurations(values)
-    started = time.perf_counter()
-    for q in Q:
-        pin.forwardKinematics(pm, data, q)
-        pin.updateFramePlacement(pm, data, fid)
-        pin.computeFrameJacobian(pm, data, q, fid, pin.LOCAL)
-    return time.perf_counter() - started
+    times = []
+    for _ in range(repeats):
+        started = time.perf_counter()
+        for q in Q:
+            pin.forwardKinematics(pm, data, q)
+            pin.updateFramePlacement(pm, data, fid)
+            pin.computeFrameJacobian(pm, data, q, fid, pin.LOCAL)
+        times.append(time.perf_counter() - started)
+    return statistics.median(times)
 
 
 def simulated(model, n: int, measure: str, seed: int = 0):
@@ -96,7 +100,7 @@ def poses_scaling(sizes) -> None:
         rows = []
         for n in sizes:
             values, data = simulated(model, n, measure)
-            rows.append({"poses": n, **measure_case(model, values, data, repeats=5 if n <= 10_000 else 1)})
+            rows.append({"poses": n, **measure_case(model, values, data, repeats=5 if n <= 10_000 else 3)})
         print_table(f"Panda, {measure} data: time and memory against the number of poses", "poses", rows)
         large = [r for r in rows if r["poses"] >= 1000]
         counts = [r["poses"] for r in large]

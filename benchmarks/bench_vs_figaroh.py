@@ -270,7 +270,11 @@ def ur10_data(out: Path):
 
 # -- load --------------------------------------------------------------------------------------------
 BUSY_LOOP = f"""
-import sys, time, numpy as np
+import os, sys, time, numpy as np
+if hasattr(os, "sched_setaffinity"):   # the script pinned to some cores (taskset): load one of the others
+    others = set(range(os.cpu_count() or 1)) - os.sched_getaffinity(0)
+    if others:
+        os.sched_setaffinity(0, {{min(others)}})
 a = np.random.default_rng(0).random((300, 300))
 print("ready", flush=True)
 end = time.time() + {LOAD_SECONDS}
