@@ -74,10 +74,6 @@ class Poses:
         R = np.einsum("ijn,jkn->ikn", self.R, other.R)
         return Poses(R, np.einsum("ijn,jn->in", self.R, other.p) + self.p)
 
-    def apply(self, v: np.ndarray) -> np.ndarray:
-        """``R_n v_n`` (3, N) for vectors v (3, N)."""
-        return np.einsum("ijn,jn->in", self.R, v)
-
     def inverse(self, rigid: bool = True) -> Poses:
         """Row-wise inverses: ``[[R^T, -R^T p], [0, 1]]`` when rigid, else by solving with R."""
         if rigid:

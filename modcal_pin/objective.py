@@ -20,7 +20,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .kinematics import BLOCK_ROWS
+from .kinematics import BLOCK_ROWS, row_blocks
 from .reduction import Reduced, reduce_blocks
 
 LOSSES = ("linear", "huber", "soft_l1", "cauchy")
@@ -85,13 +85,13 @@ class Objective:
             return float(np.sum(c * c * np.log1p(e2 / (c * c))))
         return float(np.sum(e2))
 
-    def reduced(self, residuals: np.ndarray, jacobian: np.ndarray) -> Reduced:
+    def reduced(self, residuals: np.ndarray, jacobian: np.ndarray, chunk_rows: int = 384) -> Reduced:
         """The weighted least-squares problem ``min |y - A x|`` of residuals (N, k) and their Jacobian
-        (N, k, n), reduced by QR (:meth:`reduced_from`)."""
+        (N, k, n), reduced by QR, ``chunk_rows`` measurement rows at a time (:meth:`reduced_from`)."""
         def rows_of(rows: slice, out: np.ndarray) -> None:
             out[:] = np.transpose(jacobian[rows], (2, 1, 0))
 
-        return self.reduced_from(residuals, rows_of, jacobian.shape[2])
+        return self.reduced_from(residuals, rows_of, jacobian.shape[2], block_rows=chunk_rows)
 
     def reduced_from(self, residuals: np.ndarray, jacobian_rows: Callable[[slice, np.ndarray], object], n: int,
                      negligible: float = 0.0, block_rows: int = BLOCK_ROWS) -> Reduced:
@@ -115,11 +115,11 @@ class Objective:
             return out.reshape(n + 1, -1)
 
         def blocks():
-            for i, start in enumerate(range(0, N, block_rows)):
+            for i, rows in enumerate(row_blocks(N, block_rows)):
                 if i < len(kept):
                     yield kept[i]
                     continue
-                out = block(slice(start, min(start + block_rows, N)))
+                out = block(rows)
                 if i == len(kept) and (i + 1) * out.nbytes <= KEEP_BYTES:
                     kept.append(out)
                 yield out

@@ -12,7 +12,11 @@ least-squares problem is ``J dx ~ r``. Each block's columns are ``Ad(T_pred^-1 W
 ``Ad(W_b)`` (world), where ``W_b`` is the device-frame pose of the frame the block error
 multiplies; for a joint block that is ``T_device_base T_{0,i-1} T_{i-1,i}(0)``, the paper's
 adjoint form. ``jacobian="regressor"`` takes the joint blocks from Pinocchio's
-``computeFrameKinematicRegressor`` instead; both agree.
+``computeFrameKinematicRegressor`` instead (row by row); both agree.
+
+Predictions and the poses ``W_b`` come from forward kinematics of a block of rows at a time as
+stacked arrays (:meth:`KinematicModel.kinematics`); a Jacobian is made a block of rows at a time
+too (:meth:`Linearizer.jacobian`), so no caller needs to hold all of it.
 """
 
 from __future__ import annotations
