@@ -113,7 +113,7 @@ class ExperimentDesign:
         frames = tuple(model.frames) * n if self.n_frames > 1 else ()
         probe = MeasurementSet(model.joints, rows, np.zeros((len(rows), 3)),
                                np.tile(np.eye(3), (len(rows), 1, 1)) if self.measure == "pose" else None, frames)
-        linearizer = Linearizer(self.geometry, probe, self.measure)
+        linearizer = Linearizer(self.geometry, probe, self.measure, jacobian="adjoint")
         jacobian = linearizer.evaluate(self.at, np.zeros(len(self.layout.blocks)), self._registration).jacobian
         if jacobian is None:
             raise InvalidValueError("internal: a linearisation without its Jacobian")
