@@ -207,3 +207,27 @@ def test_kit_fit_reports_validation(tmp_path):
     before, after = result.assemblies[0].validation
     assert after.rms_position_m < 0.2 * before.rms_position_m and after.rms_position_m < 3e-4
     assert set(result.sockets.values()) <= {"calibrated", "partly", "not"}
+
+
+def test_a_branched_assembly_is_calibrated_through_both_leaves():
+    """Two leaves on one base (a frame column in the data): the fit starts millimetres away, where
+    the residuals are far above the noise, and still finds what both chains identify."""
+    from modcal_pin import simulate_measurements
+
+    tree = {"name": "tree", "modules": {"base": {"type": "Lc1", "serial": "C-0"},
+                                        "ra": {"type": "Lr1", "serial": "R-a"}, "ca": {"type": "Lc1", "serial": "C-a"},
+                                        "rb": {"type": "Lr1", "serial": "R-b"}, "cb": {"type": "Lc1", "serial": "C-b"}},
+            "connections": [{"name": "va", "type": "Jv1", "serial": "V-a", "ports": {"base": "(x,z)", "ra": "(-z,x)"}},
+                            {"name": "ja", "type": "Jr1", "serial": "J-a", "ports": {"ra": "(z,x)", "ca": "(-z,x)"}},
+                            {"name": "vb", "type": "Jv1", "serial": "V-b", "ports": {"base": "(y,z)", "rb": "(-z,x)"}},
+                            {"name": "jb", "type": "Jr1", "serial": "J-b", "ports": {"rb": "(z,x)", "cb": "(-z,x)"}}]}
+    compiled, ka = kit_assembly(tree)
+    assert compiled.leaf_frames == ("ca_ee", "cb_ee")
+    truth = from_urdf_text(compile_with_kit(compiled.assembly, CATALOG, random_kit(
+        ka.types(), CATALOG, np.random.default_rng(0)))[0].urdf, list(compiled.leaf_frames))
+    rng = np.random.default_rng(1)
+    data = simulate_measurements(truth, rng.uniform(-3, 3, (30, 2)), rng, "pose", 5e-5, 1e-4)
+    result = calibrate_kit([(ka, data.transformed(exp6(np.array([0.1, 0.2, 0.3, 0.5, 0.1, -0.4]))), None)], "pose")
+    fit = result.assemblies[0]
+    assert result.converged and result.n_identifiable > 0
+    assert fit.before.rms_position_m > 1e-3 and fit.after.rms_position_m < 1.5e-4

@@ -190,9 +190,10 @@ def calibrate_kit(entries, measure: str = "pose", *, noise_m: float = 5e-5, nois
                   rank_rtol: float = 1e-9) -> KitCalibration:
     """Fit the instance errors to ``entries``: (KitAssembly, measurements, held-out measurements or
     None) per assembly, each in its own device frame. ``start``: a kit to start from; its covariance
-    (if any) becomes a prior. Noise levels per axis [m, rad]. ``max_std`` [m or rad]: a combination
-    the data determine no better than this is left free (as in identify; 5 mm / 5 mrad by default,
-    beyond any manufacturing error of a module, so that what is kept is what the data say)."""
+    (if any) becomes a prior. Noise levels per axis [m, rad]; they weight the residuals. ``max_std``
+    [m or rad]: a combination the data determine no better than this, at the noise levels given, is
+    left free (5 mm / 5 mrad by default, beyond any manufacturing error of a module, so that what is
+    kept is what the data say)."""
     if not entries:
         raise InvalidValueError("calibrate_kit needs at least one assembly with measurements")
     start = start or Kit()
@@ -245,17 +246,14 @@ def _stats(problem: _Problem, ka, kit, data, G) -> ErrorStats:
     return error_stats(pred, data, problem.measure)
 
 
-def _subspace(problem: _Problem, A: np.ndarray, cost: float, max_std: float, rank_rtol: float):
+def _subspace(problem: _Problem, A: np.ndarray, max_std: float, rank_rtol: float):
     """The identifiable subspace at a point, registrations first, without the directions determined no
-    better than ``max_std`` at the residuals' own noise level."""
+    better than ``max_std`` at the noise levels given (the rows of ``A`` are in units of it). Not at
+    the residuals' own level: far from the fit the model error inflates it, and every direction
+    would look undetermined."""
     registration = np.zeros(problem.n, bool)
     registration[problem.layout.size:] = True
-    free = np.ones(problem.n, bool)
-    numeric = registration_first(A, registration, free, rank_rtol)
-    if not max_std:
-        return numeric
-    noise = np.sqrt(cost / max(A.shape[0] - numeric.rank, 1))
-    return registration_first(A, registration, free, rank_rtol, noise / max_std)
+    return registration_first(A, registration, np.ones(problem.n, bool), rank_rtol, 1.0 / max_std if max_std else 0.0)
 
 
 def _iterate(problem: _Problem, kit: Kit, G, types, max_iterations, max_std, rank_rtol):
@@ -265,7 +263,7 @@ def _iterate(problem: _Problem, kit: Kit, G, types, max_iterations, max_std, ran
     cost = float(y @ y)
     for iteration in range(1, max_iterations + 1):
         iterations = iteration
-        sub = _subspace(problem, A, cost, max_std, rank_rtol)
+        sub = _subspace(problem, A, max_std, rank_rtol)
         step = sub.basis @ np.linalg.lstsq(A @ sub.basis, y, rcond=None)[0]
         for _ in range(MAX_HALVINGS):
             trial_kit = problem.layout.updated(kit, step[:problem.layout.size], types)
@@ -288,7 +286,7 @@ def _iterate(problem: _Problem, kit: Kit, G, types, max_iterations, max_std, ran
         if previous - cost <= 1e-10 * previous:
             converged, reason = True, "cost change below tolerance"
             break
-    sub = _subspace(problem, A, cost, max_std, rank_rtol)
+    sub = _subspace(problem, A, max_std, rank_rtol)
     return kit, G, dict(iterations=iterations, converged=converged, stop_reason=reason), sub, y, A
 
 
