@@ -231,3 +231,21 @@ def test_a_branched_assembly_is_calibrated_through_both_leaves():
     fit = result.assemblies[0]
     assert result.converged and result.n_identifiable > 0
     assert fit.before.rms_position_m > 1e-3 and fit.after.rms_position_m < 1.5e-4
+
+
+def test_simulate_kit_needs_serials_and_writes_a_kit(tmp_path, capsys):
+    from modcal_pin.cli import main
+    from modcal_pin.kit.kit_file import read_kit
+
+    bare = tmp_path / "bare.yaml"
+    bare.write_text("name: bare\nmodules: {base: Lr1, arm: Lc1}\nconnections:\n"
+                    "  - {name: j1, type: Jr1, ports: {base: '(z,x)', arm: '(-z,x)'}}\n")
+    assert main(["simulate-kit", str(bare), "-o", str(tmp_path / "k.yaml")]) == 1
+    assert "name no serials" in capsys.readouterr().err and not (tmp_path / "k.yaml").exists()
+    named = tmp_path / "named.yaml"
+    named.write_text("name: named\nmodules: {base: {type: Lr1, serial: R-1}, arm: {type: Lc1, serial: C-1}}\n"
+                     "connections:\n  - {name: j1, type: Jr1, serial: J-1, ports: {base: '(z,x)', arm: '(-z,x)'}}\n")
+    assert main(["simulate-kit", str(named), "--seed", "3", "-o", str(tmp_path / "k.yaml")]) == 0
+    kit = read_kit(tmp_path / "k.yaml")
+    assert set(kit.modules) == {"R-1", "C-1"} and set(kit.connectors) == {"J-1"}
+    assert len(kit.modules["R-1"][1]) == 6 and kit.joint_offset("R-1") != 0.0 and kit.joint_offset("C-1") == 0.0
