@@ -10,12 +10,12 @@ from __future__ import annotations
 
 import csv
 import io
-import math
 
 import numpy as np
 
 from .exceptions import InvalidValueError, ModcalError
 from .files import write_atomic
+from .measurement_files import csv_table, parse_number
 from .model import KinematicModel
 
 
@@ -29,20 +29,14 @@ def read_configurations(path, model: KinematicModel) -> np.ndarray:
         raise ModcalError(f"cannot read configuration file {str(path)!r}: {err}") from None
     try:
         values = _parse(text, model.joints)
+        model.check_limits(values)
     except InvalidValueError as err:
         raise InvalidValueError(f"{path}: {err}") from None
-    model.check_limits(values)
     return values
 
 
 def _parse(text: str, joints) -> np.ndarray:
-    rows = [r for r in csv.reader(io.StringIO(text)) if any(cell.strip() for cell in r)]
-    if not rows:
-        raise InvalidValueError("the file is empty; expected a header row of joint names and one row per configuration")
-    header = [h.strip() for h in rows[0]]
-    repeated = sorted({h for h in header if header.count(h) > 1})
-    if repeated:
-        raise InvalidValueError(f"the header repeats column(s) {repeated}")
+    header, rows = csv_table(text, "configuration file")
     missing = [j for j in joints if j not in header]
     if missing:
         raise InvalidValueError(f"no column for joint(s) {missing}; the header has {header}, and every chain joint "
@@ -55,18 +49,8 @@ def _parse(text: str, joints) -> np.ndarray:
         if len(row) != len(header):
             raise InvalidValueError(f"row {number} has {len(row)} fields; the header has {len(header)}")
         for k, c in enumerate(columns):
-            values[number - 1, k] = _number(row[c], number, joints[k])
+            values[number - 1, k] = parse_number(row[c], number, repr(joints[k]))
     return values
-
-
-def _number(text: str, row: int, column: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise InvalidValueError(f"row {row}, column {column!r}: {text.strip()!r} is not a number") from None
-    if not math.isfinite(value):
-        raise InvalidValueError(f"row {row}, column {column!r}: {text.strip()!r} is not a finite number")
-    return value
 
 
 def write_configurations(path, joints, values) -> None:

@@ -158,7 +158,8 @@ def _rename(header: list[str], columns) -> tuple[list[str], dict]:
     return renamed, {canonical: name for name, canonical in renames.items() if canonical != name}
 
 
-def _parse_float(text: str, row: int, column: str) -> float:
+def parse_number(text: str, row: int, column: str) -> float:
+    """The finite number in a CSV cell; an InvalidValueError naming the row and ``column`` otherwise."""
     try:
         value = float(text)
     except ValueError:
@@ -199,8 +200,9 @@ def read_csv(source, *, length_unit: str = "m", angle_unit: str = "rad", prismat
     return _parse(source.read(), length_unit, angle_unit, prismatic_joints, columns, markers, sigma_unit)
 
 
-def _table(text: str) -> tuple[list[str], list[list[str]]]:
-    """The header (names stripped, each once) and the non-blank rows of a CSV text."""
+def csv_table(text: str, what: str = "measurement file") -> tuple[list[str], list[list[str]]]:
+    """The header (names stripped, each once) and the non-blank rows (header first) of the CSV text
+    of a ``what``."""
     reader = csv.reader(io.StringIO(text))
     try:
         rows = [r for r in reader if any(cell.strip() for cell in r)]
@@ -208,17 +210,17 @@ def _table(text: str) -> tuple[list[str], list[list[str]]]:
         raise InvalidValueError(f"line {reader.line_num + 1} is not CSV ({err}); expected comma-separated text") \
             from None
     if not rows:
-        raise InvalidValueError("measurement file is empty; expected a header row and data rows")
+        raise InvalidValueError(f"{what} is empty; expected a header row and data rows")
     header = [h.strip() for h in rows[0]]
     repeated = sorted({h for h in header if header.count(h) > 1})
     if repeated:
-        raise InvalidValueError(f"measurement header has the column(s) {repeated} more than once; each column once "
+        raise InvalidValueError(f"{what} header has the column(s) {repeated} more than once; each column once "
                                 f"(header: {header})")
     return header, rows
 
 
 def _parse(text, length_unit, angle_unit, prismatic_joints, columns, markers, sigma_unit) -> MeasurementSet:
-    header, rows = _table(text)
+    header, rows = csv_table(text)
     header, source_name = _rename(header, columns)
     points, claimed = _layout(header, marker_selection(markers))
     names = set(header)
@@ -234,7 +236,7 @@ def _parse(text, length_unit, angle_unit, prismatic_joints, columns, markers, si
     label = {h: (f"{source_name[h]!r} (mapped to {h!r})" if h in source_name else repr(h)) for h in header}
 
     def numbers(row, number, names_):
-        return [_parse_float(row[col[c]], number, label[c]) for c in names_]
+        return [parse_number(row[col[c]], number, label[c]) for c in names_]
 
     def labels(row, number, column):
         value = row[col[column]].strip()
