@@ -87,18 +87,15 @@ def plan_poses(model: KinematicModel, layout: ErrorLayout, k: int, rng: np.rando
         rows = rows if G_kept is None else np.concatenate([G_kept, rows])
         return SetFigures(design.observability(rows), design.predicted_accuracy(rows, weights, max_std))
 
-    def choose(size: int) -> Selection:
-        return Selector(G, design.n_registration, criterion, weights[0], G_kept).select(size)
-
-    selection = choose(k)
-    elapsed = time.perf_counter() - started
     selector = Selector(G, design.n_registration, criterion, weights[0], G_kept)
+    selection = selector.select(k)
+    elapsed = time.perf_counter() - started
     draws = np.array([rng.choice(n_candidates, k, replace=False) for _ in range(RANDOM_SETS)])
     M = np.stack([selector.information(d) for d in draws])
     best = draws[int(np.argmax(selector.scores(M)))]
     sizes = sorted({int(s) for s in table if 1 <= s <= n_candidates and s != k})
     return PosePlan(values=candidates[selection.chosen], selection=selection, chosen=figures(G[selection.chosen]),
-                    random_best=figures(G[best]), table={s: figures(G[choose(s).chosen]) for s in sizes},
+                    random_best=figures(G[best]), table={s: figures(G[selector.select(s).chosen]) for s in sizes},
                     n_candidates=n_candidates, n_kept=len(kept), dimension=design.dimension,
                     n_registration=design.n_registration, time_s=elapsed)
 

@@ -18,7 +18,7 @@ from ..kit.fit import KitCalibration, KitLayout, calibrate_kit
 from ..kit.kit_file import Kit, kit_yaml, read_kit
 from ..kit.simulate import random_kit
 from ..loading import from_urdf_text
-from .inputs import input_files, read_data
+from .inputs import AIM_SUFFIXES, input_files, read_data
 
 log = logging.getLogger("modcal_pin.cli")
 
@@ -76,7 +76,7 @@ def _warn_if_unpredictable(kit: Kit, kit_assembly) -> None:
 def kit_truth(args):
     """``simulate --kit``: the assembly ROBOT built from the kit's instances, its URDF, and the
     number of instance parameters it uses."""
-    if not str(args.robot).lower().endswith((".yaml", ".yml", ".json")):
+    if not str(args.robot).lower().endswith(AIM_SUFFIXES):
         raise ModcalError(f"--kit needs ROBOT to be an AIM assembly file with serials; {args.robot!r} is not one")
     kit = read_kit(args.kit)
     compiled, kit_assembly = _compiled(args.robot, args.catalog, kit)

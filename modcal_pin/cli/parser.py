@@ -114,6 +114,17 @@ def _add_registration_arguments(parser: argparse.ArgumentParser) -> None:
                              "default: each marker's offset is unknown and estimated")
 
 
+def _add_random_error_arguments(parser: argparse.ArgumentParser, what: str) -> None:
+    """The seed and sizes of randomly drawn errors (``what``: the placements they perturb)."""
+    parser.add_argument("--seed", type=_seed, default=0, metavar="S", help="random seed, an integer >= 0 (default 0)")
+    parser.add_argument("--error-mm", type=float, default=1.0, metavar="E",
+                        help=f"std of the {what} translation errors in mm (default 1)")
+    parser.add_argument("--error-mrad", type=float, default=1.0, metavar="E",
+                        help=f"std of the {what} rotation errors in mrad (default 1)")
+    parser.add_argument("--offset-mrad", type=float, default=1.0, metavar="E",
+                        help="std of the joint offsets in mrad, prismatic offsets use --error-mm (default 1)")
+
+
 def _add_noise_arguments(parser: argparse.ArgumentParser, role: str) -> None:
     parser.add_argument("--noise-mm", type=float, default=0.05, metavar="S",
                         help=f"position noise std per axis in mm ({role}; default 0.05)")
@@ -161,13 +172,7 @@ def _add_simulate_command(commands) -> None:
     poses.add_argument("--configurations", metavar="POSES.csv",
                        help="measure exactly these configurations (the joint columns of a CSV, e.g. from "
                             "modcal select-poses)")
-    sim.add_argument("--seed", type=_seed, default=0, metavar="S", help="random seed, an integer >= 0 (default 0)")
-    sim.add_argument("--error-mm", type=float, default=1.0, metavar="E",
-                     help="std of the placement translation errors in mm (default 1)")
-    sim.add_argument("--error-mrad", type=float, default=1.0, metavar="E",
-                     help="std of the placement rotation errors in mrad (default 1)")
-    sim.add_argument("--offset-mrad", type=float, default=1.0, metavar="E",
-                     help="std of the joint offsets in mrad, prismatic offsets use --error-mm (default 1)")
+    _add_random_error_arguments(sim, "placement")
     _add_noise_arguments(sim, "added to the measurements")
     _add_error_model_arguments(sim)
     sim.add_argument("--device-frame", metavar="X,Y,Z,ROLL,PITCH,YAW",
@@ -347,11 +352,5 @@ def _add_kit_commands(commands) -> None:
                               epilog=EPILOG_CALIBRATE_KIT, formatter_class=argparse.RawDescriptionHelpFormatter)
     sim.add_argument("aim", nargs="+", metavar="AIM.yaml", help="assemblies whose serials get errors")
     sim.add_argument("--catalog", metavar="DIR", help="module catalog folder (default: the packaged one)")
-    sim.add_argument("--seed", type=_seed, default=0, metavar="S", help="random seed, an integer >= 0 (default 0)")
-    sim.add_argument("--error-mm", type=float, default=1.0, metavar="E",
-                     help="std of the socket and connector translation errors in mm (default 1)")
-    sim.add_argument("--error-mrad", type=float, default=1.0, metavar="E",
-                     help="std of the socket and connector rotation errors in mrad (default 1)")
-    sim.add_argument("--offset-mrad", type=float, default=1.0, metavar="E",
-                     help="std of the joint offsets in mrad (default 1)")
+    _add_random_error_arguments(sim, "socket and connector")
     sim.add_argument("-o", "--output", required=True, metavar="KIT.yaml", help="kit file to write")
