@@ -34,6 +34,12 @@ def kit_assembly(aim=MIXED):
     return compiled, KitAssembly(compiled, CATALOG)
 
 
+def true_robot(compiled, ka, seed):
+    """The assembly built from a random true kit, as a model measured at its leaf frames."""
+    kit = random_kit(ka.types(), CATALOG, np.random.default_rng(seed))
+    return from_urdf_text(compile_with_kit(compiled.assembly, CATALOG, kit)[0].urdf, list(compiled.leaf_frames))
+
+
 def random_values(ka, n, seed=0):
     rng = np.random.default_rng(seed)
     return np.column_stack([rng.uniform(0.0, 0.2, n) if d.kind == "prismatic" else rng.uniform(-3, 3, n)
@@ -147,9 +153,7 @@ def test_one_assembly_is_the_per_assembly_calibration(tmp_path):
     from modcal_pin import IdentifyOptions, error_layout, identify, simulate_measurements
 
     compiled, ka = kit_assembly()
-    truth_kit = random_kit(ka.types(), CATALOG, np.random.default_rng(5))
-    truth = from_urdf_text(compile_with_kit(compiled.assembly, CATALOG, truth_kit)[0].urdf,
-                           list(compiled.leaf_frames))
+    truth = true_robot(compiled, ka, 5)
     rng = np.random.default_rng(6)
     data = simulate_measurements(truth, random_values(ka, 40, seed=7), rng, "pose", 5e-5, 1e-4)
     data = data.transformed(exp6(np.array([0.3, -0.2, 0.1, 0.5, -1.0, 2.0])))
@@ -197,9 +201,7 @@ def test_kit_fit_reports_validation(tmp_path):
     from modcal_pin import simulate_measurements
 
     compiled, ka = kit_assembly()
-    truth_kit = random_kit(ka.types(), CATALOG, np.random.default_rng(8))
-    truth = from_urdf_text(compile_with_kit(compiled.assembly, CATALOG, truth_kit)[0].urdf,
-                           list(compiled.leaf_frames))
+    truth = true_robot(compiled, ka, 8)
     rng = np.random.default_rng(9)
     fit, valid = (simulate_measurements(truth, random_values(ka, n, seed=s), rng, "position", 5e-5)
                   for n, s in ((40, 10), (30, 11)))
@@ -223,8 +225,7 @@ def test_a_branched_assembly_is_calibrated_through_both_leaves():
                             {"name": "jb", "type": "Jr1", "serial": "J-b", "ports": {"rb": "(z,x)", "cb": "(-z,x)"}}]}
     compiled, ka = kit_assembly(tree)
     assert compiled.leaf_frames == ("ca_ee", "cb_ee")
-    truth = from_urdf_text(compile_with_kit(compiled.assembly, CATALOG, random_kit(
-        ka.types(), CATALOG, np.random.default_rng(0)))[0].urdf, list(compiled.leaf_frames))
+    truth = true_robot(compiled, ka, 0)
     rng = np.random.default_rng(1)
     data = simulate_measurements(truth, rng.uniform(-3, 3, (30, 2)), rng, "pose", 5e-5, 1e-4)
     result = calibrate_kit([(ka, data.transformed(exp6(np.array([0.1, 0.2, 0.3, 0.5, 0.1, -0.4]))), None)], "pose")
