@@ -26,7 +26,7 @@ from .exceptions import InvalidValueError
 from .measurements import MEASURES, MeasurementSet
 from .model import KinematicModel
 from .objective import residual_weights
-from .observability import Observability, indices, schur_eigenvalues
+from .observability import Observability, indices, schur_complement, schur_eigenvalues
 from .registration import Registration
 from .residuals import Linearizer
 from .simulate import random_errors
@@ -86,8 +86,8 @@ class ExperimentDesign:
         self.layout = registration_blocks(layout, () if known_marker else keys, base=not known_base,
                                           translation_only=measure == "position")
         self.geometry = ErrorGeometry(model, self.layout)
-        self.at = apply_errors(model, random_errors(layout, np.random.default_rng(0), typical_error, typical_error,
-                                                    typical_error))
+        drawn = random_errors(layout, np.random.default_rng(0), typical_error, typical_error, typical_error)
+        self.typical_robot = apply_errors(model, drawn)
         self._registration = Registration.identity(keys)
         A = self._weighted(self._jacobian(model.check_values(pool)))
         sub = registration_first(A.reshape(-1, A.shape[-1]), self.layout.is_registration,
@@ -114,7 +114,8 @@ class ExperimentDesign:
         probe = MeasurementSet(model.joints, rows, np.zeros((len(rows), 3)),
                                np.tile(np.eye(3), (len(rows), 1, 1)) if self.measure == "pose" else None, frames)
         linearizer = Linearizer(self.geometry, probe, self.measure, jacobian="adjoint")
-        jacobian = linearizer.evaluate(self.at, np.zeros(len(self.layout.blocks)), self._registration).jacobian
+        offsets = np.zeros(len(self.layout.blocks))
+        jacobian = linearizer.evaluate(self.typical_robot, offsets, self._registration).jacobian
         if jacobian is None:
             raise InvalidValueError("internal: a linearisation without its Jacobian")
         return jacobian
@@ -169,9 +170,7 @@ class ExperimentDesign:
         a = self.n_registration
         if not max_std or a == M.shape[0]:
             return np.linalg.inv(M)
-        M_RR, M_RB, M_BB = M[:a, :a], M[:a, a:], M[a:, a:]
-        S = M_BB - M_RB.T @ np.linalg.solve(M_RR, M_RB) if a else M_BB
-        lam, V = np.linalg.eigh(0.5 * (S + S.T))
+        lam, V = np.linalg.eigh(schur_complement(M, a))
         keep = V[:, np.sqrt(np.maximum(lam, 0.0)) >= 1.0 / max_std]
         T = np.zeros((M.shape[0], a + keep.shape[1]))
         T[:a, :a] = np.eye(a)

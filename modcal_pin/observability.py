@@ -75,10 +75,10 @@ def indices(singular_values, n_poses: int, expected_rank: int | None = None, rto
                          D=float(2.0 * log_s.sum()), rank=rank, expected_rank=expected, n_poses=n_poses)
 
 
-def schur_eigenvalues(information: np.ndarray, n_registration: int) -> np.ndarray:
-    """Eigenvalues (..., r) of the robot's information with the first ``n_registration`` coordinates
-    (the registration) estimated alongside: the Schur complement ``M_BB - M_BR M_RR^-1 M_RB`` of
-    ``information`` (..., p, p), batched over leading axes."""
+def schur_complement(information: np.ndarray, n_registration: int) -> np.ndarray:
+    """The robot's information (..., r, r) with the first ``n_registration`` coordinates (the
+    registration) estimated alongside: ``M_BB - M_BR M_RR^-1 M_RB`` of ``information`` (..., p, p),
+    batched over leading axes, symmetric."""
     M = np.asarray(information)
     a = n_registration
     if a == 0:
@@ -86,5 +86,9 @@ def schur_eigenvalues(information: np.ndarray, n_registration: int) -> np.ndarra
     else:
         M_RR, M_RB, M_BB = M[..., :a, :a], M[..., :a, a:], M[..., a:, a:]
         S = M_BB - np.swapaxes(M_RB, -1, -2) @ np.linalg.pinv(M_RR, hermitian=True) @ M_RB
-    S = 0.5 * (S + np.swapaxes(S, -1, -2))
-    return np.maximum(np.linalg.eigvalsh(S), 0.0)
+    return 0.5 * (S + np.swapaxes(S, -1, -2))
+
+
+def schur_eigenvalues(information: np.ndarray, n_registration: int) -> np.ndarray:
+    """Eigenvalues (..., r) of :func:`schur_complement`, clipped at zero."""
+    return np.maximum(np.linalg.eigvalsh(schur_complement(information, n_registration)), 0.0)
