@@ -8,6 +8,10 @@ import numpy as np
 
 from .calibration import calibration_of
 from .identify import CalibrationResult, ErrorStats
+from .measurements import MeasurementSet
+from .residual_rows import rows_dict
+
+REPORT_VERSION = 1   # raised when a key changes meaning or goes away (adding keys keeps it)
 
 
 def registration_dict(result: CalibrationResult) -> dict:
@@ -28,7 +32,8 @@ def _parameters(result: CalibrationResult) -> list[dict]:
 
 
 def report_dict(result: CalibrationResult, validation: tuple[ErrorStats, ErrorStats] | None = None,
-                extra: dict | None = None) -> dict:
+                extra: dict | None = None, data: MeasurementSet | None = None,
+                held_out: MeasurementSet | None = None) -> dict:
     """Report keys: model, measure, n_parameters, n_identifiable (registration included),
     n_equations, iterations, converged, time_s, calibration.raw/before/after (raw: no registration;
     before: the nominal robot with the registration fitted alone), validation.before/after (when
@@ -37,9 +42,14 @@ def report_dict(result: CalibrationResult, validation: tuple[ErrorStats, ErrorSt
     D of the robot's identified directions) and solver options;
     calibrated_origins ({URDF joint: xyz, quaternion (qx, qy, qz, qw), 4x4 matrix}: the calibrated
     ``<origin>`` of every joint the calibration edits, what :func:`modcal_pin.load_calibration`
-    reads; absent for a first-order calibration, which has no rigid origins).
+    reads; absent for a first-order calibration, which has no rigid origins);
+    report_version (:data:`REPORT_VERSION`) and modcal_version; with ``data`` (the calibration
+    rows) and ``held_out``, ``rows`` (per-row residuals, :func:`modcal_pin.residual_rows.rows_dict`).
     Units: metres and radians throughout."""
+    from . import __version__  # the package's __init__ imports this module
     out = {
+        "report_version": REPORT_VERSION,
+        "modcal_version": __version__,
         "model": result.nominal.name,
         "source": result.nominal.source,
         "frames": list(result.nominal.frames),
@@ -73,6 +83,8 @@ def report_dict(result: CalibrationResult, validation: tuple[ErrorStats, ErrorSt
         out["calibrated_origins"] = calibration_of(result).as_dict()
     if validation is not None:
         out["validation"] = {"before": validation[0].as_dict(), "after": validation[1].as_dict()}
+    if data is not None:
+        out["rows"] = rows_dict(result, data, held_out)
     if extra:
         out.update(extra)
     return out

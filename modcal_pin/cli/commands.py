@@ -171,10 +171,11 @@ def run_calibrate(args) -> int:
             raise ModcalError("--in-place writes over ROBOT; it cannot be combined with -o")
         if not Path(args.robot).is_file() or str(args.robot).lower().endswith(AIM_SUFFIXES):
             raise ModcalError(f"--in-place needs ROBOT to be a URDF file; {args.robot!r} is not one")
-        refuse_overwriting_inputs([args.report, args.overlay], input_files(args, *CALIBRATE_INPUTS))
+        refuse_overwriting_inputs([args.report, args.overlay, args.html], input_files(args, *CALIBRATE_INPUTS))
         args.output = args.robot
     else:
-        refuse_overwriting_inputs([args.output, args.report, args.overlay], input_files(args, *CALIBRATE_INPUTS))
+        refuse_overwriting_inputs([args.output, args.report, args.overlay, args.html],
+                                  input_files(args, *CALIBRATE_INPUTS))
     model = _load_robot(args)
     data = _read_data(args, args.data, model)
     held_out = _read_data(args, args.validate, model) if args.validate else None
@@ -197,9 +198,15 @@ def run_calibrate(args) -> int:
                     "markers": dict(zip(result.registration.keys, result.registration.markers))}
     overlay = overlay_yaml(model, result.calibrated, layout, registration) if args.overlay else None
     digest = calibration_hash(calibrated_origins(model, result.calibrated, layout)) if model.source_urdf else None
-    report = report_dict(result, validation, {"calibration_hash": digest})
+    report = report_dict(result, validation, {"calibration_hash": digest, "data_files": {
+        "calibration": args.data, "validation": args.validate}}, data=data, held_out=held_out)
+    page = None
+    if args.html:
+        from .report import calibration_page
+        page = calibration_page(report, model, result, data)
     write_all_atomic([(path, text) for path, text in ((args.output, urdf_text), (args.overlay, overlay),
-                                                      (args.report, json.dumps(report, indent=2) + "\n"))
+                                                      (args.report, json.dumps(report, indent=2) + "\n"),
+                                                      (args.html, page))
                       if path and text is not None])
     print(f"{model.name}: {result.n_identifiable} of {result.full_layout.size} parameters identifiable "
           f"({result.full_layout.is_registration.sum()} of them registration), {result.iterations} iterations, "
@@ -211,7 +218,7 @@ def run_calibrate(args) -> int:
         print(f"validation RMS position error {_millimetres(validation[0].rms_position_m)} -> "
               f"{_millimetres(validation[1].rms_position_m)}")
     _warn_about(result)
-    written = [p for p in (args.output, args.overlay, args.report) if p]
+    written = [p for p in (args.output, args.overlay, args.report, args.html) if p]
     if written:
         print("wrote " + ", ".join(written))
     return 0
@@ -345,6 +352,7 @@ COMMANDS = {"aim2urdf": _later("kits", "run_aim2urdf"), "simulate": run_simulate
             "evaluate": run_evaluate, "view": run_view, "demo": run_demo_command, "frames": run_frames,
             "select-poses": _later("planning", "run_select_poses"),
             "score-poses": _later("planning", "run_score_poses"),
+            "report": _later("report", "run_report"),
             "calibrate-kit": _later("kits", "run_calibrate_kit"), "simulate-kit": _later("kits", "run_simulate_kit")}
 
 

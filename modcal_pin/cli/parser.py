@@ -17,6 +17,11 @@ EPILOG_VIEW = """examples:
   modcal view ur10 --calibrated calibrated.urdf --data data.csv --png view.png --html view.html
   modcal view robot.urdf --tool tcp --configuration 0,-1.2,1.5,0,0.5,0     # live view: open the printed URL
 """
+EPILOG_REPORT = """examples:
+  modcal report report.json -o report.html          # summary, plots, parameters; opens offline
+  modcal view robot.urdf --calibrated cal.urdf --data data.csv --registration report.json --html view.html
+  modcal report report.json --view view.html -o report.html   # with the 3D view embedded
+"""
 EPILOG_DEMO = """examples:
   modcal demo                 # writes into ./modcal_demo
   modcal demo --out /tmp/demo --no-png   # no PNG (it needs Chromium: apt-get install chromium)
@@ -143,6 +148,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_simulate_command(commands)
     _add_calibrate_command(commands)
     _add_view_command(commands)
+    _add_report_command(commands)
     _add_demo_command(commands)
     _add_evaluate_command(commands)
     _add_select_poses_command(commands)
@@ -216,6 +222,8 @@ def _add_calibrate_command(commands) -> None:
                      help="write the calibrated URDF over ROBOT itself (atomically); inputs are kept otherwise")
     cal.add_argument("--report", metavar="JSON", help="report to write (JSON)")
     cal.add_argument("--overlay", metavar="YAML", help="per-joint origin changes to write (YAML, UR style)")
+    cal.add_argument("--html", metavar="FILE",
+                     help="report page to write: summary, plots and the 3D view in one self-contained HTML file")
 
 
 def _add_view_command(commands) -> None:
@@ -241,6 +249,14 @@ def _add_view_command(commands) -> None:
     view.add_argument("--png", metavar="FILE", help="render a PNG with headless Chromium")
     view.add_argument("--serve-for", type=float, default=None, metavar="S",
                       help="without --html/--png: keep the live server S seconds (default: until Ctrl-C)")
+
+
+def _add_report_command(commands) -> None:
+    rep = commands.add_parser("report", help="a calibration report as one self-contained HTML page with plots",
+                              epilog=EPILOG_REPORT, formatter_class=argparse.RawDescriptionHelpFormatter)
+    rep.add_argument("report", metavar="REPORT.json", help="report written by modcal calibrate --report")
+    rep.add_argument("-o", "--output", required=True, metavar="HTML", help="page to write (never the report)")
+    rep.add_argument("--view", metavar="FILE", help="a view from modcal view --html or --png, embedded in the page")
 
 
 def _add_demo_command(commands) -> None:

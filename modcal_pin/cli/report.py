@@ -1,0 +1,55 @@
+"""``modcal report`` and ``calibrate --html``: the calibration report as one self-contained HTML page."""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+from ..exceptions import ModcalError
+from ..files import refuse_overwriting_inputs
+from ..view.chromium import PNG_SIGNATURE
+from ..view.html import scene_html
+from ..view.options import ViewOptions
+from ..view.report_file import check_report, read_report
+from ..view.report_page import figures, report_page, write_report_page
+
+log = logging.getLogger("modcal_pin.cli")
+
+
+def _view_file(path: str | None) -> tuple[str | None, bytes | None]:
+    """A view written by ``modcal view``: (HTML text, None) or (None, PNG bytes)."""
+    if path is None:
+        return None, None
+    try:
+        data = Path(path).read_bytes()
+    except OSError as err:
+        raise ModcalError(f"--view {path!r}: cannot read it ({err})") from None
+    if data.startswith(PNG_SIGNATURE):
+        return None, data
+    text = data.decode("utf-8", "replace")
+    if "<html" not in text.lower() or "MeshCat.Viewer" not in text:
+        raise ModcalError(f"--view {path!r}: not a view written by `modcal view --html` or `--png`")
+    return text, None
+
+
+def run_report(args) -> int:
+    refuse_overwriting_inputs([args.output], [args.report, args.view])
+    report = read_report(args.report)
+    view_html, view_png = _view_file(args.view)
+    path = write_report_page(args.output, report, view_html, view_png)
+    size = path.stat().st_size / 1e6
+    print(f"{report['model']}: report page with {len(figures(report))} figures"
+          f"{' and the 3D view' if args.view else ''}, {size:.2f} MB")
+    print(f"wrote {args.output}")
+    return 0
+
+
+def calibration_page(report: dict, model, result, data) -> str:
+    """The page of a calibration just made, with its 3D view (nominal, calibrated, the data through
+    the registration); without the view, and a warning, when it cannot be drawn."""
+    view_html = None
+    try:
+        view_html, _ = scene_html(model, result.calibrated, data, ViewOptions(registration=result.registration))
+    except ModcalError as err:
+        log.warning("the report page has no 3D view: %s", err)
+    return report_page(check_report(report), view_html)

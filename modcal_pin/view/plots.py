@@ -1,0 +1,206 @@
+"""The report page's figures, drawn by matplotlib (Agg, imported when first needed) as inline SVG.
+
+Lengths are plotted in mm and angles in mrad. The colours are the Okabe-Ito palette, which
+readers with the common colour-vision deficiencies can still tell apart. Above
+:data:`RASTER_ABOVE` points, a scatter is embedded as an image inside the SVG, so that 10,000
+rows stay a small file that draws fast. Text stays text (``svg.fonttype`` "none"), so a browser
+can search it.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+import re
+from dataclasses import dataclass
+
+import numpy as np
+
+BEFORE, AFTER, HELD_OUT, OUTLIER, NOISE, GREY = "#E69F00", "#0072B2", "#009E73", "#D55E00", "#000000", "#999999"
+RASTER_ABOVE = 2000
+MAX_LABELLED_OUTLIERS = 12
+_PROLOG = re.compile(r"^.*?(?=<svg)", re.S)
+
+
+@dataclass(frozen=True)
+class Quantity:
+    """One residual kind of a set of rows: ``label`` ("position"), ``unit`` ("mm"), before/after per row."""
+
+    label: str
+    unit: str
+    before: np.ndarray
+    after: np.ndarray
+
+
+@dataclass(frozen=True)
+class RowSet:
+    """Rows of one data set ("calibration", "held-out"): residual quantities, joint values (N, J), outlier flags."""
+
+    name: str
+    quantities: tuple[Quantity, ...]
+    joint_values: np.ndarray
+    outlier: np.ndarray
+
+
+def _pyplot():
+    import matplotlib  # lazily: the rest of modcal does not need it
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    plt.rcParams.update({"svg.fonttype": "none", "font.size": 9, "axes.grid": True, "grid.alpha": 0.3,
+                         "svg.hashsalt": "modcal"})
+    return plt
+
+
+def svg_text(figure) -> str:
+    """The figure as an ``<svg>`` element for inlining in HTML (no XML prolog or DOCTYPE); closes it."""
+    plt = _pyplot()
+    buffer = io.StringIO()
+    figure.savefig(buffer, format="svg", metadata={"Date": None, "Creator": None})
+    plt.close(figure)
+    return _PROLOG.sub("", buffer.getvalue(), count=1)
+
+
+def _raster(n: int) -> bool:
+    return n > RASTER_ABOVE
+
+
+def residuals_by_row(sets: list[RowSet]) -> str:
+    """Each row's residual before and after, rows sorted by the residual after; flagged outliers ringed
+    and labelled with their row numbers (0-based data rows)."""
+    plt = _pyplot()
+    n_q = max(len(s.quantities) for s in sets)
+    figure, axes = plt.subplots(len(sets), n_q, figsize=(5.2 * n_q, 2.9 * len(sets)), squeeze=False)
+    for i, rows in enumerate(sets):
+        for j, q in enumerate(rows.quantities):
+            ax = axes[i][j]
+            order = np.argsort(-q.after, kind="stable")
+            x = np.arange(len(order))
+            raster = _raster(len(order))
+            ax.scatter(x, q.before[order], s=6, color=BEFORE, label="before (nominal)", rasterized=raster)
+            ax.scatter(x, q.after[order], s=6, color=AFTER, label="after (calibrated)", rasterized=raster)
+            flagged = np.flatnonzero(rows.outlier[order])
+            if flagged.size:
+                ax.scatter(x[flagged], q.after[order][flagged], s=40, facecolors="none", edgecolors=OUTLIER,
+                           linewidths=1.2, label="flagged outlier")
+                for k in flagged[:MAX_LABELLED_OUTLIERS]:
+                    ax.annotate(str(order[k]), (x[k], q.after[order][k]), textcoords="offset points",
+                                xytext=(3, 3), fontsize=7, color=OUTLIER)
+            ax.set_yscale("log" if q.before.min(initial=1.0) > 0 and q.after.min(initial=1.0) > 0 else "linear")
+            ax.set_title(f"{rows.name}: {q.label} residual per row")
+            ax.set_xlabel("rows, sorted by the residual after calibration")
+            ax.set_ylabel(f"{q.label} residual [{q.unit}]")
+            ax.legend(fontsize=7, loc="upper right")
+        for j in range(len(rows.quantities), n_q):
+            axes[i][j].set_visible(False)
+    figure.tight_layout()
+    return svg_text(figure)
+
+
+def maxwell_density(r: np.ndarray, sigma: float) -> np.ndarray:
+    """Density of the length of a 3-D vector of independent N(0, sigma^2) components (Maxwell law)."""
+    return math.sqrt(2 / math.pi) * r ** 2 / sigma ** 3 * np.exp(-r ** 2 / (2 * sigma ** 2))
+
+
+def residual_histograms(sets: list[RowSet], noise: dict[str, list[tuple[str, float]]]) -> str:
+    """Histograms of the residuals after calibration (each data set), against the residual lengths that
+    Gaussian noise of each sigma in ``noise`` (quantity label -> [(what, sigma per axis, plot unit)])
+    would give: a fit at the noise level matches the curve, a long tail means unmodelled errors or outliers."""
+    plt = _pyplot()
+    labels = list(dict.fromkeys(q.label for s in sets for q in s.quantities))
+    figure, axes = plt.subplots(1, len(labels), figsize=(5.2 * len(labels), 3.1), squeeze=False)
+    for ax, label in zip(axes[0], labels):
+        unit = ""
+        top = 0.0
+        for rows, colour in zip(sets, (AFTER, HELD_OUT)):
+            for q in rows.quantities:
+                if q.label == label:
+                    unit, top = q.unit, max(top, float(np.max(q.after, initial=0.0)))
+                    ax.hist(q.after, bins=min(60, max(8, len(q.after) // 8)), density=True, alpha=0.55,
+                            color=colour, label=f"{rows.name} (after)")
+        r = np.linspace(0.0, max(top, 1e-12) * 1.05, 400)
+        for (what, sigma), style in zip(noise.get(label, []), ("-", "--", ":")):
+            ax.plot(r, maxwell_density(r, sigma), style, color=NOISE, linewidth=1.2,
+                    label=f"noise {what}: {sigma:.4g} {unit} per axis")
+        ax.set_title(f"{label} residual after calibration")
+        ax.set_xlabel(f"{label} residual [{unit}]")
+        ax.set_ylabel("density")
+        ax.legend(fontsize=7)
+    figure.tight_layout()
+    return svg_text(figure)
+
+
+def _binned_median(x: np.ndarray, y: np.ndarray, bins: int = 12) -> tuple[np.ndarray, np.ndarray]:
+    """The median of ``y`` in equal-width bins of ``x`` (bins with fewer than 3 rows left out)."""
+    if x.size < 6 or np.ptp(x) <= 0:
+        return np.zeros(0), np.zeros(0)
+    edges = np.linspace(x.min(), x.max(), bins + 1)
+    which = np.clip(np.digitize(x, edges) - 1, 0, bins - 1)
+    keep = [b for b in range(bins) if np.sum(which == b) >= 3]
+    return (np.array([(edges[b] + edges[b + 1]) / 2 for b in keep]),
+            np.array([np.median(y[which == b]) for b in keep]))
+
+
+def residuals_against_joints(joints: list[str], units: list[str], sets: list[RowSet]) -> str:
+    """The position residual after calibration against each joint's value, one panel per joint, with
+    the binned median: a trend or a wave over a joint's range is what compliance, encoder
+    eccentricity or a wrong joint model leave behind."""
+    plt = _pyplot()
+    columns = min(4, len(joints))
+    lines = math.ceil(len(joints) / columns)
+    figure, axes = plt.subplots(lines, columns, figsize=(3.3 * columns, 2.6 * lines), squeeze=False)
+    for k, (joint, unit) in enumerate(zip(joints, units)):
+        ax = axes[k // columns][k % columns]
+        for rows, colour in zip(sets, (AFTER, HELD_OUT)):
+            q = rows.quantities[0]
+            x = rows.joint_values[:, k]
+            ax.scatter(x, q.after, s=5, color=colour, alpha=0.6, label=rows.name, rasterized=_raster(len(x)))
+            mx, my = _binned_median(x, q.after)
+            ax.plot(mx, my, color=colour, linewidth=1.5)
+        ax.set_title(joint, fontsize=8)
+        ax.set_xlabel(f"joint value [{unit}]")
+        ax.set_ylabel(f"{sets[0].quantities[0].label} [{sets[0].quantities[0].unit}]")
+        if k == 0:
+            ax.legend(fontsize=7)
+    for k in range(len(joints), lines * columns):
+        axes[k // columns][k % columns].set_visible(False)
+    figure.tight_layout()
+    return svg_text(figure)
+
+
+def origin_changes(joints: list[str], translation_mm: np.ndarray, rotation_mrad: np.ndarray,
+                   translation_std_mm: np.ndarray | None = None, rotation_std_mrad: np.ndarray | None = None) -> str:
+    """Bars of each joint's identified change: translation [mm] and rotation [mrad], with 1-std error bars."""
+    plt = _pyplot()
+    figure, axes = plt.subplots(1, 2, figsize=(10.4, 0.9 + 0.28 * max(len(joints), 4)), squeeze=False)
+    y = np.arange(len(joints))
+    for ax, values, std, colour, what in ((axes[0][0], translation_mm, translation_std_mm, AFTER, "translation [mm]"),
+                                          (axes[0][1], rotation_mrad, rotation_std_mrad, BEFORE, "rotation [mrad]")):
+        ax.barh(y, values, xerr=std, color=colour, ecolor=GREY, capsize=2)
+        ax.set_yticks(y, joints, fontsize=7)
+        ax.invert_yaxis()
+        ax.set_xlabel(f"change of the joint origin, {what}")
+    axes[0][1].set_yticklabels([])
+    figure.tight_layout()
+    return svg_text(figure)
+
+
+def singular_value_plot(values: np.ndarray, rank: int | None) -> str:
+    """The singular values of the noise-weighted regressor on a log scale, the identified ones filled."""
+    plt = _pyplot()
+    figure, ax = plt.subplots(figsize=(5.6, 3.0))
+    k = np.arange(1, len(values) + 1)
+    shown = np.where(values > 0, values, np.nan)
+    ax.semilogy(k, shown, "-", color=GREY, linewidth=0.8)
+    cut = len(values) if rank is None else rank
+    ax.semilogy(k[:cut], shown[:cut], "o", color=AFTER, markersize=4, label="identified directions")
+    if cut < len(values):
+        ax.semilogy(k[cut:], shown[cut:], "o", color=OUTLIER, markerfacecolor="none", markersize=4,
+                    label="left at nominal")
+    ax.set_xlabel("singular value index")
+    ax.set_ylabel("singular value (weighted)")
+    ax.set_title("singular values of the identification")
+    ax.legend(fontsize=7)
+    figure.tight_layout()
+    return svg_text(figure)

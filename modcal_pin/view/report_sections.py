@@ -1,0 +1,176 @@
+"""The report page's text: summary, error tables, parameter table, and any other report section, as HTML.
+
+Error figures are written as the command line prints them (``f"{m * 1e3:.4f} mm"``,
+``f"{rad * 1e3:.4f} mrad"``), so the page and the terminal can be compared digit for digit.
+Sections the page has no special layout for (a ``prior``, the estimated ``noise``, ``origin_changes``)
+are shown as nested tables, lengths in mm and angles in mrad by their key's unit suffix.
+"""
+
+from __future__ import annotations
+
+import html
+import math
+
+GENERIC_SECTIONS = (("prior", "Prior (tolerances)"), ("noise", "Noise"), ("origin_changes", "Origin changes"))
+MAX_LIST_ITEMS = 200
+
+
+def millimetres(value_m: float) -> str:
+    return f"{value_m * 1e3:.4f} mm"
+
+
+def milliradians(value_rad: float) -> str:
+    return f"{value_rad * 1e3:.4f} mrad"
+
+
+def _e(value) -> str:
+    return html.escape(str(value), quote=True)
+
+
+def _number(key: str, value: float) -> str:
+    """A number by its key's unit suffix: ``_m`` in mm, ``_rad`` in mrad, else 6 significant digits."""
+    if not math.isfinite(value):
+        return str(value)
+    if key.endswith("_m"):
+        return millimetres(value)
+    if key.endswith("_rad"):
+        return milliradians(value)
+    return f"{value:.6g}"
+
+
+def value_html(key: str, value, depth: int = 0) -> str:
+    """Any JSON value as HTML: scalars as text, objects and lists of objects as nested tables."""
+    if isinstance(value, bool) or value is None:
+        return _e(value)
+    if isinstance(value, (int, float)):
+        return _e(_number(key, float(value)) if isinstance(value, float) or key.endswith(("_m", "_rad"))
+                  else value)
+    if isinstance(value, str):
+        return _e(value)
+    if isinstance(value, dict):
+        if depth > 4:
+            return _e("{...}")
+        rows = "".join(f"<tr><th>{_e(k)}</th><td>{value_html(str(k), v, depth + 1)}</td></tr>"
+                       for k, v in value.items())
+        return f'<table class="nested">{rows}</table>'
+    if isinstance(value, list):
+        shown = value[:MAX_LIST_ITEMS]
+        more = f" ... ({len(value) - len(shown)} more)" if len(value) > len(shown) else ""
+        if all(not isinstance(v, (dict, list)) for v in shown):
+            return ", ".join(value_html(key, v, depth + 1) for v in shown) + _e(more)
+        return "".join(f"<div>{value_html(key, v, depth + 1)}</div>" for v in shown) + _e(more)
+    return _e(value)
+
+
+def _stats_cells(stats: dict | None) -> str:
+    if not stats:
+        return "<td></td>" * 5
+    cells = [str(stats.get("n", ""))]
+    for key, unit in (("rms_position_m", millimetres), ("max_position_m", millimetres),
+                      ("rms_orientation_rad", milliradians), ("max_orientation_rad", milliradians)):
+        value = stats.get(key)
+        cells.append("" if value is None else unit(value))
+    return "".join(f"<td>{_e(c)}</td>" for c in cells)
+
+
+def error_table(report: dict) -> str:
+    """RMS and max errors before and after, on the calibration rows and (when present) held out."""
+    head = ("<tr><th>data</th><th>robot</th><th>rows</th><th>RMS position</th><th>max position</th>"
+            "<th>RMS orientation</th><th>max orientation</th></tr>")
+    rows = []
+    stages = (("before", "nominal, registered"), ("after", "calibrated"))
+    for section, what in (("calibration", "calibration"), ("validation", "held-out")):
+        for stage, robot in stages:
+            stats = (report.get(section) or {}).get(stage)
+            if stats is not None:
+                rows.append(f'<tr class="{section}-{stage}"><td>{what}</td><td>{robot}</td>{_stats_cells(stats)}</tr>')
+    return f'<table class="errors">{head}{"".join(rows)}</table>'
+
+
+def per_point_tables(report: dict) -> str:
+    """The per-marker and per-frame figures of the calibration and validation sections, when present."""
+    parts = []
+    for section in ("calibration", "validation"):
+        for key in ("per_marker", "per_frame"):
+            value = (report.get(section) or {}).get(key)
+            if value:
+                parts.append(f"<h3>{_e(section)}: {_e(key.replace('_', ' '))}</h3>{value_html(key, value)}")
+    return "".join(parts)
+
+
+def _noise_text(report: dict) -> str:
+    options = report.get("options") or {}
+    given = []
+    if "noise_m" in options:
+        given.append(f"{millimetres(options['noise_m'])} per axis")
+    if "noise_rad" in options and report.get("measure") == "pose":
+        given.append(f"{milliradians(options['noise_rad'])} per axis")
+    text = "stated: " + ", ".join(given) if given else ""
+    if report.get("sigma_scale") is not None:
+        text += f"; residuals / stated noise (a posteriori scale): {report['sigma_scale']:.4g}"
+    if "noise" in report:
+        text += "; estimated from the data (see Noise below)"
+    return text
+
+
+def summary_html(report: dict) -> str:
+    """The key facts: robot, data, rows, measure, identifiable count, noise, convergence."""
+    rows_section = report.get("rows") or {}
+    counts = [f"{(report.get(s) or {}).get('after', {}).get('n', '?')} {what}"
+              for s, what in (("calibration", "calibration"), ("validation", "held-out")) if s in report]
+    files = report.get("data_files") or {}
+    alone = sum(1 for p in report["parameters"] if p.get("identifiable"))
+    facts = [
+        ("robot", f"{report['model']} ({report.get('source', '')})"),
+        ("measured frames", ", ".join(report.get("frames", []))),
+        ("data files", ", ".join(f"{k}: {v}" for k, v in files.items() if v) or "not recorded"),
+        ("rows", ", ".join(counts) + (f"; joints {', '.join(rows_section['joints'])}" if rows_section else "")),
+        ("measure", f"{report['measure']}, {report.get('error_model', '')}"),
+        ("identifiable", f"{report['n_identifiable']} directions identified (registration included), "
+                         f"{alone} of the {report['n_parameters']} robot error parameters identifiable alone; "
+                         f"{report.get('n_equations', '?')} equations"),
+        ("noise", _noise_text(report)),
+        ("solver", f"{report['iterations']} iterations, {'converged' if report['converged'] else 'NOT converged'}"
+                   f" ({report.get('stop_reason', '')}), {report.get('time_s', float('nan')):.3f} s"),
+        ("modcal", f"{report.get('modcal_version', '?')}, report_version {report.get('report_version', '?')}"),
+    ]
+    body = "".join(f"<tr><th>{_e(k)}</th><td>{_e(v)}</td></tr>" for k, v in facts)
+    return f'<table class="summary">{body}</table>'
+
+
+def _scaled(value: float, unit: str) -> str:
+    return f"{value * 1e3:.4f} {'mm' if unit == 'm' else 'mrad'}" if unit in ("m", "rad") else f"{value:.6g}"
+
+
+def parameter_table(report: dict) -> str:
+    """Value, standard deviation, tolerance (when the report has one) and identifiability of each parameter."""
+    tolerances = ((report.get("prior") or {}).get("tolerances") or {}) if isinstance(report.get("prior"), dict) \
+        else {}
+    rows = []
+    for p in report["parameters"]:
+        unit = p.get("unit", "")
+        tolerance = p.get("tolerance", tolerances.get(p["name"]) if isinstance(tolerances, dict) else None)
+        cells = [p["name"], _scaled(p["value"], unit), _scaled(p["std"], unit),
+                 "" if not isinstance(tolerance, (int, float)) else _scaled(tolerance, unit),
+                 "yes" if p.get("identifiable") else "no"]
+        css = "" if p.get("identifiable") else ' class="unidentifiable"'
+        rows.append(f"<tr{css}>" + "".join(f"<td>{_e(c)}</td>" for c in cells) + "</tr>")
+    head = "<tr><th>parameter</th><th>value</th><th>std</th><th>tolerance</th><th>identifiable alone</th></tr>"
+    return f'<table class="parameters">{head}{"".join(rows)}</table>'
+
+
+def observability_html(report: dict) -> str:
+    indices = report.get("observability") or {}
+    return value_html("observability", indices) if indices else ""
+
+
+def list_html(items) -> str:
+    if not items:
+        return "<p>none</p>"
+    return "<ul>" + "".join(f"<li>{value_html('', item)}</li>" for item in items) + "</ul>"
+
+
+def generic_sections(report: dict) -> str:
+    """The report's ``prior``, ``noise`` and ``origin_changes`` sections, when present, as nested tables."""
+    return "".join(f'<section id="{key}"><h2>{_e(title)}</h2>{value_html(key, report[key])}</section>'
+                   for key, title in GENERIC_SECTIONS if key in report)
