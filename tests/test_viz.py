@@ -253,7 +253,8 @@ def test_package_meshes_are_found_scaled_and_missing_ones_reported(tmp_path, cap
     model = from_urdf_text(text, ["a"], package_dirs=(str(tmp_path),))
     with caplog.at_level("WARNING"):
         recorder, info = recorded(model)
-    assert info.missing_meshes == ("package://gone/meshes/x.stl",) and "gone/meshes/x.stl" in caplog.text
+    assert info.missing_meshes == ("package://gone/meshes/x.stl",)
+    assert "1 mesh file of 1 link not found" in caplog.text and "the package gone" in caplog.text
     nominal = node(recorder, "meshcat/modcal/nominal")
     assert set(nominal) == {"base_0", "a_0"}                                # the lost mesh goes, the box stays
     assert obj(nominal["a_0"])["geometries"][0]["type"] == "BoxGeometry"

@@ -17,9 +17,10 @@ import numpy as np
 import pinocchio as pin
 from lxml import etree
 
-from ..exceptions import InvalidValueError, ModcalError
+from ..exceptions import InvalidValueError, ModcalError, counted
 from ..model import KinematicModel
 from ..packages import resolve_uri
+from .stand_ins import STAND_IN_RGBA, Stick, along, collision_visuals, stick_radius, sticks
 
 log = logging.getLogger(__name__)
 
@@ -46,8 +47,13 @@ def box_corners(lo, hi) -> np.ndarray:
     return np.array([[(hi if i & 1 else lo)[0], (hi if i & 2 else lo)[1], (hi if i & 4 else lo)[2]] for i in range(8)])
 
 
-def _resolved_urdf(model: KinematicModel) -> tuple[str, tuple[str, ...]]:
-    """The URDF text with every mesh URI made an absolute path; visuals whose mesh is missing removed."""
+def _package_names(uris) -> list[str]:
+    return list(dict.fromkeys(u[len("package://"):].split("/", 1)[0] for u in uris if u.startswith("package://")))
+
+
+def _resolved_urdf(model: KinematicModel) -> tuple[str, tuple[str, ...], set[str]]:
+    """The URDF text with every mesh URI made an absolute path and visuals whose mesh is missing
+    removed, those links' primitive collisions added as visuals; the missing URIs; those links."""
     if model.source_urdf is None:
         raise InvalidValueError("the robot was not loaded from a URDF, so there are no visuals to draw")
     try:
@@ -55,63 +61,97 @@ def _resolved_urdf(model: KinematicModel) -> tuple[str, tuple[str, ...]]:
     except etree.XMLSyntaxError as err:
         raise InvalidValueError(f"the robot's URDF is not valid XML: {err}") from None
     base_dir = str(Path(model.source).parent) if model.source and Path(model.source).is_file() else None
-    missing = []
-    for element in list(root.iter("collision")):
-        element.getparent().remove(element)          # only visuals are drawn
+    missing, bare = [], set()
     for visual in root.iter("visual"):               # no material: a neutral grey that shows on white
         if visual.find("material") is None:
             material = etree.SubElement(visual, "material", name="modcal_default_grey")
             etree.SubElement(material, "color", rgba=" ".join(map(repr, DEFAULT_RGBA)))
     for mesh in list(root.iter("mesh")):
+        visual = next((a for a in mesh.iterancestors() if a.tag in ("visual", "collision")), None)
+        if visual is None or visual.tag != "visual":
+            continue
         uri = mesh.get("filename", "")
         path = resolve_uri(uri, model.package_dirs, base_dir)
         if path is None:
             missing.append(uri)
-            visual = next((a for a in mesh.iterancestors() if a.tag == "visual"), None)
-            if visual is not None and visual.getparent() is not None:
+            if visual.getparent() is not None:
+                bare.add(str(visual.getparent().get("name")))
                 visual.getparent().remove(visual)
         else:
             mesh.set("filename", path)
+    collision_visuals(root, bare)
+    for element in list(root.iter("collision")):
+        element.getparent().remove(element)          # only visuals (and the stand-ins above) are drawn
     if missing:
-        log.warning("meshes not found (searched %s): %s", ", ".join(model.package_dirs) or "no folders",
-                    ", ".join(missing))
-    return etree.tostring(root, encoding="unicode"), tuple(dict.fromkeys(missing))
+        packages = _package_names(missing)
+        log.warning("%s of %s not found (searched %s): drawn as cylinders between joint frames and their "
+                    "collision shapes; pass the folder that holds %s as package_dirs (modcal: --package-dir DIR)",
+                    counted(len(set(missing)), "mesh file"), counted(len(bare), "link"),
+                    ", ".join(model.package_dirs) or "no folders",
+                    "the package " + ", ".join(packages) if packages else "the meshes")
+    return etree.tostring(root, encoding="unicode"), tuple(dict.fromkeys(missing)), bare
+
+
+def _stick_parts(pm: pin.Model, found: list[Stick]) -> list[Part]:
+    """Cylinders (and a ball at each child joint) standing in for links whose meshes are missing."""
+    radius = stick_radius(found)
+    parts = []
+    for k, stick in enumerate(found):
+        if not pm.existFrame(stick.link, pin.FrameType.BODY):
+            continue
+        length = float(np.linalg.norm(stick.end))
+        common = dict(frame=(stick.link, pin.FrameType.BODY), rgba=STAND_IN_RGBA)
+        parts.append(Part(name=f"{stick.link}_stand_in_{k}", local=along(stick.end), kind="cylinder",
+                          size=(radius, length), corners=box_corners([-radius, -radius, -length / 2],
+                                                                     [radius, radius, length / 2]), **common))
+        ball = np.eye(4)
+        ball[:3, 3] = stick.end
+        r = 1.3 * radius
+        parts.append(Part(name=f"{stick.link}_stand_in_joint_{k}", local=ball, kind="sphere", size=(r,),
+                          corners=box_corners([-r] * 3, [r] * 3), **common))
+    return parts
 
 
 def robot_parts(model: KinematicModel) -> tuple[list[Part], tuple[str, ...]]:
-    """The URDF visuals of the robot as parts (empty: draw a skeleton) and the missing mesh URIs."""
+    """The URDF visuals of the robot as parts (empty: draw a skeleton) and the missing mesh URIs.
+    Links whose meshes are missing are drawn by stand-ins (:mod:`.stand_ins`)."""
     if not model.source_urdf:
         return [], ()
-    text, missing = _resolved_urdf(model)
+    text, missing, bare = _resolved_urdf(model)
     pm = model.pinocchio_model()
     try:
         gm = pin.buildGeomFromUrdfString(pm, text, pin.GeometryType.VISUAL)
     except (RuntimeError, ValueError) as err:
         raise ModcalError(f"cannot load the robot's visual geometry: {err}") from None
-    parts = []
-    for g in gm.geometryObjects:
-        frame = pm.frames[g.parentFrame]
-        local = frame.placement.actInv(g.placement).homogeneous
-        geo, rgba = g.geometry, tuple(float(c) for c in g.meshColor)
-        common = dict(name=g.name.replace("/", "_"), frame=(frame.name, frame.type), local=local, rgba=rgba)
-        if isinstance(geo, coal.Box):
-            h = np.asarray(geo.halfSide, float)
-            parts.append(Part(kind="box", size=tuple(2 * h), corners=box_corners(-h, h), **common))
-        elif isinstance(geo, coal.Sphere):
-            r = float(geo.radius)
-            parts.append(Part(kind="sphere", size=(r,), corners=box_corners([-r] * 3, [r] * 3), **common))
-        elif isinstance(geo, coal.Cylinder):
-            r, half = float(geo.radius), float(geo.halfLength)
-            parts.append(Part(kind="cylinder", size=(r, 2 * half), corners=box_corners([-r, -r, -half], [r, r, half]),
-                               **common))
-        elif isinstance(geo, coal.BVHModelBase) and geo.num_tris > 0:
-            vertices = np.asarray(geo.vertices(), dtype=float)      # already scaled by <mesh scale>
-            faces = np.array([[t[0], t[1], t[2]] for t in map(geo.tri_indices, range(geo.num_tris))], dtype=np.uint32)
-            parts.append(Part(kind="mesh", vertices=vertices, faces=faces,
-                               corners=box_corners(vertices.min(0), vertices.max(0)), **common))
-        else:
-            log.warning("visual %r (%s) is not drawn: unsupported geometry", g.name, type(geo).__name__)
+    parts = [part for g in gm.geometryObjects if (part := _part(pm, g)) is not None]
+    if bare:
+        parts += _stick_parts(pm, sticks(etree.fromstring(text.encode("utf-8")), bare))
     return parts, missing
+
+
+def _part(pm: pin.Model, g) -> Part | None:
+    """One Pinocchio geometry object as a part placed in its frame (None, and a warning, if unsupported)."""
+    frame = pm.frames[g.parentFrame]
+    local = frame.placement.actInv(g.placement).homogeneous
+    geo, rgba = g.geometry, tuple(float(c) for c in g.meshColor)
+    common = dict(name=g.name.replace("/", "_"), frame=(frame.name, frame.type), local=local, rgba=rgba)
+    if isinstance(geo, coal.Box):
+        h = np.asarray(geo.halfSide, float)
+        return Part(kind="box", size=tuple(2 * h), corners=box_corners(-h, h), **common)
+    if isinstance(geo, coal.Sphere):
+        r = float(geo.radius)
+        return Part(kind="sphere", size=(r,), corners=box_corners([-r] * 3, [r] * 3), **common)
+    if isinstance(geo, coal.Cylinder):
+        r, half = float(geo.radius), float(geo.halfLength)
+        return Part(kind="cylinder", size=(r, 2 * half), corners=box_corners([-r, -r, -half], [r, r, half]),
+                    **common)
+    if isinstance(geo, coal.BVHModelBase) and geo.num_tris > 0:
+        vertices = np.asarray(geo.vertices(), dtype=float)      # already scaled by <mesh scale>
+        faces = np.array([[t[0], t[1], t[2]] for t in map(geo.tri_indices, range(geo.num_tris))], dtype=np.uint32)
+        return Part(kind="mesh", vertices=vertices, faces=faces, corners=box_corners(vertices.min(0), vertices.max(0)),
+                    **common)
+    log.warning("visual %r (%s) is not drawn: unsupported geometry", g.name, type(geo).__name__)
+    return None
 
 
 def _kinematics(model: KinematicModel, values: np.ndarray) -> tuple[pin.Model, pin.Data]:
