@@ -16,7 +16,8 @@ ORDER = ["exceptions", "spatial", "kinematics", "testing", "files", "yaml_files"
          "subspace", "observability", "diagnostics", "solver", "identify", "design", "candidates", "pose_selection",
          "planning", "kit.kit_file", "kit.chain", "kit.fit", "kit.compile", "kit.simulate",
          "export", "overlay", "calibration", "residual_rows", "report",
-         "view.geometry", "view.framing", "view.options", "view.scene", "view.processes", "view.chromium", "view.html",
+         "view.stand_ins", "view.geometry", "view.framing", "view.options", "view.scene", "view.processes",
+         "view.chromium", "view.html",
          "view.server", "view.png", "view.report_file", "view.plots", "view.report_sections", "view.report_page",
          "cli.demo", "cli.parser", "cli.inputs", "cli.frames", "cli.planning", "cli.kits", "cli.report",
          "cli.commands"]

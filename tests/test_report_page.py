@@ -173,7 +173,8 @@ class _RecordingProxy:
         self.server.close()
 
 
-CHROMIUM_OWN_HOSTS = re.compile(rb"^(?:GET|POST|CONNECT) \S*?(?:google\.com|googleapis\.com|gvt1\.com|gstatic\.com)[:/]")
+CHROMIUM_OWN_HOSTS = re.compile(rb"^(?:GET|POST|CONNECT) \S*?(?:google\.com|googleapis\.com|gvt1\.com|gstatic\.com)"
+                                rb"[:/]")
 
 
 def _page_requests(page, tmp_path, width: int, height: int) -> tuple[list[bytes], bytes]:

@@ -11,6 +11,7 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import coal
 import numpy as np
@@ -100,7 +101,7 @@ def _stick_parts(pm: pin.Model, found: list[Stick]) -> list[Part]:
         if not pm.existFrame(stick.link, pin.FrameType.BODY):
             continue
         length = float(np.linalg.norm(stick.end))
-        common = dict(frame=(stick.link, pin.FrameType.BODY), rgba=STAND_IN_RGBA)
+        common: dict[str, Any] = dict(frame=(stick.link, pin.FrameType.BODY), rgba=STAND_IN_RGBA)
         parts.append(Part(name=f"{stick.link}_stand_in_{k}", local=along(stick.end), kind="cylinder",
                           size=(radius, length), corners=box_corners([-radius, -radius, -length / 2],
                                                                      [radius, radius, length / 2]), **common))
