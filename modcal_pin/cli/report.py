@@ -11,7 +11,7 @@ from ..view.chromium import PNG_SIGNATURE
 from ..view.html import scene_html
 from ..view.options import ViewOptions
 from ..view.report_file import check_report, read_report
-from ..view.report_page import figures, report_page, write_report_page
+from ..view.report_page import report_page, write_report_page
 
 log = logging.getLogger("modcal_pin.cli")
 
@@ -36,9 +36,9 @@ def run_report(args) -> int:
     refuse_overwriting_inputs([args.output], [args.report, args.view])
     report = read_report(args.report)
     view_html, view_png = _view_file(args.view)
-    path = write_report_page(args.output, report, view_html, view_png)
+    path, n_figures = write_report_page(args.output, report, view_html, view_png)
     size = path.stat().st_size / 1e6
-    print(f"{report['model']}: report page with {len(figures(report))} figures"
+    print(f"{report['model']}: report page with {n_figures} figures"
           f"{' and the 3D view' if args.view else ''}, {size:.2f} MB")
     print(f"wrote {args.output}")
     return 0

@@ -198,11 +198,11 @@ def external_references(text: str) -> list[str]:
             for m in EXTERNAL_RESOURCE.finditer(t)]
 
 
-def write_report_page(path, report: dict, view_html: str | None = None, view_png: bytes | None = None) -> Path:
-    """Write the page atomically; the path written."""
+def write_report_page(path, report: dict, view_html: str | None = None, view_png: bytes | None = None
+                      ) -> tuple[Path, int]:
+    """Write the page atomically; the path written and the number of figures on it."""
     path = check_output(path)
     text = report_page(report, view_html, view_png)
     write_atomic(path, text)
     log.info("wrote %s (%.2f MB)", path, len(text.encode("utf-8")) / 1e6)
-    return path
-
+    return path, text.count("<figure id=")
