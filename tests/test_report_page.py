@@ -213,3 +213,22 @@ def test_chromium_renders_the_page_without_a_network_request(calibrated, tmp_pat
     assert blue.sum() > 2000 and orange.sum() > 2000                 # the plots' after and before colours
     view_rows = np.flatnonzero(drawn[-2500:].mean(axis=1) > 0.02)
     assert view_rows.size > 200                                      # the embedded 3D view at the bottom
+
+
+def test_per_point_figures_from_the_rows():
+    from modcal_pin.view.report_sections import per_point_from_rows
+
+    rng = np.random.default_rng(1)
+    before, after = rng.uniform(1e-3, 5e-3, 9), rng.uniform(1e-4, 5e-4, 9)
+    point = ["tool:1", "tool:2", "tool:1", "tool:3", "tool:2", "tool:1", "tool:3", "tool:3", "tool:1"]
+    report = {"rows": {"calibration": {"point": point, "position_before_m": list(before),
+                                       "position_after_m": list(after)}}}
+    text = per_point_from_rows(report)
+    for key in ("tool:1", "tool:2", "tool:3"):
+        picked = [k for k, p in enumerate(point) if p == key]
+        row = re.search(rf"<td>{key}</td><td>(\d+)</td><td>([\d.]+) mm</td><td>([\d.]+) mm</td>", text)
+        assert row and int(row.group(1)) == len(picked)
+        assert row.group(2) == f"{np.sqrt(np.mean(before[picked] ** 2)) * 1e3:.4f}"
+        assert row.group(3) == f"{np.sqrt(np.mean(after[picked] ** 2)) * 1e3:.4f}"
+    report["rows"]["calibration"]["point"] = ["tool"] * 9
+    assert per_point_from_rows(report) == ""                                # one point: nothing to split

@@ -26,7 +26,9 @@ from .report_sections import (
     generic_sections,
     list_html,
     observability_html,
+    outlier_table,
     parameter_table,
+    per_point_from_rows,
     per_point_tables,
     summary_html,
 )
@@ -172,10 +174,10 @@ def report_page(report: dict, view_html: str | None = None, view_png: bytes | No
     body = [
         f"<h1>{html.escape(title)}</h1>",
         '<section id="summary"><h2>Summary</h2>', summary_html(report), error_table(report),
-        per_point_tables(report), "</section>",
+        per_point_from_rows(report), per_point_tables(report), "</section>",
         '<section id="warnings"><h2>Warnings</h2>',
         f'<div class="warning">{list_html(warnings)}</div>' if warnings else "<p>none</p>",
-        "<h3>Outliers (0-based data rows)</h3>", list_html(report.get("outliers")),
+        "<h3>Outliers (0-based data rows)</h3>", outlier_table(report),
         "<h3>Combinations the data cannot see</h3>", list_html(report.get("unidentifiable")), "</section>",
         *(_figure_html(f) for f in figures(report)),
         '<section id="parameters"><h2>Parameters</h2>', parameter_table(report),

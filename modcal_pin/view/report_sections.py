@@ -174,3 +174,41 @@ def generic_sections(report: dict) -> str:
     """The report's ``prior``, ``noise`` and ``origin_changes`` sections, when present, as nested tables."""
     return "".join(f'<section id="{key}"><h2>{_e(title)}</h2>{value_html(key, report[key])}</section>'
                    for key, title in GENERIC_SECTIONS if key in report)
+
+
+def outlier_table(report: dict) -> str:
+    """The flagged rows: 0-based data row, measured point, position and orientation error, robust score."""
+    outliers = report.get("outliers") or []
+    if not outliers:
+        return "<p>none</p>"
+    head = "<tr><th>row</th><th>point</th><th>position</th><th>orientation</th><th>score (robust std)</th></tr>"
+    rows = "".join(
+        "<tr>" + "".join(f"<td>{_e(c)}</td>" for c in (
+            o.get("row", ""), o.get("point", ""), millimetres(o["position_m"]) if "position_m" in o else "",
+            milliradians(o["orientation_rad"]) if o.get("orientation_rad") is not None else "",
+            f"{o['score']:.3g}" if "score" in o else "")) + "</tr>" for o in outliers)
+    return f'<table class="outliers">{head}{rows}</table>'
+
+
+def _rms(values) -> float:
+    return math.sqrt(sum(v * v for v in values) / len(values)) if values else float("nan")
+
+
+def per_point_from_rows(report: dict) -> str:
+    """RMS position error per measured point (marker or frame), before and after, from the ``rows``
+    section; empty when the rows hold a single point."""
+    rows = report.get("rows") or {}
+    parts = {key: rows[key] for key in ("calibration", "validation") if key in rows}
+    points = sorted({p for part in parts.values() for p in part["point"]})
+    if len(points) < 2:
+        return ""
+    head = "<tr><th>data</th><th>point</th><th>rows</th><th>RMS position before</th><th>RMS position after</th></tr>"
+    body = []
+    for key, part in parts.items():
+        for point in points:
+            picked = [k for k, p in enumerate(part["point"]) if p == point]
+            before = _rms([part["position_before_m"][k] for k in picked])
+            after = _rms([part["position_after_m"][k] for k in picked])
+            body.append(f"<tr><td>{_e('held-out' if key == 'validation' else key)}</td><td>{_e(point)}</td>"
+                        f"<td>{len(picked)}</td><td>{_e(millimetres(before))}</td><td>{_e(millimetres(after))}</td></tr>")
+    return f'<h3>Per measured point (from the rows)</h3><table class="per-point">{head}{"".join(body)}</table>'
