@@ -46,7 +46,7 @@ def have_chromium() -> bool:
 HAVE_CHROMIUM = have_chromium()
 needs_chromium = pytest.mark.skipif(not HAVE_CHROMIUM, reason="headless Chromium is not installed "
                                     "(apt-get install chromium); .ci/run installs it")
-GHOST = (1.0, 0.55, 0.0)
+GHOST = (0.80, 0.475, 0.655)   # Okabe-Ito reddish purple
 
 
 def at(x=0.0, y=0.0, z=0.0, rpy=(0.0, 0.0, 0.0)) -> np.ndarray:
@@ -134,12 +134,13 @@ def test_scene_holds_robot_ghost_points_residuals_and_a_sentinel_last(arm3):
     model, calibrated, data = arm3
     recorder, info = recorded(model, calibrated, data)
     root = node(recorder, "meshcat/modcal")
-    assert {"grid", "nominal", "ghost", "points", "residuals", "sentinel"} <= set(root)
-    assert set(root["nominal"]) == set(root["ghost"]) and len(root["nominal"]) == 6
+    assert {"grid", "nominal", "ghost", "points", "predicted", "scale", "sentinel"} <= set(root)
+    assert any(name.startswith("residuals_") for name in root)
+    assert len(root["nominal"]) == 6 and set(root["ghost"]) == set(root["nominal"]) - {"base_0"}   # the moved parts
     ghost_material = obj(root["ghost"]["link2_0"])["materials"][0]
     assert viz.ViewOptions().ghost_color == GHOST
-    assert ghost_material["color"] == viz._color(GHOST) == 0xFF8C00 and ghost_material["transparent"]
-    assert ghost_material["opacity"] == pytest.approx(0.35)
+    assert ghost_material["color"] == viz._color(GHOST) == 0xCC79A7 and not ghost_material["transparent"]
+    assert ghost_material["opacity"] == pytest.approx(1.0)                   # solid, not a translucent ghost
     solid = obj(root["nominal"]["link2_0"])["materials"][0]
     assert solid["color"] == viz._color((0.45, 0.47, 0.52)) and not solid["transparent"]
     assert info.ghost and info.geometry == "urdf" and info.n_points == len(data) == 12
@@ -158,6 +159,9 @@ def test_each_robot_is_placed_by_its_own_kinematics(arm3):
         pin.forwardKinematics(pm, pdata, m.configurations(info.configuration)[0])
         pin.updateGeometryPlacements(pm, pdata, gm, gdata)
         for k, g in enumerate(gm.geometryObjects):
+            if role == "ghost" and g.name == "base_0":
+                assert "base_0" not in node(recorder, "meshcat/modcal/ghost")   # unmoved: not drawn twice
+                continue
             drawn = transform(node(recorder, f"meshcat/modcal/{role}/{g.name}"))
             expected = gdata.oMg[k].homogeneous
             if isinstance(g.geometry, coal.Cylinder):
@@ -180,8 +184,10 @@ def test_residuals_go_from_the_calibrated_prediction_through_the_measurement(arm
     assert 0.02 * size <= k * info.max_residual_m <= 0.15 * size                  # visible, not huge
     explicit = recorded(model, calibrated, data, viz.ViewOptions(magnification=7.0))[1]
     assert explicit.magnification == 7.0
-    mesh = obj(node(recorder, "meshcat/modcal/residuals"))["geometries"][0]["data"]["attributes"]["position"]
-    vertices = np.frombuffer(mesh["array"].data, dtype=np.float32).reshape(-1, 3)
+    root = node(recorder, "meshcat/modcal")
+    arrays = [obj(root[name])["geometries"][0]["data"]["attributes"]["position"]["array"].data
+              for name in root if name.startswith("residuals_")]            # one node per size class
+    vertices = np.vstack([np.frombuffer(a, dtype=np.float32).reshape(-1, 3) for a in arrays])
     ends = predicted + k * residuals
     for end in ends:
         assert np.min(np.linalg.norm(vertices - end, axis=1)) < 0.02         # a tube reaches each magnified end
@@ -266,7 +272,7 @@ def test_package_meshes_are_found_scaled_and_missing_ones_reported(tmp_path, cap
 def test_live_server_scene_is_the_recorded_scene(arm3, servers):
     """The in-process recorder writes the same page as meshcat's server does for the same commands."""
     model, calibrated, data = arm3
-    offline, _ = view_html.scene_html(model, calibrated, data)
+    offline, _ = view_html.scene_html(model, calibrated, data, viz.ViewOptions(legend=False))   # the page's own
     with view_server.serve(model, calibrated, data):
         live = servers[0][3].window.get_scene()
     assert len(commands(live)) == len(commands(offline)) > 10
@@ -318,13 +324,13 @@ def differs_from(image: np.ndarray, rgb) -> np.ndarray:
 
 
 def ghost_like(image: np.ndarray) -> np.ndarray:
-    """Pixels of the ghost's orange, shaded and blended with whatever is behind it: hue 18..48 deg."""
+    """Pixels of the calibrated robot's reddish purple, shaded: hue 305..345 deg."""
     r, g, b = (image[..., k] / 255.0 for k in range(3))
     mx, mn = np.max(image, axis=2) / 255.0, np.min(image, axis=2) / 255.0
     with np.errstate(invalid="ignore", divide="ignore"):
         hue = np.where(mx == r, (60 * (g - b) / (mx - mn)) % 360, -1.0)
         saturation = np.where(mx > 0, (mx - mn) / mx, 0.0)
-    return (hue >= 18) & (hue <= 48) & (saturation > 0.2) & (mx > 0.35)
+    return (hue >= 305) & (hue <= 345) & (saturation > 0.2) & (mx > 0.35)
 
 
 @needs_chromium

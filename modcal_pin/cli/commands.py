@@ -274,8 +274,11 @@ def run_view(args) -> int:
             raise ModcalError(f"--configuration {args.configuration!r}: give comma-separated numbers, one per chain "
                               f"joint ({', '.join(model.joints)})") from None
     registration = _report_registration(args.registration) if args.registration else None
+    from .report import view_marks
+    noise_m, caption = view_marks(args.registration, args.noise_mm)
     options = ViewOptions(configuration=configuration, magnification=args.magnification, registration=registration,
-                          exaggeration=args.exaggeration, width=args.width, height=args.height)
+                          exaggeration=args.exaggeration, width=args.width, height=args.height, pose_row=args.pose,
+                          noise_m=noise_m, caption=caption)
     if args.html or args.png:
         if args.png:   # first: it is what can fail (Chromium), and then no HTML is left either
             print("rendering the PNG with headless Chromium ...", file=sys.stderr, flush=True)

@@ -238,6 +238,11 @@ def _add_view_command(commands) -> None:
     _add_data_unit_arguments(view)
     view.add_argument("--configuration", metavar="Q1,Q2,...",
                       help="chain-joint values to draw the robots at (rad or m; default: a representative data row)")
+    view.add_argument("--pose", type=int, default=None, metavar="ROW",
+                      help="draw the robots at this 0-based data row and highlight its residual")
+    view.add_argument("--noise-mm", type=float, default=None, metavar="S",
+                      help="position noise std per axis in mm, to colour the residuals against (default: the "
+                           "--registration report's, else the residuals' RMS)")
     view.add_argument("--magnification", type=float, default=None, metavar="K",
                       help="residual magnification (default: automatic, reported)")
     view.add_argument("--exaggeration", type=float, default=None, metavar="K",

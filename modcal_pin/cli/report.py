@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import logging
 from pathlib import Path
 
@@ -53,3 +54,26 @@ def calibration_page(report: dict, model, result, data) -> str:
     except ModcalError as err:
         log.warning("the report page has no 3D view: %s", err)
     return report_page(check_report(report), view_html)
+
+
+def _rms_text(section: dict) -> str:
+    before, after = section["before"]["rms_position_m"], section["after"]["rms_position_m"]
+    return f"{before * 1e3:.4f} mm -> {after * 1e3:.4f} mm"
+
+
+def view_marks(report_path: str | None, noise_mm: float | None) -> tuple[float | None, tuple[str, ...]]:
+    """For ``modcal view``: the noise sigma [m] to colour residuals against (``--noise-mm``, else the
+    report's), and the report's RMS figures as legend lines (none without a report)."""
+    noise_m = None if noise_mm is None else noise_mm * 1e-3
+    if report_path is None:
+        return noise_m, ()
+    try:
+        report = json.loads(Path(report_path).read_text(encoding="utf-8"))
+        lines = [f"report: calibration RMS position {_rms_text(report['calibration'])}"]
+        if "validation" in report:
+            lines.append(f"report: held-out RMS position {_rms_text(report['validation'])}")
+        stated = (report.get("options") or {}).get("noise_m")
+    except (OSError, ValueError, KeyError, TypeError) as err:
+        raise ModcalError(f"--registration {report_path!r}: not a modcal calibrate report "
+                          f"({type(err).__name__}: {err})") from None
+    return (noise_m if noise_m is not None else stated), tuple(lines)

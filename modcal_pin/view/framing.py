@@ -35,6 +35,12 @@ def half_diagonal(points: np.ndarray) -> float:
     return float(np.linalg.norm(points.max(0) - points.min(0))) / 2 or 0.5
 
 
+def grid_spacing(points: np.ndarray) -> float:
+    """The floor grid's square [m]: 1, 2 or 5 x 10^k, about a tenth of the scene's width."""
+    lo, hi = points.min(0)[:2], points.max(0)[:2]
+    return nice_floor(max(float(np.max(hi - lo)), 1e-3) / 10)
+
+
 def floor_grid(points: np.ndarray, z: float) -> np.ndarray:
     """Line segments (2 n, 3) of a floor grid at height ``z`` under the scene, a nice spacing, ~10 cells across.
 
@@ -42,7 +48,7 @@ def floor_grid(points: np.ndarray, z: float) -> np.ndarray:
     the camera's near plane, which leaves only its far half.
     """
     lo, hi = points.min(0)[:2], points.max(0)[:2]
-    spacing = nice_floor(max(float(np.max(hi - lo)), 1e-3) / 10)
+    spacing = grid_spacing(points)
     lo, hi = np.floor(lo / spacing - 1) * spacing, np.ceil(hi / spacing + 1) * spacing
     xs, ys = np.arange(lo[0], hi[0] + spacing / 2, spacing), np.arange(lo[1], hi[1] + spacing / 2, spacing)
     lines = [((x, lo[1], z), (x, hi[1], z)) for x in xs] + [((lo[0], y, z), (hi[0], y, z)) for y in ys]

@@ -20,6 +20,7 @@ with warnings.catch_warnings():
 
 from ..exceptions import ModcalError
 from ..files import write_atomic
+from .legend import with_legend
 from .options import ViewInfo, ViewOptions
 from .scene import build_scene
 
@@ -114,7 +115,7 @@ def scene_html(nominal, calibrated=None, data=None, options: ViewOptions = ViewO
     """The view as a self-contained HTML page, and what was drawn."""
     vis = meshcat.Visualizer(window=SceneRecorder())
     info = build_scene(vis, nominal, calibrated, data, options)
-    return vis.static_html(), info
+    return with_legend(vis.static_html(), nominal.name, info, options), info
 
 
 def check_output(path) -> Path:

@@ -9,6 +9,7 @@ import numpy as np
 
 from ..exceptions import InvalidValueError
 from ..registration import Registration
+from .marks import GHOST_RGB
 
 
 def _rgb(name: str, value) -> tuple[float, float, float]:
@@ -30,11 +31,15 @@ class ViewOptions:
     drawing the ghost (1 = true scale), None to pick one so the ghost moves visibly (about 8 % of
     the robot's size) when the calibration changed it less. ``registration``: the device frame and
     markers the data were measured through (a calibration's ``registration``); the points are then
-    drawn in the robot's root frame and compared with the predicted markers."""
+    drawn in the robot's root frame and compared with the predicted markers. ``pose_row``: draw the
+    robots at this 0-based data row and highlight its residual (instead of ``configuration``);
+    ``noise_m``: the per-axis position noise sigma [m] the residuals are coloured against (None: their
+    RMS); ``legend``: write the legend (colours, factors, scale, RMS and ``caption`` lines) in the
+    picture of the HTML page and the PNG."""
 
     configuration: tuple[float, ...] | None = None
-    ghost_color: tuple[float, float, float] = (1.0, 0.55, 0.0)
-    ghost_opacity: float = 0.35
+    ghost_color: tuple[float, float, float] = GHOST_RGB
+    ghost_opacity: float = 1.0
     magnification: float | None = None
     exaggeration: float | None = None
     width: int = 1280
@@ -42,9 +47,14 @@ class ViewOptions:
     background: tuple[float, float, float] = (1.0, 1.0, 1.0)
     grid: bool = True
     registration: Registration | None = None
+    pose_row: int | None = None
+    noise_m: float | None = None
+    legend: bool = True
+    caption: tuple[str, ...] = ()
 
     def __post_init__(self):
         set_ = object.__setattr__
+        self._check_marks()
         if self.configuration is not None:
             values = np.asarray(self.configuration, dtype=float).reshape(-1) \
                 if _is_numeric(self.configuration) else None
@@ -73,6 +83,21 @@ class ViewOptions:
                 raise InvalidValueError(f"image {name} {value!r}; it must be an integer from 16 to 8192 pixels")
             set_(self, name, int(value))
 
+    def _check_marks(self) -> None:
+        """The options of what the view marks: the row drawn, the noise, the legend and its caption."""
+        row = self.pose_row
+        if row is not None and not (isinstance(row, (int, np.integer)) and not isinstance(row, bool) and row >= 0):
+            raise InvalidValueError(f"pose row {row!r}; give a 0-based data row number (an integer >= 0)")
+        if row is not None and self.configuration is not None:
+            raise InvalidValueError("give a configuration or a pose row to draw the robots at, not both")
+        if self.noise_m is not None and not (_is_number(self.noise_m) and self.noise_m > 0):
+            raise InvalidValueError(f"noise {self.noise_m!r}; it must be a position sigma > 0 in m, or None")
+        if not isinstance(self.legend, (bool, np.bool_)):
+            raise InvalidValueError(f"legend {self.legend!r}; it must be True or False")
+        if isinstance(self.caption, str) or not all(isinstance(line, str) for line in self.caption):
+            raise InvalidValueError(f"caption {self.caption!r}; give a tuple of text lines")
+        object.__setattr__(self, "caption", tuple(self.caption))
+
 
 def _is_number(value) -> bool:
     return isinstance(value, (int, float, np.number)) and not isinstance(value, bool) and math.isfinite(value)
@@ -89,8 +114,13 @@ def _is_numeric(value) -> bool:
 @dataclass(frozen=True)
 class ViewInfo:
     """What was drawn. ``configuration_source``: "given", "data" (the row closest to the median) or
-    "zero"; ``geometry``: "urdf" (the URDF visuals) or "skeleton" (no visuals); ``missing_meshes``:
-    mesh URIs that could not be found (those visuals are left out); camera in world coordinates [m]."""
+    "zero" or "data row"; ``geometry``: "urdf" (the URDF visuals) or "skeleton" (no visuals);
+    ``missing_meshes``: mesh URIs that could not be found (``stand_ins`` parts are drawn instead);
+    camera in world coordinates [m]. ``rms_nominal_m`` / ``rms_calibrated_m``: RMS length of the
+    residuals drawn, from the nominal / calibrated robot (through the registration given);
+    ``residual_counts``: residuals within ``residual_bound_m``, within 3 bounds, beyond (the bound
+    from the "noise" or the "RMS"); ``pose_residual_m``: that of ``pose_row``; ``scale_m``: the
+    floor grid's square and the scale bar's length."""
 
     joints: tuple[str, ...]
     configuration: tuple[float, ...]
@@ -106,3 +136,12 @@ class ViewInfo:
     missing_meshes: tuple[str, ...] = ()
     html_path: str | None = None
     png_path: str | None = None
+    rms_nominal_m: float | None = None
+    rms_calibrated_m: float | None = None
+    residual_bound_m: float | None = None
+    residual_bound_basis: str = ""
+    residual_counts: tuple[int, ...] = ()
+    pose_row: int | None = None
+    pose_residual_m: float | None = None
+    scale_m: float | None = None
+    stand_ins: int = 0

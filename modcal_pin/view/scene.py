@@ -3,18 +3,19 @@
 The scene holds
 
 * the nominal robot, solid, drawn from its own URDF visuals (meshes found through ``package://``,
-  boxes, cylinders, spheres) or, without any, as a stick figure of its joints;
-* the calibrated robot as a translucent ghost in a distinct colour: the same geometry placed by the
-  calibrated kinematics (Collada colours cannot be overridden in meshcat, so every mesh is sent as
-  the triangles Pinocchio/coal read from it, already scaled);
-* the measured points (spheres) and the residual segments from the calibrated (else nominal)
-  prediction through the measurement, magnified by a reported factor;
+  boxes, cylinders, spheres; stand-ins where meshes are missing) or, without any, as a stick figure;
+* the calibrated robot, solid, in a distinct colour (:mod:`.marks`): the parts the calibration moved,
+  placed by the calibrated kinematics with the change exaggerated (Collada colours cannot be
+  overridden in meshcat, so every mesh is sent as the triangles Pinocchio/coal read from it);
+* the measured points, the predicted ones, and the residual segments from the calibrated (else
+  nominal) prediction through the measurement, magnified, coloured by size (:mod:`.data_marks`);
+* a scale bar one floor-grid square long.
 
-both robots at one configuration (given, else the data row closest to the median, else the zero
-configuration clipped to the limits), and a camera that frames everything. meshcat's orbit camera
-always looks at the world origin, so the drawing is shifted to put the scene centre there; a floor
-grid of our own replaces meshcat's (headless Chromium drops its lines that cross the near plane). A
-sentinel node is set last. :mod:`.html`, :mod:`.server` and :mod:`.png` show the scene: HTML file, live server, PNG.
+Both robots stand at one configuration (given, a data row, else the row closest to the median,
+else the zero configuration clipped to the limits), and a camera frames everything. meshcat's orbit
+camera always looks at the world origin, so the drawing is shifted to put the scene centre there; a
+floor grid of our own replaces meshcat's (headless Chromium drops its lines that cross the near
+plane). A sentinel node is set last. :mod:`.html`, :mod:`.server` and :mod:`.png` show the scene.
 """
 
 from __future__ import annotations
@@ -33,17 +34,16 @@ with warnings.catch_warnings():
 from ..exceptions import InvalidValueError
 from ..measurements import MeasurementSet
 from ..model import KinematicModel
-from ..registration import Registration
-from .framing import FOV_DEG, floor_grid, floor_height, frame_camera, half_diagonal, nice_floor
+from .data_marks import DataMarks, data_marks
+from .framing import FOV_DEG, floor_grid, floor_height, frame_camera, grid_spacing, half_diagonal, nice_floor
 from .geometry import Part, part_poses, robot_parts, skeleton, sphere_mesh, tube_mesh
+from .marks import HIGHLIGHT_RGB, MEASURED_RGB, PREDICTED_RGB, RESIDUAL_RGB, SCALE_RGB, scale_bar
 from .options import ViewInfo, ViewOptions
 
 log = logging.getLogger(__name__)
 
 ROOT = "modcal"                      # everything drawn lives under /meshcat/modcal
 SENTINEL = f"/meshcat/{ROOT}/sentinel"  # set last: the scene is complete once it exists
-POINT_RGB = (0.10, 0.35, 0.95)
-RESIDUAL_RGB = (0.90, 0.10, 0.10)
 SKELETON_RGB = (0.55, 0.57, 0.60)
 GRID_RGB = (0.78, 0.78, 0.80)
 _Y_TO_Z = np.array([[1.0, 0, 0, 0], [0, 0, -1.0, 0], [0, 1.0, 0, 0], [0, 0, 0, 1.0]])  # three.js cylinders
@@ -61,9 +61,8 @@ class Scene:
     nominal_skeleton: list | None
     ghost_skeleton: list | None
     skeleton_radius: float
-    points: np.ndarray
-    residual_starts: np.ndarray
-    residual_ends: np.ndarray
+    marks: DataMarks
+    scale_ends: tuple[np.ndarray, np.ndarray]
     point_radius: float
     grid: np.ndarray
     centre: np.ndarray
@@ -99,6 +98,12 @@ def _choose_configuration(model: KinematicModel, data_values: np.ndarray | None,
         if outside:
             log.warning("the view's configuration is outside the joint limits of %s", ", ".join(outside))
         return values, "given"
+    if options.pose_row is not None:
+        if data_values is None or options.pose_row >= len(data_values):
+            n = 0 if data_values is None else len(data_values)
+            raise InvalidValueError(f"pose row {options.pose_row}: the data have {n} rows (0-based: 0 to {n - 1}); "
+                                    "give data and one of their rows")
+        return data_values[options.pose_row].copy(), "data row"
     lo, hi = model.joint_limits()
     if data_values is not None:
         span = np.where(np.isfinite(hi - lo) & (hi - lo > 0), hi - lo, 1.0)
@@ -145,37 +150,6 @@ def _exaggeration(parts, nominal, calibrated, values, nominal_poses, nominal_ske
     return nice_floor(max(1.0, 0.08 * half_diagonal(before) / moved))
 
 
-def _measured_and_predicted(predictor: KinematicModel, data: MeasurementSet, registration: Registration | None):
-    """Measured points and their predictions (N, 3), both in the robot's root frame."""
-    poses = predictor.frame_placements(data.values_for(predictor.joints), data.frame_index_for(predictor.frames))
-    points = np.array(data.positions, dtype=float)
-    if registration is None:
-        return points, poses[:, :3, 3]
-    to_root = np.linalg.inv(registration.base)
-    keys, point_index = data.point_keys(predictor.frames)
-    markers = registration.markers[registration.index_of(keys)[point_index]]
-    return points @ to_root[:3, :3].T + to_root[:3, 3], (poses @ markers)[:, :3, 3]
-
-
-def _residual_arrows(predictor: KinematicModel, data: MeasurementSet | None, options: ViewOptions,
-                     robot_points: np.ndarray):
-    """Measured points (N, 3), residual arrows from the predictions (starts, ends), the residual
-    magnification and the largest residual [m] (None without data)."""
-    if data is None:
-        empty = np.zeros((0, 3))
-        return empty, empty, empty, 1.0, None
-    points, predicted = _measured_and_predicted(predictor, data, options.registration)
-    residuals = points - predicted
-    max_residual = float(np.max(np.linalg.norm(residuals, axis=1)))
-    size = half_diagonal(np.vstack([robot_points, points]))
-    magnification = 1.0
-    if options.magnification is not None:
-        magnification = float(options.magnification)
-    elif max_residual > 0:
-        magnification = nice_floor(max(1.0, 0.1 * size / max_residual))
-    return points, predicted, predicted + magnification * residuals, magnification, max_residual
-
-
 def prepare_scene(nominal: KinematicModel, calibrated: KinematicModel | None = None,
                   data: MeasurementSet | None = None, options: ViewOptions = ViewOptions()) -> Scene:
     """Check the input and compute the view (geometry, poses, points, camera) without drawing it."""
@@ -209,21 +183,24 @@ def prepare_scene(nominal: KinematicModel, calibrated: KinematicModel | None = N
     for segments in (nominal_skeleton, ghost_skeleton):
         pieces += [np.array(s) for s in segments or []]
     robot_points = np.vstack(pieces)
-    skeleton_radius = 0.02 * half_diagonal(robot_points)
-    points, starts, ends, magnification, max_residual = _residual_arrows(
-        calibrated if calibrated is not None else nominal, data, options, robot_points)
-    everything = np.vstack([robot_points, points, ends])
-    # not framed: may run out of the picture
-    grid = floor_grid(everything, floor_height(parts, nominal_poses, nominal))
-    centre, offset, distance = frame_camera(everything, options.width / options.height)
+    marks = data_marks(nominal, calibrated, data, options, robot_points)
+    everything = np.vstack([robot_points, marks.points, marks.ends])
+    spacing, floor_z = grid_spacing(everything), floor_height(parts, nominal_poses, nominal)
+    grid = floor_grid(everything, floor_z)   # not framed: may run out of the picture
+    scale_ends = scale_bar(everything, spacing, floor_z)
+    centre, offset, distance = frame_camera(np.vstack([everything, *scale_ends]), options.width / options.height)
     info = ViewInfo(
         joints=nominal.joints, configuration=tuple(float(v) for v in values), configuration_source=source,
-        ghost=calibrated is not None, geometry="urdf" if parts else "skeleton", n_points=len(points),
-        magnification=magnification, exaggeration=exaggeration, max_residual_m=max_residual,
+        ghost=calibrated is not None, geometry="urdf" if parts else "skeleton", n_points=len(marks.points),
+        magnification=marks.magnification, exaggeration=exaggeration, max_residual_m=marks.max_residual_m,
         camera_position=tuple(float(v) for v in centre + offset), camera_target=tuple(float(v) for v in centre),
-        missing_meshes=missing)
-    return Scene(info, parts, nominal_poses, ghost_poses, nominal_skeleton, ghost_skeleton, skeleton_radius,
-                 points, starts, ends, 0.006 * half_diagonal(np.vstack([robot_points, points])), grid, centre, offset,
+        missing_meshes=missing, rms_nominal_m=marks.rms_nominal_m, rms_calibrated_m=marks.rms_calibrated_m,
+        residual_bound_m=marks.bound_m if len(marks.points) else None, residual_bound_basis=marks.bound_basis,
+        residual_counts=marks.counts, pose_row=options.pose_row, pose_residual_m=marks.highlight_residual_m,
+        scale_m=spacing, stand_ins=sum("_stand_in_" in p.name for p in parts))
+    return Scene(info, parts, nominal_poses, ghost_poses, nominal_skeleton, ghost_skeleton,
+                 0.02 * half_diagonal(robot_points), marks, scale_ends,
+                 0.006 * half_diagonal(np.vstack([robot_points, marks.points])), grid, centre, offset,
                  (max(1e-3, distance / 500), max(100.0, 20 * distance)), options)
 
 
@@ -269,6 +246,23 @@ def _skeleton_mesh(segments, radius):
     return np.vstack([tv, sv]), np.vstack([tf, sf + len(tv)])
 
 
+def _draw_data_marks(root, marks: DataMarks, radius: float) -> None:
+    """Measured points, predicted points, residual segments by size class, the highlighted row."""
+    if not len(marks.points):
+        return
+    _draw_mesh(root["points"], sphere_mesh(marks.points, radius), MEASURED_RGB)
+    _draw_mesh(root["predicted"], sphere_mesh(marks.predicted, 0.6 * radius), PREDICTED_RGB)
+    for k, rgb in enumerate(RESIDUAL_RGB):
+        rows = marks.classes == k
+        if rows.any():
+            _draw_mesh(root[f"residuals_{k}"], tube_mesh(marks.predicted[rows], marks.ends[rows], 0.35 * radius), rgb)
+    if marks.highlight is not None:
+        row = marks.highlight
+        _draw_mesh(root["highlight"], tube_mesh(marks.predicted[row:row + 1], marks.ends[row:row + 1], 0.8 * radius),
+                   HIGHLIGHT_RGB)
+        _draw_mesh(root["highlight_point"], sphere_mesh(marks.points[row:row + 1], 1.8 * radius), HIGHLIGHT_RGB)
+
+
 def _draw(vis, plan: Scene) -> ViewInfo:
     options = plan.options
     shift = np.eye(4)
@@ -291,17 +285,19 @@ def _draw(vis, plan: Scene) -> ViewInfo:
                                                 mg.LineBasicMaterial(color=_color(GRID_RGB))))
     if plan.parts:
         _draw_robot(root["nominal"], plan.parts, plan.nominal_poses)
-        if plan.ghost_poses is not None:
-            _draw_robot(root["ghost"], plan.parts, plan.ghost_poses, options.ghost_color, options.ghost_opacity)
+        if plan.ghost_poses is not None:   # parts the calibration did not move would only hide the nominal ones
+            moved = [k for k, (a, b) in enumerate(zip(plan.nominal_poses, plan.ghost_poses))
+                     if not np.allclose(a, b, rtol=0.0, atol=1e-9)]
+            _draw_robot(root["ghost"], [plan.parts[k] for k in moved], [plan.ghost_poses[k] for k in moved],
+                        options.ghost_color, options.ghost_opacity)
     else:
         _draw_mesh(root["nominal"], _skeleton_mesh(plan.nominal_skeleton, plan.skeleton_radius), SKELETON_RGB)
         if plan.ghost_skeleton is not None:
             _draw_mesh(root["ghost"], _skeleton_mesh(plan.ghost_skeleton, plan.skeleton_radius),
                        options.ghost_color, options.ghost_opacity)
-    if len(plan.points):
-        _draw_mesh(root["points"], sphere_mesh(plan.points, plan.point_radius), POINT_RGB)
-        _draw_mesh(root["residuals"], tube_mesh(plan.residual_starts, plan.residual_ends, 0.35 * plan.point_radius),
-                   RESIDUAL_RGB)
+    _draw_data_marks(root, plan.marks, plan.point_radius)
+    _draw_mesh(root["scale"], tube_mesh(plan.scale_ends[0][None], plan.scale_ends[1][None], 0.5 * plan.point_radius),
+               SCALE_RGB)
     sentinel = vis[SENTINEL]
     sentinel.set_object(mg.Sphere(1e-6), _material((1.0, 1.0, 1.0)))
     sentinel.set_property("visible", False)
