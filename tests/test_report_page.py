@@ -59,7 +59,7 @@ def calibrated(tmp_path_factory):
     import contextlib
     with contextlib.redirect_stdout(capture):
         code = main(["calibrate", "ur10", str(folder / "data.csv"), "--tool", "tool0", "--validate",
-                     str(folder / "valid.csv"), "--report", str(folder / "report.json"),
+                     str(folder / "valid.csv"), "--report", str(folder / "report.json"), "-o", str(folder / "cal.urdf"),
                      "--html", str(folder / "page.html")])
     assert code == 0
     return folder, capture.getvalue(), json.loads((folder / "report.json").read_text())
@@ -232,3 +232,25 @@ def test_per_point_figures_from_the_rows():
         assert row.group(3) == f"{np.sqrt(np.mean(after[picked] ** 2)) * 1e3:.4f}"
     report["rows"]["calibration"]["point"] = ["tool"] * 9
     assert per_point_from_rows(report) == ""                                # one point: nothing to split
+
+
+def test_view_with_pose_and_the_report_embedded_in_the_page(calibrated, tmp_path, capsys):
+    folder, printed, _ = calibrated
+    view = ["view", "ur10", "--tool", "tool0", "--calibrated", folder / "cal.urdf", "--data", folder / "data.csv",
+            "--registration", folder / "report.json"]
+    code, out, err = run(capsys, *view, "--pose", OUTLIER_ROW, "--html", tmp_path / "view.html")
+    assert code == 0, err
+    page = (tmp_path / "view.html").read_text()
+    legend = html.unescape(re.search(r'<div id="modcal-legend".*?</div>', page, re.S).group(0))
+    before, after = re.findall(r"(\d+\.\d{4} mm) -> (\d+\.\d{4} mm)", printed)[0]
+    assert f"report: calibration RMS position {before} -> {after}" in legend     # as calibrate printed it
+    assert f"row {OUTLIER_ROW}: residual" in legend and "99 % of pure noise" in legend
+    code, out, err = run(capsys, "report", folder / "report.json", "--view", tmp_path / "view.html",
+                         "-o", tmp_path / "page.html")
+    assert code == 0 and "and the 3D view" in out, err
+    assert "modcal-legend" in html.unescape((tmp_path / "page.html").read_text())
+    code, _, err = run(capsys, *view, "--pose", 40, "--html", tmp_path / "bad.html")
+    assert code == 1 and "pose row 40: the data have 40 rows" in err and len(err.strip().splitlines()) == 1
+    code, _, err = run(capsys, "report", folder / "report.json", "--view", folder / "data.csv",
+                       "-o", tmp_path / "x.html")
+    assert code == 1 and "not a view" in err and not (tmp_path / "x.html").exists()
