@@ -34,6 +34,7 @@ from modcal_pin.view import html as view_html
 from modcal_pin.view import png as view_png
 from modcal_pin.view import scene as viz
 from modcal_pin.view import server as view_server
+from modcal_pin.view.geometry import robot_parts
 
 
 def have_chromium() -> bool:
@@ -164,6 +165,9 @@ def test_each_robot_is_placed_by_its_own_kinematics(arm3):
                 continue
             drawn = transform(node(recorder, f"meshcat/modcal/{role}/{g.name}"))
             expected = gdata.oMg[k].homogeneous
+            if role == "ghost":                                             # a hair smaller about its centre
+                part = next(p for p in robot_parts(model)[0] if p.name == g.name)
+                expected = expected @ viz.shrunk(part)
             if isinstance(g.geometry, coal.Cylinder):
                 expected = expected @ viz._Y_TO_Z                           # three.js cylinders are along y
             assert np.allclose(drawn, expected, atol=1e-12), (role, g.name)

@@ -46,6 +46,7 @@ ROOT = "modcal"                      # everything drawn lives under /meshcat/mod
 SENTINEL = f"/meshcat/{ROOT}/sentinel"  # set last: the scene is complete once it exists
 SKELETON_RGB = (0.55, 0.57, 0.60)
 GRID_RGB = (0.78, 0.78, 0.80)
+GHOST_SHRINK = 0.99                  # the calibrated robot's parts, scaled about their centres
 _Y_TO_Z = np.array([[1.0, 0, 0, 0], [0, 0, -1.0, 0], [0, 1.0, 0, 0], [0, 0, 0, 1.0]])  # three.js cylinders
 
 
@@ -224,13 +225,24 @@ def _part_geometry(part: Part):
     return mg.TriangularMeshGeometry(part.vertices, part.faces)
 
 
+def shrunk(part: Part, factor: float = GHOST_SHRINK) -> np.ndarray:
+    """The scaling (4, 4), in the part's frame, by ``factor`` about the centre of its bounding box."""
+    centre = (part.corners.min(0) + part.corners.max(0)) / 2
+    S = np.diag([factor, factor, factor, 1.0])
+    S[:3, 3] = (1 - factor) * centre
+    return S
+
+
 def _draw_robot(node, parts, poses, ghost_rgb=None, opacity=1.0) -> None:
+    """Parts at their poses; the calibrated robot (``ghost_rgb``) a hair smaller, so that where its
+    surfaces coincide with the nominal ones the nominal shows, without z-fighting stripes."""
     for part, T in zip(parts, poses):
         rgb = part.rgba[:3] if ghost_rgb is None else ghost_rgb
         alpha = part.rgba[3] if ghost_rgb is None else opacity
         child = node[part.name]
         child.set_object(_part_geometry(part), _material(rgb, alpha))
-        child.set_transform(T @ _Y_TO_Z if part.kind == "cylinder" else T)
+        pose = T if ghost_rgb is None else T @ shrunk(part)
+        child.set_transform(pose @ _Y_TO_Z if part.kind == "cylinder" else pose)
 
 
 def _draw_mesh(node, mesh, rgb, opacity=1.0) -> None:
