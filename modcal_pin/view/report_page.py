@@ -36,7 +36,7 @@ from .report_sections import (
 log = logging.getLogger(__name__)
 
 STYLE = """
-body { font-family: sans-serif; margin: 1.5em auto; max-width: 1180px; color: #222; }
+body { font-family: sans-serif; margin: 1.5em auto; padding: 0 1em; max-width: 1180px; color: #222; }
 table { border-collapse: collapse; margin: 0.5em 0; font-size: 0.9em; }
 th, td { border: 1px solid #ccc; padding: 2px 8px; text-align: left; vertical-align: top; }
 table.nested th, table.nested td { border-color: #e2e2e2; }
@@ -177,10 +177,11 @@ def report_page(report: dict, view_html: str | None = None, view_png: bytes | No
         per_point_from_rows(report), per_point_tables(report), "</section>",
         '<section id="warnings"><h2>Warnings</h2>',
         f'<div class="warning">{list_html(warnings)}</div>' if warnings else "<p>none</p>",
-        "<h3>Outliers (0-based data rows)</h3>", outlier_table(report),
-        "<h3>Combinations the data cannot see</h3>", list_html(report.get("unidentifiable")), "</section>",
+        "<h3>Outliers (0-based data rows)</h3>", outlier_table(report), "</section>",
         *(_figure_html(f) for f in figures(report)),
         '<section id="parameters"><h2>Parameters</h2>', parameter_table(report),
+        "<h3>Combinations the data cannot see (left at their nominal values)</h3>",
+        list_html(report.get("unidentifiable")),
         "<h3>Observability</h3>", observability_html(report), "</section>",
         generic_sections(report),
         '<section id="view"><h2>3D view</h2>', view_block(view_html, view_png), "</section>",
