@@ -254,3 +254,25 @@ def test_view_with_pose_and_the_report_embedded_in_the_page(calibrated, tmp_path
     code, _, err = run(capsys, "report", folder / "report.json", "--view", folder / "data.csv",
                        "-o", tmp_path / "x.html")
     assert code == 1 and "not a view" in err and not (tmp_path / "x.html").exists()
+
+
+def test_the_page_shows_sections_another_version_adds_when_present(calibrated):
+    """The lead's sections (prior, estimated noise, origin changes, per-marker validation) are drawn
+    when a report has them; the page does not invent them."""
+    from modcal_pin.view.report_page import noise_levels, report_page
+
+    _, _, report = calibrated
+    assert "noise" not in report and all(f'id="{k}"' not in report_page(report) for k in ("prior", "noise"))
+    richer = {**report, "noise": {"position": {"sigma_m": 6e-5}, "orientation": {"sigma_rad": 2e-4}},
+              "prior": {"tolerances": {"elbow_joint.dx": 1e-3}},
+              "origin_changes": [{"joint": "elbow_joint", "mm": 1.5}],
+              "validation": {**report["validation"], "per_marker": {"tool0": {"n": 20, "rms_position_m": 1.234e-4}}}}
+    levels = noise_levels(richer)
+    assert ("estimated (noise.position.sigma_m)", pytest.approx(0.06)) in levels["position"]
+    assert ("estimated (noise.orientation.sigma_rad)", pytest.approx(0.2)) in levels["orientation"]
+    page = report_page(richer)
+    for key in ("prior", "noise", "origin_changes"):
+        assert f'<section id="{key}">' in page
+    assert "validation: per marker" in page and "0.1234 mm" in page and "elbow_joint" in page
+    row = re.search(r"<tr[^>]*><td>elbow_joint\.dx</td>(.*?)</tr>", page).group(1)
+    assert "1.0000 mm" in row                                               # the tolerance column

@@ -77,8 +77,27 @@ def row_sets(report: dict) -> list[plots.RowSet]:
             if key in rows]
 
 
+def _estimated_noise(section, path: str = "noise") -> dict[str, tuple[str, float]]:
+    """The first number under a key ending in ``_m`` (position) and in ``_rad`` (orientation) of the
+    report's ``noise`` section (estimated noise, when the report has one), with its key path."""
+    found: dict[str, tuple[str, float]] = {}
+    if not isinstance(section, dict):
+        return found
+    for key, value in section.items():
+        where = f"{path}.{key}"
+        if isinstance(value, dict):
+            for label, hit in _estimated_noise(value, where).items():
+                found.setdefault(label, hit)
+        elif isinstance(value, (int, float)) and not isinstance(value, bool) and value > 0:
+            label = "position" if str(key).endswith("_m") else "orientation" if str(key).endswith("_rad") else None
+            if label:
+                found.setdefault(label, (where, float(value)))
+    return found
+
+
 def noise_levels(report: dict) -> dict[str, list[tuple[str, float]]]:
-    """Per-axis noise sigmas to draw against the histograms, in mm / mrad: stated, and a posteriori."""
+    """Per-axis noise sigmas to draw against the histograms, in mm / mrad: stated, a posteriori, and
+    estimated (the report's ``noise`` section, when present)."""
     options, scale = report.get("options") or {}, report.get("sigma_scale")
     out: dict[str, list[tuple[str, float]]] = {}
     for label, key in (("position", "noise_m"), ("orientation", "noise_rad")):
@@ -87,6 +106,8 @@ def noise_levels(report: dict) -> dict[str, list[tuple[str, float]]]:
             out[label] = [("stated", sigma)]
             if scale:
                 out[label].append(("a posteriori", sigma * float(scale)))
+    for label, (where, sigma) in _estimated_noise(report.get("noise")).items():
+        out.setdefault(label, []).append((f"estimated ({where})", 1e3 * sigma))
     return out
 
 
