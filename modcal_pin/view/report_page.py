@@ -86,12 +86,12 @@ def _estimated_noise(section, path: str = "noise") -> dict[str, tuple[str, float
     for key, value in section.items():
         where = f"{path}.{key}"
         if isinstance(value, dict):
-            for label, hit in _estimated_noise(value, where).items():
-                found.setdefault(label, hit)
+            for kind, hit in _estimated_noise(value, where).items():
+                found.setdefault(kind, hit)
         elif isinstance(value, (int, float)) and not isinstance(value, bool) and value > 0:
-            label = "position" if str(key).endswith("_m") else "orientation" if str(key).endswith("_rad") else None
-            if label:
-                found.setdefault(label, (where, float(value)))
+            kind = "position" if str(key).endswith("_m") else "orientation" if str(key).endswith("_rad") else ""
+            if kind:
+                found.setdefault(kind, (where, float(value)))
     return found
 
 
