@@ -105,9 +105,10 @@ def maxwell_density(r: np.ndarray, sigma: float) -> np.ndarray:
 
 
 def residual_histograms(sets: list[RowSet], noise: dict[str, list[tuple[str, float]]]) -> str:
-    """Histograms of the residuals after calibration (each data set), against the residual lengths that
-    Gaussian noise of each sigma in ``noise`` (quantity label -> [(what, sigma per axis, plot unit)])
-    would give: a fit at the noise level matches the curve, a long tail means unmodelled errors or outliers."""
+    """Histograms of the residuals after calibration (each data set), against the density of residual
+    lengths that Gaussian noise of each sigma in ``noise`` (quantity label -> [(what, sigma per axis in
+    the quantity's plot unit)]) would give: a fit at the noise level matches the curve, a long tail
+    means unmodelled errors or outliers."""
     plt = _pyplot()
     labels = list(dict.fromkeys(q.label for s in sets for q in s.quantities))
     figure, axes = plt.subplots(1, len(labels), figsize=(5.2 * len(labels), 3.1), squeeze=False)
