@@ -4,6 +4,12 @@ lxml validates the nominal file; the output is its text edited by position: only
 ``rpy`` values of the calibrated joints' ``<origin>`` change (a missing attribute or ``<origin>`` is
 added), every other byte stays. Each edited origin is the calibrated local origin (joint offsets
 baked in, since Pinocchio and most consumers ignore ``<calibration>``), written exactly (``repr``).
+
+Its ``rpy`` is, of all exact triples of the calibrated rotation (both branches, any whole turns,
+the whole family at gimbal lock), the one nearest the nominal's as written in the file
+(:func:`origin_rpy`, shared with the overlay), so a small correction reads small wherever an rpy
+triple can express it. Near gimbal lock some small rotations have no triple near the nominal;
+:func:`origin_rpy` flags those (:attr:`OriginRpy.far`) and gives the quaternion.
 """
 
 from __future__ import annotations
@@ -14,14 +20,17 @@ from dataclasses import dataclass, field
 from xml.sax.saxutils import escape
 
 import numpy as np
+import pinocchio as pin
 from lxml import etree
 
 from .assembly.urdf_writer import origin_attributes
 from .error_model import ErrorGeometry, ErrorLayout
 from .exceptions import ModcalError
 from .model import KinematicModel
+from .spatial import matrix_to_quaternion, rpy_near, rpy_to_matrix
 
 UNCHANGED = 1e-12   # an origin whose calibrated value is this close (m, rad) to the nominal keeps its text
+RPY_FAR_RAD = 0.1   # a written rpy farther than this (Euclidean norm) from the nominal's is flagged
 
 
 def calibrated_origins(nominal: KinematicModel, calibrated: KinematicModel,
@@ -31,6 +40,74 @@ def calibrated_origins(nominal: KinematicModel, calibrated: KinematicModel,
         raise ModcalError("a first-order (non-rigid) model cannot be written as URDF; calibrate with rigid updates")
     geometry = ErrorGeometry(nominal, layout)
     return {name: geometry.local_origin(calibrated, name) for name in geometry.edited_joints()}
+
+
+@dataclass(frozen=True)
+class OriginRpy:
+    """How one calibrated joint origin's rotation is written: ``nominal`` (3,) the nominal's roll,
+    pitch, yaw [rad] (as in the URDF file), ``rpy`` (3,) the calibrated triple written (the exact
+    one nearest ``nominal``), ``distance_rad`` = ``|rpy - nominal|`` (Euclidean norm), ``quaternion``
+    (4,) [qx, qy, qz, qw] (qw >= 0) of the calibrated rotation, ``changed``: whether the URDF writer
+    rewrites this origin (False: it keeps the file's text)."""
+
+    nominal: np.ndarray
+    rpy: np.ndarray
+    distance_rad: float
+    quaternion: np.ndarray
+    changed: bool
+
+    @property
+    def far(self) -> bool:
+        """Even the nearest exact triple lies more than :data:`RPY_FAR_RAD` from the nominal's: a
+        correction gimbal lock cannot express as a small rpy change (read the quaternion)."""
+        return self.distance_rad > RPY_FAR_RAD
+
+    def as_dict(self) -> dict[str, object]:
+        return {"nominal_rpy": [float(v) for v in self.nominal], "rpy": [float(v) for v in self.rpy],
+                "rpy_distance_rad": self.distance_rad, "rpy_far": self.far,
+                "quaternion": [float(v) for v in self.quaternion], "changed": self.changed}
+
+
+def nominal_rpy(nominal: KinematicModel) -> dict[str, np.ndarray]:
+    """The ``rpy`` (3,) written in the nominal URDF for each top-level joint (zeros when absent);
+    joints whose ``rpy`` does not read as three numbers are left out."""
+    if nominal.source_urdf is None:
+        return {}
+    try:
+        robot = etree.fromstring(nominal.source_urdf.encode("utf-8"))
+    except etree.XMLSyntaxError:
+        return {}
+    out = {}
+    for joint in robot.iterchildren("joint"):
+        origin = joint.find("origin")
+        try:
+            values = [float(v) for v in (origin.get("rpy") or "0 0 0").split()] if origin is not None else [0.0] * 3
+        except ValueError:
+            continue
+        if len(values) == 3:
+            out[joint.get("name")] = np.array(values)
+    return out
+
+
+def origin_rpy(nominal: KinematicModel, calibrated: KinematicModel, layout: ErrorLayout) -> dict[str, OriginRpy]:
+    """For every joint the layout edits, the rpy the calibrated URDF (and the overlay) writes: the
+    exact triple nearest the nominal's (:func:`~modcal_pin.spatial.rpy_near`), its distance from
+    it and the quaternion. The nominal reference is the file's ``rpy`` when it reproduces the
+    nominal origin (to 1e-9), else Pinocchio's reading of it."""
+    new = calibrated_origins(nominal, calibrated, layout)
+    old = calibrated_origins(nominal, nominal, layout)
+    written = nominal_rpy(nominal)
+    out = {}
+    for name, T in new.items():
+        R0 = old[name][:3, :3]
+        reference = written.get(name)
+        if reference is None or np.max(np.abs(rpy_to_matrix(reference) - R0)) > 1e-9:
+            reference = np.array(pin.rpy.matrixToRpy(R0))
+        rpy0 = rpy_near(R0, reference)
+        rpy = rpy_near(T[:3, :3], rpy0)
+        changed = not np.allclose(T, old[name], rtol=0.0, atol=UNCHANGED)
+        out[name] = OriginRpy(rpy0, rpy, float(np.linalg.norm(rpy - rpy0)), matrix_to_quaternion(T[:3, :3]), changed)
+    return out
 
 
 def export_urdf(nominal: KinematicModel, calibrated: KinematicModel, layout: ErrorLayout,
@@ -44,9 +121,9 @@ def export_urdf(nominal: KinematicModel, calibrated: KinematicModel, layout: Err
     else changes."""
     if nominal.source_urdf is None:
         raise ModcalError("this model was not loaded from a URDF, so there is no URDF to write back into")
-    origins = calibrated_origins(nominal, calibrated, layout)
-    unchanged = calibrated_origins(nominal, nominal, layout)
-    origins = {name: T for name, T in origins.items() if not np.allclose(T, unchanged[name], rtol=0.0, atol=UNCHANGED)}
+    rotations = origin_rpy(nominal, calibrated, layout)
+    origins = {name: T for name, T in calibrated_origins(nominal, calibrated, layout).items()
+               if rotations[name].changed}
     text = nominal.source_urdf
     robot = _parse(text, "cannot parse the nominal URDF for writing")
     joints = {j.get("name") for j in robot.iter("joint") if j.getparent() is robot}
@@ -60,7 +137,7 @@ def export_urdf(nominal: KinematicModel, calibrated: KinematicModel, layout: Err
     root = _scan(text)
     tags = _top_level_joints(text, root)
     edits = []
-    attributes = {name: origin_attributes(T) for name, T in origins.items()}
+    attributes = {name: origin_attributes(T, rotations[name].rpy) for name, T in origins.items()}
     for name, values in attributes.items():
         if name not in tags:
             raise ModcalError(f"cannot find the <joint name={name!r}> start tag in the URDF text (its name uses an "

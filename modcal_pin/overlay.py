@@ -10,12 +10,11 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import yaml
-from lxml import etree
 
 from .error_model import ErrorLayout
-from .export import calibrated_origins, calibration_hash
+from .export import calibrated_origins, calibration_hash, origin_rpy
 from .model import KinematicModel
-from .spatial import log6, matrix_to_quaternion, relative, rpy_near, rpy_to_matrix
+from .spatial import log6, matrix_to_quaternion, relative
 
 TINY = 1e-15        # overlay numbers smaller than this in magnitude are written as 0.0
 
@@ -48,48 +47,25 @@ def _pose_entry(T: np.ndarray, rpy: np.ndarray | None = None) -> dict[str, objec
     return entry
 
 
-def _urdf_rpy(nominal: KinematicModel) -> dict[str, np.ndarray]:
-    """The ``rpy`` written in the nominal URDF for each top-level joint (zeros when absent)."""
-    if nominal.source_urdf is None:
-        return {}
-    try:
-        robot = etree.fromstring(nominal.source_urdf.encode("utf-8"))
-    except etree.XMLSyntaxError:
-        return {}
-    out = {}
-    for joint in robot.iterchildren("joint"):
-        origin = joint.find("origin")
-        try:
-            values = [float(v) for v in (origin.get("rpy") or "0 0 0").split()] if origin is not None else [0.0] * 3
-        except ValueError:
-            continue
-        if len(values) == 3:
-            out[joint.get("name")] = np.array(values)
-    return out
-
-
 def overlay_yaml(nominal: KinematicModel, calibrated: KinematicModel, layout: ErrorLayout,
                  registration: dict | None = None) -> str:
     """A small YAML of the per-joint changes, UR-calibration style. ``kinematics``: each edited joint's
     calibrated ``<origin>`` as x, y, z [m], roll, pitch, yaw [rad] (URDF rpy, R = Rz(yaw) Ry(pitch)
-    Rx(roll); the exact triple nearest the nominal's, see :func:`~modcal_pin.spatial.rpy_near`),
+    Rx(roll); the exact triple nearest the nominal's, as in the calibrated URDF: see
+    :func:`~modcal_pin.export.origin_rpy`),
     ``quaternion`` [qx, qy, qz, qw] (qw >= 0) and ``correction`` [dx, dy, dz, rx, ry, rz] =
     ``log6(T_nominal^-1 T_calibrated)`` in the joint frame; ``nominal``: the nominal origins likewise
     (no correction); ``registration`` ({"base": T_device_base, "markers": {key: T_frame_marker}}, 4x4)
     as poses. Magnitudes below :data:`TINY` are written as 0.0, other floats exactly."""
     new = calibrated_origins(nominal, calibrated, layout)
     old = calibrated_origins(nominal, nominal, layout)
-    written = _urdf_rpy(nominal)
+    rotations = origin_rpy(nominal, calibrated, layout)     # the rpy the calibrated URDF writes too
     kinematics: dict[str, dict[str, object]] = {}
     nominals: dict[str, dict[str, object]] = {}
     for name, T in new.items():
         T0 = old[name]
-        reference = written.get(name)
-        if reference is None or np.max(np.abs(rpy_to_matrix(reference) - T0[:3, :3])) > 1e-9:
-            reference = pin.rpy.matrixToRpy(T0[:3, :3])
-        rpy0 = rpy_near(T0[:3, :3], reference)
-        nominals[name] = _pose_entry(T0, rpy0)
-        kinematics[name] = _pose_entry(T, rpy_near(T[:3, :3], rpy0))
+        nominals[name] = _pose_entry(T0, rotations[name].nominal)
+        kinematics[name] = _pose_entry(T, rotations[name].rpy)
         kinematics[name]["correction"] = _FlowList(map(_number, log6(relative(T0, T))))
     document = {
         "robot": nominal.name,

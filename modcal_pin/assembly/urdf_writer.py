@@ -23,10 +23,11 @@ def fmt(values) -> str:
     return " ".join(repr(float(v) + 0.0) for v in np.atleast_1d(values))
 
 
-def origin_attributes(T: np.ndarray) -> dict[str, str]:
-    """``xyz`` and ``rpy`` attribute strings of a rigid transform (4, 4)."""
+def origin_attributes(T: np.ndarray, rpy: np.ndarray | None = None) -> dict[str, str]:
+    """``xyz`` and ``rpy`` attribute strings of a rigid transform (4, 4); ``rpy`` (3,) [rad], an exact
+    triple of T's rotation chosen by the caller, or Pinocchio's ``matrixToRpy``."""
     T = np.asarray(T, dtype=float)
-    return {"xyz": fmt(T[:3, 3]), "rpy": fmt(pin.rpy.matrixToRpy(T[:3, :3]))}
+    return {"xyz": fmt(T[:3, 3]), "rpy": fmt(pin.rpy.matrixToRpy(T[:3, :3]) if rpy is None else rpy)}
 
 
 @dataclass(frozen=True)
