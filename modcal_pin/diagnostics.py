@@ -158,13 +158,17 @@ NEGLIGIBLE = 1e-2   # null-space coefficients below this (after normalising) are
 def null_space_combinations(null_si: np.ndarray, names, tol: float = 1e-9) -> tuple[Combination, ...]:
     """The rows of a null-space basis (d, n) brought to reduced row-echelon form and named.
 
-    Away from the nominal robot (axes tilted by the calibration) the exact combinations pick up
-    coefficients of the order of the errors; terms under :data:`NEGLIGIBLE` are left out."""
+    The basis rows are scaled to a largest entry of 1 first and a pivot must exceed ``tol`` times
+    the largest entry left (a relative cut-off, whatever the units of the basis); each combination
+    is then scaled so that its largest coefficient is +-1. Away from the nominal robot (axes tilted
+    by the calibration) the exact combinations pick up coefficients of the order of the errors;
+    terms under :data:`NEGLIGIBLE` are left out."""
     M = np.array(null_si, dtype=float)
     d, n = M.shape
     if d == 0:
         return ()
-    cutoff = tol * max(np.abs(M).max(), 1.0)
+    M /= np.maximum(np.abs(M).max(axis=1, keepdims=True), np.finfo(float).tiny)
+    cutoff = tol * np.abs(M).max()
     row = 0
     for col in range(n):
         if row == d:
@@ -180,6 +184,7 @@ def null_space_combinations(null_si: np.ndarray, names, tol: float = 1e-9) -> tu
         row += 1
     combos = []
     for r in M[:row]:
+        r = r / np.abs(r).max()
         terms = tuple((names[i], float(c)) for i, c in enumerate(r) if abs(c) > NEGLIGIBLE)
         combos.append(Combination(terms))
     return tuple(combos)

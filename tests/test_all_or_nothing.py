@@ -153,3 +153,20 @@ def test_several_outputs_are_written_all_or_none(tmp_path):
     write_all_atomic([(first, "new"), (second, b"two")])
     assert first.read_text() == "new" and second.read_bytes() == b"two"
     assert sorted(os.listdir(tmp_path)) == ["a.txt", "b.txt"]
+
+
+def test_simulate_that_fails_after_measuring_writes_nothing(tmp_path, monkeypatch, capsys):
+    """The nominal-error figure simulate prints is computed before anything is written: a
+    configuration it refuses (a continuous joint at 100 rad reads as degrees) leaves no data file."""
+    (tmp_path / "r.urdf").write_text(
+        '<robot name="r"><link name="base"/><link name="l1"/><link name="tool"/>'
+        '<joint name="j1" type="continuous"><parent link="base"/><child link="l1"/><axis xyz="0 0 1"/></joint>'
+        '<joint name="t" type="fixed"><parent link="l1"/><child link="tool"/><origin xyz="0.3 0 0"/></joint></robot>')
+    (tmp_path / "q.csv").write_text("j1\n0.5\n100.0\n")
+    monkeypatch.chdir(tmp_path)
+    before = snapshot(tmp_path)
+    code = main(["simulate", "r.urdf", "--tool", "tool", "--configurations", "q.csv", "-o", "data.csv",
+                 "--truth-out", "truth.urdf"])
+    err = capsys.readouterr().err
+    assert code == 1 and err.count("\n") == 1 and "j1" in err, err
+    assert snapshot(tmp_path) == before

@@ -224,3 +224,13 @@ def test_a_failing_output_leaves_no_output_behind(simulated, tmp_path, capsys):
 def test_a_frame_on_the_root_link_is_refused_by_name(tmp_path, capsys):
     code, _, err = run(capsys, "simulate", "panda", "--tool", "panda_link0", "--poses", "10", "-o", tmp_path / "b.csv")
     assert code == 1 and "'panda_link0'" in err and "root link" in err and err.count("\n") == 1
+
+
+def test_a_closed_stdout_pipe_ends_quietly():
+    """``modcal frames ur10 | head -0``: the reader is gone before modcal prints; no traceback, no
+    "internal error", exit 141 (128 + SIGPIPE, as for a Unix tool ended by it)."""
+    process = subprocess.Popen([sys.executable, "-m", "modcal_pin.cli", "frames", "ur10"], stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True)
+    process.stdout.close()
+    err = process.stderr.read()
+    assert process.wait(timeout=60) == 141 and err == "", err

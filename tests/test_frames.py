@@ -89,3 +89,18 @@ def test_the_unknown_frame_error_points_to_the_listing(capsys):
     assert "did you mean 'tool0'" in err and "`modcal frames ROBOT`" in err and err.count("\n") == 1
     with pytest.raises(KeyError, match="modcal frames ROBOT"):
         load_model("ur10", ["tool_0"])
+
+
+def test_names_are_never_broken_at_hyphens(tmp_path, capsys):
+    """A copied name must be the name: long hyphenated frame names stay whole on one line each."""
+    names = [f"left-gripper-finger-{k}-tip-sensor-link" for k in range(8)]
+    links = "".join(f'<link name="{n}"/><joint name="{n}-joint" type="fixed"><parent link="l1"/>'
+                    f'<child link="{n}"/></joint>' for n in names)
+    (tmp_path / "r.urdf").write_text(
+        '<robot name="r"><link name="base"/><link name="l1"/><joint name="j1" type="revolute"><parent link="base"/>'
+        '<child link="l1"/><axis xyz="0 0 1"/><limit effort="1" lower="-3" upper="3" velocity="1"/></joint>'
+        f"{links}</robot>")
+    lines = listing(capsys, tmp_path / "r.urdf")
+    assert len(lines) > 4   # the long list of j1's frames is wrapped
+    listed = [n for joints in groups(lines).values() for frames in joints.values() for n in frames]
+    assert set(names) <= set(listed) and all(n in ("base", "l1") or n.endswith(("-link", "-joint")) for n in listed)

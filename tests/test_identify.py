@@ -178,3 +178,22 @@ def test_bad_measure_and_missing_joints():
     partial = MeasurementSet(data.joint_names[:5], data.joint_values[:, :5], data.positions, data.rotations)
     with pytest.raises(UnknownNameError, match="wrist_3_joint"):
         identify(model, partial, error_layout(model), known_base=True, known_marker=True)
+
+
+def test_unidentifiable_combinations_do_not_depend_on_the_basis_scale():
+    """The words for a null space are the same whatever basis of it and whatever units it comes in; a
+    term that is exactly free on its own never reads like ``1e+08*b``: the largest coefficient is 1."""
+    from modcal_pin.diagnostics import null_space_combinations
+    names = ["a", "b", "c", "d", "e"]
+    null = np.array([[1e-8, 1.0, 0.0, 0.0, 0.0],      # b is free (a's share is negligible)
+                     [0.0, 0.0, 1.0, 2.0, 0.0]])      # c + 2 d is free
+    rng = np.random.default_rng(0)
+    texts = None
+    for scale in (1.0, 1e-6, 1e6):
+        mixed = rng.normal(size=(2, 2)) @ null * scale
+        combinations = null_space_combinations(mixed, names)
+        assert all(max(abs(c) for _, c in combo.coefficients) == pytest.approx(1.0) for combo in combinations)
+        found = sorted(c.text for c in combinations)
+        assert texts is None or found == texts, (scale, found, texts)
+        texts = found
+    assert texts == ["0.5*c + d", "b"]

@@ -1,7 +1,9 @@
 """The ``modcal`` command line: the only place that parses argv, prints and chooses exit codes.
 
 Exit codes: 0 success, 1 a bad input or impossible request (one line on stderr), 2 a usage error
-(argparse), 3 an internal error (a bug: run again with --verbose for the traceback).
+(argparse), 3 an internal error (a bug: run again with --verbose for the traceback), 141 (128 +
+SIGPIPE, as a Unix tool killed by it) quietly when the reader of stdout went away (``modcal ... |
+head``); files a command writes are written before it prints, so they are complete either way.
 """
 
 from __future__ import annotations
@@ -10,6 +12,7 @@ import contextlib
 import importlib
 import json
 import logging
+import os
 import re
 import signal
 import sys
@@ -153,8 +156,8 @@ def run_simulate(args) -> int:
     texts = [(path, csv_text(measurements)) for path, measurements in outputs.items()]
     if args.truth_out:
         texts.append((args.truth_out, truth_urdf if args.kit else export_urdf(model, truth, layout)))
-    write_all_atomic(texts)
     stats = evaluate(model, data if device is None else data.transformed(np.linalg.inv(device)), measure)
+    write_all_atomic(texts)    # last: whatever fails before leaves no file
     where = "the robot's root frame" if device is None else "the device frame given"
     print(f"simulated {len(data)} {measure} measurements of {', '.join(model.frames)} on {model.name} "
           f"({size} error parameters) in {where}; nominal model RMS error {_millimetres(stats.rms_position_m)}")
@@ -359,6 +362,20 @@ def in_flags(message: str) -> str:
     return _PARAMETER.sub(lambda m: f"{FLAGS[m.group(1)]} {m.group(2)}", message)
 
 
+BROKEN_PIPE_EXIT = 128 + 13   # what a shell reports for a tool ended by SIGPIPE
+
+
+def _stdout_closed() -> int:
+    """Point stdout at /dev/null so the interpreter's final flush cannot fail again; the exit code."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError):   # stdout without a file descriptor (captured): nothing to redirect
+        pass
+    return BROKEN_PIPE_EXIT
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     try:
@@ -370,7 +387,9 @@ def main(argv=None) -> int:
     _configure_logging(args.verbose)
     try:
         check_flags(args)
-        return COMMANDS[args.command](args)
+        code = COMMANDS[args.command](args)
+        sys.stdout.flush()   # a closed pipe shows here, inside the handlers, not at the interpreter's exit
+        return code
     except ModcalError as err:
         if args.verbose:
             traceback.print_exc()
@@ -379,6 +398,8 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("modcal: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:   # the reader of stdout closed it (| head): stop quietly
+        return _stdout_closed()
     except Exception as err:  # a bug, not bad input
         if args.verbose:
             traceback.print_exc()

@@ -28,7 +28,8 @@ def frame_lines(model) -> list[str]:
             kind = JOINT_KINDS.get(tree.joint_types[joint], tree.joint_types[joint].removeprefix("JointModel"))
             label = "root (moves with no joint)" if joint == 0 else f"{tree.joint_names[joint]} ({kind})"
             names = ", ".join(tree.frame_names[f] for f in carried) or "no frames"
-            lines.append(textwrap.fill(f"{label}: {names}", WIDTH, initial_indent="  ", subsequent_indent="      "))
+            lines.append(textwrap.fill(f"{label}: {names}", WIDTH, initial_indent="  ", subsequent_indent="      ",
+                                       break_on_hyphens=False, break_long_words=False))   # names stay whole
     return lines
 
 
