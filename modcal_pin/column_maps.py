@@ -14,14 +14,20 @@ from .exceptions import InvalidValueError, ModcalError
 from .measurement_files import ANGLE_UNITS, LENGTH_UNITS, check_unit, marker_selection
 from .yaml_files import load_yaml, yaml_problem
 
-COLUMN_MAP_KEYS = ("columns", "length_unit", "angle_unit", "sigma_unit", "markers")
+COLUMN_MAP_KEYS = ("columns", "position_unit", "prismatic_unit", "revolute_unit", "orientation_unit", "length_unit",
+                   "angle_unit", "sigma_unit", "markers")
+UNIT_KEYS = {"position_unit": LENGTH_UNITS, "prismatic_unit": LENGTH_UNITS, "revolute_unit": ANGLE_UNITS,
+             "orientation_unit": ANGLE_UNITS, "length_unit": LENGTH_UNITS, "angle_unit": ANGLE_UNITS,
+             "sigma_unit": LENGTH_UNITS}
 
 
 def read_column_map(path) -> dict:
     """``read_csv`` keyword arguments from a YAML (or ``*.json``) column-mapping file.
 
-    Keys: ``columns`` {canonical name: file column}, ``length_unit``, ``angle_unit``, ``sigma_unit``,
-    ``markers``; only the keys given are returned.
+    Keys: ``columns`` {canonical name: file column}, the units of each kind of column
+    (``position_unit``, ``prismatic_unit``, ``revolute_unit``, ``orientation_unit``, ``sigma_unit``)
+    and the shorthands ``length_unit`` (positions and prismatic joints) and ``angle_unit`` (revolute
+    joints and orientation angles), ``markers``; only the keys given are returned.
     """
     path = Path(path)
     try:
@@ -50,7 +56,7 @@ def read_column_map(path) -> dict:
                 raise InvalidValueError(f"'columns' is a {type(columns).__name__}; expected "
                                         "{canonical name: file column}")
             out["columns"] = {_map_name(key): _map_name(value) for key, value in columns.items()}
-        for key, allowed in (("length_unit", LENGTH_UNITS), ("angle_unit", ANGLE_UNITS), ("sigma_unit", LENGTH_UNITS)):
+        for key, allowed in UNIT_KEYS.items():
             if key in content:
                 check_unit(key.split("_")[0], content[key], allowed)
                 out[key] = content[key]

@@ -46,10 +46,10 @@ def check_measurements(model: KinematicModel, data: MeasurementSet) -> list[str]
              f"measured frames spread {nominal:.4g} m at the same joint values")
     if ratio > UNIT_RATIO:
         raise InvalidValueError(f"{where}, {ratio:.0f} times more: the positions look like millimetres (or "
-                                "another unit) read as metres; read them with length_unit=\"mm\" or convert "
+                                "another unit) read as metres; read them with position_unit=\"mm\" or convert "
                                 "the file to metres")
     if ratio < 1 / UNIT_RATIO:
         raise InvalidValueError(f"{where}, {1 / ratio:.0f} times less: the positions look like metres read as "
-                                "millimetres; read them with length_unit=\"m\" (files in one unit) or convert "
+                                "millimetres; read them with position_unit=\"m\" or convert "
                                 "the file")
     return warnings

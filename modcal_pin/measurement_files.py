@@ -42,6 +42,10 @@ RESERVED_COLUMNS = (POSITION_COLUMNS + QUATERNION_COLUMNS + RPY_COLUMNS + PHI_CO
 INDEXED_COLUMN = re.compile(r"^(x|y|z|qx|qy|qz|qw|roll|pitch|yaw|phix|phiy|phiz)(\d+)$")
 LENGTH_UNITS = {"m": 1.0, "mm": 1e-3}
 ANGLE_UNITS = {"rad": 1.0, "deg": math.pi / 180.0}
+# the unit of each kind of column, and the shorthand that sets it when it is not given itself
+UNIT_KINDS = {"position_unit": "length_unit", "prismatic_unit": "length_unit", "revolute_unit": "angle_unit",
+              "orientation_unit": "angle_unit"}
+UNIT_DEFAULTS = {"length_unit": "m", "angle_unit": "rad"}
 QUATERNION_TOLERANCE = 1e-3   # |norm - 1| allowed in a measured quaternion (normalised when read)
 MAX_DISTANCE_M = 50.0   # a measured point farther from the device than this: not metres
 
@@ -174,19 +178,42 @@ def check_unit(kind: str, unit, allowed: dict) -> None:
         raise InvalidValueError(f"{kind} unit {unit!r}; allowed: {list(allowed)}")
 
 
+def column_units(options: Mapping) -> dict[str, str]:
+    """The unit of each kind of column (:data:`UNIT_KINDS`) that ``options`` set: the kind's own key
+    (``position_unit``) when given, else its shorthand (``length_unit``); kinds neither sets are left out."""
+    out = {}
+    for kind, shorthand in UNIT_KINDS.items():
+        unit = options.get(kind)
+        unit = options.get(shorthand) if unit is None else unit
+        if unit is not None:
+            out[kind] = unit
+    return out
+
+
 def read_csv(source, *, length_unit: str = "m", angle_unit: str = "rad", prismatic_joints=(), columns=None,
-             markers=None, sigma_unit: str | None = None) -> MeasurementSet:
+             markers=None, sigma_unit: str | None = None, position_unit: str | None = None,
+             prismatic_unit: str | None = None, revolute_unit: str | None = None,
+             orientation_unit: str | None = None) -> MeasurementSet:
     """Read a measurement CSV (a path or an open text file); see docs/measurements.md.
 
-    ``length_unit`` ("m" or "mm") applies to positions and the ``prismatic_joints`` columns;
-    ``angle_unit`` ("rad" or "deg") to roll, pitch, yaw and the other joint columns; ``sigma_unit``
-    (default ``length_unit``) to the sigma columns. ``columns`` {canonical name: file column} renames
-    file columns first; ``markers`` (numbers) selects indexed markers. Rows are numbered from 1 after
-    the header; errors from a path name it.
+    Each kind of column has its unit: ``position_unit`` ("m" or "mm") the positions,
+    ``prismatic_unit`` ("m" or "mm") the ``prismatic_joints`` columns, ``revolute_unit`` ("rad" or
+    "deg") the other joint columns (revolute and continuous joints), ``orientation_unit`` ("rad" or
+    "deg") roll, pitch, yaw, and ``sigma_unit`` (default: the position unit) the sigma columns. The
+    shorthands ``length_unit`` (positions and prismatic joints) and ``angle_unit`` (revolute joints
+    and orientation angles) set the kinds not given on their own. ``columns`` {canonical name: file
+    column} renames file columns first; ``markers`` (numbers) selects indexed markers. Rows are
+    numbered from 1 after the header; errors from a path name it.
     """
     check_unit("length", length_unit, LENGTH_UNITS)
     check_unit("angle", angle_unit, ANGLE_UNITS)
-    check_unit("sigma", length_unit if sigma_unit is None else sigma_unit, LENGTH_UNITS)
+    units = column_units({"length_unit": length_unit, "angle_unit": angle_unit, "position_unit": position_unit,
+                          "prismatic_unit": prismatic_unit, "revolute_unit": revolute_unit,
+                          "orientation_unit": orientation_unit})
+    for kind, unit in units.items():
+        check_unit(kind.split("_")[0], unit, LENGTH_UNITS if UNIT_KINDS[kind] == "length_unit" else ANGLE_UNITS)
+    units["sigma_unit"] = units["position_unit"] if sigma_unit is None else sigma_unit
+    check_unit("sigma", units["sigma_unit"], LENGTH_UNITS)
     if isinstance(source, (str, os.PathLike)):
         try:
             with open(source, newline="", encoding="utf-8-sig") as handle:
@@ -194,10 +221,10 @@ def read_csv(source, *, length_unit: str = "m", angle_unit: str = "rad", prismat
         except (OSError, UnicodeDecodeError) as err:
             raise ModcalError(f"cannot read measurement file {str(source)!r}: {err}") from None
         try:
-            return _parse(text, length_unit, angle_unit, prismatic_joints, columns, markers, sigma_unit)
+            return _parse(text, units, prismatic_joints, columns, markers)
         except (InvalidValueError, UnknownNameError) as err:
             raise type(err)(f"{source}: {err}") from None
-    return _parse(source.read(), length_unit, angle_unit, prismatic_joints, columns, markers, sigma_unit)
+    return _parse(source.read(), units, prismatic_joints, columns, markers)
 
 
 def csv_table(text: str, what: str = "measurement file") -> tuple[list[str], list[list[str]]]:
@@ -219,7 +246,7 @@ def csv_table(text: str, what: str = "measurement file") -> tuple[list[str], lis
     return header, rows
 
 
-def _parse(text, length_unit, angle_unit, prismatic_joints, columns, markers, sigma_unit) -> MeasurementSet:
+def _parse(text, units: dict[str, str], prismatic_joints, columns, markers) -> MeasurementSet:
     header, rows = csv_table(text)
     header, source_name = _rename(header, columns)
     points, claimed = _layout(header, marker_selection(markers))
@@ -263,12 +290,12 @@ def _parse(text, length_unit, angle_unit, prismatic_joints, columns, markers, si
         if MARKER_COLUMN in col:
             marker_labels.append(labels(row, number, MARKER_COLUMN))
     n, k = len(joints), len(points)
-    measured = _positions_m(positions, points, label, length_unit)
-    rotations = _rotations(orients, points, angle_unit, label) if orients else None
-    sigma = _sigmas_m(sigmas, n, k, length_unit if sigma_unit is None else sigma_unit) if sigmas else None
+    measured = _positions_m(positions, points, label, units["position_unit"])
+    rotations = _rotations(orients, points, units["orientation_unit"], label) if orients else None
+    sigma = _sigmas_m(sigmas, n, k, units["sigma_unit"]) if sigmas else None
     values = np.array(joints, dtype=float).reshape(n, len(joint_names))
-    scale = np.array([LENGTH_UNITS[length_unit] if j in set(prismatic_joints) else ANGLE_UNITS[angle_unit]
-                      for j in joint_names])
+    scale = np.array([LENGTH_UNITS[units["prismatic_unit"]] if j in set(prismatic_joints)
+                      else ANGLE_UNITS[units["revolute_unit"]] for j in joint_names])
     if k > 1:
         marker_labels = [p[0] for p in points] * n
     return MeasurementSet(tuple(joint_names), np.repeat(values * scale, k, axis=0), measured, rotations,
@@ -283,7 +310,7 @@ def _positions_m(positions: list, points, label: dict, length_unit: str) -> np.n
         row, point, axis = np.unravel_index(np.argmax(np.abs(values)), values.shape)
         raise InvalidValueError(f"row {row + 1}, column {label[points[point][1][axis]]}: {values[row, point, axis]:g} "
                                 f"m, farther than {MAX_DISTANCE_M:g} m from the measuring device; the positions look "
-                                "like millimetres (files are in metres; read them with length_unit=\"mm\")")
+                                "like millimetres (files are in metres; read them with position_unit=\"mm\")")
     return values.reshape(-1, 3)
 
 
@@ -314,7 +341,7 @@ def _rotations(values: list, points, angle_unit: str, label: dict) -> np.ndarray
             worst = np.unravel_index(np.argmax(np.abs(v)), v.shape)
             if angle_unit == "rad" and abs(v[worst]) > 2 * math.pi + 1e-6:
                 raise InvalidValueError(f"row {worst[0] + 1}, column {label[columns[worst[1]]]}: {v[worst]:g} rad; "
-                                        f"angles ({names}) look like degrees (read them with angle_unit=\"deg\")")
+                                        f"angles ({names}) look like degrees (read them with orientation_unit=\"deg\")")
             rotations.append(rpy_to_matrix(v * ANGLE_UNITS[angle_unit]))
     return np.stack(rotations, axis=1).reshape(-1, 3, 3)
 

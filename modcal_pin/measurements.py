@@ -153,10 +153,10 @@ class MeasurementSet:
             worst = float(np.max(np.abs(values[:, k]))) if len(values) else 0.0
             if kind in ("revolute", "continuous") and worst > 4 * math.pi:
                 raise InvalidValueError(f"joint {joints[k]!r} reaches {worst:g} rad; values look like degrees "
-                                        "(joint columns are radians; read them with angle_unit=\"deg\")")
+                                        "(joint columns are radians; read them with revolute_unit=\"deg\")")
             if kind == "prismatic" and worst > 50.0:
                 raise InvalidValueError(f"prismatic joint {joints[k]!r} reaches {worst:g} m; values look like "
-                                        "millimetres (read them with length_unit=\"mm\")")
+                                        "millimetres (read them with prismatic_unit=\"mm\")")
         return values
 
     def frame_index_for(self, measured_frames) -> np.ndarray:

@@ -243,13 +243,13 @@ API = {
     "csv: short row": (lambda t, g: read_csv(edited(g, t, lambda r: r[4].pop())),
                        ["bad.csv", "row 4 has", "fields; the header has"]),
     "csv: millimetres given as metres": (lambda t, g: read_csv(edited(g, t, scaled_positions(1000.0))),
-                                         ["bad.csv", "row", "column '", "look like millimetres", 'length_unit="mm"']),
+                                         ["bad.csv", "row", "column '", "look like millimetres", 'position_unit="mm"']),
     "csv: metres read as millimetres (spread)": (
         lambda t, g: check_measurements(load_model("ur10", ["tool0"]), read_csv(g / "data.csv", length_unit="mm")),
-        ["times less", "metres read as millimetres", 'length_unit="m"']),
+        ["times less", "metres read as millimetres", 'position_unit="m"']),
     "csv: positions in a unit 35 times too small (spread)": (
         lambda t, g: check_measurements(load_model("ur10", ["tool0"]), read_csv(edited(g, t, scaled_positions(35.0)))),
-        ["times more", "millimetres (or another unit) read as metres", 'length_unit="mm"']),
+        ["times more", "millimetres (or another unit) read as metres", 'position_unit="mm"']),
     "csv: quaternion not unit": (lambda t, g: read_csv(edited(g, t, lambda r: set_cell(r, 6, "qw", "3.0"))),
                                  ["bad.csv", "row 6", "'qx', 'qy', 'qz', 'qw'", "norm", "within 0.001 of 1"]),
     "csv: zero quaternion": (lambda t, g: read_csv(edited(g, t, lambda r: [set_cell(r, 2, c, "0") for c in
@@ -260,7 +260,7 @@ API = {
                                   ["bad.csv", "part of the quaternion columns", "lacks ['qw']"]),
     "csv: roll-pitch-yaw in degrees": (lambda t, g: read_csv(file(t, "bad.csv", f"{JOINTS},x,y,z,roll,pitch,yaw\n"
                                                                   "0,0,0,0,0,0,0.5,0.1,0.2,90,0,0\n")),
-                                       ["bad.csv", "row 1", "'roll'", "90 rad", 'angle_unit="deg"']),
+                                       ["bad.csv", "row 1", "'roll'", "90 rad", 'orientation_unit="deg"']),
     "csv: two orientations": (lambda t, g: read_csv(edited(g, t, lambda r: [row.extend(["0", "0", "0"]) if i else
                                                                             row.extend(["roll", "pitch", "yaw"])
                                                                             for i, row in enumerate(r)])),
@@ -282,7 +282,7 @@ API = {
     "csv: degrees in joint columns": (
         lambda t, g: check_measurements(load_model("ur10", ["tool0"]), read_csv(edited(
             g, t, lambda r: set_cell(r, 4, "elbow_joint", "170.0")))),
-        ["'elbow_joint'", "170 rad", "look like degrees", 'angle_unit="deg"']),
+        ["'elbow_joint'", "170 rad", "look like degrees", 'revolute_unit="deg"']),
     # column maps
     "column map: not YAML": (lambda t, g: read_column_map(file(t, "map.yaml", "columns: {x: [\n")),
                              ["map.yaml", "not valid YAML", "line"]),
@@ -395,13 +395,13 @@ CLI = {
     "cli: --tool on the root link": (lambda t, g: ["simulate", "panda", "--tool", "panda_link0", "--poses", "10",
                                                    "-o", t / "b.csv"], ["'panda_link0'", "root link"]),
     "cli: --units mm on metre data": (lambda t, g: ["calibrate", "ur10", g / "data.csv", "--tool", "tool0", "--units",
-                                                    "mm"], ["data.csv", "times less", "--units m"]),
+                                                    "mm"], ["data.csv", "times less", "--position-units m"]),
     "cli: millimetre data without --units": (
         lambda t, g: ["calibrate", "ur10", _same_data_as_mm(t, g), "--tool", "tool0"],
-        ["bad.csv", "look like millimetres", "--units mm"]),
+        ["bad.csv", "look like millimetres", "--position-units mm"]),
     "cli: --validate in other units": (
         lambda t, g: ["calibrate", "ur10", _same_data_as_mm(t, g), "--tool", "tool0", "--units", "mm", "--validate",
-                      g / "valid.csv"], ["valid.csv", "times less", "--units m"]),
+                      g / "valid.csv"], ["valid.csv", "times less", "--position-units m"]),
     "cli: pose asked of position data (evaluate)": (lambda t, g: ["evaluate", "ur10", g / "points.csv", "--tool",
                                                                   "tool0", "--measure", "pose"],
                                                     ["positions only", "--measure position"]),

@@ -107,7 +107,7 @@ def test_library_parameters_are_named_as_flags_on_the_command_line(simulated, tm
               for p, q in zip(data.positions, data.joint_values)]
     (tmp_path / "mm.csv").write_text("\n".join(lines) + "\n")
     code, _, err = run(capsys, "calibrate", "ur10", tmp_path / "mm.csv", "--tool", "tool0")
-    assert code == 1 and "--units mm" in err and "length_unit" not in err
+    assert code == 1 and "--position-units mm" in err and "position_unit" not in err
     code, _, err = run(capsys, "calibrate", "ur10", tmp_path / "mm.csv", "--tool", "tool0", "--units", "mm",
                        "--measure", "pose")
     assert code == 1 and "--measure position" in err

@@ -66,7 +66,7 @@ def test_units_are_converted_at_the_edge():
     ("j1,x,y,z\n0,0,0,0\nabc,0,0,0\n", r"row 2, column 'j1': 'abc' is not a number"),
     ("j1,x,y,z\nnan,0,0,0\n", r"row 1, column 'j1': 'nan' is not a finite number"),
     (HEADER + "0,0,0,0,0,0,0,0,2\n", "norm 2.*unit quaternion"),
-    ("j1,x,y,z\n0,1200,0,0\n", 'look like millimetres.*length_unit="mm"'),
+    ("j1,x,y,z\n0,1200,0,0\n", 'look like millimetres.*position_unit="mm"'),
     ("j1,x,y,z,frame\n0,0,0,0,\n", "empty 'frame'"),
 ])
 def test_bad_files_get_clear_errors(text, message):
@@ -345,7 +345,7 @@ def test_read_column_map_yaml_and_json(tmp_path):
 
 
 @pytest.mark.parametrize("name,text,message", [
-    ("m.yaml", "columns: {x: X}\nunits: mm\n", r"m.yaml.*unknown key 'units'; allowed: \['columns', 'length_unit'"),
+    ("m.yaml", "columns: {x: X}\nunits: mm\n", r"m.yaml.*unknown key 'units'; allowed: \['columns', 'position_unit'"),
     ("m.yaml", "columns: {x: [X\n", r"m.yaml' is not valid YAML/JSON"),
     ("m.json", '{"columns": {"x": "X",}}', r"m.json' is not valid YAML/JSON"),
     ("m.yaml", "- x\n- y\n", "must hold a mapping"),

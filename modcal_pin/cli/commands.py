@@ -2,8 +2,7 @@
 
 Exit codes: 0 success, 1 a bad input or impossible request (one line on stderr), 2 a usage error
 (argparse), 3 an internal error (a bug: run again with --verbose for the traceback), 141 (128 +
-SIGPIPE, as a Unix tool killed by it) quietly when the reader of stdout went away (``modcal ... |
-head``); files a command writes are written before it prints, so they are complete either way.
+SIGPIPE) quietly when the reader of stdout went away (``| head``; files are written before printing).
 """
 
 from __future__ import annotations
@@ -29,7 +28,7 @@ from ..export import calibrated_origins, calibration_hash, export_urdf
 from ..files import refuse_overwriting_inputs, write_all_atomic
 from ..identify import IdentifyOptions, evaluate, identify
 from ..loading import load_model
-from ..measurement_files import csv_text, read_csv
+from ..measurement_files import UNIT_KINDS, csv_text, read_csv
 from ..overlay import overlay_yaml
 from ..registration import Registration
 from ..report import report_dict
@@ -41,7 +40,7 @@ from ..view.png import render_png
 from ..view.server import serve
 from .demo import run_demo
 from .frames import run_frames
-from .inputs import AIM_SUFFIXES, check_flags, input_files, robot_layout
+from .inputs import AIM_SUFFIXES, check_flags, input_files, robot_layout, unit_options
 from .inputs import load_robot as _load_robot
 from .inputs import read_data as _read_data
 from .parser import build_parser
@@ -254,8 +253,7 @@ def run_evaluate(args) -> int:
 def run_view(args) -> int:
     refuse_overwriting_inputs([args.html, args.png],
                               input_files(args, "robot", "calibrated", "data", "columns", "registration"))
-    data = (read_csv(args.data, length_unit=args.units or "m", angle_unit=args.angle_units or "rad")
-            if args.data else None)
+    data = read_csv(args.data, **unit_options(args)) if args.data else None
     if not args.tool and data is not None and data.frames:
         args.tool = list(dict.fromkeys(data.frames))
     model = _load_robot(args)   # without --tool: the robot's last frame
@@ -353,7 +351,7 @@ COMMANDS = {"aim2urdf": _later("kits", "run_aim2urdf"), "simulate": run_simulate
 
 # library messages name parameters; on the command line they are these flags
 FLAGS = {"length_unit": "--units", "angle_unit": "--angle-units", "measure": "--measure", "damping": "--damping",
-         "loss": "--loss"}
+         "loss": "--loss", **{kind: f"--{kind.split('_')[0]}-units" for kind in UNIT_KINDS}}   # --position-units
 _PARAMETER = re.compile(r'\b(' + "|".join(FLAGS) + r')="([^"]*)"')
 
 
@@ -362,18 +360,11 @@ def in_flags(message: str) -> str:
     return _PARAMETER.sub(lambda m: f"{FLAGS[m.group(1)]} {m.group(2)}", message)
 
 
-BROKEN_PIPE_EXIT = 128 + 13   # what a shell reports for a tool ended by SIGPIPE
-
-
 def _stdout_closed() -> int:
-    """Point stdout at /dev/null so the interpreter's final flush cannot fail again; the exit code."""
-    try:
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-        os.close(devnull)
-    except (OSError, ValueError):   # stdout without a file descriptor (captured): nothing to redirect
-        pass
-    return BROKEN_PIPE_EXIT
+    """stdout's reader went away: stdout onto /dev/null (so the last flush cannot fail); 128 + SIGPIPE."""
+    with contextlib.suppress(OSError, ValueError):   # no file descriptor (captured): nothing to redirect
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    return 128 + signal.SIGPIPE
 
 
 def main(argv=None) -> int:

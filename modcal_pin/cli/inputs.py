@@ -13,7 +13,7 @@ from ..consistency import check_measurements
 from ..error_model import ErrorLayout, error_layout, tool_carrier
 from ..exceptions import InvalidValueError, ModcalError, UnknownNameError
 from ..loading import from_urdf_text, load_model
-from ..measurement_files import read_csv
+from ..measurement_files import UNIT_DEFAULTS, column_units, read_csv
 
 AIM_SUFFIXES = (".yaml", ".yml", ".json")
 
@@ -70,15 +70,24 @@ def load_robot(args):
     return load_model(args.robot, frames, args.package_dir)
 
 
+def unit_options(args) -> dict[str, str]:
+    """The ``read_csv`` units the command line sets: each kind of column (``--position-units`` ...) its
+    own, else its shorthand's (``--units``, ``--angle-units``); a kind neither sets is left out (the
+    column map's or the default applies)."""
+    return column_units({"position_unit": args.position_units, "prismatic_unit": args.prismatic_units,
+                         "revolute_unit": args.revolute_units, "orientation_unit": args.orientation_units,
+                         "length_unit": args.units, "angle_unit": args.angle_units})
+
+
 def read_data(args, path, model):
     """A measurement file read as the command line says (units, column map, markers) and checked
-    against the robot (:func:`modcal_pin.consistency.check_measurements`); errors name the file."""
+    against the robot (:func:`modcal_pin.consistency.check_measurements`); errors name the file.
+    Units: a kind of column takes the command line's (:func:`unit_options`), else the column map's
+    (its own key, else the map's shorthand), else SI."""
     prismatic = [j for j, kind in zip(model.joints, model.joint_kinds) if kind == "prismatic"]
     options = read_column_map(args.columns) if getattr(args, "columns", None) else {}
-    if args.units:
-        options["length_unit"] = args.units
-    if args.angle_units:
-        options["angle_unit"] = args.angle_units
+    options = {key: value for key, value in options.items() if key not in UNIT_DEFAULTS} | column_units(options)
+    options |= unit_options(args)
     if getattr(args, "markers", None):
         options["markers"] = [m.strip() for m in args.markers.split(",") if m.strip()]
         if not options["markers"] or not all(m.isdigit() and int(m) >= 1 for m in options["markers"]):

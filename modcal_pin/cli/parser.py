@@ -87,10 +87,22 @@ def _add_robot_arguments(parser: argparse.ArgumentParser, tool_help: str | None 
 
 
 def _add_data_unit_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--position-units", choices=("m", "mm"), default=None,
+                        help="unit of the measured positions x, y, z (default: --units, the column map's, else m)")
+    parser.add_argument("--prismatic-units", choices=("m", "mm"), default=None,
+                        help="unit of the prismatic joint columns (default: --units, the column map's, else m)")
+    parser.add_argument("--revolute-units", choices=("rad", "deg"), default=None,
+                        help="unit of the revolute and continuous joint columns (default: --angle-units, the column "
+                             "map's, else rad)")
+    parser.add_argument("--orientation-units", choices=("rad", "deg"), default=None,
+                        help="unit of the roll, pitch, yaw columns (default: --angle-units, the column map's, else "
+                             "rad)")
     parser.add_argument("--units", choices=("m", "mm"), default=None,
-                        help="length unit of the data files (default: the column map's, else m)")
+                        help="shorthand: the unit of positions and prismatic joints alike, where their own option is "
+                             "not given")
     parser.add_argument("--angle-units", choices=("rad", "deg"), default=None,
-                        help="unit of revolute joint and roll/pitch/yaw columns (default: the column map's, else rad)")
+                        help="shorthand: the unit of revolute joints and roll, pitch, yaw alike, where their own "
+                             "option is not given")
     parser.add_argument("--columns", metavar="MAP.yaml",
                         help="column map for a tracker export: file column names, units, markers "
                              "(docs/measurements.md)")
