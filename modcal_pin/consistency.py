@@ -10,9 +10,11 @@ a thousand times more.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from .exceptions import InvalidValueError
+from .exceptions import InvalidValueError, counted
 from .measurements import MeasurementSet
 from .model import KinematicModel
 
@@ -53,3 +55,48 @@ def check_measurements(model: KinematicModel, data: MeasurementSet) -> list[str]
                                 "millimetres; read them with position_unit=\"m\" or convert "
                                 "the file")
     return warnings
+
+
+@dataclass(frozen=True)
+class DroppedRow:
+    """A data row (0-based; several markers of one file row count as several rows) left out because
+    ``joint`` read ``value`` (rad, or m for a prismatic joint), past its limits [``lower``, ``upper``]
+    by more than the tolerance (the joint past them by the most, when several are)."""
+
+    row: int
+    joint: str
+    value: float
+    lower: float
+    upper: float
+
+    @property
+    def text(self) -> str:
+        return f"data row {self.row} ({self.joint} {self.value:.6g}, limits [{self.lower:.6g}, {self.upper:.6g}])"
+
+    def as_dict(self) -> dict[str, object]:
+        return {"row": self.row, "joint": self.joint, "value": self.value, "lower": self.lower, "upper": self.upper}
+
+
+def drop_out_of_limits(model: KinematicModel, data: MeasurementSet) -> tuple[MeasurementSet, tuple[DroppedRow, ...]]:
+    """``data`` without the rows whose reading of a chain joint lies past its URDF limits by more than
+    the tolerance (:meth:`KinematicModel.check_limits` refuses those), and the rows left out. Rows
+    past a limit by less stay (check_limits warns about them). No row left is an
+    :class:`InvalidValueError`."""
+    values = data.values_for(model.joints, model.joint_kinds)
+    lo, hi = model.joint_limits()
+    beyond = model.limit_excess(values) / model.limit_tolerances()
+    rows = np.flatnonzero(np.max(beyond, axis=1, initial=0.0) > 1.0)
+    if rows.size == len(data):
+        raise InvalidValueError(f"every one of the {len(data)} data rows reads a joint past its limits; check the "
+                                "joint columns' units and names against the robot (`modcal frames ROBOT`)")
+    worst = np.argmax(beyond[rows], axis=1) if rows.size else np.zeros(0, dtype=int)
+    dropped = tuple(DroppedRow(int(r), model.joints[k], float(values[r, k]), float(lo[k]), float(hi[k]))
+                    for r, k in zip(rows, worst))
+    keep = np.setdiff1d(np.arange(len(data)), rows)
+    return (data.subset(keep) if rows.size else data), dropped
+
+
+def dropped_summary(dropped: tuple[DroppedRow, ...], limit: int = 10) -> str:
+    """One line naming the dropped rows (the first ``limit`` of them)."""
+    shown = "; ".join(d.text for d in dropped[:limit]) + ("; ..." if len(dropped) > limit else "")
+    return f"dropped {counted(len(dropped), 'row')} with a joint past its limits: {shown}"

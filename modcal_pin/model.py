@@ -169,12 +169,10 @@ class KinematicModel:
         (0-based) and joint; readings past it by less are returned as warnings."""
         values = self.check_values(values)
         lo, hi = self.joint_limits()
+        excesses, tolerances = self.limit_excess(values), self.limit_tolerances(tolerance_rad, tolerance_m)
         warnings = []
         for k, kind in enumerate(self.joint_kinds):
-            if kind == "continuous" or not (np.isfinite(lo[k]) and np.isfinite(hi[k])):
-                continue
-            tolerance = tolerance_m if kind == "prismatic" else tolerance_rad
-            excess = np.maximum(lo[k] - values[:, k], values[:, k] - hi[k])
+            excess, tolerance = excesses[:, k], tolerances[k]
             unit = "m" if kind == "prismatic" else "rad"
             bad = np.flatnonzero(excess > tolerance)
             if bad.size:
@@ -189,6 +187,20 @@ class KinematicModel:
                                 f"{excess.max():.3g} {unit} in {grazing.size} row(s) "
                                 f"(first: data row {int(grazing[0])})")
         return warnings
+
+    def limit_excess(self, values) -> np.ndarray:
+        """How far each reading (N, n_joints) lies past its joint's URDF limits (rad, or m for prismatic
+        joints): 0 within them, and for continuous joints or joints without finite limits."""
+        values = self.check_values(values)
+        lo, hi = self.joint_limits()
+        bounded = np.isfinite(lo) & np.isfinite(hi) & (np.array(self.joint_kinds) != "continuous")
+        lo, hi = np.where(bounded, lo, -np.inf), np.where(bounded, hi, np.inf)
+        return np.maximum(np.maximum(lo - values, values - hi), 0.0)
+
+    def limit_tolerances(self, tolerance_rad: float = LIMIT_TOLERANCE_RAD,
+                         tolerance_m: float = LIMIT_TOLERANCE_M) -> np.ndarray:
+        """Per chain joint, how far past a limit a reading may lie before it is an error (rad or m)."""
+        return np.array([tolerance_m if kind == "prismatic" else tolerance_rad for kind in self.joint_kinds])
 
     def configurations(self, values) -> np.ndarray:
         """Pinocchio configurations (N, nq) from chain-joint values (N, n_joints); other joints neutral."""

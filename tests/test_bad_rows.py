@@ -135,3 +135,46 @@ def test_malformed_robots_are_refused(urdf, message, capfd):
     with pytest.raises(ModcalError, match=message):
         from_urdf_text(urdf, ["b"])
     assert capfd.readouterr().err == ""   # no urdfdom lines before our error
+
+
+def past_limits(data, rows, joint, value):
+    """The data with ``joint`` reading ``value`` on ``rows``."""
+    values = np.array(data.joint_values)
+    values[rows, data.joint_names.index(joint)] = value
+    return MeasurementSet(data.joint_names, values, data.positions, data.rotations, data.frames)
+
+
+def test_rows_past_a_limit_can_be_dropped_instead_of_refusing_the_data(ur10_case):
+    from modcal_pin.consistency import check_measurements, drop_out_of_limits
+    model, clean, _ = ur10_case
+    lo, hi = model.joint_limits()
+    data = past_limits(past_limits(clean, [7, 30], "elbow_joint", hi[2] + 0.5), [12], "wrist_2_joint", lo[4] - 0.1)
+    data = past_limits(data, [40], "wrist_3_joint", hi[5] + 0.001)       # within the tolerance: kept (a warning)
+    with pytest.raises(ModcalError, match="data row 7 .*'elbow_joint'.*fix or drop the row"):
+        check_measurements(model, data)
+    kept, dropped = drop_out_of_limits(model, data)
+    assert [(d.row, d.joint) for d in dropped] == [(7, "elbow_joint"), (12, "wrist_2_joint"), (30, "elbow_joint")]
+    assert dropped[0].value == hi[2] + 0.5 and (dropped[0].lower, dropped[0].upper) == (lo[2], hi[2])
+    rest = [r for r in range(len(data)) if r not in (7, 12, 30)]
+    assert np.array_equal(kept.joint_values, data.joint_values[rest])
+    assert np.array_equal(kept.positions, data.positions[rest])
+    assert check_measurements(model, kept)                             # only the grazing row's warning is left
+    assert drop_out_of_limits(model, clean) == (clean, ())
+    with pytest.raises(ModcalError, match="every one of the 100 data rows reads a joint past its limits"):
+        drop_out_of_limits(model, past_limits(clean, slice(None), "elbow_joint", hi[2] + 1))
+
+
+def test_drop_out_of_limits_on_the_command_line(ur10_case, tmp_path, capsys):
+    import json
+    model, clean, _ = ur10_case
+    hi = model.joint_limits()[1]
+    write_csv(tmp_path / "data.csv", past_limits(clean, [3, 9], "shoulder_pan_joint", hi[0] + 0.3))
+    argv = ["calibrate", "ur10", str(tmp_path / "data.csv"), "--tool", "tool0", "--noise-mm", "0.05"]
+    assert main(argv) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "data row 3" in err and "--drop-out-of-limits leaves such rows out" in err
+    assert main([*argv, "--drop-out-of-limits", "--report", str(tmp_path / "r.json")]) == 0
+    err = capsys.readouterr().err
+    assert "dropped 2 rows with a joint past its limits: data row 3 (shoulder_pan_joint" in err and "data row 9" in err
+    report = json.loads((tmp_path / "r.json").read_text())
+    assert [d["row"] for d in report["dropped_rows"]] == [3, 9] and report["calibration"]["after"]["n"] == 98

@@ -1,9 +1,8 @@
 """The ``modcal`` command line: the only place that parses argv, prints and chooses exit codes.
 
-Exit codes: 0 success, 1 a bad input or impossible request (one line on stderr), 2 a usage error
-(argparse), 3 an internal error (a bug: run again with --verbose for the traceback), 141 (128 +
-SIGPIPE) quietly when the reader of stdout went away (``| head``; files are written before printing).
-"""
+Exit codes: 0 success, 1 a bad input or impossible request (one line on stderr), 2 a usage error (argparse),
+3 an internal error (a bug: run again with --verbose for the traceback), 141 (128 + SIGPIPE) quietly when
+the reader of stdout went away (``| head``; files are written before printing)."""
 
 from __future__ import annotations
 
@@ -40,7 +39,7 @@ from ..view.png import render_png
 from ..view.server import serve
 from .demo import run_demo
 from .frames import run_frames
-from .inputs import AIM_SUFFIXES, check_flags, input_files, robot_layout, unit_options
+from .inputs import AIM_SUFFIXES, check_flags, input_files, read_data_dropping, robot_layout, unit_options
 from .inputs import load_robot as _load_robot
 from .inputs import read_data as _read_data
 from .parser import build_parser
@@ -178,7 +177,7 @@ def run_calibrate(args) -> int:
     else:
         refuse_overwriting_inputs([args.output, args.report, args.overlay], input_files(args, *CALIBRATE_INPUTS))
     model = _load_robot(args)
-    data = _read_data(args, args.data, model)
+    data, dropped = read_data_dropping(args, args.data, model)
     held_out = _read_data(args, args.validate, model) if args.validate else None
     measure = args.measure or data.measure
     layout = robot_layout(args, model, offsets=args.model == "7", tool_block=args.known_marker)
@@ -199,7 +198,8 @@ def run_calibrate(args) -> int:
                     "markers": dict(zip(result.registration.keys, result.registration.markers))}
     overlay = overlay_yaml(model, result.calibrated, layout, registration) if args.overlay else None
     digest = calibration_hash(calibrated_origins(model, result.calibrated, layout)) if model.source_urdf else None
-    report = report_dict(result, validation, {"calibration_hash": digest})
+    report = report_dict(result, validation, {"calibration_hash": digest,
+                                              "dropped_rows": [row.as_dict() for row in dropped]})
     write_all_atomic([(path, text) for path, text in ((args.output, urdf_text), (args.overlay, overlay),
                                                       (args.report, json.dumps(report, indent=2) + "\n"))
                       if path and text is not None])

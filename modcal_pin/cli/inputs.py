@@ -9,11 +9,12 @@ from pathlib import Path
 
 from ..assembly.compiler import aim_to_urdf
 from ..column_maps import read_column_map
-from ..consistency import check_measurements
+from ..consistency import DroppedRow, check_measurements, drop_out_of_limits, dropped_summary
 from ..error_model import ErrorLayout, error_layout, tool_carrier
 from ..exceptions import InvalidValueError, ModcalError, UnknownNameError
 from ..loading import from_urdf_text, load_model
 from ..measurement_files import UNIT_DEFAULTS, column_units, read_csv
+from ..measurements import MeasurementSet
 
 AIM_SUFFIXES = (".yaml", ".yml", ".json")
 
@@ -80,10 +81,16 @@ def unit_options(args) -> dict[str, str]:
 
 
 def read_data(args, path, model):
+    """The measurements of :func:`read_data_dropping` (the dropped rows listed on stderr only)."""
+    return read_data_dropping(args, path, model)[0]
+
+
+def read_data_dropping(args, path, model) -> tuple[MeasurementSet, tuple[DroppedRow, ...]]:
     """A measurement file read as the command line says (units, column map, markers) and checked
     against the robot (:func:`modcal_pin.consistency.check_measurements`); errors name the file.
     Units: a kind of column takes the command line's (:func:`unit_options`), else the column map's
-    (its own key, else the map's shorthand), else SI."""
+    (its own key, else the map's shorthand), else SI. With ``--drop-out-of-limits`` the rows with a
+    joint past its limits are left out, listed on stderr and returned (else none are)."""
     prismatic = [j for j, kind in zip(model.joints, model.joint_kinds) if kind == "prismatic"]
     options = read_column_map(args.columns) if getattr(args, "columns", None) else {}
     options = {key: value for key, value in options.items() if key not in UNIT_DEFAULTS} | column_units(options)
@@ -94,11 +101,17 @@ def read_data(args, path, model):
             raise ModcalError(f"--markers {args.markers!r}: give marker numbers 1, 2, ... separated by commas "
                               "(the i of the columns xi, yi, zi)")
     data = read_csv(path, prismatic_joints=prismatic, **options)
+    dropped: tuple[DroppedRow, ...] = ()
     try:
+        if getattr(args, "drop_out_of_limits", False):
+            data, dropped = drop_out_of_limits(model, data)
+            if dropped:
+                print(f"modcal: warning: {path}: {dropped_summary(dropped)}", file=sys.stderr)
         check_measurements(model, data)
     except (InvalidValueError, UnknownNameError) as err:
-        raise type(err)(f"{path}: {err}") from None
-    return data
+        hint = " (--drop-out-of-limits leaves such rows out)" if "beyond its limits" in str(err) else ""
+        raise type(err)(f"{path}: {err}{hint}") from None
+    return data, dropped
 
 
 def robot_layout(args, model, offsets: bool, tool_block: bool = True) -> ErrorLayout:

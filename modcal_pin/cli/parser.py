@@ -108,6 +108,9 @@ def _add_data_unit_arguments(parser: argparse.ArgumentParser) -> None:
                              "(docs/measurements.md)")
     parser.add_argument("--markers", metavar="I,J,...",
                         help="which indexed markers (x1,y1,z1 ...) of the data files to use (default: all)")
+    parser.add_argument("--drop-out-of-limits", action="store_true",
+                        help="leave out (and list) the data rows with a joint past its URDF limits instead of "
+                             "refusing the file")
 
 
 def _add_error_model_arguments(parser: argparse.ArgumentParser) -> None:
