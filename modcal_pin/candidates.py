@@ -10,6 +10,7 @@ import numpy as np
 
 from .exceptions import InvalidValueError, UnknownNameError
 from .model import KinematicModel
+from .simulate import sampling_limits
 
 MAX_DRAWS_PER_CANDIDATE = 200
 
@@ -32,10 +33,12 @@ class Workspace:
             object.__setattr__(self, "box", box)
 
     def limits(self, model: KinematicModel) -> tuple[np.ndarray, np.ndarray]:
-        """The joint ranges [rad, m] to draw from: the joint limits (continuous and unlimited revolute
-        joints: [-pi, pi]) narrowed by ``joint_ranges``; an unlimited prismatic joint needs one."""
+        """The joint ranges [rad, m] to draw from: :func:`~modcal_pin.simulate.sampling_limits` (the
+        joint limits where they are real stops; +-pi or +-1 m for a joint without) replaced by
+        ``joint_ranges`` where given, which must lie within the joint's real limits."""
         lo, hi = model.joint_limits()
         limited = np.isfinite(lo) & np.isfinite(hi) & (hi > lo)
+        draw_lo, draw_hi = sampling_limits(model)
         for name, bounds in self.joint_ranges.items():
             if name not in model.joints:
                 raise UnknownNameError(f"joint range for {name!r}: not a chain joint; chain joints: "
@@ -47,13 +50,8 @@ class Workspace:
             if limited[k] and (low < lo[k] - 1e-12 or high > hi[k] + 1e-12):
                 raise InvalidValueError(f"joint range {name}={low:g}:{high:g} leaves the joint's limits "
                                         f"[{lo[k]:.6g}, {hi[k]:.6g}]")
-            lo[k], hi[k], limited[k] = low, high, True
-        for k in map(int, np.flatnonzero(~limited)):
-            if model.joint_kinds[k] == "prismatic":
-                raise InvalidValueError(f"prismatic joint {model.joints[k]!r} has limits [{lo[k]}, {hi[k]}]; give "
-                                        "it a joint range to draw configurations in")
-            lo[k], hi[k] = -np.pi, np.pi
-        return lo, hi
+            draw_lo[k], draw_hi[k] = low, high
+        return draw_lo, draw_hi
 
     def contains(self, model: KinematicModel, values: np.ndarray) -> np.ndarray:
         """Which configurations (N, J) put every measured frame inside the box (N,) bool."""

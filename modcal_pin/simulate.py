@@ -20,21 +20,36 @@ def _check_scale(name: str, value: float) -> float:
     return float(value)
 
 
-def random_configurations(model: KinematicModel, n: int, rng: np.random.Generator) -> np.ndarray:
-    """``n`` chain-joint value vectors (n, J) drawn uniformly within the joint limits.
+HUGE_LIMIT_RAD = 4 * np.pi   # a revolute limit beyond two turns is no stop (xacro's +-999999 for a free joint)
+HUGE_LIMIT_M = 50.0          # nor a prismatic one beyond 50 m (a mobile base's virtual joints)
+FREE_RANGE = {"revolute": np.pi, "continuous": np.pi, "prismatic": 1.0}   # rad, rad, m: [-r, r] where no stop
 
-    Continuous joints and revolute joints without finite limits use [-pi, pi]; a prismatic joint
-    without finite limits is an error.
-    """
-    if not (isinstance(n, (int, np.integer)) and n >= 1):
-        raise InvalidValueError(f"number of configurations {n!r}; it must be an integer >= 1")
+
+def sampling_limits(model: KinematicModel) -> tuple[np.ndarray, np.ndarray]:
+    """The ranges (rad, m) random configurations are drawn in, per chain joint: its URDF limits
+    where they are real stops. A bound that is absent, infinite or huge (beyond
+    :data:`HUGE_LIMIT_RAD` / :data:`HUGE_LIMIT_M`) is replaced by the free range's (:data:`FREE_RANGE`:
+    +-pi for revolute and continuous joints, +-1 m for prismatic ones); when a single real bound
+    lies beyond the free range's other end, the range is the free range's width from it; limits
+    with no width (lower = upper, URDF's default) are the free range."""
     lo, hi = model.joint_limits()
     for k, kind in enumerate(model.joint_kinds):
-        if not (np.isfinite(lo[k]) and np.isfinite(hi[k]) and hi[k] > lo[k]):
-            if kind == "prismatic":
-                raise InvalidValueError(f"prismatic joint {model.joints[k]!r} has limits [{lo[k]}, {hi[k]}]; "
-                                        "random configurations need a finite stroke")
-            lo[k], hi[k] = -np.pi, np.pi
+        huge, free = (HUGE_LIMIT_M if kind == "prismatic" else HUGE_LIMIT_RAD), FREE_RANGE[kind]
+        low_real, high_real = (bool(np.isfinite(v) and abs(v) <= huge) for v in (lo[k], hi[k]))
+        if low_real and high_real and hi[k] <= lo[k]:
+            low_real = high_real = False
+        lo[k], hi[k] = (lo[k] if low_real else -free), (hi[k] if high_real else free)
+        if hi[k] <= lo[k]:   # one real bound beyond the other end of the free range
+            lo[k], hi[k] = (lo[k], lo[k] + 2 * free) if low_real else (hi[k] - 2 * free, hi[k])
+    return lo, hi
+
+
+def random_configurations(model: KinematicModel, n: int, rng: np.random.Generator) -> np.ndarray:
+    """``n`` chain-joint value vectors (n, J) drawn uniformly within :func:`sampling_limits` (the
+    joint limits where they are real stops; +-pi or +-1 m for a joint without)."""
+    if not (isinstance(n, (int, np.integer)) and n >= 1):
+        raise InvalidValueError(f"number of configurations {n!r}; it must be an integer >= 1")
+    lo, hi = sampling_limits(model)
     return rng.uniform(lo, hi, size=(int(n), model.n_joints))
 
 
