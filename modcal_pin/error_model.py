@@ -143,7 +143,7 @@ def error_layout(model: KinematicModel, *, offsets: bool = False, tool: bool | s
     fixed = [_fixed_joint_frame(s, name) for name in fixed_joints]
     if tool:
         for name, fid in zip(model.frames, model.frame_ids):
-            carrier = _carrier_frame(s, fid)
+            carrier = _mount(model, fid)
             if carrier is None and tool is True:
                 raise ModcalError(
                     f"measured frame {name!r} is the link of movable joint "
@@ -173,10 +173,17 @@ def registration_blocks(layout: ErrorLayout, point_keys=(), *, base: bool = True
 
 def tool_carrier(model: KinematicModel, frame: str) -> str | None:
     """Name of the fixed joint whose ``<origin>`` places measured ``frame`` (the frame itself if it is
-    a fixed joint), or None when the frame is the link of a movable joint and so has no mount of its own."""
-    fid = model.frame_ids[model.frames.index(frame)]
-    carrier = _carrier_frame(model.structure, fid)
+    a fixed joint), or None when the frame is the link of a movable (or locked) joint and so has no
+    mount of its own."""
+    carrier = _mount(model, model.frame_ids[model.frames.index(frame)])
     return None if carrier is None else model.structure.frame_names[carrier]
+
+
+def _mount(model: KinematicModel, fid: int) -> int | None:
+    """The frame of the fixed joint carrying frame ``fid`` (:func:`_carrier_frame`), but never a locked
+    joint's: its URDF origin is not its frame's placement (that includes the joint's locked motion)."""
+    carrier = _carrier_frame(model.structure, fid)
+    return None if carrier is None or model.structure.frame_names[carrier] in dict(model.locked) else carrier
 
 
 def _fixed_joint_frame(s: Structure, name: str) -> int:

@@ -64,7 +64,8 @@ class KinematicModel:
     URDF text this model (or its nominal) was built from, None for a bare ``pin.Model``.
     ``rigid`` is False for the paper's first-order (non-orthonormal) error models: their forward
     kinematics is the plain product of placement matrices (eq. 5), since Pinocchio's joint
-    products assume rotations.
+    products assume rotations. ``locked``: ((URDF joint, values), ...) held at those values for
+    good (:mod:`modcal_pin.locking`), fixed frames of the Pinocchio model that are never calibrated.
     """
 
     name: str
@@ -74,6 +75,7 @@ class KinematicModel:
     package_dirs: tuple[str, ...]
     _model: pin.Model = field(repr=False)
     rigid: bool = True
+    locked: tuple[tuple[str, tuple[float, ...]], ...] = ()
     joints: tuple[str, ...] = field(init=False)
     joint_kinds: tuple[str, ...] = field(init=False)
     joint_ids: tuple[int, ...] = field(init=False, repr=False)
@@ -95,7 +97,8 @@ class KinematicModel:
             if kind is None:
                 raise ModcalError(
                     f"joint '{model.names[j]}' ({model.joints[j].shortname()}) is on the chain of a measured "
-                    "frame; only revolute, continuous and prismatic joints can be calibrated")
+                    "frame; only revolute, continuous and prismatic joints can be calibrated: lock it at a value "
+                    f"(--lock {model.names[j]}=VALUES; modcal_pin.locking)")
             kinds.append(kind)
         twists = frozen(self.structure.joint_twists[list(chain)].reshape(len(chain), 6))
         set_ = object.__setattr__
@@ -140,7 +143,8 @@ class KinematicModel:
 
     def with_pinocchio_model(self, model: pin.Model, rigid: bool = True) -> KinematicModel:
         """The same robot description, frames and source, with other kinematic values (e.g. calibrated)."""
-        return KinematicModel(self.name, self.frames, self.source_urdf, self.source, self.package_dirs, model, rigid)
+        return KinematicModel(self.name, self.frames, self.source_urdf, self.source, self.package_dirs, model, rigid,
+                              self.locked)
 
     def pinocchio_model(self) -> pin.Model:
         """A copy of the Pinocchio model (the model itself is never handed out)."""

@@ -10,7 +10,7 @@ ARCHITECTURE = PACKAGE.parent / "docs" / "architecture.md"
 # each module may import only modules to its left
 ORDER = ["exceptions", "spatial", "kinematics", "testing", "files", "yaml_files", "packages",
          "assembly.urdf_writer", "assembly.catalog", "assembly.aim", "assembly.aim_files", "assembly.compiler",
-         "structure", "model", "urdf_checks", "loading", "error_model", "measurements", "measurement_files",
+         "structure", "model", "locking", "urdf_checks", "loading", "error_model", "measurements", "measurement_files",
          "column_maps", "consistency", "configuration_files", "registration", "residuals", "simulate", "reduction",
          "objective",
          "subspace", "observability", "diagnostics", "solver", "identify", "design", "candidates", "pose_selection",

@@ -4,6 +4,7 @@ locked joints (--lock) and mimic joints."""
 import json
 
 import numpy as np
+import pytest
 
 from modcal_pin.cli import main
 from modcal_pin.loading import from_urdf_text
@@ -63,3 +64,83 @@ def test_simulate_select_poses_and_calibrate_a_robot_with_huge_limits(tmp_path, 
     assert "degrees" not in err, err
     report = json.loads((tmp_path / "r.json").read_text())
     assert report["calibration"]["after"]["rms_position_m"] < 1e-6     # noise-free data: fitted exactly
+
+
+def gripper_on_a_planar_base(root="planar") -> str:
+    """A planar (or floating) root, a revolute joint, a prismatic finger and a tool on the finger."""
+    links = ["world", "base", "l1", "f1", "tool"]
+    return ('<robot name="cart">' + "".join(f'<link name="{n}"/>' for n in links)
+            + joint("root", root, "world", "base", xyz="0 0 0.1")
+            + joint("j1", "revolute", "base", "l1", "0 1 0", "0.1 0 0.3", "0 0 0.2", extra=limit(-2, 2))
+            + joint("finger", "prismatic", "l1", "f1", "1 0 0", "0.3 0 0", extra=limit(0, 0.04))
+            + joint("tool_joint", "fixed", "f1", "tool", xyz="0.05 0 0.01", rpy="0.1 0 0") + "</robot>")
+
+
+def full_pose(text, q_root, finger, j1, frame="tool"):
+    """The frame's pose in the unlocked Pinocchio model at these joint values (Pinocchio's q)."""
+    import pinocchio as pin
+    model = pin.buildModelFromXML(text)
+    q = np.concatenate([q_root, [j1, finger]])
+    data = model.createData()
+    pin.forwardKinematics(model, data, q)
+    return pin.updateFramePlacement(model, data, model.getFrameId(frame)).homogeneous
+
+
+@pytest.mark.parametrize("root, values, q_root", [
+    ("planar", (0.5, 0.2, 0.3), [0.5, 0.2, np.cos(0.3), np.sin(0.3)]),
+    ("floating", (0.5, 0.2, 0.1, 0.3, -0.2, 1.0), None),
+])
+def test_locked_joints_hold_their_value_and_leave_the_urdf_as_it_was(root, values, q_root):
+    import pinocchio as pin
+
+    from modcal_pin.error_model import ErrorParameters, apply_errors, error_layout
+    from modcal_pin.export import export_urdf
+    text = gripper_on_a_planar_base(root)
+    if q_root is None:
+        q_root = [*values[:3], *pin.Quaternion(pin.rpy.rpyToMatrix(*values[3:])).coeffs()]
+    lock = {"root": values, "finger": (0.02,)}
+    model = from_urdf_text(text, ["tool"], lock=lock)
+    assert model.joints == ("j1",) and dict(model.locked) == {"root": values, "finger": (0.02,)}
+    for j1 in (-1.0, 0.4):
+        assert np.allclose(model.frame_placements([[j1]])[0], full_pose(text, q_root, 0.02, j1), atol=1e-12)
+    layout = error_layout(model)
+    assert [b.name for b in layout.blocks] == ["j1", "tool_joint"]
+    calibrated = apply_errors(model, ErrorParameters(layout, np.random.default_rng(4).normal(0, 1e-3, layout.size)))
+    written = export_urdf(model, calibrated, layout)
+    assert f'type="{root}"' in written and 'name="finger" type="prismatic"' in written   # still movable in the file
+    reloaded = from_urdf_text(written, ["tool"], lock=lock)
+    q = np.random.default_rng(5).uniform(-2, 2, (10, 1))
+    assert np.allclose(reloaded.frame_placements(q), calibrated.frame_placements(q), atol=1e-12)
+    assert export_urdf(model, model, layout) == text
+    # a frame on the link of a locked joint gets no tool block (its origin is not that frame's placement)
+    assert [b.name for b in error_layout(from_urdf_text(text, ["f1"], lock=lock)).blocks] == ["j1"]
+
+
+def test_frames_of_a_planar_robot_need_its_root_locked(tmp_path, capsys):
+    (tmp_path / "cart.urdf").write_text(gripper_on_a_planar_base())
+    assert main(["frames", str(tmp_path / "cart.urdf")]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "'root' (JointModelPlanar)" in err and "--lock root=VALUES" in err
+    assert main(["frames", str(tmp_path / "cart.urdf"), "--lock", "root=0,0,0", "--lock", "finger"]) == 0
+    out = capsys.readouterr().out
+    assert "j1 (revolute): l1" in out and "tool" in out and "finger (" not in out
+
+
+@pytest.mark.parametrize("lock, message", [
+    (["wheel=0"], "cannot lock 'wheel': not a movable joint of .*cart.urdf .*movable joints: root, j1, finger"),
+    (["tool_joint=0"], "cannot lock 'tool_joint': not a movable joint .*fixed joints are fixed already"),
+    (["root=0,0,0", "finger=0.1"], r"lock finger=0.1: outside the joint's limits \[0, 0.04\] \(m\)"),
+    (["root=0,0,0", "j1=-3"], r"lock j1=-3: outside the joint's limits \[-2, 2\] \(rad\)"),
+    (["root=1,2"], r"lock root=1,2: a Planar joint takes x, y, theta \(m, m, rad\)"),
+    (["root=a,b,c"], "lock 'root=a,b,c': give JOINT=VALUE"),
+    (["root=0,0,0", "root=1,0,0"], "joint 'root' is locked twice"),
+])
+def test_bad_locks_are_one_line_errors(lock, message, tmp_path, capsys):
+    import re
+    (tmp_path / "cart.urdf").write_text(gripper_on_a_planar_base())
+    argv = ["frames", str(tmp_path / "cart.urdf")]
+    for item in lock:
+        argv += ["--lock", item]
+    assert main(argv) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and re.search(message, err), err

@@ -259,7 +259,7 @@ def run_view(args) -> int:
     model = _load_robot(args)   # without --tool: the robot's last frame
     if data is not None:        # again, now that the prismatic joints (lengths) are known
         data = _read_data(args, args.data, model)
-    calibrated = load_model(args.calibrated, model.frames, args.package_dir) if args.calibrated else None
+    calibrated = load_model(args.calibrated, model.frames, args.package_dir, model.locked) if args.calibrated else None
     configuration = None
     if args.configuration:
         try:

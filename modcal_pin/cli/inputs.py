@@ -13,6 +13,7 @@ from ..consistency import DroppedRow, check_measurements, drop_out_of_limits, dr
 from ..error_model import ErrorLayout, error_layout, tool_carrier
 from ..exceptions import InvalidValueError, ModcalError, UnknownNameError
 from ..loading import from_urdf_text, load_model
+from ..locking import parse_lock
 from ..measurement_files import UNIT_DEFAULTS, column_units, read_csv
 from ..measurements import MeasurementSet
 
@@ -62,13 +63,15 @@ def input_files(args, *names: str) -> list:
 
 
 def load_robot(args):
-    """The robot named on the command line: URDF file, AIM assembly file or example-robot-data name."""
+    """The robot named on the command line: URDF file, AIM assembly file or example-robot-data name,
+    with the joints of ``--lock`` locked."""
     tool = getattr(args, "tool", None)
     frames = ",".join(tool) if tool else None
+    lock = parse_lock(getattr(args, "lock", None))
     if str(args.robot).lower().endswith(AIM_SUFFIXES):
         compiled = aim_to_urdf(args.robot, args.catalog)
-        return from_urdf_text(compiled.urdf, frames, args.package_dir, source=str(args.robot))
-    return load_model(args.robot, frames, args.package_dir)
+        return from_urdf_text(compiled.urdf, frames, args.package_dir, source=str(args.robot), lock=lock)
+    return load_model(args.robot, frames, args.package_dir, lock)
 
 
 def unit_options(args) -> dict[str, str]:

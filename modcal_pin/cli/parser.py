@@ -84,6 +84,14 @@ def _add_robot_arguments(parser: argparse.ArgumentParser, tool_help: str | None 
                         help=tool_help or "measured frame (repeat, or separate with commas, for several)")
     parser.add_argument("--package-dir", action="append", default=None, metavar="DIR",
                         help="folder to resolve package:// URIs in (repeatable)")
+    _add_lock_argument(parser)
+
+
+def _add_lock_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--lock", action="append", default=None, metavar="JOINT[=VALUE]",
+                        help="hold a joint at a value for good, so it needs no data column and is not calibrated (a "
+                             "gripper, a floating or planar root): one number (rad or m), x,y,theta for a planar "
+                             "joint, x,y,z,roll,pitch,yaw for a floating one; JOINT alone: zero (repeatable)")
 
 
 def _add_data_unit_arguments(parser: argparse.ArgumentParser) -> None:
@@ -340,6 +348,7 @@ def _add_frames_command(commands) -> None:
                         help="module catalog folder for AIM files (default: the packaged one)")
     frames.add_argument("--package-dir", action="append", default=None, metavar="DIR",
                         help="folder to resolve package:// URIs in (repeatable)")
+    _add_lock_argument(frames)
 
 
 def _add_kit_commands(commands) -> None:
