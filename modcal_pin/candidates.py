@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .exceptions import InvalidValueError, UnknownNameError
+from .joint_values import follow_leaders
 from .model import KinematicModel
 from .simulate import sampling_limits
 
@@ -72,11 +73,11 @@ def draw_candidates(model: KinematicModel, n: int, rng: np.random.Generator,
     workspace = workspace or Workspace()
     lo, hi = workspace.limits(model)
     if workspace.box is None:
-        return rng.uniform(lo, hi, size=(int(n), model.n_joints))
+        return follow_leaders(model, rng.uniform(lo, hi, size=(int(n), model.n_joints)))
     kept: list[np.ndarray] = []
     drawn = 0
     while sum(len(k) for k in kept) < n and drawn < MAX_DRAWS_PER_CANDIDATE * n:
-        batch = rng.uniform(lo, hi, size=(max(n, 256), model.n_joints))
+        batch = follow_leaders(model, rng.uniform(lo, hi, size=(max(n, 256), model.n_joints)))
         drawn += len(batch)
         kept.append(batch[workspace.contains(model, batch)])
     found = sum(len(k) for k in kept)

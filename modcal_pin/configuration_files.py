@@ -13,8 +13,9 @@ import io
 
 import numpy as np
 
-from .exceptions import InvalidValueError, ModcalError
+from .exceptions import InvalidValueError, ModcalError, UnknownNameError
 from .files import write_atomic
+from .joint_values import chain_values, needed_columns
 from .measurement_files import csv_table, parse_number
 from .model import KinematicModel
 
@@ -28,19 +29,23 @@ def read_configurations(path, model: KinematicModel) -> np.ndarray:
     except (OSError, UnicodeDecodeError) as err:
         raise ModcalError(f"cannot read configuration file {str(path)!r}: {err}") from None
     try:
-        values = _parse(text, model.joints)
+        values = _parse(text, model)
         model.check_limits(values)
     except InvalidValueError as err:
         raise InvalidValueError(f"{path}: {err}") from None
     return values
 
 
-def _parse(text: str, joints) -> np.ndarray:
+def _parse(text: str, model: KinematicModel) -> np.ndarray:
+    """The chain-joint values of the CSV text (a mimic joint without a column follows its leader's)."""
     header, rows = csv_table(text, "configuration file")
-    missing = [j for j in joints if j not in header]
-    if missing:
+    try:
+        own, leaders = needed_columns(model, header)
+    except UnknownNameError:
+        missing = [j for j in model.joints if j not in header]
         raise InvalidValueError(f"no column for joint(s) {missing}; the header has {header}, and every chain joint "
-                                f"needs one: {list(joints)}")
+                                f"needs one: {list(model.joints)}") from None
+    joints = own + leaders
     if len(rows) < 2:
         raise InvalidValueError("the file has a header but no configurations")
     columns = [header.index(j) for j in joints]
@@ -50,7 +55,7 @@ def _parse(text: str, joints) -> np.ndarray:
             raise InvalidValueError(f"row {number} has {len(row)} fields; the header has {len(header)}")
         for k, c in enumerate(columns):
             values[number - 1, k] = parse_number(row[c], number, repr(joints[k]))
-    return values
+    return chain_values(model, joints, values)
 
 
 def write_configurations(path, joints, values) -> None:

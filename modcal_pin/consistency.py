@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .exceptions import InvalidValueError, counted
+from .joint_values import data_values
 from .measurements import MeasurementSet
 from .model import KinematicModel
 
@@ -34,7 +35,7 @@ def check_measurements(model: KinematicModel, data: MeasurementSet) -> list[str]
     and the measured positions spread like the nominal robot's at the same joint values (a length
     unit mistake otherwise). Raises :class:`InvalidValueError` / :class:`UnknownNameError`; returns
     the limit warnings."""
-    values = data.values_for(model.joints, model.joint_kinds)
+    values = data_values(model, data)
     index = data.frame_index_for(model.frames)
     warnings = model.check_limits(values)
     if len(data) < 3:
@@ -82,7 +83,7 @@ def drop_out_of_limits(model: KinematicModel, data: MeasurementSet) -> tuple[Mea
     the tolerance (:meth:`KinematicModel.check_limits` refuses those), and the rows left out. Rows
     past a limit by less stay (check_limits warns about them). No row left is an
     :class:`InvalidValueError`."""
-    values = data.values_for(model.joints, model.joint_kinds)
+    values = data_values(model, data)
     lo, hi = model.joint_limits()
     beyond = model.limit_excess(values) / model.limit_tolerances()
     rows = np.flatnonzero(np.max(beyond, axis=1, initial=0.0) > 1.0)

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .joint_values import data_values
 from .measurements import MeasurementSet
 from .model import KinematicModel
 from .objective import robust_spread
@@ -52,7 +53,7 @@ def error_stats(predicted: np.ndarray, data: MeasurementSet, measure: str) -> Er
 def predict(model: KinematicModel, data: MeasurementSet, registration: Registration | None = None) -> np.ndarray:
     """What the device would measure (N, 4, 4) at the data's joint values: T_device_base
     T_base_frame(q) T_frame_marker, with the identity registration when none is given."""
-    values = data.values_for(model.joints, model.joint_kinds)
+    values = data_values(model, data)
     poses = model.frame_placements(values, data.frame_index_for(model.frames))
     if registration is None:
         return poses

@@ -36,6 +36,7 @@ from .diagnostics import (
 )
 from .error_model import ErrorGeometry, ErrorLayout, ErrorParameters, registration_blocks
 from .exceptions import InvalidValueError, ModcalError, counted
+from .joint_values import data_values
 from .measurements import MeasurementSet
 from .model import KinematicModel
 from .objective import LOSSES, residual_weights
@@ -204,7 +205,7 @@ def identify(model: KinematicModel, data: MeasurementSet, layout: ErrorLayout,
                                 "known_marker")
     data = data.as_measure(measure)   # checks the measure too
     started = time.perf_counter()
-    warnings = list(model.check_limits(data.values_for(model.joints, model.joint_kinds)))
+    warnings = list(model.check_limits(data_values(model, data)))
     keys, _ = data.point_keys(model.frames)
     full = registration_blocks(layout, () if known_marker else keys, base=not known_base,
                                translation_only=measure == "position")

@@ -13,7 +13,7 @@ from .exceptions import InvalidValueError, ModcalError, UnknownNameError
 from .locking import lock_joints
 from .model import KinematicModel, names_hint
 from .packages import default_package_dirs
-from .urdf_checks import check_urdf, urdfdom_messages
+from .urdf_checks import check_urdf, mimic_joints, urdfdom_messages
 
 log = logging.getLogger(__name__)
 
@@ -64,17 +64,17 @@ def from_urdf_text(text: str, frames, package_dirs=None, source: str | None = No
     for line in printed:
         log.debug("urdfdom: %s", line)
     dirs = tuple(package_dirs) if package_dirs else default_package_dirs(None)
-    return _kinematic_model(model.name or "robot", frames, text, source, dirs, model, lock)
+    return _kinematic_model(model.name or "robot", frames, text, source, dirs, model, lock, mimic_joints(text, source))
 
 
-def _kinematic_model(name, frames, text, source, dirs, model: pin.Model, lock) -> KinematicModel:
+def _kinematic_model(name, frames, text, source, dirs, model: pin.Model, lock, mimic=()) -> KinematicModel:
     """The KinematicModel of a Pinocchio model with the joints of ``lock`` locked ({joint: values}, or
     (joint, values) pairs as :attr:`KinematicModel.locked`)."""
     lock = dict(lock or {})
     if lock:
         model = lock_joints(model, lock, source)
     locked = tuple((joint, tuple(float(v) for v in values)) for joint, values in lock.items())
-    return KinematicModel(name, _as_names(frames, model), text, source, dirs, model, locked=locked)
+    return KinematicModel(name, _as_names(frames, model), text, source, dirs, model, locked=locked, mimic=mimic)
 
 
 def from_urdf_file(path, frames, package_dirs=None, lock=None) -> KinematicModel:

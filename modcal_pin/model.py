@@ -66,6 +66,8 @@ class KinematicModel:
     kinematics is the plain product of placement matrices (eq. 5), since Pinocchio's joint
     products assume rotations. ``locked``: ((URDF joint, values), ...) held at those values for
     good (:mod:`modcal_pin.locking`), fixed frames of the Pinocchio model that are never calibrated.
+    ``mimic``: ((follower, leader, multiplier, offset), ...) of the URDF's ``<mimic>`` joints
+    (:mod:`modcal_pin.joint_values`: a follower's value is multiplier * leader + offset).
     """
 
     name: str
@@ -76,6 +78,7 @@ class KinematicModel:
     _model: pin.Model = field(repr=False)
     rigid: bool = True
     locked: tuple[tuple[str, tuple[float, ...]], ...] = ()
+    mimic: tuple[tuple[str, str, float, float], ...] = ()
     joints: tuple[str, ...] = field(init=False)
     joint_kinds: tuple[str, ...] = field(init=False)
     joint_ids: tuple[int, ...] = field(init=False, repr=False)
@@ -144,7 +147,7 @@ class KinematicModel:
     def with_pinocchio_model(self, model: pin.Model, rigid: bool = True) -> KinematicModel:
         """The same robot description, frames and source, with other kinematic values (e.g. calibrated)."""
         return KinematicModel(self.name, self.frames, self.source_urdf, self.source, self.package_dirs, model, rigid,
-                              self.locked)
+                              self.locked, self.mimic)
 
     def pinocchio_model(self) -> pin.Model:
         """A copy of the Pinocchio model (the model itself is never handed out)."""

@@ -27,6 +27,7 @@ import numpy as np
 
 from .error_model import ErrorGeometry
 from .exceptions import InvalidValueError
+from .joint_values import data_values
 from .kinematics import Poses, row_blocks
 from .measurements import MEASURES, MeasurementSet
 from .model import KinematicModel
@@ -64,7 +65,7 @@ class Linearizer:
         model = geometry.model
         self.geometry, self.measure, self.frame, self.jacobian_form = geometry, measure, frame, jacobian
         data = data.as_measure(measure)
-        self.values = data.values_for(model.joints, model.joint_kinds)
+        self.values = data_values(model, data)
         self.frame_index = data.frame_index_for(model.frames)
         self.keys, self.point_index = data.point_keys(model.frames)
         self.measured = data.transforms if measure == "pose" else data.positions

@@ -9,6 +9,7 @@ import numpy as np
 
 from .error_model import ErrorLayout, ErrorParameters
 from .exceptions import InvalidValueError
+from .joint_values import follow_leaders
 from .measurements import MEASURES, MeasurementSet
 from .model import KinematicModel
 from .spatial import exp6
@@ -46,11 +47,12 @@ def sampling_limits(model: KinematicModel) -> tuple[np.ndarray, np.ndarray]:
 
 def random_configurations(model: KinematicModel, n: int, rng: np.random.Generator) -> np.ndarray:
     """``n`` chain-joint value vectors (n, J) drawn uniformly within :func:`sampling_limits` (the
-    joint limits where they are real stops; +-pi or +-1 m for a joint without)."""
+    joint limits where they are real stops; +-pi or +-1 m for a joint without), mimic joints following
+    their leaders."""
     if not (isinstance(n, (int, np.integer)) and n >= 1):
         raise InvalidValueError(f"number of configurations {n!r}; it must be an integer >= 1")
     lo, hi = sampling_limits(model)
-    return rng.uniform(lo, hi, size=(int(n), model.n_joints))
+    return follow_leaders(model, rng.uniform(lo, hi, size=(int(n), model.n_joints)))
 
 
 def random_errors(layout: ErrorLayout, rng: np.random.Generator, error_m: float = 1e-3, error_rad: float = 1e-3,

@@ -59,6 +59,31 @@ def check_urdf(text: str, source: str | None = None) -> None:
                                 "one joint")
 
 
+def mimic_joints(text: str, source: str | None = None) -> tuple[tuple[str, str, float, float], ...]:
+    """The URDF's ``<mimic>`` joints as (follower, leader, multiplier, offset) (defaults 1 and 0); a
+    leader that is not a joint, or a multiplier or offset that is not a finite number, is an
+    :class:`InvalidValueError`. Text that does not parse has none (:func:`check_urdf` says why)."""
+    where = f"the URDF{f' {source}' if source else ''}"
+    try:
+        robot = etree.fromstring(text.encode("utf-8"))
+    except etree.XMLSyntaxError:
+        return ()
+    joints = {j.get("name") for j in robot.findall("joint")}
+    out = []
+    for joint in robot.findall("joint"):
+        mimic = joint.find("mimic")
+        if mimic is None:
+            continue
+        multiplier, offset = (_numbers(mimic.get(key) or default, 1) for key, default in (("multiplier", "1"),
+                                                                                         ("offset", "0")))
+        if mimic.get("joint") not in joints or multiplier is None or offset is None:
+            raise InvalidValueError(f"{where}: joint {joint.get('name')!r} has <mimic joint={mimic.get('joint')!r} "
+                                    f"multiplier={mimic.get('multiplier')!r} offset={mimic.get('offset')!r}>; it must "
+                                    "name another joint, with finite numbers")
+        out.append((str(joint.get("name")), str(mimic.get("joint")), multiplier[0], offset[0]))
+    return tuple(out)
+
+
 def _unique(names, what: str, where: str) -> None:
     seen = set()
     for name in names:

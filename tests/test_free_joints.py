@@ -144,3 +144,65 @@ def test_bad_locks_are_one_line_errors(lock, message, tmp_path, capsys):
     assert main(argv) == 1
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and re.search(message, err), err
+
+
+def mimic_arm(mimic='<mimic joint="j2" multiplier="-0.5" offset="0.1"/>') -> str:
+    """j3 follows j2 (on the chain of the tool); finger fb follows finger fa (off the chain of tip_b)."""
+    links = ["base", "l1", "l2", "l3", "tool", "la", "lb", "tip_b"]
+    return ('<robot name="linkage">' + "".join(f'<link name="{n}"/>' for n in links)
+            + joint("j1", "revolute", "base", "l1", "0 0 1", "0 0 0.2", extra=limit(-3, 3))
+            + joint("j2", "revolute", "l1", "l2", "0 1 0", "0 0.05 0.3", extra=limit(-2, 2))
+            + joint("j3", "revolute", "l2", "l3", "0 1 0", "0.3 0 0", extra=limit(-2, 2) + mimic)
+            + joint("tool_joint", "fixed", "l3", "tool", xyz="0.2 0 0.03")
+            + joint("fa", "prismatic", "l1", "la", "1 0 0", "0 0.1 0.4", extra=limit(0, 0.05))
+            + joint("fb", "prismatic", "l1", "lb", "1 0 0", "0 -0.1 0.4",
+                    extra=limit(-0.05, 0) + '<mimic joint="fa" multiplier="-1"/>')
+            + joint("tip_joint", "fixed", "lb", "tip_b", xyz="0.02 0 0") + "</robot>")
+
+
+def test_mimic_joints_follow_their_leaders():
+    from modcal_pin.joint_values import data_values
+    from modcal_pin.measurements import MeasurementSet
+    model = from_urdf_text(mimic_arm(), ["tool"])
+    assert model.joints == ("j1", "j2", "j3") and model.mimic == (("j3", "j2", -0.5, 0.1), ("fb", "fa", -1.0, 0.0))
+    q = random_configurations(model, 50, np.random.default_rng(6))
+    assert np.array_equal(q[:, 2], -0.5 * q[:, 1] + 0.1) and np.ptp(q[:, 1]) > 2
+    data = MeasurementSet(("j2", "j1"), q[:, [1, 0]], np.zeros((50, 3)))       # no column for j3
+    assert np.array_equal(data_values(model, data), q)
+    with_own = MeasurementSet(("j1", "j2", "j3"), q + [0, 0, 0.01], np.zeros((50, 3)))
+    assert np.array_equal(data_values(model, with_own), q + [0, 0, 0.01])     # a reading of its own is used
+    # a follower whose leader is off the chain takes the leader's column
+    tip = from_urdf_text(mimic_arm(), ["tip_b"])
+    assert tip.joints == ("j1", "fb")
+    values = data_values(tip, MeasurementSet(("j1", "fa"), [[0.3, 0.02]], np.zeros((1, 3))))
+    assert np.array_equal(values, [[0.3, -0.02]])
+    with pytest.raises(KeyError, match=r"lack the joint column\(s\) \['fb \(or its leader fa\)'\]"):
+        data_values(tip, MeasurementSet(("j1",), [[0.3]], np.zeros((1, 3))))
+
+
+def test_mimic_joints_need_no_column_on_the_command_line(tmp_path, capsys):
+    from modcal_pin.configuration_files import read_configurations
+    (tmp_path / "arm.urdf").write_text(mimic_arm())
+    robot = str(tmp_path / "arm.urdf")
+    assert main(["simulate", robot, "--tool", "tool", "--poses", "30", "--seed", "2", "--noise-mm", "0",
+                 "--noise-mrad", "0", "--error-mm", "0", "--error-mrad", "0", "--offset-mrad", "0", "-o",
+                 str(tmp_path / "full.csv")]) == 0
+    lines = (tmp_path / "full.csv").read_text().splitlines()
+    column = lines[0].split(",").index("j3")
+    (tmp_path / "data.csv").write_text("\n".join(",".join(c for k, c in enumerate(line.split(",")) if k != column)
+                                                 for line in lines) + "\n")
+    assert main(["calibrate", robot, str(tmp_path / "data.csv"), "--tool", "tool", "--noise-mm", "0.01",
+                 "--report", str(tmp_path / "r.json")]) == 0, capsys.readouterr().err
+    report = json.loads((tmp_path / "r.json").read_text())
+    assert report["calibration"]["before"]["rms_position_m"] < 1e-9             # the nominal robot, followed exactly
+    model = from_urdf_text(mimic_arm(), ["tool"])
+    values = read_configurations(tmp_path / "data.csv", model)
+    assert np.allclose(values[:, 2], -0.5 * values[:, 1] + 0.1, rtol=0, atol=1e-15)
+    (tmp_path / "plain.urdf").write_text(mimic_arm(mimic=""))                   # without <mimic>: j3 needs a column
+    assert main(["calibrate", str(tmp_path / "plain.urdf"), str(tmp_path / "data.csv"), "--tool", "tool"]) == 1
+    assert "lack the joint column(s) ['j3']" in capsys.readouterr().err
+
+
+def test_a_mimic_of_no_joint_is_refused():
+    with pytest.raises(ValueError, match=r"joint 'j3' has <mimic joint='nope' .*it must name another joint"):
+        from_urdf_text(mimic_arm('<mimic joint="nope"/>'), ["tool"])

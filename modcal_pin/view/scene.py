@@ -31,6 +31,7 @@ with warnings.catch_warnings():
     import meshcat.geometry as mg
 
 from ..exceptions import InvalidValueError
+from ..joint_values import data_values
 from ..measurements import MeasurementSet
 from ..model import KinematicModel
 from ..registration import Registration
@@ -147,7 +148,7 @@ def _exaggeration(parts, nominal, calibrated, values, nominal_poses, nominal_ske
 
 def _measured_and_predicted(predictor: KinematicModel, data: MeasurementSet, registration: Registration | None):
     """Measured points and their predictions (N, 3), both in the robot's root frame."""
-    poses = predictor.frame_placements(data.values_for(predictor.joints), data.frame_index_for(predictor.frames))
+    poses = predictor.frame_placements(data_values(predictor, data), data.frame_index_for(predictor.frames))
     points = np.array(data.positions, dtype=float)
     if registration is None:
         return points, poses[:, :3, 3]
@@ -182,7 +183,7 @@ def prepare_scene(nominal: KinematicModel, calibrated: KinematicModel | None = N
     _check_models(nominal, calibrated)
     if not isinstance(options, ViewOptions):
         raise InvalidValueError(f"options is a {type(options).__name__}; give a ViewOptions")
-    data_values = None
+    readings = None
     if data is not None:
         if not isinstance(data, MeasurementSet):
             raise InvalidValueError(f"data is a {type(data).__name__}; give a MeasurementSet "
@@ -190,8 +191,8 @@ def prepare_scene(nominal: KinematicModel, calibrated: KinematicModel | None = N
         positions = getattr(data, "positions", None)
         if positions is None or np.ndim(positions) != 2 or np.shape(positions)[1] != 3 or len(data) == 0:
             raise InvalidValueError("the measurements hold no measured positions (x, y, z); nothing to draw")
-        data_values = data.values_for(nominal.joints, nominal.joint_kinds)
-    values, source = _choose_configuration(nominal, data_values, options)
+        readings = data_values(nominal, data)
+    values, source = _choose_configuration(nominal, readings, options)
 
     parts, missing = robot_parts(nominal)
     nominal_poses = part_poses(parts, nominal, values, "nominal") if parts else []
