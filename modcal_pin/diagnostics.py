@@ -69,6 +69,23 @@ def evaluate(model: KinematicModel, data: MeasurementSet, measure: str | None = 
     return error_stats(predict(model, data, registration), data, measure)
 
 
+def breakdown(model: KinematicModel, data: MeasurementSet, measure: str | None = None,
+              registration: Registration | None = None) -> dict[str, dict[str, ErrorStats]]:
+    """:func:`evaluate` per measured frame (``per_frame``) and, when the rows carry marker labels,
+    per marker (``per_marker``, keyed ``frame:marker``)."""
+    measure = measure or data.measure
+    data = data.as_measure(measure)
+    predicted = predict(model, data, registration)
+    frames = np.asarray(model.frames, dtype=object)[data.frame_index_for(model.frames)]
+    out = {"per_frame": {str(f): error_stats(predicted[frames == f], data.subset(np.flatnonzero(frames == f)),
+                                             measure) for f in dict.fromkeys(frames)}}
+    if data.markers:
+        keys, index = data.point_keys(model.frames)
+        out["per_marker"] = {key: error_stats(predicted[index == k], data.subset(np.flatnonzero(index == k)),
+                                              measure) for k, key in enumerate(keys)}
+    return out
+
+
 @dataclass(frozen=True)
 class Outlier:
     """A data row (0-based; several markers in one file row count as several rows) whose residual

@@ -17,6 +17,7 @@ minimum-norm solution in mm and rad with ``length_unit_m=1e-3``).
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
@@ -37,28 +38,34 @@ from .diagnostics import (
 from .error_model import ErrorGeometry, ErrorLayout, ErrorParameters, registration_blocks
 from .exceptions import InvalidValueError, ModcalError, counted
 from .measurements import MeasurementSet
+from .misfit import Misfit, likely_causes, verdict
 from .model import KinematicModel
-from .objective import LOSSES, residual_weights
+from .objective import LOSSES
 from .observability import Observability, indices
+from .posterior import posterior
+from .priors import Tolerances
+from .redundancy import check_redundancy, structural_rank
 from .registration import Registration, initial_registration
 from .residuals import FRAMES, JACOBIANS, Linearization, Linearizer
-from .simulate import random_configurations
 from .solver import Solver, State
-from .subspace import registration_first
+from .variance_components import estimated_fit, group_noise, noise_groups
 
 __all__ = ["CalibrationResult", "Combination", "ErrorStats", "IdentifyOptions", "Outlier", "evaluate", "identify",
            "predicted_position_std"]
 
 DAMPINGS = ("none", "lm")
 SUBSPACES = ("current", "start")
-LOW_REDUNDANCY = 2.0   # fewer equations than this many per identifiable parameter: a warning
+START_NOISE_M = 1e-4    # where an estimated noise level starts [m per axis]
+START_NOISE_RAD = 1e-3  # [rad per axis]
 
 
 
 @dataclass(frozen=True)
 class IdentifyOptions:
     """Solver settings. Noise levels weight the residuals (standard deviations: ``noise_m`` per
-    position axis [m], ``noise_rad`` per rotation axis [rad]); ``step_tol`` bounds the step norm in
+    position axis [m], ``noise_rad`` per rotation axis [rad]); None (the default) estimates that
+    noise from the residuals, per measured point (:mod:`modcal_pin.variance_components`), starting
+    from :data:`START_NOISE_M` / :data:`START_NOISE_RAD`; ``step_tol`` bounds the step norm in
     the ``length_unit_m`` metric; ``rank_rtol`` is the singular-value threshold relative to the largest.
     ``update`` "rigid" composes steps with Exp, "first_order" with the paper's I + hat(x).
     ``jacobian`` "adjoint" (the paper's eq. 30 on forward kinematics of all rows at once) or
@@ -70,10 +77,13 @@ class IdentifyOptions:
     (the paper's first-order iterations need it: their non-rigid models are not a point to
     re-evaluate at). ``max_std``: a direction the data determine no better than this standard
     deviation (in the solver metric: m or rad, at the residuals' own noise level) is left
-    unidentified, at its nominal value; 0 keeps every numerically identifiable direction."""
+    unidentified, at its nominal value; 0 keeps every numerically identifiable direction.
+    ``tolerances``: the robot's tolerances (:mod:`modcal_pin.priors`), which judge the corrections
+    and, with ``prior`` (the default), are a Gaussian prior at the nominal; ``prior=False`` is plain
+    least squares."""
 
-    noise_m: float = 1e-4
-    noise_rad: float = 1e-3
+    noise_m: float | None = None
+    noise_rad: float | None = None
     max_iterations: int = 50
     step_tol: float = 1e-10
     cost_rtol: float = 1e-12
@@ -86,13 +96,17 @@ class IdentifyOptions:
     loss: str = "linear"
     loss_scale: float = 3.0
     subspace: str = "current"
-    max_std: float = 0.05
+    max_std: float = 0.02
+    tolerances: Tolerances = Tolerances()
+    prior: bool = True
 
     def __post_init__(self):
         if not (isinstance(self.max_std, (int, float)) and np.isfinite(self.max_std) and self.max_std >= 0):
             raise InvalidValueError(f"max_std = {self.max_std!r}; it must be a number >= 0 (0: no limit)")
         for name in ("noise_m", "noise_rad", "length_unit_m", "loss_scale"):
             value = getattr(self, name)
+            if value is None and name.startswith("noise"):
+                continue
             if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
                 raise InvalidValueError(f"{name} = {value!r}; it must be a positive number")
         for name in ("step_tol", "cost_rtol", "rank_rtol"):
@@ -106,15 +120,25 @@ class IdentifyOptions:
                               ("subspace", SUBSPACES)):
             if getattr(self, name) not in allowed:
                 raise InvalidValueError(f"{name} = {getattr(self, name)!r}; allowed: {allowed}")
+        if not isinstance(self.tolerances, Tolerances):
+            raise InvalidValueError(f"tolerances = {self.tolerances!r}; give a modcal_pin.Tolerances value")
         if self.update == "first_order" and self.jacobian != "adjoint":
             raise InvalidValueError("first-order updates make non-rigid models; they need jacobian='adjoint'")
+
+    @property
+    def weighting_noise(self) -> tuple[float, float]:
+        """(m, rad): the noise levels that weight the residuals at the start (the given ones, else
+        the starting values of the estimation)."""
+        return (START_NOISE_M if self.noise_m is None else self.noise_m,
+                START_NOISE_RAD if self.noise_rad is None else self.noise_rad)
 
     @classmethod
     def paper(cls, **changes) -> IdentifyOptions:
         """The paper's setting: mm and rad weighed alike, first-order updates, base-frame eq. 30,
         stop at ||x|| < 1e-5 (mm, rad), the subspace of the starting point, structural rank only."""
         base = cls(noise_m=1e-3, noise_rad=1.0, length_unit_m=1e-3, update="first_order", frame="world",
-                   jacobian="adjoint", step_tol=1e-5, cost_rtol=0.0, subspace="start", max_std=0.0)
+                   jacobian="adjoint", step_tol=1e-5, cost_rtol=0.0, subspace="start", max_std=0.0,
+                   prior=False)
         return replace(base, **changes)
 
 
@@ -171,6 +195,9 @@ class CalibrationResult:
     point_keys: tuple[str, ...]
     point_index: np.ndarray
     observability: Observability
+    noise: dict = dataclasses.field(default_factory=dict)
+    misfit: Misfit = Misfit(False, (), {})
+    cost_shares: dict = dataclasses.field(default_factory=dict)
 
     def position_std_summary(self) -> dict:
         """Per measured point: RMS and max over the calibration rows of the predicted position
@@ -203,6 +230,7 @@ def identify(model: KinematicModel, data: MeasurementSet, layout: ErrorLayout,
         raise InvalidValueError("give identify() the robot's layout; the registration is set by known_base and "
                                 "known_marker")
     data = data.as_measure(measure)   # checks the measure too
+    options.tolerances.check_patterns(layout)
     started = time.perf_counter()
     warnings = list(model.check_limits(data.values_for(model.joints, model.joint_kinds)))
     keys, _ = data.point_keys(model.frames)
@@ -226,9 +254,15 @@ def _identify(model, data, layout, full, options, measure, progress, started, wa
         state = solver.state(_registered_start(solver, state, data, measure, known_base, known_marker), state.off)
         state, _ = solver.run(state, reg_mask)
     before, registration_before = error_stats(state.lin.predicted, data, measure), solver.registration(state.T)
-    needed = _structural_rank(solver, state, data)
-    warnings += _check_redundancy(solver, state, data, needed)
+    needed = structural_rank(solver, state, data)
+    warnings += check_redundancy(solver, state, data, needed)
     state, summary = solver.run(state, np.ones(full.size, bool))
+    groups = noise_groups(solver.linearizer.point_index, solver.linearizer.keys, solver.linearizer.k,
+                          options.noise_m is None and data.position_sigma is None, options.noise_rad is None)
+    rounds = 0
+    if groups and summary["converged"]:   # a fit stopped short is reported as it stopped
+        state, summary, rounds = estimated_fit(solver, state, summary, groups)
+    noise = _noise(solver, groups, options, data, rounds)
     if not summary["converged"]:
         warnings.append(f"the identification did not converge ({summary['stop_reason']}, "
                         f"{counted(summary['iterations'], 'iteration')}): the result is the last point reached, not "
@@ -237,6 +271,11 @@ def _identify(model, data, layout, full, options, measure, progress, started, wa
     elapsed = time.perf_counter() - started
     result = _result(solver, state, summary, model, data, layout, measure, elapsed, before, before_raw,
                      registration_before, warnings, known_base, known_marker)
+    shares = {"data": solver.objective.cost(state.lin.residuals), "prior": solver.prior_cost(state)}
+    result = replace(result, noise=noise, cost_shares=shares)
+    result = replace(result, misfit=_misfit(solver, state, model, data, result))
+    if not result.misfit.gross:
+        result = replace(result, warnings=result.warnings + result.misfit.findings)
     if result.converged and result.n_identifiable < needed:
         result = replace(result, warnings=result.warnings + (
             f"the data identify {result.n_identifiable} parameters where well-spread poses identify {needed} here: "
@@ -244,6 +283,32 @@ def _identify(model, data, layout, full, options, measure, progress, started, wa
             "'unidentifiable'), so the calibration holds near the measured configurations only; measure poses that "
             "move every joint across its range",))
     return result
+
+
+def _noise(solver: Solver, groups, options: IdentifyOptions, data: MeasurementSet, rounds: int) -> dict:
+    """The noise levels that weighted the final fit: estimated per group, or as given."""
+    given: dict[str, float | str] = {}
+    if options.noise_m is not None and data.position_sigma is None:
+        given["position"] = options.noise_m
+    if data.position_sigma is not None:
+        given["position"] = "per-row sigmas of the data"
+    if options.noise_rad is not None and solver.linearizer.k == 6:
+        given["orientation"] = options.noise_rad
+    return {"estimated": group_noise(solver, groups), "given": given, "rounds": rounds,
+            "units": "m per position axis, rad per rotation axis"}
+
+
+def _misfit(solver: Solver, state: State, model: KinematicModel, data: MeasurementSet,
+            result: CalibrationResult) -> Misfit:
+    """The verdict on the fit (:mod:`modcal_pin.misfit`), with the likely causes when gross."""
+    lin = solver.linearizer
+    groups = noise_groups(lin.point_index, lin.keys, lin.k, True, True)
+    found = verdict(groups, state.lin.residuals, solver.objective.w, result.noise, solver.layout,
+                    solver.values(state), solver.options.tolerances)
+    if not found.gross:
+        return found
+    causes = likely_causes(model, data, result.measure, result.known_base)
+    return replace(found, findings=found.findings + tuple(causes))
 
 
 def _registered_start(solver: Solver, state: State, data: MeasurementSet, measure: str, known_base: bool,
@@ -260,61 +325,14 @@ def _registered_start(solver: Solver, state: State, data: MeasurementSet, measur
     return T
 
 
-def _check_redundancy(solver: Solver, state: State, data: MeasurementSet, needed: int) -> list[str]:
-    """An error when the equations cannot exceed the identifiable parameters; a warning when barely.
-    ``needed``: what well-spread poses would identify (:func:`_structural_rank`)."""
-    problem = solver.reduced(state)
-    free = np.ones(solver.layout.size, bool)
-    rank = registration_first(problem.R, solver.layout.is_registration, free, solver.options.rank_rtol).rank
-    per_row, equations = solver.linearizer.k, problem.m
-    if equations <= rank:
-        raise ModcalError(f"{counted(len(data), 'measurement')} give{'s' if len(data) == 1 else ''} {equations} "
-                          f"equations ({per_row} per row), no more than the "
-                          f"{rank} parameters they can see: nothing is left to check the fit. Well-spread poses "
-                          f"identify {needed} parameters here, so measure at least {needed // per_row + 1} rows; "
-                          f"{int(np.ceil(LOW_REDUNDANCY * needed / per_row))} or more are advisable")
-    lin = solver.linearizer   # distinct rows: configuration and measured point
-    distinct = len(np.unique(np.column_stack([np.round(lin.values, 9), lin.point_index]), axis=0))
-    if distinct * per_row <= solver.layout.size:
-        if distinct * per_row <= needed:
-            raise ModcalError(f"the {len(data)} measurements are only {distinct} distinct ones (configuration and "
-                              f"measured point), {distinct * per_row} independent equations for the {needed} "
-                              f"parameters that well-spread poses identify here; measure at least "
-                              f"{needed // per_row + 1} different configurations")
-    if equations < LOW_REDUNDANCY * rank:
-        return [f"low redundancy: {equations} equations for {rank} identifiable parameters (fewer than "
-                f"{LOW_REDUNDANCY:g} per parameter); the fit may follow the noise, so measure more poses"]
-    return []
-
-
-def _structural_rank(solver: Solver, state: State, data: MeasurementSet) -> int:
-    """The numerical rank at many configurations drawn within the joint limits (a fixed seed), with
-    the data's measured points (each as often): what enough well-spread poses would identify."""
-    model, k = solver.geometry.model, solver.linearizer.k
-    first = np.unique(solver.linearizer.point_index, return_index=True)[1]   # a row of each measured point
-    n = max(len(first), 4 * solver.layout.size // k + 1)
-    rows = np.resize(first, n)
-    pick = lambda labels: tuple(np.asarray(labels, dtype=object)[rows]) if labels else ()   # noqa: E731
-    probe = MeasurementSet(model.joints, random_configurations(model, n, np.random.default_rng(0)), np.zeros((n, 3)),
-                           np.tile(np.eye(3), (n, 1, 1)) if k == 6 else None, pick(data.frames), pick(data.markers))
-    options = solver.options
-    linearizer = Linearizer(solver.geometry, probe, solver.linearizer.measure, options.frame, options.jacobian)
-    jacobian = linearizer.evaluate(state.model, state.off, solver.registration(state.T)).jacobian
-    weights = residual_weights(None, n, k, options.noise_m, options.noise_rad)
-    A = (jacobian * weights[:, :, None]).reshape(n * k, -1) * solver.scale
-    return registration_first(A, solver.layout.is_registration, np.ones(A.shape[1], bool), options.rank_rtol).rank
-
-
 def _result(solver: Solver, state: State, summary: dict, model, data, layout, measure, elapsed, before, before_raw,
             registration_before, warnings, known_base, known_marker) -> CalibrationResult:
     """Statistics, covariance and diagnostics at the final point."""
     full, scale = solver.layout, solver.scale
     problem = solver.reduced(state)
     sub = solver.start_subspace or solver.subspace(problem, np.ones(full.size, bool))
-    dof = max(problem.m - sub.rank, 1)
-    sigma2 = problem.residual_norm2 / dof
-    B = problem.R @ sub.basis
-    cov = sub.basis @ np.linalg.pinv(B.T @ B) @ sub.basis.T * sigma2 * np.outer(scale, scale)
+    sigma2, covariance_z = posterior(solver, state, problem, sub.basis)
+    cov = sub.basis @ covariance_z @ sub.basis.T * np.outer(scale, scale)
     std_full = np.sqrt(np.maximum(np.diag(cov), 0.0))
     identifiable = np.linalg.norm(sub.null, axis=0) < NEGLIGIBLE if sub.null.size else np.ones(full.size, bool)
     robot = ~full.is_registration

@@ -90,3 +90,13 @@ def _by_normal_equations(blocks: Blocks, n: int, m: int, negligible: float) -> R
     z0 = (V[:, ~small].T @ G[:n, n]) / root
     z = Q.T @ np.concatenate([z0, np.zeros(n - r)])
     return Reduced(R, z, max(float(G[n, n] - z0 @ z0), 0.0), m)
+
+
+def stacked(problem: Reduced, A: np.ndarray, y: np.ndarray) -> Reduced:
+    """``problem`` with the equations ``A x ~ y`` (rows, n) added below, reduced again to n x n."""
+    n = problem.R.shape[0]
+    factor = np.asarray(np.linalg.qr(np.vstack([np.column_stack([problem.R, problem.z]),
+                                                np.column_stack([A, y])]), mode="r"))
+    if factor.shape[0] < n + 1:
+        factor = np.vstack([factor, np.zeros((n + 1 - factor.shape[0], n + 1))])
+    return Reduced(factor[:n, :n], factor[:n, n], problem.rest + float(factor[n, n] ** 2), problem.m + len(y))

@@ -8,6 +8,7 @@ import numpy as np
 
 from .calibration import calibration_of
 from .identify import CalibrationResult, ErrorStats
+from .origin_changes import origin_changes
 
 
 def registration_dict(result: CalibrationResult) -> dict:
@@ -20,11 +21,31 @@ def registration_dict(result: CalibrationResult) -> dict:
 
 
 def _parameters(result: CalibrationResult) -> list[dict]:
-    """The robot's error parameters: name, value, std, unit, and whether identifiable on its own."""
+    """The robot's error parameters: name, value, std, tolerance (the prior's std), unit, and
+    whether identifiable on its own."""
     layout = result.layout
+    tolerance = result.options.tolerances.std(layout)
     return [{"name": name, "value": float(result.parameters.values[k]), "std": float(result.std[k]),
-             "unit": "m" if layout.is_length[k] else "rad", "identifiable": bool(result.identifiable[k])}
+             "tolerance": float(tolerance[k]), "unit": "m" if layout.is_length[k] else "rad",
+             "identifiable": bool(result.identifiable[k])}
             for k, name in enumerate(layout.names)]
+
+
+def prior_dict(result: CalibrationResult) -> dict:
+    """The prior: whether it was used, the tolerances, and the data's and the prior's shares of
+    the final cost (weighted squares)."""
+    shares = result.cost_shares
+    total = sum(shares.values()) or 1.0
+    return {"used": bool(result.options.prior and result.calibrated.rigid),
+            "tolerances": result.options.tolerances.as_dict(),
+            "cost": dict(shares), "prior_share": shares.get("prior", 0.0) / total}
+
+
+def breakdown_dict(before: dict, after: dict) -> dict:
+    """Per frame and per marker figures before and after, from two
+    :func:`~modcal_pin.diagnostics.breakdown` results."""
+    return {kind: {key: {"before": before[kind][key].as_dict(), "after": stats.as_dict()}
+                   for key, stats in after[kind].items()} for kind in after}
 
 
 def report_dict(result: CalibrationResult, validation: tuple[ErrorStats, ErrorStats] | None = None,
@@ -34,7 +55,9 @@ def report_dict(result: CalibrationResult, validation: tuple[ErrorStats, ErrorSt
     before: the nominal robot with the registration fitted alone), validation.before/after (when
     given), registration, outliers (0-based data rows), warnings, parameters (value, std, whether
     identifiable on its own), unidentifiable combinations, singular values, observability (O1-O5,
-    D of the robot's identified directions) and solver options;
+    D of the robot's identified directions), noise (estimated per group, or given), prior
+    (tolerances and the cost shares), misfit (the verdict on the fit) and solver options;
+    origin_changes (each calibrated joint's change with its std and tolerance, largest first);
     calibrated_origins ({URDF joint: xyz, quaternion (qx, qy, qz, qw), 4x4 matrix}: the calibrated
     ``<origin>`` of every joint the calibration edits, what :func:`modcal_pin.load_calibration`
     reads; absent for a first-order calibration, which has no rigid origins).
@@ -65,12 +88,16 @@ def report_dict(result: CalibrationResult, validation: tuple[ErrorStats, ErrorSt
         "unidentifiable": [c.text for c in result.unidentifiable],
         "singular_values": [float(s) for s in np.asarray(result.singular_values)],
         "observability": result.observability.as_dict(),
+        "noise": dict(result.noise),
+        "prior": prior_dict(result),
+        "misfit": result.misfit.as_dict(),
         "options": dataclasses.asdict(result.options),
         "units": "SI: lengths in m, angles in rad; parameters are twists (dx, dy, dz, rx, ry, rz) right-multiplied "
                  "on each joint origin, dq a joint offset; registration.base.matrix is T_device_base",
     }
     if result.calibrated.rigid:
         out["calibrated_origins"] = calibration_of(result).as_dict()
+        out["origin_changes"] = [c.as_dict() for c in origin_changes(result)]
     if validation is not None:
         out["validation"] = {"before": validation[0].as_dict(), "after": validation[1].as_dict()}
     if extra:

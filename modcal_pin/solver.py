@@ -4,7 +4,8 @@ A :class:`Solver` holds what does not change between iterations (the error geome
 linearizer of the data, the weighted objective); :meth:`Solver.run` iterates from a state with a
 chosen subset of the parameters free: each iteration linearises at the current point, takes the
 identifiable subspace there (registration first, :mod:`modcal_pin.subspace`), and composes the
-least-squares step in it onto the block transforms.
+least-squares step in it onto the block transforms. With a prior (:mod:`modcal_pin.priors`) the
+step solves the data's rows and the prior's rows together, and the cost is their sum.
 """
 
 from __future__ import annotations
@@ -19,9 +20,11 @@ from .exceptions import InvalidValueError
 from .kinematics import row_blocks
 from .model import KinematicModel
 from .objective import Objective, Reduced, residual_weights
+from .priors import Prior
+from .reduction import stacked
 from .registration import Registration
 from .residuals import Linearization, Linearizer
-from .spatial import error_transform
+from .spatial import error_transform, relative
 from .subspace import Subspace, registration_first
 
 log = logging.getLogger(__name__)
@@ -50,11 +53,36 @@ class Solver:
         self.linearizer = Linearizer(self.geometry, data, measure, options.frame, options.jacobian)
         self.first_order = options.update == "first_order"
         self.scale = np.where(layout.is_length, options.length_unit_m, 1.0)
-        weights = residual_weights(data.position_sigma, len(data), self.linearizer.k, options.noise_m,
-                                   options.noise_rad)
+        weights = residual_weights(data.position_sigma, len(data), self.linearizer.k, *options.weighting_noise)
         self.objective = Objective(weights, options.loss, options.loss_scale, self.scale)
         self.base_block = next((k for k, b in enumerate(layout.blocks) if b.kind == "base"), None)
         self.marker_blocks = {b.name: k for k, b in enumerate(layout.blocks) if b.kind == "marker"}
+        self.prior = Prior(layout, options.tolerances.std(layout), self.scale) \
+            if options.prior and not self.first_order else None
+
+    def values(self, state: State) -> np.ndarray:
+        """The parameter values at ``state`` (layout order, SI)."""
+        return self.geometry.parameters(state.T, state.off).values
+
+    def prior_cost(self, state: State) -> float:
+        """The prior's share of the cost at ``state`` (0 without a prior)."""
+        return 0.0 if self.prior is None else self.prior.cost(self.values(state))
+
+    def cost(self, state: State) -> float:
+        """The cost at ``state``: the data's (robust) weighted squares plus the prior's."""
+        return self.objective.cost(state.lin.residuals) + self.prior_cost(state)
+
+    def prior_equations(self, state: State) -> tuple[np.ndarray, np.ndarray]:
+        """The prior's rows ``A dz ~ y`` at ``state`` (needs a prior)."""
+        if self.prior is None:
+            raise InvalidValueError("internal: prior equations asked of a solver without a prior")
+        relative_transforms = np.array([relative(T0, T) for T0, T in zip(self.geometry.nominal_transforms, state.T)])
+        return self.prior.equations(self.values(state), relative_transforms.reshape(-1, 4, 4))
+
+    def with_prior(self, problem: Reduced, state: State) -> Reduced:
+        """The data's reduced problem with the prior's rows at ``state`` stacked below (itself
+        without a prior)."""
+        return problem if self.prior is None else stacked(problem, *self.prior_equations(state))
 
     def registration(self, T: np.ndarray) -> Registration:
         keys = self.linearizer.keys
@@ -105,18 +133,19 @@ class Solver:
         """Iterate from ``state`` with the ``free`` parameters; returns the final state and a summary."""
         options = self.options
         self.objective.set_scale_from(state.lin.residuals)
-        state.cost = self.objective.cost(state.lin.residuals)
+        state.cost = self.cost(state)
         costs, steps = [state.cost], []
         damping, iterations, sub = 1e-3, 0, None
         converged, reason = False, "reached the iteration limit"
         for iterations in range(1, options.max_iterations + 1):
             self.objective.set_scale_from(state.lin.residuals)
-            state.cost = self.objective.cost(state.lin.residuals)
+            state.cost = self.cost(state)
             problem = self.reduced(state)
             if not problem.finite():
                 raise InvalidValueError("residuals or Jacobian are not finite; check the data")
             if sub is None or options.subspace == "current":
                 sub = self.subspace(problem, free)
+            problem = self.with_prior(problem, state)
             trial, step, damping = self._step(state, problem, sub.basis, damping)
             steps.append(step)
             if trial is None:
@@ -171,7 +200,7 @@ class Solver:
             dz = V @ z
             norm = float(np.linalg.norm(dz))
             candidate = self.state(*_compose(state.T, state.off, dz * self.scale, self.layout, self.first_order))
-            candidate.cost = self.objective.cost(candidate.lin.residuals)
+            candidate.cost = self.cost(candidate)
             if np.isfinite(candidate.cost) and (candidate.cost <= state.cost * (1 + 1e-9) + 1e-300 or self.first_order):
                 return candidate, norm, max(damping / 10, 1e-12)
             damping *= 10

@@ -12,13 +12,15 @@ ORDER = ["exceptions", "spatial", "kinematics", "testing", "files", "yaml_files"
          "assembly.urdf_writer", "assembly.catalog", "assembly.aim", "assembly.aim_files", "assembly.compiler",
          "structure", "model", "urdf_checks", "loading", "error_model", "measurements", "measurement_files",
          "column_maps", "consistency", "configuration_files", "registration", "residuals", "simulate", "reduction",
-         "objective",
-         "subspace", "observability", "diagnostics", "solver", "identify", "design", "candidates", "pose_selection",
+         "objective", "priors",
+         "subspace", "observability", "diagnostics", "misfit", "solver", "variance_components", "posterior",
+         "redundancy", "identify", "design", "candidates", "pose_selection",
          "planning", "kit.kit_file", "kit.chain", "kit.fit", "kit.compile", "kit.simulate",
-         "export", "overlay", "calibration", "report",
+         "export", "overlay", "calibration", "origin_changes", "cross_validation", "report",
          "view.geometry", "view.framing", "view.options", "view.scene", "view.processes", "view.chromium", "view.html",
          "view.server", "view.png",
-         "cli.demo", "cli.parser", "cli.inputs", "cli.frames", "cli.planning", "cli.kits", "cli.commands"]
+         "cli.wording", "cli.fit_options", "cli.demo", "cli.parser", "cli.inputs", "cli.frames", "cli.planning",
+         "cli.kits", "cli.calibrate", "cli.cross_validate", "cli.commands"]
 
 
 def modules() -> dict[str, Path]:

@@ -71,7 +71,7 @@ def test_position_only_and_several_frames(tmp_path, capsys):
     assert code == 0
     assert read_csv(tmp_path / "d.csv").frames[:2] == ("tool0", "marker")
     code, out, _ = run(capsys, "calibrate", urdf, tmp_path / "d.csv", "--tool", "tool0", "--tool", "marker",
-                       "--known-base", "--known-marker", "--report", tmp_path / "r.json")
+                       "--known-base", "--known-marker", "--no-prior", "--report", tmp_path / "r.json")
     report = json.loads((tmp_path / "r.json").read_text())
     assert code == 0 and report["measure"] == "position" and report["calibration"]["after"]["rms_position_m"] < 1e-9
 
@@ -175,7 +175,7 @@ def test_aim2urdf_and_an_aim_file_as_robot(tmp_path, capsys):
                      "-o", tmp_path / "d.csv")
     assert code == 0 and set(read_csv(tmp_path / "d.csv").frames) == set(leaves.split(","))
     code, out, _ = run(capsys, "calibrate", tmp_path / "f5.urdf", tmp_path / "d.csv", "--tool", leaves,
-                       "--report", tmp_path / "r.json", "-o", tmp_path / "c.urdf")
+                       "--no-prior", "--report", tmp_path / "r.json", "-o", tmp_path / "c.urdf")
     report = json.loads((tmp_path / "r.json").read_text())
     assert code == 0 and report["calibration"]["after"]["rms_position_m"] < 1e-9
     code, _, err = run(capsys, "aim2urdf", tmp_path / "missing.yaml", "-o", tmp_path / "x.urdf")

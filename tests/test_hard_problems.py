@@ -75,7 +75,8 @@ def test_huge_initial_errors_converge_to_the_truth(tmp_path, capsys):
     truth, _ = perturbed(model, seed=12, error_m=0.05, error_rad=0.1, offset_rad=0.1)
     rng = np.random.default_rng(2)
     values = random_configurations(model, 80, rng)
-    report, err, _ = calibrate(capsys, tmp_path, measured(truth, values), "--model", "7")
+    report, err, _ = calibrate(capsys, tmp_path, measured(truth, values), "--model", "7",
+                               "--tolerance-mm", "50", "--tolerance-mrad", "100")   # tolerances that allow them
     assert report["calibration"]["before"]["rms_position_m"] > 0.05
     assert report["converged"] and report["n_identifiable"] == 30
     assert "did not converge" not in err and "the data identify" not in err
@@ -103,7 +104,8 @@ def test_an_iteration_cut_short_says_so(tmp_path, capsys):
     model = load_model("ur10", ["tool0"])
     truth, _ = perturbed(model, seed=13, error_m=0.05, error_rad=0.1)
     values = random_configurations(model, 60, np.random.default_rng(4))
-    report, err, _ = calibrate(capsys, tmp_path, measured(truth, values), "--max-iterations", "1")
+    report, err, _ = calibrate(capsys, tmp_path, measured(truth, values), "--max-iterations", "1",
+                               "--tolerance-mm", "50", "--tolerance-mrad", "100")
     assert report["converged"] is False and report["stop_reason"] == "reached the iteration limit"
     assert report["iterations"] == 1 and report["unidentifiable"]
     assert any("did not converge" in w for w in report["warnings"])

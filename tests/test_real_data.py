@@ -45,10 +45,12 @@ def test_tiago_with_four_markers(lines):
 
 
 def test_recalibrating_tiago_changes_nothing():
+    """Without a prior the fit is a fixed point of the data alone (a prior centred on each nominal
+    would pull the second fit towards the first's result, by design)."""
     model = load_model(str(real_data.DATA / "tiago" / "tiago_48_schunk.urdf"), ["wrist_ft_tool_link"])
     fit = read_csv(real_data.TIAGO_FIT, prismatic_joints=["torso_lift_joint"], markers=["1"])
     held_out = read_csv(real_data.TIAGO_VALIDATE, prismatic_joints=["torso_lift_joint"], markers=["1"])
-    options = IdentifyOptions(noise_m=1e-3)
+    options = IdentifyOptions(noise_m=1e-3, prior=False)
     first = identify(model, fit, error_layout(model, tool=False), options)
     calibrated = from_urdf_text(export_urdf(model, first.calibrated, first.layout), model.frames)
     again = identify(calibrated, fit, error_layout(calibrated, tool=False), options)

@@ -117,7 +117,7 @@ def test_several_markers_on_one_frame_each_get_an_offset():
     from modcal_pin.measurements import MeasurementSet
     data = MeasurementSet(model.joints, np.repeat(values, 3, axis=0), np.array(rows), None, (),
                           tuple(str(k + 1) for _ in values for k in range(3)))
-    result = identify(model, data, error_layout(model, tool=False), IdentifyOptions(noise_m=NOISE_M))
+    result = identify(model, data, error_layout(model, tool=False), IdentifyOptions(noise_m=NOISE_M, prior=False))
     assert result.registration.keys == ("tool0:1", "tool0:2", "tool0:3")
     assert result.after.rms_position_m < 1e-9
     # the markers are found in the calibrated tool frame (which may turn against the true one):

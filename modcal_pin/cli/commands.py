@@ -10,7 +10,6 @@ import contextlib
 import importlib
 import json
 import logging
-import re
 import signal
 import sys
 import time
@@ -22,26 +21,26 @@ import numpy as np
 from ..configuration_files import read_configurations
 from ..error_model import ErrorLayout, apply_errors
 from ..exceptions import ModcalError
-from ..export import calibrated_origins, calibration_hash, export_urdf
+from ..export import export_urdf
 from ..files import refuse_overwriting_inputs, write_all_atomic
 from ..identify import IdentifyOptions, evaluate, identify
 from ..loading import load_model
 from ..measurement_files import csv_text, read_csv
-from ..overlay import overlay_yaml
 from ..registration import Registration
-from ..report import report_dict
 from ..simulate import random_configurations, random_errors, simulate_measurements
 from ..spatial import rpy_to_matrix
 from ..view.html import write_html
 from ..view.options import ViewOptions
 from ..view.png import render_png
 from ..view.server import serve
+from .calibrate import run_calibrate
 from .demo import run_demo
 from .frames import run_frames
-from .inputs import AIM_SUFFIXES, check_flags, input_files, robot_layout
+from .inputs import check_flags, input_files, robot_layout
 from .inputs import load_robot as _load_robot
 from .inputs import read_data as _read_data
 from .parser import build_parser
+from .wording import in_flags, millimetres
 
 log = logging.getLogger("modcal_pin.cli")
 
@@ -61,21 +60,6 @@ def _configure_logging(verbose: bool) -> None:
     package.propagate = False
 
 
-class _Progress:
-    """Prints iteration progress on stderr once a run has taken longer than a couple of seconds."""
-
-    def __init__(self, what: str, after_s: float = 2.0):
-        self.what, self.after_s, self.started = what, after_s, time.perf_counter()
-
-    def __call__(self, iteration: int, cost: float, step: float) -> None:
-        if time.perf_counter() - self.started > self.after_s:
-            print(f"{self.what}: iteration {iteration}, cost {cost:.6g}, step {step:.3g}", file=sys.stderr, flush=True)
-
-
-def _millimetres(value: float) -> str:
-    return f"{value * 1e3:.4f} mm"
-
-
 def _device_frame(text: str | None) -> np.ndarray | None:
     """T_device_base from ``X,Y,Z,ROLL,PITCH,YAW`` (m, rad): where the device frame is in the root frame, inverted."""
     if text is None:
@@ -90,36 +74,6 @@ def _device_frame(text: str | None) -> np.ndarray | None:
     T_base_device[:3, :3] = rpy_to_matrix(np.array(values[3:]))
     T_base_device[:3, 3] = values[:3]
     return np.linalg.inv(T_base_device)
-
-
-def _millimetre_triple(xyz) -> str:
-    return "(" + ", ".join(f"{v * 1e3:.3f}" for v in xyz) + ") mm"
-
-
-def _print_registration(result) -> None:
-    parts = []
-    if not result.known_base:
-        base = result.registration.base
-        angle = float(np.arccos(np.clip((np.trace(base[:3, :3]) - 1) / 2, -1, 1)))
-        parts.append(f"device frame {np.linalg.norm(base[:3, 3]):.4f} m / {angle:.4f} rad from the robot's root")
-    if not result.known_marker:
-        parts += [f"marker {key} at {_millimetre_triple(M[:3, 3])}"
-                  for key, M in zip(result.registration.keys, result.registration.markers)]
-    if parts:
-        print("registration (kept out of the URDF): " + "; ".join(parts))
-
-
-def _warn_about(result) -> None:
-    for warning in result.warnings:
-        log.warning("%s", in_flags(warning))
-    if result.outliers:
-        several = len(result.point_keys) > 1
-        rows = ", ".join(f"{o.row} ({o.point})" if several else str(o.row) for o in result.outliers[:10]) \
-            + (", ..." if len(result.outliers) > 10 else "")
-        advice = ("try --loss huber or --loss cauchy, or drop them" if result.options.loss == "linear"
-                  else f"the {result.options.loss} loss down-weights them")
-        log.warning("%d data row(s) look like outliers (0-based: %s; residuals in the report's 'outliers'); %s",
-                    len(result.outliers), rows, advice)
 
 
 def run_simulate(args) -> int:
@@ -157,63 +111,8 @@ def run_simulate(args) -> int:
     stats = evaluate(model, data if device is None else data.transformed(np.linalg.inv(device)), measure)
     where = "the robot's root frame" if device is None else "the device frame given"
     print(f"simulated {len(data)} {measure} measurements of {', '.join(model.frames)} on {model.name} "
-          f"({size} error parameters) in {where}; nominal model RMS error {_millimetres(stats.rms_position_m)}")
+          f"({size} error parameters) in {where}; nominal model RMS error {millimetres(stats.rms_position_m)}")
     print("wrote " + ", ".join(str(p) for p in [*outputs, args.truth_out] if p))
-    return 0
-
-
-CALIBRATE_INPUTS = ("robot", "data", "validate", "columns")
-
-
-def run_calibrate(args) -> int:
-    if args.in_place:
-        if args.output:
-            raise ModcalError("--in-place writes over ROBOT; it cannot be combined with -o")
-        if not Path(args.robot).is_file() or str(args.robot).lower().endswith(AIM_SUFFIXES):
-            raise ModcalError(f"--in-place needs ROBOT to be a URDF file; {args.robot!r} is not one")
-        refuse_overwriting_inputs([args.report, args.overlay], input_files(args, *CALIBRATE_INPUTS))
-        args.output = args.robot
-    else:
-        refuse_overwriting_inputs([args.output, args.report, args.overlay], input_files(args, *CALIBRATE_INPUTS))
-    model = _load_robot(args)
-    data = _read_data(args, args.data, model)
-    held_out = _read_data(args, args.validate, model) if args.validate else None
-    measure = args.measure or data.measure
-    layout = robot_layout(args, model, offsets=args.model == "7", tool_block=args.known_marker)
-    options = IdentifyOptions(noise_m=args.noise_mm * 1e-3, noise_rad=args.noise_mrad * 1e-3,
-                              max_iterations=args.max_iterations, loss=args.loss, damping=args.damping,
-                              max_std=args.max_std)
-    log.info("identifying %d parameters from %d measurements", layout.size, len(data))
-    result = identify(model, data, layout, options, measure=measure, progress=_Progress("identification"),
-                      known_base=args.known_base, known_marker=args.known_marker)
-    validation = None
-    if held_out is not None:
-        validation = (evaluate(model, held_out, measure, result.registration_before),
-                      evaluate(result.calibrated, held_out, measure, result.registration))
-    device = None if args.in_device_frame is None else result.registration.base
-    urdf_text = export_urdf(model, result.calibrated, layout, device, args.in_device_frame or "device") \
-        if args.output else None
-    registration = {"base": result.registration.base,
-                    "markers": dict(zip(result.registration.keys, result.registration.markers))}
-    overlay = overlay_yaml(model, result.calibrated, layout, registration) if args.overlay else None
-    digest = calibration_hash(calibrated_origins(model, result.calibrated, layout)) if model.source_urdf else None
-    report = report_dict(result, validation, {"calibration_hash": digest})
-    write_all_atomic([(path, text) for path, text in ((args.output, urdf_text), (args.overlay, overlay),
-                                                      (args.report, json.dumps(report, indent=2) + "\n"))
-                      if path and text is not None])
-    print(f"{model.name}: {result.n_identifiable} of {result.full_layout.size} parameters identifiable "
-          f"({result.full_layout.is_registration.sum()} of them registration), {result.iterations} iterations, "
-          f"{'converged' if result.converged else 'NOT converged'} ({result.stop_reason}), {result.time_s:.3f} s")
-    _print_registration(result)
-    print(f"calibration RMS position error {_millimetres(result.before.rms_position_m)} -> "
-          f"{_millimetres(result.after.rms_position_m)} (nominal robot, registered -> calibrated)")
-    if validation is not None:
-        print(f"validation RMS position error {_millimetres(validation[0].rms_position_m)} -> "
-              f"{_millimetres(validation[1].rms_position_m)}")
-    _warn_about(result)
-    written = [p for p in (args.output, args.overlay, args.report) if p]
-    if written:
-        print("wrote " + ", ".join(written))
     return 0
 
 
@@ -240,8 +139,8 @@ def run_evaluate(args) -> int:
     if args.json:
         print(json.dumps(stats.as_dict()))
         return 0
-    line = (f"{model.name} on {len(data)} measurements: RMS position error {_millimetres(stats.rms_position_m)}, "
-            f"max {_millimetres(stats.max_position_m)}")
+    line = (f"{model.name} on {len(data)} measurements: RMS position error {millimetres(stats.rms_position_m)}, "
+            f"max {millimetres(stats.max_position_m)}")
     if stats.rms_orientation_rad is not None:
         line += f"; RMS orientation error {stats.rms_orientation_rad * 1e3:.4f} mrad"
     print(line)
@@ -323,10 +222,10 @@ def run_demo_command(args) -> int:
     print(f"paper SCARA (Chen & Yang 1997, Example 2): {result.n_identifiable} of {result.n_parameters} parameters "
           f"identifiable, {result.iterations} iterations, {'converged' if result.converged else 'NOT converged'}, "
           f"identification {result.time_s:.3f} s")
-    print(f"RMS position error on {cal_before.n} calibration poses: {_millimetres(cal_before.rms_position_m)} -> "
-          f"{_millimetres(cal_after.rms_position_m)}")
-    print(f"RMS position error on {val_before.n} held-out poses:    {_millimetres(val_before.rms_position_m)} -> "
-          f"{_millimetres(val_after.rms_position_m)} (noise floor {_millimetres(result.noise_floor.rms_position_m)})")
+    print(f"RMS position error on {cal_before.n} calibration poses: {millimetres(cal_before.rms_position_m)} -> "
+          f"{millimetres(cal_after.rms_position_m)}")
+    print(f"RMS position error on {val_before.n} held-out poses:    {millimetres(val_before.rms_position_m)} -> "
+          f"{millimetres(val_after.rms_position_m)} (noise floor {millimetres(result.noise_floor.rms_position_m)})")
     if result.view is not None:
         print(f"view: ghost exaggerated x{result.view.exaggeration:g}, residuals x{result.view.magnification:g}")
     print(f"wrote {len(result.files)} files to {args.out} in {time.perf_counter() - started:.1f} s: "
@@ -342,21 +241,11 @@ def _later(module: str, name: str):
 
 
 COMMANDS = {"aim2urdf": _later("kits", "run_aim2urdf"), "simulate": run_simulate, "calibrate": run_calibrate,
+            "cross-validate": _later("cross_validate", "run_cross_validate"),
             "evaluate": run_evaluate, "view": run_view, "demo": run_demo_command, "frames": run_frames,
             "select-poses": _later("planning", "run_select_poses"),
             "score-poses": _later("planning", "run_score_poses"),
             "calibrate-kit": _later("kits", "run_calibrate_kit"), "simulate-kit": _later("kits", "run_simulate_kit")}
-
-
-# library messages name parameters; on the command line they are these flags
-FLAGS = {"length_unit": "--units", "angle_unit": "--angle-units", "measure": "--measure", "damping": "--damping",
-         "loss": "--loss"}
-_PARAMETER = re.compile(r'\b(' + "|".join(FLAGS) + r')="([^"]*)"')
-
-
-def in_flags(message: str) -> str:
-    """A library message with its parameter settings (``length_unit="mm"``) as command-line flags."""
-    return _PARAMETER.sub(lambda m: f"{FLAGS[m.group(1)]} {m.group(2)}", message)
 
 
 def main(argv=None) -> int:

@@ -22,10 +22,12 @@ LIMITS = {
     "poses": (1, True, "configurations"), "validation_poses": (0, True, "configurations"),
     "error_mm": (0.0, True, "mm"), "error_mrad": (0.0, True, "mrad"), "offset_mrad": (0.0, True, "mrad"),
     "noise_mm": (0.0, True, "mm"), "noise_mrad": (0.0, True, "mrad"),
+    "tolerance_mm": (0.0, False, "mm"), "tolerance_mrad": (0.0, False, "mrad"),
     "max_iterations": (1, True, "iterations"), "max_std": (0.0, True, "m or rad; 0: no limit"),
     "magnification": (0.0, False, "times"), "exaggeration": (0.0, False, "times"),
     "width": (1, True, "pixels"), "height": (1, True, "pixels"), "serve_for": (0.0, True, "s"),
     "choose": (1, True, "configurations"), "candidates": (1, True, "configurations"),
+    "folds": (2, True, "folds"), "repeats": (1, True, "repeats"),
 }
 # where a command needs more: calibrate (and the planning of one) divides the residuals by the noise
 STRICT = {command: {"noise_mm": "calibrate divides the residuals by it",

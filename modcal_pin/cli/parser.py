@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from .fit_options import add_fit_arguments
+
 EPILOG_SIMULATE = """examples:
   modcal simulate ur10 --tool tool0 --poses 100 --seed 1 --truth-out truth.urdf -o data.csv
   modcal simulate robot.urdf --tool tcp --poses 50 --measure position --noise-mm 0.1 \\
@@ -142,6 +144,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_aim2urdf_command(commands)
     _add_simulate_command(commands)
     _add_calibrate_command(commands)
+    _add_cross_validate_command(commands)
     _add_view_command(commands)
     _add_demo_command(commands)
     _add_evaluate_command(commands)
@@ -193,21 +196,11 @@ def _add_calibrate_command(commands) -> None:
                               epilog=EPILOG_CALIBRATE, formatter_class=argparse.RawDescriptionHelpFormatter)
     _add_robot_arguments(cal)
     cal.add_argument("data", metavar="DATA.csv", help="measurements (CSV, see README)")
-    cal.add_argument("--model", choices=("6", "7"), default="6",
-                     help="6: a twist per joint placement; 7: plus a joint offset (default 6)")
     _add_error_model_arguments(cal)
     _add_registration_arguments(cal)
-    _add_noise_arguments(cal, "weights the residuals")
+    add_fit_arguments(cal)
     _add_data_unit_arguments(cal)
     cal.add_argument("--validate", metavar="VALID.csv", help="held-out measurements to score the result on")
-    cal.add_argument("--max-iterations", type=int, default=50, metavar="N", help="iteration limit (default 50)")
-    cal.add_argument("--max-std", type=float, default=0.05, metavar="S",
-                     help="leave at nominal the directions the data determine no better than S (m or rad, at the "
-                          "residuals' own noise; default 0.05; 0 keeps every numerically identifiable one)")
-    cal.add_argument("--loss", choices=("linear", "huber", "soft_l1", "cauchy"), default="linear",
-                     help="robust loss against outliers (default linear least squares)")
-    cal.add_argument("--damping", choices=("none", "lm"), default="none",
-                     help="Levenberg-Marquardt damping of the steps (default none)")
     cal.add_argument("-o", "--output", metavar="URDF", help="calibrated URDF to write")
     cal.add_argument("--in-device-frame", metavar="LINK", nargs="?", const="device", default=None,
                      help="write the URDF with a new root link (default name 'device') that places the robot "
@@ -216,6 +209,30 @@ def _add_calibrate_command(commands) -> None:
                      help="write the calibrated URDF over ROBOT itself (atomically); inputs are kept otherwise")
     cal.add_argument("--report", metavar="JSON", help="report to write (JSON)")
     cal.add_argument("--overlay", metavar="YAML", help="per-joint origin changes to write (YAML, UR style)")
+
+
+EPILOG_CROSS_VALIDATE = """examples:
+  modcal cross-validate robot.urdf tracker.csv --tool tool0 --measure position --folds 5 --repeats 2
+  modcal cross-validate ur10 data.csv --tool tool0 --known-base --known-marker --folds 10 --report cv.json
+
+Every fit takes the options given, as calibrate would; each held-out fold is scored through its
+own fit's registration, so it never enters that fit.
+"""
+
+
+def _add_cross_validate_command(commands) -> None:
+    cv = commands.add_parser("cross-validate", help="held-out accuracy over K folds x R repeats of the data",
+                             epilog=EPILOG_CROSS_VALIDATE, formatter_class=argparse.RawDescriptionHelpFormatter)
+    _add_robot_arguments(cv)
+    cv.add_argument("data", metavar="DATA.csv", help="measurements (CSV, see README)")
+    _add_error_model_arguments(cv)
+    _add_registration_arguments(cv)
+    add_fit_arguments(cv)
+    _add_data_unit_arguments(cv)
+    cv.add_argument("--folds", type=int, default=5, metavar="K", help="folds of each shuffle (default 5)")
+    cv.add_argument("--repeats", type=int, default=1, metavar="R", help="shuffles of the data (default 1)")
+    cv.add_argument("--seed", type=_seed, default=0, metavar="S", help="random seed of the shuffles (default 0)")
+    cv.add_argument("--report", metavar="JSON", help="every fit's figures and the summary (JSON)")
 
 
 def _add_view_command(commands) -> None:

@@ -1,0 +1,137 @@
+"""``modcal calibrate``: identify a robot's errors from measurements and write what was found."""
+
+from __future__ import annotations
+
+import json
+import logging
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..diagnostics import breakdown
+from ..exceptions import ModcalError
+from ..export import calibrated_origins, calibration_hash, export_urdf
+from ..files import refuse_overwriting_inputs, write_all_atomic
+from ..identify import evaluate, identify
+from ..origin_changes import implausible_warning, origin_changes
+from ..overlay import overlay_yaml
+from ..report import breakdown_dict, report_dict
+from .fit_options import identify_options, noise_line, print_breakdown, refuse_misfit
+from .inputs import AIM_SUFFIXES, input_files, robot_layout
+from .inputs import load_robot as _load_robot
+from .inputs import read_data as _read_data
+from .wording import in_flags, millimetres
+
+log = logging.getLogger("modcal_pin.cli")
+
+
+class _Progress:
+    """Prints iteration progress on stderr once a run has taken longer than a couple of seconds."""
+
+    def __init__(self, what: str, after_s: float = 2.0):
+        self.what, self.after_s, self.started = what, after_s, time.perf_counter()
+
+    def __call__(self, iteration: int, cost: float, step: float) -> None:
+        if time.perf_counter() - self.started > self.after_s:
+            print(f"{self.what}: iteration {iteration}, cost {cost:.6g}, step {step:.3g}", file=sys.stderr, flush=True)
+
+
+def _millimetre_triple(xyz) -> str:
+    return "(" + ", ".join(f"{v * 1e3:.3f}" for v in xyz) + ") mm"
+
+
+def _print_registration(result) -> None:
+    parts = []
+    if not result.known_base:
+        base = result.registration.base
+        angle = float(np.arccos(np.clip((np.trace(base[:3, :3]) - 1) / 2, -1, 1)))
+        parts.append(f"device frame {np.linalg.norm(base[:3, 3]):.4f} m / {angle:.4f} rad from the robot's root")
+    if not result.known_marker:
+        parts += [f"marker {key} at {_millimetre_triple(M[:3, 3])}"
+                  for key, M in zip(result.registration.keys, result.registration.markers)]
+    if parts:
+        print("registration (kept out of the URDF): " + "; ".join(parts))
+
+
+def _warn_about(result) -> None:
+    for warning in result.warnings:
+        log.warning("%s", in_flags(warning))
+    if result.outliers:
+        several = len(result.point_keys) > 1
+        rows = ", ".join(f"{o.row} ({o.point})" if several else str(o.row) for o in result.outliers[:10]) \
+            + (", ..." if len(result.outliers) > 10 else "")
+        advice = ("try --loss huber or --loss cauchy, or drop them" if result.options.loss == "linear"
+                  else f"the {result.options.loss} loss down-weights them")
+        log.warning("%d data row(s) look like outliers (0-based: %s; residuals in the report's 'outliers'); %s",
+                    len(result.outliers), rows, advice)
+
+
+CALIBRATE_INPUTS = ("robot", "data", "validate", "columns")
+
+
+def run_calibrate(args) -> int:
+    if args.in_place:
+        if args.output:
+            raise ModcalError("--in-place writes over ROBOT; it cannot be combined with -o")
+        if not Path(args.robot).is_file() or str(args.robot).lower().endswith(AIM_SUFFIXES):
+            raise ModcalError(f"--in-place needs ROBOT to be a URDF file; {args.robot!r} is not one")
+        refuse_overwriting_inputs([args.report, args.overlay], input_files(args, *CALIBRATE_INPUTS))
+        args.output = args.robot
+    else:
+        refuse_overwriting_inputs([args.output, args.report, args.overlay], input_files(args, *CALIBRATE_INPUTS))
+    model = _load_robot(args)
+    data = _read_data(args, args.data, model)
+    held_out = _read_data(args, args.validate, model) if args.validate else None
+    measure = args.measure or data.measure
+    layout = robot_layout(args, model, offsets=args.model == "7", tool_block=args.known_marker)
+    options = identify_options(args)
+    log.info("identifying %d parameters from %d measurements", layout.size, len(data))
+    result = identify(model, data, layout, options, measure=measure, progress=_Progress("identification"),
+                      known_base=args.known_base, known_marker=args.known_marker)
+    refuse_misfit(result, args.accept_misfit)
+    validation, breakdowns = None, {"calibration": _breakdowns(model, result, data, measure)}
+    if held_out is not None:
+        validation = (evaluate(model, held_out, measure, result.registration_before),
+                      evaluate(result.calibrated, held_out, measure, result.registration))
+        breakdowns["validation"] = _breakdowns(model, result, held_out, measure)
+    device = None if args.in_device_frame is None else result.registration.base
+    urdf_text = export_urdf(model, result.calibrated, layout, device, args.in_device_frame or "device") \
+        if args.output else None
+    registration = {"base": result.registration.base,
+                    "markers": dict(zip(result.registration.keys, result.registration.markers))}
+    overlay = overlay_yaml(model, result.calibrated, layout, registration) if args.overlay else None
+    digest = calibration_hash(calibrated_origins(model, result.calibrated, layout)) if model.source_urdf else None
+    report = report_dict(result, validation, {"calibration_hash": digest})
+    for section, parts in breakdowns.items():
+        report[section].update(parts)
+    write_all_atomic([(path, text) for path, text in ((args.output, urdf_text), (args.overlay, overlay),
+                                                      (args.report, json.dumps(report, indent=2) + "\n"))
+                      if path and text is not None])
+    print(f"{model.name}: {result.n_identifiable} of {result.full_layout.size} parameters identifiable "
+          f"({result.full_layout.is_registration.sum()} of them registration), {result.iterations} iterations, "
+          f"{'converged' if result.converged else 'NOT converged'} ({result.stop_reason}), {result.time_s:.3f} s")
+    _print_registration(result)
+    if noise_line(result):
+        print(noise_line(result))
+    print(f"calibration RMS position error {millimetres(result.before.rms_position_m)} -> "
+          f"{millimetres(result.after.rms_position_m)} (nominal robot, registered -> calibrated)")
+    if validation is not None:
+        print(f"validation RMS position error {millimetres(validation[0].rms_position_m)} -> "
+              f"{millimetres(validation[1].rms_position_m)}")
+    for section, parts in breakdowns.items():
+        print_breakdown(section, parts)
+    _warn_about(result)
+    if result.calibrated.rigid and implausible_warning(origin_changes(result)):
+        log.warning("%s", implausible_warning(origin_changes(result)))
+    written = [p for p in (args.output, args.overlay, args.report) if p]
+    if written:
+        print("wrote " + ", ".join(written))
+    return 0
+
+
+def _breakdowns(model, result, data, measure) -> dict:
+    """Per frame and per marker figures of ``data`` before (nominal, registered) and after."""
+    return breakdown_dict(breakdown(model, data, measure, result.registration_before),
+                          breakdown(result.calibrated, data, measure, result.registration))

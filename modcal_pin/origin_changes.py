@@ -1,0 +1,91 @@
+"""How far each calibrated joint origin moved from the nominal, how sure that is, and whether it is plausible.
+
+A joint's change is ``delta = log6(origin_nominal^-1 origin_calibrated)`` in the joint's own frame
+(the twist of its error block plus its joint offset along the axis): its translation [m] and
+rotation angle [rad]. Their standard deviations come from the covariance of the block's parameters
+to first order (``delta ~ xi + s dq``), projected on the direction of the change. A change beyond
+its tolerance by more than :data:`PLAUSIBLE_STD` standard deviations is implausible: the data say
+with confidence that the joint is farther from its drawing than its tolerance allows.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .error_model import ErrorGeometry
+from .export import calibrated_origins
+from .identify import CalibrationResult
+from .spatial import log6, relative
+
+PLAUSIBLE_STD = 3.0
+
+
+@dataclass(frozen=True)
+class OriginChange:
+    """One joint origin's change: translation [m] and rotation [rad], their standard deviations,
+    the joint's tolerances (per component) and whether the change is beyond them."""
+
+    joint: str
+    translation_m: float
+    rotation_rad: float
+    translation_std_m: float
+    rotation_std_rad: float
+    tolerance_m: float
+    tolerance_rad: float
+
+    @property
+    def implausible(self) -> bool:
+        return bool(self.translation_m > self.tolerance_m + PLAUSIBLE_STD * self.translation_std_m
+                    or self.rotation_rad > self.tolerance_rad + PLAUSIBLE_STD * self.rotation_std_rad)
+
+    def as_dict(self) -> dict:
+        return {"joint": self.joint, "translation_m": self.translation_m, "rotation_rad": self.rotation_rad,
+                "translation_std_m": self.translation_std_m, "rotation_std_rad": self.rotation_std_rad,
+                "tolerance_m": self.tolerance_m, "tolerance_rad": self.tolerance_rad,
+                "beyond_tolerance": self.implausible}
+
+
+def _norm_std(vector: np.ndarray, covariance: np.ndarray) -> float:
+    """Standard deviation of ``|vector|`` to first order (along the vector; its spread when zero)."""
+    norm = float(np.linalg.norm(vector))
+    if norm == 0.0:
+        return float(np.sqrt(max(np.trace(covariance), 0.0)))
+    u = vector / norm
+    return float(np.sqrt(max(u @ covariance @ u, 0.0)))
+
+
+def origin_changes(result: CalibrationResult) -> tuple[OriginChange, ...]:
+    """Every calibrated joint origin's change, the largest translation first (rigid calibrations)."""
+    model, layout = result.nominal, result.layout
+    geometry = ErrorGeometry(model, layout)
+    old = calibrated_origins(model, model, layout)
+    new = calibrated_origins(model, result.calibrated, layout)
+    full = result.full_layout
+    columns = {(b.kind, b.name): sl for b, sl in zip(full.blocks, full.slices)}
+    out = []
+    for k, block in enumerate(layout.blocks):
+        if block.name not in new:
+            continue
+        delta = log6(relative(old[block.name], new[block.name]))
+        sl = columns[(block.kind, block.name)]
+        J = np.eye(6, sl.stop - sl.start)
+        if block.offset:
+            J[:, 6] = geometry.block_twists[k]
+        C = J @ result.covariance[sl, sl] @ J.T
+        tol_m, tol_rad = result.options.tolerances.of_joint(block.name)
+        out.append(OriginChange(block.name, float(np.linalg.norm(delta[:3])), float(np.linalg.norm(delta[3:])),
+                                _norm_std(delta[:3], C[:3, :3]), _norm_std(delta[3:], C[3:, 3:]), tol_m, tol_rad))
+    return tuple(sorted(out, key=lambda c: -c.translation_m))
+
+
+def implausible_warning(changes: tuple[OriginChange, ...]) -> str | None:
+    """A warning naming the joints whose change is beyond their tolerance (None when there are none)."""
+    beyond = [c for c in changes if c.implausible]
+    if not beyond:
+        return None
+    named = ", ".join(f"{c.joint} ({c.translation_m * 1e3:.3g} +- {c.translation_std_m * 1e3:.2g} mm, "
+                      f"{c.rotation_rad * 1e3:.3g} +- {c.rotation_std_rad * 1e3:.2g} mrad)" for c in beyond[:5])
+    return (f"{len(beyond)} joint origin(s) moved beyond their tolerance by more than {PLAUSIBLE_STD:g} std: {named}; "
+            "check the tolerances, or the robot and the data (the report's 'origin_changes')")
