@@ -25,11 +25,12 @@ from .consistency import check_measurements
 from .error_model import ErrorLayout, ErrorParameters, apply_errors, error_layout
 from .exceptions import InvalidValueError, ModcalError, UnknownNameError
 from .export import export_urdf
-from .identify import CalibrationResult, IdentifyOptions, evaluate, identify, predicted_position_std
+from .identify import CalibrationResult, IdentifyOptions, evaluate, identify
 from .loading import load_model
 from .measurement_files import read_csv, write_csv
 from .measurements import MeasurementSet
 from .model import KinematicModel
+from .prediction import predicted_position_std
 from .registration import Registration
 from .simulate import random_configurations, random_errors, simulate_measurements
 

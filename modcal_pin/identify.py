@@ -35,8 +35,8 @@ from .diagnostics import (
     find_outliers,
     null_space_combinations,
 )
-from .error_model import ErrorGeometry, ErrorLayout, ErrorParameters, registration_blocks
-from .exceptions import InvalidValueError, ModcalError, counted
+from .error_model import ErrorLayout, ErrorParameters, registration_blocks
+from .exceptions import InvalidValueError, counted
 from .measurements import MeasurementSet
 from .misfit import Misfit, likely_causes, verdict
 from .model import KinematicModel
@@ -46,12 +46,11 @@ from .posterior import posterior
 from .priors import Tolerances
 from .redundancy import check_redundancy, structural_rank
 from .registration import Registration, initial_registration
-from .residuals import FRAMES, JACOBIANS, Linearization, Linearizer
+from .residuals import FRAMES, JACOBIANS
 from .solver import Solver, State
-from .variance_components import estimated_fit, group_noise, noise_groups
+from .variance_components import estimated_fit, group_noise, noise_groups, rescale_once
 
-__all__ = ["CalibrationResult", "Combination", "ErrorStats", "IdentifyOptions", "Outlier", "evaluate", "identify",
-           "predicted_position_std"]
+__all__ = ["CalibrationResult", "Combination", "ErrorStats", "IdentifyOptions", "Outlier", "evaluate", "identify"]
 
 DAMPINGS = ("none", "lm")
 SUBSPACES = ("current", "start")
@@ -260,8 +259,10 @@ def _identify(model, data, layout, full, options, measure, progress, started, wa
     groups = noise_groups(solver.linearizer.point_index, solver.linearizer.keys, solver.linearizer.k,
                           options.noise_m is None and data.position_sigma is None, options.noise_rad is None)
     rounds = 0
-    if groups and summary["converged"]:   # a fit stopped short is reported as it stopped
+    if groups and summary["converged"]:
         state, summary, rounds = estimated_fit(solver, state, summary, groups)
+    elif groups:   # a fit stopped short is reported where it stopped, with the noise its residuals show
+        rescale_once(solver, state, groups)
     noise = _noise(solver, groups, options, data, rounds)
     if not summary["converged"]:
         warnings.append(f"the identification did not converge ({summary['stop_reason']}, "
@@ -363,38 +364,6 @@ def _result(solver: Solver, state: State, summary: dict, model, data, layout, me
         point_index=_frozen(solver.linearizer.point_index),
         observability=indices(sub.robot_singular_values, len(np.unique(solver.linearizer.values, axis=0))),
         **summary)
-
-
-def predicted_position_std(result: CalibrationResult, values, frame: str | None = None, marker: str | None = None
-                           ) -> np.ndarray:
-    """Standard deviation (N, 3) [m] per device-frame axis of the calibrated prediction of a measured
-    point at chain-joint ``values`` (N, J), from the parameter covariance. ``frame`` defaults to the
-    only measured frame; ``marker`` names one of several markers on it."""
-    model = result.calibrated
-    values = model.check_values(values)
-    frame = frame or model.frames[0]
-    n = values.shape[0]
-    probe = MeasurementSet(model.joints, values, np.zeros((n, 3)), None, (frame,) * n if len(model.frames) > 1 else (),
-                           (marker,) * n if marker else ())
-    keys, _ = probe.point_keys(model.frames)
-    layout = ErrorLayout(tuple(b for b in result.full_layout.blocks if b.kind != "marker" or b.name in keys))
-    columns = np.concatenate([np.arange(sl.start, sl.stop) for b, sl in zip(result.full_layout.blocks,
-                              result.full_layout.slices) if b.kind != "marker" or b.name in keys]).astype(int)
-    offsets = np.array([o for b, o in zip(result.full_layout.blocks, result.block_offsets)
-                        if b.kind != "marker" or b.name in keys])
-    geometry = ErrorGeometry(result.nominal, layout)
-    registration = Registration(result.registration.base, keys, np.array([result.registration.marker(k) for k in keys]))
-    linearizer = Linearizer(geometry, probe, "position", jacobian=result.options.jacobian)
-    J = _jacobian(linearizer.evaluate(model, offsets, registration))
-    cov = result.covariance[np.ix_(columns, columns)]
-    variance = np.einsum("nij,jk,nik->ni", J, cov, J)
-    return np.sqrt(np.maximum(variance, 0.0))
-
-
-def _jacobian(lin: Linearization) -> np.ndarray:
-    if lin.jacobian is None:
-        raise ModcalError("internal: a linearisation without its Jacobian")
-    return lin.jacobian
 
 
 def _frozen(array: np.ndarray) -> np.ndarray:

@@ -100,14 +100,25 @@ def estimated_fit(solver, state, summary: dict, groups: tuple[NoiseGroup, ...]):
         if converged(factors):
             break
         rounds += 1
-        for group, factor in zip(groups, factors):
-            solver.objective.w[group.rows, group.components] /= np.sqrt(factor)
-            np.minimum(solver.objective.w[group.rows, group.components], 1.0 / NOISE_FLOOR,
-                       out=solver.objective.w[group.rows, group.components])
+        reweight(solver, groups, factors)
         state.problem = None
         state, summary = solver.run(state, free)
         iterations += summary["iterations"]
     return state, dict(summary, iterations=iterations), rounds
+
+
+def reweight(solver, groups: tuple[NoiseGroup, ...], factors: np.ndarray) -> None:
+    """Divide each group's weights by the square root of its variance factor (at most 1 / :data:`NOISE_FLOOR`)."""
+    for group, factor in zip(groups, factors):
+        weights = solver.objective.w[group.rows, group.components] / np.sqrt(factor)
+        solver.objective.w[group.rows, group.components] = np.minimum(weights, 1.0 / NOISE_FLOOR)
+
+
+def rescale_once(solver, state, groups: tuple[NoiseGroup, ...]) -> None:
+    """The groups' noise set from the residuals at ``state`` without a refit (a fit that stopped
+    short: its noise still tells how far off it is)."""
+    reweight(solver, groups, _factors(solver, state, groups, np.ones(solver.layout.size, bool)))
+    state.problem = None
 
 
 def _factors(solver, state, groups: tuple[NoiseGroup, ...], free: np.ndarray) -> np.ndarray:

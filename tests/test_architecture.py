@@ -14,7 +14,7 @@ ORDER = ["exceptions", "spatial", "kinematics", "testing", "files", "yaml_files"
          "column_maps", "consistency", "configuration_files", "registration", "residuals", "simulate", "reduction",
          "objective", "priors",
          "subspace", "observability", "diagnostics", "misfit", "solver", "variance_components", "posterior",
-         "redundancy", "identify", "design", "candidates", "pose_selection",
+         "redundancy", "identify", "prediction", "design", "candidates", "pose_selection",
          "planning", "kit.kit_file", "kit.chain", "kit.fit", "kit.compile", "kit.simulate",
          "export", "overlay", "calibration", "origin_changes", "cross_validation", "report",
          "view.geometry", "view.framing", "view.options", "view.scene", "view.processes", "view.chromium", "view.html",
