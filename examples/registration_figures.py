@@ -13,8 +13,8 @@ from modcal_pin import IdentifyOptions, MeasurementSet, error_layout, evaluate, 
 from modcal_pin.error_model import apply_errors
 from modcal_pin.exceptions import ModcalError
 from modcal_pin.export import calibrated_origins
-from modcal_pin.identify import predicted_position_std
 from modcal_pin.loading import from_urdf_text
+from modcal_pin.prediction import predicted_position_std
 from modcal_pin.simulate import random_configurations, random_errors, simulate_measurements
 from modcal_pin.spatial import rotation_angle
 

@@ -47,7 +47,7 @@ from .priors import Tolerances
 from .redundancy import check_redundancy, structural_rank
 from .registration import Registration, initial_registration
 from .residuals import FRAMES, JACOBIANS
-from .solver import Solver, State
+from .solver import ITERATION_LIMIT, Solver, State
 from .variance_components import estimated_fit, group_noise, noise_groups, rescale_once
 
 __all__ = ["CalibrationResult", "Combination", "ErrorStats", "IdentifyOptions", "Outlier", "evaluate", "identify"]
@@ -259,9 +259,9 @@ def _identify(model, data, layout, full, options, measure, progress, started, wa
     groups = noise_groups(solver.linearizer.point_index, solver.linearizer.keys, solver.linearizer.k,
                           options.noise_m is None and data.position_sigma is None, options.noise_rad is None)
     rounds = 0
-    if groups and summary["converged"]:
+    if groups and summary["stop_reason"] != ITERATION_LIMIT:   # reweighted fits may go on where this one stopped
         state, summary, rounds = estimated_fit(solver, state, summary, groups)
-    elif groups:   # a fit stopped short is reported where it stopped, with the noise its residuals show
+    elif groups:   # a fit cut short is reported where it stopped, with the noise its residuals show
         rescale_once(solver, state, groups)
     noise = _noise(solver, groups, options, data, rounds)
     if not summary["converged"]:
@@ -309,6 +309,9 @@ def _misfit(solver: Solver, state: State, model: KinematicModel, data: Measureme
     if not found.gross:
         return found
     causes = likely_causes(model, data, result.measure, result.known_base)
+    if not result.converged:
+        causes.insert(0, f"the fit stopped before converging ({result.stop_reason}): a start too far off, or too "
+                         "few iterations (--max-iterations, --damping lm)")
     return replace(found, findings=found.findings + tuple(causes))
 
 

@@ -1,9 +1,9 @@
 """How far each calibrated joint origin moved from the nominal, how sure that is, and whether it is plausible.
 
-A joint's change is ``delta = log6(origin_nominal^-1 origin_calibrated)`` in the joint's own frame
-(the twist of its error block plus its joint offset along the axis): its translation [m] and
-rotation angle [rad]. Their standard deviations come from the covariance of the block's parameters
-to first order (``delta ~ xi + s dq``), projected on the direction of the change. A change beyond
+A joint's change is what the URDF's ``<origin>`` shows: the distance its ``xyz`` moved [m] and
+the angle its rotation turned [rad]. Their standard deviations come from the covariance of the
+block's parameters to first order (the change is the block's twist plus its joint offset along
+the axis, ``xi + s dq``), projected on the direction of the change. A change beyond
 its tolerance by more than :data:`PLAUSIBLE_STD` standard deviations is implausible: the data say
 with confidence that the joint is farther from its drawing than its tolerance allows.
 """
@@ -68,15 +68,17 @@ def origin_changes(result: CalibrationResult) -> tuple[OriginChange, ...]:
     for k, block in enumerate(layout.blocks):
         if block.name not in new:
             continue
-        delta = log6(relative(old[block.name], new[block.name]))
+        before, after = old[block.name], new[block.name]
+        moved = before[:3, :3].T @ (after[:3, 3] - before[:3, 3])   # the xyz change, in the joint's frame
+        turned = log6(relative(before, after))[3:]
         sl = columns[(block.kind, block.name)]
         J = np.eye(6, sl.stop - sl.start)
         if block.offset:
             J[:, 6] = geometry.block_twists[k]
         C = J @ result.covariance[sl, sl] @ J.T
         tol_m, tol_rad = result.options.tolerances.of_joint(block.name)
-        out.append(OriginChange(block.name, float(np.linalg.norm(delta[:3])), float(np.linalg.norm(delta[3:])),
-                                _norm_std(delta[:3], C[:3, :3]), _norm_std(delta[3:], C[3:, 3:]), tol_m, tol_rad))
+        out.append(OriginChange(block.name, float(np.linalg.norm(moved)), float(np.linalg.norm(turned)),
+                                _norm_std(moved, C[:3, :3]), _norm_std(turned, C[3:, 3:]), tol_m, tol_rad))
     return tuple(sorted(out, key=lambda c: -c.translation_m))
 
 

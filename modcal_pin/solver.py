@@ -24,11 +24,12 @@ from .priors import Prior
 from .reduction import stacked
 from .registration import Registration
 from .residuals import Linearization, Linearizer
-from .spatial import error_transform, relative
+from .spatial import error_transform, rigid_inverse
 from .subspace import Subspace, registration_first
 
 log = logging.getLogger(__name__)
 STATIONARY_RTOL = 1e-2   # a stop where a linearised step would still remove more of the cost is no convergence
+ITERATION_LIMIT = "reached the iteration limit"
 
 
 @dataclass
@@ -76,7 +77,7 @@ class Solver:
         """The prior's rows ``A dz ~ y`` at ``state`` (needs a prior)."""
         if self.prior is None:
             raise InvalidValueError("internal: prior equations asked of a solver without a prior")
-        relative_transforms = np.array([relative(T0, T) for T0, T in zip(self.geometry.nominal_transforms, state.T)])
+        relative_transforms = rigid_inverse(self.geometry.nominal_transforms) @ state.T   # T0^-1 T per block
         return self.prior.equations(self.values(state), relative_transforms.reshape(-1, 4, 4))
 
     def with_prior(self, problem: Reduced, state: State) -> Reduced:
@@ -136,7 +137,7 @@ class Solver:
         state.cost = self.cost(state)
         costs, steps = [state.cost], []
         damping, iterations, sub = 1e-3, 0, None
-        converged, reason = False, "reached the iteration limit"
+        converged, reason = False, ITERATION_LIMIT
         for iterations in range(1, options.max_iterations + 1):
             self.objective.set_scale_from(state.lin.residuals)
             state.cost = self.cost(state)

@@ -45,3 +45,10 @@ def test_real_data_example_prints_one_json_line_per_protocol():
     lines = [json.loads(line) for line in done.stdout.splitlines()]
     assert [line["protocol"] for line in lines] == ["tiago", "talos"]
     assert all({"n_parameters", "n_identifiable", "calibration", "held_out", "time_s"} <= set(line) for line in lines)
+
+
+def test_the_readme_output_blocks_are_what_the_commands_print():
+    """Every marked output block of the README, against a fresh run of its command (timings aside)."""
+    done = subprocess.run([sys.executable, str(EXAMPLES / "readme_figures.py"), "--check"],
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]

@@ -104,8 +104,13 @@ def test_an_iteration_cut_short_says_so(tmp_path, capsys):
     model = load_model("ur10", ["tool0"])
     truth, _ = perturbed(model, seed=13, error_m=0.05, error_rad=0.1)
     values = random_configurations(model, 60, np.random.default_rng(4))
-    report, err, _ = calibrate(capsys, tmp_path, measured(truth, values), "--max-iterations", "1",
-                               "--tolerance-mm", "50", "--tolerance-mrad", "100")
+    write_csv(tmp_path / "data.csv", measured(truth, values))
+    code = main(["calibrate", "ur10", str(tmp_path / "data.csv"), "--tool", "tool0", "--known-base", "--known-marker",
+                 "-o", str(tmp_path / "cal.urdf"), "--max-iterations", "1"])
+    _, err = capsys.readouterr()
+    assert code == 1 and "the fit stopped before converging (reached the iteration limit)" in err   # no calibration
+    assert not (tmp_path / "cal.urdf").exists()
+    report, err, _ = calibrate(capsys, tmp_path, measured(truth, values), "--max-iterations", "1", "--accept-misfit")
     assert report["converged"] is False and report["stop_reason"] == "reached the iteration limit"
     assert report["iterations"] == 1 and report["unidentifiable"]
     assert any("did not converge" in w for w in report["warnings"])
@@ -116,13 +121,18 @@ def test_an_iteration_cut_short_says_so(tmp_path, capsys):
 
 def test_an_absurd_start_does_not_pass_for_a_result(tmp_path, capsys):
     """Errors of 0.5 m and 1 rad: the linearisation does not reach the truth from the nominal robot. The
-    run says so (not converged, why, a warning) and writes finite values, not NaN."""
+    run is refused as no calibration, saying why; with --accept-misfit it writes finite values, not NaN,
+    and says it did not converge."""
     model = load_model("ur10", ["tool0"])
     truth, _ = perturbed(model, seed=14, error_m=0.5, error_rad=1.0, offset_rad=1.0)
     values = random_configurations(model, 60, np.random.default_rng(5))
-    report, err, _ = calibrate(capsys, tmp_path, measured(truth, values))
+    write_csv(tmp_path / "data.csv", measured(truth, values))
+    code = main(["calibrate", "ur10", str(tmp_path / "data.csv"), "--tool", "tool0", "--known-base", "--known-marker",
+                 "-o", str(tmp_path / "cal.urdf")])
+    _, err = capsys.readouterr()
+    assert code == 1 and "beyond any measuring device" in err and not (tmp_path / "cal.urdf").exists()
+    report, err, _ = calibrate(capsys, tmp_path, measured(truth, values), "--accept-misfit")
     after = report["calibration"]["after"]["rms_position_m"]
     assert math.isfinite(after) and all(math.isfinite(p["value"]) for p in report["parameters"])
     assert after > 0.1   # decimetres off: it would be a wrong answer, were it not said
-    assert report["converged"] is False and "no step reduced the cost" in report["stop_reason"]
-    assert "modcal: warning: the identification did not converge" in err
+    assert report["misfit"]["gross"] is True and "written because of --accept-misfit" in err

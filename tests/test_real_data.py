@@ -1,5 +1,7 @@
-"""Real recordings (examples/data): held-out accuracy at least FIGAROH 1.0.2's on the same protocols,
-a URDF that stays the robot, and the same result when the calibrated URDF is calibrated again."""
+"""Real recordings (examples/data), calibrated on the defaults (noise estimated, default tolerances):
+held-out accuracy at least FIGAROH 1.0.2's on the same protocols, on the published split and as
+the mean over ten splits, a URDF that stays the robot, and the same result when the calibrated
+URDF is calibrated again without a prior."""
 
 import sys
 from pathlib import Path
@@ -29,6 +31,18 @@ def test_held_out_at_least_as_good_as_figaroh(lines, name):
     assert line["held_out"]["before"]["rms_position_mm"] > 1.4 * after["rms_position_mm"]
     if name == "tiago_pro":
         assert after["rms_orientation_mrad"] <= 36.3
+
+
+# FIGAROH 1.0.2 on the same ten splits (seeds 0-9): TALOS 0.778 mm geometric (0.752 with its
+# compliance terms), TIAGo Pro 8.71 mm; modcal_pin with hand-picked noise levels gave 8.19 mm
+FIGAROH_TEN_SPLITS_MM = {"talos": 0.752, "tiago_pro": 8.19}
+
+
+@pytest.mark.parametrize("name", ["talos", "tiago_pro"])
+def test_ten_splits_beat_figaroh_with_no_origin_written_as_geometry_it_cannot_be(name):
+    spread = real_data.over_splits(name, 10)
+    assert spread["held_out_rms_position_mm"]["mean"] <= FIGAROH_TEN_SPLITS_MM[name]
+    assert spread["largest_origin_change_mm"]["max"] <= 10.0   # TALOS moved 24-90 mm without the prior
 
 
 def test_tiago_stays_the_robot(lines):

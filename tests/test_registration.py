@@ -132,7 +132,7 @@ def test_several_markers_on_one_frame_each_get_an_offset():
 def test_predicted_sigmas_are_honest():
     """Over 200 simulated repetitions the calibrated prediction's error, divided by its predicted
     standard deviation, has unit variance (within 15 %)."""
-    from modcal_pin.identify import predicted_position_std
+    from modcal_pin.prediction import predicted_position_std
 
     model = arm("ur10")
     truth, _ = perturbed(model, seed=9)
