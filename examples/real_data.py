@@ -23,6 +23,7 @@ import numpy as np
 
 from modcal_pin import IdentifyOptions, error_layout, evaluate, identify, load_model, read_csv
 from modcal_pin.origin_changes import origin_changes
+from modcal_pin.prediction import predicted_position_std
 
 DATA = Path(__file__).parent / "data"
 TIAGO_FIT = DATA / "tiago" / "qualisys_2021-11-30_static_postures.csv"
@@ -42,6 +43,17 @@ def largest_origin_change(result) -> tuple[float, float]:
     return max(c.translation_m for c in changes), max(c.rotation_rad for c in changes)
 
 
+def predicted_held_out_mm(model, result, held_out) -> float:
+    """The held-out RMS position error the fit predicts for its first measured point: the model's
+    std at the held-out configurations and the estimated noise (three axes), combined."""
+    key = result.point_keys[0]
+    marker = key.split(":", 1)[1] if ":" in key else None
+    values = held_out.values_for(model.joints, model.joint_kinds)
+    std2 = np.mean(np.sum(predicted_position_std(result, values, model.frames[0], marker) ** 2, axis=1))
+    noise = next(iter(result.noise["estimated"].values()))
+    return round(float(np.sqrt(std2 + 3 * noise ** 2)) * 1e3, 4)
+
+
 def run(name, model, fit, held_out, options=None, per_marker=False) -> dict:
     """Calibrate ``model`` on ``fit`` and score it on ``held_out``; the protocol's JSON line as a dict."""
     layout = error_layout(model, tool=False)   # the markers are estimated: no tool block
@@ -55,6 +67,7 @@ def run(name, model, fit, held_out, options=None, per_marker=False) -> dict:
         "calibration": {"before": _figures(result.before), "after": _figures(result.after)},
         "held_out": {"before": _figures(evaluate(model, held_out, registration=result.registration_before)),
                      "after": _figures(evaluate(result.calibrated, held_out, registration=result.registration))},
+        "held_out_predicted_mm": predicted_held_out_mm(model, result, held_out),
         "largest_origin_change": {"mm": round(move_m * 1e3, 3), "mrad": round(move_rad * 1e3, 3)},
         "noise_estimated": {k: round(v * 1e3, 4) for k, v in result.noise["estimated"].items()},
         "outliers": [o.row for o in result.outliers],
@@ -111,6 +124,7 @@ def over_splits(name: str, n: int) -> dict:
     lines = [SPLIT_PROTOCOLS[name](seed) for seed in range(n)]
     out = {"protocol": name, "splits": n,
            "held_out_rms_position_mm": _spread([x["held_out"]["after"]["rms_position_mm"] for x in lines]),
+           "held_out_predicted_mm": _spread([x["held_out_predicted_mm"] for x in lines]),
            "largest_origin_change_mm": _spread([x["largest_origin_change"]["mm"] for x in lines])}
     if "rms_orientation_mrad" in lines[0]["held_out"]["after"]:
         out["held_out_rms_orientation_mrad"] = _spread([x["held_out"]["after"]["rms_orientation_mrad"]
