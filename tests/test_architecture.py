@@ -16,11 +16,13 @@ ORDER = ["exceptions", "spatial", "kinematics", "testing", "files", "yaml_files"
          "subspace", "observability", "diagnostics", "misfit", "solver", "variance_components", "posterior",
          "redundancy", "identify", "prediction", "design", "candidates", "pose_selection",
          "planning", "kit.kit_file", "kit.chain", "kit.fit", "kit.compile", "kit.simulate",
-         "export", "overlay", "calibration", "origin_changes", "cross_validation", "report",
-         "view.geometry", "view.framing", "view.options", "view.scene", "view.processes", "view.chromium", "view.html",
-         "view.server", "view.png",
+         "export", "overlay", "calibration", "origin_changes", "cross_validation", "residual_rows", "report",
+         "view.stand_ins", "view.geometry", "view.framing", "view.marks", "view.options", "view.data_marks",
+         "view.scene", "view.legend", "view.processes",
+         "view.chromium", "view.html",
+         "view.server", "view.png", "view.report_file", "view.plots", "view.report_sections", "view.report_page",
          "cli.wording", "cli.fit_options", "cli.demo", "cli.parser", "cli.inputs", "cli.frames", "cli.planning",
-         "cli.kits", "cli.calibrate", "cli.cross_validate", "cli.commands"]
+         "cli.kits", "cli.report", "cli.calibrate", "cli.cross_validate", "cli.commands"]
 
 
 def modules() -> dict[str, Path]:

@@ -77,10 +77,11 @@ def run_calibrate(args) -> int:
             raise ModcalError("--in-place writes over ROBOT; it cannot be combined with -o")
         if not Path(args.robot).is_file() or str(args.robot).lower().endswith(AIM_SUFFIXES):
             raise ModcalError(f"--in-place needs ROBOT to be a URDF file; {args.robot!r} is not one")
-        refuse_overwriting_inputs([args.report, args.overlay], input_files(args, *CALIBRATE_INPUTS))
+        refuse_overwriting_inputs([args.report, args.overlay, args.html], input_files(args, *CALIBRATE_INPUTS))
         args.output = args.robot
     else:
-        refuse_overwriting_inputs([args.output, args.report, args.overlay], input_files(args, *CALIBRATE_INPUTS))
+        refuse_overwriting_inputs([args.output, args.report, args.overlay, args.html],
+                                  input_files(args, *CALIBRATE_INPUTS))
     model = _load_robot(args)
     data, dropped = read_data_dropping(args, args.data, model)
     held_out = _read_data(args, args.validate, model) if args.validate else None
@@ -96,20 +97,14 @@ def run_calibrate(args) -> int:
         validation = (evaluate(model, held_out, measure, result.registration_before),
                       evaluate(result.calibrated, held_out, measure, result.registration))
         breakdowns["validation"] = _breakdowns(model, result, held_out, measure)
-    device = None if args.in_device_frame is None else result.registration.base
-    urdf_text = export_urdf(model, result.calibrated, layout, device, args.in_device_frame or "device") \
-        if args.output else None
-    registration = {"base": result.registration.base,
-                    "markers": dict(zip(result.registration.keys, result.registration.markers))}
-    overlay = overlay_yaml(model, result.calibrated, layout, registration) if args.overlay else None
     digest = calibration_hash(calibrated_origins(model, result.calibrated, layout)) if model.source_urdf else None
     report = report_dict(result, validation, {"calibration_hash": digest,
-                                              "dropped_rows": [row.as_dict() for row in dropped]})
+                                              "dropped_rows": [row.as_dict() for row in dropped],
+                                              "data_files": {"calibration": args.data, "validation": args.validate}},
+                         data=data, held_out=held_out)
     for section, parts in breakdowns.items():
         report[section].update(parts)
-    write_all_atomic([(path, text) for path, text in ((args.output, urdf_text), (args.overlay, overlay),
-                                                      (args.report, json.dumps(report, indent=2) + "\n"))
-                      if path and text is not None])
+    write_all_atomic(_outputs(args, model, result, report, data))
     print(f"{model.name}: {result.n_identifiable} of {result.full_layout.size} parameters identifiable "
           f"({result.full_layout.is_registration.sum()} of them registration), {result.iterations} iterations, "
           f"{'converged' if result.converged else 'NOT converged'} ({result.stop_reason}), {result.time_s:.3f} s")
@@ -126,10 +121,28 @@ def run_calibrate(args) -> int:
     _warn_about(result)
     if result.calibrated.rigid and implausible_warning(origin_changes(result)):
         log.warning("%s", implausible_warning(origin_changes(result)))
-    written = [p for p in (args.output, args.overlay, args.report) if p]
+    written = [p for p in (args.output, args.overlay, args.report, args.html) if p]
     if written:
         print("wrote " + ", ".join(written))
     return 0
+
+
+def _outputs(args, model, result, report: dict, data) -> list[tuple[str, str]]:
+    """(path, text) of every output asked for: calibrated URDF, overlay, report, report page."""
+    layout = result.layout
+    device = None if args.in_device_frame is None else result.registration.base
+    urdf_text = export_urdf(model, result.calibrated, layout, device, args.in_device_frame or "device") \
+        if args.output else None
+    registration = {"base": result.registration.base,
+                    "markers": dict(zip(result.registration.keys, result.registration.markers))}
+    overlay = overlay_yaml(model, result.calibrated, layout, registration) if args.overlay else None
+    page = None
+    if args.html:
+        from .report import calibration_page
+        page = calibration_page(report, model, result, data)
+    texts = ((args.output, urdf_text), (args.overlay, overlay), (args.report, json.dumps(report, indent=2) + "\n"),
+             (args.html, page))
+    return [(path, text) for path, text in texts if path and text is not None]
 
 
 def _breakdowns(model, result, data, measure) -> dict:

@@ -166,8 +166,11 @@ def run_view(args) -> int:
             raise ModcalError(f"--configuration {args.configuration!r}: give comma-separated numbers, one per chain "
                               f"joint ({', '.join(model.joints)})") from None
     registration = _report_registration(args.registration) if args.registration else None
+    from .report import view_marks
+    noise_m, caption = view_marks(args.registration, args.noise_mm)
     options = ViewOptions(configuration=configuration, magnification=args.magnification, registration=registration,
-                          exaggeration=args.exaggeration, width=args.width, height=args.height)
+                          exaggeration=args.exaggeration, width=args.width, height=args.height, pose_row=args.pose,
+                          noise_m=noise_m, caption=caption)
     if args.html or args.png:
         if args.png:   # first: it is what can fail (Chromium), and then no HTML is left either
             print("rendering the PNG with headless Chromium ...", file=sys.stderr, flush=True)
@@ -245,6 +248,7 @@ COMMANDS = {"aim2urdf": _later("kits", "run_aim2urdf"), "simulate": run_simulate
             "evaluate": run_evaluate, "view": run_view, "demo": run_demo_command, "frames": run_frames,
             "select-poses": _later("planning", "run_select_poses"),
             "score-poses": _later("planning", "run_score_poses"),
+            "report": _later("report", "run_report"),
             "calibrate-kit": _later("kits", "run_calibrate_kit"), "simulate-kit": _later("kits", "run_simulate_kit")}
 
 
