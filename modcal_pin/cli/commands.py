@@ -38,10 +38,11 @@ from ..view.png import render_png
 from ..view.server import serve
 from .demo import run_demo
 from .frames import run_frames
-from .inputs import AIM_SUFFIXES, check_flags, input_files, robot_layout
+from .inputs import AIM_SUFFIXES, check_flags, input_files, robot_layout, split_xacro_arguments
 from .inputs import load_robot as _load_robot
 from .inputs import read_data as _read_data
 from .parser import build_parser
+from .ros import calibrate_texts, ros_outputs
 
 log = logging.getLogger("modcal_pin.cli")
 
@@ -162,20 +163,27 @@ def run_simulate(args) -> int:
     return 0
 
 
-CALIBRATE_INPUTS = ("robot", "data", "validate", "columns")
+CALIBRATE_INPUTS = ("robot", "data", "validate", "columns", "ur_kinematics_in")
 
 
-def run_calibrate(args) -> int:
+def _calibrate_outputs(args) -> None:
+    """The output paths checked (never an input, all writable); ``--in-place`` made ``-o ROBOT``."""
+    others = [args.report, args.overlay, args.ur_kinematics, args.xacro_overlay]
     if args.in_place:
         if args.output:
             raise ModcalError("--in-place writes over ROBOT; it cannot be combined with -o")
-        if not Path(args.robot).is_file() or str(args.robot).lower().endswith(AIM_SUFFIXES):
+        if not Path(args.robot).is_file() or str(args.robot).lower().endswith((*AIM_SUFFIXES, ".xacro")):
             raise ModcalError(f"--in-place needs ROBOT to be a URDF file; {args.robot!r} is not one")
-        refuse_overwriting_inputs([args.report, args.overlay], input_files(args, *CALIBRATE_INPUTS))
+        refuse_overwriting_inputs(others, input_files(args, *CALIBRATE_INPUTS))
         args.output = args.robot
     else:
-        refuse_overwriting_inputs([args.output, args.report, args.overlay], input_files(args, *CALIBRATE_INPUTS))
+        refuse_overwriting_inputs([args.output, *others], input_files(args, *CALIBRATE_INPUTS))
+
+
+def run_calibrate(args) -> int:
+    _calibrate_outputs(args)
     model = _load_robot(args)
+    ros = ros_outputs(args, model, args.ur_kinematics, args.xacro_overlay)
     data = _read_data(args, args.data, model)
     held_out = _read_data(args, args.validate, model) if args.validate else None
     measure = args.measure or data.measure
@@ -197,9 +205,10 @@ def run_calibrate(args) -> int:
                     "markers": dict(zip(result.registration.keys, result.registration.markers))}
     overlay = overlay_yaml(model, result.calibrated, layout, registration) if args.overlay else None
     digest = calibration_hash(calibrated_origins(model, result.calibrated, layout)) if model.source_urdf else None
-    report = report_dict(result, validation, {"calibration_hash": digest})
+    ros_texts, ros_report = calibrate_texts(ros, model, result)
+    report = report_dict(result, validation, {"calibration_hash": digest, **ros_report})
     write_all_atomic([(path, text) for path, text in ((args.output, urdf_text), (args.overlay, overlay),
-                                                      (args.report, json.dumps(report, indent=2) + "\n"))
+                                                      (args.report, json.dumps(report, indent=2) + "\n"), *ros_texts)
                       if path and text is not None])
     print(f"{model.name}: {result.n_identifiable} of {result.full_layout.size} parameters identifiable "
           f"({result.full_layout.is_registration.sum()} of them registration), {result.iterations} iterations, "
@@ -211,7 +220,7 @@ def run_calibrate(args) -> int:
         print(f"validation RMS position error {_millimetres(validation[0].rms_position_m)} -> "
               f"{_millimetres(validation[1].rms_position_m)}")
     _warn_about(result)
-    written = [p for p in (args.output, args.overlay, args.report) if p]
+    written = [p for p in (args.output, args.overlay, args.report, args.xacro_overlay, args.ur_kinematics) if p]
     if written:
         print("wrote " + ", ".join(written))
     return 0
@@ -345,7 +354,8 @@ COMMANDS = {"aim2urdf": _later("kits", "run_aim2urdf"), "simulate": run_simulate
             "evaluate": run_evaluate, "view": run_view, "demo": run_demo_command, "frames": run_frames,
             "select-poses": _later("planning", "run_select_poses"),
             "score-poses": _later("planning", "run_score_poses"),
-            "calibrate-kit": _later("kits", "run_calibrate_kit"), "simulate-kit": _later("kits", "run_simulate_kit")}
+            "calibrate-kit": _later("kits", "run_calibrate_kit"), "simulate-kit": _later("kits", "run_simulate_kit"),
+            "export": _later("ros", "run_export")}
 
 
 # library messages name parameters; on the command line they are these flags
@@ -361,6 +371,7 @@ def in_flags(message: str) -> str:
 
 def main(argv=None) -> int:
     parser = build_parser()
+    argv, xacro_args = split_xacro_arguments(sys.argv[1:] if argv is None else argv)
     try:
         args = parser.parse_args(argv)
     except SystemExit as done:   # --help (0) or a usage error (2), already printed by argparse
@@ -369,6 +380,7 @@ def main(argv=None) -> int:
                         format="%(levelname)s %(name)s: %(message)s")
     _configure_logging(args.verbose)
     try:
+        args.xacro_args = xacro_args
         check_flags(args)
         return COMMANDS[args.command](args)
     except ModcalError as err:

@@ -14,6 +14,7 @@ from ..error_model import ErrorLayout, error_layout, tool_carrier
 from ..exceptions import InvalidValueError, ModcalError, UnknownNameError
 from ..loading import from_urdf_text, load_model
 from ..measurement_files import read_csv
+from ..ros.xacro_input import is_argument, is_xacro, load_xacro, parse_arguments
 
 AIM_SUFFIXES = (".yaml", ".yml", ".json")
 
@@ -33,8 +34,24 @@ STRICT = {command: {"noise_mm": "calibrate divides the residuals by it",
           for command in ("calibrate", "select-poses", "score-poses")}
 
 
+def split_xacro_arguments(argv) -> tuple[list[str], list[str]]:
+    """The command line apart from xacro's ``name:=value`` arguments (which may stand anywhere), and those."""
+    argv = list(argv)
+    return [a for a in argv if not is_argument(a)], [a for a in argv if is_argument(a)]
+
+
+def xacro_arguments(args) -> dict[str, str]:
+    """The ``name:=value`` arguments of the command line (``args.xacro_args``) as a mapping."""
+    return parse_arguments(getattr(args, "xacro_args", None) or ())
+
+
 def check_flags(args) -> None:
-    """A ModcalError naming the flag (``--noise-mm -1``) when a numeric flag of ``args`` is out of range."""
+    """A ModcalError naming the flag (``--noise-mm -1``) when a numeric flag of ``args`` is out of range,
+    or naming the ``name:=value`` arguments when ROBOT is no xacro file."""
+    xacro_args = xacro_arguments(args)
+    if xacro_args and not is_xacro(getattr(args, "robot", None) or ""):
+        raise ModcalError(f"{' '.join(f'{k}:={v}' for k, v in xacro_args.items())}: name:=value arguments are for a "
+                          f".xacro ROBOT; {getattr(args, 'robot', None) or args.command!r} is not one")
     for dest, (lowest, inclusive, unit) in LIMITS.items():
         value = getattr(args, dest, None)
         if value is None:
@@ -61,11 +78,14 @@ def input_files(args, *names: str) -> list:
 
 
 def load_robot(args):
-    """The robot named on the command line: URDF file, AIM assembly file or example-robot-data name."""
+    """The robot named on the command line: URDF file, xacro file (expanded with its ``name:=value``
+    arguments, ``args.xacro_args``), AIM assembly file or example-robot-data name."""
     tool = getattr(args, "tool", None)
     frames = ",".join(tool) if tool else None
+    if is_xacro(args.robot):
+        return load_xacro(args.robot, frames, xacro_arguments(args), args.package_dir)
     if str(args.robot).lower().endswith(AIM_SUFFIXES):
-        compiled = aim_to_urdf(args.robot, args.catalog)
+        compiled = aim_to_urdf(args.robot, getattr(args, "catalog", None))
         return from_urdf_text(compiled.urdf, frames, args.package_dir, source=str(args.robot))
     return load_model(args.robot, frames, args.package_dir)
 

@@ -76,14 +76,14 @@ def _seed(text: str) -> int:
 
 def _add_robot_arguments(parser: argparse.ArgumentParser, tool_help: str | None = None) -> None:
     parser.add_argument("robot", metavar="ROBOT",
-                        help="URDF file, AIM assembly file (.yaml/.json), or an example-robot-data name "
-                             "such as ur10, panda, tiago_no_hand")
+                        help="URDF file, xacro file (.xacro, with name:=value arguments anywhere on the line), AIM "
+                             "assembly file (.yaml/.json), or an example-robot-data name such as ur10, panda")
     parser.add_argument("--catalog", metavar="DIR",
                         help="module catalog folder for AIM files (default: the packaged one)")
     parser.add_argument("--tool", action="append", required=tool_help is None, metavar="FRAME",
                         help=tool_help or "measured frame (repeat, or separate with commas, for several)")
     parser.add_argument("--package-dir", action="append", default=None, metavar="DIR",
-                        help="folder to resolve package:// URIs in (repeatable)")
+                        help="folder to resolve package:// URIs and a xacro's $(find PKG) in (repeatable)")
 
 
 def _add_data_unit_arguments(parser: argparse.ArgumentParser) -> None:
@@ -149,6 +149,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_score_poses_command(commands)
     _add_frames_command(commands)
     _add_kit_commands(commands)
+    _add_export_command(commands)
     return parser
 
 
@@ -216,6 +217,17 @@ def _add_calibrate_command(commands) -> None:
                      help="write the calibrated URDF over ROBOT itself (atomically); inputs are kept otherwise")
     cal.add_argument("--report", metavar="JSON", help="report to write (JSON)")
     cal.add_argument("--overlay", metavar="YAML", help="per-joint origin changes to write (YAML, UR style)")
+    _add_ros_output_arguments(cal)
+
+
+def _add_ros_output_arguments(parser: argparse.ArgumentParser) -> None:
+    """calibrate's ROS outputs (docs/ros.md)."""
+    parser.add_argument("--ur-kinematics", metavar="YAML",
+                        help="write the calibration as a UR kinematics_params file (ROBOT: a ur_description URDF)")
+    parser.add_argument("--ur-kinematics-in", metavar="YAML",
+                        help="the robot's factory kinematics file: its hash is carried into --ur-kinematics")
+    parser.add_argument("--xacro-overlay", metavar="YAML",
+                        help="write every joint's origin {xyz, rpy} for a xacro to read with xacro.load_yaml")
 
 
 def _add_view_command(commands) -> None:
@@ -320,11 +332,12 @@ def _add_frames_command(commands) -> None:
     frames = commands.add_parser("frames", help="list a robot's frames and the joints that move them, by chain",
                                  epilog=EPILOG_FRAMES, formatter_class=argparse.RawDescriptionHelpFormatter)
     frames.add_argument("robot", metavar="ROBOT",
-                        help="URDF file, AIM assembly file (.yaml/.json), or an example-robot-data name")
+                        help="URDF file, xacro file (name:=value arguments anywhere), AIM assembly file "
+                             "(.yaml/.json), or an example-robot-data name")
     frames.add_argument("--catalog", metavar="DIR",
                         help="module catalog folder for AIM files (default: the packaged one)")
     frames.add_argument("--package-dir", action="append", default=None, metavar="DIR",
-                        help="folder to resolve package:// URIs in (repeatable)")
+                        help="folder to resolve package:// URIs and a xacro's $(find PKG) in (repeatable)")
 
 
 def _add_kit_commands(commands) -> None:
@@ -354,3 +367,31 @@ def _add_kit_commands(commands) -> None:
     sim.add_argument("--catalog", metavar="DIR", help="module catalog folder (default: the packaged one)")
     _add_random_error_arguments(sim, "socket and connector")
     sim.add_argument("-o", "--output", required=True, metavar="KIT.yaml", help="kit file to write")
+
+
+EPILOG_EXPORT = """examples:
+  modcal export ur5e.urdf report.json --format ur-kinematics -o my_robot_calibration.yaml
+  modcal export ur.urdf.xacro ur_type:=ur10e overlay.yaml --format ur-kinematics \\
+      --ur-kinematics-in factory.yaml -o k.yaml
+  modcal export robot.urdf.xacro report.json --format xacro-overlay -o origins.yaml
+
+Then: ros2 launch ur_robot_driver ur_control.launch.py ur_type:=ur5e robot_ip:=... \\
+        kinematics_params_file:=$PWD/my_robot_calibration.yaml   (docs/ros.md)
+"""
+
+
+def _add_export_command(commands) -> None:
+    export = commands.add_parser("export", help="write a calibration (report or overlay) as a UR kinematics file or "
+                                 "a xacro overlay", epilog=EPILOG_EXPORT,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    export.add_argument("robot", metavar="ROBOT", help="the nominal robot the calibration was made for: URDF or xacro "
+                        "file (name:=value arguments anywhere on the line)")
+    export.add_argument("--package-dir", action="append", default=None, metavar="DIR",
+                        help="folder to resolve package:// URIs and $(find PKG) in (repeatable)")
+    export.add_argument("calibration", metavar="CALIBRATION",
+                        help="a calibrate --report JSON, --overlay YAML or --xacro-overlay YAML")
+    export.add_argument("--format", choices=("ur-kinematics", "xacro-overlay"), required=True,
+                        help="ur-kinematics: ur_description's kinematics_params; xacro-overlay: every joint's origin")
+    export.add_argument("--ur-kinematics-in", metavar="YAML",
+                        help="the robot's factory kinematics file: its hash is carried over")
+    export.add_argument("-o", "--output", required=True, metavar="YAML", help="file to write")

@@ -1,0 +1,127 @@
+"""The ROS outputs on the command line: ``calibrate --ur-kinematics / --xacro-overlay`` and
+``modcal export``; notes about what a UR kinematics file cannot hold go to stderr."""
+
+from __future__ import annotations
+
+import json
+import sys
+from dataclasses import dataclass
+
+from ..calibration import Calibration, calibration_of, load_calibration
+from ..exceptions import ModcalError
+from ..files import refuse_overwriting_inputs, write_all_atomic
+from ..model import KinematicModel
+from ..ros.ur_kinematics import (
+    UrArm,
+    disagreement,
+    offset_lines,
+    read_ur_kinematics,
+    ur_arm,
+    ur_kinematics,
+    ur_kinematics_yaml,
+)
+from ..ros.xacro_overlay import read_xacro_overlay, xacro_overlay_yaml
+from ..yaml_files import load_yaml
+from .inputs import input_files, load_robot
+
+HASH_CARRIED = ("hash carried from {file} (the controller's calibration checksum): ur_robot_driver's check passes, "
+                "but the values above are modcal's, not the controller's own")
+HASH_OWN = ("hash: modcal's calibration hash, not a controller checksum: ur_robot_driver will log that the robot's "
+            "calibration does not match this file; TF and planning use these values, the controller keeps its own")
+
+
+@dataclass(frozen=True)
+class RosOutputs:
+    """What the ROS flags of one command ask for, checked against the robot before any work."""
+
+    ur_path: str | None
+    overlay_path: str | None
+    arm: UrArm | None
+    factory_hash: str | None
+    factory_file: str | None
+
+    def texts(self, model: KinematicModel, calibration: Calibration, result=None) -> tuple[list, dict]:
+        """[(path, text)] to write and the report's ``ur_kinematics`` section (empty without one)."""
+        out, section = [], {}
+        if self.overlay_path:
+            out.append((self.overlay_path, xacro_overlay_yaml(model, calibration)))
+        if self.ur_path:
+            kinematics = ur_kinematics(model, calibration)
+            digest = self.factory_hash or calibration.hash or "calib_unknown"
+            lines = offset_lines(kinematics)
+            comments = [f"UR kinematics (ur_description kinematics_params) of {model.name}, calibrated by modcal_pin "
+                        f"({calibration.hash}); m, rad",
+                        HASH_CARRIED.format(file=self.factory_file) if self.factory_hash else HASH_OWN, *lines]
+            out.append((self.ur_path, ur_kinematics_yaml(kinematics, digest, comments)))
+            offsets = [_with_std(o.as_dict(), result) for o in kinematics.offsets]
+            section = {"file": self.ur_path, "hash": digest, "hash_from": self.factory_file or "modcal",
+                       "tcp_offset": [o for o in offsets if o["where"] == "tool"],
+                       "base_offset": [o for o in offsets if o["where"] == "base"],
+                       "other_offset": [o for o in offsets if o["where"] == "other"]}
+            for line in lines:
+                print(f"modcal: warning: {line}", file=sys.stderr)
+        return out, section
+
+
+def _with_std(entry: dict, result) -> dict:
+    """An offset entry with the std [m, rad] of its block's parameters when a calibration found it."""
+    if result is not None and f"{entry['joint']}.dx" in result.layout.names:
+        k = result.layout.index(f"{entry['joint']}.dx")
+        entry["std"] = [float(v) for v in result.std[k:k + 6]]
+        entry["identifiable"] = [bool(v) for v in result.identifiable[k:k + 6]]
+    return entry
+
+
+def ros_outputs(args, model: KinematicModel, ur_path: str | None, overlay_path: str | None) -> RosOutputs:
+    """The ROS outputs asked for, the robot checked as a UR arm and ``--ur-kinematics-in`` read first."""
+    factory = getattr(args, "ur_kinematics_in", None)
+    if factory and not ur_path:
+        raise ModcalError("--ur-kinematics-in is the robot's factory kinematics file: it needs --ur-kinematics OUT")
+    arm = ur_arm(model) if ur_path else None
+    digest = None
+    if arm is not None and factory:
+        origins, digest = read_ur_kinematics(factory)
+        metres, radians = disagreement(arm, origins)
+        if max(metres, radians) > 1e-6:
+            print(f"modcal: warning: {model.source}'s six joint origins are not those of {factory} (up to "
+                  f"{metres * 1e3:.4g} mm, {radians * 1e3:.4g} mrad apart): the URDF was made from another kinematics "
+                  f"file; the calibrated values are absolute and are written anyway, with {factory}'s hash",
+                  file=sys.stderr)
+    return RosOutputs(ur_path, overlay_path, arm, digest, factory)
+
+
+def read_any_calibration(path) -> Calibration:
+    """A calibration from a ``calibrate --report`` JSON, an ``--overlay`` YAML or a xacro overlay."""
+    try:
+        with open(path, encoding="utf-8") as handle:
+            text = handle.read()
+        document = json.loads(text) if str(path).lower().endswith(".json") else load_yaml(text)
+    except Exception:   # unreadable or malformed: load_calibration says why, by name
+        document = None
+    if isinstance(document, dict) and "calibrated" in document and "joints" in document:
+        return read_xacro_overlay(path)
+    return load_calibration(path)
+
+
+def run_export(args) -> int:
+    refuse_overwriting_inputs([args.output], input_files(args, "robot", "calibration", "ur_kinematics_in"))
+    model = load_robot(args)
+    calibration = read_any_calibration(args.calibration)
+    if args.format == "ur-kinematics":
+        outputs = ros_outputs(args, model, args.output, None)
+    else:
+        outputs = ros_outputs(args, model, None, args.output)
+    texts, _ = outputs.texts(model, calibration)
+    write_all_atomic(texts)
+    print(f"{model.name}: {args.format} of calibration {calibration.hash or '(no hash)'} "
+          f"({len(calibration.origins)} calibrated joint origins)")
+    print(f"wrote {args.output}")
+    return 0
+
+
+def calibrate_texts(outputs: RosOutputs, model: KinematicModel, result) -> tuple[list, dict]:
+    """The ROS files of a calibration and the report's ``ur_kinematics`` section."""
+    if not (outputs.ur_path or outputs.overlay_path):
+        return [], {}
+    texts, section = outputs.texts(model, calibration_of(result), result)
+    return texts, ({"ur_kinematics": section} if section else {})
