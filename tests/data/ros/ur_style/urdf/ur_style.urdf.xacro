@@ -1,7 +1,7 @@
 <?xml version="1.0"?>
 <!-- A UR-style arm on a world link, as ur_description's ur.urdf.xacro places one:
      xacro ur_style.urdf.xacro ur_type:=ur5e [kinematics_params:=FILE] [tf_prefix:=PREFIX] -->
-<robot xmlns:xacro="http://wiki.ros.org/xacro" name="$(arg ur_type)">
+<robot xmlns:xacro="http://wiki.ros.org/xacro" name="ur_style">
   <xacro:arg name="ur_type" default="ur5e"/>
   <xacro:arg name="tf_prefix" default=""/>
   <xacro:arg name="kinematics_params" default="../config/$(arg ur_type)/default_kinematics.yaml"/>
