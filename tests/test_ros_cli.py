@@ -144,3 +144,17 @@ def test_find_resolves_in_the_package_dirs(tmp_path, capsys):
     assert code == 1 and "$(find ur_style)" in err and err.count("\n") == 1
     frames = frames_at(expand_xacro(robot, package_dirs=[package_root]), np.zeros(6))
     assert frames["base_link"][:3, 3].tolist() == [1.0, 2.0, 0.0]
+
+
+def test_export_without_a_calibration_writes_the_nominal_origins(tmp_path, capsys):
+    code, out, err = run(capsys, "export", ARM_XACRO, "--format", "xacro-overlay", "-o", tmp_path / "nominal.yaml")
+    assert code == 0 and "the nominal robot" in out, err
+    regenerated = expand_xacro(ARM_XACRO, {"origins": str(tmp_path / "nominal.yaml")})
+    assert len(assert_same_fk(expand_xacro(ARM_XACRO), regenerated, n=3)) == 7
+    code, _, err = run(capsys, "export", UR_XACRO, "ur_type:=ur16e", "--format", "ur-kinematics",
+                       "-o", tmp_path / "k.yaml")
+    assert code == 0, err
+    ours, _ = read_ur_kinematics(tmp_path / "k.yaml")
+    factory, _ = read_ur_kinematics(Path(UR_XACRO).parent.parent / "config" / "ur16e" / "default_kinematics.yaml")
+    for section, T in ours.items():
+        assert_se3_close(T, factory[section], 1e-15, 1e-15, msg=section)

@@ -388,8 +388,9 @@ def _add_export_command(commands) -> None:
                         "file (name:=value arguments anywhere on the line)")
     export.add_argument("--package-dir", action="append", default=None, metavar="DIR",
                         help="folder to resolve package:// URIs and $(find PKG) in (repeatable)")
-    export.add_argument("calibration", metavar="CALIBRATION",
-                        help="a calibrate --report JSON, --overlay YAML or --xacro-overlay YAML")
+    export.add_argument("calibration", metavar="CALIBRATION", nargs="?", default=None,
+                        help="a calibrate --report JSON, --overlay YAML or --xacro-overlay YAML (default: none, the "
+                             "nominal robot's own origins, e.g. to start a xacro's origins file)")
     export.add_argument("--format", choices=("ur-kinematics", "xacro-overlay"), required=True,
                         help="ur-kinematics: ur_description's kinematics_params; xacro-overlay: every joint's origin")
     export.add_argument("--ur-kinematics-in", metavar="YAML",

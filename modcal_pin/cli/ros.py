@@ -9,6 +9,7 @@ from dataclasses import dataclass
 
 from ..calibration import Calibration, calibration_of, load_calibration
 from ..exceptions import ModcalError
+from ..export import calibration_hash
 from ..files import refuse_overwriting_inputs, write_all_atomic
 from ..model import KinematicModel
 from ..ros.ur_kinematics import (
@@ -47,7 +48,7 @@ class RosOutputs:
             out.append((self.overlay_path, xacro_overlay_yaml(model, calibration)))
         if self.ur_path:
             kinematics = ur_kinematics(model, calibration)
-            digest = self.factory_hash or calibration.hash or "calib_unknown"
+            digest = self.factory_hash or calibration.hash or calibration_hash(kinematics.origins())
             lines = offset_lines(kinematics)
             comments = [f"UR kinematics (ur_description kinematics_params) of {model.name}, calibrated by modcal_pin "
                         f"({calibration.hash}); m, rad",
@@ -106,15 +107,16 @@ def read_any_calibration(path) -> Calibration:
 def run_export(args) -> int:
     refuse_overwriting_inputs([args.output], input_files(args, "robot", "calibration", "ur_kinematics_in"))
     model = load_robot(args)
-    calibration = read_any_calibration(args.calibration)
+    calibration = read_any_calibration(args.calibration) if args.calibration else Calibration({}, model.name)
     if args.format == "ur-kinematics":
         outputs = ros_outputs(args, model, args.output, None)
     else:
         outputs = ros_outputs(args, model, None, args.output)
     texts, _ = outputs.texts(model, calibration)
     write_all_atomic(texts)
-    print(f"{model.name}: {args.format} of calibration {calibration.hash or '(no hash)'} "
-          f"({len(calibration.origins)} calibrated joint origins)")
+    what = f"calibration {calibration.hash} ({len(calibration.origins)} joint origins)" if args.calibration \
+        else "the nominal robot (no calibration given)"
+    print(f"{model.name}: {args.format} of {what}")
     print(f"wrote {args.output}")
     return 0
 

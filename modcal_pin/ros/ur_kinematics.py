@@ -92,6 +92,15 @@ class UrKinematics:
     sections: dict[str, tuple[float, ...]]
     offsets: tuple[Offset, ...]
 
+    def origins(self) -> dict[str, np.ndarray]:
+        """{section: the joint origin (4, 4) it places}."""
+        out = {}
+        for section, values in self.sections.items():
+            T = np.eye(4)
+            T[:3, :3], T[:3, 3] = rpy_to_matrix(np.array(values[3:])), values[:3]
+            out[section] = T
+        return out
+
 
 def _floats(text: str | None, default: str, where: str) -> np.ndarray:
     try:
