@@ -49,6 +49,8 @@ def test_calibrate_a_xacro_writes_the_expanded_urdf_the_ur_file_and_the_overlay(
     report = json.loads((ur5e / "report.json").read_text())
     [tcp] = report["ur_kinematics"]["tcp_offset"]
     assert tcp["joint"] == "flange-tool0" and len(tcp["std"]) == 6 and report["ur_kinematics"]["base_offset"] == []
+    assert len(report["ik_structure"]) == 8 and "analytic IK:" in err
+    assert {r["relation"] for r in report["ik_structure"]} == {"parallel", "intersecting", "perpendicular"}
     regenerated = expand_xacro(UR_XACRO, {"ur_type": "ur5e", "kinematics_params": str(ur5e / "kinematics.yaml")})
     assert_same_fk(calibrated, regenerated, n=10, skip=("tool0",))
     _, digest = read_ur_kinematics(ur5e / "kinematics.yaml")

@@ -12,7 +12,7 @@ import pytest
 from modcal_pin.calibration import calibration_of
 from modcal_pin.error_model import apply_errors, error_layout
 from modcal_pin.export import export_urdf
-from modcal_pin.identify import identify
+from modcal_pin.identify import IdentifyOptions, identify
 from modcal_pin.ros.ur_kinematics import UR_CHAIN, read_ur_kinematics, ur_kinematics, ur_kinematics_yaml
 from modcal_pin.ros.xacro_input import expand_xacro, load_xacro
 from modcal_pin.ros.xacro_overlay import read_xacro_overlay, xacro_overlay_yaml
@@ -67,7 +67,8 @@ def calibrate(model, tool_block: bool, seed: int):
     truth = apply_errors(model, truth_params)
     data = simulate_measurements(truth, random_configurations(model, 60, rng), rng, "pose", 2e-5, 5e-5)
     layout = error_layout(model, offsets=False, tool=tool_block)
-    result = identify(model, data, layout, known_base=True, known_marker=True)
+    result = identify(model, data, layout, IdentifyOptions(noise_m=2e-5, noise_rad=5e-5), known_base=True,
+                      known_marker=True)
     return truth_params, result
 
 

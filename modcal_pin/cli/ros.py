@@ -12,6 +12,7 @@ from ..exceptions import ModcalError
 from ..export import calibration_hash
 from ..files import refuse_overwriting_inputs, write_all_atomic
 from ..model import KinematicModel
+from ..ros.ik_structure import axis_relations, structure_summary
 from ..ros.ur_kinematics import (
     UrArm,
     disagreement,
@@ -122,8 +123,14 @@ def run_export(args) -> int:
 
 
 def calibrate_texts(outputs: RosOutputs, model: KinematicModel, result) -> tuple[list, dict]:
-    """The ROS files of a calibration and the report's ``ur_kinematics`` section."""
+    """The ROS files of a calibration and the report's ``ur_kinematics`` and ``ik_structure``
+    sections; a warning on stderr when the axis relations analytic IK relies on are broken."""
+    relations = axis_relations(model, result.calibrated, result) if result.calibrated.rigid else []
+    summary = structure_summary(relations)
+    if summary:
+        print(f"modcal: warning: {summary}", file=sys.stderr)
+    extra: dict = {"ik_structure": [r.as_dict() for r in relations]}
     if not (outputs.ur_path or outputs.overlay_path):
-        return [], {}
+        return [], extra
     texts, section = outputs.texts(model, calibration_of(result), result)
-    return texts, ({"ur_kinematics": section} if section else {})
+    return texts, ({"ur_kinematics": section, **extra} if section else extra)
