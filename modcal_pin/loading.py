@@ -38,6 +38,9 @@ def load_model(source, frames, package_dirs=None) -> KinematicModel:
         return from_pinocchio(source, frames)
     if isinstance(source, os.PathLike) or (isinstance(source, str) and not source.lstrip().startswith("<")):
         path = Path(source)
+        if path.is_file() and path.suffix.lower() == ".xacro":
+            raise ModcalError(f"{str(source)!r} is a xacro file: expand it with modcal_pin.ros.xacro_input.load_xacro"
+                              "(path, frames, {name: value}) (the modcal command line does so itself)")
         if path.is_file():
             return from_urdf_file(path, frames, package_dirs)
         if isinstance(source, str) and os.sep not in source and not path.suffix:

@@ -160,3 +160,25 @@ def test_export_without_a_calibration_writes_the_nominal_origins(tmp_path, capsy
     factory, _ = read_ur_kinematics(Path(UR_XACRO).parent.parent / "config" / "ur16e" / "default_kinematics.yaml")
     for section, T in ours.items():
         assert_se3_close(T, factory[section], 1e-15, 1e-15, msg=section)
+
+
+def test_the_library_points_a_xacro_to_load_xacro():
+    from modcal_pin.exceptions import ModcalError
+    from modcal_pin.loading import load_model
+    from modcal_pin.ros.xacro_input import load_xacro
+    with pytest.raises(ModcalError, match="is a xacro file: expand it with modcal_pin.ros.xacro_input.load_xacro"):
+        load_model(str(ARM_XACRO), ["tcp"])
+    assert load_xacro(ARM_XACRO, ["tcp"]).joints == ("pan", "lift", "elbow", "wrist")
+
+
+def test_the_ros_figures_example():
+    import re
+    import subprocess
+    import sys
+    script = Path(__file__).parent.parent / "examples" / "ros_figures.py"
+    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    gaps = re.findall(r"13 links x 50 configurations: ([\d.e+-]+) m, ([\d.e+-]+) rad", done.stdout)
+    assert len(gaps) == 4 and max(float(g) for pair in gaps for g in pair) < 1e-9
+    within = [int(p) for p in re.findall(r"(\d+) % within 3 std", done.stdout)]
+    assert len(within) == 2 and min(within) >= 95

@@ -105,6 +105,8 @@ def test_ur_kinematics_regenerated_by_xacro_is_the_calibrated_urdf(ur_type, tmp_
     regenerated = expand_xacro(UR_XACRO, {"ur_type": ur_type, "kinematics_params": str(path)})
     links = assert_same_fk(calibrated_urdf, regenerated)
     assert {"tool0", "flange", "wrist_3_link", "shoulder_link", "base"} <= links and len(links) == 13
+    with pytest.raises(AssertionError):   # the comparison can fail: the nominal URDF is another robot
+        assert_same_fk(calibrated_urdf, model.source_urdf, n=1)
     origins, digest = read_ur_kinematics(path)
     assert digest == "calib_test" and set(origins) == {section for section, *_ in UR_CHAIN}
 
