@@ -107,6 +107,8 @@ def test_bad_ros_inputs_exit_1_with_one_line_and_write_nothing(ur5e, tmp_path, c
     assert main(["calibrate", str(ARM_XACRO), str(tmp_path / "arm.csv"), "--tool", "tcp", "--known-base",
                  "--known-marker", "--xacro-overlay", str(arm_overlay)]) == 0
     capsys.readouterr()
+    factory_copy = tmp_path / "factory.yaml"
+    factory_copy.write_text(FACTORY.read_text())
     cases = {
         "not a ur_description UR arm (no joint named [prefix]shoulder_pan_joint)":
             ["calibrate", ARM_XACRO, tmp_path / "arm.csv", "--tool", "tcp", *write_all],
@@ -124,11 +126,14 @@ def test_bad_ros_inputs_exit_1_with_one_line_and_write_nothing(ur5e, tmp_path, c
                                                          "--tool", "tool0", *write_all],
         "xacro could not expand": ["calibrate", UR_XACRO, "ur_type:=ur4", ur5e / "data.csv", "--tool", "tool0",
                                    *write_all],
+        "is also an input file": ["calibrate", UR_XACRO, f"kinematics_params:={factory_copy}", ur5e / "data.csv",
+                                  "--tool", "tool0", "--ur-kinematics", factory_copy, "-o", outputs[0]],
     }
     for message, argv in cases.items():
         code, out, err = run(capsys, *argv)
         assert code == 1 and message in err and err.count("\n") == 1, (message, err)
         assert not any(p.exists() for p in outputs), message
+    assert factory_copy.read_text() == FACTORY.read_text()
 
 
 def test_find_resolves_in_the_package_dirs(tmp_path, capsys):

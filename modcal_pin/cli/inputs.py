@@ -69,8 +69,10 @@ def check_flags(args) -> None:
 
 def input_files(args, *names: str) -> list:
     """The input files the command line names (attributes ``names`` of ``args``, None where absent),
-    with the templates of a ``--catalog`` folder: what no output may overwrite."""
+    with the files given as xacro ``name:=value`` arguments and the templates of a ``--catalog``
+    folder: what no output may overwrite."""
     files = [getattr(args, name, None) for name in names]
+    files += [value for value in xacro_arguments(args).values() if Path(value).is_file()]   # kinematics_params:=...
     catalog = getattr(args, "catalog", None)
     if catalog and Path(catalog).is_dir():
         files += sorted(p for p in Path(catalog).iterdir() if p.is_file())

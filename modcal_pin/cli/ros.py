@@ -7,6 +7,8 @@ import json
 import sys
 from dataclasses import dataclass
 
+import yaml
+
 from ..calibration import Calibration, calibration_of, load_calibration
 from ..exceptions import ModcalError
 from ..export import calibration_hash
@@ -98,7 +100,7 @@ def read_any_calibration(path) -> Calibration:
         with open(path, encoding="utf-8") as handle:
             text = handle.read()
         document = json.loads(text) if str(path).lower().endswith(".json") else load_yaml(text)
-    except Exception:   # unreadable or malformed: load_calibration says why, by name
+    except (OSError, ValueError, yaml.YAMLError, ModcalError):   # load_calibration says why, by name
         document = None
     if isinstance(document, dict) and "calibrated" in document and "joints" in document:
         return read_xacro_overlay(path)
