@@ -16,7 +16,6 @@ from ..files import refuse_overwriting_inputs, write_all_atomic
 from ..model import KinematicModel
 from ..ros.ik_structure import axis_relations, structure_summary
 from ..ros.ur_kinematics import (
-    UrArm,
     disagreement,
     offset_lines,
     read_ur_kinematics,
@@ -40,7 +39,6 @@ class RosOutputs:
 
     ur_path: str | None
     overlay_path: str | None
-    arm: UrArm | None
     factory_hash: str | None
     factory_file: str | None
 
@@ -53,8 +51,8 @@ class RosOutputs:
             kinematics = ur_kinematics(model, calibration)
             digest = self.factory_hash or calibration.hash or calibration_hash(kinematics.origins())
             lines = offset_lines(kinematics)
-            comments = [f"UR kinematics (ur_description kinematics_params) of {model.name}, calibrated by modcal_pin "
-                        f"({calibration.hash}); m, rad",
+            what = f"calibrated by modcal_pin ({calibration.hash})" if calibration.origins else "nominal"
+            comments = [f"UR kinematics (ur_description kinematics_params) of {model.name}, {what}; m, rad",
                         HASH_CARRIED.format(file=self.factory_file) if self.factory_hash else HASH_OWN, *lines]
             out.append((self.ur_path, ur_kinematics_yaml(kinematics, digest, comments)))
             offsets = [_with_std(o.as_dict(), result) for o in kinematics.offsets]
@@ -91,7 +89,7 @@ def ros_outputs(args, model: KinematicModel, ur_path: str | None, overlay_path: 
                   f"{metres * 1e3:.4g} mm, {radians * 1e3:.4g} mrad apart): the URDF was made from another kinematics "
                   f"file; the calibrated values are absolute and are written anyway, with {factory}'s hash",
                   file=sys.stderr)
-    return RosOutputs(ur_path, overlay_path, arm, digest, factory)
+    return RosOutputs(ur_path, overlay_path, digest, factory)
 
 
 def read_any_calibration(path) -> Calibration:
@@ -126,13 +124,14 @@ def run_export(args) -> int:
 
 def calibrate_texts(outputs: RosOutputs, model: KinematicModel, result) -> tuple[list, dict]:
     """The ROS files of a calibration and the report's ``ur_kinematics`` and ``ik_structure``
-    sections; a warning on stderr when the axis relations analytic IK relies on are broken."""
+    sections; with ROS outputs, a warning on stderr when the axis relations analytic IK relies on
+    are broken."""
     relations = axis_relations(model, result.calibrated, result) if result.calibrated.rigid else []
-    summary = structure_summary(relations)
-    if summary:
-        print(f"modcal: warning: {summary}", file=sys.stderr)
     extra: dict = {"ik_structure": [r.as_dict() for r in relations]}
     if not (outputs.ur_path or outputs.overlay_path):
         return [], extra
+    summary = structure_summary(relations)
+    if summary:
+        print(f"modcal: warning: {summary}", file=sys.stderr)
     texts, section = outputs.texts(model, calibration_of(result), result)
     return texts, ({"ur_kinematics": section, **extra} if section else extra)

@@ -133,6 +133,8 @@ def structure_summary(relations: list[AxisRelation]) -> str | None:
 def _stds(calibrated: KinematicModel, relations, result: CalibrationResult) -> list[float | None]:
     """Std of each relation's measure: its numerical gradient in the robot's error parameters
     (right-multiplied on the calibrated origins), through the covariance's robot block."""
+    if not relations:
+        return []
     layout = result.layout
     full = list(result.full_layout.names)
     index = [full.index(name) for name in layout.names]
