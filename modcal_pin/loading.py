@@ -74,7 +74,12 @@ def from_urdf_file(path, frames, package_dirs=None) -> KinematicModel:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as err:
         raise ModcalError(f"cannot read URDF file {str(path)!r}: {err}") from None
-    return from_urdf_text(text, frames, package_dirs or default_package_dirs(path), source=str(path))
+    try:
+        return from_urdf_text(text, frames, package_dirs or default_package_dirs(path), source=str(path))
+    except ModcalError as err:
+        if "xmlns:xacro" in text or "${" in text:   # a xacro file by another name
+            raise type(err)(f"{err} ({str(path)!r} looks like xacro: name it .xacro, or expand it first)") from None
+        raise
 
 
 def example_robot_data_urdf(name: str) -> tuple[Path, tuple[str, ...]]:

@@ -187,3 +187,10 @@ def test_the_ros_figures_example():
     assert len(gaps) == 4 and max(float(g) for pair in gaps for g in pair) < 1e-9
     within = [int(p) for p in re.findall(r"(\d+) % within 3 std", done.stdout)]
     assert len(within) == 2 and min(within) >= 95
+
+
+def test_a_xacro_by_another_name_is_named_as_xacro(tmp_path, capsys):
+    disguised = tmp_path / "arm.urdf"
+    disguised.write_text(ARM_XACRO.read_text())
+    code, _, err = run(capsys, "frames", disguised)
+    assert code == 1 and "looks like xacro: name it .xacro, or expand it first" in err and err.count("\n") == 1
