@@ -13,8 +13,6 @@ from modcal_pin.ros.ik_structure import axis_relations, nominal_relations, struc
 from modcal_pin.ros.xacro_input import load_xacro
 from modcal_pin.simulate import random_configurations, random_errors, simulate_measurements
 
-pytest.importorskip("xacro")
-
 UR_RELATIONS = [("shoulder_pan_joint", "shoulder_lift_joint", "intersecting"),
                 ("shoulder_pan_joint", "shoulder_lift_joint", "perpendicular"),
                 ("shoulder_lift_joint", "elbow_joint", "parallel"), ("elbow_joint", "wrist_1_joint", "parallel"),

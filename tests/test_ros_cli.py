@@ -15,8 +15,6 @@ from modcal_pin.ros.ur_kinematics import read_ur_kinematics
 from modcal_pin.ros.xacro_input import expand_xacro
 from modcal_pin.testing import assert_se3_close
 
-pytest.importorskip("xacro")
-
 FACTORY = Path(UR_XACRO).parent.parent / "config" / "ur5e" / "default_kinematics.yaml"
 
 

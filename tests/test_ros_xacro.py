@@ -20,8 +20,6 @@ from modcal_pin.simulate import random_configurations, random_errors, simulate_m
 from modcal_pin.spatial import log6, rpy_to_matrix
 from modcal_pin.testing import assert_se3_close
 
-pytest.importorskip("xacro")
-
 DATA = Path(__file__).parent / "data" / "ros"
 UR_XACRO = DATA / "ur_style" / "urdf" / "ur_style.urdf.xacro"
 ARM_XACRO = DATA / "arm" / "arm.urdf.xacro"
