@@ -40,6 +40,9 @@ def load_model(source, frames, package_dirs=None, lock=None) -> KinematicModel:
         return from_pinocchio(source, frames, lock)
     if isinstance(source, os.PathLike) or (isinstance(source, str) and not source.lstrip().startswith("<")):
         path = Path(source)
+        if path.is_file() and path.suffix.lower() == ".xacro":
+            raise ModcalError(f"{str(source)!r} is a xacro file: expand it with modcal_pin.ros.xacro_input.load_xacro"
+                              "(path, frames, {name: value}) (the modcal command line does so itself)")
         if path.is_file():
             return from_urdf_file(path, frames, package_dirs, lock)
         if isinstance(source, str) and os.sep not in source and not path.suffix:
@@ -83,7 +86,12 @@ def from_urdf_file(path, frames, package_dirs=None, lock=None) -> KinematicModel
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as err:
         raise ModcalError(f"cannot read URDF file {str(path)!r}: {err}") from None
-    return from_urdf_text(text, frames, package_dirs or default_package_dirs(path), source=str(path), lock=lock)
+    try:
+        return from_urdf_text(text, frames, package_dirs or default_package_dirs(path), source=str(path), lock=lock)
+    except ModcalError as err:
+        if "xmlns:xacro" in text or "${" in text:   # a xacro file by another name
+            raise type(err)(f"{err} ({str(path)!r} looks like xacro: name it .xacro, or expand it first)") from None
+        raise
 
 
 def example_robot_data_urdf(name: str) -> tuple[Path, tuple[str, ...]]:

@@ -17,12 +17,13 @@ ORDER = ["exceptions", "spatial", "kinematics", "testing", "files", "yaml_files"
          "redundancy", "identify", "prediction", "design", "candidates", "pose_selection",
          "planning", "kit.kit_file", "kit.chain", "kit.fit", "kit.compile", "kit.simulate",
          "export", "overlay", "calibration", "origin_changes", "cross_validation", "residual_rows", "report",
+         "ros.xacro_input", "ros.ur_kinematics", "ros.xacro_overlay", "ros.ik_structure",
          "view.stand_ins", "view.geometry", "view.framing", "view.marks", "view.options", "view.data_marks",
          "view.scene", "view.legend", "view.processes",
          "view.chromium", "view.html",
          "view.server", "view.png", "view.report_file", "view.plots", "view.report_sections", "view.report_page",
-         "cli.wording", "cli.fit_options", "cli.demo", "cli.parser", "cli.inputs", "cli.frames", "cli.planning",
-         "cli.kits", "cli.report", "cli.calibrate", "cli.cross_validate", "cli.commands"]
+         "cli.wording", "cli.arguments", "cli.fit_options", "cli.demo", "cli.parser", "cli.inputs", "cli.frames", "cli.planning",
+         "cli.kits", "cli.report", "cli.ros", "cli.calibrate", "cli.cross_validate", "cli.commands"]
 
 
 def modules() -> dict[str, Path]:

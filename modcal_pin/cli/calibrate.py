@@ -22,6 +22,7 @@ from .fit_options import identify_options, noise_line, print_breakdown, refuse_m
 from .inputs import AIM_SUFFIXES, input_files, read_data_dropping, robot_layout
 from .inputs import load_robot as _load_robot
 from .inputs import read_data as _read_data
+from .ros import calibrate_texts, ros_outputs
 from .wording import in_flags, millimetres
 
 log = logging.getLogger("modcal_pin.cli")
@@ -68,21 +69,27 @@ def _warn_about(result) -> None:
                     len(result.outliers), rows, advice)
 
 
-CALIBRATE_INPUTS = ("robot", "data", "validate", "columns")
+CALIBRATE_INPUTS = ("robot", "data", "validate", "columns", "ur_kinematics_in", "tolerances")
 
 
-def run_calibrate(args) -> int:
+def _check_outputs(args) -> None:
+    """The output paths checked (never an input, all writable); ``--in-place`` made ``-o ROBOT``."""
+    others = [args.report, args.overlay, args.html, args.ur_kinematics, args.xacro_overlay]
     if args.in_place:
         if args.output:
             raise ModcalError("--in-place writes over ROBOT; it cannot be combined with -o")
-        if not Path(args.robot).is_file() or str(args.robot).lower().endswith(AIM_SUFFIXES):
+        if not Path(args.robot).is_file() or str(args.robot).lower().endswith((*AIM_SUFFIXES, ".xacro")):
             raise ModcalError(f"--in-place needs ROBOT to be a URDF file; {args.robot!r} is not one")
-        refuse_overwriting_inputs([args.report, args.overlay, args.html], input_files(args, *CALIBRATE_INPUTS))
+        refuse_overwriting_inputs(others, input_files(args, *CALIBRATE_INPUTS))
         args.output = args.robot
     else:
-        refuse_overwriting_inputs([args.output, args.report, args.overlay, args.html],
-                                  input_files(args, *CALIBRATE_INPUTS))
+        refuse_overwriting_inputs([args.output, *others], input_files(args, *CALIBRATE_INPUTS))
+
+
+def run_calibrate(args) -> int:
+    _check_outputs(args)
     model = _load_robot(args)
+    ros = ros_outputs(args, model, args.ur_kinematics, args.xacro_overlay)
     data, dropped = read_data_dropping(args, args.data, model)
     held_out = _read_data(args, args.validate, model) if args.validate else None
     measure = args.measure or data.measure
@@ -98,13 +105,14 @@ def run_calibrate(args) -> int:
                       evaluate(result.calibrated, held_out, measure, result.registration))
         breakdowns["validation"] = _breakdowns(model, result, held_out, measure)
     digest = calibration_hash(calibrated_origins(model, result.calibrated, layout)) if model.source_urdf else None
+    ros_texts, ros_report = calibrate_texts(ros, model, result)
     report = report_dict(result, validation, {"calibration_hash": digest,
                                               "dropped_rows": [row.as_dict() for row in dropped],
-                                              "data_files": {"calibration": args.data, "validation": args.validate}},
-                         data=data, held_out=held_out)
+                                              "data_files": {"calibration": args.data, "validation": args.validate},
+                                              **ros_report}, data=data, held_out=held_out)
     for section, parts in breakdowns.items():
         report[section].update(parts)
-    write_all_atomic(_outputs(args, model, result, report, data))
+    write_all_atomic(_outputs(args, model, result, report, data) + ros_texts)
     print(f"{model.name}: {result.n_identifiable} of {result.full_layout.size} parameters identifiable "
           f"({result.full_layout.is_registration.sum()} of them registration), {result.iterations} iterations, "
           f"{'converged' if result.converged else 'NOT converged'} ({result.stop_reason}), {result.time_s:.3f} s")
@@ -121,7 +129,8 @@ def run_calibrate(args) -> int:
     _warn_about(result)
     if result.calibrated.rigid and implausible_warning(origin_changes(result)):
         log.warning("%s", implausible_warning(origin_changes(result)))
-    written = [p for p in (args.output, args.overlay, args.report, args.html) if p]
+    written = [p for p in (args.output, args.overlay, args.report, args.html, args.xacro_overlay, args.ur_kinematics)
+               if p]
     if written:
         print("wrote " + ", ".join(written))
     return 0

@@ -37,7 +37,7 @@ from ..view.server import serve
 from .calibrate import run_calibrate
 from .demo import run_demo
 from .frames import run_frames
-from .inputs import check_flags, input_files, robot_layout, unit_options
+from .inputs import check_flags, input_files, robot_layout, split_xacro_arguments, unit_options
 from .inputs import load_robot as _load_robot
 from .inputs import read_data as _read_data
 from .parser import build_parser
@@ -248,7 +248,7 @@ COMMANDS = {"aim2urdf": _later("kits", "run_aim2urdf"), "simulate": run_simulate
             "evaluate": run_evaluate, "view": run_view, "demo": run_demo_command, "frames": run_frames,
             "select-poses": _later("planning", "run_select_poses"),
             "score-poses": _later("planning", "run_score_poses"),
-            "report": _later("report", "run_report"),
+            "report": _later("report", "run_report"), "export": _later("ros", "run_export"),
             "calibrate-kit": _later("kits", "run_calibrate_kit"), "simulate-kit": _later("kits", "run_simulate_kit")}
 
 
@@ -261,6 +261,7 @@ def _stdout_closed() -> int:
 
 def main(argv=None) -> int:
     parser = build_parser()
+    argv, xacro_args = split_xacro_arguments(sys.argv[1:] if argv is None else argv)
     try:
         args = parser.parse_args(argv)
     except SystemExit as done:   # --help (0) or a usage error (2), already printed by argparse
@@ -269,6 +270,7 @@ def main(argv=None) -> int:
                         format="%(levelname)s %(name)s: %(message)s")
     _configure_logging(args.verbose)
     try:
+        args.xacro_args = xacro_args
         check_flags(args)
         code = COMMANDS[args.command](args)
         sys.stdout.flush()   # a closed pipe shows here, inside the handlers, not at the interpreter's exit

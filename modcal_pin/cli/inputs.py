@@ -16,6 +16,7 @@ from ..loading import from_urdf_text, load_model
 from ..locking import parse_lock
 from ..measurement_files import UNIT_DEFAULTS, column_units, read_csv
 from ..measurements import MeasurementSet
+from ..ros.xacro_input import is_argument, is_xacro, load_xacro, parse_arguments
 
 AIM_SUFFIXES = (".yaml", ".yml", ".json")
 
@@ -37,8 +38,24 @@ STRICT = {command: {"noise_mm": "calibrate divides the residuals by it",
           for command in ("calibrate", "select-poses", "score-poses")}
 
 
+def split_xacro_arguments(argv) -> tuple[list[str], list[str]]:
+    """The command line apart from xacro's ``name:=value`` arguments (which may stand anywhere), and those."""
+    argv = list(argv)
+    return [a for a in argv if not is_argument(a)], [a for a in argv if is_argument(a)]
+
+
+def xacro_arguments(args) -> dict[str, str]:
+    """The ``name:=value`` arguments of the command line (``args.xacro_args``) as a mapping."""
+    return parse_arguments(getattr(args, "xacro_args", None) or ())
+
+
 def check_flags(args) -> None:
-    """A ModcalError naming the flag (``--noise-mm -1``) when a numeric flag of ``args`` is out of range."""
+    """A ModcalError naming the flag (``--noise-mm -1``) when a numeric flag of ``args`` is out of range,
+    or naming the ``name:=value`` arguments when ROBOT is no xacro file."""
+    xacro_args = xacro_arguments(args)
+    if xacro_args and not is_xacro(getattr(args, "robot", None) or ""):
+        raise ModcalError(f"{' '.join(f'{k}:={v}' for k, v in xacro_args.items())}: name:=value arguments are for a "
+                          f".xacro ROBOT; {getattr(args, 'robot', None) or args.command!r} is not one")
     for dest, (lowest, inclusive, unit) in LIMITS.items():
         value = getattr(args, dest, None)
         if value is None:
@@ -56,8 +73,10 @@ def check_flags(args) -> None:
 
 def input_files(args, *names: str) -> list:
     """The input files the command line names (attributes ``names`` of ``args``, None where absent),
-    with the templates of a ``--catalog`` folder: what no output may overwrite."""
+    with the files given as xacro ``name:=value`` arguments and the templates of a ``--catalog``
+    folder: what no output may overwrite."""
     files = [getattr(args, name, None) for name in names]
+    files += [value for value in xacro_arguments(args).values() if Path(value).is_file()]   # kinematics_params:=...
     catalog = getattr(args, "catalog", None)
     if catalog and Path(catalog).is_dir():
         files += sorted(p for p in Path(catalog).iterdir() if p.is_file())
@@ -65,13 +84,16 @@ def input_files(args, *names: str) -> list:
 
 
 def load_robot(args):
-    """The robot named on the command line: URDF file, AIM assembly file or example-robot-data name,
-    with the joints of ``--lock`` locked."""
+    """The robot named on the command line: URDF file, xacro file (expanded with its ``name:=value``
+    arguments, ``args.xacro_args``), AIM assembly file or example-robot-data name, with the joints
+    of ``--lock`` locked."""
     tool = getattr(args, "tool", None)
     frames = ",".join(tool) if tool else None
     lock = parse_lock(getattr(args, "lock", None))
+    if is_xacro(args.robot):
+        return load_xacro(args.robot, frames, xacro_arguments(args), args.package_dir, lock)
     if str(args.robot).lower().endswith(AIM_SUFFIXES):
-        compiled = aim_to_urdf(args.robot, args.catalog)
+        compiled = aim_to_urdf(args.robot, getattr(args, "catalog", None))
         return from_urdf_text(compiled.urdf, frames, args.package_dir, source=str(args.robot), lock=lock)
     return load_model(args.robot, frames, args.package_dir, lock)
 

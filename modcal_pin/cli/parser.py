@@ -4,6 +4,16 @@ from __future__ import annotations
 
 import argparse
 
+from .arguments import (
+    add_data_unit_arguments,
+    add_error_model_arguments,
+    add_lock_argument,
+    add_noise_arguments,
+    add_random_error_arguments,
+    add_registration_arguments,
+    add_robot_arguments,
+    seed,
+)
 from .fit_options import add_fit_arguments
 
 EPILOG_SIMULATE = """examples:
@@ -70,98 +80,6 @@ report (and the overlay).
 """
 
 
-def _seed(text: str) -> int:
-    """argparse type of a random seed: an integer >= 0."""
-    try:
-        value = int(text)
-    except ValueError:
-        value = -1
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer >= 0")
-    return value
-
-
-def _add_robot_arguments(parser: argparse.ArgumentParser, tool_help: str | None = None) -> None:
-    parser.add_argument("robot", metavar="ROBOT",
-                        help="URDF file, AIM assembly file (.yaml/.json), or an example-robot-data name "
-                             "such as ur10, panda, tiago_no_hand")
-    parser.add_argument("--catalog", metavar="DIR",
-                        help="module catalog folder for AIM files (default: the packaged one)")
-    parser.add_argument("--tool", action="append", required=tool_help is None, metavar="FRAME",
-                        help=tool_help or "measured frame (repeat, or separate with commas, for several)")
-    parser.add_argument("--package-dir", action="append", default=None, metavar="DIR",
-                        help="folder to resolve package:// URIs in (repeatable)")
-    _add_lock_argument(parser)
-
-
-def _add_lock_argument(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--lock", action="append", default=None, metavar="JOINT[=VALUE]",
-                        help="hold a joint at a value for good, so it needs no data column and is not calibrated (a "
-                             "gripper, a floating or planar root): one number (rad or m), x,y,theta for a planar "
-                             "joint, x,y,z,roll,pitch,yaw for a floating one; JOINT alone: zero (repeatable)")
-
-
-def _add_data_unit_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--position-units", choices=("m", "mm"), default=None,
-                        help="unit of the measured positions x, y, z (default: --units, the column map's, else m)")
-    parser.add_argument("--prismatic-units", choices=("m", "mm"), default=None,
-                        help="unit of the prismatic joint columns (default: --units, the column map's, else m)")
-    parser.add_argument("--revolute-units", choices=("rad", "deg"), default=None,
-                        help="unit of the revolute and continuous joint columns (default: --angle-units, the column "
-                             "map's, else rad)")
-    parser.add_argument("--orientation-units", choices=("rad", "deg"), default=None,
-                        help="unit of the roll, pitch, yaw columns (default: --angle-units, the column map's, else "
-                             "rad)")
-    parser.add_argument("--units", choices=("m", "mm"), default=None,
-                        help="shorthand: the unit of positions and prismatic joints alike, where their own option is "
-                             "not given")
-    parser.add_argument("--angle-units", choices=("rad", "deg"), default=None,
-                        help="shorthand: the unit of revolute joints and roll, pitch, yaw alike, where their own "
-                             "option is not given")
-    parser.add_argument("--columns", metavar="MAP.yaml",
-                        help="column map for a tracker export: file column names, units, markers "
-                             "(docs/measurements.md)")
-    parser.add_argument("--markers", metavar="I,J,...",
-                        help="which indexed markers (x1,y1,z1 ...) of the data files to use (default: all)")
-    parser.add_argument("--drop-out-of-limits", action="store_true",
-                        help="leave out (and list) the data rows with a joint past its URDF limits instead of "
-                             "refusing the file")
-
-
-def _add_error_model_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--measure", choices=("pose", "position"), default=None,
-                        help="full poses or positions only (default: pose; calibrate: what the data hold)")
-    parser.add_argument("--no-tool-block", action="store_true",
-                        help="do not model an error on the fixed joint carrying each measured frame")
-
-
-def _add_registration_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--known-base", action="store_true",
-                        help="the data are in the robot's root frame (e.g. from modcal simulate), so the first joints' "
-                             "placements are calibrated; default: the device frame is unknown and estimated")
-    parser.add_argument("--known-marker", action="store_true",
-                        help="the measured point is the measured frame's origin, so its mount gets a tool block; "
-                             "default: each marker's offset is unknown and estimated")
-
-
-def _add_random_error_arguments(parser: argparse.ArgumentParser, what: str) -> None:
-    """The seed and sizes of randomly drawn errors (``what``: the placements they perturb)."""
-    parser.add_argument("--seed", type=_seed, default=0, metavar="S", help="random seed, an integer >= 0 (default 0)")
-    parser.add_argument("--error-mm", type=float, default=1.0, metavar="E",
-                        help=f"std of the {what} translation errors in mm (default 1)")
-    parser.add_argument("--error-mrad", type=float, default=1.0, metavar="E",
-                        help=f"std of the {what} rotation errors in mrad (default 1)")
-    parser.add_argument("--offset-mrad", type=float, default=1.0, metavar="E",
-                        help="std of the joint offsets in mrad, prismatic offsets use --error-mm (default 1)")
-
-
-def _add_noise_arguments(parser: argparse.ArgumentParser, role: str) -> None:
-    parser.add_argument("--noise-mm", type=float, default=0.05, metavar="S",
-                        help=f"position noise std per axis in mm ({role}; default 0.05)")
-    parser.add_argument("--noise-mrad", type=float, default=0.1, metavar="S",
-                        help=f"orientation noise std per axis in mrad ({role}; default 0.1)")
-
-
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="modcal",
@@ -181,6 +99,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_score_poses_command(commands)
     _add_frames_command(commands)
     _add_kit_commands(commands)
+    _add_export_command(commands)
     return parser
 
 
@@ -198,15 +117,15 @@ def _add_aim2urdf_command(commands) -> None:
 def _add_simulate_command(commands) -> None:
     sim = commands.add_parser("simulate", help="simulate measurements of a robot with random kinematic errors",
                               epilog=EPILOG_SIMULATE, formatter_class=argparse.RawDescriptionHelpFormatter)
-    _add_robot_arguments(sim)
+    add_robot_arguments(sim)
     poses = sim.add_mutually_exclusive_group(required=True)
     poses.add_argument("--poses", type=int, metavar="N", help="number of random configurations")
     poses.add_argument("--configurations", metavar="POSES.csv",
                        help="measure exactly these configurations (the joint columns of a CSV, e.g. from "
                             "modcal select-poses)")
-    _add_random_error_arguments(sim, "placement")
-    _add_noise_arguments(sim, "added to the measurements")
-    _add_error_model_arguments(sim)
+    add_random_error_arguments(sim, "placement")
+    add_noise_arguments(sim, "added to the measurements")
+    add_error_model_arguments(sim)
     sim.add_argument("--device-frame", metavar="X,Y,Z,ROLL,PITCH,YAW",
                      help="record the data in a device frame placed so in the robot's root frame (m, rad; URDF rpy); "
                           "default: the root frame itself")
@@ -223,12 +142,12 @@ def _add_simulate_command(commands) -> None:
 def _add_calibrate_command(commands) -> None:
     cal = commands.add_parser("calibrate", help="identify the kinematic errors from measurements",
                               epilog=EPILOG_CALIBRATE, formatter_class=argparse.RawDescriptionHelpFormatter)
-    _add_robot_arguments(cal)
+    add_robot_arguments(cal)
     cal.add_argument("data", metavar="DATA.csv", help="measurements (CSV, see README)")
-    _add_error_model_arguments(cal)
-    _add_registration_arguments(cal)
+    add_error_model_arguments(cal)
+    add_registration_arguments(cal)
     add_fit_arguments(cal)
-    _add_data_unit_arguments(cal)
+    add_data_unit_arguments(cal)
     cal.add_argument("--validate", metavar="VALID.csv", help="held-out measurements to score the result on")
     cal.add_argument("-o", "--output", metavar="URDF", help="calibrated URDF to write")
     cal.add_argument("--in-device-frame", metavar="LINK", nargs="?", const="device", default=None,
@@ -240,6 +159,17 @@ def _add_calibrate_command(commands) -> None:
     cal.add_argument("--overlay", metavar="YAML", help="per-joint origin changes to write (YAML, UR style)")
     cal.add_argument("--html", metavar="FILE",
                      help="report page to write: summary, plots and the 3D view in one self-contained HTML file")
+    _add_ros_output_arguments(cal)
+
+
+def _add_ros_output_arguments(parser: argparse.ArgumentParser) -> None:
+    """calibrate's ROS outputs (docs/ros.md)."""
+    parser.add_argument("--ur-kinematics", metavar="YAML",
+                        help="write the calibration as a UR kinematics_params file (ROBOT: a ur_description URDF)")
+    parser.add_argument("--ur-kinematics-in", metavar="YAML",
+                        help="the robot's factory kinematics file: its hash is carried into --ur-kinematics")
+    parser.add_argument("--xacro-overlay", metavar="YAML",
+                        help="write every joint's origin {xyz, rpy} for a xacro to read with xacro.load_yaml")
 
 
 EPILOG_CROSS_VALIDATE = """examples:
@@ -254,15 +184,15 @@ own fit's registration, so it never enters that fit.
 def _add_cross_validate_command(commands) -> None:
     cv = commands.add_parser("cross-validate", help="held-out accuracy over K folds x R repeats of the data",
                              epilog=EPILOG_CROSS_VALIDATE, formatter_class=argparse.RawDescriptionHelpFormatter)
-    _add_robot_arguments(cv)
+    add_robot_arguments(cv)
     cv.add_argument("data", metavar="DATA.csv", help="measurements (CSV, see README)")
-    _add_error_model_arguments(cv)
-    _add_registration_arguments(cv)
+    add_error_model_arguments(cv)
+    add_registration_arguments(cv)
     add_fit_arguments(cv)
-    _add_data_unit_arguments(cv)
+    add_data_unit_arguments(cv)
     cv.add_argument("--folds", type=int, default=5, metavar="K", help="folds of each shuffle (default 5)")
     cv.add_argument("--repeats", type=int, default=1, metavar="R", help="shuffles of the data (default 1)")
-    cv.add_argument("--seed", type=_seed, default=0, metavar="S", help="random seed of the shuffles (default 0)")
+    cv.add_argument("--seed", type=seed, default=0, metavar="S", help="random seed of the shuffles (default 0)")
     cv.add_argument("--report", metavar="JSON", help="every fit's figures and the summary (JSON)")
 
 
@@ -270,12 +200,12 @@ def _add_view_command(commands) -> None:
     view = commands.add_parser("view", help="show nominal and calibrated robots, measurements and residuals "
                                "(meshcat: live, HTML or PNG)", epilog=EPILOG_VIEW,
                                formatter_class=argparse.RawDescriptionHelpFormatter)
-    _add_robot_arguments(view, "measured frame(s) (default: the data's frames, else the robot's last frame)")
+    add_robot_arguments(view, "measured frame(s) (default: the data's frames, else the robot's last frame)")
     view.add_argument("--calibrated", metavar="URDF", help="calibrated URDF of the same robot, drawn as a ghost")
     view.add_argument("--data", metavar="DATA.csv", help="measurements: drawn as points with residuals")
     view.add_argument("--registration", metavar="REPORT.json",
                       help="the device frame and markers of a calibrate report, for data in a device frame")
-    _add_data_unit_arguments(view)
+    add_data_unit_arguments(view)
     view.add_argument("--configuration", metavar="Q1,Q2,...",
                       help="chain-joint values to draw the robots at (rad or m; default: a representative data row)")
     view.add_argument("--pose", type=int, default=None, metavar="ROW",
@@ -308,7 +238,7 @@ def _add_demo_command(commands) -> None:
     demo = commands.add_parser("demo", help="the paper's SCARA from its AIM through calibration to a PNG, offline",
                                epilog=EPILOG_DEMO, formatter_class=argparse.RawDescriptionHelpFormatter)
     demo.add_argument("--out", default="modcal_demo", metavar="DIR", help="output folder (default ./modcal_demo)")
-    demo.add_argument("--seed", type=_seed, default=0, metavar="S", help="random seed, an integer >= 0 (default 0)")
+    demo.add_argument("--seed", type=seed, default=0, metavar="S", help="random seed, an integer >= 0 (default 0)")
     png = demo.add_mutually_exclusive_group()
     png.add_argument("--png", dest="png", action="store_true", default=None,
                      help="require the PNG (default: rendered when Chromium is installed)")
@@ -319,7 +249,7 @@ def _add_evaluate_command(commands) -> None:
     ev = commands.add_parser("evaluate", help="score a robot model on measurements (e.g. a calibrated URDF on "
                              "held-out data)", epilog=EPILOG_EVALUATE,
                              formatter_class=argparse.RawDescriptionHelpFormatter)
-    _add_robot_arguments(ev)
+    add_robot_arguments(ev)
     ev.add_argument("data", metavar="DATA.csv", help="measurements (CSV, see README)")
     ev.add_argument("--measure", choices=("pose", "position"), default=None,
                     help="compare full poses or positions only (default: what the data hold)")
@@ -329,7 +259,7 @@ def _add_evaluate_command(commands) -> None:
                                    "(device frame, markers)")
     registration.add_argument("--fit-registration", action="store_true",
                               help="fit the device frame and markers to the data first (the robot is kept)")
-    _add_data_unit_arguments(ev)
+    add_data_unit_arguments(ev)
     ev.add_argument("--json", action="store_true", help="print the figures as JSON")
 
 
@@ -337,9 +267,9 @@ def _add_planning_arguments(parser: argparse.ArgumentParser) -> None:
     """The error model and noise of the calibration being planned (as calibrate will use them)."""
     parser.add_argument("--model", choices=("6", "7"), default="6",
                         help="the error model calibrate will use: 6 or 7 parameters per joint (default 6)")
-    _add_error_model_arguments(parser)
-    _add_registration_arguments(parser)
-    _add_noise_arguments(parser, "the measurement noise, which calibrate weights the residuals by")
+    add_error_model_arguments(parser)
+    add_registration_arguments(parser)
+    add_noise_arguments(parser, "the measurement noise, which calibrate weights the residuals by")
     parser.add_argument("--max-std", type=float, default=0.05, metavar="S",
                         help="as for calibrate: directions determined no better than S are left at nominal "
                              "(default 0.05)")
@@ -347,7 +277,7 @@ def _add_planning_arguments(parser: argparse.ArgumentParser) -> None:
                         help="draw JOINT only within [LOW, HIGH] (rad or m; repeatable)")
     parser.add_argument("--workspace", metavar="XMIN,XMAX,YMIN,YMAX,ZMIN,ZMAX",
                         help="keep the measured frames inside this box of the robot's root frame (m)")
-    parser.add_argument("--seed", type=_seed, default=0, metavar="S", help="random seed, an integer >= 0 (default 0)")
+    parser.add_argument("--seed", type=seed, default=0, metavar="S", help="random seed, an integer >= 0 (default 0)")
     parser.add_argument("--report", metavar="JSON", help="write the figures as JSON")
 
 
@@ -355,7 +285,7 @@ def _add_select_poses_command(commands) -> None:
     sel = commands.add_parser("select-poses", help="choose the configurations to measure and predict the accuracy "
                               "they give", epilog=EPILOG_SELECT_POSES,
                               formatter_class=argparse.RawDescriptionHelpFormatter)
-    _add_robot_arguments(sel)
+    add_robot_arguments(sel)
     sel.add_argument("--choose", type=int, required=True, metavar="K", help="number of configurations to choose")
     sel.add_argument("--candidates", type=int, default=2000, metavar="N",
                      help="random candidates to choose from (default 2000)")
@@ -374,19 +304,20 @@ def _add_score_poses_command(commands) -> None:
     score = commands.add_parser("score-poses", help="observability indices and predicted accuracy of a set of "
                                 "configurations, before measuring", epilog=EPILOG_SCORE_POSES,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    _add_robot_arguments(score)
+    add_robot_arguments(score)
     score.add_argument("poses_file", metavar="POSES.csv", help="configurations (the joint columns of a CSV)")
     _add_planning_arguments(score)
 def _add_frames_command(commands) -> None:
     frames = commands.add_parser("frames", help="list a robot's frames and the joints that move them, by chain",
                                  epilog=EPILOG_FRAMES, formatter_class=argparse.RawDescriptionHelpFormatter)
     frames.add_argument("robot", metavar="ROBOT",
-                        help="URDF file, AIM assembly file (.yaml/.json), or an example-robot-data name")
+                        help="URDF file, xacro file (name:=value arguments anywhere), AIM assembly file "
+                             "(.yaml/.json), or an example-robot-data name")
     frames.add_argument("--catalog", metavar="DIR",
                         help="module catalog folder for AIM files (default: the packaged one)")
     frames.add_argument("--package-dir", action="append", default=None, metavar="DIR",
-                        help="folder to resolve package:// URIs in (repeatable)")
-    _add_lock_argument(frames)
+                        help="folder to resolve package:// URIs and a xacro's $(find PKG) in (repeatable)")
+    add_lock_argument(frames)
 
 
 def _add_kit_commands(commands) -> None:
@@ -400,8 +331,8 @@ def _add_kit_commands(commands) -> None:
     fit.add_argument("--catalog", metavar="DIR", help="module catalog folder (default: the packaged one)")
     fit.add_argument("--measure", choices=("pose", "position"), default=None,
                      help="full poses or positions only (default: what the data hold)")
-    _add_noise_arguments(fit, "weights the residuals")
-    _add_data_unit_arguments(fit)
+    add_noise_arguments(fit, "weights the residuals")
+    add_data_unit_arguments(fit)
     fit.add_argument("--max-iterations", type=int, default=50, metavar="N", help="iteration limit (default 50)")
     fit.add_argument("--max-std", type=float, default=0.005, metavar="S",
                      help="leave free the combinations the data determine no better than S (m or rad; default 0.005)")
@@ -414,5 +345,34 @@ def _add_kit_commands(commands) -> None:
                               epilog=EPILOG_CALIBRATE_KIT, formatter_class=argparse.RawDescriptionHelpFormatter)
     sim.add_argument("aim", nargs="+", metavar="AIM.yaml", help="assemblies whose serials get errors")
     sim.add_argument("--catalog", metavar="DIR", help="module catalog folder (default: the packaged one)")
-    _add_random_error_arguments(sim, "socket and connector")
+    add_random_error_arguments(sim, "socket and connector")
     sim.add_argument("-o", "--output", required=True, metavar="KIT.yaml", help="kit file to write")
+
+
+EPILOG_EXPORT = """examples:
+  modcal export ur5e.urdf report.json --format ur-kinematics -o my_robot_calibration.yaml
+  modcal export ur.urdf.xacro ur_type:=ur10e overlay.yaml --format ur-kinematics \\
+      --ur-kinematics-in factory.yaml -o k.yaml
+  modcal export robot.urdf.xacro report.json --format xacro-overlay -o origins.yaml
+
+Then: ros2 launch ur_robot_driver ur_control.launch.py ur_type:=ur5e robot_ip:=... \\
+        kinematics_params_file:=$PWD/my_robot_calibration.yaml   (docs/ros.md)
+"""
+
+
+def _add_export_command(commands) -> None:
+    export = commands.add_parser("export", help="write a calibration (report or overlay) as a UR kinematics file or "
+                                 "a xacro overlay", epilog=EPILOG_EXPORT,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    export.add_argument("robot", metavar="ROBOT", help="the nominal robot the calibration was made for: URDF or xacro "
+                        "file (name:=value arguments anywhere on the line)")
+    export.add_argument("--package-dir", action="append", default=None, metavar="DIR",
+                        help="folder to resolve package:// URIs and $(find PKG) in (repeatable)")
+    export.add_argument("calibration", metavar="CALIBRATION", nargs="?", default=None,
+                        help="a calibrate --report JSON, --overlay YAML or --xacro-overlay YAML (default: none, the "
+                             "nominal robot's own origins, e.g. to start a xacro's origins file)")
+    export.add_argument("--format", choices=("ur-kinematics", "xacro-overlay"), required=True,
+                        help="ur-kinematics: ur_description's kinematics_params; xacro-overlay: every joint's origin")
+    export.add_argument("--ur-kinematics-in", metavar="YAML",
+                        help="the robot's factory kinematics file: its hash is carried over")
+    export.add_argument("-o", "--output", required=True, metavar="YAML", help="file to write")
