@@ -6,6 +6,11 @@ block's parameters to first order (the change is the block's twist plus its join
 the axis, ``xi + s dq``), projected on the direction of the change. A change beyond
 its tolerance by more than :data:`PLAUSIBLE_STD` standard deviations is implausible: the data say
 with confidence that the joint is farther from its drawing than its tolerance allows.
+
+Each change also says how its rotation is written: the URDF's rpy is the exact triple nearest the
+nominal's (:func:`~modcal_pin.export.origin_rpy`); where even that lies more than
+:data:`RPY_FAR_RAD` from the nominal's (a small turn that gimbal lock cannot express near the
+nominal triple), ``rpy_far`` says so and the quaternion is given.
 """
 
 from __future__ import annotations
@@ -15,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .error_model import ErrorGeometry
-from .export import calibrated_origins
+from .export import RPY_FAR_RAD, calibrated_origins, origin_rpy
 from .identify import CalibrationResult
 from .spatial import log6, relative
 
@@ -34,6 +39,9 @@ class OriginChange:
     rotation_std_rad: float
     tolerance_m: float
     tolerance_rad: float
+    rpy: tuple[float, ...] = (0.0, 0.0, 0.0)
+    rpy_distance_rad: float = 0.0
+    quaternion: tuple[float, ...] = (0.0, 0.0, 0.0, 1.0)   # qx, qy, qz, qw
 
     @property
     def implausible(self) -> bool:
@@ -44,7 +52,9 @@ class OriginChange:
         return {"joint": self.joint, "translation_m": self.translation_m, "rotation_rad": self.rotation_rad,
                 "translation_std_m": self.translation_std_m, "rotation_std_rad": self.rotation_std_rad,
                 "tolerance_m": self.tolerance_m, "tolerance_rad": self.tolerance_rad,
-                "beyond_tolerance": self.implausible}
+                "beyond_tolerance": self.implausible, "rpy": list(self.rpy),
+                "rpy_distance_rad": self.rpy_distance_rad, "rpy_far": self.rpy_distance_rad > RPY_FAR_RAD,
+                "quaternion": list(self.quaternion)}
 
 
 def _norm_std(vector: np.ndarray, covariance: np.ndarray) -> float:
@@ -62,6 +72,7 @@ def origin_changes(result: CalibrationResult) -> tuple[OriginChange, ...]:
     geometry = ErrorGeometry(model, layout)
     old = calibrated_origins(model, model, layout)
     new = calibrated_origins(model, result.calibrated, layout)
+    written = origin_rpy(model, result.calibrated, layout)
     full = result.full_layout
     columns = {(b.kind, b.name): sl for b, sl in zip(full.blocks, full.slices)}
     out = []
@@ -77,9 +88,22 @@ def origin_changes(result: CalibrationResult) -> tuple[OriginChange, ...]:
             J[:, 6] = geometry.block_twists[k]
         C = J @ result.covariance[sl, sl] @ J.T
         tol_m, tol_rad = result.options.tolerances.of_joint(block.name)
+        rpy = written[block.name]
         out.append(OriginChange(block.name, float(np.linalg.norm(moved)), float(np.linalg.norm(turned)),
-                                _norm_std(moved, C[:3, :3]), _norm_std(turned, C[3:, 3:]), tol_m, tol_rad))
+                                _norm_std(moved, C[:3, :3]), _norm_std(turned, C[3:, 3:]), tol_m, tol_rad,
+                                tuple(float(v) for v in rpy.rpy), float(rpy.distance_rad),
+                                tuple(float(v) for v in rpy.quaternion)))
     return tuple(sorted(out, key=lambda c: -c.translation_m))
+
+
+def rpy_far_warning(changes: tuple[OriginChange, ...]) -> str | None:
+    """A warning naming the joints whose written rpy lies far from the nominal's (None: none)."""
+    far = [c for c in changes if c.rpy_distance_rad > RPY_FAR_RAD]
+    if not far:
+        return None
+    named = ", ".join(f"{c.joint} ({c.rpy_distance_rad:.3g} rad)" for c in far[:5])
+    return (f"{len(far)} joint origin(s) near gimbal lock: the nearest exact rpy is far from the nominal's: {named}; "
+            "the forward kinematics are right, the quaternions are in the report's 'origin_changes'")
 
 
 def implausible_warning(changes: tuple[OriginChange, ...]) -> str | None:

@@ -22,8 +22,8 @@ ORDER = ["exceptions", "spatial", "kinematics", "testing", "files", "yaml_files"
          "view.scene", "view.legend", "view.processes",
          "view.chromium", "view.html",
          "view.server", "view.png", "view.report_file", "view.plots", "view.report_sections", "view.report_page",
-         "cli.wording", "cli.arguments", "cli.fit_options", "cli.demo", "cli.parser", "cli.inputs", "cli.frames", "cli.planning",
-         "cli.kits", "cli.report", "cli.ros", "cli.calibrate", "cli.cross_validate", "cli.commands"]
+         "cli.wording", "cli.arguments", "cli.fit_options", "cli.demo", "cli.parser", "cli.inputs", "cli.frames",
+         "cli.planning", "cli.kits", "cli.report", "cli.ros", "cli.calibrate", "cli.cross_validate", "cli.commands"]
 
 
 def modules() -> dict[str, Path]:

@@ -83,3 +83,23 @@ def test_a_change_beyond_its_tolerance_is_named():
     assert warning is not None and "beyond their tolerance by more than 3 std" in warning
     named = [c.joint for c in origin_changes(result) if c.implausible]
     assert named and named[0] in warning
+
+
+def test_origin_changes_carry_the_written_rpy_and_flag_gimbal_lock():
+    """UR10 wrist_1_joint sits at pitch pi/2: a small turn about x has no rpy triple near the nominal's."""
+    model = arm("ur10")
+    layout = error_layout(model, tool=False)
+    from modcal_pin.error_model import ErrorParameters, apply_errors
+    values = np.zeros(layout.size)
+    values[layout.index("wrist_1_joint.rx")] = 2e-3
+    values[layout.index("elbow_joint.dx")] = 1e-3
+    calibrated = apply_errors(model, ErrorParameters(layout, values))
+    truth_data = markers(calibrated, random_configurations(model, 30, np.random.default_rng(1)),
+                         np.random.default_rng(2), noise=(1e-5, 1e-5))
+    result = identify(model, truth_data, layout, IdentifyOptions(noise_m=1e-5, prior=False))
+    changes = {c.joint: c.as_dict() for c in origin_changes(result)}
+    assert changes["wrist_1_joint"]["rpy_far"] is True and changes["elbow_joint"]["rpy_far"] is False
+    q = changes["wrist_1_joint"]["quaternion"]
+    assert len(q) == 4 and abs(np.linalg.norm(q) - 1) < 1e-12
+    from modcal_pin.origin_changes import rpy_far_warning
+    assert "wrist_1_joint" in rpy_far_warning(origin_changes(result))
