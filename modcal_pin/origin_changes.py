@@ -96,16 +96,6 @@ def origin_changes(result: CalibrationResult) -> tuple[OriginChange, ...]:
     return tuple(sorted(out, key=lambda c: -c.translation_m))
 
 
-def rpy_far_warning(changes: tuple[OriginChange, ...]) -> str | None:
-    """A warning naming the joints whose written rpy lies far from the nominal's (None: none)."""
-    far = [c for c in changes if c.rpy_distance_rad > RPY_FAR_RAD]
-    if not far:
-        return None
-    named = ", ".join(f"{c.joint} ({c.rpy_distance_rad:.3g} rad)" for c in far[:5])
-    return (f"{len(far)} joint origin(s) near gimbal lock: the nearest exact rpy is far from the nominal's: {named}; "
-            "the forward kinematics are right, the quaternions are in the report's 'origin_changes'")
-
-
 def implausible_warning(changes: tuple[OriginChange, ...]) -> str | None:
     """A warning naming the joints whose change is beyond their tolerance (None when there are none)."""
     beyond = [c for c in changes if c.implausible]

@@ -52,6 +52,23 @@ def breakdown_dict(before: dict, after: dict) -> dict:
                    for key, stats in after[kind].items()} for kind in after}
 
 
+def _fit_sections(result: CalibrationResult) -> dict:
+    """What the fit found and how far to trust it: outliers, uncertainty, warnings, parameters,
+    unidentifiable combinations, singular values, observability, noise, prior and misfit."""
+    return {
+        "outliers": [o.as_dict() for o in result.outliers],
+        "uncertainty": {"position_std_m": result.position_std_summary()},
+        "warnings": list(result.warnings),
+        "parameters": _parameters(result),
+        "unidentifiable": [c.text for c in result.unidentifiable],
+        "singular_values": [float(s) for s in np.asarray(result.singular_values)],
+        "observability": result.observability.as_dict(),
+        "noise": dict(result.noise),
+        "prior": prior_dict(result),
+        "misfit": result.misfit.as_dict(),
+    }
+
+
 def report_dict(result: CalibrationResult, validation: tuple[ErrorStats, ErrorStats] | None = None,
                 extra: dict | None = None, data: MeasurementSet | None = None,
                 held_out: MeasurementSet | None = None) -> dict:
@@ -91,16 +108,7 @@ def report_dict(result: CalibrationResult, validation: tuple[ErrorStats, ErrorSt
         "calibration": {"raw": result.before_raw.as_dict(), "before": result.before.as_dict(),
                         "after": result.after.as_dict()},
         "registration": registration_dict(result),
-        "outliers": [o.as_dict() for o in result.outliers],
-        "uncertainty": {"position_std_m": result.position_std_summary()},
-        "warnings": list(result.warnings),
-        "parameters": _parameters(result),
-        "unidentifiable": [c.text for c in result.unidentifiable],
-        "singular_values": [float(s) for s in np.asarray(result.singular_values)],
-        "observability": result.observability.as_dict(),
-        "noise": dict(result.noise),
-        "prior": prior_dict(result),
-        "misfit": result.misfit.as_dict(),
+        **_fit_sections(result),
         "options": dataclasses.asdict(result.options),
         "units": "SI: lengths in m, angles in rad; parameters are twists (dx, dy, dz, rx, ry, rz) right-multiplied "
                  "on each joint origin, dq a joint offset; registration.base.matrix is T_device_base",

@@ -101,5 +101,3 @@ def test_origin_changes_carry_the_written_rpy_and_flag_gimbal_lock():
     assert changes["wrist_1_joint"]["rpy_far"] is True and changes["elbow_joint"]["rpy_far"] is False
     q = changes["wrist_1_joint"]["quaternion"]
     assert len(q) == 4 and abs(np.linalg.norm(q) - 1) < 1e-12
-    from modcal_pin.origin_changes import rpy_far_warning
-    assert "wrist_1_joint" in rpy_far_warning(origin_changes(result))

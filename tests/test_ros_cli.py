@@ -64,7 +64,7 @@ def test_the_factory_files_hash_is_carried(ur5e, tmp_path, capsys):
     assert "hash carried from" in (tmp_path / "k.yaml").read_text()
     code, _, err = run(capsys, "calibrate", UR_XACRO, "ur_type:=ur10e", ur5e / "data.csv", "--tool", "tool0",
                        "--known-base", "--known-marker", "--ur-kinematics", tmp_path / "k10.yaml",
-                       "--ur-kinematics-in", FACTORY)
+                       "--ur-kinematics-in", FACTORY, "--accept-misfit")   # ur5e data on a ur10e: no calibration
     assert code == 0 and "are not those of" in err   # a ur5e factory file for a ur10e URDF: said, hash kept
 
 

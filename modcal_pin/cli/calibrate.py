@@ -15,7 +15,7 @@ from ..exceptions import ModcalError
 from ..export import calibrated_origins, calibration_hash, export_urdf
 from ..files import refuse_overwriting_inputs, write_all_atomic
 from ..identify import evaluate, identify
-from ..origin_changes import implausible_warning, origin_changes, rpy_far_warning
+from ..origin_changes import implausible_warning, origin_changes
 from ..overlay import overlay_yaml
 from ..report import breakdown_dict, report_dict
 from .fit_options import identify_options, noise_line, print_breakdown, refuse_misfit
@@ -127,10 +127,9 @@ def run_calibrate(args) -> int:
     for section, parts in breakdowns.items():
         print_breakdown(section, parts)
     _warn_about(result)
-    changes = origin_changes(result) if result.calibrated.rigid else ()
-    for warning in (implausible_warning(changes), rpy_far_warning(changes)):
-        if warning:
-            log.warning("%s", warning)
+    warning = implausible_warning(origin_changes(result)) if result.calibrated.rigid else None
+    if warning:
+        log.warning("%s", warning)
     written = [p for p in (args.output, args.overlay, args.report, args.html, args.xacro_overlay, args.ur_kinematics)
                if p]
     if written:

@@ -63,7 +63,7 @@ def _rms_text(section: dict) -> str:
 
 def view_marks(report_path: str | None, noise_mm: float | None) -> tuple[float | None, tuple[str, ...]]:
     """For ``modcal view``: the noise sigma [m] to colour residuals against (``--noise-mm``, else the
-    report's), and the report's RMS figures as legend lines (none without a report)."""
+    report's, stated or estimated), and the report's RMS figures as legend lines (none without a report)."""
     noise_m = None if noise_mm is None else noise_mm * 1e-3
     if report_path is None:
         return noise_m, ()
@@ -73,6 +73,9 @@ def view_marks(report_path: str | None, noise_mm: float | None) -> tuple[float |
         if "validation" in report:
             lines.append(f"report: held-out RMS position {_rms_text(report['validation'])}")
         stated = (report.get("options") or {}).get("noise_m")
+        if stated is None:   # estimated from the residuals: the first position group's
+            estimated = (report.get("noise") or {}).get("estimated") or {}
+            stated = next((v for k, v in estimated.items() if k.split(":")[0] == "position"), None)
     except (OSError, ValueError, KeyError, TypeError) as err:
         raise ModcalError(f"--registration {report_path!r}: not a modcal calibrate report "
                           f"({type(err).__name__}: {err})") from None

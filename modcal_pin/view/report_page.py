@@ -78,8 +78,10 @@ def row_sets(report: dict) -> list[plots.RowSet]:
 
 
 def noise_levels(report: dict) -> dict[str, list[tuple[str, float]]]:
-    """Per-axis noise sigmas to draw against the histograms, in mm / mrad: stated, and a posteriori."""
+    """Per-axis noise sigmas to draw against the histograms, in mm / mrad: stated (and a posteriori),
+    or estimated from the residuals (the first group of each kind)."""
     options, scale = report.get("options") or {}, report.get("sigma_scale")
+    estimated = (report.get("noise") or {}).get("estimated") or {}
     out: dict[str, list[tuple[str, float]]] = {}
     for label, key in (("position", "noise_m"), ("orientation", "noise_rad")):
         if options.get(key):
@@ -87,6 +89,10 @@ def noise_levels(report: dict) -> dict[str, list[tuple[str, float]]]:
             out[label] = [("stated", sigma)]
             if scale:
                 out[label].append(("a posteriori", sigma * float(scale)))
+            continue
+        found = [value for name, value in estimated.items() if name.split(":")[0] == label]
+        if found:
+            out[label] = [("estimated", 1e3 * float(found[0]))]
     return out
 
 

@@ -101,12 +101,12 @@ def per_point_tables(report: dict) -> str:
 def _noise_text(report: dict) -> str:
     options = report.get("options") or {}
     given = []
-    if "noise_m" in options:
+    if options.get("noise_m") is not None:
         given.append(f"{millimetres(options['noise_m'])} per axis")
-    if "noise_rad" in options and report.get("measure") == "pose":
+    if options.get("noise_rad") is not None and report.get("measure") == "pose":
         given.append(f"{milliradians(options['noise_rad'])} per axis")
     text = "stated: " + ", ".join(given) if given else ""
-    if report.get("sigma_scale") is not None:
+    if given and report.get("sigma_scale") is not None:
         text += f"; residuals / stated noise (a posteriori scale): {report['sigma_scale']:.4g}"
     if "noise" in report:
         text += "; estimated from the data (see Noise below)"
