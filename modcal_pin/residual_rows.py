@@ -12,6 +12,7 @@ import numpy as np
 
 from .diagnostics import predict
 from .identify import CalibrationResult
+from .joint_values import data_values
 from .measurements import MeasurementSet
 from .spatial import rotation_angle
 
@@ -38,7 +39,7 @@ def data_rows(result: CalibrationResult, data: MeasurementSet, outliers: bool = 
     keys, point_index = data.point_keys(model.frames)
     before = _errors(predict(model, data, result.registration_before), data, measure)
     after = _errors(predict(result.calibrated, data, result.registration), data, measure)
-    values = data.values_for(model.joints, model.joint_kinds)
+    values = data_values(model, data)
     out: dict = {
         "n": len(data),
         "point": [keys[k] for k in point_index],

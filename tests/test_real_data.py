@@ -1,5 +1,7 @@
-"""Real recordings (examples/data): held-out accuracy at least FIGAROH 1.0.2's on the same protocols,
-a URDF that stays the robot, and the same result when the calibrated URDF is calibrated again."""
+"""Real recordings (examples/data), calibrated on the defaults (noise estimated, default tolerances):
+held-out accuracy at least FIGAROH 1.0.2's on the same protocols, on the published split and as
+the mean over ten splits, a URDF that stays the robot, and the same result when the calibrated
+URDF is calibrated again without a prior."""
 
 import sys
 from pathlib import Path
@@ -31,6 +33,18 @@ def test_held_out_at_least_as_good_as_figaroh(lines, name):
         assert after["rms_orientation_mrad"] <= 36.3
 
 
+# FIGAROH 1.0.2 on the same ten splits (seeds 0-9): TALOS 0.778 mm geometric (0.752 with its
+# compliance terms), TIAGo Pro 8.71 mm; modcal_pin with hand-picked noise levels gave 8.19 mm
+FIGAROH_TEN_SPLITS_MM = {"talos": 0.752, "tiago_pro": 8.19}
+
+
+@pytest.mark.parametrize("name", ["talos", "tiago_pro"])
+def test_ten_splits_beat_figaroh_with_no_origin_written_as_geometry_it_cannot_be(name):
+    spread = real_data.over_splits(name, 10)
+    assert spread["held_out_rms_position_mm"]["mean"] <= FIGAROH_TEN_SPLITS_MM[name]
+    assert spread["largest_origin_change_mm"]["max"] <= 10.0   # TALOS moved 24-90 mm without the prior
+
+
 def test_tiago_stays_the_robot(lines):
     line = lines["tiago"]
     assert line["largest_origin_change"]["mm"] < 20 and line["largest_origin_change"]["mrad"] < 100
@@ -45,10 +59,12 @@ def test_tiago_with_four_markers(lines):
 
 
 def test_recalibrating_tiago_changes_nothing():
+    """Without a prior the fit is a fixed point of the data alone (a prior centred on each nominal
+    would pull the second fit towards the first's result, by design)."""
     model = load_model(str(real_data.DATA / "tiago" / "tiago_48_schunk.urdf"), ["wrist_ft_tool_link"])
     fit = read_csv(real_data.TIAGO_FIT, prismatic_joints=["torso_lift_joint"], markers=["1"])
     held_out = read_csv(real_data.TIAGO_VALIDATE, prismatic_joints=["torso_lift_joint"], markers=["1"])
-    options = IdentifyOptions(noise_m=1e-3)
+    options = IdentifyOptions(noise_m=1e-3, prior=False)
     first = identify(model, fit, error_layout(model, tool=False), options)
     calibrated = from_urdf_text(export_urdf(model, first.calibrated, first.layout), model.frames)
     again = identify(calibrated, fit, error_layout(calibrated, tool=False), options)

@@ -9,11 +9,14 @@ from pathlib import Path
 
 from ..assembly.compiler import aim_to_urdf
 from ..column_maps import read_column_map
-from ..consistency import check_measurements
+from ..consistency import DroppedRow, check_measurements, drop_out_of_limits, dropped_summary
 from ..error_model import ErrorLayout, error_layout, tool_carrier
 from ..exceptions import InvalidValueError, ModcalError, UnknownNameError
 from ..loading import from_urdf_text, load_model
-from ..measurement_files import read_csv
+from ..locking import parse_lock
+from ..measurement_files import UNIT_DEFAULTS, column_units, read_csv
+from ..measurements import MeasurementSet
+from ..ros.xacro_input import is_argument, is_xacro, load_xacro, parse_arguments
 
 AIM_SUFFIXES = (".yaml", ".yml", ".json")
 
@@ -22,10 +25,12 @@ LIMITS = {
     "poses": (1, True, "configurations"), "validation_poses": (0, True, "configurations"),
     "error_mm": (0.0, True, "mm"), "error_mrad": (0.0, True, "mrad"), "offset_mrad": (0.0, True, "mrad"),
     "noise_mm": (0.0, True, "mm"), "noise_mrad": (0.0, True, "mrad"),
+    "tolerance_mm": (0.0, False, "mm"), "tolerance_mrad": (0.0, False, "mrad"),
     "max_iterations": (1, True, "iterations"), "max_std": (0.0, True, "m or rad; 0: no limit"),
     "magnification": (0.0, False, "times"), "exaggeration": (0.0, False, "times"),
     "width": (1, True, "pixels"), "height": (1, True, "pixels"), "serve_for": (0.0, True, "s"),
     "choose": (1, True, "configurations"), "candidates": (1, True, "configurations"),
+    "folds": (2, True, "folds"), "repeats": (1, True, "repeats"),
 }
 # where a command needs more: calibrate (and the planning of one) divides the residuals by the noise
 STRICT = {command: {"noise_mm": "calibrate divides the residuals by it",
@@ -33,8 +38,24 @@ STRICT = {command: {"noise_mm": "calibrate divides the residuals by it",
           for command in ("calibrate", "select-poses", "score-poses")}
 
 
+def split_xacro_arguments(argv) -> tuple[list[str], list[str]]:
+    """The command line apart from xacro's ``name:=value`` arguments (which may stand anywhere), and those."""
+    argv = list(argv)
+    return [a for a in argv if not is_argument(a)], [a for a in argv if is_argument(a)]
+
+
+def xacro_arguments(args) -> dict[str, str]:
+    """The ``name:=value`` arguments of the command line (``args.xacro_args``) as a mapping."""
+    return parse_arguments(getattr(args, "xacro_args", None) or ())
+
+
 def check_flags(args) -> None:
-    """A ModcalError naming the flag (``--noise-mm -1``) when a numeric flag of ``args`` is out of range."""
+    """A ModcalError naming the flag (``--noise-mm -1``) when a numeric flag of ``args`` is out of range,
+    or naming the ``name:=value`` arguments when ROBOT is no xacro file."""
+    xacro_args = xacro_arguments(args)
+    if xacro_args and not is_xacro(getattr(args, "robot", None) or ""):
+        raise ModcalError(f"{' '.join(f'{k}:={v}' for k, v in xacro_args.items())}: name:=value arguments are for a "
+                          f".xacro ROBOT; {getattr(args, 'robot', None) or args.command!r} is not one")
     for dest, (lowest, inclusive, unit) in LIMITS.items():
         value = getattr(args, dest, None)
         if value is None:
@@ -52,8 +73,10 @@ def check_flags(args) -> None:
 
 def input_files(args, *names: str) -> list:
     """The input files the command line names (attributes ``names`` of ``args``, None where absent),
-    with the templates of a ``--catalog`` folder: what no output may overwrite."""
+    with the files given as xacro ``name:=value`` arguments and the templates of a ``--catalog``
+    folder: what no output may overwrite."""
     files = [getattr(args, name, None) for name in names]
+    files += [value for value in xacro_arguments(args).values() if Path(value).is_file()]   # kinematics_params:=...
     catalog = getattr(args, "catalog", None)
     if catalog and Path(catalog).is_dir():
         files += sorted(p for p in Path(catalog).iterdir() if p.is_file())
@@ -61,35 +84,61 @@ def input_files(args, *names: str) -> list:
 
 
 def load_robot(args):
-    """The robot named on the command line: URDF file, AIM assembly file or example-robot-data name."""
+    """The robot named on the command line: URDF file, xacro file (expanded with its ``name:=value``
+    arguments, ``args.xacro_args``), AIM assembly file or example-robot-data name, with the joints
+    of ``--lock`` locked."""
     tool = getattr(args, "tool", None)
     frames = ",".join(tool) if tool else None
+    lock = parse_lock(getattr(args, "lock", None))
+    if is_xacro(args.robot):
+        return load_xacro(args.robot, frames, xacro_arguments(args), args.package_dir, lock)
     if str(args.robot).lower().endswith(AIM_SUFFIXES):
-        compiled = aim_to_urdf(args.robot, args.catalog)
-        return from_urdf_text(compiled.urdf, frames, args.package_dir, source=str(args.robot))
-    return load_model(args.robot, frames, args.package_dir)
+        compiled = aim_to_urdf(args.robot, getattr(args, "catalog", None))
+        return from_urdf_text(compiled.urdf, frames, args.package_dir, source=str(args.robot), lock=lock)
+    return load_model(args.robot, frames, args.package_dir, lock)
+
+
+def unit_options(args) -> dict[str, str]:
+    """The ``read_csv`` units the command line sets: each kind of column (``--position-units`` ...) its
+    own, else its shorthand's (``--units``, ``--angle-units``); a kind neither sets is left out (the
+    column map's or the default applies)."""
+    return column_units({"position_unit": args.position_units, "prismatic_unit": args.prismatic_units,
+                         "revolute_unit": args.revolute_units, "orientation_unit": args.orientation_units,
+                         "length_unit": args.units, "angle_unit": args.angle_units})
 
 
 def read_data(args, path, model):
+    """The measurements of :func:`read_data_dropping` (the dropped rows listed on stderr only)."""
+    return read_data_dropping(args, path, model)[0]
+
+
+def read_data_dropping(args, path, model) -> tuple[MeasurementSet, tuple[DroppedRow, ...]]:
     """A measurement file read as the command line says (units, column map, markers) and checked
-    against the robot (:func:`modcal_pin.consistency.check_measurements`); errors name the file."""
+    against the robot (:func:`modcal_pin.consistency.check_measurements`); errors name the file.
+    Units: a kind of column takes the command line's (:func:`unit_options`), else the column map's
+    (its own key, else the map's shorthand), else SI. With ``--drop-out-of-limits`` the rows with a
+    joint past its limits are left out, listed on stderr and returned (else none are)."""
     prismatic = [j for j, kind in zip(model.joints, model.joint_kinds) if kind == "prismatic"]
     options = read_column_map(args.columns) if getattr(args, "columns", None) else {}
-    if args.units:
-        options["length_unit"] = args.units
-    if args.angle_units:
-        options["angle_unit"] = args.angle_units
+    options = {key: value for key, value in options.items() if key not in UNIT_DEFAULTS} | column_units(options)
+    options |= unit_options(args)
     if getattr(args, "markers", None):
         options["markers"] = [m.strip() for m in args.markers.split(",") if m.strip()]
         if not options["markers"] or not all(m.isdigit() and int(m) >= 1 for m in options["markers"]):
             raise ModcalError(f"--markers {args.markers!r}: give marker numbers 1, 2, ... separated by commas "
                               "(the i of the columns xi, yi, zi)")
     data = read_csv(path, prismatic_joints=prismatic, **options)
+    dropped: tuple[DroppedRow, ...] = ()
     try:
+        if getattr(args, "drop_out_of_limits", False):
+            data, dropped = drop_out_of_limits(model, data)
+            if dropped:
+                print(f"modcal: warning: {path}: {dropped_summary(dropped)}", file=sys.stderr)
         check_measurements(model, data)
     except (InvalidValueError, UnknownNameError) as err:
-        raise type(err)(f"{path}: {err}") from None
-    return data
+        hint = " (--drop-out-of-limits leaves such rows out)" if "beyond its limits" in str(err) else ""
+        raise type(err)(f"{path}: {err}{hint}") from None
+    return data, dropped
 
 
 def robot_layout(args, model, offsets: bool, tool_block: bool = True) -> ErrorLayout:

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..joint_values import data_values
 from ..measurements import MeasurementSet
 from ..model import KinematicModel
 from ..registration import Registration
@@ -55,7 +56,7 @@ class DataMarks:
 
 def measured_and_predicted(predictor: KinematicModel, data: MeasurementSet, registration: Registration | None):
     """Measured points and their predictions (N, 3), both in the robot's root frame."""
-    poses = predictor.frame_placements(data.values_for(predictor.joints), data.frame_index_for(predictor.frames))
+    poses = predictor.frame_placements(data_values(predictor, data), data.frame_index_for(predictor.frames))
     points = np.array(data.positions, dtype=float)
     if registration is None:
         return points, poses[:, :3, 3]

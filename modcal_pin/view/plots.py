@@ -172,17 +172,25 @@ def residuals_against_joints(joints: list[str], units: list[str], sets: list[Row
 
 
 def origin_changes(joints: list[str], translation_mm: np.ndarray, rotation_mrad: np.ndarray,
-                   translation_std_mm: np.ndarray | None = None, rotation_std_mrad: np.ndarray | None = None) -> str:
-    """Bars of each joint's identified change: translation [mm] and rotation [mrad], with 1-std error bars."""
+                   translation_std_mm: np.ndarray | None = None, rotation_std_mrad: np.ndarray | None = None,
+                   tolerance: tuple[np.ndarray, np.ndarray] | None = None) -> str:
+    """Bars of each joint's change: translation [mm] and rotation [mrad], with 1-std error bars and,
+    when given, each joint's tolerance (mm, mrad) as a black tick."""
     plt = _pyplot()
     figure, axes = plt.subplots(1, 2, figsize=(10.4, 0.9 + 0.28 * max(len(joints), 4)), squeeze=False)
     y = np.arange(len(joints))
-    for ax, values, std, colour, what in ((axes[0][0], translation_mm, translation_std_mm, AFTER, "translation [mm]"),
-                                          (axes[0][1], rotation_mrad, rotation_std_mrad, BEFORE, "rotation [mrad]")):
+    sides = ((axes[0][0], translation_mm, translation_std_mm, AFTER, "translation [mm]", 0),
+             (axes[0][1], rotation_mrad, rotation_std_mrad, BEFORE, "rotation [mrad]", 1))
+    for ax, values, std, colour, what, k in sides:
         ax.barh(y, values, xerr=std, color=colour, ecolor=GREY, capsize=2)
+        if tolerance is not None:
+            ax.plot(tolerance[k], y, "|", color=NOISE, markersize=12, markeredgewidth=2,
+                    label="tolerance" if k == 0 else None)
         ax.set_yticks(y, joints, fontsize=7)
         ax.invert_yaxis()
         ax.set_xlabel(f"change of the joint origin, {what}")
+    if tolerance is not None:
+        axes[0][0].legend(fontsize=7, loc="lower right")
     axes[0][1].set_yticklabels([])
     figure.tight_layout()
     return svg_text(figure)

@@ -77,28 +77,11 @@ def row_sets(report: dict) -> list[plots.RowSet]:
             if key in rows]
 
 
-def _estimated_noise(section, path: str = "noise") -> dict[str, tuple[str, float]]:
-    """The first number under a key ending in ``_m`` (position) and in ``_rad`` (orientation) of the
-    report's ``noise`` section (estimated noise, when the report has one), with its key path."""
-    found: dict[str, tuple[str, float]] = {}
-    if not isinstance(section, dict):
-        return found
-    for key, value in section.items():
-        where = f"{path}.{key}"
-        if isinstance(value, dict):
-            for kind, hit in _estimated_noise(value, where).items():
-                found.setdefault(kind, hit)
-        elif isinstance(value, (int, float)) and not isinstance(value, bool) and value > 0:
-            kind = "position" if str(key).endswith("_m") else "orientation" if str(key).endswith("_rad") else ""
-            if kind:
-                found.setdefault(kind, (where, float(value)))
-    return found
-
-
 def noise_levels(report: dict) -> dict[str, list[tuple[str, float]]]:
-    """Per-axis noise sigmas to draw against the histograms, in mm / mrad: stated, a posteriori, and
-    estimated (the report's ``noise`` section, when present)."""
+    """Per-axis noise sigmas to draw against the histograms, in mm / mrad: stated (and a posteriori),
+    or estimated from the residuals (the first group of each kind)."""
     options, scale = report.get("options") or {}, report.get("sigma_scale")
+    estimated = (report.get("noise") or {}).get("estimated") or {}
     out: dict[str, list[tuple[str, float]]] = {}
     for label, key in (("position", "noise_m"), ("orientation", "noise_rad")):
         if options.get(key):
@@ -106,13 +89,16 @@ def noise_levels(report: dict) -> dict[str, list[tuple[str, float]]]:
             out[label] = [("stated", sigma)]
             if scale:
                 out[label].append(("a posteriori", sigma * float(scale)))
-    for label, (where, sigma) in _estimated_noise(report.get("noise")).items():
-        out.setdefault(label, []).append((f"estimated ({where})", 1e3 * sigma))
+            continue
+        found = [value for name, value in estimated.items() if name.split(":")[0] == label]
+        if found:
+            out[label] = [("estimated", 1e3 * float(found[0]))]
     return out
 
 
-def _joint_changes(report: dict):
-    """Per joint block: translation and rotation change [mm, mrad] and their stds, from the parameters."""
+def _twist_changes(report: dict):
+    """Per joint block: the length of its identified twist, translation and rotation [mm, mrad], and
+    their stds (the components' combined), from the parameters."""
     joints = [b["name"] for b in report.get("blocks", []) if b.get("kind") == "joint"]
     values = {p["name"]: (p["value"], p["std"]) for p in report["parameters"]}
     out = []
@@ -123,6 +109,34 @@ def _joint_changes(report: dict):
         out.append((joint, 1e3 * np.linalg.norm(t[:, 0]), 1e3 * np.linalg.norm(r[:, 0]),
                     1e3 * np.linalg.norm(t[:, 1]), 1e3 * np.linalg.norm(r[:, 1])))
     return out
+
+
+def _origin_change_figure(report: dict) -> Figure | None:
+    """Each joint's change: the report's ``origin_changes`` (the URDF's change, with std and tolerance)
+    when it has them, else the length of each identified twist."""
+    changes = report.get("origin_changes")
+    keys = ("joint", "translation_m", "rotation_rad")
+    if isinstance(changes, list) and changes and all(isinstance(c, dict) and all(k in c for k in keys)
+                                                     for c in changes):
+        joints = [c["joint"] for c in changes]
+        column = lambda key: np.array([1e3 * float(c.get(key) or 0.0) for c in changes])   # noqa: E731
+        tolerance = (column("tolerance_m"), column("tolerance_rad")) \
+            if all("tolerance_m" in c and "tolerance_rad" in c for c in changes) else None
+        svg = plots.origin_changes(joints, column("translation_m"), column("rotation_rad"),
+                                   column("translation_std_m"), column("rotation_std_rad"), tolerance)
+        what = ("The change the calibrated URDF makes to each joint origin (the report's origin_changes, largest "
+                "first), translation and rotation, with 1-std error bars and the joint's tolerance as a black tick.")
+    else:
+        twists = _twist_changes(report)
+        if not twists:
+            return None
+        joints, t, r, t_std, r_std = (list(c) for c in zip(*twists))
+        svg = plots.origin_changes(joints, np.array(t), np.array(r), np.array(t_std), np.array(r_std))
+        what = ("The length of each joint's identified twist: translation |dx, dy, dz| and rotation |rx, ry, rz, dq|, "
+                "with the standard deviations of the components combined as error bars.")
+    return Figure("origin-changes", "Change of each joint origin", svg,
+                  what + " Changes of a few mm / mrad are machining and assembly; a change many times its "
+                  "tolerance, or a large change with a large bar, is a direction the data barely see.")
 
 
 def _row_figures(report: dict, sets: list[plots.RowSet]) -> list[Figure]:
@@ -151,15 +165,9 @@ def figures(report: dict) -> list[Figure]:
     """The page's figures: those of the rows (when present), origin changes and singular values."""
     sets = row_sets(report)
     out = _row_figures(report, sets) if sets else []
-    changes = _joint_changes(report)
-    if changes:
-        joints, t, r, t_std, r_std = (list(c) for c in zip(*changes))
-        out.append(Figure("origin-changes", "Change of each joint origin",
-                          plots.origin_changes(joints, np.array(t), np.array(r), np.array(t_std), np.array(r_std)),
-                          "The length of each joint's identified twist: translation |dx, dy, dz| and rotation "
-                          "|rx, ry, rz, dq|, with the standard deviations of the components combined as error bars. "
-                          "Changes of a few mm / mrad are machining and assembly; a change many times its "
-                          "tolerance, or a large change with a large bar, is a direction the data barely see."))
+    change = _origin_change_figure(report)
+    if change is not None:
+        out.append(change)
     if report.get("singular_values"):
         out.append(Figure("singular-values", "Singular values",
                           plots.singular_value_plot(np.asarray(report["singular_values"], float),

@@ -101,12 +101,12 @@ def per_point_tables(report: dict) -> str:
 def _noise_text(report: dict) -> str:
     options = report.get("options") or {}
     given = []
-    if "noise_m" in options:
+    if options.get("noise_m") is not None:
         given.append(f"{millimetres(options['noise_m'])} per axis")
-    if "noise_rad" in options and report.get("measure") == "pose":
+    if options.get("noise_rad") is not None and report.get("measure") == "pose":
         given.append(f"{milliradians(options['noise_rad'])} per axis")
     text = "stated: " + ", ".join(given) if given else ""
-    if report.get("sigma_scale") is not None:
+    if given and report.get("sigma_scale") is not None:
         text += f"; residuals / stated noise (a posteriori scale): {report['sigma_scale']:.4g}"
     if "noise" in report:
         text += "; estimated from the data (see Noise below)"
@@ -143,13 +143,14 @@ def _scaled(value: float, unit: str) -> str:
 
 
 def parameter_table(report: dict) -> str:
-    """Value, standard deviation, tolerance (when the report has one) and identifiability of each parameter."""
-    tolerances = ((report.get("prior") or {}).get("tolerances") or {}) if isinstance(report.get("prior"), dict) \
-        else {}
+    """Value, standard deviation, tolerance (the joint's, from the report's ``origin_changes``, when it
+    has them) and identifiability of each parameter."""
+    per_joint = {c["joint"]: c for c in report.get("origin_changes") or [] if isinstance(c, dict) and "joint" in c}
     rows = []
     for p in report["parameters"]:
         unit = p.get("unit", "")
-        tolerance = p.get("tolerance", tolerances.get(p["name"]) if isinstance(tolerances, dict) else None)
+        joint = per_joint.get(p["name"].rsplit(".", 1)[0], {})
+        tolerance = p.get("tolerance", joint.get("tolerance_m" if unit == "m" else "tolerance_rad"))
         cells = [p["name"], _scaled(p["value"], unit), _scaled(p["std"], unit),
                  "" if not isinstance(tolerance, (int, float)) else _scaled(tolerance, unit),
                  "yes" if p.get("identifiable") else "no"]
