@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import html
 import math
+from collections.abc import Callable
 
 GENERIC_SECTIONS = (("prior", "Prior (tolerances)"), ("noise", "Noise"), ("origin_changes", "Origin changes"))
 MAX_LIST_ITEMS = 200
@@ -87,14 +88,41 @@ def error_table(report: dict) -> str:
     return f'<table class="errors">{head}{"".join(rows)}</table>'
 
 
+def _per_point_table(value: dict) -> str | None:
+    """``{point: {before: stats, after: stats}}`` as one table (None for another shape)."""
+    if not all(isinstance(v, dict) and isinstance(v.get("before"), dict) and isinstance(v.get("after"), dict)
+               for v in value.values()):
+        return None
+    columns: list[tuple[str, str, Callable[[float], str]]] = [
+        ("rms_position_m", "RMS position", millimetres), ("max_position_m", "max position", millimetres)]
+    if any(v["after"].get("rms_orientation_rad") is not None for v in value.values()):
+        columns.append(("rms_orientation_rad", "RMS orientation", milliradians))
+    head = "<tr><th>point</th><th>rows</th>" + "".join(f"<th>{title} before</th><th>{title} after</th>"
+                                                        for _, title, _ in columns) + "</tr>"
+    body = []
+    for point, stages in value.items():
+        b, a = stages["before"], stages["after"]
+        cells = [point, a.get("n", "")]
+        for key, _, unit in columns:
+            cells += [unit(x[key]) if x.get(key) is not None else "" for x in (b, a)]
+        body.append("<tr>" + "".join(f"<td>{_e(c)}</td>" for c in cells) + "</tr>")
+    return f'<table class="per-point">{head}{"".join(body)}</table>'
+
+
+def has_per_point_sections(report: dict) -> bool:
+    return any((report.get(s) or {}).get(k) for s in ("calibration", "validation") for k in ("per_marker", "per_frame"))
+
+
 def per_point_tables(report: dict) -> str:
     """The per-marker and per-frame figures of the calibration and validation sections, when present."""
     parts = []
     for section in ("calibration", "validation"):
         for key in ("per_marker", "per_frame"):
             value = (report.get(section) or {}).get(key)
-            if value:
-                parts.append(f"<h3>{_e(section)}: {_e(key.replace('_', ' '))}</h3>{value_html(key, value)}")
+            if value and isinstance(value, dict):
+                table = _per_point_table(value) or value_html(key, value)
+                what = "held-out" if section == "validation" else section
+                parts.append(f"<h3>{_e(what)}: {_e(key.replace('_', ' '))} ({_e(section)}.{_e(key)})</h3>{table}")
     return "".join(parts)
 
 
@@ -105,12 +133,17 @@ def _noise_text(report: dict) -> str:
         given.append(f"{millimetres(options['noise_m'])} per axis")
     if options.get("noise_rad") is not None and report.get("measure") == "pose":
         given.append(f"{milliradians(options['noise_rad'])} per axis")
-    text = "stated: " + ", ".join(given) if given else ""
+    parts = ["stated: " + ", ".join(given)] if given else []
     if given and report.get("sigma_scale") is not None:
-        text += f"; residuals / stated noise (a posteriori scale): {report['sigma_scale']:.4g}"
-    if "noise" in report:
-        text += "; estimated from the data (see Noise below)"
-    return text
+        parts.append(f"residuals / stated noise (a posteriori scale): {report['sigma_scale']:.4g}")
+    estimated = (report.get("noise") or {}).get("estimated") if isinstance(report.get("noise"), dict) else None
+    if isinstance(estimated, dict) and estimated:
+        parts.append("estimated from the residuals, per axis: " + ", ".join(
+            f"{name} {milliradians(v) if name.startswith('orientation') else millimetres(v)}"
+            for name, v in estimated.items() if isinstance(v, (int, float))))
+    elif "noise" in report:
+        parts.append("see Noise below")
+    return "; ".join(parts)
 
 
 def summary_html(report: dict) -> str:
@@ -197,11 +230,11 @@ def _rms(values) -> float:
 
 def per_point_from_rows(report: dict) -> str:
     """RMS position error per measured point (marker or frame), before and after, from the ``rows``
-    section; empty when the rows hold a single point."""
+    section; empty when the rows hold a single point or the report has its own per-point sections."""
     rows = report.get("rows") or {}
     parts = {key: rows[key] for key in ("calibration", "validation") if key in rows}
     points = sorted({p for part in parts.values() for p in part["point"]})
-    if len(points) < 2:
+    if len(points) < 2 or has_per_point_sections(report):   # the report's own figures come first
         return ""
     head = "<tr><th>data</th><th>point</th><th>rows</th><th>RMS position before</th><th>RMS position after</th></tr>"
     body = []
