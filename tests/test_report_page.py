@@ -266,7 +266,11 @@ def test_the_page_shows_the_prior_noise_and_origin_change_sections_only_when_pre
     page = report_page(report)
     for key in ("prior", "noise", "origin_changes"):
         assert f'<section id="{key}">' in page
-    assert "validation: per frame" in page
+    assert "(validation.per_frame)" in page
+    stats = report["validation"]["per_frame"]["tool0"]
+    row = re.search(r"\(validation\.per_frame\).*?<tr><td>tool0</td><td>20</td>"
+                    r"<td>([\d.]+ mm)</td><td>([\d.]+ mm)</td>", page, re.S)
+    assert row.groups() == tuple(f"{stats[s]['rms_position_m'] * 1e3:.4f} mm" for s in ("before", "after"))
     figure = re.search(r'<figure id="origin-changes">.*?</figure>', page, re.S).group(0)
     assert "origin_changes" in figure and ">tolerance<" in figure            # the URDF's change, tolerance ticks
     change = report["origin_changes"][0]
