@@ -280,3 +280,22 @@ def test_the_page_shows_the_prior_noise_and_origin_change_sections_only_when_pre
     page = report_page(bare)
     assert all(f'<section id="{key}">' not in page for key in ("prior", "noise", "origin_changes"))
     assert "identified twist" in re.search(r'<figure id="origin-changes">.*?</figure>', page, re.S).group(0)
+
+
+def test_residual_plot_labels_every_flagged_row_of_every_panel():
+    """Several outliers in pose data (two panels a data set, two data sets): each is labelled once per panel."""
+    from modcal_pin.view import plots
+
+    rng = np.random.default_rng(3)
+    flagged = np.zeros(300, bool)
+    flagged[[5, 17, 123, 250, 299]] = True
+
+    def row_set(name, outlier):
+        quantities = tuple(plots.Quantity(label, unit, rng.uniform(1, 5, 300), rng.uniform(0.01, 0.1, 300))
+                           for label, unit in (("position", "mm"), ("orientation", "mrad")))
+        return plots.RowSet(name, quantities, rng.uniform(-1, 1, (300, 6)), outlier)
+
+    svg = plots.residuals_by_row([row_set("calibration", flagged), row_set("held-out", np.zeros(300, bool))])
+    for row in (5, 17, 123, 250, 299):
+        assert len(re.findall(rf">\s*{row}\s*<", svg)) >= 2                  # position and orientation panels
+    assert svg.count("held-out: orientation residual per row") == 1

@@ -84,9 +84,9 @@ def residuals_by_row(sets: list[RowSet]) -> str:
             if flagged.size:
                 ax.scatter(x[flagged], q.after[order][flagged], s=40, facecolors="none", edgecolors=OUTLIER,
                            linewidths=1.2, label="flagged outlier")
-                for i, k in enumerate(flagged[:MAX_LABELLED_OUTLIERS]):   # staggered, so that neighbours stay legible
+                for n, k in enumerate(flagged[:MAX_LABELLED_OUTLIERS]):   # staggered, so that neighbours stay legible
                     ax.annotate(str(order[k]), (x[k], q.after[order][k]), textcoords="offset points",
-                                xytext=(6 + 14 * (i % 4), -12 - 9 * (i % 4)), fontsize=7, color=OUTLIER,
+                                xytext=(6 + 14 * (n % 4), -12 - 9 * (n % 4)), fontsize=7, color=OUTLIER,
                                 arrowprops={"arrowstyle": "-", "color": OUTLIER, "linewidth": 0.5})
             ax.set_yscale("log" if q.before.min(initial=1.0) > 0 and q.after.min(initial=1.0) > 0 else "linear")
             ax.set_title(f"{rows.name}: {q.label} residual per row")
