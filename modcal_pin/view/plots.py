@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 BEFORE, AFTER, HELD_OUT, OUTLIER, NOISE, GREY = "#E69F00", "#0072B2", "#009E73", "#D55E00", "#000000", "#999999"
-RASTER_ABOVE = 2000
+RASTER_ABOVE = 500
 MAX_LABELLED_OUTLIERS = 12
 _PROLOG = re.compile(r"^.*?(?=<svg)", re.S)
 
@@ -62,6 +62,16 @@ def svg_text(figure) -> str:
     return _PROLOG.sub("", buffer.getvalue(), count=1)
 
 
+def _margins(figure, rows: int, columns: int, left: float = 0.75, right: float = 0.15, bottom: float = 0.5,
+             top: float = 0.3, between_x: float = 0.75, between_y: float = 0.75) -> None:
+    """Fixed margins and gaps in inches (cheaper than ``tight_layout``, which draws the figure twice)."""
+    width, height = figure.get_size_inches()
+    axis_w = (width - left - right - (columns - 1) * between_x) / columns
+    axis_h = (height - bottom - top - (rows - 1) * between_y) / rows
+    figure.subplots_adjust(left=left / width, right=1 - right / width, bottom=bottom / height, top=1 - top / height,
+                           wspace=between_x / axis_w, hspace=between_y / axis_h)
+
+
 def _raster(n: int) -> bool:
     return n > RASTER_ABOVE
 
@@ -88,14 +98,16 @@ def residuals_by_row(sets: list[RowSet]) -> str:
                     ax.annotate(str(order[k]), (x[k], q.after[order][k]), textcoords="offset points",
                                 xytext=(6 + 14 * (n % 4), -12 - 9 * (n % 4)), fontsize=7, color=OUTLIER,
                                 arrowprops={"arrowstyle": "-", "color": OUTLIER, "linewidth": 0.5})
-            ax.set_yscale("log" if q.before.min(initial=1.0) > 0 and q.after.min(initial=1.0) > 0 else "linear")
+            if q.before.min(initial=1.0) > 0 and q.after.min(initial=1.0) > 0:
+                ax.set_yscale("log")
+                ax.yaxis.set_minor_formatter(plt.NullFormatter())   # decades labelled, the rest only ticked
             ax.set_title(f"{rows.name}: {q.label} residual per row")
             ax.set_xlabel("rows, sorted by the residual after calibration")
             ax.set_ylabel(f"{q.label} residual [{q.unit}]")
             ax.legend(fontsize=7, loc="upper right")
         for j in range(len(rows.quantities), n_q):
             axes[i][j].set_visible(False)
-    figure.tight_layout()
+    _margins(figure, len(sets), n_q, between_y=0.8)
     return svg_text(figure)
 
 
@@ -129,7 +141,7 @@ def residual_histograms(sets: list[RowSet], noise: dict[str, list[tuple[str, flo
         ax.set_xlabel(f"{label} residual [{unit}]")
         ax.set_ylabel("density")
         ax.legend(fontsize=7)
-    figure.tight_layout()
+    _margins(figure, 1, len(labels))
     return svg_text(figure)
 
 
@@ -167,7 +179,7 @@ def residuals_against_joints(joints: list[str], units: list[str], sets: list[Row
             ax.legend(fontsize=7)
     for k in range(len(joints), lines * columns):
         axes[k // columns][k % columns].set_visible(False)
-    figure.tight_layout()
+    _margins(figure, lines, columns, left=0.6, between_x=0.65, between_y=0.75)
     return svg_text(figure)
 
 
@@ -192,7 +204,7 @@ def origin_changes(joints: list[str], translation_mm: np.ndarray, rotation_mrad:
     if tolerance is not None:
         axes[0][0].legend(fontsize=7, loc="lower right")
     axes[0][1].set_yticklabels([])
-    figure.tight_layout()
+    _margins(figure, 1, 2, left=1.5, between_x=0.3)
     return svg_text(figure)
 
 
@@ -212,5 +224,5 @@ def singular_value_plot(values: np.ndarray, rank: int | None) -> str:
     ax.set_ylabel("singular value (weighted)")
     ax.set_title("singular values of the identification")
     ax.legend(fontsize=7)
-    figure.tight_layout()
+    _margins(figure, 1, 1)
     return svg_text(figure)
