@@ -16,8 +16,9 @@ import pinocchio as pin
 from modcal_pin.calibration import calibration_of
 from modcal_pin.error_model import apply_errors, error_layout
 from modcal_pin.export import export_urdf
-from modcal_pin.identify import IdentifyOptions, identify
-from modcal_pin.ros.ik_structure import axis_relations
+from modcal_pin.identify import IdentifyOptions, evaluate, identify
+from modcal_pin.ros.ik_structure import axis_relations, nominal_relations
+from modcal_pin.ros.keep_structure import hold_relations, keep_structure
 from modcal_pin.ros.ur_kinematics import ur_kinematics, ur_kinematics_yaml
 from modcal_pin.ros.xacro_input import expand_xacro, load_xacro
 from modcal_pin.simulate import random_configurations, random_errors, simulate_measurements
@@ -83,6 +84,26 @@ def main() -> None:
         z = np.abs(np.array(z))
         print(f"ur10e, 10 seeds: {what}, (calibrated - truth) / std: {len(z)} values, "
               f"RMS {np.sqrt(np.mean(z ** 2)):.2f}, max {z.max():.2f}, {np.mean(z <= 3) * 100:.0f} % within 3 std")
+
+    for structured in (True, False):
+        rows = []
+        for seed in range(5):
+            rng = np.random.default_rng(100 + seed)
+            layout = error_layout(model, offsets=False, tool=True)
+            truth = apply_errors(model, random_errors(layout, rng, 1e-3, 1e-3, 0.0))
+            if structured:
+                truth = hold_relations(truth, nominal_relations(model), layout, np.eye(layout.size)).calibrated
+            data, held_out = (simulate_measurements(truth, random_configurations(model, n, rng), rng, "pose", NOISE_M,
+                                                    NOISE_RAD) for n in (60, 100))
+            result = identify(model, data, layout, IdentifyOptions(noise_m=NOISE_M, noise_rad=NOISE_RAD),
+                              known_base=True, known_marker=True)
+            kept = keep_structure(result)
+            rows.append([kept.chi_square] + [evaluate(m, held_out, "pose").rms_position_m * 1e3
+                                             for m in (result.calibrated, kept.calibrated, truth)])
+        chi, free, ours, floor = np.array(rows).T
+        print(f"ur10e --keep-structure, true robot {'with' if structured else 'without'} the structure, 5 seeds: "
+              f"chi-square {chi.min():.3g}-{chi.max():.3g} (10 constraints), held-out RMS free {free.mean():.4f} mm, "
+              f"kept {ours.mean():.4f} mm (noise floor {floor.mean():.4f} mm)")
 
 
 if __name__ == "__main__":

@@ -16,10 +16,11 @@ ORDER = ["exceptions", "spatial", "kinematics", "testing", "files", "yaml_files"
          "subspace", "observability", "diagnostics", "solver", "identify", "design", "candidates", "pose_selection",
          "planning", "kit.kit_file", "kit.chain", "kit.fit", "kit.compile", "kit.simulate",
          "export", "overlay", "calibration", "report",
-         "ros.xacro_input", "ros.ur_kinematics", "ros.xacro_overlay", "ros.ik_structure",
+         "ros.xacro_input", "ros.ur_kinematics", "ros.xacro_overlay", "ros.ik_structure", "ros.keep_structure",
          "view.geometry", "view.framing", "view.options", "view.scene", "view.processes", "view.chromium", "view.html",
          "view.server", "view.png",
-         "cli.demo", "cli.parser", "cli.inputs", "cli.frames", "cli.planning", "cli.kits", "cli.ros", "cli.commands"]
+         "cli.demo", "cli.ros_grammar", "cli.parser", "cli.inputs", "cli.frames", "cli.planning", "cli.kits", "cli.ros",
+         "cli.commands"]
 
 
 def modules() -> dict[str, Path]:

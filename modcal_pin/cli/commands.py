@@ -42,7 +42,7 @@ from .inputs import AIM_SUFFIXES, check_flags, input_files, robot_layout, split_
 from .inputs import load_robot as _load_robot
 from .inputs import read_data as _read_data
 from .parser import build_parser
-from .ros import calibrate_texts, ros_outputs
+from .ros import calibrate_texts, keep_structure_result, ros_outputs
 
 log = logging.getLogger("modcal_pin.cli")
 
@@ -194,10 +194,9 @@ def run_calibrate(args) -> int:
     log.info("identifying %d parameters from %d measurements", layout.size, len(data))
     result = identify(model, data, layout, options, measure=measure, progress=_Progress("identification"),
                       known_base=args.known_base, known_marker=args.known_marker)
-    validation = None
-    if held_out is not None:
-        validation = (evaluate(model, held_out, measure, result.registration_before),
-                      evaluate(result.calibrated, held_out, measure, result.registration))
+    result, kept = keep_structure_result(args, result, data, held_out, measure)
+    validation = None if held_out is None else (evaluate(model, held_out, measure, result.registration_before),
+                                                evaluate(result.calibrated, held_out, measure, result.registration))
     device = None if args.in_device_frame is None else result.registration.base
     urdf_text = export_urdf(model, result.calibrated, layout, device, args.in_device_frame or "device") \
         if args.output else None
@@ -206,7 +205,7 @@ def run_calibrate(args) -> int:
     overlay = overlay_yaml(model, result.calibrated, layout, registration) if args.overlay else None
     digest = calibration_hash(calibrated_origins(model, result.calibrated, layout)) if model.source_urdf else None
     ros_texts, ros_report = calibrate_texts(ros, model, result)
-    report = report_dict(result, validation, {"calibration_hash": digest, **ros_report})
+    report = report_dict(result, validation, {"calibration_hash": digest, **ros_report, **kept})
     write_all_atomic([(path, text) for path, text in ((args.output, urdf_text), (args.overlay, overlay),
                                                       (args.report, json.dumps(report, indent=2) + "\n"), *ros_texts)
                       if path and text is not None])

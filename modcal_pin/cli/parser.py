@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from .ros_grammar import add_export_command, add_ros_output_arguments
+
 EPILOG_SIMULATE = """examples:
   modcal simulate ur10 --tool tool0 --poses 100 --seed 1 --truth-out truth.urdf -o data.csv
   modcal simulate robot.urdf --tool tcp --poses 50 --measure position --noise-mm 0.1 \\
@@ -149,7 +151,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_score_poses_command(commands)
     _add_frames_command(commands)
     _add_kit_commands(commands)
-    _add_export_command(commands)
+    add_export_command(commands)
     return parser
 
 
@@ -217,17 +219,7 @@ def _add_calibrate_command(commands) -> None:
                      help="write the calibrated URDF over ROBOT itself (atomically); inputs are kept otherwise")
     cal.add_argument("--report", metavar="JSON", help="report to write (JSON)")
     cal.add_argument("--overlay", metavar="YAML", help="per-joint origin changes to write (YAML, UR style)")
-    _add_ros_output_arguments(cal)
-
-
-def _add_ros_output_arguments(parser: argparse.ArgumentParser) -> None:
-    """calibrate's ROS outputs (docs/ros.md)."""
-    parser.add_argument("--ur-kinematics", metavar="YAML",
-                        help="write the calibration as a UR kinematics_params file (ROBOT: a ur_description URDF)")
-    parser.add_argument("--ur-kinematics-in", metavar="YAML",
-                        help="the robot's factory kinematics file: its hash is carried into --ur-kinematics")
-    parser.add_argument("--xacro-overlay", metavar="YAML",
-                        help="write every joint's origin {xyz, rpy} for a xacro to read with xacro.load_yaml")
+    add_ros_output_arguments(cal)
 
 
 def _add_view_command(commands) -> None:
@@ -368,31 +360,3 @@ def _add_kit_commands(commands) -> None:
     _add_random_error_arguments(sim, "socket and connector")
     sim.add_argument("-o", "--output", required=True, metavar="KIT.yaml", help="kit file to write")
 
-
-EPILOG_EXPORT = """examples:
-  modcal export ur5e.urdf report.json --format ur-kinematics -o my_robot_calibration.yaml
-  modcal export ur.urdf.xacro ur_type:=ur10e overlay.yaml --format ur-kinematics \\
-      --ur-kinematics-in factory.yaml -o k.yaml
-  modcal export robot.urdf.xacro report.json --format xacro-overlay -o origins.yaml
-
-Then: ros2 launch ur_robot_driver ur_control.launch.py ur_type:=ur5e robot_ip:=... \\
-        kinematics_params_file:=$PWD/my_robot_calibration.yaml   (docs/ros.md)
-"""
-
-
-def _add_export_command(commands) -> None:
-    export = commands.add_parser("export", help="write a calibration (report or overlay) as a UR kinematics file or "
-                                 "a xacro overlay", epilog=EPILOG_EXPORT,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    export.add_argument("robot", metavar="ROBOT", help="the nominal robot the calibration was made for: URDF or xacro "
-                        "file (name:=value arguments anywhere on the line)")
-    export.add_argument("--package-dir", action="append", default=None, metavar="DIR",
-                        help="folder to resolve package:// URIs and $(find PKG) in (repeatable)")
-    export.add_argument("calibration", metavar="CALIBRATION", nargs="?", default=None,
-                        help="a calibrate --report JSON, --overlay YAML or --xacro-overlay YAML (default: none, the "
-                             "nominal robot's own origins, e.g. to start a xacro's origins file)")
-    export.add_argument("--format", choices=("ur-kinematics", "xacro-overlay"), required=True,
-                        help="ur-kinematics: ur_description's kinematics_params; xacro-overlay: every joint's origin")
-    export.add_argument("--ur-kinematics-in", metavar="YAML",
-                        help="the robot's factory kinematics file: its hash is carried over")
-    export.add_argument("-o", "--output", required=True, metavar="YAML", help="file to write")

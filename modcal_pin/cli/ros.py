@@ -1,8 +1,10 @@
-"""The ROS outputs on the command line: ``calibrate --ur-kinematics / --xacro-overlay`` and
-``modcal export``; notes about what a UR kinematics file cannot hold go to stderr."""
+"""The ROS outputs on the command line: ``calibrate --ur-kinematics / --xacro-overlay /
+--keep-structure`` and ``modcal export``; notes about what a UR kinematics file cannot hold go to
+stderr."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import sys
 from dataclasses import dataclass
@@ -10,11 +12,14 @@ from dataclasses import dataclass
 import yaml
 
 from ..calibration import Calibration, calibration_of, load_calibration
+from ..error_model import ErrorLayout
 from ..exceptions import ModcalError
 from ..export import calibration_hash
 from ..files import refuse_overwriting_inputs, write_all_atomic
+from ..identify import evaluate, identify
 from ..model import KinematicModel
 from ..ros.ik_structure import axis_relations, structure_summary
+from ..ros.keep_structure import keep_structure
 from ..ros.ur_kinematics import (
     disagreement,
     offset_lines,
@@ -120,6 +125,33 @@ def run_export(args) -> int:
     print(f"{model.name}: {args.format} of {what}")
     print(f"wrote {args.output}")
     return 0
+
+
+def keep_structure_result(args, result, data, held_out, measure: str):
+    """With ``--keep-structure``: the result with the nominal axis relations held (its calibrated
+    robot, registration refitted, ``after``) and the report's ``keep_structure`` section."""
+    if not getattr(args, "keep_structure", False):
+        return result, {}
+    kept = keep_structure(result)
+    if result.known_base and result.known_marker:
+        registration, after = result.registration, evaluate(kept.calibrated, data, measure, result.registration)
+    else:
+        refit = identify(kept.calibrated, data, ErrorLayout(()), result.options, measure=measure,
+                         known_base=result.known_base, known_marker=result.known_marker)
+        registration, after = refit.registration, refit.after
+    section = {"relations": kept.relations, "chi_square": kept.chi_square, "steps": kept.steps,
+               "largest_change": kept.largest_change, "calibration": {"free": result.after.as_dict(),
+                                                                      "kept": after.as_dict()}}
+    line = (f"kept {kept.relations} nominal axis relations (chi-square {kept.chi_square:.4g}): calibration RMS "
+            f"position error {result.after.rms_position_m * 1e3:.4f} mm (free) -> {after.rms_position_m * 1e3:.4f} mm")
+    if held_out is not None:
+        free, ours = (evaluate(m, held_out, measure, r) for m, r in ((result.calibrated, result.registration),
+                                                                     (kept.calibrated, registration)))
+        section["validation"] = {"free": free.as_dict(), "kept": ours.as_dict()}
+        line += f"; validation {free.rms_position_m * 1e3:.4f} -> {ours.rms_position_m * 1e3:.4f} mm"
+    print(line)
+    return dataclasses.replace(result, calibrated=kept.calibrated, registration=registration, after=after), \
+        {"keep_structure": section}
 
 
 def calibrate_texts(outputs: RosOutputs, model: KinematicModel, result) -> tuple[list, dict]:

@@ -130,21 +130,53 @@ def structure_summary(relations: list[AxisRelation]) -> str | None:
             f"(the report's ik_structure); e.g. {worst.text()}")
 
 
+def robot_covariance(result: CalibrationResult) -> np.ndarray:
+    """The covariance of the robot's error parameters (``result.layout`` order) [m, rad]."""
+    full = list(result.full_layout.names)
+    index = [full.index(name) for name in result.layout.names]
+    return np.asarray(result.covariance)[np.ix_(index, index)]
+
+
+def _parallel_components(model: KinematicModel, parent: int, child: int) -> list[float]:
+    """The child axis's direction across the parent's, on two fixed unit vectors normal to the
+    parent axis: zero exactly when parallel, and smooth there (the angle itself is a cone)."""
+    s = model.structure
+    w1 = _line(s.joint_twists[parent], np.eye(4))[0]
+    w2 = _line(s.joint_twists[child], s.joint_placements[child])[0]
+    e1 = np.cross(w1, np.eye(3)[int(np.argmin(np.abs(w1)))])
+    e1 /= np.linalg.norm(e1)
+    return [float(w2 @ e1), float(w2 @ np.cross(w1, e1))]
+
+
+def relation_values(model: KinematicModel, relations, smooth: bool = False) -> np.ndarray:
+    """The measures of (parent, child, relation) triples on ``model``; ``smooth``: each parallel
+    relation as its two components across the parent axis instead of the angle."""
+    out: list[float] = []
+    for parent, child, kind in relations:
+        if smooth and kind == "parallel":
+            out.extend(_parallel_components(model, parent, child))
+        else:
+            out.append(_measures(model, parent, child)[kind])
+    return np.array(out)
+
+
+def relation_gradient(model: KinematicModel, relations, layout, smooth: bool = False) -> np.ndarray:
+    """d measures / d error parameters (right-multiplied on ``model``'s origins), by forward differences."""
+    base = relation_values(model, relations, smooth)
+    gradient = np.zeros((base.size, layout.size))
+    for k in range(layout.size):
+        step = np.zeros(layout.size)
+        step[k] = STEP
+        moved = apply_errors(model, ErrorParameters(layout, step))
+        gradient[:, k] = (relation_values(moved, relations, smooth) - base) / STEP
+    return gradient
+
+
 def _stds(calibrated: KinematicModel, relations, result: CalibrationResult) -> list[float | None]:
     """Std of each relation's measure: its numerical gradient in the robot's error parameters
     (right-multiplied on the calibrated origins), through the covariance's robot block."""
     if not relations:
         return []
-    layout = result.layout
-    full = list(result.full_layout.names)
-    index = [full.index(name) for name in layout.names]
-    covariance = np.asarray(result.covariance)[np.ix_(index, index)]
-    base = np.array([[_measures(calibrated, p, c)[kind] for p, c, kind in relations]])
-    gradient = np.zeros((len(relations), layout.size))
-    for k in range(layout.size):
-        step = np.zeros(layout.size)
-        step[k] = STEP
-        moved = apply_errors(calibrated, ErrorParameters(layout, step))
-        gradient[:, k] = (np.array([_measures(moved, p, c)[kind] for p, c, kind in relations]) - base[0]) / STEP
-    variance = np.einsum("ri,ij,rj->r", gradient, covariance, gradient)
+    gradient = relation_gradient(calibrated, relations, result.layout)
+    variance = np.einsum("ri,ij,rj->r", gradient, robot_covariance(result), gradient)
     return [float(np.sqrt(max(v, 0.0))) for v in variance]
