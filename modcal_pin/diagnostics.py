@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .joint_values import data_values
 from .measurements import MeasurementSet
 from .model import KinematicModel
 from .objective import robust_spread
@@ -52,7 +53,7 @@ def error_stats(predicted: np.ndarray, data: MeasurementSet, measure: str) -> Er
 def predict(model: KinematicModel, data: MeasurementSet, registration: Registration | None = None) -> np.ndarray:
     """What the device would measure (N, 4, 4) at the data's joint values: T_device_base
     T_base_frame(q) T_frame_marker, with the identity registration when none is given."""
-    values = data.values_for(model.joints, model.joint_kinds)
+    values = data_values(model, data)
     poses = model.frame_placements(values, data.frame_index_for(model.frames))
     if registration is None:
         return poses
@@ -67,6 +68,23 @@ def evaluate(model: KinematicModel, data: MeasurementSet, measure: str | None = 
     measure = measure or data.measure
     data = data.as_measure(measure)
     return error_stats(predict(model, data, registration), data, measure)
+
+
+def breakdown(model: KinematicModel, data: MeasurementSet, measure: str | None = None,
+              registration: Registration | None = None) -> dict[str, dict[str, ErrorStats]]:
+    """:func:`evaluate` per measured frame (``per_frame``) and, when the rows carry marker labels,
+    per marker (``per_marker``, keyed ``frame:marker``)."""
+    measure = measure or data.measure
+    data = data.as_measure(measure)
+    predicted = predict(model, data, registration)
+    frames = np.asarray(model.frames, dtype=object)[data.frame_index_for(model.frames)]
+    out = {"per_frame": {str(f): error_stats(predicted[frames == f], data.subset(np.flatnonzero(frames == f)),
+                                             measure) for f in dict.fromkeys(frames)}}
+    if data.markers:
+        keys, index = data.point_keys(model.frames)
+        out["per_marker"] = {key: error_stats(predicted[index == k], data.subset(np.flatnonzero(index == k)),
+                                              measure) for k, key in enumerate(keys)}
+    return out
 
 
 @dataclass(frozen=True)
@@ -158,13 +176,17 @@ NEGLIGIBLE = 1e-2   # null-space coefficients below this (after normalising) are
 def null_space_combinations(null_si: np.ndarray, names, tol: float = 1e-9) -> tuple[Combination, ...]:
     """The rows of a null-space basis (d, n) brought to reduced row-echelon form and named.
 
-    Away from the nominal robot (axes tilted by the calibration) the exact combinations pick up
-    coefficients of the order of the errors; terms under :data:`NEGLIGIBLE` are left out."""
+    The basis rows are scaled to a largest entry of 1 first and a pivot must exceed ``tol`` times
+    the largest entry left (a relative cut-off, whatever the units of the basis); each combination
+    is then scaled so that its largest coefficient is +-1. Away from the nominal robot (axes tilted
+    by the calibration) the exact combinations pick up coefficients of the order of the errors;
+    terms under :data:`NEGLIGIBLE` are left out."""
     M = np.array(null_si, dtype=float)
     d, n = M.shape
     if d == 0:
         return ()
-    cutoff = tol * max(np.abs(M).max(), 1.0)
+    M /= np.maximum(np.abs(M).max(axis=1, keepdims=True), np.finfo(float).tiny)
+    cutoff = tol * np.abs(M).max()
     row = 0
     for col in range(n):
         if row == d:
@@ -180,6 +202,7 @@ def null_space_combinations(null_si: np.ndarray, names, tol: float = 1e-9) -> tu
         row += 1
     combos = []
     for r in M[:row]:
+        r = r / np.abs(r).max()
         terms = tuple((names[i], float(c)) for i, c in enumerate(r) if abs(c) > NEGLIGIBLE)
         combos.append(Combination(terms))
     return tuple(combos)

@@ -64,7 +64,10 @@ class KinematicModel:
     URDF text this model (or its nominal) was built from, None for a bare ``pin.Model``.
     ``rigid`` is False for the paper's first-order (non-orthonormal) error models: their forward
     kinematics is the plain product of placement matrices (eq. 5), since Pinocchio's joint
-    products assume rotations.
+    products assume rotations. ``locked``: ((URDF joint, values), ...) held at those values for
+    good (:mod:`modcal_pin.locking`), fixed frames of the Pinocchio model that are never calibrated.
+    ``mimic``: ((follower, leader, multiplier, offset), ...) of the URDF's ``<mimic>`` joints
+    (:mod:`modcal_pin.joint_values`: a follower's value is multiplier * leader + offset).
     """
 
     name: str
@@ -74,6 +77,8 @@ class KinematicModel:
     package_dirs: tuple[str, ...]
     _model: pin.Model = field(repr=False)
     rigid: bool = True
+    locked: tuple[tuple[str, tuple[float, ...]], ...] = ()
+    mimic: tuple[tuple[str, str, float, float], ...] = ()
     joints: tuple[str, ...] = field(init=False)
     joint_kinds: tuple[str, ...] = field(init=False)
     joint_ids: tuple[int, ...] = field(init=False, repr=False)
@@ -95,7 +100,8 @@ class KinematicModel:
             if kind is None:
                 raise ModcalError(
                     f"joint '{model.names[j]}' ({model.joints[j].shortname()}) is on the chain of a measured "
-                    "frame; only revolute, continuous and prismatic joints can be calibrated")
+                    "frame; only revolute, continuous and prismatic joints can be calibrated: lock it at a value "
+                    f"(--lock {model.names[j]}=VALUES; modcal_pin.locking)")
             kinds.append(kind)
         twists = frozen(self.structure.joint_twists[list(chain)].reshape(len(chain), 6))
         set_ = object.__setattr__
@@ -140,7 +146,8 @@ class KinematicModel:
 
     def with_pinocchio_model(self, model: pin.Model, rigid: bool = True) -> KinematicModel:
         """The same robot description, frames and source, with other kinematic values (e.g. calibrated)."""
-        return KinematicModel(self.name, self.frames, self.source_urdf, self.source, self.package_dirs, model, rigid)
+        return KinematicModel(self.name, self.frames, self.source_urdf, self.source, self.package_dirs, model, rigid,
+                              self.locked, self.mimic)
 
     def pinocchio_model(self) -> pin.Model:
         """A copy of the Pinocchio model (the model itself is never handed out)."""
@@ -169,12 +176,10 @@ class KinematicModel:
         (0-based) and joint; readings past it by less are returned as warnings."""
         values = self.check_values(values)
         lo, hi = self.joint_limits()
+        excesses, tolerances = self.limit_excess(values), self.limit_tolerances(tolerance_rad, tolerance_m)
         warnings = []
         for k, kind in enumerate(self.joint_kinds):
-            if kind == "continuous" or not (np.isfinite(lo[k]) and np.isfinite(hi[k])):
-                continue
-            tolerance = tolerance_m if kind == "prismatic" else tolerance_rad
-            excess = np.maximum(lo[k] - values[:, k], values[:, k] - hi[k])
+            excess, tolerance = excesses[:, k], tolerances[k]
             unit = "m" if kind == "prismatic" else "rad"
             bad = np.flatnonzero(excess > tolerance)
             if bad.size:
@@ -189,6 +194,20 @@ class KinematicModel:
                                 f"{excess.max():.3g} {unit} in {grazing.size} row(s) "
                                 f"(first: data row {int(grazing[0])})")
         return warnings
+
+    def limit_excess(self, values) -> np.ndarray:
+        """How far each reading (N, n_joints) lies past its joint's URDF limits (rad, or m for prismatic
+        joints): 0 within them, and for continuous joints or joints without finite limits."""
+        values = self.check_values(values)
+        lo, hi = self.joint_limits()
+        bounded = np.isfinite(lo) & np.isfinite(hi) & (np.array(self.joint_kinds) != "continuous")
+        lo, hi = np.where(bounded, lo, -np.inf), np.where(bounded, hi, np.inf)
+        return np.maximum(np.maximum(lo - values, values - hi), 0.0)
+
+    def limit_tolerances(self, tolerance_rad: float = LIMIT_TOLERANCE_RAD,
+                         tolerance_m: float = LIMIT_TOLERANCE_M) -> np.ndarray:
+        """Per chain joint, how far past a limit a reading may lie before it is an error (rad or m)."""
+        return np.array([tolerance_m if kind == "prismatic" else tolerance_rad for kind in self.joint_kinds])
 
     def configurations(self, values) -> np.ndarray:
         """Pinocchio configurations (N, nq) from chain-joint values (N, n_joints); other joints neutral."""

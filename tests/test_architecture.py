@@ -10,17 +10,20 @@ ARCHITECTURE = PACKAGE.parent / "docs" / "architecture.md"
 # each module may import only modules to its left
 ORDER = ["exceptions", "spatial", "kinematics", "testing", "files", "yaml_files", "packages",
          "assembly.urdf_writer", "assembly.catalog", "assembly.aim", "assembly.aim_files", "assembly.compiler",
-         "structure", "model", "urdf_checks", "loading", "error_model", "measurements", "measurement_files",
-         "column_maps", "consistency", "configuration_files", "registration", "residuals", "simulate", "reduction",
-         "objective",
-         "subspace", "observability", "diagnostics", "solver", "identify", "design", "candidates", "pose_selection",
+         "structure", "model", "locking", "urdf_checks", "loading", "error_model", "measurements", "measurement_files",
+         "column_maps", "joint_values", "consistency", "configuration_files", "registration", "residuals", "simulate",
+         "reduction", "objective", "priors",
+         "subspace", "observability", "diagnostics", "misfit", "solver", "variance_components", "posterior",
+         "redundancy", "identify", "prediction", "design", "candidates", "pose_selection",
          "planning", "kit.kit_file", "kit.chain", "kit.fit", "kit.compile", "kit.simulate",
-         "export", "overlay", "calibration", "report",
+         "export", "overlay", "calibration", "origin_changes", "cross_validation", "residual_rows", "report",
          "ros.xacro_input", "ros.ur_kinematics", "ros.xacro_overlay", "ros.ik_structure", "ros.keep_structure",
-         "view.geometry", "view.framing", "view.options", "view.scene", "view.processes", "view.chromium", "view.html",
-         "view.server", "view.png",
-         "cli.demo", "cli.ros_grammar", "cli.parser", "cli.inputs", "cli.frames", "cli.planning", "cli.kits", "cli.ros",
-         "cli.commands"]
+         "view.stand_ins", "view.geometry", "view.framing", "view.marks", "view.options", "view.data_marks",
+         "view.scene", "view.legend", "view.processes",
+         "view.chromium", "view.html",
+         "view.server", "view.png", "view.report_file", "view.plots", "view.report_sections", "view.report_page",
+         "cli.wording", "cli.arguments", "cli.fit_options", "cli.demo", "cli.parser", "cli.inputs", "cli.frames",
+         "cli.planning", "cli.kits", "cli.report", "cli.ros", "cli.calibrate", "cli.cross_validate", "cli.commands"]
 
 
 def modules() -> dict[str, Path]:

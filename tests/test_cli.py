@@ -71,7 +71,7 @@ def test_position_only_and_several_frames(tmp_path, capsys):
     assert code == 0
     assert read_csv(tmp_path / "d.csv").frames[:2] == ("tool0", "marker")
     code, out, _ = run(capsys, "calibrate", urdf, tmp_path / "d.csv", "--tool", "tool0", "--tool", "marker",
-                       "--known-base", "--known-marker", "--report", tmp_path / "r.json")
+                       "--known-base", "--known-marker", "--no-prior", "--report", tmp_path / "r.json")
     report = json.loads((tmp_path / "r.json").read_text())
     assert code == 0 and report["measure"] == "position" and report["calibration"]["after"]["rms_position_m"] < 1e-9
 
@@ -107,7 +107,7 @@ def test_library_parameters_are_named_as_flags_on_the_command_line(simulated, tm
               for p, q in zip(data.positions, data.joint_values)]
     (tmp_path / "mm.csv").write_text("\n".join(lines) + "\n")
     code, _, err = run(capsys, "calibrate", "ur10", tmp_path / "mm.csv", "--tool", "tool0")
-    assert code == 1 and "--units mm" in err and "length_unit" not in err
+    assert code == 1 and "--position-units mm" in err and "position_unit" not in err
     code, _, err = run(capsys, "calibrate", "ur10", tmp_path / "mm.csv", "--tool", "tool0", "--units", "mm",
                        "--measure", "pose")
     assert code == 1 and "--measure position" in err
@@ -175,7 +175,7 @@ def test_aim2urdf_and_an_aim_file_as_robot(tmp_path, capsys):
                      "-o", tmp_path / "d.csv")
     assert code == 0 and set(read_csv(tmp_path / "d.csv").frames) == set(leaves.split(","))
     code, out, _ = run(capsys, "calibrate", tmp_path / "f5.urdf", tmp_path / "d.csv", "--tool", leaves,
-                       "--report", tmp_path / "r.json", "-o", tmp_path / "c.urdf")
+                       "--no-prior", "--report", tmp_path / "r.json", "-o", tmp_path / "c.urdf")
     report = json.loads((tmp_path / "r.json").read_text())
     assert code == 0 and report["calibration"]["after"]["rms_position_m"] < 1e-9
     code, _, err = run(capsys, "aim2urdf", tmp_path / "missing.yaml", "-o", tmp_path / "x.urdf")
@@ -224,3 +224,13 @@ def test_a_failing_output_leaves_no_output_behind(simulated, tmp_path, capsys):
 def test_a_frame_on_the_root_link_is_refused_by_name(tmp_path, capsys):
     code, _, err = run(capsys, "simulate", "panda", "--tool", "panda_link0", "--poses", "10", "-o", tmp_path / "b.csv")
     assert code == 1 and "'panda_link0'" in err and "root link" in err and err.count("\n") == 1
+
+
+def test_a_closed_stdout_pipe_ends_quietly():
+    """``modcal frames ur10 | head -0``: the reader is gone before modcal prints; no traceback, no
+    "internal error", exit 141 (128 + SIGPIPE, as for a Unix tool ended by it)."""
+    process = subprocess.Popen([sys.executable, "-m", "modcal_pin.cli", "frames", "ur10"], stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True)
+    process.stdout.close()
+    err = process.stderr.read()
+    assert process.wait(timeout=60) == 141 and err == "", err

@@ -118,9 +118,10 @@ def expand_xacro(path, arguments: dict[str, str] | None = None, package_dirs=Non
     return text
 
 
-def load_xacro(path, frames, arguments: dict[str, str] | None = None, package_dirs=None) -> KinematicModel:
+def load_xacro(path, frames, arguments: dict[str, str] | None = None, package_dirs=None, lock=None) -> KinematicModel:
     """A :class:`~modcal_pin.model.KinematicModel` of the URDF a xacro file expands to; its
-    ``source_urdf`` is the expanded text (what a calibrated URDF is written from)."""
+    ``source_urdf`` is the expanded text (what a calibrated URDF is written from); ``lock`` as in
+    :func:`~modcal_pin.loading.load_model`."""
     dirs = tuple(package_dirs) if package_dirs else default_package_dirs(path)
     text = expand_xacro(path, arguments, dirs)
-    return from_urdf_text(text, frames, dirs, source=str(path))
+    return from_urdf_text(text, frames, dirs, source=str(path), lock=lock)
