@@ -2,7 +2,7 @@
 regenerated into URDFs by xacro and compared with the calibrated URDF; the TCP offset and the
 ik_structure deviations against the truth, in units of their reported std.
 
-    python examples/ros_figures.py          # about 5 s
+    python examples/ros_figures.py          # about 10 s
 """
 
 from __future__ import annotations
