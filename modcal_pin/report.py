@@ -52,21 +52,21 @@ def breakdown_dict(before: dict, after: dict) -> dict:
                    for key, stats in after[kind].items()} for kind in after}
 
 
-def _optional_sections(result: CalibrationResult, validation, data, held_out) -> dict:
-    """calibrated_origins and origin_changes (rigid models), validation, rows: those that apply."""
-    out: dict = {}
-    if result.calibrated.rigid:
-        out["calibrated_origins"] = calibration_of(result).as_dict()
-        out["origin_changes"] = [c.as_dict() for c in origin_changes(result)]
-    if validation is not None:
-        out["validation"] = {"before": validation[0].as_dict(), "after": validation[1].as_dict()}
-    if data is not None:
-        out["rows"] = rows_dict(result, data, held_out)
-    return out
-
-
-UNITS = ("SI: lengths in m, angles in rad; parameters are twists (dx, dy, dz, rx, ry, rz) right-multiplied on each "
-         "joint origin, dq a joint offset; registration.base.matrix is T_device_base")
+def _fit_sections(result: CalibrationResult) -> dict:
+    """What the fit found and how far to trust it: outliers, uncertainty, warnings, parameters,
+    unidentifiable combinations, singular values, observability, noise, prior and misfit."""
+    return {
+        "outliers": [o.as_dict() for o in result.outliers],
+        "uncertainty": {"position_std_m": result.position_std_summary()},
+        "warnings": list(result.warnings),
+        "parameters": _parameters(result),
+        "unidentifiable": [c.text for c in result.unidentifiable],
+        "singular_values": [float(s) for s in np.asarray(result.singular_values)],
+        "observability": result.observability.as_dict(),
+        "noise": dict(result.noise),
+        "prior": prior_dict(result),
+        "misfit": result.misfit.as_dict(),
+    }
 
 
 def report_dict(result: CalibrationResult, validation: tuple[ErrorStats, ErrorStats] | None = None,
@@ -108,20 +108,18 @@ def report_dict(result: CalibrationResult, validation: tuple[ErrorStats, ErrorSt
         "calibration": {"raw": result.before_raw.as_dict(), "before": result.before.as_dict(),
                         "after": result.after.as_dict()},
         "registration": registration_dict(result),
-        "outliers": [o.as_dict() for o in result.outliers],
-        "uncertainty": {"position_std_m": result.position_std_summary()},
-        "warnings": list(result.warnings),
-        "parameters": _parameters(result),
-        "unidentifiable": [c.text for c in result.unidentifiable],
-        "singular_values": [float(s) for s in np.asarray(result.singular_values)],
-        "observability": result.observability.as_dict(),
-        "noise": dict(result.noise),
-        "prior": prior_dict(result),
-        "misfit": result.misfit.as_dict(),
+        **_fit_sections(result),
         "options": dataclasses.asdict(result.options),
-        "units": UNITS,
+        "units": "SI: lengths in m, angles in rad; parameters are twists (dx, dy, dz, rx, ry, rz) right-multiplied "
+                 "on each joint origin, dq a joint offset; registration.base.matrix is T_device_base",
     }
-    out.update(_optional_sections(result, validation, data, held_out))
+    if result.calibrated.rigid:
+        out["calibrated_origins"] = calibration_of(result).as_dict()
+        out["origin_changes"] = [c.as_dict() for c in origin_changes(result)]
+    if validation is not None:
+        out["validation"] = {"before": validation[0].as_dict(), "after": validation[1].as_dict()}
+    if data is not None:
+        out["rows"] = rows_dict(result, data, held_out)
     if extra:
         out.update(extra)
     return out

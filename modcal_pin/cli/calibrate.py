@@ -128,8 +128,9 @@ def run_calibrate(args) -> int:
     for section, parts in breakdowns.items():
         print_breakdown(section, parts)
     _warn_about(result)
-    if result.calibrated.rigid and implausible_warning(origin_changes(result)):
-        log.warning("%s", implausible_warning(origin_changes(result)))
+    warning = implausible_warning(origin_changes(result)) if result.calibrated.rigid else None
+    if warning:
+        log.warning("%s", warning)
     written = [p for p in (args.output, args.overlay, args.report, args.html, args.xacro_overlay, args.ur_kinematics)
                if p]
     if written:
