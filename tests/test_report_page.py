@@ -254,3 +254,25 @@ def test_view_with_pose_and_the_report_embedded_in_the_page(calibrated, tmp_path
     code, _, err = run(capsys, "report", folder / "report.json", "--view", folder / "data.csv",
                        "-o", tmp_path / "x.html")
     assert code == 1 and "not a view" in err and not (tmp_path / "x.html").exists()
+
+
+def test_the_page_shows_the_prior_noise_and_origin_change_sections_only_when_present(calibrated):
+    from modcal_pin.view.report_page import noise_levels, report_page
+
+    _, _, report = calibrated
+    assert report["options"]["noise_m"] is None                              # not stated: estimated
+    estimated = report["noise"]["estimated"]
+    assert noise_levels(report)["position"] == [("estimated", pytest.approx(1e3 * estimated["position"]))]
+    page = report_page(report)
+    for key in ("prior", "noise", "origin_changes"):
+        assert f'<section id="{key}">' in page
+    assert "validation: per frame" in page
+    figure = re.search(r'<figure id="origin-changes">.*?</figure>', page, re.S).group(0)
+    assert "origin_changes" in figure and ">tolerance<" in figure            # the URDF's change, tolerance ticks
+    change = report["origin_changes"][0]
+    row = re.search(rf"<tr[^>]*><td>{change['joint']}\.dx</td>(.*?)</tr>", page).group(1)
+    assert f"{change['tolerance_m'] * 1e3:.4f} mm" in row                    # the joint's tolerance column
+    bare = {k: v for k, v in report.items() if k not in ("prior", "noise", "origin_changes")}
+    page = report_page(bare)
+    assert all(f'<section id="{key}">' not in page for key in ("prior", "noise", "origin_changes"))
+    assert "identified twist" in re.search(r'<figure id="origin-changes">.*?</figure>', page, re.S).group(0)

@@ -84,9 +84,10 @@ def residuals_by_row(sets: list[RowSet]) -> str:
             if flagged.size:
                 ax.scatter(x[flagged], q.after[order][flagged], s=40, facecolors="none", edgecolors=OUTLIER,
                            linewidths=1.2, label="flagged outlier")
-                for k in flagged[:MAX_LABELLED_OUTLIERS]:
+                for i, k in enumerate(flagged[:MAX_LABELLED_OUTLIERS]):   # staggered, so that neighbours stay legible
                     ax.annotate(str(order[k]), (x[k], q.after[order][k]), textcoords="offset points",
-                                xytext=(3, 3), fontsize=7, color=OUTLIER)
+                                xytext=(6 + 14 * (i % 4), -12 - 9 * (i % 4)), fontsize=7, color=OUTLIER,
+                                arrowprops={"arrowstyle": "-", "color": OUTLIER, "linewidth": 0.5})
             ax.set_yscale("log" if q.before.min(initial=1.0) > 0 and q.after.min(initial=1.0) > 0 else "linear")
             ax.set_title(f"{rows.name}: {q.label} residual per row")
             ax.set_xlabel("rows, sorted by the residual after calibration")
@@ -104,9 +105,10 @@ def maxwell_density(r: np.ndarray, sigma: float) -> np.ndarray:
 
 
 def residual_histograms(sets: list[RowSet], noise: dict[str, list[tuple[str, float]]]) -> str:
-    """Histograms of the residuals after calibration (each data set), against the residual lengths that
-    Gaussian noise of each sigma in ``noise`` (quantity label -> [(what, sigma per axis, plot unit)])
-    would give: a fit at the noise level matches the curve, a long tail means unmodelled errors or outliers."""
+    """Histograms of the residuals after calibration (each data set), against the density of residual
+    lengths that Gaussian noise of each sigma in ``noise`` (quantity label -> [(what, sigma per axis in
+    the quantity's plot unit)]) would give: a fit at the noise level matches the curve, a long tail
+    means unmodelled errors or outliers."""
     plt = _pyplot()
     labels = list(dict.fromkeys(q.label for s in sets for q in s.quantities))
     figure, axes = plt.subplots(1, len(labels), figsize=(5.2 * len(labels), 3.1), squeeze=False)
@@ -170,17 +172,25 @@ def residuals_against_joints(joints: list[str], units: list[str], sets: list[Row
 
 
 def origin_changes(joints: list[str], translation_mm: np.ndarray, rotation_mrad: np.ndarray,
-                   translation_std_mm: np.ndarray | None = None, rotation_std_mrad: np.ndarray | None = None) -> str:
-    """Bars of each joint's identified change: translation [mm] and rotation [mrad], with 1-std error bars."""
+                   translation_std_mm: np.ndarray | None = None, rotation_std_mrad: np.ndarray | None = None,
+                   tolerance: tuple[np.ndarray, np.ndarray] | None = None) -> str:
+    """Bars of each joint's change: translation [mm] and rotation [mrad], with 1-std error bars and,
+    when given, each joint's tolerance (mm, mrad) as a black tick."""
     plt = _pyplot()
     figure, axes = plt.subplots(1, 2, figsize=(10.4, 0.9 + 0.28 * max(len(joints), 4)), squeeze=False)
     y = np.arange(len(joints))
-    for ax, values, std, colour, what in ((axes[0][0], translation_mm, translation_std_mm, AFTER, "translation [mm]"),
-                                          (axes[0][1], rotation_mrad, rotation_std_mrad, BEFORE, "rotation [mrad]")):
+    sides = ((axes[0][0], translation_mm, translation_std_mm, AFTER, "translation [mm]", 0),
+             (axes[0][1], rotation_mrad, rotation_std_mrad, BEFORE, "rotation [mrad]", 1))
+    for ax, values, std, colour, what, k in sides:
         ax.barh(y, values, xerr=std, color=colour, ecolor=GREY, capsize=2)
+        if tolerance is not None:
+            ax.plot(tolerance[k], y, "|", color=NOISE, markersize=12, markeredgewidth=2,
+                    label="tolerance" if k == 0 else None)
         ax.set_yticks(y, joints, fontsize=7)
         ax.invert_yaxis()
         ax.set_xlabel(f"change of the joint origin, {what}")
+    if tolerance is not None:
+        axes[0][0].legend(fontsize=7, loc="lower right")
     axes[0][1].set_yticklabels([])
     figure.tight_layout()
     return svg_text(figure)

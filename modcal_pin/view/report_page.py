@@ -36,7 +36,7 @@ from .report_sections import (
 log = logging.getLogger(__name__)
 
 STYLE = """
-body { font-family: sans-serif; margin: 1.5em auto; max-width: 1180px; color: #222; }
+body { font-family: sans-serif; margin: 1.5em auto; padding: 0 1em; max-width: 1180px; color: #222; }
 table { border-collapse: collapse; margin: 0.5em 0; font-size: 0.9em; }
 th, td { border: 1px solid #ccc; padding: 2px 8px; text-align: left; vertical-align: top; }
 table.nested th, table.nested td { border-color: #e2e2e2; }
@@ -96,8 +96,9 @@ def noise_levels(report: dict) -> dict[str, list[tuple[str, float]]]:
     return out
 
 
-def _joint_changes(report: dict):
-    """Per joint block: translation and rotation change [mm, mrad] and their stds, from the parameters."""
+def _twist_changes(report: dict):
+    """Per joint block: the length of its identified twist, translation and rotation [mm, mrad], and
+    their stds (the components' combined), from the parameters."""
     joints = [b["name"] for b in report.get("blocks", []) if b.get("kind") == "joint"]
     values = {p["name"]: (p["value"], p["std"]) for p in report["parameters"]}
     out = []
@@ -108,6 +109,34 @@ def _joint_changes(report: dict):
         out.append((joint, 1e3 * np.linalg.norm(t[:, 0]), 1e3 * np.linalg.norm(r[:, 0]),
                     1e3 * np.linalg.norm(t[:, 1]), 1e3 * np.linalg.norm(r[:, 1])))
     return out
+
+
+def _origin_change_figure(report: dict) -> Figure | None:
+    """Each joint's change: the report's ``origin_changes`` (the URDF's change, with std and tolerance)
+    when it has them, else the length of each identified twist."""
+    changes = report.get("origin_changes")
+    keys = ("joint", "translation_m", "rotation_rad")
+    if isinstance(changes, list) and changes and all(isinstance(c, dict) and all(k in c for k in keys)
+                                                     for c in changes):
+        joints = [c["joint"] for c in changes]
+        column = lambda key: np.array([1e3 * float(c.get(key) or 0.0) for c in changes])   # noqa: E731
+        tolerance = (column("tolerance_m"), column("tolerance_rad")) \
+            if all("tolerance_m" in c and "tolerance_rad" in c for c in changes) else None
+        svg = plots.origin_changes(joints, column("translation_m"), column("rotation_rad"),
+                                   column("translation_std_m"), column("rotation_std_rad"), tolerance)
+        what = ("The change the calibrated URDF makes to each joint origin (the report's origin_changes, largest "
+                "first), translation and rotation, with 1-std error bars and the joint's tolerance as a black tick.")
+    else:
+        twists = _twist_changes(report)
+        if not twists:
+            return None
+        joints, t, r, t_std, r_std = (list(c) for c in zip(*twists))
+        svg = plots.origin_changes(joints, np.array(t), np.array(r), np.array(t_std), np.array(r_std))
+        what = ("The length of each joint's identified twist: translation |dx, dy, dz| and rotation |rx, ry, rz, dq|, "
+                "with the standard deviations of the components combined as error bars.")
+    return Figure("origin-changes", "Change of each joint origin", svg,
+                  what + " Changes of a few mm / mrad are machining and assembly; a change many times its "
+                  "tolerance, or a large change with a large bar, is a direction the data barely see.")
 
 
 def _row_figures(report: dict, sets: list[plots.RowSet]) -> list[Figure]:
@@ -136,15 +165,9 @@ def figures(report: dict) -> list[Figure]:
     """The page's figures: those of the rows (when present), origin changes and singular values."""
     sets = row_sets(report)
     out = _row_figures(report, sets) if sets else []
-    changes = _joint_changes(report)
-    if changes:
-        joints, t, r, t_std, r_std = (list(c) for c in zip(*changes))
-        out.append(Figure("origin-changes", "Change of each joint origin",
-                          plots.origin_changes(joints, np.array(t), np.array(r), np.array(t_std), np.array(r_std)),
-                          "The length of each joint's identified twist: translation |dx, dy, dz| and rotation "
-                          "|rx, ry, rz, dq|, with the standard deviations of the components combined as error bars. "
-                          "Changes of a few mm / mrad are machining and assembly; a change many times its "
-                          "tolerance, or a large change with a large bar, is a direction the data barely see."))
+    change = _origin_change_figure(report)
+    if change is not None:
+        out.append(change)
     if report.get("singular_values"):
         out.append(Figure("singular-values", "Singular values",
                           plots.singular_value_plot(np.asarray(report["singular_values"], float),
@@ -183,10 +206,11 @@ def report_page(report: dict, view_html: str | None = None, view_png: bytes | No
         per_point_from_rows(report), per_point_tables(report), "</section>",
         '<section id="warnings"><h2>Warnings</h2>',
         f'<div class="warning">{list_html(warnings)}</div>' if warnings else "<p>none</p>",
-        "<h3>Outliers (0-based data rows)</h3>", outlier_table(report),
-        "<h3>Combinations the data cannot see</h3>", list_html(report.get("unidentifiable")), "</section>",
+        "<h3>Outliers (0-based data rows)</h3>", outlier_table(report), "</section>",
         *(_figure_html(f) for f in figures(report)),
         '<section id="parameters"><h2>Parameters</h2>', parameter_table(report),
+        "<h3>Combinations the data cannot see (left at their nominal values)</h3>",
+        list_html(report.get("unidentifiable")),
         "<h3>Observability</h3>", observability_html(report), "</section>",
         generic_sections(report),
         '<section id="view"><h2>3D view</h2>', view_block(view_html, view_png), "</section>",

@@ -143,13 +143,14 @@ def _scaled(value: float, unit: str) -> str:
 
 
 def parameter_table(report: dict) -> str:
-    """Value, standard deviation, tolerance (when the report has one) and identifiability of each parameter."""
-    tolerances = ((report.get("prior") or {}).get("tolerances") or {}) if isinstance(report.get("prior"), dict) \
-        else {}
+    """Value, standard deviation, tolerance (the joint's, from the report's ``origin_changes``, when it
+    has them) and identifiability of each parameter."""
+    per_joint = {c["joint"]: c for c in report.get("origin_changes") or [] if isinstance(c, dict) and "joint" in c}
     rows = []
     for p in report["parameters"]:
         unit = p.get("unit", "")
-        tolerance = p.get("tolerance", tolerances.get(p["name"]) if isinstance(tolerances, dict) else None)
+        joint = per_joint.get(p["name"].rsplit(".", 1)[0], {})
+        tolerance = p.get("tolerance", joint.get("tolerance_m" if unit == "m" else "tolerance_rad"))
         cells = [p["name"], _scaled(p["value"], unit), _scaled(p["std"], unit),
                  "" if not isinstance(tolerance, (int, float)) else _scaled(tolerance, unit),
                  "yes" if p.get("identifiable") else "no"]
