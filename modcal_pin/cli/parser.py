@@ -139,15 +139,20 @@ def _add_simulate_command(commands) -> None:
     sim.add_argument("-o", "--output", required=True, metavar="CSV", help="measurement file to write")
 
 
+def _add_identification_arguments(parser: argparse.ArgumentParser) -> None:
+    """What calibrate and cross-validate share: the robot, the data, and every flag of a fit."""
+    add_robot_arguments(parser)
+    parser.add_argument("data", metavar="DATA.csv", help="measurements (CSV, see README)")
+    add_error_model_arguments(parser)
+    add_registration_arguments(parser)
+    add_fit_arguments(parser)
+    add_data_unit_arguments(parser)
+
+
 def _add_calibrate_command(commands) -> None:
     cal = commands.add_parser("calibrate", help="identify the kinematic errors from measurements",
                               epilog=EPILOG_CALIBRATE, formatter_class=argparse.RawDescriptionHelpFormatter)
-    add_robot_arguments(cal)
-    cal.add_argument("data", metavar="DATA.csv", help="measurements (CSV, see README)")
-    add_error_model_arguments(cal)
-    add_registration_arguments(cal)
-    add_fit_arguments(cal)
-    add_data_unit_arguments(cal)
+    _add_identification_arguments(cal)
     cal.add_argument("--validate", metavar="VALID.csv", help="held-out measurements to score the result on")
     cal.add_argument("-o", "--output", metavar="URDF", help="calibrated URDF to write")
     cal.add_argument("--in-device-frame", metavar="LINK", nargs="?", const="device", default=None,
@@ -186,12 +191,7 @@ own fit's registration, so it never enters that fit.
 def _add_cross_validate_command(commands) -> None:
     cv = commands.add_parser("cross-validate", help="held-out accuracy over K folds x R repeats of the data",
                              epilog=EPILOG_CROSS_VALIDATE, formatter_class=argparse.RawDescriptionHelpFormatter)
-    add_robot_arguments(cv)
-    cv.add_argument("data", metavar="DATA.csv", help="measurements (CSV, see README)")
-    add_error_model_arguments(cv)
-    add_registration_arguments(cv)
-    add_fit_arguments(cv)
-    add_data_unit_arguments(cv)
+    _add_identification_arguments(cv)
     cv.add_argument("--folds", type=int, default=5, metavar="K", help="folds of each shuffle (default 5)")
     cv.add_argument("--repeats", type=int, default=1, metavar="R", help="shuffles of the data (default 1)")
     cv.add_argument("--seed", type=seed, default=0, metavar="S", help="random seed of the shuffles (default 0)")
