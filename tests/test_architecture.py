@@ -17,7 +17,7 @@ ORDER = ["exceptions", "spatial", "kinematics", "testing", "files", "yaml_files"
          "redundancy", "identify", "prediction", "design", "candidates", "pose_selection",
          "planning", "kit.kit_file", "kit.chain", "kit.fit", "kit.compile", "kit.simulate",
          "export", "overlay", "calibration", "origin_changes", "cross_validation", "residual_rows", "report",
-         "ros.xacro_input", "ros.ur_kinematics", "ros.xacro_overlay", "ros.ik_structure",
+         "ros.xacro_input", "ros.ur_kinematics", "ros.xacro_overlay", "ros.ik_structure", "ros.keep_structure",
          "view.stand_ins", "view.geometry", "view.framing", "view.marks", "view.options", "view.data_marks",
          "view.scene", "view.legend", "view.processes",
          "view.chromium", "view.html",

@@ -22,7 +22,7 @@ from .fit_options import identify_options, noise_line, print_breakdown, refuse_m
 from .inputs import AIM_SUFFIXES, input_files, read_data_dropping, robot_layout
 from .inputs import load_robot as _load_robot
 from .inputs import read_data as _read_data
-from .ros import calibrate_texts, ros_outputs
+from .ros import calibrate_texts, keep_structure_result, ros_outputs
 from .wording import in_flags, millimetres
 
 log = logging.getLogger("modcal_pin.cli")
@@ -99,6 +99,7 @@ def run_calibrate(args) -> int:
     result = identify(model, data, layout, options, measure=measure, progress=_Progress("identification"),
                       known_base=args.known_base, known_marker=args.known_marker)
     refuse_misfit(result, args.accept_misfit)
+    result, kept = keep_structure_result(args, result, data, held_out, measure)
     validation, breakdowns = None, {"calibration": _breakdowns(model, result, data, measure)}
     if held_out is not None:
         validation = (evaluate(model, held_out, measure, result.registration_before),
@@ -109,7 +110,7 @@ def run_calibrate(args) -> int:
     report = report_dict(result, validation, {"calibration_hash": digest,
                                               "dropped_rows": [row.as_dict() for row in dropped],
                                               "data_files": {"calibration": args.data, "validation": args.validate},
-                                              **ros_report}, data=data, held_out=held_out)
+                                              **ros_report, **kept}, data=data, held_out=held_out)
     for section, parts in breakdowns.items():
         report[section].update(parts)
     write_all_atomic(_outputs(args, model, result, report, data) + ros_texts)
