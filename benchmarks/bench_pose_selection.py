@@ -34,9 +34,9 @@ from modcal_pin import (
     random_errors,
     simulate_measurements,
 )
-from modcal_pin.design import ExperimentDesign
-from modcal_pin.planning import plan_poses
-from modcal_pin.pose_selection import SELECTION_CRITERIA, Selector
+from modcal_pin.planning.design import ExperimentDesign
+from modcal_pin.planning.plans import plan_poses
+from modcal_pin.planning.pose_selection import SELECTION_CRITERIA, Selector
 
 NOISE_M, NOISE_RAD = 5e-5, 1e-4
 CASES = {"ur10-position": ("ur10", "tool0", "position", 15), "ur10-pose": ("ur10", "tool0", "pose", 15),

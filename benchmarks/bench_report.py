@@ -30,7 +30,7 @@ from modcal_pin import (
     random_errors,
     simulate_measurements,
 )
-from modcal_pin.report import report_dict
+from modcal_pin.output.report import report_dict
 from modcal_pin.view.report_file import read_report
 from modcal_pin.view.report_page import figures, report_page
 

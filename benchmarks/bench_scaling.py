@@ -35,7 +35,7 @@ from modcal_pin import (
     random_errors,
     simulate_measurements,
 )
-from modcal_pin.loading import from_urdf_text, load_model
+from modcal_pin.robot.loading import from_urdf_text, load_model
 
 NOISE_M, NOISE_RAD = 5e-5, 1e-4
 OPTIONS = IdentifyOptions(noise_m=NOISE_M, noise_rad=NOISE_RAD)

@@ -11,7 +11,8 @@ from pathlib import Path
 import numpy as np
 
 from modcal_pin import IdentifyOptions, apply_errors, error_layout, evaluate, export_urdf, identify, load_model
-from modcal_pin.simulate import random_configurations, random_errors, simulate_measurements
+from modcal_pin.measurements.probe import random_configurations
+from modcal_pin.planning.simulate import random_errors, simulate_measurements
 
 out = Path(sys.argv[1] if len(sys.argv) > 1 else ".")
 rng = np.random.default_rng(0)

@@ -12,8 +12,8 @@ import numpy as np
 
 from modcal_pin import IdentifyOptions, MeasurementSet, apply_errors, error_layout, identify
 from modcal_pin.assembly.urdf_writer import chain_urdf
-from modcal_pin.error_model import ErrorParameters
-from modcal_pin.loading import from_urdf_text
+from modcal_pin.engine.error_model import ErrorParameters
+from modcal_pin.robot.loading import from_urdf_text
 
 source = (Path(sys.argv[1]) if len(sys.argv) > 1
           else Path(__file__).parent.parent / "tests" / "data" / "paper_cases.json")

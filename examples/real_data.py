@@ -22,8 +22,8 @@ from pathlib import Path
 import numpy as np
 
 from modcal_pin import IdentifyOptions, error_layout, evaluate, identify, load_model, read_csv
-from modcal_pin.origin_changes import origin_changes
-from modcal_pin.prediction import predicted_position_std
+from modcal_pin.output.origin_changes import origin_changes
+from modcal_pin.planning.prediction import predicted_position_std
 
 DATA = Path(__file__).parent / "data"
 TIAGO_FIT = DATA / "tiago" / "qualisys_2021-11-30_static_postures.csv"

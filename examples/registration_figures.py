@@ -10,13 +10,14 @@ import numpy as np
 import pinocchio as pin
 
 from modcal_pin import IdentifyOptions, MeasurementSet, error_layout, evaluate, export_urdf, identify, load_model
-from modcal_pin.error_model import apply_errors
+from modcal_pin.engine.error_model import apply_errors
 from modcal_pin.exceptions import ModcalError
-from modcal_pin.export import calibrated_origins
-from modcal_pin.loading import from_urdf_text
-from modcal_pin.prediction import predicted_position_std
-from modcal_pin.simulate import random_configurations, random_errors, simulate_measurements
-from modcal_pin.spatial import rotation_angle
+from modcal_pin.measurements.probe import random_configurations
+from modcal_pin.output.export import calibrated_origins
+from modcal_pin.planning.prediction import predicted_position_std
+from modcal_pin.planning.simulate import random_errors, simulate_measurements
+from modcal_pin.robot.loading import from_urdf_text
+from modcal_pin.robot.spatial import rotation_angle
 
 NOISE_M = 0.05e-3
 TOOLS = {"ur10": "tool0", "panda": "panda_hand_tcp"}

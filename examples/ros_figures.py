@@ -13,16 +13,17 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from modcal_pin.calibration import calibration_of
-from modcal_pin.error_model import apply_errors, error_layout
-from modcal_pin.export import export_urdf
-from modcal_pin.identify import IdentifyOptions, evaluate, identify
+from modcal_pin.engine.error_model import apply_errors, error_layout
+from modcal_pin.engine.identify import IdentifyOptions, evaluate, identify
+from modcal_pin.measurements.probe import random_configurations
+from modcal_pin.output.calibration import calibration_of
+from modcal_pin.output.export import export_urdf
+from modcal_pin.planning.simulate import random_errors, simulate_measurements
+from modcal_pin.robot.spatial import log6
 from modcal_pin.ros.ik_structure import axis_relations, nominal_relations
 from modcal_pin.ros.keep_structure import hold_relations, keep_structure
 from modcal_pin.ros.ur_kinematics import ur_kinematics, ur_kinematics_yaml
 from modcal_pin.ros.xacro_input import expand_xacro, load_xacro
-from modcal_pin.simulate import random_configurations, random_errors, simulate_measurements
-from modcal_pin.spatial import log6
 
 UR_XACRO = Path(__file__).parent.parent / "tests" / "data" / "ros" / "ur_style" / "urdf" / "ur_style.urdf.xacro"
 NOISE_M, NOISE_RAD = 2e-5, 5e-5

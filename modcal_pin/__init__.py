@@ -20,19 +20,20 @@ Units are SI (m, rad) throughout.
 
 from .assembly.aim_files import Assembly, load_assembly
 from .assembly.compiler import CompiledAssembly, aim_to_urdf, compile_assembly
-from .calibration import Calibration, apply_calibration, calibration_of, load_calibration
-from .consistency import check_measurements
-from .error_model import ErrorLayout, ErrorParameters, apply_errors, error_layout
+from .engine.error_model import ErrorLayout, ErrorParameters, apply_errors, error_layout
+from .engine.identify import CalibrationResult, IdentifyOptions, evaluate, identify
+from .engine.registration import Registration
 from .exceptions import InvalidValueError, ModcalError, UnknownNameError
-from .export import export_urdf
-from .identify import CalibrationResult, IdentifyOptions, evaluate, identify
-from .loading import load_model
-from .measurement_files import read_csv, write_csv
-from .measurements import MeasurementSet
-from .model import KinematicModel
-from .prediction import predicted_position_std
-from .registration import Registration
-from .simulate import random_configurations, random_errors, simulate_measurements
+from .measurements.consistency import check_measurements
+from .measurements.measurement_files import read_csv, write_csv
+from .measurements.measurement_set import MeasurementSet
+from .measurements.probe import random_configurations
+from .output.calibration import Calibration, apply_calibration, calibration_of, load_calibration
+from .output.export import export_urdf
+from .planning.prediction import predicted_position_std
+from .planning.simulate import random_errors, simulate_measurements
+from .robot.loading import load_model
+from .robot.model import KinematicModel
 
 __version__ = "0.1.0"
 

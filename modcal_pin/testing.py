@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .spatial import rotation_angle
+from .robot.spatial import rotation_angle
 
 
 def se3_distance(T_a: np.ndarray, T_b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

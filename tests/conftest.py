@@ -9,9 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from modcal_pin.error_model import apply_errors, error_layout
-from modcal_pin.loading import example_robot_data_urdf, from_urdf_text, load_model
-from modcal_pin.simulate import random_configurations, random_errors, simulate_measurements
+from modcal_pin.engine.error_model import apply_errors, error_layout
+from modcal_pin.measurements.probe import random_configurations
+from modcal_pin.planning.simulate import random_errors, simulate_measurements
+from modcal_pin.robot.loading import example_robot_data_urdf, from_urdf_text, load_model
 
 DATA = Path(__file__).parent / "data"
 

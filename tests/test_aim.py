@@ -16,11 +16,12 @@ import yaml
 
 from modcal_pin.assembly.aim_files import Port, load_assembly, parse_port
 from modcal_pin.assembly.compiler import aim_to_urdf, compile_assembly
-from modcal_pin.error_model import apply_errors, error_layout
+from modcal_pin.engine.error_model import apply_errors, error_layout
+from modcal_pin.engine.identify import evaluate, identify
 from modcal_pin.exceptions import InvalidValueError, ModcalError, UnknownNameError
-from modcal_pin.identify import evaluate, identify
-from modcal_pin.loading import from_urdf_text
-from modcal_pin.simulate import random_configurations, random_errors, simulate_measurements
+from modcal_pin.measurements.probe import random_configurations
+from modcal_pin.planning.simulate import random_errors, simulate_measurements
+from modcal_pin.robot.loading import from_urdf_text
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = ROOT / "examples"
@@ -389,7 +390,7 @@ def test_errors_from_a_file_name_the_file(tmp_path):
 
 
 def test_a_key_given_twice_is_an_error_not_the_last_one(tmp_path):
-    from modcal_pin.column_maps import read_column_map
+    from modcal_pin.measurements.column_maps import read_column_map
 
     aim = tmp_path / "dup.yaml"
     aim.write_text("name: dup\nmodules: {a: Lc2, a: Lc1}\nconnections: []\n")

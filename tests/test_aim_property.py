@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from modcal_pin.assembly.aim_files import load_assembly
 from modcal_pin.assembly.catalog import FACES, load_catalog
 from modcal_pin.assembly.compiler import compile_assembly
-from modcal_pin.loading import from_urdf_text
+from modcal_pin.robot.loading import from_urdf_text
 
 CATALOG = load_catalog()
 TYPES = sorted(CATALOG.modules)

@@ -13,7 +13,7 @@ import pytest
 from modcal_pin.cli import main
 from modcal_pin.exceptions import ModcalError
 from modcal_pin.files import write_all_atomic
-from modcal_pin.loading import example_robot_data_urdf
+from modcal_pin.robot.loading import example_robot_data_urdf
 
 ROOT = Path(__file__).resolve().parent.parent
 

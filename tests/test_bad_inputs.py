@@ -22,15 +22,16 @@ from modcal_pin.assembly.aim_files import load_assembly
 from modcal_pin.assembly.catalog import default_catalog_dir, load_catalog
 from modcal_pin.assembly.compiler import aim_to_urdf
 from modcal_pin.cli import main
-from modcal_pin.column_maps import read_column_map
-from modcal_pin.consistency import check_measurements
-from modcal_pin.error_model import ErrorParameters, error_layout
+from modcal_pin.engine.error_model import ErrorParameters, error_layout
+from modcal_pin.engine.identify import IdentifyOptions, identify
 from modcal_pin.exceptions import InvalidValueError, ModcalError, UnknownNameError
-from modcal_pin.identify import IdentifyOptions, identify
-from modcal_pin.loading import from_urdf_file, load_model
-from modcal_pin.measurement_files import csv_text, read_csv
-from modcal_pin.measurements import MeasurementSet
-from modcal_pin.simulate import random_configurations, simulate_measurements
+from modcal_pin.measurements.column_maps import read_column_map
+from modcal_pin.measurements.consistency import check_measurements
+from modcal_pin.measurements.measurement_files import csv_text, read_csv
+from modcal_pin.measurements.measurement_set import MeasurementSet
+from modcal_pin.measurements.probe import random_configurations
+from modcal_pin.planning.simulate import simulate_measurements
+from modcal_pin.robot.loading import from_urdf_file, load_model
 
 ROOT = Path(__file__).resolve().parent.parent
 SCARA = (ROOT / "examples" / "paper_scara.yaml").read_text()

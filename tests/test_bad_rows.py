@@ -5,12 +5,12 @@ import pytest
 from conftest import arm, dataset, perturbed
 
 from modcal_pin.cli import main
-from modcal_pin.diagnostics import chi2_quantile
-from modcal_pin.error_model import error_layout
+from modcal_pin.engine.diagnostics import chi2_quantile
+from modcal_pin.engine.error_model import error_layout
+from modcal_pin.engine.identify import IdentifyOptions, evaluate, identify
 from modcal_pin.exceptions import ModcalError
-from modcal_pin.identify import IdentifyOptions, evaluate, identify
-from modcal_pin.measurement_files import write_csv
-from modcal_pin.measurements import MeasurementSet
+from modcal_pin.measurements.measurement_files import write_csv
+from modcal_pin.measurements.measurement_set import MeasurementSet
 
 NOISE_M = 0.05e-3
 
@@ -130,7 +130,7 @@ def test_copies_of_one_pose_are_refused():
     ("<robots/>", r"root element <robots>; expected <robot>"),
 ])
 def test_malformed_robots_are_refused(urdf, message, capfd):
-    from modcal_pin.loading import from_urdf_text
+    from modcal_pin.robot.loading import from_urdf_text
 
     with pytest.raises(ModcalError, match=message):
         from_urdf_text(urdf, ["b"])
@@ -145,7 +145,7 @@ def past_limits(data, rows, joint, value):
 
 
 def test_rows_past_a_limit_can_be_dropped_instead_of_refusing_the_data(ur10_case):
-    from modcal_pin.consistency import check_measurements, drop_out_of_limits
+    from modcal_pin.measurements.consistency import check_measurements, drop_out_of_limits
     model, clean, _ = ur10_case
     lo, hi = model.joint_limits()
     data = past_limits(past_limits(clean, [7, 30], "elbow_joint", hi[2] + 0.5), [12], "wrist_2_joint", lo[4] - 0.1)

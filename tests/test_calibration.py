@@ -18,11 +18,11 @@ from modcal_pin import (
     apply_calibration,
     load_calibration,
 )
-from modcal_pin.calibration import calibration_between, origin_entry
 from modcal_pin.cli import main
-from modcal_pin.export import export_urdf
-from modcal_pin.loading import example_robot_data_urdf, from_urdf_file
-from modcal_pin.spatial import matrix_to_quaternion
+from modcal_pin.output.calibration import calibration_between, origin_entry
+from modcal_pin.output.export import export_urdf
+from modcal_pin.robot.loading import example_robot_data_urdf, from_urdf_file
+from modcal_pin.robot.spatial import matrix_to_quaternion
 
 TOLERANCE = 1e-12
 
@@ -147,7 +147,7 @@ def test_the_report_holds_the_calibrated_origins(calibrated):
     section = report["calibrated_origins"]
     assert set(section) == {b["name"] for b in report["blocks"] if b["kind"] in ("joint", "fixed")}
     calibrated_model = from_urdf_file(calibrated["urdf"], ["tool0"])
-    from modcal_pin.error_model import ErrorGeometry
+    from modcal_pin.engine.error_model import ErrorGeometry
     for joint, entry in section.items():
         T = np.array(entry["matrix"])
         np.testing.assert_allclose(T, ErrorGeometry.local_origin(calibrated_model, joint), rtol=0, atol=1e-12)

@@ -9,8 +9,8 @@ import pytest
 from conftest import arm, ur10_with_marker
 
 from modcal_pin.cli import main
-from modcal_pin.loading import from_urdf_file
-from modcal_pin.measurement_files import read_csv
+from modcal_pin.measurements.measurement_files import read_csv
+from modcal_pin.robot.loading import from_urdf_file
 
 REPORT_KEYS = {"model", "measure", "n_parameters", "n_identifiable", "iterations", "converged", "time_s",
                "calibration", "parameters", "unidentifiable"}

@@ -7,8 +7,8 @@ import pytest
 import yaml
 
 from modcal_pin.cli import main
-from modcal_pin.loading import from_urdf_file
-from modcal_pin.measurement_files import read_csv
+from modcal_pin.measurements.measurement_files import read_csv
+from modcal_pin.robot.loading import from_urdf_file
 
 DEVICE = "0.3,-0.2,0.35,0.4,-0.2,2.9"   # where the tracker stands in the robot's root frame (m, rad)
 

@@ -7,13 +7,13 @@ import pytest
 from conftest import arm, perturbed
 
 from modcal_pin import IdentifyOptions, evaluate, identify
-from modcal_pin import cross_validation as cv
 from modcal_pin.cli import main
-from modcal_pin.error_model import error_layout
+from modcal_pin.engine.error_model import error_layout
 from modcal_pin.exceptions import InvalidValueError, ModcalError
-from modcal_pin.measurement_files import write_csv
-from modcal_pin.measurements import MeasurementSet
-from modcal_pin.simulate import random_configurations
+from modcal_pin.measurements.measurement_files import write_csv
+from modcal_pin.measurements.measurement_set import MeasurementSet
+from modcal_pin.measurements.probe import random_configurations
+from modcal_pin.output import cross_validation as cv
 
 
 @pytest.fixture(scope="module")

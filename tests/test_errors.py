@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 from conftest import arm
 
-from modcal_pin.error_model import (
+from modcal_pin.engine.error_model import (
     ErrorGeometry,
     ErrorParameters,
     apply_errors,
@@ -11,7 +11,7 @@ from modcal_pin.error_model import (
     tool_carrier,
 )
 from modcal_pin.exceptions import InvalidValueError, ModcalError, UnknownNameError
-from modcal_pin.spatial import exp6, first_order
+from modcal_pin.robot.spatial import exp6, first_order
 from modcal_pin.testing import assert_se3_close
 
 rng = np.random.default_rng(3)
@@ -58,7 +58,7 @@ def test_a_name_shared_by_a_link_and_a_joint_means_the_link():
     text = """<robot name="r"><link name="base"/><link name="gripper"/>
       <joint name="gripper" type="revolute"><parent link="base"/><child link="gripper"/><origin xyz="0 0 0.1"/>
         <axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>"""
-    from modcal_pin.loading import from_urdf_text
+    from modcal_pin.robot.loading import from_urdf_text
 
     model = from_urdf_text(text, ["gripper"])
     assert model.structure.frame_kinds[model.frame_ids[0]] == "body"

@@ -12,9 +12,10 @@ from conftest import arm, dataset, perturbed
 from lxml import etree
 
 from modcal_pin.assembly.urdf_writer import origin_attributes
-from modcal_pin.error_model import ErrorParameters, apply_errors, error_layout
+from modcal_pin.engine.error_model import ErrorParameters, apply_errors, error_layout
+from modcal_pin.engine.identify import identify
 from modcal_pin.exceptions import ModcalError
-from modcal_pin.export import (
+from modcal_pin.output.export import (
     _apply,
     _origin_edits,
     _scan,
@@ -22,10 +23,9 @@ from modcal_pin.export import (
     calibrated_origins,
     export_urdf,
 )
-from modcal_pin.identify import identify
-from modcal_pin.loading import from_pinocchio, from_urdf_text
-from modcal_pin.overlay import TINY, overlay_yaml
-from modcal_pin.spatial import exp6, quaternion_to_matrix, rpy_near, rpy_to_matrix
+from modcal_pin.output.overlay import TINY, overlay_yaml
+from modcal_pin.robot.loading import from_pinocchio, from_urdf_text
+from modcal_pin.robot.spatial import exp6, quaternion_to_matrix, rpy_near, rpy_to_matrix
 from modcal_pin.testing import assert_se3_close
 
 RICH = """<?xml version="1.0"?>
@@ -188,7 +188,7 @@ def test_cannot_export_without_urdf():
 
 
 def test_overlay_and_hash():
-    from modcal_pin.export import calibration_hash
+    from modcal_pin.output.export import calibration_hash
 
     model = arm("ur10")
     layout = error_layout(model)

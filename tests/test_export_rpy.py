@@ -11,11 +11,11 @@ import pytest
 import yaml
 from conftest import arm
 
-from modcal_pin.error_model import ErrorParameters, apply_errors, error_layout
-from modcal_pin.export import RPY_FAR_RAD, calibrated_origins, export_urdf, origin_rpy
-from modcal_pin.loading import from_urdf_text, load_model
-from modcal_pin.overlay import overlay_yaml
-from modcal_pin.spatial import matrix_to_rpy, quaternion_to_matrix, rpy_to_matrix
+from modcal_pin.engine.error_model import ErrorParameters, apply_errors, error_layout
+from modcal_pin.output.export import RPY_FAR_RAD, calibrated_origins, export_urdf, origin_rpy
+from modcal_pin.output.overlay import overlay_yaml
+from modcal_pin.robot.loading import from_urdf_text, load_model
+from modcal_pin.robot.spatial import matrix_to_rpy, quaternion_to_matrix, rpy_to_matrix
 from modcal_pin.testing import assert_se3_close
 
 TIAGO_URDF = Path(__file__).parent.parent / "examples" / "data" / "tiago" / "tiago_48_schunk.urdf"

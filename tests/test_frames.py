@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from modcal_pin.cli import main
-from modcal_pin.loading import load_model
+from modcal_pin.robot.loading import load_model
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
@@ -77,7 +77,7 @@ def test_every_listed_frame_is_moved_by_the_joints_above_it(capsys):
 
 def load_model_from_aim(frame: str):
     from modcal_pin.assembly.compiler import aim_to_urdf
-    from modcal_pin.loading import from_urdf_text
+    from modcal_pin.robot.loading import from_urdf_text
 
     compiled = aim_to_urdf(EXAMPLES / "paper_figure5.yaml")
     return from_urdf_text(compiled.urdf, [frame])

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from modcal_pin.cli import main
-from modcal_pin.loading import from_urdf_text
-from modcal_pin.simulate import random_configurations, sampling_limits
+from modcal_pin.measurements.probe import random_configurations, sampling_limits
+from modcal_pin.robot.loading import from_urdf_text
 
 
 def limit(lower, upper):
@@ -93,8 +93,8 @@ def full_pose(text, q_root, finger, j1, frame="tool"):
 def test_locked_joints_hold_their_value_and_leave_the_urdf_as_it_was(root, values, q_root):
     import pinocchio as pin
 
-    from modcal_pin.error_model import ErrorParameters, apply_errors, error_layout
-    from modcal_pin.export import export_urdf
+    from modcal_pin.engine.error_model import ErrorParameters, apply_errors, error_layout
+    from modcal_pin.output.export import export_urdf
     text = gripper_on_a_planar_base(root)
     if q_root is None:
         q_root = [*values[:3], *pin.Quaternion(pin.rpy.rpyToMatrix(*values[3:])).coeffs()]
@@ -161,8 +161,8 @@ def mimic_arm(mimic='<mimic joint="j2" multiplier="-0.5" offset="0.1"/>') -> str
 
 
 def test_mimic_joints_follow_their_leaders():
-    from modcal_pin.joint_values import data_values
-    from modcal_pin.measurements import MeasurementSet
+    from modcal_pin.measurements.joint_values import data_values
+    from modcal_pin.measurements.measurement_set import MeasurementSet
     model = from_urdf_text(mimic_arm(), ["tool"])
     assert model.joints == ("j1", "j2", "j3") and model.mimic == (("j3", "j2", -0.5, 0.1), ("fb", "fa", -1.0, 0.0))
     q = random_configurations(model, 50, np.random.default_rng(6))
@@ -181,7 +181,7 @@ def test_mimic_joints_follow_their_leaders():
 
 
 def test_mimic_joints_need_no_column_on_the_command_line(tmp_path, capsys):
-    from modcal_pin.configuration_files import read_configurations
+    from modcal_pin.measurements.configuration_files import read_configurations
     (tmp_path / "arm.urdf").write_text(mimic_arm())
     robot = str(tmp_path / "arm.urdf")
     assert main(["simulate", robot, "--tool", "tool", "--poses", "30", "--seed", "2", "--noise-mm", "0",

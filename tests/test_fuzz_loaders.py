@@ -18,9 +18,10 @@ from hypothesis import strategies as st
 from modcal_pin.assembly.catalog import default_catalog_dir, load_catalog
 from modcal_pin.assembly.compiler import aim_to_urdf
 from modcal_pin.exceptions import ModcalError
-from modcal_pin.loading import example_robot_data_urdf, from_urdf_text, load_model
-from modcal_pin.measurement_files import csv_text, read_csv
-from modcal_pin.simulate import random_configurations, simulate_measurements
+from modcal_pin.measurements.measurement_files import csv_text, read_csv
+from modcal_pin.measurements.probe import random_configurations
+from modcal_pin.planning.simulate import simulate_measurements
+from modcal_pin.robot.loading import example_robot_data_urdf, from_urdf_text, load_model
 
 ROOT = Path(__file__).resolve().parent.parent
 FOLDER = Path(tempfile.mkdtemp(prefix="modcal-fuzz-"))

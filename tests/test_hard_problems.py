@@ -13,9 +13,10 @@ import pytest
 from conftest import perturbed
 
 from modcal_pin.cli import main
-from modcal_pin.loading import from_urdf_file, load_model
-from modcal_pin.measurement_files import write_csv
-from modcal_pin.simulate import random_configurations, simulate_measurements
+from modcal_pin.measurements.measurement_files import write_csv
+from modcal_pin.measurements.probe import random_configurations
+from modcal_pin.planning.simulate import simulate_measurements
+from modcal_pin.robot.loading import from_urdf_file, load_model
 
 NOISE_M, NOISE_RAD = 5e-5, 1e-4
 

@@ -4,11 +4,11 @@ import pytest
 from conftest import arm, dataset, paper_model, perturbed, ur10_with_marker
 from test_model import TWO_BRANCHES
 
-from modcal_pin.error_model import error_layout
+from modcal_pin.engine.error_model import error_layout
+from modcal_pin.engine.identify import IdentifyOptions, evaluate, identify
 from modcal_pin.exceptions import InvalidValueError, UnknownNameError
-from modcal_pin.identify import IdentifyOptions, evaluate, identify
-from modcal_pin.loading import from_urdf_text
-from modcal_pin.measurements import MeasurementSet
+from modcal_pin.measurements.measurement_set import MeasurementSet
+from modcal_pin.robot.loading import from_urdf_text
 from modcal_pin.testing import assert_se3_close
 
 
@@ -183,7 +183,7 @@ def test_bad_measure_and_missing_joints():
 def test_unidentifiable_combinations_do_not_depend_on_the_basis_scale():
     """The words for a null space are the same whatever basis of it and whatever units it comes in; a
     term that is exactly free on its own never reads like ``1e+08*b``: the largest coefficient is 1."""
-    from modcal_pin.diagnostics import null_space_combinations
+    from modcal_pin.engine.diagnostics import null_space_combinations
     names = ["a", "b", "c", "d", "e"]
     null = np.array([[1e-8, 1.0, 0.0, 0.0, 0.0],      # b is free (a's share is negligible)
                      [0.0, 0.0, 1.0, 2.0, 0.0]])      # c + 2 d is free

@@ -7,11 +7,12 @@ import numpy as np
 import pytest
 from test_ros_xacro import UR_XACRO
 
-from modcal_pin.error_model import ErrorParameters, apply_errors, error_layout
-from modcal_pin.identify import IdentifyOptions, identify
+from modcal_pin.engine.error_model import ErrorParameters, apply_errors, error_layout
+from modcal_pin.engine.identify import IdentifyOptions, identify
+from modcal_pin.measurements.probe import random_configurations
+from modcal_pin.planning.simulate import random_errors, simulate_measurements
 from modcal_pin.ros.ik_structure import axis_relations, nominal_relations, structure_summary
 from modcal_pin.ros.xacro_input import load_xacro
-from modcal_pin.simulate import random_configurations, random_errors, simulate_measurements
 
 UR_RELATIONS = [("shoulder_pan_joint", "shoulder_lift_joint", "intersecting"),
                 ("shoulder_pan_joint", "shoulder_lift_joint", "perpendicular"),

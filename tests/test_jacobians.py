@@ -5,12 +5,12 @@ import pytest
 from conftest import arm, paper_model
 from test_model import TWO_BRANCHES
 
-from modcal_pin.error_model import ErrorGeometry, ErrorParameters, error_layout, registration_blocks
-from modcal_pin.loading import from_urdf_text
-from modcal_pin.measurements import MeasurementSet
-from modcal_pin.registration import Registration
-from modcal_pin.residuals import Linearizer
-from modcal_pin.spatial import error_transform, log6, relative
+from modcal_pin.engine.error_model import ErrorGeometry, ErrorParameters, error_layout, registration_blocks
+from modcal_pin.engine.registration import Registration
+from modcal_pin.engine.residuals import Linearizer
+from modcal_pin.measurements.measurement_set import MeasurementSet
+from modcal_pin.robot.loading import from_urdf_text
+from modcal_pin.robot.spatial import error_transform, log6, relative
 
 EPS = 1e-6
 

@@ -10,13 +10,14 @@ import pytest
 from test_ros_xacro import UR_XACRO
 
 from modcal_pin.cli import main
-from modcal_pin.error_model import ErrorParameters, apply_errors, error_layout
-from modcal_pin.identify import IdentifyOptions, evaluate, identify
-from modcal_pin.loading import from_urdf_file
+from modcal_pin.engine.error_model import ErrorParameters, apply_errors, error_layout
+from modcal_pin.engine.identify import IdentifyOptions, evaluate, identify
+from modcal_pin.measurements.probe import random_configurations
+from modcal_pin.planning.simulate import random_errors, simulate_measurements
+from modcal_pin.robot.loading import from_urdf_file
 from modcal_pin.ros.ik_structure import axis_relations, nominal_relations, relation_gradient, robot_covariance
 from modcal_pin.ros.keep_structure import hold_relations, keep_structure
 from modcal_pin.ros.xacro_input import load_xacro
-from modcal_pin.simulate import random_configurations, random_errors, simulate_measurements
 
 NOISE_M, NOISE_RAD = 5e-5, 1e-4
 

@@ -5,9 +5,9 @@ import pytest
 from conftest import arm
 from test_model import TWO_BRANCHES
 
-from modcal_pin.kinematics import Poses
-from modcal_pin.loading import from_urdf_text
-from modcal_pin.spatial import exp6
+from modcal_pin.robot.kinematics import Poses
+from modcal_pin.robot.loading import from_urdf_text
+from modcal_pin.robot.spatial import exp6
 
 MODELS = {"ur10": lambda: arm("ur10"), "kinova (continuous)": lambda: arm("kinova"),
           "tiago (prismatic, fixed joints)": lambda: arm("tiago_no_hand"),

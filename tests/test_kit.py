@@ -13,8 +13,8 @@ from modcal_pin.kit.compile import compile_with_kit, predictability
 from modcal_pin.kit.fit import KitLayout, calibrate_kit, parameter_key
 from modcal_pin.kit.kit_file import Kit, kit_from_mapping, kit_yaml
 from modcal_pin.kit.simulate import random_kit
-from modcal_pin.loading import from_urdf_text
-from modcal_pin.spatial import exp6, log6, log6_many
+from modcal_pin.robot.loading import from_urdf_text
+from modcal_pin.robot.spatial import exp6, log6, log6_many
 from modcal_pin.yaml_files import load_yaml
 
 CATALOG = load_catalog()

@@ -6,11 +6,11 @@ import pinocchio as pin
 import pytest
 from conftest import arm, dataset, perturbed
 
-from modcal_pin.column_maps import read_column_map
 from modcal_pin.exceptions import InvalidValueError, ModcalError, UnknownNameError
-from modcal_pin.measurement_files import read_csv, write_csv
-from modcal_pin.measurements import MeasurementSet
-from modcal_pin.spatial import matrix_to_quaternion, matrix_to_rpy, rpy_to_matrix
+from modcal_pin.measurements.column_maps import read_column_map
+from modcal_pin.measurements.measurement_files import read_csv, write_csv
+from modcal_pin.measurements.measurement_set import MeasurementSet
+from modcal_pin.robot.spatial import matrix_to_quaternion, matrix_to_rpy, rpy_to_matrix
 
 HEADER = "j1,j2,x,y,z,qx,qy,qz,qw\n"
 

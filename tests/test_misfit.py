@@ -8,10 +8,11 @@ import pytest
 from conftest import arm, perturbed
 
 from modcal_pin.cli import main
-from modcal_pin.measurement_files import write_csv
-from modcal_pin.measurements import MeasurementSet
-from modcal_pin.simulate import random_configurations, simulate_measurements
-from modcal_pin.spatial import matrix_to_quaternion, quaternion_to_matrix, rpy_to_matrix
+from modcal_pin.measurements.measurement_files import write_csv
+from modcal_pin.measurements.measurement_set import MeasurementSet
+from modcal_pin.measurements.probe import random_configurations
+from modcal_pin.planning.simulate import simulate_measurements
+from modcal_pin.robot.spatial import matrix_to_quaternion, quaternion_to_matrix, rpy_to_matrix
 
 
 @pytest.fixture(scope="module")

@@ -4,8 +4,8 @@ import pytest
 from conftest import arm
 
 from modcal_pin.exceptions import InvalidValueError, ModcalError, UnknownNameError
-from modcal_pin.loading import example_robot_data_urdf, from_pinocchio, from_urdf_file, from_urdf_text, load_model
-from modcal_pin.packages import resolve_uri
+from modcal_pin.robot.loading import example_robot_data_urdf, from_pinocchio, from_urdf_file, from_urdf_text, load_model
+from modcal_pin.robot.packages import resolve_uri
 
 TWO_BRANCHES = """<robot name="tree">
   <link name="base"/><link name="a"/><link name="b"/><link name="c"/><link name="tip_b"/><link name="tip_c"/>

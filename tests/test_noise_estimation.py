@@ -5,10 +5,10 @@ import pytest
 from conftest import arm, dataset, perturbed
 
 from modcal_pin import IdentifyOptions, evaluate, identify, predicted_position_std
-from modcal_pin.error_model import error_layout
-from modcal_pin.measurements import MeasurementSet
-from modcal_pin.simulate import random_configurations
-from modcal_pin.variance_components import NOISE_FLOOR, noise_groups, variance_factors
+from modcal_pin.engine.error_model import error_layout
+from modcal_pin.engine.variance_components import NOISE_FLOOR, noise_groups, variance_factors
+from modcal_pin.measurements.measurement_set import MeasurementSet
+from modcal_pin.measurements.probe import random_configurations
 
 
 def test_position_and_orientation_noise_are_estimated_from_the_residuals():

@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 from conftest import paper_model, paper_preset, to_mm
 
-from modcal_pin.error_model import ErrorParameters, apply_errors, error_layout
-from modcal_pin.identify import IdentifyOptions, identify
-from modcal_pin.measurements import MeasurementSet
+from modcal_pin.engine.error_model import ErrorParameters, apply_errors, error_layout
+from modcal_pin.engine.identify import IdentifyOptions, identify
+from modcal_pin.measurements.measurement_set import MeasurementSet
 
 COMPONENTS = ("dx", "dy", "dz", "rx", "ry", "rz")
 

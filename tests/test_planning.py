@@ -6,15 +6,15 @@ import pytest
 from conftest import arm
 
 from modcal_pin import IdentifyOptions, apply_errors, error_layout, identify, random_errors, simulate_measurements
-from modcal_pin.candidates import Workspace, draw_candidates
-from modcal_pin.configuration_files import read_configurations, write_configurations
-from modcal_pin.design import ExperimentDesign, information
+from modcal_pin.engine.observability import indices, schur_eigenvalues
+from modcal_pin.engine.subspace import registration_first
 from modcal_pin.exceptions import InvalidValueError, ModcalError, UnknownNameError
-from modcal_pin.observability import indices, schur_eigenvalues
-from modcal_pin.planning import plan_poses, score_poses
-from modcal_pin.pose_selection import Selector
-from modcal_pin.simulate import random_configurations
-from modcal_pin.subspace import registration_first
+from modcal_pin.measurements.configuration_files import read_configurations, write_configurations
+from modcal_pin.measurements.probe import random_configurations
+from modcal_pin.planning.candidates import Workspace, draw_candidates
+from modcal_pin.planning.design import ExperimentDesign, information
+from modcal_pin.planning.plans import plan_poses, score_poses
+from modcal_pin.planning.pose_selection import Selector
 
 NOISE_M, NOISE_RAD = 5e-5, 1e-4
 

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from modcal_pin.cli import main
-from modcal_pin.configuration_files import read_configurations
-from modcal_pin.loading import from_urdf_file, load_model
-from modcal_pin.measurement_files import read_csv
+from modcal_pin.measurements.configuration_files import read_configurations
+from modcal_pin.measurements.measurement_files import read_csv
+from modcal_pin.robot.loading import from_urdf_file, load_model
 
 PLAN_KEYS = {"observability", "predicted", "random_best", "table", "criterion", "choose", "candidates", "noise"}
 

@@ -5,13 +5,14 @@ import pytest
 from conftest import arm, dataset, perturbed
 
 from modcal_pin import IdentifyOptions, evaluate, identify
-from modcal_pin.error_model import ErrorGeometry, apply_errors, error_layout
+from modcal_pin.engine.error_model import ErrorGeometry, apply_errors, error_layout
+from modcal_pin.engine.priors import Prior, ToleranceRule, Tolerances, read_tolerances, tolerances_from_mapping
 from modcal_pin.exceptions import InvalidValueError, ModcalError, UnknownNameError
-from modcal_pin.origin_changes import origin_changes
-from modcal_pin.priors import Prior, ToleranceRule, Tolerances, read_tolerances, tolerances_from_mapping
-from modcal_pin.report import report_dict
-from modcal_pin.simulate import random_configurations, random_errors, simulate_measurements
-from modcal_pin.spatial import exp6, relative
+from modcal_pin.measurements.probe import random_configurations
+from modcal_pin.output.origin_changes import origin_changes
+from modcal_pin.output.report import report_dict
+from modcal_pin.planning.simulate import random_errors, simulate_measurements
+from modcal_pin.robot.spatial import exp6, relative
 
 
 def test_prior_rows_are_the_derivative_of_the_parameters_under_a_composed_step():

@@ -13,7 +13,7 @@ sys.path.insert(0, str(Path(__file__).parent.parent / "examples"))
 import real_data  # noqa: E402
 
 from modcal_pin import IdentifyOptions, error_layout, evaluate, export_urdf, identify, load_model, read_csv  # noqa: E402
-from modcal_pin.loading import from_urdf_text  # noqa: E402
+from modcal_pin.robot.loading import from_urdf_text  # noqa: E402
 
 FIGAROH_HELD_OUT_MM = {"tiago": 3.22, "talos": 0.77, "tiago_pro": 7.67}
 

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from modcal_pin.reduction import _by_normal_equations, _by_qr, reduce_blocks
+from modcal_pin.engine.reduction import _by_normal_equations, _by_qr, reduce_blocks
 
 
 def blocks_of(A: np.ndarray, y: np.ndarray, size: int = 1000):

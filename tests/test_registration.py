@@ -5,13 +5,13 @@ import pinocchio as pin
 import pytest
 from conftest import arm, dataset, perturbed
 
-from modcal_pin.error_model import error_layout
-from modcal_pin.export import calibrated_origins, export_urdf
-from modcal_pin.identify import IdentifyOptions, evaluate, identify
-from modcal_pin.loading import from_urdf_text
-from modcal_pin.registration import Registration, initial_registration
-from modcal_pin.simulate import random_configurations
-from modcal_pin.spatial import rotation_angle
+from modcal_pin.engine.error_model import error_layout
+from modcal_pin.engine.identify import IdentifyOptions, evaluate, identify
+from modcal_pin.engine.registration import Registration, initial_registration
+from modcal_pin.measurements.probe import random_configurations
+from modcal_pin.output.export import calibrated_origins, export_urdf
+from modcal_pin.robot.loading import from_urdf_text
+from modcal_pin.robot.spatial import rotation_angle
 
 NOISE_M = 0.05e-3
 
@@ -114,7 +114,7 @@ def test_several_markers_on_one_frame_each_get_an_offset():
     G = far_frame()
     poses = truth.frame_placements(values)
     rows = [(G @ T)[:3, :3] @ m + (G @ T)[:3, 3] for T in poses for m in offsets]
-    from modcal_pin.measurements import MeasurementSet
+    from modcal_pin.measurements.measurement_set import MeasurementSet
     data = MeasurementSet(model.joints, np.repeat(values, 3, axis=0), np.array(rows), None, (),
                           tuple(str(k + 1) for _ in values for k in range(3)))
     result = identify(model, data, error_layout(model, tool=False), IdentifyOptions(noise_m=NOISE_M, prior=False))
@@ -132,7 +132,7 @@ def test_several_markers_on_one_frame_each_get_an_offset():
 def test_predicted_sigmas_are_honest():
     """Over 200 simulated repetitions the calibrated prediction's error, divided by its predicted
     standard deviation, has unit variance (within 15 %)."""
-    from modcal_pin.prediction import predicted_position_std
+    from modcal_pin.planning.prediction import predicted_position_std
 
     model = arm("ur10")
     truth, _ = perturbed(model, seed=9)
@@ -142,7 +142,7 @@ def test_predicted_sigmas_are_honest():
     probe = random_configurations(model, 8, rng)
     expected = truth.frame_placements(probe)[:, :3, 3]
     layout = error_layout(model, tool=False)
-    from modcal_pin.measurements import MeasurementSet
+    from modcal_pin.measurements.measurement_set import MeasurementSet
     ratios = []
     for _ in range(200):
         data = MeasurementSet(model.joints, values, exact + rng.normal(0, NOISE_M, exact.shape))

@@ -8,13 +8,13 @@ from conftest import arm, perturbed
 
 from modcal_pin import IdentifyOptions, identify
 from modcal_pin.cli import main
-from modcal_pin.error_model import error_layout
-from modcal_pin.measurement_files import write_csv
-from modcal_pin.measurements import MeasurementSet
-from modcal_pin.origin_changes import implausible_warning, origin_changes
-from modcal_pin.priors import Tolerances
-from modcal_pin.simulate import random_configurations
-from modcal_pin.spatial import rotation_angle
+from modcal_pin.engine.error_model import error_layout
+from modcal_pin.engine.priors import Tolerances
+from modcal_pin.measurements.measurement_files import write_csv
+from modcal_pin.measurements.measurement_set import MeasurementSet
+from modcal_pin.measurements.probe import random_configurations
+from modcal_pin.output.origin_changes import implausible_warning, origin_changes
+from modcal_pin.robot.spatial import rotation_angle
 
 
 def markers(truth, q, rng, noise=(1e-4, 4e-4)):
@@ -61,7 +61,7 @@ def test_origin_changes_are_the_urdf_change_with_an_honest_std():
     result = identify(model, data, error_layout(model, tool=False), IdentifyOptions(noise_m=1e-4))
     changes = {c.joint: c for c in origin_changes(result)}
     assert list(changes) == sorted(changes, key=lambda j: -changes[j].translation_m)
-    from modcal_pin.export import calibrated_origins
+    from modcal_pin.output.export import calibrated_origins
     old, new = calibrated_origins(model, model, result.layout), calibrated_origins(model, result.calibrated,
                                                                                   result.layout)
     for joint, c in changes.items():
@@ -89,7 +89,7 @@ def test_origin_changes_carry_the_written_rpy_and_flag_gimbal_lock():
     """UR10 wrist_1_joint sits at pitch pi/2: a small turn about x has no rpy triple near the nominal's."""
     model = arm("ur10")
     layout = error_layout(model, tool=False)
-    from modcal_pin.error_model import ErrorParameters, apply_errors
+    from modcal_pin.engine.error_model import ErrorParameters, apply_errors
     values = np.zeros(layout.size)
     values[layout.index("wrist_1_joint.rx")] = 2e-3
     values[layout.index("elbow_joint.dx")] = 1e-3

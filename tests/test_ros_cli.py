@@ -167,7 +167,7 @@ def test_export_without_a_calibration_writes_the_nominal_origins(tmp_path, capsy
 
 def test_the_library_points_a_xacro_to_load_xacro():
     from modcal_pin.exceptions import ModcalError
-    from modcal_pin.loading import load_model
+    from modcal_pin.robot.loading import load_model
     from modcal_pin.ros.xacro_input import load_xacro
     with pytest.raises(ModcalError, match="is a xacro file: expand it with modcal_pin.ros.xacro_input.load_xacro"):
         load_model(str(ARM_XACRO), ["tcp"])

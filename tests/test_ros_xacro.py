@@ -9,15 +9,16 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from modcal_pin.calibration import calibration_of
-from modcal_pin.error_model import apply_errors, error_layout
-from modcal_pin.export import export_urdf
-from modcal_pin.identify import IdentifyOptions, identify
+from modcal_pin.engine.error_model import apply_errors, error_layout
+from modcal_pin.engine.identify import IdentifyOptions, identify
+from modcal_pin.measurements.probe import random_configurations
+from modcal_pin.output.calibration import calibration_of
+from modcal_pin.output.export import export_urdf
+from modcal_pin.planning.simulate import random_errors, simulate_measurements
+from modcal_pin.robot.spatial import log6, rpy_to_matrix
 from modcal_pin.ros.ur_kinematics import UR_CHAIN, read_ur_kinematics, ur_kinematics, ur_kinematics_yaml
 from modcal_pin.ros.xacro_input import expand_xacro, load_xacro
 from modcal_pin.ros.xacro_overlay import read_xacro_overlay, xacro_overlay_yaml
-from modcal_pin.simulate import random_configurations, random_errors, simulate_measurements
-from modcal_pin.spatial import log6, rpy_to_matrix
 from modcal_pin.testing import assert_se3_close
 
 DATA = Path(__file__).parent / "data" / "ros"

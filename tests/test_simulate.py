@@ -3,11 +3,12 @@ import pytest
 from conftest import arm
 from test_model import TWO_BRANCHES
 
-from modcal_pin.error_model import error_layout
+from modcal_pin.engine.error_model import error_layout
 from modcal_pin.exceptions import InvalidValueError
-from modcal_pin.loading import from_urdf_text
-from modcal_pin.simulate import random_configurations, random_errors, simulate_measurements
-from modcal_pin.spatial import rotation_angle
+from modcal_pin.measurements.probe import random_configurations
+from modcal_pin.planning.simulate import random_errors, simulate_measurements
+from modcal_pin.robot.loading import from_urdf_text
+from modcal_pin.robot.spatial import rotation_angle
 
 
 def test_seeded_and_within_limits():

@@ -2,7 +2,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from modcal_pin.spatial import (
+from modcal_pin.robot.spatial import (
     adjoint,
     exp6,
     first_order,

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from modcal_pin.loading import from_urdf_text
+from modcal_pin.robot.loading import from_urdf_text
 from modcal_pin.view import chromium
 from modcal_pin.view.geometry import robot_parts
 from modcal_pin.view.options import ViewOptions

@@ -6,10 +6,11 @@ import numpy as np
 import pytest
 from conftest import arm, dataset, perturbed
 
-from modcal_pin.error_model import error_layout
-from modcal_pin.identify import IdentifyOptions, evaluate, identify
-from modcal_pin.measurements import MeasurementSet
-from modcal_pin.simulate import random_configurations, simulate_measurements
+from modcal_pin.engine.error_model import error_layout
+from modcal_pin.engine.identify import IdentifyOptions, evaluate, identify
+from modcal_pin.measurements.measurement_set import MeasurementSet
+from modcal_pin.measurements.probe import random_configurations
+from modcal_pin.planning.simulate import simulate_measurements
 
 NOISE_M, NOISE_RAD = 0.05e-3, 0.1e-3
 

@@ -9,11 +9,12 @@ import pytest
 from conftest import arm
 
 from modcal_pin.cli import main
-from modcal_pin.column_maps import read_column_map
 from modcal_pin.exceptions import InvalidValueError
-from modcal_pin.measurement_files import read_csv
-from modcal_pin.simulate import random_configurations, simulate_measurements
-from modcal_pin.spatial import matrix_to_rpy
+from modcal_pin.measurements.column_maps import read_column_map
+from modcal_pin.measurements.measurement_files import read_csv
+from modcal_pin.measurements.probe import random_configurations
+from modcal_pin.planning.simulate import simulate_measurements
+from modcal_pin.robot.spatial import matrix_to_rpy
 
 TEXT = "torso,elbow,x,y,z,roll,pitch,yaw\n0.25,90,1.2,-0.5,0.25,0.1,0.2,0.3\n"
 RAW_TORSO, RAW_ELBOW, RAW_XYZ, RAW_RPY = 0.25, 90.0, np.array([1.2, -0.5, 0.25]), np.array([0.1, 0.2, 0.3])

@@ -9,10 +9,11 @@ import numpy as np
 import pytest
 from test_viz import have_chromium, node, obj, pixels, recorded, shapes_urdf
 
-from modcal_pin.error_model import apply_errors, error_layout
+from modcal_pin.engine.error_model import apply_errors, error_layout
 from modcal_pin.exceptions import InvalidValueError
-from modcal_pin.loading import from_urdf_text
-from modcal_pin.simulate import random_configurations, random_errors, simulate_measurements
+from modcal_pin.measurements.probe import random_configurations
+from modcal_pin.planning.simulate import random_errors, simulate_measurements
+from modcal_pin.robot.loading import from_urdf_text
 from modcal_pin.view import html as view_html
 from modcal_pin.view import png as view_png
 from modcal_pin.view.marks import NOISE_BOUND, RESIDUAL_STEP, residual_classes

@@ -24,11 +24,12 @@ import pytest
 import umsgpack
 
 from modcal_pin.assembly.urdf_writer import JointSpec, LinkSpec, Shape, chain_urdf, urdf_document
-from modcal_pin.error_model import apply_errors, error_layout
+from modcal_pin.engine.error_model import apply_errors, error_layout
 from modcal_pin.exceptions import InvalidValueError, ModcalError, UnknownNameError
-from modcal_pin.loading import from_urdf_text, load_model
-from modcal_pin.measurements import MeasurementSet
-from modcal_pin.simulate import random_configurations, random_errors, simulate_measurements
+from modcal_pin.measurements.measurement_set import MeasurementSet
+from modcal_pin.measurements.probe import random_configurations
+from modcal_pin.planning.simulate import random_errors, simulate_measurements
+from modcal_pin.robot.loading import from_urdf_text, load_model
 from modcal_pin.view import chromium
 from modcal_pin.view import html as view_html
 from modcal_pin.view import png as view_png
@@ -488,7 +489,7 @@ def test_server_dies_with_a_killed_parent(tmp_path, how):
             time.sleep(60)
     """)
     (tmp_path / "tests_viz_helper.py").write_text(
-        "from modcal_pin.loading import from_urdf_text\n"
+        "from modcal_pin.robot.loading import from_urdf_text\n"
         f"def model():\n    return from_urdf_text({shapes_urdf()!r}, ['tool'])\n")
     child = subprocess.Popen([sys.executable, "-c", script], cwd=tmp_path, stdout=subprocess.PIPE, text=True,
                              env=dict(os.environ, PYTHONPATH=str(tmp_path)))

@@ -22,8 +22,8 @@ import numpy as np
 
 from modcal_pin import IdentifyOptions, evaluate, identify, read_csv
 from modcal_pin.cli import main
-from modcal_pin.error_model import ErrorLayout
-from modcal_pin.loading import from_urdf_file
+from modcal_pin.engine.error_model import ErrorLayout
+from modcal_pin.robot.loading import from_urdf_file
 
 HERE = Path(__file__).parent
 SERIALS = {"R": ["R-001", "R-002", "R-003"], "C": ["C-001", "C-002", "C-003"], "J": ["J-001", "J-002", "J-003"],

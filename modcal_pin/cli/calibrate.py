@@ -10,14 +10,14 @@ from pathlib import Path
 
 import numpy as np
 
-from ..diagnostics import breakdown
+from ..engine.diagnostics import breakdown
+from ..engine.identify import evaluate, identify
 from ..exceptions import ModcalError
-from ..export import calibrated_origins, calibration_hash, export_urdf
 from ..files import refuse_overwriting_inputs, write_all_atomic
-from ..identify import evaluate, identify
-from ..origin_changes import implausible_warning, origin_changes
-from ..overlay import overlay_yaml
-from ..report import breakdown_dict, report_dict
+from ..output.export import calibrated_origins, calibration_hash, export_urdf
+from ..output.origin_changes import implausible_warning, origin_changes
+from ..output.overlay import overlay_yaml
+from ..output.report import breakdown_dict, report_dict
 from .fit_options import identify_options, noise_line, print_breakdown, refuse_misfit
 from .inputs import AIM_SUFFIXES, input_files, read_data_dropping, robot_layout
 from .inputs import load_robot as _load_robot

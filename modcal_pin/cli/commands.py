@@ -19,17 +19,18 @@ from pathlib import Path
 
 import numpy as np
 
-from ..configuration_files import read_configurations
-from ..error_model import ErrorLayout, apply_errors
+from ..engine.error_model import ErrorLayout, apply_errors
+from ..engine.identify import IdentifyOptions, evaluate, identify
+from ..engine.registration import Registration
 from ..exceptions import ModcalError
-from ..export import export_urdf
 from ..files import refuse_overwriting_inputs, write_all_atomic
-from ..identify import IdentifyOptions, evaluate, identify
-from ..loading import load_model
-from ..measurement_files import csv_text, read_csv
-from ..registration import Registration
-from ..simulate import random_configurations, random_errors, simulate_measurements
-from ..spatial import rpy_to_matrix
+from ..measurements.configuration_files import read_configurations
+from ..measurements.measurement_files import csv_text, read_csv
+from ..measurements.probe import random_configurations
+from ..output.export import export_urdf
+from ..planning.simulate import random_errors, simulate_measurements
+from ..robot.loading import load_model
+from ..robot.spatial import rpy_to_matrix
 from ..view.html import write_html
 from ..view.options import ViewOptions
 from ..view.png import render_png

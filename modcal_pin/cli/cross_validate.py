@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import json
 
-from ..cross_validation import cross_validate
 from ..files import refuse_overwriting_inputs, write_all_atomic
+from ..output.cross_validation import cross_validate
 from .fit_options import identify_options
 from .inputs import input_files, robot_layout
 from .inputs import load_robot as _load_robot

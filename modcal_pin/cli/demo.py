@@ -19,16 +19,17 @@ import yaml
 
 from ..assembly.aim_files import load_assembly
 from ..assembly.compiler import compile_assembly
-from ..error_model import ErrorParameters, apply_errors, error_layout
+from ..engine.error_model import ErrorParameters, apply_errors, error_layout
+from ..engine.identify import ErrorStats, IdentifyOptions, evaluate, identify
 from ..exceptions import ModcalError
-from ..export import calibrated_origins, calibration_hash, export_urdf
 from ..files import write_atomic
-from ..identify import ErrorStats, IdentifyOptions, evaluate, identify
-from ..loading import from_urdf_text
-from ..measurement_files import write_csv
-from ..overlay import overlay_yaml
-from ..report import report_dict
-from ..simulate import random_configurations, simulate_measurements
+from ..measurements.measurement_files import write_csv
+from ..measurements.probe import random_configurations
+from ..output.export import calibrated_origins, calibration_hash, export_urdf
+from ..output.overlay import overlay_yaml
+from ..output.report import report_dict
+from ..planning.simulate import simulate_measurements
+from ..robot.loading import from_urdf_text
 from ..view.chromium import chromium_available, find_chromium
 from ..view.html import write_html
 from ..view.options import ViewInfo, ViewOptions

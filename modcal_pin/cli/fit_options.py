@@ -5,9 +5,9 @@ from __future__ import annotations
 import argparse
 import logging
 
+from ..engine.identify import IdentifyOptions
+from ..engine.priors import DEFAULT_TOLERANCE_M, DEFAULT_TOLERANCE_RAD, Tolerances, read_tolerances
 from ..exceptions import ModcalError
-from ..identify import IdentifyOptions
-from ..priors import DEFAULT_TOLERANCE_M, DEFAULT_TOLERANCE_RAD, Tolerances, read_tolerances
 
 log = logging.getLogger("modcal_pin.cli")
 MAX_STD_HELP = ("leave at nominal the directions the data determine no better than S (m or rad, at the noise the "

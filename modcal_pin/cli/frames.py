@@ -5,14 +5,14 @@ from __future__ import annotations
 import textwrap
 
 from ..exceptions import counted
-from ..model import JOINT_KINDS
+from ..robot.model import JOINT_KINDS
 from .inputs import load_robot
 
 WIDTH = 110
 
 
 def frame_lines(model) -> list[str]:
-    """The listing: one group per chain (:meth:`modcal_pin.structure.Structure.chains`), one line per
+    """The listing: one group per chain (:meth:`modcal_pin.robot.structure.Structure.chains`), one line per
     joint with the frames it carries; a frame moves with its joint and every joint above it."""
     tree = model.structure
     chains = tree.chains()

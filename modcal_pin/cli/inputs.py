@@ -8,14 +8,14 @@ import sys
 from pathlib import Path
 
 from ..assembly.compiler import aim_to_urdf
-from ..column_maps import read_column_map
-from ..consistency import DroppedRow, check_measurements, drop_out_of_limits, dropped_summary
-from ..error_model import ErrorLayout, error_layout, tool_carrier
+from ..engine.error_model import ErrorLayout, error_layout, tool_carrier
 from ..exceptions import InvalidValueError, ModcalError, UnknownNameError
-from ..loading import from_urdf_text, load_model
-from ..locking import parse_lock
-from ..measurement_files import UNIT_DEFAULTS, column_units, read_csv
-from ..measurements import MeasurementSet
+from ..measurements.column_maps import read_column_map
+from ..measurements.consistency import DroppedRow, check_measurements, drop_out_of_limits, dropped_summary
+from ..measurements.measurement_files import UNIT_DEFAULTS, column_units, read_csv
+from ..measurements.measurement_set import MeasurementSet
+from ..robot.loading import from_urdf_text, load_model
+from ..robot.locking import parse_lock
 from ..ros.xacro_input import is_argument, is_xacro, load_xacro, parse_arguments
 
 AIM_SUFFIXES = (".yaml", ".yml", ".json")
@@ -114,7 +114,7 @@ def read_data(args, path, model):
 
 def read_data_dropping(args, path, model) -> tuple[MeasurementSet, tuple[DroppedRow, ...]]:
     """A measurement file read as the command line says (units, column map, markers) and checked
-    against the robot (:func:`modcal_pin.consistency.check_measurements`); errors name the file.
+    against the robot (:func:`modcal_pin.measurements.consistency.check_measurements`); errors name the file.
     Units: a kind of column takes the command line's (:func:`unit_options`), else the column map's
     (its own key, else the map's shorthand), else SI. With ``--drop-out-of-limits`` the rows with a
     joint past its limits are left out, listed on stderr and returned (else none are)."""

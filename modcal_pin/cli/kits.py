@@ -17,7 +17,7 @@ from ..kit.compile import TYPICAL_ERROR, compile_with_kit, predictability
 from ..kit.fit import KitCalibration, KitLayout, calibrate_kit
 from ..kit.kit_file import Kit, kit_yaml, read_kit
 from ..kit.simulate import random_kit
-from ..loading import from_urdf_text
+from ..robot.loading import from_urdf_text
 from .inputs import AIM_SUFFIXES, input_files, read_data
 
 log = logging.getLogger("modcal_pin.cli")

@@ -6,11 +6,11 @@ import json
 
 import numpy as np
 
-from ..candidates import Workspace
-from ..configuration_files import configurations_text, read_configurations
 from ..exceptions import ModcalError
 from ..files import refuse_overwriting_inputs, write_all_atomic
-from ..planning import PosePlan, SetFigures, plan_poses, score_poses
+from ..measurements.configuration_files import configurations_text, read_configurations
+from ..planning.candidates import Workspace
+from ..planning.plans import PosePlan, SetFigures, plan_poses, score_poses
 from .inputs import input_files, load_robot, robot_layout
 
 

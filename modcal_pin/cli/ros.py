@@ -11,13 +11,13 @@ from dataclasses import dataclass
 
 import yaml
 
-from ..calibration import Calibration, calibration_of, load_calibration
-from ..error_model import ErrorLayout
+from ..engine.error_model import ErrorLayout
+from ..engine.identify import evaluate, identify
 from ..exceptions import ModcalError
-from ..export import calibration_hash
 from ..files import refuse_overwriting_inputs, write_all_atomic
-from ..identify import evaluate, identify
-from ..model import KinematicModel
+from ..output.calibration import Calibration, calibration_of, load_calibration
+from ..output.export import calibration_hash
+from ..robot.model import KinematicModel
 from ..ros.ik_structure import axis_relations, structure_summary
 from ..ros.keep_structure import keep_structure
 from ..ros.ur_kinematics import (

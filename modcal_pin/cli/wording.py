@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import re
 
-from ..measurement_files import UNIT_KINDS
+from ..measurements.measurement_files import UNIT_KINDS
 
 
 def millimetres(value: float) -> str:

@@ -28,7 +28,7 @@ from ..assembly.aim import Port
 from ..assembly.catalog import Catalog
 from ..assembly.compiler import CompiledAssembly
 from ..exceptions import InvalidValueError
-from ..spatial import adjoint, exp6
+from ..robot.spatial import adjoint, exp6
 from .kit_file import TWIST, Kit
 
 REFERENCE = {"x": np.array([0.0, 1.0, 0.0]), "y": np.array([0.0, 0.0, 1.0]), "z": np.array([1.0, 0.0, 0.0])}

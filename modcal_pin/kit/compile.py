@@ -16,9 +16,9 @@ from ..assembly.aim import Assembly
 from ..assembly.catalog import Catalog
 from ..assembly.compiler import CompiledAssembly, compile_assembly
 from ..exceptions import InvalidValueError
-from ..loading import from_urdf_text
-from ..simulate import random_configurations
-from ..spatial import adjoint
+from ..measurements.probe import random_configurations
+from ..robot.loading import from_urdf_text
+from ..robot.spatial import adjoint
 from .chain import KitAssembly, urdf_origins
 from .fit import KitLayout
 from .kit_file import Kit

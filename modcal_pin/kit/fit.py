@@ -4,7 +4,7 @@ Each assembly was mounted anew, so each has its own device frame (a 6-DoF regist
 measured frames are its leaf modules' end-effector frames (the module frames themselves). The
 unknowns are the instance errors of :mod:`modcal_pin.kit.chain` (m, rad) and the registrations.
 Each Gauss-Newton iteration stacks every assembly's noise-weighted residuals and Jacobians,
-takes the identifiable subspace with the registrations served first (:mod:`modcal_pin.subspace`),
+takes the identifiable subspace with the registrations served first (:mod:`modcal_pin.engine.subspace`),
 and composes the step onto the errors (twists right-multiplied, offsets added). A starting kit
 with a covariance adds its information as a prior, so that a new assembly adds to what was known.
 """
@@ -16,12 +16,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..diagnostics import NEGLIGIBLE, Combination, ErrorStats, error_stats, null_space_combinations
+from ..engine.diagnostics import NEGLIGIBLE, Combination, ErrorStats, error_stats, null_space_combinations
+from ..engine.registration import initial_registration
+from ..engine.subspace import registration_first
 from ..exceptions import InvalidValueError
-from ..measurements import MeasurementSet
-from ..registration import initial_registration
-from ..spatial import adjoint, exp6, log6, log6_many
-from ..subspace import registration_first
+from ..measurements.measurement_set import MeasurementSet
+from ..robot.spatial import adjoint, exp6, log6, log6_many
 from .chain import KitAssembly, parameter_names
 from .kit_file import Kit
 

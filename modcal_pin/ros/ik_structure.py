@@ -22,9 +22,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..error_model import ErrorParameters, apply_errors
-from ..identify import CalibrationResult
-from ..model import KinematicModel
+from ..engine.error_model import ErrorParameters, apply_errors
+from ..engine.identify import CalibrationResult
+from ..robot.model import KinematicModel
 
 NOMINAL_TOLERANCE = 1e-6     # m, rad: a nominal relation holds when it is this close
 STEP = 1e-7                  # m, rad: finite-difference step of the linearisation

@@ -18,10 +18,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..error_model import ErrorLayout, ErrorParameters, apply_errors
+from ..engine.error_model import ErrorLayout, ErrorParameters, apply_errors
+from ..engine.identify import CalibrationResult
 from ..exceptions import ModcalError
-from ..identify import CalibrationResult
-from ..model import KinematicModel
+from ..robot.model import KinematicModel
 from .ik_structure import nominal_relations, relation_gradient, relation_values, robot_covariance
 
 TOLERANCE = 1e-12    # m, rad: a relation this close to zero holds

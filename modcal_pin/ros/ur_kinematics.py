@@ -19,10 +19,10 @@ import numpy as np
 import yaml
 from lxml import etree
 
-from ..calibration import Calibration
 from ..exceptions import InvalidValueError, ModcalError, UnknownNameError
-from ..model import KinematicModel
-from ..spatial import log6, matrix_to_quaternion, relative, rpy_near, rpy_to_matrix
+from ..output.calibration import Calibration
+from ..robot.model import KinematicModel
+from ..robot.spatial import log6, matrix_to_quaternion, relative, rpy_near, rpy_to_matrix
 from ..yaml_files import load_yaml
 
 # (kinematics section, joint, its parent link, its child link), in chain order

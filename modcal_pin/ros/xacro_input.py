@@ -18,9 +18,9 @@ import types
 from pathlib import Path
 
 from ..exceptions import InvalidValueError, ModcalError
-from ..loading import from_urdf_text
-from ..model import KinematicModel
-from ..packages import default_package_dirs
+from ..robot.loading import from_urdf_text
+from ..robot.model import KinematicModel
+from ..robot.packages import default_package_dirs
 
 log = logging.getLogger(__name__)
 
@@ -119,9 +119,9 @@ def expand_xacro(path, arguments: dict[str, str] | None = None, package_dirs=Non
 
 
 def load_xacro(path, frames, arguments: dict[str, str] | None = None, package_dirs=None, lock=None) -> KinematicModel:
-    """A :class:`~modcal_pin.model.KinematicModel` of the URDF a xacro file expands to; its
+    """A :class:`~modcal_pin.robot.model.KinematicModel` of the URDF a xacro file expands to; its
     ``source_urdf`` is the expanded text (what a calibrated URDF is written from); ``lock`` as in
-    :func:`~modcal_pin.loading.load_model`."""
+    :func:`~modcal_pin.robot.loading.load_model`."""
     dirs = tuple(package_dirs) if package_dirs else default_package_dirs(path)
     text = expand_xacro(path, arguments, dirs)
     return from_urdf_text(text, frames, dirs, source=str(path), lock=lock)

@@ -21,10 +21,10 @@ import numpy as np
 import yaml
 
 from ..assembly.urdf_writer import fmt
-from ..calibration import Calibration
 from ..exceptions import InvalidValueError, ModcalError, UnknownNameError
-from ..model import KinematicModel
-from ..spatial import rpy_near, rpy_to_matrix
+from ..output.calibration import Calibration
+from ..robot.model import KinematicModel
+from ..robot.spatial import rpy_near, rpy_to_matrix
 from ..yaml_files import load_yaml
 from .ur_kinematics import urdf_joints
 

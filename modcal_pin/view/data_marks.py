@@ -11,10 +11,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..joint_values import data_values
-from ..measurements import MeasurementSet
-from ..model import KinematicModel
-from ..registration import Registration
+from ..engine.registration import Registration
+from ..measurements.joint_values import data_values
+from ..measurements.measurement_set import MeasurementSet
+from ..robot.model import KinematicModel
 from .framing import half_diagonal, nice_floor
 from .marks import residual_bound, residual_classes
 from .options import ViewOptions

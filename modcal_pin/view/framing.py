@@ -10,8 +10,8 @@ import math
 
 import numpy as np
 
-from ..model import KinematicModel
-from ..structure import FRAME_KINDS
+from ..robot.model import KinematicModel
+from ..robot.structure import FRAME_KINDS
 
 FOV_DEG = 40.0
 VIEW_DIRECTION = np.array([1.0, -1.3, 0.8]) / np.linalg.norm([1.0, -1.3, 0.8])  # camera side

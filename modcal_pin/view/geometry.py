@@ -19,8 +19,8 @@ import pinocchio as pin
 from lxml import etree
 
 from ..exceptions import InvalidValueError, ModcalError, counted
-from ..model import KinematicModel
-from ..packages import resolve_uri
+from ..robot.model import KinematicModel
+from ..robot.packages import resolve_uri
 from .stand_ins import STAND_IN_RGBA, Stick, along, collision_visuals, stick_radius, sticks
 
 log = logging.getLogger(__name__)

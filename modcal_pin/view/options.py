@@ -7,8 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..engine.registration import Registration
 from ..exceptions import InvalidValueError
-from ..registration import Registration
 from .marks import GHOST_RGB
 
 

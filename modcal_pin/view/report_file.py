@@ -7,7 +7,7 @@ import json
 from pathlib import Path
 
 from ..exceptions import InvalidValueError, ModcalError
-from ..report import REPORT_VERSION
+from ..output.report import REPORT_VERSION
 
 REQUIRED = ("model", "measure", "n_parameters", "n_identifiable", "iterations", "converged", "calibration",
             "parameters", "singular_values")

@@ -32,9 +32,9 @@ with warnings.catch_warnings():
     import meshcat.geometry as mg
 
 from ..exceptions import InvalidValueError
-from ..joint_values import data_values
-from ..measurements import MeasurementSet
-from ..model import KinematicModel
+from ..measurements.joint_values import data_values
+from ..measurements.measurement_set import MeasurementSet
+from ..robot.model import KinematicModel
 from .data_marks import DataMarks, data_marks
 from .framing import FOV_DEG, floor_grid, floor_height, frame_camera, grid_spacing, half_diagonal, nice_floor
 from .geometry import Part, part_poses, robot_parts, skeleton, sphere_mesh, tube_mesh
@@ -80,7 +80,7 @@ class Scene:
 def _check_models(nominal, calibrated) -> None:
     if not isinstance(nominal, KinematicModel):
         raise InvalidValueError(f"the nominal robot is a {type(nominal).__name__}; give a KinematicModel "
-                                "(modcal_pin.model.load_model)")
+                                "(modcal_pin.robot.model.load_model)")
     if calibrated is not None:
         if not isinstance(calibrated, KinematicModel):
             raise InvalidValueError(f"the calibrated robot is a {type(calibrated).__name__}; give a KinematicModel")

@@ -1,0 +1,1 @@
+"""The identification engine: error model, residuals, objective, solver, statistics, `identify`."""

@@ -1,0 +1,208 @@
+"""How good a fit is: error statistics, flagged rows, and the combinations the data cannot see.
+
+Position errors are Euclidean distances [m] per row, orientation errors rotation angles [rad],
+both between what the device measured and what the model (seen through a registration) predicts.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..measurements.joint_values import data_values
+from ..measurements.measurement_set import MeasurementSet
+from ..robot.model import KinematicModel
+from ..robot.spatial import rotation_angle
+from .objective import robust_spread
+from .registration import Registration
+
+OUTLIER_PROBABILITY = 1e-3   # a clean row is flagged with this probability (Gaussian noise)
+
+
+@dataclass(frozen=True)
+class ErrorStats:
+    """Prediction errors over a data set: position [m] (norm per row) and orientation [rad] (angle)."""
+
+    n: int
+    rms_position_m: float
+    max_position_m: float
+    rms_orientation_rad: float | None = None
+    max_orientation_rad: float | None = None
+
+    def as_dict(self) -> dict:
+        out: dict[str, float | None] = {"n": self.n, "rms_position_m": self.rms_position_m,
+                                        "max_position_m": self.max_position_m}
+        if self.rms_orientation_rad is not None:
+            out["rms_orientation_rad"] = self.rms_orientation_rad
+            out["max_orientation_rad"] = self.max_orientation_rad
+        return out
+
+
+def error_stats(predicted: np.ndarray, data: MeasurementSet, measure: str) -> ErrorStats:
+    """Position and orientation errors of predicted transforms (N, 4, 4) against measurements."""
+    dpos = np.linalg.norm(data.positions - predicted[:, :3, 3], axis=1)
+    rms, worst = float(np.sqrt(np.mean(dpos ** 2))), float(dpos.max())
+    if measure != "pose" or data.rotations is None:
+        return ErrorStats(len(data), rms, worst)
+    angle = rotation_angle(np.swapaxes(predicted[:, :3, :3], 1, 2) @ data.rotations)
+    return ErrorStats(len(data), rms, worst, float(np.sqrt(np.mean(angle ** 2))), float(angle.max()))
+
+
+def predict(model: KinematicModel, data: MeasurementSet, registration: Registration | None = None) -> np.ndarray:
+    """What the device would measure (N, 4, 4) at the data's joint values: T_device_base
+    T_base_frame(q) T_frame_marker, with the identity registration when none is given."""
+    values = data_values(model, data)
+    poses = model.frame_placements(values, data.frame_index_for(model.frames))
+    if registration is None:
+        return poses
+    keys, point_index = data.point_keys(model.frames)
+    return registration.predict(poses, registration.index_of(keys)[point_index])
+
+
+def evaluate(model: KinematicModel, data: MeasurementSet, measure: str | None = None,
+             registration: Registration | None = None) -> ErrorStats:
+    """How well ``model`` predicts ``data`` (e.g. held-out validation measurements), seen through
+    ``registration`` when the data are in a device frame (a calibration's ``registration``)."""
+    measure = measure or data.measure
+    data = data.as_measure(measure)
+    return error_stats(predict(model, data, registration), data, measure)
+
+
+def breakdown(model: KinematicModel, data: MeasurementSet, measure: str | None = None,
+              registration: Registration | None = None) -> dict[str, dict[str, ErrorStats]]:
+    """:func:`evaluate` per measured frame (``per_frame``) and, when the rows carry marker labels,
+    per marker (``per_marker``, keyed ``frame:marker``)."""
+    measure = measure or data.measure
+    data = data.as_measure(measure)
+    predicted = predict(model, data, registration)
+    frames = np.asarray(model.frames, dtype=object)[data.frame_index_for(model.frames)]
+    out = {"per_frame": {str(f): error_stats(predicted[frames == f], data.subset(np.flatnonzero(frames == f)),
+                                             measure) for f in dict.fromkeys(frames)}}
+    if data.markers:
+        keys, index = data.point_keys(model.frames)
+        out["per_marker"] = {key: error_stats(predicted[index == k], data.subset(np.flatnonzero(index == k)),
+                                              measure) for k, key in enumerate(keys)}
+    return out
+
+
+@dataclass(frozen=True)
+class Outlier:
+    """A data row (0-based; several markers in one file row count as several rows) whose residual
+    is beyond the robust threshold: its measured ``point`` (frame, or ``frame:marker``), position
+    error [m], orientation error [rad] (pose data) and ``score``, its RMS residual in robust
+    standard deviations."""
+
+    row: int
+    point: str
+    position_m: float
+    orientation_rad: float | None
+    score: float
+
+    def as_dict(self) -> dict:
+        out = {"row": self.row, "point": self.point, "position_m": self.position_m, "score": self.score}
+        if self.orientation_rad is not None:
+            out["orientation_rad"] = self.orientation_rad
+        return out
+
+
+def chi2_cdf(x: float, k: int) -> float:
+    """The chi-square law's distribution function with ``k`` degrees of freedom: the regularised
+    lower incomplete gamma function P(k/2, x/2), by its power series."""
+    if x <= 0:
+        return 0.0
+    a, h = 0.5 * k, 0.5 * x
+    term = total = 1.0 / a
+    n = 0
+    while term > 1e-17 * total:
+        n += 1
+        term *= h / (a + n)
+        total += term
+    return min(1.0, math.exp(a * math.log(h) - h - math.lgamma(a)) * total)
+
+
+def chi2_quantile(p: float, k: int) -> float:
+    """The ``p`` quantile of the chi-square law with ``k`` degrees of freedom (bisection)."""
+    lo, hi = 0.0, 1.0
+    while chi2_cdf(hi, k) < p:
+        hi *= 2.0
+    for _ in range(100):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if chi2_cdf(mid, k) < p else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
+def find_outliers(residuals: np.ndarray, weights: np.ndarray, predicted: np.ndarray, data: MeasurementSet,
+                  measure: str, points: tuple[str, ...], point_index: np.ndarray) -> tuple[Outlier, ...]:
+    """Rows whose standardised residual is beyond what Gaussian noise gives with probability
+    :data:`OUTLIER_PROBABILITY`. Residuals (N, k) are divided by their sigmas (``weights`` = 1/sigma)
+    and by a robust (MAD) estimate of their spread, so a few bad rows cannot hide themselves
+    (``points`` and ``point_index``: the measured points and each row's); a row
+    must also be beyond the threshold in the given sigmas (residuals far below the stated noise are
+    never flagged)."""
+    z = residuals * weights
+    k = z.shape[1]
+    raw2 = np.sum(z ** 2, axis=1)
+    score2 = raw2 / robust_spread(z) ** 2
+    threshold = chi2_quantile(1.0 - OUTLIER_PROBABILITY, k)
+    rows = np.flatnonzero((score2 > threshold) & (raw2 > threshold))
+    dpos = np.linalg.norm(data.positions - predicted[:, :3, 3], axis=1)
+    angle = rotation_angle(np.swapaxes(predicted[:, :3, :3], 1, 2) @ data.rotations) if measure == "pose" else None
+    return tuple(Outlier(int(i), points[point_index[i]], float(dpos[i]), None if angle is None else float(angle[i]),
+                         float(np.sqrt(score2[i] / k))) for i in rows[np.argsort(-score2[rows])])
+
+
+@dataclass(frozen=True)
+class Combination:
+    """A direction of parameter space the data cannot see: ``sum(coef * parameter)`` is free."""
+
+    coefficients: tuple[tuple[str, float], ...]
+
+    @property
+    def text(self) -> str:
+        parts = []
+        for k, (name, c) in enumerate(self.coefficients):
+            sign = "-" if c < 0 else "+"
+            mag = abs(c)
+            term = name if abs(mag - 1.0) < 1e-9 else f"{mag:.6g}*{name}"
+            parts.append(("-" if sign == "-" else "") + term if k == 0 else f" {sign} {term}")
+        return "".join(parts)
+
+
+NEGLIGIBLE = 1e-2   # null-space coefficients below this (after normalising) are left out of the words
+
+
+def null_space_combinations(null_si: np.ndarray, names, tol: float = 1e-9) -> tuple[Combination, ...]:
+    """The rows of a null-space basis (d, n) brought to reduced row-echelon form and named.
+
+    The basis rows are scaled to a largest entry of 1 first and a pivot must exceed ``tol`` times
+    the largest entry left (a relative cut-off, whatever the units of the basis); each combination
+    is then scaled so that its largest coefficient is +-1. Away from the nominal robot (axes tilted
+    by the calibration) the exact combinations pick up coefficients of the order of the errors;
+    terms under :data:`NEGLIGIBLE` are left out."""
+    M = np.array(null_si, dtype=float)
+    d, n = M.shape
+    if d == 0:
+        return ()
+    M /= np.maximum(np.abs(M).max(axis=1, keepdims=True), np.finfo(float).tiny)
+    cutoff = tol * np.abs(M).max()
+    row = 0
+    for col in range(n):
+        if row == d:
+            break
+        p = row + int(np.argmax(np.abs(M[row:, col])))
+        if abs(M[p, col]) <= cutoff:
+            continue
+        M[[row, p]] = M[[p, row]]
+        M[row] /= M[row, col]
+        for other in range(d):
+            if other != row:
+                M[other] -= M[other, col] * M[row]
+        row += 1
+    combos = []
+    for r in M[:row]:
+        r = r / np.abs(r).max()
+        terms = tuple((names[i], float(c)) for i, c in enumerate(r) if abs(c) > NEGLIGIBLE)
+        combos.append(Combination(terms))
+    return tuple(combos)

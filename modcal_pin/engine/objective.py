@@ -1,0 +1,119 @@
+"""The weighted, optionally robust, least-squares objective of an identification.
+
+Residuals are divided by their standard deviations: per row and axis for positions (the data's
+own sigmas when given, else ``noise_m``), ``noise_rad`` for rotations. A robust loss acts on the
+norm ``e`` of each row's weighted residual, with the scale ``c = loss_scale * s`` where ``s`` is a
+robust (median absolute deviation) estimate of the weighted residuals' spread at the current
+linearisation point, so it needs no exact noise level:
+
+* huber: ``e^2`` inside ``c``, ``2 c e - c^2`` outside;
+* soft_l1: ``2 c^2 (sqrt(1 + e^2 / c^2) - 1)``;
+* cauchy: ``c^2 log(1 + e^2 / c^2)`` (redescending: gross outliers lose all influence).
+
+Each iteration is solved as iteratively reweighted least squares with the weights of the current
+point.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from ..robot.kinematics import BLOCK_ROWS, row_blocks
+from .reduction import Reduced, reduce_blocks
+
+LOSSES = ("linear", "huber", "soft_l1", "cauchy")
+KEEP_BYTES = 2 ** 29   # weighted Jacobian blocks kept for a second pass over them, at most (else evaluated again)
+MAD_TO_SIGMA = 1.4826   # median absolute deviation of a unit normal -> its standard deviation
+
+
+def residual_weights(positions_sigma: np.ndarray | None, n_rows: int, k: int, noise_m: float,
+                     noise_rad: float) -> np.ndarray:
+    """Weights 1/sigma (N, k) of the residual components: position axes first, then rotation axes."""
+    w = np.empty((n_rows, k))
+    w[:, :3] = 1.0 / noise_m if positions_sigma is None else 1.0 / positions_sigma
+    if k == 6:
+        w[:, 3:] = 1.0 / noise_rad
+    return w
+
+
+def robust_spread(weighted: np.ndarray) -> float:
+    """Robust standard deviation of weighted residual components (N, k), never zero."""
+    spread = MAD_TO_SIGMA * float(np.median(np.abs(weighted)))
+    return spread if spread > 0 else max(float(np.sqrt(np.mean(weighted ** 2))), 1e-300)
+
+
+class Objective:
+    """Weighted residual vector and Jacobian in the solver's scaled parameter metric.
+
+    ``weights`` (N, k): 1/sigma per residual component; ``scale`` (n,): parameter scaling
+    (one ``length_unit_m`` of translation weighs as one radian).
+    """
+
+    def __init__(self, weights: np.ndarray, loss: str, loss_scale: float, scale: np.ndarray):
+        self.w, self.loss, self.loss_scale, self.scale = weights, loss, loss_scale, scale
+        self.c = loss_scale
+
+    def set_scale_from(self, residuals: np.ndarray) -> None:
+        """Fix the robust loss scale from the residuals (N, k) at the current point (no-op when linear)."""
+        if self.loss != "linear":
+            self.c = self.loss_scale * robust_spread(residuals * self.w)
+
+    def _norms(self, r: np.ndarray) -> np.ndarray:
+        return np.linalg.norm(r * self.w, axis=1)
+
+    def robust_weights(self, r: np.ndarray) -> np.ndarray:
+        e, c = self._norms(r), self.c
+        if self.loss == "huber":
+            return np.where(e <= c, 1.0, c / np.maximum(e, 1e-300))
+        if self.loss == "soft_l1":
+            return 1.0 / np.sqrt(1.0 + (e / c) ** 2)
+        if self.loss == "cauchy":
+            return 1.0 / (1.0 + (e / c) ** 2)
+        return np.ones_like(e)
+
+    def cost(self, r: np.ndarray) -> float:
+        e2 = np.sum((r * self.w) ** 2, axis=1)
+        c = self.c
+        if self.loss == "huber":
+            e = np.sqrt(e2)
+            return float(np.sum(np.where(e <= c, e2, 2 * c * e - c * c)))
+        if self.loss == "soft_l1":
+            return float(np.sum(2 * c * c * (np.sqrt(1 + e2 / (c * c)) - 1)))
+        if self.loss == "cauchy":
+            return float(np.sum(c * c * np.log1p(e2 / (c * c))))
+        return float(np.sum(e2))
+
+    def reduced_from(self, residuals: np.ndarray, jacobian_rows: Callable[[slice, np.ndarray], object], n: int,
+                     negligible: float = 0.0, block_rows: int = BLOCK_ROWS) -> Reduced:
+        """The weighted least-squares problem ``min |y - A x|`` reduced to its n x n factor
+        (:func:`~modcal_pin.engine.reduction.reduce_blocks`; ``negligible``: the rank threshold the factor
+        must resolve, relative to the largest singular value, 0 for QR). ``jacobian_rows(rows, out)`` writes
+        the Jacobian of a slice of the measurement rows into the zeros ``out`` (n, k, len): parameters
+        first, then the residual components, then the rows. It is asked for ``block_rows``
+        rows at a time, and asked again for a second pass only beyond :data:`KEEP_BYTES` of them."""
+        N, k = residuals.shape
+        root = np.sqrt(self.robust_weights(residuals))[:, None]
+        unit = bool(np.all(self.scale == 1.0))
+        kept: list[np.ndarray] = []   # blocks kept for a second pass, up to KEEP_BYTES
+
+        def block(rows: slice) -> np.ndarray:   # [A | y]^T (n + 1, equations): the rows component by component
+            w = (self.w[rows] * root[rows]).T
+            out = np.zeros((n + 1, k, w.shape[1]))
+            jacobian_rows(rows, out[:n])
+            out[:n] *= w if unit else w * self.scale[:, None, None]
+            out[n] = residuals[rows].T * w
+            return out.reshape(n + 1, -1)
+
+        def blocks():
+            for i, rows in enumerate(row_blocks(N, block_rows)):
+                if i < len(kept):
+                    yield kept[i]
+                    continue
+                out = block(rows)
+                if i == len(kept) and (i + 1) * out.nbytes <= KEEP_BYTES:
+                    kept.append(out)
+                yield out
+
+        return reduce_blocks(blocks, n, N * k, negligible)

@@ -1,0 +1,222 @@
+"""The iterations of an identification on one data set and error geometry (used by :mod:`identify`).
+
+A :class:`Solver` holds what does not change between iterations (the error geometry, the
+linearizer of the data, the weighted objective); :meth:`Solver.run` iterates from a state with a
+chosen subset of the parameters free: each iteration linearises at the current point, takes the
+identifiable subspace there (registration first, :mod:`modcal_pin.engine.subspace`), and composes the
+least-squares step in it onto the block transforms. With a prior (:mod:`modcal_pin.engine.priors`) the
+step solves the data's rows and the prior's rows together, and the cost is their sum.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..exceptions import InvalidValueError
+from ..robot.kinematics import row_blocks
+from ..robot.model import KinematicModel
+from ..robot.spatial import error_transform, rigid_inverse
+from .error_model import ErrorGeometry, ErrorLayout
+from .objective import Objective, Reduced, residual_weights
+from .priors import Prior
+from .reduction import stacked
+from .registration import Registration
+from .residuals import Linearization, Linearizer
+from .subspace import Subspace, registration_first
+
+log = logging.getLogger(__name__)
+STATIONARY_RTOL = 1e-2   # a stop where a linearised step would still remove more of the cost is no convergence
+ITERATION_LIMIT = "reached the iteration limit"
+
+
+@dataclass
+class State:
+    """The current point: block transforms (nb, 4, 4), joint offsets (nb,), and what they give."""
+
+    T: np.ndarray
+    off: np.ndarray
+    model: KinematicModel
+    lin: Linearization
+    cost: float = np.inf
+    problem: Reduced | None = None        # the reduced problem here, for the robust scale ``problem_scale``
+    problem_scale: float | None = None
+
+
+class Solver:
+    """Iterations on one data set and error geometry; :meth:`run` frees a subset of the parameters."""
+
+    def __init__(self, model, data, layout, options, measure, progress):
+        self.options, self.progress, self.layout = options, progress, layout
+        self.geometry = ErrorGeometry(model, layout)
+        self.linearizer = Linearizer(self.geometry, data, measure, options.frame, options.jacobian)
+        self.first_order = options.update == "first_order"
+        self.scale = np.where(layout.is_length, options.length_unit_m, 1.0)
+        weights = residual_weights(data.position_sigma, len(data), self.linearizer.k, *options.weighting_noise)
+        self.objective = Objective(weights, options.loss, options.loss_scale, self.scale)
+        self.base_block = next((k for k, b in enumerate(layout.blocks) if b.kind == "base"), None)
+        self.marker_blocks = {b.name: k for k, b in enumerate(layout.blocks) if b.kind == "marker"}
+        self.prior = Prior(layout, options.tolerances.std(layout), self.scale) \
+            if options.prior and not self.first_order else None
+
+    def values(self, state: State) -> np.ndarray:
+        """The parameter values at ``state`` (layout order, SI)."""
+        return self.geometry.parameters(state.T, state.off).values
+
+    def prior_cost(self, state: State) -> float:
+        """The prior's share of the cost at ``state`` (0 without a prior)."""
+        return 0.0 if self.prior is None else self.prior.cost(self.values(state))
+
+    def cost(self, state: State) -> float:
+        """The cost at ``state``: the data's (robust) weighted squares plus the prior's."""
+        return self.objective.cost(state.lin.residuals) + self.prior_cost(state)
+
+    def prior_equations(self, state: State) -> tuple[np.ndarray, np.ndarray]:
+        """The prior's rows ``A dz ~ y`` at ``state`` (needs a prior)."""
+        if self.prior is None:
+            raise InvalidValueError("internal: prior equations asked of a solver without a prior")
+        relative_transforms = rigid_inverse(self.geometry.nominal_transforms) @ state.T   # T0^-1 T per block
+        return self.prior.equations(self.values(state), relative_transforms.reshape(-1, 4, 4))
+
+    def with_prior(self, problem: Reduced, state: State) -> Reduced:
+        """The data's reduced problem with the prior's rows at ``state`` stacked below (itself
+        without a prior)."""
+        return problem if self.prior is None else stacked(problem, *self.prior_equations(state))
+
+    def registration(self, T: np.ndarray) -> Registration:
+        keys = self.linearizer.keys
+        markers = [T[self.marker_blocks[key]] if key in self.marker_blocks else np.eye(4) for key in keys]
+        return Registration(np.eye(4) if self.base_block is None else T[self.base_block], keys, np.array(markers))
+
+    def state(self, T: np.ndarray, off: np.ndarray) -> State:
+        """The point ``T``, ``off`` with its residuals; the Jacobian is evaluated when a step needs it,
+        a block of rows at a time (:meth:`jacobian_blocks`)."""
+        model = self.geometry.build(T, off, rigid=not self.first_order)
+        lin = self.linearizer.evaluate(model, off, self.registration(T), with_jacobian=False)
+        return State(T, off, model, lin)
+
+    def reduced(self, state: State) -> Reduced:
+        """The linearised weighted problem at ``state``, reduced to its triangular factor (kept on the
+        state: the factorisation is the solver's largest cost)."""
+        if state.problem is None or state.problem_scale != self.objective.c:
+            state.problem = self.objective.reduced_from(state.lin.residuals, self._jacobian_rows(state),
+                                                        self.layout.size, self.options.rank_rtol)
+            state.problem_scale = self.objective.c
+        return state.problem
+
+    def jacobian_blocks(self, state: State, components: int | None = None):
+        """The Jacobian at ``state`` in blocks of rows: (rows, J (len, components, n)) pairs, the first
+        ``components`` of the k residual components (default all; 3: the translations)."""
+        rows_of = self._jacobian_rows(state)
+        for rows in row_blocks(self.linearizer.rows):
+            out = np.zeros((self.layout.size, components or self.linearizer.k, rows.stop - rows.start))
+            yield rows, rows_of(rows, out)
+
+    def _jacobian_rows(self, state: State):
+        registration = self.registration(state.T)
+        return lambda rows, out=None: self.linearizer.jacobian(state.model, state.off, registration, rows, out,
+                                                               state.lin.poses)
+
+    def subspace(self, problem: Reduced, free: np.ndarray) -> Subspace:
+        """The identifiable subspace at a point: numerically identifiable directions, less those
+        whose standard deviation at the residuals' noise level (an a-posteriori estimate) would
+        exceed ``max_std``. Computed on the n x n factor: the same singular values and directions."""
+        registration, rtol = self.layout.is_registration, self.options.rank_rtol
+        numeric = registration_first(problem.R, registration, free, rtol)
+        if not self.options.max_std:
+            return numeric
+        noise = np.sqrt(problem.residual_norm2 / max(problem.m - numeric.rank, 1))
+        return registration_first(problem.R, registration, free, rtol, noise / self.options.max_std)
+
+    def run(self, state: State, free: np.ndarray):
+        """Iterate from ``state`` with the ``free`` parameters; returns the final state and a summary."""
+        options = self.options
+        self.objective.set_scale_from(state.lin.residuals)
+        state.cost = self.cost(state)
+        costs, steps = [state.cost], []
+        damping, iterations, sub = 1e-3, 0, None
+        converged, reason = False, ITERATION_LIMIT
+        for iterations in range(1, options.max_iterations + 1):
+            self.objective.set_scale_from(state.lin.residuals)
+            state.cost = self.cost(state)
+            problem = self.reduced(state)
+            if not problem.finite():
+                raise InvalidValueError("residuals or Jacobian are not finite; check the data")
+            if sub is None or options.subspace == "current":
+                sub = self.subspace(problem, free)
+            problem = self.with_prior(problem, state)
+            trial, step, damping = self._step(state, problem, sub.basis, damping)
+            steps.append(step)
+            if trial is None:
+                reason = "no step reduced the cost"
+                break
+            if trial.cost >= state.cost and not self.first_order:
+                converged = self._stationary(problem, free)
+                reason = ("the cost no longer decreases" if converged else "no step reduced the cost though the "
+                          "linearised problem says one could (a start too far off, or no direction identifiable "
+                          "at this point)")
+                break
+            previous, state = state.cost, trial
+            costs.append(state.cost)
+            log.debug("iteration %d: step %.3e, cost %.6e", iterations, step, state.cost)
+            if self.progress is not None:
+                self.progress(iterations, state.cost, step)
+            if step <= options.step_tol:
+                converged, reason = True, "step below tolerance"
+                break
+            if abs(previous - state.cost) <= options.cost_rtol * max(previous, 1e-300):
+                converged, reason = True, "cost change below tolerance"
+                break
+        self.start_subspace = sub if options.subspace == "start" else None
+        return state, dict(iterations=iterations, converged=converged, stop_reason=reason, step_norms=tuple(steps),
+                           costs=tuple(costs))
+
+    def _stationary(self, problem: Reduced, free: np.ndarray) -> bool:
+        """Whether the point is a minimum of the linearised problem: a least-squares step over the
+        directions that are identifiable at the noise levels given (not the a-posteriori noise, which
+        far from a fit would make every direction look uncertain) removes at most ``STATIONARY_RTOL``
+        of the cost."""
+        floor = 1.0 / self.options.max_std if self.options.max_std else 0.0
+        sub = registration_first(problem.R, self.layout.is_registration, free, self.options.rank_rtol, floor)
+        B = problem.R @ sub.basis
+        gain = float(np.sum((B @ np.linalg.lstsq(B, problem.z, rcond=None)[0]) ** 2))
+        log.debug("stopped where a step would remove %.3g of the cost", gain / max(problem.residual_norm2, 1e-300))
+        return gain <= STATIONARY_RTOL * max(problem.residual_norm2, 1e-300)
+
+    def _step(self, state: State, problem: Reduced, V: np.ndarray, damping: float):
+        """A step in the subspace ``V``: Gauss-Newton halved, or Levenberg-Marquardt damped more, until
+        the cost does not grow (the paper's first-order iterations take every step). Returns the new
+        state (None when no step kept the cost), the step norm and the damping to use next."""
+        B = problem.R @ V
+        H, g = B.T @ B, B.T @ problem.z
+        gauss_newton = np.linalg.lstsq(B, problem.z, rcond=None)[0]
+        shrink, norm = 1.0, 0.0
+        for _attempt in range(30):
+            if self.options.damping == "lm":
+                z = np.linalg.solve(H + damping * np.diag(np.maximum(np.diag(H), 1e-300)), g)
+            else:
+                z = gauss_newton * shrink
+            dz = V @ z
+            norm = float(np.linalg.norm(dz))
+            candidate = self.state(*_compose(state.T, state.off, dz * self.scale, self.layout, self.first_order))
+            candidate.cost = self.cost(candidate)
+            if np.isfinite(candidate.cost) and (candidate.cost <= state.cost * (1 + 1e-9) + 1e-300 or self.first_order):
+                return candidate, norm, max(damping / 10, 1e-12)
+            damping *= 10
+            shrink *= 0.5
+        return None, norm, damping
+
+
+def _compose(T: np.ndarray, off: np.ndarray, dx: np.ndarray, layout: ErrorLayout, first_order: bool):
+    """Block transforms and offsets after a step ``dx``: ``T_b <- T_b Exp(dx_b)``, ``dq_b += ddq_b``."""
+    T_new = T.copy()
+    off_new = off.copy()
+    for k, (b, sl) in enumerate(zip(layout.blocks, layout.slices)):
+        step = b.twist(dx[sl])
+        if np.any(step):
+            T_new[k] = T[k] @ error_transform(step, first_order)
+        if b.offset:
+            off_new[k] = off[k] + dx[sl][-1]
+    return T_new, off_new

@@ -1,0 +1,143 @@
+"""Noise levels estimated from the residuals: variance components (Helmert / Foerstner).
+
+When the user states no noise, the residuals are split into groups that share one standard
+deviation: the position axes and the rotation axes, each per measured point (frame or marker)
+when there are several. After a fit, a group's variance factor is its weighted squared residual
+``Omega_g`` over its redundancy ``r_g = m_g - trace(Sigma N_g)``: ``m_g`` its equations, ``N_g`` its
+share of the normal matrix in the identified subspace, ``Sigma`` the posterior covariance of the
+subspace coordinates (the prior's rows included). The group's weights are divided by the square
+root of its factor and the fit is run again, until every factor is within :data:`FACTOR_RTOL` of 1:
+the normalised cost of every group is then one, and its noise is the estimate. No estimate goes
+below :data:`NOISE_FLOOR` (noise-free simulations).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+NOISE_GROUP_KINDS = ("position", "orientation")
+FACTOR_RTOL = 0.02
+MAX_ROUNDS = 12
+NOISE_FLOOR = 1e-8   # m or rad: an estimate never goes below (noise-free data would weigh without bound)
+
+
+@dataclass(frozen=True, eq=False)
+class NoiseGroup:
+    """Residual components sharing one noise level: ``kind`` "position" or "orientation", the
+    measured point's ``key`` ("" when there is one), the data rows and the residual components."""
+
+    kind: str
+    key: str
+    rows: np.ndarray
+    components: slice
+
+    @property
+    def name(self) -> str:
+        return f"{self.kind}:{self.key}" if self.key else self.kind
+
+
+def noise_groups(point_index: np.ndarray, keys: tuple[str, ...], k: int, position: bool,
+                 orientation: bool) -> tuple[NoiseGroup, ...]:
+    """The groups to estimate: position axes when ``position``, rotation axes (pose data, k = 6)
+    when ``orientation``, each per measured point when there are several."""
+    several = len(keys) > 1
+    out = []
+    for kind, wanted, components in (("position", position, slice(0, 3)),
+                                     ("orientation", orientation and k == 6, slice(3, 6))):
+        if wanted:
+            out += [NoiseGroup(kind, key if several else "", np.flatnonzero(point_index == i), components)
+                    for i, key in enumerate(keys)]
+    return tuple(out)
+
+
+def variance_factors(groups: tuple[NoiseGroup, ...], weighted_residuals: np.ndarray, jacobian_blocks,
+                     basis: np.ndarray, prior_normal: np.ndarray | None) -> np.ndarray:
+    """Each group's variance factor ``Omega_g / r_g`` at the current weights.
+
+    ``weighted_residuals`` (N, k); ``jacobian_blocks`` yields (rows, A) with ``A`` (n, k, len) the
+    weighted Jacobian of those rows in the solver's metric; ``basis`` (n, r) the identified
+    subspace; ``prior_normal`` (r, r) the prior's normal matrix in it (None: no prior)."""
+    r = basis.shape[1]
+    normals = np.zeros((len(groups), r, r))
+    member = np.full((len(groups), weighted_residuals.shape[0]), False)
+    for g, group in enumerate(groups):
+        member[g, group.rows] = True
+    for rows, A in jacobian_blocks if r else ():
+        projected = np.einsum("nr,nkl->rkl", basis, A)   # (r, k, len)
+        for g, group in enumerate(groups):
+            inside = member[g, rows]
+            if inside.any():
+                B = projected[:, group.components, inside].reshape(r, -1)
+                normals[g] += B @ B.T
+    total = normals.sum(axis=0) + (prior_normal if prior_normal is not None else 0.0)
+    covariance = np.linalg.pinv(total) if r else total
+    factors = np.empty(len(groups))
+    for g, group in enumerate(groups):
+        part = weighted_residuals[group.rows, group.components]
+        redundancy = part.size - float(np.trace(covariance @ normals[g]))
+        factors[g] = float(np.sum(part ** 2)) / max(redundancy, 0.5)
+    return factors
+
+
+def converged(factors: np.ndarray) -> bool:
+    return bool(np.all(np.abs(factors - 1.0) <= FACTOR_RTOL))
+
+
+def estimated_fit(solver, state, summary: dict, groups: tuple[NoiseGroup, ...]):
+    """Reweight and refit until the variance factors of ``groups`` are one (at most
+    :data:`MAX_ROUNDS` rounds). ``solver`` (:class:`~modcal_pin.engine.solver.Solver`) fitted ``state``
+    with its weights as they are; returns the final state and summary (iterations added up) and
+    the number of refits."""
+    free = np.ones(solver.layout.size, bool)
+    iterations, rounds = summary["iterations"], 0
+    while rounds < MAX_ROUNDS:
+        factors = _factors(solver, state, groups, free)
+        floored = [solver.objective.w[g.rows[0], g.components.start] >= 1.0 / NOISE_FLOOR and f < 1.0
+                   for g, f in zip(groups, factors)]
+        factors = np.where(floored, 1.0, factors)
+        if converged(factors):
+            break
+        rounds += 1
+        reweight(solver, groups, factors)
+        state.problem = None
+        state, summary = solver.run(state, free)
+        iterations += summary["iterations"]
+    return state, dict(summary, iterations=iterations), rounds
+
+
+def reweight(solver, groups: tuple[NoiseGroup, ...], factors: np.ndarray) -> None:
+    """Divide each group's weights by the square root of its variance factor (at most 1 / :data:`NOISE_FLOOR`)."""
+    for group, factor in zip(groups, factors):
+        weights = solver.objective.w[group.rows, group.components] / np.sqrt(factor)
+        solver.objective.w[group.rows, group.components] = np.minimum(weights, 1.0 / NOISE_FLOOR)
+
+
+def rescale_once(solver, state, groups: tuple[NoiseGroup, ...]) -> None:
+    """The groups' noise set from the residuals at ``state`` without a refit (a fit that stopped
+    short: its noise still tells how far off it is)."""
+    reweight(solver, groups, _factors(solver, state, groups, np.ones(solver.layout.size, bool)))
+    state.problem = None
+
+
+def _factors(solver, state, groups: tuple[NoiseGroup, ...], free: np.ndarray) -> np.ndarray:
+    objective = solver.objective
+    root = np.sqrt(objective.robust_weights(state.lin.residuals))[:, None]
+    weights = objective.w * root
+    basis = solver.subspace(solver.reduced(state), free).basis
+    prior = None
+    if solver.prior is not None:
+        P = solver.prior_equations(state)[0] @ basis
+        prior = P.T @ P
+
+    def weighted_blocks():
+        for rows, J in solver.jacobian_blocks(state):
+            yield rows, np.transpose(J, (2, 1, 0)) * weights[rows].T[None] * solver.scale[:, None, None]   # (n, k, len)
+
+    return variance_factors(groups, state.lin.residuals * weights, weighted_blocks(), basis, prior)
+
+
+def group_noise(solver, groups: tuple[NoiseGroup, ...]) -> dict[str, float]:
+    """The noise level of each group at the solver's current weights [m or rad per axis]."""
+    return {g.name: float(1.0 / solver.objective.w[g.rows[0], g.components.start]) for g in groups if g.rows.size}

@@ -1,0 +1,1 @@
+"""After the fit: the calibrated URDF, the overlay, the `Calibration` value, the JSON report."""

@@ -1,0 +1,125 @@
+"""The calibration report: a JSON-ready dict of what was identified and how well."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from ..engine.identify import CalibrationResult, ErrorStats
+from ..measurements.measurement_set import MeasurementSet
+from .calibration import calibration_of
+from .origin_changes import origin_changes
+from .residual_rows import rows_dict
+
+REPORT_VERSION = 1   # raised when a key changes meaning or goes away (adding keys keeps it)
+
+
+def registration_dict(result: CalibrationResult) -> dict:
+    """The fitted registration: ``base.matrix`` (T_device_base), ``markers.<key>.xyz`` [m] (and
+    ``matrix``), what was estimated, and the standard deviations of its parameters."""
+    out = result.registration.as_dict()
+    out["estimated"] = {"base": not result.known_base, "markers": not result.known_marker}
+    out["std"] = dict(result.registration_std)
+    return out
+
+
+def _parameters(result: CalibrationResult) -> list[dict]:
+    """The robot's error parameters: name, value, std, tolerance (the prior's std), unit, and
+    whether identifiable on its own."""
+    layout = result.layout
+    tolerance = result.options.tolerances.std(layout)
+    return [{"name": name, "value": float(result.parameters.values[k]), "std": float(result.std[k]),
+             "tolerance": float(tolerance[k]), "unit": "m" if layout.is_length[k] else "rad",
+             "identifiable": bool(result.identifiable[k])}
+            for k, name in enumerate(layout.names)]
+
+
+def prior_dict(result: CalibrationResult) -> dict:
+    """The prior: whether it was used, the tolerances, and the data's and the prior's shares of
+    the final cost (weighted squares)."""
+    shares = result.cost_shares
+    total = sum(shares.values()) or 1.0
+    return {"used": bool(result.options.prior and result.calibrated.rigid),
+            "tolerances": result.options.tolerances.as_dict(),
+            "cost": dict(shares), "prior_share": shares.get("prior", 0.0) / total}
+
+
+def breakdown_dict(before: dict, after: dict) -> dict:
+    """Per frame and per marker figures before and after, from two
+    :func:`~modcal_pin.engine.diagnostics.breakdown` results."""
+    return {kind: {key: {"before": before[kind][key].as_dict(), "after": stats.as_dict()}
+                   for key, stats in after[kind].items()} for kind in after}
+
+
+def _fit_sections(result: CalibrationResult) -> dict:
+    """What the fit found and how far to trust it: outliers, uncertainty, warnings, parameters,
+    unidentifiable combinations, singular values, observability, noise, prior and misfit."""
+    return {
+        "outliers": [o.as_dict() for o in result.outliers],
+        "uncertainty": {"position_std_m": result.position_std_summary()},
+        "warnings": list(result.warnings),
+        "parameters": _parameters(result),
+        "unidentifiable": [c.text for c in result.unidentifiable],
+        "singular_values": [float(s) for s in np.asarray(result.singular_values)],
+        "observability": result.observability.as_dict(),
+        "noise": dict(result.noise),
+        "prior": prior_dict(result),
+        "misfit": result.misfit.as_dict(),
+    }
+
+
+def report_dict(result: CalibrationResult, validation: tuple[ErrorStats, ErrorStats] | None = None,
+                extra: dict | None = None, data: MeasurementSet | None = None,
+                held_out: MeasurementSet | None = None) -> dict:
+    """Report keys: model, measure, n_parameters, n_identifiable (registration included),
+    n_equations, iterations, converged, time_s, calibration.raw/before/after (raw: no registration;
+    before: the nominal robot with the registration fitted alone), validation.before/after (when
+    given), registration, outliers (0-based data rows), warnings, parameters (value, std, whether
+    identifiable on its own), unidentifiable combinations, singular values, observability (O1-O5,
+    D of the robot's identified directions), noise (estimated per group, or given), prior
+    (tolerances and the cost shares), misfit (the verdict on the fit) and solver options;
+    origin_changes (each calibrated joint's change with its std and tolerance, largest first);
+    calibrated_origins ({URDF joint: xyz, quaternion (qx, qy, qz, qw), 4x4 matrix}: the calibrated
+    ``<origin>`` of every joint the calibration edits, what :func:`modcal_pin.load_calibration`
+    reads; absent for a first-order calibration, which has no rigid origins);
+    report_version (:data:`REPORT_VERSION`) and modcal_version; with ``data`` (the calibration
+    rows) and ``held_out``, ``rows`` (per-row residuals, :func:`modcal_pin.output.residual_rows.rows_dict`).
+    Units: metres and radians throughout."""
+    from .. import __version__  # the package's __init__ imports this module
+    out = {
+        "report_version": REPORT_VERSION,
+        "modcal_version": __version__,
+        "model": result.nominal.name,
+        "source": result.nominal.source,
+        "frames": list(result.nominal.frames),
+        "measure": result.measure,
+        "error_model": "7-parameter" if any(b.offset for b in result.layout.blocks) else "6-parameter",
+        "blocks": [{"kind": b.kind, "name": b.name} for b in result.layout.blocks],
+        "n_parameters": result.n_parameters,
+        "n_identifiable": result.n_identifiable,
+        "n_equations": result.n_equations,
+        "iterations": result.iterations,
+        "converged": result.converged,
+        "stop_reason": result.stop_reason,
+        "time_s": result.time_s,
+        "step_norms": list(result.step_norms),
+        "sigma_scale": result.sigma_scale,
+        "calibration": {"raw": result.before_raw.as_dict(), "before": result.before.as_dict(),
+                        "after": result.after.as_dict()},
+        "registration": registration_dict(result),
+        **_fit_sections(result),
+        "options": dataclasses.asdict(result.options),
+        "units": "SI: lengths in m, angles in rad; parameters are twists (dx, dy, dz, rx, ry, rz) right-multiplied "
+                 "on each joint origin, dq a joint offset; registration.base.matrix is T_device_base",
+    }
+    if result.calibrated.rigid:
+        out["calibrated_origins"] = calibration_of(result).as_dict()
+        out["origin_changes"] = [c.as_dict() for c in origin_changes(result)]
+    if validation is not None:
+        out["validation"] = {"before": validation[0].as_dict(), "after": validation[1].as_dict()}
+    if data is not None:
+        out["rows"] = rows_dict(result, data, held_out)
+    if extra:
+        out.update(extra)
+    return out

@@ -1,0 +1,1 @@
+"""Before anything is measured: simulation, prediction, experiment design and pose selection."""

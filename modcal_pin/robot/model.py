@@ -1,0 +1,371 @@
+"""KinematicModel: a Pinocchio model, the frames that are measured, and the joints that move them.
+
+Only the movable joints on the chains from the root to the measured frames are calibrated and
+must appear in measurement data ("chain joints"); every other joint stays at its neutral value.
+Joint values are one scalar per chain joint: radians for revolute and continuous joints, metres
+for prismatic joints (continuous joints, nq = 2 in Pinocchio, are converted here).
+"""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+import pinocchio as pin
+
+from ..exceptions import InvalidValueError, ModcalError, UnknownNameError
+from .kinematics import Poses
+from .structure import Structure, frozen
+
+JOINT_KINDS = {
+    "JointModelRX": "revolute", "JointModelRY": "revolute", "JointModelRZ": "revolute",
+    "JointModelRevoluteUnaligned": "revolute",
+    "JointModelRUBX": "continuous", "JointModelRUBY": "continuous", "JointModelRUBZ": "continuous",
+    "JointModelRevoluteUnboundedUnaligned": "continuous",
+    "JointModelPX": "prismatic", "JointModelPY": "prismatic", "JointModelPZ": "prismatic",
+    "JointModelPrismaticUnaligned": "prismatic",
+}
+
+
+
+LIMIT_TOLERANCE_RAD = 0.02   # a reading this far past a joint limit is a sensor's or a file's mistake
+LIMIT_TOLERANCE_M = 0.002
+
+
+def names_hint(names, limit: int = 40) -> str:
+    names = list(names)
+    shown = ", ".join(names[:limit])
+    return shown + (f", ... ({len(names) - limit} more)" if len(names) > limit else "")
+
+
+def frame_hint(name, names, limit: int = 12) -> str:
+    """For an unknown frame: all names when there are few, else the close ones (by spelling, or
+    containing the name) and where to see them all."""
+    names = list(dict.fromkeys(names))
+    if len(names) <= limit:
+        return f"frames of this model: {', '.join(names)}"
+    text = str(name)
+    close = difflib.get_close_matches(text, names, n=5, cutoff=0.6)
+    close += [n for n in names if text and text.lower() in n.lower() and n not in close][:5 - len(close)]
+    guess = f"did you mean {', '.join(map(repr, close))}? " if close else "no frame name is close to it; "
+    return f"{guess}`modcal frames ROBOT` lists the frames with the joints that move them"
+
+
+@dataclass(frozen=True, eq=False)
+class KinematicModel:
+    """A Pinocchio model with its measured frames; immutable (never hands out its ``pin.Model``).
+
+    ``frames``: names of the measured frames; ``joints``: the chain joints in Pinocchio order;
+    ``joint_kinds``: "revolute", "continuous" or "prismatic" for each; ``joint_twists``: (n, 6)
+    unit twists of the chain joints in their own joint frame (linear first); ``source_urdf``: the
+    URDF text this model (or its nominal) was built from, None for a bare ``pin.Model``.
+    ``rigid`` is False for the paper's first-order (non-orthonormal) error models: their forward
+    kinematics is the plain product of placement matrices (eq. 5), since Pinocchio's joint
+    products assume rotations. ``locked``: ((URDF joint, values), ...) held at those values for
+    good (:mod:`modcal_pin.robot.locking`), fixed frames of the Pinocchio model that are never calibrated.
+    ``mimic``: ((follower, leader, multiplier, offset), ...) of the URDF's ``<mimic>`` joints
+    (:mod:`modcal_pin.measurements.joint_values`: a follower's value is multiplier * leader + offset).
+    """
+
+    name: str
+    frames: tuple[str, ...]
+    source_urdf: str | None
+    source: str | None
+    package_dirs: tuple[str, ...]
+    _model: pin.Model = field(repr=False)
+    rigid: bool = True
+    locked: tuple[tuple[str, tuple[float, ...]], ...] = ()
+    mimic: tuple[tuple[str, str, float, float], ...] = ()
+    joints: tuple[str, ...] = field(init=False)
+    joint_kinds: tuple[str, ...] = field(init=False)
+    joint_ids: tuple[int, ...] = field(init=False, repr=False)
+    frame_ids: tuple[int, ...] = field(init=False, repr=False)
+    joint_twists: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self):
+        model = self._model
+        if not self.frames:
+            raise InvalidValueError("no measured frame given; name at least one frame of the model "
+                                    f"({frame_hint('', (f.name for f in model.frames if f.name != 'universe'))})")
+        if len(set(self.frames)) != len(self.frames):
+            raise InvalidValueError(f"measured frames repeat a name: {list(self.frames)}")
+        frame_ids = tuple(self._lookup_frame(model, name, self.source) for name in self.frames)
+        chain = sorted({j for fid in frame_ids for j in model.supports[model.frames[fid].parentJoint] if j > 0})
+        kinds = []
+        for j in chain:
+            kind = JOINT_KINDS.get(model.joints[j].shortname())
+            if kind is None:
+                raise ModcalError(
+                    f"joint '{model.names[j]}' ({model.joints[j].shortname()}) is on the chain of a measured "
+                    "frame; only revolute, continuous and prismatic joints can be calibrated: lock it at a value "
+                    f"(--lock {model.names[j]}=VALUES; modcal_pin.robot.locking)")
+            kinds.append(kind)
+        twists = frozen(self.structure.joint_twists[list(chain)].reshape(len(chain), 6))
+        set_ = object.__setattr__
+        set_(self, "frame_ids", frame_ids)
+        set_(self, "joint_ids", tuple(chain))
+        set_(self, "joints", tuple(model.names[j] for j in chain))
+        set_(self, "joint_kinds", tuple(kinds))
+        set_(self, "joint_twists", twists)
+
+    @staticmethod
+    def _lookup_frame(model: pin.Model, name: str, source: str | None) -> int:
+        """The frame called ``name``; when a link and a joint share the name, the link (BODY) frame."""
+        ids = [i for i, f in enumerate(model.frames) if f.name == name] if isinstance(name, str) else []
+        if not ids or name == "universe":
+            raise UnknownNameError(f"unknown frame {name!r}{f' in {source}' if source else ''}; "
+                                   f"{frame_hint(name, (f.name for f in model.frames if f.name != 'universe'))}")
+        preference = (pin.BODY, pin.FIXED_JOINT, pin.OP_FRAME, pin.SENSOR, pin.JOINT)
+        return min(ids, key=lambda i: preference.index(model.frames[i].type))
+
+    @cached_property
+    def structure(self) -> Structure:
+        """The kinematic tree (frames, joints, placements, twists) as read-only arrays."""
+        return Structure.of(self._model)
+
+    @property
+    def nq(self) -> int:
+        """Size of a Pinocchio configuration of this model."""
+        return self._model.nq
+
+    # -- derived models --------------------------------------------------------------------------
+    def with_placements(self, joint_placements: Mapping[int, np.ndarray], frame_placements: Mapping[int, np.ndarray],
+                        rigid: bool = True) -> KinematicModel:
+        """The same robot with other placements: ``joint_placements`` {joint index: (4, 4) in its
+        parent joint's frame} and ``frame_placements`` {frame index: (4, 4) in its parent joint's
+        frame}; ``rigid`` False for the paper's first-order (non-orthonormal) placements."""
+        model = self._model.copy()
+        for j, M in joint_placements.items():
+            model.jointPlacements[j] = pin.SE3(np.asarray(M, dtype=float))
+        for f, M in frame_placements.items():
+            model.frames[f].placement = pin.SE3(np.asarray(M, dtype=float))
+        return self.with_pinocchio_model(model, rigid and self.rigid)
+
+    def with_pinocchio_model(self, model: pin.Model, rigid: bool = True) -> KinematicModel:
+        """The same robot description, frames and source, with other kinematic values (e.g. calibrated)."""
+        return KinematicModel(self.name, self.frames, self.source_urdf, self.source, self.package_dirs, model, rigid,
+                              self.locked, self.mimic)
+
+    def pinocchio_model(self) -> pin.Model:
+        """A copy of the Pinocchio model (the model itself is never handed out)."""
+        return self._model.copy()
+
+    # -- joints and configurations ---------------------------------------------------------------
+    @property
+    def n_joints(self) -> int:
+        return len(self.joints)
+
+    def joint_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper joint-value limits (rad or m); continuous joints get [-pi, pi]."""
+        lo, hi = np.empty(self.n_joints), np.empty(self.n_joints)
+        for k, (j, kind) in enumerate(zip(self.joint_ids, self.joint_kinds)):
+            if kind == "continuous":
+                lo[k], hi[k] = -np.pi, np.pi
+            else:
+                iq = self._model.joints[j].idx_q
+                lo[k], hi[k] = self._model.lowerPositionLimit[iq], self._model.upperPositionLimit[iq]
+        return lo, hi
+
+    def check_limits(self, values, tolerance_rad: float = LIMIT_TOLERANCE_RAD,
+                     tolerance_m: float = LIMIT_TOLERANCE_M) -> list[str]:
+        """Joint readings (N, n_joints) against the URDF limits: a reading beyond a limit by more than
+        the tolerance (rad, or m for prismatic joints) is an :class:`InvalidValueError` naming the row
+        (0-based) and joint; readings past it by less are returned as warnings."""
+        values = self.check_values(values)
+        lo, hi = self.joint_limits()
+        excesses, tolerances = self.limit_excess(values), self.limit_tolerances(tolerance_rad, tolerance_m)
+        warnings = []
+        for k, kind in enumerate(self.joint_kinds):
+            excess, tolerance = excesses[:, k], tolerances[k]
+            unit = "m" if kind == "prismatic" else "rad"
+            bad = np.flatnonzero(excess > tolerance)
+            if bad.size:
+                row = int(bad[0])
+                more = f" (and {bad.size - 1} more rows)" if bad.size > 1 else ""
+                raise InvalidValueError(
+                    f"data row {row} (0-based): joint {self.joints[k]!r} reads {values[row, k]:.6g} {unit}, beyond its "
+                    f"limits [{lo[k]:.6g}, {hi[k]:.6g}] by more than {tolerance:g} {unit}{more}; fix or drop the row")
+            grazing = np.flatnonzero(excess > 0)
+            if grazing.size:
+                warnings.append(f"joint {self.joints[k]!r} is past its limits [{lo[k]:.6g}, {hi[k]:.6g}] by at most "
+                                f"{excess.max():.3g} {unit} in {grazing.size} row(s) "
+                                f"(first: data row {int(grazing[0])})")
+        return warnings
+
+    def limit_excess(self, values) -> np.ndarray:
+        """How far each reading (N, n_joints) lies past its joint's URDF limits (rad, or m for prismatic
+        joints): 0 within them, and for continuous joints or joints without finite limits."""
+        values = self.check_values(values)
+        lo, hi = self.joint_limits()
+        bounded = np.isfinite(lo) & np.isfinite(hi) & (np.array(self.joint_kinds) != "continuous")
+        lo, hi = np.where(bounded, lo, -np.inf), np.where(bounded, hi, np.inf)
+        return np.maximum(np.maximum(lo - values, values - hi), 0.0)
+
+    def limit_tolerances(self, tolerance_rad: float = LIMIT_TOLERANCE_RAD,
+                         tolerance_m: float = LIMIT_TOLERANCE_M) -> np.ndarray:
+        """Per chain joint, how far past a limit a reading may lie before it is an error (rad or m)."""
+        return np.array([tolerance_m if kind == "prismatic" else tolerance_rad for kind in self.joint_kinds])
+
+    def configurations(self, values) -> np.ndarray:
+        """Pinocchio configurations (N, nq) from chain-joint values (N, n_joints); other joints neutral."""
+        values = self.check_values(values)
+        Q = np.tile(pin.neutral(self._model), (values.shape[0], 1))
+        for k, (j, kind) in enumerate(zip(self.joint_ids, self.joint_kinds)):
+            iq = self._model.joints[j].idx_q
+            if kind == "continuous":
+                Q[:, iq], Q[:, iq + 1] = np.cos(values[:, k]), np.sin(values[:, k])
+            else:
+                Q[:, iq] = values[:, k]
+        return Q
+
+    def check_values(self, values) -> np.ndarray:
+        values = np.asarray(values, dtype=float)
+        if values.ndim == 1:
+            values = values[None, :]
+        if values.ndim != 2 or values.shape[1] != self.n_joints:
+            raise InvalidValueError(f"joint values have shape {values.shape}; expected (N, {self.n_joints}) "
+                                    f"for the chain joints {list(self.joints)}")
+        if not np.all(np.isfinite(values)):
+            raise InvalidValueError("joint values contain NaN or infinity")
+        return values
+
+    # -- Pinocchio configurations (q of size nq) ---------------------------------------------------
+    def check_configurations(self, q) -> np.ndarray:
+        """Pinocchio configurations as an (N, nq) float array; (nq,) is one row. Shape and finiteness
+        are checked (an :class:`InvalidValueError` otherwise)."""
+        try:
+            Q = np.array(q, dtype=float)
+        except (TypeError, ValueError):
+            raise InvalidValueError(f"configurations must be numbers, an (N, {self.nq}) or ({self.nq},) array "
+                                    f"of Pinocchio configurations; got a {type(q).__name__}") from None
+        if Q.ndim == 1:
+            Q = Q[None, :]
+        if Q.ndim != 2 or Q.shape[1] != self.nq:
+            raise InvalidValueError(f"Pinocchio configurations have shape {np.shape(q)}; expected (N, {self.nq}) or "
+                                    f"({self.nq},) for this model (nq = {self.nq}; continuous joints take 2 entries, "
+                                    f"cos and sin)")
+        bad = np.argwhere(~np.isfinite(Q))
+        if bad.size:
+            row, index = (int(v) for v in bad[0])
+            raise InvalidValueError(f"Pinocchio configuration row {row} (0-based) has {Q[row, index]} at q[{index}]; "
+                                    "configurations must be finite")
+        return Q
+
+    def chain_values(self, q, tolerance: float = 1e-6) -> np.ndarray:
+        """Chain-joint values (N, n_joints) from Pinocchio configurations (N, nq) or (nq,), the inverse
+        of :meth:`configurations`: one scalar per chain joint (rad, or m for prismatic joints);
+        continuous joints (cos, sin pairs) become ``atan2(sin, cos)`` in (-pi, pi]. Joints off the
+        chains of the measured frames are ignored. A (cos, sin) pair whose norm is off 1 by more than
+        ``tolerance`` is an :class:`InvalidValueError`."""
+        Q = self.check_configurations(q)
+        values = np.empty((Q.shape[0], self.n_joints))
+        for k, (j, kind) in enumerate(zip(self.joint_ids, self.joint_kinds)):
+            iq = self._model.joints[j].idx_q
+            if kind == "continuous":
+                c, s = Q[:, iq], Q[:, iq + 1]
+                norm = np.hypot(c, s)
+                bad = np.flatnonzero(np.abs(norm - 1.0) > tolerance)
+                if bad.size:
+                    row = int(bad[0])
+                    raise InvalidValueError(
+                        f"Pinocchio configuration row {row} (0-based): continuous joint {self.joints[k]!r} has "
+                        f"(cos, sin) = ({c[row]:.6g}, {s[row]:.6g}) at q[{iq}:{iq + 2}], of norm {norm[row]:.6g}; "
+                        "it must be a unit vector (normalise q, e.g. pinocchio.normalize)")
+                values[:, k] = np.arctan2(s, c)
+            else:
+                values[:, k] = Q[:, iq]
+        return values
+
+    def frame_placements_q(self, q, frame: str | int | np.ndarray = 0) -> np.ndarray:
+        """World poses T_world_frame (N, 4, 4) of a measured frame (name, index into ``frames``, or one
+        index per row) at full Pinocchio configurations (N, nq) or (nq,), e.g. from
+        ``pinocchio.randomConfiguration``; the Pinocchio counterpart of :meth:`frame_placements`. Only the
+        chain joints move a measured frame, so the other entries of ``q`` do not change the result."""
+        Q = self.check_configurations(q)
+        index = self._frame_index(frame, Q.shape[0])
+        values = self.chain_values(Q)   # checks the (cos, sin) pairs of continuous joints too
+        if not self.rigid:
+            return self.kinematics(values, [self.frame_ids[i] for i in index])[0].homogeneous()
+        model, data = self._model, self._model.createData()
+        out = np.empty((Q.shape[0], 4, 4))
+        for n, row in enumerate(Q):
+            pin.forwardKinematics(model, data, row)
+            out[n] = pin.updateFramePlacement(model, data, self.frame_ids[index[n]]).homogeneous
+        return out
+
+    # -- forward kinematics ----------------------------------------------------------------------
+    def frame_placements(self, values, frame: str | int | np.ndarray = 0) -> np.ndarray:
+        """World poses T_world_frame (N, 4, 4) of a measured frame (name, index into ``frames``, or one
+        index per row) at chain-joint values (N, n_joints)."""
+        Q = self.configurations(values)
+        index = self._frame_index(frame, Q.shape[0])
+        if not self.rigid:
+            return self.kinematics(values, [self.frame_ids[i] for i in index])[0].homogeneous()
+        model, data = self._model, self._model.createData()
+        out = np.empty((Q.shape[0], 4, 4))
+        for n, q in enumerate(Q):
+            pin.forwardKinematics(model, data, q)
+            fid = self.frame_ids[index[n]]
+            out[n] = pin.updateFramePlacement(model, data, fid).homogeneous
+        return out
+
+    def frame_regressors(self, values, frame_ids, joints) -> np.ndarray:
+        """Pinocchio's frame kinematic regressor, one pass per row at chain-joint ``values`` (N, n_joints):
+        of each row's frame (``frame_ids``, one frame index per row) in its LOCAL frame, restricted to
+        the 6 columns of each of ``joints`` (joint indices): (N, 6, 6 * len(joints))."""
+        Q = self.configurations(values)
+        model, data = self._model, self._model.createData()
+        index = np.array([6 * (j - 1) + c for j in joints for c in range(6)], dtype=int)
+        columns: slice | np.ndarray = index
+        if index.size and np.array_equal(index, np.arange(index[0], index[0] + index.size)):
+            columns = slice(int(index[0]), int(index[0]) + index.size)   # a view, not a copy per row
+        out = np.empty((Q.shape[0], 6, 6 * len(joints)))
+        for n, frame in enumerate(int(f) for f in frame_ids):
+            pin.forwardKinematics(model, data, Q[n])
+            pin.updateFramePlacement(model, data, frame)
+            out[n] = pin.computeFrameKinematicRegressor(model, data, frame, pin.LOCAL)[:, columns]
+        return out
+
+    def kinematics(self, values, frame_ids, joint_ids=(), other_frames=()) -> tuple[Poses, list[Poses], list[Poses]]:
+        """World poses by plain products of placement matrices (eq. 5) over all rows at once; valid
+        for the paper's non-rigid placements too.
+
+        At chain-joint ``values`` (N, n_joints), returns the poses of ``frame_ids`` (one frame index
+        per row); those of the chain joints ``joint_ids`` (joint indices) before their own motion,
+        ``T_{0,i-1}(q) T_{i-1,i}(0)``; and those of ``other_frames`` (indices of frames on the chains,
+        the same for every row)."""
+        values = self.check_values(values)
+        model, N = self._model, values.shape[0]
+        world = {0: Poses.constant(np.eye(4), N)}   # joint index -> its world poses
+        before = {}
+        for k, j in enumerate(self.joint_ids):
+            before[j] = world[model.parents[j]].times(model.jointPlacements[j].homogeneous)
+            world[j] = before[j].moved(self.joint_twists[k], values[:, k])
+
+        def frame(f: int) -> Poses:
+            return world[model.frames[f].parentJoint].times(model.frames[f].placement.homogeneous)
+
+        frame_ids = np.asarray(frame_ids, dtype=int)
+        if frame_ids.size and np.all(frame_ids == frame_ids[0]):
+            poses = frame(int(frame_ids[0]))
+        else:
+            poses = Poses(np.empty((3, 3, N)), np.empty((3, N)))
+            for f in np.unique(frame_ids):
+                rows = frame_ids == f
+                some = frame(int(f)).rows(rows)
+                poses.R[:, :, rows], poses.p[:, rows] = some.R, some.p
+        return poses, [before[j] for j in joint_ids], [frame(int(f)) for f in other_frames]
+
+    def _frame_index(self, frame, n: int) -> np.ndarray:
+        if isinstance(frame, str):
+            if frame not in self.frames:
+                raise UnknownNameError(f"frame {frame!r} is not measured; measured frames: {list(self.frames)}")
+            frame = self.frames.index(frame)
+        index = np.broadcast_to(np.asarray(frame, dtype=int), (n,))
+        if index.size and (index.min() < 0 or index.max() >= len(self.frames)):
+            raise InvalidValueError(f"frame index out of range 0..{len(self.frames) - 1}")
+        return index
+
