@@ -39,8 +39,12 @@ from modcal_pin.planning.plans import plan_poses
 from modcal_pin.planning.pose_selection import SELECTION_CRITERIA, Selector
 
 NOISE_M, NOISE_RAD = 5e-5, 1e-4
-CASES = {"ur10-position": ("ur10", "tool0", "position", 15), "ur10-pose": ("ur10", "tool0", "pose", 15),
-         "panda-position": ("panda", "panda_hand", "position", 20), "panda-pose": ("panda", "panda_hand", "pose", 20)}
+CASES = {
+    "ur10-position": ("ur10", "tool0", "position", 15),
+    "ur10-pose": ("ur10", "tool0", "pose", 15),
+    "panda-position": ("panda", "panda_hand", "position", 20),
+    "panda-pose": ("panda", "panda_hand", "pose", 20),
+}
 
 
 def figaroh_detmax(G: np.ndarray, k: int, seed: int) -> np.ndarray:
@@ -66,10 +70,12 @@ def figaroh_detmax(G: np.ndarray, k: int, seed: int) -> np.ndarray:
     return np.array(detmax.last)
 
 
-def run_case(name: str, seeds: int, methods: list[str], with_figaroh: bool, n_candidates: int) -> None:
+def run_case(
+    name: str, seeds: int, methods: list[str], with_figaroh: bool, n_candidates: int
+) -> None:
     robot, tool, measure, k = CASES[name]
     model = load_model(robot, [tool])
-    layout = error_layout(model, offsets=False, tool=True)   # the calibrate default: --model 6
+    layout = error_layout(model, offsets=False, tool=True)  # the calibrate default: --model 6
     options = IdentifyOptions(noise_m=NOISE_M, noise_rad=NOISE_RAD)
     names = ["random", *methods] + (["figaroh"] if with_figaroh else [])
     rows: dict[str, list] = {m: [] for m in names}
@@ -78,9 +84,19 @@ def run_case(name: str, seeds: int, methods: list[str], with_figaroh: bool, n_ca
         candidates = random_configurations(model, n_candidates, rng)
         truth = apply_errors(model, random_errors(layout, rng, 1e-3, 1e-3, 1e-3))
         test = random_configurations(model, 1000, rng)
-        planning = random_configurations(model, 1000, rng)   # where the selection expects the robot to work
-        design = ExperimentDesign(model, layout, candidates, measure, noise_m=NOISE_M, noise_rad=NOISE_RAD,
-                                  known_base=True, known_marker=True)
+        planning = random_configurations(
+            model, 1000, rng
+        )  # where the selection expects the robot to work
+        design = ExperimentDesign(
+            model,
+            layout,
+            candidates,
+            measure,
+            noise_m=NOISE_M,
+            noise_rad=NOISE_RAD,
+            known_base=True,
+            known_marker=True,
+        )
         G, W = design.rows(candidates), design.prediction_weights(planning)
         for method in names:
             started = time.perf_counter()
@@ -91,33 +107,52 @@ def run_case(name: str, seeds: int, methods: list[str], with_figaroh: bool, n_ca
             else:
                 chosen = Selector(G, design.n_registration, method, W[0]).select(k).chosen
             elapsed = time.perf_counter() - started
-            noise = np.random.default_rng([seed, 1])   # the same noise draws for every method (common numbers)
-            data = simulate_measurements(truth, candidates[chosen], noise, measure, NOISE_M, NOISE_RAD)
+            noise = np.random.default_rng(
+                [seed, 1]
+            )  # the same noise draws for every method (common numbers)
+            data = simulate_measurements(
+                truth, candidates[chosen], noise, measure, NOISE_M, NOISE_RAD
+            )
             result = identify(model, data, layout, options, known_base=True, known_marker=True)
-            error = result.calibrated.frame_placements(test)[:, :3, 3] - truth.frame_placements(test)[:, :3, 3]
+            error = (
+                result.calibrated.frame_placements(test)[:, :3, 3]
+                - truth.frame_placements(test)[:, :3, 3]
+            )
             held_out = simulate_measurements(truth, test[:100], noise, measure, NOISE_M, NOISE_RAD)
             predicted = design.predicted_accuracy(G[chosen], W)
-            rows[method].append((float(np.sqrt(np.mean(np.sum(error ** 2, axis=1)))),
-                                 evaluate(result.calibrated, held_out, measure).rms_position_m,
-                                 predicted.model_rms_position_m or np.nan, predicted.heldout_rms_position_m or np.nan,
-                                 design.observability(G[chosen]), elapsed))
+            rows[method].append(
+                (
+                    float(np.sqrt(np.mean(np.sum(error**2, axis=1)))),
+                    evaluate(result.calibrated, held_out, measure).rms_position_m,
+                    predicted.model_rms_position_m or np.nan,
+                    predicted.heldout_rms_position_m or np.nan,
+                    design.observability(G[chosen]),
+                    elapsed,
+                )
+            )
     _print_case(name, k, n_candidates, rows)
 
 
 def _print_case(name: str, k: int, n_candidates: int, rows: dict) -> None:
     base = np.mean([r[0] for r in rows["random"]])
-    print(f"\n{name}, K = {k}, {n_candidates} candidates, {len(rows['random'])} seeds "
-          "(means; model error = calibrated FK vs truth)")
-    print(f"{'method':>8} {'model mm':>9} {'vs random':>9} {'pred mm':>8} {'ach/pred':>8} {'held mm':>8} "
-          f"{'held/pred':>9} {'time s':>7}  O1        O2        O3        O4        O5        D")
+    print(
+        f"\n{name}, K = {k}, {n_candidates} candidates, {len(rows['random'])} seeds "
+        "(means; model error = calibrated FK vs truth)"
+    )
+    print(
+        f"{'method':>8} {'model mm':>9} {'vs random':>9} {'pred mm':>8} {'ach/pred':>8} {'held mm':>8} "
+        f"{'held/pred':>9} {'time s':>7}  O1        O2        O3        O4        O5        D"
+    )
     for method, values in rows.items():
         model, held, pmodel, pheld = (np.array([v[i] for v in values]) for i in range(4))
         obs = [v[4] for v in values]
         o = [np.mean([getattr(x, c) for x in obs]) for c in ("O1", "O2", "O3", "O4", "O5", "D")]
-        print(f"{method:>8} {model.mean() * 1e3:9.4f} {model.mean() / base:9.3f} {np.nanmean(pmodel) * 1e3:8.4f} "
-              f"{model.mean() / np.nanmean(pmodel):8.3f} {held.mean() * 1e3:8.4f} "
-              f"{held.mean() / np.nanmean(pheld):9.3f} "
-              f"{np.mean([v[5] for v in values]):7.3f}  " + "  ".join(f"{x:8.3g}" for x in o))
+        print(
+            f"{method:>8} {model.mean() * 1e3:9.4f} {model.mean() / base:9.3f} {np.nanmean(pmodel) * 1e3:8.4f} "
+            f"{model.mean() / np.nanmean(pmodel):8.3f} {held.mean() * 1e3:8.4f} "
+            f"{held.mean() / np.nanmean(pheld):9.3f} "
+            f"{np.mean([v[5] for v in values]):7.3f}  " + "  ".join(f"{x:8.3g}" for x in o)
+        )
 
 
 def speed(repeats: int = 3) -> None:
@@ -128,19 +163,29 @@ def speed(repeats: int = 3) -> None:
     times = []
     for seed in range(repeats):
         started = time.perf_counter()
-        plan = plan_poses(model, layout, 30, np.random.default_rng(seed), n_candidates=5000, table=())
+        plan = plan_poses(
+            model, layout, 30, np.random.default_rng(seed), n_candidates=5000, table=()
+        )
         times.append(time.perf_counter() - started)
-    print(f"\nspeed: Panda, K = 30 of 5,000 candidates, criterion I: {statistics.median(times):.2f} s "
-          f"(median of {repeats}; selection alone {plan.time_s:.2f} s, {plan.selection.passes} passes)")
+    print(
+        f"\nspeed: Panda, K = 30 of 5,000 candidates, criterion I: {statistics.median(times):.2f} s "
+        f"(median of {repeats}; selection alone {plan.time_s:.2f} s, {plan.selection.passes} passes)"
+    )
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=10)
-    parser.add_argument("--cases", default=",".join(CASES), help=f"comma-separated, of {list(CASES)}")
-    parser.add_argument("--criteria", default="D,I", help=f"comma-separated, of {SELECTION_CRITERIA}")
+    parser.add_argument(
+        "--cases", default=",".join(CASES), help=f"comma-separated, of {list(CASES)}"
+    )
+    parser.add_argument(
+        "--criteria", default="D,I", help=f"comma-separated, of {SELECTION_CRITERIA}"
+    )
     parser.add_argument("--candidates", type=int, default=2000)
-    parser.add_argument("--figaroh", action="store_true", help="also FIGAROH 1.0.2's DETMAX D-optimal choice")
+    parser.add_argument(
+        "--figaroh", action="store_true", help="also FIGAROH 1.0.2's DETMAX D-optimal choice"
+    )
     args = parser.parse_args()
     for name in args.cases.split(","):
         run_case(name, args.seeds, args.criteria.split(","), args.figaroh, args.candidates)

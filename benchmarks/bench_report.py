@@ -43,11 +43,17 @@ def panda_report(rows: int, held_out: int) -> dict:
     rng = np.random.default_rng(0)
     layout = error_layout(model, tool=False)
     truth = apply_errors(model, random_errors(layout, rng, 1e-3, 1e-3))
-    data = simulate_measurements(truth, random_configurations(model, rows, rng), rng, "pose", NOISE_M, NOISE_RAD)
-    valid = simulate_measurements(truth, random_configurations(model, held_out, rng), rng, "pose", NOISE_M, NOISE_RAD)
+    data = simulate_measurements(
+        truth, random_configurations(model, rows, rng), rng, "pose", NOISE_M, NOISE_RAD
+    )
+    valid = simulate_measurements(
+        truth, random_configurations(model, held_out, rng), rng, "pose", NOISE_M, NOISE_RAD
+    )
     result = identify(model, data, layout, IdentifyOptions(noise_m=NOISE_M, noise_rad=NOISE_RAD))
-    validation = (evaluate(model, valid, registration=result.registration_before),
-                  evaluate(result.calibrated, valid, registration=result.registration))
+    validation = (
+        evaluate(model, valid, registration=result.registration_before),
+        evaluate(result.calibrated, valid, registration=result.registration),
+    )
     return report_dict(result, validation, data=data, held_out=valid)
 
 
@@ -60,7 +66,15 @@ def main() -> int:
     with tempfile.TemporaryDirectory(prefix="modcal-bench-report-") as tmp:
         report_path, page_path = Path(tmp) / "report.json", Path(tmp) / "report.html"
         report_path.write_text(json.dumps(panda_report(args.rows, args.held_out)))
-        command = [sys.executable, "-m", "modcal_pin.cli", "report", str(report_path), "-o", str(page_path)]
+        command = [
+            sys.executable,
+            "-m",
+            "modcal_pin.cli",
+            "report",
+            str(report_path),
+            "-o",
+            str(page_path),
+        ]
         whole = []
         for _ in range(args.repeats):
             started = time.perf_counter()
@@ -72,8 +86,10 @@ def main() -> int:
             started = time.perf_counter()
             page = report_page(report)
             building.append(time.perf_counter() - started)
-        print(f"Panda, {args.rows} calibration + {args.held_out} held-out rows (full poses); "
-              f"report JSON {report_path.stat().st_size / 1e6:.1f} MB")
+        print(
+            f"Panda, {args.rows} calibration + {args.held_out} held-out rows (full poses); "
+            f"report JSON {report_path.stat().st_size / 1e6:.1f} MB"
+        )
         print(f"| what | time (median of {args.repeats}) |")
         print("|---|---|")
         print(f"| `modcal report` (a fresh process) | {statistics.median(whole):.2f} s |")

@@ -59,7 +59,9 @@ def floor_s(model, values: np.ndarray, repeats: int = 3) -> float:
 
 def simulated(model, n: int, measure: str, seed: int = 0):
     rng = np.random.default_rng(seed)
-    truth = apply_errors(model, random_errors(error_layout(model, offsets=True), rng, 1e-3, 1e-3, 1e-3))
+    truth = apply_errors(
+        model, random_errors(error_layout(model, offsets=True), rng, 1e-3, 1e-3, 1e-3)
+    )
     values = random_configurations(model, n, rng)
     return values, simulate_measurements(truth, values, rng, measure, NOISE_M, NOISE_RAD)
 
@@ -77,8 +79,14 @@ def measure_case(model, values, data, repeats: int) -> dict:
     tracemalloc.stop()
     floor = floor_s(model, values) * result.iterations
     median = statistics.median(times)
-    return {"time_s": median, "iterations": result.iterations, "peak_mb": peak / 2 ** 20, "floor_s": floor,
-            "x_floor": median / floor, "parameters": result.full_layout.size}
+    return {
+        "time_s": median,
+        "iterations": result.iterations,
+        "peak_mb": peak / 2**20,
+        "floor_s": floor,
+        "x_floor": median / floor,
+        "parameters": result.full_layout.size,
+    }
 
 
 def exponent(sizes, times) -> float:
@@ -88,10 +96,14 @@ def exponent(sizes, times) -> float:
 
 def print_table(title: str, key: str, rows: list[dict]) -> None:
     print(f"\n{title}")
-    print(f"{key:>10} {'params':>7} {'iter':>5} {'time [s]':>10} {'floor [s]':>10} {'x floor':>8} {'peak [MB]':>10}")
+    print(
+        f"{key:>10} {'params':>7} {'iter':>5} {'time [s]':>10} {'floor [s]':>10} {'x floor':>8} {'peak [MB]':>10}"
+    )
     for row in rows:
-        print(f"{row[key]:>10} {row['parameters']:>7} {row['iterations']:>5} {row['time_s']:>10.4f} "
-              f"{row['floor_s']:>10.4f} {row['x_floor']:>8.2f} {row['peak_mb']:>10.1f}")
+        print(
+            f"{row[key]:>10} {row['parameters']:>7} {row['iterations']:>5} {row['time_s']:>10.4f} "
+            f"{row['floor_s']:>10.4f} {row['x_floor']:>8.2f} {row['peak_mb']:>10.1f}"
+        )
 
 
 def poses_scaling(sizes) -> None:
@@ -100,12 +112,18 @@ def poses_scaling(sizes) -> None:
         rows = []
         for n in sizes:
             values, data = simulated(model, n, measure)
-            rows.append({"poses": n, **measure_case(model, values, data, repeats=5 if n <= 10_000 else 3)})
-        print_table(f"Panda, {measure} data: time and memory against the number of poses", "poses", rows)
+            rows.append(
+                {"poses": n, **measure_case(model, values, data, repeats=5 if n <= 10_000 else 3)}
+            )
+        print_table(
+            f"Panda, {measure} data: time and memory against the number of poses", "poses", rows
+        )
         large = [r for r in rows if r["poses"] >= 1000]
         counts = [r["poses"] for r in large]
-        print(f"growth exponent (>= 1,000 poses): time {exponent(counts, [r['time_s'] for r in large]):.2f}, "
-              f"memory {exponent(counts, [r['peak_mb'] for r in large]):.2f}")
+        print(
+            f"growth exponent (>= 1,000 poses): time {exponent(counts, [r['time_s'] for r in large]):.2f}, "
+            f"memory {exponent(counts, [r['peak_mb'] for r in large]):.2f}"
+        )
 
 
 def chain(k: int) -> dict:
@@ -115,7 +133,9 @@ def chain(k: int) -> dict:
     for i in range(k - 1):
         a, b = f"m{i}", f"m{i + 1}"
         ports = {a: "(z,x)", b: "(-z,x)"} if i % 2 == 0 else {a: "(y,z)", b: "(-x,-z)"}
-        connections.append({"name": f"j{i}", "type": "Jr1" if i % 2 == 0 else "Jv1", "ports": ports})
+        connections.append(
+            {"name": f"j{i}", "type": "Jr1" if i % 2 == 0 else "Jv1", "ports": ports}
+        )
     return {"name": f"chain{k}", "modules": modules, "connections": connections}
 
 
@@ -126,7 +146,11 @@ def modules_scaling(counts, poses: int = 1000) -> None:
         model = from_urdf_text(compiled.urdf, compiled.leaf_frames)
         values, data = simulated(model, poses, "pose")
         rows.append({"modules": k, **measure_case(model, values, data, repeats=3)})
-    print_table(f"AIM chains, {poses} full poses: time and memory against the number of modules", "modules", rows)
+    print_table(
+        f"AIM chains, {poses} full poses: time and memory against the number of modules",
+        "modules",
+        rows,
+    )
     growth = exponent([r["parameters"] for r in rows], [r["time_s"] for r in rows])
     print(f"growth exponent in parameters: time {growth:.2f}")
 

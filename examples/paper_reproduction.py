@@ -15,8 +15,11 @@ from modcal_pin.assembly.urdf_writer import chain_urdf
 from modcal_pin.engine.error_model import ErrorParameters
 from modcal_pin.robot.loading import from_urdf_text
 
-source = (Path(sys.argv[1]) if len(sys.argv) > 1
-          else Path(__file__).parent.parent / "tests" / "data" / "paper_cases.json")
+source = (
+    Path(sys.argv[1])
+    if len(sys.argv) > 1
+    else Path(__file__).parent.parent / "tests" / "data" / "paper_cases.json"
+)
 cases = json.loads(source.read_text())
 COMPONENTS = ("dx", "dy", "dz", "rx", "ry", "rz")
 
@@ -35,11 +38,15 @@ def robot(case):
 
 def preset_truth(case, model):
     """The paper's "measured" robot: preset errors injected to first order in every dyad."""
-    virtual = [f"joint{i}" for i, t in enumerate(case["joint_types"], start=1) if t not in ("R", "P")]
+    virtual = [
+        f"joint{i}" for i, t in enumerate(case["joint_types"], start=1) if t not in ("R", "P")
+    ]
     layout = error_layout(model, offsets=True, tool=False, fixed_joints=virtual)
     values = {}
     for i, (delta, dq) in enumerate(zip(case["preset_delta"], case["preset_dq"]), start=1):
-        values.update({f"joint{i}.{c}": v * (1e-3 if c[0] == "d" else 1.0) for c, v in zip(COMPONENTS, delta)})
+        values.update(
+            {f"joint{i}.{c}": v * (1e-3 if c[0] == "d" else 1.0) for c, v in zip(COMPONENTS, delta)}
+        )
         if dq:
             values[f"joint{i}.dq"] = dq
     return apply_errors(model, ErrorParameters.from_dict(layout, values), mode="first_order")
@@ -65,20 +72,39 @@ for key in ("example1", "example2"):
     data = MeasurementSet(model.joints, q, T[:, :3, 3], T[:, :3, :3])
     for offsets in (False, True):
         name = "7-parameter" if offsets else "6-parameter"
-        result = identify(model, data, error_layout(model, offsets=offsets, tool=False), IdentifyOptions.paper(),
-                          known_base=True, known_marker=True)
+        result = identify(
+            model,
+            data,
+            error_layout(model, offsets=offsets, tool=False),
+            IdentifyOptions.paper(),
+            known_base=True,
+            known_marker=True,
+        )
         steps = " -> ".join(f"{s:.2g}" for s in result.step_norms)
-        print(f"  {name}: rank {result.n_identifiable} of {result.n_parameters}, {result.iterations} iterations, "
-              f"||x|| {steps}")
+        print(
+            f"  {name}: rank {result.n_identifiable} of {result.n_parameters}, {result.iterations} iterations, "
+            f"||x|| {steps}"
+        )
         printed = case["paper"].get(f"calibrated_{name[0]}param")
         if printed is not None:
             rot, pos = versus(result.calibrated.frame_placements(q_table)[0], printed)
             print(f"  {'calibrated':>22} pose vs paper: rotation {rot:.1e}, position {pos:.1e} mm")
         rng = np.random.default_rng(1)
-        test = np.column_stack([rng.uniform(0, 0.2, 200) if kind == "prismatic" else rng.uniform(-np.pi, np.pi, 200)
-                                for kind in model.joint_kinds])
-        before, after = (np.linalg.norm(m.frame_placements(test)[:, :3, 3] - truth.frame_placements(test)[:, :3, 3],
-                                        axis=1).mean() * 1e3 for m in (model, result.calibrated))
-        print(f"  {'':>22} mean error on 200 test poses {before:.3g} mm -> {after:.2g} mm (x{before / after:.0f})")
+        test = np.column_stack(
+            [
+                rng.uniform(0, 0.2, 200) if kind == "prismatic" else rng.uniform(-np.pi, np.pi, 200)
+                for kind in model.joint_kinds
+            ]
+        )
+        before, after = (
+            np.linalg.norm(
+                m.frame_placements(test)[:, :3, 3] - truth.frame_placements(test)[:, :3, 3], axis=1
+            ).mean()
+            * 1e3
+            for m in (model, result.calibrated)
+        )
+        print(
+            f"  {'':>22} mean error on 200 test poses {before:.3g} mm -> {after:.2g} mm (x{before / after:.0f})"
+        )
         if key == "example1" and not offsets:
             print("  unidentifiable:", "; ".join(c.text for c in result.unidentifiable))

@@ -22,11 +22,33 @@ README = ROOT / "README.md"
 TALOS = ROOT / "examples" / "data" / "talos"
 COMMANDS = {
     "demo": ["demo", "--out", "demo", "--no-png"],
-    "select-poses": ["select-poses", "ur10", "--tool", "tool0", "--choose", "15", "--measure", "position",
-                     "--known-base", "--known-marker", "-o", "poses.csv", "--report", "plan.json"],
-    "cross-validate": ["cross-validate", str(TALOS / "talos_full_v2.urdf"),
-                       str(TALOS / "talos_left_arm_02_10_contact.csv"), "--tool", "gripper_left_base_link",
-                       "--folds", "5", "--repeats", "2"],
+    "select-poses": [
+        "select-poses",
+        "ur10",
+        "--tool",
+        "tool0",
+        "--choose",
+        "15",
+        "--measure",
+        "position",
+        "--known-base",
+        "--known-marker",
+        "-o",
+        "poses.csv",
+        "--report",
+        "plan.json",
+    ],
+    "cross-validate": [
+        "cross-validate",
+        str(TALOS / "talos_full_v2.urdf"),
+        str(TALOS / "talos_left_arm_02_10_contact.csv"),
+        "--tool",
+        "gripper_left_base_link",
+        "--folds",
+        "5",
+        "--repeats",
+        "2",
+    ],
 }
 MARK = re.compile(r"<!-- readme_figures: ([\w-]+) -->\n```\n(.*?)```", re.S)
 SECONDS = re.compile(r"\d+(\.\d+)? s\b")
@@ -35,8 +57,13 @@ SECONDS = re.compile(r"\d+(\.\d+)? s\b")
 def output_of(name: str) -> str:
     """What ``modcal`` prints for block ``name``, run in a scratch folder."""
     with tempfile.TemporaryDirectory() as scratch:
-        done = subprocess.run([sys.executable, "-m", "modcal_pin.cli", *COMMANDS[name]], cwd=scratch,
-                              capture_output=True, text=True, timeout=600)
+        done = subprocess.run(
+            [sys.executable, "-m", "modcal_pin.cli", *COMMANDS[name]],
+            cwd=scratch,
+            capture_output=True,
+            text=True,
+            timeout=600,
+        )
     if done.returncode != 0:
         raise RuntimeError(f"{name}: exit {done.returncode}: {done.stderr.strip()}")
     return done.stdout
@@ -63,11 +90,18 @@ def main(argv: list[str]) -> int:
     if "--check" in argv:
         stale = [name for name in found if normalised(found[name]) != normalised(outputs[name])]
         for name in stale:
-            print(f"README block {name!r} is not what the command prints now:\n{outputs[name]}", file=sys.stderr)
+            print(
+                f"README block {name!r} is not what the command prints now:\n{outputs[name]}",
+                file=sys.stderr,
+            )
         return 1 if stale else 0
     if "--write" in argv:
-        README.write_text(MARK.sub(lambda m: f"<!-- readme_figures: {m.group(1)} -->\n```\n{outputs[m.group(1)]}```",
-                                   text))
+        README.write_text(
+            MARK.sub(
+                lambda m: f"<!-- readme_figures: {m.group(1)} -->\n```\n{outputs[m.group(1)]}```",
+                text,
+            )
+        )
         return 0
     for name, out in outputs.items():
         print(f"--- {name}\n{out}", end="")

@@ -49,14 +49,16 @@ def predicted_held_out_mm(model, result, held_out) -> float:
     key = result.point_keys[0]
     marker = key.split(":", 1)[1] if ":" in key else None
     values = held_out.values_for(model.joints, model.joint_kinds)
-    std2 = np.mean(np.sum(predicted_position_std(result, values, model.frames[0], marker) ** 2, axis=1))
+    std2 = np.mean(
+        np.sum(predicted_position_std(result, values, model.frames[0], marker) ** 2, axis=1)
+    )
     noise = next(iter(result.noise["estimated"].values()))
-    return round(float(np.sqrt(std2 + 3 * noise ** 2)) * 1e3, 4)
+    return round(float(np.sqrt(std2 + 3 * noise**2)) * 1e3, 4)
 
 
 def run(name, model, fit, held_out, options=None, per_marker=False) -> dict:
     """Calibrate ``model`` on ``fit`` and score it on ``held_out``; the protocol's JSON line as a dict."""
-    layout = error_layout(model, tool=False)   # the markers are estimated: no tool block
+    layout = error_layout(model, tool=False)  # the markers are estimated: no tool block
     result = identify(model, fit, layout, options or IdentifyOptions())
     move_m, move_rad = largest_origin_change(result)
     line = {
@@ -65,8 +67,12 @@ def run(name, model, fit, held_out, options=None, per_marker=False) -> dict:
         "n_parameters": result.full_layout.size,
         "n_identifiable": result.n_identifiable,
         "calibration": {"before": _figures(result.before), "after": _figures(result.after)},
-        "held_out": {"before": _figures(evaluate(model, held_out, registration=result.registration_before)),
-                     "after": _figures(evaluate(result.calibrated, held_out, registration=result.registration))},
+        "held_out": {
+            "before": _figures(evaluate(model, held_out, registration=result.registration_before)),
+            "after": _figures(
+                evaluate(result.calibrated, held_out, registration=result.registration)
+            ),
+        },
         "held_out_predicted_mm": predicted_held_out_mm(model, result, held_out),
         "largest_origin_change": {"mm": round(move_m * 1e3, 3), "mrad": round(move_rad * 1e3, 3)},
         "noise_estimated": {k: round(v * 1e3, 4) for k, v in result.noise["estimated"].items()},
@@ -76,15 +82,24 @@ def run(name, model, fit, held_out, options=None, per_marker=False) -> dict:
     if per_marker:
         keys, index = held_out.point_keys(model.frames)
         line["held_out_per_marker"] = {
-            key: _figures(evaluate(result.calibrated, held_out.subset(np.flatnonzero(index == k)),
-                                   registration=result.registration)) for k, key in enumerate(keys)}
+            key: _figures(
+                evaluate(
+                    result.calibrated,
+                    held_out.subset(np.flatnonzero(index == k)),
+                    registration=result.registration,
+                )
+            )
+            for k, key in enumerate(keys)
+        }
     return line
 
 
 def tiago(markers=("1",)) -> dict:
     model = load_model(str(DATA / "tiago" / "tiago_48_schunk.urdf"), ["wrist_ft_tool_link"])
     fit = read_csv(TIAGO_FIT, prismatic_joints=["torso_lift_joint"], markers=list(markers))
-    held_out = read_csv(TIAGO_VALIDATE, prismatic_joints=["torso_lift_joint"], markers=list(markers))
+    held_out = read_csv(
+        TIAGO_VALIDATE, prismatic_joints=["torso_lift_joint"], markers=list(markers)
+    )
     name = "tiago" if len(markers) == 1 else f"tiago_{len(markers)}_markers"
     return run(name, model, fit, held_out, per_marker=len(markers) > 1)
 
@@ -101,34 +116,56 @@ def talos(seed: int = 0) -> dict:
 
 
 def tiago_pro(seed: int = 0) -> dict:
-    model = load_model(str(DATA / "tiago_pro" / "tiago_pro_right_arm_kinematics.urdf"),
-                       ["gripper_right_pal_atc_base_link"])
-    data = read_csv(DATA / "tiago_pro" / "calibration_samples_20260805_1246.csv", prismatic_joints=["torso_lift_joint"])
+    model = load_model(
+        str(DATA / "tiago_pro" / "tiago_pro_right_arm_kinematics.urdf"),
+        ["gripper_right_pal_atc_base_link"],
+    )
+    data = read_csv(
+        DATA / "tiago_pro" / "calibration_samples_20260805_1246.csv",
+        prismatic_joints=["torso_lift_joint"],
+    )
     fit, held_out = split(data, 12, seed)
     return run("tiago_pro", model, fit, held_out)
 
 
-PROTOCOLS = {"tiago": tiago, "tiago_4_markers": lambda: tiago(("1", "2", "3", "4")), "talos": talos,
-             "tiago_pro": tiago_pro}
-SPLIT_PROTOCOLS = {"talos": talos, "tiago_pro": tiago_pro}   # one recording, held-out rows drawn by a seed
+PROTOCOLS = {
+    "tiago": tiago,
+    "tiago_4_markers": lambda: tiago(("1", "2", "3", "4")),
+    "talos": talos,
+    "tiago_pro": tiago_pro,
+}
+SPLIT_PROTOCOLS = {
+    "talos": talos,
+    "tiago_pro": tiago_pro,
+}  # one recording, held-out rows drawn by a seed
 
 
 def _spread(values) -> dict:
     a = np.array(values, dtype=float)
-    return {"mean": round(float(a.mean()), 4), "std": round(float(a.std()), 4), "min": round(float(a.min()), 4),
-            "max": round(float(a.max()), 4)}
+    return {
+        "mean": round(float(a.mean()), 4),
+        "std": round(float(a.std()), 4),
+        "min": round(float(a.min()), 4),
+        "max": round(float(a.max()), 4),
+    }
 
 
 def over_splits(name: str, n: int) -> dict:
     """The protocol on split seeds 0..n-1: held-out figures and largest origin change, spread."""
     lines = [SPLIT_PROTOCOLS[name](seed) for seed in range(n)]
-    out = {"protocol": name, "splits": n,
-           "held_out_rms_position_mm": _spread([x["held_out"]["after"]["rms_position_mm"] for x in lines]),
-           "held_out_predicted_mm": _spread([x["held_out_predicted_mm"] for x in lines]),
-           "largest_origin_change_mm": _spread([x["largest_origin_change"]["mm"] for x in lines])}
+    out = {
+        "protocol": name,
+        "splits": n,
+        "held_out_rms_position_mm": _spread(
+            [x["held_out"]["after"]["rms_position_mm"] for x in lines]
+        ),
+        "held_out_predicted_mm": _spread([x["held_out_predicted_mm"] for x in lines]),
+        "largest_origin_change_mm": _spread([x["largest_origin_change"]["mm"] for x in lines]),
+    }
     if "rms_orientation_mrad" in lines[0]["held_out"]["after"]:
-        out["held_out_rms_orientation_mrad"] = _spread([x["held_out"]["after"]["rms_orientation_mrad"]
-                                                        for x in lines])
+        out["held_out_rms_orientation_mrad"] = _spread(
+            [x["held_out"]["after"]["rms_orientation_mrad"] for x in lines]
+        )
     return out
 
 

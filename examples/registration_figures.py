@@ -9,7 +9,15 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from modcal_pin import IdentifyOptions, MeasurementSet, error_layout, evaluate, export_urdf, identify, load_model
+from modcal_pin import (
+    IdentifyOptions,
+    MeasurementSet,
+    error_layout,
+    evaluate,
+    export_urdf,
+    identify,
+    load_model,
+)
 from modcal_pin.engine.error_model import apply_errors
 from modcal_pin.exceptions import ModcalError
 from modcal_pin.measurements.probe import random_configurations
@@ -36,17 +44,25 @@ def setup(name: str, seed: int = 0, poses: int = 60):
     """A robot, its perturbed truth (1 mm / 1 mrad placements, 1 mrad offsets), position data."""
     model = load_model(name, [TOOLS[name]])
     rng = np.random.default_rng(seed)
-    truth = apply_errors(model, random_errors(error_layout(model, offsets=True), rng, 1e-3, 1e-3, 1e-3))
-    data = simulate_measurements(truth, random_configurations(model, poses, rng), rng, "position", NOISE_M)
-    held_out = simulate_measurements(truth, random_configurations(model, 100, rng), rng, "position", NOISE_M)
+    truth = apply_errors(
+        model, random_errors(error_layout(model, offsets=True), rng, 1e-3, 1e-3, 1e-3)
+    )
+    data = simulate_measurements(
+        truth, random_configurations(model, poses, rng), rng, "position", NOISE_M
+    )
+    held_out = simulate_measurements(
+        truth, random_configurations(model, 100, rng), rng, "position", NOISE_M
+    )
     return model, truth, data, held_out
 
 
 def largest_move(model, result) -> tuple[float, float]:
     new = calibrated_origins(model, result.calibrated, result.layout)
     old = calibrated_origins(model, model, result.layout)
-    return (max(np.linalg.norm(new[j][:3, 3] - old[j][:3, 3]) for j in new),
-            max(float(rotation_angle(old[j][:3, :3].T @ new[j][:3, :3])) for j in new))
+    return (
+        max(np.linalg.norm(new[j][:3, 3] - old[j][:3, 3]) for j in new),
+        max(float(rotation_angle(old[j][:3, :3].T @ new[j][:3, :3])) for j in new),
+    )
 
 
 def held_out_rms(result, held_out) -> float:
@@ -57,16 +73,24 @@ def invariance(name: str) -> None:
     model, _, data, _ = setup(name)
     layout, options = error_layout(model, tool=False), IdentifyOptions(noise_m=NOISE_M)
     G = far_frame()
-    near, far = identify(model, data, layout, options), identify(model, data.transformed(G), layout, options)
+    near, far = (
+        identify(model, data, layout, options),
+        identify(model, data.transformed(G), layout, options),
+    )
     q = random_configurations(model, 1000, np.random.default_rng(1))
-    gap = np.linalg.norm(near.calibrated.frame_placements(q)[:, :3, 3] - far.calibrated.frame_placements(q)[:, :3, 3],
-                         axis=1).max()
+    gap = np.linalg.norm(
+        near.calibrated.frame_placements(q)[:, :3, 3]
+        - far.calibrated.frame_placements(q)[:, :3, 3],
+        axis=1,
+    ).max()
     registration_gap = np.abs(far.registration.base - G @ near.registration.base).max()
     moves = [largest_move(model, r) for r in (near, far)]
-    print(f"{name}: device frame 0.5 m / 170 deg away: calibrated FK differs by {gap * 1e6:.2e} um (max over 1000 "
-          f"configurations), registrations by {registration_gap:.1e} beyond the applied frame; RMS "
-          f"{near.after.rms_position_m * 1e3:.4f} / {far.after.rms_position_m * 1e3:.4f} mm; largest origin change "
-          f"{max(m for m, _ in moves) * 1e3:.2f} mm / {max(a for _, a in moves) * 1e3:.2f} mrad")
+    print(
+        f"{name}: device frame 0.5 m / 170 deg away: calibrated FK differs by {gap * 1e6:.2e} um (max over 1000 "
+        f"configurations), registrations by {registration_gap:.1e} beyond the applied frame; RMS "
+        f"{near.after.rms_position_m * 1e3:.4f} / {far.after.rms_position_m * 1e3:.4f} mm; largest origin change "
+        f"{max(m for m, _ in moves) * 1e3:.2f} mm / {max(a for _, a in moves) * 1e3:.2f} mrad"
+    )
 
 
 def idempotence() -> None:
@@ -76,12 +100,17 @@ def idempotence() -> None:
     again_model = from_urdf_text(export_urdf(model, first.calibrated, first.layout), model.frames)
     again = identify(again_model, data, error_layout(again_model, tool=False), options)
     q = random_configurations(model, 1000, np.random.default_rng(2))
-    gap = np.linalg.norm(first.calibrated.frame_placements(q)[:, :3, 3]
-                         - again.calibrated.frame_placements(q)[:, :3, 3], axis=1).max()
+    gap = np.linalg.norm(
+        first.calibrated.frame_placements(q)[:, :3, 3]
+        - again.calibrated.frame_placements(q)[:, :3, 3],
+        axis=1,
+    ).max()
     one, two = held_out_rms(first, held_out), held_out_rms(again, held_out)
-    print(f"ur10: calibrating the calibrated URDF again: FK changes by {gap * 1e6:.2e} um, held-out "
-          f"{one * 1e3:.5f} -> {two * 1e3:.5f} mm ({(two - one) / one:+.2e}), identifiable {first.n_identifiable} -> "
-          f"{again.n_identifiable}")
+    print(
+        f"ur10: calibrating the calibrated URDF again: FK changes by {gap * 1e6:.2e} um, held-out "
+        f"{one * 1e3:.5f} -> {two * 1e3:.5f} mm ({(two - one) / one:+.2e}), identifiable {first.n_identifiable} -> "
+        f"{again.n_identifiable}"
+    )
 
 
 def bad_rows() -> None:
@@ -93,12 +122,16 @@ def bad_rows() -> None:
     dirty = MeasurementSet(data.joint_names, data.joint_values, positions)
     layout = error_layout(model, tool=False)
     clean = held_out_rms(identify(model, data, layout, IdentifyOptions(noise_m=NOISE_M)), held_out)
-    print(f"ur10, 5 of 100 rows moved by 10 mm (rows {sorted(bad.tolist())}); clean fit held-out {clean * 1e3:.4f} mm")
+    print(
+        f"ur10, 5 of 100 rows moved by 10 mm (rows {sorted(bad.tolist())}); clean fit held-out {clean * 1e3:.4f} mm"
+    )
     for loss in ("linear", "huber", "soft_l1", "cauchy"):
         result = identify(model, dirty, layout, IdentifyOptions(noise_m=NOISE_M, loss=loss))
         found = sorted(o.row for o in result.outliers)
-        print(f"  {loss:8s} held-out {held_out_rms(result, held_out) * 1e3:.4f} mm "
-              f"({held_out_rms(result, held_out) / clean:.2f} x clean); outliers {found}")
+        print(
+            f"  {loss:8s} held-out {held_out_rms(result, held_out) * 1e3:.4f} mm "
+            f"({held_out_rms(result, held_out) / clean:.2f} x clean); outliers {found}"
+        )
     try:
         identify(model, data.subset(np.arange(5)), layout, IdentifyOptions(noise_m=NOISE_M))
     except ModcalError as err:
@@ -113,12 +146,18 @@ def honest_sigmas(repetitions: int = 200) -> None:
     expected = truth.frame_placements(probe)[:, :3, 3]
     layout, ratios = error_layout(model, tool=False), []
     for _ in range(repetitions):
-        noisy = MeasurementSet(data.joint_names, data.joint_values, exact + rng.normal(0, NOISE_M, exact.shape))
+        noisy = MeasurementSet(
+            data.joint_names, data.joint_values, exact + rng.normal(0, NOISE_M, exact.shape)
+        )
         result = identify(model, noisy, layout, IdentifyOptions(noise_m=NOISE_M))
-        predicted = result.registration.predict(result.calibrated.frame_placements(probe), np.zeros(len(probe), int))
+        predicted = result.registration.predict(
+            result.calibrated.frame_placements(probe), np.zeros(len(probe), int)
+        )
         ratios.append((predicted[:, :3, 3] - expected) / predicted_position_std(result, probe))
-    print(f"ur10, {repetitions} repetitions: prediction error / predicted sigma has variance "
-          f"{np.var(np.array(ratios)):.3f} (1 is honest)")
+    print(
+        f"ur10, {repetitions} repetitions: prediction error / predicted sigma has variance "
+        f"{np.var(np.array(ratios)):.3f} (1 is honest)"
+    )
 
 
 if __name__ == "__main__":

@@ -24,5 +24,7 @@ class UnknownNameError(ModcalError, KeyError):
 def counted(n: int, noun: str, plural: str | None = None) -> str:
     """``n`` and the noun in its number, for messages: "1 entry", "3 entries", "0 measurements"."""
     if plural is None:
-        plural = noun[:-1] + "ies" if noun.endswith("y") and noun[-2:-1] not in "aeiou" else noun + "s"
+        plural = (
+            noun[:-1] + "ies" if noun.endswith("y") and noun[-2:-1] not in "aeiou" else noun + "s"
+        )
     return f"{n} {noun if n == 1 else plural}"

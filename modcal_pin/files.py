@@ -54,7 +54,7 @@ def _stage(path: Path, content: str | bytes) -> str:
     except OSError as err:
         raise ModcalError(f"cannot write {str(path)!r}: {err.strerror or err}") from None
     try:
-        os.fchmod(fd, mode)   # mkstemp makes 0600; give the file the mode an ordinary write would
+        os.fchmod(fd, mode)  # mkstemp makes 0600; give the file the mode an ordinary write would
         with os.fdopen(fd, "wb") as handle:
             handle.write(data)
             handle.flush()
@@ -101,7 +101,9 @@ def check_outputs(outputs) -> None:
             raise ModcalError(f"cannot write {str(out)!r}: folder {str(folder)!r} is not writable")
         target = _identity(path)
         if target in seen:
-            raise ModcalError(f"outputs {seen[target]!r} and {str(out)!r} are the same file; give each its own path")
+            raise ModcalError(
+                f"outputs {seen[target]!r} and {str(out)!r} are the same file; give each its own path"
+            )
         seen[target] = str(out)
 
 
@@ -114,5 +116,7 @@ def refuse_overwriting_inputs(outputs, inputs) -> None:
         if out is None:
             continue
         if _identity(Path(out)) in existing:
-            raise ModcalError(f"output {str(out)!r} is also an input file ({existing[_identity(Path(out))]!r}); "
-                              "choose another output path (inputs are never overwritten)")
+            raise ModcalError(
+                f"output {str(out)!r} is also an input file ({existing[_identity(Path(out))]!r}); "
+                "choose another output path (inputs are never overwritten)"
+            )

@@ -22,4 +22,5 @@ def assert_se3_close(T_a, T_b, atol_m: float = 1e-9, atol_rad: float = 1e-9, msg
     if worst_m > atol_m or worst_rad > atol_rad:
         raise AssertionError(
             f"{msg + ': ' if msg else ''}transforms differ by {worst_m:.3e} m (tolerance {atol_m:.1e}) "
-            f"and {worst_rad:.3e} rad (tolerance {atol_rad:.1e})")
+            f"and {worst_rad:.3e} rad (tolerance {atol_rad:.1e})"
+        )

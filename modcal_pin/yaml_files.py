@@ -16,8 +16,12 @@ def _mapping(loader: _StrictLoader, node: yaml.MappingNode, deep: bool = False) 
     for key_node, _ in node.value:
         key = loader.construct_object(key_node, deep=deep)
         if key in seen:
-            raise ConstructorError("while reading a mapping", node.start_mark, f"the key {key!r} is given twice",
-                                   key_node.start_mark)
+            raise ConstructorError(
+                "while reading a mapping",
+                node.start_mark,
+                f"the key {key!r} is given twice",
+                key_node.start_mark,
+            )
         seen.add(key)
     return loader.construct_mapping(node, deep=deep)
 
@@ -27,11 +31,15 @@ _StrictLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _m
 
 def load_yaml(text: str):
     """The document in ``text``; a yaml.YAMLError (with the line) for bad YAML or a repeated key."""
-    return yaml.load(text, Loader=_StrictLoader)   # noqa: S506 - a SafeLoader subclass
+    return yaml.load(text, Loader=_StrictLoader)  # noqa: S506 - a SafeLoader subclass
 
 
 def yaml_problem(err: yaml.YAMLError) -> str:
     """One line for a YAML error: where (line, column) and what."""
     mark = getattr(err, "problem_mark", None)
     problem = " ".join(str(getattr(err, "problem", None) or err).split())
-    return f"line {mark.line + 1}, column {mark.column + 1}: {problem}" if mark is not None else problem
+    return (
+        f"line {mark.line + 1}, column {mark.column + 1}: {problem}"
+        if mark is not None
+        else problem
+    )

@@ -17,8 +17,12 @@ from modcal_pin.robot.loading import example_robot_data_urdf, from_urdf_text, lo
 DATA = Path(__file__).parent / "data"
 
 # robot name -> measured frame, for the example-robot-data arms used throughout the tests
-ARMS = {"ur10": "tool0", "panda": "panda_hand_tcp", "tiago_no_hand": "arm_tool_link",
-        "kinova": "j2s6s200_end_effector"}
+ARMS = {
+    "ur10": "tool0",
+    "panda": "panda_hand_tcp",
+    "tiago_no_hand": "arm_tool_link",
+    "kinova": "j2s6s200_end_effector",
+}
 
 
 @pytest.fixture(scope="session")
@@ -34,8 +38,10 @@ def ur10_with_marker(offset=(0.03, -0.02, 0.05)) -> str:
     """The example-robot-data UR10 URDF with a marker on a fixed joint off the wrist_3 axis."""
     path, _ = example_robot_data_urdf("ur10")
     text = path.read_text()
-    marker = (f'<link name="marker"/><joint name="marker_joint" type="fixed"><parent link="tool0"/>'
-              f'<child link="marker"/><origin xyz="{offset[0]} {offset[1]} {offset[2]}" rpy="0 0 0"/></joint>')
+    marker = (
+        f'<link name="marker"/><joint name="marker_joint" type="fixed"><parent link="tool0"/>'
+        f'<child link="marker"/><origin xyz="{offset[0]} {offset[1]} {offset[2]}" rpy="0 0 0"/></joint>'
+    )
     return re.sub(r"</robot>\s*$", marker + "\n</robot>\n", text)
 
 
@@ -48,7 +54,9 @@ def perturbed(model, seed=0, error_m=1e-3, error_rad=1e-3, offset_rad=1e-3, tool
 
 def dataset(truth, n, seed, measure="pose", noise_m=0.0, noise_rad=0.0):
     rng = np.random.default_rng(seed)
-    return simulate_measurements(truth, random_configurations(truth, n, rng), rng, measure, noise_m, noise_rad)
+    return simulate_measurements(
+        truth, random_configurations(truth, n, rng), rng, measure, noise_m, noise_rad
+    )
 
 
 def paper_model(case: dict, frames=None):

@@ -25,7 +25,12 @@ from modcal_pin.robot.loading import from_urdf_text
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = ROOT / "examples"
-EXAMPLE_FILES = ("paper_example1.yaml", "paper_scara.yaml", "paper_figure5.yaml", "scara_keyed.yaml")
+EXAMPLE_FILES = (
+    "paper_example1.yaml",
+    "paper_scara.yaml",
+    "paper_figure5.yaml",
+    "scara_keyed.yaml",
+)
 PAPER = json.loads((Path(__file__).parent / "data" / "aim" / "paper_aims.json").read_text())
 CHECK_URDF = Path(sys.executable).parent / "check_urdf"
 
@@ -42,8 +47,13 @@ def si(T_mm) -> np.ndarray:
 
 def table_values(case: dict) -> np.ndarray:
     """The paper's table joint angles for the movable joints (prismatic mm -> m)."""
-    return np.array([q * (1e-3 if t == "P" else 1.0) for q, t in zip(case["q_table"], case["joint_types"])
-                     if t != "V"])
+    return np.array(
+        [
+            q * (1e-3 if t == "P" else 1.0)
+            for q, t in zip(case["q_table"], case["joint_types"])
+            if t != "V"
+        ]
+    )
 
 
 # -- loading ---------------------------------------------------------------------------------------
@@ -67,14 +77,25 @@ def test_keyed_form_equals_the_matrix_form():
     assert load_assembly(matrix_form.to_mapping("keyed")) == matrix_form
     a, b = compile_assembly(matrix_form), compile_assembly(keyed)
     for da, db in zip(a.dyads, b.dyads):
-        assert da.type == db.type and np.array_equal(da.T0, db.T0) and np.array_equal(da.twist, db.twist)
+        assert (
+            da.type == db.type
+            and np.array_equal(da.T0, db.T0)
+            and np.array_equal(da.twist, db.twist)
+        )
     assert b.leaf_frames == ("tool_ee",) and b.movable_joints == ("j1", "j2", "j3", "j4")
 
 
 def test_augmented_paper_matrix_json_and_round_trips(tmp_path):
     plain = load_assembly(EXAMPLES / "paper_example1.yaml")
-    augmented = {"name": "paper_example1", "aim": [["(z,x)", 0, "Lr1 (base)"], ["(-x,y)", "(z,y)", "Lr1"],
-                                                  [0, "(-z,x)", "Lc2"], ["Jr1", "Jr2", 0]]}
+    augmented = {
+        "name": "paper_example1",
+        "aim": [
+            ["(z,x)", 0, "Lr1 (base)"],
+            ["(-x,y)", "(z,y)", "Lr1"],
+            [0, "(-z,x)", "Lc2"],
+            ["Jr1", "Jr2", 0],
+        ],
+    }
     assert load_assembly(augmented) == plain
     path = tmp_path / "paper_example1.json"
     path.write_text(json.dumps(matrix("paper_example1.yaml")))
@@ -90,7 +111,9 @@ def test_augmented_paper_matrix_json_and_round_trips(tmp_path):
 def test_port_parsing():
     assert parse_port("(z,-y)") == Port("+z", "-y") and str(Port("+z", "-y")) == "(z,-y)"
     assert parse_port(0) is None and parse_port("0") is None and parse_port(None) is None
-    assert np.array_equal(parse_port("(-x,z)").a, [-1, 0, 0]) and np.array_equal(parse_port("(-x,z)").b, [0, 0, 1])
+    assert np.array_equal(parse_port("(-x,z)").a, [-1, 0, 0]) and np.array_equal(
+        parse_port("(-x,z)").b, [0, 0, 1]
+    )
 
 
 def test_assembly_is_immutable_and_compiled_arrays_read_only():
@@ -104,20 +127,30 @@ def test_assembly_is_immutable_and_compiled_arrays_read_only():
 
 
 # -- the paper's robots ----------------------------------------------------------------------------
-@pytest.mark.parametrize("case, file", [("example1", "paper_example1.yaml"), ("example2", "paper_scara.yaml")])
+@pytest.mark.parametrize(
+    "case, file", [("example1", "paper_example1.yaml"), ("example2", "paper_scara.yaml")]
+)
 def test_dyads_equal_the_paper_chains(case, file):
     compiled = aim_to_urdf(EXAMPLES / file)
     chain = PAPER[case]
     assert [d.name for d in compiled.dyads] == chain["aim"]["cols_joints"]
     kinds = {"R": "revolute", "P": "prismatic", "V": "fixed"}
-    for dyad, T0, twist, kind in zip(compiled.dyads, chain["T0_nominal"], chain["twists"], chain["joint_types"]):
+    for dyad, T0, twist, kind in zip(
+        compiled.dyads, chain["T0_nominal"], chain["twists"], chain["joint_types"]
+    ):
         assert dyad.type == kinds[kind]
         np.testing.assert_allclose(dyad.T0, si(T0), rtol=0, atol=1e-15)
         np.testing.assert_array_equal(dyad.twist, twist)
 
 
-@pytest.mark.parametrize("case, file", [("example1", "paper_example1.yaml"), ("example2", "paper_scara.yaml"),
-                                        ("example2", "scara_keyed.yaml")])
+@pytest.mark.parametrize(
+    "case, file",
+    [
+        ("example1", "paper_example1.yaml"),
+        ("example2", "paper_scara.yaml"),
+        ("example2", "scara_keyed.yaml"),
+    ],
+)
 def test_pinocchio_fk_at_the_table_angles_equals_the_paper(case, file):
     compiled = aim_to_urdf(EXAMPLES / file)
     model = from_urdf_text(compiled.urdf, compiled.leaf_frames)
@@ -137,9 +170,16 @@ def test_figure5_is_a_tree_with_three_leaves_and_the_port_rule_dyads():
         rows = [a.modules.index(m) for m in branch]
         assert all(a.parents[child] == parent for parent, child in zip(rows, rows[1:]))
     for dyad, expected in zip(compiled.dyads, PAPER["figure5"]["dyads_by_port_rule"]):
-        assert (dyad.name, dyad.connector, dyad.parent, dyad.child) == \
-            (expected["joint"], expected["type"], expected["parent"], expected["child"])
-        assert (str(dyad.parent_port), str(dyad.child_port)) == (expected["parent_port"], expected["child_port"])
+        assert (dyad.name, dyad.connector, dyad.parent, dyad.child) == (
+            expected["joint"],
+            expected["type"],
+            expected["parent"],
+            expected["child"],
+        )
+        assert (str(dyad.parent_port), str(dyad.child_port)) == (
+            expected["parent_port"],
+            expected["child_port"],
+        )
         np.testing.assert_array_equal(dyad.T0[:3, :3], expected["R_parent_child"])
         np.testing.assert_array_equal(dyad.twist, expected["twist_in_child_frame"])
         direction = dyad.T0[:3, 3] / np.linalg.norm(dyad.T0[:3, 3])
@@ -152,8 +192,13 @@ def test_figure5_is_a_tree_with_three_leaves_and_the_port_rule_dyads():
 def _yourdfpy_poses(text: str, joints, values, frames) -> np.ndarray:
     import yourdfpy
 
-    robot = yourdfpy.URDF.load(io.BytesIO(text.encode("utf-8")), load_meshes=False, build_scene_graph=True,
-                               build_collision_scene_graph=False, load_collision_meshes=False)
+    robot = yourdfpy.URDF.load(
+        io.BytesIO(text.encode("utf-8")),
+        load_meshes=False,
+        build_scene_graph=True,
+        build_collision_scene_graph=False,
+        load_collision_meshes=False,
+    )
     out = np.empty((len(values), len(frames), 4, 4))
     for n, q in enumerate(values):
         robot.update_cfg(dict(zip(joints, q)))
@@ -173,13 +218,17 @@ def test_yourdfpy_agrees_with_pinocchio_and_check_urdf_accepts(file, tmp_path):
         assert np.abs(ours - theirs[:, k]).max() < 1e-12
     path = tmp_path / "robot.urdf"
     path.write_text(compiled.urdf)
-    result = subprocess.run([str(CHECK_URDF), str(path)], capture_output=True, text=True, timeout=60)
-    assert result.returncode == 0 and "Successfully Parsed XML" in result.stdout, result.stdout + result.stderr
+    result = subprocess.run(
+        [str(CHECK_URDF), str(path)], capture_output=True, text=True, timeout=60
+    )
+    assert result.returncode == 0 and "Successfully Parsed XML" in result.stdout, (
+        result.stdout + result.stderr
+    )
 
 
 def test_robot_names_are_free_text():
     data = matrix("paper_example1.yaml")
-    data["name"] = "arm--<one> & \"two\""
+    data["name"] = 'arm--<one> & "two"'
     compiled = compile_assembly(load_assembly(data))
     assert from_urdf_text(compiled.urdf, compiled.leaf_frames).name == data["name"]
 
@@ -190,24 +239,41 @@ def test_urdf_is_deterministic_and_named_after_the_aim():
     from lxml import etree
 
     root = etree.fromstring(a.urdf.encode())
-    assert [link.get("name") for link in root.iter("link")] == [f"v{i}" for i in range(7)] + ["v6_ee"]
+    assert [link.get("name") for link in root.iter("link")] == [f"v{i}" for i in range(7)] + [
+        "v6_ee"
+    ]
     joints = {j.get("name"): j.get("type") for j in root.iter("joint")}
-    assert joints == {"e1": "revolute", "e2": "fixed", "e3": "revolute", "e4": "fixed", "e5": "revolute",
-                      "e6": "prismatic", "v6_ee_joint": "fixed"}
+    assert joints == {
+        "e1": "revolute",
+        "e2": "fixed",
+        "e3": "revolute",
+        "e4": "fixed",
+        "e5": "revolute",
+        "e6": "prismatic",
+        "v6_ee_joint": "fixed",
+    }
     limit = root.find("joint[@name='e6']/limit")
     assert (float(limit.get("lower")), float(limit.get("upper"))) == (0.0, 0.2)
     limit = root.find("joint[@name='e1']/limit")
     assert (float(limit.get("lower")), float(limit.get("upper"))) == (-np.pi, np.pi)
     # links carry the module's mass plus the connectors riding on them
-    masses = {link.get("name"): float(link.find("inertial/mass").get("value"))
-              for link in root.iter("link") if link.find("inertial") is not None}
+    masses = {
+        link.get("name"): float(link.find("inertial/mass").get("value"))
+        for link in root.iter("link")
+        if link.find("inertial") is not None
+    }
     assert masses["v0"] == 6.0 and masses["v1"] == pytest.approx(4.0 + 0.3)
 
 
 def test_an_actuated_module_may_face_its_parent():
     """A revolute module whose rotating socket points back to the base: same rule, axis -a_c."""
-    a = load_assembly({"links": ["Lc1", "Lr1", "Lc1"], "joints": ["Jr1", "Jv1"],
-                       "aim": [["(x,z)", 0], ["(z,x)", "(x,y)"], [0, "(-x,y)"]]})
+    a = load_assembly(
+        {
+            "links": ["Lc1", "Lr1", "Lc1"],
+            "joints": ["Jr1", "Jv1"],
+            "aim": [["(x,z)", 0], ["(z,x)", "(x,y)"], [0, "(-x,y)"]],
+        }
+    )
     compiled = compile_assembly(a)
     d = compiled.dyads[0]
     np.testing.assert_array_equal(d.twist, [0, 0, 0, 0, 0, -1])
@@ -216,7 +282,9 @@ def test_an_actuated_module_may_face_its_parent():
     model = from_urdf_text(compiled.urdf, compiled.leaf_frames)
     # the child's -z (its axis) is world +x; v2 starts 0.35 above v1 (v1's +x is world +z)
     T = model.frame_placements([[0.4]])[0]
-    np.testing.assert_allclose(T[:3, 3], [0.35, -0.35 * np.sin(0.4), 0.35 * np.cos(0.4)], atol=1e-12)
+    np.testing.assert_allclose(
+        T[:3, 3], [0.35, -0.35 * np.sin(0.4), 0.35 * np.cos(0.4)], atol=1e-12
+    )
 
 
 # -- bad AIMs: one test per defect -----------------------------------------------------------------
@@ -252,15 +320,27 @@ def test_unknown_connector_type():
 def test_joint_column_without_two_entries(row, column, value, count):
     data = scara()
     data["aim"][row][column] = value
-    raises(data, InvalidValueError, "column 1 (e1, Jr1)", f"has {count} {'entry' if count == 1 else 'entries'} ",
-           "exactly two")
+    raises(
+        data,
+        InvalidValueError,
+        "column 1 (e1, Jr1)",
+        f"has {count} {'entry' if count == 1 else 'entries'} ",
+        "exactly two",
+    )
 
 
 def test_socket_used_twice():
     data = scara()
     data["aim"][1][1] = "(-x,z)"  # v1's -x socket already takes e1
-    raises(data, InvalidValueError, "row 1 (v1, Lc1)", "socket -x", "column 1 (e1, Jr1)", "column 2 (e2, Jv1)",
-           "one connector")
+    raises(
+        data,
+        InvalidValueError,
+        "row 1 (v1, Lc1)",
+        "socket -x",
+        "column 1 (e1, Jr1)",
+        "column 2 (e2, Jv1)",
+        "one connector",
+    )
 
 
 @pytest.mark.parametrize("value", ["(z;y)", "z,y", "(w,x)", "(z,y,x)", "(zz,y)", True, 1.5, ["z"]])
@@ -280,52 +360,101 @@ def test_non_perpendicular_port_vector(value):
 def test_connector_size_does_not_fit():
     data = scara()
     data["joints"][0] = "Jr2"  # an adapter between two large modules
-    raises(data, InvalidValueError, "column 1 (e1, Jr2)", "joins a large and a small module",
-           "row 0 (v0, Lr1) is large", "row 1 (v1, Lc1) is large", "allowed here: Jr1")
+    raises(
+        data,
+        InvalidValueError,
+        "column 1 (e1, Jr2)",
+        "joins a large and a small module",
+        "row 0 (v0, Lr1) is large",
+        "row 1 (v1, Lc1) is large",
+        "allowed here: Jr1",
+    )
 
 
 def test_actuated_connector_on_fixed_sockets():
     data = scara()
     data["joints"][1] = "Jr1"  # e2 joins Lc1 +z and Lr1 -y: both fixed
-    raises(data, InvalidValueError, "column 2 (e2, Jr1)", "revolute joint", "rotating socket (+z)",
-           "socket +z is fixed", "socket -y is fixed")
+    raises(
+        data,
+        InvalidValueError,
+        "column 2 (e2, Jr1)",
+        "revolute joint",
+        "rotating socket (+z)",
+        "socket +z is fixed",
+        "socket -y is fixed",
+    )
 
 
 def test_prismatic_connector_on_a_rotating_socket():
     data = scara()
     data["joints"][0] = "Jp1"  # e1 sits on the rotating socket of v0 (Lr1)
-    raises(data, InvalidValueError, "column 1 (e1, Jp1)", "prismatic joint", "socket +z is revolute (actuated)")
+    raises(
+        data,
+        InvalidValueError,
+        "column 1 (e1, Jp1)",
+        "prismatic joint",
+        "socket +z is revolute (actuated)",
+    )
 
 
 def test_virtual_connector_on_an_actuated_socket():
     data = scara()
     data["joints"][0] = "Jv1"
-    raises(data, InvalidValueError, "column 1 (e1, Jv1)", "virtual (fixed)", "socket +z is revolute (actuated)")
+    raises(
+        data,
+        InvalidValueError,
+        "column 1 (e1, Jv1)",
+        "virtual (fixed)",
+        "socket +z is revolute (actuated)",
+    )
 
 
 def test_disconnected_module():
     data = matrix("paper_example1.yaml")
     data["links"].append("Lc2")
     data["aim"].append([0, 0])
-    raises(data, InvalidValueError, "row 3 (v3, Lc2)", "not connected to the base v0", compile_=False)
+    raises(
+        data, InvalidValueError, "row 3 (v3, Lc2)", "not connected to the base v0", compile_=False
+    )
 
 
 def test_disconnected_pair_of_modules():
-    data = {"links": ["Lc1", "Lc1", "Lc1", "Lc1"], "joints": ["Jv1", "Jv1"],
-            "aim": [["(x,y)", 0], ["(-x,y)", 0], [0, "(x,y)"], [0, "(-x,y)"]]}
-    raises(data, InvalidValueError, "row 2 (v2, Lc1); row 3 (v3, Lc1)", "not connected", compile_=False)
+    data = {
+        "links": ["Lc1", "Lc1", "Lc1", "Lc1"],
+        "joints": ["Jv1", "Jv1"],
+        "aim": [["(x,y)", 0], ["(-x,y)", 0], [0, "(x,y)"], [0, "(-x,y)"]],
+    }
+    raises(
+        data, InvalidValueError, "row 2 (v2, Lc1); row 3 (v3, Lc1)", "not connected", compile_=False
+    )
 
 
 def test_loop():
-    data = {"links": ["Lc1", "Lc1", "Lc1"], "joints": ["Jv1", "Jv1", "Jv1"],
-            "aim": [["(x,y)", "(y,x)", 0], ["(-x,y)", 0, "(y,x)"], [0, "(-y,x)", "(-x,y)"]]}
-    raises(data, InvalidValueError, "column 3 (e3, Jv1) closes a loop v1 - v0 - v2 - v1", "tree", compile_=False)
+    data = {
+        "links": ["Lc1", "Lc1", "Lc1"],
+        "joints": ["Jv1", "Jv1", "Jv1"],
+        "aim": [["(x,y)", "(y,x)", 0], ["(-x,y)", 0, "(y,x)"], [0, "(-y,x)", "(-x,y)"]],
+    }
+    raises(
+        data,
+        InvalidValueError,
+        "column 3 (e3, Jv1) closes a loop v1 - v0 - v2 - v1",
+        "tree",
+        compile_=False,
+    )
 
 
 def test_ragged_matrix():
     data = scara()
     data["aim"][3] = data["aim"][3][:-1]
-    raises(data, InvalidValueError, "row 3 (v3, Lc1) has 5 entries", "needs 6", "ragged", compile_=False)
+    raises(
+        data,
+        InvalidValueError,
+        "row 3 (v3, Lc1) has 5 entries",
+        "needs 6",
+        "ragged",
+        compile_=False,
+    )
 
 
 def test_other_file_defects(tmp_path):
@@ -335,18 +464,48 @@ def test_other_file_defects(tmp_path):
     data = scara()
     data["link"] = data.pop("links")
     raises(data, InvalidValueError, "unknown keys ['link']", compile_=False)
-    raises({"modules": {"a": "Lc1"}, "connections": [{"type": "Jv1", "ports": {"a": "(x,y)", "b": "(-x,y)"}}]},
-           UnknownNameError, "connection 1 (e1)", "module 'b' is not in 'modules'", compile_=False)
-    raises({"modules": {"a": "Lc1", "b": "Lc1", "c": "Lc1"},
-            "connections": [{"type": "Jv1", "ports": {"a": "(x,y)", "b": "(-x,y)", "c": "(y,x)"}}]},
-           InvalidValueError, "connection 1 (e1) has 3 entries", "exactly two modules", compile_=False)
-    raises({"modules": {"a": "Lc1", "b": "Lc1", "b_ee": "Lc1"}, "connections": [
-        {"type": "Jv1", "ports": {"a": "(x,y)", "b": "(-x,y)"}},
-        {"type": "Jv1", "ports": {"a": "(y,x)", "b_ee": "(-y,x)"}}]},
-        InvalidValueError, "leaf module 'b'", "'b_ee'", compile_=False)
-    raises({"modules": {"a": "Lc1", "e1": "Lc1"}, "connections": [{"type": "Jv1", "ports": {"a": "(x,y)",
-                                                                                          "e1": "(-x,y)"}}]},
-           InvalidValueError, "'e1' is used by a module and a joint", compile_=False)
+    raises(
+        {
+            "modules": {"a": "Lc1"},
+            "connections": [{"type": "Jv1", "ports": {"a": "(x,y)", "b": "(-x,y)"}}],
+        },
+        UnknownNameError,
+        "connection 1 (e1)",
+        "module 'b' is not in 'modules'",
+        compile_=False,
+    )
+    raises(
+        {
+            "modules": {"a": "Lc1", "b": "Lc1", "c": "Lc1"},
+            "connections": [{"type": "Jv1", "ports": {"a": "(x,y)", "b": "(-x,y)", "c": "(y,x)"}}],
+        },
+        InvalidValueError,
+        "connection 1 (e1) has 3 entries",
+        "exactly two modules",
+        compile_=False,
+    )
+    raises(
+        {
+            "modules": {"a": "Lc1", "b": "Lc1", "b_ee": "Lc1"},
+            "connections": [
+                {"type": "Jv1", "ports": {"a": "(x,y)", "b": "(-x,y)"}},
+                {"type": "Jv1", "ports": {"a": "(y,x)", "b_ee": "(-y,x)"}},
+            ],
+        },
+        InvalidValueError,
+        "leaf module 'b'",
+        "'b_ee'",
+        compile_=False,
+    )
+    raises(
+        {
+            "modules": {"a": "Lc1", "e1": "Lc1"},
+            "connections": [{"type": "Jv1", "ports": {"a": "(x,y)", "e1": "(-x,y)"}}],
+        },
+        InvalidValueError,
+        "'e1' is used by a module and a joint",
+        compile_=False,
+    )
     path = tmp_path / "bad.yaml"
     path.write_text("aim: [[(z,x), 0]\n")
     raises(path, InvalidValueError, "bad.yaml", "not valid YAML", compile_=False)
@@ -358,7 +517,11 @@ def test_figure5_calibrated_from_all_leaves_at_once():
     compiled = aim_to_urdf(EXAMPLES / "paper_figure5.yaml")
     model = from_urdf_text(compiled.urdf, frames=compiled.leaf_frames)
     layout = error_layout(model, offsets=False, tool=True)
-    assert {b.name for b in layout.blocks if b.kind == "fixed"} == {"v1_ee_joint", "v6_ee_joint", "v7_ee_joint"}
+    assert {b.name for b in layout.blocks if b.kind == "fixed"} == {
+        "v1_ee_joint",
+        "v6_ee_joint",
+        "v7_ee_joint",
+    }
     rng = np.random.default_rng(11)
     truth = apply_errors(model, random_errors(layout, rng, error_m=1e-3, error_rad=1e-3))
     data = simulate_measurements(truth, random_configurations(truth, 40, rng), rng)
@@ -394,7 +557,9 @@ def test_a_key_given_twice_is_an_error_not_the_last_one(tmp_path):
 
     aim = tmp_path / "dup.yaml"
     aim.write_text("name: dup\nmodules: {a: Lc2, a: Lc1}\nconnections: []\n")
-    with pytest.raises(InvalidValueError, match=r"dup.yaml.* line 2, column 19: the key 'a' is given twice$"):
+    with pytest.raises(
+        InvalidValueError, match=r"dup.yaml.* line 2, column 19: the key 'a' is given twice$"
+    ):
         load_assembly(aim)
     columns = tmp_path / "map.yaml"
     columns.write_text("columns:\n  x: X\n  x: Y\n")

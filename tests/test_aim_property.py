@@ -15,7 +15,12 @@ from modcal_pin.robot.loading import from_urdf_text
 
 CATALOG = load_catalog()
 TYPES = sorted(CATALOG.modules)
-SUFFIX = {("large", "large"): "1", ("large", "small"): "2", ("small", "large"): "2", ("small", "small"): "3"}
+SUFFIX = {
+    ("large", "large"): "1",
+    ("large", "small"): "2",
+    ("small", "large"): "2",
+    ("small", "small"): "3",
+}
 
 
 def port(face: str, orientation: str) -> str:
@@ -30,15 +35,22 @@ def assemblies(draw, serial: bool):
     free = [list(FACES) for _ in range(n)]
     edges = []  # (parent, child, parent face, child face, connector)
     for child in range(1, n):
-        parent = child - 1 if serial else draw(st.sampled_from([i for i in range(child) if free[i]]))
+        parent = (
+            child - 1 if serial else draw(st.sampled_from([i for i in range(child) if free[i]]))
+        )
         # favour joints: drive from the parent's actuated socket, or from the child's (mounted backwards)
         drive = draw(st.sampled_from(["parent", "child", "any"]))
-        actuated = [[f for f in free[i] if CATALOG.modules[types[i]].socket(f).actuated] for i in (parent, child)]
+        actuated = [
+            [f for f in free[i] if CATALOG.modules[types[i]].socket(f).actuated]
+            for i in (parent, child)
+        ]
         fixed_c = [f for f in free[child] if not CATALOG.modules[types[child]].socket(f).actuated]
         if drive == "parent" and actuated[0]:
             face_p, face_c = actuated[0][0], draw(st.sampled_from(fixed_c))
         elif drive == "child" and actuated[1]:
-            fixed_p = [f for f in free[parent] if not CATALOG.modules[types[parent]].socket(f).actuated]
+            fixed_p = [
+                f for f in free[parent] if not CATALOG.modules[types[parent]].socket(f).actuated
+            ]
             face_p, face_c = draw(st.sampled_from(fixed_p)), actuated[1][0]
         else:
             face_p = draw(st.sampled_from(free[parent]))
@@ -50,8 +62,19 @@ def assemblies(draw, serial: bool):
         sizes = (CATALOG.modules[types[parent]].size, CATALOG.modules[types[child]].size)
         free[parent].remove(face_p)
         free[child].remove(face_c)
-        orient = [draw(st.sampled_from([f for f in FACES if f[1] != face[1]])) for face in (face_p, face_c)]
-        edges.append((parent, child, port(face_p, orient[0]), port(face_c, orient[1]), f"J{kind}{SUFFIX[sizes]}"))
+        orient = [
+            draw(st.sampled_from([f for f in FACES if f[1] != face[1]]))
+            for face in (face_p, face_c)
+        ]
+        edges.append(
+            (
+                parent,
+                child,
+                port(face_p, orient[0]),
+                port(face_c, orient[1]),
+                f"J{kind}{SUFFIX[sizes]}",
+            )
+        )
     rows = [0] + draw(st.permutations(range(1, n)))
     columns = draw(st.permutations(range(len(edges))))
     row_of = {module: r for r, module in enumerate(rows)}

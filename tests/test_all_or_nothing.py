@@ -25,45 +25,127 @@ def inputs(tmp_path_factory):
     folder = tmp_path_factory.mktemp("inputs")
     shutil.copy(example_robot_data_urdf("ur10")[0], folder / "robot.urdf")
     shutil.copy(ROOT / "examples" / "paper_scara.yaml", folder / "scara.yaml")
-    assert main(["simulate", str(folder / "robot.urdf"), "--tool", "tool0", "--poses", "40", "--seed", "2",
-                 "-o", str(folder / "data.csv"), "--validation-poses", "20",
-                 "--validation-out", str(folder / "valid.csv")]) == 0
+    assert (
+        main(
+            [
+                "simulate",
+                str(folder / "robot.urdf"),
+                "--tool",
+                "tool0",
+                "--poses",
+                "40",
+                "--seed",
+                "2",
+                "-o",
+                str(folder / "data.csv"),
+                "--validation-poses",
+                "20",
+                "--validation-out",
+                str(folder / "valid.csv"),
+            ]
+        )
+        == 0
+    )
     (folder / "map.yaml").write_text("columns: {x: x, y: y, z: z}\nlength_unit: m\n")
-    assert main(["calibrate", str(folder / "robot.urdf"), str(folder / "data.csv"), "--tool", "tool0",
-                 "--report", str(folder / "report.json")]) == 0
+    assert (
+        main(
+            [
+                "calibrate",
+                str(folder / "robot.urdf"),
+                str(folder / "data.csv"),
+                "--tool",
+                "tool0",
+                "--report",
+                str(folder / "report.json"),
+            ]
+        )
+        == 0
+    )
     return folder
 
 
 def snapshot(folder: Path) -> dict[str, str]:
     """Every entry of the folder (hidden ones included): a file's sha256, where a link points, or "folder"."""
+
     def state(p: Path) -> str:
         if p.is_symlink():
             return f"-> {os.readlink(p)}"
         return "folder" if p.is_dir() else hashlib.sha256(p.read_bytes()).hexdigest()
+
     return {p.name: state(p) for p in sorted(folder.iterdir())}
 
 
 def corrupt(path: Path, old: str | None, new: str) -> None:
     text = path.read_text()
     if old is None:
-        path.write_text(text[:len(text) // 2] + new)
+        path.write_text(text[: len(text) // 2] + new)
     else:
         assert old in text, old
         path.write_text(text.replace(old, new, 1))
 
 
-CALIBRATE_ALL = ["calibrate", "robot.urdf", "data.csv", "--tool", "tool0", "--validate", "valid.csv",
-                 "-o", "out.urdf", "--report", "out.json", "--overlay", "out.yaml"]
-CASES = {   # input corrupted: (file, text replaced (None: cut in half), new text, command)
+CALIBRATE_ALL = [
+    "calibrate",
+    "robot.urdf",
+    "data.csv",
+    "--tool",
+    "tool0",
+    "--validate",
+    "valid.csv",
+    "-o",
+    "out.urdf",
+    "--report",
+    "out.json",
+    "--overlay",
+    "out.yaml",
+]
+CASES = {  # input corrupted: (file, text replaced (None: cut in half), new text, command)
     "URDF": ("robot.urdf", None, "", CALIBRATE_ALL),
-    "AIM": ("scara.yaml", '"(z,-y)"', '"(z,z)"',
-            ["simulate", "scara.yaml", "--tool", "v6_ee", "--poses", "20", "-o", "out.csv", "--truth-out",
-             "out.urdf", "--validation-poses", "5", "--validation-out", "out_valid.csv"]),
+    "AIM": (
+        "scara.yaml",
+        '"(z,-y)"',
+        '"(z,z)"',
+        [
+            "simulate",
+            "scara.yaml",
+            "--tool",
+            "v6_ee",
+            "--poses",
+            "20",
+            "-o",
+            "out.csv",
+            "--truth-out",
+            "out.urdf",
+            "--validation-poses",
+            "5",
+            "--validation-out",
+            "out_valid.csv",
+        ],
+    ),
     "CSV": ("data.csv", "\n", "\nnot,a,row\n", CALIBRATE_ALL),
-    "column map": ("map.yaml", "length_unit: m", "length_unit: inch", CALIBRATE_ALL + ["--columns", "map.yaml"]),
-    "registration report": ("report.json", None, "",
-                            ["view", "robot.urdf", "--tool", "tool0", "--data", "data.csv", "--registration",
-                             "report.json", "--html", "out.html"]),
+    "column map": (
+        "map.yaml",
+        "length_unit: m",
+        "length_unit: inch",
+        CALIBRATE_ALL + ["--columns", "map.yaml"],
+    ),
+    "registration report": (
+        "report.json",
+        None,
+        "",
+        [
+            "view",
+            "robot.urdf",
+            "--tool",
+            "tool0",
+            "--data",
+            "data.csv",
+            "--registration",
+            "report.json",
+            "--html",
+            "out.html",
+        ],
+    ),
     "validation CSV": ("valid.csv", "\n", "\n1,2\n", CALIBRATE_ALL),
     "too few poses (fails in the fit)": ("data.csv", None, "", CALIBRATE_ALL),
 }
@@ -84,7 +166,7 @@ def test_a_failing_run_changes_nothing(case, inputs, tmp_path, monkeypatch, caps
     code = main(argv)
     err = capsys.readouterr().err
     assert code == 1 and err.count("\n") == 1, err
-    assert snapshot(tmp_path) == before   # same files, same bytes: no output, no temporary file
+    assert snapshot(tmp_path) == before  # same files, same bytes: no output, no temporary file
 
 
 def test_the_same_commands_succeed_on_the_good_inputs(inputs, tmp_path, monkeypatch, capsys):
@@ -94,7 +176,9 @@ def test_the_same_commands_succeed_on_the_good_inputs(inputs, tmp_path, monkeypa
     monkeypatch.chdir(tmp_path)
     for case in ("URDF", "AIM", "column map"):
         assert main(CASES[case][3]) == 0, (case, capsys.readouterr().err)
-    assert {"out.urdf", "out.json", "out.yaml", "out.csv", "out_valid.csv"} <= set(os.listdir(tmp_path))
+    assert {"out.urdf", "out.json", "out.yaml", "out.csv", "out_valid.csv"} <= set(
+        os.listdir(tmp_path)
+    )
     assert not [p for p in os.listdir(tmp_path) if p.endswith(".tmp")]
 
 
@@ -105,8 +189,14 @@ def spellings(folder: Path, name: str) -> dict[str, str]:
     (folder / "link.csv").symlink_to(folder / name)
     (folder / "dirlink").symlink_to(folder)
     os.link(folder / name, folder / "hard.csv")
-    return {"relative": name, "dotted": f"./sub/../{name}", "absolute": str(folder / name),
-            "symbolic link": "link.csv", "folder link": f"dirlink/{name}", "hard link": "hard.csv"}
+    return {
+        "relative": name,
+        "dotted": f"./sub/../{name}",
+        "absolute": str(folder / name),
+        "symbolic link": "link.csv",
+        "folder link": f"dirlink/{name}",
+        "hard link": "hard.csv",
+    }
 
 
 def test_an_input_is_refused_as_an_output_however_spelled(inputs, tmp_path, monkeypatch, capsys):
@@ -120,13 +210,27 @@ def test_an_input_is_refused_as_an_output_however_spelled(inputs, tmp_path, monk
             code = main(["calibrate", "robot.urdf", "data.csv", "--tool", "tool0", flag, spelled])
             err = capsys.readouterr().err
             assert code == 1 and "also an input" in err and err.count("\n") == 1, (how, flag, err)
-    code = main(["simulate", "robot.urdf", "--tool", "tool0", "--poses", "5", "-o", "out.csv",
-                 "--truth-out", "dirlink/robot.urdf"])
+    code = main(
+        [
+            "simulate",
+            "robot.urdf",
+            "--tool",
+            "tool0",
+            "--poses",
+            "5",
+            "-o",
+            "out.csv",
+            "--truth-out",
+            "dirlink/robot.urdf",
+        ]
+    )
     assert code == 1 and "also an input" in capsys.readouterr().err
     assert snapshot(tmp_path) == before
 
 
-def test_two_outputs_that_are_one_file_are_refused_however_spelled(inputs, tmp_path, monkeypatch, capsys):
+def test_two_outputs_that_are_one_file_are_refused_however_spelled(
+    inputs, tmp_path, monkeypatch, capsys
+):
     for p in inputs.iterdir():
         shutil.copy(p, tmp_path / p.name)
     monkeypatch.chdir(tmp_path)
@@ -136,7 +240,19 @@ def test_two_outputs_that_are_one_file_are_refused_however_spelled(inputs, tmp_p
     for how, spelled in ways.items():
         if how == "relative":
             continue
-        code = main(["calibrate", "robot.urdf", "data.csv", "--tool", "tool0", "-o", "old.json", "--report", spelled])
+        code = main(
+            [
+                "calibrate",
+                "robot.urdf",
+                "data.csv",
+                "--tool",
+                "tool0",
+                "-o",
+                "old.json",
+                "--report",
+                spelled,
+            ]
+        )
         err = capsys.readouterr().err
         assert code == 1 and "are the same file" in err and err.count("\n") == 1, (how, err)
     assert snapshot(tmp_path) == before
@@ -161,12 +277,25 @@ def test_simulate_that_fails_after_measuring_writes_nothing(tmp_path, monkeypatc
     (tmp_path / "r.urdf").write_text(
         '<robot name="r"><link name="base"/><link name="l1"/><link name="tool"/>'
         '<joint name="j1" type="continuous"><parent link="base"/><child link="l1"/><axis xyz="0 0 1"/></joint>'
-        '<joint name="t" type="fixed"><parent link="l1"/><child link="tool"/><origin xyz="0.3 0 0"/></joint></robot>')
+        '<joint name="t" type="fixed"><parent link="l1"/><child link="tool"/><origin xyz="0.3 0 0"/></joint></robot>'
+    )
     (tmp_path / "q.csv").write_text("j1\n0.5\n100.0\n")
     monkeypatch.chdir(tmp_path)
     before = snapshot(tmp_path)
-    code = main(["simulate", "r.urdf", "--tool", "tool", "--configurations", "q.csv", "-o", "data.csv",
-                 "--truth-out", "truth.urdf"])
+    code = main(
+        [
+            "simulate",
+            "r.urdf",
+            "--tool",
+            "tool",
+            "--configurations",
+            "q.csv",
+            "-o",
+            "data.csv",
+            "--truth-out",
+            "truth.urdf",
+        ]
+    )
     err = capsys.readouterr().err
     assert code == 1 and err.count("\n") == 1 and "j1" in err, err
     assert snapshot(tmp_path) == before

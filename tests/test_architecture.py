@@ -8,34 +8,110 @@ import modcal_pin
 PACKAGE = Path(modcal_pin.__file__).parent
 ARCHITECTURE = PACKAGE.parent / "docs" / "architecture.md"
 # each module may import only modules to its left
-ORDER = ["exceptions", "files", "yaml_files",
-         "robot.spatial", "robot.kinematics", "testing", "robot.packages", "robot.structure", "robot.model",
-         "robot.locking", "robot.urdf_checks", "robot.loading",
-         "assembly.urdf_writer", "assembly.catalog", "assembly.aim", "assembly.aim_files", "assembly.compiler",
-         "measurements.measurement_set", "measurements.measurement_files", "measurements.column_maps",
-         "measurements.joint_values", "measurements.probe", "measurements.consistency",
-         "measurements.configuration_files",
-         "engine.error_model", "engine.registration", "engine.residuals", "engine.reduction", "engine.objective",
-         "engine.priors", "engine.subspace", "engine.observability", "engine.diagnostics", "engine.misfit",
-         "engine.solver", "engine.variance_components", "engine.posterior", "engine.redundancy", "engine.identify",
-         "planning.simulate", "planning.prediction", "planning.design", "planning.candidates",
-         "planning.pose_selection", "planning.plans",
-         "kit.kit_file", "kit.chain", "kit.fit", "kit.compile", "kit.simulate",
-         "output.export", "output.overlay", "output.calibration", "output.origin_changes",
-         "output.cross_validation", "output.residual_rows", "output.report",
-         "ros.xacro_input", "ros.ur_kinematics", "ros.xacro_overlay", "ros.ik_structure", "ros.keep_structure",
-         "view.stand_ins", "view.geometry", "view.framing", "view.marks", "view.options", "view.data_marks",
-         "view.scene", "view.legend", "view.processes",
-         "view.chromium", "view.html",
-         "view.server", "view.png", "view.report_file", "view.plots", "view.report_sections", "view.report_page",
-         "cli.wording", "cli.arguments", "cli.fit_options", "cli.demo", "cli.parser", "cli.inputs", "cli.frames",
-         "cli.planning", "cli.kits", "cli.report", "cli.ros", "cli.calibrate", "cli.cross_validate", "cli.commands"]
+ORDER = [
+    "exceptions",
+    "files",
+    "yaml_files",
+    "robot.spatial",
+    "robot.kinematics",
+    "testing",
+    "robot.packages",
+    "robot.structure",
+    "robot.model",
+    "robot.locking",
+    "robot.urdf_checks",
+    "robot.loading",
+    "assembly.urdf_writer",
+    "assembly.catalog",
+    "assembly.aim",
+    "assembly.aim_files",
+    "assembly.compiler",
+    "measurements.measurement_set",
+    "measurements.measurement_files",
+    "measurements.column_maps",
+    "measurements.joint_values",
+    "measurements.probe",
+    "measurements.consistency",
+    "measurements.configuration_files",
+    "engine.error_model",
+    "engine.registration",
+    "engine.residuals",
+    "engine.reduction",
+    "engine.objective",
+    "engine.priors",
+    "engine.subspace",
+    "engine.observability",
+    "engine.diagnostics",
+    "engine.misfit",
+    "engine.solver",
+    "engine.variance_components",
+    "engine.posterior",
+    "engine.redundancy",
+    "engine.identify",
+    "planning.simulate",
+    "planning.prediction",
+    "planning.design",
+    "planning.candidates",
+    "planning.pose_selection",
+    "planning.plans",
+    "kit.kit_file",
+    "kit.chain",
+    "kit.fit",
+    "kit.compile",
+    "kit.simulate",
+    "output.export",
+    "output.overlay",
+    "output.calibration",
+    "output.origin_changes",
+    "output.cross_validation",
+    "output.residual_rows",
+    "output.report",
+    "ros.xacro_input",
+    "ros.ur_kinematics",
+    "ros.xacro_overlay",
+    "ros.ik_structure",
+    "ros.keep_structure",
+    "view.stand_ins",
+    "view.geometry",
+    "view.framing",
+    "view.marks",
+    "view.options",
+    "view.data_marks",
+    "view.scene",
+    "view.legend",
+    "view.processes",
+    "view.chromium",
+    "view.html",
+    "view.server",
+    "view.png",
+    "view.report_file",
+    "view.plots",
+    "view.report_sections",
+    "view.report_page",
+    "cli.wording",
+    "cli.arguments",
+    "cli.fit_options",
+    "cli.demo",
+    "cli.parser",
+    "cli.inputs",
+    "cli.frames",
+    "cli.planning",
+    "cli.kits",
+    "cli.report",
+    "cli.ros",
+    "cli.calibrate",
+    "cli.cross_validate",
+    "cli.commands",
+]
 
 
 def modules() -> dict[str, Path]:
     """Dotted name (relative to the package) -> file, package __init__ and __main__ files left out."""
-    return {".".join(p.relative_to(PACKAGE).with_suffix("").parts): p for p in PACKAGE.rglob("*.py")
-            if p.stem not in ("__init__", "__main__")}
+    return {
+        ".".join(p.relative_to(PACKAGE).with_suffix("").parts): p
+        for p in PACKAGE.rglob("*.py")
+        if p.stem not in ("__init__", "__main__")
+    }
 
 
 def imports_of(name: str, path: Path) -> set[str]:
@@ -46,7 +122,7 @@ def imports_of(name: str, path: Path) -> set[str]:
         if not isinstance(node, ast.ImportFrom):
             continue
         if node.level:
-            base = package[:len(package) - (node.level - 1)]
+            base = package[: len(package) - (node.level - 1)]
             target = ".".join(base + ([node.module] if node.module else []))
         elif (node.module or "").startswith("modcal_pin."):
             target = node.module.split(".", 1)[1]
@@ -54,7 +130,7 @@ def imports_of(name: str, path: Path) -> set[str]:
             continue
         if target in ORDER:
             found.add(target)
-        else:   # "from . import x" or "from .view import scene": the named modules
+        else:  # "from . import x" or "from .view import scene": the named modules
             found |= {f"{target}.{alias.name}".lstrip(".") for alias in node.names} & set(ORDER)
     return found
 
@@ -74,7 +150,11 @@ def test_only_the_cli_prints():
         if name.startswith("cli."):
             continue
         tree = ast.parse(path.read_text())
-        calls = [n for n in ast.walk(tree) if isinstance(n, ast.Call) and getattr(n.func, "id", None) == "print"]
+        calls = [
+            n
+            for n in ast.walk(tree)
+            if isinstance(n, ast.Call) and getattr(n.func, "id", None) == "print"
+        ]
         assert not calls, f"{name} prints"
 
 
@@ -85,4 +165,6 @@ def test_the_architecture_document_names_every_module_in_the_flow_order():
         mark = f"`{name}`"
         assert mark in text, f"docs/architecture.md does not mention {mark}"
         positions.append(text.index(mark))
-    assert positions == sorted(positions), "docs/architecture.md lists the modules out of the flow's order"
+    assert positions == sorted(positions), (
+        "docs/architecture.md lists the modules out of the flow's order"
+    )

@@ -26,7 +26,9 @@ CONNECTORS = tuple(f"J{k}{s}" for k in "rpv" for s in "123")
 
 def test_every_template_parses_and_matches_the_paper_dimensions():
     catalog = load_catalog()
-    assert sorted(catalog.modules) == sorted(MODULES) and sorted(catalog.connectors) == sorted(CONNECTORS)
+    assert sorted(catalog.modules) == sorted(MODULES) and sorted(catalog.connectors) == sorted(
+        CONNECTORS
+    )
     for name, module in catalog.modules.items():
         assert module.size == ("large" if name.endswith("1") else "small")
         assert module.faces == FACES
@@ -50,8 +52,9 @@ def test_every_template_parses_and_matches_the_paper_dimensions():
         assert connector.shapes and connector.inertial.mass > 0
 
 
-@pytest.mark.parametrize("file", ["paper_example1.yaml", "paper_scara.yaml", "paper_figure5.yaml",
-                                  "scara_keyed.yaml"])
+@pytest.mark.parametrize(
+    "file", ["paper_example1.yaml", "paper_scara.yaml", "paper_figure5.yaml", "scara_keyed.yaml"]
+)
 def test_every_socket_the_examples_use_exists(file):
     catalog = load_catalog()
     assembly = load_assembly(EXAMPLES / file)
@@ -65,15 +68,31 @@ def test_every_socket_the_examples_use_exists(file):
 def test_editable_checkout_finds_the_top_level_templates():
     folder = Path(str(default_catalog_dir()))
     assert (folder / "Lr1.yaml").is_file()
-    if Path(modcal_pin.__file__).resolve().parent == ROOT / "modcal_pin":  # running from the checkout
+    if (
+        Path(modcal_pin.__file__).resolve().parent == ROOT / "modcal_pin"
+    ):  # running from the checkout
         assert folder.resolve() == (ROOT / "urdf_templates").resolve()
     assert load_catalog() is load_catalog()  # the packaged catalog is loaded once
 
 
 def test_templates_ship_inside_the_wheel_and_are_found_there(tmp_path):
     """Builds the wheel (a few seconds; pip fetches hatchling for the isolated build)."""
-    build = subprocess.run([sys.executable, "-m", "pip", "wheel", str(ROOT), "--no-deps", "-q", "-w",
-                            str(tmp_path / "dist")], capture_output=True, text=True, timeout=300)
+    build = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "wheel",
+            str(ROOT),
+            "--no-deps",
+            "-q",
+            "-w",
+            str(tmp_path / "dist"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert build.returncode == 0, build.stdout + build.stderr
     (wheel,) = (tmp_path / "dist").glob("modcal_pin-*.whl")
     with zipfile.ZipFile(wheel) as archive:
@@ -82,27 +101,38 @@ def test_templates_ship_inside_the_wheel_and_are_found_there(tmp_path):
     shipped = {n.rsplit("/", 1)[1] for n in names if n.startswith("modcal_pin/urdf_templates/")}
     assert {f"{t}.yaml" for t in MODULES + CONNECTORS} | {"README.md"} <= shipped
     assert not any(n.startswith("urdf_templates/") for n in names)
-    assert "modcal_pin/py.typed" in names and "modcal_pin/view/scene.py" in names   # typed; subpackages shipped
+    assert (
+        "modcal_pin/py.typed" in names and "modcal_pin/view/scene.py" in names
+    )  # typed; subpackages shipped
     metadata = next(n for n in names if n.endswith(".dist-info/METADATA"))
-    version = next(line.split(":", 1)[1].strip() for line in (tmp_path / "site" / metadata).read_text().splitlines()
-                   if line.startswith("Version:"))
+    version = next(
+        line.split(":", 1)[1].strip()
+        for line in (tmp_path / "site" / metadata).read_text().splitlines()
+        if line.startswith("Version:")
+    )
     import modcal_pin
 
-    assert version == modcal_pin.__version__   # one source for the version
+    assert version == modcal_pin.__version__  # one source for the version
     # import the unpacked wheel (not the editable checkout) and compile an example with its catalog
     script = textwrap.dedent(f"""
         import modcal_pin, pathlib
         from modcal_pin.assembly.catalog import default_catalog_dir, load_catalog
         from modcal_pin.assembly.compiler import aim_to_urdf
-        site = pathlib.Path({str(tmp_path / 'site')!r}).resolve()
+        site = pathlib.Path({str(tmp_path / "site")!r}).resolve()
         assert pathlib.Path(modcal_pin.__file__).resolve().is_relative_to(site), modcal_pin.__file__
         folder = pathlib.Path(str(default_catalog_dir())).resolve()
         assert folder == site / "modcal_pin" / "urdf_templates", folder
         assert len(load_catalog().modules) == 6
-        print(aim_to_urdf({str(EXAMPLES / 'paper_scara.yaml')!r}).leaf_frames)
+        print(aim_to_urdf({str(EXAMPLES / "paper_scara.yaml")!r}).leaf_frames)
     """)
-    run = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120,
-                         cwd=tmp_path, env={"PYTHONPATH": str(tmp_path / "site"), "PATH": "/usr/bin:/bin"})
+    run = subprocess.run(
+        [sys.executable, "-c", script],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=tmp_path,
+        env={"PYTHONPATH": str(tmp_path / "site"), "PATH": "/usr/bin:/bin"},
+    )
     assert run.returncode == 0, run.stdout + run.stderr
     assert "v6_ee" in run.stdout
 
@@ -111,7 +141,8 @@ def test_templates_ship_inside_the_wheel_and_are_found_there(tmp_path):
 def user_catalog(tmp_path: Path) -> Path:
     folder = tmp_path / "catalog"
     shutil.copytree(Path(str(default_catalog_dir())), folder)
-    (folder / "Lt2.yaml").write_text(textwrap.dedent("""\
+    (folder / "Lt2.yaml").write_text(
+        textwrap.dedent("""\
         kind: module
         description: "a small tube: sockets only at its two ends"
         size: small
@@ -121,13 +152,19 @@ def user_catalog(tmp_path: Path) -> Path:
         inertial: {mass: 1.0, inertia: {ixx: 0.02, iyy: 0.02, izz: 0.002}}
         geometry:
           - {shape: cylinder, radius: 0.06, length: 0.5}
-        """))
+        """)
+    )
     return folder
 
 
 def test_a_user_catalog_adds_a_module_type(tmp_path):
     folder = user_catalog(tmp_path)
-    aim = {"name": "tube", "links": ["Lr2", "Lt2"], "joints": ["Jr3"], "aim": [["(z,x)"], ["(-z,x)"]]}
+    aim = {
+        "name": "tube",
+        "links": ["Lr2", "Lt2"],
+        "joints": ["Jr3"],
+        "aim": [["(z,x)"], ["(-z,x)"]],
+    }
     path = tmp_path / "tube.yaml"
     import yaml
 
@@ -141,28 +178,53 @@ def test_a_user_catalog_adds_a_module_type(tmp_path):
 
 def test_a_socket_the_module_does_not_have(tmp_path):
     catalog = load_catalog(user_catalog(tmp_path))
-    assembly = load_assembly({"links": ["Lr2", "Lt2"], "joints": ["Jr3"], "aim": [["(z,x)"], ["(x,y)"]]})
-    with pytest.raises(InvalidValueError, match=r"row 1 \(v1, Lt2\), column 1 \(e1, Jr3\): module type Lt2 has no "
-                                                r"socket \+x; its sockets: \+z, -z"):
+    assembly = load_assembly(
+        {"links": ["Lr2", "Lt2"], "joints": ["Jr3"], "aim": [["(z,x)"], ["(x,y)"]]}
+    )
+    with pytest.raises(
+        InvalidValueError,
+        match=r"row 1 \(v1, Lt2\), column 1 \(e1, Jr3\): module type Lt2 has no "
+        r"socket \+x; its sockets: \+z, -z",
+    ):
         compile_assembly(assembly, catalog)
 
 
 BAD_TEMPLATES = {
     "unknown kind": ("kind: part\n", "kind 'part'"),
-    "bad face": ('kind: module\nsize: large\nsockets: {"+w": {distance: 0.1}}\n', "socket face '+w'"),
+    "bad face": (
+        'kind: module\nsize: large\nsockets: {"+w": {distance: 0.1}}\n',
+        "socket face '+w'",
+    ),
     "bad size": ('kind: module\nsize: huge\nsockets: {"+z": {distance: 0.1}}\n', "size 'huge'"),
-    "two actuated": ('kind: module\nsize: large\nsockets: {"+z": {distance: 0.1, actuated: revolute}, '
-                     '"-z": {distance: 0.1, actuated: prismatic}}\njoint: {lower: -1, upper: 1}\n'
-                     'inertial: {mass: 1, inertia: {ixx: 1, iyy: 1, izz: 1}}\n', "at most one actuated"),
-    "no limits": ('kind: module\nsize: large\nsockets: {"+z": {distance: 0.1, actuated: revolute}}\n'
-                  'inertial: {mass: 1, inertia: {ixx: 1, iyy: 1, izz: 1}}\n', "needs 'joint"),
-    "bad inertia": ('kind: module\nsize: large\nsockets: {"+z": {distance: 0.1}}\n'
-                    'inertial: {mass: 1, inertia: {ixx: 1, iyy: 1, izz: 5}}\n', "not physical"),
-    "negative distance": ('kind: module\nsize: large\nsockets: {"+z": {distance: -0.1}}\n', "must be >= 0"),
+    "two actuated": (
+        'kind: module\nsize: large\nsockets: {"+z": {distance: 0.1, actuated: revolute}, '
+        '"-z": {distance: 0.1, actuated: prismatic}}\njoint: {lower: -1, upper: 1}\n'
+        "inertial: {mass: 1, inertia: {ixx: 1, iyy: 1, izz: 1}}\n",
+        "at most one actuated",
+    ),
+    "no limits": (
+        'kind: module\nsize: large\nsockets: {"+z": {distance: 0.1, actuated: revolute}}\n'
+        "inertial: {mass: 1, inertia: {ixx: 1, iyy: 1, izz: 1}}\n",
+        "needs 'joint",
+    ),
+    "bad inertia": (
+        'kind: module\nsize: large\nsockets: {"+z": {distance: 0.1}}\n'
+        "inertial: {mass: 1, inertia: {ixx: 1, iyy: 1, izz: 5}}\n",
+        "not physical",
+    ),
+    "negative distance": (
+        'kind: module\nsize: large\nsockets: {"+z": {distance: -0.1}}\n',
+        "must be >= 0",
+    ),
     "bad connector": ("kind: connector\njoint: revolute\njoins: [large]\n", "joins ['large']"),
-    "bad shape": ("kind: connector\njoint: fixed\njoins: [large, large]\ngeometry: [{shape: cone}]\n",
-                  "shape 'cone'"),
-    "typo": ("kind: connector\njoint: fixed\njoins: [large, large]\nlenght: 0.1\n", "unknown keys ['lenght']"),
+    "bad shape": (
+        "kind: connector\njoint: fixed\njoins: [large, large]\ngeometry: [{shape: cone}]\n",
+        "shape 'cone'",
+    ),
+    "typo": (
+        "kind: connector\njoint: fixed\njoins: [large, large]\nlenght: 0.1\n",
+        "unknown keys ['lenght']",
+    ),
 }
 
 

@@ -32,19 +32,30 @@ def test_demo_writes_everything_and_the_png_shows_robot_and_ghost(tmp_path, caps
     elapsed = time.perf_counter() - started
     out = capsys.readouterr().out
     assert elapsed < 30
-    for name in ("scara.urdf", "truth.urdf", "calibrated.urdf", "data.csv", "valid.csv", "report.json",
-                 "overlay.yaml", "view.html", "view.png"):
+    for name in (
+        "scara.urdf",
+        "truth.urdf",
+        "calibrated.urdf",
+        "data.csv",
+        "valid.csv",
+        "report.json",
+        "overlay.yaml",
+        "view.html",
+        "view.png",
+    ):
         assert (tmp_path / "demo" / name).stat().st_size > 0, name
     assert "20 of 30 parameters identifiable" in out
-    held_out = re.search(r"held-out poses:\s+([\d.]+) mm -> ([\d.]+) mm \(noise floor ([\d.]+) mm\)", out)
+    held_out = re.search(
+        r"held-out poses:\s+([\d.]+) mm -> ([\d.]+) mm \(noise floor ([\d.]+) mm\)", out
+    )
     before, after, floor = map(float, held_out.groups())
     assert after < 1.1 * floor and before > 100 * after
     report = json.loads((tmp_path / "demo" / "report.json").read_text())
     assert report["converged"] and report["calibration_hash"].startswith("calib_")
     image = pixels((tmp_path / "demo" / "view.png").read_bytes())
     background = np.all(image > 245, axis=2)
-    assert (~background).mean() > 0.15                 # the robot fills a good part of the picture
-    assert ghost_like(image).sum() > 2000              # and its orange ghost is visible
+    assert (~background).mean() > 0.15  # the robot fills a good part of the picture
+    assert ghost_like(image).sum() > 2000  # and its orange ghost is visible
     html = (tmp_path / "demo" / "view.html").read_text()
     assert not re.search(r"""(src|href)\\s*=\\s*["']https?://""", html)
 
@@ -52,10 +63,13 @@ def test_demo_writes_everything_and_the_png_shows_robot_and_ghost(tmp_path, caps
 def test_demo_without_png(tmp_path, capsys, monkeypatch):
     assert main(["demo", "--out", str(tmp_path / "a"), "--no-png", "--seed", "3"]) == 0
     assert not (tmp_path / "a" / "view.png").exists() and (tmp_path / "a" / "view.html").exists()
-    monkeypatch.setenv("PATH", str(tmp_path))                    # no Chromium to be found
+    monkeypatch.setenv("PATH", str(tmp_path))  # no Chromium to be found
     monkeypatch.setattr("modcal_pin.view.chromium.CHROMIUM_FALLBACK", str(tmp_path / "none"))
-    assert main(["demo", "--out", str(tmp_path / "b")]) == 0       # the default skips the PNG, says why
-    assert "Chromium is not installed" in capsys.readouterr().err and not (tmp_path / "b" / "view.png").exists()
+    assert main(["demo", "--out", str(tmp_path / "b")]) == 0  # the default skips the PNG, says why
+    assert (
+        "Chromium is not installed" in capsys.readouterr().err
+        and not (tmp_path / "b" / "view.png").exists()
+    )
     assert main(["demo", "--out", str(tmp_path / "c"), "--png"]) == 1
     assert "apt-get install chromium" in capsys.readouterr().err
 
@@ -68,9 +82,18 @@ def demo_files(tmp_path_factory):
 
 
 def test_view_writes_html_and_png(demo_files, tmp_path, capsys):
-    argv = ["view", str(demo_files / "scara.urdf"), "--tool", "v6_ee",
-            "--calibrated", str(demo_files / "calibrated.urdf"), "--data", str(demo_files / "data.csv"),
-            "--html", str(tmp_path / "v.html")]
+    argv = [
+        "view",
+        str(demo_files / "scara.urdf"),
+        "--tool",
+        "v6_ee",
+        "--calibrated",
+        str(demo_files / "calibrated.urdf"),
+        "--data",
+        str(demo_files / "data.csv"),
+        "--html",
+        str(tmp_path / "v.html"),
+    ]
     if HAS_CHROMIUM:
         argv += ["--png", str(tmp_path / "v.png"), "--width", "640", "--height", "480"]
     assert main(argv) == 0
@@ -88,9 +111,15 @@ def test_live_view_starts_and_stops(demo_files, capsys):
 
 
 def test_view_bad_input(demo_files, capsys):
-    assert main(["view", str(demo_files / "scara.urdf"), "--configuration", "1,a", "--html", "x.html"]) == 1
+    assert (
+        main(["view", str(demo_files / "scara.urdf"), "--configuration", "1,a", "--html", "x.html"])
+        == 1
+    )
     assert "comma-separated numbers" in capsys.readouterr().err
-    assert main(["view", str(demo_files / "scara.urdf"), "--configuration", "1,2", "--html", "x.html"]) == 1
+    assert (
+        main(["view", str(demo_files / "scara.urdf"), "--configuration", "1,2", "--html", "x.html"])
+        == 1
+    )
     assert "4 chain joints" in capsys.readouterr().err
 
 
@@ -118,7 +147,9 @@ def test_readme_demo_command_works_on_a_fresh_copy(tmp_path):
             (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(source, tmp_path / name)
     command = readme_commands()[0]
-    done = subprocess.run(["bash", "-c", command], cwd=tmp_path, capture_output=True, text=True, timeout=900)
+    done = subprocess.run(
+        ["bash", "-c", command], cwd=tmp_path, capture_output=True, text=True, timeout=900
+    )
     assert done.returncode == 0, done.stderr[-2000:]
     assert "parameters identifiable" in done.stdout
     assert (tmp_path / "demo" / "calibrated.urdf").exists()

@@ -22,18 +22,30 @@ def test_layout_blocks_and_names():
     six = error_layout(ur10)
     assert [b.kind for b in six.blocks] == ["joint"] * 6 + ["fixed"]
     assert six.blocks[-1].name == "wrist_3_link-tool0_fixed_joint"
-    assert six.size == 42 and six.names[:7] == ("shoulder_pan_joint.dx", "shoulder_pan_joint.dy",
-                                                 "shoulder_pan_joint.dz", "shoulder_pan_joint.rx",
-                                                 "shoulder_pan_joint.ry", "shoulder_pan_joint.rz",
-                                                 "shoulder_lift_joint.dx")
+    assert six.size == 42 and six.names[:7] == (
+        "shoulder_pan_joint.dx",
+        "shoulder_pan_joint.dy",
+        "shoulder_pan_joint.dz",
+        "shoulder_pan_joint.rx",
+        "shoulder_pan_joint.ry",
+        "shoulder_pan_joint.rz",
+        "shoulder_lift_joint.dx",
+    )
     seven = error_layout(ur10, offsets=True)
     assert seven.size == 6 * 7 + 6 and seven.names[6] == "shoulder_pan_joint.dq"
     assert seven.blocks[-1].kind == "fixed" and not seven.is_registration.any()
     full = registration_blocks(seven, ["tool0"], translation_only=True)
     assert [b.kind for b in full.blocks[-2:]] == ["base", "marker"]
-    assert (full.size == seven.size + 6 + 3
-            and full.names[-3:] == ("marker:tool0.dx", "marker:tool0.dy", "marker:tool0.dz"))
-    assert full.is_registration.sum() == 9 and full.is_length[-3:].all() and full.names[:seven.size] == seven.names
+    assert full.size == seven.size + 6 + 3 and full.names[-3:] == (
+        "marker:tool0.dx",
+        "marker:tool0.dy",
+        "marker:tool0.dz",
+    )
+    assert (
+        full.is_registration.sum() == 9
+        and full.is_length[-3:].all()
+        and full.names[: seven.size] == seven.names
+    )
     with pytest.raises(InvalidValueError, match="already has registration"):
         registration_blocks(full)
     assert error_layout(ur10, tool=False).size == 36
@@ -46,7 +58,7 @@ def test_tool_block_needs_a_fixed_joint():
     with pytest.raises(ModcalError, match="wrist_3_link.*no fixed joint.*without a tool block"):
         error_layout(model, tool=True)
     assert error_layout(model, tool=False).size == 36
-    auto = error_layout(model)   # "auto": a tool block where there is a mount
+    auto = error_layout(model)  # "auto": a tool block where there is a mount
     assert [b.name for b in auto.blocks if b.kind == "fixed"] == ["wrist_3_link-tool0_fixed_joint"]
     assert tool_carrier(model, "wrist_3_link") is None
     assert tool_carrier(model, "tool0") == "wrist_3_link-tool0_fixed_joint"
@@ -72,13 +84,18 @@ def test_zero_errors_give_the_same_model_bit_for_bit():
     layout = error_layout(model, offsets=True)
     same = apply_errors(model, ErrorParameters.zeros(layout))
     a, b = model.pinocchio_model(), same.pinocchio_model()
-    assert all(np.array_equal(a.jointPlacements[j].homogeneous, b.jointPlacements[j].homogeneous)
-               for j in range(a.njoints))
-    assert all(np.array_equal(fa.placement.homogeneous, fb.placement.homogeneous) for fa, fb in zip(a.frames, b.frames))
+    assert all(
+        np.array_equal(a.jointPlacements[j].homogeneous, b.jointPlacements[j].homogeneous)
+        for j in range(a.njoints)
+    )
+    assert all(
+        np.array_equal(fa.placement.homogeneous, fb.placement.homogeneous)
+        for fa, fb in zip(a.frames, b.frames)
+    )
 
 
 def test_joint_block_right_multiplies_the_joint_placement():
-    model = arm("tiago_no_hand")   # fixed joints precede some movable joints
+    model = arm("tiago_no_hand")  # fixed joints precede some movable joints
     layout = error_layout(model, offsets=True)
     x = ErrorParameters(layout, rng.normal(0, 1e-2, layout.size))
     perturbed = apply_errors(model, x)
@@ -87,7 +104,9 @@ def test_joint_block_right_multiplies_the_joint_placement():
         xi = x.block(k)
         expected = before.jointPlacements[j].homogeneous @ exp6(xi[:6]) @ exp6(S * xi[6])
         assert np.allclose(after.jointPlacements[j].homogeneous, expected, atol=1e-15)
-    assert model.pinocchio_model().jointPlacements[1] == before.jointPlacements[1]   # nominal untouched
+    assert (
+        model.pinocchio_model().jointPlacements[1] == before.jointPlacements[1]
+    )  # nominal untouched
 
 
 def test_fixed_block_moves_everything_behind_the_fixed_joint():
@@ -102,9 +121,15 @@ def test_fixed_block_moves_everything_behind_the_fixed_joint():
     conj = hand_joint @ exp6(xi) @ np.linalg.inv(hand_joint)
     for name in ("panda_hand", "panda_hand_tcp_joint", "panda_hand_tcp"):
         f = a.getFrameId(name)
-        assert np.allclose(b.frames[f].placement.homogeneous, conj @ a.frames[f].placement.homogeneous, atol=1e-15)
+        assert np.allclose(
+            b.frames[f].placement.homogeneous, conj @ a.frames[f].placement.homogeneous, atol=1e-15
+        )
     finger = a.getJointId("panda_finger_joint1")
-    assert np.allclose(b.jointPlacements[finger].homogeneous, conj @ a.jointPlacements[finger].homogeneous, atol=1e-15)
+    assert np.allclose(
+        b.jointPlacements[finger].homogeneous,
+        conj @ a.jointPlacements[finger].homogeneous,
+        atol=1e-15,
+    )
     f8 = a.getFrameId("panda_link8")
     assert np.array_equal(b.frames[f8].placement.homogeneous, a.frames[f8].placement.homogeneous)
 
@@ -131,16 +156,23 @@ def test_first_order_mode_is_the_papers_product():
     for n in range(3):
         T = np.eye(4)
         for k, j in enumerate(model.joint_ids):
-            T = T @ pm.jointPlacements[j].homogeneous @ first_order(x.block(k)) @ exp6(model.joint_twists[k] * q[n, k])
+            T = (
+                T
+                @ pm.jointPlacements[j].homogeneous
+                @ first_order(x.block(k))
+                @ exp6(model.joint_twists[k] * q[n, k])
+            )
         T = T @ pm.frames[model.frame_ids[0]].placement.homogeneous
-        assert np.allclose(fo.frame_placements(q[n:n + 1])[0], T, atol=1e-14)
+        assert np.allclose(fo.frame_placements(q[n : n + 1])[0], T, atol=1e-14)
     rigid = apply_errors(model, x)
     assert_se3_close(fo.frame_placements(q), rigid.frame_placements(q), atol_m=1e-4, atol_rad=1e-4)
 
 
 def test_parameters_round_trip_through_transforms():
     model = arm("kinova")
-    layout = registration_blocks(error_layout(model, offsets=True), model.frames, translation_only=True)
+    layout = registration_blocks(
+        error_layout(model, offsets=True), model.frames, translation_only=True
+    )
     x = ErrorParameters(layout, rng.normal(0, 1e-2, layout.size))
     geometry = ErrorGeometry(model, layout)
     back = geometry.parameters(geometry.transforms(x), geometry.offsets(x))

@@ -21,8 +21,14 @@ from modcal_pin.testing import assert_se3_close
 TIAGO_URDF = Path(__file__).parent.parent / "examples" / "data" / "tiago" / "tiago_48_schunk.urdf"
 # arm_4_joint's correction (dx, dy, dz, rx, ry, rz) [m, rad] in a fit of the real TIAGo recording
 # (examples/data/tiago, 2021-11-30, marker 1, noise 1 mm): a 3.5 mrad rotation at gimbal lock
-TIAGO_ARM_4 = {"dx": -0.00130683, "dy": 0.00271914, "dz": 0.00379417, "rx": -0.00318546, "ry": -0.00128444,
-               "rz": -0.00057646}
+TIAGO_ARM_4 = {
+    "dx": -0.00130683,
+    "dy": 0.00271914,
+    "dz": 0.00379417,
+    "rx": -0.00318546,
+    "ry": -0.00128444,
+    "rz": -0.00057646,
+}
 
 
 def all_exact_triples(R):
@@ -33,7 +39,9 @@ def all_exact_triples(R):
     for base in (np.array([r, p, y]), np.array([r + np.pi, np.pi - p, y + np.pi])):
         for turns in itertools.product(range(-2, 3), repeat=3):
             candidate = base + 2 * np.pi * np.array(turns)
-            if np.max(np.abs(rpy_to_matrix(candidate) - R)) < 1e-9:   # matrix_to_rpy loses digits near gimbal lock
+            if (
+                np.max(np.abs(rpy_to_matrix(candidate) - R)) < 1e-9
+            ):  # matrix_to_rpy loses digits near gimbal lock
                 out.append(candidate)
     return out
 
@@ -58,17 +66,23 @@ def check_nearest(text, model, calibrated, layout, joint, nominal_rpy):
 def test_tiago_arm_4_joint_at_gimbal_lock_is_written_as_the_nearest_exact_triple():
     model = load_model(str(TIAGO_URDF), ["wrist_ft_tool_link"])
     layout = error_layout(model, tool=False)
-    calibrated = apply_errors(model, ErrorParameters.from_dict(
-        layout, {f"arm_4_joint.{key}": value for key, value in TIAGO_ARM_4.items()}))
+    calibrated = apply_errors(
+        model,
+        ErrorParameters.from_dict(
+            layout, {f"arm_4_joint.{key}": value for key, value in TIAGO_ARM_4.items()}
+        ),
+    )
     text = export_urdf(model, calibrated, layout)
-    nominal = np.array([-1.57079632679, -1.57079632679, 0.0])                 # as in the file
+    nominal = np.array([-1.57079632679, -1.57079632679, 0.0])  # as in the file
     rpy = check_nearest(text, model, calibrated, layout, "arm_4_joint", nominal)
     R = calibrated_origins(model, calibrated, layout)["arm_4_joint"][:3, :3]
-    jump = np.linalg.norm(np.array(pin.rpy.matrixToRpy(R)) - nominal)        # what matrixToRpy writes
+    jump = np.linalg.norm(np.array(pin.rpy.matrixToRpy(R)) - nominal)  # what matrixToRpy writes
     assert jump > 4 and np.linalg.norm(rpy - nominal) < 0.5 * jump
     info = origin_rpy(model, calibrated, layout)["arm_4_joint"]
     assert np.array_equal(info.rpy, rpy) and np.allclose(info.nominal, nominal, atol=1e-12)
-    assert info.changed and info.far and info.distance_rad > RPY_FAR_RAD      # gimbal lock cannot express it
+    assert (
+        info.changed and info.far and info.distance_rad > RPY_FAR_RAD
+    )  # gimbal lock cannot express it
     assert np.max(np.abs(quaternion_to_matrix(info.quaternion) - R)) < 1e-12
     assert not origin_rpy(model, calibrated, layout)["arm_3_joint"].changed
     reloaded = from_urdf_text(text, model.frames)
@@ -82,7 +96,9 @@ def test_ur10_gimbal_lock_joints_read_small_where_rpy_can_say_it(joint):
     layout = error_layout(model, offsets=True)
     nominal = np.array([0.0, 1.57079632679, 0.0])
     for component in ("rx", "ry", "rz", "dq"):
-        calibrated = apply_errors(model, ErrorParameters.from_dict(layout, {f"{joint}.{component}": 1e-3}))
+        calibrated = apply_errors(
+            model, ErrorParameters.from_dict(layout, {f"{joint}.{component}": 1e-3})
+        )
         text = export_urdf(model, calibrated, layout)
         rpy = check_nearest(text, model, calibrated, layout, joint, nominal)
         info = origin_rpy(model, calibrated, layout)[joint]
@@ -91,13 +107,15 @@ def test_ur10_gimbal_lock_joints_read_small_where_rpy_can_say_it(joint):
         if component != "rz":
             assert np.max(np.abs(rpy - nominal)) < 1.01e-3, (component, rpy)
         overlay = yaml.safe_load(overlay_yaml(model, calibrated, layout))["kinematics"][joint]
-        assert np.array_equal([overlay["roll"], overlay["pitch"], overlay["yaw"]], rpy)   # the same choice
+        assert np.array_equal(
+            [overlay["roll"], overlay["pitch"], overlay["yaw"]], rpy
+        )  # the same choice
 
 
 def one_joint_urdf(rpy) -> str:
     return f"""<robot name="one"><link name="base"/><link name="l1"/><link name="tool"/>
   <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/>
-    <origin xyz="0.1 0 0.2" rpy="{' '.join(repr(float(v)) for v in rpy)}"/><axis xyz="0 0 1"/>
+    <origin xyz="0.1 0 0.2" rpy="{" ".join(repr(float(v)) for v in rpy)}"/><axis xyz="0 0 1"/>
     <limit effort="1" lower="-3" upper="3" velocity="1"/></joint>
   <joint name="tool_joint" type="fixed"><parent link="l1"/><child link="tool"/><origin xyz="0.3 0 0"/></joint>
 </robot>"""
@@ -110,8 +128,10 @@ def test_a_small_change_across_yaw_pi_stays_near_the_nominal_yaw(yaw, change):
     calibrated = apply_errors(model, ErrorParameters.from_dict(layout, {"j1.rz": change}))
     text = export_urdf(model, calibrated, layout)
     rpy = check_nearest(text, model, calibrated, layout, "j1", np.array([0.0, 0.0, yaw]))
-    assert np.allclose(rpy, [0.0, 0.0, yaw + change], rtol=0.0, atol=1e-12)     # Rz(yaw) Rz(change)
-    assert abs(pin.rpy.matrixToRpy(rpy_to_matrix(rpy))[2] - (yaw + change)) > 6   # Pinocchio's reading jumps
+    assert np.allclose(rpy, [0.0, 0.0, yaw + change], rtol=0.0, atol=1e-12)  # Rz(yaw) Rz(change)
+    assert (
+        abs(pin.rpy.matrixToRpy(rpy_to_matrix(rpy))[2] - (yaw + change)) > 6
+    )  # Pinocchio's reading jumps
 
 
 def test_written_rpy_is_exact_and_never_farther_than_another_exact_triple():
@@ -119,15 +139,24 @@ def test_written_rpy_is_exact_and_never_farther_than_another_exact_triple():
     for case in range(150):
         nominal = rng.uniform(-3.2, 3.2, 3)
         if case % 3 == 0:
-            nominal[1] = rng.choice([np.pi / 2, -np.pi / 2, 1.5708, -1.5708])     # at or near gimbal lock
+            nominal[1] = rng.choice(
+                [np.pi / 2, -np.pi / 2, 1.5708, -1.5708]
+            )  # at or near gimbal lock
         elif case % 3 == 1:
-            nominal[2] = rng.choice([np.pi, -np.pi, 3.14159, -3.14159])            # yaw at pi
+            nominal[2] = rng.choice([np.pi, -np.pi, 3.14159, -3.14159])  # yaw at pi
         model = from_urdf_text(one_joint_urdf(nominal), ["tool"])
         layout = error_layout(model, tool=False)
         scale = rng.choice([1e-4, 1e-2, 1.0])
-        change = {f"j1.{key}": value for key, value in zip(("dx", "rx", "ry", "rz"), rng.normal(0, scale, 4))}
+        change = {
+            f"j1.{key}": value
+            for key, value in zip(("dx", "rx", "ry", "rz"), rng.normal(0, scale, 4))
+        }
         calibrated = apply_errors(model, ErrorParameters.from_dict(layout, change))
         text = export_urdf(model, calibrated, layout)
         rpy = check_nearest(text, model, calibrated, layout, "j1", nominal)
-        assert np.isclose(origin_rpy(model, calibrated, layout)["j1"].distance_rad, np.linalg.norm(rpy - nominal),
-                          rtol=0.0, atol=1e-9)
+        assert np.isclose(
+            origin_rpy(model, calibrated, layout)["j1"].distance_rad,
+            np.linalg.norm(rpy - nominal),
+            rtol=0.0,
+            atol=1e-9,
+        )

@@ -17,7 +17,7 @@ def test_atomic_write_replaces_and_keeps_ordinary_permissions(tmp_path):
         assert target.read_bytes() == b"two" and (target.stat().st_mode & 0o777) == 0o640
     finally:
         os.umask(old)
-    assert [p.name for p in tmp_path.iterdir()] == ["out.txt"]   # no temporary left behind
+    assert [p.name for p in tmp_path.iterdir()] == ["out.txt"]  # no temporary left behind
 
 
 def test_failures_leave_nothing_behind(tmp_path):

@@ -41,11 +41,23 @@ def groups(lines: list[str]) -> dict[str, dict[str, list[str]]]:
 def test_a_serial_arm_is_one_chain_with_frames_under_their_joints(capsys):
     lines = listing(capsys, "ur10")
     assert lines[0].startswith("ur10: 15 frames, 6 joints (6 movable) in 1 chain.")
-    (chain, joints), = groups(lines).items()
+    ((chain, joints),) = groups(lines).items()
     assert chain == "chain 1 (from the root):"
-    assert list(joints) == ["root (moves with no joint)"] + [f"{j} (revolute)" for j in (
-        "shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint", "wrist_2_joint", "wrist_3_joint")]
-    assert "tool0" in joints["wrist_3_joint (revolute)"] and "base_link" in joints["root (moves with no joint)"]
+    assert list(joints) == ["root (moves with no joint)"] + [
+        f"{j} (revolute)"
+        for j in (
+            "shoulder_pan_joint",
+            "shoulder_lift_joint",
+            "elbow_joint",
+            "wrist_1_joint",
+            "wrist_2_joint",
+            "wrist_3_joint",
+        )
+    ]
+    assert (
+        "tool0" in joints["wrist_3_joint (revolute)"]
+        and "base_link" in joints["root (moves with no joint)"]
+    )
 
 
 def test_a_tree_is_cut_at_its_branches(capsys):
@@ -94,13 +106,19 @@ def test_the_unknown_frame_error_points_to_the_listing(capsys):
 def test_names_are_never_broken_at_hyphens(tmp_path, capsys):
     """A copied name must be the name: long hyphenated frame names stay whole on one line each."""
     names = [f"left-gripper-finger-{k}-tip-sensor-link" for k in range(8)]
-    links = "".join(f'<link name="{n}"/><joint name="{n}-joint" type="fixed"><parent link="l1"/>'
-                    f'<child link="{n}"/></joint>' for n in names)
+    links = "".join(
+        f'<link name="{n}"/><joint name="{n}-joint" type="fixed"><parent link="l1"/>'
+        f'<child link="{n}"/></joint>'
+        for n in names
+    )
     (tmp_path / "r.urdf").write_text(
         '<robot name="r"><link name="base"/><link name="l1"/><joint name="j1" type="revolute"><parent link="base"/>'
         '<child link="l1"/><axis xyz="0 0 1"/><limit effort="1" lower="-3" upper="3" velocity="1"/></joint>'
-        f"{links}</robot>")
+        f"{links}</robot>"
+    )
     lines = listing(capsys, tmp_path / "r.urdf")
-    assert len(lines) > 4   # the long list of j1's frames is wrapped
+    assert len(lines) > 4  # the long list of j1's frames is wrapped
     listed = [n for joints in groups(lines).values() for frames in joints.values() for n in frames]
-    assert set(names) <= set(listed) and all(n in ("base", "l1") or n.endswith(("-link", "-joint")) for n in listed)
+    assert set(names) <= set(listed) and all(
+        n in ("base", "l1") or n.endswith(("-link", "-joint")) for n in listed
+    )

@@ -29,16 +29,47 @@ CATALOG = FOLDER / "catalog"
 shutil.copytree(default_catalog_dir(), CATALOG)
 EXAMPLES: Counter = Counter()
 
-AIMS = [(ROOT / "examples" / name).read_bytes() for name in ("paper_scara.yaml", "scara_keyed.yaml",
-                                                             "paper_figure5.yaml")]
-TEMPLATES = [(default_catalog_dir() / name).read_bytes() for name in ("Lr1.yaml", "Lp2.yaml", "Jr1.yaml")]
+AIMS = [
+    (ROOT / "examples" / name).read_bytes()
+    for name in ("paper_scara.yaml", "scara_keyed.yaml", "paper_figure5.yaml")
+]
+TEMPLATES = [
+    (default_catalog_dir() / name).read_bytes() for name in ("Lr1.yaml", "Lp2.yaml", "Jr1.yaml")
+]
 URDFS = [example_robot_data_urdf("ur10")[0].read_bytes()]
 _ur10 = load_model("ur10", ["tool0"])
 _rng = np.random.default_rng(0)
-CSVS = [csv_text(simulate_measurements(_ur10, random_configurations(_ur10, 4, _rng), _rng, m)).encode()
-        for m in ("pose", "position")]
-JUNK = [b"", b"0", b"-1", b"nan", b"inf", b"1e309", b"abc", b"\xff\xfe", b",", b":", b"- ", b"{", b"[", b"<", b">",
-        b"\"", b"'", b"\n", b"&", b"*a", b"!!python/object:os.system", b"<robot/>", b"0 0 0", b"(z,z)", b"x,x"]
+CSVS = [
+    csv_text(simulate_measurements(_ur10, random_configurations(_ur10, 4, _rng), _rng, m)).encode()
+    for m in ("pose", "position")
+]
+JUNK = [
+    b"",
+    b"0",
+    b"-1",
+    b"nan",
+    b"inf",
+    b"1e309",
+    b"abc",
+    b"\xff\xfe",
+    b",",
+    b":",
+    b"- ",
+    b"{",
+    b"[",
+    b"<",
+    b">",
+    b'"',
+    b"'",
+    b"\n",
+    b"&",
+    b"*a",
+    b"!!python/object:os.system",
+    b"<robot/>",
+    b"0 0 0",
+    b"(z,z)",
+    b"x,x",
+]
 
 
 @st.composite
@@ -47,11 +78,13 @@ def mutated(draw, originals):
     doubled or swapped, a number changed into another or into junk, or the file cut short."""
     data = bytearray(draw(st.sampled_from(originals)))
     for _ in range(draw(st.integers(1, 3))):
-        kind = draw(st.sampled_from(["cut", "insert", "line", "double", "swap", "number", "truncate"]))
+        kind = draw(
+            st.sampled_from(["cut", "insert", "line", "double", "swap", "number", "truncate"])
+        )
         at = draw(st.integers(0, max(len(data) - 1, 0)))
         junk = draw(st.sampled_from(JUNK) | st.binary(max_size=8))
         if kind == "cut":
-            del data[at:at + draw(st.integers(1, 40))]
+            del data[at : at + draw(st.integers(1, 40))]
         elif kind == "insert":
             data[at:at] = junk
         elif kind == "truncate":
@@ -60,7 +93,9 @@ def mutated(draw, originals):
             digits = [i for i, b in enumerate(data) if chr(b).isdigit()]
             if digits:
                 i = draw(st.sampled_from(digits))
-                data[i:i + 1] = draw(st.sampled_from([b"-", b"9" * 30, b"nan", b".", b"e", b"x"]) | st.just(junk))
+                data[i : i + 1] = draw(
+                    st.sampled_from([b"-", b"9" * 30, b"nan", b".", b"e", b"x"]) | st.just(junk)
+                )
         else:
             lines = bytes(data).split(b"\n")
             k = draw(st.integers(0, len(lines) - 1))
@@ -77,11 +112,18 @@ def mutated(draw, originals):
 
 def inputs(originals):
     """Random bytes, random text, or a corrupted valid file."""
-    return st.one_of(st.binary(max_size=200), st.text(max_size=200).map(str.encode), mutated(originals))
+    return st.one_of(
+        st.binary(max_size=200), st.text(max_size=200).map(str.encode), mutated(originals)
+    )
 
 
-FUZZ = settings(max_examples=150, deadline=2000, derandomize=True, database=None,
-                suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+FUZZ = settings(
+    max_examples=150,
+    deadline=2000,
+    derandomize=True,
+    database=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+)
 
 
 def only_modcal_errors(what: str, action) -> None:
@@ -100,7 +142,7 @@ def test_aim_files(content, suffix):
     path.write_bytes(content)
 
     def load():
-        compiled = aim_to_urdf(path)   # load, check against the catalog, compile
+        compiled = aim_to_urdf(path)  # load, check against the catalog, compile
         from_urdf_text(compiled.urdf, compiled.leaf_frames)
 
     only_modcal_errors("AIM", load)

@@ -36,8 +36,22 @@ def measured(truth, values, seed=0):
 def calibrate(capsys, tmp_path, data, *flags):
     """Calibrate the UR10 on ``data`` (root frame, known marker); the report, stderr and the URDF text."""
     write_csv(tmp_path / "data.csv", data)
-    code = main(["calibrate", "ur10", str(tmp_path / "data.csv"), "--tool", "tool0", "--known-base", "--known-marker",
-                 "-o", str(tmp_path / "cal.urdf"), "--report", str(tmp_path / "r.json"), *map(str, flags)])
+    code = main(
+        [
+            "calibrate",
+            "ur10",
+            str(tmp_path / "data.csv"),
+            "--tool",
+            "tool0",
+            "--known-base",
+            "--known-marker",
+            "-o",
+            str(tmp_path / "cal.urdf"),
+            "--report",
+            str(tmp_path / "r.json"),
+            *map(str, flags),
+        ]
+    )
     _, err = capsys.readouterr()
     assert code == 0, err
     text = (tmp_path / "cal.urdf").read_text()
@@ -48,8 +62,15 @@ def calibrate(capsys, tmp_path, data, *flags):
 def held_out_error(tmp_path, truth, values) -> float:
     """Max position error [m] of the written calibrated URDF against the truth at ``values``."""
     calibrated = from_urdf_file(tmp_path / "cal.urdf", ["tool0"])
-    return float(np.max(np.linalg.norm(calibrated.frame_placements(values)[:, :3, 3]
-                                       - truth.frame_placements(values)[:, :3, 3], axis=1)))
+    return float(
+        np.max(
+            np.linalg.norm(
+                calibrated.frame_placements(values)[:, :3, 3]
+                - truth.frame_placements(values)[:, :3, 3],
+                axis=1,
+            )
+        )
+    )
 
 
 def test_rank_deficient_data_name_what_they_cannot_see(ur10, tmp_path, capsys):
@@ -66,7 +87,7 @@ def test_rank_deficient_data_name_what_they_cannot_see(ur10, tmp_path, capsys):
     assert "modcal: warning: the data identify" in err and "well-spread poses identify 30" in err
     assert report["calibration"]["after"]["rms_position_m"] < 2 * math.sqrt(3) * NOISE_M
     near = values[:10].copy()
-    near[:, :3] += rng.normal(0, 0.05, (10, 3))   # close to the measured set: still right
+    near[:, :3] += rng.normal(0, 0.05, (10, 3))  # close to the measured set: still right
     assert held_out_error(tmp_path, truth, near) < 3e-4
 
 
@@ -76,8 +97,17 @@ def test_huge_initial_errors_converge_to_the_truth(tmp_path, capsys):
     truth, _ = perturbed(model, seed=12, error_m=0.05, error_rad=0.1, offset_rad=0.1)
     rng = np.random.default_rng(2)
     values = random_configurations(model, 80, rng)
-    report, err, _ = calibrate(capsys, tmp_path, measured(truth, values), "--model", "7",
-                               "--tolerance-mm", "50", "--tolerance-mrad", "100")   # tolerances that allow them
+    report, err, _ = calibrate(
+        capsys,
+        tmp_path,
+        measured(truth, values),
+        "--model",
+        "7",
+        "--tolerance-mm",
+        "50",
+        "--tolerance-mrad",
+        "100",
+    )  # tolerances that allow them
     assert report["calibration"]["before"]["rms_position_m"] > 0.05
     assert report["converged"] and report["n_identifiable"] == 30
     assert "did not converge" not in err and "the data identify" not in err
@@ -106,18 +136,40 @@ def test_an_iteration_cut_short_says_so(tmp_path, capsys):
     truth, _ = perturbed(model, seed=13, error_m=0.05, error_rad=0.1)
     values = random_configurations(model, 60, np.random.default_rng(4))
     write_csv(tmp_path / "data.csv", measured(truth, values))
-    code = main(["calibrate", "ur10", str(tmp_path / "data.csv"), "--tool", "tool0", "--known-base", "--known-marker",
-                 "-o", str(tmp_path / "cal.urdf"), "--max-iterations", "1"])
+    code = main(
+        [
+            "calibrate",
+            "ur10",
+            str(tmp_path / "data.csv"),
+            "--tool",
+            "tool0",
+            "--known-base",
+            "--known-marker",
+            "-o",
+            str(tmp_path / "cal.urdf"),
+            "--max-iterations",
+            "1",
+        ]
+    )
     _, err = capsys.readouterr()
-    assert code == 1 and "the fit stopped before converging (reached the iteration limit)" in err   # no calibration
+    assert (
+        code == 1 and "the fit stopped before converging (reached the iteration limit)" in err
+    )  # no calibration
     assert not (tmp_path / "cal.urdf").exists()
-    report, err, _ = calibrate(capsys, tmp_path, measured(truth, values), "--max-iterations", "1", "--accept-misfit")
+    report, err, _ = calibrate(
+        capsys, tmp_path, measured(truth, values), "--max-iterations", "1", "--accept-misfit"
+    )
     assert report["converged"] is False and report["stop_reason"] == "reached the iteration limit"
     assert report["iterations"] == 1 and report["unidentifiable"]
     assert any("did not converge" in w for w in report["warnings"])
-    assert "modcal: warning: the identification did not converge (reached the iteration limit, 1 iteration)" in err
-    assert "--damping lm" in err   # the library's damping="lm" in the flag's words
-    assert report["calibration"]["after"]["rms_position_m"] > 10 * NOISE_M   # and indeed not at the noise floor
+    assert (
+        "modcal: warning: the identification did not converge (reached the iteration limit, 1 iteration)"
+        in err
+    )
+    assert "--damping lm" in err  # the library's damping="lm" in the flag's words
+    assert (
+        report["calibration"]["after"]["rms_position_m"] > 10 * NOISE_M
+    )  # and indeed not at the noise floor
 
 
 def test_an_absurd_start_does_not_pass_for_a_result(tmp_path, capsys):
@@ -128,12 +180,25 @@ def test_an_absurd_start_does_not_pass_for_a_result(tmp_path, capsys):
     truth, _ = perturbed(model, seed=14, error_m=0.5, error_rad=1.0, offset_rad=1.0)
     values = random_configurations(model, 60, np.random.default_rng(5))
     write_csv(tmp_path / "data.csv", measured(truth, values))
-    code = main(["calibrate", "ur10", str(tmp_path / "data.csv"), "--tool", "tool0", "--known-base", "--known-marker",
-                 "-o", str(tmp_path / "cal.urdf")])
+    code = main(
+        [
+            "calibrate",
+            "ur10",
+            str(tmp_path / "data.csv"),
+            "--tool",
+            "tool0",
+            "--known-base",
+            "--known-marker",
+            "-o",
+            str(tmp_path / "cal.urdf"),
+        ]
+    )
     _, err = capsys.readouterr()
-    assert code == 1 and "beyond any measuring device" in err and not (tmp_path / "cal.urdf").exists()
+    assert (
+        code == 1 and "beyond any measuring device" in err and not (tmp_path / "cal.urdf").exists()
+    )
     report, err, _ = calibrate(capsys, tmp_path, measured(truth, values), "--accept-misfit")
     after = report["calibration"]["after"]["rms_position_m"]
     assert math.isfinite(after) and all(math.isfinite(p["value"]) for p in report["parameters"])
-    assert after > 0.1   # decimetres off: it would be a wrong answer, were it not said
+    assert after > 0.1  # decimetres off: it would be a wrong answer, were it not said
     assert report["misfit"]["gross"] is True and "written because of --accept-misfit" in err

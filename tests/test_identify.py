@@ -24,8 +24,13 @@ def held_out_poses(result, truth, seed=99, n=100):
 def test_noise_free_rigid_errors_are_fitted_exactly(name, offsets):
     model = arm(name)
     truth, _ = perturbed(model, seed=1)
-    result = identify(model, dataset(truth, 60, seed=2), error_layout(model, offsets=offsets),
-                      known_base=True, known_marker=True)
+    result = identify(
+        model,
+        dataset(truth, 60, seed=2),
+        error_layout(model, offsets=offsets),
+        known_base=True,
+        known_marker=True,
+    )
     assert result.converged
     predicted, expected = held_out_poses(result, truth)
     assert_se3_close(predicted, expected, atol_m=1e-9, atol_rad=1e-9)
@@ -33,10 +38,15 @@ def test_noise_free_rigid_errors_are_fitted_exactly(name, offsets):
 
 
 def test_chain_with_a_prismatic_joint_is_fitted_exactly(paper_cases):
-    model, _ = paper_model(paper_cases["example2"])   # the paper's SCARA: R, R, R, P, parallel axes
+    model, _ = paper_model(paper_cases["example2"])  # the paper's SCARA: R, R, R, P, parallel axes
     truth, _ = perturbed(model, seed=4, tool=False)
-    result = identify(model, dataset(truth, 40, seed=5), error_layout(model, tool=False),
-                      known_base=True, known_marker=True)
+    result = identify(
+        model,
+        dataset(truth, 40, seed=5),
+        error_layout(model, tool=False),
+        known_base=True,
+        known_marker=True,
+    )
     predicted, expected = held_out_poses(result, truth)
     assert_se3_close(predicted, expected, atol_m=1e-9, atol_rad=1e-9)
     assert (result.n_parameters, result.n_identifiable) == (24, 18)
@@ -47,8 +57,13 @@ def test_identifiable_count_for_full_poses_is_4r_2p_6(name, r, p):
     model = arm(name)
     truth, _ = perturbed(model, seed=0)
     for offsets in (False, True):
-        result = identify(model, dataset(truth, 50, seed=1), error_layout(model, offsets=offsets),
-                          known_base=True, known_marker=True)
+        result = identify(
+            model,
+            dataset(truth, 50, seed=1),
+            error_layout(model, offsets=offsets),
+            known_base=True,
+            known_marker=True,
+        )
         assert result.n_identifiable == 4 * r + 2 * p + 6
         assert result.n_parameters == (7 if offsets else 6) * (r + p) + 6
         assert len(result.unidentifiable) == result.n_parameters - result.n_identifiable
@@ -71,12 +86,22 @@ def test_position_only_identifiable_counts_and_named_losses():
     # tool-block errors) counts like the off-axis marker, and only a truly on-axis point loses them.
     on_axis = arm("ur10")
     truth, _ = perturbed(on_axis, seed=3)
-    result_on = identify(on_axis, dataset(truth, 60, seed=4, measure="position"), error_layout(on_axis),
-                         known_base=True, known_marker=True)
+    result_on = identify(
+        on_axis,
+        dataset(truth, 60, seed=4, measure="position"),
+        error_layout(on_axis),
+        known_base=True,
+        known_marker=True,
+    )
     assert result_on.n_identifiable == 27
     truth_on_axis, _ = perturbed(on_axis, seed=3, tool=False)
-    exactly_on = identify(on_axis, dataset(truth_on_axis, 60, seed=4, measure="position"),
-                          error_layout(on_axis, tool=False), known_base=True, known_marker=True)
+    exactly_on = identify(
+        on_axis,
+        dataset(truth_on_axis, 60, seed=4, measure="position"),
+        error_layout(on_axis, tool=False),
+        known_base=True,
+        known_marker=True,
+    )
     texts = [c.text for c in exactly_on.unidentifiable]
     assert exactly_on.n_identifiable < 4 * 6 + 3 and len(texts) == 36 - exactly_on.n_identifiable
     assert any("wrist_3_joint.r" in t for t in texts), texts
@@ -95,9 +120,19 @@ def test_several_frames_of_a_tree_at_once():
 def test_iteration_limit_is_reported_not_hidden():
     model = arm("ur10")
     truth, _ = perturbed(model, seed=1, error_m=2e-2, error_rad=2e-2)
-    result = identify(model, dataset(truth, 30, seed=2), error_layout(model), IdentifyOptions(max_iterations=1),
-                      known_base=True, known_marker=True)
-    assert result.iterations == 1 and not result.converged and result.stop_reason == "reached the iteration limit"
+    result = identify(
+        model,
+        dataset(truth, 30, seed=2),
+        error_layout(model),
+        IdentifyOptions(max_iterations=1),
+        known_base=True,
+        known_marker=True,
+    )
+    assert (
+        result.iterations == 1
+        and not result.converged
+        and result.stop_reason == "reached the iteration limit"
+    )
     assert np.all(np.isfinite(result.parameters.values)) and np.all(np.isfinite(result.std))
 
 
@@ -106,14 +141,29 @@ def test_robust_loss_resists_outliers():
     truth, _ = perturbed(model, seed=8)
     clean = dataset(truth, 100, seed=9, noise_m=5e-5, noise_rad=1e-4)
     positions = np.array(clean.positions)
-    positions[::10] += 0.01                      # every tenth measurement is 10 mm off
+    positions[::10] += 0.01  # every tenth measurement is 10 mm off
     dirty = MeasurementSet(clean.joint_names, clean.joint_values, positions, clean.rotations)
     held_out = dataset(truth, 100, seed=10)
     options = dict(noise_m=5e-5, noise_rad=1e-4)
-    plain = evaluate(identify(model, dirty, error_layout(model), IdentifyOptions(**options),
-                              known_base=True, known_marker=True).calibrated, held_out)
-    robust_result = identify(model, dirty, error_layout(model), IdentifyOptions(loss="soft_l1", **options),
-                             known_base=True, known_marker=True)
+    plain = evaluate(
+        identify(
+            model,
+            dirty,
+            error_layout(model),
+            IdentifyOptions(**options),
+            known_base=True,
+            known_marker=True,
+        ).calibrated,
+        held_out,
+    )
+    robust_result = identify(
+        model,
+        dirty,
+        error_layout(model),
+        IdentifyOptions(loss="soft_l1", **options),
+        known_base=True,
+        known_marker=True,
+    )
     robust = evaluate(robust_result.calibrated, held_out)
     assert robust.rms_position_m < 0.2 * plain.rms_position_m
     assert robust.rms_position_m < 1e-4
@@ -123,8 +173,14 @@ def test_levenberg_marquardt_reaches_the_same_fit():
     model = arm("panda")
     truth, _ = perturbed(model, seed=2, error_m=5e-3, error_rad=5e-3)
     data = dataset(truth, 40, seed=3)
-    result = identify(model, data, error_layout(model), IdentifyOptions(damping="lm"),
-                      known_base=True, known_marker=True)
+    result = identify(
+        model,
+        data,
+        error_layout(model),
+        IdentifyOptions(damping="lm"),
+        known_base=True,
+        known_marker=True,
+    )
     assert result.converged
     predicted, expected = held_out_poses(result, truth)
     assert_se3_close(predicted, expected, atol_m=1e-9, atol_rad=1e-9)
@@ -143,8 +199,14 @@ def test_reported_standard_deviations_match_the_scatter():
         spins = rng.normal(0, 1e-5, (len(base), 3))
         rotations = np.array([R @ pin.exp3(w) for R, w in zip(exact[:, :3, :3], spins)])
         data = MeasurementSet(base.joint_names, base.joint_values, positions, rotations)
-        result = identify(model, data, layout, IdentifyOptions(noise_m=1e-4, noise_rad=1e-5),
-                          known_base=True, known_marker=True)
+        result = identify(
+            model,
+            data,
+            layout,
+            IdentifyOptions(noise_m=1e-4, noise_rad=1e-5),
+            known_base=True,
+            known_marker=True,
+        )
         estimates.append(result.parameters.values)
         reported = result.std
         scales.append(result.sigma_scale)
@@ -153,18 +215,21 @@ def test_reported_standard_deviations_match_the_scatter():
     assert identifiable.sum() >= 10
     ratio = spread[identifiable] / reported[identifiable]
     assert 0.5 < np.median(ratio) < 1.5
-    assert 0.9 < np.mean(scales) < 1.1   # weights equal the true noise -> a-posteriori scale near 1
+    assert 0.9 < np.mean(scales) < 1.1  # weights equal the true noise -> a-posteriori scale near 1
 
 
-@pytest.mark.parametrize("options,message", [
-    (dict(noise_m=0.0), "noise_m = 0.0"),
-    (dict(step_tol=2.0), r"step_tol = 2.0; it must be in \[0, 1\)"),
-    (dict(max_iterations=0), "max_iterations = 0"),
-    (dict(update="exp"), "update = 'exp'"),
-    (dict(loss="tukey"), "loss = 'tukey'"),
-    (dict(subspace="nominal"), "subspace = 'nominal'"),
-    (dict(update="first_order", jacobian="regressor"), "need jacobian='adjoint'"),
-])
+@pytest.mark.parametrize(
+    "options,message",
+    [
+        (dict(noise_m=0.0), "noise_m = 0.0"),
+        (dict(step_tol=2.0), r"step_tol = 2.0; it must be in \[0, 1\)"),
+        (dict(max_iterations=0), "max_iterations = 0"),
+        (dict(update="exp"), "update = 'exp'"),
+        (dict(loss="tukey"), "loss = 'tukey'"),
+        (dict(subspace="nominal"), "subspace = 'nominal'"),
+        (dict(update="first_order", jacobian="regressor"), "need jacobian='adjoint'"),
+    ],
+)
 def test_bad_options(options, message):
     with pytest.raises(InvalidValueError, match=message):
         IdentifyOptions(**options)
@@ -174,8 +239,17 @@ def test_bad_measure_and_missing_joints():
     model = arm("ur10")
     data = dataset(model, 5, seed=0)
     with pytest.raises(InvalidValueError, match="measure 'orientation'"):
-        identify(model, data, error_layout(model), measure="orientation", known_base=True, known_marker=True)
-    partial = MeasurementSet(data.joint_names[:5], data.joint_values[:, :5], data.positions, data.rotations)
+        identify(
+            model,
+            data,
+            error_layout(model),
+            measure="orientation",
+            known_base=True,
+            known_marker=True,
+        )
+    partial = MeasurementSet(
+        data.joint_names[:5], data.joint_values[:, :5], data.positions, data.rotations
+    )
     with pytest.raises(UnknownNameError, match="wrist_3_joint"):
         identify(model, partial, error_layout(model), known_base=True, known_marker=True)
 
@@ -184,15 +258,23 @@ def test_unidentifiable_combinations_do_not_depend_on_the_basis_scale():
     """The words for a null space are the same whatever basis of it and whatever units it comes in; a
     term that is exactly free on its own never reads like ``1e+08*b``: the largest coefficient is 1."""
     from modcal_pin.engine.diagnostics import null_space_combinations
+
     names = ["a", "b", "c", "d", "e"]
-    null = np.array([[1e-8, 1.0, 0.0, 0.0, 0.0],      # b is free (a's share is negligible)
-                     [0.0, 0.0, 1.0, 2.0, 0.0]])      # c + 2 d is free
+    null = np.array(
+        [
+            [1e-8, 1.0, 0.0, 0.0, 0.0],  # b is free (a's share is negligible)
+            [0.0, 0.0, 1.0, 2.0, 0.0],
+        ]
+    )  # c + 2 d is free
     rng = np.random.default_rng(0)
     texts = None
     for scale in (1.0, 1e-6, 1e6):
         mixed = rng.normal(size=(2, 2)) @ null * scale
         combinations = null_space_combinations(mixed, names)
-        assert all(max(abs(c) for _, c in combo.coefficients) == pytest.approx(1.0) for combo in combinations)
+        assert all(
+            max(abs(c) for _, c in combo.coefficients) == pytest.approx(1.0)
+            for combo in combinations
+        )
         found = sorted(c.text for c in combinations)
         assert texts is None or found == texts, (scale, found, texts)
         texts = found

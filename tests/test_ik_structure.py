@@ -14,11 +14,16 @@ from modcal_pin.planning.simulate import random_errors, simulate_measurements
 from modcal_pin.ros.ik_structure import axis_relations, nominal_relations, structure_summary
 from modcal_pin.ros.xacro_input import load_xacro
 
-UR_RELATIONS = [("shoulder_pan_joint", "shoulder_lift_joint", "intersecting"),
-                ("shoulder_pan_joint", "shoulder_lift_joint", "perpendicular"),
-                ("shoulder_lift_joint", "elbow_joint", "parallel"), ("elbow_joint", "wrist_1_joint", "parallel"),
-                ("wrist_1_joint", "wrist_2_joint", "intersecting"), ("wrist_1_joint", "wrist_2_joint", "perpendicular"),
-                ("wrist_2_joint", "wrist_3_joint", "intersecting"), ("wrist_2_joint", "wrist_3_joint", "perpendicular")]
+UR_RELATIONS = [
+    ("shoulder_pan_joint", "shoulder_lift_joint", "intersecting"),
+    ("shoulder_pan_joint", "shoulder_lift_joint", "perpendicular"),
+    ("shoulder_lift_joint", "elbow_joint", "parallel"),
+    ("elbow_joint", "wrist_1_joint", "parallel"),
+    ("wrist_1_joint", "wrist_2_joint", "intersecting"),
+    ("wrist_1_joint", "wrist_2_joint", "perpendicular"),
+    ("wrist_2_joint", "wrist_3_joint", "intersecting"),
+    ("wrist_2_joint", "wrist_3_joint", "perpendicular"),
+]
 
 
 @pytest.fixture(scope="module")
@@ -36,9 +41,11 @@ def test_deviations_are_measured_exactly(ur10e):
     by exactly that angle; a shift of wrist_2's origin along the common normal moves the axes apart
     by exactly that distance; a tilt of wrist_3's origin about z breaks the right angle by it."""
     layout = error_layout(ur10e, offsets=False, tool=False)
-    cases = {"elbow_joint.rx": ("elbow_joint", "parallel", 1.3e-3),
-             "wrist_2_joint.dx": ("wrist_2_joint", "intersecting", 0.7e-3),
-             "wrist_3_joint.rx": ("wrist_3_joint", "perpendicular", -0.9e-3)}
+    cases = {
+        "elbow_joint.rx": ("elbow_joint", "parallel", 1.3e-3),
+        "wrist_2_joint.dx": ("wrist_2_joint", "intersecting", 0.7e-3),
+        "wrist_3_joint.rx": ("wrist_3_joint", "perpendicular", -0.9e-3),
+    }
     for parameter, (child, kind, size) in cases.items():
         values = np.zeros(layout.size)
         values[layout.index(parameter)] = size
@@ -56,14 +63,27 @@ def test_calibrated_deviations_are_the_truths_within_3_std(ur10e, seed):
     rng = np.random.default_rng(seed)
     truth_layout = error_layout(ur10e, offsets=True, tool=True)
     truth = apply_errors(ur10e, random_errors(truth_layout, rng, 1e-3, 1e-3, 1e-3))
-    data = simulate_measurements(truth, random_configurations(ur10e, 60, rng), rng, "pose", 5e-5, 1e-4)
-    result = identify(ur10e, data, error_layout(ur10e, offsets=False, tool=True),
-                      IdentifyOptions(noise_m=5e-5, noise_rad=1e-4), known_base=True, known_marker=True)
-    calibrated, true = axis_relations(ur10e, result.calibrated, result), axis_relations(ur10e, truth)
+    data = simulate_measurements(
+        truth, random_configurations(ur10e, 60, rng), rng, "pose", 5e-5, 1e-4
+    )
+    result = identify(
+        ur10e,
+        data,
+        error_layout(ur10e, offsets=False, tool=True),
+        IdentifyOptions(noise_m=5e-5, noise_rad=1e-4),
+        known_base=True,
+        known_marker=True,
+    )
+    calibrated, true = (
+        axis_relations(ur10e, result.calibrated, result),
+        axis_relations(ur10e, truth),
+    )
     assert [(r.parent, r.child, r.relation) for r in calibrated] == UR_RELATIONS
     for ours, theirs in zip(calibrated, true):
         assert abs(ours.calibrated - theirs.calibrated) <= 3 * ours.std, (ours, theirs.calibrated)
         assert abs(ours.nominal) < 1e-12
     broken = sum(r.broken for r in calibrated)
-    assert broken >= 6 and structure_summary(calibrated).startswith(f"analytic IK: {broken} of 8 nominal axis")
+    assert broken >= 6 and structure_summary(calibrated).startswith(
+        f"analytic IK: {broken} of 8 nominal axis"
+    )
     assert structure_summary(axis_relations(ur10e, ur10e, result)) is None

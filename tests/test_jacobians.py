@@ -5,7 +5,12 @@ import pytest
 from conftest import arm, paper_model
 from test_model import TWO_BRANCHES
 
-from modcal_pin.engine.error_model import ErrorGeometry, ErrorParameters, error_layout, registration_blocks
+from modcal_pin.engine.error_model import (
+    ErrorGeometry,
+    ErrorParameters,
+    error_layout,
+    registration_blocks,
+)
 from modcal_pin.engine.registration import Registration
 from modcal_pin.engine.residuals import Linearizer
 from modcal_pin.measurements.measurement_set import MeasurementSet
@@ -15,13 +20,23 @@ from modcal_pin.robot.spatial import error_transform, log6, relative
 EPS = 1e-6
 
 
-def setup(model, seed, first_order=False, scale=1e-2, registration=False, translation_only=False, **layout_options):
+def setup(
+    model,
+    seed,
+    first_order=False,
+    scale=1e-2,
+    registration=False,
+    translation_only=False,
+    **layout_options,
+):
     """A perturbed state (block transforms T, offsets), exact measurements of it, and the layout's
     registration (device frame and one marker per measured frame when ``registration``)."""
     rng = np.random.default_rng(seed)
     layout = error_layout(model, **layout_options)
     if registration:
-        layout = registration_blocks(layout, model.frames, base=True, translation_only=translation_only)
+        layout = registration_blocks(
+            layout, model.frames, base=True, translation_only=translation_only
+        )
     geometry = ErrorGeometry(model, layout)
     x = ErrorParameters(layout, rng.normal(0, scale, layout.size))
     T, off = geometry.transforms(x, "first_order" if first_order else "rigid"), geometry.offsets(x)
@@ -47,7 +62,8 @@ def prediction(geometry, data, T, off, first_order=False):
     """What the device measures: T_device_base FK T_frame_marker, by plain model building."""
     keys, point_index = data.point_keys(geometry.model.frames)
     poses = geometry.build(T, off, rigid=not first_order).frame_placements(
-        data.values_for(geometry.model.joints), data.frame_index_for(geometry.model.frames))
+        data.values_for(geometry.model.joints), data.frame_index_for(geometry.model.frames)
+    )
     return registration_of(geometry, T).predict(poses, point_index)
 
 
@@ -75,28 +91,44 @@ def numeric_jacobian(geometry, data, T, off, measure, frame, first_order):
             if measure == "position":
                 J[n, :, i] = (plus[n, :3, 3] - minus[n, :3, 3]) / (2 * EPS)
             elif frame == "local":
-                J[n, :, i] = (log6(relative(P0[n], plus[n])) - log6(relative(P0[n], minus[n]))) / (2 * EPS)
+                J[n, :, i] = (log6(relative(P0[n], plus[n])) - log6(relative(P0[n], minus[n]))) / (
+                    2 * EPS
+                )
             else:
-                J[n, :, i] = (log6(plus[n] @ np.linalg.inv(P0[n])) - log6(minus[n] @ np.linalg.inv(P0[n]))) / (2 * EPS)
+                J[n, :, i] = (
+                    log6(plus[n] @ np.linalg.inv(P0[n])) - log6(minus[n] @ np.linalg.inv(P0[n]))
+                ) / (2 * EPS)
     return J
 
 
 CASES = {
-    "ur10 + tool + registration": (lambda: arm("ur10"), dict(offsets=True, tool=True, registration=True)),
+    "ur10 + tool + registration": (
+        lambda: arm("ur10"),
+        dict(offsets=True, tool=True, registration=True),
+    ),
     "kinova (continuous)": (lambda: arm("kinova"), dict(offsets=True, tool=True)),
-    "tiago (prismatic, fixed joints)": (lambda: arm("tiago_no_hand"), dict(offsets=True, tool=True, registration=True)),
-    "tree, two frames": (lambda: from_urdf_text(TWO_BRANCHES, ["tip_b", "tip_c"]),
-                         dict(offsets=True, tool=True, registration=True)),
+    "tiago (prismatic, fixed joints)": (
+        lambda: arm("tiago_no_hand"),
+        dict(offsets=True, tool=True, registration=True),
+    ),
+    "tree, two frames": (
+        lambda: from_urdf_text(TWO_BRANCHES, ["tip_b", "tip_c"]),
+        dict(offsets=True, tool=True, registration=True),
+    ),
 }
 
 
 @pytest.mark.parametrize("case", list(CASES))
-@pytest.mark.parametrize("measure,frame", [("pose", "local"), ("pose", "world"), ("position", "local")])
+@pytest.mark.parametrize(
+    "measure,frame", [("pose", "local"), ("pose", "world"), ("position", "local")]
+)
 @pytest.mark.parametrize("jacobian", ["regressor", "adjoint"])
 def test_jacobian_matches_finite_differences(case, measure, frame, jacobian):
     make, options = CASES[case]
     translation_only = measure == "position" and options.get("registration", False)
-    geometry, data, T, off = setup(make(), seed=len(case), translation_only=translation_only, **options)
+    geometry, data, T, off = setup(
+        make(), seed=len(case), translation_only=translation_only, **options
+    )
     lin = Linearizer(geometry, data, measure, frame, jacobian)
     current = geometry.build(T, off)
     analytic = lin.evaluate(current, off, registration_of(geometry, T)).jacobian
@@ -109,7 +141,9 @@ def test_first_order_model_jacobian_matches_finite_differences(paper_cases, scal
     """On the paper's non-rigid (first-order) models eq. 30 is exact only to first order in the
     accumulated non-orthonormality, so the mismatch must shrink in proportion to the errors."""
     model, _ = paper_model(paper_cases["example2"])
-    geometry, data, T, off = setup(model, 5, first_order=True, scale=scale, offsets=True, tool=False)
+    geometry, data, T, off = setup(
+        model, 5, first_order=True, scale=scale, offsets=True, tool=False
+    )
     lin = Linearizer(geometry, data, "pose", "world", "adjoint")
     analytic = lin.evaluate(geometry.build(T, off, rigid=False), off).jacobian
     numeric = numeric_jacobian(geometry, data, T, off, "pose", "world", True)
@@ -122,8 +156,12 @@ def test_regressor_equals_the_papers_adjoint_form(name, frame):
     geometry, data, T, off = setup(arm(name), seed=11, offsets=True, tool=True, registration=True)
     current = geometry.build(T, off)
     base = registration_of(geometry, T)
-    by_regressor = Linearizer(geometry, data, "pose", frame, "regressor").evaluate(current, off, base).jacobian
-    by_adjoint = Linearizer(geometry, data, "pose", frame, "adjoint").evaluate(current, off, base).jacobian
+    by_regressor = (
+        Linearizer(geometry, data, "pose", frame, "regressor").evaluate(current, off, base).jacobian
+    )
+    by_adjoint = (
+        Linearizer(geometry, data, "pose", frame, "adjoint").evaluate(current, off, base).jacobian
+    )
     assert np.max(np.abs(by_regressor - by_adjoint)) < 1e-12
 
 
@@ -131,11 +169,15 @@ def test_residuals_are_zero_on_exact_data_and_match_the_definition():
     geometry, data, T, off = setup(arm("ur10"), seed=2, offsets=True, tool=True, registration=True)
     current = geometry.build(T, off)
     lin = Linearizer(geometry, data, "pose", "local", "regressor")
-    assert np.max(np.abs(lin.evaluate(current, off, registration_of(geometry, T)).residuals)) < 1e-14
+    assert (
+        np.max(np.abs(lin.evaluate(current, off, registration_of(geometry, T)).residuals)) < 1e-14
+    )
     nominal = geometry.model
     r = lin.evaluate(nominal, np.zeros_like(off), None, with_jacobian=False).residuals
     P = nominal.frame_placements(data.values_for(nominal.joints))
     expected = np.array([log6(relative(P[n], data.transforms[n])) for n in range(len(data))])
     assert np.allclose(r, expected, atol=1e-15)
-    pos = Linearizer(geometry, data, "position").evaluate(nominal, np.zeros_like(off), with_jacobian=False)
+    pos = Linearizer(geometry, data, "position").evaluate(
+        nominal, np.zeros_like(off), with_jacobian=False
+    )
     assert np.allclose(pos.residuals, data.positions - P[:, :3, 3])

@@ -15,7 +15,12 @@ from modcal_pin.engine.identify import IdentifyOptions, evaluate, identify
 from modcal_pin.measurements.probe import random_configurations
 from modcal_pin.planning.simulate import random_errors, simulate_measurements
 from modcal_pin.robot.loading import from_urdf_file
-from modcal_pin.ros.ik_structure import axis_relations, nominal_relations, relation_gradient, robot_covariance
+from modcal_pin.ros.ik_structure import (
+    axis_relations,
+    nominal_relations,
+    relation_gradient,
+    robot_covariance,
+)
 from modcal_pin.ros.keep_structure import hold_relations, keep_structure
 from modcal_pin.ros.xacro_input import load_xacro
 
@@ -30,19 +35,33 @@ def ur10e():
 def cost(model, data) -> float:
     """The weighted least-squares cost of a model on pose data (the noise levels above)."""
     stats = evaluate(model, data, "pose")
-    return len(data) * ((stats.rms_position_m / NOISE_M) ** 2 + (stats.rms_orientation_rad / NOISE_RAD) ** 2)
+    return len(data) * (
+        (stats.rms_position_m / NOISE_M) ** 2 + (stats.rms_orientation_rad / NOISE_RAD) ** 2
+    )
 
 
 def calibrated(model, structured: bool, seed: int = 5):
     rng = np.random.default_rng(seed)
     layout = error_layout(model, offsets=False, tool=True)
     truth = apply_errors(model, random_errors(layout, rng, 1e-3, 1e-3, 0.0))
-    if structured:   # the true robot has the structure: its errors moved to the nearest that keep it
-        truth = hold_relations(truth, nominal_relations(model), layout, np.eye(layout.size)).calibrated
-    data = simulate_measurements(truth, random_configurations(model, 60, rng), rng, "pose", NOISE_M, NOISE_RAD)
-    held_out = simulate_measurements(truth, random_configurations(model, 100, rng), rng, "pose", NOISE_M, NOISE_RAD)
-    result = identify(model, data, layout, IdentifyOptions(noise_m=NOISE_M, noise_rad=NOISE_RAD), known_base=True,
-                      known_marker=True)
+    if structured:  # the true robot has the structure: its errors moved to the nearest that keep it
+        truth = hold_relations(
+            truth, nominal_relations(model), layout, np.eye(layout.size)
+        ).calibrated
+    data = simulate_measurements(
+        truth, random_configurations(model, 60, rng), rng, "pose", NOISE_M, NOISE_RAD
+    )
+    held_out = simulate_measurements(
+        truth, random_configurations(model, 100, rng), rng, "pose", NOISE_M, NOISE_RAD
+    )
+    result = identify(
+        model,
+        data,
+        layout,
+        IdentifyOptions(noise_m=NOISE_M, noise_rad=NOISE_RAD),
+        known_base=True,
+        known_marker=True,
+    )
     return truth, data, held_out, result
 
 
@@ -62,12 +81,20 @@ def test_kept_relations_hold_at_the_constrained_optimum(ur10e, structured):
     for u in np.random.default_rng(0).normal(size=(3, result.layout.size)):
         v = tangent @ u
         v *= 2e-5 / np.abs(v).max()
-        up, down = (cost(apply_errors(kept.calibrated, ErrorParameters(result.layout, s * v)), data) for s in (1, -1))
+        up, down = (
+            cost(apply_errors(kept.calibrated, ErrorParameters(result.layout, s * v)), data)
+            for s in (1, -1)
+        )
         assert abs(up - down) / 2 < 0.05 * ((up + down) / 2 - here), (up - here, down - here)
     # the chi-square predicts the cost increase; it is near its 10 degrees of freedom only when the
     # robot has the structure, and then keeping it costs nothing held out
-    assert abs((cost(kept.calibrated, data) - cost(result.calibrated, data)) / kept.chi_square - 1) < 0.05
-    free, ours = (evaluate(m, held_out, "pose").rms_position_m for m in (result.calibrated, kept.calibrated))
+    assert (
+        abs((cost(kept.calibrated, data) - cost(result.calibrated, data)) / kept.chi_square - 1)
+        < 0.05
+    )
+    free, ours = (
+        evaluate(m, held_out, "pose").rms_position_m for m in (result.calibrated, kept.calibrated)
+    )
     if structured:
         assert kept.chi_square < 30 and ours <= free
     else:
@@ -76,10 +103,41 @@ def test_kept_relations_hold_at_the_constrained_optimum(ur10e, structured):
 
 def test_calibrate_keep_structure_writes_the_kept_robot(ur10e, tmp_path, capsys):
     xacro = [str(UR_XACRO), "ur_type:=ur10e"]
-    assert main(["simulate", *xacro, "--tool", "tool0", "--poses", "50", "--validation-poses", "50",
-                 "--validation-out", str(tmp_path / "v.csv"), "-o", str(tmp_path / "d.csv")]) == 0
-    code = main(["calibrate", *xacro, str(tmp_path / "d.csv"), "--tool", "tool0", "--validate", str(tmp_path / "v.csv"),
-                 "--keep-structure", "-o", str(tmp_path / "c.urdf"), "--report", str(tmp_path / "r.json")])
+    assert (
+        main(
+            [
+                "simulate",
+                *xacro,
+                "--tool",
+                "tool0",
+                "--poses",
+                "50",
+                "--validation-poses",
+                "50",
+                "--validation-out",
+                str(tmp_path / "v.csv"),
+                "-o",
+                str(tmp_path / "d.csv"),
+            ]
+        )
+        == 0
+    )
+    code = main(
+        [
+            "calibrate",
+            *xacro,
+            str(tmp_path / "d.csv"),
+            "--tool",
+            "tool0",
+            "--validate",
+            str(tmp_path / "v.csv"),
+            "--keep-structure",
+            "-o",
+            str(tmp_path / "c.urdf"),
+            "--report",
+            str(tmp_path / "r.json"),
+        ]
+    )
     out, err = capsys.readouterr()
     assert code == 0 and "kept 8 nominal axis relations" in out and "validation" in out, err
     report = json.loads((tmp_path / "r.json").read_text())

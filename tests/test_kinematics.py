@@ -9,9 +9,12 @@ from modcal_pin.robot.kinematics import Poses
 from modcal_pin.robot.loading import from_urdf_text
 from modcal_pin.robot.spatial import exp6
 
-MODELS = {"ur10": lambda: arm("ur10"), "kinova (continuous)": lambda: arm("kinova"),
-          "tiago (prismatic, fixed joints)": lambda: arm("tiago_no_hand"),
-          "tree, two frames": lambda: from_urdf_text(TWO_BRANCHES, ["tip_b", "tip_c"])}
+MODELS = {
+    "ur10": lambda: arm("ur10"),
+    "kinova (continuous)": lambda: arm("kinova"),
+    "tiago (prismatic, fixed joints)": lambda: arm("tiago_no_hand"),
+    "tree, two frames": lambda: from_urdf_text(TWO_BRANCHES, ["tip_b", "tip_c"]),
+}
 
 
 @pytest.mark.parametrize("name", list(MODELS))
@@ -36,7 +39,11 @@ def test_poses_products_match_matrix_products():
     assert np.allclose(P.before(M).homogeneous(), M @ A, atol=1e-14)
     assert np.allclose(P.inverse().homogeneous(), np.linalg.inv(A), atol=1e-13)
     assert np.allclose(P.inverse(rigid=False).homogeneous(), np.linalg.inv(A), atol=1e-13)
-    for twist in (np.array([0, 0, 0, 0, 0, -1.0]), np.array([0, 0, 0, 0.6, 0, 0.8]), np.array([0, 1.0, 0, 0, 0, 0])):
+    for twist in (
+        np.array([0, 0, 0, 0, 0, -1.0]),
+        np.array([0, 0, 0, 0.6, 0, 0.8]),
+        np.array([0, 1.0, 0, 0, 0, 0]),
+    ):
         amount = rng.normal(0, 1, 7)
         expected = A @ np.array([exp6(twist * a) for a in amount])
         assert np.allclose(P.moved(twist, amount).homogeneous(), expected, atol=1e-14)

@@ -43,12 +43,28 @@ def test_three_orders_are_reported_not_predictable(measured, capsys):
 def test_a_starting_kit_adds_one_more_assembly(measured, capsys):
     """Orders 1-5, then order 6 on its own with --kit: the same prediction as the six fitted at once."""
     campaign.calibrate(measured, 5)
-    campaign.modcal("calibrate-kit", "--assembly", EXAMPLE / "order6.yaml", measured / "order6.csv", "--kit",
-                    measured / "kit5.yaml", *campaign.NOISE, "-o", measured / "kit5_6.yaml",
-                    "--report", measured / "kit5_6.json")
+    campaign.modcal(
+        "calibrate-kit",
+        "--assembly",
+        EXAMPLE / "order6.yaml",
+        measured / "order6.csv",
+        "--kit",
+        measured / "kit5.yaml",
+        *campaign.NOISE,
+        "-o",
+        measured / "kit5_6.yaml",
+        "--report",
+        measured / "kit5_6.json",
+    )
     capsys.readouterr()
-    campaign.modcal("aim2urdf", EXAMPLE / "order9.yaml", "--kit", measured / "kit5_6.yaml", "-o",
-                    measured / "order9_kit5_6.urdf")
+    campaign.modcal(
+        "aim2urdf",
+        EXAMPLE / "order9.yaml",
+        "--kit",
+        measured / "kit5_6.yaml",
+        "-o",
+        measured / "order9_kit5_6.urdf",
+    )
     assert "predictable" not in capsys.readouterr().err
     together = campaign.calibrate(measured, 6)["kit"]
     added = campaign.held_out(measured / "order9_kit5_6.urdf", measured)

@@ -4,7 +4,13 @@ import pytest
 from conftest import arm
 
 from modcal_pin.exceptions import InvalidValueError, ModcalError, UnknownNameError
-from modcal_pin.robot.loading import example_robot_data_urdf, from_pinocchio, from_urdf_file, from_urdf_text, load_model
+from modcal_pin.robot.loading import (
+    example_robot_data_urdf,
+    from_pinocchio,
+    from_urdf_file,
+    from_urdf_text,
+    load_model,
+)
 from modcal_pin.robot.packages import resolve_uri
 
 TWO_BRANCHES = """<robot name="tree">
@@ -32,8 +38,14 @@ def test_load_from_file_text_name_and_pin_model(tmp_path):
         assert other.joints == by_name.joints
         assert np.allclose(other.frame_placements(q), by_name.frame_placements(q), atol=1e-15)
     assert by_name.source_urdf == path.read_text() and by_pin.source_urdf is None
-    assert by_name.joints == ("shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint",
-                              "wrist_2_joint", "wrist_3_joint")
+    assert by_name.joints == (
+        "shoulder_pan_joint",
+        "shoulder_lift_joint",
+        "elbow_joint",
+        "wrist_1_joint",
+        "wrist_2_joint",
+        "wrist_3_joint",
+    )
 
 
 def test_only_chain_joints_are_required():
@@ -90,7 +102,10 @@ def test_bad_frames_and_sources(tmp_path):
     with pytest.raises(ModcalError, match="does not exist"):
         load_model(str(tmp_path / "missing.urdf"), ["tool0"])
     with pytest.raises(InvalidValueError, match="joint .j. has no <parent link"):
-        load_model("<robot name='x'><link name='a'/><joint name='j' type='revolute'></joint></robot>", ["a"])
+        load_model(
+            "<robot name='x'><link name='a'/><joint name='j' type='revolute'></joint></robot>",
+            ["a"],
+        )
     with pytest.raises(InvalidValueError, match=r"shape \(1, 2\).*\(N, 6\)"):
         arm("ur10").configurations([[0.0, 1.0]])
     with pytest.raises(InvalidValueError, match="NaN"):
@@ -110,14 +125,23 @@ def test_package_uris_resolve(tmp_path):
     mesh.write_text("solid")
     dirs = (str(tmp_path / "share"),)
     assert resolve_uri("package://my_robot/meshes/link.stl", dirs) == str(mesh)
-    assert resolve_uri("package://my_robot/meshes/link.stl", (str(tmp_path / "share" / "my_robot"),)) == str(mesh)
+    assert resolve_uri(
+        "package://my_robot/meshes/link.stl", (str(tmp_path / "share" / "my_robot"),)
+    ) == str(mesh)
     assert resolve_uri("package://other/x.stl", dirs) is None
-    assert resolve_uri("meshes/link.stl", (), base_dir=str(tmp_path / "share" / "my_robot")) == str(mesh)
+    assert resolve_uri("meshes/link.stl", (), base_dir=str(tmp_path / "share" / "my_robot")) == str(
+        mesh
+    )
     urdf = tmp_path / "share" / "my_robot" / "urdf" / "r.urdf"
     urdf.parent.mkdir()
     urdf.write_text(TWO_BRANCHES)
     model = from_urdf_file(urdf, ["tip_b"])
     assert resolve_uri("package://my_robot/meshes/link.stl", model.package_dirs) == str(mesh)
     ur10 = arm("ur10")
-    assert resolve_uri("package://example-robot-data/robots/ur_description/meshes/ur10/visual/base.dae",
-                       ur10.package_dirs) is not None
+    assert (
+        resolve_uri(
+            "package://example-robot-data/robots/ur_description/meshes/ur10/visual/base.dae",
+            ur10.package_dirs,
+        )
+        is not None
+    )

@@ -20,7 +20,7 @@ def test_position_and_orientation_noise_are_estimated_from_the_residuals():
     assert estimated["position"] == pytest.approx(2e-4, rel=0.1)
     assert estimated["orientation"] == pytest.approx(5e-4, rel=0.1)
     assert result.noise["given"] == {} and result.noise["rounds"] >= 1
-    assert result.sigma_scale == pytest.approx(1.0, abs=0.03)   # the normalised cost is one
+    assert result.sigma_scale == pytest.approx(1.0, abs=0.03)  # the normalised cost is one
 
 
 def test_each_marker_gets_its_own_noise():
@@ -30,20 +30,36 @@ def test_each_marker_gets_its_own_noise():
     values = random_configurations(model, 80, rng)
     offsets, noise = [np.array([0.05, 0.0, 0.02]), np.array([-0.03, 0.04, 0.0])], [1e-4, 1e-3]
     poses = truth.frame_placements(values)
-    rows = [T[:3, :3] @ m + T[:3, 3] + rng.normal(0, s, 3) for T in poses for m, s in zip(offsets, noise)]
-    data = MeasurementSet(model.joints, np.repeat(values, 2, axis=0), np.array(rows), None, (),
-                          tuple(str(k + 1) for _ in values for k in range(2)))
+    rows = [
+        T[:3, :3] @ m + T[:3, 3] + rng.normal(0, s, 3)
+        for T in poses
+        for m, s in zip(offsets, noise)
+    ]
+    data = MeasurementSet(
+        model.joints,
+        np.repeat(values, 2, axis=0),
+        np.array(rows),
+        None,
+        (),
+        tuple(str(k + 1) for _ in values for k in range(2)),
+    )
     result = identify(model, data, error_layout(model, tool=False), known_base=True)
     estimated = result.noise["estimated"]
     assert estimated["position:tool0:1"] == pytest.approx(1e-4, rel=0.2)
     assert estimated["position:tool0:2"] == pytest.approx(1e-3, rel=0.15)
     # weighting each marker by its own noise beats one weight for both on held-out data
-    one = identify(model, data, error_layout(model, tool=False), IdentifyOptions(noise_m=5e-4), known_base=True)
+    one = identify(
+        model, data, error_layout(model, tool=False), IdentifyOptions(noise_m=5e-4), known_base=True
+    )
     q = random_configurations(model, 200, rng)
     truth_points = truth.frame_placements(q)[:, :3, 3]
     for r in (result, one):
         assert np.isfinite(r.after.rms_position_m)
-    err = lambda r: np.sqrt(np.mean(np.sum((r.calibrated.frame_placements(q)[:, :3, 3] - truth_points) ** 2, 1)))  # noqa: E731
+
+    def err(r):
+        held_out = r.calibrated.frame_placements(q)[:, :3, 3] - truth_points
+        return np.sqrt(np.mean(np.sum(held_out**2, 1)))
+
     assert err(result) < err(one)
 
 
@@ -51,10 +67,20 @@ def test_given_noise_is_not_estimated_and_noise_free_data_stop_at_the_floor():
     model = arm("ur10")
     truth, layout = perturbed(model, seed=1)
     data = dataset(truth, 40, seed=2, noise_m=1e-4, noise_rad=1e-3)
-    given = identify(model, data, layout, IdentifyOptions(noise_m=1e-4), known_base=True, known_marker=True)
-    assert set(given.noise["estimated"]) == {"orientation"} and given.noise["given"] == {"position": 1e-4}
-    clean = identify(model, dataset(truth, 40, seed=2), layout, IdentifyOptions(prior=False), known_base=True,
-                     known_marker=True)
+    given = identify(
+        model, data, layout, IdentifyOptions(noise_m=1e-4), known_base=True, known_marker=True
+    )
+    assert set(given.noise["estimated"]) == {"orientation"} and given.noise["given"] == {
+        "position": 1e-4
+    }
+    clean = identify(
+        model,
+        dataset(truth, 40, seed=2),
+        layout,
+        IdentifyOptions(prior=False),
+        known_base=True,
+        known_marker=True,
+    )
     assert clean.converged and min(clean.noise["estimated"].values()) >= NOISE_FLOOR * 0.999
 
 
@@ -68,7 +94,7 @@ def test_variance_factors_of_a_linear_model_match_the_redundancy():
     groups = noise_groups(np.zeros(20, int), ("p",), 3, True, False)
     blocks = [(slice(0, 20), A.reshape(20, 3, 4).transpose(2, 1, 0))]
     factor = variance_factors(groups, r, iter(blocks), np.eye(4), None)
-    assert factor[0] == pytest.approx(np.sum(r ** 2) / (60 - 4))
+    assert factor[0] == pytest.approx(np.sum(r**2) / (60 - 4))
 
 
 def test_predicted_accuracy_holds_out_of_model_with_estimated_noise():
@@ -95,11 +121,21 @@ def test_predicted_accuracy_holds_out_of_model_with_estimated_noise():
 
     fit, held_out = measure(fit_q), measure(held_q)
     result = identify(model, fit, error_layout(model, tool=False), measure="position")
-    achieved = evaluate(result.calibrated, held_out, registration=result.registration).rms_position_m
+    achieved = evaluate(
+        result.calibrated, held_out, registration=result.registration
+    ).rms_position_m
     noise = result.noise["estimated"]["position"]
     model_std2 = np.mean(np.sum(predicted_position_std(result, held_q) ** 2, axis=1))
-    predicted = float(np.sqrt(model_std2 + 3 * noise ** 2))
+    predicted = float(np.sqrt(model_std2 + 3 * noise**2))
     assert achieved <= 2 * predicted
-    stated = identify(model, fit, error_layout(model, tool=False), IdentifyOptions(noise_m=5e-5), measure="position")
+    stated = identify(
+        model,
+        fit,
+        error_layout(model, tool=False),
+        IdentifyOptions(noise_m=5e-5),
+        measure="position",
+    )
     stated_std2 = np.mean(np.sum(predicted_position_std(stated, held_q) ** 2, axis=1))
-    assert achieved > 2 * float(np.sqrt(stated_std2 + 3 * 5e-5 ** 2))   # the stated noise would understate it
+    assert achieved > 2 * float(
+        np.sqrt(stated_std2 + 3 * 5e-5**2)
+    )  # the stated noise would understate it

@@ -20,9 +20,13 @@ COMPONENTS = ("dx", "dy", "dz", "rx", "ry", "rz")
 
 def truth_of(case, model):
     """The paper's 'measured' robot: preset errors injected to first order in every dyad, virtual ones too."""
-    virtual = [f"joint{i}" for i, t in enumerate(case["joint_types"], start=1) if t not in ("R", "P")]
+    virtual = [
+        f"joint{i}" for i, t in enumerate(case["joint_types"], start=1) if t not in ("R", "P")
+    ]
     layout = error_layout(model, offsets=True, tool=False, fixed_joints=virtual)
-    return apply_errors(model, ErrorParameters.from_dict(layout, paper_preset(case)), mode="first_order")
+    return apply_errors(
+        model, ErrorParameters.from_dict(layout, paper_preset(case)), mode="first_order"
+    )
 
 
 def calibrate(case, offsets):
@@ -31,8 +35,14 @@ def calibrate(case, offsets):
     q = joint_values(np.array(case["reproduced"]["calibration_poses"]))
     T = truth.frame_placements(q)
     data = MeasurementSet(model.joints, q, T[:, :3, 3], T[:, :3, :3])
-    result = identify(model, data, error_layout(model, offsets=offsets, tool=False), IdentifyOptions.paper(),
-                      known_base=True, known_marker=True)
+    result = identify(
+        model,
+        data,
+        error_layout(model, offsets=offsets, tool=False),
+        IdentifyOptions.paper(),
+        known_base=True,
+        known_marker=True,
+    )
     return model, joint_values, truth, result
 
 
@@ -48,24 +58,29 @@ def test_nominal_and_measured_poses_match_the_tables(paper_cases, key):
     q = joint_values(case["q_table"])
     rot, pos = max_block_differences(model.frame_placements(q)[0], case["paper"]["nominal"])
     assert rot <= 1e-6 and pos.max() <= (1e-3 if key == "example1" else 5e-4)
-    rot, pos = max_block_differences(truth_of(case, model).frame_placements(q)[0], case["paper"]["measured"])
+    rot, pos = max_block_differences(
+        truth_of(case, model).frame_placements(q)[0], case["paper"]["measured"]
+    )
     assert rot <= 1e-6
     if key == "example1":
         assert pos.max() <= 1e-3
-    else:   # Table III's measured y (183.145) is 0.0092 mm from ours (183.1358); x and z match to 7e-5 mm
+    else:  # Table III's measured y (183.145) is 0.0092 mm from ours (183.1358); x and z match to 7e-5 mm
         assert pos[[0, 2]].max() <= 5e-4 and pos[1] <= 0.01
 
 
-@pytest.mark.parametrize("offsets,table,pose", [(False, "table1_6param", "calibrated_6param"),
-                                                (True, "table1_7param", "calibrated_7param")])
+@pytest.mark.parametrize(
+    "offsets,table,pose",
+    [(False, "table1_6param", "calibrated_6param"), (True, "table1_7param", "calibrated_7param")],
+)
 def test_example1_identification(paper_cases, offsets, table, pose):
     case = paper_cases["example1"]
     model, joint_values, truth, result = calibrate(case, offsets)
     assert result.converged and result.iterations in (3, 4) and result.step_norms[-1] < 1e-5
     assert result.step_norms[0] == pytest.approx(0.900, abs=1e-3)
     assert (result.n_parameters, result.n_identifiable) == ((14, 10) if offsets else (12, 10))
-    rot, pos = max_block_differences(result.calibrated.frame_placements(joint_values(case["q_table"]))[0],
-                                     case["paper"][pose])
+    rot, pos = max_block_differences(
+        result.calibrated.frame_placements(joint_values(case["q_table"]))[0], case["paper"][pose]
+    )
     assert rot <= 1e-6 and pos.max() <= 1e-3
     values = result.parameters.as_dict()
     printed = case["paper"][table]
@@ -84,9 +99,13 @@ def test_example1_identification(paper_cases, offsets, table, pose):
                 assert ours == pytest.approx(value, abs=1e-6), f"joint{i}.{comp}"
         if offsets:
             assert values[f"joint{i}.dq"] == pytest.approx(dq[i - 1], abs=1e-6)
-    if offsets:   # coupled pairs split equally (minimum norm of the summed first-order steps), as in the paper
+    if offsets:  # coupled pairs split equally (minimum norm of the summed first-order steps), as in the paper
         assert values["joint1.rx"] == pytest.approx(values["joint1.dq"], abs=1e-7)
-        assert values["joint2.rz"] == pytest.approx(values["joint2.dq"], abs=1e-7) == pytest.approx(0.001, abs=1e-6)
+        assert (
+            values["joint2.rz"]
+            == pytest.approx(values["joint2.dq"], abs=1e-7)
+            == pytest.approx(0.001, abs=1e-6)
+        )
 
 
 def span(vectors):
@@ -110,7 +129,9 @@ def paper_null_space(rows, names):
 
 
 @pytest.mark.parametrize("offsets,key", [(False, "6param"), (True, "7param")])
-def test_example1_unidentifiable_combinations_are_the_expected_null_vectors(paper_cases, offsets, key):
+def test_example1_unidentifiable_combinations_are_the_expected_null_vectors(
+    paper_cases, offsets, key
+):
     case = paper_cases["example1"]
     *_, result = calibrate(case, offsets)
     names = list(result.layout.names)
@@ -118,22 +139,28 @@ def test_example1_unidentifiable_combinations_are_the_expected_null_vectors(pape
     theirs = paper_null_space(case["identifiability"][key]["null_space_rref"], names)
     assert np.allclose(span(ours), span(theirs), atol=1e-6)
     if not offsets:
-        assert [c.text for c in result.unidentifiable] == ["joint1.dx + joint2.dy",
-                                                           "joint1.rx + 0.3125*joint2.dx + joint2.ry"]
+        assert [c.text for c in result.unidentifiable] == [
+            "joint1.dx + joint2.dy",
+            "joint1.rx + 0.3125*joint2.dx + joint2.ry",
+        ]
 
 
 def test_example2_identification(paper_cases):
     case = paper_cases["example2"]
     model, joint_values, truth, result = calibrate(case, offsets=False)
     assert result.converged and result.iterations in (3, 4) and result.step_norms[-1] < 1e-5
-    assert (result.n_parameters, result.n_identifiable) == (24, 18)   # virtual dyads 2 and 4 fixed
-    rot, pos = max_block_differences(result.calibrated.frame_placements(joint_values(case["q_table"]))[0],
-                                     case["paper"]["calibrated_6param"])
+    assert (result.n_parameters, result.n_identifiable) == (24, 18)  # virtual dyads 2 and 4 fixed
+    rot, pos = max_block_differences(
+        result.calibrated.frame_placements(joint_values(case["q_table"]))[0],
+        case["paper"]["calibrated_6param"],
+    )
     # the paper's pose set is unknown: its calibrated pose is matched to 5.1e-5 rad and 0.032 mm (measured), asserted
     # with margin at 6e-5 rad and 0.05 mm
     assert rot <= 6e-5 and pos.max() <= 0.05
     values = result.parameters.as_dict()
-    assert values["joint5.rz"] == pytest.approx(values["joint6.rz"], abs=1e-6)   # equal split, paper: 0.002034 both
+    assert values["joint5.rz"] == pytest.approx(
+        values["joint6.rz"], abs=1e-6
+    )  # equal split, paper: 0.002034 both
     assert values["joint5.rz"] == pytest.approx(0.002034, abs=2e-6)
 
 
@@ -159,14 +186,22 @@ def test_example2_all_identified_parameters_match_table3(paper_cases):
     *_, result = calibrate(case, offsets=False)
     values = result.parameters.as_dict()
     printed = case["paper"]["identified_6param"]
-    identified = {k: v for k, v in printed.items() if any(v)}   # X2 and X4 (virtual dyads) are fixed at 0
+    identified = {
+        k: v for k, v in printed.items() if any(v)
+    }  # X2 and X4 (virtual dyads) are fixed at 0
     assert sorted(identified) == ["X1", "X3", "X5", "X6"]
-    assert sorted(f"joint{k[1:]}.{c}" for k in identified for c in COMPONENTS) == sorted(result.layout.names)
+    assert sorted(f"joint{k[1:]}.{c}" for k in identified for c in COMPONENTS) == sorted(
+        result.layout.names
+    )
     misses = []
     for key, delta in identified.items():
         for comp, paper in zip(COMPONENTS, delta):
             name = f"joint{key[1:]}.{comp}"
-            ours, tol = (values[name] * 1e3, TABLE3_TOL_MM) if comp.startswith("d") else (values[name], TABLE3_TOL_RAD)
+            ours, tol = (
+                (values[name] * 1e3, TABLE3_TOL_MM)
+                if comp.startswith("d")
+                else (values[name], TABLE3_TOL_RAD)
+            )
             if not abs(ours - paper) <= tol:
                 misses.append(f"{key} {comp}: ours {ours:.6f}, paper {paper:.6f}")
     assert not misses, misses
@@ -178,7 +213,13 @@ def test_two_orders_of_magnitude_more_accurate(paper_cases, key):
     model, joint_values, truth, result = calibrate(case, offsets=False)
     rng = np.random.default_rng(1)
     types = [t for t in case["joint_types"] if t in ("R", "P")]
-    q = np.column_stack([rng.uniform(0, 0.2, 200) if t == "P" else rng.uniform(-np.pi, np.pi, 200) for t in types])
-    errors = [np.linalg.norm(m.frame_placements(q)[:, :3, 3] - truth.frame_placements(q)[:, :3, 3], axis=1).mean()
-              for m in (model, result.calibrated)]
+    q = np.column_stack(
+        [rng.uniform(0, 0.2, 200) if t == "P" else rng.uniform(-np.pi, np.pi, 200) for t in types]
+    )
+    errors = [
+        np.linalg.norm(
+            m.frame_placements(q)[:, :3, 3] - truth.frame_placements(q)[:, :3, 3], axis=1
+        ).mean()
+        for m in (model, result.calibrated)
+    ]
     assert errors[0] / errors[1] > 100

@@ -5,7 +5,14 @@ import numpy as np
 import pytest
 from conftest import arm
 
-from modcal_pin import IdentifyOptions, apply_errors, error_layout, identify, random_errors, simulate_measurements
+from modcal_pin import (
+    IdentifyOptions,
+    apply_errors,
+    error_layout,
+    identify,
+    random_errors,
+    simulate_measurements,
+)
 from modcal_pin.engine.observability import indices, schur_eigenvalues
 from modcal_pin.engine.subspace import registration_first
 from modcal_pin.exceptions import InvalidValueError, ModcalError, UnknownNameError
@@ -21,8 +28,16 @@ NOISE_M, NOISE_RAD = 5e-5, 1e-4
 
 def test_indices_by_hand():
     o = indices([1.0, 4.0, 2.0], n_poses=4)
-    assert o.O1 == pytest.approx(2.0 / 2.0) and o.O2 == pytest.approx(0.25) and o.O3 == pytest.approx(1.0)
-    assert o.O4 == pytest.approx(0.25) and o.O5 == pytest.approx(1 / 1.75) and o.D == pytest.approx(2 * np.log(8))
+    assert (
+        o.O1 == pytest.approx(2.0 / 2.0)
+        and o.O2 == pytest.approx(0.25)
+        and o.O3 == pytest.approx(1.0)
+    )
+    assert (
+        o.O4 == pytest.approx(0.25)
+        and o.O5 == pytest.approx(1 / 1.75)
+        and o.D == pytest.approx(2 * np.log(8))
+    )
     short = indices([4.0, 2.0], n_poses=4, expected_rank=3)
     assert (short.O1, short.O3, short.D, short.rank) == (0.0, 0.0, -np.inf, 2)
     assert short.as_dict()["D"] is None and short.as_dict()["expected_rank"] == 3
@@ -55,13 +70,26 @@ def test_design_indices_are_the_calibrations_at_the_nominal_robot(ur10):
     rng = np.random.default_rng(2)
     values = random_configurations(model, 40, rng)
     for known in (True, False):
-        design = ExperimentDesign(model, layout if known else error_layout(model, tool=False), values, "pose",
-                                  noise_m=NOISE_M, noise_rad=NOISE_RAD, known_base=known, known_marker=known,
-                                  typical_error=0.0)
+        design = ExperimentDesign(
+            model,
+            layout if known else error_layout(model, tool=False),
+            values,
+            "pose",
+            noise_m=NOISE_M,
+            noise_rad=NOISE_RAD,
+            known_base=known,
+            known_marker=known,
+            typical_error=0.0,
+        )
         data = simulate_measurements(model, values, rng, "pose")
-        result = identify(model, data, layout if known else error_layout(model, tool=False),
-                          IdentifyOptions(noise_m=NOISE_M, noise_rad=NOISE_RAD, max_std=0.0), known_base=known,
-                          known_marker=known)
+        result = identify(
+            model,
+            data,
+            layout if known else error_layout(model, tool=False),
+            IdentifyOptions(noise_m=NOISE_M, noise_rad=NOISE_RAD, max_std=0.0),
+            known_base=known,
+            known_marker=known,
+        )
         ours, theirs = design.observability(design.rows(values)), result.observability
         assert ours.rank == theirs.rank == design.robot_dimension
         for name in ("O1", "O2", "O3", "O4", "O5", "D"):
@@ -85,7 +113,9 @@ def test_selection_gains_are_the_exact_changes(ur10):
     model, layout = ur10
     rng = np.random.default_rng(4)
     pool = random_configurations(model, 300, rng)
-    design = ExperimentDesign(model, error_layout(model, tool=False), pool, "pose")   # registration estimated
+    design = ExperimentDesign(
+        model, error_layout(model, tool=False), pool, "pose"
+    )  # registration estimated
     G, W = design.rows(pool), design.prediction_weights(random_configurations(model, 200, rng))[0]
     selector = Selector(G, design.n_registration, "I", W)
     M = selector.information(range(12))
@@ -94,8 +124,9 @@ def test_selection_gains_are_the_exact_changes(ur10):
     for c in (20, 150, 299):
         M_c = M + G[c].T @ G[c]
         logdet = np.linalg.slogdet(M_c)[1] - np.linalg.slogdet(M_c[:a, :a])[1]
-        assert d_gain[c] == pytest.approx(logdet - (np.linalg.slogdet(M)[1] - np.linalg.slogdet(M[:a, :a])[1]),
-                                          rel=1e-6)
+        assert d_gain[c] == pytest.approx(
+            logdet - (np.linalg.slogdet(M)[1] - np.linalg.slogdet(M[:a, :a])[1]), rel=1e-6
+        )
         exact = np.trace(W @ np.linalg.inv(M)) - np.trace(W @ np.linalg.inv(M_c))
         assert i_gain[c] == pytest.approx(exact, rel=1e-6)
 
@@ -112,14 +143,21 @@ def test_selected_sets_beat_random_ones_on_their_criterion(ur10, criterion):
     assert len(set(selection.chosen.tolist())) == 15
     greedy_score = float(selector.scores(selector.information(selector.greedy(15))))
     chosen_score = float(selector.scores(selector.information(selection.chosen)))
-    assert chosen_score >= greedy_score - 1e-12 * abs(greedy_score)   # exchanges never lose
-    random_scores = selector.scores(np.stack([selector.information(rng.choice(400, 15, replace=False))
-                                              for _ in range(30)]))
+    assert chosen_score >= greedy_score - 1e-12 * abs(greedy_score)  # exchanges never lose
+    random_scores = selector.scores(
+        np.stack([selector.information(rng.choice(400, 15, replace=False)) for _ in range(30)])
+    )
     assert chosen_score > random_scores.max()
     if criterion == "I":
         chosen = design.predicted_accuracy(G[selection.chosen], W).model_rms_position_m
-        typical = np.median([design.predicted_accuracy(G[rng.choice(400, 15, replace=False)], W).model_rms_position_m
-                             for _ in range(30)])
+        typical = np.median(
+            [
+                design.predicted_accuracy(
+                    G[rng.choice(400, 15, replace=False)], W
+                ).model_rms_position_m
+                for _ in range(30)
+            ]
+        )
         assert chosen < 0.85 * typical
 
 
@@ -129,17 +167,34 @@ def test_predicted_accuracy_is_what_calibration_achieves(ur10):
     model, layout = ur10
     rng = np.random.default_rng(6)
     values, test = random_configurations(model, 30, rng), random_configurations(model, 300, rng)
-    design = ExperimentDesign(model, layout, values, "position", noise_m=NOISE_M, noise_rad=NOISE_RAD,
-                              known_base=True, known_marker=True)
+    design = ExperimentDesign(
+        model,
+        layout,
+        values,
+        "position",
+        noise_m=NOISE_M,
+        noise_rad=NOISE_RAD,
+        known_base=True,
+        known_marker=True,
+    )
     predicted = design.predicted_accuracy(design.rows(values), design.prediction_weights(test))
     model_errors, held_out = [], []
     for _ in range(8):
         truth = apply_errors(model, random_errors(layout, rng, 1e-3, 1e-3))
         data = simulate_measurements(truth, values, rng, "position", NOISE_M)
-        result = identify(model, data, layout, IdentifyOptions(noise_m=NOISE_M, noise_rad=NOISE_RAD),
-                          known_base=True, known_marker=True)
-        error = result.calibrated.frame_placements(test)[:, :3, 3] - truth.frame_placements(test)[:, :3, 3]
-        model_errors.append(np.mean(np.sum(error ** 2, axis=1)))
+        result = identify(
+            model,
+            data,
+            layout,
+            IdentifyOptions(noise_m=NOISE_M, noise_rad=NOISE_RAD),
+            known_base=True,
+            known_marker=True,
+        )
+        error = (
+            result.calibrated.frame_placements(test)[:, :3, 3]
+            - truth.frame_placements(test)[:, :3, 3]
+        )
+        model_errors.append(np.mean(np.sum(error**2, axis=1)))
         noise = rng.normal(0.0, NOISE_M, error.shape)
         held_out.append(np.mean(np.sum((error + noise) ** 2, axis=1)))
     assert 0.7 < np.sqrt(np.mean(model_errors)) / predicted.model_rms_position_m < 1.4
@@ -151,7 +206,7 @@ def test_a_set_that_misses_a_direction_predicts_nothing(ur10):
     model, layout = ur10
     values = random_configurations(model, 200, np.random.default_rng(7))
     design = ExperimentDesign(model, layout, values, "position", known_base=True, known_marker=True)
-    few = design.rows(values[:5])   # 15 equations for more directions
+    few = design.rows(values[:5])  # 15 equations for more directions
     predicted = design.predicted_accuracy(few, design.prediction_weights(values))
     assert predicted.model_rms_position_m is None and predicted.unidentified > 0
     assert design.observability(few).O3 == 0.0
@@ -164,13 +219,26 @@ def test_plan_keeps_poses_and_honours_the_workspace(ur10):
     box = (-0.6, 0.6, -0.6, 0.6, 0.0, 1.2)
     workspace = Workspace({joint: (-2.0, -1.0)}, box)
     kept = draw_candidates(model, 10, rng, workspace)
-    plan = plan_poses(model, layout, 8, rng, n_candidates=300, measure="position", known_base=True,
-                      known_marker=True, workspace=workspace, keep=kept, table=(5,))
+    plan = plan_poses(
+        model,
+        layout,
+        8,
+        rng,
+        n_candidates=300,
+        measure="position",
+        known_base=True,
+        known_marker=True,
+        workspace=workspace,
+        keep=kept,
+        table=(5,),
+    )
     assert plan.values.shape == (8, model.n_joints) and plan.n_kept == 10
     assert np.all((plan.values[:, 1] >= -2.0) & (plan.values[:, 1] <= -1.0))
     assert workspace.contains(model, plan.values).all()
     assert plan.chosen.observability.n_poses == 18 and set(plan.table) == {5}
-    alone, _ = score_poses(model, layout, kept, rng, measure="position", known_base=True, known_marker=True)
+    alone, _ = score_poses(
+        model, layout, kept, rng, measure="position", known_base=True, known_marker=True
+    )
     assert plan.chosen.observability.D > alone.observability.D
 
 
@@ -196,12 +264,17 @@ def test_configuration_files_round_trip_and_errors(tmp_path, ur10):
     write_configurations(path, model.joints, values)
     assert np.array_equal(read_configurations(path, model), values)
     bad = tmp_path / "bad.csv"
-    for text, message in (("", "empty"), (",".join(model.joints) + "\n", "no configurations"),
-                          ("a,b\n1,2\n", "no column for joint"),
-                          (",".join(model.joints) + "\n" + ",".join(["0"] * 5 + ["x"]) + "\n",
-                           "row 1, column 'wrist_3_joint': 'x' is not a number"),
-                          (",".join(model.joints) + "\n" + ",".join(["0"] * 5 + ["nan"]) + "\n", "not a finite"),
-                          (",".join(model.joints) + "\n" + ",".join(["0"] * 5) + "\n", "row 1 has 5 fields")):
+    for text, message in (
+        ("", "empty"),
+        (",".join(model.joints) + "\n", "no configurations"),
+        ("a,b\n1,2\n", "no column for joint"),
+        (
+            ",".join(model.joints) + "\n" + ",".join(["0"] * 5 + ["x"]) + "\n",
+            "row 1, column 'wrist_3_joint': 'x' is not a number",
+        ),
+        (",".join(model.joints) + "\n" + ",".join(["0"] * 5 + ["nan"]) + "\n", "not a finite"),
+        (",".join(model.joints) + "\n" + ",".join(["0"] * 5) + "\n", "row 1 has 5 fields"),
+    ):
         bad.write_text(text)
         with pytest.raises(ModcalError, match=message) as err:
             read_configurations(bad, model)

@@ -12,7 +12,15 @@ import pytest
 sys.path.insert(0, str(Path(__file__).parent.parent / "examples"))
 import real_data  # noqa: E402
 
-from modcal_pin import IdentifyOptions, error_layout, evaluate, export_urdf, identify, load_model, read_csv  # noqa: E402
+from modcal_pin import (
+    IdentifyOptions,
+    error_layout,
+    evaluate,
+    export_urdf,
+    identify,
+    load_model,
+    read_csv,
+)  # noqa: E402
 from modcal_pin.robot.loading import from_urdf_text  # noqa: E402
 
 FIGAROH_HELD_OUT_MM = {"tiago": 3.22, "talos": 0.77, "tiago_pro": 7.67}
@@ -42,7 +50,9 @@ FIGAROH_TEN_SPLITS_MM = {"talos": 0.752, "tiago_pro": 8.19}
 def test_ten_splits_beat_figaroh_with_no_origin_written_as_geometry_it_cannot_be(name):
     spread = real_data.over_splits(name, 10)
     assert spread["held_out_rms_position_mm"]["mean"] <= FIGAROH_TEN_SPLITS_MM[name]
-    assert spread["largest_origin_change_mm"]["max"] <= 10.0   # TALOS moved 24-90 mm without the prior
+    assert (
+        spread["largest_origin_change_mm"]["max"] <= 10.0
+    )  # TALOS moved 24-90 mm without the prior
 
 
 def test_tiago_stays_the_robot(lines):
@@ -55,23 +65,30 @@ def test_tiago_stays_the_robot(lines):
 def test_tiago_with_four_markers(lines):
     per_marker = lines["tiago_4_markers"]["held_out_per_marker"]
     assert len(per_marker) == 4
-    assert per_marker["wrist_ft_tool_link:1"]["rms_position_mm"] <= 3.73   # FIGAROH on marker 1
+    assert per_marker["wrist_ft_tool_link:1"]["rms_position_mm"] <= 3.73  # FIGAROH on marker 1
 
 
 def test_recalibrating_tiago_changes_nothing():
     """Without a prior the fit is a fixed point of the data alone (a prior centred on each nominal
     would pull the second fit towards the first's result, by design)."""
-    model = load_model(str(real_data.DATA / "tiago" / "tiago_48_schunk.urdf"), ["wrist_ft_tool_link"])
+    model = load_model(
+        str(real_data.DATA / "tiago" / "tiago_48_schunk.urdf"), ["wrist_ft_tool_link"]
+    )
     fit = read_csv(real_data.TIAGO_FIT, prismatic_joints=["torso_lift_joint"], markers=["1"])
-    held_out = read_csv(real_data.TIAGO_VALIDATE, prismatic_joints=["torso_lift_joint"], markers=["1"])
+    held_out = read_csv(
+        real_data.TIAGO_VALIDATE, prismatic_joints=["torso_lift_joint"], markers=["1"]
+    )
     options = IdentifyOptions(noise_m=1e-3, prior=False)
     first = identify(model, fit, error_layout(model, tool=False), options)
     calibrated = from_urdf_text(export_urdf(model, first.calibrated, first.layout), model.frames)
     again = identify(calibrated, fit, error_layout(calibrated, tool=False), options)
     lo, hi = model.joint_limits()
     q = np.random.default_rng(0).uniform(lo, hi, (200, model.n_joints))
-    gap = np.linalg.norm(first.calibrated.frame_placements(q)[:, :3, 3]
-                         - again.calibrated.frame_placements(q)[:, :3, 3], axis=1)
+    gap = np.linalg.norm(
+        first.calibrated.frame_placements(q)[:, :3, 3]
+        - again.calibrated.frame_placements(q)[:, :3, 3],
+        axis=1,
+    )
     assert gap.max() < 1e-6 and again.n_identifiable == first.n_identifiable
     one = evaluate(first.calibrated, held_out, registration=first.registration).rms_position_m
     two = evaluate(again.calibrated, held_out, registration=again.registration).rms_position_m

@@ -19,7 +19,9 @@ NOISE_M = 0.05e-3
 def far_frame() -> np.ndarray:
     """T_device_base of a device 0.5 m and 170 degrees away from the robot's root."""
     T = np.eye(4)
-    T[:3, :3] = pin.exp3(np.radians(170.0) * np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8]))
+    T[:3, :3] = pin.exp3(
+        np.radians(170.0) * np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
+    )
     T[:3, 3] = 0.5 * np.array([0.6, 0.0, -0.8])
     return T
 
@@ -27,14 +29,20 @@ def far_frame() -> np.ndarray:
 def largest_move(model, result):
     new = calibrated_origins(model, result.calibrated, result.layout)
     old = calibrated_origins(model, model, result.layout)
-    return (max(np.linalg.norm(new[j][:3, 3] - old[j][:3, 3]) for j in new),
-            max(float(rotation_angle(old[j][:3, :3].T @ new[j][:3, :3])) for j in new))
+    return (
+        max(np.linalg.norm(new[j][:3, 3] - old[j][:3, 3]) for j in new),
+        max(float(rotation_angle(old[j][:3, :3].T @ new[j][:3, :3])) for j in new),
+    )
 
 
 def simulated(name, n=60, seed=0, measure="position"):
     model = arm(name)
     truth, _ = perturbed(model, seed=seed)
-    return model, truth, dataset(truth, n, seed + 100, measure=measure, noise_m=NOISE_M, noise_rad=1e-4)
+    return (
+        model,
+        truth,
+        dataset(truth, n, seed + 100, measure=measure, noise_m=NOISE_M, noise_rad=1e-4),
+    )
 
 
 @pytest.mark.parametrize("name", ["ur10", "panda"])
@@ -46,8 +54,11 @@ def test_the_same_urdf_from_any_device_frame(name):
     near = identify(model, data, layout, options)
     far = identify(model, data.transformed(G), layout, options)
     q = random_configurations(model, 100, np.random.default_rng(7))
-    gap = np.linalg.norm(near.calibrated.frame_placements(q)[:, :3, 3] - far.calibrated.frame_placements(q)[:, :3, 3],
-                         axis=1)
+    gap = np.linalg.norm(
+        near.calibrated.frame_placements(q)[:, :3, 3]
+        - far.calibrated.frame_placements(q)[:, :3, 3],
+        axis=1,
+    )
     assert gap.max() < 1e-6
     assert np.allclose(far.registration.base, G @ near.registration.base, atol=1e-6)
     assert np.allclose(far.registration.markers, near.registration.markers, atol=1e-6)
@@ -56,8 +67,12 @@ def test_the_same_urdf_from_any_device_frame(name):
     for result in (near, far):
         move_m, move_rad = largest_move(model, result)
         assert move_m < 5e-3 and move_rad < 10e-3, (move_m, move_rad)
-        assert result.before_raw.rms_position_m >= result.before.rms_position_m > 10 * result.after.rms_position_m
-    assert far.before_raw.rms_position_m > 0.1   # the raw device frame says nothing about the robot
+        assert (
+            result.before_raw.rms_position_m
+            >= result.before.rms_position_m
+            > 10 * result.after.rms_position_m
+        )
+    assert far.before_raw.rms_position_m > 0.1  # the raw device frame says nothing about the robot
 
 
 def test_closed_form_registration_recovers_frame_and_markers():
@@ -70,10 +85,15 @@ def test_closed_form_registration_recovers_frame_and_markers():
     G = far_frame()
     measured = G @ poses @ marker
     index = np.zeros(len(values), int)
-    start = initial_registration(poses, measured[:, :3, 3], measured[:, :3, :3], index, ["tool0"], base=True,
-                                 markers=True)
-    assert np.allclose(start.base, G, atol=1e-9) and np.allclose(start.markers[0], marker, atol=1e-9)
-    points_only = initial_registration(poses, measured[:, :3, 3], None, index, ["tool0"], base=True, markers=True)
+    start = initial_registration(
+        poses, measured[:, :3, 3], measured[:, :3, :3], index, ["tool0"], base=True, markers=True
+    )
+    assert np.allclose(start.base, G, atol=1e-9) and np.allclose(
+        start.markers[0], marker, atol=1e-9
+    )
+    points_only = initial_registration(
+        poses, measured[:, :3, 3], None, index, ["tool0"], base=True, markers=True
+    )
     assert np.allclose(points_only.base, G, atol=1e-9)
     assert np.allclose(points_only.markers[0][:3, 3], marker[:3, 3], atol=1e-9)
     assert np.array_equal(points_only.markers[0][:3, :3], np.eye(3))
@@ -81,12 +101,21 @@ def test_closed_form_registration_recovers_frame_and_markers():
 
 def test_known_base_calibrates_the_first_joints_and_known_marker_the_tool_mount():
     model, truth, data = simulated("ur10", measure="pose")
-    result = identify(model, data, error_layout(model), IdentifyOptions(noise_m=NOISE_M, noise_rad=1e-4),
-                      known_base=True, known_marker=True)
+    result = identify(
+        model,
+        data,
+        error_layout(model),
+        IdentifyOptions(noise_m=NOISE_M, noise_rad=1e-4),
+        known_base=True,
+        known_marker=True,
+    )
     assert not result.full_layout.is_registration.any()
     assert np.array_equal(result.registration.base, np.eye(4))
     q = random_configurations(model, 50, np.random.default_rng(2))
-    gap = np.linalg.norm(result.calibrated.frame_placements(q)[:, :3, 3] - truth.frame_placements(q)[:, :3, 3], axis=1)
+    gap = np.linalg.norm(
+        result.calibrated.frame_placements(q)[:, :3, 3] - truth.frame_placements(q)[:, :3, 3],
+        axis=1,
+    )
     assert gap.max() < 2e-4
 
 
@@ -98,8 +127,11 @@ def test_calibrating_the_calibrated_urdf_again_changes_nothing():
     again_model = from_urdf_text(export_urdf(model, first.calibrated, first.layout), model.frames)
     again = identify(again_model, data, error_layout(again_model, tool=False), options)
     q = random_configurations(model, 100, np.random.default_rng(3))
-    gap = np.linalg.norm(first.calibrated.frame_placements(q)[:, :3, 3]
-                         - again.calibrated.frame_placements(q)[:, :3, 3], axis=1)
+    gap = np.linalg.norm(
+        first.calibrated.frame_placements(q)[:, :3, 3]
+        - again.calibrated.frame_placements(q)[:, :3, 3],
+        axis=1,
+    )
     assert gap.max() < 1e-6 and again.n_identifiable == first.n_identifiable
     one = evaluate(first.calibrated, held_out, registration=first.registration).rms_position_m
     two = evaluate(again.calibrated, held_out, registration=again.registration).rms_position_m
@@ -110,23 +142,37 @@ def test_several_markers_on_one_frame_each_get_an_offset():
     model = arm("ur10", ["tool0"])
     truth, _ = perturbed(model, seed=4)
     values = random_configurations(model, 40, np.random.default_rng(5))
-    offsets = [np.array([0.05, 0.0, 0.02]), np.array([-0.03, 0.04, 0.0]), np.array([0.0, -0.06, 0.05])]
+    offsets = [
+        np.array([0.05, 0.0, 0.02]),
+        np.array([-0.03, 0.04, 0.0]),
+        np.array([0.0, -0.06, 0.05]),
+    ]
     G = far_frame()
     poses = truth.frame_placements(values)
     rows = [(G @ T)[:3, :3] @ m + (G @ T)[:3, 3] for T in poses for m in offsets]
     from modcal_pin.measurements.measurement_set import MeasurementSet
-    data = MeasurementSet(model.joints, np.repeat(values, 3, axis=0), np.array(rows), None, (),
-                          tuple(str(k + 1) for _ in values for k in range(3)))
-    result = identify(model, data, error_layout(model, tool=False), IdentifyOptions(noise_m=NOISE_M, prior=False))
+
+    data = MeasurementSet(
+        model.joints,
+        np.repeat(values, 3, axis=0),
+        np.array(rows),
+        None,
+        (),
+        tuple(str(k + 1) for _ in values for k in range(3)),
+    )
+    result = identify(
+        model, data, error_layout(model, tool=False), IdentifyOptions(noise_m=NOISE_M, prior=False)
+    )
     assert result.registration.keys == ("tool0:1", "tool0:2", "tool0:3")
     assert result.after.rms_position_m < 1e-9
     # the markers are found in the calibrated tool frame (which may turn against the true one):
     # the distances between them are exact
     found = result.registration.markers[:, :3, 3]
-    distances = lambda p: np.linalg.norm(p[:, None] - p[None], axis=2)   # noqa: E731
+    distances = lambda p: np.linalg.norm(p[:, None] - p[None], axis=2)  # noqa: E731
     assert np.allclose(distances(found), distances(np.array(offsets)), atol=1e-6)
-    assert isinstance(result.registration, Registration) and set(result.registration.as_dict()["markers"]) == set(
-        result.registration.keys)
+    assert isinstance(result.registration, Registration) and set(
+        result.registration.as_dict()["markers"]
+    ) == set(result.registration.keys)
 
 
 def test_predicted_sigmas_are_honest():
@@ -143,11 +189,14 @@ def test_predicted_sigmas_are_honest():
     expected = truth.frame_placements(probe)[:, :3, 3]
     layout = error_layout(model, tool=False)
     from modcal_pin.measurements.measurement_set import MeasurementSet
+
     ratios = []
     for _ in range(200):
         data = MeasurementSet(model.joints, values, exact + rng.normal(0, NOISE_M, exact.shape))
         result = identify(model, data, layout, IdentifyOptions(noise_m=NOISE_M))
-        predicted = result.registration.predict(result.calibrated.frame_placements(probe), np.zeros(len(probe), int))
+        predicted = result.registration.predict(
+            result.calibrated.frame_placements(probe), np.zeros(len(probe), int)
+        )
         std = predicted_position_std(result, probe)
         ratios.append((predicted[:, :3, 3] - expected) / std)
     variance = np.var(np.array(ratios))

@@ -28,8 +28,10 @@ def have_chromium() -> bool:
         return False
 
 
-needs_chromium = pytest.mark.skipif(not have_chromium(), reason="headless Chromium is not installed "
-                                    "(apt-get install chromium); .ci/run installs it")
+needs_chromium = pytest.mark.skipif(
+    not have_chromium(),
+    reason="headless Chromium is not installed (apt-get install chromium); .ci/run installs it",
+)
 
 
 def run(capsys, *argv):
@@ -52,15 +54,49 @@ def _shift_row(path, row: int, metres: float) -> None:
 def calibrated(tmp_path_factory):
     """A UR10 calibration from simulated poses with one bad row: (folder, printed stdout, report dict)."""
     folder = tmp_path_factory.mktemp("report")
-    assert main(["simulate", "ur10", "--tool", "tool0", "--poses", "40", "--seed", "5", "--validation-poses", "20",
-                 "--validation-out", str(folder / "valid.csv"), "-o", str(folder / "data.csv")]) == 0
+    assert (
+        main(
+            [
+                "simulate",
+                "ur10",
+                "--tool",
+                "tool0",
+                "--poses",
+                "40",
+                "--seed",
+                "5",
+                "--validation-poses",
+                "20",
+                "--validation-out",
+                str(folder / "valid.csv"),
+                "-o",
+                str(folder / "data.csv"),
+            ]
+        )
+        == 0
+    )
     _shift_row(folder / "data.csv", OUTLIER_ROW, 0.004)
     capture = io.StringIO()
     import contextlib
+
     with contextlib.redirect_stdout(capture):
-        code = main(["calibrate", "ur10", str(folder / "data.csv"), "--tool", "tool0", "--validate",
-                     str(folder / "valid.csv"), "--report", str(folder / "report.json"), "-o", str(folder / "cal.urdf"),
-                     "--html", str(folder / "page.html")])
+        code = main(
+            [
+                "calibrate",
+                "ur10",
+                str(folder / "data.csv"),
+                "--tool",
+                "tool0",
+                "--validate",
+                str(folder / "valid.csv"),
+                "--report",
+                str(folder / "report.json"),
+                "-o",
+                str(folder / "cal.urdf"),
+                "--html",
+                str(folder / "page.html"),
+            ]
+        )
     assert code == 0
     return folder, capture.getvalue(), json.loads((folder / "report.json").read_text())
 
@@ -68,22 +104,38 @@ def calibrated(tmp_path_factory):
 def test_the_rows_reproduce_the_reported_figures(calibrated):
     _, _, report = calibrated
     rows = report["rows"]
-    assert rows["joints"] == ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint",
-                              "wrist_2_joint", "wrist_3_joint"] and rows["joint_units"] == ["rad"] * 6
+    assert (
+        rows["joints"]
+        == [
+            "shoulder_pan_joint",
+            "shoulder_lift_joint",
+            "elbow_joint",
+            "wrist_1_joint",
+            "wrist_2_joint",
+            "wrist_3_joint",
+        ]
+        and rows["joint_units"] == ["rad"] * 6
+    )
     for section, n in (("calibration", 40), ("validation", 20)):
         part = rows[section]
-        assert part["n"] == n and np.shape(part["joint_values"]) == (n, 6) and len(part["point"]) == n
+        assert (
+            part["n"] == n and np.shape(part["joint_values"]) == (n, 6) and len(part["point"]) == n
+        )
         for stage in ("before", "after"):
             position = np.asarray(part[f"position_{stage}_m"])
             angle = np.asarray(part[f"orientation_{stage}_rad"])
             stats = report[section][stage]
-            assert np.sqrt(np.mean(position ** 2)) == pytest.approx(stats["rms_position_m"], rel=1e-9)
+            assert np.sqrt(np.mean(position**2)) == pytest.approx(stats["rms_position_m"], rel=1e-9)
             assert position.max() == pytest.approx(stats["max_position_m"], rel=1e-9)
-            assert np.sqrt(np.mean(angle ** 2)) == pytest.approx(stats["rms_orientation_rad"], rel=1e-9)
+            assert np.sqrt(np.mean(angle**2)) == pytest.approx(
+                stats["rms_orientation_rad"], rel=1e-9
+            )
     flagged = [i for i, f in enumerate(rows["calibration"]["outlier"]) if f]
     assert flagged == sorted(o["row"] for o in report["outliers"]) and OUTLIER_ROW in flagged
     assert "outlier" not in rows["validation"]
-    assert report["report_version"] == 1 and report["data_files"]["calibration"].endswith("data.csv")
+    assert report["report_version"] == 1 and report["data_files"]["calibration"].endswith(
+        "data.csv"
+    )
 
 
 def _page_text(page: str) -> str:
@@ -96,19 +148,27 @@ def test_the_page_carries_the_printed_figures_and_the_plots(calibrated):
     page = (folder / "page.html").read_text()
     text = _page_text(page)
     figures = re.findall(r"(\d+\.\d{4} mm) -> (\d+\.\d{4} mm)", printed)
-    assert len(figures) == 2                                 # calibration and validation, as printed
+    assert len(figures) == 2  # calibration and validation, as printed
     for before, after in figures:
         assert before in text and after in text
     for section in ("calibration", "validation"):
         for stage in ("before", "after"):
             assert f"{report[section][stage]['rms_orientation_rad'] * 1e3:.4f} mrad" in text
-    for key in ("residuals-by-row", "histograms", "against-joints", "origin-changes", "singular-values"):
+    for key in (
+        "residuals-by-row",
+        "histograms",
+        "against-joints",
+        "origin-changes",
+        "singular-values",
+    ):
         figure = re.search(rf'<figure id="{key}">.*?</figure>', page, re.S)
         assert figure and "<svg" in figure.group(0), key
     by_row = re.search(r'<figure id="residuals-by-row">.*?</figure>', page, re.S).group(0)
-    assert re.search(rf">\s*{OUTLIER_ROW}\s*<", by_row)     # the flagged row is labelled with its number
+    assert re.search(
+        rf">\s*{OUTLIER_ROW}\s*<", by_row
+    )  # the flagged row is labelled with its number
     assert "flagged outlier" in by_row
-    assert 'class="view"' in page and "srcdoc=" in page      # the 3D view is embedded
+    assert 'class="view"' in page and "srcdoc=" in page  # the 3D view is embedded
     assert external_references(page) == []
     assert len(page.encode()) < 10e6
 
@@ -123,7 +183,11 @@ def test_report_command_writes_the_same_figures_and_refuses_bad_input(calibrated
         assert before in _page_text(page) and after in _page_text(page)
     original = (folder / "report.json").read_bytes()
     code, _, err = run(capsys, "report", folder / "report.json", "-o", folder / "report.json")
-    assert code == 1 and len(err.strip().splitlines()) == 1 and (folder / "report.json").read_bytes() == original
+    assert (
+        code == 1
+        and len(err.strip().splitlines()) == 1
+        and (folder / "report.json").read_bytes() == original
+    )
     truncated = tmp_path / "truncated.json"
     truncated.write_bytes(original[: len(original) // 2])
     code, _, err = run(capsys, "report", truncated, "-o", tmp_path / "t.html")
@@ -173,8 +237,10 @@ class _RecordingProxy:
         self.server.close()
 
 
-CHROMIUM_OWN_HOSTS = re.compile(rb"^(?:GET|POST|CONNECT) \S*?(?:google\.com|googleapis\.com|gvt1\.com|gstatic\.com)"
-                                rb"[:/]")
+CHROMIUM_OWN_HOSTS = re.compile(
+    rb"^(?:GET|POST|CONNECT) \S*?(?:google\.com|googleapis\.com|gvt1\.com|gstatic\.com)"
+    rb"[:/]"
+)
 
 
 def _page_requests(page, tmp_path, width: int, height: int) -> tuple[list[bytes], bytes]:
@@ -183,10 +249,19 @@ def _page_requests(page, tmp_path, width: int, height: int) -> tuple[list[bytes]
     resolver rule of :mod:`modcal_pin.view.chromium` is dropped, or nothing would reach it."""
     proxy = _RecordingProxy()
     png = tmp_path / f"{page.stem}.png"
-    command = chromium.screenshot_command(chromium.find_chromium(), page.as_uri(), str(png),
-                                          str(tmp_path / f"profile-{page.stem}"), width, height)
-    command = [f"--proxy-server=http://127.0.0.1:{proxy.port}" if c.startswith("--proxy-server=") else c
-               for c in command if not c.startswith("--host-resolver-rules")]
+    command = chromium.screenshot_command(
+        chromium.find_chromium(),
+        page.as_uri(),
+        str(png),
+        str(tmp_path / f"profile-{page.stem}"),
+        width,
+        height,
+    )
+    command = [
+        f"--proxy-server=http://127.0.0.1:{proxy.port}" if c.startswith("--proxy-server=") else c
+        for c in command
+        if not c.startswith("--host-resolver-rules")
+    ]
     try:
         subprocess.run(command, capture_output=True, timeout=120, check=False)
     finally:
@@ -199,7 +274,7 @@ def test_chromium_renders_the_page_without_a_network_request(calibrated, tmp_pat
     from PIL import Image
 
     folder, _, _ = calibrated
-    probe = tmp_path / "probe.html"                                  # the check can fail: a page that fetches
+    probe = tmp_path / "probe.html"  # the check can fail: a page that fetches
     probe.write_text('<html><body><img src="http://example.com/x.png"></body></html>')
     requests, _ = _page_requests(probe, tmp_path, 200, 100)
     assert any(b"example.com/x.png" in r for r in requests)
@@ -207,12 +282,16 @@ def test_chromium_renders_the_page_without_a_network_request(calibrated, tmp_pat
     assert requests == []
     image = np.asarray(Image.open(io.BytesIO(png)).convert("RGB")).astype(int)
     drawn = np.abs(image - 255).sum(axis=2) > 30
-    assert drawn.mean() > 0.04                                       # text, tables and plots drawn
-    blue = (image[..., 2] > 120) & (image[..., 0] < 60) & (image[..., 1] > 70) & (image[..., 1] < 150)
-    orange = (image[..., 0] > 200) & (image[..., 1] > 130) & (image[..., 1] < 190) & (image[..., 2] < 60)
-    assert blue.sum() > 2000 and orange.sum() > 2000                 # the plots' after and before colours
+    assert drawn.mean() > 0.04  # text, tables and plots drawn
+    blue = (
+        (image[..., 2] > 120) & (image[..., 0] < 60) & (image[..., 1] > 70) & (image[..., 1] < 150)
+    )
+    orange = (
+        (image[..., 0] > 200) & (image[..., 1] > 130) & (image[..., 1] < 190) & (image[..., 2] < 60)
+    )
+    assert blue.sum() > 2000 and orange.sum() > 2000  # the plots' after and before colours
     view_rows = np.flatnonzero(drawn[-2500:].mean(axis=1) > 0.02)
-    assert view_rows.size > 200                                      # the embedded 3D view at the bottom
+    assert view_rows.size > 200  # the embedded 3D view at the bottom
 
 
 def test_per_point_figures_from_the_rows():
@@ -220,39 +299,88 @@ def test_per_point_figures_from_the_rows():
 
     rng = np.random.default_rng(1)
     before, after = rng.uniform(1e-3, 5e-3, 9), rng.uniform(1e-4, 5e-4, 9)
-    point = ["tool:1", "tool:2", "tool:1", "tool:3", "tool:2", "tool:1", "tool:3", "tool:3", "tool:1"]
-    report = {"rows": {"calibration": {"point": point, "position_before_m": list(before),
-                                       "position_after_m": list(after)}}}
+    point = [
+        "tool:1",
+        "tool:2",
+        "tool:1",
+        "tool:3",
+        "tool:2",
+        "tool:1",
+        "tool:3",
+        "tool:3",
+        "tool:1",
+    ]
+    report = {
+        "rows": {
+            "calibration": {
+                "point": point,
+                "position_before_m": list(before),
+                "position_after_m": list(after),
+            }
+        }
+    }
     text = per_point_from_rows(report)
     for key in ("tool:1", "tool:2", "tool:3"):
         picked = [k for k, p in enumerate(point) if p == key]
-        row = re.search(rf"<td>{key}</td><td>(\d+)</td><td>([\d.]+) mm</td><td>([\d.]+) mm</td>", text)
+        row = re.search(
+            rf"<td>{key}</td><td>(\d+)</td><td>([\d.]+) mm</td><td>([\d.]+) mm</td>", text
+        )
         assert row and int(row.group(1)) == len(picked)
         assert row.group(2) == f"{np.sqrt(np.mean(before[picked] ** 2)) * 1e3:.4f}"
         assert row.group(3) == f"{np.sqrt(np.mean(after[picked] ** 2)) * 1e3:.4f}"
     report["rows"]["calibration"]["point"] = ["tool"] * 9
-    assert per_point_from_rows(report) == ""                                # one point: nothing to split
+    assert per_point_from_rows(report) == ""  # one point: nothing to split
 
 
 def test_view_with_pose_and_the_report_embedded_in_the_page(calibrated, tmp_path, capsys):
     folder, printed, _ = calibrated
-    view = ["view", "ur10", "--tool", "tool0", "--calibrated", folder / "cal.urdf", "--data", folder / "data.csv",
-            "--registration", folder / "report.json"]
+    view = [
+        "view",
+        "ur10",
+        "--tool",
+        "tool0",
+        "--calibrated",
+        folder / "cal.urdf",
+        "--data",
+        folder / "data.csv",
+        "--registration",
+        folder / "report.json",
+    ]
     code, out, err = run(capsys, *view, "--pose", OUTLIER_ROW, "--html", tmp_path / "view.html")
     assert code == 0, err
     page = (tmp_path / "view.html").read_text()
     legend = html.unescape(re.search(r'<div id="modcal-legend".*?</div>', page, re.S).group(0))
     before, after = re.findall(r"(\d+\.\d{4} mm) -> (\d+\.\d{4} mm)", printed)[0]
-    assert f"report: calibration RMS position {before} -> {after}" in legend     # as calibrate printed it
+    assert (
+        f"report: calibration RMS position {before} -> {after}" in legend
+    )  # as calibrate printed it
     assert f"row {OUTLIER_ROW}: residual" in legend and "99 % of pure noise" in legend
-    code, out, err = run(capsys, "report", folder / "report.json", "--view", tmp_path / "view.html",
-                         "-o", tmp_path / "page.html")
+    code, out, err = run(
+        capsys,
+        "report",
+        folder / "report.json",
+        "--view",
+        tmp_path / "view.html",
+        "-o",
+        tmp_path / "page.html",
+    )
     assert code == 0 and "and the 3D view" in out, err
     assert "modcal-legend" in html.unescape((tmp_path / "page.html").read_text())
     code, _, err = run(capsys, *view, "--pose", 40, "--html", tmp_path / "bad.html")
-    assert code == 1 and "pose row 40: the data have 40 rows" in err and len(err.strip().splitlines()) == 1
-    code, _, err = run(capsys, "report", folder / "report.json", "--view", folder / "data.csv",
-                       "-o", tmp_path / "x.html")
+    assert (
+        code == 1
+        and "pose row 40: the data have 40 rows" in err
+        and len(err.strip().splitlines()) == 1
+    )
+    code, _, err = run(
+        capsys,
+        "report",
+        folder / "report.json",
+        "--view",
+        folder / "data.csv",
+        "-o",
+        tmp_path / "x.html",
+    )
     assert code == 1 and "not a view" in err and not (tmp_path / "x.html").exists()
 
 
@@ -260,26 +388,38 @@ def test_the_page_shows_the_prior_noise_and_origin_change_sections_only_when_pre
     from modcal_pin.view.report_page import noise_levels, report_page
 
     _, _, report = calibrated
-    assert report["options"]["noise_m"] is None                              # not stated: estimated
+    assert report["options"]["noise_m"] is None  # not stated: estimated
     estimated = report["noise"]["estimated"]
-    assert noise_levels(report)["position"] == [("estimated", pytest.approx(1e3 * estimated["position"]))]
+    assert noise_levels(report)["position"] == [
+        ("estimated", pytest.approx(1e3 * estimated["position"]))
+    ]
     page = report_page(report)
     for key in ("prior", "noise", "origin_changes"):
         assert f'<section id="{key}">' in page
     assert "(validation.per_frame)" in page
     stats = report["validation"]["per_frame"]["tool0"]
-    row = re.search(r"\(validation\.per_frame\).*?<tr><td>tool0</td><td>20</td>"
-                    r"<td>([\d.]+ mm)</td><td>([\d.]+ mm)</td>", page, re.S)
-    assert row.groups() == tuple(f"{stats[s]['rms_position_m'] * 1e3:.4f} mm" for s in ("before", "after"))
+    row = re.search(
+        r"\(validation\.per_frame\).*?<tr><td>tool0</td><td>20</td>"
+        r"<td>([\d.]+ mm)</td><td>([\d.]+ mm)</td>",
+        page,
+        re.S,
+    )
+    assert row.groups() == tuple(
+        f"{stats[s]['rms_position_m'] * 1e3:.4f} mm" for s in ("before", "after")
+    )
     figure = re.search(r'<figure id="origin-changes">.*?</figure>', page, re.S).group(0)
-    assert "origin_changes" in figure and ">tolerance<" in figure            # the URDF's change, tolerance ticks
+    assert (
+        "origin_changes" in figure and ">tolerance<" in figure
+    )  # the URDF's change, tolerance ticks
     change = report["origin_changes"][0]
     row = re.search(rf"<tr[^>]*><td>{change['joint']}\.dx</td>(.*?)</tr>", page).group(1)
-    assert f"{change['tolerance_m'] * 1e3:.4f} mm" in row                    # the joint's tolerance column
+    assert f"{change['tolerance_m'] * 1e3:.4f} mm" in row  # the joint's tolerance column
     bare = {k: v for k, v in report.items() if k not in ("prior", "noise", "origin_changes")}
     page = report_page(bare)
     assert all(f'<section id="{key}">' not in page for key in ("prior", "noise", "origin_changes"))
-    assert "identified twist" in re.search(r'<figure id="origin-changes">.*?</figure>', page, re.S).group(0)
+    assert "identified twist" in re.search(
+        r'<figure id="origin-changes">.*?</figure>', page, re.S
+    ).group(0)
 
 
 def test_residual_plot_labels_every_flagged_row_of_every_panel():
@@ -291,11 +431,15 @@ def test_residual_plot_labels_every_flagged_row_of_every_panel():
     flagged[[5, 17, 123, 250, 299]] = True
 
     def row_set(name, outlier):
-        quantities = tuple(plots.Quantity(label, unit, rng.uniform(1, 5, 300), rng.uniform(0.01, 0.1, 300))
-                           for label, unit in (("position", "mm"), ("orientation", "mrad")))
+        quantities = tuple(
+            plots.Quantity(label, unit, rng.uniform(1, 5, 300), rng.uniform(0.01, 0.1, 300))
+            for label, unit in (("position", "mm"), ("orientation", "mrad"))
+        )
         return plots.RowSet(name, quantities, rng.uniform(-1, 1, (300, 6)), outlier)
 
-    svg = plots.residuals_by_row([row_set("calibration", flagged), row_set("held-out", np.zeros(300, bool))])
+    svg = plots.residuals_by_row(
+        [row_set("calibration", flagged), row_set("held-out", np.zeros(300, bool))]
+    )
     for row in (5, 17, 123, 250, 299):
-        assert len(re.findall(rf">\s*{row}\s*<", svg)) >= 2                  # position and orientation panels
+        assert len(re.findall(rf">\s*{row}\s*<", svg)) >= 2  # position and orientation panels
     assert svg.count("held-out: orientation residual per row") == 1

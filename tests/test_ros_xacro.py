@@ -16,7 +16,12 @@ from modcal_pin.output.calibration import calibration_of
 from modcal_pin.output.export import export_urdf
 from modcal_pin.planning.simulate import random_errors, simulate_measurements
 from modcal_pin.robot.spatial import log6, rpy_to_matrix
-from modcal_pin.ros.ur_kinematics import UR_CHAIN, read_ur_kinematics, ur_kinematics, ur_kinematics_yaml
+from modcal_pin.ros.ur_kinematics import (
+    UR_CHAIN,
+    read_ur_kinematics,
+    ur_kinematics,
+    ur_kinematics_yaml,
+)
 from modcal_pin.ros.xacro_input import expand_xacro, load_xacro
 from modcal_pin.ros.xacro_overlay import read_xacro_overlay, xacro_overlay_yaml
 from modcal_pin.testing import assert_se3_close
@@ -27,10 +32,12 @@ ARM_XACRO = DATA / "arm" / "arm.urdf.xacro"
 UR_TYPES = ("ur3e", "ur5e", "ur10e", "ur16e")
 # Universal Robots' published DH parameters (d1, a2, a3, d4, d5, d6) [m], from "DH Parameters for
 # calculations of kinematics and dynamics" (universal-robots.com); alpha = (pi/2, 0, 0, pi/2, -pi/2, 0)
-UR_DH = {"ur3e": (0.15185, -0.24355, -0.2132, 0.13105, 0.08535, 0.0921),
-         "ur5e": (0.1625, -0.425, -0.3922, 0.1333, 0.0997, 0.0996),
-         "ur10e": (0.1807, -0.6127, -0.57155, 0.17415, 0.11985, 0.11655),
-         "ur16e": (0.1807, -0.4784, -0.36, 0.17415, 0.11985, 0.11655)}
+UR_DH = {
+    "ur3e": (0.15185, -0.24355, -0.2132, 0.13105, 0.08535, 0.0921),
+    "ur5e": (0.1625, -0.425, -0.3922, 0.1333, 0.0997, 0.0996),
+    "ur10e": (0.1807, -0.6127, -0.57155, 0.17415, 0.11985, 0.11655),
+    "ur16e": (0.1807, -0.4784, -0.36, 0.17415, 0.11985, 0.11655),
+}
 
 
 def frames_at(urdf_text: str, q: np.ndarray) -> dict[str, np.ndarray]:
@@ -38,7 +45,11 @@ def frames_at(urdf_text: str, q: np.ndarray) -> dict[str, np.ndarray]:
     model = pin.buildModelFromXML(urdf_text)
     data = model.createData()
     pin.framesForwardKinematics(model, data, q)
-    return {f.name: data.oMf[k].homogeneous.copy() for k, f in enumerate(model.frames) if f.type == pin.BODY}
+    return {
+        f.name: data.oMf[k].homogeneous.copy()
+        for k, f in enumerate(model.frames)
+        if f.type == pin.BODY
+    }
 
 
 def assert_same_fk(urdf_a: str, urdf_b: str, n: int = 50, seed: int = 0, skip=()) -> set[str]:
@@ -48,7 +59,10 @@ def assert_same_fk(urdf_a: str, urdf_b: str, n: int = 50, seed: int = 0, skip=()
     rng = np.random.default_rng(seed)
     compared = set()
     for _ in range(n):
-        q = rng.uniform(np.maximum(model.lowerPositionLimit, -np.pi), np.minimum(model.upperPositionLimit, np.pi))
+        q = rng.uniform(
+            np.maximum(model.lowerPositionLimit, -np.pi),
+            np.minimum(model.upperPositionLimit, np.pi),
+        )
         a, b = frames_at(urdf_a, q), frames_at(urdf_b, q)
         assert set(a) == set(b)
         for name in a:
@@ -64,10 +78,18 @@ def calibrate(model, tool_block: bool, seed: int):
     truth_layout = error_layout(model, offsets=True, tool=tool_block)
     truth_params = random_errors(truth_layout, rng, 1e-3, 1e-3, 1e-3)
     truth = apply_errors(model, truth_params)
-    data = simulate_measurements(truth, random_configurations(model, 60, rng), rng, "pose", 2e-5, 5e-5)
+    data = simulate_measurements(
+        truth, random_configurations(model, 60, rng), rng, "pose", 2e-5, 5e-5
+    )
     layout = error_layout(model, offsets=False, tool=tool_block)
-    result = identify(model, data, layout, IdentifyOptions(noise_m=2e-5, noise_rad=5e-5), known_base=True,
-                      known_marker=True)
+    result = identify(
+        model,
+        data,
+        layout,
+        IdentifyOptions(noise_m=2e-5, noise_rad=5e-5),
+        known_base=True,
+        known_marker=True,
+    )
     return truth_params, result
 
 
@@ -87,7 +109,9 @@ def test_the_ur_style_macro_is_ur_dh_kinematics():
                 Tz[2, 3], Tx[0, 3] = d, a
                 T = T @ Rz @ Tz @ Tx @ Rx
             frames = frames_at(text, q)
-            assert_se3_close(np.linalg.inv(frames["base"]) @ frames["tool0"], T, 1e-12, 1e-12, msg=ur_type)
+            assert_se3_close(
+                np.linalg.inv(frames["base"]) @ frames["tool0"], T, 1e-12, 1e-12, msg=ur_type
+            )
 
 
 @pytest.mark.parametrize("ur_type", UR_TYPES)
@@ -103,8 +127,12 @@ def test_ur_kinematics_regenerated_by_xacro_is_the_calibrated_urdf(ur_type, tmp_
     path.write_text(ur_kinematics_yaml(kinematics, "calib_test", []))
     regenerated = expand_xacro(UR_XACRO, {"ur_type": ur_type, "kinematics_params": str(path)})
     links = assert_same_fk(calibrated_urdf, regenerated)
-    assert {"tool0", "flange", "wrist_3_link", "shoulder_link", "base"} <= links and len(links) == 13
-    with pytest.raises(AssertionError):   # the comparison can fail: the nominal URDF is another robot
+    assert {"tool0", "flange", "wrist_3_link", "shoulder_link", "base"} <= links and len(
+        links
+    ) == 13
+    with pytest.raises(
+        AssertionError
+    ):  # the comparison can fail: the nominal URDF is another robot
         assert_same_fk(calibrated_urdf, model.source_urdf, n=1)
     origins, digest = read_ur_kinematics(path)
     assert digest == "calib_test" and set(origins) == {section for section, *_ in UR_CHAIN}
@@ -119,19 +147,34 @@ def test_a_tool_mount_error_is_kept_as_the_tcp_offset_within_3_std(tmp_path):
     [offset] = kinematics.offsets
     assert (offset.joint, offset.where) == ("flange-tool0", "tool")
     k, t = result.layout.index("flange-tool0.dx"), truth.layout.index("flange-tool0.dx")
-    estimate, std, true = log6(offset.correction), result.std[k:k + 6], truth.values[t:t + 6]
-    identifiable = result.identifiable[k:k + 6]
-    assert list(identifiable) == [True, True, False, True, True, False]   # dz, rz: shared with wrist_3's origin
-    assert np.all(np.abs(estimate - true)[identifiable] <= 3 * std[identifiable]), (estimate - true) / std
-    assert np.all(np.abs(true[identifiable]) > 10 * std[identifiable])     # the offset is far above the noise
+    estimate, std, true = log6(offset.correction), result.std[k : k + 6], truth.values[t : t + 6]
+    identifiable = result.identifiable[k : k + 6]
+    assert list(identifiable) == [
+        True,
+        True,
+        False,
+        True,
+        True,
+        False,
+    ]  # dz, rz: shared with wrist_3's origin
+    assert np.all(np.abs(estimate - true)[identifiable] <= 3 * std[identifiable]), (
+        estimate - true
+    ) / std
+    assert np.all(
+        np.abs(true[identifiable]) > 10 * std[identifiable]
+    )  # the offset is far above the noise
     path = tmp_path / "kinematics.yaml"
     path.write_text(ur_kinematics_yaml(kinematics, "calib_test", []))
     regenerated = expand_xacro(UR_XACRO, {"ur_type": "ur10e", "kinematics_params": str(path)})
     calibrated_urdf = export_urdf(model, result.calibrated, result.layout)
     assert_same_fk(calibrated_urdf, regenerated, n=20, skip=("tool0",))
     for q in np.random.default_rng(1).uniform(-np.pi, np.pi, (20, 6)):
-        assert_se3_close(frames_at(regenerated, q)["tool0"] @ offset.correction, frames_at(calibrated_urdf, q)["tool0"],
-                         1e-9, 1e-9)
+        assert_se3_close(
+            frames_at(regenerated, q)["tool0"] @ offset.correction,
+            frames_at(calibrated_urdf, q)["tool0"],
+            1e-9,
+            1e-9,
+        )
 
 
 def test_xacro_overlay_regenerated_by_xacro_is_the_calibrated_urdf(tmp_path):
@@ -146,10 +189,18 @@ def test_xacro_overlay_regenerated_by_xacro_is_the_calibrated_urdf(tmp_path):
     regenerated = expand_xacro(ARM_XACRO, {"origins": str(overlay)})
     links = assert_same_fk(calibrated_urdf, regenerated)
     assert links == {"base", "column", "turret", "upper_arm", "forearm", "hand", "tcp"}
-    assert_same_fk(expand_xacro(ARM_XACRO), model.source_urdf, n=2)   # the nominal: our own file's values
+    assert_same_fk(
+        expand_xacro(ARM_XACRO), model.source_urdf, n=2
+    )  # the nominal: our own file's values
     back = read_xacro_overlay(overlay)
-    assert set(back.origins) == set(calibration.origins) == {"pan", "lift", "elbow", "wrist", "tool_mount"}
+    assert (
+        set(back.origins)
+        == set(calibration.origins)
+        == {"pan", "lift", "elbow", "wrist", "tool_mount"}
+    )
     for name, T in calibration.origins.items():
         assert_se3_close(back.origins[name], T, 1e-15, 1e-15, msg=name)
-    with pytest.raises(AssertionError):   # the check can fail: the nominal robot is not the calibrated one
+    with pytest.raises(
+        AssertionError
+    ):  # the check can fail: the nominal robot is not the calibrated one
         assert_same_fk(calibrated_urdf, expand_xacro(ARM_XACRO), n=1)

@@ -27,12 +27,14 @@ def test_seeded_and_within_limits():
 
 def test_error_scales():
     layout = error_layout(arm("tiago_no_hand"), offsets=True)
-    x = random_errors(layout, np.random.default_rng(1), error_m=2e-3, error_rad=3e-3, offset_rad=4e-3).values
+    x = random_errors(
+        layout, np.random.default_rng(1), error_m=2e-3, error_rad=3e-3, offset_rad=4e-3
+    ).values
     lengths = layout.is_length & ~np.array([n.endswith(".dq") for n in layout.names])
     offsets = np.array([n.endswith(".dq") for n in layout.names])
     assert 1e-3 < np.std(x[lengths]) < 3e-3
     assert 2e-3 < np.std(x[~layout.is_length & ~offsets]) < 4e-3
-    assert x[layout.index("torso_lift_joint.dq")] != 0.0   # prismatic offset in metres
+    assert x[layout.index("torso_lift_joint.dq")] != 0.0  # prismatic offset in metres
     with pytest.raises(InvalidValueError, match="error_m = -1"):
         random_errors(layout, np.random.default_rng(1), error_m=-1)
 
@@ -45,7 +47,7 @@ def test_noise_statistics_and_rows():
     exact = model.frame_placements(values)
     assert np.std(noisy.positions - exact[:, :3, 3]) == pytest.approx(1e-4, rel=0.05)
     angles = rotation_angle(np.swapaxes(exact[:, :3, :3], 1, 2) @ noisy.rotations)
-    assert np.sqrt(np.mean(angles ** 2)) == pytest.approx(2e-3 * np.sqrt(3), rel=0.05)
+    assert np.sqrt(np.mean(angles**2)) == pytest.approx(2e-3 * np.sqrt(3), rel=0.05)
     points = simulate_measurements(model, values[:3], rng, "position")
     assert points.rotations is None and np.allclose(points.positions, exact[:3, :3, 3])
 

@@ -41,11 +41,19 @@ def test_links_without_meshes_get_sticks_and_collision_shapes_and_one_warning(ti
     assert len(warnings) == 1 and "\n" not in warnings[0].getMessage()
     message = warnings[0].getMessage()
     assert f"{len(set(missing))} mesh files" in message and "--package-dir" in message
-    assert "tiago_description" in message and "package://" not in message     # a count and a hint, no list
+    assert (
+        "tiago_description" in message and "package://" not in message
+    )  # a count and a hint, no list
     sticks = [p for p in parts if "_stand_in_" in p.name and p.kind == "cylinder"]
-    assert {p.frame[0] for p in sticks} >= set(ARM_LINKS[:5])   # arm_6 and arm_7 end where their child starts
+    assert {p.frame[0] for p in sticks} >= set(
+        ARM_LINKS[:5]
+    )  # arm_6 and arm_7 end where their child starts
     assert all(p.rgba == STAND_IN_RGBA for p in sticks)
-    collision = [p for p in parts if np.allclose(p.rgba, STAND_IN_RGBA, atol=1e-6) and "_stand_in_" not in p.name]
+    collision = [
+        p
+        for p in parts
+        if np.allclose(p.rgba, STAND_IN_RGBA, atol=1e-6) and "_stand_in_" not in p.name
+    ]
     assert len(collision) >= 10 and {p.kind for p in collision} <= {"box", "cylinder", "sphere"}
     assert {"wheel_left_link", "torso_fixed_link"} <= {p.name.rsplit("_", 1)[0] for p in collision}
 
@@ -53,22 +61,36 @@ def test_links_without_meshes_get_sticks_and_collision_shapes_and_one_warning(ti
 def test_a_stick_runs_from_the_link_origin_to_the_child_joint():
     end = np.array([0.1, -0.2, 0.3])
     T = along(end)
-    assert np.allclose(T[:3, :3].T @ T[:3, :3], np.eye(3)) and np.isclose(np.linalg.det(T[:3, :3]), 1)
+    assert np.allclose(T[:3, :3].T @ T[:3, :3], np.eye(3)) and np.isclose(
+        np.linalg.det(T[:3, :3]), 1
+    )
     half = np.linalg.norm(end) / 2
-    for sign, expected in ((-1, np.zeros(3)), (1, end)):                   # the cylinder's two end faces
+    for sign, expected in ((-1, np.zeros(3)), (1, end)):  # the cylinder's two end faces
         assert np.allclose(T[:3, :3] @ [0, 0, sign * half] + T[:3, 3], expected)
 
 
-@pytest.mark.skipif(not have_chromium(), reason="headless Chromium is not installed (apt-get install chromium)")
+@pytest.mark.skipif(
+    not have_chromium(), reason="headless Chromium is not installed (apt-get install chromium)"
+)
 def test_the_png_shows_the_arm_of_a_robot_whose_meshes_are_missing(tiago, tmp_path):
     from PIL import Image
 
-    render_png(tmp_path / "tiago.png", tiago, options=ViewOptions(width=640, height=480, grid=False))
-    image = np.asarray(Image.open(io.BytesIO((tmp_path / "tiago.png").read_bytes())).convert("RGB")).astype(int)
+    render_png(
+        tmp_path / "tiago.png", tiago, options=ViewOptions(width=640, height=480, grid=False)
+    )
+    image = np.asarray(
+        Image.open(io.BytesIO((tmp_path / "tiago.png").read_bytes())).convert("RGB")
+    ).astype(int)
     drawn = np.abs(image - 255).sum(axis=2) > 30
-    grey = (np.ptp(image, axis=2) < 40) & (image.mean(axis=2) > 50) & (image.mean(axis=2) < 200) & \
-        (image[..., 2] >= image[..., 0])                                       # the stand-ins' bluish mid grey
+    grey = (
+        (np.ptp(image, axis=2) < 40)
+        & (image.mean(axis=2) > 50)
+        & (image.mean(axis=2) < 200)
+        & (image[..., 2] >= image[..., 0])
+    )  # the stand-ins' bluish mid grey
     assert drawn.mean() > 0.08, f"only {drawn.mean():.1%} of the picture is drawn"
     assert grey.mean() > 0.04, f"only {grey.mean():.1%} of the picture shows the stand-ins"
     rows, cols = np.nonzero(grey)
-    assert np.ptp(rows) > 0.3 * image.shape[0] and np.ptp(cols) > 0.3 * image.shape[1]   # spread out: an arm
+    assert (
+        np.ptp(rows) > 0.3 * image.shape[0] and np.ptp(cols) > 0.3 * image.shape[1]
+    )  # spread out: an arm

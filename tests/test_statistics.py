@@ -22,8 +22,14 @@ def test_ur10_held_out_error_reaches_the_noise_floor(seed, offsets):
     truth, _ = perturbed(model, seed=seed, error_m=1e-3, error_rad=1e-3, offset_rad=1e-3)
     calibration = dataset(truth, 100, seed=100 + seed, noise_m=NOISE_M, noise_rad=NOISE_RAD)
     held_out = dataset(truth, 100, seed=200 + seed, noise_m=NOISE_M, noise_rad=NOISE_RAD)
-    result = identify(model, calibration, error_layout(model, offsets=offsets),
-                      IdentifyOptions(noise_m=NOISE_M, noise_rad=NOISE_RAD), known_base=True, known_marker=True)
+    result = identify(
+        model,
+        calibration,
+        error_layout(model, offsets=offsets),
+        IdentifyOptions(noise_m=NOISE_M, noise_rad=NOISE_RAD),
+        known_base=True,
+        known_marker=True,
+    )
     floor = evaluate(truth, held_out).rms_position_m
     before = evaluate(model, held_out).rms_position_m
     after = evaluate(result.calibrated, held_out).rms_position_m
@@ -48,8 +54,14 @@ def test_ur10_noise_twice_the_stated_sigma(seed):
     noise = dict(noise_m=2 * NOISE_M, noise_rad=2 * NOISE_RAD)
     calibration = dataset(truth, 100, seed=100 + seed, **noise)
     held_out = dataset(truth, 100, seed=200 + seed, **noise)
-    result = identify(model, calibration, error_layout(model), IdentifyOptions(noise_m=NOISE_M, noise_rad=NOISE_RAD),
-                      known_base=True, known_marker=True)
+    result = identify(
+        model,
+        calibration,
+        error_layout(model),
+        IdentifyOptions(noise_m=NOISE_M, noise_rad=NOISE_RAD),
+        known_base=True,
+        known_marker=True,
+    )
     floor = evaluate(truth, held_out).rms_position_m
     after = evaluate(result.calibrated, held_out).rms_position_m
     assert result.converged
@@ -58,7 +70,7 @@ def test_ur10_noise_twice_the_stated_sigma(seed):
     assert result.sigma_scale == pytest.approx(2.0, rel=0.15)
 
 
-SAG = 2e-4   # rad per unit of the gravity-torque term below
+SAG = 2e-4  # rad per unit of the gravity-torque term below
 
 
 def sag(values):
@@ -102,9 +114,17 @@ def test_ur10_unmodelled_joint_compliance(seed):
     truth, _ = perturbed(model, seed=seed)
     calibration = compliant_dataset(truth, 100, seed=100 + seed)
     held_out = compliant_dataset(truth, 100, seed=200 + seed)
-    result = identify(model, calibration, error_layout(model), IdentifyOptions(noise_m=NOISE_M, noise_rad=NOISE_RAD),
-                      known_base=True, known_marker=True)
-    floor = evaluate(truth, dataset(truth, 100, seed=200 + seed, noise_m=NOISE_M, noise_rad=NOISE_RAD)).rms_position_m
+    result = identify(
+        model,
+        calibration,
+        error_layout(model),
+        IdentifyOptions(noise_m=NOISE_M, noise_rad=NOISE_RAD),
+        known_base=True,
+        known_marker=True,
+    )
+    floor = evaluate(
+        truth, dataset(truth, 100, seed=200 + seed, noise_m=NOISE_M, noise_rad=NOISE_RAD)
+    ).rms_position_m
     rigid_truth = evaluate(truth, held_out).rms_position_m
     before = evaluate(model, held_out).rms_position_m
     after = evaluate(result.calibrated, held_out).rms_position_m

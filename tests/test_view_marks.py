@@ -28,8 +28,12 @@ def arm():
     model = from_urdf_text(shapes_urdf(), ["tool"])
     rng = np.random.default_rng(7)
     calibrated = apply_errors(model, random_errors(error_layout(model, tool=True), rng, 0.02, 0.04))
-    truth = apply_errors(calibrated, random_errors(error_layout(calibrated, tool=True), rng, 1e-3, 1e-3))
-    data = simulate_measurements(truth, random_configurations(model, 30, rng), rng, "position", noise_m=NOISE_M)
+    truth = apply_errors(
+        calibrated, random_errors(error_layout(calibrated, tool=True), rng, 1e-3, 1e-3)
+    )
+    data = simulate_measurements(
+        truth, random_configurations(model, 30, rng), rng, "position", noise_m=NOISE_M
+    )
     return model, calibrated, data
 
 
@@ -47,34 +51,51 @@ def test_residual_classes_follow_the_noise_bound():
 def test_residuals_are_drawn_by_size_class_against_the_noise(arm):
     model, calibrated, data = arm
     lengths = _lengths(calibrated, data)
-    noise = float(np.quantile(lengths, 0.4)) / NOISE_BOUND                # a noise figure that splits the residuals
+    noise = (
+        float(np.quantile(lengths, 0.4)) / NOISE_BOUND
+    )  # a noise figure that splits the residuals
     recorder, info = recorded(model, calibrated, data, ViewOptions(noise_m=noise))
     classes = residual_classes(lengths, NOISE_BOUND * noise)
-    assert info.residual_bound_basis == "noise" and info.residual_bound_m == pytest.approx(NOISE_BOUND * noise)
+    assert info.residual_bound_basis == "noise" and info.residual_bound_m == pytest.approx(
+        NOISE_BOUND * noise
+    )
     assert info.residual_counts == tuple(int(np.sum(classes == k)) for k in range(3))
-    assert len(set(classes)) >= 2                                          # the data make more than one class
+    assert len(set(classes)) >= 2  # the data make more than one class
     root = node(recorder, "meshcat/modcal")
     drawn = {int(name[-1]) for name in root if name.startswith("residuals_")}
     assert drawn == set(classes.tolist())
     colours = {obj(root[f"residuals_{k}"])["materials"][0]["color"] for k in drawn}
-    assert len(colours) == len(drawn)                                      # one colour a class
-    relative = recorded(model, calibrated, data)[1]                        # no noise given: against the RMS
+    assert len(colours) == len(drawn)  # one colour a class
+    relative = recorded(model, calibrated, data)[1]  # no noise given: against the RMS
     assert relative.residual_bound_basis == "RMS"
-    assert relative.residual_bound_m == pytest.approx(np.sqrt(np.mean(_lengths(calibrated, data) ** 2)))
+    assert relative.residual_bound_m == pytest.approx(
+        np.sqrt(np.mean(_lengths(calibrated, data) ** 2))
+    )
 
 
 def test_pose_row_draws_the_robots_at_that_row_and_highlights_its_residual(arm):
     model, calibrated, data = arm
     row = 11
-    recorder, info = recorded(model, calibrated, data, ViewOptions(pose_row=row, magnification=20.0))
-    assert info.configuration == tuple(data.values_for(model.joints)[row]) and info.configuration_source == "data row"
+    recorder, info = recorded(
+        model, calibrated, data, ViewOptions(pose_row=row, magnification=20.0)
+    )
+    assert (
+        info.configuration == tuple(data.values_for(model.joints)[row])
+        and info.configuration_source == "data row"
+    )
     assert info.pose_residual_m == pytest.approx(_lengths(calibrated, data)[row])
     root = node(recorder, "meshcat/modcal")
-    vertices = np.frombuffer(obj(root["highlight"])["geometries"][0]["data"]["attributes"]["position"]["array"].data,
-                             dtype=np.float32).reshape(-1, 3)
-    predicted = calibrated.frame_placements(data.values_for(calibrated.joints)[row:row + 1])[0, :3, 3]
+    vertices = np.frombuffer(
+        obj(root["highlight"])["geometries"][0]["data"]["attributes"]["position"]["array"].data,
+        dtype=np.float32,
+    ).reshape(-1, 3)
+    predicted = calibrated.frame_placements(data.values_for(calibrated.joints)[row : row + 1])[
+        0, :3, 3
+    ]
     end = predicted + 20.0 * (data.positions[row] - predicted)
-    assert np.min(np.linalg.norm(vertices - end, axis=1)) < 0.02          # the highlighted tube is that row's
+    assert (
+        np.min(np.linalg.norm(vertices - end, axis=1)) < 0.02
+    )  # the highlighted tube is that row's
     with pytest.raises(InvalidValueError, match="pose row 30: the data have 30 rows"):
         recorded(model, calibrated, data, ViewOptions(pose_row=30))
     with pytest.raises(InvalidValueError, match="not both"):
@@ -85,10 +106,15 @@ def test_pose_row_draws_the_robots_at_that_row_and_highlights_its_residual(arm):
 
 def test_the_legend_writes_the_factors_scale_and_rms_into_the_page(arm):
     model, calibrated, data = arm
-    page, info = view_html.scene_html(model, calibrated, data, ViewOptions(noise_m=NOISE_M, caption=("a note",)))
+    page, info = view_html.scene_html(
+        model, calibrated, data, ViewOptions(noise_m=NOISE_M, caption=("a note",))
+    )
     legend = re.search(r'<div id="modcal-legend".*?</div>', page, re.S).group(0)
     text = re.sub(r"<[^>]+>", " ", legend)
-    assert f"changes exaggerated x{info.exaggeration:g}" in text and f"magnified x{info.magnification:g}" in text
+    assert (
+        f"changes exaggerated x{info.exaggeration:g}" in text
+        and f"magnified x{info.magnification:g}" in text
+    )
     assert f"nominal {info.rms_nominal_m * 1e3:.4f} mm" in text
     assert f"calibrated {info.rms_calibrated_m * 1e3:.4f} mm" in text
     assert f"grid squares: {info.scale_m * 1e3:g} mm" in text and "a note" in text
@@ -98,13 +124,21 @@ def test_the_legend_writes_the_factors_scale_and_rms_into_the_page(arm):
     assert "modcal-legend" not in plain
 
 
-@pytest.mark.skipif(not have_chromium(), reason="headless Chromium is not installed (apt-get install chromium)")
+@pytest.mark.skipif(
+    not have_chromium(), reason="headless Chromium is not installed (apt-get install chromium)"
+)
 def test_the_legend_and_scale_bar_are_in_the_png(arm, tmp_path):
     model, calibrated, data = arm
     options = dict(width=800, height=600, grid=False)
     view_png.render_png(tmp_path / "with.png", model, calibrated, data, ViewOptions(**options))
-    view_png.render_png(tmp_path / "without.png", model, calibrated, data, ViewOptions(legend=False, **options))
-    with_legend, without = (pixels((tmp_path / f"{n}.png").read_bytes()) for n in ("with", "without"))
-    corner = (slice(10, 160), slice(10, 330))                               # where the legend box sits
-    dark = [int((np.abs(image[corner]).sum(axis=2) < 200).sum()) for image in (with_legend, without)]
-    assert dark[0] > 400 and dark[0] > 4 * dark[1], dark                  # its text is drawn in the picture
+    view_png.render_png(
+        tmp_path / "without.png", model, calibrated, data, ViewOptions(legend=False, **options)
+    )
+    with_legend, without = (
+        pixels((tmp_path / f"{n}.png").read_bytes()) for n in ("with", "without")
+    )
+    corner = (slice(10, 160), slice(10, 330))  # where the legend box sits
+    dark = [
+        int((np.abs(image[corner]).sum(axis=2) < 200).sum()) for image in (with_legend, without)
+    ]
+    assert dark[0] > 400 and dark[0] > 4 * dark[1], dark  # its text is drawn in the picture

@@ -46,9 +46,11 @@ def have_chromium() -> bool:
 
 
 HAVE_CHROMIUM = have_chromium()
-needs_chromium = pytest.mark.skipif(not HAVE_CHROMIUM, reason="headless Chromium is not installed "
-                                    "(apt-get install chromium); .ci/run installs it")
-GHOST = (0.80, 0.475, 0.655)   # Okabe-Ito reddish purple
+needs_chromium = pytest.mark.skipif(
+    not HAVE_CHROMIUM,
+    reason="headless Chromium is not installed (apt-get install chromium); .ci/run installs it",
+)
+GHOST = (0.80, 0.475, 0.655)  # Okabe-Ito reddish purple
 
 
 def at(x=0.0, y=0.0, z=0.0, rpy=(0.0, 0.0, 0.0)) -> np.ndarray:
@@ -64,14 +66,23 @@ def shapes_urdf() -> str:
         LinkSpec("base", (Shape("box", (0.3, 0.3, 0.1), at(z=0.05), (0.30, 0.30, 0.35, 1.0)),)),
         LinkSpec("link1", (Shape("cylinder", (0.05, 0.4), at(z=0.2), (0.20, 0.40, 0.80, 1.0)),)),
         LinkSpec("link2", (Shape("box", (0.5, 0.08, 0.08), at(x=0.25), (0.45, 0.47, 0.52, 1.0)),)),
-        LinkSpec("link3", (Shape("sphere", (0.06,), at(), (0.20, 0.60, 0.30, 1.0)),
-                           Shape("cylinder", (0.03, 0.1), at(x=0.05, rpy=(0, np.pi / 2, 0)), (0.2, 0.3, 0.7, 1.0)))),
+        LinkSpec(
+            "link3",
+            (
+                Shape("sphere", (0.06,), at(), (0.20, 0.60, 0.30, 1.0)),
+                Shape(
+                    "cylinder", (0.03, 0.1), at(x=0.05, rpy=(0, np.pi / 2, 0)), (0.2, 0.3, 0.7, 1.0)
+                ),
+            ),
+        ),
         LinkSpec("tool", (Shape("sphere", (0.02,), at(), (0.1, 0.1, 0.6, 1.0)),)),
     ]
-    joints = [JointSpec("j1", "revolute", "base", "link1", at(z=0.1), (0, 0, 1), -2.0, 2.0),
-              JointSpec("j2", "revolute", "link1", "link2", at(z=0.4), (0, 1, 0), -2.0, 2.0),
-              JointSpec("j3", "revolute", "link2", "link3", at(x=0.5), (0, 1, 0), 0.1, 2.0),
-              JointSpec("tool_joint", "fixed", "link3", "tool", at(x=0.1))]
+    joints = [
+        JointSpec("j1", "revolute", "base", "link1", at(z=0.1), (0, 0, 1), -2.0, 2.0),
+        JointSpec("j2", "revolute", "link1", "link2", at(z=0.4), (0, 1, 0), -2.0, 2.0),
+        JointSpec("j3", "revolute", "link2", "link3", at(x=0.5), (0, 1, 0), 0.1, 2.0),
+        JointSpec("tool_joint", "fixed", "link3", "tool", at(x=0.1)),
+    ]
     return urdf_document("shapes", links, joints)
 
 
@@ -82,8 +93,12 @@ def arm3():
     layout = error_layout(model, tool=True)
     rng = np.random.default_rng(3)
     calibrated = apply_errors(model, random_errors(layout, rng, 0.03, 0.06))
-    truth = apply_errors(calibrated, random_errors(error_layout(calibrated, tool=True), rng, 1e-3, 1e-3))
-    data = simulate_measurements(truth, random_configurations(model, 12, rng), rng, "position", noise_m=2e-4)
+    truth = apply_errors(
+        calibrated, random_errors(error_layout(calibrated, tool=True), rng, 1e-3, 1e-3)
+    )
+    data = simulate_measurements(
+        truth, random_configurations(model, 12, rng), rng, "position", noise_m=2e-4
+    )
     return model, calibrated, data
 
 
@@ -92,7 +107,9 @@ def ur10():
     model = load_model("ur10", ["tool0"])
     rng = np.random.default_rng(0)
     calibrated = apply_errors(model, random_errors(error_layout(model, tool=True), rng, 0.02, 0.03))
-    data = simulate_measurements(calibrated, random_configurations(model, 10, rng), rng, "position", noise_m=1e-3)
+    data = simulate_measurements(
+        calibrated, random_configurations(model, 10, rng), rng, "position", noise_m=1e-3
+    )
     return model, calibrated, data
 
 
@@ -125,7 +142,11 @@ def commands(html: str) -> list[dict]:
 
 def without_uuids(value):
     if isinstance(value, dict):
-        return {k: without_uuids(v) for k, v in value.items() if k not in ("uuid", "geometry", "material")}
+        return {
+            k: without_uuids(v)
+            for k, v in value.items()
+            if k not in ("uuid", "geometry", "material")
+        }
     if isinstance(value, list):
         return [without_uuids(v) for v in value]
     return value
@@ -138,16 +159,21 @@ def test_scene_holds_robot_ghost_points_residuals_and_a_sentinel_last(arm3):
     root = node(recorder, "meshcat/modcal")
     assert {"grid", "nominal", "ghost", "points", "predicted", "scale", "sentinel"} <= set(root)
     assert any(name.startswith("residuals_") for name in root)
-    assert len(root["nominal"]) == 6 and set(root["ghost"]) == set(root["nominal"]) - {"base_0"}   # the moved parts
+    assert len(root["nominal"]) == 6 and set(root["ghost"]) == set(root["nominal"]) - {
+        "base_0"
+    }  # the moved parts
     ghost_material = obj(root["ghost"]["link2_0"])["materials"][0]
     assert viz.ViewOptions().ghost_color == GHOST
-    assert ghost_material["color"] == viz._color(GHOST) == 0xCC79A7 and not ghost_material["transparent"]
-    assert ghost_material["opacity"] == pytest.approx(1.0)                   # solid, not a translucent ghost
+    assert (
+        ghost_material["color"] == viz._color(GHOST) == 0xCC79A7
+        and not ghost_material["transparent"]
+    )
+    assert ghost_material["opacity"] == pytest.approx(1.0)  # solid, not a translucent ghost
     solid = obj(root["nominal"]["link2_0"])["materials"][0]
     assert solid["color"] == viz._color((0.45, 0.47, 0.52)) and not solid["transparent"]
     assert info.ghost and info.geometry == "urdf" and info.n_points == len(data) == 12
     html = recorder.get_scene()
-    assert commands(html)[-1]["path"] == viz.SENTINEL                      # set last, also in the page
+    assert commands(html)[-1]["path"] == viz.SENTINEL  # set last, also in the page
 
 
 def test_each_robot_is_placed_by_its_own_kinematics(arm3):
@@ -162,19 +188,21 @@ def test_each_robot_is_placed_by_its_own_kinematics(arm3):
         pin.updateGeometryPlacements(pm, pdata, gm, gdata)
         for k, g in enumerate(gm.geometryObjects):
             if role == "ghost" and g.name == "base_0":
-                assert "base_0" not in node(recorder, "meshcat/modcal/ghost")   # unmoved: not drawn twice
+                assert "base_0" not in node(
+                    recorder, "meshcat/modcal/ghost"
+                )  # unmoved: not drawn twice
                 continue
             drawn = transform(node(recorder, f"meshcat/modcal/{role}/{g.name}"))
             expected = gdata.oMg[k].homogeneous
-            if role == "ghost":                                             # a hair smaller about its centre
+            if role == "ghost":  # a hair smaller about its centre
                 part = next(p for p in robot_parts(model)[0] if p.name == g.name)
                 expected = expected @ viz.shrunk(part)
             if isinstance(g.geometry, coal.Cylinder):
-                expected = expected @ viz._Y_TO_Z                           # three.js cylinders are along y
+                expected = expected @ viz._Y_TO_Z  # three.js cylinders are along y
             assert np.allclose(drawn, expected, atol=1e-12), (role, g.name)
     tool_nominal = transform(node(recorder, "meshcat/modcal/nominal/tool_0"))[:3, 3]
     tool_ghost = transform(node(recorder, "meshcat/modcal/ghost/tool_0"))[:3, 3]
-    assert np.linalg.norm(tool_ghost - tool_nominal) > 0.01                 # the ghost visibly differs
+    assert np.linalg.norm(tool_ghost - tool_nominal) > 0.01  # the ghost visibly differs
 
 
 def test_residuals_go_from_the_calibrated_prediction_through_the_measurement(arm3):
@@ -184,18 +212,23 @@ def test_residuals_go_from_the_calibrated_prediction_through_the_measurement(arm
     residuals = data.positions - predicted
     assert info.max_residual_m == pytest.approx(np.max(np.linalg.norm(residuals, axis=1)))
     k = info.magnification
-    assert k >= 1 and float(f"{k:.0e}") == k and str(int(f"{k:.0e}"[0])) in "125"   # a 1-2-5 number
+    assert k >= 1 and float(f"{k:.0e}") == k and str(int(f"{k:.0e}"[0])) in "125"  # a 1-2-5 number
     size = np.linalg.norm(np.ptp(np.vstack([data.positions, predicted]), axis=0)) / 2
-    assert 0.02 * size <= k * info.max_residual_m <= 0.15 * size                  # visible, not huge
+    assert 0.02 * size <= k * info.max_residual_m <= 0.15 * size  # visible, not huge
     explicit = recorded(model, calibrated, data, viz.ViewOptions(magnification=7.0))[1]
     assert explicit.magnification == 7.0
     root = node(recorder, "meshcat/modcal")
-    arrays = [obj(root[name])["geometries"][0]["data"]["attributes"]["position"]["array"].data
-              for name in root if name.startswith("residuals_")]            # one node per size class
+    arrays = [
+        obj(root[name])["geometries"][0]["data"]["attributes"]["position"]["array"].data
+        for name in root
+        if name.startswith("residuals_")
+    ]  # one node per size class
     vertices = np.vstack([np.frombuffer(a, dtype=np.float32).reshape(-1, 3) for a in arrays])
     ends = predicted + k * residuals
     for end in ends:
-        assert np.min(np.linalg.norm(vertices - end, axis=1)) < 0.02         # a tube reaches each magnified end
+        assert (
+            np.min(np.linalg.norm(vertices - end, axis=1)) < 0.02
+        )  # a tube reaches each magnified end
 
 
 def test_configuration_given_from_data_or_zero_within_limits(arm3):
@@ -207,7 +240,11 @@ def test_configuration_given_from_data_or_zero_within_limits(arm3):
     assert from_data.configuration_source == "data"
     assert any(np.allclose(from_data.configuration, row) for row in rows)
     zero = recorded(model)[1]
-    assert zero.configuration_source == "zero" and zero.configuration == (0.0, 0.0, 0.1)   # j3 limits [0.1, 2]
+    assert zero.configuration_source == "zero" and zero.configuration == (
+        0.0,
+        0.0,
+        0.1,
+    )  # j3 limits [0.1, 2]
     assert not zero.ghost and zero.n_points == 0 and zero.max_residual_m is None
 
 
@@ -228,19 +265,23 @@ def test_camera_frames_the_robot_and_the_points(arm3):
     ndc_x = (rel @ right) / depth / (tan_v * options.width / options.height)
     ndc_y = (rel @ up) / depth / tan_v
     assert np.all(depth > 0) and np.all(np.abs(ndc_x) < 1) and np.all(np.abs(ndc_y) < 1)
-    assert max(np.ptp(ndc_x), np.ptp(ndc_y)) > 0.6                         # and fills a good part of it
+    assert max(np.ptp(ndc_x), np.ptp(ndc_y)) > 0.6  # and fills a good part of it
 
 
 def test_robot_without_visuals_is_a_stick_figure():
     T = np.array([at(z=0.3), at(x=0.4), at(x=0.3)])
     twists = np.array([[0, 0, 0, 0, 0, 1.0], [0, 0, 0, 0, 1.0, 0], [0, 0, 0, 0, 0, 0]])
     model = from_urdf_text(chain_urdf(T, twists), ["link3"])
-    calibrated = apply_errors(model, random_errors(error_layout(model, tool=False), np.random.default_rng(1),
-                                                   0.02, 0.02))
+    calibrated = apply_errors(
+        model, random_errors(error_layout(model, tool=False), np.random.default_rng(1), 0.02, 0.02)
+    )
     recorder, info = recorded(model, calibrated)
     assert info.geometry == "skeleton"
     for role in ("nominal", "ghost"):
-        assert obj(node(recorder, f"meshcat/modcal/{role}"))["geometries"][0]["type"] == "BufferGeometry"
+        assert (
+            obj(node(recorder, f"meshcat/modcal/{role}"))["geometries"][0]["type"]
+            == "BufferGeometry"
+        )
 
 
 def binary_stl(path, size=1.0):
@@ -267,7 +308,7 @@ def test_package_meshes_are_found_scaled_and_missing_ones_reported(tmp_path, cap
     assert info.missing_meshes == ("package://gone/meshes/x.stl",)
     assert "1 mesh file of 1 link not found" in caplog.text and "the package gone" in caplog.text
     nominal = node(recorder, "meshcat/modcal/nominal")
-    assert set(nominal) == {"base_0", "a_0"}                                # the lost mesh goes, the box stays
+    assert set(nominal) == {"base_0", "a_0"}  # the lost mesh goes, the box stays
     assert obj(nominal["a_0"])["geometries"][0]["type"] == "BoxGeometry"
     mesh = obj(nominal["base_0"])["geometries"][0]["data"]["attributes"]["position"]
     vertices = np.frombuffer(mesh["array"].data, dtype=np.float32).reshape(-1, 3)
@@ -277,7 +318,9 @@ def test_package_meshes_are_found_scaled_and_missing_ones_reported(tmp_path, cap
 def test_live_server_scene_is_the_recorded_scene(arm3, servers):
     """The in-process recorder writes the same page as meshcat's server does for the same commands."""
     model, calibrated, data = arm3
-    offline, _ = view_html.scene_html(model, calibrated, data, viz.ViewOptions(legend=False))   # the page's own
+    offline, _ = view_html.scene_html(
+        model, calibrated, data, viz.ViewOptions(legend=False)
+    )  # the page's own
     with view_server.serve(model, calibrated, data):
         live = servers[0][3].window.get_scene()
     assert len(commands(live)) == len(commands(offline)) > 10
@@ -290,14 +333,16 @@ def test_live_server_scene_is_the_recorded_scene(arm3, servers):
 def test_html_file_is_self_contained(tmp_path, arm3, capfd):
     model, calibrated, data = arm3
     info = view_html.write_html(tmp_path / "view.html", model, calibrated, data)
-    assert capfd.readouterr() == ("", "")                                    # the library prints nothing
+    assert capfd.readouterr() == ("", "")  # the library prints nothing
     html = (tmp_path / "view.html").read_text()
     assert info.html_path == str(tmp_path / "view.html") and "MeshCat.Viewer" in html
-    assert not re.search(r"""<(script|link|img|iframe)\b[^>]*\b(src|href)\s*=""", html, re.I)   # nothing loaded
+    assert not re.search(
+        r"""<(script|link|img|iframe)\b[^>]*\b(src|href)\s*=""", html, re.I
+    )  # nothing loaded
     assert not re.search(r"""url\(\s*['"]?https?:""", html, re.I) and "@import" not in html
     scene_part = html.split("new MeshCat.Viewer", 1)[1]
-    assert scene_part.count("fetch(") == scene_part.count('fetch("data:') > 0     # only inline data
-    assert not list(tmp_path.glob(".view.html.*"))                          # written atomically, no leftovers
+    assert scene_part.count("fetch(") == scene_part.count('fetch("data:') > 0  # only inline data
+    assert not list(tmp_path.glob(".view.html.*"))  # written atomically, no leftovers
 
 
 @needs_chromium
@@ -350,8 +395,10 @@ def test_png_shows_robot_and_ghost(tmp_path, arm3):
     seen = differs_from(image, (255, 255, 255))
     assert seen.mean() > 0.03, f"only {seen.mean():.1%} of the pixels show anything"
     rows, cols = np.nonzero(seen)
-    assert rows.min() > 0 and cols.min() > 0 and rows.max() < 599 and cols.max() < 799   # all in the frame
-    assert max(np.ptp(rows) / 600, np.ptp(cols) / 800) > 0.5                            # and filling it
+    assert (
+        rows.min() > 0 and cols.min() > 0 and rows.max() < 599 and cols.max() < 799
+    )  # all in the frame
+    assert max(np.ptp(rows) / 600, np.ptp(cols) / 800) > 0.5  # and filling it
     ghost = ghost_like(image).sum()
     view_png.render_png(tmp_path / "solid.png", model, None, data, options)
     without = ghost_like(pixels((tmp_path / "solid.png").read_bytes())).sum()
@@ -385,7 +432,9 @@ def test_missing_chromium_says_how_to_install(tmp_path, arm3, monkeypatch):
 
 def fake_chromium(tmp_path, body: str) -> str:
     script = tmp_path / "fake-chromium"
-    script.write_text(f'#!/bin/sh\necho $$ > "{tmp_path}/pid"\nprintf "%s\\n" "$@" > "{tmp_path}/args"\n{body}\n')
+    script.write_text(
+        f'#!/bin/sh\necho $$ > "{tmp_path}/pid"\nprintf "%s\\n" "$@" > "{tmp_path}/args"\n{body}\n'
+    )
     script.chmod(0o755)
     return str(script)
 
@@ -399,16 +448,26 @@ def test_chromium_that_hangs_or_fails_is_cleaned_up(tmp_path, arm3):
     assert time.monotonic() - start < 10
     assert_gone(int((tmp_path / "pid").read_text()), ())
     args = (tmp_path / "args").read_text().split("\n")
-    for flag in ("--headless", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader",
-                 "--proxy-server=127.0.0.1:9", "--window-size=320,240"):
+    for flag in (
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--enable-unsafe-swiftshader",
+        "--proxy-server=127.0.0.1:9",
+        "--window-size=320,240",
+    ):
         assert flag in args
     profile = next(a for a in args if a.startswith("--user-data-dir=")).split("=", 1)[1]
-    assert not os.path.exists(os.path.dirname(profile))                     # the fresh profile is removed
+    assert not os.path.exists(os.path.dirname(profile))  # the fresh profile is removed
     with pytest.raises(ModcalError, match="exited with code 3"):
         chromium.screenshot(page, 320, 240, fake_chromium(tmp_path, "echo broken >&2; exit 3"))
     with pytest.raises(ModcalError, match="within 1 s|exited"):
-        view_png.render_png(tmp_path / "x.png", arm3[0], chromium=fake_chromium(tmp_path, "exec sleep 30"),
-                           timeout_s=1)
+        view_png.render_png(
+            tmp_path / "x.png",
+            arm3[0],
+            chromium=fake_chromium(tmp_path, "exec sleep 30"),
+            timeout_s=1,
+        )
     assert not (tmp_path / "x.png").exists()
 
 
@@ -420,7 +479,9 @@ def servers(monkeypatch):
     class Recording(view_server.LiveServer):
         def __init__(self, *args):
             super().__init__(*args)
-            started.append((self.pid, urlparse(self.web_url).port, int(self.zmq_url.rsplit(":", 1)[1]), self))
+            started.append(
+                (self.pid, urlparse(self.web_url).port, int(self.zmq_url.rsplit(":", 1)[1]), self)
+            )
 
     monkeypatch.setattr(view_server, "LiveServer", Recording)
     return started
@@ -460,7 +521,7 @@ def test_serve_always_stops_the_server(arm3, servers, capfd, ending):
     pid, web_port, zmq_port, _ = servers[0]
     assert_gone(pid, (web_port, zmq_port))
     out, err = capfd.readouterr()
-    assert out == "" and err == ""                                          # the library prints nothing
+    assert out == "" and err == ""  # the library prints nothing
 
 
 class _nothing:
@@ -490,9 +551,15 @@ def test_server_dies_with_a_killed_parent(tmp_path, how):
     """)
     (tmp_path / "tests_viz_helper.py").write_text(
         "from modcal_pin.robot.loading import from_urdf_text\n"
-        f"def model():\n    return from_urdf_text({shapes_urdf()!r}, ['tool'])\n")
-    child = subprocess.Popen([sys.executable, "-c", script], cwd=tmp_path, stdout=subprocess.PIPE, text=True,
-                             env=dict(os.environ, PYTHONPATH=str(tmp_path)))
+        f"def model():\n    return from_urdf_text({shapes_urdf()!r}, ['tool'])\n"
+    )
+    child = subprocess.Popen(
+        [sys.executable, "-c", script],
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        text=True,
+        env=dict(os.environ, PYTHONPATH=str(tmp_path)),
+    )
     try:
         ready, _, _ = select.select([child.stdout], [], [], 60)
         assert ready, "the child did not start a server within 60 s"
@@ -507,13 +574,21 @@ def test_server_dies_with_a_killed_parent(tmp_path, how):
 
 
 # -- bad input -------------------------------------------------------------------------------------------
-@pytest.mark.parametrize("kwargs, message", [
-    (dict(ghost_opacity=0.0), "ghost opacity"), (dict(ghost_opacity=1.5), "ghost opacity"),
-    (dict(ghost_color=(1.0, 2.0, 0.0)), "ghost colour"), (dict(background="white"), "background colour"),
-    (dict(magnification=0.0), "magnification"), (dict(magnification=float("nan")), "magnification"),
-    (dict(width=10), "width"), (dict(height=2.5), "height"),
-    (dict(configuration=("a", "b")), "configuration"), (dict(configuration=(0.0, float("nan"))), "configuration"),
-])
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        (dict(ghost_opacity=0.0), "ghost opacity"),
+        (dict(ghost_opacity=1.5), "ghost opacity"),
+        (dict(ghost_color=(1.0, 2.0, 0.0)), "ghost colour"),
+        (dict(background="white"), "background colour"),
+        (dict(magnification=0.0), "magnification"),
+        (dict(magnification=float("nan")), "magnification"),
+        (dict(width=10), "width"),
+        (dict(height=2.5), "height"),
+        (dict(configuration=("a", "b")), "configuration"),
+        (dict(configuration=(0.0, float("nan"))), "configuration"),
+    ],
+)
 def test_bad_options(kwargs, message):
     with pytest.raises(InvalidValueError, match=message):
         viz.ViewOptions(**kwargs)
@@ -521,8 +596,12 @@ def test_bad_options(kwargs, message):
 
 def test_bad_scene_input(arm3, ur10, tmp_path, servers):
     model, calibrated, data = arm3
-    with pytest.raises(InvalidValueError, match=r"2 values; the robot has 3 chain joints \['j1', 'j2', 'j3'\]"):
-        view_html.write_html(tmp_path / "a.html", model, options=viz.ViewOptions(configuration=(0.0, 1.0)))
+    with pytest.raises(
+        InvalidValueError, match=r"2 values; the robot has 3 chain joints \['j1', 'j2', 'j3'\]"
+    ):
+        view_html.write_html(
+            tmp_path / "a.html", model, options=viz.ViewOptions(configuration=(0.0, 1.0))
+        )
     missing_joint = MeasurementSet(("j1", "j2"), np.zeros((2, 2)), np.zeros((2, 3)))
     with pytest.raises(UnknownNameError, match="j3"):
         view_html.write_html(tmp_path / "a.html", model, data=missing_joint)
@@ -540,7 +619,7 @@ def test_bad_scene_input(arm3, ur10, tmp_path, servers):
     with pytest.raises(InvalidValueError, match="configuration"):
         with view_server.serve(model, options=viz.ViewOptions(configuration=(1.0,))):
             pass
-    assert servers == [] and not list(tmp_path.iterdir())                  # nothing started, nothing written
+    assert servers == [] and not list(tmp_path.iterdir())  # nothing started, nothing written
 
 
 def test_small_calibrations_are_exaggerated_in_the_ghost_and_the_factor_reported():
@@ -555,6 +634,8 @@ def test_small_calibrations_are_exaggerated_in_the_ghost_and_the_factor_reported
     nominal_tool = transform(node(rec_true, "meshcat/modcal/nominal/tool_0"))[:3, 3]
     moved_true = transform(node(rec_true, "meshcat/modcal/ghost/tool_0"))[:3, 3] - nominal_tool
     moved_auto = transform(node(rec_auto, "meshcat/modcal/ghost/tool_0"))[:3, 3] - nominal_tool
-    assert np.linalg.norm(moved_auto) == pytest.approx(auto.exaggeration * np.linalg.norm(moved_true), rel=0.05)
+    assert np.linalg.norm(moved_auto) == pytest.approx(
+        auto.exaggeration * np.linalg.norm(moved_true), rel=0.05
+    )
     with pytest.raises(InvalidValueError, match="exaggeration 0.5"):
         viz.ViewOptions(exaggeration=0.5)

@@ -26,8 +26,12 @@ from modcal_pin.engine.error_model import ErrorLayout
 from modcal_pin.robot.loading import from_urdf_file
 
 HERE = Path(__file__).parent
-SERIALS = {"R": ["R-001", "R-002", "R-003"], "C": ["C-001", "C-002", "C-003"], "J": ["J-001", "J-002", "J-003"],
-           "V": ["V-001", "V-002"]}
+SERIALS = {
+    "R": ["R-001", "R-002", "R-003"],
+    "C": ["C-001", "C-002", "C-003"],
+    "J": ["J-001", "J-002", "J-003"],
+    "V": ["V-001", "V-002"],
+}
 TYPES = {"R": "Lr1", "C": "Lc1", "J": "Jr1", "V": "Jv1"}
 TOOL = "c2_ee"
 NOISE = ["--noise-mm", "0.05", "--noise-mrad", "0.1"]
@@ -40,11 +44,23 @@ def chain_aim(name: str, order: dict) -> dict:
     for k in range(3):
         modules[f"r{k}"] = {"type": TYPES["R"], "serial": order["R"][k]}
         modules[f"c{k}"] = {"type": TYPES["C"], "serial": order["C"][k]}
-        connections.append({"name": f"j{k + 1}", "type": TYPES["J"], "serial": order["J"][k],
-                            "ports": {f"r{k}": "(z,x)", f"c{k}": "(-z,x)"}})
+        connections.append(
+            {
+                "name": f"j{k + 1}",
+                "type": TYPES["J"],
+                "serial": order["J"][k],
+                "ports": {f"r{k}": "(z,x)", f"c{k}": "(-z,x)"},
+            }
+        )
         if k < 2:
-            connections.append({"name": f"v{k + 1}", "type": TYPES["V"], "serial": order["V"][k],
-                                "ports": {f"c{k}": "(y,z)", f"r{k + 1}": "(-z,x)"}})
+            connections.append(
+                {
+                    "name": f"v{k + 1}",
+                    "type": TYPES["V"],
+                    "serial": order["V"][k],
+                    "ports": {f"c{k}": "(y,z)", f"r{k + 1}": "(-z,x)"},
+                }
+            )
     return {"name": name, "modules": modules, "connections": connections}
 
 
@@ -53,8 +69,10 @@ def random_orders(count: int, rng: np.random.Generator) -> list[dict]:
     orders: list[dict] = []
     seen = set()
     while len(orders) < count:
-        order = {kind: [str(s) for s in rng.permutation(serials)] if orders else list(serials)
-                 for kind, serials in SERIALS.items()}
+        order = {
+            kind: [str(s) for s in rng.permutation(serials)] if orders else list(serials)
+            for kind, serials in SERIALS.items()
+        }
         key = tuple(itertools.chain.from_iterable(order.values()))
         if key not in seen:
             seen.add(key)
@@ -74,51 +92,109 @@ def simulate_campaign(out: Path, seed: int = 0) -> None:
     aims = [HERE / f"order{k}.yaml" for k in range(1, 10)]
     modcal("simulate-kit", *aims, "--seed", seed, "-o", out / "truth_kit.yaml")
     for k, aim in enumerate(aims, start=1):
-        device = ",".join(f"{v:.6f}" for v in np.r_[rng.uniform(-1, 1, 3), rng.uniform(-np.pi, np.pi, 3)])
-        extra = ["--validation-poses", 100, "--validation-out", out / "order9_valid.csv",
-                 "--truth-out", out / "order9_truth.urdf"] if k == 9 else []
-        modcal("simulate", aim, "--kit", out / "truth_kit.yaml", "--tool", TOOL, "--poses", 20 if k == 9 else 25,
-               "--seed", seed + k, f"--device-frame={device}", *NOISE, "-o", out / f"order{k}.csv", *extra)
+        device = ",".join(
+            f"{v:.6f}" for v in np.r_[rng.uniform(-1, 1, 3), rng.uniform(-np.pi, np.pi, 3)]
+        )
+        extra = (
+            [
+                "--validation-poses",
+                100,
+                "--validation-out",
+                out / "order9_valid.csv",
+                "--truth-out",
+                out / "order9_truth.urdf",
+            ]
+            if k == 9
+            else []
+        )
+        modcal(
+            "simulate",
+            aim,
+            "--kit",
+            out / "truth_kit.yaml",
+            "--tool",
+            TOOL,
+            "--poses",
+            20 if k == 9 else 25,
+            "--seed",
+            seed + k,
+            f"--device-frame={device}",
+            *NOISE,
+            "-o",
+            out / f"order{k}.csv",
+            *extra,
+        )
 
 
 def held_out(urdf: Path, out: Path):
     """RMS errors on order 9's 100 held-out poses after fitting only its device frame on its 20 poses."""
     model = from_urdf_file(urdf, [TOOL])
-    fit = identify(model, read_csv(out / "order9.csv"), ErrorLayout(()), IdentifyOptions(noise_m=5e-5, noise_rad=1e-4),
-                   known_marker=True)
+    fit = identify(
+        model,
+        read_csv(out / "order9.csv"),
+        ErrorLayout(()),
+        IdentifyOptions(noise_m=5e-5, noise_rad=1e-4),
+        known_marker=True,
+    )
     return evaluate(model, read_csv(out / "order9_valid.csv"), "pose", fit.registration)
 
 
 def calibrate(out: Path, measured: int) -> dict:
     """Calibrate the kit from orders 1..``measured`` and predict order 9; the figures."""
-    assemblies = [a for k in range(1, measured + 1) for a in ("--assembly", HERE / f"order{k}.yaml",
-                                                               out / f"order{k}.csv")]
+    assemblies = [
+        a
+        for k in range(1, measured + 1)
+        for a in ("--assembly", HERE / f"order{k}.yaml", out / f"order{k}.csv")
+    ]
     modcal("calibrate-kit", *assemblies, *NOISE, "-o", out / f"kit{measured}.yaml")
-    modcal("aim2urdf", HERE / "order9.yaml", "--kit", out / f"kit{measured}.yaml",
-           "-o", out / f"order9_kit{measured}.urdf")
+    modcal(
+        "aim2urdf",
+        HERE / "order9.yaml",
+        "--kit",
+        out / f"kit{measured}.yaml",
+        "-o",
+        out / f"order9_kit{measured}.urdf",
+    )
     return {"kit": held_out(out / f"order9_kit{measured}.urdf", out)}
 
 
 def main_campaign() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="kit_campaign", help="folder for the files (default ./kit_campaign)")
-    parser.add_argument("--measured", type=int, default=8, help="measured orders the kit is calibrated from")
-    parser.add_argument("--no-table", action="store_true", help="skip the table for 3 .. 8 measured orders")
+    parser.add_argument(
+        "--out", default="kit_campaign", help="folder for the files (default ./kit_campaign)"
+    )
+    parser.add_argument(
+        "--measured", type=int, default=8, help="measured orders the kit is calibrated from"
+    )
+    parser.add_argument(
+        "--no-table", action="store_true", help="skip the table for 3 .. 8 measured orders"
+    )
     args = parser.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     simulate_campaign(out)
     modcal("aim2urdf", HERE / "order9.yaml", "-o", out / "order9_nominal.urdf")
-    floor, nominal = held_out(out / "order9_truth.urdf", out), held_out(out / "order9_nominal.urdf", out)
+    floor, nominal = (
+        held_out(out / "order9_truth.urdf", out),
+        held_out(out / "order9_nominal.urdf", out),
+    )
     sizes = [args.measured] if args.no_table else sorted({*range(3, 9), args.measured})
-    print("\norder 9 (never measured), held-out RMS over 100 poses with its device frame fitted on 20:")
-    print(f"  truth (noise floor) {floor.rms_position_m * 1e3:.4f} mm {floor.rms_orientation_rad * 1e3:.4f} mrad")
-    print(f"  nominal kit         {nominal.rms_position_m * 1e3:.4f} mm {nominal.rms_orientation_rad * 1e3:.4f} mrad")
+    print(
+        "\norder 9 (never measured), held-out RMS over 100 poses with its device frame fitted on 20:"
+    )
+    print(
+        f"  truth (noise floor) {floor.rms_position_m * 1e3:.4f} mm {floor.rms_orientation_rad * 1e3:.4f} mrad"
+    )
+    print(
+        f"  nominal kit         {nominal.rms_position_m * 1e3:.4f} mm {nominal.rms_orientation_rad * 1e3:.4f} mrad"
+    )
     for measured in sizes:
         kit = calibrate(out, measured)["kit"]
-        print(f"  kit from {measured} orders  {kit.rms_position_m * 1e3:.4f} mm {kit.rms_orientation_rad * 1e3:.4f} "
-              f"mrad ({kit.rms_position_m / floor.rms_position_m:.2f}x the floor, "
-              f"{nominal.rms_position_m / kit.rms_position_m:.1f}x better than nominal)")
+        print(
+            f"  kit from {measured} orders  {kit.rms_position_m * 1e3:.4f} mm {kit.rms_orientation_rad * 1e3:.4f} "
+            f"mrad ({kit.rms_position_m / floor.rms_position_m:.2f}x the floor, "
+            f"{nominal.rms_position_m / kit.rms_position_m:.1f}x better than nominal)"
+        )
 
 
 if __name__ == "__main__":

@@ -56,15 +56,25 @@ def _unit(face: str) -> np.ndarray:
 def parse_port(value, where: str = "") -> Port | None:
     """A :class:`Port` from ``"(a,b)"`` (or a pair ``[a, b]``); None for ``0``, ``"0"`` or null."""
     prefix = f"{where}: " if where else ""
-    if value is None or (isinstance(value, (int, float)) and not isinstance(value, bool) and value == 0) \
-            or (isinstance(value, str) and value.strip() == "0"):
+    if (
+        value is None
+        or (isinstance(value, (int, float)) and not isinstance(value, bool) and value == 0)
+        or (isinstance(value, str) and value.strip() == "0")
+    ):
         return None
     parts = None
     if isinstance(value, str):
         match = _PORT.match(value.strip())
         if match:
-            parts = [(match.group(1) or "+") + match.group(2).lower(), (match.group(3) or "+") + match.group(4).lower()]
-    elif isinstance(value, (list, tuple)) and len(value) == 2 and all(isinstance(v, str) for v in value):
+            parts = [
+                (match.group(1) or "+") + match.group(2).lower(),
+                (match.group(3) or "+") + match.group(4).lower(),
+            ]
+    elif (
+        isinstance(value, (list, tuple))
+        and len(value) == 2
+        and all(isinstance(v, str) for v in value)
+    ):
         axes = [_AXIS.match(v) for v in value]
         matched = [m for m in axes if m is not None]
         if len(matched) == 2:
@@ -72,8 +82,10 @@ def parse_port(value, where: str = "") -> Port | None:
     if parts is None:
         raise InvalidValueError(f"{prefix}port vector {value!r} is malformed; expected {PORT_HELP}")
     if parts[0][1] == parts[1][1]:
-        raise InvalidValueError(f"{prefix}port vector {value!r} is not perpendicular: a = {parts[0]} and "
-                                f"b = {parts[1]} lie on one axis; expected {PORT_HELP}")
+        raise InvalidValueError(
+            f"{prefix}port vector {value!r} is not perpendicular: a = {parts[0]} and "
+            f"b = {parts[1]} lie on one axis; expected {PORT_HELP}"
+        )
     return Port(parts[0], parts[1])
 
 
@@ -117,7 +129,11 @@ class Assembly:
         set_(self, "parent_joints", parent_joints)
         set_(self, "order", order)
         has_child = {p for p in parents if p >= 0}
-        leaves = tuple(i for i in range(len(self.modules)) if i not in has_child and (i > 0 or len(self.modules) == 1))
+        leaves = tuple(
+            i
+            for i in range(len(self.modules))
+            if i not in has_child and (i > 0 or len(self.modules) == 1)
+        )
         set_(self, "leaves", leaves)
         self._check_generated_names()
 
@@ -125,7 +141,9 @@ class Assembly:
         """The port vector of module ``row`` at connector ``column`` (an AIM entry that is not 0)."""
         port = self.ports[row][column]
         if port is None:
-            raise InvalidValueError(f"{self.row_label(row)} has no port at {self.column_label(column)}")
+            raise InvalidValueError(
+                f"{self.row_label(row)} has no port at {self.column_label(column)}"
+            )
         return port
 
     # -- labels for messages ---------------------------------------------------------------------
@@ -146,30 +164,49 @@ class Assembly:
 
     def with_default_names(self) -> Assembly:
         """The same assembly with modules named ``v0..`` and joints ``e1..`` (the matrix form's names)."""
-        return Assembly(self.name, tuple(f"v{i}" for i in range(len(self.modules))), self.module_types,
-                        tuple(f"e{j + 1}" for j in range(len(self.joints))), self.joint_types, self.ports,
-                        self.module_serials, self.joint_serials)
+        return Assembly(
+            self.name,
+            tuple(f"v{i}" for i in range(len(self.modules))),
+            self.module_types,
+            tuple(f"e{j + 1}" for j in range(len(self.joints))),
+            self.joint_types,
+            self.ports,
+            self.module_serials,
+            self.joint_serials,
+        )
 
     def to_mapping(self, form: str = "matrix") -> dict:
         """A plain mapping in the matrix or keyed file form (``load_assembly`` reads it back; the
         matrix form drops names other than the defaults)."""
         serials = any(self.module_serials) or any(self.joint_serials)
         if form == "matrix":
-            out: dict = {"name": self.name, "links": list(self.module_types), "joints": list(self.joint_types),
-                         "aim": [[str(p) if p else 0 for p in row] for row in self.ports]}
+            out: dict = {
+                "name": self.name,
+                "links": list(self.module_types),
+                "joints": list(self.joint_types),
+                "aim": [[str(p) if p else 0 for p in row] for row in self.ports],
+            }
             if serials:
-                out.update(link_serials=list(self.module_serials), joint_serials=list(self.joint_serials))
+                out.update(
+                    link_serials=list(self.module_serials), joint_serials=list(self.joint_serials)
+                )
             return out
         if form == "keyed":
             connections = []
             for j, (joint, kind) in enumerate(zip(self.joints, self.joint_types)):
-                ports = {self.modules[i]: str(self.ports[i][j]) for i in range(len(self.modules)) if self.ports[i][j]}
+                ports = {
+                    self.modules[i]: str(self.ports[i][j])
+                    for i in range(len(self.modules))
+                    if self.ports[i][j]
+                }
                 entry: dict = {"name": joint, "type": kind, "ports": ports}
                 if self.joint_serials[j]:
                     entry["serial"] = self.joint_serials[j]
                 connections.append(entry)
-            modules = {m: ({"type": t, "serial": s} if s else t)
-                       for m, t, s in zip(self.modules, self.module_types, self.module_serials)}
+            modules = {
+                m: ({"type": t, "serial": s} if s else t)
+                for m, t, s in zip(self.modules, self.module_types, self.module_serials)
+            }
             return {"name": self.name, "modules": modules, "connections": connections}
         raise InvalidValueError(f"form {form!r}; allowed: matrix, keyed")
 
@@ -179,65 +216,90 @@ class Assembly:
             raise InvalidValueError(f"robot name {self.name!r}; it must be a non-empty string")
         if not self.modules:
             raise InvalidValueError("the AIM has no module; row 0 (the base) at least is needed")
-        for what, names, types in (("module", self.modules, self.module_types),
-                                   ("joint", self.joints, self.joint_types)):
+        for what, names, types in (
+            ("module", self.modules, self.module_types),
+            ("joint", self.joints, self.joint_types),
+        ):
             if len(names) != len(types):
                 raise InvalidValueError(f"{len(names)} {what} names but {len(types)} {what} types")
             for k, (n, t) in enumerate(zip(names, types)):
                 if not isinstance(n, str) or not NAME_PATTERN.match(n) or n == "universe":
                     place = f"row {k}" if what == "module" else f"column {k + 1}"
-                    raise InvalidValueError(f"{what} name {n!r} ({place}); names are letters, "
-                                            "digits, '_' and '-', start with a letter or '_' (and are not 'universe')")
+                    raise InvalidValueError(
+                        f"{what} name {n!r} ({place}); names are letters, "
+                        "digits, '_' and '-', start with a letter or '_' (and are not 'universe')"
+                    )
                 if not isinstance(t, str) or not t.strip():
-                    raise InvalidValueError(f"{what} {n!r} has the type {t!r}; a type is a catalog name such as "
-                                            f"{'Lr1' if what == 'module' else 'Jr1'}")
+                    raise InvalidValueError(
+                        f"{what} {n!r} has the type {t!r}; a type is a catalog name such as "
+                        f"{'Lr1' if what == 'module' else 'Jr1'}"
+                    )
         seen: dict[str, str] = {}
         for what, names in (("module", self.modules), ("joint", self.joints)):
             for n in names:
                 if n in seen:
-                    raise InvalidValueError(f"the name {n!r} is used by a {seen[n]} and a {what}; module and "
-                                            "joint names must all differ")
+                    raise InvalidValueError(
+                        f"the name {n!r} is used by a {seen[n]} and a {what}; module and "
+                        "joint names must all differ"
+                    )
                 seen[n] = what
 
     def _check_serials(self) -> None:
         set_ = object.__setattr__
         seen: dict[str, str] = {}
-        for attr, names, what in (("module_serials", self.modules, "module"), ("joint_serials", self.joints, "joint")):
+        for attr, names, what in (
+            ("module_serials", self.modules, "module"),
+            ("joint_serials", self.joints, "joint"),
+        ):
             serials = tuple(getattr(self, attr)) or (None,) * len(names)
             if len(serials) != len(names):
-                raise InvalidValueError(f"{len(serials)} {what} serials for {len(names)} {what}s; give one per "
-                                        f"{what} (null where unknown)")
+                raise InvalidValueError(
+                    f"{len(serials)} {what} serials for {len(names)} {what}s; give one per "
+                    f"{what} (null where unknown)"
+                )
             for name, serial in zip(names, serials):
                 if serial is None:
                     continue
                 if not isinstance(serial, str) or not SERIAL_PATTERN.match(serial):
-                    raise InvalidValueError(f"{what} {name!r} has the serial {serial!r}; a serial is letters, digits, "
-                                            "'-', '_' and '.', starting with a letter or digit")
+                    raise InvalidValueError(
+                        f"{what} {name!r} has the serial {serial!r}; a serial is letters, digits, "
+                        "'-', '_' and '.', starting with a letter or digit"
+                    )
                 if serial in seen:
-                    raise InvalidValueError(f"serial {serial!r} is used twice in one assembly ({seen[serial]} and "
-                                            f"{what} {name!r}); one physical instance sits in one place")
+                    raise InvalidValueError(
+                        f"serial {serial!r} is used twice in one assembly ({seen[serial]} and "
+                        f"{what} {name!r}); one physical instance sits in one place"
+                    )
                 seen[serial] = f"{what} {name!r}"
             set_(self, attr, serials)
 
     def _check_matrix(self) -> None:
         n, m = len(self.modules), len(self.joints)
         if len(self.ports) != n:
-            raise InvalidValueError(f"the AIM has {len(self.ports)} rows for {n} modules; one row per module")
+            raise InvalidValueError(
+                f"the AIM has {len(self.ports)} rows for {n} modules; one row per module"
+            )
         for i, row in enumerate(self.ports):
             if len(row) != m:
-                raise InvalidValueError(f"{self.row_label(i)} has {counted(len(row), 'entry')}; every row "
-                                        f"needs {m}, one per joint (the matrix is ragged)")
+                raise InvalidValueError(
+                    f"{self.row_label(i)} has {counted(len(row), 'entry')}; every row "
+                    f"needs {m}, one per joint (the matrix is ragged)"
+                )
             for j, port in enumerate(row):
                 if port is not None and not isinstance(port, Port):
-                    raise InvalidValueError(f"{self.row_label(i)}, {self.column_label(j)}: entry {port!r} is not a "
-                                            "Port (use parse_port)")
+                    raise InvalidValueError(
+                        f"{self.row_label(i)}, {self.column_label(j)}: entry {port!r} is not a "
+                        "Port (use parse_port)"
+                    )
         for j in range(m):
             rows = [i for i in range(n) if self.ports[i][j] is not None]
             if len(rows) != 2:
                 found = ", ".join(self.modules[i] for i in rows) or "none"
-                raise InvalidValueError(f"{self.column_label(j)} has {counted(len(rows), 'entry')} (modules: "
-                                        f"{found}); a joint connects exactly two modules, so each column has exactly "
-                                        "two port vectors")
+                raise InvalidValueError(
+                    f"{self.column_label(j)} has {counted(len(rows), 'entry')} (modules: "
+                    f"{found}); a joint connects exactly two modules, so each column has exactly "
+                    "two port vectors"
+                )
         for i, row in enumerate(self.ports):
             used: dict[str, int] = {}
             for j, port in enumerate(row):
@@ -246,7 +308,8 @@ class Assembly:
                 if port.socket in used:
                     raise InvalidValueError(
                         f"{self.row_label(i)}: socket {port.socket} is used by {self.column_label(used[port.socket])} "
-                        f"and {self.column_label(j)}; each socket takes one connector")
+                        f"and {self.column_label(j)}; each socket takes one connector"
+                    )
                 used[port.socket] = j
 
     def _tree(self):
@@ -265,8 +328,10 @@ class Assembly:
             if find(u) == find(v):
                 path = self._path(adjacency, u, v)
                 cycle = " - ".join(self.modules[i] for i in path + [u])
-                raise InvalidValueError(f"{self.column_label(j)} closes a loop {cycle}; closed kinematic chains are "
-                                        "not supported, the AIM must be a tree rooted at the base (row 0)")
+                raise InvalidValueError(
+                    f"{self.column_label(j)} closes a loop {cycle}; closed kinematic chains are "
+                    "not supported, the AIM must be a tree rooted at the base (row 0)"
+                )
             component[find(u)] = find(v)
             adjacency[u].append((v, j))
             adjacency[v].append((u, j))
@@ -283,8 +348,10 @@ class Assembly:
         missing = [i for i in range(n) if i not in seen]
         if missing:
             labels = "; ".join(self.row_label(i) for i in missing)
-            raise InvalidValueError(f"{labels}: not connected to the base {self.modules[0]} (row 0); every module "
-                                    "must be reached from the base through the joints")
+            raise InvalidValueError(
+                f"{labels}: not connected to the base {self.modules[0]} (row 0); every module "
+                "must be reached from the base through the joints"
+            )
         return tuple(parents), tuple(parent_joints), tuple(order)
 
     @staticmethod
@@ -309,6 +376,8 @@ class Assembly:
         for i in self.leaves:
             for generated in (EE_LINK.format(self.modules[i]), EE_JOINT.format(self.modules[i])):
                 if generated in taken:
-                    raise InvalidValueError(f"the end-effector of leaf module {self.modules[i]!r} would be named "
-                                            f"{generated!r}, which is already a module or joint name; rename it")
+                    raise InvalidValueError(
+                        f"the end-effector of leaf module {self.modules[i]!r} would be named "
+                        f"{generated!r}, which is already a module or joint name; rename it"
+                    )
                 taken.add(generated)

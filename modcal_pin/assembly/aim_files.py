@@ -97,15 +97,21 @@ def load_assembly(source) -> Assembly:
         except json.JSONDecodeError as err:
             raise InvalidValueError(f"AIM file {str(path)!r} is not valid JSON: {err}") from None
         except yaml.YAMLError as err:
-            raise InvalidValueError(f"AIM file {str(path)!r} is not valid YAML: {yaml_problem(err)}") from None
+            raise InvalidValueError(
+                f"AIM file {str(path)!r} is not valid YAML: {yaml_problem(err)}"
+            ) from None
         if not isinstance(data, Mapping):
-            raise InvalidValueError(f"AIM file {str(path)!r} must hold a mapping with 'aim' (matrix form) or "
-                                    "'modules' and 'connections' (keyed form)")
+            raise InvalidValueError(
+                f"AIM file {str(path)!r} must hold a mapping with 'aim' (matrix form) or "
+                "'modules' and 'connections' (keyed form)"
+            )
         try:
             return _from_mapping(data, path.stem, f"AIM file {str(path)!r}")
         except (InvalidValueError, UnknownNameError) as err:
             raise type(err)(f"{path}: {err}") from None
-    raise InvalidValueError(f"cannot load an AIM from a {type(source).__name__}; give a file path or a mapping")
+    raise InvalidValueError(
+        f"cannot load an AIM from a {type(source).__name__}; give a file path or a mapping"
+    )
 
 
 def _from_mapping(data: Mapping, default_name: str, where: str) -> Assembly:
@@ -116,13 +122,17 @@ def _from_mapping(data: Mapping, default_name: str, where: str) -> Assembly:
     if "modules" in data:
         check_keys(data, _KEYED_KEYS, where, "keyed")
         return _from_keyed(data, str(name) if name is not None else default_name)
-    raise InvalidValueError(f"{where} has neither 'aim' (matrix form: links, joints, aim) nor 'modules' (keyed "
-                            f"form: modules, connections); keys found: {sorted(map(str, data))}")
+    raise InvalidValueError(
+        f"{where} has neither 'aim' (matrix form: links, joints, aim) nor 'modules' (keyed "
+        f"form: modules, connections); keys found: {sorted(map(str, data))}"
+    )
 
 
 def _type_name(value, what: str) -> str:
     if not isinstance(value, str) or not value.strip():
-        raise InvalidValueError(f"{what} has the type {value!r}; a type is a catalog name such as Lr1 or Jr1")
+        raise InvalidValueError(
+            f"{what} has the type {value!r}; a type is a catalog name such as Lr1 or Jr1"
+        )
     return value.strip()
 
 
@@ -130,21 +140,31 @@ def _from_matrix(data: Mapping, name: str) -> Assembly:
     aim, links, joints = data.get("aim"), data.get("links"), data.get("joints")
     if not isinstance(aim, list) or not aim or not all(isinstance(r, list) for r in aim):
         raise InvalidValueError("'aim' must be a list of rows, each a list of port vectors or 0")
-    if links is None and joints is None:  # the paper's augmented matrix: types in the last row and column
+    if (
+        links is None and joints is None
+    ):  # the paper's augmented matrix: types in the last row and column
         width = len(aim[0])
         for i, row in enumerate(aim):
             if len(row) != width:
-                raise InvalidValueError(f"row {i} of the augmented AIM has {counted(len(row), 'entry')}; every row "
-                                        f"needs {width} (the matrix is ragged)")
+                raise InvalidValueError(
+                    f"row {i} of the augmented AIM has {counted(len(row), 'entry')}; every row "
+                    f"needs {width} (the matrix is ragged)"
+                )
         if len(aim) < 2 or width < 1:
-            raise InvalidValueError("an augmented AIM needs the joint-type row and the link-type column")
+            raise InvalidValueError(
+                "an augmented AIM needs the joint-type row and the link-type column"
+            )
         links, joints = [row[-1] for row in aim[:-1]], aim[-1][:-1]
         if parse_port(aim[-1][-1], "augmented AIM corner") is not None:
-            raise InvalidValueError(f"the corner of the augmented AIM is {aim[-1][-1]!r}; it must be 0")
+            raise InvalidValueError(
+                f"the corner of the augmented AIM is {aim[-1][-1]!r}; it must be 0"
+            )
         aim = [row[:-1] for row in aim[:-1]]
     elif links is None or joints is None:
-        raise InvalidValueError("the matrix form needs both 'links' (the link-type column) and 'joints' (the "
-                                "joint-type row), or neither (the paper's augmented matrix in 'aim')")
+        raise InvalidValueError(
+            "the matrix form needs both 'links' (the link-type column) and 'joints' (the "
+            "joint-type row), or neither (the paper's augmented matrix in 'aim')"
+        )
     if not isinstance(links, list) or not isinstance(joints, list):
         raise InvalidValueError("'links' and 'joints' must be lists of type names")
     module_types = []
@@ -157,18 +177,33 @@ def _from_matrix(data: Mapping, name: str) -> Assembly:
         module_types.append(t)
     joint_types = [_type_name(t, f"column {j + 1}") for j, t in enumerate(joints)]
     if len(aim) != len(module_types):
-        raise InvalidValueError(f"'aim' has {len(aim)} rows but 'links' lists {len(module_types)} module types; "
-                                "one row per module")
+        raise InvalidValueError(
+            f"'aim' has {len(aim)} rows but 'links' lists {len(module_types)} module types; "
+            "one row per module"
+        )
     ports = []
     for i, row in enumerate(aim):
         if len(row) != len(joint_types):
-            raise InvalidValueError(f"row {i} (v{i}, {module_types[i]}) has {counted(len(row), 'entry')}; every row "
-                                    f"needs {len(joint_types)}, one per joint in 'joints' (the matrix is ragged)")
-        ports.append(tuple(parse_port(v, f"row {i} (v{i}), column {j + 1} (e{j + 1})") for j, v in enumerate(row)))
-    return Assembly(name, tuple(f"v{i}" for i in range(len(module_types))), tuple(module_types),
-                    tuple(f"e{j + 1}" for j in range(len(joint_types))), tuple(joint_types), tuple(ports),
-                    _serials(data.get("link_serials"), "link_serials", len(module_types)),
-                    _serials(data.get("joint_serials"), "joint_serials", len(joint_types)))
+            raise InvalidValueError(
+                f"row {i} (v{i}, {module_types[i]}) has {counted(len(row), 'entry')}; every row "
+                f"needs {len(joint_types)}, one per joint in 'joints' (the matrix is ragged)"
+            )
+        ports.append(
+            tuple(
+                parse_port(v, f"row {i} (v{i}), column {j + 1} (e{j + 1})")
+                for j, v in enumerate(row)
+            )
+        )
+    return Assembly(
+        name,
+        tuple(f"v{i}" for i in range(len(module_types))),
+        tuple(module_types),
+        tuple(f"e{j + 1}" for j in range(len(joint_types))),
+        tuple(joint_types),
+        tuple(ports),
+        _serials(data.get("link_serials"), "link_serials", len(module_types)),
+        _serials(data.get("joint_serials"), "joint_serials", len(joint_types)),
+    )
 
 
 def _serials(values, key: str, count: int) -> tuple:
@@ -176,8 +211,10 @@ def _serials(values, key: str, count: int) -> tuple:
     if values is None:
         return ()
     if not isinstance(values, list) or len(values) != count:
-        raise InvalidValueError(f"'{key}' must list {count} serials (null where unknown), one per "
-                                f"{'link' if key == 'link_serials' else 'joint'}; it is {values!r}")
+        raise InvalidValueError(
+            f"'{key}' must list {count} serials (null where unknown), one per "
+            f"{'link' if key == 'link_serials' else 'joint'}; it is {values!r}"
+        )
     return tuple(None if v is None else _serial(v, f"{key}[{k}]") for k, v in enumerate(values))
 
 
@@ -192,8 +229,9 @@ def _module_entry(name: str, value) -> tuple[str, str | None]:
     if isinstance(value, Mapping):
         check_keys(value, _MODULE_KEYS - {"name"}, f"module {name!r}")
         serial = value.get("serial")
-        return _type_name(value.get("type"), f"module {name!r}"), \
-            None if serial is None else _serial(serial, f"module {name!r}")
+        return _type_name(
+            value.get("type"), f"module {name!r}"
+        ), None if serial is None else _serial(serial, f"module {name!r}")
     return _type_name(value, f"module {name!r}"), None
 
 
@@ -201,13 +239,16 @@ def _from_keyed(data: Mapping, name: str) -> Assembly:
     raw, connections = data.get("modules"), data.get("connections", [])
     if isinstance(raw, Mapping):
         items = [(str(k), v) for k, v in raw.items()]
-    elif isinstance(raw, list) and all(isinstance(e, Mapping) and {"name", "type"} <= set(e) <= _MODULE_KEYS
-                                       for e in raw):
+    elif isinstance(raw, list) and all(
+        isinstance(e, Mapping) and {"name", "type"} <= set(e) <= _MODULE_KEYS for e in raw
+    ):
         items = [(str(e["name"]), {k: v for k, v in e.items() if k != "name"}) for e in raw]
     else:
-        raise InvalidValueError("'modules' must map module names to types ({base: Lr1, arm: Lc1} or "
-                                "{base: {type: Lr1, serial: R-001}}) or list {name, type[, serial]} entries; the "
-                                "first module is the base")
+        raise InvalidValueError(
+            "'modules' must map module names to types ({base: Lr1, arm: Lc1} or "
+            "{base: {type: Lr1, serial: R-001}}) or list {name, type[, serial]} entries; the "
+            "first module is the base"
+        )
     if not items:
         raise InvalidValueError("'modules' is empty; the base module at least is needed")
     modules = tuple(k for k, _ in items)
@@ -218,34 +259,56 @@ def _from_keyed(data: Mapping, name: str) -> Assembly:
     if connections is None:
         connections = []
     if not isinstance(connections, list):
-        raise InvalidValueError("'connections' must be a list of {name, type, ports: {module: '(a,b)', ...}}")
+        raise InvalidValueError(
+            "'connections' must be a list of {name, type, ports: {module: '(a,b)', ...}}"
+        )
     joints, joint_types, columns, joint_serials = [], [], [], []
     for k, entry in enumerate(connections, start=1):
         if not isinstance(entry, Mapping):
-            raise InvalidValueError(f"connection {k} is a {type(entry).__name__}; expected a mapping {{name, type, "
-                                    "ports: {module: '(a,b)', module: '(a,b)'}}")
+            raise InvalidValueError(
+                f"connection {k} is a {type(entry).__name__}; expected a mapping {{name, type, "
+                "ports: {module: '(a,b)', module: '(a,b)'}}"
+            )
         check_keys(entry, _CONNECTION_KEYS, f"connection {k}")
         if "ports" not in entry:
-            raise InvalidValueError(f"connection {k} has no 'ports' (its keys: {sorted(map(str, entry))}); expected "
-                                    "{name, type, ports: {module: '(a,b)', module: '(a,b)'}}")
+            raise InvalidValueError(
+                f"connection {k} has no 'ports' (its keys: {sorted(map(str, entry))}); expected "
+                "{name, type, ports: {module: '(a,b)', module: '(a,b)'}}"
+            )
         joint = str(entry.get("name", f"e{k}"))
         label = f"connection {k} ({joint})"
-        joint_serials.append(None if entry.get("serial") is None else _serial(entry["serial"], label))
+        joint_serials.append(
+            None if entry.get("serial") is None else _serial(entry["serial"], label)
+        )
         joint_types.append(_type_name(entry.get("type"), label))
         ports = entry["ports"]
         if not isinstance(ports, Mapping):
-            raise InvalidValueError(f"{label}: 'ports' must map the two module names to their port vectors")
+            raise InvalidValueError(
+                f"{label}: 'ports' must map the two module names to their port vectors"
+            )
         if len(ports) != 2:
-            raise InvalidValueError(f"{label} has {counted(len(ports), 'entry')} in 'ports' "
-                                    f"({', '.join(map(str, ports)) or 'none'}); "
-                                    "a joint connects exactly two modules")
+            raise InvalidValueError(
+                f"{label} has {counted(len(ports), 'entry')} in 'ports' "
+                f"({', '.join(map(str, ports)) or 'none'}); "
+                "a joint connects exactly two modules"
+            )
         column: list[Port | None] = [None] * len(modules)
         for module, value in ports.items():
             if str(module) not in index:
-                raise UnknownNameError(f"{label}: module {module!r} is not in 'modules'; modules: {', '.join(modules)}")
+                raise UnknownNameError(
+                    f"{label}: module {module!r} is not in 'modules'; modules: {', '.join(modules)}"
+                )
             column[index[str(module)]] = parse_port(value, f"{label}, module {module}")
         joints.append(joint)
         columns.append(column)
     rows = tuple(tuple(col[i] for col in columns) for i in range(len(modules)))
-    return Assembly(name, modules, module_types, tuple(joints), tuple(joint_types), rows, module_serials,
-                    tuple(joint_serials))
+    return Assembly(
+        name,
+        modules,
+        module_types,
+        tuple(joints),
+        tuple(joint_types),
+        rows,
+        module_serials,
+        tuple(joint_serials),
+    )

@@ -46,7 +46,16 @@ CONNECTOR_JOINTS = ("revolute", "prismatic", "fixed")
 TEMPLATE_SUFFIXES = (".yaml", ".yml")
 
 _MODULE_KEYS = {"kind", "name", "description", "size", "sockets", "joint", "inertial", "geometry"}
-_CONNECTOR_KEYS = {"kind", "name", "description", "joint", "joins", "length", "inertial", "geometry"}
+_CONNECTOR_KEYS = {
+    "kind",
+    "name",
+    "description",
+    "joint",
+    "joins",
+    "length",
+    "inertial",
+    "geometry",
+}
 
 
 # -- templates -------------------------------------------------------------------------------------
@@ -91,7 +100,9 @@ class ModuleTemplate:
         """The socket on ``face``; an UnknownNameError naming the module's faces when it has none there."""
         found = self.find_socket(face)
         if found is None:
-            raise UnknownNameError(f"module {self.name!r} has no socket {face}; its sockets: {', '.join(self.faces)}")
+            raise UnknownNameError(
+                f"module {self.name!r} has no socket {face}; its sockets: {', '.join(self.faces)}"
+            )
         return found
 
     @property
@@ -138,21 +149,27 @@ class Catalog:
     def module(self, name: str, where: str = "") -> ModuleTemplate:
         template = self.modules.get(name) if isinstance(name, str) else None
         if template is None:
-            raise UnknownNameError(f"{where + ': ' if where else ''}unknown module type {name!r}; the catalog "
-                                   f"{self.folder} has: {', '.join(sorted(self.modules)) or 'none'}")
+            raise UnknownNameError(
+                f"{where + ': ' if where else ''}unknown module type {name!r}; the catalog "
+                f"{self.folder} has: {', '.join(sorted(self.modules)) or 'none'}"
+            )
         return template
 
     def connector(self, name: str, where: str = "") -> ConnectorTemplate:
         template = self.connectors.get(name) if isinstance(name, str) else None
         if template is None:
-            raise UnknownNameError(f"{where + ': ' if where else ''}unknown connector type {name!r}; the catalog "
-                                   f"{self.folder} has: {', '.join(sorted(self.connectors)) or 'none'}")
+            raise UnknownNameError(
+                f"{where + ': ' if where else ''}unknown connector type {name!r}; the catalog "
+                f"{self.folder} has: {', '.join(sorted(self.connectors)) or 'none'}"
+            )
         return template
 
     def connectors_for(self, joint: str, sizes) -> tuple[str, ...]:
         """Names of the connectors that make ``joint`` between modules of ``sizes`` (for hints)."""
         pair = tuple(sorted(sizes))
-        return tuple(sorted(n for n, c in self.connectors.items() if c.joint == joint and c.joins == pair))
+        return tuple(
+            sorted(n for n, c in self.connectors.items() if c.joint == joint and c.joins == pair)
+        )
 
 
 # -- locating and loading --------------------------------------------------------------------------
@@ -170,8 +187,10 @@ def default_catalog_dir():
     checkout = Path(__file__).resolve().parents[2] / "urdf_templates"
     if checkout.is_dir():
         return checkout
-    raise ModcalError(f"the packaged module catalog is missing: neither {packaged} nor {checkout} exists; "
-                      "reinstall modcal_pin or pass a catalog folder")
+    raise ModcalError(
+        f"the packaged module catalog is missing: neither {packaged} nor {checkout} exists; "
+        "reinstall modcal_pin or pass a catalog folder"
+    )
 
 
 def load_catalog(folder=None) -> Catalog:
@@ -195,8 +214,10 @@ def _default_catalog() -> Catalog:
 
 def _load_folder(folder) -> Catalog:
     modules, connectors = {}, {}
-    files = sorted((f for f in folder.iterdir() if f.is_file() and f.name.endswith(TEMPLATE_SUFFIXES)),
-                   key=lambda f: f.name)
+    files = sorted(
+        (f for f in folder.iterdir() if f.is_file() and f.name.endswith(TEMPLATE_SUFFIXES)),
+        key=lambda f: f.name,
+    )
     for entry in files:
         stem = entry.name.rsplit(".", 1)[0]
         where = f"template {entry}"
@@ -207,11 +228,15 @@ def _load_folder(folder) -> Catalog:
         except yaml.YAMLError as err:
             raise InvalidValueError(f"{where} is not valid YAML: {yaml_problem(err)}") from None
         if not isinstance(data, dict):
-            raise InvalidValueError(f"{where}: expected a mapping with 'kind: module' or 'kind: connector'")
+            raise InvalidValueError(
+                f"{where}: expected a mapping with 'kind: module' or 'kind: connector'"
+            )
         name = data.get("name", stem)
         if name != stem:
-            raise InvalidValueError(f"{where}: name {name!r} differs from the file name {stem!r}; "
-                                    "a template is named after its file")
+            raise InvalidValueError(
+                f"{where}: name {name!r} differs from the file name {stem!r}; "
+                "a template is named after its file"
+            )
         if name in modules or name in connectors:
             raise InvalidValueError(f"{where}: type {name!r} is defined twice in {folder}")
         kind = data.get("kind")
@@ -222,8 +247,10 @@ def _load_folder(folder) -> Catalog:
         else:
             raise InvalidValueError(f"{where}: kind {kind!r}; allowed: module, connector")
     if not modules or not connectors:
-        raise InvalidValueError(f"catalog folder {folder} holds {len(modules)} module and {len(connectors)} "
-                                "connector templates; it needs at least one of each (*.yaml files)")
+        raise InvalidValueError(
+            f"catalog folder {folder} holds {len(modules)} module and {len(connectors)} "
+            "connector templates; it needs at least one of each (*.yaml files)"
+        )
     log.debug("catalog %s: %d modules, %d connectors", folder, len(modules), len(connectors))
     return Catalog(str(folder), modules, connectors)
 
@@ -235,41 +262,67 @@ def _module(data: dict, name: str, where: str, source: str) -> ModuleTemplate:
         raise InvalidValueError(f"{where}: size {size!r}; allowed: {', '.join(SIZES)}")
     raw = data.get("sockets")
     if not isinstance(raw, dict) or not raw:
-        raise InvalidValueError(f"{where}: 'sockets' must map faces ({', '.join(FACES)}) to "
-                                "{distance: METRES[, actuated: revolute|prismatic]}")
+        raise InvalidValueError(
+            f"{where}: 'sockets' must map faces ({', '.join(FACES)}) to "
+            "{distance: METRES[, actuated: revolute|prismatic]}"
+        )
     sockets = []
     for face, spec in raw.items():
         if face not in FACES:
-            raise InvalidValueError(f"{where}: socket face {face!r}; allowed: {', '.join(FACES)} (quote them in YAML)")
+            raise InvalidValueError(
+                f"{where}: socket face {face!r}; allowed: {', '.join(FACES)} (quote them in YAML)"
+            )
         if not isinstance(spec, dict) or set(spec) - {"distance", "actuated"}:
-            raise InvalidValueError(f"{where}: socket {face} must be {{distance: METRES[, actuated: "
-                                    "revolute|prismatic]}}")
+            raise InvalidValueError(
+                f"{where}: socket {face} must be {{distance: METRES[, actuated: "
+                "revolute|prismatic]}}"
+            )
         distance = _number(spec.get("distance"), f"{where}: socket {face} distance", minimum=0.0)
         actuated = spec.get("actuated")
         if actuated is not None and actuated not in ACTUATIONS:
-            raise InvalidValueError(f"{where}: socket {face} actuated {actuated!r}; allowed: "
-                                    f"{', '.join(ACTUATIONS)} (or leave it out for a fixed socket)")
+            raise InvalidValueError(
+                f"{where}: socket {face} actuated {actuated!r}; allowed: "
+                f"{', '.join(ACTUATIONS)} (or leave it out for a fixed socket)"
+            )
         sockets.append(Socket(face, distance, actuated))
     actuated = [s for s in sockets if s.actuated]
     if len(actuated) > 1:
-        raise InvalidValueError(f"{where}: sockets {[s.face for s in actuated]} are all actuated; a module has "
-                                "at most one actuated socket")
+        raise InvalidValueError(
+            f"{where}: sockets {[s.face for s in actuated]} are all actuated; a module has "
+            "at most one actuated socket"
+        )
     limits = None
     if actuated:
         spec = data.get("joint")
         if not isinstance(spec, dict) or set(spec) - {"lower", "upper", "effort", "velocity"}:
-            raise InvalidValueError(f"{where}: an actuated module needs 'joint: {{lower, upper[, effort, "
-                                    "velocity]}}' (rad or m)")
+            raise InvalidValueError(
+                f"{where}: an actuated module needs 'joint: {{lower, upper[, effort, "
+                "velocity]}}' (rad or m)"
+            )
         lower = _number(spec.get("lower"), f"{where}: joint lower")
         upper = _number(spec.get("upper"), f"{where}: joint upper")
         if not lower < upper:
-            raise InvalidValueError(f"{where}: joint limits [{lower}, {upper}]; lower must be below upper")
-        limits = JointLimits(lower, upper, _number(spec.get("effort", 100.0), f"{where}: effort", minimum=0.0),
-                             _number(spec.get("velocity", 1.0), f"{where}: velocity", minimum=0.0))
+            raise InvalidValueError(
+                f"{where}: joint limits [{lower}, {upper}]; lower must be below upper"
+            )
+        limits = JointLimits(
+            lower,
+            upper,
+            _number(spec.get("effort", 100.0), f"{where}: effort", minimum=0.0),
+            _number(spec.get("velocity", 1.0), f"{where}: velocity", minimum=0.0),
+        )
     elif "joint" in data:
         raise InvalidValueError(f"{where}: 'joint' limits given but no socket is actuated")
-    return ModuleTemplate(name, size, tuple(sockets), limits, _inertial(data.get("inertial"), where, True),
-                          _shapes(data.get("geometry"), where), str(data.get("description", "")), source)
+    return ModuleTemplate(
+        name,
+        size,
+        tuple(sockets),
+        limits,
+        _inertial(data.get("inertial"), where, True),
+        _shapes(data.get("geometry"), where),
+        str(data.get("description", "")),
+        source,
+    )
 
 
 def _connector(data: dict, name: str, where: str, source: str) -> ConnectorTemplate:
@@ -279,11 +332,20 @@ def _connector(data: dict, name: str, where: str, source: str) -> ConnectorTempl
         raise InvalidValueError(f"{where}: joint {joint!r}; allowed: {', '.join(CONNECTOR_JOINTS)}")
     joins = data.get("joins")
     if not (isinstance(joins, list) and len(joins) == 2 and all(s in SIZES for s in joins)):
-        raise InvalidValueError(f"{where}: joins {joins!r}; give the two module sizes, e.g. [large, small]")
+        raise InvalidValueError(
+            f"{where}: joins {joins!r}; give the two module sizes, e.g. [large, small]"
+        )
     length = _number(data.get("length", 0.0), f"{where}: length", minimum=0.0)
-    return ConnectorTemplate(name, joint, tuple(sorted(joins)), length,
-                             _inertial(data.get("inertial"), where, False), _shapes(data.get("geometry"), where),
-                             str(data.get("description", "")), source)
+    return ConnectorTemplate(
+        name,
+        joint,
+        tuple(sorted(joins)),
+        length,
+        _inertial(data.get("inertial"), where, False),
+        _shapes(data.get("geometry"), where),
+        str(data.get("description", "")),
+        source,
+    )
 
 
 def check_keys(data: Mapping, allowed: set, where: str, form: str | None = None) -> None:
@@ -291,7 +353,9 @@ def check_keys(data: Mapping, allowed: set, where: str, form: str | None = None)
     unknown = sorted(map(str, set(data) - allowed))
     if unknown:
         what = f" for the {form} form" if form else ""
-        raise InvalidValueError(f"{where}: unknown keys {unknown}{what}; allowed: {sorted(allowed)}")
+        raise InvalidValueError(
+            f"{where}: unknown keys {unknown}{what}; allowed: {sorted(allowed)}"
+        )
 
 
 def _number(value, where: str, minimum: float | None = None) -> float:
@@ -314,20 +378,28 @@ def _inertial(spec, where: str, required: bool) -> Inertial | None:
     if spec is None and not required:
         return None
     if not isinstance(spec, dict) or set(spec) - {"mass", "com", "inertia"}:
-        raise InvalidValueError(f"{where}: 'inertial' must be {{mass: KG, com: [x, y, z], inertia: "
-                                "{ixx, iyy, izz, ixy, ixz, iyz}}} (kg, m, kg m^2)")
+        raise InvalidValueError(
+            f"{where}: 'inertial' must be {{mass: KG, com: [x, y, z], inertia: "
+            "{ixx, iyy, izz, ixy, ixz, iyz}}} (kg, m, kg m^2)"
+        )
     mass = _number(spec.get("mass"), f"{where}: mass", minimum=0.0)
     com = _vector(spec.get("com"), 3, f"{where}: com", (0.0, 0.0, 0.0))
     raw = spec.get("inertia")
     names = ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")
     if not isinstance(raw, dict) or set(raw) - set(names) or not {"ixx", "iyy", "izz"} <= set(raw):
-        raise InvalidValueError(f"{where}: inertia must be {{ixx, iyy, izz[, ixy, ixz, iyz]}} [kg m^2]")
-    ixx, iyy, izz, ixy, ixz, iyz = (_number(raw.get(k, 0.0), f"{where}: inertia {k}") for k in names)
+        raise InvalidValueError(
+            f"{where}: inertia must be {{ixx, iyy, izz[, ixy, ixz, iyz]}} [kg m^2]"
+        )
+    ixx, iyy, izz, ixy, ixz, iyz = (
+        _number(raw.get(k, 0.0), f"{where}: inertia {k}") for k in names
+    )
     inertia = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
     eig = np.linalg.eigvalsh(inertia)
     if mass > 0 and (eig.min() <= 0 or 2 * eig.max() > eig.sum() * (1 + 1e-9)):
-        raise InvalidValueError(f"{where}: inertia {inertia.tolist()} is not physical (it must be positive "
-                                "definite and satisfy the triangle inequality)")
+        raise InvalidValueError(
+            f"{where}: inertia {inertia.tolist()} is not physical (it must be positive "
+            "definite and satisfy the triangle inequality)"
+        )
     inertia.setflags(write=False)
     return Inertial(mass, com, inertia)
 
@@ -350,8 +422,10 @@ def _shapes(spec, where: str) -> tuple[Shape, ...]:
         if kind == "box":
             size = _vector(item.get("size"), 3, f"{here}: size")
         elif kind == "cylinder":
-            size = (_number(item.get("radius"), f"{here}: radius", 0.0),
-                    _number(item.get("length"), f"{here}: length", 0.0))
+            size = (
+                _number(item.get("radius"), f"{here}: radius", 0.0),
+                _number(item.get("length"), f"{here}: length", 0.0),
+            )
         else:
             size = (_number(item.get("radius"), f"{here}: radius", 0.0),)
         xyz = _vector(item.get("xyz"), 3, f"{here}: xyz", (0.0, 0.0, 0.0))
@@ -366,10 +440,19 @@ def _shapes(spec, where: str) -> tuple[Shape, ...]:
 def _rpy_transform(xyz, rpy) -> np.ndarray:
     """URDF convention: R = Rz(yaw) Ry(pitch) Rx(roll)."""
     r, p, y = rpy
-    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
+    cr, sr, cp, sp, cy, sy = (
+        math.cos(r),
+        math.sin(r),
+        math.cos(p),
+        math.sin(p),
+        math.cos(y),
+        math.sin(y),
+    )
     T = np.eye(4)
-    T[:3, :3] = [[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-                 [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-                 [-sp, cp * sr, cp * cr]]
+    T[:3, :3] = [
+        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+        [-sp, cp * sr, cp * cr],
+    ]
     T[:3, 3] = xyz
     return T

@@ -27,7 +27,10 @@ def origin_attributes(T: np.ndarray, rpy: np.ndarray | None = None) -> dict[str,
     """``xyz`` and ``rpy`` attribute strings of a rigid transform (4, 4); ``rpy`` (3,) [rad], an exact
     triple of T's rotation chosen by the caller, or Pinocchio's ``matrixToRpy``."""
     T = np.asarray(T, dtype=float)
-    return {"xyz": fmt(T[:3, 3]), "rpy": fmt(pin.rpy.matrixToRpy(T[:3, :3]) if rpy is None else rpy)}
+    return {
+        "xyz": fmt(T[:3, 3]),
+        "rpy": fmt(pin.rpy.matrixToRpy(T[:3, :3]) if rpy is None else rpy),
+    }
 
 
 @dataclass(frozen=True)
@@ -80,7 +83,12 @@ def _shape_element(parent, tag: str, shape: Shape, material: str | None):
     if shape.kind == "box":
         etree.SubElement(geometry, "box", size=fmt(shape.size))
     elif shape.kind == "cylinder":
-        etree.SubElement(geometry, "cylinder", radius=repr(float(shape.size[0])), length=repr(float(shape.size[1])))
+        etree.SubElement(
+            geometry,
+            "cylinder",
+            radius=repr(float(shape.size[0])),
+            length=repr(float(shape.size[1])),
+        )
     elif shape.kind == "sphere":
         etree.SubElement(geometry, "sphere", radius=repr(float(shape.size[0])))
     else:
@@ -102,14 +110,29 @@ def urdf_document(robot_name: str, links, joints, comment: str | None = None) ->
             etree.SubElement(inertial, "origin", xyz=fmt(link.inertial.com), rpy="0.0 0.0 0.0")
             etree.SubElement(inertial, "mass", value=repr(float(link.inertial.mass)))
             inertia = np.asarray(link.inertial.inertia, dtype=float)
-            etree.SubElement(inertial, "inertia", **{name: repr(float(inertia[r, c]) + 0.0) for name, r, c in (
-                ("ixx", 0, 0), ("ixy", 0, 1), ("ixz", 0, 2), ("iyy", 1, 1), ("iyz", 1, 2), ("izz", 2, 2))})
+            etree.SubElement(
+                inertial,
+                "inertia",
+                **{
+                    name: repr(float(inertia[r, c]) + 0.0)
+                    for name, r, c in (
+                        ("ixx", 0, 0),
+                        ("ixy", 0, 1),
+                        ("ixz", 0, 2),
+                        ("iyy", 1, 1),
+                        ("iyz", 1, 2),
+                        ("izz", 2, 2),
+                    )
+                },
+            )
         for k, shape in enumerate(link.shapes):
             _shape_element(element, "visual", shape, f"{link.name}_material_{k}")
             _shape_element(element, "collision", shape, None)
     for joint in joints:
         if joint.type not in JOINT_TYPES:
-            raise InvalidValueError(f"joint {joint.name!r} has type {joint.type!r}; allowed: {JOINT_TYPES}")
+            raise InvalidValueError(
+                f"joint {joint.name!r} has type {joint.type!r}; allowed: {JOINT_TYPES}"
+            )
         element = etree.SubElement(robot, "joint", name=joint.name, type=joint.type)
         etree.SubElement(element, "origin", origin_attributes(joint.origin))
         etree.SubElement(element, "parent", link=joint.parent)
@@ -117,10 +140,18 @@ def urdf_document(robot_name: str, links, joints, comment: str | None = None) ->
         if joint.type != "fixed":
             etree.SubElement(element, "axis", xyz=fmt(joint.axis))
         if joint.type in ("revolute", "prismatic"):
-            etree.SubElement(element, "limit", lower=repr(float(joint.lower)), upper=repr(float(joint.upper)),
-                             effort=repr(float(joint.effort)), velocity=repr(float(joint.velocity)))
+            etree.SubElement(
+                element,
+                "limit",
+                lower=repr(float(joint.lower)),
+                upper=repr(float(joint.upper)),
+                effort=repr(float(joint.effort)),
+                velocity=repr(float(joint.velocity)),
+            )
     etree.indent(robot, space="  ")
-    return etree.tostring(robot, xml_declaration=True, encoding="utf-8", pretty_print=True).decode("utf-8")
+    return etree.tostring(robot, xml_declaration=True, encoding="utf-8", pretty_print=True).decode(
+        "utf-8"
+    )
 
 
 def chain_urdf(placements, twists, robot_name: str = "chain", limits=None) -> str:
@@ -133,9 +164,15 @@ def chain_urdf(placements, twists, robot_name: str = "chain", limits=None) -> st
     """
     placements = np.asarray(placements, dtype=float)
     twists = np.asarray(twists, dtype=float)
-    if placements.ndim != 3 or placements.shape[1:] != (4, 4) or twists.shape != (len(placements), 6):
-        raise InvalidValueError(f"chain needs n placements (n, 4, 4) and n twists (n, 6); got "
-                                f"{placements.shape} and {twists.shape}")
+    if (
+        placements.ndim != 3
+        or placements.shape[1:] != (4, 4)
+        or twists.shape != (len(placements), 6)
+    ):
+        raise InvalidValueError(
+            f"chain needs n placements (n, 4, 4) and n twists (n, 6); got "
+            f"{placements.shape} and {twists.shape}"
+        )
     links = [LinkSpec(f"link{i}") for i in range(len(placements) + 1)]
     joints = []
     for i, (T, s) in enumerate(zip(placements, twists), start=1):
@@ -147,9 +184,13 @@ def chain_urdf(placements, twists, robot_name: str = "chain", limits=None) -> st
         elif np.any(v) and not np.any(w):
             kind, axis, lim = "prismatic", tuple(v / np.linalg.norm(v)), (0.0, 0.2)
         else:
-            raise InvalidValueError(f"twist {i} = {s.tolist()} is neither a rotation through the child origin "
-                                    "nor a translation; only revolute, prismatic and fixed dyads are supported")
+            raise InvalidValueError(
+                f"twist {i} = {s.tolist()} is neither a rotation through the child origin "
+                "nor a translation; only revolute, prismatic and fixed dyads are supported"
+            )
         if limits is not None:
             lim = limits[i - 1]
-        joints.append(JointSpec(f"joint{i}", kind, f"link{i - 1}", f"link{i}", T, axis, lim[0], lim[1]))
+        joints.append(
+            JointSpec(f"joint{i}", kind, f"link{i - 1}", f"link{i}", T, axis, lim[0], lim[1])
+        )
     return urdf_document(robot_name, links, joints)

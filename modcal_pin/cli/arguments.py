@@ -17,81 +17,175 @@ def seed(text: str) -> int:
 
 
 def add_robot_arguments(parser: argparse.ArgumentParser, tool_help: str | None = None) -> None:
-    parser.add_argument("robot", metavar="ROBOT",
-                        help="URDF file, xacro file (.xacro, with name:=value arguments anywhere on the line), AIM "
-                             "assembly file (.yaml/.json), or an example-robot-data name such as ur10, panda")
-    parser.add_argument("--catalog", metavar="DIR",
-                        help="module catalog folder for AIM files (default: the packaged one)")
-    parser.add_argument("--tool", action="append", required=tool_help is None, metavar="FRAME",
-                        help=tool_help or "measured frame (repeat, or separate with commas, for several)")
-    parser.add_argument("--package-dir", action="append", default=None, metavar="DIR",
-                        help="folder to resolve package:// URIs and a xacro's $(find PKG) in (repeatable)")
+    parser.add_argument(
+        "robot",
+        metavar="ROBOT",
+        help="URDF file, xacro file (.xacro, with name:=value arguments anywhere on the line), AIM "
+        "assembly file (.yaml/.json), or an example-robot-data name such as ur10, panda",
+    )
+    parser.add_argument(
+        "--catalog",
+        metavar="DIR",
+        help="module catalog folder for AIM files (default: the packaged one)",
+    )
+    parser.add_argument(
+        "--tool",
+        action="append",
+        required=tool_help is None,
+        metavar="FRAME",
+        help=tool_help or "measured frame (repeat, or separate with commas, for several)",
+    )
+    parser.add_argument(
+        "--package-dir",
+        action="append",
+        default=None,
+        metavar="DIR",
+        help="folder to resolve package:// URIs and a xacro's $(find PKG) in (repeatable)",
+    )
     add_lock_argument(parser)
 
 
 def add_lock_argument(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--lock", action="append", default=None, metavar="JOINT[=VALUE]",
-                        help="hold a joint at a value for good, so it needs no data column and is not calibrated (a "
-                             "gripper, a floating or planar root): one number (rad or m), x,y,theta for a planar "
-                             "joint, x,y,z,roll,pitch,yaw for a floating one; JOINT alone: zero (repeatable)")
+    parser.add_argument(
+        "--lock",
+        action="append",
+        default=None,
+        metavar="JOINT[=VALUE]",
+        help="hold a joint at a value for good, so it needs no data column and is not calibrated (a "
+        "gripper, a floating or planar root): one number (rad or m), x,y,theta for a planar "
+        "joint, x,y,z,roll,pitch,yaw for a floating one; JOINT alone: zero (repeatable)",
+    )
 
 
 def add_data_unit_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--position-units", choices=("m", "mm"), default=None,
-                        help="unit of the measured positions x, y, z (default: --units, the column map's, else m)")
-    parser.add_argument("--prismatic-units", choices=("m", "mm"), default=None,
-                        help="unit of the prismatic joint columns (default: --units, the column map's, else m)")
-    parser.add_argument("--revolute-units", choices=("rad", "deg"), default=None,
-                        help="unit of the revolute and continuous joint columns (default: --angle-units, the column "
-                             "map's, else rad)")
-    parser.add_argument("--orientation-units", choices=("rad", "deg"), default=None,
-                        help="unit of the roll, pitch, yaw columns (default: --angle-units, the column map's, else "
-                             "rad)")
-    parser.add_argument("--units", choices=("m", "mm"), default=None,
-                        help="shorthand: the unit of positions and prismatic joints alike, where their own option is "
-                             "not given")
-    parser.add_argument("--angle-units", choices=("rad", "deg"), default=None,
-                        help="shorthand: the unit of revolute joints and roll, pitch, yaw alike, where their own "
-                             "option is not given")
-    parser.add_argument("--columns", metavar="MAP.yaml",
-                        help="column map for a tracker export: file column names, units, markers "
-                             "(docs/measurements.md)")
-    parser.add_argument("--markers", metavar="I,J,...",
-                        help="which indexed markers (x1,y1,z1 ...) of the data files to use (default: all)")
-    parser.add_argument("--drop-out-of-limits", action="store_true",
-                        help="leave out (and list) the data rows with a joint past its URDF limits instead of "
-                             "refusing the file")
+    parser.add_argument(
+        "--position-units",
+        choices=("m", "mm"),
+        default=None,
+        help="unit of the measured positions x, y, z (default: --units, the column map's, else m)",
+    )
+    parser.add_argument(
+        "--prismatic-units",
+        choices=("m", "mm"),
+        default=None,
+        help="unit of the prismatic joint columns (default: --units, the column map's, else m)",
+    )
+    parser.add_argument(
+        "--revolute-units",
+        choices=("rad", "deg"),
+        default=None,
+        help="unit of the revolute and continuous joint columns (default: --angle-units, the column "
+        "map's, else rad)",
+    )
+    parser.add_argument(
+        "--orientation-units",
+        choices=("rad", "deg"),
+        default=None,
+        help="unit of the roll, pitch, yaw columns (default: --angle-units, the column map's, else "
+        "rad)",
+    )
+    parser.add_argument(
+        "--units",
+        choices=("m", "mm"),
+        default=None,
+        help="shorthand: the unit of positions and prismatic joints alike, where their own option is "
+        "not given",
+    )
+    parser.add_argument(
+        "--angle-units",
+        choices=("rad", "deg"),
+        default=None,
+        help="shorthand: the unit of revolute joints and roll, pitch, yaw alike, where their own "
+        "option is not given",
+    )
+    parser.add_argument(
+        "--columns",
+        metavar="MAP.yaml",
+        help="column map for a tracker export: file column names, units, markers "
+        "(docs/measurements.md)",
+    )
+    parser.add_argument(
+        "--markers",
+        metavar="I,J,...",
+        help="which indexed markers (x1,y1,z1 ...) of the data files to use (default: all)",
+    )
+    parser.add_argument(
+        "--drop-out-of-limits",
+        action="store_true",
+        help="leave out (and list) the data rows with a joint past its URDF limits instead of "
+        "refusing the file",
+    )
 
 
 def add_error_model_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--measure", choices=("pose", "position"), default=None,
-                        help="full poses or positions only (default: pose; calibrate: what the data hold)")
-    parser.add_argument("--no-tool-block", action="store_true",
-                        help="do not model an error on the fixed joint carrying each measured frame")
+    parser.add_argument(
+        "--measure",
+        choices=("pose", "position"),
+        default=None,
+        help="full poses or positions only (default: pose; calibrate: what the data hold)",
+    )
+    parser.add_argument(
+        "--no-tool-block",
+        action="store_true",
+        help="do not model an error on the fixed joint carrying each measured frame",
+    )
 
 
 def add_registration_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--known-base", action="store_true",
-                        help="the data are in the robot's root frame (e.g. from modcal simulate), so the first joints' "
-                             "placements are calibrated; default: the device frame is unknown and estimated")
-    parser.add_argument("--known-marker", action="store_true",
-                        help="the measured point is the measured frame's origin, so its mount gets a tool block; "
-                             "default: each marker's offset is unknown and estimated")
+    parser.add_argument(
+        "--known-base",
+        action="store_true",
+        help="the data are in the robot's root frame (e.g. from modcal simulate), so the first joints' "
+        "placements are calibrated; default: the device frame is unknown and estimated",
+    )
+    parser.add_argument(
+        "--known-marker",
+        action="store_true",
+        help="the measured point is the measured frame's origin, so its mount gets a tool block; "
+        "default: each marker's offset is unknown and estimated",
+    )
 
 
 def add_random_error_arguments(parser: argparse.ArgumentParser, what: str) -> None:
     """The seed and sizes of randomly drawn errors (``what``: the placements they perturb)."""
-    parser.add_argument("--seed", type=seed, default=0, metavar="S", help="random seed, an integer >= 0 (default 0)")
-    parser.add_argument("--error-mm", type=float, default=1.0, metavar="E",
-                        help=f"std of the {what} translation errors in mm (default 1)")
-    parser.add_argument("--error-mrad", type=float, default=1.0, metavar="E",
-                        help=f"std of the {what} rotation errors in mrad (default 1)")
-    parser.add_argument("--offset-mrad", type=float, default=1.0, metavar="E",
-                        help="std of the joint offsets in mrad, prismatic offsets use --error-mm (default 1)")
+    parser.add_argument(
+        "--seed", type=seed, default=0, metavar="S", help="random seed, an integer >= 0 (default 0)"
+    )
+    parser.add_argument(
+        "--error-mm",
+        type=float,
+        default=1.0,
+        metavar="E",
+        help=f"std of the {what} translation errors in mm (default 1)",
+    )
+    parser.add_argument(
+        "--error-mrad",
+        type=float,
+        default=1.0,
+        metavar="E",
+        help=f"std of the {what} rotation errors in mrad (default 1)",
+    )
+    parser.add_argument(
+        "--offset-mrad",
+        type=float,
+        default=1.0,
+        metavar="E",
+        help="std of the joint offsets in mrad, prismatic offsets use --error-mm (default 1)",
+    )
 
 
 def add_noise_arguments(parser: argparse.ArgumentParser, role: str) -> None:
-    parser.add_argument("--noise-mm", type=float, default=0.05, metavar="S",
-                        help=f"position noise std per axis in mm ({role}; default 0.05)")
-    parser.add_argument("--noise-mrad", type=float, default=0.1, metavar="S",
-                        help=f"orientation noise std per axis in mrad ({role}; default 0.1)")
+    parser.add_argument(
+        "--noise-mm",
+        type=float,
+        default=0.05,
+        metavar="S",
+        help=f"position noise std per axis in mm ({role}; default 0.05)",
+    )
+    parser.add_argument(
+        "--noise-mrad",
+        type=float,
+        default=0.1,
+        metavar="S",
+        help=f"orientation noise std per axis in mrad ({role}; default 0.1)",
+    )

@@ -36,7 +36,11 @@ class _Progress:
 
     def __call__(self, iteration: int, cost: float, step: float) -> None:
         if time.perf_counter() - self.started > self.after_s:
-            print(f"{self.what}: iteration {iteration}, cost {cost:.6g}, step {step:.3g}", file=sys.stderr, flush=True)
+            print(
+                f"{self.what}: iteration {iteration}, cost {cost:.6g}, step {step:.3g}",
+                file=sys.stderr,
+                flush=True,
+            )
 
 
 def _millimetre_triple(xyz) -> str:
@@ -48,10 +52,14 @@ def _print_registration(result) -> None:
     if not result.known_base:
         base = result.registration.base
         angle = float(np.arccos(np.clip((np.trace(base[:3, :3]) - 1) / 2, -1, 1)))
-        parts.append(f"device frame {np.linalg.norm(base[:3, 3]):.4f} m / {angle:.4f} rad from the robot's root")
+        parts.append(
+            f"device frame {np.linalg.norm(base[:3, 3]):.4f} m / {angle:.4f} rad from the robot's root"
+        )
     if not result.known_marker:
-        parts += [f"marker {key} at {_millimetre_triple(M[:3, 3])}"
-                  for key, M in zip(result.registration.keys, result.registration.markers)]
+        parts += [
+            f"marker {key} at {_millimetre_triple(M[:3, 3])}"
+            for key, M in zip(result.registration.keys, result.registration.markers)
+        ]
     if parts:
         print("registration (kept out of the URDF): " + "; ".join(parts))
 
@@ -61,12 +69,20 @@ def _warn_about(result) -> None:
         log.warning("%s", in_flags(warning))
     if result.outliers:
         several = len(result.point_keys) > 1
-        rows = ", ".join(f"{o.row} ({o.point})" if several else str(o.row) for o in result.outliers[:10]) \
-            + (", ..." if len(result.outliers) > 10 else "")
-        advice = ("try --loss huber or --loss cauchy, or drop them" if result.options.loss == "linear"
-                  else f"the {result.options.loss} loss down-weights them")
-        log.warning("%d data row(s) look like outliers (0-based: %s; residuals in the report's 'outliers'); %s",
-                    len(result.outliers), rows, advice)
+        rows = ", ".join(
+            f"{o.row} ({o.point})" if several else str(o.row) for o in result.outliers[:10]
+        ) + (", ..." if len(result.outliers) > 10 else "")
+        advice = (
+            "try --loss huber or --loss cauchy, or drop them"
+            if result.options.loss == "linear"
+            else f"the {result.options.loss} loss down-weights them"
+        )
+        log.warning(
+            "%d data row(s) look like outliers (0-based: %s; residuals in the report's 'outliers'); %s",
+            len(result.outliers),
+            rows,
+            advice,
+        )
 
 
 CALIBRATE_INPUTS = ("robot", "data", "validate", "columns", "ur_kinematics_in", "tolerances")
@@ -78,8 +94,12 @@ def _check_outputs(args) -> None:
     if args.in_place:
         if args.output:
             raise ModcalError("--in-place writes over ROBOT; it cannot be combined with -o")
-        if not Path(args.robot).is_file() or str(args.robot).lower().endswith((*AIM_SUFFIXES, ".xacro")):
-            raise ModcalError(f"--in-place needs ROBOT to be a URDF file; {args.robot!r} is not one")
+        if not Path(args.robot).is_file() or str(args.robot).lower().endswith(
+            (*AIM_SUFFIXES, ".xacro")
+        ):
+            raise ModcalError(
+                f"--in-place needs ROBOT to be a URDF file; {args.robot!r} is not one"
+            )
         refuse_overwriting_inputs(others, input_files(args, *CALIBRATE_INPUTS))
         args.output = args.robot
     else:
@@ -96,43 +116,82 @@ def run_calibrate(args) -> int:
     layout = robot_layout(args, model, offsets=args.model == "7", tool_block=args.known_marker)
     options = identify_options(args)
     log.info("identifying %d parameters from %d measurements", layout.size, len(data))
-    result = identify(model, data, layout, options, measure=measure, progress=_Progress("identification"),
-                      known_base=args.known_base, known_marker=args.known_marker)
+    result = identify(
+        model,
+        data,
+        layout,
+        options,
+        measure=measure,
+        progress=_Progress("identification"),
+        known_base=args.known_base,
+        known_marker=args.known_marker,
+    )
     refuse_misfit(result, args.accept_misfit)
     result, kept = keep_structure_result(args, result, data, held_out, measure)
     validation, breakdowns = None, {"calibration": _breakdowns(model, result, data, measure)}
     if held_out is not None:
-        validation = (evaluate(model, held_out, measure, result.registration_before),
-                      evaluate(result.calibrated, held_out, measure, result.registration))
+        validation = (
+            evaluate(model, held_out, measure, result.registration_before),
+            evaluate(result.calibrated, held_out, measure, result.registration),
+        )
         breakdowns["validation"] = _breakdowns(model, result, held_out, measure)
-    digest = calibration_hash(calibrated_origins(model, result.calibrated, layout)) if model.source_urdf else None
+    digest = (
+        calibration_hash(calibrated_origins(model, result.calibrated, layout))
+        if model.source_urdf
+        else None
+    )
     ros_texts, ros_report = calibrate_texts(ros, model, result)
-    report = report_dict(result, validation, {"calibration_hash": digest,
-                                              "dropped_rows": [row.as_dict() for row in dropped],
-                                              "data_files": {"calibration": args.data, "validation": args.validate},
-                                              **ros_report, **kept}, data=data, held_out=held_out)
+    report = report_dict(
+        result,
+        validation,
+        {
+            "calibration_hash": digest,
+            "dropped_rows": [row.as_dict() for row in dropped],
+            "data_files": {"calibration": args.data, "validation": args.validate},
+            **ros_report,
+            **kept,
+        },
+        data=data,
+        held_out=held_out,
+    )
     for section, parts in breakdowns.items():
         report[section].update(parts)
     write_all_atomic(_outputs(args, model, result, report, data) + ros_texts)
-    print(f"{model.name}: {result.n_identifiable} of {result.full_layout.size} parameters identifiable "
-          f"({result.full_layout.is_registration.sum()} of them registration), {result.iterations} iterations, "
-          f"{'converged' if result.converged else 'NOT converged'} ({result.stop_reason}), {result.time_s:.3f} s")
+    print(
+        f"{model.name}: {result.n_identifiable} of {result.full_layout.size} parameters identifiable "
+        f"({result.full_layout.is_registration.sum()} of them registration), {result.iterations} iterations, "
+        f"{'converged' if result.converged else 'NOT converged'} ({result.stop_reason}), {result.time_s:.3f} s"
+    )
     _print_registration(result)
     if noise_line(result):
         print(noise_line(result))
-    print(f"calibration RMS position error {millimetres(result.before.rms_position_m)} -> "
-          f"{millimetres(result.after.rms_position_m)} (nominal robot, registered -> calibrated)")
+    print(
+        f"calibration RMS position error {millimetres(result.before.rms_position_m)} -> "
+        f"{millimetres(result.after.rms_position_m)} (nominal robot, registered -> calibrated)"
+    )
     if validation is not None:
-        print(f"validation RMS position error {millimetres(validation[0].rms_position_m)} -> "
-              f"{millimetres(validation[1].rms_position_m)}")
+        print(
+            f"validation RMS position error {millimetres(validation[0].rms_position_m)} -> "
+            f"{millimetres(validation[1].rms_position_m)}"
+        )
     for section, parts in breakdowns.items():
         print_breakdown(section, parts)
     _warn_about(result)
     warning = implausible_warning(origin_changes(result)) if result.calibrated.rigid else None
     if warning:
         log.warning("%s", warning)
-    written = [p for p in (args.output, args.overlay, args.report, args.html, args.xacro_overlay, args.ur_kinematics)
-               if p]
+    written = [
+        p
+        for p in (
+            args.output,
+            args.overlay,
+            args.report,
+            args.html,
+            args.xacro_overlay,
+            args.ur_kinematics,
+        )
+        if p
+    ]
     if written:
         print("wrote " + ", ".join(written))
     return 0
@@ -142,21 +201,33 @@ def _outputs(args, model, result, report: dict, data) -> list[tuple[str, str]]:
     """(path, text) of every output asked for: calibrated URDF, overlay, report, report page."""
     layout = result.layout
     device = None if args.in_device_frame is None else result.registration.base
-    urdf_text = export_urdf(model, result.calibrated, layout, device, args.in_device_frame or "device") \
-        if args.output else None
-    registration = {"base": result.registration.base,
-                    "markers": dict(zip(result.registration.keys, result.registration.markers))}
+    urdf_text = (
+        export_urdf(model, result.calibrated, layout, device, args.in_device_frame or "device")
+        if args.output
+        else None
+    )
+    registration = {
+        "base": result.registration.base,
+        "markers": dict(zip(result.registration.keys, result.registration.markers)),
+    }
     overlay = overlay_yaml(model, result.calibrated, layout, registration) if args.overlay else None
     page = None
     if args.html:
         from .report import calibration_page
+
         page = calibration_page(report, model, result, data)
-    texts = ((args.output, urdf_text), (args.overlay, overlay), (args.report, json.dumps(report, indent=2) + "\n"),
-             (args.html, page))
+    texts = (
+        (args.output, urdf_text),
+        (args.overlay, overlay),
+        (args.report, json.dumps(report, indent=2) + "\n"),
+        (args.html, page),
+    )
     return [(path, text) for path, text in texts if path and text is not None]
 
 
 def _breakdowns(model, result, data, measure) -> dict:
     """Per frame and per marker figures of ``data`` before (nominal, registered) and after."""
-    return breakdown_dict(breakdown(model, data, measure, result.registration_before),
-                          breakdown(result.calibrated, data, measure, result.registration))
+    return breakdown_dict(
+        breakdown(model, data, measure, result.registration_before),
+        breakdown(result.calibrated, data, measure, result.registration),
+    )

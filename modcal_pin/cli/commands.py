@@ -71,7 +71,9 @@ def _device_frame(text: str | None) -> np.ndarray | None:
     except ValueError:
         values = []
     if len(values) != 6 or not np.all(np.isfinite(values)):
-        raise ModcalError(f"--device-frame {text!r}: give six numbers X,Y,Z,ROLL,PITCH,YAW (m, rad)")
+        raise ModcalError(
+            f"--device-frame {text!r}: give six numbers X,Y,Z,ROLL,PITCH,YAW (m, rad)"
+        )
     T_base_device = np.eye(4)
     T_base_device[:3, :3] = rpy_to_matrix(np.array(values[3:]))
     T_base_device[:3, 3] = values[:3]
@@ -79,41 +81,61 @@ def _device_frame(text: str | None) -> np.ndarray | None:
 
 
 def run_simulate(args) -> int:
-    refuse_overwriting_inputs([args.output, args.truth_out, args.validation_out],
-                              input_files(args, "robot", "configurations"))
+    refuse_overwriting_inputs(
+        [args.output, args.truth_out, args.validation_out],
+        input_files(args, "robot", "configurations"),
+    )
     if args.validation_poses and not args.validation_out:
         raise ModcalError("--validation-poses needs --validation-out FILE")
     model = _load_robot(args)
     measure = args.measure or "pose"
     device = _device_frame(args.device_frame)
     rng = np.random.default_rng(args.seed)
-    if args.kit:   # the truth is the assembly built from the kit's instances
+    if args.kit:  # the truth is the assembly built from the kit's instances
         from .kits import kit_truth
+
         truth, truth_urdf, size = kit_truth(args)
     else:
         layout = robot_layout(args, model, offsets=args.offset_mrad > 0)
-        truth = apply_errors(model, random_errors(layout, rng, args.error_mm * 1e-3, args.error_mrad * 1e-3,
-                                                  args.offset_mrad * 1e-3))
+        truth = apply_errors(
+            model,
+            random_errors(
+                layout, rng, args.error_mm * 1e-3, args.error_mrad * 1e-3, args.offset_mrad * 1e-3
+            ),
+        )
         size = layout.size
 
     def measure_at(values):
-        data = simulate_measurements(truth, values, rng, measure, args.noise_mm * 1e-3, args.noise_mrad * 1e-3)
+        data = simulate_measurements(
+            truth, values, rng, measure, args.noise_mm * 1e-3, args.noise_mrad * 1e-3
+        )
         return data if device is None else data.transformed(device)
 
-    values = read_configurations(args.configurations, model) if args.configurations else \
-        random_configurations(model, args.poses, rng)
+    values = (
+        read_configurations(args.configurations, model)
+        if args.configurations
+        else random_configurations(model, args.poses, rng)
+    )
     data = measure_at(values)
     outputs = {args.output: data}
     if args.validation_poses:
-        outputs[args.validation_out] = measure_at(random_configurations(model, args.validation_poses, rng))
+        outputs[args.validation_out] = measure_at(
+            random_configurations(model, args.validation_poses, rng)
+        )
     texts = [(path, csv_text(measurements)) for path, measurements in outputs.items()]
     if args.truth_out:
-        texts.append((args.truth_out, truth_urdf if args.kit else export_urdf(model, truth, layout)))
-    stats = evaluate(model, data if device is None else data.transformed(np.linalg.inv(device)), measure)
-    write_all_atomic(texts)    # last: whatever fails before leaves no file
+        texts.append(
+            (args.truth_out, truth_urdf if args.kit else export_urdf(model, truth, layout))
+        )
+    stats = evaluate(
+        model, data if device is None else data.transformed(np.linalg.inv(device)), measure
+    )
+    write_all_atomic(texts)  # last: whatever fails before leaves no file
     where = "the robot's root frame" if device is None else "the device frame given"
-    print(f"simulated {len(data)} {measure} measurements of {', '.join(model.frames)} on {model.name} "
-          f"({size} error parameters) in {where}; nominal model RMS error {millimetres(stats.rms_position_m)}")
+    print(
+        f"simulated {len(data)} {measure} measurements of {', '.join(model.frames)} on {model.name} "
+        f"({size} error parameters) in {where}; nominal model RMS error {millimetres(stats.rms_position_m)}"
+    )
     print("wrote " + ", ".join(str(p) for p in [*outputs, args.truth_out] if p))
     return 0
 
@@ -123,11 +145,16 @@ def _report_registration(path: str) -> Registration:
     try:
         with open(path, encoding="utf-8") as handle:
             section = json.load(handle)["registration"]
-        return Registration(np.array(section["base"]["matrix"]), tuple(section["markers"]),
-                            np.array([m["matrix"] for m in section["markers"].values()]))
+        return Registration(
+            np.array(section["base"]["matrix"]),
+            tuple(section["markers"]),
+            np.array([m["matrix"] for m in section["markers"].values()]),
+        )
     except (OSError, ValueError, KeyError, TypeError) as err:
-        raise ModcalError(f"--registration {path!r}: not a modcal calibrate report with a 'registration' section "
-                          f"({type(err).__name__}: {err})") from None
+        raise ModcalError(
+            f"--registration {path!r}: not a modcal calibrate report with a 'registration' section "
+            f"({type(err).__name__}: {err})"
+        ) from None
 
 
 def run_evaluate(args) -> int:
@@ -137,12 +164,19 @@ def run_evaluate(args) -> int:
     if args.fit_registration:
         stats = identify(model, data, ErrorLayout(()), IdentifyOptions(), measure=measure).after
     else:
-        stats = evaluate(model, data, measure, _report_registration(args.registration) if args.registration else None)
+        stats = evaluate(
+            model,
+            data,
+            measure,
+            _report_registration(args.registration) if args.registration else None,
+        )
     if args.json:
         print(json.dumps(stats.as_dict()))
         return 0
-    line = (f"{model.name} on {len(data)} measurements: RMS position error {millimetres(stats.rms_position_m)}, "
-            f"max {millimetres(stats.max_position_m)}")
+    line = (
+        f"{model.name} on {len(data)} measurements: RMS position error {millimetres(stats.rms_position_m)}, "
+        f"max {millimetres(stats.max_position_m)}"
+    )
     if stats.rms_orientation_rad is not None:
         line += f"; RMS orientation error {stats.rms_orientation_rad * 1e3:.4f} mrad"
     print(line)
@@ -150,30 +184,47 @@ def run_evaluate(args) -> int:
 
 
 def run_view(args) -> int:
-    refuse_overwriting_inputs([args.html, args.png],
-                              input_files(args, "robot", "calibrated", "data", "columns", "registration"))
+    refuse_overwriting_inputs(
+        [args.html, args.png],
+        input_files(args, "robot", "calibrated", "data", "columns", "registration"),
+    )
     data = read_csv(args.data, **unit_options(args)) if args.data else None
     if not args.tool and data is not None and data.frames:
         args.tool = list(dict.fromkeys(data.frames))
-    model = _load_robot(args)   # without --tool: the robot's last frame
-    if data is not None:        # again, now that the prismatic joints (lengths) are known
+    model = _load_robot(args)  # without --tool: the robot's last frame
+    if data is not None:  # again, now that the prismatic joints (lengths) are known
         data = _read_data(args, args.data, model)
-    calibrated = load_model(args.calibrated, model.frames, args.package_dir, model.locked) if args.calibrated else None
+    calibrated = (
+        load_model(args.calibrated, model.frames, args.package_dir, model.locked)
+        if args.calibrated
+        else None
+    )
     configuration = None
     if args.configuration:
         try:
             configuration = tuple(float(v) for v in args.configuration.split(","))
         except ValueError:
-            raise ModcalError(f"--configuration {args.configuration!r}: give comma-separated numbers, one per chain "
-                              f"joint ({', '.join(model.joints)})") from None
+            raise ModcalError(
+                f"--configuration {args.configuration!r}: give comma-separated numbers, one per chain "
+                f"joint ({', '.join(model.joints)})"
+            ) from None
     registration = _report_registration(args.registration) if args.registration else None
     from .report import view_marks
+
     noise_m, caption = view_marks(args.registration, args.noise_mm)
-    options = ViewOptions(configuration=configuration, magnification=args.magnification, registration=registration,
-                          exaggeration=args.exaggeration, width=args.width, height=args.height, pose_row=args.pose,
-                          noise_m=noise_m, caption=caption)
+    options = ViewOptions(
+        configuration=configuration,
+        magnification=args.magnification,
+        registration=registration,
+        exaggeration=args.exaggeration,
+        width=args.width,
+        height=args.height,
+        pose_row=args.pose,
+        noise_m=noise_m,
+        caption=caption,
+    )
     if args.html or args.png:
-        if args.png:   # first: it is what can fail (Chromium), and then no HTML is left either
+        if args.png:  # first: it is what can fail (Chromium), and then no HTML is left either
             print("rendering the PNG with headless Chromium ...", file=sys.stderr, flush=True)
             info = render_png(args.png, model, calibrated, data, options)
         if args.html:
@@ -184,7 +235,7 @@ def run_view(args) -> int:
     with _sigterm_as_exit(), serve(model, calibrated, data, options) as url:
         print(f"meshcat view at {url} (Ctrl-C to stop)", flush=True)
         try:
-            time.sleep(args.serve_for if args.serve_for is not None else 10 ** 9)
+            time.sleep(args.serve_for if args.serve_for is not None else 10**9)
         except KeyboardInterrupt:
             pass
     print("view server stopped")
@@ -194,6 +245,7 @@ def run_view(args) -> int:
 @contextlib.contextmanager
 def _sigterm_as_exit():
     """Inside: SIGTERM raises SystemExit, so the view server is shut down cleanly when modcal is stopped."""
+
     def handler(signum, frame):
         raise SystemExit(128 + signum)
 
@@ -205,12 +257,16 @@ def _sigterm_as_exit():
 
 
 def _print_view(info) -> None:
-    parts = [f"configuration ({info.configuration_source}) {', '.join(f'{v:.3f}' for v in info.configuration)}"]
+    parts = [
+        f"configuration ({info.configuration_source}) {', '.join(f'{v:.3f}' for v in info.configuration)}"
+    ]
     if info.ghost:
         parts.append(f"ghost exaggerated x{info.exaggeration:g}")
     if info.n_points:
-        parts.append(f"{info.n_points} points, residuals x{info.magnification:g} "
-                     f"(max {info.max_residual_m * 1e3:.3f} mm)")
+        parts.append(
+            f"{info.n_points} points, residuals x{info.magnification:g} "
+            f"(max {info.max_residual_m * 1e3:.3f} mm)"
+        )
     print("; ".join(parts))
 
 
@@ -223,39 +279,62 @@ def run_demo_command(args) -> int:
     result = run_demo(args.out, seed=args.seed, png=args.png, progress=say)
     cal_before, cal_after = result.calibration
     val_before, val_after = result.validation
-    print(f"paper SCARA (Chen & Yang 1997, Example 2): {result.n_identifiable} of {result.n_parameters} parameters "
-          f"identifiable, {result.iterations} iterations, {'converged' if result.converged else 'NOT converged'}, "
-          f"identification {result.time_s:.3f} s")
-    print(f"RMS position error on {cal_before.n} calibration poses: {millimetres(cal_before.rms_position_m)} -> "
-          f"{millimetres(cal_after.rms_position_m)}")
-    print(f"RMS position error on {val_before.n} held-out poses:    {millimetres(val_before.rms_position_m)} -> "
-          f"{millimetres(val_after.rms_position_m)} (noise floor {millimetres(result.noise_floor.rms_position_m)})")
+    print(
+        f"paper SCARA (Chen & Yang 1997, Example 2): {result.n_identifiable} of {result.n_parameters} parameters "
+        f"identifiable, {result.iterations} iterations, {'converged' if result.converged else 'NOT converged'}, "
+        f"identification {result.time_s:.3f} s"
+    )
+    print(
+        f"RMS position error on {cal_before.n} calibration poses: {millimetres(cal_before.rms_position_m)} -> "
+        f"{millimetres(cal_after.rms_position_m)}"
+    )
+    print(
+        f"RMS position error on {val_before.n} held-out poses:    {millimetres(val_before.rms_position_m)} -> "
+        f"{millimetres(val_after.rms_position_m)} (noise floor {millimetres(result.noise_floor.rms_position_m)})"
+    )
     if result.view is not None:
-        print(f"view: ghost exaggerated x{result.view.exaggeration:g}, residuals x{result.view.magnification:g}")
-    print(f"wrote {len(result.files)} files to {args.out} in {time.perf_counter() - started:.1f} s: "
-          + ", ".join(Path(p).name for p in result.files.values()))
+        print(
+            f"view: ghost exaggerated x{result.view.exaggeration:g}, residuals x{result.view.magnification:g}"
+        )
+    print(
+        f"wrote {len(result.files)} files to {args.out} in {time.perf_counter() - started:.1f} s: "
+        + ", ".join(Path(p).name for p in result.files.values())
+    )
     return 0
 
 
 def _later(module: str, name: str):
     """A command of a ``cli`` module imported when it runs (it needs modules the others do not)."""
+
     def run(args) -> int:
         return getattr(importlib.import_module(f"{__package__}.{module}"), name)(args)
+
     return run
 
 
-COMMANDS = {"aim2urdf": _later("kits", "run_aim2urdf"), "simulate": run_simulate, "calibrate": run_calibrate,
-            "cross-validate": _later("cross_validate", "run_cross_validate"),
-            "evaluate": run_evaluate, "view": run_view, "demo": run_demo_command, "frames": run_frames,
-            "select-poses": _later("planning", "run_select_poses"),
-            "score-poses": _later("planning", "run_score_poses"),
-            "report": _later("report", "run_report"), "export": _later("ros", "run_export"),
-            "calibrate-kit": _later("kits", "run_calibrate_kit"), "simulate-kit": _later("kits", "run_simulate_kit")}
+COMMANDS = {
+    "aim2urdf": _later("kits", "run_aim2urdf"),
+    "simulate": run_simulate,
+    "calibrate": run_calibrate,
+    "cross-validate": _later("cross_validate", "run_cross_validate"),
+    "evaluate": run_evaluate,
+    "view": run_view,
+    "demo": run_demo_command,
+    "frames": run_frames,
+    "select-poses": _later("planning", "run_select_poses"),
+    "score-poses": _later("planning", "run_score_poses"),
+    "report": _later("report", "run_report"),
+    "export": _later("ros", "run_export"),
+    "calibrate-kit": _later("kits", "run_calibrate_kit"),
+    "simulate-kit": _later("kits", "run_simulate_kit"),
+}
 
 
 def _stdout_closed() -> int:
     """stdout's reader went away: stdout onto /dev/null (so the last flush cannot fail); 128 + SIGPIPE."""
-    with contextlib.suppress(OSError, ValueError):   # no file descriptor (captured): nothing to redirect
+    with contextlib.suppress(
+        OSError, ValueError
+    ):  # no file descriptor (captured): nothing to redirect
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
     return 128 + signal.SIGPIPE
 
@@ -265,16 +344,18 @@ def main(argv=None) -> int:
     argv, xacro_args = split_xacro_arguments(sys.argv[1:] if argv is None else argv)
     try:
         args = parser.parse_args(argv)
-    except SystemExit as done:   # --help (0) or a usage error (2), already printed by argparse
+    except SystemExit as done:  # --help (0) or a usage error (2), already printed by argparse
         return int(done.code or 0)
-    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
-                        format="%(levelname)s %(name)s: %(message)s")
+    logging.basicConfig(
+        level=logging.INFO if args.verbose else logging.WARNING,
+        format="%(levelname)s %(name)s: %(message)s",
+    )
     _configure_logging(args.verbose)
     try:
         args.xacro_args = xacro_args
         check_flags(args)
         code = COMMANDS[args.command](args)
-        sys.stdout.flush()   # a closed pipe shows here, inside the handlers, not at the interpreter's exit
+        sys.stdout.flush()  # a closed pipe shows here, inside the handlers, not at the interpreter's exit
         return code
     except ModcalError as err:
         if args.verbose:
@@ -284,12 +365,13 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("modcal: interrupted", file=sys.stderr)
         return 130
-    except BrokenPipeError:   # the reader of stdout closed it (| head): stop quietly
+    except BrokenPipeError:  # the reader of stdout closed it (| head): stop quietly
         return _stdout_closed()
     except Exception as err:  # a bug, not bad input
         if args.verbose:
             traceback.print_exc()
-        print(f"modcal: internal error: {type(err).__name__}: {err} (run with --verbose for the traceback)",
-              file=sys.stderr)
+        print(
+            f"modcal: internal error: {type(err).__name__}: {err} (run with --verbose for the traceback)",
+            file=sys.stderr,
+        )
         return 3
-

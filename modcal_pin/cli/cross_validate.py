@@ -15,8 +15,10 @@ from .inputs import read_data as _read_data
 def _figure(spread: dict | None, scale: float, unit: str) -> str:
     if spread is None:
         return "none"
-    return (f"mean {spread['mean'] * scale:.4g} {unit}, std {spread['std'] * scale:.3g}, "
-            f"min {spread['min'] * scale:.4g}, max {spread['max'] * scale:.4g}")
+    return (
+        f"mean {spread['mean'] * scale:.4g} {unit}, std {spread['std'] * scale:.3g}, "
+        f"min {spread['min'] * scale:.4g}, max {spread['max'] * scale:.4g}"
+    )
 
 
 def run_cross_validate(args) -> int:
@@ -25,19 +27,34 @@ def run_cross_validate(args) -> int:
     data = _read_data(args, args.data, model)
     measure = args.measure or data.measure
     layout = robot_layout(args, model, offsets=args.model == "7", tool_block=args.known_marker)
-    found = cross_validate(model, data, layout, identify_options(args), measure, folds=args.folds,
-                           repeats=args.repeats, seed=args.seed, known_base=args.known_base,
-                           known_marker=args.known_marker)
+    found = cross_validate(
+        model,
+        data,
+        layout,
+        identify_options(args),
+        measure,
+        folds=args.folds,
+        repeats=args.repeats,
+        seed=args.seed,
+        known_base=args.known_base,
+        known_marker=args.known_marker,
+    )
     if args.report:
         write_all_atomic([(args.report, json.dumps(found.as_dict(), indent=2) + "\n")])
     summary = found.summary()
-    print(f"{model.name}: {args.folds}-fold cross-validation x {args.repeats} repeat(s), {summary['n_fits']} fits on "
-          f"{found.n_configurations} configurations ({summary['n_failed']} failed, {summary['n_misfit']} misfit)")
+    print(
+        f"{model.name}: {args.folds}-fold cross-validation x {args.repeats} repeat(s), {summary['n_fits']} fits on "
+        f"{found.n_configurations} configurations ({summary['n_failed']} failed, {summary['n_misfit']} misfit)"
+    )
     print(f"held-out RMS position:       {_figure(summary['held_out_rms_position_m'], 1e3, 'mm')}")
     if summary["held_out_rms_orientation_rad"] is not None:
-        print(f"held-out RMS orientation:    {_figure(summary['held_out_rms_orientation_rad'], 1e3, 'mrad')}")
-    print(f"largest joint-origin change: {_figure(summary['largest_origin_change_m'], 1e3, 'mm')}; "
-          f"{_figure(summary['largest_origin_change_rad'], 1e3, 'mrad')}")
+        print(
+            f"held-out RMS orientation:    {_figure(summary['held_out_rms_orientation_rad'], 1e3, 'mrad')}"
+        )
+    print(
+        f"largest joint-origin change: {_figure(summary['largest_origin_change_m'], 1e3, 'mm')}; "
+        f"{_figure(summary['largest_origin_change_rad'], 1e3, 'mrad')}"
+    )
     for fit in found.fits:
         if fit.error:
             print(f"  repeat {fit.repeat} fold {fit.fold} failed: {fit.error}")

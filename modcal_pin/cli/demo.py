@@ -50,10 +50,19 @@ PAPER_SCARA = {
         [0, 0, 0, 0, 0, "(-z,x)"],
     ],
 }
-PRESET = (1e-3, 1e-3, 1e-3, 2.5e-3, 2.5e-3, 2.5e-3)   # the paper's Example 2 errors [m, rad], every dyad
-NOISE_M, NOISE_RAD = 0.01e-3, 0.05e-3                 # tracker noise per axis
+PRESET = (
+    1e-3,
+    1e-3,
+    1e-3,
+    2.5e-3,
+    2.5e-3,
+    2.5e-3,
+)  # the paper's Example 2 errors [m, rad], every dyad
+NOISE_M, NOISE_RAD = 0.01e-3, 0.05e-3  # tracker noise per axis
 CALIBRATION_POSES, VALIDATION_POSES = 30, 100
-VIEW = ViewOptions(configuration=(0.5, -0.5, 0.0, 0.1))   # the arm spread out, the prismatic stroke at 0.1 m
+VIEW = ViewOptions(
+    configuration=(0.5, -0.5, 0.0, 0.1)
+)  # the arm spread out, the prismatic stroke at 0.1 m
 
 
 @dataclass(frozen=True)
@@ -77,15 +86,18 @@ def _png_wanted(png: bool | None, say: Callable[[str], None]) -> bool:
     if png is None:
         if chromium_available():
             return True
-        say("Chromium is not installed (apt-get install chromium): no PNG, the HTML view is written")
+        say(
+            "Chromium is not installed (apt-get install chromium): no PNG, the HTML view is written"
+        )
         return False
     if png:
-        find_chromium()   # fail before doing anything if the PNG cannot be rendered
+        find_chromium()  # fail before doing anything if the PNG cannot be rendered
     return png
 
 
-def run_demo(out_dir, seed: int = 0, png: bool | None = None,
-             progress: Callable[[str], None] | None = None) -> DemoResult:
+def run_demo(
+    out_dir, seed: int = 0, png: bool | None = None, progress: Callable[[str], None] | None = None
+) -> DemoResult:
     """Run the demo into folder ``out_dir`` (created if missing). ``png``: True renders the PNG with
     Chromium (an error if it is missing), False skips it, None renders it when Chromium is installed."""
     say = progress or (lambda message: None)
@@ -95,36 +107,71 @@ def run_demo(out_dir, seed: int = 0, png: bool | None = None,
     except OSError as err:
         raise ModcalError(f"cannot create the demo folder {str(out)!r}: {err}") from None
     png = _png_wanted(png, say)
-    files = {name: out / name for name in ("scara_aim.yaml", "scara.urdf", "truth.urdf", "data.csv", "valid.csv",
-                                          "calibrated.urdf", "overlay.yaml", "report.json", "view.html", "view.png")}
+    files = {
+        name: out / name
+        for name in (
+            "scara_aim.yaml",
+            "scara.urdf",
+            "truth.urdf",
+            "data.csv",
+            "valid.csv",
+            "calibrated.urdf",
+            "overlay.yaml",
+            "report.json",
+            "view.html",
+            "view.png",
+        )
+    }
     rng = np.random.default_rng(seed)
 
     say("compiling the paper's SCARA from its assembly incidence matrix")
     compiled = compile_assembly(load_assembly(PAPER_SCARA))
     model = from_urdf_text(compiled.urdf, compiled.leaf_frames, source=str(files["scara.urdf"]))
-    virtual = [d.name for d in compiled.dyads if d.type == "fixed"]   # the virtual joints Jv (e2, e4)
+    virtual = [
+        d.name for d in compiled.dyads if d.type == "fixed"
+    ]  # the virtual joints Jv (e2, e4)
     truth_layout = error_layout(model, tool=False, fixed_joints=virtual)
-    truth = apply_errors(model, ErrorParameters(truth_layout, np.tile(PRESET, len(truth_layout.blocks))))
+    truth = apply_errors(
+        model, ErrorParameters(truth_layout, np.tile(PRESET, len(truth_layout.blocks)))
+    )
 
     say(f"simulating {CALIBRATION_POSES} calibration and {VALIDATION_POSES} validation poses")
-    data = simulate_measurements(truth, random_configurations(model, CALIBRATION_POSES, rng), rng, "pose",
-                                 NOISE_M, NOISE_RAD)
-    held_out = simulate_measurements(truth, random_configurations(model, VALIDATION_POSES, rng), rng, "pose",
-                                     NOISE_M, NOISE_RAD)
+    data = simulate_measurements(
+        truth, random_configurations(model, CALIBRATION_POSES, rng), rng, "pose", NOISE_M, NOISE_RAD
+    )
+    held_out = simulate_measurements(
+        truth, random_configurations(model, VALIDATION_POSES, rng), rng, "pose", NOISE_M, NOISE_RAD
+    )
 
     say("identifying the 6-parameter error model")
     layout = error_layout(model, tool=True)
     # simulated in the robot's root frame, at the end-effector frame's origin: nothing to register
-    result = identify(model, data, layout, IdentifyOptions(noise_m=NOISE_M, noise_rad=NOISE_RAD),
-                      known_base=True, known_marker=True)
+    result = identify(
+        model,
+        data,
+        layout,
+        IdentifyOptions(noise_m=NOISE_M, noise_rad=NOISE_RAD),
+        known_base=True,
+        known_marker=True,
+    )
     validation = (evaluate(model, held_out), evaluate(result.calibrated, held_out))
-    report = report_dict(result, validation, {
-        "calibration_hash": calibration_hash(calibrated_origins(model, result.calibrated, layout)),
-        "noise_floor": evaluate(truth, held_out).as_dict()})
+    report = report_dict(
+        result,
+        validation,
+        {
+            "calibration_hash": calibration_hash(
+                calibrated_origins(model, result.calibrated, layout)
+            ),
+            "noise_floor": evaluate(truth, held_out).as_dict(),
+        },
+    )
 
     say("writing URDFs, data and report")
-    write_atomic(files["scara_aim.yaml"], "# Chen & Yang 1997, Example 2: the SCARA's AIM\n"
-                 + yaml.safe_dump(PAPER_SCARA, sort_keys=False, default_flow_style=None))
+    write_atomic(
+        files["scara_aim.yaml"],
+        "# Chen & Yang 1997, Example 2: the SCARA's AIM\n"
+        + yaml.safe_dump(PAPER_SCARA, sort_keys=False, default_flow_style=None),
+    )
     write_atomic(files["scara.urdf"], compiled.urdf)
     write_atomic(files["truth.urdf"], export_urdf(model, truth, truth_layout))
     write_csv(files["data.csv"], data)
@@ -139,6 +186,15 @@ def run_demo(out_dir, seed: int = 0, png: bool | None = None,
         view = render_png(files["view.png"], model, result.calibrated, data, VIEW)
     else:
         del files["view.png"]
-    return DemoResult({k: str(v) for k, v in files.items()}, result.n_parameters, result.n_identifiable,
-                      result.iterations, result.converged, result.time_s, (result.before, result.after),
-                      validation, evaluate(truth, held_out), view)
+    return DemoResult(
+        {k: str(v) for k, v in files.items()},
+        result.n_parameters,
+        result.n_identifiable,
+        result.iterations,
+        result.converged,
+        result.time_s,
+        (result.before, result.after),
+        validation,
+        evaluate(truth, held_out),
+        view,
+    )

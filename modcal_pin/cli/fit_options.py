@@ -10,41 +10,88 @@ from ..engine.priors import DEFAULT_TOLERANCE_M, DEFAULT_TOLERANCE_RAD, Toleranc
 from ..exceptions import ModcalError
 
 log = logging.getLogger("modcal_pin.cli")
-MAX_STD_HELP = ("leave at nominal the directions the data determine no better than S (m or rad, at the noise the "
-                "residuals show; default %(default)g; 0 keeps every numerically identifiable one)")
+MAX_STD_HELP = (
+    "leave at nominal the directions the data determine no better than S (m or rad, at the noise the "
+    "residuals show; default %(default)g; 0 keeps every numerically identifiable one)"
+)
 
 
 def add_fit_arguments(parser: argparse.ArgumentParser) -> None:
     """Error model, noise, prior and solver flags of an identification."""
-    parser.add_argument("--model", choices=("6", "7"), default="6",
-                        help="6: a twist per joint placement; 7: plus a joint offset (default 6)")
-    parser.add_argument("--noise-mm", type=float, default=None, metavar="S",
-                        help="position noise std per axis in mm, which weights the residuals (default: estimated "
-                             "from the residuals, per marker)")
-    parser.add_argument("--noise-mrad", type=float, default=None, metavar="S",
-                        help="orientation noise std per axis in mrad (default: estimated from the residuals)")
+    parser.add_argument(
+        "--model",
+        choices=("6", "7"),
+        default="6",
+        help="6: a twist per joint placement; 7: plus a joint offset (default 6)",
+    )
+    parser.add_argument(
+        "--noise-mm",
+        type=float,
+        default=None,
+        metavar="S",
+        help="position noise std per axis in mm, which weights the residuals (default: estimated "
+        "from the residuals, per marker)",
+    )
+    parser.add_argument(
+        "--noise-mrad",
+        type=float,
+        default=None,
+        metavar="S",
+        help="orientation noise std per axis in mrad (default: estimated from the residuals)",
+    )
     prior = parser.add_argument_group("tolerances (a Gaussian prior at the nominal robot)")
-    prior.add_argument("--tolerance-mm", type=float, default=DEFAULT_TOLERANCE_M * 1e3, metavar="T",
-                       help="std of every joint origin's translation errors (and prismatic offsets) in mm "
-                            "(default %(default)g)")
-    prior.add_argument("--tolerance-mrad", type=float, default=DEFAULT_TOLERANCE_RAD * 1e3, metavar="R",
-                       help="std of every joint origin's rotation errors (and revolute offsets) in mrad "
-                            "(default %(default)g)")
-    prior.add_argument("--tolerances", metavar="FILE.yaml",
-                       help="per-joint tolerances: {default: {mm, mrad}, joints: {PATTERN: {mm, mrad}}} "
-                            "(shell patterns over URDF joint names; the first match wins)")
-    prior.add_argument("--no-prior", action="store_true",
-                       help="plain least squares: no prior, the data alone decide (tolerances still judge "
-                            "the corrections)")
-    parser.add_argument("--max-iterations", type=int, default=50, metavar="N", help="iteration limit (default 50)")
-    parser.add_argument("--max-std", type=float, default=IdentifyOptions.max_std, metavar="S", help=MAX_STD_HELP)
-    parser.add_argument("--loss", choices=("linear", "huber", "soft_l1", "cauchy"), default="linear",
-                        help="robust loss against outliers (default linear least squares)")
-    parser.add_argument("--damping", choices=("none", "lm"), default="none",
-                        help="Levenberg-Marquardt damping of the steps (default none)")
-    parser.add_argument("--accept-misfit", action="store_true",
-                        help="write the outputs even when the fit is no calibration (residuals tens of times the "
-                             "noise, corrections far beyond the tolerances), with the warning")
+    prior.add_argument(
+        "--tolerance-mm",
+        type=float,
+        default=DEFAULT_TOLERANCE_M * 1e3,
+        metavar="T",
+        help="std of every joint origin's translation errors (and prismatic offsets) in mm "
+        "(default %(default)g)",
+    )
+    prior.add_argument(
+        "--tolerance-mrad",
+        type=float,
+        default=DEFAULT_TOLERANCE_RAD * 1e3,
+        metavar="R",
+        help="std of every joint origin's rotation errors (and revolute offsets) in mrad "
+        "(default %(default)g)",
+    )
+    prior.add_argument(
+        "--tolerances",
+        metavar="FILE.yaml",
+        help="per-joint tolerances: {default: {mm, mrad}, joints: {PATTERN: {mm, mrad}}} "
+        "(shell patterns over URDF joint names; the first match wins)",
+    )
+    prior.add_argument(
+        "--no-prior",
+        action="store_true",
+        help="plain least squares: no prior, the data alone decide (tolerances still judge "
+        "the corrections)",
+    )
+    parser.add_argument(
+        "--max-iterations", type=int, default=50, metavar="N", help="iteration limit (default 50)"
+    )
+    parser.add_argument(
+        "--max-std", type=float, default=IdentifyOptions.max_std, metavar="S", help=MAX_STD_HELP
+    )
+    parser.add_argument(
+        "--loss",
+        choices=("linear", "huber", "soft_l1", "cauchy"),
+        default="linear",
+        help="robust loss against outliers (default linear least squares)",
+    )
+    parser.add_argument(
+        "--damping",
+        choices=("none", "lm"),
+        default="none",
+        help="Levenberg-Marquardt damping of the steps (default none)",
+    )
+    parser.add_argument(
+        "--accept-misfit",
+        action="store_true",
+        help="write the outputs even when the fit is no calibration (residuals tens of times the "
+        "noise, corrections far beyond the tolerances), with the warning",
+    )
 
 
 def tolerances(args) -> Tolerances:
@@ -55,10 +102,16 @@ def tolerances(args) -> Tolerances:
 
 def identify_options(args) -> IdentifyOptions:
     """The :class:`IdentifyOptions` of the fitting flags."""
-    return IdentifyOptions(noise_m=None if args.noise_mm is None else args.noise_mm * 1e-3,
-                           noise_rad=None if args.noise_mrad is None else args.noise_mrad * 1e-3,
-                           max_iterations=args.max_iterations, loss=args.loss, damping=args.damping,
-                           max_std=args.max_std, tolerances=tolerances(args), prior=not args.no_prior)
+    return IdentifyOptions(
+        noise_m=None if args.noise_mm is None else args.noise_mm * 1e-3,
+        noise_rad=None if args.noise_mrad is None else args.noise_mrad * 1e-3,
+        max_iterations=args.max_iterations,
+        loss=args.loss,
+        damping=args.damping,
+        max_std=args.max_std,
+        tolerances=tolerances(args),
+        prior=not args.no_prior,
+    )
 
 
 def refuse_misfit(result, accept: bool) -> None:
@@ -67,8 +120,10 @@ def refuse_misfit(result, accept: bool) -> None:
         return
     findings = "; ".join(result.misfit.findings)
     if not accept:
-        raise ModcalError(f"the fit is no calibration, so nothing was written: {findings}; --accept-misfit writes "
-                          "it anyway")
+        raise ModcalError(
+            f"the fit is no calibration, so nothing was written: {findings}; --accept-misfit writes "
+            "it anyway"
+        )
     log.warning("the fit is no calibration (written because of --accept-misfit): %s", findings)
 
 
@@ -77,8 +132,10 @@ def noise_line(result) -> str | None:
     estimated = result.noise.get("estimated", {})
     if not estimated:
         return None
-    parts = [f"{name} {value * 1e3:.4g} {'mm' if name.startswith('position') else 'mrad'}"
-             for name, value in estimated.items()]
+    parts = [
+        f"{name} {value * 1e3:.4g} {'mm' if name.startswith('position') else 'mrad'}"
+        for name, value in estimated.items()
+    ]
     return "noise estimated from the residuals, per axis: " + ", ".join(parts)
 
 
@@ -90,5 +147,7 @@ def print_breakdown(section: str, parts: dict) -> None:
             continue
         for key, figures in entries.items():
             before, after = figures["before"], figures["after"]
-            print(f"  {section} {label} {key}: RMS position error {before['rms_position_m'] * 1e3:.4f} mm -> "
-                  f"{after['rms_position_m'] * 1e3:.4f} mm ({after['n']} rows)")
+            print(
+                f"  {section} {label} {key}: RMS position error {before['rms_position_m'] * 1e3:.4f} mm -> "
+                f"{after['rms_position_m'] * 1e3:.4f} mm ({after['n']} rows)"
+            )

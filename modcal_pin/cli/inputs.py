@@ -11,7 +11,12 @@ from ..assembly.compiler import aim_to_urdf
 from ..engine.error_model import ErrorLayout, error_layout, tool_carrier
 from ..exceptions import InvalidValueError, ModcalError, UnknownNameError
 from ..measurements.column_maps import read_column_map
-from ..measurements.consistency import DroppedRow, check_measurements, drop_out_of_limits, dropped_summary
+from ..measurements.consistency import (
+    DroppedRow,
+    check_measurements,
+    drop_out_of_limits,
+    dropped_summary,
+)
 from ..measurements.measurement_files import UNIT_DEFAULTS, column_units, read_csv
 from ..measurements.measurement_set import MeasurementSet
 from ..robot.loading import from_urdf_text, load_model
@@ -22,20 +27,35 @@ AIM_SUFFIXES = (".yaml", ".yml", ".json")
 
 # flag destination -> (lowest allowed value, whether that value itself is allowed, what the flag is)
 LIMITS = {
-    "poses": (1, True, "configurations"), "validation_poses": (0, True, "configurations"),
-    "error_mm": (0.0, True, "mm"), "error_mrad": (0.0, True, "mrad"), "offset_mrad": (0.0, True, "mrad"),
-    "noise_mm": (0.0, True, "mm"), "noise_mrad": (0.0, True, "mrad"),
-    "tolerance_mm": (0.0, False, "mm"), "tolerance_mrad": (0.0, False, "mrad"),
-    "max_iterations": (1, True, "iterations"), "max_std": (0.0, True, "m or rad; 0: no limit"),
-    "magnification": (0.0, False, "times"), "exaggeration": (0.0, False, "times"),
-    "width": (1, True, "pixels"), "height": (1, True, "pixels"), "serve_for": (0.0, True, "s"),
-    "choose": (1, True, "configurations"), "candidates": (1, True, "configurations"),
-    "folds": (2, True, "folds"), "repeats": (1, True, "repeats"),
+    "poses": (1, True, "configurations"),
+    "validation_poses": (0, True, "configurations"),
+    "error_mm": (0.0, True, "mm"),
+    "error_mrad": (0.0, True, "mrad"),
+    "offset_mrad": (0.0, True, "mrad"),
+    "noise_mm": (0.0, True, "mm"),
+    "noise_mrad": (0.0, True, "mrad"),
+    "tolerance_mm": (0.0, False, "mm"),
+    "tolerance_mrad": (0.0, False, "mrad"),
+    "max_iterations": (1, True, "iterations"),
+    "max_std": (0.0, True, "m or rad; 0: no limit"),
+    "magnification": (0.0, False, "times"),
+    "exaggeration": (0.0, False, "times"),
+    "width": (1, True, "pixels"),
+    "height": (1, True, "pixels"),
+    "serve_for": (0.0, True, "s"),
+    "choose": (1, True, "configurations"),
+    "candidates": (1, True, "configurations"),
+    "folds": (2, True, "folds"),
+    "repeats": (1, True, "repeats"),
 }
 # where a command needs more: calibrate (and the planning of one) divides the residuals by the noise
-STRICT = {command: {"noise_mm": "calibrate divides the residuals by it",
-                    "noise_mrad": "calibrate divides the residuals by it"}
-          for command in ("calibrate", "select-poses", "score-poses")}
+STRICT = {
+    command: {
+        "noise_mm": "calibrate divides the residuals by it",
+        "noise_mrad": "calibrate divides the residuals by it",
+    }
+    for command in ("calibrate", "select-poses", "score-poses")
+}
 
 
 def split_xacro_arguments(argv) -> tuple[list[str], list[str]]:
@@ -54,8 +74,10 @@ def check_flags(args) -> None:
     or naming the ``name:=value`` arguments when ROBOT is no xacro file."""
     xacro_args = xacro_arguments(args)
     if xacro_args and not is_xacro(getattr(args, "robot", None) or ""):
-        raise ModcalError(f"{' '.join(f'{k}:={v}' for k, v in xacro_args.items())}: name:=value arguments are for a "
-                          f".xacro ROBOT; {getattr(args, 'robot', None) or args.command!r} is not one")
+        raise ModcalError(
+            f"{' '.join(f'{k}:={v}' for k, v in xacro_args.items())}: name:=value arguments are for a "
+            f".xacro ROBOT; {getattr(args, 'robot', None) or args.command!r} is not one"
+        )
     for dest, (lowest, inclusive, unit) in LIMITS.items():
         value = getattr(args, dest, None)
         if value is None:
@@ -76,7 +98,9 @@ def input_files(args, *names: str) -> list:
     with the files given as xacro ``name:=value`` arguments and the templates of a ``--catalog``
     folder: what no output may overwrite."""
     files = [getattr(args, name, None) for name in names]
-    files += [value for value in xacro_arguments(args).values() if Path(value).is_file()]   # kinematics_params:=...
+    files += [
+        value for value in xacro_arguments(args).values() if Path(value).is_file()
+    ]  # kinematics_params:=...
     catalog = getattr(args, "catalog", None)
     if catalog and Path(catalog).is_dir():
         files += sorted(p for p in Path(catalog).iterdir() if p.is_file())
@@ -94,7 +118,9 @@ def load_robot(args):
         return load_xacro(args.robot, frames, xacro_arguments(args), args.package_dir, lock)
     if str(args.robot).lower().endswith(AIM_SUFFIXES):
         compiled = aim_to_urdf(args.robot, getattr(args, "catalog", None))
-        return from_urdf_text(compiled.urdf, frames, args.package_dir, source=str(args.robot), lock=lock)
+        return from_urdf_text(
+            compiled.urdf, frames, args.package_dir, source=str(args.robot), lock=lock
+        )
     return load_model(args.robot, frames, args.package_dir, lock)
 
 
@@ -102,9 +128,16 @@ def unit_options(args) -> dict[str, str]:
     """The ``read_csv`` units the command line sets: each kind of column (``--position-units`` ...) its
     own, else its shorthand's (``--units``, ``--angle-units``); a kind neither sets is left out (the
     column map's or the default applies)."""
-    return column_units({"position_unit": args.position_units, "prismatic_unit": args.prismatic_units,
-                         "revolute_unit": args.revolute_units, "orientation_unit": args.orientation_units,
-                         "length_unit": args.units, "angle_unit": args.angle_units})
+    return column_units(
+        {
+            "position_unit": args.position_units,
+            "prismatic_unit": args.prismatic_units,
+            "revolute_unit": args.revolute_units,
+            "orientation_unit": args.orientation_units,
+            "length_unit": args.units,
+            "angle_unit": args.angle_units,
+        }
+    )
 
 
 def read_data(args, path, model):
@@ -120,13 +153,19 @@ def read_data_dropping(args, path, model) -> tuple[MeasurementSet, tuple[Dropped
     joint past its limits are left out, listed on stderr and returned (else none are)."""
     prismatic = [j for j, kind in zip(model.joints, model.joint_kinds) if kind == "prismatic"]
     options = read_column_map(args.columns) if getattr(args, "columns", None) else {}
-    options = {key: value for key, value in options.items() if key not in UNIT_DEFAULTS} | column_units(options)
+    options = {
+        key: value for key, value in options.items() if key not in UNIT_DEFAULTS
+    } | column_units(options)
     options |= unit_options(args)
     if getattr(args, "markers", None):
         options["markers"] = [m.strip() for m in args.markers.split(",") if m.strip()]
-        if not options["markers"] or not all(m.isdigit() and int(m) >= 1 for m in options["markers"]):
-            raise ModcalError(f"--markers {args.markers!r}: give marker numbers 1, 2, ... separated by commas "
-                              "(the i of the columns xi, yi, zi)")
+        if not options["markers"] or not all(
+            m.isdigit() and int(m) >= 1 for m in options["markers"]
+        ):
+            raise ModcalError(
+                f"--markers {args.markers!r}: give marker numbers 1, 2, ... separated by commas "
+                "(the i of the columns xi, yi, zi)"
+            )
     data = read_csv(path, prismatic_joints=prismatic, **options)
     dropped: tuple[DroppedRow, ...] = ()
     try:
@@ -136,7 +175,11 @@ def read_data_dropping(args, path, model) -> tuple[MeasurementSet, tuple[Dropped
                 print(f"modcal: warning: {path}: {dropped_summary(dropped)}", file=sys.stderr)
         check_measurements(model, data)
     except (InvalidValueError, UnknownNameError) as err:
-        hint = " (--drop-out-of-limits leaves such rows out)" if "beyond its limits" in str(err) else ""
+        hint = (
+            " (--drop-out-of-limits leaves such rows out)"
+            if "beyond its limits" in str(err)
+            else ""
+        )
         raise type(err)(f"{path}: {err}{hint}") from None
     return data, dropped
 
@@ -148,7 +191,9 @@ def robot_layout(args, model, offsets: bool, tool_block: bool = True) -> ErrorLa
         return error_layout(model, offsets=offsets, tool=False)
     for frame in model.frames:
         if tool_carrier(model, frame) is None:
-            print(f"modcal: note: frame {frame!r} is the link of a movable joint (no fixed joint of its own), so it "
-                  "gets no tool block: it is taken as exactly that link's frame (no offset or tilt calibrated)",
-                  file=sys.stderr)
+            print(
+                f"modcal: note: frame {frame!r} is the link of a movable joint (no fixed joint of its own), so it "
+                "gets no tool block: it is taken as exactly that link's frame (no offset or tilt calibrated)",
+                file=sys.stderr,
+            )
     return error_layout(model, offsets=offsets, tool="auto")

@@ -29,7 +29,9 @@ def _with_file(path: str, action):
         return action()
     except ModcalError as err:
         message = str(err)
-        raise type(err)(message if message.startswith(str(path)) else f"{path}: {message}") from None
+        raise type(err)(
+            message if message.startswith(str(path)) else f"{path}: {message}"
+        ) from None
 
 
 def _compiled(aim: str, catalog_dir, kit: Kit):
@@ -46,9 +48,11 @@ def run_aim2urdf(args) -> int:
         compiled, kit_assembly = _compiled(args.aim, args.catalog, kit)
         _warn_if_unpredictable(kit, kit_assembly)
     write_all_atomic([(args.output, compiled.urdf)])
-    print(f"{compiled.assembly.name}: {len(compiled.links)} modules, {len(compiled.movable_joints)} movable joints "
-          f"({', '.join(compiled.movable_joints)}); end-effector frames: {', '.join(compiled.leaf_frames)}"
-          + (f"; instance errors of {args.kit}" if args.kit else ""))
+    print(
+        f"{compiled.assembly.name}: {len(compiled.links)} modules, {len(compiled.movable_joints)} movable joints "
+        f"({', '.join(compiled.movable_joints)}); end-effector frames: {', '.join(compiled.leaf_frames)}"
+        + (f"; instance errors of {args.kit}" if args.kit else "")
+    )
     print(f"wrote {args.output}")
     return 0
 
@@ -58,26 +62,40 @@ def _warn_if_unpredictable(kit: Kit, kit_assembly) -> None:
     record, written by hand or by simulate-kit, is taken as it is)."""
     name = kit_assembly.assembly.name
     if not (kit.std or kit.identified):
-        log.info("%s: the kit has no calibration record (std, identified); its values are taken as they are", name)
+        log.info(
+            "%s: the kit has no calibration record (std, identified); its values are taken as they are",
+            name,
+        )
         return
     found = predictability(kit, kit_assembly)
     if found.predictable:
         if found.std_m is not None:
-            log.info("%s is predictable from the kit: predicted position std %.4f mm", name, found.std_m * 1e3)
+            log.info(
+                "%s is predictable from the kit: predicted position std %.4f mm",
+                name,
+                found.std_m * 1e3,
+            )
         return
-    unseen = f" ({len(found.unseen)} parameters of instances or sockets the kit never measured)" if found.unseen \
+    unseen = (
+        f" ({len(found.unseen)} parameters of instances or sockets the kit never measured)"
+        if found.unseen
         else ""
-    log.warning(f"{name} is not predictable from the kit: {found.free} free direction(s) of the instance errors"
-                f"{unseen} move its measured frames by up to {found.largest_m * 1e3:.3g} mm for "
-                f"{TYPICAL_ERROR * 1e3:g} mm / {TYPICAL_ERROR * 1e3:g} mrad of error; measure it, or assemblies that "
-                "pair these instances differently, and calibrate the kit again")
+    )
+    log.warning(
+        f"{name} is not predictable from the kit: {found.free} free direction(s) of the instance errors"
+        f"{unseen} move its measured frames by up to {found.largest_m * 1e3:.3g} mm for "
+        f"{TYPICAL_ERROR * 1e3:g} mm / {TYPICAL_ERROR * 1e3:g} mrad of error; measure it, or assemblies that "
+        "pair these instances differently, and calibrate the kit again"
+    )
 
 
 def kit_truth(args):
     """``simulate --kit``: the assembly ROBOT built from the kit's instances, its URDF, and the
     number of instance parameters it uses."""
     if not str(args.robot).lower().endswith(AIM_SUFFIXES):
-        raise ModcalError(f"--kit needs ROBOT to be an AIM assembly file with serials; {args.robot!r} is not one")
+        raise ModcalError(
+            f"--kit needs ROBOT to be an AIM assembly file with serials; {args.robot!r} is not one"
+        )
     kit = read_kit(args.kit)
     compiled, kit_assembly = _compiled(args.robot, args.catalog, kit)
     frames = ",".join(args.tool) if args.tool else None
@@ -91,23 +109,46 @@ def run_simulate_kit(args) -> int:
     types: dict[str, str] = {}
     for path in args.aim:
         assembly = _with_file(path, lambda path=path: load_assembly(path))
-        pairs = list(zip(assembly.module_serials, assembly.module_types)) + \
-            list(zip(assembly.joint_serials, assembly.joint_types))
+        pairs = list(zip(assembly.module_serials, assembly.module_types)) + list(
+            zip(assembly.joint_serials, assembly.joint_types)
+        )
         for serial, kind in pairs:
             if serial is None:
                 continue
             if types.get(serial, kind) != kind:
-                raise ModcalError(f"{path}: serial {serial!r} is a {kind} here but a {types[serial]} in another "
-                                  "assembly; one serial is one physical instance")
+                raise ModcalError(
+                    f"{path}: serial {serial!r} is a {kind} here but a {types[serial]} in another "
+                    "assembly; one serial is one physical instance"
+                )
             types[serial] = kind
     if not types:
-        raise ModcalError("the assemblies name no serials; give modules and connectors a 'serial' (docs/kit.md)")
-    kit = random_kit(types, catalog, np.random.default_rng(args.seed), args.error_mm * 1e-3, args.error_mrad * 1e-3,
-                     args.offset_mrad * 1e-3)
-    write_all_atomic([(args.output, kit_yaml(kit, f"a random kit (seed {args.seed}): {args.error_mm:g} mm / "
-                                                  f"{args.error_mrad:g} mrad sockets and connectors, "
-                                                  f"{args.offset_mrad:g} mrad joint offsets"))])
-    print(f"drew the errors of {len(kit.modules)} modules and {len(kit.connectors)} connectors; wrote {args.output}")
+        raise ModcalError(
+            "the assemblies name no serials; give modules and connectors a 'serial' (docs/kit.md)"
+        )
+    kit = random_kit(
+        types,
+        catalog,
+        np.random.default_rng(args.seed),
+        args.error_mm * 1e-3,
+        args.error_mrad * 1e-3,
+        args.offset_mrad * 1e-3,
+    )
+    write_all_atomic(
+        [
+            (
+                args.output,
+                kit_yaml(
+                    kit,
+                    f"a random kit (seed {args.seed}): {args.error_mm:g} mm / "
+                    f"{args.error_mrad:g} mrad sockets and connectors, "
+                    f"{args.offset_mrad:g} mrad joint offsets",
+                ),
+            )
+        ]
+    )
+    print(
+        f"drew the errors of {len(kit.modules)} modules and {len(kit.connectors)} connectors; wrote {args.output}"
+    )
     return 0
 
 
@@ -125,9 +166,15 @@ def run_calibrate_kit(args) -> int:
         held_out = read_data(args, entry[2], model) if len(entry) == 3 else None
         entries.append((kit_assembly, data, held_out))
     measure = args.measure or entries[0][1].measure
-    result = calibrate_kit([(k, d.as_measure(measure), h.as_measure(measure) if h else None) for k, d, h in entries],
-                           measure, noise_m=args.noise_mm * 1e-3, noise_rad=args.noise_mrad * 1e-3, start=start,
-                           max_iterations=args.max_iterations, max_std=args.max_std)
+    result = calibrate_kit(
+        [(k, d.as_measure(measure), h.as_measure(measure) if h else None) for k, d, h in entries],
+        measure,
+        noise_m=args.noise_mm * 1e-3,
+        noise_rad=args.noise_mrad * 1e-3,
+        start=start,
+        max_iterations=args.max_iterations,
+        max_std=args.max_std,
+    )
     suggestions = _suggestions(result.kit, args.suggest, args.catalog)
     texts = [(args.output, kit_yaml(result.kit, f"calibrated from {len(entries)} assemblies"))]
     if args.report:
@@ -137,8 +184,10 @@ def run_calibrate_kit(args) -> int:
     _print_kit(result)
     if suggestions:
         best = suggestions[0]
-        print(f"  measure next: {best['assembly']} ({best['free_directions']} of the free combinations move its "
-              f"measured frames by up to {best['largest_mm']:.3g} mm for 1 mm / 1 mrad)")
+        print(
+            f"  measure next: {best['assembly']} ({best['free_directions']} of the free combinations move its "
+            f"measured frames by up to {best['largest_mm']:.3g} mm for 1 mm / 1 mrad)"
+        )
     print("wrote " + ", ".join(p for p in (args.output, args.report) if p))
     return 0
 
@@ -150,26 +199,40 @@ def _suggestions(kit: Kit, paths, catalog_dir) -> list[dict]:
     for path in paths:
         _, kit_assembly = _compiled(path, catalog_dir, kit)
         found = predictability(kit, kit_assembly)
-        out.append({"assembly": str(path), "free_directions": found.free, "largest_mm": found.largest_m * 1e3,
-                    "unseen_parameters": len(found.unseen)})
+        out.append(
+            {
+                "assembly": str(path),
+                "free_directions": found.free,
+                "largest_mm": found.largest_m * 1e3,
+                "unseen_parameters": len(found.unseen),
+            }
+        )
     return sorted(out, key=lambda s: (-s["free_directions"], -s["largest_mm"]))
 
 
 def _print_kit(result: KitCalibration) -> None:
-    print(f"kit: {result.n_identifiable} of {result.layout.size} instance parameters identifiable, "
-          f"{len(result.unidentifiable)} free combinations; {result.iterations} iterations, "
-          f"{'converged' if result.converged else 'NOT converged'} ({result.stop_reason})")
+    print(
+        f"kit: {result.n_identifiable} of {result.layout.size} instance parameters identifiable, "
+        f"{len(result.unidentifiable)} free combinations; {result.iterations} iterations, "
+        f"{'converged' if result.converged else 'NOT converged'} ({result.stop_reason})"
+    )
     for fit in result.assemblies:
-        line = (f"  {fit.name}: RMS position {fit.before.rms_position_m * 1e3:.4f} -> "
-                f"{fit.after.rms_position_m * 1e3:.4f} mm")
+        line = (
+            f"  {fit.name}: RMS position {fit.before.rms_position_m * 1e3:.4f} -> "
+            f"{fit.after.rms_position_m * 1e3:.4f} mm"
+        )
         if fit.validation is not None:
-            line += (f"; validation {fit.validation[0].rms_position_m * 1e3:.4f} -> "
-                     f"{fit.validation[1].rms_position_m * 1e3:.4f} mm")
+            line += (
+                f"; validation {fit.validation[0].rms_position_m * 1e3:.4f} -> "
+                f"{fit.validation[1].rms_position_m * 1e3:.4f} mm"
+            )
         print(line)
     states = list(result.sockets.values())
-    print(f"  instance sockets: {states.count('calibrated')} calibrated component by component, "
-          f"{states.count('partly')} in combinations with other parameters, {states.count('not')} not at all "
-          "(the report's 'sockets')")
+    print(
+        f"  instance sockets: {states.count('calibrated')} calibrated component by component, "
+        f"{states.count('partly')} in combinations with other parameters, {states.count('not')} not at all "
+        "(the report's 'sockets')"
+    )
 
 
 def kit_report(result: KitCalibration) -> dict:
@@ -177,13 +240,26 @@ def kit_report(result: KitCalibration) -> dict:
     combinations in instance terms, and per instance socket whether the data calibrated it."""
     assemblies = []
     for fit in result.assemblies:
-        entry = {"name": fit.name, "registration": fit.registration.tolist(),
-                 "calibration": {"before": fit.before.as_dict(), "after": fit.after.as_dict()}}
+        entry = {
+            "name": fit.name,
+            "registration": fit.registration.tolist(),
+            "calibration": {"before": fit.before.as_dict(), "after": fit.after.as_dict()},
+        }
         if fit.validation is not None:
-            entry["validation"] = {"before": fit.validation[0].as_dict(), "after": fit.validation[1].as_dict()}
+            entry["validation"] = {
+                "before": fit.validation[0].as_dict(),
+                "after": fit.validation[1].as_dict(),
+            }
         assemblies.append(entry)
-    return {"n_parameters": result.layout.size, "n_identifiable": result.n_identifiable,
-            "iterations": result.iterations, "converged": result.converged, "stop_reason": result.stop_reason,
-            "sigma_scale": result.sigma_scale, "assemblies": assemblies,
-            "unidentifiable": [c.text for c in result.unidentifiable], "sockets": result.sockets,
-            "units": "SI: m and rad; registration is T_device_base of each assembly's base module"}
+    return {
+        "n_parameters": result.layout.size,
+        "n_identifiable": result.n_identifiable,
+        "iterations": result.iterations,
+        "converged": result.converged,
+        "stop_reason": result.stop_reason,
+        "sigma_scale": result.sigma_scale,
+        "assemblies": assemblies,
+        "unidentifiable": [c.text for c in result.unidentifiable],
+        "sockets": result.sockets,
+        "units": "SI: m and rad; registration is T_device_base of each assembly's base module",
+    }

@@ -84,8 +84,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="modcal",
         description="Kinematic calibration of modular and URDF robots (local POE, Chen & Yang 1997) on Pinocchio.",
-        epilog="Run 'modcal COMMAND --help' for the options and examples of each command.")
-    parser.add_argument("--verbose", action="store_true", help="log progress and show tracebacks of errors")
+        epilog="Run 'modcal COMMAND --help' for the options and examples of each command.",
+    )
+    parser.add_argument(
+        "--verbose", action="store_true", help="log progress and show tracebacks of errors"
+    )
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     _add_aim2urdf_command(commands)
     _add_simulate_command(commands)
@@ -104,39 +107,72 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _add_aim2urdf_command(commands) -> None:
-    aim = commands.add_parser("aim2urdf", help="compile an AIM assembly file into a URDF",
-                              epilog=EPILOG_AIM2URDF, formatter_class=argparse.RawDescriptionHelpFormatter)
-    aim.add_argument("aim", metavar="AIM.yaml", help="assembly incidence matrix (YAML or JSON, see README)")
+    aim = commands.add_parser(
+        "aim2urdf",
+        help="compile an AIM assembly file into a URDF",
+        epilog=EPILOG_AIM2URDF,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    aim.add_argument(
+        "aim", metavar="AIM.yaml", help="assembly incidence matrix (YAML or JSON, see README)"
+    )
     aim.add_argument("-o", "--output", required=True, metavar="URDF", help="URDF file to write")
-    aim.add_argument("--catalog", metavar="DIR", help="module catalog folder (default: the packaged one)")
-    aim.add_argument("--kit", metavar="KIT.yaml",
-                     help="apply the instance errors of a kit calibration (modules and connectors by serial); "
-                          "warns when the kit cannot predict this assembly")
+    aim.add_argument(
+        "--catalog", metavar="DIR", help="module catalog folder (default: the packaged one)"
+    )
+    aim.add_argument(
+        "--kit",
+        metavar="KIT.yaml",
+        help="apply the instance errors of a kit calibration (modules and connectors by serial); "
+        "warns when the kit cannot predict this assembly",
+    )
 
 
 def _add_simulate_command(commands) -> None:
-    sim = commands.add_parser("simulate", help="simulate measurements of a robot with random kinematic errors",
-                              epilog=EPILOG_SIMULATE, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sim = commands.add_parser(
+        "simulate",
+        help="simulate measurements of a robot with random kinematic errors",
+        epilog=EPILOG_SIMULATE,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     add_robot_arguments(sim)
     poses = sim.add_mutually_exclusive_group(required=True)
     poses.add_argument("--poses", type=int, metavar="N", help="number of random configurations")
-    poses.add_argument("--configurations", metavar="POSES.csv",
-                       help="measure exactly these configurations (the joint columns of a CSV, e.g. from "
-                            "modcal select-poses)")
+    poses.add_argument(
+        "--configurations",
+        metavar="POSES.csv",
+        help="measure exactly these configurations (the joint columns of a CSV, e.g. from "
+        "modcal select-poses)",
+    )
     add_random_error_arguments(sim, "placement")
     add_noise_arguments(sim, "added to the measurements")
     add_error_model_arguments(sim)
-    sim.add_argument("--device-frame", metavar="X,Y,Z,ROLL,PITCH,YAW",
-                     help="record the data in a device frame placed so in the robot's root frame (m, rad; URDF rpy); "
-                          "default: the root frame itself")
-    sim.add_argument("--kit", metavar="KIT.yaml",
-                     help="ROBOT is an AIM with serials: the truth is it built from this kit's instances (no other "
-                          "errors are drawn)")
-    sim.add_argument("--truth-out", metavar="URDF", help="write the true (perturbed) robot as URDF here")
-    sim.add_argument("--validation-poses", type=int, default=0, metavar="M",
-                     help="also simulate M held-out configurations (needs --validation-out)")
+    sim.add_argument(
+        "--device-frame",
+        metavar="X,Y,Z,ROLL,PITCH,YAW",
+        help="record the data in a device frame placed so in the robot's root frame (m, rad; URDF rpy); "
+        "default: the root frame itself",
+    )
+    sim.add_argument(
+        "--kit",
+        metavar="KIT.yaml",
+        help="ROBOT is an AIM with serials: the truth is it built from this kit's instances (no other "
+        "errors are drawn)",
+    )
+    sim.add_argument(
+        "--truth-out", metavar="URDF", help="write the true (perturbed) robot as URDF here"
+    )
+    sim.add_argument(
+        "--validation-poses",
+        type=int,
+        default=0,
+        metavar="M",
+        help="also simulate M held-out configurations (needs --validation-out)",
+    )
     sim.add_argument("--validation-out", metavar="CSV", help="file for the held-out measurements")
-    sim.add_argument("-o", "--output", required=True, metavar="CSV", help="measurement file to write")
+    sim.add_argument(
+        "-o", "--output", required=True, metavar="CSV", help="measurement file to write"
+    )
 
 
 def _add_identification_arguments(parser: argparse.ArgumentParser) -> None:
@@ -150,33 +186,66 @@ def _add_identification_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _add_calibrate_command(commands) -> None:
-    cal = commands.add_parser("calibrate", help="identify the kinematic errors from measurements",
-                              epilog=EPILOG_CALIBRATE, formatter_class=argparse.RawDescriptionHelpFormatter)
+    cal = commands.add_parser(
+        "calibrate",
+        help="identify the kinematic errors from measurements",
+        epilog=EPILOG_CALIBRATE,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     _add_identification_arguments(cal)
-    cal.add_argument("--validate", metavar="VALID.csv", help="held-out measurements to score the result on")
+    cal.add_argument(
+        "--validate", metavar="VALID.csv", help="held-out measurements to score the result on"
+    )
     cal.add_argument("-o", "--output", metavar="URDF", help="calibrated URDF to write")
-    cal.add_argument("--in-device-frame", metavar="LINK", nargs="?", const="device", default=None,
-                     help="write the URDF with a new root link (default name 'device') that places the robot "
-                          "where the measurement device saw it (a world-rooted cell)")
-    cal.add_argument("--in-place", action="store_true",
-                     help="write the calibrated URDF over ROBOT itself (atomically); inputs are kept otherwise")
+    cal.add_argument(
+        "--in-device-frame",
+        metavar="LINK",
+        nargs="?",
+        const="device",
+        default=None,
+        help="write the URDF with a new root link (default name 'device') that places the robot "
+        "where the measurement device saw it (a world-rooted cell)",
+    )
+    cal.add_argument(
+        "--in-place",
+        action="store_true",
+        help="write the calibrated URDF over ROBOT itself (atomically); inputs are kept otherwise",
+    )
     cal.add_argument("--report", metavar="JSON", help="report to write (JSON)")
-    cal.add_argument("--overlay", metavar="YAML", help="per-joint origin changes to write (YAML, UR style)")
-    cal.add_argument("--html", metavar="FILE",
-                     help="report page to write: summary, plots and the 3D view in one self-contained HTML file")
+    cal.add_argument(
+        "--overlay", metavar="YAML", help="per-joint origin changes to write (YAML, UR style)"
+    )
+    cal.add_argument(
+        "--html",
+        metavar="FILE",
+        help="report page to write: summary, plots and the 3D view in one self-contained HTML file",
+    )
     _add_ros_output_arguments(cal)
 
 
 def _add_ros_output_arguments(parser: argparse.ArgumentParser) -> None:
     """calibrate's ROS outputs (docs/ros.md)."""
-    parser.add_argument("--ur-kinematics", metavar="YAML",
-                        help="write the calibration as a UR kinematics_params file (ROBOT: a ur_description URDF)")
-    parser.add_argument("--ur-kinematics-in", metavar="YAML",
-                        help="the robot's factory kinematics file: its hash is carried into --ur-kinematics")
-    parser.add_argument("--xacro-overlay", metavar="YAML",
-                        help="write every joint's origin {xyz, rpy} for a xacro to read with xacro.load_yaml")
-    parser.add_argument("--keep-structure", action="store_true", help="hold the nominal parallel / intersecting / "
-                        "perpendicular joint axes (closed-form IK); says what it costs, on --validate data too")
+    parser.add_argument(
+        "--ur-kinematics",
+        metavar="YAML",
+        help="write the calibration as a UR kinematics_params file (ROBOT: a ur_description URDF)",
+    )
+    parser.add_argument(
+        "--ur-kinematics-in",
+        metavar="YAML",
+        help="the robot's factory kinematics file: its hash is carried into --ur-kinematics",
+    )
+    parser.add_argument(
+        "--xacro-overlay",
+        metavar="YAML",
+        help="write every joint's origin {xyz, rpy} for a xacro to read with xacro.load_yaml",
+    )
+    parser.add_argument(
+        "--keep-structure",
+        action="store_true",
+        help="hold the nominal parallel / intersecting / "
+        "perpendicular joint axes (closed-form IK); says what it costs, on --validate data too",
+    )
 
 
 EPILOG_CROSS_VALIDATE = """examples:
@@ -189,164 +258,359 @@ own fit's registration, so it never enters that fit.
 
 
 def _add_cross_validate_command(commands) -> None:
-    cv = commands.add_parser("cross-validate", help="held-out accuracy over K folds x R repeats of the data",
-                             epilog=EPILOG_CROSS_VALIDATE, formatter_class=argparse.RawDescriptionHelpFormatter)
+    cv = commands.add_parser(
+        "cross-validate",
+        help="held-out accuracy over K folds x R repeats of the data",
+        epilog=EPILOG_CROSS_VALIDATE,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     _add_identification_arguments(cv)
-    cv.add_argument("--folds", type=int, default=5, metavar="K", help="folds of each shuffle (default 5)")
-    cv.add_argument("--repeats", type=int, default=1, metavar="R", help="shuffles of the data (default 1)")
-    cv.add_argument("--seed", type=seed, default=0, metavar="S", help="random seed of the shuffles (default 0)")
+    cv.add_argument(
+        "--folds", type=int, default=5, metavar="K", help="folds of each shuffle (default 5)"
+    )
+    cv.add_argument(
+        "--repeats", type=int, default=1, metavar="R", help="shuffles of the data (default 1)"
+    )
+    cv.add_argument(
+        "--seed", type=seed, default=0, metavar="S", help="random seed of the shuffles (default 0)"
+    )
     cv.add_argument("--report", metavar="JSON", help="every fit's figures and the summary (JSON)")
 
 
 def _add_view_command(commands) -> None:
-    view = commands.add_parser("view", help="show nominal and calibrated robots, measurements and residuals "
-                               "(meshcat: live, HTML or PNG)", epilog=EPILOG_VIEW,
-                               formatter_class=argparse.RawDescriptionHelpFormatter)
-    add_robot_arguments(view, "measured frame(s) (default: the data's frames, else the robot's last frame)")
-    view.add_argument("--calibrated", metavar="URDF", help="calibrated URDF of the same robot, drawn as a ghost")
-    view.add_argument("--data", metavar="DATA.csv", help="measurements: drawn as points with residuals")
-    view.add_argument("--registration", metavar="REPORT.json",
-                      help="the device frame and markers of a calibrate report, for data in a device frame")
+    view = commands.add_parser(
+        "view",
+        help="show nominal and calibrated robots, measurements and residuals "
+        "(meshcat: live, HTML or PNG)",
+        epilog=EPILOG_VIEW,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    add_robot_arguments(
+        view, "measured frame(s) (default: the data's frames, else the robot's last frame)"
+    )
+    view.add_argument(
+        "--calibrated", metavar="URDF", help="calibrated URDF of the same robot, drawn as a ghost"
+    )
+    view.add_argument(
+        "--data", metavar="DATA.csv", help="measurements: drawn as points with residuals"
+    )
+    view.add_argument(
+        "--registration",
+        metavar="REPORT.json",
+        help="the device frame and markers of a calibrate report, for data in a device frame",
+    )
     add_data_unit_arguments(view)
-    view.add_argument("--configuration", metavar="Q1,Q2,...",
-                      help="chain-joint values to draw the robots at (rad or m; default: a representative data row)")
-    view.add_argument("--pose", type=int, default=None, metavar="ROW",
-                      help="draw the robots at this 0-based data row and highlight its residual")
-    view.add_argument("--noise-mm", type=float, default=None, metavar="S",
-                      help="position noise std per axis in mm, to colour the residuals against (default: the "
-                           "--registration report's, else the residuals' RMS)")
-    view.add_argument("--magnification", type=float, default=None, metavar="K",
-                      help="residual magnification (default: automatic, reported)")
-    view.add_argument("--exaggeration", type=float, default=None, metavar="K",
-                      help="exaggerate the calibration's change in the ghost K times "
-                           "(default: automatic; 1 = true scale)")
+    view.add_argument(
+        "--configuration",
+        metavar="Q1,Q2,...",
+        help="chain-joint values to draw the robots at (rad or m; default: a representative data row)",
+    )
+    view.add_argument(
+        "--pose",
+        type=int,
+        default=None,
+        metavar="ROW",
+        help="draw the robots at this 0-based data row and highlight its residual",
+    )
+    view.add_argument(
+        "--noise-mm",
+        type=float,
+        default=None,
+        metavar="S",
+        help="position noise std per axis in mm, to colour the residuals against (default: the "
+        "--registration report's, else the residuals' RMS)",
+    )
+    view.add_argument(
+        "--magnification",
+        type=float,
+        default=None,
+        metavar="K",
+        help="residual magnification (default: automatic, reported)",
+    )
+    view.add_argument(
+        "--exaggeration",
+        type=float,
+        default=None,
+        metavar="K",
+        help="exaggerate the calibration's change in the ghost K times "
+        "(default: automatic; 1 = true scale)",
+    )
     view.add_argument("--width", type=int, default=1280, help="PNG width in pixels (default 1280)")
     view.add_argument("--height", type=int, default=960, help="PNG height in pixels (default 960)")
-    view.add_argument("--html", metavar="FILE", help="write a self-contained HTML file (opens offline)")
+    view.add_argument(
+        "--html", metavar="FILE", help="write a self-contained HTML file (opens offline)"
+    )
     view.add_argument("--png", metavar="FILE", help="render a PNG with headless Chromium")
-    view.add_argument("--serve-for", type=float, default=None, metavar="S",
-                      help="without --html/--png: keep the live server S seconds (default: until Ctrl-C)")
+    view.add_argument(
+        "--serve-for",
+        type=float,
+        default=None,
+        metavar="S",
+        help="without --html/--png: keep the live server S seconds (default: until Ctrl-C)",
+    )
 
 
 def _add_report_command(commands) -> None:
-    rep = commands.add_parser("report", help="a calibration report as one self-contained HTML page with plots",
-                              epilog=EPILOG_REPORT, formatter_class=argparse.RawDescriptionHelpFormatter)
-    rep.add_argument("report", metavar="REPORT.json", help="report written by modcal calibrate --report")
-    rep.add_argument("-o", "--output", required=True, metavar="HTML", help="page to write (never the report)")
-    rep.add_argument("--view", metavar="FILE", help="a view from modcal view --html or --png, embedded in the page")
+    rep = commands.add_parser(
+        "report",
+        help="a calibration report as one self-contained HTML page with plots",
+        epilog=EPILOG_REPORT,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    rep.add_argument(
+        "report", metavar="REPORT.json", help="report written by modcal calibrate --report"
+    )
+    rep.add_argument(
+        "-o", "--output", required=True, metavar="HTML", help="page to write (never the report)"
+    )
+    rep.add_argument(
+        "--view",
+        metavar="FILE",
+        help="a view from modcal view --html or --png, embedded in the page",
+    )
 
 
 def _add_demo_command(commands) -> None:
-    demo = commands.add_parser("demo", help="the paper's SCARA from its AIM through calibration to a PNG, offline",
-                               epilog=EPILOG_DEMO, formatter_class=argparse.RawDescriptionHelpFormatter)
-    demo.add_argument("--out", default="modcal_demo", metavar="DIR", help="output folder (default ./modcal_demo)")
-    demo.add_argument("--seed", type=seed, default=0, metavar="S", help="random seed, an integer >= 0 (default 0)")
+    demo = commands.add_parser(
+        "demo",
+        help="the paper's SCARA from its AIM through calibration to a PNG, offline",
+        epilog=EPILOG_DEMO,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    demo.add_argument(
+        "--out", default="modcal_demo", metavar="DIR", help="output folder (default ./modcal_demo)"
+    )
+    demo.add_argument(
+        "--seed", type=seed, default=0, metavar="S", help="random seed, an integer >= 0 (default 0)"
+    )
     png = demo.add_mutually_exclusive_group()
-    png.add_argument("--png", dest="png", action="store_true", default=None,
-                     help="require the PNG (default: rendered when Chromium is installed)")
+    png.add_argument(
+        "--png",
+        dest="png",
+        action="store_true",
+        default=None,
+        help="require the PNG (default: rendered when Chromium is installed)",
+    )
     png.add_argument("--no-png", dest="png", action="store_false", help="skip the PNG")
 
 
 def _add_evaluate_command(commands) -> None:
-    ev = commands.add_parser("evaluate", help="score a robot model on measurements (e.g. a calibrated URDF on "
-                             "held-out data)", epilog=EPILOG_EVALUATE,
-                             formatter_class=argparse.RawDescriptionHelpFormatter)
+    ev = commands.add_parser(
+        "evaluate",
+        help="score a robot model on measurements (e.g. a calibrated URDF on held-out data)",
+        epilog=EPILOG_EVALUATE,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     add_robot_arguments(ev)
     ev.add_argument("data", metavar="DATA.csv", help="measurements (CSV, see README)")
-    ev.add_argument("--measure", choices=("pose", "position"), default=None,
-                    help="compare full poses or positions only (default: what the data hold)")
+    ev.add_argument(
+        "--measure",
+        choices=("pose", "position"),
+        default=None,
+        help="compare full poses or positions only (default: what the data hold)",
+    )
     registration = ev.add_mutually_exclusive_group()
-    registration.add_argument("--registration", metavar="REPORT.json",
-                              help="see the data through the registration of a calibrate report "
-                                   "(device frame, markers)")
-    registration.add_argument("--fit-registration", action="store_true",
-                              help="fit the device frame and markers to the data first (the robot is kept)")
+    registration.add_argument(
+        "--registration",
+        metavar="REPORT.json",
+        help="see the data through the registration of a calibrate report (device frame, markers)",
+    )
+    registration.add_argument(
+        "--fit-registration",
+        action="store_true",
+        help="fit the device frame and markers to the data first (the robot is kept)",
+    )
     add_data_unit_arguments(ev)
     ev.add_argument("--json", action="store_true", help="print the figures as JSON")
 
 
 def _add_planning_arguments(parser: argparse.ArgumentParser) -> None:
     """The error model and noise of the calibration being planned (as calibrate will use them)."""
-    parser.add_argument("--model", choices=("6", "7"), default="6",
-                        help="the error model calibrate will use: 6 or 7 parameters per joint (default 6)")
+    parser.add_argument(
+        "--model",
+        choices=("6", "7"),
+        default="6",
+        help="the error model calibrate will use: 6 or 7 parameters per joint (default 6)",
+    )
     add_error_model_arguments(parser)
     add_registration_arguments(parser)
     add_noise_arguments(parser, "the measurement noise, which calibrate weights the residuals by")
-    parser.add_argument("--max-std", type=float, default=0.05, metavar="S",
-                        help="as for calibrate: directions determined no better than S are left at nominal "
-                             "(default 0.05)")
-    parser.add_argument("--joint-range", action="append", default=[], metavar="JOINT=LOW:HIGH",
-                        help="draw JOINT only within [LOW, HIGH] (rad or m; repeatable)")
-    parser.add_argument("--workspace", metavar="XMIN,XMAX,YMIN,YMAX,ZMIN,ZMAX",
-                        help="keep the measured frames inside this box of the robot's root frame (m)")
-    parser.add_argument("--seed", type=seed, default=0, metavar="S", help="random seed, an integer >= 0 (default 0)")
+    parser.add_argument(
+        "--max-std",
+        type=float,
+        default=0.05,
+        metavar="S",
+        help="as for calibrate: directions determined no better than S are left at nominal "
+        "(default 0.05)",
+    )
+    parser.add_argument(
+        "--joint-range",
+        action="append",
+        default=[],
+        metavar="JOINT=LOW:HIGH",
+        help="draw JOINT only within [LOW, HIGH] (rad or m; repeatable)",
+    )
+    parser.add_argument(
+        "--workspace",
+        metavar="XMIN,XMAX,YMIN,YMAX,ZMIN,ZMAX",
+        help="keep the measured frames inside this box of the robot's root frame (m)",
+    )
+    parser.add_argument(
+        "--seed", type=seed, default=0, metavar="S", help="random seed, an integer >= 0 (default 0)"
+    )
     parser.add_argument("--report", metavar="JSON", help="write the figures as JSON")
 
 
 def _add_select_poses_command(commands) -> None:
-    sel = commands.add_parser("select-poses", help="choose the configurations to measure and predict the accuracy "
-                              "they give", epilog=EPILOG_SELECT_POSES,
-                              formatter_class=argparse.RawDescriptionHelpFormatter)
+    sel = commands.add_parser(
+        "select-poses",
+        help="choose the configurations to measure and predict the accuracy they give",
+        epilog=EPILOG_SELECT_POSES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     add_robot_arguments(sel)
-    sel.add_argument("--choose", type=int, required=True, metavar="K", help="number of configurations to choose")
-    sel.add_argument("--candidates", type=int, default=2000, metavar="N",
-                     help="random candidates to choose from (default 2000)")
-    sel.add_argument("--criterion", choices=("O1", "O2", "O3", "O4", "O5", "D", "I"), default="I",
-                     help="I: minimise the predicted model error after calibration (default); O1-O5 or D (log det): "
-                          "maximise that observability index")
-    sel.add_argument("--keep", metavar="MEASURED.csv",
-                     help="configurations already measured (joint columns of a CSV): the K new ones add to them")
-    sel.add_argument("--table", default="10,15,20,30,50", metavar="K1,K2,...",
-                     help="also predict for these numbers of poses (default 10,15,20,30,50; empty: none)")
+    sel.add_argument(
+        "--choose", type=int, required=True, metavar="K", help="number of configurations to choose"
+    )
+    sel.add_argument(
+        "--candidates",
+        type=int,
+        default=2000,
+        metavar="N",
+        help="random candidates to choose from (default 2000)",
+    )
+    sel.add_argument(
+        "--criterion",
+        choices=("O1", "O2", "O3", "O4", "O5", "D", "I"),
+        default="I",
+        help="I: minimise the predicted model error after calibration (default); O1-O5 or D (log det): "
+        "maximise that observability index",
+    )
+    sel.add_argument(
+        "--keep",
+        metavar="MEASURED.csv",
+        help="configurations already measured (joint columns of a CSV): the K new ones add to them",
+    )
+    sel.add_argument(
+        "--table",
+        default="10,15,20,30,50",
+        metavar="K1,K2,...",
+        help="also predict for these numbers of poses (default 10,15,20,30,50; empty: none)",
+    )
     _add_planning_arguments(sel)
-    sel.add_argument("-o", "--output", required=True, metavar="POSES.csv", help="configurations to write (CSV)")
+    sel.add_argument(
+        "-o", "--output", required=True, metavar="POSES.csv", help="configurations to write (CSV)"
+    )
 
 
 def _add_score_poses_command(commands) -> None:
-    score = commands.add_parser("score-poses", help="observability indices and predicted accuracy of a set of "
-                                "configurations, before measuring", epilog=EPILOG_SCORE_POSES,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    score = commands.add_parser(
+        "score-poses",
+        help="observability indices and predicted accuracy of a set of "
+        "configurations, before measuring",
+        epilog=EPILOG_SCORE_POSES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     add_robot_arguments(score)
-    score.add_argument("poses_file", metavar="POSES.csv", help="configurations (the joint columns of a CSV)")
+    score.add_argument(
+        "poses_file", metavar="POSES.csv", help="configurations (the joint columns of a CSV)"
+    )
     _add_planning_arguments(score)
+
+
 def _add_frames_command(commands) -> None:
-    frames = commands.add_parser("frames", help="list a robot's frames and the joints that move them, by chain",
-                                 epilog=EPILOG_FRAMES, formatter_class=argparse.RawDescriptionHelpFormatter)
-    frames.add_argument("robot", metavar="ROBOT",
-                        help="URDF file, xacro file (name:=value arguments anywhere), AIM assembly file "
-                             "(.yaml/.json), or an example-robot-data name")
-    frames.add_argument("--catalog", metavar="DIR",
-                        help="module catalog folder for AIM files (default: the packaged one)")
-    frames.add_argument("--package-dir", action="append", default=None, metavar="DIR",
-                        help="folder to resolve package:// URIs and a xacro's $(find PKG) in (repeatable)")
+    frames = commands.add_parser(
+        "frames",
+        help="list a robot's frames and the joints that move them, by chain",
+        epilog=EPILOG_FRAMES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    frames.add_argument(
+        "robot",
+        metavar="ROBOT",
+        help="URDF file, xacro file (name:=value arguments anywhere), AIM assembly file "
+        "(.yaml/.json), or an example-robot-data name",
+    )
+    frames.add_argument(
+        "--catalog",
+        metavar="DIR",
+        help="module catalog folder for AIM files (default: the packaged one)",
+    )
+    frames.add_argument(
+        "--package-dir",
+        action="append",
+        default=None,
+        metavar="DIR",
+        help="folder to resolve package:// URIs and a xacro's $(find PKG) in (repeatable)",
+    )
     add_lock_argument(frames)
 
 
 def _add_kit_commands(commands) -> None:
-    fit = commands.add_parser("calibrate-kit", help="fit the errors of module and connector instances to the "
-                              "measurements of several assemblies of them", epilog=EPILOG_CALIBRATE_KIT,
-                              formatter_class=argparse.RawDescriptionHelpFormatter)
-    fit.add_argument("--assembly", action="append", nargs="+", required=True, metavar="FILE",
-                     help="AIM.yaml DATA.csv [VALID.csv]: an assembly with serials and its measurements of the leaf "
-                          "end-effector frames (in its own device frame); repeat per assembly")
-    fit.add_argument("--kit", metavar="KIT.yaml", help="start from this kit (its covariance adds what it knew)")
-    fit.add_argument("--catalog", metavar="DIR", help="module catalog folder (default: the packaged one)")
-    fit.add_argument("--measure", choices=("pose", "position"), default=None,
-                     help="full poses or positions only (default: what the data hold)")
+    fit = commands.add_parser(
+        "calibrate-kit",
+        help="fit the errors of module and connector instances to the "
+        "measurements of several assemblies of them",
+        epilog=EPILOG_CALIBRATE_KIT,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    fit.add_argument(
+        "--assembly",
+        action="append",
+        nargs="+",
+        required=True,
+        metavar="FILE",
+        help="AIM.yaml DATA.csv [VALID.csv]: an assembly with serials and its measurements of the leaf "
+        "end-effector frames (in its own device frame); repeat per assembly",
+    )
+    fit.add_argument(
+        "--kit", metavar="KIT.yaml", help="start from this kit (its covariance adds what it knew)"
+    )
+    fit.add_argument(
+        "--catalog", metavar="DIR", help="module catalog folder (default: the packaged one)"
+    )
+    fit.add_argument(
+        "--measure",
+        choices=("pose", "position"),
+        default=None,
+        help="full poses or positions only (default: what the data hold)",
+    )
     add_noise_arguments(fit, "weights the residuals")
     add_data_unit_arguments(fit)
-    fit.add_argument("--max-iterations", type=int, default=50, metavar="N", help="iteration limit (default 50)")
-    fit.add_argument("--max-std", type=float, default=0.005, metavar="S",
-                     help="leave free the combinations the data determine no better than S (m or rad; default 0.005)")
-    fit.add_argument("--suggest", nargs="+", default=[], metavar="AIM.yaml",
-                     help="candidate assemblies of the same instances: say which, measured next, would determine "
-                          "the most combinations the kit leaves free")
-    fit.add_argument("-o", "--output", required=True, metavar="KIT.yaml", help="calibrated kit to write")
+    fit.add_argument(
+        "--max-iterations", type=int, default=50, metavar="N", help="iteration limit (default 50)"
+    )
+    fit.add_argument(
+        "--max-std",
+        type=float,
+        default=0.005,
+        metavar="S",
+        help="leave free the combinations the data determine no better than S (m or rad; default 0.005)",
+    )
+    fit.add_argument(
+        "--suggest",
+        nargs="+",
+        default=[],
+        metavar="AIM.yaml",
+        help="candidate assemblies of the same instances: say which, measured next, would determine "
+        "the most combinations the kit leaves free",
+    )
+    fit.add_argument(
+        "-o", "--output", required=True, metavar="KIT.yaml", help="calibrated kit to write"
+    )
     fit.add_argument("--report", metavar="JSON", help="report to write (JSON)")
-    sim = commands.add_parser("simulate-kit", help="draw a random true kit for the serials of some assemblies",
-                              epilog=EPILOG_CALIBRATE_KIT, formatter_class=argparse.RawDescriptionHelpFormatter)
-    sim.add_argument("aim", nargs="+", metavar="AIM.yaml", help="assemblies whose serials get errors")
-    sim.add_argument("--catalog", metavar="DIR", help="module catalog folder (default: the packaged one)")
+    sim = commands.add_parser(
+        "simulate-kit",
+        help="draw a random true kit for the serials of some assemblies",
+        epilog=EPILOG_CALIBRATE_KIT,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    sim.add_argument(
+        "aim", nargs="+", metavar="AIM.yaml", help="assemblies whose serials get errors"
+    )
+    sim.add_argument(
+        "--catalog", metavar="DIR", help="module catalog folder (default: the packaged one)"
+    )
     add_random_error_arguments(sim, "socket and connector")
     sim.add_argument("-o", "--output", required=True, metavar="KIT.yaml", help="kit file to write")
 
@@ -363,18 +627,42 @@ Then: ros2 launch ur_robot_driver ur_control.launch.py ur_type:=ur5e robot_ip:=.
 
 
 def _add_export_command(commands) -> None:
-    export = commands.add_parser("export", help="write a calibration (report or overlay) as a UR kinematics file or "
-                                 "a xacro overlay", epilog=EPILOG_EXPORT,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    export.add_argument("robot", metavar="ROBOT", help="the nominal robot the calibration was made for: URDF or xacro "
-                        "file (name:=value arguments anywhere on the line)")
-    export.add_argument("--package-dir", action="append", default=None, metavar="DIR",
-                        help="folder to resolve package:// URIs and $(find PKG) in (repeatable)")
-    export.add_argument("calibration", metavar="CALIBRATION", nargs="?", default=None,
-                        help="a calibrate --report JSON, --overlay YAML or --xacro-overlay YAML (default: none, the "
-                             "nominal robot's own origins, e.g. to start a xacro's origins file)")
-    export.add_argument("--format", choices=("ur-kinematics", "xacro-overlay"), required=True,
-                        help="ur-kinematics: ur_description's kinematics_params; xacro-overlay: every joint's origin")
-    export.add_argument("--ur-kinematics-in", metavar="YAML",
-                        help="the robot's factory kinematics file: its hash is carried over")
+    export = commands.add_parser(
+        "export",
+        help="write a calibration (report or overlay) as a UR kinematics file or a xacro overlay",
+        epilog=EPILOG_EXPORT,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    export.add_argument(
+        "robot",
+        metavar="ROBOT",
+        help="the nominal robot the calibration was made for: URDF or xacro "
+        "file (name:=value arguments anywhere on the line)",
+    )
+    export.add_argument(
+        "--package-dir",
+        action="append",
+        default=None,
+        metavar="DIR",
+        help="folder to resolve package:// URIs and $(find PKG) in (repeatable)",
+    )
+    export.add_argument(
+        "calibration",
+        metavar="CALIBRATION",
+        nargs="?",
+        default=None,
+        help="a calibrate --report JSON, --overlay YAML or --xacro-overlay YAML (default: none, the "
+        "nominal robot's own origins, e.g. to start a xacro's origins file)",
+    )
+    export.add_argument(
+        "--format",
+        choices=("ur-kinematics", "xacro-overlay"),
+        required=True,
+        help="ur-kinematics: ur_description's kinematics_params; xacro-overlay: every joint's origin",
+    )
+    export.add_argument(
+        "--ur-kinematics-in",
+        metavar="YAML",
+        help="the robot's factory kinematics file: its hash is carried over",
+    )
     export.add_argument("-o", "--output", required=True, metavar="YAML", help="file to write")

@@ -22,8 +22,10 @@ def _workspace(args) -> Workspace:
         try:
             ranges[name.strip()] = (float(low), float(high))
         except ValueError:
-            raise ModcalError(f"--joint-range {text!r}: give JOINT=LOW:HIGH (rad or m), e.g. "
-                              "shoulder_lift_joint=-2.0:-0.5") from None
+            raise ModcalError(
+                f"--joint-range {text!r}: give JOINT=LOW:HIGH (rad or m), e.g. "
+                "shoulder_lift_joint=-2.0:-0.5"
+            ) from None
     box = None
     if args.workspace:
         try:
@@ -31,11 +33,15 @@ def _workspace(args) -> Workspace:
         except ValueError:
             box = ()
         if len(box) != 6:
-            raise ModcalError(f"--workspace {args.workspace!r}: give six numbers XMIN,XMAX,YMIN,YMAX,ZMIN,ZMAX (m)")
+            raise ModcalError(
+                f"--workspace {args.workspace!r}: give six numbers XMIN,XMAX,YMIN,YMAX,ZMIN,ZMAX (m)"
+            )
     try:
         return Workspace(ranges, box)
     except ModcalError as err:
-        raise ModcalError(f"{'--workspace' if 'box' in str(err) else '--joint-range'}: {err}") from None
+        raise ModcalError(
+            f"{'--workspace' if 'box' in str(err) else '--joint-range'}: {err}"
+        ) from None
 
 
 def _setup(args):
@@ -47,9 +53,15 @@ def _setup(args):
         workspace.limits(model)
     except ModcalError as err:
         raise type(err)(f"--joint-range: {err}") from None
-    options = dict(measure=measure, noise_m=args.noise_mm * 1e-3, noise_rad=args.noise_mrad * 1e-3,
-                   known_base=args.known_base, known_marker=args.known_marker, workspace=workspace,
-                   max_std=args.max_std)
+    options = dict(
+        measure=measure,
+        noise_m=args.noise_mm * 1e-3,
+        noise_rad=args.noise_mrad * 1e-3,
+        known_base=args.known_base,
+        known_marker=args.known_marker,
+        workspace=workspace,
+        max_std=args.max_std,
+    )
     return model, layout, options
 
 
@@ -57,49 +69,75 @@ def _accuracy(figures: SetFigures) -> str:
     p = figures.predicted
     if p.model_rms_position_m is None or p.heldout_rms_position_m is None:
         return f"not predictable: {p.unidentified} direction(s) left unidentified"
-    text = (f"model error {p.model_rms_position_m * 1e3:.4f} mm, held-out {p.heldout_rms_position_m * 1e3:.4f} mm")
+    text = f"model error {p.model_rms_position_m * 1e3:.4f} mm, held-out {p.heldout_rms_position_m * 1e3:.4f} mm"
     if p.model_rms_orientation_rad is not None and p.heldout_rms_orientation_rad is not None:
-        text += (f"; orientation {p.model_rms_orientation_rad * 1e3:.4f} mrad, held-out "
-                 f"{p.heldout_rms_orientation_rad * 1e3:.4f} mrad")
+        text += (
+            f"; orientation {p.model_rms_orientation_rad * 1e3:.4f} mrad, held-out "
+            f"{p.heldout_rms_orientation_rad * 1e3:.4f} mrad"
+        )
     return text
 
 
 def _indices(figures: SetFigures) -> str:
     o = figures.observability
     d = f"{o.D:.2f}" if np.isfinite(o.D) else "-inf"
-    return (f"O1 {o.O1:.4g}, O2 {o.O2:.4g}, O3 {o.O3:.4g}, O4 {o.O4:.4g}, O5 {o.O5:.4g}, D {d} "
-            f"({o.rank} of {o.expected_rank} robot directions)")
+    return (
+        f"O1 {o.O1:.4g}, O2 {o.O2:.4g}, O3 {o.O3:.4g}, O4 {o.O4:.4g}, O5 {o.O5:.4g}, D {d} "
+        f"({o.rank} of {o.expected_rank} robot directions)"
+    )
 
 
 def _table_sizes(text: str) -> tuple[int, ...]:
     try:
         return tuple(int(v) for v in text.split(",") if v.strip())
     except ValueError:
-        raise ModcalError(f"--table {text!r}: give comma-separated numbers of poses, e.g. 10,15,20") from None
+        raise ModcalError(
+            f"--table {text!r}: give comma-separated numbers of poses, e.g. 10,15,20"
+        ) from None
 
 
 def run_select_poses(args) -> int:
     refuse_overwriting_inputs([args.output, args.report], input_files(args, "robot", "keep"))
     if args.choose > args.candidates:
-        raise ModcalError(f"--choose {args.choose}: it must be from 1 to --candidates ({args.candidates})")
+        raise ModcalError(
+            f"--choose {args.choose}: it must be from 1 to --candidates ({args.candidates})"
+        )
     table = _table_sizes(args.table)
     model, layout, options = _setup(args)
     keep = read_configurations(args.keep, model) if args.keep else None
-    plan = plan_poses(model, layout, args.choose, np.random.default_rng(args.seed), n_candidates=args.candidates,
-                      criterion=args.criterion, keep=keep, table=table, **options)
+    plan = plan_poses(
+        model,
+        layout,
+        args.choose,
+        np.random.default_rng(args.seed),
+        n_candidates=args.candidates,
+        criterion=args.criterion,
+        keep=keep,
+        table=table,
+        **options,
+    )
     report = _plan_report(args, model, plan, options)
-    write_all_atomic([(args.output, configurations_text(model.joints, plan.values))]
-                     + ([(args.report, json.dumps(report, indent=2) + "\n")] if args.report else []))
+    write_all_atomic(
+        [(args.output, configurations_text(model.joints, plan.values))]
+        + ([(args.report, json.dumps(report, indent=2) + "\n")] if args.report else [])
+    )
     kept = f" after the {plan.n_kept} kept" if plan.n_kept else ""
-    print(f"{model.name}: chose {args.choose} of {plan.n_candidates} candidates{kept} by {args.criterion} "
-          f"({plan.selection.passes} exchange passes, {plan.selection.swaps} swaps, {plan.time_s:.2f} s); "
-          f"{plan.dimension} identifiable directions ({plan.n_registration} of them registration)")
+    print(
+        f"{model.name}: chose {args.choose} of {plan.n_candidates} candidates{kept} by {args.criterion} "
+        f"({plan.selection.passes} exchange passes, {plan.selection.swaps} swaps, {plan.time_s:.2f} s); "
+        f"{plan.dimension} identifiable directions ({plan.n_registration} of them registration)"
+    )
     print(f"chosen set:      {_indices(plan.chosen)}")
     print(f"best random set: {_indices(plan.random_best)}")
-    print(f"predicted after calibration ({options['measure']} data, noise {args.noise_mm:g} mm"
-          + (f" / {args.noise_mrad:g} mrad" if options["measure"] == "pose" else "") + "):")
+    print(
+        f"predicted after calibration ({options['measure']} data, noise {args.noise_mm:g} mm"
+        + (f" / {args.noise_mrad:g} mrad" if options["measure"] == "pose" else "")
+        + "):"
+    )
     print(f"  chosen {args.choose:>3}: {_accuracy(plan.chosen)}")
-    print(f"  random {args.choose:>3}: {_accuracy(plan.random_best)} (best of the random sets by {args.criterion})")
+    print(
+        f"  random {args.choose:>3}: {_accuracy(plan.random_best)} (best of the random sets by {args.criterion})"
+    )
     for size, figures in plan.table.items():
         print(f"  chosen {size:>3}: {_accuracy(figures)}")
     print("wrote " + ", ".join(p for p in (args.output, args.report) if p))
@@ -107,30 +145,58 @@ def run_select_poses(args) -> int:
 
 
 def _plan_report(args, model, plan: PosePlan, options: dict) -> dict:
-    return {"robot": model.name, "frames": list(model.frames), "measure": options["measure"],
-            "criterion": args.criterion, "choose": args.choose, "candidates": plan.n_candidates,
-            "kept": plan.n_kept, "seed": args.seed, "model": args.model, "known_base": args.known_base,
-            "known_marker": args.known_marker, "noise": {"position_m": options["noise_m"],
-                                                         "orientation_rad": options["noise_rad"]},
-            "observability": plan.chosen.observability.as_dict(), "predicted": plan.chosen.predicted.as_dict(),
-            "random_best": plan.random_best.as_dict(),
-            "table": [{"k": size, **figures.as_dict()} for size, figures in plan.table.items()],
-            "selection": {"passes": plan.selection.passes, "swaps": plan.selection.swaps,
-                          "score": plan.selection.score, "time_s": plan.time_s},
-            "dimension": plan.dimension, "registration_dimension": plan.n_registration}
+    return {
+        "robot": model.name,
+        "frames": list(model.frames),
+        "measure": options["measure"],
+        "criterion": args.criterion,
+        "choose": args.choose,
+        "candidates": plan.n_candidates,
+        "kept": plan.n_kept,
+        "seed": args.seed,
+        "model": args.model,
+        "known_base": args.known_base,
+        "known_marker": args.known_marker,
+        "noise": {"position_m": options["noise_m"], "orientation_rad": options["noise_rad"]},
+        "observability": plan.chosen.observability.as_dict(),
+        "predicted": plan.chosen.predicted.as_dict(),
+        "random_best": plan.random_best.as_dict(),
+        "table": [{"k": size, **figures.as_dict()} for size, figures in plan.table.items()],
+        "selection": {
+            "passes": plan.selection.passes,
+            "swaps": plan.selection.swaps,
+            "score": plan.selection.score,
+            "time_s": plan.time_s,
+        },
+        "dimension": plan.dimension,
+        "registration_dimension": plan.n_registration,
+    }
 
 
 def run_score_poses(args) -> int:
     refuse_overwriting_inputs([args.report], input_files(args, "robot", "poses_file"))
     model, layout, options = _setup(args)
     values = read_configurations(args.poses_file, model)
-    figures, design = score_poses(model, layout, values, np.random.default_rng(args.seed), **options)
-    print(f"{model.name}: {len(values)} configurations, {options['measure']} data of {', '.join(model.frames)}; "
-          f"{design.dimension} identifiable directions ({design.n_registration} of them registration)")
+    figures, design = score_poses(
+        model, layout, values, np.random.default_rng(args.seed), **options
+    )
+    print(
+        f"{model.name}: {len(values)} configurations, {options['measure']} data of {', '.join(model.frames)}; "
+        f"{design.dimension} identifiable directions ({design.n_registration} of them registration)"
+    )
     print(f"observability: {_indices(figures)}")
     print(f"predicted after calibration: {_accuracy(figures)}")
     if args.report:
-        write_all_atomic([(args.report, json.dumps({"robot": model.name, "n_poses": len(values),
-                                                    **figures.as_dict()}, indent=2) + "\n")])
+        write_all_atomic(
+            [
+                (
+                    args.report,
+                    json.dumps(
+                        {"robot": model.name, "n_poses": len(values), **figures.as_dict()}, indent=2
+                    )
+                    + "\n",
+                )
+            ]
+        )
         print(f"wrote {args.report}")
     return 0

@@ -39,8 +39,10 @@ def run_report(args) -> int:
     view_html, view_png = _view_file(args.view)
     path, n_figures = write_report_page(args.output, report, view_html, view_png)
     size = path.stat().st_size / 1e6
-    print(f"{report['model']}: report page with {n_figures} figures"
-          f"{' and the 3D view' if args.view else ''}, {size:.2f} MB")
+    print(
+        f"{report['model']}: report page with {n_figures} figures"
+        f"{' and the 3D view' if args.view else ''}, {size:.2f} MB"
+    )
     print(f"wrote {args.output}")
     return 0
 
@@ -50,7 +52,9 @@ def calibration_page(report: dict, model, result, data) -> str:
     the registration); without the view, and a warning, when it cannot be drawn."""
     view_html = None
     try:
-        view_html, _ = scene_html(model, result.calibrated, data, ViewOptions(registration=result.registration))
+        view_html, _ = scene_html(
+            model, result.calibrated, data, ViewOptions(registration=result.registration)
+        )
     except ModcalError as err:
         log.warning("the report page has no 3D view: %s", err)
     return report_page(check_report(report), view_html)
@@ -61,7 +65,9 @@ def _rms_text(section: dict) -> str:
     return f"{before * 1e3:.4f} mm -> {after * 1e3:.4f} mm"
 
 
-def view_marks(report_path: str | None, noise_mm: float | None) -> tuple[float | None, tuple[str, ...]]:
+def view_marks(
+    report_path: str | None, noise_mm: float | None
+) -> tuple[float | None, tuple[str, ...]]:
     """For ``modcal view``: the noise sigma [m] to colour residuals against (``--noise-mm``, else the
     report's, stated or estimated), and the report's RMS figures as legend lines (none without a report)."""
     noise_m = None if noise_mm is None else noise_mm * 1e-3
@@ -73,10 +79,12 @@ def view_marks(report_path: str | None, noise_mm: float | None) -> tuple[float |
         if "validation" in report:
             lines.append(f"report: held-out RMS position {_rms_text(report['validation'])}")
         stated = (report.get("options") or {}).get("noise_m")
-        if stated is None:   # estimated from the residuals: the first position group's
+        if stated is None:  # estimated from the residuals: the first position group's
             estimated = (report.get("noise") or {}).get("estimated") or {}
             stated = next((v for k, v in estimated.items() if k.split(":")[0] == "position"), None)
     except (OSError, ValueError, KeyError, TypeError) as err:
-        raise ModcalError(f"--registration {report_path!r}: not a modcal calibrate report "
-                          f"({type(err).__name__}: {err})") from None
+        raise ModcalError(
+            f"--registration {report_path!r}: not a modcal calibrate report "
+            f"({type(err).__name__}: {err})"
+        ) from None
     return (noise_m if noise_m is not None else stated), tuple(lines)

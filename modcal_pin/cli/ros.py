@@ -32,10 +32,14 @@ from ..ros.xacro_overlay import read_xacro_overlay, xacro_overlay_yaml
 from ..yaml_files import load_yaml
 from .inputs import input_files, load_robot
 
-HASH_CARRIED = ("hash carried from {file} (the controller's calibration checksum): ur_robot_driver's check passes, "
-                "but the values above are modcal's, not the controller's own")
-HASH_OWN = ("hash: modcal's calibration hash, not a controller checksum: ur_robot_driver will log that the robot's "
-            "calibration does not match this file; TF and planning use these values, the controller keeps its own")
+HASH_CARRIED = (
+    "hash carried from {file} (the controller's calibration checksum): ur_robot_driver's check passes, "
+    "but the values above are modcal's, not the controller's own"
+)
+HASH_OWN = (
+    "hash: modcal's calibration hash, not a controller checksum: ur_robot_driver will log that the robot's "
+    "calibration does not match this file; TF and planning use these values, the controller keeps its own"
+)
 
 
 @dataclass(frozen=True)
@@ -47,7 +51,9 @@ class RosOutputs:
     factory_hash: str | None
     factory_file: str | None
 
-    def texts(self, model: KinematicModel, calibration: Calibration, result=None) -> tuple[list, dict]:
+    def texts(
+        self, model: KinematicModel, calibration: Calibration, result=None
+    ) -> tuple[list, dict]:
         """[(path, text)] to write and the report's ``ur_kinematics`` section (empty without one)."""
         out, section = [], {}
         if self.overlay_path:
@@ -56,15 +62,26 @@ class RosOutputs:
             kinematics = ur_kinematics(model, calibration)
             digest = self.factory_hash or calibration.hash or calibration_hash(kinematics.origins())
             lines = offset_lines(kinematics)
-            what = f"calibrated by modcal_pin ({calibration.hash})" if calibration.origins else "nominal"
-            comments = [f"UR kinematics (ur_description kinematics_params) of {model.name}, {what}; m, rad",
-                        HASH_CARRIED.format(file=self.factory_file) if self.factory_hash else HASH_OWN, *lines]
+            what = (
+                f"calibrated by modcal_pin ({calibration.hash})"
+                if calibration.origins
+                else "nominal"
+            )
+            comments = [
+                f"UR kinematics (ur_description kinematics_params) of {model.name}, {what}; m, rad",
+                HASH_CARRIED.format(file=self.factory_file) if self.factory_hash else HASH_OWN,
+                *lines,
+            ]
             out.append((self.ur_path, ur_kinematics_yaml(kinematics, digest, comments)))
             offsets = [_with_std(o.as_dict(), result) for o in kinematics.offsets]
-            section = {"file": self.ur_path, "hash": digest, "hash_from": self.factory_file or "modcal",
-                       "tcp_offset": [o for o in offsets if o["where"] == "tool"],
-                       "base_offset": [o for o in offsets if o["where"] == "base"],
-                       "other_offset": [o for o in offsets if o["where"] == "other"]}
+            section = {
+                "file": self.ur_path,
+                "hash": digest,
+                "hash_from": self.factory_file or "modcal",
+                "tcp_offset": [o for o in offsets if o["where"] == "tool"],
+                "base_offset": [o for o in offsets if o["where"] == "base"],
+                "other_offset": [o for o in offsets if o["where"] == "other"],
+            }
             for line in lines:
                 print(f"modcal: warning: {line}", file=sys.stderr)
         return out, section
@@ -74,26 +91,32 @@ def _with_std(entry: dict, result) -> dict:
     """An offset entry with the std [m, rad] of its block's parameters when a calibration found it."""
     if result is not None and f"{entry['joint']}.dx" in result.layout.names:
         k = result.layout.index(f"{entry['joint']}.dx")
-        entry["std"] = [float(v) for v in result.std[k:k + 6]]
-        entry["identifiable"] = [bool(v) for v in result.identifiable[k:k + 6]]
+        entry["std"] = [float(v) for v in result.std[k : k + 6]]
+        entry["identifiable"] = [bool(v) for v in result.identifiable[k : k + 6]]
     return entry
 
 
-def ros_outputs(args, model: KinematicModel, ur_path: str | None, overlay_path: str | None) -> RosOutputs:
+def ros_outputs(
+    args, model: KinematicModel, ur_path: str | None, overlay_path: str | None
+) -> RosOutputs:
     """The ROS outputs asked for, the robot checked as a UR arm and ``--ur-kinematics-in`` read first."""
     factory = getattr(args, "ur_kinematics_in", None)
     if factory and not ur_path:
-        raise ModcalError("--ur-kinematics-in is the robot's factory kinematics file: it needs --ur-kinematics OUT")
+        raise ModcalError(
+            "--ur-kinematics-in is the robot's factory kinematics file: it needs --ur-kinematics OUT"
+        )
     arm = ur_arm(model) if ur_path else None
     digest = None
     if arm is not None and factory:
         origins, digest = read_ur_kinematics(factory)
         metres, radians = disagreement(arm, origins)
         if max(metres, radians) > 1e-6:
-            print(f"modcal: warning: {model.source}'s six joint origins are not those of {factory} (up to "
-                  f"{metres * 1e3:.4g} mm, {radians * 1e3:.4g} mrad apart): the URDF was made from another kinematics "
-                  f"file; the calibrated values are absolute and are written anyway, with {factory}'s hash",
-                  file=sys.stderr)
+            print(
+                f"modcal: warning: {model.source}'s six joint origins are not those of {factory} (up to "
+                f"{metres * 1e3:.4g} mm, {radians * 1e3:.4g} mrad apart): the URDF was made from another kinematics "
+                f"file; the calibrated values are absolute and are written anyway, with {factory}'s hash",
+                file=sys.stderr,
+            )
     return RosOutputs(ur_path, overlay_path, digest, factory)
 
 
@@ -103,7 +126,7 @@ def read_any_calibration(path) -> Calibration:
         with open(path, encoding="utf-8") as handle:
             text = handle.read()
         document = json.loads(text) if str(path).lower().endswith(".json") else load_yaml(text)
-    except (OSError, ValueError, yaml.YAMLError, ModcalError):   # load_calibration says why, by name
+    except (OSError, ValueError, yaml.YAMLError, ModcalError):  # load_calibration says why, by name
         document = None
     if isinstance(document, dict) and "calibrated" in document and "joints" in document:
         return read_xacro_overlay(path)
@@ -111,17 +134,24 @@ def read_any_calibration(path) -> Calibration:
 
 
 def run_export(args) -> int:
-    refuse_overwriting_inputs([args.output], input_files(args, "robot", "calibration", "ur_kinematics_in"))
+    refuse_overwriting_inputs(
+        [args.output], input_files(args, "robot", "calibration", "ur_kinematics_in")
+    )
     model = load_robot(args)
-    calibration = read_any_calibration(args.calibration) if args.calibration else Calibration({}, model.name)
+    calibration = (
+        read_any_calibration(args.calibration) if args.calibration else Calibration({}, model.name)
+    )
     if args.format == "ur-kinematics":
         outputs = ros_outputs(args, model, args.output, None)
     else:
         outputs = ros_outputs(args, model, None, args.output)
     texts, _ = outputs.texts(model, calibration)
     write_all_atomic(texts)
-    what = f"calibration {calibration.hash} ({len(calibration.origins)} joint origins)" if args.calibration \
+    what = (
+        f"calibration {calibration.hash} ({len(calibration.origins)} joint origins)"
+        if args.calibration
         else "the nominal robot (no calibration given)"
+    )
     print(f"{model.name}: {args.format} of {what}")
     print(f"wrote {args.output}")
     return 0
@@ -134,24 +164,45 @@ def keep_structure_result(args, result, data, held_out, measure: str):
         return result, {}
     kept = keep_structure(result)
     if result.known_base and result.known_marker:
-        registration, after = result.registration, evaluate(kept.calibrated, data, measure, result.registration)
+        registration, after = (
+            result.registration,
+            evaluate(kept.calibrated, data, measure, result.registration),
+        )
     else:
-        refit = identify(kept.calibrated, data, ErrorLayout(()), result.options, measure=measure,
-                         known_base=result.known_base, known_marker=result.known_marker)
+        refit = identify(
+            kept.calibrated,
+            data,
+            ErrorLayout(()),
+            result.options,
+            measure=measure,
+            known_base=result.known_base,
+            known_marker=result.known_marker,
+        )
         registration, after = refit.registration, refit.after
-    section = {"relations": kept.relations, "chi_square": kept.chi_square, "steps": kept.steps,
-               "largest_change": kept.largest_change, "calibration": {"free": result.after.as_dict(),
-                                                                      "kept": after.as_dict()}}
-    line = (f"kept {kept.relations} nominal axis relations (chi-square {kept.chi_square:.4g}): calibration RMS "
-            f"position error {result.after.rms_position_m * 1e3:.4f} mm (free) -> {after.rms_position_m * 1e3:.4f} mm")
+    section = {
+        "relations": kept.relations,
+        "chi_square": kept.chi_square,
+        "steps": kept.steps,
+        "largest_change": kept.largest_change,
+        "calibration": {"free": result.after.as_dict(), "kept": after.as_dict()},
+    }
+    line = (
+        f"kept {kept.relations} nominal axis relations (chi-square {kept.chi_square:.4g}): calibration RMS "
+        f"position error {result.after.rms_position_m * 1e3:.4f} mm (free) -> {after.rms_position_m * 1e3:.4f} mm"
+    )
     if held_out is not None:
-        free, ours = (evaluate(m, held_out, measure, r) for m, r in ((result.calibrated, result.registration),
-                                                                     (kept.calibrated, registration)))
+        free, ours = (
+            evaluate(m, held_out, measure, r)
+            for m, r in ((result.calibrated, result.registration), (kept.calibrated, registration))
+        )
         section["validation"] = {"free": free.as_dict(), "kept": ours.as_dict()}
-        line += f"; validation {free.rms_position_m * 1e3:.4f} -> {ours.rms_position_m * 1e3:.4f} mm"
+        line += (
+            f"; validation {free.rms_position_m * 1e3:.4f} -> {ours.rms_position_m * 1e3:.4f} mm"
+        )
     print(line)
-    return dataclasses.replace(result, calibrated=kept.calibrated, registration=registration, after=after), \
-        {"keep_structure": section}
+    return dataclasses.replace(
+        result, calibrated=kept.calibrated, registration=registration, after=after
+    ), {"keep_structure": section}
 
 
 def calibrate_texts(outputs: RosOutputs, model: KinematicModel, result) -> tuple[list, dict]:

@@ -12,9 +12,15 @@ def millimetres(value: float) -> str:
 
 
 # library messages name parameters; on the command line they are these flags
-FLAGS = {"length_unit": "--units", "angle_unit": "--angle-units", "measure": "--measure", "damping": "--damping",
-         "loss": "--loss", **{kind: f"--{kind.split('_')[0]}-units" for kind in UNIT_KINDS}}   # --position-units
-_PARAMETER = re.compile(r'\b(' + "|".join(FLAGS) + r')="([^"]*)"')
+FLAGS = {
+    "length_unit": "--units",
+    "angle_unit": "--angle-units",
+    "measure": "--measure",
+    "damping": "--damping",
+    "loss": "--loss",
+    **{kind: f"--{kind.split('_')[0]}-units" for kind in UNIT_KINDS},
+}  # --position-units
+_PARAMETER = re.compile(r"\b(" + "|".join(FLAGS) + r')="([^"]*)"')
 
 
 def in_flags(message: str) -> str:

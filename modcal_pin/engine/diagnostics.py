@@ -18,7 +18,7 @@ from ..robot.spatial import rotation_angle
 from .objective import robust_spread
 from .registration import Registration
 
-OUTLIER_PROBABILITY = 1e-3   # a clean row is flagged with this probability (Gaussian noise)
+OUTLIER_PROBABILITY = 1e-3  # a clean row is flagged with this probability (Gaussian noise)
 
 
 @dataclass(frozen=True)
@@ -32,8 +32,11 @@ class ErrorStats:
     max_orientation_rad: float | None = None
 
     def as_dict(self) -> dict:
-        out: dict[str, float | None] = {"n": self.n, "rms_position_m": self.rms_position_m,
-                                        "max_position_m": self.max_position_m}
+        out: dict[str, float | None] = {
+            "n": self.n,
+            "rms_position_m": self.rms_position_m,
+            "max_position_m": self.max_position_m,
+        }
         if self.rms_orientation_rad is not None:
             out["rms_orientation_rad"] = self.rms_orientation_rad
             out["max_orientation_rad"] = self.max_orientation_rad
@@ -43,14 +46,16 @@ class ErrorStats:
 def error_stats(predicted: np.ndarray, data: MeasurementSet, measure: str) -> ErrorStats:
     """Position and orientation errors of predicted transforms (N, 4, 4) against measurements."""
     dpos = np.linalg.norm(data.positions - predicted[:, :3, 3], axis=1)
-    rms, worst = float(np.sqrt(np.mean(dpos ** 2))), float(dpos.max())
+    rms, worst = float(np.sqrt(np.mean(dpos**2))), float(dpos.max())
     if measure != "pose" or data.rotations is None:
         return ErrorStats(len(data), rms, worst)
     angle = rotation_angle(np.swapaxes(predicted[:, :3, :3], 1, 2) @ data.rotations)
-    return ErrorStats(len(data), rms, worst, float(np.sqrt(np.mean(angle ** 2))), float(angle.max()))
+    return ErrorStats(len(data), rms, worst, float(np.sqrt(np.mean(angle**2))), float(angle.max()))
 
 
-def predict(model: KinematicModel, data: MeasurementSet, registration: Registration | None = None) -> np.ndarray:
+def predict(
+    model: KinematicModel, data: MeasurementSet, registration: Registration | None = None
+) -> np.ndarray:
     """What the device would measure (N, 4, 4) at the data's joint values: T_device_base
     T_base_frame(q) T_frame_marker, with the identity registration when none is given."""
     values = data_values(model, data)
@@ -61,8 +66,12 @@ def predict(model: KinematicModel, data: MeasurementSet, registration: Registrat
     return registration.predict(poses, registration.index_of(keys)[point_index])
 
 
-def evaluate(model: KinematicModel, data: MeasurementSet, measure: str | None = None,
-             registration: Registration | None = None) -> ErrorStats:
+def evaluate(
+    model: KinematicModel,
+    data: MeasurementSet,
+    measure: str | None = None,
+    registration: Registration | None = None,
+) -> ErrorStats:
     """How well ``model`` predicts ``data`` (e.g. held-out validation measurements), seen through
     ``registration`` when the data are in a device frame (a calibration's ``registration``)."""
     measure = measure or data.measure
@@ -70,20 +79,34 @@ def evaluate(model: KinematicModel, data: MeasurementSet, measure: str | None = 
     return error_stats(predict(model, data, registration), data, measure)
 
 
-def breakdown(model: KinematicModel, data: MeasurementSet, measure: str | None = None,
-              registration: Registration | None = None) -> dict[str, dict[str, ErrorStats]]:
+def breakdown(
+    model: KinematicModel,
+    data: MeasurementSet,
+    measure: str | None = None,
+    registration: Registration | None = None,
+) -> dict[str, dict[str, ErrorStats]]:
     """:func:`evaluate` per measured frame (``per_frame``) and, when the rows carry marker labels,
     per marker (``per_marker``, keyed ``frame:marker``)."""
     measure = measure or data.measure
     data = data.as_measure(measure)
     predicted = predict(model, data, registration)
     frames = np.asarray(model.frames, dtype=object)[data.frame_index_for(model.frames)]
-    out = {"per_frame": {str(f): error_stats(predicted[frames == f], data.subset(np.flatnonzero(frames == f)),
-                                             measure) for f in dict.fromkeys(frames)}}
+    out = {
+        "per_frame": {
+            str(f): error_stats(
+                predicted[frames == f], data.subset(np.flatnonzero(frames == f)), measure
+            )
+            for f in dict.fromkeys(frames)
+        }
+    }
     if data.markers:
         keys, index = data.point_keys(model.frames)
-        out["per_marker"] = {key: error_stats(predicted[index == k], data.subset(np.flatnonzero(index == k)),
-                                              measure) for k, key in enumerate(keys)}
+        out["per_marker"] = {
+            key: error_stats(
+                predicted[index == k], data.subset(np.flatnonzero(index == k)), measure
+            )
+            for k, key in enumerate(keys)
+        }
     return out
 
 
@@ -101,7 +124,12 @@ class Outlier:
     score: float
 
     def as_dict(self) -> dict:
-        out = {"row": self.row, "point": self.point, "position_m": self.position_m, "score": self.score}
+        out = {
+            "row": self.row,
+            "point": self.point,
+            "position_m": self.position_m,
+            "score": self.score,
+        }
         if self.orientation_rad is not None:
             out["orientation_rad"] = self.orientation_rad
         return out
@@ -133,8 +161,15 @@ def chi2_quantile(p: float, k: int) -> float:
     return 0.5 * (lo + hi)
 
 
-def find_outliers(residuals: np.ndarray, weights: np.ndarray, predicted: np.ndarray, data: MeasurementSet,
-                  measure: str, points: tuple[str, ...], point_index: np.ndarray) -> tuple[Outlier, ...]:
+def find_outliers(
+    residuals: np.ndarray,
+    weights: np.ndarray,
+    predicted: np.ndarray,
+    data: MeasurementSet,
+    measure: str,
+    points: tuple[str, ...],
+    point_index: np.ndarray,
+) -> tuple[Outlier, ...]:
     """Rows whose standardised residual is beyond what Gaussian noise gives with probability
     :data:`OUTLIER_PROBABILITY`. Residuals (N, k) are divided by their sigmas (``weights`` = 1/sigma)
     and by a robust (MAD) estimate of their spread, so a few bad rows cannot hide themselves
@@ -143,14 +178,26 @@ def find_outliers(residuals: np.ndarray, weights: np.ndarray, predicted: np.ndar
     never flagged)."""
     z = residuals * weights
     k = z.shape[1]
-    raw2 = np.sum(z ** 2, axis=1)
+    raw2 = np.sum(z**2, axis=1)
     score2 = raw2 / robust_spread(z) ** 2
     threshold = chi2_quantile(1.0 - OUTLIER_PROBABILITY, k)
     rows = np.flatnonzero((score2 > threshold) & (raw2 > threshold))
     dpos = np.linalg.norm(data.positions - predicted[:, :3, 3], axis=1)
-    angle = rotation_angle(np.swapaxes(predicted[:, :3, :3], 1, 2) @ data.rotations) if measure == "pose" else None
-    return tuple(Outlier(int(i), points[point_index[i]], float(dpos[i]), None if angle is None else float(angle[i]),
-                         float(np.sqrt(score2[i] / k))) for i in rows[np.argsort(-score2[rows])])
+    angle = (
+        rotation_angle(np.swapaxes(predicted[:, :3, :3], 1, 2) @ data.rotations)
+        if measure == "pose"
+        else None
+    )
+    return tuple(
+        Outlier(
+            int(i),
+            points[point_index[i]],
+            float(dpos[i]),
+            None if angle is None else float(angle[i]),
+            float(np.sqrt(score2[i] / k)),
+        )
+        for i in rows[np.argsort(-score2[rows])]
+    )
 
 
 @dataclass(frozen=True)
@@ -170,10 +217,14 @@ class Combination:
         return "".join(parts)
 
 
-NEGLIGIBLE = 1e-2   # null-space coefficients below this (after normalising) are left out of the words
+NEGLIGIBLE = (
+    1e-2  # null-space coefficients below this (after normalising) are left out of the words
+)
 
 
-def null_space_combinations(null_si: np.ndarray, names, tol: float = 1e-9) -> tuple[Combination, ...]:
+def null_space_combinations(
+    null_si: np.ndarray, names, tol: float = 1e-9
+) -> tuple[Combination, ...]:
     """The rows of a null-space basis (d, n) brought to reduced row-echelon form and named.
 
     The basis rows are scaled to a largest entry of 1 first and a pivot must exceed ``tol`` times

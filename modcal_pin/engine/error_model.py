@@ -48,7 +48,9 @@ class ErrorBlock:
 
     @property
     def components(self) -> tuple[str, ...]:
-        return (COMPONENTS[:3] if self.translation_only else COMPONENTS) + (("dq",) if self.offset else ())
+        return (COMPONENTS[:3] if self.translation_only else COMPONENTS) + (
+            ("dq",) if self.offset else ()
+        )
 
     @property
     def size(self) -> int:
@@ -66,7 +68,9 @@ class ErrorBlock:
     @property
     def is_length(self) -> np.ndarray:
         """Which parameters are lengths [m] (translations, prismatic offsets) rather than angles."""
-        return np.array([c.startswith("d") and (c != "dq" or self.prismatic) for c in self.components])
+        return np.array(
+            [c.startswith("d") and (c != "dq" or self.prismatic) for c in self.components]
+        )
 
     def twist(self, values: np.ndarray) -> np.ndarray:
         """The block's 6-D twist from its parameter values (zeros for the absent rotation)."""
@@ -104,7 +108,9 @@ class ErrorLayout:
 
     @cached_property
     def is_length(self) -> np.ndarray:
-        mask = np.concatenate([b.is_length for b in self.blocks]) if self.blocks else np.zeros(0, bool)
+        mask = (
+            np.concatenate([b.is_length for b in self.blocks]) if self.blocks else np.zeros(0, bool)
+        )
         mask.setflags(write=False)
         return mask
 
@@ -112,15 +118,18 @@ class ErrorLayout:
         try:
             return self.names.index(name)
         except ValueError:
-            raise UnknownNameError(f"unknown error parameter {name!r}; parameters are named "
-                                   f"'<joint>.<{'|'.join(COMPONENTS)}|dq>', e.g. {self.names[:3]}") from None
+            raise UnknownNameError(
+                f"unknown error parameter {name!r}; parameters are named "
+                f"'<joint>.<{'|'.join(COMPONENTS)}|dq>', e.g. {self.names[:3]}"
+            ) from None
 
 
 TOOL_MODES = (True, False, "auto")
 
 
-def error_layout(model: KinematicModel, *, offsets: bool = False, tool: bool | str = "auto",
-                 fixed_joints=()) -> ErrorLayout:
+def error_layout(
+    model: KinematicModel, *, offsets: bool = False, tool: bool | str = "auto", fixed_joints=()
+) -> ErrorLayout:
     """The error blocks for calibrating ``model``.
 
     One joint block per chain joint (7 parameters with ``offsets``, the paper's 7-parameter model;
@@ -133,13 +142,19 @@ def error_layout(model: KinematicModel, *, offsets: bool = False, tool: bool | s
     if tool not in TOOL_MODES:
         raise InvalidValueError(f"tool = {tool!r}; allowed: True, False, 'auto'")
     s = model.structure
-    fixed_to_root = [name for name, fid in zip(model.frames, model.frame_ids) if s.frame_parent_joint[fid] == 0]
+    fixed_to_root = [
+        name for name, fid in zip(model.frames, model.frame_ids) if s.frame_parent_joint[fid] == 0
+    ]
     if fixed_to_root:
-        raise ModcalError(f"measured frame(s) {fixed_to_root} sit on the robot's root link: no joint moves them, so "
-                          "their measurements say nothing about the kinematics; measure a frame behind at least one "
-                          f"movable joint (e.g. {s.frame_names[-1]!r})")
-    blocks = [ErrorBlock("joint", name, offsets, kind == "prismatic")
-              for name, kind in zip(model.joints, model.joint_kinds)]
+        raise ModcalError(
+            f"measured frame(s) {fixed_to_root} sit on the robot's root link: no joint moves them, so "
+            "their measurements say nothing about the kinematics; measure a frame behind at least one "
+            f"movable joint (e.g. {s.frame_names[-1]!r})"
+        )
+    blocks = [
+        ErrorBlock("joint", name, offsets, kind == "prismatic")
+        for name, kind in zip(model.joints, model.joint_kinds)
+    ]
     fixed = [_fixed_joint_frame(s, name) for name in fixed_joints]
     if tool:
         for name, fid in zip(model.frames, model.frame_ids):
@@ -149,7 +164,8 @@ def error_layout(model: KinematicModel, *, offsets: bool = False, tool: bool | s
                     f"measured frame {name!r} is the link of movable joint "
                     f"{s.joint_names[s.frame_parent_joint[fid]]!r} and has no fixed joint of its own, so it cannot "
                     "carry a tool block; measure a frame behind a fixed joint (add a tool link to the URDF) or "
-                    "calibrate without a tool block")
+                    "calibrate without a tool block"
+                )
             if carrier is not None:
                 fixed.append(carrier)
     for fid in dict.fromkeys(fixed):
@@ -157,8 +173,9 @@ def error_layout(model: KinematicModel, *, offsets: bool = False, tool: bool | s
     return ErrorLayout(tuple(blocks))
 
 
-def registration_blocks(layout: ErrorLayout, point_keys=(), *, base: bool = True,
-                        translation_only: bool = False) -> ErrorLayout:
+def registration_blocks(
+    layout: ErrorLayout, point_keys=(), *, base: bool = True, translation_only: bool = False
+) -> ErrorLayout:
     """``layout`` (the robot) followed by the registration blocks: the device frame when ``base``,
     and one marker block per measured-point key in ``point_keys`` (3 parameters with
     ``translation_only``, for position data whose marker orientation nothing can see)."""
@@ -183,7 +200,11 @@ def _mount(model: KinematicModel, fid: int) -> int | None:
     """The frame of the fixed joint carrying frame ``fid`` (:func:`_carrier_frame`), but never a locked
     joint's: its URDF origin is not its frame's placement (that includes the joint's locked motion)."""
     carrier = _carrier_frame(model.structure, fid)
-    return None if carrier is None or model.structure.frame_names[carrier] in dict(model.locked) else carrier
+    return (
+        None
+        if carrier is None or model.structure.frame_names[carrier] in dict(model.locked)
+        else carrier
+    )
 
 
 def _fixed_joint_frame(s: Structure, name: str) -> int:
@@ -231,7 +252,9 @@ class ErrorParameters:
     def __post_init__(self):
         values = np.array(self.values, dtype=float).reshape(-1)
         if values.size != self.layout.size:
-            raise InvalidValueError(f"{values.size} error values given for a layout of {self.layout.size} parameters")
+            raise InvalidValueError(
+                f"{values.size} error values given for a layout of {self.layout.size} parameters"
+            )
         if not np.all(np.isfinite(values)):
             raise InvalidValueError("error parameters contain NaN or infinity")
         values.setflags(write=False)
@@ -268,11 +291,18 @@ class ErrorGeometry:
     def __init__(self, model: KinematicModel, layout: ErrorLayout):
         self.model, self.layout = model, layout
         s = self.structure = model.structure
-        self.root_frame = next(f for f in s.parents_first
-                               if s.frame_kinds[f] == "body" and s.frame_parent_joint[f] == 0)
+        self.root_frame = next(
+            f
+            for f in s.parents_first
+            if s.frame_kinds[f] == "body" and s.frame_parent_joint[f] == 0
+        )
         self._local_joint, self._local_frame = local_origins(s)
-        joint_frame = {int(s.frame_parent_joint[f]): f for f, k in enumerate(s.frame_kinds) if k == "joint"}
-        self.block_frames: list[int] = []   # frame index of each block: JOINT frame, FIXED_JOINT frame, root
+        joint_frame = {
+            int(s.frame_parent_joint[f]): f for f, k in enumerate(s.frame_kinds) if k == "joint"
+        }
+        self.block_frames: list[
+            int
+        ] = []  # frame index of each block: JOINT frame, FIXED_JOINT frame, root
         nominal = []
         for b in layout.blocks:
             if b.kind == "joint":
@@ -288,25 +318,32 @@ class ErrorGeometry:
                     raise UnknownNameError(f"{b.name!r} is not a fixed joint of the model")
                 self.block_frames.append(f)
                 nominal.append(self._local_frame[f])
-            else:   # registration: outside the robot
+            else:  # registration: outside the robot
                 self.block_frames.append(self.root_frame)
                 nominal.append(np.eye(4))
         self.nominal_transforms = np.array(nominal).reshape(len(nominal), 4, 4)
-        self.block_joint_ids = [int(s.frame_parent_joint[f]) if b.kind == "joint" else 0
-                                for b, f in zip(layout.blocks, self.block_frames)]
+        self.block_joint_ids = [
+            int(s.frame_parent_joint[f]) if b.kind == "joint" else 0
+            for b, f in zip(layout.blocks, self.block_frames)
+        ]
         self.block_twists = [s.joint_twists[j] for j in self.block_joint_ids]
 
     def transforms(self, params: ErrorParameters, mode: str = "rigid") -> np.ndarray:
         """Block transforms (nb, 4, 4): nominal local origins with the errors applied."""
         if mode not in MODES:
             raise InvalidValueError(f"error mode {mode!r}; allowed: {MODES}")
-        return np.array([T0 @ error_transform(b.twist(params.block(k)), mode == "first_order")
-                         for k, (b, T0) in enumerate(zip(self.layout.blocks, self.nominal_transforms))]
-                        ).reshape(-1, 4, 4)
+        return np.array(
+            [
+                T0 @ error_transform(b.twist(params.block(k)), mode == "first_order")
+                for k, (b, T0) in enumerate(zip(self.layout.blocks, self.nominal_transforms))
+            ]
+        ).reshape(-1, 4, 4)
 
     def offsets(self, params: ErrorParameters) -> np.ndarray:
         """Joint offsets per block (0 for blocks without one)."""
-        return np.array([params.block(k)[6] if b.offset else 0.0 for k, b in enumerate(self.layout.blocks)])
+        return np.array(
+            [params.block(k)[6] if b.offset else 0.0 for k, b in enumerate(self.layout.blocks)]
+        )
 
     def parameters(self, transforms: np.ndarray, offsets: np.ndarray) -> ErrorParameters:
         """Error parameters of block transforms, ``xi = log(T0^-1 T)`` (the paper's eq. 35)."""
@@ -318,12 +355,20 @@ class ErrorGeometry:
                 values.append(offsets[k])
         return ErrorParameters(self.layout, np.array(values))
 
-    def build(self, transforms: np.ndarray, offsets: np.ndarray, rigid: bool = True) -> KinematicModel:
+    def build(
+        self, transforms: np.ndarray, offsets: np.ndarray, rigid: bool = True
+    ) -> KinematicModel:
         """A new model whose block local origins are ``transforms`` and joint offsets ``offsets``
         (``rigid=False`` when the transforms are the paper's first-order, non-orthonormal ones)."""
         s = self.structure
-        joint_block = {self.block_joint_ids[k]: k for k, b in enumerate(self.layout.blocks) if b.kind == "joint"}
-        frame_block = {self.block_frames[k]: k for k, b in enumerate(self.layout.blocks) if b.kind == "fixed"}
+        joint_block = {
+            self.block_joint_ids[k]: k
+            for k, b in enumerate(self.layout.blocks)
+            if b.kind == "joint"
+        }
+        frame_block = {
+            self.block_frames[k]: k for k, b in enumerate(self.layout.blocks) if b.kind == "fixed"
+        }
         joint_placements, frame_placements = {}, {}
         place = {0: np.eye(4)}
         changed = {0: False}
@@ -345,7 +390,10 @@ class ErrorGeometry:
             if k is None and not parent_changed:
                 place[f], changed[f] = s.frame_placements[f], False
                 continue
-            place[f], changed[f] = parent @ (transforms[k] if k is not None else self._local_frame[f]), True
+            place[f], changed[f] = (
+                parent @ (transforms[k] if k is not None else self._local_frame[f]),
+                True,
+            )
             frame_placements[f] = place[f]
         return self.model.with_placements(joint_placements, frame_placements, rigid)
 
@@ -367,7 +415,11 @@ class ErrorGeometry:
         return tuple(dict.fromkeys(b.name for b in self.layout.blocks if not b.is_registration))
 
 
-def apply_errors(model: KinematicModel, params: ErrorParameters, mode: str = "rigid") -> KinematicModel:
+def apply_errors(
+    model: KinematicModel, params: ErrorParameters, mode: str = "rigid"
+) -> KinematicModel:
     """A new model with the error parameters applied, rigidly (``Exp``) or to first order (the paper)."""
     geometry = ErrorGeometry(model, params.layout)
-    return geometry.build(geometry.transforms(params, mode), geometry.offsets(params), rigid=mode == "rigid")
+    return geometry.build(
+        geometry.transforms(params, mode), geometry.offsets(params), rigid=mode == "rigid"
+    )

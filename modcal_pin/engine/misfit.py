@@ -29,10 +29,10 @@ from .priors import Tolerances
 
 MILD_RATIO = 4.0
 GROSS_RATIO = 20.0
-DEVICE_LIMIT_M = 0.01     # per axis: worse than any tracker, motion capture or camera rig
+DEVICE_LIMIT_M = 0.01  # per axis: worse than any tracker, motion capture or camera rig
 DEVICE_LIMIT_RAD = 0.1
 CORRECTION_RATIO = 10.0
-CLEARLY_BETTER = 0.5      # an alternative reading of the data fits at most this fraction of the RMS
+CLEARLY_BETTER = 0.5  # an alternative reading of the data fits at most this fraction of the RMS
 
 
 @dataclass(frozen=True)
@@ -45,10 +45,16 @@ class Misfit:
     ratios: dict
 
     def as_dict(self) -> dict:
-        return {"gross": self.gross, "findings": list(self.findings), "noise_ratios": dict(self.ratios)}
+        return {
+            "gross": self.gross,
+            "findings": list(self.findings),
+            "noise_ratios": dict(self.ratios),
+        }
 
 
-def _ratio_findings(groups, residuals: np.ndarray, weights: np.ndarray, noise: dict) -> tuple[list, list, dict]:
+def _ratio_findings(
+    groups, residuals: np.ndarray, weights: np.ndarray, noise: dict
+) -> tuple[list, list, dict]:
     """(gross findings, mild findings, ratios) of the groups against their noise."""
     gross, mild, ratios = [], [], {}
     for group in groups:
@@ -58,8 +64,10 @@ def _ratio_findings(groups, residuals: np.ndarray, weights: np.ndarray, noise: d
             part = residuals[group.rows, group.components] * weights[group.rows, group.components]
             ratio = robust_spread(part)
             ratios[group.name] = ratio
-            text = (f"the {group.name} residuals are {ratio:.3g}x the stated noise "
-                    f"({noise['given'][group.kind] * scale:g} {unit} per axis)")
+            text = (
+                f"the {group.name} residuals are {ratio:.3g}x the stated noise "
+                f"({noise['given'][group.kind] * scale:g} {unit} per axis)"
+            )
             if ratio >= GROSS_RATIO:
                 gross.append(text)
             elif ratio >= MILD_RATIO:
@@ -68,35 +76,48 @@ def _ratio_findings(groups, residuals: np.ndarray, weights: np.ndarray, noise: d
             estimate = noise["estimated"].get(group.name)
             limit = DEVICE_LIMIT_M if group.kind == "position" else DEVICE_LIMIT_RAD
             if estimate is not None and estimate > limit:
-                gross.append(f"the {group.name} noise is estimated at {estimate * scale:.3g} {unit} per axis, "
-                             f"beyond any measuring device ({limit * scale:g} {unit})")
+                gross.append(
+                    f"the {group.name} noise is estimated at {estimate * scale:.3g} {unit} per axis, "
+                    f"beyond any measuring device ({limit * scale:g} {unit})"
+                )
     return gross, mild, ratios
 
 
-def correction_findings(names, values: np.ndarray, is_length: np.ndarray, std: np.ndarray) -> list[str]:
+def correction_findings(
+    names, values: np.ndarray, is_length: np.ndarray, std: np.ndarray
+) -> list[str]:
     """Robot corrections beyond :data:`CORRECTION_RATIO` times their tolerance ``std``."""
     out = []
     beyond = np.abs(values) > CORRECTION_RATIO * std
     for k in np.flatnonzero(beyond)[:5]:
         unit, scale = ("mm", 1e3) if is_length[k] else ("mrad", 1e3)
-        out.append(f"{names[k]} moved {values[k] * scale:.4g} {unit}, {abs(values[k]) / std[k]:.3g}x its "
-                   f"tolerance of {std[k] * scale:g} {unit}")
+        out.append(
+            f"{names[k]} moved {values[k] * scale:.4g} {unit}, {abs(values[k]) / std[k]:.3g}x its "
+            f"tolerance of {std[k] * scale:g} {unit}"
+        )
     return out
 
 
-def verdict(groups, residuals, weights, noise: dict, layout, values: np.ndarray,
-            tolerances: Tolerances) -> Misfit:
+def verdict(
+    groups, residuals, weights, noise: dict, layout, values: np.ndarray, tolerances: Tolerances
+) -> Misfit:
     """The :class:`Misfit` of a fit: its noise groups (:mod:`~modcal_pin.engine.variance_components`),
     residuals (N, k) and final weights, ``noise`` (the result's), and the robot's parameter
     ``values`` of ``layout`` against ``tolerances``."""
     gross, mild, ratios = _ratio_findings(groups, residuals, weights, noise)
     robot = ~layout.is_registration
-    gross += correction_findings(np.array(layout.names)[robot], values[robot], layout.is_length[robot],
-                                 tolerances.std(layout)[robot])
+    gross += correction_findings(
+        np.array(layout.names)[robot],
+        values[robot],
+        layout.is_length[robot],
+        tolerances.std(layout)[robot],
+    )
     return Misfit(bool(gross), tuple(gross or mild), ratios)
 
 
-def _kabsch_rms(P: np.ndarray, Q: np.ndarray, proper: bool, with_scale: bool = False) -> tuple[float, float]:
+def _kabsch_rms(
+    P: np.ndarray, Q: np.ndarray, proper: bool, with_scale: bool = False
+) -> tuple[float, float]:
     """RMS of ``Q - (s R P + t)`` for the best rotation R (``proper``) or reflection, and that s."""
     p, q = P - P.mean(axis=0), Q - Q.mean(axis=0)
     U, S, Vt = np.linalg.svd(q.T @ p)
@@ -120,7 +141,9 @@ def _orientation_rms(R_pred: np.ndarray, R_meas: np.ndarray) -> float:
     return float(np.sqrt(np.mean(rotation_angle(np.swapaxes(C @ R_pred, 1, 2) @ R_meas) ** 2)))
 
 
-def likely_causes(model: KinematicModel, data: MeasurementSet, measure: str, known_base: bool) -> list[str]:
+def likely_causes(
+    model: KinematicModel, data: MeasurementSet, measure: str, known_base: bool
+) -> list[str]:
     """What the data show of a gross misfit, from the nominal robot's predictions at the data rows."""
     predicted = predict(model, data)
     P, Q = predicted[:, :3, 3], data.positions
@@ -130,21 +153,31 @@ def likely_causes(model: KinematicModel, data: MeasurementSet, measure: str, kno
     mirrored, _ = _kabsch_rms(P, Q, False)
     scaled, s = _kabsch_rms(P, Q, True, with_scale=True)
     if mirrored < CLEARLY_BETTER * proper:
-        causes.append(f"the points fit {proper / mirrored:.3g}x better mirrored: two position columns swapped or "
-                      "one negated (check the x, y, z columns)")
+        causes.append(
+            f"the points fit {proper / mirrored:.3g}x better mirrored: two position columns swapped or "
+            "one negated (check the x, y, z columns)"
+        )
     if scaled < CLEARLY_BETTER * proper and not 0.67 < s < 1.5:
-        causes.append(f"the points fit best scaled by {s:.4g}: another length unit (--position-units) or "
-                      "another robot")
+        causes.append(
+            f"the points fit best scaled by {s:.4g}: another length unit (--position-units) or "
+            "another robot"
+        )
     if known_base and proper < CLEARLY_BETTER * direct:
-        causes.append("the data fit far better in a frame of their own: they look like device-frame data, "
-                      "so drop --known-base")
+        causes.append(
+            "the data fit far better in a frame of their own: they look like device-frame data, "
+            "so drop --known-base"
+        )
     if measure == "pose" and data.rotations is not None:
         as_given = _orientation_rms(predicted[:, :3, :3], data.rotations)
         swapped = _orientation_rms(predicted[:, :3, :3], _scalar_first(data.rotations))
         if swapped < CLEARLY_BETTER * as_given:
-            causes.append("the orientations fit far better read scalar-first: the file's quaternions look like "
-                          "(qw, qx, qy, qz); modcal reads qx, qy, qz, qw")
+            causes.append(
+                "the orientations fit far better read scalar-first: the file's quaternions look like "
+                "(qw, qx, qy, qz); modcal reads qx, qy, qz, qw"
+            )
     if not causes:
-        causes.append("no column or frame mix-up shows: check the robot (URDF or name), the measured --tool frame, "
-                      "that the joint columns are the URDF's joints in its units (--joint-units), and the marker")
+        causes.append(
+            "no column or frame mix-up shows: check the robot (URDF or name), the measured --tool frame, "
+            "that the joint columns are the URDF's joints in its units (--joint-units), and the marker"
+        )
     return causes

@@ -24,12 +24,15 @@ from ..robot.kinematics import BLOCK_ROWS, row_blocks
 from .reduction import Reduced, reduce_blocks
 
 LOSSES = ("linear", "huber", "soft_l1", "cauchy")
-KEEP_BYTES = 2 ** 29   # weighted Jacobian blocks kept for a second pass over them, at most (else evaluated again)
-MAD_TO_SIGMA = 1.4826   # median absolute deviation of a unit normal -> its standard deviation
+KEEP_BYTES = (
+    2**29
+)  # weighted Jacobian blocks kept for a second pass over them, at most (else evaluated again)
+MAD_TO_SIGMA = 1.4826  # median absolute deviation of a unit normal -> its standard deviation
 
 
-def residual_weights(positions_sigma: np.ndarray | None, n_rows: int, k: int, noise_m: float,
-                     noise_rad: float) -> np.ndarray:
+def residual_weights(
+    positions_sigma: np.ndarray | None, n_rows: int, k: int, noise_m: float, noise_rad: float
+) -> np.ndarray:
     """Weights 1/sigma (N, k) of the residual components: position axes first, then rotation axes."""
     w = np.empty((n_rows, k))
     w[:, :3] = 1.0 / noise_m if positions_sigma is None else 1.0 / positions_sigma
@@ -41,7 +44,7 @@ def residual_weights(positions_sigma: np.ndarray | None, n_rows: int, k: int, no
 def robust_spread(weighted: np.ndarray) -> float:
     """Robust standard deviation of weighted residual components (N, k), never zero."""
     spread = MAD_TO_SIGMA * float(np.median(np.abs(weighted)))
-    return spread if spread > 0 else max(float(np.sqrt(np.mean(weighted ** 2))), 1e-300)
+    return spread if spread > 0 else max(float(np.sqrt(np.mean(weighted**2))), 1e-300)
 
 
 class Objective:
@@ -85,8 +88,14 @@ class Objective:
             return float(np.sum(c * c * np.log1p(e2 / (c * c))))
         return float(np.sum(e2))
 
-    def reduced_from(self, residuals: np.ndarray, jacobian_rows: Callable[[slice, np.ndarray], object], n: int,
-                     negligible: float = 0.0, block_rows: int = BLOCK_ROWS) -> Reduced:
+    def reduced_from(
+        self,
+        residuals: np.ndarray,
+        jacobian_rows: Callable[[slice, np.ndarray], object],
+        n: int,
+        negligible: float = 0.0,
+        block_rows: int = BLOCK_ROWS,
+    ) -> Reduced:
         """The weighted least-squares problem ``min |y - A x|`` reduced to its n x n factor
         (:func:`~modcal_pin.engine.reduction.reduce_blocks`; ``negligible``: the rank threshold the factor
         must resolve, relative to the largest singular value, 0 for QR). ``jacobian_rows(rows, out)`` writes
@@ -96,9 +105,11 @@ class Objective:
         N, k = residuals.shape
         root = np.sqrt(self.robust_weights(residuals))[:, None]
         unit = bool(np.all(self.scale == 1.0))
-        kept: list[np.ndarray] = []   # blocks kept for a second pass, up to KEEP_BYTES
+        kept: list[np.ndarray] = []  # blocks kept for a second pass, up to KEEP_BYTES
 
-        def block(rows: slice) -> np.ndarray:   # [A | y]^T (n + 1, equations): the rows component by component
+        def block(
+            rows: slice,
+        ) -> np.ndarray:  # [A | y]^T (n + 1, equations): the rows component by component
             w = (self.w[rows] * root[rows]).T
             out = np.zeros((n + 1, k, w.shape[1]))
             jacobian_rows(rows, out[:n])

@@ -57,7 +57,9 @@ class Observability:
         return out
 
 
-def indices(singular_values, n_poses: int, expected_rank: int | None = None, rtol: float = 1e-9) -> Observability:
+def indices(
+    singular_values, n_poses: int, expected_rank: int | None = None, rtol: float = 1e-9
+) -> Observability:
     """The indices from the robot's singular values (any order). ``expected_rank``: how many directions
     the set should identify (default: as many values as given); values below ``rtol`` times the
     largest count as unidentified."""
@@ -70,9 +72,17 @@ def indices(singular_values, n_poses: int, expected_rank: int | None = None, rto
         return Observability(0.0, 0.0, 0.0, 0.0, 0.0, -np.inf, rank, expected, n_poses)
     s = s[:rank]
     log_s = np.log(s)
-    return Observability(O1=float(np.exp(log_s.mean()) / np.sqrt(max(n_poses, 1))), O2=float(s[-1] / s[0]),
-                         O3=float(s[-1]), O4=float(s[-1] ** 2 / s[0]), O5=float(1.0 / np.sum(1.0 / s)),
-                         D=float(2.0 * log_s.sum()), rank=rank, expected_rank=expected, n_poses=n_poses)
+    return Observability(
+        O1=float(np.exp(log_s.mean()) / np.sqrt(max(n_poses, 1))),
+        O2=float(s[-1] / s[0]),
+        O3=float(s[-1]),
+        O4=float(s[-1] ** 2 / s[0]),
+        O5=float(1.0 / np.sum(1.0 / s)),
+        D=float(2.0 * log_s.sum()),
+        rank=rank,
+        expected_rank=expected,
+        n_poses=n_poses,
+    )
 
 
 def schur_complement(information: np.ndarray, n_registration: int) -> np.ndarray:

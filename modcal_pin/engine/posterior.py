@@ -8,7 +8,9 @@ from .objective import Reduced
 from .solver import Solver, State
 
 
-def posterior(solver: Solver, state: State, problem: Reduced, basis: np.ndarray) -> tuple[float, np.ndarray]:
+def posterior(
+    solver: Solver, state: State, problem: Reduced, basis: np.ndarray
+) -> tuple[float, np.ndarray]:
     """The variance factor of the data and the covariance of the subspace coordinates.
 
     Without a prior: ``s2 = |r|^2 / (m - r)`` and ``s2 (B^T B)^-1`` with ``B = R V``. With one, the
@@ -21,7 +23,7 @@ def posterior(solver: Solver, state: State, problem: Reduced, basis: np.ndarray)
         return sigma2, np.linalg.pinv(data_normal) * sigma2
     P = solver.prior_equations(state)[0] @ basis
     sigma2 = problem.residual_norm2 / max(problem.m - basis.shape[1], 1)
-    for _ in range(3):   # the degrees of freedom depend on the factor: a few fixed-point passes
+    for _ in range(3):  # the degrees of freedom depend on the factor: a few fixed-point passes
         covariance = np.linalg.pinv(data_normal / sigma2 + P.T @ P)
         dof = problem.m - float(np.trace(covariance @ data_normal)) / sigma2
         sigma2 = problem.residual_norm2 / max(dof, 1.0)

@@ -25,12 +25,17 @@ from ..exceptions import InvalidValueError, ModcalError, UnknownNameError
 from ..yaml_files import load_yaml, yaml_problem
 from .error_model import ErrorLayout
 
-DEFAULT_TOLERANCE_M = 5e-3      # 5 mm per translation component
-DEFAULT_TOLERANCE_RAD = 2e-2    # 20 mrad per rotation component
+DEFAULT_TOLERANCE_M = 5e-3  # 5 mm per translation component
+DEFAULT_TOLERANCE_RAD = 2e-2  # 20 mrad per rotation component
 
 
 def _positive(value, what: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value) or value <= 0:
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, (int, float))
+        or not np.isfinite(value)
+        or value <= 0
+    ):
         raise InvalidValueError(f"{what} = {value!r}; a tolerance must be a finite number > 0")
     return float(value)
 
@@ -66,7 +71,10 @@ class Tolerances:
         """(tolerance_m, tolerance_rad) of a URDF joint."""
         for rule in self.rules:
             if fnmatch.fnmatchcase(joint, rule.pattern):
-                return (rule.tolerance_m or self.tolerance_m, rule.tolerance_rad or self.tolerance_rad)
+                return (
+                    rule.tolerance_m or self.tolerance_m,
+                    rule.tolerance_rad or self.tolerance_rad,
+                )
         return self.tolerance_m, self.tolerance_rad
 
     def check_patterns(self, layout: ErrorLayout) -> None:
@@ -74,8 +82,10 @@ class Tolerances:
         joints = [b.name for b in layout.blocks if not b.is_registration]
         for rule in self.rules:
             if not fnmatch.filter(joints, rule.pattern):
-                raise UnknownNameError(f"tolerance pattern {rule.pattern!r} matches none of the calibrated joints "
-                                       f"({', '.join(joints[:6])}{', ...' if len(joints) > 6 else ''})")
+                raise UnknownNameError(
+                    f"tolerance pattern {rule.pattern!r} matches none of the calibrated joints "
+                    f"({', '.join(joints[:6])}{', ...' if len(joints) > 6 else ''})"
+                )
 
     def std(self, layout: ErrorLayout) -> np.ndarray:
         """The prior standard deviation of every parameter of ``layout`` [m or rad]; inf (no prior)
@@ -88,28 +98,43 @@ class Tolerances:
         return out
 
     def as_dict(self) -> dict:
-        return {"tolerance_m": self.tolerance_m, "tolerance_rad": self.tolerance_rad,
-                "rules": [{"pattern": r.pattern, "tolerance_m": r.tolerance_m, "tolerance_rad": r.tolerance_rad}
-                          for r in self.rules]}
+        return {
+            "tolerance_m": self.tolerance_m,
+            "tolerance_rad": self.tolerance_rad,
+            "rules": [
+                {
+                    "pattern": r.pattern,
+                    "tolerance_m": r.tolerance_m,
+                    "tolerance_rad": r.tolerance_rad,
+                }
+                for r in self.rules
+            ],
+        }
 
 
 def _rule_values(entry, where: str) -> tuple[float | None, float | None]:
     """(m, rad) of a ``{mm: T, mrad: R}`` mapping; either may be left out."""
     if not isinstance(entry, dict) or not entry or set(entry) - {"mm", "mrad"}:
-        raise InvalidValueError(f"{where}: give a mapping with 'mm' and/or 'mrad', e.g. {{mm: 1, mrad: 2}}; "
-                                f"got {entry!r}")
+        raise InvalidValueError(
+            f"{where}: give a mapping with 'mm' and/or 'mrad', e.g. {{mm: 1, mrad: 2}}; "
+            f"got {entry!r}"
+        )
     metres = _positive(entry["mm"], f"{where}: mm") * 1e-3 if "mm" in entry else None
     radians = _positive(entry["mrad"], f"{where}: mrad") * 1e-3 if "mrad" in entry else None
     return metres, radians
 
 
-def tolerances_from_mapping(document, default: Tolerances | None = None, where: str = "tolerances") -> Tolerances:
+def tolerances_from_mapping(
+    document, default: Tolerances | None = None, where: str = "tolerances"
+) -> Tolerances:
     """Tolerances from ``{default: {mm, mrad}, joints: {PATTERN: {mm, mrad}, ...}}`` (mm, mrad),
     over ``default`` (the built-in tolerances when None)."""
     base = default or Tolerances()
     if not isinstance(document, dict) or set(document) - {"default", "joints"}:
-        raise InvalidValueError(f"{where}: expected a mapping with keys 'default' and/or 'joints'; got "
-                                f"{sorted(document) if isinstance(document, dict) else type(document).__name__}")
+        raise InvalidValueError(
+            f"{where}: expected a mapping with keys 'default' and/or 'joints'; got "
+            f"{sorted(document) if isinstance(document, dict) else type(document).__name__}"
+        )
     metres, radians = base.tolerance_m, base.tolerance_rad
     if "default" in document:
         m, r = _rule_values(document["default"], f"{where}: default")
@@ -117,7 +142,9 @@ def tolerances_from_mapping(document, default: Tolerances | None = None, where: 
     joints = document.get("joints") or {}
     if not isinstance(joints, dict):
         raise InvalidValueError(f"{where}: 'joints' must map joint-name patterns to {{mm, mrad}}")
-    rules = tuple(ToleranceRule(str(p), *_rule_values(v, f"{where}: joints: {p}")) for p, v in joints.items())
+    rules = tuple(
+        ToleranceRule(str(p), *_rule_values(v, f"{where}: joints: {p}")) for p, v in joints.items()
+    )
     return Tolerances(metres, radians, rules + base.rules)
 
 
@@ -126,7 +153,9 @@ def read_tolerances(path: str | Path, default: Tolerances | None = None) -> Tole
     try:
         text = Path(path).read_text()
     except OSError as err:
-        raise ModcalError(f"cannot read the tolerances file {str(path)!r}: {err.strerror or err}") from None
+        raise ModcalError(
+            f"cannot read the tolerances file {str(path)!r}: {err.strerror or err}"
+        ) from None
     try:
         document = load_yaml(text)
     except yaml.YAMLError as err:
@@ -147,11 +176,13 @@ class Prior:
         """The prior's share of the cost at parameter values (layout order, SI)."""
         return float(np.sum((values[self.rows] * self.inverse_std) ** 2))
 
-    def equations(self, values: np.ndarray, relative_transforms: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def equations(
+        self, values: np.ndarray, relative_transforms: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
         """(A, y): the prior's rows ``A dz ~ y``. ``relative_transforms`` (nb, 4, 4) are the blocks'
         ``T0^-1 T``, whose log's derivative (``Jlog6``) maps a composed step to the parameters."""
         n = self.layout.size
-        D = np.zeros((n, n))   # d(parameters) / d(step), block diagonal
+        D = np.zeros((n, n))  # d(parameters) / d(step), block diagonal
         for k, (b, sl) in enumerate(zip(self.layout.blocks, self.layout.slices)):
             if b.is_registration:
                 continue
@@ -159,7 +190,7 @@ class Prior:
             start = sl.start
             twist = J[:3, :3] if b.translation_only else J
             size = twist.shape[0]
-            D[start:start + size, start:start + size] = twist
+            D[start : start + size, start : start + size] = twist
             if b.offset:
                 D[sl.stop - 1, sl.stop - 1] = 1.0
         A = D[self.rows] * self.scale[None, :] * self.inverse_std[:, None]

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-QR_EQUATIONS = 2304   # 384 full poses
+QR_EQUATIONS = 2304  # 384 full poses
 RESOLVED = 1e-3
 
 
@@ -41,17 +41,25 @@ class Reduced:
         return float(self.z @ self.z) + self.rest
 
     def finite(self) -> bool:
-        return bool(np.all(np.isfinite(self.R)) and np.all(np.isfinite(self.z)) and np.isfinite(self.rest))
+        return bool(
+            np.all(np.isfinite(self.R)) and np.all(np.isfinite(self.z)) and np.isfinite(self.rest)
+        )
 
 
-Blocks = Callable[[], Iterable[np.ndarray]]   # a fresh pass over the blocks [A | y]^T (n + 1, equations)
+Blocks = Callable[
+    [], Iterable[np.ndarray]
+]  # a fresh pass over the blocks [A | y]^T (n + 1, equations)
 
 
 def reduce_blocks(blocks: Blocks, n: int, m: int, negligible: float = 0.0) -> Reduced:
     """The problem of ``m`` equations given by ``blocks``, by the normal equations where they are as
     good as QR for a rank threshold ``negligible`` (relative to the largest singular value; 0: QR),
     and where there are more equations than one QR step takes."""
-    reduced = _by_normal_equations(blocks, n, m, negligible) if negligible > 0 and m > QR_EQUATIONS else None
+    reduced = (
+        _by_normal_equations(blocks, n, m, negligible)
+        if negligible > 0 and m > QR_EQUATIONS
+        else None
+    )
     return reduced if reduced is not None else _by_qr(blocks, n, m)
 
 
@@ -59,7 +67,7 @@ def _by_qr(blocks: Blocks, n: int, m: int) -> Reduced:
     factor = np.zeros((0, n + 1))
     for block in blocks():
         for start in range(0, block.shape[1], QR_EQUATIONS):
-            rows = block[:, start:start + QR_EQUATIONS].T
+            rows = block[:, start : start + QR_EQUATIONS].T
             factor = np.asarray(np.linalg.qr(np.vstack([factor, rows]), mode="r"))
     if factor.shape[0] < n + 1:
         factor = np.vstack([factor, np.zeros((n + 1 - factor.shape[0], n + 1))])
@@ -74,7 +82,7 @@ def _by_normal_equations(blocks: Blocks, n: int, m: int, negligible: float) -> R
     lam, V = np.linalg.eigh(G[:n, :n])
     if not lam[-1] > 0:
         return None
-    small = lam < RESOLVED ** 2 * lam[-1]
+    small = lam < RESOLVED**2 * lam[-1]
     if small.any():
         norms = np.sqrt(np.diag(G)[:n])
         limit2 = (0.1 * negligible * norms[norms > 0].min()) ** 2
@@ -95,8 +103,13 @@ def _by_normal_equations(blocks: Blocks, n: int, m: int, negligible: float) -> R
 def stacked(problem: Reduced, A: np.ndarray, y: np.ndarray) -> Reduced:
     """``problem`` with the equations ``A x ~ y`` (rows, n) added below, reduced again to n x n."""
     n = problem.R.shape[0]
-    factor = np.asarray(np.linalg.qr(np.vstack([np.column_stack([problem.R, problem.z]),
-                                                np.column_stack([A, y])]), mode="r"))
+    factor = np.asarray(
+        np.linalg.qr(
+            np.vstack([np.column_stack([problem.R, problem.z]), np.column_stack([A, y])]), mode="r"
+        )
+    )
     if factor.shape[0] < n + 1:
         factor = np.vstack([factor, np.zeros((n + 1 - factor.shape[0], n + 1))])
-    return Reduced(factor[:n, :n], factor[:n, n], problem.rest + float(factor[n, n] ** 2), problem.m + len(y))
+    return Reduced(
+        factor[:n, :n], factor[:n, n], problem.rest + float(factor[n, n] ** 2), problem.m + len(y)
+    )

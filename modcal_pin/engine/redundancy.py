@@ -12,7 +12,7 @@ from .residuals import Linearizer
 from .solver import Solver, State
 from .subspace import registration_first
 
-LOW_REDUNDANCY = 2.0   # fewer equations than this many per identifiable parameter: a warning
+LOW_REDUNDANCY = 2.0  # fewer equations than this many per identifiable parameter: a warning
 
 
 def check_redundancy(solver: Solver, state: State, data: MeasurementSet, needed: int) -> list[str]:
@@ -20,25 +20,33 @@ def check_redundancy(solver: Solver, state: State, data: MeasurementSet, needed:
     ``needed``: what well-spread poses would identify (:func:`structural_rank`)."""
     problem = solver.reduced(state)
     free = np.ones(solver.layout.size, bool)
-    rank = registration_first(problem.R, solver.layout.is_registration, free, solver.options.rank_rtol).rank
+    rank = registration_first(
+        problem.R, solver.layout.is_registration, free, solver.options.rank_rtol
+    ).rank
     per_row, equations = solver.linearizer.k, problem.m
     if equations <= rank:
-        raise ModcalError(f"{counted(len(data), 'measurement')} give{'s' if len(data) == 1 else ''} {equations} "
-                          f"equations ({per_row} per row), no more than the "
-                          f"{rank} parameters they can see: nothing is left to check the fit. Well-spread poses "
-                          f"identify {needed} parameters here, so measure at least {needed // per_row + 1} rows; "
-                          f"{int(np.ceil(LOW_REDUNDANCY * needed / per_row))} or more are advisable")
-    lin = solver.linearizer   # distinct rows: configuration and measured point
+        raise ModcalError(
+            f"{counted(len(data), 'measurement')} give{'s' if len(data) == 1 else ''} {equations} "
+            f"equations ({per_row} per row), no more than the "
+            f"{rank} parameters they can see: nothing is left to check the fit. Well-spread poses "
+            f"identify {needed} parameters here, so measure at least {needed // per_row + 1} rows; "
+            f"{int(np.ceil(LOW_REDUNDANCY * needed / per_row))} or more are advisable"
+        )
+    lin = solver.linearizer  # distinct rows: configuration and measured point
     distinct = len(np.unique(np.column_stack([np.round(lin.values, 9), lin.point_index]), axis=0))
     if distinct * per_row <= solver.layout.size:
         if distinct * per_row <= needed:
-            raise ModcalError(f"the {len(data)} measurements are only {distinct} distinct ones (configuration and "
-                              f"measured point), {distinct * per_row} independent equations for the {needed} "
-                              f"parameters that well-spread poses identify here; measure at least "
-                              f"{needed // per_row + 1} different configurations")
+            raise ModcalError(
+                f"the {len(data)} measurements are only {distinct} distinct ones (configuration and "
+                f"measured point), {distinct * per_row} independent equations for the {needed} "
+                f"parameters that well-spread poses identify here; measure at least "
+                f"{needed // per_row + 1} different configurations"
+            )
     if equations < LOW_REDUNDANCY * rank:
-        return [f"low redundancy: {equations} equations for {rank} identifiable parameters (fewer than "
-                f"{LOW_REDUNDANCY:g} per parameter); the fit may follow the noise, so measure more poses"]
+        return [
+            f"low redundancy: {equations} equations for {rank} identifiable parameters (fewer than "
+            f"{LOW_REDUNDANCY:g} per parameter); the fit may follow the noise, so measure more poses"
+        ]
     return []
 
 
@@ -46,15 +54,26 @@ def structural_rank(solver: Solver, state: State, data: MeasurementSet) -> int:
     """The numerical rank at many configurations drawn within the joint limits (a fixed seed), with
     the data's measured points (each as often): what enough well-spread poses would identify."""
     model, k = solver.geometry.model, solver.linearizer.k
-    first = np.unique(solver.linearizer.point_index, return_index=True)[1]   # a row of each measured point
+    first = np.unique(solver.linearizer.point_index, return_index=True)[
+        1
+    ]  # a row of each measured point
     n = max(len(first), 4 * solver.layout.size // k + 1)
     rows = np.resize(first, n)
-    pick = lambda labels: tuple(np.asarray(labels, dtype=object)[rows]) if labels else ()   # noqa: E731
-    probe = probe_set(model, random_configurations(model, n, np.random.default_rng(0)),
-                      "pose" if k == 6 else "position", pick(data.frames), pick(data.markers))
+    pick = lambda labels: tuple(np.asarray(labels, dtype=object)[rows]) if labels else ()  # noqa: E731
+    probe = probe_set(
+        model,
+        random_configurations(model, n, np.random.default_rng(0)),
+        "pose" if k == 6 else "position",
+        pick(data.frames),
+        pick(data.markers),
+    )
     options = solver.options
-    linearizer = Linearizer(solver.geometry, probe, solver.linearizer.measure, options.frame, options.jacobian)
+    linearizer = Linearizer(
+        solver.geometry, probe, solver.linearizer.measure, options.frame, options.jacobian
+    )
     jacobian = linearizer.evaluate(state.model, state.off, solver.registration(state.T)).jacobian
     weights = residual_weights(None, n, k, *options.weighting_noise)
     A = (jacobian * weights[:, :, None]).reshape(n * k, -1) * solver.scale
-    return registration_first(A, solver.layout.is_registration, np.ones(A.shape[1], bool), options.rank_rtol).rank
+    return registration_first(
+        A, solver.layout.is_registration, np.ones(A.shape[1], bool), options.rank_rtol
+    ).rank

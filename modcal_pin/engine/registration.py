@@ -40,8 +40,10 @@ class Registration:
         base = np.array(self.base, dtype=float)
         markers = np.array(self.markers, dtype=float).reshape(-1, 4, 4)
         if base.shape != (4, 4) or markers.shape[0] != len(self.keys):
-            raise InvalidValueError(f"registration needs a (4, 4) base and one (4, 4) marker per key; got "
-                                    f"{base.shape} and {markers.shape[0]} markers for {len(self.keys)} keys")
+            raise InvalidValueError(
+                f"registration needs a (4, 4) base and one (4, 4) marker per key; got "
+                f"{base.shape} and {markers.shape[0]} markers for {len(self.keys)} keys"
+            )
         for array in (base, markers):
             array.setflags(write=False)
         object.__setattr__(self, "base", base)
@@ -56,15 +58,19 @@ class Registration:
     def marker(self, key: str) -> np.ndarray:
         """T_frame_marker (4, 4) of a measured point."""
         if key not in self.keys:
-            raise UnknownNameError(f"no marker {key!r} in the registration; markers: {list(self.keys)}")
+            raise UnknownNameError(
+                f"no marker {key!r} in the registration; markers: {list(self.keys)}"
+            )
         return self.markers[self.keys.index(key)]
 
     def index_of(self, keys) -> np.ndarray:
         """Indices into ``keys`` of this registration for other measured-point keys (e.g. held-out data)."""
         missing = [k for k in keys if k not in self.keys]
         if missing:
-            raise UnknownNameError(f"measured point(s) {missing} were not in the calibration data; the "
-                                   f"registration knows {list(self.keys)}")
+            raise UnknownNameError(
+                f"measured point(s) {missing} were not in the calibration data; the "
+                f"registration knows {list(self.keys)}"
+            )
         return np.array([self.keys.index(k) for k in keys], dtype=int)
 
     def predict(self, frame_poses: np.ndarray, point_index: np.ndarray) -> np.ndarray:
@@ -77,7 +83,10 @@ class Registration:
         with ``markers.<key>.matrix``."""
         return {
             "base": {"matrix": self.base.tolist()},
-            "markers": {k: {"xyz": M[:3, 3].tolist(), "matrix": M.tolist()} for k, M in zip(self.keys, self.markers)},
+            "markers": {
+                k: {"xyz": M[:3, 3].tolist(), "matrix": M.tolist()}
+                for k, M in zip(self.keys, self.markers)
+            },
         }
 
 
@@ -99,8 +108,16 @@ def _nearest_rotation(M: np.ndarray) -> np.ndarray:
     return U @ D @ Vt
 
 
-def initial_registration(frame_poses: np.ndarray, positions: np.ndarray, rotations: np.ndarray | None,
-                         point_index: np.ndarray, keys, *, base: bool, markers: bool) -> Registration:
+def initial_registration(
+    frame_poses: np.ndarray,
+    positions: np.ndarray,
+    rotations: np.ndarray | None,
+    point_index: np.ndarray,
+    keys,
+    *,
+    base: bool,
+    markers: bool,
+) -> Registration:
     """Closed-form registration of measurements against nominal forward kinematics.
 
     ``frame_poses`` (N, 4, 4): T_base_frame of each row's measured frame; ``positions`` (N, 3) and

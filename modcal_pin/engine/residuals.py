@@ -30,7 +30,14 @@ from ..measurements.joint_values import data_values
 from ..measurements.measurement_set import MEASURES, MeasurementSet
 from ..robot.kinematics import Poses, row_blocks
 from ..robot.model import KinematicModel
-from ..robot.spatial import adjoint, joint_motion, log6_many, project_to_se3, relative, rigid_inverse
+from ..robot.spatial import (
+    adjoint,
+    joint_motion,
+    log6_many,
+    project_to_se3,
+    relative,
+    rigid_inverse,
+)
 from .error_model import ErrorGeometry
 from .registration import Registration
 
@@ -56,14 +63,28 @@ class Linearizer:
     ``jacobian``: "regressor" (Pinocchio) or "adjoint" (the paper's eq. 30).
     """
 
-    def __init__(self, geometry: ErrorGeometry, data: MeasurementSet, measure: str = "pose",
-                 frame: str = "local", jacobian: str = "regressor"):
-        for value, allowed, what in ((measure, MEASURES, "measure"), (frame, FRAMES, "residual frame"),
-                                     (jacobian, JACOBIANS, "jacobian")):
+    def __init__(
+        self,
+        geometry: ErrorGeometry,
+        data: MeasurementSet,
+        measure: str = "pose",
+        frame: str = "local",
+        jacobian: str = "regressor",
+    ):
+        for value, allowed, what in (
+            (measure, MEASURES, "measure"),
+            (frame, FRAMES, "residual frame"),
+            (jacobian, JACOBIANS, "jacobian"),
+        ):
             if value not in allowed:
                 raise InvalidValueError(f"{what} {value!r}; allowed: {allowed}")
         model = geometry.model
-        self.geometry, self.measure, self.frame, self.jacobian_form = geometry, measure, frame, jacobian
+        self.geometry, self.measure, self.frame, self.jacobian_form = (
+            geometry,
+            measure,
+            frame,
+            jacobian,
+        )
         data = data.as_measure(measure)
         self.values = data_values(model, data)
         self.frame_index = data.frame_index_for(model.frames)
@@ -77,23 +98,43 @@ class Linearizer:
         ancestors = [geometry.structure.ancestors(fid) for fid in model.frame_ids]
         row_ancestors = [ancestors[i] for i in self.frame_index]
         marker_rows = {key: self.point_index == k for k, key in enumerate(self.keys)}
-        unknown = [b.name for b in layout.blocks if b.kind == "marker" and b.name not in marker_rows]
+        unknown = [
+            b.name for b in layout.blocks if b.kind == "marker" and b.name not in marker_rows
+        ]
         if unknown:
-            raise InvalidValueError(f"marker block(s) {unknown} name no measured point of the data; "
-                                    f"the data measure {list(self.keys)}")
-        self.block_rows = [marker_rows[b.name] if b.kind == "marker" else
-                           np.ones(self.rows, bool) if b.kind == "base" else
-                           np.array([bf in anc for anc in row_ancestors], dtype=bool)
-                           for b, bf in zip(layout.blocks, geometry.block_frames)]
+            raise InvalidValueError(
+                f"marker block(s) {unknown} name no measured point of the data; "
+                f"the data measure {list(self.keys)}"
+            )
+        self.block_rows = [
+            marker_rows[b.name]
+            if b.kind == "marker"
+            else np.ones(self.rows, bool)
+            if b.kind == "base"
+            else np.array([bf in anc for anc in row_ancestors], dtype=bool)
+            for b, bf in zip(layout.blocks, geometry.block_frames)
+        ]
         # the fixed blocks' frames that move a row (only those are on the chains of the measured frames)
-        self.moved_fixed_frames = [bf for k, (b, bf) in enumerate(zip(layout.blocks, geometry.block_frames))
-                                   if b.kind == "fixed" and self.block_rows[k].any()]
-        self.block_joints = [j for j, b in zip(geometry.block_joint_ids, layout.blocks) if b.kind == "joint"]
+        self.moved_fixed_frames = [
+            bf
+            for k, (b, bf) in enumerate(zip(layout.blocks, geometry.block_frames))
+            if b.kind == "fixed" and self.block_rows[k].any()
+        ]
+        self.block_joints = [
+            j for j, b in zip(geometry.block_joint_ids, layout.blocks) if b.kind == "joint"
+        ]
         if model.nq == 0 or not self.rows:
-            raise InvalidValueError("nothing to evaluate: the model has no joints or the data no rows")
+            raise InvalidValueError(
+                "nothing to evaluate: the model has no joints or the data no rows"
+            )
 
-    def evaluate(self, model: KinematicModel, offsets: np.ndarray, registration: Registration | None = None,
-                 with_jacobian: bool = True) -> Linearization:
+    def evaluate(
+        self,
+        model: KinematicModel,
+        offsets: np.ndarray,
+        registration: Registration | None = None,
+        with_jacobian: bool = True,
+    ) -> Linearization:
         """Residuals (and Jacobian) at ``model`` built by the geometry with joint ``offsets`` (per
         block), seen through ``registration`` (keys in this data's point order; None: identity)."""
         registration = self._registration(registration)
@@ -101,13 +142,23 @@ class Linearizer:
         kept = []
         for rows in row_blocks(self.rows):
             poses = self._predicted(model, registration, rows)
-            residuals[rows], predicted[rows] = self._residuals(poses[0], model.rigid, rows), poses[0].homogeneous()
+            residuals[rows], predicted[rows] = (
+                self._residuals(poses[0], model.rigid, rows),
+                poses[0].homogeneous(),
+            )
             kept.append((rows, poses))
         jac = self.jacobian(model, offsets, registration) if with_jacobian else None
         return Linearization(residuals, jac, predicted, tuple(kept))
 
-    def jacobian(self, model: KinematicModel, offsets: np.ndarray, registration: Registration | None = None,
-                 rows: slice = slice(None), out: np.ndarray | None = None, poses: tuple = ()) -> np.ndarray:
+    def jacobian(
+        self,
+        model: KinematicModel,
+        offsets: np.ndarray,
+        registration: Registration | None = None,
+        rows: slice = slice(None),
+        out: np.ndarray | None = None,
+        poses: tuple = (),
+    ) -> np.ndarray:
         """The Jacobian (len(rows), k, n_params) of the data rows ``rows`` at the point of :meth:`evaluate`
         (a block of rows at a time keeps the memory low and the arrays in cache): the transposed view of
         a parameters-first array (n_params, k, len(rows)), ``out`` when given (zeros on entry; with 3
@@ -116,19 +167,31 @@ class Linearizer:
         hold these rows."""
         registration = self._registration(registration)
         if not model.rigid and self.jacobian_form != "adjoint":
-            raise InvalidValueError("a first-order (non-rigid) model needs the adjoint Jacobian (jacobian='adjoint'); "
-                                    "Pinocchio's regressor assumes rigid placements")
-        predicted, joints, others = next((kept for block, kept in poses if block == rows), None) or \
-            self._predicted(model, registration, rows)
-        geometry, layout, G, n = self.geometry, self.geometry.layout, registration.base, len(predicted)
+            raise InvalidValueError(
+                "a first-order (non-rigid) model needs the adjoint Jacobian (jacobian='adjoint'); "
+                "Pinocchio's regressor assumes rigid placements"
+            )
+        predicted, joints, others = next(
+            (kept for block, kept in poses if block == rows), None
+        ) or self._predicted(model, registration, rows)
+        geometry, layout, G, n = (
+            self.geometry,
+            self.geometry.layout,
+            registration.base,
+            len(predicted),
+        )
         local = self.frame == "local" and self.measure == "pose"
         to_local = predicted.inverse(model.rigid) if local else None
         regressor = self._regressor_columns(model, registration, predicted, rows)
 
-        def expressed(F: Poses, out: np.ndarray) -> None:   # Ad columns of a device-frame pose, residual frame
+        def expressed(
+            F: Poses, out: np.ndarray
+        ) -> None:  # Ad columns of a device-frame pose, residual frame
             if to_local is not None:
                 F = to_local.compose(F)
-            elif self.measure == "position":   # R_pred times the local columns: axes of the device frame
+            elif (
+                self.measure == "position"
+            ):  # R_pred times the local columns: axes of the device frame
                 F = Poses(F.R, F.p - predicted.p)
             F.adjoint_columns(out)
 
@@ -140,19 +203,23 @@ class Linearizer:
             if not np.any(moved):
                 continue
             S = geometry.block_twists[k]
-            out = J[sl.start:sl.start + (3 if b.translation_only else 6)]
+            out = J[sl.start : sl.start + (3 if b.translation_only else 6)]
             if b.kind == "joint":
                 a = joint_slot[geometry.block_joint_ids[k]]
                 if regressor is not None:
-                    out[:] = regressor(a, offsets[k], S, out.shape[0])[:, :out.shape[1]]
+                    out[:] = regressor(a, offsets[k], S, out.shape[0])[:, : out.shape[1]]
                 else:
-                    W = joints[a] if offsets[k] == 0.0 else joints[a].times(joint_motion(S, np.array(-offsets[k])))
+                    W = (
+                        joints[a]
+                        if offsets[k] == 0.0
+                        else joints[a].times(joint_motion(S, np.array(-offsets[k])))
+                    )
                     expressed(W.before(G), out)
             elif b.kind == "fixed":
                 expressed(others[fixed_slot[geometry.block_frames[k]]].before(G), out)
             elif b.kind == "base":
                 expressed(Poses.constant(G, n), out)
-            elif local:   # marker: right-multiplied on the prediction itself
+            elif local:  # marker: right-multiplied on the prediction itself
                 for c in range(min(out.shape[:2])):
                     out[c, c] = 1.0
             else:
@@ -163,20 +230,26 @@ class Linearizer:
                 J[sl.start + 6] = np.tensordot(S, out, axes=1)
         return J.transpose(2, 1, 0)
 
-    def _regressor_columns(self, model: KinematicModel, registration: Registration, predicted: Poses, rows: slice):
+    def _regressor_columns(
+        self, model: KinematicModel, registration: Registration, predicted: Poses, rows: slice
+    ):
         """With ``jacobian="regressor"``: a function giving a joint block's columns (6, k, len) from
         Pinocchio's regressor (joint slot, the block's offset, its twist); None otherwise."""
         if self.jacobian_form != "regressor":
             return None
         fids = np.asarray(model.frame_ids)[self.frame_index[rows]]
-        reg = model.frame_regressors(self.values[rows], fids, self.block_joints)   # in each row's frame
+        reg = model.frame_regressors(
+            self.values[rows], fids, self.block_joints
+        )  # in each row's frame
         if not np.allclose(registration.markers, np.eye(4), rtol=0.0, atol=0.0):
-            reg = adjoint(rigid_inverse(registration.markers)[self.point_index[rows]]) @ reg   # in the marker frame
+            reg = (
+                adjoint(rigid_inverse(registration.markers)[self.point_index[rows]]) @ reg
+            )  # in the marker frame
         T_pred = predicted.homogeneous()
 
         def columns(a: int, offset: float, S: np.ndarray, width: int) -> np.ndarray:
-            J = reg[:, :, 6 * a:6 * a + 6]
-            if offset != 0.0:   # Pinocchio's placement holds the offset factor Exp(s dq)
+            J = reg[:, :, 6 * a : 6 * a + 6]
+            if offset != 0.0:  # Pinocchio's placement holds the offset factor Exp(s dq)
                 J = J @ adjoint(joint_motion(S, np.array(-offset)))
             if self.measure == "position":
                 J = T_pred[:, :3, :3] @ J[:, :3]
@@ -189,8 +262,10 @@ class Linearizer:
     def _registration(self, registration: Registration | None) -> Registration:
         registration = registration or Registration.identity(self.keys)
         if registration.keys != self.keys:
-            raise InvalidValueError(f"registration markers {list(registration.keys)} are not the data's "
-                                    f"measured points {list(self.keys)}")
+            raise InvalidValueError(
+                f"registration markers {list(registration.keys)} are not the data's "
+                f"measured points {list(self.keys)}"
+            )
         return registration
 
     def _predicted(self, model: KinematicModel, registration: Registration, rows: slice):
@@ -198,7 +273,9 @@ class Linearizer:
         :meth:`KinematicModel.kinematics`, and the base-frame poses of the frames the joint and fixed
         blocks multiply."""
         fids = np.asarray(model.frame_ids)[self.frame_index[rows]]
-        frames, joints, others = model.kinematics(self.values[rows], fids, self.block_joints, self.moved_fixed_frames)
+        frames, joints, others = model.kinematics(
+            self.values[rows], fids, self.block_joints, self.moved_fixed_frames
+        )
         predicted = frames.before(registration.base)
         markers = registration.markers
         if len(markers) == 1:
@@ -209,13 +286,22 @@ class Linearizer:
 
     def _residuals(self, predicted: Poses, rigid: bool, rows: slice) -> np.ndarray:
         measured = self.measured[rows]
-        if self._measured is None:   # positions
+        if self._measured is None:  # positions
             return measured - predicted.p.T
-        if not rigid:   # first-order models are not rigid
+        if not rigid:  # first-order models are not rigid
             oMg = predicted.homogeneous()
-            E = relative(oMg, measured) if self.frame == "local" else \
-                np.linalg.solve(np.swapaxes(oMg, 1, 2), np.swapaxes(measured, 1, 2)).swapaxes(1, 2)
+            E = (
+                relative(oMg, measured)
+                if self.frame == "local"
+                else np.linalg.solve(np.swapaxes(oMg, 1, 2), np.swapaxes(measured, 1, 2)).swapaxes(
+                    1, 2
+                )
+            )
             return log6_many(project_to_se3(E))
         inverse, measured_poses = predicted.inverse(), self._measured.rows(rows)
-        E = inverse.compose(measured_poses) if self.frame == "local" else measured_poses.compose(inverse)
+        E = (
+            inverse.compose(measured_poses)
+            if self.frame == "local"
+            else measured_poses.compose(inverse)
+        )
         return log6_many(E.homogeneous())

@@ -28,7 +28,9 @@ from .residuals import Linearization, Linearizer
 from .subspace import Subspace, registration_first
 
 log = logging.getLogger(__name__)
-STATIONARY_RTOL = 1e-2   # a stop where a linearised step would still remove more of the cost is no convergence
+STATIONARY_RTOL = (
+    1e-2  # a stop where a linearised step would still remove more of the cost is no convergence
+)
 ITERATION_LIMIT = "reached the iteration limit"
 
 
@@ -41,7 +43,9 @@ class State:
     model: KinematicModel
     lin: Linearization
     cost: float = np.inf
-    problem: Reduced | None = None        # the reduced problem here, for the robust scale ``problem_scale``
+    problem: Reduced | None = (
+        None  # the reduced problem here, for the robust scale ``problem_scale``
+    )
     problem_scale: float | None = None
 
 
@@ -54,12 +58,17 @@ class Solver:
         self.linearizer = Linearizer(self.geometry, data, measure, options.frame, options.jacobian)
         self.first_order = options.update == "first_order"
         self.scale = np.where(layout.is_length, options.length_unit_m, 1.0)
-        weights = residual_weights(data.position_sigma, len(data), self.linearizer.k, *options.weighting_noise)
+        weights = residual_weights(
+            data.position_sigma, len(data), self.linearizer.k, *options.weighting_noise
+        )
         self.objective = Objective(weights, options.loss, options.loss_scale, self.scale)
         self.base_block = next((k for k, b in enumerate(layout.blocks) if b.kind == "base"), None)
         self.marker_blocks = {b.name: k for k, b in enumerate(layout.blocks) if b.kind == "marker"}
-        self.prior = Prior(layout, options.tolerances.std(layout), self.scale) \
-            if options.prior and not self.first_order else None
+        self.prior = (
+            Prior(layout, options.tolerances.std(layout), self.scale)
+            if options.prior and not self.first_order
+            else None
+        )
 
     def values(self, state: State) -> np.ndarray:
         """The parameter values at ``state`` (layout order, SI)."""
@@ -77,7 +86,9 @@ class Solver:
         """The prior's rows ``A dz ~ y`` at ``state`` (needs a prior)."""
         if self.prior is None:
             raise InvalidValueError("internal: prior equations asked of a solver without a prior")
-        relative_transforms = rigid_inverse(self.geometry.nominal_transforms) @ state.T   # T0^-1 T per block
+        relative_transforms = (
+            rigid_inverse(self.geometry.nominal_transforms) @ state.T
+        )  # T0^-1 T per block
         return self.prior.equations(self.values(state), relative_transforms.reshape(-1, 4, 4))
 
     def with_prior(self, problem: Reduced, state: State) -> Reduced:
@@ -87,8 +98,12 @@ class Solver:
 
     def registration(self, T: np.ndarray) -> Registration:
         keys = self.linearizer.keys
-        markers = [T[self.marker_blocks[key]] if key in self.marker_blocks else np.eye(4) for key in keys]
-        return Registration(np.eye(4) if self.base_block is None else T[self.base_block], keys, np.array(markers))
+        markers = [
+            T[self.marker_blocks[key]] if key in self.marker_blocks else np.eye(4) for key in keys
+        ]
+        return Registration(
+            np.eye(4) if self.base_block is None else T[self.base_block], keys, np.array(markers)
+        )
 
     def state(self, T: np.ndarray, off: np.ndarray) -> State:
         """The point ``T``, ``off`` with its residuals; the Jacobian is evaluated when a step needs it,
@@ -101,8 +116,12 @@ class Solver:
         """The linearised weighted problem at ``state``, reduced to its triangular factor (kept on the
         state: the factorisation is the solver's largest cost)."""
         if state.problem is None or state.problem_scale != self.objective.c:
-            state.problem = self.objective.reduced_from(state.lin.residuals, self._jacobian_rows(state),
-                                                        self.layout.size, self.options.rank_rtol)
+            state.problem = self.objective.reduced_from(
+                state.lin.residuals,
+                self._jacobian_rows(state),
+                self.layout.size,
+                self.options.rank_rtol,
+            )
             state.problem_scale = self.objective.c
         return state.problem
 
@@ -111,13 +130,16 @@ class Solver:
         ``components`` of the k residual components (default all; 3: the translations)."""
         rows_of = self._jacobian_rows(state)
         for rows in row_blocks(self.linearizer.rows):
-            out = np.zeros((self.layout.size, components or self.linearizer.k, rows.stop - rows.start))
+            out = np.zeros(
+                (self.layout.size, components or self.linearizer.k, rows.stop - rows.start)
+            )
             yield rows, rows_of(rows, out)
 
     def _jacobian_rows(self, state: State):
         registration = self.registration(state.T)
-        return lambda rows, out=None: self.linearizer.jacobian(state.model, state.off, registration, rows, out,
-                                                               state.lin.poses)
+        return lambda rows, out=None: self.linearizer.jacobian(
+            state.model, state.off, registration, rows, out, state.lin.poses
+        )
 
     def subspace(self, problem: Reduced, free: np.ndarray) -> Subspace:
         """The identifiable subspace at a point: numerically identifiable directions, less those
@@ -154,9 +176,13 @@ class Solver:
                 break
             if trial.cost >= state.cost and not self.first_order:
                 converged = self._stationary(problem, free)
-                reason = ("the cost no longer decreases" if converged else "no step reduced the cost though the "
-                          "linearised problem says one could (a start too far off, or no direction identifiable "
-                          "at this point)")
+                reason = (
+                    "the cost no longer decreases"
+                    if converged
+                    else "no step reduced the cost though the "
+                    "linearised problem says one could (a start too far off, or no direction identifiable "
+                    "at this point)"
+                )
                 break
             previous, state = state.cost, trial
             costs.append(state.cost)
@@ -170,8 +196,13 @@ class Solver:
                 converged, reason = True, "cost change below tolerance"
                 break
         self.start_subspace = sub if options.subspace == "start" else None
-        return state, dict(iterations=iterations, converged=converged, stop_reason=reason, step_norms=tuple(steps),
-                           costs=tuple(costs))
+        return state, dict(
+            iterations=iterations,
+            converged=converged,
+            stop_reason=reason,
+            step_norms=tuple(steps),
+            costs=tuple(costs),
+        )
 
     def _stationary(self, problem: Reduced, free: np.ndarray) -> bool:
         """Whether the point is a minimum of the linearised problem: a least-squares step over the
@@ -179,10 +210,15 @@ class Solver:
         far from a fit would make every direction look uncertain) removes at most ``STATIONARY_RTOL``
         of the cost."""
         floor = 1.0 / self.options.max_std if self.options.max_std else 0.0
-        sub = registration_first(problem.R, self.layout.is_registration, free, self.options.rank_rtol, floor)
+        sub = registration_first(
+            problem.R, self.layout.is_registration, free, self.options.rank_rtol, floor
+        )
         B = problem.R @ sub.basis
         gain = float(np.sum((B @ np.linalg.lstsq(B, problem.z, rcond=None)[0]) ** 2))
-        log.debug("stopped where a step would remove %.3g of the cost", gain / max(problem.residual_norm2, 1e-300))
+        log.debug(
+            "stopped where a step would remove %.3g of the cost",
+            gain / max(problem.residual_norm2, 1e-300),
+        )
         return gain <= STATIONARY_RTOL * max(problem.residual_norm2, 1e-300)
 
     def _step(self, state: State, problem: Reduced, V: np.ndarray, damping: float):
@@ -200,16 +236,22 @@ class Solver:
                 z = gauss_newton * shrink
             dz = V @ z
             norm = float(np.linalg.norm(dz))
-            candidate = self.state(*_compose(state.T, state.off, dz * self.scale, self.layout, self.first_order))
+            candidate = self.state(
+                *_compose(state.T, state.off, dz * self.scale, self.layout, self.first_order)
+            )
             candidate.cost = self.cost(candidate)
-            if np.isfinite(candidate.cost) and (candidate.cost <= state.cost * (1 + 1e-9) + 1e-300 or self.first_order):
+            if np.isfinite(candidate.cost) and (
+                candidate.cost <= state.cost * (1 + 1e-9) + 1e-300 or self.first_order
+            ):
                 return candidate, norm, max(damping / 10, 1e-12)
             damping *= 10
             shrink *= 0.5
         return None, norm, damping
 
 
-def _compose(T: np.ndarray, off: np.ndarray, dx: np.ndarray, layout: ErrorLayout, first_order: bool):
+def _compose(
+    T: np.ndarray, off: np.ndarray, dx: np.ndarray, layout: ErrorLayout, first_order: bool
+):
     """Block transforms and offsets after a step ``dx``: ``T_b <- T_b Exp(dx_b)``, ``dq_b += ddq_b``."""
     T_new = T.copy()
     off_new = off.copy()

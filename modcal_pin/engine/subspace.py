@@ -41,8 +41,9 @@ def _svd(M: np.ndarray):
     return s, Vt, U
 
 
-def registration_first(A: np.ndarray, registration: np.ndarray, free: np.ndarray, rtol: float,
-                       floor: float = 0.0) -> Subspace:
+def registration_first(
+    A: np.ndarray, registration: np.ndarray, free: np.ndarray, rtol: float, floor: float = 0.0
+) -> Subspace:
     """The identifiable subspace of the free columns of ``A`` (m, n), registration columns first.
 
     ``registration`` and ``free`` are boolean masks over the n parameters; a direction counts when
@@ -53,7 +54,9 @@ def registration_first(A: np.ndarray, registration: np.ndarray, free: np.ndarray
     A_b = A[:, rob_cols]
     s_r, Vt_r, U_r = _svd(A[:, reg_cols])
     # the threshold's reference: the largest singular value of A is at least every column's norm
-    top = max(s_r[0] if s_r.size else 0.0, float(np.linalg.norm(A_b, axis=0).max()) if A_b.size else 0.0)
+    top = max(
+        s_r[0] if s_r.size else 0.0, float(np.linalg.norm(A_b, axis=0).max()) if A_b.size else 0.0
+    )
     cutoff = max(rtol * top, floor) if top > 0 else np.inf
     keep_r = int(np.sum(s_r > cutoff))
     U_r = U_r[:, :keep_r]

@@ -20,7 +20,9 @@ import numpy as np
 NOISE_GROUP_KINDS = ("position", "orientation")
 FACTOR_RTOL = 0.02
 MAX_ROUNDS = 12
-NOISE_FLOOR = 1e-8   # m or rad: an estimate never goes below (noise-free data would weigh without bound)
+NOISE_FLOOR = (
+    1e-8  # m or rad: an estimate never goes below (noise-free data would weigh without bound)
+)
 
 
 @dataclass(frozen=True, eq=False)
@@ -38,22 +40,34 @@ class NoiseGroup:
         return f"{self.kind}:{self.key}" if self.key else self.kind
 
 
-def noise_groups(point_index: np.ndarray, keys: tuple[str, ...], k: int, position: bool,
-                 orientation: bool) -> tuple[NoiseGroup, ...]:
+def noise_groups(
+    point_index: np.ndarray, keys: tuple[str, ...], k: int, position: bool, orientation: bool
+) -> tuple[NoiseGroup, ...]:
     """The groups to estimate: position axes when ``position``, rotation axes (pose data, k = 6)
     when ``orientation``, each per measured point when there are several."""
     several = len(keys) > 1
     out = []
-    for kind, wanted, components in (("position", position, slice(0, 3)),
-                                     ("orientation", orientation and k == 6, slice(3, 6))):
+    for kind, wanted, components in (
+        ("position", position, slice(0, 3)),
+        ("orientation", orientation and k == 6, slice(3, 6)),
+    ):
         if wanted:
-            out += [NoiseGroup(kind, key if several else "", np.flatnonzero(point_index == i), components)
-                    for i, key in enumerate(keys)]
+            out += [
+                NoiseGroup(
+                    kind, key if several else "", np.flatnonzero(point_index == i), components
+                )
+                for i, key in enumerate(keys)
+            ]
     return tuple(out)
 
 
-def variance_factors(groups: tuple[NoiseGroup, ...], weighted_residuals: np.ndarray, jacobian_blocks,
-                     basis: np.ndarray, prior_normal: np.ndarray | None) -> np.ndarray:
+def variance_factors(
+    groups: tuple[NoiseGroup, ...],
+    weighted_residuals: np.ndarray,
+    jacobian_blocks,
+    basis: np.ndarray,
+    prior_normal: np.ndarray | None,
+) -> np.ndarray:
     """Each group's variance factor ``Omega_g / r_g`` at the current weights.
 
     ``weighted_residuals`` (N, k); ``jacobian_blocks`` yields (rows, A) with ``A`` (n, k, len) the
@@ -65,7 +79,7 @@ def variance_factors(groups: tuple[NoiseGroup, ...], weighted_residuals: np.ndar
     for g, group in enumerate(groups):
         member[g, group.rows] = True
     for rows, A in jacobian_blocks if r else ():
-        projected = np.einsum("nr,nkl->rkl", basis, A)   # (r, k, len)
+        projected = np.einsum("nr,nkl->rkl", basis, A)  # (r, k, len)
         for g, group in enumerate(groups):
             inside = member[g, rows]
             if inside.any():
@@ -77,7 +91,7 @@ def variance_factors(groups: tuple[NoiseGroup, ...], weighted_residuals: np.ndar
     for g, group in enumerate(groups):
         part = weighted_residuals[group.rows, group.components]
         redundancy = part.size - float(np.trace(covariance @ normals[g]))
-        factors[g] = float(np.sum(part ** 2)) / max(redundancy, 0.5)
+        factors[g] = float(np.sum(part**2)) / max(redundancy, 0.5)
     return factors
 
 
@@ -94,8 +108,10 @@ def estimated_fit(solver, state, summary: dict, groups: tuple[NoiseGroup, ...]):
     iterations, rounds = summary["iterations"], 0
     while rounds < MAX_ROUNDS:
         factors = _factors(solver, state, groups, free)
-        floored = [solver.objective.w[g.rows[0], g.components.start] >= 1.0 / NOISE_FLOOR and f < 1.0
-                   for g, f in zip(groups, factors)]
+        floored = [
+            solver.objective.w[g.rows[0], g.components.start] >= 1.0 / NOISE_FLOOR and f < 1.0
+            for g, f in zip(groups, factors)
+        ]
         factors = np.where(floored, 1.0, factors)
         if converged(factors):
             break
@@ -133,11 +149,18 @@ def _factors(solver, state, groups: tuple[NoiseGroup, ...], free: np.ndarray) ->
 
     def weighted_blocks():
         for rows, J in solver.jacobian_blocks(state):
-            yield rows, np.transpose(J, (2, 1, 0)) * weights[rows].T[None] * solver.scale[:, None, None]   # (n, k, len)
+            yield (
+                rows,
+                np.transpose(J, (2, 1, 0)) * weights[rows].T[None] * solver.scale[:, None, None],
+            )  # (n, k, len)
 
     return variance_factors(groups, state.lin.residuals * weights, weighted_blocks(), basis, prior)
 
 
 def group_noise(solver, groups: tuple[NoiseGroup, ...]) -> dict[str, float]:
     """The noise level of each group at the solver's current weights [m or rad per axis]."""
-    return {g.name: float(1.0 / solver.objective.w[g.rows[0], g.components.start]) for g in groups if g.rows.size}
+    return {
+        g.name: float(1.0 / solver.objective.w[g.rows[0], g.components.start])
+        for g in groups
+        if g.rows.size
+    }

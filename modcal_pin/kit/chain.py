@@ -31,9 +31,16 @@ from ..exceptions import InvalidValueError
 from ..robot.spatial import adjoint, exp6
 from .kit_file import TWIST, Kit
 
-REFERENCE = {"x": np.array([0.0, 1.0, 0.0]), "y": np.array([0.0, 0.0, 1.0]), "z": np.array([1.0, 0.0, 0.0])}
-FLIP = np.diag([1.0, -1.0, -1.0, 1.0])   # half a turn about x
-UNIT = {"revolute": np.array([0.0, 0.0, 0.0, 0.0, 0.0, 1.0]), "prismatic": np.array([0.0, 0.0, 1.0, 0.0, 0.0, 0.0])}
+REFERENCE = {
+    "x": np.array([0.0, 1.0, 0.0]),
+    "y": np.array([0.0, 0.0, 1.0]),
+    "z": np.array([1.0, 0.0, 0.0]),
+}
+FLIP = np.diag([1.0, -1.0, -1.0, 1.0])  # half a turn about x
+UNIT = {
+    "revolute": np.array([0.0, 0.0, 0.0, 0.0, 0.0, 1.0]),
+    "prismatic": np.array([0.0, 0.0, 1.0, 0.0, 0.0, 0.0]),
+}
 
 
 def socket_frame(face: str, distance: float) -> np.ndarray:
@@ -79,8 +86,8 @@ class KitDyad:
     parent_socket: tuple[str, str]
     child_socket: tuple[str, str]
     connector: str
-    kind: str                      # revolute, prismatic or fixed
-    driver: str | None             # "parent", "child" or None
+    kind: str  # revolute, prismatic or fixed
+    driver: str | None  # "parent", "child" or None
     S_p: np.ndarray
     X_turn: np.ndarray
     S_c: np.ndarray
@@ -89,8 +96,11 @@ class KitDyad:
 
     @property
     def driver_serial(self) -> str | None:
-        return None if self.driver is None else (self.parent_socket if self.driver == "parent" else
-                                                 self.child_socket)[0]
+        return (
+            None
+            if self.driver is None
+            else (self.parent_socket if self.driver == "parent" else self.child_socket)[0]
+        )
 
 
 class KitAssembly:
@@ -98,11 +108,14 @@ class KitAssembly:
 
     def __init__(self, compiled: CompiledAssembly, catalog: Catalog):
         a = compiled.assembly
-        missing = [a.modules[i] for i, s in enumerate(a.module_serials) if not s] + \
-                  [a.joints[j] for j, s in enumerate(a.joint_serials) if not s]
+        missing = [a.modules[i] for i, s in enumerate(a.module_serials) if not s] + [
+            a.joints[j] for j, s in enumerate(a.joint_serials) if not s
+        ]
         if missing:
-            raise InvalidValueError(f"assembly {a.name!r}: {', '.join(missing)} have no serial; a kit calibration "
-                                    "needs the serial of every module and connector")
+            raise InvalidValueError(
+                f"assembly {a.name!r}: {', '.join(missing)} have no serial; a kit calibration "
+                "needs the serial of every module and connector"
+            )
         self.compiled, self.assembly = compiled, a
         self.joint_names = compiled.movable_joints
         dyads = []
@@ -113,11 +126,23 @@ class KitAssembly:
             driver = None
             if d.type != "fixed":
                 driver = "parent" if mp.socket(pp.socket).actuated else "child"
-            dyads.append(KitDyad(d.name, parent, child, (str(a.module_serials[parent]), pp.socket),
-                                 (str(a.module_serials[child]), pc.socket), str(a.joint_serials[j]), d.type, driver,
-                                 socket_frame(pp.socket, mp.socket(pp.socket).distance), port_turn(pp),
-                                 socket_frame(pc.socket, mc.socket(pc.socket).distance), port_turn(pc),
-                                 catalog.connector(a.joint_types[j]).length))
+            dyads.append(
+                KitDyad(
+                    d.name,
+                    parent,
+                    child,
+                    (str(a.module_serials[parent]), pp.socket),
+                    (str(a.module_serials[child]), pc.socket),
+                    str(a.joint_serials[j]),
+                    d.type,
+                    driver,
+                    socket_frame(pp.socket, mp.socket(pp.socket).distance),
+                    port_turn(pp),
+                    socket_frame(pc.socket, mc.socket(pc.socket).distance),
+                    port_turn(pc),
+                    catalog.connector(a.joint_types[j]).length,
+                )
+            )
         self.dyads = tuple(dyads)
         self.incoming = {d.child: d for d in dyads}
         self.leaves = tuple(a.leaves)
@@ -125,8 +150,10 @@ class KitAssembly:
     def types(self) -> dict[str, str]:
         """{serial: type} of the instances this assembly uses."""
         a = self.assembly
-        return {**{str(s): t for s, t in zip(a.module_serials, a.module_types)},
-                **{str(s): t for s, t in zip(a.joint_serials, a.joint_types)}}
+        return {
+            **{str(s): t for s, t in zip(a.module_serials, a.module_types)},
+            **{str(s): t for s, t in zip(a.joint_serials, a.joint_types)},
+        }
 
     # -- the dyads ---------------------------------------------------------------------------------
     def _ends(self, d: KitDyad, kit: Kit, q: np.ndarray):
@@ -178,21 +205,44 @@ class KitAssembly:
             ad = sign * adjoint(T_inv @ W)
             c = columns[key]
             if unit is None:
-                J[:, :, c:c + 6] += ad
+                J[:, :, c : c + 6] += ad
             else:
                 J[:, :, c] += ad @ unit
 
         for d in self.path(leaf):
-            q = values[:, self.joint_names.index(d.name)] if d.kind != "fixed" else np.zeros(len(values))
+            q = (
+                values[:, self.joint_names.index(d.name)]
+                if d.kind != "fixed"
+                else np.zeros(len(values))
+            )
             M_p, M_c = poses[d.parent], poses[d.child]
             X, K, C = self._ends(d, kit, q)
-            add(("socket", *d.parent_socket), M_p @ d.S_p @ exp6(kit.socket_error(*d.parent_socket)), 1.0)
-            add(("socket", *d.child_socket), M_c @ d.S_c @ exp6(kit.socket_error(*d.child_socket)), -1.0)
-            add(("connector", d.connector), M_p @ X @ _tz(d.length) @ exp6(kit.connector_error(d.connector)), 1.0)
+            add(
+                ("socket", *d.parent_socket),
+                M_p @ d.S_p @ exp6(kit.socket_error(*d.parent_socket)),
+                1.0,
+            )
+            add(
+                ("socket", *d.child_socket),
+                M_c @ d.S_c @ exp6(kit.socket_error(*d.child_socket)),
+                -1.0,
+            )
+            add(
+                ("connector", d.connector),
+                M_p @ X @ _tz(d.length) @ exp6(kit.connector_error(d.connector)),
+                1.0,
+            )
             if d.driver == "parent":
                 add(("offset", d.driver_serial), M_p @ X, 1.0, UNIT[d.kind])
-            elif d.driver == "child":   # C(q)^-1 = Mot(-(q + d)) ...: the offset acts after the connector
-                add(("offset", d.driver_serial), M_p @ X @ K @ _unmoved(d, kit, q), -1.0, UNIT[d.kind])
+            elif (
+                d.driver == "child"
+            ):  # C(q)^-1 = Mot(-(q + d)) ...: the offset acts after the connector
+                add(
+                    ("offset", d.driver_serial),
+                    M_p @ X @ K @ _unmoved(d, kit, q),
+                    -1.0,
+                    UNIT[d.kind],
+                )
         return J
 
 
@@ -239,16 +289,24 @@ def urdf_origins(kit_assembly: KitAssembly, kit: Kit) -> dict[str, np.ndarray]:
         moved_parent = row != 0 and not _is_identity(D[d.parent])
         # what lies between the joint's axis and the child's frame goes into the child's link frame
         corrected = {"parent": connector or child_side, "child": child_side, None: False}[d.driver]
-        changes_origin = moved_parent or parent_side or offset != 0.0 or \
-            {"parent": False, "child": connector, None: connector or child_side}[d.driver]
+        changes_origin = (
+            moved_parent
+            or parent_side
+            or offset != 0.0
+            or {"parent": False, "child": connector, None: connector or child_side}[d.driver]
+        )
         D[row] = np.eye(4)
         if not (corrected or changes_origin):
             continue
         X, K, C = (m[0] for m in kit_assembly._ends(d, kit, np.zeros(1)))
         K0, C0 = _tz(d.length) @ FLIP, d.S_c @ d.C_turn
         unmove = motion(d.kind, np.array([-offset]))[0] if d.driver else np.eye(4)
-        if d.driver == "parent":   # X holds Mot(d)
-            D[row] = np.linalg.inv(K @ np.linalg.inv(C)) @ K0 @ np.linalg.inv(C0) if corrected else np.eye(4)
+        if d.driver == "parent":  # X holds Mot(d)
+            D[row] = (
+                np.linalg.inv(K @ np.linalg.inv(C)) @ K0 @ np.linalg.inv(C0)
+                if corrected
+                else np.eye(4)
+            )
             origin = X @ K0 @ np.linalg.inv(C0)
         elif d.driver == "child":  # C holds Mot(d): take it out to find the fixed link correction
             D[row] = C @ unmove @ np.linalg.inv(C0) if corrected else np.eye(4)

@@ -23,11 +23,13 @@ from .chain import KitAssembly, urdf_origins
 from .fit import KitLayout
 from .kit_file import Kit
 
-TYPICAL_ERROR = 1e-3    # m or rad: the size of a manufacturing error along a free direction
-MATTERS_M = 5e-5        # m: a free direction matters when a typical error along it moves a measured frame this much
+TYPICAL_ERROR = 1e-3  # m or rad: the size of a manufacturing error along a free direction
+MATTERS_M = 5e-5  # m: a free direction matters when a typical error along it moves a measured frame this much
 
 
-def compile_with_kit(assembly: Assembly, catalog: Catalog, kit: Kit) -> tuple[CompiledAssembly, KitAssembly]:
+def compile_with_kit(
+    assembly: Assembly, catalog: Catalog, kit: Kit
+) -> tuple[CompiledAssembly, KitAssembly]:
     """The URDF of ``assembly`` with the instance errors of ``kit`` (a zero kit gives the nominal URDF
     to the bit); every serial's type must agree with the kit's."""
     nominal = compile_assembly(assembly, catalog)
@@ -35,8 +37,10 @@ def compile_with_kit(assembly: Assembly, catalog: Catalog, kit: Kit) -> tuple[Co
     for serial, kind in kit_assembly.types().items():
         known = kit.type_of(serial)
         if known is not None and known != kind:
-            raise InvalidValueError(f"serial {serial!r} is a {kind} in assembly {assembly.name!r} but a {known} in the "
-                                    "kit; one serial is one physical instance")
+            raise InvalidValueError(
+                f"serial {serial!r} is a {kind} in assembly {assembly.name!r} but a {known} in the "
+                "kit; one serial is one physical instance"
+            )
     origins = urdf_origins(kit_assembly, kit)
     return (compile_assembly(assembly, catalog, origins) if origins else nominal), kit_assembly
 
@@ -61,19 +65,21 @@ class Predictability:
         return self.free == 0
 
 
-def predictability(kit: Kit, kit_assembly: KitAssembly, n: int = 200, seed: int = 0) -> Predictability:
+def predictability(
+    kit: Kit, kit_assembly: KitAssembly, n: int = 200, seed: int = 0
+) -> Predictability:
     """How well ``kit`` determines ``kit_assembly`` at ``n`` random configurations (a fixed seed)."""
     layout = KitLayout.of([kit_assembly])
     model_values = _configurations(kit_assembly, n, seed)
     rows = []
     for leaf in kit_assembly.leaves:
-        J = kit_assembly.jacobian(kit, model_values, leaf, layout.columns)[:, :, :layout.size]
+        J = kit_assembly.jacobian(kit, model_values, leaf, layout.columns)[:, :, : layout.size]
         T = kit_assembly.module_poses(kit, model_values)[leaf]
-        registration = adjoint(np.linalg.inv(T))   # a device-frame change, in the leaf frame
+        registration = adjoint(np.linalg.inv(T))  # a device-frame change, in the leaf frame
         rows.append((_positions(T, J), _positions(T, registration)))
     A = np.vstack([r[0] for r in rows])
     Q, _ = np.linalg.qr(np.vstack([r[1] for r in rows]))
-    A = A - Q @ (Q.T @ A)            # what the assembly's own registration cannot absorb
+    A = A - Q @ (Q.T @ A)  # what the assembly's own registration cannot absorb
     known = set(kit.identified) | set(kit.std)
     unseen = tuple(name for name in layout.names if name not in known)
     index = {name: k for k, name in enumerate(layout.names)}
@@ -88,7 +94,11 @@ def predictability(kit: Kit, kit_assembly: KitAssembly, n: int = 200, seed: int 
     free, largest = 0, 0.0
     if directions:
         basis = np.linalg.qr(np.array(directions).T)[0]
-        s = TYPICAL_ERROR * np.linalg.svd(A @ basis, compute_uv=False) / np.sqrt(n * len(kit_assembly.leaves))
+        s = (
+            TYPICAL_ERROR
+            * np.linalg.svd(A @ basis, compute_uv=False)
+            / np.sqrt(n * len(kit_assembly.leaves))
+        )
         free, largest = int(np.sum(s > MATTERS_M)), float(s.max()) if s.size else 0.0
     std = None
     if kit.covariance is not None:

@@ -16,7 +16,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..engine.diagnostics import NEGLIGIBLE, Combination, ErrorStats, error_stats, null_space_combinations
+from ..engine.diagnostics import (
+    NEGLIGIBLE,
+    Combination,
+    ErrorStats,
+    error_stats,
+    null_space_combinations,
+)
 from ..engine.registration import initial_registration
 from ..engine.subspace import registration_first
 from ..exceptions import InvalidValueError
@@ -66,11 +72,11 @@ class KitLayout:
         x = np.zeros(self.size)
         for key, c in self.columns.items():
             if key[0] == "socket":
-                x[c:c + 6] = kit.socket_error(key[1], key[2])
+                x[c : c + 6] = kit.socket_error(key[1], key[2])
             elif key[0] == "offset":
                 x[c] = kit.joint_offset(key[1])
             else:
-                x[c:c + 6] = kit.connector_error(key[1])
+                x[c : c + 6] = kit.connector_error(key[1])
         return x
 
     def updated(self, kit: Kit, dx: np.ndarray, types: dict) -> Kit:
@@ -80,11 +86,14 @@ class KitLayout:
         for key, c in self.columns.items():
             serial = key[1]
             if key[0] == "connector":
-                connectors[serial] = (types[serial], log6(exp6(kit.connector_error(serial)) @ exp6(dx[c:c + 6])))
+                connectors[serial] = (
+                    types[serial],
+                    log6(exp6(kit.connector_error(serial)) @ exp6(dx[c : c + 6])),
+                )
                 continue
             kind, sockets, offset = modules.get(serial, (types[serial], {}, 0.0))
             if key[0] == "socket":
-                sockets[key[2]] = log6(exp6(kit.socket_error(serial, key[2])) @ exp6(dx[c:c + 6]))
+                sockets[key[2]] = log6(exp6(kit.socket_error(serial, key[2])) @ exp6(dx[c : c + 6]))
             else:
                 offset += float(dx[c])
             modules[serial] = (kind, sockets, offset)
@@ -97,11 +106,13 @@ def parameter_key(name: str) -> tuple:
     if match:
         return ("socket", match.group(1), match.group(2))
     if name.endswith(".joint_offset"):
-        return ("offset", name[:-len(".joint_offset")])
+        return ("offset", name[: -len(".joint_offset")])
     match = _CONNECTOR_NAME.match(name)
     if not match:
-        raise InvalidValueError(f"kit parameter {name!r}; expected SERIAL.FACE.dx (sockets), SERIAL.joint_offset or "
-                                "SERIAL.dx (connectors), with dx, dy, dz, rx, ry or rz")
+        raise InvalidValueError(
+            f"kit parameter {name!r}; expected SERIAL.FACE.dx (sockets), SERIAL.joint_offset or "
+            "SERIAL.dx (connectors), with dx, dy, dz, rx, ry or rz"
+        )
     return ("connector", match.group(1))
 
 
@@ -140,10 +151,12 @@ class KitCalibration:
 class _Problem:
     """The stacked residuals and Jacobians of all assemblies at a kit and registrations."""
 
-    def __init__(self, entries, layout: KitLayout, measure: str, noise_m: float, noise_rad: float, prior):
+    def __init__(
+        self, entries, layout: KitLayout, measure: str, noise_m: float, noise_rad: float, prior
+    ):
         self.entries, self.layout, self.measure, self.prior = entries, layout, measure, prior
         self.k = 6 if measure == "pose" else 3
-        self.w = np.array([1 / noise_m] * 3 + [1 / noise_rad] * 3)[:self.k]
+        self.w = np.array([1 / noise_m] * 3 + [1 / noise_rad] * 3)[: self.k]
         self.n = layout.size + 6 * len(entries)
 
     def predict(self, ka: KitAssembly, kit: Kit, data: MeasurementSet, G: np.ndarray):
@@ -170,9 +183,11 @@ class _Problem:
             J = np.zeros((len(data), 6, self.n))
             for i, leaf in enumerate(ka.leaves):
                 rows = leaf_of == i
-                J[rows, :, :self.layout.size] = ka.jacobian(kit, values[rows], leaf, self.layout.columns)
+                J[rows, :, : self.layout.size] = ka.jacobian(
+                    kit, values[rows], leaf, self.layout.columns
+                )
             start = self.layout.size + 6 * a
-            J[:, :, start:start + 6] = adjoint(np.linalg.inv(M))
+            J[:, :, start : start + 6] = adjoint(np.linalg.inv(M))
             if self.measure == "position":
                 J = pred[:, :3, :3] @ J[:, :3, :]
             As.append((J * self.w[None, :, None]).reshape(-1, self.n))
@@ -185,9 +200,17 @@ class _Problem:
         return y, (np.vstack(As) if with_jacobian else None)
 
 
-def calibrate_kit(entries, measure: str = "pose", *, noise_m: float = 5e-5, noise_rad: float = 1e-4,
-                  start: Kit | None = None, max_iterations: int = 50, max_std: float = 0.005,
-                  rank_rtol: float = 1e-9) -> KitCalibration:
+def calibrate_kit(
+    entries,
+    measure: str = "pose",
+    *,
+    noise_m: float = 5e-5,
+    noise_rad: float = 1e-4,
+    start: Kit | None = None,
+    max_iterations: int = 50,
+    max_std: float = 0.005,
+    rank_rtol: float = 1e-9,
+) -> KitCalibration:
     """Fit the instance errors to ``entries``: (KitAssembly, measurements, held-out measurements or
     None) per assembly, each in its own device frame. ``start``: a kit to start from; its covariance
     (if any) becomes a prior. Noise levels per axis [m, rad]; they weight the residuals. ``max_std``
@@ -202,17 +225,25 @@ def calibrate_kit(entries, measure: str = "pose", *, noise_m: float = 5e-5, nois
         for serial, kind in ka.types().items():
             known = start.type_of(serial) or types.get(serial)
             if known is not None and known != kind:
-                raise InvalidValueError(f"serial {serial!r} is a {kind} in assembly {ka.assembly.name!r} but a {known} "
-                                        "in the kit or another assembly; one serial is one physical instance")
+                raise InvalidValueError(
+                    f"serial {serial!r} is a {kind} in assembly {ka.assembly.name!r} but a {known} "
+                    "in the kit or another assembly; one serial is one physical instance"
+                )
             types[serial] = kind
-    layout = KitLayout.of([ka for ka, _, _ in entries], start.covariance[0] if start.covariance else ())
+    layout = KitLayout.of(
+        [ka for ka, _, _ in entries], start.covariance[0] if start.covariance else ()
+    )
     if not layout.size:
-        raise InvalidValueError("the assemblies have no joints, so nothing of their instances can be calibrated")
+        raise InvalidValueError(
+            "the assemblies have no joints, so nothing of their instances can be calibrated"
+        )
     for key in layout.keys:
         types.setdefault(key[1], start.type_of(key[1]) or "")
     problem = _Problem(entries, layout, measure, noise_m, noise_rad, _prior(start, layout))
     G0 = [_registered(problem, ka, start, data) for ka, data, _ in entries]
-    kit, G, summary, sub, y, A = _iterate(problem, start, G0, types, max_iterations, max_std, rank_rtol)
+    kit, G, summary, sub, y, A = _iterate(
+        problem, start, G0, types, max_iterations, max_std, rank_rtol
+    )
     return _result(problem, entries, kit, G, G0, summary, sub, y, A, start)
 
 
@@ -237,8 +268,9 @@ def _registered(problem: _Problem, ka: KitAssembly, kit: Kit, data: MeasurementS
     """The closed-form device frame of one assembly's data against the kit's prediction."""
     _, M, _, _ = problem.predict(ka, kit, data, np.eye(4))
     rotations = data.rotations if problem.measure == "pose" else None
-    return initial_registration(M, data.positions, rotations, np.zeros(len(data), int), ("leaf",), base=True,
-                                markers=False).base
+    return initial_registration(
+        M, data.positions, rotations, np.zeros(len(data), int), ("leaf",), base=True, markers=False
+    ).base
 
 
 def _stats(problem: _Problem, ka, kit, data, G) -> ErrorStats:
@@ -252,8 +284,10 @@ def _subspace(problem: _Problem, A: np.ndarray, max_std: float, rank_rtol: float
     the residuals' own level: far from the fit the model error inflates it, and every direction
     would look undetermined."""
     registration = np.zeros(problem.n, bool)
-    registration[problem.layout.size:] = True
-    return registration_first(A, registration, np.ones(problem.n, bool), rank_rtol, 1.0 / max_std if max_std else 0.0)
+    registration[problem.layout.size :] = True
+    return registration_first(
+        A, registration, np.ones(problem.n, bool), rank_rtol, 1.0 / max_std if max_std else 0.0
+    )
 
 
 def _iterate(problem: _Problem, kit: Kit, G, types, max_iterations, max_std, rank_rtol):
@@ -266,9 +300,11 @@ def _iterate(problem: _Problem, kit: Kit, G, types, max_iterations, max_std, ran
         sub = _subspace(problem, A, max_std, rank_rtol)
         step = sub.basis @ np.linalg.lstsq(A @ sub.basis, y, rcond=None)[0]
         for _ in range(MAX_HALVINGS):
-            trial_kit = problem.layout.updated(kit, step[:problem.layout.size], types)
-            trial_G = [g @ exp6(step[problem.layout.size + 6 * a:problem.layout.size + 6 * a + 6])
-                       for a, g in enumerate(G)]
+            trial_kit = problem.layout.updated(kit, step[: problem.layout.size], types)
+            trial_G = [
+                g @ exp6(step[problem.layout.size + 6 * a : problem.layout.size + 6 * a + 6])
+                for a, g in enumerate(G)
+            ]
             trial_y, _ = problem.linearize(trial_kit, trial_G, with_jacobian=False)
             if float(trial_y @ trial_y) <= cost * (1 + 1e-12):
                 break
@@ -305,21 +341,46 @@ def _result(problem, entries, kit, G, G0, summary, sub, y, A, start) -> KitCalib
     free = tuple({names[i]: float(c) for i, c in enumerate(row) if abs(c) > 1e-9} for row in null)
     merged_modules = {**start.modules, **kit.modules}
     merged_connectors = {**start.connectors, **kit.connectors}
-    calibrated = Kit(merged_modules, merged_connectors, {n: float(s) for n, s in zip(names, std)},
-                     {n: bool(f) for n, f in zip(names, identified)}, free, (names, cov[:n_kit, :n_kit]))
+    calibrated = Kit(
+        merged_modules,
+        merged_connectors,
+        {n: float(s) for n, s in zip(names, std)},
+        {n: bool(f) for n, f in zip(names, identified)},
+        free,
+        (names, cov[:n_kit, :n_kit]),
+    )
     fits = []
     for (ka, data, held_out), g, g0 in zip(entries, G, G0):
         validation = None
         if held_out is not None:
-            validation = (_stats(problem, ka, start, held_out, g0), _stats(problem, ka, kit, held_out, g))
-        fits.append(AssemblyFit(ka.assembly.name, g, _stats(problem, ka, start, data, g0),
-                                _stats(problem, ka, kit, data, g), validation))
-    seen = np.linalg.norm(sub.basis[:n_kit], axis=1) > 1e-6   # in some identified combination
+            validation = (
+                _stats(problem, ka, start, held_out, g0),
+                _stats(problem, ka, kit, held_out, g),
+            )
+        fits.append(
+            AssemblyFit(
+                ka.assembly.name,
+                g,
+                _stats(problem, ka, start, data, g0),
+                _stats(problem, ka, kit, data, g),
+                validation,
+            )
+        )
+    seen = np.linalg.norm(sub.basis[:n_kit], axis=1) > 1e-6  # in some identified combination
     sockets = {}
     for key, c in layout.columns.items():
         if key[0] == "socket":
-            flags = identified[c:c + 6]
-            sockets[f"{key[1]} {key[2]}"] = "calibrated" if flags.all() else \
-                "partly" if seen[c:c + 6].any() else "not"
-    return KitCalibration(calibrated, layout, tuple(fits), len(sub.robot_singular_values),
-                          null_space_combinations(null, names), sockets, sigma_scale=float(np.sqrt(sigma2)), **summary)
+            flags = identified[c : c + 6]
+            sockets[f"{key[1]} {key[2]}"] = (
+                "calibrated" if flags.all() else "partly" if seen[c : c + 6].any() else "not"
+            )
+    return KitCalibration(
+        calibrated,
+        layout,
+        tuple(fits),
+        len(sub.robot_singular_values),
+        null_space_combinations(null, names),
+        sockets,
+        sigma_scale=float(np.sqrt(sigma2)),
+        **summary,
+    )

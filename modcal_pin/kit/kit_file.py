@@ -30,7 +30,14 @@ from ..yaml_files import load_yaml, yaml_problem
 
 TWIST = ("dx", "dy", "dz", "rx", "ry", "rz")
 FACES = ("+x", "-x", "+y", "-y", "+z", "-z")
-_TOP_KEYS = {"kit_calibration", "modules", "connectors", "free_directions", "covariance", "description"}
+_TOP_KEYS = {
+    "kit_calibration",
+    "modules",
+    "connectors",
+    "free_directions",
+    "covariance",
+    "description",
+}
 _MODULE_KEYS = {"type", "sockets", "joint_offset", "std", "identified"}
 _CONNECTOR_KEYS = {"type", "error", "std", "identified"}
 
@@ -70,9 +77,11 @@ class Kit:
         return None
 
     def is_zero(self) -> bool:
-        return (all(not np.any(t) for _, sockets, _ in self.modules.values() for t in sockets.values())
-                and all(off == 0.0 for _, _, off in self.modules.values())
-                and all(not np.any(e) for _, e in self.connectors.values()))
+        return (
+            all(not np.any(t) for _, sockets, _ in self.modules.values() for t in sockets.values())
+            and all(off == 0.0 for _, _, off in self.modules.values())
+            and all(not np.any(e) for _, e in self.connectors.values())
+        )
 
 
 def read_kit(path) -> Kit:
@@ -83,7 +92,9 @@ def read_kit(path) -> Kit:
     except OSError as err:
         raise ModcalError(f"cannot read kit file {str(path)!r}: {err.strerror or err}") from None
     except yaml.YAMLError as err:
-        raise InvalidValueError(f"kit file {str(path)!r} is not valid YAML: {yaml_problem(err)}") from None
+        raise InvalidValueError(
+            f"kit file {str(path)!r} is not valid YAML: {yaml_problem(err)}"
+        ) from None
     try:
         return kit_from_mapping(data)
     except ModcalError as err:
@@ -92,8 +103,10 @@ def read_kit(path) -> Kit:
 
 def kit_from_mapping(data) -> Kit:
     if not isinstance(data, Mapping) or data.get("kit_calibration") != 1:
-        raise InvalidValueError("a kit file is a mapping starting with 'kit_calibration: 1' (the format version), "
-                                "then 'modules' and 'connectors'")
+        raise InvalidValueError(
+            "a kit file is a mapping starting with 'kit_calibration: 1' (the format version), "
+            "then 'modules' and 'connectors'"
+        )
     check_keys(data, _TOP_KEYS, "kit")
     std: dict[str, float] = {}
     identified: dict[str, bool] = {}
@@ -102,11 +115,15 @@ def kit_from_mapping(data) -> Kit:
         check_keys(entry, _MODULE_KEYS, f"module {serial}")
         sockets_raw = entry.get("sockets") or {}
         if not isinstance(sockets_raw, Mapping):
-            raise InvalidValueError(f"module {serial}: 'sockets' must map faces ('+z', ...) to twists")
+            raise InvalidValueError(
+                f"module {serial}: 'sockets' must map faces ('+z', ...) to twists"
+            )
         sockets = {}
         for face, value in sockets_raw.items():
             if face not in FACES:
-                raise InvalidValueError(f"module {serial}: socket face {face!r}; allowed: {list(FACES)} (quote them)")
+                raise InvalidValueError(
+                    f"module {serial}: socket face {face!r}; allowed: {list(FACES)} (quote them)"
+                )
             sockets[face] = _twist(value, f"module {serial}, socket {face}")
         offset = _number(entry.get("joint_offset", 0.0), f"module {serial}: joint_offset")
         modules[serial] = (_type(entry, serial), sockets, offset)
@@ -114,12 +131,19 @@ def kit_from_mapping(data) -> Kit:
     connectors = {}
     for serial, entry in _entries(data, "connectors"):
         check_keys(entry, _CONNECTOR_KEYS, f"connector {serial}")
-        connectors[serial] = (_type(entry, serial), _twist(entry.get("error", [0.0] * 6), f"connector {serial}"))
+        connectors[serial] = (
+            _type(entry, serial),
+            _twist(entry.get("error", [0.0] * 6), f"connector {serial}"),
+        )
         _uncertainty(entry, serial, std, identified, None)
     clash = sorted(set(modules) & set(connectors))
     if clash:
-        raise InvalidValueError(f"serial(s) {clash} are both a module and a connector; a serial names one instance")
-    free = tuple({str(k): float(v) for k, v in d.items()} for d in data.get("free_directions") or ())
+        raise InvalidValueError(
+            f"serial(s) {clash} are both a module and a connector; a serial names one instance"
+        )
+    free = tuple(
+        {str(k): float(v) for k, v in d.items()} for d in data.get("free_directions") or ()
+    )
     covariance = None
     if data.get("covariance"):
         cov = data["covariance"]
@@ -133,14 +157,18 @@ def _entries(data: Mapping, key: str):
         raise InvalidValueError(f"kit '{key}' must map serial numbers to entries")
     for serial, entry in section.items():
         if not isinstance(entry, Mapping):
-            raise InvalidValueError(f"kit {key[:-1]} {serial!r}: expected a mapping with 'type' and the errors")
+            raise InvalidValueError(
+                f"kit {key[:-1]} {serial!r}: expected a mapping with 'type' and the errors"
+            )
         yield str(serial), entry
 
 
 def _type(entry: Mapping, serial: str) -> str:
     kind = entry.get("type")
     if not isinstance(kind, str) or not kind.strip():
-        raise InvalidValueError(f"kit entry {serial}: 'type' {kind!r}; give the catalog type, e.g. Lr1 or Jr1")
+        raise InvalidValueError(
+            f"kit entry {serial}: 'type' {kind!r}; give the catalog type, e.g. Lr1 or Jr1"
+        )
     return kind.strip()
 
 
@@ -152,7 +180,9 @@ def _number(value, where: str) -> float:
 
 def _twist(value, where: str) -> np.ndarray:
     if not isinstance(value, (list, tuple)) or len(value) != 6:
-        raise InvalidValueError(f"{where}: {value!r}; give six numbers [dx, dy, dz, rx, ry, rz] (m, rad)")
+        raise InvalidValueError(
+            f"{where}: {value!r}; give six numbers [dx, dy, dz, rx, ry, rz] (m, rad)"
+        )
     return np.array([_number(v, where) for v in value])
 
 
@@ -180,10 +210,17 @@ def kit_yaml(kit: Kit, description: str = "") -> str:
         out["description"] = description
     out["modules"] = {}
     for serial, (kind, sockets, offset) in kit.modules.items():
-        entry: dict = {"type": kind, "sockets": {f: [float(v) for v in t] for f, t in sockets.items()},
-                       "joint_offset": float(offset)}
+        entry: dict = {
+            "type": kind,
+            "sockets": {f: [float(v) for v in t] for f, t in sockets.items()},
+            "joint_offset": float(offset),
+        }
         for key, flat in (("std", kit.std), ("identified", kit.identified)):
-            faces = {f: [flat[f"{serial}.{f}.{c}"] for c in TWIST] for f in sockets if f"{serial}.{f}.dx" in flat}
+            faces = {
+                f: [flat[f"{serial}.{f}.{c}"] for c in TWIST]
+                for f in sockets
+                if f"{serial}.{f}.dx" in flat
+            }
             extra: dict = {"sockets": faces} if faces else {}
             if f"{serial}.joint_offset" in flat:
                 extra["joint_offset"] = flat[f"{serial}.joint_offset"]
@@ -201,5 +238,8 @@ def kit_yaml(kit: Kit, description: str = "") -> str:
         out["free_directions"] = [dict(d) for d in kit.free_directions]
     if kit.covariance is not None:
         names, matrix = kit.covariance
-        out["covariance"] = {"parameters": list(names), "matrix": [[float(v) for v in row] for row in matrix]}
+        out["covariance"] = {
+            "parameters": list(names),
+            "matrix": [[float(v) for v in row] for row in matrix],
+        }
     return yaml.safe_dump(out, sort_keys=False, default_flow_style=None, width=120)

@@ -9,8 +9,15 @@ from ..exceptions import InvalidValueError
 from .kit_file import Kit
 
 
-def random_kit(types: dict[str, str], catalog: Catalog, rng: np.random.Generator, error_m: float = 1e-3,
-               error_rad: float = 1e-3, offset_rad: float = 1e-3, offset_m: float | None = None) -> Kit:
+def random_kit(
+    types: dict[str, str],
+    catalog: Catalog,
+    rng: np.random.Generator,
+    error_m: float = 1e-3,
+    error_rad: float = 1e-3,
+    offset_rad: float = 1e-3,
+    offset_m: float | None = None,
+) -> Kit:
     """Errors drawn from zero-mean normals for the instances ``types`` {serial: catalog type}: every
     socket of a module gets a twist (translations std ``error_m`` [m], rotations ``error_rad``
     [rad]), an actuated module a joint offset (``offset_rad``, or ``offset_m`` for a prismatic one,
@@ -26,8 +33,13 @@ def random_kit(types: dict[str, str], catalog: Catalog, rng: np.random.Generator
             template = catalog.module(kind)
             sockets = {s.face: rng.normal(0.0, 1.0, 6) * std for s in template.sockets}
             actuated = template.actuated_socket
-            offset = 0.0 if actuated is None else float(
-                rng.normal(0.0, offset_m if actuated.actuated == "prismatic" else offset_rad))
+            offset = (
+                0.0
+                if actuated is None
+                else float(
+                    rng.normal(0.0, offset_m if actuated.actuated == "prismatic" else offset_rad)
+                )
+            )
             modules[serial] = (kind, sockets, offset)
         else:
             catalog.connector(kind, f"serial {serial}")

@@ -14,11 +14,26 @@ from ..exceptions import InvalidValueError, ModcalError
 from ..yaml_files import load_yaml, yaml_problem
 from .measurement_files import ANGLE_UNITS, LENGTH_UNITS, check_unit, marker_selection
 
-COLUMN_MAP_KEYS = ("columns", "position_unit", "prismatic_unit", "revolute_unit", "orientation_unit", "length_unit",
-                   "angle_unit", "sigma_unit", "markers")
-UNIT_KEYS = {"position_unit": LENGTH_UNITS, "prismatic_unit": LENGTH_UNITS, "revolute_unit": ANGLE_UNITS,
-             "orientation_unit": ANGLE_UNITS, "length_unit": LENGTH_UNITS, "angle_unit": ANGLE_UNITS,
-             "sigma_unit": LENGTH_UNITS}
+COLUMN_MAP_KEYS = (
+    "columns",
+    "position_unit",
+    "prismatic_unit",
+    "revolute_unit",
+    "orientation_unit",
+    "length_unit",
+    "angle_unit",
+    "sigma_unit",
+    "markers",
+)
+UNIT_KEYS = {
+    "position_unit": LENGTH_UNITS,
+    "prismatic_unit": LENGTH_UNITS,
+    "revolute_unit": ANGLE_UNITS,
+    "orientation_unit": ANGLE_UNITS,
+    "length_unit": LENGTH_UNITS,
+    "angle_unit": ANGLE_UNITS,
+    "sigma_unit": LENGTH_UNITS,
+}
 
 
 def read_column_map(path) -> dict:
@@ -37,24 +52,33 @@ def read_column_map(path) -> dict:
     try:
         content = json.loads(text) if path.suffix.lower() == ".json" else load_yaml(text)
     except json.JSONDecodeError as err:
-        raise InvalidValueError(f"column-mapping file {str(path)!r} is not valid YAML/JSON: {err}") from None
+        raise InvalidValueError(
+            f"column-mapping file {str(path)!r} is not valid YAML/JSON: {err}"
+        ) from None
     except yaml.YAMLError as err:
-        raise InvalidValueError(f"column-mapping file {str(path)!r} is not valid YAML/JSON: "
-                                f"{yaml_problem(err)}") from None
+        raise InvalidValueError(
+            f"column-mapping file {str(path)!r} is not valid YAML/JSON: {yaml_problem(err)}"
+        ) from None
     if not isinstance(content, Mapping):
-        raise InvalidValueError(f"column-mapping file {str(path)!r} must hold a mapping with keys from "
-                                f"{list(COLUMN_MAP_KEYS)}")
+        raise InvalidValueError(
+            f"column-mapping file {str(path)!r} must hold a mapping with keys from "
+            f"{list(COLUMN_MAP_KEYS)}"
+        )
     unknown = [key for key in content if key not in COLUMN_MAP_KEYS]
     if unknown:
-        raise InvalidValueError(f"column-mapping file {str(path)!r}: unknown key {unknown[0]!r}; allowed: "
-                                f"{list(COLUMN_MAP_KEYS)}")
+        raise InvalidValueError(
+            f"column-mapping file {str(path)!r}: unknown key {unknown[0]!r}; allowed: "
+            f"{list(COLUMN_MAP_KEYS)}"
+        )
     out: dict[str, object] = {}
     try:
         if "columns" in content:
             columns = content["columns"]
             if not isinstance(columns, Mapping):
-                raise InvalidValueError(f"'columns' is a {type(columns).__name__}; expected "
-                                        "{canonical name: file column}")
+                raise InvalidValueError(
+                    f"'columns' is a {type(columns).__name__}; expected "
+                    "{canonical name: file column}"
+                )
             out["columns"] = {_map_name(key): _map_name(value) for key, value in columns.items()}
         for key, allowed in UNIT_KEYS.items():
             if key in content:

@@ -43,8 +43,10 @@ def _parse(text: str, model: KinematicModel) -> np.ndarray:
         own, leaders = needed_columns(model, header)
     except UnknownNameError:
         missing = [j for j in model.joints if j not in header]
-        raise InvalidValueError(f"no column for joint(s) {missing}; the header has {header}, and every chain joint "
-                                f"needs one: {list(model.joints)}") from None
+        raise InvalidValueError(
+            f"no column for joint(s) {missing}; the header has {header}, and every chain joint "
+            f"needs one: {list(model.joints)}"
+        ) from None
     joints = own + leaders
     if len(rows) < 2:
         raise InvalidValueError("the file has a header but no configurations")
@@ -52,7 +54,9 @@ def _parse(text: str, model: KinematicModel) -> np.ndarray:
     values = np.empty((len(rows) - 1, len(joints)))
     for number, row in enumerate(rows[1:], start=1):
         if len(row) != len(header):
-            raise InvalidValueError(f"row {number} has {len(row)} fields; the header has {len(header)}")
+            raise InvalidValueError(
+                f"row {number} has {len(row)} fields; the header has {len(header)}"
+            )
         for k, c in enumerate(columns):
             values[number - 1, k] = parse_number(row[c], number, repr(joints[k]))
     return chain_values(model, joints, values)
@@ -67,7 +71,9 @@ def configurations_text(joints, values) -> str:
     """The CSV text of chain-joint ``values`` (N, J) [rad, m] under the ``joints`` names, exactly (repr)."""
     values = np.asarray(values, dtype=float)
     if values.ndim != 2 or values.shape[1] != len(joints):
-        raise InvalidValueError(f"configurations have shape {values.shape}; expected (N, {len(joints)})")
+        raise InvalidValueError(
+            f"configurations have shape {values.shape}; expected (N, {len(joints)})"
+        )
     out = io.StringIO()
     writer = csv.writer(out, lineterminator="\n")
     writer.writerow(list(joints))

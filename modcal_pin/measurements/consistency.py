@@ -19,8 +19,10 @@ from ..robot.model import KinematicModel
 from .joint_values import data_values
 from .measurement_set import MeasurementSet
 
-UNIT_RATIO = 30.0       # measured / nominal spread beyond this (or below its inverse): a length-unit mistake
-MIN_SPREAD_M = 0.05     # nominal spreads below this are not compared (the measured frame hardly moves)
+UNIT_RATIO = (
+    30.0  # measured / nominal spread beyond this (or below its inverse): a length-unit mistake
+)
+MIN_SPREAD_M = 0.05  # nominal spreads below this are not compared (the measured frame hardly moves)
 
 
 def spread(points: np.ndarray) -> float:
@@ -45,16 +47,22 @@ def check_measurements(model: KinematicModel, data: MeasurementSet) -> list[str]
     if nominal < MIN_SPREAD_M:
         return warnings
     ratio = measured / nominal
-    where = (f"the measured positions spread {measured:.4g} m (RMS about their centroid) where the nominal robot's "
-             f"measured frames spread {nominal:.4g} m at the same joint values")
+    where = (
+        f"the measured positions spread {measured:.4g} m (RMS about their centroid) where the nominal robot's "
+        f"measured frames spread {nominal:.4g} m at the same joint values"
+    )
     if ratio > UNIT_RATIO:
-        raise InvalidValueError(f"{where}, {ratio:.0f} times more: the positions look like millimetres (or "
-                                "another unit) read as metres; read them with position_unit=\"mm\" or convert "
-                                "the file to metres")
+        raise InvalidValueError(
+            f"{where}, {ratio:.0f} times more: the positions look like millimetres (or "
+            'another unit) read as metres; read them with position_unit="mm" or convert '
+            "the file to metres"
+        )
     if ratio < 1 / UNIT_RATIO:
-        raise InvalidValueError(f"{where}, {1 / ratio:.0f} times less: the positions look like metres read as "
-                                "millimetres; read them with position_unit=\"m\" or convert "
-                                "the file")
+        raise InvalidValueError(
+            f"{where}, {1 / ratio:.0f} times less: the positions look like metres read as "
+            'millimetres; read them with position_unit="m" or convert '
+            "the file"
+        )
     return warnings
 
 
@@ -75,10 +83,18 @@ class DroppedRow:
         return f"data row {self.row} ({self.joint} {self.value:.6g}, limits [{self.lower:.6g}, {self.upper:.6g}])"
 
     def as_dict(self) -> dict[str, object]:
-        return {"row": self.row, "joint": self.joint, "value": self.value, "lower": self.lower, "upper": self.upper}
+        return {
+            "row": self.row,
+            "joint": self.joint,
+            "value": self.value,
+            "lower": self.lower,
+            "upper": self.upper,
+        }
 
 
-def drop_out_of_limits(model: KinematicModel, data: MeasurementSet) -> tuple[MeasurementSet, tuple[DroppedRow, ...]]:
+def drop_out_of_limits(
+    model: KinematicModel, data: MeasurementSet
+) -> tuple[MeasurementSet, tuple[DroppedRow, ...]]:
     """``data`` without the rows whose reading of a chain joint lies past its URDF limits by more than
     the tolerance (:meth:`KinematicModel.check_limits` refuses those), and the rows left out. Rows
     past a limit by less stay (check_limits warns about them). No row left is an
@@ -88,11 +104,15 @@ def drop_out_of_limits(model: KinematicModel, data: MeasurementSet) -> tuple[Mea
     beyond = model.limit_excess(values) / model.limit_tolerances()
     rows = np.flatnonzero(np.max(beyond, axis=1, initial=0.0) > 1.0)
     if rows.size == len(data):
-        raise InvalidValueError(f"every one of the {len(data)} data rows reads a joint past its limits; check the "
-                                "joint columns' units and names against the robot (`modcal frames ROBOT`)")
+        raise InvalidValueError(
+            f"every one of the {len(data)} data rows reads a joint past its limits; check the "
+            "joint columns' units and names against the robot (`modcal frames ROBOT`)"
+        )
     worst = np.argmax(beyond[rows], axis=1) if rows.size else np.zeros(0, dtype=int)
-    dropped = tuple(DroppedRow(int(r), model.joints[k], float(values[r, k]), float(lo[k]), float(hi[k]))
-                    for r, k in zip(rows, worst))
+    dropped = tuple(
+        DroppedRow(int(r), model.joints[k], float(values[r, k]), float(lo[k]), float(hi[k]))
+        for r, k in zip(rows, worst)
+    )
     keep = np.setdiff1d(np.arange(len(data)), rows)
     return (data.subset(keep) if rows.size else data), dropped
 

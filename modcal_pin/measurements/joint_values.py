@@ -17,7 +17,11 @@ from ..robot.model import KinematicModel
 
 def _chain_followers(model: KinematicModel) -> dict[str, tuple[str, float, float]]:
     """{chain joint: (leader, multiplier, offset)} for the chain joints that mimic another joint."""
-    return {follower: (leader, m, o) for follower, leader, m, o in model.mimic if follower in model.joints}
+    return {
+        follower: (leader, m, o)
+        for follower, leader, m, o in model.mimic
+        if follower in model.joints
+    }
 
 
 def needed_columns(model: KinematicModel, available) -> tuple[list[str], list[str]]:
@@ -28,11 +32,19 @@ def needed_columns(model: KinematicModel, available) -> tuple[list[str], list[st
     followers = {f: rule for f, rule in _chain_followers(model).items() if f not in available}
     own = [j for j in model.joints if j not in followers]
     missing = [j for j in own if j not in available]
-    missing += [f"{f} (or its leader {leader})" for f, (leader, _, _) in followers.items() if leader not in available]
+    missing += [
+        f"{f} (or its leader {leader})"
+        for f, (leader, _, _) in followers.items()
+        if leader not in available
+    ]
     if missing:
-        raise UnknownNameError(f"measurements lack the joint column(s) {missing}; the robot's chain needs "
-                               f"{list(model.joints)}; the data have {available}")
-    return own, [leader for leader in dict.fromkeys(r[0] for r in followers.values()) if leader not in own]
+        raise UnknownNameError(
+            f"measurements lack the joint column(s) {missing}; the robot's chain needs "
+            f"{list(model.joints)}; the data have {available}"
+        )
+    return own, [
+        leader for leader in dict.fromkeys(r[0] for r in followers.values()) if leader not in own
+    ]
 
 
 def chain_values(model: KinematicModel, names, values: np.ndarray) -> np.ndarray:
@@ -66,5 +78,7 @@ def follow_leaders(model: KinematicModel, values: np.ndarray) -> np.ndarray:
     values = np.array(values, dtype=float)
     for follower, (leader, multiplier, offset) in _chain_followers(model).items():
         if leader in model.joints:
-            values[:, model.joints.index(follower)] = multiplier * values[:, model.joints.index(leader)] + offset
+            values[:, model.joints.index(follower)] = (
+                multiplier * values[:, model.joints.index(leader)] + offset
+            )
     return values

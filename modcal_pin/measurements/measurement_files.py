@@ -32,22 +32,36 @@ from .measurement_set import FRAME_COLUMN, MeasurementSet
 POSITION_COLUMNS = ("x", "y", "z")
 QUATERNION_COLUMNS = ("qx", "qy", "qz", "qw")
 RPY_COLUMNS = ("roll", "pitch", "yaw")
-PHI_COLUMNS = ("phix", "phiy", "phiz")   # FIGAROH's names for roll, pitch, yaw
-ORIENTATIONS = (("quaternion", QUATERNION_COLUMNS), ("roll-pitch-yaw", RPY_COLUMNS), ("phi", PHI_COLUMNS))
+PHI_COLUMNS = ("phix", "phiy", "phiz")  # FIGAROH's names for roll, pitch, yaw
+ORIENTATIONS = (
+    ("quaternion", QUATERNION_COLUMNS),
+    ("roll-pitch-yaw", RPY_COLUMNS),
+    ("phi", PHI_COLUMNS),
+)
 MARKER_COLUMN = "marker"
 SIGMA_COLUMN = "sigma"
 SIGMA_COLUMNS = ("sigma_x", "sigma_y", "sigma_z")
-RESERVED_COLUMNS = (POSITION_COLUMNS + QUATERNION_COLUMNS + RPY_COLUMNS + PHI_COLUMNS
-                    + (FRAME_COLUMN, MARKER_COLUMN, SIGMA_COLUMN) + SIGMA_COLUMNS)
+RESERVED_COLUMNS = (
+    POSITION_COLUMNS
+    + QUATERNION_COLUMNS
+    + RPY_COLUMNS
+    + PHI_COLUMNS
+    + (FRAME_COLUMN, MARKER_COLUMN, SIGMA_COLUMN)
+    + SIGMA_COLUMNS
+)
 INDEXED_COLUMN = re.compile(r"^(x|y|z|qx|qy|qz|qw|roll|pitch|yaw|phix|phiy|phiz)(\d+)$")
 LENGTH_UNITS = {"m": 1.0, "mm": 1e-3}
 ANGLE_UNITS = {"rad": 1.0, "deg": math.pi / 180.0}
 # the unit of each kind of column, and the shorthand that sets it when it is not given itself
-UNIT_KINDS = {"position_unit": "length_unit", "prismatic_unit": "length_unit", "revolute_unit": "angle_unit",
-              "orientation_unit": "angle_unit"}
+UNIT_KINDS = {
+    "position_unit": "length_unit",
+    "prismatic_unit": "length_unit",
+    "revolute_unit": "angle_unit",
+    "orientation_unit": "angle_unit",
+}
 UNIT_DEFAULTS = {"length_unit": "m", "angle_unit": "rad"}
-QUATERNION_TOLERANCE = 1e-3   # |norm - 1| allowed in a measured quaternion (normalised when read)
-MAX_DISTANCE_M = 50.0   # a measured point farther from the device than this: not metres
+QUATERNION_TOLERANCE = 1e-3  # |norm - 1| allowed in a measured quaternion (normalised when read)
+MAX_DISTANCE_M = 50.0  # a measured point farther from the device than this: not metres
 
 
 def marker_selection(markers) -> list[int] | None:
@@ -60,11 +74,15 @@ def marker_selection(markers) -> list[int] | None:
     for m in markers:
         text = str(m).strip() if isinstance(m, (str, int)) and not isinstance(m, bool) else ""
         if not text.isdigit() or int(text) < 1:
-            raise InvalidValueError(f"marker {m!r}; markers are selected by their number 1, 2, ... "
-                                    "(the i of xi, yi, zi)")
+            raise InvalidValueError(
+                f"marker {m!r}; markers are selected by their number 1, 2, ... "
+                "(the i of xi, yi, zi)"
+            )
         chosen.append(int(text))
     if not chosen or len(set(chosen)) != len(chosen):
-        raise InvalidValueError(f"marker selection {list(markers)}: give one or more distinct marker numbers")
+        raise InvalidValueError(
+            f"marker selection {list(markers)}: give one or more distinct marker numbers"
+        )
     return sorted(chosen)
 
 
@@ -75,13 +93,17 @@ def _orientation(names: set, suffix: str, label) -> tuple[str, ...] | None:
         wanted = [c + suffix for c in columns]
         present = [c for c in wanted if c in names]
         if present and len(present) < len(wanted):
-            raise InvalidValueError(f"measurement header has only part of the {kind} columns {wanted}{label}: "
-                                    f"it has {present}, lacks {[c for c in wanted if c not in names]}")
+            raise InvalidValueError(
+                f"measurement header has only part of the {kind} columns {wanted}{label}: "
+                f"it has {present}, lacks {[c for c in wanted if c not in names]}"
+            )
         if present:
             found.append(tuple(wanted))
     if len(found) > 1:
-        raise InvalidValueError(f"measurement header has two orientations{label}: {list(found[0])} and "
-                                f"{list(found[1])}; give one (quaternion or roll, pitch, yaw)")
+        raise InvalidValueError(
+            f"measurement header has two orientations{label}: {list(found[0])} and "
+            f"{list(found[1])}; give one (quaternion or roll, pitch, yaw)"
+        )
     return found[0] if found else None
 
 
@@ -93,26 +115,38 @@ def _layout(header: list[str], markers) -> tuple[list, set]:
         match = INDEXED_COLUMN.match(h)
         if match:
             indexed.setdefault(int(match.group(2)), []).append(h)
-    plain = [h for h in header if h in POSITION_COLUMNS + QUATERNION_COLUMNS + RPY_COLUMNS + PHI_COLUMNS]
+    plain = [
+        h for h in header if h in POSITION_COLUMNS + QUATERNION_COLUMNS + RPY_COLUMNS + PHI_COLUMNS
+    ]
     claimed = set(plain) | {c for cols in indexed.values() for c in cols}
     if not indexed:
         if markers is not None:
-            raise InvalidValueError(f"markers {markers} are selected but the header has no indexed marker columns "
-                                    f"(x1, y1, z1, ...); it has {header}")
+            raise InvalidValueError(
+                f"markers {markers} are selected but the header has no indexed marker columns "
+                f"(x1, y1, z1, ...); it has {header}"
+            )
         missing = [c for c in POSITION_COLUMNS if c not in names]
         if missing:
-            raise InvalidValueError(f"measurement header lacks column(s) {missing}; it has {header}")
+            raise InvalidValueError(
+                f"measurement header lacks column(s) {missing}; it has {header}"
+            )
         return [(None, POSITION_COLUMNS, _orientation(names, "", ""))], claimed
     if plain:
-        raise InvalidValueError(f"measurement header mixes plain columns {plain} with indexed marker columns "
-                                f"{sorted(claimed - set(plain))}; use x, y, z (one marker a row) or x1, y1, z1, ...")
+        raise InvalidValueError(
+            f"measurement header mixes plain columns {plain} with indexed marker columns "
+            f"{sorted(claimed - set(plain))}; use x, y, z (one marker a row) or x1, y1, z1, ..."
+        )
     if MARKER_COLUMN in names:
-        raise InvalidValueError(f"measurement header has both a '{MARKER_COLUMN}' column and indexed marker columns "
-                                "(x1, y1, z1, ...); use one form")
+        raise InvalidValueError(
+            f"measurement header has both a '{MARKER_COLUMN}' column and indexed marker columns "
+            "(x1, y1, z1, ...); use one form"
+        )
     numbers = sorted(indexed)
     if numbers != list(range(1, len(numbers) + 1)):
-        raise InvalidValueError(f"indexed markers are numbered {numbers}; they must be numbered contiguously from 1 "
-                                "(x1, y1, z1, then x2, y2, z2, ...)")
+        raise InvalidValueError(
+            f"indexed markers are numbered {numbers}; they must be numbered contiguously from 1 "
+            "(x1, y1, z1, then x2, y2, z2, ...)"
+        )
     points: list[tuple[str | None, tuple[str, ...], tuple[str, ...] | None]] = []
     for i in numbers:
         missing = [f"{c}{i}" for c in POSITION_COLUMNS if f"{c}{i}" not in names]
@@ -123,12 +157,16 @@ def _layout(header: list[str], markers) -> tuple[list, set]:
     if markers is not None:
         absent = [m for m in markers if m not in numbers]
         if absent:
-            raise InvalidValueError(f"selected marker(s) {absent} are not in the file; available markers: {numbers}")
+            raise InvalidValueError(
+                f"selected marker(s) {absent} are not in the file; available markers: {numbers}"
+            )
         points = [p for p in points if int(str(p[0])) in markers]
     with_orientation = [p[0] for p in points if p[2] is not None]
     if with_orientation and len(with_orientation) < len(points):
-        raise InvalidValueError(f"markers {with_orientation} have orientation columns but markers "
-                                f"{[p[0] for p in points if p[2] is None]} do not; give all or none")
+        raise InvalidValueError(
+            f"markers {with_orientation} have orientation columns but markers "
+            f"{[p[0] for p in points if p[2] is None]} do not; give all or none"
+        )
     if len(points) == 1:
         points = [(None,) + points[0][1:]]
     return points, claimed
@@ -139,26 +177,41 @@ def _rename(header: list[str], columns) -> tuple[list[str], dict]:
     if columns is None:
         return header, {}
     if not isinstance(columns, Mapping):
-        raise InvalidValueError(f"column mapping is a {type(columns).__name__}; expected "
-                                "{canonical name: file column}")
+        raise InvalidValueError(
+            f"column mapping is a {type(columns).__name__}; expected "
+            "{canonical name: file column}"
+        )
     for canonical, name in columns.items():
-        if not isinstance(canonical, str) or not canonical.strip() or not isinstance(name, str) or not name.strip():
-            raise InvalidValueError(f"column mapping {canonical!r}: {name!r}; names must be non-empty strings")
+        if (
+            not isinstance(canonical, str)
+            or not canonical.strip()
+            or not isinstance(name, str)
+            or not name.strip()
+        ):
+            raise InvalidValueError(
+                f"column mapping {canonical!r}: {name!r}; names must be non-empty strings"
+            )
     renames: dict[str, str] = {}
     for canonical, name in columns.items():
         name = name.strip()
         if name not in header:
-            raise InvalidValueError(f"column mapping {canonical!r} -> {name!r}: the file has no column {name!r}; "
-                                    f"its header: {header}")
+            raise InvalidValueError(
+                f"column mapping {canonical!r} -> {name!r}: the file has no column {name!r}; "
+                f"its header: {header}"
+            )
         if name in renames:
-            raise InvalidValueError(f"column mapping maps both {renames[name]!r} and {canonical.strip()!r} to the file "
-                                    f"column {name!r}; map each file column once")
+            raise InvalidValueError(
+                f"column mapping maps both {renames[name]!r} and {canonical.strip()!r} to the file "
+                f"column {name!r}; map each file column once"
+            )
         renames[name] = canonical.strip()
     renamed = [renames.get(h, h) for h in header]
     for h in set(renamed):
         if renamed.count(h) > 1:
-            raise InvalidValueError(f"column mapping names a column {h!r} but the file already has a column {h!r}; "
-                                    f"header after mapping: {renamed}")
+            raise InvalidValueError(
+                f"column mapping names a column {h!r} but the file already has a column {h!r}; "
+                f"header after mapping: {renamed}"
+            )
     return renamed, {canonical: name for name, canonical in renames.items() if canonical != name}
 
 
@@ -190,10 +243,20 @@ def column_units(options: Mapping) -> dict[str, str]:
     return out
 
 
-def read_csv(source, *, length_unit: str = "m", angle_unit: str = "rad", prismatic_joints=(), columns=None,
-             markers=None, sigma_unit: str | None = None, position_unit: str | None = None,
-             prismatic_unit: str | None = None, revolute_unit: str | None = None,
-             orientation_unit: str | None = None) -> MeasurementSet:
+def read_csv(
+    source,
+    *,
+    length_unit: str = "m",
+    angle_unit: str = "rad",
+    prismatic_joints=(),
+    columns=None,
+    markers=None,
+    sigma_unit: str | None = None,
+    position_unit: str | None = None,
+    prismatic_unit: str | None = None,
+    revolute_unit: str | None = None,
+    orientation_unit: str | None = None,
+) -> MeasurementSet:
     """Read a measurement CSV (a path or an open text file); see docs/measurements.md.
 
     Each kind of column has its unit: ``position_unit`` ("m" or "mm") the positions,
@@ -207,11 +270,22 @@ def read_csv(source, *, length_unit: str = "m", angle_unit: str = "rad", prismat
     """
     check_unit("length", length_unit, LENGTH_UNITS)
     check_unit("angle", angle_unit, ANGLE_UNITS)
-    units = column_units({"length_unit": length_unit, "angle_unit": angle_unit, "position_unit": position_unit,
-                          "prismatic_unit": prismatic_unit, "revolute_unit": revolute_unit,
-                          "orientation_unit": orientation_unit})
+    units = column_units(
+        {
+            "length_unit": length_unit,
+            "angle_unit": angle_unit,
+            "position_unit": position_unit,
+            "prismatic_unit": prismatic_unit,
+            "revolute_unit": revolute_unit,
+            "orientation_unit": orientation_unit,
+        }
+    )
     for kind, unit in units.items():
-        check_unit(kind.split("_")[0], unit, LENGTH_UNITS if UNIT_KINDS[kind] == "length_unit" else ANGLE_UNITS)
+        check_unit(
+            kind.split("_")[0],
+            unit,
+            LENGTH_UNITS if UNIT_KINDS[kind] == "length_unit" else ANGLE_UNITS,
+        )
     units["sigma_unit"] = units["position_unit"] if sigma_unit is None else sigma_unit
     check_unit("sigma", units["sigma_unit"], LENGTH_UNITS)
     if isinstance(source, (str, os.PathLike)):
@@ -234,15 +308,18 @@ def csv_table(text: str, what: str = "measurement file") -> tuple[list[str], lis
     try:
         rows = [r for r in reader if any(cell.strip() for cell in r)]
     except csv.Error as err:
-        raise InvalidValueError(f"line {reader.line_num + 1} is not CSV ({err}); expected comma-separated text") \
-            from None
+        raise InvalidValueError(
+            f"line {reader.line_num + 1} is not CSV ({err}); expected comma-separated text"
+        ) from None
     if not rows:
         raise InvalidValueError(f"{what} is empty; expected a header row and data rows")
     header = [h.strip() for h in rows[0]]
     repeated = sorted({h for h in header if header.count(h) > 1})
     if repeated:
-        raise InvalidValueError(f"{what} header has the column(s) {repeated} more than once; each column once "
-                                f"(header: {header})")
+        raise InvalidValueError(
+            f"{what} header has the column(s) {repeated} more than once; each column once "
+            f"(header: {header})"
+        )
     return header, rows
 
 
@@ -253,14 +330,19 @@ def _parse(text, units: dict[str, str], prismatic_joints, columns, markers) -> M
     names = set(header)
     sigma_cols = [c for c in (SIGMA_COLUMN,) + SIGMA_COLUMNS if c in names]
     if sigma_cols and sigma_cols not in ([SIGMA_COLUMN], list(SIGMA_COLUMNS)):
-        raise InvalidValueError(f"measurement header has sigma columns {sigma_cols}; give either '{SIGMA_COLUMN}' "
-                                f"(all axes) or all of {list(SIGMA_COLUMNS)}")
+        raise InvalidValueError(
+            f"measurement header has sigma columns {sigma_cols}; give either '{SIGMA_COLUMN}' "
+            f"(all axes) or all of {list(SIGMA_COLUMNS)}"
+        )
     if len(rows) < 2:
         raise InvalidValueError("measurement file has a header but no data rows")
     claimed |= set(sigma_cols) | {FRAME_COLUMN, MARKER_COLUMN}
     joint_names = [h for h in header if h not in claimed]
     col = {h: k for k, h in enumerate(header)}
-    label = {h: (f"{source_name[h]!r} (mapped to {h!r})" if h in source_name else repr(h)) for h in header}
+    label = {
+        h: (f"{source_name[h]!r} (mapped to {h!r})" if h in source_name else repr(h))
+        for h in header
+    }
 
     def numbers(row, number, names_):
         return [parse_number(row[col[c]], number, label[c]) for c in names_]
@@ -274,7 +356,9 @@ def _parse(text, units: dict[str, str], prismatic_joints, columns, markers) -> M
     joints, positions, orients, sigmas, frames, marker_labels = [], [], [], [], [], []
     for number, row in enumerate(rows[1:], start=1):
         if len(row) != len(header):
-            raise InvalidValueError(f"row {number} has {len(row)} fields; the header has {len(header)}")
+            raise InvalidValueError(
+                f"row {number} has {len(row)} fields; the header has {len(header)}"
+            )
         joints.append(numbers(row, number, joint_names))
         positions.append([numbers(row, number, p[1]) for p in points])
         if points[0][2] is not None:
@@ -283,8 +367,10 @@ def _parse(text, units: dict[str, str], prismatic_joints, columns, markers) -> M
             sigmas.append(numbers(row, number, sigma_cols))
             bad = [c for c, v in zip(sigma_cols, sigmas[-1]) if v <= 0]
             if bad:
-                raise InvalidValueError(f"row {number}, column {label[bad[0]]}: {row[col[bad[0]]].strip()!r} is not "
-                                        "> 0; a standard deviation must be positive")
+                raise InvalidValueError(
+                    f"row {number}, column {label[bad[0]]}: {row[col[bad[0]]].strip()!r} is not "
+                    "> 0; a standard deviation must be positive"
+                )
         if FRAME_COLUMN in col:
             frames.append(labels(row, number, FRAME_COLUMN))
         if MARKER_COLUMN in col:
@@ -294,23 +380,40 @@ def _parse(text, units: dict[str, str], prismatic_joints, columns, markers) -> M
     rotations = _rotations(orients, points, units["orientation_unit"], label) if orients else None
     sigma = _sigmas_m(sigmas, n, k, units["sigma_unit"]) if sigmas else None
     values = np.array(joints, dtype=float).reshape(n, len(joint_names))
-    scale = np.array([LENGTH_UNITS[units["prismatic_unit"]] if j in set(prismatic_joints)
-                      else ANGLE_UNITS[units["revolute_unit"]] for j in joint_names])
+    scale = np.array(
+        [
+            LENGTH_UNITS[units["prismatic_unit"]]
+            if j in set(prismatic_joints)
+            else ANGLE_UNITS[units["revolute_unit"]]
+            for j in joint_names
+        ]
+    )
     if k > 1:
         marker_labels = [p[0] for p in points] * n
-    return MeasurementSet(tuple(joint_names), np.repeat(values * scale, k, axis=0), measured, rotations,
-                          tuple(f for f in frames for _ in range(k)), tuple(marker_labels), sigma)
+    return MeasurementSet(
+        tuple(joint_names),
+        np.repeat(values * scale, k, axis=0),
+        measured,
+        rotations,
+        tuple(f for f in frames for _ in range(k)),
+        tuple(marker_labels),
+        sigma,
+    )
 
 
 def _positions_m(positions: list, points, label: dict, length_unit: str) -> np.ndarray:
     """The measured positions (rows x points, 3) in metres; metres that look like millimetres (a
     point farther than ``MAX_DISTANCE_M`` from the device) are an error naming the row and column."""
-    values = np.array(positions, dtype=float).reshape(-1, len(points), 3) * LENGTH_UNITS[length_unit]
+    values = (
+        np.array(positions, dtype=float).reshape(-1, len(points), 3) * LENGTH_UNITS[length_unit]
+    )
     if length_unit == "m" and values.size and np.max(np.abs(values)) > MAX_DISTANCE_M:
         row, point, axis = np.unravel_index(np.argmax(np.abs(values)), values.shape)
-        raise InvalidValueError(f"row {row + 1}, column {label[points[point][1][axis]]}: {values[row, point, axis]:g} "
-                                f"m, farther than {MAX_DISTANCE_M:g} m from the measuring device; the positions look "
-                                "like millimetres (files are in metres; read them with position_unit=\"mm\")")
+        raise InvalidValueError(
+            f"row {row + 1}, column {label[points[point][1][axis]]}: {values[row, point, axis]:g} "
+            f"m, farther than {MAX_DISTANCE_M:g} m from the measuring device; the positions look "
+            'like millimetres (files are in metres; read them with position_unit="mm")'
+        )
     return values.reshape(-1, 3)
 
 
@@ -319,8 +422,10 @@ def _sigmas_m(sigmas: list, n: int, k: int, unit: str) -> np.ndarray:
     scale = LENGTH_UNITS[unit]
     sigma = np.repeat(np.broadcast_to(np.array(sigmas) * scale, (n, 3)), k, axis=0)
     if scale == 1.0 and np.max(sigma) > 1.0:
-        raise InvalidValueError(f"position sigmas reach {np.max(sigma):g} m; they look like millimetres "
-                                "(give the sigma unit mm)")
+        raise InvalidValueError(
+            f"position sigmas reach {np.max(sigma):g} m; they look like millimetres "
+            "(give the sigma unit mm)"
+        )
     return sigma
 
 
@@ -333,15 +438,19 @@ def _rotations(values: list, points, angle_unit: str, label: dict) -> np.ndarray
             norm = np.linalg.norm(v, axis=1)
             bad = np.flatnonzero(np.abs(norm - 1.0) > QUATERNION_TOLERANCE)
             if bad.size:
-                raise InvalidValueError(f"row {bad[0] + 1}: quaternion ({names}) has norm {norm[bad[0]]:.6g}; "
-                                        f"expected a unit quaternion (norm within {QUATERNION_TOLERANCE:g} of 1)"
-                                        + (f" ({counted(bad.size - 1, 'more row')} like it)" if bad.size > 1 else ""))
+                raise InvalidValueError(
+                    f"row {bad[0] + 1}: quaternion ({names}) has norm {norm[bad[0]]:.6g}; "
+                    f"expected a unit quaternion (norm within {QUATERNION_TOLERANCE:g} of 1)"
+                    + (f" ({counted(bad.size - 1, 'more row')} like it)" if bad.size > 1 else "")
+                )
             rotations.append(quaternion_to_matrix(v))
         else:
             worst = np.unravel_index(np.argmax(np.abs(v)), v.shape)
             if angle_unit == "rad" and abs(v[worst]) > 2 * math.pi + 1e-6:
-                raise InvalidValueError(f"row {worst[0] + 1}, column {label[columns[worst[1]]]}: {v[worst]:g} rad; "
-                                        f"angles ({names}) look like degrees (read them with orientation_unit=\"deg\")")
+                raise InvalidValueError(
+                    f"row {worst[0] + 1}, column {label[columns[worst[1]]]}: {v[worst]:g} rad; "
+                    f'angles ({names}) look like degrees (read them with orientation_unit="deg")'
+                )
             rotations.append(rpy_to_matrix(v * ANGLE_UNITS[angle_unit]))
     return np.stack(rotations, axis=1).reshape(-1, 3, 3)
 
@@ -359,9 +468,15 @@ def csv_text(data: MeasurementSet) -> str:
     """
     clash = [j for j in data.joint_names if j in RESERVED_COLUMNS or INDEXED_COLUMN.match(j)]
     if clash:
-        raise InvalidValueError(f"joint name(s) {clash} are reserved measurement columns; rename the joints")
-    header = (list(data.joint_names) + ([FRAME_COLUMN] if data.frames else [])
-              + ([MARKER_COLUMN] if data.markers else []) + list(POSITION_COLUMNS))
+        raise InvalidValueError(
+            f"joint name(s) {clash} are reserved measurement columns; rename the joints"
+        )
+    header = (
+        list(data.joint_names)
+        + ([FRAME_COLUMN] if data.frames else [])
+        + ([MARKER_COLUMN] if data.markers else [])
+        + list(POSITION_COLUMNS)
+    )
     quats = None
     if data.rotations is not None:
         header += list(QUATERNION_COLUMNS)

@@ -44,7 +44,9 @@ class MeasurementSet:
         if positions.ndim != 2 or positions.shape[1] != 3:
             raise InvalidValueError(f"positions have shape {positions.shape}; expected (N, 3)")
         if values.shape != (n, len(self.joint_names)):
-            raise InvalidValueError(f"joint values have shape {values.shape}; expected ({n}, {len(self.joint_names)})")
+            raise InvalidValueError(
+                f"joint values have shape {values.shape}; expected ({n}, {len(self.joint_names)})"
+            )
         if len(set(self.joint_names)) != len(self.joint_names):
             raise InvalidValueError(f"joint names repeat: {list(self.joint_names)}")
         for name, array in (("joint values", values), ("positions", positions)):
@@ -54,16 +56,22 @@ class MeasurementSet:
         if self.rotations is not None:
             rotations = np.array(self.rotations, dtype=float)
             if rotations.shape != (n, 3, 3) or not np.all(np.isfinite(rotations)):
-                raise InvalidValueError(f"rotations have shape {rotations.shape}; expected ({n}, 3, 3), finite")
+                raise InvalidValueError(
+                    f"rotations have shape {rotations.shape}; expected ({n}, 3, 3), finite"
+                )
             arrays["rotations"] = rotations
         if self.position_sigma is not None:
             sigma = np.array(self.position_sigma, dtype=float)
             if sigma.shape != (n, 3):
-                raise InvalidValueError(f"position sigma has shape {sigma.shape}; expected ({n}, 3)")
+                raise InvalidValueError(
+                    f"position sigma has shape {sigma.shape}; expected ({n}, 3)"
+                )
             if not np.all(np.isfinite(sigma) & (sigma > 0)):
                 bad = np.argwhere(~(np.isfinite(sigma) & (sigma > 0)))[0]
-                raise InvalidValueError(f"position sigma of row {bad[0] + 1} is {sigma[bad[0]].tolist()} m; every "
-                                        "standard deviation must be finite and > 0")
+                raise InvalidValueError(
+                    f"position sigma of row {bad[0] + 1} is {sigma[bad[0]].tolist()} m; every "
+                    "standard deviation must be finite and > 0"
+                )
             arrays["position_sigma"] = sigma
         if self.frames and len(self.frames) != n:
             raise InvalidValueError(f"{len(self.frames)} frame names for {n} measurements")
@@ -71,7 +79,9 @@ class MeasurementSet:
             raise InvalidValueError(f"{len(self.markers)} marker labels for {n} measurements")
         bad_labels = [m for m in self.markers if not isinstance(m, str) or not m]
         if bad_labels:
-            raise InvalidValueError(f"marker label {bad_labels[0]!r}; marker labels must be non-empty strings")
+            raise InvalidValueError(
+                f"marker label {bad_labels[0]!r}; marker labels must be non-empty strings"
+            )
         for key, array in arrays.items():
             array.setflags(write=False)
             object.__setattr__(self, key, array)
@@ -98,8 +108,15 @@ class MeasurementSet:
         def pick(labels):
             return tuple(np.asarray(labels, dtype=object)[rows]) if labels else ()
 
-        return MeasurementSet(self.joint_names, self.joint_values[rows], positions, rotations,
-                              pick(self.frames), pick(self.markers), position_sigma)
+        return MeasurementSet(
+            self.joint_names,
+            self.joint_values[rows],
+            positions,
+            rotations,
+            pick(self.frames),
+            pick(self.markers),
+            position_sigma,
+        )
 
     def as_measure(self, measure: str) -> MeasurementSet:
         """These measurements as full poses or positions only (dropping orientations)."""
@@ -108,8 +125,10 @@ class MeasurementSet:
         if measure == self.measure:
             return self
         if measure == "pose":
-            raise InvalidValueError("full poses were asked for, but the data hold positions only (no "
-                                    "qx, qy, qz, qw or roll, pitch, yaw columns); use measure=\"position\"")
+            raise InvalidValueError(
+                "full poses were asked for, but the data hold positions only (no "
+                'qx, qy, qz, qw or roll, pitch, yaw columns); use measure="position"'
+            )
         return self._with(self.positions, None, self.position_sigma)
 
     def subset(self, rows) -> MeasurementSet:
@@ -126,17 +145,24 @@ class MeasurementSet:
         """
         T = np.asarray(T, dtype=float)
         if T.shape != (4, 4) or not np.all(np.isfinite(T)):
-            raise InvalidValueError(f"transform has shape {T.shape}; expected a finite (4, 4) rigid transform")
+            raise InvalidValueError(
+                f"transform has shape {T.shape}; expected a finite (4, 4) rigid transform"
+            )
         R, t = T[:3, :3], T[:3, 3]
-        if (not np.allclose(R @ R.T, np.eye(3), atol=1e-9) or np.linalg.det(R) < 0
-                or not np.array_equal(T[3], [0.0, 0.0, 0.0, 1.0])):
-            raise InvalidValueError("transform is not rigid: its rotation block must be orthonormal with "
-                                    "determinant +1 and its last row (0, 0, 0, 1)")
+        if (
+            not np.allclose(R @ R.T, np.eye(3), atol=1e-9)
+            or np.linalg.det(R) < 0
+            or not np.array_equal(T[3], [0.0, 0.0, 0.0, 1.0])
+        ):
+            raise InvalidValueError(
+                "transform is not rigid: its rotation block must be orthonormal with "
+                "determinant +1 and its last row (0, 0, 0, 1)"
+            )
         rotations = None if self.rotations is None else R @ self.rotations
         sigma = self.position_sigma
         if sigma is not None:
             isotropic = np.all(sigma == sigma[:, :1], axis=1, keepdims=True)
-            sigma = np.where(isotropic, sigma, np.sqrt(sigma ** 2 @ (R ** 2).T))
+            sigma = np.where(isotropic, sigma, np.sqrt(sigma**2 @ (R**2).T))
         return self._with(self.positions @ R.T + t, rotations, sigma)
 
     def values_for(self, joints, kinds=None) -> np.ndarray:
@@ -146,17 +172,23 @@ class MeasurementSet:
         """
         missing = [j for j in joints if j not in self.joint_names]
         if missing:
-            raise UnknownNameError(f"measurements lack the joint column(s) {missing}; the robot's chain needs "
-                                   f"{list(joints)}; the data have {list(self.joint_names)}")
+            raise UnknownNameError(
+                f"measurements lack the joint column(s) {missing}; the robot's chain needs "
+                f"{list(joints)}; the data have {list(self.joint_names)}"
+            )
         values = self.joint_values[:, [self.joint_names.index(j) for j in joints]]
         for k, kind in enumerate(kinds or ()):
             worst = float(np.max(np.abs(values[:, k]))) if len(values) else 0.0
             if kind in ("revolute", "continuous") and worst > 4 * math.pi:
-                raise InvalidValueError(f"joint {joints[k]!r} reaches {worst:g} rad; values look like degrees "
-                                        "(joint columns are radians; read them with revolute_unit=\"deg\")")
+                raise InvalidValueError(
+                    f"joint {joints[k]!r} reaches {worst:g} rad; values look like degrees "
+                    '(joint columns are radians; read them with revolute_unit="deg")'
+                )
             if kind == "prismatic" and worst > 50.0:
-                raise InvalidValueError(f"prismatic joint {joints[k]!r} reaches {worst:g} m; values look like "
-                                        "millimetres (read them with prismatic_unit=\"mm\")")
+                raise InvalidValueError(
+                    f"prismatic joint {joints[k]!r} reaches {worst:g} m; values look like "
+                    'millimetres (read them with prismatic_unit="mm")'
+                )
         return values
 
     def frame_index_for(self, measured_frames) -> np.ndarray:
@@ -164,13 +196,17 @@ class MeasurementSet:
         measured_frames = list(measured_frames)
         if not self.frames:
             if len(measured_frames) != 1:
-                raise InvalidValueError(f"several frames are measured ({measured_frames}) but the data have no "
-                                        f"'{FRAME_COLUMN}' column saying which row is which")
+                raise InvalidValueError(
+                    f"several frames are measured ({measured_frames}) but the data have no "
+                    f"'{FRAME_COLUMN}' column saying which row is which"
+                )
             return np.zeros(len(self), dtype=int)
         unknown = sorted(set(self.frames) - set(measured_frames))
         if unknown:
-            raise UnknownNameError(f"data rows name frame(s) {unknown} that are not measured; measured "
-                                   f"frames: {measured_frames}")
+            raise UnknownNameError(
+                f"data rows name frame(s) {unknown} that are not measured; measured "
+                f"frames: {measured_frames}"
+            )
         lookup = {name: k for k, name in enumerate(measured_frames)}
         return np.array([lookup[f] for f in self.frames], dtype=int)
 
@@ -184,5 +220,3 @@ class MeasurementSet:
         keys = [f"{f}:{m}" for f, m in zip(frames, self.markers)] if self.markers else frames
         order = {key: k for k, key in enumerate(dict.fromkeys(keys))}
         return tuple(order), np.array([order[key] for key in keys], dtype=int)
-
-

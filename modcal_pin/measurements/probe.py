@@ -10,9 +10,15 @@ from ..robot.model import KinematicModel
 from .joint_values import follow_leaders
 from .measurement_set import MeasurementSet
 
-HUGE_LIMIT_RAD = 4 * np.pi   # a revolute limit beyond two turns is no stop (xacro's +-999999 for a free joint)
-HUGE_LIMIT_M = 50.0          # nor a prismatic one beyond 50 m (a mobile base's virtual joints)
-FREE_RANGE = {"revolute": np.pi, "continuous": np.pi, "prismatic": 1.0}   # rad, rad, m: [-r, r] where no stop
+HUGE_LIMIT_RAD = (
+    4 * np.pi
+)  # a revolute limit beyond two turns is no stop (xacro's +-999999 for a free joint)
+HUGE_LIMIT_M = 50.0  # nor a prismatic one beyond 50 m (a mobile base's virtual joints)
+FREE_RANGE = {
+    "revolute": np.pi,
+    "continuous": np.pi,
+    "prismatic": 1.0,
+}  # rad, rad, m: [-r, r] where no stop
 
 
 def sampling_limits(model: KinematicModel) -> tuple[np.ndarray, np.ndarray]:
@@ -29,7 +35,7 @@ def sampling_limits(model: KinematicModel) -> tuple[np.ndarray, np.ndarray]:
         if low_real and high_real and hi[k] <= lo[k]:
             low_real = high_real = False
         lo[k], hi[k] = (lo[k] if low_real else -free), (hi[k] if high_real else free)
-        if hi[k] <= lo[k]:   # one real bound beyond the other end of the free range
+        if hi[k] <= lo[k]:  # one real bound beyond the other end of the free range
             lo[k], hi[k] = (lo[k], lo[k] + 2 * free) if low_real else (hi[k] - 2 * free, hi[k])
     return lo, hi
 
@@ -44,8 +50,13 @@ def random_configurations(model: KinematicModel, n: int, rng: np.random.Generato
     return follow_leaders(model, rng.uniform(lo, hi, size=(int(n), model.n_joints)))
 
 
-def probe_set(model: KinematicModel, values: np.ndarray, measure: str, frames: tuple[str, ...] = (),
-              markers: tuple[str, ...] = ()) -> MeasurementSet:
+def probe_set(
+    model: KinematicModel,
+    values: np.ndarray,
+    measure: str,
+    frames: tuple[str, ...] = (),
+    markers: tuple[str, ...] = (),
+) -> MeasurementSet:
     """A :class:`MeasurementSet` at chain-joint ``values`` (N, J) whose measured positions are zero
     and rotations (for ``measure="pose"``) the identity: only its configurations, frames and
     markers are meant to be read, by a linearisation."""

@@ -33,18 +33,32 @@ from ..robot.spatial import matrix_to_quaternion, quaternion_to_matrix, rpy_to_m
 from ..yaml_files import load_yaml
 from .export import calibrated_origins, calibration_hash
 
-__all__ = ["Calibration", "apply_calibration", "calibration_between", "calibration_of", "load_calibration",
-           "origin_entry"]
+__all__ = [
+    "Calibration",
+    "apply_calibration",
+    "calibration_between",
+    "calibration_of",
+    "load_calibration",
+    "origin_entry",
+]
 
-RIGID_TOLERANCE = 1e-9      # |R^T R - I| and |bottom row - (0, 0, 0, 1)| allowed in a calibrated origin
-UNIT_TOLERANCE = 1e-6       # | |q| - 1 | allowed in a quaternion read from a file (it is then normalised)
-AGREEMENT_TOLERANCE = 1e-9  # a report entry's quaternion and matrix must give the same rotation to this
-ROOT_FRAME = "modcal_calibration_root"   # helper frame added to a copy while applying (never in the result)
+RIGID_TOLERANCE = 1e-9  # |R^T R - I| and |bottom row - (0, 0, 0, 1)| allowed in a calibrated origin
+UNIT_TOLERANCE = (
+    1e-6  # | |q| - 1 | allowed in a quaternion read from a file (it is then normalised)
+)
+AGREEMENT_TOLERANCE = (
+    1e-9  # a report entry's quaternion and matrix must give the same rotation to this
+)
+ROOT_FRAME = (
+    "modcal_calibration_root"  # helper frame added to a copy while applying (never in the result)
+)
 
 
 def _joint_hint(names, limit: int = 8) -> str:
     names = list(names)
-    return ", ".join(names[:limit]) + (f", ... ({len(names) - limit} more)" if len(names) > limit else "")
+    return ", ".join(names[:limit]) + (
+        f", ... ({len(names) - limit} more)" if len(names) > limit else ""
+    )
 
 
 def _check_origin(T, where: str) -> np.ndarray:
@@ -58,10 +72,15 @@ def _check_origin(T, where: str) -> np.ndarray:
     if not np.all(np.isfinite(T)):
         raise InvalidValueError(f"{where}: the origin contains NaN or infinity")
     R = T[:3, :3]
-    if (np.abs(R.T @ R - np.eye(3)).max() > RIGID_TOLERANCE or np.linalg.det(R) < 0
-            or np.abs(T[3] - (0.0, 0.0, 0.0, 1.0)).max() > RIGID_TOLERANCE):
-        raise InvalidValueError(f"{where}: the origin is not a rigid transform (its rotation block must be "
-                                "orthonormal with determinant +1 and its last row 0 0 0 1)")
+    if (
+        np.abs(R.T @ R - np.eye(3)).max() > RIGID_TOLERANCE
+        or np.linalg.det(R) < 0
+        or np.abs(T[3] - (0.0, 0.0, 0.0, 1.0)).max() > RIGID_TOLERANCE
+    ):
+        raise InvalidValueError(
+            f"{where}: the origin is not a rigid transform (its rotation block must be "
+            "orthonormal with determinant +1 and its last row 0 0 0 1)"
+        )
     T.setflags(write=False)
     return T
 
@@ -70,7 +89,11 @@ def origin_entry(T: np.ndarray) -> dict:
     """JSON-ready form of an origin: ``xyz`` [m], ``quaternion`` (qx, qy, qz, qw; qw >= 0) and the
     exact ``matrix`` (4x4 nested lists); :func:`load_calibration` reads it back."""
     T = np.asarray(T, dtype=float)
-    return {"xyz": T[:3, 3].tolist(), "quaternion": matrix_to_quaternion(T[:3, :3]).tolist(), "matrix": T.tolist()}
+    return {
+        "xyz": T[:3, 3].tolist(),
+        "quaternion": matrix_to_quaternion(T[:3, :3]).tolist(),
+        "matrix": T.tolist(),
+    }
 
 
 @dataclass(frozen=True, eq=False)
@@ -85,17 +108,23 @@ class Calibration:
 
     def __post_init__(self):
         if not isinstance(self.origins, Mapping):
-            raise InvalidValueError(f"calibration origins must be a mapping {{joint name: 4x4 origin}}; got a "
-                                    f"{type(self.origins).__name__}")
+            raise InvalidValueError(
+                f"calibration origins must be a mapping {{joint name: 4x4 origin}}; got a "
+                f"{type(self.origins).__name__}"
+            )
         origins = {}
         for name, T in self.origins.items():
             if not (isinstance(name, str) and name):
-                raise InvalidValueError(f"calibration joint names must be non-empty strings; got {name!r}")
+                raise InvalidValueError(
+                    f"calibration joint names must be non-empty strings; got {name!r}"
+                )
             origins[name] = _check_origin(T, f"calibrated origin of joint {name!r}")
         for field_name in ("robot", "hash"):
             value = getattr(self, field_name)
             if value is not None and not isinstance(value, str):
-                raise InvalidValueError(f"calibration {field_name} must be a string or None; got {value!r}")
+                raise InvalidValueError(
+                    f"calibration {field_name} must be a string or None; got {value!r}"
+                )
         object.__setattr__(self, "origins", MappingProxyType(origins))
 
     @property
@@ -111,7 +140,9 @@ class Calibration:
         return f"Calibration(robot={self.robot!r}, hash={self.hash!r}, joints={list(self.origins)})"
 
 
-def calibration_between(nominal: KinematicModel, calibrated: KinematicModel, layout: ErrorLayout) -> Calibration:
+def calibration_between(
+    nominal: KinematicModel, calibrated: KinematicModel, layout: ErrorLayout
+) -> Calibration:
     """The calibration that turns ``nominal`` into ``calibrated``: the local origins of every URDF
     joint the robot blocks of ``layout`` edit (registration blocks edit none)."""
     origins = calibrated_origins(nominal, calibrated, layout)
@@ -121,8 +152,10 @@ def calibration_between(nominal: KinematicModel, calibrated: KinematicModel, lay
 def calibration_of(result: CalibrationResult) -> Calibration:
     """The calibration an identification found (all joints its layout edits, changed or not)."""
     if not isinstance(result, CalibrationResult):
-        raise InvalidValueError(f"calibration_of needs a CalibrationResult (from identify); got a "
-                                f"{type(result).__name__}")
+        raise InvalidValueError(
+            f"calibration_of needs a CalibrationResult (from identify); got a "
+            f"{type(result).__name__}"
+        )
     return calibration_between(result.nominal, result.calibrated, result.layout)
 
 
@@ -139,17 +172,25 @@ def load_calibration(path) -> Calibration:
     try:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
-        raise ModcalError(f"calibration file {where!r} does not exist (give the --report JSON or --overlay YAML "
-                          "that modcal calibrate wrote)") from None
+        raise ModcalError(
+            f"calibration file {where!r} does not exist (give the --report JSON or --overlay YAML "
+            "that modcal calibrate wrote)"
+        ) from None
     except UnicodeDecodeError:
-        raise ModcalError(f"calibration file {where!r} is not a text file (give the --report JSON or --overlay "
-                          "YAML that modcal calibrate wrote)") from None
+        raise ModcalError(
+            f"calibration file {where!r} is not a text file (give the --report JSON or --overlay "
+            "YAML that modcal calibrate wrote)"
+        ) from None
     except OSError as err:
-        raise ModcalError(f"cannot read calibration file {where!r}: {err.strerror or err}") from None
+        raise ModcalError(
+            f"cannot read calibration file {where!r}: {err.strerror or err}"
+        ) from None
     document = _parse(text, where, path.suffix.lower())
     if not isinstance(document, dict):
-        raise ModcalError(f"{where}: neither a modcal calibrate --report JSON nor an --overlay YAML (it reads as a "
-                          f"{type(document).__name__}, not a mapping with 'calibrated_origins' or 'kinematics')")
+        raise ModcalError(
+            f"{where}: neither a modcal calibrate --report JSON nor an --overlay YAML (it reads as a "
+            f"{type(document).__name__}, not a mapping with 'calibrated_origins' or 'kinematics')"
+        )
     if "calibrated_origins" in document:
         origins = _report_origins(document["calibrated_origins"], where)
         robot, digest = document.get("model"), document.get("calibration_hash")
@@ -157,15 +198,21 @@ def load_calibration(path) -> Calibration:
         origins = _overlay_origins(document["kinematics"], where)
         robot, digest = document.get("robot"), document.get("hash")
     elif {"parameters", "calibration", "model"} <= set(document):
-        raise ModcalError(f"{where}: this modcal calibrate report has no 'calibrated_origins' section (an older "
-                          "modcal_pin wrote it, or the calibration was first-order, which has no URDF origins); "
-                          "run modcal calibrate again with --report or --overlay")
+        raise ModcalError(
+            f"{where}: this modcal calibrate report has no 'calibrated_origins' section (an older "
+            "modcal_pin wrote it, or the calibration was first-order, which has no URDF origins); "
+            "run modcal calibrate again with --report or --overlay"
+        )
     else:
-        raise ModcalError(f"{where}: neither a modcal calibrate --report JSON (key 'calibrated_origins') nor an "
-                          f"--overlay YAML (key 'kinematics'); its keys: {_joint_hint(map(str, document))}")
+        raise ModcalError(
+            f"{where}: neither a modcal calibrate --report JSON (key 'calibrated_origins') nor an "
+            f"--overlay YAML (key 'kinematics'); its keys: {_joint_hint(map(str, document))}"
+        )
     for key, value in (("robot", robot), ("hash", digest)):
         if value is not None and not isinstance(value, str):
-            raise InvalidValueError(f"{where}: the calibration's {key} must be a string; got {value!r}")
+            raise InvalidValueError(
+                f"{where}: the calibration's {key} must be a string; got {value!r}"
+            )
     return Calibration(origins, robot, digest)
 
 
@@ -174,15 +221,19 @@ def _parse(text: str, where: str, suffix: str):
         return json.loads(text)
     except json.JSONDecodeError as err:
         if suffix == ".json":
-            raise ModcalError(f"{where}: not valid JSON (line {err.lineno}, column {err.colno}: {err.msg})") from None
+            raise ModcalError(
+                f"{where}: not valid JSON (line {err.lineno}, column {err.colno}: {err.msg})"
+            ) from None
     try:
         return load_yaml(text)
     except yaml.YAMLError as err:
         mark = getattr(err, "problem_mark", None)
         at = f" (line {mark.line + 1}, column {mark.column + 1})" if mark is not None else ""
         problem = getattr(err, "problem", None) or type(err).__name__
-        raise ModcalError(f"{where}: neither JSON nor YAML{at}: {problem}; give the --report JSON or --overlay "
-                          "YAML that modcal calibrate wrote") from None
+        raise ModcalError(
+            f"{where}: neither JSON nor YAML{at}: {problem}; give the --report JSON or --overlay "
+            "YAML that modcal calibrate wrote"
+        ) from None
 
 
 def _number(value, where: str) -> float:
@@ -207,17 +258,23 @@ def _rotation_of_quaternion(value, where: str) -> np.ndarray:
     q = _vector(value, 4, where)
     norm = float(np.linalg.norm(q))
     if abs(norm - 1.0) > UNIT_TOLERANCE:
-        raise InvalidValueError(f"{where} = {value!r}: not a unit quaternion (norm {norm:.6g}); give "
-                                "[qx, qy, qz, qw] with norm 1")
+        raise InvalidValueError(
+            f"{where} = {value!r}: not a unit quaternion (norm {norm:.6g}); give "
+            "[qx, qy, qz, qw] with norm 1"
+        )
     return quaternion_to_matrix(q)
 
 
 def _entries(section, where: str, name: str) -> dict:
     if not isinstance(section, dict) or not section:
-        raise InvalidValueError(f"{where}: '{name}' must map URDF joint names to origins; got {section!r}"[:300])
+        raise InvalidValueError(
+            f"{where}: '{name}' must map URDF joint names to origins; got {section!r}"[:300]
+        )
     for joint, entry in section.items():
         if not isinstance(entry, dict):
-            raise InvalidValueError(f"{where}: {name}.{joint} must be a mapping of origin values; got {entry!r}"[:300])
+            raise InvalidValueError(
+                f"{where}: {name}.{joint} must be a mapping of origin values; got {entry!r}"[:300]
+            )
     return section
 
 
@@ -225,23 +282,39 @@ def _report_origins(section, where: str) -> dict[str, np.ndarray]:
     out = {}
     for joint, entry in _entries(section, where, "calibrated_origins").items():
         key = f"{where}: calibrated_origins.{joint}"
-        R_quaternion = _rotation_of_quaternion(entry["quaternion"], f"{key}.quaternion") if "quaternion" in entry \
+        R_quaternion = (
+            _rotation_of_quaternion(entry["quaternion"], f"{key}.quaternion")
+            if "quaternion" in entry
             else None
+        )
         if "matrix" in entry:
             matrix = entry["matrix"]
             if not (isinstance(matrix, list) and len(matrix) == 4):
                 raise InvalidValueError(f"{key}.matrix: expected 4 rows of 4 numbers")
             T = np.array([_vector(row, 4, f"{key}.matrix[{i}]") for i, row in enumerate(matrix)])
             T = _check_origin(T, f"{key}.matrix").copy()
-            if R_quaternion is not None and np.abs(R_quaternion - T[:3, :3]).max() > AGREEMENT_TOLERANCE:
-                raise InvalidValueError(f"{key}: its quaternion and matrix give different rotations; fix or drop one")
-            if "xyz" in entry and np.abs(_vector(entry["xyz"], 3, f"{key}.xyz") - T[:3, 3]).max() > AGREEMENT_TOLERANCE:
-                raise InvalidValueError(f"{key}: its xyz and matrix give different translations; fix or drop one")
+            if (
+                R_quaternion is not None
+                and np.abs(R_quaternion - T[:3, :3]).max() > AGREEMENT_TOLERANCE
+            ):
+                raise InvalidValueError(
+                    f"{key}: its quaternion and matrix give different rotations; fix or drop one"
+                )
+            if (
+                "xyz" in entry
+                and np.abs(_vector(entry["xyz"], 3, f"{key}.xyz") - T[:3, 3]).max()
+                > AGREEMENT_TOLERANCE
+            ):
+                raise InvalidValueError(
+                    f"{key}: its xyz and matrix give different translations; fix or drop one"
+                )
         else:
             missing = [k for k in ("xyz", "quaternion") if k not in entry]
             if missing:
-                raise InvalidValueError(f"{key} has no {' or '.join(repr(m) for m in missing)} (give 'matrix', or "
-                                        "'xyz' and 'quaternion')")
+                raise InvalidValueError(
+                    f"{key} has no {' or '.join(repr(m) for m in missing)} (give 'matrix', or "
+                    "'xyz' and 'quaternion')"
+                )
             T = np.eye(4)
             T[:3, :3], T[:3, 3] = R_quaternion, _vector(entry["xyz"], 3, f"{key}.xyz")
         out[str(joint)] = T
@@ -261,8 +334,10 @@ def _overlay_origins(section, where: str) -> dict[str, np.ndarray]:
             needed = ("x", "y", "z", "roll", "pitch", "yaw")
         missing = [k for k in needed if k not in entry]
         if missing:
-            raise InvalidValueError(f"{key} has no {', '.join(repr(m) for m in missing)} (an overlay joint needs x, "
-                                    "y, z and a quaternion [qx, qy, qz, qw] or roll, pitch, yaw)")
+            raise InvalidValueError(
+                f"{key} has no {', '.join(repr(m) for m in missing)} (an overlay joint needs x, "
+                "y, z and a quaternion [qx, qy, qz, qw] or roll, pitch, yaw)"
+            )
         values = {k: _number(entry[k], f"{key}.{k}") for k in needed}
         if "quaternion" not in entry:
             T[:3, :3] = rpy_to_matrix(np.array([values["roll"], values["pitch"], values["yaw"]]))
@@ -272,7 +347,9 @@ def _overlay_origins(section, where: str) -> dict[str, np.ndarray]:
 
 
 # -- Pinocchio -------------------------------------------------------------------------------------
-def apply_calibration(pin_model: pin.Model, calibration: Calibration | str | os.PathLike) -> pin.Model:
+def apply_calibration(
+    pin_model: pin.Model, calibration: Calibration | str | os.PathLike
+) -> pin.Model:
     """A new ``pin.Model`` (``pin_model`` is left untouched) whose URDF joints named in the
     calibration have its local origins: the model of the calibrated URDF, from the user's own model
     of the nominal one (``pin.buildModelFromUrdf``, fixed or floating base). ``calibration`` is a
@@ -283,12 +360,16 @@ def apply_calibration(pin_model: pin.Model, calibration: Calibration | str | os.
     through a moved fixed joint moves with it. Names, limits and everything else are kept; an
     unknown joint name is an :class:`UnknownNameError`."""
     if not isinstance(pin_model, pin.Model):
-        raise InvalidValueError(f"apply_calibration needs a pinocchio.Model; got a {type(pin_model).__name__}")
+        raise InvalidValueError(
+            f"apply_calibration needs a pinocchio.Model; got a {type(pin_model).__name__}"
+        )
     if isinstance(calibration, (str, os.PathLike)):
         calibration = load_calibration(calibration)
     if not isinstance(calibration, Calibration):
-        raise InvalidValueError(f"apply_calibration needs a Calibration (or the path of a report or overlay); got a "
-                                f"{type(calibration).__name__}")
+        raise InvalidValueError(
+            f"apply_calibration needs a Calibration (or the path of a report or overlay); got a "
+            f"{type(calibration).__name__}"
+        )
     if not calibration.origins:
         return pin_model.copy()
     # a frame on the universe to measure: the model then has no chain joints to check, and the error
@@ -301,7 +382,11 @@ def apply_calibration(pin_model: pin.Model, calibration: Calibration | str | os.
     model = from_pinocchio(work, [root])
     layout = ErrorLayout(tuple(_block(model, name, pin_model) for name in calibration.origins))
     transforms = np.array([calibration.origins[b.name] for b in layout.blocks])
-    built = ErrorGeometry(model, layout).build(transforms, np.zeros(len(layout.blocks))).pinocchio_model()
+    built = (
+        ErrorGeometry(model, layout)
+        .build(transforms, np.zeros(len(layout.blocks)))
+        .pinocchio_model()
+    )
     out = pin_model.copy()
     for j in range(out.njoints):
         out.jointPlacements[j] = built.jointPlacements[j]
@@ -310,11 +395,16 @@ def apply_calibration(pin_model: pin.Model, calibration: Calibration | str | os.
         if np.array_equal(old.homogeneous, new.homogeneous):
             continue
         out.frames[f].placement = new
-        inertia = pin_model.frames[f].inertia   # a link merged through a fixed joint: its inertia, in its frame
+        inertia = pin_model.frames[
+            f
+        ].inertia  # a link merged through a fixed joint: its inertia, in its frame
         if inertia.mass != 0.0 or np.any(inertia.inertia != 0.0):
             j = pin_model.frames[f].parentJoint
-            moved = (out.inertias[j].toDynamicParameters() + new.act(inertia).toDynamicParameters()
-                     - old.act(inertia).toDynamicParameters())
+            moved = (
+                out.inertias[j].toDynamicParameters()
+                + new.act(inertia).toDynamicParameters()
+                - old.act(inertia).toDynamicParameters()
+            )
             out.inertias[j] = pin.Inertia.FromDynamicParameters(moved)
     return out
 
@@ -325,8 +415,13 @@ def _block(model: KinematicModel, name: str, pin_model: pin.Model) -> ErrorBlock
         return ErrorBlock("joint", name)
     if s.frame(name, "fixed_joint") is not None:
         return ErrorBlock("fixed", name)
-    known = [f.name for f in pin_model.frames if f.type in (pin.FrameType.JOINT, pin.FrameType.FIXED_JOINT)
-             and f.name != "universe"]
-    raise UnknownNameError(f"calibrated joint {name!r} is not a joint of the Pinocchio model "
-                           f"{pin_model.name or '(unnamed)'!r} (build it from the nominal URDF the calibration was "
-                           f"made for); its joints: {_joint_hint(known)}")
+    known = [
+        f.name
+        for f in pin_model.frames
+        if f.type in (pin.FrameType.JOINT, pin.FrameType.FIXED_JOINT) and f.name != "universe"
+    ]
+    raise UnknownNameError(
+        f"calibrated joint {name!r} is not a joint of the Pinocchio model "
+        f"{pin_model.name or '(unnamed)'!r} (build it from the nominal URDF the calibration was "
+        f"made for); its joints: {_joint_hint(known)}"
+    )

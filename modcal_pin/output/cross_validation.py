@@ -41,17 +41,29 @@ class FoldResult:
     error: str | None = None
 
     def as_dict(self) -> dict:
-        return {"repeat": self.repeat, "fold": self.fold, "n_fit": self.n_fit, "n_held_out": self.n_held_out,
-                "held_out": None if self.held_out is None else self.held_out.as_dict(),
-                "largest_change_m": self.largest_change_m, "largest_change_rad": self.largest_change_rad,
-                "misfit": self.misfit, "error": self.error}
+        return {
+            "repeat": self.repeat,
+            "fold": self.fold,
+            "n_fit": self.n_fit,
+            "n_held_out": self.n_held_out,
+            "held_out": None if self.held_out is None else self.held_out.as_dict(),
+            "largest_change_m": self.largest_change_m,
+            "largest_change_rad": self.largest_change_rad,
+            "misfit": self.misfit,
+            "error": self.error,
+        }
 
 
 def _spread(values: list[float]) -> dict | None:
     if not values:
         return None
     a = np.array(values)
-    return {"mean": float(a.mean()), "std": float(a.std()), "min": float(a.min()), "max": float(a.max())}
+    return {
+        "mean": float(a.mean()),
+        "std": float(a.std()),
+        "min": float(a.min()),
+        "max": float(a.max()),
+    }
 
 
 @dataclass(frozen=True)
@@ -69,19 +81,29 @@ class CrossValidation:
         orientation [rad] (pose data), largest origin change [m, rad]; and the failures."""
         held = [f.held_out for f in self.fits if f.held_out is not None]
         orientation = [s.rms_orientation_rad for s in held if s.rms_orientation_rad is not None]
-        return {"held_out_rms_position_m": _spread([s.rms_position_m for s in held]),
-                "held_out_rms_orientation_rad": _spread(orientation),
-                "largest_origin_change_m": _spread([f.largest_change_m for f in self.fits
-                                                    if f.largest_change_m is not None]),
-                "largest_origin_change_rad": _spread([f.largest_change_rad for f in self.fits
-                                                      if f.largest_change_rad is not None]),
-                "n_fits": len(self.fits), "n_failed": len(self.fits) - len(held),
-                "n_misfit": sum(f.misfit for f in self.fits)}
+        return {
+            "held_out_rms_position_m": _spread([s.rms_position_m for s in held]),
+            "held_out_rms_orientation_rad": _spread(orientation),
+            "largest_origin_change_m": _spread(
+                [f.largest_change_m for f in self.fits if f.largest_change_m is not None]
+            ),
+            "largest_origin_change_rad": _spread(
+                [f.largest_change_rad for f in self.fits if f.largest_change_rad is not None]
+            ),
+            "n_fits": len(self.fits),
+            "n_failed": len(self.fits) - len(held),
+            "n_misfit": sum(f.misfit for f in self.fits),
+        }
 
     def as_dict(self) -> dict:
-        return {"folds": self.folds, "repeats": self.repeats, "seed": self.seed,
-                "n_configurations": self.n_configurations, "summary": self.summary(),
-                "fits": [f.as_dict() for f in self.fits]}
+        return {
+            "folds": self.folds,
+            "repeats": self.repeats,
+            "seed": self.seed,
+            "n_configurations": self.n_configurations,
+            "summary": self.summary(),
+            "fits": [f.as_dict() for f in self.fits],
+        }
 
 
 def configurations_of(data: MeasurementSet) -> tuple[np.ndarray, int]:
@@ -99,29 +121,47 @@ def check_folds(n_configurations: int, folds: int, repeats: int, rows_needed: in
     if not (isinstance(repeats, int) and repeats >= 1):
         raise InvalidValueError(f"repeats = {repeats!r}; it must be an integer >= 1")
     if n_configurations < folds:
-        raise InvalidValueError(f"folds = {folds}: the data have only {counted(n_configurations, 'configuration')}, "
-                                f"fewer than the folds; give at most {n_configurations}")
+        raise InvalidValueError(
+            f"folds = {folds}: the data have only {counted(n_configurations, 'configuration')}, "
+            f"fewer than the folds; give at most {n_configurations}"
+        )
     smallest_fit = n_configurations - math.ceil(n_configurations / folds)
     if smallest_fit < rows_needed:
-        raise InvalidValueError(f"folds = {folds} leaves fits of {smallest_fit} configurations, fewer than the "
-                                f"{rows_needed} a fit of these data needs; use more folds")
+        raise InvalidValueError(
+            f"folds = {folds} leaves fits of {smallest_fit} configurations, fewer than the "
+            f"{rows_needed} a fit of these data needs; use more folds"
+        )
 
 
 def _largest_change(result) -> tuple[float, float]:
     changes = origin_changes(result) if result.calibrated.rigid else ()
-    return (max((c.translation_m for c in changes), default=0.0), max((c.rotation_rad for c in changes), default=0.0))
+    return (
+        max((c.translation_m for c in changes), default=0.0),
+        max((c.rotation_rad for c in changes), default=0.0),
+    )
 
 
-def cross_validate(model: KinematicModel, data: MeasurementSet, layout: ErrorLayout,
-                   options: IdentifyOptions | None = None, measure: str | None = None, *, folds: int = 5,
-                   repeats: int = 1, seed: int = 0, known_base: bool = False,
-                   known_marker: bool = False) -> CrossValidation:
+def cross_validate(
+    model: KinematicModel,
+    data: MeasurementSet,
+    layout: ErrorLayout,
+    options: IdentifyOptions | None = None,
+    measure: str | None = None,
+    *,
+    folds: int = 5,
+    repeats: int = 1,
+    seed: int = 0,
+    known_base: bool = False,
+    known_marker: bool = False,
+) -> CrossValidation:
     """``folds``-fold cross-validation repeated ``repeats`` times (the module's docstring says how);
     every fit takes ``options``, ``measure`` and the registration flags as :func:`identify` does.
     One fit on all the data first tells how many configurations a fit needs."""
     options = options or IdentifyOptions()
     index, n = configurations_of(data)
-    whole = identify(model, data, layout, options, measure, known_base=known_base, known_marker=known_marker)
+    whole = identify(
+        model, data, layout, options, measure, known_base=known_base, known_marker=known_marker
+    )
     per_configuration = max(whole.n_equations // max(n, 1), 1)
     check_folds(n, folds, repeats, whole.n_identifiable // per_configuration + 1)
     rng = np.random.default_rng(seed)
@@ -129,15 +169,36 @@ def cross_validate(model: KinematicModel, data: MeasurementSet, layout: ErrorLay
     for repeat in range(repeats):
         for fold, held in enumerate(np.array_split(rng.permutation(n), folds)):
             held_rows = np.isin(index, held)
-            fit, held_out = data.subset(np.flatnonzero(~held_rows)), data.subset(np.flatnonzero(held_rows))
+            fit, held_out = (
+                data.subset(np.flatnonzero(~held_rows)),
+                data.subset(np.flatnonzero(held_rows)),
+            )
             n_fit = n - len(held)
             try:
-                result = identify(model, fit, layout, options, measure, known_base=known_base,
-                                  known_marker=known_marker)
+                result = identify(
+                    model,
+                    fit,
+                    layout,
+                    options,
+                    measure,
+                    known_base=known_base,
+                    known_marker=known_marker,
+                )
             except ModcalError as err:
-                fits.append(FoldResult(repeat, fold, n_fit, len(held), None, None, None, error=str(err)))
+                fits.append(
+                    FoldResult(repeat, fold, n_fit, len(held), None, None, None, error=str(err))
+                )
                 continue
             stats = evaluate(result.calibrated, held_out, result.measure, result.registration)
-            fits.append(FoldResult(repeat, fold, n_fit, len(held), stats, *_largest_change(result),
-                                   misfit=result.misfit.gross))
+            fits.append(
+                FoldResult(
+                    repeat,
+                    fold,
+                    n_fit,
+                    len(held),
+                    stats,
+                    *_largest_change(result),
+                    misfit=result.misfit.gross,
+                )
+            )
     return CrossValidation(folds, repeats, seed, n, tuple(fits))

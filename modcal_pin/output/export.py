@@ -29,15 +29,20 @@ from ..exceptions import ModcalError
 from ..robot.model import KinematicModel
 from ..robot.spatial import matrix_to_quaternion, rpy_near, rpy_to_matrix
 
-UNCHANGED = 1e-12   # an origin whose calibrated value is this close (m, rad) to the nominal keeps its text
-RPY_FAR_RAD = 0.1   # a written rpy farther than this (Euclidean norm) from the nominal's is flagged
+UNCHANGED = (
+    1e-12  # an origin whose calibrated value is this close (m, rad) to the nominal keeps its text
+)
+RPY_FAR_RAD = 0.1  # a written rpy farther than this (Euclidean norm) from the nominal's is flagged
 
 
-def calibrated_origins(nominal: KinematicModel, calibrated: KinematicModel,
-                       layout: ErrorLayout) -> dict[str, np.ndarray]:
+def calibrated_origins(
+    nominal: KinematicModel, calibrated: KinematicModel, layout: ErrorLayout
+) -> dict[str, np.ndarray]:
     """The new ``<origin>`` (4, 4) of every URDF joint the layout's blocks edit."""
     if not calibrated.rigid:
-        raise ModcalError("a first-order (non-rigid) model cannot be written as URDF; calibrate with rigid updates")
+        raise ModcalError(
+            "a first-order (non-rigid) model cannot be written as URDF; calibrate with rigid updates"
+        )
     geometry = ErrorGeometry(nominal, layout)
     return {name: geometry.local_origin(calibrated, name) for name in geometry.edited_joints()}
 
@@ -63,9 +68,14 @@ class OriginRpy:
         return self.distance_rad > RPY_FAR_RAD
 
     def as_dict(self) -> dict[str, object]:
-        return {"nominal_rpy": [float(v) for v in self.nominal], "rpy": [float(v) for v in self.rpy],
-                "rpy_distance_rad": self.distance_rad, "rpy_far": self.far,
-                "quaternion": [float(v) for v in self.quaternion], "changed": self.changed}
+        return {
+            "nominal_rpy": [float(v) for v in self.nominal],
+            "rpy": [float(v) for v in self.rpy],
+            "rpy_distance_rad": self.distance_rad,
+            "rpy_far": self.far,
+            "quaternion": [float(v) for v in self.quaternion],
+            "changed": self.changed,
+        }
 
 
 def nominal_rpy(nominal: KinematicModel) -> dict[str, np.ndarray]:
@@ -81,7 +91,11 @@ def nominal_rpy(nominal: KinematicModel) -> dict[str, np.ndarray]:
     for joint in robot.iterchildren("joint"):
         origin = joint.find("origin")
         try:
-            values = [float(v) for v in (origin.get("rpy") or "0 0 0").split()] if origin is not None else [0.0] * 3
+            values = (
+                [float(v) for v in (origin.get("rpy") or "0 0 0").split()]
+                if origin is not None
+                else [0.0] * 3
+            )
         except ValueError:
             continue
         if len(values) == 3:
@@ -89,7 +103,9 @@ def nominal_rpy(nominal: KinematicModel) -> dict[str, np.ndarray]:
     return out
 
 
-def origin_rpy(nominal: KinematicModel, calibrated: KinematicModel, layout: ErrorLayout) -> dict[str, OriginRpy]:
+def origin_rpy(
+    nominal: KinematicModel, calibrated: KinematicModel, layout: ErrorLayout
+) -> dict[str, OriginRpy]:
     """For every joint the layout edits, the rpy the calibrated URDF (and the overlay) writes: the
     exact triple nearest the nominal's (:func:`~modcal_pin.robot.spatial.rpy_near`), its distance from
     it and the quaternion. The nominal reference is the file's ``rpy`` when it reproduces the
@@ -106,12 +122,19 @@ def origin_rpy(nominal: KinematicModel, calibrated: KinematicModel, layout: Erro
         rpy0 = rpy_near(R0, reference)
         rpy = rpy_near(T[:3, :3], rpy0)
         changed = not np.allclose(T, old[name], rtol=0.0, atol=UNCHANGED)
-        out[name] = OriginRpy(rpy0, rpy, float(np.linalg.norm(rpy - rpy0)), matrix_to_quaternion(T[:3, :3]), changed)
+        out[name] = OriginRpy(
+            rpy0, rpy, float(np.linalg.norm(rpy - rpy0)), matrix_to_quaternion(T[:3, :3]), changed
+        )
     return out
 
 
-def export_urdf(nominal: KinematicModel, calibrated: KinematicModel, layout: ErrorLayout,
-                device_frame: np.ndarray | None = None, device_link: str = "device") -> str:
+def export_urdf(
+    nominal: KinematicModel,
+    calibrated: KinematicModel,
+    layout: ErrorLayout,
+    device_frame: np.ndarray | None = None,
+    device_link: str = "device",
+) -> str:
     """The nominal URDF text with the calibrated joint origins written in, every other byte kept (a
     calibration that leaves every origin where it was, to :data:`UNCHANGED`, returns the input text).
 
@@ -120,17 +143,24 @@ def export_urdf(nominal: KinematicModel, calibrated: KinematicModel, layout: Err
     ``<device_link>_to_<root>`` carrying that transform are inserted before ``</robot>``; nothing
     else changes."""
     if nominal.source_urdf is None:
-        raise ModcalError("this model was not loaded from a URDF, so there is no URDF to write back into")
+        raise ModcalError(
+            "this model was not loaded from a URDF, so there is no URDF to write back into"
+        )
     rotations = origin_rpy(nominal, calibrated, layout)
-    origins = {name: T for name, T in calibrated_origins(nominal, calibrated, layout).items()
-               if rotations[name].changed}
+    origins = {
+        name: T
+        for name, T in calibrated_origins(nominal, calibrated, layout).items()
+        if rotations[name].changed
+    }
     text = nominal.source_urdf
     robot = _parse(text, "cannot parse the nominal URDF for writing")
     joints = {j.get("name") for j in robot.iter("joint") if j.getparent() is robot}
     for name in origins:
         if name not in joints:
-            raise ModcalError(f"calibrated joint {name!r} is not a <joint> of the URDF (a frame added outside the "
-                              "URDF cannot be written back)")
+            raise ModcalError(
+                f"calibrated joint {name!r} is not a <joint> of the URDF (a frame added outside the "
+                "URDF cannot be written back)"
+            )
     device = None if device_frame is None else _device_root(robot, device_link)
     if not origins and device is None:
         return text
@@ -140,11 +170,17 @@ def export_urdf(nominal: KinematicModel, calibrated: KinematicModel, layout: Err
     attributes = {name: origin_attributes(T, rotations[name].rpy) for name, T in origins.items()}
     for name, values in attributes.items():
         if name not in tags:
-            raise ModcalError(f"cannot find the <joint name={name!r}> start tag in the URDF text (its name uses an "
-                              "entity the text scanner does not resolve?); rename it plainly to export")
+            raise ModcalError(
+                f"cannot find the <joint name={name!r}> start tag in the URDF text (its name uses an "
+                "entity the text scanner does not resolve?); rename it plainly to export"
+            )
         edits.extend(_origin_edits(text, tags[name], values))
     if device is not None:
-        edits.append(_device_edit(text, root, device, origin_attributes(np.asarray(device_frame, dtype=float))))
+        edits.append(
+            _device_edit(
+                text, root, device, origin_attributes(np.asarray(device_frame, dtype=float))
+            )
+        )
     out = _apply(text, edits)
     _check(out, attributes, device)
     return out
@@ -165,26 +201,36 @@ def _device_root(robot, name: str) -> tuple[str, str, str]:
     children = {child.get("link") for joint in robot.iter("joint") for child in joint.iter("child")}
     roots = [link for link in links if link not in children]
     if len(roots) != 1:
-        raise ModcalError(f"the URDF has {len(roots)} root links ({roots}); placing it in the device frame needs one")
+        raise ModcalError(
+            f"the URDF has {len(roots)} root links ({roots}); placing it in the device frame needs one"
+        )
     joint_name = f"{name}_to_{roots[0]}"
     taken = set(links) | {j.get("name") for j in robot.iter("joint")}
     if name in taken or joint_name in taken:
-        raise ModcalError(f"the URDF already has a link or joint named {name!r} or {joint_name!r}; choose another "
-                          "name for the device link")
+        raise ModcalError(
+            f"the URDF already has a link or joint named {name!r} or {joint_name!r}; choose another "
+            "name for the device link"
+        )
     return name, joint_name, roots[0]
 
 
-def _check(out: str, attributes: dict[str, dict[str, str]], device: tuple[str, str, str] | None) -> None:
+def _check(
+    out: str, attributes: dict[str, dict[str, str]], device: tuple[str, str, str] | None
+) -> None:
     """The edited text must parse and read back the values written (a guard on the text scanner)."""
     robot = _parse(out, "the edited URDF text does not parse (a modcal_pin bug; please report it)")
     joints = {j.get("name"): j for j in robot.iter("joint") if j.getparent() is robot}
     if device is not None and device[1] not in joints:
-        raise ModcalError("the edited URDF text lost the device joint (a modcal_pin bug; please report it)")
+        raise ModcalError(
+            "the edited URDF text lost the device joint (a modcal_pin bug; please report it)"
+        )
     for name, values in attributes.items():
         origin = joints[name].find("origin") if name in joints else None
         if origin is None or any(origin.get(key) != value for key, value in values.items()):
-            raise ModcalError(f"the edited URDF text does not read back joint {name!r}'s new origin (a modcal_pin "
-                              "bug; please report it)")
+            raise ModcalError(
+                f"the edited URDF text does not read back joint {name!r}'s new origin (a modcal_pin "
+                "bug; please report it)"
+            )
 
 
 # -- the text scanner --------------------------------------------------------------------------------
@@ -193,12 +239,12 @@ class _Tag:
     """An element of the raw text: positions of its start tag and attribute values."""
 
     name: str
-    end: int                         # index just after the start tag's '>'
-    attributes: dict[str, tuple[int, int, str]]   # name -> (value start, value end, quote character)
-    attributes_end: int              # index just after the last attribute (after the name if none)
+    end: int  # index just after the start tag's '>'
+    attributes: dict[str, tuple[int, int, str]]  # name -> (value start, value end, quote character)
+    attributes_end: int  # index just after the last attribute (after the name if none)
     self_closing: bool
     children: list[_Tag] = field(default_factory=list)
-    close: int | None = None         # index of the end tag's '<' (None when self-closing)
+    close: int | None = None  # index of the end tag's '<' (None when self-closing)
 
 
 _NAME = re.compile(r"[^\s/>=<\"']+")
@@ -291,7 +337,9 @@ def _scan(text: str) -> _Tag:
             j = tag.end
         i = text.find("<", j)
     if root is None or stack:
-        raise _unreadable("no root element" if root is None else f"unclosed <{stack[-1].name}>", len(text))
+        raise _unreadable(
+            "no root element" if root is None else f"unclosed <{stack[-1].name}>", len(text)
+        )
     return root
 
 
@@ -304,6 +352,7 @@ def _unescape(raw: str) -> str:
         if ref.startswith("#x"):
             return chr(int(ref[2:], 16))
         return chr(int(ref[1:])) if ref.startswith("#") else _ENTITIES[ref]
+
     return _REFERENCE.sub(resolve, raw)
 
 
@@ -322,7 +371,7 @@ def _top_level_joints(text: str, root: _Tag) -> dict[str, _Tag]:
 def _leading_space(text: str, start: int) -> str:
     """The whitespace from ``start`` to the next markup ('' if there is other text)."""
     end = text.find("<", start)
-    space = text[start:end if end >= 0 else len(text)]
+    space = text[start : end if end >= 0 else len(text)]
     return space if not space.strip() else ""
 
 
@@ -331,10 +380,14 @@ def _origin_edits(text: str, joint: _Tag, values: dict[str, str]) -> list[tuple[
     origin = next((tag for tag in joint.children if tag.name == "origin"), None)
     if origin is None:
         element = f'<origin xyz="{values["xyz"]}" rpy="{values["rpy"]}"/>'
-        if joint.self_closing:      # <joint .../> -> <joint ...><origin .../></joint>
+        if joint.self_closing:  # <joint .../> -> <joint ...><origin .../></joint>
             return [(joint.end - 2, joint.end, f">{element}</{joint.name}>")]
         return [(joint.end, joint.end, _leading_space(text, joint.end) + element)]
-    edits = [(start, end, values[key]) for key, (start, end, _) in origin.attributes.items() if key in values]
+    edits = [
+        (start, end, values[key])
+        for key, (start, end, _) in origin.attributes.items()
+        if key in values
+    ]
     missing = [key for key in values if key not in origin.attributes]
     if missing:
         quote = list(origin.attributes.values())[-1][2] if origin.attributes else '"'
@@ -343,16 +396,20 @@ def _origin_edits(text: str, joint: _Tag, values: dict[str, str]) -> list[tuple[
     return edits
 
 
-def _device_edit(text: str, root: _Tag, device: tuple[str, str, str], values: dict[str, str]) -> tuple[int, int, str]:
+def _device_edit(
+    text: str, root: _Tag, device: tuple[str, str, str], values: dict[str, str]
+) -> tuple[int, int, str]:
     """The device link and joint, inserted after the root's last child and indented like it."""
     link, joint, old_root = (escape(name, {'"': "&quot;"}) for name in device)
     indent = _leading_space(text, root.end) or "\n  "
     step = indent.rsplit("\n", 1)[-1] if "\n" in indent else ""
     inner = indent + (step or "  ") if "\n" in indent else indent
-    block = (f'{indent}<link name="{link}"/>{indent}<joint name="{joint}" type="fixed">'
-             f'{inner}<parent link="{link}"/>{inner}<child link="{old_root}"/>'
-             f'{inner}<origin xyz="{values["xyz"]}" rpy="{values["rpy"]}"/>{indent}</joint>')
-    if root.close is None:      # <robot .../>
+    block = (
+        f'{indent}<link name="{link}"/>{indent}<joint name="{joint}" type="fixed">'
+        f'{inner}<parent link="{link}"/>{inner}<child link="{old_root}"/>'
+        f'{inner}<origin xyz="{values["xyz"]}" rpy="{values["rpy"]}"/>{indent}</joint>'
+    )
+    if root.close is None:  # <robot .../>
         return (root.end - 2, root.end, f">{block}\n</{root.name}>")
     at = root.close
     while at > root.end and text[at - 1] in " \t\r\n":
@@ -365,7 +422,9 @@ def _apply(text: str, edits: list[tuple[int, int, str]]) -> str:
     position = 0
     for start, end, new in sorted(edits, key=lambda e: (e[0], e[1])):
         if start < position:
-            raise ModcalError("overlapping edits of the URDF text (a modcal_pin bug; please report it)")
+            raise ModcalError(
+                "overlapping edits of the URDF text (a modcal_pin bug; please report it)"
+            )
         parts.extend((text[position:start], new))
         position = end
     parts.append(text[position:])

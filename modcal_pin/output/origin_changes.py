@@ -41,20 +41,30 @@ class OriginChange:
     tolerance_rad: float
     rpy: tuple[float, ...] = (0.0, 0.0, 0.0)
     rpy_distance_rad: float = 0.0
-    quaternion: tuple[float, ...] = (0.0, 0.0, 0.0, 1.0)   # qx, qy, qz, qw
+    quaternion: tuple[float, ...] = (0.0, 0.0, 0.0, 1.0)  # qx, qy, qz, qw
 
     @property
     def implausible(self) -> bool:
-        return bool(self.translation_m > self.tolerance_m + PLAUSIBLE_STD * self.translation_std_m
-                    or self.rotation_rad > self.tolerance_rad + PLAUSIBLE_STD * self.rotation_std_rad)
+        return bool(
+            self.translation_m > self.tolerance_m + PLAUSIBLE_STD * self.translation_std_m
+            or self.rotation_rad > self.tolerance_rad + PLAUSIBLE_STD * self.rotation_std_rad
+        )
 
     def as_dict(self) -> dict:
-        return {"joint": self.joint, "translation_m": self.translation_m, "rotation_rad": self.rotation_rad,
-                "translation_std_m": self.translation_std_m, "rotation_std_rad": self.rotation_std_rad,
-                "tolerance_m": self.tolerance_m, "tolerance_rad": self.tolerance_rad,
-                "beyond_tolerance": self.implausible, "rpy": list(self.rpy),
-                "rpy_distance_rad": self.rpy_distance_rad, "rpy_far": self.rpy_distance_rad > RPY_FAR_RAD,
-                "quaternion": list(self.quaternion)}
+        return {
+            "joint": self.joint,
+            "translation_m": self.translation_m,
+            "rotation_rad": self.rotation_rad,
+            "translation_std_m": self.translation_std_m,
+            "rotation_std_rad": self.rotation_std_rad,
+            "tolerance_m": self.tolerance_m,
+            "tolerance_rad": self.tolerance_rad,
+            "beyond_tolerance": self.implausible,
+            "rpy": list(self.rpy),
+            "rpy_distance_rad": self.rpy_distance_rad,
+            "rpy_far": self.rpy_distance_rad > RPY_FAR_RAD,
+            "quaternion": list(self.quaternion),
+        }
 
 
 def _norm_std(vector: np.ndarray, covariance: np.ndarray) -> float:
@@ -80,7 +90,9 @@ def origin_changes(result: CalibrationResult) -> tuple[OriginChange, ...]:
         if block.name not in new:
             continue
         before, after = old[block.name], new[block.name]
-        moved = before[:3, :3].T @ (after[:3, 3] - before[:3, 3])   # the xyz change, in the joint's frame
+        moved = before[:3, :3].T @ (
+            after[:3, 3] - before[:3, 3]
+        )  # the xyz change, in the joint's frame
         turned = log6(relative(before, after))[3:]
         sl = columns[(block.kind, block.name)]
         J = np.eye(6, sl.stop - sl.start)
@@ -89,10 +101,20 @@ def origin_changes(result: CalibrationResult) -> tuple[OriginChange, ...]:
         C = J @ result.covariance[sl, sl] @ J.T
         tol_m, tol_rad = result.options.tolerances.of_joint(block.name)
         rpy = written[block.name]
-        out.append(OriginChange(block.name, float(np.linalg.norm(moved)), float(np.linalg.norm(turned)),
-                                _norm_std(moved, C[:3, :3]), _norm_std(turned, C[3:, 3:]), tol_m, tol_rad,
-                                tuple(float(v) for v in rpy.rpy), float(rpy.distance_rad),
-                                tuple(float(v) for v in rpy.quaternion)))
+        out.append(
+            OriginChange(
+                block.name,
+                float(np.linalg.norm(moved)),
+                float(np.linalg.norm(turned)),
+                _norm_std(moved, C[:3, :3]),
+                _norm_std(turned, C[3:, 3:]),
+                tol_m,
+                tol_rad,
+                tuple(float(v) for v in rpy.rpy),
+                float(rpy.distance_rad),
+                tuple(float(v) for v in rpy.quaternion),
+            )
+        )
     return tuple(sorted(out, key=lambda c: -c.translation_m))
 
 
@@ -101,7 +123,12 @@ def implausible_warning(changes: tuple[OriginChange, ...]) -> str | None:
     beyond = [c for c in changes if c.implausible]
     if not beyond:
         return None
-    named = ", ".join(f"{c.joint} ({c.translation_m * 1e3:.3g} +- {c.translation_std_m * 1e3:.2g} mm, "
-                      f"{c.rotation_rad * 1e3:.3g} +- {c.rotation_std_rad * 1e3:.2g} mrad)" for c in beyond[:5])
-    return (f"{len(beyond)} joint origin(s) moved beyond their tolerance by more than {PLAUSIBLE_STD:g} std: {named}; "
-            "check the tolerances, or the robot and the data (the report's 'origin_changes')")
+    named = ", ".join(
+        f"{c.joint} ({c.translation_m * 1e3:.3g} +- {c.translation_std_m * 1e3:.2g} mm, "
+        f"{c.rotation_rad * 1e3:.3g} +- {c.rotation_std_rad * 1e3:.2g} mrad)"
+        for c in beyond[:5]
+    )
+    return (
+        f"{len(beyond)} joint origin(s) moved beyond their tolerance by more than {PLAUSIBLE_STD:g} std: {named}; "
+        "check the tolerances, or the robot and the data (the report's 'origin_changes')"
+    )

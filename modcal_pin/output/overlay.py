@@ -16,7 +16,7 @@ from ..robot.model import KinematicModel
 from ..robot.spatial import log6, matrix_to_quaternion, relative
 from .export import calibrated_origins, calibration_hash, origin_rpy
 
-TINY = 1e-15        # overlay numbers smaller than this in magnitude are written as 0.0
+TINY = 1e-15  # overlay numbers smaller than this in magnitude are written as 0.0
 
 
 class _FlowList(list):
@@ -28,7 +28,9 @@ class _OverlayDumper(yaml.SafeDumper):
 
 
 _OverlayDumper.add_representer(
-    _FlowList, lambda dumper, data: dumper.represent_sequence("tag:yaml.org,2002:seq", data, flow_style=True))
+    _FlowList,
+    lambda dumper, data: dumper.represent_sequence("tag:yaml.org,2002:seq", data, flow_style=True),
+)
 
 
 def _number(value) -> float:
@@ -42,13 +44,19 @@ def _pose_entry(T: np.ndarray, rpy: np.ndarray | None = None) -> dict[str, objec
     T = np.asarray(T, dtype=float)
     if rpy is None:
         rpy = pin.rpy.matrixToRpy(T[:3, :3])
-    entry: dict[str, object] = dict(zip(("x", "y", "z", "roll", "pitch", "yaw"), map(_number, (*T[:3, 3], *rpy))))
+    entry: dict[str, object] = dict(
+        zip(("x", "y", "z", "roll", "pitch", "yaw"), map(_number, (*T[:3, 3], *rpy)))
+    )
     entry["quaternion"] = _FlowList(map(_number, matrix_to_quaternion(T[:3, :3])))
     return entry
 
 
-def overlay_yaml(nominal: KinematicModel, calibrated: KinematicModel, layout: ErrorLayout,
-                 registration: dict | None = None) -> str:
+def overlay_yaml(
+    nominal: KinematicModel,
+    calibrated: KinematicModel,
+    layout: ErrorLayout,
+    registration: dict | None = None,
+) -> str:
     """A small YAML of the per-joint changes, UR-calibration style. ``kinematics``: each edited joint's
     calibrated ``<origin>`` as x, y, z [m], roll, pitch, yaw [rad] (URDF rpy, R = Rz(yaw) Ry(pitch)
     Rx(roll); the exact triple nearest the nominal's, as in the calibrated URDF: see
@@ -59,7 +67,7 @@ def overlay_yaml(nominal: KinematicModel, calibrated: KinematicModel, layout: Er
     as poses. Magnitudes below :data:`TINY` are written as 0.0, other floats exactly."""
     new = calibrated_origins(nominal, calibrated, layout)
     old = calibrated_origins(nominal, nominal, layout)
-    rotations = origin_rpy(nominal, calibrated, layout)     # the rpy the calibrated URDF writes too
+    rotations = origin_rpy(nominal, calibrated, layout)  # the rpy the calibrated URDF writes too
     kinematics: dict[str, dict[str, object]] = {}
     nominals: dict[str, dict[str, object]] = {}
     for name, T in new.items():
@@ -71,15 +79,18 @@ def overlay_yaml(nominal: KinematicModel, calibrated: KinematicModel, layout: Er
         "robot": nominal.name,
         "hash": calibration_hash(new),
         "units": "m, rad; origin of each joint in its parent link (URDF <origin> xyz, rpy: R = Rz(yaw) Ry(pitch) "
-                 "Rx(roll)); quaternion [qx, qy, qz, qw]; correction [dx, dy, dz, rx, ry, rz] = "
-                 "log6(T_nominal^-1 T_calibrated) in the joint frame",
+        "Rx(roll)); quaternion [qx, qy, qz, qw]; correction [dx, dy, dz, rx, ry, rz] = "
+        "log6(T_nominal^-1 T_calibrated) in the joint frame",
         "kinematics": kinematics,
         "nominal": nominals,
     }
     if registration is not None:
         document["registration"] = {
             "device_frame": _pose_entry(np.asarray(registration["base"])),
-            "markers": {key: _pose_entry(np.asarray(T)) for key, T in registration["markers"].items()},
+            "markers": {
+                key: _pose_entry(np.asarray(T)) for key, T in registration["markers"].items()
+            },
         }
-    return "# modcal_pin calibration overlay\n" + yaml.dump(document, Dumper=_OverlayDumper, sort_keys=False,
-                                                              default_flow_style=False, width=1 << 16)
+    return "# modcal_pin calibration overlay\n" + yaml.dump(
+        document, Dumper=_OverlayDumper, sort_keys=False, default_flow_style=False, width=1 << 16
+    )

@@ -12,7 +12,7 @@ from .calibration import calibration_of
 from .origin_changes import origin_changes
 from .residual_rows import rows_dict
 
-REPORT_VERSION = 1   # raised when a key changes meaning or goes away (adding keys keeps it)
+REPORT_VERSION = 1  # raised when a key changes meaning or goes away (adding keys keeps it)
 
 
 def registration_dict(result: CalibrationResult) -> dict:
@@ -29,10 +29,17 @@ def _parameters(result: CalibrationResult) -> list[dict]:
     whether identifiable on its own."""
     layout = result.layout
     tolerance = result.options.tolerances.std(layout)
-    return [{"name": name, "value": float(result.parameters.values[k]), "std": float(result.std[k]),
-             "tolerance": float(tolerance[k]), "unit": "m" if layout.is_length[k] else "rad",
-             "identifiable": bool(result.identifiable[k])}
-            for k, name in enumerate(layout.names)]
+    return [
+        {
+            "name": name,
+            "value": float(result.parameters.values[k]),
+            "std": float(result.std[k]),
+            "tolerance": float(tolerance[k]),
+            "unit": "m" if layout.is_length[k] else "rad",
+            "identifiable": bool(result.identifiable[k]),
+        }
+        for k, name in enumerate(layout.names)
+    ]
 
 
 def prior_dict(result: CalibrationResult) -> dict:
@@ -40,16 +47,24 @@ def prior_dict(result: CalibrationResult) -> dict:
     the final cost (weighted squares)."""
     shares = result.cost_shares
     total = sum(shares.values()) or 1.0
-    return {"used": bool(result.options.prior and result.calibrated.rigid),
-            "tolerances": result.options.tolerances.as_dict(),
-            "cost": dict(shares), "prior_share": shares.get("prior", 0.0) / total}
+    return {
+        "used": bool(result.options.prior and result.calibrated.rigid),
+        "tolerances": result.options.tolerances.as_dict(),
+        "cost": dict(shares),
+        "prior_share": shares.get("prior", 0.0) / total,
+    }
 
 
 def breakdown_dict(before: dict, after: dict) -> dict:
     """Per frame and per marker figures before and after, from two
     :func:`~modcal_pin.engine.diagnostics.breakdown` results."""
-    return {kind: {key: {"before": before[kind][key].as_dict(), "after": stats.as_dict()}
-                   for key, stats in after[kind].items()} for kind in after}
+    return {
+        kind: {
+            key: {"before": before[kind][key].as_dict(), "after": stats.as_dict()}
+            for key, stats in after[kind].items()
+        }
+        for kind in after
+    }
 
 
 def _fit_sections(result: CalibrationResult) -> dict:
@@ -69,9 +84,13 @@ def _fit_sections(result: CalibrationResult) -> dict:
     }
 
 
-def report_dict(result: CalibrationResult, validation: tuple[ErrorStats, ErrorStats] | None = None,
-                extra: dict | None = None, data: MeasurementSet | None = None,
-                held_out: MeasurementSet | None = None) -> dict:
+def report_dict(
+    result: CalibrationResult,
+    validation: tuple[ErrorStats, ErrorStats] | None = None,
+    extra: dict | None = None,
+    data: MeasurementSet | None = None,
+    held_out: MeasurementSet | None = None,
+) -> dict:
     """Report keys: model, measure, n_parameters, n_identifiable (registration included),
     n_equations, iterations, converged, time_s, calibration.raw/before/after (raw: no registration;
     before: the nominal robot with the registration fitted alone), validation.before/after (when
@@ -87,6 +106,7 @@ def report_dict(result: CalibrationResult, validation: tuple[ErrorStats, ErrorSt
     rows) and ``held_out``, ``rows`` (per-row residuals, :func:`modcal_pin.output.residual_rows.rows_dict`).
     Units: metres and radians throughout."""
     from .. import __version__  # the package's __init__ imports this module
+
     out = {
         "report_version": REPORT_VERSION,
         "modcal_version": __version__,
@@ -94,7 +114,9 @@ def report_dict(result: CalibrationResult, validation: tuple[ErrorStats, ErrorSt
         "source": result.nominal.source,
         "frames": list(result.nominal.frames),
         "measure": result.measure,
-        "error_model": "7-parameter" if any(b.offset for b in result.layout.blocks) else "6-parameter",
+        "error_model": "7-parameter"
+        if any(b.offset for b in result.layout.blocks)
+        else "6-parameter",
         "blocks": [{"kind": b.kind, "name": b.name} for b in result.layout.blocks],
         "n_parameters": result.n_parameters,
         "n_identifiable": result.n_identifiable,
@@ -105,13 +127,16 @@ def report_dict(result: CalibrationResult, validation: tuple[ErrorStats, ErrorSt
         "time_s": result.time_s,
         "step_norms": list(result.step_norms),
         "sigma_scale": result.sigma_scale,
-        "calibration": {"raw": result.before_raw.as_dict(), "before": result.before.as_dict(),
-                        "after": result.after.as_dict()},
+        "calibration": {
+            "raw": result.before_raw.as_dict(),
+            "before": result.before.as_dict(),
+            "after": result.after.as_dict(),
+        },
         "registration": registration_dict(result),
         **_fit_sections(result),
         "options": dataclasses.asdict(result.options),
         "units": "SI: lengths in m, angles in rad; parameters are twists (dx, dy, dz, rx, ry, rz) right-multiplied "
-                 "on each joint origin, dq a joint offset; registration.base.matrix is T_device_base",
+        "on each joint origin, dq a joint offset; registration.base.matrix is T_device_base",
     }
     if result.calibrated.rigid:
         out["calibrated_origins"] = calibration_of(result).as_dict()

@@ -17,7 +17,9 @@ from ..measurements.measurement_set import MeasurementSet
 from ..robot.spatial import rotation_angle
 
 
-def _errors(predicted: np.ndarray, data: MeasurementSet, measure: str) -> tuple[np.ndarray, np.ndarray | None]:
+def _errors(
+    predicted: np.ndarray, data: MeasurementSet, measure: str
+) -> tuple[np.ndarray, np.ndarray | None]:
     """Position distance (N,) [m] and, for poses, rotation angle (N,) [rad] of each row."""
     position = np.linalg.norm(data.positions - predicted[:, :3, 3], axis=1)
     if measure != "pose" or data.rotations is None:
@@ -57,13 +59,18 @@ def data_rows(result: CalibrationResult, data: MeasurementSet, outliers: bool = 
     return out
 
 
-def rows_dict(result: CalibrationResult, data: MeasurementSet, held_out: MeasurementSet | None = None) -> dict:
+def rows_dict(
+    result: CalibrationResult, data: MeasurementSet, held_out: MeasurementSet | None = None
+) -> dict:
     """The report's ``rows``: ``joints`` (the chain joints, the order of every ``joint_values`` row)
     and their ``joint_units`` ("rad" or "m"), ``calibration`` (the rows fitted, ``outlier`` flags
     included) and ``validation`` (held-out rows)."""
     model = result.nominal
-    out = {"joints": list(model.joints), "joint_units": ["m" if k == "prismatic" else "rad" for k in model.joint_kinds],
-           "calibration": data_rows(result, data)}
+    out = {
+        "joints": list(model.joints),
+        "joint_units": ["m" if k == "prismatic" else "rad" for k in model.joint_kinds],
+        "calibration": data_rows(result, data),
+    }
     if held_out is not None:
         out["validation"] = data_rows(result, held_out, outliers=False)
     return out

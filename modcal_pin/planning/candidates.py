@@ -28,9 +28,15 @@ class Workspace:
     def __post_init__(self):
         if self.box is not None:
             box = tuple(float(v) for v in self.box)
-            if len(box) != 6 or not all(np.isfinite(box)) or any(box[2 * i] >= box[2 * i + 1] for i in range(3)):
-                raise InvalidValueError(f"workspace box {self.box!r}; give XMIN,XMAX,YMIN,YMAX,ZMIN,ZMAX in m, "
-                                        "each minimum below its maximum")
+            if (
+                len(box) != 6
+                or not all(np.isfinite(box))
+                or any(box[2 * i] >= box[2 * i + 1] for i in range(3))
+            ):
+                raise InvalidValueError(
+                    f"workspace box {self.box!r}; give XMIN,XMAX,YMIN,YMAX,ZMIN,ZMAX in m, "
+                    "each minimum below its maximum"
+                )
             object.__setattr__(self, "box", box)
 
     def limits(self, model: KinematicModel) -> tuple[np.ndarray, np.ndarray]:
@@ -42,15 +48,21 @@ class Workspace:
         draw_lo, draw_hi = sampling_limits(model)
         for name, bounds in self.joint_ranges.items():
             if name not in model.joints:
-                raise UnknownNameError(f"joint range for {name!r}: not a chain joint; chain joints: "
-                                       f"{list(model.joints)}")
+                raise UnknownNameError(
+                    f"joint range for {name!r}: not a chain joint; chain joints: "
+                    f"{list(model.joints)}"
+                )
             k = model.joints.index(name)
             low, high = (float(v) for v in bounds)
             if not (np.isfinite(low) and np.isfinite(high) and low < high):
-                raise InvalidValueError(f"joint range {name}={low:g}:{high:g}; give LOW:HIGH with LOW < HIGH")
+                raise InvalidValueError(
+                    f"joint range {name}={low:g}:{high:g}; give LOW:HIGH with LOW < HIGH"
+                )
             if limited[k] and (low < lo[k] - 1e-12 or high > hi[k] + 1e-12):
-                raise InvalidValueError(f"joint range {name}={low:g}:{high:g} leaves the joint's limits "
-                                        f"[{lo[k]:.6g}, {hi[k]:.6g}]")
+                raise InvalidValueError(
+                    f"joint range {name}={low:g}:{high:g} leaves the joint's limits "
+                    f"[{lo[k]:.6g}, {hi[k]:.6g}]"
+                )
             draw_lo[k], draw_hi[k] = low, high
         return draw_lo, draw_hi
 
@@ -66,8 +78,9 @@ class Workspace:
         return inside
 
 
-def draw_candidates(model: KinematicModel, n: int, rng: np.random.Generator,
-                    workspace: Workspace | None = None) -> np.ndarray:
+def draw_candidates(
+    model: KinematicModel, n: int, rng: np.random.Generator, workspace: Workspace | None = None
+) -> np.ndarray:
     """``n`` chain-joint value vectors (n, J) drawn uniformly in the workspace's joint ranges and kept
     when the measured frames lie in its box."""
     workspace = workspace or Workspace()
@@ -82,7 +95,9 @@ def draw_candidates(model: KinematicModel, n: int, rng: np.random.Generator,
         kept.append(batch[workspace.contains(model, batch)])
     found = sum(len(k) for k in kept)
     if found < n:
-        raise InvalidValueError(f"only {found} of {drawn} random configurations put {', '.join(model.frames)} inside "
-                                f"the workspace box {list(workspace.box)} (m, root frame); {n} candidates are needed: "
-                                "widen the box or the joint ranges")
+        raise InvalidValueError(
+            f"only {found} of {drawn} random configurations put {', '.join(model.frames)} inside "
+            f"the workspace box {list(workspace.box)} (m, root frame); {n} candidates are needed: "
+            "widen the box or the joint ranges"
+        )
     return np.concatenate(kept)[:n]

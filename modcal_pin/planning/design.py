@@ -48,11 +48,18 @@ class PredictedAccuracy:
     unidentified: int
 
     def as_dict(self) -> dict:
-        out = {"model_rms_position_m": self.model_rms_position_m,
-               "heldout_rms_position_m": self.heldout_rms_position_m}
-        if self.model_rms_orientation_rad is not None or self.heldout_rms_orientation_rad is not None:
-            out.update(model_rms_orientation_rad=self.model_rms_orientation_rad,
-                       heldout_rms_orientation_rad=self.heldout_rms_orientation_rad)
+        out = {
+            "model_rms_position_m": self.model_rms_position_m,
+            "heldout_rms_position_m": self.heldout_rms_position_m,
+        }
+        if (
+            self.model_rms_orientation_rad is not None
+            or self.heldout_rms_orientation_rad is not None
+        ):
+            out.update(
+                model_rms_orientation_rad=self.model_rms_orientation_rad,
+                heldout_rms_orientation_rad=self.heldout_rms_orientation_rad,
+            )
         if self.unidentified:
             out["unidentified_directions"] = self.unidentified
         return out
@@ -70,29 +77,57 @@ class ExperimentDesign:
     geometry hides (exactly parallel axes) is then weakly identifiable, as it will be in the data.
     """
 
-    def __init__(self, model: KinematicModel, layout: ErrorLayout, pool, measure: str = "pose", *,
-                 noise_m: float = 5e-5, noise_rad: float = 1e-4, known_base: bool = False,
-                 known_marker: bool = False, rank_rtol: float = 1e-9, typical_error: float = 1e-3):
+    def __init__(
+        self,
+        model: KinematicModel,
+        layout: ErrorLayout,
+        pool,
+        measure: str = "pose",
+        *,
+        noise_m: float = 5e-5,
+        noise_rad: float = 1e-4,
+        known_base: bool = False,
+        known_marker: bool = False,
+        rank_rtol: float = 1e-9,
+        typical_error: float = 1e-3,
+    ):
         if measure not in MEASURES:
             raise InvalidValueError(f"measure {measure!r}; allowed: {MEASURES}")
         for name, value in (("noise_m", noise_m), ("noise_rad", noise_rad)):
             if not (np.isfinite(value) and value > 0):
                 raise InvalidValueError(f"{name} = {value!r}; it must be a positive number")
         if any(b.is_registration for b in layout.blocks):
-            raise InvalidValueError("give the robot's layout; the registration is set by known_base and known_marker")
-        self.model, self.measure, self.noise_m, self.noise_rad = model, measure, float(noise_m), float(noise_rad)
+            raise InvalidValueError(
+                "give the robot's layout; the registration is set by known_base and known_marker"
+            )
+        self.model, self.measure, self.noise_m, self.noise_rad = (
+            model,
+            measure,
+            float(noise_m),
+            float(noise_rad),
+        )
         self.k = 6 if measure == "pose" else 3
         self.n_frames = len(model.frames)
         keys = tuple(model.frames)
-        self.layout = registration_blocks(layout, () if known_marker else keys, base=not known_base,
-                                          translation_only=measure == "position")
+        self.layout = registration_blocks(
+            layout,
+            () if known_marker else keys,
+            base=not known_base,
+            translation_only=measure == "position",
+        )
         self.geometry = ErrorGeometry(model, self.layout)
-        drawn = random_errors(layout, np.random.default_rng(0), typical_error, typical_error, typical_error)
+        drawn = random_errors(
+            layout, np.random.default_rng(0), typical_error, typical_error, typical_error
+        )
         self.typical_robot = apply_errors(model, drawn)
         self._registration = Registration.identity(keys)
         A = self._weighted(self._jacobian(model.check_values(pool)))
-        sub = registration_first(A.reshape(-1, A.shape[-1]), self.layout.is_registration,
-                                 np.ones(self.layout.size, bool), rank_rtol)
+        sub = registration_first(
+            A.reshape(-1, A.shape[-1]),
+            self.layout.is_registration,
+            np.ones(self.layout.size, bool),
+            rank_rtol,
+        )
         self.basis = sub.basis
         self.n_registration = sub.rank - len(sub.robot_singular_values)
         self.rank_rtol = rank_rtol
@@ -142,11 +177,16 @@ class ExperimentDesign:
     def observability(self, G: np.ndarray) -> Observability:
         """O1-O5 and D of a set given by its rows ``G`` (N, rows, p)."""
         M = information(G)
-        return indices(np.sqrt(schur_eigenvalues(M, self.n_registration)), len(G), self.robot_dimension,
-                       self.rank_rtol)
+        return indices(
+            np.sqrt(schur_eigenvalues(M, self.n_registration)),
+            len(G),
+            self.robot_dimension,
+            self.rank_rtol,
+        )
 
-    def predicted_accuracy(self, G: np.ndarray, weights: tuple[np.ndarray, np.ndarray | None],
-                           max_std: float = 0.05) -> PredictedAccuracy:
+    def predicted_accuracy(
+        self, G: np.ndarray, weights: tuple[np.ndarray, np.ndarray | None], max_std: float = 0.05
+    ) -> PredictedAccuracy:
         """What calibrating on the set with rows ``G`` (N, rows, p) should achieve, averaged as
         ``weights`` (:meth:`prediction_weights`) say. Like the calibration, robot directions whose
         standard deviation would exceed ``max_std`` (m or rad) are left out of the fit."""
@@ -158,11 +198,11 @@ class ExperimentDesign:
         covariance = self._covariance(M, max_std)
         W_pos, W_rot = weights
         model_pos = float(np.sqrt(max(np.trace(W_pos @ covariance), 0.0)))
-        held_pos = float(np.sqrt(model_pos ** 2 + 3 * self.noise_m ** 2))
+        held_pos = float(np.sqrt(model_pos**2 + 3 * self.noise_m**2))
         model_rot = held_rot = None
         if W_rot is not None:
             model_rot = float(np.sqrt(max(np.trace(W_rot @ covariance), 0.0)))
-            held_rot = float(np.sqrt(model_rot ** 2 + 3 * self.noise_rad ** 2))
+            held_rot = float(np.sqrt(model_rot**2 + 3 * self.noise_rad**2))
         return PredictedAccuracy(model_pos, held_pos, model_rot, held_rot, 0)
 
     def _covariance(self, M: np.ndarray, max_std: float) -> np.ndarray:

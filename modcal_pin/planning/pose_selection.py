@@ -51,8 +51,15 @@ class Selector:
     the registration (a nuisance for the robot's indices); ``weights`` (p, p): ``W`` for the
     ``I`` criterion; ``kept`` (K0, rows, p): rows of poses already measured."""
 
-    def __init__(self, G: np.ndarray, n_registration: int, criterion: str = "D", weights: np.ndarray | None = None,
-                 kept: np.ndarray | None = None, shortlist: int = 64):
+    def __init__(
+        self,
+        G: np.ndarray,
+        n_registration: int,
+        criterion: str = "D",
+        weights: np.ndarray | None = None,
+        kept: np.ndarray | None = None,
+        shortlist: int = 64,
+    ):
         if criterion not in SELECTION_CRITERIA:
             raise InvalidValueError(f"criterion {criterion!r}; allowed: {SELECTION_CRITERIA}")
         if criterion == "I" and weights is None:
@@ -99,8 +106,8 @@ class Selector:
             return np.trace(np.linalg.solve(S, E @ np.swapaxes(rows, 1, 2)), axis1=1, axis2=2)
         gain = np.linalg.slogdet(S)[1]
         if self.a:
-            G_r = rows[:, :, :self.a]
-            S_r = np.eye(q) + G_r @ np.linalg.inv(M[:self.a, :self.a]) @ np.swapaxes(G_r, 1, 2)
+            G_r = rows[:, :, : self.a]
+            S_r = np.eye(q) + G_r @ np.linalg.inv(M[: self.a, : self.a]) @ np.swapaxes(G_r, 1, 2)
             gain = gain - np.linalg.slogdet(S_r)[1]
         return gain
 
@@ -127,7 +134,9 @@ class Selector:
     def select(self, k: int) -> Selection:
         """``k`` candidates: greedy, then exchange passes on the criterion."""
         if not (isinstance(k, (int, np.integer)) and 1 <= k <= len(self.G)):
-            raise InvalidValueError(f"choose {k!r} poses; it must be an integer from 1 to the {len(self.G)} candidates")
+            raise InvalidValueError(
+                f"choose {k!r} poses; it must be an integer from 1 to the {len(self.G)} candidates"
+            )
         chosen = self.greedy(k)
         M = self.information(chosen)
         score = float(self.scores(M))
@@ -138,7 +147,7 @@ class Selector:
             changed = False
             gain = self.gains(M, "I" if self.criterion == "I" else "D")
             gain[chosen] = -np.inf
-            promising = np.argsort(gain)[::-1][:self.shortlist]
+            promising = np.argsort(gain)[::-1][: self.shortlist]
             promising = promising[np.isfinite(gain[promising])]
             for slot in range(k):
                 rows = self.flat[chosen[slot]]

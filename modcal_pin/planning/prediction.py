@@ -12,8 +12,9 @@ from ..exceptions import ModcalError
 from ..measurements.probe import probe_set
 
 
-def predicted_position_std(result: CalibrationResult, values, frame: str | None = None, marker: str | None = None
-                           ) -> np.ndarray:
+def predicted_position_std(
+    result: CalibrationResult, values, frame: str | None = None, marker: str | None = None
+) -> np.ndarray:
     """Standard deviation (N, 3) [m] per device-frame axis of the calibrated prediction of a measured
     point at chain-joint ``values`` (N, J), from the parameter covariance. ``frame`` defaults to the
     only measured frame; ``marker`` names one of several markers on it."""
@@ -21,16 +22,35 @@ def predicted_position_std(result: CalibrationResult, values, frame: str | None 
     values = model.check_values(values)
     frame = frame or model.frames[0]
     n = values.shape[0]
-    probe = probe_set(model, values, "position", (frame,) * n if len(model.frames) > 1 else (),
-                      (marker,) * n if marker else ())
+    probe = probe_set(
+        model,
+        values,
+        "position",
+        (frame,) * n if len(model.frames) > 1 else (),
+        (marker,) * n if marker else (),
+    )
     keys, _ = probe.point_keys(model.frames)
-    layout = ErrorLayout(tuple(b for b in result.full_layout.blocks if b.kind != "marker" or b.name in keys))
-    columns = np.concatenate([np.arange(sl.start, sl.stop) for b, sl in zip(result.full_layout.blocks,
-                              result.full_layout.slices) if b.kind != "marker" or b.name in keys]).astype(int)
-    offsets = np.array([o for b, o in zip(result.full_layout.blocks, result.block_offsets)
-                        if b.kind != "marker" or b.name in keys])
+    layout = ErrorLayout(
+        tuple(b for b in result.full_layout.blocks if b.kind != "marker" or b.name in keys)
+    )
+    columns = np.concatenate(
+        [
+            np.arange(sl.start, sl.stop)
+            for b, sl in zip(result.full_layout.blocks, result.full_layout.slices)
+            if b.kind != "marker" or b.name in keys
+        ]
+    ).astype(int)
+    offsets = np.array(
+        [
+            o
+            for b, o in zip(result.full_layout.blocks, result.block_offsets)
+            if b.kind != "marker" or b.name in keys
+        ]
+    )
     geometry = ErrorGeometry(result.nominal, layout)
-    registration = Registration(result.registration.base, keys, np.array([result.registration.marker(k) for k in keys]))
+    registration = Registration(
+        result.registration.base, keys, np.array([result.registration.marker(k) for k in keys])
+    )
     linearizer = Linearizer(geometry, probe, "position", jacobian=result.options.jacobian)
     J = _jacobian(linearizer.evaluate(model, offsets, registration))
     cov = result.covariance[np.ix_(columns, columns)]

@@ -21,13 +21,21 @@ def _check_scale(name: str, value: float) -> float:
     return float(value)
 
 
-def random_errors(layout: ErrorLayout, rng: np.random.Generator, error_m: float = 1e-3, error_rad: float = 1e-3,
-                  offset_rad: float = 0.0, offset_m: float | None = None) -> ErrorParameters:
+def random_errors(
+    layout: ErrorLayout,
+    rng: np.random.Generator,
+    error_m: float = 1e-3,
+    error_rad: float = 1e-3,
+    offset_rad: float = 0.0,
+    offset_m: float | None = None,
+) -> ErrorParameters:
     """Errors drawn from zero-mean normals: translations with std ``error_m`` [m], rotations
     ``error_rad`` [rad], joint offsets ``offset_rad`` (revolute) or ``offset_m`` (prismatic, default
     ``error_m``)."""
-    error_m, error_rad, offset_rad = (_check_scale(n, v) for n, v in
-                                      (("error_m", error_m), ("error_rad", error_rad), ("offset_rad", offset_rad)))
+    error_m, error_rad, offset_rad = (
+        _check_scale(n, v)
+        for n, v in (("error_m", error_m), ("error_rad", error_rad), ("offset_rad", offset_rad))
+    )
     offset_m = error_m if offset_m is None else _check_scale("offset_m", offset_m)
     std = []
     for b in layout.blocks:
@@ -37,8 +45,14 @@ def random_errors(layout: ErrorLayout, rng: np.random.Generator, error_m: float 
     return ErrorParameters(layout, rng.normal(0.0, 1.0, layout.size) * np.array(std))
 
 
-def simulate_measurements(truth: KinematicModel, values: np.ndarray, rng: np.random.Generator,
-                          measure: str = "pose", noise_m: float = 0.0, noise_rad: float = 0.0) -> MeasurementSet:
+def simulate_measurements(
+    truth: KinematicModel,
+    values: np.ndarray,
+    rng: np.random.Generator,
+    measure: str = "pose",
+    noise_m: float = 0.0,
+    noise_rad: float = 0.0,
+) -> MeasurementSet:
     """What a tracker would record of ``truth`` at chain-joint ``values`` (N, J).
 
     One row per configuration and measured frame (a ``frame`` column when there are several).
@@ -57,6 +71,8 @@ def simulate_measurements(truth: KinematicModel, values: np.ndarray, rng: np.ran
     rotations = None
     if measure == "pose":
         spins = rng.normal(0.0, noise_rad, (len(rows), 3))
-        rotations = np.array([R @ exp6(np.r_[0.0, 0.0, 0.0, w])[:3, :3] for R, w in zip(T[:, :3, :3], spins)])
+        rotations = np.array(
+            [R @ exp6(np.r_[0.0, 0.0, 0.0, w])[:3, :3] for R, w in zip(T[:, :3, :3], spins)]
+        )
     frames = tuple(truth.frames[i] for i in frame_index) if n_frames > 1 else ()
     return MeasurementSet(truth.joints, rows, positions, rotations, frames)

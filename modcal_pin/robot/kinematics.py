@@ -16,7 +16,7 @@ import numpy as np
 from .spatial import hat3
 
 IDENTITY = np.eye(4)
-BLOCK_ROWS = 2048   # rows worked on at a time: the arrays of a block stay in cache
+BLOCK_ROWS = 2048  # rows worked on at a time: the arrays of a block stay in cache
 
 
 def row_blocks(n: int, size: int = BLOCK_ROWS) -> list[slice]:
@@ -35,7 +35,10 @@ class Poses:
     def of(cls, T: np.ndarray) -> Poses:
         """From homogeneous transforms (N, 4, 4)."""
         T = np.asarray(T, dtype=float)
-        return cls(np.ascontiguousarray(T[:, :3, :3].transpose(1, 2, 0)), np.ascontiguousarray(T[:, :3, 3].T))
+        return cls(
+            np.ascontiguousarray(T[:, :3, :3].transpose(1, 2, 0)),
+            np.ascontiguousarray(T[:, :3, 3].T),
+        )
 
     @classmethod
     def constant(cls, M: np.ndarray, n: int) -> Poses:
@@ -99,7 +102,10 @@ class Poses:
             b, c = (axis + 1) % 3, (axis + 2) % 3
             sin = sin if w[axis] > 0 else -sin
             R = self.R.copy()
-            R[:, b], R[:, c] = cos * self.R[:, b] + sin * self.R[:, c], cos * self.R[:, c] - sin * self.R[:, b]
+            R[:, b], R[:, c] = (
+                cos * self.R[:, b] + sin * self.R[:, c],
+                cos * self.R[:, c] - sin * self.R[:, b],
+            )
             return Poses(R, self.p)
         K = hat3(w)
         RK = np.matmul(K.T, self.R)
@@ -108,14 +114,14 @@ class Poses:
     def adjoint_columns(self, out: np.ndarray) -> None:
         """The first columns of ``Ad(T) = [[R, hat(p) R], [0, R]]`` per row, written into ``out``
         (columns <= 6, rows 3 or 6, N), which holds zeros where Ad does."""
-        r = self.R.transpose(1, 0, 2)   # r[c] = column c of R, (3, N)
+        r = self.R.transpose(1, 0, 2)  # r[c] = column c of R, (3, N)
         width, k = out.shape[0], out.shape[1]
-        out[:min(width, 3), :3] = r[:width]
+        out[: min(width, 3), :3] = r[:width]
         if width > 3:
             p0, p1, p2 = self.p
             rot = out[3:width]
-            rot[:, 0] = p1 * r[:width - 3, 2] - p2 * r[:width - 3, 1]
-            rot[:, 1] = p2 * r[:width - 3, 0] - p0 * r[:width - 3, 2]
-            rot[:, 2] = p0 * r[:width - 3, 1] - p1 * r[:width - 3, 0]
+            rot[:, 0] = p1 * r[: width - 3, 2] - p2 * r[: width - 3, 1]
+            rot[:, 1] = p2 * r[: width - 3, 0] - p0 * r[: width - 3, 2]
+            rot[:, 2] = p0 * r[: width - 3, 1] - p1 * r[: width - 3, 0]
             if k == 6:
-                rot[:, 3:] = r[:width - 3]
+                rot[:, 3:] = r[: width - 3]

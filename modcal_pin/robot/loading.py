@@ -38,46 +38,68 @@ def load_model(source, frames, package_dirs=None, lock=None) -> KinematicModel:
     """
     if isinstance(source, pin.Model):
         return from_pinocchio(source, frames, lock)
-    if isinstance(source, os.PathLike) or (isinstance(source, str) and not source.lstrip().startswith("<")):
+    if isinstance(source, os.PathLike) or (
+        isinstance(source, str) and not source.lstrip().startswith("<")
+    ):
         path = Path(source)
         if path.is_file() and path.suffix.lower() == ".xacro":
-            raise ModcalError(f"{str(source)!r} is a xacro file: expand it with modcal_pin.ros.xacro_input.load_xacro"
-                              "(path, frames, {name: value}) (the modcal command line does so itself)")
+            raise ModcalError(
+                f"{str(source)!r} is a xacro file: expand it with modcal_pin.ros.xacro_input.load_xacro"
+                "(path, frames, {name: value}) (the modcal command line does so itself)"
+            )
         if path.is_file():
             return from_urdf_file(path, frames, package_dirs, lock)
         if isinstance(source, str) and os.sep not in source and not path.suffix:
             return from_example_robot_data(source, frames, lock)
-        raise ModcalError(f"robot file {str(source)!r} does not exist (give a URDF file, URDF text, "
-                          "or an example-robot-data name such as 'ur10')")
+        raise ModcalError(
+            f"robot file {str(source)!r} does not exist (give a URDF file, URDF text, "
+            "or an example-robot-data name such as 'ur10')"
+        )
     if isinstance(source, str):
         return from_urdf_text(source, frames, package_dirs=package_dirs, lock=lock)
-    raise InvalidValueError(f"cannot load a robot from a {type(source).__name__}; give a path, URDF text, "
-                            "an example-robot-data name or a pin.Model")
+    raise InvalidValueError(
+        f"cannot load a robot from a {type(source).__name__}; give a path, URDF text, "
+        "an example-robot-data name or a pin.Model"
+    )
 
 
-def from_urdf_text(text: str, frames, package_dirs=None, source: str | None = None, lock=None) -> KinematicModel:
+def from_urdf_text(
+    text: str, frames, package_dirs=None, source: str | None = None, lock=None
+) -> KinematicModel:
     """Build from URDF text (fixed base; fixed joints are merged by Pinocchio; ``lock`` as in :func:`load_model`)."""
     check_urdf(text, source)
     try:
         with urdfdom_messages() as printed:
             model = pin.buildModelFromXML(text)
     except (RuntimeError, ValueError) as err:
-        why = "; ".join(line.removeprefix("Error:").strip() for line in printed if not line.startswith("at line"))
-        raise InvalidValueError(f"not a valid URDF{f' ({source})' if source else ''}: {why or err}") from None
+        why = "; ".join(
+            line.removeprefix("Error:").strip()
+            for line in printed
+            if not line.startswith("at line")
+        )
+        raise InvalidValueError(
+            f"not a valid URDF{f' ({source})' if source else ''}: {why or err}"
+        ) from None
     for line in printed:
         log.debug("urdfdom: %s", line)
     dirs = tuple(package_dirs) if package_dirs else default_package_dirs(None)
-    return _kinematic_model(model.name or "robot", frames, text, source, dirs, model, lock, mimic_joints(text, source))
+    return _kinematic_model(
+        model.name or "robot", frames, text, source, dirs, model, lock, mimic_joints(text, source)
+    )
 
 
-def _kinematic_model(name, frames, text, source, dirs, model: pin.Model, lock, mimic=()) -> KinematicModel:
+def _kinematic_model(
+    name, frames, text, source, dirs, model: pin.Model, lock, mimic=()
+) -> KinematicModel:
     """The KinematicModel of a Pinocchio model with the joints of ``lock`` locked ({joint: values}, or
     (joint, values) pairs as :attr:`KinematicModel.locked`)."""
     lock = dict(lock or {})
     if lock:
         model = lock_joints(model, lock, source)
     locked = tuple((joint, tuple(float(v) for v in values)) for joint, values in lock.items())
-    return KinematicModel(name, _as_names(frames, model), text, source, dirs, model, locked=locked, mimic=mimic)
+    return KinematicModel(
+        name, _as_names(frames, model), text, source, dirs, model, locked=locked, mimic=mimic
+    )
 
 
 def from_urdf_file(path, frames, package_dirs=None, lock=None) -> KinematicModel:
@@ -87,10 +109,14 @@ def from_urdf_file(path, frames, package_dirs=None, lock=None) -> KinematicModel
     except (OSError, UnicodeDecodeError) as err:
         raise ModcalError(f"cannot read URDF file {str(path)!r}: {err}") from None
     try:
-        return from_urdf_text(text, frames, package_dirs or default_package_dirs(path), source=str(path), lock=lock)
+        return from_urdf_text(
+            text, frames, package_dirs or default_package_dirs(path), source=str(path), lock=lock
+        )
     except ModcalError as err:
-        if "xmlns:xacro" in text or "${" in text:   # a xacro file by another name
-            raise type(err)(f"{err} ({str(path)!r} looks like xacro: name it .xacro, or expand it first)") from None
+        if "xmlns:xacro" in text or "${" in text:  # a xacro file by another name
+            raise type(err)(
+                f"{err} ({str(path)!r} looks like xacro: name it .xacro, or expand it first)"
+            ) from None
         raise
 
 
@@ -102,7 +128,9 @@ def example_robot_data_urdf(name: str) -> tuple[Path, tuple[str, ...]]:
     loader = ROBOTS.get(name)
     if loader is None or not loader.urdf_filename:
         known = sorted(k for k, v in ROBOTS.items() if v.urdf_filename)
-        raise UnknownNameError(f"unknown example-robot-data robot {name!r}; known: {names_hint(known, 80)}")
+        raise UnknownNameError(
+            f"unknown example-robot-data robot {name!r}; known: {names_hint(known, 80)}"
+        )
     subpath = os.path.join(loader.path, loader.urdf_subpath, loader.urdf_filename)
     model_dir = Path(getModelPath(subpath)).resolve()
     return model_dir / subpath, (str(model_dir.parent.parent), str(model_dir))

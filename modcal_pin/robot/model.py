@@ -21,17 +21,24 @@ from .kinematics import Poses
 from .structure import Structure, frozen
 
 JOINT_KINDS = {
-    "JointModelRX": "revolute", "JointModelRY": "revolute", "JointModelRZ": "revolute",
+    "JointModelRX": "revolute",
+    "JointModelRY": "revolute",
+    "JointModelRZ": "revolute",
     "JointModelRevoluteUnaligned": "revolute",
-    "JointModelRUBX": "continuous", "JointModelRUBY": "continuous", "JointModelRUBZ": "continuous",
+    "JointModelRUBX": "continuous",
+    "JointModelRUBY": "continuous",
+    "JointModelRUBZ": "continuous",
     "JointModelRevoluteUnboundedUnaligned": "continuous",
-    "JointModelPX": "prismatic", "JointModelPY": "prismatic", "JointModelPZ": "prismatic",
+    "JointModelPX": "prismatic",
+    "JointModelPY": "prismatic",
+    "JointModelPZ": "prismatic",
     "JointModelPrismaticUnaligned": "prismatic",
 }
 
 
-
-LIMIT_TOLERANCE_RAD = 0.02   # a reading this far past a joint limit is a sensor's or a file's mistake
+LIMIT_TOLERANCE_RAD = (
+    0.02  # a reading this far past a joint limit is a sensor's or a file's mistake
+)
 LIMIT_TOLERANCE_M = 0.002
 
 
@@ -49,8 +56,14 @@ def frame_hint(name, names, limit: int = 12) -> str:
         return f"frames of this model: {', '.join(names)}"
     text = str(name)
     close = difflib.get_close_matches(text, names, n=5, cutoff=0.6)
-    close += [n for n in names if text and text.lower() in n.lower() and n not in close][:5 - len(close)]
-    guess = f"did you mean {', '.join(map(repr, close))}? " if close else "no frame name is close to it; "
+    close += [n for n in names if text and text.lower() in n.lower() and n not in close][
+        : 5 - len(close)
+    ]
+    guess = (
+        f"did you mean {', '.join(map(repr, close))}? "
+        if close
+        else "no frame name is close to it; "
+    )
     return f"{guess}`modcal frames ROBOT` lists the frames with the joints that move them"
 
 
@@ -88,12 +101,16 @@ class KinematicModel:
     def __post_init__(self):
         model = self._model
         if not self.frames:
-            raise InvalidValueError("no measured frame given; name at least one frame of the model "
-                                    f"({frame_hint('', (f.name for f in model.frames if f.name != 'universe'))})")
+            raise InvalidValueError(
+                "no measured frame given; name at least one frame of the model "
+                f"({frame_hint('', (f.name for f in model.frames if f.name != 'universe'))})"
+            )
         if len(set(self.frames)) != len(self.frames):
             raise InvalidValueError(f"measured frames repeat a name: {list(self.frames)}")
         frame_ids = tuple(self._lookup_frame(model, name, self.source) for name in self.frames)
-        chain = sorted({j for fid in frame_ids for j in model.supports[model.frames[fid].parentJoint] if j > 0})
+        chain = sorted(
+            {j for fid in frame_ids for j in model.supports[model.frames[fid].parentJoint] if j > 0}
+        )
         kinds = []
         for j in chain:
             kind = JOINT_KINDS.get(model.joints[j].shortname())
@@ -101,7 +118,8 @@ class KinematicModel:
                 raise ModcalError(
                     f"joint '{model.names[j]}' ({model.joints[j].shortname()}) is on the chain of a measured "
                     "frame; only revolute, continuous and prismatic joints can be calibrated: lock it at a value "
-                    f"(--lock {model.names[j]}=VALUES; modcal_pin.robot.locking)")
+                    f"(--lock {model.names[j]}=VALUES; modcal_pin.robot.locking)"
+                )
             kinds.append(kind)
         twists = frozen(self.structure.joint_twists[list(chain)].reshape(len(chain), 6))
         set_ = object.__setattr__
@@ -114,10 +132,16 @@ class KinematicModel:
     @staticmethod
     def _lookup_frame(model: pin.Model, name: str, source: str | None) -> int:
         """The frame called ``name``; when a link and a joint share the name, the link (BODY) frame."""
-        ids = [i for i, f in enumerate(model.frames) if f.name == name] if isinstance(name, str) else []
+        ids = (
+            [i for i, f in enumerate(model.frames) if f.name == name]
+            if isinstance(name, str)
+            else []
+        )
         if not ids or name == "universe":
-            raise UnknownNameError(f"unknown frame {name!r}{f' in {source}' if source else ''}; "
-                                   f"{frame_hint(name, (f.name for f in model.frames if f.name != 'universe'))}")
+            raise UnknownNameError(
+                f"unknown frame {name!r}{f' in {source}' if source else ''}; "
+                f"{frame_hint(name, (f.name for f in model.frames if f.name != 'universe'))}"
+            )
         preference = (pin.BODY, pin.FIXED_JOINT, pin.OP_FRAME, pin.SENSOR, pin.JOINT)
         return min(ids, key=lambda i: preference.index(model.frames[i].type))
 
@@ -132,8 +156,12 @@ class KinematicModel:
         return self._model.nq
 
     # -- derived models --------------------------------------------------------------------------
-    def with_placements(self, joint_placements: Mapping[int, np.ndarray], frame_placements: Mapping[int, np.ndarray],
-                        rigid: bool = True) -> KinematicModel:
+    def with_placements(
+        self,
+        joint_placements: Mapping[int, np.ndarray],
+        frame_placements: Mapping[int, np.ndarray],
+        rigid: bool = True,
+    ) -> KinematicModel:
         """The same robot with other placements: ``joint_placements`` {joint index: (4, 4) in its
         parent joint's frame} and ``frame_placements`` {frame index: (4, 4) in its parent joint's
         frame}; ``rigid`` False for the paper's first-order (non-orthonormal) placements."""
@@ -146,8 +174,17 @@ class KinematicModel:
 
     def with_pinocchio_model(self, model: pin.Model, rigid: bool = True) -> KinematicModel:
         """The same robot description, frames and source, with other kinematic values (e.g. calibrated)."""
-        return KinematicModel(self.name, self.frames, self.source_urdf, self.source, self.package_dirs, model, rigid,
-                              self.locked, self.mimic)
+        return KinematicModel(
+            self.name,
+            self.frames,
+            self.source_urdf,
+            self.source,
+            self.package_dirs,
+            model,
+            rigid,
+            self.locked,
+            self.mimic,
+        )
 
     def pinocchio_model(self) -> pin.Model:
         """A copy of the Pinocchio model (the model itself is never handed out)."""
@@ -166,17 +203,27 @@ class KinematicModel:
                 lo[k], hi[k] = -np.pi, np.pi
             else:
                 iq = self._model.joints[j].idx_q
-                lo[k], hi[k] = self._model.lowerPositionLimit[iq], self._model.upperPositionLimit[iq]
+                lo[k], hi[k] = (
+                    self._model.lowerPositionLimit[iq],
+                    self._model.upperPositionLimit[iq],
+                )
         return lo, hi
 
-    def check_limits(self, values, tolerance_rad: float = LIMIT_TOLERANCE_RAD,
-                     tolerance_m: float = LIMIT_TOLERANCE_M) -> list[str]:
+    def check_limits(
+        self,
+        values,
+        tolerance_rad: float = LIMIT_TOLERANCE_RAD,
+        tolerance_m: float = LIMIT_TOLERANCE_M,
+    ) -> list[str]:
         """Joint readings (N, n_joints) against the URDF limits: a reading beyond a limit by more than
         the tolerance (rad, or m for prismatic joints) is an :class:`InvalidValueError` naming the row
         (0-based) and joint; readings past it by less are returned as warnings."""
         values = self.check_values(values)
         lo, hi = self.joint_limits()
-        excesses, tolerances = self.limit_excess(values), self.limit_tolerances(tolerance_rad, tolerance_m)
+        excesses, tolerances = (
+            self.limit_excess(values),
+            self.limit_tolerances(tolerance_rad, tolerance_m),
+        )
         warnings = []
         for k, kind in enumerate(self.joint_kinds):
             excess, tolerance = excesses[:, k], tolerances[k]
@@ -187,12 +234,15 @@ class KinematicModel:
                 more = f" (and {bad.size - 1} more rows)" if bad.size > 1 else ""
                 raise InvalidValueError(
                     f"data row {row} (0-based): joint {self.joints[k]!r} reads {values[row, k]:.6g} {unit}, beyond its "
-                    f"limits [{lo[k]:.6g}, {hi[k]:.6g}] by more than {tolerance:g} {unit}{more}; fix or drop the row")
+                    f"limits [{lo[k]:.6g}, {hi[k]:.6g}] by more than {tolerance:g} {unit}{more}; fix or drop the row"
+                )
             grazing = np.flatnonzero(excess > 0)
             if grazing.size:
-                warnings.append(f"joint {self.joints[k]!r} is past its limits [{lo[k]:.6g}, {hi[k]:.6g}] by at most "
-                                f"{excess.max():.3g} {unit} in {grazing.size} row(s) "
-                                f"(first: data row {int(grazing[0])})")
+                warnings.append(
+                    f"joint {self.joints[k]!r} is past its limits [{lo[k]:.6g}, {hi[k]:.6g}] by at most "
+                    f"{excess.max():.3g} {unit} in {grazing.size} row(s) "
+                    f"(first: data row {int(grazing[0])})"
+                )
         return warnings
 
     def limit_excess(self, values) -> np.ndarray:
@@ -204,10 +254,13 @@ class KinematicModel:
         lo, hi = np.where(bounded, lo, -np.inf), np.where(bounded, hi, np.inf)
         return np.maximum(np.maximum(lo - values, values - hi), 0.0)
 
-    def limit_tolerances(self, tolerance_rad: float = LIMIT_TOLERANCE_RAD,
-                         tolerance_m: float = LIMIT_TOLERANCE_M) -> np.ndarray:
+    def limit_tolerances(
+        self, tolerance_rad: float = LIMIT_TOLERANCE_RAD, tolerance_m: float = LIMIT_TOLERANCE_M
+    ) -> np.ndarray:
         """Per chain joint, how far past a limit a reading may lie before it is an error (rad or m)."""
-        return np.array([tolerance_m if kind == "prismatic" else tolerance_rad for kind in self.joint_kinds])
+        return np.array(
+            [tolerance_m if kind == "prismatic" else tolerance_rad for kind in self.joint_kinds]
+        )
 
     def configurations(self, values) -> np.ndarray:
         """Pinocchio configurations (N, nq) from chain-joint values (N, n_joints); other joints neutral."""
@@ -226,8 +279,10 @@ class KinematicModel:
         if values.ndim == 1:
             values = values[None, :]
         if values.ndim != 2 or values.shape[1] != self.n_joints:
-            raise InvalidValueError(f"joint values have shape {values.shape}; expected (N, {self.n_joints}) "
-                                    f"for the chain joints {list(self.joints)}")
+            raise InvalidValueError(
+                f"joint values have shape {values.shape}; expected (N, {self.n_joints}) "
+                f"for the chain joints {list(self.joints)}"
+            )
         if not np.all(np.isfinite(values)):
             raise InvalidValueError("joint values contain NaN or infinity")
         return values
@@ -239,19 +294,25 @@ class KinematicModel:
         try:
             Q = np.array(q, dtype=float)
         except (TypeError, ValueError):
-            raise InvalidValueError(f"configurations must be numbers, an (N, {self.nq}) or ({self.nq},) array "
-                                    f"of Pinocchio configurations; got a {type(q).__name__}") from None
+            raise InvalidValueError(
+                f"configurations must be numbers, an (N, {self.nq}) or ({self.nq},) array "
+                f"of Pinocchio configurations; got a {type(q).__name__}"
+            ) from None
         if Q.ndim == 1:
             Q = Q[None, :]
         if Q.ndim != 2 or Q.shape[1] != self.nq:
-            raise InvalidValueError(f"Pinocchio configurations have shape {np.shape(q)}; expected (N, {self.nq}) or "
-                                    f"({self.nq},) for this model (nq = {self.nq}; continuous joints take 2 entries, "
-                                    f"cos and sin)")
+            raise InvalidValueError(
+                f"Pinocchio configurations have shape {np.shape(q)}; expected (N, {self.nq}) or "
+                f"({self.nq},) for this model (nq = {self.nq}; continuous joints take 2 entries, "
+                f"cos and sin)"
+            )
         bad = np.argwhere(~np.isfinite(Q))
         if bad.size:
             row, index = (int(v) for v in bad[0])
-            raise InvalidValueError(f"Pinocchio configuration row {row} (0-based) has {Q[row, index]} at q[{index}]; "
-                                    "configurations must be finite")
+            raise InvalidValueError(
+                f"Pinocchio configuration row {row} (0-based) has {Q[row, index]} at q[{index}]; "
+                "configurations must be finite"
+            )
         return Q
 
     def chain_values(self, q, tolerance: float = 1e-6) -> np.ndarray:
@@ -273,7 +334,8 @@ class KinematicModel:
                     raise InvalidValueError(
                         f"Pinocchio configuration row {row} (0-based): continuous joint {self.joints[k]!r} has "
                         f"(cos, sin) = ({c[row]:.6g}, {s[row]:.6g}) at q[{iq}:{iq + 2}], of norm {norm[row]:.6g}; "
-                        "it must be a unit vector (normalise q, e.g. pinocchio.normalize)")
+                        "it must be a unit vector (normalise q, e.g. pinocchio.normalize)"
+                    )
                 values[:, k] = np.arctan2(s, c)
             else:
                 values[:, k] = Q[:, iq]
@@ -286,7 +348,7 @@ class KinematicModel:
         chain joints move a measured frame, so the other entries of ``q`` do not change the result."""
         Q = self.check_configurations(q)
         index = self._frame_index(frame, Q.shape[0])
-        values = self.chain_values(Q)   # checks the (cos, sin) pairs of continuous joints too
+        values = self.chain_values(Q)  # checks the (cos, sin) pairs of continuous joints too
         if not self.rigid:
             return self.kinematics(values, [self.frame_ids[i] for i in index])[0].homogeneous()
         model, data = self._model, self._model.createData()
@@ -321,7 +383,7 @@ class KinematicModel:
         index = np.array([6 * (j - 1) + c for j in joints for c in range(6)], dtype=int)
         columns: slice | np.ndarray = index
         if index.size and np.array_equal(index, np.arange(index[0], index[0] + index.size)):
-            columns = slice(int(index[0]), int(index[0]) + index.size)   # a view, not a copy per row
+            columns = slice(int(index[0]), int(index[0]) + index.size)  # a view, not a copy per row
         out = np.empty((Q.shape[0], 6, 6 * len(joints)))
         for n, frame in enumerate(int(f) for f in frame_ids):
             pin.forwardKinematics(model, data, Q[n])
@@ -329,7 +391,9 @@ class KinematicModel:
             out[n] = pin.computeFrameKinematicRegressor(model, data, frame, pin.LOCAL)[:, columns]
         return out
 
-    def kinematics(self, values, frame_ids, joint_ids=(), other_frames=()) -> tuple[Poses, list[Poses], list[Poses]]:
+    def kinematics(
+        self, values, frame_ids, joint_ids=(), other_frames=()
+    ) -> tuple[Poses, list[Poses], list[Poses]]:
         """World poses by plain products of placement matrices (eq. 5) over all rows at once; valid
         for the paper's non-rigid placements too.
 
@@ -339,7 +403,7 @@ class KinematicModel:
         the same for every row)."""
         values = self.check_values(values)
         model, N = self._model, values.shape[0]
-        world = {0: Poses.constant(np.eye(4), N)}   # joint index -> its world poses
+        world = {0: Poses.constant(np.eye(4), N)}  # joint index -> its world poses
         before = {}
         for k, j in enumerate(self.joint_ids):
             before[j] = world[model.parents[j]].times(model.jointPlacements[j].homogeneous)
@@ -362,10 +426,11 @@ class KinematicModel:
     def _frame_index(self, frame, n: int) -> np.ndarray:
         if isinstance(frame, str):
             if frame not in self.frames:
-                raise UnknownNameError(f"frame {frame!r} is not measured; measured frames: {list(self.frames)}")
+                raise UnknownNameError(
+                    f"frame {frame!r} is not measured; measured frames: {list(self.frames)}"
+                )
             frame = self.frames.index(frame)
         index = np.broadcast_to(np.asarray(frame, dtype=int), (n,))
         if index.size and (index.min() < 0 or index.max() >= len(self.frames)):
             raise InvalidValueError(f"frame index out of range 0..{len(self.frames) - 1}")
         return index
-

@@ -19,15 +19,17 @@ def default_package_dirs(urdf_path: str | os.PathLike | None) -> tuple[str, ...]
 def resolve_uri(uri: str, package_dirs: tuple[str, ...], base_dir: str | None = None) -> str | None:
     """Absolute path of a mesh ``uri`` (``package://``, ``file://`` or relative), or None if not found."""
     if uri.startswith("package://"):
-        package, _, rest = uri[len("package://"):].partition("/")
+        package, _, rest = uri[len("package://") :].partition("/")
         for folder in package_dirs:
-            for candidate in (Path(folder) / package / rest,
-                              Path(folder) / rest if Path(folder).name == package else None):
+            for candidate in (
+                Path(folder) / package / rest,
+                Path(folder) / rest if Path(folder).name == package else None,
+            ):
                 if candidate is not None and candidate.is_file():
                     return str(candidate)
         return None
     if uri.startswith("file://"):
-        path = Path(uri[len("file://"):])
+        path = Path(uri[len("file://") :])
     else:
         path = Path(uri)
         if not path.is_absolute() and base_dir is not None:

@@ -93,16 +93,25 @@ def log6_many(T: np.ndarray) -> np.ndarray:
     T = np.asarray(T, dtype=float)
     R, p = T[:, :3, :3], T[:, :3, 3]
     theta = rotation_angle(R)
-    half_skew = 0.5 * np.stack([R[:, 2, 1] - R[:, 1, 2], R[:, 0, 2] - R[:, 2, 0], R[:, 1, 0] - R[:, 0, 1]], axis=-1)
+    half_skew = 0.5 * np.stack(
+        [R[:, 2, 1] - R[:, 1, 2], R[:, 0, 2] - R[:, 2, 0], R[:, 1, 0] - R[:, 0, 1]], axis=-1
+    )
     small = theta < 1e-4
     safe = np.where(small, 1.0, theta)
-    w = half_skew * np.where(small, 1.0 + theta ** 2 / 6.0, safe / np.sin(safe))[:, None]
+    w = half_skew * np.where(small, 1.0 + theta**2 / 6.0, safe / np.sin(safe))[:, None]
     W = hat3(w)
-    series = theta < 2e-2   # the closed form cancels digits below: its Taylor series instead
+    series = theta < 2e-2  # the closed form cancels digits below: its Taylor series instead
     wide = np.where(series, 1.0, theta)
-    coefficient = np.where(series, 1.0 / 12.0 + theta ** 2 / 720.0 + theta ** 4 / 30240.0,
-                           1.0 / wide ** 2 - (1.0 + np.cos(wide)) / (2.0 * wide * np.sin(wide)))
-    v = p - 0.5 * np.einsum("nij,nj->ni", W, p) + coefficient[:, None] * np.einsum("nij,nj->ni", W @ W, p)
+    coefficient = np.where(
+        series,
+        1.0 / 12.0 + theta**2 / 720.0 + theta**4 / 30240.0,
+        1.0 / wide**2 - (1.0 + np.cos(wide)) / (2.0 * wide * np.sin(wide)),
+    )
+    v = (
+        p
+        - 0.5 * np.einsum("nij,nj->ni", W, p)
+        + coefficient[:, None] * np.einsum("nij,nj->ni", W @ W, p)
+    )
     out = np.concatenate([v, w], axis=1)
     for n in np.flatnonzero(theta > np.pi - 1e-3):
         out[n] = pin.log6(pin.SE3(T[n])).vector
@@ -136,8 +145,10 @@ def joint_motion(twist: np.ndarray, amount: np.ndarray) -> np.ndarray:
 def rotation_angle(R: np.ndarray) -> np.ndarray:
     """Rotation angles (...,) in [0, pi] of rotation matrices (..., 3, 3), robust near 0 and pi."""
     R = np.asarray(R, dtype=float)
-    skew = np.stack([R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0],
-                     R[..., 1, 0] - R[..., 0, 1]], axis=-1)
+    skew = np.stack(
+        [R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]],
+        axis=-1,
+    )
     trace = R[..., 0, 0] + R[..., 1, 1] + R[..., 2, 2]
     return np.arctan2(0.5 * np.linalg.norm(skew, axis=-1), 0.5 * (trace - 1.0))
 
@@ -178,8 +189,16 @@ def rpy_to_matrix(rpy: np.ndarray) -> np.ndarray:
     cr, cp, cy = np.cos(rpy[..., 0]), np.cos(rpy[..., 1]), np.cos(rpy[..., 2])
     sr, sp, sy = np.sin(rpy[..., 0]), np.sin(rpy[..., 1]), np.sin(rpy[..., 2])
     out = np.empty(rpy.shape[:-1] + (3, 3))
-    out[..., 0, 0], out[..., 0, 1], out[..., 0, 2] = cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr
-    out[..., 1, 0], out[..., 1, 1], out[..., 1, 2] = sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr
+    out[..., 0, 0], out[..., 0, 1], out[..., 0, 2] = (
+        cy * cp,
+        cy * sp * sr - sy * cr,
+        cy * sp * cr + sy * sr,
+    )
+    out[..., 1, 0], out[..., 1, 1], out[..., 1, 2] = (
+        sy * cp,
+        sy * sp * sr + cy * cr,
+        sy * sp * cr - cy * sr,
+    )
     out[..., 2, 0], out[..., 2, 1], out[..., 2, 2] = -sp, cp * sr, cp * cr
     return out
 
@@ -194,7 +213,9 @@ def matrix_to_rpy(R: np.ndarray) -> np.ndarray:
     pitch = np.arctan2(-R[..., 2, 0], cos_pitch)
     locked = cos_pitch < 1e-10
     roll = np.where(locked, 0.0, np.arctan2(R[..., 2, 1], R[..., 2, 2]))
-    yaw = np.where(locked, np.arctan2(-R[..., 0, 1], R[..., 1, 1]), np.arctan2(R[..., 1, 0], R[..., 0, 0]))
+    yaw = np.where(
+        locked, np.arctan2(-R[..., 0, 1], R[..., 1, 1]), np.arctan2(R[..., 1, 0], R[..., 0, 0])
+    )
     return np.stack([roll, pitch, yaw], axis=-1)
 
 
@@ -219,15 +240,27 @@ def rpy_near(R: np.ndarray, reference, tolerance: float = 1e-12) -> np.ndarray:
     candidates = []
     for base in bases:
         candidates.append(base)
-        if np.sin(base[1]) > 0:     # pitch near +pi/2: R depends on yaw - roll
-            delta = float(_wrap_near(np.array([(base[2] - base[0]) - (reference[2] - reference[0])]), np.zeros(1))[0])
-            candidates.append(np.array([reference[0] - delta / 2, base[1], reference[2] + delta / 2]))
-        else:                       # pitch near -pi/2: R depends on yaw + roll
-            delta = float(_wrap_near(np.array([(base[2] + base[0]) - (reference[2] + reference[0])]), np.zeros(1))[0])
-            candidates.append(np.array([reference[0] + delta / 2, base[1], reference[2] + delta / 2]))
+        if np.sin(base[1]) > 0:  # pitch near +pi/2: R depends on yaw - roll
+            delta = float(
+                _wrap_near(
+                    np.array([(base[2] - base[0]) - (reference[2] - reference[0])]), np.zeros(1)
+                )[0]
+            )
+            candidates.append(
+                np.array([reference[0] - delta / 2, base[1], reference[2] + delta / 2])
+            )
+        else:  # pitch near -pi/2: R depends on yaw + roll
+            delta = float(
+                _wrap_near(
+                    np.array([(base[2] + base[0]) - (reference[2] + reference[0])]), np.zeros(1)
+                )[0]
+            )
+            candidates.append(
+                np.array([reference[0] + delta / 2, base[1], reference[2] + delta / 2])
+            )
     candidates = [_wrap_near(c, reference) for c in candidates]
     errors = [float(np.max(np.abs(rpy_to_matrix(c) - R))) for c in candidates]
     exact = [k for k, e in enumerate(errors) if e <= tolerance]
-    if not exact:                   # not a rotation to this precision: the best reproduction
+    if not exact:  # not a rotation to this precision: the best reproduction
         return candidates[int(np.argmin(errors))]
     return candidates[min(exact, key=lambda k: float(np.linalg.norm(candidates[k] - reference)))]

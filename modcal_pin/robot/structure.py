@@ -8,8 +8,13 @@ from functools import cached_property
 import numpy as np
 import pinocchio as pin
 
-FRAME_KINDS = {pin.BODY: "body", pin.JOINT: "joint", pin.FIXED_JOINT: "fixed_joint", pin.OP_FRAME: "op_frame",
-               pin.SENSOR: "sensor"}
+FRAME_KINDS = {
+    pin.BODY: "body",
+    pin.JOINT: "joint",
+    pin.FIXED_JOINT: "fixed_joint",
+    pin.OP_FRAME: "op_frame",
+    pin.SENSOR: "sensor",
+}
 
 
 def frozen(array) -> np.ndarray:
@@ -57,20 +62,37 @@ class Structure:
     @classmethod
     def of(cls, model: pin.Model) -> Structure:
         data = model.createData()
-        pin.forwardKinematics(model, data, pin.neutral(model))   # joint motion subspaces: the unit twists
-        twists = [np.zeros(6)] + [np.array(data.joints[j].S).reshape(-1, 6)[0] if model.joints[j].nv == 1
-                                  else np.zeros(6) for j in range(1, model.njoints)]
+        pin.forwardKinematics(
+            model, data, pin.neutral(model)
+        )  # joint motion subspaces: the unit twists
+        twists = [np.zeros(6)] + [
+            np.array(data.joints[j].S).reshape(-1, 6)[0] if model.joints[j].nv == 1 else np.zeros(6)
+            for j in range(1, model.njoints)
+        ]
         frames = list(model.frames)
-        return cls(tuple(f.name for f in frames), tuple(FRAME_KINDS.get(f.type, "other") for f in frames),
-                   frozen([f.parentFrame for f in frames]), frozen([f.parentJoint for f in frames]),
-                   frozen([f.placement.homogeneous for f in frames]), tuple(model.names), frozen(model.parents),
-                   frozen([M.homogeneous for M in model.jointPlacements]), frozen(twists),
-                   tuple(j.shortname() for j in model.joints))
+        return cls(
+            tuple(f.name for f in frames),
+            tuple(FRAME_KINDS.get(f.type, "other") for f in frames),
+            frozen([f.parentFrame for f in frames]),
+            frozen([f.parentJoint for f in frames]),
+            frozen([f.placement.homogeneous for f in frames]),
+            tuple(model.names),
+            frozen(model.parents),
+            frozen([M.homogeneous for M in model.jointPlacements]),
+            frozen(twists),
+            tuple(j.shortname() for j in model.joints),
+        )
 
     def frame(self, name: str, kind: str) -> int | None:
         """Index of the frame called ``name`` of ``kind``, or None."""
-        return next((f for f, (n, k) in enumerate(zip(self.frame_names, self.frame_kinds)) if n == name and k == kind),
-                    None)
+        return next(
+            (
+                f
+                for f, (n, k) in enumerate(zip(self.frame_names, self.frame_kinds))
+                if n == name and k == kind
+            ),
+            None,
+        )
 
     @cached_property
     def parents_first(self) -> tuple[int, ...]:
@@ -105,7 +127,9 @@ class Structure:
             children[int(self.joint_parents[j])].append(j)
         carried: dict[int, list[int]] = {j: [] for j in children}
         for f in range(1, len(self.frame_names)):
-            if self.frame_kinds[f] != "joint":   # a joint's own frame carries its name, listed as the joint
+            if (
+                self.frame_kinds[f] != "joint"
+            ):  # a joint's own frame carries its name, listed as the joint
                 carried[int(self.frame_parent_joint[f])].append(f)
         out, starts = [], [(0, 0)]
         while starts:

@@ -53,10 +53,15 @@ def check_urdf(text: str, source: str | None = None) -> None:
         _check_joint(joint, set(links), parents, where)
     roots = [link for link in links if link not in parents]
     if len(roots) != 1:
-        found = (f"{len(roots)} root links ({', '.join(roots[:5])})" if roots
-                 else "no root link (the joints form a cycle)")
-        raise InvalidValueError(f"{where} has {found}; a URDF is one tree: every link but the root is the child of "
-                                "one joint")
+        found = (
+            f"{len(roots)} root links ({', '.join(roots[:5])})"
+            if roots
+            else "no root link (the joints form a cycle)"
+        )
+        raise InvalidValueError(
+            f"{where} has {found}; a URDF is one tree: every link but the root is the child of "
+            "one joint"
+        )
 
 
 def mimic_joints(text: str, source: str | None = None) -> tuple[tuple[str, str, float, float], ...]:
@@ -74,12 +79,16 @@ def mimic_joints(text: str, source: str | None = None) -> tuple[tuple[str, str, 
         mimic = joint.find("mimic")
         if mimic is None:
             continue
-        multiplier, offset = (_numbers(mimic.get(key) or default, 1) for key, default in (("multiplier", "1"),
-                                                                                         ("offset", "0")))
+        multiplier, offset = (
+            _numbers(mimic.get(key) or default, 1)
+            for key, default in (("multiplier", "1"), ("offset", "0"))
+        )
         if mimic.get("joint") not in joints or multiplier is None or offset is None:
-            raise InvalidValueError(f"{where}: joint {joint.get('name')!r} has <mimic joint={mimic.get('joint')!r} "
-                                    f"multiplier={mimic.get('multiplier')!r} offset={mimic.get('offset')!r}>; it must "
-                                    "name another joint, with finite numbers")
+            raise InvalidValueError(
+                f"{where}: joint {joint.get('name')!r} has <mimic joint={mimic.get('joint')!r} "
+                f"multiplier={mimic.get('multiplier')!r} offset={mimic.get('offset')!r}>; it must "
+                "name another joint, with finite numbers"
+            )
         out.append((str(joint.get("name")), str(mimic.get("joint")), multiplier[0], offset[0]))
     return tuple(out)
 
@@ -88,9 +97,13 @@ def _unique(names, what: str, where: str) -> None:
     seen = set()
     for name in names:
         if not name:
-            raise InvalidValueError(f"{where} has a <{what}> without a name; every {what} needs a unique name")
+            raise InvalidValueError(
+                f"{where} has a <{what}> without a name; every {what} needs a unique name"
+            )
         if name in seen:
-            raise InvalidValueError(f"{where} defines the {what} {name!r} twice; {what} names must be unique")
+            raise InvalidValueError(
+                f"{where} defines the {what} {name!r} twice; {what} names must be unique"
+            )
         seen.add(name)
 
 
@@ -102,48 +115,73 @@ def _check_numbers(robot, where: str) -> None:
         for key in ("xyz", "rpy"):
             if origin.get(key) is not None and _numbers(origin.get(key), 3) is None:
                 owner = origin.getparent()
-                raise InvalidValueError(f"{where}: <{owner.tag} name={owner.get('name')!r}> has <origin {key}="
-                                        f"{origin.get(key)!r}>; expected three finite numbers (m or rad)")
-    for element, keys in (("mass", ("value",)), ("inertia", ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"))):
+                raise InvalidValueError(
+                    f"{where}: <{owner.tag} name={owner.get('name')!r}> has <origin {key}="
+                    f"{origin.get(key)!r}>; expected three finite numbers (m or rad)"
+                )
+    for element, keys in (
+        ("mass", ("value",)),
+        ("inertia", ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")),
+    ):
         for node in (n for e in elements for n in e.iter(element)):
             for key in keys:
                 if node.get(key) is not None and _numbers(node.get(key), 1) is None:
-                    raise InvalidValueError(f"{where}: <{element} {key}={node.get(key)!r}>; expected a finite number")
+                    raise InvalidValueError(
+                        f"{where}: <{element} {key}={node.get(key)!r}>; expected a finite number"
+                    )
 
 
 def _check_joint(joint, links: set, parents: dict, where: str) -> None:
     name, kind = joint.get("name"), joint.get("type")
     if kind not in JOINT_TYPES:
-        raise InvalidValueError(f"{where}: joint {name!r} has the type {kind!r}; allowed: {', '.join(JOINT_TYPES)}")
+        raise InvalidValueError(
+            f"{where}: joint {name!r} has the type {kind!r}; allowed: {', '.join(JOINT_TYPES)}"
+        )
     ends = {}
     for end in ("parent", "child"):
         element = joint.find(end)
         link = element.get("link") if element is not None else None
         if link not in links:
-            given = f"names the {end} link {link!r}, which is not defined" if link else f"has no <{end} link=...>"
-            raise InvalidValueError(f"{where}: joint {name!r} {given}; every joint names a parent and a child "
-                                    "<link> of the robot")
+            given = (
+                f"names the {end} link {link!r}, which is not defined"
+                if link
+                else f"has no <{end} link=...>"
+            )
+            raise InvalidValueError(
+                f"{where}: joint {name!r} {given}; every joint names a parent and a child "
+                "<link> of the robot"
+            )
         ends[end] = link
     axis = joint.find("axis")
     if kind in MOVING_JOINTS and axis is not None:
         vector = _numbers(axis.get("xyz") or "1 0 0", 3)
         if vector is None or math.hypot(*vector) < 1e-12:
-            raise InvalidValueError(f"{where}: {kind} joint {name!r} has the axis {axis.get('xyz')!r}; a moving joint "
-                                    "needs three finite numbers of nonzero length")
+            raise InvalidValueError(
+                f"{where}: {kind} joint {name!r} has the axis {axis.get('xyz')!r}; a moving joint "
+                "needs three finite numbers of nonzero length"
+            )
     limit = joint.find("limit")
     if kind in LIMITED_JOINTS and limit is None:
-        raise InvalidValueError(f"{where}: {kind} joint {name!r} has no <limit>; give <limit lower=... upper=... "
-                                "effort=... velocity=...> (rad or m)")
+        raise InvalidValueError(
+            f"{where}: {kind} joint {name!r} has no <limit>; give <limit lower=... upper=... "
+            "effort=... velocity=...> (rad or m)"
+        )
     if limit is not None:
         for key in ("lower", "upper", "effort", "velocity"):
             value = limit.get(key)
-            if (value is None and key in ("effort", "velocity")) or (value is not None and _numbers(value, 1) is None):
-                raise InvalidValueError(f"{where}: joint {name!r} has <limit {key}={value!r}>; lower and upper are "
-                                        "finite numbers if given, effort and velocity are required finite numbers")
+            if (value is None and key in ("effort", "velocity")) or (
+                value is not None and _numbers(value, 1) is None
+            ):
+                raise InvalidValueError(
+                    f"{where}: joint {name!r} has <limit {key}={value!r}>; lower and upper are "
+                    "finite numbers if given, effort and velocity are required finite numbers"
+                )
     if ends["child"] in parents:
-        raise InvalidValueError(f"{where}: link {ends['child']!r} is the child of two joints, "
-                                f"{parents[ends['child']]!r} and {name!r}; a URDF is a tree, every link has one "
-                                "parent joint")
+        raise InvalidValueError(
+            f"{where}: link {ends['child']!r} is the child of two joints, "
+            f"{parents[ends['child']]!r} and {name!r}; a URDF is a tree, every link has one "
+            "parent joint"
+        )
     parents[ends["child"]] = str(name)
 
 

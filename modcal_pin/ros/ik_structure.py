@@ -26,8 +26,8 @@ from ..engine.error_model import ErrorParameters, apply_errors
 from ..engine.identify import CalibrationResult
 from ..robot.model import KinematicModel
 
-NOMINAL_TOLERANCE = 1e-6     # m, rad: a nominal relation holds when it is this close
-STEP = 1e-7                  # m, rad: finite-difference step of the linearisation
+NOMINAL_TOLERANCE = 1e-6  # m, rad: a nominal relation holds when it is this close
+STEP = 1e-7  # m, rad: finite-difference step of the linearisation
 UNITS = {"parallel": "rad", "intersecting": "m", "perpendicular": "rad"}
 
 
@@ -52,24 +52,39 @@ class AxisRelation:
         return self.std is not None and abs(self.calibrated) > 3.0 * self.std
 
     def as_dict(self) -> dict:
-        return {"joints": [self.parent, self.child], "relation": self.relation, "unit": self.unit,
-                "before": self.nominal, "after": self.calibrated, "std": self.std, "broken": self.broken}
+        return {
+            "joints": [self.parent, self.child],
+            "relation": self.relation,
+            "unit": self.unit,
+            "before": self.nominal,
+            "after": self.calibrated,
+            "std": self.std,
+            "broken": self.broken,
+        }
 
     def text(self) -> str:
         unit = "mm" if self.unit == "m" else "mrad"
-        what = {"parallel": "from parallel", "intersecting": "apart (common normal)",
-                "perpendicular": "from perpendicular"}[self.relation]
+        what = {
+            "parallel": "from parallel",
+            "intersecting": "apart (common normal)",
+            "perpendicular": "from perpendicular",
+        }[self.relation]
         std = "" if self.std is None else f" (std {self.std * 1e3:.2g} {unit})"
-        return (f"the axes of {self.parent} and {self.child} are {abs(self.calibrated) * 1e3:.4g} {unit} {what}{std}; "
-                f"a closed-form IK assuming them {self.relation} is off by that")
+        return (
+            f"the axes of {self.parent} and {self.child} are {abs(self.calibrated) * 1e3:.4g} {unit} {what}{std}; "
+            f"a closed-form IK assuming them {self.relation} is off by that"
+        )
 
 
 def _pairs(model: KinematicModel) -> list[tuple[int, int]]:
     """(parent, child) Pinocchio joint ids of consecutive revolute chain joints."""
     s = model.structure
     revolute = {j for j, kind in zip(model.joint_ids, model.joint_kinds) if kind != "prismatic"}
-    return [(int(s.joint_parents[j]), j) for j in model.joint_ids
-            if j in revolute and int(s.joint_parents[j]) in revolute]
+    return [
+        (int(s.joint_parents[j]), j)
+        for j in model.joint_ids
+        if j in revolute and int(s.joint_parents[j]) in revolute
+    ]
 
 
 def _line(twist: np.ndarray, placement: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -89,8 +104,11 @@ def _measures(model: KinematicModel, parent: int, child: int) -> dict[str, float
         distance = float((p2 - p1) @ normal / sine)
     else:
         distance = float(np.linalg.norm(np.cross(p2 - p1, w1)))
-    return {"parallel": float(np.arcsin(min(sine, 1.0))), "intersecting": distance,
-            "perpendicular": float(np.arcsin(np.clip(w1 @ w2, -1.0, 1.0)))}
+    return {
+        "parallel": float(np.arcsin(min(sine, 1.0))),
+        "intersecting": distance,
+        "perpendicular": float(np.arcsin(np.clip(w1 @ w2, -1.0, 1.0))),
+    }
 
 
 def nominal_relations(model: KinematicModel) -> list[tuple[int, int, str]]:
@@ -108,16 +126,25 @@ def nominal_relations(model: KinematicModel) -> list[tuple[int, int, str]]:
     return out
 
 
-def axis_relations(nominal: KinematicModel, calibrated: KinematicModel,
-                   result: CalibrationResult | None = None) -> list[AxisRelation]:
+def axis_relations(
+    nominal: KinematicModel, calibrated: KinematicModel, result: CalibrationResult | None = None
+) -> list[AxisRelation]:
     """The nominal relations of ``nominal`` measured on both models; with ``result`` (the
     calibration that made ``calibrated``) the std of each calibrated value."""
     relations = nominal_relations(nominal)
     std = _stds(calibrated, relations, result) if result is not None else [None] * len(relations)
     names = nominal.structure.joint_names
-    return [AxisRelation(names[parent], names[child], kind, _measures(nominal, parent, child)[kind],
-                         _measures(calibrated, parent, child)[kind], sd)
-            for (parent, child, kind), sd in zip(relations, std)]
+    return [
+        AxisRelation(
+            names[parent],
+            names[child],
+            kind,
+            _measures(nominal, parent, child)[kind],
+            _measures(calibrated, parent, child)[kind],
+            sd,
+        )
+        for (parent, child, kind), sd in zip(relations, std)
+    ]
 
 
 def structure_summary(relations: list[AxisRelation]) -> str | None:
@@ -126,8 +153,10 @@ def structure_summary(relations: list[AxisRelation]) -> str | None:
     if not broken:
         return None
     worst = max(broken, key=lambda r: abs(r.calibrated) / (r.std or 1.0))
-    return (f"analytic IK: {len(broken)} of {len(relations)} nominal axis relations no longer hold beyond 3 std "
-            f"(the report's ik_structure); e.g. {worst.text()}")
+    return (
+        f"analytic IK: {len(broken)} of {len(relations)} nominal axis relations no longer hold beyond 3 std "
+        f"(the report's ik_structure); e.g. {worst.text()}"
+    )
 
 
 def robot_covariance(result: CalibrationResult) -> np.ndarray:

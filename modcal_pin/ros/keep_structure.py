@@ -24,7 +24,7 @@ from ..exceptions import ModcalError
 from ..robot.model import KinematicModel
 from .ik_structure import nominal_relations, relation_gradient, relation_values, robot_covariance
 
-TOLERANCE = 1e-12    # m, rad: a relation this close to zero holds
+TOLERANCE = 1e-12  # m, rad: a relation this close to zero holds
 MAX_STEPS = 10
 
 
@@ -50,7 +50,9 @@ def keep_structure(result: CalibrationResult) -> KeptStructure:
     return hold_relations(result.calibrated, relations, result.layout, robot_covariance(result))
 
 
-def hold_relations(model: KinematicModel, relations, layout: ErrorLayout, metric: np.ndarray) -> KeptStructure:
+def hold_relations(
+    model: KinematicModel, relations, layout: ErrorLayout, metric: np.ndarray
+) -> KeptStructure:
     """``model`` moved by error parameters of ``layout`` (right-multiplied on its origins) to the
     point nearest in ``metric`` (a covariance: the inverse of the distance's weight) where the
     (parent, child, relation) triples hold to :data:`TOLERANCE`."""
@@ -58,7 +60,9 @@ def hold_relations(model: KinematicModel, relations, layout: ErrorLayout, metric
     for steps in range(MAX_STEPS + 1):
         g = relation_values(model, relations, smooth=True)
         if np.abs(g).max() <= TOLERANCE:
-            return KeptStructure(model, len(relations), float(chi_square or 0.0), steps, float(np.abs(total).max()))
+            return KeptStructure(
+                model, len(relations), float(chi_square or 0.0), steps, float(np.abs(total).max())
+            )
         J = relation_gradient(model, relations, layout, smooth=True)
         y = np.linalg.lstsq(J @ metric @ J.T, g, rcond=1e-12)[0]
         if chi_square is None:
@@ -66,5 +70,7 @@ def hold_relations(model: KinematicModel, relations, layout: ErrorLayout, metric
         step = -metric @ J.T @ y
         total += step
         model = apply_errors(model, ErrorParameters(layout, step))
-    raise ModcalError(f"the nominal axis relations cannot all be held ({len(relations)} relations, still "
-                      f"{np.abs(g).max():.3g} off after {MAX_STEPS} steps): the data do not determine some of them")
+    raise ModcalError(
+        f"the nominal axis relations cannot all be held ({len(relations)} relations, still "
+        f"{np.abs(g).max():.3g} off after {MAX_STEPS} steps): the data do not determine some of them"
+    )

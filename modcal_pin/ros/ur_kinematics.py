@@ -26,19 +26,26 @@ from ..robot.spatial import log6, matrix_to_quaternion, relative, rpy_near, rpy_
 from ..yaml_files import load_yaml
 
 # (kinematics section, joint, its parent link, its child link), in chain order
-UR_CHAIN = (("shoulder", "shoulder_pan_joint", "base_link_inertia", "shoulder_link"),
-            ("upper_arm", "shoulder_lift_joint", "shoulder_link", "upper_arm_link"),
-            ("forearm", "elbow_joint", "upper_arm_link", "forearm_link"),
-            ("wrist_1", "wrist_1_joint", "forearm_link", "wrist_1_link"),
-            ("wrist_2", "wrist_2_joint", "wrist_1_link", "wrist_2_link"),
-            ("wrist_3", "wrist_3_joint", "wrist_2_link", "wrist_3_link"))
-UR_FIXED = (("base_link-base_link_inertia", "base_link", "base_link_inertia"),
-            ("wrist_3-flange", "wrist_3_link", "flange"), ("flange-tool0", "flange", "tool0"))
+UR_CHAIN = (
+    ("shoulder", "shoulder_pan_joint", "base_link_inertia", "shoulder_link"),
+    ("upper_arm", "shoulder_lift_joint", "shoulder_link", "upper_arm_link"),
+    ("forearm", "elbow_joint", "upper_arm_link", "forearm_link"),
+    ("wrist_1", "wrist_1_joint", "forearm_link", "wrist_1_link"),
+    ("wrist_2", "wrist_2_joint", "wrist_1_link", "wrist_2_link"),
+    ("wrist_3", "wrist_3_joint", "wrist_2_link", "wrist_3_link"),
+)
+UR_FIXED = (
+    ("base_link-base_link_inertia", "base_link", "base_link_inertia"),
+    ("wrist_3-flange", "wrist_3_link", "flange"),
+    ("flange-tool0", "flange", "tool0"),
+)
 VALUES = ("x", "y", "z", "roll", "pitch", "yaw")
-UNCHANGED = 1e-12     # an origin this close (m, rad) to the nominal is not an offset
-AGREEMENT = 1e-6      # a factory file's origins and the URDF's agree to this (m, rad)
-LAYOUT = ("ur_description's kinematics_params: kinematics.{shoulder, upper_arm, forearm, wrist_1, wrist_2, "
-          "wrist_3}.{x, y, z, roll, pitch, yaw} and kinematics.hash")
+UNCHANGED = 1e-12  # an origin this close (m, rad) to the nominal is not an offset
+AGREEMENT = 1e-6  # a factory file's origins and the URDF's agree to this (m, rad)
+LAYOUT = (
+    "ur_description's kinematics_params: kinematics.{shoulder, upper_arm, forearm, wrist_1, wrist_2, "
+    "wrist_3}.{x, y, z, roll, pitch, yaw} and kinematics.hash"
+)
 
 
 @dataclass(frozen=True)
@@ -79,9 +86,15 @@ class Offset:
 
     def as_dict(self) -> dict:
         T = self.correction
-        return {"joint": self.joint, "where": self.where, "frame": "the joint's child link",
-                "xyz": T[:3, 3].tolist(), "rpy": rpy_near(T[:3, :3], np.zeros(3)).tolist(),
-                "quaternion": matrix_to_quaternion(T[:3, :3]).tolist(), "correction": log6(T).tolist()}
+        return {
+            "joint": self.joint,
+            "where": self.where,
+            "frame": "the joint's child link",
+            "xyz": T[:3, 3].tolist(),
+            "rpy": rpy_near(T[:3, :3], np.zeros(3)).tolist(),
+            "quaternion": matrix_to_quaternion(T[:3, :3]).tolist(),
+            "correction": log6(T).tolist(),
+        }
 
 
 @dataclass(frozen=True)
@@ -120,14 +133,28 @@ def urdf_joints(text: str, source: str) -> dict[str, UrJoint]:
     out = {}
     for joint in robot.iterchildren("joint"):
         name, origin = joint.get("name"), joint.find("origin")
-        xyz = _floats(origin.get("xyz") if origin is not None else None, "0 0 0", f"{source}: joint {name!r} xyz")
-        rpy = _floats(origin.get("rpy") if origin is not None else None, "0 0 0", f"{source}: joint {name!r} rpy")
+        xyz = _floats(
+            origin.get("xyz") if origin is not None else None,
+            "0 0 0",
+            f"{source}: joint {name!r} xyz",
+        )
+        rpy = _floats(
+            origin.get("rpy") if origin is not None else None,
+            "0 0 0",
+            f"{source}: joint {name!r} rpy",
+        )
         T = np.eye(4)
         T[:3, :3], T[:3, 3] = rpy_to_matrix(rpy), xyz
         parent, child, axis = joint.find("parent"), joint.find("child"), joint.find("axis")
-        out[name] = UrJoint(name, joint.get("type"), parent.get("link") if parent is not None else "",
-                            child.get("link") if child is not None else "", T, rpy,
-                            tuple(_floats(axis.get("xyz") if axis is not None else None, "1 0 0", name)))
+        out[name] = UrJoint(
+            name,
+            joint.get("type"),
+            parent.get("link") if parent is not None else "",
+            child.get("link") if child is not None else "",
+            T,
+            rpy,
+            tuple(_floats(axis.get("xyz") if axis is not None else None, "1 0 0", name)),
+        )
     return out
 
 
@@ -136,26 +163,51 @@ def ur_arm(model: KinematicModel) -> UrArm:
     saying what is missing."""
     source = model.source or model.name
     if model.source_urdf is None:
-        raise ModcalError(f"{source}: a UR kinematics file needs the robot as a URDF (a ur_description xacro output)")
+        raise ModcalError(
+            f"{source}: a UR kinematics file needs the robot as a URDF (a ur_description xacro output)"
+        )
     joints = urdf_joints(model.source_urdf, source)
-    need = ("the six joints shoulder_pan_joint ... wrist_3_joint of ur_description, revolute about z, on links "
-            "base_link_inertia ... wrist_3_link, with base_link-base_link_inertia, wrist_3-flange and flange-tool0")
+    need = (
+        "the six joints shoulder_pan_joint ... wrist_3_joint of ur_description, revolute about z, on links "
+        "base_link_inertia ... wrist_3_link, with base_link-base_link_inertia, wrist_3-flange and flange-tool0"
+    )
     pans = [name for name in joints if name.endswith("shoulder_pan_joint")]
     if len(pans) != 1:
-        found = "no joint named [prefix]shoulder_pan_joint" if not pans else f"several arms ({', '.join(pans)})"
-        raise ModcalError(f"{source} is not a ur_description UR arm ({found}); UR kinematics need {need}")
-    prefix = pans[0][:-len("shoulder_pan_joint")]
+        found = (
+            "no joint named [prefix]shoulder_pan_joint"
+            if not pans
+            else f"several arms ({', '.join(pans)})"
+        )
+        raise ModcalError(
+            f"{source} is not a ur_description UR arm ({found}); UR kinematics need {need}"
+        )
+    prefix = pans[0][: -len("shoulder_pan_joint")]
     for _, name, parent, child in UR_CHAIN:
-        why = _chain_problem(joints.get(prefix + name), prefix + name, prefix + parent, prefix + child)
+        why = _chain_problem(
+            joints.get(prefix + name), prefix + name, prefix + parent, prefix + child
+        )
         if why:
-            raise ModcalError(f"{source} is not a ur_description UR arm ({why}); UR kinematics need {need}")
+            raise ModcalError(
+                f"{source} is not a ur_description UR arm ({why}); UR kinematics need {need}"
+            )
     for name, parent, child in UR_FIXED:
         joint = joints.get(prefix + name)
-        if joint is None or joint.kind != "fixed" or (joint.parent, joint.child) != (prefix + parent, prefix + child):
-            raise ModcalError(f"{source} is not a ur_description UR arm (no fixed joint {prefix + name!r} from "
-                              f"{prefix + parent!r} to {prefix + child!r}); UR kinematics need {need}")
-    return UrArm(prefix, tuple(prefix + name for _, name, _, _ in UR_CHAIN), joints,
-                 _path_to(joints, prefix + "base_link_inertia"), _subtree(joints, prefix + "wrist_3_link"))
+        if (
+            joint is None
+            or joint.kind != "fixed"
+            or (joint.parent, joint.child) != (prefix + parent, prefix + child)
+        ):
+            raise ModcalError(
+                f"{source} is not a ur_description UR arm (no fixed joint {prefix + name!r} from "
+                f"{prefix + parent!r} to {prefix + child!r}); UR kinematics need {need}"
+            )
+    return UrArm(
+        prefix,
+        tuple(prefix + name for _, name, _, _ in UR_CHAIN),
+        joints,
+        _path_to(joints, prefix + "base_link_inertia"),
+        _subtree(joints, prefix + "wrist_3_link"),
+    )
 
 
 def _chain_problem(joint: UrJoint | None, name: str, parent: str, child: str) -> str | None:
@@ -165,7 +217,9 @@ def _chain_problem(joint: UrJoint | None, name: str, parent: str, child: str) ->
     if joint.kind not in ("revolute", "continuous"):
         return f"joint {name!r} is {joint.kind}, not revolute"
     if (joint.parent, joint.child) != (parent, child):
-        return f"joint {name!r} links {joint.parent!r} -> {joint.child!r}, not {parent!r} -> {child!r}"
+        return (
+            f"joint {name!r} links {joint.parent!r} -> {joint.child!r}, not {parent!r} -> {child!r}"
+        )
     if joint.axis != (0.0, 0.0, 1.0):
         return f"joint {name!r} turns about {' '.join(map(repr, joint.axis))}, not z (0 0 1)"
     return None
@@ -198,12 +252,16 @@ def ur_kinematics(model: KinematicModel, calibration: Calibration) -> UrKinemati
     arm = ur_arm(model)
     unknown = [name for name in calibration.origins if name not in arm.all_joints]
     if unknown:
-        raise UnknownNameError(f"the calibration sets joints the robot {model.name!r} lacks: {', '.join(unknown)}")
+        raise UnknownNameError(
+            f"the calibration sets joints the robot {model.name!r} lacks: {', '.join(unknown)}"
+        )
     sections = {}
     for (section, *_), name in zip(UR_CHAIN, arm.joints):
         nominal = arm.all_joints[name]
         T = calibration.origins.get(name, nominal.origin)
-        sections[section] = tuple(float(v) + 0.0 for v in (*T[:3, 3], *rpy_near(T[:3, :3], nominal.rpy)))
+        sections[section] = tuple(
+            float(v) + 0.0 for v in (*T[:3, 3], *rpy_near(T[:3, :3], nominal.rpy))
+        )
     offsets = []
     for name, T in calibration.origins.items():
         if name in arm.joints:
@@ -218,24 +276,35 @@ def ur_kinematics(model: KinematicModel, calibration: Calibration) -> UrKinemati
 
 def ur_kinematics_yaml(kinematics: UrKinematics, digest: str, comments: list[str]) -> str:
     """The kinematics_params YAML: ``comments`` (lines, without '#') first, floats exact (repr)."""
-    document = {"kinematics": {**{section: dict(zip(VALUES, values))
-                                  for section, values in kinematics.sections.items()}, "hash": digest}}
+    document = {
+        "kinematics": {
+            **{
+                section: dict(zip(VALUES, values))
+                for section, values in kinematics.sections.items()
+            },
+            "hash": digest,
+        }
+    }
     head = "".join(f"# {line}\n" for line in comments)
     return head + yaml.safe_dump(document, sort_keys=False, default_flow_style=False, width=1 << 16)
 
 
 def offset_lines(kinematics: UrKinematics) -> list[str]:
     """One line per offset outside the six origins: what it is and what to do with it."""
-    what = {"tool": "a tool (TCP) offset after wrist_3: set it as the TCP on the controller or in your tool's URDF",
-            "base": "a base offset before shoulder_pan: put it into the <origin> that mounts the arm in your cell",
-            "other": "a frame beside the arm: put it into your xacro by hand"}
+    what = {
+        "tool": "a tool (TCP) offset after wrist_3: set it as the TCP on the controller or in your tool's URDF",
+        "base": "a base offset before shoulder_pan: put it into the <origin> that mounts the arm in your cell",
+        "other": "a frame beside the arm: put it into your xacro by hand",
+    }
     lines = []
     for offset in kinematics.offsets:
         T = offset.correction
-        lines.append(f"NOT in the kinematics file: joint {offset.joint!r} changed by xyz "
-                     f"[{', '.join(repr(float(v) + 0.0) for v in T[:3, 3])}] m, rpy "
-                     f"[{', '.join(repr(float(v) + 0.0) for v in rpy_near(T[:3, :3], np.zeros(3)))}] rad "
-                     f"(in its child frame), {what[offset.where]}")
+        lines.append(
+            f"NOT in the kinematics file: joint {offset.joint!r} changed by xyz "
+            f"[{', '.join(repr(float(v) + 0.0) for v in T[:3, 3])}] m, rpy "
+            f"[{', '.join(repr(float(v) + 0.0) for v in rpy_near(T[:3, :3], np.zeros(3)))}] rad "
+            f"(in its child frame), {what[offset.where]}"
+        )
     return lines
 
 
@@ -248,22 +317,36 @@ def read_ur_kinematics(path) -> tuple[dict[str, np.ndarray], str | None]:
     except (OSError, UnicodeDecodeError) as err:
         raise ModcalError(f"cannot read UR kinematics file {where!r}: {err}") from None
     except yaml.YAMLError as err:
-        raise ModcalError(f"{where}: not YAML ({' '.join(str(err).split())}); expected {LAYOUT}") from None
+        raise ModcalError(
+            f"{where}: not YAML ({' '.join(str(err).split())}); expected {LAYOUT}"
+        ) from None
     section = document.get("kinematics") if isinstance(document, dict) else None
     if not isinstance(section, dict):
-        keys = ", ".join(map(str, document)) if isinstance(document, dict) else type(document).__name__
-        raise ModcalError(f"{where}: not a UR kinematics file (found {keys[:200]}); expected {LAYOUT}")
+        keys = (
+            ", ".join(map(str, document)) if isinstance(document, dict) else type(document).__name__
+        )
+        raise ModcalError(
+            f"{where}: not a UR kinematics file (found {keys[:200]}); expected {LAYOUT}"
+        )
     origins = {}
     for name, *_ in UR_CHAIN:
         entry = section.get(name)
         if not isinstance(entry, dict) or any(key not in entry for key in VALUES):
-            raise ModcalError(f"{where}: not a UR kinematics file (kinematics.{name} lacks x, y, z, roll, pitch or "
-                              f"yaw); expected {LAYOUT}")
+            raise ModcalError(
+                f"{where}: not a UR kinematics file (kinematics.{name} lacks x, y, z, roll, pitch or "
+                f"yaw); expected {LAYOUT}"
+            )
         values = []
         for key in VALUES:
             value = entry[key]
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise InvalidValueError(f"{where}: kinematics.{name}.{key} = {value!r} is not a finite number")
+            if (
+                isinstance(value, bool)
+                or not isinstance(value, (int, float))
+                or not math.isfinite(value)
+            ):
+                raise InvalidValueError(
+                    f"{where}: kinematics.{name}.{key} = {value!r} is not a finite number"
+                )
             values.append(float(value))
         T = np.eye(4)
         T[:3, :3], T[:3, 3] = rpy_to_matrix(np.array(values[3:])), values[:3]
@@ -277,5 +360,8 @@ def disagreement(arm: UrArm, origins: dict[str, np.ndarray]) -> tuple[float, flo
     metres, radians = 0.0, 0.0
     for (section, *_), name in zip(UR_CHAIN, arm.joints):
         twist = log6(relative(arm.all_joints[name].origin, origins[section]))
-        metres, radians = max(metres, float(np.abs(twist[:3]).max())), max(radians, float(np.abs(twist[3:]).max()))
+        metres, radians = (
+            max(metres, float(np.abs(twist[:3]).max())),
+            max(radians, float(np.abs(twist[3:]).max())),
+        )
     return metres, radians

@@ -45,7 +45,9 @@ def parse_arguments(tokens) -> dict[str, str]:
     for token in tokens:
         match = ARGUMENT.match(token)
         if match is None:
-            raise InvalidValueError(f"xacro argument {token!r}: expected name:=value (e.g. ur_type:=ur5e)")
+            raise InvalidValueError(
+                f"xacro argument {token!r}: expected name:=value (e.g. ur_type:=ur5e)"
+            )
         if match.group(1) in out:
             raise InvalidValueError(f"xacro argument {match.group(1)!r} is given twice")
         out[match.group(1)] = match.group(2)
@@ -61,8 +63,11 @@ def _share_directory(package_dirs: tuple[str, ...], fallback):
                     return str(candidate.resolve())
         if fallback is not None:
             return fallback(package)
-        raise ModcalError(f"$(find {package}): no folder named {package!r} in the --package-dir folders "
-                          f"({', '.join(package_dirs) or 'none given'}) and no ROS environment (ament_index_python)")
+        raise ModcalError(
+            f"$(find {package}): no folder named {package!r} in the --package-dir folders "
+            f"({', '.join(package_dirs) or 'none given'}) and no ROS environment (ament_index_python)"
+        )
+
     return find
 
 
@@ -75,7 +80,7 @@ def _find_in(package_dirs: tuple[str, ...]):
     except ImportError:
         real, fallback = None, None
     shim = types.ModuleType(SHIM)
-    shim.get_package_share_directory = _share_directory(package_dirs, fallback)   # type: ignore[attr-defined]
+    shim.get_package_share_directory = _share_directory(package_dirs, fallback)  # type: ignore[attr-defined]
     saved = {name: sys.modules.get(name) for name in ("ament_index_python", SHIM)}
     if real is None:
         sys.modules["ament_index_python"] = types.ModuleType("ament_index_python")
@@ -96,7 +101,9 @@ def expand_xacro(path, arguments: dict[str, str] | None = None, package_dirs=Non
     try:
         import xacro
     except ImportError:
-        raise ModcalError(f"{path}: reading a .xacro file needs the xacro package (pip install xacro)") from None
+        raise ModcalError(
+            f"{path}: reading a .xacro file needs the xacro package (pip install xacro)"
+        ) from None
     path = Path(path)
     if not path.is_file():
         raise ModcalError(f"xacro file {str(path)!r} does not exist")
@@ -108,7 +115,7 @@ def expand_xacro(path, arguments: dict[str, str] | None = None, package_dirs=Non
             text = document.toprettyxml(indent="  ")
     except ModcalError as err:
         raise ModcalError(f"xacro {str(path)!r}: {err}") from None
-    except Exception as err:   # xacro raises its own, expat and substitution errors alike
+    except Exception as err:  # xacro raises its own, expat and substitution errors alike
         why = " ".join(str(err).split()) or type(err).__name__
         raise ModcalError(f"xacro could not expand {str(path)!r}: {why}") from None
     finally:
@@ -118,7 +125,9 @@ def expand_xacro(path, arguments: dict[str, str] | None = None, package_dirs=Non
     return text
 
 
-def load_xacro(path, frames, arguments: dict[str, str] | None = None, package_dirs=None, lock=None) -> KinematicModel:
+def load_xacro(
+    path, frames, arguments: dict[str, str] | None = None, package_dirs=None, lock=None
+) -> KinematicModel:
     """A :class:`~modcal_pin.robot.model.KinematicModel` of the URDF a xacro file expands to; its
     ``source_urdf`` is the expanded text (what a calibrated URDF is written from); ``lock`` as in
     :func:`~modcal_pin.robot.loading.load_model`."""

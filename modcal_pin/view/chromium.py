@@ -25,10 +25,22 @@ log = logging.getLogger(__name__)
 CHROMIUM_NAMES = ("chromium", "chromium-browser")
 CHROMIUM_FALLBACK = "/usr/bin/chromium"
 INSTALL_HINT = "install it with `apt-get install chromium` (Debian/Ubuntu) or pass its path"
-BASE_FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader", "--disable-quic",
-              "--no-first-run", "--disable-background-networking", "--disable-component-update", "--disable-sync")
-OFFLINE_FLAGS = ("--proxy-server=127.0.0.1:9", "--proxy-bypass-list=<-loopback>",
-                 "--host-resolver-rules=MAP * ~NOTFOUND")
+BASE_FLAGS = (
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--enable-unsafe-swiftshader",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+)
+OFFLINE_FLAGS = (
+    "--proxy-server=127.0.0.1:9",
+    "--proxy-bypass-list=<-loopback>",
+    "--host-resolver-rules=MAP * ~NOTFOUND",
+)
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 
@@ -46,7 +58,9 @@ def find_chromium(chromium: str | os.PathLike | None = None) -> str:
     if chromium is not None:
         found = shutil.which(str(chromium))
         if found is None:
-            raise ModcalError(f"Chromium executable {str(chromium)!r} not found or not executable; {INSTALL_HINT}")
+            raise ModcalError(
+                f"Chromium executable {str(chromium)!r} not found or not executable; {INSTALL_HINT}"
+            )
         return found
     for name in CHROMIUM_NAMES:
         on_path = shutil.which(name)
@@ -54,17 +68,32 @@ def find_chromium(chromium: str | os.PathLike | None = None) -> str:
             return on_path
     if os.access(CHROMIUM_FALLBACK, os.X_OK):
         return CHROMIUM_FALLBACK
-    raise ModcalError(f"headless Chromium is needed to render a PNG but none was found (looked for "
-                      f"{', '.join(CHROMIUM_NAMES)} on PATH and {CHROMIUM_FALLBACK}); {INSTALL_HINT}")
+    raise ModcalError(
+        f"headless Chromium is needed to render a PNG but none was found (looked for "
+        f"{', '.join(CHROMIUM_NAMES)} on PATH and {CHROMIUM_FALLBACK}); {INSTALL_HINT}"
+    )
 
 
-def screenshot_command(chromium: str, url: str, png: str, profile: str, width: int, height: int) -> list[str]:
+def screenshot_command(
+    chromium: str, url: str, png: str, profile: str, width: int, height: int
+) -> list[str]:
     """The Chromium command line that writes a ``width`` x ``height`` screenshot of ``url`` to ``png``."""
-    return [chromium, *BASE_FLAGS, *OFFLINE_FLAGS, f"--user-data-dir={profile}", "--hide-scrollbars",
-            "--force-device-scale-factor=1", f"--window-size={width},{height}", f"--screenshot={png}", url]
+    return [
+        chromium,
+        *BASE_FLAGS,
+        *OFFLINE_FLAGS,
+        f"--user-data-dir={profile}",
+        "--hide-scrollbars",
+        "--force-device-scale-factor=1",
+        f"--window-size={width},{height}",
+        f"--screenshot={png}",
+        url,
+    ]
 
 
-def screenshot(html_path, width: int, height: int, chromium: str | None = None, timeout_s: float = 60.0) -> bytes:
+def screenshot(
+    html_path, width: int, height: int, chromium: str | None = None, timeout_s: float = 60.0
+) -> bytes:
     """PNG bytes of a screenshot of a local HTML file by headless Chromium, offline.
 
     A ModcalError when Chromium is missing, fails, times out (its process group is killed) or
@@ -72,7 +101,9 @@ def screenshot(html_path, width: int, height: int, chromium: str | None = None, 
     """
     for name, value in (("width", width), ("height", height)):
         if not (isinstance(value, int) and 16 <= value <= 8192):
-            raise InvalidValueError(f"image {name} {value!r}; it must be an integer from 16 to 8192 pixels")
+            raise InvalidValueError(
+                f"image {name} {value!r}; it must be an integer from 16 to 8192 pixels"
+            )
     if not (isinstance(timeout_s, (int, float)) and timeout_s > 0):
         raise InvalidValueError(f"timeout {timeout_s!r}; it must be a number of seconds > 0")
     executable = find_chromium(chromium)
@@ -81,27 +112,39 @@ def screenshot(html_path, width: int, height: int, chromium: str | None = None, 
         raise ModcalError(f"HTML file {str(html_path)!r} does not exist")
     with tempfile.TemporaryDirectory(prefix="modcal-chromium-", ignore_cleanup_errors=True) as tmp:
         png = Path(tmp) / "screenshot.png"
-        command = screenshot_command(executable, html_path.as_uri(), str(png), str(Path(tmp) / "profile"),
-                                     width, height)
+        command = screenshot_command(
+            executable, html_path.as_uri(), str(png), str(Path(tmp) / "profile"), width, height
+        )
         log.debug("running %s", " ".join(command))
         start = time.monotonic()
-        proc = subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                start_new_session=True)
+        proc = subprocess.Popen(
+            command,
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            start_new_session=True,
+        )
         timed_out, err = False, b""
         try:
             _, err = proc.communicate(timeout=timeout_s)
         except subprocess.TimeoutExpired:
             timed_out = True
         finally:
-            kill_process_group(proc)   # on a time-out, an interrupt, and any renderer/GPU helper left behind
+            kill_process_group(
+                proc
+            )  # on a time-out, an interrupt, and any renderer/GPU helper left behind
         data = png.read_bytes() if png.is_file() else b""
     written = data.startswith(PNG_SIGNATURE)
     if timed_out and not written:
         raise ModcalError(f"Chromium did not finish the screenshot within {timeout_s:g} s")
     if timed_out:
-        log.warning("Chromium wrote the screenshot but did not exit within %g s; killed it", timeout_s)
+        log.warning(
+            "Chromium wrote the screenshot but did not exit within %g s; killed it", timeout_s
+        )
     elif proc.returncode != 0 or not written:
         tail = "\n".join((err or b"").decode("utf-8", "replace").strip().splitlines()[-5:])
-        raise ModcalError(f"Chromium ({executable}) exited with code {proc.returncode} and no PNG screenshot: {tail}")
+        raise ModcalError(
+            f"Chromium ({executable}) exited with code {proc.returncode} and no PNG screenshot: {tail}"
+        )
     log.info("Chromium screenshot %dx%d in %.2f s", width, height, time.monotonic() - start)
     return data

@@ -54,9 +54,13 @@ class DataMarks:
         return float(np.linalg.norm(self.points[self.highlight] - self.predicted[self.highlight]))
 
 
-def measured_and_predicted(predictor: KinematicModel, data: MeasurementSet, registration: Registration | None):
+def measured_and_predicted(
+    predictor: KinematicModel, data: MeasurementSet, registration: Registration | None
+):
     """Measured points and their predictions (N, 3), both in the robot's root frame."""
-    poses = predictor.frame_placements(data_values(predictor, data), data.frame_index_for(predictor.frames))
+    poses = predictor.frame_placements(
+        data_values(predictor, data), data.frame_index_for(predictor.frames)
+    )
     points = np.array(data.positions, dtype=float)
     if registration is None:
         return points, poses[:, :3, 3]
@@ -67,11 +71,16 @@ def measured_and_predicted(predictor: KinematicModel, data: MeasurementSet, regi
 
 
 def _rms(lengths: np.ndarray) -> float:
-    return float(np.sqrt(np.mean(lengths ** 2)))
+    return float(np.sqrt(np.mean(lengths**2)))
 
 
-def data_marks(nominal: KinematicModel, calibrated: KinematicModel | None, data: MeasurementSet | None,
-               options: ViewOptions, robot_points: np.ndarray) -> DataMarks:
+def data_marks(
+    nominal: KinematicModel,
+    calibrated: KinematicModel | None,
+    data: MeasurementSet | None,
+    options: ViewOptions,
+    robot_points: np.ndarray,
+) -> DataMarks:
     """The marks of ``data`` against the calibrated robot (else the nominal one); the magnification as
     given, else one that makes the longest residual about a tenth of the scene."""
     if data is None:
@@ -85,12 +94,26 @@ def data_marks(nominal: KinematicModel, calibrated: KinematicModel | None, data:
     if options.magnification is not None:
         magnification = float(options.magnification)
     elif max_residual > 0:
-        magnification = nice_floor(max(1.0, 0.1 * half_diagonal(np.vstack([robot_points, points])) / max_residual))
+        magnification = nice_floor(
+            max(1.0, 0.1 * half_diagonal(np.vstack([robot_points, points])) / max_residual)
+        )
     rms_nominal = _rms(lengths)
     if calibrated is not None:
-        nominal_points, nominal_predicted = measured_and_predicted(nominal, data, options.registration)
+        nominal_points, nominal_predicted = measured_and_predicted(
+            nominal, data, options.registration
+        )
         rms_nominal = _rms(np.linalg.norm(nominal_points - nominal_predicted, axis=1))
     bound, basis = residual_bound(lengths, options.noise_m)
-    return DataMarks(points, predicted, predicted + magnification * residuals, residual_classes(lengths, bound),
-                     bound, basis, magnification, max_residual, rms_nominal,
-                     _rms(lengths) if calibrated is not None else None, options.pose_row)
+    return DataMarks(
+        points,
+        predicted,
+        predicted + magnification * residuals,
+        residual_classes(lengths, bound),
+        bound,
+        basis,
+        magnification,
+        max_residual,
+        rms_nominal,
+        _rms(lengths) if calibrated is not None else None,
+        options.pose_row,
+    )

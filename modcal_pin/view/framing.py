@@ -20,8 +20,11 @@ VIEW_DIRECTION = np.array([1.0, -1.3, 0.8]) / np.linalg.norm([1.0, -1.3, 0.8])  
 def floor_height(parts, poses, model: KinematicModel) -> float:
     """Where the robot stands: the bottom of its root link's visuals (z = 0 without any)."""
     s = model.structure
-    bottoms = [float(np.min((T[:3, :3] @ p.corners.T)[2] + T[2, 3])) for p, T in zip(parts, poses)
-               if s.frame_parent_joint[s.frame(p.frame[0], FRAME_KINDS[p.frame[1]])] == 0]
+    bottoms = [
+        float(np.min((T[:3, :3] @ p.corners.T)[2] + T[2, 3]))
+        for p, T in zip(parts, poses)
+        if s.frame_parent_joint[s.frame(p.frame[0], FRAME_KINDS[p.frame[1]])] == 0
+    ]
     return min(bottoms) if bottoms else 0.0
 
 
@@ -50,8 +53,13 @@ def floor_grid(points: np.ndarray, z: float) -> np.ndarray:
     lo, hi = points.min(0)[:2], points.max(0)[:2]
     spacing = grid_spacing(points)
     lo, hi = np.floor(lo / spacing - 1) * spacing, np.ceil(hi / spacing + 1) * spacing
-    xs, ys = np.arange(lo[0], hi[0] + spacing / 2, spacing), np.arange(lo[1], hi[1] + spacing / 2, spacing)
-    lines = [((x, lo[1], z), (x, hi[1], z)) for x in xs] + [((lo[0], y, z), (hi[0], y, z)) for y in ys]
+    xs, ys = (
+        np.arange(lo[0], hi[0] + spacing / 2, spacing),
+        np.arange(lo[1], hi[1] + spacing / 2, spacing),
+    )
+    lines = [((x, lo[1], z), (x, hi[1], z)) for x in xs] + [
+        ((lo[0], y, z), (hi[0], y, z)) for y in ys
+    ]
     return np.array(lines, dtype=float).reshape(-1, 3)
 
 
@@ -64,11 +72,14 @@ def frame_camera(points: np.ndarray, aspect: float) -> tuple[np.ndarray, np.ndar
     tan_v = math.tan(math.radians(FOV_DEG) / 2)
     tans = np.array([tan_v * aspect, tan_v])
     centre = (points.min(0) + points.max(0)) / 2
-    for _ in range(3):   # distance to fit, then move the target to the middle of the picture, again
+    for _ in range(3):  # distance to fit, then move the target to the middle of the picture, again
         q = points - centre
         xy, z = np.c_[q @ right, q @ up], q @ d
-        distance = max(float(np.max(z + np.max(np.abs(xy) / tans, axis=1))) * 1.08,
-                       float(np.max(np.abs(z))) * 1.5, 0.05)
+        distance = max(
+            float(np.max(z + np.max(np.abs(xy) / tans, axis=1))) * 1.08,
+            float(np.max(np.abs(z))) * 1.5,
+            0.05,
+        )
         picture = xy / (distance - z)[:, None]
         middle = (picture.min(0) + picture.max(0)) / 2 * distance
         centre = centre + middle[0] * right + middle[1] * up

@@ -13,7 +13,7 @@ from dataclasses import replace
 from pathlib import Path
 
 with warnings.catch_warnings():
-    warnings.simplefilter("ignore", DeprecationWarning)   # meshcat imports zmq's deprecated ioloop
+    warnings.simplefilter("ignore", DeprecationWarning)  # meshcat imports zmq's deprecated ioloop
     import meshcat
     import umsgpack
     from meshcat.servers.tree import SceneTree, find_node, walk
@@ -28,6 +28,8 @@ log = logging.getLogger(__name__)
 
 VIEWER_JS = Path(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js"
 COMMANDS = ("set_transform", "set_object", "delete", "set_property", "set_animation")
+
+
 # -- static HTML without a server -------------------------------------------------------------------
 def _command_script(data: bytes) -> str:
     return """
@@ -111,7 +113,9 @@ class SceneRecorder:
         raise ModcalError("an offline meshcat scene has no browser to capture; use render_png")
 
 
-def scene_html(nominal, calibrated=None, data=None, options: ViewOptions = ViewOptions()) -> tuple[str, ViewInfo]:
+def scene_html(
+    nominal, calibrated=None, data=None, options: ViewOptions = ViewOptions()
+) -> tuple[str, ViewInfo]:
     """The view as a self-contained HTML page, and what was drawn."""
     vis = meshcat.Visualizer(window=SceneRecorder())
     info = build_scene(vis, nominal, calibrated, data, options)
@@ -126,7 +130,9 @@ def check_output(path) -> Path:
     return path
 
 
-def write_html(path, nominal, calibrated=None, data=None, options: ViewOptions = ViewOptions()) -> ViewInfo:
+def write_html(
+    path, nominal, calibrated=None, data=None, options: ViewOptions = ViewOptions()
+) -> ViewInfo:
     """Write the view as a self-contained HTML file (opens offline in a browser), atomically."""
     path = check_output(path)
     html, info = scene_html(nominal, calibrated, data, options)

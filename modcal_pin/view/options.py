@@ -56,42 +56,73 @@ class ViewOptions:
         set_ = object.__setattr__
         self._check_marks()
         if self.configuration is not None:
-            values = np.asarray(self.configuration, dtype=float).reshape(-1) \
-                if _is_numeric(self.configuration) else None
+            values = (
+                np.asarray(self.configuration, dtype=float).reshape(-1)
+                if _is_numeric(self.configuration)
+                else None
+            )
             if values is None or not np.all(np.isfinite(values)):
-                raise InvalidValueError(f"configuration {self.configuration!r}; give finite joint values "
-                                        "(rad or m), one per chain joint")
+                raise InvalidValueError(
+                    f"configuration {self.configuration!r}; give finite joint values "
+                    "(rad or m), one per chain joint"
+                )
             set_(self, "configuration", tuple(float(v) for v in values))
         if self.registration is not None and not isinstance(self.registration, Registration):
-            raise InvalidValueError(f"registration is a {type(self.registration).__name__}; give a Registration "
-                                    "(a calibration's result.registration)")
+            raise InvalidValueError(
+                f"registration is a {type(self.registration).__name__}; give a Registration "
+                "(a calibration's result.registration)"
+            )
         set_(self, "ghost_color", _rgb("ghost colour", self.ghost_color))
         set_(self, "background", _rgb("background colour", self.background))
         if not (_is_number(self.ghost_opacity) and 0.0 < self.ghost_opacity <= 1.0):
-            raise InvalidValueError(f"ghost opacity {self.ghost_opacity!r}; it must be a number in (0, 1]")
-        if self.magnification is not None and not (_is_number(self.magnification) and self.magnification > 0):
-            raise InvalidValueError(f"residual magnification {self.magnification!r}; it must be a number > 0 "
-                                    "or None (automatic)")
-        if self.exaggeration is not None and not (_is_number(self.exaggeration) and self.exaggeration >= 1):
-            raise InvalidValueError(f"ghost exaggeration {self.exaggeration!r}; it must be a number >= 1 "
-                                    "or None (automatic)")
+            raise InvalidValueError(
+                f"ghost opacity {self.ghost_opacity!r}; it must be a number in (0, 1]"
+            )
+        if self.magnification is not None and not (
+            _is_number(self.magnification) and self.magnification > 0
+        ):
+            raise InvalidValueError(
+                f"residual magnification {self.magnification!r}; it must be a number > 0 "
+                "or None (automatic)"
+            )
+        if self.exaggeration is not None and not (
+            _is_number(self.exaggeration) and self.exaggeration >= 1
+        ):
+            raise InvalidValueError(
+                f"ghost exaggeration {self.exaggeration!r}; it must be a number >= 1 "
+                "or None (automatic)"
+            )
         if not isinstance(self.grid, (bool, np.bool_)):
             raise InvalidValueError(f"grid {self.grid!r}; it must be True or False")
         for name in ("width", "height"):
             value = getattr(self, name)
-            if not (isinstance(value, (int, np.integer)) and not isinstance(value, bool) and 16 <= value <= 8192):
-                raise InvalidValueError(f"image {name} {value!r}; it must be an integer from 16 to 8192 pixels")
+            if not (
+                isinstance(value, (int, np.integer))
+                and not isinstance(value, bool)
+                and 16 <= value <= 8192
+            ):
+                raise InvalidValueError(
+                    f"image {name} {value!r}; it must be an integer from 16 to 8192 pixels"
+                )
             set_(self, name, int(value))
 
     def _check_marks(self) -> None:
         """The options of what the view marks: the row drawn, the noise, the legend and its caption."""
         row = self.pose_row
-        if row is not None and not (isinstance(row, (int, np.integer)) and not isinstance(row, bool) and row >= 0):
-            raise InvalidValueError(f"pose row {row!r}; give a 0-based data row number (an integer >= 0)")
+        if row is not None and not (
+            isinstance(row, (int, np.integer)) and not isinstance(row, bool) and row >= 0
+        ):
+            raise InvalidValueError(
+                f"pose row {row!r}; give a 0-based data row number (an integer >= 0)"
+            )
         if row is not None and self.configuration is not None:
-            raise InvalidValueError("give a configuration or a pose row to draw the robots at, not both")
+            raise InvalidValueError(
+                "give a configuration or a pose row to draw the robots at, not both"
+            )
         if self.noise_m is not None and not (_is_number(self.noise_m) and self.noise_m > 0):
-            raise InvalidValueError(f"noise {self.noise_m!r}; it must be a position sigma > 0 in m, or None")
+            raise InvalidValueError(
+                f"noise {self.noise_m!r}; it must be a position sigma > 0 in m, or None"
+            )
         if not isinstance(self.legend, (bool, np.bool_)):
             raise InvalidValueError(f"legend {self.legend!r}; it must be True or False")
         if isinstance(self.caption, str) or not all(isinstance(line, str) for line in self.caption):
@@ -100,7 +131,11 @@ class ViewOptions:
 
 
 def _is_number(value) -> bool:
-    return isinstance(value, (int, float, np.number)) and not isinstance(value, bool) and math.isfinite(value)
+    return (
+        isinstance(value, (int, float, np.number))
+        and not isinstance(value, bool)
+        and math.isfinite(value)
+    )
 
 
 def _is_numeric(value) -> bool:

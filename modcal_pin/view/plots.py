@@ -16,7 +16,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-BEFORE, AFTER, HELD_OUT, OUTLIER, NOISE, GREY = "#E69F00", "#0072B2", "#009E73", "#D55E00", "#000000", "#999999"
+BEFORE, AFTER, HELD_OUT, OUTLIER, NOISE, GREY = (
+    "#E69F00",
+    "#0072B2",
+    "#009E73",
+    "#D55E00",
+    "#000000",
+    "#999999",
+)
 RASTER_ABOVE = 500
 MAX_LABELLED_OUTLIERS = 12
 _PROLOG = re.compile(r"^.*?(?=<svg)", re.S)
@@ -48,8 +55,15 @@ def _pyplot():
     matplotlib.use("Agg", force=True)
     import matplotlib.pyplot as plt
 
-    plt.rcParams.update({"svg.fonttype": "none", "font.size": 9, "axes.grid": True, "grid.alpha": 0.3,
-                         "svg.hashsalt": "modcal"})
+    plt.rcParams.update(
+        {
+            "svg.fonttype": "none",
+            "font.size": 9,
+            "axes.grid": True,
+            "grid.alpha": 0.3,
+            "svg.hashsalt": "modcal",
+        }
+    )
     return plt
 
 
@@ -62,14 +76,29 @@ def svg_text(figure) -> str:
     return _PROLOG.sub("", buffer.getvalue(), count=1)
 
 
-def _margins(figure, rows: int, columns: int, left: float = 0.75, right: float = 0.15, bottom: float = 0.5,
-             top: float = 0.3, between_x: float = 0.75, between_y: float = 0.75) -> None:
+def _margins(
+    figure,
+    rows: int,
+    columns: int,
+    left: float = 0.75,
+    right: float = 0.15,
+    bottom: float = 0.5,
+    top: float = 0.3,
+    between_x: float = 0.75,
+    between_y: float = 0.75,
+) -> None:
     """Fixed margins and gaps in inches (cheaper than ``tight_layout``, which draws the figure twice)."""
     width, height = figure.get_size_inches()
     axis_w = (width - left - right - (columns - 1) * between_x) / columns
     axis_h = (height - bottom - top - (rows - 1) * between_y) / rows
-    figure.subplots_adjust(left=left / width, right=1 - right / width, bottom=bottom / height, top=1 - top / height,
-                           wspace=between_x / axis_w, hspace=between_y / axis_h)
+    figure.subplots_adjust(
+        left=left / width,
+        right=1 - right / width,
+        bottom=bottom / height,
+        top=1 - top / height,
+        wspace=between_x / axis_w,
+        hspace=between_y / axis_h,
+    )
 
 
 def _raster(n: int) -> bool:
@@ -88,19 +117,40 @@ def residuals_by_row(sets: list[RowSet]) -> str:
             order = np.argsort(-q.after, kind="stable")
             x = np.arange(len(order))
             raster = _raster(len(order))
-            ax.scatter(x, q.before[order], s=6, color=BEFORE, label="before (nominal)", rasterized=raster)
-            ax.scatter(x, q.after[order], s=6, color=AFTER, label="after (calibrated)", rasterized=raster)
+            ax.scatter(
+                x, q.before[order], s=6, color=BEFORE, label="before (nominal)", rasterized=raster
+            )
+            ax.scatter(
+                x, q.after[order], s=6, color=AFTER, label="after (calibrated)", rasterized=raster
+            )
             flagged = np.flatnonzero(rows.outlier[order])
             if flagged.size:
-                ax.scatter(x[flagged], q.after[order][flagged], s=40, facecolors="none", edgecolors=OUTLIER,
-                           linewidths=1.2, label="flagged outlier")
-                for n, k in enumerate(flagged[:MAX_LABELLED_OUTLIERS]):   # staggered, so that neighbours stay legible
-                    ax.annotate(str(order[k]), (x[k], q.after[order][k]), textcoords="offset points",
-                                xytext=(6 + 14 * (n % 4), -12 - 9 * (n % 4)), fontsize=7, color=OUTLIER,
-                                arrowprops={"arrowstyle": "-", "color": OUTLIER, "linewidth": 0.5})
+                ax.scatter(
+                    x[flagged],
+                    q.after[order][flagged],
+                    s=40,
+                    facecolors="none",
+                    edgecolors=OUTLIER,
+                    linewidths=1.2,
+                    label="flagged outlier",
+                )
+                for n, k in enumerate(
+                    flagged[:MAX_LABELLED_OUTLIERS]
+                ):  # staggered, so that neighbours stay legible
+                    ax.annotate(
+                        str(order[k]),
+                        (x[k], q.after[order][k]),
+                        textcoords="offset points",
+                        xytext=(6 + 14 * (n % 4), -12 - 9 * (n % 4)),
+                        fontsize=7,
+                        color=OUTLIER,
+                        arrowprops={"arrowstyle": "-", "color": OUTLIER, "linewidth": 0.5},
+                    )
             if q.before.min(initial=1.0) > 0 and q.after.min(initial=1.0) > 0:
                 ax.set_yscale("log")
-                ax.yaxis.set_minor_formatter(plt.NullFormatter())   # decades labelled, the rest only ticked
+                ax.yaxis.set_minor_formatter(
+                    plt.NullFormatter()
+                )  # decades labelled, the rest only ticked
             ax.set_title(f"{rows.name}: {q.label} residual per row")
             ax.set_xlabel("rows, sorted by the residual after calibration")
             ax.set_ylabel(f"{q.label} residual [{q.unit}]")
@@ -113,7 +163,7 @@ def residuals_by_row(sets: list[RowSet]) -> str:
 
 def maxwell_density(r: np.ndarray, sigma: float) -> np.ndarray:
     """Density of the length of a 3-D vector of independent N(0, sigma^2) components (Maxwell law)."""
-    return math.sqrt(2 / math.pi) * r ** 2 / sigma ** 3 * np.exp(-r ** 2 / (2 * sigma ** 2))
+    return math.sqrt(2 / math.pi) * r**2 / sigma**3 * np.exp(-(r**2) / (2 * sigma**2))
 
 
 def residual_histograms(sets: list[RowSet], noise: dict[str, list[tuple[str, float]]]) -> str:
@@ -131,12 +181,24 @@ def residual_histograms(sets: list[RowSet], noise: dict[str, list[tuple[str, flo
             for q in rows.quantities:
                 if q.label == label:
                     unit, top = q.unit, max(top, float(np.max(q.after, initial=0.0)))
-                    ax.hist(q.after, bins=min(60, max(8, len(q.after) // 8)), density=True, alpha=0.55,
-                            color=colour, label=f"{rows.name} (after)")
+                    ax.hist(
+                        q.after,
+                        bins=min(60, max(8, len(q.after) // 8)),
+                        density=True,
+                        alpha=0.55,
+                        color=colour,
+                        label=f"{rows.name} (after)",
+                    )
         r = np.linspace(0.0, max(top, 1e-12) * 1.05, 400)
         for (what, sigma), style in zip(noise.get(label, []), ("-", "--", ":")):
-            ax.plot(r, maxwell_density(r, sigma), style, color=NOISE, linewidth=1.2,
-                    label=f"noise {what}: {sigma:.4g} {unit} per axis")
+            ax.plot(
+                r,
+                maxwell_density(r, sigma),
+                style,
+                color=NOISE,
+                linewidth=1.2,
+                label=f"noise {what}: {sigma:.4g} {unit} per axis",
+            )
         ax.set_title(f"{label} residual after calibration")
         ax.set_xlabel(f"{label} residual [{unit}]")
         ax.set_ylabel("density")
@@ -152,8 +214,10 @@ def _binned_median(x: np.ndarray, y: np.ndarray, bins: int = 12) -> tuple[np.nda
     edges = np.linspace(x.min(), x.max(), bins + 1)
     which = np.clip(np.digitize(x, edges) - 1, 0, bins - 1)
     keep = [b for b in range(bins) if np.sum(which == b) >= 3]
-    return (np.array([(edges[b] + edges[b + 1]) / 2 for b in keep]),
-            np.array([np.median(y[which == b]) for b in keep]))
+    return (
+        np.array([(edges[b] + edges[b + 1]) / 2 for b in keep]),
+        np.array([np.median(y[which == b]) for b in keep]),
+    )
 
 
 def residuals_against_joints(joints: list[str], units: list[str], sets: list[RowSet]) -> str:
@@ -169,7 +233,15 @@ def residuals_against_joints(joints: list[str], units: list[str], sets: list[Row
         for rows, colour in zip(sets, (AFTER, HELD_OUT)):
             q = rows.quantities[0]
             x = rows.joint_values[:, k]
-            ax.scatter(x, q.after, s=5, color=colour, alpha=0.6, label=rows.name, rasterized=_raster(len(x)))
+            ax.scatter(
+                x,
+                q.after,
+                s=5,
+                color=colour,
+                alpha=0.6,
+                label=rows.name,
+                rasterized=_raster(len(x)),
+            )
             mx, my = _binned_median(x, q.after)
             ax.plot(mx, my, color=colour, linewidth=1.5)
         ax.set_title(joint, fontsize=8)
@@ -183,21 +255,37 @@ def residuals_against_joints(joints: list[str], units: list[str], sets: list[Row
     return svg_text(figure)
 
 
-def origin_changes(joints: list[str], translation_mm: np.ndarray, rotation_mrad: np.ndarray,
-                   translation_std_mm: np.ndarray | None = None, rotation_std_mrad: np.ndarray | None = None,
-                   tolerance: tuple[np.ndarray, np.ndarray] | None = None) -> str:
+def origin_changes(
+    joints: list[str],
+    translation_mm: np.ndarray,
+    rotation_mrad: np.ndarray,
+    translation_std_mm: np.ndarray | None = None,
+    rotation_std_mrad: np.ndarray | None = None,
+    tolerance: tuple[np.ndarray, np.ndarray] | None = None,
+) -> str:
     """Bars of each joint's change: translation [mm] and rotation [mrad], with 1-std error bars and,
     when given, each joint's tolerance (mm, mrad) as a black tick."""
     plt = _pyplot()
-    figure, axes = plt.subplots(1, 2, figsize=(10.4, 0.9 + 0.28 * max(len(joints), 4)), squeeze=False)
+    figure, axes = plt.subplots(
+        1, 2, figsize=(10.4, 0.9 + 0.28 * max(len(joints), 4)), squeeze=False
+    )
     y = np.arange(len(joints))
-    sides = ((axes[0][0], translation_mm, translation_std_mm, AFTER, "translation [mm]", 0),
-             (axes[0][1], rotation_mrad, rotation_std_mrad, BEFORE, "rotation [mrad]", 1))
+    sides = (
+        (axes[0][0], translation_mm, translation_std_mm, AFTER, "translation [mm]", 0),
+        (axes[0][1], rotation_mrad, rotation_std_mrad, BEFORE, "rotation [mrad]", 1),
+    )
     for ax, values, std, colour, what, k in sides:
         ax.barh(y, values, xerr=std, color=colour, ecolor=GREY, capsize=2)
         if tolerance is not None:
-            ax.plot(tolerance[k], y, "|", color=NOISE, markersize=12, markeredgewidth=2,
-                    label="tolerance" if k == 0 else None)
+            ax.plot(
+                tolerance[k],
+                y,
+                "|",
+                color=NOISE,
+                markersize=12,
+                markeredgewidth=2,
+                label="tolerance" if k == 0 else None,
+            )
         ax.set_yticks(y, joints, fontsize=7)
         ax.invert_yaxis()
         ax.set_xlabel(f"change of the joint origin, {what}")
@@ -218,8 +306,15 @@ def singular_value_plot(values: np.ndarray, rank: int | None) -> str:
     cut = len(values) if rank is None else rank
     ax.semilogy(k[:cut], shown[:cut], "o", color=AFTER, markersize=4, label="identified directions")
     if cut < len(values):
-        ax.semilogy(k[cut:], shown[cut:], "o", color=OUTLIER, markerfacecolor="none", markersize=4,
-                    label="left at nominal")
+        ax.semilogy(
+            k[cut:],
+            shown[cut:],
+            "o",
+            color=OUTLIER,
+            markerfacecolor="none",
+            markersize=4,
+            label="left at nominal",
+        )
     ax.set_xlabel("singular value index")
     ax.set_ylabel("singular value (weighted)")
     ax.set_title("singular values of the identification")

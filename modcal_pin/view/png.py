@@ -21,12 +21,16 @@ from .options import ViewInfo, ViewOptions
 log = logging.getLogger(__name__)
 
 HIDE_CONTROLS = "<style>.dg { display: none !important; }</style>"
-_FETCH_COMMAND = re.compile(r'fetch\("data:application/octet-binary;base64,([A-Za-z0-9+/=]*)"\)\s*'
-                            r'\.then\(res => res\.arrayBuffer\(\)\)\s*'
-                            r'\.then\(buffer => viewer\.handle_command_bytearray\(new Uint8Array\(buffer\)\)\);')
-_RUN_COMMAND = ("<script>function modcalCommand(b64) { const s = atob(b64); const a = new Uint8Array(s.length); "
-                "for (let i = 0; i < s.length; i++) a[i] = s.charCodeAt(i); viewer.handle_command_bytearray(a); }"
-                "</script>")
+_FETCH_COMMAND = re.compile(
+    r'fetch\("data:application/octet-binary;base64,([A-Za-z0-9+/=]*)"\)\s*'
+    r"\.then\(res => res\.arrayBuffer\(\)\)\s*"
+    r"\.then\(buffer => viewer\.handle_command_bytearray\(new Uint8Array\(buffer\)\)\);"
+)
+_RUN_COMMAND = (
+    "<script>function modcalCommand(b64) { const s = atob(b64); const a = new Uint8Array(s.length); "
+    "for (let i = 0; i < s.length; i++) a[i] = s.charCodeAt(i); viewer.handle_command_bytearray(a); }"
+    "</script>"
+)
 
 
 def screenshot_page(html: str) -> str:
@@ -34,19 +38,28 @@ def screenshot_page(html: str) -> str:
     synchronously and in order before the load event (meshcat's ``fetch`` calls finish later)."""
     html, n = _FETCH_COMMAND.subn(lambda m: f'modcalCommand("{m.group(1)}");', html)
     if n == 0 or "</head>" not in html:
-        raise ModcalError("unexpected meshcat static HTML (no scene commands found); cannot prepare the screenshot")
+        raise ModcalError(
+            "unexpected meshcat static HTML (no scene commands found); cannot prepare the screenshot"
+        )
     return html.replace("</head>", HIDE_CONTROLS + _RUN_COMMAND + "</head>", 1)
 
 
-def render_png(path, nominal, calibrated=None, data=None, options: ViewOptions = ViewOptions(),
-               chromium: str | None = None, timeout_s: float = 120.0) -> ViewInfo:
+def render_png(
+    path,
+    nominal,
+    calibrated=None,
+    data=None,
+    options: ViewOptions = ViewOptions(),
+    chromium: str | None = None,
+    timeout_s: float = 120.0,
+) -> ViewInfo:
     """Render the view to a PNG (``options.width`` x ``options.height``) in headless Chromium, offline.
 
     ``chromium``: its executable (default: found on PATH or /usr/bin/chromium); when missing, a
     ModcalError says how to install it. The PNG is written atomically.
     """
     path = check_output(path)
-    executable = find_chromium(chromium)         # before the work, if it is missing
+    executable = find_chromium(chromium)  # before the work, if it is missing
     html, info = scene_html(nominal, calibrated, data, options)
     with tempfile.TemporaryDirectory(prefix="modcal-view-") as tmp:
         page = Path(tmp) / "view.html"

@@ -9,28 +9,45 @@ from pathlib import Path
 from ..exceptions import InvalidValueError, ModcalError
 from ..output.report import REPORT_VERSION
 
-REQUIRED = ("model", "measure", "n_parameters", "n_identifiable", "iterations", "converged", "calibration",
-            "parameters", "singular_values")
+REQUIRED = (
+    "model",
+    "measure",
+    "n_parameters",
+    "n_identifiable",
+    "iterations",
+    "converged",
+    "calibration",
+    "parameters",
+    "singular_values",
+)
 
 
 def check_report(report, name: str = "the report") -> dict:
     """``report`` if it is a calibration report of this version with the keys the page reads; else
     an :class:`InvalidValueError` naming what is wrong."""
     if not isinstance(report, dict):
-        raise InvalidValueError(f"{name} holds a JSON {type(report).__name__}, not a modcal calibrate report "
-                                "(a JSON object)")
+        raise InvalidValueError(
+            f"{name} holds a JSON {type(report).__name__}, not a modcal calibrate report "
+            "(a JSON object)"
+        )
     version = report.get("report_version")
     if version != REPORT_VERSION:
         found = "no report_version" if version is None else f"report_version {version!r}"
-        raise InvalidValueError(f"{name} has {found}; this modcal reads report_version {REPORT_VERSION} "
-                                "(write it again with this modcal's `calibrate --report`)")
+        raise InvalidValueError(
+            f"{name} has {found}; this modcal reads report_version {REPORT_VERSION} "
+            "(write it again with this modcal's `calibrate --report`)"
+        )
     missing = [key for key in REQUIRED if key not in report]
     if missing:
-        raise InvalidValueError(f"{name} lacks {', '.join(missing)}; not a complete modcal calibrate report")
+        raise InvalidValueError(
+            f"{name} lacks {', '.join(missing)}; not a complete modcal calibrate report"
+        )
     for stage in ("before", "after"):
         if "rms_position_m" not in (report["calibration"] or {}).get(stage, {}):
-            raise InvalidValueError(f"{name} lacks calibration.{stage}.rms_position_m; not a complete modcal "
-                                    "calibrate report")
+            raise InvalidValueError(
+                f"{name} lacks calibration.{stage}.rms_position_m; not a complete modcal "
+                "calibrate report"
+            )
     return report
 
 
@@ -45,6 +62,7 @@ def read_report(path) -> dict:
         report = json.loads(text)
     except json.JSONDecodeError as err:
         what = "truncated" if err.pos >= len(text.rstrip()) else "not valid JSON"
-        raise InvalidValueError(f"the report {name} is {what} (line {err.lineno}, column {err.colno}: {err.msg})"
-                                ) from None
+        raise InvalidValueError(
+            f"the report {name} is {what} (line {err.lineno}, column {err.colno}: {err.msg})"
+        ) from None
     return check_report(report, f"the report {name}")

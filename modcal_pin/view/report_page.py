@@ -60,11 +60,23 @@ class Figure:
 
 
 def _row_set(name: str, rows: dict) -> plots.RowSet:
-    quantities = [plots.Quantity("position", "mm", 1e3 * np.asarray(rows["position_before_m"]),
-                                 1e3 * np.asarray(rows["position_after_m"]))]
+    quantities = [
+        plots.Quantity(
+            "position",
+            "mm",
+            1e3 * np.asarray(rows["position_before_m"]),
+            1e3 * np.asarray(rows["position_after_m"]),
+        )
+    ]
     if "orientation_after_rad" in rows:
-        quantities.append(plots.Quantity("orientation", "mrad", 1e3 * np.asarray(rows["orientation_before_rad"]),
-                                         1e3 * np.asarray(rows["orientation_after_rad"])))
+        quantities.append(
+            plots.Quantity(
+                "orientation",
+                "mrad",
+                1e3 * np.asarray(rows["orientation_before_rad"]),
+                1e3 * np.asarray(rows["orientation_after_rad"]),
+            )
+        )
     values = np.asarray(rows["joint_values"], dtype=float).reshape(len(quantities[0].after), -1)
     outlier = np.asarray(rows.get("outlier", [False] * len(values)), dtype=bool)
     return plots.RowSet(name, tuple(quantities), values, outlier)
@@ -73,8 +85,11 @@ def _row_set(name: str, rows: dict) -> plots.RowSet:
 def row_sets(report: dict) -> list[plots.RowSet]:
     """The calibration (and held-out) rows of the report's ``rows`` section; empty without it."""
     rows = report.get("rows") or {}
-    return [_row_set(name, rows[key]) for key, name in (("calibration", "calibration"), ("validation", "held-out"))
-            if key in rows]
+    return [
+        _row_set(name, rows[key])
+        for key, name in (("calibration", "calibration"), ("validation", "held-out"))
+        if key in rows
+    ]
 
 
 def noise_levels(report: dict) -> dict[str, list[tuple[str, float]]]:
@@ -103,11 +118,21 @@ def _twist_changes(report: dict):
     values = {p["name"]: (p["value"], p["std"]) for p in report["parameters"]}
     out = []
     for joint in joints:
-        parts = {axis: values.get(f"{joint}.{axis}", (0.0, 0.0)) for axis in ("dx", "dy", "dz", "rx", "ry", "rz", "dq")}
+        parts = {
+            axis: values.get(f"{joint}.{axis}", (0.0, 0.0))
+            for axis in ("dx", "dy", "dz", "rx", "ry", "rz", "dq")
+        }
         t = np.array([parts[a] for a in ("dx", "dy", "dz")])
         r = np.array([parts[a] for a in ("rx", "ry", "rz", "dq")])
-        out.append((joint, 1e3 * np.linalg.norm(t[:, 0]), 1e3 * np.linalg.norm(r[:, 0]),
-                    1e3 * np.linalg.norm(t[:, 1]), 1e3 * np.linalg.norm(r[:, 1])))
+        out.append(
+            (
+                joint,
+                1e3 * np.linalg.norm(t[:, 0]),
+                1e3 * np.linalg.norm(r[:, 0]),
+                1e3 * np.linalg.norm(t[:, 1]),
+                1e3 * np.linalg.norm(r[:, 1]),
+            )
+        )
     return out
 
 
@@ -116,48 +141,81 @@ def _origin_change_figure(report: dict) -> Figure | None:
     when it has them, else the length of each identified twist."""
     changes = report.get("origin_changes")
     keys = ("joint", "translation_m", "rotation_rad")
-    if isinstance(changes, list) and changes and all(isinstance(c, dict) and all(k in c for k in keys)
-                                                     for c in changes):
+    if (
+        isinstance(changes, list)
+        and changes
+        and all(isinstance(c, dict) and all(k in c for k in keys) for c in changes)
+    ):
         joints = [c["joint"] for c in changes]
-        column = lambda key: np.array([1e3 * float(c.get(key) or 0.0) for c in changes])   # noqa: E731
-        tolerance = (column("tolerance_m"), column("tolerance_rad")) \
-            if all("tolerance_m" in c and "tolerance_rad" in c for c in changes) else None
-        svg = plots.origin_changes(joints, column("translation_m"), column("rotation_rad"),
-                                   column("translation_std_m"), column("rotation_std_rad"), tolerance)
-        what = ("The change the calibrated URDF makes to each joint origin (the report's origin_changes, largest "
-                "first), translation and rotation, with 1-std error bars and the joint's tolerance as a black tick.")
+        column = lambda key: np.array([1e3 * float(c.get(key) or 0.0) for c in changes])  # noqa: E731
+        tolerance = (
+            (column("tolerance_m"), column("tolerance_rad"))
+            if all("tolerance_m" in c and "tolerance_rad" in c for c in changes)
+            else None
+        )
+        svg = plots.origin_changes(
+            joints,
+            column("translation_m"),
+            column("rotation_rad"),
+            column("translation_std_m"),
+            column("rotation_std_rad"),
+            tolerance,
+        )
+        what = (
+            "The change the calibrated URDF makes to each joint origin (the report's origin_changes, largest "
+            "first), translation and rotation, with 1-std error bars and the joint's tolerance as a black tick."
+        )
     else:
         twists = _twist_changes(report)
         if not twists:
             return None
         joints, t, r, t_std, r_std = (list(c) for c in zip(*twists))
-        svg = plots.origin_changes(joints, np.array(t), np.array(r), np.array(t_std), np.array(r_std))
-        what = ("The length of each joint's identified twist: translation |dx, dy, dz| and rotation |rx, ry, rz, dq|, "
-                "with the standard deviations of the components combined as error bars.")
-    return Figure("origin-changes", "Change of each joint origin", svg,
-                  what + " Changes of a few mm / mrad are machining and assembly; a change many times its "
-                  "tolerance, or a large change with a large bar, is a direction the data barely see.")
+        svg = plots.origin_changes(
+            joints, np.array(t), np.array(r), np.array(t_std), np.array(r_std)
+        )
+        what = (
+            "The length of each joint's identified twist: translation |dx, dy, dz| and rotation |rx, ry, rz, dq|, "
+            "with the standard deviations of the components combined as error bars."
+        )
+    return Figure(
+        "origin-changes",
+        "Change of each joint origin",
+        svg,
+        what + " Changes of a few mm / mrad are machining and assembly; a change many times its "
+        "tolerance, or a large change with a large bar, is a direction the data barely see.",
+    )
 
 
 def _row_figures(report: dict, sets: list[plots.RowSet]) -> list[Figure]:
     rows = report["rows"]
     return [
-        Figure("residuals-by-row", "Residual per row, before and after",
-               plots.residuals_by_row(sets),
-               "Every measured row, sorted by its residual after calibration. The blue curve should sit well "
-               "below the orange one, and flat at the noise level. Rows ringed in red are the flagged outliers; "
-               "their numbers are the 0-based data rows of the report's outliers. A few rows far above the "
-               "rest are bad measurements; a long slope means the model misses something."),
-        Figure("histograms", "Residuals against the noise", plots.residual_histograms(sets, noise_levels(report)),
-               "Histograms of the residual lengths after calibration, with the curve Gaussian noise of the stated "
-               "(and the a posteriori) sigma would give. A fit at the noise level matches the curve; residuals far "
-               "right of it mean an unmodelled error, a wrong noise figure or outliers."),
-        Figure("against-joints", "Residual against each joint's value",
-               plots.residuals_against_joints(rows["joints"], rows.get("joint_units", ["rad"] * len(rows["joints"])),
-                                              sets),
-               "The position residual after calibration against each joint, with the binned median. It should be "
-               "flat. A trend or a wave over a joint's range points at that joint: compliance (sag under gravity), "
-               "encoder eccentricity, or a joint model that misses a term."),
+        Figure(
+            "residuals-by-row",
+            "Residual per row, before and after",
+            plots.residuals_by_row(sets),
+            "Every measured row, sorted by its residual after calibration. The blue curve should sit well "
+            "below the orange one, and flat at the noise level. Rows ringed in red are the flagged outliers; "
+            "their numbers are the 0-based data rows of the report's outliers. A few rows far above the "
+            "rest are bad measurements; a long slope means the model misses something.",
+        ),
+        Figure(
+            "histograms",
+            "Residuals against the noise",
+            plots.residual_histograms(sets, noise_levels(report)),
+            "Histograms of the residual lengths after calibration, with the curve Gaussian noise of the stated "
+            "(and the a posteriori) sigma would give. A fit at the noise level matches the curve; residuals far "
+            "right of it mean an unmodelled error, a wrong noise figure or outliers.",
+        ),
+        Figure(
+            "against-joints",
+            "Residual against each joint's value",
+            plots.residuals_against_joints(
+                rows["joints"], rows.get("joint_units", ["rad"] * len(rows["joints"])), sets
+            ),
+            "The position residual after calibration against each joint, with the binned median. It should be "
+            "flat. A trend or a wave over a joint's range points at that joint: compliance (sag under gravity), "
+            "encoder eccentricity, or a joint model that misses a term.",
+        ),
     ]
 
 
@@ -169,31 +227,41 @@ def figures(report: dict) -> list[Figure]:
     if change is not None:
         out.append(change)
     if report.get("singular_values"):
-        out.append(Figure("singular-values", "Singular values",
-                          plots.singular_value_plot(np.asarray(report["singular_values"], float),
-                                                    report.get("n_identifiable")),
-                          "The singular values of the noise-weighted identification problem, largest first. A steep "
-                          "drop before the last identified value means weakly observed directions: their "
-                          "parameters have large standard deviations. The observability indices above summarise "
-                          "the same spectrum."))
+        out.append(
+            Figure(
+                "singular-values",
+                "Singular values",
+                plots.singular_value_plot(
+                    np.asarray(report["singular_values"], float), report.get("n_identifiable")
+                ),
+                "The singular values of the noise-weighted identification problem, largest first. A steep "
+                "drop before the last identified value means weakly observed directions: their "
+                "parameters have large standard deviations. The observability indices above summarise "
+                "the same spectrum.",
+            )
+        )
     return out
 
 
 def view_block(view_html: str | None = None, view_png: bytes | None = None) -> str:
     """The 3D view inlined: the meshcat page in an ``iframe`` (``srcdoc``), or a PNG as a ``data:`` URI."""
     if view_html is not None:
-        page = screenshot_page(view_html)   # the scene drawn before the load event, controls hidden
+        page = screenshot_page(view_html)  # the scene drawn before the load event, controls hidden
         return f'<iframe class="view" title="3D view" srcdoc="{html.escape(page, quote=True)}"></iframe>'
     if view_png is not None:
         data = base64.b64encode(view_png).decode("ascii")
         return f'<img class="view" alt="3D view" src="data:image/png;base64,{data}">'
-    return ("<p>No 3D view: give one with <code>modcal report --view VIEW.html</code> (or a PNG), or make the "
-            "page with <code>modcal calibrate --html</code>.</p>")
+    return (
+        "<p>No 3D view: give one with <code>modcal report --view VIEW.html</code> (or a PNG), or make the "
+        "page with <code>modcal calibrate --html</code>.</p>"
+    )
 
 
 def _figure_html(figure: Figure) -> str:
-    return (f'<figure id="{figure.key}"><h2>{html.escape(figure.title)}</h2>{figure.svg}'
-            f"<figcaption>{html.escape(figure.look_for)}</figcaption></figure>")
+    return (
+        f'<figure id="{figure.key}"><h2>{html.escape(figure.title)}</h2>{figure.svg}'
+        f"<figcaption>{html.escape(figure.look_for)}</figcaption></figure>"
+    )
 
 
 def report_page(report: dict, view_html: str | None = None, view_png: bytes | None = None) -> str:
@@ -202,36 +270,56 @@ def report_page(report: dict, view_html: str | None = None, view_png: bytes | No
     warnings = report.get("warnings") or []
     body = [
         f"<h1>{html.escape(title)}</h1>",
-        '<section id="summary"><h2>Summary</h2>', summary_html(report), error_table(report),
-        per_point_from_rows(report), per_point_tables(report), "</section>",
+        '<section id="summary"><h2>Summary</h2>',
+        summary_html(report),
+        error_table(report),
+        per_point_from_rows(report),
+        per_point_tables(report),
+        "</section>",
         '<section id="warnings"><h2>Warnings</h2>',
         f'<div class="warning">{list_html(warnings)}</div>' if warnings else "<p>none</p>",
-        "<h3>Outliers (0-based data rows)</h3>", outlier_table(report), "</section>",
+        "<h3>Outliers (0-based data rows)</h3>",
+        outlier_table(report),
+        "</section>",
         *(_figure_html(f) for f in figures(report)),
-        '<section id="parameters"><h2>Parameters</h2>', parameter_table(report),
+        '<section id="parameters"><h2>Parameters</h2>',
+        parameter_table(report),
         "<h3>Combinations the data cannot see (left at their nominal values)</h3>",
         list_html(report.get("unidentifiable")),
-        "<h3>Observability</h3>", observability_html(report), "</section>",
+        "<h3>Observability</h3>",
+        observability_html(report),
+        "</section>",
         generic_sections(report),
-        '<section id="view"><h2>3D view</h2>', view_block(view_html, view_png), "</section>",
+        '<section id="view"><h2>3D view</h2>',
+        view_block(view_html, view_png),
+        "</section>",
     ]
-    return (f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8"><title>{html.escape(title)}</title>'
-            f"<style>{STYLE}</style></head><body>\n" + "\n".join(body) + "\n</body></html>\n")
+    return (
+        f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8"><title>{html.escape(title)}</title>'
+        f"<style>{STYLE}</style></head><body>\n" + "\n".join(body) + "\n</body></html>\n"
+    )
 
 
-EXTERNAL_RESOURCE = re.compile(r"""(?:\b(?:src|href|srcset|action|data)\s*=\s*["']?\s*(?:https?:)?//)"""
-                               r"""|(?:url\(\s*["']?\s*(?:https?:)?//)|(?:@import)""", re.I)
+EXTERNAL_RESOURCE = re.compile(
+    r"""(?:\b(?:src|href|srcset|action|data)\s*=\s*["']?\s*(?:https?:)?//)"""
+    r"""|(?:url\(\s*["']?\s*(?:https?:)?//)|(?:@import)""",
+    re.I,
+)
 
 
 def external_references(text: str) -> list[str]:
     """Places in an HTML text that would load something over the network (empty for a self-contained
     page), looked for in the text and in it unescaped (the view's ``srcdoc``)."""
-    return [t[max(0, m.start() - 40):m.end() + 40] for t in (text, html.unescape(text))
-            for m in EXTERNAL_RESOURCE.finditer(t)]
+    return [
+        t[max(0, m.start() - 40) : m.end() + 40]
+        for t in (text, html.unescape(text))
+        for m in EXTERNAL_RESOURCE.finditer(t)
+    ]
 
 
-def write_report_page(path, report: dict, view_html: str | None = None, view_png: bytes | None = None
-                      ) -> tuple[Path, int]:
+def write_report_page(
+    path, report: dict, view_html: str | None = None, view_png: bytes | None = None
+) -> tuple[Path, int]:
     """Write the page atomically; the path written and the number of figures on it."""
     path = check_output(path)
     text = report_page(report, view_html, view_png)

@@ -12,7 +12,11 @@ import html
 import math
 from collections.abc import Callable
 
-GENERIC_SECTIONS = (("prior", "Prior (tolerances)"), ("noise", "Noise"), ("origin_changes", "Origin changes"))
+GENERIC_SECTIONS = (
+    ("prior", "Prior (tolerances)"),
+    ("noise", "Noise"),
+    ("origin_changes", "Origin changes"),
+)
 MAX_LIST_ITEMS = 200
 
 
@@ -44,15 +48,20 @@ def value_html(key: str, value, depth: int = 0) -> str:
     if isinstance(value, bool) or value is None:
         return _e(value)
     if isinstance(value, (int, float)):
-        return _e(_number(key, float(value)) if isinstance(value, float) or key.endswith(("_m", "_rad"))
-                  else value)
+        return _e(
+            _number(key, float(value))
+            if isinstance(value, float) or key.endswith(("_m", "_rad"))
+            else value
+        )
     if isinstance(value, str):
         return _e(value)
     if isinstance(value, dict):
         if depth > 4:
             return _e("{...}")
-        rows = "".join(f"<tr><th>{_e(k)}</th><td>{value_html(str(k), v, depth + 1)}</td></tr>"
-                       for k, v in value.items())
+        rows = "".join(
+            f"<tr><th>{_e(k)}</th><td>{value_html(str(k), v, depth + 1)}</td></tr>"
+            for k, v in value.items()
+        )
         return f'<table class="nested">{rows}</table>'
     if isinstance(value, list):
         shown = value[:MAX_LIST_ITEMS]
@@ -67,8 +76,12 @@ def _stats_cells(stats: dict | None) -> str:
     if not stats:
         return "<td></td>" * 5
     cells = [str(stats.get("n", ""))]
-    for key, unit in (("rms_position_m", millimetres), ("max_position_m", millimetres),
-                      ("rms_orientation_rad", milliradians), ("max_orientation_rad", milliradians)):
+    for key, unit in (
+        ("rms_position_m", millimetres),
+        ("max_position_m", millimetres),
+        ("rms_orientation_rad", milliradians),
+        ("max_orientation_rad", milliradians),
+    ):
         value = stats.get(key)
         cells.append("" if value is None else unit(value))
     return "".join(f"<td>{_e(c)}</td>" for c in cells)
@@ -76,29 +89,42 @@ def _stats_cells(stats: dict | None) -> str:
 
 def error_table(report: dict) -> str:
     """RMS and max errors before and after, on the calibration rows and (when present) held out."""
-    head = ("<tr><th>data</th><th>robot</th><th>rows</th><th>RMS position</th><th>max position</th>"
-            "<th>RMS orientation</th><th>max orientation</th></tr>")
+    head = (
+        "<tr><th>data</th><th>robot</th><th>rows</th><th>RMS position</th><th>max position</th>"
+        "<th>RMS orientation</th><th>max orientation</th></tr>"
+    )
     rows = []
     stages = (("before", "nominal, registered"), ("after", "calibrated"))
     for section, what in (("calibration", "calibration"), ("validation", "held-out")):
         for stage, robot in stages:
             stats = (report.get(section) or {}).get(stage)
             if stats is not None:
-                rows.append(f'<tr class="{section}-{stage}"><td>{what}</td><td>{robot}</td>{_stats_cells(stats)}</tr>')
+                rows.append(
+                    f'<tr class="{section}-{stage}"><td>{what}</td><td>{robot}</td>{_stats_cells(stats)}</tr>'
+                )
     return f'<table class="errors">{head}{"".join(rows)}</table>'
 
 
 def _per_point_table(value: dict) -> str | None:
     """``{point: {before: stats, after: stats}}`` as one table (None for another shape)."""
-    if not all(isinstance(v, dict) and isinstance(v.get("before"), dict) and isinstance(v.get("after"), dict)
-               for v in value.values()):
+    if not all(
+        isinstance(v, dict)
+        and isinstance(v.get("before"), dict)
+        and isinstance(v.get("after"), dict)
+        for v in value.values()
+    ):
         return None
     columns: list[tuple[str, str, Callable[[float], str]]] = [
-        ("rms_position_m", "RMS position", millimetres), ("max_position_m", "max position", millimetres)]
+        ("rms_position_m", "RMS position", millimetres),
+        ("max_position_m", "max position", millimetres),
+    ]
     if any(v["after"].get("rms_orientation_rad") is not None for v in value.values()):
         columns.append(("rms_orientation_rad", "RMS orientation", milliradians))
-    head = "<tr><th>point</th><th>rows</th>" + "".join(f"<th>{title} before</th><th>{title} after</th>"
-                                                        for _, title, _ in columns) + "</tr>"
+    head = (
+        "<tr><th>point</th><th>rows</th>"
+        + "".join(f"<th>{title} before</th><th>{title} after</th>" for _, title, _ in columns)
+        + "</tr>"
+    )
     body = []
     for point, stages in value.items():
         b, a = stages["before"], stages["after"]
@@ -110,7 +136,11 @@ def _per_point_table(value: dict) -> str | None:
 
 
 def has_per_point_sections(report: dict) -> bool:
-    return any((report.get(s) or {}).get(k) for s in ("calibration", "validation") for k in ("per_marker", "per_frame"))
+    return any(
+        (report.get(s) or {}).get(k)
+        for s in ("calibration", "validation")
+        for k in ("per_marker", "per_frame")
+    )
 
 
 def per_point_tables(report: dict) -> str:
@@ -122,7 +152,9 @@ def per_point_tables(report: dict) -> str:
             if value and isinstance(value, dict):
                 table = _per_point_table(value) or value_html(key, value)
                 what = "held-out" if section == "validation" else section
-                parts.append(f"<h3>{_e(what)}: {_e(key.replace('_', ' '))} ({_e(section)}.{_e(key)})</h3>{table}")
+                parts.append(
+                    f"<h3>{_e(what)}: {_e(key.replace('_', ' '))} ({_e(section)}.{_e(key)})</h3>{table}"
+                )
     return "".join(parts)
 
 
@@ -136,11 +168,20 @@ def _noise_text(report: dict) -> str:
     parts = ["stated: " + ", ".join(given)] if given else []
     if given and report.get("sigma_scale") is not None:
         parts.append(f"residuals / stated noise (a posteriori scale): {report['sigma_scale']:.4g}")
-    estimated = (report.get("noise") or {}).get("estimated") if isinstance(report.get("noise"), dict) else None
+    estimated = (
+        (report.get("noise") or {}).get("estimated")
+        if isinstance(report.get("noise"), dict)
+        else None
+    )
     if isinstance(estimated, dict) and estimated:
-        parts.append("estimated from the residuals, per axis: " + ", ".join(
-            f"{name} {milliradians(v) if name.startswith('orientation') else millimetres(v)}"
-            for name, v in estimated.items() if isinstance(v, (int, float))))
+        parts.append(
+            "estimated from the residuals, per axis: "
+            + ", ".join(
+                f"{name} {milliradians(v) if name.startswith('orientation') else millimetres(v)}"
+                for name, v in estimated.items()
+                if isinstance(v, (int, float))
+            )
+        )
     elif "noise" in report:
         parts.append("see Noise below")
     return "; ".join(parts)
@@ -149,44 +190,72 @@ def _noise_text(report: dict) -> str:
 def summary_html(report: dict) -> str:
     """The key facts: robot, data, rows, measure, identifiable count, noise, convergence."""
     rows_section = report.get("rows") or {}
-    counts = [f"{(report.get(s) or {}).get('after', {}).get('n', '?')} {what}"
-              for s, what in (("calibration", "calibration"), ("validation", "held-out")) if s in report]
+    counts = [
+        f"{(report.get(s) or {}).get('after', {}).get('n', '?')} {what}"
+        for s, what in (("calibration", "calibration"), ("validation", "held-out"))
+        if s in report
+    ]
     files = report.get("data_files") or {}
     alone = sum(1 for p in report["parameters"] if p.get("identifiable"))
     facts = [
         ("robot", f"{report['model']} ({report.get('source', '')})"),
         ("measured frames", ", ".join(report.get("frames", []))),
         ("data files", ", ".join(f"{k}: {v}" for k, v in files.items() if v) or "not recorded"),
-        ("rows", ", ".join(counts) + (f"; joints {', '.join(rows_section['joints'])}" if rows_section else "")),
+        (
+            "rows",
+            ", ".join(counts)
+            + (f"; joints {', '.join(rows_section['joints'])}" if rows_section else ""),
+        ),
         ("measure", f"{report['measure']}, {report.get('error_model', '')}"),
-        ("identifiable", f"{report['n_identifiable']} directions identified (registration included), "
-                         f"{alone} of the {report['n_parameters']} robot error parameters identifiable alone; "
-                         f"{report.get('n_equations', '?')} equations"),
+        (
+            "identifiable",
+            f"{report['n_identifiable']} directions identified (registration included), "
+            f"{alone} of the {report['n_parameters']} robot error parameters identifiable alone; "
+            f"{report.get('n_equations', '?')} equations",
+        ),
         ("noise", _noise_text(report)),
-        ("solver", f"{report['iterations']} iterations, {'converged' if report['converged'] else 'NOT converged'}"
-                   f" ({report.get('stop_reason', '')}), {report.get('time_s', float('nan')):.3f} s"),
-        ("modcal", f"{report.get('modcal_version', '?')}, report_version {report.get('report_version', '?')}"),
+        (
+            "solver",
+            f"{report['iterations']} iterations, {'converged' if report['converged'] else 'NOT converged'}"
+            f" ({report.get('stop_reason', '')}), {report.get('time_s', float('nan')):.3f} s",
+        ),
+        (
+            "modcal",
+            f"{report.get('modcal_version', '?')}, report_version {report.get('report_version', '?')}",
+        ),
     ]
     body = "".join(f"<tr><th>{_e(k)}</th><td>{_e(v)}</td></tr>" for k, v in facts)
     return f'<table class="summary">{body}</table>'
 
 
 def _scaled(value: float, unit: str) -> str:
-    return f"{value * 1e3:.4f} {'mm' if unit == 'm' else 'mrad'}" if unit in ("m", "rad") else f"{value:.6g}"
+    return (
+        f"{value * 1e3:.4f} {'mm' if unit == 'm' else 'mrad'}"
+        if unit in ("m", "rad")
+        else f"{value:.6g}"
+    )
 
 
 def parameter_table(report: dict) -> str:
     """Value, standard deviation, tolerance (the joint's, from the report's ``origin_changes``, when it
     has them) and identifiability of each parameter."""
-    per_joint = {c["joint"]: c for c in report.get("origin_changes") or [] if isinstance(c, dict) and "joint" in c}
+    per_joint = {
+        c["joint"]: c
+        for c in report.get("origin_changes") or []
+        if isinstance(c, dict) and "joint" in c
+    }
     rows = []
     for p in report["parameters"]:
         unit = p.get("unit", "")
         joint = per_joint.get(p["name"].rsplit(".", 1)[0], {})
         tolerance = p.get("tolerance", joint.get("tolerance_m" if unit == "m" else "tolerance_rad"))
-        cells = [p["name"], _scaled(p["value"], unit), _scaled(p["std"], unit),
-                 "" if not isinstance(tolerance, (int, float)) else _scaled(tolerance, unit),
-                 "yes" if p.get("identifiable") else "no"]
+        cells = [
+            p["name"],
+            _scaled(p["value"], unit),
+            _scaled(p["std"], unit),
+            "" if not isinstance(tolerance, (int, float)) else _scaled(tolerance, unit),
+            "yes" if p.get("identifiable") else "no",
+        ]
         css = "" if p.get("identifiable") else ' class="unidentifiable"'
         rows.append(f"<tr{css}>" + "".join(f"<td>{_e(c)}</td>" for c in cells) + "</tr>")
     head = "<tr><th>parameter</th><th>value</th><th>std</th><th>tolerance</th><th>identifiable alone</th></tr>"
@@ -206,8 +275,11 @@ def list_html(items) -> str:
 
 def generic_sections(report: dict) -> str:
     """The report's ``prior``, ``noise`` and ``origin_changes`` sections, when present, as nested tables."""
-    return "".join(f'<section id="{key}"><h2>{_e(title)}</h2>{value_html(key, report[key])}</section>'
-                   for key, title in GENERIC_SECTIONS if key in report)
+    return "".join(
+        f'<section id="{key}"><h2>{_e(title)}</h2>{value_html(key, report[key])}</section>'
+        for key, title in GENERIC_SECTIONS
+        if key in report
+    )
 
 
 def outlier_table(report: dict) -> str:
@@ -217,10 +289,20 @@ def outlier_table(report: dict) -> str:
         return "<p>none</p>"
     head = "<tr><th>row</th><th>point</th><th>position</th><th>orientation</th><th>score (robust std)</th></tr>"
     rows = "".join(
-        "<tr>" + "".join(f"<td>{_e(c)}</td>" for c in (
-            o.get("row", ""), o.get("point", ""), millimetres(o["position_m"]) if "position_m" in o else "",
-            milliradians(o["orientation_rad"]) if o.get("orientation_rad") is not None else "",
-            f"{o['score']:.3g}" if "score" in o else "")) + "</tr>" for o in outliers)
+        "<tr>"
+        + "".join(
+            f"<td>{_e(c)}</td>"
+            for c in (
+                o.get("row", ""),
+                o.get("point", ""),
+                millimetres(o["position_m"]) if "position_m" in o else "",
+                milliradians(o["orientation_rad"]) if o.get("orientation_rad") is not None else "",
+                f"{o['score']:.3g}" if "score" in o else "",
+            )
+        )
+        + "</tr>"
+        for o in outliers
+    )
     return f'<table class="outliers">{head}{rows}</table>'
 
 
@@ -234,7 +316,7 @@ def per_point_from_rows(report: dict) -> str:
     rows = report.get("rows") or {}
     parts = {key: rows[key] for key in ("calibration", "validation") if key in rows}
     points = sorted({p for part in parts.values() for p in part["point"]})
-    if len(points) < 2 or has_per_point_sections(report):   # the report's own figures come first
+    if len(points) < 2 or has_per_point_sections(report):  # the report's own figures come first
         return ""
     head = "<tr><th>data</th><th>point</th><th>rows</th><th>RMS position before</th><th>RMS position after</th></tr>"
     body = []
@@ -243,6 +325,8 @@ def per_point_from_rows(report: dict) -> str:
             picked = [k for k, p in enumerate(part["point"]) if p == point]
             before = _rms([part["position_before_m"][k] for k in picked])
             after = _rms([part["position_after_m"][k] for k in picked])
-            body.append(f"<tr><td>{_e('held-out' if key == 'validation' else key)}</td><td>{_e(point)}</td>"
-                        f"<td>{len(picked)}</td><td>{_e(millimetres(before))}</td><td>{_e(millimetres(after))}</td></tr>")
+            body.append(
+                f"<tr><td>{_e('held-out' if key == 'validation' else key)}</td><td>{_e(point)}</td>"
+                f"<td>{len(picked)}</td><td>{_e(millimetres(before))}</td><td>{_e(millimetres(after))}</td></tr>"
+            )
     return f'<h3>Per measured point (from the rows)</h3><table class="per-point">{head}{"".join(body)}</table>'

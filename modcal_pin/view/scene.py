@@ -28,7 +28,7 @@ import numpy as np
 import pinocchio as pin
 
 with warnings.catch_warnings():
-    warnings.simplefilter("ignore", DeprecationWarning)   # meshcat imports zmq's deprecated ioloop
+    warnings.simplefilter("ignore", DeprecationWarning)  # meshcat imports zmq's deprecated ioloop
     import meshcat.geometry as mg
 
 from ..exceptions import InvalidValueError
@@ -36,19 +36,29 @@ from ..measurements.joint_values import data_values
 from ..measurements.measurement_set import MeasurementSet
 from ..robot.model import KinematicModel
 from .data_marks import DataMarks, data_marks
-from .framing import FOV_DEG, floor_grid, floor_height, frame_camera, grid_spacing, half_diagonal, nice_floor
+from .framing import (
+    FOV_DEG,
+    floor_grid,
+    floor_height,
+    frame_camera,
+    grid_spacing,
+    half_diagonal,
+    nice_floor,
+)
 from .geometry import Part, part_poses, robot_parts, skeleton, sphere_mesh, tube_mesh
 from .marks import HIGHLIGHT_RGB, MEASURED_RGB, PREDICTED_RGB, RESIDUAL_RGB, SCALE_RGB, scale_bar
 from .options import ViewInfo, ViewOptions
 
 log = logging.getLogger(__name__)
 
-ROOT = "modcal"                      # everything drawn lives under /meshcat/modcal
+ROOT = "modcal"  # everything drawn lives under /meshcat/modcal
 SENTINEL = f"/meshcat/{ROOT}/sentinel"  # set last: the scene is complete once it exists
 SKELETON_RGB = (0.55, 0.57, 0.60)
 GRID_RGB = (0.78, 0.78, 0.80)
-GHOST_SHRINK = 0.99                  # the calibrated robot's parts, scaled about their centres
-_Y_TO_Z = np.array([[1.0, 0, 0, 0], [0, 0, -1.0, 0], [0, 1.0, 0, 0], [0, 0, 0, 1.0]])  # three.js cylinders
+GHOST_SHRINK = 0.99  # the calibrated robot's parts, scaled about their centres
+_Y_TO_Z = np.array(
+    [[1.0, 0, 0, 0], [0, 0, -1.0, 0], [0, 1.0, 0, 0], [0, 0, 0, 1.0]]
+)  # three.js cylinders
 
 
 # -- the scene: everything computed before anything is drawn --------------------------------------
@@ -79,44 +89,63 @@ class Scene:
 
 def _check_models(nominal, calibrated) -> None:
     if not isinstance(nominal, KinematicModel):
-        raise InvalidValueError(f"the nominal robot is a {type(nominal).__name__}; give a KinematicModel "
-                                "(modcal_pin.robot.model.load_model)")
+        raise InvalidValueError(
+            f"the nominal robot is a {type(nominal).__name__}; give a KinematicModel "
+            "(modcal_pin.robot.model.load_model)"
+        )
     if calibrated is not None:
         if not isinstance(calibrated, KinematicModel):
-            raise InvalidValueError(f"the calibrated robot is a {type(calibrated).__name__}; give a KinematicModel")
+            raise InvalidValueError(
+                f"the calibrated robot is a {type(calibrated).__name__}; give a KinematicModel"
+            )
         if calibrated.joints != nominal.joints:
-            raise InvalidValueError(f"the calibrated robot's chain joints {list(calibrated.joints)} differ from the "
-                                    f"nominal's {list(nominal.joints)}; they must be the same robot")
+            raise InvalidValueError(
+                f"the calibrated robot's chain joints {list(calibrated.joints)} differ from the "
+                f"nominal's {list(nominal.joints)}; they must be the same robot"
+            )
 
 
-def _choose_configuration(model: KinematicModel, data_values: np.ndarray | None, options: ViewOptions):
+def _choose_configuration(
+    model: KinematicModel, data_values: np.ndarray | None, options: ViewOptions
+):
     if options.configuration is not None:
         values = np.asarray(options.configuration)
         if values.shape != (model.n_joints,):
-            raise InvalidValueError(f"configuration has {values.size} values; the robot has {model.n_joints} chain "
-                                    f"joints {list(model.joints)} (rad or m, in that order)")
+            raise InvalidValueError(
+                f"configuration has {values.size} values; the robot has {model.n_joints} chain "
+                f"joints {list(model.joints)} (rad or m, in that order)"
+            )
         lo, hi = model.joint_limits()
         outside = [name for name, v, a, b in zip(model.joints, values, lo, hi) if not a <= v <= b]
         if outside:
-            log.warning("the view's configuration is outside the joint limits of %s", ", ".join(outside))
+            log.warning(
+                "the view's configuration is outside the joint limits of %s", ", ".join(outside)
+            )
         return values, "given"
     if options.pose_row is not None:
         if data_values is None or options.pose_row >= len(data_values):
             n = 0 if data_values is None else len(data_values)
-            raise InvalidValueError(f"pose row {options.pose_row}: the data have {n} rows (0-based: 0 to {n - 1}); "
-                                    "give data and one of their rows")
+            raise InvalidValueError(
+                f"pose row {options.pose_row}: the data have {n} rows (0-based: 0 to {n - 1}); "
+                "give data and one of their rows"
+            )
         return data_values[options.pose_row].copy(), "data row"
     lo, hi = model.joint_limits()
     if data_values is not None:
         span = np.where(np.isfinite(hi - lo) & (hi - lo > 0), hi - lo, 1.0)
         distance = np.abs((data_values - np.median(data_values, axis=0)) / span).sum(axis=1)
         return data_values[int(np.argmin(distance))].copy(), "data"
-    values = np.clip(np.zeros(model.n_joints), np.where(np.isfinite(lo), lo, -np.inf),
-                     np.where(np.isfinite(hi), hi, np.inf))
+    values = np.clip(
+        np.zeros(model.n_joints),
+        np.where(np.isfinite(lo), lo, -np.inf),
+        np.where(np.isfinite(hi), hi, np.inf),
+    )
     return values, "zero"
 
 
-def _exaggerated(nominal: KinematicModel, calibrated: KinematicModel, factor: float) -> KinematicModel:
+def _exaggerated(
+    nominal: KinematicModel, calibrated: KinematicModel, factor: float
+) -> KinematicModel:
     """The nominal robot with the calibration's change of each joint and frame placement scaled by
     ``factor``: ``M_nom Exp(factor log(M_nom^-1 M_cal))``."""
     if factor == 1.0:
@@ -125,14 +154,18 @@ def _exaggerated(nominal: KinematicModel, calibrated: KinematicModel, factor: fl
     out = a.copy()
     for j in range(1, a.njoints):
         out.jointPlacements[j] = a.jointPlacements[j] * pin.exp6(
-            factor * pin.log6(a.jointPlacements[j].actInv(b.jointPlacements[j])))
+            factor * pin.log6(a.jointPlacements[j].actInv(b.jointPlacements[j]))
+        )
     for f in range(len(a.frames)):
         out.frames[f].placement = a.frames[f].placement * pin.exp6(
-            factor * pin.log6(a.frames[f].placement.actInv(b.frames[f].placement)))
+            factor * pin.log6(a.frames[f].placement.actInv(b.frames[f].placement))
+        )
     return nominal.with_pinocchio_model(out)
 
 
-def _exaggeration(parts, nominal, calibrated, values, nominal_poses, nominal_skeleton, options) -> float:
+def _exaggeration(
+    parts, nominal, calibrated, values, nominal_poses, nominal_skeleton, options
+) -> float:
     """The ghost's exaggeration: as given, else 1, 2, 5 x 10^k so its largest displacement is ~8 % of the robot."""
     if options.exaggeration is not None:
         return float(options.exaggeration)
@@ -140,8 +173,10 @@ def _exaggeration(parts, nominal, calibrated, values, nominal_poses, nominal_ske
         return 1.0
     if parts:
         ghost_poses = part_poses(parts, calibrated, values, "calibrated")
-        corners = [[(T[:3, :3] @ p.corners.T).T + T[:3, 3] for p, T in zip(parts, poses)]
-                   for poses in (nominal_poses, ghost_poses)]
+        corners = [
+            [(T[:3, :3] @ p.corners.T).T + T[:3, 3] for p, T in zip(parts, poses)]
+            for poses in (nominal_poses, ghost_poses)
+        ]
         before, after = np.vstack(corners[0]), np.vstack(corners[1])
     else:
         before = np.vstack([np.array(s) for s in nominal_skeleton])
@@ -152,8 +187,12 @@ def _exaggeration(parts, nominal, calibrated, values, nominal_poses, nominal_ske
     return nice_floor(max(1.0, 0.08 * half_diagonal(before) / moved))
 
 
-def prepare_scene(nominal: KinematicModel, calibrated: KinematicModel | None = None,
-                  data: MeasurementSet | None = None, options: ViewOptions = ViewOptions()) -> Scene:
+def prepare_scene(
+    nominal: KinematicModel,
+    calibrated: KinematicModel | None = None,
+    data: MeasurementSet | None = None,
+    options: ViewOptions = ViewOptions(),
+) -> Scene:
     """Check the input and compute the view (geometry, poses, points, camera) without drawing it."""
     _check_models(nominal, calibrated)
     if not isinstance(options, ViewOptions):
@@ -161,11 +200,19 @@ def prepare_scene(nominal: KinematicModel, calibrated: KinematicModel | None = N
     readings = None
     if data is not None:
         if not isinstance(data, MeasurementSet):
-            raise InvalidValueError(f"data is a {type(data).__name__}; give a MeasurementSet "
-                                    "(modcal_pin.read_csv)")
+            raise InvalidValueError(
+                f"data is a {type(data).__name__}; give a MeasurementSet (modcal_pin.read_csv)"
+            )
         positions = getattr(data, "positions", None)
-        if positions is None or np.ndim(positions) != 2 or np.shape(positions)[1] != 3 or len(data) == 0:
-            raise InvalidValueError("the measurements hold no measured positions (x, y, z); nothing to draw")
+        if (
+            positions is None
+            or np.ndim(positions) != 2
+            or np.shape(positions)[1] != 3
+            or len(data) == 0
+        ):
+            raise InvalidValueError(
+                "the measurements hold no measured positions (x, y, z); nothing to draw"
+            )
         readings = data_values(nominal, data)
     values, source = _choose_configuration(nominal, readings, options)
 
@@ -175,35 +222,69 @@ def prepare_scene(nominal: KinematicModel, calibrated: KinematicModel | None = N
     exaggeration = 1.0
     ghost_poses = ghost_skeleton = None
     if calibrated is not None:
-        exaggeration = _exaggeration(parts, nominal, calibrated, values, nominal_poses, nominal_skeleton, options)
+        exaggeration = _exaggeration(
+            parts, nominal, calibrated, values, nominal_poses, nominal_skeleton, options
+        )
         ghost = _exaggerated(nominal, calibrated, exaggeration)
         ghost_poses = part_poses(parts, ghost, values, "calibrated") if parts else None
         ghost_skeleton = None if parts else skeleton(ghost, values)
 
-    pieces = [(T[:3, :3] @ p.corners.T).T + T[:3, 3]
-              for poses in (nominal_poses, ghost_poses or []) for p, T in zip(parts, poses)]
+    pieces = [
+        (T[:3, :3] @ p.corners.T).T + T[:3, 3]
+        for poses in (nominal_poses, ghost_poses or [])
+        for p, T in zip(parts, poses)
+    ]
     for segments in (nominal_skeleton, ghost_skeleton):
         pieces += [np.array(s) for s in segments or []]
     robot_points = np.vstack(pieces)
     marks = data_marks(nominal, calibrated, data, options, robot_points)
     everything = np.vstack([robot_points, marks.points, marks.ends])
     spacing, floor_z = grid_spacing(everything), floor_height(parts, nominal_poses, nominal)
-    grid = floor_grid(everything, floor_z)   # not framed: may run out of the picture
+    grid = floor_grid(everything, floor_z)  # not framed: may run out of the picture
     scale_ends = scale_bar(everything, spacing, floor_z)
-    centre, offset, distance = frame_camera(np.vstack([everything, *scale_ends]), options.width / options.height)
+    centre, offset, distance = frame_camera(
+        np.vstack([everything, *scale_ends]), options.width / options.height
+    )
     info = ViewInfo(
-        joints=nominal.joints, configuration=tuple(float(v) for v in values), configuration_source=source,
-        ghost=calibrated is not None, geometry="urdf" if parts else "skeleton", n_points=len(marks.points),
-        magnification=marks.magnification, exaggeration=exaggeration, max_residual_m=marks.max_residual_m,
-        camera_position=tuple(float(v) for v in centre + offset), camera_target=tuple(float(v) for v in centre),
-        missing_meshes=missing, rms_nominal_m=marks.rms_nominal_m, rms_calibrated_m=marks.rms_calibrated_m,
-        residual_bound_m=marks.bound_m if len(marks.points) else None, residual_bound_basis=marks.bound_basis,
-        residual_counts=marks.counts, pose_row=options.pose_row, pose_residual_m=marks.highlight_residual_m,
-        scale_m=spacing, stand_ins=sum("_stand_in_" in p.name for p in parts))
-    return Scene(info, parts, nominal_poses, ghost_poses, nominal_skeleton, ghost_skeleton,
-                 0.02 * half_diagonal(robot_points), marks, scale_ends,
-                 0.006 * half_diagonal(np.vstack([robot_points, marks.points])), grid, centre, offset,
-                 (max(1e-3, distance / 500), max(100.0, 20 * distance)), options)
+        joints=nominal.joints,
+        configuration=tuple(float(v) for v in values),
+        configuration_source=source,
+        ghost=calibrated is not None,
+        geometry="urdf" if parts else "skeleton",
+        n_points=len(marks.points),
+        magnification=marks.magnification,
+        exaggeration=exaggeration,
+        max_residual_m=marks.max_residual_m,
+        camera_position=tuple(float(v) for v in centre + offset),
+        camera_target=tuple(float(v) for v in centre),
+        missing_meshes=missing,
+        rms_nominal_m=marks.rms_nominal_m,
+        rms_calibrated_m=marks.rms_calibrated_m,
+        residual_bound_m=marks.bound_m if len(marks.points) else None,
+        residual_bound_basis=marks.bound_basis,
+        residual_counts=marks.counts,
+        pose_row=options.pose_row,
+        pose_residual_m=marks.highlight_residual_m,
+        scale_m=spacing,
+        stand_ins=sum("_stand_in_" in p.name for p in parts),
+    )
+    return Scene(
+        info,
+        parts,
+        nominal_poses,
+        ghost_poses,
+        nominal_skeleton,
+        ghost_skeleton,
+        0.02 * half_diagonal(robot_points),
+        marks,
+        scale_ends,
+        0.006 * half_diagonal(np.vstack([robot_points, marks.points])),
+        grid,
+        centre,
+        offset,
+        (max(1e-3, distance / 500), max(100.0, 20 * distance)),
+        options,
+    )
 
 
 # -- drawing -----------------------------------------------------------------------------------------
@@ -213,7 +294,9 @@ def _color(rgb) -> int:
 
 
 def _material(rgb, opacity: float = 1.0):
-    return mg.MeshPhongMaterial(color=_color(rgb), opacity=float(opacity), transparent=opacity < 1.0)
+    return mg.MeshPhongMaterial(
+        color=_color(rgb), opacity=float(opacity), transparent=opacity < 1.0
+    )
 
 
 def _part_geometry(part: Part):
@@ -268,56 +351,100 @@ def _draw_data_marks(root, marks: DataMarks, radius: float) -> None:
     for k, rgb in enumerate(RESIDUAL_RGB):
         rows = marks.classes == k
         if rows.any():
-            _draw_mesh(root[f"residuals_{k}"], tube_mesh(marks.predicted[rows], marks.ends[rows], 0.35 * radius), rgb)
+            _draw_mesh(
+                root[f"residuals_{k}"],
+                tube_mesh(marks.predicted[rows], marks.ends[rows], 0.35 * radius),
+                rgb,
+            )
     if marks.highlight is not None:
         row = marks.highlight
-        _draw_mesh(root["highlight"], tube_mesh(marks.predicted[row:row + 1], marks.ends[row:row + 1], 0.8 * radius),
-                   HIGHLIGHT_RGB)
-        _draw_mesh(root["highlight_point"], sphere_mesh(marks.points[row:row + 1], 1.8 * radius), HIGHLIGHT_RGB)
+        _draw_mesh(
+            root["highlight"],
+            tube_mesh(marks.predicted[row : row + 1], marks.ends[row : row + 1], 0.8 * radius),
+            HIGHLIGHT_RGB,
+        )
+        _draw_mesh(
+            root["highlight_point"],
+            sphere_mesh(marks.points[row : row + 1], 1.8 * radius),
+            HIGHLIGHT_RGB,
+        )
 
 
 def _draw(vis, plan: Scene) -> ViewInfo:
     options = plan.options
     shift = np.eye(4)
     shift[:3, 3] = -plan.centre
-    for key in ("top_color", "bottom_color"):   # scene-wide nodes first, so the sentinel is last in the page too
+    for key in (
+        "top_color",
+        "bottom_color",
+    ):  # scene-wide nodes first, so the sentinel is last in the page too
         vis["/Background"].set_property(key, list(options.background))
     x, y, z = plan.camera_offset
     camera = vis["/Cameras/default/rotated/<object>"]
     camera.set_property("fov", FOV_DEG)
     camera.set_property("near", plan.near_far[0])
     camera.set_property("far", plan.near_far[1])
-    camera.set_property("position", [float(x), float(z), float(-y)])   # the camera node is y-up
+    camera.set_property("position", [float(x), float(z), float(-y)])  # the camera node is y-up
     vis["/Grid"].set_property("visible", False)
     vis["/Axes"].set_property("visible", False)
     vis[f"/meshcat/{ROOT}"].delete()
     root = vis[f"/meshcat/{ROOT}"]
     root.set_transform(shift)
     if options.grid:
-        root["grid"].set_object(mg.LineSegments(mg.PointsGeometry(plan.grid.T.astype(np.float32)),
-                                                mg.LineBasicMaterial(color=_color(GRID_RGB))))
+        root["grid"].set_object(
+            mg.LineSegments(
+                mg.PointsGeometry(plan.grid.T.astype(np.float32)),
+                mg.LineBasicMaterial(color=_color(GRID_RGB)),
+            )
+        )
     if plan.parts:
         _draw_robot(root["nominal"], plan.parts, plan.nominal_poses)
-        if plan.ghost_poses is not None:   # parts the calibration did not move would only hide the nominal ones
-            moved = [k for k, (a, b) in enumerate(zip(plan.nominal_poses, plan.ghost_poses))
-                     if not np.allclose(a, b, rtol=0.0, atol=1e-9)]
-            _draw_robot(root["ghost"], [plan.parts[k] for k in moved], [plan.ghost_poses[k] for k in moved],
-                        options.ghost_color, options.ghost_opacity)
+        if (
+            plan.ghost_poses is not None
+        ):  # parts the calibration did not move would only hide the nominal ones
+            moved = [
+                k
+                for k, (a, b) in enumerate(zip(plan.nominal_poses, plan.ghost_poses))
+                if not np.allclose(a, b, rtol=0.0, atol=1e-9)
+            ]
+            _draw_robot(
+                root["ghost"],
+                [plan.parts[k] for k in moved],
+                [plan.ghost_poses[k] for k in moved],
+                options.ghost_color,
+                options.ghost_opacity,
+            )
     else:
-        _draw_mesh(root["nominal"], _skeleton_mesh(plan.nominal_skeleton, plan.skeleton_radius), SKELETON_RGB)
+        _draw_mesh(
+            root["nominal"],
+            _skeleton_mesh(plan.nominal_skeleton, plan.skeleton_radius),
+            SKELETON_RGB,
+        )
         if plan.ghost_skeleton is not None:
-            _draw_mesh(root["ghost"], _skeleton_mesh(plan.ghost_skeleton, plan.skeleton_radius),
-                       options.ghost_color, options.ghost_opacity)
+            _draw_mesh(
+                root["ghost"],
+                _skeleton_mesh(plan.ghost_skeleton, plan.skeleton_radius),
+                options.ghost_color,
+                options.ghost_opacity,
+            )
     _draw_data_marks(root, plan.marks, plan.point_radius)
-    _draw_mesh(root["scale"], tube_mesh(plan.scale_ends[0][None], plan.scale_ends[1][None], 0.5 * plan.point_radius),
-               SCALE_RGB)
+    _draw_mesh(
+        root["scale"],
+        tube_mesh(plan.scale_ends[0][None], plan.scale_ends[1][None], 0.5 * plan.point_radius),
+        SCALE_RGB,
+    )
     sentinel = vis[SENTINEL]
     sentinel.set_object(mg.Sphere(1e-6), _material((1.0, 1.0, 1.0)))
     sentinel.set_property("visible", False)
     return plan.info
 
 
-def build_scene(vis, nominal: KinematicModel, calibrated: KinematicModel | None = None,
-                data: MeasurementSet | None = None, options: ViewOptions = ViewOptions()) -> ViewInfo:
+def build_scene(
+    vis,
+    nominal: KinematicModel,
+    calibrated: KinematicModel | None = None,
+    data: MeasurementSet | None = None,
+    options: ViewOptions = ViewOptions(),
+) -> ViewInfo:
     """Draw the view into a ``meshcat.Visualizer`` (replacing anything under /meshcat/modcal)."""
     return prepare_scene(nominal, calibrated, data, options).draw(vis)

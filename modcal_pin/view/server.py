@@ -21,7 +21,7 @@ import warnings
 from pathlib import Path
 
 with warnings.catch_warnings():
-    warnings.simplefilter("ignore", DeprecationWarning)   # meshcat imports zmq's deprecated ioloop
+    warnings.simplefilter("ignore", DeprecationWarning)  # meshcat imports zmq's deprecated ioloop
     import meshcat
     import umsgpack
     import zmq
@@ -50,20 +50,28 @@ class ServerWindow:
             self.socket.send_multipart(frames)
             return self.socket.recv()
         except zmq.ZMQError as err:
-            raise ModcalError(f"the meshcat server at {self.zmq_url} did not answer within "
-                              f"{self.timeout_s:g} s ({err})") from None
+            raise ModcalError(
+                f"the meshcat server at {self.zmq_url} did not answer within "
+                f"{self.timeout_s:g} s ({err})"
+            ) from None
 
     def send(self, command) -> None:
         cmd = command.lower()
-        reply = self._request([cmd["type"].encode("utf-8"), cmd["path"].encode("utf-8"), umsgpack.packb(cmd)])
+        reply = self._request(
+            [cmd["type"].encode("utf-8"), cmd["path"].encode("utf-8"), umsgpack.packb(cmd)]
+        )
         if reply != b"ok":
-            raise ModcalError(f"the meshcat server refused a {cmd['type']} command: {reply[:200]!r}")
+            raise ModcalError(
+                f"the meshcat server refused a {cmd['type']} command: {reply[:200]!r}"
+            )
 
     def get_scene(self) -> str:
         return self._request([b"get_scene"]).decode("utf-8")
 
     def get_image(self):
-        raise ModcalError("images are not captured from the live server (that can wedge it); use render_png")
+        raise ModcalError(
+            "images are not captured from the live server (that can wedge it); use render_png"
+        )
 
     def close(self) -> None:
         self.socket.close(linger=0)
@@ -79,13 +87,24 @@ class LiveServer:
     def __init__(self, timeout_s: float = 30.0):
         self.timeout_s = float(timeout_s)
         self.vis = self.window = None
-        env = dict(os.environ, PYTHONWARNINGS="ignore::DeprecationWarning",
-                   PYTHONPATH=os.pathsep.join(p for p in (str(Path(meshcat.__file__).parent.parent),
-                                                          os.environ.get("PYTHONPATH")) if p))
+        env = dict(
+            os.environ,
+            PYTHONWARNINGS="ignore::DeprecationWarning",
+            PYTHONPATH=os.pathsep.join(
+                p
+                for p in (str(Path(meshcat.__file__).parent.parent), os.environ.get("PYTHONPATH"))
+                if p
+            ),
+        )
         self.process: subprocess.Popen[bytes] | None = subprocess.Popen(
-            [sys.executable, "-u", "-m", "meshcat.servers.zmqserver"], stdin=subprocess.DEVNULL,
-            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, env=env, start_new_session=True,
-            preexec_fn=die_with_parent if sys.platform.startswith("linux") else None)
+            [sys.executable, "-u", "-m", "meshcat.servers.zmqserver"],
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL,
+            env=env,
+            start_new_session=True,
+            preexec_fn=die_with_parent if sys.platform.startswith("linux") else None,
+        )
         try:
             self.zmq_url, self.web_url = self._read_urls()
             self.window = ServerWindow(self.zmq_url, self.web_url, self.timeout_s)
@@ -107,12 +126,16 @@ class LiveServer:
             while not {"zmq_url", "web_url"} <= urls.keys():
                 left = deadline - time.monotonic()
                 if left <= 0:
-                    raise ModcalError(f"the meshcat server did not start within {self.timeout_s:g} s")
+                    raise ModcalError(
+                        f"the meshcat server did not start within {self.timeout_s:g} s"
+                    )
                 if not selector.select(left):
                     continue
                 chunk = os.read(process.stdout.fileno(), 4096)
                 if not chunk:
-                    raise ModcalError(f"the meshcat server exited at start-up (exit code {process.wait()})")
+                    raise ModcalError(
+                        f"the meshcat server exited at start-up (exit code {process.wait()})"
+                    )
                 *lines, buffer = (buffer + chunk).split(b"\n")
                 for line in lines:
                     key, _, value = line.decode("utf-8", "replace").strip().partition("=")
@@ -144,7 +167,13 @@ class LiveServer:
 
 
 @contextlib.contextmanager
-def serve(nominal, calibrated=None, data=None, options: ViewOptions = ViewOptions(), timeout_s: float = 30.0):
+def serve(
+    nominal,
+    calibrated=None,
+    data=None,
+    options: ViewOptions = ViewOptions(),
+    timeout_s: float = 30.0,
+):
     """Start a meshcat server, draw the view, yield its URL; the server is always shut down on exit.
 
     ``with serve(model, calibrated, data) as url: ...`` (the caller shows ``url`` and waits). On

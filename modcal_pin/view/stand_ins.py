@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 PRIMITIVES = ("box", "cylinder", "sphere")
-STAND_IN_RGBA = (0.42, 0.44, 0.48, 1.0)    # a mid grey, darker than the default visual grey
+STAND_IN_RGBA = (0.42, 0.44, 0.48, 1.0)  # a mid grey, darker than the default visual grey
 
 
 @dataclass(frozen=True)
@@ -50,7 +50,9 @@ def collision_visuals(root, links: set[str]) -> int:
             for material in visual.findall("material"):
                 visual.remove(material)
             material = visual.makeelement("material", {"name": "modcal_stand_in"})
-            material.append(material.makeelement("color", {"rgba": " ".join(map(repr, STAND_IN_RGBA))}))
+            material.append(
+                material.makeelement("color", {"rgba": " ".join(map(repr, STAND_IN_RGBA))})
+            )
             visual.append(material)
             link.append(visual)
             added += 1
