@@ -25,6 +25,7 @@ import numpy as np
 
 from modcal_pin import (
     IdentifyOptions,
+    Problem,
     apply_errors,
     error_layout,
     evaluate,
@@ -113,7 +114,9 @@ def run_case(
             data = simulate_measurements(
                 truth, candidates[chosen], noise, measure, NOISE_M, NOISE_RAD
             )
-            result = identify(model, data, layout, options, known_base=True, known_marker=True)
+            result = identify(
+                Problem(model, data, layout, known_base=True, known_marker=True), options
+            )
             error = (
                 result.calibrated.frame_placements(test)[:, :3, 3]
                 - truth.frame_placements(test)[:, :3, 3]

@@ -21,6 +21,7 @@ import numpy as np
 
 from modcal_pin import (
     IdentifyOptions,
+    Problem,
     apply_errors,
     error_layout,
     evaluate,
@@ -49,7 +50,9 @@ def panda_report(rows: int, held_out: int) -> dict:
     valid = simulate_measurements(
         truth, random_configurations(model, held_out, rng), rng, "pose", NOISE_M, NOISE_RAD
     )
-    result = identify(model, data, layout, IdentifyOptions(noise_m=NOISE_M, noise_rad=NOISE_RAD))
+    result = identify(
+        Problem(model, data, layout), IdentifyOptions(noise_m=NOISE_M, noise_rad=NOISE_RAD)
+    )
     validation = (
         evaluate(model, valid, registration=result.registration_before),
         evaluate(result.calibrated, valid, registration=result.registration),

@@ -26,6 +26,7 @@ import pinocchio as pin
 
 from modcal_pin import (
     IdentifyOptions,
+    Problem,
     apply_errors,
     compile_assembly,
     error_layout,
@@ -71,10 +72,10 @@ def measure_case(model, values, data, repeats: int) -> dict:
     layout = error_layout(model)
     times, result = [], None
     for _ in range(repeats):
-        result = identify(model, data, layout, OPTIONS, known_base=True, known_marker=True)
+        result = identify(Problem(model, data, layout, known_base=True, known_marker=True), OPTIONS)
         times.append(result.time_s)
     tracemalloc.start()
-    identify(model, data, layout, OPTIONS, known_base=True, known_marker=True)
+    identify(Problem(model, data, layout, known_base=True, known_marker=True), OPTIONS)
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
     floor = floor_s(model, values) * result.iterations

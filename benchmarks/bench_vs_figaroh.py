@@ -55,6 +55,7 @@ import yaml  # noqa: E402
 
 from modcal_pin import (  # noqa: E402
     IdentifyOptions,
+    Problem,
     apply_errors,
     error_layout,
     evaluate,
@@ -118,7 +119,7 @@ def fk_jacobian_pass_s(model, data, repeats: int = 21) -> float:
 # -- modcal_pin --------------------------------------------------------------------------------------
 def run_modcal(model, fit, held_out, layout, options, repeats, **known):
     """identify() ``repeats`` times: the last result, the median time_s, the held-out RMS [m]."""
-    results = [identify(model, fit, layout, options, **known) for _ in range(repeats)]
+    results = [identify(Problem(model, fit, layout, **known), options) for _ in range(repeats)]
     result = results[-1]
     registration = (
         None if known.get("known_base") and known.get("known_marker") else result.registration

@@ -12,6 +12,7 @@ import numpy as np
 
 from modcal_pin import (
     IdentifyOptions,
+    Problem,
     apply_errors,
     error_layout,
     evaluate,
@@ -41,7 +42,8 @@ layout = error_layout(model)  # 6-parameter dyads + the tool block
 # Simulated data are in the robot's root frame and measure tool0's origin: nothing to register.
 # (Real tracker data: leave both False, and the device frame and marker are estimated beside the robot.)
 result = identify(
-    model, calibration, layout, IdentifyOptions(**noise), known_base=True, known_marker=True
+    Problem(model, calibration, layout, known_base=True, known_marker=True),
+    IdentifyOptions(**noise),
 )
 print(
     f"{result.n_identifiable} of {result.n_parameters} parameters identifiable, "

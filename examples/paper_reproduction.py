@@ -10,7 +10,14 @@ from pathlib import Path
 
 import numpy as np
 
-from modcal_pin import IdentifyOptions, MeasurementSet, apply_errors, error_layout, identify
+from modcal_pin import (
+    IdentifyOptions,
+    MeasurementSet,
+    Problem,
+    apply_errors,
+    error_layout,
+    identify,
+)
 from modcal_pin.assembly.urdf_writer import chain_urdf
 from modcal_pin.engine.error_model import ErrorParameters
 from modcal_pin.robot.loading import from_urdf_text
@@ -73,12 +80,14 @@ for key in ("example1", "example2"):
     for offsets in (False, True):
         name = "7-parameter" if offsets else "6-parameter"
         result = identify(
-            model,
-            data,
-            error_layout(model, offsets=offsets, tool=False),
+            Problem(
+                model,
+                data,
+                error_layout(model, offsets=offsets, tool=False),
+                known_base=True,
+                known_marker=True,
+            ),
             IdentifyOptions.paper(),
-            known_base=True,
-            known_marker=True,
         )
         steps = " -> ".join(f"{s:.2g}" for s in result.step_norms)
         print(

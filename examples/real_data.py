@@ -21,7 +21,15 @@ from pathlib import Path
 
 import numpy as np
 
-from modcal_pin import IdentifyOptions, error_layout, evaluate, identify, load_model, read_csv
+from modcal_pin import (
+    IdentifyOptions,
+    Problem,
+    error_layout,
+    evaluate,
+    identify,
+    load_model,
+    read_csv,
+)
 from modcal_pin.output.origin_changes import origin_changes
 from modcal_pin.planning.prediction import predicted_position_std
 
@@ -59,7 +67,7 @@ def predicted_held_out_mm(model, result, held_out) -> float:
 def run(name, model, fit, held_out, options=None, per_marker=False) -> dict:
     """Calibrate ``model`` on ``fit`` and score it on ``held_out``; the protocol's JSON line as a dict."""
     layout = error_layout(model, tool=False)  # the markers are estimated: no tool block
-    result = identify(model, fit, layout, options or IdentifyOptions())
+    result = identify(Problem(model, fit, layout), options or IdentifyOptions())
     move_m, move_rad = largest_origin_change(result)
     line = {
         "protocol": name,

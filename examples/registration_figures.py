@@ -12,6 +12,7 @@ import pinocchio as pin
 from modcal_pin import (
     IdentifyOptions,
     MeasurementSet,
+    Problem,
     error_layout,
     evaluate,
     export_urdf,
@@ -74,8 +75,8 @@ def invariance(name: str) -> None:
     layout, options = error_layout(model, tool=False), IdentifyOptions(noise_m=NOISE_M)
     G = far_frame()
     near, far = (
-        identify(model, data, layout, options),
-        identify(model, data.transformed(G), layout, options),
+        identify(Problem(model, data, layout), options),
+        identify(Problem(model, data.transformed(G), layout), options),
     )
     q = random_configurations(model, 1000, np.random.default_rng(1))
     gap = np.linalg.norm(
@@ -96,9 +97,9 @@ def invariance(name: str) -> None:
 def idempotence() -> None:
     model, _, data, held_out = setup("ur10")
     options = IdentifyOptions(noise_m=NOISE_M)
-    first = identify(model, data, error_layout(model, tool=False), options)
+    first = identify(Problem(model, data, error_layout(model, tool=False)), options)
     again_model = from_urdf_text(export_urdf(model, first.calibrated, first.layout), model.frames)
-    again = identify(again_model, data, error_layout(again_model, tool=False), options)
+    again = identify(Problem(again_model, data, error_layout(again_model, tool=False)), options)
     q = random_configurations(model, 1000, np.random.default_rng(2))
     gap = np.linalg.norm(
         first.calibrated.frame_placements(q)[:, :3, 3]
@@ -121,19 +122,25 @@ def bad_rows() -> None:
     positions[bad] += 0.01 * directions / np.linalg.norm(directions, axis=1, keepdims=True)
     dirty = MeasurementSet(data.joint_names, data.joint_values, positions)
     layout = error_layout(model, tool=False)
-    clean = held_out_rms(identify(model, data, layout, IdentifyOptions(noise_m=NOISE_M)), held_out)
+    clean = held_out_rms(
+        identify(Problem(model, data, layout), IdentifyOptions(noise_m=NOISE_M)), held_out
+    )
     print(
         f"ur10, 5 of 100 rows moved by 10 mm (rows {sorted(bad.tolist())}); clean fit held-out {clean * 1e3:.4f} mm"
     )
     for loss in ("linear", "huber", "soft_l1", "cauchy"):
-        result = identify(model, dirty, layout, IdentifyOptions(noise_m=NOISE_M, loss=loss))
+        result = identify(
+            Problem(model, dirty, layout), IdentifyOptions(noise_m=NOISE_M, loss=loss)
+        )
         found = sorted(o.row for o in result.outliers)
         print(
             f"  {loss:8s} held-out {held_out_rms(result, held_out) * 1e3:.4f} mm "
             f"({held_out_rms(result, held_out) / clean:.2f} x clean); outliers {found}"
         )
     try:
-        identify(model, data.subset(np.arange(5)), layout, IdentifyOptions(noise_m=NOISE_M))
+        identify(
+            Problem(model, data.subset(np.arange(5)), layout), IdentifyOptions(noise_m=NOISE_M)
+        )
     except ModcalError as err:
         print(f"  5 poses: {err}")
 
@@ -149,7 +156,7 @@ def honest_sigmas(repetitions: int = 200) -> None:
         noisy = MeasurementSet(
             data.joint_names, data.joint_values, exact + rng.normal(0, NOISE_M, exact.shape)
         )
-        result = identify(model, noisy, layout, IdentifyOptions(noise_m=NOISE_M))
+        result = identify(Problem(model, noisy, layout), IdentifyOptions(noise_m=NOISE_M))
         predicted = result.registration.predict(
             result.calibrated.frame_placements(probe), np.zeros(len(probe), int)
         )

@@ -14,7 +14,7 @@ import numpy as np
 import pinocchio as pin
 
 from modcal_pin.engine.error_model import apply_errors, error_layout
-from modcal_pin.engine.identify import IdentifyOptions, evaluate, identify
+from modcal_pin.engine.identify import IdentifyOptions, Problem, evaluate, identify
 from modcal_pin.measurements.probe import random_configurations
 from modcal_pin.output.calibration import calibration_of
 from modcal_pin.output.export import export_urdf
@@ -48,12 +48,14 @@ def calibrate(model, tool_block: bool, seed: int):
         truth, random_configurations(model, 60, rng), rng, "pose", NOISE_M, NOISE_RAD
     )
     result = identify(
-        model,
-        data,
-        error_layout(model, offsets=False, tool=tool_block),
+        Problem(
+            model,
+            data,
+            error_layout(model, offsets=False, tool=tool_block),
+            known_base=True,
+            known_marker=True,
+        ),
         IdentifyOptions(noise_m=NOISE_M, noise_rad=NOISE_RAD),
-        known_base=True,
-        known_marker=True,
     )
     return truth, truth_params, result
 
@@ -144,12 +146,8 @@ def main() -> None:
                 for n in (60, 100)
             )
             result = identify(
-                model,
-                data,
-                layout,
+                Problem(model, data, layout, known_base=True, known_marker=True),
                 IdentifyOptions(noise_m=NOISE_M, noise_rad=NOISE_RAD),
-                known_base=True,
-                known_marker=True,
             )
             kept = keep_structure(result)
             rows.append(

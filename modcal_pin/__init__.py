@@ -21,7 +21,7 @@ Units are SI (m, rad) throughout.
 from .assembly.aim_files import Assembly, load_assembly
 from .assembly.compiler import CompiledAssembly, aim_to_urdf, compile_assembly
 from .engine.error_model import ErrorLayout, ErrorParameters, apply_errors, error_layout
-from .engine.identify import CalibrationResult, IdentifyOptions, evaluate, identify
+from .engine.identify import CalibrationResult, IdentifyOptions, Problem, evaluate, identify
 from .engine.registration import Registration
 from .exceptions import InvalidValueError, ModcalError, UnknownNameError
 from .measurements.consistency import check_measurements
@@ -63,6 +63,7 @@ __all__ = [
     "evaluate",
     "export_urdf",
     "identify",
+    "Problem",
     "load_model",
     "predicted_position_std",
     "read_csv",

@@ -17,7 +17,7 @@ import yaml
 from modcal_pin.assembly.aim_files import Port, load_assembly, parse_port
 from modcal_pin.assembly.compiler import aim_to_urdf, compile_assembly
 from modcal_pin.engine.error_model import apply_errors, error_layout
-from modcal_pin.engine.identify import evaluate, identify
+from modcal_pin.engine.identify import Problem, evaluate, identify
 from modcal_pin.exceptions import InvalidValueError, ModcalError, UnknownNameError
 from modcal_pin.measurements.probe import random_configurations
 from modcal_pin.planning.simulate import random_errors, simulate_measurements
@@ -526,7 +526,7 @@ def test_figure5_calibrated_from_all_leaves_at_once():
     truth = apply_errors(model, random_errors(layout, rng, error_m=1e-3, error_rad=1e-3))
     data = simulate_measurements(truth, random_configurations(truth, 40, rng), rng)
     assert set(data.frames) == set(compiled.leaf_frames)
-    result = identify(model, data, layout, known_base=True, known_marker=True)
+    result = identify(Problem(model, data, layout, known_base=True, known_marker=True))
     assert result.converged
     held_out_values = random_configurations(truth, 60, rng)
     held_out = simulate_measurements(truth, held_out_values, rng)

@@ -23,7 +23,7 @@ from modcal_pin.assembly.catalog import default_catalog_dir, load_catalog
 from modcal_pin.assembly.compiler import aim_to_urdf
 from modcal_pin.cli import main
 from modcal_pin.engine.error_model import ErrorParameters, error_layout
-from modcal_pin.engine.identify import IdentifyOptions, identify
+from modcal_pin.engine.identify import IdentifyOptions, Problem, identify
 from modcal_pin.exceptions import InvalidValueError, ModcalError, UnknownNameError
 from modcal_pin.measurements.column_maps import read_column_map
 from modcal_pin.measurements.consistency import check_measurements
@@ -591,7 +591,7 @@ def _identify(good, name, rows=None, measure=None):
     model = load_model("ur10", ["tool0"])
     data = read_csv(good / name)
     data = data.subset(rows) if rows is not None else data
-    return identify(model, data, error_layout(model), measure=measure)
+    return identify(Problem(model, data, error_layout(model), measure=measure))
 
 
 @pytest.mark.parametrize("name", sorted(API))

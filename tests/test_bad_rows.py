@@ -7,7 +7,7 @@ from conftest import arm, dataset, perturbed
 from modcal_pin.cli import main
 from modcal_pin.engine.diagnostics import chi2_quantile
 from modcal_pin.engine.error_model import error_layout
-from modcal_pin.engine.identify import IdentifyOptions, evaluate, identify
+from modcal_pin.engine.identify import IdentifyOptions, Problem, evaluate, identify
 from modcal_pin.exceptions import ModcalError
 from modcal_pin.measurements.measurement_files import write_csv
 from modcal_pin.measurements.measurement_set import MeasurementSet
@@ -40,8 +40,8 @@ def test_robust_fit_with_five_percent_bad_rows(ur10_case, loss):
     bad = [3, 17, 42, 64, 88]
     dirty = corrupted(clean, bad, 0.01)
     layout = error_layout(model, tool=False)
-    reference = identify(model, clean, layout, IdentifyOptions(noise_m=NOISE_M))
-    robust = identify(model, dirty, layout, IdentifyOptions(noise_m=NOISE_M, loss=loss))
+    reference = identify(Problem(model, clean, layout), IdentifyOptions(noise_m=NOISE_M))
+    robust = identify(Problem(model, dirty, layout), IdentifyOptions(noise_m=NOISE_M, loss=loss))
     score = lambda r: evaluate(r.calibrated, held_out, registration=r.registration).rms_position_m  # noqa: E731
     assert score(robust) < 1.2 * score(reference), (score(robust), score(reference))
     assert len(set(o.row for o in robust.outliers) & set(bad)) >= 4
@@ -54,9 +54,7 @@ def test_plain_least_squares_flags_the_bad_rows(ur10_case):
     model, clean, _ = ur10_case
     bad = [5, 50, 95]
     result = identify(
-        model,
-        corrupted(clean, bad, 0.01),
-        error_layout(model, tool=False),
+        Problem(model, corrupted(clean, bad, 0.01), error_layout(model, tool=False)),
         IdentifyOptions(noise_m=NOISE_M),
     )
     assert {o.row for o in result.outliers} >= set(bad)
@@ -84,15 +82,17 @@ def test_a_joint_reading_beyond_its_limit_is_refused_by_row_and_joint():
         match=r"data row 7 \(0-based\): joint 'panda_joint4' reads 1 rad, beyond its "
         r"limits \[-3.07.*-0.0698",
     ):
-        identify(model, bad, error_layout(model))
+        identify(Problem(model, bad, error_layout(model)))
     lo, _ = model.joint_limits()
     values[7, j4] = lo[3] - 1e-3  # a hair past: a warning only
     grazing = identify(
-        model,
-        MeasurementSet(data.joint_names, values, data.positions, data.rotations),
-        error_layout(model),
-        known_base=True,
-        known_marker=True,
+        Problem(
+            model,
+            MeasurementSet(data.joint_names, values, data.positions, data.rotations),
+            error_layout(model),
+            known_base=True,
+            known_marker=True,
+        )
     )
     assert any("panda_joint4" in w and "past its limits" in w for w in grazing.warnings)
 
@@ -106,19 +106,23 @@ def test_no_redundancy_is_an_error_and_little_is_a_warning(tmp_path, capsys):
         r"parameters .* identify 30 parameters here, so measure at least 6 rows",
     ):
         identify(
+            Problem(
+                model,
+                dataset(truth, 5, 3, noise_m=NOISE_M),
+                error_layout(model),
+                known_base=True,
+                known_marker=True,
+            )
+        )
+    few = identify(
+        Problem(
             model,
-            dataset(truth, 5, 3, noise_m=NOISE_M),
+            dataset(truth, 8, 3, noise_m=NOISE_M, noise_rad=1e-4),
             error_layout(model),
             known_base=True,
             known_marker=True,
-        )
-    few = identify(
-        model,
-        dataset(truth, 8, 3, noise_m=NOISE_M, noise_rad=1e-4),
-        error_layout(model),
+        ),
         IdentifyOptions(noise_m=NOISE_M, noise_rad=1e-4),
-        known_base=True,
-        known_marker=True,
     )
     assert any("low redundancy" in w for w in few.warnings)
     write_csv(tmp_path / "five.csv", dataset(truth, 5, 3, noise_m=NOISE_M))
@@ -171,7 +175,7 @@ def test_copies_of_one_pose_are_refused():
     with pytest.raises(
         ModcalError, match=r"only 1 distinct ones .* measure at least \d+ different configurations"
     ):
-        identify(model, copies, error_layout(model))
+        identify(Problem(model, copies, error_layout(model)))
 
 
 @pytest.mark.parametrize(

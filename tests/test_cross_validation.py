@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from conftest import arm, perturbed
 
-from modcal_pin import IdentifyOptions, evaluate, identify
+from modcal_pin import IdentifyOptions, Problem, evaluate, identify
 from modcal_pin.cli import main
 from modcal_pin.engine.error_model import error_layout
 from modcal_pin.exceptions import InvalidValueError, ModcalError
@@ -51,7 +51,7 @@ def test_each_fold_is_the_fit_of_the_other_folds_scored_through_its_registration
     held = np.array_split(order, 3)[1]
     rows = np.isin(index, held)  # both markers of a configuration are held out together
     assert rows.sum() == 2 * len(held)
-    result = identify(model, data.subset(np.flatnonzero(~rows)), layout)
+    result = identify(Problem(model, data.subset(np.flatnonzero(~rows)), layout))
     expected = evaluate(
         result.calibrated, data.subset(np.flatnonzero(rows)), registration=result.registration
     )

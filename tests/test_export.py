@@ -13,7 +13,7 @@ from lxml import etree
 
 from modcal_pin.assembly.urdf_writer import origin_attributes
 from modcal_pin.engine.error_model import ErrorParameters, apply_errors, error_layout
-from modcal_pin.engine.identify import identify
+from modcal_pin.engine.identify import Problem, identify
 from modcal_pin.exceptions import ModcalError
 from modcal_pin.output.export import (
     _apply,
@@ -137,7 +137,9 @@ ROBOTS = {"ur10": lambda: arm("ur10"), "panda": lambda: arm("panda"), "scara (AI
 def test_calibrating_the_nominal_robot_exports_the_same_robot(name):
     model = ROBOTS[name]()
     layout = error_layout(model, offsets=True)
-    result = identify(model, dataset(model, 40, seed=1), layout, known_base=True, known_marker=True)
+    result = identify(
+        Problem(model, dataset(model, 40, seed=1), layout, known_base=True, known_marker=True)
+    )
     assert np.max(np.abs(result.parameters.values)) < 1e-12
     reloaded = from_urdf_text(export_urdf(model, result.calibrated, layout), model.frames)
     lo, hi = model.joint_limits()
@@ -152,7 +154,9 @@ def test_identified_model_round_trips_through_urdf(name):
     model = ROBOTS[name]()
     truth, _ = perturbed(model, seed=3)
     layout = error_layout(model, offsets=True)
-    result = identify(model, dataset(truth, 50, seed=4), layout, known_base=True, known_marker=True)
+    result = identify(
+        Problem(model, dataset(truth, 50, seed=4), layout, known_base=True, known_marker=True)
+    )
     reloaded = from_urdf_text(export_urdf(model, result.calibrated, layout), model.frames)
     lo, hi = model.joint_limits()
     q = np.random.default_rng(5).uniform(

@@ -5,7 +5,7 @@ from conftest import arm, dataset, paper_model, perturbed, ur10_with_marker
 from test_model import TWO_BRANCHES
 
 from modcal_pin.engine.error_model import error_layout
-from modcal_pin.engine.identify import IdentifyOptions, evaluate, identify
+from modcal_pin.engine.identify import IdentifyOptions, Problem, evaluate, identify
 from modcal_pin.exceptions import InvalidValueError, UnknownNameError
 from modcal_pin.measurements.measurement_set import MeasurementSet
 from modcal_pin.robot.loading import from_urdf_text
@@ -25,11 +25,13 @@ def test_noise_free_rigid_errors_are_fitted_exactly(name, offsets):
     model = arm(name)
     truth, _ = perturbed(model, seed=1)
     result = identify(
-        model,
-        dataset(truth, 60, seed=2),
-        error_layout(model, offsets=offsets),
-        known_base=True,
-        known_marker=True,
+        Problem(
+            model,
+            dataset(truth, 60, seed=2),
+            error_layout(model, offsets=offsets),
+            known_base=True,
+            known_marker=True,
+        )
     )
     assert result.converged
     predicted, expected = held_out_poses(result, truth)
@@ -41,11 +43,13 @@ def test_chain_with_a_prismatic_joint_is_fitted_exactly(paper_cases):
     model, _ = paper_model(paper_cases["example2"])  # the paper's SCARA: R, R, R, P, parallel axes
     truth, _ = perturbed(model, seed=4, tool=False)
     result = identify(
-        model,
-        dataset(truth, 40, seed=5),
-        error_layout(model, tool=False),
-        known_base=True,
-        known_marker=True,
+        Problem(
+            model,
+            dataset(truth, 40, seed=5),
+            error_layout(model, tool=False),
+            known_base=True,
+            known_marker=True,
+        )
     )
     predicted, expected = held_out_poses(result, truth)
     assert_se3_close(predicted, expected, atol_m=1e-9, atol_rad=1e-9)
@@ -58,11 +62,13 @@ def test_identifiable_count_for_full_poses_is_4r_2p_6(name, r, p):
     truth, _ = perturbed(model, seed=0)
     for offsets in (False, True):
         result = identify(
-            model,
-            dataset(truth, 50, seed=1),
-            error_layout(model, offsets=offsets),
-            known_base=True,
-            known_marker=True,
+            Problem(
+                model,
+                dataset(truth, 50, seed=1),
+                error_layout(model, offsets=offsets),
+                known_base=True,
+                known_marker=True,
+            )
         )
         assert result.n_identifiable == 4 * r + 2 * p + 6
         assert result.n_parameters == (7 if offsets else 6) * (r + p) + 6
@@ -74,7 +80,9 @@ def test_position_only_identifiable_counts_and_named_losses():
     off_axis = from_urdf_text(ur10_with_marker(), ["marker"])
     truth, _ = perturbed(off_axis, seed=3)
     data = dataset(truth, 60, seed=4, measure="position")
-    result = identify(off_axis, data, error_layout(off_axis), known_base=True, known_marker=True)
+    result = identify(
+        Problem(off_axis, data, error_layout(off_axis), known_base=True, known_marker=True)
+    )
     assert result.n_identifiable == 4 * 6 + 3 == 27
     tool_rotations = {f"marker_joint.r{a}" for a in "xyz"}
     assert tool_rotations <= {name for c in result.unidentifiable for name, _ in c.coefficients}
@@ -87,20 +95,24 @@ def test_position_only_identifiable_counts_and_named_losses():
     on_axis = arm("ur10")
     truth, _ = perturbed(on_axis, seed=3)
     result_on = identify(
-        on_axis,
-        dataset(truth, 60, seed=4, measure="position"),
-        error_layout(on_axis),
-        known_base=True,
-        known_marker=True,
+        Problem(
+            on_axis,
+            dataset(truth, 60, seed=4, measure="position"),
+            error_layout(on_axis),
+            known_base=True,
+            known_marker=True,
+        )
     )
     assert result_on.n_identifiable == 27
     truth_on_axis, _ = perturbed(on_axis, seed=3, tool=False)
     exactly_on = identify(
-        on_axis,
-        dataset(truth_on_axis, 60, seed=4, measure="position"),
-        error_layout(on_axis, tool=False),
-        known_base=True,
-        known_marker=True,
+        Problem(
+            on_axis,
+            dataset(truth_on_axis, 60, seed=4, measure="position"),
+            error_layout(on_axis, tool=False),
+            known_base=True,
+            known_marker=True,
+        )
     )
     texts = [c.text for c in exactly_on.unidentifiable]
     assert exactly_on.n_identifiable < 4 * 6 + 3 and len(texts) == 36 - exactly_on.n_identifiable
@@ -112,7 +124,7 @@ def test_several_frames_of_a_tree_at_once():
     truth, _ = perturbed(model, seed=6)
     data = dataset(truth, 40, seed=7)
     assert set(data.frames) == {"tip_b", "tip_c"}
-    result = identify(model, data, error_layout(model), known_base=True, known_marker=True)
+    result = identify(Problem(model, data, error_layout(model), known_base=True, known_marker=True))
     predicted, expected = held_out_poses(result, truth)
     assert_se3_close(predicted, expected, atol_m=1e-9, atol_rad=1e-9)
 
@@ -121,12 +133,14 @@ def test_iteration_limit_is_reported_not_hidden():
     model = arm("ur10")
     truth, _ = perturbed(model, seed=1, error_m=2e-2, error_rad=2e-2)
     result = identify(
-        model,
-        dataset(truth, 30, seed=2),
-        error_layout(model),
+        Problem(
+            model,
+            dataset(truth, 30, seed=2),
+            error_layout(model),
+            known_base=True,
+            known_marker=True,
+        ),
         IdentifyOptions(max_iterations=1),
-        known_base=True,
-        known_marker=True,
     )
     assert (
         result.iterations == 1
@@ -147,22 +161,14 @@ def test_robust_loss_resists_outliers():
     options = dict(noise_m=5e-5, noise_rad=1e-4)
     plain = evaluate(
         identify(
-            model,
-            dirty,
-            error_layout(model),
+            Problem(model, dirty, error_layout(model), known_base=True, known_marker=True),
             IdentifyOptions(**options),
-            known_base=True,
-            known_marker=True,
         ).calibrated,
         held_out,
     )
     robust_result = identify(
-        model,
-        dirty,
-        error_layout(model),
+        Problem(model, dirty, error_layout(model), known_base=True, known_marker=True),
         IdentifyOptions(loss="soft_l1", **options),
-        known_base=True,
-        known_marker=True,
     )
     robust = evaluate(robust_result.calibrated, held_out)
     assert robust.rms_position_m < 0.2 * plain.rms_position_m
@@ -174,12 +180,8 @@ def test_levenberg_marquardt_reaches_the_same_fit():
     truth, _ = perturbed(model, seed=2, error_m=5e-3, error_rad=5e-3)
     data = dataset(truth, 40, seed=3)
     result = identify(
-        model,
-        data,
-        error_layout(model),
+        Problem(model, data, error_layout(model), known_base=True, known_marker=True),
         IdentifyOptions(damping="lm"),
-        known_base=True,
-        known_marker=True,
     )
     assert result.converged
     predicted, expected = held_out_poses(result, truth)
@@ -200,12 +202,8 @@ def test_reported_standard_deviations_match_the_scatter():
         rotations = np.array([R @ pin.exp3(w) for R, w in zip(exact[:, :3, :3], spins)])
         data = MeasurementSet(base.joint_names, base.joint_values, positions, rotations)
         result = identify(
-            model,
-            data,
-            layout,
+            Problem(model, data, layout, known_base=True, known_marker=True),
             IdentifyOptions(noise_m=1e-4, noise_rad=1e-5),
-            known_base=True,
-            known_marker=True,
         )
         estimates.append(result.parameters.values)
         reported = result.std
@@ -240,18 +238,20 @@ def test_bad_measure_and_missing_joints():
     data = dataset(model, 5, seed=0)
     with pytest.raises(InvalidValueError, match="measure 'orientation'"):
         identify(
-            model,
-            data,
-            error_layout(model),
-            measure="orientation",
-            known_base=True,
-            known_marker=True,
+            Problem(
+                model,
+                data,
+                error_layout(model),
+                measure="orientation",
+                known_base=True,
+                known_marker=True,
+            )
         )
     partial = MeasurementSet(
         data.joint_names[:5], data.joint_values[:, :5], data.positions, data.rotations
     )
     with pytest.raises(UnknownNameError, match="wrist_3_joint"):
-        identify(model, partial, error_layout(model), known_base=True, known_marker=True)
+        identify(Problem(model, partial, error_layout(model), known_base=True, known_marker=True))
 
 
 def test_unidentifiable_combinations_do_not_depend_on_the_basis_scale():

@@ -8,7 +8,7 @@ import pytest
 from test_ros_xacro import UR_XACRO
 
 from modcal_pin.engine.error_model import ErrorParameters, apply_errors, error_layout
-from modcal_pin.engine.identify import IdentifyOptions, identify
+from modcal_pin.engine.identify import IdentifyOptions, Problem, identify
 from modcal_pin.measurements.probe import random_configurations
 from modcal_pin.planning.simulate import random_errors, simulate_measurements
 from modcal_pin.ros.ik_structure import axis_relations, nominal_relations, structure_summary
@@ -67,12 +67,14 @@ def test_calibrated_deviations_are_the_truths_within_3_std(ur10e, seed):
         truth, random_configurations(ur10e, 60, rng), rng, "pose", 5e-5, 1e-4
     )
     result = identify(
-        ur10e,
-        data,
-        error_layout(ur10e, offsets=False, tool=True),
+        Problem(
+            ur10e,
+            data,
+            error_layout(ur10e, offsets=False, tool=True),
+            known_base=True,
+            known_marker=True,
+        ),
         IdentifyOptions(noise_m=5e-5, noise_rad=1e-4),
-        known_base=True,
-        known_marker=True,
     )
     calibrated, true = (
         axis_relations(ur10e, result.calibrated, result),

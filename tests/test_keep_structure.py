@@ -11,7 +11,7 @@ from test_ros_xacro import UR_XACRO
 
 from modcal_pin.cli import main
 from modcal_pin.engine.error_model import ErrorParameters, apply_errors, error_layout
-from modcal_pin.engine.identify import IdentifyOptions, evaluate, identify
+from modcal_pin.engine.identify import IdentifyOptions, Problem, evaluate, identify
 from modcal_pin.measurements.probe import random_configurations
 from modcal_pin.planning.simulate import random_errors, simulate_measurements
 from modcal_pin.robot.loading import from_urdf_file
@@ -55,12 +55,8 @@ def calibrated(model, structured: bool, seed: int = 5):
         truth, random_configurations(model, 100, rng), rng, "pose", NOISE_M, NOISE_RAD
     )
     result = identify(
-        model,
-        data,
-        layout,
+        Problem(model, data, layout, known_base=True, known_marker=True),
         IdentifyOptions(noise_m=NOISE_M, noise_rad=NOISE_RAD),
-        known_base=True,
-        known_marker=True,
     )
     return truth, data, held_out, result
 

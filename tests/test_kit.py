@@ -198,7 +198,7 @@ def test_kit_file_round_trip_and_bad_files():
 
 def test_one_assembly_is_the_per_assembly_calibration(tmp_path):
     """The paper's case: one assembly's kit fit identifies as many parameters as calibrate does."""
-    from modcal_pin import IdentifyOptions, error_layout, identify, simulate_measurements
+    from modcal_pin import IdentifyOptions, Problem, error_layout, identify, simulate_measurements
 
     compiled, ka = kit_assembly()
     truth = true_robot(compiled, ka, 5)
@@ -208,11 +208,8 @@ def test_one_assembly_is_the_per_assembly_calibration(tmp_path):
     kit_fit = calibrate_kit([(ka, data, None)], "pose", max_std=0.0)
     nominal = from_urdf_text(compiled.urdf, list(compiled.leaf_frames))
     per_assembly = identify(
-        nominal,
-        data,
-        error_layout(nominal, offsets=True, tool=True),
+        Problem(nominal, data, error_layout(nominal, offsets=True, tool=True), known_marker=True),
         IdentifyOptions(noise_m=5e-5, noise_rad=1e-4, max_std=0.0),
-        known_marker=True,
     )
     assert kit_fit.n_identifiable == per_assembly.n_identifiable - 6
     assert kit_fit.assemblies[0].after.rms_position_m == pytest.approx(

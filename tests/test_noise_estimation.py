@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from conftest import arm, dataset, perturbed
 
-from modcal_pin import IdentifyOptions, evaluate, identify, predicted_position_std
+from modcal_pin import IdentifyOptions, Problem, evaluate, identify, predicted_position_std
 from modcal_pin.engine.error_model import error_layout
 from modcal_pin.engine.variance_components import NOISE_FLOOR, noise_groups, variance_factors
 from modcal_pin.measurements.measurement_set import MeasurementSet
@@ -15,7 +15,7 @@ def test_position_and_orientation_noise_are_estimated_from_the_residuals():
     model = arm("ur10")
     truth, layout = perturbed(model, seed=1)
     data = dataset(truth, 150, seed=2, noise_m=2e-4, noise_rad=5e-4)
-    result = identify(model, data, layout, known_base=True, known_marker=True)
+    result = identify(Problem(model, data, layout, known_base=True, known_marker=True))
     estimated = result.noise["estimated"]
     assert estimated["position"] == pytest.approx(2e-4, rel=0.1)
     assert estimated["orientation"] == pytest.approx(5e-4, rel=0.1)
@@ -43,13 +43,14 @@ def test_each_marker_gets_its_own_noise():
         (),
         tuple(str(k + 1) for _ in values for k in range(2)),
     )
-    result = identify(model, data, error_layout(model, tool=False), known_base=True)
+    result = identify(Problem(model, data, error_layout(model, tool=False), known_base=True))
     estimated = result.noise["estimated"]
     assert estimated["position:tool0:1"] == pytest.approx(1e-4, rel=0.2)
     assert estimated["position:tool0:2"] == pytest.approx(1e-3, rel=0.15)
     # weighting each marker by its own noise beats one weight for both on held-out data
     one = identify(
-        model, data, error_layout(model, tool=False), IdentifyOptions(noise_m=5e-4), known_base=True
+        Problem(model, data, error_layout(model, tool=False), known_base=True),
+        IdentifyOptions(noise_m=5e-4),
     )
     q = random_configurations(model, 200, rng)
     truth_points = truth.frame_placements(q)[:, :3, 3]
@@ -68,18 +69,15 @@ def test_given_noise_is_not_estimated_and_noise_free_data_stop_at_the_floor():
     truth, layout = perturbed(model, seed=1)
     data = dataset(truth, 40, seed=2, noise_m=1e-4, noise_rad=1e-3)
     given = identify(
-        model, data, layout, IdentifyOptions(noise_m=1e-4), known_base=True, known_marker=True
+        Problem(model, data, layout, known_base=True, known_marker=True),
+        IdentifyOptions(noise_m=1e-4),
     )
     assert set(given.noise["estimated"]) == {"orientation"} and given.noise["given"] == {
         "position": 1e-4
     }
     clean = identify(
-        model,
-        dataset(truth, 40, seed=2),
-        layout,
+        Problem(model, dataset(truth, 40, seed=2), layout, known_base=True, known_marker=True),
         IdentifyOptions(prior=False),
-        known_base=True,
-        known_marker=True,
     )
     assert clean.converged and min(clean.noise["estimated"].values()) >= NOISE_FLOOR * 0.999
 
@@ -120,7 +118,7 @@ def test_predicted_accuracy_holds_out_of_model_with_estimated_noise():
         return MeasurementSet(model.joints, q, (G @ T)[:, :3, 3] + rng.normal(0, 5e-5, (len(q), 3)))
 
     fit, held_out = measure(fit_q), measure(held_q)
-    result = identify(model, fit, error_layout(model, tool=False), measure="position")
+    result = identify(Problem(model, fit, error_layout(model, tool=False), measure="position"))
     achieved = evaluate(
         result.calibrated, held_out, registration=result.registration
     ).rms_position_m
@@ -129,11 +127,8 @@ def test_predicted_accuracy_holds_out_of_model_with_estimated_noise():
     predicted = float(np.sqrt(model_std2 + 3 * noise**2))
     assert achieved <= 2 * predicted
     stated = identify(
-        model,
-        fit,
-        error_layout(model, tool=False),
+        Problem(model, fit, error_layout(model, tool=False), measure="position"),
         IdentifyOptions(noise_m=5e-5),
-        measure="position",
     )
     stated_std2 = np.mean(np.sum(predicted_position_std(stated, held_q) ** 2, axis=1))
     assert achieved > 2 * float(

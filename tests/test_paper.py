@@ -12,7 +12,7 @@ import pytest
 from conftest import paper_model, paper_preset, to_mm
 
 from modcal_pin.engine.error_model import ErrorParameters, apply_errors, error_layout
-from modcal_pin.engine.identify import IdentifyOptions, identify
+from modcal_pin.engine.identify import IdentifyOptions, Problem, identify
 from modcal_pin.measurements.measurement_set import MeasurementSet
 
 COMPONENTS = ("dx", "dy", "dz", "rx", "ry", "rz")
@@ -36,12 +36,14 @@ def calibrate(case, offsets):
     T = truth.frame_placements(q)
     data = MeasurementSet(model.joints, q, T[:, :3, 3], T[:, :3, :3])
     result = identify(
-        model,
-        data,
-        error_layout(model, offsets=offsets, tool=False),
+        Problem(
+            model,
+            data,
+            error_layout(model, offsets=offsets, tool=False),
+            known_base=True,
+            known_marker=True,
+        ),
         IdentifyOptions.paper(),
-        known_base=True,
-        known_marker=True,
     )
     return model, joint_values, truth, result
 

@@ -7,6 +7,7 @@ from conftest import arm
 
 from modcal_pin import (
     IdentifyOptions,
+    Problem,
     apply_errors,
     error_layout,
     identify,
@@ -83,12 +84,14 @@ def test_design_indices_are_the_calibrations_at_the_nominal_robot(ur10):
         )
         data = simulate_measurements(model, values, rng, "pose")
         result = identify(
-            model,
-            data,
-            layout if known else error_layout(model, tool=False),
+            Problem(
+                model,
+                data,
+                layout if known else error_layout(model, tool=False),
+                known_base=known,
+                known_marker=known,
+            ),
             IdentifyOptions(noise_m=NOISE_M, noise_rad=NOISE_RAD, max_std=0.0),
-            known_base=known,
-            known_marker=known,
         )
         ours, theirs = design.observability(design.rows(values)), result.observability
         assert ours.rank == theirs.rank == design.robot_dimension
@@ -183,12 +186,8 @@ def test_predicted_accuracy_is_what_calibration_achieves(ur10):
         truth = apply_errors(model, random_errors(layout, rng, 1e-3, 1e-3))
         data = simulate_measurements(truth, values, rng, "position", NOISE_M)
         result = identify(
-            model,
-            data,
-            layout,
+            Problem(model, data, layout, known_base=True, known_marker=True),
             IdentifyOptions(noise_m=NOISE_M, noise_rad=NOISE_RAD),
-            known_base=True,
-            known_marker=True,
         )
         error = (
             result.calibrated.frame_placements(test)[:, :3, 3]

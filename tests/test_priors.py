@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from conftest import arm, dataset, perturbed
 
-from modcal_pin import IdentifyOptions, evaluate, identify
+from modcal_pin import IdentifyOptions, Problem, evaluate, identify
 from modcal_pin.engine.error_model import ErrorGeometry, apply_errors, error_layout
 from modcal_pin.engine.priors import (
     Prior,
@@ -63,15 +63,11 @@ def test_a_weak_direction_stays_near_the_nominal_with_the_prior():
     model, data = _near_singular_wrist()
     layout = error_layout(model)
     loose = identify(
-        model,
-        data,
-        layout,
+        Problem(model, data, layout, known_base=True, known_marker=True),
         IdentifyOptions(prior=False, max_std=0),
-        known_base=True,
-        known_marker=True,
     )
     held = identify(
-        model, data, layout, IdentifyOptions(max_std=0), known_base=True, known_marker=True
+        Problem(model, data, layout, known_base=True, known_marker=True), IdentifyOptions(max_std=0)
     )
     largest = lambda r: max(c.translation_m for c in origin_changes(r))  # noqa: E731
     assert largest(loose) > 0.02  # plain least squares writes a weak direction as centimetres
@@ -88,7 +84,8 @@ def test_the_default_prior_costs_at_most_two_percent_of_held_out_accuracy(name):
     figures = {}
     for prior in (True, False):
         result = identify(
-            model, data, layout, IdentifyOptions(prior=prior), known_base=True, known_marker=True
+            Problem(model, data, layout, known_base=True, known_marker=True),
+            IdentifyOptions(prior=prior),
         )
         figures[prior] = evaluate(result.calibrated, held_out).rms_position_m
     assert figures[True] <= 1.02 * figures[False]
@@ -98,12 +95,8 @@ def test_exact_recovery_from_noise_free_data_without_the_prior():
     model = arm("ur10")
     truth, layout = perturbed(model, seed=2, error_m=3e-3, error_rad=3e-3)
     result = identify(
-        model,
-        dataset(truth, 30, seed=4),
-        layout,
+        Problem(model, dataset(truth, 30, seed=4), layout, known_base=True, known_marker=True),
         IdentifyOptions(prior=False),
-        known_base=True,
-        known_marker=True,
     )
     q = random_configurations(model, 50, np.random.default_rng(9))
     gap = np.linalg.norm(
@@ -117,12 +110,14 @@ def test_the_report_states_the_prior_and_its_share_of_the_cost():
     model = arm("ur10")
     truth, layout = perturbed(model, seed=3)
     result = identify(
-        model,
-        dataset(truth, 40, seed=5, noise_m=5e-5, noise_rad=1e-4),
-        layout,
+        Problem(
+            model,
+            dataset(truth, 40, seed=5, noise_m=5e-5, noise_rad=1e-4),
+            layout,
+            known_base=True,
+            known_marker=True,
+        ),
         IdentifyOptions(tolerances=Tolerances(1e-3, 2e-3)),
-        known_base=True,
-        known_marker=True,
     )
     report = report_dict(result)
     assert report["prior"]["used"] and report["prior"]["tolerances"]["tolerance_m"] == 1e-3
@@ -134,12 +129,14 @@ def test_the_report_states_the_prior_and_its_share_of_the_cost():
     lengths = [p for p in report["parameters"] if p["unit"] == "m"]
     assert {p["tolerance"] for p in lengths} == {1e-3}
     without = identify(
-        model,
-        dataset(truth, 40, seed=5, noise_m=5e-5, noise_rad=1e-4),
-        layout,
+        Problem(
+            model,
+            dataset(truth, 40, seed=5, noise_m=5e-5, noise_rad=1e-4),
+            layout,
+            known_base=True,
+            known_marker=True,
+        ),
         IdentifyOptions(prior=False),
-        known_base=True,
-        known_marker=True,
     )
     assert report_dict(without)["prior"]["used"] is False and without.cost_shares["prior"] == 0.0
 
@@ -162,12 +159,8 @@ def test_per_joint_tolerances_first_match_wins_and_reach_the_fit(tmp_path):
     truth = apply_errors(model, random_errors(layout, np.random.default_rng(1), 5e-3, 5e-3, 0))
     data = dataset(truth, 12, seed=3, measure="position", noise_m=5e-5)
     tight = identify(
-        model,
-        data,
-        layout,
+        Problem(model, data, layout, known_base=True, known_marker=True),
         IdentifyOptions(tolerances=Tolerances(1e-5, 1e-5)),
-        known_base=True,
-        known_marker=True,
     )
     assert (
         np.abs(tight.parameters.values).max() < 1e-4
@@ -195,7 +188,8 @@ def test_an_unknown_joint_pattern_is_refused_before_any_work():
     options = IdentifyOptions(tolerances=Tolerances(rules=(ToleranceRule("arm_left_*", 1e-3),)))
     with pytest.raises(UnknownNameError, match="'arm_left_\\*' matches none"):
         identify(
-            model, dataset(truth, 30, seed=5), layout, options, known_base=True, known_marker=True
+            Problem(model, dataset(truth, 30, seed=5), layout, known_base=True, known_marker=True),
+            options,
         )
     with pytest.raises(InvalidValueError, match="tolerance_m"):
         Tolerances(tolerance_m=0.0)

@@ -14,13 +14,14 @@ import real_data  # noqa: E402
 
 from modcal_pin import (
     IdentifyOptions,
+    Problem,
     error_layout,
     evaluate,
     export_urdf,
     identify,
     load_model,
-    read_csv,
-)  # noqa: E402
+    read_csv,  # noqa: E402
+)
 from modcal_pin.robot.loading import from_urdf_text  # noqa: E402
 
 FIGAROH_HELD_OUT_MM = {"tiago": 3.22, "talos": 0.77, "tiago_pro": 7.67}
@@ -79,9 +80,9 @@ def test_recalibrating_tiago_changes_nothing():
         real_data.TIAGO_VALIDATE, prismatic_joints=["torso_lift_joint"], markers=["1"]
     )
     options = IdentifyOptions(noise_m=1e-3, prior=False)
-    first = identify(model, fit, error_layout(model, tool=False), options)
+    first = identify(Problem(model, fit, error_layout(model, tool=False)), options)
     calibrated = from_urdf_text(export_urdf(model, first.calibrated, first.layout), model.frames)
-    again = identify(calibrated, fit, error_layout(calibrated, tool=False), options)
+    again = identify(Problem(calibrated, fit, error_layout(calibrated, tool=False)), options)
     lo, hi = model.joint_limits()
     q = np.random.default_rng(0).uniform(lo, hi, (200, model.n_joints))
     gap = np.linalg.norm(

@@ -6,7 +6,7 @@ import pytest
 from conftest import arm, dataset, perturbed
 
 from modcal_pin.engine.error_model import error_layout
-from modcal_pin.engine.identify import IdentifyOptions, evaluate, identify
+from modcal_pin.engine.identify import IdentifyOptions, Problem, evaluate, identify
 from modcal_pin.engine.registration import Registration, initial_registration
 from modcal_pin.measurements.probe import random_configurations
 from modcal_pin.output.export import calibrated_origins, export_urdf
@@ -51,8 +51,8 @@ def test_the_same_urdf_from_any_device_frame(name):
     G = far_frame()
     layout = error_layout(model, tool=False)
     options = IdentifyOptions(noise_m=NOISE_M)
-    near = identify(model, data, layout, options)
-    far = identify(model, data.transformed(G), layout, options)
+    near = identify(Problem(model, data, layout), options)
+    far = identify(Problem(model, data.transformed(G), layout), options)
     q = random_configurations(model, 100, np.random.default_rng(7))
     gap = np.linalg.norm(
         near.calibrated.frame_placements(q)[:, :3, 3]
@@ -102,12 +102,8 @@ def test_closed_form_registration_recovers_frame_and_markers():
 def test_known_base_calibrates_the_first_joints_and_known_marker_the_tool_mount():
     model, truth, data = simulated("ur10", measure="pose")
     result = identify(
-        model,
-        data,
-        error_layout(model),
+        Problem(model, data, error_layout(model), known_base=True, known_marker=True),
         IdentifyOptions(noise_m=NOISE_M, noise_rad=1e-4),
-        known_base=True,
-        known_marker=True,
     )
     assert not result.full_layout.is_registration.any()
     assert np.array_equal(result.registration.base, np.eye(4))
@@ -123,9 +119,9 @@ def test_calibrating_the_calibrated_urdf_again_changes_nothing():
     model, truth, data = simulated("ur10")
     held_out = dataset(truth, 100, 5, measure="position", noise_m=NOISE_M)
     options = IdentifyOptions(noise_m=NOISE_M)
-    first = identify(model, data, error_layout(model, tool=False), options)
+    first = identify(Problem(model, data, error_layout(model, tool=False)), options)
     again_model = from_urdf_text(export_urdf(model, first.calibrated, first.layout), model.frames)
-    again = identify(again_model, data, error_layout(again_model, tool=False), options)
+    again = identify(Problem(again_model, data, error_layout(again_model, tool=False)), options)
     q = random_configurations(model, 100, np.random.default_rng(3))
     gap = np.linalg.norm(
         first.calibrated.frame_placements(q)[:, :3, 3]
@@ -161,7 +157,8 @@ def test_several_markers_on_one_frame_each_get_an_offset():
         tuple(str(k + 1) for _ in values for k in range(3)),
     )
     result = identify(
-        model, data, error_layout(model, tool=False), IdentifyOptions(noise_m=NOISE_M, prior=False)
+        Problem(model, data, error_layout(model, tool=False)),
+        IdentifyOptions(noise_m=NOISE_M, prior=False),
     )
     assert result.registration.keys == ("tool0:1", "tool0:2", "tool0:3")
     assert result.after.rms_position_m < 1e-9
@@ -193,7 +190,7 @@ def test_predicted_sigmas_are_honest():
     ratios = []
     for _ in range(200):
         data = MeasurementSet(model.joints, values, exact + rng.normal(0, NOISE_M, exact.shape))
-        result = identify(model, data, layout, IdentifyOptions(noise_m=NOISE_M))
+        result = identify(Problem(model, data, layout), IdentifyOptions(noise_m=NOISE_M))
         predicted = result.registration.predict(
             result.calibrated.frame_placements(probe), np.zeros(len(probe), int)
         )

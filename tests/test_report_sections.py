@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from conftest import arm, perturbed
 
-from modcal_pin import IdentifyOptions, identify
+from modcal_pin import IdentifyOptions, Problem, identify
 from modcal_pin.cli import main
 from modcal_pin.engine.error_model import error_layout
 from modcal_pin.engine.priors import Tolerances
@@ -85,7 +85,9 @@ def test_origin_changes_are_the_urdf_change_with_an_honest_std():
     )
     rng = np.random.default_rng(4)
     data = markers(truth, random_configurations(model, 60, rng), rng, noise=(1e-4, 1e-4))
-    result = identify(model, data, error_layout(model, tool=False), IdentifyOptions(noise_m=1e-4))
+    result = identify(
+        Problem(model, data, error_layout(model, tool=False)), IdentifyOptions(noise_m=1e-4)
+    )
     changes = {c.joint: c for c in origin_changes(result)}
     assert list(changes) == sorted(changes, key=lambda j: -changes[j].translation_m)
     from modcal_pin.output.export import calibrated_origins
@@ -114,7 +116,8 @@ def test_a_change_beyond_its_tolerance_is_named():
         1e-5, 1e-5
     )  # 10 um / 10 urad: the data say clearly that the robot is farther off
     result = identify(
-        model, data, error_layout(model, tool=False), IdentifyOptions(tolerances=tight, prior=False)
+        Problem(model, data, error_layout(model, tool=False)),
+        IdentifyOptions(tolerances=tight, prior=False),
     )
     warning = implausible_warning(origin_changes(result))
     assert warning is not None and "beyond their tolerance by more than 3 std" in warning
@@ -138,7 +141,9 @@ def test_origin_changes_carry_the_written_rpy_and_flag_gimbal_lock():
         np.random.default_rng(2),
         noise=(1e-5, 1e-5),
     )
-    result = identify(model, truth_data, layout, IdentifyOptions(noise_m=1e-5, prior=False))
+    result = identify(
+        Problem(model, truth_data, layout), IdentifyOptions(noise_m=1e-5, prior=False)
+    )
     changes = {c.joint: c.as_dict() for c in origin_changes(result)}
     assert (
         changes["wrist_1_joint"]["rpy_far"] is True and changes["elbow_joint"]["rpy_far"] is False

@@ -10,7 +10,7 @@ import pinocchio as pin
 import pytest
 
 from modcal_pin.engine.error_model import apply_errors, error_layout
-from modcal_pin.engine.identify import IdentifyOptions, identify
+from modcal_pin.engine.identify import IdentifyOptions, Problem, identify
 from modcal_pin.measurements.probe import random_configurations
 from modcal_pin.output.calibration import calibration_of
 from modcal_pin.output.export import export_urdf
@@ -83,12 +83,8 @@ def calibrate(model, tool_block: bool, seed: int):
     )
     layout = error_layout(model, offsets=False, tool=tool_block)
     result = identify(
-        model,
-        data,
-        layout,
+        Problem(model, data, layout, known_base=True, known_marker=True),
         IdentifyOptions(noise_m=2e-5, noise_rad=5e-5),
-        known_base=True,
-        known_marker=True,
     )
     return truth_params, result
 

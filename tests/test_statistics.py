@@ -7,7 +7,7 @@ import pytest
 from conftest import arm, dataset, perturbed
 
 from modcal_pin.engine.error_model import error_layout
-from modcal_pin.engine.identify import IdentifyOptions, evaluate, identify
+from modcal_pin.engine.identify import IdentifyOptions, Problem, evaluate, identify
 from modcal_pin.measurements.measurement_set import MeasurementSet
 from modcal_pin.measurements.probe import random_configurations
 from modcal_pin.planning.simulate import simulate_measurements
@@ -23,12 +23,14 @@ def test_ur10_held_out_error_reaches_the_noise_floor(seed, offsets):
     calibration = dataset(truth, 100, seed=100 + seed, noise_m=NOISE_M, noise_rad=NOISE_RAD)
     held_out = dataset(truth, 100, seed=200 + seed, noise_m=NOISE_M, noise_rad=NOISE_RAD)
     result = identify(
-        model,
-        calibration,
-        error_layout(model, offsets=offsets),
+        Problem(
+            model,
+            calibration,
+            error_layout(model, offsets=offsets),
+            known_base=True,
+            known_marker=True,
+        ),
         IdentifyOptions(noise_m=NOISE_M, noise_rad=NOISE_RAD),
-        known_base=True,
-        known_marker=True,
     )
     floor = evaluate(truth, held_out).rms_position_m
     before = evaluate(model, held_out).rms_position_m
@@ -55,12 +57,8 @@ def test_ur10_noise_twice_the_stated_sigma(seed):
     calibration = dataset(truth, 100, seed=100 + seed, **noise)
     held_out = dataset(truth, 100, seed=200 + seed, **noise)
     result = identify(
-        model,
-        calibration,
-        error_layout(model),
+        Problem(model, calibration, error_layout(model), known_base=True, known_marker=True),
         IdentifyOptions(noise_m=NOISE_M, noise_rad=NOISE_RAD),
-        known_base=True,
-        known_marker=True,
     )
     floor = evaluate(truth, held_out).rms_position_m
     after = evaluate(result.calibrated, held_out).rms_position_m
@@ -115,12 +113,8 @@ def test_ur10_unmodelled_joint_compliance(seed):
     calibration = compliant_dataset(truth, 100, seed=100 + seed)
     held_out = compliant_dataset(truth, 100, seed=200 + seed)
     result = identify(
-        model,
-        calibration,
-        error_layout(model),
+        Problem(model, calibration, error_layout(model), known_base=True, known_marker=True),
         IdentifyOptions(noise_m=NOISE_M, noise_rad=NOISE_RAD),
-        known_base=True,
-        known_marker=True,
     )
     floor = evaluate(
         truth, dataset(truth, 100, seed=200 + seed, noise_m=NOISE_M, noise_rad=NOISE_RAD)

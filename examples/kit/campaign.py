@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from modcal_pin import IdentifyOptions, evaluate, identify, read_csv
+from modcal_pin import IdentifyOptions, Problem, evaluate, identify, read_csv
 from modcal_pin.cli import main
 from modcal_pin.engine.error_model import ErrorLayout
 from modcal_pin.robot.loading import from_urdf_file
@@ -130,11 +130,8 @@ def held_out(urdf: Path, out: Path):
     """RMS errors on order 9's 100 held-out poses after fitting only its device frame on its 20 poses."""
     model = from_urdf_file(urdf, [TOOL])
     fit = identify(
-        model,
-        read_csv(out / "order9.csv"),
-        ErrorLayout(()),
+        Problem(model, read_csv(out / "order9.csv"), ErrorLayout(()), known_marker=True),
         IdentifyOptions(noise_m=5e-5, noise_rad=1e-4),
-        known_marker=True,
     )
     return evaluate(model, read_csv(out / "order9_valid.csv"), "pose", fit.registration)
 

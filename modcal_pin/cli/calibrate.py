@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from ..engine.diagnostics import breakdown
-from ..engine.identify import evaluate, identify
+from ..engine.identify import Problem, evaluate, identify
 from ..exceptions import ModcalError
 from ..files import refuse_overwriting_inputs, write_all_atomic
 from ..output.export import calibrated_origins, calibration_hash, export_urdf
@@ -117,14 +117,16 @@ def run_calibrate(args) -> int:
     options = identify_options(args)
     log.info("identifying %d parameters from %d measurements", layout.size, len(data))
     result = identify(
-        model,
-        data,
-        layout,
+        Problem(
+            model,
+            data,
+            layout,
+            measure=measure,
+            known_base=args.known_base,
+            known_marker=args.known_marker,
+        ),
         options,
-        measure=measure,
-        progress=_Progress("identification"),
-        known_base=args.known_base,
-        known_marker=args.known_marker,
+        _Progress("identification"),
     )
     refuse_misfit(result, args.accept_misfit)
     result, kept = keep_structure_result(args, result, data, held_out, measure)

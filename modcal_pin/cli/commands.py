@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from ..engine.error_model import ErrorLayout, apply_errors
-from ..engine.identify import IdentifyOptions, evaluate, identify
+from ..engine.identify import IdentifyOptions, Problem, evaluate, identify
 from ..engine.registration import Registration
 from ..exceptions import ModcalError
 from ..files import refuse_overwriting_inputs, write_all_atomic
@@ -162,7 +162,9 @@ def run_evaluate(args) -> int:
     data = _read_data(args, args.data, model)
     measure = args.measure or data.measure
     if args.fit_registration:
-        stats = identify(model, data, ErrorLayout(()), IdentifyOptions(), measure=measure).after
+        stats = identify(
+            Problem(model, data, ErrorLayout(()), measure=measure), IdentifyOptions()
+        ).after
     else:
         stats = evaluate(
             model,

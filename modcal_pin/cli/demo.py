@@ -20,7 +20,7 @@ import yaml
 from ..assembly.aim_files import load_assembly
 from ..assembly.compiler import compile_assembly
 from ..engine.error_model import ErrorParameters, apply_errors, error_layout
-from ..engine.identify import ErrorStats, IdentifyOptions, evaluate, identify
+from ..engine.identify import ErrorStats, IdentifyOptions, Problem, evaluate, identify
 from ..exceptions import ModcalError
 from ..files import write_atomic
 from ..measurements.measurement_files import write_csv
@@ -147,12 +147,8 @@ def run_demo(
     layout = error_layout(model, tool=True)
     # simulated in the robot's root frame, at the end-effector frame's origin: nothing to register
     result = identify(
-        model,
-        data,
-        layout,
+        Problem(model, data, layout, known_base=True, known_marker=True),
         IdentifyOptions(noise_m=NOISE_M, noise_rad=NOISE_RAD),
-        known_base=True,
-        known_marker=True,
     )
     validation = (evaluate(model, held_out), evaluate(result.calibrated, held_out))
     report = report_dict(

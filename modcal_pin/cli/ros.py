@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import yaml
 
 from ..engine.error_model import ErrorLayout
-from ..engine.identify import evaluate, identify
+from ..engine.identify import Problem, evaluate, identify
 from ..exceptions import ModcalError
 from ..files import refuse_overwriting_inputs, write_all_atomic
 from ..output.calibration import Calibration, calibration_of, load_calibration
@@ -170,13 +170,15 @@ def keep_structure_result(args, result, data, held_out, measure: str):
         )
     else:
         refit = identify(
-            kept.calibrated,
-            data,
-            ErrorLayout(()),
+            Problem(
+                kept.calibrated,
+                data,
+                ErrorLayout(()),
+                measure=measure,
+                known_base=result.known_base,
+                known_marker=result.known_marker,
+            ),
             result.options,
-            measure=measure,
-            known_base=result.known_base,
-            known_marker=result.known_marker,
         )
         registration, after = refit.registration, refit.after
     section = {

@@ -37,8 +37,10 @@ REGISTRATION_KINDS = ("base", "marker")
 @dataclass(frozen=True)
 class ErrorBlock:
     """One error block: ``kind`` is "joint" or "fixed" (the robot: ``name`` is the URDF joint), or
-    "base" / "marker" (the registration: ``name`` is "base" or the measured point's key).
-    ``translation_only`` blocks have only dx, dy, dz (a marker seen by position data)."""
+    "base" / "marker" (the registration: ``name`` is "base" or the measured point's key). A kit's
+    blocks are "socket" and "connector" twists and "offset" blocks, a joint offset alone
+    (:mod:`modcal_pin.kit.parameterisation`). ``translation_only`` blocks have only dx, dy, dz (a
+    marker seen by position data)."""
 
     kind: str
     name: str
@@ -48,6 +50,8 @@ class ErrorBlock:
 
     @property
     def components(self) -> tuple[str, ...]:
+        if self.kind == "offset":
+            return ("dq",)
         return (COMPONENTS[:3] if self.translation_only else COMPONENTS) + (
             ("dq",) if self.offset else ()
         )
@@ -73,7 +77,10 @@ class ErrorBlock:
         )
 
     def twist(self, values: np.ndarray) -> np.ndarray:
-        """The block's 6-D twist from its parameter values (zeros for the absent rotation)."""
+        """The block's 6-D twist from its parameter values (zeros for the absent rotation, and for
+        an offset block)."""
+        if self.kind == "offset":
+            return np.zeros(6)
         return np.r_[values[:3], 0.0, 0.0, 0.0] if self.translation_only else np.asarray(values[:6])
 
 

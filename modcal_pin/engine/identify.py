@@ -17,7 +17,6 @@ minimum-norm solution in mm and rad with ``length_unit_m=1e-3``).
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
@@ -25,7 +24,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from ..exceptions import InvalidValueError, counted
+from ..exceptions import InvalidValueError
 from ..measurements.joint_values import data_values
 from ..measurements.measurement_set import MeasurementSet
 from ..robot.model import KinematicModel
@@ -40,16 +39,15 @@ from .diagnostics import (
     null_space_combinations,
 )
 from .error_model import ErrorLayout, ErrorParameters, registration_blocks
-from .misfit import Misfit, likely_causes, verdict
-from .objective import LOSSES
-from .observability import Observability, indices
-from .posterior import posterior
-from .priors import Tolerances
+from .fitting import Fit, NoiseToEstimate, fit, noise_report, nominal_state, registered_start
+from .misfit import Misfit, likely_causes, robot_corrections, verdict
+from .observability import indices
+from .options import IdentifyOptions
 from .redundancy import check_redundancy, structural_rank
-from .registration import Registration, initial_registration
-from .residuals import FRAMES, JACOBIANS
-from .solver import ITERATION_LIMIT, Solver, State
-from .variance_components import estimated_fit, group_noise, noise_groups, rescale_once
+from .result import CalibrationResult
+from .robot_parameterisation import RobotParameterisation
+from .solver import Solver
+from .variance_components import noise_groups
 
 __all__ = [
     "CalibrationResult",
@@ -57,501 +55,211 @@ __all__ = [
     "ErrorStats",
     "IdentifyOptions",
     "Outlier",
+    "Problem",
     "evaluate",
     "identify",
 ]
 
-DAMPINGS = ("none", "lm")
-SUBSPACES = ("current", "start")
-START_NOISE_M = 1e-4  # where an estimated noise level starts [m per axis]
-START_NOISE_RAD = 1e-3  # [rad per axis]
-
 
 @dataclass(frozen=True)
-class IdentifyOptions:
-    """Solver settings. Noise levels weight the residuals (standard deviations: ``noise_m`` per
-    position axis [m], ``noise_rad`` per rotation axis [rad]); None (the default) estimates that
-    noise from the residuals, per measured point (:mod:`modcal_pin.engine.variance_components`), starting
-    from :data:`START_NOISE_M` / :data:`START_NOISE_RAD`; ``step_tol`` bounds the step norm in
-    the ``length_unit_m`` metric; ``rank_rtol`` is the singular-value threshold relative to the largest.
-    ``update`` "rigid" composes steps with Exp, "first_order" with the paper's I + hat(x).
-    ``jacobian`` "adjoint" (the paper's eq. 30 on forward kinematics of all rows at once) or
-    "regressor" (Pinocchio's frame kinematic regressor, row by row: the same Jacobian, slower).
-    ``loss`` "huber", "soft_l1" or "cauchy" down-weights rows beyond ``loss_scale`` robust standard
-    deviations of the residuals (:mod:`modcal_pin.engine.objective`); ``damping`` "lm" adds
-    Levenberg-Marquardt damping to the subspace step. ``subspace`` "current" re-evaluates the
-    identifiable subspace at every iteration's point; "start" keeps the one of the starting point
-    (the paper's first-order iterations need it: their non-rigid models are not a point to
-    re-evaluate at). ``max_std``: a direction the data determine no better than this standard
-    deviation (in the solver metric: m or rad, at the residuals' own noise level) is left
-    unidentified, at its nominal value; 0 keeps every numerically identifiable direction.
-    ``tolerances``: the robot's tolerances (:mod:`modcal_pin.engine.priors`), which judge the corrections
-    and, with ``prior`` (the default), are a Gaussian prior at the nominal; ``prior=False`` is plain
-    least squares."""
+class Problem:
+    """What an identification of a robot needs: the nominal ``model``, the ``data``, the robot's
+    error ``layout`` (:func:`~modcal_pin.engine.error_model.error_layout`), what is measured and
+    what of the registration is known.
 
-    noise_m: float | None = None
-    noise_rad: float | None = None
-    max_iterations: int = 50
-    step_tol: float = 1e-10
-    cost_rtol: float = 1e-12
-    rank_rtol: float = 1e-9
-    length_unit_m: float = 1.0
-    update: str = "rigid"
-    frame: str = "local"
-    jacobian: str = "adjoint"
-    damping: str = "none"
-    loss: str = "linear"
-    loss_scale: float = 3.0
-    subspace: str = "current"
-    max_std: float = 0.02
-    tolerances: Tolerances = Tolerances()
-    prior: bool = True
+    ``measure``: "pose" or "position" (None: what the data hold). By default the device frame and
+    the marker offsets (one per measured point) are unknown and estimated with the robot, and
+    never written into it. ``known_base``: the data are in the robot's root frame (e.g.
+    simulated), so the first joints' placements are calibrated in full; ``known_marker``: the
+    measured point is the measured frame's origin (its mount is then the layout's tool block)."""
 
-    def __post_init__(self):
-        if not (
-            isinstance(self.max_std, (int, float))
-            and np.isfinite(self.max_std)
-            and self.max_std >= 0
-        ):
-            raise InvalidValueError(
-                f"max_std = {self.max_std!r}; it must be a number >= 0 (0: no limit)"
-            )
-        for name in ("noise_m", "noise_rad", "length_unit_m", "loss_scale"):
-            value = getattr(self, name)
-            if value is None and name.startswith("noise"):
-                continue
-            if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
-                raise InvalidValueError(f"{name} = {value!r}; it must be a positive number")
-        for name in ("step_tol", "cost_rtol", "rank_rtol"):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and 0 <= value < 1):
-                raise InvalidValueError(f"{name} = {value!r}; it must be in [0, 1)")
-        if not (isinstance(self.max_iterations, int) and self.max_iterations >= 1):
-            raise InvalidValueError(
-                f"max_iterations = {self.max_iterations!r}; it must be an integer >= 1"
-            )
-        for name, allowed in (
-            ("update", ("rigid", "first_order")),
-            ("frame", FRAMES),
-            ("jacobian", JACOBIANS),
-            ("damping", DAMPINGS),
-            ("loss", LOSSES),
-            ("subspace", SUBSPACES),
-        ):
-            if getattr(self, name) not in allowed:
-                raise InvalidValueError(f"{name} = {getattr(self, name)!r}; allowed: {allowed}")
-        if not isinstance(self.tolerances, Tolerances):
-            raise InvalidValueError(
-                f"tolerances = {self.tolerances!r}; give a modcal_pin.Tolerances value"
-            )
-        if self.update == "first_order" and self.jacobian != "adjoint":
-            raise InvalidValueError(
-                "first-order updates make non-rigid models; they need jacobian='adjoint'"
-            )
-
-    @property
-    def weighting_noise(self) -> tuple[float, float]:
-        """(m, rad): the noise levels that weight the residuals at the start (the given ones, else
-        the starting values of the estimation)."""
-        return (
-            START_NOISE_M if self.noise_m is None else self.noise_m,
-            START_NOISE_RAD if self.noise_rad is None else self.noise_rad,
-        )
-
-    @classmethod
-    def paper(cls, **changes) -> IdentifyOptions:
-        """The paper's setting: mm and rad weighed alike, first-order updates, base-frame eq. 30,
-        stop at ||x|| < 1e-5 (mm, rad), the subspace of the starting point, structural rank only."""
-        base = cls(
-            noise_m=1e-3,
-            noise_rad=1.0,
-            length_unit_m=1e-3,
-            update="first_order",
-            frame="world",
-            jacobian="adjoint",
-            step_tol=1e-5,
-            cost_rtol=0.0,
-            subspace="start",
-            max_std=0.0,
-            prior=False,
-        )
-        return replace(base, **changes)
-
-
-@dataclass(frozen=True, eq=False)
-class CalibrationResult:
-    """Everything an identification found; ``calibrated`` is the identified robot.
-
-    ``layout`` / ``parameters`` / ``std`` / ``identifiable``: the robot's error blocks; ``registration``
-    the fitted device frame and markers (``registration_before``: fitted alone to the nominal
-    robot); ``full_layout`` the robot and registration parameters, in the order of ``covariance``
-    (SI units). ``before`` is the nominal robot after registration, ``before_raw`` with none;
-    ``n_identifiable`` counts the registration's parameters too. ``outliers`` are rows beyond the
-    robust threshold; ``warnings`` say what looked doubtful (limits grazed, low redundancy).
-    ``position_std_m`` (N,): the predicted position standard deviation at each calibration row
-    (norm over the axes; :func:`predicted_position_std` gives it at any configuration).
-    ``observability``: the robot's O1-O5 and D at the final point, over its identified directions
-    (:mod:`modcal_pin.engine.observability`; the poses counted are the distinct configurations).
-    """
-
-    nominal: KinematicModel
-    calibrated: KinematicModel
+    model: KinematicModel
+    data: MeasurementSet
     layout: ErrorLayout
-    parameters: ErrorParameters
-    std: np.ndarray
-    identifiable: np.ndarray
-    measure: str
-    options: IdentifyOptions
-    n_parameters: int
-    n_identifiable: int
-    n_equations: int
-    singular_values: np.ndarray
-    unidentifiable: tuple[Combination, ...]
-    iterations: int
-    converged: bool
-    stop_reason: str
-    step_norms: tuple[float, ...]
-    costs: tuple[float, ...]
-    time_s: float
-    before: ErrorStats
-    before_raw: ErrorStats
-    after: ErrorStats
-    sigma_scale: float
-    registration: Registration
-    registration_before: Registration
-    registration_std: dict
-    full_layout: ErrorLayout
-    covariance: np.ndarray
-    block_offsets: np.ndarray
-    outliers: tuple[Outlier, ...]
-    warnings: tuple[str, ...]
-    known_base: bool
-    known_marker: bool
-    position_std_m: np.ndarray
-    point_keys: tuple[str, ...]
-    point_index: np.ndarray
-    observability: Observability
-    noise: dict = dataclasses.field(default_factory=dict)
-    misfit: Misfit = Misfit(False, (), {})
-    cost_shares: dict = dataclasses.field(default_factory=dict)
+    measure: str | None = None
+    known_base: bool = False
+    known_marker: bool = False
 
-    def position_std_summary(self) -> dict:
-        """Per measured point: RMS and max over the calibration rows of the predicted position
-        standard deviation [m] (the norm over the three axes)."""
-        out = {}
-        for k, key in enumerate(self.point_keys):
-            std = self.position_std_m[self.point_index == k]
-            out[key] = {"rms_m": float(np.sqrt(np.mean(std**2))), "max_m": float(std.max())}
-        return out
+    def checked(self) -> Problem:
+        """The problem with its measure settled and its data in that measure (errors named)."""
+        if any(b.is_registration for b in self.layout.blocks):
+            raise InvalidValueError(
+                "give identify() the robot's layout; the registration is set by known_base and "
+                "known_marker"
+            )
+        measure = self.measure or self.data.measure
+        return replace(self, measure=measure, data=self.data.as_measure(measure))
+
+    def full_layout(self) -> ErrorLayout:
+        """The robot's blocks followed by the unknown registration's."""
+        keys, _ = self.data.point_keys(self.model.frames)
+        return registration_blocks(
+            self.layout,
+            () if self.known_marker else keys,
+            base=not self.known_base,
+            translation_only=self.measure == "position",
+        )
 
 
 def identify(
-    model: KinematicModel,
-    data: MeasurementSet,
-    layout: ErrorLayout,
+    problem: Problem,
     options: IdentifyOptions | None = None,
-    measure: str | None = None,
     progress: Callable[[int, float, float], None] | None = None,
-    *,
-    known_base: bool = False,
-    known_marker: bool = False,
 ) -> CalibrationResult:
-    """Identify the robot's error parameters of ``layout`` and the registration from ``data``.
-
-    By default the device frame and the marker offsets (one per measured point) are unknown and
-    estimated with the robot, and never written into it. ``known_base``: the data are in the
-    robot's root frame (e.g. simulated), so the first joints' placements are calibrated in full;
-    ``known_marker``: the measured point is the measured frame's origin (its mount is then the
-    layout's tool block). ``measure``: "pose" or "position" (default: what the data hold);
-    ``progress`` is called after each iteration with (iteration, weighted cost, step norm).
-    Raises :class:`ModcalError` for joint readings beyond their limits and for data with no more
-    equations than identifiable parameters.
-    """
+    """Identify the robot's error parameters of ``problem.layout`` and the registration from
+    ``problem.data``. ``progress`` is called after each iteration with (iteration, weighted cost,
+    step norm). Raises :class:`ModcalError` for joint readings beyond their limits and for data
+    with no more equations than identifiable parameters."""
     options = options or IdentifyOptions()
-    measure = measure or data.measure
-    if any(b.is_registration for b in layout.blocks):
-        raise InvalidValueError(
-            "give identify() the robot's layout; the registration is set by known_base and "
-            "known_marker"
-        )
-    data = data.as_measure(measure)  # checks the measure too
-    options.tolerances.check_patterns(layout)
+    problem = problem.checked()
+    options.tolerances.check_patterns(problem.layout)
     started = time.perf_counter()
-    warnings = list(model.check_limits(data_values(model, data)))
-    keys, _ = data.point_keys(model.frames)
-    full = registration_blocks(
-        layout,
-        () if known_marker else keys,
-        base=not known_base,
-        translation_only=measure == "position",
-    )
-    # BLAS single-threaded: the solver's matrices are tall and thin (n <= a few hundred columns), where
-    # threads gain little on an idle machine and lose badly on a busy one (a 24,000 x 61 QR: 0.044 s on
-    # one thread, 0.80 s on two threads while another process kept a core busy)
+    # BLAS single-threaded: the solver's matrices are tall and thin (n <= a few hundred columns),
+    # where threads gain little on an idle machine and lose badly on a busy one (a 24,000 x 61
+    # QR: 0.044 s on one thread, 0.80 s on two threads while another process kept a core busy)
     with threadpool_limits(limits=1):
-        return _identify(
-            model,
-            data,
-            layout,
-            full,
-            options,
-            measure,
-            progress,
-            started,
-            warnings,
-            known_base,
-            known_marker,
+        parameterisation = RobotParameterisation(
+            problem.model, problem.data, problem.full_layout(), options, problem.measure
         )
+        solver = Solver(parameterisation, options, progress)
+        result = _identify(problem, solver)
+    return replace(result, time_s=time.perf_counter() - started)
 
 
-def _identify(
-    model,
-    data,
-    layout,
-    full,
-    options,
-    measure,
-    progress,
-    started,
-    warnings,
-    known_base,
-    known_marker,
-):
-    """The three steps of :func:`identify` once its input is checked."""
-    solver = Solver(model, data, full, options, measure, progress)
-    reg_mask = full.is_registration
-    state = solver.state(solver.geometry.nominal_transforms.copy(), np.zeros(len(full.blocks)))
-    before_raw = error_stats(state.lin.predicted, data, measure)
-    if reg_mask.any():
-        state = solver.state(
-            _registered_start(solver, state, data, measure, known_base, known_marker), state.off
-        )
-        state, _ = solver.run(state, reg_mask)
-    before, registration_before = (
-        error_stats(state.lin.predicted, data, measure),
-        solver.registration(state.T),
+def _identify(problem: Problem, solver: Solver) -> CalibrationResult:
+    """The steps of :func:`identify` once its input is checked."""
+    model, data, options = problem.model, problem.data, solver.options
+    warnings = list(model.check_limits(data_values(model, data)))
+    nominal = nominal_state(solver)
+    start = registered_start(solver, nominal)
+    needed = structural_rank(solver, start, data)
+    warnings += check_redundancy(solver, start, data, needed)
+    estimate = NoiseToEstimate(
+        options.noise_m is None and data.position_sigma is None, options.noise_rad is None
     )
-    needed = structural_rank(solver, state, data)
-    warnings += check_redundancy(solver, state, data, needed)
-    state, summary = solver.run(state, np.ones(full.size, bool))
-    groups = noise_groups(
-        solver.linearizer.point_index,
-        solver.linearizer.keys,
-        solver.linearizer.k,
-        options.noise_m is None and data.position_sigma is None,
-        options.noise_rad is None,
-    )
-    rounds = 0
-    if (
-        groups and summary["stop_reason"] != ITERATION_LIMIT
-    ):  # reweighted fits may go on where this one stopped
-        state, summary, rounds = estimated_fit(solver, state, summary, groups)
-    elif groups:  # a fit cut short is reported where it stopped, with the noise its residuals show
-        rescale_once(solver, state, groups)
-    noise = _noise(solver, groups, options, data, rounds)
-    if not summary["converged"]:
-        warnings.append(
-            f"the identification did not converge ({summary['stop_reason']}, "
-            f"{counted(summary['iterations'], 'iteration')}): the result is the last point reached, not "
-            'a minimum; allow more iterations, try damping="lm", or check the data (the report\'s '
-            "costs and step norms)"
-        )
-    elapsed = time.perf_counter() - started
-    result = _result(
-        solver,
-        state,
-        summary,
-        model,
-        data,
-        layout,
-        measure,
-        elapsed,
-        before,
-        before_raw,
-        registration_before,
-        warnings,
-        known_base,
-        known_marker,
-    )
-    shares = {"data": solver.objective.cost(state.lin.residuals), "prior": solver.prior_cost(state)}
-    result = replace(result, noise=noise, cost_shares=shares)
-    result = replace(result, misfit=_misfit(solver, state, model, data, result))
+    fitted = fit(solver, start, estimate)
+    warnings += fitted.warnings()
+    result = _result(problem, solver, fitted, (nominal, start))
+    result = replace(result, noise=noise_report(solver, fitted, _given_noise(solver, data)))
+    result = replace(result, misfit=_misfit(problem, solver, fitted.state, result))
+    result = replace(result, warnings=tuple(warnings) + result.warnings)
     if not result.misfit.gross:
         result = replace(result, warnings=result.warnings + result.misfit.findings)
     if result.converged and result.n_identifiable < needed:
+        missing = needed - result.n_identifiable
         result = replace(
             result,
             warnings=result.warnings
             + (
-                f"the data identify {result.n_identifiable} parameters where well-spread poses identify {needed} here: "
-                f"{needed - result.n_identifiable} more directions stay at their nominal values (the report's "
-                "'unidentifiable'), so the calibration holds near the measured configurations only; measure poses that "
-                "move every joint across its range",
+                f"the data identify {result.n_identifiable} parameters where well-spread poses "
+                f"identify {needed} here: {missing} more directions stay at their nominal values "
+                "(the report's 'unidentifiable'), so the calibration holds near the measured "
+                "configurations only; measure poses that move every joint across its range",
             ),
         )
     return result
 
 
-def _noise(
-    solver: Solver, groups, options: IdentifyOptions, data: MeasurementSet, rounds: int
-) -> dict:
-    """The noise levels that weighted the final fit: estimated per group, or as given."""
+def _given_noise(solver: Solver, data: MeasurementSet) -> dict[str, float | str]:
+    """The noise levels the user gave (those not estimated)."""
+    options = solver.options
     given: dict[str, float | str] = {}
     if options.noise_m is not None and data.position_sigma is None:
         given["position"] = options.noise_m
     if data.position_sigma is not None:
         given["position"] = "per-row sigmas of the data"
-    if options.noise_rad is not None and solver.linearizer.k == 6:
+    if options.noise_rad is not None and solver.parameterisation.k == 6:
         given["orientation"] = options.noise_rad
-    return {
-        "estimated": group_noise(solver, groups),
-        "given": given,
-        "rounds": rounds,
-        "units": "m per position axis, rad per rotation axis",
-    }
+    return given
 
 
-def _misfit(
-    solver: Solver,
-    state: State,
-    model: KinematicModel,
-    data: MeasurementSet,
-    result: CalibrationResult,
-) -> Misfit:
+def _misfit(problem: Problem, solver: Solver, state, result: CalibrationResult) -> Misfit:
     """The verdict on the fit (:mod:`modcal_pin.engine.misfit`), with the likely causes when gross."""
-    lin = solver.linearizer
-    groups = noise_groups(lin.point_index, lin.keys, lin.k, True, True)
-    found = verdict(
-        groups,
-        state.lin.residuals,
-        solver.objective.w,
-        result.noise,
-        solver.layout,
-        solver.values(state),
-        solver.options.tolerances,
-    )
+    param = solver.parameterisation
+    groups = noise_groups(param.point_index, param.keys, param.k, True, True)
+    corrections = robot_corrections(solver.layout, solver.values(state), solver.options.tolerances)
+    found = verdict(groups, state.lin.residuals, solver.objective.w, result.noise, corrections)
     if not found.gross:
         return found
-    causes = likely_causes(model, data, result.measure, result.known_base)
+    causes = likely_causes(problem.model, problem.data, result.measure, result.known_base)
     if not result.converged:
         causes.insert(
             0,
-            f"the fit stopped before converging ({result.stop_reason}): a start too far off, or too "
-            "few iterations (--max-iterations, --damping lm)",
+            f"the fit stopped before converging ({result.stop_reason}): a start too far off, or "
+            "too few iterations (--max-iterations, --damping lm)",
         )
     return replace(found, findings=found.findings + tuple(causes))
 
 
-def _registered_start(
-    solver: Solver,
-    state: State,
-    data: MeasurementSet,
-    measure: str,
-    known_base: bool,
-    known_marker: bool,
-) -> np.ndarray:
-    """Block transforms with the registration blocks set to the closed-form registration."""
-    lin = solver.linearizer
-    start = initial_registration(
-        state.lin.predicted,
-        data.positions,
-        data.rotations if measure == "pose" else None,
-        lin.point_index,
-        lin.keys,
-        base=not known_base,
-        markers=not known_marker,
-    )
-    T = state.T.copy()
-    if solver.base_block is not None:
-        T[solver.base_block] = start.base
-    for key, k in solver.marker_blocks.items():
-        T[k] = start.marker(key)
-    return T
-
-
-def _result(
-    solver: Solver,
-    state: State,
-    summary: dict,
-    model,
-    data,
-    layout,
-    measure,
-    elapsed,
-    before,
-    before_raw,
-    registration_before,
-    warnings,
-    known_base,
-    known_marker,
-) -> CalibrationResult:
-    """Statistics, covariance and diagnostics at the final point."""
-    full, scale = solver.layout, solver.scale
-    problem = solver.reduced(state)
-    sub = solver.start_subspace or solver.subspace(problem, np.ones(full.size, bool))
-    sigma2, covariance_z = posterior(solver, state, problem, sub.basis)
-    cov = sub.basis @ covariance_z @ sub.basis.T * np.outer(scale, scale)
-    std_full = np.sqrt(np.maximum(np.diag(cov), 0.0))
-    identifiable = (
-        np.linalg.norm(sub.null, axis=0) < NEGLIGIBLE if sub.null.size else np.ones(full.size, bool)
-    )
-    robot = ~full.is_registration
-    params = solver.geometry.parameters(state.T, state.off)
-    registration = solver.registration(state.T)
-    names = full.names
-    reg_std = {names[i]: float(std_full[i]) for i in np.flatnonzero(full.is_registration)}
-    outliers = find_outliers(
-        state.lin.residuals,
-        solver.objective.w,
-        state.lin.predicted,
-        data,
-        measure,
-        solver.linearizer.keys,
-        solver.linearizer.point_index,
-    )
-    position_std = np.empty(solver.linearizer.rows)
-    for rows, J in solver.jacobian_blocks(
-        state, 3
-    ):  # position rows (pose data: marker frame; the same norm)
-        Jt = np.transpose(J, (2, 1, 0)).reshape(full.size, -1)  # (n, 3 len): one matrix product
+def _position_std(solver: Solver, fitted: Fit) -> np.ndarray:
+    """The predicted position standard deviation at each data row [m] (norm over the axes; pose
+    data: in the marker frame, the same norm)."""
+    cov, n = fitted.covariance, solver.layout.size
+    position_std = np.empty(solver.parameterisation.rows)
+    for rows, J in solver.jacobian_blocks(fitted.state, 3):
+        Jt = np.transpose(J, (2, 1, 0)).reshape(n, -1)  # (n, 3 len): one matrix product
         variance = np.sum((cov @ Jt) * Jt, axis=0).reshape(3, -1).sum(axis=0)
         position_std[rows] = np.sqrt(np.maximum(variance, 0.0))
+    return position_std
+
+
+def _result(problem: Problem, solver: Solver, fitted: Fit, starts: tuple) -> CalibrationResult:
+    """Statistics, covariance and diagnostics at the final point; ``starts``: the nominal and the
+    registered starting states."""
+    param: RobotParameterisation = solver.parameterisation  # type: ignore[assignment]
+    data, measure, state, sub = problem.data, problem.measure, fitted.state, fitted.subspace
+    nominal, start = starts
+    full, robot = solver.layout, ~solver.layout.is_registration
+    std_full = fitted.std
+    null = sub.null
+    identifiable = (
+        np.linalg.norm(null, axis=0) < NEGLIGIBLE if null.size else np.ones(full.size, bool)
+    )
+    values = solver.values(state)
+    names = full.names
+    lin = param.linearizer
+    outliers = find_outliers(
+        state.lin.residuals, solver.objective.w, state.lin.predicted, data, measure, lin.keys,
+        lin.point_index,
+    )  # fmt: skip
     return CalibrationResult(
-        nominal=model,
+        nominal=problem.model,
         calibrated=state.model,
-        layout=layout,
-        parameters=ErrorParameters(layout, params.values[robot]),
+        layout=problem.layout,
+        parameters=ErrorParameters(problem.layout, values[robot]),
         std=_frozen(std_full[robot]),
         identifiable=_frozen(identifiable[robot]),
         measure=measure,
         options=solver.options,
-        n_parameters=layout.size,
+        n_parameters=problem.layout.size,
         n_identifiable=sub.rank,
-        n_equations=problem.m,
+        n_equations=solver.reduced(state).m,
         singular_values=_frozen(sub.singular_values),
-        unidentifiable=null_space_combinations(sub.null * scale, names),
-        time_s=elapsed,
-        before=before,
-        before_raw=before_raw,
+        unidentifiable=null_space_combinations(null * solver.scale, names),
+        time_s=0.0,
+        before=error_stats(start.lin.predicted, data, measure),
+        before_raw=error_stats(nominal.lin.predicted, data, measure),
         after=error_stats(state.lin.predicted, data, measure),
-        sigma_scale=float(np.sqrt(sigma2)),
-        registration=registration,
-        registration_before=registration_before,
-        registration_std=reg_std,
+        sigma_scale=float(np.sqrt(fitted.sigma2)),
+        registration=param.registration(state.T),
+        registration_before=param.registration(start.T),
+        registration_std={names[i]: float(std_full[i]) for i in np.flatnonzero(~robot)},
         full_layout=full,
-        covariance=_frozen(cov),
+        covariance=_frozen(fitted.covariance),
         block_offsets=_frozen(state.off),
         outliers=outliers,
-        warnings=tuple(warnings),
-        known_base=known_base,
-        known_marker=known_marker,
-        position_std_m=_frozen(position_std),
-        point_keys=solver.linearizer.keys,
-        point_index=_frozen(solver.linearizer.point_index),
-        observability=indices(
-            sub.robot_singular_values, len(np.unique(solver.linearizer.values, axis=0))
-        ),
-        **summary,
+        warnings=(),
+        known_base=problem.known_base,
+        known_marker=problem.known_marker,
+        position_std_m=_frozen(_position_std(solver, fitted)),
+        point_keys=lin.keys,
+        point_index=_frozen(lin.point_index),
+        observability=indices(sub.robot_singular_values, len(np.unique(lin.values, axis=0))),
+        cost_shares={
+            "data": solver.objective.cost(state.lin.residuals),
+            "prior": solver.prior_cost(state),
+        },
+        **fitted.summary,
     )
 
 

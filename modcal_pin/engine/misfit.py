@@ -98,21 +98,25 @@ def correction_findings(
     return out
 
 
-def verdict(
-    groups, residuals, weights, noise: dict, layout, values: np.ndarray, tolerances: Tolerances
-) -> Misfit:
+def verdict(groups, residuals, weights, noise: dict, corrections: list[str]) -> Misfit:
     """The :class:`Misfit` of a fit: its noise groups (:mod:`~modcal_pin.engine.variance_components`),
-    residuals (N, k) and final weights, ``noise`` (the result's), and the robot's parameter
-    ``values`` of ``layout`` against ``tolerances``."""
+    residuals (N, k) and final weights, ``noise`` (the result's), and the findings of
+    :func:`robot_corrections` (corrections far beyond their tolerances, always gross)."""
     gross, mild, ratios = _ratio_findings(groups, residuals, weights, noise)
+    gross += corrections
+    return Misfit(bool(gross), tuple(gross or mild), ratios)
+
+
+def robot_corrections(layout, values: np.ndarray, tolerances: Tolerances) -> list[str]:
+    """:func:`correction_findings` of the robot's parameters ``values`` of ``layout`` (the
+    registration left out) against ``tolerances``."""
     robot = ~layout.is_registration
-    gross += correction_findings(
+    return correction_findings(
         np.array(layout.names)[robot],
         values[robot],
         layout.is_length[robot],
         tolerances.std(layout)[robot],
     )
-    return Misfit(bool(gross), tuple(gross or mild), ratios)
 
 
 def _kabsch_rms(

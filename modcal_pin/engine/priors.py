@@ -163,28 +163,67 @@ def read_tolerances(path: str | Path, default: Tolerances | None = None) -> Tole
     return tolerances_from_mapping(document, default, str(path))
 
 
-class Prior:
-    """The prior's rows of the least-squares problem on one layout: residuals ``-p / tol`` and their
-    Jacobian with respect to a right-composed step, in the solver's scaled metric."""
+@dataclass(frozen=True)
+class InformationPrior:
+    """What an earlier fit knew of some parameters: their ``columns`` in the layout, the square
+    root ``L`` (r, len(columns)) of their information (``L^T L = C^-1``) and their values
+    ``centre`` (SI). It replaces the tolerances on those columns (a kit's earlier campaign)."""
 
-    def __init__(self, layout: ErrorLayout, std: np.ndarray, scale: np.ndarray):
-        self.layout, self.scale = layout, scale
+    columns: np.ndarray
+    L: np.ndarray
+    centre: np.ndarray
+
+
+class Prior:
+    """The prior's rows of the least-squares problem on one layout: residuals ``-p / tol`` (and,
+    with an :class:`InformationPrior`, ``L (centre - p)`` on its columns) and their Jacobian with
+    respect to a right-composed step, in the solver's scaled metric."""
+
+    def __init__(
+        self,
+        layout: ErrorLayout,
+        std: np.ndarray,
+        scale: np.ndarray,
+        known: InformationPrior | None = None,
+    ):
+        self.layout, self.scale, self.known = layout, scale, known
+        std = std.copy()
+        if known is not None:
+            std[known.columns] = np.inf
         self.rows = np.flatnonzero(np.isfinite(std))
         self.inverse_std = 1.0 / std[self.rows]
 
     def cost(self, values: np.ndarray) -> float:
         """The prior's share of the cost at parameter values (layout order, SI)."""
-        return float(np.sum((values[self.rows] * self.inverse_std) ** 2))
+        cost = float(np.sum((values[self.rows] * self.inverse_std) ** 2))
+        if self.known is not None:
+            cost += float(
+                np.sum((self.known.L @ (self.known.centre - values[self.known.columns])) ** 2)
+            )
+        return cost
 
     def equations(
         self, values: np.ndarray, relative_transforms: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
         """(A, y): the prior's rows ``A dz ~ y``. ``relative_transforms`` (nb, 4, 4) are the blocks'
         ``T0^-1 T``, whose log's derivative (``Jlog6``) maps a composed step to the parameters."""
+        D = self._derivative(relative_transforms) * self.scale[None, :]
+        A, y = D[self.rows] * self.inverse_std[:, None], -values[self.rows] * self.inverse_std
+        if self.known is not None:
+            known = self.known
+            A = np.vstack([A, known.L @ D[known.columns]])
+            y = np.concatenate([y, known.L @ (known.centre - values[known.columns])])
+        return A, y
+
+    def _derivative(self, relative_transforms: np.ndarray) -> np.ndarray:
+        """d(parameters) / d(step) (n, n), block diagonal; zero on the registration."""
         n = self.layout.size
-        D = np.zeros((n, n))  # d(parameters) / d(step), block diagonal
+        D = np.zeros((n, n))
         for k, (b, sl) in enumerate(zip(self.layout.blocks, self.layout.slices)):
             if b.is_registration:
+                continue
+            if b.kind == "offset":  # a joint offset alone: added, not composed
+                D[sl.start, sl.start] = 1.0
                 continue
             J = np.asarray(pin.Jlog6(pin.SE3(relative_transforms[k])))
             start = sl.start
@@ -193,5 +232,4 @@ class Prior:
             D[start : start + size, start : start + size] = twist
             if b.offset:
                 D[sl.stop - 1, sl.stop - 1] = 1.0
-        A = D[self.rows] * self.scale[None, :] * self.inverse_std[:, None]
-        return A, -values[self.rows] * self.inverse_std
+        return D

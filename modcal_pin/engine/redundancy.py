@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..exceptions import ModcalError, counted
+from ..exceptions import InvalidValueError, ModcalError, counted
 from ..measurements.measurement_set import MeasurementSet
 from ..measurements.probe import probe_set, random_configurations
 from .objective import residual_weights
+from .parameterisation import State
 from .residuals import Linearizer
-from .solver import Solver, State
+from .robot_parameterisation import RobotParameterisation
+from .solver import Solver
 from .subspace import registration_first
 
 LOW_REDUNDANCY = 2.0  # fewer equations than this many per identifiable parameter: a warning
@@ -23,7 +25,7 @@ def check_redundancy(solver: Solver, state: State, data: MeasurementSet, needed:
     rank = registration_first(
         problem.R, solver.layout.is_registration, free, solver.options.rank_rtol
     ).rank
-    per_row, equations = solver.linearizer.k, problem.m
+    per_row, equations = solver.parameterisation.k, problem.m
     if equations <= rank:
         raise ModcalError(
             f"{counted(len(data), 'measurement')} give{'s' if len(data) == 1 else ''} {equations} "
@@ -32,7 +34,7 @@ def check_redundancy(solver: Solver, state: State, data: MeasurementSet, needed:
             f"identify {needed} parameters here, so measure at least {needed // per_row + 1} rows; "
             f"{int(np.ceil(LOW_REDUNDANCY * needed / per_row))} or more are advisable"
         )
-    lin = solver.linearizer  # distinct rows: configuration and measured point
+    lin = _robot(solver).linearizer  # distinct rows: configuration and measured point
     distinct = len(np.unique(np.column_stack([np.round(lin.values, 9), lin.point_index]), axis=0))
     if distinct * per_row <= solver.layout.size:
         if distinct * per_row <= needed:
@@ -53,8 +55,9 @@ def check_redundancy(solver: Solver, state: State, data: MeasurementSet, needed:
 def structural_rank(solver: Solver, state: State, data: MeasurementSet) -> int:
     """The numerical rank at many configurations drawn within the joint limits (a fixed seed), with
     the data's measured points (each as often): what enough well-spread poses would identify."""
-    model, k = solver.geometry.model, solver.linearizer.k
-    first = np.unique(solver.linearizer.point_index, return_index=True)[
+    robot = _robot(solver)
+    model, k = robot.geometry.model, robot.linearizer.k
+    first = np.unique(robot.linearizer.point_index, return_index=True)[
         1
     ]  # a row of each measured point
     n = max(len(first), 4 * solver.layout.size // k + 1)
@@ -69,11 +72,18 @@ def structural_rank(solver: Solver, state: State, data: MeasurementSet) -> int:
     )
     options = solver.options
     linearizer = Linearizer(
-        solver.geometry, probe, solver.linearizer.measure, options.frame, options.jacobian
+        robot.geometry, probe, robot.linearizer.measure, options.frame, options.jacobian
     )
-    jacobian = linearizer.evaluate(state.model, state.off, solver.registration(state.T)).jacobian
+    jacobian = linearizer.evaluate(state.model, state.off, robot.registration(state.T)).jacobian
     weights = residual_weights(None, n, k, *options.weighting_noise)
     A = (jacobian * weights[:, :, None]).reshape(n * k, -1) * solver.scale
     return registration_first(
         A, solver.layout.is_registration, np.ones(A.shape[1], bool), options.rank_rtol
     ).rank
+
+
+def _robot(solver: Solver) -> RobotParameterisation:
+    param = solver.parameterisation
+    if not isinstance(param, RobotParameterisation):
+        raise InvalidValueError("internal: a robot's redundancy asked of another parameterisation")
+    return param

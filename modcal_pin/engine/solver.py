@@ -1,31 +1,35 @@
-"""The iterations of an identification on one data set and error geometry (used by :mod:`identify`).
+"""The iterations of an identification on one parameterisation (used by :mod:`identify` and the kit
+fit, :mod:`modcal_pin.kit.fit`).
 
-A :class:`Solver` holds what does not change between iterations (the error geometry, the
-linearizer of the data, the weighted objective); :meth:`Solver.run` iterates from a state with a
-chosen subset of the parameters free: each iteration linearises at the current point, takes the
-identifiable subspace there (registration first, :mod:`modcal_pin.engine.subspace`), and composes the
-least-squares step in it onto the block transforms. With a prior (:mod:`modcal_pin.engine.priors`) the
-step solves the data's rows and the prior's rows together, and the cost is their sum.
+A :class:`Solver` holds what does not change between iterations (the parameterisation: what the
+parameters predict, :mod:`modcal_pin.engine.parameterisation`; the weighted objective; the prior);
+:meth:`Solver.run` iterates from a state with a chosen subset of the parameters free: each
+iteration linearises at the current point, takes the identifiable subspace there (registration
+first, :mod:`modcal_pin.engine.subspace`), and composes the least-squares step in it onto the block
+transforms. With a prior (:mod:`modcal_pin.engine.priors`) the step solves the data's rows and the
+prior's rows together, and the cost is their sum.
 """
 
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
+from collections.abc import Callable, Iterator
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..exceptions import InvalidValueError
 from ..robot.kinematics import row_blocks
-from ..robot.model import KinematicModel
 from ..robot.spatial import error_transform, rigid_inverse
-from .error_model import ErrorGeometry, ErrorLayout
+from .error_model import ErrorLayout
 from .objective import Objective, Reduced, residual_weights
+from .parameterisation import Parameterisation, State
 from .priors import Prior
 from .reduction import stacked
-from .registration import Registration
-from .residuals import Linearization, Linearizer
 from .subspace import Subspace, registration_first
+
+if TYPE_CHECKING:
+    from .options import IdentifyOptions
 
 log = logging.getLogger(__name__)
 STATIONARY_RTOL = (
@@ -34,45 +38,39 @@ STATIONARY_RTOL = (
 ITERATION_LIMIT = "reached the iteration limit"
 
 
-@dataclass
-class State:
-    """The current point: block transforms (nb, 4, 4), joint offsets (nb,), and what they give."""
-
-    T: np.ndarray
-    off: np.ndarray
-    model: KinematicModel
-    lin: Linearization
-    cost: float = np.inf
-    problem: Reduced | None = (
-        None  # the reduced problem here, for the robust scale ``problem_scale``
-    )
-    problem_scale: float | None = None
-
-
 class Solver:
-    """Iterations on one data set and error geometry; :meth:`run` frees a subset of the parameters."""
+    """Iterations on one parameterisation; :meth:`run` frees a subset of the parameters."""
 
-    def __init__(self, model, data, layout, options, measure, progress):
-        self.options, self.progress, self.layout = options, progress, layout
-        self.geometry = ErrorGeometry(model, layout)
-        self.linearizer = Linearizer(self.geometry, data, measure, options.frame, options.jacobian)
+    def __init__(
+        self,
+        parameterisation: Parameterisation,
+        options: IdentifyOptions,
+        progress: Callable[[int, float, float], None] | None = None,
+    ):
+        layout = parameterisation.layout
+        self.parameterisation, self.options, self.progress, self.layout = (
+            parameterisation,
+            options,
+            progress,
+            layout,
+        )
         self.first_order = options.update == "first_order"
         self.scale = np.where(layout.is_length, options.length_unit_m, 1.0)
         weights = residual_weights(
-            data.position_sigma, len(data), self.linearizer.k, *options.weighting_noise
+            parameterisation.position_sigma,
+            parameterisation.rows,
+            parameterisation.k,
+            *options.weighting_noise,
         )
         self.objective = Objective(weights, options.loss, options.loss_scale, self.scale)
-        self.base_block = next((k for k, b in enumerate(layout.blocks) if b.kind == "base"), None)
-        self.marker_blocks = {b.name: k for k, b in enumerate(layout.blocks) if b.kind == "marker"}
-        self.prior = (
-            Prior(layout, options.tolerances.std(layout), self.scale)
-            if options.prior and not self.first_order
-            else None
-        )
+        use_prior = options.prior and not self.first_order
+        std = options.tolerances.std(layout)
+        self.prior = Prior(layout, std, self.scale, parameterisation.known) if use_prior else None
+        self.start_subspace: Subspace | None = None
 
     def values(self, state: State) -> np.ndarray:
         """The parameter values at ``state`` (layout order, SI)."""
-        return self.geometry.parameters(state.T, state.off).values
+        return self.parameterisation.parameters(state.T, state.off)
 
     def prior_cost(self, state: State) -> float:
         """The prior's share of the cost at ``state`` (0 without a prior)."""
@@ -87,7 +85,7 @@ class Solver:
         if self.prior is None:
             raise InvalidValueError("internal: prior equations asked of a solver without a prior")
         relative_transforms = (
-            rigid_inverse(self.geometry.nominal_transforms) @ state.T
+            rigid_inverse(self.parameterisation.nominal_transforms) @ state.T
         )  # T0^-1 T per block
         return self.prior.equations(self.values(state), relative_transforms.reshape(-1, 4, 4))
 
@@ -96,21 +94,11 @@ class Solver:
         without a prior)."""
         return problem if self.prior is None else stacked(problem, *self.prior_equations(state))
 
-    def registration(self, T: np.ndarray) -> Registration:
-        keys = self.linearizer.keys
-        markers = [
-            T[self.marker_blocks[key]] if key in self.marker_blocks else np.eye(4) for key in keys
-        ]
-        return Registration(
-            np.eye(4) if self.base_block is None else T[self.base_block], keys, np.array(markers)
-        )
-
     def state(self, T: np.ndarray, off: np.ndarray) -> State:
         """The point ``T``, ``off`` with its residuals; the Jacobian is evaluated when a step needs it,
         a block of rows at a time (:meth:`jacobian_blocks`)."""
-        model = self.geometry.build(T, off, rigid=not self.first_order)
-        lin = self.linearizer.evaluate(model, off, self.registration(T), with_jacobian=False)
-        return State(T, off, model, lin)
+        model = self.parameterisation.build(T, off, rigid=not self.first_order)
+        return State(T, off, model, self.parameterisation.evaluate(model, T, off))
 
     def reduced(self, state: State) -> Reduced:
         """The linearised weighted problem at ``state``, reduced to its triangular factor (kept on the
@@ -125,21 +113,18 @@ class Solver:
             state.problem_scale = self.objective.c
         return state.problem
 
-    def jacobian_blocks(self, state: State, components: int | None = None):
+    def jacobian_blocks(
+        self, state: State, components: int | None = None
+    ) -> Iterator[tuple[slice, np.ndarray]]:
         """The Jacobian at ``state`` in blocks of rows: (rows, J (len, components, n)) pairs, the first
         ``components`` of the k residual components (default all; 3: the translations)."""
-        rows_of = self._jacobian_rows(state)
-        for rows in row_blocks(self.linearizer.rows):
-            out = np.zeros(
-                (self.layout.size, components or self.linearizer.k, rows.stop - rows.start)
-            )
-            yield rows, rows_of(rows, out)
+        k = components or self.parameterisation.k
+        for rows in row_blocks(self.parameterisation.rows):
+            out = np.zeros((self.layout.size, k, rows.stop - rows.start))
+            yield rows, self.parameterisation.jacobian(state, rows, out)
 
-    def _jacobian_rows(self, state: State):
-        registration = self.registration(state.T)
-        return lambda rows, out=None: self.linearizer.jacobian(
-            state.model, state.off, registration, rows, out, state.lin.poses
-        )
+    def _jacobian_rows(self, state: State) -> Callable[[slice, np.ndarray], np.ndarray]:
+        return lambda rows, out: self.parameterisation.jacobian(state, rows, out)
 
     def subspace(self, problem: Reduced, free: np.ndarray) -> Subspace:
         """The identifiable subspace at a point: numerically identifiable directions, less those

@@ -17,7 +17,7 @@ import numpy as np
 
 from ..engine.diagnostics import ErrorStats, evaluate
 from ..engine.error_model import ErrorLayout
-from ..engine.identify import IdentifyOptions, identify
+from ..engine.identify import IdentifyOptions, Problem, identify
 from ..exceptions import InvalidValueError, ModcalError, counted
 from ..measurements.measurement_set import MeasurementSet
 from ..robot.model import KinematicModel
@@ -160,7 +160,10 @@ def cross_validate(
     options = options or IdentifyOptions()
     index, n = configurations_of(data)
     whole = identify(
-        model, data, layout, options, measure, known_base=known_base, known_marker=known_marker
+        Problem(
+            model, data, layout, measure=measure, known_base=known_base, known_marker=known_marker
+        ),
+        options,
     )
     per_configuration = max(whole.n_equations // max(n, 1), 1)
     check_folds(n, folds, repeats, whole.n_identifiable // per_configuration + 1)
@@ -176,13 +179,15 @@ def cross_validate(
             n_fit = n - len(held)
             try:
                 result = identify(
-                    model,
-                    fit,
-                    layout,
+                    Problem(
+                        model,
+                        fit,
+                        layout,
+                        measure=measure,
+                        known_base=known_base,
+                        known_marker=known_marker,
+                    ),
                     options,
-                    measure,
-                    known_base=known_base,
-                    known_marker=known_marker,
                 )
             except ModcalError as err:
                 fits.append(

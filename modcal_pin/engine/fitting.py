@@ -1,0 +1,116 @@
+"""The steps of a fit that robots and kits share, on one :class:`~modcal_pin.engine.solver.Solver`.
+
+1. :func:`registered_start`: the nominal point with its registration in closed form, then
+   fitted alone (what the nominal predicts, seen as well as the device frame allows);
+2. :func:`fit`: everything free; with noise to estimate, reweighted and refitted until each
+   group's variance factor is one (:mod:`modcal_pin.engine.variance_components`);
+3. the posterior at the final point: the identified subspace, the variance factor and the
+   covariance of every parameter (SI), the prior included (:mod:`modcal_pin.engine.posterior`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..exceptions import counted
+from .parameterisation import State
+from .posterior import posterior
+from .solver import ITERATION_LIMIT, Solver
+from .subspace import Subspace
+from .variance_components import (
+    NoiseGroup,
+    estimated_fit,
+    group_noise,
+    noise_groups,
+    rescale_once,
+)
+
+
+@dataclass(frozen=True)
+class NoiseToEstimate:
+    """Which noise levels the fit estimates from its residuals (the others are given)."""
+
+    position: bool
+    orientation: bool
+
+
+@dataclass(frozen=True, eq=False)
+class Fit:
+    """A finished fit: its final ``state``, how the iterations went (``summary``: iterations,
+    converged, stop_reason, step_norms, costs), the noise groups estimated and the refits
+    (``rounds``), the identified ``subspace``, the variance factor ``sigma2`` and the
+    ``covariance`` (n, n) of every parameter in SI units."""
+
+    state: State
+    summary: dict
+    groups: tuple[NoiseGroup, ...]
+    rounds: int
+    subspace: Subspace
+    sigma2: float
+    covariance: np.ndarray
+
+    @property
+    def std(self) -> np.ndarray:
+        """The standard deviation of every parameter [m or rad]."""
+        return np.sqrt(np.maximum(np.diag(self.covariance), 0.0))
+
+    def warnings(self) -> list[str]:
+        """What the user should know of how the fit ended."""
+        summary = self.summary
+        if summary["converged"]:
+            return []
+        return [
+            f"the identification did not converge ({summary['stop_reason']}, "
+            f"{counted(summary['iterations'], 'iteration')}): the result is the last point "
+            'reached, not a minimum; allow more iterations, try damping="lm", or check the data '
+            "(the report's costs and step norms)"
+        ]
+
+
+def nominal_state(solver: Solver) -> State:
+    """The nominal point: no errors, the registration at the identity."""
+    T = solver.parameterisation.nominal_transforms.copy()
+    return solver.state(T, np.zeros(len(solver.layout.blocks)))
+
+
+def registered_start(solver: Solver, nominal: State) -> State:
+    """``nominal`` with its registration in closed form and then fitted alone (itself when the
+    registration is known)."""
+    registration = solver.layout.is_registration
+    if not registration.any():
+        return nominal
+    T = solver.parameterisation.registered(nominal.T, nominal.lin)
+    state, _ = solver.run(solver.state(T, nominal.off), registration)
+    return state
+
+
+def fit(solver: Solver, start: State, estimate: NoiseToEstimate) -> Fit:
+    """Everything free from ``start``, the noise of ``estimate`` estimated on the way."""
+    param = solver.parameterisation
+    state, summary = solver.run(start, np.ones(solver.layout.size, bool))
+    groups = noise_groups(
+        param.point_index, param.keys, param.k, estimate.position, estimate.orientation
+    )
+    rounds = 0
+    if groups and summary["stop_reason"] != ITERATION_LIMIT:  # refits go on where this one stopped
+        state, summary, rounds = estimated_fit(solver, state, summary, groups)
+    elif groups:  # a fit cut short is reported where it stopped, with the noise its residuals show
+        rescale_once(solver, state, groups)
+    problem = solver.reduced(state)
+    sub = solver.start_subspace or solver.subspace(problem, np.ones(solver.layout.size, bool))
+    sigma2, covariance_z = posterior(solver, state, problem, sub.basis)
+    scale = solver.scale
+    covariance = sub.basis @ covariance_z @ sub.basis.T * np.outer(scale, scale)
+    return Fit(state, summary, groups, rounds, sub, float(sigma2), covariance)
+
+
+def noise_report(solver: Solver, fitted: Fit, given: dict) -> dict:
+    """The noise levels that weighted the final fit: estimated per group, and those ``given``."""
+    return {
+        "estimated": group_noise(solver, fitted.groups),
+        "given": given,
+        "rounds": fitted.rounds,
+        "units": "m per position axis, rad per rotation axis",
+    }

@@ -1,0 +1,90 @@
+"""A robot's parameterisation: local-POE error blocks on its URDF joint origins, the device frame
+and the marker offsets (:mod:`modcal_pin.engine.error_model`, :mod:`modcal_pin.engine.residuals`)."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ..measurements.measurement_set import MeasurementSet
+from ..robot.model import KinematicModel
+from .error_model import ErrorGeometry, ErrorLayout
+from .parameterisation import State
+from .registration import Registration, initial_registration
+from .residuals import Linearization, Linearizer
+
+if TYPE_CHECKING:
+    from .options import IdentifyOptions
+
+
+class RobotParameterisation:
+    """One robot and one data set: ``layout`` holds the robot's blocks, then the registration's
+    (a ``base`` block for an unknown device frame, a ``marker`` block per unknown marker)."""
+
+    known = None  # a robot's prior is its tolerances alone
+
+    def __init__(
+        self,
+        model: KinematicModel,
+        data: MeasurementSet,
+        layout: ErrorLayout,
+        options: IdentifyOptions,
+        measure: str,
+    ):
+        self.layout = layout
+        self.geometry = ErrorGeometry(model, layout)
+        self.linearizer = Linearizer(self.geometry, data, measure, options.frame, options.jacobian)
+        lin = self.linearizer
+        self.k, self.rows, self.keys, self.point_index = lin.k, lin.rows, lin.keys, lin.point_index
+        self.position_sigma = data.position_sigma
+        self.data, self.measure = data, measure
+        blocks = layout.blocks
+        self.base_block = next((k for k, b in enumerate(blocks) if b.kind == "base"), None)
+        self.marker_blocks = {b.name: k for k, b in enumerate(blocks) if b.kind == "marker"}
+
+    @property
+    def nominal_transforms(self) -> np.ndarray:
+        return self.geometry.nominal_transforms
+
+    def parameters(self, T: np.ndarray, off: np.ndarray) -> np.ndarray:
+        return self.geometry.parameters(T, off).values
+
+    def build(self, T: np.ndarray, off: np.ndarray, rigid: bool) -> KinematicModel:
+        return self.geometry.build(T, off, rigid=rigid)
+
+    def registration(self, T: np.ndarray) -> Registration:
+        """The device frame and marker offsets of the point ``T`` (identity where known)."""
+        keys = self.linearizer.keys
+        markers = [
+            T[self.marker_blocks[key]] if key in self.marker_blocks else np.eye(4) for key in keys
+        ]
+        base = np.eye(4) if self.base_block is None else T[self.base_block]
+        return Registration(base, keys, np.array(markers))
+
+    def evaluate(self, model: KinematicModel, T: np.ndarray, off: np.ndarray) -> Linearization:
+        return self.linearizer.evaluate(model, off, self.registration(T), with_jacobian=False)
+
+    def jacobian(self, state: State, rows: slice, out: np.ndarray) -> np.ndarray:
+        registration = self.registration(state.T)
+        return self.linearizer.jacobian(
+            state.model, state.off, registration, rows, out, state.lin.poses
+        )
+
+    def registered(self, T: np.ndarray, lin: Linearization) -> np.ndarray:
+        data, rotations = self.data, self.data.rotations if self.measure == "pose" else None
+        start = initial_registration(
+            lin.predicted,
+            data.positions,
+            rotations,
+            self.point_index,
+            self.keys,
+            base=self.base_block is not None,
+            markers=bool(self.marker_blocks),
+        )
+        T = T.copy()
+        if self.base_block is not None:
+            T[self.base_block] = start.base
+        for key, k in self.marker_blocks.items():
+            T[k] = start.marker(key)
+        return T
