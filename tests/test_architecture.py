@@ -61,6 +61,8 @@ ORDER = [
     "planning.plans",
     "kit.kit_file",
     "kit.chain",
+    "kit.kit_layout",
+    "kit.parameterisation",
     "kit.fit",
     "kit.compile",
     "kit.simulate",

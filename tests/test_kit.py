@@ -10,8 +10,10 @@ from modcal_pin.assembly.compiler import compile_assembly
 from modcal_pin.exceptions import InvalidValueError, ModcalError
 from modcal_pin.kit.chain import KitAssembly, urdf_origins
 from modcal_pin.kit.compile import compile_with_kit, predictability
-from modcal_pin.kit.fit import KitLayout, calibrate_kit, parameter_key
+from modcal_pin.kit.fit import KitProblem, calibrate_kit
 from modcal_pin.kit.kit_file import Kit, kit_from_mapping, kit_yaml
+from modcal_pin.kit.kit_layout import KitLayout, parameter_key
+from modcal_pin.kit.parameterisation import KitMeasurements
 from modcal_pin.kit.simulate import random_kit
 from modcal_pin.robot.loading import from_urdf_text
 from modcal_pin.robot.spatial import exp6, log6, log6_many
@@ -205,11 +207,12 @@ def test_one_assembly_is_the_per_assembly_calibration(tmp_path):
     rng = np.random.default_rng(6)
     data = simulate_measurements(truth, random_values(ka, 40, seed=7), rng, "pose", 5e-5, 1e-4)
     data = data.transformed(exp6(np.array([0.3, -0.2, 0.1, 0.5, -1.0, 2.0])))
-    kit_fit = calibrate_kit([(ka, data, None)], "pose", max_std=0.0)
+    options = IdentifyOptions(noise_m=5e-5, noise_rad=1e-4, max_std=0.0)
+    kit_fit = calibrate_kit(KitProblem((KitMeasurements(ka, data),), known_marker=True), options)
     nominal = from_urdf_text(compiled.urdf, list(compiled.leaf_frames))
     per_assembly = identify(
         Problem(nominal, data, error_layout(nominal, offsets=True, tool=True), known_marker=True),
-        IdentifyOptions(noise_m=5e-5, noise_rad=1e-4, max_std=0.0),
+        options,
     )
     assert kit_fit.n_identifiable == per_assembly.n_identifiable - 6
     assert kit_fit.assemblies[0].after.rms_position_m == pytest.approx(
@@ -249,7 +252,7 @@ def test_kit_fit_refuses_what_cannot_be_one_kit(tmp_path, capsys):
         CATALOG,
     )
     with pytest.raises(InvalidValueError, match="serial 'J-1' is a Lc2 .* but a Jr1"):
-        calibrate_kit([(ka, data, None), (other, data, None)])
+        calibrate_kit(KitProblem((KitMeasurements(ka, data), KitMeasurements(other, data))))
     unnamed = {**MIXED, "modules": {**MIXED["modules"], "c1": "Lc2"}}
     with pytest.raises(InvalidValueError, match="c1 have no serial"):
         KitAssembly(compile_assembly(load_assembly(unnamed), CATALOG), CATALOG)
@@ -271,7 +274,9 @@ def test_kit_fit_reports_validation(tmp_path):
         simulate_measurements(truth, random_values(ka, n, seed=s), rng, "position", 5e-5)
         for n, s in ((40, 10), (30, 11))
     )
-    result = calibrate_kit([(ka, fit, valid)], "position")
+    result = calibrate_kit(
+        KitProblem((KitMeasurements(ka, fit, valid),), "position", known_marker=True)
+    )
     before, after = result.assemblies[0].validation
     assert after.rms_position_m < 0.2 * before.rms_position_m and after.rms_position_m < 3e-4
     assert set(result.sockets.values()) <= {"calibrated", "partly", "not"}
@@ -323,9 +328,8 @@ def test_a_branched_assembly_is_calibrated_through_both_leaves():
     truth = true_robot(compiled, ka, 0)
     rng = np.random.default_rng(1)
     data = simulate_measurements(truth, rng.uniform(-3, 3, (30, 2)), rng, "pose", 5e-5, 1e-4)
-    result = calibrate_kit(
-        [(ka, data.transformed(exp6(np.array([0.1, 0.2, 0.3, 0.5, 0.1, -0.4]))), None)], "pose"
-    )
+    moved = data.transformed(exp6(np.array([0.1, 0.2, 0.3, 0.5, 0.1, -0.4])))
+    result = calibrate_kit(KitProblem((KitMeasurements(ka, moved),), "pose", known_marker=True))
     fit = result.assemblies[0]
     assert result.converged and result.n_identifiable > 0
     assert fit.before.rms_position_m > 1e-3 and fit.after.rms_position_m < 1.5e-4

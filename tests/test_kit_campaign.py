@@ -50,6 +50,7 @@ def test_a_starting_kit_adds_one_more_assembly(measured, capsys):
         measured / "order6.csv",
         "--kit",
         measured / "kit5.yaml",
+        "--known-marker",
         *campaign.NOISE,
         "-o",
         measured / "kit5_6.yaml",

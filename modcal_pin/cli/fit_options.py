@@ -1,4 +1,5 @@
-"""The fitting flags that calibrate and cross-validate share: their grammar and the options they make."""
+"""The fitting flags that calibrate, cross-validate and calibrate-kit share: their grammar and the
+options they make (the library's :class:`IdentifyOptions` defaults, so both give the same fit)."""
 
 from __future__ import annotations
 
@@ -17,13 +18,24 @@ MAX_STD_HELP = (
 
 
 def add_fit_arguments(parser: argparse.ArgumentParser) -> None:
-    """Error model, noise, prior and solver flags of an identification."""
+    """Error model, noise, prior and solver flags of a robot's identification."""
     parser.add_argument(
         "--model",
         choices=("6", "7"),
         default="6",
         help="6: a twist per joint placement; 7: plus a joint offset (default 6)",
     )
+    add_solver_arguments(parser)
+    parser.add_argument(
+        "--accept-misfit",
+        action="store_true",
+        help="write the outputs even when the fit is no calibration (residuals tens of times the "
+        "noise, corrections far beyond the tolerances), with the warning",
+    )
+
+
+def add_solver_arguments(parser: argparse.ArgumentParser) -> None:
+    """Noise, prior and solver flags: what robots and kits share (:class:`IdentifyOptions`)."""
     parser.add_argument(
         "--noise-mm",
         type=float,
@@ -85,12 +97,6 @@ def add_fit_arguments(parser: argparse.ArgumentParser) -> None:
         choices=("none", "lm"),
         default="none",
         help="Levenberg-Marquardt damping of the steps (default none)",
-    )
-    parser.add_argument(
-        "--accept-misfit",
-        action="store_true",
-        help="write the outputs even when the fit is no calibration (residuals tens of times the "
-        "noise, corrections far beyond the tolerances), with the warning",
     )
 
 

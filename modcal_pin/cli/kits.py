@@ -14,10 +14,13 @@ from ..assembly.compiler import aim_to_urdf
 from ..exceptions import ModcalError
 from ..files import refuse_overwriting_inputs, write_all_atomic
 from ..kit.compile import TYPICAL_ERROR, compile_with_kit, predictability
-from ..kit.fit import KitCalibration, KitLayout, calibrate_kit
+from ..kit.fit import KitCalibration, KitProblem, calibrate_kit
 from ..kit.kit_file import Kit, kit_yaml, read_kit
+from ..kit.kit_layout import KitLayout
+from ..kit.parameterisation import KitMeasurements
 from ..kit.simulate import random_kit
 from ..robot.loading import from_urdf_text
+from .fit_options import identify_options
 from .inputs import AIM_SUFFIXES, input_files, read_data
 
 log = logging.getLogger("modcal_pin.cli")
@@ -164,17 +167,9 @@ def run_calibrate_kit(args) -> int:
         model = from_urdf_text(compiled.urdf, list(compiled.leaf_frames), source=entry[0])
         data = read_data(args, entry[1], model)
         held_out = read_data(args, entry[2], model) if len(entry) == 3 else None
-        entries.append((kit_assembly, data, held_out))
-    measure = args.measure or entries[0][1].measure
-    result = calibrate_kit(
-        [(k, d.as_measure(measure), h.as_measure(measure) if h else None) for k, d, h in entries],
-        measure,
-        noise_m=args.noise_mm * 1e-3,
-        noise_rad=args.noise_mrad * 1e-3,
-        start=start,
-        max_iterations=args.max_iterations,
-        max_std=args.max_std,
-    )
+        entries.append(KitMeasurements(kit_assembly, data, held_out))
+    problem = KitProblem(tuple(entries), args.measure, start, args.known_marker)
+    result = calibrate_kit(problem, identify_options(args))
     suggestions = _suggestions(result.kit, args.suggest, args.catalog)
     texts = [(args.output, kit_yaml(result.kit, f"calibrated from {len(entries)} assemblies"))]
     if args.report:
@@ -216,6 +211,15 @@ def _print_kit(result: KitCalibration) -> None:
         f"{len(result.unidentifiable)} free combinations; {result.iterations} iterations, "
         f"{'converged' if result.converged else 'NOT converged'} ({result.stop_reason})"
     )
+    estimated = result.noise.get("estimated", {})
+    if estimated:
+        parts = ", ".join(
+            f"{name} {value * 1e3:.3g} {'mm' if name.startswith('position') else 'mrad'}"
+            for name, value in estimated.items()
+        )
+        print(f"  noise estimated from the residuals: {parts} per axis")
+    for warning in result.warnings:
+        log.warning(warning)
     for fit in result.assemblies:
         line = (
             f"  {fit.name}: RMS position {fit.before.rms_position_m * 1e3:.4f} -> "
@@ -258,6 +262,8 @@ def kit_report(result: KitCalibration) -> dict:
         "converged": result.converged,
         "stop_reason": result.stop_reason,
         "sigma_scale": result.sigma_scale,
+        "noise": result.noise,
+        "warnings": list(result.warnings),
         "assemblies": assemblies,
         "unidentifiable": [c.text for c in result.unidentifiable],
         "sockets": result.sockets,

@@ -14,7 +14,7 @@ from .arguments import (
     add_robot_arguments,
     seed,
 )
-from .fit_options import add_fit_arguments
+from .fit_options import add_fit_arguments, add_solver_arguments
 
 EPILOG_SIMULATE = """examples:
   modcal simulate ur10 --tool tool0 --poses 100 --seed 1 --truth-out truth.urdf -o data.csv
@@ -575,18 +575,14 @@ def _add_kit_commands(commands) -> None:
         default=None,
         help="full poses or positions only (default: what the data hold)",
     )
-    add_noise_arguments(fit, "weights the residuals")
+    fit.add_argument(
+        "--known-marker",
+        action="store_true",
+        help="the data measure the leaf end-effector frames themselves; default: each assembly's "
+        "marker offsets are unknown and estimated",
+    )
+    add_solver_arguments(fit)
     add_data_unit_arguments(fit)
-    fit.add_argument(
-        "--max-iterations", type=int, default=50, metavar="N", help="iteration limit (default 50)"
-    )
-    fit.add_argument(
-        "--max-std",
-        type=float,
-        default=0.005,
-        metavar="S",
-        help="leave free the combinations the data determine no better than S (m or rad; default 0.005)",
-    )
     fit.add_argument(
         "--suggest",
         nargs="+",

@@ -99,15 +99,24 @@ def fit(solver: Solver, start: State, estimate: NoiseToEstimate) -> Fit:
     elif groups:  # a fit cut short is reported where it stopped, with the noise its residuals show
         rescale_once(solver, state, groups)
     problem = solver.reduced(state)
-    sub = solver.start_subspace or solver.subspace(problem, np.ones(solver.layout.size, bool))
+    free = np.ones(solver.layout.size, bool)
+    sub = solver.start_subspace or solver.subspace(solver.identifying(problem, state), free)
     sigma2, covariance_z = posterior(solver, state, problem, sub.basis)
     scale = solver.scale
     covariance = sub.basis @ covariance_z @ sub.basis.T * np.outer(scale, scale)
     return Fit(state, summary, groups, rounds, sub, float(sigma2), covariance)
 
 
-def noise_report(solver: Solver, fitted: Fit, given: dict) -> dict:
-    """The noise levels that weighted the final fit: estimated per group, and those ``given``."""
+def noise_report(solver: Solver, fitted: Fit) -> dict:
+    """The noise levels that weighted the final fit: estimated per group, and those given."""
+    options, param = solver.options, solver.parameterisation
+    given: dict[str, float | str] = {}
+    if options.noise_m is not None and param.position_sigma is None:
+        given["position"] = options.noise_m
+    if param.position_sigma is not None:
+        given["position"] = "per-row sigmas of the data"
+    if options.noise_rad is not None and param.k == 6:
+        given["orientation"] = options.noise_rad
     return {
         "estimated": group_noise(solver, fitted.groups),
         "given": given,

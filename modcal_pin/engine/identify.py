@@ -87,8 +87,12 @@ class Problem:
                 "give identify() the robot's layout; the registration is set by known_base and "
                 "known_marker"
             )
-        measure = self.measure or self.data.measure
-        return replace(self, measure=measure, data=self.data.as_measure(measure))
+        return replace(self, measure=self.kind, data=self.data.as_measure(self.kind))
+
+    @property
+    def kind(self) -> str:
+        """What is measured: ``measure``, else what the data hold."""
+        return self.measure or self.data.measure
 
     def full_layout(self) -> ErrorLayout:
         """The robot's blocks followed by the unknown registration's."""
@@ -97,7 +101,7 @@ class Problem:
             self.layout,
             () if self.known_marker else keys,
             base=not self.known_base,
-            translation_only=self.measure == "position",
+            translation_only=self.kind == "position",
         )
 
 
@@ -119,7 +123,7 @@ def identify(
     # QR: 0.044 s on one thread, 0.80 s on two threads while another process kept a core busy)
     with threadpool_limits(limits=1):
         parameterisation = RobotParameterisation(
-            problem.model, problem.data, problem.full_layout(), options, problem.measure
+            problem.model, problem.data, problem.full_layout(), options, problem.kind
         )
         solver = Solver(parameterisation, options, progress)
         result = _identify(problem, solver)
@@ -140,7 +144,7 @@ def _identify(problem: Problem, solver: Solver) -> CalibrationResult:
     fitted = fit(solver, start, estimate)
     warnings += fitted.warnings()
     result = _result(problem, solver, fitted, (nominal, start))
-    result = replace(result, noise=noise_report(solver, fitted, _given_noise(solver, data)))
+    result = replace(result, noise=noise_report(solver, fitted))
     result = replace(result, misfit=_misfit(problem, solver, fitted.state, result))
     result = replace(result, warnings=tuple(warnings) + result.warnings)
     if not result.misfit.gross:
@@ -158,19 +162,6 @@ def _identify(problem: Problem, solver: Solver) -> CalibrationResult:
             ),
         )
     return result
-
-
-def _given_noise(solver: Solver, data: MeasurementSet) -> dict[str, float | str]:
-    """The noise levels the user gave (those not estimated)."""
-    options = solver.options
-    given: dict[str, float | str] = {}
-    if options.noise_m is not None and data.position_sigma is None:
-        given["position"] = options.noise_m
-    if data.position_sigma is not None:
-        given["position"] = "per-row sigmas of the data"
-    if options.noise_rad is not None and solver.parameterisation.k == 6:
-        given["orientation"] = options.noise_rad
-    return given
 
 
 def _misfit(problem: Problem, solver: Solver, state, result: CalibrationResult) -> Misfit:
@@ -207,7 +198,7 @@ def _result(problem: Problem, solver: Solver, fitted: Fit, starts: tuple) -> Cal
     """Statistics, covariance and diagnostics at the final point; ``starts``: the nominal and the
     registered starting states."""
     param: RobotParameterisation = solver.parameterisation  # type: ignore[assignment]
-    data, measure, state, sub = problem.data, problem.measure, fitted.state, fitted.subspace
+    data, measure, state, sub = problem.data, problem.kind, fitted.state, fitted.subspace
     nominal, start = starts
     full, robot = solver.layout, ~solver.layout.is_registration
     std_full = fitted.std

@@ -210,10 +210,23 @@ class Prior:
         D = self._derivative(relative_transforms) * self.scale[None, :]
         A, y = D[self.rows] * self.inverse_std[:, None], -values[self.rows] * self.inverse_std
         if self.known is not None:
-            known = self.known
-            A = np.vstack([A, known.L @ D[known.columns]])
-            y = np.concatenate([y, known.L @ (known.centre - values[known.columns])])
+            A_known, y_known = self._known_rows(values, D)
+            A, y = np.vstack([A, A_known]), np.concatenate([y, y_known])
         return A, y
+
+    def known_equations(
+        self, values: np.ndarray, relative_transforms: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray] | None:
+        """(A, y): the rows of what an earlier fit knew alone (None without an
+        :class:`InformationPrior`): they identify directions as data do."""
+        if self.known is None:
+            return None
+        return self._known_rows(values, self._derivative(relative_transforms) * self.scale[None, :])
+
+    def _known_rows(self, values: np.ndarray, D: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        known = self.known
+        assert known is not None
+        return known.L @ D[known.columns], known.L @ (known.centre - values[known.columns])
 
     def _derivative(self, relative_transforms: np.ndarray) -> np.ndarray:
         """d(parameters) / d(step) (n, n), block diagonal; zero on the registration."""

@@ -11,6 +11,7 @@ from ..measurements.measurement_set import MeasurementSet
 from ..robot.model import KinematicModel
 from .error_model import ErrorGeometry, ErrorLayout
 from .parameterisation import State
+from .priors import InformationPrior
 from .registration import Registration, initial_registration
 from .residuals import Linearization, Linearizer
 
@@ -22,7 +23,7 @@ class RobotParameterisation:
     """One robot and one data set: ``layout`` holds the robot's blocks, then the registration's
     (a ``base`` block for an unknown device frame, a ``marker`` block per unknown marker)."""
 
-    known = None  # a robot's prior is its tolerances alone
+    known: InformationPrior | None = None  # a robot's prior is its tolerances alone
 
     def __init__(
         self,

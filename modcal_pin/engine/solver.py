@@ -84,10 +84,18 @@ class Solver:
         """The prior's rows ``A dz ~ y`` at ``state`` (needs a prior)."""
         if self.prior is None:
             raise InvalidValueError("internal: prior equations asked of a solver without a prior")
-        relative_transforms = (
-            rigid_inverse(self.parameterisation.nominal_transforms) @ state.T
-        )  # T0^-1 T per block
-        return self.prior.equations(self.values(state), relative_transforms.reshape(-1, 4, 4))
+        return self.prior.equations(self.values(state), self._relative_transforms(state))
+
+    def _relative_transforms(self, state: State) -> np.ndarray:
+        """``T0^-1 T`` per block (nb, 4, 4)."""
+        return (rigid_inverse(self.parameterisation.nominal_transforms) @ state.T).reshape(-1, 4, 4)
+
+    def identifying(self, problem: Reduced, state: State) -> Reduced:
+        """The rows that identify directions: the data's, and what an earlier fit knew."""
+        if self.prior is None:
+            return problem
+        known = self.prior.known_equations(self.values(state), self._relative_transforms(state))
+        return problem if known is None else stacked(problem, *known)
 
     def with_prior(self, problem: Reduced, state: State) -> Reduced:
         """The data's reduced problem with the prior's rows at ``state`` stacked below (itself
@@ -152,7 +160,7 @@ class Solver:
             if not problem.finite():
                 raise InvalidValueError("residuals or Jacobian are not finite; check the data")
             if sub is None or options.subspace == "current":
-                sub = self.subspace(problem, free)
+                sub = self.subspace(self.identifying(problem, state), free)
             problem = self.with_prior(problem, state)
             trial, step, damping = self._step(state, problem, sub.basis, damping)
             steps.append(step)

@@ -141,7 +141,7 @@ def _factors(solver, state, groups: tuple[NoiseGroup, ...], free: np.ndarray) ->
     objective = solver.objective
     root = np.sqrt(objective.robust_weights(state.lin.residuals))[:, None]
     weights = objective.w * root
-    basis = solver.subspace(solver.reduced(state), free).basis
+    basis = solver.subspace(solver.identifying(solver.reduced(state), state), free).basis
     prior = None
     if solver.prior is not None:
         P = solver.prior_equations(state)[0] @ basis

@@ -20,8 +20,8 @@ from ..measurements.probe import random_configurations
 from ..robot.loading import from_urdf_text
 from ..robot.spatial import adjoint
 from .chain import KitAssembly, urdf_origins
-from .fit import KitLayout
 from .kit_file import Kit
+from .kit_layout import KitLayout
 
 TYPICAL_ERROR = 1e-3  # m or rad: the size of a manufacturing error along a free direction
 MATTERS_M = 5e-5  # m: a free direction matters when a typical error along it moves a measured frame this much
