@@ -7,6 +7,7 @@ import pytest
 from modcal_pin.assembly.aim_files import load_assembly
 from modcal_pin.assembly.catalog import load_catalog
 from modcal_pin.assembly.compiler import compile_assembly
+from modcal_pin.engine.priors import Tolerances
 from modcal_pin.exceptions import InvalidValueError, ModcalError
 from modcal_pin.kit.chain import KitAssembly, urdf_origins
 from modcal_pin.kit.compile import compile_with_kit, predictability
@@ -225,10 +226,15 @@ def test_a_kit_knows_when_it_cannot_predict_an_assembly():
     fitted = KitLayout.of([ka])
     other = {**MIXED, "modules": {**MIXED["modules"], "c1": {"type": "Lc2", "serial": "C-9"}}}
     _, unseen = kit_assembly(other)
-    known = Kit(std={name: 1e-4 for name in fitted.names})
-    assert predictability(known, ka).predictable
-    found = predictability(known, unseen)
-    assert not found.predictable and found.unseen and found.largest_m > 1e-4
+    names = fitted.names
+    known = Kit(std={name: 1e-5 for name in names}, covariance=(names, np.eye(len(names)) * 1e-10))
+    tolerances = Tolerances(1e-3, 1e-3)
+    found = predictability(known, ka, tolerances)
+    assert found.predictable(1e-4) and found.std_m > 0
+    assert [s.what for s in found.sources] == ["calibrated"]
+    found = predictability(known, unseen, tolerances)
+    assert not found.predictable(1e-4) and found.unseen and found.std_m > 1e-4
+    assert found.sources[0].what == "unseen" and "C-9" in found.sources[0].names[0]
 
 
 def test_kit_fit_refuses_what_cannot_be_one_kit(tmp_path, capsys):

@@ -37,7 +37,8 @@ def test_three_orders_are_reported_not_predictable(measured, capsys):
     err = capsys.readouterr().err
     lines = [line for line in err.splitlines() if "predictable" in line]
     assert len(lines) == 1 and lines[0].startswith("modcal: warning: order9 is not predictable")
-    assert "free direction" in lines[0] and " mm for 1 mm / 1 mrad" in lines[0]
+    assert "predicted position std of its measured frames is" in lines[0]
+    assert "(free direction)" in lines[0] and "to 0.1 mm" in lines[0]
 
 
 def test_a_starting_kit_adds_one_more_assembly(measured, capsys):

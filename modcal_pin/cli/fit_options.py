@@ -51,30 +51,8 @@ def add_solver_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="S",
         help="orientation noise std per axis in mrad (default: estimated from the residuals)",
     )
-    prior = parser.add_argument_group("tolerances (a Gaussian prior at the nominal robot)")
-    prior.add_argument(
-        "--tolerance-mm",
-        type=float,
-        default=DEFAULT_TOLERANCE_M * 1e3,
-        metavar="T",
-        help="std of every joint origin's translation errors (and prismatic offsets) in mm "
-        "(default %(default)g)",
-    )
-    prior.add_argument(
-        "--tolerance-mrad",
-        type=float,
-        default=DEFAULT_TOLERANCE_RAD * 1e3,
-        metavar="R",
-        help="std of every joint origin's rotation errors (and revolute offsets) in mrad "
-        "(default %(default)g)",
-    )
-    prior.add_argument(
-        "--tolerances",
-        metavar="FILE.yaml",
-        help="per-joint tolerances: {default: {mm, mrad}, joints: {PATTERN: {mm, mrad}}} "
-        "(shell patterns over URDF joint names; the first match wins)",
-    )
-    prior.add_argument(
+    add_tolerance_arguments(parser)
+    parser.add_argument(
         "--no-prior",
         action="store_true",
         help="plain least squares: no prior, the data alone decide (tolerances still judge "
@@ -97,6 +75,33 @@ def add_solver_arguments(parser: argparse.ArgumentParser) -> None:
         choices=("none", "lm"),
         default="none",
         help="Levenberg-Marquardt damping of the steps (default none)",
+    )
+
+
+def add_tolerance_arguments(parser: argparse.ArgumentParser) -> None:
+    """The tolerances: a Gaussian prior at the nominal (and, for a kit, what it does not know)."""
+    prior = parser.add_argument_group("tolerances (a Gaussian prior at the nominal robot)")
+    prior.add_argument(
+        "--tolerance-mm",
+        type=float,
+        default=DEFAULT_TOLERANCE_M * 1e3,
+        metavar="T",
+        help="std of every joint origin's translation errors (and prismatic offsets) in mm "
+        "(default %(default)g)",
+    )
+    prior.add_argument(
+        "--tolerance-mrad",
+        type=float,
+        default=DEFAULT_TOLERANCE_RAD * 1e3,
+        metavar="R",
+        help="std of every joint origin's rotation errors (and revolute offsets) in mrad "
+        "(default %(default)g)",
+    )
+    prior.add_argument(
+        "--tolerances",
+        metavar="FILE.yaml",
+        help="per-joint tolerances: {default: {mm, mrad}, joints: {PATTERN: {mm, mrad}}} "
+        "(shell patterns over URDF joint names; the first match wins)",
     )
 
 

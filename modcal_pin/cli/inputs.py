@@ -38,6 +38,7 @@ LIMITS = {
     "tolerance_mrad": (0.0, False, "mrad"),
     "max_iterations": (1, True, "iterations"),
     "max_std": (0.0, True, "m or rad; 0: no limit"),
+    "accuracy_mm": (0.0, False, "mm"),
     "magnification": (0.0, False, "times"),
     "exaggeration": (0.0, False, "times"),
     "width": (1, True, "pixels"),
@@ -54,7 +55,7 @@ STRICT = {
         "noise_mm": "calibrate divides the residuals by it",
         "noise_mrad": "calibrate divides the residuals by it",
     }
-    for command in ("calibrate", "select-poses", "score-poses")
+    for command in ("calibrate", "calibrate-kit", "cross-validate", "select-poses", "score-poses")
 }
 
 

@@ -13,14 +13,14 @@ from ..assembly.catalog import load_catalog
 from ..assembly.compiler import aim_to_urdf
 from ..exceptions import ModcalError
 from ..files import refuse_overwriting_inputs, write_all_atomic
-from ..kit.compile import TYPICAL_ERROR, compile_with_kit, predictability
+from ..kit.compile import compile_with_kit, predictability
 from ..kit.fit import KitCalibration, KitProblem, calibrate_kit
 from ..kit.kit_file import Kit, kit_yaml, read_kit
 from ..kit.kit_layout import KitLayout
 from ..kit.parameterisation import KitMeasurements
 from ..kit.simulate import random_kit
 from ..robot.loading import from_urdf_text
-from .fit_options import identify_options
+from .fit_options import identify_options, tolerances
 from .inputs import AIM_SUFFIXES, input_files, read_data
 
 log = logging.getLogger("modcal_pin.cli")
@@ -49,7 +49,7 @@ def run_aim2urdf(args) -> int:
     else:
         kit = read_kit(args.kit)
         compiled, kit_assembly = _compiled(args.aim, args.catalog, kit)
-        _warn_if_unpredictable(kit, kit_assembly)
+        _warn_if_unpredictable(kit, kit_assembly, args)
     write_all_atomic([(args.output, compiled.urdf)])
     print(
         f"{compiled.assembly.name}: {len(compiled.links)} modules, {len(compiled.movable_joints)} movable joints "
@@ -60,9 +60,9 @@ def run_aim2urdf(args) -> int:
     return 0
 
 
-def _warn_if_unpredictable(kit: Kit, kit_assembly) -> None:
-    """A warning when a calibrated kit cannot determine the assembly (a kit without a calibration
-    record, written by hand or by simulate-kit, is taken as it is)."""
+def _warn_if_unpredictable(kit: Kit, kit_assembly, args) -> None:
+    """A warning when a calibrated kit cannot predict the assembly to ``--accuracy-mm`` (a kit
+    without a calibration record, written by hand or by simulate-kit, is taken as it is)."""
     name = kit_assembly.assembly.name
     if not (kit.std or kit.identified):
         log.info(
@@ -70,25 +70,21 @@ def _warn_if_unpredictable(kit: Kit, kit_assembly) -> None:
             name,
         )
         return
-    found = predictability(kit, kit_assembly)
-    if found.predictable:
-        if found.std_m is not None:
-            log.info(
-                "%s is predictable from the kit: predicted position std %.4f mm",
-                name,
-                found.std_m * 1e3,
-            )
+    accuracy_m = args.accuracy_mm * 1e-3
+    found = predictability(kit, kit_assembly, tolerances(args))
+    if found.predictable(accuracy_m):
+        log.info(
+            "%s is predictable from the kit: predicted position std %.4f mm (accuracy %.4g mm)",
+            name,
+            found.std_m * 1e3,
+            accuracy_m * 1e3,
+        )
         return
-    unseen = (
-        f" ({len(found.unseen)} parameters of instances or sockets the kit never measured)"
-        if found.unseen
-        else ""
-    )
+    behind = "; ".join(source.text() for source in found.sources[:3])
     log.warning(
-        f"{name} is not predictable from the kit: {found.free} free direction(s) of the instance errors"
-        f"{unseen} move its measured frames by up to {found.largest_m * 1e3:.3g} mm for "
-        f"{TYPICAL_ERROR * 1e3:g} mm / {TYPICAL_ERROR * 1e3:g} mrad of error; measure it, or assemblies that "
-        "pair these instances differently, and calibrate the kit again"
+        f"{name} is not predictable from the kit to {accuracy_m * 1e3:g} mm: the predicted position "
+        f"std of its measured frames is {found.std_m * 1e3:.3g} mm ({behind}); measure it, or "
+        "assemblies that pair these instances differently, and calibrate the kit again"
     )
 
 
@@ -170,7 +166,7 @@ def run_calibrate_kit(args) -> int:
         entries.append(KitMeasurements(kit_assembly, data, held_out))
     problem = KitProblem(tuple(entries), args.measure, start, args.known_marker)
     result = calibrate_kit(problem, identify_options(args))
-    suggestions = _suggestions(result.kit, args.suggest, args.catalog)
+    suggestions = _suggestions(result.kit, args.suggest, args)
     texts = [(args.output, kit_yaml(result.kit, f"calibrated from {len(entries)} assemblies"))]
     if args.report:
         report = {**kit_report(result), "suggestions": suggestions}
@@ -180,29 +176,29 @@ def run_calibrate_kit(args) -> int:
     if suggestions:
         best = suggestions[0]
         print(
-            f"  measure next: {best['assembly']} ({best['free_directions']} of the free combinations move its "
-            f"measured frames by up to {best['largest_mm']:.3g} mm for 1 mm / 1 mrad)"
+            f"  measure next: {best['assembly']} (predicted std {best['predicted_std_mm']:.3g} mm; "
+            f"{best['largest_source']})"
         )
     print("wrote " + ", ".join(p for p in (args.output, args.report) if p))
     return 0
 
 
-def _suggestions(kit: Kit, paths, catalog_dir) -> list[dict]:
-    """Candidate assemblies ranked by how many of the kit's free combinations their measured frames
-    would show (what measuring them would determine), most first."""
+def _suggestions(kit: Kit, paths, args) -> list[dict]:
+    """Candidate assemblies ranked by the predicted std of their measured frames from the kit
+    (what measuring them would teach it), largest first."""
     out = []
     for path in paths:
-        _, kit_assembly = _compiled(path, catalog_dir, kit)
-        found = predictability(kit, kit_assembly)
+        _, kit_assembly = _compiled(path, args.catalog, kit)
+        found = predictability(kit, kit_assembly, tolerances(args))
         out.append(
             {
                 "assembly": str(path),
-                "free_directions": found.free,
-                "largest_mm": found.largest_m * 1e3,
+                "predicted_std_mm": found.std_m * 1e3,
+                "largest_source": found.sources[0].text() if found.sources else "",
                 "unseen_parameters": len(found.unseen),
             }
         )
-    return sorted(out, key=lambda s: (-s["free_directions"], -s["largest_mm"]))
+    return sorted(out, key=lambda s: -s["predicted_std_mm"])
 
 
 def _print_kit(result: KitCalibration) -> None:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from ..kit import DEFAULT_ACCURACY_M
 from .arguments import (
     add_data_unit_arguments,
     add_error_model_arguments,
@@ -14,7 +15,7 @@ from .arguments import (
     add_robot_arguments,
     seed,
 )
-from .fit_options import add_fit_arguments, add_solver_arguments
+from .fit_options import add_fit_arguments, add_solver_arguments, add_tolerance_arguments
 
 EPILOG_SIMULATE = """examples:
   modcal simulate ur10 --tool tool0 --poses 100 --seed 1 --truth-out truth.urdf -o data.csv
@@ -126,6 +127,15 @@ def _add_aim2urdf_command(commands) -> None:
         help="apply the instance errors of a kit calibration (modules and connectors by serial); "
         "warns when the kit cannot predict this assembly",
     )
+    aim.add_argument(
+        "--accuracy-mm",
+        type=float,
+        default=DEFAULT_ACCURACY_M * 1e3,
+        metavar="A",
+        help="with --kit: the accuracy the assembly must be predicted to; a warning names the "
+        "predicted std and where it comes from when it is beyond A (default %(default)g mm)",
+    )
+    add_tolerance_arguments(aim)
 
 
 def _add_simulate_command(commands) -> None:

@@ -1,9 +1,11 @@
 """An assembly compiled with a kit's instance errors, and whether the kit can predict it.
 
-An assembly is **predictable** from a kit when every combination of instance errors it depends on
-was determined by the kit's calibration. Its measured frames move under the kit's free directions
-(and under instances or sockets the kit never saw) only through what its own registration (a
-6-DoF device frame, fitted when it is mounted) cannot absorb: :func:`predictability` measures that.
+An assembly is **predictable** from a kit to an accuracy A when the predicted standard deviation
+of its measured frames' positions is within A. The prediction is what the assembly's own
+registration (a 6-DoF device frame, fitted when it is mounted) cannot absorb of the instance
+errors' uncertainty: the kit's covariance for what its calibration determined, the tolerances
+(the prior) for its free directions and for instances or sockets it never saw.
+:func:`predictability` computes it at random configurations.
 """
 
 from __future__ import annotations
@@ -15,16 +17,16 @@ import numpy as np
 from ..assembly.aim import Assembly
 from ..assembly.catalog import Catalog
 from ..assembly.compiler import CompiledAssembly, compile_assembly
+from ..engine.error_model import ErrorLayout
+from ..engine.priors import Tolerances
 from ..exceptions import InvalidValueError
 from ..measurements.probe import random_configurations
 from ..robot.loading import from_urdf_text
 from ..robot.spatial import adjoint
+from . import DEFAULT_ACCURACY_M
 from .chain import KitAssembly, urdf_origins
 from .kit_file import Kit
 from .kit_layout import KitLayout
-
-TYPICAL_ERROR = 1e-3  # m or rad: the size of a manufacturing error along a free direction
-MATTERS_M = 5e-5  # m: a free direction matters when a typical error along it moves a measured frame this much
 
 
 def compile_with_kit(
@@ -46,69 +48,96 @@ def compile_with_kit(
 
 
 @dataclass(frozen=True)
+class Source:
+    """One source of an assembly's predicted uncertainty: ``what`` ("calibrated": the kit's
+    covariance; "free": a direction the kit's data could not see; "unseen": a parameter it never
+    measured), its ``names`` (the largest parameters of the direction) and its share of the
+    predicted variance (``std_m``: the standard deviation it alone gives [m])."""
+
+    what: str
+    names: tuple[str, ...]
+    std_m: float
+
+    def text(self) -> str:
+        if self.what == "calibrated":
+            return f"{self.std_m * 1e3:.3g} mm from what the kit calibrated"
+        kind = "free direction" if self.what == "free" else "never measured"
+        return f"{self.std_m * 1e3:.3g} mm from {', '.join(self.names)} ({kind})"
+
+
+@dataclass(frozen=True)
 class Predictability:
-    """``free``: independent error combinations the kit has not determined that move this
-    assembly's measured frames, beyond what its registration absorbs, by more than ``MATTERS_M``
-    for a typical error (``TYPICAL_ERROR``, 1 mm or 1 mrad) along them; ``largest_m``: the RMS
-    motion [m] of the measured frames' origins for a typical error along the worst of them;
-    ``unseen``: instance parameters the kit has no calibration of; ``std_m``: the RMS predicted
-    position standard deviation of the measured frames from the kit's covariance [m] (None
-    without one)."""
+    """``std_m``: the predicted position standard deviation of the assembly's measured frames
+    (RMS over random configurations of the norm over the axes) [m], once its own device frame is
+    fitted; ``sources``: where it comes from, largest first; ``unseen``: instance parameters the
+    kit has no calibration of."""
 
-    free: int
-    largest_m: float
+    std_m: float
+    sources: tuple[Source, ...]
     unseen: tuple[str, ...]
-    std_m: float | None
 
-    @property
-    def predictable(self) -> bool:
-        return self.free == 0
+    def predictable(self, accuracy_m: float = DEFAULT_ACCURACY_M) -> bool:
+        return self.std_m <= accuracy_m
 
 
 def predictability(
-    kit: Kit, kit_assembly: KitAssembly, n: int = 200, seed: int = 0
+    kit: Kit, kit_assembly: KitAssembly, tolerances: Tolerances, n: int = 200, seed: int = 0
 ) -> Predictability:
-    """How well ``kit`` determines ``kit_assembly`` at ``n`` random configurations (a fixed seed)."""
+    """How well ``kit`` predicts ``kit_assembly`` at ``n`` random configurations (a fixed seed);
+    ``tolerances`` are the prior of what the kit does not know (their default for every
+    instance parameter)."""
     layout = KitLayout.of([kit_assembly])
-    model_values = _configurations(kit_assembly, n, seed)
+    A = _unabsorbed(kit, kit_assembly, layout, _configurations(kit_assembly, n, seed))
+    rows = n * len(kit_assembly.leaves)
+    prior = _prior_std(layout, tolerances)
+    index = {name: k for k, name in enumerate(layout.names)}
+    known = set(kit.std) | set(kit.identified)
+    unseen = tuple(name for name in layout.names if name not in known)
+    sources = []
+    if kit.covariance is not None:
+        names, C = kit.covariance
+        shared = [k for k, name in enumerate(names) if name in index]
+        B = A[:, [index[names[k]] for k in shared]]
+        variance = np.einsum("ij,jk,ik->", B, C[np.ix_(shared, shared)], B) / rows
+        sources.append(Source("calibrated", (), float(np.sqrt(max(variance, 0.0)))))
+    for name in unseen:
+        k = index[name]
+        sources.append(
+            Source("unseen", (name,), float(prior[k] * np.linalg.norm(A[:, k]) / np.sqrt(rows)))
+        )
+    for direction in kit.free_directions:
+        d = np.array([direction.get(name, 0.0) for name in layout.names])
+        if not np.any(d):
+            continue
+        sigma = float(np.sqrt(np.sum((d * prior) ** 2)))  # the prior's std along the unit direction
+        biggest = sorted(direction, key=lambda name: -abs(direction[name]))[:3]
+        moved = float(np.linalg.norm(A @ d) / np.sqrt(rows))
+        sources.append(Source("free", tuple(biggest), sigma * moved))
+    sources.sort(key=lambda source: -source.std_m)
+    total = float(np.sqrt(sum(source.std_m**2 for source in sources)))
+    return Predictability(total, tuple(sources), unseen)
+
+
+def _prior_std(layout: KitLayout, tolerances: Tolerances) -> np.ndarray:
+    """The tolerance of every instance parameter [m or rad]."""
+    blocks = ErrorLayout(layout.error_blocks(set()))
+    return tolerances.std(blocks)
+
+
+def _unabsorbed(
+    kit: Kit, kit_assembly: KitAssembly, layout: KitLayout, values: np.ndarray
+) -> np.ndarray:
+    """The measured frames' position rows (3 n leaves, n params) of the instance parameters, less
+    what the assembly's own device frame absorbs."""
     rows = []
     for leaf in kit_assembly.leaves:
-        J = kit_assembly.jacobian(kit, model_values, leaf, layout.columns)[:, :, : layout.size]
-        T = kit_assembly.module_poses(kit, model_values)[leaf]
+        J = kit_assembly.jacobian(kit, values, leaf, layout.columns)[:, :, : layout.size]
+        T = kit_assembly.module_poses(kit, values)[leaf]
         registration = adjoint(np.linalg.inv(T))  # a device-frame change, in the leaf frame
         rows.append((_positions(T, J), _positions(T, registration)))
     A = np.vstack([r[0] for r in rows])
     Q, _ = np.linalg.qr(np.vstack([r[1] for r in rows]))
-    A = A - Q @ (Q.T @ A)  # what the assembly's own registration cannot absorb
-    known = set(kit.identified) | set(kit.std)
-    unseen = tuple(name for name in layout.names if name not in known)
-    index = {name: k for k, name in enumerate(layout.names)}
-    directions = [np.eye(layout.size)[index[name]] for name in unseen]
-    for d in kit.free_directions:
-        v = np.zeros(layout.size)
-        for name, c in d.items():
-            if name in index:
-                v[index[name]] = c
-        if np.any(v):
-            directions.append(v)
-    free, largest = 0, 0.0
-    if directions:
-        basis = np.linalg.qr(np.array(directions).T)[0]
-        s = (
-            TYPICAL_ERROR
-            * np.linalg.svd(A @ basis, compute_uv=False)
-            / np.sqrt(n * len(kit_assembly.leaves))
-        )
-        free, largest = int(np.sum(s > MATTERS_M)), float(s.max()) if s.size else 0.0
-    std = None
-    if kit.covariance is not None:
-        names, C = kit.covariance
-        shared = [k for k, name in enumerate(names) if name in index]
-        cols = [index[names[k]] for k in shared]
-        B = A[:, cols]
-        variance = np.einsum("ij,jk,ik->i", B, C[np.ix_(shared, shared)], B)
-        std = float(np.sqrt(np.maximum(variance, 0.0).sum() / (n * len(kit_assembly.leaves))))
-    return Predictability(free, largest, unseen, std)
+    return A - Q @ (Q.T @ A)
 
 
 def _positions(T: np.ndarray, J: np.ndarray) -> np.ndarray:
