@@ -88,7 +88,14 @@ def read_kit(path) -> Kit:
     """A kit from its YAML file; errors name the file, the serial and the entry."""
     try:
         with open(path, encoding="utf-8") as handle:
-            data = load_yaml(handle.read())
+            head, matrix = _split_matrix(handle.read())
+        data = load_yaml(head)
+        if (
+            matrix is not None
+            and isinstance(data, dict)
+            and isinstance(data.get("covariance"), dict)
+        ):
+            data["covariance"]["matrix"] = matrix
     except OSError as err:
         raise ModcalError(f"cannot read kit file {str(path)!r}: {err.strerror or err}") from None
     except yaml.YAMLError as err:
@@ -99,6 +106,32 @@ def read_kit(path) -> Kit:
         return kit_from_mapping(data)
     except ModcalError as err:
         raise type(err)(f"{path}: {err}") from None
+
+
+_MATRIX_MARK = "\n  matrix:\n"
+_YAML_SPECIAL = {".inf": np.inf, "-.inf": -np.inf, ".nan": np.nan}
+
+
+def _split_matrix(text: str) -> tuple[str, np.ndarray | None]:
+    """The kit text without a covariance matrix in the form :func:`kit_yaml` writes it (one
+    ``  - [a, b, ...]`` row per line, at the end), and that matrix read by numpy; the text as it
+    is otherwise (YAML's own parser takes seconds for a few hundred parameters)."""
+    at = text.rfind(_MATRIX_MARK)
+    if at < 0:
+        return text, None
+    rows = []
+    for line in text[at + len(_MATRIX_MARK) :].splitlines():
+        if not (line.startswith("  - [") and line.endswith("]")):
+            return text, None
+        try:
+            rows.append(
+                [_YAML_SPECIAL.get(v.strip(), None) or float(v) for v in line[5:-1].split(",")]
+            )
+        except ValueError:
+            return text, None
+    if not rows or len({len(r) for r in rows}) != 1:
+        return text, None
+    return text[: at + 1], np.array(rows, dtype=float)
 
 
 def kit_from_mapping(data) -> Kit:
@@ -236,10 +269,30 @@ def kit_yaml(kit: Kit, description: str = "") -> str:
         out["connectors"][serial] = entry
     if kit.free_directions:
         out["free_directions"] = [dict(d) for d in kit.free_directions]
+    text = yaml.safe_dump(out, sort_keys=False, default_flow_style=None, width=120)
     if kit.covariance is not None:
-        names, matrix = kit.covariance
-        out["covariance"] = {
-            "parameters": list(names),
-            "matrix": [[float(v) for v in row] for row in matrix],
-        }
-    return yaml.safe_dump(out, sort_keys=False, default_flow_style=None, width=120)
+        text += _covariance_yaml(*kit.covariance)
+    return text
+
+
+def _covariance_yaml(names, matrix: np.ndarray) -> str:
+    """The covariance block, its matrix written row by row (YAML's emitter takes seconds for a
+    few hundred parameters); floats exactly, in the form YAML reads back as floats."""
+    head = yaml.safe_dump(
+        {"covariance": {"parameters": list(names)}}, default_flow_style=None, width=120
+    )
+    rows = ["  matrix:"] + [
+        "  - [" + ", ".join(_yaml_float(v) for v in row) + "]" for row in np.asarray(matrix, float)
+    ]
+    return head + "\n".join(rows) + "\n"
+
+
+def _yaml_float(value: float) -> str:
+    """``repr`` of a float as YAML 1.1 reads it (an exponent needs a fraction: ``1.0e-05``)."""
+    text = repr(float(value))
+    if not np.isfinite(value):
+        return {"inf": ".inf", "-inf": "-.inf"}.get(text, ".nan")
+    if "e" in text and "." not in text:
+        mantissa, exponent = text.split("e")
+        text = f"{mantissa}.0e{exponent}"
+    return text
