@@ -67,6 +67,8 @@ class Solver:
         std = options.tolerances.std(layout)
         self.prior = Prior(layout, std, self.scale, parameterisation.known) if use_prior else None
         self.start_subspace: Subspace | None = None
+        self.within: np.ndarray | None = None  # (n, s): the directions a fit may move; None: all
+        self._outside_cache: dict[bytes, np.ndarray] = {}
 
     def values(self, state: State) -> np.ndarray:
         """The parameter values at ``state`` (layout order, SI)."""
@@ -137,13 +139,50 @@ class Solver:
     def subspace(self, problem: Reduced, free: np.ndarray) -> Subspace:
         """The identifiable subspace at a point: numerically identifiable directions, less those
         whose standard deviation at the residuals' noise level (an a-posteriori estimate) would
-        exceed ``max_std``. Computed on the n x n factor: the same singular values and directions."""
-        registration, rtol = self.layout.is_registration, self.options.rank_rtol
-        numeric = registration_first(problem.R, registration, free, rtol)
+        exceed ``max_std``. Computed on the n x n factor: the same singular values and directions;
+        within :attr:`within` when it is set."""
+        numeric = self._identifiable(problem.R, free, 0.0)
         if not self.options.max_std:
             return numeric
         noise = np.sqrt(problem.residual_norm2 / max(problem.m - numeric.rank, 1))
-        return registration_first(problem.R, registration, free, rtol, noise / self.options.max_std)
+        return self._identifiable(problem.R, free, noise / self.options.max_std)
+
+    def _identifiable(self, R: np.ndarray, free: np.ndarray, floor: float) -> Subspace:
+        """:func:`registration_first` on the factor ``R``, within :attr:`within` when it is set
+        (a parameterisation's directions identifiable to first order at its nominal: a kit's
+        socket and connector errors that meet in every assembly are one to first order, and
+        what only second-order effects tell apart would be fitted slowly and to no purpose)."""
+        registration, rtol = self.layout.is_registration, self.options.rank_rtol
+        if self.within is None:
+            return registration_first(R, registration, free, rtol, floor)
+        V = self.within[:, np.all((self.within != 0) <= free[:, None], axis=0)]
+        inside = registration_first(
+            R @ V, np.any(V[registration] != 0, axis=0), np.ones(V.shape[1], bool), rtol, floor
+        )
+        return Subspace(
+            V @ inside.basis,
+            np.vstack([inside.null @ V.T, self._outside(V, free)]),
+            inside.singular_values,
+            inside.robot_singular_values,
+        )
+
+    def keep_within(self, basis: np.ndarray) -> None:
+        """Keep every fit within the directions ``basis`` (n, s), orthonormal columns, each on the
+        registration or on the rest (:func:`registration_first` gives such bases)."""
+        self.within, self._outside_cache = basis, {}
+
+    def _outside(self, V: np.ndarray, free: np.ndarray) -> np.ndarray:
+        """Orthonormal rows spanning the ``free`` parameters' directions outside ``V`` (kept per
+        mask: they do not change between iterations)."""
+        key = free.tobytes()
+        if key not in self._outside_cache:
+            n = len(free)
+            if V.shape[1] >= free.sum():
+                self._outside_cache[key] = np.zeros((0, n))
+            else:
+                _, s, Vt = np.linalg.svd(np.eye(n)[free] - (V @ V.T)[free], full_matrices=False)
+                self._outside_cache[key] = Vt[s > 0.5]
+        return self._outside_cache[key]
 
     def run(self, state: State, free: np.ndarray):
         """Iterate from ``state`` with the ``free`` parameters; returns the final state and a summary."""
@@ -203,9 +242,7 @@ class Solver:
         far from a fit would make every direction look uncertain) removes at most ``STATIONARY_RTOL``
         of the cost."""
         floor = 1.0 / self.options.max_std if self.options.max_std else 0.0
-        sub = registration_first(
-            problem.R, self.layout.is_registration, free, self.options.rank_rtol, floor
-        )
+        sub = self._identifiable(problem.R, free, floor)
         B = problem.R @ sub.basis
         gain = float(np.sum((B @ np.linalg.lstsq(B, problem.z, rcond=None)[0]) ** 2))
         log.debug(

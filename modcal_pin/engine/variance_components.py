@@ -79,7 +79,7 @@ def variance_factors(
     for g, group in enumerate(groups):
         member[g, group.rows] = True
     for rows, A in jacobian_blocks if r else ():
-        projected = np.einsum("nr,nkl->rkl", basis, A)  # (r, k, len)
+        projected = np.tensordot(basis, A, axes=(0, 0))  # (r, k, len), by BLAS
         for g, group in enumerate(groups):
             inside = member[g, rows]
             if inside.any():

@@ -105,17 +105,30 @@ def predictability(
         sources.append(
             Source("unseen", (name,), float(prior[k] * np.linalg.norm(A[:, k]) / np.sqrt(rows)))
         )
-    for direction in kit.free_directions:
-        d = np.array([direction.get(name, 0.0) for name in layout.names])
-        if not np.any(d):
-            continue
-        sigma = float(np.sqrt(np.sum((d * prior) ** 2)))  # the prior's std along the unit direction
-        biggest = sorted(direction, key=lambda name: -abs(direction[name]))[:3]
-        moved = float(np.linalg.norm(A @ d) / np.sqrt(rows))
-        sources.append(Source("free", tuple(biggest), sigma * moved))
+    free = _free_matrix(kit, layout)
+    if free.size:  # the prior along the free directions: N (N P^2 N^T) N^T
+        F = A @ free.T  # (rows, directions): how each moves the measured frames
+        C = (free * prior) @ (free * prior).T
+        variance = float(np.einsum("ij,jk,ik->", F, C, F)) / rows
+        singles = np.sqrt(np.maximum(np.diag(C), 0.0)) * np.linalg.norm(F, axis=0) / np.sqrt(rows)
+        scale = np.sqrt(variance / max(float(np.sum(singles**2)), 1e-300))
+        for d, single in zip(free, singles):  # each direction's share, scaled to add up
+            biggest = tuple(layout.names[k] for k in np.argsort(-np.abs(d))[:3])
+            sources.append(Source("free", biggest, float(single * scale)))
     sources.sort(key=lambda source: -source.std_m)
     total = float(np.sqrt(sum(source.std_m**2 for source in sources)))
     return Predictability(total, tuple(sources), unseen)
+
+
+def _free_matrix(kit: Kit, layout: KitLayout) -> np.ndarray:
+    """The kit's free directions on ``layout``'s parameters (rows, re-orthonormalised there)."""
+    rows = [[d.get(name, 0.0) for name in layout.names] for d in kit.free_directions]
+    M = np.array(rows, dtype=float).reshape(-1, layout.size)
+    M = M[np.linalg.norm(M, axis=1) > 1e-9]
+    if not M.size:
+        return M
+    _, s, Vt = np.linalg.svd(M, full_matrices=False)
+    return Vt[s > 1e-6 * s.max()]
 
 
 def _prior_std(layout: KitLayout, tolerances: Tolerances) -> np.ndarray:

@@ -26,6 +26,7 @@ from ..engine.diagnostics import (
 from ..engine.fitting import Fit, NoiseToEstimate, fit, noise_report, registered_start
 from ..engine.options import IdentifyOptions
 from ..engine.solver import Solver
+from ..engine.subspace import registration_first
 from ..exceptions import InvalidValueError
 from .kit_file import Kit
 from .kit_layout import KitLayout
@@ -102,11 +103,26 @@ def calibrate_kit(problem: KitProblem, options: IdentifyOptions | None = None) -
         solver = Solver(param, options)
         start = solver.state(*param.start(problem.start))
         registered = registered_start(solver, start)
+        solver.keep_within(_first_order_directions(solver, registered))
         estimate = NoiseToEstimate(
             options.noise_m is None and param.position_sigma is None, options.noise_rad is None
         )
         fitted = fit(solver, registered, estimate)
     return _result(solver, fitted, problem, registered)
+
+
+def _first_order_directions(solver: Solver, registered) -> np.ndarray:
+    """The directions the data identify to first order at the nominal kit (no instance errors),
+    with the registrations of ``registered``: the subspace every fit of this problem keeps to."""
+    param: KitParameterisation = solver.parameterisation  # type: ignore[assignment]
+    kit_blocks = len(param.kit_layout.keys)
+    T, off = registered.T.copy(), registered.off.copy()
+    T[:kit_blocks], off[:kit_blocks] = np.eye(4), 0.0
+    problem = solver.reduced(solver.state(T, off))
+    free = np.ones(solver.layout.size, bool)
+    return registration_first(
+        problem.R, solver.layout.is_registration, free, solver.options.rank_rtol
+    ).basis
 
 
 def _as_measure(entry: KitMeasurements, measure: str) -> KitMeasurements:
@@ -156,8 +172,7 @@ def _assembly_fits(
 def _result(solver: Solver, fitted: Fit, problem: KitProblem, registered) -> KitCalibration:
     param: KitParameterisation = solver.parameterisation  # type: ignore[assignment]
     layout, sub, n_kit = param.kit_layout, fitted.subspace, param.kit_layout.size
-    null = sub.null[:, :n_kit] if sub.null.size else np.zeros((0, n_kit))
-    null = null[np.linalg.norm(null, axis=1) > 1e-9]
+    null = _free_directions(sub.null[:, :n_kit] if sub.null.size else np.zeros((0, n_kit)))
     identified = np.linalg.norm(null, axis=0) < NEGLIGIBLE if null.size else np.ones(n_kit, bool)
     names = layout.names
     free = tuple({names[i]: float(c) for i, c in enumerate(row) if abs(c) > 1e-9} for row in null)
@@ -183,6 +198,16 @@ def _result(solver: Solver, fitted: Fit, problem: KitProblem, registered) -> Kit
         warnings=tuple(fitted.warnings()),
         **{k: fitted.summary[k] for k in ("iterations", "converged", "stop_reason")},
     )
+
+
+def _free_directions(null_kit: np.ndarray) -> np.ndarray:
+    """Orthonormal directions (rows) of the instance parameters the data could not see: the span of
+    the kit's part of the null space (a null direction may pair an instance with the registrations,
+    which absorb it in the measured mountings but not in another assembly)."""
+    if not null_kit.size:
+        return null_kit
+    _, s, Vt = np.linalg.svd(null_kit, full_matrices=False)
+    return Vt[s > 1e-6 * max(s.max(), 1e-300)]
 
 
 def _socket_states(layout: KitLayout, identified: np.ndarray, basis: np.ndarray) -> dict:

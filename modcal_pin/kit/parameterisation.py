@@ -24,7 +24,7 @@ from ..engine.registration import initial_registration
 from ..engine.residuals import Linearization
 from ..exceptions import InvalidValueError
 from ..measurements.measurement_set import MeasurementSet
-from ..robot.spatial import adjoint, exp6, log6, log6_many, rigid_inverse
+from ..robot.spatial import adjoint, exp6, log6_many, rigid_inverse
 from .chain import KitAssembly
 from .kit_file import Kit
 from .kit_layout import KitLayout
@@ -123,11 +123,9 @@ class KitParameterisation:
 
     def parameters(self, T: np.ndarray, off: np.ndarray) -> np.ndarray:
         out = np.zeros(self.layout.size)
+        twists = log6_many(T)  # the blocks' transforms are rigid: composed with Exp
         for k, (b, sl) in enumerate(zip(self.layout.blocks, self.layout.slices)):
-            if b.kind == "offset":
-                out[sl.start] = off[k]
-            else:
-                out[sl] = log6(T[k])[: b.size]
+            out[sl] = off[k] if b.kind == "offset" else twists[k, : b.size]
         return out
 
     def build(self, T: np.ndarray, off: np.ndarray, rigid: bool) -> Kit:

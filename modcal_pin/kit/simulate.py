@@ -1,11 +1,20 @@
-"""A random true kit, to rehearse a calibration campaign on simulated assemblies."""
+"""A random true kit and its assemblies measured, to rehearse a calibration campaign."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+
 import numpy as np
 
+from ..assembly.aim import Assembly
 from ..assembly.catalog import Catalog
 from ..exceptions import InvalidValueError
+from ..measurements.measurement_set import MeasurementSet
+from ..measurements.probe import random_configurations
+from ..planning.simulate import simulate_measurements
+from ..robot.loading import from_urdf_text
+from ..robot.spatial import exp6
+from .compile import compile_with_kit
 from .kit_file import Kit
 
 
@@ -45,3 +54,32 @@ def random_kit(
             catalog.connector(kind, f"serial {serial}")
             connectors[serial] = (kind, rng.normal(0.0, 1.0, 6) * std)
     return Kit(modules, connectors)
+
+
+@dataclass(frozen=True)
+class Mounting:
+    """How an assembly is measured in a rehearsal: ``poses`` random configurations within the joint
+    limits, per-axis noise ``noise_m`` [m] / ``noise_rad`` [rad], the device frame ``device``
+    (T_device_base, 4 x 4) and the marker offset on every leaf frame (T_frame_marker, 4 x 4)."""
+
+    poses: int
+    noise_m: float = 5e-5
+    noise_rad: float = 1e-4
+    device: np.ndarray = field(default_factory=lambda: np.eye(4))
+    marker: np.ndarray = field(default_factory=lambda: np.eye(4))
+
+
+def simulate_mounting(
+    truth: Kit, assembly: Assembly, catalog: Catalog, mounting: Mounting, rng: np.random.Generator
+) -> MeasurementSet:
+    """What a tracker records of ``assembly`` built from the instances of ``truth``, mounted as
+    ``mounting`` says: full poses of a marker on each leaf frame, in the device frame, with noise
+    (positions ``+ N(0, noise_m^2)`` per axis, rotations ``R Exp(N(0, noise_rad^2))``)."""
+    compiled, _ = compile_with_kit(assembly, catalog, truth)
+    model = from_urdf_text(compiled.urdf, list(compiled.leaf_frames))
+    exact = simulate_measurements(model, random_configurations(model, mounting.poses, rng), rng)
+    T = mounting.device @ exact.transforms @ mounting.marker
+    spins = rng.normal(0.0, mounting.noise_rad, (len(T), 3))
+    rotations = T[:, :3, :3] @ np.array([exp6(np.r_[0.0, 0.0, 0.0, w])[:3, :3] for w in spins])
+    positions = T[:, :3, 3] + rng.normal(0.0, mounting.noise_m, (len(T), 3))
+    return MeasurementSet(exact.joint_names, exact.joint_values, positions, rotations, exact.frames)
