@@ -15,7 +15,7 @@ from modcal_pin.kit.fit import KitProblem, calibrate_kit
 from modcal_pin.kit.kit_file import Kit, kit_from_mapping, kit_yaml
 from modcal_pin.kit.kit_layout import KitLayout, parameter_key
 from modcal_pin.kit.parameterisation import KitMeasurements
-from modcal_pin.kit.simulate import random_kit
+from modcal_pin.kit.simulate import ErrorSizes, random_kit
 from modcal_pin.robot.loading import from_urdf_text
 from modcal_pin.robot.spatial import exp6, log6, log6_many
 from modcal_pin.yaml_files import load_yaml
@@ -113,7 +113,7 @@ def perturbed(kit: Kit, key, k: int, h: float) -> Kit:
 
 def test_kit_jacobian_against_finite_differences():
     compiled, ka = kit_assembly()
-    kit = random_kit(ka.types(), CATALOG, np.random.default_rng(1), 2e-3, 2e-3, 2e-3)
+    kit = random_kit(ka.types(), CATALOG, np.random.default_rng(1), ErrorSizes(2e-3, 2e-3, 2e-3))
     layout = KitLayout.of([ka])
     values = random_values(ka, 6)
     leaf = ka.leaves[0]

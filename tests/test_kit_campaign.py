@@ -53,6 +53,7 @@ def test_a_starting_kit_adds_one_more_assembly(measured, capsys):
         measured / "kit5.yaml",
         "--known-marker",
         *campaign.NOISE,
+        *campaign.TOLERANCES,
         "-o",
         measured / "kit5_6.yaml",
         "--report",
@@ -62,6 +63,7 @@ def test_a_starting_kit_adds_one_more_assembly(measured, capsys):
     campaign.modcal(
         "aim2urdf",
         EXAMPLE / "order9.yaml",
+        *campaign.TOLERANCES,
         "--kit",
         measured / "kit5_6.yaml",
         "-o",

@@ -7,7 +7,7 @@ from conftest import arm, dataset, perturbed
 
 from modcal_pin.engine.error_model import error_layout
 from modcal_pin.engine.identify import IdentifyOptions, Problem, evaluate, identify
-from modcal_pin.engine.registration import Registration, initial_registration
+from modcal_pin.engine.registration import Observed, Registration, initial_registration
 from modcal_pin.measurements.probe import random_configurations
 from modcal_pin.output.export import calibrated_origins, export_urdf
 from modcal_pin.robot.loading import from_urdf_text
@@ -85,15 +85,13 @@ def test_closed_form_registration_recovers_frame_and_markers():
     G = far_frame()
     measured = G @ poses @ marker
     index = np.zeros(len(values), int)
-    start = initial_registration(
-        poses, measured[:, :3, 3], measured[:, :3, :3], index, ["tool0"], base=True, markers=True
-    )
+    observed = Observed(measured[:, :3, 3], measured[:, :3, :3], ("tool0",), index)
+    start = initial_registration(poses, observed, base=True, markers=True)
     assert np.allclose(start.base, G, atol=1e-9) and np.allclose(
         start.markers[0], marker, atol=1e-9
     )
-    points_only = initial_registration(
-        poses, measured[:, :3, 3], None, index, ["tool0"], base=True, markers=True
-    )
+    observed = Observed(measured[:, :3, 3], None, ("tool0",), index)
+    points_only = initial_registration(poses, observed, base=True, markers=True)
     assert np.allclose(points_only.base, G, atol=1e-9)
     assert np.allclose(points_only.markers[0][:3, 3], marker[:3, 3], atol=1e-9)
     assert np.array_equal(points_only.markers[0][:3, :3], np.eye(3))

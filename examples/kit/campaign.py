@@ -35,6 +35,8 @@ SERIALS = {
 TYPES = {"R": "Lr1", "C": "Lc1", "J": "Jr1", "V": "Jv1"}
 TOOL = "c2_ee"
 NOISE = ["--noise-mm", "0.05", "--noise-mrad", "0.1"]
+# what the kit's maker states for every socket and connector: the prior of what the kit does not know
+TOLERANCES = ["--tolerance-mm", "1", "--tolerance-mrad", "1"]
 
 
 def chain_aim(name: str, order: dict) -> dict:
@@ -143,10 +145,19 @@ def calibrate(out: Path, measured: int) -> dict:
         for k in range(1, measured + 1)
         for a in ("--assembly", HERE / f"order{k}.yaml", out / f"order{k}.csv")
     ]
-    modcal("calibrate-kit", *assemblies, "--known-marker", *NOISE, "-o", out / f"kit{measured}.yaml")
+    modcal(
+        "calibrate-kit",
+        *assemblies,
+        "--known-marker",
+        *NOISE,
+        *TOLERANCES,
+        "-o",
+        out / f"kit{measured}.yaml",
+    )
     modcal(
         "aim2urdf",
         HERE / "order9.yaml",
+        *TOLERANCES,
         "--kit",
         out / f"kit{measured}.yaml",
         "-o",

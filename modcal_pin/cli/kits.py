@@ -18,7 +18,7 @@ from ..kit.fit import KitCalibration, KitProblem, calibrate_kit
 from ..kit.kit_file import Kit, kit_yaml, read_kit
 from ..kit.kit_layout import KitLayout
 from ..kit.parameterisation import KitMeasurements
-from ..kit.simulate import random_kit
+from ..kit.simulate import ErrorSizes, random_kit
 from ..robot.loading import from_urdf_text
 from .fit_options import identify_options, tolerances
 from .inputs import AIM_SUFFIXES, input_files, read_data
@@ -124,14 +124,8 @@ def run_simulate_kit(args) -> int:
         raise ModcalError(
             "the assemblies name no serials; give modules and connectors a 'serial' (docs/kit.md)"
         )
-    kit = random_kit(
-        types,
-        catalog,
-        np.random.default_rng(args.seed),
-        args.error_mm * 1e-3,
-        args.error_mrad * 1e-3,
-        args.offset_mrad * 1e-3,
-    )
+    sizes = ErrorSizes(args.error_mm * 1e-3, args.error_mrad * 1e-3, args.offset_mrad * 1e-3)
+    kit = random_kit(types, catalog, np.random.default_rng(args.seed), sizes)
     write_all_atomic(
         [
             (

@@ -167,15 +167,15 @@ def find_outliers(
     predicted: np.ndarray,
     data: MeasurementSet,
     measure: str,
-    points: tuple[str, ...],
-    point_index: np.ndarray,
+    points: tuple[tuple[str, ...], np.ndarray],
 ) -> tuple[Outlier, ...]:
     """Rows whose standardised residual is beyond what Gaussian noise gives with probability
     :data:`OUTLIER_PROBABILITY`. Residuals (N, k) are divided by their sigmas (``weights`` = 1/sigma)
     and by a robust (MAD) estimate of their spread, so a few bad rows cannot hide themselves
-    (``points`` and ``point_index``: the measured points and each row's); a row
+    (``points``: the measured points and each row's index into them); a row
     must also be beyond the threshold in the given sigmas (residuals far below the stated noise are
     never flagged)."""
+    keys, point_index = points
     z = residuals * weights
     k = z.shape[1]
     raw2 = np.sum(z**2, axis=1)
@@ -191,7 +191,7 @@ def find_outliers(
     return tuple(
         Outlier(
             int(i),
-            points[point_index[i]],
+            keys[point_index[i]],
             float(dpos[i]),
             None if angle is None else float(angle[i]),
             float(np.sqrt(score2[i] / k)),

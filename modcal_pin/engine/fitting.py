@@ -81,8 +81,8 @@ def registered_start(solver: Solver, nominal: State) -> State:
     registration = solver.layout.is_registration
     if not registration.any():
         return nominal
-    T = solver.parameterisation.registered(nominal.T, nominal.lin)
-    state, _ = solver.run(solver.state(T, nominal.off), registration)
+    T = solver.parameterisation.registered(nominal.T, nominal.linearization)
+    state, _ = solver.run(solver.state(T, nominal.offsets), registration)
     return state
 
 

@@ -169,7 +169,9 @@ def _misfit(problem: Problem, solver: Solver, state, result: CalibrationResult) 
     param = solver.parameterisation
     groups = noise_groups(param.point_index, param.keys, param.k, True, True)
     corrections = robot_corrections(solver.layout, solver.values(state), solver.options.tolerances)
-    found = verdict(groups, state.lin.residuals, solver.objective.w, result.noise, corrections)
+    found = verdict(
+        groups, state.linearization.residuals, solver.objective.w, result.noise, corrections
+    )
     if not found.gross:
         return found
     causes = likely_causes(problem.model, problem.data, result.measure, result.known_base)
@@ -210,9 +212,13 @@ def _result(problem: Problem, solver: Solver, fitted: Fit, starts: tuple) -> Cal
     names = full.names
     lin = param.linearizer
     outliers = find_outliers(
-        state.lin.residuals, solver.objective.w, state.lin.predicted, data, measure, lin.keys,
-        lin.point_index,
-    )  # fmt: skip
+        state.linearization.residuals,
+        solver.objective.w,
+        state.linearization.predicted,
+        data,
+        measure,
+        (lin.keys, lin.point_index),
+    )
     return CalibrationResult(
         nominal=problem.model,
         calibrated=state.model,
@@ -228,16 +234,16 @@ def _result(problem: Problem, solver: Solver, fitted: Fit, starts: tuple) -> Cal
         singular_values=_frozen(sub.singular_values),
         unidentifiable=null_space_combinations(null * solver.scale, names),
         time_s=0.0,
-        before=error_stats(start.lin.predicted, data, measure),
-        before_raw=error_stats(nominal.lin.predicted, data, measure),
-        after=error_stats(state.lin.predicted, data, measure),
+        before=error_stats(start.linearization.predicted, data, measure),
+        before_raw=error_stats(nominal.linearization.predicted, data, measure),
+        after=error_stats(state.linearization.predicted, data, measure),
         sigma_scale=float(np.sqrt(fitted.sigma2)),
         registration=param.registration(state.T),
         registration_before=param.registration(start.T),
         registration_std={names[i]: float(std_full[i]) for i in np.flatnonzero(~robot)},
         full_layout=full,
         covariance=_frozen(fitted.covariance),
-        block_offsets=_frozen(state.off),
+        block_offsets=_frozen(state.offsets),
         outliers=outliers,
         warnings=(),
         known_base=problem.known_base,
@@ -247,7 +253,7 @@ def _result(problem: Problem, solver: Solver, fitted: Fit, starts: tuple) -> Cal
         point_index=_frozen(lin.point_index),
         observability=indices(sub.robot_singular_values, len(np.unique(lin.values, axis=0))),
         cost_shares={
-            "data": solver.objective.cost(state.lin.residuals),
+            "data": solver.objective.cost(state.linearization.residuals),
             "prior": solver.prior_cost(state),
         },
         **fitted.summary,

@@ -25,13 +25,14 @@ from .residuals import Linearization
 
 @dataclass
 class State:
-    """A point of the solver: block transforms ``T`` (nb, 4, 4), joint offsets ``off`` (nb,), what
-    they predict with (``model``: a robot's calibrated model, or a kit) and its residuals."""
+    """A point of the solver: block transforms ``T`` (nb, 4, 4), joint ``offsets`` (nb,), what
+    they predict with (``model``: a robot's calibrated model, or a kit) and its residuals and
+    predictions (``linearization``)."""
 
     T: np.ndarray
-    off: np.ndarray
+    offsets: np.ndarray
     model: Any
-    lin: Linearization
+    linearization: Linearization
     cost: float = np.inf
     problem: Reduced | None = (
         None  # the reduced problem here, for the robust scale ``problem_scale``

@@ -74,7 +74,7 @@ def structural_rank(solver: Solver, state: State, data: MeasurementSet) -> int:
     linearizer = Linearizer(
         robot.geometry, probe, robot.linearizer.measure, options.frame, options.jacobian
     )
-    jacobian = linearizer.evaluate(state.model, state.off, robot.registration(state.T)).jacobian
+    jacobian = linearizer.evaluate(state.model, state.offsets, robot.registration(state.T)).jacobian
     weights = residual_weights(None, n, k, *options.weighting_noise)
     A = (jacobian * weights[:, :, None]).reshape(n * k, -1) * solver.scale
     return registration_first(

@@ -108,26 +108,29 @@ def _nearest_rotation(M: np.ndarray) -> np.ndarray:
     return U @ D @ Vt
 
 
+@dataclass(frozen=True, eq=False)
+class Observed:
+    """What the device measured of each row: ``positions`` (N, 3), ``rotations`` (N, 3, 3) or None,
+    and which measured point each row is (``point_index`` into ``keys``)."""
+
+    positions: np.ndarray
+    rotations: np.ndarray | None
+    keys: tuple[str, ...]
+    point_index: np.ndarray
+
+
 def initial_registration(
-    frame_poses: np.ndarray,
-    positions: np.ndarray,
-    rotations: np.ndarray | None,
-    point_index: np.ndarray,
-    keys,
-    *,
-    base: bool,
-    markers: bool,
+    frame_poses: np.ndarray, observed: Observed, *, base: bool, markers: bool
 ) -> Registration:
     """Closed-form registration of measurements against nominal forward kinematics.
 
-    ``frame_poses`` (N, 4, 4): T_base_frame of each row's measured frame; ``positions`` (N, 3) and
-    ``rotations`` (N, 3, 3) or None: what the device measured; ``point_index``: each row's index
-    into ``keys``. ``base`` / ``markers`` say what is unknown (the rest stays the identity).
+    ``frame_poses`` (N, 4, 4): T_base_frame of each row's measured frame; ``observed``: what the
+    device measured. ``base`` / ``markers`` say what is unknown (the rest stays the identity).
     Alternates a Kabsch fit of the device frame with linear least squares for the marker
     translations; with rotations, each marker's rotation is the mean relative rotation.
     """
-    keys = tuple(keys)
-    point_index = np.asarray(point_index, dtype=int)
+    keys, positions, rotations = tuple(observed.keys), observed.positions, observed.rotations
+    point_index = np.asarray(observed.point_index, dtype=int)
     G = np.eye(4)
     M = np.tile(np.eye(4), (len(keys), 1, 1))
     R_f, t_f = frame_poses[:, :3, :3], frame_poses[:, :3, 3]

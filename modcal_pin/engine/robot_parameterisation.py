@@ -12,7 +12,7 @@ from ..robot.model import KinematicModel
 from .error_model import ErrorGeometry, ErrorLayout
 from .parameterisation import State
 from .priors import InformationPrior
-from .registration import Registration, initial_registration
+from .registration import Observed, Registration, initial_registration
 from .residuals import Linearization, Linearizer
 
 if TYPE_CHECKING:
@@ -69,17 +69,15 @@ class RobotParameterisation:
     def jacobian(self, state: State, rows: slice, out: np.ndarray) -> np.ndarray:
         registration = self.registration(state.T)
         return self.linearizer.jacobian(
-            state.model, state.off, registration, rows, out, state.lin.poses
+            state.model, state.offsets, registration, rows, out, state.linearization.poses
         )
 
     def registered(self, T: np.ndarray, lin: Linearization) -> np.ndarray:
         data, rotations = self.data, self.data.rotations if self.measure == "pose" else None
+        observed = Observed(data.positions, rotations, self.keys, self.point_index)
         start = initial_registration(
             lin.predicted,
-            data.positions,
-            rotations,
-            self.point_index,
-            self.keys,
+            observed,
             base=self.base_block is not None,
             markers=bool(self.marker_blocks),
         )

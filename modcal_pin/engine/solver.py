@@ -72,7 +72,7 @@ class Solver:
 
     def values(self, state: State) -> np.ndarray:
         """The parameter values at ``state`` (layout order, SI)."""
-        return self.parameterisation.parameters(state.T, state.off)
+        return self.parameterisation.parameters(state.T, state.offsets)
 
     def prior_cost(self, state: State) -> float:
         """The prior's share of the cost at ``state`` (0 without a prior)."""
@@ -80,7 +80,7 @@ class Solver:
 
     def cost(self, state: State) -> float:
         """The cost at ``state``: the data's (robust) weighted squares plus the prior's."""
-        return self.objective.cost(state.lin.residuals) + self.prior_cost(state)
+        return self.objective.cost(state.linearization.residuals) + self.prior_cost(state)
 
     def prior_equations(self, state: State) -> tuple[np.ndarray, np.ndarray]:
         """The prior's rows ``A dz ~ y`` at ``state`` (needs a prior)."""
@@ -115,7 +115,7 @@ class Solver:
         state: the factorisation is the solver's largest cost)."""
         if state.problem is None or state.problem_scale != self.objective.c:
             state.problem = self.objective.reduced_from(
-                state.lin.residuals,
+                state.linearization.residuals,
                 self._jacobian_rows(state),
                 self.layout.size,
                 self.options.rank_rtol,
@@ -187,13 +187,13 @@ class Solver:
     def run(self, state: State, free: np.ndarray):
         """Iterate from ``state`` with the ``free`` parameters; returns the final state and a summary."""
         options = self.options
-        self.objective.set_scale_from(state.lin.residuals)
+        self.objective.set_scale_from(state.linearization.residuals)
         state.cost = self.cost(state)
         costs, steps = [state.cost], []
         damping, iterations, sub = 1e-3, 0, None
         converged, reason = False, ITERATION_LIMIT
         for iterations in range(1, options.max_iterations + 1):
-            self.objective.set_scale_from(state.lin.residuals)
+            self.objective.set_scale_from(state.linearization.residuals)
             state.cost = self.cost(state)
             problem = self.reduced(state)
             if not problem.finite():
@@ -267,7 +267,7 @@ class Solver:
             dz = V @ z
             norm = float(np.linalg.norm(dz))
             candidate = self.state(
-                *_compose(state.T, state.off, dz * self.scale, self.layout, self.first_order)
+                *_compose(state.T, state.offsets, dz * self.scale, self.layout, self.first_order)
             )
             candidate.cost = self.cost(candidate)
             if np.isfinite(candidate.cost) and (

@@ -47,7 +47,8 @@ def registration_first(
     """The identifiable subspace of the free columns of ``A`` (m, n), registration columns first.
 
     ``registration`` and ``free`` are boolean masks over the n parameters; a direction counts when
-    its singular value exceeds ``rtol`` times the largest and ``floor`` (an absolute threshold)."""
+    its singular value exceeds ``rtol`` times the largest and, for the robot's, ``floor`` (an
+    absolute threshold: the registration's directions are fitted however weakly they are seen)."""
     n = A.shape[1]
     reg_cols = np.flatnonzero(registration & free)
     rob_cols = np.flatnonzero(~registration & free)
@@ -57,8 +58,9 @@ def registration_first(
     top = max(
         s_r[0] if s_r.size else 0.0, float(np.linalg.norm(A_b, axis=0).max()) if A_b.size else 0.0
     )
-    cutoff = max(rtol * top, floor) if top > 0 else np.inf
-    keep_r = int(np.sum(s_r > cutoff))
+    numeric = rtol * top if top > 0 else np.inf
+    cutoff = max(numeric, floor)
+    keep_r = int(np.sum(s_r > numeric))  # the floor is the robot's: a registration is always fitted
     U_r = U_r[:, :keep_r]
     s_b, Vt_b, _ = _svd(A_b - U_r @ (U_r.T @ A_b))
     keep_b = int(np.sum(s_b > cutoff))

@@ -139,7 +139,7 @@ def rescale_once(solver, state, groups: tuple[NoiseGroup, ...]) -> None:
 
 def _factors(solver, state, groups: tuple[NoiseGroup, ...], free: np.ndarray) -> np.ndarray:
     objective = solver.objective
-    root = np.sqrt(objective.robust_weights(state.lin.residuals))[:, None]
+    root = np.sqrt(objective.robust_weights(state.linearization.residuals))[:, None]
     weights = objective.w * root
     basis = solver.subspace(solver.identifying(solver.reduced(state), state), free).basis
     prior = None
@@ -154,7 +154,9 @@ def _factors(solver, state, groups: tuple[NoiseGroup, ...], free: np.ndarray) ->
                 np.transpose(J, (2, 1, 0)) * weights[rows].T[None] * solver.scale[:, None, None],
             )  # (n, k, len)
 
-    return variance_factors(groups, state.lin.residuals * weights, weighted_blocks(), basis, prior)
+    return variance_factors(
+        groups, state.linearization.residuals * weights, weighted_blocks(), basis, prior
+    )
 
 
 def group_noise(solver, groups: tuple[NoiseGroup, ...]) -> dict[str, float]:

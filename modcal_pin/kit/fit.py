@@ -112,13 +112,15 @@ def calibrate_kit(problem: KitProblem, options: IdentifyOptions | None = None) -
 
 
 def _first_order_directions(solver: Solver, registered) -> np.ndarray:
-    """The directions the data identify to first order at the nominal kit (no instance errors),
-    with the registrations of ``registered``: the subspace every fit of this problem keeps to."""
+    """The directions the data (and a start kit's information) identify to first order at the
+    nominal kit (no instance errors), with the registrations of ``registered``: the subspace every
+    fit of this problem keeps to."""
     param: KitParameterisation = solver.parameterisation  # type: ignore[assignment]
     kit_blocks = len(param.kit_layout.keys)
-    T, off = registered.T.copy(), registered.off.copy()
+    T, off = registered.T.copy(), registered.offsets.copy()
     T[:kit_blocks], off[:kit_blocks] = np.eye(4), 0.0
-    problem = solver.reduced(solver.state(T, off))
+    nominal = solver.state(T, off)
+    problem = solver.identifying(solver.reduced(nominal), nominal)  # with what a start kit knew
     free = np.ones(solver.layout.size, bool)
     return registration_first(
         problem.R, solver.layout.is_registration, free, solver.options.rank_rtol
@@ -154,8 +156,8 @@ def _assembly_fits(
     state, out = fitted.state, []
     for a, (part, entry) in enumerate(zip(param.parts, problem.entries)):
         measure = param.measure
-        before = error_stats(registered.lin.predicted[part.slice], part.data, measure)
-        after = error_stats(state.lin.predicted[part.slice], part.data, measure)
+        before = error_stats(registered.linearization.predicted[part.slice], part.data, measure)
+        after = error_stats(state.linearization.predicted[part.slice], part.data, measure)
         validation = None
         if entry.held_out is not None:
             held_out = entry.held_out.as_measure(measure)

@@ -20,7 +20,7 @@ import numpy as np
 from ..engine.error_model import ErrorBlock, ErrorLayout
 from ..engine.parameterisation import State
 from ..engine.priors import InformationPrior
-from ..engine.registration import initial_registration
+from ..engine.registration import Observed, initial_registration
 from ..engine.residuals import Linearization
 from ..exceptions import InvalidValueError
 from ..measurements.measurement_set import MeasurementSet
@@ -183,7 +183,7 @@ class KitParameterisation:
             local = np.arange(lo - part.slice.start, hi - part.slice.start)
             J = self._assembly_jacobian(state, a, local)
             if self.measure == "position":
-                J = state.lin.predicted[lo:hi, :3, :3] @ J[:, :3]
+                J = state.linearization.predicted[lo:hi, :3, :3] @ J[:, :3]
             c = out.shape[1]
             out[:, :, lo - rows.start : hi - rows.start] = J[:, :c].transpose(2, 1, 0)
         return out.transpose(2, 1, 0)
@@ -216,14 +216,9 @@ class KitParameterisation:
         T = T.copy()
         for a, part in enumerate(self.parts):
             rotations = part.data.rotations if self.measure == "pose" else None
+            observed = Observed(part.data.positions, rotations, part.keys, part.point_index)
             start = initial_registration(
-                lin.predicted[part.slice],
-                part.data.positions,
-                rotations,
-                part.point_index,
-                part.keys,
-                base=True,
-                markers=bool(self.marker_blocks[a]),
+                lin.predicted[part.slice], observed, base=True, markers=bool(self.marker_blocks[a])
             )
             T[self.base_blocks[a]] = start.base
             for key, k in self.marker_blocks[a].items():

@@ -18,23 +18,32 @@ from .compile import compile_with_kit
 from .kit_file import Kit
 
 
+@dataclass(frozen=True)
+class ErrorSizes:
+    """Standard deviations of random instance errors: socket and connector translations
+    ``error_m`` [m] and rotations ``error_rad`` [rad], joint offsets ``offset_rad`` (revolute) and
+    ``offset_m`` (prismatic; None: ``error_m``)."""
+
+    error_m: float = 1e-3
+    error_rad: float = 1e-3
+    offset_rad: float = 1e-3
+    offset_m: float | None = None
+
+
 def random_kit(
     types: dict[str, str],
     catalog: Catalog,
     rng: np.random.Generator,
-    error_m: float = 1e-3,
-    error_rad: float = 1e-3,
-    offset_rad: float = 1e-3,
-    offset_m: float | None = None,
+    sizes: ErrorSizes = ErrorSizes(),
 ) -> Kit:
-    """Errors drawn from zero-mean normals for the instances ``types`` {serial: catalog type}: every
-    socket of a module gets a twist (translations std ``error_m`` [m], rotations ``error_rad``
-    [rad]), an actuated module a joint offset (``offset_rad``, or ``offset_m`` for a prismatic one,
-    default ``error_m``), every connector a twist."""
+    """Errors drawn from zero-mean normals of ``sizes`` for the instances ``types`` {serial:
+    catalog type}: every socket of a module gets a twist, an actuated module a joint offset,
+    every connector a twist."""
+    error_m, error_rad, offset_rad = sizes.error_m, sizes.error_rad, sizes.offset_rad
     for name, value in (("error_m", error_m), ("error_rad", error_rad), ("offset_rad", offset_rad)):
         if not (np.isfinite(value) and value >= 0):
             raise InvalidValueError(f"{name} = {value!r}; it must be a number >= 0")
-    offset_m = error_m if offset_m is None else offset_m
+    offset_m = error_m if sizes.offset_m is None else sizes.offset_m
     std = np.array([error_m] * 3 + [error_rad] * 3)
     modules, connectors = {}, {}
     for serial, kind in sorted(types.items()):
