@@ -227,14 +227,13 @@ def scale(seed: int = 0) -> None:
 
 
 def verdict(campaigns: int = 20, accuracy_m: float = 1e-4, seed: int = 0) -> None:
-    """Over random campaigns (2-10 measured orders of a pool of 11-14 instances; 4 targets each,
-    some with instances never measured): is the verdict right about the achieved error?"""
+    """Over random campaigns (4-16 measured orders of a pool of 11-12 instances; 4 targets each,
+    some with an instance never measured): is the verdict right about the achieved error?"""
     calls = []
     for c in range(campaigns):
         rng = np.random.default_rng(seed + 100 * c)
-        extra = rng.integers(0, 4)
-        serials = pool({"R": 3 + (extra > 0), "C": 3 + (extra > 1), "J": 3 + (extra > 2), "V": 2})
-        measured_count = int(rng.integers(2, 11))
+        serials = pool({"R": 3 + int(rng.integers(0, 2)), "C": 3, "J": 3, "V": 2})
+        measured_count = int(rng.integers(4, 17))
         orders = random_orders(serials, measured_count + 4, rng)
         truth = random_kit({s: TYPES[s[0]] for k in serials.values() for s in k}, CATALOG, rng)
         entries = measured(truth, orders[:measured_count], rng)

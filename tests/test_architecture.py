@@ -45,6 +45,7 @@ ORDER = [
     "engine.subspace",
     "engine.observability",
     "engine.diagnostics",
+    "engine.noise_groups",
     "engine.misfit",
     "engine.solver",
     "engine.variance_components",

@@ -6,7 +6,8 @@ from conftest import arm, dataset, perturbed
 
 from modcal_pin import IdentifyOptions, Problem, evaluate, identify, predicted_position_std
 from modcal_pin.engine.error_model import error_layout
-from modcal_pin.engine.variance_components import NOISE_FLOOR, noise_groups, variance_factors
+from modcal_pin.engine.noise_groups import noise_groups
+from modcal_pin.engine.variance_components import NOISE_FLOOR, variance_factors
 from modcal_pin.measurements.measurement_set import MeasurementSet
 from modcal_pin.measurements.probe import random_configurations
 

@@ -7,6 +7,7 @@ both between what the device measured and what the model (seen through a registr
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -223,7 +224,7 @@ NEGLIGIBLE = (
 
 
 def null_space_combinations(
-    null_si: np.ndarray, names, tol: float = 1e-9
+    null_si: np.ndarray, names: Sequence[str], tol: float = 1e-9
 ) -> tuple[Combination, ...]:
     """The rows of a null-space basis (d, n) brought to reduced row-echelon form and named.
 

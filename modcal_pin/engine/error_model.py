@@ -19,6 +19,7 @@ The paper's first-order form ``origin (I + hat(xi))`` is available as ``mode="fi
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -135,7 +136,11 @@ TOOL_MODES = (True, False, "auto")
 
 
 def error_layout(
-    model: KinematicModel, *, offsets: bool = False, tool: bool | str = "auto", fixed_joints=()
+    model: KinematicModel,
+    *,
+    offsets: bool = False,
+    tool: bool | str = "auto",
+    fixed_joints: Sequence[str] = (),
 ) -> ErrorLayout:
     """The error blocks for calibrating ``model``.
 
@@ -181,7 +186,11 @@ def error_layout(
 
 
 def registration_blocks(
-    layout: ErrorLayout, point_keys=(), *, base: bool = True, translation_only: bool = False
+    layout: ErrorLayout,
+    point_keys: Sequence[str] = (),
+    *,
+    base: bool = True,
+    translation_only: bool = False,
 ) -> ErrorLayout:
     """``layout`` (the robot) followed by the registration blocks: the device frame when ``base``,
     and one marker block per measured-point key in ``point_keys`` (3 parameters with
@@ -256,7 +265,7 @@ class ErrorParameters:
     layout: ErrorLayout
     values: np.ndarray
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         values = np.array(self.values, dtype=float).reshape(-1)
         if values.size != self.layout.size:
             raise InvalidValueError(

@@ -15,17 +15,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..exceptions import counted
+from .noise_groups import NoiseGroup, noise_groups
 from .parameterisation import State
 from .posterior import posterior
 from .solver import ITERATION_LIMIT, Solver
 from .subspace import Subspace
-from .variance_components import (
-    NoiseGroup,
-    estimated_fit,
-    group_noise,
-    noise_groups,
-    rescale_once,
-)
+from .variance_components import estimated_fit, group_noise, rescale_once
 
 
 @dataclass(frozen=True)

@@ -41,13 +41,13 @@ from .diagnostics import (
 from .error_model import ErrorLayout, ErrorParameters, registration_blocks
 from .fitting import Fit, NoiseToEstimate, fit, noise_report, nominal_state, registered_start
 from .misfit import Misfit, likely_causes, robot_corrections, verdict
+from .noise_groups import noise_groups
 from .observability import indices
 from .options import IdentifyOptions
 from .redundancy import check_redundancy, structural_rank
 from .result import CalibrationResult
 from .robot_parameterisation import RobotParameterisation
 from .solver import Solver
-from .variance_components import noise_groups
 
 __all__ = [
     "CalibrationResult",

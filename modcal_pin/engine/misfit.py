@@ -16,6 +16,7 @@ quaternions, device-frame data given as robot-frame data, else the wrong robot o
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,6 +25,8 @@ from ..measurements.measurement_set import MeasurementSet
 from ..robot.model import KinematicModel
 from ..robot.spatial import matrix_to_quaternion, quaternion_to_matrix, rotation_angle
 from .diagnostics import predict
+from .error_model import ErrorLayout
+from .noise_groups import NoiseGroup
 from .objective import robust_spread
 from .priors import Tolerances
 
@@ -84,7 +87,7 @@ def _ratio_findings(
 
 
 def correction_findings(
-    names, values: np.ndarray, is_length: np.ndarray, std: np.ndarray
+    names: Sequence[str], values: np.ndarray, is_length: np.ndarray, std: np.ndarray
 ) -> list[str]:
     """Robot corrections beyond :data:`CORRECTION_RATIO` times their tolerance ``std``."""
     out = []
@@ -98,7 +101,13 @@ def correction_findings(
     return out
 
 
-def verdict(groups, residuals, weights, noise: dict, corrections: list[str]) -> Misfit:
+def verdict(
+    groups: tuple[NoiseGroup, ...],
+    residuals: np.ndarray,
+    weights: np.ndarray,
+    noise: dict,
+    corrections: list[str],
+) -> Misfit:
     """The :class:`Misfit` of a fit: its noise groups (:mod:`~modcal_pin.engine.variance_components`),
     residuals (N, k) and final weights, ``noise`` (the result's), and the findings of
     :func:`robot_corrections` (corrections far beyond their tolerances, always gross)."""
@@ -107,7 +116,7 @@ def verdict(groups, residuals, weights, noise: dict, corrections: list[str]) -> 
     return Misfit(bool(gross), tuple(gross or mild), ratios)
 
 
-def robot_corrections(layout, values: np.ndarray, tolerances: Tolerances) -> list[str]:
+def robot_corrections(layout: ErrorLayout, values: np.ndarray, tolerances: Tolerances) -> list[str]:
     """:func:`correction_findings` of the robot's parameters ``values`` of ``layout`` (the
     registration left out) against ``tolerances``."""
     robot = ~layout.is_registration

@@ -58,7 +58,7 @@ class Observability:
 
 
 def indices(
-    singular_values, n_poses: int, expected_rank: int | None = None, rtol: float = 1e-9
+    singular_values: np.ndarray, n_poses: int, expected_rank: int | None = None, rtol: float = 1e-9
 ) -> Observability:
     """The indices from the robot's singular values (any order). ``expected_rank``: how many directions
     the set should identify (default: as many values as given); values below ``rtol`` times the

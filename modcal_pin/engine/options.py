@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
@@ -57,7 +58,7 @@ class IdentifyOptions:
     tolerances: Tolerances = Tolerances()
     prior: bool = True
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if not (
             isinstance(self.max_std, (int, float))
             and np.isfinite(self.max_std)
@@ -109,7 +110,7 @@ class IdentifyOptions:
         )
 
     @classmethod
-    def paper(cls, **changes) -> IdentifyOptions:
+    def paper(cls, **changes: Any) -> IdentifyOptions:
         """The paper's setting: mm and rad weighed alike, first-order updates, base-frame eq. 30,
         stop at ||x|| < 1e-5 (mm, rad), the subspace of the starting point, structural rank only."""
         base = cls(

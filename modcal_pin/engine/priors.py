@@ -59,7 +59,7 @@ class Tolerances:
     tolerance_rad: float = DEFAULT_TOLERANCE_RAD
     rules: tuple[ToleranceRule, ...] = ()
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         _positive(self.tolerance_m, "tolerance_m")
         _positive(self.tolerance_rad, "tolerance_rad")
         for rule in self.rules:
@@ -125,7 +125,7 @@ def _rule_values(entry, where: str) -> tuple[float | None, float | None]:
 
 
 def tolerances_from_mapping(
-    document, default: Tolerances | None = None, where: str = "tolerances"
+    document: object, default: Tolerances | None = None, where: str = "tolerances"
 ) -> Tolerances:
     """Tolerances from ``{default: {mm, mrad}, joints: {PATTERN: {mm, mrad}, ...}}`` (mm, mrad),
     over ``default`` (the built-in tolerances when None)."""

@@ -17,6 +17,7 @@ least squares for the marker offsets.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -36,7 +37,7 @@ class Registration:
     keys: tuple[str, ...]
     markers: np.ndarray
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         base = np.array(self.base, dtype=float)
         markers = np.array(self.markers, dtype=float).reshape(-1, 4, 4)
         if base.shape != (4, 4) or markers.shape[0] != len(self.keys):
@@ -51,7 +52,7 @@ class Registration:
         object.__setattr__(self, "keys", tuple(self.keys))
 
     @classmethod
-    def identity(cls, keys) -> Registration:
+    def identity(cls, keys: Sequence[str]) -> Registration:
         keys = tuple(keys)
         return cls(np.eye(4), keys, np.tile(np.eye(4), (len(keys), 1, 1)))
 
@@ -63,7 +64,7 @@ class Registration:
             )
         return self.markers[self.keys.index(key)]
 
-    def index_of(self, keys) -> np.ndarray:
+    def index_of(self, keys: Sequence[str]) -> np.ndarray:
         """Indices into ``keys`` of this registration for other measured-point keys (e.g. held-out data)."""
         missing = [k for k in keys if k not in self.keys]
         if missing:

@@ -184,7 +184,7 @@ class Solver:
                 self._outside_cache[key] = Vt[s > 0.5]
         return self._outside_cache[key]
 
-    def run(self, state: State, free: np.ndarray):
+    def run(self, state: State, free: np.ndarray) -> tuple[State, dict]:
         """Iterate from ``state`` with the ``free`` parameters; returns the final state and a summary."""
         options = self.options
         self.objective.set_scale_from(state.linearization.residuals)

@@ -13,11 +13,14 @@ below :data:`NOISE_FLOOR` (noise-free simulations).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Iterable
 
 import numpy as np
 
-NOISE_GROUP_KINDS = ("position", "orientation")
+from .noise_groups import NoiseGroup
+from .parameterisation import State
+from .solver import Solver
+
 FACTOR_RTOL = 0.02
 MAX_ROUNDS = 12
 NOISE_FLOOR = (
@@ -25,46 +28,10 @@ NOISE_FLOOR = (
 )
 
 
-@dataclass(frozen=True, eq=False)
-class NoiseGroup:
-    """Residual components sharing one noise level: ``kind`` "position" or "orientation", the
-    measured point's ``key`` ("" when there is one), the data rows and the residual components."""
-
-    kind: str
-    key: str
-    rows: np.ndarray
-    components: slice
-
-    @property
-    def name(self) -> str:
-        return f"{self.kind}:{self.key}" if self.key else self.kind
-
-
-def noise_groups(
-    point_index: np.ndarray, keys: tuple[str, ...], k: int, position: bool, orientation: bool
-) -> tuple[NoiseGroup, ...]:
-    """The groups to estimate: position axes when ``position``, rotation axes (pose data, k = 6)
-    when ``orientation``, each per measured point when there are several."""
-    several = len(keys) > 1
-    out = []
-    for kind, wanted, components in (
-        ("position", position, slice(0, 3)),
-        ("orientation", orientation and k == 6, slice(3, 6)),
-    ):
-        if wanted:
-            out += [
-                NoiseGroup(
-                    kind, key if several else "", np.flatnonzero(point_index == i), components
-                )
-                for i, key in enumerate(keys)
-            ]
-    return tuple(out)
-
-
 def variance_factors(
     groups: tuple[NoiseGroup, ...],
     weighted_residuals: np.ndarray,
-    jacobian_blocks,
+    jacobian_blocks: Iterable[tuple[slice, np.ndarray]],
     basis: np.ndarray,
     prior_normal: np.ndarray | None,
 ) -> np.ndarray:
@@ -99,7 +66,9 @@ def converged(factors: np.ndarray) -> bool:
     return bool(np.all(np.abs(factors - 1.0) <= FACTOR_RTOL))
 
 
-def estimated_fit(solver, state, summary: dict, groups: tuple[NoiseGroup, ...]):
+def estimated_fit(
+    solver: Solver, state: State, summary: dict, groups: tuple[NoiseGroup, ...]
+) -> tuple[State, dict, int]:
     """Reweight and refit until the variance factors of ``groups`` are one (at most
     :data:`MAX_ROUNDS` rounds). ``solver`` (:class:`~modcal_pin.engine.solver.Solver`) fitted ``state``
     with its weights as they are; returns the final state and summary (iterations added up) and
@@ -123,21 +92,23 @@ def estimated_fit(solver, state, summary: dict, groups: tuple[NoiseGroup, ...]):
     return state, dict(summary, iterations=iterations), rounds
 
 
-def reweight(solver, groups: tuple[NoiseGroup, ...], factors: np.ndarray) -> None:
+def reweight(solver: Solver, groups: tuple[NoiseGroup, ...], factors: np.ndarray) -> None:
     """Divide each group's weights by the square root of its variance factor (at most 1 / :data:`NOISE_FLOOR`)."""
     for group, factor in zip(groups, factors):
         weights = solver.objective.w[group.rows, group.components] / np.sqrt(factor)
         solver.objective.w[group.rows, group.components] = np.minimum(weights, 1.0 / NOISE_FLOOR)
 
 
-def rescale_once(solver, state, groups: tuple[NoiseGroup, ...]) -> None:
+def rescale_once(solver: Solver, state: State, groups: tuple[NoiseGroup, ...]) -> None:
     """The groups' noise set from the residuals at ``state`` without a refit (a fit that stopped
     short: its noise still tells how far off it is)."""
     reweight(solver, groups, _factors(solver, state, groups, np.ones(solver.layout.size, bool)))
     state.problem = None
 
 
-def _factors(solver, state, groups: tuple[NoiseGroup, ...], free: np.ndarray) -> np.ndarray:
+def _factors(
+    solver: Solver, state: State, groups: tuple[NoiseGroup, ...], free: np.ndarray
+) -> np.ndarray:
     objective = solver.objective
     root = np.sqrt(objective.robust_weights(state.linearization.residuals))[:, None]
     weights = objective.w * root
@@ -159,7 +130,7 @@ def _factors(solver, state, groups: tuple[NoiseGroup, ...], free: np.ndarray) ->
     )
 
 
-def group_noise(solver, groups: tuple[NoiseGroup, ...]) -> dict[str, float]:
+def group_noise(solver: Solver, groups: tuple[NoiseGroup, ...]) -> dict[str, float]:
     """The noise level of each group at the solver's current weights [m or rad per axis]."""
     return {
         g.name: float(1.0 / solver.objective.w[g.rows[0], g.components.start])

@@ -257,7 +257,7 @@ def _tz(length: float) -> np.ndarray:
     return T
 
 
-def parameter_names(key) -> list[str]:
+def parameter_names(key: tuple) -> list[str]:
     """The names of a kit parameter's components (``R-001.+z.dx`` .., ``R-001.joint_offset``, ``J-001.dx`` ..)."""
     if key[0] == "socket":
         return [f"{key[1]}.{key[2]}.{c}" for c in TWIST]

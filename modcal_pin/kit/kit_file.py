@@ -20,6 +20,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 import yaml
@@ -84,7 +85,7 @@ class Kit:
         )
 
 
-def read_kit(path) -> Kit:
+def read_kit(path: str | Path) -> Kit:
     """A kit from its YAML file; errors name the file, the serial and the entry."""
     try:
         with open(path, encoding="utf-8") as handle:
@@ -134,7 +135,7 @@ def _split_matrix(text: str) -> tuple[str, np.ndarray | None]:
     return text[: at + 1], np.array(rows, dtype=float)
 
 
-def kit_from_mapping(data) -> Kit:
+def kit_from_mapping(data: object) -> Kit:
     if not isinstance(data, Mapping) or data.get("kit_calibration") != 1:
         raise InvalidValueError(
             "a kit file is a mapping starting with 'kit_calibration: 1' (the format version), "

@@ -4,13 +4,14 @@ columns and their names (``R-001.+z.dx``, ``R-001.joint_offset``, ``J-001.dx``).
 from __future__ import annotations
 
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..engine.error_model import ErrorBlock
 from ..exceptions import InvalidValueError
-from .chain import parameter_names
+from .chain import KitAssembly, parameter_names
 from .kit_file import Kit
 
 _SOCKET_NAME = re.compile(r"^(.+)\.([+-][xyz])\.(?:dx|dy|dz|rx|ry|rz)$")
@@ -27,7 +28,7 @@ class KitLayout:
     names: tuple[str, ...] = field(repr=False)
 
     @classmethod
-    def of(cls, assemblies, names=()) -> KitLayout:
+    def of(cls, assemblies: Sequence[KitAssembly], names: Sequence[str] = ()) -> KitLayout:
         """The parameters the ``assemblies`` use, then those of the parameter ``names`` (of a
         starting kit's calibration) that they do not."""
         keys: list = []
