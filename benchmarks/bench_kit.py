@@ -129,7 +129,7 @@ def held_out_ratio(kit: Kit, truth: Kit, target, rng, known_marker: bool, marker
         registration = identify(
             Problem(model, fit, ErrorLayout(()), known_marker=known_marker), options
         )
-        rms.append(evaluate(model, valid, "pose", registration.registration).rms_position_m)
+        rms.append(evaluate(model, valid, "pose", registration.registration.fitted).rms_position_m)
     return rms[0] / rms[1]
 
 

@@ -118,7 +118,7 @@ def run_case(
                 Problem(model, data, layout, known_base=True, known_marker=True), options
             )
             error = (
-                result.calibrated.frame_placements(test)[:, :3, 3]
+                result.fit.calibrated.frame_placements(test)[:, :3, 3]
                 - truth.frame_placements(test)[:, :3, 3]
             )
             held_out = simulate_measurements(truth, test[:100], noise, measure, NOISE_M, NOISE_RAD)
@@ -126,7 +126,7 @@ def run_case(
             rows[method].append(
                 (
                     float(np.sqrt(np.mean(np.sum(error**2, axis=1)))),
-                    evaluate(result.calibrated, held_out, measure).rms_position_m,
+                    evaluate(result.fit.calibrated, held_out, measure).rms_position_m,
                     predicted.model_rms_position_m or np.nan,
                     predicted.heldout_rms_position_m or np.nan,
                     design.observability(G[chosen]),

@@ -54,8 +54,8 @@ def panda_report(rows: int, held_out: int) -> dict:
         Problem(model, data, layout), IdentifyOptions(noise_m=NOISE_M, noise_rad=NOISE_RAD)
     )
     validation = (
-        evaluate(model, valid, registration=result.registration_before),
-        evaluate(result.calibrated, valid, registration=result.registration),
+        evaluate(model, valid, registration=result.registration.before),
+        evaluate(result.fit.calibrated, valid, registration=result.registration.fitted),
     )
     return report_dict(result, validation, data=data, held_out=valid)
 

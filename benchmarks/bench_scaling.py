@@ -73,20 +73,20 @@ def measure_case(model, values, data, repeats: int) -> dict:
     times, result = [], None
     for _ in range(repeats):
         result = identify(Problem(model, data, layout, known_base=True, known_marker=True), OPTIONS)
-        times.append(result.time_s)
+        times.append(result.convergence.time_s)
     tracemalloc.start()
     identify(Problem(model, data, layout, known_base=True, known_marker=True), OPTIONS)
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
-    floor = floor_s(model, values) * result.iterations
+    floor = floor_s(model, values) * result.convergence.iterations
     median = statistics.median(times)
     return {
         "time_s": median,
-        "iterations": result.iterations,
+        "iterations": result.convergence.iterations,
         "peak_mb": peak / 2**20,
         "floor_s": floor,
         "x_floor": median / floor,
-        "parameters": result.full_layout.size,
+        "parameters": result.statistics.full_layout.size,
     }
 
 

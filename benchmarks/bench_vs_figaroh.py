@@ -22,7 +22,7 @@ Every table prints its floor, measured in the same run: one pass of Pinocchio fo
    kinematics, frame placement and frame Jacobian over the calibration configurations, times the
    iterations modcal_pin used.
 
-modcal_pin: ``identify`` with the noise as weights; its time is ``result.time_s``, median of
+modcal_pin: ``identify`` with the noise as weights; its time is ``result.convergence.time_s``, median of
 ``--repeats`` runs, its own BLAS settings (table 3 adds one BLAS thread). FIGAROH: a
 ``BaseCalibration`` subclass whose cost is FIGAROH's SE(3) log-map residual weighted by its
 ``apply_measurement_weighting`` (1 / noise), built from a unified YAML config written to DIR;
@@ -122,10 +122,12 @@ def run_modcal(model, fit, held_out, layout, options, repeats, **known):
     results = [identify(Problem(model, fit, layout, **known), options) for _ in range(repeats)]
     result = results[-1]
     registration = (
-        None if known.get("known_base") and known.get("known_marker") else result.registration
+        None
+        if known.get("known_base") and known.get("known_marker")
+        else result.registration.fitted
     )
-    rms = evaluate(result.calibrated, held_out, registration=registration).rms_position_m
-    return result, statistics.median(r.time_s for r in results), rms
+    rms = evaluate(result.fit.calibrated, held_out, registration=registration).rms_position_m
+    return result, statistics.median(r.convergence.time_s for r in results), rms
 
 
 # -- FIGAROH -----------------------------------------------------------------------------------------
@@ -395,13 +397,13 @@ def figaroh_row(label, f, floor_s):
 
 
 def modcal_row(label, result, t, rms, floor_pass_s):
-    floor_s = floor_pass_s * result.iterations
+    floor_s = floor_pass_s * result.convergence.iterations
     return [
         label,
-        f"{result.n_identifiable} of {result.n_parameters}",
+        f"{result.statistics.n_identifiable} of {result.fit.n_parameters}",
         mm(rms),
         sec(t),
-        f"{result.iterations} iterations",
+        f"{result.convergence.iterations} iterations",
         f"{t / floor_s:.1f}",
     ]
 
@@ -496,7 +498,7 @@ def main(argv=None) -> int:
         files["figaroh_held_out"],
     )
     result, t_known, _ = known
-    floor_s = floor_pass * result.iterations
+    floor_s = floor_pass * result.convergence.iterations
     ratio = (
         f"{(fig_known['setup_s'] + fig_known['lm_s']) / t_known:.0f}x"
         if isinstance(fig_known, dict)
@@ -522,7 +524,7 @@ def main(argv=None) -> int:
         ],
         [
             f"floor: FK + frame placement + frame Jacobian over {len(fit)} configurations = "
-            f"{floor_pass * 1e3:.3f} ms/pass x {result.iterations} modcal_pin iterations = {floor_s * 1e3:.2f} ms "
+            f"{floor_pass * 1e3:.3f} ms/pass x {result.convergence.iterations} modcal_pin iterations = {floor_s * 1e3:.2f} ms "
             "(each row's time / floor uses its own modcal_pin iterations; FIGAROH rows the known-base row's)",
             f"(FIGAROH LM + set-up) / modcal_pin, known base: {ratio}",
             f"data: {files['calibration'].name}, {files['held_out'].name} (modcal_pin.write_csv); FIGAROH reads "

@@ -46,12 +46,12 @@ result = identify(
     IdentifyOptions(**noise),
 )
 print(
-    f"{result.n_identifiable} of {result.n_parameters} parameters identifiable, "
-    f"{result.iterations} iterations in {result.time_s:.3f} s"
+    f"{result.statistics.n_identifiable} of {result.fit.n_parameters} parameters identifiable, "
+    f"{result.convergence.iterations} iterations in {result.convergence.time_s:.3f} s"
 )
 for label, m in (
     ("nominal", model),
-    ("calibrated", result.calibrated),
+    ("calibrated", result.fit.calibrated),
     ("true (noise floor)", truth),
 ):
     print(
@@ -59,10 +59,10 @@ for label, m in (
     )
 print(
     "not identifiable from these data:",
-    *(c.text for c in result.unidentifiable[:3]),
+    *(c.text for c in result.fit.unidentifiable[:3]),
     "...",
     sep="\n  ",
 )
 
 (out / "truth.urdf").write_text(export_urdf(model, truth, truth_layout))
-(out / "calibrated.urdf").write_text(export_urdf(model, result.calibrated, layout))
+(out / "calibrated.urdf").write_text(export_urdf(model, result.fit.calibrated, layout))

@@ -89,14 +89,14 @@ for key in ("example1", "example2"):
             ),
             IdentifyOptions.paper(),
         )
-        steps = " -> ".join(f"{s:.2g}" for s in result.step_norms)
+        steps = " -> ".join(f"{s:.2g}" for s in result.convergence.step_norms)
         print(
-            f"  {name}: rank {result.n_identifiable} of {result.n_parameters}, {result.iterations} iterations, "
+            f"  {name}: rank {result.statistics.n_identifiable} of {result.fit.n_parameters}, {result.convergence.iterations} iterations, "
             f"||x|| {steps}"
         )
         printed = case["paper"].get(f"calibrated_{name[0]}param")
         if printed is not None:
-            rot, pos = versus(result.calibrated.frame_placements(q_table)[0], printed)
+            rot, pos = versus(result.fit.calibrated.frame_placements(q_table)[0], printed)
             print(f"  {'calibrated':>22} pose vs paper: rotation {rot:.1e}, position {pos:.1e} mm")
         rng = np.random.default_rng(1)
         test = np.column_stack(
@@ -110,10 +110,10 @@ for key in ("example1", "example2"):
                 m.frame_placements(test)[:, :3, 3] - truth.frame_placements(test)[:, :3, 3], axis=1
             ).mean()
             * 1e3
-            for m in (model, result.calibrated)
+            for m in (model, result.fit.calibrated)
         )
         print(
             f"  {'':>22} mean error on 200 test poses {before:.3g} mm -> {after:.2g} mm (x{before / after:.0f})"
         )
         if key == "example1" and not offsets:
-            print("  unidentifiable:", "; ".join(c.text for c in result.unidentifiable))
+            print("  unidentifiable:", "; ".join(c.text for c in result.fit.unidentifiable))

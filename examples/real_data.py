@@ -54,13 +54,13 @@ def largest_origin_change(result) -> tuple[float, float]:
 def predicted_held_out_mm(model, result, held_out) -> float:
     """The held-out RMS position error the fit predicts for its first measured point: the model's
     std at the held-out configurations and the estimated noise (three axes), combined."""
-    key = result.point_keys[0]
+    key = result.statistics.point_keys[0]
     marker = key.split(":", 1)[1] if ":" in key else None
     values = held_out.values_for(model.joints, model.joint_kinds)
     std2 = np.mean(
         np.sum(predicted_position_std(result, values, model.frames[0], marker) ** 2, axis=1)
     )
-    noise = next(iter(result.noise["estimated"].values()))
+    noise = next(iter(result.statistics.noise["estimated"].values()))
     return round(float(np.sqrt(std2 + 3 * noise**2)) * 1e3, 4)
 
 
@@ -72,29 +72,34 @@ def run(name, model, fit, held_out, options=None, per_marker=False) -> dict:
     line = {
         "protocol": name,
         "rows": {"calibration": len(fit), "held_out": len(held_out)},
-        "n_parameters": result.full_layout.size,
-        "n_identifiable": result.n_identifiable,
-        "calibration": {"before": _figures(result.before), "after": _figures(result.after)},
+        "n_parameters": result.statistics.full_layout.size,
+        "n_identifiable": result.statistics.n_identifiable,
+        "calibration": {
+            "before": _figures(result.statistics.before),
+            "after": _figures(result.statistics.after),
+        },
         "held_out": {
-            "before": _figures(evaluate(model, held_out, registration=result.registration_before)),
+            "before": _figures(evaluate(model, held_out, registration=result.registration.before)),
             "after": _figures(
-                evaluate(result.calibrated, held_out, registration=result.registration)
+                evaluate(result.fit.calibrated, held_out, registration=result.registration.fitted)
             ),
         },
         "held_out_predicted_mm": predicted_held_out_mm(model, result, held_out),
         "largest_origin_change": {"mm": round(move_m * 1e3, 3), "mrad": round(move_rad * 1e3, 3)},
-        "noise_estimated": {k: round(v * 1e3, 4) for k, v in result.noise["estimated"].items()},
-        "outliers": [o.row for o in result.outliers],
-        "time_s": round(result.time_s, 4),
+        "noise_estimated": {
+            k: round(v * 1e3, 4) for k, v in result.statistics.noise["estimated"].items()
+        },
+        "outliers": [o.row for o in result.statistics.outliers],
+        "time_s": round(result.convergence.time_s, 4),
     }
     if per_marker:
         keys, index = held_out.point_keys(model.frames)
         line["held_out_per_marker"] = {
             key: _figures(
                 evaluate(
-                    result.calibrated,
+                    result.fit.calibrated,
                     held_out.subset(np.flatnonzero(index == k)),
-                    registration=result.registration,
+                    registration=result.registration.fitted,
                 )
             )
             for k, key in enumerate(keys)

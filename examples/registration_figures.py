@@ -58,8 +58,8 @@ def setup(name: str, seed: int = 0, poses: int = 60):
 
 
 def largest_move(model, result) -> tuple[float, float]:
-    new = calibrated_origins(model, result.calibrated, result.layout)
-    old = calibrated_origins(model, model, result.layout)
+    new = calibrated_origins(model, result.fit.calibrated, result.fit.layout)
+    old = calibrated_origins(model, model, result.fit.layout)
     return (
         max(np.linalg.norm(new[j][:3, 3] - old[j][:3, 3]) for j in new),
         max(float(rotation_angle(old[j][:3, :3].T @ new[j][:3, :3])) for j in new),
@@ -67,7 +67,9 @@ def largest_move(model, result) -> tuple[float, float]:
 
 
 def held_out_rms(result, held_out) -> float:
-    return evaluate(result.calibrated, held_out, registration=result.registration).rms_position_m
+    return evaluate(
+        result.fit.calibrated, held_out, registration=result.registration.fitted
+    ).rms_position_m
 
 
 def invariance(name: str) -> None:
@@ -80,16 +82,18 @@ def invariance(name: str) -> None:
     )
     q = random_configurations(model, 1000, np.random.default_rng(1))
     gap = np.linalg.norm(
-        near.calibrated.frame_placements(q)[:, :3, 3]
-        - far.calibrated.frame_placements(q)[:, :3, 3],
+        near.fit.calibrated.frame_placements(q)[:, :3, 3]
+        - far.fit.calibrated.frame_placements(q)[:, :3, 3],
         axis=1,
     ).max()
-    registration_gap = np.abs(far.registration.base - G @ near.registration.base).max()
+    registration_gap = np.abs(
+        far.registration.fitted.base - G @ near.registration.fitted.base
+    ).max()
     moves = [largest_move(model, r) for r in (near, far)]
     print(
         f"{name}: device frame 0.5 m / 170 deg away: calibrated FK differs by {gap * 1e6:.2e} um (max over 1000 "
         f"configurations), registrations by {registration_gap:.1e} beyond the applied frame; RMS "
-        f"{near.after.rms_position_m * 1e3:.4f} / {far.after.rms_position_m * 1e3:.4f} mm; largest origin change "
+        f"{near.statistics.after.rms_position_m * 1e3:.4f} / {far.statistics.after.rms_position_m * 1e3:.4f} mm; largest origin change "
         f"{max(m for m, _ in moves) * 1e3:.2f} mm / {max(a for _, a in moves) * 1e3:.2f} mrad"
     )
 
@@ -98,19 +102,21 @@ def idempotence() -> None:
     model, _, data, held_out = setup("ur10")
     options = IdentifyOptions(noise_m=NOISE_M)
     first = identify(Problem(model, data, error_layout(model, tool=False)), options)
-    again_model = from_urdf_text(export_urdf(model, first.calibrated, first.layout), model.frames)
+    again_model = from_urdf_text(
+        export_urdf(model, first.fit.calibrated, first.fit.layout), model.frames
+    )
     again = identify(Problem(again_model, data, error_layout(again_model, tool=False)), options)
     q = random_configurations(model, 1000, np.random.default_rng(2))
     gap = np.linalg.norm(
-        first.calibrated.frame_placements(q)[:, :3, 3]
-        - again.calibrated.frame_placements(q)[:, :3, 3],
+        first.fit.calibrated.frame_placements(q)[:, :3, 3]
+        - again.fit.calibrated.frame_placements(q)[:, :3, 3],
         axis=1,
     ).max()
     one, two = held_out_rms(first, held_out), held_out_rms(again, held_out)
     print(
         f"ur10: calibrating the calibrated URDF again: FK changes by {gap * 1e6:.2e} um, held-out "
-        f"{one * 1e3:.5f} -> {two * 1e3:.5f} mm ({(two - one) / one:+.2e}), identifiable {first.n_identifiable} -> "
-        f"{again.n_identifiable}"
+        f"{one * 1e3:.5f} -> {two * 1e3:.5f} mm ({(two - one) / one:+.2e}), identifiable {first.statistics.n_identifiable} -> "
+        f"{again.statistics.n_identifiable}"
     )
 
 
@@ -132,7 +138,7 @@ def bad_rows() -> None:
         result = identify(
             Problem(model, dirty, layout), IdentifyOptions(noise_m=NOISE_M, loss=loss)
         )
-        found = sorted(o.row for o in result.outliers)
+        found = sorted(o.row for o in result.statistics.outliers)
         print(
             f"  {loss:8s} held-out {held_out_rms(result, held_out) * 1e3:.4f} mm "
             f"({held_out_rms(result, held_out) / clean:.2f} x clean); outliers {found}"
@@ -157,8 +163,8 @@ def honest_sigmas(repetitions: int = 200) -> None:
             data.joint_names, data.joint_values, exact + rng.normal(0, NOISE_M, exact.shape)
         )
         result = identify(Problem(model, noisy, layout), IdentifyOptions(noise_m=NOISE_M))
-        predicted = result.registration.predict(
-            result.calibrated.frame_placements(probe), np.zeros(len(probe), int)
+        predicted = result.registration.fitted.predict(
+            result.fit.calibrated.frame_placements(probe), np.zeros(len(probe), int)
         )
         ratios.append((predicted[:, :3, 3] - expected) / predicted_position_std(result, probe))
     print(

@@ -527,14 +527,14 @@ def test_figure5_calibrated_from_all_leaves_at_once():
     data = simulate_measurements(truth, random_configurations(truth, 40, rng), rng)
     assert set(data.frames) == set(compiled.leaf_frames)
     result = identify(Problem(model, data, layout, known_base=True, known_marker=True))
-    assert result.converged
+    assert result.convergence.converged
     held_out_values = random_configurations(truth, 60, rng)
     held_out = simulate_measurements(truth, held_out_values, rng)
-    before, after = evaluate(model, held_out), evaluate(result.calibrated, held_out)
+    before, after = evaluate(model, held_out), evaluate(result.fit.calibrated, held_out)
     assert before.max_position_m > 1e-4
     assert after.max_position_m < 1e-9 and after.max_orientation_rad < 1e-9
     for frame in compiled.leaf_frames:  # every branch on its own
-        fitted = result.calibrated.frame_placements(held_out_values, frame)
+        fitted = result.fit.calibrated.frame_placements(held_out_values, frame)
         true = truth.frame_placements(held_out_values, frame)
         assert np.linalg.norm(fitted[:, :3, 3] - true[:, :3, 3], axis=1).max() < 1e-9
 

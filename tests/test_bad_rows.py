@@ -42,11 +42,13 @@ def test_robust_fit_with_five_percent_bad_rows(ur10_case, loss):
     layout = error_layout(model, tool=False)
     reference = identify(Problem(model, clean, layout), IdentifyOptions(noise_m=NOISE_M))
     robust = identify(Problem(model, dirty, layout), IdentifyOptions(noise_m=NOISE_M, loss=loss))
-    score = lambda r: evaluate(r.calibrated, held_out, registration=r.registration).rms_position_m  # noqa: E731
+    score = lambda r: (
+        evaluate(r.fit.calibrated, held_out, registration=r.registration.fitted).rms_position_m
+    )  # noqa: E731
     assert score(robust) < 1.2 * score(reference), (score(robust), score(reference))
-    assert len(set(o.row for o in robust.outliers) & set(bad)) >= 4
+    assert len(set(o.row for o in robust.statistics.outliers) & set(bad)) >= 4
     assert (
-        not reference.outliers or len(reference.outliers) <= 1
+        not reference.statistics.outliers or len(reference.statistics.outliers) <= 1
     )  # clean data: nothing (or a stray row)
 
 
@@ -57,8 +59,8 @@ def test_plain_least_squares_flags_the_bad_rows(ur10_case):
         Problem(model, corrupted(clean, bad, 0.01), error_layout(model, tool=False)),
         IdentifyOptions(noise_m=NOISE_M),
     )
-    assert {o.row for o in result.outliers} >= set(bad)
-    worst = result.outliers[0]
+    assert {o.row for o in result.statistics.outliers} >= set(bad)
+    worst = result.statistics.outliers[0]
     assert worst.position_m > 5e-3 and worst.score > 10
 
 
@@ -94,7 +96,7 @@ def test_a_joint_reading_beyond_its_limit_is_refused_by_row_and_joint():
             known_marker=True,
         )
     )
-    assert any("panda_joint4" in w and "past its limits" in w for w in grazing.warnings)
+    assert any("panda_joint4" in w and "past its limits" in w for w in grazing.validation.warnings)
 
 
 def test_no_redundancy_is_an_error_and_little_is_a_warning(tmp_path, capsys):
@@ -124,7 +126,7 @@ def test_no_redundancy_is_an_error_and_little_is_a_warning(tmp_path, capsys):
         ),
         IdentifyOptions(noise_m=NOISE_M, noise_rad=1e-4),
     )
-    assert any("low redundancy" in w for w in few.warnings)
+    assert any("low redundancy" in w for w in few.validation.warnings)
     write_csv(tmp_path / "five.csv", dataset(truth, 5, 3, noise_m=NOISE_M))
     code = main(
         [

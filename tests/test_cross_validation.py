@@ -53,7 +53,9 @@ def test_each_fold_is_the_fit_of_the_other_folds_scored_through_its_registration
     assert rows.sum() == 2 * len(held)
     result = identify(Problem(model, data.subset(np.flatnonzero(~rows)), layout))
     expected = evaluate(
-        result.calibrated, data.subset(np.flatnonzero(rows)), registration=result.registration
+        result.fit.calibrated,
+        data.subset(np.flatnonzero(rows)),
+        registration=result.registration.fitted,
     )
     assert found.fits[1].held_out.rms_position_m == pytest.approx(expected.rms_position_m, rel=1e-9)
     summary = found.summary()

@@ -140,8 +140,8 @@ def test_calibrating_the_nominal_robot_exports_the_same_robot(name):
     result = identify(
         Problem(model, dataset(model, 40, seed=1), layout, known_base=True, known_marker=True)
     )
-    assert np.max(np.abs(result.parameters.values)) < 1e-12
-    reloaded = from_urdf_text(export_urdf(model, result.calibrated, layout), model.frames)
+    assert np.max(np.abs(result.fit.parameters.values)) < 1e-12
+    reloaded = from_urdf_text(export_urdf(model, result.fit.calibrated, layout), model.frames)
     lo, hi = model.joint_limits()
     q = np.random.default_rng(2).uniform(
         np.maximum(lo, -3), np.minimum(hi, 3), (50, model.n_joints)
@@ -157,13 +157,13 @@ def test_identified_model_round_trips_through_urdf(name):
     result = identify(
         Problem(model, dataset(truth, 50, seed=4), layout, known_base=True, known_marker=True)
     )
-    reloaded = from_urdf_text(export_urdf(model, result.calibrated, layout), model.frames)
+    reloaded = from_urdf_text(export_urdf(model, result.fit.calibrated, layout), model.frames)
     lo, hi = model.joint_limits()
     q = np.random.default_rng(5).uniform(
         np.maximum(lo, -3), np.minimum(hi, 3), (100, model.n_joints)
     )
     assert_se3_close(
-        reloaded.frame_placements(q), result.calibrated.frame_placements(q), 1e-9, 1e-9
+        reloaded.frame_placements(q), result.fit.calibrated.frame_placements(q), 1e-9, 1e-9
     )
     assert_se3_close(reloaded.frame_placements(q), truth.frame_placements(q), 1e-9, 1e-9)
 

@@ -16,7 +16,9 @@ def held_out_poses(result, truth, seed=99, n=100):
     check = dataset(truth, n, seed)
     values = check.values_for(truth.joints)
     index = check.frame_index_for(truth.frames)
-    return result.calibrated.frame_placements(values, index), truth.frame_placements(values, index)
+    return result.fit.calibrated.frame_placements(values, index), truth.frame_placements(
+        values, index
+    )
 
 
 @pytest.mark.parametrize("name", ["ur10", "panda", "tiago_no_hand"])
@@ -33,10 +35,10 @@ def test_noise_free_rigid_errors_are_fitted_exactly(name, offsets):
             known_marker=True,
         )
     )
-    assert result.converged
+    assert result.convergence.converged
     predicted, expected = held_out_poses(result, truth)
     assert_se3_close(predicted, expected, atol_m=1e-9, atol_rad=1e-9)
-    assert result.after.rms_position_m < 1e-12 < result.before.rms_position_m
+    assert result.statistics.after.rms_position_m < 1e-12 < result.statistics.before.rms_position_m
 
 
 def test_chain_with_a_prismatic_joint_is_fitted_exactly(paper_cases):
@@ -53,7 +55,7 @@ def test_chain_with_a_prismatic_joint_is_fitted_exactly(paper_cases):
     )
     predicted, expected = held_out_poses(result, truth)
     assert_se3_close(predicted, expected, atol_m=1e-9, atol_rad=1e-9)
-    assert (result.n_parameters, result.n_identifiable) == (24, 18)
+    assert (result.fit.n_parameters, result.statistics.n_identifiable) == (24, 18)
 
 
 @pytest.mark.parametrize("name,r,p", [("ur10", 6, 0), ("panda", 7, 0), ("tiago_no_hand", 7, 1)])
@@ -70,10 +72,13 @@ def test_identifiable_count_for_full_poses_is_4r_2p_6(name, r, p):
                 known_marker=True,
             )
         )
-        assert result.n_identifiable == 4 * r + 2 * p + 6
-        assert result.n_parameters == (7 if offsets else 6) * (r + p) + 6
-        assert len(result.unidentifiable) == result.n_parameters - result.n_identifiable
-        assert result.singular_values.shape == (result.n_parameters,)
+        assert result.statistics.n_identifiable == 4 * r + 2 * p + 6
+        assert result.fit.n_parameters == (7 if offsets else 6) * (r + p) + 6
+        assert (
+            len(result.fit.unidentifiable)
+            == result.fit.n_parameters - result.statistics.n_identifiable
+        )
+        assert result.statistics.singular_values.shape == (result.fit.n_parameters,)
 
 
 def test_position_only_identifiable_counts_and_named_losses():
@@ -83,9 +88,9 @@ def test_position_only_identifiable_counts_and_named_losses():
     result = identify(
         Problem(off_axis, data, error_layout(off_axis), known_base=True, known_marker=True)
     )
-    assert result.n_identifiable == 4 * 6 + 3 == 27
+    assert result.statistics.n_identifiable == 4 * 6 + 3 == 27
     tool_rotations = {f"marker_joint.r{a}" for a in "xyz"}
-    assert tool_rotations <= {name for c in result.unidentifiable for name, _ in c.coefficients}
+    assert tool_rotations <= {name for c in result.fit.unidentifiable for name, _ in c.coefficients}
     predicted, expected = held_out_poses(result, truth)
     assert np.max(np.linalg.norm(predicted[:, :3, 3] - expected[:, :3, 3], axis=1)) < 1e-9
 
@@ -103,7 +108,7 @@ def test_position_only_identifiable_counts_and_named_losses():
             known_marker=True,
         )
     )
-    assert result_on.n_identifiable == 27
+    assert result_on.statistics.n_identifiable == 27
     truth_on_axis, _ = perturbed(on_axis, seed=3, tool=False)
     exactly_on = identify(
         Problem(
@@ -114,8 +119,11 @@ def test_position_only_identifiable_counts_and_named_losses():
             known_marker=True,
         )
     )
-    texts = [c.text for c in exactly_on.unidentifiable]
-    assert exactly_on.n_identifiable < 4 * 6 + 3 and len(texts) == 36 - exactly_on.n_identifiable
+    texts = [c.text for c in exactly_on.fit.unidentifiable]
+    assert (
+        exactly_on.statistics.n_identifiable < 4 * 6 + 3
+        and len(texts) == 36 - exactly_on.statistics.n_identifiable
+    )
     assert any("wrist_3_joint.r" in t for t in texts), texts
 
 
@@ -143,11 +151,11 @@ def test_iteration_limit_is_reported_not_hidden():
         IdentifyOptions(max_iterations=1),
     )
     assert (
-        result.iterations == 1
-        and not result.converged
-        and result.stop_reason == "reached the iteration limit"
+        result.convergence.iterations == 1
+        and not result.convergence.converged
+        and result.convergence.stop_reason == "reached the iteration limit"
     )
-    assert np.all(np.isfinite(result.parameters.values)) and np.all(np.isfinite(result.std))
+    assert np.all(np.isfinite(result.fit.parameters.values)) and np.all(np.isfinite(result.fit.std))
 
 
 def test_robust_loss_resists_outliers():
@@ -163,14 +171,14 @@ def test_robust_loss_resists_outliers():
         identify(
             Problem(model, dirty, error_layout(model), known_base=True, known_marker=True),
             IdentifyOptions(**options),
-        ).calibrated,
+        ).fit.calibrated,
         held_out,
     )
     robust_result = identify(
         Problem(model, dirty, error_layout(model), known_base=True, known_marker=True),
         IdentifyOptions(loss="soft_l1", **options),
     )
-    robust = evaluate(robust_result.calibrated, held_out)
+    robust = evaluate(robust_result.fit.calibrated, held_out)
     assert robust.rms_position_m < 0.2 * plain.rms_position_m
     assert robust.rms_position_m < 1e-4
 
@@ -183,7 +191,7 @@ def test_levenberg_marquardt_reaches_the_same_fit():
         Problem(model, data, error_layout(model), known_base=True, known_marker=True),
         IdentifyOptions(damping="lm"),
     )
-    assert result.converged
+    assert result.convergence.converged
     predicted, expected = held_out_poses(result, truth)
     assert_se3_close(predicted, expected, atol_m=1e-9, atol_rad=1e-9)
 
@@ -205,11 +213,11 @@ def test_reported_standard_deviations_match_the_scatter():
             Problem(model, data, layout, known_base=True, known_marker=True),
             IdentifyOptions(noise_m=1e-4, noise_rad=1e-5),
         )
-        estimates.append(result.parameters.values)
-        reported = result.std
-        scales.append(result.sigma_scale)
+        estimates.append(result.fit.parameters.values)
+        reported = result.fit.std
+        scales.append(result.statistics.sigma_scale)
     spread = np.std(estimates, axis=0)
-    identifiable = result.identifiable & (reported > 0)
+    identifiable = result.fit.identifiable & (reported > 0)
     assert identifiable.sum() >= 10
     ratio = spread[identifiable] / reported[identifiable]
     assert 0.5 < np.median(ratio) < 1.5

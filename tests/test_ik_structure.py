@@ -77,7 +77,7 @@ def test_calibrated_deviations_are_the_truths_within_3_std(ur10e, seed):
         IdentifyOptions(noise_m=5e-5, noise_rad=1e-4),
     )
     calibrated, true = (
-        axis_relations(ur10e, result.calibrated, result),
+        axis_relations(ur10e, result.fit.calibrated, result),
         axis_relations(ur10e, truth),
     )
     assert [(r.parent, r.child, r.relation) for r in calibrated] == UR_RELATIONS

@@ -71,25 +71,26 @@ def test_kept_relations_hold_at_the_constrained_optimum(ur10e, structured):
         assert max(abs(r.calibrated) for r in axis_relations(ur10e, truth)) < 1e-12
     # no move along the relations' manifold (tangent in the identifiable subspace) lowers the cost
     covariance = robot_covariance(result)
-    J = relation_gradient(kept.calibrated, nominal_relations(ur10e), result.layout, smooth=True)
+    J = relation_gradient(kept.calibrated, nominal_relations(ur10e), result.fit.layout, smooth=True)
     tangent = covariance - covariance @ J.T @ np.linalg.pinv(J @ covariance @ J.T) @ J @ covariance
     here = cost(kept.calibrated, data)
-    for u in np.random.default_rng(0).normal(size=(3, result.layout.size)):
+    for u in np.random.default_rng(0).normal(size=(3, result.fit.layout.size)):
         v = tangent @ u
         v *= 2e-5 / np.abs(v).max()
         up, down = (
-            cost(apply_errors(kept.calibrated, ErrorParameters(result.layout, s * v)), data)
+            cost(apply_errors(kept.calibrated, ErrorParameters(result.fit.layout, s * v)), data)
             for s in (1, -1)
         )
         assert abs(up - down) / 2 < 0.05 * ((up + down) / 2 - here), (up - here, down - here)
     # the chi-square predicts the cost increase; it is near its 10 degrees of freedom only when the
     # robot has the structure, and then keeping it costs nothing held out
     assert (
-        abs((cost(kept.calibrated, data) - cost(result.calibrated, data)) / kept.chi_square - 1)
+        abs((cost(kept.calibrated, data) - cost(result.fit.calibrated, data)) / kept.chi_square - 1)
         < 0.05
     )
     free, ours = (
-        evaluate(m, held_out, "pose").rms_position_m for m in (result.calibrated, kept.calibrated)
+        evaluate(m, held_out, "pose").rms_position_m
+        for m in (result.fit.calibrated, kept.calibrated)
     )
     if structured:
         assert kept.chi_square < 30 and ours <= free

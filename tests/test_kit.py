@@ -215,9 +215,9 @@ def test_one_assembly_is_the_per_assembly_calibration(tmp_path):
         Problem(nominal, data, error_layout(nominal, offsets=True, tool=True), known_marker=True),
         options,
     )
-    assert kit_fit.n_identifiable == per_assembly.n_identifiable - 6
+    assert kit_fit.n_identifiable == per_assembly.statistics.n_identifiable - 6
     assert kit_fit.assemblies[0].after.rms_position_m == pytest.approx(
-        per_assembly.after.rms_position_m, rel=0.02
+        per_assembly.statistics.after.rms_position_m, rel=0.02
     )
 
 

@@ -17,11 +17,13 @@ def test_position_and_orientation_noise_are_estimated_from_the_residuals():
     truth, layout = perturbed(model, seed=1)
     data = dataset(truth, 150, seed=2, noise_m=2e-4, noise_rad=5e-4)
     result = identify(Problem(model, data, layout, known_base=True, known_marker=True))
-    estimated = result.noise["estimated"]
+    estimated = result.statistics.noise["estimated"]
     assert estimated["position"] == pytest.approx(2e-4, rel=0.1)
     assert estimated["orientation"] == pytest.approx(5e-4, rel=0.1)
-    assert result.noise["given"] == {} and result.noise["rounds"] >= 1
-    assert result.sigma_scale == pytest.approx(1.0, abs=0.03)  # the normalised cost is one
+    assert result.statistics.noise["given"] == {} and result.statistics.noise["rounds"] >= 1
+    assert result.statistics.sigma_scale == pytest.approx(
+        1.0, abs=0.03
+    )  # the normalised cost is one
 
 
 def test_each_marker_gets_its_own_noise():
@@ -45,7 +47,7 @@ def test_each_marker_gets_its_own_noise():
         tuple(str(k + 1) for _ in values for k in range(2)),
     )
     result = identify(Problem(model, data, error_layout(model, tool=False), known_base=True))
-    estimated = result.noise["estimated"]
+    estimated = result.statistics.noise["estimated"]
     assert estimated["position:tool0:1"] == pytest.approx(1e-4, rel=0.2)
     assert estimated["position:tool0:2"] == pytest.approx(1e-3, rel=0.15)
     # weighting each marker by its own noise beats one weight for both on held-out data
@@ -56,10 +58,10 @@ def test_each_marker_gets_its_own_noise():
     q = random_configurations(model, 200, rng)
     truth_points = truth.frame_placements(q)[:, :3, 3]
     for r in (result, one):
-        assert np.isfinite(r.after.rms_position_m)
+        assert np.isfinite(r.statistics.after.rms_position_m)
 
     def err(r):
-        held_out = r.calibrated.frame_placements(q)[:, :3, 3] - truth_points
+        held_out = r.fit.calibrated.frame_placements(q)[:, :3, 3] - truth_points
         return np.sqrt(np.mean(np.sum(held_out**2, 1)))
 
     assert err(result) < err(one)
@@ -73,14 +75,17 @@ def test_given_noise_is_not_estimated_and_noise_free_data_stop_at_the_floor():
         Problem(model, data, layout, known_base=True, known_marker=True),
         IdentifyOptions(noise_m=1e-4),
     )
-    assert set(given.noise["estimated"]) == {"orientation"} and given.noise["given"] == {
-        "position": 1e-4
-    }
+    assert set(given.statistics.noise["estimated"]) == {"orientation"} and given.statistics.noise[
+        "given"
+    ] == {"position": 1e-4}
     clean = identify(
         Problem(model, dataset(truth, 40, seed=2), layout, known_base=True, known_marker=True),
         IdentifyOptions(prior=False),
     )
-    assert clean.converged and min(clean.noise["estimated"].values()) >= NOISE_FLOOR * 0.999
+    assert (
+        clean.convergence.converged
+        and min(clean.statistics.noise["estimated"].values()) >= NOISE_FLOOR * 0.999
+    )
 
 
 def test_variance_factors_of_a_linear_model_match_the_redundancy():
@@ -121,9 +126,9 @@ def test_predicted_accuracy_holds_out_of_model_with_estimated_noise():
     fit, held_out = measure(fit_q), measure(held_q)
     result = identify(Problem(model, fit, error_layout(model, tool=False), measure="position"))
     achieved = evaluate(
-        result.calibrated, held_out, registration=result.registration
+        result.fit.calibrated, held_out, registration=result.registration.fitted
     ).rms_position_m
-    noise = result.noise["estimated"]["position"]
+    noise = result.statistics.noise["estimated"]["position"]
     model_std2 = np.mean(np.sum(predicted_position_std(result, held_q) ** 2, axis=1))
     predicted = float(np.sqrt(model_std2 + 3 * noise**2))
     assert achieved <= 2 * predicted

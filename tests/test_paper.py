@@ -77,14 +77,21 @@ def test_nominal_and_measured_poses_match_the_tables(paper_cases, key):
 def test_example1_identification(paper_cases, offsets, table, pose):
     case = paper_cases["example1"]
     model, joint_values, truth, result = calibrate(case, offsets)
-    assert result.converged and result.iterations in (3, 4) and result.step_norms[-1] < 1e-5
-    assert result.step_norms[0] == pytest.approx(0.900, abs=1e-3)
-    assert (result.n_parameters, result.n_identifiable) == ((14, 10) if offsets else (12, 10))
+    assert (
+        result.convergence.converged
+        and result.convergence.iterations in (3, 4)
+        and result.convergence.step_norms[-1] < 1e-5
+    )
+    assert result.convergence.step_norms[0] == pytest.approx(0.900, abs=1e-3)
+    assert (result.fit.n_parameters, result.statistics.n_identifiable) == (
+        (14, 10) if offsets else (12, 10)
+    )
     rot, pos = max_block_differences(
-        result.calibrated.frame_placements(joint_values(case["q_table"]))[0], case["paper"][pose]
+        result.fit.calibrated.frame_placements(joint_values(case["q_table"]))[0],
+        case["paper"][pose],
     )
     assert rot <= 1e-6 and pos.max() <= 1e-3
-    values = result.parameters.as_dict()
+    values = result.fit.parameters.as_dict()
     printed = case["paper"][table]
     dq = list(printed["dq"])
     if offsets:
@@ -136,12 +143,12 @@ def test_example1_unidentifiable_combinations_are_the_expected_null_vectors(
 ):
     case = paper_cases["example1"]
     *_, result = calibrate(case, offsets)
-    names = list(result.layout.names)
-    ours = [[dict(c.coefficients).get(n, 0.0) for n in names] for c in result.unidentifiable]
+    names = list(result.fit.layout.names)
+    ours = [[dict(c.coefficients).get(n, 0.0) for n in names] for c in result.fit.unidentifiable]
     theirs = paper_null_space(case["identifiability"][key]["null_space_rref"], names)
     assert np.allclose(span(ours), span(theirs), atol=1e-6)
     if not offsets:
-        assert [c.text for c in result.unidentifiable] == [
+        assert [c.text for c in result.fit.unidentifiable] == [
             "joint1.dx + joint2.dy",
             "joint1.rx + 0.3125*joint2.dx + joint2.ry",
         ]
@@ -150,16 +157,23 @@ def test_example1_unidentifiable_combinations_are_the_expected_null_vectors(
 def test_example2_identification(paper_cases):
     case = paper_cases["example2"]
     model, joint_values, truth, result = calibrate(case, offsets=False)
-    assert result.converged and result.iterations in (3, 4) and result.step_norms[-1] < 1e-5
-    assert (result.n_parameters, result.n_identifiable) == (24, 18)  # virtual dyads 2 and 4 fixed
+    assert (
+        result.convergence.converged
+        and result.convergence.iterations in (3, 4)
+        and result.convergence.step_norms[-1] < 1e-5
+    )
+    assert (result.fit.n_parameters, result.statistics.n_identifiable) == (
+        24,
+        18,
+    )  # virtual dyads 2 and 4 fixed
     rot, pos = max_block_differences(
-        result.calibrated.frame_placements(joint_values(case["q_table"]))[0],
+        result.fit.calibrated.frame_placements(joint_values(case["q_table"]))[0],
         case["paper"]["calibrated_6param"],
     )
     # the paper's pose set is unknown: its calibrated pose is matched to 5.1e-5 rad and 0.032 mm (measured), asserted
     # with margin at 6e-5 rad and 0.05 mm
     assert rot <= 6e-5 and pos.max() <= 0.05
-    values = result.parameters.as_dict()
+    values = result.fit.parameters.as_dict()
     assert values["joint5.rz"] == pytest.approx(
         values["joint6.rz"], abs=1e-6
     )  # equal split, paper: 0.002034 both
@@ -186,14 +200,14 @@ TABLE3_TOL_MM, TABLE3_TOL_RAD = 0.02, 1e-4
 def test_example2_all_identified_parameters_match_table3(paper_cases):
     case = paper_cases["example2"]
     *_, result = calibrate(case, offsets=False)
-    values = result.parameters.as_dict()
+    values = result.fit.parameters.as_dict()
     printed = case["paper"]["identified_6param"]
     identified = {
         k: v for k, v in printed.items() if any(v)
     }  # X2 and X4 (virtual dyads) are fixed at 0
     assert sorted(identified) == ["X1", "X3", "X5", "X6"]
     assert sorted(f"joint{k[1:]}.{c}" for k in identified for c in COMPONENTS) == sorted(
-        result.layout.names
+        result.fit.layout.names
     )
     misses = []
     for key, delta in identified.items():
@@ -222,6 +236,6 @@ def test_two_orders_of_magnitude_more_accurate(paper_cases, key):
         np.linalg.norm(
             m.frame_placements(q)[:, :3, 3] - truth.frame_placements(q)[:, :3, 3], axis=1
         ).mean()
-        for m in (model, result.calibrated)
+        for m in (model, result.fit.calibrated)
     ]
     assert errors[0] / errors[1] > 100

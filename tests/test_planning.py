@@ -93,7 +93,7 @@ def test_design_indices_are_the_calibrations_at_the_nominal_robot(ur10):
             ),
             IdentifyOptions(noise_m=NOISE_M, noise_rad=NOISE_RAD, max_std=0.0),
         )
-        ours, theirs = design.observability(design.rows(values)), result.observability
+        ours, theirs = design.observability(design.rows(values)), result.statistics.observability
         assert ours.rank == theirs.rank == design.robot_dimension
         for name in ("O1", "O2", "O3", "O4", "O5", "D"):
             assert ours.value(name) == pytest.approx(theirs.value(name), rel=1e-6), name
@@ -190,7 +190,7 @@ def test_predicted_accuracy_is_what_calibration_achieves(ur10):
             IdentifyOptions(noise_m=NOISE_M, noise_rad=NOISE_RAD),
         )
         error = (
-            result.calibrated.frame_placements(test)[:, :3, 3]
+            result.fit.calibrated.frame_placements(test)[:, :3, 3]
             - truth.frame_placements(test)[:, :3, 3]
         )
         model_errors.append(np.mean(np.sum(error**2, axis=1)))

@@ -72,7 +72,7 @@ def test_a_weak_direction_stays_near_the_nominal_with_the_prior():
     largest = lambda r: max(c.translation_m for c in origin_changes(r))  # noqa: E731
     assert largest(loose) > 0.02  # plain least squares writes a weak direction as centimetres
     assert largest(held) < 3 * 5e-3  # the prior keeps it within a few tolerances
-    assert held.after.rms_position_m < 1.05 * loose.after.rms_position_m
+    assert held.statistics.after.rms_position_m < 1.05 * loose.statistics.after.rms_position_m
 
 
 @pytest.mark.parametrize("name", ["ur10", "panda"])
@@ -87,7 +87,7 @@ def test_the_default_prior_costs_at_most_two_percent_of_held_out_accuracy(name):
             Problem(model, data, layout, known_base=True, known_marker=True),
             IdentifyOptions(prior=prior),
         )
-        figures[prior] = evaluate(result.calibrated, held_out).rms_position_m
+        figures[prior] = evaluate(result.fit.calibrated, held_out).rms_position_m
     assert figures[True] <= 1.02 * figures[False]
 
 
@@ -100,7 +100,7 @@ def test_exact_recovery_from_noise_free_data_without_the_prior():
     )
     q = random_configurations(model, 50, np.random.default_rng(9))
     gap = np.linalg.norm(
-        result.calibrated.frame_placements(q)[:, :3, 3] - truth.frame_placements(q)[:, :3, 3],
+        result.fit.calibrated.frame_placements(q)[:, :3, 3] - truth.frame_placements(q)[:, :3, 3],
         axis=1,
     )
     assert gap.max() < 1e-9
@@ -138,7 +138,10 @@ def test_the_report_states_the_prior_and_its_share_of_the_cost():
         ),
         IdentifyOptions(prior=False),
     )
-    assert report_dict(without)["prior"]["used"] is False and without.cost_shares["prior"] == 0.0
+    assert (
+        report_dict(without)["prior"]["used"] is False
+        and without.statistics.cost_shares["prior"] == 0.0
+    )
 
 
 def test_per_joint_tolerances_first_match_wins_and_reach_the_fit(tmp_path):
@@ -163,7 +166,7 @@ def test_per_joint_tolerances_first_match_wins_and_reach_the_fit(tmp_path):
         IdentifyOptions(tolerances=Tolerances(1e-5, 1e-5)),
     )
     assert (
-        np.abs(tight.parameters.values).max() < 1e-4
+        np.abs(tight.fit.parameters.values).max() < 1e-4
     )  # a 10 um tolerance holds every joint at nominal
 
 

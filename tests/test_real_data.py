@@ -81,16 +81,22 @@ def test_recalibrating_tiago_changes_nothing():
     )
     options = IdentifyOptions(noise_m=1e-3, prior=False)
     first = identify(Problem(model, fit, error_layout(model, tool=False)), options)
-    calibrated = from_urdf_text(export_urdf(model, first.calibrated, first.layout), model.frames)
+    calibrated = from_urdf_text(
+        export_urdf(model, first.fit.calibrated, first.fit.layout), model.frames
+    )
     again = identify(Problem(calibrated, fit, error_layout(calibrated, tool=False)), options)
     lo, hi = model.joint_limits()
     q = np.random.default_rng(0).uniform(lo, hi, (200, model.n_joints))
     gap = np.linalg.norm(
-        first.calibrated.frame_placements(q)[:, :3, 3]
-        - again.calibrated.frame_placements(q)[:, :3, 3],
+        first.fit.calibrated.frame_placements(q)[:, :3, 3]
+        - again.fit.calibrated.frame_placements(q)[:, :3, 3],
         axis=1,
     )
-    assert gap.max() < 1e-6 and again.n_identifiable == first.n_identifiable
-    one = evaluate(first.calibrated, held_out, registration=first.registration).rms_position_m
-    two = evaluate(again.calibrated, held_out, registration=again.registration).rms_position_m
+    assert gap.max() < 1e-6 and again.statistics.n_identifiable == first.statistics.n_identifiable
+    one = evaluate(
+        first.fit.calibrated, held_out, registration=first.registration.fitted
+    ).rms_position_m
+    two = evaluate(
+        again.fit.calibrated, held_out, registration=again.registration.fitted
+    ).rms_position_m
     assert abs(two - one) < 0.01 * one

@@ -27,8 +27,8 @@ def far_frame() -> np.ndarray:
 
 
 def largest_move(model, result):
-    new = calibrated_origins(model, result.calibrated, result.layout)
-    old = calibrated_origins(model, model, result.layout)
+    new = calibrated_origins(model, result.fit.calibrated, result.fit.layout)
+    old = calibrated_origins(model, model, result.fit.layout)
     return (
         max(np.linalg.norm(new[j][:3, 3] - old[j][:3, 3]) for j in new),
         max(float(rotation_angle(old[j][:3, :3].T @ new[j][:3, :3])) for j in new),
@@ -55,24 +55,28 @@ def test_the_same_urdf_from_any_device_frame(name):
     far = identify(Problem(model, data.transformed(G), layout), options)
     q = random_configurations(model, 100, np.random.default_rng(7))
     gap = np.linalg.norm(
-        near.calibrated.frame_placements(q)[:, :3, 3]
-        - far.calibrated.frame_placements(q)[:, :3, 3],
+        near.fit.calibrated.frame_placements(q)[:, :3, 3]
+        - far.fit.calibrated.frame_placements(q)[:, :3, 3],
         axis=1,
     )
     assert gap.max() < 1e-6
-    assert np.allclose(far.registration.base, G @ near.registration.base, atol=1e-6)
-    assert np.allclose(far.registration.markers, near.registration.markers, atol=1e-6)
-    assert far.after.rms_position_m == pytest.approx(near.after.rms_position_m, rel=1e-6)
-    assert far.n_identifiable == near.n_identifiable
+    assert np.allclose(far.registration.fitted.base, G @ near.registration.fitted.base, atol=1e-6)
+    assert np.allclose(far.registration.fitted.markers, near.registration.fitted.markers, atol=1e-6)
+    assert far.statistics.after.rms_position_m == pytest.approx(
+        near.statistics.after.rms_position_m, rel=1e-6
+    )
+    assert far.statistics.n_identifiable == near.statistics.n_identifiable
     for result in (near, far):
         move_m, move_rad = largest_move(model, result)
         assert move_m < 5e-3 and move_rad < 10e-3, (move_m, move_rad)
         assert (
-            result.before_raw.rms_position_m
-            >= result.before.rms_position_m
-            > 10 * result.after.rms_position_m
+            result.statistics.before_raw.rms_position_m
+            >= result.statistics.before.rms_position_m
+            > 10 * result.statistics.after.rms_position_m
         )
-    assert far.before_raw.rms_position_m > 0.1  # the raw device frame says nothing about the robot
+    assert (
+        far.statistics.before_raw.rms_position_m > 0.1
+    )  # the raw device frame says nothing about the robot
 
 
 def test_closed_form_registration_recovers_frame_and_markers():
@@ -103,11 +107,11 @@ def test_known_base_calibrates_the_first_joints_and_known_marker_the_tool_mount(
         Problem(model, data, error_layout(model), known_base=True, known_marker=True),
         IdentifyOptions(noise_m=NOISE_M, noise_rad=1e-4),
     )
-    assert not result.full_layout.is_registration.any()
-    assert np.array_equal(result.registration.base, np.eye(4))
+    assert not result.statistics.full_layout.is_registration.any()
+    assert np.array_equal(result.registration.fitted.base, np.eye(4))
     q = random_configurations(model, 50, np.random.default_rng(2))
     gap = np.linalg.norm(
-        result.calibrated.frame_placements(q)[:, :3, 3] - truth.frame_placements(q)[:, :3, 3],
+        result.fit.calibrated.frame_placements(q)[:, :3, 3] - truth.frame_placements(q)[:, :3, 3],
         axis=1,
     )
     assert gap.max() < 2e-4
@@ -118,17 +122,23 @@ def test_calibrating_the_calibrated_urdf_again_changes_nothing():
     held_out = dataset(truth, 100, 5, measure="position", noise_m=NOISE_M)
     options = IdentifyOptions(noise_m=NOISE_M)
     first = identify(Problem(model, data, error_layout(model, tool=False)), options)
-    again_model = from_urdf_text(export_urdf(model, first.calibrated, first.layout), model.frames)
+    again_model = from_urdf_text(
+        export_urdf(model, first.fit.calibrated, first.fit.layout), model.frames
+    )
     again = identify(Problem(again_model, data, error_layout(again_model, tool=False)), options)
     q = random_configurations(model, 100, np.random.default_rng(3))
     gap = np.linalg.norm(
-        first.calibrated.frame_placements(q)[:, :3, 3]
-        - again.calibrated.frame_placements(q)[:, :3, 3],
+        first.fit.calibrated.frame_placements(q)[:, :3, 3]
+        - again.fit.calibrated.frame_placements(q)[:, :3, 3],
         axis=1,
     )
-    assert gap.max() < 1e-6 and again.n_identifiable == first.n_identifiable
-    one = evaluate(first.calibrated, held_out, registration=first.registration).rms_position_m
-    two = evaluate(again.calibrated, held_out, registration=again.registration).rms_position_m
+    assert gap.max() < 1e-6 and again.statistics.n_identifiable == first.statistics.n_identifiable
+    one = evaluate(
+        first.fit.calibrated, held_out, registration=first.registration.fitted
+    ).rms_position_m
+    two = evaluate(
+        again.fit.calibrated, held_out, registration=again.registration.fitted
+    ).rms_position_m
     assert abs(two - one) < 0.01 * one
 
 
@@ -158,16 +168,16 @@ def test_several_markers_on_one_frame_each_get_an_offset():
         Problem(model, data, error_layout(model, tool=False)),
         IdentifyOptions(noise_m=NOISE_M, prior=False),
     )
-    assert result.registration.keys == ("tool0:1", "tool0:2", "tool0:3")
-    assert result.after.rms_position_m < 1e-9
+    assert result.registration.fitted.keys == ("tool0:1", "tool0:2", "tool0:3")
+    assert result.statistics.after.rms_position_m < 1e-9
     # the markers are found in the calibrated tool frame (which may turn against the true one):
     # the distances between them are exact
-    found = result.registration.markers[:, :3, 3]
+    found = result.registration.fitted.markers[:, :3, 3]
     distances = lambda p: np.linalg.norm(p[:, None] - p[None], axis=2)  # noqa: E731
     assert np.allclose(distances(found), distances(np.array(offsets)), atol=1e-6)
-    assert isinstance(result.registration, Registration) and set(
-        result.registration.as_dict()["markers"]
-    ) == set(result.registration.keys)
+    assert isinstance(result.registration.fitted, Registration) and set(
+        result.registration.fitted.as_dict()["markers"]
+    ) == set(result.registration.fitted.keys)
 
 
 def test_predicted_sigmas_are_honest():
@@ -189,8 +199,8 @@ def test_predicted_sigmas_are_honest():
     for _ in range(200):
         data = MeasurementSet(model.joints, values, exact + rng.normal(0, NOISE_M, exact.shape))
         result = identify(Problem(model, data, layout), IdentifyOptions(noise_m=NOISE_M))
-        predicted = result.registration.predict(
-            result.calibrated.frame_placements(probe), np.zeros(len(probe), int)
+        predicted = result.registration.fitted.predict(
+            result.fit.calibrated.frame_placements(probe), np.zeros(len(probe), int)
         )
         std = predicted_position_std(result, probe)
         ratios.append((predicted[:, :3, 3] - expected) / std)

@@ -93,8 +93,8 @@ def test_origin_changes_are_the_urdf_change_with_an_honest_std():
     from modcal_pin.output.export import calibrated_origins
 
     old, new = (
-        calibrated_origins(model, model, result.layout),
-        calibrated_origins(model, result.calibrated, result.layout),
+        calibrated_origins(model, model, result.fit.layout),
+        calibrated_origins(model, result.fit.calibrated, result.fit.layout),
     )
     for joint, c in changes.items():
         assert c.translation_m == pytest.approx(

@@ -116,7 +116,7 @@ def test_ur_kinematics_regenerated_by_xacro_is_the_calibrated_urdf(ur_type, tmp_
     with it: FK equals the calibrated URDF's at every link, tool0 included, at 50 configurations."""
     model = load_xacro(UR_XACRO, ["tool0"], {"ur_type": ur_type})
     _, result = calibrate(model, tool_block=False, seed=UR_TYPES.index(ur_type))
-    calibrated_urdf = export_urdf(model, result.calibrated, result.layout)
+    calibrated_urdf = export_urdf(model, result.fit.calibrated, result.fit.layout)
     kinematics = ur_kinematics(model, calibration_of(result))
     assert kinematics.offsets == ()
     path = tmp_path / "kinematics.yaml"
@@ -142,9 +142,13 @@ def test_a_tool_mount_error_is_kept_as_the_tcp_offset_within_3_std(tmp_path):
     kinematics = ur_kinematics(model, calibration_of(result))
     [offset] = kinematics.offsets
     assert (offset.joint, offset.where) == ("flange-tool0", "tool")
-    k, t = result.layout.index("flange-tool0.dx"), truth.layout.index("flange-tool0.dx")
-    estimate, std, true = log6(offset.correction), result.std[k : k + 6], truth.values[t : t + 6]
-    identifiable = result.identifiable[k : k + 6]
+    k, t = result.fit.layout.index("flange-tool0.dx"), truth.layout.index("flange-tool0.dx")
+    estimate, std, true = (
+        log6(offset.correction),
+        result.fit.std[k : k + 6],
+        truth.values[t : t + 6],
+    )
+    identifiable = result.fit.identifiable[k : k + 6]
     assert list(identifiable) == [
         True,
         True,
@@ -162,7 +166,7 @@ def test_a_tool_mount_error_is_kept_as_the_tcp_offset_within_3_std(tmp_path):
     path = tmp_path / "kinematics.yaml"
     path.write_text(ur_kinematics_yaml(kinematics, "calib_test", []))
     regenerated = expand_xacro(UR_XACRO, {"ur_type": "ur10e", "kinematics_params": str(path)})
-    calibrated_urdf = export_urdf(model, result.calibrated, result.layout)
+    calibrated_urdf = export_urdf(model, result.fit.calibrated, result.fit.layout)
     assert_same_fk(calibrated_urdf, regenerated, n=20, skip=("tool0",))
     for q in np.random.default_rng(1).uniform(-np.pi, np.pi, (20, 6)):
         assert_se3_close(
@@ -179,7 +183,7 @@ def test_xacro_overlay_regenerated_by_xacro_is_the_calibrated_urdf(tmp_path):
     model = load_xacro(ARM_XACRO, ["tcp"])
     _, result = calibrate(model, tool_block=True, seed=11)
     calibration = calibration_of(result)
-    calibrated_urdf = export_urdf(model, result.calibrated, result.layout)
+    calibrated_urdf = export_urdf(model, result.fit.calibrated, result.fit.layout)
     overlay = tmp_path / "origins.yaml"
     overlay.write_text(xacro_overlay_yaml(model, calibration))
     regenerated = expand_xacro(ARM_XACRO, {"origins": str(overlay)})

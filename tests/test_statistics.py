@@ -34,8 +34,8 @@ def test_ur10_held_out_error_reaches_the_noise_floor(seed, offsets):
     )
     floor = evaluate(truth, held_out).rms_position_m
     before = evaluate(model, held_out).rms_position_m
-    after = evaluate(result.calibrated, held_out).rms_position_m
-    assert result.converged
+    after = evaluate(result.fit.calibrated, held_out).rms_position_m
+    assert result.convergence.converged
     assert before > 20 * floor
     assert after <= 1.10 * floor, (after, floor)
     assert floor == pytest.approx(np.sqrt(3) * NOISE_M, rel=0.2)
@@ -61,11 +61,11 @@ def test_ur10_noise_twice_the_stated_sigma(seed):
         IdentifyOptions(noise_m=NOISE_M, noise_rad=NOISE_RAD),
     )
     floor = evaluate(truth, held_out).rms_position_m
-    after = evaluate(result.calibrated, held_out).rms_position_m
-    assert result.converged
+    after = evaluate(result.fit.calibrated, held_out).rms_position_m
+    assert result.convergence.converged
     assert floor == pytest.approx(np.sqrt(3) * 2 * NOISE_M, rel=0.2)
     assert after <= 1.10 * floor, (after, floor)
-    assert result.sigma_scale == pytest.approx(2.0, rel=0.15)
+    assert result.statistics.sigma_scale == pytest.approx(2.0, rel=0.15)
 
 
 SAG = 2e-4  # rad per unit of the gravity-torque term below
@@ -121,9 +121,9 @@ def test_ur10_unmodelled_joint_compliance(seed):
     ).rms_position_m
     rigid_truth = evaluate(truth, held_out).rms_position_m
     before = evaluate(model, held_out).rms_position_m
-    after = evaluate(result.calibrated, held_out).rms_position_m
-    assert result.converged
+    after = evaluate(result.fit.calibrated, held_out).rms_position_m
+    assert result.convergence.converged
     assert 1.8 * floor < after < 3.5 * floor, (after, floor)
     assert after < rigid_truth
     assert before > 10 * after
-    assert 1.6 < result.sigma_scale < 3.0
+    assert 1.6 < result.statistics.sigma_scale < 3.0

@@ -135,7 +135,7 @@ def held_out(urdf: Path, out: Path):
         Problem(model, read_csv(out / "order9.csv"), ErrorLayout(()), known_marker=True),
         IdentifyOptions(noise_m=5e-5, noise_rad=1e-4),
     )
-    return evaluate(model, read_csv(out / "order9_valid.csv"), "pose", fit.registration)
+    return evaluate(model, read_csv(out / "order9_valid.csv"), "pose", fit.registration.fitted)
 
 
 def calibrate(out: Path, measured: int) -> dict:

@@ -49,29 +49,30 @@ def _millimetre_triple(xyz) -> str:
 
 def _print_registration(result) -> None:
     parts = []
-    if not result.known_base:
-        base = result.registration.base
+    if not result.registration.known_base:
+        base = result.registration.fitted.base
         angle = float(np.arccos(np.clip((np.trace(base[:3, :3]) - 1) / 2, -1, 1)))
         parts.append(
             f"device frame {np.linalg.norm(base[:3, 3]):.4f} m / {angle:.4f} rad from the robot's root"
         )
-    if not result.known_marker:
+    if not result.registration.known_marker:
         parts += [
             f"marker {key} at {_millimetre_triple(M[:3, 3])}"
-            for key, M in zip(result.registration.keys, result.registration.markers)
+            for key, M in zip(result.registration.fitted.keys, result.registration.fitted.markers)
         ]
     if parts:
         print("registration (kept out of the URDF): " + "; ".join(parts))
 
 
 def _warn_about(result) -> None:
-    for warning in result.warnings:
+    for warning in result.validation.warnings:
         log.warning("%s", in_flags(warning))
-    if result.outliers:
-        several = len(result.point_keys) > 1
+    if result.statistics.outliers:
+        several = len(result.statistics.point_keys) > 1
         rows = ", ".join(
-            f"{o.row} ({o.point})" if several else str(o.row) for o in result.outliers[:10]
-        ) + (", ..." if len(result.outliers) > 10 else "")
+            f"{o.row} ({o.point})" if several else str(o.row)
+            for o in result.statistics.outliers[:10]
+        ) + (", ..." if len(result.statistics.outliers) > 10 else "")
         advice = (
             "try --loss huber or --loss cauchy, or drop them"
             if result.options.loss == "linear"
@@ -79,7 +80,7 @@ def _warn_about(result) -> None:
         )
         log.warning(
             "%d data row(s) look like outliers (0-based: %s; residuals in the report's 'outliers'); %s",
-            len(result.outliers),
+            len(result.statistics.outliers),
             rows,
             advice,
         )
@@ -133,12 +134,12 @@ def run_calibrate(args) -> int:
     validation, breakdowns = None, {"calibration": _breakdowns(model, result, data, measure)}
     if held_out is not None:
         validation = (
-            evaluate(model, held_out, measure, result.registration_before),
-            evaluate(result.calibrated, held_out, measure, result.registration),
+            evaluate(model, held_out, measure, result.registration.before),
+            evaluate(result.fit.calibrated, held_out, measure, result.registration.fitted),
         )
         breakdowns["validation"] = _breakdowns(model, result, held_out, measure)
     digest = (
-        calibration_hash(calibrated_origins(model, result.calibrated, layout))
+        calibration_hash(calibrated_origins(model, result.fit.calibrated, layout))
         if model.source_urdf
         else None
     )
@@ -160,16 +161,16 @@ def run_calibrate(args) -> int:
         report[section].update(parts)
     write_all_atomic(_outputs(args, model, result, report, data) + ros_texts)
     print(
-        f"{model.name}: {result.n_identifiable} of {result.full_layout.size} parameters identifiable "
-        f"({result.full_layout.is_registration.sum()} of them registration), {result.iterations} iterations, "
-        f"{'converged' if result.converged else 'NOT converged'} ({result.stop_reason}), {result.time_s:.3f} s"
+        f"{model.name}: {result.statistics.n_identifiable} of {result.statistics.full_layout.size} parameters identifiable "
+        f"({result.statistics.full_layout.is_registration.sum()} of them registration), {result.convergence.iterations} iterations, "
+        f"{'converged' if result.convergence.converged else 'NOT converged'} ({result.convergence.stop_reason}), {result.convergence.time_s:.3f} s"
     )
     _print_registration(result)
     if noise_line(result):
         print(noise_line(result))
     print(
-        f"calibration RMS position error {millimetres(result.before.rms_position_m)} -> "
-        f"{millimetres(result.after.rms_position_m)} (nominal robot, registered -> calibrated)"
+        f"calibration RMS position error {millimetres(result.statistics.before.rms_position_m)} -> "
+        f"{millimetres(result.statistics.after.rms_position_m)} (nominal robot, registered -> calibrated)"
     )
     if validation is not None:
         print(
@@ -179,7 +180,7 @@ def run_calibrate(args) -> int:
     for section, parts in breakdowns.items():
         print_breakdown(section, parts)
     _warn_about(result)
-    warning = implausible_warning(origin_changes(result)) if result.calibrated.rigid else None
+    warning = implausible_warning(origin_changes(result)) if result.fit.calibrated.rigid else None
     if warning:
         log.warning("%s", warning)
     written = [
@@ -201,18 +202,20 @@ def run_calibrate(args) -> int:
 
 def _outputs(args, model, result, report: dict, data) -> list[tuple[str, str]]:
     """(path, text) of every output asked for: calibrated URDF, overlay, report, report page."""
-    layout = result.layout
-    device = None if args.in_device_frame is None else result.registration.base
+    layout = result.fit.layout
+    device = None if args.in_device_frame is None else result.registration.fitted.base
     urdf_text = (
-        export_urdf(model, result.calibrated, layout, device, args.in_device_frame or "device")
+        export_urdf(model, result.fit.calibrated, layout, device, args.in_device_frame or "device")
         if args.output
         else None
     )
     registration = {
-        "base": result.registration.base,
-        "markers": dict(zip(result.registration.keys, result.registration.markers)),
+        "base": result.registration.fitted.base,
+        "markers": dict(zip(result.registration.fitted.keys, result.registration.fitted.markers)),
     }
-    overlay = overlay_yaml(model, result.calibrated, layout, registration) if args.overlay else None
+    overlay = (
+        overlay_yaml(model, result.fit.calibrated, layout, registration) if args.overlay else None
+    )
     page = None
     if args.html:
         from .report import calibration_page
@@ -230,6 +233,6 @@ def _outputs(args, model, result, report: dict, data) -> list[tuple[str, str]]:
 def _breakdowns(model, result, data, measure) -> dict:
     """Per frame and per marker figures of ``data`` before (nominal, registered) and after."""
     return breakdown_dict(
-        breakdown(model, data, measure, result.registration_before),
-        breakdown(result.calibrated, data, measure, result.registration),
+        breakdown(model, data, measure, result.registration.before),
+        breakdown(result.fit.calibrated, data, measure, result.registration.fitted),
     )

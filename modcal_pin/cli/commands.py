@@ -164,7 +164,7 @@ def run_evaluate(args) -> int:
     if args.fit_registration:
         stats = identify(
             Problem(model, data, ErrorLayout(()), measure=measure), IdentifyOptions()
-        ).after
+        ).statistics.after
     else:
         stats = evaluate(
             model,

@@ -150,13 +150,13 @@ def run_demo(
         Problem(model, data, layout, known_base=True, known_marker=True),
         IdentifyOptions(noise_m=NOISE_M, noise_rad=NOISE_RAD),
     )
-    validation = (evaluate(model, held_out), evaluate(result.calibrated, held_out))
+    validation = (evaluate(model, held_out), evaluate(result.fit.calibrated, held_out))
     report = report_dict(
         result,
         validation,
         {
             "calibration_hash": calibration_hash(
-                calibrated_origins(model, result.calibrated, layout)
+                calibrated_origins(model, result.fit.calibrated, layout)
             ),
             "noise_floor": evaluate(truth, held_out).as_dict(),
         },
@@ -172,24 +172,24 @@ def run_demo(
     write_atomic(files["truth.urdf"], export_urdf(model, truth, truth_layout))
     write_csv(files["data.csv"], data)
     write_csv(files["valid.csv"], held_out)
-    write_atomic(files["calibrated.urdf"], export_urdf(model, result.calibrated, layout))
-    write_atomic(files["overlay.yaml"], overlay_yaml(model, result.calibrated, layout))
+    write_atomic(files["calibrated.urdf"], export_urdf(model, result.fit.calibrated, layout))
+    write_atomic(files["overlay.yaml"], overlay_yaml(model, result.fit.calibrated, layout))
     write_atomic(files["report.json"], json.dumps(report, indent=2) + "\n")
 
     say("drawing the view (HTML" + (", PNG with headless Chromium)" if png else ")"))
-    view = write_html(files["view.html"], model, result.calibrated, data, VIEW)
+    view = write_html(files["view.html"], model, result.fit.calibrated, data, VIEW)
     if png:
-        view = render_png(files["view.png"], model, result.calibrated, data, VIEW)
+        view = render_png(files["view.png"], model, result.fit.calibrated, data, VIEW)
     else:
         del files["view.png"]
     return DemoResult(
         {k: str(v) for k, v in files.items()},
-        result.n_parameters,
-        result.n_identifiable,
-        result.iterations,
-        result.converged,
-        result.time_s,
-        (result.before, result.after),
+        result.fit.n_parameters,
+        result.statistics.n_identifiable,
+        result.convergence.iterations,
+        result.convergence.converged,
+        result.convergence.time_s,
+        (result.statistics.before, result.statistics.after),
         validation,
         evaluate(truth, held_out),
         view,

@@ -127,9 +127,9 @@ def identify_options(args) -> IdentifyOptions:
 
 def refuse_misfit(result, accept: bool) -> None:
     """A ModcalError (nothing written) when the fit is no calibration, unless ``accept``: then a warning."""
-    if not result.misfit.gross:
+    if not result.validation.misfit.gross:
         return
-    findings = "; ".join(result.misfit.findings)
+    findings = "; ".join(result.validation.misfit.findings)
     if not accept:
         raise ModcalError(
             f"the fit is no calibration, so nothing was written: {findings}; --accept-misfit writes "
@@ -140,7 +140,7 @@ def refuse_misfit(result, accept: bool) -> None:
 
 def noise_line(result) -> str | None:
     """``noise estimated per axis: position 0.35 mm, orientation 1.2 mrad`` (None when all was given)."""
-    estimated = result.noise.get("estimated", {})
+    estimated = result.statistics.noise.get("estimated", {})
     if not estimated:
         return None
     parts = [

@@ -53,7 +53,7 @@ def calibration_page(report: dict, model, result, data) -> str:
     view_html = None
     try:
         view_html, _ = scene_html(
-            model, result.calibrated, data, ViewOptions(registration=result.registration)
+            model, result.fit.calibrated, data, ViewOptions(registration=result.registration.fitted)
         )
     except ModcalError as err:
         log.warning("the report page has no 3D view: %s", err)

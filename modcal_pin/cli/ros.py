@@ -89,10 +89,10 @@ class RosOutputs:
 
 def _with_std(entry: dict, result) -> dict:
     """An offset entry with the std [m, rad] of its block's parameters when a calibration found it."""
-    if result is not None and f"{entry['joint']}.dx" in result.layout.names:
-        k = result.layout.index(f"{entry['joint']}.dx")
-        entry["std"] = [float(v) for v in result.std[k : k + 6]]
-        entry["identifiable"] = [bool(v) for v in result.identifiable[k : k + 6]]
+    if result is not None and f"{entry['joint']}.dx" in result.fit.layout.names:
+        k = result.fit.layout.index(f"{entry['joint']}.dx")
+        entry["std"] = [float(v) for v in result.fit.std[k : k + 6]]
+        entry["identifiable"] = [bool(v) for v in result.fit.identifiable[k : k + 6]]
     return entry
 
 
@@ -163,10 +163,10 @@ def keep_structure_result(args, result, data, held_out, measure: str):
     if not getattr(args, "keep_structure", False):
         return result, {}
     kept = keep_structure(result)
-    if result.known_base and result.known_marker:
+    if result.registration.known_base and result.registration.known_marker:
         registration, after = (
-            result.registration,
-            evaluate(kept.calibrated, data, measure, result.registration),
+            result.registration.fitted,
+            evaluate(kept.calibrated, data, measure, result.registration.fitted),
         )
     else:
         refit = identify(
@@ -175,43 +175,52 @@ def keep_structure_result(args, result, data, held_out, measure: str):
                 data,
                 ErrorLayout(()),
                 measure=measure,
-                known_base=result.known_base,
-                known_marker=result.known_marker,
+                known_base=result.registration.known_base,
+                known_marker=result.registration.known_marker,
             ),
             result.options,
         )
-        registration, after = refit.registration, refit.after
+        registration, after = refit.registration.fitted, refit.statistics.after
     section = {
         "relations": kept.relations,
         "chi_square": kept.chi_square,
         "steps": kept.steps,
         "largest_change": kept.largest_change,
-        "calibration": {"free": result.after.as_dict(), "kept": after.as_dict()},
+        "calibration": {"free": result.statistics.after.as_dict(), "kept": after.as_dict()},
     }
     line = (
         f"kept {kept.relations} nominal axis relations (chi-square {kept.chi_square:.4g}): calibration RMS "
-        f"position error {result.after.rms_position_m * 1e3:.4f} mm (free) -> {after.rms_position_m * 1e3:.4f} mm"
+        f"position error {result.statistics.after.rms_position_m * 1e3:.4f} mm (free) -> {after.rms_position_m * 1e3:.4f} mm"
     )
     if held_out is not None:
         free, ours = (
             evaluate(m, held_out, measure, r)
-            for m, r in ((result.calibrated, result.registration), (kept.calibrated, registration))
+            for m, r in (
+                (result.fit.calibrated, result.registration.fitted),
+                (kept.calibrated, registration),
+            )
         )
         section["validation"] = {"free": free.as_dict(), "kept": ours.as_dict()}
         line += (
             f"; validation {free.rms_position_m * 1e3:.4f} -> {ours.rms_position_m * 1e3:.4f} mm"
         )
     print(line)
-    return dataclasses.replace(
-        result, calibrated=kept.calibrated, registration=registration, after=after
-    ), {"keep_structure": section}
+    kept_result = dataclasses.replace(
+        result,
+        fit=dataclasses.replace(result.fit, calibrated=kept.calibrated),
+        registration=dataclasses.replace(result.registration, fitted=registration),
+        statistics=dataclasses.replace(result.statistics, after=after),
+    )
+    return kept_result, {"keep_structure": section}
 
 
 def calibrate_texts(outputs: RosOutputs, model: KinematicModel, result) -> tuple[list, dict]:
     """The ROS files of a calibration and the report's ``ur_kinematics`` and ``ik_structure``
     sections; with ROS outputs, a warning on stderr when the axis relations analytic IK relies on
     are broken."""
-    relations = axis_relations(model, result.calibrated, result) if result.calibrated.rigid else []
+    relations = (
+        axis_relations(model, result.fit.calibrated, result) if result.fit.calibrated.rigid else []
+    )
     extra: dict = {"ik_structure": [r.as_dict() for r in relations]}
     if not (outputs.ur_path or outputs.overlay_path):
         return [], extra

@@ -44,8 +44,16 @@ from .misfit import Misfit, likely_causes, robot_corrections, verdict
 from .noise_groups import noise_groups
 from .observability import indices
 from .options import IdentifyOptions
+from .parameterisation import State
 from .redundancy import check_redundancy, structural_rank
-from .result import CalibrationResult
+from .result import (
+    CalibrationResult,
+    Convergence,
+    FitStatistics,
+    RegistrationFit,
+    RobotFit,
+    Validation,
+)
 from .robot_parameterisation import RobotParameterisation
 from .solver import Solver
 
@@ -127,7 +135,8 @@ def identify(
         )
         solver = Solver(parameterisation, options, progress)
         result = _identify(problem, solver)
-    return replace(result, time_s=time.perf_counter() - started)
+    elapsed = time.perf_counter() - started
+    return replace(result, convergence=replace(result.convergence, time_s=elapsed))
 
 
 def _identify(problem: Problem, solver: Solver) -> CalibrationResult:
@@ -143,43 +152,42 @@ def _identify(problem: Problem, solver: Solver) -> CalibrationResult:
     )
     fitted = fit(solver, start, estimate)
     warnings += fitted.warnings()
-    result = _result(problem, solver, fitted, (nominal, start))
-    result = replace(result, noise=noise_report(solver, fitted))
-    result = replace(result, misfit=_misfit(problem, solver, fitted.state, result))
-    result = replace(result, warnings=tuple(warnings) + result.warnings)
-    if not result.misfit.gross:
-        result = replace(result, warnings=result.warnings + result.misfit.findings)
-    if result.converged and result.n_identifiable < needed:
-        missing = needed - result.n_identifiable
-        result = replace(
-            result,
-            warnings=result.warnings
-            + (
-                f"the data identify {result.n_identifiable} parameters where well-spread poses "
-                f"identify {needed} here: {missing} more directions stay at their nominal values "
-                "(the report's 'unidentifiable'), so the calibration holds near the measured "
-                "configurations only; measure poses that move every joint across its range",
-            ),
+    statistics = _statistics(problem, solver, fitted, (nominal, start))
+    misfit = _misfit(problem, solver, fitted, statistics.noise)
+    if not misfit.gross:
+        warnings += misfit.findings
+    if fitted.summary["converged"] and statistics.n_identifiable < needed:
+        warnings.append(
+            f"the data identify {statistics.n_identifiable} parameters where well-spread poses "
+            f"identify {needed} here: {needed - statistics.n_identifiable} more directions stay at "
+            "their nominal values (the report's 'unidentifiable'), so the calibration holds near "
+            "the measured configurations only; measure poses that move every joint across its range"
         )
-    return result
+    return CalibrationResult(
+        problem.kind,
+        options,
+        _robot_fit(problem, solver, fitted),
+        _registration_fit(problem, solver, fitted, start),
+        statistics,
+        Convergence(**fitted.summary, time_s=0.0),
+        Validation(misfit, tuple(warnings)),
+    )
 
 
-def _misfit(problem: Problem, solver: Solver, state, result: CalibrationResult) -> Misfit:
+def _misfit(problem: Problem, solver: Solver, fitted: Fit, noise: dict) -> Misfit:
     """The verdict on the fit (:mod:`modcal_pin.engine.misfit`), with the likely causes when gross."""
-    param = solver.parameterisation
+    param, state = solver.parameterisation, fitted.state
     groups = noise_groups(param.point_index, param.keys, param.k, True, True)
     corrections = robot_corrections(solver.layout, solver.values(state), solver.options.tolerances)
-    found = verdict(
-        groups, state.linearization.residuals, solver.objective.w, result.noise, corrections
-    )
+    found = verdict(groups, state.linearization.residuals, solver.objective.w, noise, corrections)
     if not found.gross:
         return found
-    causes = likely_causes(problem.model, problem.data, result.measure, result.known_base)
-    if not result.converged:
+    causes = likely_causes(problem.model, problem.data, problem.kind, problem.known_base)
+    if not fitted.summary["converged"]:
         causes.insert(
             0,
-            f"the fit stopped before converging ({result.stop_reason}): a start too far off, or "
-            "too few iterations (--max-iterations, --damping lm)",
+            f"the fit stopped before converging ({fitted.summary['stop_reason']}): a start too far "
+            "off, or too few iterations (--max-iterations, --damping lm)",
         )
     return replace(found, findings=found.findings + tuple(causes))
 
@@ -196,67 +204,75 @@ def _position_std(solver: Solver, fitted: Fit) -> np.ndarray:
     return position_std
 
 
-def _result(problem: Problem, solver: Solver, fitted: Fit, starts: tuple) -> CalibrationResult:
-    """Statistics, covariance and diagnostics at the final point; ``starts``: the nominal and the
-    registered starting states."""
-    param: RobotParameterisation = solver.parameterisation  # type: ignore[assignment]
-    data, measure, state, sub = problem.data, problem.kind, fitted.state, fitted.subspace
-    nominal, start = starts
-    full, robot = solver.layout, ~solver.layout.is_registration
-    std_full = fitted.std
-    null = sub.null
+def _robot_fit(problem: Problem, solver: Solver, fitted: Fit) -> RobotFit:
+    """The robot's part of the result at the final point."""
+    state, null, robot = fitted.state, fitted.subspace.null, ~solver.layout.is_registration
     identifiable = (
-        np.linalg.norm(null, axis=0) < NEGLIGIBLE if null.size else np.ones(full.size, bool)
+        np.linalg.norm(null, axis=0) < NEGLIGIBLE
+        if null.size
+        else np.ones(solver.layout.size, bool)
     )
-    values = solver.values(state)
-    names = full.names
-    lin = param.linearizer
-    outliers = find_outliers(
-        state.linearization.residuals,
-        solver.objective.w,
-        state.linearization.predicted,
-        data,
-        measure,
-        (lin.keys, lin.point_index),
-    )
-    return CalibrationResult(
+    return RobotFit(
         nominal=problem.model,
         calibrated=state.model,
         layout=problem.layout,
-        parameters=ErrorParameters(problem.layout, values[robot]),
-        std=_frozen(std_full[robot]),
+        parameters=ErrorParameters(problem.layout, solver.values(state)[robot]),
+        std=_frozen(fitted.std[robot]),
         identifiable=_frozen(identifiable[robot]),
-        measure=measure,
-        options=solver.options,
-        n_parameters=problem.layout.size,
+        unidentifiable=null_space_combinations(null * solver.scale, solver.layout.names),
+        block_offsets=_frozen(state.offsets),
+    )
+
+
+def _registration_fit(
+    problem: Problem, solver: Solver, fitted: Fit, start: State
+) -> RegistrationFit:
+    """The registration's part: fitted, fitted alone to the nominal (at ``start``), its std."""
+    param: RobotParameterisation = solver.parameterisation  # type: ignore[assignment]
+    names, registration = solver.layout.names, np.flatnonzero(solver.layout.is_registration)
+    return RegistrationFit(
+        fitted=param.registration(fitted.state.T),
+        before=param.registration(start.T),
+        std={names[i]: float(fitted.std[i]) for i in registration},
+        known_base=problem.known_base,
+        known_marker=problem.known_marker,
+    )
+
+
+def _statistics(problem: Problem, solver: Solver, fitted: Fit, starts: tuple) -> FitStatistics:
+    """Errors, noise, covariance and diagnostics at the final point; ``starts``: the nominal and
+    the registered starting states."""
+    param: RobotParameterisation = solver.parameterisation  # type: ignore[assignment]
+    data, measure, state, sub = problem.data, problem.kind, fitted.state, fitted.subspace
+    nominal, start = starts
+    lin, final = param.linearizer, state.linearization
+    return FitStatistics(
+        before=error_stats(start.linearization.predicted, data, measure),
+        before_raw=error_stats(nominal.linearization.predicted, data, measure),
+        after=error_stats(final.predicted, data, measure),
+        sigma_scale=float(np.sqrt(fitted.sigma2)),
+        noise=noise_report(solver, fitted),
+        cost_shares={
+            "data": solver.objective.cost(final.residuals),
+            "prior": solver.prior_cost(state),
+        },
+        outliers=find_outliers(
+            final.residuals,
+            solver.objective.w,
+            final.predicted,
+            data,
+            measure,
+            (lin.keys, lin.point_index),
+        ),
+        full_layout=solver.layout,
+        covariance=_frozen(fitted.covariance),
         n_identifiable=sub.rank,
         n_equations=solver.reduced(state).m,
         singular_values=_frozen(sub.singular_values),
-        unidentifiable=null_space_combinations(null * solver.scale, names),
-        time_s=0.0,
-        before=error_stats(start.linearization.predicted, data, measure),
-        before_raw=error_stats(nominal.linearization.predicted, data, measure),
-        after=error_stats(state.linearization.predicted, data, measure),
-        sigma_scale=float(np.sqrt(fitted.sigma2)),
-        registration=param.registration(state.T),
-        registration_before=param.registration(start.T),
-        registration_std={names[i]: float(std_full[i]) for i in np.flatnonzero(~robot)},
-        full_layout=full,
-        covariance=_frozen(fitted.covariance),
-        block_offsets=_frozen(state.offsets),
-        outliers=outliers,
-        warnings=(),
-        known_base=problem.known_base,
-        known_marker=problem.known_marker,
         position_std_m=_frozen(_position_std(solver, fitted)),
         point_keys=lin.keys,
         point_index=_frozen(lin.point_index),
         observability=indices(sub.robot_singular_values, len(np.unique(lin.values, axis=0))),
-        cost_shares={
-            "data": solver.objective.cost(state.linearization.residuals),
-            "prior": solver.prior_cost(state),
-        },
-        **fitted.summary,
     )
 
 

@@ -1,8 +1,7 @@
-"""What an identification of a robot found: the :class:`CalibrationResult`."""
+"""What an identification of a robot found: the :class:`CalibrationResult`, in five parts."""
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -17,20 +16,11 @@ from .registration import Registration
 
 
 @dataclass(frozen=True, eq=False)
-class CalibrationResult:
-    """Everything an identification found; ``calibrated`` is the identified robot.
-
-    ``layout`` / ``parameters`` / ``std`` / ``identifiable``: the robot's error blocks; ``registration``
-    the fitted device frame and markers (``registration_before``: fitted alone to the nominal
-    robot); ``full_layout`` the robot and registration parameters, in the order of ``covariance``
-    (SI units). ``before`` is the nominal robot after registration, ``before_raw`` with none;
-    ``n_identifiable`` counts the registration's parameters too. ``outliers`` are rows beyond the
-    robust threshold; ``warnings`` say what looked doubtful (limits grazed, low redundancy).
-    ``position_std_m`` (N,): the predicted position standard deviation at each calibration row
-    (norm over the axes; :func:`predicted_position_std` gives it at any configuration).
-    ``observability``: the robot's O1-O5 and D at the final point, over its identified directions
-    (:mod:`modcal_pin.engine.observability`; the poses counted are the distinct configurations).
-    """
+class RobotFit:
+    """The robot found: the ``nominal`` and ``calibrated`` models, the error blocks (``layout``) with
+    their ``parameters``, standard deviations ``std`` [m, rad] and ``identifiable`` flags, the
+    combinations the data could not see (``unidentifiable``, in words) and the blocks' joint
+    offsets as applied (``block_offsets``, over the full layout's blocks)."""
 
     nominal: KinematicModel
     calibrated: KinematicModel
@@ -38,40 +28,58 @@ class CalibrationResult:
     parameters: ErrorParameters
     std: np.ndarray
     identifiable: np.ndarray
-    measure: str
-    options: IdentifyOptions
-    n_parameters: int
-    n_identifiable: int
-    n_equations: int
-    singular_values: np.ndarray
     unidentifiable: tuple[Combination, ...]
-    iterations: int
-    converged: bool
-    stop_reason: str
-    step_norms: tuple[float, ...]
-    costs: tuple[float, ...]
-    time_s: float
+    block_offsets: np.ndarray
+
+    @property
+    def n_parameters(self) -> int:
+        return self.layout.size
+
+
+@dataclass(frozen=True, eq=False)
+class RegistrationFit:
+    """The device frame and marker offsets: ``fitted`` with the calibrated robot, ``before`` fitted
+    alone to the nominal robot, the standard deviation of each registration parameter (``std``,
+    by name), and what was known (``known_base``, ``known_marker``)."""
+
+    fitted: Registration
+    before: Registration
+    std: dict
+    known_base: bool
+    known_marker: bool
+
+
+@dataclass(frozen=True, eq=False)
+class FitStatistics:
+    """How well the data are explained and the parameters determined.
+
+    ``before`` is the nominal robot after registration, ``before_raw`` with none, ``after`` the
+    calibrated one; ``sigma_scale`` the a-posteriori variance factor's root; ``noise`` the noise
+    levels (estimated or given); ``cost_shares`` the data's and the prior's; ``outliers`` the rows
+    beyond the robust threshold. ``full_layout``: the robot and registration parameters, in the
+    order of ``covariance`` (SI units); ``n_identifiable`` counts the registration's too, of
+    ``n_equations``; ``singular_values`` of the identified problem. ``position_std_m`` (N,): the
+    predicted position standard deviation at each calibration row (norm over the axes), for the
+    measured points ``point_keys`` (``point_index``: each row's). ``observability``: the robot's
+    O1-O5 and D over its identified directions (the poses counted are the distinct configurations).
+    """
+
     before: ErrorStats
     before_raw: ErrorStats
     after: ErrorStats
     sigma_scale: float
-    registration: Registration
-    registration_before: Registration
-    registration_std: dict
+    noise: dict
+    cost_shares: dict
+    outliers: tuple[Outlier, ...]
     full_layout: ErrorLayout
     covariance: np.ndarray
-    block_offsets: np.ndarray
-    outliers: tuple[Outlier, ...]
-    warnings: tuple[str, ...]
-    known_base: bool
-    known_marker: bool
+    n_identifiable: int
+    n_equations: int
+    singular_values: np.ndarray
     position_std_m: np.ndarray
     point_keys: tuple[str, ...]
     point_index: np.ndarray
     observability: Observability
-    noise: dict = dataclasses.field(default_factory=dict)
-    misfit: Misfit = Misfit(False, (), {})
-    cost_shares: dict = dataclasses.field(default_factory=dict)
 
     def position_std_summary(self) -> dict:
         """Per measured point: RMS and max over the calibration rows of the predicted position
@@ -81,3 +89,41 @@ class CalibrationResult:
             std = self.position_std_m[self.point_index == k]
             out[key] = {"rms_m": float(np.sqrt(np.mean(std**2))), "max_m": float(std.max())}
         return out
+
+
+@dataclass(frozen=True, eq=False)
+class Convergence:
+    """How the iterations went: their number, whether they converged and why they stopped, the
+    step norms and costs of each, and the identification's time [s]."""
+
+    iterations: int
+    converged: bool
+    stop_reason: str
+    step_norms: tuple[float, ...]
+    costs: tuple[float, ...]
+    time_s: float
+
+
+@dataclass(frozen=True, eq=False)
+class Validation:
+    """Whether the fit is a calibration (``misfit``: residuals against the noise, corrections
+    against the tolerances) and what looked doubtful (``warnings``: limits grazed, low
+    redundancy, directions left at nominal)."""
+
+    misfit: Misfit
+    warnings: tuple[str, ...]
+
+
+@dataclass(frozen=True, eq=False)
+class CalibrationResult:
+    """Everything an identification found, for data of ``measure`` with ``options``: the robot
+    (``fit.calibrated`` is the identified robot), the registration, the statistics, the
+    convergence and the validation."""
+
+    measure: str
+    options: IdentifyOptions
+    fit: RobotFit
+    registration: RegistrationFit
+    statistics: FitStatistics
+    convergence: Convergence
+    validation: Validation

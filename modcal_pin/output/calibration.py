@@ -156,7 +156,7 @@ def calibration_of(result: CalibrationResult) -> Calibration:
             f"calibration_of needs a CalibrationResult (from identify); got a "
             f"{type(result).__name__}"
         )
-    return calibration_between(result.nominal, result.calibrated, result.layout)
+    return calibration_between(result.fit.nominal, result.fit.calibrated, result.fit.layout)
 
 
 # -- files -----------------------------------------------------------------------------------------

@@ -134,7 +134,7 @@ def check_folds(n_configurations: int, folds: int, repeats: int, rows_needed: in
 
 
 def _largest_change(result) -> tuple[float, float]:
-    changes = origin_changes(result) if result.calibrated.rigid else ()
+    changes = origin_changes(result) if result.fit.calibrated.rigid else ()
     return (
         max((c.translation_m for c in changes), default=0.0),
         max((c.rotation_rad for c in changes), default=0.0),
@@ -165,8 +165,8 @@ def cross_validate(
         ),
         options,
     )
-    per_configuration = max(whole.n_equations // max(n, 1), 1)
-    check_folds(n, folds, repeats, whole.n_identifiable // per_configuration + 1)
+    per_configuration = max(whole.statistics.n_equations // max(n, 1), 1)
+    check_folds(n, folds, repeats, whole.statistics.n_identifiable // per_configuration + 1)
     rng = np.random.default_rng(seed)
     fits = []
     for repeat in range(repeats):
@@ -194,7 +194,9 @@ def cross_validate(
                     FoldResult(repeat, fold, n_fit, len(held), None, None, None, error=str(err))
                 )
                 continue
-            stats = evaluate(result.calibrated, held_out, result.measure, result.registration)
+            stats = evaluate(
+                result.fit.calibrated, held_out, result.measure, result.registration.fitted
+            )
             fits.append(
                 FoldResult(
                     repeat,
@@ -203,7 +205,7 @@ def cross_validate(
                     len(held),
                     stats,
                     *_largest_change(result),
-                    misfit=result.misfit.gross,
+                    misfit=result.validation.misfit.gross,
                 )
             )
     return CrossValidation(folds, repeats, seed, n, tuple(fits))

@@ -78,12 +78,12 @@ def _norm_std(vector: np.ndarray, covariance: np.ndarray) -> float:
 
 def origin_changes(result: CalibrationResult) -> tuple[OriginChange, ...]:
     """Every calibrated joint origin's change, the largest translation first (rigid calibrations)."""
-    model, layout = result.nominal, result.layout
+    model, layout = result.fit.nominal, result.fit.layout
     geometry = ErrorGeometry(model, layout)
     old = calibrated_origins(model, model, layout)
-    new = calibrated_origins(model, result.calibrated, layout)
-    written = origin_rpy(model, result.calibrated, layout)
-    full = result.full_layout
+    new = calibrated_origins(model, result.fit.calibrated, layout)
+    written = origin_rpy(model, result.fit.calibrated, layout)
+    full = result.statistics.full_layout
     columns = {(b.kind, b.name): sl for b, sl in zip(full.blocks, full.slices)}
     out = []
     for k, block in enumerate(layout.blocks):
@@ -98,7 +98,7 @@ def origin_changes(result: CalibrationResult) -> tuple[OriginChange, ...]:
         J = np.eye(6, sl.stop - sl.start)
         if block.offset:
             J[:, 6] = geometry.block_twists[k]
-        C = J @ result.covariance[sl, sl] @ J.T
+        C = J @ result.statistics.covariance[sl, sl] @ J.T
         tol_m, tol_rad = result.options.tolerances.of_joint(block.name)
         rpy = written[block.name]
         out.append(

@@ -18,25 +18,28 @@ REPORT_VERSION = 1  # raised when a key changes meaning or goes away (adding key
 def registration_dict(result: CalibrationResult) -> dict:
     """The fitted registration: ``base.matrix`` (T_device_base), ``markers.<key>.xyz`` [m] (and
     ``matrix``), what was estimated, and the standard deviations of its parameters."""
-    out = result.registration.as_dict()
-    out["estimated"] = {"base": not result.known_base, "markers": not result.known_marker}
-    out["std"] = dict(result.registration_std)
+    out = result.registration.fitted.as_dict()
+    out["estimated"] = {
+        "base": not result.registration.known_base,
+        "markers": not result.registration.known_marker,
+    }
+    out["std"] = dict(result.registration.std)
     return out
 
 
 def _parameters(result: CalibrationResult) -> list[dict]:
     """The robot's error parameters: name, value, std, tolerance (the prior's std), unit, and
     whether identifiable on its own."""
-    layout = result.layout
+    layout = result.fit.layout
     tolerance = result.options.tolerances.std(layout)
     return [
         {
             "name": name,
-            "value": float(result.parameters.values[k]),
-            "std": float(result.std[k]),
+            "value": float(result.fit.parameters.values[k]),
+            "std": float(result.fit.std[k]),
             "tolerance": float(tolerance[k]),
             "unit": "m" if layout.is_length[k] else "rad",
-            "identifiable": bool(result.identifiable[k]),
+            "identifiable": bool(result.fit.identifiable[k]),
         }
         for k, name in enumerate(layout.names)
     ]
@@ -45,10 +48,10 @@ def _parameters(result: CalibrationResult) -> list[dict]:
 def prior_dict(result: CalibrationResult) -> dict:
     """The prior: whether it was used, the tolerances, and the data's and the prior's shares of
     the final cost (weighted squares)."""
-    shares = result.cost_shares
+    shares = result.statistics.cost_shares
     total = sum(shares.values()) or 1.0
     return {
-        "used": bool(result.options.prior and result.calibrated.rigid),
+        "used": bool(result.options.prior and result.fit.calibrated.rigid),
         "tolerances": result.options.tolerances.as_dict(),
         "cost": dict(shares),
         "prior_share": shares.get("prior", 0.0) / total,
@@ -71,16 +74,16 @@ def _fit_sections(result: CalibrationResult) -> dict:
     """What the fit found and how far to trust it: outliers, uncertainty, warnings, parameters,
     unidentifiable combinations, singular values, observability, noise, prior and misfit."""
     return {
-        "outliers": [o.as_dict() for o in result.outliers],
-        "uncertainty": {"position_std_m": result.position_std_summary()},
-        "warnings": list(result.warnings),
+        "outliers": [o.as_dict() for o in result.statistics.outliers],
+        "uncertainty": {"position_std_m": result.statistics.position_std_summary()},
+        "warnings": list(result.validation.warnings),
         "parameters": _parameters(result),
-        "unidentifiable": [c.text for c in result.unidentifiable],
-        "singular_values": [float(s) for s in np.asarray(result.singular_values)],
-        "observability": result.observability.as_dict(),
-        "noise": dict(result.noise),
+        "unidentifiable": [c.text for c in result.fit.unidentifiable],
+        "singular_values": [float(s) for s in np.asarray(result.statistics.singular_values)],
+        "observability": result.statistics.observability.as_dict(),
+        "noise": dict(result.statistics.noise),
         "prior": prior_dict(result),
-        "misfit": result.misfit.as_dict(),
+        "misfit": result.validation.misfit.as_dict(),
     }
 
 
@@ -110,27 +113,27 @@ def report_dict(
     out = {
         "report_version": REPORT_VERSION,
         "modcal_version": __version__,
-        "model": result.nominal.name,
-        "source": result.nominal.source,
-        "frames": list(result.nominal.frames),
+        "model": result.fit.nominal.name,
+        "source": result.fit.nominal.source,
+        "frames": list(result.fit.nominal.frames),
         "measure": result.measure,
         "error_model": "7-parameter"
-        if any(b.offset for b in result.layout.blocks)
+        if any(b.offset for b in result.fit.layout.blocks)
         else "6-parameter",
-        "blocks": [{"kind": b.kind, "name": b.name} for b in result.layout.blocks],
-        "n_parameters": result.n_parameters,
-        "n_identifiable": result.n_identifiable,
-        "n_equations": result.n_equations,
-        "iterations": result.iterations,
-        "converged": result.converged,
-        "stop_reason": result.stop_reason,
-        "time_s": result.time_s,
-        "step_norms": list(result.step_norms),
-        "sigma_scale": result.sigma_scale,
+        "blocks": [{"kind": b.kind, "name": b.name} for b in result.fit.layout.blocks],
+        "n_parameters": result.fit.n_parameters,
+        "n_identifiable": result.statistics.n_identifiable,
+        "n_equations": result.statistics.n_equations,
+        "iterations": result.convergence.iterations,
+        "converged": result.convergence.converged,
+        "stop_reason": result.convergence.stop_reason,
+        "time_s": result.convergence.time_s,
+        "step_norms": list(result.convergence.step_norms),
+        "sigma_scale": result.statistics.sigma_scale,
         "calibration": {
-            "raw": result.before_raw.as_dict(),
-            "before": result.before.as_dict(),
-            "after": result.after.as_dict(),
+            "raw": result.statistics.before_raw.as_dict(),
+            "before": result.statistics.before.as_dict(),
+            "after": result.statistics.after.as_dict(),
         },
         "registration": registration_dict(result),
         **_fit_sections(result),
@@ -138,7 +141,7 @@ def report_dict(
         "units": "SI: lengths in m, angles in rad; parameters are twists (dx, dy, dz, rx, ry, rz) right-multiplied "
         "on each joint origin, dq a joint offset; registration.base.matrix is T_device_base",
     }
-    if result.calibrated.rigid:
+    if result.fit.calibrated.rigid:
         out["calibrated_origins"] = calibration_of(result).as_dict()
         out["origin_changes"] = [c.as_dict() for c in origin_changes(result)]
     if validation is not None:

@@ -33,14 +33,14 @@ def _floats(values: np.ndarray) -> list:
 
 
 def data_rows(result: CalibrationResult, data: MeasurementSet, outliers: bool = True) -> dict:
-    """The rows of ``data`` scored by ``result``: joint values (in ``result.nominal.joints`` order,
+    """The rows of ``data`` scored by ``result``: joint values (in ``result.fit.nominal.joints`` order,
     rad or m), measured point, residuals before and after, and (``outliers``) whether each row is
     one of the result's flagged outliers."""
-    model, measure = result.nominal, result.measure
+    model, measure = result.fit.nominal, result.measure
     data = data.as_measure(measure)
     keys, point_index = data.point_keys(model.frames)
-    before = _errors(predict(model, data, result.registration_before), data, measure)
-    after = _errors(predict(result.calibrated, data, result.registration), data, measure)
+    before = _errors(predict(model, data, result.registration.before), data, measure)
+    after = _errors(predict(result.fit.calibrated, data, result.registration.fitted), data, measure)
     values = data_values(model, data)
     out: dict = {
         "n": len(data),
@@ -54,7 +54,7 @@ def data_rows(result: CalibrationResult, data: MeasurementSet, outliers: bool = 
         out["orientation_after_rad"] = _floats(after[1])
     if outliers:
         flagged = np.zeros(len(data), bool)
-        flagged[[o.row for o in result.outliers]] = True
+        flagged[[o.row for o in result.statistics.outliers]] = True
         out["outlier"] = [bool(f) for f in flagged]
     return out
 
@@ -65,7 +65,7 @@ def rows_dict(
     """The report's ``rows``: ``joints`` (the chain joints, the order of every ``joint_values`` row)
     and their ``joint_units`` ("rad" or "m"), ``calibration`` (the rows fitted, ``outlier`` flags
     included) and ``validation`` (held-out rows)."""
-    model = result.nominal
+    model = result.fit.nominal
     out = {
         "joints": list(model.joints),
         "joint_units": ["m" if k == "prismatic" else "rad" for k in model.joint_kinds],

@@ -18,7 +18,7 @@ def predicted_position_std(
     """Standard deviation (N, 3) [m] per device-frame axis of the calibrated prediction of a measured
     point at chain-joint ``values`` (N, J), from the parameter covariance. ``frame`` defaults to the
     only measured frame; ``marker`` names one of several markers on it."""
-    model = result.calibrated
+    model = result.fit.calibrated
     values = model.check_values(values)
     frame = frame or model.frames[0]
     n = values.shape[0]
@@ -31,29 +31,35 @@ def predicted_position_std(
     )
     keys, _ = probe.point_keys(model.frames)
     layout = ErrorLayout(
-        tuple(b for b in result.full_layout.blocks if b.kind != "marker" or b.name in keys)
+        tuple(
+            b for b in result.statistics.full_layout.blocks if b.kind != "marker" or b.name in keys
+        )
     )
     columns = np.concatenate(
         [
             np.arange(sl.start, sl.stop)
-            for b, sl in zip(result.full_layout.blocks, result.full_layout.slices)
+            for b, sl in zip(
+                result.statistics.full_layout.blocks, result.statistics.full_layout.slices
+            )
             if b.kind != "marker" or b.name in keys
         ]
     ).astype(int)
     offsets = np.array(
         [
             o
-            for b, o in zip(result.full_layout.blocks, result.block_offsets)
+            for b, o in zip(result.statistics.full_layout.blocks, result.fit.block_offsets)
             if b.kind != "marker" or b.name in keys
         ]
     )
-    geometry = ErrorGeometry(result.nominal, layout)
+    geometry = ErrorGeometry(result.fit.nominal, layout)
     registration = Registration(
-        result.registration.base, keys, np.array([result.registration.marker(k) for k in keys])
+        result.registration.fitted.base,
+        keys,
+        np.array([result.registration.fitted.marker(k) for k in keys]),
     )
     linearizer = Linearizer(geometry, probe, "position", jacobian=result.options.jacobian)
     J = _jacobian(linearizer.evaluate(model, offsets, registration))
-    cov = result.covariance[np.ix_(columns, columns)]
+    cov = result.statistics.covariance[np.ix_(columns, columns)]
     variance = np.einsum("nij,jk,nik->ni", J, cov, J)
     return np.sqrt(np.maximum(variance, 0.0))
 

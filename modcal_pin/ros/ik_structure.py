@@ -160,10 +160,10 @@ def structure_summary(relations: list[AxisRelation]) -> str | None:
 
 
 def robot_covariance(result: CalibrationResult) -> np.ndarray:
-    """The covariance of the robot's error parameters (``result.layout`` order) [m, rad]."""
-    full = list(result.full_layout.names)
-    index = [full.index(name) for name in result.layout.names]
-    return np.asarray(result.covariance)[np.ix_(index, index)]
+    """The covariance of the robot's error parameters (``result.fit.layout`` order) [m, rad]."""
+    full = list(result.statistics.full_layout.names)
+    index = [full.index(name) for name in result.fit.layout.names]
+    return np.asarray(result.statistics.covariance)[np.ix_(index, index)]
 
 
 def _parallel_components(model: KinematicModel, parent: int, child: int) -> list[float]:
@@ -206,6 +206,6 @@ def _stds(calibrated: KinematicModel, relations, result: CalibrationResult) -> l
     (right-multiplied on the calibrated origins), through the covariance's robot block."""
     if not relations:
         return []
-    gradient = relation_gradient(calibrated, relations, result.layout)
+    gradient = relation_gradient(calibrated, relations, result.fit.layout)
     variance = np.einsum("ri,ij,rj->r", gradient, robot_covariance(result), gradient)
     return [float(np.sqrt(max(v, 0.0))) for v in variance]

@@ -44,10 +44,12 @@ class KeptStructure:
 def keep_structure(result: CalibrationResult) -> KeptStructure:
     """The calibration of ``result`` moved to hold every nominal axis relation of its robot, in the
     metric of its covariance."""
-    relations = nominal_relations(result.nominal)
+    relations = nominal_relations(result.fit.nominal)
     if not relations:
-        return KeptStructure(result.calibrated, 0, 0.0, 0, 0.0)
-    return hold_relations(result.calibrated, relations, result.layout, robot_covariance(result))
+        return KeptStructure(result.fit.calibrated, 0, 0.0, 0, 0.0)
+    return hold_relations(
+        result.fit.calibrated, relations, result.fit.layout, robot_covariance(result)
+    )
 
 
 def hold_relations(

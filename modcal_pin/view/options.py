@@ -70,7 +70,7 @@ class ViewOptions:
         if self.registration is not None and not isinstance(self.registration, Registration):
             raise InvalidValueError(
                 f"registration is a {type(self.registration).__name__}; give a Registration "
-                "(a calibration's result.registration)"
+                "(a calibration's result.registration.fitted)"
             )
         set_(self, "ghost_color", _rgb("ghost colour", self.ghost_color))
         set_(self, "background", _rgb("background colour", self.background))
