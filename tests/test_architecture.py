@@ -22,6 +22,7 @@ ORDER = [
     "robot.urdf_checks",
     "robot.loading",
     "assembly.urdf_writer",
+    "assembly.template_fields",
     "assembly.catalog",
     "assembly.aim",
     "assembly.aim_files",

@@ -4,8 +4,8 @@ Rows are link modules (row 0 is the base), columns are joints; ``ports[row][colu
 vector ``(a,b)`` of the socket the joint is fastened to, or None. Constructing an
 :class:`Assembly` checks the structure (shape, two entries per column, one connector per socket,
 a tree reaching every module from the base, the generated names free) and derives the tree.
-Files are read by :mod:`modcal_pin.assembly.aim_files`; the catalog-dependent checks and the URDF are in
-:mod:`modcal_pin.assembly.compiler`.
+Files are read by :mod:`modcal_pin.assembly.aim_files`; the catalog-dependent checks and the URDF
+are in :mod:`modcal_pin.assembly.compiler`.
 """
 
 from __future__ import annotations
@@ -19,7 +19,10 @@ import numpy as np
 from ..exceptions import InvalidValueError, counted
 
 AXES = ("x", "y", "z")
-PORT_HELP = "'(a,b)' with a, b in x, -x, y, -y, z, -z and a perpendicular to b, e.g. '(z,-y)'; 0 for no connection"
+PORT_HELP = (
+    "'(a,b)' with a, b in x, -x, y, -y, z, -z and a perpendicular to b, e.g. '(z,-y)'; "
+    "0 for no connection"
+)
 NAME_PATTERN = re.compile(r"^[A-Za-z_][A-Za-z0-9_-]*$")
 SERIAL_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 EE_LINK, EE_JOINT = "{}_ee", "{}_ee_joint"
@@ -138,7 +141,7 @@ class Assembly:
         self._check_generated_names()
 
     def port(self, row: int, column: int) -> Port:
-        """The port vector of module ``row`` at connector ``column`` (an AIM entry that is not 0)."""
+        """The port vector of module ``row`` at connector ``column`` (an AIM entry, not 0)."""
         port = self.ports[row][column]
         if port is None:
             raise InvalidValueError(
@@ -163,7 +166,8 @@ class Assembly:
         return tuple(self.modules[i] for i in self.leaves)
 
     def with_default_names(self) -> Assembly:
-        """The same assembly with modules named ``v0..`` and joints ``e1..`` (the matrix form's names)."""
+        """The same assembly with modules named ``v0..`` and joints ``e1..`` (the matrix form's
+        names)."""
         return Assembly(
             self.name,
             tuple(f"v{i}" for i in range(len(self.modules))),
@@ -307,7 +311,8 @@ class Assembly:
                     continue
                 if port.socket in used:
                     raise InvalidValueError(
-                        f"{self.row_label(i)}: socket {port.socket} is used by {self.column_label(used[port.socket])} "
+                        f"{self.row_label(i)}: socket {port.socket} is used by "
+                        f"{self.column_label(used[port.socket])} "
                         f"and {self.column_label(j)}; each socket takes one connector"
                     )
                 used[port.socket] = j

@@ -7,7 +7,8 @@ Rows of an AIM are link modules (row 0 is the base), columns are joints (connect
 
 Two file forms (YAML or JSON) load to the same :class:`Assembly`:
 
-* **matrix form** (a paper AIM typed in verbatim; docs/math.md, 'The AIM and the port-vector rule')::
+* **matrix form** (a paper AIM typed in verbatim; docs/math.md, 'The AIM and the port-vector
+  rule')::
 
       name: scara                      # optional (default: the file name)
       links:  [Lr1, Lc1, Lr1, Lc1, Lr1, Lp2, Lc2]   # the AIM's last column; row 0 is the base
@@ -80,8 +81,8 @@ def load_assembly(source) -> Assembly:
     """An :class:`Assembly` from an AIM file (YAML, or JSON for ``*.json``) or a mapping.
 
     The mapping (or file) is in the matrix form (key ``aim``) or the keyed form (key ``modules``);
-    see the module docstring. Raises :class:`InvalidValueError` / :class:`UnknownNameError` naming the
-    row or column at fault and what is allowed.
+    see the module docstring. Raises :class:`InvalidValueError` / :class:`UnknownNameError`
+    naming the row or column at fault and what is allowed.
     """
     if isinstance(source, Mapping):
         return _from_mapping(source, "assembly", "AIM")
@@ -136,7 +137,9 @@ def _type_name(value, what: str) -> str:
     return value.strip()
 
 
-def _from_matrix(data: Mapping, name: str) -> Assembly:
+def _matrix_parts(data: Mapping) -> tuple[list, list, list]:
+    """The matrix form's ``aim`` rows, ``links`` and ``joints`` (types taken from the paper's
+    augmented matrix when ``links`` and ``joints`` are both absent)."""
     aim, links, joints = data.get("aim"), data.get("links"), data.get("joints")
     if not isinstance(aim, list) or not aim or not all(isinstance(r, list) for r in aim):
         raise InvalidValueError("'aim' must be a list of rows, each a list of port vectors or 0")
@@ -167,6 +170,11 @@ def _from_matrix(data: Mapping, name: str) -> Assembly:
         )
     if not isinstance(links, list) or not isinstance(joints, list):
         raise InvalidValueError("'links' and 'joints' must be lists of type names")
+    return aim, links, joints
+
+
+def _from_matrix(data: Mapping, name: str) -> Assembly:
+    aim, links, joints = _matrix_parts(data)
     module_types = []
     for i, t in enumerate(links):
         t = _type_name(t, f"row {i}")
@@ -236,7 +244,33 @@ def _module_entry(name: str, value) -> tuple[str, str | None]:
 
 
 def _from_keyed(data: Mapping, name: str) -> Assembly:
-    raw, connections = data.get("modules"), data.get("connections", [])
+    items = _keyed_modules(data.get("modules"))
+    modules = tuple(k for k, _ in items)
+    entries = [_module_entry(k, v) for k, v in items]
+    index = {m: i for i, m in enumerate(modules)}
+    connections = data.get("connections", [])
+    if connections is None:
+        connections = []
+    if not isinstance(connections, list):
+        raise InvalidValueError(
+            "'connections' must be a list of {name, type, ports: {module: '(a,b)', ...}}"
+        )
+    parsed = [_connection(k, entry, index) for k, entry in enumerate(connections, start=1)]
+    rows = tuple(tuple(c[3][i] for c in parsed) for i in range(len(modules)))
+    return Assembly(
+        name,
+        modules,
+        tuple(t for t, _ in entries),
+        tuple(c[0] for c in parsed),
+        tuple(c[1] for c in parsed),
+        rows,
+        tuple(s for _, s in entries),
+        tuple(c[2] for c in parsed),
+    )
+
+
+def _keyed_modules(raw: object) -> list[tuple[str, object]]:
+    """The keyed form's ``modules`` as (name, entry) pairs in row order."""
     if isinstance(raw, Mapping):
         items = [(str(k), v) for k, v in raw.items()]
     elif isinstance(raw, list) and all(
@@ -251,64 +285,44 @@ def _from_keyed(data: Mapping, name: str) -> Assembly:
         )
     if not items:
         raise InvalidValueError("'modules' is empty; the base module at least is needed")
-    modules = tuple(k for k, _ in items)
-    entries = [_module_entry(k, v) for k, v in items]
-    module_types = tuple(t for t, _ in entries)
-    module_serials = tuple(s for _, s in entries)
-    index = {m: i for i, m in enumerate(modules)}
-    if connections is None:
-        connections = []
-    if not isinstance(connections, list):
+    return items
+
+
+def _connection(
+    k: int, entry: object, index: Mapping[str, int]
+) -> tuple[str, str, str | None, list[Port | None]]:
+    """Connection ``k`` of the keyed form: its name, type, serial and AIM column."""
+    if not isinstance(entry, Mapping):
         raise InvalidValueError(
-            "'connections' must be a list of {name, type, ports: {module: '(a,b)', ...}}"
+            f"connection {k} is a {type(entry).__name__}; expected a mapping {{name, type, "
+            "ports: {module: '(a,b)', module: '(a,b)'}}"
         )
-    joints, joint_types, columns, joint_serials = [], [], [], []
-    for k, entry in enumerate(connections, start=1):
-        if not isinstance(entry, Mapping):
-            raise InvalidValueError(
-                f"connection {k} is a {type(entry).__name__}; expected a mapping {{name, type, "
-                "ports: {module: '(a,b)', module: '(a,b)'}}"
-            )
-        check_keys(entry, _CONNECTION_KEYS, f"connection {k}")
-        if "ports" not in entry:
-            raise InvalidValueError(
-                f"connection {k} has no 'ports' (its keys: {sorted(map(str, entry))}); expected "
-                "{name, type, ports: {module: '(a,b)', module: '(a,b)'}}"
-            )
-        joint = str(entry.get("name", f"e{k}"))
-        label = f"connection {k} ({joint})"
-        joint_serials.append(
-            None if entry.get("serial") is None else _serial(entry["serial"], label)
+    check_keys(entry, _CONNECTION_KEYS, f"connection {k}")
+    if "ports" not in entry:
+        raise InvalidValueError(
+            f"connection {k} has no 'ports' (its keys: {sorted(map(str, entry))}); expected "
+            "{name, type, ports: {module: '(a,b)', module: '(a,b)'}}"
         )
-        joint_types.append(_type_name(entry.get("type"), label))
-        ports = entry["ports"]
-        if not isinstance(ports, Mapping):
-            raise InvalidValueError(
-                f"{label}: 'ports' must map the two module names to their port vectors"
+    joint = str(entry.get("name", f"e{k}"))
+    label = f"connection {k} ({joint})"
+    serial = None if entry.get("serial") is None else _serial(entry["serial"], label)
+    kind = _type_name(entry.get("type"), label)
+    ports = entry["ports"]
+    if not isinstance(ports, Mapping):
+        raise InvalidValueError(
+            f"{label}: 'ports' must map the two module names to their port vectors"
+        )
+    if len(ports) != 2:
+        raise InvalidValueError(
+            f"{label} has {counted(len(ports), 'entry')} in 'ports' "
+            f"({', '.join(map(str, ports)) or 'none'}); "
+            "a joint connects exactly two modules"
+        )
+    column: list[Port | None] = [None] * len(index)
+    for module, value in ports.items():
+        if str(module) not in index:
+            raise UnknownNameError(
+                f"{label}: module {module!r} is not in 'modules'; modules: {', '.join(index)}"
             )
-        if len(ports) != 2:
-            raise InvalidValueError(
-                f"{label} has {counted(len(ports), 'entry')} in 'ports' "
-                f"({', '.join(map(str, ports)) or 'none'}); "
-                "a joint connects exactly two modules"
-            )
-        column: list[Port | None] = [None] * len(modules)
-        for module, value in ports.items():
-            if str(module) not in index:
-                raise UnknownNameError(
-                    f"{label}: module {module!r} is not in 'modules'; modules: {', '.join(modules)}"
-                )
-            column[index[str(module)]] = parse_port(value, f"{label}, module {module}")
-        joints.append(joint)
-        columns.append(column)
-    rows = tuple(tuple(col[i] for col in columns) for i in range(len(modules)))
-    return Assembly(
-        name,
-        modules,
-        module_types,
-        tuple(joints),
-        tuple(joint_types),
-        rows,
-        module_serials,
-        tuple(joint_serials),
-    )
+        column[index[str(module)]] = parse_port(value, f"{label}, module {module}")
+    return joint, kind, serial, column

@@ -24,17 +24,16 @@ from __future__ import annotations
 import functools
 import importlib.resources
 import logging
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
 
-import numpy as np
 import yaml
 
 from ..exceptions import InvalidValueError, ModcalError, UnknownNameError
 from ..yaml_files import load_yaml, yaml_problem
+from .template_fields import check_keys, inertial, number, shapes
 from .urdf_writer import Inertial, Shape
 
 log = logging.getLogger(__name__)
@@ -71,7 +70,7 @@ class Socket:
 
 @dataclass(frozen=True)
 class JointLimits:
-    """Limits of a module's actuated socket: rad (revolute) or m (prismatic); effort and velocity."""
+    """Limits of a module's actuated socket: rad (revolute) or m (prismatic); effort, velocity."""
 
     lower: float
     upper: float
@@ -97,7 +96,8 @@ class ModuleTemplate:
         return next((s for s in self.sockets if s.face == face), None)
 
     def socket(self, face: str) -> Socket:
-        """The socket on ``face``; an UnknownNameError naming the module's faces when it has none there."""
+        """The socket on ``face``; an UnknownNameError naming the module's faces when it has none
+        there."""
         found = self.find_socket(face)
         if found is None:
             raise UnknownNameError(
@@ -176,10 +176,10 @@ class Catalog:
 def default_catalog_dir():
     """The packaged catalog folder, in an installed wheel or an editable checkout.
 
-    A wheel carries the templates as ``modcal_pin/urdf_templates`` (hatch force-include); an editable
-    checkout has them at the top level, beside the ``modcal_pin`` package (where
-    ``importlib.resources`` does not look). Returns a ``Path`` (or a resources ``Traversable`` when the
-    package is imported from a zip file).
+    A wheel carries the templates as ``modcal_pin/urdf_templates`` (hatch force-include); an
+    editable checkout has them at the top level, beside the ``modcal_pin`` package (where
+    ``importlib.resources`` does not look). Returns a ``Path`` (or a resources ``Traversable`` when
+    the package is imported from a zip file).
     """
     packaged = importlib.resources.files("modcal_pin") / "urdf_templates"
     if packaged.is_dir():
@@ -196,8 +196,10 @@ def default_catalog_dir():
 def load_catalog(folder=None) -> Catalog:
     """The catalog in ``folder`` (default: the packaged one, see :func:`default_catalog_dir`).
 
-    Every ``*.yaml``/``*.yml`` file in the folder is one template named after the file; other files
-    (e.g. a README) are ignored. A bad template raises an :class:`InvalidValueError` naming the file.
+    Every ``*.yaml``/``*.yml`` file in the folder is one template named after the file; other
+    files (e.g. a README) are ignored. A bad template raises an :class:`InvalidValueError` naming
+    the file. A Timor module set (``modules.json``) is read by
+    :func:`modcal_pin.assembly.timor_set.load_module_set` instead.
     """
     if folder is None:
         return _default_catalog()
@@ -260,7 +262,32 @@ def _module(data: dict, name: str, where: str, source: str) -> ModuleTemplate:
     size = data.get("size")
     if size not in SIZES:
         raise InvalidValueError(f"{where}: size {size!r}; allowed: {', '.join(SIZES)}")
-    raw = data.get("sockets")
+    sockets = _sockets(data.get("sockets"), where)
+    actuated = [s for s in sockets if s.actuated]
+    if len(actuated) > 1:
+        raise InvalidValueError(
+            f"{where}: sockets {[s.face for s in actuated]} are all actuated; a module has "
+            "at most one actuated socket"
+        )
+    limits = None
+    if actuated:
+        limits = _limits(data.get("joint"), where)
+    elif "joint" in data:
+        raise InvalidValueError(f"{where}: 'joint' limits given but no socket is actuated")
+    return ModuleTemplate(
+        name,
+        size,
+        sockets,
+        limits,
+        inertial(data.get("inertial"), where, True),
+        shapes(data.get("geometry"), where),
+        str(data.get("description", "")),
+        source,
+    )
+
+
+def _sockets(raw: object, where: str) -> tuple[Socket, ...]:
+    """A module template's ``sockets``: face -> {distance [m], actuated}."""
     if not isinstance(raw, dict) or not raw:
         raise InvalidValueError(
             f"{where}: 'sockets' must map faces ({', '.join(FACES)}) to "
@@ -277,7 +304,7 @@ def _module(data: dict, name: str, where: str, source: str) -> ModuleTemplate:
                 f"{where}: socket {face} must be {{distance: METRES[, actuated: "
                 "revolute|prismatic]}}"
             )
-        distance = _number(spec.get("distance"), f"{where}: socket {face} distance", minimum=0.0)
+        distance = number(spec.get("distance"), f"{where}: socket {face} distance", minimum=0.0)
         actuated = spec.get("actuated")
         if actuated is not None and actuated not in ACTUATIONS:
             raise InvalidValueError(
@@ -285,43 +312,27 @@ def _module(data: dict, name: str, where: str, source: str) -> ModuleTemplate:
                 f"{', '.join(ACTUATIONS)} (or leave it out for a fixed socket)"
             )
         sockets.append(Socket(face, distance, actuated))
-    actuated = [s for s in sockets if s.actuated]
-    if len(actuated) > 1:
+    return tuple(sockets)
+
+
+def _limits(spec: object, where: str) -> JointLimits:
+    """The ``joint`` limits of a module's actuated socket (rad or m; effort, velocity)."""
+    if not isinstance(spec, dict) or set(spec) - {"lower", "upper", "effort", "velocity"}:
         raise InvalidValueError(
-            f"{where}: sockets {[s.face for s in actuated]} are all actuated; a module has "
-            "at most one actuated socket"
+            f"{where}: an actuated module needs 'joint: {{lower, upper[, effort, "
+            "velocity]}}' (rad or m)"
         )
-    limits = None
-    if actuated:
-        spec = data.get("joint")
-        if not isinstance(spec, dict) or set(spec) - {"lower", "upper", "effort", "velocity"}:
-            raise InvalidValueError(
-                f"{where}: an actuated module needs 'joint: {{lower, upper[, effort, "
-                "velocity]}}' (rad or m)"
-            )
-        lower = _number(spec.get("lower"), f"{where}: joint lower")
-        upper = _number(spec.get("upper"), f"{where}: joint upper")
-        if not lower < upper:
-            raise InvalidValueError(
-                f"{where}: joint limits [{lower}, {upper}]; lower must be below upper"
-            )
-        limits = JointLimits(
-            lower,
-            upper,
-            _number(spec.get("effort", 100.0), f"{where}: effort", minimum=0.0),
-            _number(spec.get("velocity", 1.0), f"{where}: velocity", minimum=0.0),
+    lower = number(spec.get("lower"), f"{where}: joint lower")
+    upper = number(spec.get("upper"), f"{where}: joint upper")
+    if not lower < upper:
+        raise InvalidValueError(
+            f"{where}: joint limits [{lower}, {upper}]; lower must be below upper"
         )
-    elif "joint" in data:
-        raise InvalidValueError(f"{where}: 'joint' limits given but no socket is actuated")
-    return ModuleTemplate(
-        name,
-        size,
-        tuple(sockets),
-        limits,
-        _inertial(data.get("inertial"), where, True),
-        _shapes(data.get("geometry"), where),
-        str(data.get("description", "")),
-        source,
+    return JointLimits(
+        lower,
+        upper,
+        number(spec.get("effort", 100.0), f"{where}: effort", minimum=0.0),
+        number(spec.get("velocity", 1.0), f"{where}: velocity", minimum=0.0),
     )
 
 
@@ -335,124 +346,14 @@ def _connector(data: dict, name: str, where: str, source: str) -> ConnectorTempl
         raise InvalidValueError(
             f"{where}: joins {joins!r}; give the two module sizes, e.g. [large, small]"
         )
-    length = _number(data.get("length", 0.0), f"{where}: length", minimum=0.0)
+    length = number(data.get("length", 0.0), f"{where}: length", minimum=0.0)
     return ConnectorTemplate(
         name,
         joint,
         tuple(sorted(joins)),
         length,
-        _inertial(data.get("inertial"), where, False),
-        _shapes(data.get("geometry"), where),
+        inertial(data.get("inertial"), where, False),
+        shapes(data.get("geometry"), where),
         str(data.get("description", "")),
         source,
     )
-
-
-def check_keys(data: Mapping, allowed: set, where: str, form: str | None = None) -> None:
-    """An InvalidValueError naming the keys of ``data`` that are not ``allowed`` (in the ``form`` given)."""
-    unknown = sorted(map(str, set(data) - allowed))
-    if unknown:
-        what = f" for the {form} form" if form else ""
-        raise InvalidValueError(
-            f"{where}: unknown keys {unknown}{what}; allowed: {sorted(allowed)}"
-        )
-
-
-def _number(value, where: str, minimum: float | None = None) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise InvalidValueError(f"{where} = {value!r}; it must be a finite number")
-    if minimum is not None and value < minimum:
-        raise InvalidValueError(f"{where} = {value!r}; it must be >= {minimum}")
-    return float(value)
-
-
-def _vector(value, n: int, where: str, default=None) -> tuple[float, ...]:
-    if value is None and default is not None:
-        return tuple(default)
-    if not (isinstance(value, list) and len(value) == n):
-        raise InvalidValueError(f"{where} = {value!r}; it must be a list of {n} numbers")
-    return tuple(_number(v, where) for v in value)
-
-
-def _inertial(spec, where: str, required: bool) -> Inertial | None:
-    if spec is None and not required:
-        return None
-    if not isinstance(spec, dict) or set(spec) - {"mass", "com", "inertia"}:
-        raise InvalidValueError(
-            f"{where}: 'inertial' must be {{mass: KG, com: [x, y, z], inertia: "
-            "{ixx, iyy, izz, ixy, ixz, iyz}}} (kg, m, kg m^2)"
-        )
-    mass = _number(spec.get("mass"), f"{where}: mass", minimum=0.0)
-    com = _vector(spec.get("com"), 3, f"{where}: com", (0.0, 0.0, 0.0))
-    raw = spec.get("inertia")
-    names = ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")
-    if not isinstance(raw, dict) or set(raw) - set(names) or not {"ixx", "iyy", "izz"} <= set(raw):
-        raise InvalidValueError(
-            f"{where}: inertia must be {{ixx, iyy, izz[, ixy, ixz, iyz]}} [kg m^2]"
-        )
-    ixx, iyy, izz, ixy, ixz, iyz = (
-        _number(raw.get(k, 0.0), f"{where}: inertia {k}") for k in names
-    )
-    inertia = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
-    eig = np.linalg.eigvalsh(inertia)
-    if mass > 0 and (eig.min() <= 0 or 2 * eig.max() > eig.sum() * (1 + 1e-9)):
-        raise InvalidValueError(
-            f"{where}: inertia {inertia.tolist()} is not physical (it must be positive "
-            "definite and satisfy the triangle inequality)"
-        )
-    inertia.setflags(write=False)
-    return Inertial(mass, com, inertia)
-
-
-def _shapes(spec, where: str) -> tuple[Shape, ...]:
-    if spec is None:
-        return ()
-    if not isinstance(spec, list):
-        raise InvalidValueError(f"{where}: 'geometry' must be a list of shapes")
-    shapes = []
-    for k, item in enumerate(spec):
-        here = f"{where}: geometry[{k}]"
-        if not isinstance(item, dict):
-            raise InvalidValueError(f"{here} must be a mapping with 'shape: box|cylinder|sphere'")
-        kind = str(item.get("shape"))
-        extra = {"box": {"size"}, "cylinder": {"radius", "length"}, "sphere": {"radius"}}.get(kind)
-        if extra is None:
-            raise InvalidValueError(f"{here}: shape {kind!r}; allowed: box, cylinder, sphere")
-        check_keys(item, {"shape", "xyz", "rpy", "rgba"} | extra, here)
-        if kind == "box":
-            size = _vector(item.get("size"), 3, f"{here}: size")
-        elif kind == "cylinder":
-            size = (
-                _number(item.get("radius"), f"{here}: radius", 0.0),
-                _number(item.get("length"), f"{here}: length", 0.0),
-            )
-        else:
-            size = (_number(item.get("radius"), f"{here}: radius", 0.0),)
-        xyz = _vector(item.get("xyz"), 3, f"{here}: xyz", (0.0, 0.0, 0.0))
-        rpy = _vector(item.get("rpy"), 3, f"{here}: rpy", (0.0, 0.0, 0.0))
-        rgba = _vector(item.get("rgba"), 4, f"{here}: rgba", (0.7, 0.7, 0.7, 1.0))
-        origin = _rpy_transform(xyz, rpy)
-        origin.setflags(write=False)
-        shapes.append(Shape(kind, size, origin, rgba))
-    return tuple(shapes)
-
-
-def _rpy_transform(xyz, rpy) -> np.ndarray:
-    """URDF convention: R = Rz(yaw) Ry(pitch) Rx(roll)."""
-    r, p, y = rpy
-    cr, sr, cp, sp, cy, sy = (
-        math.cos(r),
-        math.sin(r),
-        math.cos(p),
-        math.sin(p),
-        math.cos(y),
-        math.sin(y),
-    )
-    T = np.eye(4)
-    T[:3, :3] = [
-        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-        [-sp, cp * sr, cp * cr],
-    ]
-    T[:3, 3] = xyz
-    return T

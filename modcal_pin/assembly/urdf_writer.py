@@ -24,8 +24,8 @@ def fmt(values) -> str:
 
 
 def origin_attributes(T: np.ndarray, rpy: np.ndarray | None = None) -> dict[str, str]:
-    """``xyz`` and ``rpy`` attribute strings of a rigid transform (4, 4); ``rpy`` (3,) [rad], an exact
-    triple of T's rotation chosen by the caller, or Pinocchio's ``matrixToRpy``."""
+    """``xyz`` and ``rpy`` attribute strings of a rigid transform (4, 4); ``rpy`` (3,) [rad], an
+    exact triple of T's rotation chosen by the caller, or Pinocchio's ``matrixToRpy``."""
     T = np.asarray(T, dtype=float)
     return {
         "xyz": fmt(T[:3, 3]),
@@ -99,7 +99,8 @@ def _shape_element(parent, tag: str, shape: Shape, material: str | None):
 
 
 def urdf_document(robot_name: str, links, joints, comment: str | None = None) -> str:
-    """URDF text for the given links and joints (names must be unique; the tree is not checked here)."""
+    """URDF text for the given links and joints (names must be unique; the tree is not checked
+    here)."""
     robot = etree.Element("robot", name=robot_name)
     if comment:
         robot.append(etree.Comment(f" {comment} "))
