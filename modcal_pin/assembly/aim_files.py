@@ -116,6 +116,11 @@ def load_assembly(source) -> Assembly:
 
 
 def _from_mapping(data: Mapping, default_name: str, where: str) -> Assembly:
+    if "moduleOrder" in data or "moduleSet" in data:
+        raise InvalidValueError(
+            f"{where} is a Timor assembly (moduleSet, moduleOrder); aim2urdf, simulate and "
+            "calibrate read it, but a kit (--kit, calibrate-kit) takes AIMs only"
+        )
     name = data.get("name", default_name)
     if "aim" in data:
         check_keys(data, _MATRIX_KEYS, where, "matrix")

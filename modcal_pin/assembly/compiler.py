@@ -32,6 +32,9 @@ from ..exceptions import InvalidValueError, UnknownNameError
 from .aim import EE_JOINT, EE_LINK, Assembly, Port
 from .aim_files import load_assembly
 from .catalog import Catalog, ConnectorTemplate, ModuleTemplate, load_catalog
+from .timor_compiler import CompiledTimorAssembly, compile_timor_assembly
+from .timor_files import is_timor_assembly, load_timor_assembly, read_assembly_file
+from .timor_set import is_module_set
 from .urdf_writer import Inertial, JointSpec, LinkSpec, Shape, urdf_document
 
 URDF_JOINT = {"revolute": "revolute", "prismatic": "prismatic", "fixed": "fixed"}
@@ -92,14 +95,35 @@ class CompiledAssembly:
         )
 
 
-def aim_to_urdf(path, catalog_dir=None) -> CompiledAssembly:
-    """Load an AIM file (or mapping) and compile it with the catalog in ``catalog_dir`` (default:
-    the packaged one).
+def aim_to_urdf(path, catalog_dir=None) -> CompiledAssembly | CompiledTimorAssembly:
+    """Load an assembly file (or mapping) and compile it with the catalog in ``catalog_dir``
+    (default: the packaged one).
 
+    An AIM compiles with a folder of URDF templates; a Timor assembly (``moduleOrder``, or our
+    keyed form naming connectors, see :mod:`modcal_pin.assembly.timor_files`) with a Timor module
+    set (a ``modules.json`` or its folder; default: timor-python's sample set it names).
     Errors in the file name it (``robot.yaml: column 2 (e2, Jr1): ...``)."""
+    data = path if isinstance(path, Mapping) else read_assembly_file(path)
+    if is_timor_assembly(data) or is_module_set(catalog_dir):
+        return _timor_to_urdf(path, data, catalog_dir)
     assembly, catalog = load_assembly(path), load_catalog(catalog_dir)
     try:
         return compile_assembly(assembly, catalog)
+    except (InvalidValueError, UnknownNameError) as err:
+        if isinstance(path, Mapping):
+            raise
+        raise type(err)(f"{path}: {err}") from None
+
+
+def _timor_to_urdf(path, data: Mapping, catalog_dir) -> CompiledTimorAssembly:
+    if not is_timor_assembly(data):
+        raise InvalidValueError(
+            f"{path}: the catalog {catalog_dir} is a Timor module set, so the assembly must be "
+            "Timor's (moduleSet, moduleOrder, moduleConnection) or the keyed form naming "
+            "connectors (moduleSet, modules, connections); port-vector AIMs need URDF templates"
+        )
+    try:
+        return compile_timor_assembly(load_timor_assembly(path, catalog_dir))
     except (InvalidValueError, UnknownNameError) as err:
         if isinstance(path, Mapping):
             raise

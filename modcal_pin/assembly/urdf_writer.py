@@ -35,13 +35,15 @@ def origin_attributes(T: np.ndarray, rpy: np.ndarray | None = None) -> dict[str,
 
 @dataclass(frozen=True)
 class Shape:
-    """A visual/collision primitive: ``kind`` box (size = x, y, z), cylinder (radius, length) or
-    sphere (radius), placed by ``origin`` (4, 4) in the link frame, with an RGBA colour."""
+    """A visual/collision shape: ``kind`` box (size = x, y, z), cylinder (radius, length), sphere
+    (radius) or mesh (size = the scale x, y, z of the ``mesh`` file, a path or URI), placed by
+    ``origin`` (4, 4) in the link frame, with an RGBA colour."""
 
     kind: str
     size: tuple[float, ...]
     origin: np.ndarray = field(default_factory=lambda: np.eye(4))
     rgba: tuple[float, ...] = (0.7, 0.7, 0.7, 1.0)
+    mesh: str = ""
 
 
 @dataclass(frozen=True)
@@ -55,9 +57,13 @@ class Inertial:
 
 @dataclass(frozen=True)
 class LinkSpec:
+    """A URDF link: ``shapes`` are its visuals and, unless ``collisions`` is given, its
+    collision shapes too."""
+
     name: str
     shapes: tuple[Shape, ...] = ()
     inertial: Inertial | None = None
+    collisions: tuple[Shape, ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -91,8 +97,10 @@ def _shape_element(parent, tag: str, shape: Shape, material: str | None):
         )
     elif shape.kind == "sphere":
         etree.SubElement(geometry, "sphere", radius=repr(float(shape.size[0])))
+    elif shape.kind == "mesh":
+        etree.SubElement(geometry, "mesh", filename=shape.mesh, scale=fmt(shape.size))
     else:
-        raise InvalidValueError(f"shape kind {shape.kind!r}; allowed: box, cylinder, sphere")
+        raise InvalidValueError(f"shape kind {shape.kind!r}; allowed: box, cylinder, sphere, mesh")
     if material is not None:
         mat = etree.SubElement(element, "material", name=material)
         etree.SubElement(mat, "color", rgba=fmt(shape.rgba))
@@ -128,6 +136,7 @@ def urdf_document(robot_name: str, links, joints, comment: str | None = None) ->
             )
         for k, shape in enumerate(link.shapes):
             _shape_element(element, "visual", shape, f"{link.name}_material_{k}")
+        for shape in link.shapes if link.collisions is None else link.collisions:
             _shape_element(element, "collision", shape, None)
     for joint in joints:
         if joint.type not in JOINT_TYPES:
