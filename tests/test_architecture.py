@@ -112,7 +112,8 @@ ORDER = [
 
 
 def modules() -> dict[str, Path]:
-    """Dotted name (relative to the package) -> file, package __init__ and __main__ files left out."""
+    """Dotted name (relative to the package) -> file; package __init__ and __main__ files left
+    out."""
     return {
         ".".join(p.relative_to(PACKAGE).with_suffix("").parts): p
         for p in PACKAGE.rglob("*.py")

@@ -267,9 +267,15 @@ def _body(raw: object, where: str, folder: Path) -> Body:
 
 
 def _inertial(raw: dict, where: str) -> Inertial | None:
-    mass = number(raw.get("mass", 0.0), f"{where}: mass", minimum=0.0)
-    com = raw.get("r_com", [0.0, 0.0, 0.0])
-    inertia = np.asarray(raw.get("inertia", np.zeros((3, 3))), dtype=object)
+    missing = [k for k in ("mass", "r_com", "inertia") if k not in raw]
+    if missing:
+        raise InvalidValueError(
+            f"{where} has no {', '.join(missing)}; a body gives mass [kg], r_com [m] and "
+            "inertia (3 x 3) [kg m^2]"
+        )
+    mass = number(raw["mass"], f"{where}: mass", minimum=0.0)
+    com = raw["r_com"]
+    inertia = np.asarray(raw["inertia"], dtype=object)
     if not (isinstance(com, list) and len(com) == 3) or inertia.shape != (3, 3):
         raise InvalidValueError(
             f"{where}: r_com {com!r} and inertia must be 3 numbers [m] and 3 x 3 [kg m^2]"

@@ -1,5 +1,5 @@
-"""The assembly and kit commands: ``aim2urdf`` (with ``--kit``), ``calibrate-kit``, ``simulate-kit``,
-and the truth of ``simulate --kit`` (imported when one of them runs)."""
+"""The assembly and kit commands: ``aim2urdf`` (with ``--kit``), ``calibrate-kit``,
+``simulate-kit``, and the truth of ``simulate --kit`` (imported when one of them runs)."""
 
 from __future__ import annotations
 
@@ -40,7 +40,7 @@ def _compiled(aim: str, catalog_dir, kit: Kit):
 
 
 def run_aim2urdf(args) -> int:
-    refuse_overwriting_inputs([args.output], input_files(args, "aim", "kit"))
+    refuse_overwriting_inputs([args.output], input_files(args, "aim", "kit", "catalog"))
     if not args.kit:
         compiled = aim_to_urdf(args.aim, args.catalog)
     else:
@@ -49,8 +49,9 @@ def run_aim2urdf(args) -> int:
         _warn_if_unpredictable(kit, kit_assembly)
     write_all_atomic([(args.output, compiled.urdf)])
     print(
-        f"{compiled.assembly.name}: {len(compiled.links)} modules, {len(compiled.movable_joints)} movable joints "
-        f"({', '.join(compiled.movable_joints)}); end-effector frames: {', '.join(compiled.leaf_frames)}"
+        f"{compiled.assembly.name}: {len(compiled.assembly.modules)} modules, "
+        f"{len(compiled.movable_joints)} movable joints ({', '.join(compiled.movable_joints)}); "
+        f"end-effector frames: {', '.join(compiled.leaf_frames)}"
         + (f"; instance errors of {args.kit}" if args.kit else "")
     )
     print(f"wrote {args.output}")
@@ -63,7 +64,8 @@ def _warn_if_unpredictable(kit: Kit, kit_assembly) -> None:
     name = kit_assembly.assembly.name
     if not (kit.std or kit.identified):
         log.info(
-            "%s: the kit has no calibration record (std, identified); its values are taken as they are",
+            "%s: the kit has no calibration record (std, identified); its values are taken as "
+            "they are",
             name,
         )
         return
@@ -82,10 +84,10 @@ def _warn_if_unpredictable(kit: Kit, kit_assembly) -> None:
         else ""
     )
     log.warning(
-        f"{name} is not predictable from the kit: {found.free} free direction(s) of the instance errors"
-        f"{unseen} move its measured frames by up to {found.largest_m * 1e3:.3g} mm for "
-        f"{TYPICAL_ERROR * 1e3:g} mm / {TYPICAL_ERROR * 1e3:g} mrad of error; measure it, or assemblies that "
-        "pair these instances differently, and calibrate the kit again"
+        f"{name} is not predictable from the kit: {found.free} free direction(s) of the instance "
+        f"errors{unseen} move its measured frames by up to {found.largest_m * 1e3:.3g} mm for "
+        f"{TYPICAL_ERROR * 1e3:g} mm / {TYPICAL_ERROR * 1e3:g} mrad of error; measure it, or "
+        "assemblies that pair these instances differently, and calibrate the kit again"
     )
 
 
@@ -147,7 +149,8 @@ def run_simulate_kit(args) -> int:
         ]
     )
     print(
-        f"drew the errors of {len(kit.modules)} modules and {len(kit.connectors)} connectors; wrote {args.output}"
+        f"drew the errors of {len(kit.modules)} modules and {len(kit.connectors)} connectors; "
+        f"wrote {args.output}"
     )
     return 0
 
@@ -185,8 +188,9 @@ def run_calibrate_kit(args) -> int:
     if suggestions:
         best = suggestions[0]
         print(
-            f"  measure next: {best['assembly']} ({best['free_directions']} of the free combinations move its "
-            f"measured frames by up to {best['largest_mm']:.3g} mm for 1 mm / 1 mrad)"
+            f"  measure next: {best['assembly']} ({best['free_directions']} of the free "
+            f"combinations move its measured frames by up to {best['largest_mm']:.3g} mm for "
+            "1 mm / 1 mrad)"
         )
     print("wrote " + ", ".join(p for p in (args.output, args.report) if p))
     return 0
@@ -230,7 +234,8 @@ def _print_kit(result: KitCalibration) -> None:
     states = list(result.sockets.values())
     print(
         f"  instance sockets: {states.count('calibrated')} calibrated component by component, "
-        f"{states.count('partly')} in combinations with other parameters, {states.count('not')} not at all "
+        f"{states.count('partly')} in combinations with other parameters, "
+        f"{states.count('not')} not at all "
         "(the report's 'sockets')"
     )
 
