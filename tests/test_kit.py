@@ -7,11 +7,14 @@ import pytest
 from modcal_pin.assembly.aim_files import load_assembly
 from modcal_pin.assembly.catalog import load_catalog
 from modcal_pin.assembly.compiler import compile_assembly
+from modcal_pin.engine.priors import Tolerances
 from modcal_pin.exceptions import InvalidValueError, ModcalError
 from modcal_pin.kit.chain import KitAssembly, urdf_origins
 from modcal_pin.kit.compile import compile_with_kit, predictability
-from modcal_pin.kit.fit import KitLayout, calibrate_kit, parameter_key
+from modcal_pin.kit.fit import KitProblem, calibrate_kit
 from modcal_pin.kit.kit_file import Kit, kit_from_mapping, kit_yaml
+from modcal_pin.kit.kit_layout import KitLayout, parameter_key
+from modcal_pin.kit.parameterisation import KitMeasurements
 from modcal_pin.kit.simulate import random_kit
 from modcal_pin.robot.loading import from_urdf_text
 from modcal_pin.robot.spatial import exp6, log6, log6_many
@@ -198,21 +201,19 @@ def test_kit_file_round_trip_and_bad_files():
 
 def test_one_assembly_is_the_per_assembly_calibration(tmp_path):
     """The paper's case: one assembly's kit fit identifies as many parameters as calibrate does."""
-    from modcal_pin import IdentifyOptions, error_layout, identify, simulate_measurements
+    from modcal_pin import IdentifyOptions, Problem, error_layout, identify, simulate_measurements
 
     compiled, ka = kit_assembly()
     truth = true_robot(compiled, ka, 5)
     rng = np.random.default_rng(6)
     data = simulate_measurements(truth, random_values(ka, 40, seed=7), rng, "pose", 5e-5, 1e-4)
     data = data.transformed(exp6(np.array([0.3, -0.2, 0.1, 0.5, -1.0, 2.0])))
-    kit_fit = calibrate_kit([(ka, data, None)], "pose", max_std=0.0)
+    options = IdentifyOptions(noise_m=5e-5, noise_rad=1e-4, max_std=0.0)
+    kit_fit = calibrate_kit(KitProblem((KitMeasurements(ka, data),), known_marker=True), options)
     nominal = from_urdf_text(compiled.urdf, list(compiled.leaf_frames))
     per_assembly = identify(
-        nominal,
-        data,
-        error_layout(nominal, offsets=True, tool=True),
-        IdentifyOptions(noise_m=5e-5, noise_rad=1e-4, max_std=0.0),
-        known_marker=True,
+        Problem(nominal, data, error_layout(nominal, offsets=True, tool=True), known_marker=True),
+        options,
     )
     assert kit_fit.n_identifiable == per_assembly.n_identifiable - 6
     assert kit_fit.assemblies[0].after.rms_position_m == pytest.approx(
@@ -225,10 +226,15 @@ def test_a_kit_knows_when_it_cannot_predict_an_assembly():
     fitted = KitLayout.of([ka])
     other = {**MIXED, "modules": {**MIXED["modules"], "c1": {"type": "Lc2", "serial": "C-9"}}}
     _, unseen = kit_assembly(other)
-    known = Kit(std={name: 1e-4 for name in fitted.names})
-    assert predictability(known, ka).predictable
-    found = predictability(known, unseen)
-    assert not found.predictable and found.unseen and found.largest_m > 1e-4
+    names = fitted.names
+    known = Kit(std={name: 1e-5 for name in names}, covariance=(names, np.eye(len(names)) * 1e-10))
+    tolerances = Tolerances(1e-3, 1e-3)
+    found = predictability(known, ka, tolerances)
+    assert found.predictable(1e-4) and found.std_m > 0
+    assert [s.what for s in found.sources] == ["calibrated"]
+    found = predictability(known, unseen, tolerances)
+    assert not found.predictable(1e-4) and found.unseen and found.std_m > 1e-4
+    assert found.sources[0].what == "unseen" and "C-9" in found.sources[0].names[0]
 
 
 def test_kit_fit_refuses_what_cannot_be_one_kit(tmp_path, capsys):
@@ -252,7 +258,7 @@ def test_kit_fit_refuses_what_cannot_be_one_kit(tmp_path, capsys):
         CATALOG,
     )
     with pytest.raises(InvalidValueError, match="serial 'J-1' is a Lc2 .* but a Jr1"):
-        calibrate_kit([(ka, data, None), (other, data, None)])
+        calibrate_kit(KitProblem((KitMeasurements(ka, data), KitMeasurements(other, data))))
     unnamed = {**MIXED, "modules": {**MIXED["modules"], "c1": "Lc2"}}
     with pytest.raises(InvalidValueError, match="c1 have no serial"):
         KitAssembly(compile_assembly(load_assembly(unnamed), CATALOG), CATALOG)
@@ -274,7 +280,9 @@ def test_kit_fit_reports_validation(tmp_path):
         simulate_measurements(truth, random_values(ka, n, seed=s), rng, "position", 5e-5)
         for n, s in ((40, 10), (30, 11))
     )
-    result = calibrate_kit([(ka, fit, valid)], "position")
+    result = calibrate_kit(
+        KitProblem((KitMeasurements(ka, fit, valid),), "position", known_marker=True)
+    )
     before, after = result.assemblies[0].validation
     assert after.rms_position_m < 0.2 * before.rms_position_m and after.rms_position_m < 3e-4
     assert set(result.sockets.values()) <= {"calibrated", "partly", "not"}
@@ -326,9 +334,8 @@ def test_a_branched_assembly_is_calibrated_through_both_leaves():
     truth = true_robot(compiled, ka, 0)
     rng = np.random.default_rng(1)
     data = simulate_measurements(truth, rng.uniform(-3, 3, (30, 2)), rng, "pose", 5e-5, 1e-4)
-    result = calibrate_kit(
-        [(ka, data.transformed(exp6(np.array([0.1, 0.2, 0.3, 0.5, 0.1, -0.4]))), None)], "pose"
-    )
+    moved = data.transformed(exp6(np.array([0.1, 0.2, 0.3, 0.5, 0.1, -0.4])))
+    result = calibrate_kit(KitProblem((KitMeasurements(ka, moved),), "pose", known_marker=True))
     fit = result.assemblies[0]
     assert result.converged and result.n_identifiable > 0
     assert fit.before.rms_position_m > 1e-3 and fit.after.rms_position_m < 1.5e-4

@@ -1,4 +1,5 @@
-"""The fitting flags that calibrate and cross-validate share: their grammar and the options they make."""
+"""The fitting flags that calibrate, cross-validate and calibrate-kit share: their grammar and the
+options they make (the library's :class:`IdentifyOptions` defaults, so both give the same fit)."""
 
 from __future__ import annotations
 
@@ -17,13 +18,24 @@ MAX_STD_HELP = (
 
 
 def add_fit_arguments(parser: argparse.ArgumentParser) -> None:
-    """Error model, noise, prior and solver flags of an identification."""
+    """Error model, noise, prior and solver flags of a robot's identification."""
     parser.add_argument(
         "--model",
         choices=("6", "7"),
         default="6",
         help="6: a twist per joint placement; 7: plus a joint offset (default 6)",
     )
+    add_solver_arguments(parser)
+    parser.add_argument(
+        "--accept-misfit",
+        action="store_true",
+        help="write the outputs even when the fit is no calibration (residuals tens of times the "
+        "noise, corrections far beyond the tolerances), with the warning",
+    )
+
+
+def add_solver_arguments(parser: argparse.ArgumentParser) -> None:
+    """Noise, prior and solver flags: what robots and kits share (:class:`IdentifyOptions`)."""
     parser.add_argument(
         "--noise-mm",
         type=float,
@@ -39,30 +51,8 @@ def add_fit_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="S",
         help="orientation noise std per axis in mrad (default: estimated from the residuals)",
     )
-    prior = parser.add_argument_group("tolerances (a Gaussian prior at the nominal robot)")
-    prior.add_argument(
-        "--tolerance-mm",
-        type=float,
-        default=DEFAULT_TOLERANCE_M * 1e3,
-        metavar="T",
-        help="std of every joint origin's translation errors (and prismatic offsets) in mm "
-        "(default %(default)g)",
-    )
-    prior.add_argument(
-        "--tolerance-mrad",
-        type=float,
-        default=DEFAULT_TOLERANCE_RAD * 1e3,
-        metavar="R",
-        help="std of every joint origin's rotation errors (and revolute offsets) in mrad "
-        "(default %(default)g)",
-    )
-    prior.add_argument(
-        "--tolerances",
-        metavar="FILE.yaml",
-        help="per-joint tolerances: {default: {mm, mrad}, joints: {PATTERN: {mm, mrad}}} "
-        "(shell patterns over URDF joint names; the first match wins)",
-    )
-    prior.add_argument(
+    add_tolerance_arguments(parser)
+    parser.add_argument(
         "--no-prior",
         action="store_true",
         help="plain least squares: no prior, the data alone decide (tolerances still judge "
@@ -86,11 +76,32 @@ def add_fit_arguments(parser: argparse.ArgumentParser) -> None:
         default="none",
         help="Levenberg-Marquardt damping of the steps (default none)",
     )
-    parser.add_argument(
-        "--accept-misfit",
-        action="store_true",
-        help="write the outputs even when the fit is no calibration (residuals tens of times the "
-        "noise, corrections far beyond the tolerances), with the warning",
+
+
+def add_tolerance_arguments(parser: argparse.ArgumentParser) -> None:
+    """The tolerances: a Gaussian prior at the nominal (and, for a kit, what it does not know)."""
+    prior = parser.add_argument_group("tolerances (a Gaussian prior at the nominal robot)")
+    prior.add_argument(
+        "--tolerance-mm",
+        type=float,
+        default=DEFAULT_TOLERANCE_M * 1e3,
+        metavar="T",
+        help="std of every joint origin's translation errors (and prismatic offsets) in mm "
+        "(default %(default)g)",
+    )
+    prior.add_argument(
+        "--tolerance-mrad",
+        type=float,
+        default=DEFAULT_TOLERANCE_RAD * 1e3,
+        metavar="R",
+        help="std of every joint origin's rotation errors (and revolute offsets) in mrad "
+        "(default %(default)g)",
+    )
+    prior.add_argument(
+        "--tolerances",
+        metavar="FILE.yaml",
+        help="per-joint tolerances: {default: {mm, mrad}, joints: {PATTERN: {mm, mrad}}} "
+        "(shell patterns over URDF joint names; the first match wins)",
     )
 
 

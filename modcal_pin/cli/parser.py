@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from ..kit import DEFAULT_ACCURACY_M
 from .arguments import (
     add_data_unit_arguments,
     add_error_model_arguments,
@@ -14,7 +15,7 @@ from .arguments import (
     add_robot_arguments,
     seed,
 )
-from .fit_options import add_fit_arguments
+from .fit_options import add_fit_arguments, add_solver_arguments, add_tolerance_arguments
 
 EPILOG_SIMULATE = """examples:
   modcal simulate ur10 --tool tool0 --poses 100 --seed 1 --truth-out truth.urdf -o data.csv
@@ -126,6 +127,15 @@ def _add_aim2urdf_command(commands) -> None:
         help="apply the instance errors of a kit calibration (modules and connectors by serial); "
         "warns when the kit cannot predict this assembly",
     )
+    aim.add_argument(
+        "--accuracy-mm",
+        type=float,
+        default=DEFAULT_ACCURACY_M * 1e3,
+        metavar="A",
+        help="with --kit: the accuracy the assembly must be predicted to; a warning names the "
+        "predicted std and where it comes from when it is beyond A (default %(default)g mm)",
+    )
+    add_tolerance_arguments(aim)
 
 
 def _add_simulate_command(commands) -> None:
@@ -575,18 +585,14 @@ def _add_kit_commands(commands) -> None:
         default=None,
         help="full poses or positions only (default: what the data hold)",
     )
-    add_noise_arguments(fit, "weights the residuals")
+    fit.add_argument(
+        "--known-marker",
+        action="store_true",
+        help="the data measure the leaf end-effector frames themselves; default: each assembly's "
+        "marker offsets are unknown and estimated",
+    )
+    add_solver_arguments(fit)
     add_data_unit_arguments(fit)
-    fit.add_argument(
-        "--max-iterations", type=int, default=50, metavar="N", help="iteration limit (default 50)"
-    )
-    fit.add_argument(
-        "--max-std",
-        type=float,
-        default=0.005,
-        metavar="S",
-        help="leave free the combinations the data determine no better than S (m or rad; default 0.005)",
-    )
     fit.add_argument(
         "--suggest",
         nargs="+",
