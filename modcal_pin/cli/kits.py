@@ -85,8 +85,8 @@ def _warn_if_unpredictable(kit: Kit, kit_assembly, args) -> None:
     behind = "; ".join(source.text() for source in found.sources[:3])
     log.warning(
         f"{name} is not predictable from the kit to {accuracy_m * 1e3:g} mm: the predicted "
-        f"position std of its measured frames is {found.std_m * 1e3:.3g} mm ({behind}); measure it, or "
-        "assemblies that pair these instances differently, and calibrate the kit again"
+        f"position std of its measured frames is {found.std_m * 1e3:.3g} mm ({behind}); measure "
+        "it, or assemblies that pair these instances differently, and calibrate the kit again"
     )
 
 
