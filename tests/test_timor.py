@@ -408,3 +408,44 @@ def test_the_examples_compile_and_the_set_is_never_overwritten(tmp_path):
     )
     assert done.returncode == 1 and "also an input" in done.stderr
     assert copy.read_bytes() == ANGLED.read_bytes()
+
+
+def test_a_tree_has_a_frame_per_free_end_each_moved_by_its_own_branch(tmp_path):
+    tree = {
+        "moduleSet": "angled",
+        "moduleOrder": ["base", "RP", "tee", "RP", "tool", "link", "tool"],
+        "moduleConnection": [
+            [0, "out", 1, "RP_in"],
+            [1, "RP_out", 2, "tee_in"],
+            [2, "tee_left", 3, "RP_in"],
+            [3, "RP_out", 4, "tool_in"],
+            [2, "tee_right", 5, "link_in"],
+            [5, "link_out", 6, "tool_in"],
+        ],
+    }
+    path = tmp_path / "tree.json"
+    path.write_text(json.dumps(tree))
+    compiled = aim_to_urdf(path, ANGLED)
+    assert compiled.leaf_frames == ("tool-1.tool.tcp", "tool.tool.tcp")
+    model = pin.buildModelFromXML(compiled.urdf)
+    data = model.createData()
+    left = {  # each branch alone, as a chain the composition can follow
+        "moduleOrder": ["base", "RP", "tee", "RP", "tool"],
+        "moduleConnection": tree["moduleConnection"][:4],
+    }
+    right = {
+        "moduleOrder": ["base", "RP", "tee", "link", "tool"],
+        "moduleConnection": tree["moduleConnection"][:2]
+        + [[2, "tee_right", 3, "link_in"], [3, "link_out", 4, "tool_in"]],
+    }
+    rng = np.random.default_rng(3)
+    for _ in range(10):
+        q = rng.uniform(model.lowerPositionLimit, model.upperPositionLimit)
+        pin.framesForwardKinematics(model, data, q)
+        values = dict(zip(list(model.names)[1:], q))
+        for chain, frame, joints in (
+            (left, "tool.tool.tcp", ["RP.RP_rev", "RP.RP_pri", "RP-1.RP_rev", "RP-1.RP_pri"]),
+            (right, "tool-1.tool.tcp", ["RP.RP_rev", "RP.RP_pri"]),
+        ):
+            expected = composed_tool_pose(ANGLED, chain, np.array([values[j] for j in joints]))
+            assert_se3_close(data.oMf[model.getFrameId(frame)].homogeneous, expected, 1e-12, 1e-12)
