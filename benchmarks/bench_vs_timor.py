@@ -15,8 +15,9 @@ assemblies (a base, random modules that mate the free connector before them, an 
 writes them in Timor's JSON form, lets Timor build each (``ModuleAssembly.from_json_data``) and
 evaluate its TCP at 20 random configurations, and compiles the same file with modcal_pin
 (``aim_to_urdf``). It prints, per set, whether the joint names and order and the tool frame are
-the same and the worst pose difference at the tool frame; and the time to read a set and compile a
-7-module assembly.
+the same and the worst pose difference at the tool frame, also for the two arms of
+``examples/timor`` (an IMPROV 6R arm, a 4R+1P arm of primitives); and the time to read a set and
+compile a 7-module assembly.
 """
 
 from __future__ import annotations
@@ -36,6 +37,8 @@ import pinocchio as pin
 from modcal_pin.assembly.compiler import aim_to_urdf
 from modcal_pin.assembly.timor_files import sample_set
 from modcal_pin.assembly.timor_set import ModuleSet, load_module_set
+
+EXAMPLES = Path(__file__).parent.parent / "examples" / "timor"
 
 REFERENCE = r"""
 import importlib, json, os, pathlib, sys
@@ -139,6 +142,8 @@ def main() -> None:
                 path = Path(folder) / f"{name}_{k}.json"
                 path.write_text(json.dumps(random_chain(module_set, int(rng.integers(3, 9)), rng)))
                 jobs.append((name, str(path), k))
+        for example in ("improv_arm.json", "primitive_arm.json"):
+            jobs.append((example, str(EXAMPLES / example), 0))
         env = dict(os.environ, HOME=folder)
         done = subprocess.run(
             [args.timor_python, "-c", REFERENCE, json.dumps([[p, k] for _, p, k in jobs])],
@@ -152,21 +157,25 @@ def main() -> None:
             f"{'set':30s} {'assemblies':>10s} {'joints same':>12s} {'tool same':>10s} "
             f"{'worst m':>10s} {'worst rad':>10s}"
         )
-        for name in ("IMPROV", "geometric_primitive_modules"):
+        for name in (
+            "IMPROV",
+            "geometric_primitive_modules",
+            "improv_arm.json",
+            "primitive_arm.json",
+        ):
             rows = [compare(Path(p), r) for (n, p, _), r in zip(jobs, references) if n == name]
             print(
                 f"{name:30s} {len(rows):10d} {sum(r[0] for r in rows):12d} "
                 f"{sum(r[1] for r in rows):10d} {max(r[2] for r in rows):10.1e} "
                 f"{max(r[3] for r in rows):10.1e}"
             )
-        path = Path(folder) / "seven.json"
-        path.write_text(json.dumps(random_chain(load_module_set(sample_set("IMPROV")), 7, rng)))
+        path = EXAMPLES / "improv_arm.json"  # 7 modules, 6 joints
         start = time.perf_counter()
         compiled = aim_to_urdf(path)
         took = time.perf_counter() - start
         print(
-            f"read IMPROV and compile a 7-module assembly ({len(compiled.movable_joints)} joints):"
-            f" {took * 1e3:.1f} ms"
+            f"read IMPROV and compile {path.name} (7 modules, {len(compiled.movable_joints)} "
+            f"joints): {took * 1e3:.1f} ms"
         )
 
 
