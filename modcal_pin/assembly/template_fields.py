@@ -26,7 +26,7 @@ def check_keys(data: Mapping, allowed: set, where: str, form: str | None = None)
         )
 
 
-def number(value, where: str, minimum: float | None = None) -> float:
+def number(value: object, where: str, minimum: float | None = None) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
         raise InvalidValueError(f"{where} = {value!r}; it must be a finite number")
     if minimum is not None and value < minimum:
@@ -34,7 +34,9 @@ def number(value, where: str, minimum: float | None = None) -> float:
     return float(value)
 
 
-def vector(value, n: int, where: str, default=None) -> tuple[float, ...]:
+def vector(
+    value: object, n: int, where: str, default: tuple[float, ...] | None = None
+) -> tuple[float, ...]:
     if value is None and default is not None:
         return tuple(default)
     if not (isinstance(value, list) and len(value) == n):
@@ -42,7 +44,7 @@ def vector(value, n: int, where: str, default=None) -> tuple[float, ...]:
     return tuple(number(v, where) for v in value)
 
 
-def inertial(spec, where: str, required: bool) -> Inertial | None:
+def inertial(spec: object, where: str, required: bool) -> Inertial | None:
     if spec is None and not required:
         return None
     if not isinstance(spec, dict) or set(spec) - {"mass", "com", "inertia"}:
@@ -70,7 +72,7 @@ def inertial(spec, where: str, required: bool) -> Inertial | None:
     return Inertial(mass, com, inertia)
 
 
-def shapes(spec, where: str) -> tuple[Shape, ...]:
+def shapes(spec: object, where: str) -> tuple[Shape, ...]:
     if spec is None:
         return ()
     if not isinstance(spec, list):
@@ -103,7 +105,7 @@ def shapes(spec, where: str) -> tuple[Shape, ...]:
     return tuple(shapes)
 
 
-def rpy_transform(xyz, rpy) -> np.ndarray:
+def rpy_transform(xyz: tuple[float, ...], rpy: tuple[float, ...]) -> np.ndarray:
     """URDF convention: R = Rz(yaw) Ry(pitch) Rx(roll)."""
     r, p, y = rpy
     cr, sr, cp, sp, cy, sy = (

@@ -31,6 +31,7 @@ import numpy as np
 
 from ..exceptions import InvalidValueError
 from .timor_assembly import TimorAssembly
+from .timor_set import Joint
 from .urdf_writer import JointSpec, LinkSpec, urdf_document
 
 UNLIMITED = 1e6  # [rad, m, N m, rad/s] written for Timor's infinite limits
@@ -140,7 +141,7 @@ def _name(assembly: TimorAssembly, node: Node) -> str:
     return f"{instance}.{element}"
 
 
-def _timor_joint(assembly: TimorAssembly, node: Node):  # noqa: ANN202 - a timor_set.Joint
+def _timor_joint(assembly: TimorAssembly, node: Node) -> Joint:
     return next(j for j in assembly.modules[node[1]].joints if j.id == node[2])
 
 

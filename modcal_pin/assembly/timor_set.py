@@ -275,7 +275,10 @@ def _inertial(raw: dict, where: str) -> Inertial | None:
         )
     mass = number(raw["mass"], f"{where}: mass", minimum=0.0)
     com = raw["r_com"]
-    inertia = np.asarray(raw["inertia"], dtype=object)
+    try:
+        inertia = np.asarray(raw["inertia"], dtype=object)
+    except ValueError:  # ragged rows
+        inertia = np.empty(0)
     if not (isinstance(com, list) and len(com) == 3) or inertia.shape != (3, 3):
         raise InvalidValueError(
             f"{where}: r_com {com!r} and inertia must be 3 numbers [m] and 3 x 3 [kg m^2]"
