@@ -35,6 +35,7 @@ import numpy as np
 import pinocchio as pin
 
 from modcal_pin.assembly.compiler import aim_to_urdf
+from modcal_pin.assembly.timor_compiler import UNLIMITED
 from modcal_pin.assembly.timor_files import sample_set
 from modcal_pin.assembly.timor_set import ModuleSet, load_module_set
 
@@ -65,7 +66,11 @@ for path, seed in json.loads(sys.argv[1]):
     qs = [rng.uniform(model.lowerPositionLimit, model.upperPositionLimit) for _ in range(20)]
     results.append({"joints": [model.names[i] for i in range(1, model.njoints)],
                     "tcp": model.frames[robot.tcp].name, "q": [q.tolist() for q in qs],
-                    "fk": [robot.fk(q).homogeneous.tolist() for q in qs]})
+                    "fk": [robot.fk(q).homogeneous.tolist() for q in qs],
+                    "inertias": [model.inertias[i].toDynamicParameters().tolist()
+                                 for i in range(model.njoints)],
+                    "limits": [model.lowerPositionLimit.tolist(), model.upperPositionLimit.tolist(),
+                               model.effortLimit.tolist(), model.velocityLimit.tolist()]})
 print(json.dumps(results))
 """
 
@@ -106,8 +111,11 @@ def _random_pose(rng: np.random.Generator) -> np.ndarray:
     return pin.exp6(pin.Motion(rng.normal(size=6) * [0.3, 0.3, 0.3, 1, 1, 1])).homogeneous
 
 
-def compare(path: Path, reference: dict) -> tuple[bool, bool, float, float]:
-    """Same joints (names, order), same tool frame, worst tool-frame error [m], [rad]."""
+def compare(path: Path, reference: dict) -> tuple[bool, bool, float, float, float, float]:
+    """Same joints (names, order), same tool frame, worst tool-frame error [m], [rad], and the
+    largest difference of the moving joints' inertias (mass, first and second moments: the
+    bodies they carry) and of the position and effort limits (Timor's infinite ones are our
+    ``UNLIMITED``)."""
     compiled = aim_to_urdf(path)
     model = pin.buildModelFromXML(compiled.urdf)
     data = model.createData()
@@ -119,12 +127,15 @@ def compare(path: Path, reference: dict) -> tuple[bool, bool, float, float]:
         worst_m = max(worst_m, float(np.linalg.norm(error[:3])))
         worst_rad = max(worst_rad, float(np.linalg.norm(error[3:])))
     joints = [model.names[i] for i in range(1, model.njoints)]
-    return (
-        joints == reference["joints"],
-        compiled.tool_frame == reference["tcp"],
-        worst_m,
-        worst_rad,
-    )
+    ours = [model.inertias[i].toDynamicParameters() for i in range(1, model.njoints)]
+    theirs = np.array(reference["inertias"][1:]).reshape(-1, 10)
+    inertia = float(np.max(np.abs(np.array(ours).reshape(-1, 10) - theirs), initial=0.0))
+    limits = [model.lowerPositionLimit, model.upperPositionLimit, model.effortLimit]
+    theirs = np.array(reference["limits"][:3])
+    theirs = np.where(np.isinf(theirs), np.copysign(UNLIMITED, theirs), theirs)
+    limit = float(np.max(np.abs(np.array(limits) - theirs), initial=0.0))
+    same = joints == reference["joints"], compiled.tool_frame == reference["tcp"]
+    return *same, worst_m, worst_rad, inertia, limit
 
 
 def main() -> None:
@@ -155,7 +166,7 @@ def main() -> None:
         references = json.loads(done.stdout.strip().splitlines()[-1])
         print(
             f"{'set':30s} {'assemblies':>10s} {'joints same':>12s} {'tool same':>10s} "
-            f"{'worst m':>10s} {'worst rad':>10s}"
+            f"{'worst m':>10s} {'worst rad':>10s} {'inertias':>9s} {'limits':>7s}"
         )
         for name in (
             "IMPROV",
@@ -167,7 +178,8 @@ def main() -> None:
             print(
                 f"{name:30s} {len(rows):10d} {sum(r[0] for r in rows):12d} "
                 f"{sum(r[1] for r in rows):10d} {max(r[2] for r in rows):10.1e} "
-                f"{max(r[3] for r in rows):10.1e}"
+                f"{max(r[3] for r in rows):10.1e} {max(r[4] for r in rows):9.1e} "
+                f"{max(r[5] for r in rows):7.1e}"
             )
         path = EXAMPLES / "improv_arm.json"  # 7 modules, 6 joints
         start = time.perf_counter()
