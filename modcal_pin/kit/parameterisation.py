@@ -20,11 +20,11 @@ import numpy as np
 from ..engine.error_model import ErrorBlock, ErrorLayout
 from ..engine.parameterisation import State
 from ..engine.priors import InformationPrior
-from ..engine.registration import initial_registration
+from ..engine.registration import Observed, initial_registration
 from ..engine.residuals import Linearization
 from ..exceptions import InvalidValueError
 from ..measurements.measurement_set import MeasurementSet
-from ..robot.spatial import adjoint, exp6, log6, log6_many, rigid_inverse
+from ..robot.spatial import adjoint, exp6, log6_many, rigid_inverse
 from .chain import KitAssembly
 from .kit_file import Kit
 from .kit_layout import KitLayout
@@ -123,11 +123,9 @@ class KitParameterisation:
 
     def parameters(self, T: np.ndarray, off: np.ndarray) -> np.ndarray:
         out = np.zeros(self.layout.size)
+        twists = log6_many(T)  # the blocks' transforms are rigid: composed with Exp
         for k, (b, sl) in enumerate(zip(self.layout.blocks, self.layout.slices)):
-            if b.kind == "offset":
-                out[sl.start] = off[k]
-            else:
-                out[sl] = log6(T[k])[: b.size]
+            out[sl] = off[k] if b.kind == "offset" else twists[k, : b.size]
         return out
 
     def build(self, T: np.ndarray, off: np.ndarray, rigid: bool) -> Kit:
@@ -185,7 +183,7 @@ class KitParameterisation:
             local = np.arange(lo - part.slice.start, hi - part.slice.start)
             J = self._assembly_jacobian(state, a, local)
             if self.measure == "position":
-                J = state.lin.predicted[lo:hi, :3, :3] @ J[:, :3]
+                J = state.linearization.predicted[lo:hi, :3, :3] @ J[:, :3]
             c = out.shape[1]
             out[:, :, lo - rows.start : hi - rows.start] = J[:, :c].transpose(2, 1, 0)
         return out.transpose(2, 1, 0)
@@ -218,14 +216,9 @@ class KitParameterisation:
         T = T.copy()
         for a, part in enumerate(self.parts):
             rotations = part.data.rotations if self.measure == "pose" else None
+            observed = Observed(part.data.positions, rotations, part.keys, part.point_index)
             start = initial_registration(
-                lin.predicted[part.slice],
-                part.data.positions,
-                rotations,
-                part.point_index,
-                part.keys,
-                base=True,
-                markers=bool(self.marker_blocks[a]),
+                lin.predicted[part.slice], observed, base=True, markers=bool(self.marker_blocks[a])
             )
             T[self.base_blocks[a]] = start.base
             for key, k in self.marker_blocks[a].items():
