@@ -22,9 +22,15 @@ ORDER = [
     "robot.urdf_checks",
     "robot.loading",
     "assembly.urdf_writer",
+    "assembly.template_fields",
     "assembly.catalog",
     "assembly.aim",
     "assembly.aim_files",
+    "assembly.timor_geometry",
+    "assembly.timor_set",
+    "assembly.timor_assembly",
+    "assembly.timor_files",
+    "assembly.timor_compiler",
     "assembly.compiler",
     "measurements.measurement_set",
     "measurements.measurement_files",
@@ -114,7 +120,8 @@ ORDER = [
 
 
 def modules() -> dict[str, Path]:
-    """Dotted name (relative to the package) -> file, package __init__ and __main__ files left out."""
+    """Dotted name (relative to the package) -> file; package __init__ and __main__ files left
+    out."""
     return {
         ".".join(p.relative_to(PACKAGE).with_suffix("").parts): p
         for p in PACKAGE.rglob("*.py")

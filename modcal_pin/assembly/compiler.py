@@ -1,4 +1,4 @@
-"""Compile an :class:`~modcal_pin.assembly.aim.Assembly` with a module catalog into dyads and a URDF.
+"""Compile an :class:`~modcal_pin.assembly.aim.Assembly` with a module catalog into dyads, URDF.
 
 The tree is traversed from the base (row 0). For each joint with parent port ``(a_p, b_p)`` and
 child port ``(a_c, b_c)`` the port-vector rule (docs/math.md, 'The AIM and the port-vector rule')
@@ -32,6 +32,9 @@ from ..exceptions import InvalidValueError, UnknownNameError
 from .aim import EE_JOINT, EE_LINK, Assembly, Port
 from .aim_files import load_assembly
 from .catalog import Catalog, ConnectorTemplate, ModuleTemplate, load_catalog
+from .timor_compiler import CompiledTimorAssembly, compile_timor_assembly
+from .timor_files import is_timor_assembly, load_timor_assembly, read_assembly_file
+from .timor_set import is_module_set
 from .urdf_writer import Inertial, JointSpec, LinkSpec, Shape, urdf_document
 
 URDF_JOINT = {"revolute": "revolute", "prismatic": "prismatic", "fixed": "fixed"}
@@ -40,8 +43,9 @@ URDF_JOINT = {"revolute": "revolute", "prismatic": "prismatic", "fixed": "fixed"
 @dataclass(frozen=True, eq=False)
 class Dyad:
     """One joint of the assembly: ``T0`` = T_parent_child(0) (4, 4) [m] and ``twist`` (v, w) in the
-    child frame (unit; zero for a fixed joint); ``type`` is the URDF type and ``connector`` the AIM type;
-    ``lower``/``upper`` (rad or m), ``effort`` and ``velocity`` come from the driving module's template."""
+    child frame (unit; zero for a fixed joint); ``type`` is the URDF type and ``connector`` the AIM
+    type; ``lower``/``upper`` (rad or m), ``effort`` and ``velocity`` come from the driving
+    module's template."""
 
     name: str
     type: str
@@ -91,13 +95,35 @@ class CompiledAssembly:
         )
 
 
-def aim_to_urdf(path, catalog_dir=None) -> CompiledAssembly:
-    """Load an AIM file (or mapping) and compile it with the catalog in ``catalog_dir`` (default: packaged).
+def aim_to_urdf(path, catalog_dir=None) -> CompiledAssembly | CompiledTimorAssembly:
+    """Load an assembly file (or mapping) and compile it with the catalog in ``catalog_dir``
+    (default: the packaged one).
 
+    An AIM compiles with a folder of URDF templates; a Timor assembly (``moduleOrder``, or our
+    keyed form naming connectors, see :mod:`modcal_pin.assembly.timor_files`) with a Timor module
+    set (a ``modules.json`` or its folder; default: timor-python's sample set it names).
     Errors in the file name it (``robot.yaml: column 2 (e2, Jr1): ...``)."""
+    data = path if isinstance(path, Mapping) else read_assembly_file(path)
+    if is_timor_assembly(data) or is_module_set(catalog_dir):
+        return _timor_to_urdf(path, data, catalog_dir)
     assembly, catalog = load_assembly(path), load_catalog(catalog_dir)
     try:
         return compile_assembly(assembly, catalog)
+    except (InvalidValueError, UnknownNameError) as err:
+        if isinstance(path, Mapping):
+            raise
+        raise type(err)(f"{path}: {err}") from None
+
+
+def _timor_to_urdf(path, data: Mapping, catalog_dir) -> CompiledTimorAssembly:
+    if not is_timor_assembly(data):
+        raise InvalidValueError(
+            f"{path}: the catalog {catalog_dir} is a Timor module set, so the assembly must be "
+            "Timor's (moduleSet, moduleOrder, moduleConnection) or the keyed form naming "
+            "connectors (moduleSet, modules, connections); port-vector AIMs need URDF templates"
+        )
+    try:
+        return compile_timor_assembly(load_timor_assembly(path, catalog_dir))
     except (InvalidValueError, UnknownNameError) as err:
         if isinstance(path, Mapping):
             raise
@@ -129,9 +155,9 @@ def compile_assembly(
     }
     dyads = []
     for j, connector in enumerate(connectors):
-        parent, child = assembly.ends(j)
-        driver = _check_joint(assembly, catalog, modules, connector, j, parent, child)
-        dyads.append(_dyad(assembly, modules, connector, j, parent, child, driver))
+        parent, child = ends = assembly.ends(j)
+        driver = _check_joint(assembly, catalog, modules, connector, j, ends)
+        dyads.append(_dyad(assembly, modules, connector, j, ends, driver))
         rider = child if driver in (None, parent) else parent
         riders[rider].append((connector, assembly.port(rider, j), modules[rider]))
     links = [
@@ -139,35 +165,8 @@ def compile_assembly(
         for i in range(len(modules))
     ]
     origins = origins or {}
-    joints = [
-        JointSpec(
-            d.name,
-            URDF_JOINT[d.type],
-            d.parent,
-            d.child,
-            origins.get(d.name, d.T0),
-            _axis(d),
-            d.lower,
-            d.upper,
-            d.effort,
-            d.velocity,
-        )
-        for d in dyads
-    ]
-    leaf_frames = []
-    for i in assembly.leaves:
-        module = assembly.modules[i]
-        leaf_frames.append(EE_LINK.format(module))
-        links.append(LinkSpec(EE_LINK.format(module)))
-        joints.append(
-            JointSpec(
-                EE_JOINT.format(module),
-                "fixed",
-                module,
-                EE_LINK.format(module),
-                origins.get(EE_JOINT.format(module), np.eye(4)),
-            )
-        )
+    joints = [_joint_spec(d, origins.get(d.name, d.T0)) for d in dyads]
+    leaf_frames = _add_leaf_frames(assembly, links, joints, origins)
     title = assembly.name.replace("--", "- -")  # XML comments cannot hold "--"
     comment = (
         f"generated by modcal_pin from the AIM '{title}' with the catalog "
@@ -185,6 +184,46 @@ def compile_assembly(
     )
 
 
+def _joint_spec(d: Dyad, origin: np.ndarray) -> JointSpec:
+    """The URDF joint of a dyad, at ``origin`` (4, 4)."""
+    return JointSpec(
+        d.name,
+        URDF_JOINT[d.type],
+        d.parent,
+        d.child,
+        origin,
+        _axis(d),
+        d.lower,
+        d.upper,
+        d.effort,
+        d.velocity,
+    )
+
+
+def _add_leaf_frames(
+    assembly: Assembly,
+    links: list[LinkSpec],
+    joints: list[JointSpec],
+    origins: Mapping[str, np.ndarray],
+) -> list[str]:
+    """Append each leaf module's end-effector link and fixed joint; returns the link names."""
+    leaf_frames = []
+    for i in assembly.leaves:
+        module = assembly.modules[i]
+        leaf_frames.append(EE_LINK.format(module))
+        links.append(LinkSpec(EE_LINK.format(module)))
+        joints.append(
+            JointSpec(
+                EE_JOINT.format(module),
+                "fixed",
+                module,
+                EE_LINK.format(module),
+                origins.get(EE_JOINT.format(module), np.eye(4)),
+            )
+        )
+    return leaf_frames
+
+
 # -- checks and the port-vector rule ---------------------------------------------------------------
 def _check_joint(
     assembly: Assembly,
@@ -192,12 +231,12 @@ def _check_joint(
     modules,
     connector: ConnectorTemplate,
     j: int,
-    parent: int,
-    child: int,
+    ends: tuple[int, int],
 ) -> int | None:
-    """Check one column against the catalog; returns the row whose actuated socket drives it (or None)."""
+    """Check one column against the catalog; returns the row whose actuated socket drives it (or
+    None)."""
     column = assembly.column_label(j)
-    ends = (parent, child)
+    parent, child = ends
     sockets = []
     for i in ends:
         port, module = assembly.port(i, j), modules[i]
@@ -212,8 +251,9 @@ def _check_joint(
     if tuple(sorted(sizes)) != connector.joins:
         fitting = catalog.connectors_for(connector.joint, sizes)
         raise InvalidValueError(
-            f"{column}: connector {connector.name} joins a {connector.joins[0]} and a {connector.joins[1]} module, "
-            f"but {assembly.row_label(parent)} is {sizes[0]} and {assembly.row_label(child)} is {sizes[1]}; "
+            f"{column}: connector {connector.name} joins a {connector.joins[0]} and a "
+            f"{connector.joins[1]} module, but {assembly.row_label(parent)} is {sizes[0]} and "
+            f"{assembly.row_label(child)} is {sizes[1]}; "
             f"allowed here: {', '.join(fitting) or 'no connector of the catalog'} "
             "(suffix 1 large-large, 2 adapter large-small, 3 small-small)"
         )
@@ -226,8 +266,9 @@ def _check_joint(
     if connector.actuation is None:
         if actuated:
             raise InvalidValueError(
-                f"{column}: {connector.name} is a virtual (fixed) connector, so both of its sockets must be fixed, "
-                f"but {described}; fasten a Jr/Jp connector to an actuated socket, or use a fixed socket"
+                f"{column}: {connector.name} is a virtual (fixed) connector, so both of its "
+                f"sockets must be fixed, but {described}; fasten a Jr/Jp connector to an actuated "
+                "socket, or use a fixed socket"
             )
         return None
     kind = connector.actuation
@@ -239,7 +280,8 @@ def _check_joint(
             else "the translating socket (+z) of a prismatic module Lp"
         )
         raise InvalidValueError(
-            f"{column}: {connector.name} makes a {kind} joint, so exactly one of its ends must be {where} and the "
+            f"{column}: {connector.name} makes a {kind} joint, so exactly one of its ends must be "
+            f"{where} and the "
             f"other a fixed socket, but {described}"
         )
     return drivers[0]
@@ -254,10 +296,10 @@ def _dyad(
     modules,
     connector: ConnectorTemplate,
     j: int,
-    parent: int,
-    child: int,
+    ends: tuple[int, int],
     driver: int | None,
 ) -> Dyad:
+    parent, child = ends
     port_p, port_c = assembly.port(parent, j), assembly.port(child, j)
     a_p, b_p, a_c, b_c = port_p.a, port_p.b, port_c.a, port_c.b
     T0 = np.eye(4)
@@ -301,7 +343,8 @@ def _axis(d: Dyad) -> tuple[float, ...]:
 
 # -- link geometry and mass ------------------------------------------------------------------------
 def _link_body(module: ModuleTemplate, riders) -> tuple[tuple[Shape, ...], Inertial | None]:
-    """The module's shapes and inertial plus those of the connectors riding on it, in the module frame."""
+    """The module's shapes and inertial plus those of the connectors riding on it, in the module
+    frame."""
     shapes = list(module.shapes)
     parts = [(module.inertial, np.eye(4))] if module.inertial is not None else []
     for connector, port, _ in riders:
@@ -317,7 +360,8 @@ def _link_body(module: ModuleTemplate, riders) -> tuple[tuple[Shape, ...], Inert
 
 
 def _combine(parts) -> Inertial | None:
-    """Mass, centre of mass and inertia about it of rigidly joined bodies (each placed by a transform)."""
+    """Mass, centre of mass and inertia about it of rigidly joined bodies (each placed by a
+    transform)."""
     parts = [(i, T) for i, T in parts if i is not None]
     if not parts:
         return None

@@ -1,5 +1,5 @@
-"""The assembly and kit commands: ``aim2urdf`` (with ``--kit``), ``calibrate-kit``, ``simulate-kit``,
-and the truth of ``simulate --kit`` (imported when one of them runs)."""
+"""The assembly and kit commands: ``aim2urdf`` (with ``--kit``), ``calibrate-kit``,
+``simulate-kit``, and the truth of ``simulate --kit`` (imported when one of them runs)."""
 
 from __future__ import annotations
 
@@ -43,7 +43,7 @@ def _compiled(aim: str, catalog_dir, kit: Kit):
 
 
 def run_aim2urdf(args) -> int:
-    refuse_overwriting_inputs([args.output], input_files(args, "aim", "kit"))
+    refuse_overwriting_inputs([args.output], input_files(args, "aim", "kit", "catalog"))
     if not args.kit:
         compiled = aim_to_urdf(args.aim, args.catalog)
     else:
@@ -52,8 +52,9 @@ def run_aim2urdf(args) -> int:
         _warn_if_unpredictable(kit, kit_assembly, args)
     write_all_atomic([(args.output, compiled.urdf)])
     print(
-        f"{compiled.assembly.name}: {len(compiled.links)} modules, {len(compiled.movable_joints)} movable joints "
-        f"({', '.join(compiled.movable_joints)}); end-effector frames: {', '.join(compiled.leaf_frames)}"
+        f"{compiled.assembly.name}: {len(compiled.assembly.modules)} modules, "
+        f"{len(compiled.movable_joints)} movable joints ({', '.join(compiled.movable_joints)}); "
+        f"end-effector frames: {', '.join(compiled.leaf_frames)}"
         + (f"; instance errors of {args.kit}" if args.kit else "")
     )
     print(f"wrote {args.output}")
@@ -66,7 +67,8 @@ def _warn_if_unpredictable(kit: Kit, kit_assembly, args) -> None:
     name = kit_assembly.assembly.name
     if not (kit.std or kit.identified):
         log.info(
-            "%s: the kit has no calibration record (std, identified); its values are taken as they are",
+            "%s: the kit has no calibration record (std, identified); its values are taken as "
+            "they are",
             name,
         )
         return
@@ -82,9 +84,9 @@ def _warn_if_unpredictable(kit: Kit, kit_assembly, args) -> None:
         return
     behind = "; ".join(source.text() for source in found.sources[:3])
     log.warning(
-        f"{name} is not predictable from the kit to {accuracy_m * 1e3:g} mm: the predicted position "
-        f"std of its measured frames is {found.std_m * 1e3:.3g} mm ({behind}); measure it, or "
-        "assemblies that pair these instances differently, and calibrate the kit again"
+        f"{name} is not predictable from the kit to {accuracy_m * 1e3:g} mm: the predicted "
+        f"position std of its measured frames is {found.std_m * 1e3:.3g} mm ({behind}); measure "
+        "it, or assemblies that pair these instances differently, and calibrate the kit again"
     )
 
 
@@ -140,7 +142,8 @@ def run_simulate_kit(args) -> int:
         ]
     )
     print(
-        f"drew the errors of {len(kit.modules)} modules and {len(kit.connectors)} connectors; wrote {args.output}"
+        f"drew the errors of {len(kit.modules)} modules and {len(kit.connectors)} connectors; "
+        f"wrote {args.output}"
     )
     return 0
 
@@ -224,7 +227,8 @@ def _print_kit(result: KitCalibration) -> None:
     states = list(result.sockets.values())
     print(
         f"  instance sockets: {states.count('calibrated')} calibrated component by component, "
-        f"{states.count('partly')} in combinations with other parameters, {states.count('not')} not at all "
+        f"{states.count('partly')} in combinations with other parameters, "
+        f"{states.count('not')} not at all "
         "(the report's 'sockets')"
     )
 
