@@ -114,7 +114,7 @@ def check(mapping, seed: int) -> None:
     rng = np.random.default_rng(seed)
     lo, hi = model.joint_limits()
     values = rng.uniform(lo, hi, size=(3, model.n_joints))
-    for frame, leaf in zip(compiled.leaf_frames, assembly.leaf_names()):
+    for frame, leaf in zip(compiled.leaf_frames, (assembly.modules[i] for i in assembly.leaves)):
         poses = model.frame_placements(values, frame)
         for row, T in zip(values, poses):
             expected = product_fk(compiled, dict(zip(model.joints, row)), leaf)

@@ -15,7 +15,7 @@ from modcal_pin.engine.error_model import ErrorParameters, apply_errors, error_l
 from modcal_pin.output.export import RPY_FAR_RAD, calibrated_origins, export_urdf, origin_rpy
 from modcal_pin.output.overlay import overlay_yaml
 from modcal_pin.robot.loading import from_urdf_text, load_model
-from modcal_pin.robot.spatial import matrix_to_rpy, quaternion_to_matrix, rpy_to_matrix
+from modcal_pin.robot.spatial import quaternion_to_matrix, rpy_to_matrix
 from modcal_pin.testing import assert_se3_close
 
 TIAGO_URDF = Path(__file__).parent.parent / "examples" / "data" / "tiago" / "tiago_48_schunk.urdf"
@@ -34,14 +34,14 @@ TIAGO_ARM_4 = {
 def all_exact_triples(R):
     """Every exact rpy triple of R from both branches, each angle shifted by -2, ..., 2 whole turns
     (an enumeration independent of the exporter's)."""
-    r, p, y = matrix_to_rpy(R)
+    r, p, y = pin.rpy.matrixToRpy(R)
     out = []
     for base in (np.array([r, p, y]), np.array([r + np.pi, np.pi - p, y + np.pi])):
         for turns in itertools.product(range(-2, 3), repeat=3):
             candidate = base + 2 * np.pi * np.array(turns)
             if (
                 np.max(np.abs(rpy_to_matrix(candidate) - R)) < 1e-9
-            ):  # matrix_to_rpy loses digits near gimbal lock
+            ):  # matrixToRpy loses digits near gimbal lock
                 out.append(candidate)
     return out
 

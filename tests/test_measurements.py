@@ -10,7 +10,7 @@ from modcal_pin.exceptions import InvalidValueError, ModcalError, UnknownNameErr
 from modcal_pin.measurements.column_maps import read_column_map
 from modcal_pin.measurements.measurement_files import read_csv, write_csv
 from modcal_pin.measurements.measurement_set import MeasurementSet
-from modcal_pin.robot.spatial import matrix_to_quaternion, matrix_to_rpy, rpy_to_matrix
+from modcal_pin.robot.spatial import matrix_to_quaternion, rpy_to_matrix
 
 HEADER = "j1,j2,x,y,z,qx,qy,qz,qw\n"
 
@@ -128,21 +128,9 @@ def test_rpy_matches_pinocchio_and_inverts():
     assert R.shape == (50, 3, 3)
     for angles, matrix in zip(rpy, R):
         assert np.allclose(matrix, pin.rpy.rpyToMatrix(*angles), atol=1e-15)
-        assert np.allclose(matrix_to_rpy(matrix), pin.rpy.matrixToRpy(matrix), atol=1e-12)
-    assert np.allclose(matrix_to_rpy(R), rpy, atol=1e-12)
     # R = Rz(yaw) Ry(pitch) Rx(roll), written out for one case
     Rx, Ry, Rz = (pin.AngleAxis(a, np.eye(3)[k]).matrix() for k, a in enumerate((0.3, -0.4, 1.2)))
     assert np.allclose(rpy_to_matrix([0.3, -0.4, 1.2]), Rz @ Ry @ Rx, atol=1e-15)
-
-
-def test_matrix_to_rpy_round_trips_any_rotation_including_gimbal_lock():
-    R = np.array(
-        [pin.SE3.Random().rotation for _ in range(30)]
-        + [rpy_to_matrix([0.7, s * np.pi / 2, -1.1]) for s in (1, -1)]
-    )
-    back = rpy_to_matrix(matrix_to_rpy(R))
-    assert np.allclose(back, R, atol=1e-12)
-    assert np.all(np.abs(matrix_to_rpy(R)[:, 1]) <= np.pi / 2 + 1e-15)
 
 
 def test_roll_pitch_yaw_columns_in_rad_and_deg():

@@ -16,7 +16,7 @@ from modcal_pin import (
 from modcal_pin.engine.observability import indices, schur_eigenvalues
 from modcal_pin.engine.subspace import registration_first
 from modcal_pin.exceptions import InvalidValueError, ModcalError, UnknownNameError
-from modcal_pin.measurements.configuration_files import read_configurations, write_configurations
+from modcal_pin.measurements.configuration_files import configurations_text, read_configurations
 from modcal_pin.measurements.probe import random_configurations
 from modcal_pin.planning.candidates import Workspace, draw_candidates
 from modcal_pin.planning.design import ExperimentDesign, information
@@ -261,7 +261,7 @@ def test_configuration_files_round_trip_and_errors(tmp_path, ur10):
     model, _ = ur10
     values = random_configurations(model, 5, np.random.default_rng(10))
     path = tmp_path / "poses.csv"
-    write_configurations(path, model.joints, values)
+    path.write_text(configurations_text(model.joints, values))
     assert np.array_equal(read_configurations(path, model), values)
     bad = tmp_path / "bad.csv"
     for text, message in (

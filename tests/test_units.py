@@ -5,6 +5,7 @@ have their own (read_csv keyword, column-map key, command-line flag, all three a
 import io
 
 import numpy as np
+import pinocchio as pin
 import pytest
 from conftest import arm
 
@@ -14,7 +15,6 @@ from modcal_pin.measurements.column_maps import read_column_map
 from modcal_pin.measurements.measurement_files import read_csv
 from modcal_pin.measurements.probe import random_configurations
 from modcal_pin.planning.simulate import simulate_measurements
-from modcal_pin.robot.spatial import matrix_to_rpy
 
 TEXT = "torso,elbow,x,y,z,roll,pitch,yaw\n0.25,90,1.2,-0.5,0.25,0.1,0.2,0.3\n"
 RAW_TORSO, RAW_ELBOW, RAW_XYZ, RAW_RPY = (
@@ -37,7 +37,7 @@ def scaled(data, torso, elbow, xyz, rpy):
             data.joint_values, [[RAW_TORSO * torso, RAW_ELBOW * elbow]], rtol=1e-15, atol=0.0
         )
         and np.allclose(data.positions, [RAW_XYZ * xyz], rtol=1e-15, atol=0.0)
-        and np.allclose(matrix_to_rpy(data.rotations[0]), RAW_RPY * rpy, rtol=1e-12, atol=0.0)
+        and np.allclose(pin.rpy.matrixToRpy(data.rotations[0]), RAW_RPY * rpy, rtol=1e-12, atol=0.0)
     )
 
 
@@ -105,7 +105,7 @@ def tiago_file(tmp_path_factory):
         v if kind == "prismatic" else np.degrees(v)
         for v, kind in zip(data.joint_values.T, model.joint_kinds)
     ]
-    rpy = np.array([matrix_to_rpy(R) for R in data.rotations])
+    rpy = np.array([pin.rpy.matrixToRpy(R) for R in data.rotations])
     lines = [",".join(list(model.joints) + ["x", "y", "z", "roll", "pitch", "yaw"])]
     for n in range(len(data)):
         lines.append(

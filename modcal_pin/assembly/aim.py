@@ -159,9 +159,6 @@ class Assembly:
         child = self.parent_joints.index(j)
         return self.parents[child], child
 
-    def leaf_names(self) -> tuple[str, ...]:
-        return tuple(self.modules[i] for i in self.leaves)
-
     def with_default_names(self) -> Assembly:
         """The same assembly with modules named ``v0..`` and joints ``e1..`` (the matrix form's names)."""
         return Assembly(

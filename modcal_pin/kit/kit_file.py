@@ -76,13 +76,6 @@ class Kit:
             return self.connectors[serial][0]
         return None
 
-    def is_zero(self) -> bool:
-        return (
-            all(not np.any(t) for _, sockets, _ in self.modules.values() for t in sockets.values())
-            and all(off == 0.0 for _, _, off in self.modules.values())
-            and all(not np.any(e) for _, e in self.connectors.values())
-        )
-
 
 def read_kit(path) -> Kit:
     """A kit from its YAML file; errors name the file, the serial and the entry."""

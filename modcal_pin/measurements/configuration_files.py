@@ -14,7 +14,6 @@ import io
 import numpy as np
 
 from ..exceptions import InvalidValueError, ModcalError, UnknownNameError
-from ..files import write_atomic
 from ..robot.model import KinematicModel
 from .joint_values import chain_values, needed_columns
 from .measurement_files import csv_table, parse_number
@@ -60,11 +59,6 @@ def _parse(text: str, model: KinematicModel) -> np.ndarray:
         for k, c in enumerate(columns):
             values[number - 1, k] = parse_number(row[c], number, repr(joints[k]))
     return chain_values(model, joints, values)
-
-
-def write_configurations(path, joints, values) -> None:
-    """Write chain-joint ``values`` (N, J) [rad, m] under the ``joints`` names, atomically."""
-    write_atomic(path, configurations_text(joints, values))
 
 
 def configurations_text(joints, values) -> str:

@@ -203,22 +203,6 @@ def rpy_to_matrix(rpy: np.ndarray) -> np.ndarray:
     return out
 
 
-def matrix_to_rpy(R: np.ndarray) -> np.ndarray:
-    """Roll, pitch, yaw (..., 3) [rad] with ``rpy_to_matrix(matrix_to_rpy(R)) == R``.
-
-    Roll and yaw in [-pi, pi], pitch in [-pi/2, pi/2]; at pitch = +-pi/2 (gimbal lock) roll is 0.
-    """
-    R = np.asarray(R, dtype=float)
-    cos_pitch = np.hypot(R[..., 2, 1], R[..., 2, 2])
-    pitch = np.arctan2(-R[..., 2, 0], cos_pitch)
-    locked = cos_pitch < 1e-10
-    roll = np.where(locked, 0.0, np.arctan2(R[..., 2, 1], R[..., 2, 2]))
-    yaw = np.where(
-        locked, np.arctan2(-R[..., 0, 1], R[..., 1, 1]), np.arctan2(R[..., 1, 0], R[..., 0, 0])
-    )
-    return np.stack([roll, pitch, yaw], axis=-1)
-
-
 def _wrap_near(angles: np.ndarray, reference: np.ndarray) -> np.ndarray:
     """``angles`` shifted by whole turns to lie within pi of ``reference`` (elementwise)."""
     return angles + 2.0 * np.pi * np.round((reference - angles) / (2.0 * np.pi))
