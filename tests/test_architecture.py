@@ -62,6 +62,7 @@ ORDER = [
     "output.export",
     "output.overlay",
     "output.calibration",
+    "output.calibrated_models",
     "output.origin_changes",
     "output.cross_validation",
     "output.residual_rows",

@@ -1,13 +1,13 @@
-"""A calibration as a value, for Pinocchio users: calibrated URDF origins put into any ``pin.Model``.
+"""A calibration as a value, for Pinocchio users: calibrated URDF origins, made or read from a file.
 
 modcal_pin calibrates URDF ``<origin>``s. A :class:`Calibration` holds the calibrated local
 origin (4, 4) of every URDF joint a calibration edited, each in its parent link's frame, joint
 offsets baked in, registration (device frame, markers) left out. It comes from a
 :class:`~modcal_pin.engine.identify.CalibrationResult` (:func:`calibration_of`) or from the files
 ``modcal calibrate`` writes (:func:`load_calibration`: the ``--report`` JSON or the ``--overlay``
-YAML), and :func:`apply_calibration` puts it into a ``pin.Model`` the user built from the
-nominal URDF (``pin.buildModelFromUrdf``, any root joint): the model then has the calibrated
-kinematics and takes the usual configurations ``q`` of size ``nq``, no calibrated URDF needed.
+YAML). :func:`~modcal_pin.output.calibrated_models.apply_calibration` puts it into a ``pin.Model``
+(and its geometry models) the user built from the nominal URDF. Reading a calibration loads no
+solver.
 """
 
 from __future__ import annotations
@@ -15,27 +15,27 @@ from __future__ import annotations
 import json
 import math
 import os
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pinocchio as pin
 import yaml
 
-from ..engine.error_model import ErrorBlock, ErrorGeometry, ErrorLayout
-from ..engine.identify import CalibrationResult
-from ..exceptions import InvalidValueError, ModcalError, UnknownNameError
-from ..robot.loading import from_pinocchio
+from ..engine.error_model import ErrorLayout
+from ..exceptions import InvalidValueError, ModcalError
 from ..robot.model import KinematicModel
 from ..robot.spatial import matrix_to_quaternion, quaternion_to_matrix, rpy_to_matrix
 from ..yaml_files import load_yaml
 from .export import calibrated_origins, calibration_hash
 
+if TYPE_CHECKING:
+    from ..engine.identify import CalibrationResult
+
 __all__ = [
     "Calibration",
-    "apply_calibration",
     "calibration_between",
     "calibration_of",
     "load_calibration",
@@ -49,12 +49,10 @@ UNIT_TOLERANCE = (
 AGREEMENT_TOLERANCE = (
     1e-9  # a report entry's quaternion and matrix must give the same rotation to this
 )
-ROOT_FRAME = (
-    "modcal_calibration_root"  # helper frame added to a copy while applying (never in the result)
-)
 
 
-def _joint_hint(names, limit: int = 8) -> str:
+def joint_hint(names: Iterable[str], limit: int = 8) -> str:
+    """Up to ``limit`` names, comma-separated, and how many more there are."""
     names = list(names)
     return ", ".join(names[:limit]) + (
         f", ... ({len(names) - limit} more)" if len(names) > limit else ""
@@ -98,9 +96,9 @@ def origin_entry(T: np.ndarray) -> dict:
 
 @dataclass(frozen=True, eq=False)
 class Calibration:
-    """Calibrated URDF origins: ``origins`` {URDF joint name: (4, 4) local ``<origin>`` in its parent
-    link's frame} (read-only), ``robot`` the robot's name and ``hash`` the calibration's content
-    hash (``calib_...``, as in the overlay and report), either None when unknown. Metres."""
+    """Calibrated URDF origins: ``origins`` {URDF joint name: (4, 4) local ``<origin>`` in its
+    parent link's frame} (read-only), ``robot`` the robot's name and ``hash`` the calibration's
+    content hash (``calib_...``, as in the overlay and report), either None when unknown. Metres."""
 
     origins: Mapping[str, np.ndarray]
     robot: str | None = None
@@ -151,6 +149,10 @@ def calibration_between(
 
 def calibration_of(result: CalibrationResult) -> Calibration:
     """The calibration an identification found (all joints its layout edits, changed or not)."""
+    # imported here: a result exists only once the solver ran, and applying a calibration read
+    # from a file must not load the solver stack
+    from ..engine.identify import CalibrationResult
+
     if not isinstance(result, CalibrationResult):
         raise InvalidValueError(
             f"calibration_of needs a CalibrationResult (from identify); got a "
@@ -188,8 +190,8 @@ def load_calibration(path) -> Calibration:
     document = _parse(text, where, path.suffix.lower())
     if not isinstance(document, dict):
         raise ModcalError(
-            f"{where}: neither a modcal calibrate --report JSON nor an --overlay YAML (it reads as a "
-            f"{type(document).__name__}, not a mapping with 'calibrated_origins' or 'kinematics')"
+            f"{where}: neither a modcal calibrate --report JSON nor an --overlay YAML (it reads as "
+            f"a {type(document).__name__}, not a mapping with 'calibrated_origins' or 'kinematics')"
         )
     if "calibrated_origins" in document:
         origins = _report_origins(document["calibrated_origins"], where)
@@ -206,7 +208,7 @@ def load_calibration(path) -> Calibration:
     else:
         raise ModcalError(
             f"{where}: neither a modcal calibrate --report JSON (key 'calibrated_origins') nor an "
-            f"--overlay YAML (key 'kinematics'); its keys: {_joint_hint(map(str, document))}"
+            f"--overlay YAML (key 'kinematics'); its keys: {joint_hint(map(str, document))}"
         )
     for key, value in (("robot", robot), ("hash", digest)):
         if value is not None and not isinstance(value, str):
@@ -344,84 +346,3 @@ def _overlay_origins(section, where: str) -> dict[str, np.ndarray]:
         T[:3, 3] = values["x"], values["y"], values["z"]
         out[str(joint)] = T
     return out
-
-
-# -- Pinocchio -------------------------------------------------------------------------------------
-def apply_calibration(
-    pin_model: pin.Model, calibration: Calibration | str | os.PathLike
-) -> pin.Model:
-    """A new ``pin.Model`` (``pin_model`` is left untouched) whose URDF joints named in the
-    calibration have its local origins: the model of the calibrated URDF, from the user's own model
-    of the nominal one (``pin.buildModelFromUrdf``, fixed or floating base). ``calibration`` is a
-    :class:`Calibration` or the path of a report or overlay (:func:`load_calibration`).
-
-    Pinocchio merges fixed joints into joint placements and frames; they are split back so each
-    origin moves exactly what editing the URDF would move, and the inertia of each link merged
-    through a moved fixed joint moves with it. Names, limits and everything else are kept; an
-    unknown joint name is an :class:`UnknownNameError`."""
-    if not isinstance(pin_model, pin.Model):
-        raise InvalidValueError(
-            f"apply_calibration needs a pinocchio.Model; got a {type(pin_model).__name__}"
-        )
-    if isinstance(calibration, (str, os.PathLike)):
-        calibration = load_calibration(calibration)
-    if not isinstance(calibration, Calibration):
-        raise InvalidValueError(
-            f"apply_calibration needs a Calibration (or the path of a report or overlay); got a "
-            f"{type(calibration).__name__}"
-        )
-    if not calibration.origins:
-        return pin_model.copy()
-    # a frame on the universe to measure: the model then has no chain joints to check, and the error
-    # geometry its root, whatever the model's root joint
-    work = pin_model.copy()
-    root = ROOT_FRAME
-    while work.existFrame(root):
-        root += "_"
-    work.addFrame(pin.Frame(root, 0, 0, pin.SE3.Identity(), pin.FrameType.BODY), False)
-    model = from_pinocchio(work, [root])
-    layout = ErrorLayout(tuple(_block(model, name, pin_model) for name in calibration.origins))
-    transforms = np.array([calibration.origins[b.name] for b in layout.blocks])
-    built = (
-        ErrorGeometry(model, layout)
-        .build(transforms, np.zeros(len(layout.blocks)))
-        .pinocchio_model()
-    )
-    out = pin_model.copy()
-    for j in range(out.njoints):
-        out.jointPlacements[j] = built.jointPlacements[j]
-    for f in range(len(pin_model.frames)):
-        old, new = pin_model.frames[f].placement, built.frames[f].placement
-        if np.array_equal(old.homogeneous, new.homogeneous):
-            continue
-        out.frames[f].placement = new
-        inertia = pin_model.frames[
-            f
-        ].inertia  # a link merged through a fixed joint: its inertia, in its frame
-        if inertia.mass != 0.0 or np.any(inertia.inertia != 0.0):
-            j = pin_model.frames[f].parentJoint
-            moved = (
-                out.inertias[j].toDynamicParameters()
-                + new.act(inertia).toDynamicParameters()
-                - old.act(inertia).toDynamicParameters()
-            )
-            out.inertias[j] = pin.Inertia.FromDynamicParameters(moved)
-    return out
-
-
-def _block(model: KinematicModel, name: str, pin_model: pin.Model) -> ErrorBlock:
-    s = model.structure
-    if s.frame(name, "joint") is not None:
-        return ErrorBlock("joint", name)
-    if s.frame(name, "fixed_joint") is not None:
-        return ErrorBlock("fixed", name)
-    known = [
-        f.name
-        for f in pin_model.frames
-        if f.type in (pin.FrameType.JOINT, pin.FrameType.FIXED_JOINT) and f.name != "universe"
-    ]
-    raise UnknownNameError(
-        f"calibrated joint {name!r} is not a joint of the Pinocchio model "
-        f"{pin_model.name or '(unnamed)'!r} (build it from the nominal URDF the calibration was "
-        f"made for); its joints: {_joint_hint(known)}"
-    )
