@@ -31,8 +31,10 @@ if TYPE_CHECKING:  # the names for type checkers; at run time each is imported w
     from .assembly.aim_files import Assembly, load_assembly
     from .assembly.compiler import CompiledAssembly, aim_to_urdf, compile_assembly
     from .engine.error_model import ErrorLayout, ErrorParameters, apply_errors, error_layout
-    from .engine.identify import CalibrationResult, IdentifyOptions, evaluate, identify
+    from .engine.identify import Problem, evaluate, identify
+    from .engine.options import IdentifyOptions
     from .engine.registration import Registration
+    from .engine.result import CalibrationResult
     from .exceptions import InvalidValueError, ModcalError, UnknownNameError
     from .measurements.consistency import check_measurements
     from .measurements.measurement_files import read_csv, write_csv
@@ -58,11 +60,12 @@ _HOMES = {
     "ErrorParameters": "engine.error_model",
     "apply_errors": "engine.error_model",
     "error_layout": "engine.error_model",
-    "CalibrationResult": "engine.identify",
-    "IdentifyOptions": "engine.identify",
+    "Problem": "engine.identify",
     "evaluate": "engine.identify",
     "identify": "engine.identify",
+    "IdentifyOptions": "engine.options",
     "Registration": "engine.registration",
+    "CalibrationResult": "engine.result",
     "InvalidValueError": "exceptions",
     "ModcalError": "exceptions",
     "UnknownNameError": "exceptions",
@@ -125,6 +128,7 @@ __all__ = [
     "evaluate",
     "export_urdf",
     "identify",
+    "Problem",
     "load_model",
     "predicted_position_std",
     "read_csv",

@@ -3,7 +3,7 @@
 modcal_pin calibrates URDF ``<origin>``s. A :class:`Calibration` holds the calibrated local
 origin (4, 4) of every URDF joint a calibration edited, each in its parent link's frame, joint
 offsets baked in, registration (device frame, markers) left out. It comes from a
-:class:`~modcal_pin.engine.identify.CalibrationResult` (:func:`calibration_of`) or from the files
+:class:`~modcal_pin.engine.result.CalibrationResult` (:func:`calibration_of`) or from the files
 ``modcal calibrate`` writes (:func:`load_calibration`: the ``--report`` JSON or the ``--overlay``
 YAML). :func:`~modcal_pin.output.calibrated_models.apply_calibration` puts it into a ``pin.Model``
 (and its geometry models) the user built from the nominal URDF. Reading a calibration loads no
@@ -32,7 +32,7 @@ from ..yaml_files import load_yaml
 from .export import calibrated_origins, calibration_hash
 
 if TYPE_CHECKING:
-    from ..engine.identify import CalibrationResult
+    from ..engine.result import CalibrationResult
 
 __all__ = [
     "Calibration",
@@ -151,7 +151,7 @@ def calibration_of(result: CalibrationResult) -> Calibration:
     """The calibration an identification found (all joints its layout edits, changed or not)."""
     # imported here: a result exists only once the solver ran, and applying a calibration read
     # from a file must not load the solver stack
-    from ..engine.identify import CalibrationResult
+    from ..engine.result import CalibrationResult
 
     if not isinstance(result, CalibrationResult):
         raise InvalidValueError(
