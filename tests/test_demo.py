@@ -3,7 +3,6 @@
 import json
 import re
 import shutil
-import subprocess
 import time
 from pathlib import Path
 
@@ -26,6 +25,7 @@ def test_embedded_scara_is_the_example_file():
 
 
 @pytest.mark.skipif(not HAS_CHROMIUM, reason="Chromium is not installed (apt-get install chromium)")
+@pytest.mark.slow
 def test_demo_writes_everything_and_the_png_shows_robot_and_ghost(tmp_path, capsys):
     started = time.perf_counter()
     assert main(["demo", "--out", str(tmp_path / "demo")]) == 0
@@ -81,6 +81,7 @@ def demo_files(tmp_path_factory):
     return folder
 
 
+@pytest.mark.slow
 def test_view_writes_html_and_png(demo_files, tmp_path, capsys):
     argv = [
         "view",
@@ -129,27 +130,11 @@ def readme_commands() -> list[str]:
     return [line for line in block.splitlines() if line.strip() and not line.startswith("#")]
 
 
-def test_ci_runs_the_readme_test_command():
+def test_ci_runs_the_readme_commands():
+    """CI runs the README's test command verbatim, and its demo command in a fresh copy
+    (.ci/checks/test_readme_demo.py: installing from the index is not for the test suite)."""
     commands = readme_commands()
     assert len(commands) == 2 and "modcal demo" in commands[0] and "pytest" in commands[1]
-    assert commands[1] in (ROOT / ".ci" / "run").read_text()
-
-
-@pytest.mark.skipif(shutil.which("git") is None, reason="needs git to list the project's files")
-def test_readme_demo_command_works_on_a_fresh_copy(tmp_path):
-    """The README's first command, run as written in a copy of the committed project files."""
-    listed = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True)
-    if listed.returncode != 0 or not listed.stdout.strip():
-        pytest.skip("not a git checkout")
-    for name in listed.stdout.splitlines():
-        source = ROOT / name
-        if source.is_file():
-            (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(source, tmp_path / name)
-    command = readme_commands()[0]
-    done = subprocess.run(
-        ["bash", "-c", command], cwd=tmp_path, capture_output=True, text=True, timeout=900
-    )
-    assert done.returncode == 0, done.stderr[-2000:]
-    assert "parameters identifiable" in done.stdout
-    assert (tmp_path / "demo" / "calibrated.urdf").exists()
+    ci = (ROOT / ".ci" / "run").read_text()
+    assert commands[1] in ci and ".ci/checks" in ci
+    assert "readme_commands()[0]" in (ROOT / ".ci" / "checks" / "test_readme_demo.py").read_text()

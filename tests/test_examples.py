@@ -5,6 +5,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
+pytestmark = pytest.mark.slow  # the example scripts, each run end to end in a child process
+
 EXAMPLES = Path(__file__).parent.parent / "examples"
 
 

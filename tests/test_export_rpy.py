@@ -134,6 +134,7 @@ def test_a_small_change_across_yaw_pi_stays_near_the_nominal_yaw(yaw, change):
     )  # Pinocchio's reading jumps
 
 
+@pytest.mark.slow
 def test_written_rpy_is_exact_and_never_farther_than_another_exact_triple():
     rng = np.random.default_rng(2)
     for case in range(150):

@@ -23,6 +23,8 @@ from modcal_pin.measurements.probe import random_configurations
 from modcal_pin.planning.simulate import simulate_measurements
 from modcal_pin.robot.loading import example_robot_data_urdf, from_urdf_text, load_model
 
+pytestmark = pytest.mark.slow  # property-based fuzzing of every loader
+
 ROOT = Path(__file__).resolve().parent.parent
 FOLDER = Path(tempfile.mkdtemp(prefix="modcal-fuzz-"))
 CATALOG = FOLDER / "catalog"

@@ -10,6 +10,8 @@ EXAMPLE = Path(__file__).resolve().parent.parent / "examples" / "kit"
 sys.path.insert(0, str(EXAMPLE))
 import campaign  # noqa: E402
 
+pytestmark = pytest.mark.slow  # kit campaigns fitted end to end through the command line
+
 
 @pytest.fixture(scope="module")
 def measured(tmp_path_factory):

@@ -48,6 +48,7 @@ FIGAROH_TEN_SPLITS_MM = {"talos": 0.752, "tiago_pro": 8.19}
 
 
 @pytest.mark.parametrize("name", ["talos", "tiago_pro"])
+@pytest.mark.slow
 def test_ten_splits_beat_figaroh_with_no_origin_written_as_geometry_it_cannot_be(name):
     spread = real_data.over_splits(name, 10)
     assert spread["held_out_rms_position_mm"]["mean"] <= FIGAROH_TEN_SPLITS_MM[name]

@@ -172,6 +172,7 @@ def test_several_markers_on_one_frame_each_get_an_offset():
     ) == set(result.registration.keys)
 
 
+@pytest.mark.slow
 def test_predicted_sigmas_are_honest():
     """Over 200 simulated repetitions the calibrated prediction's error, divided by its predicted
     standard deviation, has unit variance (within 15 %)."""

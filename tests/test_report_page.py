@@ -101,6 +101,7 @@ def calibrated(tmp_path_factory):
     return folder, capture.getvalue(), json.loads((folder / "report.json").read_text())
 
 
+@pytest.mark.slow
 def test_the_rows_reproduce_the_reported_figures(calibrated):
     _, _, report = calibrated
     rows = report["rows"]
@@ -143,6 +144,7 @@ def _page_text(page: str) -> str:
     return html.unescape(re.sub(r"<[^>]+>", " ", page.split('<section id="view">')[0]))
 
 
+@pytest.mark.slow
 def test_the_page_carries_the_printed_figures_and_the_plots(calibrated):
     folder, printed, report = calibrated
     page = (folder / "page.html").read_text()
@@ -173,6 +175,7 @@ def test_the_page_carries_the_printed_figures_and_the_plots(calibrated):
     assert len(page.encode()) < 10e6
 
 
+@pytest.mark.slow
 def test_report_command_writes_the_same_figures_and_refuses_bad_input(calibrated, tmp_path, capsys):
     folder, printed, report = calibrated
     code, out, err = run(capsys, "report", folder / "report.json", "-o", tmp_path / "r.html")
@@ -270,6 +273,7 @@ def _page_requests(page, tmp_path, width: int, height: int) -> tuple[list[bytes]
 
 
 @needs_chromium
+@pytest.mark.slow
 def test_chromium_renders_the_page_without_a_network_request(calibrated, tmp_path):
     from PIL import Image
 
@@ -332,6 +336,7 @@ def test_per_point_figures_from_the_rows():
     assert per_point_from_rows(report) == ""  # one point: nothing to split
 
 
+@pytest.mark.slow
 def test_view_with_pose_and_the_report_embedded_in_the_page(calibrated, tmp_path, capsys):
     folder, printed, _ = calibrated
     view = [
@@ -384,6 +389,7 @@ def test_view_with_pose_and_the_report_embedded_in_the_page(calibrated, tmp_path
     assert code == 1 and "not a view" in err and not (tmp_path / "x.html").exists()
 
 
+@pytest.mark.slow
 def test_the_page_shows_the_prior_noise_and_origin_change_sections_only_when_present(calibrated):
     from modcal_pin.view.report_page import noise_levels, report_page
 

@@ -405,6 +405,7 @@ def test_the_library_points_a_xacro_to_load_xacro():
     assert load_xacro(ARM_XACRO, ["tcp"]).joints == ("pan", "lift", "elbow", "wrist")
 
 
+@pytest.mark.slow
 def test_the_ros_figures_example():
     import re
     import subprocess

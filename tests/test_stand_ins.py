@@ -72,6 +72,7 @@ def test_a_stick_runs_from_the_link_origin_to_the_child_joint():
 @pytest.mark.skipif(
     not have_chromium(), reason="headless Chromium is not installed (apt-get install chromium)"
 )
+@pytest.mark.slow
 def test_the_png_shows_the_arm_of_a_robot_whose_meshes_are_missing(tiago, tmp_path):
     from PIL import Image
 

@@ -1,36 +1,11 @@
-"""The code passes its linters: ruff and mypy, as configured in pyproject.toml."""
+"""The code keeps its sizes: no module past 400 lines, no function past 60 (ruff, mypy and the
+wheel build run in .ci/run, outside the test suite)."""
 
 import ast
-import shutil
-import subprocess
-import sys
 from pathlib import Path
-
-import pytest
 
 ROOT = Path(__file__).parent.parent
 PACKAGE = ROOT / "modcal_pin"
-
-
-def tool(name: str) -> str:
-    found = shutil.which(name, path=str(Path(sys.executable).parent)) or shutil.which(name)
-    if found is None:
-        pytest.fail(
-            f"{name} is not installed; it is in the 'test' extra (pip install -e '.[test]')"
-        )
-    return found
-
-
-def test_ruff_is_clean():
-    done = subprocess.run(
-        [tool("ruff"), "check", "."], cwd=ROOT, capture_output=True, text=True, timeout=300
-    )
-    assert done.returncode == 0, done.stdout + done.stderr
-
-
-def test_mypy_is_clean():
-    done = subprocess.run([tool("mypy")], cwd=ROOT, capture_output=True, text=True, timeout=600)
-    assert done.returncode == 0, done.stdout + done.stderr
 
 
 def test_no_file_past_400_lines_and_no_function_past_60():

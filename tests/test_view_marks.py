@@ -127,6 +127,7 @@ def test_the_legend_writes_the_factors_scale_and_rms_into_the_page(arm):
 @pytest.mark.skipif(
     not have_chromium(), reason="headless Chromium is not installed (apt-get install chromium)"
 )
+@pytest.mark.slow
 def test_the_legend_and_scale_bar_are_in_the_png(arm, tmp_path):
     model, calibrated, data = arm
     options = dict(width=800, height=600, grid=False)

@@ -346,6 +346,7 @@ def test_html_file_is_self_contained(tmp_path, arm3, capfd):
 
 
 @needs_chromium
+@pytest.mark.slow
 def test_html_file_renders_with_the_network_disabled(tmp_path, ur10):
     """The written page itself (meshcat's async loading, package:// meshes inlined), in Chromium with
     no network at all: in an empty network namespace when possible, always with requests blocked."""
@@ -384,6 +385,7 @@ def ghost_like(image: np.ndarray) -> np.ndarray:
 
 
 @needs_chromium
+@pytest.mark.slow
 def test_png_shows_robot_and_ghost(tmp_path, arm3):
     model, calibrated, data = arm3
     options = viz.ViewOptions(width=800, height=600, grid=False, background=(1.0, 1.0, 1.0))
@@ -407,6 +409,7 @@ def test_png_shows_robot_and_ghost(tmp_path, arm3):
 
 
 @needs_chromium
+@pytest.mark.slow
 def test_png_of_a_meshed_robot(tmp_path, ur10):
     """UR10 from example-robot-data: Collada meshes through package://, solid grey and orange ghost."""
     model, calibrated, data = ur10
@@ -439,6 +442,7 @@ def fake_chromium(tmp_path, body: str) -> str:
     return str(script)
 
 
+@pytest.mark.slow
 def test_chromium_that_hangs_or_fails_is_cleaned_up(tmp_path, arm3):
     page = tmp_path / "page.html"
     page.write_text("<html></html>")
