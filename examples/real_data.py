@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from modcal_pin import (
+    CsvOptions,
     IdentifyOptions,
     Problem,
     error_layout,
@@ -104,9 +105,11 @@ def run(name, model, fit, held_out, options=None, per_marker=False) -> dict:
 
 def tiago(markers=("1",)) -> dict:
     model = load_model(str(DATA / "tiago" / "tiago_48_schunk.urdf"), ["wrist_ft_tool_link"])
-    fit = read_csv(TIAGO_FIT, prismatic_joints=["torso_lift_joint"], markers=list(markers))
+    fit = read_csv(
+        TIAGO_FIT, CsvOptions(prismatic_joints=["torso_lift_joint"], markers=list(markers))
+    )
     held_out = read_csv(
-        TIAGO_VALIDATE, prismatic_joints=["torso_lift_joint"], markers=list(markers)
+        TIAGO_VALIDATE, CsvOptions(prismatic_joints=["torso_lift_joint"], markers=list(markers))
     )
     name = "tiago" if len(markers) == 1 else f"tiago_{len(markers)}_markers"
     return run(name, model, fit, held_out, per_marker=len(markers) > 1)
@@ -130,7 +133,7 @@ def tiago_pro(seed: int = 0) -> dict:
     )
     data = read_csv(
         DATA / "tiago_pro" / "calibration_samples_20260805_1246.csv",
-        prismatic_joints=["torso_lift_joint"],
+        CsvOptions(prismatic_joints=["torso_lift_joint"]),
     )
     fit, held_out = split(data, 12, seed)
     return run("tiago_pro", model, fit, held_out)

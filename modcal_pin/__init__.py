@@ -8,7 +8,7 @@ on Pinocchio. The main entry points:
   pin.Model); ``configurations`` / ``chain_values`` convert chain-joint values to Pinocchio's q
   (size nq) and back
 * :func:`error_layout`, :class:`ErrorParameters`, :func:`apply_errors` (the error layer)
-* :func:`read_csv` / :func:`write_csv` -> :class:`MeasurementSet`; :func:`check_measurements`
+* :func:`read_csv` (with :class:`CsvOptions`) / :func:`write_csv` -> :class:`MeasurementSet`; :func:`check_measurements`
   against a robot
 * :func:`random_configurations`, :func:`random_errors`, :func:`simulate_measurements`
   (simulated experiments)
@@ -37,7 +37,7 @@ if TYPE_CHECKING:  # the names for type checkers; at run time each is imported w
     from .engine.result import CalibrationResult
     from .exceptions import InvalidValueError, ModcalError, UnknownNameError
     from .measurements.consistency import check_measurements
-    from .measurements.measurement_files import read_csv, write_csv
+    from .measurements.measurement_files import CsvOptions, read_csv, write_csv
     from .measurements.measurement_set import MeasurementSet
     from .measurements.probe import random_configurations
     from .output.calibrated_models import apply_calibration
@@ -70,6 +70,7 @@ _HOMES = {
     "ModcalError": "exceptions",
     "UnknownNameError": "exceptions",
     "check_measurements": "measurements.consistency",
+    "CsvOptions": "measurements.measurement_files",
     "read_csv": "measurements.measurement_files",
     "write_csv": "measurements.measurement_files",
     "MeasurementSet": "measurements.measurement_set",
@@ -131,6 +132,7 @@ __all__ = [
     "Problem",
     "load_model",
     "predicted_position_std",
+    "CsvOptions",
     "read_csv",
     "random_configurations",
     "random_errors",

@@ -27,6 +27,7 @@ ORDER = [
     "assembly.aim_files",
     "assembly.compiler",
     "measurements.measurement_set",
+    "measurements.csv_columns",
     "measurements.measurement_files",
     "measurements.column_maps",
     "measurements.joint_values",

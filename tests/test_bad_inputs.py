@@ -27,7 +27,7 @@ from modcal_pin.engine.identify import IdentifyOptions, Problem, identify
 from modcal_pin.exceptions import InvalidValueError, ModcalError, UnknownNameError
 from modcal_pin.measurements.column_maps import read_column_map
 from modcal_pin.measurements.consistency import check_measurements
-from modcal_pin.measurements.measurement_files import csv_text, read_csv
+from modcal_pin.measurements.measurement_files import CsvOptions, csv_text, read_csv
 from modcal_pin.measurements.measurement_set import MeasurementSet
 from modcal_pin.measurements.probe import random_configurations
 from modcal_pin.planning.simulate import simulate_measurements
@@ -409,7 +409,7 @@ API = {
     ),
     "csv: metres read as millimetres (spread)": (
         lambda t, g: check_measurements(
-            load_model("ur10", ["tool0"]), read_csv(g / "data.csv", length_unit="mm")
+            load_model("ur10", ["tool0"]), read_csv(g / "data.csv", CsvOptions(length_unit="mm"))
         ),
         ["times less", "metres read as millimetres", 'position_unit="m"'],
     ),
@@ -485,7 +485,7 @@ API = {
         ["bad.csv", "cannot read"],
     ),
     "csv: unknown length unit": (
-        lambda t, g: read_csv(g / "data.csv", length_unit="inch"),
+        lambda t, g: read_csv(g / "data.csv", CsvOptions(length_unit="inch")),
         ["length unit 'inch'", "['m', 'mm']"],
     ),
     "csv: joint columns of another robot": (
@@ -517,7 +517,7 @@ API = {
         ["map.yaml", "length unit 'inch'", "['m', 'mm']"],
     ),
     "column map: a column the file lacks": (
-        lambda t, g: read_csv(g / "data.csv", columns={"x": "X_mm"}),
+        lambda t, g: read_csv(g / "data.csv", CsvOptions(columns={"x": "X_mm"})),
         ["data.csv", "'X_mm'", "no column", "header"],
     ),
     # API arguments

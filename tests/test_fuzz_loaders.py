@@ -18,7 +18,7 @@ from hypothesis import strategies as st
 from modcal_pin.assembly.catalog import default_catalog_dir, load_catalog
 from modcal_pin.assembly.compiler import aim_to_urdf
 from modcal_pin.exceptions import ModcalError
-from modcal_pin.measurements.measurement_files import csv_text, read_csv
+from modcal_pin.measurements.measurement_files import CsvOptions, csv_text, read_csv
 from modcal_pin.measurements.probe import random_configurations
 from modcal_pin.planning.simulate import simulate_measurements
 from modcal_pin.robot.loading import example_robot_data_urdf, from_urdf_text, load_model
@@ -166,7 +166,7 @@ def test_catalog_templates(content, name):
 def test_measurement_csvs(content, unit):
     path = FOLDER / "data.csv"
     path.write_bytes(content)
-    only_modcal_errors("CSV", lambda: read_csv(path, length_unit=unit))
+    only_modcal_errors("CSV", lambda: read_csv(path, CsvOptions(length_unit=unit)))
 
 
 @settings(FUZZ, max_examples=200)

@@ -8,7 +8,7 @@ from conftest import arm, dataset, perturbed
 
 from modcal_pin.exceptions import InvalidValueError, ModcalError, UnknownNameError
 from modcal_pin.measurements.column_maps import read_column_map
-from modcal_pin.measurements.measurement_files import read_csv, write_csv
+from modcal_pin.measurements.measurement_files import CsvOptions, read_csv, write_csv
 from modcal_pin.measurements.measurement_set import MeasurementSet
 from modcal_pin.robot.spatial import matrix_to_quaternion, rpy_to_matrix
 
@@ -16,7 +16,7 @@ HEADER = "j1,j2,x,y,z,qx,qy,qz,qw\n"
 
 
 def read(text, **kw):
-    return read_csv(io.StringIO(text), **kw)
+    return read_csv(io.StringIO(text), CsvOptions(**kw))
 
 
 def test_round_trip_is_exact(tmp_path):
@@ -584,3 +584,17 @@ def test_transformed_re_expresses_in_a_far_frame():
         data.transformed(np.diag([2.0, 1.0, 1.0, 1.0]))
     with pytest.raises(InvalidValueError, match=r"shape \(3, 3\)"):
         data.transformed(np.eye(3))
+
+
+def test_csv_options_are_a_checked_value():
+    text = "j1,x,y,z\n10,100,200,300\n"
+    options = CsvOptions.from_mapping({"position_unit": "mm", "revolute_unit": "deg"})
+    data = read_csv(io.StringIO(text), options)
+    assert np.allclose(data.positions, [[0.1, 0.2, 0.3]], rtol=1e-15, atol=0.0)
+    assert np.allclose(data.joint_values, [[np.radians(10.0)]], rtol=1e-15, atol=0.0)
+    with pytest.raises(InvalidValueError, match=r"\['colour'\]; allowed: \['length_unit'"):
+        CsvOptions.from_mapping({"length_unit": "mm", "colour": "red"})
+    with pytest.raises(InvalidValueError, match="position unit 'inch'; allowed"):
+        CsvOptions(position_unit="inch")
+    with pytest.raises(InvalidValueError, match="must be a CsvOptions; got a dict"):
+        read_csv(io.StringIO(text), {"length_unit": "mm"})

@@ -13,6 +13,7 @@ sys.path.insert(0, str(Path(__file__).parent.parent / "examples"))
 import real_data  # noqa: E402
 
 from modcal_pin import (
+    CsvOptions,
     IdentifyOptions,
     Problem,
     error_layout,
@@ -76,9 +77,11 @@ def test_recalibrating_tiago_changes_nothing():
     model = load_model(
         str(real_data.DATA / "tiago" / "tiago_48_schunk.urdf"), ["wrist_ft_tool_link"]
     )
-    fit = read_csv(real_data.TIAGO_FIT, prismatic_joints=["torso_lift_joint"], markers=["1"])
+    fit = read_csv(
+        real_data.TIAGO_FIT, CsvOptions(prismatic_joints=["torso_lift_joint"], markers=["1"])
+    )
     held_out = read_csv(
-        real_data.TIAGO_VALIDATE, prismatic_joints=["torso_lift_joint"], markers=["1"]
+        real_data.TIAGO_VALIDATE, CsvOptions(prismatic_joints=["torso_lift_joint"], markers=["1"])
     )
     options = IdentifyOptions(noise_m=1e-3, prior=False)
     first = identify(Problem(model, fit, error_layout(model, tool=False)), options)

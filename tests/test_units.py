@@ -12,7 +12,7 @@ from conftest import arm
 from modcal_pin.cli import main
 from modcal_pin.exceptions import InvalidValueError
 from modcal_pin.measurements.column_maps import read_column_map
-from modcal_pin.measurements.measurement_files import read_csv
+from modcal_pin.measurements.measurement_files import CsvOptions, read_csv
 from modcal_pin.measurements.probe import random_configurations
 from modcal_pin.planning.simulate import simulate_measurements
 
@@ -27,7 +27,7 @@ MM, DEG = 1e-3, np.pi / 180
 
 
 def read(**units):
-    return read_csv(io.StringIO(TEXT), prismatic_joints=["torso"], **units)
+    return read_csv(io.StringIO(TEXT), CsvOptions(prismatic_joints=["torso"], **units))
 
 
 def scaled(data, torso, elbow, xyz, rpy):

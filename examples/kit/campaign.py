@@ -143,7 +143,9 @@ def calibrate(out: Path, measured: int) -> dict:
         for k in range(1, measured + 1)
         for a in ("--assembly", HERE / f"order{k}.yaml", out / f"order{k}.csv")
     ]
-    modcal("calibrate-kit", *assemblies, "--known-marker", *NOISE, "-o", out / f"kit{measured}.yaml")
+    modcal(
+        "calibrate-kit", *assemblies, "--known-marker", *NOISE, "-o", out / f"kit{measured}.yaml"
+    )
     modcal(
         "aim2urdf",
         HERE / "order9.yaml",

@@ -25,7 +25,7 @@ from ..engine.registration import Registration
 from ..exceptions import ModcalError
 from ..files import refuse_overwriting_inputs, write_all_atomic
 from ..measurements.configuration_files import read_configurations
-from ..measurements.measurement_files import csv_text, read_csv
+from ..measurements.measurement_files import CsvOptions, csv_text, read_csv
 from ..measurements.probe import random_configurations
 from ..output.export import export_urdf
 from ..planning.simulate import random_errors, simulate_measurements
@@ -190,7 +190,7 @@ def run_view(args) -> int:
         [args.html, args.png],
         input_files(args, "robot", "calibrated", "data", "columns", "registration"),
     )
-    data = read_csv(args.data, **unit_options(args)) if args.data else None
+    data = read_csv(args.data, CsvOptions.from_mapping(unit_options(args))) if args.data else None
     if not args.tool and data is not None and data.frames:
         args.tool = list(dict.fromkeys(data.frames))
     model = _load_robot(args)  # without --tool: the robot's last frame

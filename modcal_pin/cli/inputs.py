@@ -17,7 +17,7 @@ from ..measurements.consistency import (
     drop_out_of_limits,
     dropped_summary,
 )
-from ..measurements.measurement_files import UNIT_DEFAULTS, column_units, read_csv
+from ..measurements.measurement_files import UNIT_DEFAULTS, CsvOptions, column_units, read_csv
 from ..measurements.measurement_set import MeasurementSet
 from ..robot.loading import from_urdf_text, load_model
 from ..robot.locking import parse_lock
@@ -166,7 +166,7 @@ def read_data_dropping(args, path, model) -> tuple[MeasurementSet, tuple[Dropped
                 f"--markers {args.markers!r}: give marker numbers 1, 2, ... separated by commas "
                 "(the i of the columns xi, yi, zi)"
             )
-    data = read_csv(path, prismatic_joints=prismatic, **options)
+    data = read_csv(path, CsvOptions(prismatic_joints=prismatic, **options))
     dropped: tuple[DroppedRow, ...] = ()
     try:
         if getattr(args, "drop_out_of_limits", False):

@@ -58,7 +58,9 @@ class KitLayout:
             if key[0] == "socket":
                 blocks.append(ErrorBlock("socket", f"{key[1]}.{key[2]}"))
             elif key[0] == "offset":
-                blocks.append(ErrorBlock("offset", key[1], offset=True, prismatic=key[1] in prismatic))
+                blocks.append(
+                    ErrorBlock("offset", key[1], offset=True, prismatic=key[1] in prismatic)
+                )
             else:
                 blocks.append(ErrorBlock("connector", key[1]))
         return tuple(blocks)

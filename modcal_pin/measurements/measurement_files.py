@@ -1,16 +1,17 @@
 """The measurement CSV read into a MeasurementSet (columns renamed first when a column map says so,
 :mod:`modcal_pin.measurements.column_maps`) and written back.
 
-CSV (full reference in docs/measurements.md): a header row; one column per joint
-named as in the URDF (rad, or m for prismatic joints); the measured position ``x, y, z`` [m]; for full
-poses also the orientation, as the quaternion ``qx, qy, qz, qw`` or as ``roll, pitch, yaw``
-(R = Rz(yaw) Ry(pitch) Rx(roll)); an optional ``frame`` column naming the measured frame of each row
-when several frames are measured; an optional ``marker`` column labelling the marker of each row when
-several markers on one body are measured; optional ``sigma`` or ``sigma_x, sigma_y, sigma_z`` [m],
-the standard deviation of each measured position. Instead of ``x, y, z``, a file may give k markers
-per row as ``x1, y1, z1`` ... ``xk, yk, zk`` (with ``qx1``.., ``roll1``.. or ``phix1``.. orientations).
-Other numeric columns are kept and ignored by calibration. Positions and orientations are of the
-measured point or marker in the measurement-device frame.
+CSV (full reference in docs/measurements.md; the column names in
+:mod:`modcal_pin.measurements.csv_columns`): a header row; one column per joint named as in the
+URDF (rad, or m for prismatic joints); the measured position ``x, y, z`` [m]; for full poses also
+the orientation, as the quaternion ``qx, qy, qz, qw`` or as ``roll, pitch, yaw``
+(R = Rz(yaw) Ry(pitch) Rx(roll)); an optional ``frame`` column naming the measured frame of each
+row when several frames are measured; an optional ``marker`` column labelling the marker of each
+row when several markers on one body are measured; optional ``sigma`` or ``sigma_x, sigma_y,
+sigma_z`` [m], the standard deviation of each measured position. Instead of ``x, y, z``, a file
+may give k markers per row as ``x1, y1, z1`` ... ``xk, yk, zk`` (with ``qx1``.., ``roll1``.. or
+``phix1``.. orientations). Other numeric columns are kept and ignored by calibration. Positions
+and orientations are of the measured point or marker in the measurement-device frame.
 """
 
 from __future__ import annotations
@@ -19,37 +20,30 @@ import csv
 import io
 import math
 import os
-import re
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, fields
+from typing import Any, TextIO
 
 import numpy as np
 
 from ..exceptions import InvalidValueError, ModcalError, UnknownNameError, counted
 from ..files import write_atomic
 from ..robot.spatial import matrix_to_quaternion, quaternion_to_matrix, rpy_to_matrix
+from .csv_columns import (
+    INDEXED_COLUMN,
+    MARKER_COLUMN,
+    POSITION_COLUMNS,
+    QUATERNION_COLUMNS,
+    RESERVED_COLUMNS,
+    SIGMA_COLUMN,
+    SIGMA_COLUMNS,
+    Point,
+    marker_selection,
+    measured_points,
+    rename_columns,
+)
 from .measurement_set import FRAME_COLUMN, MeasurementSet
 
-POSITION_COLUMNS = ("x", "y", "z")
-QUATERNION_COLUMNS = ("qx", "qy", "qz", "qw")
-RPY_COLUMNS = ("roll", "pitch", "yaw")
-PHI_COLUMNS = ("phix", "phiy", "phiz")  # FIGAROH's names for roll, pitch, yaw
-ORIENTATIONS = (
-    ("quaternion", QUATERNION_COLUMNS),
-    ("roll-pitch-yaw", RPY_COLUMNS),
-    ("phi", PHI_COLUMNS),
-)
-MARKER_COLUMN = "marker"
-SIGMA_COLUMN = "sigma"
-SIGMA_COLUMNS = ("sigma_x", "sigma_y", "sigma_z")
-RESERVED_COLUMNS = (
-    POSITION_COLUMNS
-    + QUATERNION_COLUMNS
-    + RPY_COLUMNS
-    + PHI_COLUMNS
-    + (FRAME_COLUMN, MARKER_COLUMN, SIGMA_COLUMN)
-    + SIGMA_COLUMNS
-)
-INDEXED_COLUMN = re.compile(r"^(x|y|z|qx|qy|qz|qw|roll|pitch|yaw|phix|phiy|phiz)(\d+)$")
 LENGTH_UNITS = {"m": 1.0, "mm": 1e-3}
 ANGLE_UNITS = {"rad": 1.0, "deg": math.pi / 180.0}
 # the unit of each kind of column, and the shorthand that sets it when it is not given itself
@@ -64,159 +58,9 @@ QUATERNION_TOLERANCE = 1e-3  # |norm - 1| allowed in a measured quaternion (norm
 MAX_DISTANCE_M = 50.0  # a measured point farther from the device than this: not metres
 
 
-def marker_selection(markers) -> list[int] | None:
-    """Indexed-marker numbers from ints or digit strings, ascending; None for all markers."""
-    if markers is None:
-        return None
-    if isinstance(markers, (str, int)):
-        markers = [markers]
-    chosen = []
-    for m in markers:
-        text = str(m).strip() if isinstance(m, (str, int)) and not isinstance(m, bool) else ""
-        if not text.isdigit() or int(text) < 1:
-            raise InvalidValueError(
-                f"marker {m!r}; markers are selected by their number 1, 2, ... "
-                "(the i of xi, yi, zi)"
-            )
-        chosen.append(int(text))
-    if not chosen or len(set(chosen)) != len(chosen):
-        raise InvalidValueError(
-            f"marker selection {list(markers)}: give one or more distinct marker numbers"
-        )
-    return sorted(chosen)
-
-
-def _orientation(names: set, suffix: str, label) -> tuple[str, ...] | None:
-    """The orientation columns of one point (suffix "" or the marker number), or None."""
-    found = []
-    for kind, columns in ORIENTATIONS:
-        wanted = [c + suffix for c in columns]
-        present = [c for c in wanted if c in names]
-        if present and len(present) < len(wanted):
-            raise InvalidValueError(
-                f"measurement header has only part of the {kind} columns {wanted}{label}: "
-                f"it has {present}, lacks {[c for c in wanted if c not in names]}"
-            )
-        if present:
-            found.append(tuple(wanted))
-    if len(found) > 1:
-        raise InvalidValueError(
-            f"measurement header has two orientations{label}: {list(found[0])} and "
-            f"{list(found[1])}; give one (quaternion or roll, pitch, yaw)"
-        )
-    return found[0] if found else None
-
-
-def _layout(header: list[str], markers) -> tuple[list, set]:
-    """The measured points of a header: [(label or None, position columns, orientation columns)], claimed names."""
-    names = set(header)
-    indexed: dict[int, list[str]] = {}
-    for h in header:
-        match = INDEXED_COLUMN.match(h)
-        if match:
-            indexed.setdefault(int(match.group(2)), []).append(h)
-    plain = [
-        h for h in header if h in POSITION_COLUMNS + QUATERNION_COLUMNS + RPY_COLUMNS + PHI_COLUMNS
-    ]
-    claimed = set(plain) | {c for cols in indexed.values() for c in cols}
-    if not indexed:
-        if markers is not None:
-            raise InvalidValueError(
-                f"markers {markers} are selected but the header has no indexed marker columns "
-                f"(x1, y1, z1, ...); it has {header}"
-            )
-        missing = [c for c in POSITION_COLUMNS if c not in names]
-        if missing:
-            raise InvalidValueError(
-                f"measurement header lacks column(s) {missing}; it has {header}"
-            )
-        return [(None, POSITION_COLUMNS, _orientation(names, "", ""))], claimed
-    if plain:
-        raise InvalidValueError(
-            f"measurement header mixes plain columns {plain} with indexed marker columns "
-            f"{sorted(claimed - set(plain))}; use x, y, z (one marker a row) or x1, y1, z1, ..."
-        )
-    if MARKER_COLUMN in names:
-        raise InvalidValueError(
-            f"measurement header has both a '{MARKER_COLUMN}' column and indexed marker columns "
-            "(x1, y1, z1, ...); use one form"
-        )
-    numbers = sorted(indexed)
-    if numbers != list(range(1, len(numbers) + 1)):
-        raise InvalidValueError(
-            f"indexed markers are numbered {numbers}; they must be numbered contiguously from 1 "
-            "(x1, y1, z1, then x2, y2, z2, ...)"
-        )
-    points: list[tuple[str | None, tuple[str, ...], tuple[str, ...] | None]] = []
-    for i in numbers:
-        missing = [f"{c}{i}" for c in POSITION_COLUMNS if f"{c}{i}" not in names]
-        if missing:
-            raise InvalidValueError(f"marker {i} lacks column(s) {missing}; it has {indexed[i]}")
-        orientation = _orientation(names, str(i), f" of marker {i}")
-        points.append((str(i), tuple(f"{c}{i}" for c in POSITION_COLUMNS), orientation))
-    if markers is not None:
-        absent = [m for m in markers if m not in numbers]
-        if absent:
-            raise InvalidValueError(
-                f"selected marker(s) {absent} are not in the file; available markers: {numbers}"
-            )
-        points = [p for p in points if int(str(p[0])) in markers]
-    with_orientation = [p[0] for p in points if p[2] is not None]
-    if with_orientation and len(with_orientation) < len(points):
-        raise InvalidValueError(
-            f"markers {with_orientation} have orientation columns but markers "
-            f"{[p[0] for p in points if p[2] is None]} do not; give all or none"
-        )
-    if len(points) == 1:
-        points = [(None,) + points[0][1:]]
-    return points, claimed
-
-
-def _rename(header: list[str], columns) -> tuple[list[str], dict]:
-    """The header with ``columns`` {canonical: file column} applied, and canonical -> file name."""
-    if columns is None:
-        return header, {}
-    if not isinstance(columns, Mapping):
-        raise InvalidValueError(
-            f"column mapping is a {type(columns).__name__}; expected "
-            "{canonical name: file column}"
-        )
-    for canonical, name in columns.items():
-        if (
-            not isinstance(canonical, str)
-            or not canonical.strip()
-            or not isinstance(name, str)
-            or not name.strip()
-        ):
-            raise InvalidValueError(
-                f"column mapping {canonical!r}: {name!r}; names must be non-empty strings"
-            )
-    renames: dict[str, str] = {}
-    for canonical, name in columns.items():
-        name = name.strip()
-        if name not in header:
-            raise InvalidValueError(
-                f"column mapping {canonical!r} -> {name!r}: the file has no column {name!r}; "
-                f"its header: {header}"
-            )
-        if name in renames:
-            raise InvalidValueError(
-                f"column mapping maps both {renames[name]!r} and {canonical.strip()!r} to the file "
-                f"column {name!r}; map each file column once"
-            )
-        renames[name] = canonical.strip()
-    renamed = [renames.get(h, h) for h in header]
-    for h in set(renamed):
-        if renamed.count(h) > 1:
-            raise InvalidValueError(
-                f"column mapping names a column {h!r} but the file already has a column {h!r}; "
-                f"header after mapping: {renamed}"
-            )
-    return renamed, {canonical: name for name, canonical in renames.items() if canonical != name}
-
-
 def parse_number(text: str, row: int, column: str) -> float:
-    """The finite number in a CSV cell; an InvalidValueError naming the row and ``column`` otherwise."""
+    """The finite number in a CSV cell; an InvalidValueError naming the row and ``column``
+    otherwise."""
     try:
         value = float(text)
     except ValueError:
@@ -226,14 +70,16 @@ def parse_number(text: str, row: int, column: str) -> float:
     return value
 
 
-def check_unit(kind: str, unit, allowed: dict) -> None:
+def check_unit(kind: str, unit: object, allowed: Mapping[str, float]) -> None:
+    """An InvalidValueError naming the ``kind`` of unit unless ``unit`` is one of ``allowed``."""
     if unit not in allowed:
         raise InvalidValueError(f"{kind} unit {unit!r}; allowed: {list(allowed)}")
 
 
-def column_units(options: Mapping) -> dict[str, str]:
+def column_units(options: Mapping[str, str | None]) -> dict[str, str]:
     """The unit of each kind of column (:data:`UNIT_KINDS`) that ``options`` set: the kind's own key
-    (``position_unit``) when given, else its shorthand (``length_unit``); kinds neither sets are left out."""
+    (``position_unit``) when given, else its shorthand (``length_unit``); kinds neither sets are
+    left out."""
     out = {}
     for kind, shorthand in UNIT_KINDS.items():
         unit = options.get(kind)
@@ -243,21 +89,9 @@ def column_units(options: Mapping) -> dict[str, str]:
     return out
 
 
-def read_csv(
-    source,
-    *,
-    length_unit: str = "m",
-    angle_unit: str = "rad",
-    prismatic_joints=(),
-    columns=None,
-    markers=None,
-    sigma_unit: str | None = None,
-    position_unit: str | None = None,
-    prismatic_unit: str | None = None,
-    revolute_unit: str | None = None,
-    orientation_unit: str | None = None,
-) -> MeasurementSet:
-    """Read a measurement CSV (a path or an open text file); see docs/measurements.md.
+@dataclass(frozen=True)
+class CsvOptions:
+    """How to read a measurement CSV: units, prismatic joints, renamed columns, chosen markers.
 
     Each kind of column has its unit: ``position_unit`` ("m" or "mm") the positions,
     ``prismatic_unit`` ("m" or "mm") the ``prismatic_joints`` columns, ``revolute_unit`` ("rad" or
@@ -265,29 +99,58 @@ def read_csv(
     "deg") roll, pitch, yaw, and ``sigma_unit`` (default: the position unit) the sigma columns. The
     shorthands ``length_unit`` (positions and prismatic joints) and ``angle_unit`` (revolute joints
     and orientation angles) set the kinds not given on their own. ``columns`` {canonical name: file
-    column} renames file columns first; ``markers`` (numbers) selects indexed markers. Rows are
-    numbered from 1 after the header; errors from a path name it.
+    column} renames file columns first; ``markers`` (numbers) selects indexed markers. A column map
+    file gives these values: ``CsvOptions(**read_column_map(path))``.
     """
-    check_unit("length", length_unit, LENGTH_UNITS)
-    check_unit("angle", angle_unit, ANGLE_UNITS)
-    units = column_units(
-        {
-            "length_unit": length_unit,
-            "angle_unit": angle_unit,
-            "position_unit": position_unit,
-            "prismatic_unit": prismatic_unit,
-            "revolute_unit": revolute_unit,
-            "orientation_unit": orientation_unit,
-        }
-    )
-    for kind, unit in units.items():
-        check_unit(
-            kind.split("_")[0],
-            unit,
-            LENGTH_UNITS if UNIT_KINDS[kind] == "length_unit" else ANGLE_UNITS,
+
+    length_unit: str = "m"
+    angle_unit: str = "rad"
+    prismatic_joints: Sequence[str] = ()
+    columns: Mapping[str, str] | None = None
+    markers: Sequence[str | int] | str | int | None = None
+    sigma_unit: str | None = None
+    position_unit: str | None = None
+    prismatic_unit: str | None = None
+    revolute_unit: str | None = None
+    orientation_unit: str | None = None
+
+    def __post_init__(self) -> None:
+        self.units()  # every unit checked when the options are made
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any]) -> CsvOptions:
+        """Options from {field name: value}, e.g. a column map's (:func:`read_column_map`); an
+        unknown name is an error listing the fields."""
+        allowed = [f.name for f in fields(cls)]
+        unknown = sorted(set(values) - set(allowed))
+        if unknown:
+            raise InvalidValueError(f"CSV option(s) {unknown}; allowed: {allowed}")
+        return cls(**values)
+
+    def units(self) -> dict[str, str]:
+        """The unit of every kind of column (:data:`UNIT_KINDS`) and ``sigma_unit``, checked."""
+        check_unit("length", self.length_unit, LENGTH_UNITS)
+        check_unit("angle", self.angle_unit, ANGLE_UNITS)
+        units = column_units({name: getattr(self, name) for name in (*UNIT_KINDS, *UNIT_DEFAULTS)})
+        for kind, unit in units.items():
+            allowed = LENGTH_UNITS if UNIT_KINDS[kind] == "length_unit" else ANGLE_UNITS
+            check_unit(kind.split("_")[0], unit, allowed)
+        units["sigma_unit"] = units["position_unit"] if self.sigma_unit is None else self.sigma_unit
+        check_unit("sigma", units["sigma_unit"], LENGTH_UNITS)
+        return units
+
+
+def read_csv(
+    source: str | os.PathLike | TextIO, options: CsvOptions | None = None
+) -> MeasurementSet:
+    """Read a measurement CSV (a path or an open text file) as :class:`CsvOptions` say (default:
+    SI units, no prismatic joints); see docs/measurements.md. Rows are numbered from 1 after the
+    header; errors from a path name it."""
+    options = CsvOptions() if options is None else options
+    if not isinstance(options, CsvOptions):
+        raise InvalidValueError(
+            f"read_csv options must be a CsvOptions; got a {type(options).__name__}"
         )
-    units["sigma_unit"] = units["position_unit"] if sigma_unit is None else sigma_unit
-    check_unit("sigma", units["sigma_unit"], LENGTH_UNITS)
     if isinstance(source, (str, os.PathLike)):
         try:
             with open(source, newline="", encoding="utf-8-sig") as handle:
@@ -295,10 +158,10 @@ def read_csv(
         except (OSError, UnicodeDecodeError) as err:
             raise ModcalError(f"cannot read measurement file {str(source)!r}: {err}") from None
         try:
-            return _parse(text, units, prismatic_joints, columns, markers)
+            return _parse(text, options)
         except (InvalidValueError, UnknownNameError) as err:
             raise type(err)(f"{source}: {err}") from None
-    return _parse(source.read(), units, prismatic_joints, columns, markers)
+    return _parse(source.read(), options)
 
 
 def csv_table(text: str, what: str = "measurement file") -> tuple[list[str], list[list[str]]]:
@@ -323,10 +186,10 @@ def csv_table(text: str, what: str = "measurement file") -> tuple[list[str], lis
     return header, rows
 
 
-def _parse(text, units: dict[str, str], prismatic_joints, columns, markers) -> MeasurementSet:
+def _parse(text: str, options: CsvOptions) -> MeasurementSet:
     header, rows = csv_table(text)
-    header, source_name = _rename(header, columns)
-    points, claimed = _layout(header, marker_selection(markers))
+    header, source_name = rename_columns(header, options.columns)
+    points, claimed = measured_points(header, marker_selection(options.markers))
     names = set(header)
     sigma_cols = [c for c in (SIGMA_COLUMN,) + SIGMA_COLUMNS if c in names]
     if sigma_cols and sigma_cols not in ([SIGMA_COLUMN], list(SIGMA_COLUMNS)):
@@ -337,73 +200,112 @@ def _parse(text, units: dict[str, str], prismatic_joints, columns, markers) -> M
     if len(rows) < 2:
         raise InvalidValueError("measurement file has a header but no data rows")
     claimed |= set(sigma_cols) | {FRAME_COLUMN, MARKER_COLUMN}
+    table = _Table(header, source_name)
     joint_names = [h for h in header if h not in claimed]
-    col = {h: k for k, h in enumerate(header)}
-    label = {
-        h: (f"{source_name[h]!r} (mapped to {h!r})" if h in source_name else repr(h))
-        for h in header
-    }
-
-    def numbers(row, number, names_):
-        return [parse_number(row[col[c]], number, label[c]) for c in names_]
-
-    def labels(row, number, column):
-        value = row[col[column]].strip()
-        if not value:
-            raise InvalidValueError(f"row {number}: empty {label[column]} field")
-        return value
-
-    joints, positions, orients, sigmas, frames, marker_labels = [], [], [], [], [], []
-    for number, row in enumerate(rows[1:], start=1):
-        if len(row) != len(header):
-            raise InvalidValueError(
-                f"row {number} has {len(row)} fields; the header has {len(header)}"
-            )
-        joints.append(numbers(row, number, joint_names))
-        positions.append([numbers(row, number, p[1]) for p in points])
-        if points[0][2] is not None:
-            orients.append([numbers(row, number, p[2]) for p in points])
-        if sigma_cols:
-            sigmas.append(numbers(row, number, sigma_cols))
-            bad = [c for c, v in zip(sigma_cols, sigmas[-1]) if v <= 0]
-            if bad:
-                raise InvalidValueError(
-                    f"row {number}, column {label[bad[0]]}: {row[col[bad[0]]].strip()!r} is not "
-                    "> 0; a standard deviation must be positive"
-                )
-        if FRAME_COLUMN in col:
-            frames.append(labels(row, number, FRAME_COLUMN))
-        if MARKER_COLUMN in col:
-            marker_labels.append(labels(row, number, MARKER_COLUMN))
-    n, k = len(joints), len(points)
-    measured = _positions_m(positions, points, label, units["position_unit"])
-    rotations = _rotations(orients, points, units["orientation_unit"], label) if orients else None
-    sigma = _sigmas_m(sigmas, n, k, units["sigma_unit"]) if sigmas else None
-    values = np.array(joints, dtype=float).reshape(n, len(joint_names))
+    read = _read_rows(table, rows[1:], joint_names, points, sigma_cols)
+    units = options.units()
+    n, k = len(read.joints), len(points)
+    measured = _positions_m(read.positions, points, table.label, units["position_unit"])
+    rotations = (
+        _rotations(read.orientations, points, units["orientation_unit"], table.label)
+        if read.orientations
+        else None
+    )
+    sigma = _sigmas_m(read.sigmas, n, k, units["sigma_unit"]) if read.sigmas else None
+    values = np.array(read.joints, dtype=float).reshape(n, len(joint_names))
+    prismatic = set(options.prismatic_joints)
     scale = np.array(
         [
             LENGTH_UNITS[units["prismatic_unit"]]
-            if j in set(prismatic_joints)
+            if j in prismatic
             else ANGLE_UNITS[units["revolute_unit"]]
             for j in joint_names
         ]
     )
-    if k > 1:
-        marker_labels = [p[0] for p in points] * n
+    markers = [str(p[0]) for p in points] * n if k > 1 else read.markers
     return MeasurementSet(
         tuple(joint_names),
         np.repeat(values * scale, k, axis=0),
         measured,
         rotations,
-        tuple(f for f in frames for _ in range(k)),
-        tuple(marker_labels),
+        tuple(f for f in read.frames for _ in range(k)),
+        tuple(markers),
         sigma,
     )
 
 
+class _Table:
+    """A renamed header: each column's index and its name in messages (the file's own name too)."""
+
+    def __init__(self, header: list[str], source_name: dict[str, str]) -> None:
+        self.width = len(header)
+        self.index = {h: k for k, h in enumerate(header)}
+        self.label = {
+            h: (f"{source_name[h]!r} (mapped to {h!r})" if h in source_name else repr(h))
+            for h in header
+        }
+
+    def numbers(self, row: list[str], number: int, columns: Sequence[str]) -> list[float]:
+        return [parse_number(row[self.index[c]], number, self.label[c]) for c in columns]
+
+    def text(self, row: list[str], number: int, column: str) -> str:
+        value = row[self.index[column]].strip()
+        if not value:
+            raise InvalidValueError(f"row {number}: empty {self.label[column]} field")
+        return value
+
+
+@dataclass
+class _Rows:
+    """The values of the file rows, per row: joints, positions and orientations per point, sigmas,
+    frame and marker labels (empty lists when the file has no such columns)."""
+
+    joints: list[list[float]] = field(default_factory=list)
+    positions: list[list[list[float]]] = field(default_factory=list)
+    orientations: list[list[list[float]]] = field(default_factory=list)
+    sigmas: list[list[float]] = field(default_factory=list)
+    frames: list[str] = field(default_factory=list)
+    markers: list[str] = field(default_factory=list)
+
+
+def _read_rows(
+    table: _Table,
+    rows: list[list[str]],
+    joint_names: list[str],
+    points: list[Point],
+    sigma_cols: list[str],
+) -> _Rows:
+    """Every data row's values, checked (field count, numbers, positive sigmas, labels given)."""
+    out = _Rows()
+    for number, row in enumerate(rows, start=1):
+        if len(row) != table.width:
+            raise InvalidValueError(
+                f"row {number} has {len(row)} fields; the header has {table.width}"
+            )
+        out.joints.append(table.numbers(row, number, joint_names))
+        out.positions.append([table.numbers(row, number, p[1]) for p in points])
+        if points[0][2] is not None:
+            out.orientations.append([table.numbers(row, number, p[2] or ()) for p in points])
+        if sigma_cols:
+            out.sigmas.append(table.numbers(row, number, sigma_cols))
+            bad = [c for c, v in zip(sigma_cols, out.sigmas[-1]) if v <= 0]
+            if bad:
+                raise InvalidValueError(
+                    f"row {number}, column {table.label[bad[0]]}: "
+                    f"{row[table.index[bad[0]]].strip()!r} is not > 0; a standard deviation "
+                    "must be positive"
+                )
+        if FRAME_COLUMN in table.index:
+            out.frames.append(table.text(row, number, FRAME_COLUMN))
+        if MARKER_COLUMN in table.index:
+            out.markers.append(table.text(row, number, MARKER_COLUMN))
+    return out
+
+
 def _positions_m(positions: list, points, label: dict, length_unit: str) -> np.ndarray:
     """The measured positions (rows x points, 3) in metres; metres that look like millimetres (a
-    point farther than ``MAX_DISTANCE_M`` from the device) are an error naming the row and column."""
+    point farther than ``MAX_DISTANCE_M`` from the device) are an error naming the row and
+    column."""
     values = (
         np.array(positions, dtype=float).reshape(-1, len(points), 3) * LENGTH_UNITS[length_unit]
     )
@@ -418,7 +320,8 @@ def _positions_m(positions: list, points, label: dict, length_unit: str) -> np.n
 
 
 def _sigmas_m(sigmas: list, n: int, k: int, unit: str) -> np.ndarray:
-    """Per-row, per-axis position sigmas (n k, 3) in metres from one or three values per file row."""
+    """Per-row, per-axis position sigmas (n k, 3) in metres from one or three values per file
+    row."""
     scale = LENGTH_UNITS[unit]
     sigma = np.repeat(np.broadcast_to(np.array(sigmas) * scale, (n, 3)), k, axis=0)
     if scale == 1.0 and np.max(sigma) > 1.0:
@@ -430,7 +333,8 @@ def _sigmas_m(sigmas: list, n: int, k: int, unit: str) -> np.ndarray:
 
 
 def _rotations(values: list, points, angle_unit: str, label: dict) -> np.ndarray:
-    """Rotation matrices (N k, 3, 3) from the orientation values (per file row, per point) of the points' columns."""
+    """Rotation matrices (N k, 3, 3) from the orientation values (per file row, per point) of the
+    points' columns."""
     rotations = []
     for p, (_, _, columns) in enumerate(points):
         v, names = np.array([row[p] for row in values]), ", ".join(label[c] for c in columns)
@@ -455,7 +359,7 @@ def _rotations(values: list, points, angle_unit: str, label: dict) -> np.ndarray
     return np.stack(rotations, axis=1).reshape(-1, 3, 3)
 
 
-def write_csv(path, data: MeasurementSet) -> None:
+def write_csv(path: str | os.PathLike, data: MeasurementSet) -> None:
     """Write measurements as CSV (:func:`csv_text`), atomically."""
     write_atomic(path, csv_text(data))
 
@@ -463,7 +367,8 @@ def write_csv(path, data: MeasurementSet) -> None:
 def csv_text(data: MeasurementSet) -> str:
     """Measurements as CSV text in SI units (floats exactly, via repr).
 
-    Columns: joints, ``frame`` and ``marker`` (when present), ``x, y, z``, ``qx, qy, qz, qw`` (poses),
+    Columns: joints, ``frame`` and ``marker`` (when present), ``x, y, z``, ``qx, qy, qz, qw``
+    (poses),
     ``sigma_x, sigma_y, sigma_z`` [m] (when present).
     """
     clash = [j for j in data.joint_names if j in RESERVED_COLUMNS or INDEXED_COLUMN.match(j)]
