@@ -35,8 +35,8 @@ from modcal_pin import (
     random_errors,
     simulate_measurements,
 )
-from modcal_pin.planning.design import ExperimentDesign
-from modcal_pin.planning.plans import plan_poses
+from modcal_pin.planning.design import Experiment, ExperimentDesign
+from modcal_pin.planning.plans import PlanOptions, plan_poses
 from modcal_pin.planning.pose_selection import SELECTION_CRITERIA, Selector
 
 NOISE_M, NOISE_RAD = 5e-5, 1e-4
@@ -92,11 +92,13 @@ def run_case(
             model,
             layout,
             candidates,
-            measure,
-            noise_m=NOISE_M,
-            noise_rad=NOISE_RAD,
-            known_base=True,
-            known_marker=True,
+            Experiment(
+                measure=measure,
+                noise_m=NOISE_M,
+                noise_rad=NOISE_RAD,
+                known_base=True,
+                known_marker=True,
+            ),
         )
         G, W = design.rows(candidates), design.prediction_weights(planning)
         for method in names:
@@ -167,7 +169,11 @@ def speed(repeats: int = 3) -> None:
     for seed in range(repeats):
         started = time.perf_counter()
         plan = plan_poses(
-            model, layout, 30, np.random.default_rng(seed), n_candidates=5000, table=()
+            model,
+            layout,
+            30,
+            np.random.default_rng(seed),
+            options=PlanOptions(n_candidates=5000, table=()),
         )
         times.append(time.perf_counter() - started)
     print(

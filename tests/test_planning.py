@@ -20,8 +20,8 @@ from modcal_pin.exceptions import InvalidValueError, ModcalError, UnknownNameErr
 from modcal_pin.measurements.configuration_files import configurations_text, read_configurations
 from modcal_pin.measurements.probe import random_configurations
 from modcal_pin.planning.candidates import Workspace, draw_candidates
-from modcal_pin.planning.design import ExperimentDesign, information
-from modcal_pin.planning.plans import plan_poses, score_poses
+from modcal_pin.planning.design import Experiment, ExperimentDesign, information
+from modcal_pin.planning.plans import PlanOptions, plan_poses, score_poses
 from modcal_pin.planning.pose_selection import Selector
 
 NOISE_M, NOISE_RAD = 5e-5, 1e-4
@@ -75,11 +75,13 @@ def test_design_indices_are_the_calibrations_at_the_nominal_robot(ur10):
             model,
             layout if known else error_layout(model, tool=False),
             values,
-            "pose",
-            noise_m=NOISE_M,
-            noise_rad=NOISE_RAD,
-            known_base=known,
-            known_marker=known,
+            Experiment(
+                measure="pose",
+                noise_m=NOISE_M,
+                noise_rad=NOISE_RAD,
+                known_base=known,
+                known_marker=known,
+            ),
             typical_error=0.0,
         )
         data = simulate_measurements(model, values, rng, "pose")
@@ -102,7 +104,9 @@ def test_design_indices_are_the_calibrations_at_the_nominal_robot(ur10):
 def test_information_adds_up_over_subsets(ur10):
     model, layout = ur10
     values = random_configurations(model, 30, np.random.default_rng(3))
-    design = ExperimentDesign(model, layout, values, "position", known_base=True, known_marker=True)
+    design = ExperimentDesign(
+        model, layout, values, Experiment(measure="position", known_base=True, known_marker=True)
+    )
     G = design.rows(values)
     assert G.shape == (30, 3, design.dimension)
     total, parts = information(G), information(G[:10]) + information(G[10:])
@@ -117,7 +121,7 @@ def test_selection_gains_are_the_exact_changes(ur10):
     rng = np.random.default_rng(4)
     pool = random_configurations(model, 300, rng)
     design = ExperimentDesign(
-        model, error_layout(model, tool=False), pool, "pose"
+        model, error_layout(model, tool=False), pool, Experiment(measure="pose")
     )  # registration estimated
     G, W = design.rows(pool), design.prediction_weights(random_configurations(model, 200, rng))[0]
     selector = Selector(G, design.n_registration, "I", W)
@@ -139,7 +143,9 @@ def test_selected_sets_beat_random_ones_on_their_criterion(ur10, criterion):
     model, layout = ur10
     rng = np.random.default_rng(5)
     pool = random_configurations(model, 400, rng)
-    design = ExperimentDesign(model, layout, pool, "position", known_base=True, known_marker=True)
+    design = ExperimentDesign(
+        model, layout, pool, Experiment(measure="position", known_base=True, known_marker=True)
+    )
     G, W = design.rows(pool), design.prediction_weights(random_configurations(model, 300, rng))
     selector = Selector(G, design.n_registration, criterion, W[0])
     selection = selector.select(15)
@@ -174,11 +180,13 @@ def test_predicted_accuracy_is_what_calibration_achieves(ur10):
         model,
         layout,
         values,
-        "position",
-        noise_m=NOISE_M,
-        noise_rad=NOISE_RAD,
-        known_base=True,
-        known_marker=True,
+        Experiment(
+            measure="position",
+            noise_m=NOISE_M,
+            noise_rad=NOISE_RAD,
+            known_base=True,
+            known_marker=True,
+        ),
     )
     predicted = design.predicted_accuracy(design.rows(values), design.prediction_weights(test))
     model_errors, held_out = [], []
@@ -204,7 +212,9 @@ def test_predicted_accuracy_is_what_calibration_achieves(ur10):
 def test_a_set_that_misses_a_direction_predicts_nothing(ur10):
     model, layout = ur10
     values = random_configurations(model, 200, np.random.default_rng(7))
-    design = ExperimentDesign(model, layout, values, "position", known_base=True, known_marker=True)
+    design = ExperimentDesign(
+        model, layout, values, Experiment(measure="position", known_base=True, known_marker=True)
+    )
     few = design.rows(values[:5])  # 15 equations for more directions
     predicted = design.predicted_accuracy(few, design.prediction_weights(values))
     assert predicted.model_rms_position_m is None and predicted.unidentified > 0
@@ -223,20 +233,15 @@ def test_plan_keeps_poses_and_honours_the_workspace(ur10):
         layout,
         8,
         rng,
-        n_candidates=300,
-        measure="position",
-        known_base=True,
-        known_marker=True,
-        workspace=workspace,
-        keep=kept,
-        table=(5,),
+        Experiment(measure="position", known_base=True, known_marker=True),
+        PlanOptions(n_candidates=300, workspace=workspace, keep=kept, table=(5,)),
     )
     assert plan.values.shape == (8, model.n_joints) and plan.n_kept == 10
     assert np.all((plan.values[:, 1] >= -2.0) & (plan.values[:, 1] <= -1.0))
     assert workspace.contains(model, plan.values).all()
     assert plan.chosen.observability.n_poses == 18 and set(plan.table) == {5}
     alone, _ = score_poses(
-        model, layout, kept, rng, measure="position", known_base=True, known_marker=True
+        model, layout, kept, rng, Experiment(measure="position", known_base=True, known_marker=True)
     )
     assert plan.chosen.observability.D > alone.observability.D
 

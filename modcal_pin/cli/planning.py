@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
 import numpy as np
 
@@ -10,7 +11,8 @@ from ..exceptions import ModcalError
 from ..files import refuse_overwriting_inputs, write_all_atomic
 from ..measurements.configuration_files import configurations_text, read_configurations
 from ..planning.candidates import Workspace
-from ..planning.plans import PosePlan, SetFigures, plan_poses, score_poses
+from ..planning.design import Experiment
+from ..planning.plans import PlanOptions, PosePlan, SetFigures, plan_poses, score_poses
 from .inputs import input_files, load_robot, robot_layout
 
 
@@ -53,16 +55,14 @@ def _setup(args):
         workspace.limits(model)
     except ModcalError as err:
         raise type(err)(f"--joint-range: {err}") from None
-    options = dict(
+    experiment = Experiment(
         measure=measure,
         noise_m=args.noise_mm * 1e-3,
         noise_rad=args.noise_mrad * 1e-3,
         known_base=args.known_base,
         known_marker=args.known_marker,
-        workspace=workspace,
-        max_std=args.max_std,
     )
-    return model, layout, options
+    return model, layout, experiment, PlanOptions(workspace=workspace, max_std=args.max_std)
 
 
 def _accuracy(figures: SetFigures) -> str:
@@ -103,20 +103,15 @@ def run_select_poses(args) -> int:
             f"--choose {args.choose}: it must be from 1 to --candidates ({args.candidates})"
         )
     table = _table_sizes(args.table)
-    model, layout, options = _setup(args)
+    model, layout, experiment, options = _setup(args)
     keep = read_configurations(args.keep, model) if args.keep else None
-    plan = plan_poses(
-        model,
-        layout,
-        args.choose,
-        np.random.default_rng(args.seed),
-        n_candidates=args.candidates,
-        criterion=args.criterion,
-        keep=keep,
-        table=table,
-        **options,
+    options = replace(
+        options, n_candidates=args.candidates, criterion=args.criterion, keep=keep, table=table
     )
-    report = _plan_report(args, model, plan, options)
+    plan = plan_poses(
+        model, layout, args.choose, np.random.default_rng(args.seed), experiment, options
+    )
+    report = _plan_report(args, model, plan, experiment)
     write_all_atomic(
         [(args.output, configurations_text(model.joints, plan.values))]
         + ([(args.report, json.dumps(report, indent=2) + "\n")] if args.report else [])
@@ -130,8 +125,8 @@ def run_select_poses(args) -> int:
     print(f"chosen set:      {_indices(plan.chosen)}")
     print(f"best random set: {_indices(plan.random_best)}")
     print(
-        f"predicted after calibration ({options['measure']} data, noise {args.noise_mm:g} mm"
-        + (f" / {args.noise_mrad:g} mrad" if options["measure"] == "pose" else "")
+        f"predicted after calibration ({experiment.measure} data, noise {args.noise_mm:g} mm"
+        + (f" / {args.noise_mrad:g} mrad" if experiment.measure == "pose" else "")
         + "):"
     )
     print(f"  chosen {args.choose:>3}: {_accuracy(plan.chosen)}")
@@ -144,11 +139,11 @@ def run_select_poses(args) -> int:
     return 0
 
 
-def _plan_report(args, model, plan: PosePlan, options: dict) -> dict:
+def _plan_report(args, model, plan: PosePlan, experiment: Experiment) -> dict:
     return {
         "robot": model.name,
         "frames": list(model.frames),
-        "measure": options["measure"],
+        "measure": experiment.measure,
         "criterion": args.criterion,
         "choose": args.choose,
         "candidates": plan.n_candidates,
@@ -157,7 +152,7 @@ def _plan_report(args, model, plan: PosePlan, options: dict) -> dict:
         "model": args.model,
         "known_base": args.known_base,
         "known_marker": args.known_marker,
-        "noise": {"position_m": options["noise_m"], "orientation_rad": options["noise_rad"]},
+        "noise": {"position_m": experiment.noise_m, "orientation_rad": experiment.noise_rad},
         "observability": plan.chosen.observability.as_dict(),
         "predicted": plan.chosen.predicted.as_dict(),
         "random_best": plan.random_best.as_dict(),
@@ -175,13 +170,13 @@ def _plan_report(args, model, plan: PosePlan, options: dict) -> dict:
 
 def run_score_poses(args) -> int:
     refuse_overwriting_inputs([args.report], input_files(args, "robot", "poses_file"))
-    model, layout, options = _setup(args)
+    model, layout, experiment, options = _setup(args)
     values = read_configurations(args.poses_file, model)
     figures, design = score_poses(
-        model, layout, values, np.random.default_rng(args.seed), **options
+        model, layout, values, np.random.default_rng(args.seed), experiment, options
     )
     print(
-        f"{model.name}: {len(values)} configurations, {options['measure']} data of {', '.join(model.frames)}; "
+        f"{model.name}: {len(values)} configurations, {experiment.measure} data of {', '.join(model.frames)}; "
         f"{design.dimension} identifiable directions ({design.n_registration} of them registration)"
     )
     print(f"observability: {_indices(figures)}")

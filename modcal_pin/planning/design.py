@@ -2,11 +2,12 @@
 
 An :class:`ExperimentDesign` linearises the measurement model at the nominal robot (with typical
 manufacturing errors, see ``typical_error``), with the registration (device frame, markers)
-unknown as in :func:`~modcal_pin.engine.identify.identify` unless said known. A configuration's rows of
-the noise-weighted regressor are expressed in the identifiable subspace of a pool of
-configurations (registration coordinates first; :mod:`modcal_pin.engine.subspace`), so that information
-matrices of any subsets of the pool add up and compare. Parameters are in m
-and rad; regressor rows are in units of the measurement noise.
+unknown as in :func:`~modcal_pin.engine.identify.identify` unless said known (an
+:class:`Experiment` says what is measured, with which noise). A configuration's rows of the
+noise-weighted regressor are expressed in the identifiable subspace of a pool of configurations
+(registration coordinates first; :mod:`modcal_pin.engine.subspace`), so that information matrices
+of any subsets of the pool add up and compare. Parameters are in m and rad; regressor rows are in
+units of the measurement noise.
 
 From the information ``M`` of a set, the parameter covariance after calibration is ``M^-1`` (the
 weighted least-squares fit with weights equal to the true noise), and the predicted error of the
@@ -65,13 +66,35 @@ class PredictedAccuracy:
         return out
 
 
+@dataclass(frozen=True)
+class Experiment:
+    """What a calibration will measure and assume: ``measure`` "pose" or "position", the
+    measurement noise per axis ``noise_m`` [m] and ``noise_rad`` [rad] (which also weights the
+    calibration's residuals), and ``known_base``/``known_marker`` as for
+    :func:`~modcal_pin.engine.identify.identify`."""
+
+    measure: str = "pose"
+    noise_m: float = 5e-5
+    noise_rad: float = 1e-4
+    known_base: bool = False
+    known_marker: bool = False
+
+    def __post_init__(self) -> None:
+        if self.measure not in MEASURES:
+            raise InvalidValueError(f"measure {self.measure!r}; allowed: {MEASURES}")
+        for name in ("noise_m", "noise_rad"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
+                raise InvalidValueError(f"{name} = {value!r}; it must be a positive number")
+
+
 class ExperimentDesign:
-    """The linearised experiment of ``model`` with the robot's error ``layout`` and the registration.
+    """The linearised experiment of ``model`` with the robot's error ``layout`` and the
+    registration.
 
     ``pool`` (N, J): chain-joint values whose identifiable subspace the design works in (the
-    candidates of a pose selection, or many random configurations); ``noise_m`` [m] per position
-    axis and ``noise_rad`` [rad] per rotation axis: the measurement noise, which also weights the
-    calibration's residuals. ``known_base``/``known_marker`` as for :func:`identify`.
+    candidates of a pose selection, or many random configurations); ``experiment``: what is
+    measured, its noise and the registration (:class:`Experiment`; default: poses).
     ``typical_error`` [m, rad]: the design is linearised at the nominal robot with errors of this
     standard deviation (a fixed draw), as a real robot has them: a direction that only the ideal
     geometry hides (exactly parallel axes) is then weakly identifiable, as it will be in the data.
@@ -81,31 +104,29 @@ class ExperimentDesign:
         self,
         model: KinematicModel,
         layout: ErrorLayout,
-        pool,
-        measure: str = "pose",
+        pool: np.ndarray,
+        experiment: Experiment | None = None,
         *,
-        noise_m: float = 5e-5,
-        noise_rad: float = 1e-4,
-        known_base: bool = False,
-        known_marker: bool = False,
         rank_rtol: float = 1e-9,
         typical_error: float = 1e-3,
-    ):
-        if measure not in MEASURES:
-            raise InvalidValueError(f"measure {measure!r}; allowed: {MEASURES}")
-        for name, value in (("noise_m", noise_m), ("noise_rad", noise_rad)):
-            if not (np.isfinite(value) and value > 0):
-                raise InvalidValueError(f"{name} = {value!r}; it must be a positive number")
+    ) -> None:
+        experiment = Experiment() if experiment is None else experiment
+        if not isinstance(experiment, Experiment):
+            raise InvalidValueError(
+                f"experiment must be an Experiment; got a {type(experiment).__name__}"
+            )
         if any(b.is_registration for b in layout.blocks):
             raise InvalidValueError(
                 "give the robot's layout; the registration is set by known_base and known_marker"
             )
-        self.model, self.measure, self.noise_m, self.noise_rad = (
-            model,
-            measure,
-            float(noise_m),
-            float(noise_rad),
+        measure, known_base, known_marker = (
+            experiment.measure,
+            experiment.known_base,
+            experiment.known_marker,
         )
+        self.experiment = experiment
+        self.model, self.measure = model, measure
+        self.noise_m, self.noise_rad = float(experiment.noise_m), float(experiment.noise_rad)
         self.k = 6 if measure == "pose" else 3
         self.n_frames = len(model.frames)
         keys = tuple(model.frames)
@@ -159,14 +180,14 @@ class ExperimentDesign:
         w = residual_weights(None, jacobian.shape[0], self.k, self.noise_m, self.noise_rad)
         return jacobian * w[:, :, None]
 
-    def rows(self, values) -> np.ndarray:
+    def rows(self, values: np.ndarray) -> np.ndarray:
         """Each configuration's noise-weighted regressor rows (N, frames * k, p) in the design's
         coordinates (registration first)."""
         values = self.model.check_values(values)
         G = self._weighted(self._jacobian(values)) @ self.basis
         return G.reshape(len(values), self.n_frames * self.k, self.dimension)
 
-    def prediction_weights(self, values) -> tuple[np.ndarray, np.ndarray | None]:
+    def prediction_weights(self, values: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
         """``W`` (p, p) for positions and, for pose data, orientations: the mean over ``values`` and
         the measured frames of ``J^T J`` of the prediction's position (rotation) rows."""
         J = self._jacobian(self.model.check_values(values)) @ self.basis
@@ -206,7 +227,8 @@ class ExperimentDesign:
         return PredictedAccuracy(model_pos, held_pos, model_rot, held_rot, 0)
 
     def _covariance(self, M: np.ndarray, max_std: float) -> np.ndarray:
-        """The fit's covariance (p, p) from the information ``M``, in the robot directions it keeps."""
+        """The fit's covariance (p, p) from the information ``M``, in the robot directions it
+        keeps."""
         a = self.n_registration
         if not max_std or a == M.shape[0]:
             return np.linalg.inv(M)

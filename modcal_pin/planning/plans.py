@@ -2,9 +2,10 @@
 
 :func:`plan_poses` draws candidates within the workspace, picks ``k`` of them
 (:mod:`modcal_pin.planning.pose_selection`), and predicts the accuracy after calibration from the
-covariance of the linearised experiment (:mod:`modcal_pin.planning.design`) at the given noise levels;
-:func:`score_poses` gives the same figures for configurations chosen elsewhere. Both use the error
-layout and registration that ``calibrate`` will use, so the figures are the calibration's.
+covariance of the linearised experiment (:mod:`modcal_pin.planning.design`) at the given noise
+levels; :func:`score_poses` gives the same figures for configurations chosen elsewhere. Both use
+the error layout and registration that ``calibrate`` will use, so the figures are the
+calibration's.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from ..engine.observability import Observability
 from ..exceptions import InvalidValueError
 from ..robot.model import KinematicModel
 from .candidates import Workspace, draw_candidates
-from .design import ExperimentDesign, PredictedAccuracy
+from .design import Experiment, ExperimentDesign, PredictedAccuracy
 from .pose_selection import SELECTION_CRITERIA, Selection, Selector
 
 RANDOM_SETS = 100  # random sets of the same size scored for the comparison
@@ -59,19 +60,26 @@ class PosePlan:
     time_s: float
 
 
-def _design(
-    model, layout, pool, measure, noise_m, noise_rad, known_base, known_marker
-) -> ExperimentDesign:
-    return ExperimentDesign(
-        model,
-        layout,
-        pool,
-        measure,
-        noise_m=noise_m,
-        noise_rad=noise_rad,
-        known_base=known_base,
-        known_marker=known_marker,
-    )
+@dataclass(frozen=True)
+class PlanOptions:
+    """How :func:`plan_poses` chooses: ``n_candidates`` drawn in the ``workspace`` (None: the joint
+    limits), picked by ``criterion`` (O1-O5, D or I) after the configurations ``keep`` (K0, J)
+    [rad, m] already measured; ``max_std`` as for calibrate; ``table`` the other set sizes to
+    report. :func:`score_poses` uses the ``workspace`` and ``max_std``."""
+
+    n_candidates: int = 2000
+    criterion: str = "I"
+    keep: np.ndarray | None = None
+    workspace: Workspace | None = None
+    max_std: float = 0.05
+    table: tuple[int, ...] = (10, 15, 20, 30, 50)
+
+    def __post_init__(self) -> None:
+        if self.criterion not in SELECTION_CRITERIA:
+            raise InvalidValueError(f"criterion {self.criterion!r}; allowed: {SELECTION_CRITERIA}")
+        n = self.n_candidates
+        if not (isinstance(n, (int, np.integer)) and n >= 1):
+            raise InvalidValueError(f"n_candidates = {n!r}; it must be an integer >= 1")
 
 
 def plan_poses(
@@ -79,44 +87,25 @@ def plan_poses(
     layout: ErrorLayout,
     k: int,
     rng: np.random.Generator,
-    *,
-    n_candidates: int = 2000,
-    criterion: str = "I",
-    measure: str = "pose",
-    noise_m: float = 5e-5,
-    noise_rad: float = 1e-4,
-    known_base: bool = False,
-    known_marker: bool = False,
-    keep=None,
-    workspace: Workspace | None = None,
-    max_std: float = 0.05,
-    table=(10, 15, 20, 30, 50),
+    experiment: Experiment | None = None,
+    options: PlanOptions | None = None,
 ) -> PosePlan:
-    """Choose ``k`` configurations of ``model`` to measure, out of ``n_candidates`` drawn in the
-    ``workspace``, by ``criterion`` (O1-O5, D or I), after the configurations ``keep`` (K0, J)
-    already measured. Noise levels are per axis [m, rad]; ``max_std`` as for calibrate."""
-    if criterion not in SELECTION_CRITERIA:
-        raise InvalidValueError(f"criterion {criterion!r}; allowed: {SELECTION_CRITERIA}")
-    if not (isinstance(n_candidates, (int, np.integer)) and n_candidates >= 1):
-        raise InvalidValueError(f"n_candidates = {n_candidates!r}; it must be an integer >= 1")
+    """Choose ``k`` configurations of ``model`` to measure as ``options`` say
+    (:class:`PlanOptions`), for the calibration ``experiment`` (:class:`Experiment`: what is
+    measured, the noise per axis [m, rad], the registration; default: poses)."""
+    options = PlanOptions() if options is None else options
+    n_candidates = options.n_candidates
     if not (isinstance(k, (int, np.integer)) and 1 <= k <= n_candidates):
         raise InvalidValueError(
             f"k = {k!r}; it must be an integer from 1 to n_candidates = {n_candidates}"
         )
     started = time.perf_counter()
-    kept = np.empty((0, model.n_joints)) if keep is None else model.check_values(keep)
-    candidates = draw_candidates(model, n_candidates, rng, workspace)
-    average_over = draw_candidates(model, PREDICTION_POSES, rng, workspace)
-    design = _design(
-        model,
-        layout,
-        np.vstack([candidates, kept]),
-        measure,
-        noise_m,
-        noise_rad,
-        known_base,
-        known_marker,
+    kept = (
+        np.empty((0, model.n_joints)) if options.keep is None else model.check_values(options.keep)
     )
+    candidates = draw_candidates(model, n_candidates, rng, options.workspace)
+    average_over = draw_candidates(model, PREDICTION_POSES, rng, options.workspace)
+    design = ExperimentDesign(model, layout, np.vstack([candidates, kept]), experiment)
     G, G_kept, weights = (
         design.rows(candidates),
         design.rows(kept) if len(kept) else None,
@@ -126,16 +115,14 @@ def plan_poses(
     def figures(rows: np.ndarray) -> SetFigures:
         rows = rows if G_kept is None else np.concatenate([G_kept, rows])
         return SetFigures(
-            design.observability(rows), design.predicted_accuracy(rows, weights, max_std)
+            design.observability(rows), design.predicted_accuracy(rows, weights, options.max_std)
         )
 
-    selector = Selector(G, design.n_registration, criterion, weights[0], G_kept)
+    selector = Selector(G, design.n_registration, options.criterion, weights[0], G_kept)
     selection = selector.select(k)
     elapsed = time.perf_counter() - started
-    draws = np.array([rng.choice(n_candidates, k, replace=False) for _ in range(RANDOM_SETS)])
-    M = np.stack([selector.information(d) for d in draws])
-    best = draws[int(np.argmax(selector.scores(M)))]
-    sizes = sorted({int(s) for s in table if 1 <= s <= n_candidates and s != k})
+    best = _best_random_set(selector, n_candidates, k, rng)
+    sizes = sorted({int(s) for s in options.table if 1 <= s <= n_candidates and s != k})
     return PosePlan(
         values=candidates[selection.chosen],
         selection=selection,
@@ -150,28 +137,34 @@ def plan_poses(
     )
 
 
+def _best_random_set(
+    selector: Selector, n_candidates: int, k: int, rng: np.random.Generator
+) -> np.ndarray:
+    """The best of ``RANDOM_SETS`` random sets of ``k`` candidates by the selector's criterion."""
+    draws = np.array([rng.choice(n_candidates, k, replace=False) for _ in range(RANDOM_SETS)])
+    M = np.stack([selector.information(d) for d in draws])
+    return draws[int(np.argmax(selector.scores(M)))]
+
+
 def score_poses(
     model: KinematicModel,
     layout: ErrorLayout,
-    values,
+    values: np.ndarray,
     rng: np.random.Generator,
-    *,
-    measure: str = "pose",
-    noise_m: float = 5e-5,
-    noise_rad: float = 1e-4,
-    known_base: bool = False,
-    known_marker: bool = False,
-    workspace: Workspace | None = None,
-    max_std: float = 0.05,
+    experiment: Experiment | None = None,
+    options: PlanOptions | None = None,
 ) -> tuple[SetFigures, ExperimentDesign]:
-    """Observability and predicted accuracy of calibrating on the configurations ``values`` (N, J).
-    The identifiable subspace is that of ``SCORING_POOL`` random configurations and ``values``, so a
+    """Observability and predicted accuracy of calibrating on the configurations ``values`` (N, J)
+    in the ``experiment``; of the ``options``, the ``workspace`` and ``max_std`` apply. The
+    identifiable subspace is that of ``SCORING_POOL`` random configurations and ``values``, so a
     set that misses a direction scores 0 (and predicts nothing)."""
+    options = PlanOptions() if options is None else options
     values = model.check_values(values)
-    pool = np.vstack([draw_candidates(model, SCORING_POOL, rng, workspace), values])
-    design = _design(model, layout, pool, measure, noise_m, noise_rad, known_base, known_marker)
-    weights = design.prediction_weights(draw_candidates(model, PREDICTION_POSES, rng, workspace))
+    pool = np.vstack([draw_candidates(model, SCORING_POOL, rng, options.workspace), values])
+    design = ExperimentDesign(model, layout, pool, experiment)
+    average_over = draw_candidates(model, PREDICTION_POSES, rng, options.workspace)
+    weights = design.prediction_weights(average_over)
     rows = design.rows(values)
     return SetFigures(
-        design.observability(rows), design.predicted_accuracy(rows, weights, max_std)
+        design.observability(rows), design.predicted_accuracy(rows, weights, options.max_std)
     ), design
