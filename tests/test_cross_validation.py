@@ -44,7 +44,7 @@ def tracker():
 def test_each_fold_is_the_fit_of_the_other_folds_scored_through_its_registration(tracker):
     model, data = tracker
     layout = error_layout(model, tool=False)
-    found = cv.cross_validate(model, data, layout, folds=3, repeats=2, seed=7)
+    found = cv.cross_validate(Problem(model, data, layout), folds=3, repeats=2, seed=7)
     assert len(found.fits) == 6 and found.n_configurations == 30
     index, n = cv.configurations_of(data)
     order = np.random.default_rng(7).permutation(n)
@@ -76,7 +76,7 @@ def test_a_failing_fold_is_reported_not_hidden(tracker, monkeypatch):
         return real(*args, **kwargs)
 
     monkeypatch.setattr(cv, "identify", sometimes)
-    found = cv.cross_validate(model, data, error_layout(model, tool=False), folds=3)
+    found = cv.cross_validate(Problem(model, data, error_layout(model, tool=False)), folds=3)
     assert [f.error for f in found.fits] == [
         None,
         "joint elbow_joint past its limit in row 4",
@@ -97,7 +97,7 @@ def test_folds_the_data_cannot_support_are_refused(tracker, folds, repeats, mess
     model, data = tracker
     with pytest.raises(InvalidValueError, match=message):
         cv.cross_validate(
-            model, data, error_layout(model, tool=False), folds=folds, repeats=repeats
+            Problem(model, data, error_layout(model, tool=False)), folds=folds, repeats=repeats
         )
 
 
@@ -156,9 +156,7 @@ def test_the_command_prints_the_spread_and_writes_the_report(tmp_path, capsys, t
 def test_options_reach_every_fit(tracker):
     model, data = tracker
     tight = cv.cross_validate(
-        model,
-        data,
-        error_layout(model, tool=False),
+        Problem(model, data, error_layout(model, tool=False)),
         IdentifyOptions(noise_m=1e-4, prior=False, max_std=1e-9),
         folds=3,
     )

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+from ..engine.identify import Problem
 from ..files import refuse_overwriting_inputs, write_all_atomic
 from ..output.cross_validation import cross_validate
 from .fit_options import identify_options
@@ -27,17 +28,9 @@ def run_cross_validate(args) -> int:
     data = _read_data(args, args.data, model)
     measure = args.measure or data.measure
     layout = robot_layout(args, model, offsets=args.model == "7", tool_block=args.known_marker)
+    problem = Problem(model, data, layout, measure, args.known_base, args.known_marker)
     found = cross_validate(
-        model,
-        data,
-        layout,
-        identify_options(args),
-        measure,
-        folds=args.folds,
-        repeats=args.repeats,
-        seed=args.seed,
-        known_base=args.known_base,
-        known_marker=args.known_marker,
+        problem, identify_options(args), folds=args.folds, repeats=args.repeats, seed=args.seed
     )
     if args.report:
         write_all_atomic([(args.report, json.dumps(found.as_dict(), indent=2) + "\n")])

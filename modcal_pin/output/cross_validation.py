@@ -1,4 +1,5 @@
-"""K-fold cross-validation of a calibration: how well it predicts data it never saw, over many splits.
+"""K-fold cross-validation of a calibration: how well it predicts data it never saw, over many
+splits.
 
 The data's configurations (a file row with several markers is one configuration) are shuffled
 ``repeats`` times by one random generator seeded with ``seed``, and each shuffle is cut into
@@ -11,16 +12,14 @@ message; the summary counts it and leaves it out of the figures.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from ..engine.diagnostics import ErrorStats, evaluate
-from ..engine.error_model import ErrorLayout
 from ..engine.identify import IdentifyOptions, Problem, identify
 from ..exceptions import InvalidValueError, ModcalError, counted
 from ..measurements.measurement_set import MeasurementSet
-from ..robot.model import KinematicModel
 from .origin_changes import origin_changes
 
 
@@ -107,7 +106,8 @@ class CrossValidation:
 
 
 def configurations_of(data: MeasurementSet) -> tuple[np.ndarray, int]:
-    """Each row's configuration index (rows with the same joint values share one) and their count."""
+    """Each row's configuration index (rows with the same joint values share one) and their
+    count."""
     _, index = np.unique(np.round(data.joint_values, 12), axis=0, return_inverse=True)
     index = np.asarray(index).reshape(-1)
     return index, int(index.max()) + 1 if index.size else 0
@@ -142,68 +142,51 @@ def _largest_change(result) -> tuple[float, float]:
 
 
 def cross_validate(
-    model: KinematicModel,
-    data: MeasurementSet,
-    layout: ErrorLayout,
+    problem: Problem,
     options: IdentifyOptions | None = None,
-    measure: str | None = None,
     *,
     folds: int = 5,
     repeats: int = 1,
     seed: int = 0,
-    known_base: bool = False,
-    known_marker: bool = False,
 ) -> CrossValidation:
-    """``folds``-fold cross-validation repeated ``repeats`` times (the module's docstring says how);
-    every fit takes ``options``, ``measure`` and the registration flags as :func:`identify` does.
-    One fit on all the data first tells how many configurations a fit needs."""
+    """``folds``-fold cross-validation of ``problem`` repeated ``repeats`` times (the module's
+    docstring says how): every fit is the problem on the other folds' data, with ``options``. One
+    fit on all the data first tells how many configurations a fit needs."""
+    if not isinstance(problem, Problem):
+        raise InvalidValueError(
+            f"cross_validate needs a Problem (model, data, layout, ...); got a "
+            f"{type(problem).__name__}"
+        )
     options = options or IdentifyOptions()
-    index, n = configurations_of(data)
-    whole = identify(
-        Problem(
-            model, data, layout, measure=measure, known_base=known_base, known_marker=known_marker
-        ),
-        options,
-    )
+    index, n = configurations_of(problem.data)
+    whole = identify(problem, options)
     per_configuration = max(whole.n_equations // max(n, 1), 1)
     check_folds(n, folds, repeats, whole.n_identifiable // per_configuration + 1)
     rng = np.random.default_rng(seed)
     fits = []
     for repeat in range(repeats):
         for fold, held in enumerate(np.array_split(rng.permutation(n), folds)):
-            held_rows = np.isin(index, held)
-            fit, held_out = (
-                data.subset(np.flatnonzero(~held_rows)),
-                data.subset(np.flatnonzero(held_rows)),
-            )
-            n_fit = n - len(held)
-            try:
-                result = identify(
-                    Problem(
-                        model,
-                        fit,
-                        layout,
-                        measure=measure,
-                        known_base=known_base,
-                        known_marker=known_marker,
-                    ),
-                    options,
-                )
-            except ModcalError as err:
-                fits.append(
-                    FoldResult(repeat, fold, n_fit, len(held), None, None, None, error=str(err))
-                )
-                continue
-            stats = evaluate(result.calibrated, held_out, result.measure, result.registration)
-            fits.append(
-                FoldResult(
-                    repeat,
-                    fold,
-                    n_fit,
-                    len(held),
-                    stats,
-                    *_largest_change(result),
-                    misfit=result.misfit.gross,
-                )
-            )
+            fits.append(_fold(problem, options, np.isin(index, held), (repeat, fold)))
     return CrossValidation(folds, repeats, seed, n, tuple(fits))
+
+
+def _fold(
+    problem: Problem, options: IdentifyOptions, held_rows: np.ndarray, where: tuple[int, int]
+) -> FoldResult:
+    """The fit of ``problem`` without the rows ``held_rows`` (bool per row), scored on them through
+    its own registration; ``where`` is (repeat, fold). A fit that fails is kept with its message."""
+    data = problem.data
+    fit, held_out = (
+        data.subset(np.flatnonzero(~held_rows)),
+        data.subset(np.flatnonzero(held_rows)),
+    )
+    _, n_fit = configurations_of(fit)
+    _, n_held = configurations_of(held_out)
+    try:
+        result = identify(replace(problem, data=fit), options)
+    except ModcalError as err:
+        return FoldResult(*where, n_fit, n_held, None, None, None, error=str(err))
+    stats = evaluate(result.calibrated, held_out, result.measure, result.registration)
+    return FoldResult(
+        *where, n_fit, n_held, stats, *_largest_change(result), misfit=result.misfit.gross
+    )
