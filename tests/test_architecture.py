@@ -86,6 +86,7 @@ ORDER = [
     "view.marks",
     "view.options",
     "view.data_marks",
+    "view.posing",
     "view.scene",
     "view.legend",
     "view.processes",

@@ -4,9 +4,10 @@ The scene holds
 
 * the nominal robot, solid, drawn from its own URDF visuals (meshes found through ``package://``,
   boxes, cylinders, spheres; stand-ins where meshes are missing) or, without any, as a stick figure;
-* the calibrated robot, solid, in a distinct colour (:mod:`.marks`): the parts the calibration moved,
-  placed by the calibrated kinematics with the change exaggerated (Collada colours cannot be
-  overridden in meshcat, so every mesh is sent as the triangles Pinocchio/coal read from it);
+* the calibrated robot, solid, in a distinct colour (:mod:`.marks`): the parts the calibration
+  moved, placed by the calibrated kinematics with the change exaggerated (:mod:`.posing`; Collada
+  colours cannot be overridden in meshcat, so every mesh is sent as the triangles Pinocchio/coal
+  read from it);
 * the measured points, the predicted ones, and the residual segments from the calibrated (else
   nominal) prediction through the measurement, magnified, coloured by size (:mod:`.data_marks`);
 * a scale bar one floor-grid square long.
@@ -20,12 +21,10 @@ plane). A sentinel node is set last. :mod:`.html`, :mod:`.server` and :mod:`.png
 
 from __future__ import annotations
 
-import logging
 import warnings
 from dataclasses import dataclass
 
 import numpy as np
-import pinocchio as pin
 
 with warnings.catch_warnings():
     warnings.simplefilter("ignore", DeprecationWarning)  # meshcat imports zmq's deprecated ioloop
@@ -36,20 +35,11 @@ from ..measurements.joint_values import data_values
 from ..measurements.measurement_set import MeasurementSet
 from ..robot.model import KinematicModel
 from .data_marks import DataMarks, data_marks
-from .framing import (
-    FOV_DEG,
-    floor_grid,
-    floor_height,
-    frame_camera,
-    grid_spacing,
-    half_diagonal,
-    nice_floor,
-)
+from .framing import FOV_DEG, floor_grid, floor_height, frame_camera, grid_spacing, half_diagonal
 from .geometry import Part, part_poses, robot_parts, skeleton, sphere_mesh, tube_mesh
 from .marks import HIGHLIGHT_RGB, MEASURED_RGB, PREDICTED_RGB, RESIDUAL_RGB, SCALE_RGB, scale_bar
 from .options import ViewInfo, ViewOptions
-
-log = logging.getLogger(__name__)
+from .posing import choose_configuration, exaggerated, exaggeration, robot_points
 
 ROOT = "modcal"  # everything drawn lives under /meshcat/modcal
 SENTINEL = f"/meshcat/{ROOT}/sentinel"  # set last: the scene is complete once it exists
@@ -64,7 +54,8 @@ _Y_TO_Z = np.array(
 # -- the scene: everything computed before anything is drawn --------------------------------------
 @dataclass(frozen=True, eq=False)
 class Scene:
-    """A computed view (from :func:`prepare_scene`): ``info`` says what it shows, :meth:`draw` draws it."""
+    """A computed view (from :func:`prepare_scene`): ``info`` says what it shows, :meth:`draw`
+    draws it."""
 
     info: ViewInfo
     parts: list
@@ -105,86 +96,65 @@ def _check_models(nominal, calibrated) -> None:
             )
 
 
-def _choose_configuration(
-    model: KinematicModel, data_values: np.ndarray | None, options: ViewOptions
-):
-    if options.configuration is not None:
-        values = np.asarray(options.configuration)
-        if values.shape != (model.n_joints,):
-            raise InvalidValueError(
-                f"configuration has {values.size} values; the robot has {model.n_joints} chain "
-                f"joints {list(model.joints)} (rad or m, in that order)"
-            )
-        lo, hi = model.joint_limits()
-        outside = [name for name, v, a, b in zip(model.joints, values, lo, hi) if not a <= v <= b]
-        if outside:
-            log.warning(
-                "the view's configuration is outside the joint limits of %s", ", ".join(outside)
-            )
-        return values, "given"
-    if options.pose_row is not None:
-        if data_values is None or options.pose_row >= len(data_values):
-            n = 0 if data_values is None else len(data_values)
-            raise InvalidValueError(
-                f"pose row {options.pose_row}: the data have {n} rows (0-based: 0 to {n - 1}); "
-                "give data and one of their rows"
-            )
-        return data_values[options.pose_row].copy(), "data row"
-    lo, hi = model.joint_limits()
-    if data_values is not None:
-        span = np.where(np.isfinite(hi - lo) & (hi - lo > 0), hi - lo, 1.0)
-        distance = np.abs((data_values - np.median(data_values, axis=0)) / span).sum(axis=1)
-        return data_values[int(np.argmin(distance))].copy(), "data"
-    values = np.clip(
-        np.zeros(model.n_joints),
-        np.where(np.isfinite(lo), lo, -np.inf),
-        np.where(np.isfinite(hi), hi, np.inf),
+@dataclass(frozen=True, eq=False)
+class _Robots:
+    """The robots posed: parts (empty for a stick figure) at the nominal and the ghost's poses, or
+    skeleton segments; the ghost's exaggeration; the points (n, 3) [m] their drawing reaches."""
+
+    parts: list[Part]
+    missing: tuple
+    nominal_poses: list
+    ghost_poses: list | None
+    nominal_skeleton: list | None
+    ghost_skeleton: list | None
+    exaggeration: float
+    points: np.ndarray
+
+
+def _readings(nominal: KinematicModel, data: MeasurementSet | None) -> np.ndarray | None:
+    """The chain-joint values of the data's rows, None without data (data without positions are
+    an error: nothing to draw)."""
+    if data is None:
+        return None
+    if not isinstance(data, MeasurementSet):
+        raise InvalidValueError(
+            f"data is a {type(data).__name__}; give a MeasurementSet (modcal_pin.read_csv)"
+        )
+    positions = getattr(data, "positions", None)
+    if positions is None or np.ndim(positions) != 2 or np.shape(positions)[1] != 3 or not len(data):
+        raise InvalidValueError(
+            "the measurements hold no measured positions (x, y, z); nothing to draw"
+        )
+    return data_values(nominal, data)
+
+
+def _posed_robots(
+    nominal: KinematicModel,
+    calibrated: KinematicModel | None,
+    values: np.ndarray,
+    options: ViewOptions,
+) -> _Robots:
+    parts, missing = robot_parts(nominal)
+    nominal_poses = part_poses(parts, nominal, values, "nominal") if parts else []
+    nominal_skeleton = None if parts else skeleton(nominal, values)
+    before = robot_points(parts, nominal_poses, nominal_skeleton)
+    factor, ghost_poses, ghost_skeleton, points = 1.0, None, None, before
+    if calibrated is not None:
+        factor = exaggeration(parts, calibrated, values, before, options)
+        ghost = exaggerated(nominal, calibrated, factor)
+        ghost_poses = part_poses(parts, ghost, values, "calibrated") if parts else None
+        ghost_skeleton = None if parts else skeleton(ghost, values)
+        points = np.vstack([before, robot_points(parts, ghost_poses or [], ghost_skeleton)])
+    return _Robots(
+        parts,
+        tuple(missing),
+        nominal_poses,
+        ghost_poses,
+        nominal_skeleton,
+        ghost_skeleton,
+        factor,
+        points,
     )
-    return values, "zero"
-
-
-def _exaggerated(
-    nominal: KinematicModel, calibrated: KinematicModel, factor: float
-) -> KinematicModel:
-    """The nominal robot with the calibration's change of each joint and frame placement scaled by
-    ``factor``: ``M_nom Exp(factor log(M_nom^-1 M_cal))``."""
-    if factor == 1.0:
-        return calibrated
-    a, b = nominal.pinocchio_model(), calibrated.pinocchio_model()
-    out = a.copy()
-    for j in range(1, a.njoints):
-        out.jointPlacements[j] = a.jointPlacements[j] * pin.exp6(
-            factor * pin.log6(a.jointPlacements[j].actInv(b.jointPlacements[j]))
-        )
-    for f in range(len(a.frames)):
-        out.frames[f].placement = a.frames[f].placement * pin.exp6(
-            factor * pin.log6(a.frames[f].placement.actInv(b.frames[f].placement))
-        )
-    return nominal.with_pinocchio_model(out)
-
-
-def _exaggeration(
-    parts, nominal, calibrated, values, nominal_poses, nominal_skeleton, options
-) -> float:
-    """The ghost's exaggeration: as given, else 1, 2, 5 x 10^k so its largest displacement is ~8 % of the robot."""
-    if options.exaggeration is not None:
-        return float(options.exaggeration)
-    if not calibrated.rigid:
-        return 1.0
-    if parts:
-        ghost_poses = part_poses(parts, calibrated, values, "calibrated")
-        corners = [
-            [(T[:3, :3] @ p.corners.T).T + T[:3, 3] for p, T in zip(parts, poses)]
-            for poses in (nominal_poses, ghost_poses)
-        ]
-        before, after = np.vstack(corners[0]), np.vstack(corners[1])
-    else:
-        before = np.vstack([np.array(s) for s in nominal_skeleton])
-        after = np.vstack([np.array(s) for s in skeleton(calibrated, values)])
-    moved = float(np.max(np.linalg.norm(after - before, axis=1)))
-    if moved <= 0.0:
-        return 1.0
-    return nice_floor(max(1.0, 0.08 * half_diagonal(before) / moved))
 
 
 def prepare_scene(
@@ -197,49 +167,12 @@ def prepare_scene(
     _check_models(nominal, calibrated)
     if not isinstance(options, ViewOptions):
         raise InvalidValueError(f"options is a {type(options).__name__}; give a ViewOptions")
-    readings = None
-    if data is not None:
-        if not isinstance(data, MeasurementSet):
-            raise InvalidValueError(
-                f"data is a {type(data).__name__}; give a MeasurementSet (modcal_pin.read_csv)"
-            )
-        positions = getattr(data, "positions", None)
-        if (
-            positions is None
-            or np.ndim(positions) != 2
-            or np.shape(positions)[1] != 3
-            or len(data) == 0
-        ):
-            raise InvalidValueError(
-                "the measurements hold no measured positions (x, y, z); nothing to draw"
-            )
-        readings = data_values(nominal, data)
-    values, source = _choose_configuration(nominal, readings, options)
-
-    parts, missing = robot_parts(nominal)
-    nominal_poses = part_poses(parts, nominal, values, "nominal") if parts else []
-    nominal_skeleton = None if parts else skeleton(nominal, values)
-    exaggeration = 1.0
-    ghost_poses = ghost_skeleton = None
-    if calibrated is not None:
-        exaggeration = _exaggeration(
-            parts, nominal, calibrated, values, nominal_poses, nominal_skeleton, options
-        )
-        ghost = _exaggerated(nominal, calibrated, exaggeration)
-        ghost_poses = part_poses(parts, ghost, values, "calibrated") if parts else None
-        ghost_skeleton = None if parts else skeleton(ghost, values)
-
-    pieces = [
-        (T[:3, :3] @ p.corners.T).T + T[:3, 3]
-        for poses in (nominal_poses, ghost_poses or [])
-        for p, T in zip(parts, poses)
-    ]
-    for segments in (nominal_skeleton, ghost_skeleton):
-        pieces += [np.array(s) for s in segments or []]
-    robot_points = np.vstack(pieces)
-    marks = data_marks(nominal, calibrated, data, options, robot_points)
-    everything = np.vstack([robot_points, marks.points, marks.ends])
-    spacing, floor_z = grid_spacing(everything), floor_height(parts, nominal_poses, nominal)
+    values, source = choose_configuration(nominal, _readings(nominal, data), options)
+    robots = _posed_robots(nominal, calibrated, values, options)
+    marks = data_marks(nominal, calibrated, data, options, robots.points)
+    everything = np.vstack([robots.points, marks.points, marks.ends])
+    spacing = grid_spacing(everything)
+    floor_z = floor_height(robots.parts, robots.nominal_poses, nominal)
     grid = floor_grid(everything, floor_z)  # not framed: may run out of the picture
     scale_ends = scale_bar(everything, spacing, floor_z)
     centre, offset, distance = frame_camera(
@@ -250,14 +183,14 @@ def prepare_scene(
         configuration=tuple(float(v) for v in values),
         configuration_source=source,
         ghost=calibrated is not None,
-        geometry="urdf" if parts else "skeleton",
+        geometry="urdf" if robots.parts else "skeleton",
         n_points=len(marks.points),
         magnification=marks.magnification,
-        exaggeration=exaggeration,
+        exaggeration=robots.exaggeration,
         max_residual_m=marks.max_residual_m,
         camera_position=tuple(float(v) for v in centre + offset),
         camera_target=tuple(float(v) for v in centre),
-        missing_meshes=missing,
+        missing_meshes=robots.missing,
         rms_nominal_m=marks.rms_nominal_m,
         rms_calibrated_m=marks.rms_calibrated_m,
         residual_bound_m=marks.bound_m if len(marks.points) else None,
@@ -266,19 +199,19 @@ def prepare_scene(
         pose_row=options.pose_row,
         pose_residual_m=marks.highlight_residual_m,
         scale_m=spacing,
-        stand_ins=sum("_stand_in_" in p.name for p in parts),
+        stand_ins=sum("_stand_in_" in p.name for p in robots.parts),
     )
     return Scene(
         info,
-        parts,
-        nominal_poses,
-        ghost_poses,
-        nominal_skeleton,
-        ghost_skeleton,
-        0.02 * half_diagonal(robot_points),
+        robots.parts,
+        robots.nominal_poses,
+        robots.ghost_poses,
+        robots.nominal_skeleton,
+        robots.ghost_skeleton,
+        0.02 * half_diagonal(robots.points),
         marks,
         scale_ends,
-        0.006 * half_diagonal(np.vstack([robot_points, marks.points])),
+        0.006 * half_diagonal(np.vstack([robots.points, marks.points])),
         grid,
         centre,
         offset,
@@ -287,7 +220,7 @@ def prepare_scene(
     )
 
 
-# -- drawing -----------------------------------------------------------------------------------------
+# -- drawing ---------------------------------------------------------------------------------------
 def _color(rgb) -> int:
     r, g, b = (int(round(255 * float(c))) for c in rgb[:3])
     return (r << 16) + (g << 8) + b
@@ -310,7 +243,8 @@ def _part_geometry(part: Part):
 
 
 def shrunk(part: Part, factor: float = GHOST_SHRINK) -> np.ndarray:
-    """The scaling (4, 4), in the part's frame, by ``factor`` about the centre of its bounding box."""
+    """The scaling (4, 4), in the part's frame, by ``factor`` about the centre of its bounding
+    box."""
     centre = (part.corners.min(0) + part.corners.max(0)) / 2
     S = np.diag([factor, factor, factor, 1.0])
     S[:3, 3] = (1 - factor) * centre
@@ -371,14 +305,37 @@ def _draw_data_marks(root, marks: DataMarks, radius: float) -> None:
 
 
 def _draw(vis, plan: Scene) -> ViewInfo:
-    options = plan.options
+    _draw_camera(vis, plan)
+    vis[f"/meshcat/{ROOT}"].delete()
+    root = vis[f"/meshcat/{ROOT}"]
     shift = np.eye(4)
     shift[:3, 3] = -plan.centre
-    for key in (
-        "top_color",
-        "bottom_color",
-    ):  # scene-wide nodes first, so the sentinel is last in the page too
-        vis["/Background"].set_property(key, list(options.background))
+    root.set_transform(shift)
+    if plan.options.grid:
+        root["grid"].set_object(
+            mg.LineSegments(
+                mg.PointsGeometry(plan.grid.T.astype(np.float32)),
+                mg.LineBasicMaterial(color=_color(GRID_RGB)),
+            )
+        )
+    _draw_robots(root, plan)
+    _draw_data_marks(root, plan.marks, plan.point_radius)
+    _draw_mesh(
+        root["scale"],
+        tube_mesh(plan.scale_ends[0][None], plan.scale_ends[1][None], 0.5 * plan.point_radius),
+        SCALE_RGB,
+    )
+    sentinel = vis[SENTINEL]
+    sentinel.set_object(mg.Sphere(1e-6), _material((1.0, 1.0, 1.0)))
+    sentinel.set_property("visible", False)
+    return plan.info
+
+
+def _draw_camera(vis, plan: Scene) -> None:
+    """The scene-wide nodes (background, camera, meshcat's own grid and axes hidden), first, so
+    that the sentinel is last in the page too."""
+    for key in ("top_color", "bottom_color"):
+        vis["/Background"].set_property(key, list(plan.options.background))
     x, y, z = plan.camera_offset
     camera = vis["/Cameras/default/rotated/<object>"]
     camera.set_property("fov", FOV_DEG)
@@ -387,34 +344,12 @@ def _draw(vis, plan: Scene) -> ViewInfo:
     camera.set_property("position", [float(x), float(z), float(-y)])  # the camera node is y-up
     vis["/Grid"].set_property("visible", False)
     vis["/Axes"].set_property("visible", False)
-    vis[f"/meshcat/{ROOT}"].delete()
-    root = vis[f"/meshcat/{ROOT}"]
-    root.set_transform(shift)
-    if options.grid:
-        root["grid"].set_object(
-            mg.LineSegments(
-                mg.PointsGeometry(plan.grid.T.astype(np.float32)),
-                mg.LineBasicMaterial(color=_color(GRID_RGB)),
-            )
-        )
-    if plan.parts:
-        _draw_robot(root["nominal"], plan.parts, plan.nominal_poses)
-        if (
-            plan.ghost_poses is not None
-        ):  # parts the calibration did not move would only hide the nominal ones
-            moved = [
-                k
-                for k, (a, b) in enumerate(zip(plan.nominal_poses, plan.ghost_poses))
-                if not np.allclose(a, b, rtol=0.0, atol=1e-9)
-            ]
-            _draw_robot(
-                root["ghost"],
-                [plan.parts[k] for k in moved],
-                [plan.ghost_poses[k] for k in moved],
-                options.ghost_color,
-                options.ghost_opacity,
-            )
-    else:
+
+
+def _draw_robots(root, plan: Scene) -> None:
+    """The nominal robot and the ghost: their parts, else their skeletons."""
+    options = plan.options
+    if not plan.parts:
         _draw_mesh(
             root["nominal"],
             _skeleton_mesh(plan.nominal_skeleton, plan.skeleton_radius),
@@ -427,16 +362,23 @@ def _draw(vis, plan: Scene) -> ViewInfo:
                 options.ghost_color,
                 options.ghost_opacity,
             )
-    _draw_data_marks(root, plan.marks, plan.point_radius)
-    _draw_mesh(
-        root["scale"],
-        tube_mesh(plan.scale_ends[0][None], plan.scale_ends[1][None], 0.5 * plan.point_radius),
-        SCALE_RGB,
+        return
+    _draw_robot(root["nominal"], plan.parts, plan.nominal_poses)
+    if plan.ghost_poses is None:
+        return
+    # parts the calibration did not move would only hide the nominal ones
+    moved = [
+        k
+        for k, (a, b) in enumerate(zip(plan.nominal_poses, plan.ghost_poses))
+        if not np.allclose(a, b, rtol=0.0, atol=1e-9)
+    ]
+    _draw_robot(
+        root["ghost"],
+        [plan.parts[k] for k in moved],
+        [plan.ghost_poses[k] for k in moved],
+        options.ghost_color,
+        options.ghost_opacity,
     )
-    sentinel = vis[SENTINEL]
-    sentinel.set_object(mg.Sphere(1e-6), _material((1.0, 1.0, 1.0)))
-    sentinel.set_property("visible", False)
-    return plan.info
 
 
 def build_scene(
