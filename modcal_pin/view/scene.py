@@ -78,7 +78,11 @@ class Scene:
         return _draw(vis, self)
 
 
-def _check_models(nominal, calibrated) -> None:
+def _check_inputs(
+    nominal: KinematicModel, calibrated: KinematicModel | None, options: ViewOptions
+) -> None:
+    if not isinstance(options, ViewOptions):
+        raise InvalidValueError(f"options is a {type(options).__name__}; give a ViewOptions")
     if not isinstance(nominal, KinematicModel):
         raise InvalidValueError(
             f"the nominal robot is a {type(nominal).__name__}; give a KinematicModel "
@@ -164,9 +168,7 @@ def prepare_scene(
     options: ViewOptions = ViewOptions(),
 ) -> Scene:
     """Check the input and compute the view (geometry, poses, points, camera) without drawing it."""
-    _check_models(nominal, calibrated)
-    if not isinstance(options, ViewOptions):
-        raise InvalidValueError(f"options is a {type(options).__name__}; give a ViewOptions")
+    _check_inputs(nominal, calibrated, options)
     values, source = choose_configuration(nominal, _readings(nominal, data), options)
     robots = _posed_robots(nominal, calibrated, values, options)
     marks = data_marks(nominal, calibrated, data, options, robots.points)
