@@ -425,7 +425,9 @@ def test_png_of_a_meshed_robot(tmp_path, ur10):
 def test_missing_chromium_says_how_to_install(tmp_path, arm3, monkeypatch):
     model = arm3[0]
     with pytest.raises(ModcalError, match="apt-get install chromium"):
-        view_png.render_png(tmp_path / "x.png", model, chromium=str(tmp_path / "no-chromium"))
+        view_png.render_png(
+            tmp_path / "x.png", model, renderer=view_png.Renderer(str(tmp_path / "no-chromium"))
+        )
     monkeypatch.setenv("PATH", str(tmp_path))
     monkeypatch.setattr(chromium, "CHROMIUM_FALLBACK", str(tmp_path / "none"))
     with pytest.raises(ModcalError, match="apt-get install chromium"):
@@ -469,8 +471,7 @@ def test_chromium_that_hangs_or_fails_is_cleaned_up(tmp_path, arm3):
         view_png.render_png(
             tmp_path / "x.png",
             arm3[0],
-            chromium=fake_chromium(tmp_path, "exec sleep 30"),
-            timeout_s=1,
+            renderer=view_png.Renderer(fake_chromium(tmp_path, "exec sleep 30"), timeout_s=1),
         )
     assert not (tmp_path / "x.png").exists()
 

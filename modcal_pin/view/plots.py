@@ -13,8 +13,12 @@ import io
 import math
 import re
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 BEFORE, AFTER, HELD_OUT, OUTLIER, NOISE, GREY = (
     "#E69F00",
@@ -31,7 +35,8 @@ _PROLOG = re.compile(r"^.*?(?=<svg)", re.S)
 
 @dataclass(frozen=True)
 class Quantity:
-    """One residual kind of a set of rows: ``label`` ("position"), ``unit`` ("mm"), before/after per row."""
+    """One residual kind of a set of rows: ``label`` ("position"), ``unit`` ("mm"), before/after per
+    row."""
 
     label: str
     unit: str
@@ -41,7 +46,8 @@ class Quantity:
 
 @dataclass(frozen=True)
 class RowSet:
-    """Rows of one data set ("calibration", "held-out"): residual quantities, joint values (N, J), outlier flags."""
+    """Rows of one data set ("calibration", "held-out"): residual quantities, joint values (N, J),
+    outlier flags."""
 
     name: str
     quantities: tuple[Quantity, ...]
@@ -67,8 +73,9 @@ def _pyplot():
     return plt
 
 
-def svg_text(figure) -> str:
-    """The figure as an ``<svg>`` element for inlining in HTML (no XML prolog or DOCTYPE); closes it."""
+def svg_text(figure: Figure) -> str:
+    """The figure as an ``<svg>`` element for inlining in HTML (no XML prolog or DOCTYPE); closes
+    it."""
     plt = _pyplot()
     buffer = io.StringIO()
     figure.savefig(buffer, format="svg", metadata={"Date": None, "Creator": None})
@@ -76,28 +83,31 @@ def svg_text(figure) -> str:
     return _PROLOG.sub("", buffer.getvalue(), count=1)
 
 
-def _margins(
-    figure,
-    rows: int,
-    columns: int,
-    left: float = 0.75,
-    right: float = 0.15,
-    bottom: float = 0.5,
-    top: float = 0.3,
-    between_x: float = 0.75,
-    between_y: float = 0.75,
-) -> None:
-    """Fixed margins and gaps in inches (cheaper than ``tight_layout``, which draws the figure twice)."""
+@dataclass(frozen=True)
+class Margins:
+    """A figure's margins and the gaps between its axes [inches]."""
+
+    left: float = 0.75
+    right: float = 0.15
+    bottom: float = 0.5
+    top: float = 0.3
+    between_x: float = 0.75
+    between_y: float = 0.75
+
+
+def _margins(figure, rows: int, columns: int, margins: Margins | None = None) -> None:
+    """Fixed margins and gaps (cheaper than ``tight_layout``, which draws the figure twice)."""
+    m = Margins() if margins is None else margins
     width, height = figure.get_size_inches()
-    axis_w = (width - left - right - (columns - 1) * between_x) / columns
-    axis_h = (height - bottom - top - (rows - 1) * between_y) / rows
+    axis_w = (width - m.left - m.right - (columns - 1) * m.between_x) / columns
+    axis_h = (height - m.bottom - m.top - (rows - 1) * m.between_y) / rows
     figure.subplots_adjust(
-        left=left / width,
-        right=1 - right / width,
-        bottom=bottom / height,
-        top=1 - top / height,
-        wspace=between_x / axis_w,
-        hspace=between_y / axis_h,
+        left=m.left / width,
+        right=1 - m.right / width,
+        bottom=m.bottom / height,
+        top=1 - m.top / height,
+        wspace=m.between_x / axis_w,
+        hspace=m.between_y / axis_h,
     )
 
 
@@ -106,8 +116,8 @@ def _raster(n: int) -> bool:
 
 
 def residuals_by_row(sets: list[RowSet]) -> str:
-    """Each row's residual before and after, rows sorted by the residual after; flagged outliers ringed
-    and labelled with their row numbers (0-based data rows)."""
+    """Each row's residual before and after, rows sorted by the residual after; flagged outliers
+    ringed and labelled with their row numbers (0-based data rows)."""
     plt = _pyplot()
     n_q = max(len(s.quantities) for s in sets)
     figure, axes = plt.subplots(len(sets), n_q, figsize=(5.2 * n_q, 2.9 * len(sets)), squeeze=False)
@@ -157,20 +167,21 @@ def residuals_by_row(sets: list[RowSet]) -> str:
             ax.legend(fontsize=7, loc="upper right")
         for j in range(len(rows.quantities), n_q):
             axes[i][j].set_visible(False)
-    _margins(figure, len(sets), n_q, between_y=0.8)
+    _margins(figure, len(sets), n_q, Margins(between_y=0.8))
     return svg_text(figure)
 
 
 def maxwell_density(r: np.ndarray, sigma: float) -> np.ndarray:
-    """Density of the length of a 3-D vector of independent N(0, sigma^2) components (Maxwell law)."""
+    """Density of the length of a 3-D vector of independent N(0, sigma^2) components (Maxwell
+    law)."""
     return math.sqrt(2 / math.pi) * r**2 / sigma**3 * np.exp(-(r**2) / (2 * sigma**2))
 
 
 def residual_histograms(sets: list[RowSet], noise: dict[str, list[tuple[str, float]]]) -> str:
-    """Histograms of the residuals after calibration (each data set), against the density of residual
-    lengths that Gaussian noise of each sigma in ``noise`` (quantity label -> [(what, sigma per axis in
-    the quantity's plot unit)]) would give: a fit at the noise level matches the curve, a long tail
-    means unmodelled errors or outliers."""
+    """Histograms of the residuals after calibration (each data set), against the density of
+    residual lengths that Gaussian noise of each sigma in ``noise`` (quantity label -> [(what, sigma
+    per axis in the quantity's plot unit)]) would give: a fit at the noise level matches the curve,
+    a long tail means unmodelled errors or outliers."""
     plt = _pyplot()
     labels = list(dict.fromkeys(q.label for s in sets for q in s.quantities))
     figure, axes = plt.subplots(1, len(labels), figsize=(5.2 * len(labels), 3.1), squeeze=False)
@@ -251,7 +262,7 @@ def residuals_against_joints(joints: list[str], units: list[str], sets: list[Row
             ax.legend(fontsize=7)
     for k in range(len(joints), lines * columns):
         axes[k // columns][k % columns].set_visible(False)
-    _margins(figure, lines, columns, left=0.6, between_x=0.65, between_y=0.75)
+    _margins(figure, lines, columns, Margins(left=0.6, between_x=0.65, between_y=0.75))
     return svg_text(figure)
 
 
@@ -292,12 +303,13 @@ def origin_changes(
     if tolerance is not None:
         axes[0][0].legend(fontsize=7, loc="lower right")
     axes[0][1].set_yticklabels([])
-    _margins(figure, 1, 2, left=1.5, between_x=0.3)
+    _margins(figure, 1, 2, Margins(left=1.5, between_x=0.3))
     return svg_text(figure)
 
 
 def singular_value_plot(values: np.ndarray, rank: int | None) -> str:
-    """The singular values of the noise-weighted regressor on a log scale, the identified ones filled."""
+    """The singular values of the noise-weighted regressor on a log scale, the identified ones
+    filled."""
     plt = _pyplot()
     figure, ax = plt.subplots(figsize=(5.6, 3.0))
     k = np.arange(1, len(values) + 1)

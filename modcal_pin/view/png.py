@@ -7,13 +7,16 @@ the load event (:mod:`.chromium` has the flags and the offline setup).
 from __future__ import annotations
 
 import logging
+import os
 import re
 import tempfile
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from ..exceptions import ModcalError
 from ..files import write_atomic
+from ..measurements.measurement_set import MeasurementSet
+from ..robot.model import KinematicModel
 from .chromium import find_chromium, screenshot
 from .html import check_output, scene_html
 from .options import ViewInfo, ViewOptions
@@ -27,8 +30,10 @@ _FETCH_COMMAND = re.compile(
     r"\.then\(buffer => viewer\.handle_command_bytearray\(new Uint8Array\(buffer\)\)\);"
 )
 _RUN_COMMAND = (
-    "<script>function modcalCommand(b64) { const s = atob(b64); const a = new Uint8Array(s.length); "
-    "for (let i = 0; i < s.length; i++) a[i] = s.charCodeAt(i); viewer.handle_command_bytearray(a); }"
+    "<script>function modcalCommand(b64) { const s = atob(b64); "
+    "const a = new Uint8Array(s.length); "
+    "for (let i = 0; i < s.length; i++) a[i] = s.charCodeAt(i); "
+    "viewer.handle_command_bytearray(a); }"
     "</script>"
 )
 
@@ -39,32 +44,42 @@ def screenshot_page(html: str) -> str:
     html, n = _FETCH_COMMAND.subn(lambda m: f'modcalCommand("{m.group(1)}");', html)
     if n == 0 or "</head>" not in html:
         raise ModcalError(
-            "unexpected meshcat static HTML (no scene commands found); cannot prepare the screenshot"
+            "unexpected meshcat static HTML (no scene commands found); cannot prepare the "
+            "screenshot"
         )
     return html.replace("</head>", HIDE_CONTROLS + _RUN_COMMAND + "</head>", 1)
 
 
-def render_png(
-    path,
-    nominal,
-    calibrated=None,
-    data=None,
-    options: ViewOptions = ViewOptions(),
-    chromium: str | None = None,
-    timeout_s: float = 120.0,
-) -> ViewInfo:
-    """Render the view to a PNG (``options.width`` x ``options.height``) in headless Chromium, offline.
+@dataclass(frozen=True)
+class Renderer:
+    """Headless Chromium as the PNG's renderer: its ``executable`` (None: found on PATH or at
+    /usr/bin/chromium) and the time a screenshot may take [s]."""
 
-    ``chromium``: its executable (default: found on PATH or /usr/bin/chromium); when missing, a
-    ModcalError says how to install it. The PNG is written atomically.
+    executable: str | None = None
+    timeout_s: float = 120.0
+
+
+def render_png(
+    path: str | os.PathLike,
+    nominal: KinematicModel,
+    calibrated: KinematicModel | None = None,
+    data: MeasurementSet | None = None,
+    options: ViewOptions = ViewOptions(),
+    renderer: Renderer | None = None,
+) -> ViewInfo:
+    """Render the view to a PNG (``options.width`` x ``options.height``) in headless Chromium,
+    offline, as ``renderer`` says (default: Chromium found on PATH, 120 s).
+
+    When Chromium is missing, a ModcalError says how to install it. The PNG is written atomically.
     """
+    renderer = Renderer() if renderer is None else renderer
     path = check_output(path)
-    executable = find_chromium(chromium)  # before the work, if it is missing
+    executable = find_chromium(renderer.executable)  # before the work, if it is missing
     html, info = scene_html(nominal, calibrated, data, options)
     with tempfile.TemporaryDirectory(prefix="modcal-view-") as tmp:
         page = Path(tmp) / "view.html"
         page.write_text(screenshot_page(html), encoding="utf-8")
-        png = screenshot(page, options.width, options.height, executable, timeout_s)
+        png = screenshot(page, options.width, options.height, executable, renderer.timeout_s)
     write_atomic(path, png)
     log.info("wrote %s", path)
     return replace(info, png_path=str(path))

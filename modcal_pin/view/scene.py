@@ -23,12 +23,16 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 with warnings.catch_warnings():
     warnings.simplefilter("ignore", DeprecationWarning)  # meshcat imports zmq's deprecated ioloop
     import meshcat.geometry as mg
+
+if TYPE_CHECKING:
+    from meshcat import Visualizer
 
 from ..exceptions import InvalidValueError
 from ..measurements.joint_values import data_values
@@ -73,7 +77,7 @@ class Scene:
     near_far: tuple[float, float]
     options: ViewOptions
 
-    def draw(self, vis) -> ViewInfo:
+    def draw(self, vis: Visualizer) -> ViewInfo:
         """Draw into a ``meshcat.Visualizer`` (replacing anything under /meshcat/modcal)."""
         return _draw(vis, self)
 
@@ -384,7 +388,7 @@ def _draw_robots(root, plan: Scene) -> None:
 
 
 def build_scene(
-    vis,
+    vis: Visualizer,
     nominal: KinematicModel,
     calibrated: KinematicModel | None = None,
     data: MeasurementSet | None = None,
