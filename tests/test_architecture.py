@@ -67,6 +67,7 @@ ORDER = [
     "kit.fit",
     "kit.compile",
     "kit.simulate",
+    "output.urdf_text",
     "output.export",
     "output.overlay",
     "output.calibration",

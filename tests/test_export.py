@@ -15,15 +15,9 @@ from modcal_pin.assembly.urdf_writer import origin_attributes
 from modcal_pin.engine.error_model import ErrorParameters, apply_errors, error_layout
 from modcal_pin.engine.identify import Problem, identify
 from modcal_pin.exceptions import ModcalError
-from modcal_pin.output.export import (
-    _apply,
-    _origin_edits,
-    _scan,
-    _top_level_joints,
-    calibrated_origins,
-    export_urdf,
-)
+from modcal_pin.output.export import calibrated_origins, export_urdf
 from modcal_pin.output.overlay import TINY, overlay_yaml
+from modcal_pin.output.urdf_text import apply_edits, origin_edits, scan, top_level_joints
 from modcal_pin.robot.loading import from_pinocchio, from_urdf_text
 from modcal_pin.robot.spatial import exp6, quaternion_to_matrix, rpy_near, rpy_to_matrix
 from modcal_pin.testing import assert_se3_close
@@ -369,10 +363,10 @@ def test_the_scanner_skips_processing_instructions_and_a_doctype_subset_and_expa
   <joint name="b&amp;c" type="fixed"><origin rpy='1 2 3'></origin></joint>
 </robot>"""
     values = {"xyz": "0.1 0.2 0.3", "rpy": "0.0 0.0 0.5"}
-    joints = _top_level_joints(text, _scan(text))
+    joints = top_level_joints(text, scan(text))
     assert set(joints) == {"a", "b&c"}
-    out = _apply(
-        text, _origin_edits(text, joints["a"], values) + _origin_edits(text, joints["b&c"], values)
+    out = apply_edits(
+        text, origin_edits(text, joints["a"], values) + origin_edits(text, joints["b&c"], values)
     )
     assert out == text.replace(
         '<joint name="a" type="fixed"/>',

@@ -162,7 +162,7 @@ def calibration_of(result: CalibrationResult) -> Calibration:
 
 
 # -- files -----------------------------------------------------------------------------------------
-def load_calibration(path) -> Calibration:
+def load_calibration(path: str | os.PathLike) -> Calibration:
     """Read a calibration from the files ``modcal calibrate`` writes: the ``--report`` JSON (its
     ``calibrated_origins`` section) or the ``--overlay`` YAML (its ``kinematics`` section, each
     joint's x, y, z [m] and ``quaternion`` [qx, qy, qz, qw], or roll, pitch, yaw [rad] (URDF rpy)

@@ -15,9 +15,7 @@ triple can express it. Near gimbal lock some small rotations have no triple near
 from __future__ import annotations
 
 import hashlib
-import re
-from dataclasses import dataclass, field
-from xml.sax.saxutils import escape
+from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
@@ -28,6 +26,7 @@ from ..engine.error_model import ErrorGeometry, ErrorLayout
 from ..exceptions import ModcalError
 from ..robot.model import KinematicModel
 from ..robot.spatial import matrix_to_quaternion, rpy_near, rpy_to_matrix
+from .urdf_text import apply_edits, device_edit, origin_edits, scan, top_level_joints
 
 UNCHANGED = (
     1e-12  # an origin whose calibrated value is this close (m, rad) to the nominal keeps its text
@@ -41,7 +40,8 @@ def calibrated_origins(
     """The new ``<origin>`` (4, 4) of every URDF joint the layout's blocks edit."""
     if not calibrated.rigid:
         raise ModcalError(
-            "a first-order (non-rigid) model cannot be written as URDF; calibrate with rigid updates"
+            "a first-order (non-rigid) model cannot be written as URDF; calibrate with rigid "
+            "updates"
         )
     geometry = ErrorGeometry(nominal, layout)
     return {name: geometry.local_origin(calibrated, name) for name in geometry.edited_joints()}
@@ -51,9 +51,9 @@ def calibrated_origins(
 class OriginRpy:
     """How one calibrated joint origin's rotation is written: ``nominal`` (3,) the nominal's roll,
     pitch, yaw [rad] (as in the URDF file), ``rpy`` (3,) the calibrated triple written (the exact
-    one nearest ``nominal``), ``distance_rad`` = ``|rpy - nominal|`` (Euclidean norm), ``quaternion``
-    (4,) [qx, qy, qz, qw] (qw >= 0) of the calibrated rotation, ``changed``: whether the URDF writer
-    rewrites this origin (False: it keeps the file's text)."""
+    one nearest ``nominal``), ``distance_rad`` = ``|rpy - nominal|`` (Euclidean norm),
+    ``quaternion`` (4,) [qx, qy, qz, qw] (qw >= 0) of the calibrated rotation, ``changed``: whether
+    the URDF writer rewrites this origin (False: it keeps the file's text)."""
 
     nominal: np.ndarray
     rpy: np.ndarray
@@ -107,8 +107,8 @@ def origin_rpy(
     nominal: KinematicModel, calibrated: KinematicModel, layout: ErrorLayout
 ) -> dict[str, OriginRpy]:
     """For every joint the layout edits, the rpy the calibrated URDF (and the overlay) writes: the
-    exact triple nearest the nominal's (:func:`~modcal_pin.robot.spatial.rpy_near`), its distance from
-    it and the quaternion. The nominal reference is the file's ``rpy`` when it reproduces the
+    exact triple nearest the nominal's (:func:`~modcal_pin.robot.spatial.rpy_near`), its distance
+    from it and the quaternion. The nominal reference is the file's ``rpy`` when it reproduces the
     nominal origin (to 1e-9), else Pinocchio's reading of it."""
     new = calibrated_origins(nominal, calibrated, layout)
     old = calibrated_origins(nominal, nominal, layout)
@@ -136,7 +136,8 @@ def export_urdf(
     device_link: str = "device",
 ) -> str:
     """The nominal URDF text with the calibrated joint origins written in, every other byte kept (a
-    calibration that leaves every origin where it was, to :data:`UNCHANGED`, returns the input text).
+    calibration that leaves every origin where it was, to :data:`UNCHANGED`, returns the input
+    text).
 
     With ``device_frame`` (T_device_base, 4x4, e.g. a calibration's ``registration.base``) the robot
     is placed in the measurement device's frame: a new root link ``device_link`` and a fixed joint
@@ -158,30 +159,32 @@ def export_urdf(
     for name in origins:
         if name not in joints:
             raise ModcalError(
-                f"calibrated joint {name!r} is not a <joint> of the URDF (a frame added outside the "
+                f"calibrated joint {name!r} is not a <joint> of the URDF (a frame added outside "
+                "the "
                 "URDF cannot be written back)"
             )
     device = None if device_frame is None else _device_root(robot, device_link)
     if not origins and device is None:
         return text
-    root = _scan(text)
-    tags = _top_level_joints(text, root)
+    root = scan(text)
+    tags = top_level_joints(text, root)
     edits = []
     attributes = {name: origin_attributes(T, rotations[name].rpy) for name, T in origins.items()}
     for name, values in attributes.items():
         if name not in tags:
             raise ModcalError(
-                f"cannot find the <joint name={name!r}> start tag in the URDF text (its name uses an "
+                f"cannot find the <joint name={name!r}> start tag in the URDF text (its name uses "
+                "an "
                 "entity the text scanner does not resolve?); rename it plainly to export"
             )
-        edits.extend(_origin_edits(text, tags[name], values))
+        edits.extend(origin_edits(text, tags[name], values))
     if device is not None:
         edits.append(
-            _device_edit(
+            device_edit(
                 text, root, device, origin_attributes(np.asarray(device_frame, dtype=float))
             )
         )
-    out = _apply(text, edits)
+    out = apply_edits(text, edits)
     _check(out, attributes, device)
     return out
 
@@ -196,19 +199,22 @@ def _parse(text: str, what: str):
 
 
 def _device_root(robot, name: str) -> tuple[str, str, str]:
-    """(device link, its joint, the old root link) after checking the URDF has one root and no name clash."""
+    """(device link, its joint, the old root link) after checking the URDF has one root and no name
+    clash."""
     links = [link.get("name") for link in robot.iter("link") if link.getparent() is robot]
     children = {child.get("link") for joint in robot.iter("joint") for child in joint.iter("child")}
     roots = [link for link in links if link not in children]
     if len(roots) != 1:
         raise ModcalError(
-            f"the URDF has {len(roots)} root links ({roots}); placing it in the device frame needs one"
+            f"the URDF has {len(roots)} root links ({roots}); placing it in the device frame needs "
+            "one"
         )
     joint_name = f"{name}_to_{roots[0]}"
     taken = set(links) | {j.get("name") for j in robot.iter("joint")}
     if name in taken or joint_name in taken:
         raise ModcalError(
-            f"the URDF already has a link or joint named {name!r} or {joint_name!r}; choose another "
+            f"the URDF already has a link or joint named {name!r} or {joint_name!r}; choose "
+            "another "
             "name for the device link"
         )
     return name, joint_name, roots[0]
@@ -228,212 +234,16 @@ def _check(
         origin = joints[name].find("origin") if name in joints else None
         if origin is None or any(origin.get(key) != value for key, value in values.items()):
             raise ModcalError(
-                f"the edited URDF text does not read back joint {name!r}'s new origin (a modcal_pin "
+                f"the edited URDF text does not read back joint {name!r}'s new origin (a "
+                "modcal_pin "
                 "bug; please report it)"
             )
 
 
-# -- the text scanner --------------------------------------------------------------------------------
-@dataclass(eq=False)
-class _Tag:
-    """An element of the raw text: positions of its start tag and attribute values."""
-
-    name: str
-    end: int  # index just after the start tag's '>'
-    attributes: dict[str, tuple[int, int, str]]  # name -> (value start, value end, quote character)
-    attributes_end: int  # index just after the last attribute (after the name if none)
-    self_closing: bool
-    children: list[_Tag] = field(default_factory=list)
-    close: int | None = None  # index of the end tag's '<' (None when self-closing)
-
-
-_NAME = re.compile(r"[^\s/>=<\"']+")
-_ATTRIBUTE = re.compile(r"""\s+([^\s/>=<"']+)\s*=\s*(?:"([^"]*)"|'([^']*)')""")
-_START_END = re.compile(r"\s*(/?)>")
-_END_TAG = re.compile(r"</([^\s/>=<\"']+)\s*>")
-_REFERENCE = re.compile(r"&(#x[0-9a-fA-F]+|#[0-9]+|lt|gt|amp|quot|apos);")
-_ENTITIES = {"lt": "<", "gt": ">", "amp": "&", "quot": '"', "apos": "'"}
-
-
-def _unreadable(what: str, at: int):
-    return ModcalError(f"cannot read the URDF text for editing: {what} at character {at}")
-
-
-def _skip_to(text: str, marker: str, start: int, what: str, at: int) -> int:
-    end = text.find(marker, start)
-    if end < 0:
-        raise _unreadable(f"unterminated {what}", at)
-    return end + len(marker)
-
-
-def _declaration_end(text: str, i: int) -> int:
-    """Index after a ``<!DOCTYPE ...>`` (or other ``<!`` declaration), internal subset included."""
-    depth, quote, j = 0, None, i + 2
-    while j < len(text):
-        c = text[j]
-        if quote is not None:
-            quote = None if c == quote else quote
-        elif text.startswith("<!--", j):
-            j = _skip_to(text, "-->", j + 4, "comment", j)
-            continue
-        elif c in "\"'":
-            quote = c
-        elif c == "[":
-            depth += 1
-        elif c == "]":
-            depth -= 1
-        elif c == ">" and depth <= 0:
-            return j + 1
-        j += 1
-    raise _unreadable("unterminated declaration", i)
-
-
-def _start_tag(text: str, i: int) -> _Tag:
-    name = _NAME.match(text, i + 1)
-    if name is None:
-        raise _unreadable("a tag without a name", i)
-    attributes, j = {}, name.end()
-    while (m := _ATTRIBUTE.match(text, j)) is not None:
-        value = 2 if m.group(2) is not None else 3
-        attributes[m.group(1)] = (m.start(value), m.end(value), text[m.start(value) - 1])
-        j = m.end()
-    closing = _START_END.match(text, j)
-    if closing is None:
-        raise _unreadable(f"a malformed <{name.group()}> start tag", i)
-    return _Tag(name.group(), closing.end(), attributes, j, closing.group(1) == "/")
-
-
-def _scan(text: str) -> _Tag:
-    """The element tree of the raw text (root element returned), skipping comments, CDATA,
-    processing instructions and the doctype; character data is not kept."""
-    stack: list[_Tag] = []
-    root = None
-    i = text.find("<")
-    while i >= 0:
-        if text.startswith("<!--", i):
-            j = _skip_to(text, "-->", i + 4, "comment", i)
-        elif text.startswith("<![CDATA[", i):
-            j = _skip_to(text, "]]>", i + 9, "CDATA section", i)
-        elif text.startswith("<?", i):
-            j = _skip_to(text, "?>", i + 2, "processing instruction", i)
-        elif text.startswith("<!", i):
-            j = _declaration_end(text, i)
-        elif text.startswith("</", i):
-            m = _END_TAG.match(text, i)
-            if m is None or not stack or stack[-1].name != m.group(1):
-                raise _unreadable("an unmatched end tag", i)
-            stack.pop().close = i
-            j = m.end()
-        else:
-            tag = _start_tag(text, i)
-            if stack:
-                stack[-1].children.append(tag)
-            elif root is None:
-                root = tag
-            else:
-                raise _unreadable("a second root element", i)
-            if not tag.self_closing:
-                stack.append(tag)
-            j = tag.end
-        i = text.find("<", j)
-    if root is None or stack:
-        raise _unreadable(
-            "no root element" if root is None else f"unclosed <{stack[-1].name}>", len(text)
-        )
-    return root
-
-
-def _unescape(raw: str) -> str:
-    """An attribute's value as an XML parser reads it (line ends and whitespace normalised, references resolved)."""
-    raw = re.sub(r"[\t\n\r]", " ", raw.replace("\r\n", "\n"))
-
-    def resolve(m):
-        ref = m.group(1)
-        if ref.startswith("#x"):
-            return chr(int(ref[2:], 16))
-        return chr(int(ref[1:])) if ref.startswith("#") else _ENTITIES[ref]
-
-    return _REFERENCE.sub(resolve, raw)
-
-
-def _top_level_joints(text: str, root: _Tag) -> dict[str, _Tag]:
-    out: dict[str, _Tag] = {}
-    for tag in root.children:
-        if tag.name == "joint" and "name" in tag.attributes:
-            start, end, _ = tag.attributes["name"]
-            name = _unescape(text[start:end])
-            if name in out:
-                raise ModcalError(f"the URDF has two top-level joints named {name!r}")
-            out[name] = tag
-    return out
-
-
-def _leading_space(text: str, start: int) -> str:
-    """The whitespace from ``start`` to the next markup ('' if there is other text)."""
-    end = text.find("<", start)
-    space = text[start : end if end >= 0 else len(text)]
-    return space if not space.strip() else ""
-
-
-def _origin_edits(text: str, joint: _Tag, values: dict[str, str]) -> list[tuple[int, int, str]]:
-    """(start, end, new text) edits writing ``values`` (xyz, rpy) into the joint's ``<origin>``."""
-    origin = next((tag for tag in joint.children if tag.name == "origin"), None)
-    if origin is None:
-        element = f'<origin xyz="{values["xyz"]}" rpy="{values["rpy"]}"/>'
-        if joint.self_closing:  # <joint .../> -> <joint ...><origin .../></joint>
-            return [(joint.end - 2, joint.end, f">{element}</{joint.name}>")]
-        return [(joint.end, joint.end, _leading_space(text, joint.end) + element)]
-    edits = [
-        (start, end, values[key])
-        for key, (start, end, _) in origin.attributes.items()
-        if key in values
-    ]
-    missing = [key for key in values if key not in origin.attributes]
-    if missing:
-        quote = list(origin.attributes.values())[-1][2] if origin.attributes else '"'
-        added = "".join(f" {key}={quote}{values[key]}{quote}" for key in missing)
-        edits.append((origin.attributes_end, origin.attributes_end, added))
-    return edits
-
-
-def _device_edit(
-    text: str, root: _Tag, device: tuple[str, str, str], values: dict[str, str]
-) -> tuple[int, int, str]:
-    """The device link and joint, inserted after the root's last child and indented like it."""
-    link, joint, old_root = (escape(name, {'"': "&quot;"}) for name in device)
-    indent = _leading_space(text, root.end) or "\n  "
-    step = indent.rsplit("\n", 1)[-1] if "\n" in indent else ""
-    inner = indent + (step or "  ") if "\n" in indent else indent
-    block = (
-        f'{indent}<link name="{link}"/>{indent}<joint name="{joint}" type="fixed">'
-        f'{inner}<parent link="{link}"/>{inner}<child link="{old_root}"/>'
-        f'{inner}<origin xyz="{values["xyz"]}" rpy="{values["rpy"]}"/>{indent}</joint>'
-    )
-    if root.close is None:  # <robot .../>
-        return (root.end - 2, root.end, f">{block}\n</{root.name}>")
-    at = root.close
-    while at > root.end and text[at - 1] in " \t\r\n":
-        at -= 1
-    return (at, at, block)
-
-
-def _apply(text: str, edits: list[tuple[int, int, str]]) -> str:
-    parts: list[str] = []
-    position = 0
-    for start, end, new in sorted(edits, key=lambda e: (e[0], e[1])):
-        if start < position:
-            raise ModcalError(
-                "overlapping edits of the URDF text (a modcal_pin bug; please report it)"
-            )
-        parts.extend((text[position:start], new))
-        position = end
-    parts.append(text[position:])
-    return "".join(parts)
-
-
 # -- the hash --------------------------------------------------------------------------------------
 def calibration_hash(origins: dict[str, np.ndarray]) -> str:
-    """A content hash of calibrated origins: the same calibration always gets the same ``calib_...`` name."""
+    """A content hash of calibrated origins: the same calibration always gets the same ``calib_...``
+    name."""
     digest = hashlib.sha256()
     for name in sorted(origins):
         digest.update(name.encode("utf-8"))

@@ -6,6 +6,7 @@ import dataclasses
 
 import numpy as np
 
+from .. import __version__
 from ..engine.identify import CalibrationResult, ErrorStats
 from ..measurements.measurement_set import MeasurementSet
 from .calibration import calibration_of
@@ -84,30 +85,16 @@ def _fit_sections(result: CalibrationResult) -> dict:
     }
 
 
-def report_dict(
-    result: CalibrationResult,
-    validation: tuple[ErrorStats, ErrorStats] | None = None,
-    extra: dict | None = None,
-    data: MeasurementSet | None = None,
-    held_out: MeasurementSet | None = None,
-) -> dict:
-    """Report keys: model, measure, n_parameters, n_identifiable (registration included),
-    n_equations, iterations, converged, time_s, calibration.raw/before/after (raw: no registration;
-    before: the nominal robot with the registration fitted alone), validation.before/after (when
-    given), registration, outliers (0-based data rows), warnings, parameters (value, std, whether
-    identifiable on its own), unidentifiable combinations, singular values, observability (O1-O5,
-    D of the robot's identified directions), noise (estimated per group, or given), prior
-    (tolerances and the cost shares), misfit (the verdict on the fit) and solver options;
-    origin_changes (each calibrated joint's change with its std and tolerance, largest first);
-    calibrated_origins ({URDF joint: xyz, quaternion (qx, qy, qz, qw), 4x4 matrix}: the calibrated
-    ``<origin>`` of every joint the calibration edits, what :func:`modcal_pin.load_calibration`
-    reads; absent for a first-order calibration, which has no rigid origins);
-    report_version (:data:`REPORT_VERSION`) and modcal_version; with ``data`` (the calibration
-    rows) and ``held_out``, ``rows`` (per-row residuals, :func:`modcal_pin.output.residual_rows.rows_dict`).
-    Units: metres and radians throughout."""
-    from .. import __version__  # the package's __init__ imports this module
+UNITS = (
+    "SI: lengths in m, angles in rad; parameters are twists (dx, dy, dz, rx, ry, rz) "
+    "right-multiplied on each joint origin, dq a joint offset; registration.base.matrix is "
+    "T_device_base"
+)
 
-    out = {
+
+def _head(result: CalibrationResult) -> dict:
+    """The report's versions, the robot and its error model, and how the fit ran."""
+    return {
         "report_version": REPORT_VERSION,
         "modcal_version": __version__,
         "model": result.nominal.name,
@@ -127,6 +114,32 @@ def report_dict(
         "time_s": result.time_s,
         "step_norms": list(result.step_norms),
         "sigma_scale": result.sigma_scale,
+    }
+
+
+def report_dict(
+    result: CalibrationResult,
+    validation: tuple[ErrorStats, ErrorStats] | None = None,
+    extra: dict | None = None,
+    data: MeasurementSet | None = None,
+    held_out: MeasurementSet | None = None,
+) -> dict:
+    """Report keys: model, measure, n_parameters, n_identifiable (registration included),
+    n_equations, iterations, converged, time_s, calibration.raw/before/after (raw: no registration;
+    before: the nominal robot with the registration fitted alone), validation.before/after (when
+    given), registration, outliers (0-based data rows), warnings, parameters (value, std, whether
+    identifiable on its own), unidentifiable combinations, singular values, observability (O1-O5, D
+    of the robot's identified directions), noise (estimated per group, or given), prior (tolerances
+    and the cost shares), misfit (the verdict on the fit) and solver options; origin_changes (each
+    calibrated joint's change with its std and tolerance, largest first); calibrated_origins ({URDF
+    joint: xyz, quaternion (qx, qy, qz, qw), 4x4 matrix}: the calibrated ``<origin>`` of every joint
+    the calibration edits, what :func:`modcal_pin.load_calibration` reads; absent for a first-order
+    calibration, which has no rigid origins); report_version (:data:`REPORT_VERSION`) and
+    modcal_version; with ``data`` (the calibration rows) and ``held_out``, ``rows`` (per-row
+    residuals, :func:`modcal_pin.output.residual_rows.rows_dict`). Units: metres and radians
+    throughout."""
+    out = {
+        **_head(result),
         "calibration": {
             "raw": result.before_raw.as_dict(),
             "before": result.before.as_dict(),
@@ -135,8 +148,7 @@ def report_dict(
         "registration": registration_dict(result),
         **_fit_sections(result),
         "options": dataclasses.asdict(result.options),
-        "units": "SI: lengths in m, angles in rad; parameters are twists (dx, dy, dz, rx, ry, rz) right-multiplied "
-        "on each joint origin, dq a joint offset; registration.base.matrix is T_device_base",
+        "units": UNITS,
     }
     if result.calibrated.rigid:
         out["calibrated_origins"] = calibration_of(result).as_dict()
