@@ -53,7 +53,8 @@ def _print_registration(result) -> None:
         base = result.registration.base
         angle = float(np.arccos(np.clip((np.trace(base[:3, :3]) - 1) / 2, -1, 1)))
         parts.append(
-            f"device frame {np.linalg.norm(base[:3, 3]):.4f} m / {angle:.4f} rad from the robot's root"
+            f"device frame {np.linalg.norm(base[:3, 3]):.4f} m / {angle:.4f} rad from the "
+            "robot's root"
         )
     if not result.known_marker:
         parts += [
@@ -78,7 +79,8 @@ def _warn_about(result) -> None:
             else f"the {result.options.loss} loss down-weights them"
         )
         log.warning(
-            "%d data row(s) look like outliers (0-based: %s; residuals in the report's 'outliers'); %s",
+            "%d data row(s) look like outliers (0-based: %s; residuals in the report's "
+            "'outliers'); %s",
             len(result.outliers),
             rows,
             advice,
@@ -159,10 +161,18 @@ def run_calibrate(args) -> int:
     for section, parts in breakdowns.items():
         report[section].update(parts)
     write_all_atomic(_outputs(args, model, result, report, data) + ros_texts)
+    _print_summary(args, model, result, validation, breakdowns)
+    return 0
+
+
+def _print_summary(args, model, result, validation, breakdowns: dict) -> None:
+    """The fit's figures on stdout, its warnings on the log, and the files written."""
+    layout = result.full_layout
     print(
-        f"{model.name}: {result.n_identifiable} of {result.full_layout.size} parameters identifiable "
-        f"({result.full_layout.is_registration.sum()} of them registration), {result.iterations} iterations, "
-        f"{'converged' if result.converged else 'NOT converged'} ({result.stop_reason}), {result.time_s:.3f} s"
+        f"{model.name}: {result.n_identifiable} of {layout.size} parameters identifiable "
+        f"({layout.is_registration.sum()} of them registration), {result.iterations} "
+        f"iterations, {'converged' if result.converged else 'NOT converged'} "
+        f"({result.stop_reason}), {result.time_s:.3f} s"
     )
     _print_registration(result)
     if noise_line(result):
@@ -196,7 +206,6 @@ def run_calibrate(args) -> int:
     ]
     if written:
         print("wrote " + ", ".join(written))
-    return 0
 
 
 def _outputs(args, model, result, report: dict, data) -> list[tuple[str, str]]:

@@ -10,9 +10,11 @@ overlay, and the view as HTML and PNG.
 from __future__ import annotations
 
 import json
+import os
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import yaml
@@ -34,6 +36,13 @@ from ..view.chromium import chromium_available, find_chromium
 from ..view.html import write_html
 from ..view.options import ViewInfo, ViewOptions
 from ..view.png import render_png
+
+if TYPE_CHECKING:
+    from ..assembly.compiler import CompiledAssembly
+    from ..engine.error_model import ErrorLayout
+    from ..engine.result import CalibrationResult
+    from ..measurements.measurement_set import MeasurementSet
+    from ..robot.model import KinematicModel
 
 # The paper's Example 2 AIM, as in examples/paper_scara.yaml (rows v0..v6, columns e1..e6).
 PAPER_SCARA = {
@@ -67,7 +76,8 @@ VIEW = ViewOptions(
 
 @dataclass(frozen=True)
 class DemoResult:
-    """What the demo did: files written (name -> path), the identification and its accuracy [m, rad]."""
+    """What the demo did: files written (name -> path), the identification and its accuracy [m,
+    rad]."""
 
     files: dict
     n_parameters: int
@@ -82,7 +92,8 @@ class DemoResult:
 
 
 def _png_wanted(png: bool | None, say: Callable[[str], None]) -> bool:
-    """Whether to render the PNG: as asked (failing now when Chromium is missing), else when it is installed."""
+    """Whether to render the PNG: as asked (failing now when Chromium is missing), else when it is
+    installed."""
     if png is None:
         if chromium_available():
             return True
@@ -95,45 +106,77 @@ def _png_wanted(png: bool | None, say: Callable[[str], None]) -> bool:
     return png
 
 
-def run_demo(
-    out_dir, seed: int = 0, png: bool | None = None, progress: Callable[[str], None] | None = None
-) -> DemoResult:
-    """Run the demo into folder ``out_dir`` (created if missing). ``png``: True renders the PNG with
-    Chromium (an error if it is missing), False skips it, None renders it when Chromium is installed."""
-    say = progress or (lambda message: None)
+DEMO_FILES = (
+    "scara_aim.yaml",
+    "scara.urdf",
+    "truth.urdf",
+    "data.csv",
+    "valid.csv",
+    "calibrated.urdf",
+    "overlay.yaml",
+    "report.json",
+    "view.html",
+    "view.png",
+)
+
+
+def _demo_folder(out_dir: str | os.PathLike) -> dict[str, Path]:
+    """The demo's files in folder ``out_dir``, created if missing."""
     out = Path(out_dir)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as err:
         raise ModcalError(f"cannot create the demo folder {str(out)!r}: {err}") from None
-    png = _png_wanted(png, say)
-    files = {
-        name: out / name
-        for name in (
-            "scara_aim.yaml",
-            "scara.urdf",
-            "truth.urdf",
-            "data.csv",
-            "valid.csv",
-            "calibrated.urdf",
-            "overlay.yaml",
-            "report.json",
-            "view.html",
-            "view.png",
-        )
-    }
-    rng = np.random.default_rng(seed)
+    return {name: out / name for name in DEMO_FILES}
 
-    say("compiling the paper's SCARA from its assembly incidence matrix")
+
+def _paper_scara(
+    source: str,
+) -> tuple[CompiledAssembly, KinematicModel, KinematicModel, ErrorLayout]:
+    """The SCARA compiled from its AIM, its model, the "real" robot with the paper's preset errors
+    on every dyad (the virtual joints Jv, e2 and e4, included) and the layout of those errors."""
     compiled = compile_assembly(load_assembly(PAPER_SCARA))
-    model = from_urdf_text(compiled.urdf, compiled.leaf_frames, source=str(files["scara.urdf"]))
-    virtual = [
-        d.name for d in compiled.dyads if d.type == "fixed"
-    ]  # the virtual joints Jv (e2, e4)
+    model = from_urdf_text(compiled.urdf, compiled.leaf_frames, source=source)
+    virtual = [d.name for d in compiled.dyads if d.type == "fixed"]
     truth_layout = error_layout(model, tool=False, fixed_joints=virtual)
     truth = apply_errors(
         model, ErrorParameters(truth_layout, np.tile(PRESET, len(truth_layout.blocks)))
     )
+    return compiled, model, truth, truth_layout
+
+
+def _calibrate(
+    model: KinematicModel, truth: KinematicModel, data: MeasurementSet, held_out: MeasurementSet
+) -> tuple[CalibrationResult, ErrorLayout, tuple[ErrorStats, ErrorStats], dict]:
+    """The 6-parameter fit, its figures on the held-out poses and its report."""
+    layout = error_layout(model, tool=True)
+    # simulated in the robot's root frame, at the end-effector frame's origin: nothing to register
+    result = identify(
+        Problem(model, data, layout, known_base=True, known_marker=True),
+        IdentifyOptions(noise_m=NOISE_M, noise_rad=NOISE_RAD),
+    )
+    validation = (evaluate(model, held_out), evaluate(result.calibrated, held_out))
+    digest = calibration_hash(calibrated_origins(model, result.calibrated, layout))
+    extra = {"calibration_hash": digest, "noise_floor": evaluate(truth, held_out).as_dict()}
+    return result, layout, validation, report_dict(result, validation, extra)
+
+
+def run_demo(
+    out_dir: str | os.PathLike,
+    seed: int = 0,
+    png: bool | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> DemoResult:
+    """Run the demo into folder ``out_dir`` (created if missing). ``png``: True renders the PNG
+    with Chromium (an error if it is missing), False skips it, None renders it when Chromium is
+    installed."""
+    say = progress or (lambda message: None)
+    files = _demo_folder(out_dir)
+    png = _png_wanted(png, say)
+    rng = np.random.default_rng(seed)
+
+    say("compiling the paper's SCARA from its assembly incidence matrix")
+    compiled, model, truth, truth_layout = _paper_scara(str(files["scara.urdf"]))
 
     say(f"simulating {CALIBRATION_POSES} calibration and {VALIDATION_POSES} validation poses")
     data = simulate_measurements(
@@ -144,23 +187,7 @@ def run_demo(
     )
 
     say("identifying the 6-parameter error model")
-    layout = error_layout(model, tool=True)
-    # simulated in the robot's root frame, at the end-effector frame's origin: nothing to register
-    result = identify(
-        Problem(model, data, layout, known_base=True, known_marker=True),
-        IdentifyOptions(noise_m=NOISE_M, noise_rad=NOISE_RAD),
-    )
-    validation = (evaluate(model, held_out), evaluate(result.calibrated, held_out))
-    report = report_dict(
-        result,
-        validation,
-        {
-            "calibration_hash": calibration_hash(
-                calibrated_origins(model, result.calibrated, layout)
-            ),
-            "noise_floor": evaluate(truth, held_out).as_dict(),
-        },
-    )
+    result, layout, validation, report = _calibrate(model, truth, data, held_out)
 
     say("writing URDFs, data and report")
     write_atomic(

@@ -101,7 +101,8 @@ def add_solver_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def tolerances(args) -> Tolerances:
-    """The tolerances the flags state: ``--tolerance-mm/-mrad``, then a ``--tolerances`` file over them."""
+    """The tolerances the flags state: ``--tolerance-mm/-mrad``, then a ``--tolerances`` file over
+    them."""
     flags = Tolerances(args.tolerance_mm * 1e-3, args.tolerance_mrad * 1e-3)
     return read_tolerances(args.tolerances, flags) if args.tolerances else flags
 
@@ -121,7 +122,8 @@ def identify_options(args) -> IdentifyOptions:
 
 
 def refuse_misfit(result, accept: bool) -> None:
-    """A ModcalError (nothing written) when the fit is no calibration, unless ``accept``: then a warning."""
+    """A ModcalError (nothing written) when the fit is no calibration, unless ``accept``: then a
+    warning."""
     if not result.misfit.gross:
         return
     findings = "; ".join(result.misfit.findings)
@@ -134,7 +136,8 @@ def refuse_misfit(result, accept: bool) -> None:
 
 
 def noise_line(result) -> str | None:
-    """``noise estimated per axis: position 0.35 mm, orientation 1.2 mrad`` (None when all was given)."""
+    """``noise estimated per axis: position 0.35 mm, orientation 1.2 mrad`` (None when all was
+    given)."""
     estimated = result.noise.get("estimated", {})
     if not estimated:
         return None
