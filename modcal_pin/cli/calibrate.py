@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import logging
 import sys
@@ -108,7 +109,7 @@ def _check_outputs(args) -> None:
         refuse_overwriting_inputs([args.output, *others], input_files(args, *CALIBRATE_INPUTS))
 
 
-def run_calibrate(args) -> int:
+def run_calibrate(args: argparse.Namespace) -> int:
     _check_outputs(args)
     model = _load_robot(args)
     ros = ros_outputs(args, model, args.ur_kinematics, args.xacro_overlay)

@@ -6,14 +6,14 @@ from __future__ import annotations
 import argparse
 import logging
 
-from ..engine.identify import IdentifyOptions
+from ..engine.identify import CalibrationResult, IdentifyOptions
 from ..engine.priors import DEFAULT_TOLERANCE_M, DEFAULT_TOLERANCE_RAD, Tolerances, read_tolerances
 from ..exceptions import ModcalError
 
 log = logging.getLogger("modcal_pin.cli")
 MAX_STD_HELP = (
-    "leave at nominal the directions the data determine no better than S (m or rad, at the noise the "
-    "residuals show; default %(default)g; 0 keeps every numerically identifiable one)"
+    "leave at nominal the directions the data determine no better than S (m or rad, at the noise "
+    "the residuals show; default %(default)g; 0 keeps every numerically identifiable one)"
 )
 
 
@@ -51,6 +51,29 @@ def add_solver_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="S",
         help="orientation noise std per axis in mrad (default: estimated from the residuals)",
     )
+    _add_prior_arguments(parser)
+    parser.add_argument(
+        "--max-iterations", type=int, default=50, metavar="N", help="iteration limit (default 50)"
+    )
+    parser.add_argument(
+        "--max-std", type=float, default=IdentifyOptions.max_std, metavar="S", help=MAX_STD_HELP
+    )
+    parser.add_argument(
+        "--loss",
+        choices=("linear", "huber", "soft_l1", "cauchy"),
+        default="linear",
+        help="robust loss against outliers (default linear least squares)",
+    )
+    parser.add_argument(
+        "--damping",
+        choices=("none", "lm"),
+        default="none",
+        help="Levenberg-Marquardt damping of the steps (default none)",
+    )
+
+
+def _add_prior_arguments(parser: argparse.ArgumentParser) -> None:
+    """The tolerances: a Gaussian prior at the nominal robot, or none."""
     prior = parser.add_argument_group("tolerances (a Gaussian prior at the nominal robot)")
     prior.add_argument(
         "--tolerance-mm",
@@ -80,34 +103,16 @@ def add_solver_arguments(parser: argparse.ArgumentParser) -> None:
         help="plain least squares: no prior, the data alone decide (tolerances still judge "
         "the corrections)",
     )
-    parser.add_argument(
-        "--max-iterations", type=int, default=50, metavar="N", help="iteration limit (default 50)"
-    )
-    parser.add_argument(
-        "--max-std", type=float, default=IdentifyOptions.max_std, metavar="S", help=MAX_STD_HELP
-    )
-    parser.add_argument(
-        "--loss",
-        choices=("linear", "huber", "soft_l1", "cauchy"),
-        default="linear",
-        help="robust loss against outliers (default linear least squares)",
-    )
-    parser.add_argument(
-        "--damping",
-        choices=("none", "lm"),
-        default="none",
-        help="Levenberg-Marquardt damping of the steps (default none)",
-    )
 
 
-def tolerances(args) -> Tolerances:
+def tolerances(args: argparse.Namespace) -> Tolerances:
     """The tolerances the flags state: ``--tolerance-mm/-mrad``, then a ``--tolerances`` file over
     them."""
     flags = Tolerances(args.tolerance_mm * 1e-3, args.tolerance_mrad * 1e-3)
     return read_tolerances(args.tolerances, flags) if args.tolerances else flags
 
 
-def identify_options(args) -> IdentifyOptions:
+def identify_options(args: argparse.Namespace) -> IdentifyOptions:
     """The :class:`IdentifyOptions` of the fitting flags."""
     return IdentifyOptions(
         noise_m=None if args.noise_mm is None else args.noise_mm * 1e-3,
@@ -121,7 +126,7 @@ def identify_options(args) -> IdentifyOptions:
     )
 
 
-def refuse_misfit(result, accept: bool) -> None:
+def refuse_misfit(result: CalibrationResult, accept: bool) -> None:
     """A ModcalError (nothing written) when the fit is no calibration, unless ``accept``: then a
     warning."""
     if not result.misfit.gross:
@@ -129,13 +134,13 @@ def refuse_misfit(result, accept: bool) -> None:
     findings = "; ".join(result.misfit.findings)
     if not accept:
         raise ModcalError(
-            f"the fit is no calibration, so nothing was written: {findings}; --accept-misfit writes "
-            "it anyway"
+            f"the fit is no calibration, so nothing was written: {findings}; --accept-misfit "
+            "writes it anyway"
         )
     log.warning("the fit is no calibration (written because of --accept-misfit): %s", findings)
 
 
-def noise_line(result) -> str | None:
+def noise_line(result: CalibrationResult) -> str | None:
     """``noise estimated per axis: position 0.35 mm, orientation 1.2 mrad`` (None when all was
     given)."""
     estimated = result.noise.get("estimated", {})
@@ -157,6 +162,7 @@ def print_breakdown(section: str, parts: dict) -> None:
         for key, figures in entries.items():
             before, after = figures["before"], figures["after"]
             print(
-                f"  {section} {label} {key}: RMS position error {before['rms_position_m'] * 1e3:.4f} mm -> "
+                f"  {section} {label} {key}: RMS position error "
+                f"{before['rms_position_m'] * 1e3:.4f} mm -> "
                 f"{after['rms_position_m'] * 1e3:.4f} mm ({after['n']} rows)"
             )
