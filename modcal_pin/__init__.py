@@ -8,8 +8,8 @@ on Pinocchio. The main entry points:
   pin.Model); ``configurations`` / ``chain_values`` convert chain-joint values to Pinocchio's q
   (size nq) and back
 * :func:`error_layout`, :class:`ErrorParameters`, :func:`apply_errors` (the error layer)
-* :func:`read_csv` (with :class:`CsvOptions`) / :func:`write_csv` -> :class:`MeasurementSet`; :func:`check_measurements`
-  against a robot
+* :func:`read_csv` (with :class:`CsvOptions`) / :func:`write_csv` -> :class:`MeasurementSet`;
+  :func:`check_measurements` against a robot
 * :func:`random_configurations`, :func:`random_errors`, :func:`simulate_measurements`
   (simulated experiments)
 * :func:`identify` -> :class:`CalibrationResult` (with its :class:`Registration`);

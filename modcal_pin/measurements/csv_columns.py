@@ -1,9 +1,13 @@
-"""The measurement CSV's columns: the reserved names (positions, orientations, frame, marker,
-sigmas), indexed markers (``x1, y1, z1``, ...), a header's measured points, and file columns
-renamed to the canonical names (docs/measurements.md)."""
+"""The measurement CSV's table and columns: the header and rows of its text, its numbers; the
+reserved names (positions, orientations, frame, marker, sigmas), indexed markers (``x1, y1, z1``,
+...), a header's measured points, and file columns renamed to the canonical names
+(docs/measurements.md)."""
 
 from __future__ import annotations
 
+import csv
+import io
+import math
 import re
 from collections.abc import Iterable, Mapping
 
@@ -196,3 +200,37 @@ def rename_columns(
                 f"header after mapping: {renamed}"
             )
     return renamed, {canonical: name for name, canonical in renames.items() if canonical != name}
+
+
+def csv_table(text: str, what: str = "measurement file") -> tuple[list[str], list[list[str]]]:
+    """The header (names stripped, each once) and the non-blank rows (header first) of the CSV text
+    of a ``what``."""
+    reader = csv.reader(io.StringIO(text))
+    try:
+        rows = [r for r in reader if any(cell.strip() for cell in r)]
+    except csv.Error as err:
+        raise InvalidValueError(
+            f"line {reader.line_num + 1} is not CSV ({err}); expected comma-separated text"
+        ) from None
+    if not rows:
+        raise InvalidValueError(f"{what} is empty; expected a header row and data rows")
+    header = [h.strip() for h in rows[0]]
+    repeated = sorted({h for h in header if header.count(h) > 1})
+    if repeated:
+        raise InvalidValueError(
+            f"{what} header has the column(s) {repeated} more than once; each column once "
+            f"(header: {header})"
+        )
+    return header, rows
+
+
+def parse_number(text: str, row: int, column: str) -> float:
+    """The finite number in a CSV cell; an InvalidValueError naming the row and ``column``
+    otherwise."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise InvalidValueError(f"row {row}, column {column}: {text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise InvalidValueError(f"row {row}, column {column}: {text!r} is not a finite number")
+    return value

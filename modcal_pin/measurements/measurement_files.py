@@ -38,8 +38,10 @@ from .csv_columns import (
     SIGMA_COLUMN,
     SIGMA_COLUMNS,
     Point,
+    csv_table,
     marker_selection,
     measured_points,
+    parse_number,
     rename_columns,
 )
 from .measurement_set import FRAME_COLUMN, MeasurementSet
@@ -56,18 +58,6 @@ UNIT_KINDS = {
 UNIT_DEFAULTS = {"length_unit": "m", "angle_unit": "rad"}
 QUATERNION_TOLERANCE = 1e-3  # |norm - 1| allowed in a measured quaternion (normalised when read)
 MAX_DISTANCE_M = 50.0  # a measured point farther from the device than this: not metres
-
-
-def parse_number(text: str, row: int, column: str) -> float:
-    """The finite number in a CSV cell; an InvalidValueError naming the row and ``column``
-    otherwise."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise InvalidValueError(f"row {row}, column {column}: {text!r} is not a number") from None
-    if not math.isfinite(value):
-        raise InvalidValueError(f"row {row}, column {column}: {text!r} is not a finite number")
-    return value
 
 
 def check_unit(kind: str, unit: object, allowed: Mapping[str, float]) -> None:
@@ -162,28 +152,6 @@ def read_csv(
         except (InvalidValueError, UnknownNameError) as err:
             raise type(err)(f"{source}: {err}") from None
     return _parse(source.read(), options)
-
-
-def csv_table(text: str, what: str = "measurement file") -> tuple[list[str], list[list[str]]]:
-    """The header (names stripped, each once) and the non-blank rows (header first) of the CSV text
-    of a ``what``."""
-    reader = csv.reader(io.StringIO(text))
-    try:
-        rows = [r for r in reader if any(cell.strip() for cell in r)]
-    except csv.Error as err:
-        raise InvalidValueError(
-            f"line {reader.line_num + 1} is not CSV ({err}); expected comma-separated text"
-        ) from None
-    if not rows:
-        raise InvalidValueError(f"{what} is empty; expected a header row and data rows")
-    header = [h.strip() for h in rows[0]]
-    repeated = sorted({h for h in header if header.count(h) > 1})
-    if repeated:
-        raise InvalidValueError(
-            f"{what} header has the column(s) {repeated} more than once; each column once "
-            f"(header: {header})"
-        )
-    return header, rows
 
 
 def _parse(text: str, options: CsvOptions) -> MeasurementSet:
