@@ -51,7 +51,13 @@ def add_solver_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="S",
         help="orientation noise std per axis in mrad (default: estimated from the residuals)",
     )
-    _add_prior_arguments(parser)
+    add_tolerance_arguments(parser)
+    parser.add_argument(
+        "--no-prior",
+        action="store_true",
+        help="plain least squares: no prior, the data alone decide (tolerances still judge "
+        "the corrections)",
+    )
     parser.add_argument(
         "--max-iterations", type=int, default=50, metavar="N", help="iteration limit (default 50)"
     )
@@ -72,8 +78,8 @@ def add_solver_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def _add_prior_arguments(parser: argparse.ArgumentParser) -> None:
-    """The tolerances: a Gaussian prior at the nominal robot, or none."""
+def add_tolerance_arguments(parser: argparse.ArgumentParser) -> None:
+    """The tolerances: a Gaussian prior at the nominal (and, for a kit, what it does not know)."""
     prior = parser.add_argument_group("tolerances (a Gaussian prior at the nominal robot)")
     prior.add_argument(
         "--tolerance-mm",
@@ -96,12 +102,6 @@ def _add_prior_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="FILE.yaml",
         help="per-joint tolerances: {default: {mm, mrad}, joints: {PATTERN: {mm, mrad}}} "
         "(shell patterns over URDF joint names; the first match wins)",
-    )
-    prior.add_argument(
-        "--no-prior",
-        action="store_true",
-        help="plain least squares: no prior, the data alone decide (tolerances still judge "
-        "the corrections)",
     )
 
 
