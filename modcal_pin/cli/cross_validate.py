@@ -36,13 +36,16 @@ def run_cross_validate(args) -> int:
         write_all_atomic([(args.report, json.dumps(found.as_dict(), indent=2) + "\n")])
     summary = found.summary()
     print(
-        f"{model.name}: {args.folds}-fold cross-validation x {args.repeats} repeat(s), {summary['n_fits']} fits on "
-        f"{found.n_configurations} configurations ({summary['n_failed']} failed, {summary['n_misfit']} misfit)"
+        f"{model.name}: {args.folds}-fold cross-validation x {args.repeats} repeat(s), "
+        f"{summary['n_fits']} fits on "
+        f"{found.n_configurations} configurations ({summary['n_failed']} failed, "
+        f"{summary['n_misfit']} misfit)"
     )
     print(f"held-out RMS position:       {_figure(summary['held_out_rms_position_m'], 1e3, 'mm')}")
     if summary["held_out_rms_orientation_rad"] is not None:
         print(
-            f"held-out RMS orientation:    {_figure(summary['held_out_rms_orientation_rad'], 1e3, 'mrad')}"
+            "held-out RMS orientation:    "
+            f"{_figure(summary['held_out_rms_orientation_rad'], 1e3, 'mrad')}"
         )
     print(
         f"largest joint-origin change: {_figure(summary['largest_origin_change_m'], 1e3, 'mm')}; "

@@ -36,7 +36,8 @@ def _workspace(args) -> Workspace:
             box = ()
         if len(box) != 6:
             raise ModcalError(
-                f"--workspace {args.workspace!r}: give six numbers XMIN,XMAX,YMIN,YMAX,ZMIN,ZMAX (m)"
+                f"--workspace {args.workspace!r}: give six numbers XMIN,XMAX,YMIN,YMAX,ZMIN,ZMAX "
+                "(m)"
             )
     try:
         return Workspace(ranges, box)
@@ -69,7 +70,10 @@ def _accuracy(figures: SetFigures) -> str:
     p = figures.predicted
     if p.model_rms_position_m is None or p.heldout_rms_position_m is None:
         return f"not predictable: {p.unidentified} direction(s) left unidentified"
-    text = f"model error {p.model_rms_position_m * 1e3:.4f} mm, held-out {p.heldout_rms_position_m * 1e3:.4f} mm"
+    text = (
+        f"model error {p.model_rms_position_m * 1e3:.4f} mm, "
+        f"held-out {p.heldout_rms_position_m * 1e3:.4f} mm"
+    )
     if p.model_rms_orientation_rad is not None and p.heldout_rms_orientation_rad is not None:
         text += (
             f"; orientation {p.model_rms_orientation_rad * 1e3:.4f} mrad, held-out "
@@ -118,8 +122,10 @@ def run_select_poses(args) -> int:
     )
     kept = f" after the {plan.n_kept} kept" if plan.n_kept else ""
     print(
-        f"{model.name}: chose {args.choose} of {plan.n_candidates} candidates{kept} by {args.criterion} "
-        f"({plan.selection.passes} exchange passes, {plan.selection.swaps} swaps, {plan.time_s:.2f} s); "
+        f"{model.name}: chose {args.choose} of {plan.n_candidates} candidates{kept} by "
+        f"{args.criterion} "
+        f"({plan.selection.passes} exchange passes, {plan.selection.swaps} swaps, "
+        f"{plan.time_s:.2f} s); "
         f"{plan.dimension} identifiable directions ({plan.n_registration} of them registration)"
     )
     print(f"chosen set:      {_indices(plan.chosen)}")
@@ -131,7 +137,8 @@ def run_select_poses(args) -> int:
     )
     print(f"  chosen {args.choose:>3}: {_accuracy(plan.chosen)}")
     print(
-        f"  random {args.choose:>3}: {_accuracy(plan.random_best)} (best of the random sets by {args.criterion})"
+        f"  random {args.choose:>3}: {_accuracy(plan.random_best)} (best of the random sets by "
+        f"{args.criterion})"
     )
     for size, figures in plan.table.items():
         print(f"  chosen {size:>3}: {_accuracy(figures)}")
@@ -176,7 +183,8 @@ def run_score_poses(args) -> int:
         model, layout, values, np.random.default_rng(args.seed), experiment, options
     )
     print(
-        f"{model.name}: {len(values)} configurations, {experiment.measure} data of {', '.join(model.frames)}; "
+        f"{model.name}: {len(values)} configurations, {experiment.measure} data of "
+        f"{', '.join(model.frames)}; "
         f"{design.dimension} identifiable directions ({design.n_registration} of them registration)"
     )
     print(f"observability: {_indices(figures)}")

@@ -20,8 +20,8 @@ from .measurement_files import csv_table, parse_number
 
 
 def read_configurations(path, model: KinematicModel) -> np.ndarray:
-    """Chain-joint values (N, J) [rad, m] of ``model`` from the CSV at ``path``; errors name the file,
-    the row (from 1 after the header), the column and the value."""
+    """Chain-joint values (N, J) [rad, m] of ``model`` from the CSV at ``path``; errors name the
+    file, the row (from 1 after the header), the column and the value."""
     try:
         with open(path, newline="", encoding="utf-8-sig") as handle:
             text = handle.read()
@@ -36,7 +36,8 @@ def read_configurations(path, model: KinematicModel) -> np.ndarray:
 
 
 def _parse(text: str, model: KinematicModel) -> np.ndarray:
-    """The chain-joint values of the CSV text (a mimic joint without a column follows its leader's)."""
+    """The chain-joint values of the CSV text (a mimic joint without a column follows its
+    leader's)."""
     header, rows = csv_table(text, "configuration file")
     try:
         own, leaders = needed_columns(model, header)
@@ -62,7 +63,8 @@ def _parse(text: str, model: KinematicModel) -> np.ndarray:
 
 
 def configurations_text(joints, values) -> str:
-    """The CSV text of chain-joint ``values`` (N, J) [rad, m] under the ``joints`` names, exactly (repr)."""
+    """The CSV text of chain-joint ``values`` (N, J) [rad, m] under the ``joints`` names, exactly
+    (repr)."""
     values = np.asarray(values, dtype=float)
     if values.ndim != 2 or values.shape[1] != len(joints):
         raise InvalidValueError(
