@@ -17,6 +17,7 @@ least squares for the marker offsets.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -36,7 +37,7 @@ class Registration:
     keys: tuple[str, ...]
     markers: np.ndarray
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         base = np.array(self.base, dtype=float)
         markers = np.array(self.markers, dtype=float).reshape(-1, 4, 4)
         if base.shape != (4, 4) or markers.shape[0] != len(self.keys):
@@ -51,7 +52,7 @@ class Registration:
         object.__setattr__(self, "keys", tuple(self.keys))
 
     @classmethod
-    def identity(cls, keys) -> Registration:
+    def identity(cls, keys: Sequence[str]) -> Registration:
         keys = tuple(keys)
         return cls(np.eye(4), keys, np.tile(np.eye(4), (len(keys), 1, 1)))
 
@@ -63,7 +64,7 @@ class Registration:
             )
         return self.markers[self.keys.index(key)]
 
-    def index_of(self, keys) -> np.ndarray:
+    def index_of(self, keys: Sequence[str]) -> np.ndarray:
         """Indices into ``keys`` of this registration for other measured-point keys (e.g. held-out data)."""
         missing = [k for k in keys if k not in self.keys]
         if missing:
@@ -108,26 +109,29 @@ def _nearest_rotation(M: np.ndarray) -> np.ndarray:
     return U @ D @ Vt
 
 
+@dataclass(frozen=True, eq=False)
+class Observed:
+    """What the device measured of each row: ``positions`` (N, 3), ``rotations`` (N, 3, 3) or None,
+    and which measured point each row is (``point_index`` into ``keys``)."""
+
+    positions: np.ndarray
+    rotations: np.ndarray | None
+    keys: tuple[str, ...]
+    point_index: np.ndarray
+
+
 def initial_registration(
-    frame_poses: np.ndarray,
-    positions: np.ndarray,
-    rotations: np.ndarray | None,
-    point_index: np.ndarray,
-    keys,
-    *,
-    base: bool,
-    markers: bool,
+    frame_poses: np.ndarray, observed: Observed, *, base: bool, markers: bool
 ) -> Registration:
     """Closed-form registration of measurements against nominal forward kinematics.
 
-    ``frame_poses`` (N, 4, 4): T_base_frame of each row's measured frame; ``positions`` (N, 3) and
-    ``rotations`` (N, 3, 3) or None: what the device measured; ``point_index``: each row's index
-    into ``keys``. ``base`` / ``markers`` say what is unknown (the rest stays the identity).
+    ``frame_poses`` (N, 4, 4): T_base_frame of each row's measured frame; ``observed``: what the
+    device measured. ``base`` / ``markers`` say what is unknown (the rest stays the identity).
     Alternates a Kabsch fit of the device frame with linear least squares for the marker
     translations; with rotations, each marker's rotation is the mean relative rotation.
     """
-    keys = tuple(keys)
-    point_index = np.asarray(point_index, dtype=int)
+    keys, positions, rotations = tuple(observed.keys), observed.positions, observed.rotations
+    point_index = np.asarray(observed.point_index, dtype=int)
     G = np.eye(4)
     M = np.tile(np.eye(4), (len(keys), 1, 1))
     R_f, t_f = frame_poses[:, :3, :3], frame_poses[:, :3, 3]
