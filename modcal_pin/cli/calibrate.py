@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import logging
 import sys
@@ -53,7 +54,8 @@ def _print_registration(result) -> None:
         base = result.registration.fitted.base
         angle = float(np.arccos(np.clip((np.trace(base[:3, :3]) - 1) / 2, -1, 1)))
         parts.append(
-            f"device frame {np.linalg.norm(base[:3, 3]):.4f} m / {angle:.4f} rad from the robot's root"
+            f"device frame {np.linalg.norm(base[:3, 3]):.4f} m / {angle:.4f} rad from the "
+            "robot's root"
         )
     if not result.registration.known_marker:
         parts += [
@@ -79,7 +81,8 @@ def _warn_about(result) -> None:
             else f"the {result.options.loss} loss down-weights them"
         )
         log.warning(
-            "%d data row(s) look like outliers (0-based: %s; residuals in the report's 'outliers'); %s",
+            "%d data row(s) look like outliers (0-based: %s; residuals in the report's "
+            "'outliers'); %s",
             len(result.statistics.outliers),
             rows,
             advice,
@@ -107,7 +110,7 @@ def _check_outputs(args) -> None:
         refuse_overwriting_inputs([args.output, *others], input_files(args, *CALIBRATE_INPUTS))
 
 
-def run_calibrate(args) -> int:
+def run_calibrate(args: argparse.Namespace) -> int:
     _check_outputs(args)
     model = _load_robot(args)
     ros = ros_outputs(args, model, args.ur_kinematics, args.xacro_overlay)
@@ -160,10 +163,18 @@ def run_calibrate(args) -> int:
     for section, parts in breakdowns.items():
         report[section].update(parts)
     write_all_atomic(_outputs(args, model, result, report, data) + ros_texts)
+    _print_summary(args, model, result, validation, breakdowns)
+    return 0
+
+
+def _print_summary(args, model, result, validation, breakdowns: dict) -> None:
+    """The fit's figures on stdout, its warnings on the log, and the files written."""
+    layout = result.statistics.full_layout
     print(
-        f"{model.name}: {result.statistics.n_identifiable} of {result.statistics.full_layout.size} parameters identifiable "
-        f"({result.statistics.full_layout.is_registration.sum()} of them registration), {result.convergence.iterations} iterations, "
-        f"{'converged' if result.convergence.converged else 'NOT converged'} ({result.convergence.stop_reason}), {result.convergence.time_s:.3f} s"
+        f"{model.name}: {result.statistics.n_identifiable} of {layout.size} parameters identifiable "
+        f"({layout.is_registration.sum()} of them registration), {result.convergence.iterations} "
+        f"iterations, {'converged' if result.convergence.converged else 'NOT converged'} "
+        f"({result.convergence.stop_reason}), {result.convergence.time_s:.3f} s"
     )
     _print_registration(result)
     if noise_line(result):
@@ -197,7 +208,6 @@ def run_calibrate(args) -> int:
     ]
     if written:
         print("wrote " + ", ".join(written))
-    return 0
 
 
 def _outputs(args, model, result, report: dict, data) -> list[tuple[str, str]]:
