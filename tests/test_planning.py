@@ -107,12 +107,15 @@ def test_information_adds_up_over_subsets(ur10):
     design = ExperimentDesign(
         model, layout, values, Experiment(measure="position", known_base=True, known_marker=True)
     )
-    G = design.rows(values)
-    assert G.shape == (30, 3, design.dimension)
-    total, parts = information(G), information(G[:10]) + information(G[10:])
+    candidate_rows = design.rows(values)
+    assert candidate_rows.shape == (30, 3, design.dimension)
+    total, parts = (
+        information(candidate_rows),
+        information(candidate_rows[:10]) + information(candidate_rows[10:]),
+    )
     assert np.abs(total - parts).max() < 1e-12 * np.abs(total).max()
     # one row at a time is the same as all at once
-    assert np.allclose(design.rows(values[4:5])[0], G[4])
+    assert np.allclose(design.rows(values[4:5])[0], candidate_rows[4])
 
 
 def test_selection_gains_are_the_exact_changes(ur10):
@@ -123,13 +126,16 @@ def test_selection_gains_are_the_exact_changes(ur10):
     design = ExperimentDesign(
         model, error_layout(model, tool=False), pool, Experiment(measure="pose")
     )  # registration estimated
-    G, W = design.rows(pool), design.prediction_weights(random_configurations(model, 200, rng))[0]
-    selector = Selector(G, design.n_registration, "I", W)
+    candidate_rows, W = (
+        design.rows(pool),
+        design.prediction_weights(random_configurations(model, 200, rng))[0],
+    )
+    selector = Selector(candidate_rows, design.n_registration, "I", W)
     M = selector.information(range(12))
     d_gain, i_gain = selector.gains(M, "D"), selector.gains(M, "I")
     a = design.n_registration
     for c in (20, 150, 299):
-        M_c = M + G[c].T @ G[c]
+        M_c = M + candidate_rows[c].T @ candidate_rows[c]
         logdet = np.linalg.slogdet(M_c)[1] - np.linalg.slogdet(M_c[:a, :a])[1]
         assert d_gain[c] == pytest.approx(
             logdet - (np.linalg.slogdet(M)[1] - np.linalg.slogdet(M[:a, :a])[1]), rel=1e-6
@@ -146,8 +152,11 @@ def test_selected_sets_beat_random_ones_on_their_criterion(ur10, criterion):
     design = ExperimentDesign(
         model, layout, pool, Experiment(measure="position", known_base=True, known_marker=True)
     )
-    G, W = design.rows(pool), design.prediction_weights(random_configurations(model, 300, rng))
-    selector = Selector(G, design.n_registration, criterion, W[0])
+    candidate_rows, W = (
+        design.rows(pool),
+        design.prediction_weights(random_configurations(model, 300, rng)),
+    )
+    selector = Selector(candidate_rows, design.n_registration, criterion, W[0])
     selection = selector.select(15)
     assert len(set(selection.chosen.tolist())) == 15
     greedy_score = float(selector.scores(selector.information(selector.greedy(15))))
@@ -158,11 +167,11 @@ def test_selected_sets_beat_random_ones_on_their_criterion(ur10, criterion):
     )
     assert chosen_score > random_scores.max()
     if criterion == "I":
-        chosen = design.predicted_accuracy(G[selection.chosen], W).model_rms_position_m
+        chosen = design.predicted_accuracy(candidate_rows[selection.chosen], W).model_rms_position_m
         typical = np.median(
             [
                 design.predicted_accuracy(
-                    G[rng.choice(400, 15, replace=False)], W
+                    candidate_rows[rng.choice(400, 15, replace=False)], W
                 ).model_rms_position_m
                 for _ in range(30)
             ]

@@ -5,7 +5,7 @@
 The equations come as blocks ``[A | y]^T`` (n + 1, equations of the block), two ways:
 
 * QR of ``[A | y]``, :data:`QR_EQUATIONS` equations at a time (LAPACK stays in cache);
-* the normal equations, ``G = [A | y]^T [A | y]`` (one matrix product per block, a third of the
+* the normal equations, ``gram = [A | y]^T [A | y]`` (one matrix product per block, a third of the
   time) and the eigen-decomposition of its n x n part. They square the condition number, so they
   are taken only where they decide what QR would: every direction whose singular value is below
   :data:`RESOLVED` of the largest is checked, in a second pass over the blocks, to be negligible
@@ -76,15 +76,15 @@ def _by_qr(blocks: Blocks, n: int, m: int) -> Reduced:
 
 def _by_normal_equations(blocks: Blocks, n: int, m: int, negligible: float) -> Reduced | None:
     """The reduction from the Gram matrix, or None where it could decide otherwise than QR."""
-    G = np.zeros((n + 1, n + 1))
+    gram = np.zeros((n + 1, n + 1))
     for block in blocks():
-        G += block @ block.T
-    lam, V = np.linalg.eigh(G[:n, :n])
+        gram += block @ block.T
+    lam, V = np.linalg.eigh(gram[:n, :n])
     if not lam[-1] > 0:
         return None
     small = lam < RESOLVED**2 * lam[-1]
     if small.any():
-        norms = np.sqrt(np.diag(G)[:n])
+        norms = np.sqrt(np.diag(gram)[:n])
         limit2 = (0.1 * negligible * norms[norms > 0].min()) ** 2
         mass = 0.0
         for block in blocks():
@@ -95,9 +95,9 @@ def _by_normal_equations(blocks: Blocks, n: int, m: int, negligible: float) -> R
     r = int(np.count_nonzero(~small))
     root = np.sqrt(lam[~small])
     Q, R = np.linalg.qr(np.vstack([root[:, None] * V[:, ~small].T, np.zeros((n - r, n))]))
-    z0 = (V[:, ~small].T @ G[:n, n]) / root
+    z0 = (V[:, ~small].T @ gram[:n, n]) / root
     z = Q.T @ np.concatenate([z0, np.zeros(n - r)])
-    return Reduced(R, z, max(float(G[n, n] - z0 @ z0), 0.0), m)
+    return Reduced(R, z, max(float(gram[n, n] - z0 @ z0), 0.0), m)
 
 
 def stacked(problem: Reduced, A: np.ndarray, y: np.ndarray) -> Reduced:

@@ -132,23 +132,23 @@ def initial_registration(
     """
     keys, positions, rotations = tuple(observed.keys), observed.positions, observed.rotations
     point_index = np.asarray(observed.point_index, dtype=int)
-    G = np.eye(4)
+    device = np.eye(4)
     M = np.tile(np.eye(4), (len(keys), 1, 1))
     R_f, t_f = frame_poses[:, :3, :3], frame_poses[:, :3, 3]
     for _ in range(_ALTERNATIONS if markers else 1):
         if base:
             nominal = t_f + np.einsum("nij,nj->ni", R_f, M[point_index, :3, 3])
-            G = kabsch(nominal, positions)
+            device = kabsch(nominal, positions)
         if not markers:
             break
         for k in range(len(keys)):
             rows = point_index == k
-            A = (G[:3, :3] @ R_f[rows]).reshape(-1, 3)
-            b = (positions[rows] - t_f[rows] @ G[:3, :3].T - G[:3, 3]).reshape(-1)
+            A = (device[:3, :3] @ R_f[rows]).reshape(-1, 3)
+            b = (positions[rows] - t_f[rows] @ device[:3, :3].T - device[:3, 3]).reshape(-1)
             M[k, :3, 3] = np.linalg.lstsq(A, b, rcond=None)[0]
     if markers and rotations is not None:
         for k in range(len(keys)):
             rows = point_index == k
-            relative = np.swapaxes(G[:3, :3] @ R_f[rows], 1, 2) @ rotations[rows]
+            relative = np.swapaxes(device[:3, :3] @ R_f[rows], 1, 2) @ rotations[rows]
             M[k, :3, :3] = _nearest_rotation(relative.sum(axis=0))
-    return Registration(G, keys, M)
+    return Registration(device, keys, M)

@@ -166,8 +166,8 @@ def _assembly_fits(
                 for s in (registered, state)
             )
             validation = (before_held, after_held)
-        G = state.T[param.base_blocks[a]]
-        out.append(AssemblyFit(part.assembly.assembly.name, G, before, after, validation))
+        device = state.T[param.base_blocks[a]]
+        out.append(AssemblyFit(part.assembly.assembly.name, device, before, after, validation))
     return tuple(out)
 
 

@@ -3,9 +3,9 @@ assembly with its own device frame and marker offsets.
 
 The parameters are the kit's (a twist per socket and connector, right-multiplied on its error,
 and the joint offsets: :mod:`modcal_pin.kit.chain`), then per assembly a ``base`` block (its
-device frame ``G``: each assembly was mounted anew) and, unless the data measure the leaf
+device frame ``D``: each assembly was mounted anew) and, unless the data measure the leaf
 frames themselves, a ``marker`` block per measured point (``X``). A row measures
-``G M(q) X``, ``M`` the leaf module's pose in the base module's frame; residuals and Jacobians
+``D M(q) X``, ``M`` the leaf module's pose in the base module's frame; residuals and Jacobians
 follow :mod:`modcal_pin.engine.residuals` (local pose residuals; position residuals in the
 device frame). Block transforms hold the errors themselves (``Exp(e)``, the nominal is the
 identity), so the prior's values are the kit's errors.
@@ -161,8 +161,8 @@ class KitParameterisation:
         keys, point_index = data.point_keys(ka.compiled.leaf_frames)
         poses = ka.module_poses(kit, values)
         M = np.stack([poses[ka.leaves[i]][n] for n, i in enumerate(leaf_of)])
-        G, X = self.registration(T, a, keys)
-        return G @ M @ X[point_index]
+        device, X = self.registration(T, a, keys)
+        return device @ M @ X[point_index]
 
     def evaluate(self, model: Kit, T: np.ndarray, off: np.ndarray) -> Linearization:
         residuals, predicted = np.empty((self.rows, self.k)), np.empty((self.rows, 4, 4))
@@ -192,7 +192,7 @@ class KitParameterisation:
         """The local-frame Jacobian (len, 6, n) of assembly ``a``'s predictions at its ``local`` rows."""
         part, kit = self.parts[a], state.model
         J = np.zeros((len(local), 6, self.layout.size))
-        G, X = self.registration(state.T, a, part.keys)
+        _, X = self.registration(state.T, a, part.keys)
         X_rows = X[part.point_index[local]]
         X_inverse = adjoint(rigid_inverse(X_rows))
         for i, leaf in enumerate(part.assembly.leaves):

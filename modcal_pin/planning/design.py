@@ -184,8 +184,8 @@ class ExperimentDesign:
         """Each configuration's noise-weighted regressor rows (N, frames * k, p) in the design's
         coordinates (registration first)."""
         values = self.model.check_values(values)
-        G = self._weighted(self._jacobian(values)) @ self.basis
-        return G.reshape(len(values), self.n_frames * self.k, self.dimension)
+        weighted = self._weighted(self._jacobian(values)) @ self.basis
+        return weighted.reshape(len(values), self.n_frames * self.k, self.dimension)
 
     def prediction_weights(self, values: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
         """``W`` (p, p) for positions and, for pose data, orientations: the mean over ``values`` and
@@ -195,23 +195,26 @@ class ExperimentDesign:
         rotation = np.einsum("nki,nkj->ij", J[:, 3:], J[:, 3:]) / len(J) if self.k == 6 else None
         return position, rotation
 
-    def observability(self, G: np.ndarray) -> Observability:
-        """O1-O5 and D of a set given by its rows ``G`` (N, rows, p)."""
-        M = information(G)
+    def observability(self, set_rows: np.ndarray) -> Observability:
+        """O1-O5 and D of a set given by its rows ``set_rows`` (N, rows, p)."""
+        M = information(set_rows)
         return indices(
             np.sqrt(schur_eigenvalues(M, self.n_registration)),
-            len(G),
+            len(set_rows),
             self.robot_dimension,
             self.rank_rtol,
         )
 
     def predicted_accuracy(
-        self, G: np.ndarray, weights: tuple[np.ndarray, np.ndarray | None], max_std: float = 0.05
+        self,
+        set_rows: np.ndarray,
+        weights: tuple[np.ndarray, np.ndarray | None],
+        max_std: float = 0.05,
     ) -> PredictedAccuracy:
-        """What calibrating on the set with rows ``G`` (N, rows, p) should achieve, averaged as
+        """What calibrating on the set with rows ``set_rows`` (N, rows, p) should achieve, averaged as
         ``weights`` (:meth:`prediction_weights`) say. Like the calibration, robot directions whose
         standard deviation would exceed ``max_std`` (m or rad) are left out of the fit."""
-        M = information(G)
+        M = information(set_rows)
         s = np.linalg.eigvalsh(M)
         missing = int(np.sum(s <= self.rank_rtol * max(float(s[-1]), 1e-300)))
         if missing:
@@ -240,7 +243,7 @@ class ExperimentDesign:
         return T @ np.linalg.inv(T.T @ M @ T) @ T.T
 
 
-def information(G: np.ndarray) -> np.ndarray:
-    """The information matrix (p, p) of a set of configurations' rows ``G`` (N, rows, p)."""
-    flat = G.reshape(-1, G.shape[-1])
+def information(set_rows: np.ndarray) -> np.ndarray:
+    """The information matrix (p, p) of a set of configurations' rows ``set_rows`` (N, rows, p)."""
+    flat = set_rows.reshape(-1, set_rows.shape[-1])
     return flat.T @ flat

@@ -106,19 +106,21 @@ def plan_poses(
     candidates = draw_candidates(model, n_candidates, rng, options.workspace)
     average_over = draw_candidates(model, PREDICTION_POSES, rng, options.workspace)
     design = ExperimentDesign(model, layout, np.vstack([candidates, kept]), experiment)
-    G, G_kept, weights = (
+    candidate_rows, kept_rows, weights = (
         design.rows(candidates),
         design.rows(kept) if len(kept) else None,
         design.prediction_weights(average_over),
     )
 
     def figures(rows: np.ndarray) -> SetFigures:
-        rows = rows if G_kept is None else np.concatenate([G_kept, rows])
+        rows = rows if kept_rows is None else np.concatenate([kept_rows, rows])
         return SetFigures(
             design.observability(rows), design.predicted_accuracy(rows, weights, options.max_std)
         )
 
-    selector = Selector(G, design.n_registration, options.criterion, weights[0], G_kept)
+    selector = Selector(
+        candidate_rows, design.n_registration, options.criterion, weights[0], kept_rows
+    )
     selection = selector.select(k)
     elapsed = time.perf_counter() - started
     best = _best_random_set(selector, n_candidates, k, rng)
@@ -126,9 +128,9 @@ def plan_poses(
     return PosePlan(
         values=candidates[selection.chosen],
         selection=selection,
-        chosen=figures(G[selection.chosen]),
-        random_best=figures(G[best]),
-        table={s: figures(G[selector.select(s).chosen]) for s in sizes},
+        chosen=figures(candidate_rows[selection.chosen]),
+        random_best=figures(candidate_rows[best]),
+        table={s: figures(candidate_rows[selector.select(s).chosen]) for s in sizes},
         n_candidates=n_candidates,
         n_kept=len(kept),
         dimension=design.dimension,

@@ -1,7 +1,8 @@
 """Choosing which configurations to measure: greedy picking, then exchange passes.
 
-Works on the configurations' rows ``G`` (N, rows, p) of an :class:`~modcal_pin.planning.design.ExperimentDesign`.
-A set's information is the sum of its members' ``G^T G``; its score is one of the observability
+Works on the candidate configurations' rows (N, rows, p) of an
+:class:`~modcal_pin.planning.design.ExperimentDesign`. A set's information is the sum of its
+members' ``rows^T rows``; its score is one of the observability
 indices of :mod:`modcal_pin.engine.observability` (O1-O5, D: larger is better) or ``I``, the predicted
 model error after calibration (``trace(W M^-1)``, the mean square error of the calibrated
 prediction over the configurations ``W`` was averaged on: smaller is better).
@@ -47,13 +48,13 @@ class Selection:
 class Selector:
     """Scores and picks sets of candidates by ``criterion``.
 
-    ``G`` (N, rows, p): the candidates' rows; ``n_registration``: how many leading coordinates are
+    ``candidate_rows`` (N, rows, p): the candidates' rows; ``n_registration``: how many leading coordinates are
     the registration (a nuisance for the robot's indices); ``weights`` (p, p): ``W`` for the
     ``I`` criterion; ``kept`` (K0, rows, p): rows of poses already measured."""
 
     def __init__(
         self,
-        G: np.ndarray,
+        candidate_rows: np.ndarray,
         n_registration: int,
         criterion: str = "D",
         weights: np.ndarray | None = None,
@@ -64,10 +65,17 @@ class Selector:
             raise InvalidValueError(f"criterion {criterion!r}; allowed: {SELECTION_CRITERIA}")
         if criterion == "I" and weights is None:
             raise InvalidValueError("criterion 'I' needs the prediction weights W")
-        self.G, self.a, self.criterion, self.W = G, n_registration, criterion, weights
-        self.flat = G.reshape(len(G), -1, G.shape[-1])
-        self.p = G.shape[-1]
-        per_pose = float(np.einsum("nkp,nkp->", G, G)) / max(len(G) * self.p, 1)
+        self.candidate_rows, self.n_registration, self.criterion, self.W = (
+            candidate_rows,
+            n_registration,
+            criterion,
+            weights,
+        )
+        self.flat = candidate_rows.reshape(len(candidate_rows), -1, candidate_rows.shape[-1])
+        self.p = candidate_rows.shape[-1]
+        per_pose = float(np.einsum("nkp,nkp->", candidate_rows, candidate_rows)) / max(
+            len(candidate_rows) * self.p, 1
+        )
         self.base = 1e-9 * max(per_pose, 1e-300) * np.eye(self.p)
         if kept is not None and len(kept):
             flat = kept.reshape(-1, self.p)
@@ -83,7 +91,7 @@ class Selector:
         """The criterion of information matrices (..., p, p), larger is better (``I`` negated)."""
         if self.criterion == "I":
             return -np.trace(self.W @ np.linalg.inv(M), axis1=-2, axis2=-1)
-        lam = schur_eigenvalues(M, self.a)
+        lam = schur_eigenvalues(M, self.n_registration)
         if self.criterion == "D":
             return np.sum(np.log(np.maximum(lam, 1e-300)), axis=-1)
         s = np.sqrt(lam)
@@ -105,9 +113,11 @@ class Selector:
             E = rows @ (P @ self.W @ P)
             return np.trace(np.linalg.solve(S, E @ np.swapaxes(rows, 1, 2)), axis1=1, axis2=2)
         gain = np.linalg.slogdet(S)[1]
-        if self.a:
-            G_r = rows[:, :, : self.a]
-            S_r = np.eye(q) + G_r @ np.linalg.inv(M[: self.a, : self.a]) @ np.swapaxes(G_r, 1, 2)
+        if self.n_registration:
+            registration_rows = rows[:, :, : self.n_registration]
+            S_r = np.eye(q) + registration_rows @ np.linalg.inv(
+                M[: self.n_registration, : self.n_registration]
+            ) @ np.swapaxes(registration_rows, 1, 2)
             gain = gain - np.linalg.slogdet(S_r)[1]
         return gain
 
@@ -133,9 +143,9 @@ class Selector:
 
     def select(self, k: int) -> Selection:
         """``k`` candidates: greedy, then exchange passes on the criterion."""
-        if not (isinstance(k, (int, np.integer)) and 1 <= k <= len(self.G)):
+        if not (isinstance(k, (int, np.integer)) and 1 <= k <= len(self.candidate_rows)):
             raise InvalidValueError(
-                f"choose {k!r} poses; it must be an integer from 1 to the {len(self.G)} candidates"
+                f"choose {k!r} poses; it must be an integer from 1 to the {len(self.candidate_rows)} candidates"
             )
         chosen = self.greedy(k)
         M = self.information(chosen)
