@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.linalg
+from aim_forms import assembly_mapping
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -106,7 +107,7 @@ def product_fk(compiled, q: dict, leaf: str) -> np.ndarray:
 
 def check(mapping, seed: int) -> None:
     assembly = load_assembly(mapping)
-    assert load_assembly(assembly.to_mapping("keyed")) == assembly
+    assert load_assembly(assembly_mapping(assembly, "keyed")) == assembly
     compiled = compile_assembly(assembly, CATALOG)
     assert len(compiled.leaf_frames) == len(assembly.leaves)
     model = from_urdf_text(compiled.urdf, compiled.leaf_frames)

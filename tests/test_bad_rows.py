@@ -42,10 +42,12 @@ def test_robust_fit_with_five_percent_bad_rows(ur10_case, loss):
     layout = error_layout(model, tool=False)
     reference = identify(Problem(model, clean, layout), IdentifyOptions(noise_m=NOISE_M))
     robust = identify(Problem(model, dirty, layout), IdentifyOptions(noise_m=NOISE_M, loss=loss))
+
     def score(r):
-        return (
-            evaluate(r.fit.calibrated, held_out, registration=r.registration.fitted).rms_position_m
-        )
+        return evaluate(
+            r.fit.calibrated, held_out, registration=r.registration.fitted
+        ).rms_position_m
+
     assert score(robust) < 1.2 * score(reference), (score(robust), score(reference))
     assert len(set(o.row for o in robust.statistics.outliers) & set(bad)) >= 4
     assert (

@@ -3,6 +3,7 @@ compiler's URDF, finite differences and Pinocchio), locality, and the kit fit.""
 
 import numpy as np
 import pytest
+from aim_forms import assembly_mapping
 
 from modcal_pin.assembly.aim_files import load_assembly
 from modcal_pin.assembly.catalog import load_catalog
@@ -68,9 +69,9 @@ def random_values(ka, n, seed=0):
 def test_serials_in_both_aim_forms_and_their_errors():
     a = load_assembly(MIXED)
     assert a.module_serials == ("R-1", "C-1", "R-2", "P-1", "C-2") and a.joint_serials[1] == "J-2"
-    matrix = load_assembly(a.to_mapping("matrix"))
+    matrix = load_assembly(assembly_mapping(a, "matrix"))
     assert matrix.module_serials == a.module_serials and matrix.joint_serials == a.joint_serials
-    assert load_assembly(a.to_mapping("keyed")).module_serials == a.module_serials
+    assert load_assembly(assembly_mapping(a, "keyed")).module_serials == a.module_serials
     twice = {**MIXED, "modules": {**MIXED["modules"], "c1": {"type": "Lc2", "serial": "R-1"}}}
     with pytest.raises(InvalidValueError, match="serial 'R-1' is used twice"):
         load_assembly(twice)

@@ -16,9 +16,25 @@ import pytest
 
 from modcal_pin.cli import main
 from modcal_pin.view import chromium
-from modcal_pin.view.report_page import external_references
 
 OUTLIER_ROW = 7
+
+
+EXTERNAL_RESOURCE = re.compile(
+    r"""(?:\b(?:src|href|srcset|action|data)\s*=\s*["']?\s*(?:https?:)?//)"""
+    r"""|(?:url\(\s*["']?\s*(?:https?:)?//)|(?:@import)""",
+    re.I,
+)
+
+
+def external_references(text: str) -> list[str]:
+    """Places in an HTML text that would load something over the network (empty for a
+    self-contained page), looked for in the text and in it unescaped (the view's ``srcdoc``)."""
+    return [
+        t[max(0, m.start() - 40) : m.end() + 40]
+        for t in (text, html.unescape(text))
+        for m in EXTERNAL_RESOURCE.finditer(t)
+    ]
 
 
 def have_chromium() -> bool:

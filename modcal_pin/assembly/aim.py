@@ -162,55 +162,6 @@ class Assembly:
         child = self.parent_joints.index(j)
         return self.parents[child], child
 
-    def with_default_names(self) -> Assembly:
-        """The same assembly with modules named ``v0..`` and joints ``e1..`` (the matrix form's
-        names)."""
-        return Assembly(
-            self.name,
-            tuple(f"v{i}" for i in range(len(self.modules))),
-            self.module_types,
-            tuple(f"e{j + 1}" for j in range(len(self.joints))),
-            self.joint_types,
-            self.ports,
-            self.module_serials,
-            self.joint_serials,
-        )
-
-    def to_mapping(self, form: str = "matrix") -> dict:
-        """A plain mapping in the matrix or keyed file form (``load_assembly`` reads it back; the
-        matrix form drops names other than the defaults)."""
-        serials = any(self.module_serials) or any(self.joint_serials)
-        if form == "matrix":
-            out: dict = {
-                "name": self.name,
-                "links": list(self.module_types),
-                "joints": list(self.joint_types),
-                "aim": [[str(p) if p else 0 for p in row] for row in self.ports],
-            }
-            if serials:
-                out.update(
-                    link_serials=list(self.module_serials), joint_serials=list(self.joint_serials)
-                )
-            return out
-        if form == "keyed":
-            connections = []
-            for j, (joint, kind) in enumerate(zip(self.joints, self.joint_types)):
-                ports = {
-                    self.modules[i]: str(self.ports[i][j])
-                    for i in range(len(self.modules))
-                    if self.ports[i][j]
-                }
-                entry: dict = {"name": joint, "type": kind, "ports": ports}
-                if self.joint_serials[j]:
-                    entry["serial"] = self.joint_serials[j]
-                connections.append(entry)
-            modules = {
-                m: ({"type": t, "serial": s} if s else t)
-                for m, t, s in zip(self.modules, self.module_types, self.module_serials)
-            }
-            return {"name": self.name, "modules": modules, "connections": connections}
-        raise InvalidValueError(f"form {form!r}; allowed: matrix, keyed")
-
     # -- validation ------------------------------------------------------------------------------
     def _check_names(self) -> None:
         if not isinstance(self.name, str) or not self.name.strip():

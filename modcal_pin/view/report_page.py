@@ -11,7 +11,6 @@ from __future__ import annotations
 import base64
 import html
 import logging
-import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -298,23 +297,6 @@ def report_page(report: dict, view_html: str | None = None, view_png: bytes | No
         f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8"><title>{html.escape(title)}</title>'
         f"<style>{STYLE}</style></head><body>\n" + "\n".join(body) + "\n</body></html>\n"
     )
-
-
-EXTERNAL_RESOURCE = re.compile(
-    r"""(?:\b(?:src|href|srcset|action|data)\s*=\s*["']?\s*(?:https?:)?//)"""
-    r"""|(?:url\(\s*["']?\s*(?:https?:)?//)|(?:@import)""",
-    re.I,
-)
-
-
-def external_references(text: str) -> list[str]:
-    """Places in an HTML text that would load something over the network (empty for a self-contained
-    page), looked for in the text and in it unescaped (the view's ``srcdoc``)."""
-    return [
-        t[max(0, m.start() - 40) : m.end() + 40]
-        for t in (text, html.unescape(text))
-        for m in EXTERNAL_RESOURCE.finditer(t)
-    ]
 
 
 def write_report_page(
