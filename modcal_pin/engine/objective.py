@@ -94,36 +94,40 @@ class Objective:
         jacobian_rows: Callable[[slice, np.ndarray], object],
         n: int,
         negligible: float = 0.0,
-        block_rows: int = BLOCK_ROWS,
+        blocks_of_rows: list[slice] | None = None,
     ) -> Reduced:
         """The weighted least-squares problem ``min |y - A x|`` reduced to its n x n factor
-        (:func:`~modcal_pin.engine.reduction.reduce_blocks`; ``negligible``: the rank threshold the factor
-        must resolve, relative to the largest singular value, 0 for QR). ``jacobian_rows(rows, out)`` writes
-        the Jacobian of a slice of the measurement rows into the zeros ``out`` (n, k, len): parameters
-        first, then the residual components, then the rows. It is asked for ``block_rows``
-        rows at a time, and asked again for a second pass only beyond :data:`KEEP_BYTES` of them."""
+        (:func:`~modcal_pin.engine.reduction.reduce_blocks`; ``negligible``: the rank threshold the
+        factor must resolve, relative to the largest singular value, 0 for QR).
+        ``jacobian_rows(rows, out)`` writes the Jacobian of a slice of the measurement rows into the
+        zeros ``out`` (n, k, len): parameters first, then the residual components, then the rows.
+        It is asked for ``blocks_of_rows`` (default: :data:`BLOCK_ROWS` rows at a time), and asked
+        again for a second pass only beyond :data:`KEEP_BYTES` of them. A block whose Jacobian is
+        zero in most columns is handed on with its other columns only."""
         N, k = residuals.shape
         root = np.sqrt(self.robust_weights(residuals))[:, None]
         unit = bool(np.all(self.scale == 1.0))
-        kept: list[np.ndarray] = []  # blocks kept for a second pass, up to KEEP_BYTES
+        kept: list = []  # blocks kept for a second pass, up to KEEP_BYTES
 
-        def block(
-            rows: slice,
-        ) -> np.ndarray:  # [A | y]^T (n + 1, equations): the rows component by component
+        def block(rows: slice) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
             w = (self.w[rows] * root[rows]).T
             out = np.zeros((n + 1, k, w.shape[1]))
             jacobian_rows(rows, out[:n])
             out[:n] *= w if unit else w * self.scale[:, None, None]
             out[n] = residuals[rows].T * w
+            seen = np.flatnonzero(np.any(out[:n] != 0.0, axis=(1, 2)))
+            if 2 * len(seen) < n:  # [A_c | y]^T, the rows component by component
+                return seen, out[np.append(seen, n)].reshape(len(seen) + 1, -1)
             return out.reshape(n + 1, -1)
 
         def blocks():
-            for i, rows in enumerate(row_blocks(N, block_rows)):
+            for i, rows in enumerate(blocks_of_rows or row_blocks(N, BLOCK_ROWS)):
                 if i < len(kept):
                     yield kept[i]
                     continue
                 out = block(rows)
-                if i == len(kept) and (i + 1) * out.nbytes <= KEEP_BYTES:
+                size = out[1].nbytes if isinstance(out, tuple) else out.nbytes
+                if i == len(kept) and (i + 1) * size <= KEEP_BYTES:
                     kept.append(out)
                 yield out
 

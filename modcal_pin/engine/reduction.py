@@ -46,9 +46,20 @@ class Reduced:
         )
 
 
-Blocks = Callable[
-    [], Iterable[np.ndarray]
-]  # a fresh pass over the blocks [A | y]^T (n + 1, equations)
+# a fresh pass over the blocks of equations: ``[A | y]^T`` (n + 1, equations), or (columns,
+# ``[A_c | y]^T``) with only the columns of A that are not zero in the block (one assembly of a kit
+# sees its own instances): (len(columns) + 1, equations)
+Blocks = Callable[[], Iterable["np.ndarray | tuple[np.ndarray, np.ndarray]"]]
+
+
+def _parts(
+    block: np.ndarray | tuple[np.ndarray, np.ndarray], n: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """(the block's rows among the n + 1 of ``[A | y]^T``, its data)."""
+    if isinstance(block, tuple):
+        columns, data = block
+        return np.append(columns, n), data
+    return np.arange(n + 1), block
 
 
 def reduce_blocks(blocks: Blocks, n: int, m: int, negligible: float = 0.0) -> Reduced:
@@ -64,11 +75,26 @@ def reduce_blocks(blocks: Blocks, n: int, m: int, negligible: float = 0.0) -> Re
 
 
 def _by_qr(blocks: Blocks, n: int, m: int) -> Reduced:
-    factor = np.zeros((0, n + 1))
+    factor, waiting = np.zeros((0, n + 1)), 0
+    pending: list[np.ndarray] = []
     for block in blocks():
-        for start in range(0, block.shape[1], QR_EQUATIONS):
-            rows = block[:, start : start + QR_EQUATIONS].T
-            factor = np.asarray(np.linalg.qr(np.vstack([factor, rows]), mode="r"))
+        rows, data = _parts(block, n)
+        if len(rows) == n + 1:
+            for start in range(0, data.shape[1], QR_EQUATIONS):
+                part = data[:, start : start + QR_EQUATIONS].T
+                factor = np.asarray(np.linalg.qr(np.vstack([factor, *pending, part]), mode="r"))
+                pending, waiting = [], 0
+            continue
+        small = np.asarray(np.linalg.qr(data.T, mode="r"))  # the block's own columns first
+        scattered = np.zeros((small.shape[0], n + 1))
+        scattered[:, rows] = small
+        pending.append(scattered)
+        waiting += len(scattered)
+        if waiting >= QR_EQUATIONS:
+            factor = np.asarray(np.linalg.qr(np.vstack([factor, *pending]), mode="r"))
+            pending, waiting = [], 0
+    if pending:
+        factor = np.asarray(np.linalg.qr(np.vstack([factor, *pending]), mode="r"))
     if factor.shape[0] < n + 1:
         factor = np.vstack([factor, np.zeros((n + 1 - factor.shape[0], n + 1))])
     return Reduced(factor[:n, :n], factor[:n, n], float(factor[n, n] ** 2), m)
@@ -78,7 +104,8 @@ def _by_normal_equations(blocks: Blocks, n: int, m: int, negligible: float) -> R
     """The reduction from the Gram matrix, or None where it could decide otherwise than QR."""
     gram = np.zeros((n + 1, n + 1))
     for block in blocks():
-        gram += block @ block.T
+        rows, data = _parts(block, n)
+        gram[np.ix_(rows, rows)] += data @ data.T
     lam, V = np.linalg.eigh(gram[:n, :n])
     if not lam[-1] > 0:
         return None
@@ -88,7 +115,8 @@ def _by_normal_equations(blocks: Blocks, n: int, m: int, negligible: float) -> R
         limit2 = (0.1 * negligible * norms[norms > 0].min()) ** 2
         mass = 0.0
         for block in blocks():
-            C = V[:, small].T @ block[:n]
+            rows, data = _parts(block, n)
+            C = V[rows[:-1]][:, small].T @ data[:-1]
             mass += float(np.sum(C * C))
             if mass > limit2:
                 return None

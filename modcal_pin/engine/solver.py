@@ -26,7 +26,7 @@ from .objective import Objective, Reduced, residual_weights
 from .parameterisation import Parameterisation, State
 from .priors import Prior
 from .reduction import stacked
-from .subspace import Subspace, registration_first
+from .subspace import Decomposition, Subspace, decompose
 
 if TYPE_CHECKING:
     from .options import IdentifyOptions
@@ -119,6 +119,7 @@ class Solver:
                 self._jacobian_rows(state),
                 self.layout.size,
                 self.options.rank_rtol,
+                getattr(self.parameterisation, "row_blocks", None),
             )
             state.problem_scale = self.objective.c
         return state.problem
@@ -141,30 +142,41 @@ class Solver:
         whose standard deviation at the residuals' noise level (an a-posteriori estimate) would
         exceed ``max_std``. Computed on the n x n factor: the same singular values and directions;
         within :attr:`within` when it is set."""
-        numeric = self._identifiable(problem.R, free, 0.0)
-        if not self.options.max_std:
-            return numeric
-        noise = np.sqrt(problem.residual_norm2 / max(problem.m - numeric.rank, 1))
-        return self._identifiable(problem.R, free, noise / self.options.max_std)
+        decomposition, V = self._decomposition(problem.R, free)
+        numeric = decomposition.cut()
+        if self.options.max_std:
+            noise = np.sqrt(problem.residual_norm2 / max(problem.m - numeric.rank, 1))
+            return self._lifted(decomposition.cut(noise / self.options.max_std), V, free)
+        return self._lifted(numeric, V, free)
 
     def _identifiable(self, R: np.ndarray, free: np.ndarray, floor: float) -> Subspace:
-        """:func:`registration_first` on the factor ``R``, within :attr:`within` when it is set
-        (a parameterisation's directions identifiable to first order at its nominal: a kit's
-        socket and connector errors that meet in every assembly are one to first order, and
-        what only second-order effects tell apart would be fitted slowly and to no purpose)."""
+        """:func:`registration_first` on the factor ``R``, within :attr:`within` when it is set."""
+        decomposition, V = self._decomposition(R, free)
+        return self._lifted(decomposition.cut(floor), V, free)
+
+    def _decomposition(
+        self, R: np.ndarray, free: np.ndarray
+    ) -> tuple[Decomposition, np.ndarray | None]:
+        """The decomposition of ``R``'s free columns, or of ``R`` within :attr:`within` (a
+        parameterisation's directions identifiable to first order at its nominal: a kit's socket
+        and connector errors that meet in every assembly are one to first order, and what only
+        second-order effects tell apart would be fitted slowly and to no purpose) with that
+        basis's columns (None without)."""
         registration, rtol = self.layout.is_registration, self.options.rank_rtol
         if self.within is None:
-            return registration_first(R, registration, free, rtol, floor)
+            return decompose(R, registration, free, rtol), None
         V = self.within[:, np.all((self.within != 0) <= free[:, None], axis=0)]
-        inside = registration_first(
-            R @ V, np.any(V[registration] != 0, axis=0), np.ones(V.shape[1], bool), rtol, floor
+        inside = decompose(
+            R @ V, np.any(V[registration] != 0, axis=0), np.ones(V.shape[1], bool), rtol
         )
-        return Subspace(
-            V @ inside.basis,
-            np.vstack([inside.null @ V.T, self._outside(V, free)]),
-            inside.singular_values,
-            inside.robot_singular_values,
-        )
+        return inside, V
+
+    def _lifted(self, sub: Subspace, V: np.ndarray | None, free: np.ndarray) -> Subspace:
+        """``sub`` in the parameters' coordinates (from :attr:`within`'s when ``V`` is given)."""
+        if V is None:
+            return sub
+        null = np.vstack([sub.null @ V.T, self._outside(V, free)])
+        return Subspace(V @ sub.basis, null, sub.singular_values, sub.robot_singular_values)
 
     def keep_within(self, basis: np.ndarray) -> None:
         """Keep every fit within the directions ``basis`` (n, s), orthonormal columns, each on the

@@ -41,15 +41,46 @@ def _svd(M: np.ndarray):
     return s, Vt, U
 
 
-def registration_first(
-    A: np.ndarray, registration: np.ndarray, free: np.ndarray, rtol: float, floor: float = 0.0
-) -> Subspace:
-    """The identifiable subspace of the free columns of ``A`` (m, n), registration columns first.
+@dataclass(frozen=True, eq=False)
+class Decomposition:
+    """The singular value decompositions behind :func:`registration_first`, computed once and cut
+    at any threshold (:meth:`cut`): the registration's columns, then the robot's with the
+    registration's numerically identified range projected out."""
 
-    ``registration`` and ``free`` are boolean masks over the n parameters; a direction counts when
-    its singular value exceeds ``rtol`` times the largest and, for the robot's, ``floor`` (an
-    absolute threshold: the registration's directions are fitted however weakly they are seen)."""
-    n = A.shape[1]
+    n: int
+    reg_cols: np.ndarray
+    rob_cols: np.ndarray
+    s_r: np.ndarray
+    Vt_r: np.ndarray
+    keep_r: int
+    s_b: np.ndarray
+    Vt_b: np.ndarray
+    numeric: float  # the numerical threshold: rtol times the largest singular value
+
+    def cut(self, floor: float = 0.0) -> Subspace:
+        """The identifiable subspace: directions above the numerical threshold and, for the
+        robot's, above ``floor`` (an absolute threshold: the registration's directions are
+        fitted however weakly they are seen)."""
+        keep_b = int(np.sum(self.s_b > max(self.numeric, floor)))
+
+        def embed(rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+            out = np.zeros((rows.shape[0], self.n))
+            out[:, cols] = rows
+            return out
+
+        reg, rob, keep_r = self.reg_cols, self.rob_cols, self.keep_r
+        basis = np.vstack([embed(self.Vt_r[:keep_r], reg), embed(self.Vt_b[:keep_b], rob)]).T
+        null = np.vstack([embed(self.Vt_r[keep_r:], reg), embed(self.Vt_b[keep_b:], rob)])
+        values = np.sort(np.concatenate([self.s_r, self.s_b]))[::-1]
+        return Subspace(basis, null, values, self.s_b[:keep_b])
+
+
+def decompose(
+    A: np.ndarray, registration: np.ndarray, free: np.ndarray, rtol: float
+) -> Decomposition:
+    """The decompositions of the free columns of ``A`` (m, n), registration columns first
+    (``registration`` and ``free``: boolean masks over the n parameters); directions count above
+    ``rtol`` times the largest singular value."""
     reg_cols = np.flatnonzero(registration & free)
     rob_cols = np.flatnonzero(~registration & free)
     A_b = A[:, rob_cols]
@@ -59,18 +90,15 @@ def registration_first(
         s_r[0] if s_r.size else 0.0, float(np.linalg.norm(A_b, axis=0).max()) if A_b.size else 0.0
     )
     numeric = rtol * top if top > 0 else np.inf
-    cutoff = max(numeric, floor)
-    keep_r = int(np.sum(s_r > numeric))  # the floor is the robot's: a registration is always fitted
+    keep_r = int(np.sum(s_r > numeric))
     U_r = U_r[:, :keep_r]
     s_b, Vt_b, _ = _svd(A_b - U_r @ (U_r.T @ A_b))
-    keep_b = int(np.sum(s_b > cutoff))
+    return Decomposition(A.shape[1], reg_cols, rob_cols, s_r, Vt_r, keep_r, s_b, Vt_b, numeric)
 
-    def embed(rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
-        out = np.zeros((rows.shape[0], n))
-        out[:, cols] = rows
-        return out
 
-    basis = np.vstack([embed(Vt_r[:keep_r], reg_cols), embed(Vt_b[:keep_b], rob_cols)]).T
-    null = np.vstack([embed(Vt_r[keep_r:], reg_cols), embed(Vt_b[keep_b:], rob_cols)])
-    values = np.sort(np.concatenate([s_r, s_b]))[::-1]
-    return Subspace(basis, null, values, s_b[:keep_b])
+def registration_first(
+    A: np.ndarray, registration: np.ndarray, free: np.ndarray, rtol: float, floor: float = 0.0
+) -> Subspace:
+    """The identifiable subspace of the free columns of ``A`` (m, n), registration columns first
+    (:func:`decompose`, then :meth:`Decomposition.cut` at ``floor``)."""
+    return decompose(A, registration, free, rtol).cut(floor)

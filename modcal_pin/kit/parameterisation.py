@@ -82,6 +82,7 @@ class KitParameterisation:
             self.parts.append(_Rows(entry, measure, start))
             start += len(entry.data)
         self.rows = start
+        self.row_blocks = [part.slice for part in self.parts]  # an assembly sees its own instances
         prismatic = {
             d.driver_serial for e in entries for d in e.assembly.dyads if d.kind == "prismatic"
         }
