@@ -38,8 +38,8 @@ def write_all_atomic(outputs) -> None:
 
 
 def _stage(path: Path, content: str | bytes) -> str:
-    """``content`` in a new temporary file beside ``path``, flushed to disk, with the mode an ordinary
-    write of ``path`` would give; returns the temporary file's path."""
+    """``content`` in a new temporary file beside ``path``, flushed to disk, with the mode an
+    ordinary write of ``path`` would give; returns the temporary file's path."""
     folder = path.parent if str(path.parent) else Path(".")
     if not folder.is_dir():
         raise ModcalError(f"cannot write {str(path)!r}: folder {str(folder)!r} does not exist")
@@ -102,7 +102,8 @@ def check_outputs(outputs) -> None:
         target = _identity(path)
         if target in seen:
             raise ModcalError(
-                f"outputs {seen[target]!r} and {str(out)!r} are the same file; give each its own path"
+                f"outputs {seen[target]!r} and {str(out)!r} are the "
+                "same file; give each its own path"
             )
         seen[target] = str(out)
 

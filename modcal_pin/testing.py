@@ -1,4 +1,5 @@
-"""Assertions for transforms, with separate metre and radian tolerances (for tests, ours and yours)."""
+"""Assertions for transforms, with separate metre and radian tolerances (for tests, ours and
+yours)."""
 
 from __future__ import annotations
 
@@ -16,11 +17,12 @@ def se3_distance(T_a: np.ndarray, T_b: np.ndarray) -> tuple[np.ndarray, np.ndarr
 
 
 def assert_se3_close(T_a, T_b, atol_m: float = 1e-9, atol_rad: float = 1e-9, msg: str = "") -> None:
-    """Raise AssertionError unless every pair of transforms agrees within ``atol_m`` and ``atol_rad``."""
+    """Raise AssertionError unless every pair of transforms agrees within ``atol_m`` and
+    ``atol_rad``."""
     dist, angle = se3_distance(T_a, T_b)
     worst_m, worst_rad = float(np.max(dist)), float(np.max(angle))
     if worst_m > atol_m or worst_rad > atol_rad:
         raise AssertionError(
-            f"{msg + ': ' if msg else ''}transforms differ by {worst_m:.3e} m (tolerance {atol_m:.1e}) "
-            f"and {worst_rad:.3e} rad (tolerance {atol_rad:.1e})"
+            f"{msg + ': ' if msg else ''}transforms differ by {worst_m:.3e} m (tolerance "
+            f"{atol_m:.1e}) and {worst_rad:.3e} rad (tolerance {atol_rad:.1e})"
         )

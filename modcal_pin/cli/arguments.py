@@ -1,4 +1,5 @@
-"""Flag groups that several commands share: the robot, data units, error model, registration, noise, seeds."""
+"""Flag groups that several commands share: the robot, data units, error model, registration, noise,
+seeds."""
 
 from __future__ import annotations
 
@@ -51,8 +52,8 @@ def add_lock_argument(parser: argparse.ArgumentParser) -> None:
         action="append",
         default=None,
         metavar="JOINT[=VALUE]",
-        help="hold a joint at a value for good, so it needs no data column and is not calibrated (a "
-        "gripper, a floating or planar root): one number (rad or m), x,y,theta for a planar "
+        help="hold a joint at a value for good, so it needs no data column and is not calibrated "
+        "(a gripper, a floating or planar root): one number (rad or m), x,y,theta for a planar "
         "joint, x,y,z,roll,pitch,yaw for a floating one; JOINT alone: zero (repeatable)",
     )
 
@@ -74,8 +75,8 @@ def add_data_unit_arguments(parser: argparse.ArgumentParser) -> None:
         "--revolute-units",
         choices=("rad", "deg"),
         default=None,
-        help="unit of the revolute and continuous joint columns (default: --angle-units, the column "
-        "map's, else rad)",
+        help="unit of the revolute and continuous joint columns (default: --angle-units, the "
+        "column map's, else rad)",
     )
     parser.add_argument(
         "--orientation-units",
@@ -88,8 +89,8 @@ def add_data_unit_arguments(parser: argparse.ArgumentParser) -> None:
         "--units",
         choices=("m", "mm"),
         default=None,
-        help="shorthand: the unit of positions and prismatic joints alike, where their own option is "
-        "not given",
+        help="shorthand: the unit of positions and prismatic joints alike, where their own option "
+        "is not given",
     )
     parser.add_argument(
         "--angle-units",
@@ -135,8 +136,8 @@ def add_registration_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--known-base",
         action="store_true",
-        help="the data are in the robot's root frame (e.g. from modcal simulate), so the first joints' "
-        "placements are calibrated; default: the device frame is unknown and estimated",
+        help="the data are in the robot's root frame (e.g. from modcal simulate), so the first "
+        "joints' placements are calibrated; default: the device frame is unknown and estimated",
     )
     parser.add_argument(
         "--known-marker",

@@ -171,9 +171,10 @@ def _print_summary(args, model, result, validation, breakdowns: dict) -> None:
     """The fit's figures on stdout, its warnings on the log, and the files written."""
     layout = result.statistics.full_layout
     print(
-        f"{model.name}: {result.statistics.n_identifiable} of {layout.size} parameters identifiable "
-        f"({layout.is_registration.sum()} of them registration), {result.convergence.iterations} "
-        f"iterations, {'converged' if result.convergence.converged else 'NOT converged'} "
+        f"{model.name}: {result.statistics.n_identifiable} of {layout.size} parameters "
+        f"identifiable ({layout.is_registration.sum()} of them registration), "
+        f"{result.convergence.iterations} iterations, "
+        f"{'converged' if result.convergence.converged else 'NOT converged'} "
         f"({result.convergence.stop_reason}), {result.convergence.time_s:.3f} s"
     )
     _print_registration(result)
@@ -181,7 +182,8 @@ def _print_summary(args, model, result, validation, breakdowns: dict) -> None:
         print(noise_line(result))
     print(
         f"calibration RMS position error {millimetres(result.statistics.before.rms_position_m)} -> "
-        f"{millimetres(result.statistics.after.rms_position_m)} (nominal robot, registered -> calibrated)"
+        f"{millimetres(result.statistics.after.rms_position_m)} (nominal "
+        "robot, registered -> calibrated)"
     )
     if validation is not None:
         print(

@@ -12,16 +12,17 @@ WIDTH = 110
 
 
 def frame_lines(model) -> list[str]:
-    """The listing: one group per chain (:meth:`modcal_pin.robot.structure.Structure.chains`), one line per
-    joint with the frames it carries; a frame moves with its joint and every joint above it."""
+    """The listing: one group per chain (:meth:`modcal_pin.robot.structure.Structure.chains`), one
+    line per joint with the frames it carries; a frame moves with its joint and every joint above
+    it."""
     tree = model.structure
     chains = tree.chains()
     movable = sum(1 for t in tree.joint_types[1:] if t in JOINT_KINDS)
     frames = sum(len(f) for chain in chains for f in chain.frames)
     lines = [
-        f"{model.name}: {counted(frames, 'frame')}, {counted(len(tree.joint_names) - 1, 'joint')} ({movable} "
-        f"movable) in {counted(len(chains), 'chain')}. Each frame moves with the joint it is listed under and "
-        "every joint above it; give any of them to --tool."
+        f"{model.name}: {counted(frames, 'frame')}, {counted(len(tree.joint_names) - 1, 'joint')} "
+        f"({movable} movable) in {counted(len(chains), 'chain')}. Each frame moves with the joint "
+        "it is listed under and every joint above it; give any of them to --tool."
     ]
     for k, chain in enumerate(chains, start=1):
         start = "from the root" if chain.after == 0 else f"after {tree.joint_names[chain.after]}"

@@ -60,7 +60,8 @@ STRICT = {
 
 
 def split_xacro_arguments(argv) -> tuple[list[str], list[str]]:
-    """The command line apart from xacro's ``name:=value`` arguments (which may stand anywhere), and those."""
+    """The command line apart from xacro's ``name:=value`` arguments (which may stand anywhere), and
+    those."""
     argv = list(argv)
     return [a for a in argv if not is_argument(a)], [a for a in argv if is_argument(a)]
 
@@ -71,13 +72,13 @@ def xacro_arguments(args) -> dict[str, str]:
 
 
 def check_flags(args) -> None:
-    """A ModcalError naming the flag (``--noise-mm -1``) when a numeric flag of ``args`` is out of range,
-    or naming the ``name:=value`` arguments when ROBOT is no xacro file."""
+    """A ModcalError naming the flag (``--noise-mm -1``) when a numeric flag of ``args`` is out of
+    range, or naming the ``name:=value`` arguments when ROBOT is no xacro file."""
     xacro_args = xacro_arguments(args)
     if xacro_args and not is_xacro(getattr(args, "robot", None) or ""):
         raise ModcalError(
-            f"{' '.join(f'{k}:={v}' for k, v in xacro_args.items())}: name:=value arguments are for a "
-            f".xacro ROBOT; {getattr(args, 'robot', None) or args.command!r} is not one"
+            f"{' '.join(f'{k}:={v}' for k, v in xacro_args.items())}: name:=value arguments are "
+            f"for a .xacro ROBOT; {getattr(args, 'robot', None) or args.command!r} is not one"
         )
     for dest, (lowest, inclusive, unit) in LIMITS.items():
         value = getattr(args, dest, None)
@@ -126,9 +127,9 @@ def load_robot(args):
 
 
 def unit_options(args) -> dict[str, str]:
-    """The ``read_csv`` units the command line sets: each kind of column (``--position-units`` ...) its
-    own, else its shorthand's (``--units``, ``--angle-units``); a kind neither sets is left out (the
-    column map's or the default applies)."""
+    """The ``read_csv`` units the command line sets: each kind of column (``--position-units`` ...)
+    its own, else its shorthand's (``--units``, ``--angle-units``); a kind neither sets is left out
+    (the column map's or the default applies)."""
     return column_units(
         {
             "position_unit": args.position_units,
@@ -148,10 +149,11 @@ def read_data(args, path, model):
 
 def read_data_dropping(args, path, model) -> tuple[MeasurementSet, tuple[DroppedRow, ...]]:
     """A measurement file read as the command line says (units, column map, markers) and checked
-    against the robot (:func:`modcal_pin.measurements.consistency.check_measurements`); errors name the file.
-    Units: a kind of column takes the command line's (:func:`unit_options`), else the column map's
-    (its own key, else the map's shorthand), else SI. With ``--drop-out-of-limits`` the rows with a
-    joint past its limits are left out, listed on stderr and returned (else none are)."""
+    against the robot (:func:`modcal_pin.measurements.consistency.check_measurements`); errors name
+    the file. Units: a kind of column takes the command line's (:func:`unit_options`), else the
+    column map's (its own key, else the map's shorthand), else SI. With ``--drop-out-of-limits`` the
+    rows with a joint past its limits are left out, listed on stderr and returned (else none
+    are)."""
     prismatic = [j for j, kind in zip(model.joints, model.joint_kinds) if kind == "prismatic"]
     options = read_column_map(args.columns) if getattr(args, "columns", None) else {}
     options = {
@@ -193,8 +195,9 @@ def robot_layout(args, model, offsets: bool, tool_block: bool = True) -> ErrorLa
     for frame in model.frames:
         if tool_carrier(model, frame) is None:
             print(
-                f"modcal: note: frame {frame!r} is the link of a movable joint (no fixed joint of its own), so it "
-                "gets no tool block: it is taken as exactly that link's frame (no offset or tilt calibrated)",
+                f"modcal: note: frame {frame!r} is the link of a movable joint (no fixed joint of "
+                "its own), so it gets no tool block: it is taken as exactly that link's frame "
+                "(no offset or tilt calibrated)",
                 file=sys.stderr,
             )
     return error_layout(model, offsets=offsets, tool="auto")

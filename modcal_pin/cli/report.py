@@ -1,4 +1,5 @@
-"""``modcal report`` and ``calibrate --html``: the calibration report as one self-contained HTML page."""
+"""``modcal report`` and ``calibrate --html``: the calibration report as one self-contained HTML
+page."""
 
 from __future__ import annotations
 
@@ -68,8 +69,9 @@ def _rms_text(section: dict) -> str:
 def view_marks(
     report_path: str | None, noise_mm: float | None
 ) -> tuple[float | None, tuple[str, ...]]:
-    """For ``modcal view``: the noise sigma [m] to colour residuals against (``--noise-mm``, else the
-    report's, stated or estimated), and the report's RMS figures as legend lines (none without a report)."""
+    """For ``modcal view``: the noise sigma [m] to colour residuals against (``--noise-mm``, else
+    the report's, stated or estimated), and the report's RMS figures as legend lines (none without a
+    report)."""
     noise_m = None if noise_mm is None else noise_mm * 1e-3
     if report_path is None:
         return noise_m, ()

@@ -33,12 +33,13 @@ from ..yaml_files import load_yaml
 from .inputs import input_files, load_robot
 
 HASH_CARRIED = (
-    "hash carried from {file} (the controller's calibration checksum): ur_robot_driver's check passes, "
-    "but the values above are modcal's, not the controller's own"
+    "hash carried from {file} (the controller's calibration checksum): ur_robot_driver's check "
+    "passes, but the values above are modcal's, not the controller's own"
 )
 HASH_OWN = (
-    "hash: modcal's calibration hash, not a controller checksum: ur_robot_driver will log that the robot's "
-    "calibration does not match this file; TF and planning use these values, the controller keeps its own"
+    "hash: modcal's calibration hash, not a controller checksum: ur_robot_driver will log that the "
+    "robot's calibration does not match this file; TF and planning use these "
+    "values, the controller keeps its own"
 )
 
 
@@ -54,7 +55,8 @@ class RosOutputs:
     def texts(
         self, model: KinematicModel, calibration: Calibration, result=None
     ) -> tuple[list, dict]:
-        """[(path, text)] to write and the report's ``ur_kinematics`` section (empty without one)."""
+        """[(path, text)] to write and the report's ``ur_kinematics`` section (empty without
+        one)."""
         out, section = [], {}
         if self.overlay_path:
             out.append((self.overlay_path, xacro_overlay_yaml(model, calibration)))
@@ -88,7 +90,8 @@ class RosOutputs:
 
 
 def _with_std(entry: dict, result) -> dict:
-    """An offset entry with the std [m, rad] of its block's parameters when a calibration found it."""
+    """An offset entry with the std [m, rad] of its block's parameters when a calibration found
+    it."""
     if result is not None and f"{entry['joint']}.dx" in result.fit.layout.names:
         k = result.fit.layout.index(f"{entry['joint']}.dx")
         entry["std"] = [float(v) for v in result.fit.std[k : k + 6]]
@@ -99,11 +102,13 @@ def _with_std(entry: dict, result) -> dict:
 def ros_outputs(
     args, model: KinematicModel, ur_path: str | None, overlay_path: str | None
 ) -> RosOutputs:
-    """The ROS outputs asked for, the robot checked as a UR arm and ``--ur-kinematics-in`` read first."""
+    """The ROS outputs asked for, the robot checked as a UR arm and ``--ur-kinematics-in`` read
+    first."""
     factory = getattr(args, "ur_kinematics_in", None)
     if factory and not ur_path:
         raise ModcalError(
-            "--ur-kinematics-in is the robot's factory kinematics file: it needs --ur-kinematics OUT"
+            "--ur-kinematics-in is the robot's factory kinematics "
+            "file: it needs --ur-kinematics OUT"
         )
     arm = ur_arm(model) if ur_path else None
     digest = None
@@ -112,16 +117,18 @@ def ros_outputs(
         metres, radians = disagreement(arm, origins)
         if max(metres, radians) > 1e-6:
             print(
-                f"modcal: warning: {model.source}'s six joint origins are not those of {factory} (up to "
-                f"{metres * 1e3:.4g} mm, {radians * 1e3:.4g} mrad apart): the URDF was made from another kinematics "
-                f"file; the calibrated values are absolute and are written anyway, with {factory}'s hash",
+                f"modcal: warning: {model.source}'s six joint origins are not those of {factory} "
+                f"(up to {metres * 1e3:.4g} mm, {radians * 1e3:.4g} mrad apart): the URDF was made "
+                "from another kinematics file; the calibrated values are absolute and are "
+                f"written anyway, with {factory}'s hash",
                 file=sys.stderr,
             )
     return RosOutputs(ur_path, overlay_path, digest, factory)
 
 
 def read_any_calibration(path) -> Calibration:
-    """A calibration from a ``calibrate --report`` JSON, an ``--overlay`` YAML or a xacro overlay."""
+    """A calibration from a ``calibrate --report`` JSON, an ``--overlay`` YAML or a xacro
+    overlay."""
     try:
         with open(path, encoding="utf-8") as handle:
             text = handle.read()
@@ -189,8 +196,9 @@ def keep_structure_result(args, result, data, held_out, measure: str):
         "calibration": {"free": result.statistics.after.as_dict(), "kept": after.as_dict()},
     }
     line = (
-        f"kept {kept.relations} nominal axis relations (chi-square {kept.chi_square:.4g}): calibration RMS "
-        f"position error {result.statistics.after.rms_position_m * 1e3:.4f} mm (free) -> {after.rms_position_m * 1e3:.4f} mm"
+        f"kept {kept.relations} nominal axis relations (chi-square {kept.chi_square:.4g}): "
+        f"calibration RMS position error {result.statistics.after.rms_position_m * 1e3:.4f} mm "
+        f"(free) -> {after.rms_position_m * 1e3:.4f} mm"
     )
     if held_out is not None:
         free, ours = (

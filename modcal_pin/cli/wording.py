@@ -24,5 +24,6 @@ _PARAMETER = re.compile(r"\b(" + "|".join(FLAGS) + r')="([^"]*)"')
 
 
 def in_flags(message: str) -> str:
-    """A library message with its parameter settings (``length_unit="mm"``) as command-line flags."""
+    """A library message with its parameter settings (``length_unit="mm"``) as command-line
+    flags."""
     return _PARAMETER.sub(lambda m: f"{FLAGS[m.group(1)]} {m.group(2)}", message)

@@ -24,7 +24,8 @@ OUTLIER_PROBABILITY = 1e-3  # a clean row is flagged with this probability (Gaus
 
 @dataclass(frozen=True)
 class ErrorStats:
-    """Prediction errors over a data set: position [m] (norm per row) and orientation [rad] (angle)."""
+    """Prediction errors over a data set: position [m] (norm per row) and orientation [rad]
+    (angle)."""
 
     n: int
     rms_position_m: float
@@ -171,11 +172,11 @@ def find_outliers(
     points: tuple[tuple[str, ...], np.ndarray],
 ) -> tuple[Outlier, ...]:
     """Rows whose standardised residual is beyond what Gaussian noise gives with probability
-    :data:`OUTLIER_PROBABILITY`. Residuals (N, k) are divided by their sigmas (``weights`` = 1/sigma)
-    and by a robust (MAD) estimate of their spread, so a few bad rows cannot hide themselves
-    (``points``: the measured points and each row's index into them); a row
-    must also be beyond the threshold in the given sigmas (residuals far below the stated noise are
-    never flagged)."""
+    :data:`OUTLIER_PROBABILITY`. Residuals (N, k) are divided by their sigmas (``weights`` =
+    1/sigma) and by a robust (MAD) estimate of their spread, so a few bad rows cannot hide
+    themselves (``points``: the measured points and each row's index into them); a row must also be
+    beyond the threshold in the given sigmas (residuals far below the stated noise are never
+    flagged)."""
     keys, point_index = points
     z = residuals * weights
     k = z.shape[1]

@@ -80,8 +80,8 @@ def _ratio_findings(
             limit = DEVICE_LIMIT_M if group.kind == "position" else DEVICE_LIMIT_RAD
             if estimate is not None and estimate > limit:
                 gross.append(
-                    f"the {group.name} noise is estimated at {estimate * scale:.3g} {unit} per axis, "
-                    f"beyond any measuring device ({limit * scale:g} {unit})"
+                    f"the {group.name} noise is estimated at {estimate * scale:.3g} {unit} per "
+                    f"axis, beyond any measuring device ({limit * scale:g} {unit})"
                 )
     return gross, mild, ratios
 
@@ -108,9 +108,10 @@ def verdict(
     noise: dict,
     corrections: list[str],
 ) -> Misfit:
-    """The :class:`Misfit` of a fit: its noise groups (:mod:`~modcal_pin.engine.variance_components`),
-    residuals (N, k) and final weights, ``noise`` (the result's), and the findings of
-    :func:`robot_corrections` (corrections far beyond their tolerances, always gross)."""
+    """The :class:`Misfit` of a fit: its noise groups
+    (:mod:`~modcal_pin.engine.variance_components`), residuals (N, k) and final weights, ``noise``
+    (the result's), and the findings of :func:`robot_corrections` (corrections far beyond their
+    tolerances, always gross)."""
     gross, mild, ratios = _ratio_findings(groups, residuals, weights, noise)
     gross += corrections
     return Misfit(bool(gross), tuple(gross or mild), ratios)
@@ -157,7 +158,8 @@ def _orientation_rms(R_pred: np.ndarray, R_meas: np.ndarray) -> float:
 def likely_causes(
     model: KinematicModel, data: MeasurementSet, measure: str, known_base: bool
 ) -> list[str]:
-    """What the data show of a gross misfit, from the nominal robot's predictions at the data rows."""
+    """What the data show of a gross misfit, from the nominal robot's predictions at the data
+    rows."""
     predicted = predict(model, data)
     P, Q = predicted[:, :3, 3], data.positions
     causes = []
@@ -167,8 +169,8 @@ def likely_causes(
     scaled, s = _kabsch_rms(P, Q, True, with_scale=True)
     if mirrored < CLEARLY_BETTER * proper:
         causes.append(
-            f"the points fit {proper / mirrored:.3g}x better mirrored: two position columns swapped or "
-            "one negated (check the x, y, z columns)"
+            f"the points fit {proper / mirrored:.3g}x better mirrored: two position columns "
+            "swapped or one negated (check the x, y, z columns)"
         )
     if scaled < CLEARLY_BETTER * proper and not 0.67 < s < 1.5:
         causes.append(
@@ -185,12 +187,13 @@ def likely_causes(
         swapped = _orientation_rms(predicted[:, :3, :3], _scalar_first(data.rotations))
         if swapped < CLEARLY_BETTER * as_given:
             causes.append(
-                "the orientations fit far better read scalar-first: the file's quaternions look like "
-                "(qw, qx, qy, qz); modcal reads qx, qy, qz, qw"
+                "the orientations fit far better read scalar-first: the file's quaternions look "
+                "like (qw, qx, qy, qz); modcal reads qx, qy, qz, qw"
             )
     if not causes:
         causes.append(
-            "no column or frame mix-up shows: check the robot (URDF or name), the measured --tool frame, "
-            "that the joint columns are the URDF's joints in its units (--joint-units), and the marker"
+            "no column or frame mix-up shows: check the robot (URDF or name), the measured --tool "
+            "frame, that the joint columns are the URDF's joints in its units "
+            "(--joint-units), and the marker"
         )
     return causes

@@ -1,4 +1,5 @@
-"""Residual components that share one noise level: position and rotation axes, per measured point."""
+"""Residual components that share one noise level: position and rotation axes, per measured
+point."""
 
 from __future__ import annotations
 

@@ -33,7 +33,8 @@ MAD_TO_SIGMA = 1.4826  # median absolute deviation of a unit normal -> its stand
 def residual_weights(
     positions_sigma: np.ndarray | None, n_rows: int, k: int, noise_m: float, noise_rad: float
 ) -> np.ndarray:
-    """Weights 1/sigma (N, k) of the residual components: position axes first, then rotation axes."""
+    """Weights 1/sigma (N, k) of the residual components: position axes first, then rotation
+    axes."""
     w = np.empty((n_rows, k))
     w[:, :3] = 1.0 / noise_m if positions_sigma is None else 1.0 / positions_sigma
     if k == 6:
@@ -59,7 +60,8 @@ class Objective:
         self.c = loss_scale
 
     def set_scale_from(self, residuals: np.ndarray) -> None:
-        """Fix the robust loss scale from the residuals (N, k) at the current point (no-op when linear)."""
+        """Fix the robust loss scale from the residuals (N, k) at the current point (no-op when
+        linear)."""
         if self.loss != "linear":
             self.c = self.loss_scale * robust_spread(residuals * self.w)
 
@@ -97,11 +99,12 @@ class Objective:
         block_rows: int = BLOCK_ROWS,
     ) -> Reduced:
         """The weighted least-squares problem ``min |y - A x|`` reduced to its n x n factor
-        (:func:`~modcal_pin.engine.reduction.reduce_blocks`; ``negligible``: the rank threshold the factor
-        must resolve, relative to the largest singular value, 0 for QR). ``jacobian_rows(rows, out)`` writes
-        the Jacobian of a slice of the measurement rows into the zeros ``out`` (n, k, len): parameters
-        first, then the residual components, then the rows. It is asked for ``block_rows``
-        rows at a time, and asked again for a second pass only beyond :data:`KEEP_BYTES` of them."""
+        (:func:`~modcal_pin.engine.reduction.reduce_blocks`; ``negligible``: the rank threshold the
+        factor must resolve, relative to the largest singular value, 0 for QR).
+        ``jacobian_rows(rows, out)`` writes the Jacobian of a slice of the measurement rows into the
+        zeros ``out`` (n, k, len): parameters first, then the residual components, then the rows. It
+        is asked for ``block_rows`` rows at a time, and asked again for a second pass only beyond
+        :data:`KEEP_BYTES` of them."""
         N, k = residuals.shape
         root = np.sqrt(self.robust_weights(residuals))[:, None]
         unit = bool(np.all(self.scale == 1.0))

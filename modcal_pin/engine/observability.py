@@ -60,9 +60,9 @@ class Observability:
 def indices(
     singular_values: np.ndarray, n_poses: int, expected_rank: int | None = None, rtol: float = 1e-9
 ) -> Observability:
-    """The indices from the robot's singular values (any order). ``expected_rank``: how many directions
-    the set should identify (default: as many values as given); values below ``rtol`` times the
-    largest count as unidentified."""
+    """The indices from the robot's singular values (any order). ``expected_rank``: how many
+    directions the set should identify (default: as many values as given); values below ``rtol``
+    times the largest count as unidentified."""
     s = np.sort(np.asarray(singular_values, dtype=float))[::-1]
     expected = len(s) if expected_rank is None else int(expected_rank)
     if s.size and not np.all(np.isfinite(s)):

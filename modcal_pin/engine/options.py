@@ -22,10 +22,10 @@ START_NOISE_RAD = 1e-3  # [rad per axis]
 class IdentifyOptions:
     """Solver settings. Noise levels weight the residuals (standard deviations: ``noise_m`` per
     position axis [m], ``noise_rad`` per rotation axis [rad]); None (the default) estimates that
-    noise from the residuals, per measured point (:mod:`modcal_pin.engine.variance_components`), starting
-    from :data:`START_NOISE_M` / :data:`START_NOISE_RAD`; ``step_tol`` bounds the step norm in
-    the ``length_unit_m`` metric; ``rank_rtol`` is the singular-value threshold relative to the largest.
-    ``update`` "rigid" composes steps with Exp, "first_order" with the paper's I + hat(x).
+    noise from the residuals, per measured point (:mod:`modcal_pin.engine.variance_components`),
+    starting from :data:`START_NOISE_M` / :data:`START_NOISE_RAD`; ``step_tol`` bounds the step norm
+    in the ``length_unit_m`` metric; ``rank_rtol`` is the singular-value threshold relative to the
+    largest. ``update`` "rigid" composes steps with Exp, "first_order" with the paper's I + hat(x).
     ``jacobian`` "adjoint" (the paper's eq. 30 on forward kinematics of all rows at once) or
     "regressor" (Pinocchio's frame kinematic regressor, row by row: the same Jacobian, slower).
     ``loss`` "huber", "soft_l1" or "cauchy" down-weights rows beyond ``loss_scale`` robust standard
@@ -36,9 +36,9 @@ class IdentifyOptions:
     re-evaluate at). ``max_std``: a direction the data determine no better than this standard
     deviation (in the solver metric: m or rad, at the residuals' own noise level) is left
     unidentified, at its nominal value; 0 keeps every numerically identifiable direction.
-    ``tolerances``: the robot's tolerances (:mod:`modcal_pin.engine.priors`), which judge the corrections
-    and, with ``prior`` (the default), are a Gaussian prior at the nominal; ``prior=False`` is plain
-    least squares."""
+    ``tolerances``: the robot's tolerances (:mod:`modcal_pin.engine.priors`), which judge the
+    corrections and, with ``prior`` (the default), are a Gaussian prior at the nominal;
+    ``prior=False`` is plain least squares."""
 
     noise_m: float | None = None
     noise_rad: float | None = None

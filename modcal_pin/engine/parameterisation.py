@@ -1,13 +1,13 @@
 """What the solver needs of a calibration problem: its parameters and what they predict.
 
-The solver (:mod:`modcal_pin.engine.solver`) iterates on block transforms ``T`` (nb, 4, 4) and
-joint offsets ``off`` (nb,), one per block of an :class:`ErrorLayout` whose registration blocks
-come last. What the blocks mean is the parameterisation's business: for a robot they are errors
-on its URDF joint origins (:class:`~modcal_pin.engine.robot_parameterisation.RobotParameterisation`);
-for a kit, errors of module and connector instances shared by several assemblies, each with its
-own registration (:class:`~modcal_pin.kit.parameterisation.KitParameterisation`). Everything
-else (weights, robust losses, priors, the identifiable subspace, the step rule, noise estimation
-and the covariance) is the solver's and the same for both.
+The solver (:mod:`modcal_pin.engine.solver`) iterates on block transforms ``T`` (nb, 4, 4) and joint
+offsets ``off`` (nb,), one per block of an :class:`ErrorLayout` whose registration blocks come last.
+What the blocks mean is the parameterisation's business: for a robot they are errors on its URDF
+joint origins (:class:`~modcal_pin.engine.robot_parameterisation.RobotParameterisation`); for a kit,
+errors of module and connector instances shared by several assemblies, each with its own
+registration (:class:`~modcal_pin.kit.parameterisation.KitParameterisation`). Everything else
+(weights, robust losses, priors, the identifiable subspace, the step rule, noise estimation and the
+covariance) is the solver's and the same for both.
 """
 
 from __future__ import annotations
@@ -71,7 +71,8 @@ class Parameterisation(Protocol):
         ...
 
     def evaluate(self, model: Any, T: np.ndarray, off: np.ndarray) -> Linearization:
-        """Residuals and predictions at the point ``T``, ``off`` built as ``model`` (no Jacobian)."""
+        """Residuals and predictions at the point ``T``, ``off`` built as ``model`` (no
+        Jacobian)."""
         ...
 
     def jacobian(self, state: State, rows: slice, out: np.ndarray) -> np.ndarray:

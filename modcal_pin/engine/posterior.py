@@ -1,4 +1,5 @@
-"""The posterior of an identification: the variance factor and the covariance in the identified subspace."""
+"""The posterior of an identification: the variance factor and the covariance in the identified
+subspace."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""A weighted linear least-squares problem reduced to its n x n triangular factor, a block of equations at a time.
+"""A weighted linear least-squares problem reduced to its n x n triangular factor, a block of
+equations at a time.
 
 ``min |y - A x|`` (m equations, n parameters) becomes ``R`` (n, n), ``z`` (n,) and ``rest`` with
 ``|y - A x|^2 = |z - R x|^2 + rest``; neither an m x m matrix nor the whole of ``A`` is ever held.
@@ -28,7 +29,8 @@ RESOLVED = 1e-3
 @dataclass(frozen=True, eq=False)
 class Reduced:
     """A weighted least-squares problem ``min |y - A x|`` (m equations) as ``R`` (n, n) upper
-    triangular and ``z = Q^T y`` (n,) with ``rest = |y|^2 - |z|^2``: ``|y - A x|^2 = |z - R x|^2 + rest``."""
+    triangular and ``z = Q^T y`` (n,) with ``rest = |y|^2 - |z|^2``:
+    ``|y - A x|^2 = |z - R x|^2 + rest``."""
 
     R: np.ndarray
     z: np.ndarray

@@ -65,7 +65,8 @@ class Registration:
         return self.markers[self.keys.index(key)]
 
     def index_of(self, keys: Sequence[str]) -> np.ndarray:
-        """Indices into ``keys`` of this registration for other measured-point keys (e.g. held-out data)."""
+        """Indices into ``keys`` of this registration for other measured-point keys (e.g. held-out
+        data)."""
         missing = [k for k in keys if k not in self.keys]
         if missing:
             raise UnknownNameError(
@@ -92,7 +93,8 @@ class Registration:
 
 
 def kabsch(source: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """The rigid transform T (4, 4) minimising ``sum |T source_i - target_i|^2`` over points (N, 3)."""
+    """The rigid transform T (4, 4) minimising ``sum |T source_i - target_i|^2`` over points (N,
+    3)."""
     mu_s, mu_t = source.mean(axis=0), target.mean(axis=0)
     H = (source - mu_s).T @ (target - mu_t)
     U, _, Vt = np.linalg.svd(H)

@@ -17,10 +17,10 @@ from .registration import Registration
 
 @dataclass(frozen=True, eq=False)
 class RobotFit:
-    """The robot found: the ``nominal`` and ``calibrated`` models, the error blocks (``layout``) with
-    their ``parameters``, standard deviations ``std`` [m, rad] and ``identifiable`` flags, the
-    combinations the data could not see (``unidentifiable``, in words) and the blocks' joint
-    offsets as applied (``block_offsets``, over the full layout's blocks)."""
+    """The robot found: the ``nominal`` and ``calibrated`` models, the error blocks (``layout``)
+    with their ``parameters``, standard deviations ``std`` [m, rad] and ``identifiable`` flags, the
+    combinations the data could not see (``unidentifiable``, in words) and the blocks' joint offsets
+    as applied (``block_offsets``, over the full layout's blocks)."""
 
     nominal: KinematicModel
     calibrated: KinematicModel

@@ -1,5 +1,6 @@
 """A robot's parameterisation: local-POE error blocks on its URDF joint origins, the device frame
-and the marker offsets (:mod:`modcal_pin.engine.error_model`, :mod:`modcal_pin.engine.residuals`)."""
+and the marker offsets (:mod:`modcal_pin.engine.error_model`,
+:mod:`modcal_pin.engine.residuals`)."""
 
 from __future__ import annotations
 

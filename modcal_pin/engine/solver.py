@@ -105,14 +105,14 @@ class Solver:
         return problem if self.prior is None else stacked(problem, *self.prior_equations(state))
 
     def state(self, T: np.ndarray, off: np.ndarray) -> State:
-        """The point ``T``, ``off`` with its residuals; the Jacobian is evaluated when a step needs it,
-        a block of rows at a time (:meth:`jacobian_blocks`)."""
+        """The point ``T``, ``off`` with its residuals; the Jacobian is evaluated when a step needs
+        it, a block of rows at a time (:meth:`jacobian_blocks`)."""
         model = self.parameterisation.build(T, off, rigid=not self.first_order)
         return State(T, off, model, self.parameterisation.evaluate(model, T, off))
 
     def reduced(self, state: State) -> Reduced:
-        """The linearised weighted problem at ``state``, reduced to its triangular factor (kept on the
-        state: the factorisation is the solver's largest cost)."""
+        """The linearised weighted problem at ``state``, reduced to its triangular factor (kept on
+        the state: the factorisation is the solver's largest cost)."""
         if state.problem is None or state.problem_scale != self.objective.c:
             state.problem = self.objective.reduced_from(
                 state.linearization.residuals,
@@ -126,8 +126,8 @@ class Solver:
     def jacobian_blocks(
         self, state: State, components: int | None = None
     ) -> Iterator[tuple[slice, np.ndarray]]:
-        """The Jacobian at ``state`` in blocks of rows: (rows, J (len, components, n)) pairs, the first
-        ``components`` of the k residual components (default all; 3: the translations)."""
+        """The Jacobian at ``state`` in blocks of rows: (rows, J (len, components, n)) pairs, the
+        first ``components`` of the k residual components (default all; 3: the translations)."""
         k = components or self.parameterisation.k
         for rows in row_blocks(self.parameterisation.rows):
             out = np.zeros((self.layout.size, k, rows.stop - rows.start))
@@ -185,7 +185,8 @@ class Solver:
         return self._outside_cache[key]
 
     def run(self, state: State, free: np.ndarray) -> tuple[State, dict]:
-        """Iterate from ``state`` with the ``free`` parameters; returns the final state and a summary."""
+        """Iterate from ``state`` with the ``free`` parameters; returns the final state and a
+        summary."""
         options = self.options
         self.objective.set_scale_from(state.linearization.residuals)
         state.cost = self.cost(state)
@@ -212,8 +213,8 @@ class Solver:
                     "the cost no longer decreases"
                     if converged
                     else "no step reduced the cost though the "
-                    "linearised problem says one could (a start too far off, or no direction identifiable "
-                    "at this point)"
+                    "linearised problem says one could (a start too far off, or no direction "
+                    "identifiable at this point)"
                 )
                 break
             previous, state = state.cost, trial
@@ -238,9 +239,9 @@ class Solver:
 
     def _stationary(self, problem: Reduced, free: np.ndarray) -> bool:
         """Whether the point is a minimum of the linearised problem: a least-squares step over the
-        directions that are identifiable at the noise levels given (not the a-posteriori noise, which
-        far from a fit would make every direction look uncertain) removes at most ``STATIONARY_RTOL``
-        of the cost."""
+        directions that are identifiable at the noise levels given (not the a-posteriori noise,
+        which far from a fit would make every direction look uncertain) removes at most
+        ``STATIONARY_RTOL`` of the cost."""
         floor = 1.0 / self.options.max_std if self.options.max_std else 0.0
         sub = self._identifiable(problem.R, free, floor)
         B = problem.R @ sub.basis
@@ -252,9 +253,10 @@ class Solver:
         return gain <= STATIONARY_RTOL * max(problem.residual_norm2, 1e-300)
 
     def _step(self, state: State, problem: Reduced, V: np.ndarray, damping: float):
-        """A step in the subspace ``V``: Gauss-Newton halved, or Levenberg-Marquardt damped more, until
-        the cost does not grow (the paper's first-order iterations take every step). Returns the new
-        state (None when no step kept the cost), the step norm and the damping to use next."""
+        """A step in the subspace ``V``: Gauss-Newton halved, or Levenberg-Marquardt damped more,
+        until the cost does not grow (the paper's first-order iterations take every step). Returns
+        the new state (None when no step kept the cost), the step norm and the damping to use
+        next."""
         B = problem.R @ V
         H, g = B.T @ B, B.T @ problem.z
         gauss_newton = np.linalg.lstsq(B, problem.z, rcond=None)[0]
@@ -282,7 +284,8 @@ class Solver:
 def _compose(
     T: np.ndarray, off: np.ndarray, dx: np.ndarray, layout: ErrorLayout, first_order: bool
 ):
-    """Block transforms and offsets after a step ``dx``: ``T_b <- T_b Exp(dx_b)``, ``dq_b += ddq_b``."""
+    """Block transforms and offsets after a step ``dx``: ``T_b <- T_b Exp(dx_b)``,
+    ``dq_b += ddq_b``."""
     T_new = T.copy()
     off_new = off.copy()
     for k, (b, sl) in enumerate(zip(layout.blocks, layout.slices)):

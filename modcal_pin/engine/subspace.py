@@ -1,4 +1,5 @@
-"""The identifiable subspace of a linearised problem, with the registration served first (the gauge).
+"""The identifiable subspace of a linearised problem, with the registration served first (the
+gauge).
 
 Which frame the data are in cannot be told from the data: a device frame near the base is the
 same transform as an error of the first joints' placements, and a marker offset is the same as a

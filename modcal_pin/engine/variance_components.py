@@ -70,9 +70,9 @@ def estimated_fit(
     solver: Solver, state: State, summary: dict, groups: tuple[NoiseGroup, ...]
 ) -> tuple[State, dict, int]:
     """Reweight and refit until the variance factors of ``groups`` are one (at most
-    :data:`MAX_ROUNDS` rounds). ``solver`` (:class:`~modcal_pin.engine.solver.Solver`) fitted ``state``
-    with its weights as they are; returns the final state and summary (iterations added up) and
-    the number of refits."""
+    :data:`MAX_ROUNDS` rounds). ``solver`` (:class:`~modcal_pin.engine.solver.Solver`) fitted
+    ``state`` with its weights as they are; returns the final state and summary (iterations added
+    up) and the number of refits."""
     free = np.ones(solver.layout.size, bool)
     iterations, rounds = summary["iterations"], 0
     while rounds < MAX_ROUNDS:
@@ -93,7 +93,8 @@ def estimated_fit(
 
 
 def reweight(solver: Solver, groups: tuple[NoiseGroup, ...], factors: np.ndarray) -> None:
-    """Divide each group's weights by the square root of its variance factor (at most 1 / :data:`NOISE_FLOOR`)."""
+    """Divide each group's weights by the square root of its variance factor (at most 1 /
+    :data:`NOISE_FLOOR`)."""
     for group, factor in zip(groups, factors):
         weights = solver.objective.w[group.rows, group.components] / np.sqrt(factor)
         solver.objective.w[group.rows, group.components] = np.minimum(weights, 1.0 / NOISE_FLOOR)

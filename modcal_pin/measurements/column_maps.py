@@ -1,6 +1,6 @@
 """Column maps: a YAML (or JSON) file describing a tracker's own export, turned into the keyword
-arguments of :func:`modcal_pin.measurements.measurement_files.read_csv` (column names, units, markers;
-docs/measurements.md)."""
+arguments of :func:`modcal_pin.measurements.measurement_files.read_csv` (column names, units,
+markers; docs/measurements.md)."""
 
 from __future__ import annotations
 

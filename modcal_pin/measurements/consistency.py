@@ -33,10 +33,10 @@ def spread(points: np.ndarray) -> float:
 
 def check_measurements(model: KinematicModel, data: MeasurementSet) -> list[str]:
     """Check ``data`` against ``model``: every chain joint has a column (in plausible units), every
-    row's frame is measured, no reading is beyond a joint limit (:meth:`KinematicModel.check_limits`),
-    and the measured positions spread like the nominal robot's at the same joint values (a length
-    unit mistake otherwise). Raises :class:`InvalidValueError` / :class:`UnknownNameError`; returns
-    the limit warnings."""
+    row's frame is measured, no reading is beyond a joint limit
+    (:meth:`KinematicModel.check_limits`), and the measured positions spread like the nominal
+    robot's at the same joint values (a length unit mistake otherwise). Raises
+    :class:`InvalidValueError` / :class:`UnknownNameError`; returns the limit warnings."""
     values = data_values(model, data)
     index = data.frame_index_for(model.frames)
     warnings = model.check_limits(values)
@@ -48,8 +48,8 @@ def check_measurements(model: KinematicModel, data: MeasurementSet) -> list[str]
         return warnings
     ratio = measured / nominal
     where = (
-        f"the measured positions spread {measured:.4g} m (RMS about their centroid) where the nominal robot's "
-        f"measured frames spread {nominal:.4g} m at the same joint values"
+        f"the measured positions spread {measured:.4g} m (RMS about their centroid) where the "
+        f"nominal robot's measured frames spread {nominal:.4g} m at the same joint values"
     )
     if ratio > UNIT_RATIO:
         raise InvalidValueError(
@@ -69,8 +69,8 @@ def check_measurements(model: KinematicModel, data: MeasurementSet) -> list[str]
 @dataclass(frozen=True)
 class DroppedRow:
     """A data row (0-based; several markers of one file row count as several rows) left out because
-    ``joint`` read ``value`` (rad, or m for a prismatic joint), past its limits [``lower``, ``upper``]
-    by more than the tolerance (the joint past them by the most, when several are)."""
+    ``joint`` read ``value`` (rad, or m for a prismatic joint), past its limits [``lower``,
+    ``upper``] by more than the tolerance (the joint past them by the most, when several are)."""
 
     row: int
     joint: str
@@ -80,7 +80,10 @@ class DroppedRow:
 
     @property
     def text(self) -> str:
-        return f"data row {self.row} ({self.joint} {self.value:.6g}, limits [{self.lower:.6g}, {self.upper:.6g}])"
+        return (
+            f"data row {self.row} ({self.joint} {self.value:.6g}, "
+            f"limits [{self.lower:.6g}, {self.upper:.6g}])"
+        )
 
     def as_dict(self) -> dict[str, object]:
         return {
@@ -95,9 +98,9 @@ class DroppedRow:
 def drop_out_of_limits(
     model: KinematicModel, data: MeasurementSet
 ) -> tuple[MeasurementSet, tuple[DroppedRow, ...]]:
-    """``data`` without the rows whose reading of a chain joint lies past its URDF limits by more than
-    the tolerance (:meth:`KinematicModel.check_limits` refuses those), and the rows left out. Rows
-    past a limit by less stay (check_limits warns about them). No row left is an
+    """``data`` without the rows whose reading of a chain joint lies past its URDF limits by more
+    than the tolerance (:meth:`KinematicModel.check_limits` refuses those), and the rows left out.
+    Rows past a limit by less stay (check_limits warns about them). No row left is an
     :class:`InvalidValueError`."""
     values = data_values(model, data)
     lo, hi = model.joint_limits()

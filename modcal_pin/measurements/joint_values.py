@@ -26,8 +26,8 @@ def _chain_followers(model: KinematicModel) -> dict[str, tuple[str, float, float
 
 def needed_columns(model: KinematicModel, available) -> tuple[list[str], list[str]]:
     """The columns the chain-joint values are read from, given the ``available`` column names: the
-    chain joints that have a column (in chain order), then the leaders of those mimic joints that have
-    none. A chain joint with neither is an :class:`UnknownNameError` naming the columns."""
+    chain joints that have a column (in chain order), then the leaders of those mimic joints that
+    have none. A chain joint with neither is an :class:`UnknownNameError` naming the columns."""
     available = list(available)
     followers = {f: rule for f, rule in _chain_followers(model).items() if f not in available}
     own = [j for j in model.joints if j not in followers]
@@ -48,8 +48,9 @@ def needed_columns(model: KinematicModel, available) -> tuple[list[str], list[st
 
 
 def chain_values(model: KinematicModel, names, values: np.ndarray) -> np.ndarray:
-    """Chain-joint values (N, n_joints) from the columns ``names`` (C,) of ``values`` (N, C) (those of
-    :func:`needed_columns`): each chain joint's own column, else ``multiplier * leader + offset``."""
+    """Chain-joint values (N, n_joints) from the columns ``names`` (C,) of ``values`` (N, C) (those
+    of :func:`needed_columns`): each chain joint's own column, else
+    ``multiplier * leader + offset``."""
     columns = dict(zip(names, np.asarray(values, dtype=float).T))
     rules = _chain_followers(model)
     out = np.empty((np.shape(values)[0], model.n_joints))
@@ -74,7 +75,8 @@ def data_values(model: KinematicModel, data) -> np.ndarray:
 
 def follow_leaders(model: KinematicModel, values: np.ndarray) -> np.ndarray:
     """Chain-joint values (N, n_joints) with each mimic joint whose leader is a chain joint set to
-    ``multiplier * leader + offset`` (a copy; mimic joints whose leader is off the chain keep theirs)."""
+    ``multiplier * leader + offset`` (a copy; mimic joints whose leader is off the chain keep
+    theirs)."""
     values = np.array(values, dtype=float)
     for follower, (leader, multiplier, offset) in _chain_followers(model).items():
         if leader in model.joints:

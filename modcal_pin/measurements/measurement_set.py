@@ -138,10 +138,12 @@ class MeasurementSet:
         return self._with(self.positions[rows], rotations, sigma, rows)
 
     def transformed(self, T) -> MeasurementSet:
-        """These measurements expressed in another frame; ``T`` (4, 4) rigid: the current frame in the new one.
+        """These measurements expressed in another frame; ``T`` (4, 4) rigid: the current frame in
+        the new one.
 
-        Positions become ``R p + t``, rotations ``R R_m``. Per-axis sigmas become the standard deviations
-        along the new axes (exact for isotropic rows; correlations between axes are dropped).
+        Positions become ``R p + t``, rotations ``R R_m``. Per-axis sigmas become the standard
+        deviations along the new axes (exact for isotropic rows; correlations between axes are
+        dropped).
         """
         T = np.asarray(T, dtype=float)
         if T.shape != (4, 4) or not np.all(np.isfinite(T)):
@@ -168,7 +170,8 @@ class MeasurementSet:
     def values_for(self, joints, kinds=None) -> np.ndarray:
         """Joint values (N, len(joints)) in the order of ``joints``; every joint must be present.
 
-        With ``kinds`` (revolute/continuous/prismatic per joint) the values are checked for plausible units.
+        With ``kinds`` (revolute/continuous/prismatic per joint) the values are checked for
+        plausible units.
         """
         missing = [j for j in joints if j not in self.joint_names]
         if missing:

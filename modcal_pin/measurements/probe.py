@@ -24,10 +24,10 @@ FREE_RANGE = {
 def sampling_limits(model: KinematicModel) -> tuple[np.ndarray, np.ndarray]:
     """The ranges (rad, m) random configurations are drawn in, per chain joint: its URDF limits
     where they are real stops. A bound that is absent, infinite or huge (beyond
-    :data:`HUGE_LIMIT_RAD` / :data:`HUGE_LIMIT_M`) is replaced by the free range's (:data:`FREE_RANGE`:
-    +-pi for revolute and continuous joints, +-1 m for prismatic ones); when a single real bound
-    lies beyond the free range's other end, the range is the free range's width from it; limits
-    with no width (lower = upper, URDF's default) are the free range."""
+    :data:`HUGE_LIMIT_RAD` / :data:`HUGE_LIMIT_M`) is replaced by the free range's
+    (:data:`FREE_RANGE`: +-pi for revolute and continuous joints, +-1 m for prismatic ones); when a
+    single real bound lies beyond the free range's other end, the range is the free range's width
+    from it; limits with no width (lower = upper, URDF's default) are the free range."""
     lo, hi = model.joint_limits()
     for k, kind in enumerate(model.joint_kinds):
         huge, free = (HUGE_LIMIT_M if kind == "prismatic" else HUGE_LIMIT_RAD), FREE_RANGE[kind]
@@ -42,8 +42,8 @@ def sampling_limits(model: KinematicModel) -> tuple[np.ndarray, np.ndarray]:
 
 def random_configurations(model: KinematicModel, n: int, rng: np.random.Generator) -> np.ndarray:
     """``n`` chain-joint value vectors (n, J) drawn uniformly within :func:`sampling_limits` (the
-    joint limits where they are real stops; +-pi or +-1 m for a joint without), mimic joints following
-    their leaders."""
+    joint limits where they are real stops; +-pi or +-1 m for a joint without), mimic joints
+    following their leaders."""
     if not (isinstance(n, (int, np.integer)) and n >= 1):
         raise InvalidValueError(f"number of configurations {n!r}; it must be an integer >= 1")
     lo, hi = sampling_limits(model)

@@ -1,4 +1,5 @@
-"""How far each calibrated joint origin moved from the nominal, how sure that is, and whether it is plausible.
+"""How far each calibrated joint origin moved from the nominal, how sure that is, and whether it is
+plausible.
 
 A joint's change is what the URDF's ``<origin>`` shows: the distance its ``xyz`` moved [m] and
 the angle its rotation turned [rad]. Their standard deviations come from the covariance of the
@@ -68,7 +69,8 @@ class OriginChange:
 
 
 def _norm_std(vector: np.ndarray, covariance: np.ndarray) -> float:
-    """Standard deviation of ``|vector|`` to first order (along the vector; its spread when zero)."""
+    """Standard deviation of ``|vector|`` to first order (along the vector; its spread when
+    zero)."""
     norm = float(np.linalg.norm(vector))
     if norm == 0.0:
         return float(np.sqrt(max(np.trace(covariance), 0.0)))
@@ -77,7 +79,8 @@ def _norm_std(vector: np.ndarray, covariance: np.ndarray) -> float:
 
 
 def origin_changes(result: CalibrationResult) -> tuple[OriginChange, ...]:
-    """Every calibrated joint origin's change, the largest translation first (rigid calibrations)."""
+    """Every calibrated joint origin's change, the largest translation first (rigid
+    calibrations)."""
     model, layout = result.fit.nominal, result.fit.layout
     geometry = ErrorGeometry(model, layout)
     old = calibrated_origins(model, model, layout)
@@ -119,7 +122,8 @@ def origin_changes(result: CalibrationResult) -> tuple[OriginChange, ...]:
 
 
 def implausible_warning(changes: tuple[OriginChange, ...]) -> str | None:
-    """A warning naming the joints whose change is beyond their tolerance (None when there are none)."""
+    """A warning naming the joints whose change is beyond their tolerance (None when there are
+    none)."""
     beyond = [c for c in changes if c.implausible]
     if not beyond:
         return None
@@ -129,6 +133,7 @@ def implausible_warning(changes: tuple[OriginChange, ...]) -> str | None:
         for c in beyond[:5]
     )
     return (
-        f"{len(beyond)} joint origin(s) moved beyond their tolerance by more than {PLAUSIBLE_STD:g} std: {named}; "
-        "check the tolerances, or the robot and the data (the report's 'origin_changes')"
+        f"{len(beyond)} joint origin(s) moved beyond their tolerance by more than "
+        f"{PLAUSIBLE_STD:g} std: {named}; check the tolerances, or the robot and the data "
+        "(the report's 'origin_changes')"
     )

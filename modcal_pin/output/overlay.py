@@ -34,13 +34,15 @@ _OverlayDumper.add_representer(
 
 
 def _number(value) -> float:
-    """A float for the overlay: exact (``repr``), with magnitudes below :data:`TINY` (and -0.0) as 0.0."""
+    """A float for the overlay: exact (``repr``), with magnitudes below :data:`TINY` (and -0.0) as
+    0.0."""
     value = float(value)
     return 0.0 if abs(value) < TINY else value
 
 
 def _pose_entry(T: np.ndarray, rpy: np.ndarray | None = None) -> dict[str, object]:
-    """x, y, z [m], roll, pitch, yaw [rad] (``rpy``, or Pinocchio's) and quaternion [qx, qy, qz, qw] of T."""
+    """x, y, z [m], roll, pitch, yaw [rad] (``rpy``, or Pinocchio's) and quaternion [qx, qy, qz, qw]
+    of T."""
     T = np.asarray(T, dtype=float)
     if rpy is None:
         rpy = pin.rpy.matrixToRpy(T[:3, :3])
@@ -57,14 +59,14 @@ def overlay_yaml(
     layout: ErrorLayout,
     registration: dict | None = None,
 ) -> str:
-    """A small YAML of the per-joint changes, UR-calibration style. ``kinematics``: each edited joint's
-    calibrated ``<origin>`` as x, y, z [m], roll, pitch, yaw [rad] (URDF rpy, R = Rz(yaw) Ry(pitch)
-    Rx(roll); the exact triple nearest the nominal's, as in the calibrated URDF: see
-    :func:`~modcal_pin.output.export.origin_rpy`),
-    ``quaternion`` [qx, qy, qz, qw] (qw >= 0) and ``correction`` [dx, dy, dz, rx, ry, rz] =
-    ``log6(T_nominal^-1 T_calibrated)`` in the joint frame; ``nominal``: the nominal origins likewise
-    (no correction); ``registration`` ({"base": T_device_base, "markers": {key: T_frame_marker}}, 4x4)
-    as poses. Magnitudes below :data:`TINY` are written as 0.0, other floats exactly."""
+    """A small YAML of the per-joint changes, UR-calibration style. ``kinematics``: each edited
+    joint's calibrated ``<origin>`` as x, y, z [m], roll, pitch, yaw [rad] (URDF rpy, R = Rz(yaw)
+    Ry(pitch) Rx(roll); the exact triple nearest the nominal's, as in the calibrated URDF: see
+    :func:`~modcal_pin.output.export.origin_rpy`), ``quaternion`` [qx, qy, qz, qw] (qw >= 0) and
+    ``correction`` [dx, dy, dz, rx, ry, rz] = ``log6(T_nominal^-1 T_calibrated)`` in the joint
+    frame; ``nominal``: the nominal origins likewise (no correction); ``registration`` ({"base":
+    T_device_base, "markers": {key: T_frame_marker}}, 4x4) as poses. Magnitudes below :data:`TINY`
+    are written as 0.0, other floats exactly."""
     new = calibrated_origins(nominal, calibrated, layout)
     old = calibrated_origins(nominal, nominal, layout)
     rotations = origin_rpy(nominal, calibrated, layout)  # the rpy the calibrated URDF writes too
@@ -78,9 +80,9 @@ def overlay_yaml(
     document = {
         "robot": nominal.name,
         "hash": calibration_hash(new),
-        "units": "m, rad; origin of each joint in its parent link (URDF <origin> xyz, rpy: R = Rz(yaw) Ry(pitch) "
-        "Rx(roll)); quaternion [qx, qy, qz, qw]; correction [dx, dy, dz, rx, ry, rz] = "
-        "log6(T_nominal^-1 T_calibrated) in the joint frame",
+        "units": "m, rad; origin of each joint in its parent link (URDF <origin> xyz, rpy: R = "
+        "Rz(yaw) Ry(pitch) Rx(roll)); quaternion [qx, qy, qz, qw]; correction [dx, dy, dz, rx, ry, "
+        "rz] = log6(T_nominal^-1 T_calibrated) in the joint frame",
         "kinematics": kinematics,
         "nominal": nominals,
     }

@@ -28,14 +28,15 @@ def _errors(
 
 
 def _floats(values: np.ndarray) -> list:
-    """JSON-ready floats, rounded to 12 significant digits (pm and nrad stay exact; the file stays small)."""
+    """JSON-ready floats, rounded to 12 significant digits (pm and nrad stay exact; the file stays
+    small)."""
     return [float(f"{v:.12g}") for v in np.asarray(values, dtype=float).reshape(-1)]
 
 
 def data_rows(result: CalibrationResult, data: MeasurementSet, outliers: bool = True) -> dict:
-    """The rows of ``data`` scored by ``result``: joint values (in ``result.fit.nominal.joints`` order,
-    rad or m), measured point, residuals before and after, and (``outliers``) whether each row is
-    one of the result's flagged outliers."""
+    """The rows of ``data`` scored by ``result``: joint values (in ``result.fit.nominal.joints``
+    order, rad or m), measured point, residuals before and after, and (``outliers``) whether each
+    row is one of the result's flagged outliers."""
     model, measure = result.fit.nominal, result.measure
     data = data.as_measure(measure)
     keys, point_index = data.point_keys(model.frames)

@@ -40,9 +40,10 @@ class Workspace:
             object.__setattr__(self, "box", box)
 
     def limits(self, model: KinematicModel) -> tuple[np.ndarray, np.ndarray]:
-        """The joint ranges [rad, m] to draw from: :func:`~modcal_pin.measurements.probe.sampling_limits` (the
-        joint limits where they are real stops; +-pi or +-1 m for a joint without) replaced by
-        ``joint_ranges`` where given, which must lie within the joint's real limits."""
+        """The joint ranges [rad, m] to draw from:
+        :func:`~modcal_pin.measurements.probe.sampling_limits` (the joint limits where they are real
+        stops; +-pi or +-1 m for a joint without) replaced by ``joint_ranges`` where given, which
+        must lie within the joint's real limits."""
         lo, hi = model.joint_limits()
         limited = np.isfinite(lo) & np.isfinite(hi) & (hi > lo)
         draw_lo, draw_hi = sampling_limits(model)
@@ -81,8 +82,8 @@ class Workspace:
 def draw_candidates(
     model: KinematicModel, n: int, rng: np.random.Generator, workspace: Workspace | None = None
 ) -> np.ndarray:
-    """``n`` chain-joint value vectors (n, J) drawn uniformly in the workspace's joint ranges and kept
-    when the measured frames lie in its box."""
+    """``n`` chain-joint value vectors (n, J) drawn uniformly in the workspace's joint ranges and
+    kept when the measured frames lie in its box."""
     workspace = workspace or Workspace()
     lo, hi = workspace.limits(model)
     if workspace.box is None:

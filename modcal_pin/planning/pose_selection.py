@@ -1,10 +1,11 @@
 """Choosing which configurations to measure: greedy picking, then exchange passes.
 
-Works on the configurations' rows ``G`` (N, rows, p) of an :class:`~modcal_pin.planning.design.ExperimentDesign`.
-A set's information is the sum of its members' ``G^T G``; its score is one of the observability
-indices of :mod:`modcal_pin.engine.observability` (O1-O5, D: larger is better) or ``I``, the predicted
-model error after calibration (``trace(W M^-1)``, the mean square error of the calibrated
-prediction over the configurations ``W`` was averaged on: smaller is better).
+Works on the configurations' rows ``G`` (N, rows, p) of an
+:class:`~modcal_pin.planning.design.ExperimentDesign`. A set's information is the sum of its
+members' ``G^T G``; its score is one of the observability indices of
+:mod:`modcal_pin.engine.observability` (O1-O5, D: larger is better) or ``I``, the predicted model
+error after calibration (``trace(W M^-1)``, the mean square error of the calibrated prediction over
+the configurations ``W`` was averaged on: smaller is better).
 
 1. Greedy: starting from the poses kept (already measured), add the candidate that raises the
    D criterion most, until ``k`` are chosen. The gain of every candidate comes from the matrix
@@ -34,8 +35,8 @@ MAX_PASSES = 20
 @dataclass(frozen=True)
 class Selection:
     """``chosen``: indices into the candidates, in the order picked (kept poses excluded);
-    ``score``: the chosen criterion's value of the set (kept poses included; ``I`` as a mean
-    square error, smaller is better); ``passes``: exchange passes run; ``swaps``: poses exchanged."""
+    ``score``: the chosen criterion's value of the set (kept poses included; ``I`` as a mean square
+    error, smaller is better); ``passes``: exchange passes run; ``swaps``: poses exchanged."""
 
     chosen: np.ndarray
     criterion: str

@@ -1,4 +1,5 @@
-"""The calibrated robot's uncertainty where it was not measured: predicted position standard deviations."""
+"""The calibrated robot's uncertainty where it was not measured: predicted position standard
+deviations."""
 
 from __future__ import annotations
 
@@ -15,9 +16,9 @@ from ..measurements.probe import probe_set
 def predicted_position_std(
     result: CalibrationResult, values, frame: str | None = None, marker: str | None = None
 ) -> np.ndarray:
-    """Standard deviation (N, 3) [m] per device-frame axis of the calibrated prediction of a measured
-    point at chain-joint ``values`` (N, J), from the parameter covariance. ``frame`` defaults to the
-    only measured frame; ``marker`` names one of several markers on it."""
+    """Standard deviation (N, 3) [m] per device-frame axis of the calibrated prediction of a
+    measured point at chain-joint ``values`` (N, J), from the parameter covariance. ``frame``
+    defaults to the only measured frame; ``marker`` names one of several markers on it."""
     model = result.fit.calibrated
     values = model.check_values(values)
     frame = frame or model.frames[0]

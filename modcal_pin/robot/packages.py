@@ -7,7 +7,8 @@ from pathlib import Path
 
 
 def default_package_dirs(urdf_path: str | os.PathLike | None) -> tuple[str, ...]:
-    """Folders searched for ``package://NAME/...``: the URDF's folder and its ancestors, then ROS_PACKAGE_PATH."""
+    """Folders searched for ``package://NAME/...``: the URDF's folder and its ancestors, then
+    ROS_PACKAGE_PATH."""
     dirs: list[str] = []
     if urdf_path is not None:
         here = Path(urdf_path).resolve().parent
@@ -17,7 +18,8 @@ def default_package_dirs(urdf_path: str | os.PathLike | None) -> tuple[str, ...]
 
 
 def resolve_uri(uri: str, package_dirs: tuple[str, ...], base_dir: str | None = None) -> str | None:
-    """Absolute path of a mesh ``uri`` (``package://``, ``file://`` or relative), or None if not found."""
+    """Absolute path of a mesh ``uri`` (``package://``, ``file://`` or relative), or None if not
+    found."""
     if uri.startswith("package://"):
         package, _, rest = uri[len("package://") :].partition("/")
         for folder in package_dirs:

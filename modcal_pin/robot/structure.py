@@ -1,4 +1,5 @@
-"""The kinematic tree of a Pinocchio model as read-only arrays: frames, joints, placements, twists."""
+"""The kinematic tree of a Pinocchio model as read-only arrays: frames, joints, placements,
+twists."""
 
 from __future__ import annotations
 
@@ -25,11 +26,11 @@ def frozen(array) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Chain:
-    """A branch of the kinematic tree: ``joints`` one after the other (joint indices, the first one's
-    parent is ``after``, 0 for the root) with no branching inside; ``frames[k]`` are the frames
-    carried by ``joints[k]`` (frame indices: links, fixed joints and frames placed on its link), moved
-    by that joint and every joint before it. The root chain starts with joint 0 (the universe), whose
-    frames move with nothing."""
+    """A branch of the kinematic tree: ``joints`` one after the other (joint indices, the first
+    one's parent is ``after``, 0 for the root) with no branching inside; ``frames[k]`` are the
+    frames carried by ``joints[k]`` (frame indices: links, fixed joints and frames placed on its
+    link), moved by that joint and every joint before it. The root chain starts with joint 0 (the
+    universe), whose frames move with nothing."""
 
     after: int
     joints: tuple[int, ...]
@@ -120,8 +121,8 @@ class Structure:
         return out
 
     def chains(self) -> tuple[Chain, ...]:
-        """The tree cut into unbranched chains, depth first from the root: a chain ends at a joint with
-        no child joint (a leaf) or with several (each child starts a chain of its own)."""
+        """The tree cut into unbranched chains, depth first from the root: a chain ends at a joint
+        with no child joint (a leaf) or with several (each child starts a chain of its own)."""
         children: dict[int, list[int]] = {j: [] for j in range(len(self.joint_names))}
         for j in range(1, len(self.joint_names)):
             children[int(self.joint_parents[j])].append(j)

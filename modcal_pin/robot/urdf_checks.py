@@ -33,7 +33,8 @@ def _numbers(text: str | None, n: int) -> list[float] | None:
 
 
 def check_urdf(text: str, source: str | None = None) -> None:
-    """Raise an InvalidValueError for the first problem of the URDF ``text`` (``source``: its file)."""
+    """Raise an InvalidValueError for the first problem of the URDF ``text`` (``source``: its
+    file)."""
     where = f"the URDF{f' {source}' if source else ''}"
     try:
         robot = etree.fromstring(text.encode("utf-8"))

@@ -34,7 +34,8 @@ UNITS = {"parallel": "rad", "intersecting": "m", "perpendicular": "rad"}
 @dataclass(frozen=True)
 class AxisRelation:
     """One relation of two consecutive joint axes: ``nominal`` and ``calibrated`` deviation (unit
-    ``unit``), ``std`` of the calibrated one (None without a covariance) and ``broken`` (beyond 3 std)."""
+    ``unit``), ``std`` of the calibrated one (None without a covariance) and ``broken`` (beyond 3
+    std)."""
 
     parent: str
     child: str
@@ -71,8 +72,8 @@ class AxisRelation:
         }[self.relation]
         std = "" if self.std is None else f" (std {self.std * 1e3:.2g} {unit})"
         return (
-            f"the axes of {self.parent} and {self.child} are {abs(self.calibrated) * 1e3:.4g} {unit} {what}{std}; "
-            f"a closed-form IK assuming them {self.relation} is off by that"
+            f"the axes of {self.parent} and {self.child} are {abs(self.calibrated) * 1e3:.4g} "
+            f"{unit} {what}{std}; a closed-form IK assuming them {self.relation} is off by that"
         )
 
 
@@ -88,13 +89,15 @@ def _pairs(model: KinematicModel) -> list[tuple[int, int]]:
 
 
 def _line(twist: np.ndarray, placement: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Direction and closest point to the origin of a revolute joint's axis, moved by ``placement``."""
+    """Direction and closest point to the origin of a revolute joint's axis, moved by
+    ``placement``."""
     w, v = twist[3:], twist[:3]
     return placement[:3, :3] @ w, placement[:3, :3] @ np.cross(w, v) + placement[:3, 3]
 
 
 def _measures(model: KinematicModel, parent: int, child: int) -> dict[str, float]:
-    """Angle from parallel, signed distance of the common normal and signed departure from a right angle."""
+    """Angle from parallel, signed distance of the common normal and signed departure from a right
+    angle."""
     s = model.structure
     w1, p1 = _line(s.joint_twists[parent], np.eye(4))
     w2, p2 = _line(s.joint_twists[child], s.joint_placements[child])
@@ -148,14 +151,15 @@ def axis_relations(
 
 
 def structure_summary(relations: list[AxisRelation]) -> str | None:
-    """One line when calibrated relations are broken (beyond 3 std), naming the largest; else None."""
+    """One line when calibrated relations are broken (beyond 3 std), naming the largest; else
+    None."""
     broken = [r for r in relations if r.broken]
     if not broken:
         return None
     worst = max(broken, key=lambda r: abs(r.calibrated) / (r.std or 1.0))
     return (
-        f"analytic IK: {len(broken)} of {len(relations)} nominal axis relations no longer hold beyond 3 std "
-        f"(the report's ik_structure); e.g. {worst.text()}"
+        f"analytic IK: {len(broken)} of {len(relations)} nominal axis relations no longer hold "
+        f"beyond 3 std (the report's ik_structure); e.g. {worst.text()}"
     )
 
 
@@ -190,7 +194,8 @@ def relation_values(model: KinematicModel, relations, smooth: bool = False) -> n
 
 
 def relation_gradient(model: KinematicModel, relations, layout, smooth: bool = False) -> np.ndarray:
-    """d measures / d error parameters (right-multiplied on ``model``'s origins), by forward differences."""
+    """d measures / d error parameters (right-multiplied on ``model``'s origins), by forward
+    differences."""
     base = relation_values(model, relations, smooth)
     gradient = np.zeros((base.size, layout.size))
     for k in range(layout.size):

@@ -74,5 +74,6 @@ def hold_relations(
         model = apply_errors(model, ErrorParameters(layout, step))
     raise ModcalError(
         f"the nominal axis relations cannot all be held ({len(relations)} relations, still "
-        f"{np.abs(g).max():.3g} off after {MAX_STEPS} steps): the data do not determine some of them"
+        f"{np.abs(g).max():.3g} off after {MAX_STEPS} steps): the "
+        "data do not determine some of them"
     )

@@ -1,4 +1,5 @@
-"""Universal Robots kinematics files: a calibration written as ur_description's ``kinematics_params``.
+"""Universal Robots kinematics files: a calibration written as ur_description's
+``kinematics_params``.
 
 ur_description builds a UR arm from a YAML file ``kinematics.{shoulder, upper_arm, forearm,
 wrist_1, wrist_2, wrist_3}.{x, y, z, roll, pitch, yaw}`` (m, rad) plus ``kinematics.hash``: each
@@ -43,14 +44,15 @@ VALUES = ("x", "y", "z", "roll", "pitch", "yaw")
 UNCHANGED = 1e-12  # an origin this close (m, rad) to the nominal is not an offset
 AGREEMENT = 1e-6  # a factory file's origins and the URDF's agree to this (m, rad)
 LAYOUT = (
-    "ur_description's kinematics_params: kinematics.{shoulder, upper_arm, forearm, wrist_1, wrist_2, "
-    "wrist_3}.{x, y, z, roll, pitch, yaw} and kinematics.hash"
+    "ur_description's kinematics_params: kinematics.{shoulder, upper_arm, forearm, wrist_1, "
+    "wrist_2, wrist_3}.{x, y, z, roll, pitch, yaw} and kinematics.hash"
 )
 
 
 @dataclass(frozen=True)
 class UrJoint:
-    """One top-level URDF joint: type, parent and child links, ``<origin>`` (4, 4) and its written rpy."""
+    """One top-level URDF joint: type, parent and child links, ``<origin>`` (4, 4) and its written
+    rpy."""
 
     name: str
     kind: str
@@ -164,12 +166,14 @@ def ur_arm(model: KinematicModel) -> UrArm:
     source = model.source or model.name
     if model.source_urdf is None:
         raise ModcalError(
-            f"{source}: a UR kinematics file needs the robot as a URDF (a ur_description xacro output)"
+            f"{source}: a UR kinematics file needs the robot as a URDF "
+            "(a ur_description xacro output)"
         )
     joints = urdf_joints(model.source_urdf, source)
     need = (
-        "the six joints shoulder_pan_joint ... wrist_3_joint of ur_description, revolute about z, on links "
-        "base_link_inertia ... wrist_3_link, with base_link-base_link_inertia, wrist_3-flange and flange-tool0"
+        "the six joints shoulder_pan_joint ... wrist_3_joint of ur_description, revolute about z, "
+        "on links base_link_inertia ... wrist_3_link, with base_link-base_link_inertia, "
+        "wrist_3-flange and flange-tool0"
     )
     pans = [name for name in joints if name.endswith("shoulder_pan_joint")]
     if len(pans) != 1:
@@ -211,7 +215,8 @@ def ur_arm(model: KinematicModel) -> UrArm:
 
 
 def _chain_problem(joint: UrJoint | None, name: str, parent: str, child: str) -> str | None:
-    """What keeps ``joint`` from being the UR chain joint ``name`` from link ``parent`` to ``child``."""
+    """What keeps ``joint`` from being the UR chain joint ``name`` from link ``parent`` to
+    ``child``."""
     if joint is None:
         return f"no joint {name!r}"
     if joint.kind not in ("revolute", "continuous"):
@@ -292,8 +297,10 @@ def ur_kinematics_yaml(kinematics: UrKinematics, digest: str, comments: list[str
 def offset_lines(kinematics: UrKinematics) -> list[str]:
     """One line per offset outside the six origins: what it is and what to do with it."""
     what = {
-        "tool": "a tool (TCP) offset after wrist_3: set it as the TCP on the controller or in your tool's URDF",
-        "base": "a base offset before shoulder_pan: put it into the <origin> that mounts the arm in your cell",
+        "tool": "a tool (TCP) offset after wrist_3: set it as the TCP on the "
+        "controller or in your tool's URDF",
+        "base": "a base offset before shoulder_pan: put it into the <origin> "
+        "that mounts the arm in your cell",
         "other": "a frame beside the arm: put it into your xacro by hand",
     }
     lines = []
@@ -333,8 +340,8 @@ def read_ur_kinematics(path) -> tuple[dict[str, np.ndarray], str | None]:
         entry = section.get(name)
         if not isinstance(entry, dict) or any(key not in entry for key in VALUES):
             raise ModcalError(
-                f"{where}: not a UR kinematics file (kinematics.{name} lacks x, y, z, roll, pitch or "
-                f"yaw); expected {LAYOUT}"
+                f"{where}: not a UR kinematics file (kinematics.{name} lacks x, y, z, roll, pitch "
+                f"or yaw); expected {LAYOUT}"
             )
         values = []
         for key in VALUES:

@@ -65,7 +65,8 @@ def _share_directory(package_dirs: tuple[str, ...], fallback):
             return fallback(package)
         raise ModcalError(
             f"$(find {package}): no folder named {package!r} in the --package-dir folders "
-            f"({', '.join(package_dirs) or 'none given'}) and no ROS environment (ament_index_python)"
+            f"({', '.join(package_dirs) or 'none given'}) and no ROS "
+            "environment (ament_index_python)"
         )
 
     return find
@@ -73,7 +74,8 @@ def _share_directory(package_dirs: tuple[str, ...], fallback):
 
 @contextlib.contextmanager
 def _find_in(package_dirs: tuple[str, ...]):
-    """Inside: ``$(find PKG)`` looks in ``package_dirs`` first (a module shim for ament_index_python)."""
+    """Inside: ``$(find PKG)`` looks in ``package_dirs`` first (a module shim for
+    ament_index_python)."""
     try:
         real = importlib.import_module(SHIM)
         fallback = real.get_package_share_directory

@@ -1,4 +1,5 @@
-"""The xacro overlay: every joint's ``<origin>`` as YAML a user's own xacro reads with ``xacro.load_yaml``.
+"""The xacro overlay: every joint's ``<origin>`` as YAML a user's own xacro reads with
+``xacro.load_yaml``.
 
 Layout (m, rad; URDF rpy, R = Rz(yaw) Ry(pitch) Rx(roll))::
 
@@ -29,7 +30,8 @@ from ..yaml_files import load_yaml
 from .ur_kinematics import urdf_joints
 
 HEADER = (
-    "# modcal_pin xacro overlay: the <origin> of every joint (m, rad; URDF rpy), exact; read it with\n"
+    "# modcal_pin xacro overlay: the <origin> of every joint (m, rad; "
+    "URDF rpy), exact; read it with\n"
     '#   <xacro:property name="calibration" value="${xacro.load_yaml(\'THIS_FILE.yaml\')}"/>\n'
     '#   <origin xyz="${calibration.joints.JOINT.xyz}" rpy="${calibration.joints.JOINT.rpy}"/>\n'
 )

@@ -54,7 +54,8 @@ def chromium_available() -> bool:
 
 
 def find_chromium(chromium: str | os.PathLike | None = None) -> str:
-    """Path of the Chromium executable: ``chromium`` if given, else on PATH, else /usr/bin/chromium."""
+    """Path of the Chromium executable: ``chromium`` if given, else on PATH, else
+    /usr/bin/chromium."""
     if chromium is not None:
         found = shutil.which(str(chromium))
         if found is None:
@@ -77,7 +78,8 @@ def find_chromium(chromium: str | os.PathLike | None = None) -> str:
 def screenshot_command(
     chromium: str, url: str, png: str, profile: str, width: int, height: int
 ) -> list[str]:
-    """The Chromium command line that writes a ``width`` x ``height`` screenshot of ``url`` to ``png``."""
+    """The Chromium command line that writes a ``width`` x ``height`` screenshot of ``url`` to
+    ``png``."""
     return [
         chromium,
         *BASE_FLAGS,
@@ -144,7 +146,8 @@ def screenshot(
     elif proc.returncode != 0 or not written:
         tail = "\n".join((err or b"").decode("utf-8", "replace").strip().splitlines()[-5:])
         raise ModcalError(
-            f"Chromium ({executable}) exited with code {proc.returncode} and no PNG screenshot: {tail}"
+            f"Chromium ({executable}) exited with code "
+            f"{proc.returncode} and no PNG screenshot: {tail}"
         )
     log.info("Chromium screenshot %dx%d in %.2f s", width, height, time.monotonic() - start)
     return data

@@ -81,8 +81,8 @@ def data_marks(
     options: ViewOptions,
     robot_points: np.ndarray,
 ) -> DataMarks:
-    """The marks of ``data`` against the calibrated robot (else the nominal one); the magnification as
-    given, else one that makes the longest residual about a tenth of the scene."""
+    """The marks of ``data`` against the calibrated robot (else the nominal one); the magnification
+    as given, else one that makes the longest residual about a tenth of the scene."""
     if data is None:
         return DataMarks.empty()
     predictor = calibrated if calibrated is not None else nominal

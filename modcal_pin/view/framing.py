@@ -45,7 +45,8 @@ def grid_spacing(points: np.ndarray) -> float:
 
 
 def floor_grid(points: np.ndarray, z: float) -> np.ndarray:
-    """Line segments (2 n, 3) of a floor grid at height ``z`` under the scene, a nice spacing, ~10 cells across.
+    """Line segments (2 n, 3) of a floor grid at height ``z`` under the scene, a nice spacing, ~10
+    cells across.
 
     meshcat's own 20 m grid is hidden: headless Chromium (SwiftShader) drops every line that crosses
     the camera's near plane, which leaves only its far half.
@@ -64,7 +65,8 @@ def floor_grid(points: np.ndarray, z: float) -> np.ndarray:
 
 
 def frame_camera(points: np.ndarray, aspect: float) -> tuple[np.ndarray, np.ndarray, float]:
-    """Target, camera offset from it (world) and distance: all ``points`` in view, their picture centred."""
+    """Target, camera offset from it (world) and distance: all ``points`` in view, their picture
+    centred."""
     d = VIEW_DIRECTION
     right = np.cross([0.0, 0.0, 1.0], d)
     right /= np.linalg.norm(right)

@@ -30,7 +30,8 @@ DEFAULT_RGBA = (0.62, 0.64, 0.68, 1.0)  # visuals without a URDF material
 
 @dataclass(frozen=True, eq=False)
 class Part:
-    """One visual: a primitive or a triangle mesh at ``local`` (4, 4) in the body frame ``frame``."""
+    """One visual: a primitive or a triangle mesh at ``local`` (4, 4) in the body frame
+    ``frame``."""
 
     name: str
     frame: tuple[str, object]  # (frame name, pin.FrameType)
@@ -102,7 +103,8 @@ def _resolved_urdf(model: KinematicModel) -> tuple[str, tuple[str, ...], set[str
         packages = _package_names(missing)
         log.warning(
             "%s of %s not found (searched %s): drawn as cylinders between joint frames and their "
-            "collision shapes; pass the folder that holds %s as package_dirs (modcal: --package-dir DIR)",
+            "collision shapes; pass the folder that holds %s as "
+            "package_dirs (modcal: --package-dir DIR)",
             counted(len(set(missing)), "mesh file"),
             counted(len(bare), "link"),
             ", ".join(model.package_dirs) or "no folders",
@@ -164,7 +166,8 @@ def robot_parts(model: KinematicModel) -> tuple[list[Part], tuple[str, ...]]:
 
 
 def _part(pm: pin.Model, g) -> Part | None:
-    """One Pinocchio geometry object as a part placed in its frame (None, and a warning, if unsupported)."""
+    """One Pinocchio geometry object as a part placed in its frame (None, and a warning, if
+    unsupported)."""
     frame = pm.frames[g.parentFrame]
     local = frame.placement.actInv(g.placement).homogeneous
     geo, rgba = g.geometry, tuple(float(c) for c in g.meshColor)
@@ -299,7 +302,8 @@ def sphere_mesh(centres: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndar
 def tube_mesh(
     starts: np.ndarray, ends: np.ndarray, radius: float, sides: int = 8
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Closed prisms around the segments (one merged triangle mesh); zero-length segments are skipped."""
+    """Closed prisms around the segments (one merged triangle mesh); zero-length segments are
+    skipped."""
     vertices, faces, base = [], [], 0
     angle = 2 * np.pi * np.arange(sides) / sides
     k = np.arange(sides)

@@ -1,4 +1,5 @@
-"""The view as a self-contained HTML file: meshcat's static page, viewer JavaScript and scene inlined.
+"""The view as a self-contained HTML file: meshcat's static page, viewer JavaScript and scene
+inlined.
 
 It is made without a server: :class:`SceneRecorder` is a meshcat "window" that keeps the scene tree
 in memory exactly as meshcat's zmq server does and writes the same document, which opens offline.
@@ -30,7 +31,7 @@ VIEWER_JS = Path(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js"
 COMMANDS = ("set_transform", "set_object", "delete", "set_property", "set_animation")
 
 
-# -- static HTML without a server -------------------------------------------------------------------
+# -- static HTML without a server ------------------------------------------------------------------
 def _command_script(data: bytes) -> str:
     return """
 fetch("data:application/octet-binary;base64,{}")
@@ -40,12 +41,13 @@ fetch("data:application/octet-binary;base64,{}")
 
 
 def static_html(tree) -> str:
-    """The self-contained page of a scene tree: the same document as meshcat's server ``get_scene``."""
+    """The self-contained page of a scene tree: the same document as meshcat's server
+    ``get_scene``."""
     commands = ""
     for node in walk(tree):
         blobs = [node.object] + list(node.properties) + [node.transform, node.animation]
         commands += "".join(_command_script(b) for b in blobs if b is not None)
-    return """
+    page = """
                 <!DOCTYPE html>
                 <html>
                     <head> <meta charset=utf-8> <title>MeshCat</title> </head>
@@ -70,11 +72,13 @@ def static_html(tree) -> str:
                         <script id="embedded-json"></script>
                     </body>
                 </html>
-            """.format(mainminjs=VIEWER_JS.read_text(encoding="utf-8"), commands=commands)
+            """  # noqa: E501 (meshcat's own page, byte for byte)
+    return page.format(mainminjs=VIEWER_JS.read_text(encoding="utf-8"), commands=commands)
 
 
 class SceneRecorder:
-    """A meshcat window that records the scene in memory (as ``ZMQWebSocketBridge.handle_zmq`` does).
+    """A meshcat window that records the scene in memory (as ``ZMQWebSocketBridge.handle_zmq``
+    does).
 
     ``vis = meshcat.Visualizer(window=SceneRecorder())``; then ``vis.static_html()`` is the page.
     """
@@ -141,4 +145,4 @@ def write_html(
     return replace(info, html_path=str(path))
 
 
-# -- the live server --------------------------------------------------------------------------------
+# -- the live server -------------------------------------------------------------------------------

@@ -1,4 +1,5 @@
-"""The legend written into the view's picture: what each colour is, the factors, the scale and the RMS.
+"""The legend written into the view's picture: what each colour is, the factors, the scale and the
+RMS.
 
 It is an HTML box laid over meshcat's canvas in the static page, so the HTML file and the PNG taken
 of it both carry it (the live server's page does not).
@@ -60,9 +61,10 @@ def _residual_line(info: ViewInfo) -> str:
         "99 % of pure noise" if info.residual_bound_basis == "noise" else "the RMS of the residuals"
     )
     return (
-        f"residuals, magnified x{info.magnification:g}: {_swatch(RESIDUAL_RGB[0])}&le; {_mm(bound, 3)} "
-        f"({counts[0]}) {_swatch(RESIDUAL_RGB[1])}&le; {_mm(RESIDUAL_STEP * bound, 3)} ({counts[1]}) "
-        f"{_swatch(RESIDUAL_RGB[2])}longer ({counts[2]}); {_mm(bound, 3)} is {html.escape(basis)}"
+        f"residuals, magnified x{info.magnification:g}: {_swatch(RESIDUAL_RGB[0])}&le; "
+        f"{_mm(bound, 3)} ({counts[0]}) {_swatch(RESIDUAL_RGB[1])}&le; "
+        f"{_mm(RESIDUAL_STEP * bound, 3)} ({counts[1]}) {_swatch(RESIDUAL_RGB[2])}longer "
+        f"({counts[2]}); {_mm(bound, 3)} is {html.escape(basis)}"
     )
 
 
@@ -85,7 +87,8 @@ def legend_lines(robot: str, info: ViewInfo, options: ViewOptions) -> list[str]:
     if info.n_points:
         lines += [
             f"{_swatch(MEASURED_RGB)}measured points ({info.n_points})",
-            f"{_swatch(PREDICTED_RGB)}predicted by the {'calibrated' if info.ghost else 'nominal'} robot",
+            f"{_swatch(PREDICTED_RGB)}predicted by the "
+            f"{'calibrated' if info.ghost else 'nominal'} robot",
             _residual_line(info),
         ]
         if info.pose_row is not None and info.pose_residual_m is not None:
@@ -108,7 +111,8 @@ def legend_lines(robot: str, info: ViewInfo, options: ViewOptions) -> list[str]:
 
 
 def with_legend(page: str, robot: str, info: ViewInfo, options: ViewOptions) -> str:
-    """meshcat's static page with the legend box laid over its canvas (unchanged without ``options.legend``)."""
+    """meshcat's static page with the legend box laid over its canvas (unchanged without
+    ``options.legend``)."""
     if not options.legend:
         return page
     box = (

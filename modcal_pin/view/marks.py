@@ -1,4 +1,5 @@
-"""What the view marks besides the robots: its colours, residual sizes against the noise, the scale bar.
+"""What the view marks besides the robots: its colours, residual sizes against the noise, the scale
+bar.
 
 The colours are the Okabe-Ito palette (distinct for the common colour-vision deficiencies). A
 residual is sorted by its length against a bound: :data:`NOISE_BOUND` times the per-axis noise
@@ -40,8 +41,8 @@ def residual_classes(lengths: np.ndarray, bound_m: float) -> np.ndarray:
 
 
 def scale_bar(points: np.ndarray, spacing: float, z: float) -> tuple[np.ndarray, np.ndarray]:
-    """The ends (3,), (3,) [m] of a bar one grid square long on the floor at ``z``, along x, centred in
-    x under the scene and at its front edge (smallest y: the camera's side)."""
+    """The ends (3,), (3,) [m] of a bar one grid square long on the floor at ``z``, along x, centred
+    in x under the scene and at its front edge (smallest y: the camera's side)."""
     centre_x = float((points[:, 0].min() + points[:, 0].max()) / 2)
     front_y = float(points[:, 1].min())
     return np.array([centre_x - spacing / 2, front_y, z]), np.array(

@@ -25,17 +25,17 @@ def _rgb(name: str, value) -> tuple[float, float, float]:
 @dataclass(frozen=True)
 class ViewOptions:
     """How the view is drawn. ``configuration``: chain-joint values (rad or m, in the order of
-    ``model.joints``), None for a representative one; ``magnification``: residual scale factor,
-    None to pick one so the longest residual is about a tenth of the robot's size;
-    ``exaggeration``: factor on the calibration's change of every joint and frame placement when
-    drawing the ghost (1 = true scale), None to pick one so the ghost moves visibly (about 8 % of
-    the robot's size) when the calibration changed it less. ``registration``: the device frame and
-    markers the data were measured through (a calibration's ``registration``); the points are then
-    drawn in the robot's root frame and compared with the predicted markers. ``pose_row``: draw the
-    robots at this 0-based data row and highlight its residual (instead of ``configuration``);
-    ``noise_m``: the per-axis position noise sigma [m] the residuals are coloured against (None: their
-    RMS); ``legend``: write the legend (colours, factors, scale, RMS and ``caption`` lines) in the
-    picture of the HTML page and the PNG."""
+    ``model.joints``), None for a representative one; ``magnification``: residual scale factor, None
+    to pick one so the longest residual is about a tenth of the robot's size; ``exaggeration``:
+    factor on the calibration's change of every joint and frame placement when drawing the ghost (1
+    = true scale), None to pick one so the ghost moves visibly (about 8 % of the robot's size) when
+    the calibration changed it less. ``registration``: the device frame and markers the data were
+    measured through (a calibration's ``registration``); the points are then drawn in the robot's
+    root frame and compared with the predicted markers. ``pose_row``: draw the robots at this
+    0-based data row and highlight its residual (instead of ``configuration``); ``noise_m``: the
+    per-axis position noise sigma [m] the residuals are coloured against (None: their RMS);
+    ``legend``: write the legend (colours, factors, scale, RMS and ``caption`` lines) in the picture
+    of the HTML page and the PNG."""
 
     configuration: tuple[float, ...] | None = None
     ghost_color: tuple[float, float, float] = GHOST_RGB
@@ -107,7 +107,8 @@ class ViewOptions:
             set_(self, name, int(value))
 
     def _check_marks(self) -> None:
-        """The options of what the view marks: the row drawn, the noise, the legend and its caption."""
+        """The options of what the view marks: the row drawn, the noise, the legend and its
+        caption."""
         row = self.pose_row
         if row is not None and not (
             isinstance(row, (int, np.integer)) and not isinstance(row, bool) and row >= 0

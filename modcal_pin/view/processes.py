@@ -1,4 +1,5 @@
-"""Child processes that must not outlive us: killing a whole process group, dying with the parent."""
+"""Child processes that must not outlive us: killing a whole process group, dying with the
+parent."""
 
 from __future__ import annotations
 
@@ -10,7 +11,8 @@ import subprocess
 
 
 def kill_process_group(proc: subprocess.Popen) -> None:
-    """Kill the process group led by ``proc`` (started with ``start_new_session=True``) and reap it."""
+    """Kill the process group led by ``proc`` (started with ``start_new_session=True``) and reap
+    it."""
     with contextlib.suppress(ProcessLookupError, PermissionError):
         os.killpg(proc.pid, signal.SIGKILL)
     with contextlib.suppress(Exception):
@@ -18,6 +20,7 @@ def kill_process_group(proc: subprocess.Popen) -> None:
 
 
 def die_with_parent() -> None:
-    """In a child between fork and exec (``preexec_fn``): be killed when the parent dies (Linux only)."""
+    """In a child between fork and exec (``preexec_fn``): be killed when the parent dies (Linux
+    only)."""
     with contextlib.suppress(OSError, AttributeError):
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG

@@ -52,7 +52,8 @@ def check_report(report, name: str = "the report") -> dict:
 
 
 def read_report(path) -> dict:
-    """The calibration report at ``path`` (``modcal calibrate --report``), checked by :func:`check_report`."""
+    """The calibration report at ``path`` (``modcal calibrate --report``), checked by
+    :func:`check_report`."""
     name = repr(str(path))
     try:
         text = Path(path).read_text(encoding="utf-8")

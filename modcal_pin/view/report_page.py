@@ -1,4 +1,5 @@
-"""The calibration report as one self-contained HTML page: summary, error tables, figures, the 3D view.
+"""The calibration report as one self-contained HTML page: summary, error tables, figures, the 3D
+view.
 
 Everything is inlined (figures as SVG, the meshcat view as an ``iframe`` ``srcdoc``, a PNG view as
 a ``data:`` URI), so the page opens offline and fetches nothing. The figures are those of
@@ -36,7 +37,9 @@ from .report_sections import (
 log = logging.getLogger(__name__)
 
 STYLE = """
-body { font-family: sans-serif; margin: 1.5em auto; padding: 0 1em; max-width: 1180px; color: #222; }
+body {
+  font-family: sans-serif; margin: 1.5em auto; padding: 0 1em; max-width: 1180px; color: #222;
+}
 table { border-collapse: collapse; margin: 0.5em 0; font-size: 0.9em; }
 th, td { border: 1px solid #ccc; padding: 2px 8px; text-align: left; vertical-align: top; }
 table.nested th, table.nested td { border-color: #e2e2e2; }
@@ -93,8 +96,8 @@ def row_sets(report: dict) -> list[plots.RowSet]:
 
 
 def noise_levels(report: dict) -> dict[str, list[tuple[str, float]]]:
-    """Per-axis noise sigmas to draw against the histograms, in mm / mrad: stated (and a posteriori),
-    or estimated from the residuals (the first group of each kind)."""
+    """Per-axis noise sigmas to draw against the histograms, in mm / mrad: stated (and a
+    posteriori), or estimated from the residuals (the first group of each kind)."""
     options, scale = report.get("options") or {}, report.get("sigma_scale")
     estimated = (report.get("noise") or {}).get("estimated") or {}
     out: dict[str, list[tuple[str, float]]] = {}
@@ -137,8 +140,8 @@ def _twist_changes(report: dict):
 
 
 def _origin_change_figure(report: dict) -> Figure | None:
-    """Each joint's change: the report's ``origin_changes`` (the URDF's change, with std and tolerance)
-    when it has them, else the length of each identified twist."""
+    """Each joint's change: the report's ``origin_changes`` (the URDF's change, with std and
+    tolerance) when it has them, else the length of each identified twist."""
     changes = report.get("origin_changes")
     keys = ("joint", "translation_m", "rotation_rad")
     if (
@@ -162,8 +165,9 @@ def _origin_change_figure(report: dict) -> Figure | None:
             tolerance,
         )
         what = (
-            "The change the calibrated URDF makes to each joint origin (the report's origin_changes, largest "
-            "first), translation and rotation, with 1-std error bars and the joint's tolerance as a black tick."
+            "The change the calibrated URDF makes to each joint origin (the report's "
+            "origin_changes, largest first), translation and rotation, with 1-std error bars and "
+            "the joint's tolerance as a black tick."
         )
     else:
         twists = _twist_changes(report)
@@ -174,8 +178,9 @@ def _origin_change_figure(report: dict) -> Figure | None:
             joints, np.array(t), np.array(r), np.array(t_std), np.array(r_std)
         )
         what = (
-            "The length of each joint's identified twist: translation |dx, dy, dz| and rotation |rx, ry, rz, dq|, "
-            "with the standard deviations of the components combined as error bars."
+            "The length of each joint's identified twist: translation |dx, dy, dz| and rotation "
+            "|rx, ry, rz, dq|, with the standard deviations of the "
+            "components combined as error bars."
         )
     return Figure(
         "origin-changes",
@@ -193,18 +198,20 @@ def _row_figures(report: dict, sets: list[plots.RowSet]) -> list[Figure]:
             "residuals-by-row",
             "Residual per row, before and after",
             plots.residuals_by_row(sets),
-            "Every measured row, sorted by its residual after calibration. The blue curve should sit well "
-            "below the orange one, and flat at the noise level. Rows ringed in red are the flagged outliers; "
-            "their numbers are the 0-based data rows of the report's outliers. A few rows far above the "
-            "rest are bad measurements; a long slope means the model misses something.",
+            "Every measured row, sorted by its residual after calibration. The blue curve should "
+            "sit well below the orange one, and flat at the noise level. Rows ringed in red are "
+            "the flagged outliers; their numbers are the 0-based data rows of the report's "
+            "outliers. A few rows far above the rest are bad measurements; a long slope "
+            "means the model misses something.",
         ),
         Figure(
             "histograms",
             "Residuals against the noise",
             plots.residual_histograms(sets, noise_levels(report)),
-            "Histograms of the residual lengths after calibration, with the curve Gaussian noise of the stated "
-            "(and the a posteriori) sigma would give. A fit at the noise level matches the curve; residuals far "
-            "right of it mean an unmodelled error, a wrong noise figure or outliers.",
+            "Histograms of the residual lengths after calibration, with the curve Gaussian noise "
+            "of the stated (and the a posteriori) sigma would give. A fit at the noise level "
+            "matches the curve; residuals far right of it mean an unmodelled error, a "
+            "wrong noise figure or outliers.",
         ),
         Figure(
             "against-joints",
@@ -212,9 +219,10 @@ def _row_figures(report: dict, sets: list[plots.RowSet]) -> list[Figure]:
             plots.residuals_against_joints(
                 rows["joints"], rows.get("joint_units", ["rad"] * len(rows["joints"])), sets
             ),
-            "The position residual after calibration against each joint, with the binned median. It should be "
-            "flat. A trend or a wave over a joint's range points at that joint: compliance (sag under gravity), "
-            "encoder eccentricity, or a joint model that misses a term.",
+            "The position residual after calibration against each joint, with the binned median. "
+            "It should be flat. A trend or a wave over a joint's range points at that joint: "
+            "compliance (sag under gravity), encoder eccentricity, or a "
+            "joint model that misses a term.",
         ),
     ]
 
@@ -234,26 +242,28 @@ def figures(report: dict) -> list[Figure]:
                 plots.singular_value_plot(
                     np.asarray(report["singular_values"], float), report.get("n_identifiable")
                 ),
-                "The singular values of the noise-weighted identification problem, largest first. A steep "
-                "drop before the last identified value means weakly observed directions: their "
-                "parameters have large standard deviations. The observability indices above summarise "
-                "the same spectrum.",
+                "The singular values of the noise-weighted identification problem, largest first. "
+                "A steep drop before the last identified value means weakly observed directions: "
+                "their parameters have large standard deviations. The observability indices above "
+                "summarise the same spectrum.",
             )
         )
     return out
 
 
 def view_block(view_html: str | None = None, view_png: bytes | None = None) -> str:
-    """The 3D view inlined: the meshcat page in an ``iframe`` (``srcdoc``), or a PNG as a ``data:`` URI."""
+    """The 3D view inlined: the meshcat page in an ``iframe`` (``srcdoc``), or a PNG as a ``data:``
+    URI."""
     if view_html is not None:
         page = screenshot_page(view_html)  # the scene drawn before the load event, controls hidden
-        return f'<iframe class="view" title="3D view" srcdoc="{html.escape(page, quote=True)}"></iframe>'
+        srcdoc = html.escape(page, quote=True)
+        return f'<iframe class="view" title="3D view" srcdoc="{srcdoc}"></iframe>'
     if view_png is not None:
         data = base64.b64encode(view_png).decode("ascii")
         return f'<img class="view" alt="3D view" src="data:image/png;base64,{data}">'
     return (
-        "<p>No 3D view: give one with <code>modcal report --view VIEW.html</code> (or a PNG), or make the "
-        "page with <code>modcal calibrate --html</code>.</p>"
+        "<p>No 3D view: give one with <code>modcal report --view VIEW.html</code> (or a PNG), or "
+        "make the page with <code>modcal calibrate --html</code>.</p>"
     )
 
 
@@ -295,7 +305,8 @@ def report_page(report: dict, view_html: str | None = None, view_png: bytes | No
         "</section>",
     ]
     return (
-        f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8"><title>{html.escape(title)}</title>'
+        '<!DOCTYPE html>\n<html lang="en"><head><meta '
+        f'charset="utf-8"><title>{html.escape(title)}</title>'
         f"<style>{STYLE}</style></head><body>\n" + "\n".join(body) + "\n</body></html>\n"
     )
 

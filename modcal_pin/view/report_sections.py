@@ -1,9 +1,10 @@
-"""The report page's text: summary, error tables, parameter table, and any other report section, as HTML.
+"""The report page's text: summary, error tables, parameter table, and any other report section, as
+HTML.
 
 Error figures are written as the command line prints them (``f"{m * 1e3:.4f} mm"``,
-``f"{rad * 1e3:.4f} mrad"``), so the page and the terminal can be compared digit for digit.
-Sections the page has no special layout for (a ``prior``, the estimated ``noise``, ``origin_changes``)
-are shown as nested tables, lengths in mm and angles in mrad by their key's unit suffix.
+``f"{rad * 1e3:.4f} mrad"``), so the page and the terminal can be compared digit for digit. Sections
+the page has no special layout for (a ``prior``, the estimated ``noise``, ``origin_changes``) are
+shown as nested tables, lengths in mm and angles in mrad by their key's unit suffix.
 """
 
 from __future__ import annotations
@@ -33,7 +34,8 @@ def _e(value) -> str:
 
 
 def _number(key: str, value: float) -> str:
-    """A number by its key's unit suffix: ``_m`` in mm, ``_rad`` in mrad, else 6 significant digits."""
+    """A number by its key's unit suffix: ``_m`` in mm, ``_rad`` in mrad, else 6 significant
+    digits."""
     if not math.isfinite(value):
         return str(value)
     if key.endswith("_m"):
@@ -100,7 +102,8 @@ def error_table(report: dict) -> str:
             stats = (report.get(section) or {}).get(stage)
             if stats is not None:
                 rows.append(
-                    f'<tr class="{section}-{stage}"><td>{what}</td><td>{robot}</td>{_stats_cells(stats)}</tr>'
+                    f'<tr class="{section}-{stage}"><td>{what}</td><td>{robot}</td>'
+                    f"{_stats_cells(stats)}</tr>"
                 )
     return f'<table class="errors">{head}{"".join(rows)}</table>'
 
@@ -144,7 +147,8 @@ def has_per_point_sections(report: dict) -> bool:
 
 
 def per_point_tables(report: dict) -> str:
-    """The per-marker and per-frame figures of the calibration and validation sections, when present."""
+    """The per-marker and per-frame figures of the calibration and validation sections, when
+    present."""
     parts = []
     for section in ("calibration", "validation"):
         for key in ("per_marker", "per_frame"):
@@ -153,7 +157,8 @@ def per_point_tables(report: dict) -> str:
                 table = _per_point_table(value) or value_html(key, value)
                 what = "held-out" if section == "validation" else section
                 parts.append(
-                    f"<h3>{_e(what)}: {_e(key.replace('_', ' '))} ({_e(section)}.{_e(key)})</h3>{table}"
+                    f"<h3>{_e(what)}: {_e(key.replace('_', ' '))} "
+                    f"({_e(section)}.{_e(key)})</h3>{table}"
                 )
     return "".join(parts)
 
@@ -216,12 +221,14 @@ def summary_html(report: dict) -> str:
         ("noise", _noise_text(report)),
         (
             "solver",
-            f"{report['iterations']} iterations, {'converged' if report['converged'] else 'NOT converged'}"
-            f" ({report.get('stop_reason', '')}), {report.get('time_s', float('nan')):.3f} s",
+            f"{report['iterations']} iterations, "
+            f"{'converged' if report['converged'] else 'NOT converged'} "
+            f"({report.get('stop_reason', '')}), {report.get('time_s', float('nan')):.3f} s",
         ),
         (
             "modcal",
-            f"{report.get('modcal_version', '?')}, report_version {report.get('report_version', '?')}",
+            f"{report.get('modcal_version', '?')}, report_version "
+            f"{report.get('report_version', '?')}",
         ),
     ]
     body = "".join(f"<tr><th>{_e(k)}</th><td>{_e(v)}</td></tr>" for k, v in facts)
@@ -237,8 +244,8 @@ def _scaled(value: float, unit: str) -> str:
 
 
 def parameter_table(report: dict) -> str:
-    """Value, standard deviation, tolerance (the joint's, from the report's ``origin_changes``, when it
-    has them) and identifiability of each parameter."""
+    """Value, standard deviation, tolerance (the joint's, from the report's ``origin_changes``, when
+    it has them) and identifiability of each parameter."""
     per_joint = {
         c["joint"]: c
         for c in report.get("origin_changes") or []
@@ -258,7 +265,10 @@ def parameter_table(report: dict) -> str:
         ]
         css = "" if p.get("identifiable") else ' class="unidentifiable"'
         rows.append(f"<tr{css}>" + "".join(f"<td>{_e(c)}</td>" for c in cells) + "</tr>")
-    head = "<tr><th>parameter</th><th>value</th><th>std</th><th>tolerance</th><th>identifiable alone</th></tr>"
+    head = (
+        "<tr><th>parameter</th><th>value</th><th>std</th><th>tolerance</th>"
+        "<th>identifiable alone</th></tr>"
+    )
     return f'<table class="parameters">{head}{"".join(rows)}</table>'
 
 
@@ -274,7 +284,8 @@ def list_html(items) -> str:
 
 
 def generic_sections(report: dict) -> str:
-    """The report's ``prior``, ``noise`` and ``origin_changes`` sections, when present, as nested tables."""
+    """The report's ``prior``, ``noise`` and ``origin_changes`` sections, when present, as nested
+    tables."""
     return "".join(
         f'<section id="{key}"><h2>{_e(title)}</h2>{value_html(key, report[key])}</section>'
         for key, title in GENERIC_SECTIONS
@@ -283,11 +294,15 @@ def generic_sections(report: dict) -> str:
 
 
 def outlier_table(report: dict) -> str:
-    """The flagged rows: 0-based data row, measured point, position and orientation error, robust score."""
+    """The flagged rows: 0-based data row, measured point, position and orientation error, robust
+    score."""
     outliers = report.get("outliers") or []
     if not outliers:
         return "<p>none</p>"
-    head = "<tr><th>row</th><th>point</th><th>position</th><th>orientation</th><th>score (robust std)</th></tr>"
+    head = (
+        "<tr><th>row</th><th>point</th><th>position</th><th>orientation</th>"
+        "<th>score (robust std)</th></tr>"
+    )
     rows = "".join(
         "<tr>"
         + "".join(
@@ -312,13 +327,17 @@ def _rms(values) -> float:
 
 def per_point_from_rows(report: dict) -> str:
     """RMS position error per measured point (marker or frame), before and after, from the ``rows``
-    section; empty when the rows hold a single point or the report has its own per-point sections."""
+    section; empty when the rows hold a single point or the report has its own per-point
+    sections."""
     rows = report.get("rows") or {}
     parts = {key: rows[key] for key in ("calibration", "validation") if key in rows}
     points = sorted({p for part in parts.values() for p in part["point"]})
     if len(points) < 2 or has_per_point_sections(report):  # the report's own figures come first
         return ""
-    head = "<tr><th>data</th><th>point</th><th>rows</th><th>RMS position before</th><th>RMS position after</th></tr>"
+    head = (
+        "<tr><th>data</th><th>point</th><th>rows</th><th>RMS position before</th>"
+        "<th>RMS position after</th></tr>"
+    )
     body = []
     for key, part in parts.items():
         for point in points:
@@ -329,4 +348,7 @@ def per_point_from_rows(report: dict) -> str:
                 f"<tr><td>{_e('held-out' if key == 'validation' else key)}</td><td>{_e(point)}</td>"
                 f"<td>{len(picked)}</td><td>{_e(millimetres(before))}</td><td>{_e(millimetres(after))}</td></tr>"
             )
-    return f'<h3>Per measured point (from the rows)</h3><table class="per-point">{head}{"".join(body)}</table>'
+    return (
+        "<h3>Per measured point (from the rows)</h3>"
+        f'<table class="per-point">{head}{"".join(body)}</table>'
+    )

@@ -36,7 +36,8 @@ def _xyz(element) -> np.ndarray:
 
 
 def collision_visuals(root, links: set[str]) -> int:
-    """Add a grey ``<visual>`` copy of every primitive ``<collision>`` of ``links``; how many were added."""
+    """Add a grey ``<visual>`` copy of every primitive ``<collision>`` of ``links``; how many were
+    added."""
     added = 0
     for link in root.iter("link"):
         if link.get("name") not in links:
@@ -78,7 +79,8 @@ def stick_radius(found: list[Stick]) -> float:
 
 
 def along(end: np.ndarray) -> np.ndarray:
-    """The pose (4, 4) of a URDF cylinder (axis z) centred on the segment from the origin to ``end``."""
+    """The pose (4, 4) of a URDF cylinder (axis z) centred on the segment from the origin to
+    ``end``."""
     length = float(np.linalg.norm(end))
     z = end / length
     helper = np.array([1.0, 0, 0]) if abs(z[0]) < 0.9 else np.array([0, 1.0, 0])
