@@ -33,14 +33,16 @@ truth = apply_errors(
     model, random_errors(truth_layout, rng, error_m=1e-3, error_rad=1e-3, offset_rad=1e-3)
 )
 
-# What a tracker records: 100 poses to calibrate on, 100 held out; 0.05 mm / 0.1 mrad noise per axis.
+# What a tracker records: 100 poses to calibrate on, 100 held out; 0.05 mm / 0.1 mrad noise per
+# axis.
 noise = dict(noise_m=0.05e-3, noise_rad=0.1e-3)
 calibration = simulate_measurements(truth, random_configurations(model, 100, rng), rng, **noise)
 held_out = simulate_measurements(truth, random_configurations(model, 100, rng), rng, **noise)
 
 layout = error_layout(model)  # 6-parameter dyads + the tool block
 # Simulated data are in the robot's root frame and measure tool0's origin: nothing to register.
-# (Real tracker data: leave both False, and the device frame and marker are estimated beside the robot.)
+# (Real tracker data: leave both False, and the device frame and marker are estimated beside the
+# robot.)
 result = identify(
     Problem(model, calibration, layout, known_base=True, known_marker=True),
     IdentifyOptions(**noise),

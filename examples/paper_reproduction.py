@@ -32,7 +32,8 @@ COMPONENTS = ("dx", "dy", "dz", "rx", "ry", "rz")
 
 
 def robot(case):
-    """The paper's dyad chain as a URDF robot in metres, and its joint values in SI from the paper's."""
+    """The paper's dyad chain as a URDF robot in metres, and its joint values in SI from the
+    paper's."""
     P = np.array(case["T0_nominal"], dtype=float)
     P[:, :3, 3] *= 1e-3
     types = case["joint_types"]
@@ -91,8 +92,8 @@ for key in ("example1", "example2"):
         )
         steps = " -> ".join(f"{s:.2g}" for s in result.convergence.step_norms)
         print(
-            f"  {name}: rank {result.statistics.n_identifiable} of {result.fit.n_parameters}, {result.convergence.iterations} iterations, "
-            f"||x|| {steps}"
+            f"  {name}: rank {result.statistics.n_identifiable} of {result.fit.n_parameters}, "
+            f"{result.convergence.iterations} iterations, ||x|| {steps}"
         )
         printed = case["paper"].get(f"calibrated_{name[0]}param")
         if printed is not None:
@@ -113,7 +114,8 @@ for key in ("example1", "example2"):
             for m in (model, result.fit.calibrated)
         )
         print(
-            f"  {'':>22} mean error on 200 test poses {before:.3g} mm -> {after:.2g} mm (x{before / after:.0f})"
+            f"  {'':>22} mean error on 200 test poses {before:.3g} mm -> "
+            f"{after:.2g} mm (x{before / after:.0f})"
         )
         if key == "example1" and not offsets:
             print("  unidentifiable:", "; ".join(c.text for c in result.fit.unidentifiable))

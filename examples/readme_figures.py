@@ -5,8 +5,8 @@ of the command NAME below, run in a scratch folder from the repository root. Tim
 followed by `` s``) differ from run to run; everything else must be what the command prints.
 
     python examples/readme_figures.py            # print each block as the commands print it now
-    python examples/readme_figures.py --write    # rewrite the README's blocks with it
-    python examples/readme_figures.py --check    # exit 1, naming the block, where the README differs
+    python examples/readme_figures.py --write    # rewrite the README's blocks with it python
+    examples/readme_figures.py --check    # exit 1, naming the block, where the README differs
 """
 
 from __future__ import annotations

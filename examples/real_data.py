@@ -10,7 +10,8 @@ registration fitted on the calibration rows.
 
     python examples/real_data.py                 # all protocols on their published split, about 5 s
     python examples/real_data.py tiago           # one of: tiago, tiago_4_markers, talos, tiago_pro
-    python examples/real_data.py --splits 10 talos tiago_pro   # mean, std, min, max over split seeds 0-9
+    python examples/real_data.py --splits 10 talos tiago_pro   # mean, std, min, max over split
+    seeds 0-9
 """
 
 from __future__ import annotations
@@ -66,7 +67,8 @@ def predicted_held_out_mm(model, result, held_out) -> float:
 
 
 def run(name, model, fit, held_out, options=None, per_marker=False) -> dict:
-    """Calibrate ``model`` on ``fit`` and score it on ``held_out``; the protocol's JSON line as a dict."""
+    """Calibrate ``model`` on ``fit`` and score it on ``held_out``; the protocol's JSON line as a
+    dict."""
     layout = error_layout(model, tool=False)  # the markers are estimated: no tool block
     result = identify(Problem(model, fit, layout), options or IdentifyOptions())
     move_m, move_rad = largest_origin_change(result)

@@ -91,9 +91,10 @@ def invariance(name: str) -> None:
     ).max()
     moves = [largest_move(model, r) for r in (near, far)]
     print(
-        f"{name}: device frame 0.5 m / 170 deg away: calibrated FK differs by {gap * 1e6:.2e} um (max over 1000 "
-        f"configurations), registrations by {registration_gap:.1e} beyond the applied frame; RMS "
-        f"{near.statistics.after.rms_position_m * 1e3:.4f} / {far.statistics.after.rms_position_m * 1e3:.4f} mm; largest origin change "
+        f"{name}: device frame 0.5 m / 170 deg away: calibrated FK differs by {gap * 1e6:.2e} um "
+        f"(max over 1000 configurations), registrations by {registration_gap:.1e} beyond the "
+        f"applied frame; RMS {near.statistics.after.rms_position_m * 1e3:.4f} / "
+        f"{far.statistics.after.rms_position_m * 1e3:.4f} mm; largest origin change "
         f"{max(m for m, _ in moves) * 1e3:.2f} mm / {max(a for _, a in moves) * 1e3:.2f} mrad"
     )
 
@@ -115,8 +116,8 @@ def idempotence() -> None:
     one, two = held_out_rms(first, held_out), held_out_rms(again, held_out)
     print(
         f"ur10: calibrating the calibrated URDF again: FK changes by {gap * 1e6:.2e} um, held-out "
-        f"{one * 1e3:.5f} -> {two * 1e3:.5f} mm ({(two - one) / one:+.2e}), identifiable {first.statistics.n_identifiable} -> "
-        f"{again.statistics.n_identifiable}"
+        f"{one * 1e3:.5f} -> {two * 1e3:.5f} mm ({(two - one) / one:+.2e}), identifiable "
+        f"{first.statistics.n_identifiable} -> {again.statistics.n_identifiable}"
     )
 
 
@@ -132,7 +133,8 @@ def bad_rows() -> None:
         identify(Problem(model, data, layout), IdentifyOptions(noise_m=NOISE_M)), held_out
     )
     print(
-        f"ur10, 5 of 100 rows moved by 10 mm (rows {sorted(bad.tolist())}); clean fit held-out {clean * 1e3:.4f} mm"
+        f"ur10, 5 of 100 rows moved by 10 mm (rows {sorted(bad.tolist())}); clean "
+        f"fit held-out {clean * 1e3:.4f} mm"
     )
     for loss in ("linear", "huber", "soft_l1", "cauchy"):
         result = identify(

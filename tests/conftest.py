@@ -1,4 +1,5 @@
-"""Shared fixtures: robots, the paper's cases, and small helpers that build truth models and data."""
+"""Shared fixtures: robots, the paper's cases, and small helpers that build truth models and
+data."""
 
 from __future__ import annotations
 
@@ -40,7 +41,8 @@ def ur10_with_marker(offset=(0.03, -0.02, 0.05)) -> str:
     text = path.read_text()
     marker = (
         f'<link name="marker"/><joint name="marker_joint" type="fixed"><parent link="tool0"/>'
-        f'<child link="marker"/><origin xyz="{offset[0]} {offset[1]} {offset[2]}" rpy="0 0 0"/></joint>'
+        f'<child link="marker"/><origin xyz="{offset[0]} {offset[1]} '
+        f'{offset[2]}" rpy="0 0 0"/></joint>'
     )
     return re.sub(r"</robot>\s*$", marker + "\n</robot>\n", text)
 
@@ -60,7 +62,8 @@ def dataset(truth, n, seed, measure="pose", noise_m=0.0, noise_rad=0.0):
 
 
 def paper_model(case: dict, frames=None):
-    """The paper's chain as a URDF robot in metres; returns (model, movable joint indices, to_si)."""
+    """The paper's chain as a URDF robot in metres; returns (model, movable joint indices,
+    to_si)."""
     from modcal_pin.assembly.urdf_writer import chain_urdf
 
     P = np.array(case["T0_nominal"], dtype=float)

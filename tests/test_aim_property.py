@@ -29,7 +29,8 @@ def port(face: str, orientation: str) -> str:
 
 @st.composite
 def assemblies(draw, serial: bool):
-    """A random valid AIM mapping (matrix form), rows and columns shuffled (row 0 stays the base)."""
+    """A random valid AIM mapping (matrix form), rows and columns shuffled (row 0 stays the
+    base)."""
     n = draw(st.integers(1, 7))
     types = [draw(st.sampled_from(TYPES)) for _ in range(n)]
     free = [list(FACES) for _ in range(n)]
@@ -38,7 +39,8 @@ def assemblies(draw, serial: bool):
         parent = (
             child - 1 if serial else draw(st.sampled_from([i for i in range(child) if free[i]]))
         )
-        # favour joints: drive from the parent's actuated socket, or from the child's (mounted backwards)
+        # favour joints: drive from the parent's actuated socket, or from the child's (mounted
+        # backwards)
         drive = draw(st.sampled_from(["parent", "child", "any"]))
         actuated = [
             [f for f in free[i] if CATALOG.modules[types[i]].socket(f).actuated]

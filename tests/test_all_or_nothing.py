@@ -65,7 +65,8 @@ def inputs(tmp_path_factory):
 
 
 def snapshot(folder: Path) -> dict[str, str]:
-    """Every entry of the folder (hidden ones included): a file's sha256, where a link points, or "folder"."""
+    """Every entry of the folder (hidden ones included): a file's sha256, where a link points, or
+    "folder"."""
 
     def state(p: Path) -> str:
         if p.is_symlink():
@@ -273,11 +274,13 @@ def test_several_outputs_are_written_all_or_none(tmp_path):
 
 def test_simulate_that_fails_after_measuring_writes_nothing(tmp_path, monkeypatch, capsys):
     """The nominal-error figure simulate prints is computed before anything is written: a
-    configuration it refuses (a continuous joint at 100 rad reads as degrees) leaves no data file."""
+    configuration it refuses (a continuous joint at 100 rad reads as degrees) leaves no data
+    file."""
     (tmp_path / "r.urdf").write_text(
         '<robot name="r"><link name="base"/><link name="l1"/><link name="tool"/>'
-        '<joint name="j1" type="continuous"><parent link="base"/><child link="l1"/><axis xyz="0 0 1"/></joint>'
-        '<joint name="t" type="fixed"><parent link="l1"/><child link="tool"/><origin xyz="0.3 0 0"/></joint></robot>'
+        '<joint name="j1" type="continuous"><parent link="base"/><child link="l1"/><axis xyz="0 0 '
+        '1"/></joint><joint name="t" type="fixed"><parent link="l1"/><child link="tool"/><origin '
+        'xyz="0.3 0 0"/></joint></robot>'
     )
     (tmp_path / "q.csv").write_text("j1\n0.5\n100.0\n")
     monkeypatch.chdir(tmp_path)

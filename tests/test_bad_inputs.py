@@ -1,5 +1,5 @@
-"""The bad-input corpus: AIM files, catalog templates, URDFs, measurement CSVs, column maps, reports,
-command-line options and API arguments, each wrong in one way.
+"""The bad-input corpus: AIM files, catalog templates, URDFs, measurement CSVs, column maps,
+reports, command-line options and API arguments, each wrong in one way.
 
 Every case must give a ModcalError whose message names the file (where there is one), the row,
 column, element or value at fault, and what is allowed. On the command line every case exits 1
@@ -40,7 +40,8 @@ JOINTS = (
     "shoulder_pan_joint,shoulder_lift_joint,elbow_joint,wrist_1_joint,wrist_2_joint,wrist_3_joint"
 )
 ROBOT = """<robot name="r"><link name="a"/><link name="b"/>
-  <joint name="j" type="revolute"><parent link="a"/><child link="b"/><origin xyz="0 0 0.1" rpy="0 0 0"/>
+  <joint name="j" type="revolute"><parent link="a"/><child link="b"/>
+    <origin xyz="0 0 0.1" rpy="0 0 0"/>
   <axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>"""
 
 
@@ -128,7 +129,7 @@ def robot_with(old: str, new: str) -> str:
     return ROBOT.replace(old, new, 1)
 
 
-# -- library cases: name -> (action(tmp, good), message fragments) ----------------------------------
+# -- library cases: name -> (action(tmp, good), message fragments) ---------------------------------
 API = {
     # AIM files
     "aim: not YAML": (
@@ -614,7 +615,7 @@ def test_error_kinds_are_also_the_builtin_ones():
     assert issubclass(InvalidValueError, ModcalError) and issubclass(UnknownNameError, ModcalError)
 
 
-# -- command-line cases: name -> (argv(tmp, good), fragments) ---------------------------------------
+# -- command-line cases: name -> (argv(tmp, good), fragments) --------------------------------------
 def _same_data_as_mm(tmp, good) -> Path:
     return edited(good, tmp, scaled_positions(1000.0))
 
@@ -949,7 +950,8 @@ DAMPING = '<dynamics damping="wide"/>'
 
 def test_no_stray_cpp_output_in_a_fresh_process(tmp_path):
     """urdfdom writes to the process's stderr itself; a new process shows whether any line escapes:
-    a URDF that is not XML, one our checks refuse, and one only urdfdom refuses (a joint's damping)."""
+    a URDF that is not XML, one our checks refuse, and one only urdfdom refuses (a joint's
+    damping)."""
     robots = {
         "not.urdf": "this is not XML",
         "origin.urdf": robot_with('xyz="0 0 0.1"', 'xyz="0 0 zero"'),
@@ -988,7 +990,8 @@ def test_no_stray_cpp_output_in_a_fresh_process(tmp_path):
 
 
 def test_urdfdom_refusals_keep_their_reason(tmp_path, capfd):
-    """What the checks before Pinocchio let through and urdfdom refuses: its reason, none of its console."""
+    """What the checks before Pinocchio let through and urdfdom refuses: its reason, none of its
+    console."""
     with pytest.raises(ModcalError) as info:
         from_urdf_file(urdf(tmp_path, robot_with("<axis", DAMPING + "<axis")), ["b"])
     assert "bad.urdf" in str(info.value) and "wide" in str(info.value), info.value

@@ -1,4 +1,5 @@
-"""Bad rows are flagged or refused: outliers, joint readings beyond the limits, too little redundancy."""
+"""Bad rows are flagged or refused: outliers, joint readings beyond the limits, too little
+redundancy."""
 
 import numpy as np
 import pytest
@@ -42,10 +43,12 @@ def test_robust_fit_with_five_percent_bad_rows(ur10_case, loss):
     layout = error_layout(model, tool=False)
     reference = identify(Problem(model, clean, layout), IdentifyOptions(noise_m=NOISE_M))
     robust = identify(Problem(model, dirty, layout), IdentifyOptions(noise_m=NOISE_M, loss=loss))
+
     def score(r):
-        return (
-            evaluate(r.fit.calibrated, held_out, registration=r.registration.fitted).rms_position_m
-        )
+        return evaluate(
+            r.fit.calibrated, held_out, registration=r.registration.fitted
+        ).rms_position_m
+
     assert score(robust) < 1.2 * score(reference), (score(robust), score(reference))
     assert len(set(o.row for o in robust.statistics.outliers) & set(bad)) >= 4
     assert (
@@ -185,8 +188,9 @@ def test_copies_of_one_pose_are_refused():
     "urdf,message",
     [
         (
-            """<robot name="r"><link name="a"/><link name="b"/><joint name="j" type="revolute"><parent link="a"/>
-        <child link="b"/><axis xyz="0 0 0"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>""",
+            """<robot name="r"><link name="a"/><link name="b"/>
+        <joint name="j" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 0"/>
+        <limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>""",
             r"revolute joint 'j' has the axis '0 0 0'",
         ),
         (

@@ -30,7 +30,8 @@ TOLERANCE = 1e-12
 def max_frame_difference(
     model_a: pin.Model, model_b: pin.Model, n: int = 25, seed: int = 0
 ) -> float:
-    """Largest difference of any frame's world pose (data.oMf) at random configurations q (size nq)."""
+    """Largest difference of any frame's world pose (data.oMf) at random configurations q (size
+    nq)."""
     assert model_a.nq == model_b.nq and [f.name for f in model_a.frames] == [
         f.name for f in model_b.frames
     ]
@@ -92,7 +93,7 @@ def test_every_exported_name_is_defined():
         assert name in modcal_pin.__all__
 
 
-# -- apply_calibration: the user's pin.Model gets the calibrated URDF's kinematics ------------------
+# -- apply_calibration: the user's pin.Model gets the calibrated URDF's kinematics -----------------
 @pytest.mark.parametrize("robot", ["ur10", "panda", "tiago_no_hand"])
 def test_applied_calibration_matches_the_calibrated_urdf(robot):
     model = arm(robot)

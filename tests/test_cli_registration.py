@@ -1,4 +1,5 @@
-"""The command line with data in a device frame: registration estimated, reported, and kept out of the URDF."""
+"""The command line with data in a device frame: registration estimated, reported, and kept out of
+the URDF."""
 
 import json
 
@@ -21,7 +22,8 @@ def run(capsys, *argv):
 
 @pytest.fixture(scope="module")
 def tracker(tmp_path_factory):
-    """The same simulated UR10 position data, recorded in the root frame and by a tracker elsewhere."""
+    """The same simulated UR10 position data, recorded in the root frame and by a tracker
+    elsewhere."""
     folder = tmp_path_factory.mktemp("tracker")
     for name, extra in (("root", []), ("device", ["--device-frame", DEVICE])):
         code = main(

@@ -1,4 +1,5 @@
-"""Cross-validation: K folds x R repeats, every held-out fold outside its own fit, failures reported."""
+"""Cross-validation: K folds x R repeats, every held-out fold outside its own fit, failures
+reported."""
 
 import json
 

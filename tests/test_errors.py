@@ -68,7 +68,8 @@ def test_tool_block_needs_a_fixed_joint():
 
 def test_a_name_shared_by_a_link_and_a_joint_means_the_link():
     text = """<robot name="r"><link name="base"/><link name="gripper"/>
-      <joint name="gripper" type="revolute"><parent link="base"/><child link="gripper"/><origin xyz="0 0 0.1"/>
+      <joint name="gripper" type="revolute"><parent link="base"/><child link="gripper"/>
+        <origin xyz="0 0 0.1"/>
         <axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>"""
     from modcal_pin.robot.loading import from_urdf_text
 

@@ -76,7 +76,8 @@ def test_real_data_example_prints_one_json_line_per_protocol():
 
 
 def test_the_readme_output_blocks_are_what_the_commands_print():
-    """Every marked output block of the README, against a fresh run of its command (timings aside)."""
+    """Every marked output block of the README, against a fresh run of its command (timings
+    aside)."""
     done = subprocess.run(
         [sys.executable, str(EXAMPLES / "readme_figures.py"), "--check"],
         capture_output=True,

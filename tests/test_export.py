@@ -33,10 +33,12 @@ RICH = """<?xml version="1.0"?>
   <joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/>
     <axis xyz="0 1 0"/><limit effort="1" lower="-3" upper="3" velocity="1"/></joint>
   <joint name="j2b" type="revolute"><parent link="l1"/><child link="l2b"/><origin xyz="0 0.1 0"/>
-    <axis xyz="0 1 0"/><limit effort="1" lower="-3" upper="3" velocity="1"/><mimic joint="j2" multiplier="-1"/></joint>
+    <axis xyz="0 1 0"/><limit effort="1" lower="-3" upper="3" velocity="1"/>
+    <mimic joint="j2" multiplier="-1"/></joint>
   <joint name="tool_joint" type="fixed"><parent link="l2"/><child link="tool"/>
     <origin xyz="0.3 0 0" rpy="0 0 0"/></joint>
-  <transmission name="t1"><type>transmission_interface/SimpleTransmission</type><joint name="j1"/></transmission>
+  <transmission name="t1"><type>transmission_interface/SimpleTransmission</type>
+    <joint name="j1"/></transmission>
   <gazebo reference="l1"><material>Gazebo/Orange</material></gazebo>
   <my_vendor_tag answer="42">keep me</my_vendor_tag>
 </robot>
@@ -44,7 +46,8 @@ RICH = """<?xml version="1.0"?>
 
 
 def differences(a: str, b: str):
-    """(path, what) pairs where two XML documents differ, comparing tags, attributes in order, text and comments."""
+    """(path, what) pairs where two XML documents differ, comparing tags, attributes in order, text
+    and comments."""
     out = []
 
     def walk(x, y, path):
@@ -341,7 +344,8 @@ def test_quotes_spacing_comments_cdata_missing_origin_and_missing_rpy():
         )
         .replace(
             '<joint name="j2" type="revolute">',
-            f'<joint name="j2" type="revolute">\n    <origin xyz="{new["j2"]["xyz"]}" rpy="{new["j2"]["rpy"]}"/>',
+            '<joint name="j2" type="revolute">\n    <origin '
+            f'xyz="{new["j2"]["xyz"]}" rpy="{new["j2"]["rpy"]}"/>',
         )
         .replace(
             '<origin xyz="0.3 0 0"/>',
@@ -357,7 +361,8 @@ def test_quotes_spacing_comments_cdata_missing_origin_and_missing_rpy():
 
 def test_the_scanner_skips_processing_instructions_and_a_doctype_subset_and_expands_empty_joints():
     text = """<?xml version="1.0"?>
-<!DOCTYPE robot [ <!-- <joint name="a"> --> <!ENTITY e "<joint name='a'>"> <!ATTLIST x y CDATA "]>"> ]>
+<!DOCTYPE robot [ <!-- <joint name="a"> --> <!ENTITY e "<joint name='a'>">
+  <!ATTLIST x y CDATA "]>"> ]>
 <robot name="r"><?pi <joint name="a"><origin xyz="1 1 1"/></joint> ?>
   <joint name="a" type="fixed"/>
   <joint name="b&amp;c" type="fixed"><origin rpy='1 2 3'></origin></joint>
@@ -432,7 +437,8 @@ def entry_matrix(entry, rotation="rpy"):
 
 
 def both_families(R, reference):
-    """The two exact rpy triples of R (Pinocchio's and its flip), each wrapped nearest the reference."""
+    """The two exact rpy triples of R (Pinocchio's and its flip), each wrapped nearest the
+    reference."""
     r, p, y = pin.rpy.matrixToRpy(R)
     out = []
     for c in (np.array([r, p, y]), np.array([r + np.pi, np.pi - p, y + np.pi])):

@@ -53,8 +53,8 @@ def written_rpy(text: str, joint: str) -> np.ndarray:
 
 
 def check_nearest(text, model, calibrated, layout, joint, nominal_rpy):
-    """The URDF's rpy for ``joint`` reproduces the calibrated rotation to 1e-12 and is no farther from
-    ``nominal_rpy`` than any other exact triple; returns it."""
+    """The URDF's rpy for ``joint`` reproduces the calibrated rotation to 1e-12 and is no farther
+    from ``nominal_rpy`` than any other exact triple; returns it."""
     R = calibrated_origins(model, calibrated, layout)[joint][:3, :3]
     rpy = written_rpy(text, joint)
     assert np.max(np.abs(rpy_to_matrix(rpy) - R)) < 1e-12
@@ -102,7 +102,8 @@ def test_ur10_gimbal_lock_joints_read_small_where_rpy_can_say_it(joint):
         text = export_urdf(model, calibrated, layout)
         rpy = check_nearest(text, model, calibrated, layout, joint, nominal)
         info = origin_rpy(model, calibrated, layout)[joint]
-        # at pitch pi/2 roll and yaw both turn about the joint frame's x axis: a turn about its z has no rpy near
+        # at pitch pi/2 roll and yaw both turn about the joint frame's x axis: a turn about its
+        # z has no rpy near
         assert info.far == (component == "rz"), (component, rpy)
         if component != "rz":
             assert np.max(np.abs(rpy - nominal)) < 1.01e-3, (component, rpy)
@@ -117,7 +118,8 @@ def one_joint_urdf(rpy) -> str:
   <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/>
     <origin xyz="0.1 0 0.2" rpy="{" ".join(repr(float(v)) for v in rpy)}"/><axis xyz="0 0 1"/>
     <limit effort="1" lower="-3" upper="3" velocity="1"/></joint>
-  <joint name="tool_joint" type="fixed"><parent link="l1"/><child link="tool"/><origin xyz="0.3 0 0"/></joint>
+  <joint name="tool_joint" type="fixed"><parent link="l1"/><child link="tool"/>
+    <origin xyz="0.3 0 0"/></joint>
 </robot>"""
 
 

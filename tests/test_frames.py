@@ -112,8 +112,9 @@ def test_names_are_never_broken_at_hyphens(tmp_path, capsys):
         for n in names
     )
     (tmp_path / "r.urdf").write_text(
-        '<robot name="r"><link name="base"/><link name="l1"/><joint name="j1" type="revolute"><parent link="base"/>'
-        '<child link="l1"/><axis xyz="0 0 1"/><limit effort="1" lower="-3" upper="3" velocity="1"/></joint>'
+        '<robot name="r"><link name="base"/><link name="l1"/><joint name="j1" '
+        'type="revolute"><parent link="base"/><child link="l1"/><axis xyz="0 0 1"/><limit '
+        'effort="1" lower="-3" upper="3" velocity="1"/></joint>'
         f"{links}</robot>"
     )
     lines = listing(capsys, tmp_path / "r.urdf")

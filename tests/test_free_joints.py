@@ -154,7 +154,8 @@ def test_simulate_select_poses_and_calibrate_a_robot_with_huge_limits(tmp_path, 
 
 
 def gripper_on_a_planar_base(root="planar") -> str:
-    """A planar (or floating) root, a revolute joint, a prismatic finger and a tool on the finger."""
+    """A planar (or floating) root, a revolute joint, a prismatic finger and a tool on the
+    finger."""
     links = ["world", "base", "l1", "f1", "tool"]
     return (
         '<robot name="cart">'
@@ -214,7 +215,8 @@ def test_locked_joints_hold_their_value_and_leave_the_urdf_as_it_was(root, value
     q = np.random.default_rng(5).uniform(-2, 2, (10, 1))
     assert np.allclose(reloaded.frame_placements(q), calibrated.frame_placements(q), atol=1e-12)
     assert export_urdf(model, model, layout) == text
-    # a frame on the link of a locked joint gets no tool block (its origin is not that frame's placement)
+    # a frame on the link of a locked joint gets no tool block (its origin is not that frame's
+    # placement)
     assert [b.name for b in error_layout(from_urdf_text(text, ["f1"], lock=lock)).blocks] == ["j1"]
 
 
@@ -238,7 +240,8 @@ def test_frames_of_a_planar_robot_need_its_root_locked(tmp_path, capsys):
     [
         (
             ["wheel=0"],
-            "cannot lock 'wheel': not a movable joint of .*cart.urdf .*movable joints: root, j1, finger",
+            "cannot lock 'wheel': not a movable joint of .*cart.urdf "
+            ".*movable joints: root, j1, finger",
         ),
         (
             ["tool_joint=0"],
@@ -267,7 +270,8 @@ def test_bad_locks_are_one_line_errors(lock, message, tmp_path, capsys):
 
 
 def mimic_arm(mimic='<mimic joint="j2" multiplier="-0.5" offset="0.1"/>') -> str:
-    """j3 follows j2 (on the chain of the tool); finger fb follows finger fa (off the chain of tip_b)."""
+    """j3 follows j2 (on the chain of the tool); finger fb follows finger fa (off the chain of
+    tip_b)."""
     links = ["base", "l1", "l2", "l3", "tool", "la", "lb", "tip_b"]
     return (
         '<robot name="linkage">'

@@ -34,7 +34,8 @@ def measured(truth, values, seed=0):
 
 
 def calibrate(capsys, tmp_path, data, *flags):
-    """Calibrate the UR10 on ``data`` (root frame, known marker); the report, stderr and the URDF text."""
+    """Calibrate the UR10 on ``data`` (root frame, known marker); the report, stderr and the URDF
+    text."""
     write_csv(tmp_path / "data.csv", data)
     code = main(
         [
@@ -74,8 +75,9 @@ def held_out_error(tmp_path, truth, values) -> float:
 
 
 def test_rank_deficient_data_name_what_they_cannot_see(ur10, tmp_path, capsys):
-    """Only the first three joints move: the wrist's placements cannot be told apart. The fit explains
-    the data, says so on stderr and lists the unidentifiable directions; the model holds where measured."""
+    """Only the first three joints move: the wrist's placements cannot be told apart. The fit
+    explains the data, says so on stderr and lists the unidentifiable directions; the model holds
+    where measured."""
     model, truth = ur10
     rng = np.random.default_rng(1)
     values = random_configurations(model, 60, rng)
@@ -131,7 +133,8 @@ def test_near_singular_poses_leave_their_directions_unidentified(ur10, tmp_path,
 
 
 def test_an_iteration_cut_short_says_so(tmp_path, capsys):
-    """One iteration from a start decimetres off: not converged, with the reason, in the report and on stderr."""
+    """One iteration from a start decimetres off: not converged, with the reason, in the report and
+    on stderr."""
     model = load_model("ur10", ["tool0"])
     truth, _ = perturbed(model, seed=13, error_m=0.05, error_rad=0.1)
     values = random_configurations(model, 60, np.random.default_rng(4))
@@ -163,8 +166,8 @@ def test_an_iteration_cut_short_says_so(tmp_path, capsys):
     assert report["iterations"] == 1 and report["unidentifiable"]
     assert any("did not converge" in w for w in report["warnings"])
     assert (
-        "modcal: warning: the identification did not converge (reached the iteration limit, 1 iteration)"
-        in err
+        "modcal: warning: the identification did not converge (reached "
+        "the iteration limit, 1 iteration)" in err
     )
     assert "--damping lm" in err  # the library's damping="lm" in the flag's words
     assert (
@@ -173,9 +176,9 @@ def test_an_iteration_cut_short_says_so(tmp_path, capsys):
 
 
 def test_an_absurd_start_does_not_pass_for_a_result(tmp_path, capsys):
-    """Errors of 0.5 m and 1 rad: the linearisation does not reach the truth from the nominal robot. The
-    run is refused as no calibration, saying why; with --accept-misfit it writes finite values, not NaN,
-    and says it did not converge."""
+    """Errors of 0.5 m and 1 rad: the linearisation does not reach the truth from the nominal robot.
+    The run is refused as no calibration, saying why; with --accept-misfit it writes finite values,
+    not NaN, and says it did not converge."""
     model = load_model("ur10", ["tool0"])
     truth, _ = perturbed(model, seed=14, error_m=0.5, error_rad=1.0, offset_rad=1.0)
     values = random_configurations(model, 60, np.random.default_rng(5))

@@ -263,8 +263,9 @@ def test_bad_measure_and_missing_joints():
 
 
 def test_unidentifiable_combinations_do_not_depend_on_the_basis_scale():
-    """The words for a null space are the same whatever basis of it and whatever units it comes in; a
-    term that is exactly free on its own never reads like ``1e+08*b``: the largest coefficient is 1."""
+    """The words for a null space are the same whatever basis of it and whatever units it comes in;
+    a term that is exactly free on its own never reads like ``1e+08*b``: the largest coefficient is
+    1."""
     from modcal_pin.engine.diagnostics import null_space_combinations
 
     names = ["a", "b", "c", "d", "e"]

@@ -58,8 +58,9 @@ def test_deviations_are_measured_exactly(ur10e):
 
 @pytest.mark.parametrize("seed", [1, 2, 3])
 def test_calibrated_deviations_are_the_truths_within_3_std(ur10e, seed):
-    """Simulated errors (1 mm, 1 mrad, joint offsets), 60 poses: each relation's calibrated deviation
-    is within 3 std of the true robot's; most are far above their std (broken for a solver)."""
+    """Simulated errors (1 mm, 1 mrad, joint offsets), 60 poses: each relation's calibrated
+    deviation is within 3 std of the true robot's; most are far above their std (broken for a
+    solver)."""
     rng = np.random.default_rng(seed)
     truth_layout = error_layout(ur10e, offsets=True, tool=True)
     truth = apply_errors(ur10e, random_errors(truth_layout, rng, 1e-3, 1e-3, 1e-3))

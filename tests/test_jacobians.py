@@ -1,4 +1,5 @@
-"""Every Jacobian against central finite differences, and Pinocchio's regressor against the paper's eq. 30."""
+"""Every Jacobian against central finite differences, and Pinocchio's regressor against the paper's
+eq. 30."""
 
 import numpy as np
 import pytest

@@ -1,4 +1,5 @@
-"""Forward kinematics of all rows at once (kinematics.Poses) against Pinocchio and plain matrix products."""
+"""Forward kinematics of all rows at once (kinematics.Poses) against Pinocchio and plain matrix
+products."""
 
 import numpy as np
 import pytest

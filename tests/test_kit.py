@@ -355,7 +355,8 @@ def test_simulate_kit_needs_serials_and_writes_a_kit(tmp_path, capsys):
     named = tmp_path / "named.yaml"
     named.write_text(
         "name: named\nmodules: {base: {type: Lr1, serial: R-1}, arm: {type: Lc1, serial: C-1}}\n"
-        "connections:\n  - {name: j1, type: Jr1, serial: J-1, ports: {base: '(z,x)', arm: '(-z,x)'}}\n"
+        "connections:\n  - {name: j1, type: Jr1, serial: J-1, ports: "
+        "{base: '(z,x)', arm: '(-z,x)'}}\n"
     )
     assert main(["simulate-kit", str(named), "--seed", "3", "-o", str(tmp_path / "k.yaml")]) == 0
     kit = read_kit(tmp_path / "k.yaml")

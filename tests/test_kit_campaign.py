@@ -1,5 +1,6 @@
 """The kit campaign of examples/kit, end to end through the commands: a kit calibrated from eight
-measured orders predicts a ninth never measured to its noise floor; three orders cannot, and say so."""
+measured orders predicts a ninth never measured to its noise floor; three orders cannot, and say
+so."""
 
 import sys
 from pathlib import Path
@@ -44,7 +45,8 @@ def test_three_orders_are_reported_not_predictable(measured, capsys):
 
 
 def test_a_starting_kit_adds_one_more_assembly(measured, capsys):
-    """Orders 1-5, then order 6 on its own with --kit: the same prediction as the six fitted at once."""
+    """Orders 1-5, then order 6 on its own with --kit: the same prediction as the six fitted at
+    once."""
     campaign.calibrate(measured, 5)
     campaign.modcal(
         "calibrate-kit",

@@ -275,7 +275,7 @@ def test_bad_indexed_marker_files(text, message):
         read(text)
 
 
-# --- sigma columns ---------------------------------------------------------------------------------
+# --- sigma columns --------------------------------------------------------------------------------
 
 
 def test_sigma_columns_and_units():
@@ -323,7 +323,7 @@ def test_bad_sigma_unit():
         read("j1,x,y,z\n0,0,0,0\n", sigma_unit="um")
 
 
-# --- column mapping ----------------------------------------------------------------------------------
+# --- column mapping -------------------------------------------------------------------------------
 
 TRACKER = "Time,J1,J2,X_mm,Y_mm,Z_mm,Std\n0.0,10,20,1000,2000,3000,0.1\n"
 TRACKER_MAP = {
@@ -396,7 +396,7 @@ def test_tiago_like_file_with_mapped_sigma():
     assert read(header + rows, markers=[1]).markers == ()
 
 
-# --- column-mapping files ----------------------------------------------------------------------------
+# --- column-mapping files -------------------------------------------------------------------------
 
 
 def test_read_column_map_yaml_and_json(tmp_path):
@@ -459,7 +459,7 @@ def test_errors_from_a_path_name_the_file(tmp_path):
         read_csv(path)
 
 
-# --- the set itself: new fields, point keys, transformed, round trips -----------------------------------
+# --- the set itself: new fields, point keys, transformed, round trips -----------------------------
 
 
 def test_marker_column_and_sigma_round_trip_exactly(tmp_path):

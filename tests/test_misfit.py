@@ -1,4 +1,5 @@
-"""A misfit is an error, not a calibration: gross cases exit 1 and write nothing, naming the cause."""
+"""A misfit is an error, not a calibration: gross cases exit 1 and write nothing, naming the
+cause."""
 
 import json
 import os

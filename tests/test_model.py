@@ -14,7 +14,8 @@ from modcal_pin.robot.loading import (
 from modcal_pin.robot.packages import resolve_uri
 
 TWO_BRANCHES = """<robot name="tree">
-  <link name="base"/><link name="a"/><link name="b"/><link name="c"/><link name="tip_b"/><link name="tip_c"/>
+  <link name="base"/><link name="a"/><link name="b"/><link name="c"/>
+  <link name="tip_b"/><link name="tip_c"/>
   <joint name="ja" type="revolute"><parent link="base"/><child link="a"/><origin xyz="0 0 0.1"/>
     <axis xyz="0 0 1"/><limit lower="-2" upper="2" effort="1" velocity="1"/></joint>
   <joint name="jb" type="prismatic"><parent link="a"/><child link="b"/>\
@@ -22,8 +23,10 @@ TWO_BRANCHES = """<robot name="tree">
     <axis xyz="0 0 1"/><limit lower="0" upper="0.3" effort="1" velocity="1"/></joint>
   <joint name="jc" type="continuous"><parent link="a"/><child link="c"/><origin xyz="-0.2 0 0"/>
     <axis xyz="0 0.6 0.8"/></joint>
-  <joint name="tb" type="fixed"><parent link="b"/><child link="tip_b"/><origin xyz="0 0 0.05"/></joint>
-  <joint name="tc" type="fixed"><parent link="c"/><child link="tip_c"/><origin xyz="0.05 0 0"/></joint>
+  <joint name="tb" type="fixed"><parent link="b"/><child link="tip_b"/>
+    <origin xyz="0 0 0.05"/></joint>
+  <joint name="tc" type="fixed"><parent link="c"/><child link="tip_c"/>
+    <origin xyz="0.05 0 0"/></joint>
 </robot>"""
 
 

@@ -19,7 +19,8 @@ COMPONENTS = ("dx", "dy", "dz", "rx", "ry", "rz")
 
 
 def truth_of(case, model):
-    """The paper's 'measured' robot: preset errors injected to first order in every dyad, virtual ones too."""
+    """The paper's 'measured' robot: preset errors injected to first order in every dyad, virtual
+    ones too."""
     virtual = [
         f"joint{i}" for i, t in enumerate(case["joint_types"], start=1) if t not in ("R", "P")
     ]
@@ -66,7 +67,9 @@ def test_nominal_and_measured_poses_match_the_tables(paper_cases, key):
     assert rot <= 1e-6
     if key == "example1":
         assert pos.max() <= 1e-3
-    else:  # Table III's measured y (183.145) is 0.0092 mm from ours (183.1358); x and z match to 7e-5 mm
+    else:
+        # Table III's measured y (183.145) is 0.0092 mm from ours (183.1358); x and z match
+        # to 7e-5 mm
         assert pos[[0, 2]].max() <= 5e-4 and pos[1] <= 0.01
 
 
@@ -95,9 +98,10 @@ def test_example1_identification(paper_cases, offsets, table, pose):
     printed = case["paper"][table]
     dq = list(printed["dq"])
     if offsets:
-        # Table I prints dq2 = -0.001000; +0.001000 is right. The minimum-norm solution splits the coupled pair
-        # (rz2, dq2) equally, 0.001 each, summing to the preset rz2 = 0.002. With +0.001 the paper's own Table I values
-        # reproduce its 7-parameter calibrated pose to 7.5e-7 in rotation; with -0.001 they miss by 1.7e-3.
+        # Table I prints dq2 = -0.001000; +0.001000 is right. The minimum-norm solution splits the
+        # coupled pair (rz2, dq2) equally, 0.001 each, summing to the preset rz2 = 0.002. With
+        # +0.001 the paper's own Table I values reproduce its 7-parameter calibrated pose to 7.5e-7
+        # in rotation; with -0.001 they miss by 1.7e-3.
         dq[1] = -dq[1]
     for i, delta in enumerate(printed["delta"], start=1):
         for comp, value in zip(COMPONENTS, delta):
@@ -108,7 +112,9 @@ def test_example1_identification(paper_cases, offsets, table, pose):
                 assert ours == pytest.approx(value, abs=1e-6), f"joint{i}.{comp}"
         if offsets:
             assert values[f"joint{i}.dq"] == pytest.approx(dq[i - 1], abs=1e-6)
-    if offsets:  # coupled pairs split equally (minimum norm of the summed first-order steps), as in the paper
+    if offsets:
+        # coupled pairs split equally (minimum norm of the summed first-order steps), as in the
+        # paper
         assert values["joint1.rx"] == pytest.approx(values["joint1.dq"], abs=1e-7)
         assert (
             values["joint2.rz"]
@@ -123,8 +129,8 @@ def span(vectors):
 
 
 def paper_null_space(rows, names):
-    """The paper case's null vectors ('+1*thx1 +312.5*dx2 ...', mm and rad; see docs/math.md, 'Identifiability')
-    as SI vectors in our parameter names."""
+    """The paper case's null vectors ('+1*thx1 +312.5*dx2 ...', mm and rad; see docs/math.md,
+    'Identifiability') as SI vectors in our parameter names."""
     out = []
     for row in rows:
         v = np.zeros(len(names))
@@ -170,8 +176,8 @@ def test_example2_identification(paper_cases):
         result.fit.calibrated.frame_placements(joint_values(case["q_table"]))[0],
         case["paper"]["calibrated_6param"],
     )
-    # the paper's pose set is unknown: its calibrated pose is matched to 5.1e-5 rad and 0.032 mm (measured), asserted
-    # with margin at 6e-5 rad and 0.05 mm
+    # the paper's pose set is unknown: its calibrated pose is matched to 5.1e-5 rad and 0.032 mm
+    # (measured), asserted with margin at 6e-5 rad and 0.05 mm
     assert rot <= 6e-5 and pos.max() <= 0.05
     values = result.fit.parameters.as_dict()
     assert values["joint5.rz"] == pytest.approx(

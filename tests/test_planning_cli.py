@@ -70,7 +70,8 @@ def test_select_poses_writes_replayable_configurations_and_a_report(plan):
         "heldout_rms_position_m",
     }  # position data
     assert [row["k"] for row in report["table"]] == [10, 30]
-    # more poses predict less error, and the chosen set beats the best random one on the criterion (I)
+    # more poses predict less error, and the chosen set beats the best random one on the
+    # criterion (I)
     ten, thirty = (row["predicted"]["model_rms_position_m"] for row in report["table"])
     assert ten > report["predicted"]["model_rms_position_m"] > thirty
     assert (

@@ -1,4 +1,5 @@
-"""Tolerances as a prior: its rows' Jacobian, what it keeps near the nominal, what it costs, its file."""
+"""Tolerances as a prior: its rows' Jacobian, what it keeps near the nominal, what it costs, its
+file."""
 
 import numpy as np
 import pytest
@@ -49,7 +50,8 @@ def test_prior_rows_are_the_derivative_of_the_parameters_under_a_composed_step()
 
 
 def _near_singular_wrist(n=40, seed=3):
-    """UR10 data with wrist_2 at its singularity in every pose: wrist_1 and wrist_3 barely told apart."""
+    """UR10 data with wrist_2 at its singularity in every pose: wrist_1 and wrist_3 barely told
+    apart."""
     model = arm("ur10")
     truth, _ = perturbed(model, seed=5)
     rng = np.random.default_rng(seed)

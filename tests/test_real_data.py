@@ -1,7 +1,7 @@
-"""Real recordings (examples/data), calibrated on the defaults (noise estimated, default tolerances):
-held-out accuracy at least FIGAROH 1.0.2's on the same protocols, on the published split and as
-the mean over ten splits, a URDF that stays the robot, and the same result when the calibrated
-URDF is calibrated again without a prior."""
+"""Real recordings (examples/data), calibrated on the defaults (noise estimated, default
+tolerances): held-out accuracy at least FIGAROH 1.0.2's on the same protocols, on the published
+split and as the mean over ten splits, a URDF that stays the robot, and the same result when the
+calibrated URDF is calibrated again without a prior."""
 
 import sys
 from pathlib import Path
@@ -61,7 +61,8 @@ def test_ten_splits_beat_figaroh_with_no_origin_written_as_geometry_it_cannot_be
 def test_tiago_stays_the_robot(lines):
     line = lines["tiago"]
     assert line["largest_origin_change"]["mm"] < 20 and line["largest_origin_change"]["mrad"] < 100
-    # 'before' is the nominal robot after registration (FIGAROH's 4.87 mm held-out), not the raw device frame
+    # 'before' is the nominal robot after registration (FIGAROH's 4.87 mm held-out), not the raw
+    # device frame
     assert 3.0 < line["held_out"]["before"]["rms_position_mm"] < 6.0
 
 

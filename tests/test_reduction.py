@@ -13,7 +13,8 @@ def blocks_of(A: np.ndarray, y: np.ndarray, size: int = 1000):
 
 
 def same_problem(a, b, tol):
-    """The same least-squares problem: R^T R, R^T z and |y|^2 agree (R is unique up to row signs)."""
+    """The same least-squares problem: R^T R, R^T z and |y|^2 agree (R is unique up to row
+    signs)."""
     scale = np.abs(a.R).max() ** 2
     assert np.max(np.abs(a.R.T @ a.R - b.R.T @ b.R)) <= tol * scale
     assert (

@@ -1,4 +1,5 @@
-"""The registration (device frame, markers) is estimated beside the robot and never written into it."""
+"""The registration (device frame, markers) is estimated beside the robot and never written into
+it."""
 
 import numpy as np
 import pinocchio as pin

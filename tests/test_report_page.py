@@ -1,4 +1,5 @@
-"""The report page: the report's rows, the page's figures and text, bad input, and the page in Chromium."""
+"""The report page: the report's rows, the page's figures and text, bad input, and the page in
+Chromium."""
 
 from __future__ import annotations
 
@@ -52,7 +53,8 @@ def _shift_row(path, row: int, metres: float) -> None:
 
 @pytest.fixture(scope="module")
 def calibrated(tmp_path_factory):
-    """A UR10 calibration from simulated poses with one bad row: (folder, printed stdout, report dict)."""
+    """A UR10 calibration from simulated poses with one bad row: (folder, printed stdout, report
+    dict)."""
     folder = tmp_path_factory.mktemp("report")
     assert (
         main(
@@ -206,9 +208,10 @@ def test_report_command_writes_the_same_figures_and_refuses_bad_input(calibrated
     assert not (tmp_path / "t.html").exists() and not (tmp_path / "o.html").exists()
 
 
-# -- the page in real Chromium ------------------------------------------------------------------------
+# -- the page in real Chromium ---------------------------------------------------------------------
 class _RecordingProxy:
-    """A TCP listener standing in for Chromium's proxy: every request the page makes arrives here."""
+    """A TCP listener standing in for Chromium's proxy: every request the page makes arrives
+    here."""
 
     def __init__(self):
         self.server = socket.socket()
@@ -429,7 +432,8 @@ def test_the_page_shows_the_prior_noise_and_origin_change_sections_only_when_pre
 
 
 def test_residual_plot_labels_every_flagged_row_of_every_panel():
-    """Several outliers in pose data (two panels a data set, two data sets): each is labelled once per panel."""
+    """Several outliers in pose data (two panels a data set, two data sets): each is labelled once
+    per panel."""
     from modcal_pin.view import plots
 
     rng = np.random.default_rng(3)

@@ -1,4 +1,5 @@
-"""The report's per-marker and per-frame figures, origin changes against tolerances, noise and prior."""
+"""The report's per-marker and per-frame figures, origin changes against tolerances, noise and
+prior."""
 
 import json
 
@@ -126,7 +127,8 @@ def test_a_change_beyond_its_tolerance_is_named():
 
 
 def test_origin_changes_carry_the_written_rpy_and_flag_gimbal_lock():
-    """UR10 wrist_1_joint sits at pitch pi/2: a small turn about x has no rpy triple near the nominal's."""
+    """UR10 wrist_1_joint sits at pitch pi/2: a small turn about x has no rpy triple near the
+    nominal's."""
     model = arm("ur10")
     layout = error_layout(model, tool=False)
     from modcal_pin.engine.error_model import ErrorParameters, apply_errors

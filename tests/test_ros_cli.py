@@ -271,7 +271,8 @@ def test_bad_ros_inputs_exit_1_with_one_line_and_write_nothing(ur5e, tmp_path, c
             "tcp",
             *write_all,
         ],
-        "not a ur_description UR arm (joint 'shoulder_pan_joint' links 'base_link' -> 'shoulder_link'": [
+        "not a ur_description UR arm (joint 'shoulder_pan_joint' links "
+        "'base_link' -> 'shoulder_link'": [
             "calibrate",
             "ur10",
             ur5e / "data.csv",
@@ -300,7 +301,8 @@ def test_bad_ros_inputs_exit_1_with_one_line_and_write_nothing(ur5e, tmp_path, c
             "--ur-kinematics-in",
             FACTORY,
         ],
-        "the calibration sets joints the robot 'ur_style' lacks: pan, lift, elbow, wrist, tool_mount": [
+        "the calibration sets joints the robot 'ur_style' lacks: pan, "
+        "lift, elbow, wrist, tool_mount": [
             "export",
             UR_XACRO,
             arm_overlay,
@@ -349,7 +351,8 @@ def test_bad_ros_inputs_exit_1_with_one_line_and_write_nothing(ur5e, tmp_path, c
 
 
 def test_find_resolves_in_the_package_dirs(tmp_path, capsys):
-    """$(find PKG) without ROS: the --package-dir folders (a folder named PKG, or one holding it)."""
+    """$(find PKG) without ROS: the --package-dir folders (a folder named PKG, or one holding
+    it)."""
     robot = tmp_path / "cell.urdf.xacro"
     robot.write_text(
         '<robot xmlns:xacro="http://wiki.ros.org/xacro" name="cell">'

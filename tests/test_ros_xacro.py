@@ -31,7 +31,8 @@ UR_XACRO = DATA / "ur_style" / "urdf" / "ur_style.urdf.xacro"
 ARM_XACRO = DATA / "arm" / "arm.urdf.xacro"
 UR_TYPES = ("ur3e", "ur5e", "ur10e", "ur16e")
 # Universal Robots' published DH parameters (d1, a2, a3, d4, d5, d6) [m], from "DH Parameters for
-# calculations of kinematics and dynamics" (universal-robots.com); alpha = (pi/2, 0, 0, pi/2, -pi/2, 0)
+# calculations of kinematics and dynamics" (universal-robots.com);
+# alpha = (pi/2, 0, 0, pi/2, -pi/2, 0)
 UR_DH = {
     "ur3e": (0.15185, -0.24355, -0.2132, 0.13105, 0.08535, 0.0921),
     "ur5e": (0.1625, -0.425, -0.3922, 0.1333, 0.0997, 0.0996),
@@ -73,7 +74,8 @@ def assert_same_fk(urdf_a: str, urdf_b: str, n: int = 50, seed: int = 0, skip=()
 
 
 def calibrate(model, tool_block: bool, seed: int):
-    """A true robot with random errors (joint offsets too), 60 simulated poses, the 6-parameter fit."""
+    """A true robot with random errors (joint offsets too), 60 simulated poses, the 6-parameter
+    fit."""
     rng = np.random.default_rng(seed)
     truth_layout = error_layout(model, offsets=True, tool=tool_block)
     truth_params = random_errors(truth_layout, rng, 1e-3, 1e-3, 1e-3)
@@ -136,7 +138,8 @@ def test_ur_kinematics_regenerated_by_xacro_is_the_calibrated_urdf(ur_type, tmp_
 
 def test_a_tool_mount_error_is_kept_as_the_tcp_offset_within_3_std(tmp_path):
     """The tool mount (flange-tool0) cannot go into the six origins: it comes out as the TCP offset,
-    whose identifiable components are within 3 std of the truth, and which restores tool0 exactly."""
+    whose identifiable components are within 3 std of the truth, and which restores tool0
+    exactly."""
     model = load_xacro(UR_XACRO, ["tool0"], {"ur_type": "ur10e"})
     truth, result = calibrate(model, tool_block=True, seed=7)
     kinematics = ur_kinematics(model, calibration_of(result))

@@ -1,4 +1,5 @@
-"""A robot is always drawn: links whose meshes are missing get cylinders and their collision shapes."""
+"""A robot is always drawn: links whose meshes are missing get cylinders and their collision
+shapes."""
 
 from __future__ import annotations
 

@@ -43,7 +43,8 @@ def test_ur10_held_out_error_reaches_the_noise_floor(seed, offsets):
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_ur10_noise_twice_the_stated_sigma(seed):
-    """The tracker is twice as noisy as the options say (0.1 mm / 0.2 mrad against 0.05 mm / 0.1 mrad).
+    """The tracker is twice as noisy as the options say (0.1 mm / 0.2 mrad against 0.05 mm / 0.1
+    mrad).
 
     The fit itself does not suffer: with Gaussian noise the weights only scale the problem. The
     a-posteriori ``sigma_scale`` reports the factor. Measured for seeds 0, 1, 2:
@@ -74,10 +75,10 @@ SAG = 2e-4  # rad per unit of the gravity-torque term below
 def sag(values):
     """Joint deflection under gravity, which the kinematic model does not have.
 
-    The UR10 is stretched out horizontally at q = 0. So the gravity torque on the shoulder-lift joint
-    (joint 2) goes as cos(q2) (upper arm) + cos(q2 + q3) (forearm), and on the elbow (joint 3) as
-    cos(q2 + q3). A stiffness turns the torque into a deflection of the actual joint angle away from
-    the encoder reading: up to 0.4 mrad at joint 2 and 0.2 mrad at joint 3."""
+    The UR10 is stretched out horizontally at q = 0. So the gravity torque on the shoulder-lift
+    joint (joint 2) goes as cos(q2) (upper arm) + cos(q2 + q3) (forearm), and on the elbow (joint 3)
+    as cos(q2 + q3). A stiffness turns the torque into a deflection of the actual joint angle away
+    from the encoder reading: up to 0.4 mrad at joint 2 and 0.2 mrad at joint 3."""
     q = np.array(values, dtype=float)
     q2, q23 = q[:, 1], q[:, 1] + q[:, 2]
     q[:, 1] += SAG * (np.cos(q2) + np.cos(q23))

@@ -1,6 +1,7 @@
-"""Units per kind of column: positions, prismatic joints, revolute joints and orientation angles each
-have their own (read_csv keyword, column-map key, command-line flag, all three alike); the shorthands
-``length_unit`` / ``--units`` and ``angle_unit`` / ``--angle-units`` set the kinds not given."""
+"""Units per kind of column: positions, prismatic joints, revolute joints and orientation angles
+each have their own (read_csv keyword, column-map key, command-line flag, all three alike); the
+shorthands ``length_unit`` / ``--units`` and ``angle_unit`` / ``--angle-units`` set the kinds not
+given."""
 
 import io
 

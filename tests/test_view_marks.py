@@ -1,5 +1,5 @@
-"""The view says what it shows: residuals coloured against the noise, a row highlighted, a scale bar,
-and a legend with the factors and the RMS written in the picture."""
+"""The view says what it shows: residuals coloured against the noise, a row highlighted, a scale
+bar, and a legend with the factors and the RMS written in the picture."""
 
 from __future__ import annotations
 
@@ -24,7 +24,8 @@ NOISE_M = 2e-4
 
 @pytest.fixture(scope="module")
 def arm():
-    """(nominal, calibrated, data measured on a truth 1 mm / 1 mrad away from the calibrated robot)."""
+    """(nominal, calibrated, data measured on a truth 1 mm / 1 mrad away from the calibrated
+    robot)."""
     model = from_urdf_text(shapes_urdf(), ["tool"])
     rng = np.random.default_rng(7)
     calibrated = apply_errors(model, random_errors(error_layout(model, tool=True), rng, 0.02, 0.04))

@@ -1,4 +1,5 @@
-"""The meshcat view: scene content, the offline HTML, the live server's life cycle, the Chromium PNG."""
+"""The meshcat view: scene content, the offline HTML, the live server's life cycle, the Chromium
+PNG."""
 
 from __future__ import annotations
 
@@ -61,7 +62,8 @@ def at(x=0.0, y=0.0, z=0.0, rpy=(0.0, 0.0, 0.0)) -> np.ndarray:
 
 
 def shapes_urdf() -> str:
-    """A 3-joint arm drawn with boxes, cylinders and spheres in blues, greens and greys (no orange)."""
+    """A 3-joint arm drawn with boxes, cylinders and spheres in blues, greens and greys (no
+    orange)."""
     links = [
         LinkSpec("base", (Shape("box", (0.3, 0.3, 0.1), at(z=0.05), (0.30, 0.30, 0.35, 1.0)),)),
         LinkSpec("link1", (Shape("cylinder", (0.05, 0.4), at(z=0.2), (0.20, 0.40, 0.80, 1.0)),)),
@@ -88,7 +90,8 @@ def shapes_urdf() -> str:
 
 @pytest.fixture(scope="module")
 def arm3():
-    """(nominal, calibrated ghost with big errors incl. the tool block, data measured on another truth)."""
+    """(nominal, calibrated ghost with big errors incl. the tool block, data measured on another
+    truth)."""
     model = from_urdf_text(shapes_urdf(), ["tool"])
     layout = error_layout(model, tool=True)
     rng = np.random.default_rng(3)
@@ -152,7 +155,7 @@ def without_uuids(value):
     return value
 
 
-# -- the scene ----------------------------------------------------------------------------------------
+# -- the scene -------------------------------------------------------------------------------------
 def test_scene_holds_robot_ghost_points_residuals_and_a_sentinel_last(arm3):
     model, calibrated, data = arm3
     recorder, info = recorded(model, calibrated, data)
@@ -177,7 +180,8 @@ def test_scene_holds_robot_ghost_points_residuals_and_a_sentinel_last(arm3):
 
 
 def test_each_robot_is_placed_by_its_own_kinematics(arm3):
-    """Ghost visuals follow the calibrated joint and fixed-joint (tool) placements, solids the nominal."""
+    """Ghost visuals follow the calibrated joint and fixed-joint (tool) placements, solids the
+    nominal."""
     model, calibrated, data = arm3
     recorder, info = recorded(model, calibrated, data)
     for role, m in (("nominal", model), ("ghost", calibrated)):
@@ -297,7 +301,8 @@ def test_package_meshes_are_found_scaled_and_missing_ones_reported(tmp_path, cap
     (tmp_path / "my_robot" / "meshes").mkdir(parents=True)
     binary_stl(tmp_path / "my_robot" / "meshes" / "cube.stl")
     text = """<robot name="m"><link name="base"><visual><geometry>
-      <mesh filename="package://my_robot/meshes/cube.stl" scale="0.2 0.1 0.4"/></geometry></visual></link>
+      <mesh filename="package://my_robot/meshes/cube.stl" scale="0.2 0.1 0.4"/></geometry></visual>
+      </link>
       <link name="a"><visual><geometry><mesh filename="package://gone/meshes/x.stl"/></geometry></visual>
       <visual><geometry><box size="0.1 0.1 0.1"/></geometry></visual></link>
       <joint name="j" type="revolute"><parent link="base"/><child link="a"/><origin xyz="0 0 0.5"/>
@@ -316,7 +321,8 @@ def test_package_meshes_are_found_scaled_and_missing_ones_reported(tmp_path, cap
 
 
 def test_live_server_scene_is_the_recorded_scene(arm3, servers):
-    """The in-process recorder writes the same page as meshcat's server does for the same commands."""
+    """The in-process recorder writes the same page as meshcat's server does for the same
+    commands."""
     model, calibrated, data = arm3
     offline, _ = view_html.scene_html(
         model, calibrated, data, viz.ViewOptions(legend=False)
@@ -329,7 +335,7 @@ def test_live_server_scene_is_the_recorded_scene(arm3, servers):
     assert strip.sub("", live) == strip.sub("", offline)
 
 
-# -- the HTML file ---------------------------------------------------------------------------------------
+# -- the HTML file ---------------------------------------------------------------------------------
 def test_html_file_is_self_contained(tmp_path, arm3, capfd):
     model, calibrated, data = arm3
     info = view_html.write_html(tmp_path / "view.html", model, calibrated, data)
@@ -348,8 +354,9 @@ def test_html_file_is_self_contained(tmp_path, arm3, capfd):
 @needs_chromium
 @pytest.mark.slow
 def test_html_file_renders_with_the_network_disabled(tmp_path, ur10):
-    """The written page itself (meshcat's async loading, package:// meshes inlined), in Chromium with
-    no network at all: in an empty network namespace when possible, always with requests blocked."""
+    """The written page itself (meshcat's async loading, package:// meshes inlined), in Chromium
+    with no network at all: in an empty network namespace when possible, always with requests
+    blocked."""
     model, calibrated, data = ur10
     view_html.write_html(tmp_path / "ur10.html", model, calibrated, data)
     executable = chromium.find_chromium()
@@ -363,7 +370,7 @@ def test_html_file_renders_with_the_network_disabled(tmp_path, ur10):
     assert ghost_like(image).sum() > 500
 
 
-# -- the PNG in real Chromium ----------------------------------------------------------------------------
+# -- the PNG in real Chromium ----------------------------------------------------------------------
 def pixels(png: bytes) -> np.ndarray:
     from PIL import Image
 
@@ -411,7 +418,8 @@ def test_png_shows_robot_and_ghost(tmp_path, arm3):
 @needs_chromium
 @pytest.mark.slow
 def test_png_of_a_meshed_robot(tmp_path, ur10):
-    """UR10 from example-robot-data: Collada meshes through package://, solid grey and orange ghost."""
+    """UR10 from example-robot-data: Collada meshes through package://, solid grey and orange
+    ghost."""
     model, calibrated, data = ur10
     options = viz.ViewOptions(grid=False)
     view_png.render_png(tmp_path / "ur10.png", model, calibrated, data, options)
@@ -476,7 +484,7 @@ def test_chromium_that_hangs_or_fails_is_cleaned_up(tmp_path, arm3):
     assert not (tmp_path / "x.png").exists()
 
 
-# -- the live server -------------------------------------------------------------------------------------
+# -- the live server -------------------------------------------------------------------------------
 @pytest.fixture
 def servers(monkeypatch):
     started = []
@@ -493,7 +501,8 @@ def servers(monkeypatch):
 
 
 def gone(pid: int, ports) -> bool:
-    """The process is dead (a zombie not yet reaped by init counts as dead) and the ports are closed."""
+    """The process is dead (a zombie not yet reaped by init counts as dead) and the ports are
+    closed."""
     try:
         os.kill(pid, 0)
         with open(f"/proc/{pid}/stat") as stat:
@@ -539,7 +548,8 @@ class _nothing:
 
 @pytest.mark.parametrize("how", [signal.SIGTERM, signal.SIGKILL])
 def test_server_dies_with_a_killed_parent(tmp_path, how):
-    """Killed from outside: SIGTERM runs the clean-up; even SIGKILL takes the server along (Linux)."""
+    """Killed from outside: SIGTERM runs the clean-up; even SIGKILL takes the server along
+    (Linux)."""
     if how == signal.SIGKILL and not sys.platform.startswith("linux"):
         pytest.skip("parent-death signal is Linux only")
     script = textwrap.dedent("""
@@ -578,7 +588,7 @@ def test_server_dies_with_a_killed_parent(tmp_path, how):
             child.wait()
 
 
-# -- bad input -------------------------------------------------------------------------------------------
+# -- bad input -------------------------------------------------------------------------------------
 @pytest.mark.parametrize(
     "kwargs, message",
     [

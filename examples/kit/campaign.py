@@ -35,7 +35,8 @@ SERIALS = {
 TYPES = {"R": "Lr1", "C": "Lc1", "J": "Jr1", "V": "Jv1"}
 TOOL = "c2_ee"
 NOISE = ["--noise-mm", "0.05", "--noise-mrad", "0.1"]
-# what the kit's maker states for every socket and connector: the prior of what the kit does not know
+# what the kit's maker states for every socket and connector: the prior of what the kit does not
+# know
 TOLERANCES = ["--tolerance-mm", "1", "--tolerance-mrad", "1"]
 
 
@@ -129,7 +130,8 @@ def simulate_campaign(out: Path, seed: int = 0) -> None:
 
 
 def held_out(urdf: Path, out: Path):
-    """RMS errors on order 9's 100 held-out poses after fitting only its device frame on its 20 poses."""
+    """RMS errors on order 9's 100 held-out poses after fitting only its device frame on its 20
+    poses."""
     model = from_urdf_file(urdf, [TOOL])
     fit = identify(
         Problem(model, read_csv(out / "order9.csv"), ErrorLayout(()), known_marker=True),
@@ -188,19 +190,23 @@ def main_campaign() -> None:
     )
     sizes = [args.measured] if args.no_table else sorted({*range(3, 9), args.measured})
     print(
-        "\norder 9 (never measured), held-out RMS over 100 poses with its device frame fitted on 20:"
+        "\norder 9 (never measured), held-out RMS over 100 poses with "
+        "its device frame fitted on 20:"
     )
     print(
-        f"  truth (noise floor) {floor.rms_position_m * 1e3:.4f} mm {floor.rms_orientation_rad * 1e3:.4f} mrad"
+        f"  truth (noise floor) {floor.rms_position_m * 1e3:.4f} mm "
+        f"{floor.rms_orientation_rad * 1e3:.4f} mrad"
     )
     print(
-        f"  nominal kit         {nominal.rms_position_m * 1e3:.4f} mm {nominal.rms_orientation_rad * 1e3:.4f} mrad"
+        f"  nominal kit         {nominal.rms_position_m * 1e3:.4f} mm "
+        f"{nominal.rms_orientation_rad * 1e3:.4f} mrad"
     )
     for measured in sizes:
         kit = calibrate(out, measured)["kit"]
         print(
-            f"  kit from {measured} orders  {kit.rms_position_m * 1e3:.4f} mm {kit.rms_orientation_rad * 1e3:.4f} "
-            f"mrad ({kit.rms_position_m / floor.rms_position_m:.2f}x the floor, "
+            f"  kit from {measured} orders  {kit.rms_position_m * 1e3:.4f} mm "
+            f"{kit.rms_orientation_rad * 1e3:.4f} mrad "
+            f"({kit.rms_position_m / floor.rms_position_m:.2f}x the floor, "
             f"{nominal.rms_position_m / kit.rms_position_m:.1f}x better than nominal)"
         )
 
