@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import tempfile
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 
 from .exceptions import ModcalError
@@ -17,7 +18,7 @@ def write_atomic(path: str | os.PathLike, content: str | bytes) -> None:
     write_all_atomic([(path, content)])
 
 
-def write_all_atomic(outputs) -> None:
+def write_all_atomic(outputs: Iterable[tuple[str | os.PathLike, str | bytes]]) -> None:
     """Write several files, ``outputs`` [(path, content)], all or none: each is written to a
     temporary file beside it first; only when all are written are they renamed into place."""
     staged: list[tuple[str, Path]] = []
@@ -83,7 +84,7 @@ def _identity(path: Path):
     return (stat.st_dev, stat.st_ino)
 
 
-def check_outputs(outputs) -> None:
+def check_outputs(outputs: Iterable[str | os.PathLike | None]) -> None:
     """Before any work: every output (paths, None for absent ones) can be written, and no two are
     the same file, however spelled (relative, absolute, through a link), so that a run never fails
     halfway with some outputs written and others not."""
@@ -108,7 +109,9 @@ def check_outputs(outputs) -> None:
         seen[target] = str(out)
 
 
-def refuse_overwriting_inputs(outputs, inputs) -> None:
+def refuse_overwriting_inputs(
+    outputs: Sequence[str | os.PathLike | None], inputs: Iterable[str | os.PathLike | None]
+) -> None:
     """Raise a ModcalError if any output is one of the input files however spelled (relative,
     absolute, through a symbolic or hard link), or cannot be written (see :func:`check_outputs`)."""
     check_outputs(outputs)

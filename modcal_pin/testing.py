@@ -16,7 +16,9 @@ def se3_distance(T_a: np.ndarray, T_b: np.ndarray) -> tuple[np.ndarray, np.ndarr
     return dist, angle
 
 
-def assert_se3_close(T_a, T_b, atol_m: float = 1e-9, atol_rad: float = 1e-9, msg: str = "") -> None:
+def assert_se3_close(
+    T_a: np.ndarray, T_b: np.ndarray, atol_m: float = 1e-9, atol_rad: float = 1e-9, msg: str = ""
+) -> None:
     """Raise AssertionError unless every pair of transforms agrees within ``atol_m`` and
     ``atol_rad``."""
     dist, angle = se3_distance(T_a, T_b)

@@ -3,6 +3,8 @@ keep the last one (``modules: {a: Lc2, a: Lc1}`` would lose a module)."""
 
 from __future__ import annotations
 
+from typing import Any
+
 import yaml
 from yaml.constructor import ConstructorError
 
@@ -29,7 +31,7 @@ def _mapping(loader: _StrictLoader, node: yaml.MappingNode, deep: bool = False) 
 _StrictLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _mapping)
 
 
-def load_yaml(text: str):
+def load_yaml(text: str) -> Any:
     """The document in ``text``; a yaml.YAMLError (with the line) for bad YAML or a repeated key."""
     return yaml.load(text, Loader=_StrictLoader)  # noqa: S506 - a SafeLoader subclass
 

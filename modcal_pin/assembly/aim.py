@@ -56,7 +56,7 @@ def _unit(face: str) -> np.ndarray:
     return v
 
 
-def parse_port(value, where: str = "") -> Port | None:
+def parse_port(value: object, where: str = "") -> Port | None:
     """A :class:`Port` from ``"(a,b)"`` (or a pair ``[a, b]``); None for ``0``, ``"0"`` or null."""
     prefix = f"{where}: " if where else ""
     if (
@@ -119,7 +119,7 @@ class Assembly:
     order: tuple[int, ...] = field(init=False, compare=False, repr=False)
     leaves: tuple[int, ...] = field(init=False, compare=False, repr=False)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         set_ = object.__setattr__
         for attr in ("modules", "module_types", "joints", "joint_types"):
             set_(self, attr, tuple(getattr(self, attr)))

@@ -77,7 +77,7 @@ _MODULE_KEYS = {"name", "type", "serial"}
 
 
 # -- loading ---------------------------------------------------------------------------------------
-def load_assembly(source) -> Assembly:
+def load_assembly(source: str | os.PathLike | Mapping) -> Assembly:
     """An :class:`Assembly` from an AIM file (YAML, or JSON for ``*.json``) or a mapping.
 
     The mapping (or file) is in the matrix form (key ``aim``) or the keyed form (key ``modules``);

@@ -24,10 +24,12 @@ from __future__ import annotations
 import functools
 import importlib.resources
 import logging
-from collections.abc import Mapping
+import os
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
+from typing import TYPE_CHECKING
 
 import yaml
 
@@ -35,6 +37,9 @@ from ..exceptions import InvalidValueError, ModcalError, UnknownNameError
 from ..yaml_files import load_yaml, yaml_problem
 from .template_fields import check_keys, inertial, number, shapes
 from .urdf_writer import Inertial, Shape
+
+if TYPE_CHECKING:
+    from importlib.abc import Traversable
 
 log = logging.getLogger(__name__)
 
@@ -142,7 +147,7 @@ class Catalog:
     modules: Mapping[str, ModuleTemplate] = field(repr=False)
     connectors: Mapping[str, ConnectorTemplate] = field(repr=False)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, "modules", MappingProxyType(dict(self.modules)))
         object.__setattr__(self, "connectors", MappingProxyType(dict(self.connectors)))
 
@@ -164,7 +169,7 @@ class Catalog:
             )
         return template
 
-    def connectors_for(self, joint: str, sizes) -> tuple[str, ...]:
+    def connectors_for(self, joint: str, sizes: Iterable[str]) -> tuple[str, ...]:
         """Names of the connectors that make ``joint`` between modules of ``sizes`` (for hints)."""
         pair = tuple(sorted(sizes))
         return tuple(
@@ -173,7 +178,7 @@ class Catalog:
 
 
 # -- locating and loading --------------------------------------------------------------------------
-def default_catalog_dir():
+def default_catalog_dir() -> Traversable:
     """The packaged catalog folder, in an installed wheel or an editable checkout.
 
     A wheel carries the templates as ``modcal_pin/urdf_templates`` (hatch force-include); an
@@ -193,7 +198,7 @@ def default_catalog_dir():
     )
 
 
-def load_catalog(folder=None) -> Catalog:
+def load_catalog(folder: str | os.PathLike | None = None) -> Catalog:
     """The catalog in ``folder`` (default: the packaged one, see :func:`default_catalog_dir`).
 
     Every ``*.yaml``/``*.yml`` file in the folder is one template named after the file; other

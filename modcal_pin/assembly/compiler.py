@@ -22,6 +22,7 @@ its fixed-socket end (for ``Jv``, the child). Names: see :mod:`modcal_pin.assemb
 
 from __future__ import annotations
 
+import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -61,7 +62,7 @@ class Dyad:
     effort: float = 0.0
     velocity: float = 0.0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for attr in ("T0", "twist"):
             value = np.array(getattr(self, attr), dtype=float)
             value.setflags(write=False)
@@ -95,7 +96,9 @@ class CompiledAssembly:
         )
 
 
-def aim_to_urdf(path, catalog_dir=None) -> CompiledAssembly | CompiledTimorAssembly:
+def aim_to_urdf(
+    path: str | os.PathLike | Mapping, catalog_dir: str | os.PathLike | None = None
+) -> CompiledAssembly | CompiledTimorAssembly:
     """Load an assembly file (or mapping) and compile it with the catalog in ``catalog_dir``
     (default: the packaged one).
 

@@ -7,18 +7,20 @@ joint value; floats are written with ``repr`` so nothing is lost.
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
 from lxml import etree
+from numpy.typing import ArrayLike
 
 from ..exceptions import InvalidValueError
 
 JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed")
 
 
-def fmt(values) -> str:
+def fmt(values: ArrayLike) -> str:
     """Space-separated floats, exact (``repr``); negative zero written as 0."""
     return " ".join(repr(float(v) + 0.0) for v in np.atleast_1d(values))
 
@@ -106,7 +108,33 @@ def _shape_element(parent, tag: str, shape: Shape, material: str | None):
         etree.SubElement(mat, "color", rgba=fmt(shape.rgba))
 
 
-def urdf_document(robot_name: str, links, joints, comment: str | None = None) -> str:
+# the attributes of a URDF <inertia> and their (row, column) in the inertia matrix
+INERTIA_ENTRIES = (
+    ("ixx", 0, 0),
+    ("ixy", 0, 1),
+    ("ixz", 0, 2),
+    ("iyy", 1, 1),
+    ("iyz", 1, 2),
+    ("izz", 2, 2),
+)
+
+
+def _inertial_element(element: etree._Element, inertial: Inertial) -> None:
+    """The ``<inertial>`` of a link: centre of mass, mass [kg] and the inertia's six entries."""
+    child = etree.SubElement(element, "inertial")
+    etree.SubElement(child, "origin", xyz=fmt(inertial.com), rpy="0.0 0.0 0.0")
+    etree.SubElement(child, "mass", value=repr(float(inertial.mass)))
+    inertia = np.asarray(inertial.inertia, dtype=float)
+    entries = {name: repr(float(inertia[r, c]) + 0.0) for name, r, c in INERTIA_ENTRIES}
+    etree.SubElement(child, "inertia", **entries)
+
+
+def urdf_document(
+    robot_name: str,
+    links: Iterable[LinkSpec],
+    joints: Iterable[JointSpec],
+    comment: str | None = None,
+) -> str:
     """URDF text for the given links and joints (names must be unique; the tree is not checked
     here)."""
     robot = etree.Element("robot", name=robot_name)
@@ -115,25 +143,7 @@ def urdf_document(robot_name: str, links, joints, comment: str | None = None) ->
     for link in links:
         element = etree.SubElement(robot, "link", name=link.name)
         if link.inertial is not None:
-            inertial = etree.SubElement(element, "inertial")
-            etree.SubElement(inertial, "origin", xyz=fmt(link.inertial.com), rpy="0.0 0.0 0.0")
-            etree.SubElement(inertial, "mass", value=repr(float(link.inertial.mass)))
-            inertia = np.asarray(link.inertial.inertia, dtype=float)
-            etree.SubElement(
-                inertial,
-                "inertia",
-                **{
-                    name: repr(float(inertia[r, c]) + 0.0)
-                    for name, r, c in (
-                        ("ixx", 0, 0),
-                        ("ixy", 0, 1),
-                        ("ixz", 0, 2),
-                        ("iyy", 1, 1),
-                        ("iyz", 1, 2),
-                        ("izz", 2, 2),
-                    )
-                },
-            )
+            _inertial_element(element, link.inertial)
         for k, shape in enumerate(link.shapes):
             _shape_element(element, "visual", shape, f"{link.name}_material_{k}")
         for shape in link.shapes if link.collisions is None else link.collisions:
@@ -164,7 +174,12 @@ def urdf_document(robot_name: str, links, joints, comment: str | None = None) ->
     )
 
 
-def chain_urdf(placements, twists, robot_name: str = "chain", limits=None) -> str:
+def chain_urdf(
+    placements: ArrayLike,
+    twists: ArrayLike,
+    robot_name: str = "chain",
+    limits: Sequence[tuple[float, float]] | None = None,
+) -> str:
     """URDF of a serial dyad chain ``T_0n = T_01(0) Exp(s_1 q_1) ... T_{n-1,n}(0) Exp(s_n q_n)``.
 
     ``placements``: n transforms (4, 4) [m]; ``twists``: n 6-vectors (v, w) in the child frame;

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 
 from ..engine.identify import Problem
@@ -22,7 +23,7 @@ def _figure(spread: dict | None, scale: float, unit: str) -> str:
     )
 
 
-def run_cross_validate(args) -> int:
+def run_cross_validate(args: argparse.Namespace) -> int:
     refuse_overwriting_inputs([args.report], input_files(args, "robot", "data", "columns"))
     model = _load_robot(args)
     data = _read_data(args, args.data, model)

@@ -2,16 +2,17 @@
 
 from __future__ import annotations
 
+import argparse
 import textwrap
 
 from ..exceptions import counted
-from ..robot.model import JOINT_KINDS
+from ..robot.model import JOINT_KINDS, KinematicModel
 from .inputs import load_robot
 
 WIDTH = 110
 
 
-def frame_lines(model) -> list[str]:
+def frame_lines(model: KinematicModel) -> list[str]:
     """The listing: one group per chain (:meth:`modcal_pin.robot.structure.Structure.chains`), one
     line per joint with the frames it carries; a frame moves with its joint and every joint above
     it."""
@@ -50,6 +51,6 @@ def frame_lines(model) -> list[str]:
     return lines
 
 
-def run_frames(args) -> int:
+def run_frames(args: argparse.Namespace) -> int:
     print("\n".join(frame_lines(load_robot(args))))
     return 0

@@ -3,8 +3,11 @@ flags checked before any work (a bad value is refused by its flag's own name and
 
 from __future__ import annotations
 
+import argparse
 import math
+import os
 import sys
+from collections.abc import Iterable
 from pathlib import Path
 
 from ..assembly.compiler import aim_to_urdf
@@ -21,6 +24,7 @@ from ..measurements.measurement_files import UNIT_DEFAULTS, CsvOptions, column_u
 from ..measurements.measurement_set import MeasurementSet
 from ..robot.loading import from_urdf_text, load_model
 from ..robot.locking import parse_lock
+from ..robot.model import KinematicModel
 from ..ros.xacro_input import is_argument, is_xacro, load_xacro, parse_arguments
 
 AIM_SUFFIXES = (".yaml", ".yml", ".json")
@@ -59,19 +63,19 @@ STRICT = {
 }
 
 
-def split_xacro_arguments(argv) -> tuple[list[str], list[str]]:
+def split_xacro_arguments(argv: Iterable[str]) -> tuple[list[str], list[str]]:
     """The command line apart from xacro's ``name:=value`` arguments (which may stand anywhere), and
     those."""
     argv = list(argv)
     return [a for a in argv if not is_argument(a)], [a for a in argv if is_argument(a)]
 
 
-def xacro_arguments(args) -> dict[str, str]:
+def xacro_arguments(args: argparse.Namespace) -> dict[str, str]:
     """The ``name:=value`` arguments of the command line (``args.xacro_args``) as a mapping."""
     return parse_arguments(getattr(args, "xacro_args", None) or ())
 
 
-def check_flags(args) -> None:
+def check_flags(args: argparse.Namespace) -> None:
     """A ModcalError naming the flag (``--noise-mm -1``) when a numeric flag of ``args`` is out of
     range, or naming the ``name:=value`` arguments when ROBOT is no xacro file."""
     xacro_args = xacro_arguments(args)
@@ -95,7 +99,7 @@ def check_flags(args) -> None:
             raise ModcalError(f"{flag} {value:g}: it must be a finite number {bound} ({unit}){why}")
 
 
-def input_files(args, *names: str) -> list:
+def input_files(args: argparse.Namespace, *names: str) -> list:
     """The input files the command line names (attributes ``names`` of ``args``, None where absent),
     with the files given as xacro ``name:=value`` arguments and the templates of a ``--catalog``
     folder: what no output may overwrite."""
@@ -109,7 +113,7 @@ def input_files(args, *names: str) -> list:
     return files
 
 
-def load_robot(args):
+def load_robot(args: argparse.Namespace) -> KinematicModel:
     """The robot named on the command line: URDF file, xacro file (expanded with its ``name:=value``
     arguments, ``args.xacro_args``), AIM assembly file or example-robot-data name, with the joints
     of ``--lock`` locked."""
@@ -126,7 +130,7 @@ def load_robot(args):
     return load_model(args.robot, frames, args.package_dir, lock)
 
 
-def unit_options(args) -> dict[str, str]:
+def unit_options(args: argparse.Namespace) -> dict[str, str]:
     """The ``read_csv`` units the command line sets: each kind of column (``--position-units`` ...)
     its own, else its shorthand's (``--units``, ``--angle-units``); a kind neither sets is left out
     (the column map's or the default applies)."""
@@ -142,12 +146,16 @@ def unit_options(args) -> dict[str, str]:
     )
 
 
-def read_data(args, path, model):
+def read_data(
+    args: argparse.Namespace, path: str | os.PathLike, model: KinematicModel
+) -> MeasurementSet:
     """The measurements of :func:`read_data_dropping` (the dropped rows listed on stderr only)."""
     return read_data_dropping(args, path, model)[0]
 
 
-def read_data_dropping(args, path, model) -> tuple[MeasurementSet, tuple[DroppedRow, ...]]:
+def read_data_dropping(
+    args: argparse.Namespace, path: str | os.PathLike, model: KinematicModel
+) -> tuple[MeasurementSet, tuple[DroppedRow, ...]]:
     """A measurement file read as the command line says (units, column map, markers) and checked
     against the robot (:func:`modcal_pin.measurements.consistency.check_measurements`); errors name
     the file. Units: a kind of column takes the command line's (:func:`unit_options`), else the
@@ -187,7 +195,9 @@ def read_data_dropping(args, path, model) -> tuple[MeasurementSet, tuple[Dropped
     return data, dropped
 
 
-def robot_layout(args, model, offsets: bool, tool_block: bool = True) -> ErrorLayout:
+def robot_layout(
+    args: argparse.Namespace, model: KinematicModel, offsets: bool, tool_block: bool = True
+) -> ErrorLayout:
     """The robot's error layout of the command line; says which measured frames have no mount for a
     tool block. ``tool_block`` False: no tool blocks (an estimated marker takes their place)."""
     if not tool_block or args.no_tool_block:

@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import logging
 
@@ -20,6 +21,7 @@ from ..kit.kit_layout import KitLayout
 from ..kit.parameterisation import KitMeasurements
 from ..kit.simulate import ErrorSizes, random_kit
 from ..robot.loading import from_urdf_text
+from ..robot.model import KinematicModel
 from .fit_options import identify_options, tolerances
 from .inputs import AIM_SUFFIXES, input_files, read_data
 
@@ -42,7 +44,7 @@ def _compiled(aim: str, catalog_dir, kit: Kit):
     return _with_file(aim, lambda: compile_with_kit(load_assembly(aim), catalog, kit))
 
 
-def run_aim2urdf(args) -> int:
+def run_aim2urdf(args: argparse.Namespace) -> int:
     refuse_overwriting_inputs([args.output], input_files(args, "aim", "kit", "catalog"))
     if not args.kit:
         compiled = aim_to_urdf(args.aim, args.catalog)
@@ -90,7 +92,7 @@ def _warn_if_unpredictable(kit: Kit, kit_assembly, args) -> None:
     )
 
 
-def kit_truth(args):
+def kit_truth(args: argparse.Namespace) -> tuple[KinematicModel, str, int]:
     """``simulate --kit``: the assembly ROBOT built from the kit's instances, its URDF, and the
     number of instance parameters it uses."""
     if not str(args.robot).lower().endswith(AIM_SUFFIXES):
@@ -104,7 +106,7 @@ def kit_truth(args):
     return truth, compiled.urdf, KitLayout.of([kit_assembly]).size
 
 
-def run_simulate_kit(args) -> int:
+def run_simulate_kit(args: argparse.Namespace) -> int:
     refuse_overwriting_inputs([args.output], input_files(args) + list(args.aim))
     catalog = load_catalog(args.catalog)
     types: dict[str, str] = {}
@@ -148,7 +150,7 @@ def run_simulate_kit(args) -> int:
     return 0
 
 
-def run_calibrate_kit(args) -> int:
+def run_calibrate_kit(args: argparse.Namespace) -> int:
     inputs = [path for entry in args.assembly for path in entry] + [args.kit] + list(args.suggest)
     refuse_overwriting_inputs([args.output, args.report], input_files(args) + inputs)
     start = read_kit(args.kit) if args.kit else Kit()

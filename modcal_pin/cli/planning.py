@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 from dataclasses import replace
 
@@ -100,7 +101,7 @@ def _table_sizes(text: str) -> tuple[int, ...]:
         ) from None
 
 
-def run_select_poses(args) -> int:
+def run_select_poses(args: argparse.Namespace) -> int:
     refuse_overwriting_inputs([args.output, args.report], input_files(args, "robot", "keep"))
     if args.choose > args.candidates:
         raise ModcalError(
@@ -175,7 +176,7 @@ def _plan_report(args, model, plan: PosePlan, experiment: Experiment) -> dict:
     }
 
 
-def run_score_poses(args) -> int:
+def run_score_poses(args: argparse.Namespace) -> int:
     refuse_overwriting_inputs([args.report], input_files(args, "robot", "poses_file"))
     model, layout, experiment, options = _setup(args)
     values = read_configurations(args.poses_file, model)

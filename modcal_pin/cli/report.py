@@ -3,9 +3,11 @@ page."""
 
 from __future__ import annotations
 
+import argparse
 import json
 import logging
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ..exceptions import ModcalError
 from ..files import refuse_overwriting_inputs
@@ -14,6 +16,11 @@ from ..view.html import scene_html
 from ..view.options import ViewOptions
 from ..view.report_file import check_report, read_report
 from ..view.report_page import report_page, write_report_page
+
+if TYPE_CHECKING:
+    from ..engine.result import CalibrationResult
+    from ..measurements.measurement_set import MeasurementSet
+    from ..robot.model import KinematicModel
 
 log = logging.getLogger("modcal_pin.cli")
 
@@ -34,7 +41,7 @@ def _view_file(path: str | None) -> tuple[str | None, bytes | None]:
     return text, None
 
 
-def run_report(args) -> int:
+def run_report(args: argparse.Namespace) -> int:
     refuse_overwriting_inputs([args.output], [args.report, args.view])
     report = read_report(args.report)
     view_html, view_png = _view_file(args.view)
@@ -48,7 +55,9 @@ def run_report(args) -> int:
     return 0
 
 
-def calibration_page(report: dict, model, result, data) -> str:
+def calibration_page(
+    report: dict, model: KinematicModel, result: CalibrationResult, data: MeasurementSet
+) -> str:
     """The page of a calibration just made, with its 3D view (nominal, calibrated, the data through
     the registration); without the view, and a warning, when it cannot be drawn."""
     view_html = None

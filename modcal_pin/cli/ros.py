@@ -4,10 +4,13 @@ stderr."""
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import json
+import os
 import sys
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import yaml
 
@@ -32,6 +35,12 @@ from ..ros.xacro_overlay import read_xacro_overlay, xacro_overlay_yaml
 from ..yaml_files import load_yaml
 from .inputs import input_files, load_robot
 
+if TYPE_CHECKING:
+    from ..engine.diagnostics import ErrorStats
+    from ..engine.registration import Registration
+    from ..engine.result import CalibrationResult
+    from ..measurements.measurement_set import MeasurementSet
+
 HASH_CARRIED = (
     "hash carried from {file} (the controller's calibration checksum): ur_robot_driver's check "
     "passes, but the values above are modcal's, not the controller's own"
@@ -53,7 +62,10 @@ class RosOutputs:
     factory_file: str | None
 
     def texts(
-        self, model: KinematicModel, calibration: Calibration, result=None
+        self,
+        model: KinematicModel,
+        calibration: Calibration,
+        result: CalibrationResult | None = None,
     ) -> tuple[list, dict]:
         """[(path, text)] to write and the report's ``ur_kinematics`` section (empty without
         one)."""
@@ -100,7 +112,7 @@ def _with_std(entry: dict, result) -> dict:
 
 
 def ros_outputs(
-    args, model: KinematicModel, ur_path: str | None, overlay_path: str | None
+    args: argparse.Namespace, model: KinematicModel, ur_path: str | None, overlay_path: str | None
 ) -> RosOutputs:
     """The ROS outputs asked for, the robot checked as a UR arm and ``--ur-kinematics-in`` read
     first."""
@@ -126,7 +138,7 @@ def ros_outputs(
     return RosOutputs(ur_path, overlay_path, digest, factory)
 
 
-def read_any_calibration(path) -> Calibration:
+def read_any_calibration(path: str | os.PathLike) -> Calibration:
     """A calibration from a ``calibrate --report`` JSON, an ``--overlay`` YAML or a xacro
     overlay."""
     try:
@@ -140,7 +152,7 @@ def read_any_calibration(path) -> Calibration:
     return load_calibration(path)
 
 
-def run_export(args) -> int:
+def run_export(args: argparse.Namespace) -> int:
     refuse_overwriting_inputs(
         [args.output], input_files(args, "robot", "calibration", "ur_kinematics_in")
     )
@@ -164,30 +176,41 @@ def run_export(args) -> int:
     return 0
 
 
-def keep_structure_result(args, result, data, held_out, measure: str):
+def _registered(
+    result: CalibrationResult, calibrated: KinematicModel, data: MeasurementSet, measure: str
+) -> tuple[Registration, ErrorStats]:
+    """The registration of ``calibrated`` to ``data`` (``result``'s when both ends are known, else
+    refitted with ``result``'s options) and the calibration statistics through it."""
+    if result.registration.known_base and result.registration.known_marker:
+        fitted = result.registration.fitted
+        return fitted, evaluate(calibrated, data, measure, fitted)
+    refit = identify(
+        Problem(
+            calibrated,
+            data,
+            ErrorLayout(()),
+            measure=measure,
+            known_base=result.registration.known_base,
+            known_marker=result.registration.known_marker,
+        ),
+        result.options,
+    )
+    return refit.registration.fitted, refit.statistics.after
+
+
+def keep_structure_result(
+    args: argparse.Namespace,
+    result: CalibrationResult,
+    data: MeasurementSet,
+    held_out: MeasurementSet | None,
+    measure: str,
+) -> tuple[CalibrationResult, dict]:
     """With ``--keep-structure``: the result with the nominal axis relations held (its calibrated
     robot, registration refitted, ``after``) and the report's ``keep_structure`` section."""
     if not getattr(args, "keep_structure", False):
         return result, {}
     kept = keep_structure(result)
-    if result.registration.known_base and result.registration.known_marker:
-        registration, after = (
-            result.registration.fitted,
-            evaluate(kept.calibrated, data, measure, result.registration.fitted),
-        )
-    else:
-        refit = identify(
-            Problem(
-                kept.calibrated,
-                data,
-                ErrorLayout(()),
-                measure=measure,
-                known_base=result.registration.known_base,
-                known_marker=result.registration.known_marker,
-            ),
-            result.options,
-        )
-        registration, after = refit.registration.fitted, refit.statistics.after
+    registration, after = _registered(result, kept.calibrated, data, measure)
     section = {
         "relations": kept.relations,
         "chi_square": kept.chi_square,
@@ -222,7 +245,9 @@ def keep_structure_result(args, result, data, held_out, measure: str):
     return kept_result, {"keep_structure": section}
 
 
-def calibrate_texts(outputs: RosOutputs, model: KinematicModel, result) -> tuple[list, dict]:
+def calibrate_texts(
+    outputs: RosOutputs, model: KinematicModel, result: CalibrationResult
+) -> tuple[list, dict]:
     """The ROS files of a calibration and the report's ``ur_kinematics`` and ``ik_structure``
     sections; with ROS outputs, a warning on stderr when the axis relations analytic IK relies on
     are broken."""

@@ -5,6 +5,7 @@ markers; docs/measurements.md)."""
 from __future__ import annotations
 
 import json
+import os
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -36,7 +37,7 @@ UNIT_KEYS = {
 }
 
 
-def read_column_map(path) -> dict:
+def read_column_map(path: str | os.PathLike) -> dict:
     """``read_csv`` keyword arguments from a YAML (or ``*.json``) column-mapping file.
 
     Keys: ``columns`` {canonical name: file column}, the units of each kind of column

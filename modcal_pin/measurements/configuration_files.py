@@ -10,8 +10,11 @@ from __future__ import annotations
 
 import csv
 import io
+import os
+from collections.abc import Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..exceptions import InvalidValueError, ModcalError, UnknownNameError
 from ..robot.model import KinematicModel
@@ -19,7 +22,7 @@ from .joint_values import chain_values, needed_columns
 from .measurement_files import csv_table, parse_number
 
 
-def read_configurations(path, model: KinematicModel) -> np.ndarray:
+def read_configurations(path: str | os.PathLike, model: KinematicModel) -> np.ndarray:
     """Chain-joint values (N, J) [rad, m] of ``model`` from the CSV at ``path``; errors name the
     file, the row (from 1 after the header), the column and the value."""
     try:
@@ -62,7 +65,7 @@ def _parse(text: str, model: KinematicModel) -> np.ndarray:
     return chain_values(model, joints, values)
 
 
-def configurations_text(joints, values) -> str:
+def configurations_text(joints: Sequence[str], values: ArrayLike) -> str:
     """The CSV text of chain-joint ``values`` (N, J) [rad, m] under the ``joints`` names, exactly
     (repr)."""
     values = np.asarray(values, dtype=float)

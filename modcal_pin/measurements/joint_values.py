@@ -9,10 +9,13 @@ leader too (:func:`follow_leaders`), so simulated and planned poses move it as t
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 import numpy as np
 
 from ..exceptions import UnknownNameError
 from ..robot.model import KinematicModel
+from .measurement_set import MeasurementSet
 
 
 def _chain_followers(model: KinematicModel) -> dict[str, tuple[str, float, float]]:
@@ -24,7 +27,7 @@ def _chain_followers(model: KinematicModel) -> dict[str, tuple[str, float, float
     }
 
 
-def needed_columns(model: KinematicModel, available) -> tuple[list[str], list[str]]:
+def needed_columns(model: KinematicModel, available: Iterable[str]) -> tuple[list[str], list[str]]:
     """The columns the chain-joint values are read from, given the ``available`` column names: the
     chain joints that have a column (in chain order), then the leaders of those mimic joints that
     have none. A chain joint with neither is an :class:`UnknownNameError` naming the columns."""
@@ -47,7 +50,7 @@ def needed_columns(model: KinematicModel, available) -> tuple[list[str], list[st
     ]
 
 
-def chain_values(model: KinematicModel, names, values: np.ndarray) -> np.ndarray:
+def chain_values(model: KinematicModel, names: Iterable[str], values: np.ndarray) -> np.ndarray:
     """Chain-joint values (N, n_joints) from the columns ``names`` (C,) of ``values`` (N, C) (those
     of :func:`needed_columns`): each chain joint's own column, else
     ``multiplier * leader + offset``."""
@@ -63,7 +66,7 @@ def chain_values(model: KinematicModel, names, values: np.ndarray) -> np.ndarray
     return out
 
 
-def data_values(model: KinematicModel, data) -> np.ndarray:
+def data_values(model: KinematicModel, data: MeasurementSet) -> np.ndarray:
     """The chain-joint values (N, n_joints) of ``data`` (a MeasurementSet), the chain joints' own
     columns checked for plausible units; a mimic joint without a column follows its leader's."""
     if not _chain_followers(model):

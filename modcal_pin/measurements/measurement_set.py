@@ -7,9 +7,11 @@ Positions and orientations are of the measured point or marker in the measuremen
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..exceptions import InvalidValueError, UnknownNameError
 
@@ -37,7 +39,7 @@ class MeasurementSet:
     markers: tuple[str, ...] = ()
     position_sigma: np.ndarray | None = None
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         values = np.array(self.joint_values, dtype=float)
         positions = np.array(self.positions, dtype=float)
         n = positions.shape[0] if positions.ndim == 2 else -1
@@ -131,13 +133,13 @@ class MeasurementSet:
             )
         return self._with(self.positions, None, self.position_sigma)
 
-    def subset(self, rows) -> MeasurementSet:
+    def subset(self, rows: ArrayLike) -> MeasurementSet:
         rows = np.asarray(rows)
         rotations = None if self.rotations is None else self.rotations[rows]
         sigma = None if self.position_sigma is None else self.position_sigma[rows]
         return self._with(self.positions[rows], rotations, sigma, rows)
 
-    def transformed(self, T) -> MeasurementSet:
+    def transformed(self, T: ArrayLike) -> MeasurementSet:
         """These measurements expressed in another frame; ``T`` (4, 4) rigid: the current frame in
         the new one.
 
@@ -167,7 +169,7 @@ class MeasurementSet:
             sigma = np.where(isotropic, sigma, np.sqrt(sigma**2 @ (R**2).T))
         return self._with(self.positions @ R.T + t, rotations, sigma)
 
-    def values_for(self, joints, kinds=None) -> np.ndarray:
+    def values_for(self, joints: Sequence[str], kinds: Sequence[str] | None = None) -> np.ndarray:
         """Joint values (N, len(joints)) in the order of ``joints``; every joint must be present.
 
         With ``kinds`` (revolute/continuous/prismatic per joint) the values are checked for
@@ -194,7 +196,7 @@ class MeasurementSet:
                 )
         return values
 
-    def frame_index_for(self, measured_frames) -> np.ndarray:
+    def frame_index_for(self, measured_frames: Iterable[str]) -> np.ndarray:
         """Row -> index into ``measured_frames``; rows without a frame column use the only frame."""
         measured_frames = list(measured_frames)
         if not self.frames:
@@ -213,7 +215,7 @@ class MeasurementSet:
         lookup = {name: k for k, name in enumerate(measured_frames)}
         return np.array([lookup[f] for f in self.frames], dtype=int)
 
-    def point_keys(self, measured_frames) -> tuple[tuple[str, ...], np.ndarray]:
+    def point_keys(self, measured_frames: Iterable[str]) -> tuple[tuple[str, ...], np.ndarray]:
         """The distinct measured points in first-appearance order, and each row's index into them.
 
         A point's key is its frame name, or ``"frame:marker"`` when the rows carry marker labels.

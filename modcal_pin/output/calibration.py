@@ -104,7 +104,7 @@ class Calibration:
     robot: str | None = None
     hash: str | None = None
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if not isinstance(self.origins, Mapping):
             raise InvalidValueError(
                 f"calibration origins must be a mapping {{joint name: 4x4 origin}}; got a "

@@ -25,7 +25,7 @@ class Workspace:
     joint_ranges: Mapping[str, tuple[float, float]] = field(default_factory=dict)
     box: tuple[float, ...] | None = None
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if self.box is not None:
             box = tuple(float(v) for v in self.box)
             if (

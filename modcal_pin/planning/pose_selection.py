@@ -24,6 +24,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..engine.observability import CRITERIA, indices, schur_eigenvalues
 from ..exceptions import InvalidValueError
@@ -75,7 +76,7 @@ class Selector:
             self.base = self.base + flat.T @ flat
         self.shortlist = shortlist
 
-    def information(self, chosen) -> np.ndarray:
+    def information(self, chosen: ArrayLike) -> np.ndarray:
         """Regularised information (p, p) of the kept poses and the candidates ``chosen``."""
         rows = self.flat[np.asarray(chosen, dtype=int)].reshape(-1, self.p)
         return self.base + rows.T @ rows
@@ -92,7 +93,9 @@ class Selector:
         values = [indices(row, 1).value(self.criterion) for row in batch]
         return np.array(values).reshape(s.shape[:-1])
 
-    def gains(self, M: np.ndarray, criterion: str = "D", among=None) -> np.ndarray:
+    def gains(
+        self, M: np.ndarray, criterion: str = "D", among: np.ndarray | None = None
+    ) -> np.ndarray:
         """What adding each candidate (of ``among``, default all) to the set of information ``M``
         changes, exactly: the gain of log det of the robot's information (D; the registration's
         own share taken out) or the reduction of ``trace(W M^-1)`` (I), by the matrix determinant

@@ -4,6 +4,7 @@ deviations."""
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..engine.error_model import ErrorGeometry, ErrorLayout
 from ..engine.identify import CalibrationResult
@@ -14,7 +15,10 @@ from ..measurements.probe import probe_set
 
 
 def predicted_position_std(
-    result: CalibrationResult, values, frame: str | None = None, marker: str | None = None
+    result: CalibrationResult,
+    values: ArrayLike,
+    frame: str | None = None,
+    marker: str | None = None,
 ) -> np.ndarray:
     """Standard deviation (N, 3) [m] per device-frame axis of the calibrated prediction of a
     measured point at chain-joint ``values`` (N, J), from the parameter covariance. ``frame``

@@ -8,6 +8,7 @@ from functools import cached_property
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 FRAME_KINDS = {
     pin.BODY: "body",
@@ -18,7 +19,7 @@ FRAME_KINDS = {
 }
 
 
-def frozen(array) -> np.ndarray:
+def frozen(array: ArrayLike) -> np.ndarray:
     array = np.array(array)
     array.setflags(write=False)
     return array

@@ -13,6 +13,7 @@ import math
 import os
 import sys
 import tempfile
+from collections.abc import Iterator
 
 from lxml import etree
 
@@ -187,7 +188,7 @@ def _check_joint(joint, links: set, parents: dict, where: str) -> None:
 
 
 @contextlib.contextmanager
-def urdfdom_messages():
+def urdfdom_messages() -> Iterator[list[str]]:
     """Inside: what C++ code writes to the process's stderr (urdfdom's "Error: ..." lines) goes to a
     buffer instead; the list yielded holds its non-empty lines afterwards."""
     lines: list[str] = []

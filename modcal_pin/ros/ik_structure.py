@@ -18,11 +18,12 @@ data say the relation is broken, and a solver assuming it is off by that much.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from ..engine.error_model import ErrorParameters, apply_errors
+from ..engine.error_model import ErrorLayout, ErrorParameters, apply_errors
 from ..engine.identify import CalibrationResult
 from ..robot.model import KinematicModel
 
@@ -181,7 +182,9 @@ def _parallel_components(model: KinematicModel, parent: int, child: int) -> list
     return [float(w2 @ e1), float(w2 @ np.cross(w1, e1))]
 
 
-def relation_values(model: KinematicModel, relations, smooth: bool = False) -> np.ndarray:
+def relation_values(
+    model: KinematicModel, relations: Sequence[tuple[int, int, str]], smooth: bool = False
+) -> np.ndarray:
     """The measures of (parent, child, relation) triples on ``model``; ``smooth``: each parallel
     relation as its two components across the parent axis instead of the angle."""
     out: list[float] = []
@@ -193,7 +196,12 @@ def relation_values(model: KinematicModel, relations, smooth: bool = False) -> n
     return np.array(out)
 
 
-def relation_gradient(model: KinematicModel, relations, layout, smooth: bool = False) -> np.ndarray:
+def relation_gradient(
+    model: KinematicModel,
+    relations: Sequence[tuple[int, int, str]],
+    layout: ErrorLayout,
+    smooth: bool = False,
+) -> np.ndarray:
     """d measures / d error parameters (right-multiplied on ``model``'s origins), by forward
     differences."""
     base = relation_values(model, relations, smooth)

@@ -14,6 +14,7 @@ pair is two: the axis may tilt two ways).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -53,7 +54,10 @@ def keep_structure(result: CalibrationResult) -> KeptStructure:
 
 
 def hold_relations(
-    model: KinematicModel, relations, layout: ErrorLayout, metric: np.ndarray
+    model: KinematicModel,
+    relations: Sequence[tuple[int, int, str]],
+    layout: ErrorLayout,
+    metric: np.ndarray,
 ) -> KeptStructure:
     """``model`` moved by error parameters of ``layout`` (right-multiplied on its origins) to the
     point nearest in ``metric`` (a covariance: the inverse of the distance's weight) where the

@@ -13,6 +13,7 @@ a separate base or tool (TCP) offset, never dropped.
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -315,7 +316,7 @@ def offset_lines(kinematics: UrKinematics) -> list[str]:
     return lines
 
 
-def read_ur_kinematics(path) -> tuple[dict[str, np.ndarray], str | None]:
+def read_ur_kinematics(path: str | os.PathLike) -> tuple[dict[str, np.ndarray], str | None]:
     """A kinematics_params file: {section: origin (4, 4)} and its hash; a file of another format is
     a ModcalError saying what the format is."""
     where = str(path)

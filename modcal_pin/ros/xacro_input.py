@@ -12,13 +12,15 @@ import contextlib
 import importlib
 import io
 import logging
+import os
 import re
 import sys
 import types
+from collections.abc import Iterable
 from pathlib import Path
 
 from ..exceptions import InvalidValueError, ModcalError
-from ..robot.loading import from_urdf_text
+from ..robot.loading import Frames, Lock, from_urdf_text
 from ..robot.model import KinematicModel
 from ..robot.packages import default_package_dirs
 
@@ -29,7 +31,7 @@ ARGUMENT = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*):=(.*)$", re.DOTALL)
 SHIM = "ament_index_python.packages"
 
 
-def is_xacro(path) -> bool:
+def is_xacro(path: str | os.PathLike) -> bool:
     """Whether ``path`` names a xacro file (``robot.xacro``, ``robot.urdf.xacro``)."""
     return str(path).lower().endswith(XACRO_SUFFIX)
 
@@ -39,7 +41,7 @@ def is_argument(token: str) -> bool:
     return ARGUMENT.match(token) is not None
 
 
-def parse_arguments(tokens) -> dict[str, str]:
+def parse_arguments(tokens: Iterable[str]) -> dict[str, str]:
     """``name:=value`` tokens as a mapping (a name given twice is an error)."""
     out: dict[str, str] = {}
     for token in tokens:
@@ -97,7 +99,11 @@ def _find_in(package_dirs: tuple[str, ...]):
                 sys.modules[name] = module
 
 
-def expand_xacro(path, arguments: dict[str, str] | None = None, package_dirs=None) -> str:
+def expand_xacro(
+    path: str | os.PathLike,
+    arguments: dict[str, str] | None = None,
+    package_dirs: Iterable[str] | None = None,
+) -> str:
     """The URDF text xacro makes of the file at ``path`` with ``arguments`` {name: value}
     (``$(arg name)``); ``package_dirs`` resolve ``$(find PKG)``."""
     try:
@@ -128,7 +134,11 @@ def expand_xacro(path, arguments: dict[str, str] | None = None, package_dirs=Non
 
 
 def load_xacro(
-    path, frames, arguments: dict[str, str] | None = None, package_dirs=None, lock=None
+    path: str | os.PathLike,
+    frames: Frames,
+    arguments: dict[str, str] | None = None,
+    package_dirs: Iterable[str] | None = None,
+    lock: Lock = None,
 ) -> KinematicModel:
     """A :class:`~modcal_pin.robot.model.KinematicModel` of the URDF a xacro file expands to; its
     ``source_urdf`` is the expanded text (what a calibrated URDF is written from); ``lock`` as in

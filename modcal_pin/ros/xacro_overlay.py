@@ -16,6 +16,7 @@ others the URDF's values, so a xacro can take all its origins from the file.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -64,7 +65,7 @@ def xacro_overlay_yaml(model: KinematicModel, calibration: Calibration) -> str:
     )
 
 
-def read_xacro_overlay(path) -> Calibration:
+def read_xacro_overlay(path: str | os.PathLike) -> Calibration:
     """The calibration a xacro overlay holds: the origins of its ``calibrated`` joints."""
     where = str(path)
     try:

@@ -93,14 +93,8 @@ def screenshot_command(
     ]
 
 
-def screenshot(
-    html_path, width: int, height: int, chromium: str | None = None, timeout_s: float = 60.0
-) -> bytes:
-    """PNG bytes of a screenshot of a local HTML file by headless Chromium, offline.
-
-    A ModcalError when Chromium is missing, fails, times out (its process group is killed) or
-    writes no PNG.
-    """
+def _check_request(width: int, height: int, timeout_s: float) -> None:
+    """An InvalidValueError for an image size outside 16-8192 pixels or a time-out not > 0."""
     for name, value in (("width", width), ("height", height)):
         if not (isinstance(value, int) and 16 <= value <= 8192):
             raise InvalidValueError(
@@ -108,6 +102,21 @@ def screenshot(
             )
     if not (isinstance(timeout_s, (int, float)) and timeout_s > 0):
         raise InvalidValueError(f"timeout {timeout_s!r}; it must be a number of seconds > 0")
+
+
+def screenshot(
+    html_path: str | os.PathLike,
+    width: int,
+    height: int,
+    chromium: str | None = None,
+    timeout_s: float = 60.0,
+) -> bytes:
+    """PNG bytes of a screenshot of a local HTML file by headless Chromium, offline.
+
+    A ModcalError when Chromium is missing, fails, times out (its process group is killed) or
+    writes no PNG.
+    """
+    _check_request(width, height, timeout_s)
     executable = find_chromium(chromium)
     html_path = Path(html_path).resolve()
     if not html_path.is_file():
@@ -131,10 +140,8 @@ def screenshot(
             _, err = proc.communicate(timeout=timeout_s)
         except subprocess.TimeoutExpired:
             timed_out = True
-        finally:
-            kill_process_group(
-                proc
-            )  # on a time-out, an interrupt, and any renderer/GPU helper left behind
+        finally:  # on a time-out, an interrupt, and any renderer/GPU helper left behind
+            kill_process_group(proc)
         data = png.read_bytes() if png.is_file() else b""
     written = data.startswith(PNG_SIGNATURE)
     if timed_out and not written:

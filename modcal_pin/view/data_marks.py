@@ -56,7 +56,7 @@ class DataMarks:
 
 def measured_and_predicted(
     predictor: KinematicModel, data: MeasurementSet, registration: Registration | None
-):
+) -> tuple[np.ndarray, np.ndarray]:
     """Measured points and their predictions (N, 3), both in the robot's root frame."""
     poses = predictor.frame_placements(
         data_values(predictor, data), data.frame_index_for(predictor.frames)

@@ -7,17 +7,24 @@ computed here at the origin.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..robot.model import KinematicModel
 from ..robot.structure import FRAME_KINDS
 
+if TYPE_CHECKING:
+    from .geometry import Part
+
 FOV_DEG = 40.0
 VIEW_DIRECTION = np.array([1.0, -1.3, 0.8]) / np.linalg.norm([1.0, -1.3, 0.8])  # camera side
 
 
-def floor_height(parts, poses, model: KinematicModel) -> float:
+def floor_height(
+    parts: Sequence[Part], poses: Sequence[np.ndarray], model: KinematicModel
+) -> float:
     """Where the robot stands: the bottom of its root link's visuals (z = 0 without any)."""
     s = model.structure
     bottoms = [

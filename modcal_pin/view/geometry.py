@@ -9,6 +9,7 @@ Pinocchio/coal read from it, already scaled, because meshcat cannot recolour Col
 from __future__ import annotations
 
 import logging
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -17,6 +18,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 from lxml import etree
+from numpy.typing import ArrayLike
 
 from ..exceptions import InvalidValueError, ModcalError, counted
 from ..robot.model import KinematicModel
@@ -46,7 +48,7 @@ class Part:
     )  # (8, 3) local bounding box
 
 
-def box_corners(lo, hi) -> np.ndarray:
+def box_corners(lo: ArrayLike, hi: ArrayLike) -> np.ndarray:
     lo, hi = np.asarray(lo, float), np.asarray(hi, float)
     return np.array(
         [
@@ -212,7 +214,9 @@ def _kinematics(model: KinematicModel, values: np.ndarray) -> tuple[pin.Model, p
     return pm, data
 
 
-def part_poses(parts, model: KinematicModel, values: np.ndarray, role: str) -> list[np.ndarray]:
+def part_poses(
+    parts: Iterable[Part], model: KinematicModel, values: np.ndarray, role: str
+) -> list[np.ndarray]:
     """World poses (4, 4) of the parts placed by ``model``'s kinematics (frames matched by name)."""
     pm, data = _kinematics(model, values)
     poses = []

@@ -9,9 +9,11 @@ from __future__ import annotations
 
 import base64
 import logging
+import os
 import warnings
 from dataclasses import replace
 from pathlib import Path
+from typing import TYPE_CHECKING, NoReturn, Protocol
 
 with warnings.catch_warnings():
     warnings.simplefilter("ignore", DeprecationWarning)  # meshcat imports zmq's deprecated ioloop
@@ -25,10 +27,20 @@ from .legend import with_legend
 from .options import ViewInfo, ViewOptions
 from .scene import build_scene
 
+if TYPE_CHECKING:
+    from ..measurements.measurement_set import MeasurementSet
+    from ..robot.model import KinematicModel
+
 log = logging.getLogger(__name__)
 
 VIEWER_JS = Path(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js"
 COMMANDS = ("set_transform", "set_object", "delete", "set_property", "set_animation")
+
+
+class MeshcatCommand(Protocol):
+    """What a meshcat window is sent (``meshcat.commands.SetObject``, ``SetTransform``, ...)."""
+
+    def lower(self) -> dict: ...
 
 
 # -- static HTML without a server ------------------------------------------------------------------
@@ -40,7 +52,7 @@ fetch("data:application/octet-binary;base64,{}")
     """.format(base64.b64encode(data).decode("utf-8"))
 
 
-def static_html(tree) -> str:
+def static_html(tree: SceneTree) -> str:
     """The self-contained page of a scene tree: the same document as meshcat's server
     ``get_scene``."""
     commands = ""
@@ -88,7 +100,7 @@ class SceneRecorder:
     def __init__(self):
         self.tree = SceneTree()
 
-    def send(self, command) -> None:
+    def send(self, command: MeshcatCommand) -> None:
         cmd = command.lower()
         kind, path = cmd["type"], [p for p in cmd["path"].split("/") if p]
         if kind not in COMMANDS:
@@ -113,12 +125,15 @@ class SceneRecorder:
     def get_scene(self) -> str:
         return static_html(self.tree)
 
-    def get_image(self):
+    def get_image(self) -> NoReturn:
         raise ModcalError("an offline meshcat scene has no browser to capture; use render_png")
 
 
 def scene_html(
-    nominal, calibrated=None, data=None, options: ViewOptions = ViewOptions()
+    nominal: KinematicModel,
+    calibrated: KinematicModel | None = None,
+    data: MeasurementSet | None = None,
+    options: ViewOptions = ViewOptions(),
 ) -> tuple[str, ViewInfo]:
     """The view as a self-contained HTML page, and what was drawn."""
     vis = meshcat.Visualizer(window=SceneRecorder())
@@ -126,7 +141,7 @@ def scene_html(
     return with_legend(vis.static_html(), nominal.name, info, options), info
 
 
-def check_output(path) -> Path:
+def check_output(path: str | os.PathLike) -> Path:
     path = Path(path)
     folder = path.parent if str(path.parent) else Path(".")
     if not folder.is_dir():
@@ -135,7 +150,11 @@ def check_output(path) -> Path:
 
 
 def write_html(
-    path, nominal, calibrated=None, data=None, options: ViewOptions = ViewOptions()
+    path: str | os.PathLike,
+    nominal: KinematicModel,
+    calibrated: KinematicModel | None = None,
+    data: MeasurementSet | None = None,
+    options: ViewOptions = ViewOptions(),
 ) -> ViewInfo:
     """Write the view as a self-contained HTML file (opens offline in a browser), atomically."""
     path = check_output(path)

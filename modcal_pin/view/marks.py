@@ -9,6 +9,8 @@ residuals drawn.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 GHOST_RGB = (0.80, 0.475, 0.655)  # reddish purple: the calibrated robot
@@ -50,6 +52,6 @@ def scale_bar(points: np.ndarray, spacing: float, z: float) -> tuple[np.ndarray,
     )
 
 
-def css(rgb) -> str:
+def css(rgb: Sequence[float]) -> str:
     """A colour as CSS ``#rrggbb``."""
     return "#" + "".join(f"{int(round(255 * float(c))):02x}" for c in rgb[:3])

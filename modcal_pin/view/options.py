@@ -52,7 +52,7 @@ class ViewOptions:
     legend: bool = True
     caption: tuple[str, ...] = ()
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         set_ = object.__setattr__
         self._check_marks()
         if self.configuration is not None:

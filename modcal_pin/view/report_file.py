@@ -4,6 +4,7 @@ keys the page needs, so that a truncated file or another program's JSON is one c
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 from ..exceptions import InvalidValueError, ModcalError
@@ -22,7 +23,7 @@ REQUIRED = (
 )
 
 
-def check_report(report, name: str = "the report") -> dict:
+def check_report(report: object, name: str = "the report") -> dict:
     """``report`` if it is a calibration report of this version with the keys the page reads; else
     an :class:`InvalidValueError` naming what is wrong."""
     if not isinstance(report, dict):
@@ -51,7 +52,7 @@ def check_report(report, name: str = "the report") -> dict:
     return report
 
 
-def read_report(path) -> dict:
+def read_report(path: str | os.PathLike) -> dict:
     """The calibration report at ``path`` (``modcal calibrate --report``), checked by
     :func:`check_report`."""
     name = repr(str(path))

@@ -12,6 +12,7 @@ from __future__ import annotations
 import base64
 import html
 import logging
+import os
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -329,7 +330,10 @@ def external_references(text: str) -> list[str]:
 
 
 def write_report_page(
-    path, report: dict, view_html: str | None = None, view_png: bytes | None = None
+    path: str | os.PathLike,
+    report: dict,
+    view_html: str | None = None,
+    view_png: bytes | None = None,
 ) -> tuple[Path, int]:
     """Write the page atomically; the path written and the number of figures on it."""
     path = check_output(path)

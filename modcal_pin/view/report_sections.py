@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import html
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 GENERIC_SECTIONS = (
     ("prior", "Prior (tolerances)"),
@@ -45,7 +45,7 @@ def _number(key: str, value: float) -> str:
     return f"{value:.6g}"
 
 
-def value_html(key: str, value, depth: int = 0) -> str:
+def value_html(key: str, value: object, depth: int = 0) -> str:
     """Any JSON value as HTML: scalars as text, objects and lists of objects as nested tables."""
     if isinstance(value, bool) or value is None:
         return _e(value)
@@ -277,7 +277,7 @@ def observability_html(report: dict) -> str:
     return value_html("observability", indices) if indices else ""
 
 
-def list_html(items) -> str:
+def list_html(items: Sequence[object] | None) -> str:
     if not items:
         return "<p>none</p>"
     return "<ul>" + "".join(f"<li>{value_html('', item)}</li>" for item in items) + "</ul>"

@@ -18,7 +18,9 @@ import subprocess
 import sys
 import time
 import warnings
+from collections.abc import Iterator
 from pathlib import Path
+from typing import TYPE_CHECKING, NoReturn
 
 with warnings.catch_warnings():
     warnings.simplefilter("ignore", DeprecationWarning)  # meshcat imports zmq's deprecated ioloop
@@ -30,6 +32,11 @@ from ..exceptions import ModcalError
 from .options import ViewOptions
 from .processes import die_with_parent, kill_process_group
 from .scene import prepare_scene
+
+if TYPE_CHECKING:
+    from ..measurements.measurement_set import MeasurementSet
+    from ..robot.model import KinematicModel
+    from .html import MeshcatCommand
 
 log = logging.getLogger(__name__)
 
@@ -55,7 +62,7 @@ class ServerWindow:
                 f"{self.timeout_s:g} s ({err})"
             ) from None
 
-    def send(self, command) -> None:
+    def send(self, command: MeshcatCommand) -> None:
         cmd = command.lower()
         reply = self._request(
             [cmd["type"].encode("utf-8"), cmd["path"].encode("utf-8"), umsgpack.packb(cmd)]
@@ -68,7 +75,7 @@ class ServerWindow:
     def get_scene(self) -> str:
         return self._request([b"get_scene"]).decode("utf-8")
 
-    def get_image(self):
+    def get_image(self) -> NoReturn:
         raise ModcalError(
             "images are not captured from the live server (that can wedge it); use render_png"
         )
@@ -162,18 +169,18 @@ class LiveServer:
     def __enter__(self) -> LiveServer:
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, *exc: object) -> None:
         self.close()
 
 
 @contextlib.contextmanager
 def serve(
-    nominal,
-    calibrated=None,
-    data=None,
+    nominal: KinematicModel,
+    calibrated: KinematicModel | None = None,
+    data: MeasurementSet | None = None,
     options: ViewOptions = ViewOptions(),
     timeout_s: float = 30.0,
-):
+) -> Iterator[str]:
     """Start a meshcat server, draw the view, yield its URL; the server is always shut down on exit.
 
     ``with serve(model, calibrated, data) as url: ...`` (the caller shows ``url`` and waits). On

@@ -12,6 +12,7 @@ import copy
 from dataclasses import dataclass
 
 import numpy as np
+from lxml import etree
 
 PRIMITIVES = ("box", "cylinder", "sphere")
 STAND_IN_RGBA = (0.42, 0.44, 0.48, 1.0)  # a mid grey, darker than the default visual grey
@@ -35,7 +36,7 @@ def _xyz(element) -> np.ndarray:
     return values if values.shape == (3,) and np.all(np.isfinite(values)) else np.zeros(3)
 
 
-def collision_visuals(root, links: set[str]) -> int:
+def collision_visuals(root: etree._Element, links: set[str]) -> int:
     """Add a grey ``<visual>`` copy of every primitive ``<collision>`` of ``links``; how many were
     added."""
     added = 0
@@ -60,7 +61,7 @@ def collision_visuals(root, links: set[str]) -> int:
     return added
 
 
-def sticks(root, links: set[str]) -> list[Stick]:
+def sticks(root: etree._Element, links: set[str]) -> list[Stick]:
     """A stick from each of ``links`` to every child joint's frame (zero-length ones left out)."""
     out = []
     for joint in root.iter("joint"):
