@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import tempfile
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 
 from .exceptions import ModcalError
@@ -17,7 +18,7 @@ def write_atomic(path: str | os.PathLike, content: str | bytes) -> None:
     write_all_atomic([(path, content)])
 
 
-def write_all_atomic(outputs) -> None:
+def write_all_atomic(outputs: Iterable[tuple[str | os.PathLike, str | bytes]]) -> None:
     """Write several files, ``outputs`` [(path, content)], all or none: each is written to a
     temporary file beside it first; only when all are written are they renamed into place."""
     staged: list[tuple[str, Path]] = []
@@ -38,8 +39,8 @@ def write_all_atomic(outputs) -> None:
 
 
 def _stage(path: Path, content: str | bytes) -> str:
-    """``content`` in a new temporary file beside ``path``, flushed to disk, with the mode an ordinary
-    write of ``path`` would give; returns the temporary file's path."""
+    """``content`` in a new temporary file beside ``path``, flushed to disk, with the mode an
+    ordinary write of ``path`` would give; returns the temporary file's path."""
     folder = path.parent if str(path.parent) else Path(".")
     if not folder.is_dir():
         raise ModcalError(f"cannot write {str(path)!r}: folder {str(folder)!r} does not exist")
@@ -83,7 +84,7 @@ def _identity(path: Path):
     return (stat.st_dev, stat.st_ino)
 
 
-def check_outputs(outputs) -> None:
+def check_outputs(outputs: Iterable[str | os.PathLike | None]) -> None:
     """Before any work: every output (paths, None for absent ones) can be written, and no two are
     the same file, however spelled (relative, absolute, through a link), so that a run never fails
     halfway with some outputs written and others not."""
@@ -102,12 +103,15 @@ def check_outputs(outputs) -> None:
         target = _identity(path)
         if target in seen:
             raise ModcalError(
-                f"outputs {seen[target]!r} and {str(out)!r} are the same file; give each its own path"
+                f"outputs {seen[target]!r} and {str(out)!r} are the "
+                "same file; give each its own path"
             )
         seen[target] = str(out)
 
 
-def refuse_overwriting_inputs(outputs, inputs) -> None:
+def refuse_overwriting_inputs(
+    outputs: Sequence[str | os.PathLike | None], inputs: Iterable[str | os.PathLike | None]
+) -> None:
     """Raise a ModcalError if any output is one of the input files however spelled (relative,
     absolute, through a symbolic or hard link), or cannot be written (see :func:`check_outputs`)."""
     check_outputs(outputs)

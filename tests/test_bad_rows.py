@@ -1,4 +1,5 @@
-"""Bad rows are flagged or refused: outliers, joint readings beyond the limits, too little redundancy."""
+"""Bad rows are flagged or refused: outliers, joint readings beyond the limits, too little
+redundancy."""
 
 import numpy as np
 import pytest
@@ -187,8 +188,9 @@ def test_copies_of_one_pose_are_refused():
     "urdf,message",
     [
         (
-            """<robot name="r"><link name="a"/><link name="b"/><joint name="j" type="revolute"><parent link="a"/>
-        <child link="b"/><axis xyz="0 0 0"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>""",
+            """<robot name="r"><link name="a"/><link name="b"/>
+        <joint name="j" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 0"/>
+        <limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>""",
             r"revolute joint 'j' has the axis '0 0 0'",
         ),
         (

@@ -1,10 +1,13 @@
-"""``modcal report`` and ``calibrate --html``: the calibration report as one self-contained HTML page."""
+"""``modcal report`` and ``calibrate --html``: the calibration report as one self-contained HTML
+page."""
 
 from __future__ import annotations
 
+import argparse
 import json
 import logging
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ..exceptions import ModcalError
 from ..files import refuse_overwriting_inputs
@@ -13,6 +16,11 @@ from ..view.html import scene_html
 from ..view.options import ViewOptions
 from ..view.report_file import check_report, read_report
 from ..view.report_page import report_page, write_report_page
+
+if TYPE_CHECKING:
+    from ..engine.result import CalibrationResult
+    from ..measurements.measurement_set import MeasurementSet
+    from ..robot.model import KinematicModel
 
 log = logging.getLogger("modcal_pin.cli")
 
@@ -33,7 +41,7 @@ def _view_file(path: str | None) -> tuple[str | None, bytes | None]:
     return text, None
 
 
-def run_report(args) -> int:
+def run_report(args: argparse.Namespace) -> int:
     refuse_overwriting_inputs([args.output], [args.report, args.view])
     report = read_report(args.report)
     view_html, view_png = _view_file(args.view)
@@ -47,7 +55,9 @@ def run_report(args) -> int:
     return 0
 
 
-def calibration_page(report: dict, model, result, data) -> str:
+def calibration_page(
+    report: dict, model: KinematicModel, result: CalibrationResult, data: MeasurementSet
+) -> str:
     """The page of a calibration just made, with its 3D view (nominal, calibrated, the data through
     the registration); without the view, and a warning, when it cannot be drawn."""
     view_html = None
@@ -68,8 +78,9 @@ def _rms_text(section: dict) -> str:
 def view_marks(
     report_path: str | None, noise_mm: float | None
 ) -> tuple[float | None, tuple[str, ...]]:
-    """For ``modcal view``: the noise sigma [m] to colour residuals against (``--noise-mm``, else the
-    report's, stated or estimated), and the report's RMS figures as legend lines (none without a report)."""
+    """For ``modcal view``: the noise sigma [m] to colour residuals against (``--noise-mm``, else
+    the report's, stated or estimated), and the report's RMS figures as legend lines (none without a
+    report)."""
     noise_m = None if noise_mm is None else noise_mm * 1e-3
     if report_path is None:
         return noise_m, ()

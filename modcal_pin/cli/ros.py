@@ -4,10 +4,13 @@ stderr."""
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import json
+import os
 import sys
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import yaml
 
@@ -32,13 +35,20 @@ from ..ros.xacro_overlay import read_xacro_overlay, xacro_overlay_yaml
 from ..yaml_files import load_yaml
 from .inputs import input_files, load_robot
 
+if TYPE_CHECKING:
+    from ..engine.diagnostics import ErrorStats
+    from ..engine.registration import Registration
+    from ..engine.result import CalibrationResult
+    from ..measurements.measurement_set import MeasurementSet
+
 HASH_CARRIED = (
-    "hash carried from {file} (the controller's calibration checksum): ur_robot_driver's check passes, "
-    "but the values above are modcal's, not the controller's own"
+    "hash carried from {file} (the controller's calibration checksum): ur_robot_driver's check "
+    "passes, but the values above are modcal's, not the controller's own"
 )
 HASH_OWN = (
-    "hash: modcal's calibration hash, not a controller checksum: ur_robot_driver will log that the robot's "
-    "calibration does not match this file; TF and planning use these values, the controller keeps its own"
+    "hash: modcal's calibration hash, not a controller checksum: ur_robot_driver will log that the "
+    "robot's calibration does not match this file; TF and planning use these "
+    "values, the controller keeps its own"
 )
 
 
@@ -52,9 +62,13 @@ class RosOutputs:
     factory_file: str | None
 
     def texts(
-        self, model: KinematicModel, calibration: Calibration, result=None
+        self,
+        model: KinematicModel,
+        calibration: Calibration,
+        result: CalibrationResult | None = None,
     ) -> tuple[list, dict]:
-        """[(path, text)] to write and the report's ``ur_kinematics`` section (empty without one)."""
+        """[(path, text)] to write and the report's ``ur_kinematics`` section (empty without
+        one)."""
         out, section = [], {}
         if self.overlay_path:
             out.append((self.overlay_path, xacro_overlay_yaml(model, calibration)))
@@ -88,7 +102,8 @@ class RosOutputs:
 
 
 def _with_std(entry: dict, result) -> dict:
-    """An offset entry with the std [m, rad] of its block's parameters when a calibration found it."""
+    """An offset entry with the std [m, rad] of its block's parameters when a calibration found
+    it."""
     if result is not None and f"{entry['joint']}.dx" in result.fit.layout.names:
         k = result.fit.layout.index(f"{entry['joint']}.dx")
         entry["std"] = [float(v) for v in result.fit.std[k : k + 6]]
@@ -97,13 +112,15 @@ def _with_std(entry: dict, result) -> dict:
 
 
 def ros_outputs(
-    args, model: KinematicModel, ur_path: str | None, overlay_path: str | None
+    args: argparse.Namespace, model: KinematicModel, ur_path: str | None, overlay_path: str | None
 ) -> RosOutputs:
-    """The ROS outputs asked for, the robot checked as a UR arm and ``--ur-kinematics-in`` read first."""
+    """The ROS outputs asked for, the robot checked as a UR arm and ``--ur-kinematics-in`` read
+    first."""
     factory = getattr(args, "ur_kinematics_in", None)
     if factory and not ur_path:
         raise ModcalError(
-            "--ur-kinematics-in is the robot's factory kinematics file: it needs --ur-kinematics OUT"
+            "--ur-kinematics-in is the robot's factory kinematics "
+            "file: it needs --ur-kinematics OUT"
         )
     arm = ur_arm(model) if ur_path else None
     digest = None
@@ -112,16 +129,18 @@ def ros_outputs(
         metres, radians = disagreement(arm, origins)
         if max(metres, radians) > 1e-6:
             print(
-                f"modcal: warning: {model.source}'s six joint origins are not those of {factory} (up to "
-                f"{metres * 1e3:.4g} mm, {radians * 1e3:.4g} mrad apart): the URDF was made from another kinematics "
-                f"file; the calibrated values are absolute and are written anyway, with {factory}'s hash",
+                f"modcal: warning: {model.source}'s six joint origins are not those of {factory} "
+                f"(up to {metres * 1e3:.4g} mm, {radians * 1e3:.4g} mrad apart): the URDF was made "
+                "from another kinematics file; the calibrated values are absolute and are "
+                f"written anyway, with {factory}'s hash",
                 file=sys.stderr,
             )
     return RosOutputs(ur_path, overlay_path, digest, factory)
 
 
-def read_any_calibration(path) -> Calibration:
-    """A calibration from a ``calibrate --report`` JSON, an ``--overlay`` YAML or a xacro overlay."""
+def read_any_calibration(path: str | os.PathLike) -> Calibration:
+    """A calibration from a ``calibrate --report`` JSON, an ``--overlay`` YAML or a xacro
+    overlay."""
     try:
         with open(path, encoding="utf-8") as handle:
             text = handle.read()
@@ -133,7 +152,7 @@ def read_any_calibration(path) -> Calibration:
     return load_calibration(path)
 
 
-def run_export(args) -> int:
+def run_export(args: argparse.Namespace) -> int:
     refuse_overwriting_inputs(
         [args.output], input_files(args, "robot", "calibration", "ur_kinematics_in")
     )
@@ -157,30 +176,41 @@ def run_export(args) -> int:
     return 0
 
 
-def keep_structure_result(args, result, data, held_out, measure: str):
+def _registered(
+    result: CalibrationResult, calibrated: KinematicModel, data: MeasurementSet, measure: str
+) -> tuple[Registration, ErrorStats]:
+    """The registration of ``calibrated`` to ``data`` (``result``'s when both ends are known, else
+    refitted with ``result``'s options) and the calibration statistics through it."""
+    if result.registration.known_base and result.registration.known_marker:
+        fitted = result.registration.fitted
+        return fitted, evaluate(calibrated, data, measure, fitted)
+    refit = identify(
+        Problem(
+            calibrated,
+            data,
+            ErrorLayout(()),
+            measure=measure,
+            known_base=result.registration.known_base,
+            known_marker=result.registration.known_marker,
+        ),
+        result.options,
+    )
+    return refit.registration.fitted, refit.statistics.after
+
+
+def keep_structure_result(
+    args: argparse.Namespace,
+    result: CalibrationResult,
+    data: MeasurementSet,
+    held_out: MeasurementSet | None,
+    measure: str,
+) -> tuple[CalibrationResult, dict]:
     """With ``--keep-structure``: the result with the nominal axis relations held (its calibrated
     robot, registration refitted, ``after``) and the report's ``keep_structure`` section."""
     if not getattr(args, "keep_structure", False):
         return result, {}
     kept = keep_structure(result)
-    if result.registration.known_base and result.registration.known_marker:
-        registration, after = (
-            result.registration.fitted,
-            evaluate(kept.calibrated, data, measure, result.registration.fitted),
-        )
-    else:
-        refit = identify(
-            Problem(
-                kept.calibrated,
-                data,
-                ErrorLayout(()),
-                measure=measure,
-                known_base=result.registration.known_base,
-                known_marker=result.registration.known_marker,
-            ),
-            result.options,
-        )
-        registration, after = refit.registration.fitted, refit.statistics.after
+    registration, after = _registered(result, kept.calibrated, data, measure)
     section = {
         "relations": kept.relations,
         "chi_square": kept.chi_square,
@@ -189,8 +219,9 @@ def keep_structure_result(args, result, data, held_out, measure: str):
         "calibration": {"free": result.statistics.after.as_dict(), "kept": after.as_dict()},
     }
     line = (
-        f"kept {kept.relations} nominal axis relations (chi-square {kept.chi_square:.4g}): calibration RMS "
-        f"position error {result.statistics.after.rms_position_m * 1e3:.4f} mm (free) -> {after.rms_position_m * 1e3:.4f} mm"
+        f"kept {kept.relations} nominal axis relations (chi-square {kept.chi_square:.4g}): "
+        f"calibration RMS position error {result.statistics.after.rms_position_m * 1e3:.4f} mm "
+        f"(free) -> {after.rms_position_m * 1e3:.4f} mm"
     )
     if held_out is not None:
         free, ours = (
@@ -214,7 +245,9 @@ def keep_structure_result(args, result, data, held_out, measure: str):
     return kept_result, {"keep_structure": section}
 
 
-def calibrate_texts(outputs: RosOutputs, model: KinematicModel, result) -> tuple[list, dict]:
+def calibrate_texts(
+    outputs: RosOutputs, model: KinematicModel, result: CalibrationResult
+) -> tuple[list, dict]:
     """The ROS files of a calibration and the report's ``ur_kinematics`` and ``ik_structure``
     sections; with ROS outputs, a warning on stderr when the axis relations analytic IK relies on
     are broken."""

@@ -33,7 +33,8 @@ MAD_TO_SIGMA = 1.4826  # median absolute deviation of a unit normal -> its stand
 def residual_weights(
     positions_sigma: np.ndarray | None, n_rows: int, k: int, noise_m: float, noise_rad: float
 ) -> np.ndarray:
-    """Weights 1/sigma (N, k) of the residual components: position axes first, then rotation axes."""
+    """Weights 1/sigma (N, k) of the residual components: position axes first, then rotation
+    axes."""
     w = np.empty((n_rows, k))
     w[:, :3] = 1.0 / noise_m if positions_sigma is None else 1.0 / positions_sigma
     if k == 6:
@@ -59,7 +60,8 @@ class Objective:
         self.c = loss_scale
 
     def set_scale_from(self, residuals: np.ndarray) -> None:
-        """Fix the robust loss scale from the residuals (N, k) at the current point (no-op when linear)."""
+        """Fix the robust loss scale from the residuals (N, k) at the current point (no-op when
+        linear)."""
         if self.loss != "linear":
             self.c = self.loss_scale * robust_spread(residuals * self.w)
 

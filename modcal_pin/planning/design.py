@@ -211,9 +211,9 @@ class ExperimentDesign:
         weights: tuple[np.ndarray, np.ndarray | None],
         max_std: float = 0.05,
     ) -> PredictedAccuracy:
-        """What calibrating on the set with rows ``set_rows`` (N, rows, p) should achieve, averaged as
-        ``weights`` (:meth:`prediction_weights`) say. Like the calibration, robot directions whose
-        standard deviation would exceed ``max_std`` (m or rad) are left out of the fit."""
+        """What calibrating on the set with rows ``set_rows`` (N, rows, p) should achieve, averaged
+        as ``weights`` (:meth:`prediction_weights`) say. Like the calibration, robot directions
+        whose standard deviation would exceed ``max_std`` (m or rad) are left out of the fit."""
         M = information(set_rows)
         s = np.linalg.eigvalsh(M)
         missing = int(np.sum(s <= self.rank_rtol * max(float(s[-1]), 1e-300)))

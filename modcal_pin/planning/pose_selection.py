@@ -2,10 +2,10 @@
 
 Works on the candidate configurations' rows (N, rows, p) of an
 :class:`~modcal_pin.planning.design.ExperimentDesign`. A set's information is the sum of its
-members' ``rows^T rows``; its score is one of the observability
-indices of :mod:`modcal_pin.engine.observability` (O1-O5, D: larger is better) or ``I``, the predicted
-model error after calibration (``trace(W M^-1)``, the mean square error of the calibrated
-prediction over the configurations ``W`` was averaged on: smaller is better).
+members' ``rows^T rows``; its score is one of the observability indices of
+:mod:`modcal_pin.engine.observability` (O1-O5, D: larger is better) or ``I``, the predicted model
+error after calibration (``trace(W M^-1)``, the mean square error of the calibrated prediction over
+the configurations ``W`` was averaged on: smaller is better).
 
 1. Greedy: starting from the poses kept (already measured), add the candidate that raises the
    D criterion most, until ``k`` are chosen. The gain of every candidate comes from the matrix
@@ -24,6 +24,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..engine.observability import CRITERIA, indices, schur_eigenvalues
 from ..exceptions import InvalidValueError
@@ -35,8 +36,8 @@ MAX_PASSES = 20
 @dataclass(frozen=True)
 class Selection:
     """``chosen``: indices into the candidates, in the order picked (kept poses excluded);
-    ``score``: the chosen criterion's value of the set (kept poses included; ``I`` as a mean
-    square error, smaller is better); ``passes``: exchange passes run; ``swaps``: poses exchanged."""
+    ``score``: the chosen criterion's value of the set (kept poses included; ``I`` as a mean square
+    error, smaller is better); ``passes``: exchange passes run; ``swaps``: poses exchanged."""
 
     chosen: np.ndarray
     criterion: str
@@ -48,9 +49,9 @@ class Selection:
 class Selector:
     """Scores and picks sets of candidates by ``criterion``.
 
-    ``candidate_rows`` (N, rows, p): the candidates' rows; ``n_registration``: how many leading coordinates are
-    the registration (a nuisance for the robot's indices); ``weights`` (p, p): ``W`` for the
-    ``I`` criterion; ``kept`` (K0, rows, p): rows of poses already measured."""
+    ``candidate_rows`` (N, rows, p): the candidates' rows; ``n_registration``: how many leading
+    coordinates are the registration (a nuisance for the robot's indices); ``weights`` (p, p): ``W``
+    for the ``I`` criterion; ``kept`` (K0, rows, p): rows of poses already measured."""
 
     def __init__(
         self,
@@ -82,7 +83,7 @@ class Selector:
             self.base = self.base + flat.T @ flat
         self.shortlist = shortlist
 
-    def information(self, chosen) -> np.ndarray:
+    def information(self, chosen: ArrayLike) -> np.ndarray:
         """Regularised information (p, p) of the kept poses and the candidates ``chosen``."""
         rows = self.flat[np.asarray(chosen, dtype=int)].reshape(-1, self.p)
         return self.base + rows.T @ rows
@@ -99,7 +100,9 @@ class Selector:
         values = [indices(row, 1).value(self.criterion) for row in batch]
         return np.array(values).reshape(s.shape[:-1])
 
-    def gains(self, M: np.ndarray, criterion: str = "D", among=None) -> np.ndarray:
+    def gains(
+        self, M: np.ndarray, criterion: str = "D", among: np.ndarray | None = None
+    ) -> np.ndarray:
         """What adding each candidate (of ``among``, default all) to the set of information ``M``
         changes, exactly: the gain of log det of the robot's information (D; the registration's
         own share taken out) or the reduction of ``trace(W M^-1)`` (I), by the matrix determinant
@@ -145,7 +148,8 @@ class Selector:
         """``k`` candidates: greedy, then exchange passes on the criterion."""
         if not (isinstance(k, (int, np.integer)) and 1 <= k <= len(self.candidate_rows)):
             raise InvalidValueError(
-                f"choose {k!r} poses; it must be an integer from 1 to the {len(self.candidate_rows)} candidates"
+                f"choose {k!r} poses; it must be an integer from 1 to the "
+                f"{len(self.candidate_rows)} candidates"
             )
         chosen = self.greedy(k)
         M = self.information(chosen)

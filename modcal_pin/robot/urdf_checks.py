@@ -13,6 +13,7 @@ import math
 import os
 import sys
 import tempfile
+from collections.abc import Iterator
 
 from lxml import etree
 
@@ -33,7 +34,8 @@ def _numbers(text: str | None, n: int) -> list[float] | None:
 
 
 def check_urdf(text: str, source: str | None = None) -> None:
-    """Raise an InvalidValueError for the first problem of the URDF ``text`` (``source``: its file)."""
+    """Raise an InvalidValueError for the first problem of the URDF ``text`` (``source``: its
+    file)."""
     where = f"the URDF{f' {source}' if source else ''}"
     try:
         robot = etree.fromstring(text.encode("utf-8"))
@@ -186,7 +188,7 @@ def _check_joint(joint, links: set, parents: dict, where: str) -> None:
 
 
 @contextlib.contextmanager
-def urdfdom_messages():
+def urdfdom_messages() -> Iterator[list[str]]:
     """Inside: what C++ code writes to the process's stderr (urdfdom's "Error: ..." lines) goes to a
     buffer instead; the list yielded holds its non-empty lines afterwards."""
     lines: list[str] = []

@@ -14,6 +14,7 @@ pair is two: the axis may tilt two ways).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -53,7 +54,10 @@ def keep_structure(result: CalibrationResult) -> KeptStructure:
 
 
 def hold_relations(
-    model: KinematicModel, relations, layout: ErrorLayout, metric: np.ndarray
+    model: KinematicModel,
+    relations: Sequence[tuple[int, int, str]],
+    layout: ErrorLayout,
+    metric: np.ndarray,
 ) -> KeptStructure:
     """``model`` moved by error parameters of ``layout`` (right-multiplied on its origins) to the
     point nearest in ``metric`` (a covariance: the inverse of the distance's weight) where the
@@ -74,5 +78,6 @@ def hold_relations(
         model = apply_errors(model, ErrorParameters(layout, step))
     raise ModcalError(
         f"the nominal axis relations cannot all be held ({len(relations)} relations, still "
-        f"{np.abs(g).max():.3g} off after {MAX_STEPS} steps): the data do not determine some of them"
+        f"{np.abs(g).max():.3g} off after {MAX_STEPS} steps): the "
+        "data do not determine some of them"
     )

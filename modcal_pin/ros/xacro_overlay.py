@@ -1,4 +1,5 @@
-"""The xacro overlay: every joint's ``<origin>`` as YAML a user's own xacro reads with ``xacro.load_yaml``.
+"""The xacro overlay: every joint's ``<origin>`` as YAML a user's own xacro reads with
+``xacro.load_yaml``.
 
 Layout (m, rad; URDF rpy, R = Rz(yaw) Ry(pitch) Rx(roll))::
 
@@ -15,6 +16,7 @@ others the URDF's values, so a xacro can take all its origins from the file.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -29,7 +31,8 @@ from ..yaml_files import load_yaml
 from .ur_kinematics import urdf_joints
 
 HEADER = (
-    "# modcal_pin xacro overlay: the <origin> of every joint (m, rad; URDF rpy), exact; read it with\n"
+    "# modcal_pin xacro overlay: the <origin> of every joint (m, rad; "
+    "URDF rpy), exact; read it with\n"
     '#   <xacro:property name="calibration" value="${xacro.load_yaml(\'THIS_FILE.yaml\')}"/>\n'
     '#   <origin xyz="${calibration.joints.JOINT.xyz}" rpy="${calibration.joints.JOINT.rpy}"/>\n'
 )
@@ -62,7 +65,7 @@ def xacro_overlay_yaml(model: KinematicModel, calibration: Calibration) -> str:
     )
 
 
-def read_xacro_overlay(path) -> Calibration:
+def read_xacro_overlay(path: str | os.PathLike) -> Calibration:
     """The calibration a xacro overlay holds: the origins of its ``calibrated`` joints."""
     where = str(path)
     try:

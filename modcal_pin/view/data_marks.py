@@ -56,7 +56,7 @@ class DataMarks:
 
 def measured_and_predicted(
     predictor: KinematicModel, data: MeasurementSet, registration: Registration | None
-):
+) -> tuple[np.ndarray, np.ndarray]:
     """Measured points and their predictions (N, 3), both in the robot's root frame."""
     poses = predictor.frame_placements(
         data_values(predictor, data), data.frame_index_for(predictor.frames)
@@ -81,8 +81,8 @@ def data_marks(
     options: ViewOptions,
     robot_points: np.ndarray,
 ) -> DataMarks:
-    """The marks of ``data`` against the calibrated robot (else the nominal one); the magnification as
-    given, else one that makes the longest residual about a tenth of the scene."""
+    """The marks of ``data`` against the calibrated robot (else the nominal one); the magnification
+    as given, else one that makes the longest residual about a tenth of the scene."""
     if data is None:
         return DataMarks.empty()
     predictor = calibrated if calibrated is not None else nominal

@@ -7,17 +7,24 @@ computed here at the origin.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..robot.model import KinematicModel
 from ..robot.structure import FRAME_KINDS
 
+if TYPE_CHECKING:
+    from .geometry import Part
+
 FOV_DEG = 40.0
 VIEW_DIRECTION = np.array([1.0, -1.3, 0.8]) / np.linalg.norm([1.0, -1.3, 0.8])  # camera side
 
 
-def floor_height(parts, poses, model: KinematicModel) -> float:
+def floor_height(
+    parts: Sequence[Part], poses: Sequence[np.ndarray], model: KinematicModel
+) -> float:
     """Where the robot stands: the bottom of its root link's visuals (z = 0 without any)."""
     s = model.structure
     bottoms = [
@@ -45,7 +52,8 @@ def grid_spacing(points: np.ndarray) -> float:
 
 
 def floor_grid(points: np.ndarray, z: float) -> np.ndarray:
-    """Line segments (2 n, 3) of a floor grid at height ``z`` under the scene, a nice spacing, ~10 cells across.
+    """Line segments (2 n, 3) of a floor grid at height ``z`` under the scene, a nice spacing, ~10
+    cells across.
 
     meshcat's own 20 m grid is hidden: headless Chromium (SwiftShader) drops every line that crosses
     the camera's near plane, which leaves only its far half.
@@ -64,7 +72,8 @@ def floor_grid(points: np.ndarray, z: float) -> np.ndarray:
 
 
 def frame_camera(points: np.ndarray, aspect: float) -> tuple[np.ndarray, np.ndarray, float]:
-    """Target, camera offset from it (world) and distance: all ``points`` in view, their picture centred."""
+    """Target, camera offset from it (world) and distance: all ``points`` in view, their picture
+    centred."""
     d = VIEW_DIRECTION
     right = np.cross([0.0, 0.0, 1.0], d)
     right /= np.linalg.norm(right)

@@ -9,6 +9,7 @@ Pinocchio/coal read from it, already scaled, because meshcat cannot recolour Col
 from __future__ import annotations
 
 import logging
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -17,6 +18,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 from lxml import etree
+from numpy.typing import ArrayLike
 
 from ..exceptions import InvalidValueError, ModcalError, counted
 from ..robot.model import KinematicModel
@@ -30,7 +32,8 @@ DEFAULT_RGBA = (0.62, 0.64, 0.68, 1.0)  # visuals without a URDF material
 
 @dataclass(frozen=True, eq=False)
 class Part:
-    """One visual: a primitive or a triangle mesh at ``local`` (4, 4) in the body frame ``frame``."""
+    """One visual: a primitive or a triangle mesh at ``local`` (4, 4) in the body frame
+    ``frame``."""
 
     name: str
     frame: tuple[str, object]  # (frame name, pin.FrameType)
@@ -45,7 +48,7 @@ class Part:
     )  # (8, 3) local bounding box
 
 
-def box_corners(lo, hi) -> np.ndarray:
+def box_corners(lo: ArrayLike, hi: ArrayLike) -> np.ndarray:
     lo, hi = np.asarray(lo, float), np.asarray(hi, float)
     return np.array(
         [
@@ -102,7 +105,8 @@ def _resolved_urdf(model: KinematicModel) -> tuple[str, tuple[str, ...], set[str
         packages = _package_names(missing)
         log.warning(
             "%s of %s not found (searched %s): drawn as cylinders between joint frames and their "
-            "collision shapes; pass the folder that holds %s as package_dirs (modcal: --package-dir DIR)",
+            "collision shapes; pass the folder that holds %s as "
+            "package_dirs (modcal: --package-dir DIR)",
             counted(len(set(missing)), "mesh file"),
             counted(len(bare), "link"),
             ", ".join(model.package_dirs) or "no folders",
@@ -164,7 +168,8 @@ def robot_parts(model: KinematicModel) -> tuple[list[Part], tuple[str, ...]]:
 
 
 def _part(pm: pin.Model, g) -> Part | None:
-    """One Pinocchio geometry object as a part placed in its frame (None, and a warning, if unsupported)."""
+    """One Pinocchio geometry object as a part placed in its frame (None, and a warning, if
+    unsupported)."""
     frame = pm.frames[g.parentFrame]
     local = frame.placement.actInv(g.placement).homogeneous
     geo, rgba = g.geometry, tuple(float(c) for c in g.meshColor)
@@ -209,7 +214,9 @@ def _kinematics(model: KinematicModel, values: np.ndarray) -> tuple[pin.Model, p
     return pm, data
 
 
-def part_poses(parts, model: KinematicModel, values: np.ndarray, role: str) -> list[np.ndarray]:
+def part_poses(
+    parts: Iterable[Part], model: KinematicModel, values: np.ndarray, role: str
+) -> list[np.ndarray]:
     """World poses (4, 4) of the parts placed by ``model``'s kinematics (frames matched by name)."""
     pm, data = _kinematics(model, values)
     poses = []
@@ -299,7 +306,8 @@ def sphere_mesh(centres: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndar
 def tube_mesh(
     starts: np.ndarray, ends: np.ndarray, radius: float, sides: int = 8
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Closed prisms around the segments (one merged triangle mesh); zero-length segments are skipped."""
+    """Closed prisms around the segments (one merged triangle mesh); zero-length segments are
+    skipped."""
     vertices, faces, base = [], [], 0
     angle = 2 * np.pi * np.arange(sides) / sides
     k = np.arange(sides)

@@ -1,4 +1,5 @@
-"""The view as a self-contained HTML file: meshcat's static page, viewer JavaScript and scene inlined.
+"""The view as a self-contained HTML file: meshcat's static page, viewer JavaScript and scene
+inlined.
 
 It is made without a server: :class:`SceneRecorder` is a meshcat "window" that keeps the scene tree
 in memory exactly as meshcat's zmq server does and writes the same document, which opens offline.
@@ -8,9 +9,11 @@ from __future__ import annotations
 
 import base64
 import logging
+import os
 import warnings
 from dataclasses import replace
 from pathlib import Path
+from typing import TYPE_CHECKING, NoReturn, Protocol
 
 with warnings.catch_warnings():
     warnings.simplefilter("ignore", DeprecationWarning)  # meshcat imports zmq's deprecated ioloop
@@ -24,13 +27,23 @@ from .legend import with_legend
 from .options import ViewInfo, ViewOptions
 from .scene import build_scene
 
+if TYPE_CHECKING:
+    from ..measurements.measurement_set import MeasurementSet
+    from ..robot.model import KinematicModel
+
 log = logging.getLogger(__name__)
 
 VIEWER_JS = Path(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js"
 COMMANDS = ("set_transform", "set_object", "delete", "set_property", "set_animation")
 
 
-# -- static HTML without a server -------------------------------------------------------------------
+class MeshcatCommand(Protocol):
+    """What a meshcat window is sent (``meshcat.commands.SetObject``, ``SetTransform``, ...)."""
+
+    def lower(self) -> dict: ...
+
+
+# -- static HTML without a server ------------------------------------------------------------------
 def _command_script(data: bytes) -> str:
     return """
 fetch("data:application/octet-binary;base64,{}")
@@ -39,13 +52,14 @@ fetch("data:application/octet-binary;base64,{}")
     """.format(base64.b64encode(data).decode("utf-8"))
 
 
-def static_html(tree) -> str:
-    """The self-contained page of a scene tree: the same document as meshcat's server ``get_scene``."""
+def static_html(tree: SceneTree) -> str:
+    """The self-contained page of a scene tree: the same document as meshcat's server
+    ``get_scene``."""
     commands = ""
     for node in walk(tree):
         blobs = [node.object] + list(node.properties) + [node.transform, node.animation]
         commands += "".join(_command_script(b) for b in blobs if b is not None)
-    return """
+    page = """
                 <!DOCTYPE html>
                 <html>
                     <head> <meta charset=utf-8> <title>MeshCat</title> </head>
@@ -70,11 +84,13 @@ def static_html(tree) -> str:
                         <script id="embedded-json"></script>
                     </body>
                 </html>
-            """.format(mainminjs=VIEWER_JS.read_text(encoding="utf-8"), commands=commands)
+            """  # noqa: E501 (meshcat's own page, byte for byte)
+    return page.format(mainminjs=VIEWER_JS.read_text(encoding="utf-8"), commands=commands)
 
 
 class SceneRecorder:
-    """A meshcat window that records the scene in memory (as ``ZMQWebSocketBridge.handle_zmq`` does).
+    """A meshcat window that records the scene in memory (as ``ZMQWebSocketBridge.handle_zmq``
+    does).
 
     ``vis = meshcat.Visualizer(window=SceneRecorder())``; then ``vis.static_html()`` is the page.
     """
@@ -84,7 +100,7 @@ class SceneRecorder:
     def __init__(self):
         self.tree = SceneTree()
 
-    def send(self, command) -> None:
+    def send(self, command: MeshcatCommand) -> None:
         cmd = command.lower()
         kind, path = cmd["type"], [p for p in cmd["path"].split("/") if p]
         if kind not in COMMANDS:
@@ -109,12 +125,15 @@ class SceneRecorder:
     def get_scene(self) -> str:
         return static_html(self.tree)
 
-    def get_image(self):
+    def get_image(self) -> NoReturn:
         raise ModcalError("an offline meshcat scene has no browser to capture; use render_png")
 
 
 def scene_html(
-    nominal, calibrated=None, data=None, options: ViewOptions = ViewOptions()
+    nominal: KinematicModel,
+    calibrated: KinematicModel | None = None,
+    data: MeasurementSet | None = None,
+    options: ViewOptions = ViewOptions(),
 ) -> tuple[str, ViewInfo]:
     """The view as a self-contained HTML page, and what was drawn."""
     vis = meshcat.Visualizer(window=SceneRecorder())
@@ -122,7 +141,7 @@ def scene_html(
     return with_legend(vis.static_html(), nominal.name, info, options), info
 
 
-def check_output(path) -> Path:
+def check_output(path: str | os.PathLike) -> Path:
     path = Path(path)
     folder = path.parent if str(path.parent) else Path(".")
     if not folder.is_dir():
@@ -131,7 +150,11 @@ def check_output(path) -> Path:
 
 
 def write_html(
-    path, nominal, calibrated=None, data=None, options: ViewOptions = ViewOptions()
+    path: str | os.PathLike,
+    nominal: KinematicModel,
+    calibrated: KinematicModel | None = None,
+    data: MeasurementSet | None = None,
+    options: ViewOptions = ViewOptions(),
 ) -> ViewInfo:
     """Write the view as a self-contained HTML file (opens offline in a browser), atomically."""
     path = check_output(path)
@@ -141,4 +164,4 @@ def write_html(
     return replace(info, html_path=str(path))
 
 
-# -- the live server --------------------------------------------------------------------------------
+# -- the live server -------------------------------------------------------------------------------

@@ -1,4 +1,5 @@
-"""What the view marks besides the robots: its colours, residual sizes against the noise, the scale bar.
+"""What the view marks besides the robots: its colours, residual sizes against the noise, the scale
+bar.
 
 The colours are the Okabe-Ito palette (distinct for the common colour-vision deficiencies). A
 residual is sorted by its length against a bound: :data:`NOISE_BOUND` times the per-axis noise
@@ -7,6 +8,8 @@ residuals drawn.
 """
 
 from __future__ import annotations
+
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -40,8 +43,8 @@ def residual_classes(lengths: np.ndarray, bound_m: float) -> np.ndarray:
 
 
 def scale_bar(points: np.ndarray, spacing: float, z: float) -> tuple[np.ndarray, np.ndarray]:
-    """The ends (3,), (3,) [m] of a bar one grid square long on the floor at ``z``, along x, centred in
-    x under the scene and at its front edge (smallest y: the camera's side)."""
+    """The ends (3,), (3,) [m] of a bar one grid square long on the floor at ``z``, along x, centred
+    in x under the scene and at its front edge (smallest y: the camera's side)."""
     centre_x = float((points[:, 0].min() + points[:, 0].max()) / 2)
     front_y = float(points[:, 1].min())
     return np.array([centre_x - spacing / 2, front_y, z]), np.array(
@@ -49,6 +52,6 @@ def scale_bar(points: np.ndarray, spacing: float, z: float) -> tuple[np.ndarray,
     )
 
 
-def css(rgb) -> str:
+def css(rgb: Sequence[float]) -> str:
     """A colour as CSS ``#rrggbb``."""
     return "#" + "".join(f"{int(round(255 * float(c))):02x}" for c in rgb[:3])

@@ -12,6 +12,7 @@ import copy
 from dataclasses import dataclass
 
 import numpy as np
+from lxml import etree
 
 PRIMITIVES = ("box", "cylinder", "sphere")
 STAND_IN_RGBA = (0.42, 0.44, 0.48, 1.0)  # a mid grey, darker than the default visual grey
@@ -35,8 +36,9 @@ def _xyz(element) -> np.ndarray:
     return values if values.shape == (3,) and np.all(np.isfinite(values)) else np.zeros(3)
 
 
-def collision_visuals(root, links: set[str]) -> int:
-    """Add a grey ``<visual>`` copy of every primitive ``<collision>`` of ``links``; how many were added."""
+def collision_visuals(root: etree._Element, links: set[str]) -> int:
+    """Add a grey ``<visual>`` copy of every primitive ``<collision>`` of ``links``; how many were
+    added."""
     added = 0
     for link in root.iter("link"):
         if link.get("name") not in links:
@@ -59,7 +61,7 @@ def collision_visuals(root, links: set[str]) -> int:
     return added
 
 
-def sticks(root, links: set[str]) -> list[Stick]:
+def sticks(root: etree._Element, links: set[str]) -> list[Stick]:
     """A stick from each of ``links`` to every child joint's frame (zero-length ones left out)."""
     out = []
     for joint in root.iter("joint"):
@@ -78,7 +80,8 @@ def stick_radius(found: list[Stick]) -> float:
 
 
 def along(end: np.ndarray) -> np.ndarray:
-    """The pose (4, 4) of a URDF cylinder (axis z) centred on the segment from the origin to ``end``."""
+    """The pose (4, 4) of a URDF cylinder (axis z) centred on the segment from the origin to
+    ``end``."""
     length = float(np.linalg.norm(end))
     z = end / length
     helper = np.array([1.0, 0, 0]) if abs(z[0]) < 0.9 else np.array([0, 1.0, 0])
