@@ -4,13 +4,16 @@ Implements Chen & Yang 1997 (local product-of-exponentials error model, 6- and 7
 on Pinocchio. The main entry points:
 
 * :func:`load_assembly`, :func:`compile_assembly`, :func:`aim_to_urdf` (AIM assemblies -> URDF)
-* :func:`load_model` -> :class:`KinematicModel` (URDF file/text, example-robot-data name, pin.Model);
-  ``configurations`` / ``chain_values`` convert chain-joint values to Pinocchio's q (size nq) and back
+* :func:`load_model` -> :class:`KinematicModel` (URDF file/text, example-robot-data name,
+  pin.Model); ``configurations`` / ``chain_values`` convert chain-joint values to Pinocchio's q
+  (size nq) and back
 * :func:`error_layout`, :class:`ErrorParameters`, :func:`apply_errors` (the error layer)
-* :func:`read_csv` / :func:`write_csv` -> :class:`MeasurementSet`; :func:`check_measurements` against a robot
-* :func:`random_configurations`, :func:`random_errors`, :func:`simulate_measurements` (simulated experiments)
-* :func:`identify` -> :class:`CalibrationResult` (with its :class:`Registration`); :func:`evaluate` on
-  held-out data; :func:`predicted_position_std` at any configuration
+* :func:`read_csv` / :func:`write_csv` -> :class:`MeasurementSet`; :func:`check_measurements`
+  against a robot
+* :func:`random_configurations`, :func:`random_errors`, :func:`simulate_measurements` (simulated
+  experiments)
+* :func:`identify` -> :class:`CalibrationResult` (with its :class:`Registration`);
+  :func:`evaluate` on held-out data; :func:`predicted_position_std` at any configuration
 * :func:`export_urdf` (the calibrated URDF)
 * :func:`calibration_of` / :func:`load_calibration` (report or overlay) -> :class:`Calibration`;
   :func:`apply_calibration` puts it into your own ``pin.Model`` (e.g. ``pin.buildModelFromUrdf``)
@@ -18,24 +21,82 @@ on Pinocchio. The main entry points:
 Units are SI (m, rad) throughout.
 """
 
-from .assembly.aim_files import Assembly, load_assembly
-from .assembly.compiler import CompiledAssembly, aim_to_urdf, compile_assembly
-from .engine.error_model import ErrorLayout, ErrorParameters, apply_errors, error_layout
-from .engine.identify import CalibrationResult, IdentifyOptions, evaluate, identify
-from .engine.registration import Registration
-from .exceptions import InvalidValueError, ModcalError, UnknownNameError
-from .measurements.consistency import check_measurements
-from .measurements.measurement_files import read_csv, write_csv
-from .measurements.measurement_set import MeasurementSet
-from .measurements.probe import random_configurations
-from .output.calibration import Calibration, apply_calibration, calibration_of, load_calibration
-from .output.export import export_urdf
-from .planning.prediction import predicted_position_std
-from .planning.simulate import random_errors, simulate_measurements
-from .robot.loading import load_model
-from .robot.model import KinematicModel
+from __future__ import annotations
+
+import importlib
+
+TYPE_CHECKING = False  # as typing.TYPE_CHECKING (mypy knows the name), without importing typing
 
 __version__ = "0.1.0"
+
+# public name -> the module that defines it, imported on first use (PEP 562): ``import modcal_pin``
+# costs little beyond Python itself, and ``modcal --help`` loads neither Pinocchio nor numpy
+_PUBLIC = {
+    "Assembly": ".assembly.aim_files",
+    "load_assembly": ".assembly.aim_files",
+    "CompiledAssembly": ".assembly.compiler",
+    "aim_to_urdf": ".assembly.compiler",
+    "compile_assembly": ".assembly.compiler",
+    "ErrorLayout": ".engine.error_model",
+    "ErrorParameters": ".engine.error_model",
+    "apply_errors": ".engine.error_model",
+    "error_layout": ".engine.error_model",
+    "CalibrationResult": ".engine.identify",
+    "IdentifyOptions": ".engine.identify",
+    "evaluate": ".engine.identify",
+    "identify": ".engine.identify",
+    "Registration": ".engine.registration",
+    "InvalidValueError": ".exceptions",
+    "ModcalError": ".exceptions",
+    "UnknownNameError": ".exceptions",
+    "check_measurements": ".measurements.consistency",
+    "read_csv": ".measurements.measurement_files",
+    "write_csv": ".measurements.measurement_files",
+    "MeasurementSet": ".measurements.measurement_set",
+    "random_configurations": ".measurements.probe",
+    "Calibration": ".output.calibration",
+    "apply_calibration": ".output.calibration",
+    "calibration_of": ".output.calibration",
+    "load_calibration": ".output.calibration",
+    "export_urdf": ".output.export",
+    "predicted_position_std": ".planning.prediction",
+    "random_errors": ".planning.simulate",
+    "simulate_measurements": ".planning.simulate",
+    "load_model": ".robot.loading",
+    "KinematicModel": ".robot.model",
+}
+
+if TYPE_CHECKING:  # what type checkers and editors see
+    from .assembly.aim_files import Assembly, load_assembly
+    from .assembly.compiler import CompiledAssembly, aim_to_urdf, compile_assembly
+    from .engine.error_model import ErrorLayout, ErrorParameters, apply_errors, error_layout
+    from .engine.identify import CalibrationResult, IdentifyOptions, evaluate, identify
+    from .engine.registration import Registration
+    from .exceptions import InvalidValueError, ModcalError, UnknownNameError
+    from .measurements.consistency import check_measurements
+    from .measurements.measurement_files import read_csv, write_csv
+    from .measurements.measurement_set import MeasurementSet
+    from .measurements.probe import random_configurations
+    from .output.calibration import Calibration, apply_calibration, calibration_of, load_calibration
+    from .output.export import export_urdf
+    from .planning.prediction import predicted_position_std
+    from .planning.simulate import random_errors, simulate_measurements
+    from .robot.loading import load_model
+    from .robot.model import KinematicModel
+
+
+def __getattr__(name: str) -> object:
+    module = _PUBLIC.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(module, __name__), name)
+    globals()[name] = value  # later look-ups skip this function
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted([*__all__, "__version__"])
+
 
 __all__ = [
     "Assembly",

@@ -33,6 +33,7 @@ ORDER = [
     "measurements.probe",
     "measurements.consistency",
     "measurements.configuration_files",
+    "engine.defaults",
     "engine.error_model",
     "engine.registration",
     "engine.residuals",

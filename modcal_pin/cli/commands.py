@@ -16,33 +16,18 @@ import sys
 import time
 import traceback
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import numpy as np
-
-from ..engine.error_model import ErrorLayout, apply_errors
-from ..engine.identify import IdentifyOptions, evaluate, identify
-from ..engine.registration import Registration
 from ..exceptions import ModcalError
-from ..files import refuse_overwriting_inputs, write_all_atomic
-from ..measurements.configuration_files import read_configurations
-from ..measurements.measurement_files import csv_text, read_csv
-from ..measurements.probe import random_configurations
-from ..output.export import export_urdf
-from ..planning.simulate import random_errors, simulate_measurements
-from ..robot.loading import load_model
-from ..robot.spatial import rpy_to_matrix
-from ..view.html import write_html
-from ..view.options import ViewOptions
-from ..view.png import render_png
-from ..view.server import serve
-from .calibrate import run_calibrate
-from .demo import run_demo
-from .frames import run_frames
-from .inputs import check_flags, input_files, robot_layout, split_xacro_arguments, unit_options
-from .inputs import load_robot as _load_robot
-from .inputs import read_data as _read_data
 from .parser import build_parser
-from .wording import in_flags, millimetres
+
+if TYPE_CHECKING:
+    import numpy as np
+
+    from ..engine.registration import Registration
+
+# Heavy modules (numpy, Pinocchio, meshcat) are imported by the commands that use them, after the
+# command line is parsed: ``modcal --help`` and a usage error stay fast.
 
 log = logging.getLogger("modcal_pin.cli")
 
@@ -64,6 +49,10 @@ def _configure_logging(verbose: bool) -> None:
 
 def _device_frame(text: str | None) -> np.ndarray | None:
     """T_device_base from ``X,Y,Z,ROLL,PITCH,YAW`` (m, rad): where the device frame is in the root frame, inverted."""
+    import numpy as np
+
+    from ..robot.spatial import rpy_to_matrix
+
     if text is None:
         return None
     try:
@@ -81,6 +70,20 @@ def _device_frame(text: str | None) -> np.ndarray | None:
 
 
 def run_simulate(args) -> int:
+    import numpy as np
+
+    from ..engine.error_model import apply_errors
+    from ..engine.identify import evaluate
+    from ..files import refuse_overwriting_inputs, write_all_atomic
+    from ..measurements.configuration_files import read_configurations
+    from ..measurements.measurement_files import csv_text
+    from ..measurements.probe import random_configurations
+    from ..output.export import export_urdf
+    from ..planning.simulate import random_errors, simulate_measurements
+    from .inputs import input_files, robot_layout
+    from .inputs import load_robot as _load_robot
+    from .wording import millimetres
+
     refuse_overwriting_inputs(
         [args.output, args.truth_out, args.validation_out],
         input_files(args, "robot", "configurations"),
@@ -142,6 +145,10 @@ def run_simulate(args) -> int:
 
 def _report_registration(path: str) -> Registration:
     """The registration written by ``modcal calibrate --report``."""
+    import numpy as np
+
+    from ..engine.registration import Registration
+
     try:
         with open(path, encoding="utf-8") as handle:
             section = json.load(handle)["registration"]
@@ -158,6 +165,12 @@ def _report_registration(path: str) -> Registration:
 
 
 def run_evaluate(args) -> int:
+    from ..engine.error_model import ErrorLayout
+    from ..engine.identify import IdentifyOptions, evaluate, identify
+    from .inputs import load_robot as _load_robot
+    from .inputs import read_data as _read_data
+    from .wording import millimetres
+
     model = _load_robot(args)
     data = _read_data(args, args.data, model)
     measure = args.measure or data.measure
@@ -184,6 +197,14 @@ def run_evaluate(args) -> int:
 
 
 def run_view(args) -> int:
+    from ..files import refuse_overwriting_inputs
+    from ..measurements.measurement_files import read_csv
+    from ..robot.loading import load_model
+    from ..view.options import ViewOptions
+    from .inputs import input_files, unit_options
+    from .inputs import load_robot as _load_robot
+    from .inputs import read_data as _read_data
+
     refuse_overwriting_inputs(
         [args.html, args.png],
         input_files(args, "robot", "calibrated", "data", "columns", "registration"),
@@ -224,6 +245,9 @@ def run_view(args) -> int:
         caption=caption,
     )
     if args.html or args.png:
+        from ..view.html import write_html
+        from ..view.png import render_png
+
         if args.png:  # first: it is what can fail (Chromium), and then no HTML is left either
             print("rendering the PNG with headless Chromium ...", file=sys.stderr, flush=True)
             info = render_png(args.png, model, calibrated, data, options)
@@ -232,6 +256,8 @@ def run_view(args) -> int:
         _print_view(info)
         print("wrote " + ", ".join(p for p in (args.html, args.png) if p))
         return 0
+    from ..view.server import serve
+
     with _sigterm_as_exit(), serve(model, calibrated, data, options) as url:
         print(f"meshcat view at {url} (Ctrl-C to stop)", flush=True)
         try:
@@ -271,6 +297,9 @@ def _print_view(info) -> None:
 
 
 def run_demo_command(args) -> int:
+    from .demo import run_demo
+    from .wording import millimetres
+
     started = time.perf_counter()
 
     def say(message: str) -> None:
@@ -315,12 +344,12 @@ def _later(module: str, name: str):
 COMMANDS = {
     "aim2urdf": _later("kits", "run_aim2urdf"),
     "simulate": run_simulate,
-    "calibrate": run_calibrate,
+    "calibrate": _later("calibrate", "run_calibrate"),
     "cross-validate": _later("cross_validate", "run_cross_validate"),
     "evaluate": run_evaluate,
     "view": run_view,
     "demo": run_demo_command,
-    "frames": run_frames,
+    "frames": _later("frames", "run_frames"),
     "select-poses": _later("planning", "run_select_poses"),
     "score-poses": _later("planning", "run_score_poses"),
     "report": _later("report", "run_report"),
@@ -341,7 +370,11 @@ def _stdout_closed() -> int:
 
 def main(argv=None) -> int:
     parser = build_parser()
-    argv, xacro_args = split_xacro_arguments(sys.argv[1:] if argv is None else argv)
+    argv, xacro_args = list(sys.argv[1:] if argv is None else argv), []
+    if any(":=" in token for token in argv):  # xacro's name:=value arguments, wherever they stand
+        from .inputs import split_xacro_arguments
+
+        argv, xacro_args = split_xacro_arguments(argv)
     try:
         args = parser.parse_args(argv)
     except SystemExit as done:  # --help (0) or a usage error (2), already printed by argparse
@@ -352,6 +385,9 @@ def main(argv=None) -> int:
     )
     _configure_logging(args.verbose)
     try:
+        from .inputs import check_flags
+        from .wording import in_flags
+
         args.xacro_args = xacro_args
         check_flags(args)
         code = COMMANDS[args.command](args)

@@ -4,10 +4,14 @@ from __future__ import annotations
 
 import argparse
 import logging
+from typing import TYPE_CHECKING
 
-from ..engine.identify import IdentifyOptions
-from ..engine.priors import DEFAULT_TOLERANCE_M, DEFAULT_TOLERANCE_RAD, Tolerances, read_tolerances
+from ..engine.defaults import DEFAULT_MAX_STD, DEFAULT_TOLERANCE_M, DEFAULT_TOLERANCE_RAD
 from ..exceptions import ModcalError
+
+if TYPE_CHECKING:
+    from ..engine.identify import IdentifyOptions
+    from ..engine.priors import Tolerances
 
 log = logging.getLogger("modcal_pin.cli")
 MAX_STD_HELP = (
@@ -72,7 +76,7 @@ def add_fit_arguments(parser: argparse.ArgumentParser) -> None:
         "--max-iterations", type=int, default=50, metavar="N", help="iteration limit (default 50)"
     )
     parser.add_argument(
-        "--max-std", type=float, default=IdentifyOptions.max_std, metavar="S", help=MAX_STD_HELP
+        "--max-std", type=float, default=DEFAULT_MAX_STD, metavar="S", help=MAX_STD_HELP
     )
     parser.add_argument(
         "--loss",
@@ -96,12 +100,16 @@ def add_fit_arguments(parser: argparse.ArgumentParser) -> None:
 
 def tolerances(args) -> Tolerances:
     """The tolerances the flags state: ``--tolerance-mm/-mrad``, then a ``--tolerances`` file over them."""
+    from ..engine.priors import Tolerances, read_tolerances
+
     flags = Tolerances(args.tolerance_mm * 1e-3, args.tolerance_mrad * 1e-3)
     return read_tolerances(args.tolerances, flags) if args.tolerances else flags
 
 
 def identify_options(args) -> IdentifyOptions:
     """The :class:`IdentifyOptions` of the fitting flags."""
+    from ..engine.identify import IdentifyOptions
+
     return IdentifyOptions(
         noise_m=None if args.noise_mm is None else args.noise_mm * 1e-3,
         noise_rad=None if args.noise_mrad is None else args.noise_mrad * 1e-3,

@@ -23,10 +23,8 @@ import yaml
 
 from ..exceptions import InvalidValueError, ModcalError, UnknownNameError
 from ..yaml_files import load_yaml, yaml_problem
+from .defaults import DEFAULT_TOLERANCE_M, DEFAULT_TOLERANCE_RAD
 from .error_model import ErrorLayout
-
-DEFAULT_TOLERANCE_M = 5e-3  # 5 mm per translation component
-DEFAULT_TOLERANCE_RAD = 2e-2  # 20 mrad per rotation component
 
 
 def _positive(value, what: str) -> float:
