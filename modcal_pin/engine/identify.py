@@ -29,6 +29,7 @@ from ..exceptions import InvalidValueError, counted
 from ..measurements.joint_values import data_values
 from ..measurements.measurement_set import MeasurementSet
 from ..robot.model import KinematicModel
+from .defaults import DEFAULT_MAX_STD
 from .diagnostics import (
     NEGLIGIBLE,
     Combination,
@@ -103,7 +104,7 @@ class IdentifyOptions:
     loss: str = "linear"
     loss_scale: float = 3.0
     subspace: str = "current"
-    max_std: float = 0.02
+    max_std: float = DEFAULT_MAX_STD
     tolerances: Tolerances = Tolerances()
     prior: bool = True
 
