@@ -228,17 +228,26 @@ def _carrier_frame(s: Structure, fid: int) -> int | None:
 def local_origins(s: Structure) -> tuple[dict[int, np.ndarray], dict[int, np.ndarray]]:
     """The URDF ``<origin>`` of every joint, split back out of Pinocchio's merged placements:
     {joint index: origin} for movable joints and {frame index: origin} for the other frames, each
-    in the frame of its URDF parent link."""
-    joints, frames = {}, {}
-    place = s.frame_placements
+    in the frame of its URDF parent link. All at once: one stacked product with the inverses of
+    the parents' placements (their transposes when rigid)."""
+    joints: dict[int, np.ndarray] = {}
+    frames: dict[int, np.ndarray] = {}
+    place, keys, parents, children = s.frame_placements, [], [], []
     for f in s.parents_first[1:]:
         p = int(s.frame_parent_frame[f])
         if s.frame_kinds[f] == "joint":
             j = int(s.frame_parent_joint[f])
-            joints[j] = relative(place[p], s.joint_placements[j])
+            keys.append((joints, j))
+            parents.append(place[p])
+            children.append(s.joint_placements[j])
         else:
             same_segment = s.frame_parent_joint[p] == s.frame_parent_joint[f]
-            frames[f] = relative(place[p] if same_segment else np.eye(4), place[f])
+            keys.append((frames, int(f)))
+            parents.append(place[p] if same_segment else np.eye(4))
+            children.append(place[f])
+    origins = relative(np.reshape(parents, (-1, 4, 4)), np.reshape(children, (-1, 4, 4)))
+    for (origins_of, key), origin in zip(keys, origins):
+        origins_of[key] = origin
     return joints, frames
 
 

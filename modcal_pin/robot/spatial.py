@@ -49,8 +49,26 @@ def adjoint(T: np.ndarray) -> np.ndarray:
     return out
 
 
+def is_rigid(T: np.ndarray, tolerance: float = 1e-12) -> bool:
+    """Whether every transform (..., 4, 4) is rigid: an orthonormal rotation block (``R^T R = I``
+    to ``tolerance``, entrywise) and the bottom row ``(0, 0, 0, 1)``."""
+    T = np.asarray(T, dtype=float)
+    R = T[..., :3, :3]
+    gram = np.swapaxes(R, -1, -2) @ R - np.eye(3)
+    bottom = T[..., 3, :]
+    return bool(
+        np.all(np.abs(gram) <= tolerance)
+        and np.all(bottom[..., :3] == 0.0)
+        and np.all(bottom[..., 3] == 1.0)
+    )
+
+
 def relative(T_a: np.ndarray, T_b: np.ndarray) -> np.ndarray:
-    """``T_a^-1 @ T_b`` by a linear solve, exact for non-rigid (first-order) matrices too."""
+    """``T_a^-1 @ T_b`` (..., 4, 4): the rigid inverse (``R^T``) when every ``T_a`` is rigid, else a
+    linear solve, exact for the paper's non-rigid (first-order) matrices too."""
+    T_a = np.asarray(T_a, dtype=float)
+    if is_rigid(T_a):
+        return rigid_inverse(T_a) @ T_b
     return np.linalg.solve(T_a, T_b)
 
 
