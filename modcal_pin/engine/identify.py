@@ -23,7 +23,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
-from threadpoolctl import threadpool_limits
+from threadpoolctl import ThreadpoolController
 
 from ..exceptions import InvalidValueError, counted
 from ..measurements.joint_values import data_values
@@ -46,7 +46,7 @@ from .objective import LOSSES
 from .observability import Observability, indices
 from .posterior import posterior
 from .priors import Tolerances
-from .redundancy import check_redundancy, structural_rank
+from .redundancy import check_redundancy, distinct_rows, structural_rank
 from .registration import Registration, initial_registration
 from .residuals import FRAMES, JACOBIANS
 from .solver import ITERATION_LIMIT, Solver, State
@@ -66,6 +66,11 @@ DAMPINGS = ("none", "lm")
 SUBSPACES = ("current", "start")
 START_NOISE_M = 1e-4  # where an estimated noise level starts [m per axis]
 START_NOISE_RAD = 1e-3  # [rad per axis]
+
+
+# the BLAS and OpenMP libraries loaded with numpy and Pinocchio, found once: threadpoolctl's scan
+# of the loaded libraries (10-15 ms) would otherwise be the first identification's
+_BLAS = ThreadpoolController()
 
 
 @dataclass(frozen=True)
@@ -289,7 +294,7 @@ def identify(
     # BLAS single-threaded: the solver's matrices are tall and thin (n <= a few hundred columns), where
     # threads gain little on an idle machine and lose badly on a busy one (a 24,000 x 61 QR: 0.044 s on
     # one thread, 0.80 s on two threads while another process kept a core busy)
-    with threadpool_limits(limits=1):
+    with _BLAS.limit(limits=1):
         return _identify(
             model,
             data,
@@ -549,9 +554,7 @@ def _result(
         position_std_m=_frozen(position_std),
         point_keys=solver.linearizer.keys,
         point_index=_frozen(solver.linearizer.point_index),
-        observability=indices(
-            sub.robot_singular_values, len(np.unique(solver.linearizer.values, axis=0))
-        ),
+        observability=indices(sub.robot_singular_values, distinct_rows(solver.linearizer.values)),
         **summary,
     )
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+from numpy.random import default_rng  # imported with the module: numpy 2 loads it lazily, 10-40 ms
 
 from ..exceptions import ModcalError, counted
 from ..measurements.measurement_set import MeasurementSet
@@ -33,7 +34,7 @@ def check_redundancy(solver: Solver, state: State, data: MeasurementSet, needed:
             f"{int(np.ceil(LOW_REDUNDANCY * needed / per_row))} or more are advisable"
         )
     lin = solver.linearizer  # distinct rows: configuration and measured point
-    distinct = len(np.unique(np.column_stack([np.round(lin.values, 9), lin.point_index]), axis=0))
+    distinct = distinct_rows(np.column_stack([np.round(lin.values, 9), lin.point_index]))
     if distinct * per_row <= solver.layout.size:
         if distinct * per_row <= needed:
             raise ModcalError(
@@ -50,6 +51,12 @@ def check_redundancy(solver: Solver, state: State, data: MeasurementSet, needed:
     return []
 
 
+def distinct_rows(a: np.ndarray) -> int:
+    """The number of distinct rows of a 2-D array. (With ``return_index``: numpy 2's plain
+    ``np.unique`` imports ``numpy.ma`` on first use, 30-40 ms of a fresh process's first fit.)"""
+    return len(np.unique(a, axis=0, return_index=True)[0])
+
+
 def structural_rank(solver: Solver, state: State, data: MeasurementSet) -> int:
     """The numerical rank at many configurations drawn within the joint limits (a fixed seed), with
     the data's measured points (each as often): what enough well-spread poses would identify."""
@@ -62,7 +69,7 @@ def structural_rank(solver: Solver, state: State, data: MeasurementSet) -> int:
     pick = lambda labels: tuple(np.asarray(labels, dtype=object)[rows]) if labels else ()  # noqa: E731
     probe = probe_set(
         model,
-        random_configurations(model, n, np.random.default_rng(0)),
+        random_configurations(model, n, default_rng(0)),
         "pose" if k == 6 else "position",
         pick(data.frames),
         pick(data.markers),
