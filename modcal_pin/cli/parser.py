@@ -1,4 +1,5 @@
-"""The ``modcal`` command-line grammar: subcommands, flags, help texts and examples (no actions here)."""
+"""The ``modcal`` command-line grammar: subcommands, flags, help texts and examples (no actions
+here; view, planning and kit commands in their own ``*_grammar`` modules)."""
 
 from __future__ import annotations
 
@@ -15,6 +16,9 @@ from .arguments import (
     seed,
 )
 from .fit_options import add_fit_arguments
+from .kit_grammar import add_kit_commands
+from .planning_grammar import add_score_poses_command, add_select_poses_command
+from .view_grammar import add_report_command, add_view_command
 
 EPILOG_SIMULATE = """examples:
   modcal simulate ur10 --tool tool0 --poses 100 --seed 1 --truth-out truth.urdf -o data.csv
@@ -25,52 +29,24 @@ EPILOG_AIM2URDF = """examples:
   modcal aim2urdf examples/paper_scara.yaml -o scara.urdf
   modcal aim2urdf my_robot.yaml -o my_robot.urdf --catalog my_modules/
 """
-EPILOG_VIEW = """examples:
-  modcal view ur10 --calibrated calibrated.urdf --data data.csv --png view.png --html view.html
-  modcal view robot.urdf --tool tcp --configuration 0,-1.2,1.5,0,0.5,0     # live view: open the printed URL
-"""
-EPILOG_REPORT = """examples:
-  modcal report report.json -o report.html          # summary, plots, parameters; opens offline
-  modcal view robot.urdf --calibrated cal.urdf --data data.csv --registration report.json --html view.html
-  modcal report report.json --view view.html -o report.html   # with the 3D view embedded
-"""
 EPILOG_DEMO = """examples:
   modcal demo                 # writes into ./modcal_demo
   modcal demo --out /tmp/demo --no-png   # no PNG (it needs Chromium: apt-get install chromium)
-"""
-EPILOG_SELECT_POSES = """examples:
-  modcal select-poses ur10 --tool tool0 --choose 15 --measure position -o poses.csv --report plan.json
-  modcal select-poses panda --tool panda_hand --choose 20 --candidates 5000 --criterion I \\
-      --joint-range panda_joint4=-2.5:-0.5 --workspace 0.2,0.8,-0.5,0.5,0.1,0.9 -o poses.csv
-  modcal select-poses robot.urdf --tool tcp --choose 10 --keep measured.csv -o more_poses.csv
-
-The chosen configurations are written as the joint columns of a measurement file; measure them, or
-rehearse with 'modcal simulate ... --configurations poses.csv'. The predicted accuracy assumes the
-noise levels given and a calibration with the same error model (--model, --known-base, ...).
-"""
-EPILOG_SCORE_POSES = """examples:
-  modcal score-poses ur10 poses.csv --tool tool0 --measure position
-  modcal score-poses robot.urdf data.csv --tool tcp --known-base --known-marker --report score.json
 """
 EPILOG_FRAMES = """examples:
   modcal frames ur10                      # which name to give --tool
   modcal frames examples/paper_figure5.yaml
 """
-EPILOG_CALIBRATE_KIT = """examples:
-  modcal simulate-kit examples/kit/order1.yaml examples/kit/order2.yaml -o truth_kit.yaml
-  modcal simulate examples/kit/order1.yaml --kit truth_kit.yaml --tool c2_ee --poses 25 \\
-      --device-frame 1,0.5,0,0,0,2 -o order1.csv
-  modcal calibrate-kit --assembly examples/kit/order1.yaml order1.csv --assembly ... -o kit.yaml --report kit.json
-  modcal aim2urdf examples/kit/order9.yaml --kit kit.yaml -o order9.urdf   # warns when not predictable
-"""
 EPILOG_EVALUATE = """examples:
-  modcal evaluate truth.urdf valid.csv --tool tool0                        # data in the robot's root frame
+  modcal evaluate truth.urdf valid.csv --tool tool0          # data in the robot's root frame
   modcal evaluate calibrated.urdf valid.csv --tool tool0 --registration report.json --json
   modcal evaluate robot.urdf tracker.csv --tool tool0 --fit-registration   # unknown device frame
 """
 EPILOG_CALIBRATE = """examples:
-  modcal calibrate robot.urdf tracker.csv --tool tool0 --measure position -o calibrated.urdf --report report.json
-  modcal calibrate ur10 data.csv --tool tool0 --known-base --known-marker -o calibrated.urdf   # simulated data
+  modcal calibrate robot.urdf tracker.csv --tool tool0 --measure position -o calibrated.urdf \\
+      --report report.json
+  modcal calibrate ur10 data.csv --tool tool0 --known-base --known-marker \\
+      -o calibrated.urdf   # simulated data
   modcal calibrate robot.urdf mocap.csv --tool hand --columns mocap_map.yaml --loss cauchy \\
       --validate valid.csv --noise-mm 0.5 -o calibrated.urdf --report report.json
 
@@ -83,7 +59,8 @@ report (and the overlay).
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="modcal",
-        description="Kinematic calibration of modular and URDF robots (local POE, Chen & Yang 1997) on Pinocchio.",
+        description="Kinematic calibration of modular and URDF robots (local POE, Chen & Yang "
+        "1997) on Pinocchio.",
         epilog="Run 'modcal COMMAND --help' for the options and examples of each command.",
     )
     parser.add_argument(
@@ -94,19 +71,19 @@ def build_parser() -> argparse.ArgumentParser:
     _add_simulate_command(commands)
     _add_calibrate_command(commands)
     _add_cross_validate_command(commands)
-    _add_view_command(commands)
-    _add_report_command(commands)
+    add_view_command(commands)
+    add_report_command(commands)
     _add_demo_command(commands)
     _add_evaluate_command(commands)
-    _add_select_poses_command(commands)
-    _add_score_poses_command(commands)
+    add_select_poses_command(commands)
+    add_score_poses_command(commands)
     _add_frames_command(commands)
-    _add_kit_commands(commands)
+    add_kit_commands(commands)
     _add_export_command(commands)
     return parser
 
 
-def _add_aim2urdf_command(commands) -> None:
+def _add_aim2urdf_command(commands: argparse._SubParsersAction) -> None:
     aim = commands.add_parser(
         "aim2urdf",
         help="compile an AIM assembly file into a URDF",
@@ -128,7 +105,7 @@ def _add_aim2urdf_command(commands) -> None:
     )
 
 
-def _add_simulate_command(commands) -> None:
+def _add_simulate_command(commands: argparse._SubParsersAction) -> None:
     sim = commands.add_parser(
         "simulate",
         help="simulate measurements of a robot with random kinematic errors",
@@ -150,13 +127,15 @@ def _add_simulate_command(commands) -> None:
     sim.add_argument(
         "--device-frame",
         metavar="X,Y,Z,ROLL,PITCH,YAW",
-        help="record the data in a device frame placed so in the robot's root frame (m, rad; URDF rpy); "
+        help="record the data in a device frame placed so in the robot's root frame (m, rad; "
+        "URDF rpy); "
         "default: the root frame itself",
     )
     sim.add_argument(
         "--kit",
         metavar="KIT.yaml",
-        help="ROBOT is an AIM with serials: the truth is it built from this kit's instances (no other "
+        help="ROBOT is an AIM with serials: the truth is it built from this kit's instances "
+        "(no other "
         "errors are drawn)",
     )
     sim.add_argument(
@@ -185,7 +164,7 @@ def _add_identification_arguments(parser: argparse.ArgumentParser) -> None:
     add_data_unit_arguments(parser)
 
 
-def _add_calibrate_command(commands) -> None:
+def _add_calibrate_command(commands: argparse._SubParsersAction) -> None:
     cal = commands.add_parser(
         "calibrate",
         help="identify the kinematic errors from measurements",
@@ -250,14 +229,15 @@ def _add_ros_output_arguments(parser: argparse.ArgumentParser) -> None:
 
 EPILOG_CROSS_VALIDATE = """examples:
   modcal cross-validate robot.urdf tracker.csv --tool tool0 --measure position --folds 5 --repeats 2
-  modcal cross-validate ur10 data.csv --tool tool0 --known-base --known-marker --folds 10 --report cv.json
+  modcal cross-validate ur10 data.csv --tool tool0 --known-base --known-marker --folds 10 \\
+      --report cv.json
 
 Every fit takes the options given, as calibrate would; each held-out fold is scored through its
 own fit's registration, so it never enters that fit.
 """
 
 
-def _add_cross_validate_command(commands) -> None:
+def _add_cross_validate_command(commands: argparse._SubParsersAction) -> None:
     cv = commands.add_parser(
         "cross-validate",
         help="held-out accuracy over K folds x R repeats of the data",
@@ -277,100 +257,7 @@ def _add_cross_validate_command(commands) -> None:
     cv.add_argument("--report", metavar="JSON", help="every fit's figures and the summary (JSON)")
 
 
-def _add_view_command(commands) -> None:
-    view = commands.add_parser(
-        "view",
-        help="show nominal and calibrated robots, measurements and residuals "
-        "(meshcat: live, HTML or PNG)",
-        epilog=EPILOG_VIEW,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    add_robot_arguments(
-        view, "measured frame(s) (default: the data's frames, else the robot's last frame)"
-    )
-    view.add_argument(
-        "--calibrated", metavar="URDF", help="calibrated URDF of the same robot, drawn as a ghost"
-    )
-    view.add_argument(
-        "--data", metavar="DATA.csv", help="measurements: drawn as points with residuals"
-    )
-    view.add_argument(
-        "--registration",
-        metavar="REPORT.json",
-        help="the device frame and markers of a calibrate report, for data in a device frame",
-    )
-    add_data_unit_arguments(view)
-    view.add_argument(
-        "--configuration",
-        metavar="Q1,Q2,...",
-        help="chain-joint values to draw the robots at (rad or m; default: a representative data row)",
-    )
-    view.add_argument(
-        "--pose",
-        type=int,
-        default=None,
-        metavar="ROW",
-        help="draw the robots at this 0-based data row and highlight its residual",
-    )
-    view.add_argument(
-        "--noise-mm",
-        type=float,
-        default=None,
-        metavar="S",
-        help="position noise std per axis in mm, to colour the residuals against (default: the "
-        "--registration report's, else the residuals' RMS)",
-    )
-    view.add_argument(
-        "--magnification",
-        type=float,
-        default=None,
-        metavar="K",
-        help="residual magnification (default: automatic, reported)",
-    )
-    view.add_argument(
-        "--exaggeration",
-        type=float,
-        default=None,
-        metavar="K",
-        help="exaggerate the calibration's change in the ghost K times "
-        "(default: automatic; 1 = true scale)",
-    )
-    view.add_argument("--width", type=int, default=1280, help="PNG width in pixels (default 1280)")
-    view.add_argument("--height", type=int, default=960, help="PNG height in pixels (default 960)")
-    view.add_argument(
-        "--html", metavar="FILE", help="write a self-contained HTML file (opens offline)"
-    )
-    view.add_argument("--png", metavar="FILE", help="render a PNG with headless Chromium")
-    view.add_argument(
-        "--serve-for",
-        type=float,
-        default=None,
-        metavar="S",
-        help="without --html/--png: keep the live server S seconds (default: until Ctrl-C)",
-    )
-
-
-def _add_report_command(commands) -> None:
-    rep = commands.add_parser(
-        "report",
-        help="a calibration report as one self-contained HTML page with plots",
-        epilog=EPILOG_REPORT,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    rep.add_argument(
-        "report", metavar="REPORT.json", help="report written by modcal calibrate --report"
-    )
-    rep.add_argument(
-        "-o", "--output", required=True, metavar="HTML", help="page to write (never the report)"
-    )
-    rep.add_argument(
-        "--view",
-        metavar="FILE",
-        help="a view from modcal view --html or --png, embedded in the page",
-    )
-
-
-def _add_demo_command(commands) -> None:
+def _add_demo_command(commands: argparse._SubParsersAction) -> None:
     demo = commands.add_parser(
         "demo",
         help="the paper's SCARA from its AIM through calibration to a PNG, offline",
@@ -394,7 +281,7 @@ def _add_demo_command(commands) -> None:
     png.add_argument("--no-png", dest="png", action="store_false", help="skip the PNG")
 
 
-def _add_evaluate_command(commands) -> None:
+def _add_evaluate_command(commands: argparse._SubParsersAction) -> None:
     ev = commands.add_parser(
         "evaluate",
         help="score a robot model on measurements (e.g. a calibrated URDF on held-out data)",
@@ -424,101 +311,7 @@ def _add_evaluate_command(commands) -> None:
     ev.add_argument("--json", action="store_true", help="print the figures as JSON")
 
 
-def _add_planning_arguments(parser: argparse.ArgumentParser) -> None:
-    """The error model and noise of the calibration being planned (as calibrate will use them)."""
-    parser.add_argument(
-        "--model",
-        choices=("6", "7"),
-        default="6",
-        help="the error model calibrate will use: 6 or 7 parameters per joint (default 6)",
-    )
-    add_error_model_arguments(parser)
-    add_registration_arguments(parser)
-    add_noise_arguments(parser, "the measurement noise, which calibrate weights the residuals by")
-    parser.add_argument(
-        "--max-std",
-        type=float,
-        default=0.05,
-        metavar="S",
-        help="as for calibrate: directions determined no better than S are left at nominal "
-        "(default 0.05)",
-    )
-    parser.add_argument(
-        "--joint-range",
-        action="append",
-        default=[],
-        metavar="JOINT=LOW:HIGH",
-        help="draw JOINT only within [LOW, HIGH] (rad or m; repeatable)",
-    )
-    parser.add_argument(
-        "--workspace",
-        metavar="XMIN,XMAX,YMIN,YMAX,ZMIN,ZMAX",
-        help="keep the measured frames inside this box of the robot's root frame (m)",
-    )
-    parser.add_argument(
-        "--seed", type=seed, default=0, metavar="S", help="random seed, an integer >= 0 (default 0)"
-    )
-    parser.add_argument("--report", metavar="JSON", help="write the figures as JSON")
-
-
-def _add_select_poses_command(commands) -> None:
-    sel = commands.add_parser(
-        "select-poses",
-        help="choose the configurations to measure and predict the accuracy they give",
-        epilog=EPILOG_SELECT_POSES,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    add_robot_arguments(sel)
-    sel.add_argument(
-        "--choose", type=int, required=True, metavar="K", help="number of configurations to choose"
-    )
-    sel.add_argument(
-        "--candidates",
-        type=int,
-        default=2000,
-        metavar="N",
-        help="random candidates to choose from (default 2000)",
-    )
-    sel.add_argument(
-        "--criterion",
-        choices=("O1", "O2", "O3", "O4", "O5", "D", "I"),
-        default="I",
-        help="I: minimise the predicted model error after calibration (default); O1-O5 or D (log det): "
-        "maximise that observability index",
-    )
-    sel.add_argument(
-        "--keep",
-        metavar="MEASURED.csv",
-        help="configurations already measured (joint columns of a CSV): the K new ones add to them",
-    )
-    sel.add_argument(
-        "--table",
-        default="10,15,20,30,50",
-        metavar="K1,K2,...",
-        help="also predict for these numbers of poses (default 10,15,20,30,50; empty: none)",
-    )
-    _add_planning_arguments(sel)
-    sel.add_argument(
-        "-o", "--output", required=True, metavar="POSES.csv", help="configurations to write (CSV)"
-    )
-
-
-def _add_score_poses_command(commands) -> None:
-    score = commands.add_parser(
-        "score-poses",
-        help="observability indices and predicted accuracy of a set of "
-        "configurations, before measuring",
-        epilog=EPILOG_SCORE_POSES,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    add_robot_arguments(score)
-    score.add_argument(
-        "poses_file", metavar="POSES.csv", help="configurations (the joint columns of a CSV)"
-    )
-    _add_planning_arguments(score)
-
-
-def _add_frames_command(commands) -> None:
+def _add_frames_command(commands: argparse._SubParsersAction) -> None:
     frames = commands.add_parser(
         "frames",
         help="list a robot's frames and the joints that move them, by chain",
@@ -546,75 +339,6 @@ def _add_frames_command(commands) -> None:
     add_lock_argument(frames)
 
 
-def _add_kit_commands(commands) -> None:
-    fit = commands.add_parser(
-        "calibrate-kit",
-        help="fit the errors of module and connector instances to the "
-        "measurements of several assemblies of them",
-        epilog=EPILOG_CALIBRATE_KIT,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    fit.add_argument(
-        "--assembly",
-        action="append",
-        nargs="+",
-        required=True,
-        metavar="FILE",
-        help="AIM.yaml DATA.csv [VALID.csv]: an assembly with serials and its measurements of the leaf "
-        "end-effector frames (in its own device frame); repeat per assembly",
-    )
-    fit.add_argument(
-        "--kit", metavar="KIT.yaml", help="start from this kit (its covariance adds what it knew)"
-    )
-    fit.add_argument(
-        "--catalog", metavar="DIR", help="module catalog folder (default: the packaged one)"
-    )
-    fit.add_argument(
-        "--measure",
-        choices=("pose", "position"),
-        default=None,
-        help="full poses or positions only (default: what the data hold)",
-    )
-    add_noise_arguments(fit, "weights the residuals")
-    add_data_unit_arguments(fit)
-    fit.add_argument(
-        "--max-iterations", type=int, default=50, metavar="N", help="iteration limit (default 50)"
-    )
-    fit.add_argument(
-        "--max-std",
-        type=float,
-        default=0.005,
-        metavar="S",
-        help="leave free the combinations the data determine no better than S (m or rad; default 0.005)",
-    )
-    fit.add_argument(
-        "--suggest",
-        nargs="+",
-        default=[],
-        metavar="AIM.yaml",
-        help="candidate assemblies of the same instances: say which, measured next, would determine "
-        "the most combinations the kit leaves free",
-    )
-    fit.add_argument(
-        "-o", "--output", required=True, metavar="KIT.yaml", help="calibrated kit to write"
-    )
-    fit.add_argument("--report", metavar="JSON", help="report to write (JSON)")
-    sim = commands.add_parser(
-        "simulate-kit",
-        help="draw a random true kit for the serials of some assemblies",
-        epilog=EPILOG_CALIBRATE_KIT,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    sim.add_argument(
-        "aim", nargs="+", metavar="AIM.yaml", help="assemblies whose serials get errors"
-    )
-    sim.add_argument(
-        "--catalog", metavar="DIR", help="module catalog folder (default: the packaged one)"
-    )
-    add_random_error_arguments(sim, "socket and connector")
-    sim.add_argument("-o", "--output", required=True, metavar="KIT.yaml", help="kit file to write")
-
-
 EPILOG_EXPORT = """examples:
   modcal export ur5e.urdf report.json --format ur-kinematics -o my_robot_calibration.yaml
   modcal export ur.urdf.xacro ur_type:=ur10e overlay.yaml --format ur-kinematics \\
@@ -626,7 +350,7 @@ Then: ros2 launch ur_robot_driver ur_control.launch.py ur_type:=ur5e robot_ip:=.
 """
 
 
-def _add_export_command(commands) -> None:
+def _add_export_command(commands: argparse._SubParsersAction) -> None:
     export = commands.add_parser(
         "export",
         help="write a calibration (report or overlay) as a UR kinematics file or a xacro overlay",
@@ -651,14 +375,16 @@ def _add_export_command(commands) -> None:
         metavar="CALIBRATION",
         nargs="?",
         default=None,
-        help="a calibrate --report JSON, --overlay YAML or --xacro-overlay YAML (default: none, the "
+        help="a calibrate --report JSON, --overlay YAML or --xacro-overlay YAML (default: none, "
+        "the "
         "nominal robot's own origins, e.g. to start a xacro's origins file)",
     )
     export.add_argument(
         "--format",
         choices=("ur-kinematics", "xacro-overlay"),
         required=True,
-        help="ur-kinematics: ur_description's kinematics_params; xacro-overlay: every joint's origin",
+        help="ur-kinematics: ur_description's kinematics_params; xacro-overlay: every joint's "
+        "origin",
     )
     export.add_argument(
         "--ur-kinematics-in",

@@ -1,0 +1,126 @@
+"""The grammar of ``modcal select-poses`` and ``modcal score-poses``: flags, help and examples."""
+
+from __future__ import annotations
+
+import argparse
+
+from .arguments import (
+    add_error_model_arguments,
+    add_noise_arguments,
+    add_registration_arguments,
+    add_robot_arguments,
+    seed,
+)
+
+EPILOG_SELECT_POSES = """examples:
+  modcal select-poses ur10 --tool tool0 --choose 15 --measure position -o poses.csv \\
+      --report plan.json
+  modcal select-poses panda --tool panda_hand --choose 20 --candidates 5000 --criterion I \\
+      --joint-range panda_joint4=-2.5:-0.5 --workspace 0.2,0.8,-0.5,0.5,0.1,0.9 -o poses.csv
+  modcal select-poses robot.urdf --tool tcp --choose 10 --keep measured.csv -o more_poses.csv
+
+The chosen configurations are written as the joint columns of a measurement file; measure them, or
+rehearse with 'modcal simulate ... --configurations poses.csv'. The predicted accuracy assumes the
+noise levels given and a calibration with the same error model (--model, --known-base, ...).
+"""
+
+
+EPILOG_SCORE_POSES = """examples:
+  modcal score-poses ur10 poses.csv --tool tool0 --measure position
+  modcal score-poses robot.urdf data.csv --tool tcp --known-base --known-marker --report score.json
+"""
+
+
+def _add_planning_arguments(parser: argparse.ArgumentParser) -> None:
+    """The error model and noise of the calibration being planned (as calibrate will use them)."""
+    parser.add_argument(
+        "--model",
+        choices=("6", "7"),
+        default="6",
+        help="the error model calibrate will use: 6 or 7 parameters per joint (default 6)",
+    )
+    add_error_model_arguments(parser)
+    add_registration_arguments(parser)
+    add_noise_arguments(parser, "the measurement noise, which calibrate weights the residuals by")
+    parser.add_argument(
+        "--max-std",
+        type=float,
+        default=0.05,
+        metavar="S",
+        help="as for calibrate: directions determined no better than S are left at nominal "
+        "(default 0.05)",
+    )
+    parser.add_argument(
+        "--joint-range",
+        action="append",
+        default=[],
+        metavar="JOINT=LOW:HIGH",
+        help="draw JOINT only within [LOW, HIGH] (rad or m; repeatable)",
+    )
+    parser.add_argument(
+        "--workspace",
+        metavar="XMIN,XMAX,YMIN,YMAX,ZMIN,ZMAX",
+        help="keep the measured frames inside this box of the robot's root frame (m)",
+    )
+    parser.add_argument(
+        "--seed", type=seed, default=0, metavar="S", help="random seed, an integer >= 0 (default 0)"
+    )
+    parser.add_argument("--report", metavar="JSON", help="write the figures as JSON")
+
+
+def add_select_poses_command(commands: argparse._SubParsersAction) -> None:
+    sel = commands.add_parser(
+        "select-poses",
+        help="choose the configurations to measure and predict the accuracy they give",
+        epilog=EPILOG_SELECT_POSES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    add_robot_arguments(sel)
+    sel.add_argument(
+        "--choose", type=int, required=True, metavar="K", help="number of configurations to choose"
+    )
+    sel.add_argument(
+        "--candidates",
+        type=int,
+        default=2000,
+        metavar="N",
+        help="random candidates to choose from (default 2000)",
+    )
+    sel.add_argument(
+        "--criterion",
+        choices=("O1", "O2", "O3", "O4", "O5", "D", "I"),
+        default="I",
+        help="I: minimise the predicted model error after calibration (default); O1-O5 or D "
+        "(log det): "
+        "maximise that observability index",
+    )
+    sel.add_argument(
+        "--keep",
+        metavar="MEASURED.csv",
+        help="configurations already measured (joint columns of a CSV): the K new ones add to them",
+    )
+    sel.add_argument(
+        "--table",
+        default="10,15,20,30,50",
+        metavar="K1,K2,...",
+        help="also predict for these numbers of poses (default 10,15,20,30,50; empty: none)",
+    )
+    _add_planning_arguments(sel)
+    sel.add_argument(
+        "-o", "--output", required=True, metavar="POSES.csv", help="configurations to write (CSV)"
+    )
+
+
+def add_score_poses_command(commands: argparse._SubParsersAction) -> None:
+    score = commands.add_parser(
+        "score-poses",
+        help="observability indices and predicted accuracy of a set of "
+        "configurations, before measuring",
+        epilog=EPILOG_SCORE_POSES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    add_robot_arguments(score)
+    score.add_argument(
+        "poses_file", metavar="POSES.csv", help="configurations (the joint columns of a CSV)"
+    )
+    _add_planning_arguments(score)
