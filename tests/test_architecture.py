@@ -106,6 +106,7 @@ ORDER = [
     "cli.calibrate",
     "cli.cross_validate",
     "cli.commands",
+    "cli.entry",
 ]
 
 

@@ -28,7 +28,7 @@ def test_help_of_every_command_loads_no_heavy_dependency():
         """
         import contextlib, io
         from modcal_pin.cli import main
-        from modcal_pin.cli.commands import COMMANDS
+        from modcal_pin.cli.entry import COMMANDS
         for argv in [["--help"], *[[name, "--help"] for name in COMMANDS]]:
             with contextlib.redirect_stdout(io.StringIO()) as out:
                 assert main(argv) == 0, argv

@@ -1,58 +1,45 @@
-"""The ``modcal`` command line: the only place that parses argv, prints and chooses exit codes.
-
-Exit codes: 0 success, 1 a bad input or impossible request (one line on stderr), 2 a usage error (argparse),
-3 an internal error (a bug: run again with --verbose for the traceback), 141 (128 + SIGPIPE) quietly when
-the reader of stdout went away (``| head``; files are written before printing)."""
+"""What the ``modcal`` commands simulate, evaluate, view and demo do (the others have their own
+``cli`` modules); :mod:`.entry` parses the command line, calls them and chooses the exit code."""
 
 from __future__ import annotations
 
 import contextlib
-import importlib
 import json
 import logging
-import os
 import signal
 import sys
 import time
-import traceback
 from pathlib import Path
-from typing import TYPE_CHECKING
 
+import numpy as np
+
+from ..engine.error_model import ErrorLayout, apply_errors
+from ..engine.identify import IdentifyOptions, evaluate, identify
+from ..engine.registration import Registration
 from ..exceptions import ModcalError
-from .parser import build_parser
-
-if TYPE_CHECKING:
-    import numpy as np
-
-    from ..engine.registration import Registration
-
-# Heavy modules (numpy, Pinocchio, meshcat) are imported by the commands that use them, after the
-# command line is parsed: ``modcal --help`` and a usage error stay fast.
+from ..files import refuse_overwriting_inputs, write_all_atomic
+from ..measurements.configuration_files import read_configurations
+from ..measurements.measurement_files import csv_text, read_csv
+from ..measurements.probe import random_configurations
+from ..output.export import export_urdf
+from ..planning.simulate import random_errors, simulate_measurements
+from ..robot.loading import load_model
+from ..robot.spatial import rpy_to_matrix
+from ..view.html import write_html
+from ..view.options import ViewOptions
+from ..view.png import render_png
+from ..view.server import serve
+from .demo import run_demo
+from .inputs import input_files, robot_layout, unit_options
+from .inputs import load_robot as _load_robot
+from .inputs import read_data as _read_data
+from .wording import millimetres
 
 log = logging.getLogger("modcal_pin.cli")
 
 
-class _Stderr(logging.Handler):
-    """The package's log records as ``modcal: warning: ...`` lines on the stderr of the moment."""
-
-    def emit(self, record: logging.LogRecord) -> None:
-        print(f"modcal: {record.levelname.lower()}: {record.getMessage()}", file=sys.stderr)
-
-
-def _configure_logging(verbose: bool) -> None:
-    """Warnings (with --verbose also progress) of the package's loggers on stderr, one line each."""
-    package = logging.getLogger("modcal_pin")
-    package.handlers = [h for h in package.handlers if not isinstance(h, _Stderr)] + [_Stderr()]
-    package.setLevel(logging.INFO if verbose else logging.WARNING)
-    package.propagate = False
-
-
 def _device_frame(text: str | None) -> np.ndarray | None:
     """T_device_base from ``X,Y,Z,ROLL,PITCH,YAW`` (m, rad): where the device frame is in the root frame, inverted."""
-    import numpy as np
-
-    from ..robot.spatial import rpy_to_matrix
-
     if text is None:
         return None
     try:
@@ -70,20 +57,6 @@ def _device_frame(text: str | None) -> np.ndarray | None:
 
 
 def run_simulate(args) -> int:
-    import numpy as np
-
-    from ..engine.error_model import apply_errors
-    from ..engine.identify import evaluate
-    from ..files import refuse_overwriting_inputs, write_all_atomic
-    from ..measurements.configuration_files import read_configurations
-    from ..measurements.measurement_files import csv_text
-    from ..measurements.probe import random_configurations
-    from ..output.export import export_urdf
-    from ..planning.simulate import random_errors, simulate_measurements
-    from .inputs import input_files, robot_layout
-    from .inputs import load_robot as _load_robot
-    from .wording import millimetres
-
     refuse_overwriting_inputs(
         [args.output, args.truth_out, args.validation_out],
         input_files(args, "robot", "configurations"),
@@ -145,10 +118,6 @@ def run_simulate(args) -> int:
 
 def _report_registration(path: str) -> Registration:
     """The registration written by ``modcal calibrate --report``."""
-    import numpy as np
-
-    from ..engine.registration import Registration
-
     try:
         with open(path, encoding="utf-8") as handle:
             section = json.load(handle)["registration"]
@@ -165,12 +134,6 @@ def _report_registration(path: str) -> Registration:
 
 
 def run_evaluate(args) -> int:
-    from ..engine.error_model import ErrorLayout
-    from ..engine.identify import IdentifyOptions, evaluate, identify
-    from .inputs import load_robot as _load_robot
-    from .inputs import read_data as _read_data
-    from .wording import millimetres
-
     model = _load_robot(args)
     data = _read_data(args, args.data, model)
     measure = args.measure or data.measure
@@ -197,14 +160,6 @@ def run_evaluate(args) -> int:
 
 
 def run_view(args) -> int:
-    from ..files import refuse_overwriting_inputs
-    from ..measurements.measurement_files import read_csv
-    from ..robot.loading import load_model
-    from ..view.options import ViewOptions
-    from .inputs import input_files, unit_options
-    from .inputs import load_robot as _load_robot
-    from .inputs import read_data as _read_data
-
     refuse_overwriting_inputs(
         [args.html, args.png],
         input_files(args, "robot", "calibrated", "data", "columns", "registration"),
@@ -245,9 +200,6 @@ def run_view(args) -> int:
         caption=caption,
     )
     if args.html or args.png:
-        from ..view.html import write_html
-        from ..view.png import render_png
-
         if args.png:  # first: it is what can fail (Chromium), and then no HTML is left either
             print("rendering the PNG with headless Chromium ...", file=sys.stderr, flush=True)
             info = render_png(args.png, model, calibrated, data, options)
@@ -256,8 +208,6 @@ def run_view(args) -> int:
         _print_view(info)
         print("wrote " + ", ".join(p for p in (args.html, args.png) if p))
         return 0
-    from ..view.server import serve
-
     with _sigterm_as_exit(), serve(model, calibrated, data, options) as url:
         print(f"meshcat view at {url} (Ctrl-C to stop)", flush=True)
         try:
@@ -297,9 +247,6 @@ def _print_view(info) -> None:
 
 
 def run_demo_command(args) -> int:
-    from .demo import run_demo
-    from .wording import millimetres
-
     started = time.perf_counter()
 
     def say(message: str) -> None:
@@ -330,84 +277,3 @@ def run_demo_command(args) -> int:
         + ", ".join(Path(p).name for p in result.files.values())
     )
     return 0
-
-
-def _later(module: str, name: str):
-    """A command of a ``cli`` module imported when it runs (it needs modules the others do not)."""
-
-    def run(args) -> int:
-        return getattr(importlib.import_module(f"{__package__}.{module}"), name)(args)
-
-    return run
-
-
-COMMANDS = {
-    "aim2urdf": _later("kits", "run_aim2urdf"),
-    "simulate": run_simulate,
-    "calibrate": _later("calibrate", "run_calibrate"),
-    "cross-validate": _later("cross_validate", "run_cross_validate"),
-    "evaluate": run_evaluate,
-    "view": run_view,
-    "demo": run_demo_command,
-    "frames": _later("frames", "run_frames"),
-    "select-poses": _later("planning", "run_select_poses"),
-    "score-poses": _later("planning", "run_score_poses"),
-    "report": _later("report", "run_report"),
-    "export": _later("ros", "run_export"),
-    "calibrate-kit": _later("kits", "run_calibrate_kit"),
-    "simulate-kit": _later("kits", "run_simulate_kit"),
-}
-
-
-def _stdout_closed() -> int:
-    """stdout's reader went away: stdout onto /dev/null (so the last flush cannot fail); 128 + SIGPIPE."""
-    with contextlib.suppress(
-        OSError, ValueError
-    ):  # no file descriptor (captured): nothing to redirect
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-    return 128 + signal.SIGPIPE
-
-
-def main(argv=None) -> int:
-    parser = build_parser()
-    argv, xacro_args = list(sys.argv[1:] if argv is None else argv), []
-    if any(":=" in token for token in argv):  # xacro's name:=value arguments, wherever they stand
-        from .inputs import split_xacro_arguments
-
-        argv, xacro_args = split_xacro_arguments(argv)
-    try:
-        args = parser.parse_args(argv)
-    except SystemExit as done:  # --help (0) or a usage error (2), already printed by argparse
-        return int(done.code or 0)
-    logging.basicConfig(
-        level=logging.INFO if args.verbose else logging.WARNING,
-        format="%(levelname)s %(name)s: %(message)s",
-    )
-    _configure_logging(args.verbose)
-    try:
-        from .inputs import check_flags
-        from .wording import in_flags
-
-        args.xacro_args = xacro_args
-        check_flags(args)
-        code = COMMANDS[args.command](args)
-        sys.stdout.flush()  # a closed pipe shows here, inside the handlers, not at the interpreter's exit
-        return code
-    except ModcalError as err:
-        if args.verbose:
-            traceback.print_exc()
-        print(f"modcal: error: {in_flags(str(err))}", file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        print("modcal: interrupted", file=sys.stderr)
-        return 130
-    except BrokenPipeError:  # the reader of stdout closed it (| head): stop quietly
-        return _stdout_closed()
-    except Exception as err:  # a bug, not bad input
-        if args.verbose:
-            traceback.print_exc()
-        print(
-            f"modcal: internal error: {type(err).__name__}: {err} (run with --verbose for the traceback)",
-            file=sys.stderr,
-        )
-        return 3
