@@ -17,6 +17,7 @@ ORDER = [
     "testing",
     "robot.packages",
     "robot.structure",
+    "robot.joint_limits",
     "robot.model",
     "robot.locking",
     "robot.urdf_checks",

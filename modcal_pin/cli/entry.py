@@ -72,15 +72,17 @@ def _stdout_closed() -> int:
     return 128 + signal.SIGPIPE
 
 
-def main(argv=None) -> int:
+def main(argv: list[str] | None = None) -> int:
+    """``modcal ARGV``: run one command; the exit code (module docstring)."""
     parser = build_parser()
-    argv, xacro_args = list(sys.argv[1:] if argv is None else argv), []
-    if any(":=" in token for token in argv):  # xacro's name:=value arguments, wherever they stand
+    tokens = list(sys.argv[1:] if argv is None else argv)
+    xacro_args: list[str] = []
+    if any(":=" in token for token in tokens):  # xacro's name:=value arguments, anywhere
         from .inputs import split_xacro_arguments
 
-        argv, xacro_args = split_xacro_arguments(argv)
+        tokens, xacro_args = split_xacro_arguments(tokens)
     try:
-        args = parser.parse_args(argv)
+        args = parser.parse_args(tokens)
     except SystemExit as done:  # --help (0) or a usage error (2), already printed by argparse
         return int(done.code or 0)
     logging.basicConfig(

@@ -21,6 +21,7 @@ too (:meth:`Linearizer.jacobian`), so no caller needs to hold all of it.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -48,12 +49,28 @@ JACOBIANS = ("regressor", "adjoint")
 @dataclass(frozen=True)
 class Linearization:
     """Residuals (N, k) and, when asked for, the Jacobian (N, k, n_params) at one model; ``poses``:
-    the forward kinematics of each block of rows, ``(rows, poses)``, kept for :meth:`Linearizer.jacobian`."""
+    the forward kinematics of each block of rows, ``(rows, poses)``, kept for
+    :meth:`Linearizer.jacobian`."""
 
     residuals: np.ndarray
     jacobian: np.ndarray | None
     predicted: np.ndarray
     poses: tuple = ()
+
+
+@dataclass(frozen=True, eq=False)
+class _JacobianPoint:
+    """What every block's columns of one Jacobian need: the prediction (device frame), the
+    base-frame poses of the joints and fixed frames the blocks multiply, the prediction's inverse
+    (local pose residuals; else None), the device frame ``T_device_base`` and the regressor's
+    column function (None for the adjoint form)."""
+
+    predicted: Poses
+    joints: list
+    others: list
+    to_local: Poses | None
+    base: np.ndarray
+    regressor: Callable[[int, float, np.ndarray, int], np.ndarray] | None
 
 
 class Linearizer:
@@ -79,12 +96,8 @@ class Linearizer:
             if value not in allowed:
                 raise InvalidValueError(f"{what} {value!r}; allowed: {allowed}")
         model = geometry.model
-        self.geometry, self.measure, self.frame, self.jacobian_form = (
-            geometry,
-            measure,
-            frame,
-            jacobian,
-        )
+        self.geometry, self.measure, self.frame = geometry, measure, frame
+        self.jacobian_form = jacobian
         data = data.as_measure(measure)
         self.values = data_values(model, data)
         self.frame_index = data.frame_index_for(model.frames)
@@ -93,28 +106,9 @@ class Linearizer:
         self._measured = Poses.of(self.measured) if measure == "pose" else None
         self.rows = len(data)
         self.k = 6 if measure == "pose" else 3
+        self.block_rows = self._rows_moved(geometry)
         layout = geometry.layout
-        # rows[b]: the rows block b moves
-        ancestors = [geometry.structure.ancestors(fid) for fid in model.frame_ids]
-        row_ancestors = [ancestors[i] for i in self.frame_index]
-        marker_rows = {key: self.point_index == k for k, key in enumerate(self.keys)}
-        unknown = [
-            b.name for b in layout.blocks if b.kind == "marker" and b.name not in marker_rows
-        ]
-        if unknown:
-            raise InvalidValueError(
-                f"marker block(s) {unknown} name no measured point of the data; "
-                f"the data measure {list(self.keys)}"
-            )
-        self.block_rows = [
-            marker_rows[b.name]
-            if b.kind == "marker"
-            else np.ones(self.rows, bool)
-            if b.kind == "base"
-            else np.array([bf in anc for anc in row_ancestors], dtype=bool)
-            for b, bf in zip(layout.blocks, geometry.block_frames)
-        ]
-        # the fixed blocks' frames that move a row (only those are on the chains of the measured frames)
+        # the fixed blocks' frames that move a row (only those are on the measured frames' chains)
         self.moved_fixed_frames = [
             bf
             for k, (b, bf) in enumerate(zip(layout.blocks, geometry.block_frames))
@@ -127,6 +121,30 @@ class Linearizer:
             raise InvalidValueError(
                 "nothing to evaluate: the model has no joints or the data no rows"
             )
+
+    def _rows_moved(self, geometry: ErrorGeometry) -> list[np.ndarray]:
+        """Per block, a mask of the data rows it moves: a marker's own rows, every row for the
+        base, else the rows whose measured frame has the block's frame among its ancestors."""
+        model, layout = geometry.model, geometry.layout
+        ancestors = [geometry.structure.ancestors(fid) for fid in model.frame_ids]
+        row_ancestors = [ancestors[i] for i in self.frame_index]
+        marker_rows = {key: self.point_index == k for k, key in enumerate(self.keys)}
+        unknown = [
+            b.name for b in layout.blocks if b.kind == "marker" and b.name not in marker_rows
+        ]
+        if unknown:
+            raise InvalidValueError(
+                f"marker block(s) {unknown} name no measured point of the data; "
+                f"the data measure {list(self.keys)}"
+            )
+        return [
+            marker_rows[b.name]
+            if b.kind == "marker"
+            else np.ones(self.rows, bool)
+            if b.kind == "base"
+            else np.array([bf in anc for anc in row_ancestors], dtype=bool)
+            for b, bf in zip(layout.blocks, geometry.block_frames)
+        ]
 
     def evaluate(
         self,
@@ -159,12 +177,12 @@ class Linearizer:
         out: np.ndarray | None = None,
         poses: tuple = (),
     ) -> np.ndarray:
-        """The Jacobian (len(rows), k, n_params) of the data rows ``rows`` at the point of :meth:`evaluate`
-        (a block of rows at a time keeps the memory low and the arrays in cache): the transposed view of
-        a parameters-first array (n_params, k, len(rows)), ``out`` when given (zeros on entry; with 3
-        rows on its second axis for pose data, only the translation rows are made).
-        ``poses``: :attr:`Linearization.poses` of :meth:`evaluate` at the same point, used when they
-        hold these rows."""
+        """The Jacobian (len(rows), k, n_params) of the data rows ``rows`` at the point of
+        :meth:`evaluate` (a block of rows at a time keeps the memory low and the arrays in cache):
+        the transposed view of a parameters-first array (n_params, k, len(rows)), ``out`` when given
+        (zeros on entry; with 3 rows on its second axis for pose data, only the translation rows are
+        made). ``poses``: :attr:`Linearization.poses` of :meth:`evaluate` at the same point, used
+        when they hold these rows."""
         registration = self._registration(registration)
         if not model.rigid and self.jacobian_form != "adjoint":
             raise InvalidValueError(
@@ -174,61 +192,61 @@ class Linearizer:
         predicted, joints, others = next(
             (kept for block, kept in poses if block == rows), None
         ) or self._predicted(model, registration, rows)
-        geometry, layout, G, n = (
-            self.geometry,
-            self.geometry.layout,
-            registration.base,
-            len(predicted),
-        )
         local = self.frame == "local" and self.measure == "pose"
-        to_local = predicted.inverse(model.rigid) if local else None
-        regressor = self._regressor_columns(model, registration, predicted, rows)
-
-        def expressed(
-            F: Poses, out: np.ndarray
-        ) -> None:  # Ad columns of a device-frame pose, residual frame
-            if to_local is not None:
-                F = to_local.compose(F)
-            elif (
-                self.measure == "position"
-            ):  # R_pred times the local columns: axes of the device frame
-                F = Poses(F.R, F.p - predicted.p)
-            F.adjoint_columns(out)
-
-        joint_slot = {j: a for a, j in enumerate(self.block_joints)}
-        fixed_slot = {c: a for a, c in enumerate(self.moved_fixed_frames)}
-        J = np.zeros((layout.size, self.k, n)) if out is None else out
+        point = _JacobianPoint(
+            predicted,
+            joints,
+            others,
+            predicted.inverse(model.rigid) if local else None,
+            registration.base,
+            self._regressor_columns(model, registration, predicted, rows),
+        )
+        layout = self.geometry.layout
+        J = np.zeros((layout.size, self.k, len(predicted))) if out is None else out
         for k, (b, sl) in enumerate(zip(layout.blocks, layout.slices)):
             moved = self.block_rows[k][rows]
             if not np.any(moved):
                 continue
-            S = geometry.block_twists[k]
-            out = J[sl.start : sl.start + (3 if b.translation_only else 6)]
-            if b.kind == "joint":
-                a = joint_slot[geometry.block_joint_ids[k]]
-                if regressor is not None:
-                    out[:] = regressor(a, offsets[k], S, out.shape[0])[:, : out.shape[1]]
-                else:
-                    W = (
-                        joints[a]
-                        if offsets[k] == 0.0
-                        else joints[a].times(joint_motion(S, np.array(-offsets[k])))
-                    )
-                    expressed(W.before(G), out)
-            elif b.kind == "fixed":
-                expressed(others[fixed_slot[geometry.block_frames[k]]].before(G), out)
-            elif b.kind == "base":
-                expressed(Poses.constant(G, n), out)
-            elif local:  # marker: right-multiplied on the prediction itself
-                for c in range(min(out.shape[:2])):
-                    out[c, c] = 1.0
-            else:
-                expressed(predicted, out)
+            block = J[sl.start : sl.start + (3 if b.translation_only else 6)]
+            self._block_columns(k, float(offsets[k]), point, block)
             if not moved.all():
-                out *= moved
+                block *= moved
             if b.offset:
-                J[sl.start + 6] = np.tensordot(S, out, axes=1)
+                J[sl.start + 6] = np.tensordot(self.geometry.block_twists[k], block, axes=1)
         return J.transpose(2, 1, 0)
+
+    def _block_columns(self, k: int, offset: float, point: _JacobianPoint, out: np.ndarray) -> None:
+        """The columns (width, k, rows) of block ``k``'s twist, with joint ``offset``, into ``out``
+        (zeros on entry)."""
+        geometry, b = self.geometry, self.geometry.layout.blocks[k]
+        S, G = geometry.block_twists[k], point.base
+        if b.kind == "joint":
+            a = self.block_joints.index(geometry.block_joint_ids[k])
+            if point.regressor is not None:
+                out[:] = point.regressor(a, offset, S, out.shape[0])[:, : out.shape[1]]
+                return
+            W = point.joints[a]
+            if offset != 0.0:
+                W = W.times(joint_motion(S, np.array(-offset)))
+            self._expressed(W.before(G), point, out)
+        elif b.kind == "fixed":
+            fixed = point.others[self.moved_fixed_frames.index(geometry.block_frames[k])]
+            self._expressed(fixed.before(G), point, out)
+        elif b.kind == "base":
+            self._expressed(Poses.constant(G, len(point.predicted)), point, out)
+        elif point.to_local is not None:  # marker: right-multiplied on the prediction itself
+            for c in range(min(out.shape[:2])):
+                out[c, c] = 1.0
+        else:
+            self._expressed(point.predicted, point, out)
+
+    def _expressed(self, F: Poses, point: _JacobianPoint, out: np.ndarray) -> None:
+        """The Ad columns of a device-frame pose ``F`` in the residual's frame, into ``out``."""
+        if point.to_local is not None:
+            F = point.to_local.compose(F)
+        elif self.measure == "position":  # R_pred times the local columns: device-frame axes
+            F = Poses(F.R, F.p - point.predicted.p)
+        F.adjoint_columns(out)
 
     def _regressor_columns(
         self, model: KinematicModel, registration: Registration, predicted: Poses, rows: slice
@@ -269,9 +287,9 @@ class Linearizer:
         return registration
 
     def _predicted(self, model: KinematicModel, registration: Registration, rows: slice):
-        """What the device measures at ``rows``, ``T_device_base T_base_frame(q) T_frame_marker``, by
-        :meth:`KinematicModel.kinematics`, and the base-frame poses of the frames the joint and fixed
-        blocks multiply."""
+        """What the device measures at ``rows``, ``T_device_base T_base_frame(q) T_frame_marker``,
+        by :meth:`KinematicModel.kinematics`, and the base-frame poses of the frames the joint and
+        fixed blocks multiply."""
         fids = np.asarray(model.frame_ids)[self.frame_index[rows]]
         frames, joints, others = model.kinematics(
             self.values[rows], fids, self.block_joints, self.moved_fixed_frames

@@ -1,4 +1,5 @@
-"""Transforms of many rows at once as component arrays, for forward kinematics over many configurations.
+"""Transforms of many rows at once as component arrays, for forward kinematics over many
+configurations.
 
 :class:`Poses` holds N transforms as rotation blocks ``R`` (3, 3, N) and translations ``p`` (3, N)
 [m]: each entry of every row is one contiguous array, so a product of two stacks is a few dozen

@@ -17,6 +17,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..exceptions import InvalidValueError, ModcalError, UnknownNameError
+from .joint_limits import JointLimits
 from .kinematics import Poses
 from .structure import Structure, frozen
 
@@ -34,12 +35,6 @@ JOINT_KINDS = {
     "JointModelPZ": "prismatic",
     "JointModelPrismaticUnaligned": "prismatic",
 }
-
-
-LIMIT_TOLERANCE_RAD = (
-    0.02  # a reading this far past a joint limit is a sensor's or a file's mistake
-)
-LIMIT_TOLERANCE_M = 0.002
 
 
 def names_hint(names, limit: int = 40) -> str:
@@ -68,19 +63,20 @@ def frame_hint(name, names, limit: int = 12) -> str:
 
 
 @dataclass(frozen=True, eq=False)
-class KinematicModel:
+class KinematicModel(JointLimits):
     """A Pinocchio model with its measured frames; immutable (never hands out its ``pin.Model``).
 
     ``frames``: names of the measured frames; ``joints``: the chain joints in Pinocchio order;
-    ``joint_kinds``: "revolute", "continuous" or "prismatic" for each; ``joint_twists``: (n, 6)
-    unit twists of the chain joints in their own joint frame (linear first); ``source_urdf``: the
-    URDF text this model (or its nominal) was built from, None for a bare ``pin.Model``.
-    ``rigid`` is False for the paper's first-order (non-orthonormal) error models: their forward
-    kinematics is the plain product of placement matrices (eq. 5), since Pinocchio's joint
-    products assume rotations. ``locked``: ((URDF joint, values), ...) held at those values for
-    good (:mod:`modcal_pin.robot.locking`), fixed frames of the Pinocchio model that are never calibrated.
-    ``mimic``: ((follower, leader, multiplier, offset), ...) of the URDF's ``<mimic>`` joints
-    (:mod:`modcal_pin.measurements.joint_values`: a follower's value is multiplier * leader + offset).
+    ``joint_kinds``: "revolute", "continuous" or "prismatic" for each; ``joint_twists``: (n, 6) unit
+    twists of the chain joints in their own joint frame (linear first); ``source_urdf``: the URDF
+    text this model (or its nominal) was built from, None for a bare ``pin.Model``. ``rigid`` is
+    False for the paper's first-order (non-orthonormal) error models: their forward kinematics is
+    the plain product of placement matrices (eq. 5), since Pinocchio's joint products assume
+    rotations. ``locked``: ((URDF joint, values), ...) held at those values for good
+    (:mod:`modcal_pin.robot.locking`), fixed frames of the Pinocchio model that are never
+    calibrated. ``mimic``: ((follower, leader, multiplier, offset), ...) of the URDF's ``<mimic>``
+    joints (:mod:`modcal_pin.measurements.joint_values`: a follower's value is multiplier * leader +
+    offset).
     """
 
     name: str
@@ -116,8 +112,10 @@ class KinematicModel:
             kind = JOINT_KINDS.get(model.joints[j].shortname())
             if kind is None:
                 raise ModcalError(
-                    f"joint '{model.names[j]}' ({model.joints[j].shortname()}) is on the chain of a measured "
-                    "frame; only revolute, continuous and prismatic joints can be calibrated: lock it at a value "
+                    f"joint '{model.names[j]}' ({model.joints[j].shortname()}) is on the chain "
+                    "of a "
+                    "measured frame; only revolute, continuous and prismatic joints can be "
+                    "calibrated: lock it at a value "
                     f"(--lock {model.names[j]}=VALUES; modcal_pin.robot.locking)"
                 )
             kinds.append(kind)
@@ -131,7 +129,7 @@ class KinematicModel:
 
     @staticmethod
     def _lookup_frame(model: pin.Model, name: str, source: str | None) -> int:
-        """The frame called ``name``; when a link and a joint share the name, the link (BODY) frame."""
+        """The frame called ``name``; when a link and a joint share it, the link (BODY) frame."""
         ids = (
             [i for i, f in enumerate(model.frames) if f.name == name]
             if isinstance(name, str)
@@ -173,7 +171,8 @@ class KinematicModel:
         return self.with_pinocchio_model(model, rigid and self.rigid)
 
     def with_pinocchio_model(self, model: pin.Model, rigid: bool = True) -> KinematicModel:
-        """The same robot description, frames and source, with other kinematic values (e.g. calibrated)."""
+        """The same robot description, frames and source, with other kinematic values (e.g.
+        calibrated)."""
         return KinematicModel(
             self.name,
             self.frames,
@@ -190,80 +189,10 @@ class KinematicModel:
         """A copy of the Pinocchio model (the model itself is never handed out)."""
         return self._model.copy()
 
-    # -- joints and configurations ---------------------------------------------------------------
-    @property
-    def n_joints(self) -> int:
-        return len(self.joints)
-
-    def joint_limits(self) -> tuple[np.ndarray, np.ndarray]:
-        """Lower and upper joint-value limits (rad or m); continuous joints get [-pi, pi]."""
-        lo, hi = np.empty(self.n_joints), np.empty(self.n_joints)
-        for k, (j, kind) in enumerate(zip(self.joint_ids, self.joint_kinds)):
-            if kind == "continuous":
-                lo[k], hi[k] = -np.pi, np.pi
-            else:
-                iq = self._model.joints[j].idx_q
-                lo[k], hi[k] = (
-                    self._model.lowerPositionLimit[iq],
-                    self._model.upperPositionLimit[iq],
-                )
-        return lo, hi
-
-    def check_limits(
-        self,
-        values,
-        tolerance_rad: float = LIMIT_TOLERANCE_RAD,
-        tolerance_m: float = LIMIT_TOLERANCE_M,
-    ) -> list[str]:
-        """Joint readings (N, n_joints) against the URDF limits: a reading beyond a limit by more than
-        the tolerance (rad, or m for prismatic joints) is an :class:`InvalidValueError` naming the row
-        (0-based) and joint; readings past it by less are returned as warnings."""
-        values = self.check_values(values)
-        lo, hi = self.joint_limits()
-        excesses, tolerances = (
-            self.limit_excess(values),
-            self.limit_tolerances(tolerance_rad, tolerance_m),
-        )
-        warnings = []
-        for k, kind in enumerate(self.joint_kinds):
-            excess, tolerance = excesses[:, k], tolerances[k]
-            unit = "m" if kind == "prismatic" else "rad"
-            bad = np.flatnonzero(excess > tolerance)
-            if bad.size:
-                row = int(bad[0])
-                more = f" (and {bad.size - 1} more rows)" if bad.size > 1 else ""
-                raise InvalidValueError(
-                    f"data row {row} (0-based): joint {self.joints[k]!r} reads {values[row, k]:.6g} {unit}, beyond its "
-                    f"limits [{lo[k]:.6g}, {hi[k]:.6g}] by more than {tolerance:g} {unit}{more}; fix or drop the row"
-                )
-            grazing = np.flatnonzero(excess > 0)
-            if grazing.size:
-                warnings.append(
-                    f"joint {self.joints[k]!r} is past its limits [{lo[k]:.6g}, {hi[k]:.6g}] by at most "
-                    f"{excess.max():.3g} {unit} in {grazing.size} row(s) "
-                    f"(first: data row {int(grazing[0])})"
-                )
-        return warnings
-
-    def limit_excess(self, values) -> np.ndarray:
-        """How far each reading (N, n_joints) lies past its joint's URDF limits (rad, or m for prismatic
-        joints): 0 within them, and for continuous joints or joints without finite limits."""
-        values = self.check_values(values)
-        lo, hi = self.joint_limits()
-        bounded = np.isfinite(lo) & np.isfinite(hi) & (np.array(self.joint_kinds) != "continuous")
-        lo, hi = np.where(bounded, lo, -np.inf), np.where(bounded, hi, np.inf)
-        return np.maximum(np.maximum(lo - values, values - hi), 0.0)
-
-    def limit_tolerances(
-        self, tolerance_rad: float = LIMIT_TOLERANCE_RAD, tolerance_m: float = LIMIT_TOLERANCE_M
-    ) -> np.ndarray:
-        """Per chain joint, how far past a limit a reading may lie before it is an error (rad or m)."""
-        return np.array(
-            [tolerance_m if kind == "prismatic" else tolerance_rad for kind in self.joint_kinds]
-        )
-
+    # -- configurations ---------------------------------------------------------------------------
     def configurations(self, values) -> np.ndarray:
-        """Pinocchio configurations (N, nq) from chain-joint values (N, n_joints); other joints neutral."""
+        """Pinocchio configurations (N, nq) from chain-joint values (N, n_joints); other joints
+        neutral."""
         values = self.check_values(values)
         Q = np.tile(pin.neutral(self._model), (values.shape[0], 1))
         for k, (j, kind) in enumerate(zip(self.joint_ids, self.joint_kinds)):
@@ -274,23 +203,10 @@ class KinematicModel:
                 Q[:, iq] = values[:, k]
         return Q
 
-    def check_values(self, values) -> np.ndarray:
-        values = np.asarray(values, dtype=float)
-        if values.ndim == 1:
-            values = values[None, :]
-        if values.ndim != 2 or values.shape[1] != self.n_joints:
-            raise InvalidValueError(
-                f"joint values have shape {values.shape}; expected (N, {self.n_joints}) "
-                f"for the chain joints {list(self.joints)}"
-            )
-        if not np.all(np.isfinite(values)):
-            raise InvalidValueError("joint values contain NaN or infinity")
-        return values
-
     # -- Pinocchio configurations (q of size nq) ---------------------------------------------------
     def check_configurations(self, q) -> np.ndarray:
-        """Pinocchio configurations as an (N, nq) float array; (nq,) is one row. Shape and finiteness
-        are checked (an :class:`InvalidValueError` otherwise)."""
+        """Pinocchio configurations as an (N, nq) float array; (nq,) is one row. Shape and
+        finiteness are checked (an :class:`InvalidValueError` otherwise)."""
         try:
             Q = np.array(q, dtype=float)
         except (TypeError, ValueError):
@@ -316,11 +232,11 @@ class KinematicModel:
         return Q
 
     def chain_values(self, q, tolerance: float = 1e-6) -> np.ndarray:
-        """Chain-joint values (N, n_joints) from Pinocchio configurations (N, nq) or (nq,), the inverse
-        of :meth:`configurations`: one scalar per chain joint (rad, or m for prismatic joints);
-        continuous joints (cos, sin pairs) become ``atan2(sin, cos)`` in (-pi, pi]. Joints off the
-        chains of the measured frames are ignored. A (cos, sin) pair whose norm is off 1 by more than
-        ``tolerance`` is an :class:`InvalidValueError`."""
+        """Chain-joint values (N, n_joints) from Pinocchio configurations (N, nq) or (nq,), the
+        inverse of :meth:`configurations`: one scalar per chain joint (rad, or m for prismatic
+        joints); continuous joints (cos, sin pairs) become ``atan2(sin, cos)`` in (-pi, pi]. Joints
+        off the chains of the measured frames are ignored. A (cos, sin) pair whose norm is off 1 by
+        more than ``tolerance`` is an :class:`InvalidValueError`."""
         Q = self.check_configurations(q)
         values = np.empty((Q.shape[0], self.n_joints))
         for k, (j, kind) in enumerate(zip(self.joint_ids, self.joint_kinds)):
@@ -332,8 +248,9 @@ class KinematicModel:
                 if bad.size:
                     row = int(bad[0])
                     raise InvalidValueError(
-                        f"Pinocchio configuration row {row} (0-based): continuous joint {self.joints[k]!r} has "
-                        f"(cos, sin) = ({c[row]:.6g}, {s[row]:.6g}) at q[{iq}:{iq + 2}], of norm {norm[row]:.6g}; "
+                        f"Pinocchio configuration row {row} (0-based): continuous joint "
+                        f"{self.joints[k]!r} has (cos, sin) = ({c[row]:.6g}, {s[row]:.6g}) at "
+                        f"q[{iq}:{iq + 2}], of norm {norm[row]:.6g}; "
                         "it must be a unit vector (normalise q, e.g. pinocchio.normalize)"
                     )
                 values[:, k] = np.arctan2(s, c)
@@ -342,10 +259,11 @@ class KinematicModel:
         return values
 
     def frame_placements_q(self, q, frame: str | int | np.ndarray = 0) -> np.ndarray:
-        """World poses T_world_frame (N, 4, 4) of a measured frame (name, index into ``frames``, or one
-        index per row) at full Pinocchio configurations (N, nq) or (nq,), e.g. from
-        ``pinocchio.randomConfiguration``; the Pinocchio counterpart of :meth:`frame_placements`. Only the
-        chain joints move a measured frame, so the other entries of ``q`` do not change the result."""
+        """World poses T_world_frame (N, 4, 4) of a measured frame (name, index into ``frames``, or
+        one index per row) at full Pinocchio configurations (N, nq) or (nq,), e.g. from
+        ``pinocchio.randomConfiguration``; the Pinocchio counterpart of :meth:`frame_placements`.
+        Only the chain joints move a measured frame, so the other entries of ``q`` do not change the
+        result."""
         Q = self.check_configurations(q)
         index = self._frame_index(frame, Q.shape[0])
         values = self.chain_values(Q)  # checks the (cos, sin) pairs of continuous joints too
@@ -360,8 +278,8 @@ class KinematicModel:
 
     # -- forward kinematics ----------------------------------------------------------------------
     def frame_placements(self, values, frame: str | int | np.ndarray = 0) -> np.ndarray:
-        """World poses T_world_frame (N, 4, 4) of a measured frame (name, index into ``frames``, or one
-        index per row) at chain-joint values (N, n_joints)."""
+        """World poses T_world_frame (N, 4, 4) of a measured frame (name, index into ``frames``, or
+        one index per row) at chain-joint values (N, n_joints)."""
         Q = self.configurations(values)
         index = self._frame_index(frame, Q.shape[0])
         if not self.rigid:
@@ -375,9 +293,10 @@ class KinematicModel:
         return out
 
     def frame_regressors(self, values, frame_ids, joints) -> np.ndarray:
-        """Pinocchio's frame kinematic regressor, one pass per row at chain-joint ``values`` (N, n_joints):
-        of each row's frame (``frame_ids``, one frame index per row) in its LOCAL frame, restricted to
-        the 6 columns of each of ``joints`` (joint indices): (N, 6, 6 * len(joints))."""
+        """Pinocchio's frame kinematic regressor, one pass per row at chain-joint ``values``
+        (N, n_joints): of each row's frame (``frame_ids``, one frame index per row) in its LOCAL
+        frame, restricted to the 6 columns of each of ``joints`` (joint indices):
+        (N, 6, 6 * len(joints))."""
         Q = self.configurations(values)
         model, data = self._model, self._model.createData()
         index = np.array([6 * (j - 1) + c for j in joints for c in range(6)], dtype=int)
@@ -399,8 +318,8 @@ class KinematicModel:
 
         At chain-joint ``values`` (N, n_joints), returns the poses of ``frame_ids`` (one frame index
         per row); those of the chain joints ``joint_ids`` (joint indices) before their own motion,
-        ``T_{0,i-1}(q) T_{i-1,i}(0)``; and those of ``other_frames`` (indices of frames on the chains,
-        the same for every row)."""
+        ``T_{0,i-1}(q) T_{i-1,i}(0)``; and those of ``other_frames`` (indices of frames on the
+        chains, the same for every row)."""
         values = self.check_values(values)
         model, N = self._model, values.shape[0]
         world = {0: Poses.constant(np.eye(4), N)}  # joint index -> its world poses

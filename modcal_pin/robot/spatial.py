@@ -100,14 +100,15 @@ def exp6(xi: np.ndarray) -> np.ndarray:
 
 
 def log6(T: np.ndarray) -> np.ndarray:
-    """Twist (6,) with ``Exp(log6(T)) == T`` for one transform; non-rigid input is projected first."""
+    """Twist (6,) with ``Exp(log6(T)) == T`` of one transform (non-rigid input projected first)."""
     T = project_to_se3(T)
     return np.array(pin.log6(T).vector)
 
 
 def log6_many(T: np.ndarray) -> np.ndarray:
-    """Twists (N, 6) of rigid transforms (N, 4, 4), vectorised; equal to Pinocchio's ``log6`` row by row
-    (rotations within 1e-3 rad of a half turn, where the closed form loses digits, are left to it)."""
+    """Twists (N, 6) of rigid transforms (N, 4, 4), vectorised; equal to Pinocchio's ``log6`` row by
+    row (rotations within 1e-3 rad of a half turn, where the closed form loses digits, are left to
+    it)."""
     T = np.asarray(T, dtype=float)
     R, p = T[:, :3, :3], T[:, :3, 3]
     theta = rotation_angle(R)
@@ -137,7 +138,8 @@ def log6_many(T: np.ndarray) -> np.ndarray:
 
 
 def first_order(xi: np.ndarray) -> np.ndarray:
-    """The paper's differential error transform ``I + hat(xi)`` (eq. 9): Trans(d) Rot(delta), not rigid."""
+    """The paper's differential error transform ``I + hat(xi)`` (eq. 9): Trans(d) Rot(delta), not
+    rigid."""
     return np.eye(4) + hat6(xi)
 
 
@@ -147,7 +149,8 @@ def error_transform(xi: np.ndarray, first_order_mode: bool) -> np.ndarray:
 
 
 def joint_motion(twist: np.ndarray, amount: np.ndarray) -> np.ndarray:
-    """``Exp(twist * amount)`` (N, 4, 4) for a pure rotation ``(0, w)`` or pure translation ``(v, 0)`` twist."""
+    """``Exp(twist * amount)`` (N, 4, 4) for a pure rotation ``(0, w)`` or a pure translation
+    ``(v, 0)`` twist."""
     amount = np.asarray(amount, dtype=float)
     v, w = twist[:3], twist[3:]
     T = np.tile(np.eye(4), amount.shape + (1, 1))
@@ -190,7 +193,8 @@ def quaternion_to_matrix(quat_xyzw: np.ndarray) -> np.ndarray:
 
 
 def matrix_to_quaternion(R: np.ndarray) -> np.ndarray:
-    """Unit quaternions (..., 4) ordered (x, y, z, w), with w >= 0, of rotation matrices (..., 3, 3)."""
+    """Unit quaternions (..., 4) ordered (x, y, z, w), with w >= 0, of rotation matrices
+    (..., 3, 3)."""
     R = np.asarray(R, dtype=float)
     out = np.array([pin.Quaternion(r).coeffs() for r in R.reshape(-1, 3, 3)]).reshape(-1, 4)
     out[out[:, 3] < 0] *= -1.0
