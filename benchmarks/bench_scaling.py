@@ -16,13 +16,15 @@ identification (``tracemalloc``).
 from __future__ import annotations
 
 import statistics
-import subprocess
 import sys
+import tempfile
 import time
 import tracemalloc
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
+from fresh_process import calibrate_command, fresh_and_warm, help_imports, startup_walls
 
 from modcal_pin import (
     IdentifyOptions,
@@ -34,6 +36,7 @@ from modcal_pin import (
     random_configurations,
     random_errors,
     simulate_measurements,
+    write_csv,
 )
 from modcal_pin.robot.loading import from_urdf_text, load_model
 
@@ -155,25 +158,49 @@ def modules_scaling(counts, poses: int = 1000) -> None:
     print(f"growth exponent in parameters: time {growth:.2f}")
 
 
-def startup() -> None:
-    def wall(argv) -> float:
-        times = []
-        for _ in range(5):
-            started = time.perf_counter()
-            subprocess.run(argv, check=True, capture_output=True)
-            times.append(time.perf_counter() - started)
-        return statistics.median(times)
+def command_line(model, n: int = 10_000) -> None:
+    """The Panda case of ``n`` full poses as a user runs it: the first identify() of fresh
+    processes beside the later calls, and the process wall of ``modcal calibrate``."""
+    _, data = simulated(model, n, "pose")
+    with tempfile.TemporaryDirectory() as folder:
+        csv = Path(folder) / "panda.csv"
+        write_csv(csv, data)
+        case = {"robot": "panda", "tool": "panda_hand_tcp", "csv": csv, "known": True}
+        case |= {"noise_m": NOISE_M, "noise_rad": NOISE_RAD}
+        runs, command = fresh_and_warm(case, 3, 3), calibrate_command(case, 3)
+    print(f"\nPanda, {n} full poses, as a command-line user gets it")
+    print(
+        f"  time_s, first call of a fresh process: {statistics.median(runs.fresh):.3f} s "
+        f"(median of {len(runs.fresh)}), {runs.ratio:.2f}x the later calls of the same process"
+    )
+    print(
+        f"  modcal calibrate --known-base --known-marker: process wall best "
+        f"{min(command.walls):.2f} s, its time_s {statistics.median(command.time_s):.3f} s"
+    )
 
-    python = sys.executable
-    modcal = str(__import__("pathlib").Path(python).parent / "modcal")
-    print("\nstart-up (median of 5, wall clock)")
-    print(f"  python -c 'import modcal_pin': {wall([python, '-c', 'import modcal_pin']):.3f} s")
-    print(f"  python -c 'pass' (the interpreter alone): {wall([python, '-c', 'pass']):.3f} s")
-    print(f"  modcal --help: {wall([modcal, '--help']):.3f} s")
+
+def startup() -> None:
+    walls = startup_walls()
+    print("\nstart-up (best of 7 process walls, taken in turn)")
+    for name, wall in walls.items():
+        print(f"  {name}: {wall:.3f} s")
+    base = walls["import pinocchio, numpy"]
+    print(
+        f"  import modcal_pin / import pinocchio, numpy: {walls['import modcal_pin'] / base:.2f}; "
+        f"from modcal_pin import identify / the same: "
+        f"{walls['from modcal_pin import identify'] / base:.2f}"
+    )
+    print(
+        f"  modcal --help / from modcal_pin import identify: "
+        f"{walls['modcal --help'] / walls['from modcal_pin import identify']:.2f}; "
+        f"modcal --help imports {', '.join(help_imports()) or 'none'} of numpy, pinocchio, "
+        "scipy, meshcat"
+    )
 
 
 if __name__ == "__main__":
     quick = "--quick" in sys.argv
     poses_scaling([100, 1000, 10_000] if quick else [100, 1000, 3000, 10_000, 30_000, 100_000])
     modules_scaling([2, 4, 8, 16] if quick else [2, 4, 8, 16, 30])
+    command_line(load_model("panda", ["panda_hand_tcp"]))
     startup()

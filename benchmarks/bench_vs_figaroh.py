@@ -52,6 +52,7 @@ os.environ.setdefault("MPLBACKEND", "Agg")  # FIGAROH imports matplotlib.pyplot
 import numpy as np  # noqa: E402
 import pinocchio as pin  # noqa: E402
 import yaml  # noqa: E402
+from fresh_process import calibrate_command, fresh_and_warm  # noqa: E402
 
 from modcal_pin import (  # noqa: E402
     IdentifyOptions,
@@ -494,10 +495,16 @@ def main(argv=None) -> int:
         std,
         files["figaroh_held_out"],
     )
-    result, t_known, _ = known
+    result, t_known, rms_known = known
     floor_s = floor_pass * result.iterations
+    # what a command-line user gets: the first identify() of a fresh process, and the whole command
+    case = {"robot": "ur10", "tool": "tool0", "csv": files["calibration"], "known": True}
+    runs = fresh_and_warm(case | UR10_NOISE)
+    fresh = statistics.median(runs.fresh)
+    command = calibrate_command(case | UR10_NOISE)
     ratio = (
-        f"{(fig_known['setup_s'] + fig_known['lm_s']) / t_known:.0f}x"
+        f"{(fig_known['setup_s'] + fig_known['lm_s']) / t_known:.0f}x warm, "
+        f"{(fig_known['setup_s'] + fig_known['lm_s']) / fresh:.0f}x fresh process"
         if isinstance(fig_known, dict)
         else "n/a (FIGAROH not run)"
     )
@@ -515,6 +522,9 @@ def main(argv=None) -> int:
                 "-",
             ],
             modcal_row("modcal_pin, known base & marker", *known, floor_pass),
+            modcal_row(
+                "  the same, first call of a fresh process", result, fresh, rms_known, floor_pass
+            ),
             modcal_row("modcal_pin, device frame & marker estimated", *unknown, floor_pass),
             figaroh_row("FIGAROH LM, known base, tool frame estimated", fig_known, floor_s),
             figaroh_row("FIGAROH LM, base & tool frame estimated", fig_unknown, floor_s),
@@ -524,6 +534,11 @@ def main(argv=None) -> int:
             f"{floor_pass * 1e3:.3f} ms/pass x {result.iterations} modcal_pin iterations = {floor_s * 1e3:.2f} ms "
             "(each row's time / floor uses its own modcal_pin iterations; FIGAROH rows the known-base row's)",
             f"(FIGAROH LM + set-up) / modcal_pin, known base: {ratio}",
+            f"fresh process: time_s of the first identify() in each of {len(runs.fresh)} "
+            f"interpreters {', '.join(f'{t * 1e3:.1f}' for t in runs.fresh)} ms, "
+            f"{runs.ratio:.2f}x the later calls of the same process; modcal calibrate "
+            f"--known-base --known-marker: process wall best {min(command.walls):.3f} s, "
+            f"median {statistics.median(command.walls):.3f} s of {len(command.walls)}",
             f"data: {files['calibration'].name}, {files['held_out'].name} (modcal_pin.write_csv); FIGAROH reads "
             f"{files['figaroh_calibration'].name}, {files['figaroh_held_out'].name}: same rows, largest difference "
             f"as read by modcal_pin {dp:.1e} m, {dr:.1e} (rotation matrix entries)",
