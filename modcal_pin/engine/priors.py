@@ -19,10 +19,8 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
-import yaml
 
 from ..exceptions import InvalidValueError, ModcalError, UnknownNameError
-from ..yaml_files import load_yaml, yaml_problem
 from .defaults import DEFAULT_TOLERANCE_M, DEFAULT_TOLERANCE_RAD
 from .error_model import ErrorLayout
 
@@ -148,6 +146,10 @@ def tolerances_from_mapping(
 
 def read_tolerances(path: str | Path, default: Tolerances | None = None) -> Tolerances:
     """A tolerances YAML file (:func:`tolerances_from_mapping`)."""
+    import yaml  # here, not with the module: identify() needs no YAML (12 ms of its import)
+
+    from ..yaml_files import load_yaml, yaml_problem
+
     try:
         text = Path(path).read_text()
     except OSError as err:
