@@ -127,7 +127,6 @@ class Linearizer:
         base, else the rows whose measured frame has the block's frame among its ancestors."""
         model, layout = geometry.model, geometry.layout
         ancestors = [geometry.structure.ancestors(fid) for fid in model.frame_ids]
-        row_ancestors = [ancestors[i] for i in self.frame_index]
         marker_rows = {key: self.point_index == k for k, key in enumerate(self.keys)}
         unknown = [
             b.name for b in layout.blocks if b.kind == "marker" and b.name not in marker_rows
@@ -142,7 +141,7 @@ class Linearizer:
             if b.kind == "marker"
             else np.ones(self.rows, bool)
             if b.kind == "base"
-            else np.array([bf in anc for anc in row_ancestors], dtype=bool)
+            else np.array([bf in anc for anc in ancestors], dtype=bool)[self.frame_index]
             for b, bf in zip(layout.blocks, geometry.block_frames)
         ]
 
