@@ -52,9 +52,13 @@ def check_redundancy(solver: Solver, state: State, data: MeasurementSet, needed:
 
 
 def distinct_rows(a: np.ndarray) -> int:
-    """The number of distinct rows of a 2-D array. (With ``return_index``: numpy 2's plain
-    ``np.unique`` imports ``numpy.ma`` on first use, 30-40 ms of a fresh process's first fit.)"""
-    return len(np.unique(a, axis=0, return_index=True)[0])
+    """The number of distinct rows of a 2-D array: the rows sorted lexicographically, then those
+    unlike their predecessor counted (numpy 2's ``np.unique(axis=0)`` does the same 3x slower,
+    and imports ``numpy.ma`` on first use: 30-40 ms of a fresh process's first fit)."""
+    if len(a) == 0:
+        return 0
+    rows = a[np.lexsort(a.T[::-1])]
+    return 1 + int(np.count_nonzero(np.any(rows[1:] != rows[:-1], axis=1)))
 
 
 def structural_rank(solver: Solver, state: State, data: MeasurementSet) -> int:
