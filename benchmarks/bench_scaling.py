@@ -5,9 +5,12 @@ start-up times. Prints tables; asserts nothing.
 The floor is what Pinocchio itself costs for the same work: one pass of forward kinematics plus
 the frame Jacobian (``pin.forwardKinematics``, ``pin.updateFramePlacement``,
 ``pin.computeFrameJacobian``) over the same configurations, times the iterations the
-identification used (a pass: the median of three). Time is the identification's own ``time_s``
-(median of several runs); peak memory is the largest numpy/Python allocation during one
-identification (``tracemalloc``).
+identification used. Time is the identification's own ``time_s``. Each run times one
+identification and then one floor pass, in turn, and both figures are the best of the runs (a
+burst of load on the shared machine touches both sides alike); peak memory is the largest
+numpy/Python allocation during one identification (``tracemalloc``). It ends with the Panda's
+10,000 full poses as a command-line user gets them (a fresh process, ``modcal calibrate``) and
+the start-up times (benchmarks/fresh_process.py).
 
     python benchmarks/bench_scaling.py            # about 2 minutes
     python benchmarks/bench_scaling.py --quick    # up to 10,000 poses and 16 modules
@@ -70,24 +73,28 @@ def simulated(model, n: int, measure: str, seed: int = 0):
 
 
 def measure_case(model, values, data, repeats: int) -> dict:
-    """Median identification time, iterations, peak memory and the floor for one data set."""
+    """Identification time, iterations, peak memory and the floor for one data set. Each repeat
+    times one identification and then one floor pass, in turn, so a burst of load on the machine
+    touches both; ``time_s`` and ``floor_s`` are the best of the repeats on each side (the median
+    time is kept as ``median_s``)."""
     layout = error_layout(model)
-    times, result = [], None
+    times, passes, result = [], [], None
     for _ in range(repeats):
         result = identify(model, data, layout, OPTIONS, known_base=True, known_marker=True)
         times.append(result.time_s)
+        passes.append(floor_s(model, values, repeats=1))
     tracemalloc.start()
     identify(model, data, layout, OPTIONS, known_base=True, known_marker=True)
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
-    floor = floor_s(model, values) * result.iterations
-    median = statistics.median(times)
+    floor = min(passes) * result.iterations
     return {
-        "time_s": median,
+        "time_s": min(times),
+        "median_s": statistics.median(times),
         "iterations": result.iterations,
         "peak_mb": peak / 2**20,
         "floor_s": floor,
-        "x_floor": median / floor,
+        "x_floor": min(times) / floor,
         "parameters": result.full_layout.size,
     }
 
@@ -181,7 +188,7 @@ def command_line(model, n: int = 10_000) -> None:
 
 def startup() -> None:
     walls = startup_walls()
-    print("\nstart-up (best of 7 process walls, taken in turn)")
+    print("\nstart-up (best of 15 process walls, taken in turn)")
     for name, wall in walls.items():
         print(f"  {name}: {wall:.3f} s")
     base = walls["import pinocchio, numpy"]

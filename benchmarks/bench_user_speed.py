@@ -95,7 +95,7 @@ def panda(out: Path, large: bool) -> list[tuple[str, str, str, bool | None]]:
     runs = fresh_and_warm(case | {"noise_m": scaling.NOISE_M, "noise_rad": scaling.NOISE_RAD}, 3, 3)
     fresh_x = statistics.median(runs.fresh) / figures["floor_s"]
     print(
-        f"Panda, 10,000 full poses: time_s {figures['time_s']:.3f} s warm (median of 5), fresh "
+        f"Panda, 10,000 full poses: time_s {figures['time_s']:.3f} s warm (best of 5), fresh "
         f"{statistics.median(runs.fresh):.3f} s; floor {figures['floor_s']:.3f} s "
         f"({figures['iterations']} iterations); peak {figures['peak_mb']:.0f} MB"
     )
@@ -116,7 +116,7 @@ def panda(out: Path, large: bool) -> list[tuple[str, str, str, bool | None]]:
 def startup() -> list[tuple[str, str, str, bool | None]]:
     walls = startup_walls()
     print(
-        "start-up, best of 7 process walls: "
+        "start-up, best of 15 process walls: "
         + ", ".join(f"{k} {v:.3f} s" for k, v in walls.items())
     )
     base = walls["import pinocchio, numpy"]

@@ -135,7 +135,7 @@ print(",".join(m for m in {HEAVY!r} if m in sys.modules))
 """
 
 
-def startup_walls(repeats: int = 7) -> dict[str, float]:
+def startup_walls(repeats: int = 15) -> dict[str, float]:
     """The best of ``repeats`` process walls [s] of each :data:`STARTUP` command, taken in turn
     (so a burst of load on the machine touches all of them alike)."""
     for argv in STARTUP.values():
