@@ -2,10 +2,12 @@
 Prints tables; asserts nothing.
 
 * UR10 (the data of bench_vs_figaroh.py, known base and marker): FIGAROH 1.0.2's LM + set-up
-  over modcal_pin's ``time_s`` in a fresh process; that fresh ``time_s`` over the warm one (the
-  same process, later calls); the process wall of ``modcal calibrate``.
-* Panda, 10,000 full poses (bench_scaling.py's case): ``time_s`` over the Pinocchio floor, warm
-  and in a fresh process; 100,000 full poses: time and peak memory (``--skip-100k`` drops it).
+  over modcal_pin's ``time_s`` in a fresh process (taken in turn, best of each); that fresh
+  ``time_s`` over the warm one (the same process, later calls); the process wall of
+  ``modcal calibrate``.
+* Panda, 10,000 full poses (bench_scaling.py's case): ``time_s`` over the Pinocchio floor (each
+  the best of 5, in turn), warm and in a fresh process (the warm ratio times the fresh process's
+  first call over its later ones); 100,000 full poses: time and peak memory (``--skip-100k``).
 * Start-up: ``import modcal_pin`` and ``from modcal_pin import identify`` over
   ``import pinocchio, numpy``; ``modcal --help`` over both, and what it imports.
 
@@ -27,6 +29,7 @@ from pathlib import Path
 import bench_scaling as scaling
 import bench_vs_figaroh as versus
 from fresh_process import (
+    FreshAndWarm,
     calibrate_command,
     fresh_and_warm,
     help_imports,
@@ -38,12 +41,11 @@ from modcal_pin import load_model, write_csv
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def ur10(out: Path, figaroh_repeats: int) -> list[tuple[str, str, str, bool | None]]:
+def ur10(out: Path, repeats: int) -> list[tuple[str, str, str, bool | None]]:
+    """FIGAROH and modcal_pin's fresh processes in turn, ``repeats`` times: best of each side."""
     model, _, fit, _, files, _ = versus.ur10_data(out)
     case = {"robot": "ur10", "tool": "tool0", "csv": files["calibration"], "known": True}
     case |= versus.UR10_NOISE
-    runs = fresh_and_warm(case)
-    command = calibrate_command(case)
     std = {"position": case["noise_m"], "orientation": case["noise_rad"]}
     config = versus.figaroh_config(
         out / "figaroh_ur10_known_base.yaml",
@@ -54,34 +56,34 @@ def ur10(out: Path, figaroh_repeats: int) -> list[tuple[str, str, str, bool | No
         files["figaroh_calibration"],
         len(fit),
     )
-    figaroh = versus.figaroh_or_reason(
-        versus.repeat_figaroh,
-        figaroh_repeats,
-        model.source,
-        config,
-        True,
-        std,
-        files["figaroh_held_out"],
-    )
-    fresh, warm = statistics.median(runs.fresh), statistics.median(runs.warm)
+    fresh, warm, figaroh = [], [], []
+    for _ in range(repeats):
+        runs = fresh_and_warm(case, processes=2)
+        fresh += runs.fresh
+        warm += runs.warm
+        run = versus.figaroh_or_reason(
+            versus.run_figaroh, model.source, config, True, std, files["figaroh_held_out"]
+        )
+        figaroh.append(run["setup_s"] + run["lm_s"] if isinstance(run, dict) else run)
+    runs = FreshAndWarm(fresh, warm)
+    command = calibrate_command(case)
     print(
         f"UR10, {len(fit)} full poses, known base and marker: time_s fresh "
-        f"{', '.join(f'{t * 1e3:.1f}' for t in runs.fresh)} ms (median {fresh * 1e3:.1f}), warm "
-        f"{', '.join(f'{t * 1e3:.1f}' for t in runs.warm)} ms (median {warm * 1e3:.1f}); "
-        f"modcal calibrate: process wall best {min(command.walls):.3f} s, its time_s median "
+        f"{', '.join(f'{t * 1e3:.1f}' for t in runs.fresh)} ms, warm (the same processes' later "
+        f"calls) {', '.join(f'{t * 1e3:.1f}' for t in runs.warm)} ms; modcal calibrate: process "
+        f"wall best {min(command.walls):.3f} s, its time_s median "
         f"{statistics.median(command.time_s) * 1e3:.1f} ms"
     )
     rows = [
         ("UR10 fresh / warm time_s", "<= 1.3", f"{runs.ratio:.2f}", runs.ratio <= 1.3),
         ("UR10 modcal calibrate process wall", "", f"{min(command.walls):.3f} s", None),
     ]
-    if isinstance(figaroh, dict):
-        total = figaroh["setup_s"] + figaroh["lm_s"]
-        ratio = total / fresh
-        print(f"FIGAROH LM + set-up: {total:.3f} s (median of {figaroh_repeats})")
+    if all(isinstance(t, float) for t in figaroh):
+        ratio = min(figaroh) / min(runs.fresh)
+        print(f"FIGAROH LM + set-up: {', '.join(f'{t:.3f}' for t in figaroh)} s")
         rows.insert(0, ("FIGAROH LM + set-up / fresh time_s", ">= 60", f"{ratio:.0f}", ratio >= 60))
     else:
-        rows.insert(0, ("FIGAROH LM + set-up / fresh time_s", ">= 60", str(figaroh), None))
+        rows.insert(0, ("FIGAROH LM + set-up / fresh time_s", ">= 60", str(figaroh[0]), None))
     return rows
 
 
@@ -93,10 +95,11 @@ def panda(out: Path, large: bool) -> list[tuple[str, str, str, bool | None]]:
     write_csv(csv, data)
     case = {"robot": "panda", "tool": "panda_hand_tcp", "csv": csv, "known": True}
     runs = fresh_and_warm(case | {"noise_m": scaling.NOISE_M, "noise_rad": scaling.NOISE_RAD}, 3, 3)
-    fresh_x = statistics.median(runs.fresh) / figures["floor_s"]
+    fresh_x = runs.ratio * figures["x_floor"]  # fresh / warm in the same process, times warm's
     print(
         f"Panda, 10,000 full poses: time_s {figures['time_s']:.3f} s warm (best of 5), fresh "
-        f"{statistics.median(runs.fresh):.3f} s; floor {figures['floor_s']:.3f} s "
+        f"{statistics.median(runs.fresh):.3f} s ({runs.ratio:.2f}x the same processes' later "
+        f"calls); floor {figures['floor_s']:.3f} s "
         f"({figures['iterations']} iterations); peak {figures['peak_mb']:.0f} MB"
     )
     x = figures["x_floor"]
@@ -155,12 +158,14 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "out")
     parser.add_argument("--skip-100k", action="store_true", help="no 100,000-pose Panda case")
-    parser.add_argument("--figaroh-repeats", type=int, default=3)
+    parser.add_argument(
+        "--repeats", type=int, default=3, help="FIGAROH runs and pairs of fresh processes, in turn"
+    )
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     if not (args.out / ".gitignore").exists():
         (args.out / ".gitignore").write_text("# written by the benchmarks\n*\n")
-    rows = ur10(args.out, args.figaroh_repeats) + panda(args.out, not args.skip_100k) + startup()
+    rows = ur10(args.out, args.repeats) + panda(args.out, not args.skip_100k) + startup()
     width = max(len(r[0]) for r in rows)
     print(f"\n{'figure':<{width}}  {'target':>13}  {'measured':>28}  met")
     for name, target, measured, met in rows:
