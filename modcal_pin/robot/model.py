@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import difflib
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 
 import numpy as np
@@ -88,6 +88,9 @@ class KinematicModel(JointLimits):
     rigid: bool = True
     locked: tuple[tuple[str, tuple[float, ...]], ...] = ()
     mimic: tuple[tuple[str, str, float, float], ...] = ()
+    # the chain joints' twists when known already (a model with other placements only): the
+    # tree's structure, made by a Pinocchio pass, is then left until something asks for it
+    _known_twists: np.ndarray | None = field(default=None, repr=False, kw_only=True)
     joints: tuple[str, ...] = field(init=False)
     joint_kinds: tuple[str, ...] = field(init=False)
     joint_ids: tuple[int, ...] = field(init=False, repr=False)
@@ -119,7 +122,9 @@ class KinematicModel(JointLimits):
                     f"(--lock {model.names[j]}=VALUES; modcal_pin.robot.locking)"
                 )
             kinds.append(kind)
-        twists = frozen(self.structure.joint_twists[list(chain)].reshape(len(chain), 6))
+        twists = self._known_twists
+        if twists is None:
+            twists = frozen(self.structure.joint_twists[list(chain)].reshape(len(chain), 6))
         set_ = object.__setattr__
         set_(self, "frame_ids", frame_ids)
         set_(self, "joint_ids", tuple(chain))
@@ -168,7 +173,9 @@ class KinematicModel(JointLimits):
             model.jointPlacements[j] = pin.SE3(np.asarray(M, dtype=float))
         for f, M in frame_placements.items():
             model.frames[f].placement = pin.SE3(np.asarray(M, dtype=float))
-        return self.with_pinocchio_model(model, rigid and self.rigid)
+        return replace(
+            self, _model=model, rigid=rigid and self.rigid, _known_twists=self.joint_twists
+        )
 
     def with_pinocchio_model(self, model: pin.Model, rigid: bool = True) -> KinematicModel:
         """The same robot description, frames and source, with other kinematic values (e.g.
