@@ -25,6 +25,7 @@ import numpy as np
 
 from modcal_pin import (
     IdentifyOptions,
+    Problem,
     apply_errors,
     error_layout,
     evaluate,
@@ -34,8 +35,8 @@ from modcal_pin import (
     random_errors,
     simulate_measurements,
 )
-from modcal_pin.planning.design import ExperimentDesign
-from modcal_pin.planning.plans import plan_poses
+from modcal_pin.planning.design import Experiment, ExperimentDesign
+from modcal_pin.planning.plans import PlanOptions, plan_poses
 from modcal_pin.planning.pose_selection import SELECTION_CRITERIA, Selector
 
 NOISE_M, NOISE_RAD = 5e-5, 1e-4
@@ -91,11 +92,13 @@ def run_case(
             model,
             layout,
             candidates,
-            measure,
-            noise_m=NOISE_M,
-            noise_rad=NOISE_RAD,
-            known_base=True,
-            known_marker=True,
+            Experiment(
+                measure=measure,
+                noise_m=NOISE_M,
+                noise_rad=NOISE_RAD,
+                known_base=True,
+                known_marker=True,
+            ),
         )
         G, W = design.rows(candidates), design.prediction_weights(planning)
         for method in names:
@@ -113,9 +116,11 @@ def run_case(
             data = simulate_measurements(
                 truth, candidates[chosen], noise, measure, NOISE_M, NOISE_RAD
             )
-            result = identify(model, data, layout, options, known_base=True, known_marker=True)
+            result = identify(
+                Problem(model, data, layout, known_base=True, known_marker=True), options
+            )
             error = (
-                result.calibrated.frame_placements(test)[:, :3, 3]
+                result.fit.calibrated.frame_placements(test)[:, :3, 3]
                 - truth.frame_placements(test)[:, :3, 3]
             )
             held_out = simulate_measurements(truth, test[:100], noise, measure, NOISE_M, NOISE_RAD)
@@ -123,7 +128,7 @@ def run_case(
             rows[method].append(
                 (
                     float(np.sqrt(np.mean(np.sum(error**2, axis=1)))),
-                    evaluate(result.calibrated, held_out, measure).rms_position_m,
+                    evaluate(result.fit.calibrated, held_out, measure).rms_position_m,
                     predicted.model_rms_position_m or np.nan,
                     predicted.heldout_rms_position_m or np.nan,
                     design.observability(G[chosen]),
@@ -164,7 +169,11 @@ def speed(repeats: int = 3) -> None:
     for seed in range(repeats):
         started = time.perf_counter()
         plan = plan_poses(
-            model, layout, 30, np.random.default_rng(seed), n_candidates=5000, table=()
+            model,
+            layout,
+            30,
+            np.random.default_rng(seed),
+            options=PlanOptions(n_candidates=5000, table=()),
         )
         times.append(time.perf_counter() - started)
     print(

@@ -31,6 +31,7 @@ from fresh_process import calibrate_command, fresh_and_warm, help_imports, start
 
 from modcal_pin import (
     IdentifyOptions,
+    Problem,
     apply_errors,
     compile_assembly,
     error_layout,
@@ -80,22 +81,22 @@ def measure_case(model, values, data, repeats: int) -> dict:
     layout = error_layout(model)
     times, passes, result = [], [], None
     for _ in range(repeats):
-        result = identify(model, data, layout, OPTIONS, known_base=True, known_marker=True)
-        times.append(result.time_s)
+        result = identify(Problem(model, data, layout, known_base=True, known_marker=True), OPTIONS)
+        times.append(result.convergence.time_s)
         passes.append(floor_s(model, values, repeats=1))
     tracemalloc.start()
-    identify(model, data, layout, OPTIONS, known_base=True, known_marker=True)
+    identify(Problem(model, data, layout, known_base=True, known_marker=True), OPTIONS)
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
-    floor = min(passes) * result.iterations
+    floor = min(passes) * result.convergence.iterations
     return {
         "time_s": min(times),
         "median_s": statistics.median(times),
-        "iterations": result.iterations,
+        "iterations": result.convergence.iterations,
         "peak_mb": peak / 2**20,
         "floor_s": floor,
         "x_floor": min(times) / floor,
-        "parameters": result.full_layout.size,
+        "parameters": result.statistics.full_layout.size,
     }
 
 

@@ -22,7 +22,7 @@ Every table prints its floor, measured in the same run: one pass of Pinocchio fo
    kinematics, frame placement and frame Jacobian over the calibration configurations, times the
    iterations modcal_pin used.
 
-modcal_pin: ``identify`` with the noise as weights; its time is ``result.time_s``, median of
+modcal_pin: ``identify`` with the noise as weights; its time is ``result.convergence.time_s``, median of
 ``--repeats`` runs, its own BLAS settings (table 3 adds one BLAS thread). FIGAROH: a
 ``BaseCalibration`` subclass whose cost is FIGAROH's SE(3) log-map residual weighted by its
 ``apply_measurement_weighting`` (1 / noise), built from a unified YAML config written to DIR;
@@ -56,6 +56,7 @@ from fresh_process import calibrate_command, fresh_and_warm  # noqa: E402
 
 from modcal_pin import (  # noqa: E402
     IdentifyOptions,
+    Problem,
     apply_errors,
     error_layout,
     evaluate,
@@ -119,13 +120,15 @@ def fk_jacobian_pass_s(model, data, repeats: int = 21) -> float:
 # -- modcal_pin --------------------------------------------------------------------------------------
 def run_modcal(model, fit, held_out, layout, options, repeats, **known):
     """identify() ``repeats`` times: the last result, the median time_s, the held-out RMS [m]."""
-    results = [identify(model, fit, layout, options, **known) for _ in range(repeats)]
+    results = [identify(Problem(model, fit, layout, **known), options) for _ in range(repeats)]
     result = results[-1]
     registration = (
-        None if known.get("known_base") and known.get("known_marker") else result.registration
+        None
+        if known.get("known_base") and known.get("known_marker")
+        else result.registration.fitted
     )
-    rms = evaluate(result.calibrated, held_out, registration=registration).rms_position_m
-    return result, statistics.median(r.time_s for r in results), rms
+    rms = evaluate(result.fit.calibrated, held_out, registration=registration).rms_position_m
+    return result, statistics.median(r.convergence.time_s for r in results), rms
 
 
 # -- FIGAROH -----------------------------------------------------------------------------------------
@@ -395,13 +398,13 @@ def figaroh_row(label, f, floor_s):
 
 
 def modcal_row(label, result, t, rms, floor_pass_s):
-    floor_s = floor_pass_s * result.iterations
+    floor_s = floor_pass_s * result.convergence.iterations
     return [
         label,
-        f"{result.n_identifiable} of {result.n_parameters}",
+        f"{result.statistics.n_identifiable} of {result.fit.n_parameters}",
         mm(rms),
         sec(t),
-        f"{result.iterations} iterations",
+        f"{result.convergence.iterations} iterations",
         f"{t / floor_s:.1f}",
     ]
 
@@ -496,7 +499,7 @@ def main(argv=None) -> int:
         files["figaroh_held_out"],
     )
     result, t_known, rms_known = known
-    floor_s = floor_pass * result.iterations
+    floor_s = floor_pass * result.convergence.iterations
     # what a command-line user gets: the first identify() of a fresh process, and the whole command
     case = {"robot": "ur10", "tool": "tool0", "csv": files["calibration"], "known": True}
     runs = fresh_and_warm(case | UR10_NOISE)
@@ -531,8 +534,9 @@ def main(argv=None) -> int:
         ],
         [
             f"floor: FK + frame placement + frame Jacobian over {len(fit)} configurations = "
-            f"{floor_pass * 1e3:.3f} ms/pass x {result.iterations} modcal_pin iterations = {floor_s * 1e3:.2f} ms "
-            "(each row's time / floor uses its own modcal_pin iterations; FIGAROH rows the known-base row's)",
+            f"{floor_pass * 1e3:.3f} ms/pass x {result.convergence.iterations} modcal_pin "
+            f"iterations = {floor_s * 1e3:.2f} ms (each row's time / floor uses its own modcal_pin "
+            "iterations; FIGAROH rows the known-base row's)",
             f"(FIGAROH LM + set-up) / modcal_pin, known base: {ratio}",
             f"fresh process: time_s of the first identify() in each of {len(runs.fresh)} "
             f"interpreters {', '.join(f'{t * 1e3:.1f}' for t in runs.fresh)} ms, "

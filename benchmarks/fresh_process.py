@@ -25,15 +25,13 @@ MODCAL = str(Path(PYTHON).parent / "modcal")
 # one identification per call, the first in a fresh interpreter; prints the calls' time_s
 _IDENTIFY = """
 import json, sys
-from modcal_pin import IdentifyOptions, error_layout, identify, load_model, read_csv
+from modcal_pin import IdentifyOptions, Problem, error_layout, identify, load_model, read_csv
 robot, tool, csv, known, noise_m, noise_rad, calls = json.loads(sys.argv[1])
 model, data = load_model(robot, [tool]), read_csv(csv)
 layout = error_layout(model) if known else error_layout(model, tool=False)
+problem = Problem(model, data, layout, known_base=known, known_marker=known)
 options = IdentifyOptions(noise_m=noise_m, noise_rad=noise_rad)
-times = [
-    identify(model, data, layout, options, known_base=known, known_marker=known).time_s
-    for _ in range(calls)
-]
+times = [identify(problem, options).convergence.time_s for _ in range(calls)]
 print(json.dumps(times))
 """
 

@@ -21,7 +21,16 @@ from pathlib import Path
 
 import numpy as np
 
-from modcal_pin import IdentifyOptions, error_layout, evaluate, identify, load_model, read_csv
+from modcal_pin import (
+    CsvOptions,
+    IdentifyOptions,
+    Problem,
+    error_layout,
+    evaluate,
+    identify,
+    load_model,
+    read_csv,
+)
 from modcal_pin.output.origin_changes import origin_changes
 from modcal_pin.planning.prediction import predicted_position_std
 
@@ -46,47 +55,52 @@ def largest_origin_change(result) -> tuple[float, float]:
 def predicted_held_out_mm(model, result, held_out) -> float:
     """The held-out RMS position error the fit predicts for its first measured point: the model's
     std at the held-out configurations and the estimated noise (three axes), combined."""
-    key = result.point_keys[0]
+    key = result.statistics.point_keys[0]
     marker = key.split(":", 1)[1] if ":" in key else None
     values = held_out.values_for(model.joints, model.joint_kinds)
     std2 = np.mean(
         np.sum(predicted_position_std(result, values, model.frames[0], marker) ** 2, axis=1)
     )
-    noise = next(iter(result.noise["estimated"].values()))
+    noise = next(iter(result.statistics.noise["estimated"].values()))
     return round(float(np.sqrt(std2 + 3 * noise**2)) * 1e3, 4)
 
 
 def run(name, model, fit, held_out, options=None, per_marker=False) -> dict:
     """Calibrate ``model`` on ``fit`` and score it on ``held_out``; the protocol's JSON line as a dict."""
     layout = error_layout(model, tool=False)  # the markers are estimated: no tool block
-    result = identify(model, fit, layout, options or IdentifyOptions())
+    result = identify(Problem(model, fit, layout), options or IdentifyOptions())
     move_m, move_rad = largest_origin_change(result)
     line = {
         "protocol": name,
         "rows": {"calibration": len(fit), "held_out": len(held_out)},
-        "n_parameters": result.full_layout.size,
-        "n_identifiable": result.n_identifiable,
-        "calibration": {"before": _figures(result.before), "after": _figures(result.after)},
+        "n_parameters": result.statistics.full_layout.size,
+        "n_identifiable": result.statistics.n_identifiable,
+        "calibration": {
+            "before": _figures(result.statistics.before),
+            "after": _figures(result.statistics.after),
+        },
         "held_out": {
-            "before": _figures(evaluate(model, held_out, registration=result.registration_before)),
+            "before": _figures(evaluate(model, held_out, registration=result.registration.before)),
             "after": _figures(
-                evaluate(result.calibrated, held_out, registration=result.registration)
+                evaluate(result.fit.calibrated, held_out, registration=result.registration.fitted)
             ),
         },
         "held_out_predicted_mm": predicted_held_out_mm(model, result, held_out),
         "largest_origin_change": {"mm": round(move_m * 1e3, 3), "mrad": round(move_rad * 1e3, 3)},
-        "noise_estimated": {k: round(v * 1e3, 4) for k, v in result.noise["estimated"].items()},
-        "outliers": [o.row for o in result.outliers],
-        "time_s": round(result.time_s, 4),
+        "noise_estimated": {
+            k: round(v * 1e3, 4) for k, v in result.statistics.noise["estimated"].items()
+        },
+        "outliers": [o.row for o in result.statistics.outliers],
+        "time_s": round(result.convergence.time_s, 4),
     }
     if per_marker:
         keys, index = held_out.point_keys(model.frames)
         line["held_out_per_marker"] = {
             key: _figures(
                 evaluate(
-                    result.calibrated,
+                    result.fit.calibrated,
                     held_out.subset(np.flatnonzero(index == k)),
-                    registration=result.registration,
+                    registration=result.registration.fitted,
                 )
             )
             for k, key in enumerate(keys)
@@ -96,9 +110,11 @@ def run(name, model, fit, held_out, options=None, per_marker=False) -> dict:
 
 def tiago(markers=("1",)) -> dict:
     model = load_model(str(DATA / "tiago" / "tiago_48_schunk.urdf"), ["wrist_ft_tool_link"])
-    fit = read_csv(TIAGO_FIT, prismatic_joints=["torso_lift_joint"], markers=list(markers))
+    fit = read_csv(
+        TIAGO_FIT, CsvOptions(prismatic_joints=["torso_lift_joint"], markers=list(markers))
+    )
     held_out = read_csv(
-        TIAGO_VALIDATE, prismatic_joints=["torso_lift_joint"], markers=list(markers)
+        TIAGO_VALIDATE, CsvOptions(prismatic_joints=["torso_lift_joint"], markers=list(markers))
     )
     name = "tiago" if len(markers) == 1 else f"tiago_{len(markers)}_markers"
     return run(name, model, fit, held_out, per_marker=len(markers) > 1)
@@ -122,7 +138,7 @@ def tiago_pro(seed: int = 0) -> dict:
     )
     data = read_csv(
         DATA / "tiago_pro" / "calibration_samples_20260805_1246.csv",
-        prismatic_joints=["torso_lift_joint"],
+        CsvOptions(prismatic_joints=["torso_lift_joint"]),
     )
     fit, held_out = split(data, 12, seed)
     return run("tiago_pro", model, fit, held_out)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from conftest import arm, perturbed
 
-from modcal_pin import IdentifyOptions, evaluate, identify
+from modcal_pin import IdentifyOptions, Problem, evaluate, identify
 from modcal_pin.cli import main
 from modcal_pin.engine.error_model import error_layout
 from modcal_pin.exceptions import InvalidValueError, ModcalError
@@ -44,16 +44,18 @@ def tracker():
 def test_each_fold_is_the_fit_of_the_other_folds_scored_through_its_registration(tracker):
     model, data = tracker
     layout = error_layout(model, tool=False)
-    found = cv.cross_validate(model, data, layout, folds=3, repeats=2, seed=7)
+    found = cv.cross_validate(Problem(model, data, layout), folds=3, repeats=2, seed=7)
     assert len(found.fits) == 6 and found.n_configurations == 30
     index, n = cv.configurations_of(data)
     order = np.random.default_rng(7).permutation(n)
     held = np.array_split(order, 3)[1]
     rows = np.isin(index, held)  # both markers of a configuration are held out together
     assert rows.sum() == 2 * len(held)
-    result = identify(model, data.subset(np.flatnonzero(~rows)), layout)
+    result = identify(Problem(model, data.subset(np.flatnonzero(~rows)), layout))
     expected = evaluate(
-        result.calibrated, data.subset(np.flatnonzero(rows)), registration=result.registration
+        result.fit.calibrated,
+        data.subset(np.flatnonzero(rows)),
+        registration=result.registration.fitted,
     )
     assert found.fits[1].held_out.rms_position_m == pytest.approx(expected.rms_position_m, rel=1e-9)
     summary = found.summary()
@@ -76,7 +78,7 @@ def test_a_failing_fold_is_reported_not_hidden(tracker, monkeypatch):
         return real(*args, **kwargs)
 
     monkeypatch.setattr(cv, "identify", sometimes)
-    found = cv.cross_validate(model, data, error_layout(model, tool=False), folds=3)
+    found = cv.cross_validate(Problem(model, data, error_layout(model, tool=False)), folds=3)
     assert [f.error for f in found.fits] == [
         None,
         "joint elbow_joint past its limit in row 4",
@@ -97,7 +99,7 @@ def test_folds_the_data_cannot_support_are_refused(tracker, folds, repeats, mess
     model, data = tracker
     with pytest.raises(InvalidValueError, match=message):
         cv.cross_validate(
-            model, data, error_layout(model, tool=False), folds=folds, repeats=repeats
+            Problem(model, data, error_layout(model, tool=False)), folds=folds, repeats=repeats
         )
 
 
@@ -156,9 +158,7 @@ def test_the_command_prints_the_spread_and_writes_the_report(tmp_path, capsys, t
 def test_options_reach_every_fit(tracker):
     model, data = tracker
     tight = cv.cross_validate(
-        model,
-        data,
-        error_layout(model, tool=False),
+        Problem(model, data, error_layout(model, tool=False)),
         IdentifyOptions(noise_m=1e-4, prior=False, max_std=1e-9),
         folds=3,
     )

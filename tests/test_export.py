@@ -13,17 +13,11 @@ from lxml import etree
 
 from modcal_pin.assembly.urdf_writer import origin_attributes
 from modcal_pin.engine.error_model import ErrorParameters, apply_errors, error_layout
-from modcal_pin.engine.identify import identify
+from modcal_pin.engine.identify import Problem, identify
 from modcal_pin.exceptions import ModcalError
-from modcal_pin.output.export import (
-    _apply,
-    _origin_edits,
-    _scan,
-    _top_level_joints,
-    calibrated_origins,
-    export_urdf,
-)
+from modcal_pin.output.export import calibrated_origins, export_urdf
 from modcal_pin.output.overlay import TINY, overlay_yaml
+from modcal_pin.output.urdf_text import apply_edits, origin_edits, scan, top_level_joints
 from modcal_pin.robot.loading import from_pinocchio, from_urdf_text
 from modcal_pin.robot.spatial import exp6, quaternion_to_matrix, rpy_near, rpy_to_matrix
 from modcal_pin.testing import assert_se3_close
@@ -137,9 +131,11 @@ ROBOTS = {"ur10": lambda: arm("ur10"), "panda": lambda: arm("panda"), "scara (AI
 def test_calibrating_the_nominal_robot_exports_the_same_robot(name):
     model = ROBOTS[name]()
     layout = error_layout(model, offsets=True)
-    result = identify(model, dataset(model, 40, seed=1), layout, known_base=True, known_marker=True)
-    assert np.max(np.abs(result.parameters.values)) < 1e-12
-    reloaded = from_urdf_text(export_urdf(model, result.calibrated, layout), model.frames)
+    result = identify(
+        Problem(model, dataset(model, 40, seed=1), layout, known_base=True, known_marker=True)
+    )
+    assert np.max(np.abs(result.fit.parameters.values)) < 1e-12
+    reloaded = from_urdf_text(export_urdf(model, result.fit.calibrated, layout), model.frames)
     lo, hi = model.joint_limits()
     q = np.random.default_rng(2).uniform(
         np.maximum(lo, -3), np.minimum(hi, 3), (50, model.n_joints)
@@ -152,14 +148,16 @@ def test_identified_model_round_trips_through_urdf(name):
     model = ROBOTS[name]()
     truth, _ = perturbed(model, seed=3)
     layout = error_layout(model, offsets=True)
-    result = identify(model, dataset(truth, 50, seed=4), layout, known_base=True, known_marker=True)
-    reloaded = from_urdf_text(export_urdf(model, result.calibrated, layout), model.frames)
+    result = identify(
+        Problem(model, dataset(truth, 50, seed=4), layout, known_base=True, known_marker=True)
+    )
+    reloaded = from_urdf_text(export_urdf(model, result.fit.calibrated, layout), model.frames)
     lo, hi = model.joint_limits()
     q = np.random.default_rng(5).uniform(
         np.maximum(lo, -3), np.minimum(hi, 3), (100, model.n_joints)
     )
     assert_se3_close(
-        reloaded.frame_placements(q), result.calibrated.frame_placements(q), 1e-9, 1e-9
+        reloaded.frame_placements(q), result.fit.calibrated.frame_placements(q), 1e-9, 1e-9
     )
     assert_se3_close(reloaded.frame_placements(q), truth.frame_placements(q), 1e-9, 1e-9)
 
@@ -365,10 +363,10 @@ def test_the_scanner_skips_processing_instructions_and_a_doctype_subset_and_expa
   <joint name="b&amp;c" type="fixed"><origin rpy='1 2 3'></origin></joint>
 </robot>"""
     values = {"xyz": "0.1 0.2 0.3", "rpy": "0.0 0.0 0.5"}
-    joints = _top_level_joints(text, _scan(text))
+    joints = top_level_joints(text, scan(text))
     assert set(joints) == {"a", "b&c"}
-    out = _apply(
-        text, _origin_edits(text, joints["a"], values) + _origin_edits(text, joints["b&c"], values)
+    out = apply_edits(
+        text, origin_edits(text, joints["a"], values) + origin_edits(text, joints["b&c"], values)
     )
     assert out == text.replace(
         '<joint name="a" type="fixed"/>',

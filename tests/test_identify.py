@@ -5,7 +5,7 @@ from conftest import arm, dataset, paper_model, perturbed, ur10_with_marker
 from test_model import TWO_BRANCHES
 
 from modcal_pin.engine.error_model import error_layout
-from modcal_pin.engine.identify import IdentifyOptions, evaluate, identify
+from modcal_pin.engine.identify import IdentifyOptions, Problem, evaluate, identify
 from modcal_pin.exceptions import InvalidValueError, UnknownNameError
 from modcal_pin.measurements.measurement_set import MeasurementSet
 from modcal_pin.robot.loading import from_urdf_text
@@ -16,7 +16,9 @@ def held_out_poses(result, truth, seed=99, n=100):
     check = dataset(truth, n, seed)
     values = check.values_for(truth.joints)
     index = check.frame_index_for(truth.frames)
-    return result.calibrated.frame_placements(values, index), truth.frame_placements(values, index)
+    return result.fit.calibrated.frame_placements(values, index), truth.frame_placements(
+        values, index
+    )
 
 
 @pytest.mark.parametrize("name", ["ur10", "panda", "tiago_no_hand"])
@@ -25,31 +27,35 @@ def test_noise_free_rigid_errors_are_fitted_exactly(name, offsets):
     model = arm(name)
     truth, _ = perturbed(model, seed=1)
     result = identify(
-        model,
-        dataset(truth, 60, seed=2),
-        error_layout(model, offsets=offsets),
-        known_base=True,
-        known_marker=True,
+        Problem(
+            model,
+            dataset(truth, 60, seed=2),
+            error_layout(model, offsets=offsets),
+            known_base=True,
+            known_marker=True,
+        )
     )
-    assert result.converged
+    assert result.convergence.converged
     predicted, expected = held_out_poses(result, truth)
     assert_se3_close(predicted, expected, atol_m=1e-9, atol_rad=1e-9)
-    assert result.after.rms_position_m < 1e-12 < result.before.rms_position_m
+    assert result.statistics.after.rms_position_m < 1e-12 < result.statistics.before.rms_position_m
 
 
 def test_chain_with_a_prismatic_joint_is_fitted_exactly(paper_cases):
     model, _ = paper_model(paper_cases["example2"])  # the paper's SCARA: R, R, R, P, parallel axes
     truth, _ = perturbed(model, seed=4, tool=False)
     result = identify(
-        model,
-        dataset(truth, 40, seed=5),
-        error_layout(model, tool=False),
-        known_base=True,
-        known_marker=True,
+        Problem(
+            model,
+            dataset(truth, 40, seed=5),
+            error_layout(model, tool=False),
+            known_base=True,
+            known_marker=True,
+        )
     )
     predicted, expected = held_out_poses(result, truth)
     assert_se3_close(predicted, expected, atol_m=1e-9, atol_rad=1e-9)
-    assert (result.n_parameters, result.n_identifiable) == (24, 18)
+    assert (result.fit.n_parameters, result.statistics.n_identifiable) == (24, 18)
 
 
 @pytest.mark.parametrize("name,r,p", [("ur10", 6, 0), ("panda", 7, 0), ("tiago_no_hand", 7, 1)])
@@ -58,26 +64,33 @@ def test_identifiable_count_for_full_poses_is_4r_2p_6(name, r, p):
     truth, _ = perturbed(model, seed=0)
     for offsets in (False, True):
         result = identify(
-            model,
-            dataset(truth, 50, seed=1),
-            error_layout(model, offsets=offsets),
-            known_base=True,
-            known_marker=True,
+            Problem(
+                model,
+                dataset(truth, 50, seed=1),
+                error_layout(model, offsets=offsets),
+                known_base=True,
+                known_marker=True,
+            )
         )
-        assert result.n_identifiable == 4 * r + 2 * p + 6
-        assert result.n_parameters == (7 if offsets else 6) * (r + p) + 6
-        assert len(result.unidentifiable) == result.n_parameters - result.n_identifiable
-        assert result.singular_values.shape == (result.n_parameters,)
+        assert result.statistics.n_identifiable == 4 * r + 2 * p + 6
+        assert result.fit.n_parameters == (7 if offsets else 6) * (r + p) + 6
+        assert (
+            len(result.fit.unidentifiable)
+            == result.fit.n_parameters - result.statistics.n_identifiable
+        )
+        assert result.statistics.singular_values.shape == (result.fit.n_parameters,)
 
 
 def test_position_only_identifiable_counts_and_named_losses():
     off_axis = from_urdf_text(ur10_with_marker(), ["marker"])
     truth, _ = perturbed(off_axis, seed=3)
     data = dataset(truth, 60, seed=4, measure="position")
-    result = identify(off_axis, data, error_layout(off_axis), known_base=True, known_marker=True)
-    assert result.n_identifiable == 4 * 6 + 3 == 27
+    result = identify(
+        Problem(off_axis, data, error_layout(off_axis), known_base=True, known_marker=True)
+    )
+    assert result.statistics.n_identifiable == 4 * 6 + 3 == 27
     tool_rotations = {f"marker_joint.r{a}" for a in "xyz"}
-    assert tool_rotations <= {name for c in result.unidentifiable for name, _ in c.coefficients}
+    assert tool_rotations <= {name for c in result.fit.unidentifiable for name, _ in c.coefficients}
     predicted, expected = held_out_poses(result, truth)
     assert np.max(np.linalg.norm(predicted[:, :3, 3] - expected[:, :3, 3], axis=1)) < 1e-9
 
@@ -87,23 +100,30 @@ def test_position_only_identifiable_counts_and_named_losses():
     on_axis = arm("ur10")
     truth, _ = perturbed(on_axis, seed=3)
     result_on = identify(
-        on_axis,
-        dataset(truth, 60, seed=4, measure="position"),
-        error_layout(on_axis),
-        known_base=True,
-        known_marker=True,
+        Problem(
+            on_axis,
+            dataset(truth, 60, seed=4, measure="position"),
+            error_layout(on_axis),
+            known_base=True,
+            known_marker=True,
+        )
     )
-    assert result_on.n_identifiable == 27
+    assert result_on.statistics.n_identifiable == 27
     truth_on_axis, _ = perturbed(on_axis, seed=3, tool=False)
     exactly_on = identify(
-        on_axis,
-        dataset(truth_on_axis, 60, seed=4, measure="position"),
-        error_layout(on_axis, tool=False),
-        known_base=True,
-        known_marker=True,
+        Problem(
+            on_axis,
+            dataset(truth_on_axis, 60, seed=4, measure="position"),
+            error_layout(on_axis, tool=False),
+            known_base=True,
+            known_marker=True,
+        )
     )
-    texts = [c.text for c in exactly_on.unidentifiable]
-    assert exactly_on.n_identifiable < 4 * 6 + 3 and len(texts) == 36 - exactly_on.n_identifiable
+    texts = [c.text for c in exactly_on.fit.unidentifiable]
+    assert (
+        exactly_on.statistics.n_identifiable < 4 * 6 + 3
+        and len(texts) == 36 - exactly_on.statistics.n_identifiable
+    )
     assert any("wrist_3_joint.r" in t for t in texts), texts
 
 
@@ -112,7 +132,7 @@ def test_several_frames_of_a_tree_at_once():
     truth, _ = perturbed(model, seed=6)
     data = dataset(truth, 40, seed=7)
     assert set(data.frames) == {"tip_b", "tip_c"}
-    result = identify(model, data, error_layout(model), known_base=True, known_marker=True)
+    result = identify(Problem(model, data, error_layout(model), known_base=True, known_marker=True))
     predicted, expected = held_out_poses(result, truth)
     assert_se3_close(predicted, expected, atol_m=1e-9, atol_rad=1e-9)
 
@@ -121,19 +141,21 @@ def test_iteration_limit_is_reported_not_hidden():
     model = arm("ur10")
     truth, _ = perturbed(model, seed=1, error_m=2e-2, error_rad=2e-2)
     result = identify(
-        model,
-        dataset(truth, 30, seed=2),
-        error_layout(model),
+        Problem(
+            model,
+            dataset(truth, 30, seed=2),
+            error_layout(model),
+            known_base=True,
+            known_marker=True,
+        ),
         IdentifyOptions(max_iterations=1),
-        known_base=True,
-        known_marker=True,
     )
     assert (
-        result.iterations == 1
-        and not result.converged
-        and result.stop_reason == "reached the iteration limit"
+        result.convergence.iterations == 1
+        and not result.convergence.converged
+        and result.convergence.stop_reason == "reached the iteration limit"
     )
-    assert np.all(np.isfinite(result.parameters.values)) and np.all(np.isfinite(result.std))
+    assert np.all(np.isfinite(result.fit.parameters.values)) and np.all(np.isfinite(result.fit.std))
 
 
 def test_robust_loss_resists_outliers():
@@ -147,24 +169,16 @@ def test_robust_loss_resists_outliers():
     options = dict(noise_m=5e-5, noise_rad=1e-4)
     plain = evaluate(
         identify(
-            model,
-            dirty,
-            error_layout(model),
+            Problem(model, dirty, error_layout(model), known_base=True, known_marker=True),
             IdentifyOptions(**options),
-            known_base=True,
-            known_marker=True,
-        ).calibrated,
+        ).fit.calibrated,
         held_out,
     )
     robust_result = identify(
-        model,
-        dirty,
-        error_layout(model),
+        Problem(model, dirty, error_layout(model), known_base=True, known_marker=True),
         IdentifyOptions(loss="soft_l1", **options),
-        known_base=True,
-        known_marker=True,
     )
-    robust = evaluate(robust_result.calibrated, held_out)
+    robust = evaluate(robust_result.fit.calibrated, held_out)
     assert robust.rms_position_m < 0.2 * plain.rms_position_m
     assert robust.rms_position_m < 1e-4
 
@@ -174,14 +188,10 @@ def test_levenberg_marquardt_reaches_the_same_fit():
     truth, _ = perturbed(model, seed=2, error_m=5e-3, error_rad=5e-3)
     data = dataset(truth, 40, seed=3)
     result = identify(
-        model,
-        data,
-        error_layout(model),
+        Problem(model, data, error_layout(model), known_base=True, known_marker=True),
         IdentifyOptions(damping="lm"),
-        known_base=True,
-        known_marker=True,
     )
-    assert result.converged
+    assert result.convergence.converged
     predicted, expected = held_out_poses(result, truth)
     assert_se3_close(predicted, expected, atol_m=1e-9, atol_rad=1e-9)
 
@@ -200,18 +210,14 @@ def test_reported_standard_deviations_match_the_scatter():
         rotations = np.array([R @ pin.exp3(w) for R, w in zip(exact[:, :3, :3], spins)])
         data = MeasurementSet(base.joint_names, base.joint_values, positions, rotations)
         result = identify(
-            model,
-            data,
-            layout,
+            Problem(model, data, layout, known_base=True, known_marker=True),
             IdentifyOptions(noise_m=1e-4, noise_rad=1e-5),
-            known_base=True,
-            known_marker=True,
         )
-        estimates.append(result.parameters.values)
-        reported = result.std
-        scales.append(result.sigma_scale)
+        estimates.append(result.fit.parameters.values)
+        reported = result.fit.std
+        scales.append(result.statistics.sigma_scale)
     spread = np.std(estimates, axis=0)
-    identifiable = result.identifiable & (reported > 0)
+    identifiable = result.fit.identifiable & (reported > 0)
     assert identifiable.sum() >= 10
     ratio = spread[identifiable] / reported[identifiable]
     assert 0.5 < np.median(ratio) < 1.5
@@ -240,18 +246,20 @@ def test_bad_measure_and_missing_joints():
     data = dataset(model, 5, seed=0)
     with pytest.raises(InvalidValueError, match="measure 'orientation'"):
         identify(
-            model,
-            data,
-            error_layout(model),
-            measure="orientation",
-            known_base=True,
-            known_marker=True,
+            Problem(
+                model,
+                data,
+                error_layout(model),
+                measure="orientation",
+                known_base=True,
+                known_marker=True,
+            )
         )
     partial = MeasurementSet(
         data.joint_names[:5], data.joint_values[:, :5], data.positions, data.rotations
     )
     with pytest.raises(UnknownNameError, match="wrist_3_joint"):
-        identify(model, partial, error_layout(model), known_base=True, known_marker=True)
+        identify(Problem(model, partial, error_layout(model), known_base=True, known_marker=True))
 
 
 def test_unidentifiable_combinations_do_not_depend_on_the_basis_scale():

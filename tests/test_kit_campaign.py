@@ -10,6 +10,8 @@ EXAMPLE = Path(__file__).resolve().parent.parent / "examples" / "kit"
 sys.path.insert(0, str(EXAMPLE))
 import campaign  # noqa: E402
 
+pytestmark = pytest.mark.slow  # kit campaigns fitted end to end through the command line
+
 
 @pytest.fixture(scope="module")
 def measured(tmp_path_factory):
@@ -37,7 +39,8 @@ def test_three_orders_are_reported_not_predictable(measured, capsys):
     err = capsys.readouterr().err
     lines = [line for line in err.splitlines() if "predictable" in line]
     assert len(lines) == 1 and lines[0].startswith("modcal: warning: order9 is not predictable")
-    assert "free direction" in lines[0] and " mm for 1 mm / 1 mrad" in lines[0]
+    assert "predicted position std of its measured frames is" in lines[0]
+    assert "(free direction)" in lines[0] and "to 0.1 mm" in lines[0]
 
 
 def test_a_starting_kit_adds_one_more_assembly(measured, capsys):
@@ -50,7 +53,9 @@ def test_a_starting_kit_adds_one_more_assembly(measured, capsys):
         measured / "order6.csv",
         "--kit",
         measured / "kit5.yaml",
+        "--known-marker",
         *campaign.NOISE,
+        *campaign.TOLERANCES,
         "-o",
         measured / "kit5_6.yaml",
         "--report",
@@ -60,6 +65,7 @@ def test_a_starting_kit_adds_one_more_assembly(measured, capsys):
     campaign.modcal(
         "aim2urdf",
         EXAMPLE / "order9.yaml",
+        *campaign.TOLERANCES,
         "--kit",
         measured / "kit5_6.yaml",
         "-o",

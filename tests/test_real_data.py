@@ -13,14 +13,16 @@ sys.path.insert(0, str(Path(__file__).parent.parent / "examples"))
 import real_data  # noqa: E402
 
 from modcal_pin import (
+    CsvOptions,
     IdentifyOptions,
+    Problem,
     error_layout,
     evaluate,
     export_urdf,
     identify,
     load_model,
-    read_csv,
-)  # noqa: E402
+    read_csv,  # noqa: E402
+)
 from modcal_pin.robot.loading import from_urdf_text  # noqa: E402
 
 FIGAROH_HELD_OUT_MM = {"tiago": 3.22, "talos": 0.77, "tiago_pro": 7.67}
@@ -47,6 +49,7 @@ FIGAROH_TEN_SPLITS_MM = {"talos": 0.752, "tiago_pro": 8.19}
 
 
 @pytest.mark.parametrize("name", ["talos", "tiago_pro"])
+@pytest.mark.slow
 def test_ten_splits_beat_figaroh_with_no_origin_written_as_geometry_it_cannot_be(name):
     spread = real_data.over_splits(name, 10)
     assert spread["held_out_rms_position_mm"]["mean"] <= FIGAROH_TEN_SPLITS_MM[name]
@@ -74,22 +77,30 @@ def test_recalibrating_tiago_changes_nothing():
     model = load_model(
         str(real_data.DATA / "tiago" / "tiago_48_schunk.urdf"), ["wrist_ft_tool_link"]
     )
-    fit = read_csv(real_data.TIAGO_FIT, prismatic_joints=["torso_lift_joint"], markers=["1"])
+    fit = read_csv(
+        real_data.TIAGO_FIT, CsvOptions(prismatic_joints=["torso_lift_joint"], markers=["1"])
+    )
     held_out = read_csv(
-        real_data.TIAGO_VALIDATE, prismatic_joints=["torso_lift_joint"], markers=["1"]
+        real_data.TIAGO_VALIDATE, CsvOptions(prismatic_joints=["torso_lift_joint"], markers=["1"])
     )
     options = IdentifyOptions(noise_m=1e-3, prior=False)
-    first = identify(model, fit, error_layout(model, tool=False), options)
-    calibrated = from_urdf_text(export_urdf(model, first.calibrated, first.layout), model.frames)
-    again = identify(calibrated, fit, error_layout(calibrated, tool=False), options)
+    first = identify(Problem(model, fit, error_layout(model, tool=False)), options)
+    calibrated = from_urdf_text(
+        export_urdf(model, first.fit.calibrated, first.fit.layout), model.frames
+    )
+    again = identify(Problem(calibrated, fit, error_layout(calibrated, tool=False)), options)
     lo, hi = model.joint_limits()
     q = np.random.default_rng(0).uniform(lo, hi, (200, model.n_joints))
     gap = np.linalg.norm(
-        first.calibrated.frame_placements(q)[:, :3, 3]
-        - again.calibrated.frame_placements(q)[:, :3, 3],
+        first.fit.calibrated.frame_placements(q)[:, :3, 3]
+        - again.fit.calibrated.frame_placements(q)[:, :3, 3],
         axis=1,
     )
-    assert gap.max() < 1e-6 and again.n_identifiable == first.n_identifiable
-    one = evaluate(first.calibrated, held_out, registration=first.registration).rms_position_m
-    two = evaluate(again.calibrated, held_out, registration=again.registration).rms_position_m
+    assert gap.max() < 1e-6 and again.statistics.n_identifiable == first.statistics.n_identifiable
+    one = evaluate(
+        first.fit.calibrated, held_out, registration=first.registration.fitted
+    ).rms_position_m
+    two = evaluate(
+        again.fit.calibrated, held_out, registration=again.registration.fitted
+    ).rms_position_m
     assert abs(two - one) < 0.01 * one

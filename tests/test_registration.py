@@ -6,8 +6,8 @@ import pytest
 from conftest import arm, dataset, perturbed
 
 from modcal_pin.engine.error_model import error_layout
-from modcal_pin.engine.identify import IdentifyOptions, evaluate, identify
-from modcal_pin.engine.registration import Registration, initial_registration
+from modcal_pin.engine.identify import IdentifyOptions, Problem, evaluate, identify
+from modcal_pin.engine.registration import Observed, Registration, initial_registration
 from modcal_pin.measurements.probe import random_configurations
 from modcal_pin.output.export import calibrated_origins, export_urdf
 from modcal_pin.robot.loading import from_urdf_text
@@ -27,8 +27,8 @@ def far_frame() -> np.ndarray:
 
 
 def largest_move(model, result):
-    new = calibrated_origins(model, result.calibrated, result.layout)
-    old = calibrated_origins(model, model, result.layout)
+    new = calibrated_origins(model, result.fit.calibrated, result.fit.layout)
+    old = calibrated_origins(model, model, result.fit.layout)
     return (
         max(np.linalg.norm(new[j][:3, 3] - old[j][:3, 3]) for j in new),
         max(float(rotation_angle(old[j][:3, :3].T @ new[j][:3, :3])) for j in new),
@@ -51,28 +51,32 @@ def test_the_same_urdf_from_any_device_frame(name):
     G = far_frame()
     layout = error_layout(model, tool=False)
     options = IdentifyOptions(noise_m=NOISE_M)
-    near = identify(model, data, layout, options)
-    far = identify(model, data.transformed(G), layout, options)
+    near = identify(Problem(model, data, layout), options)
+    far = identify(Problem(model, data.transformed(G), layout), options)
     q = random_configurations(model, 100, np.random.default_rng(7))
     gap = np.linalg.norm(
-        near.calibrated.frame_placements(q)[:, :3, 3]
-        - far.calibrated.frame_placements(q)[:, :3, 3],
+        near.fit.calibrated.frame_placements(q)[:, :3, 3]
+        - far.fit.calibrated.frame_placements(q)[:, :3, 3],
         axis=1,
     )
     assert gap.max() < 1e-6
-    assert np.allclose(far.registration.base, G @ near.registration.base, atol=1e-6)
-    assert np.allclose(far.registration.markers, near.registration.markers, atol=1e-6)
-    assert far.after.rms_position_m == pytest.approx(near.after.rms_position_m, rel=1e-6)
-    assert far.n_identifiable == near.n_identifiable
+    assert np.allclose(far.registration.fitted.base, G @ near.registration.fitted.base, atol=1e-6)
+    assert np.allclose(far.registration.fitted.markers, near.registration.fitted.markers, atol=1e-6)
+    assert far.statistics.after.rms_position_m == pytest.approx(
+        near.statistics.after.rms_position_m, rel=1e-6
+    )
+    assert far.statistics.n_identifiable == near.statistics.n_identifiable
     for result in (near, far):
         move_m, move_rad = largest_move(model, result)
         assert move_m < 5e-3 and move_rad < 10e-3, (move_m, move_rad)
         assert (
-            result.before_raw.rms_position_m
-            >= result.before.rms_position_m
-            > 10 * result.after.rms_position_m
+            result.statistics.before_raw.rms_position_m
+            >= result.statistics.before.rms_position_m
+            > 10 * result.statistics.after.rms_position_m
         )
-    assert far.before_raw.rms_position_m > 0.1  # the raw device frame says nothing about the robot
+    assert (
+        far.statistics.before_raw.rms_position_m > 0.1
+    )  # the raw device frame says nothing about the robot
 
 
 def test_closed_form_registration_recovers_frame_and_markers():
@@ -85,15 +89,13 @@ def test_closed_form_registration_recovers_frame_and_markers():
     G = far_frame()
     measured = G @ poses @ marker
     index = np.zeros(len(values), int)
-    start = initial_registration(
-        poses, measured[:, :3, 3], measured[:, :3, :3], index, ["tool0"], base=True, markers=True
-    )
+    observed = Observed(measured[:, :3, 3], measured[:, :3, :3], ("tool0",), index)
+    start = initial_registration(poses, observed, base=True, markers=True)
     assert np.allclose(start.base, G, atol=1e-9) and np.allclose(
         start.markers[0], marker, atol=1e-9
     )
-    points_only = initial_registration(
-        poses, measured[:, :3, 3], None, index, ["tool0"], base=True, markers=True
-    )
+    observed = Observed(measured[:, :3, 3], None, ("tool0",), index)
+    points_only = initial_registration(poses, observed, base=True, markers=True)
     assert np.allclose(points_only.base, G, atol=1e-9)
     assert np.allclose(points_only.markers[0][:3, 3], marker[:3, 3], atol=1e-9)
     assert np.array_equal(points_only.markers[0][:3, :3], np.eye(3))
@@ -102,18 +104,14 @@ def test_closed_form_registration_recovers_frame_and_markers():
 def test_known_base_calibrates_the_first_joints_and_known_marker_the_tool_mount():
     model, truth, data = simulated("ur10", measure="pose")
     result = identify(
-        model,
-        data,
-        error_layout(model),
+        Problem(model, data, error_layout(model), known_base=True, known_marker=True),
         IdentifyOptions(noise_m=NOISE_M, noise_rad=1e-4),
-        known_base=True,
-        known_marker=True,
     )
-    assert not result.full_layout.is_registration.any()
-    assert np.array_equal(result.registration.base, np.eye(4))
+    assert not result.statistics.full_layout.is_registration.any()
+    assert np.array_equal(result.registration.fitted.base, np.eye(4))
     q = random_configurations(model, 50, np.random.default_rng(2))
     gap = np.linalg.norm(
-        result.calibrated.frame_placements(q)[:, :3, 3] - truth.frame_placements(q)[:, :3, 3],
+        result.fit.calibrated.frame_placements(q)[:, :3, 3] - truth.frame_placements(q)[:, :3, 3],
         axis=1,
     )
     assert gap.max() < 2e-4
@@ -123,18 +121,24 @@ def test_calibrating_the_calibrated_urdf_again_changes_nothing():
     model, truth, data = simulated("ur10")
     held_out = dataset(truth, 100, 5, measure="position", noise_m=NOISE_M)
     options = IdentifyOptions(noise_m=NOISE_M)
-    first = identify(model, data, error_layout(model, tool=False), options)
-    again_model = from_urdf_text(export_urdf(model, first.calibrated, first.layout), model.frames)
-    again = identify(again_model, data, error_layout(again_model, tool=False), options)
+    first = identify(Problem(model, data, error_layout(model, tool=False)), options)
+    again_model = from_urdf_text(
+        export_urdf(model, first.fit.calibrated, first.fit.layout), model.frames
+    )
+    again = identify(Problem(again_model, data, error_layout(again_model, tool=False)), options)
     q = random_configurations(model, 100, np.random.default_rng(3))
     gap = np.linalg.norm(
-        first.calibrated.frame_placements(q)[:, :3, 3]
-        - again.calibrated.frame_placements(q)[:, :3, 3],
+        first.fit.calibrated.frame_placements(q)[:, :3, 3]
+        - again.fit.calibrated.frame_placements(q)[:, :3, 3],
         axis=1,
     )
-    assert gap.max() < 1e-6 and again.n_identifiable == first.n_identifiable
-    one = evaluate(first.calibrated, held_out, registration=first.registration).rms_position_m
-    two = evaluate(again.calibrated, held_out, registration=again.registration).rms_position_m
+    assert gap.max() < 1e-6 and again.statistics.n_identifiable == first.statistics.n_identifiable
+    one = evaluate(
+        first.fit.calibrated, held_out, registration=first.registration.fitted
+    ).rms_position_m
+    two = evaluate(
+        again.fit.calibrated, held_out, registration=again.registration.fitted
+    ).rms_position_m
     assert abs(two - one) < 0.01 * one
 
 
@@ -161,20 +165,22 @@ def test_several_markers_on_one_frame_each_get_an_offset():
         tuple(str(k + 1) for _ in values for k in range(3)),
     )
     result = identify(
-        model, data, error_layout(model, tool=False), IdentifyOptions(noise_m=NOISE_M, prior=False)
+        Problem(model, data, error_layout(model, tool=False)),
+        IdentifyOptions(noise_m=NOISE_M, prior=False),
     )
-    assert result.registration.keys == ("tool0:1", "tool0:2", "tool0:3")
-    assert result.after.rms_position_m < 1e-9
+    assert result.registration.fitted.keys == ("tool0:1", "tool0:2", "tool0:3")
+    assert result.statistics.after.rms_position_m < 1e-9
     # the markers are found in the calibrated tool frame (which may turn against the true one):
     # the distances between them are exact
-    found = result.registration.markers[:, :3, 3]
+    found = result.registration.fitted.markers[:, :3, 3]
     distances = lambda p: np.linalg.norm(p[:, None] - p[None], axis=2)  # noqa: E731
     assert np.allclose(distances(found), distances(np.array(offsets)), atol=1e-6)
-    assert isinstance(result.registration, Registration) and set(
-        result.registration.as_dict()["markers"]
-    ) == set(result.registration.keys)
+    assert isinstance(result.registration.fitted, Registration) and set(
+        result.registration.fitted.as_dict()["markers"]
+    ) == set(result.registration.fitted.keys)
 
 
+@pytest.mark.slow
 def test_predicted_sigmas_are_honest():
     """Over 200 simulated repetitions the calibrated prediction's error, divided by its predicted
     standard deviation, has unit variance (within 15 %)."""
@@ -193,9 +199,9 @@ def test_predicted_sigmas_are_honest():
     ratios = []
     for _ in range(200):
         data = MeasurementSet(model.joints, values, exact + rng.normal(0, NOISE_M, exact.shape))
-        result = identify(model, data, layout, IdentifyOptions(noise_m=NOISE_M))
-        predicted = result.registration.predict(
-            result.calibrated.frame_placements(probe), np.zeros(len(probe), int)
+        result = identify(Problem(model, data, layout), IdentifyOptions(noise_m=NOISE_M))
+        predicted = result.registration.fitted.predict(
+            result.fit.calibrated.frame_placements(probe), np.zeros(len(probe), int)
         )
         std = predicted_position_std(result, probe)
         ratios.append((predicted[:, :3, 3] - expected) / std)

@@ -24,8 +24,8 @@ def fmt(values) -> str:
 
 
 def origin_attributes(T: np.ndarray, rpy: np.ndarray | None = None) -> dict[str, str]:
-    """``xyz`` and ``rpy`` attribute strings of a rigid transform (4, 4); ``rpy`` (3,) [rad], an exact
-    triple of T's rotation chosen by the caller, or Pinocchio's ``matrixToRpy``."""
+    """``xyz`` and ``rpy`` attribute strings of a rigid transform (4, 4); ``rpy`` (3,) [rad], an
+    exact triple of T's rotation chosen by the caller, or Pinocchio's ``matrixToRpy``."""
     T = np.asarray(T, dtype=float)
     return {
         "xyz": fmt(T[:3, 3]),
@@ -35,13 +35,15 @@ def origin_attributes(T: np.ndarray, rpy: np.ndarray | None = None) -> dict[str,
 
 @dataclass(frozen=True)
 class Shape:
-    """A visual/collision primitive: ``kind`` box (size = x, y, z), cylinder (radius, length) or
-    sphere (radius), placed by ``origin`` (4, 4) in the link frame, with an RGBA colour."""
+    """A visual/collision shape: ``kind`` box (size = x, y, z), cylinder (radius, length), sphere
+    (radius) or mesh (size = the scale x, y, z of the ``mesh`` file, a path or URI), placed by
+    ``origin`` (4, 4) in the link frame, with an RGBA colour."""
 
     kind: str
     size: tuple[float, ...]
     origin: np.ndarray = field(default_factory=lambda: np.eye(4))
     rgba: tuple[float, ...] = (0.7, 0.7, 0.7, 1.0)
+    mesh: str = ""
 
 
 @dataclass(frozen=True)
@@ -55,9 +57,13 @@ class Inertial:
 
 @dataclass(frozen=True)
 class LinkSpec:
+    """A URDF link: ``shapes`` are its visuals and, unless ``collisions`` is given, its
+    collision shapes too."""
+
     name: str
     shapes: tuple[Shape, ...] = ()
     inertial: Inertial | None = None
+    collisions: tuple[Shape, ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -91,15 +97,18 @@ def _shape_element(parent, tag: str, shape: Shape, material: str | None):
         )
     elif shape.kind == "sphere":
         etree.SubElement(geometry, "sphere", radius=repr(float(shape.size[0])))
+    elif shape.kind == "mesh":
+        etree.SubElement(geometry, "mesh", filename=shape.mesh, scale=fmt(shape.size))
     else:
-        raise InvalidValueError(f"shape kind {shape.kind!r}; allowed: box, cylinder, sphere")
+        raise InvalidValueError(f"shape kind {shape.kind!r}; allowed: box, cylinder, sphere, mesh")
     if material is not None:
         mat = etree.SubElement(element, "material", name=material)
         etree.SubElement(mat, "color", rgba=fmt(shape.rgba))
 
 
 def urdf_document(robot_name: str, links, joints, comment: str | None = None) -> str:
-    """URDF text for the given links and joints (names must be unique; the tree is not checked here)."""
+    """URDF text for the given links and joints (names must be unique; the tree is not checked
+    here)."""
     robot = etree.Element("robot", name=robot_name)
     if comment:
         robot.append(etree.Comment(f" {comment} "))
@@ -127,6 +136,7 @@ def urdf_document(robot_name: str, links, joints, comment: str | None = None) ->
             )
         for k, shape in enumerate(link.shapes):
             _shape_element(element, "visual", shape, f"{link.name}_material_{k}")
+        for shape in link.shapes if link.collisions is None else link.collisions:
             _shape_element(element, "collision", shape, None)
     for joint in joints:
         if joint.type not in JOINT_TYPES:

@@ -14,12 +14,12 @@ from pathlib import Path
 import numpy as np
 
 from ..engine.error_model import ErrorLayout, apply_errors
-from ..engine.identify import IdentifyOptions, evaluate, identify
+from ..engine.identify import IdentifyOptions, Problem, evaluate, identify
 from ..engine.registration import Registration
 from ..exceptions import ModcalError
 from ..files import refuse_overwriting_inputs, write_all_atomic
 from ..measurements.configuration_files import read_configurations
-from ..measurements.measurement_files import csv_text, read_csv
+from ..measurements.measurement_files import CsvOptions, csv_text, read_csv
 from ..measurements.probe import random_configurations
 from ..output.export import export_urdf
 from ..planning.simulate import random_errors, simulate_measurements
@@ -138,7 +138,9 @@ def run_evaluate(args) -> int:
     data = _read_data(args, args.data, model)
     measure = args.measure or data.measure
     if args.fit_registration:
-        stats = identify(model, data, ErrorLayout(()), IdentifyOptions(), measure=measure).after
+        stats = identify(
+            Problem(model, data, ErrorLayout(()), measure=measure), IdentifyOptions()
+        ).statistics.after
     else:
         stats = evaluate(
             model,
@@ -164,7 +166,7 @@ def run_view(args) -> int:
         [args.html, args.png],
         input_files(args, "robot", "calibrated", "data", "columns", "registration"),
     )
-    data = read_csv(args.data, **unit_options(args)) if args.data else None
+    data = read_csv(args.data, CsvOptions.from_mapping(unit_options(args))) if args.data else None
     if not args.tool and data is not None and data.frames:
         args.tool = list(dict.fromkeys(data.frames))
     model = _load_robot(args)  # without --tool: the robot's last frame

@@ -1,4 +1,5 @@
-"""The fitting flags that calibrate and cross-validate share: their grammar and the options they make."""
+"""The fitting flags that calibrate, cross-validate and calibrate-kit share: their grammar and the
+options they make (the library's :class:`IdentifyOptions` defaults, so both give the same fit)."""
 
 from __future__ import annotations
 
@@ -9,25 +10,36 @@ from typing import TYPE_CHECKING
 from ..engine.defaults import DEFAULT_MAX_STD, DEFAULT_TOLERANCE_M, DEFAULT_TOLERANCE_RAD
 from ..exceptions import ModcalError
 
-if TYPE_CHECKING:
-    from ..engine.identify import IdentifyOptions
+if TYPE_CHECKING:  # imported where used: the grammar (modcal --help) needs no numpy
+    from ..engine.identify import CalibrationResult, IdentifyOptions
     from ..engine.priors import Tolerances
 
 log = logging.getLogger("modcal_pin.cli")
 MAX_STD_HELP = (
-    "leave at nominal the directions the data determine no better than S (m or rad, at the noise the "
-    "residuals show; default %(default)g; 0 keeps every numerically identifiable one)"
+    "leave at nominal the directions the data determine no better than S (m or rad, at the noise "
+    "the residuals show; default %(default)g; 0 keeps every numerically identifiable one)"
 )
 
 
 def add_fit_arguments(parser: argparse.ArgumentParser) -> None:
-    """Error model, noise, prior and solver flags of an identification."""
+    """Error model, noise, prior and solver flags of a robot's identification."""
     parser.add_argument(
         "--model",
         choices=("6", "7"),
         default="6",
         help="6: a twist per joint placement; 7: plus a joint offset (default 6)",
     )
+    add_solver_arguments(parser)
+    parser.add_argument(
+        "--accept-misfit",
+        action="store_true",
+        help="write the outputs even when the fit is no calibration (residuals tens of times the "
+        "noise, corrections far beyond the tolerances), with the warning",
+    )
+
+
+def add_solver_arguments(parser: argparse.ArgumentParser) -> None:
+    """Noise, prior and solver flags: what robots and kits share (:class:`IdentifyOptions`)."""
     parser.add_argument(
         "--noise-mm",
         type=float,
@@ -43,30 +55,8 @@ def add_fit_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="S",
         help="orientation noise std per axis in mrad (default: estimated from the residuals)",
     )
-    prior = parser.add_argument_group("tolerances (a Gaussian prior at the nominal robot)")
-    prior.add_argument(
-        "--tolerance-mm",
-        type=float,
-        default=DEFAULT_TOLERANCE_M * 1e3,
-        metavar="T",
-        help="std of every joint origin's translation errors (and prismatic offsets) in mm "
-        "(default %(default)g)",
-    )
-    prior.add_argument(
-        "--tolerance-mrad",
-        type=float,
-        default=DEFAULT_TOLERANCE_RAD * 1e3,
-        metavar="R",
-        help="std of every joint origin's rotation errors (and revolute offsets) in mrad "
-        "(default %(default)g)",
-    )
-    prior.add_argument(
-        "--tolerances",
-        metavar="FILE.yaml",
-        help="per-joint tolerances: {default: {mm, mrad}, joints: {PATTERN: {mm, mrad}}} "
-        "(shell patterns over URDF joint names; the first match wins)",
-    )
-    prior.add_argument(
+    add_tolerance_arguments(parser)
+    parser.add_argument(
         "--no-prior",
         action="store_true",
         help="plain least squares: no prior, the data alone decide (tolerances still judge "
@@ -90,23 +80,45 @@ def add_fit_arguments(parser: argparse.ArgumentParser) -> None:
         default="none",
         help="Levenberg-Marquardt damping of the steps (default none)",
     )
-    parser.add_argument(
-        "--accept-misfit",
-        action="store_true",
-        help="write the outputs even when the fit is no calibration (residuals tens of times the "
-        "noise, corrections far beyond the tolerances), with the warning",
+
+
+def add_tolerance_arguments(parser: argparse.ArgumentParser) -> None:
+    """The tolerances: a Gaussian prior at the nominal (and, for a kit, what it does not know)."""
+    prior = parser.add_argument_group("tolerances (a Gaussian prior at the nominal robot)")
+    prior.add_argument(
+        "--tolerance-mm",
+        type=float,
+        default=DEFAULT_TOLERANCE_M * 1e3,
+        metavar="T",
+        help="std of every joint origin's translation errors (and prismatic offsets) in mm "
+        "(default %(default)g)",
+    )
+    prior.add_argument(
+        "--tolerance-mrad",
+        type=float,
+        default=DEFAULT_TOLERANCE_RAD * 1e3,
+        metavar="R",
+        help="std of every joint origin's rotation errors (and revolute offsets) in mrad "
+        "(default %(default)g)",
+    )
+    prior.add_argument(
+        "--tolerances",
+        metavar="FILE.yaml",
+        help="per-joint tolerances: {default: {mm, mrad}, joints: {PATTERN: {mm, mrad}}} "
+        "(shell patterns over URDF joint names; the first match wins)",
     )
 
 
-def tolerances(args) -> Tolerances:
-    """The tolerances the flags state: ``--tolerance-mm/-mrad``, then a ``--tolerances`` file over them."""
+def tolerances(args: argparse.Namespace) -> Tolerances:
+    """The tolerances the flags state: ``--tolerance-mm/-mrad``, then a ``--tolerances`` file over
+    them."""
     from ..engine.priors import Tolerances, read_tolerances
 
     flags = Tolerances(args.tolerance_mm * 1e-3, args.tolerance_mrad * 1e-3)
     return read_tolerances(args.tolerances, flags) if args.tolerances else flags
 
 
-def identify_options(args) -> IdentifyOptions:
+def identify_options(args: argparse.Namespace) -> IdentifyOptions:
     """The :class:`IdentifyOptions` of the fitting flags."""
     from ..engine.identify import IdentifyOptions
 
@@ -122,22 +134,24 @@ def identify_options(args) -> IdentifyOptions:
     )
 
 
-def refuse_misfit(result, accept: bool) -> None:
-    """A ModcalError (nothing written) when the fit is no calibration, unless ``accept``: then a warning."""
-    if not result.misfit.gross:
+def refuse_misfit(result: CalibrationResult, accept: bool) -> None:
+    """A ModcalError (nothing written) when the fit is no calibration, unless ``accept``: then a
+    warning."""
+    if not result.validation.misfit.gross:
         return
-    findings = "; ".join(result.misfit.findings)
+    findings = "; ".join(result.validation.misfit.findings)
     if not accept:
         raise ModcalError(
-            f"the fit is no calibration, so nothing was written: {findings}; --accept-misfit writes "
-            "it anyway"
+            f"the fit is no calibration, so nothing was written: {findings}; --accept-misfit "
+            "writes it anyway"
         )
     log.warning("the fit is no calibration (written because of --accept-misfit): %s", findings)
 
 
-def noise_line(result) -> str | None:
-    """``noise estimated per axis: position 0.35 mm, orientation 1.2 mrad`` (None when all was given)."""
-    estimated = result.noise.get("estimated", {})
+def noise_line(result: CalibrationResult) -> str | None:
+    """``noise estimated per axis: position 0.35 mm, orientation 1.2 mrad`` (None when all was
+    given)."""
+    estimated = result.statistics.noise.get("estimated", {})
     if not estimated:
         return None
     parts = [
@@ -156,6 +170,7 @@ def print_breakdown(section: str, parts: dict) -> None:
         for key, figures in entries.items():
             before, after = figures["before"], figures["after"]
             print(
-                f"  {section} {label} {key}: RMS position error {before['rms_position_m'] * 1e3:.4f} mm -> "
+                f"  {section} {label} {key}: RMS position error "
+                f"{before['rms_position_m'] * 1e3:.4f} mm -> "
                 f"{after['rms_position_m'] * 1e3:.4f} mm ({after['n']} rows)"
             )

@@ -4,11 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from .arguments import (
-    add_data_unit_arguments,
-    add_noise_arguments,
-    add_random_error_arguments,
-)
+from .arguments import add_data_unit_arguments, add_random_error_arguments
+from .fit_options import add_solver_arguments
 
 EPILOG_CALIBRATE_KIT = """examples:
   modcal simulate-kit examples/kit/order1.yaml examples/kit/order2.yaml -o truth_kit.yaml
@@ -56,19 +53,14 @@ def _add_calibrate_kit_command(commands: argparse._SubParsersAction) -> None:
         default=None,
         help="full poses or positions only (default: what the data hold)",
     )
-    add_noise_arguments(fit, "weights the residuals")
+    fit.add_argument(
+        "--known-marker",
+        action="store_true",
+        help="the data measure the leaf end-effector frames themselves; default: each assembly's "
+        "marker offsets are unknown and estimated",
+    )
+    add_solver_arguments(fit)
     add_data_unit_arguments(fit)
-    fit.add_argument(
-        "--max-iterations", type=int, default=50, metavar="N", help="iteration limit (default 50)"
-    )
-    fit.add_argument(
-        "--max-std",
-        type=float,
-        default=0.005,
-        metavar="S",
-        help="leave free the combinations the data determine no better than S (m or rad; "
-        "default 0.005)",
-    )
     fit.add_argument(
         "--suggest",
         nargs="+",

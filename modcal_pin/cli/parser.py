@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 
+from ..kit import DEFAULT_ACCURACY_M
 from .arguments import (
     add_data_unit_arguments,
     add_error_model_arguments,
@@ -15,9 +16,10 @@ from .arguments import (
     add_robot_arguments,
     seed,
 )
-from .fit_options import add_fit_arguments
+from .fit_options import add_fit_arguments, add_tolerance_arguments
 from .kit_grammar import add_kit_commands
 from .planning_grammar import add_score_poses_command, add_select_poses_command
+from .ros_grammar import add_export_command, add_ros_output_arguments
 from .view_grammar import add_report_command, add_view_command
 
 EPILOG_SIMULATE = """examples:
@@ -79,7 +81,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_score_poses_command(commands)
     _add_frames_command(commands)
     add_kit_commands(commands)
-    _add_export_command(commands)
+    add_export_command(commands)
     return parser
 
 
@@ -103,6 +105,15 @@ def _add_aim2urdf_command(commands: argparse._SubParsersAction) -> None:
         help="apply the instance errors of a kit calibration (modules and connectors by serial); "
         "warns when the kit cannot predict this assembly",
     )
+    aim.add_argument(
+        "--accuracy-mm",
+        type=float,
+        default=DEFAULT_ACCURACY_M * 1e3,
+        metavar="A",
+        help="with --kit: the accuracy the assembly must be predicted to; a warning names the "
+        "predicted std and where it comes from when it is beyond A (default %(default)g mm)",
+    )
+    add_tolerance_arguments(aim)
 
 
 def _add_simulate_command(commands: argparse._SubParsersAction) -> None:
@@ -199,32 +210,7 @@ def _add_calibrate_command(commands: argparse._SubParsersAction) -> None:
         metavar="FILE",
         help="report page to write: summary, plots and the 3D view in one self-contained HTML file",
     )
-    _add_ros_output_arguments(cal)
-
-
-def _add_ros_output_arguments(parser: argparse.ArgumentParser) -> None:
-    """calibrate's ROS outputs (docs/ros.md)."""
-    parser.add_argument(
-        "--ur-kinematics",
-        metavar="YAML",
-        help="write the calibration as a UR kinematics_params file (ROBOT: a ur_description URDF)",
-    )
-    parser.add_argument(
-        "--ur-kinematics-in",
-        metavar="YAML",
-        help="the robot's factory kinematics file: its hash is carried into --ur-kinematics",
-    )
-    parser.add_argument(
-        "--xacro-overlay",
-        metavar="YAML",
-        help="write every joint's origin {xyz, rpy} for a xacro to read with xacro.load_yaml",
-    )
-    parser.add_argument(
-        "--keep-structure",
-        action="store_true",
-        help="hold the nominal parallel / intersecting / "
-        "perpendicular joint axes (closed-form IK); says what it costs, on --validate data too",
-    )
+    add_ros_output_arguments(cal)
 
 
 EPILOG_CROSS_VALIDATE = """examples:
@@ -337,58 +323,3 @@ def _add_frames_command(commands: argparse._SubParsersAction) -> None:
         help="folder to resolve package:// URIs and a xacro's $(find PKG) in (repeatable)",
     )
     add_lock_argument(frames)
-
-
-EPILOG_EXPORT = """examples:
-  modcal export ur5e.urdf report.json --format ur-kinematics -o my_robot_calibration.yaml
-  modcal export ur.urdf.xacro ur_type:=ur10e overlay.yaml --format ur-kinematics \\
-      --ur-kinematics-in factory.yaml -o k.yaml
-  modcal export robot.urdf.xacro report.json --format xacro-overlay -o origins.yaml
-
-Then: ros2 launch ur_robot_driver ur_control.launch.py ur_type:=ur5e robot_ip:=... \\
-        kinematics_params_file:=$PWD/my_robot_calibration.yaml   (docs/ros.md)
-"""
-
-
-def _add_export_command(commands: argparse._SubParsersAction) -> None:
-    export = commands.add_parser(
-        "export",
-        help="write a calibration (report or overlay) as a UR kinematics file or a xacro overlay",
-        epilog=EPILOG_EXPORT,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    export.add_argument(
-        "robot",
-        metavar="ROBOT",
-        help="the nominal robot the calibration was made for: URDF or xacro "
-        "file (name:=value arguments anywhere on the line)",
-    )
-    export.add_argument(
-        "--package-dir",
-        action="append",
-        default=None,
-        metavar="DIR",
-        help="folder to resolve package:// URIs and $(find PKG) in (repeatable)",
-    )
-    export.add_argument(
-        "calibration",
-        metavar="CALIBRATION",
-        nargs="?",
-        default=None,
-        help="a calibrate --report JSON, --overlay YAML or --xacro-overlay YAML (default: none, "
-        "the "
-        "nominal robot's own origins, e.g. to start a xacro's origins file)",
-    )
-    export.add_argument(
-        "--format",
-        choices=("ur-kinematics", "xacro-overlay"),
-        required=True,
-        help="ur-kinematics: ur_description's kinematics_params; xacro-overlay: every joint's "
-        "origin",
-    )
-    export.add_argument(
-        "--ur-kinematics-in",
-        metavar="YAML",
-        help="the robot's factory kinematics file: its hash is carried over",
-    )
-    export.add_argument("-o", "--output", required=True, metavar="YAML", help="file to write")

@@ -19,6 +19,7 @@ The paper's first-order form ``origin (I + hat(xi))`` is available as ``mode="fi
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -37,8 +38,10 @@ REGISTRATION_KINDS = ("base", "marker")
 @dataclass(frozen=True)
 class ErrorBlock:
     """One error block: ``kind`` is "joint" or "fixed" (the robot: ``name`` is the URDF joint), or
-    "base" / "marker" (the registration: ``name`` is "base" or the measured point's key).
-    ``translation_only`` blocks have only dx, dy, dz (a marker seen by position data)."""
+    "base" / "marker" (the registration: ``name`` is "base" or the measured point's key). A kit's
+    blocks are "socket" and "connector" twists and "offset" blocks, a joint offset alone
+    (:mod:`modcal_pin.kit.parameterisation`). ``translation_only`` blocks have only dx, dy, dz (a
+    marker seen by position data)."""
 
     kind: str
     name: str
@@ -48,6 +51,8 @@ class ErrorBlock:
 
     @property
     def components(self) -> tuple[str, ...]:
+        if self.kind == "offset":
+            return ("dq",)
         return (COMPONENTS[:3] if self.translation_only else COMPONENTS) + (
             ("dq",) if self.offset else ()
         )
@@ -73,7 +78,10 @@ class ErrorBlock:
         )
 
     def twist(self, values: np.ndarray) -> np.ndarray:
-        """The block's 6-D twist from its parameter values (zeros for the absent rotation)."""
+        """The block's 6-D twist from its parameter values (zeros for the absent rotation, and for
+        an offset block)."""
+        if self.kind == "offset":
+            return np.zeros(6)
         return np.r_[values[:3], 0.0, 0.0, 0.0] if self.translation_only else np.asarray(values[:6])
 
 
@@ -128,7 +136,11 @@ TOOL_MODES = (True, False, "auto")
 
 
 def error_layout(
-    model: KinematicModel, *, offsets: bool = False, tool: bool | str = "auto", fixed_joints=()
+    model: KinematicModel,
+    *,
+    offsets: bool = False,
+    tool: bool | str = "auto",
+    fixed_joints: Sequence[str] = (),
 ) -> ErrorLayout:
     """The error blocks for calibrating ``model``.
 
@@ -174,7 +186,11 @@ def error_layout(
 
 
 def registration_blocks(
-    layout: ErrorLayout, point_keys=(), *, base: bool = True, translation_only: bool = False
+    layout: ErrorLayout,
+    point_keys: Sequence[str] = (),
+    *,
+    base: bool = True,
+    translation_only: bool = False,
 ) -> ErrorLayout:
     """``layout`` (the robot) followed by the registration blocks: the device frame when ``base``,
     and one marker block per measured-point key in ``point_keys`` (3 parameters with
@@ -230,25 +246,20 @@ def local_origins(s: Structure) -> tuple[dict[int, np.ndarray], dict[int, np.nda
     {joint index: origin} for movable joints and {frame index: origin} for the other frames, each
     in the frame of its URDF parent link. All at once: one stacked product with the inverses of
     the parents' placements (their transposes when rigid)."""
-    joints: dict[int, np.ndarray] = {}
-    frames: dict[int, np.ndarray] = {}
-    place, keys, parents, children = s.frame_placements, [], [], []
+    place, keys, pairs = s.frame_placements, [], []
     for f in s.parents_first[1:]:
         p = int(s.frame_parent_frame[f])
         if s.frame_kinds[f] == "joint":
-            j = int(s.frame_parent_joint[f])
-            keys.append((joints, j))
-            parents.append(place[p])
-            children.append(s.joint_placements[j])
+            keys.append((True, int(s.frame_parent_joint[f])))
+            pairs.append((place[p], s.joint_placements[keys[-1][1]]))
         else:
             same_segment = s.frame_parent_joint[p] == s.frame_parent_joint[f]
-            keys.append((frames, int(f)))
-            parents.append(place[p] if same_segment else np.eye(4))
-            children.append(place[f])
-    origins = relative(np.reshape(parents, (-1, 4, 4)), np.reshape(children, (-1, 4, 4)))
-    for (origins_of, key), origin in zip(keys, origins):
-        origins_of[key] = origin
-    return joints, frames
+            keys.append((False, int(f)))
+            pairs.append((place[p] if same_segment else np.eye(4), place[f]))
+    stacked = np.reshape(pairs, (-1, 2, 4, 4))
+    origins = relative(stacked[:, 0], stacked[:, 1])
+    joints = {k: origin for (joint, k), origin in zip(keys, origins) if joint}
+    return joints, {k: origin for (joint, k), origin in zip(keys, origins) if not joint}
 
 
 @dataclass(frozen=True, eq=False)
@@ -258,7 +269,7 @@ class ErrorParameters:
     layout: ErrorLayout
     values: np.ndarray
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         values = np.array(self.values, dtype=float).reshape(-1)
         if values.size != self.layout.size:
             raise InvalidValueError(

@@ -13,11 +13,14 @@ below :data:`NOISE_FLOOR` (noise-free simulations).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Iterable
 
 import numpy as np
 
-NOISE_GROUP_KINDS = ("position", "orientation")
+from .noise_groups import NoiseGroup
+from .parameterisation import State
+from .solver import Solver
+
 FACTOR_RTOL = 0.02
 MAX_ROUNDS = 12
 NOISE_FLOOR = (
@@ -25,46 +28,10 @@ NOISE_FLOOR = (
 )
 
 
-@dataclass(frozen=True, eq=False)
-class NoiseGroup:
-    """Residual components sharing one noise level: ``kind`` "position" or "orientation", the
-    measured point's ``key`` ("" when there is one), the data rows and the residual components."""
-
-    kind: str
-    key: str
-    rows: np.ndarray
-    components: slice
-
-    @property
-    def name(self) -> str:
-        return f"{self.kind}:{self.key}" if self.key else self.kind
-
-
-def noise_groups(
-    point_index: np.ndarray, keys: tuple[str, ...], k: int, position: bool, orientation: bool
-) -> tuple[NoiseGroup, ...]:
-    """The groups to estimate: position axes when ``position``, rotation axes (pose data, k = 6)
-    when ``orientation``, each per measured point when there are several."""
-    several = len(keys) > 1
-    out = []
-    for kind, wanted, components in (
-        ("position", position, slice(0, 3)),
-        ("orientation", orientation and k == 6, slice(3, 6)),
-    ):
-        if wanted:
-            out += [
-                NoiseGroup(
-                    kind, key if several else "", np.flatnonzero(point_index == i), components
-                )
-                for i, key in enumerate(keys)
-            ]
-    return tuple(out)
-
-
 def variance_factors(
     groups: tuple[NoiseGroup, ...],
     weighted_residuals: np.ndarray,
-    jacobian_blocks,
+    jacobian_blocks: Iterable[tuple[slice, np.ndarray]],
     basis: np.ndarray,
     prior_normal: np.ndarray | None,
 ) -> np.ndarray:
@@ -79,7 +46,7 @@ def variance_factors(
     for g, group in enumerate(groups):
         member[g, group.rows] = True
     for rows, A in jacobian_blocks if r else ():
-        projected = np.einsum("nr,nkl->rkl", basis, A)  # (r, k, len)
+        projected = np.tensordot(basis, A, axes=(0, 0))  # (r, k, len), by BLAS
         for g, group in enumerate(groups):
             inside = member[g, rows]
             if inside.any():
@@ -99,7 +66,9 @@ def converged(factors: np.ndarray) -> bool:
     return bool(np.all(np.abs(factors - 1.0) <= FACTOR_RTOL))
 
 
-def estimated_fit(solver, state, summary: dict, groups: tuple[NoiseGroup, ...]):
+def estimated_fit(
+    solver: Solver, state: State, summary: dict, groups: tuple[NoiseGroup, ...]
+) -> tuple[State, dict, int]:
     """Reweight and refit until the variance factors of ``groups`` are one (at most
     :data:`MAX_ROUNDS` rounds). ``solver`` (:class:`~modcal_pin.engine.solver.Solver`) fitted ``state``
     with its weights as they are; returns the final state and summary (iterations added up) and
@@ -123,25 +92,27 @@ def estimated_fit(solver, state, summary: dict, groups: tuple[NoiseGroup, ...]):
     return state, dict(summary, iterations=iterations), rounds
 
 
-def reweight(solver, groups: tuple[NoiseGroup, ...], factors: np.ndarray) -> None:
+def reweight(solver: Solver, groups: tuple[NoiseGroup, ...], factors: np.ndarray) -> None:
     """Divide each group's weights by the square root of its variance factor (at most 1 / :data:`NOISE_FLOOR`)."""
     for group, factor in zip(groups, factors):
         weights = solver.objective.w[group.rows, group.components] / np.sqrt(factor)
         solver.objective.w[group.rows, group.components] = np.minimum(weights, 1.0 / NOISE_FLOOR)
 
 
-def rescale_once(solver, state, groups: tuple[NoiseGroup, ...]) -> None:
+def rescale_once(solver: Solver, state: State, groups: tuple[NoiseGroup, ...]) -> None:
     """The groups' noise set from the residuals at ``state`` without a refit (a fit that stopped
     short: its noise still tells how far off it is)."""
     reweight(solver, groups, _factors(solver, state, groups, np.ones(solver.layout.size, bool)))
     state.problem = None
 
 
-def _factors(solver, state, groups: tuple[NoiseGroup, ...], free: np.ndarray) -> np.ndarray:
+def _factors(
+    solver: Solver, state: State, groups: tuple[NoiseGroup, ...], free: np.ndarray
+) -> np.ndarray:
     objective = solver.objective
-    root = np.sqrt(objective.robust_weights(state.lin.residuals))[:, None]
+    root = np.sqrt(objective.robust_weights(state.linearization.residuals))[:, None]
     weights = objective.w * root
-    basis = solver.subspace(solver.reduced(state), free).basis
+    basis = solver.subspace(solver.identifying(solver.reduced(state), state), free).basis
     prior = None
     if solver.prior is not None:
         P = solver.prior_equations(state)[0] @ basis
@@ -154,10 +125,12 @@ def _factors(solver, state, groups: tuple[NoiseGroup, ...], free: np.ndarray) ->
                 np.transpose(J, (2, 1, 0)) * weights[rows].T[None] * solver.scale[:, None, None],
             )  # (n, k, len)
 
-    return variance_factors(groups, state.lin.residuals * weights, weighted_blocks(), basis, prior)
+    return variance_factors(
+        groups, state.linearization.residuals * weights, weighted_blocks(), basis, prior
+    )
 
 
-def group_noise(solver, groups: tuple[NoiseGroup, ...]) -> dict[str, float]:
+def group_noise(solver: Solver, groups: tuple[NoiseGroup, ...]) -> dict[str, float]:
     """The noise level of each group at the solver's current weights [m or rad per axis]."""
     return {
         g.name: float(1.0 / solver.objective.w[g.rows[0], g.components.start])

@@ -343,7 +343,7 @@ class KinematicModel(JointLimits):
             poses = frame(int(frame_ids[0]))
         else:
             poses = Poses(np.empty((3, 3, N)), np.empty((3, N)))
-            for f in np.unique(frame_ids):
+            for f in sorted(set(frame_ids.tolist())):  # (np.unique would import numpy.ma)
                 rows = frame_ids == f
                 some = frame(int(f)).rows(rows)
                 poses.R[:, :, rows], poses.p[:, rows] = some.R, some.p
