@@ -41,9 +41,21 @@ def residual_weights(
     return w
 
 
+def _median(values: np.ndarray) -> float:
+    """``np.median`` of a 1-D array by partition, without np.median's NaN check, which imports
+    ``numpy.ma`` on first use in numpy 2 (15-40 ms of a fresh process's first fit)."""
+    half = values.size // 2
+    if values.size % 2:
+        return float(np.partition(values, half)[half])
+    if not values.size:
+        return float(np.median(values))
+    part = np.partition(values, [half - 1, half])
+    return float((part[half - 1] + part[half]) / 2)
+
+
 def robust_spread(weighted: np.ndarray) -> float:
     """Robust standard deviation of weighted residual components (N, k), never zero."""
-    spread = MAD_TO_SIGMA * float(np.median(np.abs(weighted)))
+    spread = MAD_TO_SIGMA * _median(np.abs(weighted).ravel())
     return spread if spread > 0 else max(float(np.sqrt(np.mean(weighted**2))), 1e-300)
 
 
