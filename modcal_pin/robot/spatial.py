@@ -105,11 +105,16 @@ def log6(T: np.ndarray) -> np.ndarray:
     return np.array(pin.log6(T).vector)
 
 
+FEW = 16  # up to this many transforms, log6_many calls Pinocchio per row
+
+
 def log6_many(T: np.ndarray) -> np.ndarray:
     """Twists (N, 6) of rigid transforms (N, 4, 4), vectorised; equal to Pinocchio's ``log6`` row by
     row (rotations within 1e-3 rad of a half turn, where the closed form loses digits, are left to
     it)."""
     T = np.asarray(T, dtype=float)
+    if len(T) <= FEW:  # Pinocchio's own, row by row: faster than the array expressions below
+        return np.array([pin.log6(pin.SE3(M)).vector for M in T]).reshape(len(T), 6)
     R, p = T[:, :3, :3], T[:, :3, 3]
     theta = rotation_angle(R)
     half_skew = 0.5 * np.stack(
