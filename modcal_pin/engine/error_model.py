@@ -27,7 +27,7 @@ import numpy as np
 
 from ..exceptions import InvalidValueError, ModcalError, UnknownNameError
 from ..robot.model import KinematicModel
-from ..robot.spatial import error_transform, exp6, log6_many, project_to_se3, relative
+from ..robot.spatial import error_transform, exp6, is_rigid, log6_many, project_to_se3, relative
 from ..robot.structure import Structure
 
 COMPONENTS = ("dx", "dy", "dz", "rx", "ry", "rz")
@@ -368,7 +368,8 @@ class ErrorGeometry:
     def parameters(self, transforms: np.ndarray, offsets: np.ndarray) -> ErrorParameters:
         """Error parameters of block transforms, ``xi = log(T0^-1 T)`` (the paper's eq. 35)."""
         values: list[float] = []
-        twists = log6_many(project_to_se3(relative(self.nominal_transforms, transforms)))
+        E = relative(self.nominal_transforms, transforms)
+        twists = log6_many(E if is_rigid(E) else project_to_se3(E))  # non-rigid: first order
         for k, b in enumerate(self.layout.blocks):
             xi = twists[k]
             values.extend(xi[:3] if b.translation_only else xi)
