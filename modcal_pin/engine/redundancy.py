@@ -55,8 +55,8 @@ def check_redundancy(solver: Solver, state: State, data: MeasurementSet, needed:
 
 def distinct_rows(a: np.ndarray) -> int:
     """The number of distinct rows of a 2-D array: the rows sorted lexicographically, then those
-    unlike their predecessor counted (numpy 2's ``np.unique(axis=0)`` does the same 3x slower,
-    and imports ``numpy.ma`` on first use: 30-40 ms of a fresh process's first fit)."""
+    unlike their predecessor counted (numpy 2's ``np.unique(axis=0)`` does the same about 1.3x
+    slower, and imports ``numpy.ma`` on first use: 30-40 ms of a fresh process's first fit)."""
     if len(a) == 0:
         return 0
     rows = a[np.lexsort(a.T[::-1])]
