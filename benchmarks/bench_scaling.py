@@ -5,9 +5,12 @@ start-up times. Prints tables; asserts nothing.
 The floor is what Pinocchio itself costs for the same work: one pass of forward kinematics plus
 the frame Jacobian (``pin.forwardKinematics``, ``pin.updateFramePlacement``,
 ``pin.computeFrameJacobian``) over the same configurations, times the iterations the
-identification used (a pass: the median of three). Time is the identification's own ``time_s``
-(median of several runs); peak memory is the largest numpy/Python allocation during one
-identification (``tracemalloc``).
+identification used. Time is the identification's own ``time_s``. Each run times one
+identification and then one floor pass, in turn, and both figures are the best of the runs (a
+burst of load on the shared machine touches both sides alike); peak memory is the largest
+numpy/Python allocation during one identification (``tracemalloc``). It ends with the Panda's
+10,000 full poses as a command-line user gets them (a fresh process, ``modcal calibrate``) and
+the start-up times (benchmarks/fresh_process.py).
 
     python benchmarks/bench_scaling.py            # about 2 minutes
     python benchmarks/bench_scaling.py --quick    # up to 10,000 poses and 16 modules
@@ -16,13 +19,15 @@ identification (``tracemalloc``).
 from __future__ import annotations
 
 import statistics
-import subprocess
 import sys
+import tempfile
 import time
 import tracemalloc
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
+from fresh_process import calibrate_command, fresh_and_warm, help_imports, startup_walls
 
 from modcal_pin import (
     IdentifyOptions,
@@ -35,6 +40,7 @@ from modcal_pin import (
     random_configurations,
     random_errors,
     simulate_measurements,
+    write_csv,
 )
 from modcal_pin.robot.loading import from_urdf_text, load_model
 
@@ -68,24 +74,28 @@ def simulated(model, n: int, measure: str, seed: int = 0):
 
 
 def measure_case(model, values, data, repeats: int) -> dict:
-    """Median identification time, iterations, peak memory and the floor for one data set."""
+    """Identification time, iterations, peak memory and the floor for one data set. Each repeat
+    times one identification and then one floor pass, in turn, so a burst of load on the machine
+    touches both; ``time_s`` and ``floor_s`` are the best of the repeats on each side (the median
+    time is kept as ``median_s``)."""
     layout = error_layout(model)
-    times, result = [], None
+    times, passes, result = [], [], None
     for _ in range(repeats):
         result = identify(Problem(model, data, layout, known_base=True, known_marker=True), OPTIONS)
         times.append(result.convergence.time_s)
+        passes.append(floor_s(model, values, repeats=1))
     tracemalloc.start()
     identify(Problem(model, data, layout, known_base=True, known_marker=True), OPTIONS)
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
-    floor = floor_s(model, values) * result.convergence.iterations
-    median = statistics.median(times)
+    floor = min(passes) * result.convergence.iterations
     return {
-        "time_s": median,
+        "time_s": min(times),
+        "median_s": statistics.median(times),
         "iterations": result.convergence.iterations,
         "peak_mb": peak / 2**20,
         "floor_s": floor,
-        "x_floor": median / floor,
+        "x_floor": min(times) / floor,
         "parameters": result.statistics.full_layout.size,
     }
 
@@ -156,25 +166,49 @@ def modules_scaling(counts, poses: int = 1000) -> None:
     print(f"growth exponent in parameters: time {growth:.2f}")
 
 
-def startup() -> None:
-    def wall(argv) -> float:
-        times = []
-        for _ in range(5):
-            started = time.perf_counter()
-            subprocess.run(argv, check=True, capture_output=True)
-            times.append(time.perf_counter() - started)
-        return statistics.median(times)
+def command_line(model, n: int = 10_000) -> None:
+    """The Panda case of ``n`` full poses as a user runs it: the first identify() of fresh
+    processes beside the later calls, and the process wall of ``modcal calibrate``."""
+    _, data = simulated(model, n, "pose")
+    with tempfile.TemporaryDirectory() as folder:
+        csv = Path(folder) / "panda.csv"
+        write_csv(csv, data)
+        case = {"robot": "panda", "tool": "panda_hand_tcp", "csv": csv, "known": True}
+        case |= {"noise_m": NOISE_M, "noise_rad": NOISE_RAD}
+        runs, command = fresh_and_warm(case, 3, 3), calibrate_command(case, 3)
+    print(f"\nPanda, {n} full poses, as a command-line user gets it")
+    print(
+        f"  time_s, first call of a fresh process: {statistics.median(runs.fresh):.3f} s "
+        f"(median of {len(runs.fresh)}), {runs.ratio:.2f}x the later calls of the same process"
+    )
+    print(
+        f"  modcal calibrate --known-base --known-marker: process wall best "
+        f"{min(command.walls):.2f} s, its time_s {statistics.median(command.time_s):.3f} s"
+    )
 
-    python = sys.executable
-    modcal = str(__import__("pathlib").Path(python).parent / "modcal")
-    print("\nstart-up (median of 5, wall clock)")
-    print(f"  python -c 'import modcal_pin': {wall([python, '-c', 'import modcal_pin']):.3f} s")
-    print(f"  python -c 'pass' (the interpreter alone): {wall([python, '-c', 'pass']):.3f} s")
-    print(f"  modcal --help: {wall([modcal, '--help']):.3f} s")
+
+def startup() -> None:
+    walls = startup_walls()
+    print("\nstart-up (best of 15 process walls, taken in turn)")
+    for name, wall in walls.items():
+        print(f"  {name}: {wall:.3f} s")
+    base = walls["import pinocchio, numpy"]
+    print(
+        f"  import modcal_pin / import pinocchio, numpy: {walls['import modcal_pin'] / base:.2f}; "
+        f"from modcal_pin import identify / the same: "
+        f"{walls['from modcal_pin import identify'] / base:.2f}"
+    )
+    print(
+        f"  modcal --help / from modcal_pin import identify: "
+        f"{walls['modcal --help'] / walls['from modcal_pin import identify']:.2f}; "
+        f"modcal --help imports {', '.join(help_imports()) or 'none'} of numpy, pinocchio, "
+        "scipy, meshcat"
+    )
 
 
 if __name__ == "__main__":
     quick = "--quick" in sys.argv
     poses_scaling([100, 1000, 10_000] if quick else [100, 1000, 3000, 10_000, 30_000, 100_000])
     modules_scaling([2, 4, 8, 16] if quick else [2, 4, 8, 16, 30])
+    command_line(load_model("panda", ["panda_hand_tcp"]))
     startup()

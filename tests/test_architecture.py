@@ -17,6 +17,7 @@ ORDER = [
     "testing",
     "robot.packages",
     "robot.structure",
+    "robot.joint_limits",
     "robot.model",
     "robot.locking",
     "robot.urdf_checks",
@@ -40,6 +41,7 @@ ORDER = [
     "measurements.probe",
     "measurements.consistency",
     "measurements.configuration_files",
+    "engine.defaults",
     "engine.error_model",
     "engine.registration",
     "engine.residuals",
@@ -110,6 +112,10 @@ ORDER = [
     "cli.arguments",
     "cli.fit_options",
     "cli.demo",
+    "cli.view_grammar",
+    "cli.planning_grammar",
+    "cli.kit_grammar",
+    "cli.ros_grammar",
     "cli.parser",
     "cli.inputs",
     "cli.frames",
@@ -120,6 +126,7 @@ ORDER = [
     "cli.calibrate",
     "cli.cross_validate",
     "cli.commands",
+    "cli.entry",
 ]
 
 

@@ -27,7 +27,7 @@ import numpy as np
 
 from ..exceptions import InvalidValueError, ModcalError, UnknownNameError
 from ..robot.model import KinematicModel
-from ..robot.spatial import error_transform, exp6, log6, relative
+from ..robot.spatial import error_transform, exp6, is_rigid, log6_many, project_to_se3, relative
 from ..robot.structure import Structure
 
 COMPONENTS = ("dx", "dy", "dz", "rx", "ry", "rz")
@@ -244,18 +244,22 @@ def _carrier_frame(s: Structure, fid: int) -> int | None:
 def local_origins(s: Structure) -> tuple[dict[int, np.ndarray], dict[int, np.ndarray]]:
     """The URDF ``<origin>`` of every joint, split back out of Pinocchio's merged placements:
     {joint index: origin} for movable joints and {frame index: origin} for the other frames, each
-    in the frame of its URDF parent link."""
-    joints, frames = {}, {}
-    place = s.frame_placements
+    in the frame of its URDF parent link. All at once: one stacked product with the inverses of
+    the parents' placements (their transposes when rigid)."""
+    place, keys, pairs = s.frame_placements, [], []
     for f in s.parents_first[1:]:
         p = int(s.frame_parent_frame[f])
         if s.frame_kinds[f] == "joint":
-            j = int(s.frame_parent_joint[f])
-            joints[j] = relative(place[p], s.joint_placements[j])
+            keys.append((True, int(s.frame_parent_joint[f])))
+            pairs.append((place[p], s.joint_placements[keys[-1][1]]))
         else:
             same_segment = s.frame_parent_joint[p] == s.frame_parent_joint[f]
-            frames[f] = relative(place[p] if same_segment else np.eye(4), place[f])
-    return joints, frames
+            keys.append((False, int(f)))
+            pairs.append((place[p] if same_segment else np.eye(4), place[f]))
+    stacked = np.reshape(pairs, (-1, 2, 4, 4))
+    origins = relative(stacked[:, 0], stacked[:, 1])
+    joints = {k: origin for (joint, k), origin in zip(keys, origins) if joint}
+    return joints, {k: origin for (joint, k), origin in zip(keys, origins) if not joint}
 
 
 @dataclass(frozen=True, eq=False)
@@ -364,8 +368,10 @@ class ErrorGeometry:
     def parameters(self, transforms: np.ndarray, offsets: np.ndarray) -> ErrorParameters:
         """Error parameters of block transforms, ``xi = log(T0^-1 T)`` (the paper's eq. 35)."""
         values: list[float] = []
+        E = relative(self.nominal_transforms, transforms)
+        twists = log6_many(E if is_rigid(E) else project_to_se3(E))  # non-rigid: first order
         for k, b in enumerate(self.layout.blocks):
-            xi = log6(relative(self.nominal_transforms[k], transforms[k]))
+            xi = twists[k]
             values.extend(xi[:3] if b.translation_only else xi)
             if b.offset:
                 values.append(offsets[k])

@@ -22,7 +22,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
-from threadpoolctl import threadpool_limits
+from threadpoolctl import ThreadpoolController
 
 from ..exceptions import InvalidValueError
 from ..measurements.joint_values import data_values
@@ -45,7 +45,7 @@ from .noise_groups import noise_groups
 from .observability import indices
 from .options import IdentifyOptions
 from .parameterisation import State
-from .redundancy import check_redundancy, structural_rank
+from .redundancy import check_redundancy, distinct_rows, structural_rank
 from .result import (
     CalibrationResult,
     Convergence,
@@ -67,6 +67,10 @@ __all__ = [
     "evaluate",
     "identify",
 ]
+
+# the BLAS and OpenMP libraries loaded with numpy and Pinocchio, found once: threadpoolctl's scan
+# of the loaded libraries (10-15 ms) would otherwise be the first identification's
+_BLAS = ThreadpoolController()
 
 
 @dataclass(frozen=True)
@@ -129,7 +133,7 @@ def identify(
     # BLAS single-threaded: the solver's matrices are tall and thin (n <= a few hundred columns),
     # where threads gain little on an idle machine and lose badly on a busy one (a 24,000 x 61
     # QR: 0.044 s on one thread, 0.80 s on two threads while another process kept a core busy)
-    with threadpool_limits(limits=1):
+    with _BLAS.limit(limits=1):
         parameterisation = RobotParameterisation(
             problem.model, problem.data, problem.full_layout(), options, problem.kind
         )
@@ -272,7 +276,7 @@ def _statistics(problem: Problem, solver: Solver, fitted: Fit, starts: tuple) ->
         position_std_m=_frozen(_position_std(solver, fitted)),
         point_keys=lin.keys,
         point_index=_frozen(lin.point_index),
-        observability=indices(sub.robot_singular_values, len(np.unique(lin.values, axis=0))),
+        observability=indices(sub.robot_singular_values, distinct_rows(lin.values)),
     )
 
 

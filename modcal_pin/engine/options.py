@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from ..exceptions import InvalidValueError
+from .defaults import DEFAULT_MAX_STD
 from .objective import LOSSES
 from .priors import Tolerances
 from .residuals import FRAMES, JACOBIANS
@@ -54,7 +55,7 @@ class IdentifyOptions:
     loss: str = "linear"
     loss_scale: float = 3.0
     subspace: str = "current"
-    max_std: float = 0.02
+    max_std: float = DEFAULT_MAX_STD
     tolerances: Tolerances = Tolerances()
     prior: bool = True
 

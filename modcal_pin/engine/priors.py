@@ -19,14 +19,10 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
-import yaml
 
 from ..exceptions import InvalidValueError, ModcalError, UnknownNameError
-from ..yaml_files import load_yaml, yaml_problem
+from .defaults import DEFAULT_TOLERANCE_M, DEFAULT_TOLERANCE_RAD
 from .error_model import ErrorLayout
-
-DEFAULT_TOLERANCE_M = 5e-3  # 5 mm per translation component
-DEFAULT_TOLERANCE_RAD = 2e-2  # 20 mrad per rotation component
 
 
 def _positive(value, what: str) -> float:
@@ -150,6 +146,10 @@ def tolerances_from_mapping(
 
 def read_tolerances(path: str | Path, default: Tolerances | None = None) -> Tolerances:
     """A tolerances YAML file (:func:`tolerances_from_mapping`)."""
+    import yaml  # here, not with the module: identify() needs no YAML (12 ms of its import)
+
+    from ..yaml_files import load_yaml, yaml_problem
+
     try:
         text = Path(path).read_text()
     except OSError as err:

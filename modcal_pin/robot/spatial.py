@@ -49,8 +49,26 @@ def adjoint(T: np.ndarray) -> np.ndarray:
     return out
 
 
+def is_rigid(T: np.ndarray, tolerance: float = 1e-12) -> bool:
+    """Whether every transform (..., 4, 4) is rigid: an orthonormal rotation block (``R^T R = I``
+    to ``tolerance``, entrywise) and the bottom row ``(0, 0, 0, 1)``."""
+    T = np.asarray(T, dtype=float)
+    R = T[..., :3, :3]
+    gram = np.swapaxes(R, -1, -2) @ R - np.eye(3)
+    bottom = T[..., 3, :]
+    return bool(
+        np.all(np.abs(gram) <= tolerance)
+        and np.all(bottom[..., :3] == 0.0)
+        and np.all(bottom[..., 3] == 1.0)
+    )
+
+
 def relative(T_a: np.ndarray, T_b: np.ndarray) -> np.ndarray:
-    """``T_a^-1 @ T_b`` by a linear solve, exact for non-rigid (first-order) matrices too."""
+    """``T_a^-1 @ T_b`` (..., 4, 4): the rigid inverse (``R^T``) when every ``T_a`` is rigid, else a
+    linear solve, exact for the paper's non-rigid (first-order) matrices too."""
+    T_a = np.asarray(T_a, dtype=float)
+    if is_rigid(T_a):
+        return rigid_inverse(T_a) @ T_b
     return np.linalg.solve(T_a, T_b)
 
 
@@ -82,15 +100,21 @@ def exp6(xi: np.ndarray) -> np.ndarray:
 
 
 def log6(T: np.ndarray) -> np.ndarray:
-    """Twist (6,) with ``Exp(log6(T)) == T`` for one transform; non-rigid input is projected first."""
+    """Twist (6,) with ``Exp(log6(T)) == T`` of one transform (non-rigid input projected first)."""
     T = project_to_se3(T)
     return np.array(pin.log6(T).vector)
 
 
+FEW = 16  # up to this many transforms, log6_many calls Pinocchio per row
+
+
 def log6_many(T: np.ndarray) -> np.ndarray:
-    """Twists (N, 6) of rigid transforms (N, 4, 4), vectorised; equal to Pinocchio's ``log6`` row by row
-    (rotations within 1e-3 rad of a half turn, where the closed form loses digits, are left to it)."""
+    """Twists (N, 6) of rigid transforms (N, 4, 4), vectorised; equal to Pinocchio's ``log6`` row by
+    row (rotations within 1e-3 rad of a half turn, where the closed form loses digits, are left to
+    it)."""
     T = np.asarray(T, dtype=float)
+    if len(T) <= FEW:  # Pinocchio's own, row by row: faster than the array expressions below
+        return np.array([pin.log6(pin.SE3(M)).vector for M in T]).reshape(len(T), 6)
     R, p = T[:, :3, :3], T[:, :3, 3]
     theta = rotation_angle(R)
     half_skew = 0.5 * np.stack(
@@ -119,7 +143,8 @@ def log6_many(T: np.ndarray) -> np.ndarray:
 
 
 def first_order(xi: np.ndarray) -> np.ndarray:
-    """The paper's differential error transform ``I + hat(xi)`` (eq. 9): Trans(d) Rot(delta), not rigid."""
+    """The paper's differential error transform ``I + hat(xi)`` (eq. 9): Trans(d) Rot(delta), not
+    rigid."""
     return np.eye(4) + hat6(xi)
 
 
@@ -129,7 +154,8 @@ def error_transform(xi: np.ndarray, first_order_mode: bool) -> np.ndarray:
 
 
 def joint_motion(twist: np.ndarray, amount: np.ndarray) -> np.ndarray:
-    """``Exp(twist * amount)`` (N, 4, 4) for a pure rotation ``(0, w)`` or pure translation ``(v, 0)`` twist."""
+    """``Exp(twist * amount)`` (N, 4, 4) for a pure rotation ``(0, w)`` or a pure translation
+    ``(v, 0)`` twist."""
     amount = np.asarray(amount, dtype=float)
     v, w = twist[:3], twist[3:]
     T = np.tile(np.eye(4), amount.shape + (1, 1))
@@ -172,7 +198,8 @@ def quaternion_to_matrix(quat_xyzw: np.ndarray) -> np.ndarray:
 
 
 def matrix_to_quaternion(R: np.ndarray) -> np.ndarray:
-    """Unit quaternions (..., 4) ordered (x, y, z, w), with w >= 0, of rotation matrices (..., 3, 3)."""
+    """Unit quaternions (..., 4) ordered (x, y, z, w), with w >= 0, of rotation matrices
+    (..., 3, 3)."""
     R = np.asarray(R, dtype=float)
     out = np.array([pin.Quaternion(r).coeffs() for r in R.reshape(-1, 3, 3)]).reshape(-1, 4)
     out[out[:, 3] < 0] *= -1.0
