@@ -99,7 +99,8 @@ def random_marker(rng: np.random.Generator, low_m: float, high_m: float) -> np.n
 
 
 def measured(truth: Kit, orders, rng, poses: int = 25, marker=None) -> list[KitMeasurements]:
-    """Every order mounted in its own device frame (and with ``marker(rng)``'s offset) and measured."""
+    """Every order mounted in its own device frame (and with ``marker(rng)``'s offset) and
+    measured."""
     out = []
     for assembly in orders:
         mounting = Mounting(
@@ -220,9 +221,9 @@ def scale(seed: int = 0) -> None:
     written = time.perf_counter() - started
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(
-        f"scale: 40 instances in 30 assemblies x 25 full poses ({fit.layout.size} instance parameters): "
-        f"fit {fitted:.2f} s, kit file {written:.2f} s ({len(text) / 1e6:.1f} MB), peak memory {peak:.0f} MB "
-        f"(the whole process), {fit.iterations} iterations"
+        f"scale: 40 instances in 30 assemblies x 25 full poses ({fit.layout.size} instance "
+        f"parameters): fit {fitted:.2f} s, kit file {written:.2f} s ({len(text) / 1e6:.1f} MB), "
+        f"peak memory {peak:.0f} MB (the whole process), {fit.iterations} iterations"
     )
 
 
@@ -253,17 +254,17 @@ def verdict(campaigns: int = 20, accuracy_m: float = 1e-4, seed: int = 0) -> Non
         f"{TOLERANCES.tolerance_rad * 1e3:g} mrad):"
     )
     print(
-        f"  called predictable: {yes.sum()}, of which {hit.mean() * 100 if yes.any() else float('nan'):.0f} % "
-        f"achieved <= 1.5x the accuracy"
+        f"  called predictable: {yes.sum()}, of which "
+        f"{hit.mean() * 100 if yes.any() else float('nan'):.0f} % achieved <= 1.5x the accuracy"
     )
     print(
-        f"  called unpredictable: {(~yes).sum()}, of which {miss.mean() * 100 if (~yes).any() else float('nan'):.0f} % "
-        f"missed the accuracy"
+        f"  called unpredictable: {(~yes).sum()}, of which "
+        f"{miss.mean() * 100 if (~yes).any() else float('nan'):.0f} % missed the accuracy"
     )
     ratio = achieved / predicted
     print(
-        f"  achieved / predicted std: median {np.median(ratio):.2f}, 5-95 % {np.percentile(ratio, 5):.2f}-"
-        f"{np.percentile(ratio, 95):.2f}"
+        f"  achieved / predicted std: median {np.median(ratio):.2f}, 5-95 % "
+        f"{np.percentile(ratio, 5):.2f}-{np.percentile(ratio, 95):.2f}"
     )
 
 

@@ -1,18 +1,20 @@
-"""Pose selection judged by the model error: selected sets against random ones (and FIGAROH's
-DETMAX D-optimal choice), with the predicted accuracy beside the achieved one. Prints tables; asserts nothing.
+"""Pose selection judged by the model error: selected sets against random ones (and FIGAROH's DETMAX
+D-optimal choice), with the predicted accuracy beside the achieved one. Prints tables; asserts
+nothing.
 
-For each case (robot, measured frame, measure, K) and seed: 2,000 candidate configurations are
-drawn within the joint limits and a true robot with 1 mm / 1 mrad placement errors and 1 mrad
-joint offsets. Each method picks K candidates; the true robot is measured there (0.05 mm /
-0.1 mrad noise) and calibrated (6-parameter model, the default; base and marker known, as for simulated data).
-The **model error** is the RMS position error of the calibrated robot's measured frame against
-the truth over 1,000 random configurations (no noise); the held-out RMS is that of 100 noisy
-measurements there. "random" is K candidates drawn at random. Every method of a seed gets the same
-truth and the same noise draws, so that the comparison is not buried in the noise.
+For each case (robot, measured frame, measure, K) and seed: 2,000 candidate configurations are drawn
+within the joint limits and a true robot with 1 mm / 1 mrad placement errors and 1 mrad joint
+offsets. Each method picks K candidates; the true robot is measured there (0.05 mm / 0.1 mrad noise)
+and calibrated (6-parameter model, the default; base and marker known, as for simulated data). The
+**model error** is the RMS position error of the calibrated robot's measured frame against the truth
+over 1,000 random configurations (no noise); the held-out RMS is that of 100 noisy measurements
+there. "random" is K candidates drawn at random. Every method of a seed gets the same truth and the
+same noise draws, so that the comparison is not buried in the noise.
 
-    python benchmarks/bench_pose_selection.py                     # all cases, 10 seeds: about 5 minutes
-    python benchmarks/bench_pose_selection.py --seeds 3 --cases ur10-position
-    python benchmarks/bench_pose_selection.py --figaroh           # adds FIGAROH's DETMAX choice (the bench extra)
+    python benchmarks/bench_pose_selection.py                     # all cases, 10 seeds: about 5
+    minutes python benchmarks/bench_pose_selection.py --seeds 3 --cases ur10-position python
+    benchmarks/bench_pose_selection.py --figaroh           # adds FIGAROH's DETMAX choice (the bench
+    extra)
 """
 
 from __future__ import annotations
@@ -49,11 +51,11 @@ CASES = {
 
 
 def figaroh_detmax(G: np.ndarray, k: int, seed: int) -> np.ndarray:
-    """FIGAROH 1.0.2's DETMAX exchange (``figaroh.optimal.base_optimal_calibration.Detmax``: a random
-    start, then add-the-best / remove-the-least until they agree) on the candidates' information
-    matrices ``G_i^T G_i``. Two things are changed, not its algorithm: the criterion det(M)^(1/n) is
-    evaluated with numpy instead of picos (the same value, 100x faster), and the final set is
-    recorded (1.0.2 keeps it in a local variable only)."""
+    """FIGAROH 1.0.2's DETMAX exchange (``figaroh.optimal.base_optimal_calibration.Detmax``: a
+    random start, then add-the-best / remove-the-least until they agree) on the candidates'
+    information matrices ``G_i^T G_i``. Two things are changed, not its algorithm: the criterion
+    det(M)^(1/n) is evaluated with numpy instead of picos (the same value, 100x faster), and the
+    final set is recorded (1.0.2 keeps it in a local variable only)."""
     import random
 
     from figaroh.optimal.base_optimal_calibration import Detmax
@@ -145,17 +147,18 @@ def _print_case(name: str, k: int, n_candidates: int, rows: dict) -> None:
         "(means; model error = calibrated FK vs truth)"
     )
     print(
-        f"{'method':>8} {'model mm':>9} {'vs random':>9} {'pred mm':>8} {'ach/pred':>8} {'held mm':>8} "
-        f"{'held/pred':>9} {'time s':>7}  O1        O2        O3        O4        O5        D"
+        f"{'method':>8} {'model mm':>9} {'vs random':>9} {'pred mm':>8} {'ach/pred':>8} "
+        f"{'held mm':>8} {'held/pred':>9} {'time s':>7}  O1        O2        "
+        "O3        O4        O5        D"
     )
     for method, values in rows.items():
         model, held, pmodel, pheld = (np.array([v[i] for v in values]) for i in range(4))
         obs = [v[4] for v in values]
         o = [np.mean([getattr(x, c) for x in obs]) for c in ("O1", "O2", "O3", "O4", "O5", "D")]
         print(
-            f"{method:>8} {model.mean() * 1e3:9.4f} {model.mean() / base:9.3f} {np.nanmean(pmodel) * 1e3:8.4f} "
-            f"{model.mean() / np.nanmean(pmodel):8.3f} {held.mean() * 1e3:8.4f} "
-            f"{held.mean() / np.nanmean(pheld):9.3f} "
+            f"{method:>8} {model.mean() * 1e3:9.4f} {model.mean() / base:9.3f} "
+            f"{np.nanmean(pmodel) * 1e3:8.4f} {model.mean() / np.nanmean(pmodel):8.3f} "
+            f"{held.mean() * 1e3:8.4f} {held.mean() / np.nanmean(pheld):9.3f} "
             f"{np.mean([v[5] for v in values]):7.3f}  " + "  ".join(f"{x:8.3g}" for x in o)
         )
 
@@ -177,8 +180,9 @@ def speed(repeats: int = 3) -> None:
         )
         times.append(time.perf_counter() - started)
     print(
-        f"\nspeed: Panda, K = 30 of 5,000 candidates, criterion I: {statistics.median(times):.2f} s "
-        f"(median of {repeats}; selection alone {plan.time_s:.2f} s, {plan.selection.passes} passes)"
+        f"\nspeed: Panda, K = 30 of 5,000 candidates, criterion I: {statistics.median(times):.2f} "
+        f"s (median of {repeats}; selection alone {plan.time_s:.2f} s, "
+        f"{plan.selection.passes} passes)"
     )
 
 

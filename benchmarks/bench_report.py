@@ -39,7 +39,8 @@ NOISE_M, NOISE_RAD = 5e-5, 1e-4
 
 
 def panda_report(rows: int, held_out: int) -> dict:
-    """The report of a Panda calibration from ``rows`` simulated full poses (1 mm / 1 mrad errors)."""
+    """The report of a Panda calibration from ``rows`` simulated full poses (1 mm / 1 mrad
+    errors)."""
     model = load_model("panda", ["panda_hand_tcp"])
     rng = np.random.default_rng(0)
     layout = error_layout(model, tool=False)

@@ -49,7 +49,8 @@ OPTIONS = IdentifyOptions(noise_m=NOISE_M, noise_rad=NOISE_RAD)
 
 
 def floor_s(model, values: np.ndarray, repeats: int = 3) -> float:
-    """One pass of Pinocchio FK and frame Jacobian over the configurations [s], median of ``repeats``."""
+    """One pass of Pinocchio FK and frame Jacobian over the configurations [s], median of
+    ``repeats``."""
     pm, fid = model.pinocchio_model(), model.frame_ids[0]
     data = pm.createData()
     Q = model.configurations(values)
@@ -108,7 +109,8 @@ def exponent(sizes, times) -> float:
 def print_table(title: str, key: str, rows: list[dict]) -> None:
     print(f"\n{title}")
     print(
-        f"{key:>10} {'params':>7} {'iter':>5} {'time [s]':>10} {'floor [s]':>10} {'x floor':>8} {'peak [MB]':>10}"
+        f"{key:>10} {'params':>7} {'iter':>5} {'time [s]':>10} {'floor [s]':>10} "
+        f"{'x floor':>8} {'peak [MB]':>10}"
     )
     for row in rows:
         print(
@@ -132,8 +134,9 @@ def poses_scaling(sizes) -> None:
         large = [r for r in rows if r["poses"] >= 1000]
         counts = [r["poses"] for r in large]
         print(
-            f"growth exponent (>= 1,000 poses): time {exponent(counts, [r['time_s'] for r in large]):.2f}, "
-            f"memory {exponent(counts, [r['peak_mb'] for r in large]):.2f}"
+            "growth exponent (>= 1,000 poses): time "
+            f"{exponent(counts, [r['time_s'] for r in large]):.2f}, memory "
+            f"{exponent(counts, [r['peak_mb'] for r in large]):.2f}"
         )
 
 

@@ -22,17 +22,17 @@ Every table prints its floor, measured in the same run: one pass of Pinocchio fo
    kinematics, frame placement and frame Jacobian over the calibration configurations, times the
    iterations modcal_pin used.
 
-modcal_pin: ``identify`` with the noise as weights; its time is ``result.convergence.time_s``, median of
-``--repeats`` runs, its own BLAS settings (table 3 adds one BLAS thread). FIGAROH: a
+modcal_pin: ``identify`` with the noise as weights; its time is ``result.convergence.time_s``,
+median of ``--repeats`` runs, its own BLAS settings (table 3 adds one BLAS thread). FIGAROH: a
 ``BaseCalibration`` subclass whose cost is FIGAROH's SE(3) log-map residual weighted by its
 ``apply_measurement_weighting`` (1 / noise), built from a unified YAML config written to DIR;
 ``initialize()`` (data and parameter selection, ``full_params``), then
-``solve_optimisation(method="lm")`` (scipy's MINPACK LM with a finite-difference Jacobian,
-FIGAROH's default solver). Its times: set-up = config parse + ``initialize()``; LM = the
-``least_squares`` calls inside ``solve_optimisation``; one BLAS thread (threadpoolctl), its
-fastest setting. Held-out figures come from FIGAROH's ``calc_updated_fkm`` with its fitted
-parameters on the held-out configurations (read with its ``PoseObservations``).
-DIR defaults to benchmarks/out/ (a ``.gitignore`` there keeps it out of git).
+``solve_optimisation(method="lm")`` (scipy's MINPACK LM with a finite-difference Jacobian, FIGAROH's
+default solver). Its times: set-up = config parse + ``initialize()``; LM = the ``least_squares``
+calls inside ``solve_optimisation``; one BLAS thread (threadpoolctl), its fastest setting. Held-out
+figures come from FIGAROH's ``calc_updated_fkm`` with its fitted parameters on the held-out
+configurations (read with its ``PoseObservations``). DIR defaults to benchmarks/out/ (a
+``.gitignore`` there keeps it out of git).
 """
 
 from __future__ import annotations
@@ -96,7 +96,7 @@ except ImportError as err:  # the table still prints modcal_pin and the floor
     FIGAROH_VERSION = None
 
 
-# -- floor -------------------------------------------------------------------------------------------
+# -- floor -----------------------------------------------------------------------------------------
 def fk_jacobian_pass_s(model, data, repeats: int = 21) -> float:
     """Median time of one pass of forwardKinematics + updateFramePlacement + computeFrameJacobian
     over the configurations of ``data`` (the measured frame of ``model``)."""
@@ -117,7 +117,7 @@ def fk_jacobian_pass_s(model, data, repeats: int = 21) -> float:
     return statistics.median(times)
 
 
-# -- modcal_pin --------------------------------------------------------------------------------------
+# -- modcal_pin ------------------------------------------------------------------------------------
 def run_modcal(model, fit, held_out, layout, options, repeats, **known):
     """identify() ``repeats`` times: the last result, the median time_s, the held-out RMS [m]."""
     results = [identify(Problem(model, fit, layout, **known), options) for _ in range(repeats)]
@@ -131,7 +131,7 @@ def run_modcal(model, fit, held_out, layout, options, repeats, **known):
     return result, statistics.median(r.convergence.time_s for r in results), rms
 
 
-# -- FIGAROH -----------------------------------------------------------------------------------------
+# -- FIGAROH ---------------------------------------------------------------------------------------
 if FIGAROH_MISSING is None:
 
     class WeightedCalibration(BaseCalibration):
@@ -258,7 +258,7 @@ def figaroh_or_reason(function, *args, **kwargs):
         return f"{type(err).__name__}: {err}"
 
 
-# -- data --------------------------------------------------------------------------------------------
+# -- data ------------------------------------------------------------------------------------------
 def figaroh_copy(src: Path, dst: Path) -> None:
     """The modcal_pin CSV ``src`` in FIGAROH's columns: x1, y1, z1 copied as text, the quaternion as
     phix1, phiy1, phiz1 (roll, pitch, yaw; R = Rz Ry Rx, Pinocchio's rpy, FIGAROH's convention)."""
@@ -280,7 +280,8 @@ def figaroh_copy(src: Path, dst: Path) -> None:
 
 
 def same_numbers(a, b) -> tuple[float, float]:
-    """Largest position [m] and rotation-matrix differences between two readings of the same rows."""
+    """Largest position [m] and rotation-matrix differences between two readings of the same
+    rows."""
     dp = float(np.max(np.abs(a.positions - b.positions)))
     dr = float(np.max(np.abs(a.rotations - b.rotations))) if a.rotations is not None else 0.0
     assert a.joint_names == b.joint_names and np.array_equal(a.joint_values, b.joint_values)
@@ -309,10 +310,11 @@ def ur10_data(out: Path):
     return model, truth, fit, held_out, files, check
 
 
-# -- load --------------------------------------------------------------------------------------------
+# -- load ------------------------------------------------------------------------------------------
 BUSY_LOOP = f"""
 import os, sys, time, numpy as np
-if hasattr(os, "sched_setaffinity"):   # the script pinned to some cores (taskset): load one of the others
+# the script pinned to some cores (taskset): load one of the others
+if hasattr(os, "sched_setaffinity"):
     others = set(range(os.cpu_count() or 1)) - os.sched_getaffinity(0)
     if others:
         os.sched_setaffinity(0, {{min(others)}})
@@ -358,7 +360,7 @@ def under_load(function):
         child.wait()
 
 
-# -- printing ----------------------------------------------------------------------------------------
+# -- printing --------------------------------------------------------------------------------------
 def table(title, header, rows, notes=()):
     widths = [max(len(str(x)) for x in column) for column in zip(header, *rows)]
     line = "  ".join(f"{{:<{w}}}" for w in widths)
@@ -392,7 +394,8 @@ def figaroh_row(label, f, floor_s):
         f["n_params"],
         mm(f["held_out_m"]),
         f"LM {sec(f['lm_s'])} + set-up {sec(f['setup_s'])} = {sec(total)} ({runs})",
-        f"{f['cost_evaluations']} cost evals (LM nfev {f['nfev']}), {f['fits']} fit(s){status}{outliers}",
+        f"{f['cost_evaluations']} cost evals (LM nfev {f['nfev']}), "
+        f"{f['fits']} fit(s){status}{outliers}",
         f"{total / floor_s:.0f}",
     ]
 
@@ -512,8 +515,9 @@ def main(argv=None) -> int:
         else "n/a (FIGAROH not run)"
     )
     table(
-        f"1. UR10 simulated: {len(fit)} calibration + {len(held_out)} held-out full poses of tool0, "
-        "1 mm / 1 mrad placement errors, 1 mrad joint offsets, noise 0.05 mm / 0.1 mrad, seed 0",
+        f"1. UR10 simulated: {len(fit)} calibration + {len(held_out)} held-out full poses of "
+        "tool0, 1 mm / 1 mrad placement errors, 1 mrad joint offsets, "
+        "noise 0.05 mm / 0.1 mrad, seed 0",
         HEADER,
         [
             [
@@ -543,11 +547,12 @@ def main(argv=None) -> int:
             f"{runs.ratio:.2f}x the later calls of the same process; modcal calibrate "
             f"--known-base --known-marker: process wall best {min(command.walls):.3f} s, "
             f"median {statistics.median(command.walls):.3f} s of {len(command.walls)}",
-            f"data: {files['calibration'].name}, {files['held_out'].name} (modcal_pin.write_csv); FIGAROH reads "
-            f"{files['figaroh_calibration'].name}, {files['figaroh_held_out'].name}: same rows, largest difference "
-            f"as read by modcal_pin {dp:.1e} m, {dr:.1e} (rotation matrix entries)",
-            "FIGAROH on 1 BLAS thread (threadpoolctl), its fastest setting; modcal_pin with its own BLAS "
-            "settings (no limit set by this script)",
+            f"data: {files['calibration'].name}, {files['held_out'].name} (modcal_pin.write_csv); "
+            f"FIGAROH reads {files['figaroh_calibration'].name}, {files['figaroh_held_out'].name}: "
+            f"same rows, largest difference as read by modcal_pin {dp:.1e} m, "
+            f"{dr:.1e} (rotation matrix entries)",
+            "FIGAROH on 1 BLAS thread (threadpoolctl), its fastest setting; modcal_pin with its "
+            "own BLAS settings (no limit set by this script)",
         ],
     )
 
@@ -595,8 +600,8 @@ def main(argv=None) -> int:
         else "n/a (FIGAROH not run)"
     )
     table(
-        f"2. TALOS real ({TALOS_CSV.name}, {TALOS_FRAME}, positions): {len(t_fit)} calibration rows, "
-        f"{len(t_held)} held out (first 20 of default_rng(0).permutation({len(everything)}))",
+        f"2. TALOS real ({TALOS_CSV.name}, {TALOS_FRAME}, positions): {len(t_fit)} calibration "
+        f"rows, {len(t_held)} held out (first 20 of default_rng(0).permutation({len(everything)}))",
         HEADER,
         [
             ["noise floor", "-", "n/a (real data)", "-", "-", "-"],
@@ -608,8 +613,8 @@ def main(argv=None) -> int:
             f"{t_floor_pass * 1e3:.3f} ms/pass x {t_result.iterations} modcal_pin iterations "
             f"= {t_floor_s * 1e3:.2f} ms",
             f"(FIGAROH LM + set-up) / modcal_pin: {t_ratio}",
-            "FIGAROH reads the original CSV; its del_list masks the 20 held-out rows (and the 41 fit rows "
-            "for the held-out check)",
+            "FIGAROH reads the original CSV; its del_list masks the 20 held-out rows (and the 41 "
+            "fit rows for the held-out check)",
         ],
     )
 
@@ -666,13 +671,13 @@ def main(argv=None) -> int:
             modcal_row("modcal_pin, 1 BLAS thread, under load", *l_one, l_floor_pass),
         ]
     table(
-        "3. UR10 as in 1 (known base & marker), modcal_pin while another process keeps one core busy "
-        "(numpy matmul loop, 1 BLAS thread)",
+        "3. UR10 as in 1 (known base & marker), modcal_pin while another process keeps one core "
+        "busy (numpy matmul loop, 1 BLAS thread)",
         HEADER,
         rows,
         [
-            f"floor under load: {l_floor_pass * 1e3:.3f} ms/pass x {l_result.iterations} iterations = "
-            f"{l_floor_s * 1e3:.2f} ms (idle: {floor_s * 1e3:.2f} ms)",
+            f"floor under load: {l_floor_pass * 1e3:.3f} ms/pass x {l_result.iterations} "
+            f"iterations = {l_floor_s * 1e3:.2f} ms (idle: {floor_s * 1e3:.2f} ms)",
             "load process: "
             + (
                 f"{busy:.0%} of a core during the loaded timings"

@@ -19,7 +19,7 @@ from modcal_pin import (
     identify,
 )
 from modcal_pin.assembly.urdf_writer import chain_urdf
-from modcal_pin.engine.error_model import ErrorParameters
+from modcal_pin.engine.error_geometry import ErrorParameters
 from modcal_pin.robot.loading import from_urdf_text
 
 source = (

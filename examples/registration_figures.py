@@ -19,7 +19,7 @@ from modcal_pin import (
     identify,
     load_model,
 )
-from modcal_pin.engine.error_model import apply_errors
+from modcal_pin.engine.error_geometry import apply_errors
 from modcal_pin.exceptions import ModcalError
 from modcal_pin.measurements.probe import random_configurations
 from modcal_pin.output.export import calibrated_origins

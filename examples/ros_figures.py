@@ -13,7 +13,8 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from modcal_pin.engine.error_model import apply_errors, error_layout
+from modcal_pin.engine.error_geometry import apply_errors
+from modcal_pin.engine.error_model import error_layout
 from modcal_pin.engine.identify import IdentifyOptions, Problem, evaluate, identify
 from modcal_pin.measurements.probe import random_configurations
 from modcal_pin.output.calibration import calibration_of

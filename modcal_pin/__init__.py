@@ -30,7 +30,8 @@ from typing import TYPE_CHECKING, Any
 if TYPE_CHECKING:  # the names for type checkers; at run time each is imported when first used
     from .assembly.aim_files import Assembly, load_assembly
     from .assembly.compiler import CompiledAssembly, aim_to_urdf, compile_assembly
-    from .engine.error_model import ErrorLayout, ErrorParameters, apply_errors, error_layout
+    from .engine.error_geometry import ErrorParameters, apply_errors
+    from .engine.error_model import ErrorLayout, error_layout
     from .engine.identify import Problem, evaluate, identify
     from .engine.options import IdentifyOptions
     from .engine.registration import Registration
@@ -57,8 +58,8 @@ _HOMES = {
     "aim_to_urdf": "assembly.compiler",
     "compile_assembly": "assembly.compiler",
     "ErrorLayout": "engine.error_model",
-    "ErrorParameters": "engine.error_model",
-    "apply_errors": "engine.error_model",
+    "ErrorParameters": "engine.error_geometry",
+    "apply_errors": "engine.error_geometry",
     "error_layout": "engine.error_model",
     "Problem": "engine.identify",
     "evaluate": "engine.identify",

@@ -10,7 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from modcal_pin.engine.error_model import apply_errors, error_layout
+from modcal_pin.engine.error_geometry import apply_errors
+from modcal_pin.engine.error_model import error_layout
 from modcal_pin.measurements.probe import random_configurations
 from modcal_pin.planning.simulate import random_errors, simulate_measurements
 from modcal_pin.robot.loading import example_robot_data_urdf, from_urdf_text, load_model

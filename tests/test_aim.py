@@ -16,7 +16,8 @@ import yaml
 
 from modcal_pin.assembly.aim_files import Port, load_assembly, parse_port
 from modcal_pin.assembly.compiler import aim_to_urdf, compile_assembly
-from modcal_pin.engine.error_model import apply_errors, error_layout
+from modcal_pin.engine.error_geometry import apply_errors
+from modcal_pin.engine.error_model import error_layout
 from modcal_pin.engine.identify import Problem, evaluate, identify
 from modcal_pin.exceptions import InvalidValueError, ModcalError, UnknownNameError
 from modcal_pin.measurements.probe import random_configurations

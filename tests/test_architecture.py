@@ -43,6 +43,7 @@ ORDER = [
     "measurements.configuration_files",
     "engine.defaults",
     "engine.error_model",
+    "engine.error_geometry",
     "engine.registration",
     "engine.residuals",
     "engine.reduction",

@@ -22,7 +22,8 @@ from modcal_pin.assembly.aim_files import load_assembly
 from modcal_pin.assembly.catalog import default_catalog_dir, load_catalog
 from modcal_pin.assembly.compiler import aim_to_urdf
 from modcal_pin.cli import main
-from modcal_pin.engine.error_model import ErrorParameters, error_layout
+from modcal_pin.engine.error_geometry import ErrorParameters
+from modcal_pin.engine.error_model import error_layout
 from modcal_pin.engine.identify import IdentifyOptions, Problem, identify
 from modcal_pin.exceptions import InvalidValueError, ModcalError, UnknownNameError
 from modcal_pin.measurements.column_maps import read_column_map

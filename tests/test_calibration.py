@@ -221,7 +221,7 @@ def test_the_report_holds_the_calibrated_origins(calibrated):
     section = report["calibrated_origins"]
     assert set(section) == {b["name"] for b in report["blocks"] if b["kind"] in ("joint", "fixed")}
     calibrated_model = from_urdf_file(calibrated["urdf"], ["tool0"])
-    from modcal_pin.engine.error_model import ErrorGeometry
+    from modcal_pin.engine.error_geometry import ErrorGeometry
 
     for joint, entry in section.items():
         T = np.array(entry["matrix"])

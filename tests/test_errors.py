@@ -2,14 +2,8 @@ import numpy as np
 import pytest
 from conftest import arm
 
-from modcal_pin.engine.error_model import (
-    ErrorGeometry,
-    ErrorParameters,
-    apply_errors,
-    error_layout,
-    registration_blocks,
-    tool_carrier,
-)
+from modcal_pin.engine.error_geometry import ErrorGeometry, ErrorParameters, apply_errors
+from modcal_pin.engine.error_model import error_layout, registration_blocks, tool_carrier
 from modcal_pin.exceptions import InvalidValueError, ModcalError, UnknownNameError
 from modcal_pin.robot.spatial import exp6, first_order
 from modcal_pin.testing import assert_se3_close

@@ -12,7 +12,8 @@ from conftest import arm, dataset, perturbed
 from lxml import etree
 
 from modcal_pin.assembly.urdf_writer import origin_attributes
-from modcal_pin.engine.error_model import ErrorParameters, apply_errors, error_layout
+from modcal_pin.engine.error_geometry import ErrorParameters, apply_errors
+from modcal_pin.engine.error_model import error_layout
 from modcal_pin.engine.identify import Problem, identify
 from modcal_pin.exceptions import ModcalError
 from modcal_pin.output.export import calibrated_origins, export_urdf

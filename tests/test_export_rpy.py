@@ -11,7 +11,8 @@ import pytest
 import yaml
 from conftest import arm
 
-from modcal_pin.engine.error_model import ErrorParameters, apply_errors, error_layout
+from modcal_pin.engine.error_geometry import ErrorParameters, apply_errors
+from modcal_pin.engine.error_model import error_layout
 from modcal_pin.output.export import RPY_FAR_RAD, calibrated_origins, export_urdf, origin_rpy
 from modcal_pin.output.overlay import overlay_yaml
 from modcal_pin.robot.loading import from_urdf_text, load_model

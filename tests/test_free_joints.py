@@ -189,7 +189,8 @@ def full_pose(text, q_root, finger, j1, frame="tool"):
 def test_locked_joints_hold_their_value_and_leave_the_urdf_as_it_was(root, values, q_root):
     import pinocchio as pin
 
-    from modcal_pin.engine.error_model import ErrorParameters, apply_errors, error_layout
+    from modcal_pin.engine.error_geometry import ErrorParameters, apply_errors
+    from modcal_pin.engine.error_model import error_layout
     from modcal_pin.output.export import export_urdf
 
     text = gripper_on_a_planar_base(root)

@@ -6,12 +6,8 @@ import pytest
 from conftest import arm, paper_model
 from test_model import TWO_BRANCHES
 
-from modcal_pin.engine.error_model import (
-    ErrorGeometry,
-    ErrorParameters,
-    error_layout,
-    registration_blocks,
-)
+from modcal_pin.engine.error_geometry import ErrorGeometry, ErrorParameters
+from modcal_pin.engine.error_model import error_layout, registration_blocks
 from modcal_pin.engine.registration import Registration
 from modcal_pin.engine.residuals import Linearizer
 from modcal_pin.measurements.measurement_set import MeasurementSet

@@ -10,7 +10,8 @@ import pytest
 from test_ros_xacro import UR_XACRO
 
 from modcal_pin.cli import main
-from modcal_pin.engine.error_model import ErrorParameters, apply_errors, error_layout
+from modcal_pin.engine.error_geometry import ErrorParameters, apply_errors
+from modcal_pin.engine.error_model import error_layout
 from modcal_pin.engine.identify import IdentifyOptions, Problem, evaluate, identify
 from modcal_pin.measurements.probe import random_configurations
 from modcal_pin.planning.simulate import random_errors, simulate_measurements

@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 from conftest import paper_model, paper_preset, to_mm
 
-from modcal_pin.engine.error_model import ErrorParameters, apply_errors, error_layout
+from modcal_pin.engine.error_geometry import ErrorParameters, apply_errors
+from modcal_pin.engine.error_model import error_layout
 from modcal_pin.engine.identify import IdentifyOptions, Problem, identify
 from modcal_pin.measurements.measurement_set import MeasurementSet
 

@@ -6,7 +6,8 @@ import pytest
 from conftest import arm, dataset, perturbed
 
 from modcal_pin import IdentifyOptions, Problem, evaluate, identify
-from modcal_pin.engine.error_model import ErrorGeometry, apply_errors, error_layout
+from modcal_pin.engine.error_geometry import ErrorGeometry, apply_errors
+from modcal_pin.engine.error_model import error_layout
 from modcal_pin.engine.priors import (
     Prior,
     ToleranceRule,

@@ -131,7 +131,7 @@ def test_origin_changes_carry_the_written_rpy_and_flag_gimbal_lock():
     nominal's."""
     model = arm("ur10")
     layout = error_layout(model, tool=False)
-    from modcal_pin.engine.error_model import ErrorParameters, apply_errors
+    from modcal_pin.engine.error_geometry import ErrorParameters, apply_errors
 
     values = np.zeros(layout.size)
     values[layout.index("wrist_1_joint.rx")] = 2e-3

@@ -7,17 +7,9 @@ from pathlib import Path
 ROOT = Path(__file__).parent.parent
 PACKAGE = ROOT / "modcal_pin"
 
+
 # Modules whose annotations are still being finished elsewhere; each must still lack one (the test
 # says so when it no longer does, so the entry is removed rather than forgotten).
-NOT_YET_ANNOTATED = {
-    "modcal_pin/cli/commands.py",
-    "modcal_pin/robot/kinematics.py",
-    "modcal_pin/robot/locking.py",
-    "modcal_pin/robot/model.py",
-    "modcal_pin/robot/spatial.py",
-}
-
-
 def test_no_file_past_400_lines_and_no_function_past_60():
     long_files, long_functions = [], []
     for path in sorted(PACKAGE.rglob("*.py")):
@@ -68,21 +60,15 @@ def _public_functions(tree: ast.AST, prefix: str = "", method: bool = False):
 
 
 def test_every_public_function_and_method_is_annotated():
-    lacking, finished = [], []
+    lacking = []
     for path in sorted(PACKAGE.rglob("*.py")):
         relative = path.relative_to(ROOT).as_posix()
-        found = [
+        lacking += [
             f"{relative}:{node.lineno} {name}: {', '.join(missing)}"
             for name, node, method in _public_functions(ast.parse(path.read_text()))
             if (missing := _unannotated(node, method))
         ]
-        if relative in NOT_YET_ANNOTATED:
-            if not found:
-                finished.append(relative)
-        else:
-            lacking += found
     assert not lacking, "public functions lacking annotations:\n" + "\n".join(lacking)
-    assert not finished, f"fully annotated now, remove from NOT_YET_ANNOTATED: {finished}"
 
 
 def test_the_annotation_check_sees_what_is_missing():

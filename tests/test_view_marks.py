@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 from test_viz import have_chromium, node, obj, pixels, recorded, shapes_urdf
 
-from modcal_pin.engine.error_model import apply_errors, error_layout
+from modcal_pin.engine.error_geometry import apply_errors
+from modcal_pin.engine.error_model import error_layout
 from modcal_pin.exceptions import InvalidValueError
 from modcal_pin.measurements.probe import random_configurations
 from modcal_pin.planning.simulate import random_errors, simulate_measurements

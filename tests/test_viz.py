@@ -25,7 +25,8 @@ import pytest
 import umsgpack
 
 from modcal_pin.assembly.urdf_writer import JointSpec, LinkSpec, Shape, chain_urdf, urdf_document
-from modcal_pin.engine.error_model import apply_errors, error_layout
+from modcal_pin.engine.error_geometry import apply_errors
+from modcal_pin.engine.error_model import error_layout
 from modcal_pin.exceptions import InvalidValueError, ModcalError, UnknownNameError
 from modcal_pin.measurements.measurement_set import MeasurementSet
 from modcal_pin.measurements.probe import random_configurations

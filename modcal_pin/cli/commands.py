@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import json
 import logging
@@ -13,7 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..engine.error_model import ErrorLayout, apply_errors
+from ..engine.error_geometry import apply_errors
+from ..engine.error_model import ErrorLayout
 from ..engine.identify import IdentifyOptions, Problem, evaluate, identify
 from ..engine.registration import Registration
 from ..exceptions import ModcalError
@@ -39,7 +41,8 @@ log = logging.getLogger("modcal_pin.cli")
 
 
 def _device_frame(text: str | None) -> np.ndarray | None:
-    """T_device_base from ``X,Y,Z,ROLL,PITCH,YAW`` (m, rad): where the device frame is in the root frame, inverted."""
+    """T_device_base from ``X,Y,Z,ROLL,PITCH,YAW`` (m, rad): where the device frame is in the root
+    frame, inverted."""
     if text is None:
         return None
     try:
@@ -56,7 +59,7 @@ def _device_frame(text: str | None) -> np.ndarray | None:
     return np.linalg.inv(T_base_device)
 
 
-def run_simulate(args) -> int:
+def run_simulate(args: argparse.Namespace) -> int:
     refuse_overwriting_inputs(
         [args.output, args.truth_out, args.validation_out],
         input_files(args, "robot", "configurations"),
@@ -109,8 +112,9 @@ def run_simulate(args) -> int:
     write_all_atomic(texts)  # last: whatever fails before leaves no file
     where = "the robot's root frame" if device is None else "the device frame given"
     print(
-        f"simulated {len(data)} {measure} measurements of {', '.join(model.frames)} on {model.name} "
-        f"({size} error parameters) in {where}; nominal model RMS error {millimetres(stats.rms_position_m)}"
+        f"simulated {len(data)} {measure} measurements of {', '.join(model.frames)} on "
+        f"{model.name} ({size} error parameters) in {where}; nominal model RMS error "
+        f"{millimetres(stats.rms_position_m)}"
     )
     print("wrote " + ", ".join(str(p) for p in [*outputs, args.truth_out] if p))
     return 0
@@ -133,7 +137,7 @@ def _report_registration(path: str) -> Registration:
         ) from None
 
 
-def run_evaluate(args) -> int:
+def run_evaluate(args: argparse.Namespace) -> int:
     model = _load_robot(args)
     data = _read_data(args, args.data, model)
     measure = args.measure or data.measure
@@ -152,8 +156,8 @@ def run_evaluate(args) -> int:
         print(json.dumps(stats.as_dict()))
         return 0
     line = (
-        f"{model.name} on {len(data)} measurements: RMS position error {millimetres(stats.rms_position_m)}, "
-        f"max {millimetres(stats.max_position_m)}"
+        f"{model.name} on {len(data)} measurements: RMS position error "
+        f"{millimetres(stats.rms_position_m)}, max {millimetres(stats.max_position_m)}"
     )
     if stats.rms_orientation_rad is not None:
         line += f"; RMS orientation error {stats.rms_orientation_rad * 1e3:.4f} mrad"
@@ -161,7 +165,7 @@ def run_evaluate(args) -> int:
     return 0
 
 
-def run_view(args) -> int:
+def run_view(args: argparse.Namespace) -> int:
     refuse_overwriting_inputs(
         [args.html, args.png],
         input_files(args, "robot", "calibrated", "data", "columns", "registration"),
@@ -183,8 +187,8 @@ def run_view(args) -> int:
             configuration = tuple(float(v) for v in args.configuration.split(","))
         except ValueError:
             raise ModcalError(
-                f"--configuration {args.configuration!r}: give comma-separated numbers, one per chain "
-                f"joint ({', '.join(model.joints)})"
+                f"--configuration {args.configuration!r}: give comma-separated numbers, one per "
+                f"chain joint ({', '.join(model.joints)})"
             ) from None
     registration = _report_registration(args.registration) if args.registration else None
     from .report import view_marks
@@ -222,7 +226,8 @@ def run_view(args) -> int:
 
 @contextlib.contextmanager
 def _sigterm_as_exit():
-    """Inside: SIGTERM raises SystemExit, so the view server is shut down cleanly when modcal is stopped."""
+    """Inside: SIGTERM raises SystemExit, so the view server is shut down cleanly when modcal is
+    stopped."""
 
     def handler(signum, frame):
         raise SystemExit(128 + signum)
@@ -236,7 +241,8 @@ def _sigterm_as_exit():
 
 def _print_view(info) -> None:
     parts = [
-        f"configuration ({info.configuration_source}) {', '.join(f'{v:.3f}' for v in info.configuration)}"
+        f"configuration ({info.configuration_source}) "
+        f"{', '.join(f'{v:.3f}' for v in info.configuration)}"
     ]
     if info.ghost:
         parts.append(f"ghost exaggerated x{info.exaggeration:g}")
@@ -248,7 +254,7 @@ def _print_view(info) -> None:
     print("; ".join(parts))
 
 
-def run_demo_command(args) -> int:
+def run_demo_command(args: argparse.Namespace) -> int:
     started = time.perf_counter()
 
     def say(message: str) -> None:
@@ -258,21 +264,24 @@ def run_demo_command(args) -> int:
     cal_before, cal_after = result.calibration
     val_before, val_after = result.validation
     print(
-        f"paper SCARA (Chen & Yang 1997, Example 2): {result.n_identifiable} of {result.n_parameters} parameters "
-        f"identifiable, {result.iterations} iterations, {'converged' if result.converged else 'NOT converged'}, "
+        f"paper SCARA (Chen & Yang 1997, Example 2): {result.n_identifiable} of "
+        f"{result.n_parameters} parameters identifiable, {result.iterations} iterations, "
+        f"{'converged' if result.converged else 'NOT converged'}, "
         f"identification {result.time_s:.3f} s"
     )
     print(
-        f"RMS position error on {cal_before.n} calibration poses: {millimetres(cal_before.rms_position_m)} -> "
-        f"{millimetres(cal_after.rms_position_m)}"
+        f"RMS position error on {cal_before.n} calibration poses: "
+        f"{millimetres(cal_before.rms_position_m)} -> {millimetres(cal_after.rms_position_m)}"
     )
     print(
-        f"RMS position error on {val_before.n} held-out poses:    {millimetres(val_before.rms_position_m)} -> "
-        f"{millimetres(val_after.rms_position_m)} (noise floor {millimetres(result.noise_floor.rms_position_m)})"
+        f"RMS position error on {val_before.n} held-out poses:    "
+        f"{millimetres(val_before.rms_position_m)} -> {millimetres(val_after.rms_position_m)} "
+        f"(noise floor {millimetres(result.noise_floor.rms_position_m)})"
     )
     if result.view is not None:
         print(
-            f"view: ghost exaggerated x{result.view.exaggeration:g}, residuals x{result.view.magnification:g}"
+            f"view: ghost exaggerated x{result.view.exaggeration:g}, residuals "
+            f"x{result.view.magnification:g}"
         )
     print(
         f"wrote {len(result.files)} files to {args.out} in {time.perf_counter() - started:.1f} s: "

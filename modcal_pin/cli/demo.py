@@ -21,7 +21,8 @@ import yaml
 
 from ..assembly.aim_files import load_assembly
 from ..assembly.compiler import compile_assembly
-from ..engine.error_model import ErrorParameters, apply_errors, error_layout
+from ..engine.error_geometry import ErrorParameters, apply_errors
+from ..engine.error_model import error_layout
 from ..engine.identify import ErrorStats, IdentifyOptions, Problem, evaluate, identify
 from ..exceptions import ModcalError
 from ..files import write_atomic

@@ -1,14 +1,15 @@
-"""Identification of the error parameters by iterated linear least squares (the paper's section 4.4).
+"""Identification of the error parameters by iterated linear least squares (the paper's section
+4.4).
 
 The unknowns are the robot's error blocks and the registration (device frame, marker offsets;
 :mod:`modcal_pin.engine.registration`). An identification runs in three steps:
 
 1. a closed-form registration of the measurements against the nominal robot;
 2. the registration fitted alone (the nominal robot's ``before`` figures);
-3. everything together. Each iteration linearises the noise-weighted residuals at the current
-   point, re-evaluates the identifiable subspace there with the registration served first
-   (:mod:`modcal_pin.engine.subspace`), solves for a step in it (``dz = V lstsq(A V, y)``) and composes
-   it onto the current block transforms (:mod:`modcal_pin.engine.solver`).
+3. everything together. Each iteration linearises the noise-weighted residuals at the current point,
+   re-evaluates the identifiable subspace there with the registration served first
+   (:mod:`modcal_pin.engine.subspace`), solves for a step in it (``dz = V lstsq(A V, y)``) and
+   composes it onto the current block transforms (:mod:`modcal_pin.engine.solver`).
 
 Parameters are compared in a metric where one ``length_unit_m`` of translation weighs as much as
 one radian; the robot's unidentifiable directions are left at zero in that metric (the paper's
@@ -38,7 +39,8 @@ from .diagnostics import (
     find_outliers,
     null_space_combinations,
 )
-from .error_model import ErrorLayout, ErrorParameters, registration_blocks
+from .error_geometry import ErrorParameters
+from .error_model import ErrorLayout, registration_blocks
 from .fitting import Fit, NoiseToEstimate, fit, noise_report, nominal_state, registered_start
 from .misfit import Misfit, likely_causes, robot_corrections, verdict
 from .noise_groups import noise_groups
@@ -179,7 +181,8 @@ def _identify(problem: Problem, solver: Solver) -> CalibrationResult:
 
 
 def _misfit(problem: Problem, solver: Solver, fitted: Fit, noise: dict) -> Misfit:
-    """The verdict on the fit (:mod:`modcal_pin.engine.misfit`), with the likely causes when gross."""
+    """The verdict on the fit (:mod:`modcal_pin.engine.misfit`), with the likely causes when
+    gross."""
     param, state = solver.parameterisation, fitted.state
     groups = noise_groups(param.point_index, param.keys, param.k, True, True)
     corrections = robot_corrections(solver.layout, solver.values(state), solver.options.tolerances)

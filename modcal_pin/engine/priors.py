@@ -1,11 +1,12 @@
 """Tolerances as a Gaussian prior on the robot's error parameters (maximum a posteriori fitting).
 
 A tolerance is the standard deviation of each component of a joint origin's error before any
-measurement: ``tolerance_m`` for its translations (and a prismatic joint's offset), ``tolerance_rad``
-for its rotations (and a revolute joint's offset). The prior is centred on the nominal robot; it
-enters the least squares as one extra row per robot parameter, ``p_i / tol_i``, so a direction
-the data barely see stays near the nominal instead of following the noise, while a direction the
-data determine well is not moved by it. Registration parameters (device frame, markers) get none.
+measurement: ``tolerance_m`` for its translations (and a prismatic joint's offset),
+``tolerance_rad`` for its rotations (and a revolute joint's offset). The prior is centred on the
+nominal robot; it enters the least squares as one extra row per robot parameter, ``p_i / tol_i``, so
+a direction the data barely see stays near the nominal instead of following the noise, while a
+direction the data determine well is not moved by it. Registration parameters (device frame,
+markers) get none.
 
 Per joint (or per module) tolerances come as rules: shell-style patterns over URDF joint names,
 the first matching rule giving a joint its values (:class:`Tolerances`, :func:`read_tolerances`).

@@ -1,4 +1,5 @@
-"""Enough data? The equations against the identifiable parameters, and what well-spread poses would identify."""
+"""Enough data? The equations against the identifiable parameters, and what well-spread poses would
+identify."""
 
 from __future__ import annotations
 
@@ -40,15 +41,16 @@ def check_redundancy(solver: Solver, state: State, data: MeasurementSet, needed:
     if distinct * per_row <= solver.layout.size:
         if distinct * per_row <= needed:
             raise ModcalError(
-                f"the {len(data)} measurements are only {distinct} distinct ones (configuration and "
-                f"measured point), {distinct * per_row} independent equations for the {needed} "
+                f"the {len(data)} measurements are only {distinct} distinct ones (configuration "
+                f"and measured point), {distinct * per_row} independent equations for the {needed} "
                 f"parameters that well-spread poses identify here; measure at least "
                 f"{needed // per_row + 1} different configurations"
             )
     if equations < LOW_REDUNDANCY * rank:
         return [
             f"low redundancy: {equations} equations for {rank} identifiable parameters (fewer than "
-            f"{LOW_REDUNDANCY:g} per parameter); the fit may follow the noise, so measure more poses"
+            f"{LOW_REDUNDANCY:g} per parameter); the fit may follow "
+            "the noise, so measure more poses"
         ]
     return []
 

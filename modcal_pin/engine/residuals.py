@@ -39,7 +39,7 @@ from ..robot.spatial import (
     relative,
     rigid_inverse,
 )
-from .error_model import ErrorGeometry
+from .error_geometry import ErrorGeometry
 from .registration import Registration
 
 FRAMES = ("local", "world")

@@ -8,7 +8,8 @@ import numpy as np
 
 from ..robot.model import KinematicModel
 from .diagnostics import Combination, ErrorStats, Outlier
-from .error_model import ErrorLayout, ErrorParameters
+from .error_geometry import ErrorParameters
+from .error_model import ErrorLayout
 from .misfit import Misfit
 from .observability import Observability
 from .options import IdentifyOptions

@@ -10,7 +10,8 @@ import numpy as np
 
 from ..measurements.measurement_set import MeasurementSet
 from ..robot.model import KinematicModel
-from .error_model import ErrorGeometry, ErrorLayout
+from .error_geometry import ErrorGeometry
+from .error_model import ErrorLayout
 from .parameterisation import State
 from .priors import InformationPrior
 from .registration import Observed, Registration, initial_registration

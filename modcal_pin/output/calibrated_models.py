@@ -18,7 +18,8 @@ from typing import Any, overload
 import numpy as np
 import pinocchio as pin
 
-from ..engine.error_model import ErrorBlock, ErrorGeometry, ErrorLayout
+from ..engine.error_geometry import ErrorGeometry
+from ..engine.error_model import ErrorBlock, ErrorLayout
 from ..exceptions import InvalidValueError, UnknownNameError
 from ..robot.loading import from_pinocchio
 from ..robot.model import KinematicModel

@@ -22,7 +22,8 @@ import pinocchio as pin
 from lxml import etree
 
 from ..assembly.urdf_writer import origin_attributes
-from ..engine.error_model import ErrorGeometry, ErrorLayout
+from ..engine.error_geometry import ErrorGeometry
+from ..engine.error_model import ErrorLayout
 from ..exceptions import ModcalError
 from ..robot.model import KinematicModel
 from ..robot.spatial import matrix_to_quaternion, rpy_near, rpy_to_matrix

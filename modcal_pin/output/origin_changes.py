@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..engine.error_model import ErrorGeometry
+from ..engine.error_geometry import ErrorGeometry
 from ..engine.identify import CalibrationResult
 from ..robot.spatial import log6, relative
 from .export import RPY_FAR_RAD, calibrated_origins, origin_rpy

@@ -22,7 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..engine.error_model import ErrorGeometry, ErrorLayout, apply_errors, registration_blocks
+from ..engine.error_geometry import ErrorGeometry, apply_errors
+from ..engine.error_model import ErrorLayout, registration_blocks
 from ..engine.objective import residual_weights
 from ..engine.observability import Observability, indices, schur_complement, schur_eigenvalues
 from ..engine.registration import Registration

@@ -6,7 +6,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..engine.error_model import ErrorGeometry, ErrorLayout
+from ..engine.error_geometry import ErrorGeometry
+from ..engine.error_model import ErrorLayout
 from ..engine.identify import CalibrationResult
 from ..engine.registration import Registration
 from ..engine.residuals import Linearization, Linearizer

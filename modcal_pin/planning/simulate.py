@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..engine.error_model import ErrorLayout, ErrorParameters
+from ..engine.error_geometry import ErrorParameters
+from ..engine.error_model import ErrorLayout
 from ..exceptions import InvalidValueError
 from ..measurements.measurement_set import MEASURES, MeasurementSet
 from ..robot.model import KinematicModel

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from ..exceptions import InvalidValueError
 
@@ -43,7 +44,7 @@ class JointLimits:
 
     def check_limits(
         self,
-        values,
+        values: ArrayLike,
         tolerance_rad: float = LIMIT_TOLERANCE_RAD,
         tolerance_m: float = LIMIT_TOLERANCE_M,
     ) -> list[str]:
@@ -79,7 +80,7 @@ class JointLimits:
                 )
         return warnings
 
-    def limit_excess(self, values) -> np.ndarray:
+    def limit_excess(self, values: ArrayLike) -> np.ndarray:
         """How far each reading (N, n_joints) lies past its joint's URDF limits (rad, or m for
         prismatic joints): 0 within them, and for continuous joints or joints without finite limits.
         """
@@ -98,7 +99,7 @@ class JointLimits:
             [tolerance_m if kind == "prismatic" else tolerance_rad for kind in self.joint_kinds]
         )
 
-    def check_values(self, values) -> np.ndarray:
+    def check_values(self, values: ArrayLike) -> np.ndarray:
         values = np.asarray(values, dtype=float)
         if values.ndim == 1:
             values = values[None, :]

@@ -86,7 +86,7 @@ class Poses:
             Rt = np.ascontiguousarray(np.linalg.inv(self.R.transpose(2, 0, 1)).transpose(1, 2, 0))
         return Poses(Rt, -np.einsum("ijn,jn->in", Rt, self.p))
 
-    def rows(self, index) -> Poses:
+    def rows(self, index: slice | np.ndarray) -> Poses:
         return Poses(self.R[:, :, index], self.p[:, index])
 
     def moved(self, twist: np.ndarray, amount: np.ndarray) -> Poses:

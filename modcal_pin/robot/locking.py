@@ -11,7 +11,7 @@ is the joint's neutral configuration (zero, the identity).
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 
 import numpy as np
 import pinocchio as pin
@@ -37,7 +37,7 @@ CONTINUOUS = (
 PRISMATIC = ("JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned")
 
 
-def parse_lock(texts) -> dict[str, tuple[float, ...]]:
+def parse_lock(texts: Iterable[str] | None) -> dict[str, tuple[float, ...]]:
     """``JOINT=V1,V2,...`` (or ``JOINT`` alone: its neutral value) strings as {joint: values}."""
     out: dict[str, tuple[float, ...]] = {}
     for text in texts or ():
@@ -90,9 +90,9 @@ def _configuration(joint, values: tuple[float, ...], name: str) -> np.ndarray:
 def lock_joints(
     model: pin.Model, lock: Mapping[str, tuple[float, ...]], source: str | None = None
 ) -> pin.Model:
-    """A copy of ``model`` with the joints of ``lock`` ({joint name: values}, see the module) fixed at
-    those values. An unknown joint, values of the wrong count, or a value past a limit (beyond the
-    limit tolerance) is an :class:`InvalidValueError` / :class:`UnknownNameError`."""
+    """A copy of ``model`` with the joints of ``lock`` ({joint name: values}, see the module) fixed
+    at those values. An unknown joint, values of the wrong count, or a value past a limit (beyond
+    the limit tolerance) is an :class:`InvalidValueError` / :class:`UnknownNameError`."""
     if not lock:
         return model.copy()
     q = pin.neutral(model)

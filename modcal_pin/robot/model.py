@@ -9,12 +9,13 @@ for prismatic joints (continuous joints, nq = 2 in Pinocchio, are converted here
 from __future__ import annotations
 
 import difflib
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from ..exceptions import InvalidValueError, ModcalError, UnknownNameError
 from .joint_limits import JointLimits
@@ -37,13 +38,13 @@ JOINT_KINDS = {
 }
 
 
-def names_hint(names, limit: int = 40) -> str:
+def names_hint(names: Iterable[str], limit: int = 40) -> str:
     names = list(names)
     shown = ", ".join(names[:limit])
     return shown + (f", ... ({len(names) - limit} more)" if len(names) > limit else "")
 
 
-def frame_hint(name, names, limit: int = 12) -> str:
+def frame_hint(name: str, names: Iterable[str], limit: int = 12) -> str:
     """For an unknown frame: all names when there are few, else the close ones (by spelling, or
     containing the name) and where to see them all."""
     names = list(dict.fromkeys(names))
@@ -97,7 +98,7 @@ class KinematicModel(JointLimits):
     frame_ids: tuple[int, ...] = field(init=False, repr=False)
     joint_twists: np.ndarray = field(init=False, repr=False)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         model = self._model
         if not self.frames:
             raise InvalidValueError(
@@ -197,7 +198,7 @@ class KinematicModel(JointLimits):
         return self._model.copy()
 
     # -- configurations ---------------------------------------------------------------------------
-    def configurations(self, values) -> np.ndarray:
+    def configurations(self, values: ArrayLike) -> np.ndarray:
         """Pinocchio configurations (N, nq) from chain-joint values (N, n_joints); other joints
         neutral."""
         values = self.check_values(values)
@@ -211,7 +212,7 @@ class KinematicModel(JointLimits):
         return Q
 
     # -- Pinocchio configurations (q of size nq) ---------------------------------------------------
-    def check_configurations(self, q) -> np.ndarray:
+    def check_configurations(self, q: ArrayLike) -> np.ndarray:
         """Pinocchio configurations as an (N, nq) float array; (nq,) is one row. Shape and
         finiteness are checked (an :class:`InvalidValueError` otherwise)."""
         try:
@@ -238,7 +239,7 @@ class KinematicModel(JointLimits):
             )
         return Q
 
-    def chain_values(self, q, tolerance: float = 1e-6) -> np.ndarray:
+    def chain_values(self, q: ArrayLike, tolerance: float = 1e-6) -> np.ndarray:
         """Chain-joint values (N, n_joints) from Pinocchio configurations (N, nq) or (nq,), the
         inverse of :meth:`configurations`: one scalar per chain joint (rad, or m for prismatic
         joints); continuous joints (cos, sin pairs) become ``atan2(sin, cos)`` in (-pi, pi]. Joints
@@ -265,7 +266,7 @@ class KinematicModel(JointLimits):
                 values[:, k] = Q[:, iq]
         return values
 
-    def frame_placements_q(self, q, frame: str | int | np.ndarray = 0) -> np.ndarray:
+    def frame_placements_q(self, q: ArrayLike, frame: str | int | np.ndarray = 0) -> np.ndarray:
         """World poses T_world_frame (N, 4, 4) of a measured frame (name, index into ``frames``, or
         one index per row) at full Pinocchio configurations (N, nq) or (nq,), e.g. from
         ``pinocchio.randomConfiguration``; the Pinocchio counterpart of :meth:`frame_placements`.
@@ -284,7 +285,7 @@ class KinematicModel(JointLimits):
         return out
 
     # -- forward kinematics ----------------------------------------------------------------------
-    def frame_placements(self, values, frame: str | int | np.ndarray = 0) -> np.ndarray:
+    def frame_placements(self, values: ArrayLike, frame: str | int | np.ndarray = 0) -> np.ndarray:
         """World poses T_world_frame (N, 4, 4) of a measured frame (name, index into ``frames``, or
         one index per row) at chain-joint values (N, n_joints)."""
         Q = self.configurations(values)
@@ -299,7 +300,9 @@ class KinematicModel(JointLimits):
             out[n] = pin.updateFramePlacement(model, data, fid).homogeneous
         return out
 
-    def frame_regressors(self, values, frame_ids, joints) -> np.ndarray:
+    def frame_regressors(
+        self, values: np.ndarray, frame_ids: np.ndarray, joints: Sequence[int]
+    ) -> np.ndarray:
         """Pinocchio's frame kinematic regressor, one pass per row at chain-joint ``values``
         (N, n_joints): of each row's frame (``frame_ids``, one frame index per row) in its LOCAL
         frame, restricted to the 6 columns of each of ``joints`` (joint indices):
@@ -318,7 +321,11 @@ class KinematicModel(JointLimits):
         return out
 
     def kinematics(
-        self, values, frame_ids, joint_ids=(), other_frames=()
+        self,
+        values: ArrayLike,
+        frame_ids: Sequence[int] | np.ndarray,
+        joint_ids: Sequence[int] = (),
+        other_frames: Sequence[int] = (),
     ) -> tuple[Poses, list[Poses], list[Poses]]:
         """World poses by plain products of placement matrices (eq. 5) over all rows at once; valid
         for the paper's non-rigid placements too.

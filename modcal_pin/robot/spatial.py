@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 
 def hat3(w: np.ndarray) -> np.ndarray:
@@ -235,7 +236,7 @@ def _wrap_near(angles: np.ndarray, reference: np.ndarray) -> np.ndarray:
     return angles + 2.0 * np.pi * np.round((reference - angles) / (2.0 * np.pi))
 
 
-def rpy_near(R: np.ndarray, reference, tolerance: float = 1e-12) -> np.ndarray:
+def rpy_near(R: np.ndarray, reference: ArrayLike, tolerance: float = 1e-12) -> np.ndarray:
     """Roll, pitch, yaw (3,) [rad] of one rotation matrix (3, 3): of the triples with
     ``rpy_to_matrix(rpy) == R`` (to ``tolerance``, max entry), the one nearest ``reference``.
 

@@ -23,7 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..engine.error_model import ErrorLayout, ErrorParameters, apply_errors
+from ..engine.error_geometry import ErrorParameters, apply_errors
+from ..engine.error_model import ErrorLayout
 from ..engine.identify import CalibrationResult
 from ..robot.model import KinematicModel
 
