@@ -45,7 +45,10 @@ def _add_calibrate_kit_command(commands: argparse._SubParsersAction) -> None:
         "--kit", metavar="KIT.yaml", help="start from this kit (its covariance adds what it knew)"
     )
     fit.add_argument(
-        "--catalog", metavar="DIR", help="module catalog folder (default: the packaged one)"
+        "--catalog",
+        metavar="DIR",
+        help="module catalog: a folder of templates, or a Timor module set (modules.json, or "
+        "a folder holding one); default: the packaged templates",
     )
     fit.add_argument(
         "--measure",
@@ -87,7 +90,10 @@ def _add_simulate_kit_command(commands: argparse._SubParsersAction) -> None:
         "aim", nargs="+", metavar="AIM.yaml", help="assemblies whose serials get errors"
     )
     sim.add_argument(
-        "--catalog", metavar="DIR", help="module catalog folder (default: the packaged one)"
+        "--catalog",
+        metavar="DIR",
+        help="module catalog: a folder of templates, or a Timor module set (modules.json, or "
+        "a folder holding one); default: the packaged templates",
     )
     add_random_error_arguments(sim, "socket and connector")
     sim.add_argument("-o", "--output", required=True, metavar="KIT.yaml", help="kit file to write")

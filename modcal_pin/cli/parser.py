@@ -97,7 +97,10 @@ def _add_aim2urdf_command(commands: argparse._SubParsersAction) -> None:
     )
     aim.add_argument("-o", "--output", required=True, metavar="URDF", help="URDF file to write")
     aim.add_argument(
-        "--catalog", metavar="DIR", help="module catalog folder (default: the packaged one)"
+        "--catalog",
+        metavar="DIR",
+        help="module catalog: a folder of templates, or a Timor module set (modules.json, or "
+        "a folder holding one); default: the packaged templates",
     )
     aim.add_argument(
         "--kit",

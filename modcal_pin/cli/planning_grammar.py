@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from ..engine.defaults import DEFAULT_MAX_STD
 from .arguments import (
     add_error_model_arguments,
     add_noise_arguments,
@@ -45,10 +46,11 @@ def _add_planning_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--max-std",
         type=float,
-        default=0.05,
+        default=DEFAULT_MAX_STD,
         metavar="S",
-        help="as for calibrate: directions determined no better than S are left at nominal "
-        "(default 0.05)",
+        help="calibrate's rule: directions the data determine no better than S (m or rad) are left "
+        "at nominal; judged here at the noise stated (--noise-mm/--noise-mrad), which a plan's "
+        "residuals would show (default %(default)g, as for calibrate)",
     )
     parser.add_argument(
         "--joint-range",

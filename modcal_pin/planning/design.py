@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..engine.defaults import DEFAULT_MAX_STD
 from ..engine.error_geometry import ErrorGeometry, apply_errors
 from ..engine.error_model import ErrorLayout, registration_blocks
 from ..engine.objective import residual_weights
@@ -210,7 +211,7 @@ class ExperimentDesign:
         self,
         set_rows: np.ndarray,
         weights: tuple[np.ndarray, np.ndarray | None],
-        max_std: float = 0.05,
+        max_std: float = DEFAULT_MAX_STD,
     ) -> PredictedAccuracy:
         """What calibrating on the set with rows ``set_rows`` (N, rows, p) should achieve, averaged
         as ``weights`` (:meth:`prediction_weights`) say. Like the calibration, robot directions

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..engine.defaults import DEFAULT_MAX_STD
 from ..engine.error_model import ErrorLayout
 from ..engine.observability import Observability
 from ..exceptions import InvalidValueError
@@ -63,15 +64,17 @@ class PosePlan:
 @dataclass(frozen=True)
 class PlanOptions:
     """How :func:`plan_poses` chooses: ``n_candidates`` drawn in the ``workspace`` (None: the joint
-    limits), picked by ``criterion`` (O1-O5, D or I) after the configurations ``keep`` (K0, J)
-    [rad, m] already measured; ``max_std`` as for calibrate; ``table`` the other set sizes to
-    report. :func:`score_poses` uses the ``workspace`` and ``max_std``."""
+    limits), picked by ``criterion`` (O1-O5, D or I) after the configurations ``keep`` (K0, J) [rad,
+    m] already measured; ``max_std`` calibrate's rule
+    (:data:`~modcal_pin.engine.defaults.DEFAULT_MAX_STD`), judged at the experiment's stated noise;
+    ``table`` the other set sizes to report. :func:`score_poses` uses the ``workspace`` and
+    ``max_std``."""
 
     n_candidates: int = 2000
     criterion: str = "I"
     keep: np.ndarray | None = None
     workspace: Workspace | None = None
-    max_std: float = 0.05
+    max_std: float = DEFAULT_MAX_STD
     table: tuple[int, ...] = (10, 15, 20, 30, 50)
 
     def __post_init__(self) -> None:
