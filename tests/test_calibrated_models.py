@@ -173,7 +173,7 @@ print(" ".join(sorted(m for m in sys.modules if m.startswith("modcal_pin"))))
     loaded = set(done.stdout.split())
     assert "modcal_pin.output.calibrated_models" in loaded
     engine = {m for m in loaded if m.startswith("modcal_pin.engine.")}
-    assert engine == {"modcal_pin.engine.error_model"}, engine
+    assert engine == {"modcal_pin.engine.error_model", "modcal_pin.engine.error_geometry"}, engine
     assert not {
         m for m in loaded if m.split(".")[1:2] in (["planning"], ["kit"], ["view"], ["cli"])
     }
