@@ -37,7 +37,8 @@ class TimorAssembly:
     """Instances ``modules`` of ``module_set`` named ``instances`` (frame and joint names start
     with them), ``connections`` (instance, connector, instance, connector), the ``base``
     (instance, connector) and ``base_pose`` (4, 4) [m]: the world placement of the base, as
-    Timor's ``basePose`` (the base connector sits at ``base_pose @ Rx(pi)``)."""
+    Timor's ``basePose`` (the base connector sits at ``base_pose @ Rx(pi)``); ``serials``: the
+    physical instance of each module (None where not given; empty: none given), for a kit."""
 
     name: str
     module_set: ModuleSet = field(repr=False)
@@ -46,6 +47,7 @@ class TimorAssembly:
     connections: tuple[Connection, ...]
     base: tuple[int, str]
     base_pose: np.ndarray = field(default_factory=lambda: np.eye(4), repr=False)
+    serials: tuple[str | None, ...] = ()
 
     def __post_init__(self) -> None:
         if len(self.instances) != len(self.modules) or not self.modules:
@@ -55,6 +57,7 @@ class TimorAssembly:
             )
         if len(set(self.instances)) != len(self.instances):
             raise InvalidValueError(f"instance names {list(self.instances)} repeat a name")
+        self._check_serials()
         used = {self._end(*self.base, "the base connection"): "the base connection"}
         mismatches = []
         for k, (a, con_a, b, con_b) in enumerate(self.connections):
@@ -80,6 +83,23 @@ class TimorAssembly:
                 f"{len(mismatches)} incompatible connection(s): " + "; ".join(mismatches)
             )
         self._check_tree()
+
+    def _check_serials(self) -> None:
+        if self.serials and len(self.serials) != len(self.modules):
+            raise InvalidValueError(
+                f"{len(self.serials)} serials for {len(self.modules)} modules; give one per "
+                "module instance (None where unknown)"
+            )
+        seen: dict[str, int] = {}
+        for k, serial in enumerate(self.serials):
+            if serial is None:
+                continue
+            if serial in seen:
+                raise InvalidValueError(
+                    f"serial {serial!r} is given to {self.label(seen[serial])} and to "
+                    f"{self.label(k)}; a serial names one physical instance"
+                )
+            seen[serial] = k
 
     def label(self, index: int) -> str:
         """``module 2 (21)``: an instance for messages, by index and name."""

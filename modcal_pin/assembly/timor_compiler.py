@@ -23,8 +23,10 @@ branches depth first. Unlimited joints (and unlimited effort or velocity) are wr
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections import deque
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -55,30 +57,44 @@ class CompiledTimorAssembly:
     catalog_folder: str = ""
 
 
-def compile_timor_assembly(assembly: TimorAssembly) -> CompiledTimorAssembly:
-    """The URDF of ``assembly``, its links and joints named and placed as in Timor's model."""
+Edge = tuple[Node, Node, np.ndarray]  # from an element to the next, at a transform (4, 4)
+
+
+def walk(assembly: TimorAssembly) -> tuple[Node, tuple[Edge, ...]]:
+    """Timor's walk of ``assembly``: the base connector, then every element reached breadth first
+    from it with the edge it was reached by (parent element, element, nominal transform)."""
     graph = _graph(assembly)
     start: Node = ("connector", *assembly.base)
-    links = [LinkSpec(ROOT_LINK), _link(assembly, start)]
-    root = JointSpec(
-        f"{_name(assembly, start)}_joint",
-        "fixed",
-        ROOT_LINK,
-        _name(assembly, start),
-        assembly.base_pose @ _RX_PI,
-    )
-    joints, walked, seen = [root], [start], {start}
-    queue = deque([start])
+    edges, seen, queue = [], {start}, deque([start])
     while queue:
         node = queue.popleft()
         for successor, transform in graph[node]:
-            if successor in seen:
-                continue
-            seen.add(successor)
-            walked.append(successor)
-            queue.append(successor)
-            joints.append(_joint(assembly, node, successor, transform))
-            links.append(_link(assembly, successor))
+            if successor not in seen:
+                seen.add(successor)
+                queue.append(successor)
+                edges.append((node, successor, transform))
+    return start, tuple(edges)
+
+
+def compile_timor_assembly(
+    assembly: TimorAssembly, origins: Mapping[str, np.ndarray] | None = None
+) -> CompiledTimorAssembly:
+    """The URDF of ``assembly``, its links and joints named and placed as in Timor's model;
+    ``origins`` {URDF joint name: 4 x 4} replace the nominal origins of those joints (a kit's
+    instance errors, :mod:`modcal_pin.kit.timor_chain`)."""
+    origins = origins or {}
+    start, edges = walk(assembly)
+    links = [LinkSpec(ROOT_LINK), _link(assembly, start)]
+    root_name = f"{element_name(assembly, start)}_joint"
+    root_origin = origins.get(root_name, assembly.base_pose @ _RX_PI)
+    joints = [JointSpec(root_name, "fixed", ROOT_LINK, element_name(assembly, start), root_origin)]
+    walked = [start] + [child for _, child, _ in edges]
+    for node, successor, transform in edges:
+        joint = edge_joint(assembly, node, successor, transform)
+        if joint.name in origins:
+            joint = dataclasses.replace(joint, origin=origins[joint.name])
+        joints.append(joint)
+        links.append(_link(assembly, successor))
     _check_names(links, joints)
     free = {("connector", i, c) for i, c in assembly.free_connectors()}
     leaves = [n for n in walked if n in free and n != walked[-1]] + [walked[-1]]
@@ -90,10 +106,10 @@ def compile_timor_assembly(assembly: TimorAssembly) -> CompiledTimorAssembly:
     return CompiledTimorAssembly(
         assembly,
         urdf_document(assembly.name, links, joints, comment),
-        tuple(_name(assembly, n) for n in walked if n[0] == "body"),
+        tuple(element_name(assembly, n) for n in walked if n[0] == "body"),
         tuple(j.name for j in joints if j.type != "fixed"),
-        tuple(_name(assembly, n) for n in leaves),
-        _name(assembly, walked[-1]),
+        tuple(element_name(assembly, n) for n in leaves),
+        element_name(assembly, walked[-1]),
         assembly.module_set.source,
     )
 
@@ -129,7 +145,7 @@ def _inverse(T: np.ndarray) -> np.ndarray:
     return inverse
 
 
-def _name(assembly: TimorAssembly, node: Node) -> str:
+def element_name(assembly: TimorAssembly, node: Node) -> str:
     kind, i, element = node
     instance = assembly.instances[i]
     if kind == "connector":
@@ -146,16 +162,18 @@ def _timor_joint(assembly: TimorAssembly, node: Node) -> Joint:
 
 
 def _link(assembly: TimorAssembly, node: Node) -> LinkSpec:
-    name = _name(assembly, node)
+    name = element_name(assembly, node)
     if node[0] != "body":
         return LinkSpec(name)
     body = next(b for b in assembly.modules[node[1]].bodies if b.id == node[2])
     return LinkSpec(name, body.visuals, body.inertial, body.collisions)
 
 
-def _joint(assembly: TimorAssembly, parent: Node, child: Node, transform: np.ndarray) -> JointSpec:
+def edge_joint(
+    assembly: TimorAssembly, parent: Node, child: Node, transform: np.ndarray
+) -> JointSpec:
     """The URDF joint from ``parent``'s link to ``child``'s, at ``transform`` (4, 4)."""
-    parent_link, child_link = _name(assembly, parent), _name(assembly, child)
+    parent_link, child_link = element_name(assembly, parent), element_name(assembly, child)
     if child[0] != "joint" or _timor_joint(assembly, child).type == "fixed":
         return JointSpec(f"{child_link}_joint", "fixed", parent_link, child_link, transform)
     joint = _timor_joint(assembly, child)

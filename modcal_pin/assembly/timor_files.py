@@ -135,6 +135,9 @@ def _timor_form(data: Mapping, name: str, module_set: ModuleSet) -> TimorAssembl
     order = data.get("moduleOrder")
     if not isinstance(order, list) or not order:
         raise InvalidValueError(f"'moduleOrder' must be a non-empty list of module IDs: {order!r}")
+    entries = [_entry(e, f"moduleOrder[{k}]") for k, e in enumerate(order)]
+    order = [module_id for module_id, _ in entries]
+    serials = _serials(data.get("serials"), [serial for _, serial in entries])
     ids = tuple(str(i) for i in order)
     modules = tuple(module_set.module(i, f"moduleOrder[{k}]") for k, i in enumerate(order))
     if "moduleConnection" not in data:
@@ -150,7 +153,54 @@ def _timor_form(data: Mapping, name: str, module_set: ModuleSet) -> TimorAssembl
         connections,
         base,
         _base_pose(data.get("basePose"), timor=True),
+        serials,
     )
+
+
+def _entry(raw: object, where: str) -> tuple[object, str | None]:
+    """(module ID, serial or None) of a module entry: an ID, or {module: ID, serial: S}."""
+    if not isinstance(raw, Mapping):
+        return raw, None
+    if set(raw) - {"module", "serial"} or "module" not in raw:
+        raise InvalidValueError(
+            f"{where} = {dict(raw)!r}; a module entry is its ID or {{module: ID, serial: S}}"
+        )
+    serial = raw.get("serial")
+    return raw["module"], None if serial is None else _serial(serial, where)
+
+
+def _serial(value: object, where: str) -> str:
+    if isinstance(value, bool) or not isinstance(value, (str, int)):
+        raise InvalidValueError(f"{where}: serial {value!r}; a serial is a string")
+    serial = str(value)
+    if not SERIAL_PATTERN.match(serial):
+        raise InvalidValueError(
+            f"{where}: serial {serial!r}; serials are letters, digits, '_', '-' and '.'"
+        )
+    return serial
+
+
+def _serials(raw: object, given: list[str | None]) -> tuple[str | None, ...]:
+    """The serial of each module: ``serials: {module index: serial}`` and those of the entries."""
+    if raw is None:
+        return tuple(given) if any(s is not None for s in given) else ()
+    if not isinstance(raw, Mapping):
+        raise InvalidValueError(f"'serials' = {raw!r}; give {{module index: serial}}")
+    out = list(given)
+    for key, value in raw.items():
+        where = f"serials[{key!r}]"
+        try:
+            index = int(key)
+        except (TypeError, ValueError):
+            index = -1
+        if not 0 <= index < len(out) or isinstance(key, bool):
+            raise InvalidValueError(
+                f"{where}: module index {key!r}; the assembly has modules 0 to {len(out) - 1}"
+            )
+        if out[index] is not None:
+            raise InvalidValueError(f"{where}: module {index} already has serial {out[index]!r}")
+        out[index] = _serial(value, where)
+    return tuple(out)
 
 
 def _connections(
@@ -214,7 +264,8 @@ def _keyed(data: Mapping, name: str, module_set: ModuleSet) -> TimorAssembly:
             raise InvalidValueError(
                 f"instance name {instance!r}; names are letters, digits, '_', '-' and '.'"
             )
-    modules = tuple(module_set.module(v, f"module {k!r}") for k, v in raw.items())
+    entries = [_entry(v, f"module {k!r}") for k, v in raw.items()]
+    modules = tuple(module_set.module(v, f"module {k!r}") for k, (v, _) in zip(raw, entries))
     index = {m: i for i, m in enumerate(instances)}
     connections = _connections(data.get("connections", []), "connections", index)
     base_raw = data.get("base")
@@ -232,4 +283,5 @@ def _keyed(data: Mapping, name: str, module_set: ModuleSet) -> TimorAssembly:
         connections,
         base,
         _base_pose(data.get("basePose"), False),
+        _serials(None, [serial for _, serial in entries]),
     )

@@ -104,7 +104,8 @@ class KitDyad:
 
 
 class KitAssembly:
-    """An assembly whose every module and connector has a serial, with its dyads in instance terms."""
+    """An assembly whose every module and connector has a serial, with its dyads in instance
+    terms."""
 
     def __init__(self, compiled: CompiledAssembly, catalog: Catalog):
         a = compiled.assembly
@@ -155,6 +156,20 @@ class KitAssembly:
             **{str(s): t for s, t in zip(a.joint_serials, a.joint_types)},
         }
 
+    def parameter_keys(self) -> list[tuple]:
+        """The instance parameters of the dyads: sockets, joint offsets and connectors."""
+        keys: list = []
+        for d in self.dyads:
+            keys += [("socket", *d.parent_socket), ("socket", *d.child_socket)]
+            if d.driver is not None:
+                keys.append(("offset", d.driver_serial))
+            keys.append(("connector", d.connector))
+        return keys
+
+    def prismatic(self) -> set:
+        """The offset keys of the sliding joints."""
+        return {("offset", d.driver_serial) for d in self.dyads if d.kind == "prismatic"}
+
     # -- the dyads ---------------------------------------------------------------------------------
     def _ends(self, d: KitDyad, kit: Kit, q: np.ndarray):
         """X(q), K, C(q) (N, 4, 4) of dyad ``d`` at joint values ``q`` (N,)."""
@@ -171,7 +186,8 @@ class KitAssembly:
         return X, np.broadcast_to(K, (n, 4, 4)), C
 
     def module_poses(self, kit: Kit, values: np.ndarray) -> dict[int, np.ndarray]:
-        """Each module's pose (N, 4, 4) in the base module's frame at chain-joint ``values`` (N, J)."""
+        """Each module's pose (N, 4, 4) in the base module's frame at chain-joint ``values``
+        (N, J)."""
         values = np.atleast_2d(np.asarray(values, dtype=float))
         n = len(values)
         poses = {0: np.tile(np.eye(4), (n, 1, 1))}
@@ -258,7 +274,8 @@ def _tz(length: float) -> np.ndarray:
 
 
 def parameter_names(key: tuple) -> list[str]:
-    """The names of a kit parameter's components (``R-001.+z.dx`` .., ``R-001.joint_offset``, ``J-001.dx`` ..)."""
+    """The names of a kit parameter's components (``R-001.+z.dx`` .., ``R-001.joint_offset``,
+    ``J-001.dx`` ..)."""
     if key[0] == "socket":
         return [f"{key[1]}.{key[2]}.{c}" for c in TWIST]
     if key[0] == "offset":
@@ -267,16 +284,17 @@ def parameter_names(key: tuple) -> list[str]:
 
 
 def urdf_origins(kit_assembly: KitAssembly, kit: Kit) -> dict[str, np.ndarray]:
-    """The URDF ``<origin>`` of every joint (and end-effector joint) whose kinematics the kit changes.
+    """The URDF ``<origin>`` of every joint (and end-effector joint) whose kinematics the kit
+    changes.
 
-    A URDF moves each joint about an axis through its child link's origin, so the child link frame
-    is the module frame ``M`` corrected by ``D``: ``L = M D``, with ``D`` chosen so that the joint's
-    axis (as the errors place it in the child module) passes through ``L``'s origin along the nominal
-    axis. Joint origins are then ``O = D_parent^-1 X Mot(d) Y0`` (the parent drives),
-    ``D_parent^-1 X K Mot(-d) C0^-1`` (the child drives) or ``D_parent^-1 X K C^-1`` (fixed), with
-    ``Y0 = K0 C0^-1`` nominal; an end-effector joint gets ``D_leaf^-1``, so the measured frame is the
-    module frame itself. Joints the kit leaves unchanged are not listed (their nominal origin stays
-    exact)."""
+    A URDF moves each joint about an axis through its child link's origin, so the child link
+    frame is the module frame ``M`` corrected by ``D``: ``L = M D``, with ``D`` chosen so that the
+    joint's axis (as the errors place it in the child module) passes through ``L``'s origin along
+    the nominal axis. Joint origins are then ``O = D_parent^-1 X Mot(d) Y0`` (the parent drives),
+    ``D_parent^-1 X K Mot(-d) C0^-1`` (the child drives) or ``D_parent^-1 X K C^-1`` (fixed),
+    with ``Y0 = K0 C0^-1`` nominal; an end-effector joint gets ``D_leaf^-1``, so the measured
+    frame is the module frame itself. Joints the kit leaves unchanged are not listed (their
+    nominal origin stays exact)."""
     D: dict[int, np.ndarray] = {0: np.eye(4)}
     origins = {}
     a = kit_assembly.assembly

@@ -32,8 +32,8 @@ from .kit_layout import KitLayout
 def compile_with_kit(
     assembly: Assembly, catalog: Catalog, kit: Kit
 ) -> tuple[CompiledAssembly, KitAssembly]:
-    """The URDF of ``assembly`` with the instance errors of ``kit`` (a zero kit gives the nominal URDF
-    to the bit); every serial's type must agree with the kit's."""
+    """The URDF of ``assembly`` with the instance errors of ``kit`` (a zero kit gives the nominal
+    URDF to the bit); every serial's type must agree with the kit's."""
     nominal = compile_assembly(assembly, catalog)
     kit_assembly = KitAssembly(nominal, catalog)
     for serial, kind in kit_assembly.types().items():

@@ -31,6 +31,7 @@ from ..exceptions import InvalidValueError
 from .kit_file import Kit
 from .kit_layout import KitLayout
 from .parameterisation import KitMeasurements, KitParameterisation, information_prior
+from .timor_entries import TimorInstance
 
 
 @dataclass(frozen=True)
@@ -187,6 +188,7 @@ def _result(solver: Solver, fitted: Fit, problem: KitProblem, registered) -> Kit
         {n: bool(f) for n, f in zip(names, identified)},
         free,
         (names, fitted.covariance[:n_kit, :n_kit]),
+        _merged_timor(start, kit),
     )
     return KitCalibration(
         calibrated,
@@ -202,6 +204,21 @@ def _result(solver: Solver, fitted: Fit, problem: KitProblem, registered) -> Kit
     )
 
 
+def _merged_timor(start: Kit, fitted: Kit) -> dict[str, TimorInstance]:
+    """The fitted Timor instances over the start kit's, element by element (what the fit did not
+    use keeps its start value)."""
+    out = dict(start.timor)
+    for serial, new in fitted.timor.items():
+        old = start.timor.get(serial, TimorInstance(new.module))
+        out[serial] = TimorInstance(
+            new.module,
+            {**old.connectors, **new.connectors},
+            {**old.joints, **new.joints},
+            {**old.offsets, **new.offsets},
+        )
+    return out
+
+
 def _free_directions(null_kit: np.ndarray) -> np.ndarray:
     """Orthonormal directions (rows) of the instance parameters the data could not see: the span of
     the kit's part of the null space (a null direction may pair an instance with the registrations,
@@ -213,7 +230,8 @@ def _free_directions(null_kit: np.ndarray) -> np.ndarray:
 
 
 def _socket_states(layout: KitLayout, identified: np.ndarray, basis: np.ndarray) -> dict:
-    """Per instance socket: calibrated component by component, partly (only in combinations), or not."""
+    """Per instance socket: calibrated component by component, partly (only in combinations), or
+    not."""
     seen = np.linalg.norm(basis, axis=1) > 1e-6  # in some identified combination
     sockets = {}
     for key, c in layout.columns.items():

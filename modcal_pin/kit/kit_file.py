@@ -28,6 +28,7 @@ import yaml
 from ..assembly.catalog import check_keys
 from ..exceptions import InvalidValueError, ModcalError
 from ..yaml_files import load_yaml, yaml_problem
+from .timor_entries import TimorInstance, read_timor_entries, timor_entries
 
 TWIST = ("dx", "dy", "dz", "rx", "ry", "rz")
 FACES = ("+x", "-x", "+y", "-y", "+z", "-z")
@@ -38,6 +39,7 @@ _TOP_KEYS = {
     "free_directions",
     "covariance",
     "description",
+    "timor_modules",
 }
 _MODULE_KEYS = {"type", "sockets", "joint_offset", "std", "identified"}
 _CONNECTOR_KEYS = {"type", "error", "std", "identified"}
@@ -57,6 +59,7 @@ class Kit:
     identified: Mapping[str, bool] = field(default_factory=dict)
     free_directions: tuple[Mapping[str, float], ...] = ()
     covariance: tuple[tuple[str, ...], np.ndarray] | None = None
+    timor: Mapping[str, TimorInstance] = field(default_factory=dict)
 
     def socket_error(self, serial: str | None, face: str) -> np.ndarray:
         entry = self.modules.get(serial) if serial else None
@@ -70,7 +73,22 @@ class Kit:
         entry = self.connectors.get(serial) if serial else None
         return np.array(entry[1], dtype=float) if entry else np.zeros(6)
 
+    def timor_twist(self, key: tuple) -> np.ndarray:
+        """A Timor instance's error twist (6,) of ``("timor_connector" | "timor_joint", serial,
+        element)`` (:mod:`modcal_pin.kit.timor_entries`); zero when the kit has none."""
+        kind, serial, element = key
+        entry = self.timor.get(serial)
+        table = (entry.connectors if kind == "timor_connector" else entry.joints) if entry else {}
+        return np.array(table.get(element, np.zeros(6)), dtype=float)
+
+    def timor_offset(self, key: tuple | None) -> float:
+        """A Timor instance's joint offset of ``("timor_offset", serial, joint)`` [rad or m]."""
+        entry = self.timor.get(key[1]) if key else None
+        return float(entry.offsets.get(key[2], 0.0)) if entry and key else 0.0
+
     def type_of(self, serial: str) -> str | None:
+        if serial in self.timor:
+            return self.timor[serial].module
         if serial in self.modules:
             return self.modules[serial][0]
         if serial in self.connectors:
@@ -163,10 +181,17 @@ def kit_from_mapping(data: object) -> Kit:
             _twist(entry.get("error", [0.0] * 6), f"connector {serial}"),
         )
         _uncertainty(entry, serial, std, identified, None)
+    timor = read_timor_entries(data.get("timor_modules"), _twist, _number, (std, identified))
     clash = sorted(set(modules) & set(connectors))
     if clash:
         raise InvalidValueError(
             f"serial(s) {clash} are both a module and a connector; a serial names one instance"
+        )
+    clash = sorted((set(modules) | set(connectors)) & set(timor))
+    if clash:
+        raise InvalidValueError(
+            f"serial(s) {clash} are both a Timor module and a cube module or connector; a serial "
+            "names one instance"
         )
     free = tuple(
         {str(k): float(v) for k, v in d.items()} for d in data.get("free_directions") or ()
@@ -175,7 +200,7 @@ def kit_from_mapping(data: object) -> Kit:
     if data.get("covariance"):
         cov = data["covariance"]
         covariance = (tuple(cov["parameters"]), np.array(cov["matrix"], dtype=float))
-    return Kit(modules, connectors, std, identified, free, covariance)
+    return Kit(modules, connectors, std, identified, free, covariance, timor)
 
 
 def _entries(data: Mapping, key: str):
@@ -214,7 +239,8 @@ def _twist(value, where: str) -> np.ndarray:
 
 
 def _uncertainty(entry: Mapping, serial: str, std: dict, identified: dict, sockets) -> None:
-    """Read a calibrated entry's ``std`` and ``identified`` into flat {parameter name: value} maps."""
+    """Read a calibrated entry's ``std`` and ``identified`` into flat {parameter name: value}
+    maps."""
     for key, out, cast in (("std", std, float), ("identified", identified, bool)):
         value = entry.get(key)
         if value is None:
@@ -261,6 +287,8 @@ def kit_yaml(kit: Kit, description: str = "") -> str:
             if f"{serial}.dx" in flat:
                 entry[key] = [flat[f"{serial}.{c}"] for c in TWIST]
         out["connectors"][serial] = entry
+    if kit.timor:
+        out["timor_modules"] = timor_entries(kit.timor, kit.std, kit.identified)
     if kit.free_directions:
         out["free_directions"] = [dict(d) for d in kit.free_directions]
     text = yaml.safe_dump(out, sort_keys=False, default_flow_style=None, width=120)

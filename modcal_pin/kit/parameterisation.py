@@ -28,6 +28,8 @@ from ..robot.spatial import adjoint, exp6, log6_many, rigid_inverse
 from .chain import KitAssembly
 from .kit_file import Kit
 from .kit_layout import KitLayout
+from .timor_chain import TimorKitAssembly
+from .timor_entries import TimorInstance, is_timor_key
 
 
 @dataclass(frozen=True, eq=False)
@@ -35,7 +37,7 @@ class KitMeasurements:
     """One mounting of an assembly: its instances, the measurements of its leaf frames in its
     device frame, and held-out rows of the same mounting (or None)."""
 
-    assembly: KitAssembly
+    assembly: KitAssembly | TimorKitAssembly
     data: MeasurementSet
     held_out: MeasurementSet | None = None
 
@@ -82,10 +84,8 @@ class KitParameterisation:
             self.parts.append(_Rows(entry, measure, start))
             start += len(entry.data)
         self.rows = start
-        prismatic = {
-            d.driver_serial for e in entries for d in e.assembly.dyads if d.kind == "prismatic"
-        }
-        blocks = list(layout.error_blocks({str(s) for s in prismatic}))
+        prismatic: set = set().union(*(e.assembly.prismatic() for e in entries))
+        blocks = list(layout.error_blocks(prismatic))
         self.base_blocks, self.marker_blocks = [], []
         for a, part in enumerate(self.parts):
             self.base_blocks.append(len(blocks))
@@ -133,8 +133,14 @@ class KitParameterisation:
         values = self.parameters(T, off)[: self.kit_layout.size]
         modules: dict = {}
         connectors: dict = {}
+        timor: dict = {}
         for key, c in self.kit_layout.columns.items():
             serial = key[1]
+            if is_timor_key(key):
+                entry = timor.setdefault(serial, (self.types.get(serial, ""), {}, {}, {}))
+                table = entry[1 + ("timor_connector", "timor_joint", "timor_offset").index(key[0])]
+                table[key[2]] = float(values[c]) if key[0] == "timor_offset" else values[c : c + 6]
+                continue
             if key[0] == "connector":
                 connectors[serial] = (self.types.get(serial, ""), values[c : c + 6])
                 continue
@@ -144,7 +150,8 @@ class KitParameterisation:
             else:
                 offset = float(values[c])
             modules[serial] = (kind, sockets, offset)
-        return Kit(modules, connectors)
+        instances = {serial: TimorInstance(*entry) for serial, entry in timor.items()}
+        return Kit(modules, connectors, timor=instances)
 
     def registration(self, T: np.ndarray, a: int, keys: tuple[str, ...]) -> tuple:
         """Assembly ``a``'s device frame (4, 4) and the marker transforms (len(keys), 4, 4)."""
@@ -189,7 +196,8 @@ class KitParameterisation:
         return out.transpose(2, 1, 0)
 
     def _assembly_jacobian(self, state: State, a: int, local: np.ndarray) -> np.ndarray:
-        """The local-frame Jacobian (len, 6, n) of assembly ``a``'s predictions at its ``local`` rows."""
+        """The local-frame Jacobian (len, 6, n) of assembly ``a``'s predictions at its ``local``
+        rows."""
         part, kit = self.parts[a], state.model
         J = np.zeros((len(local), 6, self.layout.size))
         G, X = self.registration(state.T, a, part.keys)

@@ -8,14 +8,17 @@ import numpy as np
 
 from ..assembly.aim import Assembly
 from ..assembly.catalog import Catalog
+from ..assembly.timor_set import Module
 from ..exceptions import InvalidValueError
 from ..measurements.measurement_set import MeasurementSet
 from ..measurements.probe import random_configurations
 from ..planning.simulate import simulate_measurements
 from ..robot.loading import from_urdf_text
+from ..robot.model import KinematicModel
 from ..robot.spatial import exp6
 from .compile import compile_with_kit
 from .kit_file import Kit
+from .timor_entries import TimorInstance
 
 
 @dataclass(frozen=True)
@@ -65,6 +68,30 @@ def random_kit(
     return Kit(modules, connectors)
 
 
+def random_timor_kit(
+    instances: dict[str, Module], rng: np.random.Generator, sizes: ErrorSizes = ErrorSizes()
+) -> Kit:
+    """Errors drawn as :func:`random_kit` does for Timor module ``instances`` {serial: module}:
+    a twist per connector and per joint placement, an offset per moving joint."""
+    std = np.array([sizes.error_m] * 3 + [sizes.error_rad] * 3)
+    offset_m = sizes.error_m if sizes.offset_m is None else sizes.offset_m
+    timor = {}
+    for serial, module in sorted(instances.items()):
+        moving = [j for j in module.joints if j.type != "fixed"]
+        timor[serial] = TimorInstance(
+            module.id,
+            {c: rng.normal(0.0, 1.0, 6) * std for c in module.connector_ids},
+            {j.id: rng.normal(0.0, 1.0, 6) * std for j in module.joints},
+            {
+                j.id: float(
+                    rng.normal(0.0, offset_m if j.type == "prismatic" else sizes.offset_rad)
+                )
+                for j in moving
+            },
+        )
+    return Kit(timor=timor)
+
+
 @dataclass(frozen=True)
 class Mounting:
     """How an assembly is measured in a rehearsal: ``poses`` random configurations within the joint
@@ -85,7 +112,16 @@ def simulate_mounting(
     ``mounting`` says: full poses of a marker on each leaf frame, in the device frame, with noise
     (positions ``+ N(0, noise_m^2)`` per axis, rotations ``R Exp(N(0, noise_rad^2))``)."""
     compiled, _ = compile_with_kit(assembly, catalog, truth)
-    model = from_urdf_text(compiled.urdf, list(compiled.leaf_frames))
+    return measure_mounting(
+        from_urdf_text(compiled.urdf, list(compiled.leaf_frames)), mounting, rng
+    )
+
+
+def measure_mounting(
+    model: KinematicModel, mounting: Mounting, rng: np.random.Generator
+) -> MeasurementSet:
+    """What a tracker records of the true ``model`` (its measured frames) mounted as ``mounting``
+    says, as :func:`simulate_mounting`."""
     exact = simulate_measurements(model, random_configurations(model, mounting.poses, rng), rng)
     T = mounting.device @ exact.transforms @ mounting.marker
     spins = rng.normal(0.0, mounting.noise_rad, (len(T), 3))

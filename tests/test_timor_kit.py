@@ -1,0 +1,177 @@
+"""Kit calibration of Timor module instances: the instance chain against the compiled URDF and
+finite differences, the kit file's Timor entries, a campaign of IMPROV assemblies predicting an
+assembly never measured, and the command line's errors."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from modcal_pin import IdentifyOptions, Problem, evaluate, identify
+from modcal_pin.assembly.timor_compiler import compile_timor_assembly
+from modcal_pin.assembly.timor_files import load_timor_assembly
+from modcal_pin.engine.error_model import ErrorLayout
+from modcal_pin.engine.priors import Tolerances
+from modcal_pin.kit.compile import predictability
+from modcal_pin.kit.fit import KitProblem, calibrate_kit
+from modcal_pin.kit.kit_file import Kit, kit_from_mapping, kit_yaml
+from modcal_pin.kit.kit_layout import KitLayout, parameter_key
+from modcal_pin.kit.parameterisation import KitMeasurements
+from modcal_pin.kit.simulate import ErrorSizes, Mounting, measure_mounting, random_timor_kit
+from modcal_pin.kit.timor_chain import compile_timor_with_kit
+from modcal_pin.kit.timor_entries import TimorInstance
+from modcal_pin.robot.loading import from_urdf_text
+from modcal_pin.robot.spatial import exp6, log6_many
+
+pytest.importorskip("timor_sample_robots", reason="the IMPROV set comes from timor-python's wheel")
+
+ANGLED = Path(__file__).parent / "data" / "timor" / "angled" / "modules.json"
+REVERSED = {  # a two-joint module fastened by its distal connector: joints crossed backwards
+    "moduleSet": "angled",
+    "moduleOrder": ["base", "RP", "link", "tool"],
+    "moduleConnection": [
+        [0, "out", 1, "RP_out"],
+        [1, "RP_in", 2, "link_in"],
+        [2, "link_out", 3, "tool_in"],
+    ],
+    "baseConnection": [[0, "base", 0]],
+    "serials": {"0": "B", "1": "RP-7", "2": "L", "3": "T"},
+}
+SERIALS = {
+    "1": "B-1",
+    "21": "A-21",
+    "22": "A-22",
+    "23": "A-23",
+    "4": "L-4",
+    "5": "L-5",
+    "12": "E-12",
+}
+NOISE_M, NOISE_RAD = 5e-5, 1e-4
+
+
+def improv(order: list[str]) -> dict:
+    """An IMPROV chain of the kit's instances in ``order`` (module IDs), serials by module."""
+    return {
+        "moduleSet": "IMPROV",
+        "moduleOrder": order,
+        "serials": {str(k): SERIALS[m] for k, m in enumerate(order)},
+    }
+
+
+ORDERS = [  # base, three two-joint modules and two links in several orders, then the hand
+    ["1", "21", "4", "22", "5", "23", "12"],
+    ["1", "22", "5", "23", "4", "21", "12"],
+    ["1", "23", "4", "21", "5", "22", "12"],
+    ["1", "21", "22", "4", "23", "5", "12"],
+    ["1", "22", "4", "5", "21", "23", "12"],
+    ["1", "23", "21", "5", "4", "22", "12"],
+]
+NEW_ORDER = ["1", "22", "21", "4", "5", "23", "12"]
+
+
+def _kit_assembly(source, catalog=None, kit=None):
+    return compile_timor_with_kit(load_timor_assembly(source, catalog), kit or Kit())
+
+
+def _updated(kit: Kit, layout: KitLayout, dx: np.ndarray) -> Kit:
+    """``kit`` with the step ``dx`` composed on (twists right-multiplied, offsets added)."""
+    timor: dict = {}
+    for key, c in layout.columns.items():
+        kind, serial, element = key
+        old = kit.timor[serial]
+        entry = timor.setdefault(serial, TimorInstance(old.module, {}, {}, {}))
+        if kind == "timor_offset":
+            entry.offsets[element] = kit.timor_offset(key) + dx[c]
+        else:
+            table = entry.connectors if kind == "timor_connector" else entry.joints
+            moved = exp6(kit.timor_twist(key)) @ exp6(dx[c : c + 6])
+            table[element] = log6_many(moved[None])[0]
+    return Kit(timor=timor)
+
+
+@pytest.mark.parametrize("source", ["improv", "reversed"])
+def test_instance_chain_equals_the_compiled_urdf_and_finite_differences(source):
+    data, catalog = (improv(ORDERS[1]), None) if source == "improv" else (REVERSED, ANGLED)
+    nominal, ka = _kit_assembly(data, catalog)
+    assert nominal.urdf == compile_timor_assembly(load_timor_assembly(data, catalog)).urdf
+    rng = np.random.default_rng(5)
+    modules = {s: m for s, m in zip(ka.assembly.serials, ka.assembly.modules)}
+    kit = random_timor_kit(modules, rng, ErrorSizes(1e-2, 1e-2, 1e-2))
+    compiled, _ = _kit_assembly(data, catalog, kit)
+    model = from_urdf_text(compiled.urdf, list(compiled.leaf_frames))
+    q = rng.uniform(-1.0, 1.0, (6, len(ka.joint_names)))
+    layout = KitLayout.of([ka])
+    assert any(key[0] == "timor_offset" for key in layout.keys)
+    for leaf in ka.leaves:
+        poses = ka.module_poses(kit, q)[leaf]
+        assert np.abs(model.frame_placements(q, leaf) - poses).max() < 1e-12
+        J = ka.jacobian(kit, q, leaf, layout.columns)
+        h, J_fd = 1e-7, np.zeros_like(J)
+        for i in range(layout.size):
+            dx = np.zeros(layout.size)
+            dx[i] = h
+            moved = ka.module_poses(_updated(kit, layout, dx), q)[leaf]
+            J_fd[:, :, i] = log6_many(np.linalg.inv(poses) @ moved) / h
+        assert np.abs(J - J_fd).max() < 1e-6
+
+
+def test_kit_file_round_trips_timor_instances_and_names():
+    _, ka = _kit_assembly(improv(ORDERS[0]))
+    modules = {s: m for s, m in zip(ka.assembly.serials, ka.assembly.modules)}
+    kit = random_timor_kit(modules, np.random.default_rng(1))
+    import yaml
+
+    back = kit_from_mapping(yaml.safe_load(kit_yaml(kit)))
+    layout = KitLayout.of([ka])
+    assert np.array_equal(layout.values(back), layout.values(kit))
+    assert back.type_of("A-21") == "21"
+    for name in layout.names:
+        assert parameter_key(name) in layout.columns
+
+
+def _measure(truth: Kit, order: list[str], poses: int, rng) -> tuple:
+    compiled, ka = _kit_assembly(improv(order), kit=truth)
+    model = from_urdf_text(compiled.urdf, list(compiled.leaf_frames))
+    device = exp6(np.r_[rng.uniform(-1, 1, 3), rng.uniform(-np.pi, np.pi, 3)])
+    mounting = Mounting(poses, NOISE_M, NOISE_RAD, device)  # the tool connector's frame measured
+    return ka, measure_mounting(model, mounting, rng), mounting
+
+
+def _held_out(kit: Kit, truth: Kit, order: list[str], rng) -> float:
+    """The new order's held-out position RMS compiled from ``kit`` over that from the truth."""
+    _, fit, mounting = _measure(truth, order, 20, rng)
+    compiled, _ = _kit_assembly(improv(order), kit=truth)
+    valid = measure_mounting(
+        from_urdf_text(compiled.urdf, list(compiled.leaf_frames)),
+        Mounting(100, NOISE_M, NOISE_RAD, mounting.device),
+        rng,
+    )
+    rms = []
+    for source in (kit, truth):
+        compiled, _ = _kit_assembly(improv(order), kit=source)
+        model = from_urdf_text(compiled.urdf, list(compiled.leaf_frames))
+        options = IdentifyOptions(noise_m=NOISE_M, noise_rad=NOISE_RAD)
+        result = identify(Problem(model, fit, ErrorLayout(()), known_marker=True), options)
+        rms.append(evaluate(model, valid, "pose", result.registration.fitted).rms_position_m)
+    return rms[0] / rms[1]
+
+
+def test_six_improv_assemblies_predict_a_seventh_to_the_noise_floor():
+    rng = np.random.default_rng(3)
+    _, ka = _kit_assembly(improv(ORDERS[0]))
+    modules = {s: m for s, m in zip(ka.assembly.serials, ka.assembly.modules)}
+    truth = random_timor_kit(modules, rng)
+    entries = []
+    for order in ORDERS:
+        ka, data, _ = _measure(truth, order, 25, rng)
+        entries.append(KitMeasurements(ka, data))
+    options = IdentifyOptions(tolerances=Tolerances(1e-3, 1e-3))
+    result = calibrate_kit(KitProblem(tuple(entries), known_marker=True), options)
+    assert result.converged
+    assert set(result.kit.timor) == set(SERIALS.values())
+    _, new = _kit_assembly(improv(NEW_ORDER), kit=result.kit)
+    verdict = predictability(result.kit, new, Tolerances(1e-3, 1e-3))
+    assert verdict.predictable(1e-4), verdict
+    ratio = _held_out(result.kit, truth, NEW_ORDER, rng)
+    assert ratio <= 1.5, ratio
+    assert _held_out(Kit(), truth, NEW_ORDER, rng) > 10 * ratio  # the nominal kit is far off
