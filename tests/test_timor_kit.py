@@ -2,6 +2,7 @@
 finite differences, the kit file's Timor entries, a campaign of IMPROV assemblies predicting an
 assembly never measured, and the command line's errors."""
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -10,6 +11,7 @@ import pytest
 from modcal_pin import IdentifyOptions, Problem, evaluate, identify
 from modcal_pin.assembly.timor_compiler import compile_timor_assembly
 from modcal_pin.assembly.timor_files import load_timor_assembly
+from modcal_pin.cli import main
 from modcal_pin.engine.error_model import ErrorLayout
 from modcal_pin.engine.priors import Tolerances
 from modcal_pin.kit.compile import predictability
@@ -20,6 +22,7 @@ from modcal_pin.kit.parameterisation import KitMeasurements
 from modcal_pin.kit.simulate import ErrorSizes, Mounting, measure_mounting, random_timor_kit
 from modcal_pin.kit.timor_chain import compile_timor_with_kit
 from modcal_pin.kit.timor_entries import TimorInstance
+from modcal_pin.measurements.measurement_files import write_csv
 from modcal_pin.robot.loading import from_urdf_text
 from modcal_pin.robot.spatial import exp6, log6_many
 
@@ -175,3 +178,91 @@ def test_six_improv_assemblies_predict_a_seventh_to_the_noise_floor():
     ratio = _held_out(result.kit, truth, NEW_ORDER, rng)
     assert ratio <= 1.5, ratio
     assert _held_out(Kit(), truth, NEW_ORDER, rng) > 10 * ratio  # the nominal kit is far off
+
+
+def _write_orders(folder: Path, orders: list[list[str]]) -> list[Path]:
+    paths = []
+    for k, order in enumerate(orders):
+        path = folder / f"arm{k + 1}.json"
+        path.write_text(json.dumps(improv(order)))
+        paths.append(path)
+    return paths
+
+
+def test_commands_calibrate_a_timor_kit_and_compile_a_new_assembly(tmp_path, capsys):
+    *measured, new = _write_orders(tmp_path, ORDERS[:4] + [NEW_ORDER])
+    truth = tmp_path / "truth.yaml"
+    assert main(["simulate-kit", *map(str, measured), "-o", str(truth)]) == 0
+    flags = ["--tolerance-mm", "1", "--tolerance-mrad", "1"]
+    assemblies = []
+    for k, path in enumerate(measured):
+        data = tmp_path / f"arm{k + 1}.csv"
+        device = f"--device-frame=0.5,-0.2,0.1,0.3,-1.0,{k}"
+        tool = ["--tool", "12.12.12_distal_connector", "--poses", "25", "--seed", str(k), device]
+        assert main(["simulate", str(path), "--kit", str(truth), *tool, "-o", str(data)]) == 0
+        assemblies += ["--assembly", str(path), str(data)]
+    kit = tmp_path / "kit.yaml"
+    run = ["calibrate-kit", *assemblies, "--known-marker", *flags, "-o", str(kit)]
+    assert main(run) == 0
+    assert "A-21:joint:21_joint_1.joint_offset" in kit.read_text()
+    capsys.readouterr()
+    urdf = tmp_path / "new.urdf"
+    assert main(["aim2urdf", str(new), "--kit", str(kit), *flags, "-o", str(urdf)]) == 0
+    assert "not predictable" not in capsys.readouterr().err
+    truth_urdf = tmp_path / "truth.urdf"
+    assert main(["aim2urdf", str(new), "--kit", str(truth), "-o", str(truth_urdf)]) == 0
+    names = ["12.12.12_distal_connector"]
+    calibrated = from_urdf_text(urdf.read_text(), names)
+    true_model = from_urdf_text(truth_urdf.read_text(), names)
+    q = np.random.default_rng(0).uniform(-1.0, 1.0, (50, 6))
+    true = true_model.frame_placements(q, 0)[:, :3, 3]
+    nominal = from_urdf_text(compile_timor_assembly(load_timor_assembly(new)).urdf, names)
+    misfit = [
+        _registered_rms(m.frame_placements(q, 0)[:, :3, 3], true) for m in (calibrated, nominal)
+    ]
+    assert misfit[0] < 5e-5 and misfit[1] > 1e-3, misfit  # metres, after a rigid registration
+
+
+def _registered_rms(points: np.ndarray, target: np.ndarray) -> float:
+    """The RMS distance [m] of ``points`` (N, 3) from ``target`` after the best rigid motion."""
+    a, b = points - points.mean(axis=0), target - target.mean(axis=0)
+    U, _, Vt = np.linalg.svd(a.T @ b)
+    D = np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Vt))])
+    return float(np.sqrt(np.mean(np.sum((a @ U @ D @ Vt - b) ** 2, axis=1))))
+
+
+def test_timor_kit_errors_are_one_line(tmp_path, capsys):
+    no_serial, twice, clash = improv(ORDERS[0]), improv(ORDERS[0]), improv(ORDERS[1])
+    del no_serial["serials"]["3"]
+    twice["serials"]["2"] = "A-21"
+    serials = clash["serials"]
+    serials["1"], serials["5"] = serials["5"], serials["1"]  # A-22 and A-21 swapped
+    for name, content in (("no_serial", no_serial), ("twice", twice), ("clash", clash)):
+        (tmp_path / f"{name}.json").write_text(json.dumps(content))
+    kit, out = tmp_path / "empty.yaml", tmp_path / "out.urdf"
+    kit.write_text("kit_calibration: 1\n")
+    for name, message in (
+        ("no_serial", "no serial for module 3 (22)"),
+        ("twice", "serial 'A-21' is given to module 1 (21) and to module 2 (4)"),
+    ):
+        assert (
+            main(["aim2urdf", str(tmp_path / f"{name}.json"), "--kit", str(kit), "-o", str(out)])
+            == 1
+        )
+        err = capsys.readouterr().err.strip()
+        assert message in err and len(err.splitlines()) == 1, err
+    assert not out.exists()
+    first = _write_orders(tmp_path, ORDERS[:1])[0]
+    rng = np.random.default_rng(0)
+    _, ka = _kit_assembly(improv(ORDERS[0]))
+    truth = random_timor_kit({s: m for s, m in zip(ka.assembly.serials, ka.assembly.modules)}, rng)
+    for k in range(2):
+        write_csv(tmp_path / f"d{k}.csv", _measure(truth, ORDERS[k], 5, rng)[1])
+    run = ["calibrate-kit", "--assembly", str(first), str(tmp_path / "d0.csv"), "--assembly"]
+    run += [str(tmp_path / "clash.json"), str(tmp_path / "d1.csv"), "-o", str(tmp_path / "k.yaml")]
+    assert main(run) == 1
+    err = capsys.readouterr().err.strip()
+    assert (
+        "serial 'A-21' is a 22 in assembly 'clash' but a 21" in err and len(err.splitlines()) == 1
+    ), err
+    assert not (tmp_path / "k.yaml").exists()

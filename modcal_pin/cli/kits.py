@@ -5,20 +5,23 @@ from __future__ import annotations
 
 import json
 import logging
+from dataclasses import replace
 
 import numpy as np
 
 from ..assembly.aim_files import load_assembly
 from ..assembly.catalog import load_catalog
 from ..assembly.compiler import aim_to_urdf
+from ..assembly.timor_files import is_timor_assembly, load_timor_assembly, read_assembly_file
+from ..assembly.timor_set import Module
 from ..exceptions import ModcalError
 from ..files import refuse_overwriting_inputs, write_all_atomic
-from ..kit.compile import compile_with_kit, predictability
+from ..kit.compile import compile_file_with_kit, predictability
 from ..kit.fit import KitCalibration, KitProblem, calibrate_kit
 from ..kit.kit_file import Kit, kit_yaml, read_kit
 from ..kit.kit_layout import KitLayout
 from ..kit.parameterisation import KitMeasurements
-from ..kit.simulate import ErrorSizes, random_kit
+from ..kit.simulate import ErrorSizes, random_kit, random_timor_kit
 from ..robot.loading import from_urdf_text
 from .fit_options import identify_options, tolerances
 from .inputs import AIM_SUFFIXES, input_files, read_data
@@ -38,8 +41,8 @@ def _with_file(path: str, action):
 
 
 def _compiled(aim: str, catalog_dir, kit: Kit):
-    catalog = load_catalog(catalog_dir)
-    return _with_file(aim, lambda: compile_with_kit(load_assembly(aim), catalog, kit))
+    """An AIM or a Timor assembly compiled with ``kit``, and its instances."""
+    return compile_file_with_kit(aim, catalog_dir, kit)
 
 
 def run_aim2urdf(args) -> int:
@@ -104,15 +107,21 @@ def kit_truth(args):
     return truth, compiled.urdf, KitLayout.of([kit_assembly]).size
 
 
-def run_simulate_kit(args) -> int:
-    refuse_overwriting_inputs([args.output], input_files(args) + list(args.aim))
-    catalog = load_catalog(args.catalog)
+def _instances(paths, catalog_dir) -> tuple[dict[str, str], dict[str, Module]]:
+    """The serials the assemblies name: {serial: catalog type} of AIMs' modules and connectors,
+    {serial: module} of Timor assemblies' module instances; one serial is one type throughout."""
     types: dict[str, str] = {}
-    for path in args.aim:
-        assembly = _with_file(path, lambda path=path: load_assembly(path))
-        pairs = list(zip(assembly.module_serials, assembly.module_types)) + list(
-            zip(assembly.joint_serials, assembly.joint_types)
-        )
+    timor: dict[str, Module] = {}
+    for path in paths:
+        if is_timor_assembly(read_assembly_file(path)):
+            found = _with_file(path, lambda path=path: load_timor_assembly(path, catalog_dir))
+            pairs = list(zip(found.serials, (m.id for m in found.modules)))
+            timor.update({s: m for s, m in zip(found.serials, found.modules) if s is not None})
+        else:
+            assembly = _with_file(path, lambda path=path: load_assembly(path))
+            pairs = list(zip(assembly.module_serials, assembly.module_types)) + list(
+                zip(assembly.joint_serials, assembly.joint_types)
+            )
         for serial, kind in pairs:
             if serial is None:
                 continue
@@ -126,8 +135,17 @@ def run_simulate_kit(args) -> int:
         raise ModcalError(
             "the assemblies name no serials; give modules and connectors a 'serial' (docs/kit.md)"
         )
+    return {s: t for s, t in types.items() if s not in timor}, timor
+
+
+def run_simulate_kit(args) -> int:
+    refuse_overwriting_inputs([args.output], input_files(args) + list(args.aim))
+    types, timor = _instances(args.aim, args.catalog)
     sizes = ErrorSizes(args.error_mm * 1e-3, args.error_mrad * 1e-3, args.offset_mrad * 1e-3)
-    kit = random_kit(types, catalog, np.random.default_rng(args.seed), sizes)
+    rng = np.random.default_rng(args.seed)
+    kit = random_kit(types, load_catalog(args.catalog), rng, sizes) if types else Kit()
+    if timor:
+        kit = replace(kit, timor=random_timor_kit(timor, rng, sizes).timor)
     write_all_atomic(
         [
             (
@@ -135,14 +153,15 @@ def run_simulate_kit(args) -> int:
                 kit_yaml(
                     kit,
                     f"a random kit (seed {args.seed}): {args.error_mm:g} mm / "
-                    f"{args.error_mrad:g} mrad sockets and connectors, "
+                    f"{args.error_mrad:g} mrad sockets, connectors and joint placements, "
                     f"{args.offset_mrad:g} mrad joint offsets",
                 ),
             )
         ]
     )
     print(
-        f"drew the errors of {len(kit.modules)} modules and {len(kit.connectors)} connectors; "
+        f"drew the errors of {len(kit.modules) + len(kit.timor)} modules and "
+        f"{len(kit.connectors)} connectors; "
         f"wrote {args.output}"
     )
     return 0
@@ -226,7 +245,8 @@ def _print_kit(result: KitCalibration) -> None:
         print(line)
     states = list(result.sockets.values())
     print(
-        f"  instance sockets: {states.count('calibrated')} calibrated component by component, "
+        f"  instance sockets and placements: {states.count('calibrated')} calibrated component "
+        "by component, "
         f"{states.count('partly')} in combinations with other parameters, "
         f"{states.count('not')} not at all "
         "(the report's 'sockets')"

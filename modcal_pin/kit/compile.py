@@ -10,16 +10,21 @@ errors' uncertainty: the kit's covariance for what its calibration determined, t
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..assembly.aim import Assembly
-from ..assembly.catalog import Catalog
+from ..assembly.aim_files import load_assembly
+from ..assembly.catalog import Catalog, load_catalog
 from ..assembly.compiler import CompiledAssembly, compile_assembly
+from ..assembly.timor_compiler import CompiledTimorAssembly
+from ..assembly.timor_files import is_timor_assembly, load_timor_assembly, read_assembly_file
+from ..assembly.timor_set import is_module_set
 from ..engine.error_model import ErrorLayout
 from ..engine.priors import Tolerances
-from ..exceptions import InvalidValueError
+from ..exceptions import InvalidValueError, ModcalError
 from ..measurements.probe import random_configurations
 from ..robot.loading import from_urdf_text
 from ..robot.spatial import adjoint
@@ -27,6 +32,7 @@ from . import DEFAULT_ACCURACY_M
 from .chain import KitAssembly, urdf_origins
 from .kit_file import Kit
 from .kit_layout import KitLayout
+from .timor_chain import TimorKitAssembly, compile_timor_with_kit
 
 
 def compile_with_kit(
@@ -45,6 +51,29 @@ def compile_with_kit(
             )
     origins = urdf_origins(kit_assembly, kit)
     return (compile_assembly(assembly, catalog, origins) if origins else nominal), kit_assembly
+
+
+def compile_file_with_kit(
+    path: str | os.PathLike, catalog_dir: str | os.PathLike | None, kit: Kit
+) -> tuple[CompiledAssembly | CompiledTimorAssembly, KitAssembly | TimorKitAssembly]:
+    """An assembly file compiled with ``kit``: an AIM with the URDF-template catalog in
+    ``catalog_dir``, or a Timor assembly with its module set (``catalog_dir`` or the sample set
+    it names); errors name the file."""
+    data = read_assembly_file(path)
+    timor = is_timor_assembly(data)
+    if not timor and is_module_set(catalog_dir):
+        raise InvalidValueError(
+            f"{path}: the catalog {catalog_dir} is a Timor module set, so the assembly must be "
+            "Timor's (moduleSet, moduleOrder) or the keyed form naming connectors"
+        )
+    try:
+        if timor:
+            return compile_timor_with_kit(load_timor_assembly(path, catalog_dir), kit)
+        return compile_with_kit(load_assembly(path), load_catalog(catalog_dir), kit)
+    except ModcalError as err:
+        message = str(err)
+        prefix = str(path)
+        raise type(err)(message if message.startswith(prefix) else f"{prefix}: {message}") from None
 
 
 @dataclass(frozen=True)
@@ -81,7 +110,11 @@ class Predictability:
 
 
 def predictability(
-    kit: Kit, kit_assembly: KitAssembly, tolerances: Tolerances, n: int = 200, seed: int = 0
+    kit: Kit,
+    kit_assembly: KitAssembly | TimorKitAssembly,
+    tolerances: Tolerances,
+    n: int = 200,
+    seed: int = 0,
 ) -> Predictability:
     """How well ``kit`` predicts ``kit_assembly`` at ``n`` random configurations (a fixed seed);
     ``tolerances`` are the prior of what the kit does not know (their default for every
@@ -138,7 +171,7 @@ def _prior_std(layout: KitLayout, tolerances: Tolerances) -> np.ndarray:
 
 
 def _unabsorbed(
-    kit: Kit, kit_assembly: KitAssembly, layout: KitLayout, values: np.ndarray
+    kit: Kit, kit_assembly: KitAssembly | TimorKitAssembly, layout: KitLayout, values: np.ndarray
 ) -> np.ndarray:
     """The measured frames' position rows (3 n leaves, n params) of the instance parameters, less
     what the assembly's own device frame absorbs."""
@@ -158,7 +191,7 @@ def _positions(T: np.ndarray, J: np.ndarray) -> np.ndarray:
     return (T[:, :3, :3] @ J[:, :3, :]).reshape(-1, J.shape[-1])
 
 
-def _configurations(kit_assembly: KitAssembly, n: int, seed: int) -> np.ndarray:
+def _configurations(kit_assembly: KitAssembly | TimorKitAssembly, n: int, seed: int) -> np.ndarray:
     """Random joint values (n, J) within the compiled joints' limits."""
     compiled = kit_assembly.compiled
     model = from_urdf_text(compiled.urdf, list(compiled.leaf_frames))

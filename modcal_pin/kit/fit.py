@@ -63,9 +63,10 @@ class AssemblyFit:
 @dataclass(frozen=True)
 class KitCalibration:
     """The calibrated ``kit`` (values, std, identified flags, free directions, covariance) and how
-    the fit went; ``sockets`` says per instance socket (``serial face``) whether the data calibrated
-    each of its components on its own (``calibrated``), some only in combinations with other
-    parameters (``partly``), or none at all (``not``)."""
+    the fit went; ``sockets`` says per instance socket (``serial face``; for a Timor instance
+    ``serial connector ID`` and ``serial joint ID``, the joint's placement) whether the data
+    calibrated each of its components on its own (``calibrated``), some only in combinations with
+    other parameters (``partly``), or none at all (``not``)."""
 
     kit: Kit
     layout: KitLayout
@@ -235,9 +236,10 @@ def _socket_states(layout: KitLayout, identified: np.ndarray, basis: np.ndarray)
     seen = np.linalg.norm(basis, axis=1) > 1e-6  # in some identified combination
     sockets = {}
     for key, c in layout.columns.items():
-        if key[0] == "socket":
+        if key[0] in ("socket", "timor_connector", "timor_joint"):
             flags = identified[c : c + 6]
-            sockets[f"{key[1]} {key[2]}"] = (
+            what = {"timor_connector": " connector", "timor_joint": " joint"}.get(key[0], "")
+            sockets[f"{key[1]}{what} {key[2]}"] = (
                 "calibrated" if flags.all() else "partly" if seen[c : c + 6].any() else "not"
             )
     return sockets

@@ -65,7 +65,7 @@ class TimorKitAssembly:
         missing = [a.label(i) for i in range(len(a.modules)) if not a.serials or not a.serials[i]]
         if missing:
             raise InvalidValueError(
-                f"assembly {a.name!r}: {', '.join(missing)} have no serial; a kit calibration "
+                f"assembly {a.name!r}: no serial for {', '.join(missing)}; a kit calibration "
                 "needs the serial of every module instance (serials: {module index: serial})"
             )
         self.compiled, self.assembly = compiled, a
