@@ -132,11 +132,12 @@ def test_kit_file_round_trips_timor_instances_and_names():
         assert parameter_key(name) in layout.columns
 
 
-def _measure(truth: Kit, order: list[str], poses: int, rng) -> tuple:
+def _measure(truth: Kit, order: list[str], poses: int, rng, marker: bool = False) -> tuple:
     compiled, ka = _kit_assembly(improv(order), kit=truth)
     model = from_urdf_text(compiled.urdf, list(compiled.leaf_frames))
     device = exp6(np.r_[rng.uniform(-1, 1, 3), rng.uniform(-np.pi, np.pi, 3)])
-    mounting = Mounting(poses, NOISE_M, NOISE_RAD, device)  # the tool connector's frame measured
+    offset = exp6(np.r_[rng.normal(0, 0.05, 3), rng.normal(0, 0.3, 3)]) if marker else np.eye(4)
+    mounting = Mounting(poses, NOISE_M, NOISE_RAD, device, offset)  # identity: the tool measured
     return ka, measure_mounting(model, mounting, rng), mounting
 
 
@@ -266,3 +267,21 @@ def test_timor_kit_errors_are_one_line(tmp_path, capsys):
         "serial 'A-21' is a 22 in assembly 'clash' but a 21" in err and len(err.splitlines()) == 1
     ), err
     assert not (tmp_path / "k.yaml").exists()
+
+
+def test_the_verdict_counts_what_an_unknown_marker_absorbs():
+    """With a marker at an unknown offset on the tool, the tool connector's own error is never
+    seen; the new arm's marker absorbs it too, and the verdict says so when told."""
+    rng = np.random.default_rng(7)
+    _, ka = _kit_assembly(improv(ORDERS[0]))
+    truth = random_timor_kit(dict(zip(ka.assembly.serials, ka.assembly.modules)), rng)
+    entries = [KitMeasurements(*_measure(truth, o, 25, rng, marker=True)[:2]) for o in ORDERS]
+    options = IdentifyOptions(tolerances=Tolerances(1e-3, 1e-3))
+    result = calibrate_kit(KitProblem(tuple(entries)), options)
+    _, new = _kit_assembly(improv(NEW_ORDER), kit=result.kit)
+    with_marker = predictability(result.kit, new, Tolerances(1e-3, 1e-3), known_marker=False)
+    frame_itself = predictability(result.kit, new, Tolerances(1e-3, 1e-3))
+    assert with_marker.predictable(1e-4) and not frame_itself.predictable(1e-4)
+    assert any(
+        "E-12:connector:12_distal_connector" in n for s in frame_itself.sources for n in s.names
+    )

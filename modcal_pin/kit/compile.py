@@ -115,12 +115,16 @@ def predictability(
     tolerances: Tolerances,
     n: int = 200,
     seed: int = 0,
+    known_marker: bool = True,
 ) -> Predictability:
     """How well ``kit`` predicts ``kit_assembly`` at ``n`` random configurations (a fixed seed);
     ``tolerances`` are the prior of what the kit does not know (their default for every
-    instance parameter)."""
+    instance parameter). With ``known_marker=False`` the assembly will be measured through a
+    marker at an unknown offset on each measured frame, fitted with its device frame: what that
+    offset absorbs (a constant translation in each measured frame) is not counted either."""
     layout = KitLayout.of([kit_assembly])
-    A = _unabsorbed(kit, kit_assembly, layout, _configurations(kit_assembly, n, seed))
+    values = _configurations(kit_assembly, n, seed)
+    A = _unabsorbed(kit, kit_assembly, layout, values, known_marker)
     rows = n * len(kit_assembly.leaves)
     prior = _prior_std(layout, tolerances)
     index = {name: k for k, name in enumerate(layout.names)}
@@ -171,16 +175,26 @@ def _prior_std(layout: KitLayout, tolerances: Tolerances) -> np.ndarray:
 
 
 def _unabsorbed(
-    kit: Kit, kit_assembly: KitAssembly | TimorKitAssembly, layout: KitLayout, values: np.ndarray
+    kit: Kit,
+    kit_assembly: KitAssembly | TimorKitAssembly,
+    layout: KitLayout,
+    values: np.ndarray,
+    known_marker: bool = True,
 ) -> np.ndarray:
     """The measured frames' position rows (3 n leaves, n params) of the instance parameters, less
-    what the assembly's own device frame absorbs."""
+    what the assembly's own device frame (and, unless ``known_marker``, each frame's marker
+    offset) absorbs."""
     rows = []
-    for leaf in kit_assembly.leaves:
+    leaves = kit_assembly.leaves
+    for k, leaf in enumerate(leaves):
         J = kit_assembly.jacobian(kit, values, leaf, layout.columns)[:, :, : layout.size]
         T = kit_assembly.module_poses(kit, values)[leaf]
-        registration = adjoint(np.linalg.inv(T))  # a device-frame change, in the leaf frame
-        rows.append((_positions(T, J), _positions(T, registration)))
+        absorbed = [adjoint(np.linalg.inv(T))]  # a device-frame change, in the leaf frame
+        if not known_marker:  # the marker's translation in this leaf's frame, its own columns
+            marker = np.zeros((len(T), 6, 3 * len(leaves)))
+            marker[:, :3, 3 * k : 3 * k + 3] = np.eye(3)
+            absorbed.append(marker)
+        rows.append((_positions(T, J), _positions(T, np.concatenate(absorbed, axis=2))))
     A = np.vstack([r[0] for r in rows])
     Q, _ = np.linalg.qr(np.vstack([r[1] for r in rows]))
     return A - Q @ (Q.T @ A)
