@@ -14,6 +14,7 @@ from modcal_pin.assembly.timor_files import load_timor_assembly
 from modcal_pin.cli import main
 from modcal_pin.engine.error_model import ErrorLayout
 from modcal_pin.engine.priors import Tolerances
+from modcal_pin.exceptions import ModcalError
 from modcal_pin.kit.compile import predictability
 from modcal_pin.kit.fit import KitProblem, calibrate_kit
 from modcal_pin.kit.kit_file import Kit, kit_from_mapping, kit_yaml
@@ -130,6 +131,23 @@ def test_kit_file_round_trips_timor_instances_and_names():
     assert back.type_of("A-21") == "21"
     for name in layout.names:
         assert parameter_key(name) in layout.columns
+
+
+@pytest.mark.parametrize(
+    ("entry", "message"),
+    [
+        ({"module": "21", "joints": {"21_joint_1": [0, 0]}}, "six numbers"),
+        ({"module": "21", "joint_offsets": {"21_joint_1": "x"}}, "finite number"),
+        ({"connectors": {}}, "expected a mapping with 'module'"),
+        ({"module": "21", "joints": [1]}, "'joints' must map element IDs"),
+    ],
+)
+def test_bad_timor_kit_entries_are_named(entry, message):
+    with pytest.raises(ModcalError, match=message):
+        kit_from_mapping({"kit_calibration": 1, "timor_modules": {"A-21": entry}})
+    clash = {"kit_calibration": 1, "timor_modules": {"X": {"module": "4"}}}
+    with pytest.raises(ModcalError, match="both a Timor module and a cube module"):
+        kit_from_mapping({**clash, "connectors": {"X": {"type": "Jr1"}}})
 
 
 def _measure(truth: Kit, order: list[str], poses: int, rng, marker: bool = False) -> tuple:

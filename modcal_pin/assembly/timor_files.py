@@ -25,6 +25,10 @@
       base: [base, base]                     # optional, as baseConnection
       basePose: [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]   # optional
 
+* **serials** (for a kit, :mod:`modcal_pin.kit.timor_chain`): ``serials: {module index: serial}``
+  beside ``moduleOrder``, or a module entry ``{module: ID, serial: S}`` in ``moduleOrder`` or in
+  the keyed form's ``modules``. A serial names one physical instance, so it is given once.
+
 The set is the ``--catalog`` given (a ``modules.json`` or its folder) or, without one, the sample
 set of that name shipped in an installed ``timor-python`` wheel (found through
 ``importlib.metadata``; ``timor`` itself is never imported).

@@ -14,6 +14,8 @@ File (YAML)::
       R-001: {type: Lr1, sockets: {"+z": [0, 0, 0, 0, 0, 0]}, joint_offset: 0.0}
     connectors:
       J-001: {type: Jr1, error: [0, 0, 0, 0, 0, 0]}
+    timor_modules:                 # Timor module instances (:mod:`modcal_pin.kit.timor_entries`)
+      A-21: {module: "21", connectors: {...}, joints: {...}, joint_offsets: {...}}
 """
 
 from __future__ import annotations
