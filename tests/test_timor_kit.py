@@ -3,6 +3,9 @@ finite differences, the kit file's Timor entries, a campaign of IMPROV assemblie
 assembly never measured, and the command line's errors."""
 
 import json
+import re
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -303,3 +306,15 @@ def test_the_verdict_counts_what_an_unknown_marker_absorbs():
     assert any(
         "E-12:connector:12_distal_connector" in n for s in frame_itself.sources for n in s.names
     )
+
+
+@pytest.mark.slow
+def test_kit_campaign_example_predicts_arm_7_to_its_noise_floor():
+    script = Path(__file__).parent.parent / "examples" / "timor" / "kit_campaign.py"
+    done = subprocess.run(
+        [sys.executable, str(script), "--seeds", "1"], capture_output=True, text=True, timeout=300
+    )
+    assert done.returncode == 0, done.stderr
+    rows = re.findall(r"^ ?(\d) .* ([\d.]+)x \(([\d.]+)x\)", done.stdout, re.MULTILINE)
+    ratios = {int(m): float(worst) for m, _, worst in rows}
+    assert sorted(ratios) == [3, 4, 5, 6] and ratios[6] <= 1.5 < ratios[3], done.stdout
