@@ -44,6 +44,35 @@ REVERSED = {  # a two-joint module fastened by its distal connector: joints cros
     "baseConnection": [[0, "base", 0]],
     "serials": {"0": "B", "1": "RP-7", "2": "L", "3": "T"},
 }
+PRIMITIVE = {  # 4 revolute joints and 1 prismatic between links of the primitive set
+    "moduleSet": "geometric_primitive_modules",
+    "moduleOrder": ["base", "J2", "l_15", "J2", "i_30", "J2", "J1", "J2", "eef"],
+    "moduleConnection": [
+        [0, "base2robot", 1, "J2_proximal"],
+        [1, "J2_distal", 2, "8-0"],
+        [2, "8-1", 3, "J2_proximal"],
+        [3, "J2_distal", 4, "8-0"],
+        [4, "8-1", 5, "J2_proximal"],
+        [5, "J2_distal", 6, "J1_proximal"],
+        [6, "J1_distal", 7, "J2_proximal"],
+        [7, "J2_distal", 8, "robot2eef"],
+    ],
+    "baseConnection": [[0, "base", 0]],
+    "serials": {str(k): f"P-{k}" for k in range(9)},
+}
+TREE = {  # two branches, a measured frame at each free end
+    "moduleSet": "angled",
+    "moduleOrder": ["base", "RP", "tee", "RP", "tool", "link", "tool"],
+    "moduleConnection": [
+        [0, "out", 1, "RP_in"],
+        [1, "RP_out", 2, "tee_in"],
+        [2, "tee_left", 3, "RP_in"],
+        [3, "RP_out", 4, "tool_in"],
+        [2, "tee_right", 5, "link_in"],
+        [5, "link_out", 6, "tool_in"],
+    ],
+    "serials": {str(k): f"T-{k}" for k in range(7)},
+}
 SERIALS = {
     "1": "B-1",
     "21": "A-21",
@@ -96,9 +125,14 @@ def _updated(kit: Kit, layout: KitLayout, dx: np.ndarray) -> Kit:
     return Kit(timor=timor)
 
 
-@pytest.mark.parametrize("source", ["improv", "reversed"])
+@pytest.mark.parametrize("source", ["improv", "reversed", "primitive", "tree"])
 def test_instance_chain_equals_the_compiled_urdf_and_finite_differences(source):
-    data, catalog = (improv(ORDERS[1]), None) if source == "improv" else (REVERSED, ANGLED)
+    data, catalog = {
+        "improv": (improv(ORDERS[1]), None),
+        "reversed": (REVERSED, ANGLED),
+        "primitive": (PRIMITIVE, None),
+        "tree": (TREE, ANGLED),
+    }[source]
     nominal, ka = _kit_assembly(data, catalog)
     assert nominal.urdf == compile_timor_assembly(load_timor_assembly(data, catalog)).urdf
     rng = np.random.default_rng(5)
@@ -109,6 +143,9 @@ def test_instance_chain_equals_the_compiled_urdf_and_finite_differences(source):
     q = rng.uniform(-1.0, 1.0, (6, len(ka.joint_names)))
     layout = KitLayout.of([ka])
     assert any(key[0] == "timor_offset" for key in layout.keys)
+    assert len(ka.leaves) == (2 if source == "tree" else 1)
+    if source == "primitive":
+        assert ka.prismatic() and ka.prismatic() <= set(layout.keys)
     for leaf in ka.leaves:
         poses = ka.module_poses(kit, q)[leaf]
         assert np.abs(model.frame_placements(q, leaf) - poses).max() < 1e-12

@@ -66,10 +66,11 @@ def compile_file_with_kit(
             f"{path}: the catalog {catalog_dir} is a Timor module set, so the assembly must be "
             "Timor's (moduleSet, moduleOrder) or the keyed form naming connectors"
         )
+    catalog = None if timor else load_catalog(catalog_dir)
     try:
-        if timor:
+        if catalog is None:
             return compile_timor_with_kit(load_timor_assembly(path, catalog_dir), kit)
-        return compile_with_kit(load_assembly(path), load_catalog(catalog_dir), kit)
+        return compile_with_kit(load_assembly(path), catalog, kit)
     except ModcalError as err:
         message = str(err)
         prefix = str(path)
