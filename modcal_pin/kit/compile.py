@@ -10,16 +10,21 @@ errors' uncertainty: the kit's covariance for what its calibration determined, t
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..assembly.aim import Assembly
-from ..assembly.catalog import Catalog
+from ..assembly.aim_files import load_assembly
+from ..assembly.catalog import Catalog, load_catalog
 from ..assembly.compiler import CompiledAssembly, compile_assembly
+from ..assembly.timor_compiler import CompiledTimorAssembly
+from ..assembly.timor_files import is_timor_assembly, load_timor_assembly, read_assembly_file
+from ..assembly.timor_set import is_module_set
 from ..engine.error_model import ErrorLayout
 from ..engine.priors import Tolerances
-from ..exceptions import InvalidValueError
+from ..exceptions import InvalidValueError, ModcalError
 from ..measurements.probe import random_configurations
 from ..robot.loading import from_urdf_text
 from ..robot.spatial import adjoint
@@ -27,13 +32,14 @@ from . import DEFAULT_ACCURACY_M
 from .chain import KitAssembly, urdf_origins
 from .kit_file import Kit
 from .kit_layout import KitLayout
+from .timor_chain import TimorKitAssembly, compile_timor_with_kit
 
 
 def compile_with_kit(
     assembly: Assembly, catalog: Catalog, kit: Kit
 ) -> tuple[CompiledAssembly, KitAssembly]:
-    """The URDF of ``assembly`` with the instance errors of ``kit`` (a zero kit gives the nominal URDF
-    to the bit); every serial's type must agree with the kit's."""
+    """The URDF of ``assembly`` with the instance errors of ``kit`` (a zero kit gives the nominal
+    URDF to the bit); every serial's type must agree with the kit's."""
     nominal = compile_assembly(assembly, catalog)
     kit_assembly = KitAssembly(nominal, catalog)
     for serial, kind in kit_assembly.types().items():
@@ -45,6 +51,30 @@ def compile_with_kit(
             )
     origins = urdf_origins(kit_assembly, kit)
     return (compile_assembly(assembly, catalog, origins) if origins else nominal), kit_assembly
+
+
+def compile_file_with_kit(
+    path: str | os.PathLike, catalog_dir: str | os.PathLike | None, kit: Kit
+) -> tuple[CompiledAssembly | CompiledTimorAssembly, KitAssembly | TimorKitAssembly]:
+    """An assembly file compiled with ``kit``: an AIM with the URDF-template catalog in
+    ``catalog_dir``, or a Timor assembly with its module set (``catalog_dir`` or the sample set
+    it names); errors name the file."""
+    data = read_assembly_file(path)
+    timor = is_timor_assembly(data)
+    if not timor and is_module_set(catalog_dir):
+        raise InvalidValueError(
+            f"{path}: the catalog {catalog_dir} is a Timor module set, so the assembly must be "
+            "Timor's (moduleSet, moduleOrder) or the keyed form naming connectors"
+        )
+    catalog = None if timor else load_catalog(catalog_dir)
+    try:
+        if catalog is None:
+            return compile_timor_with_kit(load_timor_assembly(path, catalog_dir), kit)
+        return compile_with_kit(load_assembly(path), catalog, kit)
+    except ModcalError as err:
+        message = str(err)
+        prefix = str(path)
+        raise type(err)(message if message.startswith(prefix) else f"{prefix}: {message}") from None
 
 
 @dataclass(frozen=True)
@@ -81,13 +111,21 @@ class Predictability:
 
 
 def predictability(
-    kit: Kit, kit_assembly: KitAssembly, tolerances: Tolerances, n: int = 200, seed: int = 0
+    kit: Kit,
+    kit_assembly: KitAssembly | TimorKitAssembly,
+    tolerances: Tolerances,
+    n: int = 200,
+    seed: int = 0,
+    known_marker: bool = True,
 ) -> Predictability:
     """How well ``kit`` predicts ``kit_assembly`` at ``n`` random configurations (a fixed seed);
     ``tolerances`` are the prior of what the kit does not know (their default for every
-    instance parameter)."""
+    instance parameter). With ``known_marker=False`` the assembly will be measured through a
+    marker at an unknown offset on each measured frame, fitted with its device frame: what that
+    offset absorbs (a constant translation in each measured frame) is not counted either."""
     layout = KitLayout.of([kit_assembly])
-    A = _unabsorbed(kit, kit_assembly, layout, _configurations(kit_assembly, n, seed))
+    values = _configurations(kit_assembly, n, seed)
+    A = _unabsorbed(kit, kit_assembly, layout, values, known_marker)
     rows = n * len(kit_assembly.leaves)
     prior = _prior_std(layout, tolerances)
     index = {name: k for k, name in enumerate(layout.names)}
@@ -138,16 +176,26 @@ def _prior_std(layout: KitLayout, tolerances: Tolerances) -> np.ndarray:
 
 
 def _unabsorbed(
-    kit: Kit, kit_assembly: KitAssembly, layout: KitLayout, values: np.ndarray
+    kit: Kit,
+    kit_assembly: KitAssembly | TimorKitAssembly,
+    layout: KitLayout,
+    values: np.ndarray,
+    known_marker: bool = True,
 ) -> np.ndarray:
     """The measured frames' position rows (3 n leaves, n params) of the instance parameters, less
-    what the assembly's own device frame absorbs."""
+    what the assembly's own device frame (and, unless ``known_marker``, each frame's marker
+    offset) absorbs."""
     rows = []
-    for leaf in kit_assembly.leaves:
+    leaves = kit_assembly.leaves
+    for k, leaf in enumerate(leaves):
         J = kit_assembly.jacobian(kit, values, leaf, layout.columns)[:, :, : layout.size]
         T = kit_assembly.module_poses(kit, values)[leaf]
-        registration = adjoint(np.linalg.inv(T))  # a device-frame change, in the leaf frame
-        rows.append((_positions(T, J), _positions(T, registration)))
+        absorbed = [adjoint(np.linalg.inv(T))]  # a device-frame change, in the leaf frame
+        if not known_marker:  # the marker's translation in this leaf's frame, its own columns
+            marker = np.zeros((len(T), 6, 3 * len(leaves)))
+            marker[:, :3, 3 * k : 3 * k + 3] = np.eye(3)
+            absorbed.append(marker)
+        rows.append((_positions(T, J), _positions(T, np.concatenate(absorbed, axis=2))))
     A = np.vstack([r[0] for r in rows])
     Q, _ = np.linalg.qr(np.vstack([r[1] for r in rows]))
     return A - Q @ (Q.T @ A)
@@ -158,7 +206,7 @@ def _positions(T: np.ndarray, J: np.ndarray) -> np.ndarray:
     return (T[:, :3, :3] @ J[:, :3, :]).reshape(-1, J.shape[-1])
 
 
-def _configurations(kit_assembly: KitAssembly, n: int, seed: int) -> np.ndarray:
+def _configurations(kit_assembly: KitAssembly | TimorKitAssembly, n: int, seed: int) -> np.ndarray:
     """Random joint values (n, J) within the compiled joints' limits."""
     compiled = kit_assembly.compiled
     model = from_urdf_text(compiled.urdf, list(compiled.leaf_frames))

@@ -31,6 +31,7 @@ from ..exceptions import InvalidValueError
 from .kit_file import Kit
 from .kit_layout import KitLayout
 from .parameterisation import KitMeasurements, KitParameterisation, information_prior
+from .timor_entries import TimorInstance
 
 
 @dataclass(frozen=True)
@@ -62,9 +63,10 @@ class AssemblyFit:
 @dataclass(frozen=True)
 class KitCalibration:
     """The calibrated ``kit`` (values, std, identified flags, free directions, covariance) and how
-    the fit went; ``sockets`` says per instance socket (``serial face``) whether the data calibrated
-    each of its components on its own (``calibrated``), some only in combinations with other
-    parameters (``partly``), or none at all (``not``)."""
+    the fit went; ``sockets`` says per instance socket (``serial face``; for a Timor instance
+    ``serial connector ID`` and ``serial joint ID``, the joint's placement) whether the data
+    calibrated each of its components on its own (``calibrated``), some only in combinations with
+    other parameters (``partly``), or none at all (``not``)."""
 
     kit: Kit
     layout: KitLayout
@@ -187,6 +189,7 @@ def _result(solver: Solver, fitted: Fit, problem: KitProblem, registered) -> Kit
         {n: bool(f) for n, f in zip(names, identified)},
         free,
         (names, fitted.covariance[:n_kit, :n_kit]),
+        _merged_timor(start, kit),
     )
     return KitCalibration(
         calibrated,
@@ -202,6 +205,21 @@ def _result(solver: Solver, fitted: Fit, problem: KitProblem, registered) -> Kit
     )
 
 
+def _merged_timor(start: Kit, fitted: Kit) -> dict[str, TimorInstance]:
+    """The fitted Timor instances over the start kit's, element by element (what the fit did not
+    use keeps its start value)."""
+    out = dict(start.timor)
+    for serial, new in fitted.timor.items():
+        old = start.timor.get(serial, TimorInstance(new.module))
+        out[serial] = TimorInstance(
+            new.module,
+            {**old.connectors, **new.connectors},
+            {**old.joints, **new.joints},
+            {**old.offsets, **new.offsets},
+        )
+    return out
+
+
 def _free_directions(null_kit: np.ndarray) -> np.ndarray:
     """Orthonormal directions (rows) of the instance parameters the data could not see: the span of
     the kit's part of the null space (a null direction may pair an instance with the registrations,
@@ -213,13 +231,15 @@ def _free_directions(null_kit: np.ndarray) -> np.ndarray:
 
 
 def _socket_states(layout: KitLayout, identified: np.ndarray, basis: np.ndarray) -> dict:
-    """Per instance socket: calibrated component by component, partly (only in combinations), or not."""
+    """Per instance socket: calibrated component by component, partly (only in combinations), or
+    not."""
     seen = np.linalg.norm(basis, axis=1) > 1e-6  # in some identified combination
     sockets = {}
     for key, c in layout.columns.items():
-        if key[0] == "socket":
+        if key[0] in ("socket", "timor_connector", "timor_joint"):
             flags = identified[c : c + 6]
-            sockets[f"{key[1]} {key[2]}"] = (
+            what = {"timor_connector": " connector", "timor_joint": " joint"}.get(key[0], "")
+            sockets[f"{key[1]}{what} {key[2]}"] = (
                 "calibrated" if flags.all() else "partly" if seen[c : c + 6].any() else "not"
             )
     return sockets
