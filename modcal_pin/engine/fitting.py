@@ -10,9 +10,11 @@
 
 from __future__ import annotations
 
+from contextlib import AbstractContextManager
 from dataclasses import dataclass
 
 import numpy as np
+from threadpoolctl import ThreadpoolController
 
 from ..exceptions import counted
 from .noise_groups import NoiseGroup, noise_groups
@@ -21,6 +23,18 @@ from .posterior import posterior
 from .solver import ITERATION_LIMIT, Solver
 from .subspace import Subspace
 from .variance_components import estimated_fit, group_noise, rescale_once
+
+# the BLAS and OpenMP libraries loaded with numpy and Pinocchio, found once: threadpoolctl's scan
+# of the loaded libraries (10-15 ms) would otherwise be the first fit's
+_BLAS = ThreadpoolController()
+
+
+def single_threaded_blas() -> AbstractContextManager:
+    """A context in which BLAS runs on one thread: the solver's matrices are tall and thin (n <= a
+    few hundred columns), where threads gain little on an idle machine and lose badly on a busy one
+    (a 24,000 x 61 QR: 0.044 s on one thread, 0.80 s on two while another process kept a core
+    busy)."""
+    return _BLAS.limit(limits=1)
 
 
 @dataclass(frozen=True)

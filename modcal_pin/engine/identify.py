@@ -23,7 +23,6 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
-from threadpoolctl import ThreadpoolController
 
 from ..exceptions import InvalidValueError
 from ..measurements.joint_values import data_values
@@ -41,7 +40,15 @@ from .diagnostics import (
 )
 from .error_geometry import ErrorParameters
 from .error_model import ErrorLayout, registration_blocks
-from .fitting import Fit, NoiseToEstimate, fit, noise_report, nominal_state, registered_start
+from .fitting import (
+    Fit,
+    NoiseToEstimate,
+    fit,
+    noise_report,
+    nominal_state,
+    registered_start,
+    single_threaded_blas,
+)
 from .misfit import Misfit, likely_causes, robot_corrections, verdict
 from .noise_groups import noise_groups
 from .observability import indices
@@ -69,10 +76,6 @@ __all__ = [
     "evaluate",
     "identify",
 ]
-
-# the BLAS and OpenMP libraries loaded with numpy and Pinocchio, found once: threadpoolctl's scan
-# of the loaded libraries (10-15 ms) would otherwise be the first identification's
-_BLAS = ThreadpoolController()
 
 
 @dataclass(frozen=True)
@@ -132,10 +135,7 @@ def identify(
     problem = problem.checked()
     options.tolerances.check_patterns(problem.layout)
     started = time.perf_counter()
-    # BLAS single-threaded: the solver's matrices are tall and thin (n <= a few hundred columns),
-    # where threads gain little on an idle machine and lose badly on a busy one (a 24,000 x 61
-    # QR: 0.044 s on one thread, 0.80 s on two threads while another process kept a core busy)
-    with _BLAS.limit(limits=1):
+    with single_threaded_blas():
         parameterisation = RobotParameterisation(
             problem.model, problem.data, problem.full_layout(), options, problem.kind
         )

@@ -14,7 +14,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 
 from ..engine.diagnostics import (
     NEGLIGIBLE,
@@ -23,7 +22,14 @@ from ..engine.diagnostics import (
     error_stats,
     null_space_combinations,
 )
-from ..engine.fitting import Fit, NoiseToEstimate, fit, noise_report, registered_start
+from ..engine.fitting import (
+    Fit,
+    NoiseToEstimate,
+    fit,
+    noise_report,
+    registered_start,
+    single_threaded_blas,
+)
 from ..engine.options import IdentifyOptions
 from ..engine.solver import Solver
 from ..engine.subspace import registration_first
@@ -101,7 +107,7 @@ def calibrate_kit(problem: KitProblem, options: IdentifyOptions | None = None) -
         )
     param = KitParameterisation(entries, layout, measure, problem.known_marker)
     param.known = information_prior(problem.start, layout)
-    with threadpool_limits(limits=1):
+    with single_threaded_blas():
         solver = Solver(param, options)
         start = solver.state(*param.start(problem.start))
         registered = registered_start(solver, start)
