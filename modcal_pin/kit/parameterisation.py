@@ -55,16 +55,6 @@ class _Rows:
         self.measured = data.transforms if measure == "pose" else data.positions
         self.slice = slice(start, start + len(data))
 
-    def leaf_poses(self, kit: Kit, rows: np.ndarray) -> np.ndarray:
-        """The measured leaf module's pose (len, 4, 4) in the base module's frame at ``rows``."""
-        poses = self.assembly.module_poses(kit, self.values[rows])
-        leaves = self.assembly.leaves
-        M = np.empty((len(rows), 4, 4))
-        for i, leaf in enumerate(leaves):
-            inside = self.leaf_of[rows] == i
-            M[inside] = poses[leaf][inside]
-        return M
-
 
 class KitParameterisation:
     """The kit's parameters over several mountings (:class:`KitMeasurements`)."""
@@ -201,7 +191,7 @@ class KitParameterisation:
         rows."""
         part, kit = self.parts[a], state.model
         J = np.zeros((len(local), 6, self.layout.size))
-        _, X = self.registration(state.T, a, part.keys)
+        device, X = self.registration(state.T, a, part.keys)
         X_rows = X[part.point_index[local]]
         X_inverse = adjoint(rigid_inverse(X_rows))
         for i, leaf in enumerate(part.assembly.leaves):
@@ -211,9 +201,9 @@ class KitParameterisation:
                     kit, part.values[local[inside]], leaf, self.kit_layout.columns
                 )
                 J[inside, :, : leaf_J.shape[2]] = X_inverse[inside] @ leaf_J
-        M = part.leaf_poses(kit, local)
+        predicted = state.linearization.predicted[part.slice][local]  # D M X
         base = self.layout.slices[self.base_blocks[a]]
-        J[:, :, base] = adjoint(rigid_inverse(M @ X_rows))
+        J[:, :, base] = adjoint(rigid_inverse(predicted) @ device)  # Ad((M X)^-1)
         for key, k in self.marker_blocks[a].items():  # right-multiplied on the prediction itself
             rows_of_key = part.point_index[local] == part.keys.index(key)
             sl = self.layout.slices[k]
