@@ -35,10 +35,17 @@ class Subspace:
         return self.basis.shape[1]
 
 
-def _svd(M: np.ndarray):
+def _svd(M: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Singular values, right vectors (rows) and left vectors of ``M``. LAPACK's divide and conquer
+    (``gesdd``) fails to converge on a rare matrix; the transpose has the same decomposition and
+    is tried then."""
     if M.shape[1] == 0:
         return np.zeros(0), np.zeros((0, 0)), np.zeros((M.shape[0], 0))
-    U, s, Vt = np.linalg.svd(M, full_matrices=False)
+    try:
+        U, s, Vt = np.linalg.svd(M, full_matrices=False)
+    except np.linalg.LinAlgError:
+        V, s, Ut = np.linalg.svd(M.T, full_matrices=False)
+        U, Vt = Ut.T, V.T
     return s, Vt, U
 
 
