@@ -24,6 +24,7 @@ from modcal_pin.exceptions import ModcalError
 from modcal_pin.testing import assert_se3_close
 
 ANGLED = Path(__file__).parent / "data" / "timor" / "angled" / "modules.json"
+EXAMPLES = Path(__file__).parent.parent / "examples" / "timor"
 RX_PI = np.diag([1.0, -1.0, -1.0, 1.0])
 IMPROV_ARM = {
     "moduleSet": "IMPROV",
@@ -39,22 +40,8 @@ IMPROV_ARM = {
     "baseConnection": [[0, "base", 0]],
     "basePose": [[[0, -1, 0, 0.4], [1, 0, 0, -0.1], [0, 0, 1, 0.75], [0, 0, 0, 1]]],
 }
-PRIMITIVE_ARM = {  # 4 revolute joints and 1 prismatic between links of the primitive set
-    "moduleSet": "geometric_primitive_modules",
-    "moduleOrder": ["base", "J2", "l_15", "J2", "i_30", "J2", "J1", "J2", "eef"],
-    "moduleConnection": [
-        [0, "base2robot", 1, "J2_proximal"],
-        [1, "J2_distal", 2, "8-0"],
-        [2, "8-1", 3, "J2_proximal"],
-        [3, "J2_distal", 4, "8-0"],
-        [4, "8-1", 5, "J2_proximal"],
-        [5, "J2_distal", 6, "J1_proximal"],
-        [6, "J1_distal", 7, "J2_proximal"],
-        [7, "J2_distal", 8, "robot2eef"],
-    ],
-    "baseConnection": [[0, "base", 0]],
-    "basePose": [np.eye(4).tolist()],
-}
+# 4 revolute joints and 1 prismatic between links of the primitive set
+PRIMITIVE_ARM = json.loads((EXAMPLES / "primitive_arm.json").read_text())
 ANGLED_FORWARD = {  # the two-joint module twice (RP, RP-1); connectors at odd angles
     "moduleSet": "angled",
     "moduleOrder": ["base", "RP", "link", "RP", "tool"],

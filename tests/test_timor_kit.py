@@ -33,6 +33,7 @@ from modcal_pin.robot.spatial import exp6, log6_many
 pytest.importorskip("timor_sample_robots", reason="the IMPROV set comes from timor-python's wheel")
 
 ANGLED = Path(__file__).parent / "data" / "timor" / "angled" / "modules.json"
+EXAMPLES = Path(__file__).parent.parent / "examples" / "timor"
 REVERSED = {  # a two-joint module fastened by its distal connector: joints crossed backwards
     "moduleSet": "angled",
     "moduleOrder": ["base", "RP", "link", "tool"],
@@ -44,20 +45,9 @@ REVERSED = {  # a two-joint module fastened by its distal connector: joints cros
     "baseConnection": [[0, "base", 0]],
     "serials": {"0": "B", "1": "RP-7", "2": "L", "3": "T"},
 }
-PRIMITIVE = {  # 4 revolute joints and 1 prismatic between links of the primitive set
-    "moduleSet": "geometric_primitive_modules",
-    "moduleOrder": ["base", "J2", "l_15", "J2", "i_30", "J2", "J1", "J2", "eef"],
-    "moduleConnection": [
-        [0, "base2robot", 1, "J2_proximal"],
-        [1, "J2_distal", 2, "8-0"],
-        [2, "8-1", 3, "J2_proximal"],
-        [3, "J2_distal", 4, "8-0"],
-        [4, "8-1", 5, "J2_proximal"],
-        [5, "J2_distal", 6, "J1_proximal"],
-        [6, "J1_distal", 7, "J2_proximal"],
-        [7, "J2_distal", 8, "robot2eef"],
-    ],
-    "baseConnection": [[0, "base", 0]],
+# 4 revolute joints and 1 prismatic between links of the primitive set, each module a serial
+PRIMITIVE = {
+    **json.loads((EXAMPLES / "primitive_arm.json").read_text()),
     "serials": {str(k): f"P-{k}" for k in range(9)},
 }
 TREE = {  # two branches, a measured frame at each free end
