@@ -151,21 +151,25 @@ class KitParameterisation:
         return T[self.base_blocks[a]], X
 
     def predict(self, kit: Kit, T: np.ndarray, a: int, data: MeasurementSet) -> np.ndarray:
-        """What the device measures (N, 4, 4) of assembly ``a`` at the rows of ``data``."""
-        part = self.parts[a]
-        ka = part.assembly
-        values = data.values_for(ka.joint_names)
-        leaf_of = data.frame_index_for(ka.compiled.leaf_frames)
-        keys, point_index = data.point_keys(ka.compiled.leaf_frames)
-        poses = ka.module_poses(kit, values)
-        M = np.stack([poses[ka.leaves[i]][n] for n, i in enumerate(leaf_of)])
-        device, X = self.registration(T, a, keys)
-        return device @ M @ X[point_index]
+        """What the device measures (N, 4, 4) of assembly ``a`` at the rows of ``data`` (held-out
+        rows of the same mounting)."""
+        rows = _Rows(KitMeasurements(self.parts[a].assembly, data), self.measure, 0)
+        return self._predicted(kit, T, a, rows)
+
+    def _predicted(self, kit: Kit, T: np.ndarray, a: int, rows: _Rows) -> np.ndarray:
+        """``D M X`` (N, 4, 4) of assembly ``a`` at ``rows``."""
+        poses = rows.assembly.module_poses(kit, rows.values)
+        M = np.empty((len(rows.values), 4, 4))
+        for i, leaf in enumerate(rows.assembly.leaves):
+            inside = rows.leaf_of == i
+            M[inside] = poses[leaf][inside]
+        device, X = self.registration(T, a, rows.keys)
+        return device @ M @ X[rows.point_index]
 
     def evaluate(self, model: Kit, T: np.ndarray, off: np.ndarray) -> Linearization:
         residuals, predicted = np.empty((self.rows, self.k)), np.empty((self.rows, 4, 4))
         for a, part in enumerate(self.parts):
-            pred = self.predict(model, T, a, part.data)
+            pred = self._predicted(model, T, a, part)
             predicted[part.slice] = pred
             if self.measure == "pose":
                 residuals[part.slice] = log6_many(rigid_inverse(pred) @ part.measured)
