@@ -30,8 +30,9 @@ from typing import TYPE_CHECKING, Any
 if TYPE_CHECKING:  # the names for type checkers; at run time each is imported when first used
     from .assembly.aim_files import Assembly, load_assembly
     from .assembly.compiler import CompiledAssembly, aim_to_urdf, compile_assembly
+    from .engine.compliance import JointCompliances
     from .engine.error_geometry import ErrorParameters, apply_errors
-    from .engine.error_model import ErrorLayout, error_layout
+    from .engine.error_model import ErrorLayout, compliance_blocks, error_layout
     from .engine.identify import Problem, evaluate, identify
     from .engine.options import IdentifyOptions
     from .engine.registration import Registration
@@ -43,9 +44,11 @@ if TYPE_CHECKING:  # the names for type checkers; at run time each is imported w
     from .measurements.probe import random_configurations
     from .output.calibrated_models import apply_calibration
     from .output.calibration import Calibration, calibration_of, load_calibration
+    from .output.deflection import Deflector, deflector
     from .output.export import export_urdf
     from .planning.prediction import predicted_position_std
     from .planning.simulate import random_errors, simulate_measurements
+    from .robot.gravity import Payload
     from .robot.loading import load_model
     from .robot.model import KinematicModel
 
@@ -57,7 +60,9 @@ _HOMES = {
     "CompiledAssembly": "assembly.compiler",
     "aim_to_urdf": "assembly.compiler",
     "compile_assembly": "assembly.compiler",
+    "JointCompliances": "engine.compliance",
     "ErrorLayout": "engine.error_model",
+    "compliance_blocks": "engine.error_model",
     "ErrorParameters": "engine.error_geometry",
     "apply_errors": "engine.error_geometry",
     "error_layout": "engine.error_model",
@@ -80,10 +85,13 @@ _HOMES = {
     "Calibration": "output.calibration",
     "calibration_of": "output.calibration",
     "load_calibration": "output.calibration",
+    "Deflector": "output.deflection",
+    "deflector": "output.deflection",
     "export_urdf": "output.export",
     "predicted_position_std": "planning.prediction",
     "random_errors": "planning.simulate",
     "simulate_measurements": "planning.simulate",
+    "Payload": "robot.gravity",
     "load_model": "robot.loading",
     "KinematicModel": "robot.model",
 }
@@ -116,6 +124,11 @@ __all__ = [
     "load_calibration",
     "CalibrationResult",
     "check_measurements",
+    "Deflector",
+    "deflector",
+    "JointCompliances",
+    "Payload",
+    "compliance_blocks",
     "ErrorLayout",
     "ErrorParameters",
     "IdentifyOptions",

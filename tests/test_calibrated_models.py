@@ -151,7 +151,7 @@ def test_geometry_models_are_checked():
 
 def test_applying_a_calibration_loads_no_solver(tmp_path):
     """In a fresh interpreter: the public import and applying itself load no engine module but the
-    error model (the solver stack is for fitting, not for a robot's run-time code)."""
+    error and compliance models (the solver stack is for fitting, not for a robot's run-time code)."""
     script = f"""
 import sys
 import numpy as np
@@ -173,7 +173,11 @@ print(" ".join(sorted(m for m in sys.modules if m.startswith("modcal_pin"))))
     loaded = set(done.stdout.split())
     assert "modcal_pin.output.calibrated_models" in loaded
     engine = {m for m in loaded if m.startswith("modcal_pin.engine.")}
-    assert engine == {"modcal_pin.engine.error_model", "modcal_pin.engine.error_geometry"}, engine
+    assert engine == {  # the error model, and the compliance model a calibration may carry
+        "modcal_pin.engine.error_model",
+        "modcal_pin.engine.error_geometry",
+        "modcal_pin.engine.compliance",
+    }, engine
     assert not {
         m for m in loaded if m.split(".")[1:2] in (["planning"], ["kit"], ["view"], ["cli"])
     }

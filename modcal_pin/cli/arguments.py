@@ -190,3 +190,53 @@ def add_noise_arguments(parser: argparse.ArgumentParser, role: str) -> None:
         metavar="S",
         help=f"orientation noise std per axis in mrad ({role}; default 0.1)",
     )
+
+
+def add_payload_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--payload-kg",
+        type=float,
+        metavar="M",
+        help="payload mass [kg] on the measured frame (rows with a payload_kg column carry their "
+        "own)",
+    )
+    parser.add_argument(
+        "--payload-com",
+        metavar="X,Y,Z",
+        help="the payload's centre of mass in the measured frame [m] (default 0,0,0)",
+    )
+
+
+def add_compliance_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--compliance`` and the payload, for calibrate and cross-validate."""
+    parser.add_argument(
+        "--compliance",
+        metavar="all|JOINT,...",
+        help="identify joint compliances with the geometry: each joint bends by -c tau under its "
+        "gravity torque tau (URDF inertias; c in rad/(N m), m/N for prismatic joints)",
+    )
+    add_payload_arguments(parser)
+
+
+def add_simulated_compliance_arguments(parser: argparse.ArgumentParser) -> None:
+    """The true compliances of ``simulate``: drawn or read, and where they are written."""
+    parser.add_argument(
+        "--compliance",
+        metavar="all|JOINT,...",
+        help="joints that bend under gravity in the truth (with --compliance-std)",
+    )
+    parser.add_argument(
+        "--compliance-std",
+        type=float,
+        metavar="C",
+        help="true compliances drawn as |N(0, C)| [rad/(N m)] for the --compliance joints",
+    )
+    parser.add_argument(
+        "--compliance-file",
+        metavar="YAML",
+        help="true compliances to use instead ({payload_frame: FRAME, joints: {JOINT: c}})",
+    )
+    parser.add_argument(
+        "--compliance-out", metavar="YAML", help="write the true compliances here (to score a fit)"
+    )
+    add_payload_arguments(parser)

@@ -19,6 +19,7 @@ from ..output.export import calibrated_origins, calibration_hash, export_urdf
 from ..output.origin_changes import implausible_warning, origin_changes
 from ..output.overlay import overlay_yaml
 from ..output.report import breakdown_dict, report_dict
+from .compliance import compliant_layout, payload_of
 from .fit_options import identify_options, noise_line, print_breakdown, refuse_misfit
 from .inputs import AIM_SUFFIXES, input_files, read_data_dropping, robot_layout
 from .inputs import load_robot as _load_robot
@@ -117,7 +118,11 @@ def run_calibrate(args: argparse.Namespace) -> int:
     data, dropped = read_data_dropping(args, args.data, model)
     held_out = _read_data(args, args.validate, model) if args.validate else None
     measure = args.measure or data.measure
-    layout = robot_layout(args, model, offsets=args.model == "7", tool_block=args.known_marker)
+    layout = compliant_layout(
+        args,
+        model,
+        robot_layout(args, model, offsets=args.model == "7", tool_block=args.known_marker),
+    )
     options = identify_options(args)
     log.info("identifying %d parameters from %d measurements", layout.size, len(data))
     result = identify(
@@ -128,19 +133,14 @@ def run_calibrate(args: argparse.Namespace) -> int:
             measure=measure,
             known_base=args.known_base,
             known_marker=args.known_marker,
+            payload=payload_of(args),
         ),
         options,
         _Progress("identification"),
     )
     refuse_misfit(result, args.accept_misfit)
     result, kept = keep_structure_result(args, result, data, held_out, measure)
-    validation, breakdowns = None, {"calibration": _breakdowns(model, result, data, measure)}
-    if held_out is not None:
-        validation = (
-            evaluate(model, held_out, measure, result.registration.before),
-            evaluate(result.fit.calibrated, held_out, measure, result.registration.fitted),
-        )
-        breakdowns["validation"] = _breakdowns(model, result, held_out, measure)
+    validation, breakdowns = _validation(model, result, (data, held_out), measure)
     digest = (
         calibration_hash(calibrated_origins(model, result.fit.calibrated, layout))
         if model.source_urdf
@@ -165,6 +165,23 @@ def run_calibrate(args: argparse.Namespace) -> int:
     write_all_atomic(_outputs(args, model, result, report, data) + ros_texts)
     _print_summary(args, model, result, validation, breakdowns)
     return 0
+
+
+def _validation(model, result, data: tuple, measure: str) -> tuple:
+    """The held-out figures before and after (None without held-out data) and the per-frame
+    breakdowns of ``data`` (the calibration rows, the held-out rows or None)."""
+    rows, held_out = data
+    breakdowns = {"calibration": _breakdowns(model, result, rows, measure)}
+    if held_out is None:
+        return None, breakdowns
+    validation = (
+        evaluate(model, held_out, measure, result.registration.before),
+        evaluate(
+            result.fit.calibrated, result.fit.bent(held_out), measure, result.registration.fitted
+        ),
+    )
+    breakdowns["validation"] = _breakdowns(model, result, held_out, measure)
+    return validation, breakdowns
 
 
 def _print_summary(args, model, result, validation, breakdowns: dict) -> None:
@@ -226,7 +243,9 @@ def _outputs(args, model, result, report: dict, data) -> list[tuple[str, str]]:
         "markers": dict(zip(result.registration.fitted.keys, result.registration.fitted.markers)),
     }
     overlay = (
-        overlay_yaml(model, result.fit.calibrated, layout, registration) if args.overlay else None
+        overlay_yaml(model, result.fit.calibrated, layout, registration, result.fit.compliances)
+        if args.overlay
+        else None
     )
     page = None
     if args.html:
@@ -246,5 +265,7 @@ def _breakdowns(model, result, data, measure) -> dict:
     """Per frame and per marker figures of ``data`` before (nominal, registered) and after."""
     return breakdown_dict(
         breakdown(model, data, measure, result.registration.before),
-        breakdown(result.fit.calibrated, data, measure, result.registration.fitted),
+        breakdown(
+            result.fit.calibrated, result.fit.bent(data), measure, result.registration.fitted
+        ),
     )

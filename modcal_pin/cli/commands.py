@@ -10,6 +10,7 @@ import logging
 import signal
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -31,6 +32,7 @@ from ..view.html import write_html
 from ..view.options import ViewOptions
 from ..view.png import render_png
 from ..view.server import serve
+from .compliance import compliance_text, payload_of, read_compliances, true_compliances
 from .demo import run_demo
 from .inputs import input_files, robot_layout, unit_options
 from .inputs import load_robot as _load_robot
@@ -59,37 +61,60 @@ def _device_frame(text: str | None) -> np.ndarray | None:
     return np.linalg.inv(T_base_device)
 
 
+def _simulated_truth(args: argparse.Namespace, model, rng: np.random.Generator):
+    """The true robot of ``simulate``, its URDF text (None unless ``--truth-out``) and its number
+    of error parameters."""
+    if args.kit:  # the truth is the assembly built from the kit's instances
+        from .kits import kit_truth
+
+        return kit_truth(args)
+    layout = robot_layout(args, model, offsets=args.offset_mrad > 0)
+    truth = apply_errors(
+        model,
+        random_errors(
+            layout, rng, args.error_mm * 1e-3, args.error_mrad * 1e-3, args.offset_mrad * 1e-3
+        ),
+    )
+    return truth, export_urdf(model, truth, layout) if args.truth_out else None, layout.size
+
+
+def _measurer(args: argparse.Namespace, model, truth, rng: np.random.Generator):
+    """A function measuring ``truth`` at chain-joint values (bent by the true compliances, read
+    by the encoders as commanded, in the device frame of ``--device-frame``), and those
+    compliances (None without)."""
+    device = _device_frame(args.device_frame)
+    bending, payload = true_compliances(args, model, rng), payload_of(args)
+
+    def measure_at(values):
+        data = simulate_measurements(
+            truth,
+            values if bending is None else bending.deflected(model, values, payload),
+            rng,
+            args.measure or "pose",
+            args.noise_mm * 1e-3,
+            args.noise_mrad * 1e-3,
+        )
+        if bending is not None:
+            data = data.with_joint_values(model.joints, values)
+        if payload is not None:
+            data = replace(data, payload_kg=np.full(len(data), payload.mass_kg))
+        return data if device is None else data.transformed(device)
+
+    return measure_at, bending
+
+
 def run_simulate(args: argparse.Namespace) -> int:
     refuse_overwriting_inputs(
-        [args.output, args.truth_out, args.validation_out],
-        input_files(args, "robot", "configurations"),
+        [args.output, args.truth_out, args.validation_out, args.compliance_out],
+        input_files(args, "robot", "configurations", "compliance_file"),
     )
     if args.validation_poses and not args.validation_out:
         raise ModcalError("--validation-poses needs --validation-out FILE")
     model = _load_robot(args)
-    measure = args.measure or "pose"
-    device = _device_frame(args.device_frame)
+    measure, device = args.measure or "pose", _device_frame(args.device_frame)
     rng = np.random.default_rng(args.seed)
-    if args.kit:  # the truth is the assembly built from the kit's instances
-        from .kits import kit_truth
-
-        truth, truth_urdf, size = kit_truth(args)
-    else:
-        layout = robot_layout(args, model, offsets=args.offset_mrad > 0)
-        truth = apply_errors(
-            model,
-            random_errors(
-                layout, rng, args.error_mm * 1e-3, args.error_mrad * 1e-3, args.offset_mrad * 1e-3
-            ),
-        )
-        size = layout.size
-
-    def measure_at(values):
-        data = simulate_measurements(
-            truth, values, rng, measure, args.noise_mm * 1e-3, args.noise_mrad * 1e-3
-        )
-        return data if device is None else data.transformed(device)
-
+    truth, truth_urdf, size = _simulated_truth(args, model, rng)
+    measure_at, bending = _measurer(args, model, truth, rng)
     values = (
         read_configurations(args.configurations, model)
         if args.configurations
@@ -103,9 +128,11 @@ def run_simulate(args: argparse.Namespace) -> int:
         )
     texts = [(path, csv_text(measurements)) for path, measurements in outputs.items()]
     if args.truth_out:
-        texts.append(
-            (args.truth_out, truth_urdf if args.kit else export_urdf(model, truth, layout))
-        )
+        texts.append((args.truth_out, truth_urdf))
+    if args.compliance_out:
+        if bending is None:
+            raise ModcalError("--compliance-out needs true compliances (--compliance-std or -file)")
+        texts.append((args.compliance_out, compliance_text(bending)))
     stats = evaluate(
         model, data if device is None else data.transformed(np.linalg.inv(device)), measure
     )
@@ -116,7 +143,9 @@ def run_simulate(args: argparse.Namespace) -> int:
         f"{model.name} ({size} error parameters) in {where}; nominal model RMS error "
         f"{millimetres(stats.rms_position_m)}"
     )
-    print("wrote " + ", ".join(str(p) for p in [*outputs, args.truth_out] if p))
+    print(
+        "wrote " + ", ".join(str(p) for p in [*outputs, args.truth_out, args.compliance_out] if p)
+    )
     return 0
 
 
@@ -137,10 +166,26 @@ def _report_registration(path: str) -> Registration:
         ) from None
 
 
+def _evaluated_compliances(args: argparse.Namespace):
+    """The compliances ``evaluate`` bends the joints with: ``--compliance-file``, else those of the
+    ``--registration`` report when it has them, else None."""
+    if args.compliance_file:
+        return read_compliances(args.compliance_file)
+    if args.registration:
+        with contextlib.suppress(OSError, ValueError):
+            with open(args.registration, encoding="utf-8") as handle:
+                if "compliance" in json.load(handle):
+                    return read_compliances(args.registration)
+    return None
+
+
 def run_evaluate(args: argparse.Namespace) -> int:
     model = _load_robot(args)
     data = _read_data(args, args.data, model)
     measure = args.measure or data.measure
+    bending = _evaluated_compliances(args)
+    if bending is not None:  # the model predicts from where gravity bent the joints
+        data = bending.deflected_data(model, data, payload_of(args))
     if args.fit_registration:
         stats = identify(
             Problem(model, data, ErrorLayout(()), measure=measure), IdentifyOptions()

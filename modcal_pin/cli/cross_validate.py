@@ -8,6 +8,7 @@ import json
 from ..engine.identify import Problem
 from ..files import refuse_overwriting_inputs, write_all_atomic
 from ..output.cross_validation import cross_validate
+from .compliance import compliant_layout, payload_of
 from .fit_options import identify_options
 from .inputs import input_files, robot_layout
 from .inputs import load_robot as _load_robot
@@ -28,8 +29,14 @@ def run_cross_validate(args: argparse.Namespace) -> int:
     model = _load_robot(args)
     data = _read_data(args, args.data, model)
     measure = args.measure or data.measure
-    layout = robot_layout(args, model, offsets=args.model == "7", tool_block=args.known_marker)
-    problem = Problem(model, data, layout, measure, args.known_base, args.known_marker)
+    layout = compliant_layout(
+        args,
+        model,
+        robot_layout(args, model, offsets=args.model == "7", tool_block=args.known_marker),
+    )
+    problem = Problem(
+        model, data, layout, measure, args.known_base, args.known_marker, payload_of(args)
+    )
     found = cross_validate(
         problem, identify_options(args), folds=args.folds, repeats=args.repeats, seed=args.seed
     )

@@ -7,13 +7,16 @@ import argparse
 
 from ..kit import DEFAULT_ACCURACY_M
 from .arguments import (
+    add_compliance_arguments,
     add_data_unit_arguments,
     add_error_model_arguments,
     add_lock_argument,
     add_noise_arguments,
+    add_payload_arguments,
     add_random_error_arguments,
     add_registration_arguments,
     add_robot_arguments,
+    add_simulated_compliance_arguments,
     seed,
 )
 from .fit_options import add_fit_arguments, add_tolerance_arguments
@@ -155,6 +158,7 @@ def _add_simulate_command(commands: argparse._SubParsersAction) -> None:
     sim.add_argument(
         "--truth-out", metavar="URDF", help="write the true (perturbed) robot as URDF here"
     )
+    add_simulated_compliance_arguments(sim)
     sim.add_argument(
         "--validation-poses",
         type=int,
@@ -175,6 +179,7 @@ def _add_identification_arguments(parser: argparse.ArgumentParser) -> None:
     add_error_model_arguments(parser)
     add_registration_arguments(parser)
     add_fit_arguments(parser)
+    add_compliance_arguments(parser)
     add_data_unit_arguments(parser)
 
 
@@ -296,6 +301,13 @@ def _add_evaluate_command(commands: argparse._SubParsersAction) -> None:
         action="store_true",
         help="fit the device frame and markers to the data first (the robot is kept)",
     )
+    ev.add_argument(
+        "--compliance-file",
+        metavar="FILE",
+        help="bend the joints by these compliances first (a compliance file or a calibrate "
+        "report; default: the --registration report's, when it has them)",
+    )
+    add_payload_arguments(ev)
     add_data_unit_arguments(ev)
     ev.add_argument("--json", action="store_true", help="print the figures as JSON")
 

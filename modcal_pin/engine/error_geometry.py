@@ -79,9 +79,11 @@ class ErrorGeometry:
     applied.
 
     ``nominal_transforms`` holds, per block, the nominal local origin the block multiplies
-    (identity for registration blocks). :meth:`build` recomposes a Pinocchio model from current
-    block transforms and joint offsets, leaving every placement that no block touches bit-identical;
-    registration blocks never change the model.
+    (identity for registration and compliance blocks). :meth:`build` recomposes a Pinocchio model
+    from current block transforms and joint offsets, leaving every placement that no block touches
+    bit-identical;
+    registration and compliance blocks never change the model (a compliance bends a joint at the
+    measured configurations: :mod:`modcal_pin.engine.compliance`).
     """
 
     def __init__(self, model: KinematicModel, layout: ErrorLayout):
@@ -101,12 +103,12 @@ class ErrorGeometry:
         ] = []  # frame index of each block: JOINT frame, FIXED_JOINT frame, root
         nominal = []
         for b in layout.blocks:
-            if b.kind == "joint":
+            if b.kind in ("joint", "compliance"):  # a compliance: the joint it bends
                 j = s.joint_names.index(b.name) if b.name in s.joint_names else -1
                 if j not in joint_frame:
                     raise UnknownNameError(f"joint {b.name!r} is not a movable joint of the model")
                 self.block_frames.append(joint_frame[j])
-                nominal.append(self._local_joint[j])
+                nominal.append(self._local_joint[j] if b.kind == "joint" else np.eye(4))
             elif b.kind == "fixed":
                 f = s.frame(b.name, "fixed_joint")
                 f = s.frame(b.name, "op_frame") if f is None else f
@@ -119,7 +121,7 @@ class ErrorGeometry:
                 nominal.append(np.eye(4))
         self.nominal_transforms = np.array(nominal).reshape(len(nominal), 4, 4)
         self.block_joint_ids = [
-            int(s.frame_parent_joint[f]) if b.kind == "joint" else 0
+            int(s.frame_parent_joint[f]) if b.kind in ("joint", "compliance") else 0
             for b, f in zip(layout.blocks, self.block_frames)
         ]
         self.block_twists = [s.joint_twists[j] for j in self.block_joint_ids]
@@ -136,9 +138,9 @@ class ErrorGeometry:
         ).reshape(-1, 4, 4)
 
     def offsets(self, params: ErrorParameters) -> np.ndarray:
-        """Joint offsets per block (0 for blocks without one)."""
+        """Joint offsets per block (0 for blocks without one); a compliance block's compliance."""
         return np.array(
-            [params.block(k)[6] if b.offset else 0.0 for k, b in enumerate(self.layout.blocks)]
+            [params.block(k)[-1] if b.offset else 0.0 for k, b in enumerate(self.layout.blocks)]
         )
 
     def parameters(self, transforms: np.ndarray, offsets: np.ndarray) -> ErrorParameters:
@@ -148,7 +150,8 @@ class ErrorGeometry:
         twists = log6_many(E if is_rigid(E) else project_to_se3(E))  # non-rigid: first order
         for k, b in enumerate(self.layout.blocks):
             xi = twists[k]
-            values.extend(xi[:3] if b.translation_only else xi)
+            if not b.is_scalar:
+                values.extend(xi[:3] if b.translation_only else xi)
             if b.offset:
                 values.append(offsets[k])
         return ErrorParameters(self.layout, np.array(values))
@@ -209,9 +212,9 @@ class ErrorGeometry:
         raise UnknownNameError(f"joint {urdf_joint!r} is not in the model")
 
     def edited_joints(self) -> tuple[str, ...]:
-        """URDF joints whose ``<origin>`` the robot blocks change (registration blocks change
-        none)."""
-        return tuple(dict.fromkeys(b.name for b in self.layout.blocks if not b.is_registration))
+        """URDF joints whose ``<origin>`` the robot blocks change (registration and compliance
+        blocks change none)."""
+        return tuple(dict.fromkeys(b.name for b in self.layout.blocks if b.is_geometry))
 
 
 def apply_errors(

@@ -8,6 +8,10 @@ local origin, i.e. on a URDF ``<origin>``, in the frame that origin defines:
   model also a joint offset ``dq_k`` [rad or m], baked as ``origin_k Exp(xi_k) Exp(s_k dq_k)``;
 * ``fixed`` block of a fixed joint c (a tool or marker mount, or a virtual dyad):
   ``origin_c <- origin_c Exp(xi_c)``;
+* ``compliance`` block of a movable joint k: one compliance ``c_k`` [rad/(N m), or m/N for a
+  prismatic joint]; the joint deflects by ``-c_k tau_k(q)`` under its gravity torque
+  (:mod:`modcal_pin.engine.compliance`), and no ``<origin>`` changes. Added by
+  :func:`compliance_blocks`;
 * registration blocks, which never touch the robot: ``base``, the measurement-device frame,
   ``T_device_base <- T_device_base Exp(xi)``, and ``marker``, a measured point's offset in its
   frame, ``T_frame_marker <- T_frame_marker Exp(xi)`` (translation only for position data). They are
@@ -33,6 +37,7 @@ from ..robot.structure import Structure
 COMPONENTS = ("dx", "dy", "dz", "rx", "ry", "rz")
 MODES = ("rigid", "first_order")
 REGISTRATION_KINDS = ("base", "marker")
+SCALAR_KINDS = ("offset", "compliance")
 
 
 @dataclass(frozen=True)
@@ -40,8 +45,9 @@ class ErrorBlock:
     """One error block: ``kind`` is "joint" or "fixed" (the robot: ``name`` is the URDF joint), or
     "base" / "marker" (the registration: ``name`` is "base" or the measured point's key). A kit's
     blocks are "socket" and "connector" twists and "offset" blocks, a joint offset alone
-    (:mod:`modcal_pin.kit.parameterisation`). ``translation_only`` blocks have only dx, dy, dz (a
-    marker seen by position data)."""
+    (:mod:`modcal_pin.kit.parameterisation`). A "compliance" block is a movable joint's compliance
+    alone (one value, ``c``). ``translation_only`` blocks have only dx, dy, dz (a marker seen by
+    position data)."""
 
     kind: str
     name: str
@@ -53,6 +59,8 @@ class ErrorBlock:
     def components(self) -> tuple[str, ...]:
         if self.kind == "offset":
             return ("dq",)
+        if self.kind == "compliance":
+            return ("c",)
         return (COMPONENTS[:3] if self.translation_only else COMPONENTS) + (
             ("dq",) if self.offset else ()
         )
@@ -64,6 +72,16 @@ class ErrorBlock:
     @property
     def is_registration(self) -> bool:
         return self.kind in REGISTRATION_KINDS
+
+    @property
+    def is_scalar(self) -> bool:
+        """One value added by a step, no twist (a kit's joint offset, a compliance)."""
+        return self.kind in SCALAR_KINDS
+
+    @property
+    def is_geometry(self) -> bool:
+        """Whether the block moves a URDF ``<origin>`` (or a joint's zero)."""
+        return not (self.is_registration or self.kind == "compliance")
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -80,7 +98,7 @@ class ErrorBlock:
     def twist(self, values: np.ndarray) -> np.ndarray:
         """The block's 6-D twist from its parameter values (zeros for the absent rotation, and for
         an offset block)."""
-        if self.kind == "offset":
+        if self.is_scalar:
             return np.zeros(6)
         return np.r_[values[:3], 0.0, 0.0, 0.0] if self.translation_only else np.asarray(values[:6])
 
@@ -112,6 +130,13 @@ class ErrorLayout:
         """Which parameters belong to the registration (device frame, markers) rather than the
         robot."""
         mask = np.array([b.is_registration for b in self.blocks for _ in range(b.size)], dtype=bool)
+        mask.setflags(write=False)
+        return mask
+
+    @cached_property
+    def is_compliance(self) -> np.ndarray:
+        """Which parameters are joint compliances."""
+        mask = np.array([b.kind == "compliance" for b in self.blocks for _ in range(b.size)], bool)
         mask.setflags(write=False)
         return mask
 
@@ -203,6 +228,25 @@ def registration_blocks(
         blocks.append(ErrorBlock("base", "base"))
     blocks += [ErrorBlock("marker", key, translation_only=translation_only) for key in point_keys]
     return ErrorLayout(tuple(blocks))
+
+
+def compliance_blocks(layout: ErrorLayout, joints: Sequence[str]) -> ErrorLayout:
+    """``layout`` (the robot's) with a compliance block for each of ``joints`` (chain joints of
+    its joint blocks) after its geometry blocks."""
+    joint_blocks = {b.name: b for b in layout.blocks if b.kind == "joint"}
+    unknown = [j for j in joints if j not in joint_blocks]
+    if unknown:
+        raise UnknownNameError(
+            f"compliance on {unknown}: not a movable joint of the layout; joints: "
+            f"{list(joint_blocks)}"
+        )
+    if any(b.is_registration or b.kind == "compliance" for b in layout.blocks):
+        raise InvalidValueError("the layout already has compliance or registration blocks")
+    blocks = layout.blocks + tuple(
+        ErrorBlock("compliance", j, offset=True, prismatic=joint_blocks[j].prismatic)
+        for j in joints
+    )
+    return ErrorLayout(blocks)
 
 
 def tool_carrier(model: KinematicModel, frame: str) -> str | None:

@@ -27,6 +27,7 @@ import numpy as np
 from ..exceptions import InvalidValueError
 from ..measurements.joint_values import data_values
 from ..measurements.measurement_set import MeasurementSet
+from ..robot.gravity import Payload
 from ..robot.model import KinematicModel
 from .diagnostics import (
     NEGLIGIBLE,
@@ -88,7 +89,10 @@ class Problem:
     the marker offsets (one per measured point) are unknown and estimated with the robot, and
     never written into it. ``known_base``: the data are in the robot's root frame (e.g.
     simulated), so the first joints' placements are calibrated in full; ``known_marker``: the
-    measured point is the measured frame's origin (its mount is then the layout's tool block)."""
+    measured point is the measured frame's origin (its mount is then the layout's tool block).
+    ``payload``: the load on the first measured frame, for the layout's compliance blocks
+    (:func:`~modcal_pin.engine.error_model.compliance_blocks`); rows with a ``payload_kg`` carry
+    their own mass."""
 
     model: KinematicModel
     data: MeasurementSet
@@ -96,6 +100,7 @@ class Problem:
     measure: str | None = None
     known_base: bool = False
     known_marker: bool = False
+    payload: Payload | None = None
 
     def checked(self) -> Problem:
         """The problem with its measure settled and its data in that measure (errors named)."""
@@ -137,7 +142,12 @@ def identify(
     started = time.perf_counter()
     with single_threaded_blas():
         parameterisation = RobotParameterisation(
-            problem.model, problem.data, problem.full_layout(), options, problem.kind
+            problem.model,
+            problem.data,
+            problem.full_layout(),
+            options,
+            problem.kind,
+            problem.payload,
         )
         solver = Solver(parameterisation, options, progress)
         result = _identify(problem, solver)
@@ -228,6 +238,7 @@ def _robot_fit(problem: Problem, solver: Solver, fitted: Fit) -> RobotFit:
         identifiable=_frozen(identifiable[robot]),
         unidentifiable=null_space_combinations(null * solver.scale, solver.layout.names),
         block_offsets=_frozen(state.offsets),
+        payload=problem.payload,
     )
 
 

@@ -86,10 +86,10 @@ class Tolerances:
 
     def std(self, layout: ErrorLayout) -> np.ndarray:
         """The prior standard deviation of every parameter of ``layout`` [m or rad]; inf (no prior)
-        for the registration's."""
+        for the registration's and the compliances (only the data say how a joint bends)."""
         out = np.full(layout.size, np.inf)
         for b, sl in zip(layout.blocks, layout.slices):
-            if not b.is_registration:
+            if b.is_geometry:
                 metres, radians = self.of_joint(b.name)
                 out[sl] = np.where(b.is_length, metres, radians)
         return out
@@ -236,7 +236,7 @@ class Prior:
         for k, (b, sl) in enumerate(zip(self.layout.blocks, self.layout.slices)):
             if b.is_registration:
                 continue
-            if b.kind == "offset":  # a joint offset alone: added, not composed
+            if b.is_scalar:  # a joint offset or a compliance alone: added, not composed
                 D[sl.start, sl.start] = 1.0
                 continue
             J = np.asarray(pin.Jlog6(pin.SE3(relative_transforms[k])))

@@ -7,8 +7,10 @@ import numpy as np
 from numpy.random import default_rng  # imported with the module: numpy 2 loads it lazily, 10-40 ms
 
 from ..exceptions import InvalidValueError, ModcalError, counted
+from ..measurements.joint_values import data_values
 from ..measurements.measurement_set import MeasurementSet
 from ..measurements.probe import probe_set, random_configurations
+from .compliance import Deflection
 from .objective import residual_weights
 from .parameterisation import State
 from .residuals import Linearizer
@@ -84,8 +86,11 @@ def structural_rank(solver: Solver, state: State, data: MeasurementSet) -> int:
         pick(data.markers),
     )
     options = solver.options
+    deflection = robot.deflection and Deflection(
+        model, robot.layout, data_values(model, probe), robot.payload
+    )
     linearizer = Linearizer(
-        robot.geometry, probe, robot.linearizer.measure, options.frame, options.jacobian
+        robot.geometry, probe, robot.linearizer.measure, options.frame, options.jacobian, deflection
     )
     jacobian = linearizer.evaluate(state.model, state.offsets, robot.registration(state.T)).jacobian
     weights = residual_weights(None, n, k, *options.weighting_noise)

@@ -12,7 +12,9 @@ least-squares problem is ``J dx ~ r``. Each block's columns are ``Ad(T_pred^-1 W
 ``Ad(W_b)`` (world), where ``W_b`` is the device-frame pose of the frame the block error
 multiplies; for a joint block that is ``T_device_base T_{0,i-1} T_{i-1,i}(0)``, the paper's
 adjoint form. ``jacobian="regressor"`` takes the joint blocks from Pinocchio's
-``computeFrameKinematicRegressor`` instead (row by row); both agree.
+``computeFrameKinematicRegressor`` instead (row by row); both agree. With compliance blocks
+(:mod:`modcal_pin.engine.compliance`) every row is predicted at its deflected joint values, and a
+compliance's column is its joint's motion column times ``-tau`` of the row.
 
 Predictions and the poses ``W_b`` come from forward kinematics of a block of rows at a time as
 stacked arrays (:meth:`KinematicModel.kinematics`); a Jacobian is made a block of rows at a time
@@ -39,6 +41,7 @@ from ..robot.spatial import (
     relative,
     rigid_inverse,
 )
+from .compliance import Deflection
 from .error_geometry import ErrorGeometry
 from .registration import Registration
 
@@ -77,7 +80,8 @@ class Linearizer:
     """Evaluates residuals and Jacobians of one data set for models sharing one error geometry.
 
     ``measure``: "pose" or "position"; ``frame``: "local" or "world" (pose residual frame);
-    ``jacobian``: "regressor" (Pinocchio) or "adjoint" (the paper's eq. 30).
+    ``jacobian``: "regressor" (Pinocchio) or "adjoint" (the paper's eq. 30); ``deflection``: the
+    gravity deflections of the layout's compliance blocks at the data's rows (None: none).
     """
 
     def __init__(
@@ -87,6 +91,7 @@ class Linearizer:
         measure: str = "pose",
         frame: str = "local",
         jacobian: str = "regressor",
+        deflection: Deflection | None = None,
     ):
         for value, allowed, what in (
             (measure, MEASURES, "measure"),
@@ -100,6 +105,7 @@ class Linearizer:
         self.jacobian_form = jacobian
         data = data.as_measure(measure)
         self.values = data_values(model, data)
+        self.deflection = deflection
         self.frame_index = data.frame_index_for(model.frames)
         self.keys, self.point_index = data.point_keys(model.frames)
         self.measured = data.transforms if measure == "pose" else data.positions
@@ -114,9 +120,17 @@ class Linearizer:
             for k, (b, bf) in enumerate(zip(layout.blocks, geometry.block_frames))
             if b.kind == "fixed" and self.block_rows[k].any()
         ]
-        self.block_joints = [
-            j for j, b in zip(geometry.block_joint_ids, layout.blocks) if b.kind == "joint"
-        ]
+        self.block_joints = list(
+            dict.fromkeys(
+                j
+                for j, b in zip(geometry.block_joint_ids, layout.blocks)
+                if b.kind in ("joint", "compliance")
+            )
+        )
+        if any(b.kind == "compliance" for b in layout.blocks) and not deflection:
+            raise InvalidValueError(
+                "the layout has compliance blocks: give the gravity deflection of the data's rows"
+            )
         if model.nq == 0 or not self.rows:
             raise InvalidValueError(
                 "nothing to evaluate: the model has no joints or the data no rows"
@@ -156,9 +170,9 @@ class Linearizer:
         block), seen through ``registration`` (keys in this data's point order; None: identity)."""
         registration = self._registration(registration)
         residuals, predicted = np.empty((self.rows, self.k)), np.empty((self.rows, 4, 4))
-        kept = []
+        kept, values = [], self.joint_values(offsets)
         for rows in row_blocks(self.rows):
-            poses = self._predicted(model, registration, rows)
+            poses = self._predicted(model, registration, values[rows], rows)
             residuals[rows], predicted[rows] = (
                 self._residuals(poses[0], model.rigid, rows),
                 poses[0].homogeneous(),
@@ -188,9 +202,10 @@ class Linearizer:
                 "a first-order (non-rigid) model needs the adjoint Jacobian (jacobian='adjoint'); "
                 "Pinocchio's regressor assumes rigid placements"
             )
+        values = self.joint_values(offsets)[rows]
         predicted, joints, others = next(
             (kept for block, kept in poses if block == rows), None
-        ) or self._predicted(model, registration, rows)
+        ) or self._predicted(model, registration, values, rows)
         local = self.frame == "local" and self.measure == "pose"
         point = _JacobianPoint(
             predicted,
@@ -198,13 +213,16 @@ class Linearizer:
             others,
             predicted.inverse(model.rigid) if local else None,
             registration.base,
-            self._regressor_columns(model, registration, predicted, rows),
+            self._regressor_columns(model, registration, predicted, (values, rows)),
         )
         layout = self.geometry.layout
         J = np.zeros((layout.size, self.k, len(predicted))) if out is None else out
         for k, (b, sl) in enumerate(zip(layout.blocks, layout.slices)):
             moved = self.block_rows[k][rows]
             if not np.any(moved):
+                continue
+            if b.kind == "compliance":
+                J[sl.start] = self._compliance_column(k, point, rows, J.shape[1]) * moved
                 continue
             block = J[sl.start : sl.start + (3 if b.translation_only else 6)]
             self._block_columns(k, float(offsets[k]), point, block)
@@ -213,6 +231,30 @@ class Linearizer:
             if b.offset:
                 J[sl.start + 6] = np.tensordot(self.geometry.block_twists[k], block, axes=1)
         return J.transpose(2, 1, 0)
+
+    def joint_values(self, offsets: np.ndarray) -> np.ndarray:
+        """The chain-joint values (N, n_joints) the rows are predicted at: the data's, deflected
+        by the compliances in ``offsets`` (per block)."""
+        if self.deflection is None:
+            return self.values
+        return self.deflection.applied(self.values, offsets)
+
+    def _compliance_column(
+        self, k: int, point: _JacobianPoint, rows: slice, width: int
+    ) -> np.ndarray:
+        """The column (width, rows) of compliance block ``k`` (the first ``width`` residual
+        components): its joint's motion column (the twist ``S`` at the joint, in the residual's
+        frame) times ``-tau`` of each row."""
+        assert self.deflection is not None
+        S = self.geometry.block_twists[k]
+        motion = np.zeros((6, width, len(point.predicted)))
+        a = self.block_joints.index(self.geometry.block_joint_ids[k])
+        if point.regressor is not None:
+            motion[:] = point.regressor(a, 0.0, S, 6)[:, :width]
+        else:
+            self._expressed(point.joints[a].before(point.base), point, motion)
+        torque = self.deflection.torques[rows, self.deflection.blocks.index(k)]
+        return np.tensordot(S, motion, axes=1) * -torque
 
     def _block_columns(self, k: int, offset: float, point: _JacobianPoint, out: np.ndarray) -> None:
         """The columns (width, k, rows) of block ``k``'s twist, with joint ``offset``, into ``out``
@@ -248,16 +290,20 @@ class Linearizer:
         F.adjoint_columns(out)
 
     def _regressor_columns(
-        self, model: KinematicModel, registration: Registration, predicted: Poses, rows: slice
+        self,
+        model: KinematicModel,
+        registration: Registration,
+        predicted: Poses,
+        at: tuple[np.ndarray, slice],
     ):
         """With ``jacobian="regressor"``: a function giving a joint block's columns (6, k, len) from
-        Pinocchio's regressor (joint slot, the block's offset, its twist); None otherwise."""
+        Pinocchio's regressor (joint slot, the block's offset, its twist) at ``at``: the joint
+        values and the slice of the rows; None otherwise."""
         if self.jacobian_form != "regressor":
             return None
+        values, rows = at
         fids = np.asarray(model.frame_ids)[self.frame_index[rows]]
-        reg = model.frame_regressors(
-            self.values[rows], fids, self.block_joints
-        )  # in each row's frame
+        reg = model.frame_regressors(values, fids, self.block_joints)  # in each row's frame
         if not np.allclose(registration.markers, np.eye(4), rtol=0.0, atol=0.0):
             reg = (
                 adjoint(rigid_inverse(registration.markers)[self.point_index[rows]]) @ reg
@@ -285,13 +331,15 @@ class Linearizer:
             )
         return registration
 
-    def _predicted(self, model: KinematicModel, registration: Registration, rows: slice):
-        """What the device measures at ``rows``, ``T_device_base T_base_frame(q) T_frame_marker``,
-        by :meth:`KinematicModel.kinematics`, and the base-frame poses of the frames the joint and
-        fixed blocks multiply."""
+    def _predicted(
+        self, model: KinematicModel, registration: Registration, values: np.ndarray, rows: slice
+    ):
+        """What the device measures at ``rows`` (joint ``values`` (len, n_joints)),
+        ``T_device_base T_base_frame(q) T_frame_marker``, by :meth:`KinematicModel.kinematics`, and
+        the base-frame poses of the frames the joint and fixed blocks multiply."""
         fids = np.asarray(model.frame_ids)[self.frame_index[rows]]
         frames, joints, others = model.kinematics(
-            self.values[rows], fids, self.block_joints, self.moved_fixed_frames
+            values, fids, self.block_joints, self.moved_fixed_frames
         )
         predicted = frames.before(registration.base)
         markers = registration.markers

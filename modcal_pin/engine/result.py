@@ -6,7 +6,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..measurements.measurement_set import MeasurementSet
+from ..robot.gravity import Payload
 from ..robot.model import KinematicModel
+from .compliance import JointCompliances
 from .diagnostics import Combination, ErrorStats, Outlier
 from .error_geometry import ErrorParameters
 from .error_model import ErrorLayout
@@ -21,7 +24,9 @@ class RobotFit:
     """The robot found: the ``nominal`` and ``calibrated`` models, the error blocks (``layout``)
     with their ``parameters``, standard deviations ``std`` [m, rad] and ``identifiable`` flags, the
     combinations the data could not see (``unidentifiable``, in words) and the blocks' joint offsets
-    as applied (``block_offsets``, over the full layout's blocks)."""
+    as applied (``block_offsets``, over the full layout's blocks). Compliance parameters are
+    rad/(N m) (m/N for prismatic joints); the calibrated model is the unloaded geometry, and
+    ``payload`` the load the data were fitted with (rows with a ``payload_kg`` carry their own)."""
 
     nominal: KinematicModel
     calibrated: KinematicModel
@@ -31,10 +36,35 @@ class RobotFit:
     identifiable: np.ndarray
     unidentifiable: tuple[Combination, ...]
     block_offsets: np.ndarray
+    payload: Payload | None = None
 
     @property
     def n_parameters(self) -> int:
         return self.layout.size
+
+    @property
+    def compliances(self) -> JointCompliances | None:
+        """The joint compliances the data identified, a payload given in the first measured
+        frame (a compliance the data cannot tell from the geometry is left out); None when the
+        layout has no compliance blocks."""
+        mask = self.layout.is_compliance
+        if not mask.any():
+            return None
+        names, values = np.array(self.layout.names), self.parameters.values
+        kept = mask & self.identifiable
+        return JointCompliances(
+            {str(n).rsplit(".", 1)[0]: float(v) for n, v in zip(names[kept], values[kept])},
+            self.nominal.frames[0],
+        )
+
+    def bent(self, data: MeasurementSet, payload: Payload | None = None) -> MeasurementSet:
+        """``data`` at the joint values gravity bent them to with the identified compliances
+        (``payload``: the load of rows without a ``payload_kg``; None: the fit's), what the
+        calibrated model predicts from; ``data`` itself without compliances."""
+        found = self.compliances
+        if found is None:
+            return data
+        return found.deflected_data(self.nominal, data, payload or self.payload)
 
 
 @dataclass(frozen=True, eq=False)

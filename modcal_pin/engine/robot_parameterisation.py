@@ -1,6 +1,6 @@
-"""A robot's parameterisation: local-POE error blocks on its URDF joint origins, the device frame
-and the marker offsets (:mod:`modcal_pin.engine.error_model`,
-:mod:`modcal_pin.engine.residuals`)."""
+"""A robot's parameterisation: local-POE error blocks on its URDF joint origins, joint compliances,
+the device frame and the marker offsets (:mod:`modcal_pin.engine.error_model`,
+:mod:`modcal_pin.engine.compliance`, :mod:`modcal_pin.engine.residuals`)."""
 
 from __future__ import annotations
 
@@ -8,8 +8,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..measurements.joint_values import data_values
 from ..measurements.measurement_set import MeasurementSet
+from ..robot.gravity import Payload
 from ..robot.model import KinematicModel
+from .compliance import Deflection
 from .error_geometry import ErrorGeometry
 from .error_model import ErrorLayout
 from .parameterisation import State
@@ -22,8 +25,10 @@ if TYPE_CHECKING:
 
 
 class RobotParameterisation:
-    """One robot and one data set: ``layout`` holds the robot's blocks, then the registration's
-    (a ``base`` block for an unknown device frame, a ``marker`` block per unknown marker)."""
+    """One robot and one data set: ``layout`` holds the robot's blocks (geometry, then
+    compliances), then the registration's (a ``base`` block for an unknown device frame, a
+    ``marker`` block per unknown marker); ``payload``: what the measured frame carries (the rows'
+    ``payload_kg`` masses, when the data have them, replace its mass)."""
 
     known: InformationPrior | None = None  # a robot's prior is its tolerances alone
 
@@ -34,10 +39,18 @@ class RobotParameterisation:
         layout: ErrorLayout,
         options: IdentifyOptions,
         measure: str,
+        payload: Payload | None = None,
     ):
         self.layout = layout
         self.geometry = ErrorGeometry(model, layout)
-        self.linearizer = Linearizer(self.geometry, data, measure, options.frame, options.jacobian)
+        deflection = None
+        if any(b.kind == "compliance" for b in layout.blocks):
+            values = data_values(model, data)
+            deflection = Deflection(model, layout, values, payload, data.payload_kg)
+        self.deflection, self.payload = deflection, payload
+        self.linearizer = Linearizer(
+            self.geometry, data, measure, options.frame, options.jacobian, deflection
+        )
         lin = self.linearizer
         self.k, self.rows, self.keys, self.point_index = lin.k, lin.rows, lin.keys, lin.point_index
         self.position_sigma = data.position_sigma
@@ -45,6 +58,16 @@ class RobotParameterisation:
         blocks = layout.blocks
         self.base_block = next((k for k, b in enumerate(blocks) if b.kind == "base"), None)
         self.marker_blocks = {b.name: k for k, b in enumerate(blocks) if b.kind == "marker"}
+
+    @property
+    def parameter_torques(self) -> np.ndarray:
+        """Per parameter, the torque [N m or N] over which one unit of it is the solver's unit:
+        a compliance's RMS gravity torque, 1 for every other parameter."""
+        out = np.ones(self.layout.size)
+        if self.deflection is not None:
+            starts = [self.layout.slices[k].start for k in self.deflection.blocks]
+            out[starts] = self.deflection.reference_torques()
+        return out
 
     @property
     def nominal_transforms(self) -> np.ndarray:

@@ -55,7 +55,9 @@ class Solver:
             layout,
         )
         self.first_order = options.update == "first_order"
-        self.scale = np.where(layout.is_length, options.length_unit_m, 1.0)
+        self.scale = np.where(layout.is_length, options.length_unit_m, 1.0) / getattr(
+            parameterisation, "parameter_torques", 1.0
+        )  # a compliance's unit: one radian (or metre) of deflection at its typical torque
         weights = residual_weights(
             parameterisation.position_sigma,
             parameterisation.rows,

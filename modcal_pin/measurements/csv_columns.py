@@ -26,12 +26,13 @@ ORIENTATIONS = (
 MARKER_COLUMN = "marker"
 SIGMA_COLUMN = "sigma"
 SIGMA_COLUMNS = ("sigma_x", "sigma_y", "sigma_z")
+PAYLOAD_COLUMN = "payload_kg"  # the row's payload mass [kg] (joint compliance)
 RESERVED_COLUMNS = (
     POSITION_COLUMNS
     + QUATERNION_COLUMNS
     + RPY_COLUMNS
     + PHI_COLUMNS
-    + (FRAME_COLUMN, MARKER_COLUMN, SIGMA_COLUMN)
+    + (FRAME_COLUMN, MARKER_COLUMN, SIGMA_COLUMN, PAYLOAD_COLUMN)
     + SIGMA_COLUMNS
 )
 INDEXED_COLUMN = re.compile(r"^(x|y|z|qx|qy|qz|qw|roll|pitch|yaw|phix|phiy|phiz)(\d+)$")

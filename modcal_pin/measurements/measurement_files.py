@@ -8,7 +8,8 @@ the orientation, as the quaternion ``qx, qy, qz, qw`` or as ``roll, pitch, yaw``
 (R = Rz(yaw) Ry(pitch) Rx(roll)); an optional ``frame`` column naming the measured frame of each
 row when several frames are measured; an optional ``marker`` column labelling the marker of each
 row when several markers on one body are measured; optional ``sigma`` or ``sigma_x, sigma_y,
-sigma_z`` [m], the standard deviation of each measured position. Instead of ``x, y, z``, a file
+sigma_z`` [m], the standard deviation of each measured position; an optional ``payload_kg``, the
+payload mass [kg] each row was measured with (joint compliance). Instead of ``x, y, z``, a file
 may give k markers per row as ``x1, y1, z1`` ... ``xk, yk, zk`` (with ``qx1``.., ``roll1``.. or
 ``phix1``.. orientations). Other numeric columns are kept and ignored by calibration. Positions
 and orientations are of the measured point or marker in the measurement-device frame.
@@ -32,6 +33,7 @@ from ..robot.spatial import matrix_to_quaternion, quaternion_to_matrix, rpy_to_m
 from .csv_columns import (
     INDEXED_COLUMN,
     MARKER_COLUMN,
+    PAYLOAD_COLUMN,
     POSITION_COLUMNS,
     QUATERNION_COLUMNS,
     RESERVED_COLUMNS,
@@ -167,7 +169,7 @@ def _parse(text: str, options: CsvOptions) -> MeasurementSet:
         )
     if len(rows) < 2:
         raise InvalidValueError("measurement file has a header but no data rows")
-    claimed |= set(sigma_cols) | {FRAME_COLUMN, MARKER_COLUMN}
+    claimed |= set(sigma_cols) | {FRAME_COLUMN, MARKER_COLUMN, PAYLOAD_COLUMN}
     table = _Table(header, source_name)
     joint_names = [h for h in header if h not in claimed]
     read = _read_rows(table, rows[1:], joint_names, points, sigma_cols)
@@ -199,6 +201,7 @@ def _parse(text: str, options: CsvOptions) -> MeasurementSet:
         tuple(f for f in read.frames for _ in range(k)),
         tuple(markers),
         sigma,
+        np.repeat(read.payloads, k) if read.payloads else None,
     )
 
 
@@ -234,6 +237,7 @@ class _Rows:
     sigmas: list[list[float]] = field(default_factory=list)
     frames: list[str] = field(default_factory=list)
     markers: list[str] = field(default_factory=list)
+    payloads: list[float] = field(default_factory=list)
 
 
 def _read_rows(
@@ -267,6 +271,14 @@ def _read_rows(
             out.frames.append(table.text(row, number, FRAME_COLUMN))
         if MARKER_COLUMN in table.index:
             out.markers.append(table.text(row, number, MARKER_COLUMN))
+        if PAYLOAD_COLUMN in table.index:
+            (mass,) = table.numbers(row, number, [PAYLOAD_COLUMN])
+            if mass < 0:
+                raise InvalidValueError(
+                    f"row {number}, column {table.label[PAYLOAD_COLUMN]}: {mass:g} kg; a payload "
+                    "mass must be 0 or more"
+                )
+            out.payloads.append(mass)
     return out
 
 
@@ -336,8 +348,7 @@ def csv_text(data: MeasurementSet) -> str:
     """Measurements as CSV text in SI units (floats exactly, via repr).
 
     Columns: joints, ``frame`` and ``marker`` (when present), ``x, y, z``, ``qx, qy, qz, qw``
-    (poses),
-    ``sigma_x, sigma_y, sigma_z`` [m] (when present).
+    (poses), ``sigma_x, sigma_y, sigma_z`` [m] and ``payload_kg`` (when present).
     """
     clash = [j for j in data.joint_names if j in RESERVED_COLUMNS or INDEXED_COLUMN.match(j)]
     if clash:
@@ -356,6 +367,8 @@ def csv_text(data: MeasurementSet) -> str:
         quats = matrix_to_quaternion(data.rotations)
     if data.position_sigma is not None:
         header += list(SIGMA_COLUMNS)
+    if data.payload_kg is not None:
+        header.append(PAYLOAD_COLUMN)
     out = io.StringIO()
     writer = csv.writer(out, lineterminator="\n")
     writer.writerow(header)
@@ -367,5 +380,7 @@ def csv_text(data: MeasurementSet) -> str:
             row += [repr(float(v)) for v in quats[n]]
         if data.position_sigma is not None:
             row += [repr(float(v)) for v in data.position_sigma[n]]
+        if data.payload_kg is not None:
+            row.append(repr(float(data.payload_kg[n])))
         writer.writerow(row)
     return out.getvalue()

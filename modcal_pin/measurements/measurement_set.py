@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -28,7 +28,8 @@ class MeasurementSet:
     ``frames``: the measured frame of each row (empty when the file has no ``frame`` column);
     ``markers``: the marker label of each row when several markers on one body are measured (else
     empty); ``position_sigma`` (N, 3) [m]: per-row, per-axis standard deviation of the measured
-    position in the device frame, or None.
+    position in the device frame, or None; ``payload_kg`` (N,) [kg]: the payload each row was
+    measured with (joint compliance, :mod:`modcal_pin.engine.compliance`), or None.
     """
 
     joint_names: tuple[str, ...]
@@ -38,6 +39,7 @@ class MeasurementSet:
     frames: tuple[str, ...] = ()
     markers: tuple[str, ...] = ()
     position_sigma: np.ndarray | None = None
+    payload_kg: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         values = np.array(self.joint_values, dtype=float)
@@ -75,6 +77,8 @@ class MeasurementSet:
                     "standard deviation must be finite and > 0"
                 )
             arrays["position_sigma"] = sigma
+        if self.payload_kg is not None:
+            arrays["payload_kg"] = _payload_masses(self.payload_kg, n)
         if self.frames and len(self.frames) != n:
             raise InvalidValueError(f"{len(self.frames)} frame names for {n} measurements")
         if self.markers and len(self.markers) != n:
@@ -118,7 +122,18 @@ class MeasurementSet:
             pick(self.frames),
             pick(self.markers),
             position_sigma,
+            None if self.payload_kg is None else self.payload_kg[rows],
         )
+
+    def with_joint_values(self, joints: Sequence[str], values: ArrayLike) -> MeasurementSet:
+        """These measurements with the columns of ``joints`` (names of this set's joints) set to
+        ``values`` (N, len(joints)) [rad or m]."""
+        unknown = [j for j in joints if j not in self.joint_names]
+        if unknown:
+            raise UnknownNameError(f"joint(s) {unknown} are not columns of the data")
+        out = np.array(self.joint_values, dtype=float)
+        out[:, [self.joint_names.index(j) for j in joints]] = values
+        return replace(self, joint_values=out)
 
     def as_measure(self, measure: str) -> MeasurementSet:
         """These measurements as full poses or positions only (dropping orientations)."""
@@ -225,3 +240,16 @@ class MeasurementSet:
         keys = [f"{f}:{m}" for f, m in zip(frames, self.markers)] if self.markers else frames
         order = {key: k for k, key in enumerate(dict.fromkeys(keys))}
         return tuple(order), np.array([order[key] for key in keys], dtype=int)
+
+
+def _payload_masses(masses: ArrayLike, n: int) -> np.ndarray:
+    """Per-row payload masses (n,) [kg], checked: finite and >= 0."""
+    mass = np.array(masses, dtype=float)
+    if mass.shape != (n,):
+        raise InvalidValueError(f"payload masses have shape {mass.shape}; expected ({n},)")
+    bad = np.flatnonzero(~(np.isfinite(mass) & (mass >= 0)))
+    if bad.size:
+        raise InvalidValueError(
+            f"payload mass of row {bad[0] + 1} is {mass[bad[0]]} kg; it must be finite and >= 0"
+        )
+    return mass

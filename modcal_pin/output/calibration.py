@@ -16,7 +16,7 @@ import json
 import math
 import os
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from types import MappingProxyType
 from typing import TYPE_CHECKING
@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import yaml
 
+from ..engine.compliance import JointCompliances
 from ..engine.error_model import ErrorLayout
 from ..exceptions import InvalidValueError, ModcalError
 from ..robot.model import KinematicModel
@@ -98,11 +99,15 @@ def origin_entry(T: np.ndarray) -> dict:
 class Calibration:
     """Calibrated URDF origins: ``origins`` {URDF joint name: (4, 4) local ``<origin>`` in its
     parent link's frame} (read-only), ``robot`` the robot's name and ``hash`` the calibration's
-    content hash (``calib_...``, as in the overlay and report), either None when unknown. Metres."""
+    content hash of the origins (``calib_...``, as in the overlay and report), either None when
+    unknown; ``compliance``: the joint compliances, when it has them (the origins are then the
+    unloaded geometry; :func:`~modcal_pin.output.deflection.deflector` bends a configuration).
+    Metres."""
 
     origins: Mapping[str, np.ndarray]
     robot: str | None = None
     hash: str | None = None
+    compliance: JointCompliances | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.origins, Mapping):
@@ -123,6 +128,10 @@ class Calibration:
                 raise InvalidValueError(
                     f"calibration {field_name} must be a string or None; got {value!r}"
                 )
+        if self.compliance is not None and not isinstance(self.compliance, JointCompliances):
+            raise InvalidValueError(
+                f"calibration compliance must be a JointCompliances; got {self.compliance!r}"
+            )
         object.__setattr__(self, "origins", MappingProxyType(origins))
 
     @property
@@ -158,7 +167,8 @@ def calibration_of(result: CalibrationResult) -> Calibration:
             f"calibration_of needs a CalibrationResult (from identify); got a "
             f"{type(result).__name__}"
         )
-    return calibration_between(result.fit.nominal, result.fit.calibrated, result.fit.layout)
+    found = calibration_between(result.fit.nominal, result.fit.calibrated, result.fit.layout)
+    return replace(found, compliance=result.fit.compliances)
 
 
 # -- files -----------------------------------------------------------------------------------------
@@ -166,7 +176,8 @@ def load_calibration(path: str | os.PathLike) -> Calibration:
     """Read a calibration from the files ``modcal calibrate`` writes: the ``--report`` JSON (its
     ``calibrated_origins`` section) or the ``--overlay`` YAML (its ``kinematics`` section, each
     joint's x, y, z [m] and ``quaternion`` [qx, qy, qz, qw], or roll, pitch, yaw [rad] (URDF rpy)
-    when it has no quaternion). Errors name the file and the bad key or value."""
+    when it has no quaternion), and from either its ``compliance`` section when there is one.
+    Errors name the file and the bad key or value."""
     if not isinstance(path, (str, os.PathLike)):
         raise InvalidValueError(f"load_calibration needs a file path; got a {type(path).__name__}")
     path = Path(path)
@@ -193,6 +204,11 @@ def load_calibration(path: str | os.PathLike) -> Calibration:
             f"{where}: neither a modcal calibrate --report JSON nor an --overlay YAML (it reads as "
             f"a {type(document).__name__}, not a mapping with 'calibrated_origins' or 'kinematics')"
         )
+    compliance = (
+        JointCompliances.from_mapping(document["compliance"], f"{where}: compliance")
+        if isinstance(document, dict) and "compliance" in document
+        else None
+    )
     if "calibrated_origins" in document:
         origins = _report_origins(document["calibrated_origins"], where)
         robot, digest = document.get("model"), document.get("calibration_hash")
@@ -215,7 +231,7 @@ def load_calibration(path: str | os.PathLike) -> Calibration:
             raise InvalidValueError(
                 f"{where}: the calibration's {key} must be a string; got {value!r}"
             )
-    return Calibration(origins, robot, digest)
+    return Calibration(origins, robot, digest, compliance)
 
 
 def _parse(text: str, where: str, suffix: str):

@@ -186,7 +186,12 @@ def _fold(
         result = identify(replace(problem, data=fit), options)
     except ModcalError as err:
         return FoldResult(*where, n_fit, n_held, None, None, None, error=str(err))
-    stats = evaluate(result.fit.calibrated, held_out, result.measure, result.registration.fitted)
+    stats = evaluate(
+        result.fit.calibrated,
+        result.fit.bent(held_out),
+        result.measure,
+        result.registration.fitted,
+    )
     return FoldResult(
         *where,
         n_fit,

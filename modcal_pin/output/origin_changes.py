@@ -90,7 +90,7 @@ def origin_changes(result: CalibrationResult) -> tuple[OriginChange, ...]:
     columns = {(b.kind, b.name): sl for b, sl in zip(full.blocks, full.slices)}
     out = []
     for k, block in enumerate(layout.blocks):
-        if block.name not in new:
+        if block.name not in new or not block.is_geometry:
             continue
         before, after = old[block.name], new[block.name]
         moved = before[:3, :3].T @ (

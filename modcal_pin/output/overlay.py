@@ -11,6 +11,7 @@ import numpy as np
 import pinocchio as pin
 import yaml
 
+from ..engine.compliance import JointCompliances
 from ..engine.error_model import ErrorLayout
 from ..robot.model import KinematicModel
 from ..robot.spatial import log6, matrix_to_quaternion, relative
@@ -58,6 +59,7 @@ def overlay_yaml(
     calibrated: KinematicModel,
     layout: ErrorLayout,
     registration: dict | None = None,
+    compliance: JointCompliances | None = None,
 ) -> str:
     """A small YAML of the per-joint changes, UR-calibration style. ``kinematics``: each edited
     joint's calibrated ``<origin>`` as x, y, z [m], roll, pitch, yaw [rad] (URDF rpy, R = Rz(yaw)
@@ -65,8 +67,9 @@ def overlay_yaml(
     :func:`~modcal_pin.output.export.origin_rpy`), ``quaternion`` [qx, qy, qz, qw] (qw >= 0) and
     ``correction`` [dx, dy, dz, rx, ry, rz] = ``log6(T_nominal^-1 T_calibrated)`` in the joint
     frame; ``nominal``: the nominal origins likewise (no correction); ``registration`` ({"base":
-    T_device_base, "markers": {key: T_frame_marker}}, 4x4) as poses. Magnitudes below :data:`TINY`
-    are written as 0.0, other floats exactly."""
+    T_device_base, "markers": {key: T_frame_marker}}, 4x4) as poses; ``compliance``: the joint
+    compliances ({payload_frame, joints: {joint: c}}, rad/(N m) or m/N). Magnitudes below
+    :data:`TINY` are written as 0.0, other floats exactly."""
     new = calibrated_origins(nominal, calibrated, layout)
     old = calibrated_origins(nominal, nominal, layout)
     rotations = origin_rpy(nominal, calibrated, layout)  # the rpy the calibrated URDF writes too
@@ -86,6 +89,12 @@ def overlay_yaml(
         "kinematics": kinematics,
         "nominal": nominals,
     }
+    if compliance is not None:
+        document["compliance"] = {
+            **compliance.as_dict(),
+            "units": "rad/(N m) (m/N for prismatic joints): each joint bends by -c tau under its "
+            "gravity torque tau; the origins above are the unloaded geometry",
+        }
     if registration is not None:
         document["registration"] = {
             "device_frame": _pose_entry(np.asarray(registration["base"])),

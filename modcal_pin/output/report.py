@@ -7,6 +7,7 @@ import dataclasses
 import numpy as np
 
 from .. import __version__
+from ..engine.error_model import ErrorLayout
 from ..engine.identify import CalibrationResult, ErrorStats
 from ..measurements.measurement_set import MeasurementSet
 from .calibration import calibration_of
@@ -28,6 +29,14 @@ def registration_dict(result: CalibrationResult) -> dict:
     return out
 
 
+def _unit(layout: ErrorLayout, k: int) -> str:
+    """The unit of parameter ``k`` of ``layout``."""
+    if layout.is_compliance[k]:
+        block = next(b for b, sl in zip(layout.blocks, layout.slices) if sl.start == k)
+        return "m/N" if block.prismatic else "rad/(N m)"
+    return "m" if layout.is_length[k] else "rad"
+
+
 def _parameters(result: CalibrationResult) -> list[dict]:
     """The robot's error parameters: name, value, std, tolerance (the prior's std), unit, and
     whether identifiable on its own."""
@@ -39,11 +48,32 @@ def _parameters(result: CalibrationResult) -> list[dict]:
             "value": float(result.fit.parameters.values[k]),
             "std": float(result.fit.std[k]),
             "tolerance": float(tolerance[k]),
-            "unit": "m" if layout.is_length[k] else "rad",
+            "unit": _unit(layout, k),
             "identifiable": bool(result.fit.identifiable[k]),
         }
         for k, name in enumerate(layout.names)
     ]
+
+
+def compliance_dict(result: CalibrationResult) -> dict | None:
+    """The joint compliances (None without): ``payload_frame``, ``joints`` {joint: c} of those
+    the data identified (what :func:`~modcal_pin.output.calibration.load_calibration` reads),
+    ``std`` {joint: std} and ``unidentifiable`` (joints the data cannot tell from the geometry:
+    no value is given for them). rad/(N m), m/N for prismatic joints."""
+    found = result.fit.compliances
+    if found is None:
+        return None
+    layout, std = result.fit.layout, result.fit.std
+    rows = [
+        (b.name, sl.start) for b, sl in zip(layout.blocks, layout.slices) if b.kind == "compliance"
+    ]
+    return {
+        **found.as_dict(),
+        "std": {joint: float(std[k]) for joint, k in rows if joint in found.values},
+        "unidentifiable": [joint for joint, _ in rows if joint not in found.values],
+        "units": "rad/(N m) (m/N for prismatic joints); each joint bends by -c tau(q) under its "
+        "gravity torque tau (URDF inertias, gravity along the root frame's -z)",
+    }
 
 
 def prior_dict(result: CalibrationResult) -> dict:
@@ -105,7 +135,7 @@ def _head(result: CalibrationResult) -> dict:
         "frames": list(result.fit.nominal.frames),
         "measure": result.measure,
         "error_model": "7-parameter"
-        if any(b.offset for b in result.fit.layout.blocks)
+        if any(b.offset and b.kind == "joint" for b in result.fit.layout.blocks)
         else "6-parameter",
         "blocks": [{"kind": b.kind, "name": b.name} for b in result.fit.layout.blocks],
         "n_parameters": result.fit.n_parameters,
@@ -153,6 +183,9 @@ def report_dict(
         "options": dataclasses.asdict(result.options),
         "units": UNITS,
     }
+    compliance = compliance_dict(result)
+    if compliance is not None:
+        out["compliance"] = compliance
     if result.fit.calibrated.rigid:
         out["calibrated_origins"] = calibration_of(result).as_dict()
         out["origin_changes"] = [c.as_dict() for c in origin_changes(result)]

@@ -3,7 +3,9 @@
 A row is a measured point of one data row (several markers in one file row are several rows, as in
 ``outliers``). Position residuals are Euclidean distances [m] between measured and predicted
 points, orientation residuals rotation angles [rad]; ``before`` is the nominal robot seen through
-the registration fitted alone, ``after`` the calibrated robot through the final registration.
+the registration fitted alone, ``after`` the calibrated robot through the final registration (at
+the joint values gravity bent, when the calibration has compliances). Joint values are the
+readings.
 """
 
 from __future__ import annotations
@@ -41,7 +43,11 @@ def data_rows(result: CalibrationResult, data: MeasurementSet, outliers: bool = 
     data = data.as_measure(measure)
     keys, point_index = data.point_keys(model.frames)
     before = _errors(predict(model, data, result.registration.before), data, measure)
-    after = _errors(predict(result.fit.calibrated, data, result.registration.fitted), data, measure)
+    after = _errors(
+        predict(result.fit.calibrated, result.fit.bent(data), result.registration.fitted),
+        data,
+        measure,
+    )
     values = data_values(model, data)
     out: dict = {
         "n": len(data),

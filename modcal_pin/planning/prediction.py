@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ..engine.compliance import Deflection
 from ..engine.error_geometry import ErrorGeometry
 from ..engine.error_model import ErrorLayout
 from ..engine.identify import CalibrationResult
@@ -63,7 +64,14 @@ def predicted_position_std(
         keys,
         np.array([result.registration.fitted.marker(k) for k in keys]),
     )
-    linearizer = Linearizer(geometry, probe, "position", jacobian=result.options.jacobian)
+    deflection = (  # where gravity bends the joints at ``values``, with the fit's payload
+        Deflection(result.fit.nominal, layout, values, result.fit.payload)
+        if layout.is_compliance.any()
+        else None
+    )
+    linearizer = Linearizer(
+        geometry, probe, "position", jacobian=result.options.jacobian, deflection=deflection
+    )
     J = _jacobian(linearizer.evaluate(model, offsets, registration))
     cov = result.statistics.covariance[np.ix_(columns, columns)]
     variance = np.einsum("nij,jk,nik->ni", J, cov, J)
