@@ -151,7 +151,8 @@ def test_geometry_models_are_checked():
 
 def test_applying_a_calibration_loads_no_solver(tmp_path):
     """In a fresh interpreter: the public import and applying itself load no engine module but the
-    error and compliance models (the solver stack is for fitting, not for a robot's run-time code)."""
+    error and compliance models (the solver stack is for fitting, not for a robot's run-time
+    code)."""
     script = f"""
 import sys
 import numpy as np

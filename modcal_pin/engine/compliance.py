@@ -25,6 +25,8 @@ from ..robot.gravity import GravityLoad, Payload
 from ..robot.model import KinematicModel
 from .error_model import ErrorLayout
 
+NO_TORQUE = 1e-9  # a joint whose RMS torque is below this share of the largest has none
+
 
 class Deflection:
     """The gravity deflections of the compliance blocks of ``layout`` at chain-joint ``values``
@@ -42,12 +44,15 @@ class Deflection:
         self.blocks = [k for k, b in enumerate(layout.blocks) if b.kind == "compliance"]
         self.joints = tuple(layout.blocks[k].name for k in self.blocks)
         self.columns = [model.joints.index(j) for j in self.joints]
-        self.torques = (
+        torques = (
             GravityLoad(model, self.joints, payload).torques(values, payload_kg)
             if self.blocks
             else np.zeros((len(values), 0))
         )
-        self.torques.setflags(write=False)
+        rms = np.sqrt(np.mean(torques**2, axis=0)) if len(torques) else np.zeros(0)
+        torques[:, rms <= NO_TORQUE * max(rms.max(initial=0.0), 1.0)] = 0.0  # rounding, not load
+        torques.setflags(write=False)
+        self.torques = torques
 
     def __bool__(self) -> bool:
         return bool(self.blocks)
