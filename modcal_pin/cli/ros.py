@@ -210,6 +210,8 @@ def keep_structure_result(
     if not getattr(args, "keep_structure", False):
         return result, {}
     kept = keep_structure(result)
+    data = result.fit.bent(data)  # a compliant calibration predicts from the bent joints
+    held_out = None if held_out is None else result.fit.bent(held_out)
     registration, after = _registered(result, kept.calibrated, data, measure)
     section = {
         "relations": kept.relations,
