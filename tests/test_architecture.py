@@ -18,6 +18,7 @@ ORDER = [
     "robot.packages",
     "robot.structure",
     "robot.joint_limits",
+    "robot.chains",
     "robot.model",
     "robot.locking",
     "robot.urdf_checks",

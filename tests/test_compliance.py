@@ -348,3 +348,23 @@ def test_what_a_10_percent_inertia_error_does(ur10_fits, which):
         assert after < 1.1 * floor
     else:
         assert after < 1.2 * floor
+
+
+def test_the_calibration_predicts_its_own_rows_and_constant_torques_get_no_value():
+    """Every compliance the fit used is in the calibration (also those the data determine only
+    with other parameters), so its bent rows reproduce the fit's own figures; TIAGo's torso lift
+    (a vertical prismatic joint: its torque, the weight it lifts, never changes) and first arm
+    joint (a vertical axis) get no value."""
+    model = arm("tiago_no_hand")
+    truth, _ = perturbed(model, seed=3)
+    rng = np.random.default_rng(3)
+    values = rng.uniform(*model.joint_limits(), (60, model.n_joints))
+    bending = {"arm_2_joint": 5e-5, "arm_4_joint": 8e-5}
+    data = bent_data(model, truth, values, rng, bending)
+    layout = compliance_blocks(error_layout(model), model.joints)
+    result = identify(Problem(model, data, layout, known_base=True, known_marker=True))
+    found = result.fit.compliances.values
+    assert "torso_lift_joint" not in found and "arm_1_joint" not in found
+    assert {"arm_2_joint", "arm_4_joint"} <= set(found)
+    again = evaluate(result.fit.calibrated, result.fit.bent(data), "pose")
+    assert abs(again.rms_position_m - result.statistics.after.rms_position_m) < 1e-12

@@ -46,6 +46,15 @@ def add_robot_arguments(parser: argparse.ArgumentParser, tool_help: str | None =
     add_lock_argument(parser)
 
 
+def add_base_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--base",
+        metavar="FRAME",
+        help="measure the --tool frames relative to this frame of the robot (a sole it stands on, "
+        "a camera on its head); only the joints between them are calibrated (default: the root)",
+    )
+
+
 def add_lock_argument(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--lock",

@@ -54,9 +54,10 @@ def _print_registration(result) -> None:
     if not result.registration.known_base:
         base = result.registration.fitted.base
         angle = float(np.arccos(np.clip((np.trace(base[:3, :3]) - 1) / 2, -1, 1)))
+        seen = result.fit.nominal.base
         parts.append(
             f"device frame {np.linalg.norm(base[:3, 3]):.4f} m / {angle:.4f} rad from the "
-            "robot's root"
+            + ("robot's root" if seen is None else f"base frame {seen!r}")
         )
     if not result.registration.known_marker:
         parts += [

@@ -137,7 +137,8 @@ def run_simulate(args: argparse.Namespace) -> int:
         model, data if device is None else data.transformed(np.linalg.inv(device)), measure
     )
     write_all_atomic(texts)  # last: whatever fails before leaves no file
-    where = "the robot's root frame" if device is None else "the device frame given"
+    root = "the robot's root frame" if model.base is None else f"its frame {model.base!r}"
+    where = root if device is None else "the device frame given"
     print(
         f"simulated {len(data)} {measure} measurements of {', '.join(model.frames)} on "
         f"{model.name} ({size} error parameters) in {where}; nominal model RMS error "

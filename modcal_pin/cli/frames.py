@@ -6,7 +6,8 @@ import argparse
 import textwrap
 
 from ..exceptions import counted
-from ..robot.model import JOINT_KINDS, KinematicModel
+from ..robot.chains import JOINT_KINDS
+from ..robot.model import KinematicModel
 from .inputs import load_robot
 
 WIDTH = 110

@@ -116,7 +116,11 @@ def input_files(args: argparse.Namespace, *names: str) -> list:
 def load_robot(args: argparse.Namespace) -> KinematicModel:
     """The robot named on the command line: URDF file, xacro file (expanded with its ``name:=value``
     arguments, ``args.xacro_args``), AIM assembly file or example-robot-data name, with the joints
-    of ``--lock`` locked."""
+    of ``--lock`` locked, seen from the frame of ``--base`` when given."""
+    return _robot(args).seen_from(getattr(args, "base", None))
+
+
+def _robot(args: argparse.Namespace) -> KinematicModel:
     tool = getattr(args, "tool", None)
     frames = ",".join(tool) if tool else None
     lock = parse_lock(getattr(args, "lock", None))
@@ -202,8 +206,9 @@ def robot_layout(
     tool block. ``tool_block`` False: no tool blocks (an estimated marker takes their place)."""
     if not tool_block or args.no_tool_block:
         return error_layout(model, offsets=offsets, tool=False)
-    for frame in model.frames:
-        if tool_carrier(model, frame) is None:
+    on_root = model.structure.frame_parent_joint[list(model.frame_ids)] == 0
+    for frame, root in zip(model.frames, on_root):
+        if tool_carrier(model, frame) is None and not (root and model.base is None):
             print(
                 f"modcal: note: frame {frame!r} is the link of a movable joint (no fixed joint of "
                 "its own), so it gets no tool block: it is taken as exactly that link's frame "

@@ -7,6 +7,7 @@ import argparse
 
 from ..kit import DEFAULT_ACCURACY_M
 from .arguments import (
+    add_base_argument,
     add_compliance_arguments,
     add_data_unit_arguments,
     add_error_model_arguments,
@@ -130,6 +131,7 @@ def _add_simulate_command(commands: argparse._SubParsersAction) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     add_robot_arguments(sim)
+    add_base_argument(sim)
     poses = sim.add_mutually_exclusive_group(required=True)
     poses.add_argument("--poses", type=int, metavar="N", help="number of random configurations")
     poses.add_argument(
@@ -175,6 +177,7 @@ def _add_simulate_command(commands: argparse._SubParsersAction) -> None:
 def _add_identification_arguments(parser: argparse.ArgumentParser) -> None:
     """What calibrate and cross-validate share: the robot, the data, and every flag of a fit."""
     add_robot_arguments(parser)
+    add_base_argument(parser)
     parser.add_argument("data", metavar="DATA.csv", help="measurements (CSV, see README)")
     add_error_model_arguments(parser)
     add_registration_arguments(parser)
@@ -283,6 +286,7 @@ def _add_evaluate_command(commands: argparse._SubParsersAction) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     add_robot_arguments(ev)
+    add_base_argument(ev)
     ev.add_argument("data", metavar="DATA.csv", help="measurements (CSV, see README)")
     ev.add_argument(
         "--measure",

@@ -25,7 +25,7 @@ from ..robot.gravity import GravityLoad, Payload
 from ..robot.model import KinematicModel
 from .error_model import ErrorLayout
 
-NO_TORQUE = 1e-9  # a joint whose RMS torque is below this share of the largest has none
+NO_TORQUE = 1e-9  # a joint whose torque spans less than this share of the largest has none
 
 
 class Deflection:
@@ -49,8 +49,11 @@ class Deflection:
             if self.blocks
             else np.zeros((len(values), 0))
         )
-        rms = np.sqrt(np.mean(torques**2, axis=0)) if len(torques) else np.zeros(0)
-        torques[:, rms <= NO_TORQUE * max(rms.max(initial=0.0), 1.0)] = 0.0  # rounding, not load
+        # a torque that never changes (zero: a vertical axis; constant: a vertical prismatic
+        # joint's weight) bends the joint by a constant its offset already holds: no compliance
+        spread = np.ptp(torques, axis=0) if len(torques) else np.zeros(0)
+        largest = np.abs(torques).max(initial=0.0)
+        torques[:, spread <= NO_TORQUE * max(largest, 1.0)] = 0.0
         torques.setflags(write=False)
         self.torques = torques
 

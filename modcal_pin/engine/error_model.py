@@ -180,8 +180,10 @@ def error_layout(
     if tool not in TOOL_MODES:
         raise InvalidValueError(f"tool = {tool!r}; allowed: True, False, 'auto'")
     s = model.structure
-    fixed_to_root = [
-        name for name, fid in zip(model.frames, model.frame_ids) if s.frame_parent_joint[fid] == 0
+    fixed_to_root = [  # (seen from a base frame, the root link moves too)
+        name
+        for name, fid in zip(model.frames, model.frame_ids)
+        if s.frame_parent_joint[fid] == 0 and model.base is None
     ]
     if fixed_to_root:
         raise ModcalError(
@@ -264,9 +266,9 @@ def _mount(model: KinematicModel, fid: int) -> int | None:
     carrier = _carrier_frame(model.structure, fid)
     return (
         None
-        if carrier is None or model.structure.frame_names[carrier] in dict(model.locked)
+        if not carrier or model.structure.frame_names[carrier] in dict(model.locked)
         else carrier
-    )
+    )  # (frame 0 is Pinocchio's universe, no URDF joint)
 
 
 def _fixed_joint_frame(s: Structure, name: str) -> int:

@@ -9,6 +9,7 @@ from numpy.random import default_rng  # imported with the module: numpy 2 loads 
 from ..exceptions import InvalidValueError, ModcalError, counted
 from ..measurements.joint_values import data_values
 from ..measurements.measurement_set import MeasurementSet
+from ..robot.gravity import Payload
 from ..measurements.probe import probe_set, random_configurations
 from .compliance import Deflection
 from .objective import residual_weights
@@ -86,8 +87,12 @@ def structural_rank(solver: Solver, state: State, data: MeasurementSet) -> int:
         pick(data.markers),
     )
     options = solver.options
+    payload = robot.payload  # the probe rows carry the data's mean payload
+    if robot.data.payload_kg is not None:
+        com = (payload or Payload()).com_m
+        payload = Payload(float(np.mean(robot.data.payload_kg)), com)
     deflection = robot.deflection and Deflection(
-        model, robot.layout, data_values(model, probe), robot.payload
+        model, robot.layout, data_values(model, probe), payload
     )
     linearizer = Linearizer(
         robot.geometry, probe, robot.linearizer.measure, options.frame, options.jacobian, deflection

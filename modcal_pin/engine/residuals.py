@@ -101,6 +101,11 @@ class Linearizer:
             if value not in allowed:
                 raise InvalidValueError(f"{what} {value!r}; allowed: {allowed}")
         model = geometry.model
+        if model.base is not None and jacobian == "regressor":
+            raise InvalidValueError(
+                f"the model is seen from its frame {model.base!r}: its Jacobian needs "
+                "jacobian='adjoint' (Pinocchio's regressor is of a frame in the root's)"
+            )
         self.geometry, self.measure, self.frame = geometry, measure, frame
         self.jacobian_form = jacobian
         data = data.as_measure(measure)
@@ -137,10 +142,13 @@ class Linearizer:
             )
 
     def _rows_moved(self, geometry: ErrorGeometry) -> list[np.ndarray]:
-        """Per block, a mask of the data rows it moves: a marker's own rows, every row for the
-        base, else the rows whose measured frame has the block's frame among its ancestors."""
+        """Per block, the data rows it moves and how (1: with the prediction, -1: against it, 0:
+        not): a marker's own rows, every row for the base, else the rows whose measured frame has
+        the block's frame among its ancestors (1), or, for a model seen from a base frame, the
+        rows whose base has it and their measured frame does not (-1: it moves the base)."""
         model, layout = geometry.model, geometry.layout
         ancestors = [geometry.structure.ancestors(fid) for fid in model.frame_ids]
+        seen = set() if model.base_id is None else geometry.structure.ancestors(model.base_id)
         marker_rows = {key: self.point_index == k for k, key in enumerate(self.keys)}
         unknown = [
             b.name for b in layout.blocks if b.kind == "marker" and b.name not in marker_rows
@@ -151,11 +159,13 @@ class Linearizer:
                 f"the data measure {list(self.keys)}"
             )
         return [
-            marker_rows[b.name]
+            marker_rows[b.name].astype(float)
             if b.kind == "marker"
-            else np.ones(self.rows, bool)
+            else np.ones(self.rows)
             if b.kind == "base"
-            else np.array([bf in anc for anc in ancestors], dtype=bool)[self.frame_index]
+            else np.array([(bf in anc) - (bf in seen) for anc in ancestors], float)[
+                self.frame_index
+            ]
             for b, bf in zip(layout.blocks, geometry.block_frames)
         ]
 
@@ -226,7 +236,7 @@ class Linearizer:
                 continue
             block = J[sl.start : sl.start + (3 if b.translation_only else 6)]
             self._block_columns(k, float(offsets[k]), point, block)
-            if not moved.all():
+            if not np.all(moved == 1.0):
                 block *= moved
             if b.offset:
                 J[sl.start + 6] = np.tensordot(self.geometry.block_twists[k], block, axes=1)

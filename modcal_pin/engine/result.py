@@ -44,14 +44,15 @@ class RobotFit:
 
     @property
     def compliances(self) -> JointCompliances | None:
-        """The joint compliances the data identified, a payload given in the first measured
-        frame (a compliance the data cannot tell from the geometry is left out); None when the
-        layout has no compliance blocks."""
+        """The joint compliances of the calibration, a payload given in the first measured frame:
+        every compliance the fit gave a value (some the data determine only together with other
+        parameters: :attr:`identifiable`); a joint whose torque never changed in the data is left
+        out (the fit gives it none). None when the layout has no compliance blocks."""
         mask = self.layout.is_compliance
         if not mask.any():
             return None
         names, values = np.array(self.layout.names), self.parameters.values
-        kept = mask & self.identifiable
+        kept = mask & (values != 0.0)
         return JointCompliances(
             {str(n).rsplit(".", 1)[0]: float(v) for n, v in zip(names[kept], values[kept])},
             self.nominal.frames[0],

@@ -56,10 +56,12 @@ def _parameters(result: CalibrationResult) -> list[dict]:
 
 
 def compliance_dict(result: CalibrationResult) -> dict | None:
-    """The joint compliances (None without): ``payload_frame``, ``joints`` {joint: c} of those
-    the data identified (what :func:`~modcal_pin.output.calibration.load_calibration` reads),
-    ``std`` {joint: std} and ``unidentifiable`` (joints the data cannot tell from the geometry:
-    no value is given for them). rad/(N m), m/N for prismatic joints."""
+    """The joint compliances (None without): ``payload_frame``, ``joints`` {joint: c} of the
+    calibration (what :func:`~modcal_pin.output.calibration.load_calibration` reads), ``std``
+    {joint: std}, ``in_combination`` (joints whose compliance the data determine only together
+    with other parameters: see ``unidentifiable`` combinations) and ``unidentifiable`` (joints
+    whose gravity torque never changed in the data: no value is given for them). rad/(N m), m/N
+    for prismatic joints."""
     found = result.fit.compliances
     if found is None:
         return None
@@ -70,6 +72,11 @@ def compliance_dict(result: CalibrationResult) -> dict | None:
     return {
         **found.as_dict(),
         "std": {joint: float(std[k]) for joint, k in rows if joint in found.values},
+        "in_combination": [
+            joint
+            for joint, k in rows
+            if joint in found.values and not result.fit.identifiable[k]
+        ],
         "unidentifiable": [joint for joint, _ in rows if joint not in found.values],
         "units": "rad/(N m) (m/N for prismatic joints); each joint bends by -c tau(q) under its "
         "gravity torque tau (URDF inertias, gravity along the root frame's -z)",

@@ -65,26 +65,24 @@ class GravityLoad:
         robot = model.pinocchio_model()
         self._robot = robot
         self._unit = _unit_payload(robot, model.frame_ids[0], self.payload.com_m)
-        chain = dict(zip(model.joints, model.joint_ids))
-        self._v = np.array([robot.joints[chain[j]].idx_v for j in self.joints], dtype=int)
-        self._check_masses(robot, chain)
+        self._chain = dict(zip(model.joints, model.joint_ids))
+        self._v = np.array([robot.joints[self._chain[j]].idx_v for j in self.joints], dtype=int)
 
-    def _check_masses(self, robot: pin.Model, chain: dict) -> None:
-        """A compliant joint that moves no mass (no inertias, no payload) is an error naming the
-        links it moves."""
+    def _check_masses(self, payload_kg: float) -> None:
+        """A compliant joint that moves no mass (no inertias, and no payload of ``payload_kg``
+        on any row) is an error naming the links it moves."""
+        robot = self._robot
         for joint in self.joints:
-            j = chain[joint]
-            subtree = list(robot.subtrees[j])
-            mass = sum(robot.inertias[i].mass for i in subtree) + self.payload.mass_kg
-            if mass > 0.0:
+            subtree = list(robot.subtrees[self._chain[joint]])
+            if sum(robot.inertias[i].mass for i in subtree) + payload_kg > 0.0:
                 continue
             links = [
                 f.name for f in robot.frames if f.type == pin.BODY and f.parentJoint in subtree
             ]
             raise ModcalError(
                 f"compliance on joint {joint!r} needs the robot's inertias, but the links it moves "
-                f"have no mass in the URDF: {links}; add their <inertial> elements, or give a "
-                "payload (--payload-kg)"
+                f"have no mass in the URDF: {links}; add their <inertial> elements, or carry a "
+                "payload"
             )
 
     def torques(self, values: np.ndarray, payload_kg: np.ndarray | None = None) -> np.ndarray:
@@ -98,6 +96,7 @@ class GravityLoad:
                 raise InvalidValueError(
                     f"payload masses: {len(Q)} finite values of 0 kg or more needed, one per row"
                 )
+        self._check_masses(float(mass.max(initial=0.0)))
         robot, unit = self._robot, self._unit
         robot_data, unit_data = robot.createData(), unit.createData()
         out = np.empty((len(Q), len(self.joints)))

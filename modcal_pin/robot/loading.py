@@ -13,8 +13,9 @@ from pathlib import Path
 import pinocchio as pin
 
 from ..exceptions import InvalidValueError, ModcalError, UnknownNameError
+from .chains import names_hint
 from .locking import lock_joints
-from .model import KinematicModel, names_hint
+from .model import KinematicModel
 from .packages import default_package_dirs
 from .urdf_checks import check_urdf, mimic_joints, urdfdom_messages
 

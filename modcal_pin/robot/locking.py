@@ -17,8 +17,8 @@ import numpy as np
 import pinocchio as pin
 
 from ..exceptions import InvalidValueError, UnknownNameError
+from .chains import names_hint
 from .joint_limits import LIMIT_TOLERANCE_M, LIMIT_TOLERANCE_RAD
-from .model import names_hint
 
 # Pinocchio joint -> (what its values are, how many)
 VALUE_FORMS = {

@@ -2,14 +2,17 @@
 
 Only the movable joints on the chains from the root to the measured frames are calibrated and
 must appear in measurement data ("chain joints"); every other joint stays at its neutral value.
+A model seen from a ``base`` frame of the robot itself (:meth:`KinematicModel.seen_from`, e.g. a
+sole a humanoid stands on, or a camera on its head) measures each frame relative to that base,
+``T_base_frame = T_root_base^-1 T_root_frame``, and its chain joints are those on the paths between
+the base and the measured frames: the joints both share move neither relative to the other.
 Joint values are one scalar per chain joint: radians for revolute and continuous joints, metres
 for prismatic joints (continuous joints, nq = 2 in Pinocchio, are converted here).
 """
 
 from __future__ import annotations
 
-import difflib
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 
@@ -18,49 +21,10 @@ import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from ..exceptions import InvalidValueError, ModcalError, UnknownNameError
+from .chains import JOINT_KINDS, chain_joints, check_paths, frame_hint
 from .joint_limits import JointLimits
 from .kinematics import Poses
 from .structure import Structure, frozen
-
-JOINT_KINDS = {
-    "JointModelRX": "revolute",
-    "JointModelRY": "revolute",
-    "JointModelRZ": "revolute",
-    "JointModelRevoluteUnaligned": "revolute",
-    "JointModelRUBX": "continuous",
-    "JointModelRUBY": "continuous",
-    "JointModelRUBZ": "continuous",
-    "JointModelRevoluteUnboundedUnaligned": "continuous",
-    "JointModelPX": "prismatic",
-    "JointModelPY": "prismatic",
-    "JointModelPZ": "prismatic",
-    "JointModelPrismaticUnaligned": "prismatic",
-}
-
-
-def names_hint(names: Iterable[str], limit: int = 40) -> str:
-    names = list(names)
-    shown = ", ".join(names[:limit])
-    return shown + (f", ... ({len(names) - limit} more)" if len(names) > limit else "")
-
-
-def frame_hint(name: str, names: Iterable[str], limit: int = 12) -> str:
-    """For an unknown frame: all names when there are few, else the close ones (by spelling, or
-    containing the name) and where to see them all."""
-    names = list(dict.fromkeys(names))
-    if len(names) <= limit:
-        return f"frames of this model: {', '.join(names)}"
-    text = str(name)
-    close = difflib.get_close_matches(text, names, n=5, cutoff=0.6)
-    close += [n for n in names if text and text.lower() in n.lower() and n not in close][
-        : 5 - len(close)
-    ]
-    guess = (
-        f"did you mean {', '.join(map(repr, close))}? "
-        if close
-        else "no frame name is close to it; "
-    )
-    return f"{guess}`modcal frames ROBOT` lists the frames with the joints that move them"
 
 
 @dataclass(frozen=True, eq=False)
@@ -77,7 +41,8 @@ class KinematicModel(JointLimits):
     (:mod:`modcal_pin.robot.locking`), fixed frames of the Pinocchio model that are never
     calibrated. ``mimic``: ((follower, leader, multiplier, offset), ...) of the URDF's ``<mimic>``
     joints (:mod:`modcal_pin.measurements.joint_values`: a follower's value is multiplier * leader +
-    offset).
+    offset). ``base``: the frame the measured frames are seen from (None: the root), see
+    :meth:`seen_from`.
     """
 
     name: str
@@ -92,10 +57,12 @@ class KinematicModel(JointLimits):
     # the chain joints' twists when known already (a model with other placements only): the
     # tree's structure, made by a Pinocchio pass, is then left until something asks for it
     _known_twists: np.ndarray | None = field(default=None, repr=False, kw_only=True)
+    base: str | None = field(default=None, kw_only=True)
     joints: tuple[str, ...] = field(init=False)
     joint_kinds: tuple[str, ...] = field(init=False)
     joint_ids: tuple[int, ...] = field(init=False, repr=False)
     frame_ids: tuple[int, ...] = field(init=False, repr=False)
+    base_id: int | None = field(init=False, repr=False)
     joint_twists: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -108,9 +75,10 @@ class KinematicModel(JointLimits):
         if len(set(self.frames)) != len(self.frames):
             raise InvalidValueError(f"measured frames repeat a name: {list(self.frames)}")
         frame_ids = tuple(self._lookup_frame(model, name, self.source) for name in self.frames)
-        chain = sorted(
-            {j for fid in frame_ids for j in model.supports[model.frames[fid].parentJoint] if j > 0}
-        )
+        base_id = None if self.base is None else self._lookup_frame(model, self.base, self.source)
+        chain = sorted(chain_joints(model, frame_ids, base_id))
+        if self.base is not None and base_id is not None:
+            check_paths(model, self.frames, frame_ids, self.base, base_id)
         kinds = []
         for j in chain:
             kind = JOINT_KINDS.get(model.joints[j].shortname())
@@ -128,6 +96,7 @@ class KinematicModel(JointLimits):
             twists = frozen(self.structure.joint_twists[list(chain)].reshape(len(chain), 6))
         set_ = object.__setattr__
         set_(self, "frame_ids", frame_ids)
+        set_(self, "base_id", base_id)
         set_(self, "joint_ids", tuple(chain))
         set_(self, "joints", tuple(model.names[j] for j in chain))
         set_(self, "joint_kinds", tuple(kinds))
@@ -191,7 +160,16 @@ class KinematicModel(JointLimits):
             rigid,
             self.locked,
             self.mimic,
+            base=self.base,
         )
+
+    def seen_from(self, base: str | None) -> KinematicModel:
+        """The same robot measuring its frames relative to its own frame ``base`` (None: the
+        root): the chain joints become those on the paths between ``base`` and each measured
+        frame (an error names a frame no movable joint moves relative to the base)."""
+        if base == self.base:
+            return self
+        return replace(self, base=base, _known_twists=None)
 
     def pinocchio_model(self) -> pin.Model:
         """A copy of the Pinocchio model (the model itself is never handed out)."""
@@ -267,9 +245,10 @@ class KinematicModel(JointLimits):
         return values
 
     def frame_placements_q(self, q: ArrayLike, frame: str | int | np.ndarray = 0) -> np.ndarray:
-        """World poses T_world_frame (N, 4, 4) of a measured frame (name, index into ``frames``, or
-        one index per row) at full Pinocchio configurations (N, nq) or (nq,), e.g. from
-        ``pinocchio.randomConfiguration``; the Pinocchio counterpart of :meth:`frame_placements`.
+        """World poses T_world_frame (N, 4, 4) (T_base_frame with a base) of a measured frame
+        (name, index into ``frames``, or one index per row) at full Pinocchio configurations
+        (N, nq) or (nq,), e.g. from ``pinocchio.randomConfiguration``; the Pinocchio counterpart
+        of :meth:`frame_placements`.
         Only the chain joints move a measured frame, so the other entries of ``q`` do not change the
         result."""
         Q = self.check_configurations(q)
@@ -277,28 +256,30 @@ class KinematicModel(JointLimits):
         values = self.chain_values(Q)  # checks the (cos, sin) pairs of continuous joints too
         if not self.rigid:
             return self.kinematics(values, [self.frame_ids[i] for i in index])[0].homogeneous()
+        return self._placements(Q, index)
+
+    def _placements(self, Q: np.ndarray, index: np.ndarray) -> np.ndarray:
+        """Pinocchio's poses (N, 4, 4) of the measured frames ``index`` (per row) at the full
+        configurations ``Q``, relative to the base frame when there is one."""
         model, data = self._model, self._model.createData()
         out = np.empty((Q.shape[0], 4, 4))
         for n, row in enumerate(Q):
             pin.forwardKinematics(model, data, row)
-            out[n] = pin.updateFramePlacement(model, data, self.frame_ids[index[n]]).homogeneous
+            oMf = pin.updateFramePlacement(model, data, self.frame_ids[index[n]])
+            if self.base_id is not None:
+                oMf = pin.updateFramePlacement(model, data, self.base_id).actInv(oMf)
+            out[n] = oMf.homogeneous
         return out
 
     # -- forward kinematics ----------------------------------------------------------------------
     def frame_placements(self, values: ArrayLike, frame: str | int | np.ndarray = 0) -> np.ndarray:
-        """World poses T_world_frame (N, 4, 4) of a measured frame (name, index into ``frames``, or
-        one index per row) at chain-joint values (N, n_joints)."""
+        """World poses T_world_frame (N, 4, 4) (T_base_frame with a base) of a measured frame
+        (name, index into ``frames``, or one index per row) at chain-joint values (N, n_joints)."""
         Q = self.configurations(values)
         index = self._frame_index(frame, Q.shape[0])
         if not self.rigid:
             return self.kinematics(values, [self.frame_ids[i] for i in index])[0].homogeneous()
-        model, data = self._model, self._model.createData()
-        out = np.empty((Q.shape[0], 4, 4))
-        for n, q in enumerate(Q):
-            pin.forwardKinematics(model, data, q)
-            fid = self.frame_ids[index[n]]
-            out[n] = pin.updateFramePlacement(model, data, fid).homogeneous
-        return out
+        return self._placements(Q, index)
 
     def frame_regressors(
         self, values: np.ndarray, frame_ids: np.ndarray, joints: Sequence[int]
@@ -307,6 +288,11 @@ class KinematicModel(JointLimits):
         (N, n_joints): of each row's frame (``frame_ids``, one frame index per row) in its LOCAL
         frame, restricted to the 6 columns of each of ``joints`` (joint indices):
         (N, 6, 6 * len(joints))."""
+        if self.base_id is not None:
+            raise InvalidValueError(
+                "a chain seen from a base frame needs the adjoint Jacobian (jacobian='adjoint'); "
+                "Pinocchio's regressor is of a frame in the root's"
+            )
         Q = self.configurations(values)
         model, data = self._model, self._model.createData()
         index = np.array([6 * (j - 1) + c for j in joints for c in range(6)], dtype=int)
@@ -327,8 +313,8 @@ class KinematicModel(JointLimits):
         joint_ids: Sequence[int] = (),
         other_frames: Sequence[int] = (),
     ) -> tuple[Poses, list[Poses], list[Poses]]:
-        """World poses by plain products of placement matrices (eq. 5) over all rows at once; valid
-        for the paper's non-rigid placements too.
+        """World poses (in the base frame, when there is one) by plain products of placement
+        matrices (eq. 5) over all rows at once; valid for the paper's non-rigid placements too.
 
         At chain-joint ``values`` (N, n_joints), returns the poses of ``frame_ids`` (one frame index
         per row); those of the chain joints ``joint_ids`` (joint indices) before their own motion,
@@ -339,11 +325,14 @@ class KinematicModel(JointLimits):
         world = {0: Poses.constant(np.eye(4), N)}  # joint index -> its world poses
         before = {}
         for k, j in enumerate(self.joint_ids):
-            before[j] = world[model.parents[j]].times(model.jointPlacements[j].homogeneous)
+            before[j] = self._joint_pose(world, model.parents[j], N).times(
+                model.jointPlacements[j].homogeneous
+            )
             world[j] = before[j].moved(self.joint_twists[k], values[:, k])
 
         def frame(f: int) -> Poses:
-            return world[model.frames[f].parentJoint].times(model.frames[f].placement.homogeneous)
+            parent = self._joint_pose(world, model.frames[f].parentJoint, N)
+            return parent.times(model.frames[f].placement.homogeneous)
 
         frame_ids = np.asarray(frame_ids, dtype=int)
         if frame_ids.size and np.all(frame_ids == frame_ids[0]):
@@ -354,7 +343,30 @@ class KinematicModel(JointLimits):
                 rows = frame_ids == f
                 some = frame(int(f)).rows(rows)
                 poses.R[:, :, rows], poses.p[:, rows] = some.R, some.p
-        return poses, [before[j] for j in joint_ids], [frame(int(f)) for f in other_frames]
+        joints, others = [before[j] for j in joint_ids], [frame(int(f)) for f in other_frames]
+        if self.base_id is None:
+            return poses, joints, others
+        seen = frame(self.base_id).inverse(self.rigid)  # T_base_root
+        return (
+            seen.compose(poses),
+            [seen.compose(p) for p in joints],
+            [seen.compose(p) for p in others],
+        )
+
+    def _joint_pose(self, world: dict, j: int, n: int) -> Poses:
+        """The root-frame poses of joint ``j`` (``world``'s, else, for a joint the base and the
+        measured frames share, its pose at the neutral configuration: its motion cancels)."""
+        if j not in world:
+            world[j] = Poses.constant(self._neutral_placements[j], n)
+        return world[j]
+
+    @cached_property
+    def _neutral_placements(self) -> np.ndarray:
+        """(njoints, 4, 4): every joint's root-frame pose at the neutral configuration."""
+        model = self._model
+        data = model.createData()
+        pin.forwardKinematics(model, data, pin.neutral(model))
+        return np.array([M.homogeneous for M in data.oMi])
 
     def _frame_index(self, frame, n: int) -> np.ndarray:
         if isinstance(frame, str):
