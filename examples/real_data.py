@@ -8,16 +8,29 @@ estimated from its own residuals, and the default tolerances are the prior. The 
 and the markers are estimated and kept out of the robot; held-out rows are seen through the
 registration fitted on the calibration rows.
 
+``--compliance all`` (or ``--compliance JOINT,JOINT,...``) adds joint compliances
+(:mod:`modcal_pin.engine.compliance`) on the gravity torques of the URDF's inertias: each
+protocol then prints its geometric-only line and then the compliant line, which lists each
+compliance [rad/(N m), m/N for a prismatic joint] with its std and whether the data identify it,
+and scores the held-out rows at the joint values the compliances bend them to. A robot whose URDF
+has no inertias (TIAGo Pro's) gets a one-line error on stderr naming the links, and the script
+exits 1 after the other protocols.
+
     python examples/real_data.py                 # all protocols on their published split, about 5 s
     python examples/real_data.py tiago           # one of: tiago, tiago_4_markers, talos, tiago_pro
     python examples/real_data.py --splits 10 talos tiago_pro   # mean, std, min, max over split
-    seeds 0-9
+    seeds 0-9 (tiago: both days pooled, 62 of the 99 postures held out, as published)
+    python examples/real_data.py --compliance all tiago_4_markers
+    python examples/real_data.py --compliance all --splits 10 talos tiago
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -25,7 +38,12 @@ import numpy as np
 from modcal_pin import (
     CsvOptions,
     IdentifyOptions,
+    JointCompliances,
+    KinematicModel,
+    MeasurementSet,
+    ModcalError,
     Problem,
+    compliance_blocks,
     error_layout,
     evaluate,
     identify,
@@ -34,6 +52,7 @@ from modcal_pin import (
 )
 from modcal_pin.output.origin_changes import origin_changes
 from modcal_pin.planning.prediction import predicted_position_std
+from modcal_pin.robot.gravity import compliant_joints
 
 DATA = Path(__file__).parent / "data"
 TIAGO_FIT = DATA / "tiago" / "qualisys_2021-11-30_static_postures.csv"
@@ -66,14 +85,49 @@ def predicted_held_out_mm(model, result, held_out) -> float:
     return round(float(np.sqrt(std2 + 3 * noise**2)) * 1e3, 4)
 
 
-def run(name, model, fit, held_out, options=None, per_marker=False) -> dict:
-    """Calibrate ``model`` on ``fit`` and score it on ``held_out``; the protocol's JSON line as a
-    dict."""
-    layout = error_layout(model, tool=False)  # the markers are estimated: no tool block
-    result = identify(Problem(model, fit, layout), options or IdentifyOptions())
+@dataclass(frozen=True)
+class Case:
+    """A protocol's data: the nominal ``model``, the calibration and held-out rows, and whether
+    the held-out figures are also given per marker."""
+
+    name: str
+    model: KinematicModel
+    fit: MeasurementSet
+    held_out: MeasurementSet
+    per_marker: bool = False
+
+
+def _layout(model, compliance: str | None):
+    """The robot's blocks (no tool block: the markers are estimated), with the compliance blocks
+    of ``compliance`` ("all" or JOINT,JOINT,...; None: none)."""
+    layout = error_layout(model, tool=False)
+    if compliance is None:
+        return layout
+    joints = model.joints if compliance == "all" else compliance.split(",")
+    return compliance_blocks(layout, compliant_joints(model, joints))
+
+
+def _compliances(result) -> dict:
+    """Each compliance block: its value [rad/(N m) or m/N], std and whether it is identified."""
+    fit, out = result.fit, {}
+    for i in np.flatnonzero(fit.layout.is_compliance):
+        out[fit.layout.names[i].rsplit(".", 1)[0]] = {
+            "c": float(fit.parameters.values[i]),
+            "std": float(f"{fit.std[i]:.3g}"),
+            "identifiable": bool(fit.identifiable[i]),
+        }
+    return out
+
+
+def run(case: Case, compliance: str | None = None, options=None) -> dict:
+    """Calibrate ``case.model`` on ``case.fit`` (with the compliances of ``compliance``) and score
+    it on ``case.held_out``; the protocol's JSON line as a dict."""
+    model, fit = case.model, case.fit
+    result = identify(Problem(model, fit, _layout(model, compliance)), options or IdentifyOptions())
+    held_out = result.fit.bent(case.held_out)  # itself without compliances
     move_m, move_rad = largest_origin_change(result)
     line = {
-        "protocol": name,
+        "protocol": case.name,
         "rows": {"calibration": len(fit), "held_out": len(held_out)},
         "n_parameters": result.statistics.full_layout.size,
         "n_identifiable": result.statistics.n_identifiable,
@@ -82,7 +136,9 @@ def run(name, model, fit, held_out, options=None, per_marker=False) -> dict:
             "after": _figures(result.statistics.after),
         },
         "held_out": {
-            "before": _figures(evaluate(model, held_out, registration=result.registration.before)),
+            "before": _figures(
+                evaluate(model, case.held_out, registration=result.registration.before)
+            ),
             "after": _figures(
                 evaluate(result.fit.calibrated, held_out, registration=result.registration.fitted)
             ),
@@ -95,7 +151,15 @@ def run(name, model, fit, held_out, options=None, per_marker=False) -> dict:
         "outliers": [o.row for o in result.statistics.outliers],
         "time_s": round(result.convergence.time_s, 4),
     }
-    if per_marker:
+    if compliance is not None:
+        line["compliance"] = _compliances(result)
+        every = JointCompliances(
+            {joint: c["c"] for joint, c in line["compliance"].items()}, model.frames[0]
+        ).deflected_data(model, case.held_out, result.fit.payload)
+        line["held_out"]["after_every_fitted_compliance"] = _figures(
+            evaluate(result.fit.calibrated, every, registration=result.registration.fitted)
+        )
+    if case.per_marker:
         keys, index = held_out.point_keys(model.frames)
         line["held_out_per_marker"] = {
             key: _figures(
@@ -110,16 +174,45 @@ def run(name, model, fit, held_out, options=None, per_marker=False) -> dict:
     return line
 
 
-def tiago(markers=("1",)) -> dict:
-    model = load_model(str(DATA / "tiago" / "tiago_48_schunk.urdf"), ["wrist_ft_tool_link"])
-    fit = read_csv(
-        TIAGO_FIT, CsvOptions(prismatic_joints=["torso_lift_joint"], markers=list(markers))
-    )
-    held_out = read_csv(
-        TIAGO_VALIDATE, CsvOptions(prismatic_joints=["torso_lift_joint"], markers=list(markers))
-    )
+def _tiago_model():
+    return load_model(str(DATA / "tiago" / "tiago_48_schunk.urdf"), ["wrist_ft_tool_link"])
+
+
+def _tiago_days(markers) -> tuple[MeasurementSet, MeasurementSet]:
+    options = CsvOptions(prismatic_joints=["torso_lift_joint"], markers=list(markers))
+    return read_csv(TIAGO_FIT, options), read_csv(TIAGO_VALIDATE, options)
+
+
+def tiago(markers=("1",)) -> Case:
+    """TIAGo as published: calibrate on 2021-11-30, hold out 2021-11-26."""
+    fit, held_out = _tiago_days(markers)
     name = "tiago" if len(markers) == 1 else f"tiago_{len(markers)}_markers"
-    return run(name, model, fit, held_out, per_marker=len(markers) > 1)
+    return Case(name, _tiago_model(), fit, held_out, per_marker=len(markers) > 1)
+
+
+def pooled(a: MeasurementSet, b: MeasurementSet, joints) -> MeasurementSet:
+    """The rows of ``a`` then those of ``b``, with the columns of ``joints`` only (the days' files
+    have different extra columns)."""
+    sigma = None
+    if a.position_sigma is not None and b.position_sigma is not None:
+        sigma = np.vstack([a.position_sigma, b.position_sigma])
+    return MeasurementSet(
+        tuple(joints),
+        np.vstack([a.values_for(joints), b.values_for(joints)]),
+        np.vstack([a.positions, b.positions]),
+        None if a.rotations is None else np.vstack([a.rotations, b.rotations]),
+        a.frames + b.frames,
+        a.markers + b.markers,
+        sigma,
+    )
+
+
+def tiago_split(seed: int = 0) -> Case:
+    """TIAGo's two days pooled (the base rigid body is defined the same on both), 62 of the 99
+    postures held out as in the published split."""
+    model, (first, second) = _tiago_model(), _tiago_days(("1",))
+    fit, held_out = split(pooled(first, second, model.joints), len(second), seed)
+    return Case("tiago", model, fit, held_out)
 
 
 def split(data, n_held_out: int, seed: int = 0):
@@ -127,13 +220,13 @@ def split(data, n_held_out: int, seed: int = 0):
     return data.subset(np.sort(order[n_held_out:])), data.subset(np.sort(order[:n_held_out]))
 
 
-def talos(seed: int = 0) -> dict:
+def talos(seed: int = 0) -> Case:
     model = load_model(str(DATA / "talos" / "talos_full_v2.urdf"), ["gripper_left_base_link"])
     fit, held_out = split(read_csv(DATA / "talos" / "talos_left_arm_02_10_contact.csv"), 20, seed)
-    return run("talos", model, fit, held_out)
+    return Case("talos", model, fit, held_out)
 
 
-def tiago_pro(seed: int = 0) -> dict:
+def tiago_pro(seed: int = 0) -> Case:
     model = load_model(
         str(DATA / "tiago_pro" / "tiago_pro_right_arm_kinematics.urdf"),
         ["gripper_right_pal_atc_base_link"],
@@ -143,19 +236,27 @@ def tiago_pro(seed: int = 0) -> dict:
         CsvOptions(prismatic_joints=["torso_lift_joint"]),
     )
     fit, held_out = split(data, 12, seed)
-    return run("tiago_pro", model, fit, held_out)
+    return Case("tiago_pro", model, fit, held_out)
 
 
-PROTOCOLS = {
+CASES = {
     "tiago": tiago,
     "tiago_4_markers": lambda: tiago(("1", "2", "3", "4")),
     "talos": talos,
     "tiago_pro": tiago_pro,
 }
-SPLIT_PROTOCOLS = {
+SPLIT_CASES = {
+    "tiago": tiago_split,
     "talos": talos,
     "tiago_pro": tiago_pro,
-}  # one recording, held-out rows drawn by a seed
+}  # held-out rows drawn by a seed
+
+
+def _geometric_line(case: Callable[[], Case]) -> Callable[[], dict]:
+    return lambda: run(case())
+
+
+PROTOCOLS = {name: _geometric_line(case) for name, case in CASES.items()}  # JSON lines
 
 
 def _spread(values) -> dict:
@@ -168,9 +269,9 @@ def _spread(values) -> dict:
     }
 
 
-def over_splits(name: str, n: int) -> dict:
+def over_splits(name: str, n: int, compliance: str | None = None) -> dict:
     """The protocol on split seeds 0..n-1: held-out figures and largest origin change, spread."""
-    lines = [SPLIT_PROTOCOLS[name](seed) for seed in range(n)]
+    lines = [run(SPLIT_CASES[name](seed), compliance) for seed in range(n)]
     out = {
         "protocol": name,
         "splits": n,
@@ -184,23 +285,50 @@ def over_splits(name: str, n: int) -> dict:
         out["held_out_rms_orientation_mrad"] = _spread(
             [x["held_out"]["after"]["rms_orientation_mrad"] for x in lines]
         )
+    if compliance is not None:
+        out["compliance"] = compliance
+        out["held_out_every_fitted_compliance_mm"] = _spread(
+            [x["held_out"]["after_every_fitted_compliance"]["rms_position_mm"] for x in lines]
+        )
+        out["compliances_identified"] = _spread(
+            [sum(c["identifiable"] for c in x["compliance"].values()) for x in lines]
+        )
     return out
 
 
+def _lines(name: str, splits: int, compliance: str | None) -> Iterator[dict]:
+    """The protocol's JSON lines: geometric only, then (with ``compliance``) compliant."""
+    variants = (None,) if compliance is None else (None, compliance)
+    case = None if splits else CASES[name]()
+    for variant in variants:
+        yield over_splits(name, splits, variant) if splits else run(case, variant)
+
+
 def main(argv) -> int:
-    splits = 0
-    if argv[:1] == ["--splits"]:
-        if len(argv) < 2 or not argv[1].isdigit() or int(argv[1]) < 1:
-            print("--splits takes a whole number >= 1", file=sys.stderr)
-            return 2
-        splits, argv = int(argv[1]), argv[2:]
-    known = SPLIT_PROTOCOLS if splits else PROTOCOLS
-    for name in argv or known:
-        if name not in known:
-            print(f"unknown protocol {name!r}; known: {', '.join(known)}", file=sys.stderr)
-            return 2
-        print(json.dumps(over_splits(name, splits) if splits else known[name]()), flush=True)
-    return 0
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("protocols", nargs="*", help="protocols to run (default: all)")
+    parser.add_argument("--splits", type=int, default=0, help="split seeds 0..N-1")
+    parser.add_argument(
+        "--compliance",
+        metavar="JOINTS",
+        help="joint compliances on 'all' chain joints or on JOINT,JOINT,...",
+    )
+    args = parser.parse_args(argv)
+    if args.splits < 0:
+        parser.error("--splits takes a whole number >= 1")
+    known = SPLIT_CASES if args.splits else CASES
+    unknown = [name for name in args.protocols if name not in known]
+    if unknown:
+        parser.error(f"unknown protocol(s) {unknown}; known: {', '.join(known)}")
+    status = 0
+    for name in args.protocols or known:
+        try:
+            for line in _lines(name, args.splits, args.compliance):
+                print(json.dumps(line), flush=True)
+        except ModcalError as err:
+            print(f"{name}: {err}", file=sys.stderr, flush=True)
+            status = 1
+    return status
 
 
 if __name__ == "__main__":
