@@ -278,9 +278,14 @@ def inertia(seeds: int) -> None:
     report(f"UR10, inertias of the truth off from the nominal the fit uses, {seeds} seeds", figures)
 
 
-def best_time(sim: Simulated, compliant: tuple[str, ...], repeats: int = 3) -> float:
-    """The best identification time [s] of ``repeats`` runs."""
-    return min(calibrate(sim, compliant).convergence.time_s for _ in range(repeats))
+def best_times(sim: Simulated, compliant: tuple[str, ...], repeats: int = 3) -> tuple[float, float]:
+    """The best identification times [s] of ``repeats`` runs without and with compliance on
+    ``compliant``, taken in turn (a burst of load on the machine touches both)."""
+    without, with_c = [], []
+    for _ in range(repeats):
+        without.append(calibrate(sim, ()).convergence.time_s)
+        with_c.append(calibrate(sim, compliant).convergence.time_s)
+    return min(without), min(with_c)
 
 
 def timing(seeds: int) -> None:
@@ -290,7 +295,7 @@ def timing(seeds: int) -> None:
     figures, rows = [], []
     for robot, n in ((UR10, 100), (PANDA, 10_000)):
         sim = simulate(Scenario(robot=robot, n_fit=n, n_held=10, fit_kg=(0.0, 5.0)), 0)
-        without, with_c = best_time(sim, ()), best_time(sim, robot[2])
+        without, with_c = best_times(sim, robot[2])
         rows.append((robot[0], n, without, with_c))
         figures.append(
             figure(f"timing: {robot[0]} {n} poses, with / without", "<= 2", [with_c / without])
