@@ -27,6 +27,7 @@ import numpy as np
 import pinocchio as pin
 
 from modcal_pin import (
+    CalibrationResult,
     IdentifyOptions,
     JointCompliances,
     KinematicModel,
@@ -43,7 +44,6 @@ from modcal_pin import (
     random_errors,
     simulate_measurements,
 )
-from modcal_pin.engine.result import CalibrationResult
 
 NOISE_M, NOISE_RAD = 5e-5, 1e-4
 OPTIONS = IdentifyOptions(noise_m=NOISE_M, noise_rad=NOISE_RAD)

@@ -29,14 +29,16 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from modcal_pin import (
+    CalibrationResult,
     CsvOptions,
+    ErrorLayout,
     IdentifyOptions,
     JointCompliances,
     KinematicModel,
@@ -50,6 +52,7 @@ from modcal_pin import (
     load_model,
     read_csv,
 )
+from modcal_pin.engine.diagnostics import ErrorStats
 from modcal_pin.output.origin_changes import origin_changes
 from modcal_pin.planning.prediction import predicted_position_std
 from modcal_pin.robot.gravity import compliant_joints
@@ -59,20 +62,22 @@ TIAGO_FIT = DATA / "tiago" / "qualisys_2021-11-30_static_postures.csv"
 TIAGO_VALIDATE = DATA / "tiago" / "qualisys_2021-11-26_static_postures.csv"
 
 
-def _figures(stats) -> dict:
+def _figures(stats: ErrorStats) -> dict:
     out = {"rms_position_mm": round(stats.rms_position_m * 1e3, 4)}
     if stats.rms_orientation_rad is not None:
         out["rms_orientation_mrad"] = round(stats.rms_orientation_rad * 1e3, 4)
     return out
 
 
-def largest_origin_change(result) -> tuple[float, float]:
+def largest_origin_change(result: CalibrationResult) -> tuple[float, float]:
     """The largest change of any calibrated joint origin from nominal: (metres, radians)."""
     changes = origin_changes(result)
     return max(c.translation_m for c in changes), max(c.rotation_rad for c in changes)
 
 
-def predicted_held_out_mm(model, result, held_out) -> float:
+def predicted_held_out_mm(
+    model: KinematicModel, result: CalibrationResult, held_out: MeasurementSet
+) -> float:
     """The held-out RMS position error the fit predicts for its first measured point: the model's
     std at the held-out configurations and the estimated noise (three axes), combined."""
     key = result.statistics.point_keys[0]
@@ -97,7 +102,7 @@ class Case:
     per_marker: bool = False
 
 
-def _layout(model, compliance: str | None):
+def _layout(model: KinematicModel, compliance: str | None) -> ErrorLayout:
     """The robot's blocks (no tool block: the markers are estimated), with the compliance blocks
     of ``compliance`` ("all" or JOINT,JOINT,...; None: none)."""
     layout = error_layout(model, tool=False)
@@ -107,7 +112,7 @@ def _layout(model, compliance: str | None):
     return compliance_blocks(layout, compliant_joints(model, joints))
 
 
-def _compliances(result) -> dict:
+def _compliances(result: CalibrationResult) -> dict:
     """Each compliance block: its value [rad/(N m) or m/N], std and whether it is identified."""
     fit, out = result.fit, {}
     for i in np.flatnonzero(fit.layout.is_compliance):
@@ -119,7 +124,7 @@ def _compliances(result) -> dict:
     return out
 
 
-def run(case: Case, compliance: str | None = None, options=None) -> dict:
+def run(case: Case, compliance: str | None = None, options: IdentifyOptions | None = None) -> dict:
     """Calibrate ``case.model`` on ``case.fit`` (with the compliances of ``compliance``) and score
     it on ``case.held_out``; the protocol's JSON line as a dict."""
     model, fit = case.model, case.fit
@@ -174,23 +179,23 @@ def run(case: Case, compliance: str | None = None, options=None) -> dict:
     return line
 
 
-def _tiago_model():
+def _tiago_model() -> KinematicModel:
     return load_model(str(DATA / "tiago" / "tiago_48_schunk.urdf"), ["wrist_ft_tool_link"])
 
 
-def _tiago_days(markers) -> tuple[MeasurementSet, MeasurementSet]:
+def _tiago_days(markers: Sequence[str]) -> tuple[MeasurementSet, MeasurementSet]:
     options = CsvOptions(prismatic_joints=["torso_lift_joint"], markers=list(markers))
     return read_csv(TIAGO_FIT, options), read_csv(TIAGO_VALIDATE, options)
 
 
-def tiago(markers=("1",)) -> Case:
+def tiago(markers: Sequence[str] = ("1",)) -> Case:
     """TIAGo as published: calibrate on 2021-11-30, hold out 2021-11-26."""
     fit, held_out = _tiago_days(markers)
     name = "tiago" if len(markers) == 1 else f"tiago_{len(markers)}_markers"
     return Case(name, _tiago_model(), fit, held_out, per_marker=len(markers) > 1)
 
 
-def pooled(a: MeasurementSet, b: MeasurementSet, joints) -> MeasurementSet:
+def pooled(a: MeasurementSet, b: MeasurementSet, joints: Sequence[str]) -> MeasurementSet:
     """The rows of ``a`` then those of ``b``, with the columns of ``joints`` only (the days' files
     have different extra columns)."""
     sigma = None
@@ -215,7 +220,9 @@ def tiago_split(seed: int = 0) -> Case:
     return Case("tiago", model, fit, held_out)
 
 
-def split(data, n_held_out: int, seed: int = 0):
+def split(
+    data: MeasurementSet, n_held_out: int, seed: int = 0
+) -> tuple[MeasurementSet, MeasurementSet]:
     order = np.random.default_rng(seed).permutation(len(data))
     return data.subset(np.sort(order[n_held_out:])), data.subset(np.sort(order[:n_held_out]))
 
@@ -259,7 +266,7 @@ def _geometric_line(case: Callable[[], Case]) -> Callable[[], dict]:
 PROTOCOLS = {name: _geometric_line(case) for name, case in CASES.items()}  # JSON lines
 
 
-def _spread(values) -> dict:
+def _spread(values: Sequence[float]) -> dict:
     a = np.array(values, dtype=float)
     return {
         "mean": round(float(a.mean()), 4),
@@ -304,7 +311,7 @@ def _lines(name: str, splits: int, compliance: str | None) -> Iterator[dict]:
         yield over_splits(name, splits, variant) if splits else run(case, variant)
 
 
-def main(argv) -> int:
+def main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("protocols", nargs="*", help="protocols to run (default: all)")
     parser.add_argument("--splits", type=int, default=0, help="split seeds 0..N-1")
