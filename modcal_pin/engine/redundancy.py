@@ -9,8 +9,8 @@ from numpy.random import default_rng  # imported with the module: numpy 2 loads 
 from ..exceptions import InvalidValueError, ModcalError, counted
 from ..measurements.joint_values import data_values
 from ..measurements.measurement_set import MeasurementSet
-from ..robot.gravity import Payload
 from ..measurements.probe import probe_set, random_configurations
+from ..robot.gravity import Payload
 from .compliance import Deflection
 from .objective import residual_weights
 from .parameterisation import State
