@@ -40,7 +40,6 @@ from modcal_pin import (
     CsvOptions,
     ErrorLayout,
     IdentifyOptions,
-    JointCompliances,
     KinematicModel,
     MeasurementSet,
     ModcalError,
@@ -158,12 +157,6 @@ def run(case: Case, compliance: str | None = None, options: IdentifyOptions | No
     }
     if compliance is not None:
         line["compliance"] = _compliances(result)
-        every = JointCompliances(
-            {joint: c["c"] for joint, c in line["compliance"].items()}, model.frames[0]
-        ).deflected_data(model, case.held_out, result.fit.payload)
-        line["held_out"]["after_every_fitted_compliance"] = _figures(
-            evaluate(result.fit.calibrated, every, registration=result.registration.fitted)
-        )
     if case.per_marker:
         keys, index = held_out.point_keys(model.frames)
         line["held_out_per_marker"] = {
@@ -294,9 +287,6 @@ def over_splits(name: str, n: int, compliance: str | None = None) -> dict:
         )
     if compliance is not None:
         out["compliance"] = compliance
-        out["held_out_every_fitted_compliance_mm"] = _spread(
-            [x["held_out"]["after_every_fitted_compliance"]["rms_position_mm"] for x in lines]
-        )
         out["compliances_identified"] = _spread(
             [sum(c["identifiable"] for c in x["compliance"].values()) for x in lines]
         )
