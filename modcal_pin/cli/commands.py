@@ -29,6 +29,7 @@ from ..planning.simulate import random_errors, simulate_measurements
 from ..robot.loading import load_model
 from ..robot.spatial import rpy_to_matrix
 from ..view.html import write_html
+from ..view.legend import sag_line
 from ..view.options import ViewOptions
 from ..view.png import render_png
 from ..view.server import serve
@@ -213,7 +214,9 @@ def run_evaluate(args: argparse.Namespace) -> int:
 def run_view(args: argparse.Namespace) -> int:
     refuse_overwriting_inputs(
         [args.html, args.png],
-        input_files(args, "robot", "calibrated", "data", "columns", "registration"),
+        input_files(
+            args, "robot", "calibrated", "data", "columns", "registration", "compliance_file"
+        ),
     )
     data = read_csv(args.data, CsvOptions.from_mapping(unit_options(args))) if args.data else None
     if not args.tool and data is not None and data.frames:
@@ -235,21 +238,7 @@ def run_view(args: argparse.Namespace) -> int:
                 f"--configuration {args.configuration!r}: give comma-separated numbers, one per "
                 f"chain joint ({', '.join(model.joints)})"
             ) from None
-    registration = _report_registration(args.registration) if args.registration else None
-    from .report import view_marks
-
-    noise_m, caption = view_marks(args.registration, args.noise_mm)
-    options = ViewOptions(
-        configuration=configuration,
-        magnification=args.magnification,
-        registration=registration,
-        exaggeration=args.exaggeration,
-        width=args.width,
-        height=args.height,
-        pose_row=args.pose,
-        noise_m=noise_m,
-        caption=caption,
-    )
+    options = _view_options(args, configuration, calibrated is not None)
     if args.html or args.png:
         if args.png:  # first: it is what can fail (Chromium), and then no HTML is left either
             print("rendering the PNG with headless Chromium ...", file=sys.stderr, flush=True)
@@ -257,6 +246,8 @@ def run_view(args: argparse.Namespace) -> int:
         if args.html:
             info = write_html(args.html, model, calibrated, data, options)
         _print_view(info)
+        if info.deflection:
+            print(sag_line(info))
         print("wrote " + ", ".join(p for p in (args.html, args.png) if p))
         return 0
     with _sigterm_as_exit(), serve(model, calibrated, data, options) as url:
@@ -267,6 +258,42 @@ def run_view(args: argparse.Namespace) -> int:
             pass
     print("view server stopped")
     return 0
+
+
+def _view_options(
+    args: argparse.Namespace, configuration: tuple[float, ...] | None, calibrated: bool
+) -> ViewOptions:
+    """The view's options from the command line: the registration, the noise and the report's
+    lines, and the calibrated robot's compliances (``--compliance-file``, else the
+    ``--registration`` report's) with the payload."""
+    from .report import view_marks
+
+    registration = _report_registration(args.registration) if args.registration else None
+    noise_m, caption = view_marks(args.registration, args.noise_mm)
+    compliance = _evaluated_compliances(args) if calibrated or args.compliance_file else None
+    if compliance is not None and not calibrated:
+        raise ModcalError(
+            "--compliance-file gives the calibrated robot's compliances; give --calibrated too"
+        )
+    payload = payload_of(args)
+    if payload is not None and compliance is None:
+        raise ModcalError(
+            "--payload-kg/--payload-com load the calibrated robot's compliant joints; give "
+            "--calibrated with a --registration report that has compliances, or --compliance-file"
+        )
+    return ViewOptions(
+        configuration=configuration,
+        magnification=args.magnification,
+        registration=registration,
+        exaggeration=args.exaggeration,
+        width=args.width,
+        height=args.height,
+        pose_row=args.pose,
+        noise_m=noise_m,
+        caption=caption,
+        compliance=compliance,
+        payload=payload,
+    )
 
 
 @contextlib.contextmanager

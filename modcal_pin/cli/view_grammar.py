@@ -6,12 +6,15 @@ import argparse
 
 from .arguments import (
     add_data_unit_arguments,
+    add_payload_arguments,
     add_robot_arguments,
 )
 
 EPILOG_VIEW = """examples:
   modcal view ur10 --calibrated calibrated.urdf --data data.csv --png view.png --html view.html
   modcal view robot.urdf --tool tcp --configuration 0,-1.2,1.5,0,0.5,0  # live: open the URL
+  modcal view ur10 --tool tool0 --calibrated cal.urdf --data data.csv --registration rep.json \
+      --pose 12 --html sag.html      # a --compliance calibration: the ghost sags at row 12
 """
 
 
@@ -46,6 +49,14 @@ def add_view_command(commands: argparse._SubParsersAction) -> None:
         metavar="REPORT.json",
         help="the device frame and markers of a calibrate report, for data in a device frame",
     )
+    view.add_argument(
+        "--compliance-file",
+        metavar="FILE",
+        help="the calibrated robot's joint compliances (a compliance file or a calibrate report; "
+        "default: the --registration report's, when it has them): it predicts at the joint values "
+        "gravity bent, and the ghost sags, exaggerated like its geometry",
+    )
+    add_payload_arguments(view)
     add_data_unit_arguments(view)
     _add_drawing_arguments(view)
 

@@ -2,7 +2,9 @@
 (magnified, sorted by size against the noise), the highlighted row, and the RMS of what is drawn.
 
 Points are in the robot's root frame: data measured in a device frame are brought back through the
-registration given, and the predictions are the markers of that registration.
+registration given, and the predictions are the markers of that registration. A calibration with
+joint compliances predicts from the joint values gravity bent the readings to (:mod:`.sag`); the
+nominal robot, a geometric model, from the readings.
 """
 
 from __future__ import annotations
@@ -55,11 +57,16 @@ class DataMarks:
 
 
 def measured_and_predicted(
-    predictor: KinematicModel, data: MeasurementSet, registration: Registration | None
+    predictor: KinematicModel,
+    data: MeasurementSet,
+    registration: Registration | None,
+    values: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Measured points and their predictions (N, 3), both in the robot's root frame."""
+    """Measured points and their predictions (N, 3), both in the robot's root frame, predicted at
+    the chain-joint ``values`` (N, J) [rad, m] (None: the readings)."""
     poses = predictor.frame_placements(
-        data_values(predictor, data), data.frame_index_for(predictor.frames)
+        data_values(predictor, data) if values is None else values,
+        data.frame_index_for(predictor.frames),
     )
     points = np.array(data.positions, dtype=float)
     if registration is None:
@@ -80,13 +87,18 @@ def data_marks(
     data: MeasurementSet | None,
     options: ViewOptions,
     robot_points: np.ndarray,
+    bent: np.ndarray | None = None,
 ) -> DataMarks:
-    """The marks of ``data`` against the calibrated robot (else the nominal one); the magnification
-    as given, else one that makes the longest residual about a tenth of the scene."""
+    """The marks of ``data`` against the calibrated robot (else the nominal one), the calibrated
+    one at the ``bent`` joint values (N, J) when its compliances bend the readings; the
+    magnification as given, else one that makes the longest residual about a tenth of the
+    scene."""
     if data is None:
         return DataMarks.empty()
-    predictor = calibrated if calibrated is not None else nominal
-    points, predicted = measured_and_predicted(predictor, data, options.registration)
+    if calibrated is None:
+        points, predicted = measured_and_predicted(nominal, data, options.registration)
+    else:
+        points, predicted = measured_and_predicted(calibrated, data, options.registration, bent)
     residuals = points - predicted
     lengths = np.linalg.norm(residuals, axis=1)
     max_residual = float(lengths.max())

@@ -68,6 +68,21 @@ def _residual_line(info: ViewInfo) -> str:
     )
 
 
+def deflection_text(value: float, unit: str) -> str:
+    """A joint deflection [rad or m] in mrad or mm."""
+    return f"{value * 1e3:+.4f} {'mm' if unit == 'm' else 'mrad'}"
+
+
+def sag_line(info: ViewInfo) -> str:
+    """The ghost's sag under gravity at the configuration drawn (text): the factor and each
+    compliant joint's deflection, true scale."""
+    joints = ", ".join(f"{d.joint} {deflection_text(d.value, d.unit)}" for d in info.deflection)
+    return (
+        f"sag under gravity x{info.exaggeration:g} (the calibrated robot bends by its "
+        f"compliances; true deflection here: {joints})"
+    )
+
+
 def legend_lines(robot: str, info: ViewInfo, options: ViewOptions) -> list[str]:
     """The legend's lines (HTML) for what a view drew."""
     lines = [
@@ -84,6 +99,8 @@ def legend_lines(robot: str, info: ViewInfo, options: ViewOptions) -> list[str]:
             f"{_swatch(options.ghost_color)}calibrated robot, its changes exaggerated "
             f"x{info.exaggeration:g}"
         )
+    if info.deflection:
+        lines.append(html.escape(sag_line(info)))
     if info.n_points:
         lines += [
             f"{_swatch(MEASURED_RGB)}measured points ({info.n_points})",

@@ -7,8 +7,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..engine.compliance import JointCompliances
 from ..engine.registration import Registration
 from ..exceptions import InvalidValueError
+from ..robot.gravity import Payload
 from .marks import GHOST_RGB
 
 
@@ -35,7 +37,11 @@ class ViewOptions:
     0-based data row and highlight its residual (instead of ``configuration``); ``noise_m``: the
     per-axis position noise sigma [m] the residuals are coloured against (None: their RMS);
     ``legend``: write the legend (colours, factors, scale, RMS and ``caption`` lines) in the picture
-    of the HTML page and the PNG."""
+    of the HTML page and the PNG. ``compliance``: the calibrated robot's joint compliances (a
+    calibration's ``compliance``, :class:`~modcal_pin.engine.compliance.JointCompliances`); its
+    predictions are then made at the joint values gravity bent the readings to, and the ghost sags
+    at the configuration drawn, the sag exaggerated by the ghost's factor; ``payload``: the load
+    of the compliant joints (rows with a ``payload_kg`` carry their own mass), None for none."""
 
     configuration: tuple[float, ...] | None = None
     ghost_color: tuple[float, float, float] = GHOST_RGB
@@ -51,10 +57,13 @@ class ViewOptions:
     noise_m: float | None = None
     legend: bool = True
     caption: tuple[str, ...] = ()
+    compliance: JointCompliances | None = None
+    payload: Payload | None = None
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
         self._check_marks()
+        self._check_compliance()
         if self.configuration is not None:
             values = (
                 np.asarray(self.configuration, dtype=float).reshape(-1)
@@ -130,6 +139,23 @@ class ViewOptions:
             raise InvalidValueError(f"caption {self.caption!r}; give a tuple of text lines")
         object.__setattr__(self, "caption", tuple(self.caption))
 
+    def _check_compliance(self) -> None:
+        """The compliances and the payload that loads them."""
+        if self.compliance is not None and not isinstance(self.compliance, JointCompliances):
+            raise InvalidValueError(
+                f"compliance is a {type(self.compliance).__name__}; give JointCompliances (a "
+                "calibration's compliance, modcal_pin.load_calibration(...).compliance) or None"
+            )
+        if self.payload is not None and not isinstance(self.payload, Payload):
+            raise InvalidValueError(
+                f"payload is a {type(self.payload).__name__}; give a Payload(mass_kg, com_m) "
+                "or None"
+            )
+        if self.payload is not None and self.compliance is None:
+            raise InvalidValueError(
+                "a payload loads the compliant joints; give the calibration's compliance too"
+            )
+
 
 def _is_number(value) -> bool:
     return (
@@ -148,6 +174,16 @@ def _is_numeric(value) -> bool:
 
 
 @dataclass(frozen=True)
+class JointDeflection:
+    """A compliant joint's deflection ``value`` under gravity (``-c tau``, true scale) in
+    ``unit`` ("rad", or "m" for a prismatic joint)."""
+
+    joint: str
+    value: float
+    unit: str
+
+
+@dataclass(frozen=True)
 class ViewInfo:
     """What was drawn. ``configuration_source``: "given", "data" (the row closest to the median) or
     "zero" or "data row"; ``geometry``: "urdf" (the URDF visuals) or "skeleton" (no visuals);
@@ -156,7 +192,10 @@ class ViewInfo:
     residuals drawn, from the nominal / calibrated robot (through the registration given);
     ``residual_counts``: residuals within ``residual_bound_m``, within 3 bounds, beyond (the bound
     from the "noise" or the "RMS"); ``pose_residual_m``: that of ``pose_row``; ``scale_m``: the
-    floor grid's square and the scale bar's length."""
+    floor grid's square and the scale bar's length. With compliances: ``deflection``, each
+    compliant joint's sag at the configuration drawn (true scale), and ``ghost_configuration``,
+    the joint values the ghost is drawn at (the configuration plus ``exaggeration`` times the
+    sag)."""
 
     joints: tuple[str, ...]
     configuration: tuple[float, ...]
@@ -181,3 +220,5 @@ class ViewInfo:
     pose_residual_m: float | None = None
     scale_m: float | None = None
     stand_ins: int = 0
+    deflection: tuple[JointDeflection, ...] = ()
+    ghost_configuration: tuple[float, ...] | None = None

@@ -9,6 +9,7 @@ from pathlib import Path
 
 from ..exceptions import InvalidValueError, ModcalError
 from ..output.report import REPORT_VERSION
+from .report_compliance import check_compliance
 
 REQUIRED = (
     "model",
@@ -49,6 +50,7 @@ def check_report(report: object, name: str = "the report") -> dict:
                 f"{name} lacks calibration.{stage}.rms_position_m; not a complete modcal "
                 "calibrate report"
             )
+    check_compliance(report, name)
     return report
 
 

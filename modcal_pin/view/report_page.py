@@ -22,6 +22,7 @@ from ..files import write_atomic
 from . import plots
 from .html import check_output
 from .png import screenshot_page
+from .report_compliance import compliance_section
 from .report_sections import (
     error_table,
     generic_sections,
@@ -299,6 +300,7 @@ def report_page(report: dict, view_html: str | None = None, view_png: bytes | No
         "<h3>Observability</h3>",
         observability_html(report),
         "</section>",
+        compliance_section(report),
         generic_sections(report),
         '<section id="view"><h2>3D view</h2>',
         view_block(view_html, view_png),

@@ -40,10 +40,11 @@ from ..measurements.measurement_set import MeasurementSet
 from ..robot.model import KinematicModel
 from .data_marks import DataMarks, data_marks
 from .framing import FOV_DEG, floor_grid, floor_height, frame_camera, grid_spacing, half_diagonal
-from .geometry import Part, part_poses, robot_parts, skeleton, sphere_mesh, tube_mesh
+from .geometry import Part, sphere_mesh, tube_mesh
 from .marks import HIGHLIGHT_RGB, MEASURED_RGB, PREDICTED_RGB, RESIDUAL_RGB, SCALE_RGB, scale_bar
 from .options import ViewInfo, ViewOptions
-from .posing import choose_configuration, exaggerated, exaggeration, robot_points
+from .posing import PosedRobots, choose_configuration, drawn_row, posed_robots
+from .sag import Sag, gravity_sag
 
 ROOT = "modcal"  # everything drawn lives under /meshcat/modcal
 SENTINEL = f"/meshcat/{ROOT}/sentinel"  # set last: the scene is complete once it exists
@@ -102,21 +103,11 @@ def _check_inputs(
                 f"the calibrated robot's chain joints {list(calibrated.joints)} differ from the "
                 f"nominal's {list(nominal.joints)}; they must be the same robot"
             )
-
-
-@dataclass(frozen=True, eq=False)
-class _Robots:
-    """The robots posed: parts (empty for a stick figure) at the nominal and the ghost's poses, or
-    skeleton segments; the ghost's exaggeration; the points (n, 3) [m] their drawing reaches."""
-
-    parts: list[Part]
-    missing: tuple
-    nominal_poses: list
-    ghost_poses: list | None
-    nominal_skeleton: list | None
-    ghost_skeleton: list | None
-    exaggeration: float
-    points: np.ndarray
+    elif options.compliance is not None:
+        raise InvalidValueError(
+            "compliances belong to a calibrated robot, which bends by them; give the calibrated "
+            "robot too (or no compliance)"
+        )
 
 
 def _readings(nominal: KinematicModel, data: MeasurementSet | None) -> np.ndarray | None:
@@ -136,35 +127,6 @@ def _readings(nominal: KinematicModel, data: MeasurementSet | None) -> np.ndarra
     return data_values(nominal, data)
 
 
-def _posed_robots(
-    nominal: KinematicModel,
-    calibrated: KinematicModel | None,
-    values: np.ndarray,
-    options: ViewOptions,
-) -> _Robots:
-    parts, missing = robot_parts(nominal)
-    nominal_poses = part_poses(parts, nominal, values, "nominal") if parts else []
-    nominal_skeleton = None if parts else skeleton(nominal, values)
-    before = robot_points(parts, nominal_poses, nominal_skeleton)
-    factor, ghost_poses, ghost_skeleton, points = 1.0, None, None, before
-    if calibrated is not None:
-        factor = exaggeration(parts, calibrated, values, before, options)
-        ghost = exaggerated(nominal, calibrated, factor)
-        ghost_poses = part_poses(parts, ghost, values, "calibrated") if parts else None
-        ghost_skeleton = None if parts else skeleton(ghost, values)
-        points = np.vstack([before, robot_points(parts, ghost_poses or [], ghost_skeleton)])
-    return _Robots(
-        parts,
-        tuple(missing),
-        nominal_poses,
-        ghost_poses,
-        nominal_skeleton,
-        ghost_skeleton,
-        factor,
-        points,
-    )
-
-
 def prepare_scene(
     nominal: KinematicModel,
     calibrated: KinematicModel | None = None,
@@ -173,9 +135,14 @@ def prepare_scene(
 ) -> Scene:
     """Check the input and compute the view (geometry, poses, points, camera) without drawing it."""
     _check_inputs(nominal, calibrated, options)
-    values, source = choose_configuration(nominal, _readings(nominal, data), options)
-    robots = _posed_robots(nominal, calibrated, values, options)
-    marks = data_marks(nominal, calibrated, data, options, robots.points)
+    readings = _readings(nominal, data)
+    values, source = choose_configuration(nominal, readings, options)
+    row = drawn_row(nominal, readings, source, options)
+    sag = gravity_sag(nominal, data, readings, values, row, options)
+    robots = posed_robots(nominal, calibrated, values, options, sag)
+    marks = data_marks(
+        nominal, calibrated, data, options, robots.points, None if sag is None else sag.bent
+    )
     everything = np.vstack([robots.points, marks.points, marks.ends])
     spacing = grid_spacing(everything)
     floor_z = floor_height(robots.parts, robots.nominal_poses, nominal)
@@ -184,31 +151,8 @@ def prepare_scene(
     centre, offset, distance = frame_camera(
         np.vstack([everything, *scale_ends]), options.width / options.height
     )
-    info = ViewInfo(
-        joints=nominal.joints,
-        configuration=tuple(float(v) for v in values),
-        configuration_source=source,
-        ghost=calibrated is not None,
-        geometry="urdf" if robots.parts else "skeleton",
-        n_points=len(marks.points),
-        magnification=marks.magnification,
-        exaggeration=robots.exaggeration,
-        max_residual_m=marks.max_residual_m,
-        camera_position=tuple(float(v) for v in centre + offset),
-        camera_target=tuple(float(v) for v in centre),
-        missing_meshes=robots.missing,
-        rms_nominal_m=marks.rms_nominal_m,
-        rms_calibrated_m=marks.rms_calibrated_m,
-        residual_bound_m=marks.bound_m if len(marks.points) else None,
-        residual_bound_basis=marks.bound_basis,
-        residual_counts=marks.counts,
-        pose_row=options.pose_row,
-        pose_residual_m=marks.highlight_residual_m,
-        scale_m=spacing,
-        stand_ins=sum("_stand_in_" in p.name for p in robots.parts),
-    )
     return Scene(
-        info,
+        _info(nominal, (values, source), robots, marks, (centre, offset, spacing), sag),
         robots.parts,
         robots.nominal_poses,
         robots.ghost_poses,
@@ -223,6 +167,46 @@ def prepare_scene(
         offset,
         (max(1e-3, distance / 500), max(100.0, 20 * distance)),
         options,
+    )
+
+
+def _info(
+    nominal: KinematicModel,
+    drawn: tuple[np.ndarray, str],
+    robots: PosedRobots,
+    marks: DataMarks,
+    framing: tuple[np.ndarray, np.ndarray, float],
+    sag: Sag | None,
+) -> ViewInfo:
+    """What the view shows: the configuration ``drawn`` (values, source), the robots, the marks,
+    the camera (``framing``: centre, offset, grid spacing) and the sag."""
+    (values, source), (centre, offset, spacing) = drawn, framing
+    return ViewInfo(
+        joints=nominal.joints,
+        configuration=tuple(float(v) for v in values),
+        configuration_source=source,
+        ghost=robots.ghost_values is not None,
+        geometry="urdf" if robots.parts else "skeleton",
+        n_points=len(marks.points),
+        magnification=marks.magnification,
+        exaggeration=robots.exaggeration,
+        max_residual_m=marks.max_residual_m,
+        camera_position=tuple(float(v) for v in centre + offset),
+        camera_target=tuple(float(v) for v in centre),
+        missing_meshes=robots.missing,
+        rms_nominal_m=marks.rms_nominal_m,
+        rms_calibrated_m=marks.rms_calibrated_m,
+        residual_bound_m=marks.bound_m if len(marks.points) else None,
+        residual_bound_basis=marks.bound_basis,
+        residual_counts=marks.counts,
+        pose_row=marks.highlight,
+        pose_residual_m=marks.highlight_residual_m,
+        scale_m=spacing,
+        stand_ins=sum("_stand_in_" in p.name for p in robots.parts),
+        deflection=() if sag is None else sag.deflections,
+        ghost_configuration=None
+        if sag is None or robots.ghost_values is None
+        else tuple(float(v) for v in robots.ghost_values),
     )
 
 
