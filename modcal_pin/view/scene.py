@@ -7,9 +7,11 @@ The scene holds
 * the calibrated robot, solid, in a distinct colour (:mod:`.marks`): the parts the calibration
   moved, placed by the calibrated kinematics with the change exaggerated (:mod:`.posing`; Collada
   colours cannot be overridden in meshcat, so every mesh is sent as the triangles Pinocchio/coal
-  read from it);
+  read from it); with joint compliances it sags under gravity at the configuration drawn, the sag
+  exaggerated alike (:mod:`.sag`);
 * the measured points, the predicted ones, and the residual segments from the calibrated (else
-  nominal) prediction through the measurement, magnified, coloured by size (:mod:`.data_marks`);
+  nominal) prediction through the measurement, magnified, coloured by size (:mod:`.data_marks`;
+  a compliant calibration predicts at the joint values gravity bent);
 * a scale bar one floor-grid square long.
 
 Both robots stand at one configuration (given, a data row, else the row closest to the median,
