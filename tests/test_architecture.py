@@ -22,6 +22,7 @@ ORDER = [
     "robot.locking",
     "robot.urdf_checks",
     "robot.loading",
+    "robot.collisions",
     "assembly.urdf_writer",
     "assembly.template_fields",
     "assembly.catalog",

@@ -249,10 +249,10 @@ def test_plan_keeps_poses_and_honours_the_workspace(ur10):
     assert np.all((plan.values[:, 1] >= -2.0) & (plan.values[:, 1] <= -1.0))
     assert workspace.contains(model, plan.values).all()
     assert plan.chosen.observability.n_poses == 18 and set(plan.table) == {5}
-    alone, _ = score_poses(
+    alone = score_poses(
         model, layout, kept, rng, Experiment(measure="position", known_base=True, known_marker=True)
     )
-    assert plan.chosen.observability.D > alone.observability.D
+    assert plan.chosen.observability.D > alone.figures.observability.D
 
 
 def test_workspace_errors(ur10):

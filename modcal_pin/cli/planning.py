@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 from dataclasses import replace
 
 import numpy as np
@@ -14,6 +15,7 @@ from ..measurements.configuration_files import configurations_text, read_configu
 from ..planning.candidates import Workspace
 from ..planning.design import Experiment
 from ..planning.plans import PlanOptions, PosePlan, SetFigures, plan_poses, score_poses
+from ..robot.collisions import CollisionRule, SelfCollisions
 from .inputs import input_files, load_robot, robot_layout
 
 
@@ -64,7 +66,34 @@ def _setup(args):
         known_base=args.known_base,
         known_marker=args.known_marker,
     )
-    return model, layout, experiment, PlanOptions(workspace=workspace, max_std=args.max_std)
+    options = PlanOptions(
+        workspace=workspace, max_std=args.max_std, self_collision=_collision_rule(args)
+    )
+    return model, layout, experiment, options
+
+
+def _collision_rule(args) -> CollisionRule | None:
+    """The self-collision check of ``--clearance MM``, ``--srdf`` and ``--no-self-collision``."""
+    if args.no_self_collision:
+        return None
+    try:
+        clearance_mm = float(args.clearance)
+    except ValueError:
+        clearance_mm = float("nan")
+    if not (math.isfinite(clearance_mm) and clearance_mm >= 0):
+        raise ModcalError(
+            f"--clearance {args.clearance!r}: give a distance in mm, a finite number >= 0"
+        )
+    return CollisionRule(clearance_mm * 1e-3, args.srdf)
+
+
+def _collision_text(check: SelfCollisions | None) -> str:
+    if check is None:
+        return "not checked for self-collision"
+    return (
+        f"clear of the robot itself by {check.rule.clearance_m * 1e3:g} mm "
+        f"({len(check.pairs)} link pairs checked)"
+    )
 
 
 def _accuracy(figures: SetFigures) -> str:
@@ -102,7 +131,9 @@ def _table_sizes(text: str) -> tuple[int, ...]:
 
 
 def run_select_poses(args: argparse.Namespace) -> int:
-    refuse_overwriting_inputs([args.output, args.report], input_files(args, "robot", "keep"))
+    refuse_overwriting_inputs(
+        [args.output, args.report], input_files(args, "robot", "keep", "srdf")
+    )
     if args.choose > args.candidates:
         raise ModcalError(
             f"--choose {args.choose}: it must be from 1 to --candidates ({args.candidates})"
@@ -129,6 +160,7 @@ def run_select_poses(args: argparse.Namespace) -> int:
         f"{plan.time_s:.2f} s); "
         f"{plan.dimension} identifiable directions ({plan.n_registration} of them registration)"
     )
+    print(f"candidates: {_collision_text(plan.self_collision)}")
     print(f"chosen set:      {_indices(plan.chosen)}")
     print(f"best random set: {_indices(plan.random_best)}")
     print(
@@ -173,34 +205,66 @@ def _plan_report(args, model, plan: PosePlan, experiment: Experiment) -> dict:
         },
         "dimension": plan.dimension,
         "registration_dimension": plan.n_registration,
+        "self_collision": _collision_report(plan.self_collision),
+    }
+
+
+def _collision_report(check: SelfCollisions | None) -> dict:
+    if check is None:
+        return {"checked": False}
+    return {
+        "checked": True,
+        "clearance_m": check.rule.clearance_m,
+        "srdf": None if check.rule.srdf is None else str(check.rule.srdf),
+        "pairs": [list(p) for p in check.pairs],
+        "excluded": {why: [list(p) for p in pairs] for why, pairs in check.excluded.items()},
     }
 
 
 def run_score_poses(args: argparse.Namespace) -> int:
-    refuse_overwriting_inputs([args.report], input_files(args, "robot", "poses_file"))
+    refuse_overwriting_inputs([args.report], input_files(args, "robot", "poses_file", "srdf"))
     model, layout, experiment, options = _setup(args)
     values = read_configurations(args.poses_file, model)
-    figures, design = score_poses(
+    score = score_poses(
         model, layout, values, np.random.default_rng(args.seed), experiment, options
     )
+    design = score.design
     print(
         f"{model.name}: {len(values)} configurations, {experiment.measure} data of "
         f"{', '.join(model.frames)}; "
         f"{design.dimension} identifiable directions ({design.n_registration} of them registration)"
     )
-    print(f"observability: {_indices(figures)}")
-    print(f"predicted after calibration: {_accuracy(figures)}")
+    print(f"observability: {_indices(score.figures)}")
+    print(f"predicted after calibration: {_accuracy(score.figures)}")
+    _print_colliding(score.self_collision, score.colliding, len(values))
     if args.report:
-        write_all_atomic(
-            [
-                (
-                    args.report,
-                    json.dumps(
-                        {"robot": model.name, "n_poses": len(values), **figures.as_dict()}, indent=2
-                    )
-                    + "\n",
-                )
-            ]
-        )
+        report = {
+            "robot": model.name,
+            "n_poses": len(values),
+            **score.figures.as_dict(),
+            "self_collision": {
+                **_collision_report(score.self_collision),
+                "colliding_rows": [
+                    {"row": row, "links": list(c.links), "distance_m": c.distance_m}
+                    for row, c in score.colliding.items()
+                ],
+            },
+        }
+        write_all_atomic([(args.report, json.dumps(report, indent=2) + "\n")])
         print(f"wrote {args.report}")
     return 0
+
+
+def _print_colliding(check: SelfCollisions | None, colliding: dict, n: int) -> None:
+    """The rows (1-based, as a spreadsheet counts data rows) that collide with the robot."""
+    if check is None:
+        print("self-collision: not checked")
+        return
+    clearance = check.rule.clearance_m * 1e3
+    print(
+        f"self-collision: {len(colliding)} of {n} configurations collide or come closer than "
+        f"{clearance:g} mm ({len(check.pairs)} link pairs checked)"
+    )
+    for row, closest in colliding.items():
+        a, b = closest.links
+        print(f"  row {row + 1}: {a} - {b} at {closest.distance_m * 1e3:.1f} mm")

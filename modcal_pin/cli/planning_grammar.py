@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from ..engine.defaults import DEFAULT_MAX_STD
+from ..robot.collisions import DEFAULT_CLEARANCE_M
 from .arguments import (
     add_error_model_arguments,
     add_noise_arguments,
@@ -21,14 +22,20 @@ EPILOG_SELECT_POSES = """examples:
   modcal select-poses robot.urdf --tool tcp --choose 10 --keep measured.csv -o more_poses.csv
 
 The chosen configurations are written as the joint columns of a measurement file; measure them, or
-rehearse with 'modcal simulate ... --configurations poses.csv'. The predicted accuracy assumes the
-noise levels given and a calibration with the same error model (--model, --known-base, ...).
+rehearse with 'modcal simulate ... --configurations poses.csv'. Every candidate is clear of the
+robot itself by --clearance (the URDF's <collision> shapes; adjacent links, an --srdf's disabled
+pairs and links touching at the zero configuration are not checked). The predicted accuracy
+assumes the noise levels given and a calibration with the same error model (--model,
+--known-base, ...).
 """
 
 
 EPILOG_SCORE_POSES = """examples:
   modcal score-poses ur10 poses.csv --tool tool0 --measure position
   modcal score-poses robot.urdf data.csv --tool tcp --known-base --known-marker --report score.json
+  modcal score-poses panda poses.csv --tool panda_hand --srdf panda.srdf --clearance 10
+
+The rows that collide with the robot itself (or come closer than --clearance) are listed.
 """
 
 
@@ -64,10 +71,33 @@ def _add_planning_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="XMIN,XMAX,YMIN,YMAX,ZMIN,ZMAX",
         help="keep the measured frames inside this box of the robot's root frame (m)",
     )
+    _add_self_collision_arguments(parser)
     parser.add_argument(
         "--seed", type=seed, default=0, metavar="S", help="random seed, an integer >= 0 (default 0)"
     )
     parser.add_argument("--report", metavar="JSON", help="write the figures as JSON")
+
+
+def _add_self_collision_arguments(parser: argparse.ArgumentParser) -> None:
+    """How configurations are checked against the robot's own collision geometry."""
+    parser.add_argument(
+        "--clearance",
+        default=f"{DEFAULT_CLEARANCE_M * 1e3:g}",
+        metavar="MM",
+        help="configurations in which two links of the URDF's collision geometry (not adjacent "
+        "ones) come closer than MM millimetres count as self-colliding (default %(default)s; "
+        "0: only contact)",
+    )
+    parser.add_argument(
+        "--srdf",
+        metavar="FILE",
+        help="an SRDF whose <disable_collisions> link pairs are never checked (e.g. MoveIt's)",
+    )
+    parser.add_argument(
+        "--no-self-collision",
+        action="store_true",
+        help="do not check configurations for self-collision",
+    )
 
 
 def add_select_poses_command(commands: argparse._SubParsersAction) -> None:

@@ -1,8 +1,10 @@
 """Candidate configurations for a pose selection: random, within the joint limits and the user's
-constraints (joint sub-ranges, a workspace box the measured frames must stay in)."""
+constraints (joint sub-ranges, a workspace box the measured frames must stay in) and clear of the
+robot itself."""
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
@@ -11,7 +13,10 @@ import numpy as np
 from ..exceptions import InvalidValueError, UnknownNameError
 from ..measurements.joint_values import follow_leaders
 from ..measurements.probe import sampling_limits
+from ..robot.collisions import SelfCollisions
 from ..robot.model import KinematicModel
+
+log = logging.getLogger(__name__)
 
 MAX_DRAWS_PER_CANDIDATE = 200
 
@@ -80,25 +85,59 @@ class Workspace:
 
 
 def draw_candidates(
-    model: KinematicModel, n: int, rng: np.random.Generator, workspace: Workspace | None = None
+    model: KinematicModel,
+    n: int,
+    rng: np.random.Generator,
+    workspace: Workspace | None = None,
+    collisions: SelfCollisions | None = None,
 ) -> np.ndarray:
     """``n`` chain-joint value vectors (n, J) drawn uniformly in the workspace's joint ranges and
-    kept when the measured frames lie in its box."""
+    kept when the measured frames lie in its box and, with ``collisions``, when the robot is clear
+    of itself (:meth:`~modcal_pin.robot.collisions.SelfCollisions.colliding`)."""
     workspace = workspace or Workspace()
     lo, hi = workspace.limits(model)
-    if workspace.box is None:
+    if workspace.box is None and collisions is None:
         return follow_leaders(model, rng.uniform(lo, hi, size=(int(n), model.n_joints)))
     kept: list[np.ndarray] = []
-    drawn = 0
+    drawn = outside = colliding = 0
     while sum(len(k) for k in kept) < n and drawn < MAX_DRAWS_PER_CANDIDATE * n:
         batch = follow_leaders(model, rng.uniform(lo, hi, size=(max(n, 256), model.n_joints)))
         drawn += len(batch)
-        kept.append(batch[workspace.contains(model, batch)])
+        inside = workspace.contains(model, batch)
+        outside += int(np.sum(~inside))
+        batch = batch[inside]
+        if collisions is not None:
+            clear = ~collisions.colliding(batch)
+            colliding += int(np.sum(~clear))
+            batch = batch[clear]
+        kept.append(batch)
     found = sum(len(k) for k in kept)
-    if found < n:
-        raise InvalidValueError(
-            f"only {found} of {drawn} random configurations put {', '.join(model.frames)} inside "
-            f"the workspace box {list(workspace.box)} (m, root frame); {n} candidates are needed: "
-            "widen the box or the joint ranges"
+    if collisions is not None:
+        log.info(
+            "%d of %d random configurations (inside the workspace) collide with the robot itself",
+            colliding,
+            drawn - outside,
         )
+    if found < n:
+        raise InvalidValueError(_too_few(model, workspace, (found, drawn, outside, colliding), n))
     return np.concatenate(kept)[:n]
+
+
+def _too_few(
+    model: KinematicModel, workspace: Workspace, counts: tuple[int, int, int, int], n: int
+) -> str:
+    """Why too few configurations were found: ``counts`` (found, drawn, outside the box,
+    self-colliding)."""
+    found, drawn, outside, colliding = counts
+    why = []
+    if workspace.box is not None:
+        why.append(
+            f"{outside} put {', '.join(model.frames)} outside the workspace box "
+            f"{list(workspace.box)} (m, root frame)"
+        )
+    if colliding:
+        why.append(f"{colliding} collide with the robot itself")
+    return (
+        f"only {found} of {drawn} random configurations are usable ({'; '.join(why)}); "
+        f"{n} candidates are needed: widen the box or the joint ranges, or lower the clearance"
+    )

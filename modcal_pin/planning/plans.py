@@ -11,7 +11,7 @@ calibration's.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -19,6 +19,7 @@ from ..engine.defaults import DEFAULT_MAX_STD
 from ..engine.error_model import ErrorLayout
 from ..engine.observability import Observability
 from ..exceptions import InvalidValueError
+from ..robot.collisions import Closest, CollisionRule, SelfCollisions
 from ..robot.model import KinematicModel
 from .candidates import Workspace, draw_candidates
 from .design import Experiment, ExperimentDesign, PredictedAccuracy
@@ -47,7 +48,8 @@ class SetFigures:
 class PosePlan:
     """``values`` (k, J): the chosen configurations [rad, m], in the order picked; ``chosen`` the
     set's figures (kept poses included), ``random_best`` those of the best of ``RANDOM_SETS``
-    random sets of the same size by the criterion; ``table`` {k: figures} for other set sizes."""
+    random sets of the same size by the criterion; ``table`` {k: figures} for other set sizes;
+    ``self_collision`` the check every random configuration passed (None: none was made)."""
 
     values: np.ndarray
     selection: Selection
@@ -59,6 +61,19 @@ class PosePlan:
     dimension: int
     n_registration: int
     time_s: float
+    self_collision: SelfCollisions | None = None
+
+
+@dataclass(frozen=True)
+class PoseScore:
+    """:func:`score_poses`'s answer: the set's ``figures``, its ``design``, the ``self_collision``
+    check (None: none was made) and ``colliding`` {row (0-based): its closest pair} for the rows
+    in contact or closer than the clearance."""
+
+    figures: SetFigures
+    design: ExperimentDesign
+    self_collision: SelfCollisions | None
+    colliding: dict[int, Closest]
 
 
 @dataclass(frozen=True)
@@ -67,8 +82,10 @@ class PlanOptions:
     limits), picked by ``criterion`` (O1-O5, D or I) after the configurations ``keep`` (K0, J) [rad,
     m] already measured; ``max_std`` calibrate's rule
     (:data:`~modcal_pin.engine.defaults.DEFAULT_MAX_STD`), judged at the experiment's stated noise;
-    ``table`` the other set sizes to report. :func:`score_poses` uses the ``workspace`` and
-    ``max_std``."""
+    ``table`` the other set sizes to report; ``self_collision`` how the robot's collision
+    geometry is checked (:class:`~modcal_pin.robot.collisions.CollisionRule`: clearance, SRDF;
+    None: not checked): every random configuration drawn is clear of the robot itself.
+    :func:`score_poses` uses the ``workspace``, ``max_std`` and ``self_collision``."""
 
     n_candidates: int = 2000
     criterion: str = "I"
@@ -76,6 +93,7 @@ class PlanOptions:
     workspace: Workspace | None = None
     max_std: float = DEFAULT_MAX_STD
     table: tuple[int, ...] = (10, 15, 20, 30, 50)
+    self_collision: CollisionRule | None = field(default_factory=CollisionRule)
 
     def __post_init__(self) -> None:
         if self.criterion not in SELECTION_CRITERIA:
@@ -83,6 +101,18 @@ class PlanOptions:
         n = self.n_candidates
         if not (isinstance(n, (int, np.integer)) and n >= 1):
             raise InvalidValueError(f"n_candidates = {n!r}; it must be an integer >= 1")
+        rule = self.self_collision
+        if rule is not None and not isinstance(rule, CollisionRule):
+            raise InvalidValueError(
+                f"self_collision = {rule!r}; give a CollisionRule, or None for no check"
+            )
+
+    def collisions(self, model: KinematicModel) -> SelfCollisions | None:
+        """The self-collision check of ``model`` these options ask for (None: none, or no
+        collision geometry, which is logged as a warning)."""
+        if self.self_collision is None:
+            return None
+        return SelfCollisions.of(model, self.self_collision)
 
 
 def plan_poses(
@@ -106,8 +136,9 @@ def plan_poses(
     kept = (
         np.empty((0, model.n_joints)) if options.keep is None else model.check_values(options.keep)
     )
-    candidates = draw_candidates(model, n_candidates, rng, options.workspace)
-    average_over = draw_candidates(model, PREDICTION_POSES, rng, options.workspace)
+    collisions = options.collisions(model)
+    candidates = draw_candidates(model, n_candidates, rng, options.workspace, collisions)
+    average_over = draw_candidates(model, PREDICTION_POSES, rng, options.workspace, collisions)
     design = ExperimentDesign(model, layout, np.vstack([candidates, kept]), experiment)
     candidate_rows, kept_rows, weights = (
         design.rows(candidates),
@@ -139,6 +170,7 @@ def plan_poses(
         dimension=design.dimension,
         n_registration=design.n_registration,
         time_s=elapsed,
+        self_collision=collisions,
     )
 
 
@@ -158,18 +190,28 @@ def score_poses(
     rng: np.random.Generator,
     experiment: Experiment | None = None,
     options: PlanOptions | None = None,
-) -> tuple[SetFigures, ExperimentDesign]:
+) -> PoseScore:
     """Observability and predicted accuracy of calibrating on the configurations ``values`` (N, J)
-    in the ``experiment``; of the ``options``, the ``workspace`` and ``max_std`` apply. The
-    identifiable subspace is that of ``SCORING_POOL`` random configurations and ``values``, so a
-    set that misses a direction scores 0 (and predicts nothing)."""
+    in the ``experiment``, and which of them collide with the robot itself; of the ``options``, the
+    ``workspace``, ``max_std`` and ``self_collision`` apply. The identifiable subspace is that of
+    ``SCORING_POOL`` random configurations and ``values``, so a set that misses a direction scores
+    0 (and predicts nothing)."""
     options = PlanOptions() if options is None else options
     values = model.check_values(values)
-    pool = np.vstack([draw_candidates(model, SCORING_POOL, rng, options.workspace), values])
+    collisions = options.collisions(model)
+    pool = np.vstack(
+        [draw_candidates(model, SCORING_POOL, rng, options.workspace, collisions), values]
+    )
     design = ExperimentDesign(model, layout, pool, experiment)
-    average_over = draw_candidates(model, PREDICTION_POSES, rng, options.workspace)
+    average_over = draw_candidates(model, PREDICTION_POSES, rng, options.workspace, collisions)
     weights = design.prediction_weights(average_over)
     rows = design.rows(values)
-    return SetFigures(
+    figures = SetFigures(
         design.observability(rows), design.predicted_accuracy(rows, weights, options.max_std)
-    ), design
+    )
+    colliding: dict[int, Closest] = {}
+    if collisions is not None:
+        bad = np.flatnonzero(collisions.colliding(values))
+        closest = collisions.closest(values[bad])
+        colliding = {int(r): c for r, c in zip(bad, closest) if c is not None}
+    return PoseScore(figures, design, collisions, colliding)
