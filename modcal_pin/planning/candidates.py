@@ -99,9 +99,10 @@ def draw_candidates(
     if workspace.box is None and collisions is None:
         return follow_leaders(model, rng.uniform(lo, hi, size=(int(n), model.n_joints)))
     kept: list[np.ndarray] = []
-    drawn = outside = colliding = 0
-    while sum(len(k) for k in kept) < n and drawn < MAX_DRAWS_PER_CANDIDATE * n:
-        batch = follow_leaders(model, rng.uniform(lo, hi, size=(max(n, 256), model.n_joints)))
+    drawn = outside = colliding = found = 0
+    while found < n and drawn < MAX_DRAWS_PER_CANDIDATE * n:
+        size = _batch_size(n, found, drawn)
+        batch = follow_leaders(model, rng.uniform(lo, hi, size=(size, model.n_joints)))
         drawn += len(batch)
         inside = workspace.contains(model, batch)
         outside += int(np.sum(~inside))
@@ -111,7 +112,7 @@ def draw_candidates(
             colliding += int(np.sum(~clear))
             batch = batch[clear]
         kept.append(batch)
-    found = sum(len(k) for k in kept)
+        found += len(batch)
     if collisions is not None:
         log.info(
             "%d of %d random configurations (inside the workspace) collide with the robot itself",
@@ -121,6 +122,14 @@ def draw_candidates(
     if found < n:
         raise InvalidValueError(_too_few(model, workspace, (found, drawn, outside, colliding), n))
     return np.concatenate(kept)[:n]
+
+
+def _batch_size(n: int, found: int, drawn: int) -> int:
+    """How many to draw next for ``n`` when ``found`` of ``drawn`` were kept: what the share kept
+    so far says is missing, and a fifth more (at least 256)."""
+    share = found / drawn if found else (1.0 / MAX_DRAWS_PER_CANDIDATE if drawn else 1.0)
+    size = max(256, int(np.ceil(1.2 * (n - found) / share)))
+    return min(size, max(256, MAX_DRAWS_PER_CANDIDATE * n - drawn))
 
 
 def _too_few(
