@@ -254,3 +254,10 @@ def test_bad_srdf_is_a_one_line_error(tmp_path, capsys):
         "--srdf", srdf, "-o", tmp_path / "p.csv",
     )  # fmt: skip
     assert code == 1 and len(err.strip().splitlines()) == 1 and "'nowhere'" in err, err
+
+
+def test_the_command_lines_default_clearance_is_the_librarys():
+    from modcal_pin.cli.planning_grammar import DEFAULT_CLEARANCE_MM
+    from modcal_pin.robot.collisions import DEFAULT_CLEARANCE_M
+
+    assert DEFAULT_CLEARANCE_MM * 1e-3 == DEFAULT_CLEARANCE_M

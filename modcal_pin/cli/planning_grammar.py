@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 
 from ..engine.defaults import DEFAULT_MAX_STD
-from ..robot.collisions import DEFAULT_CLEARANCE_M
 from .arguments import (
     add_error_model_arguments,
     add_noise_arguments,
@@ -13,6 +12,9 @@ from .arguments import (
     add_robot_arguments,
     seed,
 )
+
+# robot.collisions.DEFAULT_CLEARANCE_M in mm (that module loads Pinocchio; help must not)
+DEFAULT_CLEARANCE_MM = 5.0
 
 EPILOG_SELECT_POSES = """examples:
   modcal select-poses ur10 --tool tool0 --choose 15 --measure position -o poses.csv \\
@@ -82,7 +84,7 @@ def _add_self_collision_arguments(parser: argparse.ArgumentParser) -> None:
     """How configurations are checked against the robot's own collision geometry."""
     parser.add_argument(
         "--clearance",
-        default=f"{DEFAULT_CLEARANCE_M * 1e3:g}",
+        default=f"{DEFAULT_CLEARANCE_MM:g}",
         metavar="MM",
         help="configurations in which two links of the URDF's collision geometry (not adjacent "
         "ones) come closer than MM millimetres count as self-colliding (default %(default)s; "

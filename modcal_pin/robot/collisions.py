@@ -158,7 +158,8 @@ class SelfCollisions:
             distances = self._distances(q)
             k = int(np.argmin(distances))
             pair = self._geometry.collisionPairs[k]
-            out.append(Closest((self._link(pair.first), self._link(pair.second)), distances[k]))
+            links = (self._link(pair.first), self._link(pair.second))
+            out.append(Closest(links, float(distances[k])))
         return out
 
 
