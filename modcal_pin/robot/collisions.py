@@ -27,7 +27,8 @@ import pinocchio as pin
 from lxml import etree
 
 from ..exceptions import InvalidValueError, ModcalError, UnknownNameError
-from .model import KinematicModel, names_hint
+from .chains import names_hint
+from .model import KinematicModel
 from .packages import resolve_uri
 
 log = logging.getLogger(__name__)
