@@ -23,6 +23,7 @@ ORDER = [
     "robot.locking",
     "robot.urdf_checks",
     "robot.loading",
+    "robot.collisions",
     "robot.gravity",
     "assembly.urdf_writer",
     "assembly.template_fields",

@@ -33,7 +33,13 @@ from ..view.legend import sag_line
 from ..view.options import ViewOptions
 from ..view.png import render_png
 from ..view.server import serve
-from .compliance import compliance_text, payload_of, read_compliances, true_compliances
+from .compliance import (
+    compliance_text,
+    fitted_payload,
+    payload_of,
+    read_compliances,
+    true_compliances,
+)
 from .demo import run_demo
 from .inputs import input_files, robot_layout, unit_options
 from .inputs import load_robot as _load_robot
@@ -187,7 +193,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
     measure = args.measure or data.measure
     bending = _evaluated_compliances(args)
     if bending is not None:  # the model predicts from where gravity bent the joints
-        data = bending.deflected_data(model, data, payload_of(args))
+        data = bending.deflected_data(model, data, fitted_payload(args))
     if args.fit_registration:
         stats = identify(
             Problem(model, data, ErrorLayout(()), measure=measure), IdentifyOptions()
@@ -276,7 +282,7 @@ def _view_options(
         raise ModcalError(
             "--compliance-file gives the calibrated robot's compliances; give --calibrated too"
         )
-    payload = payload_of(args)
+    payload = fitted_payload(args) if compliance is not None else payload_of(args)
     if payload is not None and compliance is None:
         raise ModcalError(
             "--payload-kg/--payload-com load the calibrated robot's compliant joints; give "

@@ -33,6 +33,27 @@ def payload_of(args: argparse.Namespace) -> Payload | None:
     return Payload(mass or 0.0, xyz)
 
 
+def fitted_payload(args: argparse.Namespace) -> Payload | None:
+    """The payload to bend the joints with when scoring a calibration: the flags', else the one
+    the ``--registration`` report was fitted with (None: neither)."""
+    given = payload_of(args)
+    if given is not None or not getattr(args, "registration", None):
+        return given
+    try:
+        with open(args.registration, encoding="utf-8") as handle:
+            entry = json.load(handle).get("compliance", {}).get("payload")
+    except (OSError, ValueError, AttributeError):
+        return None
+    if not isinstance(entry, dict):
+        return None
+    try:
+        return Payload(entry["mass_kg"], tuple(entry["com_m"]))
+    except (KeyError, TypeError, ValueError, InvalidValueError):
+        raise ModcalError(
+            f"{args.registration}: its compliance.payload {entry!r} is not {{mass_kg, com_m}}"
+        ) from None
+
+
 def compliant_layout(
     args: argparse.Namespace, model: KinematicModel, layout: ErrorLayout
 ) -> ErrorLayout:

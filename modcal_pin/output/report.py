@@ -59,9 +59,10 @@ def compliance_dict(result: CalibrationResult) -> dict | None:
     """The joint compliances (None without): ``payload_frame``, ``joints`` {joint: c} of the
     calibration (what :func:`~modcal_pin.output.calibration.load_calibration` reads), ``std``
     {joint: std}, ``in_combination`` (joints whose compliance the data determine only together
-    with other parameters: see ``unidentifiable`` combinations) and ``unidentifiable`` (joints
-    whose gravity torque never changed in the data: no value is given for them). rad/(N m), m/N
-    for prismatic joints."""
+    with other parameters: see ``unidentifiable`` combinations), ``unidentifiable`` (joints
+    whose gravity torque never changed in the data: no value is given for them) and the
+    ``payload`` fitted with ({mass_kg, com_m}, when one was given; rows with ``payload_kg`` carry
+    their own mass). rad/(N m), m/N for prismatic joints."""
     found = result.fit.compliances
     if found is None:
         return None
@@ -73,11 +74,19 @@ def compliance_dict(result: CalibrationResult) -> dict | None:
         **found.as_dict(),
         "std": {joint: float(std[k]) for joint, k in rows if joint in found.values},
         "in_combination": [
-            joint
-            for joint, k in rows
-            if joint in found.values and not result.fit.identifiable[k]
+            joint for joint, k in rows if joint in found.values and not result.fit.identifiable[k]
         ],
         "unidentifiable": [joint for joint, _ in rows if joint not in found.values],
+        **(
+            {}
+            if result.fit.payload is None
+            else {
+                "payload": {
+                    "mass_kg": result.fit.payload.mass_kg,
+                    "com_m": list(result.fit.payload.com_m),
+                }
+            }
+        ),
         "units": "rad/(N m) (m/N for prismatic joints); each joint bends by -c tau(q) under its "
         "gravity torque tau (URDF inertias, gravity along the root frame's -z)",
     }
