@@ -232,6 +232,11 @@ def test_the_report_and_overlay_carry_the_compliances_and_the_deflector_bends_q(
     assert set(from_report.compliance.values) == set(BENDING)
     found = json.loads(report.read_text())["compliance"]
     assert set(found["std"]) == set(BENDING)
+    assert found["payload"] == {"mass_kg": 3.0, "com_m": [0.0, 0.0, 0.0]}
+    import yaml
+
+    in_overlay = yaml.safe_load(overlay.read_text())["compliance"]
+    assert in_overlay["std"] == pytest.approx(found["std"], rel=1e-12)
     model = arm("ur10")
     q = np.random.default_rng(1).uniform(-2, 2, (3, model.nq))
     payload = Payload(2.0, (0.0, 0.0, 0.1))

@@ -18,7 +18,7 @@ from ..files import refuse_overwriting_inputs, write_all_atomic
 from ..output.export import calibrated_origins, calibration_hash, export_urdf
 from ..output.origin_changes import implausible_warning, origin_changes
 from ..output.overlay import overlay_yaml
-from ..output.report import breakdown_dict, report_dict
+from ..output.report import breakdown_dict, compliance_dict, report_dict
 from .compliance import compliant_layout, payload_of
 from .fit_options import identify_options, noise_line, print_breakdown, refuse_misfit
 from .inputs import AIM_SUFFIXES, input_files, read_data_dropping, robot_layout
@@ -244,7 +244,7 @@ def _outputs(args, model, result, report: dict, data) -> list[tuple[str, str]]:
         "markers": dict(zip(result.registration.fitted.keys, result.registration.fitted.markers)),
     }
     overlay = (
-        overlay_yaml(model, result.fit.calibrated, layout, registration, result.fit.compliances)
+        overlay_yaml(model, result.fit.calibrated, layout, registration, compliance_dict(result))
         if args.overlay
         else None
     )

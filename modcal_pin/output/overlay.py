@@ -11,7 +11,6 @@ import numpy as np
 import pinocchio as pin
 import yaml
 
-from ..engine.compliance import JointCompliances
 from ..engine.error_model import ErrorLayout
 from ..robot.model import KinematicModel
 from ..robot.spatial import log6, matrix_to_quaternion, relative
@@ -59,7 +58,7 @@ def overlay_yaml(
     calibrated: KinematicModel,
     layout: ErrorLayout,
     registration: dict | None = None,
-    compliance: JointCompliances | None = None,
+    compliance: dict | None = None,
 ) -> str:
     """A small YAML of the per-joint changes, UR-calibration style. ``kinematics``: each edited
     joint's calibrated ``<origin>`` as x, y, z [m], roll, pitch, yaw [rad] (URDF rpy, R = Rz(yaw)
@@ -68,7 +67,8 @@ def overlay_yaml(
     ``correction`` [dx, dy, dz, rx, ry, rz] = ``log6(T_nominal^-1 T_calibrated)`` in the joint
     frame; ``nominal``: the nominal origins likewise (no correction); ``registration`` ({"base":
     T_device_base, "markers": {key: T_frame_marker}}, 4x4) as poses; ``compliance``: the joint
-    compliances ({payload_frame, joints: {joint: c}}, rad/(N m) or m/N). Magnitudes below
+    compliances as the report gives them ({payload_frame, joints: {joint: c}, std, ...}, rad/(N m)
+    or m/N; :func:`~modcal_pin.output.report.compliance_dict`). Magnitudes below
     :data:`TINY` are written as 0.0, other floats exactly."""
     new = calibrated_origins(nominal, calibrated, layout)
     old = calibrated_origins(nominal, nominal, layout)
@@ -91,7 +91,7 @@ def overlay_yaml(
     }
     if compliance is not None:
         document["compliance"] = {
-            **compliance.as_dict(),
+            **compliance,
             "units": "rad/(N m) (m/N for prismatic joints): each joint bends by -c tau under its "
             "gravity torque tau; the origins above are the unloaded geometry",
         }
