@@ -15,13 +15,14 @@ from ..engine.diagnostics import breakdown
 from ..engine.identify import Problem, evaluate, identify
 from ..exceptions import ModcalError
 from ..files import refuse_overwriting_inputs, write_all_atomic
+from ..measurements.contact_files import is_contact_file
 from ..output.export import calibrated_origins, calibration_hash, export_urdf
 from ..output.origin_changes import implausible_warning, origin_changes
 from ..output.overlay import overlay_yaml
 from ..output.report import breakdown_dict, compliance_dict, report_dict
 from .compliance import compliant_layout, payload_of
 from .fit_options import identify_options, noise_line, print_breakdown, refuse_misfit
-from .inputs import AIM_SUFFIXES, input_files, read_data_dropping, robot_layout
+from .inputs import AIM_SUFFIXES, csv_options, input_files, read_data_dropping, robot_layout
 from .inputs import load_robot as _load_robot
 from .inputs import read_data as _read_data
 from .ros import calibrate_texts, keep_structure_result, ros_outputs
@@ -114,6 +115,12 @@ def _check_outputs(args) -> None:
 
 def run_calibrate(args: argparse.Namespace) -> int:
     _check_outputs(args)
+    if is_contact_file(args.data, csv_options(args)):
+        from .contact_calibrate import run_contact_calibrate
+
+        return run_contact_calibrate(args)
+    if args.plane or args.point:
+        raise ModcalError("--plane and --point are for contact files (a 'kind' column)")
     model = _load_robot(args)
     ros = ros_outputs(args, model, args.ur_kinematics, args.xacro_overlay)
     data, dropped = read_data_dropping(args, args.data, model)

@@ -157,16 +157,15 @@ def read_data(
     return read_data_dropping(args, path, model)[0]
 
 
-def read_data_dropping(
-    args: argparse.Namespace, path: str | os.PathLike, model: KinematicModel
-) -> tuple[MeasurementSet, tuple[DroppedRow, ...]]:
-    """A measurement file read as the command line says (units, column map, markers) and checked
-    against the robot (:func:`modcal_pin.measurements.consistency.check_measurements`); errors name
-    the file. Units: a kind of column takes the command line's (:func:`unit_options`), else the
-    column map's (its own key, else the map's shorthand), else SI. With ``--drop-out-of-limits`` the
-    rows with a joint past its limits are left out, listed on stderr and returned (else none
-    are)."""
-    prismatic = [j for j, kind in zip(model.joints, model.joint_kinds) if kind == "prismatic"]
+def csv_options(args: argparse.Namespace, model: KinematicModel | None = None) -> CsvOptions:
+    """How the command line says to read a CSV (units, column map, markers): a kind of column
+    takes the command line's unit (:func:`unit_options`), else the column map's (its own key, else
+    the map's shorthand), else SI; the prismatic joints are ``model``'s (none without)."""
+    prismatic = (
+        [j for j, kind in zip(model.joints, model.joint_kinds) if kind == "prismatic"]
+        if model is not None
+        else []
+    )
     options = read_column_map(args.columns) if getattr(args, "columns", None) else {}
     options = {
         key: value for key, value in options.items() if key not in UNIT_DEFAULTS
@@ -181,7 +180,17 @@ def read_data_dropping(
                 f"--markers {args.markers!r}: give marker numbers 1, 2, ... separated by commas "
                 "(the i of the columns xi, yi, zi)"
             )
-    data = read_csv(path, CsvOptions(prismatic_joints=prismatic, **options))
+    return CsvOptions(prismatic_joints=prismatic, **options)
+
+
+def read_data_dropping(
+    args: argparse.Namespace, path: str | os.PathLike, model: KinematicModel
+) -> tuple[MeasurementSet, tuple[DroppedRow, ...]]:
+    """A measurement file read as the command line says (:func:`csv_options`) and checked
+    against the robot (:func:`modcal_pin.measurements.consistency.check_measurements`); errors name
+    the file. With ``--drop-out-of-limits`` the rows with a joint past its limits are left out,
+    listed on stderr and returned (else none are)."""
+    data = read_csv(path, csv_options(args, model))
     dropped: tuple[DroppedRow, ...] = ()
     try:
         if getattr(args, "drop_out_of_limits", False):

@@ -197,6 +197,19 @@ def _add_calibrate_command(commands: argparse._SubParsersAction) -> None:
     cal.add_argument(
         "--validate", metavar="VALID.csv", help="held-out measurements to score the result on"
     )
+    cal.add_argument(
+        "--plane",
+        action="append",
+        metavar="NAME=NX,NY,NZ,D",
+        help="a contact file's plane known beforehand: n . p = d in the chain's base frame (m); "
+        "default: each touched plane is estimated",
+    )
+    cal.add_argument(
+        "--point",
+        action="append",
+        metavar="NAME=X,Y,Z",
+        help="a contact file's fixed point known beforehand, in the chain's base frame (m)",
+    )
     cal.add_argument("-o", "--output", metavar="URDF", help="calibrated URDF to write")
     cal.add_argument(
         "--in-device-frame",

@@ -151,7 +151,7 @@ class ErrorGeometry:
         for k, b in enumerate(self.layout.blocks):
             xi = twists[k]
             if not b.is_scalar:
-                values.extend(xi[:3] if b.translation_only else xi)
+                values.extend(b.values_of(xi))
             if b.offset:
                 values.append(offsets[k])
         return ErrorParameters(self.layout, np.array(values))

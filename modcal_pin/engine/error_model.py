@@ -15,7 +15,11 @@ local origin, i.e. on a URDF ``<origin>``, in the frame that origin defines:
 * registration blocks, which never touch the robot: ``base``, the measurement-device frame,
   ``T_device_base <- T_device_base Exp(xi)``, and ``marker``, a measured point's offset in its
   frame, ``T_frame_marker <- T_frame_marker Exp(xi)`` (translation only for position data). They are
-  added by :func:`registration_blocks`; :mod:`modcal_pin.engine.registration` holds their values.
+  added by :func:`registration_blocks`; :mod:`modcal_pin.engine.registration` holds their values;
+  and a contact's unknowns (:mod:`modcal_pin.engine.contact_parameterisation`): ``plane``, a
+  touched plane's frame (z: its normal) moved by ``(dz, rx, ry)``, its height and tilts (the other
+  three components slide it within itself), and ``point``, a touched fixed point, by
+  ``(dx, dy, dz)``.
 
 Pinocchio merges fixed joints into joint placements and frames; :class:`ErrorGeometry` splits
 them back into local origins so that a block moves exactly what the URDF edit would move.
@@ -36,7 +40,8 @@ from ..robot.structure import Structure
 
 COMPONENTS = ("dx", "dy", "dz", "rx", "ry", "rz")
 MODES = ("rigid", "first_order")
-REGISTRATION_KINDS = ("base", "marker")
+REGISTRATION_KINDS = ("base", "marker", "plane", "point")
+PLANE_COMPONENTS = ("dz", "rx", "ry")  # the twist components of a plane block: indices 2, 3, 4
 SCALAR_KINDS = ("offset", "compliance")
 
 
@@ -61,6 +66,8 @@ class ErrorBlock:
             return ("dq",)
         if self.kind == "compliance":
             return ("c",)
+        if self.kind == "plane":
+            return PLANE_COMPONENTS
         return (COMPONENTS[:3] if self.translation_only else COMPONENTS) + (
             ("dq",) if self.offset else ()
         )
@@ -85,7 +92,9 @@ class ErrorBlock:
 
     @property
     def names(self) -> tuple[str, ...]:
-        prefix = f"marker:{self.name}" if self.kind == "marker" else self.name
+        prefix = (
+            f"{self.kind}:{self.name}" if self.kind in ("marker", "plane", "point") else self.name
+        )
         return tuple(f"{prefix}.{c}" for c in self.components)
 
     @property
@@ -100,7 +109,16 @@ class ErrorBlock:
         an offset block)."""
         if self.is_scalar:
             return np.zeros(6)
+        if self.kind == "plane":
+            return np.r_[0.0, 0.0, values[:3], 0.0]
         return np.r_[values[:3], 0.0, 0.0, 0.0] if self.translation_only else np.asarray(values[:6])
+
+    def values_of(self, twist: np.ndarray) -> np.ndarray:
+        """The block's parameter values (joint offset aside) of a 6-D twist, :meth:`twist`'s
+        inverse on the block's components."""
+        if self.kind == "plane":
+            return np.asarray(twist[2:5])
+        return np.asarray(twist[:3] if self.translation_only else twist[:6])
 
 
 @dataclass(frozen=True)

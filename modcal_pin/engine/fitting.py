@@ -99,8 +99,13 @@ def fit(solver: Solver, start: State, estimate: NoiseToEstimate) -> Fit:
     """Everything free from ``start``, the noise of ``estimate`` estimated on the way."""
     param = solver.parameterisation
     state, summary = solver.run(start, np.ones(solver.layout.size, bool))
-    groups = noise_groups(
-        param.point_index, param.keys, param.k, estimate.position, estimate.orientation
+    own = getattr(param, "noise_groups", None)  # rows of several kinds
+    groups = (
+        own(estimate.position, estimate.orientation)
+        if own is not None
+        else noise_groups(
+            param.point_index, param.keys, param.k, estimate.position, estimate.orientation
+        )
     )
     rounds = 0
     if groups and summary["stop_reason"] != ITERATION_LIMIT:  # refits go on where this one stopped

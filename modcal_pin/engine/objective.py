@@ -145,4 +145,5 @@ class Objective:
                     kept.append(out)
                 yield out
 
-        return reduce_blocks(blocks, n, N * k, negligible)
+        equations = int(np.count_nonzero(self.w))  # a component weighted zero is no equation
+        return reduce_blocks(blocks, n, equations, negligible)

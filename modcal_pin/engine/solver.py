@@ -58,11 +58,16 @@ class Solver:
         self.scale = np.where(layout.is_length, options.length_unit_m, 1.0) / getattr(
             parameterisation, "parameter_torques", 1.0
         )  # a compliance's unit: one radian (or metre) of deflection at its typical torque
-        weights = residual_weights(
-            parameterisation.position_sigma,
-            parameterisation.rows,
-            parameterisation.k,
-            *options.weighting_noise,
+        own = getattr(parameterisation, "residual_weights", None)  # rows of several kinds
+        weights = (
+            own(*options.weighting_noise)
+            if own is not None
+            else residual_weights(
+                parameterisation.position_sigma,
+                parameterisation.rows,
+                parameterisation.k,
+                *options.weighting_noise,
+            )
         )
         self.objective = Objective(weights, options.loss, options.loss_scale, self.scale)
         use_prior = options.prior and not self.first_order
@@ -148,13 +153,19 @@ class Solver:
         numeric = decomposition.cut()
         if self.options.max_std:
             noise = np.sqrt(problem.residual_norm2 / max(problem.m - numeric.rank, 1))
-            return self._lifted(decomposition.cut(noise / self.options.max_std), V, free)
+            floor = noise / self.options.max_std
+            return self._lifted(decomposition.cut(floor, self._registration_floor(floor)), V, free)
         return self._lifted(numeric, V, free)
+
+    def _registration_floor(self, floor: float) -> float:
+        """``floor`` when the parameterisation's registration is judged like the robot (a
+        contact's tool point and planes, :attr:`judged_registration`), else 0."""
+        return floor if getattr(self.parameterisation, "judged_registration", False) else 0.0
 
     def _identifiable(self, R: np.ndarray, free: np.ndarray, floor: float) -> Subspace:
         """:func:`registration_first` on the factor ``R``, within :attr:`within` when it is set."""
         decomposition, V = self._decomposition(R, free)
-        return self._lifted(decomposition.cut(floor), V, free)
+        return self._lifted(decomposition.cut(floor, self._registration_floor(floor)), V, free)
 
     def _decomposition(
         self, R: np.ndarray, free: np.ndarray

@@ -65,10 +65,12 @@ class Decomposition:
     Vt_b: np.ndarray
     numeric: float  # the numerical threshold: rtol times the largest singular value
 
-    def cut(self, floor: float = 0.0) -> Subspace:
+    def cut(self, floor: float = 0.0, registration_floor: float = 0.0) -> Subspace:
         """The identifiable subspace: directions above the numerical threshold and, for the
-        robot's, above ``floor`` (an absolute threshold: the registration's directions are
-        fitted however weakly they are seen)."""
+        robot's, above ``floor`` (an absolute threshold); the registration's above
+        ``registration_floor`` (0 by default: a device frame is fitted however weakly it is seen;
+        a contact's tool point and planes are not). A registration direction cut is left where it
+        is, and the robot does not take it."""
         keep_b = int(np.sum(self.s_b > max(self.numeric, floor)))
 
         def embed(rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
@@ -76,7 +78,8 @@ class Decomposition:
             out[:, cols] = rows
             return out
 
-        reg, rob, keep_r = self.reg_cols, self.rob_cols, self.keep_r
+        reg, rob = self.reg_cols, self.rob_cols
+        keep_r = int(np.sum(self.s_r[: self.keep_r] > registration_floor))
         basis = np.vstack([embed(self.Vt_r[:keep_r], reg), embed(self.Vt_b[:keep_b], rob)]).T
         null = np.vstack([embed(self.Vt_r[keep_r:], reg), embed(self.Vt_b[keep_b:], rob)])
         values = np.sort(np.concatenate([self.s_r, self.s_b]))[::-1]

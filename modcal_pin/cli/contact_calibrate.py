@@ -1,0 +1,151 @@
+"""``modcal calibrate`` on a contact file (a ``kind`` column): the robot, its tool point and the
+touched planes and points fitted without a tracker; the calibrated URDF, the report, the summary."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import numpy as np
+
+from ..engine.contact_fit import ContactProblem, ContactResult, contact_residuals, identify_contacts
+from ..engine.contact_parameterisation import KnownTargets
+from ..exceptions import ModcalError
+from ..files import write_all_atomic
+from ..measurements.contact_files import read_contacts
+from ..output.calibration import calibration_between
+from ..output.export import export_urdf
+from .fit_options import identify_options
+from .inputs import csv_options, load_robot, robot_layout
+from .wording import millimetres
+
+UNSUPPORTED = ("ur_kinematics", "xacro_overlay", "overlay", "html", "in_device_frame")
+
+
+def run_contact_calibrate(args: argparse.Namespace) -> int:
+    given = [f"--{name.replace('_', '-')}" for name in UNSUPPORTED if getattr(args, name, None)]
+    if given:
+        raise ModcalError(f"{', '.join(given)}: not written for contact calibrations yet")
+    model = load_robot(args)
+    options = csv_options(args, model)
+    contacts = read_contacts(args.data, options)
+    held_out = read_contacts(args.validate, options) if args.validate else None
+    layout = robot_layout(args, model, offsets=args.model == "7", tool_block=args.known_marker)
+    known = KnownTargets(_planes(args.plane), _points(args.point))
+    problem = ContactProblem(model, contacts, layout, args.known_marker, known)
+    result = identify_contacts(problem, identify_options(args))
+    validation = contact_residuals(result, held_out) if held_out is not None else None
+    report = contact_report(result, validation)
+    texts = []
+    if args.output:
+        texts.append((args.output, export_urdf(model, result.fit.calibrated, layout)))
+    if args.report:
+        texts.append((args.report, json.dumps(report, indent=2) + "\n"))
+    write_all_atomic(texts)
+    _print_summary(model.name, result, validation)
+    if texts:
+        print("wrote " + ", ".join(str(path) for path, _ in texts))
+    return 0
+
+
+def contact_report(result: ContactResult, validation: dict | None) -> dict:
+    """The report of a contact calibration (SI): the robot's parameters with their std, the
+    estimated planes, points and tool points (``registration``), each kind's RMS residual before
+    and after (``calibration.contacts``) and on held-out contacts (``validation.after.contacts``),
+    what the contacts cannot see (``unidentifiable``), the noise and how the fit ran."""
+    fit = result.fit
+    out = {
+        "measure": "contacts",
+        "model": fit.nominal.name,
+        "frames": list(fit.nominal.frames),
+        "base_frame": fit.nominal.base,
+        "n_identifiable": result.n_identifiable,
+        "n_equations": result.n_equations,
+        **{k: v for k, v in result.convergence.items() if k != "step_norms"},
+        "registration": {
+            "planes": result.planes,
+            "points": result.points,
+            "markers": {key: {"xyz": xyz} for key, xyz in result.markers.items()},
+        },
+        "calibration": {"contacts": result.residuals},
+        "parameters": [
+            {
+                "name": name,
+                "value": float(value),
+                "std": float(std),
+                "identifiable": bool(seen),
+            }
+            for name, value, std, seen in zip(
+                fit.layout.names, fit.parameters.values, fit.std, fit.identifiable
+            )
+        ],
+        "unidentifiable": [c.text for c in result.unidentifiable],
+        "noise": result.noise,
+        "units": "SI: lengths in m, angles in rad; planes n . p = offset_m in the chain's base "
+        "frame",
+    }
+    if fit.calibrated.rigid:
+        out["calibrated_origins"] = calibration_between(
+            fit.nominal, fit.calibrated, fit.layout
+        ).as_dict()
+    if validation is not None:
+        out["validation"] = {"after": {"contacts": validation}}
+    return out
+
+
+def _print_summary(name: str, result: ContactResult, validation: dict | None) -> None:
+    convergence = result.convergence
+    print(
+        f"{name}: {result.n_identifiable} directions identifiable from {result.n_equations} "
+        f"contact equations, {convergence['iterations']} iterations, "
+        f"{'converged' if convergence['converged'] else 'NOT converged'} "
+        f"({convergence['stop_reason']}), {convergence['time_s']:.3f} s"
+    )
+    for kind, figures in result.residuals.items():
+        line = (
+            f"{kind} contacts: RMS distance {millimetres(figures['before']['rms_m'])} -> "
+            f"{millimetres(figures['after']['rms_m'])}"
+        )
+        if "rms_rad" in figures["after"]:
+            line += (
+                f", tilt {figures['before']['rms_rad'] * 1e3:.4f} -> "
+                f"{figures['after']['rms_rad'] * 1e3:.4f} mrad"
+            )
+        if validation is not None and kind in validation:
+            line += f"; held out {millimetres(validation[kind]['rms_m'])}"
+        print(line)
+    for plane, entry in result.planes.items():
+        normal = ", ".join(f"{v:.5f}" for v in entry["normal"])
+        print(f"plane {plane}: normal ({normal}), offset {entry['offset_m']:.5f} m")
+    for point, entry in result.points.items():
+        print(f"point {point}: ({', '.join(f'{v:.5f}' for v in entry['xyz'])}) m")
+    if result.unidentifiable:
+        print(
+            f"{len(result.unidentifiable)} combinations the contacts cannot see (the report's "
+            "'unidentifiable'), e.g. " + "; ".join(c.text for c in result.unidentifiable[:3])
+        )
+
+
+def _numbers(text: str, count: int, flag: str, form: str) -> tuple[str, np.ndarray]:
+    name, _, values = text.partition("=")
+    try:
+        numbers = np.array([float(v) for v in values.split(",")])
+    except ValueError:
+        numbers = np.zeros(0)
+    if not name.strip() or numbers.size != count or not np.all(np.isfinite(numbers)):
+        raise ModcalError(f"{flag} {text!r}: give {form}")
+    return name.strip(), numbers
+
+
+def _planes(texts: list[str] | None) -> dict:
+    out = {}
+    for text in texts or ():
+        name, v = _numbers(text, 4, "--plane", "NAME=NX,NY,NZ,D (n . p = d, m)")
+        if np.linalg.norm(v[:3]) < 1e-9:
+            raise ModcalError(f"--plane {text!r}: the normal is zero")
+        out[name] = (v[:3] / np.linalg.norm(v[:3]), float(v[3] / np.linalg.norm(v[:3])))
+    return out
+
+
+def _points(texts: list[str] | None) -> dict:
+    return dict(_numbers(text, 3, "--point", "NAME=X,Y,Z (m)") for text in texts or ())

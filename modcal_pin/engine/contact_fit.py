@@ -1,0 +1,217 @@
+"""A robot calibrated from contacts alone (:mod:`modcal_pin.measurements.contacts`): the robot's
+error blocks, the tool point and the touched planes and points fitted together by the robot's
+solver, the planes and points kept out of the URDF like a tracker's frame.
+
+What contacts cannot see is named, not hidden: a single plane cannot tell its own height from the
+tool's length along its normal, nor any joint origin's slide within it; those directions are the
+``unidentifiable`` combinations of the result (the registration-first gauge of
+:mod:`modcal_pin.engine.subspace` gives the planes and the tool point the share they can take).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from ..exceptions import ModcalError
+from ..measurements.contacts import ContactSet
+from ..robot.model import KinematicModel
+from .contact_parameterisation import ContactParameterisation, KnownTargets
+from .diagnostics import NEGLIGIBLE, Combination, null_space_combinations
+from .error_geometry import ErrorParameters
+from .error_model import ErrorLayout
+from .fitting import (
+    NoiseToEstimate,
+    fit,
+    noise_report,
+    nominal_state,
+    registered_start,
+    single_threaded_blas,
+)
+from .options import IdentifyOptions
+from .result import RobotFit
+from .solver import Solver
+
+
+@dataclass(frozen=True)
+class ContactProblem:
+    """What a calibration from contacts needs: the nominal ``model`` (a chain from its root or from
+    a base frame, :meth:`~modcal_pin.robot.model.KinematicModel.seen_from`), the ``contacts``, the
+    robot's error ``layout``; ``known_marker``: the tool point is the measured frame's origin
+    (else estimated); ``known``: planes and points known beforehand (else estimated)."""
+
+    model: KinematicModel
+    contacts: ContactSet
+    layout: ErrorLayout
+    known_marker: bool = False
+    known: KnownTargets = field(default_factory=lambda: KnownTargets({}, {}))
+
+
+@dataclass(frozen=True, eq=False)
+class ContactResult:
+    """What a calibration from contacts found: the robot (``fit``), each estimated plane
+    ``planes`` {name: {normal (3,), offset_m}} (``n . p = offset`` in the chain's base frame) and
+    point ``points`` {name: {xyz}}, the tool points ``markers`` {frame: xyz} [m], the RMS residual
+    of each kind before (the nominal robot, planes and points fitted to it) and after
+    (``residuals``: {kind: {before, after}} in m, and rad for the flush tilts), the combinations
+    the data cannot see (``unidentifiable``, the planes' and points' included), the noise, how the
+    fit ran (``convergence``) and the rank of the problem."""
+
+    fit: RobotFit
+    planes: dict
+    points: dict
+    markers: dict
+    residuals: dict
+    unidentifiable: tuple[Combination, ...]
+    noise: dict
+    convergence: dict
+    n_identifiable: int
+    n_equations: int
+
+
+def identify_contacts(
+    problem: ContactProblem, options: IdentifyOptions | None = None
+) -> ContactResult:
+    """Fit the robot's errors, its tool point and the touched planes and points to
+    ``problem.contacts``."""
+    options = options or IdentifyOptions()
+    started = time.perf_counter()
+    with single_threaded_blas():
+        param = ContactParameterisation(
+            problem.model,
+            problem.contacts,
+            problem.layout,
+            options,
+            problem.known_marker,
+            problem.known,
+        )
+        solver = Solver(param, options)
+        nominal = nominal_state(solver)
+        start = registered_start(solver, nominal)
+        estimate = NoiseToEstimate(options.noise_m is None, options.noise_rad is None)
+        fitted = fit(solver, start, estimate)
+        problem_rank = fitted.subspace.rank
+        equations = solver.reduced(fitted.state).m
+        if equations <= problem_rank:
+            raise ModcalError(
+                f"{len(problem.contacts)} contacts give {equations} equations, no more than the "
+                f"{problem_rank} parameters they can see; touch more often"
+            )
+    result = _result(problem, solver, fitted, start)
+    summary = dict(fitted.summary, time_s=time.perf_counter() - started)
+    return replace(result, convergence=summary)
+
+
+def _result(problem: ContactProblem, solver: Solver, fitted, start) -> ContactResult:
+    param: ContactParameterisation = solver.parameterisation  # type: ignore[assignment]
+    layout, state = solver.layout, fitted.state
+    robot = ~layout.is_registration
+    null = fitted.subspace.null
+    identifiable = (
+        np.linalg.norm(null, axis=0) < NEGLIGIBLE if null.size else np.ones(layout.size, bool)
+    )
+    values = solver.values(state)
+    robot_fit = RobotFit(
+        nominal=problem.model,
+        calibrated=state.model,
+        layout=problem.layout,
+        parameters=ErrorParameters(problem.layout, values[robot]),
+        std=_frozen(fitted.std[robot]),
+        identifiable=_frozen(identifiable[robot]),
+        unidentifiable=null_space_combinations(null * solver.scale, layout.names),
+        block_offsets=_frozen(state.offsets),
+    )
+    planes = {}
+    for name in param.target_blocks:
+        if layout.blocks[param.target_blocks[name]].kind == "plane":
+            frame = param.plane(state.T, name)
+            normal = frame[:3, 2]
+            planes[name] = {"normal": normal.tolist(), "offset_m": float(normal @ frame[:3, 3])}
+    points = {
+        name: {"xyz": param.point(state.T, name).tolist()}
+        for name, k in param.target_blocks.items()
+        if layout.blocks[k].kind == "point"
+    }
+    markers = {
+        key: M[:3, 3].tolist() for key, M in zip(param.keys, param.registration(state.T).markers)
+    }
+    return ContactResult(
+        robot_fit,
+        planes,
+        points,
+        markers,
+        _residuals_by_kind(
+            problem.contacts, start.linearization.residuals, state.linearization.residuals
+        ),
+        robot_fit.unidentifiable,
+        noise_report(solver, fitted),
+        {},
+        fitted.subspace.rank,
+        solver.reduced(state).m,
+    )
+
+
+def _residuals_by_kind(contacts: ContactSet, before: np.ndarray, after: np.ndarray) -> dict:
+    """{kind: {before, after}}: RMS distance [m] (``rms_m``) and, for flush rows, RMS tilt [rad]
+    (``rms_rad``) of each kind's rows."""
+    out = {}
+    for kind in dict.fromkeys(contacts.kinds):
+        rows = _rows(contacts, kind)
+        out[kind] = {
+            moment: _rms(kind, residuals[rows])
+            for moment, residuals in (("before", before), ("after", after))
+        }
+    return out
+
+
+def _rms(kind: str, residuals: np.ndarray) -> dict:
+    length = residuals if kind == "point" else residuals[:, :1]
+    out = {"rms_m": float(np.sqrt(np.mean(np.sum(length**2, axis=1))))}
+    if kind == "flush":
+        out["rms_rad"] = float(np.sqrt(np.mean(np.sum(residuals[:, 1:] ** 2, axis=1))))
+    return out
+
+
+def _frozen(array: np.ndarray) -> np.ndarray:
+    array = np.array(array)
+    array.setflags(write=False)
+    return array
+
+
+def contact_residuals(result: ContactResult, contacts: ContactSet) -> dict:
+    """The RMS residual of each kind of ``contacts`` (e.g. held out) against the calibration: its
+    robot, tool points, planes and points ({kind: {rms_m, rms_rad}}); a target the calibration
+    did not estimate is an error naming it."""
+    known = KnownTargets(
+        {name: (np.array(p["normal"]), p["offset_m"]) for name, p in result.planes.items()},
+        {name: np.array(p["xyz"]) for name, p in result.points.items()},
+    )
+    missing = [
+        t
+        for t, kind in zip(contacts.targets, contacts.kinds)
+        if kind != "distance" and t not in known.planes and t not in known.points
+    ]
+    if missing:
+        raise ModcalError(
+            f"contact target(s) {sorted(set(missing))} were not estimated by the calibration "
+            f"(it knows {sorted(known.planes) + sorted(known.points)})"
+        )
+    fit_ = result.fit
+    param = ContactParameterisation(
+        fit_.nominal, contacts, fit_.layout, IdentifyOptions(), False, known
+    )
+    T = param.nominal_transforms.copy()
+    for key, k in param.marker_blocks.items():
+        T[k][:3, 3] = result.markers[key]
+    lin = param.evaluate(fit_.calibrated, T, np.zeros(len(param.layout.blocks)))
+    return {
+        kind: _rms(kind, lin.residuals[_rows(contacts, kind)])
+        for kind in dict.fromkeys(contacts.kinds)
+    }
+
+
+def _rows(contacts: ContactSet, kind: str) -> np.ndarray:
+    rows = contacts.rows_of(kind)
+    return rows[::2] if kind == "distance" else rows
