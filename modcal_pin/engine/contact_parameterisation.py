@@ -41,7 +41,7 @@ from .residuals import Linearization, Linearizer
 if TYPE_CHECKING:
     from .options import IdentifyOptions
 
-MIN_TURN_RAD = 0.05  # touches of one point must turn the tool by more than this between them
+MIN_TURN_RAD = float(np.radians(3.0))  # touches of one point must turn the tool this much apart
 
 
 @dataclass(frozen=True)
