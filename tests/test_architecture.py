@@ -69,6 +69,8 @@ ORDER = [
     "engine.result",
     "engine.identify",
     "planning.simulate",
+    "planning.contact_ik",
+    "planning.contact_simulation",
     "planning.prediction",
     "planning.design",
     "planning.candidates",
