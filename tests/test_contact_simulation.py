@@ -2,13 +2,17 @@
 kinematics (``frame_placements``), independently of the inverse kinematics that found it."""
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from modcal_pin.exceptions import ModcalError
+from modcal_pin.measurements.probe import random_configurations
+from modcal_pin.planning.contact_ik import linearised
 from modcal_pin.planning.contact_simulation import (
     Plane,
     distance_pairs,
     plane_contacts,
+    plane_contacts_near,
     point_contacts,
     random_plane,
     random_point,
@@ -151,3 +155,46 @@ def test_contacts_of_a_chain_seen_from_a_base_frame():
     sole_hand = np.linalg.inv(root_sole) @ root_hand
     assert np.abs(table.signed_distance(sole_hand[:, :3, 3])).max() < TOLERANCE
     assert angle(-sole_hand[:, :3, 2], table.normal).max() < TOLERANCE
+
+
+def test_contacts_near_given_starts_stay_near_them():
+    model = load_model("panda", ["panda_hand_tcp"])
+    rng = np.random.default_rng(13)
+    plane = random_plane(model, rng)
+    contacts = plane_contacts(model, plane, 5, rng, axis="-z")
+    starts = contacts + rng.normal(0.0, 0.02, contacts.shape)
+    values, found = plane_contacts_near(model, plane, starts, axis="-z")
+    assert found.all()
+    poses = model.frame_placements(values)
+    assert np.abs(plane.signed_distance(poses[:, :3, 3])).max() < TOLERANCE
+    assert angle(-poses[:, :3, 2], plane.normal).max() < TOLERANCE
+    assert np.abs(values - starts).max() < 0.2
+    far = Plane(np.array([0.0, 0.0, 1.0]), 10.0)
+    assert not plane_contacts_near(model, far, starts)[1].any()
+
+
+def test_difference_jacobian_is_pinocchios():
+    """The inverse kinematics' Jacobian (central differences of frame_placements) of the tool
+    point equals Pinocchio's frame Jacobian in LOCAL_WORLD_ALIGNED (the UR10 from its root)."""
+    model = load_model("ur10", ["tool0"])
+    values = random_configurations(model, 3, np.random.default_rng(4))
+    _, jacobian = linearised(model, lambda poses, rows: poses[..., :3, 3], values, np.arange(3))
+    pinocchio_model = model.pinocchio_model()
+    data = pinocchio_model.createData()
+    for q, numeric in zip(model.configurations(values), jacobian):
+        pin.computeJointJacobians(pinocchio_model, data, q)
+        pin.updateFramePlacements(pinocchio_model, data)
+        analytic = pin.getFrameJacobian(
+            pinocchio_model, data, model.frame_ids[0], pin.LOCAL_WORLD_ALIGNED
+        )[:3]
+        assert np.abs(numeric - analytic[:, list(range(model.n_joints))]).max() < 1e-8
+
+
+def test_a_point_reached_in_too_few_orientations_is_an_error():
+    """The UR10 with its pan and wrist locked is a planar two-link arm: it reaches a point in at
+    most two ways (elbow up and down), too few for a fixed point."""
+    locked = {"shoulder_pan_joint": [0.0], "wrist_1_joint": [0.3], "wrist_2_joint": [0.5]}
+    model = load_model("ur10", ["tool0"], lock={**locked, "wrist_3_joint": [0.0]})
+    point = model.frame_placements([[0.4, 1.0]])[0, :3, 3]
+    with pytest.raises(ModcalError, match="from 2 orientations .* at least 3"):
+        point_contacts(model, point, 3, np.random.default_rng(0))

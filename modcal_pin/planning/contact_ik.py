@@ -61,10 +61,11 @@ def solve(
     truth: KinematicModel, residual: Residual, starts: np.ndarray, rows: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
     """Each start (M, J) moved by Levenberg-Marquardt onto a zero of ``residual`` (start i aims at
-    target ``rows[i]``) within the joint limits (:func:`joint_box`: a joint at a stop is held there
-    while the step would push it past; steps are clipped to them): the values reached (M, J) and
-    whether each converged (M,)."""
-    x, (lo, hi) = follow_leaders(truth, starts), joint_box(truth)
+    target ``rows[i]``) within the joint limits (:func:`joint_box`: starts beyond them are first
+    put on them, a joint at a stop is held there while the step would push it past, and steps are
+    clipped to them): the values reached (M, J) and whether each converged (M,)."""
+    lo, hi = joint_box(truth)
+    x = follow_leaders(truth, np.clip(starts, lo, hi))
     rows = np.arange(len(x)) if rows is None else rows
     r, jacobian = linearised(truth, residual, x, rows)
     damping = np.full(len(x), 1e-3)

@@ -29,6 +29,7 @@ log = logging.getLogger(__name__)
 AXES = {s + a: ("xyz".index(a), -1.0 if s else 1.0) for a in "xyz" for s in ("", "-")}
 DISTINCT_DEG = 10.0  # touches of a point whose approach axes differ by this much are distinct
 APPROACH_AXIS = 2  # the tool frame's z axis is its approach direction
+POOL_FACTOR = 4  # a fixed point's touches are picked from this many times as many contacts
 
 
 @dataclass(frozen=True)
@@ -92,12 +93,18 @@ def _tool_points(poses: np.ndarray, marker: np.ndarray) -> np.ndarray:
 
 
 # -- residuals ---------------------------------------------------------------------------------
-def _plane_residual(plane: Plane, marker: np.ndarray, axis: str | None) -> Residual:
+def _plane_residual(plane: Plane, marker: ArrayLike | None, axis: str | None) -> Residual:
     """The tool point's signed distance [m]; with ``axis``, also the named tool axis minus the
-    plane's normal (3 components, |.| ~ the tilt in rad; zero only when they coincide)."""
+    plane's normal (3 components, |.| ~ the tilt in rad; zero only when they coincide). The
+    request is checked first."""
+    if not isinstance(plane, Plane):
+        raise InvalidValueError(f"plane {plane!r}; it must be a Plane(normal, offset)")
+    if axis is not None and axis not in AXES:
+        raise InvalidValueError(f"tool axis {axis!r}; it must be one of {', '.join(AXES)}")
+    offset = _marker(marker)
 
     def residual(poses: np.ndarray, rows: np.ndarray) -> np.ndarray:
-        distance = plane.signed_distance(_tool_points(poses, marker))[..., None]
+        distance = plane.signed_distance(_tool_points(poses, offset))[..., None]
         if axis is None:
             return distance
         column, sign = AXES[axis]
@@ -136,12 +143,7 @@ def plane_contacts(
     contact (to 1e-12 rad). Each contact is the one nearest a random configuration, so they spread
     over the plane's reachable area and over orientations. A :class:`ModcalError` when fewer than
     ``n`` are found from up to 12 batches of starts (3 when none reaches the plane)."""
-    if not isinstance(plane, Plane):
-        raise InvalidValueError(f"plane {plane!r}; it must be a Plane(normal, offset)")
-    if axis is not None and axis not in AXES:
-        raise InvalidValueError(f"tool axis {axis!r}; it must be one of {', '.join(AXES)}")
-    n = _count(n, "contacts")
-    residual = _plane_residual(plane, _marker(marker), axis)
+    n, residual = _count(n, "contacts"), _plane_residual(plane, marker, axis)
     found, tried = gather(truth, residual, n, rng)
     if len(found) < n:
         kind = "a plane" if axis is None else f"flush contacts (tool axis {axis} along the normal)"
@@ -153,6 +155,22 @@ def plane_contacts(
     return found
 
 
+def plane_contacts_near(
+    truth: KinematicModel,
+    plane: Plane,
+    starts: ArrayLike,
+    marker: ArrayLike | None = None,
+    axis: str | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The contact with ``plane`` nearest each of the chain-joint values ``starts`` (M, J), as in
+    :func:`plane_contacts` but with no retries: the values (M, J) and whether each is a contact
+    within the joint limits (M,); rows that are not keep where the search stopped."""
+    residual = _plane_residual(plane, marker, axis)
+    values, converged = solve(truth, residual, truth.check_values(starts))
+    values, inside = within_limits(truth, values)
+    return values, converged & inside
+
+
 def point_contacts(
     truth: KinematicModel,
     point: ArrayLike,
@@ -161,22 +179,25 @@ def point_contacts(
     marker: ArrayLike | None = None,
 ) -> np.ndarray:
     """``n`` chain-joint value vectors (n, J) within the joint limits at which ``truth``'s tool
-    point is at ``point`` (3,) [m] (to 1e-12 m), touched from orientations as
-    different as the arm allows: the touches are picked from a pool of contacts, each next the one
-    whose approach axis (the tool's z) is farthest from those picked. When fewer than ``n`` differ
-    by :data:`DISTINCT_DEG` the rest are the farthest left (logged); fewer than 3 distinct
-    orientations is a :class:`ModcalError`."""
+    point is at ``point`` (3,) [m] (to 1e-12 m), touched from orientations as different as the
+    arm allows: the touches are picked from a pool of :data:`POOL_FACTOR` ``n`` contacts, each
+    next the one whose approach axis (the tool's z) is farthest from those picked. When fewer than
+    ``n`` differ by :data:`DISTINCT_DEG`, a pool twice as large is added; if still fewer, the rest
+    are the farthest left (logged). Fewer than 3 distinct orientations is a
+    :class:`ModcalError`."""
     point, n = _vector(point, "point"), _count(n, "contacts", least=3)
-    pool, tried = gather(truth, _point_residual(point, _marker(marker)), 4 * n, rng)
+    residual = _point_residual(point, _marker(marker))
+    pool, tried = gather(truth, residual, POOL_FACTOR * n, rng)
     if len(pool) < n:
         raise ModcalError(
             f"point {point.tolist()} m is out of reach of {truth.name}'s {truth.frames[0]}: "
             f"{len(pool)} of {counted(n, 'contact')} found within the joint limits from "
             f"{counted(tried, 'random start')}"
         )
-    approach = truth.frame_placements(pool)[:, :3, APPROACH_AXIS]
-    chosen, separations = _farthest_first(approach, n)
-    distinct = 1 + int(np.sum(separations >= np.radians(DISTINCT_DEG)))
+    chosen, distinct = _spread(truth, pool, n)
+    if distinct < n:  # a second, larger pool before settling for less spread
+        pool = np.concatenate([pool, gather(truth, residual, 2 * POOL_FACTOR * n, rng)[0]])
+        chosen, distinct = _spread(truth, pool, n)
     if distinct < 3:
         raise ModcalError(
             f"point {point.tolist()} m is reached by {truth.name}'s {truth.frames[0]} from "
@@ -192,6 +213,13 @@ def point_contacts(
             DISTINCT_DEG,
         )
     return pool[chosen]
+
+
+def _spread(truth: KinematicModel, pool: np.ndarray, n: int) -> tuple[np.ndarray, int]:
+    """``n`` rows of ``pool`` (P, J) picked farthest first by their approach axes, and how many of
+    them differ by :data:`DISTINCT_DEG` or more."""
+    chosen, separations = _farthest_first(truth.frame_placements(pool)[:, :3, APPROACH_AXIS], n)
+    return chosen, 1 + int(np.sum(separations >= np.radians(DISTINCT_DEG)))
 
 
 def _farthest_first(directions: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
