@@ -73,6 +73,8 @@ ORDER = [
     "engine.contact_parameterisation",
     "engine.contact_fit",
     "planning.simulate",
+    "planning.contact_ik",
+    "planning.contact_simulation",
     "planning.prediction",
     "planning.design",
     "planning.candidates",
