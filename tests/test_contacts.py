@@ -1,19 +1,27 @@
 """Contacts without a tracker: the residuals' Jacobians against finite differences, touch sets
 checked, and a robot fitted from flush contacts with its tool point and planes."""
 
+import json
+
 import numpy as np
 import pytest
 
 from modcal_pin import IdentifyOptions, error_layout, load_model
+from modcal_pin.cli import main
+from modcal_pin.engine.contact_fit import ContactProblem, contact_residuals, identify_contacts
 from modcal_pin.engine.contact_parameterisation import (
     ContactParameterisation,
     KnownTargets,
     plane_frame,
 )
+from modcal_pin.engine.error_geometry import apply_errors
 from modcal_pin.engine.parameterisation import State
 from modcal_pin.engine.solver import _compose
 from modcal_pin.exceptions import InvalidValueError, ModcalError
+from modcal_pin.measurements.contact_files import contacts_text, read_contacts
 from modcal_pin.measurements.contacts import ContactSet
+from modcal_pin.planning.contact_campaign import Campaign, contact_campaign
+from modcal_pin.planning.simulate import random_errors
 
 KINDS = ["plane"] * 3 + ["flush"] * 3 + ["point"] * 4 + ["distance"] * 2
 TARGETS = ["A"] * 3 + ["B"] * 3 + ["S"] * 4 + ["D"] * 2
@@ -96,3 +104,78 @@ def test_a_point_touched_without_turning_the_tool_is_refused():
         ContactParameterisation(
             model, contacts, error_layout(model), IdentifyOptions(), False, KnownTargets({}, {})
         )
+
+
+def test_flush_contacts_calibrate_a_ur10_to_the_noise_and_name_what_they_cannot_see():
+    """3 planes x 30 flush touches (0.02 mm, 0.1 mrad): held-out contacts at the noise, the
+    tool's offset within the planes and its length against the planes' heights named, and no
+    joint origin pulled far (the degenerate minimum of flush-only data is not reached)."""
+    rng = np.random.default_rng(4)
+    model = load_model("ur10", ["tool0"])
+    layout = error_layout(model)
+    truth = apply_errors(model, random_errors(layout, rng, 1e-3, 1e-3, 0.0))
+    campaign = Campaign("flush", 3, 40, 2e-5, 1e-4, (0.01, -0.01, 0.08))
+    contacts, targets = contact_campaign(truth, campaign, rng)
+    fitted = contacts.subset([r for r in range(120) if r % 40 < 30])
+    held = contacts.subset([r for r in range(120) if r % 40 >= 30])
+    result = identify_contacts(ContactProblem(model, fitted, layout))
+    after = contact_residuals(result, held)["flush"]
+    assert after["rms_m"] < 1.3 * 2e-5 and after["rms_rad"] < 1.3 * np.sqrt(2) * 1e-4
+    words = [c.text for c in result.unidentifiable]
+    assert "marker:tool0.dx" in words and "marker:tool0.dy" in words
+    assert any(
+        w.startswith(("marker:tool0.dz", "-marker:tool0.dz")) and "plane:P1.dz" in w for w in words
+    )
+    for name, plane in targets["planes"].items():
+        assert (
+            np.degrees(np.arccos(abs(np.dot(result.planes[name]["normal"], plane["normal"])))) < 0.1
+        )
+    moves = [np.linalg.norm(result.fit.parameters.block(k)[:3]) for k in range(len(layout.blocks))]
+    assert max(moves) < 10e-3
+
+
+def test_fixed_points_recover_every_parameter_they_see(tmp_path):
+    """4 sockets x 12 orientations on a Panda: every parameter the data see within 3.5 std."""
+    rng = np.random.default_rng(5)
+    model = load_model("panda", ["panda_hand_tcp"])
+    layout = error_layout(model)
+    errors = random_errors(layout, rng, 1e-3, 1e-3, 0.0)
+    truth = apply_errors(model, errors)
+    contacts, targets = contact_campaign(truth, Campaign("point", 4, 12, 2e-5), rng)
+    result = identify_contacts(ContactProblem(model, contacts, layout))
+    seen = result.fit.identifiable
+    assert seen.sum() >= 5
+    z = np.abs(result.fit.parameters.values - errors.values)[seen] / result.fit.std[seen]
+    assert z.max() < 3.5
+    assert set(result.points) == set(targets["points"])  # (their positions take the base's errors)
+    text = tmp_path / "points.csv"
+    text.write_text(contacts_text(contacts))
+    again = read_contacts(text)
+    assert again.targets == contacts.targets and np.array_equal(
+        again.joint_values, contacts.joint_values
+    )
+
+
+def test_the_command_line_simulates_and_calibrates_contacts(tmp_path, capsys):
+    train, held, out, report = (tmp_path / n for n in ("t.csv", "v.csv", "c.urdf", "r.json"))
+    assert main(["simulate", "ur10", "--tool", "tool0", "--contacts", "distance", "--targets", "2",
+                 "--poses", "25", "--validation-poses", "5", "--validation-out", str(held),
+                 "-o", str(train), "--noise-mm", "0.01", "--seed", "3"]) == 0  # fmt: skip
+    assert main(["calibrate", "ur10", str(train), "--tool", "tool0", "--validate", str(held),
+                 "-o", str(out), "--report", str(report)]) == 0  # fmt: skip
+    printed = capsys.readouterr().out
+    assert "distance contacts: RMS distance" in printed and "held out" in printed
+    found = json.loads(report.read_text())
+    assert found["validation"]["after"]["contacts"]["distance"]["rms_m"] < 3e-5
+    assert set(found["calibrated_origins"]) and out.exists()
+    bad = tmp_path / "bad.csv"
+    lines = train.read_text().splitlines(keepends=True)
+    bad.write_text(
+        "".join(line for line in lines if not line.startswith("distance,D1.1,")) + lines[1]
+    )
+    code = main(["calibrate", "ur10", str(bad), "--tool", "tool0", "-o", str(tmp_path / "x.urdf")])
+    err = capsys.readouterr().err.strip()
+    assert code == 1 and "distance pair 'D1.1' has 1 row(s)" in err and len(err.splitlines()) == 1
+    assert main(["calibrate", "ur10", str(train), "--tool", "tool0", "--plane", "T=0,0,0,1"]) == 1
+    assert "the normal is zero" in capsys.readouterr().err
+    assert not (tmp_path / "x.urdf").exists()

@@ -111,6 +111,12 @@ def _measurer(args: argparse.Namespace, model, truth, rng: np.random.Generator):
 
 
 def run_simulate(args: argparse.Namespace) -> int:
+    if args.contacts:
+        from .contact_simulate import run_contact_simulate
+
+        return run_contact_simulate(args)
+    if args.contacts_out or args.marker:
+        raise ModcalError("--contacts-out and --marker are for simulated contacts (--contacts)")
     refuse_overwriting_inputs(
         [args.output, args.truth_out, args.validation_out, args.compliance_out],
         input_files(args, "robot", "configurations", "compliance_file"),

@@ -10,6 +10,7 @@ import numpy as np
 
 from ..engine.contact_fit import ContactProblem, ContactResult, contact_residuals, identify_contacts
 from ..engine.contact_parameterisation import KnownTargets
+from ..engine.defaults import CONTACT_MAX_STD
 from ..exceptions import ModcalError
 from ..files import write_all_atomic
 from ..measurements.contact_files import read_contacts
@@ -30,10 +31,10 @@ def run_contact_calibrate(args: argparse.Namespace) -> int:
     options = csv_options(args, model)
     contacts = read_contacts(args.data, options)
     held_out = read_contacts(args.validate, options) if args.validate else None
-    layout = robot_layout(args, model, offsets=args.model == "7", tool_block=args.known_marker)
+    layout = robot_layout(args, model, offsets=args.model == "7")  # the tool mount turns the axis
     known = KnownTargets(_planes(args.plane), _points(args.point))
     problem = ContactProblem(model, contacts, layout, args.known_marker, known)
-    result = identify_contacts(problem, identify_options(args))
+    result = identify_contacts(problem, identify_options(args, CONTACT_MAX_STD))
     validation = contact_residuals(result, held_out) if held_out is not None else None
     report = contact_report(result, validation)
     texts = []
@@ -65,7 +66,7 @@ def contact_report(result: ContactResult, validation: dict | None) -> dict:
         "registration": {
             "planes": result.planes,
             "points": result.points,
-            "markers": {key: {"xyz": xyz} for key, xyz in result.markers.items()},
+            "markers": result.markers,
         },
         "calibration": {"contacts": result.residuals},
         "parameters": [

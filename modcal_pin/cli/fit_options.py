@@ -7,7 +7,12 @@ import argparse
 import logging
 from typing import TYPE_CHECKING
 
-from ..engine.defaults import DEFAULT_MAX_STD, DEFAULT_TOLERANCE_M, DEFAULT_TOLERANCE_RAD
+from ..engine.defaults import (
+    CONTACT_MAX_STD,
+    DEFAULT_MAX_STD,
+    DEFAULT_TOLERANCE_M,
+    DEFAULT_TOLERANCE_RAD,
+)
 from ..exceptions import ModcalError
 
 if TYPE_CHECKING:  # imported where used: the grammar (modcal --help) needs no numpy
@@ -17,7 +22,8 @@ if TYPE_CHECKING:  # imported where used: the grammar (modcal --help) needs no n
 log = logging.getLogger("modcal_pin.cli")
 MAX_STD_HELP = (
     "leave at nominal the directions the data determine no better than S (m or rad, at the noise "
-    "the residuals show; default %(default)g; 0 keeps every numerically identifiable one)"
+    f"the residuals show; default {DEFAULT_MAX_STD:g}, {CONTACT_MAX_STD:g} for contacts; 0 keeps "
+    "every numerically identifiable one)"
 )
 
 
@@ -65,9 +71,7 @@ def add_solver_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--max-iterations", type=int, default=50, metavar="N", help="iteration limit (default 50)"
     )
-    parser.add_argument(
-        "--max-std", type=float, default=DEFAULT_MAX_STD, metavar="S", help=MAX_STD_HELP
-    )
+    parser.add_argument("--max-std", type=float, default=None, metavar="S", help=MAX_STD_HELP)
     parser.add_argument(
         "--loss",
         choices=("linear", "huber", "soft_l1", "cauchy"),
@@ -118,8 +122,8 @@ def tolerances(args: argparse.Namespace) -> Tolerances:
     return read_tolerances(args.tolerances, flags) if args.tolerances else flags
 
 
-def identify_options(args: argparse.Namespace) -> IdentifyOptions:
-    """The :class:`IdentifyOptions` of the fitting flags."""
+def identify_options(args: argparse.Namespace, max_std: float = DEFAULT_MAX_STD) -> IdentifyOptions:
+    """The :class:`IdentifyOptions` of the fitting flags (``max_std`` unless ``--max-std``)."""
     from ..engine.identify import IdentifyOptions
 
     return IdentifyOptions(
@@ -128,7 +132,7 @@ def identify_options(args: argparse.Namespace) -> IdentifyOptions:
         max_iterations=args.max_iterations,
         loss=args.loss,
         damping=args.damping,
-        max_std=args.max_std,
+        max_std=max_std if args.max_std is None else args.max_std,
         tolerances=tolerances(args),
         prior=not args.no_prior,
     )

@@ -19,6 +19,7 @@ from ..exceptions import ModcalError
 from ..measurements.contacts import ContactSet
 from ..robot.model import KinematicModel
 from .contact_parameterisation import ContactParameterisation, KnownTargets
+from .defaults import CONTACT_MAX_STD
 from .diagnostics import NEGLIGIBLE, Combination, null_space_combinations
 from .error_geometry import ErrorParameters
 from .error_model import ErrorLayout
@@ -53,11 +54,13 @@ class ContactProblem:
 class ContactResult:
     """What a calibration from contacts found: the robot (``fit``), each estimated plane
     ``planes`` {name: {normal (3,), offset_m}} (``n . p = offset`` in the chain's base frame) and
-    point ``points`` {name: {xyz}}, the tool points ``markers`` {frame: xyz} [m], the RMS residual
+    point ``points`` {name: {xyz}}, the tool points ``markers`` {frame: {xyz, matrix}} (m;
+    ``matrix``: T_frame_marker, turned when flush rows see the tool axis), the RMS residual
     of each kind before (the nominal robot, planes and points fitted to it) and after
     (``residuals``: {kind: {before, after}} in m, and rad for the flush tilts), the combinations
-    the data cannot see (``unidentifiable``, the planes' and points' included), the noise, how the
-    fit ran (``convergence``) and the rank of the problem."""
+    the data cannot see (``unidentifiable``, the planes' and points' included; ``null_space``
+    (d, n): their directions over ``full_layout``'s parameters, SI), the noise, how the fit ran
+    (``convergence``) and the rank of the problem."""
 
     fit: RobotFit
     planes: dict
@@ -69,14 +72,17 @@ class ContactResult:
     convergence: dict
     n_identifiable: int
     n_equations: int
+    full_layout: ErrorLayout
+    null_space: np.ndarray
 
 
 def identify_contacts(
     problem: ContactProblem, options: IdentifyOptions | None = None
 ) -> ContactResult:
     """Fit the robot's errors, its tool point and the touched planes and points to
-    ``problem.contacts``."""
-    options = options or IdentifyOptions()
+    ``problem.contacts``; ``options`` default to :class:`IdentifyOptions` with ``max_std``
+    :data:`~modcal_pin.engine.defaults.CONTACT_MAX_STD`."""
+    options = options or IdentifyOptions(max_std=CONTACT_MAX_STD)
     started = time.perf_counter()
     with single_threaded_blas():
         param = ContactParameterisation(
@@ -135,7 +141,8 @@ def _result(problem: ContactProblem, solver: Solver, fitted, start) -> ContactRe
         if layout.blocks[k].kind == "point"
     }
     markers = {
-        key: M[:3, 3].tolist() for key, M in zip(param.keys, param.registration(state.T).markers)
+        key: {"xyz": M[:3, 3].tolist(), "matrix": M.tolist()}
+        for key, M in zip(param.keys, param.registration(state.T).markers)
     }
     return ContactResult(
         robot_fit,
@@ -150,6 +157,8 @@ def _result(problem: ContactProblem, solver: Solver, fitted, start) -> ContactRe
         {},
         fitted.subspace.rank,
         solver.reduced(state).m,
+        layout,
+        _frozen(null * solver.scale),
     )
 
 
@@ -204,7 +213,7 @@ def contact_residuals(result: ContactResult, contacts: ContactSet) -> dict:
     )
     T = param.nominal_transforms.copy()
     for key, k in param.marker_blocks.items():
-        T[k][:3, 3] = result.markers[key]
+        T[k] = np.array(result.markers[key]["matrix"])
     lin = param.evaluate(fit_.calibrated, T, np.zeros(len(param.layout.blocks)))
     return {
         kind: _rms(kind, lin.residuals[_rows(contacts, kind)])

@@ -65,9 +65,10 @@ def plane_frame(normal: np.ndarray, offset: float, near: np.ndarray) -> np.ndarr
 
 
 class ContactParameterisation:
-    """One robot and a :class:`ContactSet`: ``layout`` holds the robot's blocks, a translation
-    marker block per measured frame (unless ``known_marker``), then a ``plane`` block per touched
-    plane and a ``point`` block per touched point not in ``known``."""
+    """One robot and a :class:`ContactSet`: ``layout`` holds the robot's blocks, a marker block
+    per measured frame (unless ``known_marker``; translation only unless there are flush rows, whose
+    tool axis it also turns), then a ``plane`` block per touched plane and a ``point`` block per
+    touched point not in ``known``."""
 
     known: InformationPrior | None = None  # the robot's prior is its tolerances alone
     position_sigma: np.ndarray | None = None
@@ -89,8 +90,9 @@ class ContactParameterisation:
         probe = contacts.probe()
         self.keys, self.point_index = probe.point_keys(model.frames)
         markers = () if known_marker else self.keys
+        axis_unseen = "flush" not in contacts.kinds  # flush rows see the tool axis: its tilt too
         robot = layout.blocks + tuple(
-            ErrorBlock("marker", key, translation_only=True) for key in markers
+            ErrorBlock("marker", key, translation_only=axis_unseen) for key in markers
         )
         self.robot_layout = ErrorLayout(robot)
         targets = [

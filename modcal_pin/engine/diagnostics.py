@@ -253,9 +253,13 @@ def null_space_combinations(
             if other != row:
                 M[other] -= M[other, col] * M[row]
         row += 1
-    combos = []
+    combos, said = [], set()
     for r in M[:row]:
         r = r / np.abs(r).max()
         terms = tuple((names[i], float(c)) for i, c in enumerate(r) if abs(c) > NEGLIGIBLE)
-        combos.append(Combination(terms))
+        sign = 1.0 if terms and terms[0][1] > 0 else -1.0
+        words = tuple((name, round(sign * c, 4)) for name, c in terms)
+        if words not in said:  # two rows that differ only in negligible terms say one thing
+            said.add(words)
+            combos.append(Combination(terms))
     return tuple(combos)

@@ -154,18 +154,21 @@ class Solver:
         if self.options.max_std:
             noise = np.sqrt(problem.residual_norm2 / max(problem.m - numeric.rank, 1))
             floor = noise / self.options.max_std
-            return self._lifted(decomposition.cut(floor, self._registration_floor(floor)), V, free)
+            return self._lifted(decomposition.cut(floor, self._registration_floor()), V, free)
         return self._lifted(numeric, V, free)
 
-    def _registration_floor(self, floor: float) -> float:
-        """``floor`` when the parameterisation's registration is judged like the robot (a
-        contact's tool point and planes, :attr:`judged_registration`), else 0."""
-        return floor if getattr(self.parameterisation, "judged_registration", False) else 0.0
+    def _registration_floor(self) -> float:
+        """The threshold of the registration's directions: 0 (all fitted), or, when the
+        parameterisation's registration is judged (a contact's tool point and planes,
+        ``judged_registration``), ``1 / max_std``: ``max_std`` at the noise the weights state (the
+        residuals' own noise, far from a fit, would cut every direction there)."""
+        judged = getattr(self.parameterisation, "judged_registration", False)
+        return 1.0 / self.options.max_std if judged and self.options.max_std else 0.0
 
     def _identifiable(self, R: np.ndarray, free: np.ndarray, floor: float) -> Subspace:
         """:func:`registration_first` on the factor ``R``, within :attr:`within` when it is set."""
         decomposition, V = self._decomposition(R, free)
-        return self._lifted(decomposition.cut(floor, self._registration_floor(floor)), V, free)
+        return self._lifted(decomposition.cut(floor, self._registration_floor()), V, free)
 
     def _decomposition(
         self, R: np.ndarray, free: np.ndarray

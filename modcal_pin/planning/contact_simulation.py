@@ -171,6 +171,18 @@ def plane_contacts_near(
     return values, converged & inside
 
 
+def point_contacts_near(
+    truth: KinematicModel, point: ArrayLike, starts: ArrayLike, marker: ArrayLike | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """The touch of ``point`` (3,) [m] nearest each of the chain-joint values ``starts`` (M, J),
+    with no retries: the values (M, J) and whether each is a touch within the joint limits
+    (M,)."""
+    residual = _point_residual(_vector(point, "point"), _marker(marker))
+    values, converged = solve(truth, residual, truth.check_values(starts))
+    values, inside = within_limits(truth, values)
+    return values, converged & inside
+
+
 def point_contacts(
     truth: KinematicModel,
     point: ArrayLike,

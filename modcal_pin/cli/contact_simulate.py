@@ -1,0 +1,85 @@
+"""``modcal simulate --contacts``: a true robot touching drawn planes, points or ballbar pairs, the
+touches written as a contact file (and held-out ones, the true robot and the true targets)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import numpy as np
+
+from ..engine.error_geometry import apply_errors
+from ..exceptions import ModcalError
+from ..files import refuse_overwriting_inputs, write_all_atomic
+from ..measurements.contact_files import contacts_text
+from ..output.export import export_urdf
+from ..planning.contact_campaign import Campaign, contact_campaign
+from ..planning.simulate import random_errors
+from .inputs import input_files, load_robot, robot_layout
+
+
+def run_contact_simulate(args: argparse.Namespace) -> int:
+    outputs = [args.output, args.truth_out, args.validation_out, args.contacts_out]
+    refuse_overwriting_inputs(outputs, input_files(args, "robot"))
+    if args.configurations:
+        raise ModcalError("--contacts draws its own touches: give --poses, not --configurations")
+    if args.validation_poses and not args.validation_out:
+        raise ModcalError("--validation-poses needs --validation-out FILE")
+    model = load_robot(args)
+    rng = np.random.default_rng(args.seed)
+    layout = robot_layout(args, model, offsets=args.offset_mrad > 0)
+    errors = random_errors(
+        layout, rng, args.error_mm * 1e-3, args.error_mrad * 1e-3, args.offset_mrad * 1e-3
+    )
+    truth = apply_errors(model, errors)
+    held = args.validation_poses or 0
+    campaign = Campaign(
+        args.contacts,
+        args.targets,
+        args.poses + held,
+        args.noise_mm * 1e-3,
+        args.noise_mrad * 1e-3,
+        _marker(args.marker),
+    )
+    contacts, targets = contact_campaign(truth, campaign, rng)
+    fitted, held_out = _split(contacts, args.poses, held)
+    texts = [(args.output, contacts_text(fitted))]
+    if held_out is not None:
+        texts.append((args.validation_out, contacts_text(held_out)))
+    if args.truth_out:
+        texts.append((args.truth_out, export_urdf(model, truth, layout)))
+    if args.contacts_out:
+        truth_targets = {**targets, "marker": {model.frames[0]: list(campaign.marker)}}
+        texts.append((args.contacts_out, json.dumps(truth_targets, indent=2) + "\n"))
+    write_all_atomic(texts)
+    print(
+        f"simulated {len(fitted)} {args.contacts} contacts of {model.frames[0]} on {model.name} "
+        f"({args.targets} target(s), {layout.size} error parameters)"
+    )
+    print("wrote " + ", ".join(path for path, _ in texts))
+    return 0
+
+
+def _split(contacts, fitted: int, held: int):
+    """The first ``fitted`` touches of each target (pairs: pairs) and the rest (None without)."""
+    if not held:
+        return contacts, None
+    per_target: dict[str, list[int]] = {}
+    for row, target in enumerate(contacts.targets):
+        per_target.setdefault(target.split(".")[0], []).append(row)
+    unit = 2 if contacts.kinds[0] == "distance" else 1
+    keep = [r for rows in per_target.values() for r in rows[: fitted * unit]]
+    rest = [r for rows in per_target.values() for r in rows[fitted * unit :]]
+    return contacts.subset(keep), contacts.subset(rest)
+
+
+def _marker(text: str | None) -> tuple[float, float, float]:
+    if text is None:
+        return (0.0, 0.0, 0.0)
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != 3 or not np.all(np.isfinite(values)):
+        raise ModcalError(f"--marker {text!r}: give three numbers X,Y,Z [m]")
+    return values
