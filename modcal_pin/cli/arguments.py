@@ -249,3 +249,25 @@ def add_simulated_compliance_arguments(parser: argparse.ArgumentParser) -> None:
         "--compliance-out", metavar="YAML", help="write the true compliances here (to score a fit)"
     )
     add_payload_arguments(parser)
+
+
+def add_contact_simulation_arguments(parser: argparse.ArgumentParser) -> None:
+    """``simulate --contacts``: touches instead of a tracker, their targets and tool point."""
+    parser.add_argument(
+        "--contacts",
+        choices=("plane", "flush", "point", "distance"),
+        help="simulate touches instead of a tracker: --poses touches of each of --targets planes, "
+        "points or ballbar pairs, found by IK on the true robot; the noise is where each touch "
+        "meets its target",
+    )
+    parser.add_argument(
+        "--targets", type=int, default=3, metavar="N", help="planes, points or bars (default 3)"
+    )
+    parser.add_argument(
+        "--marker",
+        metavar="X,Y,Z",
+        help="the true tool point in the measured frame [m] (contacts; default its origin)",
+    )
+    parser.add_argument(
+        "--contacts-out", metavar="JSON", help="write the true planes, points and bar lengths here"
+    )

@@ -9,6 +9,7 @@ from ..kit import DEFAULT_ACCURACY_M
 from .arguments import (
     add_base_argument,
     add_compliance_arguments,
+    add_contact_simulation_arguments,
     add_data_unit_arguments,
     add_error_model_arguments,
     add_lock_argument,
@@ -169,24 +170,7 @@ def _add_simulate_command(commands: argparse._SubParsersAction) -> None:
         help="also simulate M held-out configurations (needs --validation-out)",
     )
     sim.add_argument("--validation-out", metavar="CSV", help="file for the held-out measurements")
-    sim.add_argument(
-        "--contacts",
-        choices=("plane", "flush", "point", "distance"),
-        help="simulate touches instead of a tracker: --poses touches of each of --targets planes, "
-        "points or ballbar pairs, found by IK on the true robot; the noise is where each touch "
-        "meets its target",
-    )
-    sim.add_argument(
-        "--targets", type=int, default=3, metavar="N", help="planes, points or bars (default 3)"
-    )
-    sim.add_argument(
-        "--marker",
-        metavar="X,Y,Z",
-        help="the true tool point in the measured frame [m] (contacts; default its origin)",
-    )
-    sim.add_argument(
-        "--contacts-out", metavar="JSON", help="write the true planes, points and bar lengths here"
-    )
+    add_contact_simulation_arguments(sim)
     sim.add_argument(
         "-o", "--output", required=True, metavar="CSV", help="measurement file to write"
     )

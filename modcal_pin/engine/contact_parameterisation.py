@@ -37,6 +37,7 @@ from .parameterisation import State
 from .priors import InformationPrior
 from .registration import Registration
 from .residuals import Linearization, Linearizer
+from .robot_parameterisation import OnErrorGeometry
 
 if TYPE_CHECKING:
     from .options import IdentifyOptions
@@ -64,7 +65,7 @@ def plane_frame(normal: np.ndarray, offset: float, near: np.ndarray) -> np.ndarr
     return T
 
 
-class ContactParameterisation:
+class ContactParameterisation(OnErrorGeometry):
     """One robot and a :class:`ContactSet`: ``layout`` holds the robot's blocks, a marker block
     per measured frame (unless ``known_marker``; translation only unless there are flush rows, whose
     tool axis it also turns), then a ``plane`` block per touched plane and a ``point`` block per
@@ -138,16 +139,6 @@ class ContactParameterisation:
                     f"{len(distinct)} distinct orientation(s); touch it from at least 3 that "
                     f"differ by more than {np.degrees(MIN_TURN_RAD):.0f} degrees"
                 )
-
-    @property
-    def nominal_transforms(self) -> np.ndarray:
-        return self.geometry.nominal_transforms
-
-    def parameters(self, T: np.ndarray, off: np.ndarray) -> np.ndarray:
-        return self.geometry.parameters(T, off).values
-
-    def build(self, T: np.ndarray, off: np.ndarray, rigid: bool) -> KinematicModel:
-        return self.geometry.build(T, off, rigid=rigid)
 
     def registration(self, T: np.ndarray) -> Registration:
         """The markers of the point ``T`` (the base frame is the chain's own)."""

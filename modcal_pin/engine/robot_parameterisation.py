@@ -24,7 +24,24 @@ if TYPE_CHECKING:
     from .options import IdentifyOptions
 
 
-class RobotParameterisation:
+class OnErrorGeometry:
+    """A parameterisation whose blocks are those of an :class:`ErrorGeometry` (``geometry``): its
+    nominal, parameter values and models come from it."""
+
+    geometry: ErrorGeometry
+
+    @property
+    def nominal_transforms(self) -> np.ndarray:
+        return self.geometry.nominal_transforms
+
+    def parameters(self, T: np.ndarray, off: np.ndarray) -> np.ndarray:
+        return self.geometry.parameters(T, off).values
+
+    def build(self, T: np.ndarray, off: np.ndarray, rigid: bool) -> KinematicModel:
+        return self.geometry.build(T, off, rigid=rigid)
+
+
+class RobotParameterisation(OnErrorGeometry):
     """One robot and one data set: ``layout`` holds the robot's blocks (geometry, then
     compliances), then the registration's (a ``base`` block for an unknown device frame, a
     ``marker`` block per unknown marker); ``payload``: what the measured frame carries (the rows'
@@ -68,16 +85,6 @@ class RobotParameterisation:
             starts = [self.layout.slices[k].start for k in self.deflection.blocks]
             out[starts] = self.deflection.reference_torques()
         return out
-
-    @property
-    def nominal_transforms(self) -> np.ndarray:
-        return self.geometry.nominal_transforms
-
-    def parameters(self, T: np.ndarray, off: np.ndarray) -> np.ndarray:
-        return self.geometry.parameters(T, off).values
-
-    def build(self, T: np.ndarray, off: np.ndarray, rigid: bool) -> KinematicModel:
-        return self.geometry.build(T, off, rigid=rigid)
 
     def registration(self, T: np.ndarray) -> Registration:
         """The device frame and marker offsets of the point ``T`` (identity where known)."""
