@@ -24,6 +24,7 @@ from .diagnostics import NEGLIGIBLE, Combination, null_space_combinations
 from .error_geometry import ErrorParameters
 from .error_model import ErrorLayout
 from .fitting import (
+    Fit,
     NoiseToEstimate,
     fit,
     noise_report,
@@ -32,6 +33,7 @@ from .fitting import (
     single_threaded_blas,
 )
 from .options import IdentifyOptions
+from .parameterisation import State
 from .result import RobotFit
 from .solver import Solver
 
@@ -110,7 +112,8 @@ def identify_contacts(
     return replace(result, convergence=summary)
 
 
-def _result(problem: ContactProblem, solver: Solver, fitted, start) -> ContactResult:
+def _result(problem: ContactProblem, solver: Solver, fitted: Fit, start: State) -> ContactResult:
+    """The result at ``fitted``'s final point; ``start``: the registered nominal (``before``)."""
     param: ContactParameterisation = solver.parameterisation  # type: ignore[assignment]
     layout, state = solver.layout, fitted.state
     robot = ~layout.is_registration
