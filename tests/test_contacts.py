@@ -178,4 +178,6 @@ def test_the_command_line_simulates_and_calibrates_contacts(tmp_path, capsys):
     assert code == 1 and "distance pair 'D1.1' has 1 row(s)" in err and len(err.splitlines()) == 1
     assert main(["calibrate", "ur10", str(train), "--tool", "tool0", "--plane", "T=0,0,0,1"]) == 1
     assert "the normal is zero" in capsys.readouterr().err
+    assert main(["cross-validate", "ur10", str(train), "--tool", "tool0"]) == 1
+    assert "is a contact file" in capsys.readouterr().err
     assert not (tmp_path / "x.urdf").exists()

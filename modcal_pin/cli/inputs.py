@@ -20,6 +20,7 @@ from ..measurements.consistency import (
     drop_out_of_limits,
     dropped_summary,
 )
+from ..measurements.contact_files import is_contact_file
 from ..measurements.measurement_files import UNIT_DEFAULTS, CsvOptions, column_units, read_csv
 from ..measurements.measurement_set import MeasurementSet
 from ..robot.loading import from_urdf_text, load_model
@@ -190,7 +191,13 @@ def read_data_dropping(
     against the robot (:func:`modcal_pin.measurements.consistency.check_measurements`); errors name
     the file. With ``--drop-out-of-limits`` the rows with a joint past its limits are left out,
     listed on stderr and returned (else none are)."""
-    data = read_csv(path, csv_options(args, model))
+    options = csv_options(args, model)
+    if is_contact_file(path, options):
+        raise ModcalError(
+            f"{path} is a contact file (a 'kind' column): only modcal calibrate takes contacts "
+            "(--validate scores held-out touches)"
+        )
+    data = read_csv(path, options)
     dropped: tuple[DroppedRow, ...] = ()
     try:
         if getattr(args, "drop_out_of_limits", False):
