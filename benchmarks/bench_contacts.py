@@ -118,7 +118,7 @@ def flush_case(robot: str, seed: int) -> dict:
         "seen_fk_error_mm": seen_fk_error_mm(model, errors, result, rng),
         "largest_origin_change": [move_mm, turn_mrad],
         "unidentifiable": len(result.unidentifiable),
-        "examples": [c.text for c in result.unidentifiable if "marker" in c.text][:3],
+        "examples": [c.text for c in result.unidentifiable if "tip:" in c.text][:3],
         "time_s": result.convergence["time_s"],
     }
 

@@ -71,6 +71,7 @@ ORDER = [
     "engine.result",
     "engine.identify",
     "engine.contact_parameterisation",
+    "engine.mixed_parameterisation",
     "engine.contact_fit",
     "planning.simulate",
     "planning.contact_ik",

@@ -122,9 +122,9 @@ def test_flush_contacts_calibrate_a_ur10_to_the_noise_and_name_what_they_cannot_
     after = contact_residuals(result, held)["flush"]
     assert after["rms_m"] < 1.3 * 2e-5 and after["rms_rad"] < 1.3 * np.sqrt(2) * 1e-4
     words = [c.text for c in result.unidentifiable]
-    assert "marker:tool0.dx" in words and "marker:tool0.dy" in words
+    assert "tip:tool0.dx" in words and "tip:tool0.dy" in words
     assert any(
-        w.startswith(("marker:tool0.dz", "-marker:tool0.dz")) and "plane:P1.dz" in w for w in words
+        w.startswith(("tip:tool0.dz", "-tip:tool0.dz")) and "plane:P1.dz" in w for w in words
     )
     for name, plane in targets["planes"].items():
         assert (

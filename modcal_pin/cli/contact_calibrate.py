@@ -11,9 +11,11 @@ import numpy as np
 from ..engine.contact_fit import ContactProblem, ContactResult, contact_residuals, identify_contacts
 from ..engine.contact_parameterisation import KnownTargets
 from ..engine.defaults import CONTACT_MAX_STD
+from ..engine.identify import Problem, evaluate
 from ..exceptions import ModcalError
 from ..files import write_all_atomic
-from ..measurements.contact_files import read_contacts
+from ..measurements.consistency import check_measurements
+from ..measurements.contact_files import read_touches
 from ..output.calibration import calibration_between
 from ..output.export import export_urdf
 from .fit_options import identify_options
@@ -29,13 +31,15 @@ def run_contact_calibrate(args: argparse.Namespace) -> int:
         raise ModcalError(f"{', '.join(given)}: not written for contact calibrations yet")
     model = load_robot(args)
     options = csv_options(args, model)
-    contacts = read_contacts(args.data, options)
-    held_out = read_contacts(args.validate, options) if args.validate else None
+    tracked, contacts = _read(args.data, model, options)
     layout = robot_layout(args, model, offsets=args.model == "7")  # the tool mount turns the axis
+    tracker = None
+    if tracked is not None:  # rows without a kind: tracker rows, in the same problem
+        tracker = Problem(model, tracked, layout, args.measure, args.known_base, args.known_marker)
     known = KnownTargets(_planes(args.plane), _points(args.point))
-    problem = ContactProblem(model, contacts, layout, args.known_marker, known)
+    problem = ContactProblem(model, contacts, layout, args.known_marker, known, tracker)
     result = identify_contacts(problem, identify_options(args, CONTACT_MAX_STD))
-    validation = contact_residuals(result, held_out) if held_out is not None else None
+    validation = _validation(result, args, model, options)
     report = contact_report(result, validation)
     texts = []
     if args.output:
@@ -47,6 +51,32 @@ def run_contact_calibrate(args: argparse.Namespace) -> int:
     if texts:
         print("wrote " + ", ".join(str(path) for path, _ in texts))
     return 0
+
+
+def _read(path: str, model, options) -> tuple:
+    """A contact file's tracker rows (checked against the robot; None without) and contacts."""
+    tracked, contacts = read_touches(path, options)
+    if tracked is not None:
+        try:
+            check_measurements(model, tracked)
+        except ModcalError as err:
+            raise type(err)(f"{path}: {err}") from None
+    return tracked, contacts
+
+
+def _validation(result: ContactResult, args: argparse.Namespace, model, options) -> dict | None:
+    """Each contact kind's held-out RMS residual of ``--validate``, and its tracker rows'
+    figures through the fitted registration (``tracker``) when it has some."""
+    if not args.validate:
+        return None
+    tracked, contacts = _read(args.validate, model, options)
+    out = contact_residuals(result, contacts)
+    if tracked is not None:
+        if result.tracker is None:
+            raise ModcalError(f"{args.validate}: tracker rows, but the calibration had none")
+        registration = result.tracker["registration"]
+        out["tracker"] = evaluate(result.fit.calibrated, tracked, registration=registration)
+    return out
 
 
 def contact_report(result: ContactResult, validation: dict | None) -> dict:
@@ -89,8 +119,16 @@ def contact_report(result: ContactResult, validation: dict | None) -> dict:
         out["calibrated_origins"] = calibration_between(
             fit.nominal, fit.calibrated, fit.layout
         ).as_dict()
+    if result.tracker is not None:
+        out["calibration"]["tracker"] = {
+            moment: result.tracker[moment].as_dict() for moment in ("before", "after")
+        }
+        out["registration"]["tracker"] = result.tracker["registration"].as_dict()
     if validation is not None:
-        out["validation"] = {"after": {"contacts": validation}}
+        contacts = {k: v for k, v in validation.items() if k != "tracker"}
+        out["validation"] = {"after": {"contacts": contacts}}
+        if "tracker" in validation:
+            out["validation"]["after"]["tracker"] = validation["tracker"].as_dict()
     return out
 
 
@@ -102,6 +140,15 @@ def _print_summary(name: str, result: ContactResult, validation: dict | None) ->
         f"{'converged' if convergence['converged'] else 'NOT converged'} "
         f"({convergence['stop_reason']}), {convergence['time_s']:.3f} s"
     )
+    if result.tracker is not None:
+        before, after = result.tracker["before"], result.tracker["after"]
+        line = (
+            f"tracker rows: RMS position error {millimetres(before.rms_position_m)} -> "
+            f"{millimetres(after.rms_position_m)}"
+        )
+        if validation is not None and "tracker" in validation:
+            line += f"; held out {millimetres(validation['tracker'].rms_position_m)}"
+        print(line)
     for kind, figures in result.residuals.items():
         line = (
             f"{kind} contacts: RMS distance {millimetres(figures['before']['rms_m'])} -> "

@@ -15,12 +15,12 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ..exceptions import ModcalError
+from ..exceptions import InvalidValueError, ModcalError
 from ..measurements.contacts import ContactSet
 from ..robot.model import KinematicModel
 from .contact_parameterisation import ContactParameterisation, KnownTargets
 from .defaults import CONTACT_MAX_STD
-from .diagnostics import NEGLIGIBLE, Combination, null_space_combinations
+from .diagnostics import NEGLIGIBLE, Combination, error_stats, null_space_combinations
 from .error_geometry import ErrorParameters
 from .error_model import ErrorLayout
 from .fitting import (
@@ -32,9 +32,12 @@ from .fitting import (
     registered_start,
     single_threaded_blas,
 )
+from .identify import Problem
+from .mixed_parameterisation import MixedParameterisation
 from .options import IdentifyOptions
-from .parameterisation import State
+from .parameterisation import Parameterisation, State
 from .result import RobotFit
+from .robot_parameterisation import RobotParameterisation
 from .solver import Solver
 
 
@@ -43,13 +46,17 @@ class ContactProblem:
     """What a calibration from contacts needs: the nominal ``model`` (a chain from its root or from
     a base frame, :meth:`~modcal_pin.robot.model.KinematicModel.seen_from`), the ``contacts``, the
     robot's error ``layout``; ``known_marker``: the tool point is the measured frame's origin
-    (else estimated); ``known``: planes and points known beforehand (else estimated)."""
+    (else estimated); ``known``: planes and points known beforehand (else estimated);
+    ``tracker``: tracker rows fitted in the same problem (a
+    :class:`~modcal_pin.engine.identify.Problem` of the same model and layout, with its own
+    registration), or None."""
 
     model: KinematicModel
     contacts: ContactSet
     layout: ErrorLayout
     known_marker: bool = False
     known: KnownTargets = field(default_factory=lambda: KnownTargets({}, {}))
+    tracker: Problem | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -62,7 +69,8 @@ class ContactResult:
     (``residuals``: {kind: {before, after}} in m, and rad for the flush tilts), the combinations
     the data cannot see (``unidentifiable``, the planes' and points' included; ``null_space``
     (d, n): their directions over ``full_layout``'s parameters, SI), the noise, how the fit ran
-    (``convergence``) and the rank of the problem."""
+    (``convergence``) and the rank of the problem; with tracker rows, ``tracker``: their
+    ``before`` and ``after`` :class:`ErrorStats` and their fitted ``registration``."""
 
     fit: RobotFit
     planes: dict
@@ -76,6 +84,7 @@ class ContactResult:
     n_equations: int
     full_layout: ErrorLayout
     null_space: np.ndarray
+    tracker: dict | None = None
 
 
 def identify_contacts(
@@ -87,15 +96,7 @@ def identify_contacts(
     options = options or IdentifyOptions(max_std=CONTACT_MAX_STD)
     started = time.perf_counter()
     with single_threaded_blas():
-        param = ContactParameterisation(
-            problem.model,
-            problem.contacts,
-            problem.layout,
-            options,
-            problem.known_marker,
-            problem.known,
-        )
-        solver = Solver(param, options)
+        solver = Solver(_parameterisation(problem, options), options)
         nominal = nominal_state(solver)
         start = registered_start(solver, nominal)
         estimate = NoiseToEstimate(options.noise_m is None, options.noise_rad is None)
@@ -112,10 +113,60 @@ def identify_contacts(
     return replace(result, convergence=summary)
 
 
+def _parameterisation(problem: ContactProblem, options: IdentifyOptions) -> Parameterisation:
+    """The contacts' parameterisation, or, with tracker rows, the two parts in one."""
+    contacts = ContactParameterisation(
+        problem.model,
+        problem.contacts,
+        problem.layout,
+        options,
+        problem.known_marker,
+        problem.known,
+    )
+    if problem.tracker is None:
+        return contacts
+    tracker = problem.tracker.checked()
+    if tracker.model is not problem.model or tracker.layout != problem.layout:
+        raise InvalidValueError(
+            "the tracker rows' problem must share the contacts' model and layout"
+        )
+    rows = RobotParameterisation(
+        tracker.model, tracker.data, tracker.full_layout(), options, tracker.kind, tracker.payload
+    )
+    return MixedParameterisation(problem.model, problem.layout, rows, contacts)
+
+
+def _contact_part(
+    solver: Solver, state: State
+) -> tuple[ContactParameterisation, np.ndarray, slice]:
+    """The contacts' parameterisation, their block transforms at ``state`` and their rows."""
+    param = solver.parameterisation
+    if isinstance(param, MixedParameterisation):
+        return param.contacts, param.parts(state.T, state.offsets)[1][0], slice(param.split, None)
+    assert isinstance(param, ContactParameterisation)
+    return param, state.T, slice(None)
+
+
+def _tracker_part(problem: ContactProblem, solver: Solver, states: tuple) -> dict | None:
+    """The tracker rows' figures before and after, and their registration (None without)."""
+    param = solver.parameterisation
+    if not isinstance(param, MixedParameterisation) or problem.tracker is None:
+        return None
+    tracker = problem.tracker.checked()
+    start, final = states
+    rows, kind = slice(0, param.split), tracker.kind
+    T = param.parts(final.T, final.offsets)[0][0]
+    return {
+        "before": error_stats(start.linearization.predicted[rows], tracker.data, kind),
+        "after": error_stats(final.linearization.predicted[rows], tracker.data, kind),
+        "registration": param.tracker.registration(T),
+    }
+
+
 def _result(problem: ContactProblem, solver: Solver, fitted: Fit, start: State) -> ContactResult:
     """The result at ``fitted``'s final point; ``start``: the registered nominal (``before``)."""
-    param: ContactParameterisation = solver.parameterisation  # type: ignore[assignment]
     layout, state = solver.layout, fitted.state
+    param, T, rows = _contact_part(solver, state)
     robot = ~layout.is_registration
     null = fitted.subspace.null
     identifiable = (
@@ -134,18 +185,18 @@ def _result(problem: ContactProblem, solver: Solver, fitted: Fit, start: State) 
     )
     planes = {}
     for name in param.target_blocks:
-        if layout.blocks[param.target_blocks[name]].kind == "plane":
-            frame = param.plane(state.T, name)
+        if param.layout.blocks[param.target_blocks[name]].kind == "plane":
+            frame = param.plane(T, name)
             normal = frame[:3, 2]
             planes[name] = {"normal": normal.tolist(), "offset_m": float(normal @ frame[:3, 3])}
     points = {
-        name: {"xyz": param.point(state.T, name).tolist()}
+        name: {"xyz": param.point(T, name).tolist()}
         for name, k in param.target_blocks.items()
-        if layout.blocks[k].kind == "point"
+        if param.layout.blocks[k].kind == "point"
     }
     markers = {
         key: {"xyz": M[:3, 3].tolist(), "matrix": M.tolist()}
-        for key, M in zip(param.keys, param.registration(state.T).markers)
+        for key, M in zip(param.keys, param.registration(T).markers)
     }
     return ContactResult(
         robot_fit,
@@ -153,7 +204,9 @@ def _result(problem: ContactProblem, solver: Solver, fitted: Fit, start: State) 
         points,
         markers,
         _residuals_by_kind(
-            problem.contacts, start.linearization.residuals, state.linearization.residuals
+            problem.contacts,
+            start.linearization.residuals[rows, :3],
+            state.linearization.residuals[rows, :3],
         ),
         robot_fit.unidentifiable,
         noise_report(solver, fitted),
@@ -162,6 +215,7 @@ def _result(problem: ContactProblem, solver: Solver, fitted: Fit, start: State) 
         solver.reduced(state).m,
         layout,
         _frozen(null * solver.scale),
+        _tracker_part(problem, solver, (start, state)),
     )
 
 

@@ -66,10 +66,10 @@ def plane_frame(normal: np.ndarray, offset: float, near: np.ndarray) -> np.ndarr
 
 
 class ContactParameterisation(OnErrorGeometry):
-    """One robot and a :class:`ContactSet`: ``layout`` holds the robot's blocks, a marker block
-    per measured frame (unless ``known_marker``; translation only unless there are flush rows, whose
-    tool axis it also turns), then a ``plane`` block per touched plane and a ``point`` block per
-    touched point not in ``known``."""
+    """One robot and a :class:`ContactSet`: ``layout`` holds the robot's blocks, a ``tip`` block
+    per measured frame, the point of the tool that touches (unless ``known_marker``; translation
+    only unless there are flush rows, whose tool axis it also turns), then a ``plane`` block per
+    touched plane and a ``point`` block per touched point not in ``known``."""
 
     known: InformationPrior | None = None  # the robot's prior is its tolerances alone
     position_sigma: np.ndarray | None = None
@@ -94,8 +94,9 @@ class ContactParameterisation(OnErrorGeometry):
         axis_unseen = "flush" not in contacts.kinds  # flush rows see the tool axis: its tilt too
         robot = layout.blocks + tuple(
             ErrorBlock("marker", key, translation_only=axis_unseen) for key in markers
-        )
+        )  # the forward kinematics' layout: the touching tip is the measured frame's marker
         self.robot_layout = ErrorLayout(robot)
+        tips = tuple(ErrorBlock("tip", key, translation_only=axis_unseen) for key in markers)
         targets = [
             ErrorBlock("plane", name)
             for name in dict.fromkeys(
@@ -107,7 +108,7 @@ class ContactParameterisation(OnErrorGeometry):
             for name in contacts.target_names("point")
             if name not in known.points
         ]
-        self.layout = ErrorLayout(robot + tuple(targets))
+        self.layout = ErrorLayout(layout.blocks + tips + tuple(targets))
         self.geometry = ErrorGeometry(model, self.layout)
         sub = ErrorGeometry(model, self.robot_layout)
         self.linearizer = Linearizer(sub, probe, "pose", "world", "adjoint")

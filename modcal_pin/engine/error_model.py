@@ -18,8 +18,8 @@ local origin, i.e. on a URDF ``<origin>``, in the frame that origin defines:
   added by :func:`registration_blocks`; :mod:`modcal_pin.engine.registration` holds their values;
   and a contact's unknowns (:mod:`modcal_pin.engine.contact_parameterisation`): ``plane``, a
   touched plane's frame (z: its normal) moved by ``(dz, rx, ry)``, its height and tilts (the other
-  three components slide it within itself), and ``point``, a touched fixed point, by
-  ``(dx, dy, dz)``.
+  three components slide it within itself), ``point``, a touched fixed point, by
+  ``(dx, dy, dz)``, and ``tip``, the point of the tool that touches (a marker of its own).
 
 Pinocchio merges fixed joints into joint placements and frames; :class:`ErrorGeometry` splits
 them back into local origins so that a block moves exactly what the URDF edit would move.
@@ -40,7 +40,7 @@ from ..robot.structure import Structure
 
 COMPONENTS = ("dx", "dy", "dz", "rx", "ry", "rz")
 MODES = ("rigid", "first_order")
-REGISTRATION_KINDS = ("base", "marker", "plane", "point")
+REGISTRATION_KINDS = ("base", "marker", "tip", "plane", "point")
 PLANE_COMPONENTS = ("dz", "rx", "ry")  # the twist components of a plane block: indices 2, 3, 4
 SCALAR_KINDS = ("offset", "compliance")
 
@@ -92,9 +92,8 @@ class ErrorBlock:
 
     @property
     def names(self) -> tuple[str, ...]:
-        prefix = (
-            f"{self.kind}:{self.name}" if self.kind in ("marker", "plane", "point") else self.name
-        )
+        named = self.kind in REGISTRATION_KINDS and self.kind != "base"  # not a URDF joint
+        prefix = f"{self.kind}:{self.name}" if named else self.name
         return tuple(f"{prefix}.{c}" for c in self.components)
 
     @property

@@ -8,15 +8,17 @@ optional ``frame`` column. Units and renamed columns as for tracker files
 
 from __future__ import annotations
 
+import csv
+import io
 import os
 
 import numpy as np
 
 from ..exceptions import InvalidValueError, ModcalError, UnknownNameError
 from .contacts import ContactSet
-from .csv_columns import csv_table, parse_number, rename_columns
-from .measurement_files import ANGLE_UNITS, LENGTH_UNITS, CsvOptions
-from .measurement_set import FRAME_COLUMN
+from .csv_columns import INDEXED_COLUMN, RESERVED_COLUMNS, csv_table, parse_number, rename_columns
+from .measurement_files import ANGLE_UNITS, LENGTH_UNITS, CsvOptions, read_csv
+from .measurement_set import FRAME_COLUMN, MeasurementSet
 
 KIND_COLUMN, TARGET_COLUMN, AXIS_COLUMN, DISTANCE_COLUMN = "kind", "target", "axis", "distance_m"
 CONTACT_COLUMNS = (KIND_COLUMN, TARGET_COLUMN, AXIS_COLUMN, DISTANCE_COLUMN, FRAME_COLUMN)
@@ -35,7 +37,20 @@ def is_contact_file(path: str | os.PathLike, options: CsvOptions | None = None) 
 
 
 def read_contacts(path: str | os.PathLike, options: CsvOptions | None = None) -> ContactSet:
-    """The contacts of a CSV file; errors name the file, the row and the column."""
+    """The contacts of a CSV file (every row has a kind); errors name the file, the row and the
+    column."""
+    tracker, contacts = read_touches(path, options)
+    if tracker is not None:
+        raise InvalidValueError(f"{path}: {len(tracker)} row(s) have no kind: tracker rows")
+    return contacts
+
+
+def read_touches(
+    path: str | os.PathLike, options: CsvOptions | None = None
+) -> tuple[MeasurementSet | None, ContactSet]:
+    """A contact file's contacts and, when some of its rows have no ``kind``, those rows read as
+    tracker measurements (:func:`~modcal_pin.measurements.measurement_files.read_csv`; None when
+    there are none). Errors name the file, the row and the column."""
     options = options or CsvOptions()
     try:
         with open(path, newline="", encoding="utf-8-sig") as handle:
@@ -43,9 +58,37 @@ def read_contacts(path: str | os.PathLike, options: CsvOptions | None = None) ->
     except (OSError, UnicodeDecodeError) as err:
         raise ModcalError(f"cannot read contact file {str(path)!r}: {err}") from None
     try:
-        return _parse(text, options)
+        header, rows = csv_table(text, "contact file")
+        names, _ = rename_columns(header, options.columns)
+        kind = names.index(KIND_COLUMN) if KIND_COLUMN in names else None
+        blank = [kind is not None and kind < len(r) and not r[kind].strip() for r in rows[1:]]
+        tracked = [r for r, b in zip(rows[1:], blank) if b]
+        touched = [r for r, b in zip(rows[1:], blank) if not b]
+        tracker_columns = [h for h in names if h not in CONTACT_COLUMNS[:4]]
+        contact_columns = [h for h in names if h == FRAME_COLUMN or not _tracker_column(h)]
+        contacts = _parse(_table(header, names, touched, contact_columns), options)
+        tracker = (
+            read_csv(io.StringIO(_table(header, names, tracked, tracker_columns)), options)
+            if tracked
+            else None
+        )
     except (InvalidValueError, UnknownNameError) as err:
         raise type(err)(f"{path}: {err}") from None
+    return tracker, contacts
+
+
+def _tracker_column(name: str) -> bool:
+    return name in RESERVED_COLUMNS or INDEXED_COLUMN.match(name) is not None
+
+
+def _table(header: list[str], names: list[str], rows: list[list[str]], keep: list[str]) -> str:
+    """CSV text of ``rows`` with the columns whose (renamed) ``names`` are in ``keep``."""
+    index = [k for k, name in enumerate(names) if name in keep]
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator="\n")
+    writer.writerow([header[k] for k in index])
+    writer.writerows([[row[k] if k < len(row) else "" for k in index] for row in rows])
+    return out.getvalue()
 
 
 def _parse(text: str, options: CsvOptions) -> ContactSet:
