@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-from modcal_pin import IdentifyOptions, error_layout, load_model
+from modcal_pin import IdentifyOptions, error_layout, load_calibration, load_model
 from modcal_pin.cli import main
 from modcal_pin.engine.contact_fit import ContactProblem, contact_residuals, identify_contacts
 from modcal_pin.engine.contact_parameterisation import (
@@ -161,8 +161,11 @@ def test_the_command_line_simulates_and_calibrates_contacts(tmp_path, capsys):
     assert main(["simulate", "ur10", "--tool", "tool0", "--contacts", "distance", "--targets", "2",
                  "--poses", "25", "--validation-poses", "5", "--validation-out", str(held),
                  "-o", str(train), "--noise-mm", "0.01", "--seed", "3"]) == 0  # fmt: skip
+    overlay = tmp_path / "o.yaml"
     assert main(["calibrate", "ur10", str(train), "--tool", "tool0", "--validate", str(held),
-                 "-o", str(out), "--report", str(report)]) == 0  # fmt: skip
+                 "-o", str(out), "--report", str(report),
+                 "--overlay", str(overlay)]) == 0  # fmt: skip
+    assert set(load_calibration(overlay).origins) == set(load_calibration(report).origins)
     printed = capsys.readouterr().out
     assert "distance contacts: RMS distance" in printed and "held out" in printed
     found = json.loads(report.read_text())

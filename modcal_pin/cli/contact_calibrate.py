@@ -18,11 +18,12 @@ from ..measurements.consistency import check_measurements
 from ..measurements.contact_files import read_touches
 from ..output.calibration import calibration_between
 from ..output.export import export_urdf
+from ..output.overlay import overlay_yaml
 from .fit_options import identify_options
 from .inputs import csv_options, load_robot, robot_layout
 from .wording import millimetres
 
-UNSUPPORTED = ("ur_kinematics", "xacro_overlay", "overlay", "html", "in_device_frame")
+UNSUPPORTED = ("ur_kinematics", "xacro_overlay", "html", "in_device_frame")
 
 
 def run_contact_calibrate(args: argparse.Namespace) -> int:
@@ -44,6 +45,8 @@ def run_contact_calibrate(args: argparse.Namespace) -> int:
     texts = []
     if args.output:
         texts.append((args.output, export_urdf(model, result.fit.calibrated, layout)))
+    if args.overlay:
+        texts.append((args.overlay, overlay_yaml(model, result.fit.calibrated, layout)))
     if args.report:
         texts.append((args.report, json.dumps(report, indent=2) + "\n"))
     write_all_atomic(texts)
