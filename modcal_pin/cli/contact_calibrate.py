@@ -8,6 +8,7 @@ import json
 
 import numpy as np
 
+from .. import __version__
 from ..engine.contact_fit import ContactProblem, ContactResult, contact_residuals, identify_contacts
 from ..engine.contact_parameterisation import KnownTargets
 from ..engine.defaults import CONTACT_MAX_STD
@@ -19,6 +20,7 @@ from ..measurements.contact_files import read_touches
 from ..output.calibration import calibration_between
 from ..output.export import export_urdf
 from ..output.overlay import overlay_yaml
+from ..output.report import REPORT_VERSION
 from .fit_options import identify_options
 from .inputs import csv_options, load_robot, robot_layout
 from .wording import millimetres
@@ -89,6 +91,8 @@ def contact_report(result: ContactResult, validation: dict | None) -> dict:
     what the contacts cannot see (``unidentifiable``), the noise and how the fit ran."""
     fit = result.fit
     out = {
+        "report_version": REPORT_VERSION,
+        "modcal_version": __version__,
         "measure": "contacts",
         "model": fit.nominal.name,
         "frames": list(fit.nominal.frames),

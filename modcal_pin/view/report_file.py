@@ -32,6 +32,12 @@ def check_report(report: object, name: str = "the report") -> dict:
             f"{name} holds a JSON {type(report).__name__}, not a modcal calibrate report "
             "(a JSON object)"
         )
+    if report.get("measure") == "contacts":
+        raise InvalidValueError(
+            f"{name} is a contact calibration's report: the report page does not show contacts "
+            "yet (the summary modcal calibrate printed, and the report's calibration.contacts, "
+            "give the figures)"
+        )
     version = report.get("report_version")
     if version != REPORT_VERSION:
         found = "no report_version" if version is None else f"report_version {version!r}"
