@@ -17,7 +17,7 @@ import numpy as np
 from ..exceptions import InvalidValueError, ModcalError, UnknownNameError
 from .contacts import ContactSet
 from .csv_columns import INDEXED_COLUMN, RESERVED_COLUMNS, csv_table, parse_number, rename_columns
-from .measurement_files import ANGLE_UNITS, LENGTH_UNITS, CsvOptions, read_csv
+from .measurement_files import LENGTH_UNITS, CsvOptions, joint_scale, read_csv
 from .measurement_set import FRAME_COLUMN, MeasurementSet
 
 KIND_COLUMN, TARGET_COLUMN, AXIS_COLUMN, DISTANCE_COLUMN = "kind", "target", "axis", "distance_m"
@@ -99,17 +99,8 @@ def _parse(text: str, options: CsvOptions) -> ContactSet:
         if needed not in index:
             raise InvalidValueError(f"contact file has no {needed!r} column; header: {header}")
     joints = [h for h in header if h not in CONTACT_COLUMNS]
-    units = options.units()
-    prismatic = set(options.prismatic_joints)
-    scale = np.array(
-        [
-            LENGTH_UNITS[units["prismatic_unit"]]
-            if j in prismatic
-            else ANGLE_UNITS[units["revolute_unit"]]
-            for j in joints
-        ]
-    )
-    length = LENGTH_UNITS[units["position_unit"]]
+    scale = joint_scale(options, joints)
+    length = LENGTH_UNITS[options.units()["position_unit"]]
     kinds, targets, axes, distances, frames, values = [], [], [], [], [], []
     for number, row in enumerate(rows[1:], start=1):
         if len(row) != len(header):

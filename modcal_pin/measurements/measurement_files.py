@@ -132,6 +132,20 @@ class CsvOptions:
         return units
 
 
+def joint_scale(options: CsvOptions, joints: Sequence[str]) -> np.ndarray:
+    """Per joint column, the factor to SI (m for the prismatic joints, rad for the others) of its
+    unit in ``options``."""
+    units, prismatic = options.units(), set(options.prismatic_joints)
+    return np.array(
+        [
+            LENGTH_UNITS[units["prismatic_unit"]]
+            if j in prismatic
+            else ANGLE_UNITS[units["revolute_unit"]]
+            for j in joints
+        ]
+    )
+
+
 def read_csv(
     source: str | os.PathLike | TextIO, options: CsvOptions | None = None
 ) -> MeasurementSet:
@@ -183,15 +197,7 @@ def _parse(text: str, options: CsvOptions) -> MeasurementSet:
     )
     sigma = _sigmas_m(read.sigmas, n, k, units["sigma_unit"]) if read.sigmas else None
     values = np.array(read.joints, dtype=float).reshape(n, len(joint_names))
-    prismatic = set(options.prismatic_joints)
-    scale = np.array(
-        [
-            LENGTH_UNITS[units["prismatic_unit"]]
-            if j in prismatic
-            else ANGLE_UNITS[units["revolute_unit"]]
-            for j in joint_names
-        ]
-    )
+    scale = joint_scale(options, joint_names)
     markers = [str(p[0]) for p in points] * n if k > 1 else read.markers
     return MeasurementSet(
         tuple(joint_names),
