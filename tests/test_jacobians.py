@@ -7,7 +7,7 @@ from conftest import arm, paper_model
 from test_model import TWO_BRANCHES
 
 from modcal_pin.engine.error_geometry import ErrorGeometry, ErrorParameters
-from modcal_pin.engine.error_model import error_layout, registration_blocks
+from modcal_pin.engine.error_model import compliance_blocks, error_layout, registration_blocks
 from modcal_pin.engine.registration import Registration
 from modcal_pin.engine.residuals import Linearizer
 from modcal_pin.measurements.measurement_set import MeasurementSet
@@ -178,3 +178,23 @@ def test_residuals_are_zero_on_exact_data_and_match_the_definition():
         nominal, np.zeros_like(off), with_jacobian=False
     )
     assert np.allclose(pos.residuals, data.positions - P[:, :3, 3])
+
+
+@pytest.mark.parametrize("case", list(CASES))
+@pytest.mark.parametrize("frame", ["local", "world"])
+def test_pose_rotation_rows_are_the_translation_rows_times_psi(case, frame):
+    """The finite-difference Jacobian's rotation rows are its translation rows times the
+    geometry's ``psi``, the structure the reduction uses to form the normal equations of both
+    halves from one."""
+    make, options = CASES[case]
+    geometry, data, T, off = setup(make(), seed=3 + len(case), **options)
+    psi = geometry.rotation_rows()
+    numeric = numeric_jacobian(geometry, data, T, off, "pose", frame, False)
+    assert psi is not None and np.any(psi)
+    assert np.max(np.abs(numeric[:, 3:] - numeric[:, :3] @ psi)) < 1e-8
+
+
+def test_compliance_columns_have_no_rotation_rows_of_that_form():
+    model = arm("ur10")
+    layout = compliance_blocks(error_layout(model), model.joints[1:3])
+    assert ErrorGeometry(model, layout).rotation_rows() is None

@@ -15,6 +15,8 @@ from ..robot.spatial import error_transform, exp6, is_rigid, log6_many, project_
 from ..robot.structure import Structure
 from .error_model import MODES, ErrorLayout
 
+TWIST_KINDS = ("joint", "fixed", "base", "marker")  # blocks whose columns are Ad of a pose
+
 
 def local_origins(s: Structure) -> tuple[dict[int, np.ndarray], dict[int, np.ndarray]]:
     """The URDF ``<origin>`` of every joint, split back out of Pinocchio's merged placements:
@@ -125,6 +127,26 @@ class ErrorGeometry:
             for b, f in zip(layout.blocks, self.block_frames)
         ]
         self.block_twists = [s.joint_twists[j] for j in self.block_joint_ids]
+
+    def rotation_rows(self) -> np.ndarray | None:
+        """``psi`` (n, n) with a pose Jacobian's rotation rows ``J_r = J_t psi`` row by row, or
+        None where a column is not of that form (a compliance's, a contact target's). A twist
+        block's columns are ``Ad = [[R, hat(p) R], [0, R]]`` of some pose: its rotation column
+        ``c`` sees in the rotation rows what its translation column ``c`` sees in the translation
+        rows, and a joint offset's column, ``Ad S``, the translation columns times the twist's
+        rotation part."""
+        layout = self.layout
+        psi = np.zeros((layout.size, layout.size))
+        for k, (b, sl) in enumerate(zip(layout.blocks, layout.slices)):
+            if b.kind not in TWIST_KINDS:
+                return None
+            if b.translation_only:
+                continue
+            v = np.arange(sl.start, sl.start + 3)
+            psi[v, v + 3] = 1.0
+            if b.offset:
+                psi[v, sl.start + 6] = self.block_twists[k][3:]
+        return psi
 
     def transforms(self, params: ErrorParameters, mode: str = "rigid") -> np.ndarray:
         """Block transforms (nb, 4, 4): nominal local origins with the errors applied."""

@@ -21,7 +21,7 @@ from collections.abc import Callable
 import numpy as np
 
 from ..robot.kinematics import BLOCK_ROWS, row_blocks
-from .reduction import Reduced, reduce_blocks
+from .reduction import Reduced, RotationRows, reduce_blocks
 
 LOSSES = ("linear", "huber", "soft_l1", "cauchy")
 KEEP_BYTES = (
@@ -109,30 +109,38 @@ class Objective:
         n: int,
         negligible: float = 0.0,
         blocks_of_rows: list[slice] | None = None,
+        rotation_rows: np.ndarray | None = None,
     ) -> Reduced:
         """The weighted least-squares problem ``min |y - A x|`` reduced to its n x n factor
         (:func:`~modcal_pin.engine.reduction.reduce_blocks`; ``negligible``: the rank threshold the
         factor must resolve, relative to the largest singular value, 0 for QR).
         ``jacobian_rows(rows, out)`` writes the Jacobian of a slice of the measurement rows into the
-        zeros ``out`` (n, k, len): parameters first, then the residual components, then the rows.
-        It is asked for ``blocks_of_rows`` (default: :data:`BLOCK_ROWS` rows at a time), and asked
-        again for a second pass only beyond :data:`KEEP_BYTES` of them. A block whose Jacobian is
-        zero in most columns is handed on with its other columns only."""
+        zeros ``out`` (n, c, len): parameters first, then c residual components (the first c of k),
+        then the rows. It is asked for ``blocks_of_rows`` (default: :data:`BLOCK_ROWS` rows at a
+        time), and asked again for a second pass only beyond :data:`KEEP_BYTES` of them. A block
+        whose Jacobian is zero in most columns is handed on with its other columns only.
+        ``rotation_rows``: for pose rows, ``psi`` (n, n) with the Jacobian's rotation rows
+        ``J_t psi``; where the weights allow (:meth:`rotation_ratio`) only the translation rows are
+        asked for."""
         N, k = residuals.shape
         root = np.sqrt(self.robust_weights(residuals))[:, None]
         unit = bool(np.all(self.scale == 1.0))
+        ratio = self.rotation_ratio() if rotation_rows is not None and k == 6 else None
+        c = k if ratio is None else 3  # the Jacobian's rows made
         kept: list = []  # blocks kept for a second pass, up to KEEP_BYTES
 
         def block(rows: slice) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
-            w = (self.w[rows] * root[rows]).T
-            out = np.zeros((n + 1, k, w.shape[1]))
+            w = (self.w[rows, :c] * root[rows]).T
+            out = np.zeros((n + k // c, c, w.shape[1]))
             jacobian_rows(rows, out[:n])
             out[:n] *= w if unit else w * self.scale[:, None, None]
-            out[n] = residuals[rows].T * w
+            out[n] = residuals[rows, :c].T * w
+            if c < k:  # the rotation residuals, weighted as the translations (the ratio aside)
+                out[n + 1] = residuals[rows, c:].T * w
             seen = np.flatnonzero(np.any(out[:n] != 0.0, axis=(1, 2)))
             if 2 * len(seen) < n:  # [A_c | y]^T, the rows component by component
-                return seen, out[np.append(seen, n)].reshape(len(seen) + 1, -1)
-            return out.reshape(n + 1, -1)
+                return seen, out[np.r_[seen, n : len(out)]].reshape(len(seen) + len(out) - n, -1)
+            return out.reshape(len(out), -1)
 
         def blocks():
             for i, rows in enumerate(blocks_of_rows or row_blocks(N, BLOCK_ROWS)):
@@ -146,4 +154,20 @@ class Objective:
                 yield out
 
         equations = int(np.count_nonzero(self.w))  # a component weighted zero is no equation
-        return reduce_blocks(blocks, n, equations, negligible)
+        rotation = None
+        if ratio is not None and rotation_rows is not None:
+            scaled = rotation_rows * (self.scale[None, :] / self.scale[:, None])
+            rotation = RotationRows(scaled, ratio)
+        return reduce_blocks(blocks, n, equations, negligible, rotation)
+
+    def rotation_ratio(self) -> float | None:
+        """(rotation weight / translation weight)^2 of pose rows when every row has one weight for
+        its translation axes and one for its rotation axes, in one ratio for all rows; else
+        None."""
+        w = self.w
+        if w.shape[1] != 6 or not np.all(w[:, :3] == w[:, :1]) or not np.all(w[:, 3:] == w[:, 3:4]):
+            return None
+        ratio = w[:, 3] / w[:, 0]
+        if not (np.all(ratio == ratio[0]) and np.isfinite(ratio[0]) and ratio[0] > 0):
+            return None
+        return float(ratio[0] ** 2)

@@ -59,11 +59,24 @@ def check_redundancy(solver: Solver, state: State, data: MeasurementSet, needed:
 
 
 def distinct_rows(a: np.ndarray) -> int:
-    """The number of distinct rows of a 2-D array: the rows sorted lexicographically, then those
-    unlike their predecessor counted (numpy 2's ``np.unique(axis=0)`` does the same about 1.3x
-    slower, and imports ``numpy.ma`` on first use: 30-40 ms of a fresh process's first fit)."""
+    """The number of distinct rows of a 2-D array, exactly. Rows are sorted by one key, a fixed
+    combination of their columns (equal rows have equal keys: the same elementwise operations);
+    when every run of equal keys holds copies of one row, the runs are the distinct rows, and
+    otherwise (distinct rows sharing a key) all columns are sorted lexicographically. numpy 2's
+    ``np.unique(axis=0)`` sorts every column and imports ``numpy.ma`` on first use (30-40 ms of a
+    fresh process's first fit)."""
     if len(a) == 0:
         return 0
+    a = np.asarray(a, dtype=float)
+    key = np.zeros(len(a))
+    for j in range(a.shape[1]):
+        key += a[:, j] * (1.0 + 0.6180339887498949 * j)
+    order = np.argsort(key, kind="stable")
+    rows, sorted_keys = a[order], key[order]
+    starts = np.flatnonzero(np.r_[True, sorted_keys[1:] != sorted_keys[:-1]])
+    first = np.repeat(starts, np.diff(np.r_[starts, len(a)]))
+    if np.all((rows == rows[first]) | (rows != rows)):  # NaN rows sort apart: their keys differ
+        return len(starts)
     rows = a[np.lexsort(a.T[::-1])]
     return 1 + int(np.count_nonzero(np.any(rows[1:] != rows[:-1], axis=1)))
 

@@ -72,6 +72,8 @@ class RobotParameterisation(OnErrorGeometry):
         self.k, self.rows, self.keys, self.point_index = lin.k, lin.rows, lin.keys, lin.point_index
         self.position_sigma = data.position_sigma
         self.data, self.measure = data, measure
+        # pose rows: the rotation rows of the Jacobian follow from its translation rows
+        self.rotation_rows = self.geometry.rotation_rows() if lin.k == 6 else None
         blocks = layout.blocks
         self.base_block = next((k for k, b in enumerate(blocks) if b.kind == "base"), None)
         self.marker_blocks = {b.name: k for k, b in enumerate(blocks) if b.kind == "marker"}

@@ -127,6 +127,7 @@ class Solver:
                 self.layout.size,
                 self.options.rank_rtol,
                 getattr(self.parameterisation, "row_blocks", None),
+                getattr(self.parameterisation, "rotation_rows", None),
             )
             state.problem_scale = self.objective.c
         return state.problem
@@ -232,6 +233,9 @@ class Solver:
             problem = self.with_prior(problem, state)
             trial, step, damping = self._step(state, problem, sub.basis, damping)
             steps.append(step)
+            if trial is state:
+                converged, reason = True, "step below tolerance"
+                break
             if trial is None:
                 reason = "no step reduced the cost"
                 break
@@ -283,12 +287,16 @@ class Solver:
     def _step(self, state: State, problem: Reduced, V: np.ndarray, damping: float):
         """A step in the subspace ``V``: Gauss-Newton halved, or Levenberg-Marquardt damped more,
         until the cost does not grow (the paper's first-order iterations take every step). Returns
-        the new state (None when no step kept the cost), the step norm and the damping to use
-        next."""
+        the new state (None when no step kept the cost; ``state`` itself, not evaluated, when the
+        Gauss-Newton step is below ``step_tol``: applying it would change nothing the tolerance
+        sees), the step norm and the damping to use next."""
         B = problem.R @ V
         H, g = B.T @ B, B.T @ problem.z
         gauss_newton = np.linalg.lstsq(B, problem.z, rcond=None)[0]
-        shrink, norm = 1.0, 0.0
+        norm = float(np.linalg.norm(V @ gauss_newton))
+        if norm <= self.options.step_tol and not self.first_order:
+            return state, norm, damping
+        shrink = 1.0
         for _attempt in range(30):
             if self.options.damping == "lm":
                 z = np.linalg.solve(H + damping * np.diag(np.maximum(np.diag(H), 1e-300)), g)
