@@ -51,6 +51,7 @@ ORDER = [
     "engine.error_geometry",
     "engine.compliance",
     "engine.registration",
+    "engine.regressor_columns",
     "engine.residuals",
     "engine.reduction",
     "engine.objective",

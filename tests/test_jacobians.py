@@ -198,3 +198,28 @@ def test_compliance_columns_have_no_rotation_rows_of_that_form():
     model = arm("ur10")
     layout = compliance_blocks(error_layout(model), model.joints[1:3])
     assert ErrorGeometry(model, layout).rotation_rows() is None
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_the_aligned_jacobian_is_the_local_one_rotated_by_the_prediction(case):
+    """``Linearizer.aligned_view``: each row's finite-difference Jacobian (local residuals) rotated
+    by its prediction's rotation, the Jacobian of the residuals rotated alike."""
+    make, options = CASES[case]
+    geometry, data, T, off = setup(make(), seed=7 + len(case), **options)
+    lin = Linearizer(geometry, data, "pose", "local", "adjoint")
+    current, registration = geometry.build(T, off), registration_of(geometry, T)
+    at = lin.evaluate(current, off, registration, with_jacobian=False)
+    aligned = lin.aligned_view()
+    analytic = aligned.jacobian(current, off, registration, poses=at.poses)
+    R = at.predicted[:, :3, :3]
+    numeric = numeric_jacobian(geometry, data, T, off, "pose", "local", False)
+    rotated = np.concatenate([R @ numeric[:, :3], R @ numeric[:, 3:]], axis=1)
+    assert np.max(np.abs(analytic - rotated)) < 1e-8
+    nominal = geometry.nominal_transforms
+    far = lin.evaluate(
+        geometry.build(nominal, 0 * off), 0 * off, registration_of(geometry, nominal)
+    )
+    R, local, residuals = far.predicted[:, :3, :3], far.residuals, aligned.aligned_residuals(far)
+    assert np.max(np.abs(local)) > 1e-4
+    assert np.allclose(residuals[:, 3:], np.einsum("nij,nj->ni", R, local[:, 3:]), atol=1e-15)
+    assert np.allclose(np.linalg.norm(residuals, axis=1), np.linalg.norm(local, axis=1))

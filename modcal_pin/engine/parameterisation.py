@@ -13,7 +13,7 @@ covariance) is the solver's and the same for both.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -84,3 +84,18 @@ class Parameterisation(Protocol):
         """``T`` with its registration blocks at the closed-form registration of the data against
         the predictions of ``lin``."""
         ...
+
+
+@runtime_checkable
+class AlignedPoseRows(Protocol):
+    """A parameterisation of pose rows whose Jacobian's rotation rows are its translation rows
+    times ``rotation_rows`` (n, n) (None: not so), and which can align its rows with the device
+    frame (``aligned`` not None): :meth:`aligned_jacobian` is the Jacobian of
+    :meth:`aligned_residuals`, each row's rotated by its prediction's rotation."""
+
+    rotation_rows: np.ndarray | None
+    aligned: Any
+
+    def aligned_jacobian(self, state: State, rows: slice, out: np.ndarray) -> np.ndarray: ...
+
+    def aligned_residuals(self, state: State) -> np.ndarray: ...

@@ -23,7 +23,7 @@ too (:meth:`Linearizer.jacobian`), so no caller needs to hold all of it.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import copy
 from dataclasses import dataclass
 
 import numpy as np
@@ -33,17 +33,11 @@ from ..measurements.joint_values import data_values
 from ..measurements.measurement_set import MEASURES, MeasurementSet
 from ..robot.kinematics import Poses, row_blocks
 from ..robot.model import KinematicModel
-from ..robot.spatial import (
-    adjoint,
-    joint_motion,
-    log6_many,
-    project_to_se3,
-    relative,
-    rigid_inverse,
-)
+from ..robot.spatial import joint_motion, log6_many, project_to_se3, relative
 from .compliance import Deflection
 from .error_geometry import ErrorGeometry
 from .registration import Registration
+from .regressor_columns import Columns, regressor_columns
 
 FRAMES = ("local", "world")
 JACOBIANS = ("regressor", "adjoint")
@@ -73,7 +67,7 @@ class _JacobianPoint:
     others: list
     to_local: Poses | None
     base: np.ndarray
-    regressor: Callable[[int, float, np.ndarray, int], np.ndarray] | None
+    regressor: Columns | None
 
 
 class Linearizer:
@@ -117,6 +111,7 @@ class Linearizer:
         self._measured = Poses.of(self.measured) if measure == "pose" else None
         self.rows = len(data)
         self.k = 6 if measure == "pose" else 3
+        self.aligned = False  # local pose Jacobians rotated by the predictions (aligned_view)
         self.block_rows = self._rows_moved(geometry)
         layout = geometry.layout
         # the fixed blocks' frames that move a row (only those are on the measured frames' chains)
@@ -140,6 +135,26 @@ class Linearizer:
             raise InvalidValueError(
                 "nothing to evaluate: the model has no joints or the data no rows"
             )
+
+    def aligned_view(self) -> Linearizer:
+        """This linearizer with its local pose Jacobians aligned with the device frame at the
+        marker: each row's ``blockdiag(R, R) J``, ``R`` its prediction's rotation, the Jacobian of
+        the residuals rotated alike (:meth:`aligned_residuals`). With one weight per row on the
+        translation axes and one on the rotation axes the normal equations are the same, and a
+        block's columns are ``Ad`` of its pose shifted by the prediction's position, without a
+        product with the prediction's inverse."""
+        if (self.measure, self.frame, self.jacobian_form) != ("pose", "local", "adjoint"):
+            raise InvalidValueError("internal: only local pose residuals' adjoint form aligns")
+        view = copy.copy(self)
+        view.aligned = True
+        return view
+
+    def aligned_residuals(self, lin: Linearization) -> np.ndarray:
+        """The residuals (N, 6) of ``lin`` rotated by their predictions' rotations."""
+        R, r = lin.predicted[:, :3, :3], lin.residuals
+        return np.concatenate(
+            [np.einsum("nij,nj->ni", R, r[:, :3]), np.einsum("nij,nj->ni", R, r[:, 3:])], axis=1
+        )
 
     def _rows_moved(self, geometry: ErrorGeometry) -> list[np.ndarray]:
         """Per block, the data rows it moves and how (1: with the prediction, -1: against it, 0:
@@ -216,14 +231,16 @@ class Linearizer:
         predicted, joints, others = next(
             (kept for block, kept in poses if block == rows), None
         ) or self._predicted(model, registration, values, rows)
-        local = self.frame == "local" and self.measure == "pose"
+        local = self.frame == "local" and self.measure == "pose" and not self.aligned
+        if self.aligned and not model.rigid:
+            raise InvalidValueError("internal: a first-order (non-rigid) model does not align")
         point = _JacobianPoint(
             predicted,
             joints,
             others,
             predicted.inverse(model.rigid) if local else None,
             registration.base,
-            self._regressor_columns(model, registration, predicted, (values, rows)),
+            regressor_columns(self, model, registration, predicted, (values, rows)),
         )
         layout = self.geometry.layout
         J = np.zeros((layout.size, self.k, len(predicted))) if out is None else out
@@ -295,42 +312,9 @@ class Linearizer:
         """The Ad columns of a device-frame pose ``F`` in the residual's frame, into ``out``."""
         if point.to_local is not None:
             F = point.to_local.compose(F)
-        elif self.measure == "position":  # R_pred times the local columns: device-frame axes
+        elif self.measure == "position" or self.aligned:  # R_pred times the local columns
             F = Poses(F.R, F.p - point.predicted.p)
         F.adjoint_columns(out)
-
-    def _regressor_columns(
-        self,
-        model: KinematicModel,
-        registration: Registration,
-        predicted: Poses,
-        at: tuple[np.ndarray, slice],
-    ):
-        """With ``jacobian="regressor"``: a function giving a joint block's columns (6, k, len) from
-        Pinocchio's regressor (joint slot, the block's offset, its twist) at ``at``: the joint
-        values and the slice of the rows; None otherwise."""
-        if self.jacobian_form != "regressor":
-            return None
-        values, rows = at
-        fids = np.asarray(model.frame_ids)[self.frame_index[rows]]
-        reg = model.frame_regressors(values, fids, self.block_joints)  # in each row's frame
-        if not np.allclose(registration.markers, np.eye(4), rtol=0.0, atol=0.0):
-            reg = (
-                adjoint(rigid_inverse(registration.markers)[self.point_index[rows]]) @ reg
-            )  # in the marker frame
-        T_pred = predicted.homogeneous()
-
-        def columns(a: int, offset: float, S: np.ndarray, width: int) -> np.ndarray:
-            J = reg[:, :, 6 * a : 6 * a + 6]
-            if offset != 0.0:  # Pinocchio's placement holds the offset factor Exp(s dq)
-                J = J @ adjoint(joint_motion(S, np.array(-offset)))
-            if self.measure == "position":
-                J = T_pred[:, :3, :3] @ J[:, :3]
-            elif self.frame == "world":
-                J = adjoint(T_pred) @ J
-            return J.transpose(2, 1, 0)[:width]
-
-        return columns
 
     def _registration(self, registration: Registration | None) -> Registration:
         registration = registration or Registration.identity(self.keys)

@@ -74,6 +74,8 @@ class RobotParameterisation(OnErrorGeometry):
         self.data, self.measure = data, measure
         # pose rows: the rotation rows of the Jacobian follow from its translation rows
         self.rotation_rows = self.geometry.rotation_rows() if lin.k == 6 else None
+        local_adjoint = (options.frame, options.jacobian) == ("local", "adjoint")
+        self.aligned = lin.aligned_view() if lin.k == 6 and local_adjoint else None
         blocks = layout.blocks
         self.base_block = next((k for k, b in enumerate(blocks) if b.kind == "base"), None)
         self.marker_blocks = {b.name: k for k, b in enumerate(blocks) if b.kind == "marker"}
@@ -105,6 +107,19 @@ class RobotParameterisation(OnErrorGeometry):
         return self.linearizer.jacobian(
             state.model, state.offsets, registration, rows, out, state.linearization.poses
         )
+
+    def aligned_jacobian(self, state: State, rows: slice, out: np.ndarray) -> np.ndarray:
+        """:meth:`jacobian` aligned with the device frame (:meth:`Linearizer.aligned_view`; the
+        Jacobian of :meth:`aligned_residuals`)."""
+        assert self.aligned is not None
+        registration = self.registration(state.T)
+        return self.aligned.jacobian(
+            state.model, state.offsets, registration, rows, out, state.linearization.poses
+        )
+
+    def aligned_residuals(self, state: State) -> np.ndarray:
+        assert self.aligned is not None
+        return self.aligned.aligned_residuals(state.linearization)
 
     def registered(self, T: np.ndarray, lin: Linearization) -> np.ndarray:
         data, rotations = self.data, self.data.rotations if self.measure == "pose" else None

@@ -23,7 +23,7 @@ from ..robot.kinematics import row_blocks
 from ..robot.spatial import error_transform, rigid_inverse
 from .error_model import ErrorLayout
 from .objective import Objective, Reduced, residual_weights
-from .parameterisation import Parameterisation, State
+from .parameterisation import AlignedPoseRows, Parameterisation, State
 from .priors import Prior
 from .reduction import stacked
 from .subspace import Decomposition, Subspace, decompose
@@ -119,18 +119,39 @@ class Solver:
 
     def reduced(self, state: State) -> Reduced:
         """The linearised weighted problem at ``state``, reduced to its triangular factor (kept on
-        the state: the factorisation is the solver's largest cost)."""
+        the state: the factorisation is the solver's largest cost). Pose rows whose Jacobian's
+        rotation rows follow from its translation rows (``rotation_rows``) are reduced by their
+        translation rows, aligned with the device frame where the parameterisation can
+        (``aligned_jacobian``), when the weights allow both (one weight per row on the
+        translation axes and one on the rotation axes, in one ratio)."""
         if state.problem is None or state.problem_scale != self.objective.c:
+            param = self.parameterisation
+            psi = None  # pose rows by their translation rows, where the weights allow
+            if isinstance(param, AlignedPoseRows) and self.objective.rotation_ratio():
+                psi = param.rotation_rows
+            residuals, rows = self._equations(state, aligned=psi is not None)
             state.problem = self.objective.reduced_from(
-                state.linearization.residuals,
-                self._jacobian_rows(state),
+                residuals,
+                rows,
                 self.layout.size,
                 self.options.rank_rtol,
-                getattr(self.parameterisation, "row_blocks", None),
-                getattr(self.parameterisation, "rotation_rows", None),
+                getattr(param, "row_blocks", None),
+                psi,
             )
             state.problem_scale = self.objective.c
         return state.problem
+
+    def _equations(
+        self, state: State, aligned: bool
+    ) -> tuple[np.ndarray, Callable[[slice, np.ndarray], np.ndarray]]:
+        """The residuals at ``state`` and the writer of their Jacobian's rows; ``aligned``: both
+        aligned with the device frame where the parameterisation can (rigid models only)."""
+        param = self.parameterisation
+        if aligned and not self.first_order and isinstance(param, AlignedPoseRows):
+            if param.aligned is not None:
+                jacobian = param.aligned_jacobian
+                return param.aligned_residuals(state), lambda rows, out: jacobian(state, rows, out)
+        return state.linearization.residuals, self._jacobian_rows(state)
 
     def jacobian_blocks(
         self, state: State, components: int | None = None
