@@ -183,6 +183,6 @@ def test_the_command_line_simulates_and_calibrates_contacts(tmp_path, capsys):
     assert "the normal is zero" in capsys.readouterr().err
     assert main(["cross-validate", "ur10", str(train), "--tool", "tool0"]) == 1
     assert "is a contact file" in capsys.readouterr().err
-    assert main(["report", str(report), "-o", str(tmp_path / "page.html")]) == 1
-    assert "a contact calibration's report" in capsys.readouterr().err
+    assert main(["report", str(report), "-o", str(tmp_path / "page.html")]) == 0
+    assert '<figure id="residuals-by-touch-distance">' in (tmp_path / "page.html").read_text()
     assert not (tmp_path / "x.urdf").exists()

@@ -13,44 +13,60 @@ from ..engine.contact_fit import ContactProblem, ContactResult, contact_residual
 from ..engine.contact_parameterisation import KnownTargets
 from ..engine.defaults import CONTACT_MAX_STD
 from ..engine.identify import Problem, evaluate
+from ..engine.priors import Tolerances
 from ..exceptions import ModcalError
 from ..files import write_all_atomic
 from ..measurements.consistency import check_measurements
 from ..measurements.contact_files import read_touches
+from ..measurements.measurement_files import CsvOptions
 from ..output.calibration import calibration_between
+from ..output.contact_rows import contact_rows_dict
 from ..output.export import export_urdf
+from ..output.origin_changes import contact_origin_changes
 from ..output.overlay import overlay_yaml
-from ..output.report import REPORT_VERSION
+from ..output.report import REPORT_VERSION, error_model_name, parameter_entries
+from ..robot.model import KinematicModel
 from .fit_options import identify_options
 from .inputs import csv_options, load_robot, robot_layout
+from .ros import contact_texts, ros_outputs
 from .wording import millimetres
 
-UNSUPPORTED = ("ur_kinematics", "xacro_overlay", "html", "in_device_frame")
+NO_DEVICE_FRAME = (
+    "--in-device-frame: a calibration from contacts alone has no device frame (its planes and "
+    "points are in the chain's base frame); it places the URDF in a tracker's frame when the "
+    "file also holds tracker rows"
+)
 
 
 def run_contact_calibrate(args: argparse.Namespace) -> int:
-    given = [f"--{name.replace('_', '-')}" for name in UNSUPPORTED if getattr(args, name, None)]
-    if given:
-        raise ModcalError(f"{', '.join(given)}: not written for contact calibrations yet")
     model = load_robot(args)
+    ros = ros_outputs(args, model, args.ur_kinematics, args.xacro_overlay)
     options = csv_options(args, model)
     tracked, contacts = _read(args.data, model, options)
+    if args.in_device_frame is not None and tracked is None:
+        raise ModcalError(NO_DEVICE_FRAME)
     layout = robot_layout(args, model, offsets=args.model == "7")  # the tool mount turns the axis
     tracker = None
     if tracked is not None:  # rows without a kind: tracker rows, in the same problem
         tracker = Problem(model, tracked, layout, args.measure, args.known_base, args.known_marker)
     known = KnownTargets(_planes(args.plane), _points(args.point))
     problem = ContactProblem(model, contacts, layout, args.known_marker, known, tracker)
-    result = identify_contacts(problem, identify_options(args, CONTACT_MAX_STD))
-    validation = _validation(result, args, model, options)
-    report = contact_report(result, validation)
-    texts = []
-    if args.output:
-        texts.append((args.output, export_urdf(model, result.fit.calibrated, layout)))
-    if args.overlay:
-        texts.append((args.overlay, overlay_yaml(model, result.fit.calibrated, layout)))
-    if args.report:
-        texts.append((args.report, json.dumps(report, indent=2) + "\n"))
+    fit_options = identify_options(args, CONTACT_MAX_STD)
+    result = identify_contacts(problem, fit_options)
+    held_out = _read(args.validate, model, options) if args.validate else None
+    validation = _validation(result, args.validate, held_out)
+    ros_texts, ros_report = contact_texts(ros, model, result)
+    extra = {
+        "source": model.source,
+        "data_files": {"calibration": args.data, "validation": args.validate},
+        "rows": contact_rows_dict(result, contacts, None if held_out is None else held_out[1]),
+        **ros_report,
+    }
+    if result.fit.calibrated.rigid:
+        changes = contact_origin_changes(result, fit_options.tolerances)
+        extra["origin_changes"] = [c.as_dict() for c in changes]
+    report = contact_report(result, validation, fit_options.tolerances, extra)
+    texts = _outputs(args, model, result, report) + ros_texts
     write_all_atomic(texts)
     _print_summary(model.name, result, validation)
     if texts:
@@ -58,7 +74,30 @@ def run_contact_calibrate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _read(path: str, model, options) -> tuple:
+def _outputs(
+    args: argparse.Namespace, model: KinematicModel, result: ContactResult, report: dict
+) -> list[tuple[str, str]]:
+    """(path, text) of the URDF (in the tracker's device frame with ``--in-device-frame``), the
+    overlay, the report and the report page asked for."""
+    fit, texts = result.fit, []
+    if args.output:
+        device = None
+        if args.in_device_frame is not None and result.tracker is not None:
+            device = result.tracker["registration"].base
+        name = args.in_device_frame or "device"
+        texts.append((args.output, export_urdf(model, fit.calibrated, fit.layout, device, name)))
+    if args.overlay:
+        texts.append((args.overlay, overlay_yaml(model, fit.calibrated, fit.layout)))
+    if args.report:
+        texts.append((args.report, json.dumps(report, indent=2) + "\n"))
+    if args.html:
+        from .report import contact_calibration_page
+
+        texts.append((args.html, contact_calibration_page(report, model, result)))
+    return texts
+
+
+def _read(path: str, model: KinematicModel, options: CsvOptions) -> tuple:
     """A contact file's tracker rows (checked against the robot; None without) and contacts."""
     tracked, contacts = read_touches(path, options)
     if tracked is not None:
@@ -69,26 +108,31 @@ def _read(path: str, model, options) -> tuple:
     return tracked, contacts
 
 
-def _validation(result: ContactResult, args: argparse.Namespace, model, options) -> dict | None:
-    """Each contact kind's held-out RMS residual of ``--validate``, and its tracker rows'
-    figures through the fitted registration (``tracker``) when it has some."""
-    if not args.validate:
+def _validation(result: ContactResult, path: str | None, held_out: tuple | None) -> dict | None:
+    """Each contact kind's held-out RMS residual of ``--validate`` (``path``, read as
+    ``held_out``), and its tracker rows' figures through the fitted registration (``tracker``)
+    when it has some."""
+    if path is None or held_out is None:
         return None
-    tracked, contacts = _read(args.validate, model, options)
+    tracked, contacts = held_out
     out = contact_residuals(result, contacts)
     if tracked is not None:
         if result.tracker is None:
-            raise ModcalError(f"{args.validate}: tracker rows, but the calibration had none")
+            raise ModcalError(f"{path}: tracker rows, but the calibration had none")
         registration = result.tracker["registration"]
         out["tracker"] = evaluate(result.fit.calibrated, tracked, registration=registration)
     return out
 
 
-def contact_report(result: ContactResult, validation: dict | None) -> dict:
+def contact_report(
+    result: ContactResult, validation: dict | None, tolerances: Tolerances, extra: dict
+) -> dict:
     """The report of a contact calibration (SI): the robot's parameters with their std, the
     estimated planes, points and tool points (``registration``), each kind's RMS residual before
     and after (``calibration.contacts``) and on held-out contacts (``validation.after.contacts``),
-    what the contacts cannot see (``unidentifiable``), the noise and how the fit ran."""
+    what the contacts cannot see (``unidentifiable``), the noise and how the fit ran, with each
+    parameter's tolerance from ``tolerances``; ``extra`` (the robot's source, the data files, the
+    per-touch ``rows``, ``origin_changes`` and the ROS sections) added as it is."""
     fit = result.fit
     out = {
         "report_version": REPORT_VERSION,
@@ -97,6 +141,8 @@ def contact_report(result: ContactResult, validation: dict | None) -> dict:
         "model": fit.nominal.name,
         "frames": list(fit.nominal.frames),
         "base_frame": fit.nominal.base,
+        "error_model": error_model_name(fit.layout),
+        "n_parameters": fit.n_parameters,
         "n_identifiable": result.n_identifiable,
         "n_equations": result.n_equations,
         **{k: v for k, v in result.convergence.items() if k != "step_norms"},
@@ -106,26 +152,16 @@ def contact_report(result: ContactResult, validation: dict | None) -> dict:
             "markers": result.markers,
         },
         "calibration": {"contacts": result.residuals},
-        "parameters": [
-            {
-                "name": name,
-                "value": float(value),
-                "std": float(std),
-                "identifiable": bool(seen),
-            }
-            for name, value, std, seen in zip(
-                fit.layout.names, fit.parameters.values, fit.std, fit.identifiable
-            )
-        ],
+        "parameters": parameter_entries(fit, tolerances),
         "unidentifiable": [c.text for c in result.unidentifiable],
         "noise": result.noise,
         "units": "SI: lengths in m, angles in rad; planes n . p = offset_m in the chain's base "
         "frame",
     }
     if fit.calibrated.rigid:
-        out["calibrated_origins"] = calibration_between(
-            fit.nominal, fit.calibrated, fit.layout
-        ).as_dict()
+        calibration = calibration_between(fit.nominal, fit.calibrated, fit.layout)
+        out["calibrated_origins"] = calibration.as_dict()
+        out["calibration_hash"] = calibration.hash
     if result.tracker is not None:
         out["calibration"]["tracker"] = {
             moment: result.tracker[moment].as_dict() for moment in ("before", "after")
@@ -136,7 +172,7 @@ def contact_report(result: ContactResult, validation: dict | None) -> dict:
         out["validation"] = {"after": {"contacts": contacts}}
         if "tracker" in validation:
             out["validation"]["after"]["tracker"] = validation["tracker"].as_dict()
-    return out
+    return {**out, **extra}
 
 
 def _print_summary(name: str, result: ContactResult, validation: dict | None) -> None:

@@ -18,6 +18,7 @@ from ..view.report_file import check_report, read_report
 from ..view.report_page import report_page, write_report_page
 
 if TYPE_CHECKING:
+    from ..engine.contact_fit import ContactResult
     from ..engine.result import CalibrationResult
     from ..measurements.measurement_set import MeasurementSet
     from ..robot.model import KinematicModel
@@ -60,14 +61,30 @@ def calibration_page(
 ) -> str:
     """The page of a calibration just made, with its 3D view (nominal, calibrated, the data through
     the registration); without the view, and a warning, when it cannot be drawn."""
-    view_html = None
+    options = ViewOptions(registration=result.registration.fitted)
+    view_html = _view_or_none(model, result.fit.calibrated, data, options)
+    return report_page(check_report(report), view_html)
+
+
+def contact_calibration_page(report: dict, model: KinematicModel, result: ContactResult) -> str:
+    """The page of a contact calibration just made, with its 3D view (nominal and calibrated;
+    contacts measure no points to draw)."""
+    view_html = _view_or_none(model, result.fit.calibrated, None, ViewOptions())
+    return report_page(check_report(report), view_html)
+
+
+def _view_or_none(
+    model: KinematicModel,
+    calibrated: KinematicModel,
+    data: MeasurementSet | None,
+    options: ViewOptions,
+) -> str | None:
+    """The 3D view's page, or None (and a warning) when it cannot be drawn."""
     try:
-        view_html, _ = scene_html(
-            model, result.fit.calibrated, data, ViewOptions(registration=result.registration.fitted)
-        )
+        return scene_html(model, calibrated, data, options)[0]
     except ModcalError as err:
         log.warning("the report page has no 3D view: %s", err)
-    return report_page(check_report(report), view_html)
+        return None
 
 
 def _rms_text(section: dict) -> str:

@@ -18,7 +18,12 @@ from ..engine.error_model import ErrorLayout
 from ..engine.identify import Problem, evaluate, identify
 from ..exceptions import ModcalError
 from ..files import refuse_overwriting_inputs, write_all_atomic
-from ..output.calibration import Calibration, calibration_of, load_calibration
+from ..output.calibration import (
+    Calibration,
+    calibration_between,
+    calibration_of,
+    load_calibration,
+)
 from ..output.export import calibration_hash
 from ..robot.model import KinematicModel
 from ..ros.ik_structure import axis_relations, structure_summary
@@ -36,9 +41,10 @@ from ..yaml_files import load_yaml
 from .inputs import input_files, load_robot
 
 if TYPE_CHECKING:
+    from ..engine.contact_fit import ContactResult
     from ..engine.diagnostics import ErrorStats
     from ..engine.registration import Registration
-    from ..engine.result import CalibrationResult
+    from ..engine.result import CalibrationResult, RobotFit
     from ..measurements.measurement_set import MeasurementSet
 
 HASH_CARRIED = (
@@ -65,10 +71,10 @@ class RosOutputs:
         self,
         model: KinematicModel,
         calibration: Calibration,
-        result: CalibrationResult | None = None,
+        fit: RobotFit | None = None,
     ) -> tuple[list, dict]:
         """[(path, text)] to write and the report's ``ur_kinematics`` section (empty without
-        one)."""
+        one); ``fit``: the calibration's robot fit, whose std the offsets carry."""
         out, section = [], {}
         if self.overlay_path:
             out.append((self.overlay_path, xacro_overlay_yaml(model, calibration)))
@@ -87,7 +93,7 @@ class RosOutputs:
                 *lines,
             ]
             out.append((self.ur_path, ur_kinematics_yaml(kinematics, digest, comments)))
-            offsets = [_with_std(o.as_dict(), result) for o in kinematics.offsets]
+            offsets = [_with_std(o.as_dict(), fit) for o in kinematics.offsets]
             section = {
                 "file": self.ur_path,
                 "hash": digest,
@@ -101,13 +107,13 @@ class RosOutputs:
         return out, section
 
 
-def _with_std(entry: dict, result) -> dict:
+def _with_std(entry: dict, fit: RobotFit | None) -> dict:
     """An offset entry with the std [m, rad] of its block's parameters when a calibration found
     it."""
-    if result is not None and f"{entry['joint']}.dx" in result.fit.layout.names:
-        k = result.fit.layout.index(f"{entry['joint']}.dx")
-        entry["std"] = [float(v) for v in result.fit.std[k : k + 6]]
-        entry["identifiable"] = [bool(v) for v in result.fit.identifiable[k : k + 6]]
+    if fit is not None and f"{entry['joint']}.dx" in fit.layout.names:
+        k = fit.layout.index(f"{entry['joint']}.dx")
+        entry["std"] = [float(v) for v in fit.std[k : k + 6]]
+        entry["identifiable"] = [bool(v) for v in fit.identifiable[k : k + 6]]
     return entry
 
 
@@ -256,11 +262,32 @@ def calibrate_texts(
     relations = (
         axis_relations(model, result.fit.calibrated, result) if result.fit.calibrated.rigid else []
     )
+    return _ros_texts(outputs, model, relations, calibration_of(result), result.fit)
+
+
+def contact_texts(
+    outputs: RosOutputs, model: KinematicModel, result: ContactResult
+) -> tuple[list, dict]:
+    """:func:`calibrate_texts` of a contact calibration: the same files from its calibrated and
+    nominal robots; the axis relations without their std (a contact fit keeps no covariance)."""
+    fit = result.fit
+    relations = axis_relations(model, fit.calibrated) if fit.calibrated.rigid else []
+    calibration = calibration_between(fit.nominal, fit.calibrated, fit.layout)
+    return _ros_texts(outputs, model, relations, calibration, fit)
+
+
+def _ros_texts(
+    outputs: RosOutputs,
+    model: KinematicModel,
+    relations: list,
+    calibration: Calibration,
+    fit: RobotFit,
+) -> tuple[list, dict]:
     extra: dict = {"ik_structure": [r.as_dict() for r in relations]}
     if not (outputs.ur_path or outputs.overlay_path):
         return [], extra
     summary = structure_summary(relations)
     if summary:
         print(f"modcal: warning: {summary}", file=sys.stderr)
-    texts, section = outputs.texts(model, calibration_of(result), result)
+    texts, section = outputs.texts(model, calibration, fit)
     return texts, ({"ur_kinematics": section, **extra} if section else extra)

@@ -16,12 +16,17 @@ nominal triple), ``rpy_far`` says so and the quaternion is given.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
+from ..engine.contact_fit import ContactResult
 from ..engine.error_geometry import ErrorGeometry
+from ..engine.error_model import ErrorBlock
 from ..engine.identify import CalibrationResult
+from ..engine.priors import Tolerances
+from ..engine.result import RobotFit
 from ..robot.spatial import log6, relative
 from .export import RPY_FAR_RAD, calibrated_origins, origin_rpy
 
@@ -81,13 +86,29 @@ def _norm_std(vector: np.ndarray, covariance: np.ndarray) -> float:
 def origin_changes(result: CalibrationResult) -> tuple[OriginChange, ...]:
     """Every calibrated joint origin's change, the largest translation first (rigid
     calibrations)."""
-    model, layout = result.fit.nominal, result.fit.layout
-    geometry = ErrorGeometry(model, layout)
-    old = calibrated_origins(model, model, layout)
-    new = calibrated_origins(model, result.fit.calibrated, layout)
-    written = origin_rpy(model, result.fit.calibrated, layout)
     full = result.statistics.full_layout
     columns = {(b.kind, b.name): sl for b, sl in zip(full.blocks, full.slices)}
+
+    def covariance(block: ErrorBlock) -> np.ndarray:
+        sl = columns[(block.kind, block.name)]
+        return result.statistics.covariance[sl, sl]
+
+    return joint_origin_changes(result.fit, covariance, result.options.tolerances)
+
+
+def joint_origin_changes(
+    fit: RobotFit,
+    block_covariance: Callable[[ErrorBlock], np.ndarray],
+    tolerances: Tolerances,
+) -> tuple[OriginChange, ...]:
+    """Every joint origin ``fit`` calibrated, its change with the std ``block_covariance`` (the
+    covariance of one block's parameters, SI) gives and the joint's ``tolerances``; the largest
+    translation first."""
+    model, layout = fit.nominal, fit.layout
+    geometry = ErrorGeometry(model, layout)
+    old = calibrated_origins(model, model, layout)
+    new = calibrated_origins(model, fit.calibrated, layout)
+    written = origin_rpy(model, fit.calibrated, layout)
     out = []
     for k, block in enumerate(layout.blocks):
         if block.name not in new or not block.is_geometry:
@@ -97,12 +118,12 @@ def origin_changes(result: CalibrationResult) -> tuple[OriginChange, ...]:
             after[:3, 3] - before[:3, 3]
         )  # the xyz change, in the joint's frame
         turned = log6(relative(before, after))[3:]
-        sl = columns[(block.kind, block.name)]
-        J = np.eye(6, sl.stop - sl.start)
+        covariance = block_covariance(block)
+        J = np.eye(6, covariance.shape[0])
         if block.offset:
             J[:, 6] = geometry.block_twists[k]
-        C = J @ result.statistics.covariance[sl, sl] @ J.T
-        tol_m, tol_rad = result.options.tolerances.of_joint(block.name)
+        C = J @ covariance @ J.T
+        tol_m, tol_rad = tolerances.of_joint(block.name)
         rpy = written[block.name]
         out.append(
             OriginChange(
@@ -137,3 +158,18 @@ def implausible_warning(changes: tuple[OriginChange, ...]) -> str | None:
         f"{PLAUSIBLE_STD:g} std: {named}; check the tolerances, or the robot and the data "
         "(the report's 'origin_changes')"
     )
+
+
+def contact_origin_changes(
+    result: ContactResult, tolerances: Tolerances
+) -> tuple[OriginChange, ...]:
+    """:func:`joint_origin_changes` of a contact calibration. Its std come from each parameter's
+    own std: a contact fit keeps no covariance, so the correlations within a joint's block are
+    left out."""
+    fit = result.fit
+    slices = {(b.kind, b.name): sl for b, sl in zip(fit.layout.blocks, fit.layout.slices)}
+
+    def covariance(block: ErrorBlock) -> np.ndarray:
+        return np.diag(np.asarray(fit.std)[slices[(block.kind, block.name)]] ** 2)
+
+    return joint_origin_changes(fit, covariance, tolerances)

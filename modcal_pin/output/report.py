@@ -9,6 +9,8 @@ import numpy as np
 from .. import __version__
 from ..engine.error_model import ErrorLayout
 from ..engine.identify import CalibrationResult, ErrorStats
+from ..engine.priors import Tolerances
+from ..engine.result import RobotFit
 from ..measurements.measurement_set import MeasurementSet
 from .calibration import calibration_of
 from .origin_changes import origin_changes
@@ -38,18 +40,23 @@ def _unit(layout: ErrorLayout, k: int) -> str:
 
 
 def _parameters(result: CalibrationResult) -> list[dict]:
+    """The robot's error parameters of a calibration (:func:`parameter_entries`)."""
+    return parameter_entries(result.fit, result.options.tolerances)
+
+
+def parameter_entries(fit: RobotFit, tolerances: Tolerances) -> list[dict]:
     """The robot's error parameters: name, value, std, tolerance (the prior's std), unit, and
     whether identifiable on its own."""
-    layout = result.fit.layout
-    tolerance = result.options.tolerances.std(layout)
+    layout = fit.layout
+    tolerance = tolerances.std(layout)
     return [
         {
             "name": name,
-            "value": float(result.fit.parameters.values[k]),
-            "std": float(result.fit.std[k]),
+            "value": float(fit.parameters.values[k]),
+            "std": float(fit.std[k]),
             "tolerance": float(tolerance[k]),
             "unit": _unit(layout, k),
-            "identifiable": bool(result.fit.identifiable[k]),
+            "identifiable": bool(fit.identifiable[k]),
         }
         for k, name in enumerate(layout.names)
     ]
@@ -141,6 +148,12 @@ UNITS = (
 )
 
 
+def error_model_name(layout: ErrorLayout) -> str:
+    """ "7-parameter" when a joint block carries a joint offset, else "6-parameter"."""
+    offsets = any(b.offset and b.kind == "joint" for b in layout.blocks)
+    return "7-parameter" if offsets else "6-parameter"
+
+
 def _head(result: CalibrationResult) -> dict:
     """The report's versions, the robot and its error model, and how the fit ran."""
     return {
@@ -150,9 +163,7 @@ def _head(result: CalibrationResult) -> dict:
         "source": result.fit.nominal.source,
         "frames": list(result.fit.nominal.frames),
         "measure": result.measure,
-        "error_model": "7-parameter"
-        if any(b.offset and b.kind == "joint" for b in result.fit.layout.blocks)
-        else "6-parameter",
+        "error_model": error_model_name(result.fit.layout),
         "blocks": [{"kind": b.kind, "name": b.name} for b in result.fit.layout.blocks],
         "n_parameters": result.fit.n_parameters,
         "n_identifiable": result.statistics.n_identifiable,

@@ -29,7 +29,7 @@ def _errors(
     return position, rotation_angle(np.swapaxes(predicted[:, :3, :3], 1, 2) @ data.rotations)
 
 
-def _floats(values: np.ndarray) -> list:
+def json_floats(values: np.ndarray) -> list:
     """JSON-ready floats, rounded to 12 significant digits (pm and nrad stay exact; the file stays
     small)."""
     return [float(f"{v:.12g}") for v in np.asarray(values, dtype=float).reshape(-1)]
@@ -52,13 +52,13 @@ def data_rows(result: CalibrationResult, data: MeasurementSet, outliers: bool = 
     out: dict = {
         "n": len(data),
         "point": [keys[k] for k in point_index],
-        "joint_values": [_floats(row) for row in values],
-        "position_before_m": _floats(before[0]),
-        "position_after_m": _floats(after[0]),
+        "joint_values": [json_floats(row) for row in values],
+        "position_before_m": json_floats(before[0]),
+        "position_after_m": json_floats(after[0]),
     }
     if before[1] is not None and after[1] is not None:
-        out["orientation_before_rad"] = _floats(before[1])
-        out["orientation_after_rad"] = _floats(after[1])
+        out["orientation_before_rad"] = json_floats(before[1])
+        out["orientation_after_rad"] = json_floats(after[1])
     if outliers:
         flagged = np.zeros(len(data), bool)
         flagged[[o.row for o in result.statistics.outliers]] = True

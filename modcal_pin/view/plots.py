@@ -35,13 +35,15 @@ _PROLOG = re.compile(r"^.*?(?=<svg)", re.S)
 
 @dataclass(frozen=True)
 class Quantity:
-    """One residual kind of a set of rows: ``label`` ("position"), ``unit`` ("mm"), before/after per
-    row."""
+    """One residual kind of a set of rows: ``label`` ("position"), ``unit`` ("mm"), the residual's
+    length per row before (None: not known) and after, and ``dof``, the number of noisy
+    components each length is made of (3 for a point, 1 for a distance)."""
 
     label: str
     unit: str
-    before: np.ndarray
+    before: np.ndarray | None
     after: np.ndarray
+    dof: int = 3
 
 
 @dataclass(frozen=True)
@@ -115,6 +117,32 @@ def _raster(n: int) -> bool:
     return n > RASTER_ABOVE
 
 
+def _ring_outliers(ax, x: np.ndarray, after: np.ndarray, order: np.ndarray, flagged) -> None:
+    """The flagged rows (positions ``flagged`` in the sorted ``after``) ringed and labelled with
+    their row numbers ``order[k]``, staggered so that neighbours stay legible."""
+    if not flagged.size:
+        return
+    ax.scatter(
+        x[flagged],
+        after[flagged],
+        s=40,
+        facecolors="none",
+        edgecolors=OUTLIER,
+        linewidths=1.2,
+        label="flagged outlier",
+    )
+    for n, k in enumerate(flagged[:MAX_LABELLED_OUTLIERS]):
+        ax.annotate(
+            str(order[k]),
+            (x[k], after[k]),
+            textcoords="offset points",
+            xytext=(6 + 14 * (n % 4), -12 - 9 * (n % 4)),
+            fontsize=7,
+            color=OUTLIER,
+            arrowprops={"arrowstyle": "-", "color": OUTLIER, "linewidth": 0.5},
+        )
+
+
 def residuals_by_row(sets: list[RowSet]) -> str:
     """Each row's residual before and after, rows sorted by the residual after; flagged outliers
     ringed and labelled with their row numbers (0-based data rows)."""
@@ -127,36 +155,21 @@ def residuals_by_row(sets: list[RowSet]) -> str:
             order = np.argsort(-q.after, kind="stable")
             x = np.arange(len(order))
             raster = _raster(len(order))
-            ax.scatter(
-                x, q.before[order], s=6, color=BEFORE, label="before (nominal)", rasterized=raster
-            )
+            if q.before is not None:
+                ax.scatter(
+                    x,
+                    q.before[order],
+                    s=6,
+                    color=BEFORE,
+                    label="before (nominal)",
+                    rasterized=raster,
+                )
             ax.scatter(
                 x, q.after[order], s=6, color=AFTER, label="after (calibrated)", rasterized=raster
             )
-            flagged = np.flatnonzero(rows.outlier[order])
-            if flagged.size:
-                ax.scatter(
-                    x[flagged],
-                    q.after[order][flagged],
-                    s=40,
-                    facecolors="none",
-                    edgecolors=OUTLIER,
-                    linewidths=1.2,
-                    label="flagged outlier",
-                )
-                for n, k in enumerate(
-                    flagged[:MAX_LABELLED_OUTLIERS]
-                ):  # staggered, so that neighbours stay legible
-                    ax.annotate(
-                        str(order[k]),
-                        (x[k], q.after[order][k]),
-                        textcoords="offset points",
-                        xytext=(6 + 14 * (n % 4), -12 - 9 * (n % 4)),
-                        fontsize=7,
-                        color=OUTLIER,
-                        arrowprops={"arrowstyle": "-", "color": OUTLIER, "linewidth": 0.5},
-                    )
-            if q.before.min(initial=1.0) > 0 and q.after.min(initial=1.0) > 0:
+            _ring_outliers(ax, x, q.after[order], order, np.flatnonzero(rows.outlier[order]))
+            before = q.after if q.before is None else q.before
+            if before.min(initial=1.0) > 0 and q.after.min(initial=1.0) > 0:
                 ax.set_yscale("log")
                 ax.yaxis.set_minor_formatter(
                     plt.NullFormatter()
@@ -171,10 +184,11 @@ def residuals_by_row(sets: list[RowSet]) -> str:
     return svg_text(figure)
 
 
-def maxwell_density(r: np.ndarray, sigma: float) -> np.ndarray:
-    """Density of the length of a 3-D vector of independent N(0, sigma^2) components (Maxwell
-    law)."""
-    return math.sqrt(2 / math.pi) * r**2 / sigma**3 * np.exp(-(r**2) / (2 * sigma**2))
+def chi_density(r: np.ndarray, sigma: float, dof: int = 3) -> np.ndarray:
+    """Density of the length of a ``dof``-D vector of independent N(0, sigma^2) components: the
+    chi law (3: Maxwell, 2: Rayleigh, 1: half-normal)."""
+    scale = 2 ** (dof / 2 - 1) * math.gamma(dof / 2) * sigma**dof
+    return r ** (dof - 1) * np.exp(-(r**2) / (2 * sigma**2)) / scale
 
 
 def residual_histograms(sets: list[RowSet], noise: dict[str, list[tuple[str, float]]]) -> str:
@@ -186,12 +200,13 @@ def residual_histograms(sets: list[RowSet], noise: dict[str, list[tuple[str, flo
     labels = list(dict.fromkeys(q.label for s in sets for q in s.quantities))
     figure, axes = plt.subplots(1, len(labels), figsize=(5.2 * len(labels), 3.1), squeeze=False)
     for ax, label in zip(axes[0], labels):
-        unit = ""
+        unit, dof = "", 3
         top = 0.0
         for rows, colour in zip(sets, (AFTER, HELD_OUT)):
             for q in rows.quantities:
                 if q.label == label:
-                    unit, top = q.unit, max(top, float(np.max(q.after, initial=0.0)))
+                    unit, dof = q.unit, q.dof
+                    top = max(top, float(np.max(q.after, initial=0.0)))
                     ax.hist(
                         q.after,
                         bins=min(60, max(8, len(q.after) // 8)),
@@ -204,7 +219,7 @@ def residual_histograms(sets: list[RowSet], noise: dict[str, list[tuple[str, flo
         for (what, sigma), style in zip(noise.get(label, []), ("-", "--", ":")):
             ax.plot(
                 r,
-                maxwell_density(r, sigma),
+                chi_density(r, sigma, dof),
                 style,
                 color=NOISE,
                 linewidth=1.2,

@@ -24,6 +24,35 @@ REQUIRED = (
 )
 
 
+CONTACT_REQUIRED = (
+    "model",
+    "measure",
+    "n_parameters",
+    "n_identifiable",
+    "iterations",
+    "converged",
+    "calibration",
+    "registration",
+    "parameters",
+)
+
+
+def _check_contacts(report: dict, name: str) -> None:
+    """A contact report's ``calibration.contacts``: each kind's RMS distance before and after."""
+    kinds = (report["calibration"] or {}).get("contacts")
+    if not isinstance(kinds, dict) or not kinds:
+        raise InvalidValueError(
+            f"{name} lacks calibration.contacts; not a complete modcal contact calibration report"
+        )
+    for kind, stages in kinds.items():
+        for stage in ("before", "after"):
+            if "rms_m" not in ((stages or {}).get(stage) or {}):
+                raise InvalidValueError(
+                    f"{name} lacks calibration.contacts.{kind}.{stage}.rms_m; not a complete "
+                    "modcal contact calibration report"
+                )
+
+
 def check_report(report: object, name: str = "the report") -> dict:
     """``report`` if it is a calibration report of this version with the keys the page reads; else
     an :class:`InvalidValueError` naming what is wrong."""
@@ -32,12 +61,6 @@ def check_report(report: object, name: str = "the report") -> dict:
             f"{name} holds a JSON {type(report).__name__}, not a modcal calibrate report "
             "(a JSON object)"
         )
-    if report.get("measure") == "contacts":
-        raise InvalidValueError(
-            f"{name} is a contact calibration's report: the report page does not show contacts "
-            "yet (the summary modcal calibrate printed, and the report's calibration.contacts, "
-            "give the figures)"
-        )
     version = report.get("report_version")
     if version != REPORT_VERSION:
         found = "no report_version" if version is None else f"report_version {version!r}"
@@ -45,11 +68,15 @@ def check_report(report: object, name: str = "the report") -> dict:
             f"{name} has {found}; this modcal reads report_version {REPORT_VERSION} "
             "(write it again with this modcal's `calibrate --report`)"
         )
-    missing = [key for key in REQUIRED if key not in report]
+    contacts = report.get("measure") == "contacts"
+    missing = [key for key in (CONTACT_REQUIRED if contacts else REQUIRED) if key not in report]
     if missing:
         raise InvalidValueError(
             f"{name} lacks {', '.join(missing)}; not a complete modcal calibrate report"
         )
+    if contacts:
+        _check_contacts(report, name)
+        return report
     for stage in ("before", "after"):
         if "rms_position_m" not in (report["calibration"] or {}).get(stage, {}):
             raise InvalidValueError(

@@ -9,11 +9,9 @@ a ``data:`` URI), so the page opens offline and fetches nothing. The figures are
 
 from __future__ import annotations
 
-import base64
 import html
 import logging
 import os
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -21,8 +19,9 @@ import numpy as np
 from ..files import write_atomic
 from . import plots
 from .html import check_output
-from .png import screenshot_page
 from .report_compliance import compliance_section
+from .report_contacts import contact_page
+from .report_parts import Figure, figure_html, origin_change_figure, page_html, view_block
 from .report_sections import (
     error_table,
     generic_sections,
@@ -36,31 +35,6 @@ from .report_sections import (
 )
 
 log = logging.getLogger(__name__)
-
-STYLE = """
-body {
-  font-family: sans-serif; margin: 1.5em auto; padding: 0 1em; max-width: 1180px; color: #222;
-}
-table { border-collapse: collapse; margin: 0.5em 0; font-size: 0.9em; }
-th, td { border: 1px solid #ccc; padding: 2px 8px; text-align: left; vertical-align: top; }
-table.nested th, table.nested td { border-color: #e2e2e2; }
-tr.unidentifiable td { color: #888; }
-figure { margin: 1em 0; } figcaption { font-size: 0.9em; color: #444; max-width: 60em; }
-svg { max-width: 100%; height: auto; }
-iframe.view { width: 100%; height: 640px; border: 1px solid #ccc; }
-img.view { max-width: 100%; border: 1px solid #ccc; }
-.warning { color: #a33; }
-"""
-
-
-@dataclass(frozen=True)
-class Figure:
-    """A figure of the page: its anchor, title, inline SVG and what to look for in it."""
-
-    key: str
-    title: str
-    svg: str
-    look_for: str
 
 
 def _row_set(name: str, rows: dict) -> plots.RowSet:
@@ -115,83 +89,6 @@ def noise_levels(report: dict) -> dict[str, list[tuple[str, float]]]:
     return out
 
 
-def _twist_changes(report: dict):
-    """Per joint block: the length of its identified twist, translation and rotation [mm, mrad], and
-    their stds (the components' combined), from the parameters."""
-    joints = [b["name"] for b in report.get("blocks", []) if b.get("kind") == "joint"]
-    values = {p["name"]: (p["value"], p["std"]) for p in report["parameters"]}
-    out = []
-    for joint in joints:
-        parts = {
-            axis: values.get(f"{joint}.{axis}", (0.0, 0.0))
-            for axis in ("dx", "dy", "dz", "rx", "ry", "rz", "dq")
-        }
-        t = np.array([parts[a] for a in ("dx", "dy", "dz")])
-        r = np.array([parts[a] for a in ("rx", "ry", "rz", "dq")])
-        out.append(
-            (
-                joint,
-                1e3 * np.linalg.norm(t[:, 0]),
-                1e3 * np.linalg.norm(r[:, 0]),
-                1e3 * np.linalg.norm(t[:, 1]),
-                1e3 * np.linalg.norm(r[:, 1]),
-            )
-        )
-    return out
-
-
-def _origin_change_figure(report: dict) -> Figure | None:
-    """Each joint's change: the report's ``origin_changes`` (the URDF's change, with std and
-    tolerance) when it has them, else the length of each identified twist."""
-    changes = report.get("origin_changes")
-    keys = ("joint", "translation_m", "rotation_rad")
-    if (
-        isinstance(changes, list)
-        and changes
-        and all(isinstance(c, dict) and all(k in c for k in keys) for c in changes)
-    ):
-        joints = [c["joint"] for c in changes]
-        column = lambda key: np.array([1e3 * float(c.get(key) or 0.0) for c in changes])  # noqa: E731
-        tolerance = (
-            (column("tolerance_m"), column("tolerance_rad"))
-            if all("tolerance_m" in c and "tolerance_rad" in c for c in changes)
-            else None
-        )
-        svg = plots.origin_changes(
-            joints,
-            column("translation_m"),
-            column("rotation_rad"),
-            column("translation_std_m"),
-            column("rotation_std_rad"),
-            tolerance,
-        )
-        what = (
-            "The change the calibrated URDF makes to each joint origin (the report's "
-            "origin_changes, largest first), translation and rotation, with 1-std error bars and "
-            "the joint's tolerance as a black tick."
-        )
-    else:
-        twists = _twist_changes(report)
-        if not twists:
-            return None
-        joints, t, r, t_std, r_std = (list(c) for c in zip(*twists))
-        svg = plots.origin_changes(
-            joints, np.array(t), np.array(r), np.array(t_std), np.array(r_std)
-        )
-        what = (
-            "The length of each joint's identified twist: translation |dx, dy, dz| and rotation "
-            "|rx, ry, rz, dq|, with the standard deviations of the "
-            "components combined as error bars."
-        )
-    return Figure(
-        "origin-changes",
-        "Change of each joint origin",
-        svg,
-        what + " Changes of a few mm / mrad are machining and assembly; a change many times its "
-        "tolerance, or a large change with a large bar, is a direction the data barely see.",
-    )
-
-
 def _row_figures(report: dict, sets: list[plots.RowSet]) -> list[Figure]:
     rows = report["rows"]
     return [
@@ -232,7 +129,7 @@ def figures(report: dict) -> list[Figure]:
     """The page's figures: those of the rows (when present), origin changes and singular values."""
     sets = row_sets(report)
     out = _row_figures(report, sets) if sets else []
-    change = _origin_change_figure(report)
+    change = origin_change_figure(report)
     if change is not None:
         out.append(change)
     if report.get("singular_values"):
@@ -252,31 +149,11 @@ def figures(report: dict) -> list[Figure]:
     return out
 
 
-def view_block(view_html: str | None = None, view_png: bytes | None = None) -> str:
-    """The 3D view inlined: the meshcat page in an ``iframe`` (``srcdoc``), or a PNG as a ``data:``
-    URI."""
-    if view_html is not None:
-        page = screenshot_page(view_html)  # the scene drawn before the load event, controls hidden
-        srcdoc = html.escape(page, quote=True)
-        return f'<iframe class="view" title="3D view" srcdoc="{srcdoc}"></iframe>'
-    if view_png is not None:
-        data = base64.b64encode(view_png).decode("ascii")
-        return f'<img class="view" alt="3D view" src="data:image/png;base64,{data}">'
-    return (
-        "<p>No 3D view: give one with <code>modcal report --view VIEW.html</code> (or a PNG), or "
-        "make the page with <code>modcal calibrate --html</code>.</p>"
-    )
-
-
-def _figure_html(figure: Figure) -> str:
-    return (
-        f'<figure id="{figure.key}"><h2>{html.escape(figure.title)}</h2>{figure.svg}'
-        f"<figcaption>{html.escape(figure.look_for)}</figcaption></figure>"
-    )
-
-
 def report_page(report: dict, view_html: str | None = None, view_png: bytes | None = None) -> str:
-    """The report page (HTML text) of a checked report dict (:func:`.report_file.check_report`)."""
+    """The report page (HTML text) of a checked report dict (:func:`.report_file.check_report`);
+    a contact calibration's is :func:`.report_contacts.contact_page`."""
+    if report["measure"] == "contacts":
+        return contact_page(report, view_html, view_png)
     title = f"modcal calibration report: {report['model']}"
     warnings = report.get("warnings") or []
     body = [
@@ -292,7 +169,7 @@ def report_page(report: dict, view_html: str | None = None, view_png: bytes | No
         "<h3>Outliers (0-based data rows)</h3>",
         outlier_table(report),
         "</section>",
-        *(_figure_html(f) for f in figures(report)),
+        *(figure_html(f) for f in figures(report)),
         '<section id="parameters"><h2>Parameters</h2>',
         parameter_table(report),
         "<h3>Combinations the data cannot see (left at their nominal values)</h3>",
@@ -306,11 +183,7 @@ def report_page(report: dict, view_html: str | None = None, view_png: bytes | No
         view_block(view_html, view_png),
         "</section>",
     ]
-    return (
-        '<!DOCTYPE html>\n<html lang="en"><head><meta '
-        f'charset="utf-8"><title>{html.escape(title)}</title>'
-        f"<style>{STYLE}</style></head><body>\n" + "\n".join(body) + "\n</body></html>\n"
-    )
+    return page_html(title, body)
 
 
 def write_report_page(

@@ -89,8 +89,9 @@ def _stats_cells(stats: dict | None) -> str:
     return "".join(f"<td>{_e(c)}</td>" for c in cells)
 
 
-def error_table(report: dict) -> str:
-    """RMS and max errors before and after, on the calibration rows and (when present) held out."""
+def stats_table(sections: dict[str, dict | None], css: str = "errors") -> str:
+    """RMS and max errors before and after of ``sections`` ({"calibration" | "validation":
+    {before, after}}, either absent or None), one row per stage present."""
     head = (
         "<tr><th>data</th><th>robot</th><th>rows</th><th>RMS position</th><th>max position</th>"
         "<th>RMS orientation</th><th>max orientation</th></tr>"
@@ -99,13 +100,18 @@ def error_table(report: dict) -> str:
     stages = (("before", "nominal, registered"), ("after", "calibrated"))
     for section, what in (("calibration", "calibration"), ("validation", "held-out")):
         for stage, robot in stages:
-            stats = (report.get(section) or {}).get(stage)
+            stats = (sections.get(section) or {}).get(stage)
             if stats is not None:
                 rows.append(
                     f'<tr class="{section}-{stage}"><td>{what}</td><td>{robot}</td>'
                     f"{_stats_cells(stats)}</tr>"
                 )
-    return f'<table class="errors">{head}{"".join(rows)}</table>'
+    return f'<table class="{css}">{head}{"".join(rows)}</table>'
+
+
+def error_table(report: dict) -> str:
+    """RMS and max errors before and after, on the calibration rows and (when present) held out."""
+    return stats_table({s: report.get(s) for s in ("calibration", "validation")})
 
 
 def _per_point_table(value: dict) -> str | None:
