@@ -206,9 +206,16 @@ def test_in_device_frame_needs_tracker_rows(tmp_path, capsys):
                  "--device-frame", "0.5,-0.2,0.1,0,0,0.3"]) == 0  # fmt: skip
     merged(tracker, touches, both)
     out, report = tmp_path / "cell.urdf", tmp_path / "r.json"
+    page = tmp_path / "page.html"
     code, _, err = run(capsys, "calibrate", *robot, both, "--in-device-frame", "cell",
-                       "-o", out, "--report", report)  # fmt: skip
+                       "-o", out, "--report", report, "--html", page)  # fmt: skip
     assert code == 0, err
+    tracker = json.loads(report.read_text())["calibration"]["tracker"]
+    rows = _table(page.read_text(), "tracker-errors")
+    assert [r[1] for r in rows] == ["nominal, registered", "calibrated"]
+    for row, stage in zip(rows, ("before", "after")):
+        assert int(row[2]) == tracker[stage]["n"]
+        assert abs(_value(row[3], "mm") - tracker[stage]["rms_position_m"] * 1e3) <= 5e-5
     device = np.array(json.loads(report.read_text())["registration"]["tracker"]["base"]["matrix"])
     drawn = pin.SE3(pin.rpy.rpyToMatrix(0, 0, 0.3), np.array([0.5, -0.2, 0.1]))
     assert np.abs(device - drawn.inverse().homogeneous).max() < 5e-3  # as simulate drew it
@@ -218,3 +225,37 @@ def test_in_device_frame_needs_tracker_rows(tmp_path, capsys):
     pin.framesForwardKinematics(model, data, q)
     cell = data.oMf[model.getFrameId("base_link")].homogeneous
     assert np.abs(cell - device).max() < 1e-9  # the robot's base where the tracker saw it
+
+
+def test_a_fixed_point_calibrations_page_shows_its_points(tmp_path, capsys):
+    robot = ["ur10", "--tool", "tool0"]
+    touches, report, page = tmp_path / "p.csv", tmp_path / "r.json", tmp_path / "page.html"
+    assert main(["simulate", *robot, "--contacts", "point", "--targets", "2", "--poses", "12",
+                 "-o", str(touches), *NOISE]) == 0  # fmt: skip
+    code, _, err = run(capsys, "calibrate", *robot, touches, "--report", report, "--html", page)
+    assert code == 0, err
+    found, text = json.loads(report.read_text()), page.read_text()
+    points = _table(text, "points")
+    assert [p[0] for p in points] == list(found["registration"]["points"])
+    for row in points:
+        xyz = np.array(found["registration"]["points"][row[0]]["xyz"]) * 1e3
+        assert np.abs(np.array([_value(v, "mm") for v in row[1:4]]) - xyz).max() <= 5e-5
+    [before, after] = _table(text, "contact-errors")
+    figures = found["calibration"]["contacts"]["point"]
+    assert abs(_value(after[4], "mm") - figures["after"]["rms_m"] * 1e3) <= 5e-5
+    assert before[5] == after[5] == ""  # no tilts
+    part = found["rows"]["calibration"]["point"]
+    assert abs(_rms(part["point_m"]) - figures["after"]["rms_m"]) < 1e-12
+    assert '<figure id="histograms-point">' in text
+
+
+@pytest.mark.parametrize("dof", [1, 2, 3])
+def test_the_noise_curve_is_the_density_of_a_residual_length(dof):
+    from modcal_pin.view.plots import chi_density
+
+    rng = np.random.default_rng(dof)
+    sigma = 0.02
+    lengths = np.linalg.norm(rng.normal(0, sigma, (200_000, dof)), axis=1)
+    counts, edges = np.histogram(lengths, bins=40, range=(0, 5 * sigma), density=True)
+    middle = (edges[1:] + edges[:-1]) / 2
+    assert np.abs(counts - chi_density(middle, sigma, dof)).max() < 0.03 * counts.max()

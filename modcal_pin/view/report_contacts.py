@@ -172,7 +172,7 @@ def contact_summary_html(report: dict) -> str:
         ("measured frames", ", ".join(report.get("frames", []))),
         ("chain from", report.get("base_frame") or "the robot's root"),
         ("data files", ", ".join(f"{k}: {v}" for k, v in files.items() if v) or "not recorded"),
-        ("touches", touches + " (distances: pairs)"),
+        ("touches", touches + (" (distances: pairs)" if "distance" in kinds else "")),
         ("measure", f"contacts, {report.get('error_model', '')}"),
         (
             "identifiable",
