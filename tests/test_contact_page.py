@@ -202,6 +202,11 @@ def test_in_device_frame_needs_tracker_rows(tmp_path, capsys):
     )
     assert code == 1 and "has no device frame" in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "x.urdf").exists()
+    code, _, err = run(
+        capsys, "calibrate", *robot, touches, "--keep-structure", "-o", tmp_path / "x.urdf"
+    )
+    assert code == 1 and "covariance" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "x.urdf").exists()
     assert main(["simulate", *robot, "--poses", "30", "-o", str(tracker), *NOISE,
                  "--device-frame", "0.5,-0.2,0.1,0,0,0.3"]) == 0  # fmt: skip
     merged(tracker, touches, both)

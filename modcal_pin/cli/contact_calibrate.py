@@ -38,7 +38,15 @@ NO_DEVICE_FRAME = (
 )
 
 
+NO_KEEP_STRUCTURE = (
+    "--keep-structure: not for contact calibrations; it moves the calibration in the metric of "
+    "its covariance, which a contact fit does not keep"
+)
+
+
 def run_contact_calibrate(args: argparse.Namespace) -> int:
+    if getattr(args, "keep_structure", False):
+        raise ModcalError(NO_KEEP_STRUCTURE)
     model = load_robot(args)
     ros = ros_outputs(args, model, args.ur_kinematics, args.xacro_overlay)
     options = csv_options(args, model)
