@@ -54,6 +54,7 @@ ORDER = [
     "engine.regressor_columns",
     "engine.residuals",
     "engine.reduction",
+    "engine.equations",
     "engine.objective",
     "engine.priors",
     "engine.options",

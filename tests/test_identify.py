@@ -288,3 +288,27 @@ def test_unidentifiable_combinations_do_not_depend_on_the_basis_scale():
         assert texts is None or found == texts, (scale, found, texts)
         texts = found
     assert texts == ["0.5*c + d", "b"]
+
+
+@pytest.mark.parametrize(
+    "measure,options",
+    [
+        ("pose", dict(noise_m=5e-5, noise_rad=1e-4)),  # one weight for every pose equation
+        ("pose", dict(noise_m=5e-5, noise_rad=1e-4, loss="huber")),  # weights per row
+        ("pose", dict(noise_m=5e-5, noise_rad=1e-4, length_unit_m=1e-3)),  # scaled columns
+        ("position", dict(noise_m=5e-5)),
+    ],
+)
+def test_position_std_of_the_rows_is_the_prediction_std_at_their_configurations(measure, options):
+    """The fit's per-row position std (taken from the last reduction's equations where it kept
+    them) against :func:`predicted_position_std`, which makes its own Jacobian."""
+    from modcal_pin.planning.prediction import predicted_position_std
+
+    model = arm("ur10")
+    truth, _ = perturbed(model, seed=4)
+    data = dataset(truth, 3000, seed=4, measure=measure, noise_m=5e-5, noise_rad=1e-4)
+    result = identify(
+        Problem(model, data, error_layout(model), measure), IdentifyOptions(**options)
+    )
+    expected = np.linalg.norm(predicted_position_std(result, data.values_for(model.joints)), axis=1)
+    assert np.allclose(result.statistics.position_std_m, expected, rtol=1e-6, atol=0.0)

@@ -184,21 +184,22 @@ def find_outliers(
     score2 = raw2 / robust_spread(z) ** 2
     threshold = chi2_quantile(1.0 - OUTLIER_PROBABILITY, k)
     rows = np.flatnonzero((score2 > threshold) & (raw2 > threshold))
-    dpos = np.linalg.norm(data.positions - predicted[:, :3, 3], axis=1)
+    rows = rows[np.argsort(-score2[rows])]
+    dpos = np.linalg.norm(data.positions[rows] - predicted[rows, :3, 3], axis=1)
     angle = (
-        rotation_angle(np.swapaxes(predicted[:, :3, :3], 1, 2) @ data.rotations)
-        if measure == "pose"
+        rotation_angle(np.swapaxes(predicted[rows, :3, :3], 1, 2) @ data.rotations[rows])
+        if measure == "pose" and data.rotations is not None
         else None
     )
     return tuple(
         Outlier(
             int(i),
             keys[point_index[i]],
-            float(dpos[i]),
-            None if angle is None else float(angle[i]),
+            float(dpos[j]),
+            None if angle is None else float(angle[j]),
             float(np.sqrt(score2[i] / k)),
         )
-        for i in rows[np.argsort(-score2[rows])]
+        for j, i in enumerate(rows)
     )
 
 

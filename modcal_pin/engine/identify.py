@@ -211,13 +211,16 @@ def _misfit(problem: Problem, solver: Solver, fitted: Fit, noise: dict) -> Misfi
 
 def _position_std(solver: Solver, fitted: Fit) -> np.ndarray:
     """The predicted position standard deviation at each data row [m] (norm over the axes; pose
-    data: in the marker frame, the same norm)."""
-    cov, n = fitted.covariance, solver.layout.size
-    position_std = np.empty(solver.parameterisation.rows)
-    for rows, J in solver.jacobian_blocks(fitted.state, 3):
-        Jt = np.transpose(J, (2, 1, 0)).reshape(n, -1)  # (n, 3 len): one matrix product
-        variance = np.sum((cov @ Jt) * Jt, axis=0).reshape(3, -1).sum(axis=0)
-        position_std[rows] = np.sqrt(np.maximum(variance, 0.0))
+    data: in the marker frame, the same norm): ``|L^T J_t|`` per row with ``L L^T`` the
+    covariance (its nonzero eigen-directions)."""
+    lam, U = np.linalg.eigh(fitted.covariance)
+    keep = lam > lam[-1] * 1e-15 if lam.size and lam[-1] > 0 else np.zeros(lam.size, bool)
+    factor = U[:, keep] * np.sqrt(lam[keep])  # (n, r)
+    position_std = np.zeros(solver.parameterisation.rows)
+    for rows, J in solver.translation_rows(fitted.state):
+        projected = factor.T @ np.transpose(J, (2, 1, 0)).reshape(len(factor), -1)  # (r, 3 len)
+        variance = np.einsum("ij,ij->j", projected, projected).reshape(3, -1).sum(axis=0)
+        position_std[rows] = np.sqrt(variance)
     return position_std
 
 
@@ -264,9 +267,12 @@ def _statistics(problem: Problem, solver: Solver, fitted: Fit, starts: tuple) ->
     data, measure, state, sub = problem.data, problem.kind, fitted.state, fitted.subspace
     nominal, start = starts
     lin, final = param.linearizer, state.linearization
+    before = error_stats(start.linearization.predicted, data, measure)
     return FitStatistics(
-        before=error_stats(start.linearization.predicted, data, measure),
-        before_raw=error_stats(nominal.linearization.predicted, data, measure),
+        before=before,
+        before_raw=before
+        if start is nominal
+        else error_stats(nominal.linearization.predicted, data, measure),
         after=error_stats(final.predicted, data, measure),
         sigma_scale=float(np.sqrt(fitted.sigma2)),
         noise=noise_report(solver, fitted),

@@ -20,13 +20,10 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..robot.kinematics import BLOCK_ROWS, row_blocks
-from .reduction import Reduced, RotationRows, reduce_blocks
+from .equations import Equations, Weighting
+from .reduction import RotationRows
 
 LOSSES = ("linear", "huber", "soft_l1", "cauchy")
-KEEP_BYTES = (
-    2**29
-)  # weighted Jacobian blocks kept for a second pass over them, at most (else evaluated again)
 MAD_TO_SIGMA = 1.4826  # median absolute deviation of a unit normal -> its standard deviation
 
 
@@ -102,63 +99,32 @@ class Objective:
             return float(np.sum(c * c * np.log1p(e2 / (c * c))))
         return float(np.sum(e2))
 
-    def reduced_from(
+    def equations(
         self,
         residuals: np.ndarray,
         jacobian_rows: Callable[[slice, np.ndarray], object],
-        n: int,
-        negligible: float = 0.0,
-        blocks_of_rows: list[slice] | None = None,
+        rows_of_blocks: list[slice] | None = None,
         rotation_rows: np.ndarray | None = None,
-    ) -> Reduced:
-        """The weighted least-squares problem ``min |y - A x|`` reduced to its n x n factor
-        (:func:`~modcal_pin.engine.reduction.reduce_blocks`; ``negligible``: the rank threshold the
-        factor must resolve, relative to the largest singular value, 0 for QR).
-        ``jacobian_rows(rows, out)`` writes the Jacobian of a slice of the measurement rows into the
-        zeros ``out`` (n, c, len): parameters first, then c residual components (the first c of k),
-        then the rows. It is asked for ``blocks_of_rows`` (default: :data:`BLOCK_ROWS` rows at a
-        time), and asked again for a second pass only beyond :data:`KEEP_BYTES` of them. A block
-        whose Jacobian is zero in most columns is handed on with its other columns only.
-        ``rotation_rows``: for pose rows, ``psi`` (n, n) with the Jacobian's rotation rows
-        ``J_t psi``; where the weights allow (:meth:`rotation_ratio`) only the translation rows are
-        asked for."""
-        N, k = residuals.shape
-        root = np.sqrt(self.robust_weights(residuals))[:, None]
-        unit = bool(np.all(self.scale == 1.0))
+    ) -> Equations:
+        """The weighted equations of the linearisation ``residuals`` (N, k), ``jacobian_rows``
+        (:class:`~modcal_pin.engine.equations.Equations`); ``rotation_rows``: for pose rows,
+        ``psi`` (n, n) with the Jacobian's rotation rows ``J_t psi``: where the weights allow
+        (:meth:`rotation_ratio`) only the translation rows are asked for."""
+        k = residuals.shape[1]
         ratio = self.rotation_ratio() if rotation_rows is not None and k == 6 else None
         c = k if ratio is None else 3  # the Jacobian's rows made
-        kept: list = []  # blocks kept for a second pass, up to KEEP_BYTES
-
-        def block(rows: slice) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
-            w = (self.w[rows, :c] * root[rows]).T
-            out = np.zeros((n + k // c, c, w.shape[1]))
-            jacobian_rows(rows, out[:n])
-            out[:n] *= w if unit else w * self.scale[:, None, None]
-            out[n] = residuals[rows, :c].T * w
-            if c < k:  # the rotation residuals, weighted as the translations (the ratio aside)
-                out[n + 1] = residuals[rows, c:].T * w
-            seen = np.flatnonzero(np.any(out[:n] != 0.0, axis=(1, 2)))
-            if 2 * len(seen) < n:  # [A_c | y]^T, the rows component by component
-                return seen, out[np.r_[seen, n : len(out)]].reshape(len(seen) + len(out) - n, -1)
-            return out.reshape(len(out), -1)
-
-        def blocks():
-            for i, rows in enumerate(blocks_of_rows or row_blocks(N, BLOCK_ROWS)):
-                if i < len(kept):
-                    yield kept[i]
-                    continue
-                out = block(rows)
-                size = out[1].nbytes if isinstance(out, tuple) else out.nbytes
-                if i == len(kept) and (i + 1) * size <= KEEP_BYTES:
-                    kept.append(out)
-                yield out
-
-        equations = int(np.count_nonzero(self.w))  # a component weighted zero is no equation
+        weights = self.w[:, :c] * np.sqrt(self.robust_weights(residuals))[:, None]
         rotation = None
         if ratio is not None and rotation_rows is not None:
             scaled = rotation_rows * (self.scale[None, :] / self.scale[:, None])
             rotation = RotationRows(scaled, ratio)
-        return reduce_blocks(blocks, n, equations, negligible, rotation)
+        weighting = Weighting.of(weights, self.scale)
+        return Equations(residuals, jacobian_rows, weighting, rotation, rows_of_blocks)
+
+    @property
+    def equation_count(self) -> int:
+        """The equations: the weighted residual components (one weighted zero is none)."""
+        return int(np.count_nonzero(self.w))
 
     def rotation_ratio(self) -> float | None:
         """(rotation weight / translation weight)^2 of pose rows when every row has one weight for

@@ -18,8 +18,8 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from .error_model import ErrorLayout
-from .objective import Reduced
 from .priors import InformationPrior
+from .reduction import Reduced
 from .residuals import Linearization
 
 

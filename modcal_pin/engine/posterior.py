@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .objective import Reduced
+from .reduction import Reduced
 from .solver import Solver, State
 
 

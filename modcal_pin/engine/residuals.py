@@ -33,7 +33,7 @@ from ..measurements.joint_values import data_values
 from ..measurements.measurement_set import MEASURES, MeasurementSet
 from ..robot.kinematics import Poses, row_blocks
 from ..robot.model import KinematicModel
-from ..robot.spatial import joint_motion, log6_many, project_to_se3, relative
+from ..robot.spatial import FEW, joint_motion, log6_components, log6_many, project_to_se3, relative
 from .compliance import Deflection
 from .error_geometry import ErrorGeometry
 from .registration import Registration
@@ -104,6 +104,7 @@ class Linearizer:
         self.jacobian_form = jacobian
         data = data.as_measure(measure)
         self.values = data_values(model, data)
+        self._sin, self._cos = np.sin(self.values), np.cos(self.values)
         self.deflection = deflection
         self.frame_index = data.frame_index_for(model.frames)
         self.keys, self.point_index = data.point_keys(model.frames)
@@ -332,8 +333,9 @@ class Linearizer:
         ``T_device_base T_base_frame(q) T_frame_marker``, by :meth:`KinematicModel.kinematics`, and
         the base-frame poses of the frames the joint and fixed blocks multiply."""
         fids = np.asarray(model.frame_ids)[self.frame_index[rows]]
+        trig = None if self.deflection else (self._sin[rows], self._cos[rows])  # of self.values
         frames, joints, others = model.kinematics(
-            values, fids, self.block_joints, self.moved_fixed_frames
+            values, fids, self.block_joints, self.moved_fixed_frames, trig
         )
         predicted = frames.before(registration.base)
         markers = registration.markers
@@ -363,4 +365,4 @@ class Linearizer:
             if self.frame == "local"
             else measured_poses.compose(inverse)
         )
-        return log6_many(E.homogeneous())
+        return log6_many(E.homogeneous()) if len(E) <= FEW else log6_components(E.R, E.p)

@@ -21,11 +21,12 @@ import numpy as np
 from ..exceptions import InvalidValueError
 from ..robot.kinematics import row_blocks
 from ..robot.spatial import error_transform, rigid_inverse
+from .equations import Equations
 from .error_model import ErrorLayout
-from .objective import Objective, Reduced, residual_weights
+from .objective import Objective, residual_weights
 from .parameterisation import AlignedPoseRows, Parameterisation, State
 from .priors import Prior
-from .reduction import stacked
+from .reduction import Reduced, stacked
 from .subspace import Decomposition, Subspace, decompose
 
 if TYPE_CHECKING:
@@ -76,6 +77,7 @@ class Solver:
         self.start_subspace: Subspace | None = None
         self.within: np.ndarray | None = None  # (n, s): the directions a fit may move; None: all
         self._outside_cache: dict[bytes, np.ndarray] = {}
+        self._last: tuple[State, Equations] | None = None  # the last reduction's point, equations
 
     def values(self, state: State) -> np.ndarray:
         """The parameter values at ``state`` (layout order, SI)."""
@@ -121,49 +123,66 @@ class Solver:
         """The linearised weighted problem at ``state``, reduced to its triangular factor (kept on
         the state: the factorisation is the solver's largest cost). Pose rows whose Jacobian's
         rotation rows follow from its translation rows (``rotation_rows``) are reduced by their
-        translation rows, aligned with the device frame where the parameterisation can
-        (``aligned_jacobian``), when the weights allow both (one weight per row on the
-        translation axes and one on the rotation axes, in one ratio)."""
+        translation rows, aligned with the device frame where the parameterisation can, when the
+        weights allow both (one weight per row on the translation axes and one on the rotation
+        axes, in one ratio)."""
         if state.problem is None or state.problem_scale != self.objective.c:
             param = self.parameterisation
             psi = None  # pose rows by their translation rows, where the weights allow
             if isinstance(param, AlignedPoseRows) and self.objective.rotation_ratio():
                 psi = param.rotation_rows
-            residuals, rows = self._equations(state, aligned=psi is not None)
-            state.problem = self.objective.reduced_from(
-                residuals,
-                rows,
-                self.layout.size,
-                self.options.rank_rtol,
+            aligner = self._aligned() if psi is not None else None
+            self._last = None  # (its blocks go before the next are made)
+            equations = self.objective.equations(
+                state.linearization.residuals
+                if aligner is None
+                else aligner.aligned_residuals(state),
+                self._jacobian_rows(state, aligner is not None),
                 getattr(param, "row_blocks", None),
                 psi,
             )
+            state.problem = equations.reduced(self.objective.equation_count, self.options.rank_rtol)
             state.problem_scale = self.objective.c
+            self._last = (state, equations)
         return state.problem
 
-    def _equations(
-        self, state: State, aligned: bool
-    ) -> tuple[np.ndarray, Callable[[slice, np.ndarray], np.ndarray]]:
-        """The residuals at ``state`` and the writer of their Jacobian's rows; ``aligned``: both
-        aligned with the device frame where the parameterisation can (rigid models only)."""
+    def translation_rows(self, state: State) -> Iterator[tuple[slice, np.ndarray]]:
+        """The Jacobian's translation rows at ``state`` in blocks of rows, as
+        :meth:`jacobian_blocks` with 3 components gives them: taken from the equations of the
+        last reduction when it was at ``state`` and kept them."""
+        last = self._last
+        kept = last[1].translation_rows() if last is not None and last[0] is state else None
+        return iter(kept) if kept is not None else self.jacobian_blocks(state, 3)
+
+    def _aligned(self) -> AlignedPoseRows | None:
+        """The parameterisation, when it aligns its pose rows with the device frame (rigid models
+        only), else None."""
         param = self.parameterisation
-        if aligned and not self.first_order and isinstance(param, AlignedPoseRows):
-            if param.aligned is not None:
-                jacobian = param.aligned_jacobian
-                return param.aligned_residuals(state), lambda rows, out: jacobian(state, rows, out)
-        return state.linearization.residuals, self._jacobian_rows(state)
+        if self.first_order or not isinstance(param, AlignedPoseRows) or param.aligned is None:
+            return None
+        return param
 
     def jacobian_blocks(
         self, state: State, components: int | None = None
     ) -> Iterator[tuple[slice, np.ndarray]]:
         """The Jacobian at ``state`` in blocks of rows: (rows, J (len, components, n)) pairs, the
-        first ``components`` of the k residual components (default all; 3: the translations)."""
-        k = components or self.parameterisation.k
+        first ``components`` of the k residual components (default all; 3: the translations).
+        Pose rows come aligned with the device frame where the parameterisation can: what the
+        callers take of them (normal equations and leverage per group of a row's translation or
+        rotation axes, position variances) does not change when a row's axes turn."""
+        k, write = components or self.parameterisation.k, self._jacobian_rows(state, True)
         for rows in row_blocks(self.parameterisation.rows):
             out = np.zeros((self.layout.size, k, rows.stop - rows.start))
-            yield rows, self.parameterisation.jacobian(state, rows, out)
+            yield rows, write(rows, out)
 
-    def _jacobian_rows(self, state: State) -> Callable[[slice, np.ndarray], np.ndarray]:
+    def _jacobian_rows(
+        self, state: State, aligned: bool = False
+    ) -> Callable[[slice, np.ndarray], np.ndarray]:
+        """The writer of the Jacobian's rows at ``state``, aligned with the device frame when
+        ``aligned`` and the parameterisation can."""
+        param = self._aligned() if aligned else None
+        if param is not None:
+            return lambda rows, out: param.aligned_jacobian(state, rows, out)
         return lambda rows, out: self.parameterisation.jacobian(state, rows, out)
 
     def subspace(self, problem: Reduced, free: np.ndarray) -> Subspace:

@@ -89,24 +89,31 @@ class Poses:
     def rows(self, index: slice | np.ndarray) -> Poses:
         return Poses(self.R[:, :, index], self.p[:, index])
 
-    def moved(self, twist: np.ndarray, amount: np.ndarray) -> Poses:
+    def moved(
+        self,
+        twist: np.ndarray,
+        amount: np.ndarray,
+        trig: tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> Poses:
         """``T_n Exp(twist * amount_n)`` for a pure rotation ``(0, w)`` (unit w) or pure translation
         ``(v, 0)`` twist: ``p + a R v``; about a coordinate axis, two columns of R turned; about any
-        other axis, Rodrigues ``R + sin(a) R K + (1 - cos(a)) R K^2``."""
+        other axis, Rodrigues ``R + sin(a) R K + (1 - cos(a)) R K^2``. ``trig``: (sin, cos) of
+        ``amount`` when known."""
         amount = np.asarray(amount, dtype=float)
         v, w = twist[:3], twist[3:]
         if not np.any(w):
             return Poses(self.R, self.p + amount * np.matmul(v, self.R))
         axis = int(np.argmax(np.abs(w)))
-        sin, cos = np.sin(amount), np.cos(amount)
+        sin, cos = trig if trig is not None else (np.sin(amount), np.cos(amount))
         if abs(w[axis]) == 1.0:
             b, c = (axis + 1) % 3, (axis + 2) % 3
             sin = sin if w[axis] > 0 else -sin
-            R = self.R.copy()
-            R[:, b], R[:, c] = (
-                cos * self.R[:, b] + sin * self.R[:, c],
-                cos * self.R[:, c] - sin * self.R[:, b],
-            )
+            R = np.empty_like(self.R)
+            R[:, axis] = self.R[:, axis]
+            np.multiply(cos, self.R[:, b], out=R[:, b])
+            R[:, b] += sin * self.R[:, c]
+            np.multiply(cos, self.R[:, c], out=R[:, c])
+            R[:, c] -= sin * self.R[:, b]
             return Poses(R, self.p)
         K = hat3(w)
         RK = np.matmul(K.T, self.R)

@@ -312,6 +312,7 @@ class KinematicModel(JointLimits):
         frame_ids: Sequence[int] | np.ndarray,
         joint_ids: Sequence[int] = (),
         other_frames: Sequence[int] = (),
+        trig: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> tuple[Poses, list[Poses], list[Poses]]:
         """World poses (in the base frame, when there is one) by plain products of placement
         matrices (eq. 5) over all rows at once; valid for the paper's non-rigid placements too.
@@ -319,7 +320,7 @@ class KinematicModel(JointLimits):
         At chain-joint ``values`` (N, n_joints), returns the poses of ``frame_ids`` (one frame index
         per row); those of the chain joints ``joint_ids`` (joint indices) before their own motion,
         ``T_{0,i-1}(q) T_{i-1,i}(0)``; and those of ``other_frames`` (indices of frames on the
-        chains, the same for every row)."""
+        chains, the same for every row). ``trig``: (sin, cos) of ``values``, when known."""
         values = self.check_values(values)
         model, N = self._model, values.shape[0]
         world = {0: Poses.constant(np.eye(4), N)}  # joint index -> its world poses
@@ -328,7 +329,8 @@ class KinematicModel(JointLimits):
             before[j] = self._joint_pose(world, model.parents[j], N).times(
                 model.jointPlacements[j].homogeneous
             )
-            world[j] = before[j].moved(self.joint_twists[k], values[:, k])
+            turn = None if trig is None else (trig[0][:, k], trig[1][:, k])
+            world[j] = before[j].moved(self.joint_twists[k], values[:, k], turn)
 
         def frame(f: int) -> Poses:
             parent = self._joint_pose(world, model.frames[f].parentJoint, N)

@@ -111,20 +111,23 @@ FEW = 16  # up to this many transforms, log6_many calls Pinocchio per row
 
 def log6_many(T: np.ndarray) -> np.ndarray:
     """Twists (N, 6) of rigid transforms (N, 4, 4), vectorised; equal to Pinocchio's ``log6`` row by
-    row (rotations within 1e-3 rad of a half turn, where the closed form loses digits, are left to
-    it)."""
+    row (:func:`log6_components`)."""
     T = np.asarray(T, dtype=float)
     if len(T) <= FEW:  # Pinocchio's own, row by row: faster than the array expressions below
         return np.array([pin.log6(pin.SE3(M)).vector for M in T]).reshape(len(T), 6)
-    R, p = T[:, :3, :3], T[:, :3, 3]
-    theta = rotation_angle(R)
-    half_skew = 0.5 * np.stack(
-        [R[:, 2, 1] - R[:, 1, 2], R[:, 0, 2] - R[:, 2, 0], R[:, 1, 0] - R[:, 0, 1]], axis=-1
-    )
+    return log6_components(T[:, :3, :3].transpose(1, 2, 0), T[:, :3, 3].T)
+
+
+def log6_components(R: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """Twists (N, 6) of rigid transforms given as rotation components ``R`` (3, 3, N) and
+    translations ``p`` (3, N), equal to Pinocchio's ``log6`` row by row; rotations within 1e-3 rad
+    of a half turn, where the closed form loses digits, are left to Pinocchio."""
+    skew = np.stack([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])  # (3, N)
+    trace = R[0, 0] + R[1, 1] + R[2, 2]
+    theta = np.arctan2(0.5 * np.sqrt(np.sum(skew * skew, axis=0)), 0.5 * (trace - 1.0))
     small = theta < 1e-4
     safe = np.where(small, 1.0, theta)
-    w = half_skew * np.where(small, 1.0 + theta**2 / 6.0, safe / np.sin(safe))[:, None]
-    W = hat3(w)
+    w = 0.5 * skew * np.where(small, 1.0 + theta**2 / 6.0, safe / np.sin(safe))
     series = theta < 2e-2  # the closed form cancels digits below: its Taylor series instead
     wide = np.where(series, 1.0, theta)
     coefficient = np.where(
@@ -132,15 +135,22 @@ def log6_many(T: np.ndarray) -> np.ndarray:
         1.0 / 12.0 + theta**2 / 720.0 + theta**4 / 30240.0,
         1.0 / wide**2 - (1.0 + np.cos(wide)) / (2.0 * wide * np.sin(wide)),
     )
-    v = (
-        p
-        - 0.5 * np.einsum("nij,nj->ni", W, p)
-        + coefficient[:, None] * np.einsum("nij,nj->ni", W @ W, p)
-    )
-    out = np.concatenate([v, w], axis=1)
+    w_p = _cross(w, p)  # hat(w) p
+    out = np.empty((p.shape[1], 6))
+    out[:, :3] = (p - 0.5 * w_p + coefficient * _cross(w, w_p)).T
+    out[:, 3:] = w.T
     for n in np.flatnonzero(theta > np.pi - 1e-3):
-        out[n] = pin.log6(pin.SE3(T[n])).vector
+        T = np.eye(4)
+        T[:3, :3], T[:3, 3] = R[:, :, n], p[:, n]
+        out[n] = pin.log6(pin.SE3(T)).vector
     return out
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross products of (3, N) component arrays."""
+    return np.stack(
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    )
 
 
 def first_order(xi: np.ndarray) -> np.ndarray:
