@@ -45,13 +45,20 @@ class ErrorStats:
         return out
 
 
-def error_stats(predicted: np.ndarray, data: MeasurementSet, measure: str) -> ErrorStats:
-    """Position and orientation errors of predicted transforms (N, 4, 4) against measurements."""
+def error_stats(
+    predicted: np.ndarray, data: MeasurementSet, measure: str, angles: np.ndarray | None = None
+) -> ErrorStats:
+    """Position and orientation errors of predicted transforms (N, 4, 4) against measurements;
+    ``angles``: the rows' rotation errors [rad] when known."""
     dpos = np.linalg.norm(data.positions - predicted[:, :3, 3], axis=1)
     rms, worst = float(np.sqrt(np.mean(dpos**2))), float(dpos.max())
     if measure != "pose" or data.rotations is None:
         return ErrorStats(len(data), rms, worst)
-    angle = rotation_angle(np.swapaxes(predicted[:, :3, :3], 1, 2) @ data.rotations)
+    angle = (
+        rotation_angle(np.swapaxes(predicted[:, :3, :3], 1, 2) @ data.rotations)
+        if angles is None
+        else angles
+    )
     return ErrorStats(len(data), rms, worst, float(np.sqrt(np.mean(angle**2))), float(angle.max()))
 
 

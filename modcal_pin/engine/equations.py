@@ -90,14 +90,14 @@ class Equations:
             return None
         out = []
         for rows, block in zip(self.slices, self.kept):
-            J = np.zeros((n, 3, rows.stop - rows.start))
             if isinstance(block, tuple):
                 columns, data = block
+                J = np.zeros((n, 3, rows.stop - rows.start))
                 J[columns] = data[: len(columns)].reshape(len(columns), 3, -1)
             else:
-                J[:] = block[:n].reshape(n, 3, -1)
+                J = block[:n].reshape(n, 3, -1)  # a view: unweighted with a common weight
             if weighting.common is None:  # (the blocks leave a common weight out)
-                J /= weighting.rows[rows].T
+                J = J / weighting.rows[rows].T
                 if np.any(weighting.scale != 1.0):
                     J /= weighting.scale[:, None, None]
             out.append((rows, J.transpose(2, 1, 0)))

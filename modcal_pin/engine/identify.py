@@ -260,6 +260,15 @@ def _registration_fit(
     )
 
 
+def _errors(state: State, data: MeasurementSet, measure: str) -> ErrorStats:
+    """The errors of ``state``'s predictions; of a rigid model's pose rows, the rotation angles
+    are their residuals' rotation norms (those of ``R_pred^T R_meas``)."""
+    lin = state.linearization
+    rigid = measure == "pose" and lin.residuals.shape[1] == 6 and state.model.rigid
+    angles = np.linalg.norm(lin.residuals[:, 3:], axis=1) if rigid else None
+    return error_stats(lin.predicted, data, measure, angles)
+
+
 def _statistics(problem: Problem, solver: Solver, fitted: Fit, starts: tuple) -> FitStatistics:
     """Errors, noise, covariance and diagnostics at the final point; ``starts``: the nominal and
     the registered starting states."""
@@ -267,13 +276,11 @@ def _statistics(problem: Problem, solver: Solver, fitted: Fit, starts: tuple) ->
     data, measure, state, sub = problem.data, problem.kind, fitted.state, fitted.subspace
     nominal, start = starts
     lin, final = param.linearizer, state.linearization
-    before = error_stats(start.linearization.predicted, data, measure)
+    before = _errors(start, data, measure)
     return FitStatistics(
         before=before,
-        before_raw=before
-        if start is nominal
-        else error_stats(nominal.linearization.predicted, data, measure),
-        after=error_stats(final.predicted, data, measure),
+        before_raw=before if start is nominal else _errors(nominal, data, measure),
+        after=_errors(state, data, measure),
         sigma_scale=float(np.sqrt(fitted.sigma2)),
         noise=noise_report(solver, fitted),
         cost_shares={

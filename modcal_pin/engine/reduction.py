@@ -194,7 +194,7 @@ def _weighty(
     for block in blocks():
         rows, data = _parts(block, n, rotation)
         C = directions[rows[rows < n]].T @ data[: np.count_nonzero(rows < n)]
-        mass += float(np.einsum("ij,ij,i->", C, C, weights))
+        mass += float(np.einsum("ij,ij->i", C, C) @ weights)
         if mass > limit2:
             return True
     return False
