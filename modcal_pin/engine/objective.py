@@ -104,36 +104,29 @@ class Objective:
         residuals: np.ndarray,
         jacobian_rows: Callable[[slice, np.ndarray], object],
         rows_of_blocks: list[slice] | None = None,
-        rotation_rows: np.ndarray | None = None,
+        rotation: RotationRows | None = None,
     ) -> Equations:
         """The weighted equations of the linearisation ``residuals`` (N, k), ``jacobian_rows``
-        (:class:`~modcal_pin.engine.equations.Equations`); ``rotation_rows``: for pose rows,
-        ``psi`` (n, n) with the Jacobian's rotation rows ``J_t psi``: where the weights allow
-        (:meth:`rotation_ratio`) only the translation rows are asked for."""
-        k = residuals.shape[1]
-        ratio = self.rotation_ratio() if rotation_rows is not None and k == 6 else None
-        c = k if ratio is None else 3  # the Jacobian's rows made
+        (:class:`~modcal_pin.engine.equations.Equations`); ``rotation``: pose rows given by their
+        translation rows (:meth:`rotation_rows`)."""
+        c = 3 if rotation is not None else residuals.shape[1]  # the Jacobian's rows made
         weights = self.w[:, :c] * np.sqrt(self.robust_weights(residuals))[:, None]
-        rotation = None
-        if ratio is not None and rotation_rows is not None:
-            scaled = rotation_rows * (self.scale[None, :] / self.scale[:, None])
-            rotation = RotationRows(scaled, ratio)
         weighting = Weighting.of(weights, self.scale)
         return Equations(residuals, jacobian_rows, weighting, rotation, rows_of_blocks)
 
-    @property
-    def equation_count(self) -> int:
-        """The equations: the weighted residual components (one weighted zero is none)."""
-        return int(np.count_nonzero(self.w))
-
-    def rotation_ratio(self) -> float | None:
-        """(rotation weight / translation weight)^2 of pose rows when every row has one weight for
-        its translation axes and one for its rotation axes, in one ratio for all rows; else
-        None."""
+    def rotation_rows(self, psi: np.ndarray) -> RotationRows | None:
+        """Pose rows by their translation rows, the rotation rows being ``J_t psi`` (psi (n, n)
+        in SI), when every row has one weight for its translation axes and one for its rotation
+        axes, in one ratio for all rows; else None."""
         w = self.w
         if w.shape[1] != 6 or not np.all(w[:, :3] == w[:, :1]) or not np.all(w[:, 3:] == w[:, 3:4]):
             return None
         ratio = w[:, 3] / w[:, 0]
         if not (np.all(ratio == ratio[0]) and np.isfinite(ratio[0]) and ratio[0] > 0):
             return None
-        return float(ratio[0] ** 2)
+        return RotationRows(psi * (self.scale[None, :] / self.scale[:, None]), float(ratio[0] ** 2))
+
+    @property
+    def equation_count(self) -> int:
+        """The equations: the weighted residual components (one weighted zero is none)."""
+        return int(np.count_nonzero(self.w))

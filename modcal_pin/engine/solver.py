@@ -128,10 +128,10 @@ class Solver:
         axes, in one ratio)."""
         if state.problem is None or state.problem_scale != self.objective.c:
             param = self.parameterisation
-            psi = None  # pose rows by their translation rows, where the weights allow
-            if isinstance(param, AlignedPoseRows) and self.objective.rotation_ratio():
-                psi = param.rotation_rows
-            aligner = self._aligned() if psi is not None else None
+            rotation = None  # pose rows by their translation rows, where the weights allow
+            if isinstance(param, AlignedPoseRows) and param.rotation_rows is not None:
+                rotation = self.objective.rotation_rows(param.rotation_rows)
+            aligner = self._aligned() if rotation is not None else None
             self._last = None  # (its blocks go before the next are made)
             equations = self.objective.equations(
                 state.linearization.residuals
@@ -139,7 +139,7 @@ class Solver:
                 else aligner.aligned_residuals(state),
                 self._jacobian_rows(state, aligner is not None),
                 getattr(param, "row_blocks", None),
-                psi,
+                rotation,
             )
             state.problem = equations.reduced(self.objective.equation_count, self.options.rank_rtol)
             state.problem_scale = self.objective.c

@@ -236,7 +236,10 @@ class MeasurementSet:
         A point's key is its frame name, or ``"frame:marker"`` when the rows carry marker labels.
         """
         names = list(measured_frames)
-        frames = [names[k] for k in self.frame_index_for(names)]
+        index = self.frame_index_for(names)
+        if not self.markers and not self.frames and len(self):  # one frame, one point
+            return (names[0],), index
+        frames = [names[k] for k in index]
         keys = [f"{f}:{m}" for f, m in zip(frames, self.markers)] if self.markers else frames
         order = {key: k for k, key in enumerate(dict.fromkeys(keys))}
         return tuple(order), np.array([order[key] for key in keys], dtype=int)
