@@ -20,6 +20,14 @@ IDENTITY = np.eye(4)
 BLOCK_ROWS = 2048  # rows worked on at a time: the arrays of a block stay in cache
 
 
+def coordinate_axis(twist: np.ndarray) -> tuple[int | None, float]:
+    """The coordinate axis (0, 1, 2) a unit rotation twist ``(0, w)`` turns about and its sense
+    (+-1); (None, 0) for a translation or another axis."""
+    w = twist[3:]
+    axis = int(np.argmax(np.abs(w)))
+    return (axis, 1.0 if w[axis] > 0 else -1.0) if abs(w[axis]) == 1.0 else (None, 0.0)
+
+
 def row_blocks(n: int, size: int = BLOCK_ROWS) -> list[slice]:
     """Consecutive slices of at most ``size`` of ``n`` rows."""
     return [slice(start, min(start + size, n)) for start in range(0, n, size)]
@@ -103,21 +111,25 @@ class Poses:
         v, w = twist[:3], twist[3:]
         if not np.any(w):
             return Poses(self.R, self.p + amount * np.matmul(v, self.R))
-        axis = int(np.argmax(np.abs(w)))
+        axis, sign = coordinate_axis(twist)
         sin, cos = trig if trig is not None else (np.sin(amount), np.cos(amount))
-        if abs(w[axis]) == 1.0:
-            b, c = (axis + 1) % 3, (axis + 2) % 3
-            sin = sin if w[axis] > 0 else -sin
-            R = np.empty_like(self.R)
-            R[:, axis] = self.R[:, axis]
-            np.multiply(cos, self.R[:, b], out=R[:, b])
-            R[:, b] += sin * self.R[:, c]
-            np.multiply(cos, self.R[:, c], out=R[:, c])
-            R[:, c] -= sin * self.R[:, b]
-            return Poses(R, self.p)
+        if axis is not None:
+            return self.turned(axis, sign * sin, cos)
         K = hat3(w)
         RK = np.matmul(K.T, self.R)
         return Poses(self.R + sin * RK + (1.0 - cos) * np.matmul(K.T, RK), self.p)
+
+    def turned(self, axis: int, sin: np.ndarray, cos: np.ndarray) -> Poses:
+        """``T_n Rot(axis, a_n)`` about coordinate ``axis`` (0, 1, 2) given ``sin`` and ``cos`` of
+        the angles: the other two columns of R turned."""
+        b, c = (axis + 1) % 3, (axis + 2) % 3
+        R = np.empty_like(self.R)
+        R[:, axis] = self.R[:, axis]
+        np.multiply(cos, self.R[:, b], out=R[:, b])
+        R[:, b] += sin * self.R[:, c]
+        np.multiply(cos, self.R[:, c], out=R[:, c])
+        R[:, c] -= sin * self.R[:, b]
+        return Poses(R, self.p)
 
     def adjoint_columns(self, out: np.ndarray) -> None:
         """The first columns of ``Ad(T) = [[R, hat(p) R], [0, R]]`` per row, written into ``out``

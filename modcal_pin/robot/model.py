@@ -23,7 +23,7 @@ from numpy.typing import ArrayLike
 from ..exceptions import InvalidValueError, ModcalError, UnknownNameError
 from .chains import JOINT_KINDS, chain_joints, check_paths, frame_hint
 from .joint_limits import JointLimits
-from .kinematics import Poses
+from .kinematics import Poses, coordinate_axis
 from .structure import Structure, frozen
 
 
@@ -326,11 +326,17 @@ class KinematicModel(JointLimits):
         world = {0: Poses.constant(np.eye(4), N)}  # joint index -> its world poses
         before = {}
         for k, j in enumerate(self.joint_ids):
-            before[j] = self._joint_pose(world, model.parents[j], N).times(
-                model.jointPlacements[j].homogeneous
+            parent, placement = (
+                self._joint_pose(world, model.parents[j], N),
+                self._joint_placements[k],
             )
-            turn = None if trig is None else (trig[0][:, k], trig[1][:, k])
-            world[j] = before[j].moved(self.joint_twists[k], values[:, k], turn)
+            before[j] = parent if placement is None else parent.times(placement)
+            axis, sign = self._joint_axes[k]
+            if axis is not None and trig is not None:
+                world[j] = before[j].turned(axis, sign * trig[0][:, k], trig[1][:, k])
+            else:
+                turn = None if trig is None else (trig[0][:, k], trig[1][:, k])
+                world[j] = before[j].moved(self.joint_twists[k], values[:, k], turn)
 
         def frame(f: int) -> Poses:
             parent = self._joint_pose(world, model.frames[f].parentJoint, N)
@@ -354,6 +360,17 @@ class KinematicModel(JointLimits):
             [seen.compose(p) for p in joints],
             [seen.compose(p) for p in others],
         )
+
+    @cached_property
+    def _joint_axes(self) -> list[tuple[int | None, float]]:
+        """Per chain joint, :func:`coordinate_axis` of its twist."""
+        return [coordinate_axis(twist) for twist in self.joint_twists]
+
+    @cached_property
+    def _joint_placements(self) -> list[np.ndarray | None]:
+        """Per chain joint, its placement (4, 4) in its parent joint's frame (None: identity)."""
+        placements = [self._model.jointPlacements[j].homogeneous for j in self.joint_ids]
+        return [None if np.array_equal(M, np.eye(4)) else M for M in placements]
 
     def _joint_pose(self, world: dict, j: int, n: int) -> Poses:
         """The root-frame poses of joint ``j`` (``world``'s, else, for a joint the base and the
