@@ -9,6 +9,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from ..engine.defaults import DEFAULT_MAX_STD
 from ..exceptions import ModcalError
 from ..files import refuse_overwriting_inputs, write_all_atomic
 from ..measurements.configuration_files import configurations_text, read_configurations
@@ -17,6 +18,8 @@ from ..planning.design import Experiment
 from ..planning.plans import PlanOptions, PosePlan, SetFigures, plan_poses, score_poses
 from ..robot.collisions import CollisionRule, SelfCollisions
 from .inputs import input_files, load_robot, robot_layout
+
+TRACKER_CANDIDATES = 2000  # random configurations a tracker plan chooses from by default
 
 
 def _workspace(args) -> Workspace:
@@ -66,8 +69,9 @@ def _setup(args):
         known_base=args.known_base,
         known_marker=args.known_marker,
     )
+    max_std = DEFAULT_MAX_STD if args.max_std is None else args.max_std
     options = PlanOptions(
-        workspace=workspace, max_std=args.max_std, self_collision=_collision_rule(args)
+        workspace=workspace, max_std=max_std, self_collision=_collision_rule(args)
     )
     return model, layout, experiment, options
 
@@ -134,15 +138,16 @@ def run_select_poses(args: argparse.Namespace) -> int:
     refuse_overwriting_inputs(
         [args.output, args.report], input_files(args, "robot", "keep", "srdf")
     )
-    if args.choose > args.candidates:
+    candidates = TRACKER_CANDIDATES if args.candidates is None else args.candidates
+    if args.choose > candidates:
         raise ModcalError(
-            f"--choose {args.choose}: it must be from 1 to --candidates ({args.candidates})"
+            f"--choose {args.choose}: it must be from 1 to --candidates ({candidates})"
         )
     table = _table_sizes(args.table)
     model, layout, experiment, options = _setup(args)
     keep = read_configurations(args.keep, model) if args.keep else None
     options = replace(
-        options, n_candidates=args.candidates, criterion=args.criterion, keep=keep, table=table
+        options, n_candidates=candidates, criterion=args.criterion, keep=keep, table=table
     )
     plan = plan_poses(
         model, layout, args.choose, np.random.default_rng(args.seed), experiment, options

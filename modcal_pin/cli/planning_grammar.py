@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import argparse
 
-from ..engine.defaults import DEFAULT_MAX_STD
+from ..engine.defaults import CONTACT_MAX_STD, DEFAULT_MAX_STD
 from .arguments import (
+    add_base_argument,
     add_error_model_arguments,
     add_noise_arguments,
     add_registration_arguments,
@@ -22,6 +23,10 @@ EPILOG_SELECT_POSES = """examples:
   modcal select-poses panda --tool panda_hand --choose 20 --candidates 5000 --criterion I \\
       --joint-range panda_joint4=-2.5:-0.5 --workspace 0.2,0.8,-0.5,0.5,0.1,0.9 -o poses.csv
   modcal select-poses robot.urdf --tool tcp --choose 10 --keep measured.csv -o more_poses.csv
+  modcal select-poses ur10 --tool tool0 --contacts flush --targets 3 --choose 30 \
+      --marker 0.01,0,0.1 --noise-mm 0.02 --noise-mrad 0.1 -o touches.csv --report plan.json
+  modcal select-poses panda --tool panda_hand_tcp --contacts point --point S1=0.5,0.1,0.3 \
+      --point S2=0.4,-0.2,0.3 --choose 24 -o touches.csv
 
 The chosen configurations are written as the joint columns of a measurement file; measure them, or
 rehearse with 'modcal simulate ... --configurations poses.csv'. Every candidate is clear of the
@@ -29,7 +34,18 @@ robot itself by --clearance (the URDF's <collision> shapes; adjacent links, an -
 pairs and links touching at the zero configuration are not checked). The predicted accuracy
 assumes the noise levels given and a calibration with the same error model (--model,
 --known-base, ...).
-"""
+
+With --contacts the candidates are touches found by inverse kinematics on the nominal robot: of
+--plane/--point targets given (known to calibrate: give it the same flags), or of --targets planes
+or points drawn with --seed (estimated by calibrate; the report lists them). The touches are
+chosen for the directions calibrate will identify at --max-std (default {contact:g} for
+contacts) first, then by --criterion I (predicted FK error) or D (log det within them). The file
+written is a contact file (kind, target, axis, distance_m and the joint columns): make each touch
+and record the joint readings in place of the planned ones; that file is what 'modcal calibrate'
+takes. Plane, flush and point rows need nothing else. Distance rows are written with the bar's
+nominal length (--distance-mm): replace it with the calibrated length of the bar used.
+--keep, --table, --measure, --known-base, --joint-range and --workspace are for tracker plans.
+""".replace("{contact:g}", f"{CONTACT_MAX_STD:g}")
 
 
 EPILOG_SCORE_POSES = """examples:
@@ -37,8 +53,13 @@ EPILOG_SCORE_POSES = """examples:
   modcal score-poses robot.urdf data.csv --tool tcp --known-base --known-marker --report score.json
   modcal score-poses panda poses.csv --tool panda_hand --srdf panda.srdf --clearance 10
 
-The rows that collide with the robot itself (or come closer than --clearance) are listed.
-"""
+  modcal score-poses ur10 touches.csv --tool tool0 --marker 0.01,0,0.1 --noise-mm 0.02
+
+The rows that collide with the robot itself (or come closer than --clearance) are listed. A
+contact file (a 'kind' column) is scored as calibrate will fit it: the directions identified at
+--max-std (default {contact:g} for contacts) and those left out, the predicted FK error and
+held-out contact residuals; its planes and points are estimated unless given (--plane, --point).
+""".replace("{contact:g}", f"{CONTACT_MAX_STD:g}")
 
 
 def _add_planning_arguments(parser: argparse.ArgumentParser) -> None:
@@ -55,11 +76,12 @@ def _add_planning_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--max-std",
         type=float,
-        default=DEFAULT_MAX_STD,
+        default=None,
         metavar="S",
         help="calibrate's rule: directions the data determine no better than S (m or rad) are left "
         "at nominal; judged here at the noise stated (--noise-mm/--noise-mrad), which a plan's "
-        "residuals would show (default %(default)g, as for calibrate)",
+        f"residuals would show (default {DEFAULT_MAX_STD:g}, {CONTACT_MAX_STD:g} for contacts, "
+        "as for calibrate)",
     )
     parser.add_argument(
         "--joint-range",
@@ -74,6 +96,7 @@ def _add_planning_arguments(parser: argparse.ArgumentParser) -> None:
         help="keep the measured frames inside this box of the robot's root frame (m)",
     )
     _add_self_collision_arguments(parser)
+    _add_contact_arguments(parser)
     parser.add_argument(
         "--seed", type=seed, default=0, metavar="S", help="random seed, an integer >= 0 (default 0)"
     )
@@ -102,6 +125,31 @@ def _add_self_collision_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def _add_contact_arguments(parser: argparse.ArgumentParser) -> None:
+    """What a plan of touches needs: the chain, the tool point, the known targets."""
+    add_base_argument(parser)
+    parser.add_argument(
+        "--marker",
+        metavar="X,Y,Z",
+        help="contacts: the nominal tool point in the measured frame [m] (default its origin); "
+        "calibrate estimates it unless --known-marker",
+    )
+    parser.add_argument(
+        "--plane",
+        action="append",
+        metavar="NAME=NX,NY,NZ,D",
+        help="contacts: a plane known beforehand, n . p = d in the chain's base frame (m), as "
+        "calibrate takes it (repeatable)",
+    )
+    parser.add_argument(
+        "--point",
+        action="append",
+        metavar="NAME=X,Y,Z",
+        help="contacts: a fixed point known beforehand in the chain's base frame (m), as "
+        "calibrate takes it (repeatable)",
+    )
+
+
 def add_select_poses_command(commands: argparse._SubParsersAction) -> None:
     sel = commands.add_parser(
         "select-poses",
@@ -116,9 +164,9 @@ def add_select_poses_command(commands: argparse._SubParsersAction) -> None:
     sel.add_argument(
         "--candidates",
         type=int,
-        default=2000,
+        default=None,
         metavar="N",
-        help="random candidates to choose from (default 2000)",
+        help="random candidates to choose from (default 2000; contacts: 600 touches or pairs)",
     )
     sel.add_argument(
         "--criterion",
@@ -126,7 +174,34 @@ def add_select_poses_command(commands: argparse._SubParsersAction) -> None:
         default="I",
         help="I: minimise the predicted model error after calibration (default); O1-O5 or D "
         "(log det): "
-        "maximise that observability index",
+        "maximise that observability index; contacts: I or D after the count of directions "
+        "identified",
+    )
+    sel.add_argument(
+        "--contacts",
+        choices=("plane", "flush", "point", "distance"),
+        help="plan touches instead of tracker poses: a point on a plane, flush on a plane, a "
+        "fixed point (3 touches each at least), or ballbar pairs (--distance-mm)",
+    )
+    sel.add_argument(
+        "--targets",
+        type=int,
+        default=None,
+        metavar="N",
+        help="contacts: draw N planes or points with --seed when none is given (default 3)",
+    )
+    sel.add_argument(
+        "--axis",
+        choices=("x", "-x", "y", "-y", "z", "-z"),
+        default="-z",
+        help="flush: the tool axis along the plane's normal (default -z: the tool points into it)",
+    )
+    sel.add_argument(
+        "--distance-mm",
+        type=float,
+        metavar="L",
+        help="distance: the ballbar's nominal length in mm (the file's distance_m, to be "
+        "replaced by the bar's calibrated length)",
     )
     sel.add_argument(
         "--keep",
