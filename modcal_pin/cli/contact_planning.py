@@ -140,7 +140,7 @@ def _select_contacts(args: argparse.Namespace) -> int:
         f" of {', '.join(names)} ({'given' if targets.known else f'drawn with seed {args.seed}'}"
         f", {'known to' if targets.known else 'estimated by'} calibrate)"
         if names
-        else f" of a {targets.length_m * 1e3:g} mm ballbar"
+        else f" of a {(targets.length_m or 0.0) * 1e3:g} mm ballbar"
     )
     selection = plan.selection
     print(

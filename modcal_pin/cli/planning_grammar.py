@@ -150,6 +150,36 @@ def _add_contact_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def _add_touch_arguments(parser: argparse.ArgumentParser) -> None:
+    """What ``select-poses --contacts`` touches: the kind, drawn targets, flush axis, ballbar."""
+    parser.add_argument(
+        "--contacts",
+        choices=("plane", "flush", "point", "distance"),
+        help="plan touches instead of tracker poses: a point on a plane, flush on a plane, a "
+        "fixed point (3 touches each at least), or ballbar pairs (--distance-mm)",
+    )
+    parser.add_argument(
+        "--targets",
+        type=int,
+        default=None,
+        metavar="N",
+        help="contacts: draw N planes or points with --seed when none is given (default 3)",
+    )
+    parser.add_argument(
+        "--axis",
+        choices=("x", "-x", "y", "-y", "z", "-z"),
+        default="-z",
+        help="flush: the tool axis along the plane's normal (default -z: the tool points into it)",
+    )
+    parser.add_argument(
+        "--distance-mm",
+        type=float,
+        metavar="L",
+        help="distance: the ballbar's nominal length in mm (the file's distance_m, to be "
+        "replaced by the bar's calibrated length)",
+    )
+
+
 def add_select_poses_command(commands: argparse._SubParsersAction) -> None:
     sel = commands.add_parser(
         "select-poses",
@@ -177,32 +207,7 @@ def add_select_poses_command(commands: argparse._SubParsersAction) -> None:
         "maximise that observability index; contacts: I or D after the count of directions "
         "identified",
     )
-    sel.add_argument(
-        "--contacts",
-        choices=("plane", "flush", "point", "distance"),
-        help="plan touches instead of tracker poses: a point on a plane, flush on a plane, a "
-        "fixed point (3 touches each at least), or ballbar pairs (--distance-mm)",
-    )
-    sel.add_argument(
-        "--targets",
-        type=int,
-        default=None,
-        metavar="N",
-        help="contacts: draw N planes or points with --seed when none is given (default 3)",
-    )
-    sel.add_argument(
-        "--axis",
-        choices=("x", "-x", "y", "-y", "z", "-z"),
-        default="-z",
-        help="flush: the tool axis along the plane's normal (default -z: the tool points into it)",
-    )
-    sel.add_argument(
-        "--distance-mm",
-        type=float,
-        metavar="L",
-        help="distance: the ballbar's nominal length in mm (the file's distance_m, to be "
-        "replaced by the bar's calibrated length)",
-    )
+    _add_touch_arguments(sel)
     sel.add_argument(
         "--keep",
         metavar="MEASURED.csv",
