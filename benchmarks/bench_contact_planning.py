@@ -14,6 +14,7 @@ held-out touches of the same targets (random candidates, made the same way):
 
 * ``fit dirs``: directions the fit identified (``n_identifiable``); ``plan dirs``: what the plan
   predicted for the set;
+* ``targets``: the targets the set touches (a set that misses one is scored on the others);
 * ``held-out``: the held-out RMS contact distance [mm] (and tilt [mrad] for flush);
 * ``seen FK``: the FK error [mm] of the tool frame after a rigid registration, within the
   directions the fit identified (``bench_contacts.seen_fk_error_mm``);
@@ -99,7 +100,8 @@ def scored(model, layout, errors, made: ContactSet, held: ContactSet, rng) -> di
     """The fit of ``made`` and its figures on ``held``."""
     result = identify_contacts(ContactProblem(model, made, layout))
     kind = made.kinds[0]
-    after = contact_residuals(result, held)[kind]
+    touched = [r for r, t in enumerate(held.targets) if t in set(made.targets)]
+    after = contact_residuals(result, held.subset(touched))[kind]  # the targets it touched
     return {
         "fit": result.n_identifiable,
         "held_mm": after["rms_m"] * 1e3,
@@ -149,6 +151,7 @@ def case(name: str, seed: int, k: int, criteria: tuple[str, ...]) -> list[dict]:
                     "case": name,
                     "seed": seed,
                     "set": label,
+                    "targets": len(set(made.targets)),
                     "plan": predicted.identified.count,
                     "pred_fk_mm": predicted.fk_rms_m * 1e3,
                     **figures,
@@ -182,7 +185,8 @@ def table(rows: list[dict], k: int) -> None:
     """Means over seeds (random: over its sets too), one line per case and set."""
     print(f"\nK = {k} touches; means over seeds (random: {RANDOM_SETS} sets per seed)")
     print(
-        f"{'case':<14} {'set':<10} {'fit dirs':>8} {'plan dirs':>9} {'held-out mm':>11} "
+        f"{'case':<14} {'set':<10} {'targets':>7} {'fit dirs':>8} {'plan dirs':>9} "
+        f"{'held-out mm':>11} "
         f"{'tilt mrad':>9} {'seen FK mm':>10} {'pred FK mm':>10} {'min fit dirs':>12}"
     )
     for name in dict.fromkeys(r["case"] for r in rows):
@@ -195,7 +199,8 @@ def table(rows: list[dict], k: int) -> None:
                 return float(np.mean([r[key] for r in group]))
 
             print(
-                f"{name:<14} {label:<10} {mean('fit'):>8.1f} {mean('plan'):>9.1f} "
+                f"{name:<14} {label:<10} {mean('targets'):>7.1f} {mean('fit'):>8.1f} "
+                f"{mean('plan'):>9.1f} "
                 f"{mean('held_mm'):>11.5f} {mean('held_mrad'):>9.4f} {mean('fk_mm'):>10.4f} "
                 f"{mean('pred_fk_mm'):>10.4f} {min(r['fit'] for r in group):>12d}"
             )

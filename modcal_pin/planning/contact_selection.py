@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..exceptions import InvalidValueError
-from .contact_design import ContactDesign, spectra
+from .contact_design import ContactDesign, identified_directions, spectra
 
 CONTACT_CRITERIA = ("I", "D")
 MAX_PASSES = 10
@@ -49,17 +49,29 @@ class ContactSelection:
     swaps: int
 
 
+@dataclass(frozen=True)
+class Reduced:
+    """A design in the candidates' own identifiable coordinates (registration first): what a
+    subset of them identifies lies within those, and the counts, the capped log det and the
+    criterion are the same there (information ``B^T M B``). ``is_registration`` (r,),
+    ``max_std``, the FK weights ``W`` (r, r)."""
+
+    is_registration: np.ndarray
+    max_std: float
+    W: np.ndarray
+
+
 def batch_scores(
-    design: ContactDesign, Ms: np.ndarray, criterion: str
+    space: Reduced, Ms: np.ndarray, criterion: str
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """For information matrices ``Ms`` (B, n, n): the directions identified (B,), the capped log
     det (B,) and the criterion (B,), larger better (``I`` negated)."""
-    reg = np.flatnonzero(design.is_registration)
-    rob = np.flatnonzero(~design.is_registration)
-    s = spectra(Ms, design.is_registration, design.max_std)
+    reg = np.flatnonzero(space.is_registration)
+    rob = np.flatnonzero(~space.is_registration)
+    s = spectra(Ms, space.is_registration, space.max_std)
     keep_r, keep_b = s.kept
     count = keep_r.sum(axis=1) + keep_b.sum(axis=1)
-    rule = 1.0 / design.max_std**2 if design.max_std else 1.0
+    rule = 1.0 / space.max_std**2 if space.max_std else 1.0
     eigenvalues = np.concatenate([s.registration, s.robot], axis=1)
     capped = np.sum(np.log(np.clip(eigenvalues, CAP_FLOOR * rule, rule)), axis=1)
     V_r, V_b = s.registration_vectors, s.robot_vectors
@@ -72,7 +84,7 @@ def batch_scores(
     if criterion == "D":
         logdet = np.linalg.slogdet(inner)[1]
         return count, capped, logdet
-    W = design.fk_weights
+    W = space.W
     inner_W = np.swapaxes(basis, 1, 2) @ W @ basis
     value = np.trace(np.linalg.solve(inner, inner_W), axis1=1, axis2=2)
     return count, capped, -value
@@ -101,15 +113,22 @@ class ContactSelector:
         self.design, self.criterion = design, criterion
         self.groups = np.zeros(design.size, int) if groups is None else np.asarray(groups)
         self.minimum = dict(minimum or {})
-        rows = design.candidate_rows
+        pool = identified_directions(
+            design.information(np.arange(design.size)), design.is_registration, 0.0
+        )
+        B = pool.basis
+        self.space = Reduced(
+            np.arange(B.shape[1]) < pool.registration, design.max_std, B.T @ design.fk_weights @ B
+        )
+        rows = design.candidate_rows @ B
         self.rows = rows
-        self.outer = np.einsum("cki,ckj->cij", rows, rows)  # (N, n, n) each candidate's share
+        self.outer = np.einsum("cki,ckj->cij", rows, rows)  # (N, r, r) each candidate's share
         self.rule = 1.0 / design.max_std**2 if design.max_std else 1.0
 
     def score(self, chosen: np.ndarray) -> tuple[int, float]:
         """(directions identified, criterion) of the set ``chosen``."""
         M = self.outer[np.asarray(chosen, dtype=int)].sum(axis=0)
-        count, _, value = batch_scores(self.design, M[None], self.criterion)
+        count, _, value = batch_scores(self.space, M[None], self.criterion)
         return int(count[0]), float(value[0])
 
     def greedy(self, k: int) -> list[int]:
@@ -141,7 +160,7 @@ class ContactSelector:
         if not among.size:
             raise InvalidValueError("no candidate left to choose from")
         among = self.shortlist(M, among)
-        count, capped, _ = batch_scores(self.design, M[None] + self.outer[among], self.criterion)
+        count, capped, _ = batch_scores(self.space, M[None] + self.outer[among], self.criterion)
         pick = int(among[_best(count, capped)])
         chosen.append(pick)
         return M + self.outer[pick]
@@ -176,7 +195,7 @@ class ContactSelector:
                 if not among.size:
                     continue
                 count, _, value = batch_scores(
-                    self.design, without[None] + self.outer[among], self.criterion
+                    self.space, without[None] + self.outer[among], self.criterion
                 )
                 i = _best(count, value)
                 trial = (int(count[i]), float(value[i]))
