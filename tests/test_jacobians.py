@@ -7,7 +7,7 @@ from conftest import arm, paper_model
 from test_model import TWO_BRANCHES
 
 from modcal_pin.engine.error_geometry import ErrorGeometry, ErrorParameters
-from modcal_pin.engine.error_model import error_layout, registration_blocks
+from modcal_pin.engine.error_model import compliance_blocks, error_layout, registration_blocks
 from modcal_pin.engine.registration import Registration
 from modcal_pin.engine.residuals import Linearizer
 from modcal_pin.measurements.measurement_set import MeasurementSet
@@ -178,3 +178,48 @@ def test_residuals_are_zero_on_exact_data_and_match_the_definition():
         nominal, np.zeros_like(off), with_jacobian=False
     )
     assert np.allclose(pos.residuals, data.positions - P[:, :3, 3])
+
+
+@pytest.mark.parametrize("case", list(CASES))
+@pytest.mark.parametrize("frame", ["local", "world"])
+def test_pose_rotation_rows_are_the_translation_rows_times_psi(case, frame):
+    """The finite-difference Jacobian's rotation rows are its translation rows times the
+    geometry's ``psi``, the structure the reduction uses to form the normal equations of both
+    halves from one."""
+    make, options = CASES[case]
+    geometry, data, T, off = setup(make(), seed=3 + len(case), **options)
+    psi = geometry.rotation_rows()
+    numeric = numeric_jacobian(geometry, data, T, off, "pose", frame, False)
+    assert psi is not None and np.any(psi)
+    assert np.max(np.abs(numeric[:, 3:] - numeric[:, :3] @ psi)) < 1e-8
+
+
+def test_compliance_columns_have_no_rotation_rows_of_that_form():
+    model = arm("ur10")
+    layout = compliance_blocks(error_layout(model), model.joints[1:3])
+    assert ErrorGeometry(model, layout).rotation_rows() is None
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_the_aligned_jacobian_is_the_local_one_rotated_by_the_prediction(case):
+    """``Linearizer.aligned_view``: each row's finite-difference Jacobian (local residuals) rotated
+    by its prediction's rotation, the Jacobian of the residuals rotated alike."""
+    make, options = CASES[case]
+    geometry, data, T, off = setup(make(), seed=7 + len(case), **options)
+    lin = Linearizer(geometry, data, "pose", "local", "adjoint")
+    current, registration = geometry.build(T, off), registration_of(geometry, T)
+    at = lin.evaluate(current, off, registration, with_jacobian=False)
+    aligned = lin.aligned_view()
+    analytic = aligned.jacobian(current, off, registration, poses=at.poses)
+    R = at.predicted[:, :3, :3]
+    numeric = numeric_jacobian(geometry, data, T, off, "pose", "local", False)
+    rotated = np.concatenate([R @ numeric[:, :3], R @ numeric[:, 3:]], axis=1)
+    assert np.max(np.abs(analytic - rotated)) < 1e-8
+    nominal = geometry.nominal_transforms
+    far = lin.evaluate(
+        geometry.build(nominal, 0 * off), 0 * off, registration_of(geometry, nominal)
+    )
+    R, local, residuals = far.predicted[:, :3, :3], far.residuals, aligned.aligned_residuals(far)
+    assert np.max(np.abs(local)) > 1e-4
+    assert np.allclose(residuals[:, 3:], np.einsum("nij,nj->ni", R, local[:, 3:]), atol=1e-15)
+    assert np.allclose(np.linalg.norm(residuals, axis=1), np.linalg.norm(local, axis=1))

@@ -23,7 +23,7 @@ from ..robot.kinematics import row_blocks
 from ..robot.spatial import error_transform, rigid_inverse
 from .error_model import ErrorLayout
 from .objective import Objective, Reduced, residual_weights
-from .parameterisation import Parameterisation, State
+from .parameterisation import AlignedPoseRows, Parameterisation, State
 from .priors import Prior
 from .reduction import stacked
 from .subspace import Decomposition, Subspace, decompose
@@ -119,17 +119,39 @@ class Solver:
 
     def reduced(self, state: State) -> Reduced:
         """The linearised weighted problem at ``state``, reduced to its triangular factor (kept on
-        the state: the factorisation is the solver's largest cost)."""
+        the state: the factorisation is the solver's largest cost). Pose rows whose Jacobian's
+        rotation rows follow from its translation rows (``rotation_rows``) are reduced by their
+        translation rows, aligned with the device frame where the parameterisation can
+        (``aligned_jacobian``), when the weights allow both (one weight per row on the
+        translation axes and one on the rotation axes, in one ratio)."""
         if state.problem is None or state.problem_scale != self.objective.c:
+            param = self.parameterisation
+            psi = None  # pose rows by their translation rows, where the weights allow
+            if isinstance(param, AlignedPoseRows) and self.objective.rotation_ratio():
+                psi = param.rotation_rows
+            residuals, rows = self._equations(state, aligned=psi is not None)
             state.problem = self.objective.reduced_from(
-                state.linearization.residuals,
-                self._jacobian_rows(state),
+                residuals,
+                rows,
                 self.layout.size,
                 self.options.rank_rtol,
-                getattr(self.parameterisation, "row_blocks", None),
+                getattr(param, "row_blocks", None),
+                psi,
             )
             state.problem_scale = self.objective.c
         return state.problem
+
+    def _equations(
+        self, state: State, aligned: bool
+    ) -> tuple[np.ndarray, Callable[[slice, np.ndarray], np.ndarray]]:
+        """The residuals at ``state`` and the writer of their Jacobian's rows; ``aligned``: both
+        aligned with the device frame where the parameterisation can (rigid models only)."""
+        param = self.parameterisation
+        if aligned and not self.first_order and isinstance(param, AlignedPoseRows):
+            if param.aligned is not None:
+                jacobian = param.aligned_jacobian
+                return param.aligned_residuals(state), lambda rows, out: jacobian(state, rows, out)
+        return state.linearization.residuals, self._jacobian_rows(state)
 
     def jacobian_blocks(
         self, state: State, components: int | None = None
@@ -232,6 +254,9 @@ class Solver:
             problem = self.with_prior(problem, state)
             trial, step, damping = self._step(state, problem, sub.basis, damping)
             steps.append(step)
+            if trial is state:
+                converged, reason = True, "step below tolerance"
+                break
             if trial is None:
                 reason = "no step reduced the cost"
                 break
@@ -283,12 +308,16 @@ class Solver:
     def _step(self, state: State, problem: Reduced, V: np.ndarray, damping: float):
         """A step in the subspace ``V``: Gauss-Newton halved, or Levenberg-Marquardt damped more,
         until the cost does not grow (the paper's first-order iterations take every step). Returns
-        the new state (None when no step kept the cost), the step norm and the damping to use
-        next."""
+        the new state (None when no step kept the cost; ``state`` itself, not evaluated, when the
+        Gauss-Newton step is below ``step_tol``: applying it would change nothing the tolerance
+        sees), the step norm and the damping to use next."""
         B = problem.R @ V
         H, g = B.T @ B, B.T @ problem.z
         gauss_newton = np.linalg.lstsq(B, problem.z, rcond=None)[0]
-        shrink, norm = 1.0, 0.0
+        norm = float(np.linalg.norm(V @ gauss_newton))
+        if norm <= self.options.step_tol and not self.first_order:
+            return state, norm, damping
+        shrink = 1.0
         for _attempt in range(30):
             if self.options.damping == "lm":
                 z = np.linalg.solve(H + damping * np.diag(np.maximum(np.diag(H), 1e-300)), g)
