@@ -131,3 +131,28 @@ def test_an_unknown_kind_in_a_contact_file_is_refused(tmp_path, capsys):
     path.write_text(f"kind,target,{','.join(joints)}\nwall,P1,{','.join(['0.1'] * 6)}\n")
     code, _, err = run(capsys, "score-poses", "ur10", path, "--tool", "tool0")
     assert code == 1 and "wall" in err and len(err.strip().splitlines()) == 1, err
+
+
+@pytest.mark.parametrize(
+    "extra, kind",
+    [
+        (
+            ["--contacts", "point", "--point", "S1=0.6,0.2,0.4", "--point", "S2=0.5,-0.3,0.5"],
+            "point",
+        ),
+        (["--contacts", "distance", "--distance-mm", "300"], "distance"),
+    ],
+)
+def test_sockets_and_ballbar_plans_are_contact_files(tmp_path, capsys, extra, kind):
+    path = tmp_path / "touches.csv"
+    argv = ["select-poses", "ur10", "--tool", "tool0", "--no-self-collision", *extra]
+    code, out, err = run(capsys, *argv, "--choose", "6", "--candidates", "24", "-o", path)
+    assert code == 0, err
+    _, contacts = read_touches(path)
+    assert set(contacts.kinds) == {kind}
+    counts = {t: contacts.targets.count(t) for t in set(contacts.targets)}
+    if kind == "point":  # every socket touched 3 times at least, 6 touches in all
+        assert len(contacts) == 6 and min(counts.values()) >= 3
+    else:  # 6 pairs, each its own target, written with the bar's nominal length
+        assert len(contacts) == 12 and set(counts.values()) == {2}
+        np.testing.assert_array_equal(contacts.distance_m, 0.3)
