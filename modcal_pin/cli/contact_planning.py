@@ -36,6 +36,11 @@ CONTACT_CANDIDATES = 600  # touches (or pairs) found by default
 DEFAULT_TARGETS = 3
 
 
+def replace_namespace(args: argparse.Namespace, **changes: object) -> argparse.Namespace:
+    """A copy of ``args`` with ``changes``."""
+    return argparse.Namespace(**{**vars(args), **changes})
+
+
 def _flag(name: str) -> str:
     return "--" + name.replace("_", "-")
 
@@ -48,7 +53,7 @@ def run_select_poses(args: argparse.Namespace) -> int:
     if not args.contacts:
         if _given(args, CONTACT_FLAGS):
             raise ModcalError(f"{', '.join(_given(args, CONTACT_FLAGS))}: for --contacts plans")
-        return planning.run_select_poses(args)
+        return planning.run_select_poses(replace_namespace(args, criterion=args.criterion or "I"))
     return _select_contacts(args)
 
 
@@ -68,7 +73,7 @@ def _options(args: argparse.Namespace) -> ContactPlanOptions:
     tracker = [f for f in _given(args, TRACKER_FLAGS) if f != "--joint-range" or args.joint_range]
     if tracker:
         raise ModcalError(f"{', '.join(tracker)}: for tracker plans, not for contacts")
-    criterion = getattr(args, "criterion", "I")
+    criterion = getattr(args, "criterion", None) or "D"
     if criterion not in ("I", "D"):
         raise ModcalError(f"--criterion {criterion}: contacts are chosen by I or D")
     marker = _marker(args.marker)

@@ -39,7 +39,8 @@ With --contacts the candidates are touches found by inverse kinematics on the no
 --plane/--point targets given (known to calibrate: give it the same flags), or of --targets planes
 or points drawn with --seed (estimated by calibrate; the report lists them). The touches are
 chosen for the directions calibrate will identify at --max-std (default {contact:g} for
-contacts) first, then by --criterion I (predicted FK error) or D (log det within them). The file
+contacts) first, then by --criterion D (log det within them, the default for contacts) or I
+(predicted FK error). The file
 written is a contact file (kind, target, axis, distance_m and the joint columns): make each touch
 and record the joint readings in place of the planned ones; that file is what 'modcal calibrate'
 takes. Plane, flush and point rows need nothing else. Distance rows are written with the bar's
@@ -201,11 +202,11 @@ def add_select_poses_command(commands: argparse._SubParsersAction) -> None:
     sel.add_argument(
         "--criterion",
         choices=("O1", "O2", "O3", "O4", "O5", "D", "I"),
-        default="I",
+        default=None,
         help="I: minimise the predicted model error after calibration (default); O1-O5 or D "
         "(log det): "
-        "maximise that observability index; contacts: I or D after the count of directions "
-        "identified",
+        "maximise that observability index; contacts: D (their default) or I, after the count "
+        "of directions identified",
     )
     _add_touch_arguments(sel)
     sel.add_argument(

@@ -122,7 +122,7 @@ class ContactPlanOptions:
     (None: none)."""
 
     n_candidates: int = 600
-    criterion: str = "I"
+    criterion: str = "D"
     max_std: float = CONTACT_MAX_STD
     noise: tuple[float, float] = (2e-5, 1e-4)
     known_marker: bool = False

@@ -6,9 +6,10 @@ ContactDesign`'s information ``M``:
 1. the number of directions identified under calibrate's ``max_std`` rule (registration first,
    :func:`~modcal_pin.planning.contact_design.identified_directions`): a set that determines one
    more direction to better than ``max_std`` always wins;
-2. then ``criterion``: ``I`` (the default), the smallest predicted FK error within the identified
-   directions (``trace(W C)``, the fit's covariance ``C`` over them); ``D``, the largest log det
-   of the information within them.
+2. then ``criterion``: ``D`` (the default), the largest log det of the information within the
+   identified directions; ``I``, the smallest predicted FK error within them (``trace(W C)``,
+   the fit's covariance ``C`` over them). Measured (benchmarks/bench_contact_planning.py), D gave
+   the lower held-out residual in 5 of 6 cases and I the lower FK error in 3 of 6.
 
 Raising log det alone can buy a few directions very well determined while others fall below the
 rule: a D-optimal set then identifies fewer directions than a random one. Counting first does not.
@@ -104,7 +105,7 @@ class ContactSelector:
     def __init__(
         self,
         design: ContactDesign,
-        criterion: str = "I",
+        criterion: str = "D",
         groups: np.ndarray | None = None,
         minimum: dict | None = None,
     ) -> None:
