@@ -23,9 +23,9 @@ EPILOG_SELECT_POSES = """examples:
   modcal select-poses panda --tool panda_hand --choose 20 --candidates 5000 --criterion I \\
       --joint-range panda_joint4=-2.5:-0.5 --workspace 0.2,0.8,-0.5,0.5,0.1,0.9 -o poses.csv
   modcal select-poses robot.urdf --tool tcp --choose 10 --keep measured.csv -o more_poses.csv
-  modcal select-poses ur10 --tool tool0 --contacts flush --targets 3 --choose 30 \
+  modcal select-poses ur10 --tool tool0 --contacts flush --targets 3 --choose 30 \\
       --marker 0.01,0,0.1 --noise-mm 0.02 --noise-mrad 0.1 -o touches.csv --report plan.json
-  modcal select-poses panda --tool panda_hand_tcp --contacts point --point S1=0.5,0.1,0.3 \
+  modcal select-poses panda --tool panda_hand_tcp --contacts point --point S1=0.5,0.1,0.3 \\
       --point S2=0.4,-0.2,0.3 --choose 24 -o touches.csv
 
 The chosen configurations are written as the joint columns of a measurement file; measure them, or
@@ -40,11 +40,11 @@ With --contacts the candidates are touches found by inverse kinematics on the no
 or points drawn with --seed (estimated by calibrate; the report lists them). The touches are
 chosen for the directions calibrate will identify at --max-std (default {contact:g} for
 contacts) first, then by --criterion D (log det within them, the default for contacts) or I
-(predicted FK error). The file
-written is a contact file (kind, target, axis, distance_m and the joint columns): make each touch
-and record the joint readings in place of the planned ones; that file is what 'modcal calibrate'
-takes. Plane, flush and point rows need nothing else. Distance rows are written with the bar's
-nominal length (--distance-mm): replace it with the calibrated length of the bar used.
+(predicted FK error). The file written is a contact file (kind, target, axis, distance_m and the
+joint columns): make each touch and record the joint readings in place of the planned ones; that
+file is what 'modcal calibrate' takes. Plane, flush and point rows need nothing else. Distance
+rows are written with the bar's nominal length (--distance-mm): replace it with the calibrated
+length of the bar used.
 --keep, --table, --measure, --known-base, --joint-range and --workspace are for tracker plans.
 """.replace("{contact:g}", f"{CONTACT_MAX_STD:g}")
 
@@ -53,7 +53,6 @@ EPILOG_SCORE_POSES = """examples:
   modcal score-poses ur10 poses.csv --tool tool0 --measure position
   modcal score-poses robot.urdf data.csv --tool tcp --known-base --known-marker --report score.json
   modcal score-poses panda poses.csv --tool panda_hand --srdf panda.srdf --clearance 10
-
   modcal score-poses ur10 touches.csv --tool tool0 --marker 0.01,0,0.1 --noise-mm 0.02
 
 The rows that collide with the robot itself (or come closer than --clearance) are listed. A
