@@ -21,6 +21,7 @@ from ..engine.contact_parameterisation import KnownTargets
 from ..engine.defaults import CONTACT_MAX_STD
 from ..engine.diagnostics import Combination, null_space_combinations
 from ..engine.error_model import ErrorLayout
+from ..engine.fitting import single_threaded_blas
 from ..exceptions import InvalidValueError, ModcalError
 from ..measurements.contacts import ContactSet
 from ..measurements.probe import random_configurations
@@ -252,6 +253,19 @@ def plan_contacts(
     """Choose ``k`` touches (pairs for distances) of ``targets`` for calibrating ``model``'s
     error ``layout`` from contacts, as ``options`` say (:class:`ContactPlanOptions`)."""
     options = options or ContactPlanOptions()
+    with single_threaded_blas():  # small matrices in batches: threads only contend
+        return _plan(model, layout, targets, k, rng, options)
+
+
+def _plan(
+    model: KinematicModel,
+    layout: ErrorLayout,
+    targets: ContactTargets,
+    k: int,
+    rng: np.random.Generator,
+    options: ContactPlanOptions,
+) -> ContactPlan:
+    """:func:`plan_contacts` on one BLAS thread."""
     started = time.perf_counter()
     collisions = (
         None if options.self_collision is None else SelfCollisions.of(model, options.self_collision)
@@ -344,7 +358,8 @@ def score_contacts(
     collide with the robot itself; of the ``options``, ``max_std``, ``noise``, ``known_marker``,
     ``marker`` and ``self_collision`` apply."""
     options = options or ContactPlanOptions()
-    design = options.design(model, touches, layout, known)
+    with single_threaded_blas():
+        design = options.design(model, touches, layout, known)
     predicted = design.predict(np.arange(design.size))
     basis = predicted.identified.basis
     _, s, Vt = np.linalg.svd(np.eye(design.layout_size) - basis @ basis.T)
