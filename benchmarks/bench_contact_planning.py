@@ -6,7 +6,8 @@ Per case and seed: a true robot (1 mm / 1 mrad errors on every joint origin) and
 NOMINAL robot as ``select-poses`` draws them (flush: 3 planes; sockets: 4 fixed points on Panda);
 candidates found by IK on the nominal robot. K touches are chosen by each criterion (count first,
 then I or D), and RANDOM_SETS sets of K are drawn from the same candidates (3 per socket kept).
-Every set is then made by the true robot: from each planned configuration it moves to the
+Every set is then made by the true robot (``planning.contact_rehearsal``, as ``simulate
+--contacts --configurations --plan`` does): from each planned configuration it moves to the
 nearest touch of the target where the noise puts it (0.02 mm along the normal, 0.1 mrad tilt;
 sockets 0.02 mm per axis) and the joints are read. Each set is fitted
 (:func:`~modcal_pin.engine.contact_fit.identify_contacts`, noise estimated) and scored on 40
@@ -52,12 +53,8 @@ from modcal_pin.planning.contact_plans import (  # noqa: E402
     candidate_touches,
     drawn_targets,
 )
+from modcal_pin.planning.contact_rehearsal import rehearse  # noqa: E402
 from modcal_pin.planning.contact_selection import ContactSelector  # noqa: E402
-from modcal_pin.planning.contact_simulation import (  # noqa: E402
-    Plane,
-    plane_contacts_near,
-    point_contacts_near,
-)
 from modcal_pin.planning.pose_selection import Selector  # noqa: E402
 from modcal_pin.planning.simulate import random_errors  # noqa: E402
 
@@ -71,29 +68,8 @@ CASES = {
 
 
 def made_by(truth, touches: ContactSet, targets, marker, rng) -> ContactSet:
-    """The touches as the true robot makes them: from each planned configuration to the nearest
-    touch of its target moved by the contact noise (rows it cannot make are dropped)."""
-    kept, values = [], []
-    for row, (start, name) in enumerate(zip(touches.joint_values, touches.targets)):
-        if targets.kind == "point":
-            met = targets.points[name] + rng.normal(0.0, NOISE_M, 3)
-            found, ok = point_contacts_near(truth, met, start[None], marker)
-        else:
-            plane = targets.planes[name]
-            normal = plane.normal + rng.normal(0.0, NOISE_RAD, 3)
-            normal -= (normal @ plane.normal - 1.0) * plane.normal
-            pose = truth.frame_placements(start[None])[0]
-            near = pose[:3, :3] @ marker + pose[:3, 3]  # tilted about the touch, not the origin
-            foot = near - plane.signed_distance(near) * plane.normal
-            met = Plane.through(foot + rng.normal(0.0, NOISE_M) * plane.normal, normal)
-            found, ok = plane_contacts_near(truth, met, start[None], marker, targets.axis)
-        if ok[0]:
-            kept.append(row)
-            values.append(found[0])
-    subset = touches.subset(kept)
-    return ContactSet(
-        subset.joint_names, np.array(values), subset.kinds, subset.targets, subset.axes
-    )
+    """The planned touches as the true robot makes them (:func:`rehearse`, the contact noise)."""
+    return rehearse(truth, touches, targets, marker, (NOISE_M, NOISE_RAD), rng)
 
 
 def scored(model, layout, errors, made: ContactSet, held: ContactSet, rng) -> dict:

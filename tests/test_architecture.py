@@ -86,6 +86,7 @@ ORDER = [
     "planning.contact_design",
     "planning.contact_selection",
     "planning.contact_plans",
+    "planning.contact_rehearsal",
     "kit.timor_entries",
     "kit.kit_file",
     "kit.chain",

@@ -18,7 +18,7 @@ from modcal_pin.planning.contact_plans import (
     score_contacts,
 )
 from modcal_pin.planning.contact_simulation import Plane
-from modcal_pin.robot.loading import load_model
+from modcal_pin.robot.loading import from_urdf_file, load_model
 
 MARKER = (0.01, 0.0, 0.1)
 PLANE = "table=0,0,1,0.3"  # z = 0.3 m: below the UR10's reach from above
@@ -156,3 +156,35 @@ def test_sockets_and_ballbar_plans_are_contact_files(tmp_path, capsys, extra, ki
     else:  # 6 pairs, each its own target, written with the bar's nominal length
         assert len(contacts) == 12 and set(counts.values()) == {2}
         np.testing.assert_array_equal(contacts.distance_m, 0.3)
+
+
+def test_a_plan_is_rehearsed_by_a_true_robot_touching_its_targets(planned, capsys):
+    made, truth_urdf = planned / "made.csv", planned / "truth.urdf"
+    code, out, err = run(
+        capsys,
+        *("simulate", "ur10", "--tool", "tool0", "--contacts", "flush"),
+        *("--configurations", planned / "touches.csv", "--plan", planned / "plan.json"),
+        *("--noise-mm", "0", "--noise-mrad", "0", "--seed", "5", "--truth-out", truth_urdf),
+        *("-o", made),
+    )
+    assert code == 0, err
+    _, planned_touches = read_touches(planned / "touches.csv")
+    _, touches = read_touches(made)
+    assert touches.targets == planned_touches.targets
+    truth = from_urdf_file(truth_urdf, "tool0")
+    report = json.loads((planned / "plan.json").read_text())
+    poses = truth.frame_placements(touches.joint_values)
+    tips = poses[:, :3, :3] @ np.array(MARKER) + poses[:, :3, 3]
+    for row, name in enumerate(touches.targets):
+        plane = report["targets"]["planes"][name]
+        assert abs(tips[row] @ plane["normal"] - plane["offset_m"]) < 1e-9
+        np.testing.assert_allclose(-poses[row, :3, 2], plane["normal"], atol=1e-9)
+    moved = np.abs(touches.joint_values - planned_touches.joint_values).max()
+    assert 0 < moved < 0.05  # the true robot is off by millimetres: it touches nearby
+
+
+def test_a_rehearsal_needs_its_plan(planned, tmp_path, capsys):
+    argv = ["simulate", "ur10", "--tool", "tool0", "--contacts", "flush"]
+    argv += ["--configurations", planned / "touches.csv", "-o", tmp_path / "m.csv"]
+    code, _, err = run(capsys, *argv)
+    assert code == 1 and "--plan" in err and len(err.strip().splitlines()) == 1

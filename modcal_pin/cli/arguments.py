@@ -271,3 +271,10 @@ def add_contact_simulation_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--contacts-out", metavar="JSON", help="write the true planes, points and bar lengths here"
     )
+    parser.add_argument(
+        "--plan",
+        metavar="PLAN.json",
+        help="with --contacts and --configurations TOUCHES.csv: rehearse a select-poses "
+        "--contacts plan, its report giving the targets and the tool point; the true robot "
+        "makes each planned touch",
+    )

@@ -115,8 +115,10 @@ def run_simulate(args: argparse.Namespace) -> int:
         from .contact_simulate import run_contact_simulate
 
         return run_contact_simulate(args)
-    if args.contacts_out or args.marker:
-        raise ModcalError("--contacts-out and --marker are for simulated contacts (--contacts)")
+    if args.contacts_out or args.marker or args.plan:
+        raise ModcalError(
+            "--contacts-out, --marker and --plan are for simulated contacts (--contacts)"
+        )
     refuse_overwriting_inputs(
         [args.output, args.truth_out, args.validation_out, args.compliance_out],
         input_files(args, "robot", "configurations", "compliance_file"),

@@ -30,6 +30,7 @@ from ..robot.model import KinematicModel
 from .contact_design import ContactDesign, ContactPrediction
 from .contact_selection import CONTACT_CRITERIA, ContactSelection, ContactSelector
 from .contact_simulation import (
+    Plane,
     distance_pairs,
     plane_contacts_near,
     point_contacts_near,
@@ -79,6 +80,26 @@ class ContactTargets:
             return KnownTargets({}, {})
         planes = {n: (p.normal, p.offset) for n, p in self.planes.items()}
         return KnownTargets(planes, {n: np.asarray(p, float) for n, p in self.points.items()})
+
+    @classmethod
+    def from_dict(cls, entry: dict) -> ContactTargets:
+        """The targets of :meth:`as_dict` (a ``select-poses --contacts`` report's ``targets``)."""
+        try:
+            planes = {
+                n: Plane(np.array(p["normal"], float), float(p["offset_m"]))
+                for n, p in (entry.get("planes") or {}).items()
+            }
+            points = {n: np.array(p["xyz"], float) for n, p in (entry.get("points") or {}).items()}
+            return cls(
+                entry["kind"],
+                planes,
+                points,
+                entry.get("length_m"),
+                entry.get("axis") or "-z",
+                bool(entry.get("known", False)),
+            )
+        except (KeyError, TypeError, ValueError) as err:
+            raise InvalidValueError(f"targets {entry!r}: not a plan's targets ({err})") from None
 
     def as_dict(self) -> dict:
         return {
