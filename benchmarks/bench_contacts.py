@@ -131,11 +131,13 @@ def _truth_result(truth, planes: dict, points: dict, marker) -> ContactResult:
     layout = error_layout(truth)
     zeros = ErrorParameters.zeros(layout)
     fit = RobotFit(truth, truth, layout, zeros, zeros.values, zeros.values > 0, (), np.zeros(0))
+    markers = {truth.frames[0]: {"xyz": list(marker), "matrix": _translation(marker).tolist()}}
+    targets = {"planes": planes, "points": points, "markers": markers}
     return ContactResult(
         fit,
         planes,
         points,
-        {truth.frames[0]: {"xyz": list(marker), "matrix": _translation(marker).tolist()}},
+        markers,
         {},
         (),
         {},
@@ -144,6 +146,9 @@ def _truth_result(truth, planes: dict, points: dict, marker) -> ContactResult:
         0,
         layout,
         np.zeros((0, layout.size)),
+        np.zeros((layout.size, layout.size)),  # the truth: known exactly
+        {},  # no rows fitted
+        targets,
     )
 
 

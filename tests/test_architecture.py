@@ -72,6 +72,7 @@ ORDER = [
     "engine.result",
     "engine.identify",
     "engine.contact_parameterisation",
+    "engine.contact_targets",
     "engine.mixed_parameterisation",
     "engine.contact_fit",
     "planning.simulate",

@@ -23,6 +23,7 @@ from modcal_pin.ros.ur_kinematics import read_ur_kinematics
 from modcal_pin.ros.xacro_input import expand_xacro
 from modcal_pin.ros.xacro_overlay import read_xacro_overlay
 from modcal_pin.view import chromium
+from modcal_pin.view.report_contacts import GAUGE
 
 NOISE = ["--noise-mm", "0.02", "--noise-mrad", "0.1", "--seed", "3"]
 
@@ -67,19 +68,26 @@ def _rms(values) -> float:
 
 
 def test_the_rows_reproduce_the_reported_figures(calibrated):
+    """Each touch's residual before and after, calibration and held out, gives the report's RMS
+    figures (the fit's own residuals on its rows)."""
     _, report = calibrated
-    for section, figures in (
-        ("calibration", {k: v["after"] for k, v in report["calibration"]["contacts"].items()}),
-        ("validation", report["validation"]["after"]["contacts"]),
-    ):
-        part = report["rows"][section]["flush"]
-        assert part["n"] == len(part["distance_m"]) == len(part["joint_values"])
-        assert abs(_rms(part["distance_m"]) - figures["flush"]["rms_m"]) < 1e-12
-        assert abs(_rms(part["tilt_rad"]) - figures["flush"]["rms_rad"]) < 1e-12
+    contacts = report["calibration"]["contacts"]
+    for moment, when in (("after", ""), ("before", "_before")):
+        for section, figures in (
+            ("calibration", {k: v[moment] for k, v in contacts.items()}),
+            ("validation", report["validation"][moment]["contacts"]),
+        ):
+            part = report["rows"][section]["flush"]
+            assert part["n"] == len(part[f"distance{when}_m"]) == len(part["joint_values"])
+            assert abs(_rms(part[f"distance{when}_m"]) - figures["flush"]["rms_m"]) < 1e-12
+            assert abs(_rms(part[f"tilt{when}_rad"]) - figures["flush"]["rms_rad"]) < 1e-12
+    assert contacts["flush"]["before"]["rms_m"] > 10 * contacts["flush"]["after"]["rms_m"]
     assert report["rows"]["calibration"]["flush"]["n"] == 90  # 30 touches of each plane
     assert report["rows"]["validation"]["flush"]["n"] == 30
     changed = {c["joint"] for c in report["origin_changes"]}
     assert changed == set(report["calibrated_origins"])
+    assert all(c["translation_std_m"] > 0 for c in report["origin_changes"])
+    assert all(r["std"] is not None and r["std"] > 0 for r in report["ik_structure"])
 
 
 def _table(page: str, css: str) -> list[list[str]]:
@@ -97,6 +105,15 @@ def _value(text: str, unit: str) -> float:
     return float(number)
 
 
+def _assert_std(text: str, std: float, alone: bool, unit: str) -> None:
+    """A std cell shows the report's std (3 significant digits, mm or mrad), marked when the
+    contacts do not see the quantity alone."""
+    marked = text.endswith(GAUGE)
+    assert marked == (not alone), text
+    shown = _value(text.removesuffix(GAUGE), unit)
+    assert abs(shown - std * 1e3) <= 5e-3 * std * 1e3, (text, std)
+
+
 def test_the_page_shows_the_reports_numbers(calibrated):
     folder, report = calibrated
     page = (folder / "page.html").read_text()
@@ -105,6 +122,7 @@ def test_the_page_shows_the_reports_numbers(calibrated):
     expected = [
         ("calibration", stages["before"]),
         ("calibration", stages["after"]),
+        ("held-out", report["validation"]["before"]["contacts"]["flush"]),
         ("held-out", report["validation"]["after"]["contacts"]["flush"]),
     ]
     assert [r[1] for r in rows] == [e[0] for e in expected]
@@ -117,11 +135,19 @@ def test_the_page_shows_the_reports_numbers(calibrated):
         plane = report["registration"]["planes"][row[0]]
         normal = [float(v) for v in row[1].split(",")]
         assert np.abs(np.array(normal) - plane["normal"]).max() <= 5e-7
-        assert abs(_value(row[2], "mm") - plane["offset_m"] * 1e3) <= 5e-5
-        assert int(row[3]) == report["rows"]["calibration"]["flush"]["target"].count(row[0])
+        seen = plane["identifiable"]
+        for text, std, alone in zip(row[2].split("; "), plane["std"]["tilt_rad"], seen["tilt_rad"]):
+            _assert_std(text, std, alone, "mrad")
+        assert abs(_value(row[3], "mm") - plane["offset_m"] * 1e3) <= 5e-5
+        _assert_std(row[4], plane["std"]["offset_m"], seen["offset_m"], "mm")
+        assert not seen["offset_m"] and all(seen["tilt_rad"])  # flush: height against tool length
+        assert int(row[5]) == report["rows"]["calibration"]["flush"]["target"].count(row[0])
     [tip] = _table(page, "markers")
-    xyz = report["registration"]["markers"][tip[0]]["xyz"]
-    assert np.abs(np.array([_value(v, "mm") for v in tip[1:]]) - np.array(xyz) * 1e3).max() < 1e-4
+    marker = report["registration"]["markers"][tip[0]]
+    shown = np.array([_value(v, "mm") for v in tip[1:4]])
+    assert np.abs(shown - np.array(marker["xyz"]) * 1e3).max() < 1e-4
+    for text, std, alone in zip(tip[4:], marker["std_m"], marker["identifiable"]):
+        _assert_std(text, std, alone, "mm")
     parameters = _table(page, "parameters")
     assert [p[0] for p in parameters] == [p["name"] for p in report["parameters"]]
     for row, p in zip(parameters, report["parameters"]):
@@ -205,7 +231,7 @@ def test_in_device_frame_needs_tracker_rows(tmp_path, capsys):
     code, _, err = run(
         capsys, "calibrate", *robot, touches, "--keep-structure", "-o", tmp_path / "x.urdf"
     )
-    assert code == 1 and "covariance" in err and len(err.strip().splitlines()) == 1
+    assert code == 1 and "--keep-structure" in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "x.urdf").exists()
     assert main(["simulate", *robot, "--poses", "30", "-o", str(tracker), *NOISE,
                  "--device-frame", "0.5,-0.2,0.1,0,0,0.3"]) == 0  # fmt: skip
@@ -245,6 +271,10 @@ def test_a_fixed_point_calibrations_page_shows_its_points(tmp_path, capsys):
     for row in points:
         xyz = np.array(found["registration"]["points"][row[0]]["xyz"]) * 1e3
         assert np.abs(np.array([_value(v, "mm") for v in row[1:4]]) - xyz).max() <= 5e-5
+        point = found["registration"]["points"][row[0]]
+        assert all(point["identifiable"])  # touched from several orientations: seen alone
+        for cell, std in zip(row[4:7], point["std_m"]):
+            _assert_std(cell, std, True, "mm")
     [before, after] = _table(text, "contact-errors")
     figures = found["calibration"]["contacts"]["point"]
     assert abs(_value(after[4], "mm") - figures["after"]["rms_m"] * 1e3) <= 5e-5

@@ -39,8 +39,8 @@ NO_DEVICE_FRAME = (
 
 
 NO_KEEP_STRUCTURE = (
-    "--keep-structure: not for contact calibrations; it moves the calibration in the metric of "
-    "its covariance, which a contact fit does not keep"
+    "--keep-structure: not for contact calibrations yet; it scores the moved calibration through "
+    "a refitted tracker registration, and cannot refit planes, points and a tool point"
 )
 
 
@@ -118,12 +118,13 @@ def _read(path: str, model: KinematicModel, options: CsvOptions) -> tuple:
 
 def _validation(result: ContactResult, path: str | None, held_out: tuple | None) -> dict | None:
     """Each contact kind's held-out RMS residual of ``--validate`` (``path``, read as
-    ``held_out``), and its tracker rows' figures through the fitted registration (``tracker``)
-    when it has some."""
+    ``held_out``) after and (``before``) by the nominal robot with its fitted targets, and its
+    tracker rows' figures through the fitted registration (``tracker``) when it has some."""
     if path is None or held_out is None:
         return None
     tracked, contacts = held_out
     out = contact_residuals(result, contacts)
+    out["before"] = contact_residuals(result, contacts, "before")
     if tracked is not None:
         if result.tracker is None:
             raise ModcalError(f"{path}: tracker rows, but the calibration had none")
@@ -137,7 +138,8 @@ def contact_report(
 ) -> dict:
     """The report of a contact calibration (SI): the robot's parameters with their std, the
     estimated planes, points and tool points (``registration``), each kind's RMS residual before
-    and after (``calibration.contacts``) and on held-out contacts (``validation.after.contacts``),
+    and after (``calibration.contacts``) and on held-out contacts (``validation.before|after
+    .contacts``),
     what the contacts cannot see (``unidentifiable``), the noise and how the fit ran, with each
     parameter's tolerance from ``tolerances``; ``extra`` (the robot's source, the data files, the
     per-touch ``rows``, ``origin_changes`` and the ROS sections) added as it is."""
@@ -176,8 +178,11 @@ def contact_report(
         }
         out["registration"]["tracker"] = result.tracker["registration"].as_dict()
     if validation is not None:
-        contacts = {k: v for k, v in validation.items() if k != "tracker"}
-        out["validation"] = {"after": {"contacts": contacts}}
+        contacts = {k: v for k, v in validation.items() if k not in ("tracker", "before")}
+        out["validation"] = {
+            "before": {"contacts": validation["before"]},
+            "after": {"contacts": contacts},
+        }
         if "tracker" in validation:
             out["validation"]["after"]["tracker"] = validation["tracker"].as_dict()
     return {**out, **extra}

@@ -269,9 +269,9 @@ def contact_texts(
     outputs: RosOutputs, model: KinematicModel, result: ContactResult
 ) -> tuple[list, dict]:
     """:func:`calibrate_texts` of a contact calibration: the same files from its calibrated and
-    nominal robots; the axis relations without their std (a contact fit keeps no covariance)."""
+    nominal robots, the axis relations with their std from its covariance."""
     fit = result.fit
-    relations = axis_relations(model, fit.calibrated) if fit.calibrated.rigid else []
+    relations = axis_relations(model, fit.calibrated, result) if fit.calibrated.rigid else []
     calibration = calibration_between(fit.nominal, fit.calibrated, fit.layout)
     return _ros_texts(outputs, model, relations, calibration, fit)
 

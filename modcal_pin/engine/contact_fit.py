@@ -19,6 +19,7 @@ from ..exceptions import InvalidValueError, ModcalError
 from ..measurements.contacts import ContactSet
 from ..robot.model import KinematicModel
 from .contact_parameterisation import ContactParameterisation, KnownTargets
+from .contact_targets import Uncertainty, target_entries
 from .defaults import CONTACT_MAX_STD
 from .diagnostics import NEGLIGIBLE, Combination, error_stats, null_space_combinations
 from .error_geometry import ErrorParameters
@@ -39,6 +40,8 @@ from .parameterisation import Parameterisation, State
 from .result import RobotFit
 from .robot_parameterisation import RobotParameterisation
 from .solver import Solver
+
+MOMENTS = ("before", "after")  # the nominal robot with its fitted targets; the calibrated one
 
 
 @dataclass(frozen=True)
@@ -62,14 +65,20 @@ class ContactProblem:
 @dataclass(frozen=True, eq=False)
 class ContactResult:
     """What a calibration from contacts found: the robot (``fit``), each estimated plane
-    ``planes`` {name: {normal (3,), offset_m}} (``n . p = offset`` in the chain's base frame) and
-    point ``points`` {name: {xyz}}, the tool points ``markers`` {frame: {xyz, matrix}} (m;
-    ``matrix``: T_frame_marker, turned when flush rows see the tool axis), the RMS residual
-    of each kind before (the nominal robot, planes and points fitted to it) and after
-    (``residuals``: {kind: {before, after}} in m, and rad for the flush tilts), the combinations
-    the data cannot see (``unidentifiable``, the planes' and points' included; ``null_space``
-    (d, n): their directions over ``full_layout``'s parameters, SI), the noise, how the fit ran
-    (``convergence``) and the rank of the problem; with tracker rows, ``tracker``: their
+    ``planes`` {name: {normal (3,), offset_m, std, identifiable}} (``n . p = offset`` in the
+    chain's base frame) and point ``points`` {name: {xyz, std_m, identifiable}}, the tool points
+    ``markers`` {frame: {xyz, matrix, std_m, identifiable}} (m; ``matrix``: T_frame_marker, turned
+    when flush rows see the tool axis; the std and flags:
+    :mod:`modcal_pin.engine.contact_targets`), the RMS residual of each kind before (the nominal
+    robot, planes and points fitted to it) and after (``residuals``: {kind: {before, after}} in
+    m, and rad for the flush tilts), the combinations the data cannot see (``unidentifiable``,
+    the planes' and points' included; ``null_space`` (d, n): their directions over
+    ``full_layout``'s parameters, SI), the noise, how the fit ran (``convergence``) and the rank
+    of the problem; ``covariance`` (n, n): of every parameter of ``full_layout`` (SI: the robot,
+    tips, planes and points, a tracker's registration too); ``row_residuals`` {"before",
+    "after"}: each contact row's residual components (N, 3) at those two points (m, rad:
+    :mod:`modcal_pin.engine.contact_parameterisation`); ``start_targets``: the planes, points and
+    markers fitted to the nominal robot (the ``before``); with tracker rows, ``tracker``: their
     ``before`` and ``after`` :class:`ErrorStats` and their fitted ``registration``."""
 
     fit: RobotFit
@@ -84,7 +93,16 @@ class ContactResult:
     n_equations: int
     full_layout: ErrorLayout
     null_space: np.ndarray
+    covariance: np.ndarray
+    row_residuals: dict
+    start_targets: dict
     tracker: dict | None = None
+
+    def robot_covariance(self) -> np.ndarray:
+        """The covariance of the robot's error parameters (``fit.layout`` order) [m, rad]."""
+        full = list(self.full_layout.names)
+        index = [full.index(name) for name in self.fit.layout.names]
+        return np.asarray(self.covariance)[np.ix_(index, index)]
 
 
 def identify_contacts(
@@ -183,31 +201,18 @@ def _result(problem: ContactProblem, solver: Solver, fitted: Fit, start: State) 
         unidentifiable=null_space_combinations(null * solver.scale, layout.names),
         block_offsets=_frozen(state.offsets),
     )
-    planes = {}
-    for name in param.target_blocks:
-        if param.layout.blocks[param.target_blocks[name]].kind == "plane":
-            frame = param.plane(T, name)
-            normal = frame[:3, 2]
-            planes[name] = {"normal": normal.tolist(), "offset_m": float(normal @ frame[:3, 3])}
-    points = {
-        name: {"xyz": param.point(T, name).tolist()}
-        for name, k in param.target_blocks.items()
-        if param.layout.blocks[k].kind == "point"
-    }
-    markers = {
-        key: {"xyz": M[:3, 3].tolist(), "matrix": M.tolist()}
-        for key, M in zip(param.keys, param.registration(T).markers)
+    uncertainty = Uncertainty(layout, _frozen(fitted.covariance), null, solver.scale)
+    targets = target_entries(param, T, uncertainty)
+    row_residuals = {
+        "before": _frozen(start.linearization.residuals[rows, :3]),
+        "after": _frozen(state.linearization.residuals[rows, :3]),
     }
     return ContactResult(
         robot_fit,
-        planes,
-        points,
-        markers,
-        _residuals_by_kind(
-            problem.contacts,
-            start.linearization.residuals[rows, :3],
-            state.linearization.residuals[rows, :3],
-        ),
+        targets["planes"],
+        targets["points"],
+        targets["markers"],
+        _residuals_by_kind(problem.contacts, row_residuals["before"], row_residuals["after"]),
         robot_fit.unidentifiable,
         noise_report(solver, fitted),
         {},
@@ -215,6 +220,9 @@ def _result(problem: ContactProblem, solver: Solver, fitted: Fit, start: State) 
         solver.reduced(state).m,
         layout,
         _frozen(null * solver.scale),
+        uncertainty.covariance,
+        row_residuals,
+        target_entries(param, _contact_part(solver, start)[1]),
         _tracker_part(problem, solver, (start, state)),
     )
 
@@ -246,13 +254,25 @@ def _frozen(array: np.ndarray) -> np.ndarray:
     return array
 
 
-def contact_residuals(result: ContactResult, contacts: ContactSet) -> dict:
-    """The RMS residual of each kind of ``contacts`` (e.g. held out) against the calibration: its
-    robot, tool points, planes and points ({kind: {rms_m, rms_rad}}); a target the calibration
-    did not estimate is an error naming it."""
+def touch_residuals(
+    result: ContactResult, contacts: ContactSet, moment: str = "after"
+) -> np.ndarray:
+    """The residual components (N, 3) of each row of ``contacts`` (e.g. held out; m and rad, as
+    :mod:`modcal_pin.engine.contact_parameterisation` defines them, a flush row's tilts about a
+    frame of the plane) against ``result``: ``moment`` "after", its calibrated robot, tool points,
+    planes and points; "before", the nominal robot with the planes, points and tool points fitted
+    to it. A target the calibration did not estimate is an error naming it."""
+    if moment not in MOMENTS:
+        raise InvalidValueError(f"moment {moment!r}; allowed: {MOMENTS}")
+    fit_ = result.fit
+    targets = (
+        result.start_targets
+        if moment == "before"
+        else {"planes": result.planes, "points": result.points, "markers": result.markers}
+    )
     known = KnownTargets(
-        {name: (np.array(p["normal"]), p["offset_m"]) for name, p in result.planes.items()},
-        {name: np.array(p["xyz"]) for name, p in result.points.items()},
+        {name: (np.array(p["normal"]), p["offset_m"]) for name, p in targets["planes"].items()},
+        {name: np.array(p["xyz"]) for name, p in targets["points"].items()},
     )
     missing = [
         t
@@ -264,17 +284,22 @@ def contact_residuals(result: ContactResult, contacts: ContactSet) -> dict:
             f"contact target(s) {sorted(set(missing))} were not estimated by the calibration "
             f"(it knows {sorted(known.planes) + sorted(known.points)})"
         )
-    fit_ = result.fit
     param = ContactParameterisation(
         fit_.nominal, contacts, fit_.layout, IdentifyOptions(), False, known
     )
     T = param.nominal_transforms.copy()
     for key, k in param.marker_blocks.items():
-        T[k] = np.array(result.markers[key]["matrix"])
-    lin = param.evaluate(fit_.calibrated, T, np.zeros(len(param.layout.blocks)))
+        T[k] = np.array(targets["markers"][key]["matrix"])
+    model = fit_.nominal if moment == "before" else fit_.calibrated
+    return param.evaluate(model, T, np.zeros(len(param.layout.blocks))).residuals
+
+
+def contact_residuals(result: ContactResult, contacts: ContactSet, moment: str = "after") -> dict:
+    """The RMS residual of each kind of ``contacts`` (e.g. held out) from
+    :func:`touch_residuals` ({kind: {rms_m, rms_rad}}, m and rad)."""
+    residuals = touch_residuals(result, contacts, moment)
     return {
-        kind: _rms(kind, lin.residuals[_rows(contacts, kind)])
-        for kind in dict.fromkeys(contacts.kinds)
+        kind: _rms(kind, residuals[_rows(contacts, kind)]) for kind in dict.fromkeys(contacts.kinds)
     }
 
 

@@ -1,65 +1,55 @@
-"""Per-touch residuals of a contact calibration, for its report's ``rows`` section.
+"""Per-touch residuals of a contact calibration, before and after, for its report's ``rows``
+section.
 
-Each touch is scored by the calibrated robot, its tool points and the planes and points the
-calibration estimated (the fit's own residuals on its rows; the same model on held-out rows). Per
-kind: ``distance_m``, the signed distance from the plane (``plane``, ``flush``) or the error of a
-ballbar length (``distance``, one value a pair, at its first row); ``tilt_rad``, the angle between
-a flush row's tool axis and the plane's normal; ``point_m``, the distance from a fixed point. Joint
-values are the readings (rad or m).
+Each touch is scored by :func:`~modcal_pin.engine.contact_fit.touch_residuals`: after, the
+calibrated robot, its tool points and the planes and points the calibration estimated (the fit's
+own residuals on its rows; the same model on held-out rows); before, the nominal robot with the
+planes, points and tool points fitted to it. Per kind: ``distance_m``, the signed distance from the
+plane (``plane``, ``flush``) or the error of a ballbar length (``distance``, one value a pair, at
+its first row); ``tilt_rad``, the angle between a flush row's tool axis and the plane's normal;
+``point_m``, the distance from a fixed point; each also as ``distance_before_m``,
+``tilt_before_rad``, ``point_before_m``. Joint values are the readings (rad or m).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..engine.contact_fit import ContactResult
-from ..engine.contact_parameterisation import ContactParameterisation, KnownTargets
-from ..engine.options import IdentifyOptions
+from ..engine.contact_fit import ContactResult, touch_residuals
 from ..measurements.contacts import ContactSet
 from ..measurements.joint_values import data_values
 from .residual_rows import json_floats
 
 
-def touch_residuals(result: ContactResult, contacts: ContactSet) -> np.ndarray:
-    """The residuals (N, 3) of ``contacts`` against ``result`` (m and rad, the solver's
-    components: :mod:`modcal_pin.engine.contact_parameterisation`)."""
-    known = KnownTargets(
-        {name: (np.array(p["normal"]), p["offset_m"]) for name, p in result.planes.items()},
-        {name: np.array(p["xyz"]) for name, p in result.points.items()},
-    )
-    fit = result.fit
-    param = ContactParameterisation(
-        fit.nominal, contacts, fit.layout, IdentifyOptions(), False, known
-    )
-    T = param.nominal_transforms.copy()
-    for key, k in param.marker_blocks.items():
-        T[k] = np.array(result.markers[key]["matrix"])
-    return param.evaluate(fit.calibrated, T, np.zeros(len(param.layout.blocks))).residuals
-
-
-def _kind_rows(kind: str, residuals: np.ndarray, contacts: ContactSet, values: np.ndarray) -> dict:
-    rows = contacts.rows_of(kind)
-    if kind == "distance":
-        rows = rows[::2]  # a pair's residual is on its first row
-    r = residuals[rows]
-    out: dict = {
-        "n": len(rows),
-        "target": [contacts.targets[i] for i in rows],
-        "joint_values": [json_floats(v) for v in values[rows]],
-    }
+def _lengths(kind: str, r: np.ndarray, when: str) -> dict:
+    """A kind's residual lengths of the rows ``r`` (n, 3); ``when``: "" (after) or "_before"."""
     if kind == "point":
-        out["point_m"] = json_floats(np.linalg.norm(r, axis=1))
-    else:
-        out["distance_m"] = json_floats(r[:, 0])
+        return {f"point{when}_m": json_floats(np.linalg.norm(r, axis=1))}
+    out = {f"distance{when}_m": json_floats(r[:, 0])}
     if kind == "flush":
-        out["tilt_rad"] = json_floats(np.linalg.norm(r[:, 1:], axis=1))
+        out[f"tilt{when}_rad"] = json_floats(np.linalg.norm(r[:, 1:], axis=1))
     return out
 
 
+def _kind_rows(kind: str, residuals: tuple, contacts: ContactSet, values: np.ndarray) -> dict:
+    """``residuals``: the rows' components (N, 3) before and after."""
+    rows = contacts.rows_of(kind)
+    if kind == "distance":
+        rows = rows[::2]  # a pair's residual is on its first row
+    before, after = residuals
+    return {
+        "n": len(rows),
+        "target": [contacts.targets[i] for i in rows],
+        "joint_values": [json_floats(v) for v in values[rows]],
+        **_lengths(kind, after[rows], ""),
+        **_lengths(kind, before[rows], "_before"),
+    }
+
+
 def touch_rows(result: ContactResult, contacts: ContactSet) -> dict:
-    """{kind: {n, target, joint_values, distance_m | point_m, tilt_rad (flush)}} of
-    ``contacts``, in the order :class:`ContactSet` keeps them."""
-    residuals = touch_residuals(result, contacts)
+    """{kind: {n, target, joint_values, distance_m | point_m, tilt_rad (flush), and the same
+    ``_before``}} of ``contacts``, in the order :class:`ContactSet` keeps them."""
+    residuals = (touch_residuals(result, contacts, "before"), touch_residuals(result, contacts))
     values = data_values(result.fit.nominal, contacts.probe())
     return {
         kind: _kind_rows(kind, residuals, contacts, values)

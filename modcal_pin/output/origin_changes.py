@@ -23,7 +23,7 @@ import numpy as np
 
 from ..engine.contact_fit import ContactResult
 from ..engine.error_geometry import ErrorGeometry
-from ..engine.error_model import ErrorBlock
+from ..engine.error_model import ErrorBlock, ErrorLayout
 from ..engine.identify import CalibrationResult
 from ..engine.priors import Tolerances
 from ..engine.result import RobotFit
@@ -86,14 +86,22 @@ def _norm_std(vector: np.ndarray, covariance: np.ndarray) -> float:
 def origin_changes(result: CalibrationResult) -> tuple[OriginChange, ...]:
     """Every calibrated joint origin's change, the largest translation first (rigid
     calibrations)."""
-    full = result.statistics.full_layout
+    statistics = result.statistics
+    covariance = _block_covariance(statistics.full_layout, statistics.covariance)
+    return joint_origin_changes(result.fit, covariance, result.options.tolerances)
+
+
+def _block_covariance(
+    full: ErrorLayout, covariance: np.ndarray
+) -> Callable[[ErrorBlock], np.ndarray]:
+    """The covariance of one block's parameters, cut from a fit's ``covariance`` over ``full``."""
     columns = {(b.kind, b.name): sl for b, sl in zip(full.blocks, full.slices)}
 
-    def covariance(block: ErrorBlock) -> np.ndarray:
+    def of(block: ErrorBlock) -> np.ndarray:
         sl = columns[(block.kind, block.name)]
-        return result.statistics.covariance[sl, sl]
+        return np.asarray(covariance)[sl, sl]
 
-    return joint_origin_changes(result.fit, covariance, result.options.tolerances)
+    return of
 
 
 def joint_origin_changes(
@@ -163,13 +171,7 @@ def implausible_warning(changes: tuple[OriginChange, ...]) -> str | None:
 def contact_origin_changes(
     result: ContactResult, tolerances: Tolerances
 ) -> tuple[OriginChange, ...]:
-    """:func:`joint_origin_changes` of a contact calibration. Its std come from each parameter's
-    own std: a contact fit keeps no covariance, so the correlations within a joint's block are
-    left out."""
-    fit = result.fit
-    slices = {(b.kind, b.name): sl for b, sl in zip(fit.layout.blocks, fit.layout.slices)}
-
-    def covariance(block: ErrorBlock) -> np.ndarray:
-        return np.diag(np.asarray(fit.std)[slices[(block.kind, block.name)]] ** 2)
-
-    return joint_origin_changes(fit, covariance, tolerances)
+    """:func:`joint_origin_changes` of a contact calibration, from its covariance as a tracker
+    calibration's."""
+    covariance = _block_covariance(result.full_layout, result.covariance)
+    return joint_origin_changes(result.fit, covariance, tolerances)

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..engine.contact_fit import ContactResult
 from ..engine.error_geometry import ErrorParameters, apply_errors
 from ..engine.error_model import ErrorLayout
 from ..engine.identify import CalibrationResult
@@ -132,7 +133,9 @@ def nominal_relations(model: KinematicModel) -> list[tuple[int, int, str]]:
 
 
 def axis_relations(
-    nominal: KinematicModel, calibrated: KinematicModel, result: CalibrationResult | None = None
+    nominal: KinematicModel,
+    calibrated: KinematicModel,
+    result: CalibrationResult | ContactResult | None = None,
 ) -> list[AxisRelation]:
     """The nominal relations of ``nominal`` measured on both models; with ``result`` (the
     calibration that made ``calibrated``) the std of each calibrated value."""
@@ -165,8 +168,11 @@ def structure_summary(relations: list[AxisRelation]) -> str | None:
     )
 
 
-def robot_covariance(result: CalibrationResult) -> np.ndarray:
-    """The covariance of the robot's error parameters (``result.fit.layout`` order) [m, rad]."""
+def robot_covariance(result: CalibrationResult | ContactResult) -> np.ndarray:
+    """The covariance of the robot's error parameters (``result.fit.layout`` order) [m, rad] of
+    a tracker or a contact calibration."""
+    if isinstance(result, ContactResult):
+        return result.robot_covariance()
     full = list(result.statistics.full_layout.names)
     index = [full.index(name) for name in result.fit.layout.names]
     return np.asarray(result.statistics.covariance)[np.ix_(index, index)]
@@ -215,7 +221,9 @@ def relation_gradient(
     return gradient
 
 
-def _stds(calibrated: KinematicModel, relations, result: CalibrationResult) -> list[float | None]:
+def _stds(
+    calibrated: KinematicModel, relations: list, result: CalibrationResult | ContactResult
+) -> list[float | None]:
     """Std of each relation's measure: its numerical gradient in the robot's error parameters
     (right-multiplied on the calibrated origins), through the covariance's robot block."""
     if not relations:

@@ -54,24 +54,28 @@ def _figures_cells(figures: dict | None) -> list[str]:
     return [millimetres(figures["rms_m"]), "" if tilt is None else milliradians(tilt)]
 
 
+NOMINAL = "nominal, targets fitted to it"
+
+
 def contact_error_table(report: dict) -> str:
     """Per kind: RMS distance and (flush) tilt before, after and held out."""
     head = (
         "<tr><th>kind</th><th>data</th><th>robot</th><th>touches</th><th>RMS distance</th>"
         "<th>RMS tilt</th></tr>"
     )
-    held = ((report.get("validation") or {}).get("after") or {}).get("contacts") or {}
+    validation = report.get("validation") or {}
+    held = (validation.get("after") or {}).get("contacts") or {}
+    held_before = (validation.get("before") or {}).get("contacts") or {}
     body = []
     for kind, stages in report["calibration"]["contacts"].items():
         what = f"{kind} ({KIND_TITLES.get(kind, kind)})"
         n = _touches(report, "calibration", kind)
-        for stage, robot in (("before", "nominal, targets fitted to it"), ("after", "calibrated")):
+        for stage, robot in (("before", NOMINAL), ("after", "calibrated")):
             body.append(_cells([what, "calibration", robot, n, *_figures_cells(stages[stage])]))
-        if kind in held:
-            n_held = _touches(report, "validation", kind)
-            body.append(
-                _cells([what, "held-out", "calibrated", n_held, *_figures_cells(held[kind])])
-            )
+        n_held = _touches(report, "validation", kind)
+        for figures, robot in ((held_before.get(kind), NOMINAL), (held.get(kind), "calibrated")):
+            if figures is not None:
+                body.append(_cells([what, "held-out", robot, n_held, *_figures_cells(figures)]))
     return f'<table class="contact-errors">{head}{"".join(body)}</table>'
 
 
@@ -94,49 +98,89 @@ def _target_counts(report: dict) -> dict[str, int]:
     return counts
 
 
-def targets_html(report: dict) -> str:
-    """The planes (unit normal, offset), points and tool points the calibration estimated."""
-    registration, counts = report["registration"], _target_counts(report)
-    parts = []
-    planes = registration.get("planes") or {}
-    if planes:
-        rows = "".join(
+GAUGE = " (in the gauge)"  # a std the contacts give only with a gauge (not seen alone)
+
+
+def _std(value: float | None, seen: bool | None, unit: str) -> str:
+    """A std in mm or mrad to 3 significant digits, marked when not seen alone; "" when the
+    report has none (a known target, an older report)."""
+    if value is None:
+        return ""
+    return f"{value * 1e3:.3g} {unit}" + ("" if seen is None or seen else GAUGE)
+
+
+def _plane_rows(planes: dict, counts: dict) -> str:
+    out = []
+    for name, p in planes.items():
+        std, seen = p.get("std") or {}, p.get("identifiable") or {}
+        tilts = [
+            _std(v, s, "mrad")
+            for v, s in zip(std.get("tilt_rad", []), seen.get("tilt_rad", [None, None]))
+        ]
+        out.append(
             _cells(
                 [
                     name,
                     ", ".join(f"{v:.6f}" for v in p["normal"]),
+                    "; ".join(tilts),
                     millimetres(p["offset_m"]),
+                    _std(std.get("offset_m"), seen.get("offset_m"), "mm"),
                     counts.get(name, ""),
                 ]
             )
-            for name, p in planes.items()
         )
-        head = "<tr><th>plane</th><th>normal n</th><th>offset d</th><th>touches</th></tr>"
+    return "".join(out)
+
+
+def _xyz_cells(entry: dict) -> list[str]:
+    """x, y, z [mm] and their std (blank without)."""
+    std = entry.get("std_m") or [None] * 3
+    seen = entry.get("identifiable") or [None] * 3
+    return [
+        *(millimetres(v) for v in entry["xyz"]),
+        *(_std(v, s, "mm") for v, s in zip(std, seen)),
+    ]
+
+
+XYZ_HEAD = "<th>x</th><th>y</th><th>z</th><th>std x</th><th>std y</th><th>std z</th>"
+
+
+def targets_html(report: dict) -> str:
+    """The planes (unit normal, its tilts' std, offset and its std), points and tool points the
+    calibration estimated, with their std."""
+    registration, counts = report["registration"], _target_counts(report)
+    parts = []
+    planes = registration.get("planes") or {}
+    if planes:
+        head = (
+            "<tr><th>plane</th><th>normal n</th><th>std of its tilts</th><th>offset d</th>"
+            "<th>std d</th><th>touches</th></tr>"
+        )
+        rows = _plane_rows(planes, counts)
         parts.append(f'<h3>Planes (n . p = d)</h3><table class="planes">{head}{rows}</table>')
     points = registration.get("points") or {}
     if points:
         rows = "".join(
-            _cells([name, *(millimetres(v) for v in p["xyz"]), counts.get(name, "")])
-            for name, p in points.items()
+            _cells([name, *_xyz_cells(p), counts.get(name, "")]) for name, p in points.items()
         )
-        head = "<tr><th>point</th><th>x</th><th>y</th><th>z</th><th>touches</th></tr>"
+        head = f"<tr><th>point</th>{XYZ_HEAD}<th>touches</th></tr>"
         parts.append(f'<h3>Fixed points</h3><table class="points">{head}{rows}</table>')
     markers = registration.get("markers") or {}
-    rows = "".join(
-        _cells([name, *(millimetres(v) for v in m["xyz"])]) for name, m in markers.items()
-    )
-    head = "<tr><th>frame</th><th>x</th><th>y</th><th>z</th></tr>"
+    rows = "".join(_cells([name, *_xyz_cells(m)]) for name, m in markers.items())
     parts.append(
         "<h3>Tool point (the touching tip, in the measured frame)</h3>"
-        f'<table class="markers">{head}{rows}</table>'
+        f'<table class="markers"><tr><th>frame</th>{XYZ_HEAD}</tr>{rows}</table>'
     )
     return (
         "<p>In the chain's base frame"
         + (f" ({_e(report['base_frame'])})" if report.get("base_frame") else "")
-        + ". The report holds no standard deviations for them: a contact fit keeps no "
-        "covariance of its targets. What the contacts cannot tell apart (a plane's offset "
-        "against the tool's length along its normal) is in the combinations under Parameters."
-        "</p>" + "".join(parts)
+        + ". Standard deviations from the fit's covariance (first order): a plane's normal by "
+        "its two tilts about the principal axes of their covariance, the larger first, and its "
+        "offset d (the tilts' lever arm about the base frame's origin included); a point's and "
+        "the tool point's per axis (the tool point's in the measured frame). A std marked "
+        f"<em>{_e(GAUGE.strip())}</em> is of a quantity the contacts do not see alone (a plane's "
+        "offset against the tool's length along its normal): it holds with the gauge named in "
+        "the combinations under Parameters. A blank std: known beforehand.</p>" + "".join(parts)
     )
 
 
@@ -196,14 +240,25 @@ def contact_summary_html(report: dict) -> str:
     return f'<table class="summary">{body}</table>'
 
 
+def _before(part: dict, key: str) -> np.ndarray | None:
+    """A per-touch residual list before calibration [m or rad] as lengths in mm or mrad (None
+    when absent: an older report has no ``_before``)."""
+    values = part.get(key)
+    return None if values is None else 1e3 * np.abs(np.asarray(values, dtype=float))
+
+
 def _quantities(kind: str, part: dict) -> tuple[plots.Quantity, ...]:
-    """A kind's residual lengths per touch after calibration (mm, mrad) as plot quantities."""
+    """A kind's residual lengths per touch before and after calibration (mm, mrad) as plot
+    quantities."""
     if kind == "point":
-        return (plots.Quantity("distance", "mm", None, 1e3 * np.asarray(part["point_m"]), 3),)
+        after = 1e3 * np.asarray(part["point_m"])
+        return (plots.Quantity("distance", "mm", _before(part, "point_before_m"), after, 3),)
     label = "length error" if kind == "distance" else "distance"
-    out = [plots.Quantity(label, "mm", None, 1e3 * np.abs(part["distance_m"]), 1)]
+    after = 1e3 * np.abs(part["distance_m"])
+    out = [plots.Quantity(label, "mm", _before(part, "distance_before_m"), after, 1)]
     if "tilt_rad" in part:
-        out.append(plots.Quantity("tilt", "mrad", None, 1e3 * np.asarray(part["tilt_rad"]), 2))
+        after = 1e3 * np.asarray(part["tilt_rad"])
+        out.append(plots.Quantity("tilt", "mrad", _before(part, "tilt_before_rad"), after, 2))
     return tuple(out)
 
 
@@ -245,13 +300,13 @@ def _kind_figures(report: dict, kind: str) -> list[Figure]:
     return [
         Figure(
             f"residuals-by-touch-{kind}",
-            f"{title}: residual per touch after calibration",
+            f"{title}: residual per touch, before and after",
             plots.residuals_by_row(sets),
-            "Every touch of this kind, sorted by its residual after calibration (the nominal "
-            "robot's per-touch residuals are not kept; the table above gives their RMS). The "
-            "curve should be flat at the noise level; a few touches far above the rest are bad "
-            "touches (a slipped probe, a dirty plane), a long slope means the model misses "
-            "something.",
+            "Every touch of this kind, sorted by its residual after calibration, with its "
+            "residual before (the nominal robot, its planes, points and tool point fitted to "
+            "it). The after curve should be flat at the noise level; a few touches far above "
+            "the rest are bad touches (a slipped probe, a dirty plane), a long slope means the "
+            "model misses something.",
         ),
         Figure(
             f"histograms-{kind}",
