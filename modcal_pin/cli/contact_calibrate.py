@@ -218,16 +218,34 @@ def _print_summary(name: str, result: ContactResult, validation: dict | None) ->
         if validation is not None and kind in validation:
             line += f"; held out {millimetres(validation[kind]['rms_m'])}"
         print(line)
-    for plane, entry in result.planes.items():
-        normal = ", ".join(f"{v:.5f}" for v in entry["normal"])
-        print(f"plane {plane}: normal ({normal}), offset {entry['offset_m']:.5f} m")
-    for point, entry in result.points.items():
-        print(f"point {point}: ({', '.join(f'{v:.5f}' for v in entry['xyz'])}) m")
+    for line in _target_lines(result):
+        print(line)
     if result.unidentifiable:
         print(
             f"{len(result.unidentifiable)} combinations the contacts cannot see (the report's "
             "'unidentifiable'), e.g. " + "; ".join(c.text for c in result.unidentifiable[:3])
         )
+
+
+def _target_lines(result: ContactResult) -> list[str]:
+    """A line per estimated plane and point, with its std (mm, mrad; "in the gauge" where the
+    contacts do not see it alone)."""
+    lines = []
+    for plane, entry in result.planes.items():
+        normal = ", ".join(f"{v:.5f}" for v in entry["normal"])
+        std, seen = entry["std"], entry["identifiable"]
+        gauge = "" if seen["offset_m"] else " in the gauge"
+        tilts = ", ".join(f"{v * 1e3:.2g}" for v in std["tilt_rad"])
+        lines.append(
+            f"plane {plane}: normal ({normal}), offset {entry['offset_m']:.5f} m (std: offset "
+            f"{std['offset_m'] * 1e3:.2g} mm{gauge}, normal's tilts {tilts} mrad)"
+        )
+    for point, entry in result.points.items():
+        std = ", ".join(f"{v * 1e3:.2g}" for v in entry["std_m"])
+        lines.append(
+            f"point {point}: ({', '.join(f'{v:.5f}' for v in entry['xyz'])}) m (std {std} mm)"
+        )
+    return lines
 
 
 def _numbers(text: str, count: int, flag: str, form: str) -> tuple[str, np.ndarray]:

@@ -6,6 +6,10 @@ What contacts cannot see is named, not hidden: a single plane cannot tell its ow
 tool's length along its normal, nor any joint origin's slide within it; those directions are the
 ``unidentifiable`` combinations of the result (the registration-first gauge of
 :mod:`modcal_pin.engine.subspace` gives the planes and the tool point the share they can take).
+
+The result keeps the fit's covariance (every parameter, SI; the targets' std from it:
+:mod:`modcal_pin.engine.contact_targets`) and each contact row's residuals at the registered
+nominal and at the end; :func:`touch_residuals` scores any touches the same way, before or after.
 """
 
 from __future__ import annotations
