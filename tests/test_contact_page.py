@@ -158,6 +158,8 @@ def test_the_page_shows_the_reports_numbers(calibrated):
     for key in ("residuals-by-touch-flush", "histograms-flush", "against-joints-flush"):
         figure = re.search(rf'<figure id="{key}">.*?</figure>', page, re.S)
         assert figure and "<svg" in figure.group(0), key
+    by_touch = re.search(r'<figure id="residuals-by-touch-flush">.*?</figure>', page, re.S)
+    assert by_touch and by_touch.group(0).count("before (nominal)") == 4  # fitted, held out x 2
     assert "<svg" in re.search(r'<figure id="origin-changes">.*?</figure>', page, re.S).group(0)
     assert 'class="view"' in page and "srcdoc=" in page and external_references(page) == []
 
