@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -159,8 +160,10 @@ def chi2_cdf(x: float, k: int) -> float:
     return min(1.0, math.exp(a * math.log(h) - h - math.lgamma(a)) * total)
 
 
+@lru_cache(maxsize=64)
 def chi2_quantile(p: float, k: int) -> float:
-    """The ``p`` quantile of the chi-square law with ``k`` degrees of freedom (bisection)."""
+    """The ``p`` quantile of the chi-square law with ``k`` degrees of freedom (bisection; kept per
+    ``p``, ``k``)."""
     lo, hi = 0.0, 1.0
     while chi2_cdf(hi, k) < p:
         hi *= 2.0
@@ -257,9 +260,9 @@ def null_space_combinations(
             continue
         M[[row, p]] = M[[p, row]]
         M[row] /= M[row, col]
-        for other in range(d):
-            if other != row:
-                M[other] -= M[other, col] * M[row]
+        factors = M[:, col].copy()
+        factors[row] = 0.0
+        M -= factors[:, None] * M[row]  # the column cleared in every other row
         row += 1
     combos, said = [], set()
     for r in M[:row]:

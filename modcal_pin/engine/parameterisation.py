@@ -38,6 +38,7 @@ class State:
         None  # the reduced problem here, for the robust scale ``problem_scale``
     )
     problem_scale: float | None = None
+    values: np.ndarray | None = None  # the parameter values here (layout order, SI), once asked
 
 
 class Parameterisation(Protocol):

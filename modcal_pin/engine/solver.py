@@ -78,10 +78,17 @@ class Solver:
         self.within: np.ndarray | None = None  # (n, s): the directions a fit may move; None: all
         self._outside_cache: dict[bytes, np.ndarray] = {}
         self._last: tuple[State, Equations] | None = None  # the last reduction's point, equations
+        # pose rows that follow from their translation rows and align (a runtime protocol check
+        # costs tens of microseconds: made once)
+        self._pose_rows: AlignedPoseRows | None = (
+            parameterisation if isinstance(parameterisation, AlignedPoseRows) else None
+        )
 
     def values(self, state: State) -> np.ndarray:
-        """The parameter values at ``state`` (layout order, SI)."""
-        return self.parameterisation.parameters(state.T, state.offsets)
+        """The parameter values at ``state`` (layout order, SI; kept on the state)."""
+        if state.values is None:
+            state.values = self.parameterisation.parameters(state.T, state.offsets)
+        return state.values
 
     def prior_cost(self, state: State) -> float:
         """The prior's share of the cost at ``state`` (0 without a prior)."""
@@ -129,8 +136,9 @@ class Solver:
         if state.problem is None or state.problem_scale != self.objective.c:
             param = self.parameterisation
             rotation = None  # pose rows by their translation rows, where the weights allow
-            if isinstance(param, AlignedPoseRows) and param.rotation_rows is not None:
-                rotation = self.objective.rotation_rows(param.rotation_rows)
+            posed = self._pose_rows
+            if posed is not None and posed.rotation_rows is not None:
+                rotation = self.objective.rotation_rows(posed.rotation_rows)
             aligner = self._aligned() if rotation is not None else None
             self._last = None  # (its blocks go before the next are made)
             equations = self.objective.equations(
@@ -157,10 +165,10 @@ class Solver:
     def _aligned(self) -> AlignedPoseRows | None:
         """The parameterisation, when it aligns its pose rows with the device frame (rigid models
         only), else None."""
-        param = self.parameterisation
-        if self.first_order or not isinstance(param, AlignedPoseRows) or param.aligned is None:
+        posed = self._pose_rows
+        if self.first_order or posed is None or posed.aligned is None:
             return None
-        return param
+        return posed
 
     def jacobian_blocks(
         self, state: State, components: int | None = None
