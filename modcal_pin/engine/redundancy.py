@@ -4,12 +4,11 @@ identify."""
 from __future__ import annotations
 
 import numpy as np
-from numpy.random import default_rng  # imported with the module: numpy 2 loads it lazily, 10-40 ms
 
 from ..exceptions import InvalidValueError, ModcalError, counted
 from ..measurements.joint_values import data_values
 from ..measurements.measurement_set import MeasurementSet
-from ..measurements.probe import probe_set, random_configurations
+from ..measurements.probe import probe_set, spread_configurations
 from ..robot.gravity import Payload
 from .compliance import Deflection
 from .objective import residual_weights
@@ -82,7 +81,7 @@ def distinct_rows(a: np.ndarray) -> int:
 
 
 def structural_rank(solver: Solver, state: State, data: MeasurementSet) -> int:
-    """The numerical rank at many configurations drawn within the joint limits (a fixed seed), with
+    """The numerical rank at many configurations spread evenly within the joint limits, with
     the data's measured points (each as often): what enough well-spread poses would identify."""
     robot = _robot(solver)
     model, k = robot.geometry.model, robot.linearizer.k
@@ -94,7 +93,7 @@ def structural_rank(solver: Solver, state: State, data: MeasurementSet) -> int:
     pick = lambda labels: tuple(np.asarray(labels, dtype=object)[rows]) if labels else ()  # noqa: E731
     probe = probe_set(
         model,
-        random_configurations(model, n, default_rng(0)),
+        spread_configurations(model, n),
         "pose" if k == 6 else "position",
         pick(data.frames),
         pick(data.markers),

@@ -50,6 +50,31 @@ def random_configurations(model: KinematicModel, n: int, rng: np.random.Generato
     return follow_leaders(model, rng.uniform(lo, hi, size=(int(n), model.n_joints)))
 
 
+def spread_configurations(model: KinematicModel, n: int) -> np.ndarray:
+    """``n`` chain-joint value vectors (n, J) spread evenly and deterministically within
+    :func:`sampling_limits`, mimic joints following their leaders: a Kronecker sequence, row i's
+    joint j at the fraction ``frac(i * alpha_j)`` of its range, ``alpha_j`` the fractional part of
+    the square root of the j-th prime (no two in a rational ratio, so the points are generic for
+    every joint at once, as random ones are, without a random generator)."""
+    if not (isinstance(n, (int, np.integer)) and n >= 1):
+        raise InvalidValueError(f"number of configurations {n!r}; it must be an integer >= 1")
+    lo, hi = sampling_limits(model)
+    alpha = np.modf(np.sqrt(_primes(model.n_joints)))[0]
+    fractions = np.modf(np.arange(1, int(n) + 1)[:, None] * alpha)[0]
+    return follow_leaders(model, lo + fractions * (hi - lo))
+
+
+def _primes(count: int) -> np.ndarray:
+    """The first ``count`` primes."""
+    found: list[int] = []
+    candidate = 2
+    while len(found) < count:
+        if all(candidate % p for p in found if p * p <= candidate):
+            found.append(candidate)
+        candidate += 1
+    return np.array(found, dtype=float)
+
+
 def probe_set(
     model: KinematicModel,
     values: np.ndarray,
