@@ -57,7 +57,7 @@ def run_contact_calibrate(args: argparse.Namespace) -> int:
     tracker = None
     if tracked is not None:  # rows without a kind: tracker rows, in the same problem
         tracker = Problem(model, tracked, layout, args.measure, args.known_base, args.known_marker)
-    known = KnownTargets(_planes(args.plane), _points(args.point))
+    known = KnownTargets(known_planes(args.plane), known_points(args.point))
     problem = ContactProblem(model, contacts, layout, args.known_marker, known, tracker)
     fit_options = identify_options(args, CONTACT_MAX_STD)
     result = identify_contacts(problem, fit_options)
@@ -259,7 +259,7 @@ def _numbers(text: str, count: int, flag: str, form: str) -> tuple[str, np.ndarr
     return name.strip(), numbers
 
 
-def _planes(texts: list[str] | None) -> dict:
+def known_planes(texts: list[str] | None) -> dict:
     out = {}
     for text in texts or ():
         name, v = _numbers(text, 4, "--plane", "NAME=NX,NY,NZ,D (n . p = d, m)")
@@ -269,5 +269,5 @@ def _planes(texts: list[str] | None) -> dict:
     return out
 
 
-def _points(texts: list[str] | None) -> dict:
+def known_points(texts: list[str] | None) -> dict:
     return dict(_numbers(text, 3, "--point", "NAME=X,Y,Z (m)") for text in texts or ())

@@ -26,8 +26,8 @@ from ..planning.contact_plans import (
 )
 from ..planning.contact_simulation import Plane
 from . import planning
-from .contact_calibrate import _planes, _points
-from .contact_simulate import _marker
+from .contact_calibrate import known_planes, known_points
+from .contact_simulate import tool_point
 from .inputs import input_files, load_robot, robot_layout
 
 CONTACT_FLAGS = ("base", "marker", "plane", "point", "targets", "distance_mm")
@@ -76,7 +76,7 @@ def _options(args: argparse.Namespace) -> ContactPlanOptions:
     criterion = getattr(args, "criterion", None) or "D"
     if criterion not in ("I", "D"):
         raise ModcalError(f"--criterion {criterion}: contacts are chosen by I or D")
-    marker = _marker(args.marker)
+    marker = tool_point(args.marker)
     if args.known_marker and any(marker):
         raise ModcalError(
             f"--known-marker with --marker {args.marker}: a known marker is the frame's origin; "
@@ -90,7 +90,7 @@ def _options(args: argparse.Namespace) -> ContactPlanOptions:
         noise=(args.noise_mm * 1e-3, args.noise_mrad * 1e-3),
         known_marker=args.known_marker,
         marker=marker,
-        self_collision=planning._collision_rule(args),
+        self_collision=planning.collision_rule(args),
     )
 
 
@@ -117,8 +117,8 @@ def _targets(args: argparse.Namespace, model, rng: np.random.Generator, marker) 
         if args.targets is not None:
             raise ModcalError(f"--targets {args.targets}: give --{right} targets or draw them")
         if kind == "point":
-            return ContactTargets(kind, points=_points(args.point), known=True)
-        planes = {n: Plane(v[0], v[1]) for n, v in _planes(args.plane).items()}
+            return ContactTargets(kind, points=known_points(args.point), known=True)
+        planes = {n: Plane(v[0], v[1]) for n, v in known_planes(args.plane).items()}
         return ContactTargets(kind, planes=planes, axis=args.axis, known=True)
     n = DEFAULT_TARGETS if args.targets is None else args.targets
     if n < 1:
@@ -153,7 +153,7 @@ def _select_contacts(args: argparse.Namespace) -> int:
         f"count, then {options.criterion} ({selection.passes} exchange passes, "
         f"{selection.swaps} swaps, {plan.time_s:.2f} s)"
     )
-    print(f"candidates: {planning._collision_text(plan.self_collision)}")
+    print(f"candidates: {planning.collision_text(plan.self_collision)}")
     print(f"predicted after calibration ({_noise(options)}):")
     print(f"  chosen {args.choose:>3}: {_figures(plan.predicted, True)}")
     print(f"  random {args.choose:>3}: {_figures(plan.random_median, True)} (the median set)")
@@ -216,7 +216,7 @@ def _plan_report(
             "score": plan.selection.score,
             "time_s": plan.time_s,
         },
-        "self_collision": planning._collision_report(plan.self_collision),
+        "self_collision": planning.collision_report(plan.self_collision),
     }
 
 
@@ -226,7 +226,7 @@ def _score_contacts(args: argparse.Namespace) -> int:
     model = load_robot(args)
     touches = read_contacts(args.poses_file)  # SI, as select-poses writes it
     layout = robot_layout(args, model, offsets=args.model == "7")
-    known = KnownTargets(_planes(args.plane), _points(args.point))
+    known = KnownTargets(known_planes(args.plane), known_points(args.point))
     score = score_contacts(model, layout, touches, known, options)
     kinds = ", ".join(f"{len(touches.rows_of(k))} {k}" for k in dict.fromkeys(touches.kinds))
     print(f"{model.name}: {kinds} touches of {', '.join(model.frames)}; {_noise(options)}")
@@ -239,7 +239,7 @@ def _score_contacts(args: argparse.Namespace) -> int:
             f"not identified: {found.basis.shape[0] - found.count} directions, e.g. {shown} "
             "(the report's 'unidentified')"
         )
-    planning._print_colliding(score.self_collision, score.colliding, len(touches))
+    planning.print_colliding(score.self_collision, score.colliding, len(touches))
     if args.report:
         report = {
             "robot": model.name,
@@ -248,13 +248,7 @@ def _score_contacts(args: argparse.Namespace) -> int:
             "max_std": options.max_std,
             "predicted": score.predicted.as_dict(),
             "unidentified": [c.text for c in missing],
-            "self_collision": {
-                **planning._collision_report(score.self_collision),
-                "colliding_rows": [
-                    {"row": row, "links": list(c.links), "distance_m": c.distance_m}
-                    for row, c in score.colliding.items()
-                ],
-            },
+            "self_collision": planning.scored_collisions(score.self_collision, score.colliding),
         }
         write_all_atomic([(args.report, json.dumps(report, indent=2) + "\n")])
         print(f"wrote {args.report}")

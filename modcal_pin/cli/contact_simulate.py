@@ -41,7 +41,7 @@ def run_contact_simulate(args: argparse.Namespace) -> int:
         args.poses + held,
         args.noise_mm * 1e-3,
         args.noise_mrad * 1e-3,
-        _marker(args.marker),
+        tool_point(args.marker),
     )
     contacts, targets = contact_campaign(truth, campaign, rng)
     fitted, held_out = _split(contacts, args.poses, held)
@@ -91,7 +91,7 @@ def _rehearsal(args: argparse.Namespace) -> int:
         layout, rng, args.error_mm * 1e-3, args.error_mrad * 1e-3, args.offset_mrad * 1e-3
     )
     truth = apply_errors(model, errors)
-    marker = np.array(_marker(args.marker) if args.marker else planned_marker, float)
+    marker = np.array(tool_point(args.marker) if args.marker else planned_marker, float)
     noise = (args.noise_mm * 1e-3, args.noise_mrad * 1e-3)
     made = rehearse(truth, touches, targets, marker, noise, rng)
     texts = [(args.output, contacts_text(made))]
@@ -119,7 +119,7 @@ def _split(contacts, fitted: int, held: int):
     return contacts.subset(keep), contacts.subset(rest)
 
 
-def _marker(text: str | None) -> tuple[float, float, float]:
+def tool_point(text: str | None) -> tuple[float, float, float]:
     if text is None:
         return (0.0, 0.0, 0.0)
     try:

@@ -70,13 +70,11 @@ def _setup(args):
         known_marker=args.known_marker,
     )
     max_std = DEFAULT_MAX_STD if args.max_std is None else args.max_std
-    options = PlanOptions(
-        workspace=workspace, max_std=max_std, self_collision=_collision_rule(args)
-    )
+    options = PlanOptions(workspace=workspace, max_std=max_std, self_collision=collision_rule(args))
     return model, layout, experiment, options
 
 
-def _collision_rule(args) -> CollisionRule | None:
+def collision_rule(args) -> CollisionRule | None:
     """The self-collision check of ``--clearance MM``, ``--srdf`` and ``--no-self-collision``."""
     if args.no_self_collision:
         return None
@@ -91,7 +89,7 @@ def _collision_rule(args) -> CollisionRule | None:
     return CollisionRule(clearance_mm * 1e-3, args.srdf)
 
 
-def _collision_text(check: SelfCollisions | None) -> str:
+def collision_text(check: SelfCollisions | None) -> str:
     if check is None:
         return "not checked for self-collision"
     return (
@@ -165,7 +163,7 @@ def run_select_poses(args: argparse.Namespace) -> int:
         f"{plan.time_s:.2f} s); "
         f"{plan.dimension} identifiable directions ({plan.n_registration} of them registration)"
     )
-    print(f"candidates: {_collision_text(plan.self_collision)}")
+    print(f"candidates: {collision_text(plan.self_collision)}")
     print(f"chosen set:      {_indices(plan.chosen)}")
     print(f"best random set: {_indices(plan.random_best)}")
     print(
@@ -210,11 +208,11 @@ def _plan_report(args, model, plan: PosePlan, experiment: Experiment) -> dict:
         },
         "dimension": plan.dimension,
         "registration_dimension": plan.n_registration,
-        "self_collision": _collision_report(plan.self_collision),
+        "self_collision": collision_report(plan.self_collision),
     }
 
 
-def _collision_report(check: SelfCollisions | None) -> dict:
+def collision_report(check: SelfCollisions | None) -> dict:
     if check is None:
         return {"checked": False}
     return {
@@ -224,6 +222,15 @@ def _collision_report(check: SelfCollisions | None) -> dict:
         "pairs": [list(p) for p in check.pairs],
         "excluded": {why: [list(p) for p in pairs] for why, pairs in check.excluded.items()},
     }
+
+
+def scored_collisions(check: SelfCollisions | None, colliding: dict) -> dict:
+    """A score report's ``self_collision`` section: the check, and the rows that collide."""
+    rows = [
+        {"row": row, "links": list(c.links), "distance_m": c.distance_m}
+        for row, c in colliding.items()
+    ]
+    return {**collision_report(check), "colliding_rows": rows}
 
 
 def run_score_poses(args: argparse.Namespace) -> int:
@@ -241,26 +248,20 @@ def run_score_poses(args: argparse.Namespace) -> int:
     )
     print(f"observability: {_indices(score.figures)}")
     print(f"predicted after calibration: {_accuracy(score.figures)}")
-    _print_colliding(score.self_collision, score.colliding, len(values))
+    print_colliding(score.self_collision, score.colliding, len(values))
     if args.report:
         report = {
             "robot": model.name,
             "n_poses": len(values),
             **score.figures.as_dict(),
-            "self_collision": {
-                **_collision_report(score.self_collision),
-                "colliding_rows": [
-                    {"row": row, "links": list(c.links), "distance_m": c.distance_m}
-                    for row, c in score.colliding.items()
-                ],
-            },
+            "self_collision": scored_collisions(score.self_collision, score.colliding),
         }
         write_all_atomic([(args.report, json.dumps(report, indent=2) + "\n")])
         print(f"wrote {args.report}")
     return 0
 
 
-def _print_colliding(check: SelfCollisions | None, colliding: dict, n: int) -> None:
+def print_colliding(check: SelfCollisions | None, colliding: dict, n: int) -> None:
     """The rows (1-based, as a spreadsheet counts data rows) that collide with the robot."""
     if check is None:
         print("self-collision: not checked")

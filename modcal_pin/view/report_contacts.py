@@ -17,11 +17,13 @@ import numpy as np
 from . import plots
 from .report_parts import Figure, figure_html, origin_change_figure, page_html, view_block
 from .report_sections import (
+    facts_table,
     generic_sections,
     list_html,
     millimetres,
     milliradians,
     parameter_table,
+    run_facts,
     stats_table,
 )
 
@@ -225,19 +227,9 @@ def contact_summary_html(report: dict) -> str:
             f"identifiable alone; {report.get('n_equations', '?')} equations",
         ),
         ("noise", _noise_text(report)),
-        (
-            "solver",
-            f"{report['iterations']} iterations, "
-            f"{'converged' if report['converged'] else 'NOT converged'} "
-            f"({report.get('stop_reason', '')}), {report.get('time_s', float('nan')):.3f} s",
-        ),
-        (
-            "modcal",
-            f"{report.get('modcal_version', '?')}, report_version {report['report_version']}",
-        ),
+        *run_facts(report),
     ]
-    body = "".join(f"<tr><th>{_e(k)}</th><td>{_e(v)}</td></tr>" for k, v in facts)
-    return f'<table class="summary">{body}</table>'
+    return facts_table(facts)
 
 
 def _before(part: dict, key: str) -> np.ndarray | None:

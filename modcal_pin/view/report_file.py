@@ -11,7 +11,7 @@ from ..exceptions import InvalidValueError, ModcalError
 from ..output.report import REPORT_VERSION
 from .report_compliance import check_compliance
 
-REQUIRED = (
+SHARED = (  # what every report the page reads holds
     "model",
     "measure",
     "n_parameters",
@@ -20,21 +20,9 @@ REQUIRED = (
     "converged",
     "calibration",
     "parameters",
-    "singular_values",
 )
-
-
-CONTACT_REQUIRED = (
-    "model",
-    "measure",
-    "n_parameters",
-    "n_identifiable",
-    "iterations",
-    "converged",
-    "calibration",
-    "registration",
-    "parameters",
-)
+REQUIRED = SHARED + ("singular_values",)  # a tracker calibration's
+CONTACT_REQUIRED = SHARED + ("registration",)  # a contact calibration's
 
 
 def _check_contacts(report: dict, name: str) -> None:

@@ -225,6 +225,14 @@ def summary_html(report: dict) -> str:
             f"{report.get('n_equations', '?')} equations",
         ),
         ("noise", _noise_text(report)),
+        *run_facts(report),
+    ]
+    return facts_table(facts)
+
+
+def run_facts(report: dict) -> list[tuple[str, str]]:
+    """The summary's rows on the run: the solver's iterations and stop, modcal's version."""
+    return [
         (
             "solver",
             f"{report['iterations']} iterations, "
@@ -237,6 +245,10 @@ def summary_html(report: dict) -> str:
             f"{report.get('report_version', '?')}",
         ),
     ]
+
+
+def facts_table(facts: list[tuple[str, str]]) -> str:
+    """(name, text) rows as the page's summary table."""
     body = "".join(f"<tr><th>{_e(k)}</th><td>{_e(v)}</td></tr>" for k, v in facts)
     return f'<table class="summary">{body}</table>'
 
