@@ -74,7 +74,7 @@ def _setup(args):
     return model, layout, experiment, options
 
 
-def collision_rule(args) -> CollisionRule | None:
+def collision_rule(args: argparse.Namespace) -> CollisionRule | None:
     """The self-collision check of ``--clearance MM``, ``--srdf`` and ``--no-self-collision``."""
     if args.no_self_collision:
         return None
