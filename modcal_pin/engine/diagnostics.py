@@ -166,8 +166,8 @@ def chi2_quantile(p: float, k: int) -> float:
     ``p``, ``k``)."""
     lo, hi = 0.0, 1.0
     while chi2_cdf(hi, k) < p:
-        hi *= 2.0
-    for _ in range(100):
+        lo, hi = hi, 2.0 * hi
+    while hi - lo > 1e-13 * hi:  # to the last digits a double holds
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if chi2_cdf(mid, k) < p else (lo, mid)
     return 0.5 * (lo + hi)
