@@ -23,7 +23,7 @@ from ..engine.error_model import ErrorBlock, ErrorLayout
 from ..exceptions import InvalidValueError, UnknownNameError
 from ..robot.loading import from_pinocchio
 from ..robot.model import KinematicModel
-from .calibration import Calibration, joint_hint, load_calibration
+from .calibration import Calibration, as_calibration, joint_hint
 
 __all__ = ["apply_calibration"]
 
@@ -70,13 +70,7 @@ def apply_calibration(
         raise InvalidValueError(
             f"apply_calibration needs a pinocchio.Model; got a {type(pin_model).__name__}"
         )
-    if isinstance(calibration, (str, os.PathLike)):
-        calibration = load_calibration(calibration)
-    if not isinstance(calibration, Calibration):
-        raise InvalidValueError(
-            f"apply_calibration needs a Calibration (or the path of a report or overlay); got a "
-            f"{type(calibration).__name__}"
-        )
+    calibration = as_calibration(calibration, "apply_calibration")
     geometries = _checked_geometry_models(pin_model, geometry_models)
     out = _calibrated_model(pin_model, calibration)
     if geometry_models is None:

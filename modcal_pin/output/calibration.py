@@ -171,6 +171,19 @@ def calibration_of(result: CalibrationResult) -> Calibration:
     return replace(found, compliance=result.fit.compliances)
 
 
+def as_calibration(calibration: Calibration | str | os.PathLike, needed_by: str) -> Calibration:
+    """``calibration`` itself, or the one :func:`load_calibration` reads from its path; anything
+    else is an error naming ``needed_by``, the function that needs it."""
+    if isinstance(calibration, (str, os.PathLike)):
+        calibration = load_calibration(calibration)
+    if not isinstance(calibration, Calibration):
+        raise InvalidValueError(
+            f"{needed_by} needs a Calibration (or the path of a report or overlay); got a "
+            f"{type(calibration).__name__}"
+        )
+    return calibration
+
+
 # -- files -----------------------------------------------------------------------------------------
 def load_calibration(path: str | os.PathLike) -> Calibration:
     """Read a calibration from the files ``modcal calibrate`` writes: the ``--report`` JSON (its

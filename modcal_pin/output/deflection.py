@@ -21,7 +21,7 @@ from ..engine.compliance import JointCompliances
 from ..exceptions import InvalidValueError, ModcalError
 from ..robot.gravity import Payload
 from ..robot.loading import from_pinocchio
-from .calibration import Calibration, load_calibration
+from .calibration import Calibration, as_calibration
 
 __all__ = ["Deflector", "deflector"]
 
@@ -75,13 +75,7 @@ def deflector(pin_model: pin.Model, calibration: Calibration | str | os.PathLike
     """The :class:`Deflector` of ``calibration`` (a :class:`Calibration` or the path of a report or
     overlay) on ``pin_model`` (e.g. :func:`~modcal_pin.apply_calibration`'s model). A calibration
     without compliances is an error saying so."""
-    if isinstance(calibration, (str, os.PathLike)):
-        calibration = load_calibration(calibration)
-    if not isinstance(calibration, Calibration):
-        raise InvalidValueError(
-            f"deflector needs a Calibration (or the path of a report or overlay); got a "
-            f"{type(calibration).__name__}"
-        )
+    calibration = as_calibration(calibration, "deflector")
     if calibration.compliance is None:
         raise ModcalError(
             "this calibration has no joint compliances (calibrate with --compliance to identify "
