@@ -65,6 +65,7 @@ ORDER = [
     "engine.diagnostics",
     "engine.noise_groups",
     "engine.misfit",
+    "engine.judged_subspace",
     "engine.solver",
     "engine.variance_components",
     "engine.posterior",

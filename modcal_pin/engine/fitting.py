@@ -114,7 +114,7 @@ def fit(solver: Solver, start: State, estimate: NoiseToEstimate) -> Fit:
         rescale_once(solver, state, groups)
     problem = solver.reduced(state)
     free = np.ones(solver.layout.size, bool)
-    sub = solver.start_subspace or solver.subspace(solver.identifying(problem, state), free)
+    sub = solver.start_subspace or solver.subspace_at(state, free)
     sigma2, covariance_z = posterior(solver, state, problem, sub.basis)
     scale = solver.scale
     covariance = sub.basis @ covariance_z @ sub.basis.T * np.outer(scale, scale)

@@ -5,9 +5,11 @@ A :class:`Solver` holds what does not change between iterations (the parameteris
 parameters predict, :mod:`modcal_pin.engine.parameterisation`; the weighted objective; the prior);
 :meth:`Solver.run` iterates from a state with a chosen subset of the parameters free: each
 iteration linearises at the current point, takes the identifiable subspace there (registration
-first, :mod:`modcal_pin.engine.subspace`), and composes the least-squares step in it onto the block
-transforms. With a prior (:mod:`modcal_pin.engine.priors`) the step solves the data's rows and the
-prior's rows together, and the cost is their sum.
+first, :mod:`modcal_pin.engine.subspace`, judged by :mod:`modcal_pin.engine.judged_subspace`), and
+composes the least-squares step in it onto the block transforms. With a prior
+(:mod:`modcal_pin.engine.priors`) the step solves the data's rows and the prior's rows together,
+and the cost is their sum. A fit that ends having moved along directions its final point judges
+unidentifiable sets them back to nominal and is run again, when that costs it nothing.
 """
 
 from __future__ import annotations
@@ -23,11 +25,12 @@ from ..robot.kinematics import row_blocks
 from ..robot.spatial import error_transform, rigid_inverse
 from .equations import Equations
 from .error_model import ErrorLayout
+from .judged_subspace import JudgedSubspace
 from .objective import Objective, residual_weights
 from .parameterisation import AlignedPoseRows, Parameterisation, State
 from .priors import Prior
 from .reduction import Reduced, stacked
-from .subspace import Decomposition, Subspace, decompose
+from .subspace import Subspace
 
 if TYPE_CHECKING:
     from .options import IdentifyOptions
@@ -37,6 +40,9 @@ STATIONARY_RTOL = (
     1e-2  # a stop where a linearised step would still remove more of the cost is no convergence
 )
 ITERATION_LIMIT = "reached the iteration limit"
+SETTLE_ROUNDS = 3  # refits after moved directions were set back to nominal
+SETTLE_RTOL = 1e-3  # of max_std: a move along unidentifiable directions that is set back
+SETTLE_COST_RTOL = 1e-3  # the refit after a reset is kept when its cost is within this of the fit
 
 
 class Solver:
@@ -75,8 +81,9 @@ class Solver:
         std = options.tolerances.std(layout)
         self.prior = Prior(layout, std, self.scale, parameterisation.known) if use_prior else None
         self.start_subspace: Subspace | None = None
-        self.within: np.ndarray | None = None  # (n, s): the directions a fit may move; None: all
-        self._outside_cache: dict[bytes, np.ndarray] = {}
+        self.judge = JudgedSubspace(
+            layout, options, getattr(parameterisation, "judged_registration", False)
+        )
         self._last: tuple[State, Equations] | None = None  # the last reduction's point, equations
         # pose rows that follow from their translation rows and align (a runtime protocol check
         # costs tens of microseconds: made once)
@@ -193,77 +200,58 @@ class Solver:
             return lambda rows, out: param.aligned_jacobian(state, rows, out)
         return lambda rows, out: self.parameterisation.jacobian(state, rows, out)
 
-    def subspace(self, problem: Reduced, free: np.ndarray) -> Subspace:
-        """The identifiable subspace at a point: numerically identifiable directions, less those
-        whose standard deviation at the residuals' noise level (an a-posteriori estimate) would
-        exceed ``max_std``. Computed on the n x n factor: the same singular values and directions;
-        within :attr:`within` when it is set."""
-        decomposition, V = self._decomposition(problem.R, free)
-        numeric = decomposition.cut()
-        if self.options.max_std:
-            noise = np.sqrt(problem.residual_norm2 / max(problem.m - numeric.rank, 1))
-            floor = noise / self.options.max_std
-            return self._lifted(decomposition.cut(floor, self._registration_floor()), V, free)
-        return self._lifted(numeric, V, free)
+    def subspace(
+        self, problem: Reduced, free: np.ndarray, stepped: Reduced | None = None
+    ) -> Subspace:
+        """The identifiable subspace of ``problem`` (:meth:`JudgedSubspace.at`)."""
+        return self.judge.at(problem, free, stepped)
 
-    def _registration_floor(self) -> float:
-        """The threshold of the registration's directions: 0 (all fitted), or, when the
-        parameterisation's registration is judged (a contact's tool point and planes,
-        ``judged_registration``), ``1 / max_std``: ``max_std`` at the noise the weights state (the
-        residuals' own noise, far from a fit, would cut every direction there)."""
-        judged = getattr(self.parameterisation, "judged_registration", False)
-        return 1.0 / self.options.max_std if judged and self.options.max_std else 0.0
-
-    def _identifiable(self, R: np.ndarray, free: np.ndarray, floor: float) -> Subspace:
-        """:func:`registration_first` on the factor ``R``, within :attr:`within` when it is set."""
-        decomposition, V = self._decomposition(R, free)
-        return self._lifted(decomposition.cut(floor, self._registration_floor()), V, free)
-
-    def _decomposition(
-        self, R: np.ndarray, free: np.ndarray
-    ) -> tuple[Decomposition, np.ndarray | None]:
-        """The decomposition of ``R``'s free columns, or of ``R`` within :attr:`within` (a
-        parameterisation's directions identifiable to first order at its nominal: a kit's socket
-        and connector errors that meet in every assembly are one to first order, and what only
-        second-order effects tell apart would be fitted slowly and to no purpose) with that
-        basis's columns (None without)."""
-        registration, rtol = self.layout.is_registration, self.options.rank_rtol
-        if self.within is None:
-            return decompose(R, registration, free, rtol), None
-        V = self.within[:, np.all((self.within != 0) <= free[:, None], axis=0)]
-        inside = decompose(
-            R @ V, np.any(V[registration] != 0, axis=0), np.ones(V.shape[1], bool), rtol
-        )
-        return inside, V
-
-    def _lifted(self, sub: Subspace, V: np.ndarray | None, free: np.ndarray) -> Subspace:
-        """``sub`` in the parameters' coordinates (from :attr:`within`'s when ``V`` is given)."""
-        if V is None:
-            return sub
-        null = np.vstack([sub.null @ V.T, self._outside(V, free)])
-        return Subspace(V @ sub.basis, null, sub.singular_values, sub.robot_singular_values)
+    def subspace_at(self, state: State, free: np.ndarray) -> Subspace:
+        """:meth:`subspace` at ``state``, judged as an iteration there judges it."""
+        problem = self.reduced(state)
+        stepped = self.with_prior(problem, state)
+        return self.subspace(self.identifying(problem, state), free, stepped)
 
     def keep_within(self, basis: np.ndarray) -> None:
-        """Keep every fit within the directions ``basis`` (n, s), orthonormal columns, each on the
-        registration or on the rest (:func:`registration_first` gives such bases)."""
-        self.within, self._outside_cache = basis, {}
-
-    def _outside(self, V: np.ndarray, free: np.ndarray) -> np.ndarray:
-        """Orthonormal rows spanning the ``free`` parameters' directions outside ``V`` (kept per
-        mask: they do not change between iterations)."""
-        key = free.tobytes()
-        if key not in self._outside_cache:
-            n = len(free)
-            if V.shape[1] >= free.sum():
-                self._outside_cache[key] = np.zeros((0, n))
-            else:
-                _, s, Vt = np.linalg.svd(np.eye(n)[free] - (V @ V.T)[free], full_matrices=False)
-                self._outside_cache[key] = Vt[s > 0.5]
-        return self._outside_cache[key]
+        """Keep every fit within the directions ``basis`` (:meth:`JudgedSubspace.keep_within`)."""
+        self.judge.keep_within(basis)
 
     def run(self, state: State, free: np.ndarray) -> tuple[State, dict]:
         """Iterate from ``state`` with the ``free`` parameters; returns the final state and a
-        summary."""
+        summary. A direction that an iteration moved and the final point judges unidentifiable
+        goes back to nominal, and the fit is run again from there (at most
+        :data:`SETTLE_ROUNDS` times)."""
+        state, summary = self._iterate(state, free)
+        for _ in range(SETTLE_ROUNDS if self.options.max_std else 0):
+            back = self._settled(state, free) if summary["converged"] else None
+            if back is None:
+                break
+            settled, more = self._iterate(back, free)
+            if not more["converged"] or settled.cost > self.cost(state) * (1 + SETTLE_COST_RTOL):
+                break  # the data see what the reset undid (a curved valley): the fit stays
+            state = settled
+            summary = dict(
+                more,
+                iterations=summary["iterations"] + more["iterations"],
+                step_norms=summary["step_norms"] + more["step_norms"],
+                costs=summary["costs"] + more["costs"],
+            )
+        return state, summary
+
+    def _settled(self, state: State, free: np.ndarray) -> State | None:
+        """``state`` with the robot's parameters along the directions its own point judges
+        unidentifiable set back to nominal (None when they are there already)."""
+        null = self.subspace_at(state, free).null
+        null = null[np.all(null[:, self.layout.is_registration] == 0.0, axis=1)]
+        back = null.T @ (null @ (self.values(state) / self.scale))
+        if float(np.linalg.norm(back)) <= SETTLE_RTOL * self.options.max_std:
+            return None
+        return self.state(
+            *_compose(state.T, state.offsets, -back * self.scale, self.layout, self.first_order)
+        )
+
+    def _iterate(self, state: State, free: np.ndarray) -> tuple[State, dict]:
+        """The iterations of :meth:`run`, from ``state`` to a stop."""
         options = self.options
         self.objective.set_scale_from(state.linearization.residuals)
         state.cost = self.cost(state)
@@ -276,9 +264,10 @@ class Solver:
             problem = self.reduced(state)
             if not problem.finite():
                 raise InvalidValueError("residuals or Jacobian are not finite; check the data")
+            stepped = self.with_prior(problem, state)
             if sub is None or options.subspace == "current":
-                sub = self.subspace(self.identifying(problem, state), free)
-            problem = self.with_prior(problem, state)
+                sub = self.subspace(self.identifying(problem, state), free, stepped)
+            problem = stepped
             trial, step, damping = self._step(state, problem, sub.basis, damping)
             steps.append(step)
             if trial is state:
@@ -309,13 +298,14 @@ class Solver:
                 converged, reason = True, "cost change below tolerance"
                 break
         self.start_subspace = sub if options.subspace == "start" else None
-        return state, dict(
+        summary = dict(
             iterations=iterations,
             converged=converged,
             stop_reason=reason,
             step_norms=tuple(steps),
             costs=tuple(costs),
         )
+        return state, summary
 
     def _stationary(self, problem: Reduced, free: np.ndarray) -> bool:
         """Whether the point is a minimum of the linearised problem: a least-squares step over the
@@ -323,7 +313,7 @@ class Solver:
         which far from a fit would make every direction look uncertain) removes at most
         ``STATIONARY_RTOL`` of the cost."""
         floor = 1.0 / self.options.max_std if self.options.max_std else 0.0
-        sub = self._identifiable(problem.R, free, floor)
+        sub = self.judge.above(problem.R, free, floor)
         B = problem.R @ sub.basis
         gain = float(np.sum((B @ np.linalg.lstsq(B, problem.z, rcond=None)[0]) ** 2))
         log.debug(

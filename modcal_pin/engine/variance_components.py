@@ -8,7 +8,9 @@ share of the normal matrix in the identified subspace, ``Sigma`` the posterior c
 subspace coordinates (the prior's rows included). The group's weights are divided by the square
 root of its factor and the fit is run again, until every factor is within :data:`FACTOR_RTOL` of 1:
 the normalised cost of every group is then one, and its noise is the estimate. No estimate goes
-below :data:`NOISE_FLOOR` (noise-free simulations).
+below :data:`NOISE_FLOOR` (noise-free simulations). A group whose redundancy is below
+:data:`MIN_REDUNDANCY` (every one of its equations spent on the fit: few touches of many
+directions) keeps its weights: its residuals say nothing of its noise.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from .solver import Solver
 
 FACTOR_RTOL = 0.02
 MAX_ROUNDS = 12
+MIN_REDUNDANCY = 1.0  # a group with less cannot tell its noise from its fit: its weights stay
 NOISE_FLOOR = (
     1e-8  # m or rad: an estimate never goes below (noise-free data would weigh without bound)
 )
@@ -35,7 +38,8 @@ def variance_factors(
     basis: np.ndarray,
     prior_normal: np.ndarray | None,
 ) -> np.ndarray:
-    """Each group's variance factor ``Omega_g / r_g`` at the current weights.
+    """Each group's variance factor ``Omega_g / r_g`` at the current weights (1 where ``r_g`` is
+    below :data:`MIN_REDUNDANCY`).
 
     ``weighted_residuals`` (N, k); ``jacobian_blocks`` yields (rows, A) with ``A`` (n, k, len) the
     weighted Jacobian of those rows in the solver's metric; ``basis`` (n, r) the identified
@@ -58,7 +62,7 @@ def variance_factors(
     for g, group in enumerate(groups):
         part = weighted_residuals[group.rows, group.components]
         redundancy = part.size - float(np.trace(covariance @ normals[g]))
-        factors[g] = float(np.sum(part**2)) / max(redundancy, 0.5)
+        factors[g] = float(np.sum(part**2)) / redundancy if redundancy >= MIN_REDUNDANCY else 1.0
     return factors
 
 
@@ -113,7 +117,7 @@ def _factors(
     objective = solver.objective
     root = np.sqrt(objective.robust_weights(state.linearization.residuals))[:, None]
     weights = objective.w * root
-    basis = solver.subspace(solver.identifying(solver.reduced(state), state), free).basis
+    basis = solver.subspace_at(state, free).basis
     prior = None
     if solver.prior is not None:
         P = solver.prior_equations(state)[0] @ basis
