@@ -41,7 +41,7 @@ STATIONARY_RTOL = (
 )
 ITERATION_LIMIT = "reached the iteration limit"
 SETTLE_ROUNDS = 3  # refits after moved directions were set back to nominal
-SETTLE_RTOL = 1e-3  # of max_std: a move along unidentifiable directions that is set back
+SETTLE_RTOL = 1e-2  # of max_std: a move along unidentifiable directions that is set back
 SETTLE_COST_RTOL = 1e-3  # the refit after a reset is kept when its cost is within this of the fit
 
 
