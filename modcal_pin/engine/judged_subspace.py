@@ -59,7 +59,7 @@ class JudgedSubspace:
             return self._lifted(decomposition.cut(), V, free)
         full = self._lifted(decomposition.cut(0.0, self.registration_floor), V, free)
         noise = judging_noise(
-            problem, problem if stepped is None else stepped, full, decomposition.cut().rank
+            problem, problem if stepped is None else stepped, full, decomposition.numeric_rank
         )
         floor = noise / self.options.max_std
         return self._lifted(decomposition.cut(floor, self.registration_floor), V, free)
@@ -117,11 +117,13 @@ def judging_noise(problem: Reduced, stepped: Reduced, full: Subspace, numeric_ra
     the residuals' own estimate at the point (over ``m`` less the ``numeric_rank``) and the bound
     on the residuals after the step ``stepped`` takes over ``full`` (every numerically
     identifiable direction), both on ``problem``'s rows (module docstring)."""
-    current = np.sqrt(problem.residual_norm2 / max(problem.m - numeric_rank, 1))
+    current = float(np.sqrt(problem.residual_norm2 / max(problem.m - numeric_rank, 1)))
     dof = problem.m - full.rank
     if dof <= 0:
-        return float(current)
+        return current
+    quantile = chi2_quantile(BOUND_QUANTILE, dof)
+    if problem.rest >= current**2 * quantile:  # no step leaves less: the bound is above
+        return current
     step = np.linalg.lstsq(stepped.R @ full.basis, stepped.z, rcond=None)[0]
     rest = problem.z - problem.R @ (full.basis @ step)
-    bound = np.sqrt((rest @ rest + problem.rest) / chi2_quantile(BOUND_QUANTILE, dof))
-    return float(min(bound, current))
+    return min(float(np.sqrt((rest @ rest + problem.rest) / quantile)), current)

@@ -81,6 +81,7 @@ class Solver:
         std = options.tolerances.std(layout)
         self.prior = Prior(layout, std, self.scale, parameterisation.known) if use_prior else None
         self.start_subspace: Subspace | None = None
+        self._judged: tuple[Reduced, bytes, Subspace] | None = None  # subspace_at's last
         self.judge = JudgedSubspace(
             layout, options, getattr(parameterisation, "judged_registration", False)
         )
@@ -207,10 +208,16 @@ class Solver:
         return self.judge.at(problem, free, stepped)
 
     def subspace_at(self, state: State, free: np.ndarray) -> Subspace:
-        """:meth:`subspace` at ``state``, judged as an iteration there judges it."""
-        problem = self.reduced(state)
+        """:meth:`subspace` at ``state``, judged as an iteration there judges it (kept for the
+        last reduced problem and mask: a fit's end asks for it more than once)."""
+        problem, key = self.reduced(state), free.tobytes()
+        last = self._judged
+        if last is not None and last[0] is problem and last[1] == key:
+            return last[2]
         stepped = self.with_prior(problem, state)
-        return self.subspace(self.identifying(problem, state), free, stepped)
+        sub = self.subspace(self.identifying(problem, state), free, stepped)
+        self._judged = (problem, key, sub)
+        return sub
 
     def keep_within(self, basis: np.ndarray) -> None:
         """Keep every fit within the directions ``basis`` (:meth:`JudgedSubspace.keep_within`)."""

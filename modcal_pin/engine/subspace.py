@@ -65,6 +65,11 @@ class Decomposition:
     Vt_b: np.ndarray
     numeric: float  # the numerical threshold: rtol times the largest singular value
 
+    @property
+    def numeric_rank(self) -> int:
+        """The number of numerically identifiable directions (what :meth:`cut` keeps at 0)."""
+        return self.keep_r + int(np.sum(self.s_b > self.numeric))
+
     def cut(self, floor: float = 0.0, registration_floor: float = 0.0) -> Subspace:
         """The identifiable subspace: directions above the numerical threshold and, for the
         robot's, above ``floor`` (an absolute threshold); the registration's above
