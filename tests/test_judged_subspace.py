@@ -14,7 +14,6 @@ from modcal_pin.engine.error_geometry import apply_errors
 from modcal_pin.engine.judged_subspace import judging_noise
 from modcal_pin.engine.reduction import Reduced, stacked
 from modcal_pin.engine.subspace import Subspace
-from modcal_pin.measurements.contacts import ContactSet
 from modcal_pin.planning.contact_campaign import Campaign, contact_campaign
 from modcal_pin.planning.simulate import random_errors
 
@@ -72,20 +71,6 @@ def test_no_degrees_of_freedom_left_judges_at_the_residuals(linear):
     assert judged == pytest.approx(np.sqrt(problem.residual_norm2))
 
 
-def _split(contacts: ContactSet, fitted: np.ndarray) -> tuple[ContactSet, ContactSet]:
-    def rows(index):
-        return ContactSet(
-            contacts.joint_names,
-            np.asarray(contacts.joint_values)[index],
-            [contacts.kinds[i] for i in index],
-            [contacts.targets[i] for i in index],
-            [contacts.axes[i] for i in index],
-        )
-
-    everything = np.arange(len(contacts.kinds))
-    return rows(everything[fitted]), rows(everything[~fitted])
-
-
 def _flush_fit(robot: str, tool: str, base: str | None, campaign: Campaign, errors, fitted: int):
     """A fit of the first ``fitted`` flush touches of each of ``campaign``'s planes, the rest
     held out: (directions identified, held-out RMS distance before and after) [m]."""
@@ -94,7 +79,9 @@ def _flush_fit(robot: str, tool: str, base: str | None, campaign: Campaign, erro
     layout = error_layout(model)
     truth = apply_errors(model, random_errors(layout, rng, *errors, 0.0))
     contacts, _ = contact_campaign(truth, campaign, rng)
-    seen, held = _split(contacts, np.arange(len(contacts.kinds)) % campaign.touches < fitted)
+    rows = np.arange(len(contacts.kinds))
+    fitted_rows = rows % campaign.touches < fitted
+    seen, held = contacts.subset(rows[fitted_rows]), contacts.subset(rows[~fitted_rows])
     result = identify_contacts(ContactProblem(model, seen, layout))
     before = contact_residuals(result, held, "before")["flush"]["rms_m"]
     after = contact_residuals(result, held)["flush"]["rms_m"]
