@@ -4,7 +4,9 @@
    fitted alone (what the nominal predicts, seen as well as the device frame allows);
 2. :func:`fit`: everything free; with noise to estimate, reweighted and refitted until each
    group's variance factor is one (:mod:`modcal_pin.engine.variance_components`);
-3. the posterior at the final point: the identified subspace, the variance factor and the
+3. the end settled: what the iterations moved along directions the final point judges
+   unidentifiable set back to nominal, when that costs nothing (:meth:`Solver.settle`);
+4. the posterior at the final point: the identified subspace, the variance factor and the
    covariance of every parameter (SI), the prior included (:mod:`modcal_pin.engine.posterior`).
 """
 
@@ -112,8 +114,9 @@ def fit(solver: Solver, start: State, estimate: NoiseToEstimate) -> Fit:
         state, summary, rounds = estimated_fit(solver, state, summary, groups)
     elif groups:  # a fit cut short is reported where it stopped, with the noise its residuals show
         rescale_once(solver, state, groups)
-    problem = solver.reduced(state)
     free = np.ones(solver.layout.size, bool)
+    state, summary = solver.settle(state, free, summary)
+    problem = solver.reduced(state)
     sub = solver.start_subspace or solver.subspace_at(state, free)
     sigma2, covariance_z = posterior(solver, state, problem, sub.basis)
     scale = solver.scale

@@ -10,8 +10,8 @@ started. So the noise is the smaller of two estimates:
 - the residuals at the point, over their degrees of freedom;
 - an upper bound of what they would be after a step over every numerically identifiable
   direction (the step the iterations take, the prior's rows included): the rest of that
-  least-squares step over the 5 % quantile of the chi-square law with its degrees of freedom (a
-  95 % upper bound). With few degrees of freedom the bound is pessimistic; with many it is close
+  least-squares step over the 1 % quantile of the chi-square law with its degrees of freedom (a
+  99 % upper bound). With few degrees of freedom the bound is pessimistic; with many it is close
   to the rest's own estimate.
 
 Near a fit the two agree, and the judgement is the residuals' own.
@@ -31,7 +31,7 @@ from .subspace import Decomposition, Subspace, decompose
 if TYPE_CHECKING:
     from .options import IdentifyOptions
 
-BOUND_QUANTILE = 0.05  # the chi-square quantile that bounds the noise after a full step
+BOUND_QUANTILE = 0.01  # the chi-square quantile that bounds the noise after a full step
 
 
 class JudgedSubspace:

@@ -8,8 +8,8 @@ iteration linearises at the current point, takes the identifiable subspace there
 first, :mod:`modcal_pin.engine.subspace`, judged by :mod:`modcal_pin.engine.judged_subspace`), and
 composes the least-squares step in it onto the block transforms. With a prior
 (:mod:`modcal_pin.engine.priors`) the step solves the data's rows and the prior's rows together,
-and the cost is their sum. A fit that ends having moved along directions its final point judges
-unidentifiable sets them back to nominal and is run again, when that costs it nothing.
+and the cost is their sum. :meth:`Solver.settle` sets back to nominal what a fit's iterations moved
+along directions its final point judges unidentifiable, when that costs the fit nothing.
 """
 
 from __future__ import annotations
@@ -225,10 +225,14 @@ class Solver:
 
     def run(self, state: State, free: np.ndarray) -> tuple[State, dict]:
         """Iterate from ``state`` with the ``free`` parameters; returns the final state and a
-        summary. A direction that an iteration moved and the final point judges unidentifiable
-        goes back to nominal, and the fit is run again from there (at most
-        :data:`SETTLE_ROUNDS` times)."""
-        state, summary = self._iterate(state, free)
+        summary."""
+        return self._iterate(state, free)
+
+    def settle(self, state: State, free: np.ndarray, summary: dict) -> tuple[State, dict]:
+        """The end of a fit (``state``, its ``summary``): the robot's parameters along directions
+        an iteration moved and ``state`` judges unidentifiable set back to nominal and the fit
+        run again from there, kept when it reaches the same cost (at most
+        :data:`SETTLE_ROUNDS` times; nothing without ``max_std``)."""
         for _ in range(SETTLE_ROUNDS if self.options.max_std else 0):
             back = self._settled(state, free) if summary["converged"] else None
             if back is None:
@@ -258,7 +262,7 @@ class Solver:
         )
 
     def _iterate(self, state: State, free: np.ndarray) -> tuple[State, dict]:
-        """The iterations of :meth:`run`, from ``state`` to a stop."""
+        """The iterations from ``state`` to a stop."""
         options = self.options
         self.objective.set_scale_from(state.linearization.residuals)
         state.cost = self.cost(state)
