@@ -28,6 +28,12 @@ def run_contact_simulate(args: argparse.Namespace) -> int:
     if args.validation_poses and not args.validation_out:
         raise ModcalError("--validation-poses needs --validation-out FILE")
     model = load_robot(args)
+    if len(model.frames) > 1:
+        raise ModcalError(
+            f"simulate --contacts touches with one frame; got --tool {','.join(model.frames)} "
+            "(simulate each frame on its own; a contact file with a 'frame' column calibrates "
+            "several)"
+        )
     rng = np.random.default_rng(args.seed)
     layout = robot_layout(args, model, offsets=args.offset_mrad > 0)
     errors = random_errors(
