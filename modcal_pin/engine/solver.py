@@ -223,11 +223,6 @@ class Solver:
         """Keep every fit within the directions ``basis`` (:meth:`JudgedSubspace.keep_within`)."""
         self.judge.keep_within(basis)
 
-    def run(self, state: State, free: np.ndarray) -> tuple[State, dict]:
-        """Iterate from ``state`` with the ``free`` parameters; returns the final state and a
-        summary."""
-        return self._iterate(state, free)
-
     def settle(self, state: State, free: np.ndarray, summary: dict) -> tuple[State, dict]:
         """The end of a fit (``state``, its ``summary``): the robot's parameters along directions
         an iteration moved and ``state`` judges unidentifiable set back to nominal and the fit
@@ -237,7 +232,7 @@ class Solver:
             back = self._settled(state, free) if summary["converged"] else None
             if back is None:
                 break
-            settled, more = self._iterate(back, free)
+            settled, more = self.run(back, free)
             if not more["converged"] or settled.cost > self.cost(state) * (1 + SETTLE_COST_RTOL):
                 break  # the data see what the reset undid (a curved valley): the fit stays
             state = settled
@@ -261,8 +256,9 @@ class Solver:
             *_compose(state.T, state.offsets, -back * self.scale, self.layout, self.first_order)
         )
 
-    def _iterate(self, state: State, free: np.ndarray) -> tuple[State, dict]:
-        """The iterations from ``state`` to a stop."""
+    def run(self, state: State, free: np.ndarray) -> tuple[State, dict]:
+        """Iterate from ``state`` with the ``free`` parameters; returns the final state and a
+        summary."""
         options = self.options
         self.objective.set_scale_from(state.linearization.residuals)
         state.cost = self.cost(state)
@@ -309,14 +305,13 @@ class Solver:
                 converged, reason = True, "cost change below tolerance"
                 break
         self.start_subspace = sub if options.subspace == "start" else None
-        summary = dict(
+        return state, dict(
             iterations=iterations,
             converged=converged,
             stop_reason=reason,
             step_norms=tuple(steps),
             costs=tuple(costs),
         )
-        return state, summary
 
     def _stationary(self, problem: Reduced, free: np.ndarray) -> bool:
         """Whether the point is a minimum of the linearised problem: a least-squares step over the
