@@ -5,10 +5,13 @@ nominal."""
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
 from modcal_pin import error_layout, load_model
+from modcal_pin.cli import main
 from modcal_pin.engine.contact_fit import ContactProblem, contact_residuals, identify_contacts
 from modcal_pin.engine.error_geometry import apply_errors
 from modcal_pin.engine.judged_subspace import judging_noise
@@ -73,7 +76,7 @@ def test_no_degrees_of_freedom_left_judges_at_the_residuals(linear):
 
 def _flush_fit(robot: str, tool: str, base: str | None, campaign: Campaign, errors, fitted: int):
     """A fit of the first ``fitted`` flush touches of each of ``campaign``'s planes, the rest
-    held out: (directions identified, held-out RMS distance before and after) [m]."""
+    held out: (the result, its held-out RMS distance before and after [m])."""
     rng = np.random.default_rng(3)
     model = load_model(robot, [tool]).seen_from(base)
     layout = error_layout(model)
@@ -85,15 +88,15 @@ def _flush_fit(robot: str, tool: str, base: str | None, campaign: Campaign, erro
     result = identify_contacts(ContactProblem(model, seen, layout))
     before = contact_residuals(result, held, "before")["flush"]["rms_m"]
     after = contact_residuals(result, held)["flush"]["rms_m"]
-    return result.n_identifiable, before, after
+    return result, before, after
 
 
 def test_few_touches_per_direction_still_calibrate():
     """5 flush touches on each of 3 planes for a 7-joint arm (45 equations): the directions the
     touches see are fitted, and held-out touches land near their noise."""
     campaign = Campaign("flush", 3, 10, 2e-5, 1e-4, (0.01, 0.02, 0.08))
-    seen, before, after = _flush_fit("panda", "panda_hand_tcp", None, campaign, (1e-3, 1e-3), 5)
-    assert after < 0.1 * before and after < 3e-4, (seen, before, after)
+    result, before, after = _flush_fit("panda", "panda_hand_tcp", None, campaign, (1e-3, 1e-3), 5)
+    assert after < 0.1 * before and after < 3e-4, (result.n_identifiable, before, after)
 
 
 def test_a_humanoid_chain_far_from_its_fit_calibrates():
@@ -101,7 +104,23 @@ def test_a_humanoid_chain_far_from_its_fit_calibrates():
     25 times with 0.5 mm / 1 mrad noise: the residuals at the nominal are the model's error, and
     judged at them every direction would stay at nominal."""
     campaign = Campaign("flush", 1, 34, 5e-4, 1e-3)
-    seen, before, after = _flush_fit(
+    result, before, after = _flush_fit(
         "talos", "gripper_left_base_link", "left_sole_link", campaign, (5e-3, 5e-3), 25
     )
+    seen = result.n_identifiable
     assert seen >= 15 and after < 0.5 * before, (seen, before, after)
+    assert result.noise["not_estimated"] == []
+
+
+def test_a_noise_group_without_redundancy_is_reported(tmp_path, capsys):
+    """5 flush touches on each of 3 planes: the Panda's fit spends every distance equation, and
+    the command says the distances' noise is not estimated (report and warning)."""
+    touches, report = tmp_path / "touches.csv", tmp_path / "report.json"
+    common = ["--tool", "panda_hand_tcp"]
+    assert main(["simulate", "panda", *common, "--contacts", "flush", "--targets", "3",
+                 "--poses", "5", "--marker", "0.01,0.02,0.08", "--seed", "3",
+                 "--validation-poses", "10", "--validation-out", str(tmp_path / "held.csv"),
+                 "-o", str(touches)]) == 0  # fmt: skip
+    assert main(["calibrate", "panda", str(touches), *common, "--report", str(report)]) == 0
+    assert json.loads(report.read_text())["noise"]["not_estimated"] == ["position:flush"]
+    assert "the noise of position:flush could not be estimated" in capsys.readouterr().err

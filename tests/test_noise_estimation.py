@@ -101,6 +101,23 @@ def test_variance_factors_of_a_linear_model_match_the_redundancy():
     assert factor[0] == pytest.approx(np.sum(r**2) / (60 - 4))
 
 
+def test_a_group_whose_equations_the_fit_spends_has_no_factor():
+    """Point 0's single row (3 equations) is the only one its 3 own parameters touch: the fit
+    spends them all, nothing tells its noise, and its factor is NaN; point 1's is estimated."""
+    rng = np.random.default_rng(1)
+    J = np.zeros((20, 3, 4))  # rows, components, parameters
+    J[0, :, :3] = rng.normal(size=(3, 3))
+    J[1:, :, 3] = rng.normal(size=(19, 3))
+    A = J.reshape(60, 4)
+    y = A @ rng.normal(size=4) + rng.normal(0, 0.3, 60)
+    r = (y - A @ np.linalg.lstsq(A, y, rcond=None)[0]).reshape(20, 3)
+    groups = noise_groups(np.r_[0, np.ones(19, int)], ("a", "b"), 3, True, False)
+    blocks = [(slice(0, 20), J.transpose(2, 1, 0))]
+    factors = variance_factors(groups, r, iter(blocks), np.eye(4), None)
+    assert np.isnan(factors[0])
+    assert factors[1] == pytest.approx(np.sum(r[1:] ** 2) / (57 - 1))
+
+
 def test_predicted_accuracy_holds_out_of_model_with_estimated_noise():
     """Gravity-like sag the model cannot hold (joint 2 and 3 bend by 2 mrad * cos of the arm's
     angle) and an unknown device frame: the predicted held-out error (model std and the noise,

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 
 import numpy as np
 
@@ -30,6 +31,8 @@ from .fit_options import identify_options
 from .inputs import csv_options, load_robot, robot_layout
 from .ros import contact_texts, ros_outputs
 from .wording import millimetres
+
+log = logging.getLogger("modcal_pin.cli")
 
 NO_DEVICE_FRAME = (
     "--in-device-frame: a calibration from contacts alone has no device frame (its planes and "
@@ -77,6 +80,8 @@ def run_contact_calibrate(args: argparse.Namespace) -> int:
     texts = _outputs(args, model, result, report) + ros_texts
     write_all_atomic(texts)
     _print_summary(model.name, result, validation)
+    for warning in result.warnings:
+        log.warning("%s", warning)
     if texts:
         print("wrote " + ", ".join(str(path) for path, _ in texts))
     return 0

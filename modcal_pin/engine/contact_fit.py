@@ -83,7 +83,8 @@ class ContactResult:
     "after"}: each contact row's residual components (N, 3) at those two points (m, rad:
     :mod:`modcal_pin.engine.contact_parameterisation`); ``start_targets``: the planes, points and
     markers fitted to the nominal robot (the ``before``); with tracker rows, ``tracker``: their
-    ``before`` and ``after`` :class:`ErrorStats` and their fitted ``registration``."""
+    ``before`` and ``after`` :class:`ErrorStats` and their fitted ``registration``;
+    ``warnings``: what the user should know of how the fit ended."""
 
     fit: RobotFit
     planes: dict
@@ -101,6 +102,7 @@ class ContactResult:
     row_residuals: dict
     start_targets: dict
     tracker: dict | None = None
+    warnings: tuple[str, ...] = ()
 
     def robot_covariance(self) -> np.ndarray:
         """The covariance of the robot's error parameters (``fit.layout`` order) [m, rad]."""
@@ -228,6 +230,7 @@ def _result(problem: ContactProblem, solver: Solver, fitted: Fit, start: State) 
         row_residuals,
         target_entries(param, _contact_part(solver, start)[1]),
         _tracker_part(problem, solver, (start, state)),
+        tuple(fitted.warnings()),
     )
 
 

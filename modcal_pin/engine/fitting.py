@@ -51,8 +51,9 @@ class NoiseToEstimate:
 class Fit:
     """A finished fit: its final ``state``, how the iterations went (``summary``: iterations,
     converged, stop_reason, step_norms, costs), the noise groups estimated and the refits
-    (``rounds``), the identified ``subspace``, the variance factor ``sigma2`` and the
-    ``covariance`` (n, n) of every parameter in SI units."""
+    (``rounds``), the identified ``subspace``, the variance factor ``sigma2``, the
+    ``covariance`` (n, n) of every parameter in SI units, and the groups whose noise the data
+    could not estimate (``unestimated``: no redundancy left; they keep their last weights)."""
 
     state: State
     summary: dict
@@ -61,6 +62,7 @@ class Fit:
     subspace: Subspace
     sigma2: float
     covariance: np.ndarray
+    unestimated: tuple[str, ...] = ()
 
     @property
     def std(self) -> np.ndarray:
@@ -69,10 +71,16 @@ class Fit:
 
     def warnings(self) -> list[str]:
         """What the user should know of how the fit ended."""
-        summary = self.summary
+        summary, out = self.summary, []
+        if self.unestimated:
+            out.append(
+                f"the noise of {', '.join(self.unestimated)} could not be estimated: every one of "
+                "its equations went into the fit (no redundancy left), so it weighs at its last "
+                "estimate; measure more, or state the noise (--noise-mm, --noise-mrad)"
+            )
         if summary["converged"]:
-            return []
-        return [
+            return out
+        return out + [
             f"the identification did not converge ({summary['stop_reason']}, "
             f"{counted(summary['iterations'], 'iteration')}): the result is the last point "
             'reached, not a minimum; allow more iterations, try damping="lm", or check the data '
@@ -110,8 +118,9 @@ def fit(solver: Solver, start: State, estimate: NoiseToEstimate) -> Fit:
         )
     )
     rounds = 0
+    unestimated: tuple[str, ...] = ()
     if groups and summary["stop_reason"] != ITERATION_LIMIT:  # refits go on where this one stopped
-        state, summary, rounds = estimated_fit(solver, state, summary, groups)
+        state, summary, rounds, unestimated = estimated_fit(solver, state, summary, groups)
     elif groups:  # a fit cut short is reported where it stopped, with the noise its residuals show
         rescale_once(solver, state, groups)
     free = np.ones(solver.layout.size, bool)
@@ -121,7 +130,7 @@ def fit(solver: Solver, start: State, estimate: NoiseToEstimate) -> Fit:
     sigma2, covariance_z = posterior(solver, state, problem, sub.basis)
     scale = solver.scale
     covariance = sub.basis @ covariance_z @ sub.basis.T * np.outer(scale, scale)
-    return Fit(state, summary, groups, rounds, sub, float(sigma2), covariance)
+    return Fit(state, summary, groups, rounds, sub, float(sigma2), covariance, unestimated)
 
 
 def noise_report(solver: Solver, fitted: Fit) -> dict:
@@ -136,6 +145,7 @@ def noise_report(solver: Solver, fitted: Fit) -> dict:
         given["orientation"] = options.noise_rad
     return {
         "estimated": group_noise(solver, fitted.groups),
+        "not_estimated": list(fitted.unestimated),
         "given": given,
         "rounds": fitted.rounds,
         "units": "m per position axis, rad per rotation axis",

@@ -38,8 +38,8 @@ def variance_factors(
     basis: np.ndarray,
     prior_normal: np.ndarray | None,
 ) -> np.ndarray:
-    """Each group's variance factor ``Omega_g / r_g`` at the current weights (1 where ``r_g`` is
-    below :data:`MIN_REDUNDANCY`).
+    """Each group's variance factor ``Omega_g / r_g`` at the current weights (NaN where ``r_g`` is
+    below :data:`MIN_REDUNDANCY`: the group's residuals cannot tell its noise).
 
     ``weighted_residuals`` (N, k); ``jacobian_blocks`` yields (rows, A) with ``A`` (n, k, len) the
     weighted Jacobian of those rows in the solver's metric; ``basis`` (n, r) the identified
@@ -62,7 +62,7 @@ def variance_factors(
     for g, group in enumerate(groups):
         part = weighted_residuals[group.rows, group.components]
         redundancy = part.size - float(np.trace(covariance @ normals[g]))
-        factors[g] = float(np.sum(part**2)) / redundancy if redundancy >= MIN_REDUNDANCY else 1.0
+        factors[g] = float(np.sum(part**2)) / redundancy if redundancy >= MIN_REDUNDANCY else np.nan
     return factors
 
 
@@ -72,20 +72,23 @@ def converged(factors: np.ndarray) -> bool:
 
 def estimated_fit(
     solver: Solver, state: State, summary: dict, groups: tuple[NoiseGroup, ...]
-) -> tuple[State, dict, int]:
+) -> tuple[State, dict, int, tuple[str, ...]]:
     """Reweight and refit until the variance factors of ``groups`` are one (at most
     :data:`MAX_ROUNDS` rounds). ``solver`` (:class:`~modcal_pin.engine.solver.Solver`) fitted
     ``state`` with its weights as they are; returns the final state and summary (iterations added
-    up) and the number of refits."""
+    up), the number of refits and the groups whose noise the last round could not estimate (they
+    keep their weights)."""
     free = np.ones(solver.layout.size, bool)
     iterations, rounds = summary["iterations"], 0
+    unestimated: tuple[str, ...] = ()
     while rounds < MAX_ROUNDS:
         factors = _factors(solver, state, groups, free)
+        unestimated = tuple(g.name for g, f in zip(groups, factors) if np.isnan(f))
         floored = [
             solver.objective.w[g.rows[0], g.components.start] >= 1.0 / NOISE_FLOOR and f < 1.0
             for g, f in zip(groups, factors)
         ]
-        factors = np.where(floored, 1.0, factors)
+        factors = np.where(np.logical_or(floored, np.isnan(factors)), 1.0, factors)
         if converged(factors):
             break
         rounds += 1
@@ -93,7 +96,7 @@ def estimated_fit(
         state.problem = None
         state, summary = solver.run(state, free)
         iterations += summary["iterations"]
-    return state, dict(summary, iterations=iterations), rounds
+    return state, dict(summary, iterations=iterations), rounds, unestimated
 
 
 def reweight(solver: Solver, groups: tuple[NoiseGroup, ...], factors: np.ndarray) -> None:
@@ -107,7 +110,8 @@ def reweight(solver: Solver, groups: tuple[NoiseGroup, ...], factors: np.ndarray
 def rescale_once(solver: Solver, state: State, groups: tuple[NoiseGroup, ...]) -> None:
     """The groups' noise set from the residuals at ``state`` without a refit (a fit that stopped
     short: its noise still tells how far off it is)."""
-    reweight(solver, groups, _factors(solver, state, groups, np.ones(solver.layout.size, bool)))
+    factors = _factors(solver, state, groups, np.ones(solver.layout.size, bool))
+    reweight(solver, groups, np.nan_to_num(factors, nan=1.0))
     state.problem = None
 
 
