@@ -672,21 +672,6 @@ CLI = {
         ],
         ["--error-mm -2", ">= 0"],
     ),
-    "cli: simulate --contacts with two tools": (
-        lambda t, g: [
-            "simulate",
-            "ur10",
-            "--tool",
-            "tool0,wrist_3_link",
-            "--contacts",
-            "flush",
-            "--poses",
-            "3",
-            "-o",
-            t / "x.csv",
-        ],
-        ["--tool tool0,wrist_3_link", "one frame", "'frame' column"],
-    ),
     "cli: --max-iterations 0": (
         lambda t, g: [
             "calibrate",

@@ -1,12 +1,16 @@
 """Exact contacts of a true robot: every configuration is checked here with the model's forward
 kinematics (``frame_placements``), independently of the inverse kinematics that found it."""
 
+import json
+
 import numpy as np
 import pinocchio as pin
 import pytest
 
+from modcal_pin.cli import main
 from modcal_pin.exceptions import ModcalError
 from modcal_pin.measurements.probe import random_configurations
+from modcal_pin.planning.contact_campaign import Campaign, contact_campaign
 from modcal_pin.planning.contact_ik import linearised
 from modcal_pin.planning.contact_simulation import (
     Plane,
@@ -198,3 +202,30 @@ def test_a_point_reached_in_too_few_orientations_is_an_error():
     point = model.frame_placements([[0.4, 1.0]])[0, :3, 3]
     with pytest.raises(ModcalError, match="from 2 orientations .* at least 3"):
         point_contacts(model, point, 3, np.random.default_rng(0))
+
+
+def test_a_campaign_of_both_hands_touches_a_plane_each(tmp_path):
+    """TALOS on its left sole touching with each hand (a shared torso): each hand's rows name it,
+    touch its own plane exactly (the full model's kinematics of that frame), and keep the other
+    arm's joints within their limits; calibrate fits both planes in one problem."""
+    hands = ("gripper_left_base_link", "gripper_right_base_link")
+    model = load_model("talos", list(hands)).seen_from("left_sole_link")
+    contacts, targets = contact_campaign(model, Campaign("flush", 1, 4), np.random.default_rng(0))
+    assert contacts.targets == ("P1",) * 4 + ("P2",) * 4
+    assert contacts.frames == (hands[0],) * 4 + (hands[1],) * 4
+    values = np.array(contacts.joint_values)
+    assert_within_limits(model, values)
+    for k, hand in enumerate(hands):
+        rows = np.flatnonzero(np.array(contacts.frames) == hand)
+        plane = targets["planes"][f"P{k + 1}"]
+        poses = model.frame_placements(values[rows], hand)
+        normal = np.array(plane["normal"])
+        assert np.abs(poses[:, :3, 3] @ normal - plane["offset_m"]).max() < TOLERANCE
+        assert angle(-poses[:, :3, 2], normal).max() < TOLERANCE
+    touches, report = tmp_path / "touches.csv", tmp_path / "report.json"
+    args = ["--tool", ",".join(hands), "--base", "left_sole_link"]
+    assert main(["simulate", "talos", *args, "--contacts", "flush", "--targets", "1",
+                 "--poses", "8", "-o", str(touches)]) == 0  # fmt: skip
+    assert "frame" in touches.read_text().splitlines()[0].split(",")
+    assert main(["calibrate", "talos", str(touches), *args, "--report", str(report)]) == 0
+    assert set(json.loads(report.read_text())["registration"]["planes"]) == {"P1", "P2"}

@@ -28,12 +28,6 @@ def run_contact_simulate(args: argparse.Namespace) -> int:
     if args.validation_poses and not args.validation_out:
         raise ModcalError("--validation-poses needs --validation-out FILE")
     model = load_robot(args)
-    if len(model.frames) > 1:
-        raise ModcalError(
-            f"simulate --contacts touches with one frame; got --tool {','.join(model.frames)} "
-            "(simulate each frame on its own; a contact file with a 'frame' column calibrates "
-            "several)"
-        )
     rng = np.random.default_rng(args.seed)
     layout = robot_layout(args, model, offsets=args.offset_mrad > 0)
     errors = random_errors(
@@ -57,12 +51,13 @@ def run_contact_simulate(args: argparse.Namespace) -> int:
     if args.truth_out:
         texts.append((args.truth_out, export_urdf(model, truth, layout)))
     if args.contacts_out:
-        truth_targets = {**targets, "marker": {model.frames[0]: list(campaign.marker)}}
+        markers = {frame: list(campaign.marker) for frame in model.frames}
+        truth_targets = {**targets, "marker": markers}
         texts.append((args.contacts_out, json.dumps(truth_targets, indent=2) + "\n"))
     write_all_atomic(texts)
     print(
-        f"simulated {len(fitted)} {args.contacts} contacts of {model.frames[0]} on {model.name} "
-        f"({args.targets} target(s), {layout.size} error parameters)"
+        f"simulated {len(fitted)} {args.contacts} contacts of {', '.join(model.frames)} on "
+        f"{model.name} ({args.targets} target(s) each, {layout.size} error parameters)"
     )
     print("wrote " + ", ".join(path for path, _ in texts))
     return 0

@@ -10,12 +10,13 @@ touched point; a point moved by ``N(0, noise_m)`` per axis; a ballbar's length b
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from ..exceptions import InvalidValueError, ModcalError
 from ..measurements.contacts import ContactSet
+from ..measurements.probe import sampling_limits
 from ..robot.model import KinematicModel
 from .contact_simulation import (
     Plane,
@@ -65,16 +66,47 @@ def contact_campaign(
 ) -> tuple[ContactSet, dict]:
     """The touches of ``campaign`` by ``truth`` and the true targets ({"planes": {name: {normal,
     offset_m}}, "points": {name: {xyz}}, "pairs": {name: {distance_m}}}, the chain's base frame).
-    Targets are named ``P1``, ``S1``, ``D1``... The same ``rng`` draws everything."""
+    Targets are named ``P1``, ``S1``, ``D1``... The same ``rng`` draws everything. With several
+    measured frames (both hands of a humanoid) each frame touches ``campaign.targets`` targets of
+    its own, numbered on from the frame before; its rows name it (``frames``) and hold the joints
+    off its chain at the middle of their ranges."""
     marker = np.asarray(campaign.marker, dtype=float)
     make = {"plane": _plane_rows, "flush": _plane_rows, "point": _point_rows, "distance": _pairs}
-    return make[campaign.kind](truth, campaign, marker, rng)
+    if len(truth.frames) == 1:
+        return make[campaign.kind](truth, campaign, marker, rng)
+    return _per_frame(truth, campaign, (make[campaign.kind], marker), rng)
 
 
-def _plane_rows(truth, campaign: Campaign, marker, rng) -> tuple[ContactSet, dict]:
+def _per_frame(truth, campaign: Campaign, how: tuple, rng) -> tuple[ContactSet, dict]:
+    """The touches of each measured frame in turn (``how``: the kind's maker and the marker), on
+    targets of its own, merged into one set whose rows name their frame."""
+    make, marker = how
+    low, high = sampling_limits(truth)
+    parts: list[tuple[np.ndarray, ContactSet]] = []
+    drawn: dict[str, dict] = {}
+    for i, frame in enumerate(truth.frames):
+        one = replace(truth, frames=(frame,))
+        contacts, targets = make(one, campaign, marker, rng, 1 + i * campaign.targets)
+        values = np.tile((low + high) / 2, (len(contacts), 1))  # the joints off its chain
+        values[:, [truth.joints.index(j) for j in one.joints]] = contacts.joint_values
+        parts.append((values, contacts))
+        for key, entries in targets.items():
+            drawn.setdefault(key, {}).update(entries)
+    return ContactSet(
+        truth.joints,
+        np.vstack([values for values, _ in parts]),
+        sum((c.kinds for _, c in parts), ()),
+        sum((c.targets for _, c in parts), ()),
+        sum((c.axes for _, c in parts), ()),
+        np.concatenate([c.distance_m for _, c in parts]),
+        sum(((f,) * len(c) for f, (_, c) in zip(truth.frames, parts)), ()),
+    ), drawn
+
+
+def _plane_rows(truth, campaign: Campaign, marker, rng, first: int = 1) -> tuple[ContactSet, dict]:
     axis = FLUSH_AXIS if campaign.kind == "flush" else None
     values, names, planes = [], [], {}
-    for k in range(1, campaign.targets + 1):
+    for k in range(first, first + campaign.targets):
         plane = random_plane(truth, rng, marker)
         planes[f"P{k}"] = {"normal": plane.normal.tolist(), "offset_m": float(plane.offset)}
         for _ in range(campaign.touches):
@@ -106,9 +138,9 @@ def _noisy_touch(truth, plane: Plane, how: tuple, campaign: Campaign, rng) -> np
     return values[0]
 
 
-def _point_rows(truth, campaign: Campaign, marker, rng) -> tuple[ContactSet, dict]:
+def _point_rows(truth, campaign: Campaign, marker, rng, first: int = 1) -> tuple[ContactSet, dict]:
     values, names, points = [], [], {}
-    for k in range(1, campaign.targets + 1):
+    for k in range(first, first + campaign.targets):
         point = random_point(truth, rng, marker)
         points[f"S{k}"] = {"xyz": point.tolist()}
         exact = point_contacts(truth, point, campaign.touches, rng, marker)
@@ -125,11 +157,11 @@ def _point_rows(truth, campaign: Campaign, marker, rng) -> tuple[ContactSet, dic
     }
 
 
-def _pairs(truth, campaign: Campaign, marker, rng) -> tuple[ContactSet, dict]:
+def _pairs(truth, campaign: Campaign, marker, rng, first: int = 1) -> tuple[ContactSet, dict]:
     """``targets`` x ``touches`` ballbar pairs, each its own target ``D<k>.<i>``, each seated off
     by the noise (its true length ``BALLBAR_M + N(0, noise_m)``; the data state ``BALLBAR_M``)."""
     values, names, lengths, pairs = [], [], [], {}
-    for k in range(1, campaign.targets + 1):
+    for k in range(first, first + campaign.targets):
         for i in range(1, campaign.touches + 1):
             true = BALLBAR_M + (rng.normal(0.0, campaign.noise_m) if campaign.noise_m else 0.0)
             values += list(distance_pairs(truth, 1, true, rng, marker))
