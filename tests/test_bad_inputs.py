@@ -672,6 +672,21 @@ CLI = {
         ],
         ["--error-mm -2", ">= 0"],
     ),
+    "cli: select-poses --contacts with two tools": (
+        lambda t, g: [
+            "select-poses",
+            "ur10",
+            "--tool",
+            "tool0,wrist_3_link",
+            "--contacts",
+            "flush",
+            "--choose",
+            "3",
+            "-o",
+            t / "x.csv",
+        ],
+        ["--tool tool0,wrist_3_link", "one frame", "'frame' column"],
+    ),
     "cli: --max-iterations 0": (
         lambda t, g: [
             "calibrate",

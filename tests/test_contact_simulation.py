@@ -207,7 +207,8 @@ def test_a_point_reached_in_too_few_orientations_is_an_error():
 def test_a_campaign_of_both_hands_touches_a_plane_each(tmp_path):
     """TALOS on its left sole touching with each hand (a shared torso): each hand's rows name it,
     touch its own plane exactly (the full model's kinematics of that frame), and keep the other
-    arm's joints within their limits; calibrate fits both planes in one problem."""
+    arm's joints within their limits; score-poses scores them and calibrate fits both planes in
+    one problem."""
     hands = ("gripper_left_base_link", "gripper_right_base_link")
     model = load_model("talos", list(hands)).seen_from("left_sole_link")
     contacts, targets = contact_campaign(model, Campaign("flush", 1, 4), np.random.default_rng(0))
@@ -227,5 +228,6 @@ def test_a_campaign_of_both_hands_touches_a_plane_each(tmp_path):
     assert main(["simulate", "talos", *args, "--contacts", "flush", "--targets", "1",
                  "--poses", "8", "-o", str(touches)]) == 0  # fmt: skip
     assert "frame" in touches.read_text().splitlines()[0].split(",")
+    assert main(["score-poses", "talos", str(touches), *args]) == 0
     assert main(["calibrate", "talos", str(touches), *args, "--report", str(report)]) == 0
     assert set(json.loads(report.read_text())["registration"]["planes"]) == {"P1", "P2"}

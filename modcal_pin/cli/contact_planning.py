@@ -130,6 +130,12 @@ def _select_contacts(args: argparse.Namespace) -> int:
     refuse_overwriting_inputs([args.output, args.report], input_files(args, "robot", "srdf"))
     options = _options(args)
     model = load_robot(args)
+    if len(model.frames) > 1:
+        raise ModcalError(
+            f"select-poses --contacts plans the touches of one frame; got --tool "
+            f"{','.join(model.frames)} (plan each frame on its own; score-poses and calibrate "
+            "take a file whose 'frame' column names each row's)"
+        )
     layout = robot_layout(args, model, offsets=args.model == "7")
     rng = np.random.default_rng(args.seed)
     targets = _targets(args, model, rng, options.marker)

@@ -211,11 +211,14 @@ class ContactDesign:
 
     def _fk_weights(self, rng: np.random.Generator) -> np.ndarray:
         """``W`` (n, n): the mean over random configurations of ``J^T J`` of the measured frame's
-        origin, its rigid motion taken out (what a rigid registration removes), robot columns
-        only (the tool point and targets do not move the frame)."""
+        origin (the frames' in turn, when there are several), its rigid motion taken out (what a
+        rigid registration removes), robot columns only (the tool point and targets do not move
+        the frame)."""
         model, n = self.model, self.layout_size
         values = random_configurations(model, FK_POSES, rng)
-        probe = probe_set(model, values, "pose")
+        several = len(model.frames) > 1
+        frames = tuple(model.frames[i % len(model.frames)] for i in range(FK_POSES))
+        probe = probe_set(model, values, "pose", frames if several else ())
         linearizer = Linearizer(
             ErrorGeometry(model, self.layout), probe, "pose", "world", "adjoint"
         )
