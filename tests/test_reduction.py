@@ -36,6 +36,44 @@ def test_normal_equations_give_the_qr_problem_with_a_structural_null_space():
     same_problem(normal, _by_qr(blocks_of(A, y), 12, 9000), 1e-12)
 
 
+def counting(blocks):
+    """``blocks`` with the number of passes made over them (``.passes``)."""
+
+    def passing():
+        passing.passes += 1
+        return blocks()
+
+    passing.passes = 0
+    return passing
+
+
+def test_a_known_rank_spares_the_second_pass_and_gives_the_same_problem():
+    rng = np.random.default_rng(5)
+    A = rng.normal(0, 1, (9000, 12))
+    A[:, 10] = A[:, 0] - 2 * A[:, 3]  # two directions no data can see: rank 10
+    A[:, 11] = 0.5 * A[:, 7]
+    y = A @ rng.normal(0, 1, 12) + rng.normal(0, 1e-3, 9000)
+    checked, known = counting(blocks_of(A, y)), counting(blocks_of(A, y))
+    reference = _by_normal_equations(checked, 12, 9000, 1e-9)
+    bounded = _by_normal_equations(known, 12, 9000, 1e-9, most=10)
+    assert (checked.passes, known.passes) == (2, 1)
+    same_problem(bounded, reference, 0.0)
+    same_problem(bounded, _by_qr(blocks_of(A, y), 12, 9000), 1e-12)
+
+
+def test_a_bound_the_normal_equations_do_not_reach_still_checks_the_rest():
+    """Rank 6 with one weak direction: the Gram matrix resolves 5, so a bound of 6 leaves the
+    weak direction to the second pass, which hands the problem to QR."""
+    rng = np.random.default_rng(6)
+    A = rng.normal(0, 1, (9000, 6))
+    A[:, 5] = A[:, 0] + 1e-8 * rng.normal(0, 1, 9000)
+    y = rng.normal(0, 1, 9000)
+    assert _by_normal_equations(blocks_of(A, y), 6, 9000, 1e-9, most=6) is None
+    same_problem(
+        reduce_blocks(blocks_of(A, y), 6, 9000, 1e-9, most=6), _by_qr(blocks_of(A, y), 6, 9000), 0.0
+    )
+
+
 def test_a_direction_the_normal_equations_cannot_resolve_goes_to_qr():
     rng = np.random.default_rng(6)
     A = rng.normal(0, 1, (9000, 6))

@@ -7,7 +7,10 @@ from them, :class:`~modcal_pin.engine.reduction.RotationRows`) and the residuals
 by its weight (1/sigma, robust weight included) and the Jacobian's columns by the parameter scale.
 When one weight holds for every equation it is left out of the blocks and taken on the reduced
 factor instead. Blocks are kept, up to :data:`KEEP_BYTES`, for a second pass and for what is
-asked of the same point afterwards (the translation rows, :meth:`Equations.translation_rows`).
+asked of the same point afterwards (the translation rows, :meth:`Equations.translation_rows`),
+in memory a :class:`BlockMemory` lends: the linearisations of one fit, one after the other,
+write into the same pages (memory mapped afresh costs a page fault per 4 KiB touched, about as
+much as making the Jacobian; one array of 4 MiB or more gets huge pages from numpy).
 """
 
 from __future__ import annotations
@@ -23,6 +26,26 @@ from .reduction import Reduced, RotationRows, reduce_blocks
 KEEP_BYTES = 2**29  # weighted Jacobian blocks kept, at most (else evaluated again)
 
 Block = np.ndarray | tuple[np.ndarray, np.ndarray]
+
+
+class BlockMemory:
+    """The memory of one linearisation's kept blocks at a time, lent again to the next: what a
+    fit's later iterations write their blocks into. Blocks lent before :meth:`lend` is called
+    again are overwritten: a caller holds one linearisation's blocks at a time."""
+
+    def __init__(self) -> None:
+        self._flat = np.zeros(0)
+        self._clean = True  # zeros, as allocated
+
+    def lend(self, size: int) -> np.ndarray:
+        """``size`` float64 values, zero (a flat array, valid until the next call)."""
+        if size > self._flat.size:
+            self._flat, self._clean = np.zeros(size), True
+        flat = self._flat[:size]
+        if not self._clean:
+            flat.fill(0.0)
+        self._clean = False
+        return flat
 
 
 @dataclass(frozen=True, eq=False)
@@ -47,7 +70,8 @@ class Equations:
     ``residuals`` (N, k); ``jacobian_rows(rows, out)`` writes the Jacobian of a slice of the rows
     into the zeros ``out`` (n, c, len); ``rotation``: pose rows given by their translation rows
     (then c = 3 and a block adds the rotation residuals as a row of its own); ``rows_of_blocks``:
-    the slices of rows a block holds (default: :data:`BLOCK_ROWS` at a time)."""
+    the slices of rows a block holds (default: :data:`BLOCK_ROWS` at a time); ``memory``: where
+    the kept blocks are written (default: memory of their own)."""
 
     def __init__(
         self,
@@ -56,27 +80,36 @@ class Equations:
         weighting: Weighting,
         rotation: RotationRows | None = None,
         rows_of_blocks: list[slice] | None = None,
+        memory: BlockMemory | None = None,
     ):
         self.residuals, self.jacobian_rows, self.weighting = residuals, jacobian_rows, weighting
         self.rotation = rotation
         self.n, self.c = len(weighting.scale), weighting.rows.shape[1]
         self.slices = rows_of_blocks or row_blocks(len(residuals), BLOCK_ROWS)
         self.kept: list[Block] = []
+        self._height = self.n + residuals.shape[1] // self.c  # a block's rows: A's, then y's
+        # the leading blocks kept: where each starts in the memory lent (float64 values)
+        sizes = [self._height * self.c * (rows.stop - rows.start) for rows in self.slices]
+        ends = np.cumsum(sizes, dtype=np.int64) if sizes else np.zeros(0, np.int64)
+        self._starts = [int(e - s) for e, s in zip(ends, sizes) if e * 8 <= KEEP_BYTES]
+        size = int(ends[len(self._starts) - 1]) if self._starts else 0
+        self._memory = (memory or BlockMemory()).lend(size) if size else np.zeros(0)
 
     def __call__(self) -> Iterator[Block]:
         for i, rows in enumerate(self.slices):
             if i < len(self.kept):
                 yield self.kept[i]
                 continue
-            out = self._block(rows)
-            size = out[1].nbytes if isinstance(out, tuple) else out.nbytes
-            if i == len(self.kept) and (i + 1) * size <= KEEP_BYTES:
+            keep = i == len(self.kept) and i < len(self._starts)
+            out = self._block(rows, self._starts[i] if keep else None)
+            if keep:
                 self.kept.append(out)
             yield out
 
-    def reduced(self, m: int, negligible: float) -> Reduced:
-        """The ``m`` equations reduced (:func:`~modcal_pin.engine.reduction.reduce_blocks`)."""
-        reduced = reduce_blocks(self, self.n, m, negligible, self.rotation)
+    def reduced(self, m: int, negligible: float, most: int | None = None) -> Reduced:
+        """The ``m`` equations, of rank ``most`` at most when known, reduced
+        (:func:`~modcal_pin.engine.reduction.reduce_blocks`)."""
+        reduced = reduce_blocks(self, self.n, m, negligible, self.rotation, most)
         common = self.weighting.common
         if common is None:
             return reduced
@@ -103,9 +136,13 @@ class Equations:
             out.append((rows, J.transpose(2, 1, 0)))
         return out
 
-    def _block(self, rows: slice) -> Block:
+    def _block(self, rows: slice, start: int | None) -> Block:
+        """The block of ``rows``, written into the memory lent from ``start`` (None: its own)."""
         n, c, k = self.n, self.c, self.residuals.shape[1]
-        out = np.zeros((n + k // c, c, rows.stop - rows.start))
+        shape = (self._height, c, rows.stop - rows.start)
+        size = shape[0] * shape[1] * shape[2]
+        out = np.zeros(shape) if start is None else self._memory[start : start + size]
+        out = out.reshape(shape)
         self.jacobian_rows(rows, out[:n])
         weighting = self.weighting
         w = 1.0 if weighting.common is not None else weighting.rows[rows].T  # (c, len)

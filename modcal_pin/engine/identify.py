@@ -162,6 +162,7 @@ def _identify(problem: Problem, solver: Solver) -> CalibrationResult:
     nominal = nominal_state(solver)
     start = registered_start(solver, nominal)
     needed = structural_rank(solver, start, data)
+    solver.know_rank(needed)
     warnings += check_redundancy(solver, start, data, needed)
     estimate = NoiseToEstimate(
         options.noise_m is None and data.position_sigma is None, options.noise_rad is None

@@ -20,7 +20,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .equations import Equations, Weighting
+from .equations import BlockMemory, Equations, Weighting
 from .reduction import RotationRows
 
 LOSSES = ("linear", "huber", "soft_l1", "cauchy")
@@ -105,14 +105,15 @@ class Objective:
         jacobian_rows: Callable[[slice, np.ndarray], object],
         rows_of_blocks: list[slice] | None = None,
         rotation: RotationRows | None = None,
+        memory: BlockMemory | None = None,
     ) -> Equations:
         """The weighted equations of the linearisation ``residuals`` (N, k), ``jacobian_rows``
-        (:class:`~modcal_pin.engine.equations.Equations`); ``rotation``: pose rows given by their
-        translation rows (:meth:`rotation_rows`)."""
+        (:class:`~modcal_pin.engine.equations.Equations`, their blocks kept in ``memory``);
+        ``rotation``: pose rows given by their translation rows (:meth:`rotation_rows`)."""
         c = 3 if rotation is not None else residuals.shape[1]  # the Jacobian's rows made
         weights = self.w[:, :c] * np.sqrt(self.robust_weights(residuals))[:, None]
         weighting = Weighting.of(weights, self.scale)
-        return Equations(residuals, jacobian_rows, weighting, rotation, rows_of_blocks)
+        return Equations(residuals, jacobian_rows, weighting, rotation, rows_of_blocks, memory)
 
     def rotation_rows(self, psi: np.ndarray) -> RotationRows | None:
         """Pose rows by their translation rows, the rotation rows being ``J_t psi`` (psi (n, n)

@@ -17,6 +17,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from ..robot.spatial import error_transform
 from .error_model import ErrorLayout
 from .priors import InformationPrior
 from .reduction import Reduced
@@ -100,3 +101,20 @@ class AlignedPoseRows(Protocol):
     def aligned_jacobian(self, state: State, rows: slice, out: np.ndarray) -> np.ndarray: ...
 
     def aligned_residuals(self, state: State) -> np.ndarray: ...
+
+
+def composed(
+    T: np.ndarray, off: np.ndarray, dx: np.ndarray, layout: ErrorLayout, first_order: bool
+) -> tuple[np.ndarray, np.ndarray]:
+    """Block transforms and offsets after a step ``dx`` (layout order, SI):
+    ``T_b <- T_b Exp(dx_b)`` (the paper's ``I + hat(dx_b)`` when ``first_order``),
+    ``dq_b += ddq_b``."""
+    T_new = T.copy()
+    off_new = off.copy()
+    for k, (b, sl) in enumerate(zip(layout.blocks, layout.slices)):
+        step = b.twist(dx[sl])
+        if np.any(step):
+            T_new[k] = T[k] @ error_transform(step, first_order)
+        if b.offset:
+            off_new[k] = off[k] + dx[sl][-1]
+    return T_new, off_new

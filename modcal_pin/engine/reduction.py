@@ -13,6 +13,8 @@ The equations come as blocks ``[A | y]^T`` (n + 1, equations of the block), two 
   (``|A V_small|`` under a tenth of ``negligible`` times the smallest column norm: below any rank
   threshold of ``negligible`` relative to the largest singular value); the other directions are
   resolved to about ``eps / RESOLVED^2 ~ 2e-10`` relative. Otherwise the blocks are factored by QR.
+  The second pass is skipped when the rank of the equations is known to be at most the number of
+  directions the Gram matrix resolves (``most``: a structural rank): the rest are then null.
 """
 
 from __future__ import annotations
@@ -94,14 +96,19 @@ def _parts(
 
 
 def reduce_blocks(
-    blocks: Blocks, n: int, m: int, negligible: float = 0.0, rotation: RotationRows | None = None
+    blocks: Blocks,
+    n: int,
+    m: int,
+    negligible: float = 0.0,
+    rotation: RotationRows | None = None,
+    most: int | None = None,
 ) -> Reduced:
     """The problem of ``m`` equations given by ``blocks``, by the normal equations where they are as
     good as QR for a rank threshold ``negligible`` (relative to the largest singular value; 0: QR),
     and where there are more equations than one QR step takes; ``rotation``: the blocks hold pose
-    equations' translation rows."""
+    equations' translation rows; ``most``: an upper bound on the equations' rank, when known."""
     reduced = (
-        _by_normal_equations(blocks, n, m, negligible, rotation)
+        _by_normal_equations(blocks, n, m, negligible, rotation, most)
         if negligible > 0 and m > QR_EQUATIONS
         else None
     )
@@ -147,9 +154,15 @@ def _by_qr(blocks: Blocks, n: int, m: int, rotation: RotationRows | None = None)
 
 
 def _by_normal_equations(
-    blocks: Blocks, n: int, m: int, negligible: float, rotation: RotationRows | None = None
+    blocks: Blocks,
+    n: int,
+    m: int,
+    negligible: float,
+    rotation: RotationRows | None = None,
+    most: int | None = None,
 ) -> Reduced | None:
-    """The reduction from the Gram matrix, or None where it could decide otherwise than QR."""
+    """The reduction from the Gram matrix, or None where it could decide otherwise than QR
+    (``most``: the equations' rank at most, when known)."""
     width = n + (1 if rotation is None else 2)
     gram = np.zeros((width, width))
     for block in blocks():
@@ -161,9 +174,9 @@ def _by_normal_equations(
     if not lam[-1] > 0:
         return None
     small = lam < RESOLVED**2 * lam[-1]
-    if small.any() and _weighty(blocks, (n, rotation), V[:, small], gram, negligible):
-        return None
     r = int(np.count_nonzero(~small))
+    if small.any() and r != most and _weighty(blocks, (n, rotation), V[:, small], gram, negligible):
+        return None
     root = np.sqrt(lam[~small])
     Q, R = np.linalg.qr(np.vstack([root[:, None] * V[:, ~small].T, np.zeros((n - r, n))]))
     z0 = (V[:, ~small].T @ gram[:n, n]) / root

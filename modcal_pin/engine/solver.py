@@ -22,12 +22,11 @@ import numpy as np
 
 from ..exceptions import InvalidValueError
 from ..robot.kinematics import row_blocks
-from ..robot.spatial import error_transform, rigid_inverse
-from .equations import Equations
-from .error_model import ErrorLayout
+from ..robot.spatial import rigid_inverse
+from .equations import BlockMemory, Equations
 from .judged_subspace import JudgedSubspace
 from .objective import Objective, residual_weights
-from .parameterisation import AlignedPoseRows, Parameterisation, State
+from .parameterisation import AlignedPoseRows, Parameterisation, State, composed
 from .priors import Prior
 from .reduction import Reduced, stacked
 from .subspace import Subspace
@@ -43,6 +42,7 @@ ITERATION_LIMIT = "reached the iteration limit"
 SETTLE_ROUNDS = 3  # refits after moved directions were set back to nominal
 SETTLE_RTOL = 1e-2  # of max_std: a move along unidentifiable directions that is set back
 SETTLE_COST_RTOL = 1e-3  # the refit after a reset is kept when its cost is within this of the fit
+STEP_STD_RTOL = 1e-3  # a Gauss-Newton step shorter than this many of its own std ends the fit
 
 
 class Solver:
@@ -86,6 +86,8 @@ class Solver:
             layout, options, getattr(parameterisation, "judged_registration", False)
         )
         self._last: tuple[State, Equations] | None = None  # the last reduction's point, equations
+        self._memory = BlockMemory()  # of the last reduction's blocks, lent again to the next
+        self._most: int | None = None  # the data equations' rank at most, anywhere (know_rank)
         # pose rows that follow from their translation rows and align (a runtime protocol check
         # costs tens of microseconds: made once)
         self._pose_rows: AlignedPoseRows | None = (
@@ -156,11 +158,24 @@ class Solver:
                 self._jacobian_rows(state, aligner is not None),
                 getattr(param, "row_blocks", None),
                 rotation,
+                self._memory,
             )
-            state.problem = equations.reduced(self.objective.equation_count, self.options.rank_rtol)
+            state.problem = equations.reduced(
+                self.objective.equation_count, self.options.rank_rtol, self._most
+            )
             state.problem_scale = self.objective.c
             self._last = (state, equations)
         return state.problem
+
+    def know_rank(self, structural: int) -> None:
+        """The rank that well-spread poses give (:func:`~.redundancy.structural_rank`). For full
+        poses of a rigid fit without compliance blocks no point's data see more directions (the
+        local-POE count, ``4 r + 2 p + 6``, has no singular geometry), so a reduction whose normal
+        equations resolve that many needs no second pass to know the rest are null. Positions
+        have such geometry (a tool point on an axis at the nominal leaves the fit one direction
+        that a perturbed point sees, weakly): there the pass stays."""
+        rigid = not self.first_order and not any(b.kind == "compliance" for b in self.layout.blocks)
+        self._most = structural if rigid and self.parameterisation.k == 6 else None
 
     def translation_rows(self, state: State) -> Iterator[tuple[slice, np.ndarray]]:
         """The Jacobian's translation rows at ``state`` in blocks of rows, as
@@ -253,7 +268,7 @@ class Solver:
         if float(np.linalg.norm(back)) <= SETTLE_RTOL * self.options.max_std:
             return None
         return self.state(
-            *_compose(state.T, state.offsets, -back * self.scale, self.layout, self.first_order)
+            *composed(state.T, state.offsets, -back * self.scale, self.layout, self.first_order)
         )
 
     def run(self, state: State, free: np.ndarray) -> tuple[State, dict]:
@@ -332,13 +347,16 @@ class Solver:
         """A step in the subspace ``V``: Gauss-Newton halved, or Levenberg-Marquardt damped more,
         until the cost does not grow (the paper's first-order iterations take every step). Returns
         the new state (None when no step kept the cost; ``state`` itself, not evaluated, when the
-        Gauss-Newton step is below ``step_tol``: applying it would change nothing the tolerance
-        sees), the step norm and the damping to use next."""
+        Gauss-Newton step is below ``step_tol`` or below :data:`STEP_STD_RTOL` of its own standard
+        deviation: applying it would change nothing the tolerance or the data see), the step norm
+        and the damping to use next."""
         B = problem.R @ V
         H, g = B.T @ B, B.T @ problem.z
         gauss_newton = np.linalg.lstsq(B, problem.z, rcond=None)[0]
         norm = float(np.linalg.norm(V @ gauss_newton))
-        if norm <= self.options.step_tol and not self.first_order:
+        if not self.first_order and (
+            norm <= self.options.step_tol or _within_noise(problem, B @ gauss_newton, V.shape[1])
+        ):
             return state, norm, damping
         shrink = 1.0
         for _attempt in range(30):
@@ -349,7 +367,7 @@ class Solver:
             dz = V @ z
             norm = float(np.linalg.norm(dz))
             candidate = self.state(
-                *_compose(state.T, state.offsets, dz * self.scale, self.layout, self.first_order)
+                *composed(state.T, state.offsets, dz * self.scale, self.layout, self.first_order)
             )
             candidate.cost = self.cost(candidate)
             if np.isfinite(candidate.cost) and (
@@ -361,17 +379,10 @@ class Solver:
         return None, norm, damping
 
 
-def _compose(
-    T: np.ndarray, off: np.ndarray, dx: np.ndarray, layout: ErrorLayout, first_order: bool
-):
-    """Block transforms and offsets after a step ``dx``: ``T_b <- T_b Exp(dx_b)``,
-    ``dq_b += ddq_b``."""
-    T_new = T.copy()
-    off_new = off.copy()
-    for k, (b, sl) in enumerate(zip(layout.blocks, layout.slices)):
-        step = b.twist(dx[sl])
-        if np.any(step):
-            T_new[k] = T[k] @ error_transform(step, first_order)
-        if b.offset:
-            off_new[k] = off[k] + dx[sl][-1]
-    return T_new, off_new
+def _within_noise(problem: Reduced, predicted: np.ndarray, rank: int) -> bool:
+    """Whether a step that changes the linearised weighted residuals by ``predicted`` (its
+    length: the step's Mahalanobis length at the weights' noise) is shorter than
+    :data:`STEP_STD_RTOL` of its standard deviation at the residuals' own noise level
+    (``|y|^2 / (m - rank)`` per equation)."""
+    noise2 = problem.residual_norm2 / max(problem.m - rank, 1)
+    return float(predicted @ predicted) <= STEP_STD_RTOL**2 * noise2
