@@ -15,8 +15,7 @@ from modcal_pin.engine.contact_parameterisation import (
     plane_frame,
 )
 from modcal_pin.engine.error_geometry import apply_errors
-from modcal_pin.engine.parameterisation import State
-from modcal_pin.engine.solver import _compose
+from modcal_pin.engine.parameterisation import State, composed
 from modcal_pin.exceptions import InvalidValueError, ModcalError
 from modcal_pin.measurements.contact_files import contacts_text, read_contacts
 from modcal_pin.measurements.contacts import ContactSet
@@ -55,7 +54,7 @@ def test_contact_jacobians_match_finite_differences(known, base):
             T0[k] = plane_frame(rng.normal(size=3), 0.3, np.zeros(3))
         else:
             T0[k][:3, 3] = rng.normal(0, 0.5, 3)
-    T, off = _compose(
+    T, off = composed(
         T0, np.zeros(len(layout.blocks)), rng.normal(0, 1e-2, layout.size), layout, False
     )
 
@@ -73,8 +72,8 @@ def test_contact_jacobians_match_finite_differences(known, base):
     for i in range(layout.size):
         step = np.zeros(layout.size)
         step[i] = 1e-6
-        plus = residuals(*_compose(T, off, step, layout, False))[1].residuals
-        minus = residuals(*_compose(T, off, -step, layout, False))[1].residuals
+        plus = residuals(*composed(T, off, step, layout, False))[1].residuals
+        minus = residuals(*composed(T, off, -step, layout, False))[1].residuals
         numeric[:, :, i] = -(plus - minus) / 2e-6  # the prediction's: residual = target - it
     assert np.abs(analytic - numeric).max() < 1e-8 * max(1.0, np.abs(numeric).max())
     weights = param.residual_weights(1e-4, 1e-3)

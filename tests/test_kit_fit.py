@@ -9,9 +9,8 @@ import pytest
 from modcal_pin.assembly.aim_files import load_assembly
 from modcal_pin.assembly.catalog import load_catalog
 from modcal_pin.engine.options import IdentifyOptions
-from modcal_pin.engine.parameterisation import State
+from modcal_pin.engine.parameterisation import State, composed
 from modcal_pin.engine.registration import kabsch
-from modcal_pin.engine.solver import _compose
 from modcal_pin.kit.compile import compile_with_kit
 from modcal_pin.kit.fit import KitProblem, calibrate_kit
 from modcal_pin.kit.kit_file import Kit
@@ -86,7 +85,7 @@ def test_kit_jacobian_matches_finite_differences(known_marker):
     for c in range(0, n, 3):  # every third column: all kinds of block, a second's work
         dx = np.zeros(n)
         dx[c] = eps
-        T2, off2 = _compose(T, off, dx, param.layout, False)
+        T2, off2 = composed(T, off, dx, param.layout, False)
         moved = param.evaluate(param.build(T2, off2, True), T2, off2).predicted
         fd = log6_many(rigid_inverse(state.linearization.predicted) @ moved) / eps
         assert np.abs(fd - J[:, :, c]).max() < 1e-6, param.layout.names[c]

@@ -10,8 +10,7 @@ from modcal_pin import IdentifyOptions, MeasurementSet, Problem, error_layout, l
 from modcal_pin.cli import main
 from modcal_pin.engine.contact_fit import ContactProblem, _parameterisation, identify_contacts
 from modcal_pin.engine.error_geometry import apply_errors
-from modcal_pin.engine.parameterisation import State
-from modcal_pin.engine.solver import _compose
+from modcal_pin.engine.parameterisation import State, composed
 from modcal_pin.measurements.probe import random_configurations
 from modcal_pin.planning.contact_campaign import Campaign, contact_campaign
 from modcal_pin.planning.simulate import random_errors, simulate_measurements
@@ -42,7 +41,7 @@ def test_the_stacked_jacobian_matches_finite_differences():
     L = param.layout
     T, off = param.nominal_transforms.copy(), np.zeros(len(L.blocks))
     T = param.registered(T, param.evaluate(param.build(T, off, True), T, off))
-    T, off = _compose(T, off, rng.normal(0, 1e-3, L.size), L, False)
+    T, off = composed(T, off, rng.normal(0, 1e-3, L.size), L, False)
     # the tracker rows measured exactly where this point predicts (a pose residual's Jacobian is
     # the prediction's only at zero residual)
     at = param.evaluate(param.build(T, off, True), T, off).predicted[: param.split]
@@ -63,8 +62,8 @@ def test_the_stacked_jacobian_matches_finite_differences():
     for i in range(L.size):
         step = np.zeros(L.size)
         step[i] = 1e-6
-        plus = residuals(*_compose(T, off, step, L, False))[1].residuals[rows]
-        minus = residuals(*_compose(T, off, -step, L, False))[1].residuals[rows]
+        plus = residuals(*composed(T, off, step, L, False))[1].residuals[rows]
+        minus = residuals(*composed(T, off, -step, L, False))[1].residuals[rows]
         numeric[:, :, i] = -(plus - minus) / 2e-6
     assert np.abs(analytic - numeric).max() < 1e-7
 

@@ -9,13 +9,16 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
 from lxml import etree
-from numpy.typing import ArrayLike
 
 from ..exceptions import InvalidValueError
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
 JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed")
 

@@ -48,7 +48,7 @@ class BlockMemory:
         return flat
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, repr=False)
 class Weighting:
     """The weights of the equations: ``rows`` (N, c) per row and residual component (robust
     weights included), the parameter ``scale`` (n,), and ``common``, the one weight of every

@@ -39,7 +39,7 @@ def single_threaded_blas() -> AbstractContextManager:
     return _BLAS.limit(limits=1)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)
 class NoiseToEstimate:
     """Which noise levels the fit estimates from its residuals (the others are given)."""
 
@@ -47,7 +47,7 @@ class NoiseToEstimate:
     orientation: bool
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, repr=False)
 class Fit:
     """A finished fit: its final ``state``, how the iterations went (``summary``: iterations,
     converged, stop_reason, step_norms, costs), the noise groups estimated and the refits

@@ -10,7 +10,7 @@ import numpy as np
 NOISE_GROUP_KINDS = ("position", "orientation")
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, repr=False)
 class NoiseGroup:
     """Residual components sharing one noise level: ``kind`` "position" or "orientation", the
     measured point's ``key`` ("" when there is one), the data rows and the residual components."""

@@ -24,7 +24,7 @@ from .reduction import Reduced
 from .residuals import Linearization
 
 
-@dataclass
+@dataclass(eq=False, repr=False)
 class State:
     """A point of the solver: block transforms ``T`` (nb, 4, 4), joint ``offsets`` (nb,), what
     they predict with (``model``: a robot's calibrated model, or a kit) and its residuals and

@@ -164,7 +164,7 @@ def read_tolerances(path: str | Path, default: Tolerances | None = None) -> Tole
     return tolerances_from_mapping(document, default, str(path))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)
 class InformationPrior:
     """What an earlier fit knew of some parameters: their ``columns`` in the layout, the square
     root ``L`` (r, len(columns)) of their information (``L^T L = C^-1``) and their values

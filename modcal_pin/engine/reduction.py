@@ -28,7 +28,7 @@ QR_EQUATIONS = 2304  # 384 full poses
 RESOLVED = 1e-3
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, repr=False)
 class Reduced:
     """A weighted least-squares problem ``min |y - A x|`` (m equations) as ``R`` (n, n) upper
     triangular and ``z = Q^T y`` (n,) with ``rest = |y|^2 - |z|^2``:
@@ -57,7 +57,7 @@ class Reduced:
 Blocks = Callable[[], Iterable["np.ndarray | tuple[np.ndarray, np.ndarray]"]]
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, repr=False)
 class RotationRows:
     """Pose equations given by their translation rows: each pose's rotation rows are
     ``A_r = A_t psi`` (``psi`` (n, n), fixed; for the local-POE Jacobian's columns

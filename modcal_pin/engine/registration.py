@@ -111,7 +111,7 @@ def _nearest_rotation(M: np.ndarray) -> np.ndarray:
     return U @ D @ Vt
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, repr=False)
 class Observed:
     """What the device measured of each row: ``positions`` (N, 3), ``rotations`` (N, 3, 3) or None,
     and which measured point each row is (``point_index`` into ``keys``)."""

@@ -43,7 +43,7 @@ FRAMES = ("local", "world")
 JACOBIANS = ("regressor", "adjoint")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)
 class Linearization:
     """Residuals (N, k) and, when asked for, the Jacobian (N, k, n_params) at one model; ``poses``:
     the forward kinematics of each block of rows, ``(rows, poses)``, kept for
@@ -55,7 +55,7 @@ class Linearization:
     poses: tuple = ()
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, repr=False)
 class _JacobianPoint:
     """What every block's columns of one Jacobian need: the prediction (device frame), the
     base-frame poses of the joints and fixed frames the blocks multiply, the prediction's inverse

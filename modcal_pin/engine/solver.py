@@ -14,7 +14,6 @@ along directions its final point judges unidentifiable, when that costs the fit 
 
 from __future__ import annotations
 
-import logging
 from collections.abc import Callable, Iterator
 from typing import TYPE_CHECKING
 
@@ -34,7 +33,6 @@ from .subspace import Subspace
 if TYPE_CHECKING:
     from .options import IdentifyOptions
 
-log = logging.getLogger(__name__)
 STATIONARY_RTOL = (
     1e-2  # a stop where a linearised step would still remove more of the cost is no convergence
 )
@@ -310,7 +308,6 @@ class Solver:
                 break
             previous, state = state.cost, trial
             costs.append(state.cost)
-            log.debug("iteration %d: step %.3e, cost %.6e", iterations, step, state.cost)
             if self.progress is not None:
                 self.progress(iterations, state.cost, step)
             if step <= options.step_tol:
@@ -337,10 +334,6 @@ class Solver:
         sub = self.judge.above(problem.R, free, floor)
         B = problem.R @ sub.basis
         gain = float(np.sum((B @ np.linalg.lstsq(B, problem.z, rcond=None)[0]) ** 2))
-        log.debug(
-            "stopped where a step would remove %.3g of the cost",
-            gain / max(problem.residual_norm2, 1e-300),
-        )
         return gain <= STATIONARY_RTOL * max(problem.residual_norm2, 1e-300)
 
     def _step(self, state: State, problem: Reduced, V: np.ndarray, damping: float):

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, repr=False)
 class Subspace:
     """``basis`` (n, r): orthonormal identifiable directions in scaled parameters, registration
     first; ``null`` (d, n): the free parameters' unidentifiable directions (rows);
@@ -49,7 +49,7 @@ def _svd(M: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return s, Vt, U
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, repr=False)
 class Decomposition:
     """The singular value decompositions behind :func:`registration_first`, computed once and cut
     at any threshold (:meth:`cut`): the registration's columns, then the robot's with the

@@ -12,14 +12,17 @@ import csv
 import io
 import os
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import ArrayLike
 
 from ..exceptions import InvalidValueError, ModcalError, UnknownNameError
 from ..robot.model import KinematicModel
 from .joint_values import chain_values, needed_columns
 from .measurement_files import csv_table, parse_number
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
 
 def read_configurations(path: str | os.PathLike, model: KinematicModel) -> np.ndarray:

@@ -15,12 +15,15 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import ArrayLike
 
 from ..exceptions import InvalidValueError
 from .measurement_set import MeasurementSet
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
 CONTACT_KINDS = ("plane", "flush", "point", "distance")
 TOOL_AXES = {"x": (0, 1.0), "-x": (0, -1.0), "y": (1, 1.0), "-y": (1, -1.0), "z": (2, 1.0)}

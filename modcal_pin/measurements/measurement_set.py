@@ -9,11 +9,14 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import ArrayLike
 
 from ..exceptions import InvalidValueError, UnknownNameError
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
 MEASURES = ("pose", "position")
 FRAME_COLUMN = "frame"

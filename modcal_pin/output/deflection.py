@@ -12,16 +12,19 @@ IK on the deflected model and commands the encoder values that sag onto it.
 from __future__ import annotations
 
 import os
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
-from numpy.typing import ArrayLike
 
 from ..engine.compliance import JointCompliances
 from ..exceptions import InvalidValueError, ModcalError
 from ..robot.gravity import Payload
 from ..robot.loading import from_pinocchio
 from .calibration import Calibration, as_calibration
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
 __all__ = ["Deflector", "deflector"]
 

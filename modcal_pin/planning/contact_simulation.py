@@ -14,14 +14,17 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import ArrayLike
 
 from ..exceptions import InvalidValueError, ModcalError, counted
 from ..measurements.probe import random_configurations
 from ..robot.model import KinematicModel
 from .contact_ik import MAX_ROUNDS, Residual, gather, solve, within_limits
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
 log = logging.getLogger(__name__)
 

@@ -22,12 +22,15 @@ information per direction), so that sets too small to identify everything still 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import ArrayLike
 
 from ..engine.observability import CRITERIA, indices, schur_eigenvalues
 from ..exceptions import InvalidValueError
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
 SELECTION_CRITERIA = (*CRITERIA, "I")
 MAX_PASSES = 20

@@ -3,8 +3,9 @@ deviations."""
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-from numpy.typing import ArrayLike
 
 from ..engine.compliance import Deflection
 from ..engine.error_geometry import ErrorGeometry
@@ -14,6 +15,9 @@ from ..engine.registration import Registration
 from ..engine.residuals import Linearization, Linearizer
 from ..exceptions import ModcalError
 from ..measurements.probe import probe_set
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
 
 def predicted_position_std(

@@ -3,7 +3,6 @@ of the robot itself, the joint kinds that can be calibrated, and the hints that 
 
 from __future__ import annotations
 
-import difflib
 from collections.abc import Iterable, Sequence
 
 import pinocchio as pin
@@ -39,6 +38,8 @@ def frame_hint(name: str, names: Iterable[str], limit: int = 12) -> str:
     if len(names) <= limit:
         return f"frames of this model: {', '.join(names)}"
     text = str(name)
+    import difflib  # (only for a name not found: 1 ms of every import otherwise)
+
     close = difflib.get_close_matches(text, names, n=5, cutoff=0.6)
     close += [n for n in names if text and text.lower() in n.lower() and n not in close][
         : 5 - len(close)

@@ -3,11 +3,15 @@ checked, and held against the URDF limits (rad, or m for prismatic joints)."""
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 import pinocchio as pin
-from numpy.typing import ArrayLike
 
 from ..exceptions import InvalidValueError
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
 LIMIT_TOLERANCE_RAD = (
     0.02  # a reading this far past a joint limit is a sensor's or a file's mistake

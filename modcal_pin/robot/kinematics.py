@@ -33,7 +33,7 @@ def row_blocks(n: int, size: int = BLOCK_ROWS) -> list[slice]:
     return [slice(start, min(start + size, n)) for start in range(0, n, size)]
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, repr=False)
 class Poses:
     """N transforms: ``R`` (3, 3, N), ``p`` (3, N); row n is ``[[R[:, :, n], p[:, n]], [0, 1]]``."""
 

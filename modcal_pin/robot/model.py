@@ -15,16 +15,19 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from functools import cached_property
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
-from numpy.typing import ArrayLike
 
 from ..exceptions import InvalidValueError, ModcalError, UnknownNameError
 from .chains import JOINT_KINDS, chain_joints, check_paths, frame_hint
 from .joint_limits import JointLimits
 from .kinematics import Poses, coordinate_axis
 from .structure import Structure, frozen
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
 
 @dataclass(frozen=True, eq=False)
@@ -34,15 +37,12 @@ class KinematicModel(JointLimits):
     ``frames``: names of the measured frames; ``joints``: the chain joints in Pinocchio order;
     ``joint_kinds``: "revolute", "continuous" or "prismatic" for each; ``joint_twists``: (n, 6) unit
     twists of the chain joints in their own joint frame (linear first); ``source_urdf``: the URDF
-    text this model (or its nominal) was built from, None for a bare ``pin.Model``. ``rigid`` is
-    False for the paper's first-order (non-orthonormal) error models: their forward kinematics is
-    the plain product of placement matrices (eq. 5), since Pinocchio's joint products assume
-    rotations. ``locked``: ((URDF joint, values), ...) held at those values for good
-    (:mod:`modcal_pin.robot.locking`), fixed frames of the Pinocchio model that are never
-    calibrated. ``mimic``: ((follower, leader, multiplier, offset), ...) of the URDF's ``<mimic>``
-    joints (:mod:`modcal_pin.measurements.joint_values`: a follower's value is multiplier * leader +
-    offset). ``base``: the frame the measured frames are seen from (None: the root), see
-    :meth:`seen_from`.
+    text this model (or its nominal) was built from, None for a bare ``pin.Model``. ``rigid``:
+    False for the paper's first-order (non-orthonormal) error models, whose forward kinematics is
+    the plain product of placement matrices (eq. 5). ``locked``: ((URDF joint, values), ...) held
+    for good (:mod:`modcal_pin.robot.locking`), never calibrated. ``mimic``: ((follower, leader,
+    multiplier, offset), ...) of the URDF's ``<mimic>`` joints (a follower's value is multiplier *
+    leader + offset). ``base``: the frame the measured frames are seen from (None: the root).
     """
 
     name: str

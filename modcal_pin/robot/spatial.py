@@ -11,9 +11,13 @@ and the first-order (non-rigid) error form of the paper.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 import pinocchio as pin
-from numpy.typing import ArrayLike
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
 
 def hat3(w: np.ndarray) -> np.ndarray:

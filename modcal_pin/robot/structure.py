@@ -5,10 +5,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
-from numpy.typing import ArrayLike
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
 FRAME_KINDS = {
     pin.BODY: "body",
@@ -38,7 +41,7 @@ class Chain:
     frames: tuple[tuple[int, ...], ...]
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, repr=False)
 class Structure:
     """A model's kinematic tree as read-only arrays, in Pinocchio's numbering (frame 0 and joint 0
     are the universe). Frames: ``frame_names``, ``frame_kinds`` ("body", "joint", "fixed_joint",

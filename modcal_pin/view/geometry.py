@@ -12,18 +12,20 @@ import logging
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import coal
 import numpy as np
 import pinocchio as pin
 from lxml import etree
-from numpy.typing import ArrayLike
 
 from ..exceptions import InvalidValueError, ModcalError, counted
 from ..robot.model import KinematicModel
 from ..robot.packages import resolve_uri
 from .stand_ins import STAND_IN_RGBA, Stick, along, collision_visuals, stick_radius, sticks
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
 log = logging.getLogger(__name__)
 
