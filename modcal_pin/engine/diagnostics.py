@@ -162,15 +162,22 @@ def chi2_cdf(x: float, k: int) -> float:
 
 @lru_cache(maxsize=64)
 def chi2_quantile(p: float, k: int) -> float:
-    """The ``p`` quantile of the chi-square law with ``k`` degrees of freedom (bisection; kept per
-    ``p``, ``k``)."""
-    lo, hi = 0.0, 1.0
-    while chi2_cdf(hi, k) < p:
-        lo, hi = hi, 2.0 * hi
-    while hi - lo > 1e-13 * hi:  # to the last digits a double holds
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if chi2_cdf(mid, k) < p else (lo, mid)
-    return 0.5 * (lo + hi)
+    """The ``p`` quantile of the chi-square law with ``k`` degrees of freedom (kept per ``p``,
+    ``k``): Newton's steps on the distribution function from the mean, each kept within the
+    bracket the earlier ones found, and halving the bracket where a step would leave it."""
+    a = 0.5 * k
+    lo, hi, x = 0.0, math.inf, float(k)
+    for _ in range(200):
+        below = chi2_cdf(x, k) - p
+        lo, hi = (x, hi) if below < 0 else (lo, x)
+        density = math.exp((a - 1.0) * math.log(0.5 * x) - 0.5 * x - math.lgamma(a)) / 2.0
+        step = x - below / density if density > 0 else math.nan
+        if not lo < step < hi:  # (a NaN fails too)
+            step = 0.5 * (lo + hi) if math.isfinite(hi) else 2.0 * x
+        if abs(step - x) <= 1e-14 * x:
+            return step
+        x = step
+    return x
 
 
 def find_outliers(
