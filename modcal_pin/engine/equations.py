@@ -151,7 +151,18 @@ class Equations:
         out[n] = self.residuals[rows, :c].T * w
         if c < k:  # the rotation residuals, weighted as the translations (the ratio aside)
             out[n + 1] = self.residuals[rows, c:].T * w
-        seen = np.flatnonzero(np.any(out[:n] != 0.0, axis=(1, 2)))
+        seen = _seen_columns(out[:n])
         if 2 * len(seen) < n:  # [A_c | y]^T, the rows component by component
             return seen, out[np.r_[seen, n : len(out)]].reshape(len(seen) + len(out) - n, -1)
         return out.reshape(len(out), -1)
+
+
+def _seen_columns(J: np.ndarray) -> np.ndarray:
+    """The columns of a block's Jacobian (n, c, len) that are not zero: those that are at the
+    block's first row, and of the others those that are elsewhere (one look at the whole block
+    only for the columns its first row does not show)."""
+    first = np.any(J[:, :, 0] != 0.0, axis=1) if J.shape[2] else np.zeros(len(J), bool)
+    rest = np.flatnonzero(~first)
+    if rest.size:
+        first[rest] = np.any(J[rest] != 0.0, axis=(1, 2))
+    return np.flatnonzero(first)

@@ -78,16 +78,19 @@ class Objective:
         return np.linalg.norm(r * self.w, axis=1)
 
     def robust_weights(self, r: np.ndarray) -> np.ndarray:
+        if self.loss == "linear":
+            return np.ones(len(r))
         e, c = self._norms(r), self.c
         if self.loss == "huber":
             return np.where(e <= c, 1.0, c / np.maximum(e, 1e-300))
         if self.loss == "soft_l1":
             return 1.0 / np.sqrt(1.0 + (e / c) ** 2)
-        if self.loss == "cauchy":
-            return 1.0 / (1.0 + (e / c) ** 2)
-        return np.ones_like(e)
+        return 1.0 / (1.0 + (e / c) ** 2)  # cauchy
 
     def cost(self, r: np.ndarray) -> float:
+        if self.loss == "linear":
+            weighted = (r * self.w).ravel()
+            return float(weighted @ weighted)
         e2 = np.sum((r * self.w) ** 2, axis=1)
         c = self.c
         if self.loss == "huber":
@@ -95,9 +98,7 @@ class Objective:
             return float(np.sum(np.where(e <= c, e2, 2 * c * e - c * c)))
         if self.loss == "soft_l1":
             return float(np.sum(2 * c * c * (np.sqrt(1 + e2 / (c * c)) - 1)))
-        if self.loss == "cauchy":
-            return float(np.sum(c * c * np.log1p(e2 / (c * c))))
-        return float(np.sum(e2))
+        return float(np.sum(c * c * np.log1p(e2 / (c * c))))  # cauchy
 
     def equations(
         self,
@@ -111,7 +112,9 @@ class Objective:
         (:class:`~modcal_pin.engine.equations.Equations`, their blocks kept in ``memory``);
         ``rotation``: pose rows given by their translation rows (:meth:`rotation_rows`)."""
         c = 3 if rotation is not None else residuals.shape[1]  # the Jacobian's rows made
-        weights = self.w[:, :c] * np.sqrt(self.robust_weights(residuals))[:, None]
+        weights = self.w[:, :c]
+        if self.loss != "linear":
+            weights = weights * np.sqrt(self.robust_weights(residuals))[:, None]
         weighting = Weighting.of(weights, self.scale)
         return Equations(residuals, jacobian_rows, weighting, rotation, rows_of_blocks, memory)
 

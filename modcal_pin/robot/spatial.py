@@ -132,13 +132,12 @@ def log6_components(R: np.ndarray, p: np.ndarray) -> np.ndarray:
     small = theta < 1e-4
     safe = np.where(small, 1.0, theta)
     w = 0.5 * skew * np.where(small, 1.0 + theta**2 / 6.0, safe / np.sin(safe))
-    series = theta < 2e-2  # the closed form cancels digits below: its Taylor series instead
-    wide = np.where(series, 1.0, theta)
-    coefficient = np.where(
-        series,
-        1.0 / 12.0 + theta**2 / 720.0 + theta**4 / 30240.0,
-        1.0 / wide**2 - (1.0 + np.cos(wide)) / (2.0 * wide * np.sin(wide)),
-    )
+    theta2 = theta * theta
+    coefficient = 1.0 / 12.0 + theta2 / 720.0 + theta2 * theta2 / 30240.0
+    wide = np.flatnonzero(theta >= 2e-2)  # below, the closed form cancels digits: the series
+    if wide.size:
+        a = theta[wide]
+        coefficient[wide] = 1.0 / a**2 - (1.0 + np.cos(a)) / (2.0 * a * np.sin(a))
     w_p = _cross(w, p)  # hat(w) p
     out = np.empty((p.shape[1], 6))
     out[:, :3] = (p - 0.5 * w_p + coefficient * _cross(w, w_p)).T
