@@ -72,7 +72,7 @@ def test_chi_square_quantiles_match_scipy():
     from scipy.stats import chi2
 
     for k in (1, 3, 6, 570, 60000):  # (the judged subspace asks for m - r degrees of freedom)
-        for p in (0.01, 0.5, 0.99, 0.999):
+        for p in (1e-6, 0.01, 0.5, 0.99, 0.999):
             assert chi2_quantile(p, k) == pytest.approx(chi2.ppf(p, k), rel=1e-9)
 
 

@@ -163,10 +163,12 @@ def chi2_cdf(x: float, k: int) -> float:
 @lru_cache(maxsize=64)
 def chi2_quantile(p: float, k: int) -> float:
     """The ``p`` quantile of the chi-square law with ``k`` degrees of freedom (kept per ``p``,
-    ``k``): Newton's steps on the distribution function from the mean, each kept within the
-    bracket the earlier ones found, and halving the bracket where a step would leave it."""
-    a = 0.5 * k
-    lo, hi, x = 0.0, math.inf, float(k)
+    ``k``): Newton's steps on the distribution function from the Wilson-Hilferty approximation
+    (from the mean in a far left tail), each kept within the bracket the earlier ones found, and
+    halving the bracket where a step would leave it."""
+    a, c = 0.5 * k, 2.0 / (9.0 * k)
+    cube_root = 1.0 - c + _normal_quantile(p) * math.sqrt(c)
+    lo, hi, x = 0.0, math.inf, k * cube_root**3 if cube_root > 0.1 else float(k)  # (else: mean)
     for _ in range(200):
         below = chi2_cdf(x, k) - p
         lo, hi = (x, hi) if below < 0 else (lo, x)
@@ -178,6 +180,21 @@ def chi2_quantile(p: float, k: int) -> float:
             return step
         x = step
     return x
+
+
+def _normal_quantile(p: float) -> float:
+    """The ``p`` quantile of the unit normal law, by Newton's steps on ``erfc``."""
+    z = 0.0
+    for _ in range(100):
+        step = (
+            (0.5 * math.erfc(-z / math.sqrt(2.0)) - p)
+            / math.exp(-0.5 * z * z)
+            * math.sqrt(2.0 * math.pi)
+        )
+        z -= max(min(step, 1.0), -1.0)
+        if abs(step) <= 1e-15 * max(abs(z), 1.0):
+            break
+    return z
 
 
 def find_outliers(
