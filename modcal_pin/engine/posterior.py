@@ -21,11 +21,11 @@ def posterior(
     data_normal = B.T @ B
     if solver.prior is None:
         sigma2 = problem.residual_norm2 / max(problem.m - basis.shape[1], 1)
-        return sigma2, np.linalg.pinv(data_normal) * sigma2
+        return sigma2, np.linalg.pinv(data_normal, hermitian=True) * sigma2
     P = solver.prior_equations(state)[0] @ basis
     sigma2 = problem.residual_norm2 / max(problem.m - basis.shape[1], 1)
     for _ in range(3):  # the degrees of freedom depend on the factor: a few fixed-point passes
-        covariance = np.linalg.pinv(data_normal / sigma2 + P.T @ P)
+        covariance = np.linalg.pinv(data_normal / sigma2 + P.T @ P, hermitian=True)
         dof = problem.m - float(np.trace(covariance @ data_normal)) / sigma2
         sigma2 = problem.residual_norm2 / max(dof, 1.0)
-    return sigma2, np.linalg.pinv(data_normal / sigma2 + P.T @ P)
+    return sigma2, np.linalg.pinv(data_normal / sigma2 + P.T @ P, hermitian=True)

@@ -287,6 +287,7 @@ class Solver:
             stepped = self.with_prior(problem, state)
             if sub is None or options.subspace == "current":
                 sub = self.subspace(self.identifying(problem, state), free, stepped)
+                self._judged = (problem, free.tobytes(), sub)  # (subspace_at's, at this point)
             problem = stepped
             trial, step, damping = self._step(state, problem, sub.basis, damping)
             steps.append(step)
