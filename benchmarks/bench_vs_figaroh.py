@@ -572,7 +572,7 @@ def main(argv=None) -> int:
         args.repeats,
     )
     t_result, t_time, _ = t_modcal
-    t_floor_s = t_floor_pass * t_result.iterations
+    t_floor_s = t_floor_pass * t_result.convergence.iterations
     if args.skip_figaroh_talos:
         t_fig = "--skip-figaroh-talos"
     else:
@@ -610,8 +610,8 @@ def main(argv=None) -> int:
         ],
         [
             f"floor: FK + frame placement + frame Jacobian over {len(t_fit)} configurations = "
-            f"{t_floor_pass * 1e3:.3f} ms/pass x {t_result.iterations} modcal_pin iterations "
-            f"= {t_floor_s * 1e3:.2f} ms",
+            f"{t_floor_pass * 1e3:.3f} ms/pass x {t_result.convergence.iterations} modcal_pin "
+            f"iterations = {t_floor_s * 1e3:.2f} ms",
             f"(FIGAROH LM + set-up) / modcal_pin: {t_ratio}",
             "FIGAROH reads the original CSV; its del_list masks the 20 held-out rows (and the 41 "
             "fit rows for the held-out check)",
@@ -655,7 +655,7 @@ def main(argv=None) -> int:
     idle_one = None if FIGAROH_MISSING else modcal_ur10(1)
     (l_floor_pass, l_known, l_one), busy = under_load(loaded)
     l_result, l_time, _ = l_known
-    l_floor_s = l_floor_pass * l_result.iterations
+    l_floor_s = l_floor_pass * l_result.convergence.iterations
     l_ratio = (
         f"{(fig_known['setup_s'] + fig_known['lm_s']) / l_time:.0f}x"
         if isinstance(fig_known, dict)
@@ -676,8 +676,9 @@ def main(argv=None) -> int:
         HEADER,
         rows,
         [
-            f"floor under load: {l_floor_pass * 1e3:.3f} ms/pass x {l_result.iterations} "
-            f"iterations = {l_floor_s * 1e3:.2f} ms (idle: {floor_s * 1e3:.2f} ms)",
+            f"floor under load: {l_floor_pass * 1e3:.3f} ms/pass x "
+            f"{l_result.convergence.iterations} iterations = {l_floor_s * 1e3:.2f} ms (idle: "
+            f"{floor_s * 1e3:.2f} ms)",
             "load process: "
             + (
                 f"{busy:.0%} of a core during the loaded timings"

@@ -4,7 +4,9 @@ nothing itself.
 
 Every child runs with Python's bytecode cache on (``PYTHONDONTWRITEBYTECODE`` removed), as an
 installed package runs, after one run that writes the cache: otherwise each child would compile
-modcal_pin's sources again and the start-up figures would measure the compiler.
+modcal_pin's sources again and the start-up figures would measure the compiler. ``python -P -c``
+keeps the working folder off the children's path, so ``PYTHONPATH`` at another copy of the
+package (the benchmark of an older commit) is what they import, wherever the script runs from.
 """
 
 from __future__ import annotations
@@ -79,10 +81,10 @@ def fresh_and_warm(case: dict, processes: int = 5, calls: int = 6) -> FreshAndWa
             calls,
         ]
     )
-    _run([PYTHON, "-c", _IDENTIFY, argument])  # writes the bytecode cache
+    _run([PYTHON, "-P", "-c", _IDENTIFY, argument])  # writes the bytecode cache
     fresh, warm = [], []
     for _ in range(processes):
-        times = json.loads(_run([PYTHON, "-c", _IDENTIFY, argument])[1].splitlines()[-1])
+        times = json.loads(_run([PYTHON, "-P", "-c", _IDENTIFY, argument])[1].splitlines()[-1])
         fresh.append(times[0])
         warm.append(statistics.median(times[1:]))
     return FreshAndWarm(fresh, warm)
@@ -116,10 +118,10 @@ def calibrate_command(case: dict, runs: int = 5) -> CommandRun:
 
 
 STARTUP = {
-    "python -c pass": [PYTHON, "-c", "pass"],
-    "import pinocchio, numpy": [PYTHON, "-c", "import pinocchio, numpy"],
-    "import modcal_pin": [PYTHON, "-c", "import modcal_pin"],
-    "from modcal_pin import identify": [PYTHON, "-c", "from modcal_pin import identify"],
+    "python -c pass": [PYTHON, "-P", "-c", "pass"],
+    "import pinocchio, numpy": [PYTHON, "-P", "-c", "import pinocchio, numpy"],
+    "import modcal_pin": [PYTHON, "-P", "-c", "import modcal_pin"],
+    "from modcal_pin import identify": [PYTHON, "-P", "-c", "from modcal_pin import identify"],
     "modcal --help": [MODCAL, "--help"],
     "modcal calibrate --help": [MODCAL, "calibrate", "--help"],
 }
@@ -147,4 +149,4 @@ def startup_walls(repeats: int = 15) -> dict[str, float]:
 
 def help_imports() -> list[str]:
     """Which of numpy, pinocchio, scipy and meshcat ``modcal --help`` has imported."""
-    return [m for m in _run([PYTHON, "-c", _HELP_IMPORTS])[1].strip().split(",") if m]
+    return [m for m in _run([PYTHON, "-P", "-c", _HELP_IMPORTS])[1].strip().split(",") if m]
