@@ -186,12 +186,9 @@ def _normal_quantile(p: float) -> float:
     """The ``p`` quantile of the unit normal law, by Newton's steps on ``erfc``."""
     z = 0.0
     for _ in range(100):
-        step = (
-            (0.5 * math.erfc(-z / math.sqrt(2.0)) - p)
-            / math.exp(-0.5 * z * z)
-            * math.sqrt(2.0 * math.pi)
-        )
-        z -= max(min(step, 1.0), -1.0)
+        density = math.exp(-0.5 * z * z) / math.sqrt(2.0 * math.pi)
+        step = (0.5 * math.erfc(-z / math.sqrt(2.0)) - p) / density
+        z -= max(min(step, 1.0), -1.0)  # (a unit at most: the tails are flat)
         if abs(step) <= 1e-15 * max(abs(z), 1.0):
             break
     return z
