@@ -183,7 +183,10 @@ def chi2_quantile(p: float, k: int) -> float:
 
 
 def _normal_quantile(p: float) -> float:
-    """The ``p`` quantile of the unit normal law, by Newton's steps on ``erfc``."""
+    """The ``p`` quantile of the unit normal law, by Newton's steps on ``erfc`` (the upper half by
+    symmetry, where ``1 - p`` is exact and ``erfc`` holds the small tail's digits)."""
+    if p > 0.5:
+        return -_normal_quantile(1.0 - p)
     z = 0.0
     for _ in range(100):
         density = math.exp(-0.5 * z * z) / math.sqrt(2.0 * math.pi)
