@@ -6,7 +6,7 @@ import pytest
 from conftest import arm, dataset, perturbed
 
 from modcal_pin.cli import main
-from modcal_pin.engine.diagnostics import chi2_quantile
+from modcal_pin.engine.diagnostics import _normal_quantile, chi2_quantile
 from modcal_pin.engine.error_model import error_layout
 from modcal_pin.engine.identify import IdentifyOptions, Problem, evaluate, identify
 from modcal_pin.exceptions import ModcalError
@@ -69,7 +69,10 @@ def test_plain_least_squares_flags_the_bad_rows(ur10_case):
 
 
 def test_chi_square_quantiles_match_scipy():
-    from scipy.stats import chi2
+    from scipy.stats import chi2, norm
+
+    for p in (1e-300, 1e-12, 0.01, 0.5, 0.99, 1 - 1e-12):  # the start of chi2_quantile's steps
+        assert _normal_quantile(p) == pytest.approx(norm.ppf(p), rel=1e-13, abs=1e-15)
 
     for k in (1, 3, 6, 570, 60000):  # (the judged subspace asks for m - r degrees of freedom)
         for p in (1e-6, 0.01, 0.5, 0.99, 0.999):

@@ -183,15 +183,17 @@ def chi2_quantile(p: float, k: int) -> float:
 
 
 def _normal_quantile(p: float) -> float:
-    """The ``p`` quantile of the unit normal law, by Newton's steps on ``erfc`` (the upper half by
-    symmetry, where ``1 - p`` is exact and ``erfc`` holds the small tail's digits)."""
+    """The ``p`` quantile of the unit normal law: Newton's steps on ``log Phi``, concave, so they
+    close in from below after the first (at most 10 at a time, so ``Phi`` stays a number); the
+    upper half by symmetry, where ``1 - p`` is exact and ``erfc`` holds the small tail's digits."""
     if p > 0.5:
         return -_normal_quantile(1.0 - p)
-    z = 0.0
+    z, target = 0.0, math.log(p)
     for _ in range(100):
+        tail = 0.5 * math.erfc(-z / math.sqrt(2.0))
         density = math.exp(-0.5 * z * z) / math.sqrt(2.0 * math.pi)
-        step = (0.5 * math.erfc(-z / math.sqrt(2.0)) - p) / density
-        z -= max(min(step, 1.0), -1.0)  # (a unit at most: the tails are flat)
+        step = max(min((math.log(tail) - target) * tail / density, 10.0), -10.0)
+        z -= step
         if abs(step) <= 1e-15 * max(abs(z), 1.0):
             break
     return z
